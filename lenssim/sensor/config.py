@@ -1,0 +1,429 @@
+"""Sensor configuration: the TOML table → a validated :class:`SensorConfig` (SI units inside).
+
+The same table is either the ``[sensor]`` table of a scene file or the whole of a sensor file
+(``lenssim/sensor/data/<name>.toml`` or a user file). A scene's table may start from a shipped
+sensor with ``preset = "<name>"`` or from a file with ``file = "path.toml"`` (relative to the scene)
+and override any key. Keys and their units in files:
+
+==========================  ======  ===============================================================
+key                         unit    meaning (default)
+==========================  ======  ===============================================================
+name, description           —       labels ("custom", "")
+seed                        —       sensor instance: fixes the PRNU/DSNU/row/column patterns (0)
+pixel_pitch_um              µm      pixel pitch, square pixels (required), > 0
+fill_factor                 —       0 < ff ≤ 1 (1; includes microlens gain)
+qe_curve | qe               —       CSV file (λ nm, QE 0..1; relative to the file) or a constant 0..1
+cfa                         —       "none" (monochrome) or RGGB, BGGR, GRBG, GBRG ("none")
+filter_curves               —       table R/G/B → CSV (λ nm, T 0..1); CFA sensors only (ideal bands)
+filter_file                 —       one CSV with columns λ, R, G, B (alternative to filter_curves)
+full_well_e                 e⁻      full-well capacity, > 0 (required)
+blooming                    —       spill full pixels' excess into column neighbours (false)
+dark_current_e_per_s        e⁻/s    mean dark current per pixel at dark_reference_temp_c (0)
+temperature_c               °C      sensor temperature (= dark_reference_temp_c)
+dark_reference_temp_c       °C      temperature at which dark_current_e_per_s holds (25)
+dark_doubling_c             °C      dark current doubles every this many °C; 0 = off (0)
+prnu_pct                    %       photo-response non-uniformity, spatial std (0)
+dsnu_e                      e⁻      dark-signal (offset) non-uniformity, spatial std (0)
+read_noise_e                e⁻      temporal read noise rms (0)
+gain_dn_per_e               DN/e⁻   conversion gain K, > 0 (required)
+black_level_dn              DN      offset added before the ADC, ≥ 0 (0)
+bit_depth                   bits    ADC resolution, 1..32 (12)
+row_noise_dn, col_noise_dn  DN      fixed row / column offset patterns, spatial std (0)
+exposure_ms                 ms      default exposure time, > 0 (10)
+demosaic                    —       preview demosaic: "malvar" or "bilinear" ("malvar")
+[stages]                    —       booleans, all true by default: radiometry, qe, shot_noise,
+                                    dark_current, prnu, dsnu, full_well, read_noise, row_col_noise,
+                                    quantisation, cfa
+[ptc]                       —       photon-transfer defaults: wavelength_nm (QE peak), levels (60),
+                                    width, height (128), max_exposure_ms (50), spatial_frames (16)
+reference                   —       where the numbers and curves come from (citation text)
+==========================  ======  ===============================================================
+
+Unknown keys are errors that name the nearest valid key. Every error is a
+:class:`lenssim.errors.ConfigError` naming ``sensor.<key>``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from lenssim.errors import ConfigError
+from lenssim.sensor import cfa as cfa_mod
+from lenssim.sensor.qe import Curve, constant_curve, load_curve_csv, make_curve
+
+DATA_DIR = Path(__file__).parent / "data"
+STAGES = ("radiometry", "qe", "shot_noise", "dark_current", "prnu", "dsnu", "full_well",
+          "read_noise", "row_col_noise", "quantisation", "cfa")
+PTC_KEYS = ("wavelength_nm", "levels", "width", "height", "max_exposure_ms", "spatial_frames")
+KEYS = ("name", "description", "reference", "seed", "pixel_pitch_um", "fill_factor", "qe_curve", "qe",
+        "cfa", "filter_curves", "filter_file", "full_well_e", "blooming", "dark_current_e_per_s",
+        "temperature_c", "dark_reference_temp_c", "dark_doubling_c", "prnu_pct", "dsnu_e",
+        "read_noise_e", "gain_dn_per_e", "black_level_dn", "bit_depth", "row_noise_dn", "col_noise_dn",
+        "exposure_ms", "demosaic", "stages", "ptc", "preset", "file")
+REQUIRED = ("pixel_pitch_um", "full_well_e", "gain_dn_per_e")
+
+
+@dataclasses.dataclass(frozen=True)
+class PTCSettings:
+    wavelength_m: float | None = None  # None: the wavelength of peak QE·T
+    levels: int = 60
+    width: int = 128
+    height: int = 128
+    max_exposure_s: float = 0.05
+    spatial_frames: int = 16
+
+
+@dataclasses.dataclass(frozen=True)
+class SensorConfig:
+    """A validated sensor, SI units. Build it with :func:`sensor_from_dict` / :func:`sensor_from_file`."""
+
+    name: str
+    pixel_pitch_m: float
+    full_well_e: float
+    gain_dn_per_e: float
+    qe: Curve
+    filters: tuple[Curve | None, ...] = (None,)   # one per sensor colour (R, G, B) or (None,) for mono
+    cfa: str = "none"
+    description: str = ""
+    reference: str = ""
+    seed: int = 0
+    fill_factor: float = 1.0
+    blooming: bool = False
+    dark_current_e_per_s: float = 0.0
+    temperature_c: float = 25.0
+    dark_reference_temp_c: float = 25.0
+    dark_doubling_c: float = 0.0
+    prnu: float = 0.0          # fraction
+    dsnu_e: float = 0.0
+    read_noise_e: float = 0.0
+    black_level_dn: float = 0.0
+    bit_depth: int = 12
+    row_noise_dn: float = 0.0
+    col_noise_dn: float = 0.0
+    exposure_s: float = 0.01
+    demosaic: str = "malvar"
+    stages: dict = dataclasses.field(default_factory=lambda: {s: True for s in STAGES})
+    ptc: PTCSettings = PTCSettings()
+    source: str = ""
+
+    # --- derived -------------------------------------------------------------------------------
+    @property
+    def pixel_area_m2(self) -> float:
+        return self.pixel_pitch_m**2
+
+    @property
+    def is_colour(self) -> bool:
+        return self.cfa != "none"
+
+    @property
+    def n_colours(self) -> int:
+        return 3 if self.is_colour else 1
+
+    @property
+    def dn_max(self) -> int:
+        return (1 << self.bit_depth) - 1
+
+    @property
+    def adc_saturation_e(self) -> float:
+        """Electrons at which the ADC reaches its top code: (2^bits − 1 − black level)/K."""
+        return (self.dn_max - self.black_level_dn) / self.gain_dn_per_e
+
+    @property
+    def saturation_capacity_e(self) -> float:
+        """The smaller of full well and ADC saturation (what EMVA 1288 calls μe.sat, ideally)."""
+        return min(self.full_well_e, self.adc_saturation_e)
+
+    def stage(self, name: str) -> bool:
+        return bool(self.stages.get(name, True))
+
+    def dark_current_at_temp(self) -> float:
+        from lenssim.sensor.noise import dark_current_rate
+
+        return dark_current_rate(self.dark_current_e_per_s, self.temperature_c, self.dark_reference_temp_c,
+                                 self.dark_doubling_c or None)
+
+    def peak_wavelength_m(self) -> float:
+        """Wavelength of peak QE·T (of green for a CFA sensor), m."""
+        f = self.filters[1] if self.is_colour else self.filters[0]
+        wl = np.arange(max(self.qe.range_m[0], 300e-9), min(self.qe.range_m[1], 1100e-9), 0.5e-9)
+        v = self.qe(wl) * (1.0 if f is None else f(wl))
+        return float(wl[int(np.argmax(v))])
+
+    def ptc_wavelength_m(self) -> float:
+        return self.ptc.wavelength_m or self.peak_wavelength_m()
+
+    def qe_at(self, wavelength_m: float, colour: int = 0) -> float:
+        f = self.filters[colour]
+        return float(self.qe(wavelength_m) * (1.0 if f is None else f(wavelength_m)))
+
+    def to_truth(self) -> dict:
+        """JSON-serialisable parameters, units in key names (SI except where the name says)."""
+        lam = self.ptc_wavelength_m()
+        return {
+            "name": self.name, "description": self.description, "reference": self.reference,
+            "source": self.source, "seed": self.seed,
+            "pixel_pitch_um": self.pixel_pitch_m * 1e6, "fill_factor": self.fill_factor,
+            "cfa": self.cfa, "full_well_e": self.full_well_e, "blooming": self.blooming,
+            "dark_current_e_per_s": self.dark_current_e_per_s,
+            "dark_current_at_temperature_e_per_s": self.dark_current_at_temp(),
+            "temperature_c": self.temperature_c, "dark_reference_temp_c": self.dark_reference_temp_c,
+            "dark_doubling_c": self.dark_doubling_c,
+            "prnu_pct": self.prnu * 100, "dsnu_e": self.dsnu_e, "read_noise_e": self.read_noise_e,
+            "gain_dn_per_e": self.gain_dn_per_e, "black_level_dn": self.black_level_dn,
+            "bit_depth": self.bit_depth, "dn_max": self.dn_max,
+            "row_noise_dn": self.row_noise_dn, "col_noise_dn": self.col_noise_dn,
+            "exposure_s": self.exposure_s, "demosaic": self.demosaic,
+            "adc_saturation_e": self.adc_saturation_e, "saturation_capacity_e": self.saturation_capacity_e,
+            "stages": dict(self.stages),
+            "peak_wavelength_nm": self.peak_wavelength_m() * 1e9,
+            "qe_at_peak": self.qe_at(lam, 1 if self.is_colour else 0),
+            "emva_eta_at_peak": self.qe_at(lam, 1 if self.is_colour else 0) * self.fill_factor,
+            "qe_curve": self.qe.to_truth(),
+            "filter_curves": None if not self.is_colour else {
+                k: (f.to_truth() if f is not None else None) for k, f in zip("RGB", self.filters)},
+        }
+
+
+# --- parsing ------------------------------------------------------------------------------------
+
+def _unknown(source, prefix, key, valid):
+    near = difflib.get_close_matches(key, valid, n=1)
+    hint = f"; did you mean {prefix}{near[0]!r}?" if near else f"; valid keys: {', '.join(valid)}"
+    raise ConfigError(source, f"{prefix}{key}", f"unknown key{hint}")
+
+
+def _num(table, key, source, default=None, *, minimum=None, exclusive=False, maximum=None, integer=False):
+    if key not in table:
+        if default is None:
+            raise ConfigError(source, f"sensor.{key}", "is required")
+        return default
+    v = table[key]
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or (integer and not isinstance(v, int)):
+        raise ConfigError(source, f"sensor.{key}", f"must be {'an integer' if integer else 'a number'} (got {v!r})")
+    if not math.isfinite(v):
+        raise ConfigError(source, f"sensor.{key}", f"must be finite (got {v!r})")
+    if minimum is not None and (v <= minimum if exclusive else v < minimum):
+        raise ConfigError(source, f"sensor.{key}", f"must be {'>' if exclusive else '>='} {minimum:g} (got {v!r})")
+    if maximum is not None and v > maximum:
+        raise ConfigError(source, f"sensor.{key}", f"must be <= {maximum:g} (got {v!r})")
+    return v
+
+
+def _resolve(base_dir: Path, name: str) -> Path:
+    p = Path(name).expanduser()
+    if not p.is_absolute():
+        p = base_dir / p
+        if not p.exists() and (DATA_DIR / name).exists():
+            p = DATA_DIR / name
+    return p
+
+
+def preset_names() -> list[str]:
+    return sorted(p.stem for p in DATA_DIR.glob("*.toml"))
+
+
+def _load_toml(path: Path, source: str, key: str) -> dict:
+    if not path.is_file():
+        raise ConfigError(source, key, f"sensor file not found: {path}")
+    try:
+        with open(path, "rb") as fh:
+            data = tomllib.load(fh)
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(str(path), None, f"not valid TOML: {err}") from None
+    return data.get("sensor", data) if isinstance(data.get("sensor"), dict) else data
+
+
+def _merge(base: dict, over: dict) -> dict:
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def sensor_from_dict(table: dict, source: str = "<sensor>", base_dir: Path | str | None = None,
+                     _depth: int = 0) -> SensorConfig:
+    """Validate a sensor table (see the module docstring) and convert it to SI units.
+
+    ``source`` names the file in error messages; ``base_dir`` resolves relative curve and sensor
+    file paths (default: the current directory; shipped files are found in lenssim/sensor/data too).
+    """
+    base_dir = Path(base_dir) if base_dir is not None else Path.cwd()
+    if not isinstance(table, dict):
+        raise ConfigError(source, "sensor", "must be a table")
+    for k in table:
+        if k not in KEYS:
+            _unknown(source, "sensor.", k, KEYS)
+    if "preset" in table or "file" in table:
+        if _depth > 4:
+            raise ConfigError(source, "sensor.file", "sensor files include each other too deeply")
+        if "preset" in table and "file" in table:
+            raise ConfigError(source, "sensor.preset", "give either preset or file, not both")
+        if "preset" in table:
+            name = table["preset"]
+            if not isinstance(name, str) or not (DATA_DIR / f"{name}.toml").is_file():
+                near = difflib.get_close_matches(str(name), preset_names(), n=1)
+                hint = f"; did you mean {near[0]!r}?" if near else ""
+                raise ConfigError(source, "sensor.preset",
+                                  f"unknown preset {name!r} (available: {', '.join(preset_names())}){hint}")
+            path = DATA_DIR / f"{name}.toml"
+        else:
+            if not isinstance(table["file"], str):
+                raise ConfigError(source, "sensor.file", "must be a path string")
+            path = _resolve(base_dir, table["file"])
+        base = _load_toml(path, source, "sensor.file" if "file" in table else "sensor.preset")
+        rest = {k: v for k, v in table.items() if k not in ("preset", "file")}
+        base_cfg_dir = path.parent
+        # curve paths in the base file are relative to the base file: make them absolute first
+        base = _absolutise_paths(base, base_cfg_dir)
+        return sensor_from_dict(_merge(base, rest), source if rest else str(path), base_dir, _depth + 1)
+    return _build(table, source, base_dir)
+
+
+def _absolutise_paths(t: dict, d: Path) -> dict:
+    t = dict(t)
+    for k in ("qe_curve", "filter_file"):
+        if isinstance(t.get(k), str):
+            t[k] = str(_resolve(d, t[k]))
+    if isinstance(t.get("filter_curves"), dict):
+        t["filter_curves"] = {c: (str(_resolve(d, v)) if isinstance(v, str) else v) for c, v in t["filter_curves"].items()}
+    return t
+
+
+def _curve_or_error(path: Path, key: str, source: str, column: int = 1) -> Curve:
+    try:
+        return load_curve_csv(path, key, column)
+    except ConfigError as err:
+        if err.source is None:
+            raise ConfigError(source, key, err.message) from None
+        raise
+
+
+def _build(t: dict, source: str, base_dir: Path) -> SensorConfig:
+    n = lambda key, default=None, **kw: _num(t, key, source, default, **kw)  # noqa: E731
+    name = t.get("name", "custom")
+    if not isinstance(name, str):
+        raise ConfigError(source, "sensor.name", "must be a string")
+    pitch = n("pixel_pitch_um", minimum=0, exclusive=True)
+    ff = n("fill_factor", 1.0, minimum=0, exclusive=True, maximum=1)
+    # QE
+    if "qe_curve" in t and "qe" in t:
+        raise ConfigError(source, "sensor.qe", "give either qe (a constant) or qe_curve (a file), not both")
+    if "qe_curve" in t:
+        if not isinstance(t["qe_curve"], str):
+            raise ConfigError(source, "sensor.qe_curve", "must be a CSV file path")
+        qe = _curve_or_error(_resolve(base_dir, t["qe_curve"]), "sensor.qe_curve", source)
+    elif "qe" in t:
+        v = n("qe", minimum=0)
+        if v > 1:
+            raise ConfigError(source, "sensor.qe", f"must be within 0..1 (got {v!r})")
+        qe = constant_curve(float(v))
+    else:
+        raise ConfigError(source, "sensor.qe_curve", "is required (or a constant sensor.qe)")
+    # CFA + filters
+    pattern = t.get("cfa", "none")
+    if not isinstance(pattern, str) or pattern.upper() not in cfa_mod.PATTERNS + ("NONE",):
+        raise ConfigError(source, "sensor.cfa", f"must be none, {', '.join(cfa_mod.PATTERNS)} (got {pattern!r})")
+    pattern = pattern.upper() if pattern.upper() != "NONE" else "none"
+    filters: tuple = (None,)
+    if pattern != "none":
+        if "filter_curves" in t and "filter_file" in t:
+            raise ConfigError(source, "sensor.filter_file", "give either filter_file or filter_curves, not both")
+        if "filter_file" in t:
+            p = _resolve(base_dir, str(t["filter_file"]))
+            filters = tuple(_curve_or_error(p, "sensor.filter_file", source, column=i) for i in (1, 2, 3))
+        elif "filter_curves" in t:
+            fc = t["filter_curves"]
+            if not isinstance(fc, dict):
+                raise ConfigError(source, "sensor.filter_curves", "must be a table R/G/B = \"file.csv\"")
+            for k in fc:
+                if k not in ("R", "G", "B"):
+                    _unknown(source, "sensor.filter_curves.", k, ("R", "G", "B"))
+            if set(fc) != {"R", "G", "B"}:
+                raise ConfigError(source, "sensor.filter_curves", "needs all of R, G, B")
+            filters = tuple(_curve_or_error(_resolve(base_dir, str(fc[c])), f"sensor.filter_curves.{c}", source)
+                            for c in "RGB")
+        else:  # ideal filters: each passes exactly its default RGB band
+            filters = tuple(make_curve([lo * 1e9 - 1e-3, lo * 1e9, hi * 1e9, hi * 1e9 + 1e-3], [0, 1, 1, 0],
+                                       "ideal", "sensor.filter_curves", "ideal band-pass")
+                            for lo, hi in ((600e-9, 700e-9), (500e-9, 600e-9), (400e-9, 500e-9)))
+    elif "filter_curves" in t or "filter_file" in t:
+        raise ConfigError(source, "sensor.filter_curves", "only a CFA sensor has colour filters (set sensor.cfa)")
+    fw = n("full_well_e", minimum=0, exclusive=True)
+    bits = n("bit_depth", 12, integer=True)
+    if not 1 <= bits <= 32:
+        raise ConfigError(source, "sensor.bit_depth", f"must be an integer within 1..32 (got {bits!r})")
+    black = n("black_level_dn", 0.0, minimum=0)
+    if black >= (1 << bits) - 1:
+        raise ConfigError(source, "sensor.black_level_dn", f"must be below the ADC top code {(1 << bits) - 1}")
+    demosaic = t.get("demosaic", "malvar")
+    if demosaic not in ("malvar", "bilinear"):
+        raise ConfigError(source, "sensor.demosaic", f"must be 'malvar' or 'bilinear' (got {demosaic!r})")
+    stages = {s: True for s in STAGES}
+    if "stages" in t:
+        if not isinstance(t["stages"], dict):
+            raise ConfigError(source, "sensor.stages", "must be a table of booleans")
+        for k, v in t["stages"].items():
+            if k not in STAGES:
+                _unknown(source, "sensor.stages.", k, STAGES)
+            if not isinstance(v, bool):
+                raise ConfigError(source, f"sensor.stages.{k}", f"must be true or false (got {v!r})")
+            stages[k] = v
+    ptc = PTCSettings()
+    if "ptc" in t:
+        p = t["ptc"]
+        if not isinstance(p, dict):
+            raise ConfigError(source, "sensor.ptc", "must be a table")
+        for k in p:
+            if k not in PTC_KEYS:
+                _unknown(source, "sensor.ptc.", k, PTC_KEYS)
+        pn = lambda key, default, **kw: _num(p, key, source, default, **kw)  # noqa: E731
+        wl = pn("wavelength_nm", 0, minimum=0)
+        ptc = PTCSettings(wavelength_m=(wl * 1e-9) or None, levels=pn("levels", 60, integer=True, minimum=3),
+                          width=pn("width", 128, integer=True, minimum=2), height=pn("height", 128, integer=True, minimum=2),
+                          max_exposure_s=pn("max_exposure_ms", 50, minimum=0, exclusive=True) * 1e-3,
+                          spatial_frames=pn("spatial_frames", 16, integer=True, minimum=2))
+    seed = n("seed", 0, integer=True, minimum=0)
+    ref_t = n("dark_reference_temp_c", 25.0, minimum=-273.15)
+    for k in ("name", "description", "reference"):
+        if k in t and not isinstance(t[k], str):
+            raise ConfigError(source, f"sensor.{k}", "must be a string")
+    if "blooming" in t and not isinstance(t["blooming"], bool):
+        raise ConfigError(source, "sensor.blooming", "must be true or false")
+    return SensorConfig(
+        name=name, description=t.get("description", ""), reference=t.get("reference", ""), source=source,
+        seed=seed, pixel_pitch_m=pitch * 1e-6, fill_factor=float(ff), qe=qe, filters=filters, cfa=pattern,
+        full_well_e=float(fw), blooming=bool(t.get("blooming", False)),
+        dark_current_e_per_s=float(n("dark_current_e_per_s", 0.0, minimum=0)),
+        temperature_c=float(n("temperature_c", ref_t, minimum=-273.15)), dark_reference_temp_c=float(ref_t),
+        dark_doubling_c=float(n("dark_doubling_c", 0.0, minimum=0)),
+        prnu=float(n("prnu_pct", 0.0, minimum=0, maximum=100)) / 100.0, dsnu_e=float(n("dsnu_e", 0.0, minimum=0)),
+        read_noise_e=float(n("read_noise_e", 0.0, minimum=0)),
+        gain_dn_per_e=float(n("gain_dn_per_e", minimum=0, exclusive=True)), black_level_dn=float(black),
+        bit_depth=int(bits), row_noise_dn=float(n("row_noise_dn", 0.0, minimum=0)),
+        col_noise_dn=float(n("col_noise_dn", 0.0, minimum=0)),
+        exposure_s=float(n("exposure_ms", 10.0, minimum=0, exclusive=True)) * 1e-3,
+        demosaic=demosaic, stages=stages, ptc=ptc,
+    )
+
+
+def sensor_from_file(path: str | Path, overrides: dict | None = None) -> SensorConfig:
+    """Load a standalone sensor file (a top-level table, or one ``[sensor]`` table), or a preset name."""
+    p = Path(path)
+    if not p.exists() and (DATA_DIR / f"{path}.toml").is_file():
+        p = DATA_DIR / f"{path}.toml"
+    table = _load_toml(p, str(path), "sensor.file")
+    if overrides:
+        table = _merge(table, overrides)
+    return sensor_from_dict(table, str(p), p.parent)
+
+
+def with_overrides(cfg: SensorConfig, **changes: Any) -> SensorConfig:
+    """A copy with some fields replaced (SI field names), e.g. ``with_overrides(cfg, seed=3)``."""
+    return dataclasses.replace(cfg, **changes)

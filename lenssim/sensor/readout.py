@@ -1,0 +1,66 @@
+"""Readout (stage 4): read noise, offset non-uniformity, conversion gain, black level, row/column FPN,
+ADC quantisation and saturation.
+
+Signal chain (EMVA Standard 1288 Release 4.0 Linear, §2.3, eq. 4–6):
+    y = K·(n_e + n_read + o_DSNU) + b + r_row + c_col      [DN, analog]
+    DN = clip(round(y), 0, 2^bits − 1)
+with n_e the collected electrons, n_read ~ N(0, σ_read²) (e⁻), o_DSNU the fixed offset pattern (e⁻),
+K the conversion gain (DN/e⁻), b the black level (DN), r_row / c_col fixed row / column patterns (DN).
+Quantisation to integers adds σq² = 1/12 DN² of noise (EMVA 1288 §2.4). Nothing is clipped before
+the ADC: negative read-noise excursions are real until the offset (see DESIGN.md), which is also why
+the electron clip happens only at the full well.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lenssim.sensor.noise import TAG_COL, TAG_ROW, fixed_pattern
+
+
+def read_noise(shape, sigma_e: float, rng: np.random.Generator) -> np.ndarray:
+    """Gaussian read noise in e⁻ (float32, ``shape``), rms ``sigma_e`` ≥ 0."""
+    n = rng.standard_normal(shape, dtype=np.float32)
+    n *= np.float32(sigma_e)
+    return n
+
+
+def row_column_pattern(sensor_seed: int, shape: tuple[int, int], row_dn: float, col_dn: float) -> np.ndarray | None:
+    """Fixed row + column offset pattern in DN (float32 (H, W)); None when both are 0."""
+    if not row_dn and not col_dn:
+        return None
+    h, w = shape[:2]
+    rows = fixed_pattern(sensor_seed, (h, 1), TAG_ROW, row_dn)
+    cols = fixed_pattern(sensor_seed, (1, w), TAG_COL, col_dn)
+    return rows + cols
+
+
+def to_dn(signal_e: np.ndarray, gain_dn_per_e: float, black_level_dn: float,
+          pattern_dn: np.ndarray | None = None) -> np.ndarray:
+    """Analog output y = K·signal + black level (+ row/column pattern), DN, float32."""
+    y = signal_e * np.float32(gain_dn_per_e)
+    y += np.float32(black_level_dn)
+    if pattern_dn is not None:
+        y += pattern_dn if y.ndim == 2 else pattern_dn[..., None]
+    return y
+
+
+def dn_max(bit_depth: int) -> int:
+    """Largest ADC code, 2^bits − 1."""
+    return (1 << int(bit_depth)) - 1
+
+
+def quantise(y: np.ndarray, bit_depth: int, quantisation: bool = True) -> tuple[np.ndarray, int, int]:
+    """ADC: round to the nearest code and clip to 0..2^bits−1.
+
+    Returns (DN, pixels clipped at the top, pixels clipped at 0). DN is uint16 for bit depths ≤ 16,
+    uint32 above; with ``quantisation`` False the clipped analog values are returned as float32.
+    """
+    top = np.float32(dn_max(bit_depth))
+    n_high = int(np.count_nonzero(y > top))
+    n_low = int(np.count_nonzero(y < 0))
+    if quantisation:
+        q = np.rint(y)
+        np.clip(q, 0, top, out=q)
+        return q.astype(np.uint16 if bit_depth <= 16 else np.uint32), n_high, n_low
+    return np.clip(y, 0, top).astype(np.float32), n_high, n_low
