@@ -1,0 +1,36 @@
+"""lenssim: a physically based pinhole / thin-lens camera simulator on Mitsuba 3.
+
+Importing lenssim imports neither drjit nor mitsuba; the engine is configured at the entry
+points (:func:`render`, the CLI). Public API::
+
+    scene = lenssim.load("scenes/checkerboard.toml", overrides=["camera.f_number=4"])
+    result = lenssim.render(scene, spp=64)      # result.image: (H, W, C) float32 radiance
+    uv = lenssim.project(points_world, result.truth)
+"""
+
+from __future__ import annotations
+
+__version__ = "0.1.0"
+
+__all__ = ["load", "render", "project", "__version__"]
+
+
+def load(path, overrides=None):
+    """Load and validate a scene file (TOML); see :func:`lenssim.scene.load`."""
+    from lenssim.scene import load as _load
+
+    return _load(path, overrides=overrides)
+
+
+def render(scene, **kwargs):
+    """Render a loaded scene; see :func:`lenssim.render.render`."""
+    from lenssim.render import render as _render
+
+    return _render(scene, **kwargs)
+
+
+def project(points_world, truth, channel=None):
+    """Pixel positions (OpenCV convention) of world points; see :func:`lenssim.camera.project`."""
+    from lenssim.camera import project_truth
+
+    return project_truth(points_world, truth, channel=channel)

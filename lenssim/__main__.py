@@ -1,0 +1,3 @@
+from lenssim.cli import entry
+
+entry()

@@ -1,0 +1,28 @@
+"""Camera models (pinhole, thin lens, orthographic, weak perspective) in OpenCV conventions."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lenssim.camera.model import MODELS, Camera, camera_from_truth
+
+__all__ = ["Camera", "MODELS", "camera_from_truth", "project_truth"]
+
+
+def project_truth(points_world, truth, channel=None) -> np.ndarray:
+    """Pixel positions (N, 2), OpenCV convention, of world points (N, 3) in metres.
+
+    ``truth`` is a render's ground-truth dict (the ``.json``), its ``camera`` block, or a
+    :class:`Camera`. When the truth carries a lens model, the positions include its
+    distortion (and, for ``channel`` = 0/1/2 or "R"/"G"/"B", that channel's lateral
+    chromatic aberration); otherwise they are the ideal projection ``P·X``.
+    """
+    if isinstance(truth, Camera):
+        return truth.project(points_world)
+    camera = camera_from_truth(truth)
+    lens_truth = truth.get("lens") if isinstance(truth, dict) else None
+    if lens_truth:
+        from lenssim.lens import project_with_lens_truth
+
+        return project_with_lens_truth(camera, lens_truth, points_world, channel)
+    return camera.project(points_world)

@@ -1,0 +1,199 @@
+"""The camera: model, intrinsics, pose and physical parameters, all in SI units.
+
+Models (seeds: camera-model lecture; Hartley & Zisserman ch. 6):
+
+``pinhole``           u ~ K·[R | t]·X (perspective).
+``thinlens``          the same projection for points on the focus plane, with K built from
+                      the sensor distance z' = f·z_f/(z_f − f) (not f); other depths blur.
+``orthographic``      parallel projection, u = cx + mx·Xc (+ skew), v = cy + my·Yc, with
+                      mx, my in px/m (magnification / pixel pitch).
+``weak_perspective``  scaled orthographic: mx = fx / Z0, my = fy / Z0 for a reference
+                      depth Z0 (magnification f/Z0), as the seeds define it.
+
+For the affine models P is the affine 3×4 [[mx, s/Z0, 0, cx'], [0, my, 0, cy'], [0, 0, 0, 1]]·
+[[R, t], [0, 1]] (third row (0, 0, 0, 1)).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from lenssim.camera import frames
+
+MODELS = ("pinhole", "thinlens", "orthographic", "weak_perspective")
+PERSPECTIVE_MODELS = ("pinhole", "thinlens")
+
+
+@dataclasses.dataclass
+class Camera:
+    """Everything about the camera; SI units (metres, radians), OpenCV frames.
+
+    Attributes:
+        model: one of :data:`MODELS`.
+        width, height: image size in pixels (> 0).
+        K: 3×3 intrinsics (pixels). For affine models fx, fy are the perspective focal
+            lengths if known (weak perspective) and the projection uses :attr:`affine_scale`.
+        rotation, translation: world → camera (OpenCV), X_cam = R·X + t.
+        focal_length_m: lens focal length f (None when only K was given for a pinhole).
+        pixel_pitch_m: (pitch_x, pitch_y) in metres, or None.
+        f_number: N = f/A (thin lens, or the pinhole's aperture ratio for radiometry).
+        aperture_diameter_m: A (thin lens).
+        focus_distance_m: z_f, the in-focus plane at camera-space z = z_f (thin lens).
+        sensor_distance_m: z' (lens → sensor), f for a pinhole.
+        aperture_blades: 0 = circular aperture, N ≥ 3 = regular N-gon.
+        aperture_rotation_rad: rotation of the polygon (radians, about +z, from +x towards +y).
+        reference_depth_m: Z0 for weak perspective.
+        affine_scale: (mx, my) in px/m for the affine models.
+    """
+
+    model: str
+    width: int
+    height: int
+    K: np.ndarray
+    rotation: np.ndarray
+    translation: np.ndarray
+    focal_length_m: float | None = None
+    pixel_pitch_m: tuple[float, float] | None = None
+    f_number: float | None = None
+    aperture_diameter_m: float | None = None
+    focus_distance_m: float | None = None
+    sensor_distance_m: float | None = None
+    aperture_blades: int = 0
+    aperture_rotation_rad: float = 0.0
+    reference_depth_m: float | None = None
+    affine_scale: tuple[float, float] | None = None
+
+    # -- derived -------------------------------------------------------------------------
+    @property
+    def is_affine(self) -> bool:
+        return self.model not in PERSPECTIVE_MODELS
+
+    @property
+    def fx(self) -> float:
+        return float(self.K[0, 0])
+
+    @property
+    def fy(self) -> float:
+        return float(self.K[1, 1])
+
+    @property
+    def cx(self) -> float:
+        return float(self.K[0, 2])
+
+    @property
+    def cy(self) -> float:
+        return float(self.K[1, 2])
+
+    @property
+    def skew(self) -> float:
+        return float(self.K[0, 1])
+
+    @property
+    def camera_from_world(self) -> np.ndarray:
+        return frames.camera_from_world(self.rotation, self.translation)
+
+    @property
+    def world_from_camera(self) -> np.ndarray:
+        return frames.world_from_camera(self.rotation, self.translation)
+
+    @property
+    def centre(self) -> np.ndarray:
+        return frames.camera_centre(self.rotation, self.translation)
+
+    @property
+    def lens_radius_m(self) -> float:
+        if self.model != "thinlens" or not self.aperture_diameter_m:
+            return 0.0
+        return 0.5 * self.aperture_diameter_m
+
+    @property
+    def affine_matrix(self) -> np.ndarray:
+        """The 3×4 map from camera coordinates (homogeneous) to pixels for affine models."""
+        mx, my = self.affine_scale
+        skew_affine = self.skew * (mx / self.fx) if self.fx else 0.0
+        return np.array([[mx, skew_affine, 0.0, self.cx], [0.0, my, 0.0, self.cy], [0.0, 0.0, 0.0, 1.0]])
+
+    @property
+    def P(self) -> np.ndarray:
+        """3×4 projection matrix: K·[R | t], or the affine 3×4 for affine models."""
+        rt = self.camera_from_world
+        if self.is_affine:
+            return self.affine_matrix @ rt
+        return self.K @ rt[:3, :]
+
+    @property
+    def fov_rad(self) -> tuple[float, float]:
+        """Full horizontal and vertical field of view (radians), perspective models only."""
+        return (2.0 * math.atan(self.width / (2.0 * self.fx)), 2.0 * math.atan(self.height / (2.0 * self.fy)))
+
+    # -- geometry ------------------------------------------------------------------------
+    def to_camera(self, points_world) -> np.ndarray:
+        """(N, 3) world points (metres) → (N, 3) camera-frame points (OpenCV)."""
+        pts = np.asarray(points_world, dtype=np.float64).reshape(-1, 3)
+        return pts @ self.rotation.T + self.translation
+
+    def project(self, points_world) -> np.ndarray:
+        """Ideal (distortion-free) pixel positions (N, 2) of world points, OpenCV pixels."""
+        pc = self.to_camera(points_world)
+        if self.is_affine:
+            hom = np.concatenate([pc, np.ones((len(pc), 1))], axis=1)
+            return (hom @ self.affine_matrix.T)[:, :2]
+        uvw = pc @ self.K.T
+        return uvw[:, :2] / uvw[:, 2:3]
+
+    def truth(self) -> dict:
+        """JSON-serialisable camera ground truth (OpenCV conventions, SI + pixel units)."""
+        phys = {
+            "focal_length_m": self.focal_length_m,
+            "sensor_distance_m": self.sensor_distance_m,
+            "pixel_pitch_m": list(self.pixel_pitch_m) if self.pixel_pitch_m else None,
+            "sensor_size_m": ([self.pixel_pitch_m[0] * self.width, self.pixel_pitch_m[1] * self.height]
+                              if self.pixel_pitch_m else None),
+            "f_number": self.f_number,
+            "aperture_diameter_m": self.aperture_diameter_m,
+            "focus_distance_m": self.focus_distance_m,
+            "aperture_blades": self.aperture_blades,
+            "aperture_rotation_rad": self.aperture_rotation_rad,
+            "reference_depth_m": self.reference_depth_m,
+            "affine_scale_px_per_m": list(self.affine_scale) if self.affine_scale else None,
+        }
+        out = {
+            "model": self.model,
+            "image_size": [self.width, self.height],
+            "K": self.K.tolist(),
+            "R": self.rotation.tolist(),
+            "t": self.translation.tolist(),
+            "P": self.P.tolist(),
+            "camera_centre_world": self.centre.tolist(),
+            "physical": phys,
+        }
+        if not self.is_affine:
+            fov = self.fov_rad
+            out["fov_deg"] = [math.degrees(fov[0]), math.degrees(fov[1])]
+        return out
+
+    def with_pose(self, rotation, translation) -> "Camera":
+        return dataclasses.replace(self, rotation=np.asarray(rotation, np.float64),
+                                   translation=np.asarray(translation, np.float64))
+
+
+def camera_from_truth(truth: dict) -> Camera:
+    """Rebuild a :class:`Camera` from the ``camera`` block of a truth JSON (or the whole JSON)."""
+    cam = truth.get("camera", truth)
+    phys = cam.get("physical", {})
+    pitch = phys.get("pixel_pitch_m")
+    scale = phys.get("affine_scale_px_per_m")
+    return Camera(
+        model=cam["model"], width=int(cam["image_size"][0]), height=int(cam["image_size"][1]),
+        K=np.asarray(cam["K"], np.float64), rotation=np.asarray(cam["R"], np.float64),
+        translation=np.asarray(cam["t"], np.float64),
+        focal_length_m=phys.get("focal_length_m"), pixel_pitch_m=tuple(pitch) if pitch else None,
+        f_number=phys.get("f_number"), aperture_diameter_m=phys.get("aperture_diameter_m"),
+        focus_distance_m=phys.get("focus_distance_m"), sensor_distance_m=phys.get("sensor_distance_m"),
+        aperture_blades=int(phys.get("aperture_blades") or 0),
+        aperture_rotation_rad=float(phys.get("aperture_rotation_rad") or 0.0),
+        reference_depth_m=phys.get("reference_depth_m"), affine_scale=tuple(scale) if scale else None,
+    )

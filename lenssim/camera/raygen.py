@@ -1,0 +1,174 @@
+"""The Mitsuba sensor that generates lenssim's camera rays (all four models).
+
+Mitsuba's own ``perspective`` cannot do fx ≠ fy or skew and its ``thinlens`` has no
+principal-point offset, so lenssim's sensor is written in Python (``mi.Sensor``
+subclass); in the JIT variants it is traced into the rendering kernel (DESIGN.md).
+
+Pixel convention: Mitsuba hands ``sample_ray`` a position sample in [0, 1)² over the film;
+film pixel i covers [i, i + 1), so the OpenCV pixel coordinate is
+``u = x·W − 0.5, v = y·H − 0.5`` (the centre of pixel (0, 0) at (0, 0)).
+
+Rays are built in OpenCV's camera frame and moved to the world by ``world_from_camera``:
+
+- pinhole: origin 0, direction K⁻¹·(u, v, 1).
+- thin lens: the chief ray through the lens centre meets the focus plane z = z_f at
+  z_f·K⁻¹·(u, v, 1); a ray leaves a point L of the aperture (disk or regular N-gon of
+  circumradius A/2 in the plane z = 0) towards that point. Every ray from one sensor
+  point converges on the focus plane, which is the thin-lens law with K built from z'.
+- orthographic / weak perspective: origin (X, Y, 0) with (u, v) = A·(X, Y) + (cx, cy),
+  direction +z.
+
+The sample weight is 1: the film records scene radiance (W·m⁻²·sr⁻¹); the camera
+equation (irradiance, exposure) is the sensor model's job, vignetting the lens passes'.
+
+All camera numbers are held as opaque Dr.Jit variables so a new pose or new intrinsics
+only update kernel inputs: no reload and no recompilation.
+"""
+
+from __future__ import annotations
+
+import math
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+
+PLUGIN_NAME = "lenssim_camera"
+
+_MODEL_CODES = {"pinhole": 0, "thinlens": 1, "orthographic": 2, "weak_perspective": 2}
+
+
+def _opaque_float(value: float):
+    v = mi.Float(float(value))
+    if dr.is_jit_v(v):
+        dr.make_opaque(v)
+    return v
+
+
+class LenssimSensor(mi.Sensor):
+    """Mitsuba sensor honouring a full OpenCV K, thin-lens apertures and affine models."""
+
+    def __init__(self, props):
+        mi.Sensor.__init__(self, props)
+        size = self.film().size()
+        self.width, self.height = int(size[0]), int(size[1])
+        self.model_code = 0
+        self.blades = 0
+        self.set_intrinsics(np.array([[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1]]))
+        self.set_pose(np.eye(3), np.zeros(3))
+        self.lens_radius = _opaque_float(0.0)
+        self.focus_distance = _opaque_float(1.0)
+        self.aperture_rotation = _opaque_float(0.0)
+
+    # -- configuration (host side) -------------------------------------------------------
+    def set_intrinsics(self, K, affine_scale=None) -> None:
+        """K (3×3, OpenCV pixels). For affine models ``affine_scale`` = (mx, my) px/m."""
+        K = np.asarray(K, np.float64)
+        fx, fy, skew, cx, cy = K[0, 0], K[1, 1], K[0, 1], K[0, 2], K[1, 2]
+        if affine_scale is not None:
+            mx, my = affine_scale
+            skew = skew * (mx / fx) if fx else 0.0
+            fx, fy = mx, my
+        # Pixel → camera: y = (v − cy)/fy ; x = (u − cx − s·y)/fx  (works for both kinds).
+        self.inv_fx = _opaque_float(1.0 / fx)
+        self.inv_fy = _opaque_float(1.0 / fy)
+        self.skew = _opaque_float(skew)
+        self.cx = _opaque_float(cx)
+        self.cy = _opaque_float(cy)
+
+    def set_pose(self, rotation, translation) -> None:
+        """Pose as OpenCV world → camera (R, t); stored as camera → world for ray generation."""
+        r = np.asarray(rotation, np.float64)
+        t = np.asarray(translation, np.float64)
+        world_rot = r.T
+        centre = -r.T @ t
+        self.world_rot = mi.Matrix3f(world_rot.astype(np.float32).tolist())
+        self.centre = mi.Point3f(*[float(c) for c in centre])
+        if dr.is_jit_v(mi.Float):
+            dr.make_opaque(self.world_rot, self.centre)
+
+    def set_camera(self, camera) -> None:
+        """Configure everything from a :class:`lenssim.camera.Camera`."""
+        if (camera.width, camera.height) != (self.width, self.height):
+            raise ValueError("camera resolution differs from the film's")
+        self.model_code = _MODEL_CODES[camera.model]
+        self.set_intrinsics(camera.K, camera.affine_scale if camera.is_affine else None)
+        self.set_pose(camera.rotation, camera.translation)
+        self.blades = int(camera.aperture_blades or 0) if camera.model == "thinlens" else 0
+        self.lens_radius = _opaque_float(camera.lens_radius_m)
+        self.focus_distance = _opaque_float(camera.focus_distance_m or 1.0)
+        self.aperture_rotation = _opaque_float(camera.aperture_rotation_rad)
+
+    # -- ray generation (traced) ---------------------------------------------------------
+    def _aperture_point(self, sample):
+        """A point of the aperture (camera frame, metres, z = 0) from a uniform [0,1)² sample."""
+        if self.blades >= 3:
+            n = self.blades
+            scaled = sample.x * n
+            index = dr.floor(scaled)
+            u_rest = scaled - index
+            bary = mi.warp.square_to_uniform_triangle(mi.Point2f(u_rest, sample.y))
+            a0 = self.aperture_rotation + index * (2.0 * math.pi / n)
+            a1 = a0 + 2.0 * math.pi / n
+            v0 = mi.Point2f(dr.cos(a0), dr.sin(a0))
+            v1 = mi.Point2f(dr.cos(a1), dr.sin(a1))
+            # barycentric (b0, b1) over (v0, v1) with the centre as third vertex
+            p = v0 * bary.x + v1 * bary.y
+        else:
+            p = mi.warp.square_to_uniform_disk_concentric(sample)
+        return p * self.lens_radius
+
+    def _camera_ray(self, position_sample, aperture_sample):
+        u = position_sample.x * self.width - 0.5
+        v = position_sample.y * self.height - 0.5
+        y = (v - self.cy) * self.inv_fy
+        x = (u - self.cx - self.skew * y) * self.inv_fx
+        if self.model_code == 2:
+            return mi.Point3f(x, y, 0.0), mi.Vector3f(0.0, 0.0, 1.0)
+        if self.model_code == 1:
+            focus = mi.Point3f(x * self.focus_distance, y * self.focus_distance, self.focus_distance)
+            lens = self._aperture_point(aperture_sample)
+            origin = mi.Point3f(lens.x, lens.y, 0.0)
+            return origin, dr.normalize(focus - origin)
+        return mi.Point3f(0.0, 0.0, 0.0), dr.normalize(mi.Vector3f(x, y, 1.0))
+
+    def sample_ray(self, time, wavelength_sample, position_sample, aperture_sample, active=True):
+        origin_cam, dir_cam = self._camera_ray(position_sample, aperture_sample)
+        origin = self.world_rot @ mi.Vector3f(origin_cam) + self.centre
+        direction = self.world_rot @ dir_cam
+        if mi.is_spectral:
+            wavelengths, weight = mi.sample_rgb_spectrum(mi.sample_shifted(wavelength_sample))
+        else:
+            wavelengths, weight = [], mi.Spectrum(1.0)
+        ray = mi.Ray3f(mi.Point3f(origin), direction, time, wavelengths)
+        return ray, weight
+
+    def sample_ray_differential(self, time, wavelength_sample, position_sample, aperture_sample,
+                                active=True):
+        ray, weight = self.sample_ray(time, wavelength_sample, position_sample, aperture_sample, active)
+        return mi.RayDifferential3f(ray), weight
+
+    def bbox(self):
+        return mi.ScalarBoundingBox3f()
+
+    def to_string(self):
+        return f"LenssimSensor[{self.width}x{self.height}, model={self.model_code}]"
+
+
+_REGISTERED_FOR: set[str] = set()
+
+
+def register() -> None:
+    """Register the plugin for the active variant (idempotent)."""
+    variant = mi.variant()
+    if variant not in _REGISTERED_FOR:
+        mi.register_sensor(PLUGIN_NAME, lambda props: LenssimSensor(props))
+        _REGISTERED_FOR.add(variant)
+
+
+def make_sensor(camera, film: dict, sampler: dict) -> LenssimSensor:
+    """Instantiate and configure the sensor for ``camera``."""
+    register()
+    sensor = mi.load_dict({"type": PLUGIN_NAME, "film": film, "sampler": sampler})
+    sensor.set_camera(camera)
+    return sensor

@@ -1,0 +1,54 @@
+"""Thin-lens optics (Gaussian lens formula), pure functions in SI units.
+
+References: the thin-lens equation 1/f = 1/z + 1/z' (seeds: image-formation lecture;
+Hecht, *Optics*, 5th ed., §5.2.3); circle of confusion from similar triangles
+(e.g. Ray, *Applied Photographic Optics*, 3rd ed., ch. 15).
+Distances are positive metres measured from the lens along the optical axis.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def sensor_distance(focal_length_m, focus_distance_m):
+    """Image distance z' = f·z_f / (z_f − f) at which an object at z_f is in focus.
+
+    focal_length_m: f > 0. focus_distance_m: z_f > f (z_f = inf gives z' = f).
+    """
+    f = np.asarray(focal_length_m, dtype=np.float64)
+    z = np.asarray(focus_distance_m, dtype=np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = np.where(np.isinf(z), f, f * z / (z - f))
+    return out if out.shape else float(out)
+
+
+def focus_distance_for_sensor(focal_length_m, sensor_distance_m):
+    """Object distance z_f = f·z' / (z' − f) in focus for a sensor at z' > f."""
+    f, s = float(focal_length_m), float(sensor_distance_m)
+    return f * s / (s - f)
+
+
+def aperture_diameter(focal_length_m, f_number):
+    """Entrance-pupil diameter A = f / N (metres)."""
+    return float(focal_length_m) / float(f_number)
+
+
+def circle_of_confusion(depth_m, focal_length_m, f_number, focus_distance_m):
+    """Blur-disk diameter on the sensor (metres) of a point at depth z.
+
+    c = A·f·|z − z_f| / (z·(z_f − f)), A = f/N. Valid for z > 0, z_f > f; depth may be an
+    array. Equivalently A·z'·|z − z_f| / (z·z_f).
+    """
+    z = np.asarray(depth_m, dtype=np.float64)
+    f = float(focal_length_m)
+    a = f / float(f_number)
+    zf = float(focus_distance_m)
+    out = a * f * np.abs(z - zf) / (z * (zf - f))
+    return out if out.shape else float(out)
+
+
+def magnification(focal_length_m, focus_distance_m):
+    """Lateral magnification |m| = z'/z_f = f/(z_f − f) of a thin lens focused at z_f."""
+    f, zf = float(focal_length_m), float(focus_distance_m)
+    return 0.0 if np.isinf(zf) else f / (zf - f)

@@ -1,0 +1,55 @@
+"""The ``lenssim`` command: ``main(argv) -> int``, a thin layer over the Python API.
+
+Each sub-command lives in ``lenssim/commands/<name>.py`` and exposes
+``add_parser(subparsers)``, which registers its parser and sets ``func(args) -> int``.
+Bad input raises :class:`lenssim.errors.UserError`; it is printed as one line and the
+exit status is 2, with no traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from lenssim import __version__
+from lenssim.errors import UserError
+
+#: Sub-command modules, in the order ``lenssim --help`` lists them.
+COMMAND_MODULES = [
+    "lenssim.commands.render",
+    "lenssim.commands.doctor",
+]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="lenssim",
+        description="Physically based pinhole / thin-lens camera simulator (Mitsuba 3).",
+    )
+    parser.add_argument("--version", action="version", version=f"lenssim {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    for name in COMMAND_MODULES:
+        importlib.import_module(name).add_parser(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # argparse: --help (0) or a usage error (2)
+        return int(exc.code or 0)
+    try:
+        return int(args.func(args) or 0)
+    except UserError as err:
+        print(f"lenssim: error: {err}", file=sys.stderr)
+        return err.exit_code
+    except KeyboardInterrupt:
+        print("lenssim: interrupted", file=sys.stderr)
+        return 130
+
+
+def entry() -> None:
+    sys.exit(main())

@@ -1,0 +1,43 @@
+"""``lenssim doctor``: which Mitsuba variant will run, and why."""
+
+from __future__ import annotations
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("doctor", help="say which Mitsuba variant will run and why",
+                       description="Report the libLLVM found (and those rejected), whether a CUDA GPU works, "
+                                   "and the Mitsuba variant lenssim will use. Exit status 1 if none can run.")
+    p.add_argument("--variant", default="auto", help="check a specific variant instead of 'auto'")
+    p.add_argument("--spectral", action="store_true", help="check the spectral variants")
+    p.add_argument("--render-check", action="store_true",
+                   help="also render a tiny test image with the chosen variant")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    import platform
+
+    from lenssim import __version__, engine
+
+    report = engine.probe(args.variant, spectral=args.spectral)
+    import drjit as dr
+    import mitsuba as mi
+
+    print(f"lenssim {__version__}, Mitsuba {mi.MI_VERSION}, Dr.Jit {dr.__version__}, "
+          f"Python {platform.python_version()} on {platform.system()} {platform.machine()}")
+    for line in report.lines():
+        print(line)
+    if report.variant is None:
+        return 1
+    if args.render_check:
+        import time
+
+        import numpy as np
+
+        mi.set_variant(report.variant)
+        t0 = time.perf_counter()
+        img = mi.render(mi.load_dict(mi.cornell_box()), spp=4)
+        ok = bool(np.isfinite(np.array(img)).all())
+        print(f"render check: {'ok' if ok else 'FAILED'} ({time.perf_counter() - t0:.2f} s)")
+        return 0 if ok else 1
+    return 0

@@ -1,0 +1,53 @@
+"""``lenssim render SCENE.toml``: render one image with its ground truth."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from lenssim.errors import UserError
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("render", help="render one scene file",
+                       description="Render SCENE (a TOML scene file) and write <name>.exr (linear float32, "
+                                   "camera matrices in the header), <name>.png (sRGB preview) and <name>.json "
+                                   "(ground truth) into renders/<name>/ or -o DIR.")
+    p.add_argument("scene", help="scene file (TOML)")
+    p.add_argument("-o", "--output", metavar="DIR", help="output folder (default: renders/<name>)")
+    p.add_argument("--spp", type=int, help="samples per pixel (overrides render.spp)")
+    p.add_argument("--seed", type=int, help="sampler seed (overrides render.seed)")
+    p.add_argument("--variant", help="Mitsuba variant, or 'auto' (overrides render.variant)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scene key, e.g. --set camera.f_number=2.8 (repeatable)")
+    p.add_argument("--depth", action="store_true", help="also write the depth map (EXR channel Z)")
+    p.add_argument("--quiet", action="store_true", help="print nothing on success")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from lenssim import scene as scene_mod
+    from lenssim.pipeline import render_to_files
+
+    overrides = list(args.overrides)
+    if args.spp is not None:
+        overrides.append(f"render.spp={args.spp}")
+    if args.seed is not None:
+        overrides.append(f"render.seed={args.seed}")
+    if args.variant is not None:
+        overrides.append(f"render.variant={args.variant}")
+    if args.depth:
+        overrides.append("render.depth_map=true")
+    scene = scene_mod.load(args.scene, overrides=overrides)
+    out_dir = Path(args.output) if args.output else Path("renders") / scene.name
+    if out_dir.exists() and not out_dir.is_dir():
+        raise UserError(f"{out_dir}: exists and is not a folder")
+    written = render_to_files(scene, out_dir)
+    if not args.quiet:
+        truth = written["truth"]
+        r = truth["render"]
+        print(f"rendered {scene.name}: {truth['camera']['image_size'][0]}×{truth['camera']['image_size'][1]}, "
+              f"{r['spp']} spp, {r['variant']}, {r['wall_time_s']:.2f} s")
+        for path in written["files"]:
+            print(f"  {path}")
+    return 0

@@ -1,0 +1,253 @@
+"""Engine selection: a compatible libLLVM for Dr.Jit, and the Mitsuba variant to run.
+
+Dr.Jit's LLVM backend aborts the whole process ("LLVM ERROR: Cannot select ... fminimum")
+with libLLVM 15 (Debian 12's default) and older. It works with LLVM >= 17. So before
+``drjit`` is imported anywhere, :func:`configure_llvm` looks for a compatible libLLVM and
+points ``DRJIT_LIBLLVM_PATH`` at it; when none is found it points the variable at a path
+that does not exist, so Dr.Jit disables its LLVM backend instead of loading an
+incompatible library and crashing later.
+
+:func:`select_variant` then prefers a CUDA variant when a GPU works, the LLVM variant
+next, and falls back to ``scalar_*`` with a one-line warning that says how to get the
+fast path.
+
+This module imports neither drjit nor mitsuba at import time.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import dataclasses
+import glob
+import os
+import re
+import sys
+from pathlib import Path
+
+MIN_LLVM_MAJOR = 17
+_DISABLED_LLVM = "/nonexistent/lenssim-no-compatible-libLLVM.so"
+
+#: Where libLLVM shared objects are looked for, in order (after $DRJIT_LIBLLVM_PATH).
+LLVM_SEARCH_GLOBS = (
+    "/usr/lib/x86_64-linux-gnu/libLLVM*.so*",
+    "/usr/lib/aarch64-linux-gnu/libLLVM*.so*",
+    "/usr/lib/llvm-*/lib/libLLVM*.so*",
+    "/usr/lib64/libLLVM*.so*",
+    "/usr/lib/libLLVM*.so*",
+    "/usr/local/lib/libLLVM*.so*",
+    "/opt/homebrew/opt/llvm/lib/libLLVM*.dylib",
+    "/usr/local/opt/llvm/lib/libLLVM*.dylib",
+)
+
+FAST_PATH_HINT = (
+    "install LLVM >= 17 (Debian/Ubuntu: `apt-get install libllvm19`) "
+    "or set DRJIT_LIBLLVM_PATH to a libLLVM >= 17"
+)
+
+
+@dataclasses.dataclass
+class LLVMChoice:
+    path: str | None
+    version: str | None
+    reason: str
+    rejected: list[tuple[str, str]] = dataclasses.field(default_factory=list)
+
+
+@dataclasses.dataclass
+class EngineReport:
+    variant: str | None
+    reason: str
+    llvm: LLVMChoice
+    cuda: bool
+    cuda_reason: str
+    llvm_backend: bool
+    available_variants: list[str]
+
+    def lines(self) -> list[str]:
+        out = []
+        if self.llvm.path:
+            out.append(f"libLLVM: {self.llvm.path} (version {self.llvm.version}): {self.llvm.reason}")
+        else:
+            out.append(f"libLLVM: none compatible ({self.llvm.reason})")
+        for path, why in self.llvm.rejected:
+            out.append(f"  rejected {path}: {why}")
+        out.append(f"LLVM backend: {'usable' if self.llvm_backend else 'not usable'}")
+        out.append(f"CUDA: {'usable' if self.cuda else 'not usable'} ({self.cuda_reason})")
+        out.append(f"variant: {self.variant or 'none'}: {self.reason}")
+        return out
+
+
+def _version_from_name(path: str) -> tuple[int, ...] | None:
+    name = os.path.basename(path)
+    m = re.search(r"libLLVM[-.]?(\d+)(?:\.(\d+))?(?:\.(\d+))?", name)
+    if m:
+        return tuple(int(g) for g in m.groups() if g is not None)
+    m = re.search(r"libLLVM\.so\.(\d+)(?:\.(\d+))?", name)
+    if m:
+        return tuple(int(g) for g in m.groups() if g is not None)
+    # /usr/lib/llvm-19/lib/libLLVM.so
+    m = re.search(r"llvm-(\d+)", path)
+    if m:
+        return (int(m.group(1)),)
+    return None
+
+
+def _version_by_loading(path: str) -> tuple[int, ...] | None:
+    """Ask the library itself (LLVM >= 16 exports ``LLVMGetVersion``)."""
+    try:
+        lib = ctypes.CDLL(path)
+        fn = lib.LLVMGetVersion
+    except (OSError, AttributeError):
+        return None
+    major, minor, patch = ctypes.c_uint(), ctypes.c_uint(), ctypes.c_uint()
+    fn.argtypes = [ctypes.POINTER(ctypes.c_uint)] * 3
+    fn(ctypes.byref(major), ctypes.byref(minor), ctypes.byref(patch))
+    return (major.value, minor.value, patch.value)
+
+
+def _wheel_candidates() -> list[str]:
+    """libLLVM shipped inside Python packages on sys.path (e.g. LLVM wheels)."""
+    found = []
+    for entry in sys.path:
+        if not entry or not os.path.isdir(entry):
+            continue
+        for pattern in ("*/lib/libLLVM*.so*", "*/libLLVM*.so*", "*/_lib/libLLVM*.so*"):
+            found.extend(glob.glob(os.path.join(entry, pattern)))
+    return found
+
+
+def find_llvm(env: dict[str, str] | None = None) -> LLVMChoice:
+    """Find a libLLVM >= :data:`MIN_LLVM_MAJOR`, newest first.
+
+    ``$DRJIT_LIBLLVM_PATH`` is honoured when it names a compatible library; when it names
+    an incompatible one it is rejected (with the reason) and the search goes on.
+    """
+    env = os.environ if env is None else env
+    rejected: list[tuple[str, str]] = []
+    user = env.get("DRJIT_LIBLLVM_PATH")
+    if user and user != _DISABLED_LLVM:
+        if not os.path.exists(user):
+            rejected.append((user, "DRJIT_LIBLLVM_PATH does not exist"))
+        else:
+            ver = _version_from_name(user) or _version_by_loading(user)
+            if ver is None or ver[0] >= MIN_LLVM_MAJOR:
+                return LLVMChoice(user, ".".join(map(str, ver)) if ver else "unknown",
+                                  "from DRJIT_LIBLLVM_PATH", rejected)
+            rejected.append((user, f"version {ver[0]} < {MIN_LLVM_MAJOR} crashes Dr.Jit"))
+    candidates: list[tuple[tuple[int, ...], str]] = []
+    seen = set()
+    paths = [p for g in LLVM_SEARCH_GLOBS for p in sorted(glob.glob(g))] + _wheel_candidates()
+    for path in paths:
+        real = os.path.realpath(path)
+        if real in seen or not os.path.isfile(real):
+            continue
+        seen.add(real)
+        ver = _version_from_name(path) or _version_from_name(real)
+        if ver is None:
+            continue
+        if ver[0] < MIN_LLVM_MAJOR:
+            rejected.append((path, f"version {ver[0]} < {MIN_LLVM_MAJOR} crashes Dr.Jit (fminimum)"))
+            continue
+        candidates.append((ver, path))
+    if not candidates:
+        return LLVMChoice(None, None, f"no libLLVM >= {MIN_LLVM_MAJOR} found; {FAST_PATH_HINT}", rejected)
+    ver, path = max(candidates)
+    return LLVMChoice(path, ".".join(map(str, ver)), "newest compatible library found", rejected)
+
+
+_CONFIGURED: LLVMChoice | None = None
+
+
+def configure_llvm() -> LLVMChoice:
+    """Set ``DRJIT_LIBLLVM_PATH`` before drjit is imported. Idempotent."""
+    global _CONFIGURED
+    if _CONFIGURED is not None:
+        return _CONFIGURED
+    choice = find_llvm()
+    if "drjit" in sys.modules and choice.path != os.environ.get("DRJIT_LIBLLVM_PATH"):
+        # Too late to change what Dr.Jit loaded; report what we found anyway.
+        choice.reason += " (drjit was imported before lenssim configured it)"
+    else:
+        os.environ["DRJIT_LIBLLVM_PATH"] = choice.path or _DISABLED_LLVM
+    _CONFIGURED = choice
+    return choice
+
+
+def _cuda_usable() -> tuple[bool, str]:
+    import drjit as dr
+
+    try:
+        ok = dr.has_backend(dr.JitBackend.CUDA)
+    except Exception as exc:  # pragma: no cover - depends on the machine
+        return False, f"CUDA backend failed to initialise: {exc}"
+    if not ok:
+        return False, "no NVIDIA GPU / CUDA driver found"
+    return True, "NVIDIA GPU and CUDA driver found"
+
+
+def probe(requested: str = "auto", spectral: bool = False) -> EngineReport:
+    """Work out which Mitsuba variant will run, and why. Imports drjit/mitsuba."""
+    llvm = configure_llvm()
+    import drjit as dr
+    import mitsuba as mi
+
+    available = list(mi.variants())
+    cuda, cuda_reason = _cuda_usable()
+    llvm_ok = bool(llvm.path) and dr.has_backend(dr.JitBackend.LLVM)
+    colour = "spectral" if spectral else "rgb"
+
+    if requested and requested != "auto":
+        if requested not in available:
+            return EngineReport(None, f"variant {requested!r} is not compiled into this Mitsuba "
+                                f"(available: {', '.join(available)})", llvm, cuda, cuda_reason,
+                                llvm_ok, available)
+        if requested.startswith("cuda") and not cuda:
+            return EngineReport(None, f"variant {requested!r} needs CUDA: {cuda_reason}", llvm, cuda,
+                                cuda_reason, llvm_ok, available)
+        if requested.startswith("llvm") and not llvm_ok:
+            return EngineReport(None, f"variant {requested!r} needs the LLVM backend: {llvm.reason}",
+                                llvm, cuda, cuda_reason, llvm_ok, available)
+        return EngineReport(requested, "requested", llvm, cuda, cuda_reason, llvm_ok, available)
+
+    for name, ok, why in (
+        (f"cuda_ad_{colour}", cuda, "GPU found: CUDA variant"),
+        (f"llvm_ad_{colour}", llvm_ok, f"no usable GPU; LLVM {llvm.version} JIT on the CPU"),
+    ):
+        if ok and name in available:
+            return EngineReport(name, why, llvm, cuda, cuda_reason, llvm_ok, available)
+    name = f"scalar_{colour}"
+    if name in available:
+        return EngineReport(name, f"slow fallback (no GPU, no compatible LLVM): {FAST_PATH_HINT}",
+                            llvm, cuda, cuda_reason, llvm_ok, available)
+    return EngineReport(None, "no usable Mitsuba variant", llvm, cuda, cuda_reason, llvm_ok, available)
+
+
+class EngineError(RuntimeError):
+    """No Mitsuba variant can run as requested."""
+
+
+_WARNED = False
+
+
+def set_variant(requested: str = "auto", spectral: bool = False) -> str:
+    """Select and activate a Mitsuba variant; returns its name.
+
+    Warns once (one line on stderr) when falling back to a scalar variant.
+    """
+    global _WARNED
+    report = probe(requested, spectral)
+    if report.variant is None:
+        raise EngineError(report.reason)
+    import mitsuba as mi
+
+    if mi.variant() != report.variant:
+        mi.set_variant(report.variant)
+    if report.variant.startswith("scalar") and requested in ("auto", None) and not _WARNED:
+        print(f"lenssim: warning: running the slow {report.variant} variant; {FAST_PATH_HINT}",
+              file=sys.stderr)
+        _WARNED = True
+    return report.variant
+
+
+def kernel_cache_dir() -> Path:
+    return Path(os.environ.get("HOME", "~")).expanduser() / ".drjit"

@@ -1,0 +1,120 @@
+"""Output files: linear float EXR (OpenEXR), sRGB PNG preview, JSON ground truth.
+
+Every writer goes through :func:`lenssim.atomic.atomic_path`: the file appears complete
+or not at all. Writers are deterministic (same pixels → same bytes), so the same seed
+gives byte-identical images.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+
+from lenssim.atomic import atomic_path, write_text
+
+
+def srgb_encode(linear: np.ndarray) -> np.ndarray:
+    """IEC 61966-2-1 sRGB transfer function; input linear in [0, 1], output in [0, 1]."""
+    x = np.clip(linear, 0.0, 1.0)
+    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1.0 / 2.4) - 0.055)
+
+
+def preview_8bit(image: np.ndarray, exposure: float = 1.0) -> np.ndarray:
+    """(H, W, C) linear radiance → (H, W, 3 or 1) uint8 sRGB, values above 1 clipped."""
+    img = np.asarray(image, dtype=np.float32) * exposure
+    if img.ndim == 2:
+        img = img[..., None]
+    if img.shape[2] > 3:
+        img = img[..., :3]
+    img = np.nan_to_num(img, nan=0.0, posinf=1.0, neginf=0.0)
+    return np.round(srgb_encode(img) * 255.0).astype(np.uint8)
+
+
+def write_png(path, image_u8: np.ndarray) -> None:
+    """Write an 8-bit (H, W), (H, W, 1) or (H, W, 3) image as PNG (deterministic)."""
+    from PIL import Image
+
+    arr = np.asarray(image_u8)
+    if arr.ndim == 3 and arr.shape[2] == 1:
+        arr = arr[..., 0]
+    with atomic_path(path) as tmp:
+        Image.fromarray(arr).save(tmp, format="PNG", optimize=False, compress_level=6)
+
+
+def _header_value(value):
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.shape in ((3, 3), (4, 4)):
+        return arr.astype(np.float32)
+    if arr.shape in ((2,), (3,)):
+        return arr.astype(np.float32)
+    return json.dumps(np.asarray(value).tolist())
+
+
+def write_exr(path, channels: dict[str, np.ndarray], attributes: dict | None = None,
+              compression: str = "zip") -> None:
+    """Write float32 channels to an OpenEXR file.
+
+    ``channels`` maps a name to (H, W) or (H, W, 3) arrays; the name ``"RGB"`` with a
+    3-channel array writes R, G, B. ``attributes`` are extra header entries: 3×3/4×4
+    matrices become m33f/m44f, 2/3-vectors v2f/v3f, strings stay strings, anything else is
+    stored as a JSON string.
+    """
+    import OpenEXR
+
+    comp = {"zip": OpenEXR.ZIP_COMPRESSION, "none": OpenEXR.NO_COMPRESSION,
+            "piz": OpenEXR.PIZ_COMPRESSION, "zips": OpenEXR.ZIPS_COMPRESSION}[compression]
+    header = {"compression": comp, "type": OpenEXR.scanlineimage}
+    for key, value in (attributes or {}).items():
+        header[key] = value if isinstance(value, str) else _header_value(value)
+    data = {name: np.ascontiguousarray(arr, dtype=np.float32) for name, arr in channels.items()}
+    with atomic_path(path) as tmp:
+        OpenEXR.File(header, data).write(str(tmp))
+
+
+def read_exr(path) -> tuple[dict[str, np.ndarray], dict]:
+    """Read an EXR; returns (channels, header). RGB channels come back as one "RGB" array."""
+    import OpenEXR
+
+    with OpenEXR.File(str(path)) as f:
+        header = dict(f.header())
+        channels = {name: np.array(ch.pixels) for name, ch in f.channels().items()}
+    return channels, header
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, (np.floating,)):
+        obj = float(obj)
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None if math.isnan(obj) else ("inf" if obj > 0 else "-inf")
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+_NUMBER_LIST = re.compile(r"\[\s*([-+0-9.eE, \n\"infa]+?)\s*\]")
+
+
+def dumps(data: dict) -> str:
+    """JSON with indentation, but lists of numbers (matrix rows, vectors) on one line."""
+    text = json.dumps(_jsonable(data), indent=2, ensure_ascii=False)
+    return _NUMBER_LIST.sub(lambda m: "[" + ", ".join(p.strip() for p in m.group(1).split(",")) + "]", text)
+
+
+def write_json(path, data: dict) -> None:
+    write_text(path, dumps(data) + "\n")
+
+
+def read_json(path) -> dict:
+    return json.loads(Path(path).read_text(encoding="utf-8"))

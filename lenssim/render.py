@@ -1,0 +1,236 @@
+"""Render a validated scene with lenssim's camera; one loaded Mitsuba scene, many frames.
+
+:class:`Renderer` loads the Mitsuba scene once and keeps one sensor per film size, so
+rendering the same scene with a moved camera (or new intrinsics, aperture, focus) only
+updates kernel inputs: no reload, no recompilation. :func:`render` is the one-shot form.
+
+Samples: ``render.spp`` samples per pixel with the ``stratified`` sampler and a ``box``
+reconstruction filter (physical pixel integration, uncorrelated pixel noise; DESIGN.md).
+When W·H·spp would exceed the 2³²-lane limit of one kernel launch, the samples are split
+into seeded passes (pass i uses seed ``seed + i·2³⁰ mod 2³¹``) and averaged.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import time
+
+import numpy as np
+
+from lenssim import __version__, engine
+from lenssim.errors import ConfigError
+
+MAX_LANES_PER_PASS = 2**31
+CHANNEL_NAMES = {3: ["R", "G", "B"], 1: ["Y"]}
+
+
+@dataclasses.dataclass
+class RenderResult:
+    """One rendered frame.
+
+    image: (H, W, C) float32 linear radiance (W·m⁻²·sr⁻¹ per channel band).
+    depth: (H, W) float32 camera-space z (metres, +z forward) of the surface seen through
+        each pixel centre (chief ray), ``inf`` where nothing is hit; None unless asked.
+    truth: the ground-truth dict written as ``<name>.json``.
+    """
+
+    image: np.ndarray
+    truth: dict
+    depth: np.ndarray | None = None
+    extra: dict = dataclasses.field(default_factory=dict)
+
+
+def available_memory_bytes() -> int | None:
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        return None
+    return None
+
+
+def check_memory(width: int, height: int, channels: int, source: str = "<scene>") -> None:
+    """Refuse a frame whose film buffers would not fit in the memory available.
+
+    Estimate: film accumulation (C + 2 floats per pixel: channels, alpha, weight), the
+    developed image and its numpy copy, ~4 float32 copies of (C + 2) per pixel in all.
+    Samples do not add memory (one kernel runs them all; DESIGN.md).
+    """
+    need = width * height * (channels + 2) * 4 * 4
+    avail = available_memory_bytes()
+    if avail is not None and need > 0.8 * avail:
+        raise ConfigError(source, "camera.resolution",
+                          f"{width}×{height} needs about {need / 2**30:.1f} GiB of film memory but only "
+                          f"{avail / 2**30:.1f} GiB is available")
+
+
+def sampler_kind(kind: str, spp: int) -> str:
+    """Resolve ``auto``: ``stratified`` (about half the corner error of ``independent`` on
+    checkerboards, DESIGN.md) needs a square sample count; other counts use ``independent``."""
+    if kind != "auto":
+        return kind
+    root = int(round(spp ** 0.5))
+    return "stratified" if root * root == spp else "independent"
+
+
+def sampler_dict(kind: str, spp: int) -> dict:
+    return {"type": sampler_kind(kind, spp), "sample_count": int(spp)}
+
+
+def film_dict(width: int, height: int) -> dict:
+    return {"type": "hdrfilm", "width": int(width), "height": int(height), "rfilter": {"type": "box"},
+            "pixel_format": "rgb", "component_format": "float32", "sample_border": False}
+
+
+def spp_passes(width: int, height: int, spp: int) -> list[int]:
+    """Split ``spp`` so that each pass launches at most :data:`MAX_LANES_PER_PASS` lanes."""
+    per_pass = max(1, MAX_LANES_PER_PASS // max(1, width * height))
+    out = []
+    left = spp
+    while left > 0:
+        n = min(per_pass, left)
+        out.append(n)
+        left -= n
+    return out
+
+
+class Renderer:
+    """A loaded scene ready to render many frames.
+
+    Args:
+        scene: a validated :class:`lenssim.scene.Scene`.
+        variant: Mitsuba variant or "auto" (default: the scene's ``render.variant``).
+    """
+
+    def __init__(self, scene, variant: str | None = None):
+        self.scene = scene
+        requested = variant or scene.render.variant
+        try:
+            self.variant = engine.set_variant(requested, spectral=scene.render.spectral)
+        except engine.EngineError as exc:
+            raise ConfigError(scene.source, "render.variant", str(exc)) from None
+        import mitsuba as mi
+
+        from lenssim import mitsuba_scene
+
+        self._mi = mi
+        t0 = time.perf_counter()
+        self.mi_scene = mi.load_dict(mitsuba_scene.scene_dict(scene))
+        self.integrator = mi.load_dict(mitsuba_scene.integrator_dict(scene.render))
+        self.load_time_s = time.perf_counter() - t0
+        self._sensors: dict = {}
+        self.frames_rendered = 0
+
+    def _sensor(self, camera, spp: int):
+        from lenssim.camera import raygen
+
+        key = (camera.width, camera.height, sampler_kind(self.scene.render.sampler, spp))
+        sensor = self._sensors.get(key)
+        if sensor is None:
+            check_memory(camera.width, camera.height, 3, self.scene.source)
+            sensor = raygen.make_sensor(camera, film_dict(camera.width, camera.height),
+                                        sampler_dict(self.scene.render.sampler, spp))
+            self._sensors[key] = sensor
+        else:
+            sensor.set_camera(camera)
+        return sensor
+
+    def render_radiance(self, camera, spp: int, seed: int) -> np.ndarray:
+        """The ideal (lens-pass-free) radiance image for ``camera``: (H, W, C) float32."""
+        mi = self._mi
+        sensor = self._sensor(camera, spp)
+        passes = spp_passes(camera.width, camera.height, spp)
+        acc = None
+        for i, n in enumerate(passes):
+            pass_seed = (seed + i * 2**30) % 2**31
+            img = mi.render(self.mi_scene, sensor=sensor, integrator=self.integrator, spp=int(n),
+                            seed=int(pass_seed))
+            arr = np.array(img, dtype=np.float32)
+            self.last_sample_count = int(sensor.sampler().sample_count())
+            acc = arr * n if acc is None else acc + arr * n
+        image = acc / float(spp) if len(passes) > 1 else acc / float(passes[0])
+        return image.astype(np.float32, copy=False)
+
+    def depth_map(self, camera) -> np.ndarray:
+        """Camera-space z (metres) of the first surface along each pixel centre's chief ray."""
+        import drjit as dr
+
+        mi = self._mi
+        w, h = camera.width, camera.height
+        v, u = np.mgrid[0:h, 0:w].astype(np.float64)
+        K = camera.K
+        if camera.is_affine:
+            A = camera.affine_matrix
+            y = (v - A[1, 3]) / A[1, 1]
+            x = (u - A[0, 3] - A[0, 1] * y) / A[0, 0]
+            o_cam = np.stack([x, y, np.zeros_like(x)], -1).reshape(-1, 3)
+            d_cam = np.broadcast_to([0.0, 0.0, 1.0], o_cam.shape)
+        else:
+            y = (v - K[1, 2]) / K[1, 1]
+            x = (u - K[0, 2] - K[0, 1] * y) / K[0, 0]
+            d_cam = np.stack([x, y, np.ones_like(x)], -1).reshape(-1, 3)
+            d_cam = d_cam / np.linalg.norm(d_cam, axis=1, keepdims=True)
+            o_cam = np.zeros_like(d_cam)
+        rt = camera.rotation.T
+        o_w = o_cam @ rt.T + camera.centre
+        d_w = d_cam @ rt.T
+        ray = mi.Ray3f(mi.Point3f(*[mi.Float(c.astype(np.float32)) for c in o_w.T]),
+                       mi.Vector3f(*[mi.Float(c.astype(np.float32)) for c in d_w.T]))
+        si = self.mi_scene.ray_intersect(ray)
+        t = np.array(dr.select(si.is_valid(), si.t, dr.inf), dtype=np.float64)
+        z = t * d_cam[:, 2]
+        return z.reshape(h, w).astype(np.float32)
+
+    def render(self, camera=None, spp: int | None = None, seed: int | None = None,
+               depth: bool | None = None) -> RenderResult:
+        """Render one frame; ``camera`` defaults to the scene's."""
+        import mitsuba as mi
+
+        scene = self.scene
+        camera = camera or scene.camera
+        spp = int(spp if spp is not None else scene.render.spp)
+        seed = int(seed if seed is not None else scene.render.seed)
+        if spp < 1:
+            raise ConfigError("--spp", "render.spp", f"must be >= 1 (got {spp})")
+        if not 0 <= seed < 2**31:
+            raise ConfigError("--seed", "render.seed", f"must be in 0 .. 2^31-1 (got {seed})")
+        t0 = time.perf_counter()
+        image = self.render_radiance(camera, spp, seed)
+        depth_arr = None
+        if depth if depth is not None else scene.render.depth_map:
+            depth_arr = self.depth_map(camera)
+        wall = time.perf_counter() - t0
+        self.frames_rendered += 1
+        truth = {
+            "lenssim_version": __version__,
+            "conventions": ("OpenCV: X_cam = R·X_world + t; camera x right, y down, z forward; "
+                            "pixel (0,0) centre at (0,0); metres, radians, pixels; P = K[R|t] "
+                            "(affine models: 3×4 with last row 0 0 0 1)"),
+            "scene": {"name": scene.name, "file": str(scene.source)},
+            "camera": camera.truth(),
+            "render": {"variant": self.variant, "spp": spp, "seed": seed, "sampler": sampler_kind(scene.render.sampler, spp),
+                       "samples_per_pixel_taken": self.last_sample_count,
+                       "reconstruction_filter": "box", "integrator": scene.render.integrator,
+                       "max_depth": scene.render.max_depth, "mitsuba_version": mi.MI_VERSION,
+                       "drjit_version": __import__("drjit").__version__, "lenssim_version": __version__,
+                       "wall_time_s": wall},
+            "channels": CHANNEL_NAMES.get(image.shape[2], [f"C{i}" for i in range(image.shape[2])]),
+            "radiance_unit": "W·m⁻²·sr⁻¹ (per channel band)",
+        }
+        if depth_arr is not None:
+            truth["depth"] = {"channel": "Z", "unit": "m", "definition": "camera-space z of the surface "
+                              "hit by the chief ray through the pixel centre; inf: no surface"}
+        return RenderResult(image=image, truth=truth, depth=depth_arr)
+
+
+def render(scene, spp: int | None = None, seed: int | None = None, variant: str | None = None,
+           camera=None, depth: bool | None = None) -> RenderResult:
+    """Render ``scene`` once (loads the Mitsuba scene; use :class:`Renderer` for many frames)."""
+    return Renderer(scene, variant=variant).render(camera=camera, spp=spp, seed=seed, depth=depth)
+
+
+def default_threads() -> None:
+    os.environ.setdefault("DRJIT_NUM_THREADS", str(os.cpu_count() or 2))

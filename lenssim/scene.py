@@ -1,0 +1,558 @@
+"""Scene files (TOML): schema, validation, path resolution, ``--set`` overrides, units.
+
+This is the boundary where file units (mm, µm, degrees) become SI (metres, radians) and
+where every value is checked. Everything downstream receives a validated :class:`Scene`.
+The file format is documented in the README ("Scene files"); the schema below is the
+reference: each :class:`~lenssim.schema.Field` gives kind, default, unit and range.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+import os
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from lenssim.camera import frames, thinlens
+from lenssim.camera.intrinsics import centred_principal_point, intrinsics_matrix
+from lenssim.camera.model import MODELS, Camera
+from lenssim.errors import ConfigError
+from lenssim.schema import REQUIRED, Field, check_table, check_value, parse_override, suggest, unknown_key_error
+
+F = Field
+POS = dict(min=0.0, min_exclusive=True)
+
+TOP_FIELDS = {
+    "name": F("str", None, "scene name (default: the file's stem); names the outputs"),
+    "description": F("str", "", "free text"),
+    "base": F("str", None, "Mitsuba XML scene whose shapes/emitters are used; its camera is replaced"),
+    "render": F("table", {}),
+    "camera": F("table", REQUIRED),
+    "objects": F("any", []),
+    "lights": F("any", []),
+    "lens": F("table", None),
+    "sensor": F("table", None),
+}
+
+RENDER_FIELDS = {
+    "spp": F("int", 16, "samples per pixel", min=1, max=1 << 20),
+    "seed": F("int", 0, "sampler seed", min=0, max=2**31 - 1),
+    "variant": F("str", "auto", "Mitsuba variant or 'auto'"),
+    "integrator": F("str", "path", choices=("path", "direct", "volpath")),
+    "max_depth": F("int", 8, "path length limit (-1: unlimited)", min=-1),
+    "sampler": F("str", "auto", "auto: stratified when spp is a perfect square, else independent",
+                 choices=("auto", "stratified", "independent", "multijitter", "ldsampler")),
+    "depth_map": F("bool", False, "also write a depth channel (metres along +z)"),
+    "spectral": F("bool", False, "use a spectral variant"),
+}
+
+CAMERA_FIELDS = {
+    "model": F("str", "pinhole", choices=MODELS),
+    "resolution": F("ivec2", REQUIRED, "[width, height]", "px", min=1, max=65536),
+    "focal_length_mm": F("float", None, "lens focal length f", "mm", **POS),
+    "sensor_width_mm": F("float", None, "sensor width (pixel pitch = width / W)", "mm", **POS),
+    "sensor_height_mm": F("float", None, "sensor height (default: square pixels)", "mm", **POS),
+    "pixel_pitch_um": F("float_or_vec2", None, "pixel pitch, or [x, y]", "µm", **POS),
+    "principal_point_px": F("vec2", None, "[cx, cy] (default: image centre)", "px"),
+    "fx_px": F("float", None, "K[0,0] directly", "px", **POS),
+    "fy_px": F("float", None, "K[1,1] directly (default fx)", "px", **POS),
+    "cx_px": F("float", None, "K[0,2] directly", "px"),
+    "cy_px": F("float", None, "K[1,2] directly", "px"),
+    "skew_px": F("float", 0.0, "K[0,1]", "px"),
+    "position": F("vec3", None, "camera centre (world)", "m"),
+    "look_at": F("vec3", None, "point the camera looks at (world)", "m"),
+    "up": F("vec3", [0.0, 1.0, 0.0], "world direction that is up in the image"),
+    "rotation": F("mat3", None, "R, world → camera (OpenCV)"),
+    "translation": F("vec3", None, "t, world → camera (OpenCV)", "m"),
+    "f_number": F("float", None, "N = f / A", **POS),
+    "aperture_diameter_mm": F("float", None, "A (instead of f_number)", "mm", **POS),
+    "focus_distance_m": F("float", None, "distance of the in-focus plane (camera z)", "m", **POS),
+    "aperture_blades": F("int", 0, "0: circular; N >= 3: regular N-gon", min=0, max=64),
+    "aperture_rotation_deg": F("float", 0.0, "rotation of the aperture polygon", "deg"),
+    "reference_depth_m": F("float", None, "Z0 of weak perspective", "m", **POS),
+    "magnification": F("float", None, "orthographic image size / object size", **POS),
+    "view_width_m": F("float", None, "orthographic: world width seen across the image", "m", **POS),
+}
+
+SHAPE_TYPES = ("sphere", "cube", "rectangle", "disk", "cylinder", "mesh")
+OBJECT_FIELDS = {
+    "type": F("str", REQUIRED, choices=SHAPE_TYPES),
+    "name": F("str", None),
+    "file": F("str", None, "mesh file (OBJ, PLY, STL, OFF, GLB/glTF), relative to the scene file"),
+    "center": F("vec3", None, "sphere centre", "m"),
+    "radius": F("float", None, "sphere / cylinder radius", "m", **POS),
+    "p0": F("vec3", None, "cylinder start", "m"),
+    "p1": F("vec3", None, "cylinder end", "m"),
+    "position": F("vec3", None, "translation", "m"),
+    "rotation_deg": F("vec3", None, "rotation about x, then y, then z", "deg"),
+    "scale": F("float_or_vec3", None, "scale (unit shapes: cube [-1,1]³, rectangle/disk of half-size 1)"),
+    "flip_normals": F("bool", False),
+    "face_normals": F("bool", False, "mesh: flat shading"),
+    "material": F("table", {"type": "diffuse"}),
+    "emitter": F("table", None, "make the shape an area light: {radiance = ...}"),
+}
+
+SPEC = dict(min=0.0)
+MATERIAL_FIELDS = {
+    "diffuse": {"reflectance": F("spectrum", 0.5, **SPEC)},
+    "plastic": {"diffuse_reflectance": F("spectrum", 0.5, **SPEC), "int_ior": F("float", 1.49, **POS),
+                "ext_ior": F("float", 1.000277, **POS), "nonlinear": F("bool", False)},
+    "roughplastic": {"diffuse_reflectance": F("spectrum", 0.5, **SPEC), "int_ior": F("float", 1.49, **POS),
+                     "ext_ior": F("float", 1.000277, **POS), "alpha": F("float", 0.1, **POS),
+                     "nonlinear": F("bool", False)},
+    "conductor": {"material": F("str", "Al"), "specular_reflectance": F("spectrum", 1.0, **SPEC)},
+    "roughconductor": {"material": F("str", "Al"), "alpha": F("float", 0.1, **POS),
+                       "specular_reflectance": F("spectrum", 1.0, **SPEC)},
+    "dielectric": {"int_ior": F("float", 1.5046, **POS), "ext_ior": F("float", 1.000277, **POS)},
+    "roughdielectric": {"int_ior": F("float", 1.5046, **POS), "ext_ior": F("float", 1.000277, **POS),
+                        "alpha": F("float", 0.1, **POS)},
+    "thindielectric": {"int_ior": F("float", 1.5046, **POS), "ext_ior": F("float", 1.000277, **POS)},
+}
+TEXTURE_FIELDS = {
+    "checkerboard": {"type": F("str", REQUIRED), "color0": F("spectrum", 0.0, **SPEC),
+                     "color1": F("spectrum", 1.0, **SPEC),
+                     "scale": F("vec2", [1.0, 1.0], "uv repeats: 2×2 squares per repeat", **POS)},
+    "bitmap": {"type": F("str", REQUIRED), "file": F("str", REQUIRED), "scale": F("vec2", [1.0, 1.0], **POS),
+               "filter_type": F("str", "bilinear", choices=("bilinear", "nearest")),
+               "raw": F("bool", False, "true: the file is linear data, not sRGB")},
+}
+EMITTER_FIELDS = {"radiance": F("spectrum", REQUIRED, "W·m⁻²·sr⁻¹", **SPEC)}
+
+LIGHT_FIELDS = {
+    "constant": {"radiance": F("spectrum", 1.0, "W·m⁻²·sr⁻¹", **SPEC)},
+    "envmap": {"file": F("str", REQUIRED), "scale": F("float", 1.0, min=0.0),
+               "rotation_deg": F("vec3", None, "deg")},
+    "point": {"position": F("vec3", REQUIRED, unit="m"), "intensity": F("spectrum", 1.0, "W·sr⁻¹", **SPEC)},
+    "spot": {"position": F("vec3", REQUIRED, unit="m"), "look_at": F("vec3", REQUIRED, unit="m"),
+             "up": F("vec3", [0.0, 1.0, 0.0]),
+             "intensity": F("spectrum", 1.0, "W·sr⁻¹", **SPEC),
+             "cutoff_angle_deg": F("float", 20.0, unit="deg", **POS, max=90.0),
+             "beam_width_deg": F("float", None, unit="deg", **POS, max=90.0)},
+    "directional": {"direction": F("vec3", REQUIRED), "irradiance": F("spectrum", 1.0, "W·m⁻²", **SPEC)},
+}
+
+MESH_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".exr", ".hdr", ".pfm", ".bmp", ".tga")
+
+
+@dataclasses.dataclass
+class RenderSettings:
+    spp: int
+    seed: int
+    variant: str
+    integrator: str
+    max_depth: int
+    sampler: str
+    depth_map: bool
+    spectral: bool
+
+
+@dataclasses.dataclass
+class Scene:
+    """A validated scene: SI units, absolute paths, ready to render."""
+
+    name: str
+    source: str
+    base_dir: Path
+    camera: Camera
+    render: RenderSettings
+    objects: list[dict]
+    lights: list[dict]
+    base: Path | None = None
+    lens: Any = None
+    sensor: Any = None
+    raw: dict = dataclasses.field(default_factory=dict, repr=False)
+
+    def with_overrides(self, overrides) -> "Scene":
+        """A new Scene with ``--set``-style overrides applied to this one's file content."""
+        raw = copy.deepcopy(self.raw)
+        apply_overrides(raw, overrides, self.source)
+        return from_dict(raw, source=self.source, base_dir=self.base_dir, name=self.name)
+
+
+# -- loading ---------------------------------------------------------------------------------
+def read_toml(path: str | os.PathLike) -> dict:
+    """Read a TOML file; errors become ``file:line:col: message`` ConfigErrors."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(str(path), None, "file not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(str(path), None, f"cannot read: {exc}") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        msg = str(exc)
+        line = getattr(exc, "lineno", None)
+        col = getattr(exc, "colno", None)
+        if line is None:
+            import re
+
+            m = re.search(r"\(at line (\d+), column (\d+)\)", msg)
+            if m:
+                line, col = int(m.group(1)), int(m.group(2))
+        msg = msg.split(" (at line")[0]
+        where = f"{path}:{line}:{col}" if line else str(path)
+        raise ConfigError(where, None, f"malformed TOML: {msg}") from None
+
+
+def load(path: str | os.PathLike, overrides=None) -> Scene:
+    """Load and validate a scene file; ``overrides`` are ``"key.path=value"`` strings."""
+    path = Path(path)
+    raw = read_toml(path)
+    apply_overrides(raw, overrides or [], str(path))
+    return from_dict(raw, source=str(path), base_dir=path.resolve().parent, name=raw.get("name") or path.stem)
+
+
+def from_dict(raw: dict, source: str = "<dict>", base_dir: str | os.PathLike = ".", name: str | None = None) -> Scene:
+    """Validate a scene given as a dict (the parsed TOML)."""
+    base_dir = Path(base_dir)
+    top = check_table(source, "", raw, TOP_FIELDS)
+    render = RenderSettings(**check_table(source, "render.", top["render"], RENDER_FIELDS))
+    camera = build_camera(source, check_table(source, "camera.", top["camera"], CAMERA_FIELDS))
+    objects = [check_object(source, i, o, base_dir) for i, o in enumerate(_list_of_tables(source, "objects", top["objects"]))]
+    lights = [check_light(source, i, o, base_dir) for i, o in enumerate(_list_of_tables(source, "lights", top["lights"]))]
+    base = None
+    if top["base"]:
+        base = resolve_file(source, "base", top["base"], base_dir, (".xml",))
+    if not objects and not lights and base is None:
+        raise ConfigError(source, "objects", "the scene is empty: add [[objects]], [[lights]] or a base XML")
+    lens = sensor = None
+    if top["lens"]:
+        from lenssim.lens.config import lens_from_dict
+
+        lens = lens_from_dict(top["lens"], source)
+    if top["sensor"]:
+        from lenssim.sensor.config import sensor_from_dict
+
+        sensor = sensor_from_dict(top["sensor"], source, base_dir)
+    return Scene(name=name or top["name"] or Path(source).stem, source=source, base_dir=base_dir,
+                 camera=camera, render=render, objects=objects, lights=lights, base=base,
+                 lens=lens, sensor=sensor, raw=copy.deepcopy(raw))
+
+
+def _list_of_tables(source, key, value) -> list[dict]:
+    if isinstance(value, dict):
+        value = [value]
+    if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
+        raise ConfigError(source, key, f"must be an array of tables ([[{key}]]), got {value!r}")
+    return value
+
+
+def resolve_file(source, key, value, base_dir: Path, suffixes=None) -> Path:
+    """Resolve ``value`` relative to the scene file's folder; check it exists and its type."""
+    path = Path(os.path.expanduser(value))
+    if not path.is_absolute():
+        path = base_dir / path
+    if suffixes and path.suffix.lower() not in suffixes:
+        raise ConfigError(source, key, f"unsupported file type {path.suffix!r} for {value!r}; "
+                                       f"allowed: {', '.join(suffixes)}")
+    if not path.is_file():
+        raise ConfigError(source, key, f"file not found: {path}")
+    if not os.access(path, os.R_OK):
+        raise ConfigError(source, key, f"file not readable: {path}")
+    return path
+
+
+# -- camera: the unit boundary ----------------------------------------------------------------
+def _pitch(source, c, width, height) -> tuple[float, float] | None:
+    given = [k for k in ("pixel_pitch_um", "sensor_width_mm") if c[k] is not None]
+    if len(given) > 1:
+        raise ConfigError(source, "camera.pixel_pitch_um", "give either pixel_pitch_um or sensor_width_mm, not both")
+    if c["pixel_pitch_um"] is not None:
+        p = c["pixel_pitch_um"]
+        px, py = (p, p) if not isinstance(p, list) else p
+        return px * 1e-6, py * 1e-6
+    if c["sensor_width_mm"] is not None:
+        px = c["sensor_width_mm"] * 1e-3 / width
+        py = c["sensor_height_mm"] * 1e-3 / height if c["sensor_height_mm"] else px
+        return px, py
+    if c["sensor_height_mm"] is not None:
+        raise ConfigError(source, "camera.sensor_height_mm", "needs sensor_width_mm too")
+    return None
+
+
+def _pose(source, c) -> tuple[np.ndarray, np.ndarray]:
+    by_look = c["position"] is not None or c["look_at"] is not None
+    by_rt = c["rotation"] is not None or c["translation"] is not None
+    if by_look and by_rt:
+        raise ConfigError(source, "camera.rotation", "give the pose either by position/look_at/up or by rotation/translation, not both")
+    if by_rt:
+        if c["rotation"] is None or c["translation"] is None:
+            raise ConfigError(source, "camera.rotation", "rotation and translation go together")
+        try:
+            r = frames.check_rotation(c["rotation"])
+        except ValueError as exc:
+            raise ConfigError(source, "camera.rotation", str(exc)) from None
+        return r, np.asarray(c["translation"], np.float64)
+    if c["position"] is None or c["look_at"] is None:
+        raise ConfigError(source, "camera.position", "the pose is required: position + look_at (+ up), or rotation + translation")
+    try:
+        r = frames.rotation_look_at(c["position"], c["look_at"], c["up"])
+    except ValueError as exc:
+        raise ConfigError(source, "camera.look_at", str(exc)) from None
+    return r, frames.translation_from_position(r, c["position"])
+
+
+def build_camera(source: str, c: dict) -> Camera:
+    """Turn a validated ``[camera]`` table into a :class:`Camera` (SI units)."""
+    model = c["model"]
+    width, height = c["resolution"]
+    pitch = _pitch(source, c, width, height)
+    f = c["focal_length_mm"] * 1e-3 if c["focal_length_mm"] is not None else None
+    rotation, translation = _pose(source, c)
+    direct_k = c["fx_px"] is not None or c["fy_px"] is not None
+    if c["fy_px"] is not None and c["fx_px"] is None:
+        raise ConfigError(source, "camera.fy_px", "needs fx_px too")
+    if c["principal_point_px"] is not None and (c["cx_px"] is not None or c["cy_px"] is not None):
+        raise ConfigError(source, "camera.cx_px", "give principal_point_px or cx_px/cy_px, not both")
+    cx, cy = centred_principal_point(width, height)
+    if c["principal_point_px"] is not None:
+        cx, cy = c["principal_point_px"]
+    cx = c["cx_px"] if c["cx_px"] is not None else cx
+    cy = c["cy_px"] if c["cy_px"] is not None else cy
+    if direct_k and pitch is not None:
+        raise ConfigError(source, "camera.fx_px", "K given directly: leave out pixel_pitch_um / sensor_width_mm "
+                                                  "(the pitch follows from the focal length and fx)")
+
+    def need(key, why):
+        if c[key] is None:
+            raise ConfigError(source, f"camera.{key}", f"is required {why}")
+        return c[key]
+
+    f_number = c["f_number"]
+    aperture = c["aperture_diameter_mm"] * 1e-3 if c["aperture_diameter_mm"] is not None else None
+    if f_number is not None and aperture is not None:
+        raise ConfigError(source, "camera.aperture_diameter_mm", "give f_number or aperture_diameter_mm, not both")
+    focus = c["focus_distance_m"]
+    sensor_distance = f
+    if model == "thinlens":
+        f = need("focal_length_mm", "for the thin lens") * 1e-3
+        focus = need("focus_distance_m", "for the thin lens")
+        if focus <= f:
+            raise ConfigError(source, "camera.focus_distance_m",
+                              f"must be greater than the focal length ({f:g} m): nothing closer can be focused (got {focus:g})")
+        if f_number is None and aperture is None:
+            raise ConfigError(source, "camera.f_number", "is required for the thin lens (or aperture_diameter_mm)")
+        aperture = aperture if aperture is not None else f / f_number
+        f_number = f / aperture
+        sensor_distance = thinlens.sensor_distance(f, focus)
+        blades = c["aperture_blades"]
+        if blades in (1, 2):
+            raise ConfigError(source, "camera.aperture_blades", "must be 0 (circular) or >= 3 (got %d)" % blades)
+    else:
+        if aperture is not None and f is not None:
+            f_number = f / aperture
+        for key in ("aperture_blades",):
+            if c[key]:
+                raise ConfigError(source, f"camera.{key}", f"only applies to the thin lens model (model is {model!r})")
+        if focus is not None and model != "thinlens":
+            raise ConfigError(source, "camera.focus_distance_m", f"only applies to the thin lens model (model is {model!r})")
+
+    affine_scale = None
+    reference_depth = None
+    if model == "orthographic":
+        if c["magnification"] is not None and c["view_width_m"] is not None:
+            raise ConfigError(source, "camera.view_width_m", "give magnification or view_width_m, not both")
+        if c["view_width_m"] is not None:
+            mx = width / c["view_width_m"]
+            ratio = pitch[0] / pitch[1] if pitch else 1.0
+            affine_scale = (mx, mx * ratio)
+        elif c["magnification"] is not None:
+            if pitch is None:
+                raise ConfigError(source, "camera.magnification", "needs pixel_pitch_um or sensor_width_mm")
+            affine_scale = (c["magnification"] / pitch[0], c["magnification"] / pitch[1])
+        else:
+            raise ConfigError(source, "camera.view_width_m", "is required for the orthographic model (or magnification)")
+        K = intrinsics_matrix(affine_scale[0], affine_scale[1], cx, cy, c["skew_px"])
+        return Camera(model, width, height, K, rotation, translation, focal_length_m=f, pixel_pitch_m=pitch,
+                      f_number=f_number, aperture_diameter_m=aperture, affine_scale=affine_scale)
+
+    # perspective-like K (pinhole, thin lens, weak perspective)
+    if direct_k:
+        fx = c["fx_px"]
+        fy = c["fy_px"] if c["fy_px"] is not None else fx
+        if sensor_distance is not None:
+            pitch = (sensor_distance / fx, sensor_distance / fy)
+    else:
+        if f is None:
+            raise ConfigError(source, "camera.focal_length_mm", "is required (or give K by fx_px, fy_px)")
+        if pitch is None:
+            raise ConfigError(source, "camera.sensor_width_mm", "is required with focal_length_mm (or pixel_pitch_um)")
+        fx, fy = sensor_distance / pitch[0], sensor_distance / pitch[1]
+    K = intrinsics_matrix(fx, fy, cx, cy, c["skew_px"])
+    if model == "weak_perspective":
+        reference_depth = need("reference_depth_m", "for weak perspective (Z0, the reference depth)")
+        affine_scale = (fx / reference_depth, fy / reference_depth)
+    elif c["reference_depth_m"] is not None:
+        raise ConfigError(source, "camera.reference_depth_m", f"only applies to weak_perspective (model is {model!r})")
+    return Camera(model, width, height, K, rotation, translation, focal_length_m=f, pixel_pitch_m=pitch,
+                  f_number=f_number, aperture_diameter_m=aperture if model == "thinlens" or aperture else aperture,
+                  focus_distance_m=focus if model == "thinlens" else None,
+                  sensor_distance_m=sensor_distance, aperture_blades=c["aperture_blades"],
+                  aperture_rotation_rad=math.radians(c["aperture_rotation_deg"]),
+                  reference_depth_m=reference_depth, affine_scale=affine_scale)
+
+
+# -- objects, materials, lights ---------------------------------------------------------------
+def check_spectrum(source, key, value, base_dir):
+    """A spectrum value: a number, [r, g, b], or a texture table (checkerboard, bitmap)."""
+    if not isinstance(value, dict):
+        return value
+    kind = value.get("type")
+    if kind not in TEXTURE_FIELDS:
+        raise ConfigError(source, f"{key}.type", f"must be one of {', '.join(map(repr, TEXTURE_FIELDS))} (got {kind!r})")
+    tex = check_table(source, f"{key}.", value, TEXTURE_FIELDS[kind])
+    for k in ("color0", "color1"):
+        if k in tex and isinstance(tex[k], dict):
+            raise ConfigError(source, f"{key}.{k}", "must be a number or [r, g, b]")
+    if kind == "bitmap":
+        tex["file"] = str(resolve_file(source, f"{key}.file", tex["file"], base_dir, IMAGE_SUFFIXES))
+    return tex
+
+
+def check_material(source, key, table, base_dir) -> dict:
+    table = dict(table)
+    kind = table.pop("type", "diffuse")
+    twosided = table.pop("twosided", None)
+    if kind not in MATERIAL_FIELDS:
+        raise ConfigError(source, f"{key}.type", f"must be one of {', '.join(map(repr, MATERIAL_FIELDS))}"
+                                                 f"{suggest(str(kind), MATERIAL_FIELDS)} (got {kind!r})")
+    if twosided is not None and not isinstance(twosided, bool):
+        raise ConfigError(source, f"{key}.twosided", "must be true or false")
+    out = check_table(source, f"{key}.", table, MATERIAL_FIELDS[kind])
+    for k, field in MATERIAL_FIELDS[kind].items():
+        if field.kind == "spectrum":
+            out[k] = check_spectrum(source, f"{key}.{k}", out[k], base_dir)
+    out["type"] = kind
+    out["twosided"] = bool(twosided) if twosided is not None else kind in ("diffuse", "plastic", "roughplastic",
+                                                                           "conductor", "roughconductor")
+    return out
+
+
+def check_object(source, index, table, base_dir) -> dict:
+    key = f"objects[{index}]"
+    o = check_table(source, f"{key}.", table, OBJECT_FIELDS)
+    kind = o["type"]
+    if kind == "mesh":
+        if not o["file"]:
+            raise ConfigError(source, f"{key}.file", "is required for a mesh")
+        o["file"] = str(resolve_file(source, f"{key}.file", o["file"], base_dir, MESH_SUFFIXES))
+    elif o["file"]:
+        raise ConfigError(source, f"{key}.file", f"only applies to meshes (type is {kind!r})")
+    if kind == "cylinder" and (o["p0"] is None) != (o["p1"] is None):
+        raise ConfigError(source, f"{key}.p1", "p0 and p1 go together")
+    if kind not in ("sphere", "cylinder") and (o["radius"] is not None or o["center"] is not None):
+        raise ConfigError(source, f"{key}.radius", f"radius/center only apply to spheres and cylinders (type is {kind!r})")
+    o["material"] = check_material(source, f"{key}.material", o["material"], base_dir)
+    if o["emitter"] is not None:
+        em = check_table(source, f"{key}.emitter.", o["emitter"], EMITTER_FIELDS)
+        if isinstance(em["radiance"], dict):
+            raise ConfigError(source, f"{key}.emitter.radiance", "must be a number or [r, g, b]")
+        o["emitter"] = em
+    return o
+
+
+def check_light(source, index, table, base_dir) -> dict:
+    key = f"lights[{index}]"
+    table = dict(table)
+    kind = table.pop("type", None)
+    if kind not in LIGHT_FIELDS:
+        raise ConfigError(source, f"{key}.type", f"must be one of {', '.join(map(repr, LIGHT_FIELDS))} (got {kind!r})")
+    out = check_table(source, f"{key}.", table, LIGHT_FIELDS[kind])
+    for k, field in LIGHT_FIELDS[kind].items():
+        if field.kind == "spectrum" and isinstance(out[k], dict):
+            raise ConfigError(source, f"{key}.{k}", "must be a number or [r, g, b]")
+    if kind == "envmap":
+        out["file"] = str(resolve_file(source, f"{key}.file", out["file"], base_dir, IMAGE_SUFFIXES))
+    if kind == "directional" and not np.any(out["direction"]):
+        raise ConfigError(source, f"{key}.direction", "must not be zero")
+    out["type"] = kind
+    return out
+
+
+# -- overrides --------------------------------------------------------------------------------
+def _field_for(path: list[str], raw: dict) -> Field | None:
+    """The schema Field for a dotted path, or None for free-form (lens/sensor) sections."""
+    head = path[0]
+    if head in ("lens", "sensor"):
+        return None
+    if len(path) == 1:
+        return TOP_FIELDS.get(head)
+    if head == "render":
+        return RENDER_FIELDS.get(path[1]) if len(path) == 2 else None
+    if head == "camera":
+        return CAMERA_FIELDS.get(path[1]) if len(path) == 2 else None
+    if head in ("objects", "lights"):
+        if len(path) < 3 or not path[1].isdigit():
+            return None
+        items = raw.get(head) or []
+        idx = int(path[1])
+        item = items[idx] if idx < len(items) and isinstance(items[idx], dict) else {}
+        if head == "objects":
+            if len(path) == 3:
+                return OBJECT_FIELDS.get(path[2])
+            if path[2] == "material" and len(path) == 4:
+                mat = item.get("material", {}).get("type", "diffuse")
+                return MATERIAL_FIELDS.get(mat, {}).get(path[3], Field("str") if path[3] in ("type",) else None)
+            if path[2] == "emitter" and len(path) == 4:
+                return EMITTER_FIELDS.get(path[3])
+            return None
+        kind = item.get("type")
+        return LIGHT_FIELDS.get(kind, {}).get(path[2]) if len(path) == 3 else None
+    return None
+
+
+def _valid_children(parent: list[str]) -> dict:
+    """Valid keys under the table at ``parent`` (a dotted path as a list)."""
+    if not parent:
+        return TOP_FIELDS
+    if len(parent) == 1:
+        return {"render": RENDER_FIELDS, "camera": CAMERA_FIELDS}.get(parent[0], {})
+    return {}
+
+
+def apply_overrides(raw: dict, overrides, source: str = "--set") -> dict:
+    """Apply ``key.path=value`` strings to the raw scene dict in place (typed by the schema)."""
+    for item in overrides or []:
+        if "=" not in item:
+            raise ConfigError("--set", item, "expected KEY=VALUE, e.g. camera.f_number=2.8")
+        key, text = item.split("=", 1)
+        key = key.strip()
+        path = [p for p in key.split(".") if p]
+        if not path:
+            raise ConfigError("--set", item, "empty key")
+        if path[0] not in TOP_FIELDS:
+            raise unknown_key_error("--set", "", path[0], TOP_FIELDS)
+        field = _field_for(path, raw)
+        free_form = path[0] in ("lens", "sensor") and len(path) > 1
+        if field is None and not free_form:
+            parent = _valid_children(path[:-1])
+            if parent:
+                raise unknown_key_error("--set", ".".join(path[:-1]) + ".", path[-1], parent)
+            raise ConfigError("--set", key, "not a settable key (objects and lights are addressed as "
+                                            "objects.<index>.<key>, e.g. objects.0.position)")
+        value = parse_override(text, field, key)
+        if field is not None:
+            value = check_value("--set", key, value, field)
+        node: Any = raw
+        for i, part in enumerate(path[:-1]):
+            if isinstance(node, list):
+                idx = int(part)
+                if idx >= len(node):
+                    raise ConfigError("--set", key, f"index {idx} out of range ({len(node)} items)")
+                node = node[idx]
+            else:
+                node = node.setdefault(part, {})
+                if not isinstance(node, (dict, list)):
+                    raise ConfigError("--set", key, f"{'.'.join(path[: i + 1])} is not a table")
+        if isinstance(node, list):
+            raise ConfigError("--set", key, "cannot replace a whole item of a list")
+        node[path[-1]] = value
+    return raw

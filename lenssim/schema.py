@@ -1,0 +1,179 @@
+"""A small declarative schema for TOML tables: typed fields, ranges, helpful errors.
+
+Each :class:`Field` knows its kind, default, valid range and unit; :func:`check_table`
+validates one table against a dict of fields and raises :class:`ConfigError` naming
+the file and the dotted key, suggesting the nearest valid key for a typo.
+:func:`parse_override` turns the text of ``--set key=value`` into a typed value using
+the field's kind (never ``eval``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import tomllib
+from typing import Any
+
+from lenssim.errors import ConfigError
+
+REQUIRED = object()
+
+#: Kinds understood by :func:`check_value`.
+KINDS = ("float", "int", "bool", "str", "vec2", "vec3", "ivec2", "float_or_vec2", "float_or_vec3",
+         "mat3", "spectrum", "table", "any")
+
+
+@dataclasses.dataclass(frozen=True)
+class Field:
+    kind: str
+    default: Any = None
+    doc: str = ""
+    unit: str = ""
+    min: float | None = None
+    max: float | None = None
+    min_exclusive: bool = False
+    choices: tuple[str, ...] | None = None
+
+    def describe(self) -> str:
+        parts = [self.kind]
+        if self.unit:
+            parts.append(f"in {self.unit}")
+        if self.choices:
+            parts.append("one of " + ", ".join(repr(c) for c in self.choices))
+        return " ".join(parts)
+
+
+def suggest(key: str, valid) -> str:
+    near = difflib.get_close_matches(key, list(valid), n=1, cutoff=0.5)
+    return f" (did you mean {near[0]!r}?)" if near else ""
+
+
+def unknown_key_error(source, prefix, key, valid) -> ConfigError:
+    allowed = ", ".join(sorted(valid))
+    return ConfigError(source, f"{prefix}{key}",
+                       f"unknown key{suggest(key, valid)}; allowed here: {allowed}")
+
+
+def _number(source, key, value, field: Field, integer=False) -> float | int:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(source, key, f"must be a {'whole number' if integer else 'number'}, "
+                                       f"got {type(value).__name__} {value!r}")
+    if integer and not isinstance(value, int):
+        if float(value).is_integer():
+            value = int(value)
+        else:
+            raise ConfigError(source, key, f"must be a whole number, got {value!r}")
+    if not math.isfinite(value):
+        raise ConfigError(source, key, f"must be finite, got {value!r}")
+    if field.min is not None:
+        if field.min_exclusive and not value > field.min:
+            raise ConfigError(source, key, f"must be > {field.min:g} (got {value!r})")
+        if not field.min_exclusive and value < field.min:
+            raise ConfigError(source, key, f"must be >= {field.min:g} (got {value!r})")
+    if field.max is not None and value > field.max:
+        raise ConfigError(source, key, f"must be <= {field.max:g} (got {value!r})")
+    return int(value) if integer else float(value)
+
+
+def _vector(source, key, value, n, field, integer=False):
+    if not isinstance(value, (list, tuple)) or len(value) != n:
+        raise ConfigError(source, key, f"must be a list of {n} numbers, got {value!r}")
+    return [_number(source, f"{key}[{i}]", v, field, integer) for i, v in enumerate(value)]
+
+
+def check_value(source, key, value, field: Field):
+    """Validate and normalise one value; raise ConfigError naming ``key``."""
+    kind = field.kind
+    if kind == "float":
+        return _number(source, key, value, field)
+    if kind == "int":
+        return _number(source, key, value, field, integer=True)
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise ConfigError(source, key, f"must be true or false, got {value!r}")
+        return value
+    if kind == "str":
+        if not isinstance(value, str):
+            raise ConfigError(source, key, f"must be a string, got {value!r}")
+        if field.choices and value not in field.choices:
+            raise ConfigError(source, key, f"must be one of {', '.join(map(repr, field.choices))}"
+                                           f"{suggest(value, field.choices)} (got {value!r})")
+        return value
+    if kind == "vec2":
+        return _vector(source, key, value, 2, field)
+    if kind == "ivec2":
+        return _vector(source, key, value, 2, field, integer=True)
+    if kind == "vec3":
+        return _vector(source, key, value, 3, field)
+    if kind in ("float_or_vec2", "float_or_vec3"):
+        n = 2 if kind.endswith("2") else 3
+        if isinstance(value, (list, tuple)):
+            return _vector(source, key, value, n, field)
+        return _number(source, key, value, field)
+    if kind == "mat3":
+        if not (isinstance(value, (list, tuple)) and len(value) == 3):
+            raise ConfigError(source, key, f"must be a 3×3 list of lists, got {value!r}")
+        return [_vector(source, f"{key}[{i}]", row, 3, Field("float")) for i, row in enumerate(value)]
+    if kind == "spectrum":
+        if isinstance(value, dict):
+            return value  # a texture table, validated by the caller
+        if isinstance(value, (list, tuple)):
+            return _vector(source, key, value, 3, field)
+        return _number(source, key, value, field)
+    if kind == "table":
+        if not isinstance(value, dict):
+            raise ConfigError(source, key, f"must be a table, got {value!r}")
+        return value
+    return value
+
+
+def check_table(source, prefix: str, table: dict, fields: dict[str, Field]) -> dict:
+    """Validate ``table`` against ``fields``; return a dict with defaults filled in.
+
+    ``prefix`` is the dotted path of the table (e.g. ``"camera."``) used in messages.
+    Required fields (default :data:`REQUIRED`) that are missing raise ConfigError.
+    """
+    if not isinstance(table, dict):
+        raise ConfigError(source, prefix.rstrip("."), f"must be a table, got {table!r}")
+    for key in table:
+        if key not in fields:
+            raise unknown_key_error(source, prefix, key, fields)
+    out = {}
+    for key, field in fields.items():
+        if key in table:
+            out[key] = check_value(source, prefix + key, table[key], field)
+        elif field.default is REQUIRED:
+            raise ConfigError(source, prefix + key, f"is required ({field.describe()})")
+        else:
+            out[key] = field.default
+    return out
+
+
+def parse_literal(text: str):
+    """Parse a TOML value literal (``1.5``, ``[1, 2]``, ``true``, ``"s"``); None if invalid."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return None
+
+
+def parse_override(text: str, field: Field | None, key: str):
+    """Turn the text of ``--set key=value`` into a value of ``field``'s kind.
+
+    Numbers, booleans and lists use TOML literal syntax (``[1, 2, 3]``; ``1,2,3`` also
+    works for lists); strings need no quotes. Nothing is evaluated.
+    """
+    kind = field.kind if field else "any"
+    text = text.strip()
+    if kind == "str":
+        lit = parse_literal(text)
+        return lit if isinstance(lit, str) else text
+    lit = parse_literal(text)
+    if lit is None and kind in ("vec2", "vec3", "ivec2", "float_or_vec2", "float_or_vec3", "spectrum"):
+        lit = parse_literal(f"[{text}]")
+    if lit is None:
+        if kind == "any":
+            return text
+        raise ConfigError("--set", key, f"cannot read {text!r} as {field.describe()}")
+    return lit
