@@ -23,8 +23,8 @@ def load(path, overrides=None):
 
 
 def render(scene, **kwargs):
-    """Render a loaded scene; see :func:`lenssim.render.render`."""
-    from lenssim.render import render as _render
+    """Render a loaded scene; see :func:`lenssim.renderer.render`."""
+    from lenssim.renderer import render as _render
 
     return _render(scene, **kwargs)
 

@@ -41,7 +41,7 @@ def exr_attributes(truth: dict) -> dict:
 
 def render_frame(scene, renderer=None, camera=None, spp=None, seed=None):
     """Render one frame of ``scene`` (through its lens and sensor passes when it has them)."""
-    from lenssim.render import Renderer
+    from lenssim.renderer import Renderer
 
     renderer = renderer or Renderer(scene)
     return renderer.render(camera=camera, spp=spp, seed=seed)
