@@ -72,29 +72,33 @@ def shot_noise(mean_e: np.ndarray, rng: np.random.Generator) -> np.ndarray:
 
 
 def full_well(e: np.ndarray, full_well_e: float, blooming: bool = False,
-              max_iterations: int = 256) -> tuple[np.ndarray, int]:
+              max_spill_px: int = 16) -> tuple[np.ndarray, int]:
     """Clip charge at the full-well capacity; returns (electrons, number of pixels that overflowed).
 
     With ``blooming`` the excess of a full pixel spills half up, half down its column (axis 0), as
-    in a CCD whose vertical barriers are the weakest; charge reaching the top or bottom edge is lost,
-    and whatever is still in excess after ``max_iterations`` spill steps is dropped (anti-blooming
-    drain). Without blooming the excess is simply drained.
+    in a CCD whose vertical barriers are the weakest: each step moves every full pixel's excess to its
+    two column neighbours. After ``max_spill_px`` steps (so a bloom reaches at most that many pixels
+    beyond the saturated area) the excess left is drained, as by an anti-blooming drain; charge that
+    reaches the top or bottom edge is lost. Without blooming all excess is drained at once.
+    Only the columns that overflow are processed.
     """
     fw = np.float32(full_well_e)
     over = e > fw
     n_over = int(np.count_nonzero(over))
     if n_over == 0:
         return e, 0
-    out = e.copy()
+    out = np.minimum(e, fw)
     if blooming:
-        for _ in range(max_iterations):
-            excess = out - fw
+        cols = np.flatnonzero(over.any(axis=tuple(i for i in range(e.ndim) if i != 1)))
+        c0, c1 = int(cols[0]), int(cols[-1]) + 1
+        sub = e[:, c0:c1].copy()
+        for _ in range(max_spill_px):
+            excess = sub - fw
             np.maximum(excess, 0, out=excess)
-            if not excess.any():
-                break
-            np.minimum(out, fw, out=out)
-            half = excess * np.float32(0.5)
-            out[:-1] += half[1:]
-            out[1:] += half[:-1]
-    np.minimum(out, fw, out=out)
+            np.minimum(sub, fw, out=sub)
+            excess *= np.float32(0.5)
+            sub[:-1] += excess[1:]
+            sub[1:] += excess[:-1]
+        np.minimum(sub, fw, out=sub)
+        out[:, c0:c1] = sub
     return out, n_over

@@ -40,7 +40,7 @@ DEFAULT_RGB_BANDS_M = ((600e-9, 700e-9), (500e-9, 600e-9), (400e-9, 500e-9))
 _STEP_M = 0.25e-9
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, eq=False)  # hashed by identity (cached integrals)
 class Curve:
     """Piecewise-linear spectral curve. ``wavelength_m`` strictly increasing (m); ``value`` 0..1."""
 

@@ -1,0 +1,167 @@
+"""Writing (and reading back) sensor outputs. Every writer goes through :func:`lenssim.atomic.atomic_path`.
+
+- raw PNG   16-bit, value = DN (no scaling); one channel for a mosaic/mono frame, 3 (RGB order) otherwise.
+            PNG holds at most 16 bits: deeper ADCs must use TIFF.
+- raw TIFF  uint16 or uint32 (bit depth > 16), value = DN, via tifffile (Pillow fallback for 16-bit mono).
+- EXR       float32 channels (e.g. ``electrons``), via OpenEXR.
+- preview   8-bit sRGB PNG.
+- DNG       a minimal DNG 1.4 (CFA or linear-raw mono) through tifffile, with black / white level,
+            CFA pattern and a colour matrix, so raw developers (dcraw, RawTherapee, darktable) open it.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from lenssim.atomic import atomic_path
+from lenssim.errors import UserError
+
+
+def _check_dn(dn: np.ndarray, max_bits: int) -> np.ndarray:
+    dn = np.asarray(dn)
+    if dn.dtype.kind not in "ui":
+        raise UserError(f"raw output needs integer DN (got {dn.dtype}); turn the quantisation stage on")
+    if max_bits == 16 and dn.size and int(dn.max()) > 0xFFFF:
+        raise UserError("raw PNG holds at most 16 bits; write TIFF for deeper ADCs")
+    return dn
+
+
+def write_raw_png(path, dn: np.ndarray) -> None:
+    """16-bit PNG, value = DN. (H, W) → grey; (H, W, 3) → RGB."""
+    dn = _check_dn(dn, 16).astype(np.uint16)
+    with atomic_path(path) as tmp:
+        try:
+            import cv2
+
+            img = dn[..., ::-1] if dn.ndim == 3 else dn
+            if not cv2.imwrite(str(tmp), np.ascontiguousarray(img)):
+                raise OSError(f"OpenCV could not write {path}")
+        except ImportError:
+            if dn.ndim == 3:
+                raise UserError("a 16-bit RGB PNG needs OpenCV (pip install opencv-python-headless)") from None
+            from PIL import Image
+
+            Image.fromarray(dn, mode="I;16").save(tmp, format="PNG")
+
+
+def write_raw_tiff(path, dn: np.ndarray, description: str | None = None) -> None:
+    """Uncompressed TIFF, value = DN (uint16, or uint32 above 16 bits)."""
+    dn = _check_dn(dn, 32)
+    dt = np.uint16 if dn.size == 0 or int(dn.max()) <= 0xFFFF and dn.dtype.itemsize <= 2 else np.uint32
+    dn = dn.astype(dt)
+    with atomic_path(path) as tmp:
+        try:
+            import tifffile
+
+            tifffile.imwrite(tmp, dn, photometric="rgb" if dn.ndim == 3 else "minisblack",
+                             description=description, metadata=None)
+        except ImportError:
+            if dn.ndim == 3 or dt != np.uint16:
+                raise UserError("this raw TIFF needs tifffile (pip install tifffile)") from None
+            from PIL import Image
+
+            Image.fromarray(dn, mode="I;16").save(tmp, format="TIFF")
+
+
+def read_raw(path) -> np.ndarray:
+    """Read a raw PNG / TIFF back as written (DN values, RGB order)."""
+    path = Path(path)
+    if path.suffix.lower() in (".tif", ".tiff", ".dng"):
+        import tifffile
+
+        return tifffile.imread(path)
+    try:
+        import cv2
+
+        img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+        if img is None:
+            raise UserError(f"cannot read {path}")
+        return img[..., ::-1] if img.ndim == 3 else img
+    except ImportError:
+        from PIL import Image
+
+        return np.asarray(Image.open(path))
+
+
+def write_exr(path, channels: dict[str, np.ndarray]) -> None:
+    """Float32 EXR with the given named (H, W) channels (ZIP compression)."""
+    import OpenEXR
+
+    chans = {name: np.ascontiguousarray(a, dtype=np.float32) for name, a in channels.items()}
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    with atomic_path(path) as tmp:
+        with OpenEXR.File(header, chans) as f:
+            f.write(str(tmp))
+
+
+def write_electrons_exr(path, electrons: np.ndarray) -> None:
+    """The collected electrons as EXR channel ``electrons`` (or electrons.R/G/B for 3-colour frames)."""
+    if electrons.ndim == 3:
+        write_exr(path, {f"electrons.{c}": electrons[..., i] for i, c in enumerate("RGB")})
+    else:
+        write_exr(path, {"electrons": electrons})
+
+
+def read_exr(path) -> dict[str, np.ndarray]:
+    import OpenEXR
+
+    with OpenEXR.File(str(path)) as f:
+        return {k: np.array(v.pixels) for k, v in f.channels().items()}
+
+
+def write_preview_png(path, rgb8: np.ndarray) -> None:
+    from PIL import Image
+
+    with atomic_path(path) as tmp:
+        Image.fromarray(np.ascontiguousarray(rgb8, dtype=np.uint8), mode="RGB").save(tmp, format="PNG")
+
+
+def write_dng(path, dn: np.ndarray, cfg, colour_matrix: np.ndarray | None = None) -> None:
+    """Minimal DNG 1.4 of a raw frame (CFA mosaic or monochrome), readable by dcraw-based developers.
+
+    ``colour_matrix``: 3×3 XYZ(D65) → camera (DNG ColorMatrix1); default: the inverse of sRGB→XYZ
+    times the sensor's own response, or the identity-like sRGB one when not given.
+    """
+    import tifffile
+
+    dn = _check_dn(dn, 16).astype(np.uint16)
+    if dn.ndim != 2:
+        raise UserError("DNG output needs a single-channel raw frame (turn the cfa stage on)")
+    h, w = dn.shape
+    srat = lambda v: [(int(round(x * 10000)), 10000) for x in np.ravel(v)]  # noqa: E731
+    tags = [
+        (50706, "B", 4, (1, 4, 0, 0), True),          # DNGVersion
+        (50707, "B", 4, (1, 1, 0, 0), True),          # DNGBackwardVersion
+        (50708, "s", 0, f"lenssim {cfg.name}", True),  # UniqueCameraModel
+        (50714, "H", 1, (int(round(cfg.black_level_dn)),), True),   # BlackLevel
+        (50717, "I", 1, (int(cfg.dn_max),), True),    # WhiteLevel
+    ]
+    if cfg.is_colour:
+        from lenssim.sensor.cfa import pattern_block
+
+        if colour_matrix is None:
+            # sRGB(D65) linear → XYZ, IEC 61966-2-1; camera ≈ response·(XYZ→sRGB)
+            srgb_to_xyz = np.array([[0.4124, 0.3576, 0.1805], [0.2126, 0.7152, 0.0722], [0.0193, 0.1192, 0.9505]])
+            from lenssim.sensor.pipeline import Optics, response_for
+
+            m = response_for(cfg, Optics(1.0), 3)
+            m = m / m.sum(axis=1).max()
+            colour_matrix = m @ np.linalg.inv(srgb_to_xyz)
+            colour_matrix = colour_matrix / colour_matrix[1].sum()
+        tags += [
+            (33421, "H", 2, (2, 2), True),                                  # CFARepeatPatternDim
+            (33422, "B", 4, tuple(int(x) for x in pattern_block(cfg.cfa).ravel()), True),  # CFAPattern
+            (50710, "B", 3, (0, 1, 2), True),                               # CFAPlaneColor
+            (50711, "H", 1, (1,), True),                                    # CFALayout: rectangular
+            (50721, "2i", 9, [v for r in srat(colour_matrix) for v in r], True),  # ColorMatrix1 (SRATIONAL)
+            (50778, "H", 1, (21,), True),                                   # CalibrationIlluminant1: D65
+        ]
+        photometric = 32803  # CFA
+    else:
+        photometric = 1  # BlackIsZero: a monochrome DNG
+    with atomic_path(path) as tmp:
+        tifffile.imwrite(tmp, dn, photometric=photometric, subfiletype=0, extratags=tags,
+                         software="lenssim", metadata=None)
+    return None
