@@ -39,12 +39,17 @@ def exr_attributes(truth: dict) -> dict:
     }
 
 
-def render_frame(scene, renderer=None, camera=None, spp=None, seed=None):
-    """Render one frame of ``scene`` (through its lens and sensor passes when it has them)."""
+def render_frame(scene, renderer=None):
+    """Render one frame of ``scene`` (through its lens and sensor passes when it has them).
+
+    ``renderer`` (a :class:`lenssim.renderer.Renderer` whose loaded geometry matches, see
+    ``Renderer.accepts``) is reused when given, so many frames share one loaded scene.
+    """
     from lenssim.renderer import Renderer
 
-    renderer = renderer or Renderer(scene)
-    return renderer.render(camera=camera, spp=spp, seed=seed)
+    if renderer is None or not renderer.accepts(scene):
+        renderer = Renderer(scene)
+    return renderer.render_scene(scene)
 
 
 def write_outputs(result, out_dir: Path, basename: str) -> list[Path]:

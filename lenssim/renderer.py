@@ -121,8 +121,39 @@ class Renderer:
         self.mi_scene = mi.load_dict(mitsuba_scene.scene_dict(scene))
         self.integrator = mi.load_dict(mitsuba_scene.integrator_dict(scene.render))
         self.load_time_s = time.perf_counter() - t0
+        self._geometry_key = self.geometry_key(scene)
         self._sensors: dict = {}
         self.frames_rendered = 0
+
+    @staticmethod
+    def geometry_key(scene) -> str:
+        """What the loaded Mitsuba scene depends on: objects, lights, base, integrator, variant.
+
+        Two scenes with the same key render with one :class:`Renderer` (the camera, spp,
+        seed, lens and sensor passes may all differ between them).
+        """
+        import json
+
+        r = scene.render
+        return json.dumps({"objects": scene.objects, "lights": scene.lights, "base": str(scene.base),
+                           "integrator": r.integrator, "max_depth": r.max_depth, "variant": r.variant,
+                           "spectral": r.spectral, "sampler": r.sampler}, sort_keys=True, default=str)
+
+    def accepts(self, scene) -> bool:
+        """True when ``scene`` can be rendered by this Renderer without reloading."""
+        return self.geometry_key(scene) == self._geometry_key
+
+    def render_scene(self, scene, depth: bool | None = None) -> RenderResult:
+        """Render another scene with the same geometry (see :meth:`accepts`): its camera,
+        spp and seed; no reload, no recompilation unless the resolution is new."""
+        if not self.accepts(scene):
+            raise ValueError("scene geometry differs from the loaded one; make a new Renderer")
+        previous = self.scene
+        self.scene = scene
+        try:
+            return self.render(depth=depth)
+        finally:
+            self.scene = previous
 
     def _sensor(self, camera, spp: int):
         from lenssim.camera import raygen
