@@ -34,8 +34,8 @@ demosaic                    —       preview demosaic: "malvar" or "bilinear" (
 [stages]                    —       booleans, all true by default: radiometry, qe, shot_noise,
                                     dark_current, prnu, dsnu, full_well, read_noise, row_col_noise,
                                     quantisation, cfa
-[ptc]                       —       photon-transfer defaults: wavelength_nm (QE peak), levels (60),
-                                    width, height (128), max_exposure_ms (50), spatial_frames (16)
+[ptc]                       —       photon-transfer defaults: wavelength_nm (QE peak), levels (50),
+                                    width, height (128), max_exposure_ms (50), spatial_frames (64)
 reference                   —       where the numbers and curves come from (citation text)
 ==========================  ======  ===============================================================
 
@@ -73,11 +73,11 @@ REQUIRED = ("pixel_pitch_um", "full_well_e", "gain_dn_per_e")
 @dataclasses.dataclass(frozen=True)
 class PTCSettings:
     wavelength_m: float | None = None  # None: the wavelength of peak QE·T
-    levels: int = 60
+    levels: int = 50
     width: int = 128
     height: int = 128
     max_exposure_s: float = 0.05
-    spatial_frames: int = 16
+    spatial_frames: int = 64
 
 
 @dataclasses.dataclass(frozen=True)
@@ -385,10 +385,10 @@ def _build(t: dict, source: str, base_dir: Path) -> SensorConfig:
                 _unknown(source, "sensor.ptc.", k, PTC_KEYS)
         pn = lambda key, default, **kw: _num(p, key, source, default, **kw)  # noqa: E731
         wl = pn("wavelength_nm", 0, minimum=0)
-        ptc = PTCSettings(wavelength_m=(wl * 1e-9) or None, levels=pn("levels", 60, integer=True, minimum=3),
+        ptc = PTCSettings(wavelength_m=(wl * 1e-9) or None, levels=pn("levels", 50, integer=True, minimum=3),
                           width=pn("width", 128, integer=True, minimum=2), height=pn("height", 128, integer=True, minimum=2),
                           max_exposure_s=pn("max_exposure_ms", 50, minimum=0, exclusive=True) * 1e-3,
-                          spatial_frames=pn("spatial_frames", 16, integer=True, minimum=2))
+                          spatial_frames=pn("spatial_frames", 64, integer=True, minimum=2))
     seed = n("seed", 0, integer=True, minimum=0)
     ref_t = n("dark_reference_temp_c", 25.0, minimum=-273.15)
     for k in ("name", "description", "reference"):

@@ -1,0 +1,134 @@
+"""EMVA 1288 photon-transfer analysis of a ``lenssim sensor ptc`` folder (or any such series).
+
+Implements the linear-model evaluation of EMVA Standard 1288 Release 4.0 Linear:
+
+- per level, from two bright frames A, B and two dark frames: μy = mean(A + B)/2,
+  σ²y = var(A − B)/2 (temporal), likewise μy.dark, σ²y.dark (§6.2);
+- saturation: the level of maximum temporal variance (μp.sat) (§6.5);
+- gain K: zero-offset regression of σ²y − σ²y.dark on μy − μy.dark over 0–70 % of the saturation
+  signal (§6.3); responsivity R: the same for μy − μy.dark on μp; η = R/K (§6.4);
+- temporal dark noise σd = √(σ²y.dark(t→0) − 1/12)/K, the variance extrapolated to zero exposure
+  by a linear fit in t (§6.6, §9.2); dark current = slope of μy.dark(t) / K (§9.1), and from the
+  variance, slope of σ²y.dark(t)/K²;
+- saturation capacity μe.sat = η·μp.sat (§6.5);
+- spatial (§8): with L frames, s²y = var_xy(ȳ) − σ²stack/L, for bright and dark:
+  DSNU = s_y.dark/K (e⁻), PRNU = √(s²y − s²y.dark)/(μy − μy.dark).
+
+``channel`` picks one colour of a Bayer mosaic (0 R, 1 G, 2 B), every pixel of that colour.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from lenssim.errors import UserError
+from lenssim.sensor.cfa import colour_index
+from lenssim.sensor.io import read_raw
+
+
+def _fit0(x, y) -> float:
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    return float(np.dot(x, y) / np.dot(x, x))
+
+
+def analyze(folder: Path | str, channel: int | None = None) -> dict:
+    """Characterise the camera from ``folder/ptc.json``; returns EMVA 1288 parameters (e⁻, DN, %)."""
+    folder = Path(folder)
+    idx_path = folder / "ptc.json"
+    if not idx_path.is_file():
+        raise UserError(f"{idx_path}: no ptc.json index (run `lenssim sensor ptc` first)")
+    index = json.loads(idx_path.read_text())
+    mask = None
+    if index.get("cfa", "none") != "none":
+        ch = 1 if channel is None else channel
+        mask = colour_index(index["cfa"], (index["height"], index["width"])) == ch
+
+    def load(name):
+        a = read_raw(folder / name).astype(np.float64)
+        return a[mask] if mask is not None else a.ravel()
+
+    t, mp, my, s2y, myd, s2yd = [], [], [], [], [], []
+    for lv in index["levels"]:
+        a, b = (load(n) for n in lv["bright"])
+        da, db = (load(n) for n in lv["dark"])
+        t.append(lv["exposure_s"])
+        mp.append(lv["photons_per_pixel"])
+        my.append(0.5 * (a.mean() + b.mean()))
+        s2y.append(0.5 * np.var(a - b, ddof=1))
+        myd.append(0.5 * (da.mean() + db.mean()))
+        s2yd.append(0.5 * np.var(da - db, ddof=1))
+    t, mp, my, s2y, myd, s2yd = map(np.asarray, (t, mp, my, s2y, myd, s2yd))
+    isat = int(np.argmax(s2y))
+    sig = my - myd
+    fit = (sig <= 0.7 * sig[isat]) & (np.arange(len(sig)) <= isat)
+    k = _fit0(sig[fit], (s2y - s2yd)[fit])
+    r = _fit0(mp[fit], sig[fit])
+    eta = r / k
+    if len(np.unique(t)) > 2:
+        slope_v, icpt_v = np.polyfit(t, s2yd, 1)
+        slope_m = np.polyfit(t, myd, 1)[0]
+    else:
+        slope_v, icpt_v, slope_m = np.nan, s2yd[0], np.nan
+    s2q = 1.0 / 12.0
+    sigma_d = float(np.sqrt(max(icpt_v - s2q, 0.0)) / k)
+    # spatial
+    sp = index["spatial"]
+    bright = np.stack([load(n) for n in sp["bright"]])
+    dark = np.stack([load(n) for n in sp["dark"]])
+    nl = bright.shape[0]
+
+    def spatial_var(stack):
+        mean_img = stack.mean(axis=0)
+        stack_var = stack.var(axis=0, ddof=1).mean()
+        return float(mean_img.var(ddof=1) - stack_var / nl), float(mean_img.mean())
+
+    s2_b, mu_b = spatial_var(bright)
+    s2_d, mu_d = spatial_var(dark)
+    dsnu = float(np.sqrt(max(s2_d, 0.0)) / k)
+    prnu = float(np.sqrt(max(s2_b - s2_d, 0.0)) / (mu_b - mu_d))
+    return {
+        "qe": float(eta), "gain_dn_per_e": float(k), "responsivity_dn_per_photon": float(r),
+        "dark_noise_e": sigma_d, "sigma_y_dark_dn": float(np.sqrt(max(icpt_v, 0.0))),
+        "dark_current_e_per_s": float(slope_m / k), "dark_current_from_variance_e_per_s": float(slope_v / k**2),
+        "dsnu_e": dsnu, "prnu_pct": 100.0 * prnu,
+        "saturation_capacity_e": float(eta * mp[isat]), "saturation_photons": float(mp[isat]),
+        "saturation_index": isat, "fit_points": int(fit.sum()),
+        "snr_max": float(np.sqrt(eta * mp[isat])),
+        "channel": None if mask is None else int(1 if channel is None else channel),
+        "series": {"exposure_s": t.tolist(), "photons_per_pixel": mp.tolist(), "mean_dn": my.tolist(),
+                   "var_dn2": s2y.tolist(), "mean_dark_dn": myd.tolist(), "var_dark_dn2": s2yd.tolist()},
+    }
+
+
+def restore_numpy_for_emva1288() -> None:
+    """numpy 2 removed ``np.asfarray`` and ``np.int``, which emva1288 still uses; put them back."""
+    if not hasattr(np, "asfarray"):
+        np.asfarray = lambda a, dtype=np.float64: np.asarray(a, dtype=dtype)  # type: ignore[attr-defined]
+    if "int" not in np.__dict__:
+        np.int = int  # type: ignore[attr-defined]
+
+
+def analyze_emva1288(folder: Path | str) -> dict:
+    """Run the ``emva1288`` reference implementation on ``folder/emva1288.txt`` (if installed)."""
+    restore_numpy_for_emva1288()
+    import logging
+
+    from emva1288.process import Data1288, LoadImageData, ParseEmvaDescriptorFile, Results1288
+
+    folder = Path(folder)
+    parser = ParseEmvaDescriptorFile(str(folder / "emva1288.txt"), loglevel=logging.WARNING)
+    loader = LoadImageData(parser.images, loglevel=logging.WARNING, fload=lambda f: read_raw(f))
+    data = Data1288(loader.data)
+    res = Results1288(data.data, loglevel=logging.WARNING)
+    return {"qe": float(res.QE) / 100.0, "gain_dn_per_e": float(res.K), "dark_noise_e": float(res.sigma_d),
+            "dark_current_e_per_s": float(res.u_I_mean), "dsnu_e": float(res.DSNU1288),
+            "prnu_pct": float(res.PRNU1288), "saturation_capacity_e": float(res.u_e_sat)}
+
+
+def compare(measured: dict, expected: dict) -> dict:
+    """Relative error (measured/expected − 1) for each key both have."""
+    return {k: measured[k] / expected[k] - 1.0 for k in expected
+            if k in measured and isinstance(measured[k], (int, float)) and expected[k]}
