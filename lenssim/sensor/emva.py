@@ -4,7 +4,8 @@ Implements the linear-model evaluation of EMVA Standard 1288 Release 4.0 Linear:
 
 - per level, from two bright frames A, B and two dark frames: μy = mean(A + B)/2,
   σ²y = var(A − B)/2 (temporal), likewise μy.dark, σ²y.dark (§6.2);
-- saturation: the level of maximum temporal variance (μp.sat) (§6.5);
+- saturation: the maximum of the temporal variance (μp.sat) (§6.5), refined by a parabola through
+  the neighbouring levels;
 - gain K: zero-offset regression of σ²y − σ²y.dark on μy − μy.dark over 0–70 % of the saturation
   signal (§6.3); responsivity R: the same for μy − μy.dark on μp; η = R/K (§6.4);
 - temporal dark noise σd = √(σ²y.dark(t→0) − 1/12)/K, the variance extrapolated to zero exposure
@@ -32,6 +33,21 @@ from lenssim.sensor.io import read_raw
 def _fit0(x, y) -> float:
     x, y = np.asarray(x, float), np.asarray(y, float)
     return float(np.dot(x, y) / np.dot(x, x))
+
+
+def _peak_photons(mp: np.ndarray, s2y: np.ndarray, isat: int, half: int = 4) -> float:
+    """μp of the variance maximum: a parabola through the points within ±``half`` levels of the largest
+    variance (where the series is that dense), which is less biased by the per-level sampling noise than
+    the single largest point; falls back to that point when the parabola does not open downwards."""
+    lo, hi = max(0, isat - half), min(len(mp), isat + half + 1)
+    if hi - lo < 5:
+        return float(mp[isat])
+    x, y = mp[lo:hi], s2y[lo:hi]
+    c2, c1, _ = np.polyfit(x - x.mean(), y, 2)
+    if c2 >= 0:
+        return float(mp[isat])
+    xv = -c1 / (2 * c2) + x.mean()
+    return float(np.clip(xv, x[0], x[-1]))
 
 
 def analyze(folder: Path | str, channel: int | None = None) -> dict:
@@ -62,6 +78,7 @@ def analyze(folder: Path | str, channel: int | None = None) -> dict:
         s2yd.append(0.5 * np.var(da - db, ddof=1))
     t, mp, my, s2y, myd, s2yd = map(np.asarray, (t, mp, my, s2y, myd, s2yd))
     isat = int(np.argmax(s2y))
+    mp_sat = _peak_photons(mp, s2y, isat)
     sig = my - myd
     fit = (sig <= 0.7 * sig[isat]) & (np.arange(len(sig)) <= isat)
     k = _fit0(sig[fit], (s2y - s2yd)[fit])
@@ -94,7 +111,8 @@ def analyze(folder: Path | str, channel: int | None = None) -> dict:
         "dark_noise_e": sigma_d, "sigma_y_dark_dn": float(np.sqrt(max(icpt_v, 0.0))),
         "dark_current_e_per_s": float(slope_m / k), "dark_current_from_variance_e_per_s": float(slope_v / k**2),
         "dsnu_e": dsnu, "prnu_pct": 100.0 * prnu,
-        "saturation_capacity_e": float(eta * mp[isat]), "saturation_photons": float(mp[isat]),
+        "saturation_capacity_e": float(eta * mp_sat), "saturation_photons": float(mp_sat),
+        "saturation_capacity_at_max_level_e": float(eta * mp[isat]),
         "saturation_index": isat, "fit_points": int(fit.sum()),
         "snr_max": float(np.sqrt(eta * mp[isat])),
         "channel": None if mask is None else int(1 if channel is None else channel),

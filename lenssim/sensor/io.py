@@ -165,3 +165,38 @@ def write_dng(path, dn: np.ndarray, cfg, colour_matrix: np.ndarray | None = None
         tifffile.imwrite(tmp, dn, photometric=photometric, subfiletype=0, extratags=tags,
                          software="lenssim", metadata=None)
     return None
+
+
+def write_frame(out_stem, frame, cfg, *, png: bool = True, tiff: bool = True, exr: bool = True,
+                preview: bool = True, dng: bool = False, truth_extra: dict | None = None) -> dict:
+    """Write one :class:`~lenssim.sensor.pipeline.SensorFrame` as ``<stem>_raw.png``, ``<stem>_raw.tiff``,
+    ``<stem>_electrons.exr``, ``<stem>_preview.png``, optionally ``<stem>.dng``, and ``<stem>.json``
+    (the sensor parameters and the frame statistics, incl. clipped-pixel counts). Returns the truth."""
+    import json
+
+    from lenssim.atomic import write_text
+
+    stem = Path(out_stem)
+    files = {}
+    deep = frame.dn.dtype.kind in "ui" and frame.dn.dtype.itemsize > 2
+    if png and frame.dn.dtype.kind in "ui" and not deep:
+        files["raw_png"] = stem.name + "_raw.png"
+        write_raw_png(stem.parent / files["raw_png"], frame.dn)
+    if tiff and frame.dn.dtype.kind in "ui":
+        files["raw_tiff"] = stem.name + "_raw.tiff"
+        write_raw_tiff(stem.parent / files["raw_tiff"], frame.dn)
+    if exr:
+        files["electrons_exr"] = stem.name + "_electrons.exr"
+        write_electrons_exr(stem.parent / files["electrons_exr"], frame.electrons)
+    if preview and frame.preview is not None:
+        files["preview_png"] = stem.name + "_preview.png"
+        write_preview_png(stem.parent / files["preview_png"], frame.preview)
+    if dng and frame.dn.ndim == 2 and not deep:
+        files["dng"] = stem.name + ".dng"
+        write_dng(stem.parent / files["dng"], frame.dn, cfg)
+    truth = {"sensor": cfg.to_truth(), "frame": frame.stats, "files": files,
+             "raw_encoding": "value = DN (no scaling); CFA pattern at pixel (0,0) as sensor.cfa"}
+    if truth_extra:
+        truth.update(truth_extra)
+    write_text(stem.parent / (stem.name + ".json"), json.dumps(truth, indent=1))
+    return truth

@@ -43,13 +43,55 @@ def exposure_series(t_sat: float, t_max: float, levels: int, fine_step: float = 
     return np.concatenate([coarse, fine])
 
 
+def _norm_cdf_pdf(a: np.ndarray):
+    import math
+
+    erf = np.frompyfunc(math.erf, 1, 1)
+    cdf = 0.5 * (1.0 + erf(a / math.sqrt(2.0)).astype(np.float64))
+    pdf = np.exp(-0.5 * a * a) / math.sqrt(2.0 * math.pi)
+    return cdf, pdf
+
+
+def emva_saturation_e(cfg: SensorConfig, dark_e: float = 0.0) -> float:
+    """The saturation capacity that the EMVA 1288 method will find for ``cfg``, in e⁻ of photo-signal.
+
+    EMVA 1288 places saturation at the *maximum of the temporal variance*, which for a sensor whose ADC
+    clips at S electrons lies a few temporal σ below S (the Poisson variance still grows while the upper
+    tail of the distribution starts to be clipped), and lower still when PRNU / DSNU spread the pixels'
+    clip points. This evaluates that maximum from the model: each pixel's signal ~ N(μ(1+p) + o,
+    μ + dark + σ_read²) clipped at S, averaged over the fixed patterns p ~ N(0, PRNU²),
+    o ~ N(0, DSNU² + row/col²); returns the μ of the variance peak. (For the example CCD it is 3.5 %
+    below the ADC clip level.)
+    """
+    s_clip = min(cfg.adc_saturation_e, cfg.full_well_e) - dark_e
+    q = np.linspace(-4.0, 4.0, 81)
+    wq = np.exp(-0.5 * q * q)
+    wq /= wq.sum()
+    off_sd = np.sqrt(cfg.dsnu_e**2 + (cfg.row_noise_dn**2 + cfg.col_noise_dn**2) / cfg.gain_dn_per_e**2)
+    mus = np.linspace(0.85 * s_clip, 1.02 * s_clip, 681)
+    best, best_mu = -1.0, s_clip
+    for mu in mus:
+        spread = np.sqrt((mu * cfg.prnu) ** 2 + off_sd**2)
+        m = mu + spread * q
+        sd = np.sqrt(np.maximum(mu + dark_e + cfg.read_noise_e**2, 1e-12))
+        a = (s_clip - m) / sd
+        cdf, pdf = _norm_cdf_pdf(a)
+        e1 = m * cdf - sd * pdf + s_clip * (1 - cdf)
+        e2 = (m * m + sd * sd) * cdf - sd * (m + s_clip) * pdf + s_clip**2 * (1 - cdf)
+        v = float(np.sum(wq * (e2 - e1 * e1)))
+        if v > best:
+            best, best_mu = v, mu
+    return float(best_mu)
+
+
 def expected_emva(cfg: SensorConfig, wavelength_m: float, exposure_s: float | None = None) -> dict:
     """The EMVA 1288 values a perfect measurement of ``cfg`` gives at ``wavelength_m`` (mono sensors;
     the green channel of a CFA sensor).
 
     η = QE(λ)·T(λ)·fill factor (EMVA's A is the full pixel area); σd = read noise (the temporal dark
-    noise extrapolated to zero exposure); DSNU includes the row/column pattern; μe.sat is the ADC /
-    full-well capacity less the dark signal at saturation.
+    noise extrapolated to zero exposure); DSNU includes the row/column pattern; μe.sat is where the
+    variance peaks (:func:`emva_saturation_e`), ``clip_capacity_e`` the ADC / full-well clip level less
+    the dark signal at saturation.
     """
     colour = 1 if cfg.is_colour else 0
     eta = cfg.qe_at(wavelength_m, colour) * cfg.fill_factor
@@ -58,7 +100,8 @@ def expected_emva(cfg: SensorConfig, wavelength_m: float, exposure_s: float | No
     return {
         "qe": eta, "gain_dn_per_e": cfg.gain_dn_per_e, "dark_noise_e": cfg.read_noise_e,
         "dark_current_e_per_s": dark, "dsnu_e": dsnu, "prnu_pct": 100 * cfg.prnu,
-        "saturation_capacity_e": cfg.saturation_capacity_e - (dark * exposure_s if exposure_s else 0.0),
+        "saturation_capacity_e": emva_saturation_e(cfg, dark * exposure_s if exposure_s else 0.0),
+        "clip_capacity_e": cfg.saturation_capacity_e - (dark * exposure_s if exposure_s else 0.0),
     }
 
 

@@ -1,0 +1,163 @@
+"""``lenssim sensor``: sensor tools — photon-transfer data, EMVA 1288 analysis, flat fields, presets.
+
+    lenssim sensor ptc SENSOR_FILE -o DIR       EMVA 1288 photon-transfer series + DIR/ptc.json index
+    lenssim sensor analyze DIR                  EMVA 1288 mean-variance analysis of such a series
+    lenssim sensor flat SENSOR_FILE -o DIR      one uniform flat field through the whole sensor
+    lenssim sensor show SENSOR_FILE             the validated parameters (the .json truth's "sensor")
+    lenssim sensor list                         shipped example sensors
+
+SENSOR_FILE is a sensor TOML file or the name of a shipped preset (``lenssim sensor list``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from lenssim.errors import UserError
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"size must be WIDTHxHEIGHT, e.g. 128x128 (got {text!r})") from None
+    if w < 2 or h < 2:
+        raise argparse.ArgumentTypeError(f"size must be at least 2x2 (got {text!r})")
+    return w, h
+
+
+def _positive(text: str) -> float:
+    v = float(text)
+    if not v > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0 (got {text})")
+    return v
+
+
+def _load(name: str):
+    from lenssim.sensor.config import sensor_from_file
+
+    return sensor_from_file(name)
+
+
+def _cmd_ptc(args) -> int:
+    from lenssim.sensor.ptc import write_ptc
+
+    cfg = _load(args.sensor)
+    w, h = args.size or (None, None)
+    if args.levels is not None and args.levels < 50:
+        print(f"lenssim: warning: {args.levels} levels; EMVA 1288 asks for at least 50", file=sys.stderr)
+    idx = write_ptc(cfg, args.output, levels=args.levels, width=w, height=h,
+                    wavelength_m=args.wavelength_nm * 1e-9 if args.wavelength_nm else None,
+                    max_exposure_s=args.max_exposure_ms * 1e-3 if args.max_exposure_ms else None,
+                    spatial_frames=args.spatial_frames, seed=args.seed, fmt=args.format)
+    n = len(idx["levels"])
+    print(f"wrote {n} levels x 4 frames + {2 * len(idx['spatial']['bright'])} spatial frames "
+          f"({idx['width']}x{idx['height']}, {idx['wavelength_nm']:.1f} nm) and ptc.json to {args.output}")
+    return 0
+
+
+def _cmd_analyze(args) -> int:
+    from lenssim.sensor import emva
+
+    ch = {"R": 0, "G": 1, "B": 2, None: None}[args.channel]
+    res = emva.analyze(args.folder, channel=ch)
+    out = {"lenssim": {k: v for k, v in res.items() if k != "series"}}
+    index = json.loads((Path(args.folder) / "ptc.json").read_text())
+    if "expected" in index:
+        out["expected"] = index["expected"]
+        out["relative_error"] = emva.compare(res, index["expected"])
+    if args.emva1288:
+        try:
+            out["emva1288"] = emva.analyze_emva1288(args.folder)
+        except ImportError:
+            raise UserError("the emva1288 package is not installed (pip install emva1288)") from None
+    text = json.dumps(out, indent=1)
+    if args.json:
+        from lenssim.atomic import write_text
+
+        write_text(args.json, text)
+    print(text)
+    return 0
+
+
+def _cmd_flat(args) -> int:
+    import numpy as np
+
+    from lenssim.sensor.io import write_frame
+    from lenssim.sensor.pipeline import Optics, simulate
+
+    cfg = _load(args.sensor)
+    w, h = args.size
+    rad = np.full((h, w, 3), args.radiance, np.float32)
+    fr = simulate(rad, cfg, Optics(args.f_number), args.exposure_ms * 1e-3 if args.exposure_ms else None,
+                  seed=args.seed)
+    out = Path(args.output)
+    truth = write_frame(out / "flat", fr, cfg, dng=args.dng,
+                        truth_extra={"input": {"radiance_w_m2_sr": args.radiance, "f_number": args.f_number}})
+    st = truth["frame"]
+    print(f"mean {st['mean_electrons_e']:.1f} e-, {st['mean_dn']:.1f} DN; clipped: "
+          f"{st['clipped_full_well_px']} px at full well, {st['clipped_adc_high_px']} px at the ADC top; "
+          f"files in {out}")
+    return 0
+
+
+def _cmd_show(args) -> int:
+    print(json.dumps(_load(args.sensor).to_truth(), indent=1))
+    return 0
+
+
+def _cmd_list(args) -> int:
+    from lenssim.sensor.config import preset_names
+
+    for name in preset_names():
+        cfg = _load(name)
+        print(f"{name:24s} {cfg.description}")
+    return 0
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser("sensor", help="sensor tools: EMVA 1288 photon-transfer data and analysis",
+                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="sensor_command", metavar="SUBCOMMAND")
+    sub.required = True
+
+    q = sub.add_parser("ptc", help="write an EMVA 1288 photon-transfer series of flat fields")
+    q.add_argument("sensor", metavar="SENSOR_FILE")
+    q.add_argument("-o", "--output", required=True, type=Path, metavar="DIR")
+    q.add_argument("--levels", type=int, help="equally spaced levels up to 90%% of saturation (default 50; "
+                   "0.5%% steps follow through saturation)")
+    q.add_argument("--size", type=_size, help="WIDTHxHEIGHT of the frames (default from the sensor, 128x128)")
+    q.add_argument("--wavelength-nm", type=_positive, help="flat-field wavelength (default: the sensor's)")
+    q.add_argument("--max-exposure-ms", type=_positive, help="longest exposure (saturation at 1/1.15 of it)")
+    q.add_argument("--spatial-frames", type=int, help="frames in the PRNU/DSNU set (default 64)")
+    q.add_argument("--seed", type=int, default=0, help="temporal noise seed (default 0)")
+    q.add_argument("--format", choices=("png", "tiff"), help="frame format (default png; tiff above 16 bits)")
+    q.set_defaults(func=_cmd_ptc)
+
+    a = sub.add_parser("analyze", help="EMVA 1288 mean-variance analysis of a ptc folder")
+    a.add_argument("folder", type=Path, metavar="DIR")
+    a.add_argument("--channel", choices=("R", "G", "B"), help="Bayer colour to analyse (default G)")
+    a.add_argument("--emva1288", action="store_true", help="also run the emva1288 reference implementation")
+    a.add_argument("--json", type=Path, help="also write the results to this file")
+    a.set_defaults(func=_cmd_analyze)
+
+    f = sub.add_parser("flat", help="simulate one uniform flat field and write all sensor outputs")
+    f.add_argument("sensor", metavar="SENSOR_FILE")
+    f.add_argument("-o", "--output", required=True, type=Path, metavar="DIR")
+    f.add_argument("--radiance", type=float, default=1.0, help="W m^-2 sr^-1 per RGB band (default 1)")
+    f.add_argument("--f-number", type=_positive, default=4.0)
+    f.add_argument("--exposure-ms", type=_positive)
+    f.add_argument("--size", type=_size, default=(256, 256))
+    f.add_argument("--seed", type=int, default=0)
+    f.add_argument("--dng", action="store_true", help="also write a DNG")
+    f.set_defaults(func=_cmd_flat)
+
+    s = sub.add_parser("show", help="print a sensor's validated parameters as JSON")
+    s.add_argument("sensor", metavar="SENSOR_FILE")
+    s.set_defaults(func=_cmd_show)
+
+    lst = sub.add_parser("list", help="list the shipped example sensors")
+    lst.set_defaults(func=_cmd_list)
