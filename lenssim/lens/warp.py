@@ -1,0 +1,332 @@
+"""The one resampling pass: ideal (overscanned, pinhole) image -> distorted, CA-shifted, vignetted image.
+
+Per output pixel (u, v) and channel c, fused in one Dr.Jit kernel per channel (LLVM or CUDA):
+
+    p_green = TCA_c⁻¹(u, v)                 (1-D radial Newton; identity without TCA)
+    (x, y)  = distortion⁻¹(K⁻¹ p_green)     (fixed-point + Newton in float32, 8 steps)
+    q       = K_ideal · (x, y, 1)           (the ideal image's pixel)
+    out_c   = J_c(q) · vignetting(x, y, u, v)
+
+where J is the ideal image box-prefiltered over ss×ss ideal pixels and sampled bilinearly. With
+supersample ss = 2 that is *exactly* the average of 2×2 bilinear sub-samples at ±0.5 ideal px
+(bilinear interpolation is linear, so the four-sample mean equals one bilinear sample of the
+pair-averaged image): DESIGN's "2× overscan, 2×2 bilinear sub-samples" at the cost of one lookup.
+The kernel is symmetric about the sample point, so edges do not shift.
+
+Entry points: :func:`overscan` (the ideal camera to render), :func:`apply_lens` (the warp),
+:func:`project_points` / :func:`unproject_pixels` (the float64 ground truth, per channel), and
+:func:`source_rays_dr` (the same inverse model on Dr.Jit arrays, for a ray-space sensor).
+"""
+
+from __future__ import annotations
+
+import math
+import types
+
+import numpy as np
+
+from lenssim.errors import ConfigError
+from lenssim.lens import chromatic as _ca
+from lenssim.lens import distortion as _d
+from lenssim.lens.config import LensConfig
+
+#: Refuse ideal renders with more than this many times the supersampled output's pixels.
+MAX_OVERSCAN_AREA = 4.0
+MARGIN_PX = 2.0  # ideal pixels kept free around every source position (bilinear + prefilter support)
+
+
+# ----------------------------------------------------------------------------- float64 truth
+def project_points(points_camera, K, size, lens: LensConfig, channel: int = 1):
+    """Distorted pixel positions (OpenCV convention) of camera-frame points, for one channel.
+
+    points_camera: (N, 3) float64, metres, camera frame (x right, y down, z forward).
+    K: (3, 3) output intrinsics (px); size: (W, H) output size (px, for the Lensfun/TCA
+    normalisation); channel: 0 = R, 1 = G, 2 = B (TCA applies to R and B).
+    Returns (N, 2) float64. For the "opencv" model with K[0,1] = 0 and no TCA this equals
+    ``cv2.projectPoints(points, 0, 0, K, lens.dist_coeffs)``.
+    """
+    p = _d.pixels_from_rays(points_camera, K, size, lens.distortion)
+    return _ca.tca_pixels(p, K, size, lens.tca, channel)
+
+
+def unproject_pixels(pixels, K, size, lens: LensConfig, channel: int = 1):
+    """Inverse of :func:`project_points`: pixels (N, 2) -> unit rays (N, 3) in the camera frame,
+    float64, converged with a residual check."""
+    pg = _ca.tca_pixels_inverse(pixels, K, size, lens.tca, channel)
+    return _d.rays_from_pixels(pg, K, size, lens.distortion)
+
+
+def source_normalized(pixels, K, size, lens: LensConfig, channel: int = 1):
+    """Output pixels (N, 2) -> ideal normalized coordinates (N, 2) (float64; NaN behind the camera)."""
+    r = unproject_pixels(pixels, K, size, lens, channel)
+    with np.errstate(all="ignore"):
+        z = np.where(r[..., 2] > 1e-12, r[..., 2], np.nan)
+        return r[..., :2] / z[..., None]
+
+
+def _border_pixels(size, n=64):
+    W, H = size
+    us = np.linspace(-0.5, W - 0.5, max(n, W // 8))
+    vs = np.linspace(-0.5, H - 0.5, max(n, H // 8))
+    border = np.concatenate([
+        np.stack([us, np.full_like(us, -0.5)], -1), np.stack([us, np.full_like(us, H - 0.5)], -1),
+        np.stack([np.full_like(vs, -0.5), vs], -1), np.stack([np.full_like(vs, W - 0.5), vs], -1)])
+    gu, gv = np.meshgrid(np.linspace(-0.5, W - 0.5, 17), np.linspace(-0.5, H - 0.5, 13))
+    return np.concatenate([border, np.stack([gu.ravel(), gv.ravel()], -1)])
+
+
+def overscan(K, size, lens: LensConfig, supersample: int | None = None, *, source=None):
+    """The ideal pinhole camera to render so that every output pixel's source lies inside.
+
+    K: (3, 3) output intrinsics; size: (W, H) output pixels; supersample: ideal px per output px
+    (default ``lens.supersample``). Returns (K_ideal (3, 3) float64, (W_ideal, H_ideal)).
+    K_ideal = diag(ss, ss, 1)·K with its principal point moved so that the inverse-mapped border
+    of the output frame (every channel, pixel edges at −0.5 … W − 0.5) fits with a
+    MARGIN_PX-pixel margin. Raises ConfigError ("lens.distortion" / "lens.chromatic") when the
+    mapping folds, leaves the front hemisphere, or needs more than MAX_OVERSCAN_AREA × the
+    supersampled output's pixels (use mode = "rays" then).
+    """
+    ss = int(lens.supersample if supersample is None else supersample)
+    K = np.asarray(K, dtype=np.float64)
+    W, H = size
+    lens.validate_for_camera(K, size, source)
+    px = _border_pixels(size)
+    fx, s, fy = ss * K[0, 0], ss * K[0, 1], ss * K[1, 1]
+    us, vs = [], []
+    for ch in range(3):
+        try:
+            xy = source_normalized(px, K, size, lens, ch)
+        except _d.LensConvergenceError as e:
+            raise ConfigError(source, "lens.distortion", f"the inverse mapping fails inside the image: {e}")
+        if not np.all(np.isfinite(xy)):
+            raise ConfigError(source, "lens.distortion", (
+                "part of the image sees 90° or more off-axis, which no pinhole ideal image can hold; "
+                'use lens.mode = "rays"'))
+        us.append(fx * xy[:, 0] + s * xy[:, 1])
+        vs.append(fy * xy[:, 1])
+    us, vs = np.concatenate(us), np.concatenate(vs)
+    # the prefilter's support: ss − 1 ideal px, plus bilinear's 1 px, plus the margin
+    m = MARGIN_PX + 0.5 * (ss - 1)
+    cx, cy = m - us.min(), m - vs.min()
+    Wi, Hi = int(math.ceil(us.max() + cx + m)) + 1, int(math.ceil(vs.max() + cy + m)) + 1
+    # keep the sub-pixel part of the principal point (cx ≡ ss·cx_out mod 1): same sampling phase
+    cx += (ss * K[0, 2] - cx) % 1.0
+    cy += (ss * K[1, 2] - cy) % 1.0
+    Wi, Hi = Wi + 1, Hi + 1
+    ratio = (Wi * Hi) / float(ss * W * ss * H)
+    if ratio > MAX_OVERSCAN_AREA:
+        key = "lens.distortion" if not lens.distortion.is_identity else "lens.chromatic"
+        raise ConfigError(source, key, (
+            f"the warp would need an ideal render of {Wi}×{Hi} px ({ratio:.1f}× the {ss * W}×{ss * H} "
+            f"supersampled frame; limit {MAX_OVERSCAN_AREA:g}×): the distortion pulls in too wide a "
+            'field; use lens.mode = "rays" or a smaller field of view'))
+    K_ideal = np.array([[fx, s, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
+    return K_ideal, (Wi, Hi)
+
+
+# ----------------------------------------------------------------------------- Dr.Jit kernels
+def _dr_namespace(backend):
+    import drjit as dr
+
+    mod = dr.cuda if backend == "cuda" else dr.llvm
+    ns = types.SimpleNamespace(
+        sqrt=dr.sqrt, atan2=dr.atan2, sin=dr.sin, cos=dr.cos, where=dr.select, abs=dr.abs,
+        maximum=dr.maximum, acos=dr.acos, tan=dr.tan, mod=mod, dr=dr)
+    return ns
+
+
+def _pick_backend(image, backend):
+    if backend is not None:
+        return backend
+    try:
+        import drjit as dr
+
+        if dr.is_array_v(image):
+            return "cuda" if dr.backend_v(image) == dr.JitBackend.CUDA else "llvm"
+    except ImportError:  # pragma: no cover
+        pass
+    import sys
+
+    mi = sys.modules.get("mitsuba")
+    if mi is not None:
+        try:
+            if mi.variant() and mi.variant().startswith("cuda"):
+                return "cuda"
+        except Exception:  # pragma: no cover
+            pass
+    return "llvm"
+
+
+def source_rays_dr(u, v, K, size, lens: LensConfig, channel: int, xp, n_newton=5, n_fixed=2,
+                   init=None):
+    """The inverse model on Dr.Jit (or numpy, with ``xp=distortion.NP``) arrays.
+
+    u, v: output pixel coordinates (OpenCV convention). Returns (x, y, z): for pinhole-type
+    models the ideal ray (x, y, 1) with (x, y) normalized; for the fisheye a unit ray. This is
+    what a ray-space sensor needs (trace the ray camera_from_pixel), and what the warp samples.
+    ``init``: an (x, y) starting point for the OpenCV model's Newton iterations (e.g. another
+    channel's solution), which then need only ``n_newton`` = 2 steps and no fixed-point ones.
+    """
+    K = np.asarray(K, dtype=np.float64)
+    fx, s, cx, fy, cy = float(K[0, 0]), float(K[0, 1]), float(K[0, 2]), float(K[1, 1]), float(K[1, 2])
+    if lens.tca is not None and not lens.tca.is_identity_channel(channel):
+        R = 0.5 * min(size)
+        dx, dy = (u - cx) * (1.0 / R), (v - cy) * (1.0 / R)
+        rc = xp.sqrt(dx * dx + dy * dy)
+        vv, cc, bb = lens.tca.channel(channel)
+        r = _ca.tca_radius_inverse(rc, vv, cc, bb, 4)
+        g = xp.where(rc > 1e-20, r / xp.where(rc > 1e-20, rc, 1.0), 1.0 / vv)
+        u, v = cx + dx * R * g, cy + dy * R * g
+    yd = (v - cy) * (1.0 / fy)
+    xd = (u - cx - s * yd) * (1.0 / fx)
+    dist = lens.distortion
+    if dist.model == "fisheye":
+        td = xp.sqrt(xd * xd + yd * yd)
+        k = dist.coeffs
+        t = _d._newton_1d(lambda t: (_d._poly_theta(t, k), _d._poly_theta_d(t, k)), td, td, n_newton + 2)
+        x, y, z = _d._fisheye_unproject_dirs(xd, yd, t, xp)
+        return x, y, z
+    if dist.model == "opencv" and not dist.is_identity:
+        x, y = _d._opencv_inv(xd, yd, dist.coeffs, xp, n_fixed=0 if init is not None else n_fixed,
+                              n_newton=n_newton, x0=init)
+        return x, y, 1.0
+    x, y = _d.normalized_from_distorted_normalized(xd, yd, dist, K, size, xp, n_newton + 2)
+    return x, y, 1.0
+
+
+def _vignetting_dr(x, y, z, u, v, K, size, lens, xp, aperture_radius, object_distance):
+    f = 1.0
+    if lens.natural:
+        c2 = z * z / (x * x + y * y + z * z)
+        f = f * c2 * c2
+    if lens.optical is not None:
+        K = np.asarray(K, dtype=np.float64)
+        Rn = 1.0 / (0.5 * math.hypot(*size))
+        du, dv = (u - float(K[0, 2])) * Rn, (v - float(K[1, 2])) * Rn
+        r2 = du * du + dv * dv
+        k1, k2, k3 = lens.optical
+        f = f * (1.0 + r2 * (k1 + r2 * (k2 + r2 * k3)))
+    if lens.mechanical is not None:
+        if aperture_radius is None:
+            raise ValueError("mechanical vignetting needs the thin lens's aperture_radius (m)")
+        d = lens.mechanical.stop_distance
+        a = float(aperture_radius)
+        t = xp.sqrt(x * x + y * y) / z
+        if math.isinf(object_distance):
+            Rs, e = 0.5 * lens.mechanical.stop_diameter, d * t
+        else:
+            zz = float(object_distance)
+            Rs, e = 0.5 * lens.mechanical.stop_diameter * zz / (zz - d), d * zz * t / (zz - d)
+        # circle-circle intersection area / (π a²), vectorised with selects
+        ee = xp.maximum(e, 1e-30)
+        c1 = xp.dr.clip((ee * ee + a * a - Rs * Rs) / (2.0 * ee * a), -1.0, 1.0)
+        c2 = xp.dr.clip((ee * ee + Rs * Rs - a * a) / (2.0 * ee * Rs), -1.0, 1.0)
+        kk = (-ee + a + Rs) * (ee + a - Rs) * (ee - a + Rs) * (ee + a + Rs)
+        part = a * a * xp.acos(c1) + Rs * Rs * xp.acos(c2) - 0.5 * xp.sqrt(xp.maximum(kk, 0.0))
+        full = math.pi * min(a, Rs) ** 2
+        area = xp.where(e <= abs(a - Rs), full, xp.where(e >= a + Rs, 0.0, part))
+        f = f * area * (1.0 / (math.pi * a * a))
+    return f
+
+
+def _sample_box_bilinear(flat, Hi, Wi, C, ch, qx, qy, ss, xp):
+    """One bilinear sample of the ss×ss box-prefiltered ideal image at ideal pixel (qx, qy),
+    computed directly from the (ss+1)² ideal pixels it touches (no intermediate image).
+
+    Pixel k of the ideal image is centred at k. With t = q − (ss−1)/2, m0 = ⌊t⌋, f = t − m0, the
+    1-D weights of pixels m0 … m0+ss are ((1−f), 1, …, 1, f)/ss; ss = 1 is plain bilinear.
+    """
+    dr, mod = xp.dr, xp.mod
+    off = 0.5 * (ss - 1)
+    tx, ty = qx - off, qy - off
+    mx, my = dr.floor(tx), dr.floor(ty)
+    fx, fy = tx - mx, ty - my
+    ix, iy = mod.Int32(mx), mod.Int32(my)
+    inv = 1.0 / ss
+    wx = [(1.0 - fx) * inv] + [inv] * (ss - 1) + [fx * inv]
+    wy = [(1.0 - fy) * inv] + [inv] * (ss - 1) + [fy * inv]
+    cols = [mod.UInt32(dr.clip(ix + k, 0, Wi - 1)) for k in range(ss + 1)]
+    acc = mod.Float(0.0)
+    for a in range(ss + 1):
+        row = mod.UInt32(dr.clip(iy + a, 0, Hi - 1)) * Wi
+        racc = mod.Float(0.0)
+        for b in range(ss + 1):
+            racc += wx[b] * dr.gather(mod.Float, flat, (row + cols[b]) * C + ch)
+        acc += wy[a] * racc
+    return acc
+
+
+def apply_lens(ideal, K_ideal, K, size, lens: LensConfig, *, aperture_radius=None,
+               object_distance=math.inf, backend=None, supersample=None, return_numpy=True):
+    """Warp the ideal image into the lens's image.
+
+    ideal: (H_i, W_i, C) float32 radiance (numpy or Dr.Jit TensorXf), rendered by a pinhole with
+    intrinsics ``K_ideal`` at size (W_i, H_i) as :func:`overscan` returned. K: (3, 3) output
+    intrinsics; size: (W, H) output px; lens: LensConfig (TCA applies to channels 0 and 2 of a
+    3-channel image). aperture_radius: thin-lens aperture radius (m), needed only for mechanical
+    vignetting; object_distance: m, for the stop's projection (default: infinity).
+    Returns (H, W, C) float32 numpy (or a Dr.Jit TensorXf with ``return_numpy=False``).
+    The sampling filter is the ss×ss box (ss = K_ideal[0,0]/K[0,0], rounded) plus bilinear.
+    One fused kernel computes every channel: the green inverse in full, red and blue refined
+    from it by two Newton steps, (ss+1)² gathers per channel, the vignetting factors.
+    """
+    backend = _pick_backend(ideal, backend)
+    xp = _dr_namespace(backend)
+    dr, mod = xp.dr, xp.mod
+    K = np.asarray(K, dtype=np.float64)
+    Ki = np.asarray(K_ideal, dtype=np.float64)
+    ss = int(round(Ki[0, 0] / K[0, 0])) if supersample is None else int(supersample)
+    ss = max(ss, 1)
+    if dr.is_array_v(ideal):
+        Hi, Wi, C = ideal.shape
+        flat = mod.Float(ideal.array)
+    else:
+        ideal = np.ascontiguousarray(ideal, dtype=np.float32)
+        if ideal.ndim == 2:
+            ideal = ideal[..., None]
+        Hi, Wi, C = ideal.shape
+        flat = mod.Float(ideal.ravel())
+    W, H = size
+    idx = dr.arange(mod.UInt32, W * H)
+    u = mod.Float(idx % W)
+    v = mod.Float(idx // W)
+    fxi, si, cxi, fyi, cyi = float(Ki[0, 0]), float(Ki[0, 1]), float(Ki[0, 2]), float(Ki[1, 1]), float(Ki[1, 2])
+    per_channel = lens.tca is not None and not lens.tca.is_identity and C >= 3
+
+    # phase 1 (one kernel): per channel, the ideal-image position and the vignetting factor
+    xg, yg, zg = source_rays_dr(u, v, K, size, lens, 1, xp)
+    per = []
+    for ch in range(C):
+        if per_channel and ch in (0, 2) and not lens.tca.is_identity_channel(ch):
+            init = (xg, yg) if lens.distortion.model == "opencv" else None
+            x, y, z = source_rays_dr(u, v, K, size, lens, ch, xp, n_newton=2, init=init)
+        elif per and ch > 0 and not per_channel:
+            per.append(per[-1])
+            continue
+        else:
+            x, y, z = xg, yg, zg
+        xn, yn = (x / z, y / z) if lens.distortion.model == "fisheye" else (x, y)
+        qx = fxi * xn + si * yn + cxi
+        qy = fyi * yn + cyi
+        vig = _vignetting_dr(x, y, z, u, v, K, size, lens, xp, aperture_radius, object_distance)
+        per.append((qx, qy, mod.Float(vig) if isinstance(vig, float) else vig))
+    uniq = list({id(p[0]): p for p in per}.values())
+    qx_all = dr.concat([p[0] for p in uniq]) if len(uniq) > 1 else uniq[0][0]
+    qy_all = dr.concat([p[1] for p in uniq]) if len(uniq) > 1 else uniq[0][1]
+    vg_all = dr.concat([(p[2] + dr.zeros(mod.Float, W * H)) if dr.width(p[2]) == 1 else p[2] for p in uniq]) \
+        if len(uniq) > 1 else uniq[0][2]
+    dr.eval(qx_all, qy_all, vg_all)
+    # phase 2 (one kernel): one lane per output value (pixel, channel), already interleaved
+    lane = dr.arange(mod.UInt32, W * H * C)
+    ch = lane % C
+    pix = lane // C
+    src = pix + (ch * (W * H) if len(uniq) > 1 else 0)
+    qx = dr.gather(mod.Float, qx_all, src)
+    qy = dr.gather(mod.Float, qy_all, src)
+    vg = dr.gather(mod.Float, vg_all, src) if dr.width(vg_all) > 1 else vg_all
+    out = _sample_box_bilinear(flat, Hi, Wi, C, ch, qx, qy, ss, xp) * vg
+    dr.eval(out)
+    t = mod.TensorXf(out, (H, W, C))
+    if return_numpy:
+        return np.asarray(t, dtype=np.float32)
+    return t
