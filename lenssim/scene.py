@@ -347,13 +347,12 @@ def build_camera(source: str, c: dict) -> Camera:
         if blades in (1, 2):
             raise ConfigError(source, "camera.aperture_blades", "must be 0 (circular) or >= 3 (got %d)" % blades)
     else:
+        # focus_distance_m, aperture_blades and aperture_rotation_deg describe a lens aperture
+        # and are ignored by the other models (so `--set camera.model=pinhole` works on a
+        # thin-lens scene); f_number stays: it is the pinhole's aperture ratio (radiometry).
         if aperture is not None and f is not None:
             f_number = f / aperture
-        for key in ("aperture_blades",):
-            if c[key]:
-                raise ConfigError(source, f"camera.{key}", f"only applies to the thin lens model (model is {model!r})")
-        if focus is not None and model != "thinlens":
-            raise ConfigError(source, "camera.focus_distance_m", f"only applies to the thin lens model (model is {model!r})")
+        c = dict(c, aperture_blades=0, aperture_rotation_deg=0.0)
 
     affine_scale = None
     reference_depth = None

@@ -1,0 +1,116 @@
+"""lenssim's renderer vs. a bare ``mi.render`` of the same Mitsuba scene dict, in one run.
+
+For the pinhole and the thin lens at 1920×1080 and 64 spp (defaults), prints samples/s of
+  - bare:    Mitsuba's own ``perspective`` / ``thinlens`` sensor, ``mi.render`` on the same
+             scene dict that lenssim builds (same film, box filter, sampler, integrator),
+  - lenssim: ``Renderer.render`` (lenssim's Python sensor traced into the kernel, full K),
+and their ratio (lenssim's overhead), then the first vs. second render time of lenssim
+with a moved camera (the second must not reload or recompile).
+
+    .venv/bin/python benchmarks/bench_render.py [--width 1920 --height 1080 --spp 64 --repeat 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+from lenssim import engine
+
+engine.configure_llvm()
+
+
+def bare_sensor(camera, film, sampler):
+    """Mitsuba's own sensor with the same geometry (square pixels, centred K only)."""
+    import mitsuba as mi
+
+    c = camera.centre
+    r = camera.rotation
+    fwd = r[2]
+    up = -r[1]
+    to_world = mi.ScalarTransform4f().look_at(origin=c.tolist(), target=(c + fwd).tolist(), up=up.tolist())
+    fov = math.degrees(2 * math.atan(camera.width / (2 * camera.fx)))
+    d = {"type": "perspective", "fov": fov, "fov_axis": "x", "to_world": to_world, "film": film, "sampler": sampler}
+    if camera.model == "thinlens":
+        d.update(type="thinlens", aperture_radius=camera.lens_radius_m, focus_distance=camera.focus_distance_m)
+    return mi.load_dict(d)
+
+
+def timed(fn, repeat):
+    best = math.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--width", type=int, default=1920)
+    ap.add_argument("--height", type=int, default=1080)
+    ap.add_argument("--spp", type=int, default=64)
+    ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--scene", default="scenes/dof_row.toml")
+    args = ap.parse_args()
+
+    import drjit as dr
+    import mitsuba as mi
+    import numpy as np
+
+    import lenssim
+    from lenssim import renderer as rmod
+
+    base_overrides = [f"camera.resolution=[{args.width}, {args.height}]", f"render.spp={args.spp}",
+                      "camera.aperture_blades=0", "camera.sensor_width_mm=36"]
+    print(f"{args.width}×{args.height}, {args.spp} spp, scene {args.scene}, best of {args.repeat}")
+    print(f"{'model':<10} {'bare Msamples/s':>16} {'lenssim Msamples/s':>19} {'overhead':>9}")
+    samples = args.width * args.height * args.spp
+    for model in ("pinhole", "thinlens"):
+        overrides = list(base_overrides)
+        if model == "pinhole":
+            overrides += ["camera.model=pinhole"]
+        scene = lenssim.load(args.scene, overrides=overrides)
+        r = rmod.Renderer(scene)
+        cam = scene.camera
+        film = rmod.film_dict(cam.width, cam.height)
+        sampler = rmod.sampler_dict(scene.render.sampler, args.spp)
+        bare = bare_sensor(cam, film, sampler)
+
+        def run_bare():
+            img = mi.render(r.mi_scene, sensor=bare, integrator=r.integrator, spp=args.spp, seed=0)
+            dr.eval(img)
+            np.array(img)
+
+        def run_lenssim():
+            r.render()
+
+        run_bare(), run_lenssim()  # compile both
+        t_bare = timed(run_bare, args.repeat)
+        t_lens = timed(run_lenssim, args.repeat)
+        print(f"{model:<10} {samples / t_bare / 1e6:>16.2f} {samples / t_lens / 1e6:>19.2f} "
+              f"{(t_lens / t_bare - 1) * 100:>8.1f}%")
+
+    # first vs. second render with a moved camera, in a fresh Renderer
+    scene = lenssim.load(args.scene, overrides=base_overrides)
+    t0 = time.perf_counter()
+    r = rmod.Renderer(scene)
+    t_load = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    r.render()
+    t_first = time.perf_counter() - t0
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    dr.kernel_history()
+    moved = scene.camera.with_pose(scene.camera.rotation, scene.camera.translation + np.array([0.05, 0.0, 0.0]))
+    t0 = time.perf_counter()
+    r.render(camera=moved)
+    t_second = time.perf_counter() - t0
+    hist = [k for k in dr.kernel_history() if k["type"] == dr.KernelType.JIT]
+    compiled = sum(1 for k in hist if not k.get("cache_hit"))
+    print(f"thin lens, new Renderer: scene load {t_load * 1e3:.0f} ms, first render {t_first:.2f} s, "
+          f"second render (moved camera) {t_second:.2f} s, kernels compiled for the second: {compiled}")
+
+
+if __name__ == "__main__":
+    main()
