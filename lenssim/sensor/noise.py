@@ -76,9 +76,9 @@ def full_well(e: np.ndarray, full_well_e: float, blooming: bool = False,
     """Clip charge at the full-well capacity; returns (electrons, number of pixels that overflowed).
 
     With ``blooming`` the excess of a full pixel spills half up, half down its column (axis 0), as
-    in a CCD whose vertical barriers are the weakest: each step moves every full pixel's excess to its
-    two column neighbours. After ``max_spill_px`` steps (so a bloom reaches at most that many pixels
-    beyond the saturated area) the excess left is drained, as by an anti-blooming drain; charge that
+    in a CCD whose vertical barriers are the weakest: each half travels outward pixel by pixel and
+    fills the first pixels with room. A bloom reaches at most ``max_spill_px`` pixels beyond the pixel
+    it started from; what is left then is drained (as by an anti-blooming drain), and charge that
     reaches the top or bottom edge is lost. Without blooming all excess is drained at once.
     Only the columns that overflow are processed.
     """
@@ -91,14 +91,19 @@ def full_well(e: np.ndarray, full_well_e: float, blooming: bool = False,
     if blooming:
         cols = np.flatnonzero(over.any(axis=tuple(i for i in range(e.ndim) if i != 1)))
         c0, c1 = int(cols[0]), int(cols[-1]) + 1
-        sub = e[:, c0:c1].copy()
+        sub = out[:, c0:c1]
+        up = np.maximum(e[:, c0:c1] - fw, 0) * np.float32(0.5)
+        down = up.copy()
         for _ in range(max_spill_px):
-            excess = sub - fw
-            np.maximum(excess, 0, out=excess)
-            np.minimum(sub, fw, out=sub)
-            excess *= np.float32(0.5)
-            sub[:-1] += excess[1:]
-            sub[1:] += excess[:-1]
-        np.minimum(sub, fw, out=sub)
+            up[:-1] = up[1:]
+            up[-1] = 0
+            down[1:] = down[:-1].copy()
+            down[0] = 0
+            for flux in (up, down):
+                take = np.minimum(flux, fw - sub)
+                sub += take
+                flux -= take
+            if not (up.any() or down.any()):
+                break
         out[:, c0:c1] = sub
     return out, n_over
