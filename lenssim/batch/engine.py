@@ -1,0 +1,350 @@
+"""Run a sweep: plan the frames, group them by geometry, render on an executor, keep the manifest.
+
+Executors (all run :func:`lenssim.batch.worker.render_chunk` on plain-data tasks):
+
+- ``inline``: this process, frames one after another on one loaded scene per geometry
+  (the default with one worker: Dr.Jit already uses every core for one frame).
+- ``processes``: a local process pool (``--workers N``), each process with ``cores / N``
+  Dr.Jit threads; each process keeps its loaded scenes between chunks.
+- ``dask``: a ``dask.distributed`` cluster — the scheduler at ``--scheduler tcp://HOST:8786``,
+  or a ``LocalCluster`` of N worker processes when no address is given. Outputs are written
+  by the workers straight into the batch folder, which must be a path all workers share.
+
+Only the coordinator (this process) writes ``manifest.jsonl``; a frame counts as done once
+its line is fsynced. A kill at any moment leaves complete files (atomic renames), maybe a
+torn last manifest line (ignored and cut on resume) and maybe a few stray temporary files
+(removed on resume).
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+from lenssim.batch import manifest as manifest_mod
+from lenssim.batch import sweep as sweep_mod
+from lenssim.batch import worker
+from lenssim.errors import ConfigError, UserError
+
+TMP_PREFIX = ".lenssim-tmp-"
+ENGINES = ("auto", "inline", "processes", "dask")
+
+
+@dataclasses.dataclass
+class PlannedFrame:
+    index: int
+    name: str
+    params: dict
+    geometry: str | None = None   # None: invalid parameters
+    error: str | None = None
+
+    def task_frame(self) -> dict:
+        return {"index": self.index, "name": self.name, "params": self.params}
+
+
+@dataclasses.dataclass
+class Plan:
+    sweep: sweep_mod.Sweep
+    frames: list[PlannedFrame]
+
+    @property
+    def groups(self) -> dict[str, list[PlannedFrame]]:
+        out: dict[str, list[PlannedFrame]] = {}
+        for f in self.frames:
+            if f.geometry is not None:
+                out.setdefault(f.geometry, []).append(f)
+        return out
+
+
+_SWEEP_KEY_ERRORS = ("unknown key", "not a settable key", "out of range", "is not a table",
+                     "cannot replace", "expected KEY=VALUE", "empty key")
+
+
+def plan(sweep: sweep_mod.Sweep) -> Plan:
+    """Validate every frame (invalid ones are kept, with their error) and find its geometry.
+
+    Errors of the sweep itself (the base scene, [set], a key that does not exist) raise
+    :class:`ConfigError`; an invalid value of one frame does not.
+    """
+    from lenssim.renderer import Renderer
+
+    base = worker.base_scene(str(sweep.scene_path), sweep.fixed)
+    # A key that does not exist is an error of the sweep file, not of one frame.
+    if sweep.frames:
+        for key, value in sweep.frames[0].params.items():
+            try:
+                from lenssim.scene import apply_overrides
+
+                apply_overrides(copy.deepcopy(base.raw), sweep_mod.as_set_strings({key: value}), base.source)
+            except ConfigError as exc:
+                if any(s in exc.message for s in _SWEEP_KEY_ERRORS):
+                    raise ConfigError(sweep.source, f"axes: {key}", exc.message) from None
+    frames = []
+    for f in sweep.frames:
+        params = dict(f.params)
+        if sweep.seeds == "per-frame" and "render.seed" not in params:
+            params["render.seed"] = (base.render.seed + f.index) % 2**31
+        pf = PlannedFrame(f.index, f.name, params)
+        try:
+            scene = worker.frame_scene(base, pf.task_frame())
+            pf.geometry = Renderer.geometry_key(scene)
+        except UserError as exc:
+            pf.error = str(exc)
+        frames.append(pf)
+    return Plan(sweep, frames)
+
+
+def make_tasks(groups: dict[str, list[PlannedFrame]], scene: str, fixed: dict, out_dir: Path,
+               chunk: int | None) -> list[dict]:
+    tasks = []
+    for frames in groups.values():
+        size = chunk or len(frames)
+        for i in range(0, len(frames), size):
+            tasks.append({"scene": scene, "fixed": fixed, "out_dir": str(out_dir),
+                          "frames": [f.task_frame() for f in frames[i:i + size]]})
+    return tasks
+
+
+def lost_records(task: dict, why: str) -> list[dict]:
+    return [{"index": f["index"], "name": f["name"], "params": f["params"], "status": "error",
+             "files": [], "error": why, "error_kind": "worker lost", "wall_time_s": 0.0}
+            for f in task["frames"]]
+
+
+# -- executors --------------------------------------------------------------------------------
+class InlineExecutor:
+    name = "inline"
+    workers = 1
+
+    def run(self, tasks, on_record) -> None:
+        for task in tasks:
+            worker.render_chunk(task, on_record)
+
+
+class ProcessExecutor:
+    name = "processes"
+
+    def __init__(self, workers: int):
+        self.workers = max(1, workers)
+        self.threads = max(1, (os.cpu_count() or 1) // self.workers)
+
+    def run(self, tasks, on_record) -> None:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        pool = ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"),
+                                   initializer=worker.init_process, initargs=(self.threads,))
+        try:
+            futures = {pool.submit(worker.render_chunk, t): t for t in tasks}
+            for fut in as_completed(futures):
+                try:
+                    records = fut.result()
+                except Exception as exc:  # BrokenProcessPool: a worker died
+                    records = lost_records(futures[fut], f"worker lost: {type(exc).__name__}: {exc}")
+                for rec in records:
+                    on_record(rec)
+        except BaseException:
+            for proc in list(getattr(pool, "_processes", {}).values()):
+                proc.terminate()
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+        pool.shutdown(wait=True)
+
+
+class DaskExecutor:
+    name = "dask"
+
+    def __init__(self, scheduler: str | None, workers: int):
+        self.scheduler = scheduler
+        self.workers = max(1, workers)
+
+    def run(self, tasks, on_record) -> None:
+        try:
+            from distributed import Client, LocalCluster, as_completed
+        except ImportError:
+            raise UserError("the dask engine needs dask.distributed: pip install \"dask[distributed]\"") from None
+        cluster = None
+        if self.scheduler:
+            try:
+                client = Client(self.scheduler, timeout="20s")
+            except (OSError, TimeoutError) as exc:
+                raise UserError(f"--scheduler {self.scheduler}: cannot connect ({exc})") from None
+        else:
+            threads = max(1, (os.cpu_count() or 1) // self.workers)
+            os.environ.setdefault("DRJIT_NUM_THREADS", str(threads))
+            cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=None)
+            client = Client(cluster)
+        try:
+            futures = {}
+            for i, t in enumerate(tasks):
+                key = f"lenssim-frames-{t['frames'][0]['index']}-{len(t['frames'])}-{time.time_ns()}"
+                futures[client.submit(worker.render_chunk, t, key=key, pure=False)] = t
+            for fut in as_completed(list(futures)):
+                try:
+                    records = fut.result()
+                except Exception as exc:  # KilledWorker and friends
+                    records = lost_records(futures[fut], f"worker lost: {type(exc).__name__}: {exc}")
+                for rec in records:
+                    on_record(rec)
+        except BaseException:
+            for fut in futures:
+                fut.cancel()
+            raise
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+
+
+def make_executor(engine: str, workers: int, scheduler: str | None):
+    if engine not in ENGINES:
+        raise UserError(f"--engine: must be one of {', '.join(ENGINES)} (got {engine!r})")
+    if scheduler or engine == "dask":
+        return DaskExecutor(scheduler, workers)
+    if engine == "processes" or (engine == "auto" and workers > 1):
+        return ProcessExecutor(workers)
+    return InlineExecutor()
+
+
+# -- the batch --------------------------------------------------------------------------------
+@dataclasses.dataclass
+class BatchResult:
+    out_dir: Path
+    total: int
+    ok: int
+    failed: int
+    skipped: int
+    rendered: int
+    wall_s: float
+
+    @property
+    def exit_code(self) -> int:
+        return 0 if self.failed == 0 and self.ok == self.total else 1
+
+
+def _clean_tmp(out_dir: Path) -> None:
+    for p in out_dir.glob(TMP_PREFIX + "*"):
+        try:
+            p.unlink()
+        except OSError:
+            pass
+
+
+def _batch_info(sweep, n_frames) -> dict:
+    from lenssim import __version__
+
+    return {"sweep": str(Path(sweep.source).resolve()), "sweep_sha256": sweep.sha256,
+            "scene": str(sweep.scene_path), "frames": n_frames, "lenssim_version": __version__}
+
+
+def run_batch(sweep_path, out_dir=None, *, workers: int = 1, scheduler: str | None = None,
+              resume: bool = False, engine: str = "auto", progress: str = "auto",
+              log_interval: float = 10.0, chunk: int | None = None, stream=None) -> BatchResult:
+    """Render a sweep file into ``out_dir`` (default ``renders/<sweep name>``)."""
+    stream = stream or sys.stderr
+    t0 = time.perf_counter()
+    sweep = sweep_mod.load(sweep_path)
+    out_dir = Path(out_dir) if out_dir else Path("renders") / Path(sweep_path).stem
+    if out_dir.exists() and not out_dir.is_dir():
+        raise UserError(f"{out_dir}: exists and is not a folder")
+    out_dir = out_dir.resolve()
+    man_path = out_dir / manifest_mod.MANIFEST
+    info_path = out_dir / manifest_mod.BATCH_INFO
+    if man_path.exists() and not resume:
+        raise UserError(f"{out_dir}: already holds a batch ({manifest_mod.MANIFEST}); pass --resume to "
+                        "finish it, or choose another -o")
+    if resume and info_path.exists():
+        import json
+
+        old = json.loads(info_path.read_text())
+        if old.get("sweep_sha256") and old["sweep_sha256"] != sweep.sha256:
+            raise UserError(f"{sweep_path}: the sweep file changed since this batch began in {out_dir} "
+                            "(SHA-256 differs); render it into a new folder")
+    executor = make_executor(engine, workers, scheduler)
+    the_plan = plan(sweep)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    _clean_tmp(out_dir)
+    from lenssim.atomic import write_text
+    from lenssim.io import dumps
+
+    if not info_path.exists():
+        write_text(info_path, dumps(_batch_info(sweep, len(the_plan.frames))) + "\n")
+
+    previous = manifest_mod.read(man_path) if resume else {}
+    ok_before = set()
+    todo: dict[str, list[PlannedFrame]] = {}
+    invalid = []
+    for f in the_plan.frames:
+        rec = previous.get(f.index)
+        if f.geometry is None:
+            invalid.append((f, rec))
+            continue
+        if rec is not None and rec.get("name") == f.name and rec.get("params") == f.params \
+                and manifest_mod.verify(rec, out_dir) is None:
+            ok_before.add(f.index)
+            continue
+        todo.setdefault(f.geometry, []).append(f)
+    n_todo = sum(len(v) for v in todo.values())
+    n_workers = getattr(executor, "workers", 1)
+    if chunk is None and not isinstance(executor, InlineExecutor):
+        chunk = max(1, min(16, math.ceil(n_todo / (3 * n_workers)))) if n_todo else 1
+    tasks = make_tasks(todo, str(sweep.scene_path), sweep.fixed, out_dir, chunk)
+
+    total = len(the_plan.frames)
+    counts = {"ok": len(ok_before), "failed": 0, "rendered": 0}
+    bar = None
+    with manifest_mod.Manifest(man_path) as man:
+        for f, rec in invalid:
+            if rec is None or rec.get("error") != f.error:
+                man.append({"index": f.index, "name": f.name, "params": f.params, "status": "error",
+                            "files": [], "error": f.error, "error_kind": "invalid parameters",
+                            "wall_time_s": 0.0})
+            counts["failed"] += 1
+        if resume:
+            print(f"batch: resuming {out_dir}: {len(ok_before)} frames complete, {n_todo} to render"
+                  + (f", {len(invalid)} invalid" if invalid else ""), file=stream, flush=True)
+        bar = make_progress(total, len(ok_before) + len(invalid), progress, log_interval, stream)
+
+        def on_record(rec: dict) -> None:
+            man.append(rec)
+            counts["rendered"] += 1
+            good = rec.get("status") == "ok"
+            counts["ok" if good else "failed"] += 1
+            bar.advance(good)
+
+        try:
+            if tasks:
+                executor.run(tasks, on_record)
+        finally:
+            bar.close()
+    result = BatchResult(out_dir, total, counts["ok"], counts["failed"], len(ok_before), counts["rendered"],
+                         time.perf_counter() - t0)
+    return result
+
+
+def make_progress(total, done, mode, interval, stream):
+    from lenssim.batch.progress import make_progress as mk
+
+    return mk(total, done, mode, interval, stream)
+
+
+def dry_run(sweep_path, stream=None) -> int:
+    """List the frames a sweep would render (index, name, parameters); validates them."""
+    import json
+
+    stream = stream or sys.stdout
+    sweep = sweep_mod.load(sweep_path)
+    the_plan = plan(sweep)
+    for f in the_plan.frames:
+        status = "" if f.error is None else f"  INVALID: {f.error}"
+        print(f"{f.index:6d}  {f.name}  {json.dumps(f.params, separators=(',', ':'))}{status}", file=stream)
+    n_bad = sum(f.error is not None for f in the_plan.frames)
+    print(f"{len(the_plan.frames)} frames, {len(the_plan.groups)} geometry group(s)"
+          + (f", {n_bad} invalid" if n_bad else "") + f"; base scene {sweep.scene_path}", file=stream)
+    return 0

@@ -1,0 +1,125 @@
+"""``manifest.jsonl``: one JSON line per finished frame, appended atomically; resume checks.
+
+Each line is one complete JSON object written with a single ``write`` on an ``O_APPEND``
+descriptor and fsynced before the next frame is counted as done. A kill can only leave a
+torn *last* line (no newline at its end); :func:`read` ignores it and :class:`Manifest`
+truncates it away before appending, so the file stays one valid object per line.
+
+A record::
+
+    {"index": 3, "name": "frame_0003", "status": "ok" | "error",
+     "params": {"camera.position": [...], "render.seed": 4},
+     "files": [{"path": "frame_0003.exr", "bytes": 123, "sha256": "..."}, ...],
+     "wall_time_s": 0.41, "render_time_s": 0.37, "error": null, "worker": "host:pid"}
+
+Paths are relative to the batch folder. The last record of a frame wins.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from pathlib import Path
+
+MANIFEST = "manifest.jsonl"
+BATCH_INFO = "batch.json"
+
+
+def sha256_file(path: str | os.PathLike, bufsize: int = 1 << 20) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        while chunk := fh.read(bufsize):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def file_entry(path: Path, out_dir: Path) -> dict:
+    return {"path": path.relative_to(out_dir).as_posix(), "bytes": path.stat().st_size,
+            "sha256": sha256_file(path)}
+
+
+def read(path: str | os.PathLike) -> dict[int, dict]:
+    """Frame index → its last complete record; torn or foreign lines are skipped."""
+    path = Path(path)
+    out: dict[int, dict] = {}
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        return out
+    for line in data.split(b"\n")[:-1]:  # the last piece is empty or a torn line
+        try:
+            rec = json.loads(line)
+        except (ValueError, UnicodeDecodeError):
+            continue
+        if isinstance(rec, dict) and isinstance(rec.get("index"), int):
+            out[rec["index"]] = rec
+    return out
+
+
+def verify(record: dict, out_dir: Path) -> str | None:
+    """None when every file of an ``ok`` record exists with its recorded size and SHA-256;
+    otherwise why the frame must be rendered again."""
+    if record.get("status") != "ok":
+        return f"status {record.get('status')}"
+    files = record.get("files") or []
+    if not files:
+        return "no files recorded"
+    for f in files:
+        p = out_dir / f["path"]
+        try:
+            size = p.stat().st_size
+        except OSError:
+            return f"{f['path']} is missing"
+        if size != f.get("bytes"):
+            return f"{f['path']} has {size} bytes, recorded {f.get('bytes')}"
+        if sha256_file(p) != f.get("sha256"):
+            return f"{f['path']} does not match its SHA-256"
+    return None
+
+
+class Manifest:
+    """Append-only writer (one process writes the manifest: the batch's coordinator)."""
+
+    def __init__(self, path: str | os.PathLike):
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._repair()
+        self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+
+    def _repair(self) -> None:
+        """Cut a torn last line (a kill during a write) so appends start on a fresh line."""
+        try:
+            size = self.path.stat().st_size
+        except FileNotFoundError:
+            return
+        if size == 0:
+            return
+        with open(self.path, "rb+") as fh:
+            fh.seek(max(0, size - 1))
+            if fh.read(1) == b"\n":
+                return
+            data = fh.seek(0) or fh.read()
+            keep = data.rfind(b"\n") + 1
+            fh.truncate(keep)
+            fh.flush()
+            os.fsync(fh.fileno())
+
+    def append(self, record: dict) -> None:
+        line = (json.dumps(record, sort_keys=True, ensure_ascii=False, default=str) + "\n").encode("utf-8")
+        view = memoryview(line)
+        while view:  # a regular-file write is complete in practice; loop for safety
+            n = os.write(self._fd, view)
+            view = view[n:]
+        os.fsync(self._fd)
+
+    def close(self) -> None:
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()

@@ -1,0 +1,361 @@
+"""Sweep files: a base scene, fixed overrides and axes over any scene key → a list of frames.
+
+A sweep file (TOML)::
+
+    scene = "../scenes/checkerboard.toml"   # relative to the sweep file
+    name = "frame_{index:04d}"              # template: {index} and the axis keys
+    seeds = "per-frame"                     # render.seed = base seed + index ("fixed": all the same)
+
+    [set]                                   # overrides applied to every frame
+    "render.spp" = 16
+
+    [[axes]]                                # cartesian product of the listed keys
+    kind = "grid"
+    [axes.values]
+    "camera.f_number" = [2.8, 5.6]
+    "camera.focus_distance_m" = [0.5, 1.0, 2.0]
+
+    [[axes]]                                # paired lists (all the same length)
+    kind = "zip"
+    [axes.values]
+    "camera.position" = [[0, 0, -1], [0.1, 0, -1]]
+    "camera.look_at" = [[0, 0, 0], [0.1, 0, 0]]
+
+    [[axes]]                                # seeded random draws
+    kind = "random"
+    count = 20
+    seed = 7
+    [axes.values]
+    "camera.position" = { dist = "uniform", low = [-0.1, 0, -0.8], high = [0.1, 0.1, -0.6] }
+    "lens.distortion.k1" = { dist = "normal", mean = 0.0, std = 0.05 }
+    "render.spp" = { dist = "choice", values = [4, 16] }
+
+Several ``[[axes]]`` blocks combine as a cartesian product, the first block varying slowest.
+Keys are the dotted keys of ``lenssim render --set``; values are typed TOML values and go
+through the same schema checks. Frame names may use ``{index}`` and any axis key, written as
+the key (``{camera.f_number:.1f}``) or with underscores (``{camera_f_number}``); a name must
+be a plain file name (letters, digits, ``._-+=,``): no ``/``, no ``..``, no absolute path.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import itertools
+import math
+import os
+import re
+import string
+from pathlib import Path
+from typing import Any
+
+from lenssim.errors import ConfigError
+
+AXIS_KINDS = ("grid", "zip", "random")
+DISTRIBUTIONS = ("uniform", "normal", "choice")
+TOP_KEYS = {"scene", "name", "seeds", "set", "axes", "description"}
+NAME_RE = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9._+=,-]*$")
+RESERVED_NAMES = {"manifest", "batch"}
+MAX_NAME_LEN = 200
+
+
+@dataclasses.dataclass(frozen=True)
+class Frame:
+    """One frame of a sweep: its index, file base name and the overrides that make it.
+
+    ``params`` maps dotted scene keys to typed values (the axes' values plus the per-frame
+    seed); ``fixed`` ([set]) is shared by all frames and is not repeated here.
+    """
+
+    index: int
+    name: str
+    params: dict
+
+
+@dataclasses.dataclass
+class Sweep:
+    source: str
+    scene_path: Path
+    name_template: str
+    seeds: str
+    fixed: dict
+    axes: list[dict]
+    frames: list[Frame]
+    sha256: str
+
+    def overrides(self, frame: Frame) -> dict:
+        """All overrides of ``frame`` in application order: [set] first, then the frame's."""
+        out = dict(self.fixed)
+        out.update(frame.params)
+        return out
+
+
+# -- values → --set literals -------------------------------------------------------------------
+def toml_literal(value: Any) -> str:
+    """A TOML literal for a typed value (what ``--set key=<literal>`` would read back exactly)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "nan"
+        if math.isinf(value):
+            return "inf" if value > 0 else "-inf"
+        return repr(value)
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(toml_literal(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{ " + ", ".join(f"{_toml_key(k)} = {toml_literal(v)}" for k, v in value.items()) + " }"
+    if hasattr(value, "item"):  # numpy scalar
+        return toml_literal(value.item())
+    raise TypeError(f"cannot write {type(value).__name__} as a TOML value")
+
+
+def _toml_key(key: str) -> str:
+    return key if re.fullmatch(r"[A-Za-z0-9_-]+", key) else toml_literal(str(key))
+
+
+def as_set_strings(overrides: dict) -> list[str]:
+    return [f"{k}={toml_literal(v)}" for k, v in overrides.items()]
+
+
+def _plain(value: Any) -> Any:
+    """numpy scalars/arrays → Python values (JSON and TOML friendly)."""
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return value
+
+
+# -- axes -------------------------------------------------------------------------------------
+def _err(source, key, msg):
+    return ConfigError(source, key, msg)
+
+
+def _axis_points(source: str, i: int, axis: Any) -> tuple[list[str], list[dict]]:
+    where = f"axes.{i}"
+    if not isinstance(axis, dict):
+        raise _err(source, where, "each [[axes]] entry must be a table")
+    kind = axis.get("kind")
+    if kind not in AXIS_KINDS:
+        raise _err(source, f"{where}.kind", f"must be one of {', '.join(AXIS_KINDS)} (got {kind!r})")
+    allowed = {"kind", "values"} | ({"count", "seed"} if kind == "random" else set())
+    for k in axis:
+        if k not in allowed:
+            raise _err(source, f"{where}.{k}", f"unknown key; allowed in a {kind} axis: {', '.join(sorted(allowed))}")
+    values = axis.get("values")
+    if not isinstance(values, dict) or not values:
+        raise _err(source, f"{where}.values", "needs a table of dotted scene keys, e.g. "
+                   "[axes.values] \"camera.f_number\" = [2.8, 4.0]")
+    keys = list(values)
+    if kind == "grid":
+        lists = []
+        for k in keys:
+            v = values[k]
+            if not isinstance(v, list) or not v:
+                raise _err(source, f"{where}.values.{k}", "a grid axis needs a non-empty list of values")
+            lists.append(v)
+        return keys, [dict(zip(keys, combo)) for combo in itertools.product(*lists)]
+    if kind == "zip":
+        n = None
+        for k in keys:
+            v = values[k]
+            if not isinstance(v, list) or not v:
+                raise _err(source, f"{where}.values.{k}", "a zip axis needs a non-empty list of values")
+            if n is not None and len(v) != n:
+                raise _err(source, f"{where}.values.{k}", f"has {len(v)} values but {keys[0]} has {n}; "
+                           "zip lists must have the same length")
+            n = len(v)
+        return keys, [{k: values[k][j] for k in keys} for j in range(n)]
+    # random
+    count, seed = axis.get("count"), axis.get("seed")
+    if not isinstance(count, int) or isinstance(count, bool) or count < 1:
+        raise _err(source, f"{where}.count", f"a random axis needs count = an integer >= 1 (got {count!r})")
+    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+        raise _err(source, f"{where}.seed", f"a random axis needs seed = an integer >= 0 (got {seed!r})")
+    import numpy as np
+
+    rng = np.random.Generator(np.random.PCG64(seed))
+    draws = {}
+    for k in keys:
+        spec = values[k]
+        kw = f"{where}.values.{k}"
+        if not isinstance(spec, dict):
+            raise _err(source, kw, "a random axis value is a table: { dist = \"uniform\", low = .., high = .. }, "
+                       "{ dist = \"normal\", mean = .., std = .. } or { dist = \"choice\", values = [..] }")
+        dist = spec.get("dist")
+        if dist not in DISTRIBUTIONS:
+            raise _err(source, f"{kw}.dist", f"must be one of {', '.join(DISTRIBUTIONS)} (got {dist!r})")
+        need = {"uniform": ("low", "high"), "normal": ("mean", "std"), "choice": ("values",)}[dist]
+        for k2 in spec:
+            if k2 not in need + ("dist",):
+                raise _err(source, f"{kw}.{k2}", f"unknown key for dist = {dist!r}; allowed: dist, {', '.join(need)}")
+        for k2 in need:
+            if k2 not in spec:
+                raise _err(source, f"{kw}.{k2}", f"missing (dist = {dist!r} needs {', '.join(need)})")
+        if dist == "choice":
+            opts = spec["values"]
+            if not isinstance(opts, list) or not opts:
+                raise _err(source, f"{kw}.values", "needs a non-empty list")
+            idx = rng.integers(0, len(opts), size=count)
+            draws[k] = [opts[int(j)] for j in idx]
+            continue
+        a, b = (spec[need[0]], spec[need[1]])
+        try:
+            a_arr = np.asarray(a, dtype=np.float64)
+            b_arr = np.asarray(b, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise _err(source, kw, f"{need[0]} and {need[1]} must be numbers or lists of numbers") from None
+        if a_arr.shape != b_arr.shape or a_arr.ndim > 1:
+            raise _err(source, kw, f"{need[0]} and {need[1]} must have the same shape (a number or a list)")
+        if not (np.all(np.isfinite(a_arr)) and np.all(np.isfinite(b_arr))):
+            raise _err(source, kw, "bounds must be finite")
+        if dist == "uniform":
+            if np.any(b_arr < a_arr):
+                raise _err(source, f"{kw}.high", "must be >= low")
+            x = rng.uniform(a_arr, b_arr, size=(count,) + a_arr.shape)
+        else:
+            if np.any(b_arr < 0):
+                raise _err(source, f"{kw}.std", "must be >= 0")
+            x = rng.normal(a_arr, b_arr, size=(count,) + a_arr.shape)
+        draws[k] = [_plain(row) for row in x]
+    return keys, [{k: draws[k][j] for k in keys} for j in range(count)]
+
+
+# -- names ------------------------------------------------------------------------------------
+class _Formatter(string.Formatter):
+    """``{camera.f_number}`` looks the whole dotted key up (no attribute access)."""
+
+    def get_field(self, field_name, args, kwargs):
+        if field_name in kwargs:
+            return kwargs[field_name], field_name
+        if field_name.replace(".", "_") in kwargs:
+            return kwargs[field_name.replace(".", "_")], field_name
+        raise KeyError(field_name)
+
+    def format_field(self, value, format_spec):
+        if isinstance(value, list) and not format_spec:
+            return "_".join(self.format_field(v, "") for v in value)
+        if isinstance(value, list):
+            return "_".join(format(v, format_spec) for v in value)
+        return format(value, format_spec)
+
+
+def check_name(source: str, name: str, index: int) -> str:
+    """Refuse a frame name that could leave the output folder or is not a plain file name."""
+    where = "name"
+    if not name:
+        raise _err(source, where, f"frame {index}: the name is empty")
+    if os.path.isabs(name) or name.startswith(("/", "\\")) or "/" in name or "\\" in name:
+        raise _err(source, where, f"frame {index}: {name!r} is not a plain file name (no '/' or absolute "
+                   "paths: frames stay in the output folder)")
+    if name in (".", "..") or ".." in name.split("."):
+        raise _err(source, where, f"frame {index}: {name!r} contains '..' (frames stay in the output folder)")
+    if len(name) > MAX_NAME_LEN:
+        raise _err(source, where, f"frame {index}: name longer than {MAX_NAME_LEN} characters")
+    if not NAME_RE.match(name):
+        raise _err(source, where, f"frame {index}: {name!r} has characters outside letters, digits and "
+                   "'._-+=,' (or starts with one of '.-+=,')")
+    if name.lower() in RESERVED_NAMES:
+        raise _err(source, where, f"frame {index}: {name!r} is reserved for the batch's own files")
+    return name
+
+
+def frame_name(source: str, template: str, index: int, params: dict) -> str:
+    fields = {"index": index}
+    for k, v in params.items():
+        fields[k] = v
+        fields[k.replace(".", "_")] = v
+    try:
+        name = _Formatter().format(template, **fields)
+    except KeyError as exc:
+        avail = ", ".join(["index"] + [k for k in params])
+        raise _err(source, "name", f"template field {{{exc.args[0]}}} is not known; available: {avail}") from None
+    except (ValueError, TypeError, IndexError) as exc:
+        raise _err(source, "name", f"bad template {template!r}: {exc}") from None
+    return check_name(source, name, index)
+
+
+# -- the sweep --------------------------------------------------------------------------------
+def load(path: str | os.PathLike) -> Sweep:
+    """Read and expand a sweep file; raises :class:`ConfigError` (exit 2) on bad input."""
+    from lenssim.scene import read_toml
+
+    path = Path(path)
+    source = str(path)
+    raw = read_toml(path)
+    data = path.read_bytes()
+    return from_dict(raw, source=source, base_dir=path.resolve().parent,
+                     sha256=hashlib.sha256(data).hexdigest())
+
+
+def from_dict(raw: dict, source: str = "<sweep>", base_dir: str | os.PathLike = ".", sha256: str = "") -> Sweep:
+    for k in raw:
+        if k not in TOP_KEYS:
+            raise _err(source, k, f"unknown key; allowed: {', '.join(sorted(TOP_KEYS))}")
+    scene = raw.get("scene")
+    if not isinstance(scene, str) or not scene:
+        raise _err(source, "scene", "names the base scene file (relative to the sweep file)")
+    scene_path = Path(scene)
+    if not scene_path.is_absolute():
+        scene_path = Path(base_dir) / scene_path
+    scene_path = Path(os.path.normpath(scene_path))
+    if not scene_path.is_file():
+        raise _err(source, "scene", f"{scene_path}: file not found")
+    template = raw.get("name", "frame_{index:05d}")
+    if not isinstance(template, str):
+        raise _err(source, "name", "must be a string template, e.g. \"frame_{index:04d}\"")
+    seeds = raw.get("seeds", "per-frame")
+    if seeds not in ("per-frame", "fixed"):
+        raise _err(source, "seeds", f"must be \"per-frame\" or \"fixed\" (got {seeds!r})")
+    fixed = raw.get("set", {})
+    if not isinstance(fixed, dict):
+        raise _err(source, "set", "must be a table of dotted scene keys")
+    fixed = _flatten_set(fixed)
+    axes = raw.get("axes", [])
+    if isinstance(axes, dict):
+        axes = [axes]
+    if not isinstance(axes, list):
+        raise _err(source, "axes", "must be an array of tables ([[axes]])")
+    blocks = []
+    seen_keys: dict[str, int] = {}
+    for i, axis in enumerate(axes):
+        keys, points = _axis_points(source, i, axis)
+        for k in keys:
+            if k in seen_keys:
+                raise _err(source, f"axes.{i}.values.{k}", f"is already varied by axes.{seen_keys[k]}")
+            seen_keys[k] = i
+        blocks.append(points)
+    combos = itertools.product(*blocks) if blocks else [()]
+    frames = []
+    names: dict[str, int] = {}
+    for index, combo in enumerate(combos):
+        params: dict = {}
+        for point in combo:
+            params.update({k: _plain(v) for k, v in point.items()})
+        name = frame_name(source, template, index, params)
+        if name in names:
+            raise _err(source, "name", f"frames {names[name]} and {index} are both named {name!r}; "
+                       "use {index} or more axis keys in the template")
+        names[name] = index
+        frames.append(Frame(index=index, name=name, params=params))
+    return Sweep(source=source, scene_path=scene_path, name_template=template, seeds=seeds,
+                 fixed=fixed, axes=list(axes), frames=frames, sha256=sha256)
+
+
+def _flatten_set(table: dict, prefix: str = "") -> dict:
+    """``[set]`` accepts quoted dotted keys (``"camera.f_number" = 2.8``) or nested tables
+    (unquoted ``camera.f_number = 2.8`` is a nested table in TOML); both become dotted keys.
+    A table with a ``type`` (a material, a texture) is a value, not a level of keys."""
+    out = {}
+    for k, v in table.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict) and "type" not in v:
+            out.update(_flatten_set(v, key + "."))
+        else:
+            out[key] = v
+    return out

@@ -1,0 +1,131 @@
+"""The task a batch runs wherever it runs (this process, a pool process, a Dask worker).
+
+:func:`render_chunk` renders a list of frames that share one geometry. Each process keeps
+its loaded :class:`~lenssim.renderer.Renderer` objects (by geometry key) between chunks, so a
+process loads each scene once and then only moves the camera and changes parameters: no
+reload and no kernel recompile per frame.
+
+The functions here call :func:`lenssim.engine.configure_llvm` before anything imports
+drjit, so a fresh Dask worker or pool process needs no set-up of its own.
+
+A task (plain JSON-able data, so it pickles the same for every engine)::
+
+    {"scene": "/abs/path/base.toml", "fixed": {"render.spp": 4},
+     "out_dir": "/shared/batch", "frames": [{"index": 0, "name": "f0", "params": {...}}]}
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import time
+import traceback
+from collections import OrderedDict
+from pathlib import Path
+
+_BASES: OrderedDict = OrderedDict()
+_RENDERERS: OrderedDict = OrderedDict()
+MAX_CACHED = 4
+
+
+def init_process(threads: int | None = None) -> None:
+    """Pool/worker initialiser: thread count for Dr.Jit and a compatible libLLVM."""
+    if threads:
+        os.environ["DRJIT_NUM_THREADS"] = str(int(threads))
+    from lenssim import engine
+
+    engine.configure_llvm()
+
+
+def worker_id() -> str:
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def _cache_get(cache: OrderedDict, key, make):
+    if key in cache:
+        cache.move_to_end(key)
+        return cache[key]
+    value = make()
+    cache[key] = value
+    while len(cache) > MAX_CACHED:
+        cache.popitem(last=False)
+    return value
+
+
+def base_scene(scene_path: str, fixed: dict):
+    """The base scene with the sweep's [set] applied (cached per process)."""
+    import json
+
+    from lenssim import scene as scene_mod
+    from lenssim.batch.sweep import as_set_strings
+
+    key = (scene_path, json.dumps(fixed, sort_keys=True, default=str))
+    return _cache_get(_BASES, key, lambda: scene_mod.load(scene_path, overrides=as_set_strings(fixed)))
+
+
+def frame_scene(base, frame: dict):
+    """The validated scene of one frame (raises ConfigError when its parameters are invalid)."""
+    from lenssim import scene as scene_mod
+    from lenssim.batch.sweep import as_set_strings
+
+    raw = __import__("copy").deepcopy(base.raw)
+    scene_mod.apply_overrides(raw, as_set_strings(frame["params"]), base.source)
+    return scene_mod.from_dict(raw, source=base.source, base_dir=base.base_dir, name=frame["name"])
+
+
+def renderer_for(scene):
+    from lenssim.renderer import Renderer
+
+    return _cache_get(_RENDERERS, Renderer.geometry_key(scene), lambda: Renderer(scene))
+
+
+def stable_truth(result, frame: dict, sweep_params: dict) -> float:
+    """Make the per-frame truth reproducible: the wall time moves to the manifest; the
+    frame's index and parameters are added. Returns the wall time taken out."""
+    render = result.truth.get("render", {})
+    wall = float(render.pop("wall_time_s", 0.0) or 0.0)
+    result.truth["batch"] = {"index": frame["index"], "name": frame["name"], "params": sweep_params}
+    return wall
+
+
+def render_one(task: dict, frame: dict) -> dict:
+    """Render and write one frame; returns its manifest record (never raises for a bad frame)."""
+    from lenssim.batch.manifest import file_entry
+    from lenssim.errors import UserError
+
+    t0 = time.perf_counter()
+    out_dir = Path(task["out_dir"])
+    record = {"index": frame["index"], "name": frame["name"], "params": frame["params"],
+              "status": "error", "files": [], "error": None, "worker": worker_id()}
+    try:
+        from lenssim.pipeline import render_frame, write_outputs
+
+        base = base_scene(task["scene"], task.get("fixed", {}))
+        scene = frame_scene(base, frame)
+        renderer = renderer_for(scene)
+        result = render_frame(scene, renderer)
+        record["render_time_s"] = stable_truth(result, frame, frame["params"])
+        paths = write_outputs(result, out_dir, frame["name"])
+        record["files"] = [file_entry(Path(p), out_dir) for p in paths]
+        record["status"] = "ok"
+    except UserError as exc:
+        record["error"] = str(exc)
+        record["error_kind"] = "invalid parameters"
+    except Exception as exc:  # a failed render is recorded; the batch goes on
+        record["error"] = f"{type(exc).__name__}: {exc}"
+        record["error_kind"] = "render failed"
+        record["traceback"] = traceback.format_exc(limit=6)
+    record["wall_time_s"] = time.perf_counter() - t0
+    return record
+
+
+def render_chunk(task: dict, on_record=None) -> list[dict]:
+    """Render every frame of ``task`` in order; ``on_record(record)`` after each one."""
+    init_process()
+    out = []
+    for frame in task["frames"]:
+        rec = render_one(task, frame)
+        if on_record is not None:
+            on_record(rec)
+        out.append(rec)
+    return out

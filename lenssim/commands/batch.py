@@ -1,0 +1,63 @@
+"""``lenssim batch SWEEP.toml``: render a sweep of frames with a resumable manifest."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser(
+        "batch", help="render a sweep file (many frames, resumable, local or Dask)",
+        description="Render every frame of SWEEP (a TOML sweep file: base scene, [set] overrides, grid/zip/"
+                    "random axes, a frame-name template) into DIR with <frame>.exr/.png/.json and "
+                    "manifest.jsonl. Exit status: 0 all frames ok, 1 some frames failed (see the "
+                    "manifest), 2 bad input.")
+    p.add_argument("sweep", help="sweep file (TOML)")
+    p.add_argument("-o", "--output", metavar="DIR", help="batch folder (default: renders/<sweep name>); "
+                   "with --scheduler it must be a path every worker shares")
+    p.add_argument("--workers", type=int, default=1, metavar="N",
+                   help="local worker processes (default 1: this process renders, Dr.Jit uses every core)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler, e.g. tcp://HOST:8786")
+    p.add_argument("--engine", default="auto", choices=["auto", "inline", "processes", "dask"],
+                   help="auto: inline for 1 worker, a process pool for more, Dask with --scheduler; "
+                        "dask without --scheduler starts a local Dask cluster of N workers")
+    p.add_argument("--resume", action="store_true",
+                   help="finish a batch in DIR: keep frames whose files match the manifest, render the rest")
+    p.add_argument("--dry-run", action="store_true", help="list the frames and exit")
+    p.add_argument("--progress", default="auto", choices=["auto", "bar", "plain", "none"],
+                   help="auto: a live bar on a terminal, plain log lines otherwise")
+    p.add_argument("--log-interval", type=float, default=10.0, metavar="S",
+                   help="seconds between plain progress lines (default 10)")
+    p.add_argument("--chunk", type=int, metavar="K", help="frames per task (default: automatic)")
+    p.add_argument("--quiet", action="store_true", help="no summary line")
+    p.set_defaults(func=run)
+
+
+def _term_as_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def run(args: argparse.Namespace) -> int:
+    from lenssim.batch import engine
+    from lenssim.errors import UserError
+
+    if args.workers < 1:
+        raise UserError(f"--workers: must be >= 1 (got {args.workers})")
+    if args.chunk is not None and args.chunk < 1:
+        raise UserError(f"--chunk: must be >= 1 (got {args.chunk})")
+    if args.dry_run:
+        return engine.dry_run(args.sweep)
+    old = signal.signal(signal.SIGTERM, _term_as_interrupt)
+    try:
+        res = engine.run_batch(args.sweep, args.output, workers=args.workers, scheduler=args.scheduler,
+                               resume=args.resume, engine=args.engine, progress=args.progress,
+                               log_interval=args.log_interval, chunk=args.chunk)
+    finally:
+        signal.signal(signal.SIGTERM, old)
+    if not args.quiet:
+        failed = f", {res.failed} failed (errors in the manifest)" if res.failed else ""
+        print(f"batch: {res.ok}/{res.total} frames ok{failed}; rendered {res.rendered} in {res.wall_s:.1f} s "
+              f"-> {res.out_dir}", file=sys.stderr)
+    return res.exit_code
