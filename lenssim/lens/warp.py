@@ -241,19 +241,66 @@ def _sample_box_bilinear(flat, Hi, Wi, C, ch, qx, qy, ss, xp):
     tx, ty = qx - off, qy - off
     mx, my = dr.floor(tx), dr.floor(ty)
     fx, fy = tx - mx, ty - my
-    ix, iy = mod.Int32(mx), mod.Int32(my)
+    # clamp the tap block (not each tap) into the image: sources lie inside by construction
+    # (overscan's margin); the clamp only guards against NaN/out-of-range positions
+    ix = mod.UInt32(dr.clip(mod.Int32(mx), 0, Wi - 1 - ss))
+    iy = mod.UInt32(dr.clip(mod.Int32(my), 0, Hi - 1 - ss))
     inv = 1.0 / ss
     wx = [(1.0 - fx) * inv] + [inv] * (ss - 1) + [fx * inv]
     wy = [(1.0 - fy) * inv] + [inv] * (ss - 1) + [fy * inv]
-    cols = [mod.UInt32(dr.clip(ix + k, 0, Wi - 1)) for k in range(ss + 1)]
+    base = (iy * Wi + ix) * C + ch
     acc = mod.Float(0.0)
     for a in range(ss + 1):
-        row = mod.UInt32(dr.clip(iy + a, 0, Hi - 1)) * Wi
         racc = mod.Float(0.0)
         for b in range(ss + 1):
-            racc += wx[b] * dr.gather(mod.Float, flat, (row + cols[b]) * C + ch)
+            racc += wx[b] * dr.gather(mod.Float, flat, base + (a * Wi + b) * C)
         acc += wy[a] * racc
     return acc
+
+
+_MAP_CACHE: dict = {}
+_MAP_CACHE_SIZE = 4
+
+
+def clear_map_cache():
+    """Forget the cached per-camera source maps (they hold device memory: 3 floats/pixel/channel)."""
+    _MAP_CACHE.clear()
+
+
+def _source_maps(K, Ki, size, lens, C, xp, aperture_radius, object_distance):
+    """Phase 1 (one kernel): per channel, each output pixel's position in the ideal image and its
+    vignetting factor, evaluated and cached per camera (K, size, lens, K_ideal)."""
+    W, H = size
+    dr, mod = xp.dr, xp.mod
+    fxi, si, cxi, fyi, cyi = float(Ki[0, 0]), float(Ki[0, 1]), float(Ki[0, 2]), float(Ki[1, 1]), float(Ki[1, 2])
+    per_channel = lens.tca is not None and not lens.tca.is_identity and C >= 3
+    idx = dr.arange(mod.UInt32, W * H)
+    u = mod.Float(idx % W)
+    v = mod.Float(idx // W)
+    # phase 1 (one kernel): per channel, the ideal-image position and the vignetting factor
+    xg, yg, zg = source_rays_dr(u, v, K, size, lens, 1, xp)
+    per = []
+    for ch in range(C):
+        if per_channel and ch in (0, 2) and not lens.tca.is_identity_channel(ch):
+            init = (xg, yg) if lens.distortion.model == "opencv" else None
+            x, y, z = source_rays_dr(u, v, K, size, lens, ch, xp, n_newton=2, init=init)
+        elif per and ch > 0 and not per_channel:
+            per.append(per[-1])
+            continue
+        else:
+            x, y, z = xg, yg, zg
+        xn, yn = (x / z, y / z) if lens.distortion.model == "fisheye" else (x, y)
+        qx = fxi * xn + si * yn + cxi
+        qy = fyi * yn + cyi
+        vig = _vignetting_dr(x, y, z, u, v, K, size, lens, xp, aperture_radius, object_distance)
+        per.append((qx, qy, mod.Float(vig) if isinstance(vig, float) else vig))
+    uniq = per if per_channel else per[:1]  # one map per channel, or one shared map
+    qx_all = dr.concat([p[0] for p in uniq]) if len(uniq) > 1 else uniq[0][0]
+    qy_all = dr.concat([p[1] for p in uniq]) if len(uniq) > 1 else uniq[0][1]
+    vg_all = dr.concat([(p[2] + dr.zeros(mod.Float, W * H)) if dr.width(p[2]) == 1 else p[2] for p in uniq]) \
+        if len(uniq) > 1 else uniq[0][2]
+    dr.eval(qx_all, qy_all, vg_all)
+    return qx_all, qy_all, vg_all, len(uniq)
 
 
 def apply_lens(ideal, K_ideal, K, size, lens: LensConfig, *, aperture_radius=None,
@@ -267,8 +314,9 @@ def apply_lens(ideal, K_ideal, K, size, lens: LensConfig, *, aperture_radius=Non
     vignetting; object_distance: m, for the stop's projection (default: infinity).
     Returns (H, W, C) float32 numpy (or a Dr.Jit TensorXf with ``return_numpy=False``).
     The sampling filter is the ss×ss box (ss = K_ideal[0,0]/K[0,0], rounded) plus bilinear.
-    One fused kernel computes every channel: the green inverse in full, red and blue refined
-    from it by two Newton steps, (ss+1)² gathers per channel, the vignetting factors.
+    Two kernels: the per-camera source maps (green inverse in full, red and blue refined from it
+    by two Newton steps, vignetting factors; cached per camera, see :func:`clear_map_cache`), and
+    the resampling proper, one lane per output value with (ss+1)² gathers.
     """
     backend = _pick_backend(ideal, backend)
     xp = _dr_namespace(backend)
@@ -287,40 +335,19 @@ def apply_lens(ideal, K_ideal, K, size, lens: LensConfig, *, aperture_radius=Non
         Hi, Wi, C = ideal.shape
         flat = mod.Float(ideal.ravel())
     W, H = size
-    idx = dr.arange(mod.UInt32, W * H)
-    u = mod.Float(idx % W)
-    v = mod.Float(idx // W)
-    fxi, si, cxi, fyi, cyi = float(Ki[0, 0]), float(Ki[0, 1]), float(Ki[0, 2]), float(Ki[1, 1]), float(Ki[1, 2])
-    per_channel = lens.tca is not None and not lens.tca.is_identity and C >= 3
-
-    # phase 1 (one kernel): per channel, the ideal-image position and the vignetting factor
-    xg, yg, zg = source_rays_dr(u, v, K, size, lens, 1, xp)
-    per = []
-    for ch in range(C):
-        if per_channel and ch in (0, 2) and not lens.tca.is_identity_channel(ch):
-            init = (xg, yg) if lens.distortion.model == "opencv" else None
-            x, y, z = source_rays_dr(u, v, K, size, lens, ch, xp, n_newton=2, init=init)
-        elif per and ch > 0 and not per_channel:
-            per.append(per[-1])
-            continue
-        else:
-            x, y, z = xg, yg, zg
-        xn, yn = (x / z, y / z) if lens.distortion.model == "fisheye" else (x, y)
-        qx = fxi * xn + si * yn + cxi
-        qy = fyi * yn + cyi
-        vig = _vignetting_dr(x, y, z, u, v, K, size, lens, xp, aperture_radius, object_distance)
-        per.append((qx, qy, mod.Float(vig) if isinstance(vig, float) else vig))
-    uniq = list({id(p[0]): p for p in per}.values())
-    qx_all = dr.concat([p[0] for p in uniq]) if len(uniq) > 1 else uniq[0][0]
-    qy_all = dr.concat([p[1] for p in uniq]) if len(uniq) > 1 else uniq[0][1]
-    vg_all = dr.concat([(p[2] + dr.zeros(mod.Float, W * H)) if dr.width(p[2]) == 1 else p[2] for p in uniq]) \
-        if len(uniq) > 1 else uniq[0][2]
-    dr.eval(qx_all, qy_all, vg_all)
+    key = (backend, K.tobytes(), tuple(size), lens, Ki.tobytes(), C,
+           None if aperture_radius is None else float(aperture_radius), float(object_distance))
+    maps = _MAP_CACHE.get(key)
+    if maps is None:
+        maps = _source_maps(K, Ki, size, lens, C, xp, aperture_radius, object_distance)
+        _MAP_CACHE.clear() if len(_MAP_CACHE) >= _MAP_CACHE_SIZE else None
+        _MAP_CACHE[key] = maps
+    qx_all, qy_all, vg_all, n_maps = maps
     # phase 2 (one kernel): one lane per output value (pixel, channel), already interleaved
     lane = dr.arange(mod.UInt32, W * H * C)
     ch = lane % C
     pix = lane // C
-    src = pix + (ch * (W * H) if len(uniq) > 1 else 0)
+    src = pix + (ch * (W * H) if n_maps > 1 else 0)
     qx = dr.gather(mod.Float, qx_all, src)
     qy = dr.gather(mod.Float, qy_all, src)
     vg = dr.gather(mod.Float, vg_all, src) if dr.width(vg_all) > 1 else vg_all
