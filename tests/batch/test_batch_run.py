@@ -1,0 +1,124 @@
+"""A batch in one process: outputs, manifest, failed frames, resume and repair."""
+
+import json
+import os
+
+import pytest
+
+from conftest import digest, manifest_lines, output_digests, write_sweep
+from lenssim.batch import manifest
+from lenssim.cli import main
+
+
+def run(*args):
+    return main(["batch", *map(str, args), "--progress", "none", "--quiet"])
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("ref")
+    sweep_file = write_sweep(folder / "in")
+    out = folder / "out"
+    assert run(sweep_file, "-o", out) == 0
+    return sweep_file, out
+
+
+def test_outputs_and_manifest(reference):
+    sweep_file, out = reference
+    lines = manifest_lines(out)
+    assert sorted(r["index"] for r in lines) == list(range(12))
+    for rec in lines:
+        assert rec["status"] == "ok" and rec["error"] is None and rec["wall_time_s"] > 0
+        assert [f["path"] for f in rec["files"]] == [f"{rec['name']}.{e}" for e in ("exr", "png", "json")]
+        for f in rec["files"]:
+            assert (out / f["path"]).stat().st_size == f["bytes"]
+            assert digest(out / f["path"]) == f["sha256"]
+        truth = json.loads((out / f"{rec['name']}.json").read_text())
+        assert "wall_time_s" not in truth["render"]          # timing lives in the manifest
+        assert truth["batch"]["params"] == rec["params"]
+        assert truth["render"]["seed"] == rec["params"]["render.seed"] and truth["render"]["spp"] == 2
+        assert truth["camera"]["K"][0][0] == rec["params"]["camera.fx_px"]
+    assert not [p for p in out.iterdir() if p.name.startswith(".lenssim-tmp")]
+    info = json.loads((out / "batch.json").read_text())
+    assert info["frames"] == 12
+
+
+def test_existing_batch_needs_resume(reference, capsys):
+    sweep_file, out = reference
+    assert main(["batch", str(sweep_file), "-o", str(out)]) == 2
+    assert "--resume" in capsys.readouterr().err
+
+
+def test_resume_repairs_missing_corrupt_and_torn(reference, tmp_path, capsys):
+    import shutil
+
+    sweep_file, ref = reference
+    out = tmp_path / "out"
+    shutil.copytree(ref, out)
+    (out / "f_03.exr").unlink()                                  # missing file
+    data = bytearray((out / "f_07.png").read_bytes())
+    data[100] ^= 0xFF
+    (out / "f_07.png").write_bytes(bytes(data))                  # same size, wrong hash
+    with open(out / "f_09.json", "ab") as fh:
+        fh.write(b" ")                                           # wrong size
+    with open(out / "manifest.jsonl", "ab") as fh:
+        fh.write(b'{"index": 5, "status": "ok", "na')            # a torn last line
+    (out / ".lenssim-tmp-f_01-abc.exr").write_bytes(b"half")     # a stray temporary file
+    before = len(manifest_lines_safe(out))
+    assert main(["batch", str(sweep_file), "-o", str(out), "--resume", "--progress", "none"]) == 0
+    err = capsys.readouterr().err
+    assert "9 frames complete, 3 to render" in err
+    lines = manifest_lines(out)                                  # every line parses again
+    assert len(lines) == before + 3
+    assert sorted(r["index"] for r in lines[before:]) == [3, 7, 9]
+    assert output_digests(out) == output_digests(ref)
+    assert not (out / ".lenssim-tmp-f_01-abc.exr").exists()
+    # resuming a complete batch renders nothing
+    assert run(sweep_file, "-o", out, "--resume") == 0
+    assert len(manifest_lines(out)) == before + 3
+
+
+def manifest_lines_safe(folder):
+    return list(manifest.read(folder / "manifest.jsonl").values())
+
+
+def test_invalid_and_failed_frames_are_recorded_and_the_batch_goes_on(tmp_path):
+    text = """
+    scene = "scene.toml"
+    name = "g{index}"
+    [set]
+    "render.spp" = 1
+    [[axes]]
+    kind = "zip"
+    [axes.values]
+    "camera.fx_px" = [80.0, -5.0, 90.0]
+    """
+    sweep_file = write_sweep(tmp_path / "in", text)
+    out = tmp_path / "out"
+    assert run(sweep_file, "-o", out) == 1
+    recs = {r["index"]: r for r in manifest_lines(out)}
+    assert recs[0]["status"] == recs[2]["status"] == "ok"
+    assert recs[1]["status"] == "error" and "camera.fx_px" in recs[1]["error"]
+    assert recs[1]["error_kind"] == "invalid parameters"
+    assert not (out / "g1.exr").exists() and (out / "g2.exr").exists()
+    assert run(sweep_file, "-o", out, "--resume") == 1            # still invalid: still exit 1
+
+
+def test_changed_sweep_refuses_resume(reference, tmp_path):
+    import shutil
+
+    sweep_file, ref = reference
+    out = tmp_path / "out"
+    shutil.copytree(ref, out)
+    other = write_sweep(tmp_path / "in2", sweep_file.read_text().replace("70.0", "71.0"))
+    assert main(["batch", str(other), "-o", str(out), "--resume"]) == 2
+
+
+def test_process_pool_gives_the_same_bytes(reference, tmp_path):
+    """Frames rendered in other processes (2 workers, 1 Dr.Jit thread each) are byte-identical."""
+    sweep_file, ref = reference
+    out = tmp_path / "pool"
+    assert run(sweep_file, "-o", out, "--workers", "2", "--chunk", "3") == 0
+    assert output_digests(out) == output_digests(ref)
+    workers = {r["worker"] for r in manifest_lines(out)}
+    assert len(workers) == 2 and all(str(os.getpid()) not in w for w in workers)

@@ -1,0 +1,119 @@
+"""Sweep files: axes expansion, frame names, seeds, and bad input (one line, exit 2)."""
+
+import json
+
+import pytest
+
+from conftest import write_sweep
+from lenssim.batch import engine, sweep
+from lenssim.cli import main
+from lenssim.errors import ConfigError
+
+
+def test_grid_zip_product_and_names(sweep_file):
+    sw = sweep.load(sweep_file)
+    assert len(sw.frames) == 3 * 2 * 2
+    assert [f.name for f in sw.frames[:3]] == ["f_00", "f_01", "f_02"]
+    # first block varies slowest; within a grid the last key fastest
+    assert sw.frames[0].params == {"camera.position": [0.05, 0.12, -0.75], "camera.fx_px": 70.0,
+                                   "lights.1.intensity": 0.1}
+    assert sw.frames[1].params["lights.1.intensity"] == 0.3
+    assert sw.frames[2].params["camera.fx_px"] == 90.0
+    assert sw.frames[4].params["camera.position"] == [-0.1, 0.0, -0.7]
+    assert sw.fixed == {"render.spp": 2}
+
+
+def test_per_frame_seeds_and_geometry_groups(sweep_file):
+    p = engine.plan(sweep.load(sweep_file))
+    assert [f.params["render.seed"] for f in p.frames] == [3 + i for i in range(12)]
+    # the point light's intensity changes the loaded scene: two geometry groups
+    assert len(p.groups) == 2 and all(len(g) == 6 for g in p.groups.values())
+
+
+def test_random_axis_is_seeded_and_in_range(tmp_path):
+    text = """
+    scene = "scene.toml"
+    name = "r{index}_{camera.fx_px:.0f}"
+    [[axes]]
+    kind = "random"
+    count = 30
+    seed = 11
+    [axes.values]
+    "camera.position" = { dist = "uniform", low = [-0.1, 0.0, -0.9], high = [0.1, 0.1, -0.7] }
+    "camera.fx_px" = { dist = "normal", mean = 80.0, std = 2.0 }
+    "render.spp" = { dist = "choice", values = [1, 4] }
+    """
+    a = sweep.load(write_sweep(tmp_path / "a", text))
+    b = sweep.load(write_sweep(tmp_path / "b", text))
+    assert [f.params for f in a.frames] == [f.params for f in b.frames]
+    pos = [f.params["camera.position"] for f in a.frames]
+    assert all(-0.1 <= x <= 0.1 and 0 <= y <= 0.1 and -0.9 <= z <= -0.7 for x, y, z in pos)
+    assert {f.params["render.spp"] for f in a.frames} == {1, 4}
+    assert a.frames[0].name == f"r0_{a.frames[0].params['camera.fx_px']:.0f}"
+    c = sweep.load(write_sweep(tmp_path / "c", text.replace("seed = 11", "seed = 12")))
+    assert [f.params for f in c.frames] != [f.params for f in a.frames]
+
+
+@pytest.mark.parametrize("template", ["../x_{index}", "/tmp/x_{index}", "a/b_{index}", "..", "{index}/..",
+                                      "x\\y{index}", ".hidden{index}", "", "manifest"])
+def test_names_cannot_leave_the_output_folder(tmp_path, template):
+    path = write_sweep(tmp_path, f'scene = "scene.toml"\nname = {json.dumps(template)}\n')
+    with pytest.raises(ConfigError) as err:
+        sweep.load(path)
+    assert err.value.key == "name"
+
+
+def test_name_from_a_value_with_a_slash_is_refused(tmp_path):
+    text = """
+    scene = "scene.toml"
+    name = "{objects.0.material.type}"
+    [[axes]]
+    kind = "zip"
+    [axes.values]
+    "objects.0.material.type" = ["../../etc", "diffuse"]
+    """
+    with pytest.raises(ConfigError, match="frame 0.*plain file name"):
+        sweep.load(write_sweep(tmp_path, text))
+
+
+@pytest.mark.parametrize("text, key", [
+    ('scene = "scene.toml"\nname = "same"\n[[axes]]\nkind = "zip"\n[axes.values]\n"render.seed" = [1, 2]\n', "name"),
+    ('scene = "nope.toml"\n', "scene"),
+    ('scene = "scene.toml"\nbogus = 1\n', "bogus"),
+    ('scene = "scene.toml"\n[[axes]]\nkind = "spiral"\n', "axes.0.kind"),
+    ('scene = "scene.toml"\n[[axes]]\nkind = "zip"\n[axes.values]\n"camera.fx_px" = [1.0]\n"camera.fy_px" = [1.0, 2.0]\n',
+     "axes.0.values.camera.fy_px"),
+    ('scene = "scene.toml"\n[[axes]]\nkind = "random"\ncount = 3\n[axes.values]\n"camera.fx_px" = { dist = "uniform", low = 1 }\n',
+     "axes.0.seed"),
+    ('scene = "scene.toml"\nname = "{nope}"\n', "name"),
+])
+def test_bad_sweep_files(tmp_path, text, key):
+    with pytest.raises(ConfigError) as err:
+        sweep.load(write_sweep(tmp_path, text))
+    assert err.value.key == key
+
+
+def test_cli_bad_input_is_one_line_exit_2(tmp_path, capsys):
+    path = write_sweep(tmp_path, 'scene = "scene.toml"\n[[axes]]\nkind = "grid"\n[axes.values]\n'
+                                 '"camera.fxx_px" = [1.0, 2.0]\n')
+    assert main(["batch", str(path), "-o", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "camera.fxx_px" in err and "fx_px" in err
+    assert not (tmp_path / "out").exists()
+    bad_toml = write_sweep(tmp_path / "t", 'scene = "scene.toml"\nname = \n')
+    assert main(["batch", str(bad_toml)]) == 2
+
+
+def test_dry_run_lists_frames(sweep_file, capsys, tmp_path):
+    assert main(["batch", str(sweep_file), "--dry-run"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert len(out) == 13 and out[0].split()[:2] == ["0", "f_00"]
+    assert "12 frames, 2 geometry group(s)" in out[-1]
+
+
+def test_typed_values_round_trip_through_set_literals():
+    for v in (0.1, 1e-300, -2.5e17, 3, True, "a \"q\" \\ b", [0.1, [2, 3]], {"type": "diffuse", "reflectance": 0.5}):
+        lit = sweep.toml_literal(v)
+        import tomllib
+
+        assert tomllib.loads(f"v = {lit}")["v"] == v
