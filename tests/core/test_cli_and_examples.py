@@ -1,0 +1,65 @@
+"""The command line (console script, python -m) and the example scenes."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import lenssim
+from lenssim.cli import main
+
+ROOT = Path(__file__).resolve().parents[2]
+SCENES = sorted((ROOT / "scenes").glob("*.toml"))
+
+
+def test_help_lists_commands(capsys):
+    assert main(["--help"]) == 0
+    out = capsys.readouterr().out
+    assert "render" in out and "doctor" in out
+
+
+def test_python_dash_m_runs_and_reports_bad_input_without_traceback(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "lenssim", "render", str(tmp_path / "missing.toml")],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert "not found" in proc.stderr and "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize("path", SCENES, ids=[p.stem for p in SCENES])
+def test_example_scene_renders(path, tmp_path):
+    scene = lenssim.load(path)
+    w, h = scene.camera.width, scene.camera.height
+    overrides = [f"camera.resolution=[{w // 8}, {h // 8}]", "render.spp=1"]
+    cam = scene.raw["camera"]
+    for key in ("fx_px", "fy_px"):
+        if key in cam:
+            overrides.append(f"camera.{key}={cam[key] / 8}")
+    if "principal_point_px" in cam:
+        overrides.append(f"camera.principal_point_px=[{scene.camera.cx / 8}, {scene.camera.cy / 8}]")
+    small = scene.with_overrides(overrides)
+    result = lenssim.render(small)
+    assert result.image.shape == (h // 8, w // 8, 3)
+    assert np.isfinite(result.image).all() and result.image.mean() > 0.01
+
+
+def test_render_command_writes_into_renders_name_by_default(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    scene = tmp_path / "tiny.toml"
+    scene.write_text("""
+[render]
+spp = 1
+[camera]
+resolution = [8, 8]
+fx_px = 10.0
+position = [0, 0, -3]
+look_at = [0, 0, 0]
+[[objects]]
+type = "sphere"
+[[lights]]
+type = "constant"
+""")
+    assert main(["render", str(scene), "--quiet"]) == 0
+    assert sorted(p.name for p in (tmp_path / "renders" / "tiny").iterdir()) == ["tiny.exr", "tiny.json", "tiny.png"]
+    assert not list((tmp_path / "renders" / "tiny").glob(".lenssim-tmp-*"))
