@@ -1,0 +1,113 @@
+"""Bad input gives one clear error naming the key; presets, files and overrides resolve."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from lenssim.errors import ConfigError
+from lenssim.sensor.config import DATA_DIR, sensor_from_dict, sensor_from_file
+from lenssim.sensor.pipeline import Optics, simulate
+
+BASE = {"pixel_pitch_um": 5.0, "qe": 0.5, "full_well_e": 20000, "gain_dn_per_e": 0.2}
+
+
+def _err(table, tmp_path=None, **kw):
+    with pytest.raises(ConfigError) as info:
+        sensor_from_dict({**BASE, **table}, "scene.toml", tmp_path, **kw)
+    return info.value
+
+
+@pytest.mark.parametrize("key, value, fragment", [
+    ("qe", 1.2, "0..1"), ("qe", -0.1, ">= 0"),
+    ("read_noise_e", -1.0, ">= 0"), ("dsnu_e", -0.5, ">= 0"), ("prnu_pct", -1, ">= 0"),
+    ("dark_current_e_per_s", -3, ">= 0"), ("row_noise_dn", -0.1, ">= 0"),
+    ("bit_depth", 0, "1..32"), ("bit_depth", 33, "1..32"), ("bit_depth", 12.5, "integer"),
+    ("exposure_ms", 0, "> 0"), ("exposure_ms", -5, "> 0"),
+    ("gain_dn_per_e", 0, "> 0"), ("pixel_pitch_um", -2, "> 0"), ("fill_factor", 1.5, "<= 1"),
+    ("full_well_e", 0, "> 0"), ("cfa", "RGBW", "RGGB"), ("demosaic", "vng", "malvar"),
+])
+def test_bad_values_name_the_key(key, value, fragment):
+    e = _err({key: value})
+    assert e.key == f"sensor.{key}" and fragment in e.message
+    assert str(e).startswith(f"scene.toml: sensor.{key}: ")
+
+
+def test_unknown_key_suggests_the_nearest():
+    e = _err({"read_noise": 3})
+    assert e.key == "sensor.read_noise" and "read_noise_e" in e.message
+    e = _err({"stages": {"shotnoise": False}})
+    assert e.key == "sensor.stages.shotnoise" and "shot_noise" in e.message
+
+
+def _csv(tmp_path, rows, name="qe.csv"):
+    p = tmp_path / name
+    p.write_text("# test curve\nwavelength_nm,qe\n" + "\n".join(f"{a},{b}" for a, b in rows) + "\n")
+    return p.name
+
+
+def test_bad_curves(tmp_path):
+    tbl = {k: v for k, v in BASE.items() if k != "qe"}
+    for rows, fragment in (([(400, 0.5), (500, 1.3)], "0..1"), ([(500, 0.5), (400, 0.4)], "increasing"),
+                           ([(400, 0.5), (400, 0.4)], "increasing"), ([(400, -0.1), (500, 0.4)], "0..1")):
+        name = _csv(tmp_path, rows)
+        with pytest.raises(ConfigError) as info:
+            sensor_from_dict({**tbl, "qe_curve": name}, "s.toml", tmp_path)
+        assert info.value.key == "sensor.qe_curve" and fragment in info.value.message, rows
+    with pytest.raises(ConfigError, match="not found"):
+        sensor_from_dict({**tbl, "qe_curve": "missing.csv"}, "s.toml", tmp_path)
+    # a curve that does not overlap the rendered range fails when it meets the render
+    cfg = sensor_from_dict({**tbl, "qe_curve": _csv(tmp_path, [(900, 0.2), (1000, 0.1)])}, "s.toml", tmp_path)
+    with pytest.raises(ConfigError) as info:
+        simulate(np.ones((4, 4, 3), np.float32), cfg, Optics(2.0), 0.01)
+    assert info.value.key == "sensor.qe_curve" and "does not overlap" in info.value.message
+    # filter curves are checked the same way
+    name = _csv(tmp_path, [(400, 0.5), (500, 2.0)], "f.csv")
+    with pytest.raises(ConfigError) as info:
+        sensor_from_dict({**BASE, "cfa": "RGGB", "filter_curves": {"R": name, "G": name, "B": name}}, "s.toml", tmp_path)
+    assert info.value.key == "sensor.filter_curves.R"
+
+
+def test_exposure_must_be_positive_at_simulation(ccd):
+    with pytest.raises(ConfigError) as info:
+        simulate(np.ones((4, 4, 1), np.float32), ccd, Optics(2.0), 0.0)
+    assert info.value.key == "sensor.exposure_ms"
+    with pytest.raises(ConfigError):
+        simulate(np.ones((4, 4, 1), np.float32), ccd, Optics(2.0), -1e-3)
+
+
+def test_preset_file_and_overrides(tmp_path):
+    cfg = sensor_from_dict({"preset": "sony_icx285al", "read_noise_e": 3.0, "seed": 9}, "scene.toml", tmp_path)
+    assert cfg.read_noise_e == 3.0 and cfg.seed == 9 and cfg.pixel_pitch_m == pytest.approx(6.45e-6)
+    # a user file next to the scene, whose curve path is relative to itself
+    (tmp_path / "cams").mkdir()
+    (tmp_path / "cams" / "my.toml").write_text(
+        (DATA_DIR / "sony_icx285al.toml").read_text().replace('"sony_icx285al_qe.csv"', '"qe.csv"'))
+    (tmp_path / "cams" / "qe.csv").write_text((DATA_DIR / "sony_icx285al_qe.csv").read_text())
+    cfg2 = sensor_from_dict({"file": "cams/my.toml", "bit_depth": 14}, "scene.toml", tmp_path)
+    assert cfg2.bit_depth == 14 and cfg2.qe(550e-9) == pytest.approx(0.65)
+    e = _err({"preset": "sony_icx285"})
+    assert e.key == "sensor.preset" and "sony_icx285al" in e.message
+    # units: µm, ms, % in the file; SI inside
+    assert cfg.exposure_s == pytest.approx(0.01) and cfg.prnu == pytest.approx(0.01)
+
+
+def test_truth_is_json_with_units_in_names(ccd, cmos):
+    for cfg in (ccd, cmos):
+        t = json.loads(json.dumps(cfg.to_truth()))
+        for key in ("read_noise_e", "gain_dn_per_e", "full_well_e", "pixel_pitch_um", "dsnu_e", "prnu_pct",
+                    "black_level_dn", "bit_depth", "dark_current_e_per_s", "exposure_s"):
+            assert key in t
+        assert t["reference"]  # the example sensors cite their sources
+    assert sensor_from_file(DATA_DIR / "nikon_d5100_cmos.toml").adc_saturation_e < cmos.full_well_e
+    assert ccd.adc_saturation_e < ccd.full_well_e  # ADC saturates before full well (DESIGN.md)
+
+
+def test_cli_bad_sensor_file_exit_2(run_cli, tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("pixel_pitch_um = 5\nqe = 0.5\nfull_well_e = 1000\ngain_dn_per_e = 0.1\nbit_depth = 40\n")
+    assert run_cli(["sensor", "show", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "sensor.bit_depth" in err and err.count("\n") == 1

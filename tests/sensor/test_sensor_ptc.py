@@ -1,0 +1,109 @@
+"""EMVA 1288: `lenssim sensor ptc` output, analysed by lenssim.sensor.emva and (if installed) the
+emva1288 reference implementation, recovers the configured sensor.
+
+Tolerances: 1 % for η, K, σd, dark current, DSNU, PRNU; 3 % for the saturation capacity (against the
+variance-peak capacity the configuration implies, see lenssim.sensor.ptc.emva_saturation_e).
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from lenssim.sensor import emva
+
+from conftest import CCD_FILE, CMOS_FILE
+
+ONE_PERCENT = ("qe", "gain_dn_per_e", "dark_noise_e", "dark_current_e_per_s", "dsnu_e", "prnu_pct")
+
+
+def _check(measured: dict, expected: dict, one=0.01, sat=0.03):
+    err = emva.compare(measured, expected)
+    bad = {k: f"{100 * err[k]:+.2f} %" for k in ONE_PERCENT if abs(err[k]) > one}
+    if abs(err["saturation_capacity_e"]) > sat:
+        bad["saturation_capacity_e"] = f"{100 * err['saturation_capacity_e']:+.2f} %"
+    assert not bad, f"outside tolerance: {bad} (all: { {k: round(100 * v, 3) for k, v in err.items()} })"
+    return err
+
+
+@pytest.fixture(scope="module")
+def ptc_dir(tmp_path_factory):
+    from lenssim import cli
+
+    if "lenssim.commands.sensor" not in cli.COMMAND_MODULES:
+        cli.COMMAND_MODULES = [*cli.COMMAND_MODULES, "lenssim.commands.sensor"]
+    d = tmp_path_factory.mktemp("ptc")
+    assert cli.main(["sensor", "ptc", str(CCD_FILE), "-o", str(d), "--size", "128x128", "--seed", "7"]) == 0
+    return d
+
+
+def test_ptc_index_is_what_emva1288_needs(ptc_dir):
+    idx = json.loads((ptc_dir / "ptc.json").read_text())
+    levels = idx["levels"]
+    assert len(levels) >= 50
+    t = np.array([lv["exposure_s"] for lv in levels])
+    mp = np.array([lv["photons_per_pixel"] for lv in levels])
+    assert np.all(np.diff(t) > 0) and np.all(np.diff(mp) > 0)
+    # from (nearly) dark to past saturation
+    assert mp[0] * idx["expected"]["qe"] < 0.01 * idx["expected"]["clip_capacity_e"]
+    assert mp[-1] * idx["expected"]["qe"] > idx["expected"]["clip_capacity_e"]
+    assert idx["clipped_adc_high_px"] > 0
+    for lv in levels:
+        assert len(lv["bright"]) == 2 and len(lv["dark"]) == 2
+        for name in lv["bright"] + lv["dark"]:
+            assert (ptc_dir / name).is_file()
+    # μp = A E T λ / (h c), recomputed from the index's own numbers
+    lam = idx["wavelength_nm"] * 1e-9
+    mp0 = idx["pixel_area_m2"] * idx["irradiance_w_m2"] * t * lam / (6.62607015e-34 * 299792458.0)
+    assert mp == pytest.approx(mp0, rel=1e-9)
+
+
+def test_photon_transfer_recovers_configured_ccd(ptc_dir):
+    res = emva.analyze(ptc_dir)
+    idx = json.loads((ptc_dir / "ptc.json").read_text())
+    exp = idx["expected"]
+    # the expectations are the configuration's own numbers
+    assert exp["gain_dn_per_e"] == 0.2519375 and exp["dark_noise_e"] == 8.0 and exp["prnu_pct"] == 1.0
+    assert exp["dsnu_e"] == 4.0 and exp["dark_current_e_per_s"] == 50.0
+    assert exp["qe"] == pytest.approx(0.66, abs=1e-9)  # the CSV row at 525 nm (fill factor 1)
+    _check(res, exp)
+    # the variance peak lies a few σ below the ADC clip level, by design of the EMVA definition
+    assert 0.93 < res["saturation_capacity_e"] / exp["clip_capacity_e"] < 1.0
+
+
+def test_emva1288_reference_implementation_agrees(ptc_dir):
+    pytest.importorskip("emva1288")
+    ref = emva.analyze_emva1288(ptc_dir)
+    exp = json.loads((ptc_dir / "ptc.json").read_text())["expected"]
+    _check(ref, exp)
+
+
+def test_analyze_cli(ptc_dir, run_cli, tmp_path, capsys):
+    out = tmp_path / "res.json"
+    assert run_cli(["sensor", "analyze", str(ptc_dir), "--json", str(out)]) == 0
+    res = json.loads(out.read_text())
+    assert set(ONE_PERCENT) <= set(res["relative_error"])
+    assert run_cli(["sensor", "analyze", str(tmp_path / "nothing")]) == 2
+    assert "ptc.json" in capsys.readouterr().err
+
+
+def test_negative_control_wrong_gain_is_detected(ptc_dir):
+    """The analysis must be able to fail: a 2 % wrong configured gain is flagged."""
+    res = emva.analyze(ptc_dir)
+    exp = dict(json.loads((ptc_dir / "ptc.json").read_text())["expected"])
+    exp["gain_dn_per_e"] *= 1.02
+    with pytest.raises(AssertionError, match="gain_dn_per_e"):
+        _check(res, exp)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sensor_file", [CCD_FILE, CMOS_FILE], ids=["ccd", "bayer_cmos_green"])
+def test_photon_transfer_256px(run_cli, tmp_path, sensor_file):
+    """Bigger frames (4× the pixels, half the sampling error); for the Bayer sensor its green pixels."""
+    d = tmp_path / sensor_file.stem
+    assert run_cli(["sensor", "ptc", str(sensor_file), "-o", str(d), "--size", "256x256", "--seed", "3"]) == 0
+    exp = json.loads((d / "ptc.json").read_text())["expected"]
+    err = _check(emva.analyze(d), exp)
+    print(sensor_file.stem, {k: f"{100 * v:+.3f} %" for k, v in err.items()})
