@@ -18,10 +18,15 @@ from __future__ import annotations
 
 import os
 import socket
+import threading
 import time
 import traceback
 from collections import OrderedDict
 from pathlib import Path
+
+#: Set by the batch command's SIGINT/SIGTERM handler. An exception seen while it is set is
+#: the interrupt surfacing through Mitsuba (wrapped in a RuntimeError), not a failed frame.
+STOP = threading.Event()
 
 _BASES: OrderedDict = OrderedDict()
 _RENDERERS: OrderedDict = OrderedDict()
@@ -109,9 +114,13 @@ def render_one(task: dict, frame: dict) -> dict:
         record["files"] = [file_entry(Path(p), out_dir) for p in paths]
         record["status"] = "ok"
     except UserError as exc:
+        if STOP.is_set():
+            raise KeyboardInterrupt from exc
         record["error"] = str(exc)
         record["error_kind"] = "invalid parameters"
     except Exception as exc:  # a failed render is recorded; the batch goes on
+        if STOP.is_set():
+            raise KeyboardInterrupt from exc
         record["error"] = f"{type(exc).__name__}: {exc}"
         record["error_kind"] = "render failed"
         record["traceback"] = traceback.format_exc(limit=6)
@@ -124,6 +133,8 @@ def render_chunk(task: dict, on_record=None) -> list[dict]:
     init_process()
     out = []
     for frame in task["frames"]:
+        if STOP.is_set():
+            raise KeyboardInterrupt
         rec = render_one(task, frame)
         if on_record is not None:
             on_record(rec)

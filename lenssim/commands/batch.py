@@ -35,7 +35,11 @@ def add_parser(sub) -> None:
     p.set_defaults(func=run)
 
 
-def _term_as_interrupt(signum, frame):
+def _interrupt(signum, frame):
+    """SIGINT/SIGTERM: stop after (or during) the current frame; what is recorded stays valid."""
+    from lenssim.batch.worker import STOP
+
+    STOP.set()
     raise KeyboardInterrupt
 
 
@@ -49,13 +53,17 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--chunk: must be >= 1 (got {args.chunk})")
     if args.dry_run:
         return engine.dry_run(args.sweep)
-    old = signal.signal(signal.SIGTERM, _term_as_interrupt)
+    from lenssim.batch.worker import STOP
+
+    STOP.clear()
+    old = {sig: signal.signal(sig, _interrupt) for sig in (signal.SIGTERM, signal.SIGINT)}
     try:
         res = engine.run_batch(args.sweep, args.output, workers=args.workers, scheduler=args.scheduler,
                                resume=args.resume, engine=args.engine, progress=args.progress,
                                log_interval=args.log_interval, chunk=args.chunk)
     finally:
-        signal.signal(signal.SIGTERM, old)
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
     if not args.quiet:
         failed = f", {res.failed} failed (errors in the manifest)" if res.failed else ""
         print(f"batch: {res.ok}/{res.total} frames ok{failed}; rendered {res.rendered} in {res.wall_s:.1f} s "

@@ -1,0 +1,83 @@
+"""Kill the batch process at random points (SIGKILL, SIGTERM, SIGINT), resume until done:
+the outputs are byte-identical to an uninterrupted run and every frame is recorded once."""
+
+import collections
+import random
+import signal
+import subprocess
+import sys
+import time
+
+from conftest import manifest_lines, output_digests, write_sweep
+from lenssim.batch import manifest
+from lenssim.cli import main
+
+SWEEP = """
+scene = "scene.toml"
+name = "k_{index:02d}"
+[set]
+"render.spp" = 4
+[[axes]]
+kind = "random"
+count = 12
+seed = 5
+[axes.values]
+"camera.position" = { dist = "uniform", low = [-0.1, -0.1, -0.8], high = [0.1, 0.1, -0.7] }
+"lights.1.intensity" = { dist = "choice", values = [0.1, 0.3] }
+"""
+
+
+def start(sweep_file, out):
+    cmd = [sys.executable, "-m", "lenssim", "batch", str(sweep_file), "-o", str(out), "--resume",
+           "--progress", "plain", "--log-interval", "0.5", "--chunk", "3"]
+    return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+
+
+def done_lines(out):
+    return len(manifest.read(out / "manifest.jsonl"))
+
+
+def test_kill_at_random_points_then_resume(tmp_path):
+    sweep_file = write_sweep(tmp_path / "in", SWEEP)
+    ref = tmp_path / "ref"
+    assert main(["batch", str(sweep_file), "-o", str(ref), "--progress", "none", "--quiet"]) == 0
+
+    out = tmp_path / "out"
+    rng = random.Random(20240607)
+    kills = [signal.SIGKILL, signal.SIGTERM, signal.SIGKILL, signal.SIGINT, signal.SIGKILL]
+    log = []
+    for sig in kills:
+        before = done_lines(out) if out.exists() else 0
+        if before >= 11:
+            break
+        proc = start(sweep_file, out)
+        target = rng.randint(before, min(before + 3, 11))
+        t0 = time.monotonic()
+        while proc.poll() is None and time.monotonic() - t0 < 60:
+            if (out / "manifest.jsonl").exists() and done_lines(out) >= target:
+                break
+            time.sleep(0.005)
+        time.sleep(rng.uniform(0.0, 0.06))                  # somewhere inside the next frame
+        if proc.poll() is None:
+            proc.send_signal(sig)
+        rc = proc.wait(timeout=60)
+        log.append((sig.name, before, done_lines(out) if out.exists() else 0, rc))
+        if sig != signal.SIGKILL and rc != 0:
+            assert rc == 130, proc.stderr.read().decode()
+    interrupted = [entry for entry in log if entry[3] != 0]
+    assert len(interrupted) >= 3, log                        # most kills landed mid-batch
+    print("kills (signal, frames before, frames after, exit status):", log)
+
+    for _ in range(3):
+        proc = start(sweep_file, out)
+        err = proc.communicate(timeout=120)[1].decode()
+        if proc.returncode == 0:
+            break
+    assert proc.returncode == 0, err
+    assert output_digests(out) == output_digests(ref), log
+    assert sorted(output_digests(out)) == sorted(f"k_{i:02d}.{e}" for i in range(12) for e in ("exr", "png", "json"))
+    recs = manifest_lines(out)                               # no torn line left behind
+    ok = collections.Counter(r["index"] for r in recs if r["status"] == "ok")
+    assert ok == {i: 1 for i in range(12)}, (ok, log)          # each frame rendered (recorded) once
+    assert all(r["status"] == "ok" for r in recs)
+    assert not [p for p in out.iterdir() if p.name.startswith(".lenssim-tmp")]
