@@ -121,6 +121,12 @@ class InlineExecutor:
     name = "inline"
     workers = 1
 
+    def start(self) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
     def run(self, tasks, on_record) -> None:
         for task in tasks:
             worker.render_chunk(task, on_record)
@@ -132,6 +138,12 @@ class ProcessExecutor:
     def __init__(self, workers: int):
         self.workers = max(1, workers)
         self.threads = max(1, (os.cpu_count() or 1) // self.workers)
+
+    def start(self) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
 
     def run(self, tasks, on_record) -> None:
         import multiprocessing
@@ -163,27 +175,43 @@ class DaskExecutor:
         self.scheduler = scheduler
         self.workers = max(1, workers)
 
-    def run(self, tasks, on_record) -> None:
+    def start(self) -> None:
+        """Connect (or start the local cluster) before any file is written."""
         try:
-            from distributed import Client, LocalCluster, as_completed
+            from distributed import Client, LocalCluster
         except ImportError:
             raise UserError("the dask engine needs dask.distributed: pip install \"dask[distributed]\"") from None
-        cluster = None
+        self.cluster = None
         if self.scheduler:
+            timeout = os.environ.get("LENSSIM_DASK_CONNECT_TIMEOUT", "20s")
             try:
-                client = Client(self.scheduler, timeout="20s")
-            except (OSError, TimeoutError) as exc:
+                self.client = Client(self.scheduler, timeout=timeout)
+            except (OSError, TimeoutError, ValueError) as exc:
                 raise UserError(f"--scheduler {self.scheduler}: cannot connect ({exc})") from None
         else:
             threads = max(1, (os.cpu_count() or 1) // self.workers)
             os.environ.setdefault("DRJIT_NUM_THREADS", str(threads))
-            cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=None)
-            client = Client(cluster)
+            self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
+                                        dashboard_address=None)
+            self.client = Client(self.cluster)
+
+    def close(self) -> None:
+        if getattr(self, "client", None) is not None:
+            self.client.close()
+            self.client = None
+        if getattr(self, "cluster", None) is not None:
+            self.cluster.close()
+            self.cluster = None
+
+    def run(self, tasks, on_record) -> None:
+        from distributed import as_completed
+
+        client = self.client
+        futures = {}
         try:
-            futures = {}
-            for i, t in enumerate(tasks):
-                key = f"lenssim-frames-{t['frames'][0]['index']}-{len(t['frames'])}-{time.time_ns()}"
+            stamp = time.time_ns()
+            for t in tasks:
+                key = f"lenssim-frames-{t['frames'][0]['index']}-{len(t['frames'])}-{stamp}"
                 futures[client.submit(worker.render_chunk, t, key=key, pure=False)] = t
             for fut in as_completed(list(futures)):
                 try:
@@ -196,10 +224,6 @@ class DaskExecutor:
             for fut in futures:
                 fut.cancel()
             raise
-        finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
 
 
 def make_executor(engine: str, workers: int, scheduler: str | None):
@@ -266,8 +290,18 @@ def run_batch(sweep_path, out_dir=None, *, workers: int = 1, scheduler: str | No
         if old.get("sweep_sha256") and old["sweep_sha256"] != sweep.sha256:
             raise UserError(f"{sweep_path}: the sweep file changed since this batch began in {out_dir} "
                             "(SHA-256 differs); render it into a new folder")
-    executor = make_executor(engine, workers, scheduler)
     the_plan = plan(sweep)
+    executor = make_executor(engine, workers, scheduler)
+    executor.start()
+    try:
+        return _run(sweep, the_plan, executor, out_dir, resume, progress, log_interval, chunk, stream, t0)
+    finally:
+        executor.close()
+
+
+def _run(sweep, the_plan, executor, out_dir, resume, progress, log_interval, chunk, stream, t0):
+    man_path = out_dir / manifest_mod.MANIFEST
+    info_path = out_dir / manifest_mod.BATCH_INFO
     out_dir.mkdir(parents=True, exist_ok=True)
     _clean_tmp(out_dir)
     from lenssim.atomic import write_text

@@ -51,7 +51,10 @@ def test_kill_at_random_points_then_resume(tmp_path):
         if before >= 11:
             break
         proc = start(sweep_file, out)
-        target = rng.randint(before, min(before + 3, 11))
+        # SIGKILL may land anywhere, start-up included; SIGTERM/SIGINT once this run has
+        # recorded a frame (the batch's handler is installed: it must exit with status 130)
+        first = before if sig == signal.SIGKILL else before + 1
+        target = rng.randint(first, min(before + 3, 11))
         t0 = time.monotonic()
         while proc.poll() is None and time.monotonic() - t0 < 60:
             if (out / "manifest.jsonl").exists() and done_lines(out) >= target:

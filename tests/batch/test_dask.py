@@ -1,0 +1,64 @@
+"""The Dask path: a local dask.distributed cluster (scheduler + 2 worker processes started
+here) renders the same files as the local path."""
+
+import os
+
+import pytest
+
+from conftest import manifest_lines, output_digests, write_sweep
+from lenssim.cli import main
+
+distributed = pytest.importorskip("distributed")
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    old = os.environ.get("DRJIT_NUM_THREADS")
+    os.environ["DRJIT_NUM_THREADS"] = "1"          # two workers on two cores
+    try:
+        with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                      dashboard_address=None, silence_logs=40) as c:
+            yield c
+    finally:
+        if old is None:
+            os.environ.pop("DRJIT_NUM_THREADS", None)
+        else:
+            os.environ["DRJIT_NUM_THREADS"] = old
+
+
+def test_dask_cluster_gives_the_same_files_as_the_local_path(tmp_path, cluster):
+    sweep_file = write_sweep(tmp_path / "in")
+    local, remote = tmp_path / "local", tmp_path / "dask"
+    assert main(["batch", str(sweep_file), "-o", str(local), "--progress", "none", "--quiet"]) == 0
+    assert main(["batch", str(sweep_file), "-o", str(remote), "--scheduler", cluster.scheduler_address,
+                 "--chunk", "2", "--progress", "none", "--quiet"]) == 0
+    assert output_digests(remote) == output_digests(local)
+    assert len(output_digests(remote)) == 36
+    recs = manifest_lines(remote)
+    assert sorted(r["index"] for r in recs) == list(range(12))
+    workers = {r["worker"] for r in recs}
+    assert len(workers) == 2 and all(str(os.getpid()) not in w for w in workers)
+
+
+def test_dask_resume_after_lost_files(tmp_path, cluster):
+    sweep_file = write_sweep(tmp_path / "in")
+    out = tmp_path / "dask"
+    args = ["batch", str(sweep_file), "-o", str(out), "--scheduler", cluster.scheduler_address,
+            "--progress", "none", "--quiet"]
+    assert main(args) == 0
+    ref = output_digests(out)
+    (out / "f_04.exr").unlink()
+    (out / "f_10.png").write_bytes(b"not a png")
+    assert main(args + ["--resume"]) == 0
+    assert output_digests(out) == ref
+    assert sorted(r["index"] for r in manifest_lines(out)[12:]) == [4, 10]
+
+
+def test_unreachable_scheduler_is_one_line_exit_2(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("LENSSIM_DASK_CONNECT_TIMEOUT", "2s")
+    sweep_file = write_sweep(tmp_path / "in")
+    rc = main(["batch", str(sweep_file), "-o", str(tmp_path / "o"), "--scheduler", "tcp://127.0.0.1:9",
+               "--progress", "none"])
+    assert rc == 2
+    assert "cannot connect" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
