@@ -93,50 +93,95 @@ def stable_truth(result, frame: dict, sweep_params: dict) -> float:
     return wall
 
 
-def render_one(task: dict, frame: dict) -> dict:
-    """Render and write one frame; returns its manifest record (never raises for a bad frame)."""
-    from lenssim.batch.manifest import file_entry
+def _failed(record: dict, exc: BaseException, kind: str) -> None:
     from lenssim.errors import UserError
 
+    if STOP.is_set():
+        raise KeyboardInterrupt from exc
+    if isinstance(exc, UserError):
+        record["error"], record["error_kind"] = str(exc), "invalid parameters"
+    else:
+        record["error"], record["error_kind"] = f"{type(exc).__name__}: {exc}", kind
+        record["traceback"] = "".join(traceback.format_exception(exc, limit=6))
+
+
+def _render(task: dict, frame: dict):
+    """Render one frame; returns (record, result or None). Never raises for a bad frame."""
     t0 = time.perf_counter()
-    out_dir = Path(task["out_dir"])
     record = {"index": frame["index"], "name": frame["name"], "params": frame["params"],
               "status": "error", "files": [], "error": None, "worker": worker_id()}
+    result = None
     try:
-        from lenssim.pipeline import render_frame, write_outputs
+        from lenssim.pipeline import render_frame
 
         base = base_scene(task["scene"], task.get("fixed", {}))
         scene = frame_scene(base, frame)
-        renderer = renderer_for(scene)
-        result = render_frame(scene, renderer)
+        result = render_frame(scene, renderer_for(scene))
         record["render_time_s"] = stable_truth(result, frame, frame["params"])
-        paths = write_outputs(result, out_dir, frame["name"])
+    except Exception as exc:  # a failed frame is recorded; the batch goes on
+        _failed(record, exc, "render failed")
+        result = None
+    record["wall_time_s"] = time.perf_counter() - t0
+    return record, result
+
+
+def _write(task: dict, record: dict, result) -> dict:
+    """Write a rendered frame's files (atomically) and complete its record."""
+    from lenssim.batch.manifest import file_entry
+    from lenssim.pipeline import write_outputs
+
+    if result is None:
+        return record
+    t0 = time.perf_counter()
+    out_dir = Path(task["out_dir"])
+    try:
+        paths = write_outputs(result, out_dir, record["name"])
         record["files"] = [file_entry(Path(p), out_dir) for p in paths]
         record["status"] = "ok"
-    except UserError as exc:
-        if STOP.is_set():
-            raise KeyboardInterrupt from exc
-        record["error"] = str(exc)
-        record["error_kind"] = "invalid parameters"
-    except Exception as exc:  # a failed render is recorded; the batch goes on
-        if STOP.is_set():
-            raise KeyboardInterrupt from exc
-        record["error"] = f"{type(exc).__name__}: {exc}"
-        record["error_kind"] = "render failed"
-        record["traceback"] = traceback.format_exc(limit=6)
-    record["wall_time_s"] = time.perf_counter() - t0
+    except Exception as exc:
+        _failed(record, exc, "writing failed")
+    record["write_time_s"] = time.perf_counter() - t0
+    record["wall_time_s"] += record["write_time_s"]
     return record
 
 
-def render_chunk(task: dict, on_record=None) -> list[dict]:
-    """Render every frame of ``task`` in order; ``on_record(record)`` after each one."""
+def render_one(task: dict, frame: dict) -> dict:
+    """Render and write one frame; returns its manifest record (never raises for a bad frame)."""
+    record, result = _render(task, frame)
+    return _write(task, record, result)
+
+
+def render_chunk(task: dict, on_record=None, overlap: bool = True) -> list[dict]:
+    """Render every frame of ``task`` in order; ``on_record(record)`` after each one.
+
+    With ``overlap`` the files of frame i are written (PNG/EXR compression, hashing) on a
+    second thread while frame i+1 renders; at most one frame waits to be written.
+    """
     init_process()
-    out = []
-    for frame in task["frames"]:
-        if STOP.is_set():
-            raise KeyboardInterrupt
-        rec = render_one(task, frame)
+    out: list[dict] = []
+
+    def emit(rec):
         if on_record is not None:
             on_record(rec)
         out.append(rec)
+
+    frames = task["frames"]
+    if not overlap or len(frames) < 2:
+        for frame in frames:
+            if STOP.is_set():
+                raise KeyboardInterrupt
+            emit(render_one(task, frame))
+        return out
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(1, thread_name_prefix="lenssim-write") as pool:
+        pending = None
+        for frame in frames:
+            if STOP.is_set():
+                raise KeyboardInterrupt
+            record, result = _render(task, frame)
+            if pending is not None:
+                emit(pending.result())
+            pending = pool.submit(_write, task, record, result)
+        emit(pending.result())
     return out

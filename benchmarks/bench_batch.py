@@ -1,0 +1,128 @@
+"""Batch throughput: 50 frames at 640×480 with moved cameras, three ways, side by side.
+
+1. ``lenssim batch`` (this process, inline engine): plan + load once + 50 frames, each written as
+   EXR + PNG + JSON, hashed and recorded in the manifest. Whole wall time, load included.
+2. Bare ``mi.render`` of each frame on a loaded scene (the same Mitsuba scene dict from
+   ``lenssim.mitsuba_scene.scene_dict`` and the same sensor/film/sampler), pixels copied to
+   numpy, nothing written. The scene load and one warm-up render are not timed.
+3. Separate ``lenssim render`` processes: ``--processes`` of them are timed (default 5) and the
+   mean is extrapolated to 50 frames (said so in the output).
+
+Run: ``.venv/bin/python benchmarks/bench_batch.py [--spp 4] [--frames 50] [--processes 5]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+os.environ.setdefault("DRJIT_NUM_THREADS", str(os.cpu_count() or 2))
+from lenssim import engine  # noqa: E402
+
+engine.configure_llvm()
+
+ROOT = Path(__file__).resolve().parents[1]
+SWEEP = """
+scene = "{scene}"
+name = "bench_{{index:03d}}"
+[set]
+"render.spp" = {spp}
+"camera.resolution" = [640, 480]
+[[axes]]
+kind = "random"
+count = {frames}
+seed = 42
+[axes.values]
+"camera.position" = {{ dist = "uniform", low = [-0.2, -0.15, -0.9], high = [0.2, 0.15, -0.6] }}
+"""
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--spp", type=int, default=4)
+    ap.add_argument("--frames", type=int, default=50)
+    ap.add_argument("--processes", type=int, default=5)
+    args = ap.parse_args(argv)
+    scene_path = ROOT / "scenes" / "checkerboard.toml"
+    tmp = Path(tempfile.mkdtemp(prefix="lenssim-bench-batch-"))
+    sweep_file = tmp / "bench.toml"
+    sweep_file.write_text(SWEEP.format(scene=scene_path, spp=args.spp, frames=args.frames))
+
+    from lenssim.batch import engine as batch_engine
+    from lenssim.batch import manifest, sweep, worker
+
+    # 1. the batch engine
+    t0 = time.perf_counter()
+    res = batch_engine.run_batch(sweep_file, tmp / "batch", progress="none")
+    batch_wall = time.perf_counter() - t0
+    assert res.exit_code == 0, res
+    recs = manifest.read(tmp / "batch" / manifest.MANIFEST).values()
+    batch_frame_sum = sum(r["wall_time_s"] for r in recs)
+    render_sum = sum(r["render_time_s"] for r in recs)
+
+    # 2. bare mi.render on a loaded scene
+    import mitsuba as mi
+    import numpy as np
+
+    from lenssim import mitsuba_scene
+    from lenssim.camera import raygen
+    from lenssim.renderer import film_dict, sampler_dict
+
+    sw = sweep.load(sweep_file)
+    plan = batch_engine.plan(sw)
+    base = worker.base_scene(str(sw.scene_path), sw.fixed)
+    scenes = [worker.frame_scene(base, f.task_frame()) for f in plan.frames]
+    engine.set_variant(base.render.variant, spectral=base.render.spectral)
+    mi_scene = mi.load_dict(mitsuba_scene.scene_dict(base))
+    integrator = mi.load_dict(mitsuba_scene.integrator_dict(base.render))
+    cam0 = scenes[0].camera
+    sensor = raygen.make_sensor(cam0, film_dict(cam0.width, cam0.height),
+                                sampler_dict(base.render.sampler, args.spp))
+    np.array(mi.render(mi_scene, sensor=sensor, integrator=integrator, spp=args.spp, seed=0))  # warm-up
+    bare = []
+    for s in scenes:
+        t = time.perf_counter()
+        sensor.set_camera(s.camera)
+        img = mi.render(mi_scene, sensor=sensor, integrator=integrator, spp=args.spp, seed=s.render.seed)
+        np.array(img)
+        bare.append(time.perf_counter() - t)
+    bare_total = sum(bare)
+
+    # 3. separate lenssim render processes
+    procs = []
+    for s in scenes[: args.processes]:
+        pos = ",".join(repr(v) for v in s.raw["camera"]["position"])
+        cmd = [sys.executable, "-m", "lenssim", "render", str(scene_path), "-o", str(tmp / "single"),
+               "--spp", str(args.spp), "--seed", str(s.render.seed), "--quiet",
+               "--set", "camera.resolution=[640,480]", "--set", f"camera.position=[{pos}]"]
+        t = time.perf_counter()
+        subprocess.run(cmd, check=True)
+        procs.append(time.perf_counter() - t)
+    proc_mean = sum(procs) / len(procs)
+
+    n = args.frames
+    print(f"{n} frames, 640×480, {args.spp} spp, checkerboard scene, "
+          f"{os.environ.get('DRJIT_NUM_THREADS')} Dr.Jit threads, variant {base.render.variant}")
+    print(f"{'method':<46}{'total s':>9}{'per frame s':>13}{'× bare':>8}")
+    rows = [
+        ("bare mi.render on a loaded scene (no files)", bare_total, bare_total / n),
+        ("lenssim batch (load+plan+write+hash, wall)", batch_wall, batch_wall / n),
+        ("  of which: frames incl. writing (manifest)", batch_frame_sum, batch_frame_sum / n),
+        ("  of which: rendering (truth render time)", render_sum, render_sum / n),
+        (f"separate lenssim render (×{len(procs)}, extrapolated)", proc_mean * n, proc_mean),
+    ]
+    for name, tot, per in rows:
+        print(f"{name:<46}{tot:>9.2f}{per:>13.3f}{per / (bare_total / n):>8.2f}")
+    print(f"batch per frame / bare per frame:        {batch_wall / bare_total:.2f}  (issue asks <= 1.2)")
+    print(f"separate processes / batch:              {proc_mean * n / batch_wall:.1f}×  (issue asks >= 3)")
+    print(f"outputs in {tmp}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
