@@ -33,6 +33,7 @@ from lenssim.errors import ConfigError, UserError
 
 TMP_PREFIX = ".lenssim-tmp-"
 ENGINES = ("auto", "inline", "processes", "dask")
+MAX_TRIES = 3  # pool breaks a task may see before its frames are recorded as lost
 
 
 @dataclasses.dataclass
@@ -146,26 +147,42 @@ class ProcessExecutor:
         pass
 
     def run(self, tasks, on_record) -> None:
+        """A worker that dies (killed, out of memory, a crash in native code) breaks the pool:
+        a fresh pool takes over the unfinished tasks; a task that was in flight when a pool
+        broke :data:`MAX_TRIES` times is recorded as failed (``worker lost``)."""
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor, as_completed
+        from concurrent.futures.process import BrokenProcessPool
 
-        pool = ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"),
-                                   initializer=worker.init_process, initargs=(self.threads,))
-        try:
-            futures = {pool.submit(worker.render_chunk, t): t for t in tasks}
-            for fut in as_completed(futures):
-                try:
-                    records = fut.result()
-                except Exception as exc:  # BrokenProcessPool: a worker died
-                    records = lost_records(futures[fut], f"worker lost: {type(exc).__name__}: {exc}")
-                for rec in records:
-                    on_record(rec)
-        except BaseException:
-            for proc in list(getattr(pool, "_processes", {}).values()):
-                proc.terminate()
-            pool.shutdown(wait=False, cancel_futures=True)
-            raise
-        pool.shutdown(wait=True)
+        tries = {id(t): 0 for t in tasks}
+        left = list(tasks)
+        while left:
+            pool = ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"),
+                                       initializer=worker.init_process, initargs=(self.threads,))
+            retry = []
+            try:
+                futures = {pool.submit(worker.render_chunk, t): t for t in left}
+                for fut in as_completed(futures):
+                    task = futures[fut]
+                    try:
+                        records = fut.result()
+                    except BrokenProcessPool as exc:
+                        tries[id(task)] += 1
+                        if tries[id(task)] < MAX_TRIES:
+                            retry.append(task)
+                            continue
+                        records = lost_records(task, f"worker lost {MAX_TRIES} times: {exc}")
+                    except Exception as exc:
+                        records = lost_records(task, f"{type(exc).__name__}: {exc}")
+                    for rec in records:
+                        on_record(rec)
+            except BaseException:
+                for proc in list(getattr(pool, "_processes", {}).values()):
+                    proc.terminate()
+                pool.shutdown(wait=False, cancel_futures=True)
+                raise
+            pool.shutdown(wait=True)
+            left = sorted(retry, key=lambda t: t["frames"][0]["index"])
 
 
 class DaskExecutor:
@@ -357,6 +374,7 @@ def _run(sweep, the_plan, executor, out_dir, resume, progress, log_interval, chu
                 executor.run(tasks, on_record)
         finally:
             bar.close()
+    _clean_tmp(out_dir)  # every task has ended: what is left is from a worker that died mid-write
     result = BatchResult(out_dir, total, counts["ok"], counts["failed"], len(ok_before), counts["rendered"],
                          time.perf_counter() - t0)
     return result

@@ -84,3 +84,27 @@ def test_kill_at_random_points_then_resume(tmp_path):
     assert ok == {i: 1 for i in range(12)}, (ok, log)          # each frame rendered (recorded) once
     assert all(r["status"] == "ok" for r in recs)
     assert not [p for p in out.iterdir() if p.name.startswith(".lenssim-tmp")]
+
+
+def test_a_lost_pool_worker_is_replaced(tmp_path):
+    """SIGKILL one of two pool workers mid-batch: a fresh pool finishes the batch, same bytes."""
+    psutil = __import__("pytest").importorskip("psutil")
+    sweep_file = write_sweep(tmp_path / "in", SWEEP)
+    ref = tmp_path / "ref"
+    assert main(["batch", str(sweep_file), "-o", str(ref), "--progress", "none", "--quiet"]) == 0
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "lenssim", "batch", str(sweep_file), "-o", str(out), "--workers", "2",
+           "--chunk", "1", "--progress", "none"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 60 and not ((out / "manifest.jsonl").exists() and done_lines(out) >= 2):
+        time.sleep(0.01)
+    children = [c for c in psutil.Process(proc.pid).children() if "python" in c.name().lower()]
+    workers = [c for c in children if "spawn_main" in " ".join(c.cmdline())]
+    assert workers, children
+    workers[0].kill()
+    err = proc.communicate(timeout=120)[1].decode()
+    assert proc.returncode == 0, err
+    assert output_digests(out) == output_digests(ref)
+    ok = collections.Counter(r["index"] for r in manifest_lines(out) if r["status"] == "ok")
+    assert ok == {i: 1 for i in range(12)}
