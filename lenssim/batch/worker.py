@@ -116,7 +116,10 @@ def _render(task: dict, frame: dict):
 
         base = base_scene(task["scene"], task.get("fixed", {}))
         scene = frame_scene(base, frame)
-        result = render_frame(scene, renderer_for(scene))
+        renderer = renderer_for(scene)
+        result = render_frame(scene, renderer)
+        # the how-many-th frame of this process's loaded scene: 1 = it was loaded for this one
+        record["loaded_scene_frame"] = renderer.frames_rendered
         record["render_time_s"] = stable_truth(result, frame, frame["params"])
     except Exception as exc:  # a failed frame is recorded; the batch goes on
         _failed(record, exc, "render failed")

@@ -43,6 +43,17 @@ def test_outputs_and_manifest(reference):
     assert info["frames"] == 12
 
 
+def test_one_load_per_geometry(reference):
+    """Frames of one geometry share one loaded scene: its frame counter only goes up."""
+    _, out = reference
+    groups = {}
+    for rec in sorted(manifest_lines(out), key=lambda r: r["index"]):
+        groups.setdefault(rec["params"]["lights.1.intensity"], []).append(rec["loaded_scene_frame"])
+    assert len(groups) == 2
+    for counts in groups.values():
+        assert counts == list(range(counts[0], counts[0] + 6))
+
+
 def test_existing_batch_needs_resume(reference, capsys):
     sweep_file, out = reference
     assert main(["batch", str(sweep_file), "-o", str(out)]) == 2
