@@ -8,8 +8,9 @@ same in every frame of that sensor (and of that image size), different for anoth
 normalised to zero mean and exactly the configured spatial standard deviation, so the EMVA 1288
 spatial measurement recovers the configured value without the ±1/√(2N) scatter of one random draw.
 
-Temporal noise (shot noise, read noise) uses a Generator seeded from (render seed, frame index): see
-:func:`temporal_rng`.
+Temporal noise (shot noise, read noise) is drawn in blocks of :data:`BLOCK_ROWS` rows, each from its
+own Generator seeded by (render seed, frame index, stream, block), so blocks can run on several threads
+(numpy releases the GIL while it fills arrays) and the result does not depend on the thread count.
 
 References: EMVA Standard 1288 Release 4.0 Linear, §2.2–2.5 (linear signal model: μe = η·μp + μd,
 σ²e = μe Poisson; PRNU as the relative spatial std of the photo-response, DSNU as the spatial std of
@@ -19,6 +20,9 @@ doubling temperature, full well, blooming).
 
 from __future__ import annotations
 
+import concurrent.futures
+import os
+
 import numpy as np
 
 # tags that separate the fixed-pattern streams of one sensor instance
@@ -26,9 +30,54 @@ TAG_PRNU, TAG_DSNU, TAG_ROW, TAG_COL = 0x5052, 0x4453, 0x524F, 0x434F
 _TEMPORAL_TAG = 0x7E3B
 
 
-def temporal_rng(seed: int, frame_index: int) -> np.random.Generator:
-    """The Generator for one frame's temporal noise: depends on (seed, frame_index) only."""
-    return np.random.default_rng([int(seed) & 0xFFFFFFFFFFFF, int(frame_index), _TEMPORAL_TAG])
+TAG_SHOT, TAG_READ = 0x5307, 0x5245
+BLOCK_ROWS = 256
+_PARALLEL_MIN_PIXELS = 1 << 20
+_POOL: concurrent.futures.ThreadPoolExecutor | None = None
+
+
+def temporal_rng(seed: int, frame_index: int, stream: int = 0, block: int = 0) -> np.random.Generator:
+    """The Generator of one block of one frame's temporal noise: depends on its arguments only."""
+    return np.random.default_rng([int(seed) & 0xFFFFFFFFFFFF, int(frame_index), _TEMPORAL_TAG, stream, block])
+
+
+def _blocks(n_rows: int, fill, n_pixels: int) -> None:
+    global _POOL
+    starts = range(0, n_rows, BLOCK_ROWS)
+    workers = min(os.cpu_count() or 1, 8)
+    if n_pixels < _PARALLEL_MIN_PIXELS or workers == 1:
+        for b, r0 in enumerate(starts):
+            fill(b, slice(r0, r0 + BLOCK_ROWS))
+        return
+    if _POOL is None:
+        _POOL = concurrent.futures.ThreadPoolExecutor(workers, thread_name_prefix="lenssim-noise")
+    list(_POOL.map(lambda a: fill(a[0], slice(a[1], a[1] + BLOCK_ROWS)), enumerate(starts)))
+
+
+def poisson_counts(mean_e: np.ndarray, seed: int, frame_index: int) -> np.ndarray:
+    """Poisson-distributed counts with means ``mean_e`` (e⁻, negatives taken as 0), float32."""
+    out = np.empty(mean_e.shape, np.float32)
+
+    def fill(b, rows):
+        m = np.maximum(mean_e[rows], 0)
+        out[rows] = temporal_rng(seed, frame_index, TAG_SHOT, b).poisson(m)
+
+    _blocks(mean_e.shape[0], fill, mean_e.size)
+    return out
+
+
+def gaussian(shape: tuple, sigma: float, seed: int, frame_index: int, stream: int = TAG_READ) -> np.ndarray:
+    """Zero-mean Gaussian noise of rms ``sigma`` (float32, ``shape``)."""
+    out = np.empty(shape, np.float32)
+    s = np.float32(sigma)
+
+    def fill(b, rows):
+        v = out[rows]
+        temporal_rng(seed, frame_index, stream, b).standard_normal(v.shape, dtype=np.float32, out=v)
+        v *= s
+
+    _blocks(shape[0], fill, int(np.prod(shape)))
+    return out
 
 
 def fixed_pattern(sensor_seed: int, shape: tuple[int, ...], tag: int, std: float) -> np.ndarray:
@@ -65,10 +114,9 @@ def dark_current_rate(dark_e_per_s: float, temperature_c: float, reference_c: fl
     return float(dark_e_per_s) * 2.0 ** ((temperature_c - reference_c) / doubling_c)
 
 
-def shot_noise(mean_e: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """Poisson-distributed electron counts with the given means (e⁻ ≥ 0), float32."""
-    m = np.maximum(mean_e, 0, dtype=np.float32) if mean_e.dtype == np.float32 else np.maximum(mean_e, 0)
-    return rng.poisson(m).astype(np.float32)
+def shot_noise(mean_e: np.ndarray, seed: int, frame_index: int) -> np.ndarray:
+    """Photon (and dark-current) shot noise: Poisson counts of the mean electrons, float32."""
+    return poisson_counts(mean_e, seed, frame_index)
 
 
 def full_well(e: np.ndarray, full_well_e: float, blooming: bool = False,

@@ -190,7 +190,6 @@ def simulate(radiance: np.ndarray, cfg: SensorConfig, optics: Optics, exposure_s
         raise ConfigError(None, "camera.f_number", f"must be > 0 (got {optics.f_number})")
     radiance = _check_radiance(radiance)
     h, w = radiance.shape[:2]
-    rng = noise.temporal_rng(seed, frame_index)
     e = mean_photoelectrons(radiance, cfg, optics, t)
     if e is radiance[..., 0] or not e.flags.writeable:
         e = e.copy()
@@ -202,14 +201,14 @@ def simulate(radiance: np.ndarray, cfg: SensorConfig, optics: Optics, exposure_s
     if dark_e:
         e += np.float32(dark_e)
     if cfg.stage("shot_noise"):
-        e = noise.shot_noise(e, rng)
+        e = noise.shot_noise(e, seed, frame_index)
     n_fw = 0
     if cfg.stage("full_well"):
         e, n_fw = noise.full_well(e, cfg.full_well_e, cfg.blooming)
     electrons = e
     sig = e.copy()
     if cfg.stage("read_noise") and cfg.read_noise_e > 0:
-        sig += readout.read_noise(sig.shape, cfg.read_noise_e, rng)
+        sig += readout.read_noise(sig.shape, cfg.read_noise_e, seed, frame_index)
     if cfg.stage("dsnu") and cfg.dsnu_e > 0:
         d = _pattern("dsnu", cfg.seed, (h, w), cfg.dsnu_e)
         sig += d if sig.ndim == 2 else d[..., None]
@@ -240,11 +239,19 @@ def simulate(radiance: np.ndarray, cfg: SensorConfig, optics: Optics, exposure_s
     return SensorFrame(dn=dn, electrons=electrons.astype(np.float32, copy=False), preview=pv, stats=stats)
 
 
-def srgb_encode(linear: np.ndarray) -> np.ndarray:
-    """IEC 61966-2-1 sRGB transfer function on [0, 1] → uint8."""
-    x = np.clip(linear, 0.0, 1.0)
-    v = np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4, dtype=np.float32) - 0.055)
+@functools.lru_cache(maxsize=1)
+def _srgb_lut() -> np.ndarray:
+    x = np.arange(65536, dtype=np.float64) / 65535.0
+    v = np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
     return (v * 255.0 + 0.5).astype(np.uint8)
+
+
+def srgb_encode(linear: np.ndarray) -> np.ndarray:
+    """IEC 61966-2-1 sRGB transfer function on [0, 1] (clipped) → uint8, through a 16-bit table."""
+    idx = np.multiply(linear, np.float32(65535.0), dtype=np.float32)
+    np.clip(idx, 0, 65535, out=idx)
+    idx += np.float32(0.5)
+    return _srgb_lut()[idx.astype(np.uint16)]
 
 
 def make_preview(dn: np.ndarray, cfg: SensorConfig, optics: Optics, n_channels: int = 3) -> np.ndarray:
@@ -266,6 +273,11 @@ def make_preview(dn: np.ndarray, cfg: SensorConfig, optics: Optics, n_channels: 
         m = np.eye(3)
     if m.shape != (3, 3):
         m = np.eye(3)
-    minv = np.linalg.inv(m) * float(m.sum(axis=1).max())
-    lin = (cam.reshape(-1, 3) @ (minv.T / sat).astype(np.float32)).reshape(cam.shape)
-    return srgb_encode(lin)
+    minv = (np.linalg.inv(m) * float(m.sum(axis=1).max()) / float(sat)).astype(np.float32)
+    out = np.empty(cam.shape[:2] + (3,), np.uint8)
+    for c in range(3):  # per-channel multiply-adds: much faster than an (N, 3) @ (3, 3) matmul
+        lin = cam[..., 0] * minv[c, 0]
+        lin += cam[..., 1] * minv[c, 1]
+        lin += cam[..., 2] * minv[c, 2]
+        out[..., c] = srgb_encode(lin)
+    return out

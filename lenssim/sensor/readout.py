@@ -15,14 +15,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from lenssim.sensor.noise import TAG_COL, TAG_ROW, fixed_pattern
+from lenssim.sensor.noise import TAG_COL, TAG_READ, TAG_ROW, fixed_pattern, gaussian
 
 
-def read_noise(shape, sigma_e: float, rng: np.random.Generator) -> np.ndarray:
-    """Gaussian read noise in e⁻ (float32, ``shape``), rms ``sigma_e`` ≥ 0."""
-    n = rng.standard_normal(shape, dtype=np.float32)
-    n *= np.float32(sigma_e)
-    return n
+def read_noise(shape, sigma_e: float, seed: int, frame_index: int) -> np.ndarray:
+    """Gaussian read noise in e⁻ (float32, ``shape``), rms ``sigma_e`` ≥ 0; depends on (seed, frame)."""
+    return gaussian(tuple(shape), sigma_e, seed, frame_index, TAG_READ)
 
 
 def row_column_pattern(sensor_seed: int, shape: tuple[int, int], row_dn: float, col_dn: float) -> np.ndarray | None:
