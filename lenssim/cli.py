@@ -20,6 +20,8 @@ COMMAND_MODULES = [
     "lenssim.commands.render",
     "lenssim.commands.doctor",
     "lenssim.commands.batch",
+    "lenssim.commands.dof",
+    "lenssim.commands.dolly",
 ]
 
 

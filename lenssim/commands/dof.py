@@ -1,0 +1,177 @@
+"""``lenssim dof``: depth-of-field sweeps measured against thin-lens theory, and DOF tables."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from lenssim.errors import UserError
+
+STANDARD_F_NUMBERS = "1.4,2,2.8,4,5.6,8,11,16"
+DEFAULT_TABLE_FOCUS = "1,2,3,5,10"
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser(
+        "dof", help="depth-of-field study (sweep, measured blur vs theory, sheet, plot) or DOF table",
+        description="Render SCENE over a grid of lens settings through the batch engine and measure the "
+                    "blur of its slanted-edge targets: writes every frame (EXR+PNG+JSON), dof.csv "
+                    "(measured vs thin-lens blur per frame and target), contact_sheet.png and dof.png. "
+                    "With --table, print near/far limits, hyperfocal distance and total DOF instead.",
+        epilog="examples:\n"
+               "  lenssim dof scenes/dof_targets.toml --f-number 1.4,2.8,5.6,11 --focus 1.0,2.0 -o renders/dof\n"
+               "  lenssim dof scenes/dof_targets.toml --grid camera.aperture_blades=0,6 --f-number 2,4\n"
+               "  lenssim dof --table --focal-length-mm 50 --f-number 2.8,8 --focus 2,5 --coc-mm 0.03",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("scene", nargs="?", help="scene file with slanted-edge targets (optional with --table)")
+    p.add_argument("-o", "--output", metavar="DIR", help="output folder (default: renders/dof)")
+    p.add_argument("--f-number", metavar="N1,N2,..", help="f-numbers to sweep (camera.f_number)")
+    p.add_argument("--focus", metavar="M1,M2,..", help="focus distances in m (camera.focus_distance_m)")
+    p.add_argument("--focal-length", metavar="MM1,MM2,..", help="focal lengths in mm (camera.focal_length_mm)")
+    p.add_argument("--grid", action="append", default=[], metavar="KEY=v1,v2,..",
+                   help="sweep any scene key (dotted, as --set), e.g. camera.aperture_blades=0,5,7 (repeatable)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="fixed override for every frame (repeatable)")
+    p.add_argument("--spp", type=int, help="samples per pixel (render.spp)")
+    p.add_argument("--seed", type=int, help="sampler seed (render.seed)")
+    p.add_argument("--coc-mm", type=float, help="acceptable circle of confusion in mm (default: sensor diagonal / 1500)")
+    p.add_argument("--no-plot", action="store_true", help="do not write dof.png (no matplotlib needed)")
+    p.add_argument("--no-sheet", action="store_true", help="do not write the contact sheet")
+    p.add_argument("--workers", type=int, default=1, metavar="N", help="batch worker processes (default 1)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler for the batch, e.g. tcp://HOST:8786")
+    p.add_argument("--progress", default="auto", choices=["auto", "bar", "plain", "none"])
+    p.add_argument("--table", action="store_true", help="print a DOF table (no rendering)")
+    p.add_argument("--focal-length-mm", type=float, help="--table: the lens focal length in mm (default: the scene's)")
+    p.add_argument("--sensor-mm", metavar="WxH", help="--table: sensor size for the default CoC (default: the "
+                   "scene's, else 36x24)")
+    p.add_argument("--csv", action="store_true", help="--table: print CSV instead of aligned columns")
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    p.set_defaults(func=run)
+
+
+def _positive(value, flag):
+    import math
+
+    if value is not None and not (math.isfinite(value) and value > 0):
+        raise UserError(f"{flag}: must be a positive number (got {value:g})")
+    return value
+
+
+def run_table(args) -> int:
+    from lenssim.dof import table
+    from lenssim.dof.study import parse_floats
+
+    _positive(args.coc_mm, "--coc-mm")
+    _positive(args.focal_length_mm, "--focal-length-mm")
+    f_m = args.focal_length_mm * 1e-3 if args.focal_length_mm else None
+    if f_m is None and args.focal_length:
+        vals = parse_floats(args.focal_length, "--focal-length")
+        if len(vals) != 1:
+            raise UserError("--table takes one focal length (--focal-length-mm 50)")
+        f_m = vals[0] * 1e-3
+    sensor = None
+    if args.sensor_mm:
+        try:
+            w, h = (float(x) for x in args.sensor_mm.lower().split("x"))
+        except ValueError:
+            raise UserError(f"--sensor-mm: expected WIDTHxHEIGHT in mm, e.g. 36x24 (got {args.sensor_mm!r})") from None
+        if not (w > 0 and h > 0):
+            raise UserError(f"--sensor-mm: sizes must be positive (got {args.sensor_mm!r})")
+        sensor = (w * 1e-3, h * 1e-3)
+    focus_given = args.focus
+    if args.scene:
+        from lenssim import scene as scene_mod
+
+        cam = scene_mod.load(args.scene, overrides=args.overrides).camera
+        if f_m is None:
+            f_m = cam.focal_length_m
+        if sensor is None and cam.pixel_pitch_m:
+            sensor = (cam.pixel_pitch_m[0] * cam.width, cam.pixel_pitch_m[1] * cam.height)
+        if args.f_number is None and cam.f_number:
+            args.f_number = f"{cam.f_number:g}"
+        if focus_given is None and cam.focus_distance_m:
+            focus_given = f"{cam.focus_distance_m:g}"
+    if f_m is None:
+        raise UserError("--table needs --focal-length-mm (or a scene file whose camera has a focal length)")
+    coc = args.coc_mm * 1e-3 if args.coc_mm else table.default_coc(*(sensor or table.FULL_FRAME_M))
+    f_numbers = parse_floats(args.f_number or STANDARD_F_NUMBERS, "--f-number")
+    focus = parse_floats(focus_given or DEFAULT_TABLE_FOCUS, "--focus")
+    try:
+        rows = table.dof_table(f_m, f_numbers, focus, coc)
+    except ValueError as exc:
+        raise UserError(f"--focus: {exc}") from None
+    if args.csv:
+        import csv
+
+        w = csv.writer(sys.stdout, lineterminator="\n")
+        w.writerow(["focal_length_mm", "f_number", "focus_m", "coc_mm", "near_m", "far_m", "total_m", "hyperfocal_m"])
+        for r in rows:
+            w.writerow([f"{r.focal_length_m * 1e3:g}", f"{r.f_number:g}", f"{r.focus_m:g}", f"{r.coc_m * 1e3:.5f}",
+                        f"{r.near_m:.6g}", f"{r.far_m:.6g}", f"{r.total_m:.6g}", f"{r.hyperfocal_m:.6g}"])
+    else:
+        print(table.format_table(rows))
+    return 0
+
+
+def axes_from_args(args) -> dict:
+    from lenssim.dof.study import parse_floats, parse_grid
+
+    axes = parse_grid(args.grid)
+    for flag, key, value in (("--focal-length", "camera.focal_length_mm", args.focal_length),
+                             ("--focus", "camera.focus_distance_m", args.focus),
+                             ("--f-number", "camera.f_number", args.f_number)):
+        if value is not None:
+            if key in axes:
+                raise UserError(f"{flag}: {key} is also given by --grid")
+            axes[key] = parse_floats(value, flag)
+    return axes
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.table:
+        return run_table(args)
+    from lenssim.dof import study
+
+    if not args.scene:
+        raise UserError("dof: give a scene file (e.g. scenes/dof_targets.toml), or --table")
+    if not Path(args.scene).is_file():
+        raise UserError(f"{args.scene}: file not found")
+    if args.spp is not None and args.spp < 1:
+        raise UserError(f"--spp: must be >= 1 (got {args.spp})")
+    if args.workers < 1:
+        raise UserError(f"--workers: must be >= 1 (got {args.workers})")
+    _positive(args.coc_mm, "--coc-mm")
+    axes = axes_from_args(args)
+    if not axes:
+        raise UserError("dof: nothing to sweep: give --f-number, --focus, --focal-length or --grid KEY=v1,v2")
+    if not args.no_plot:
+        study.check_plot_available()
+    fixed = {}
+    from lenssim.schema import parse_literal
+
+    for item in args.overrides:
+        if "=" not in item:
+            raise UserError(f"--set: expected KEY=VALUE (got {item!r})")
+        k, v = item.split("=", 1)
+        lit = parse_literal(v)
+        fixed[k.strip()] = v.strip() if lit is None else lit
+    if args.spp is not None:
+        fixed["render.spp"] = args.spp
+    if args.seed is not None:
+        fixed["render.seed"] = args.seed
+    out_dir = Path(args.output) if args.output else Path("renders") / "dof"
+    stream = open("/dev/null", "w") if args.quiet else sys.stderr
+    try:
+        res = study.run_study(args.scene, axes, fixed, out_dir, coc_m=args.coc_mm * 1e-3 if args.coc_mm else None,
+                              plot=not args.no_plot, sheet=not args.no_sheet, workers=args.workers,
+                              scheduler=args.scheduler, progress="none" if args.quiet else args.progress,
+                              stream=stream)
+    finally:
+        if args.quiet:
+            stream.close()
+    if not args.quiet:
+        print(f"dof: {len(res['frames'])} frames, {study.summary(res['rows'])}")
+        for path in res["files"].values():
+            print(f"  {path}")
+    return 0

@@ -1,0 +1,206 @@
+"""Blur-disk diameter measured from an image: the edge-spread function of a slanted edge.
+
+Method (the slanted-edge idea of ISO 12233, with a parametric fit instead of binning):
+
+1. The target is a uniformly emitting rectangle, fronto-parallel to the camera, its sides
+   tilted (~5°) against the pixel grid so that the pixels sample the edge at every sub-pixel
+   phase ("super-sampled" ESF). Its geometry is known (:mod:`lenssim.dof.targets`) and gives
+   each side as a segment a→b in the image; the fit refines the edge's offset and angle.
+2. Through a thin lens a fronto-parallel plane at depth z is imaged as its sharp chief-ray
+   image convolved with the uniform blur disk of diameter D = c(z) / pitch (pixels). Across a
+   straight edge the image is therefore ``lo + (hi − lo)·E_R(x)`` with x the signed distance
+   from the edge (positive inside) and E_R the fraction of a disk of radius R = D/2 lying
+   beyond a chord at distance x:
+
+       E_R(x) = 1/2 + (x·√(R² − x²) + R²·asin(x/R)) / (π·R²),   |x| < R
+
+   (its derivative, the line-spread function, is the disk's chord profile
+   LSF(x) = (2/(πR²))·√(R² − x²), of variance R²/4 = D²/16).
+3. A pixel integrates the image over its unit square (the renderer's box filter): along the
+   edge normal n that is a convolution of E_R with the projection of the square onto n, a
+   trapezoid = box(|n_x|) ∗ box(|n_y|) (variance (n_x² + n_y²)/12 = 1/12 px², the "+1/12" of a
+   moment method). The model ESF is computed on a 0.01 px grid (E_R convolved with that
+   trapezoid) and interpolated at every pixel centre's distance from the edge.
+4. Least squares (scipy) over the pixels of a strip along the middle of the edge fits lo, hi,
+   the edge offset, a small angle correction and R. A first pass uses a wide strip (the
+   middle half of the side, ±0.45 side lengths across); the second pass keeps the strip
+   inside ``R + 5`` px across and trims ``R + 3`` px at both ends so the blurred corners and
+   neighbouring sides do not enter. The targets must be further apart in the image than the
+   largest blur.
+
+Other terms: the target is emissive and uniform (no texture, no shading), so the source adds
+nothing; the renderer's sample weight is 1 (no cos⁴ falloff to tilt the plateaus); Monte-Carlo
+noise averages out over thousands of pixels. With non-square pixels a disk of diameter c on
+the sensor is an ellipse in pixel units; across an edge with unit normal n (pixel frame) its
+profile is again a chord profile, of radius R_n = (c/2)·√((n_x/p_x)² + (n_y/p_y)²), which is
+what :func:`predicted_radius_px` returns and what the fit measures.
+
+Accuracy: on noise-free synthetic edges (64×64 sub-sampled pixels) the fit recovers D within
+0.1 % from 2 px up; rendered targets agree with the thin-lens prediction within 1 % from
+2 px up (tests/dof).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+GRID_STEP_PX = 0.01
+
+
+def disk_esf(x, radius):
+    """Fraction of a uniform disk of ``radius`` (px) beyond a chord at signed distance ``x`` (px).
+
+    0 for x ≤ −R, 1 for x ≥ R; R → 0 gives the unit step.
+    """
+    x = np.asarray(x, np.float64)
+    r = max(float(radius), 1e-9)
+    u = np.clip(x / r, -1.0, 1.0)
+    return 0.5 + (u * np.sqrt(1.0 - u * u) + np.arcsin(u)) / np.pi
+
+
+def _box_taps(width: float, step: float) -> np.ndarray:
+    n = max(1, int(round(abs(width) / step)))
+    return np.full(n, 1.0 / n)
+
+
+def pixel_esf(x, radius, normal):
+    """The ESF seen by unit-square pixels: :func:`disk_esf` convolved with the square's
+    projection onto the edge normal ``normal`` (unit 2-vector, pixel frame)."""
+    x = np.asarray(x, np.float64)
+    r = max(float(radius), 0.0)
+    a, b = abs(float(normal[0])), abs(float(normal[1]))
+    h = GRID_STEP_PX
+    half = r + 0.5 * (a + b) + 2 * h
+    grid = np.arange(-half - h * 60, half + h * 60 + h / 2, h)
+    e = disk_esf(grid, r) if r > 0 else np.clip(grid / h + 0.5, 0.0, 1.0)
+    kernel = np.convolve(_box_taps(a, h), _box_taps(b, h))
+    k = len(kernel)
+    padded = np.concatenate([np.zeros(k), e, np.ones(k)])
+    conv = np.convolve(padded, kernel, mode="same")[k:-k]
+    # with an even-length kernel, mode "same" returns the value half a step left of each grid point
+    shift = -((k - 1) % 2) * 0.5 * h
+    return np.interp(x, grid + shift, conv, left=0.0, right=1.0)
+
+
+@dataclasses.dataclass
+class EdgeFit:
+    """Result of :func:`fit_edge`. Lengths in pixels.
+
+    diameter_px: measured blur-disk extent across the edge, 2R (pixels).
+    offset_px: fitted edge position along the normal relative to the given segment.
+    angle_rad: fitted rotation of the edge relative to the given segment.
+    lo, hi: the two plateau levels (image units). rms: RMS residual. n_pixels: pixels fitted.
+    normal: unit inward normal (pixel frame) of the fitted edge.
+    """
+
+    diameter_px: float
+    offset_px: float
+    angle_rad: float
+    lo: float
+    hi: float
+    rms: float
+    n_pixels: int
+    normal: tuple[float, float]
+    ok: bool = True
+    message: str = ""
+
+
+def _strip(shape, a, b, inside, trim, w_in, w_out):
+    """Pixel centres (N, 2) in a strip along segment a→b and their along/across coordinates."""
+    a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+    length = float(np.linalg.norm(b - a))
+    t = (b - a) / length
+    n = np.array([-t[1], t[0]])
+    if np.dot(np.asarray(inside, np.float64) - a, n) < 0:
+        n = -n
+    h, w = shape
+    pts = np.array([a + t * trim - n * w_out, a + t * trim + n * w_in,
+                    b - t * trim - n * w_out, b - t * trim + n * w_in])
+    u0, v0 = np.floor(pts.min(axis=0)).astype(int)
+    u1, v1 = np.ceil(pts.max(axis=0)).astype(int)
+    u0, v0 = max(u0, 0), max(v0, 0)
+    u1, v1 = min(u1, w - 1), min(v1, h - 1)
+    if u1 < u0 or v1 < v0:
+        return None
+    vv, uu = np.mgrid[v0:v1 + 1, u0:u1 + 1]
+    p = np.stack([uu.ravel(), vv.ravel()], axis=1).astype(np.float64)
+    along = (p - a) @ t
+    across = (p - a) @ n
+    keep = (along >= trim) & (along <= length - trim) & (across >= -w_out) & (across <= w_in)
+    return p[keep], along[keep], across[keep], t, n, length
+
+
+def _fit(img, p, a, t, n, length, x0):
+    from scipy.optimize import least_squares
+
+    values = img[p[:, 1].astype(int), p[:, 0].astype(int)]
+    mid = a + t * (0.5 * length)
+    rel = p - mid
+
+    def model(q):
+        lo, hi, off, ang, r = q
+        c, s = math.cos(ang), math.sin(ang)
+        nn = np.array([c * n[0] - s * n[1], s * n[0] + c * n[1]])
+        x = rel @ nn - off
+        return lo + (hi - lo) * pixel_esf(x, r, nn), nn
+
+    def resid(q):
+        return model(q)[0] - values
+
+    lo_b = [-np.inf, -np.inf, -np.inf, -0.1, 1e-3]
+    hi_b = [np.inf, np.inf, np.inf, 0.1, np.inf]
+    x0 = np.clip(x0, np.array(lo_b) + 1e-9, np.array(hi_b) - 1e-9)
+    res = least_squares(resid, x0, bounds=(lo_b, hi_b), x_scale="jac", diff_step=1e-4)
+    return res, model(res.x)[1], values
+
+
+def fit_edge(image, a, b, inside, max_window_px: float = 60.0) -> EdgeFit:
+    """Fit the blur of one straight edge of a uniformly bright region.
+
+    image: (H, W) or (H, W, C) linear image (channels are averaged).
+    a, b: the edge's end points (OpenCV pixels: pixel (0,0) centred at (0,0)).
+    inside: any point on the bright side (e.g. the target's centre).
+    max_window_px: the first pass looks at most this far across the edge.
+    Returns an :class:`EdgeFit`; ``ok`` is False (with a message) when the strip is empty or
+    too short, or the fit failed.
+    """
+    img = np.asarray(image, np.float64)
+    if img.ndim == 3:
+        img = img.mean(axis=2)
+    length = float(np.linalg.norm(np.asarray(b, float) - np.asarray(a, float)))
+    nan = EdgeFit(math.nan, math.nan, math.nan, math.nan, math.nan, math.nan, 0, (math.nan, math.nan), False)
+    if not length > 8:
+        return dataclasses.replace(nan, message=f"edge too short ({length:.1f} px)")
+    w1 = min(0.45 * length, max_window_px)
+    strip = _strip(img.shape, a, b, inside, 0.25 * length, w1, w1)
+    if strip is None or len(strip[0]) < 20:
+        return dataclasses.replace(nan, message="edge outside the image")
+    p, along, across, t, n, length = strip
+    vals = img[p[:, 1].astype(int), p[:, 0].astype(int)]
+    lo0, hi0 = np.percentile(vals, 5), np.percentile(vals, 95)
+    frac = np.mean((vals > lo0 + 0.1 * (hi0 - lo0)) & (vals < lo0 + 0.9 * (hi0 - lo0)))
+    r0 = max(0.5, frac * 2 * w1 / 1.2)
+    res, nn, _ = _fit(img, p, a, t, n, length, np.array([lo0, hi0, 0.0, 0.0, r0]))
+    r = float(res.x[4])
+    trim = min(max(r + 3.0, 2.0), 0.5 * length - 3.0)
+    win = max(r + 5.0, 6.0)
+    strip = _strip(img.shape, a, b, inside, trim, win, win)
+    if strip is None or len(strip[0]) < 20:
+        return dataclasses.replace(nan, message=f"blur ({2 * r:.1f} px) too large for this edge ({length:.0f} px)")
+    p, along, across, t, n, length = strip
+    res, nn, values = _fit(img, p, a, t, n, length, res.x)
+    lo, hi, off, ang, r = (float(v) for v in res.x)
+    rms = float(np.sqrt(np.mean(res.fun ** 2)))
+    ok = bool(res.success) and hi > lo
+    return EdgeFit(2 * r, off, ang, lo, hi, rms, int(len(values)), (float(nn[0]), float(nn[1])), ok,
+                   "" if ok else f"fit did not converge: {res.message}")
+
+
+def predicted_radius_px(coc_m: float, normal, pixel_pitch_m) -> float:
+    """Half-extent (px) across an edge with unit normal ``normal`` (pixel frame) of a blur disk
+    of diameter ``coc_m`` (metres, on the sensor) for pixels of pitch (p_x, p_y) metres."""
+    px, py = pixel_pitch_m
+    return 0.5 * coc_m * math.hypot(normal[0] / px, normal[1] / py)

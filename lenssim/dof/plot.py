@@ -1,0 +1,80 @@
+"""``dof.png``: measured blur diameters vs depth over the thin-lens prediction (matplotlib).
+
+One colour per f-number; one line style per focus distance (and focal length); measured
+points as markers over the predicted curve c(z)/pitch; the acceptable CoC as a horizontal
+line; the near and far limits of acceptable sharpness of each curve as short vertical ticks
+where the curve crosses that line (dotted vertical lines to the axis).
+matplotlib is an optional dependency (``pip install matplotlib``).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+
+def plot_blur(rows, out_path, title: str | None = None) -> Path:
+    """Plot :class:`lenssim.dof.study.TargetMeasurement` rows into ``out_path`` (PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from lenssim.atomic import atomic_path
+    from lenssim.camera import thinlens
+
+    curves: dict = {}
+    for r in rows:
+        key = (r.focal_length_m, r.f_number, r.focus_m, r.pixel_pitch_m)
+        curves.setdefault(key, []).append(r)
+    f_numbers = sorted({k[1] for k in curves})
+    cmap = plt.get_cmap("viridis")
+    colours = {n: cmap(0.9 * i / max(1, len(f_numbers) - 1)) for i, n in enumerate(f_numbers)}
+    styles = ["-", "--", "-.", ":"]
+    focus_keys = sorted({(k[0], k[2]) for k in curves})
+    depths = np.array([r.depth_m for r in rows]) if rows else np.array([1.0])
+    zmin, zmax = max(1e-3, depths.min() * 0.8), depths.max() * 1.25
+    fig, ax = plt.subplots(figsize=(9, 5.5), dpi=110)
+    acc_px = None
+    for key, rs in sorted(curves.items()):
+        f, n, s, pitch = key
+        pitch_px = math.sqrt(pitch[0] * pitch[1])
+        z = np.geomspace(max(zmin, f * 1.05), zmax, 400)
+        pred = thinlens.circle_of_confusion(z, f, n, s) / pitch_px
+        ls = styles[focus_keys.index((f, s)) % len(styles)]
+        lab = f"f/{n:g}, focus {s:g} m" + (f", {f * 1e3:g} mm" if len({k[0] for k in curves}) > 1 else "")
+        ax.plot(z, pred, ls, color=colours[n], lw=1.4, label=lab)
+        zs = [r.depth_m for r in rs]
+        ms = [r.measured_px for r in rs]
+        ax.plot(zs, ms, "o", color=colours[n], mec="black", mew=0.6, ms=6)
+        acc_px = rs[0].acceptable_coc_px
+        for lim in (rs[0].near_m, rs[0].far_m):
+            if math.isfinite(lim) and zmin <= lim <= zmax:
+                ax.plot([lim, lim], [0, acc_px], ":", color=colours[n], lw=1.2)
+                ax.plot([lim], [acc_px], "|", color=colours[n], ms=14, mew=2)
+    if acc_px is not None:
+        ax.axhline(acc_px, color="crimson", lw=1.0, ls="--",
+                   label=f"acceptable CoC {rows[0].acceptable_coc_m * 1e3:.4f} mm = {acc_px:.2f} px")
+    ax.plot([], [], "o", color="grey", mec="black", label="measured (slanted-edge ESF)")
+    ax.plot([], [], "-", color="grey", label="thin-lens prediction")
+    ax.plot([], [], "|", color="grey", ms=12, mew=2, label="near / far DOF limits")
+    ax.set_xscale("log")
+    from matplotlib.ticker import FuncFormatter
+
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.xaxis.set_minor_formatter(FuncFormatter(lambda v, _: f"{v:g}" if f"{v:.2g}"[0] in "2357" else ""))
+    ax.set_xlabel("depth z (m, camera axis)")
+    ax.set_ylabel("blur-disk diameter (px)")
+    ax.set_xlim(zmin, zmax)
+    ax.set_ylim(bottom=0)
+    ax.grid(True, which="both", alpha=0.25)
+    ax.set_title(title or "Defocus blur vs depth: measured vs thin-lens theory")
+    ax.legend(fontsize=8, loc="upper center", ncol=2)
+    fig.tight_layout()
+    out_path = Path(out_path)
+    with atomic_path(out_path) as tmp:
+        fig.savefig(tmp, format="png")
+    plt.close(fig)
+    return out_path

@@ -1,0 +1,356 @@
+"""A depth-of-field study: sweep a scene over grid axes, measure the blur, pair it with theory.
+
+:func:`run_study` is ``lenssim dof SCENE``: it writes a sweep file (``dof_sweep.toml``, the
+batch renderer's syntax: one ``grid`` axis over dotted scene keys) into the output folder,
+renders it through :func:`lenssim.batch.run_batch` (manifest, resume, local/Dask executors:
+frames sharing one geometry render on one loaded scene), then measures every frame:
+for each slanted-edge target (:mod:`lenssim.dof.targets`) the blur-disk diameter across its
+four edges (:mod:`lenssim.dof.measure`) next to the thin-lens prediction
+c = (f/N)·f·|z − z_f| / (z·(z_f − f)) / pitch, and writes ``dof.csv``, the contact sheet
+``contact_sheet.png`` (:mod:`lenssim.dof.sheet`) and ``dof.png`` (:mod:`lenssim.dof.plot`).
+
+The acceptable CoC of the CSV and the plot is the sensor diagonal / 1500 unless given.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io as _io
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+from lenssim.errors import UserError
+
+SWEEP_FILE = "dof_sweep.toml"
+CSV_FILE = "dof.csv"
+SHEET_FILE = "contact_sheet.png"
+PLOT_FILE = "dof.png"
+#: Blur below this many pixels is reported but not held to the 1 % agreement (the fit of a
+#: nearly sharp edge is dominated by the pixel box).
+MIN_TESTED_BLUR_PX = 2.0
+
+CSV_COLUMNS = ["frame", "focal_length_mm", "f_number", "focus_m", "params", "target", "depth_m",
+               "tilt_deg", "predicted_px", "measured_px", "error_pct", "edge_std_px", "edges",
+               "predicted_coc_mm", "acceptable_coc_mm", "acceptable_coc_px", "near_limit_m",
+               "far_limit_m", "in_dof"]
+
+
+@dataclasses.dataclass
+class FrameSpec:
+    index: int
+    name: str
+    params: dict
+
+
+def sweep_document(scene_path: Path, axes: dict, fixed: dict) -> str:
+    """The TOML text of the sweep file for ``axes`` (key → list of values, first slowest)."""
+    from lenssim.batch.sweep import toml_literal
+
+    lines = ['# written by `lenssim dof`: the frames of this DOF study (lenssim batch syntax)',
+             f"scene = {toml_literal(str(Path(scene_path).resolve()))}",
+             'name = "dof_{index:03d}"', 'seeds = "fixed"', ""]
+    if fixed:
+        lines.append("[set]")
+        lines += [f"{toml_literal(k)} = {toml_literal(v)}" for k, v in fixed.items()]
+        lines.append("")
+    if axes:
+        lines += ["[[axes]]", 'kind = "grid"', "[axes.values]"]
+        lines += [f"{toml_literal(k)} = {toml_literal(list(v))}" for k, v in axes.items()]
+    return "\n".join(lines) + "\n"
+
+
+def render_frames(scene_path, axes: dict, fixed: dict, out_dir, *, workers: int = 1,
+                  scheduler: str | None = None, progress: str = "auto", stream=None) -> list[FrameSpec]:
+    """Render the grid ``axes`` of ``scene_path`` into ``out_dir`` through the batch engine.
+
+    A folder that already holds this same sweep is resumed (frames whose files match the
+    manifest are kept); one that holds another sweep is refused. Returns the frames (in
+    sweep order) that rendered; raises :class:`UserError` when none did.
+    """
+    from lenssim.atomic import write_text
+    from lenssim.batch import engine, manifest
+
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise UserError(f"{out_dir}: exists and is not a folder")
+    text = sweep_document(Path(scene_path), axes, fixed)
+    validate_sweep(text)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    sweep_path = out_dir / SWEEP_FILE
+    has_batch = (out_dir / manifest.MANIFEST).exists()
+    if has_batch and sweep_path.exists() and sweep_path.read_text() != text:
+        raise UserError(f"{out_dir}: holds another DOF sweep ({SWEEP_FILE} differs); choose another -o")
+    if has_batch and not sweep_path.exists():
+        raise UserError(f"{out_dir}: holds a batch that is not a DOF study; choose another -o")
+    if not sweep_path.exists() or sweep_path.read_text() != text:
+        write_text(sweep_path, text)
+    res = engine.run_batch(sweep_path, out_dir, workers=workers, scheduler=scheduler, resume=has_batch,
+                           progress=progress, stream=stream)
+    records = manifest.read(out_dir / manifest.MANIFEST)
+    frames = [FrameSpec(i, r["name"], r["params"]) for i, r in sorted(records.items()) if r.get("status") == "ok"]
+    if res.failed:
+        bad = [r for r in records.values() if r.get("status") != "ok"]
+        msg = bad[0].get("error") if bad else "see manifest.jsonl"
+        if not frames:
+            raise UserError(f"no frame of the sweep rendered: {msg}")
+        print(f"dof: {res.failed} frame(s) failed ({msg}); measuring the {len(frames)} that rendered",
+              file=stream)
+    return frames
+
+
+def validate_sweep(text: str) -> None:
+    """Check every frame of a sweep document before anything is rendered or written: a bad
+    key or value raises :class:`UserError` naming it (exit 2), like ``lenssim render --set``."""
+    import tomllib
+
+    from lenssim.batch import engine, sweep as sweep_mod
+    from lenssim.errors import ConfigError
+
+    try:
+        sw = sweep_mod.from_dict(tomllib.loads(text), source="--grid")
+        the_plan = engine.plan(sw)
+    except ConfigError as exc:
+        key = (exc.key or "").replace("axes: ", "")
+        raise UserError(f"{key or exc.source}: {exc.message}") from None
+    for f in the_plan.frames:
+        if f.error:
+            raise UserError(f"frame {f.index} ({', '.join(f'{k}={v}' for k, v in f.params.items() if k != 'render.seed')}): {f.error}")
+
+
+@dataclasses.dataclass
+class TargetMeasurement:
+    frame: str
+    params: dict
+    target: str
+    depth_m: float
+    tilt_deg: float
+    focal_length_m: float
+    f_number: float
+    focus_m: float
+    pixel_pitch_m: tuple[float, float]
+    predicted_px: float
+    measured_px: float
+    edge_std_px: float
+    edges: int
+    coc_m: float
+    acceptable_coc_m: float
+    near_m: float
+    far_m: float
+
+    @property
+    def error_pct(self) -> float:
+        if not self.predicted_px > 0 or not math.isfinite(self.measured_px):
+            return math.nan
+        return 100.0 * (self.measured_px / self.predicted_px - 1.0)
+
+    @property
+    def acceptable_coc_px(self) -> float:
+        return self.acceptable_coc_m / math.sqrt(self.pixel_pitch_m[0] * self.pixel_pitch_m[1])
+
+    @property
+    def in_dof(self) -> bool:
+        return self.near_m <= self.depth_m <= self.far_m
+
+    def csv_row(self) -> dict:
+        import json
+
+        return {"frame": self.frame, "focal_length_mm": f"{self.focal_length_m * 1e3:.6g}",
+                "f_number": f"{self.f_number:.6g}", "focus_m": f"{self.focus_m:.6g}",
+                "params": json.dumps(self.params, sort_keys=True, separators=(",", ":")),
+                "target": self.target, "depth_m": f"{self.depth_m:.6g}", "tilt_deg": f"{self.tilt_deg:.3g}",
+                "predicted_px": f"{self.predicted_px:.4f}", "measured_px": f"{self.measured_px:.4f}",
+                "error_pct": "" if math.isnan(self.error_pct) else f"{self.error_pct:+.3f}",
+                "edge_std_px": f"{self.edge_std_px:.4f}", "edges": self.edges,
+                "predicted_coc_mm": f"{self.coc_m * 1e3:.5f}",
+                "acceptable_coc_mm": f"{self.acceptable_coc_m * 1e3:.5f}",
+                "acceptable_coc_px": f"{self.acceptable_coc_px:.4f}",
+                "near_limit_m": f"{self.near_m:.6g}", "far_limit_m": f"{self.far_m:.6g}",
+                "in_dof": "yes" if self.in_dof else "no"}
+
+
+def acceptable_coc_for(camera, coc_m: float | None = None) -> float:
+    """The CoC criterion: ``coc_m`` if given, else the camera's sensor diagonal / 1500."""
+    from lenssim.dof.table import default_coc
+
+    if coc_m is not None:
+        return float(coc_m)
+    if not camera.pixel_pitch_m:
+        raise UserError("the camera has no physical sensor size (give sensor_width_mm or --coc-mm)")
+    return default_coc(camera.pixel_pitch_m[0] * camera.width, camera.pixel_pitch_m[1] * camera.height)
+
+
+def measure_frame(image, camera, targets, frame: str = "", params: dict | None = None,
+                  coc_m: float | None = None) -> list[TargetMeasurement]:
+    """Measure the blur of every target in one rendered frame of a thin-lens camera.
+
+    image: (H, W, C) linear radiance. camera: the frame's :class:`~lenssim.camera.model.Camera`
+    (e.g. from its truth JSON). targets: :func:`lenssim.dof.targets.edge_targets` of its scene.
+    The measured diameter is the mean over the target's edges that fit; the prediction is the
+    thin-lens CoC in pixels across each edge, averaged the same way.
+    """
+    from lenssim.camera import thinlens
+    from lenssim.dof import measure, table
+    from lenssim.dof import targets as tg
+
+    if camera.model != "thinlens":
+        raise UserError(f"frame {frame}: the DOF study needs camera.model = \"thinlens\" (got {camera.model!r})")
+    f, n, s = camera.focal_length_m, camera.f_number, camera.focus_distance_m
+    acc = acceptable_coc_for(camera, coc_m)
+    out = []
+    for t in targets:
+        v = tg.view(t, camera)
+        if not v.depth_m > 0 or not v.inside_image(camera.width, camera.height):
+            continue
+        c = float(thinlens.circle_of_confusion(v.depth_m, f, n, s))
+        meas, pred = [], []
+        for a, b in v.edges():
+            fit = measure.fit_edge(image, a, b, v.centre_px)
+            if fit.ok:
+                meas.append(fit.diameter_px)
+                pred.append(2.0 * measure.predicted_radius_px(c, fit.normal, camera.pixel_pitch_m))
+        out.append(TargetMeasurement(
+            frame=frame, params=dict(params or {}), target=t.name, depth_m=v.depth_m, tilt_deg=v.tilt_deg,
+            focal_length_m=f, f_number=n, focus_m=s, pixel_pitch_m=tuple(camera.pixel_pitch_m),
+            predicted_px=float(np.mean(pred)) if pred else c / camera.pixel_pitch_m[0],
+            measured_px=float(np.mean(meas)) if meas else math.nan,
+            edge_std_px=float(np.std(meas)) if meas else math.nan, edges=len(meas), coc_m=c,
+            acceptable_coc_m=acc, near_m=table.near_limit(s, f, n, acc), far_m=table.far_limit(s, f, n, acc)))
+    return out
+
+
+def measure_outputs(out_dir, frames: list[FrameSpec], scene_path, fixed: dict,
+                    coc_m: float | None = None) -> list[TargetMeasurement]:
+    """Measure the rendered frames in ``out_dir`` (their EXR and truth JSON)."""
+    import json
+
+    from lenssim import io
+    from lenssim.batch import worker
+    from lenssim.camera.model import camera_from_truth
+    from lenssim.dof import targets as tg
+
+    base = worker.base_scene(str(Path(scene_path).resolve()), fixed)
+    rows = []
+    for fr in frames:
+        truth = json.loads((Path(out_dir) / f"{fr.name}.json").read_text())
+        channels, _ = io.read_exr(Path(out_dir) / f"{fr.name}.exr")
+        image = channels.get("RGB")
+        if image is None:
+            image = next(iter(channels.values()))
+        scene = worker.frame_scene(base, {"index": fr.index, "name": fr.name, "params": fr.params})
+        targets = tg.edge_targets(scene)
+        if not targets:
+            raise UserError(f"{scene_path}: no slanted-edge targets (emissive rectangles named \"edge…\")")
+        params = {k: v for k, v in fr.params.items() if k != "render.seed"}
+        rows += measure_frame(image, camera_from_truth(truth), targets, fr.name, params, coc_m)
+    return rows
+
+
+def write_csv(path, rows: list[TargetMeasurement]) -> None:
+    from lenssim.atomic import write_text
+
+    buf = _io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=CSV_COLUMNS, lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow(r.csv_row())
+    write_text(path, buf.getvalue())
+
+
+def read_csv(path) -> list[dict]:
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def summary(rows: list[TargetMeasurement], min_blur_px: float = MIN_TESTED_BLUR_PX) -> str:
+    tested = [r for r in rows if r.predicted_px > min_blur_px and math.isfinite(r.measured_px)]
+    if not tested:
+        return f"no target blurred more than {min_blur_px:g} px"
+    errs = np.array([abs(r.error_pct) for r in tested])
+    return (f"{len(tested)} target measurements with blur > {min_blur_px:g} px: |measured/predicted − 1| "
+            f"mean {errs.mean():.2f} %, max {errs.max():.2f} %")
+
+
+def run_study(scene_path, axes: dict, fixed: dict, out_dir, *, coc_m: float | None = None,
+              plot: bool = True, sheet: bool = True, workers: int = 1, scheduler: str | None = None,
+              progress: str = "auto", stream=None) -> dict:
+    """Render, measure and write ``dof.csv`` (+ contact sheet, + plot). Returns the paths and rows."""
+    out_dir = Path(out_dir)
+    frames = render_frames(scene_path, axes, fixed, out_dir, workers=workers, scheduler=scheduler,
+                           progress=progress, stream=stream)
+    rows = measure_outputs(out_dir, frames, scene_path, fixed, coc_m)
+    files = {"csv": out_dir / CSV_FILE}
+    write_csv(files["csv"], rows)
+    if sheet:
+        from lenssim.dof.sheet import contact_sheet
+
+        files["sheet"] = out_dir / SHEET_FILE
+        contact_sheet([out_dir / f"{f.name}.png" for f in frames], [f.params for f in frames], list(axes),
+                      files["sheet"], title=f"{Path(scene_path).name}: depth of field")
+    if plot:
+        from lenssim.dof.plot import plot_blur
+
+        files["plot"] = out_dir / PLOT_FILE
+        plot_blur(rows, files["plot"])
+    return {"files": files, "rows": rows, "frames": frames}
+
+
+def parse_floats(text: str, flag: str, positive: bool = True) -> list[float]:
+    """``"1.4,2.8"`` → [1.4, 2.8]; a bad item raises UserError naming ``flag``."""
+    out = []
+    for item in str(text).split(","):
+        item = item.strip()
+        try:
+            v = float(item)
+        except ValueError:
+            raise UserError(f"{flag}: {item!r} is not a number (expected a comma-separated list, e.g. 1.4,2.8)") from None
+        if not math.isfinite(v) or (positive and v <= 0):
+            raise UserError(f"{flag}: values must be positive numbers (got {item})")
+        out.append(v)
+    if not out:
+        raise UserError(f"{flag}: needs at least one value")
+    return out
+
+
+def parse_grid(items: list[str]) -> dict:
+    """``["camera.aperture_blades=0,5,7"]`` → {key: [typed values]} (TOML literals, ``,``-split)."""
+    from lenssim.schema import parse_literal
+
+    out: dict = {}
+    for item in items or []:
+        if "=" not in item:
+            raise UserError(f"--grid: expected KEY=v1,v2,... (got {item!r})")
+        key, text = item.split("=", 1)
+        key = key.strip()
+        if not key:
+            raise UserError(f"--grid: empty key in {item!r}")
+        lit = parse_literal(text) if text.strip().startswith("[") else None
+        if isinstance(lit, list):
+            values = lit
+        else:
+            values = []
+            for part in text.split(","):
+                part = part.strip()
+                if not part:
+                    raise UserError(f"--grid {key}: empty value in {text!r}")
+                v = parse_literal(part)
+                values.append(part if v is None else v)
+        if key in out:
+            raise UserError(f"--grid {key}: given twice")
+        out[key] = values
+    return out
+
+
+def check_plot_available() -> None:
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        raise UserError("dof.png needs matplotlib, which is not installed: pip install matplotlib "
+                        "(or pip install 'lenssim[plot]'); or pass --no-plot") from None
+
+
+def env_threads() -> None:
+    os.environ.setdefault("DRJIT_NUM_THREADS", str(os.cpu_count() or 2))
