@@ -181,9 +181,11 @@ def specfilm_responses(qe: Curve, filters: list[Curve | None], lo_m: float = 360
                        step_m: float = 5e-9) -> list[tuple[np.ndarray, np.ndarray]]:
     """Per sensor colour: (wavelengths in nm, f_k(λ) = QE·T_k·λ/(hc) in electrons/J) for ``specfilm``.
 
-    Mitsuba's ``specfilm`` takes each channel's response as an irregular spectrum (wavelengths in nm).
-    Check how the film normalises it before relying on absolute units: lenssim.render must pass a
-    response whose film value equals ∫ L(λ)·f_k(λ) dλ (see that module).
+    Mitsuba's ``specfilm`` takes each channel's response as an ``irregular`` spectrum (wavelengths in
+    nm) and does not normalise it: verified on Mitsuba 3.9.1, a box response of height 1 over 500–600 nm
+    under a uniform spectral radiance of 1 gives 100.1 (tests/sensor/test_sensor_spectral.py). With scene
+    spectra in W·m⁻²·sr⁻¹·nm⁻¹ each channel is then the detected-photon radiance in e⁻·s⁻¹·m⁻²·sr⁻¹,
+    which :func:`lenssim.sensor.pipeline.simulate` takes with ``Optics(spectral=True)``.
     """
     wl = np.arange(lo_m, hi_m + 0.5 * step_m, step_m)
     out = []
