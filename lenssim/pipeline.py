@@ -40,7 +40,14 @@ def exr_attributes(truth: dict) -> dict:
 
 
 def render_frame(scene, renderer=None):
-    """Render one frame of ``scene`` (through its lens and sensor passes when it has them).
+    """Render one frame of ``scene`` through its lens and sensor passes.
+
+    1. the ideal image: rendered directly when the scene has no ``[lens]`` (or an identity
+       one); otherwise an overscanned, supersampled ideal image (``lens.warp.overscan``), at
+       the same total number of samples (spp / ss² per ideal pixel), once per channel when
+       the lens has axial chromatic aberration (each channel through its own thin lens);
+    2. the lens warp (distortion ∘ lateral CA, vignetting; ``lens.warp.apply_lens``);
+    3. the sensor (``[sensor]``): radiance → electrons → raw DN, preview.
 
     ``renderer`` (a :class:`lenssim.renderer.Renderer` whose loaded geometry matches, see
     ``Renderer.accepts``) is reused when given, so many frames share one loaded scene.
@@ -49,7 +56,110 @@ def render_frame(scene, renderer=None):
 
     if renderer is None or not renderer.accepts(scene):
         renderer = Renderer(scene)
-    return renderer.render_scene(scene)
+    lens = scene.lens
+    if lens is None or lens.is_identity:
+        result = renderer.render_scene(scene)
+    else:
+        result = _render_through_lens(renderer, scene, lens)
+    if scene.sensor is not None:
+        _apply_sensor(result, scene)
+    return result
+
+
+def _render_through_lens(renderer, scene, lens):
+    import dataclasses
+    import math
+
+    from lenssim.errors import ConfigError
+    from lenssim.lens import warp
+
+    import time
+
+    t0 = time.perf_counter()
+    camera = scene.camera
+    if camera.is_affine:
+        raise ConfigError(scene.source, "lens", f"lens effects need a perspective camera (model is {camera.model!r})")
+    if lens.mode == "rays":
+        raise ConfigError(scene.source, "lens.mode", '"rays" is not available yet; use "warp"')
+    size = (camera.width, camera.height)
+    K_ideal, (wi, hi) = warp.overscan(camera.K, size, lens, source=scene.source)
+    ss = lens.supersample
+    spp = scene.render.spp
+    spp_ideal = max(1, int(round(spp / (ss * ss))))
+    ideal_camera = dataclasses.replace(camera, K=K_ideal, width=wi, height=hi)
+    channels_info = None
+    if lens.axial is not None:
+        if camera.model != "thinlens":
+            raise ConfigError(scene.source, "lens.chromatic", "axial chromatic aberration needs the thinlens model")
+        from lenssim.lens.chromatic import axial_channels
+
+        a = lens.axial
+        chans = axial_channels(camera.focal_length_m, camera.focus_distance_m, camera.f_number, a.n_d, a.V_d,
+                               a.wavelengths, a.focus_channel)
+        planes = []
+        for c, ch in enumerate(chans):
+            cam_c = dataclasses.replace(ideal_camera, focus_distance_m=min(ch.focus_distance, 1e7),
+                                        aperture_diameter_m=2.0 * ch.aperture_radius)
+            img = renderer.render_radiance(cam_c, spp_ideal, scene.render.seed)
+            planes.append(img[..., c])
+        ideal = np.stack(planes, axis=-1).astype(np.float32)
+        channels_info = [{"wavelength_m": ch.wavelength, "refractive_index": ch.n, "focal_length_m": ch.focal_length,
+                          "sensor_distance_m": ch.sensor_distance,
+                          "focus_distance_m": None if math.isinf(ch.focus_distance) else ch.focus_distance,
+                          "aperture_diameter_m": 2.0 * ch.aperture_radius} for ch in chans]
+    else:
+        ideal = renderer.render_radiance(ideal_camera, spp_ideal, scene.render.seed)
+    image = warp.apply_lens(ideal, K_ideal, camera.K, size, lens,
+                            aperture_radius=camera.lens_radius_m or None,
+                            object_distance=camera.focus_distance_m or math.inf)
+    # the truth of the frame, built as for a direct render of the output camera
+    result = renderer.render_scene(scene, ideal_only=True, depth=False)
+    result.image = image
+    if scene.render.depth_map:
+        v, u = np.mgrid[0:camera.height, 0:camera.width].astype(np.float64)
+        rays = warp.unproject_pixels(np.stack([u.ravel(), v.ravel()], -1), camera.K, size, lens, 1)
+        result.depth = renderer.depth_map(camera, rays_camera=rays)
+        result.truth["depth"] = {"channel": "Z", "unit": "m", "definition": "camera-space z of the surface hit by "
+                                 "the chief ray through the pixel centre (through the lens distortion, green); "
+                                 "inf: no surface"}
+    lens_truth = lens.to_truth()
+    lens_truth["config"] = scene.raw.get("lens")
+    lens_truth["ideal_render"] = {"K": K_ideal.tolist(), "image_size": [wi, hi], "supersample": ss,
+                                  "spp_per_ideal_pixel": spp_ideal}
+    if channels_info:
+        lens_truth["chromatic"]["channels"] = channels_info
+    result.truth["lens"] = lens_truth
+    result.truth["render"]["spp"] = spp_ideal * ss * ss
+    result.truth["render"]["wall_time_s"] = time.perf_counter() - t0
+    return result
+
+
+def _apply_sensor(result, scene) -> None:
+    from lenssim.camera import thinlens
+    from lenssim.errors import ConfigError
+    from lenssim.sensor.io import write_raw_png, write_raw_tiff
+    from lenssim.sensor.pipeline import Optics, simulate
+
+    camera, cfg = scene.camera, scene.sensor
+    if not camera.f_number:
+        raise ConfigError(scene.source, "camera.f_number", "is required with a [sensor] (the camera equation "
+                                                           "needs the f-number; a pinhole's is its aperture ratio)")
+    m = thinlens.magnification(camera.focal_length_m, camera.focus_distance_m) if camera.model == "thinlens" else 0.0
+    frame = simulate(result.image, cfg, Optics(f_number=camera.f_number, magnification=m),
+                     seed=scene.render.seed, frame_index=0)
+    name = scene.name
+    result.extra["sensor_frame"] = frame
+    result.extra.setdefault("exr_channels", {})["electrons"] = frame.electrons if frame.electrons.ndim == 2 \
+        else frame.electrons.mean(axis=2)
+    if frame.preview is not None:
+        result.extra["preview_u8"] = frame.preview
+    writers = result.extra.setdefault("writers", [])
+    if frame.dn.dtype.kind in "ui":
+        if frame.dn.dtype.itemsize <= 2:
+            writers.append((f"{name}_raw.png", lambda p, dn=frame.dn: write_raw_png(p, dn)))
+        writers.append((f"{name}_raw.tiff", lambda p, dn=frame.dn: write_raw_tiff(p, dn)))
+    result.truth["sensor"] = {**cfg.to_truth(), "frame": frame.stats,
+                              "raw_encoding": "value = DN (no scaling); CFA pattern at pixel (0,0) as sensor.cfa"}
 
 
 def write_outputs(result, out_dir: Path, basename: str) -> list[Path]:
@@ -74,13 +184,15 @@ def write_outputs(result, out_dir: Path, basename: str) -> list[Path]:
         writer(out_dir / path)
         written.append(out_dir / path)
     truth = dict(result.truth)
-    truth["files"] = {p.suffix.lstrip(".") if p.stem == basename else p.name: p.name for p in written}
+    truth["files"] = {(p.suffix.lstrip(".") if p.stem == basename else p.stem[len(basename) + 1:] + p.suffix.replace(".", "_")):
+                      p.name for p in written}
     io.write_json(json_path, truth)
     written.append(json_path)
     return written
 
 
 def render_to_files(scene, out_dir: Path, renderer=None, basename: str | None = None) -> dict:
+    """Render ``scene`` (all passes) and write its files; returns files, truth and the result."""
     result = render_frame(scene, renderer=renderer)
     files = write_outputs(result, Path(out_dir), basename or scene.name)
     return {"files": files, "truth": result.truth, "result": result}

@@ -143,15 +143,19 @@ class Renderer:
         """True when ``scene`` can be rendered by this Renderer without reloading."""
         return self.geometry_key(scene) == self._geometry_key
 
-    def render_scene(self, scene, depth: bool | None = None) -> RenderResult:
+    def render_scene(self, scene, depth: bool | None = None, ideal_only: bool = False) -> RenderResult:
         """Render another scene with the same geometry (see :meth:`accepts`): its camera,
-        spp and seed; no reload, no recompilation unless the resolution is new."""
+        spp and seed; no reload, no recompilation unless the resolution is new.
+
+        ``ideal_only``: skip the radiance render and return the frame's truth (and depth map)
+        with an empty image, for callers that render the pixels themselves (lens passes).
+        """
         if not self.accepts(scene):
             raise ValueError("scene geometry differs from the loaded one; make a new Renderer")
         previous = self.scene
         self.scene = scene
         try:
-            return self.render(depth=depth)
+            return self.render(depth=depth, _skip_image=ideal_only)
         finally:
             self.scene = previous
 
@@ -185,15 +189,23 @@ class Renderer:
         image = acc / float(spp) if len(passes) > 1 else acc / float(passes[0])
         return image.astype(np.float32, copy=False)
 
-    def depth_map(self, camera) -> np.ndarray:
-        """Camera-space z (metres) of the first surface along each pixel centre's chief ray."""
+    def depth_map(self, camera, rays_camera=None) -> np.ndarray:
+        """Camera-space z (metres) of the first surface along each pixel centre's chief ray.
+
+        ``rays_camera`` (H·W, 3): the chief-ray directions in the camera frame (e.g. through a
+        lens distortion); default: the ideal ones, K⁻¹·(u, v, 1).
+        """
         import drjit as dr
 
         mi = self._mi
         w, h = camera.width, camera.height
         v, u = np.mgrid[0:h, 0:w].astype(np.float64)
         K = camera.K
-        if camera.is_affine:
+        if rays_camera is not None:
+            d_cam = np.asarray(rays_camera, np.float64).reshape(-1, 3)
+            d_cam = d_cam / np.linalg.norm(d_cam, axis=1, keepdims=True)
+            o_cam = np.zeros_like(d_cam)
+        elif camera.is_affine:
             A = camera.affine_matrix
             y = (v - A[1, 3]) / A[1, 1]
             x = (u - A[0, 3] - A[0, 1] * y) / A[0, 0]
@@ -216,7 +228,7 @@ class Renderer:
         return z.reshape(h, w).astype(np.float32)
 
     def render(self, camera=None, spp: int | None = None, seed: int | None = None,
-               depth: bool | None = None) -> RenderResult:
+               depth: bool | None = None, _skip_image: bool = False) -> RenderResult:
         """Render one frame; ``camera`` defaults to the scene's."""
         import mitsuba as mi
 
@@ -229,7 +241,11 @@ class Renderer:
         if not 0 <= seed < 2**31:
             raise ConfigError("--seed", "render.seed", f"must be in 0 .. 2^31-1 (got {seed})")
         t0 = time.perf_counter()
-        image = self.render_radiance(camera, spp, seed)
+        if _skip_image:
+            image = np.zeros((camera.height, camera.width, 3), np.float32)
+            self.last_sample_count = spp
+        else:
+            image = self.render_radiance(camera, spp, seed)
         depth_arr = None
         if depth if depth is not None else scene.render.depth_map:
             depth_arr = self.depth_map(camera)

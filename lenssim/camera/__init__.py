@@ -21,8 +21,20 @@ def project_truth(points_world, truth, channel=None) -> np.ndarray:
         return truth.project(points_world)
     camera = camera_from_truth(truth)
     lens_truth = truth.get("lens") if isinstance(truth, dict) else None
-    if lens_truth:
-        from lenssim.lens import project_with_lens_truth
+    if lens_truth and lens_truth.get("config"):
+        from lenssim.lens.config import lens_from_dict
+        from lenssim.lens.warp import project_points
 
-        return project_with_lens_truth(camera, lens_truth, points_world, channel)
+        lens = lens_from_dict(lens_truth["config"], "<truth>")
+        index = _channel_index(channel)
+        return project_points(camera.to_camera(points_world), camera.K, (camera.width, camera.height), lens, index)
     return camera.project(points_world)
+
+
+def _channel_index(channel) -> int:
+    """0/1/2 or "R"/"G"/"B" → channel index; None → green (1), the reference channel."""
+    if channel is None:
+        return 1
+    if isinstance(channel, str):
+        return "RGB".index(channel.upper())
+    return int(channel)
