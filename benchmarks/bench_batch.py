@@ -107,13 +107,14 @@ def main(argv=None) -> int:
 
     n = args.frames
     print(f"{n} frames, 640×480, {args.spp} spp, checkerboard scene, "
-          f"{os.environ.get('DRJIT_NUM_THREADS')} Dr.Jit threads, variant {base.render.variant}")
+          f"{os.environ.get('DRJIT_NUM_THREADS')} Dr.Jit threads, variant {mi.variant()}, "
+          f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     print(f"{'method':<46}{'total s':>9}{'per frame s':>13}{'× bare':>8}")
     rows = [
         ("bare mi.render on a loaded scene (no files)", bare_total, bare_total / n),
         ("lenssim batch (load+plan+write+hash, wall)", batch_wall, batch_wall / n),
-        ("  of which: frames incl. writing (manifest)", batch_frame_sum, batch_frame_sum / n),
-        ("  of which: rendering (truth render time)", render_sum, render_sum / n),
+        ("  frame wall, render+write (overlapped)", batch_frame_sum, batch_frame_sum / n),
+        ("  of which rendering (manifest render_time)", render_sum, render_sum / n),
         (f"separate lenssim render (×{len(procs)}, extrapolated)", proc_mean * n, proc_mean),
     ]
     for name, tot, per in rows:
