@@ -2,4 +2,23 @@
 
 Physics modules (distortion, chromatic, vignetting) are pure float64 numpy (their kernels also run
 on Dr.Jit arrays); :mod:`lenssim.lens.warp` imports drjit lazily, inside its functions.
+
+Main entry points::
+
+    from lenssim.lens.config import lens_from_dict, LensConfig
+    from lenssim.lens.warp import overscan, apply_lens, project_points, unproject_pixels
 """
+
+__all__ = ["lens_from_dict", "LensConfig", "overscan", "apply_lens", "project_points", "unproject_pixels"]
+
+
+def __getattr__(name):
+    if name in ("lens_from_dict", "LensConfig"):
+        from lenssim.lens import config
+
+        return getattr(config, name)
+    if name in ("overscan", "apply_lens", "project_points", "unproject_pixels"):
+        from lenssim.lens import warp
+
+        return getattr(warp, name)
+    raise AttributeError(name)

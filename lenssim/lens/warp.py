@@ -135,6 +135,22 @@ def _dr_namespace(backend):
     return ns
 
 
+def dr_math(backend: str = "llvm"):
+    """The math namespace the generic lens kernels take as ``xp`` for Dr.Jit arrays (any Dr.Jit
+    type: mi.Float in a Mitsuba variant works too). ``backend`` picks ``xp.mod`` (drjit.llvm or
+    drjit.cuda) for the arrays the warp creates."""
+    return _dr_namespace(backend)
+
+
+def vignetting_factor(x, y, z, u, v, K, size, lens: LensConfig, xp, aperture_radius=None,
+                      object_distance=math.inf):
+    """Product of the enabled vignetting factors for the chief ray (x, y, z) (as
+    :func:`source_rays_dr` returns it) landing on output pixel (u, v); arrays of numpy or Dr.Jit.
+    For a ray-space sensor: multiply each sample's weight by it (mechanical vignetting is then the
+    expected aperture fraction; clipping the aperture samples themselves is the exact alternative)."""
+    return _vignetting_dr(x, y, z, u, v, K, size, lens, xp, aperture_radius, object_distance)
+
+
 def _pick_backend(image, backend):
     if backend is not None:
         return backend
@@ -339,18 +355,22 @@ def apply_lens(ideal, K_ideal, K, size, lens: LensConfig, *, aperture_radius=Non
            None if aperture_radius is None else float(aperture_radius), float(object_distance))
     maps = _MAP_CACHE.get(key)
     if maps is None:
-        maps = _source_maps(K, Ki, size, lens, C, xp, aperture_radius, object_distance)
-        _MAP_CACHE.clear() if len(_MAP_CACHE) >= _MAP_CACHE_SIZE else None
+        qx_all, qy_all, vg_all, n_maps = _source_maps(K, Ki, size, lens, C, xp, aperture_radius, object_distance)
+        # reorder once per camera into output-value order (pixel-major, channel-minor), so that
+        # the per-frame kernel streams them instead of gathering
+        lane = dr.arange(mod.UInt32, W * H * C)
+        src = lane // C + ((lane % C) * (W * H) if n_maps > 1 else 0)
+        qx = dr.gather(mod.Float, qx_all, src)
+        qy = dr.gather(mod.Float, qy_all, src)
+        vg = dr.gather(mod.Float, vg_all, src) if dr.width(vg_all) > 1 else vg_all
+        dr.eval(qx, qy, vg)
+        maps = (qx, qy, vg)
+        if len(_MAP_CACHE) >= _MAP_CACHE_SIZE:
+            _MAP_CACHE.clear()
         _MAP_CACHE[key] = maps
-    qx_all, qy_all, vg_all, n_maps = maps
-    # phase 2 (one kernel): one lane per output value (pixel, channel), already interleaved
-    lane = dr.arange(mod.UInt32, W * H * C)
-    ch = lane % C
-    pix = lane // C
-    src = pix + (ch * (W * H) if n_maps > 1 else 0)
-    qx = dr.gather(mod.Float, qx_all, src)
-    qy = dr.gather(mod.Float, qy_all, src)
-    vg = dr.gather(mod.Float, vg_all, src) if dr.width(vg_all) > 1 else vg_all
+    qx, qy, vg = maps
+    # the resampling (one kernel): one lane per output value (pixel, channel), already interleaved
+    ch = dr.arange(mod.UInt32, W * H * C) % C
     out = _sample_box_bilinear(flat, Hi, Wi, C, ch, qx, qy, ss, xp) * vg
     dr.eval(out)
     t = mod.TensorXf(out, (H, W, C))

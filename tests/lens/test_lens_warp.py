@@ -215,3 +215,18 @@ def test_overscan_limits():
     lens = lens_from_dict({})
     Ki, size_i = warp.overscan(K, SIZE, lens)
     assert size_i[0] <= 2 * SIZE[0] + 10 and size_i[1] <= 2 * SIZE[1] + 10
+
+
+@pytest.mark.parametrize("name", ["barrel", "fisheye", "poly3", "tca"])
+def test_ray_mode_kernel_in_float64_matches_truth(name):
+    """source_rays_dr (the ray-space sensor's inverse) run on numpy float64: same rays as the truth."""
+    lens = lens_from_dict(LENSES[name])
+    px = out_pixels(SIZE)[::13]
+    for ch in range(3):
+        x, y, z = warp.source_rays_dr(px[:, 0], px[:, 1], K, SIZE, lens, ch, D.NP)
+        ray = np.stack(np.broadcast_arrays(x, y, z), -1)
+        ray /= np.linalg.norm(ray, axis=-1, keepdims=True)
+        ref = warp.unproject_pixels(px, K, SIZE, lens, ch)
+        back = warp.project_points(ray, K, SIZE, lens, ch)
+        assert np.abs(back - px).max() < 1e-6, np.abs(back - px).max()
+        assert np.abs(ray - ref).max() < 1e-9
