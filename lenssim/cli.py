@@ -20,6 +20,7 @@ COMMAND_MODULES = [
     "lenssim.commands.render",
     "lenssim.commands.doctor",
     "lenssim.commands.batch",
+    "lenssim.commands.calib",
     "lenssim.commands.dof",
     "lenssim.commands.dolly",
 ]

@@ -1,0 +1,395 @@
+"""Render a calibration dataset: target + seeded poses (+ rig) → images and exact truth.
+
+A calibration file is a lenssim scene file (camera, lens, sensor, lights) with an optional
+``[calib]`` table read here (and removed before the scene is validated)::
+
+    [calib]
+    views = 20
+    seed = 0
+    [calib.target]       # type, cols, rows, square_mm, border, dictionary, radius_mm,
+                         # black, white, bend_mm, wave_mm, wave_period_mm, subdiv
+    [calib.poses]        # max_tilt_deg, max_roll_deg, distance_m = [near, far],
+                         # margin_px, partial_fraction, coverage_cells = [nx, ny]
+    [[calib.rig]]        # extra cameras (camera 0 is the scene's): position_m (its centre
+                         # in camera 0's frame), rotation_deg (x-y-z Euler, camera 0 → this
+                         # camera), set = { "camera.fx_px" = ... } (per-camera scene keys)
+
+Flags of ``lenssim calib`` override the file. The camera moves, the target stays at the world
+origin (target frame = world frame), so one loaded scene renders every view.
+
+Rendering: through the batch engine's worker (:func:`lenssim.batch.worker.render_chunk`), one
+task per rig camera: frames differ only in ``camera.rotation``/``camera.translation`` (and
+``render.seed``), so the worker keeps one loaded :class:`~lenssim.renderer.Renderer` and
+neither reloads nor recompiles per view. Each view goes through ``pipeline.render_frame`` (lens
+and sensor passes as the scene asks) and ``write_outputs`` (``NNNN.png``, ``.exr``, ``.json``).
+The 2D truth comes from each view's own render truth via :func:`lenssim.project`, so it
+includes exactly the lens model the pipeline applied.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from lenssim.calib import poses as poses_mod
+from lenssim.calib.targets import Target, target_from_dict
+from lenssim.errors import ConfigError, UserError
+
+CALIB_KEYS = {"views", "seed", "target", "poses", "rig", "exr"}
+CHANNELS = ("R", "G", "B")
+
+
+# -- calibration file ---------------------------------------------------------------------
+def read_calib_file(path, overrides=None):
+    """(scene raw dict without ``[calib]``, calib dict, scene_dir)."""
+    from lenssim import scene as scene_mod
+
+    path = Path(path)
+    raw = scene_mod.read_toml(path)
+    calib = raw.pop("calib", None) or {}
+    if not isinstance(calib, dict):
+        raise ConfigError(str(path), "calib", "must be a table")
+    bad = set(calib) - CALIB_KEYS
+    if bad:
+        raise ConfigError(str(path), f"calib.{sorted(bad)[0]}", f"unknown key; valid: {', '.join(sorted(CALIB_KEYS))}")
+    scene_mod.apply_overrides(raw, overrides or [], str(path))
+    return raw, calib, path.resolve().parent
+
+
+def _absolute_paths(node, base_dir: Path):
+    """Make relative file paths (keys ``file``, ``base``, ``*_file``) absolute."""
+    if isinstance(node, dict):
+        out = {}
+        for k, v in node.items():
+            if isinstance(v, str) and (k in ("file", "base") or k.endswith("_file")) and not os.path.isabs(v):
+                cand = base_dir / os.path.expanduser(v)
+                out[k] = str(cand) if cand.exists() else v
+            else:
+                out[k] = _absolute_paths(v, base_dir)
+        return out
+    if isinstance(node, list):
+        return [_absolute_paths(v, base_dir) for v in node]
+    return node
+
+
+def dump_toml(raw: dict) -> str:
+    """A TOML text for a scene dict (tables, arrays of tables, inline tables below)."""
+    from lenssim.batch.sweep import toml_literal
+
+    lines = []
+    simple = {k: v for k, v in raw.items() if not isinstance(v, dict) and not _is_table_list(v)}
+    for k, v in simple.items():
+        lines.append(f"{k} = {toml_literal(v)}")
+    for k, v in raw.items():
+        if isinstance(v, dict):
+            lines.append(f"\n[{k}]")
+            for kk, vv in v.items():
+                lines.append(f"{_key(kk)} = {toml_literal(vv)}")
+        elif _is_table_list(v):
+            for item in v:
+                lines.append(f"\n[[{k}]]")
+                for kk, vv in item.items():
+                    lines.append(f"{_key(kk)} = {toml_literal(vv)}")
+    return "\n".join(lines) + "\n"
+
+
+def _key(k):
+    import re
+
+    return k if re.fullmatch(r"[A-Za-z0-9_-]+", k) else '"' + k + '"'
+
+
+def _is_table_list(v):
+    return isinstance(v, list) and v and all(isinstance(x, dict) for x in v)
+
+
+# -- rig ------------------------------------------------------------------------------------
+def rig_cameras(rig_tables, base_raw, source, base_dir):
+    """[(overrides dict, R_rel, T_rel)] for every rig camera (camera 0 first: no overrides).
+
+    R_rel, T_rel map camera-0 coordinates to camera j (X_j = R·X_0 + T, as
+    ``cv2.stereoCalibrate`` returns them for the pair (0, j))."""
+    from lenssim.camera.frames import euler_xyz_deg
+
+    out = [({}, np.eye(3), np.zeros(3))]
+    for i, tab in enumerate(rig_tables or []):
+        key = f"calib.rig[{i}]"
+        bad = set(tab) - {"position_m", "rotation_deg", "set", "name"}
+        if bad:
+            raise ConfigError(source, f"{key}.{sorted(bad)[0]}", "unknown key; valid: name, position_m, rotation_deg, set")
+        c = np.asarray(tab.get("position_m", [0.0, 0.0, 0.0]), np.float64)
+        if c.shape != (3,):
+            raise ConfigError(source, f"{key}.position_m", "must be [x, y, z] (metres, camera 0 frame)")
+        R = euler_xyz_deg(tab.get("rotation_deg", [0.0, 0.0, 0.0]))
+        T = -R @ c
+        out.append((dict(tab.get("set", {})), R, T))
+    return out
+
+
+# -- projection through the render's own truth ------------------------------------------------
+def project_view(points_world, view_truth, lens=None, channel=None):
+    """Pixels (N, 2) of target points in one view: :func:`lenssim.project` with the view's
+    render truth (its lens block, if the pipeline applied one)."""
+    from lenssim.camera import project_truth
+
+    if view_truth.get("lens") is None:
+        from lenssim.camera import camera_from_truth
+
+        return camera_from_truth(view_truth).project(points_world)
+    try:
+        return project_truth(points_world, view_truth, channel=channel)
+    except ImportError:  # lens helper's truth adapter not there yet: same model via LensConfig
+        from lenssim.camera import camera_from_truth
+        from lenssim.lens.warp import project_points
+
+        cam = camera_from_truth(view_truth)
+        ch = {"R": 0, "G": 1, "B": 2}.get(channel, 1 if channel is None else channel)
+        return project_points(cam.to_camera(points_world), cam.K, (cam.width, cam.height), lens, ch)
+
+
+def _lens_projector(cameras, lenses):
+    """project(j, points_cam) for pose sampling (the scene's lens model, green channel)."""
+    def project(j, pc):
+        cam, lens = cameras[j], lenses[j]
+        if lens is None or lens.is_geometric_identity:
+            uvw = pc @ cam.K.T
+            return uvw[:, :2] / uvw[:, 2:3]
+        from lenssim.lens.warp import project_points
+
+        return project_points(pc, cam.K, (cam.width, cam.height), lens, 1)
+    return project
+
+
+# -- rendering --------------------------------------------------------------------------------
+def render_views(scene_path: Path, out_dir: Path, frames: list[dict], progress=None) -> list[dict]:
+    """Render frames ({"index", "name", "params"}) of one scene file into ``out_dir`` on one
+    loaded scene, through the batch engine's worker; returns the manifest records.
+
+    The one place datasets render: switch it here if the batch engine grows another entry point."""
+    from lenssim.batch import worker
+
+    task = {"scene": str(scene_path), "fixed": {}, "out_dir": str(out_dir), "frames": frames}
+    records = []
+
+    def on_record(rec):
+        records.append(rec)
+        if rec.get("status") != "ok":
+            raise UserError(f"{out_dir}/{rec['name']}: {rec.get('error')}")
+        if progress:
+            progress(rec)
+
+    worker.render_chunk(task, on_record)
+    return records
+
+
+def _rot_list(R):
+    return [[float(v) for v in row] for row in np.asarray(R)]
+
+
+def build(calib_path, out_dir, *, views=None, seed=None, target_overrides=None, pose_overrides=None,
+          scene_overrides=None, exr=None, spp=None, stream=None) -> dict:
+    """Render a dataset folder; returns the dataset dict (also written as ``dataset.json``)."""
+    from lenssim import io, scene as scene_mod
+    from lenssim.calib import export
+
+    stream = stream if stream is not None else sys.stderr
+    t_start = time.perf_counter()
+    overrides = list(scene_overrides or [])
+    if spp is not None:
+        overrides.append(f"render.spp={int(spp)}")
+    raw, calib, base_dir = read_calib_file(calib_path, overrides)
+    source = str(calib_path)
+    raw = _absolute_paths(raw, base_dir)
+    out_dir = Path(out_dir)
+    if out_dir.exists() and (out_dir / "dataset.json").exists():
+        raise UserError(f"{out_dir}: already holds a dataset (dataset.json); choose another -o")
+    base_scene = scene_mod.from_dict(copy.deepcopy(raw), source=source, base_dir=base_dir)
+    tdict = dict(calib.get("target", {}))
+    tdict.update({k: v for k, v in (target_overrides or {}).items() if v is not None})
+    try:
+        target = target_from_dict(tdict)
+    except ConfigError as exc:
+        raise ConfigError(source, exc.key, exc.message) from None
+    pdict = dict(calib.get("poses", {}))
+    pdict.update({k: v for k, v in (pose_overrides or {}).items() if v is not None})
+    n_views = int(views if views is not None else calib.get("views", 20))
+    seed = int(seed if seed is not None else calib.get("seed", 0))
+    known = {"max_tilt_deg", "max_roll_deg", "distance_m", "margin_px", "partial_fraction", "coverage_cells"}
+    bad = set(pdict) - known
+    if bad:
+        raise ConfigError(source, f"calib.poses.{sorted(bad)[0]}", f"unknown key; valid: {', '.join(sorted(known))}")
+    popts = poses_mod.PoseOptions(views=n_views, seed=seed,
+                                  **{k: (tuple(v) if isinstance(v, list) else v) for k, v in pdict.items()})
+    want_exr = bool(exr if exr is not None else calib.get("exr", True))
+
+    # the scene every view renders: the base scene + the target, camera pose by R|t
+    out_dir.mkdir(parents=True, exist_ok=True)
+    target_objs = target.write_assets(out_dir / "target")
+    gen = copy.deepcopy(raw)
+    gen["objects"] = list(gen.get("objects", [])) + target_objs
+    cam = dict(gen["camera"])
+    for k in ("position", "look_at", "up", "rotation", "translation"):
+        cam.pop(k, None)
+    cam["rotation"] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+    cam["translation"] = [0.0, 0.0, 1.0]
+    gen["camera"] = cam
+    gen.setdefault("name", base_scene.name)
+    scene_path = out_dir / "scene.toml"
+    from lenssim.atomic import write_text
+
+    write_text(scene_path, "# generated by lenssim calib: the base scene + the target at the world origin\n"
+               + dump_toml(gen))
+
+    # rig cameras: validated scenes (their K, size, lens) for pose sampling
+    rig = rig_cameras(calib.get("rig"), raw, source, base_dir)
+    from lenssim.batch.sweep import as_set_strings
+
+    cam_scenes = []
+    for ov, _, _ in rig:
+        sc = scene_mod.load(scene_path, overrides=as_set_strings(ov)) if ov else scene_mod.load(scene_path)
+        cam_scenes.append(sc)
+    cameras = [(sc.camera, R, T) for sc, (_, R, T) in zip(cam_scenes, rig)]
+    lenses = [sc.lens for sc in cam_scenes]
+    sampled = poses_mod.sample_poses(target, cameras, _lens_projector([c for c, _, _ in cameras], lenses), popts)
+
+    # render
+    multi = len(rig) > 1
+    t_render = time.perf_counter()
+    records_all = []
+    for j, (ov, R_rel, T_rel) in enumerate(rig):
+        img_dir = out_dir / "images" / (f"cam{j}" if multi else "")
+        frames = []
+        for v, p in enumerate(sampled):
+            R, t = R_rel @ p["R"], R_rel @ p["t"] + T_rel
+            params = {"camera.rotation": _rot_list(R), "camera.translation": [float(x) for x in t],
+                      "render.seed": int(base_scene.render.seed + v + 100000 * j)}
+            params.update(ov)
+            frames.append({"index": v, "name": f"{v:04d}", "params": params})
+
+        def progress(rec, j=j):
+            print(f"calib: camera {j} view {rec['name']}: {rec.get('render_time_s', 0):.2f} s", file=stream, flush=True)
+
+        records_all.append(render_views(scene_path, img_dir, frames, progress))
+    render_wall = time.perf_counter() - t_render
+
+    # truth
+    obj = target.object_points()
+    flat = target.flat_points()
+    normals = target.surface_normal(flat[:, 0], flat[:, 1])
+    cams_out = []
+    lens_warned = False
+    for j, (ov, R_rel, T_rel) in enumerate(rig):
+        img_dir = out_dir / "images" / (f"cam{j}" if multi else "")
+        view_list = []
+        cam_truth = None
+        lens_truth = None
+        for v, p in enumerate(sampled):
+            vt = io.read_json(img_dir / f"{v:04d}.json")
+            if cam_truth is None:
+                cam_truth, lens_truth = vt["camera"], vt.get("lens")
+            if cam_scenes[j].lens is not None and vt.get("lens") is None and not lens_warned:
+                print(f"calib: warning: the scene's [lens] table was not applied by the render pipeline; "
+                      "the images and the truth are distortion-free", file=stream)
+                lens_warned = True
+            R = np.asarray(vt["camera"]["R"])
+            t = np.asarray(vt["camera"]["t"])
+            pc = obj @ R.T + t
+            tca = bool(lens_truth and lens_truth.get("chromatic") and lens_truth["chromatic"].get("model") == "tca_poly3")
+            uv = project_view(obj, vt, cam_scenes[j].lens, channel="G")
+            W, H = vt["camera"]["image_size"]
+            vis = poses_mod.visible(uv, pc, normals @ R.T, W, H)
+            view = {"index": v, "image": str((img_dir / f"{v:04d}.png").relative_to(out_dir)),
+                    "R": R.tolist(), "t": t.tolist(),
+                    "rvec": _rvec(R).tolist(),
+                    "image_points": uv.tolist(), "visible": vis.astype(bool).tolist(),
+                    "n_visible": int(vis.sum()), "partial": p["partial"],
+                    "sampling": {k: p[k] for k in ("aim_px", "distance_m", "tilt_deg", "roll_deg", "tries")},
+                    "render_time_s": records_all[j][v].get("render_time_s")}
+            if want_exr:
+                view["exr"] = view["image"][:-4] + ".exr"
+            else:
+                (img_dir / f"{v:04d}.exr").unlink(missing_ok=True)
+            if tca:
+                view["image_points_per_channel"] = {c: project_view(obj, vt, cam_scenes[j].lens, channel=c).tolist()
+                                                    for c in CHANNELS}
+            view_list.append(view)
+        W, H = cam_truth["image_size"]
+        cov = poses_mod.coverage_map([np.asarray(v["image_points"])[np.asarray(v["visible"])] for v in view_list],
+                                     W, H, tuple(popts.coverage_cells))
+        cams_out.append({"index": j, "name": f"cam{j}", "scene_overrides": ov, "camera": cam_truth,
+                         "K": cam_truth["K"], "image_size": cam_truth["image_size"],
+                         "distortion": distortion_block(lens_truth),
+                         "lens": lens_truth, "sensor": _sensor_truth(img_dir / "0000.json"),
+                         "R_from_cam0": R_rel.tolist(), "T_from_cam0": T_rel.tolist(),
+                         "views": view_list, "coverage": cov})
+    data = {
+        "format": "lenssim-calib-dataset/1",
+        "conventions": ("OpenCV: X_cam = R·X_target + t (target → camera); camera x right, y down, z forward; "
+                        "pixel (0,0) centre at (0,0); metres, radians, pixels. Rig: X_j = R·X_0 + T "
+                        "(cv2.stereoCalibrate's R, T for the pair (cam0, camj))."),
+        "source": {"calib_file": str(calib_path), "scene": str(scene_path.relative_to(out_dir)),
+                   "views": n_views, "seed": seed, "spp": base_scene.render.spp},
+        "target": target.to_truth(),
+        "poses": {"options": {"max_tilt_deg": popts.max_tilt_deg, "max_roll_deg": popts.max_roll_deg,
+                              "distance_m": list(popts.distance_m or poses_mod.default_distances(
+                                  target, cameras[0][0].K, cameras[0][0].width)),
+                              "margin_px": popts.margin_px, "partial_fraction": popts.partial_fraction}},
+        "detector_channel": "G (the reference channel: lateral CA moves R and B; per channel in "
+                            "image_points_per_channel when lateral CA is on)",
+        "cameras": cams_out,
+        "rig": [{"pair": [0, j], "R": c["R_from_cam0"], "T": c["T_from_cam0"],
+                 "baseline_m": float(np.linalg.norm(c["T_from_cam0"]))} for j, c in enumerate(cams_out) if j],
+        "timing": {"render_wall_s": render_wall, "views_rendered": n_views * len(rig),
+                   "per_view_s": render_wall / (n_views * len(rig)), "total_s": time.perf_counter() - t_start},
+    }
+    # the single-camera shortcuts the issue names
+    c0 = cams_out[0]
+    data["camera"] = {k: c0[k] for k in ("K", "image_size", "distortion", "camera", "lens", "sensor")}
+    data["views"] = c0["views"]
+    data["coverage"] = c0["coverage"]
+    io.write_json(out_dir / "dataset.json", data)
+    export.write_yml(out_dir / "dataset.yml", data)
+    export.write_colmap(out_dir / "colmap", data)
+    return data
+
+
+def _sensor_truth(path):
+    from lenssim import io
+
+    try:
+        return io.read_json(path).get("sensor")
+    except (OSError, ValueError):
+        return None
+
+
+def distortion_block(lens_truth) -> dict:
+    """OpenCV-order distortion of a view's lens truth (zeros when no lens was applied)."""
+    if not lens_truth:
+        return {"model": "none", "dist_coeffs": [0.0] * 5,
+                "dist_coeffs_order": ["k1", "k2", "p1", "p2", "k3"], "applied": False}
+    d = lens_truth["distortion"]
+    coeffs = list(d.get("dist_coeffs") or [])
+    out = {"model": d["model"], "dist_coeffs": coeffs, "dist_coeffs_order": d.get("dist_coeffs_order"),
+           "coefficients": d.get("coefficients"), "applied": True}
+    return out
+
+
+def _rvec(R):
+    import math as _m
+
+    R = np.asarray(R, np.float64)
+    c = (np.trace(R) - 1) / 2
+    ang = _m.acos(max(-1.0, min(1.0, c)))
+    if ang < 1e-12:
+        return np.zeros(3)
+    if abs(ang - _m.pi) < 1e-6:
+        w, V = np.linalg.eigh((R + np.eye(3)) / 2)
+        return V[:, -1] * ang
+    v = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]]) / (2 * _m.sin(ang))
+    return v * ang

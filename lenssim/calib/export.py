@@ -1,0 +1,160 @@
+"""Dataset exports: ``dataset.yml`` (OpenCV FileStorage YAML) and COLMAP text (OPENCV model).
+
+``dataset.yml`` is written by a small writer of OpenCV's YAML dialect (``%YAML:1.0``,
+``!!opencv-matrix``), so writing needs no OpenCV; tests read it back with ``cv2.FileStorage``.
+Keys (per camera ``j``; the single-camera keys without suffix mirror camera 0)::
+
+    image_width, image_height, camera_matrix, distortion_coefficients (1×n, OpenCV order),
+    board_type, board_width, board_height (OpenCV patternSize), square_size (m),
+    object_points (N×3), nr_of_frames, nr_of_points,
+    extrinsic_parameters (nviews×6: rvec | tvec, target → camera, as OpenCV's calibration sample),
+    image_points (nviews·N × 2, view-major; invisible points are -1, -1), visibility (nviews×N),
+    camera_matrix_j, distortion_coefficients_j, ... and for rigs R_0j, T_0j (X_j = R·X_0 + T).
+
+COLMAP: ``cameras.txt`` (OPENCV: fx, fy, cx, cy, k1, k2, p1, p2; FULL_OPENCV when k3..k6 are
+non-zero), ``images.txt`` (world = target frame; quaternion of R target → camera and t), and
+``points3D.txt`` (the target points with their tracks). COLMAP puts the centre of the top-left
+pixel at (0.5, 0.5): cx, cy and the 2D points are shifted by +0.5 px from OpenCV's convention.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from lenssim.atomic import write_text
+
+
+def _fmt(x) -> str:
+    x = float(x)
+    if np.isnan(x):
+        return ".Nan"
+    if np.isinf(x):
+        return ".Inf" if x > 0 else "-.Inf"
+    return repr(x)
+
+
+def _matrix(name, m, dt="d") -> str:
+    m = np.atleast_2d(np.asarray(m, np.float64))
+    rows, cols = m.shape
+    data = ", ".join(_fmt(v) for v in m.ravel())
+    return (f"{name}: !!opencv-matrix\n   rows: {rows}\n   cols: {cols}\n   dt: {dt}\n"
+            f"   data: [ {data} ]\n")
+
+
+def _camera_keys(cam: dict, target: dict, suffix: str) -> list[str]:
+    W, H = cam["image_size"]
+    out = [f"image_width{suffix}: {int(W)}\n", f"image_height{suffix}: {int(H)}\n",
+           _matrix(f"camera_matrix{suffix}", cam["K"]),
+           _matrix(f"distortion_coefficients{suffix}", [cam["distortion"]["dist_coeffs"] or [0.0] * 5])]
+    views = cam["views"]
+    ext = [list(v["rvec"]) + list(v["t"]) for v in views]
+    n = len(target["object_points"])
+    pts = np.full((len(views) * n, 2), -1.0)
+    vis = np.zeros((len(views), n))
+    for i, v in enumerate(views):
+        uv = np.asarray(v["image_points"])
+        m = np.asarray(v["visible"], bool)
+        block = pts[i * n:(i + 1) * n]
+        block[m] = uv[m]
+        vis[i] = m
+    out += [_matrix(f"extrinsic_parameters{suffix}", ext), _matrix(f"image_points{suffix}", pts),
+            _matrix(f"visibility{suffix}", vis, dt="u")]
+    return out
+
+
+def write_yml(path, data: dict) -> None:
+    """Write ``dataset.yml`` (see the module docstring)."""
+    t = data["target"]
+    parts = ["%YAML:1.0\n---\n"]
+    parts.append(f"board_type: {t['type']}\n")
+    parts.append(f"board_width: {int(t['pattern_size'][0])}\nboard_height: {int(t['pattern_size'][1])}\n")
+    parts.append(f"square_size: {_fmt(t['square_size_m'])}\n")
+    parts.append(_matrix("object_points", t["object_points"]))
+    parts.append(f"nr_of_frames: {len(data['cameras'][0]['views'])}\nnr_of_points: {len(t['object_points'])}\n")
+    parts.append(f"nr_of_cameras: {len(data['cameras'])}\n")
+    parts += _camera_keys(data["cameras"][0], t, "")
+    if len(data["cameras"]) > 1:
+        for cam in data["cameras"]:
+            parts += _camera_keys(cam, t, f"_{cam['index']}")
+        for r in data["rig"]:
+            a, b = r["pair"]
+            parts.append(_matrix(f"R_{a}{b}", r["R"]))
+            parts.append(_matrix(f"T_{a}{b}", np.reshape(r["T"], (3, 1))))
+    write_text(path, "".join(parts))
+
+
+def quaternion_from_matrix(R) -> np.ndarray:
+    """(qw, qx, qy, qz), unit, qw >= 0, of a rotation matrix (COLMAP's order)."""
+    R = np.asarray(R, np.float64)
+    tr = np.trace(R)
+    if tr > 0:
+        s = 2.0 * np.sqrt(tr + 1.0)
+        q = np.array([0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s])
+    else:
+        i = int(np.argmax(np.diag(R)))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        s = 2.0 * np.sqrt(1.0 + R[i, i] - R[j, j] - R[k, k])
+        q = np.zeros(4)
+        q[0] = (R[k, j] - R[j, k]) / s
+        q[1 + i] = 0.25 * s
+        q[1 + j] = (R[j, i] + R[i, j]) / s
+        q[1 + k] = (R[k, i] + R[i, k]) / s
+    q /= np.linalg.norm(q)
+    return q if q[0] >= 0 else -q
+
+
+def colmap_camera_line(cam_id: int, cam: dict) -> str:
+    K = np.asarray(cam["K"])
+    W, H = cam["image_size"]
+    d = list(cam["distortion"]["dist_coeffs"] or []) + [0.0] * 8
+    k1, k2, p1, p2, k3, k4, k5, k6 = d[:8]
+    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2] + 0.5, K[1, 2] + 0.5
+    if any(abs(x) > 0 for x in (k3, k4, k5, k6)):
+        params = [fx, fy, cx, cy, k1, k2, p1, p2, k3, k4, k5, k6]
+        model = "FULL_OPENCV"
+    else:
+        params = [fx, fy, cx, cy, k1, k2, p1, p2]
+        model = "OPENCV"
+    return f"{cam_id} {model} {int(W)} {int(H)} " + " ".join(repr(float(p)) for p in params)
+
+
+def write_colmap(folder, data: dict) -> None:
+    """``cameras.txt``, ``images.txt``, ``points3D.txt`` (COLMAP text model)."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    cams = data["cameras"]
+    obj = np.asarray(data["target"]["object_points"])
+    cam_lines = ["# Camera list with one line of data per camera:",
+                 "#   CAMERA_ID, MODEL, WIDTH, HEIGHT, PARAMS[]  (lenssim truth; pixel centres +0.5)"]
+    img_lines = ["# Image list with two lines of data per image:",
+                 "#   IMAGE_ID, QW, QX, QY, QZ, TX, TY, TZ, CAMERA_ID, NAME",
+                 "#   POINTS2D[] as (X, Y, POINT3D_ID)"]
+    tracks = {i: [] for i in range(len(obj))}
+    image_id = 0
+    for c in cams:
+        cam_id = c["index"] + 1
+        cam_lines.append(colmap_camera_line(cam_id, c))
+        for v in c["views"]:
+            image_id += 1
+            q = quaternion_from_matrix(v["R"])
+            t = v["t"]
+            img_lines.append(f"{image_id} " + " ".join(repr(float(x)) for x in (*q, *t)) + f" {cam_id} {v['image']}")
+            pts = []
+            uv = np.asarray(v["image_points"])
+            k = 0
+            for i, (ok, p) in enumerate(zip(v["visible"], uv)):
+                if ok:
+                    pts.append(f"{p[0] + 0.5!r} {p[1] + 0.5!r} {i + 1}")
+                    tracks[i].append((image_id, k))
+                    k += 1
+            img_lines.append(" ".join(pts))
+    p_lines = ["# 3D point list with one line of data per point:",
+               "#   POINT3D_ID, X, Y, Z, R, G, B, ERROR, TRACK[] as (IMAGE_ID, POINT2D_IDX)"]
+    for i, X in enumerate(obj):
+        tr = " ".join(f"{a} {b}" for a, b in tracks[i])
+        p_lines.append(f"{i + 1} " + " ".join(repr(float(x)) for x in X) + f" 0 0 0 0 {tr}".rstrip())
+    write_text(folder / "cameras.txt", "\n".join(cam_lines) + "\n")
+    write_text(folder / "images.txt", "\n".join(img_lines) + "\n")
+    write_text(folder / "points3D.txt", "\n".join(p_lines) + "\n")

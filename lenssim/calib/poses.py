@@ -1,0 +1,193 @@
+"""Seeded view sampling, like a careful human's calibration session.
+
+Each view aims the board's centre at a point of the image (a shuffled, jittered grid of aim
+points, so that over the session the board visits every region, corners included), at a
+distance drawn from a range, tilted about the board's x and y axes by up to ``max_tilt_deg``
+(stratified: every view draws from its own slice of the tilt range, in shuffled order) and
+rolled by up to ``max_roll_deg``. A view is accepted when every point is inside the image with
+``margin_px`` to spare (after the full lens model, in every rig camera); otherwise the aim point
+is pulled towards the image centre step by step, so boards aimed at a corner end up touching it.
+A chosen ``partial_fraction`` of views instead aims past the image border and keeps views in
+which 30–90 % of the points are visible.
+
+Poses are target → camera (OpenCV): X_cam = R·X_target + t. The camera moves; the target stays
+at the world origin (target frame = world frame).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from lenssim.errors import ConfigError
+
+
+@dataclasses.dataclass(frozen=True)
+class PoseOptions:
+    """views: number of views (>= 1). seed: RNG seed. max_tilt_deg: tilt bound about the
+    board's x and y axes (0..80, default 45). max_roll_deg: in-plane rotation bound (default 20).
+    distance_m: (near, far) camera distance to the board centre, metres; None: the board's width
+    spans 80 % .. 35 % of the image width. margin_px: free pixels around the points (default 20).
+    partial_fraction: share of views with the board partly outside (0..1, default 0)."""
+
+    views: int = 20
+    seed: int = 0
+    max_tilt_deg: float = 45.0
+    max_roll_deg: float = 20.0
+    distance_m: tuple | None = None
+    margin_px: float = 20.0
+    partial_fraction: float = 0.0
+    coverage_cells: tuple = (8, 6)
+
+    def __post_init__(self):
+        if self.views < 1:
+            raise ConfigError(None, "--views", f"must be >= 1 (got {self.views})")
+        if not 0 <= self.max_tilt_deg <= 80:
+            raise ConfigError(None, "--max-tilt", f"must be in 0..80 degrees (got {self.max_tilt_deg:g})")
+        if not 0 <= self.partial_fraction <= 1:
+            raise ConfigError(None, "--partial", f"must be in 0..1 (got {self.partial_fraction:g})")
+        if self.distance_m is not None and not (0 < self.distance_m[0] <= self.distance_m[1]):
+            raise ConfigError(None, "--distance", f"need 0 < near <= far (got {self.distance_m})")
+
+
+def rot_x(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]], np.float64)
+
+
+def rot_y(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]], np.float64)
+
+
+def rot_z(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]], np.float64)
+
+
+def default_distances(target, K, width) -> tuple[float, float]:
+    x0, _, x1, _ = target.extent()
+    w = x1 - x0
+    fx = float(K[0, 0])
+    return fx * w / (0.8 * width), fx * w / (0.35 * width)
+
+
+def visible(uv, pts_cam, normals_cam, width, height, margin=0.0) -> np.ndarray:
+    """Per point: in front of the camera, facing it, and inside the image with ``margin``
+    (pixel centres, OpenCV: the image spans [-0.5, W-0.5] × [-0.5, H-0.5])."""
+    inside = ((uv[:, 0] >= margin - 0.5) & (uv[:, 0] <= width - 0.5 - margin)
+              & (uv[:, 1] >= margin - 0.5) & (uv[:, 1] <= height - 0.5 - margin))
+    front = pts_cam[:, 2] > 1e-6
+    facing = np.einsum("ij,ij->i", normals_cam, -pts_cam) > 0
+    return inside & front & facing & np.isfinite(uv).all(axis=1)
+
+
+def sample_poses(target, cameras, project, opts: PoseOptions) -> list[dict]:
+    """Sample ``opts.views`` target → camera poses (of rig camera 0).
+
+    cameras: list of (Camera, R_rel, T_rel) — each rig camera and its pose relative to camera
+        0 (X_j = R_rel·X_0 + T_rel); a single camera is [(camera, I, 0)].
+    project: project(camera_index, points_cam (N, 3)) -> (N, 2) pixels through the lens.
+    Returns [{"R", "t", "partial", "aim_px", "distance_m", "tilt_deg", "tries"}].
+    """
+    rng = np.random.default_rng(opts.seed)
+    cam0 = cameras[0][0]
+    W, H = cam0.width, cam0.height
+    K = cam0.K
+    obj = target.object_points()
+    flat = target.flat_points()
+    normals = target.surface_normal(flat[:, 0], flat[:, 1])
+    x0, y0, x1, y1 = target.extent()
+    centre = np.array([0.5 * (flat[:, 0].min() + flat[:, 0].max()), 0.5 * (flat[:, 1].min() + flat[:, 1].max()), 0.0])
+    near, far = opts.distance_m or default_distances(target, K, W)
+    n = opts.views
+    n_partial = int(round(opts.partial_fraction * n))
+    partial_flags = np.zeros(n, bool)
+    partial_flags[rng.permutation(n)[:n_partial]] = True
+    # aim points: a jittered grid over the image, shuffled
+    gx = max(1, int(math.ceil(math.sqrt(n * W / H))))
+    gy = max(1, int(math.ceil(n / gx)))
+    cells = [(i, j) for j in range(gy) for i in range(gx)]
+    order = rng.permutation(len(cells))
+    # stratified tilts: per view one slice of [-max, max] for each axis, shuffled independently
+    tmax = math.radians(opts.max_tilt_deg)
+    tilt_x = (-tmax + 2 * tmax * (rng.permutation(n) + rng.random(n)) / n)
+    tilt_y = (-tmax + 2 * tmax * (rng.permutation(n) + rng.random(n)) / n)
+    dists = near + (far - near) * (rng.permutation(n) + rng.random(n)) / n
+    out = []
+    Kinv = np.linalg.inv(K)
+    for v in range(n):
+        ci, cj = cells[order[v % len(cells)]]
+        tries = 0
+        accepted = None
+        for attempt in range(60):
+            if attempt % 10 == 0 and attempt:
+                # re-draw the view's tilt/roll/distance when pulling in did not help
+                tilt_x[v] = rng.uniform(-tmax, tmax) * 0.8 ** (attempt // 10)
+                tilt_y[v] = rng.uniform(-tmax, tmax) * 0.8 ** (attempt // 10)
+                dists[v] = rng.uniform(near, far) * (1 + 0.1 * (attempt // 10))
+            if attempt % 10 == 0:
+                au = (ci + rng.random()) / gx
+                av = (cj + rng.random()) / gy
+                if partial_flags[v]:  # push past the border
+                    au, av = 0.5 + 1.4 * (au - 0.5), 0.5 + 1.4 * (av - 0.5)
+                roll = math.radians(rng.uniform(-opts.max_roll_deg, opts.max_roll_deg))
+            pull = 0.0 if partial_flags[v] else 0.1 * (attempt % 10)
+            aim = np.array([(0.5 + (au - 0.5) * (1 - pull)) * W - 0.5, (0.5 + (av - 0.5) * (1 - pull)) * H - 0.5])
+            R = rot_z(roll) @ rot_y(tilt_y[v]) @ rot_x(tilt_x[v])
+            ray = Kinv @ np.array([aim[0], aim[1], 1.0])
+            ray /= np.linalg.norm(ray)
+            t = dists[v] * ray - R @ centre
+            tries += 1
+            fractions = []
+            ok = True
+            for j, (cam, R_rel, T_rel) in enumerate(cameras):
+                Rj, tj = R_rel @ R, R_rel @ t + T_rel
+                pc = obj @ Rj.T + tj
+                if np.any(pc[:, 2] <= 0.05 * near):
+                    ok = False
+                    break
+                uv = project(j, pc)
+                vis = visible(uv, pc, normals @ Rj.T, cam.width, cam.height,
+                              margin=0.0 if partial_flags[v] else opts.margin_px)
+                fractions.append(vis.mean())
+            if not ok:
+                continue
+            if partial_flags[v]:
+                ok = all(0.3 <= f <= 0.9 for f in fractions)
+            else:
+                ok = all(f == 1.0 for f in fractions)
+            if ok:
+                accepted = (R, t, aim, roll)
+                break
+        if accepted is None:
+            raise ConfigError(None, "--distance", f"view {v}: found no pose with the whole target inside the image "
+                                                  f"after {tries} tries; widen the distance range or lower --max-tilt")
+        R, t, aim, roll = accepted
+        out.append({"R": R, "t": t, "partial": bool(partial_flags[v]), "aim_px": aim.tolist(),
+                    "distance_m": float(np.linalg.norm(R @ centre + t)),
+                    "tilt_deg": [math.degrees(tilt_x[v]), math.degrees(tilt_y[v])], "roll_deg": math.degrees(roll),
+                    "tries": tries})
+    return out
+
+
+def coverage_map(points_per_view, width, height, cells=(8, 6)) -> dict:
+    """Count, per image cell, the visible points seen over all views.
+
+    points_per_view: list of (N, 2) pixel arrays of visible points. Returns
+    {"cells": [nx, ny], "counts": ny × nx list (row 0 = top), "covered_fraction": ...}."""
+    nx, ny = cells
+    counts = np.zeros((ny, nx), np.int64)
+    for uv in points_per_view:
+        if len(uv) == 0:
+            continue
+        i = np.clip(((uv[:, 0] + 0.5) / width * nx).astype(int), 0, nx - 1)
+        j = np.clip(((uv[:, 1] + 0.5) / height * ny).astype(int), 0, ny - 1)
+        np.add.at(counts, (j, i), 1)
+    corner_cells = [counts[0, 0], counts[0, -1], counts[-1, 0], counts[-1, -1]]
+    return {"cells": [nx, ny], "cell_size_px": [width / nx, height / ny], "counts": counts.tolist(),
+            "covered_fraction": float((counts > 0).mean()),
+            "corner_cells_covered": int(sum(c > 0 for c in corner_cells)),
+            "definition": "visible target points per image cell over all views; row 0 is the image top"}

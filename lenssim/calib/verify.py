@@ -1,0 +1,250 @@
+"""Verify a dataset with OpenCV: detect, compare with the truth, calibrate, DLT.
+
+``verify(folder)`` detects the target in every image (checkerboard: ``findChessboardCornersSB``
+with ``CALIB_CB_ACCURACY``; circles: ``findCirclesGrid``; ChArUco: ``CharucoDetector``),
+matches each detection to the true point (by id for ChArUco, nearest true point otherwise, so a
+detector's reversed ordering does not matter), reports mean/max pixel error, runs
+``cv2.calibrateCamera`` on the detections (and ``cv2.stereoCalibrate`` for rigs), and a DLT on
+one view. OpenCV (``opencv-python-headless`` >= 4.7) is an optional extra, needed only here.
+
+Calibration flags (``dist_model``): "auto" fits k1, k2, p1, p2 (k3 fixed at 0) when the truth's
+k3..k6 are zero, k1, k2, p1, p2, k3 when k3 is not, the rational model when k4..k6 are not.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from lenssim.errors import UserError
+
+
+def _cv2():
+    try:
+        import cv2
+    except ImportError:
+        raise UserError("lenssim calib verify needs OpenCV: pip install opencv-python-headless") from None
+    return cv2
+
+
+def load_gray(path) -> np.ndarray:
+    cv2 = _cv2()
+    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if img is None:
+        raise UserError(f"{path}: cannot read the image")
+    if img.dtype != np.uint8:
+        img = (img.astype(np.float64) * (255.0 / np.iinfo(img.dtype).max)).round().astype(np.uint8)
+    if img.ndim == 3:
+        img = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+    return img
+
+
+def detect(gray, target: dict):
+    """(points (M, 2) float64, ids (M,) or None) or (None, None) when the target is not found."""
+    cv2 = _cv2()
+    kind = target["type"]
+    size = tuple(int(v) for v in target["pattern_size"])
+    if kind == "checkerboard":
+        ok, c = cv2.findChessboardCornersSB(gray, size, flags=cv2.CALIB_CB_ACCURACY | cv2.CALIB_CB_NORMALIZE_IMAGE
+                                            | cv2.CALIB_CB_EXHAUSTIVE)
+        return (c.reshape(-1, 2).astype(np.float64), None) if ok else (None, None)
+    if kind in ("circles", "acircles"):
+        flag = cv2.CALIB_CB_SYMMETRIC_GRID if kind == "circles" else cv2.CALIB_CB_ASYMMETRIC_GRID
+        params = cv2.SimpleBlobDetector_Params()
+        params.minArea, params.maxArea = 10, 1e6
+        det = cv2.SimpleBlobDetector_create(params)
+        ok, c = cv2.findCirclesGrid(gray, size, flags=flag, blobDetector=det)
+        return (c.reshape(-1, 2).astype(np.float64), None) if ok else (None, None)
+    from lenssim.calib.targets import target_from_dict
+
+    t = target_from_dict({"type": "charuco", "cols": target["grid"]["cols"], "rows": target["grid"]["rows"],
+                          "square_mm": target["square_size_m"] * 1e3, "dictionary": target["aruco_dictionary"]})
+    detector = cv2.aruco.CharucoDetector(t.charuco_board())
+    cc, ci, _, _ = detector.detectBoard(gray)
+    if ci is None or len(ci) < 6:
+        return None, None
+    return cc.reshape(-1, 2).astype(np.float64), ci.ravel().astype(int)
+
+
+def match(points, ids, truth_uv, visible):
+    """Indices into the truth for each detection (by id, or nearest visible true point)."""
+    if ids is not None:
+        return ids
+    cand = np.where(visible)[0]
+    d = np.linalg.norm(points[:, None, :] - truth_uv[None, cand, :], axis=2)
+    return cand[np.argmin(d, axis=1)]
+
+
+def calib_flags(dist_true, dist_model="auto"):
+    cv2 = _cv2()
+    d = list(dist_true) + [0.0] * 12
+    if dist_model == "auto":
+        dist_model = "rational" if any(abs(x) > 0 for x in d[5:8]) else ("k3" if abs(d[4]) > 0 else "k1k2")
+    flags = {"k1k2": cv2.CALIB_FIX_K3, "k3": 0, "rational": cv2.CALIB_RATIONAL_MODEL}[dist_model]
+    names = {"k1k2": ["k1", "k2", "p1", "p2"], "k3": ["k1", "k2", "p1", "p2", "k3"],
+             "rational": ["k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6"]}[dist_model]
+    return flags, names, dist_model
+
+
+def verify_camera(folder: Path, data: dict, cam: dict, dist_model="auto", max_views=None) -> dict:
+    cv2 = _cv2()
+    target = data["target"]
+    obj = np.asarray(target["object_points"], np.float64)
+    errs, objp, imgp, used, view_stats = [], [], [], [], []
+    W, H = cam["image_size"]
+    for v in cam["views"][:max_views]:
+        gray = load_gray(folder / v["image"])
+        pts, ids = detect(gray, target)
+        truth = np.asarray(v["image_points"], np.float64)
+        vis = np.asarray(v["visible"], bool)
+        if pts is None:
+            view_stats.append({"index": v["index"], "detected": 0})
+            continue
+        idx = match(pts, ids, truth, vis)
+        e = np.linalg.norm(pts - truth[idx], axis=1)
+        errs.append(e)
+        objp.append(obj[idx].astype(np.float32))
+        imgp.append(pts.astype(np.float32))
+        used.append(v["index"])
+        view_stats.append({"index": v["index"], "detected": int(len(pts)), "mean_px": float(e.mean()),
+                           "max_px": float(e.max())})
+    if not errs:
+        raise UserError(f"{folder}: the target was detected in no image")
+    all_e = np.concatenate(errs)
+    K_true = np.asarray(cam["K"], np.float64)
+    dist_true = list(cam["distortion"]["dist_coeffs"] or [])
+    flags, names, model = calib_flags(dist_true, dist_model)
+    nonplanar = not target.get("flat", True)
+    K0 = None
+    if nonplanar:  # calibrateCamera needs an initial K for non-planar object points
+        flags |= cv2.CALIB_USE_INTRINSIC_GUESS
+        K0 = np.array([[W, 0, W / 2 - 0.5], [0, W, H / 2 - 0.5], [0, 0, 1]], np.float64)
+    crit = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 200, 1e-12)
+    rms, K, dist, rvecs, tvecs = cv2.calibrateCamera(objp, imgp, (int(W), int(H)), K0, None, flags=flags,
+                                                     criteria=crit)
+    dist = dist.ravel()
+    rows = []
+    for name, true, est in (("fx", K_true[0, 0], K[0, 0]), ("fy", K_true[1, 1], K[1, 1]),
+                            ("cx", K_true[0, 2], K[0, 2]), ("cy", K_true[1, 2], K[1, 2])):
+        rows.append({"param": name, "truth": float(true), "estimate": float(est), "error": float(est - true),
+                     "relative": float((est - true) / true) if true else None})
+    order = ["k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6"]
+    for name in names:
+        i = order.index(name)
+        true = dist_true[i] if i < len(dist_true) else 0.0
+        est = float(dist[i]) if i < len(dist) else 0.0
+        rows.append({"param": name, "truth": float(true), "estimate": est, "error": est - float(true),
+                     "relative": (est - true) / true if true else None})
+    return {"camera": cam["index"], "views_detected": len(used), "views": len(cam["views"][:max_views]),
+            "points": int(len(all_e)), "detection_mean_px": float(all_e.mean()), "detection_max_px": float(all_e.max()),
+            "rms_px": float(rms), "dist_model": model, "table": rows, "K": K.tolist(), "dist": dist.tolist(),
+            "per_view": view_stats, "_obj": objp, "_img": imgp, "_used": used}
+
+
+def verify(folder, dist_model="auto", max_views=None, dlt_view=0) -> dict:
+    from lenssim import io
+
+    folder = Path(folder)
+    if not (folder / "dataset.json").is_file():
+        raise UserError(f"{folder}: no dataset.json (not a lenssim calib dataset)")
+    data = io.read_json(folder / "dataset.json")
+    results = [verify_camera(folder, data, cam, dist_model, max_views) for cam in data["cameras"]]
+    out = {"cameras": results, "stereo": []}
+    if len(results) > 1:
+        out["stereo"] = [stereo_check(data, results[0], r) for r in results[1:]]
+    out["dlt"] = dlt_check(data, data["cameras"][0], dlt_view)
+    for r in results:
+        for k in ("_obj", "_img", "_used"):
+            r.pop(k)
+    return out
+
+
+def stereo_check(data, r0, rj) -> dict:
+    """``cv2.stereoCalibrate`` on the views both cameras detected (intrinsics from each
+    camera's own calibration, fixed); the recovered R, T vs. the rig truth."""
+    cv2 = _cv2()
+    j = rj["camera"]
+    common = sorted(set(r0["_used"]) & set(rj["_used"]))
+    obj, p0, pj = [], [], []
+    for v in common:
+        a, b = r0["_used"].index(v), rj["_used"].index(v)
+        # the same target points in both: intersect by object point
+        oa = {tuple(np.round(o, 9)): k for k, o in enumerate(r0["_obj"][a])}
+        pairs = [(oa[tuple(np.round(o, 9))], k) for k, o in enumerate(rj["_obj"][b]) if tuple(np.round(o, 9)) in oa]
+        if len(pairs) < 6:
+            continue
+        ia, ib = np.array(pairs).T
+        obj.append(r0["_obj"][a][ia])
+        p0.append(r0["_img"][a][ia])
+        pj.append(rj["_img"][b][ib])
+    cam0, camj = data["cameras"][0], data["cameras"][j]
+    size = tuple(int(x) for x in cam0["image_size"])
+    crit = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 200, 1e-12)
+    rms, _, _, _, _, R, T, _, _ = cv2.stereoCalibrate(
+        obj, p0, pj, np.asarray(r0["K"]), np.asarray(r0["dist"]), np.asarray(rj["K"]), np.asarray(rj["dist"]),
+        size, flags=cv2.CALIB_FIX_INTRINSIC, criteria=crit)
+    R_true = np.asarray(camj["R_from_cam0"])
+    T_true = np.asarray(camj["T_from_cam0"])
+    cosang = (np.trace(R.T @ R_true) - 1) / 2
+    b_true, b_est = float(np.linalg.norm(T_true)), float(np.linalg.norm(T))
+    return {"pair": [0, j], "views": len(obj), "rms_px": float(rms), "R": R.tolist(), "T": T.ravel().tolist(),
+            "R_true": R_true.tolist(), "T_true": T_true.tolist(), "baseline_true_m": b_true,
+            "baseline_est_m": b_est, "baseline_rel_error": (b_est - b_true) / b_true if b_true else None,
+            "rotation_error_deg": float(np.degrees(np.arccos(np.clip(cosang, -1, 1))))}
+
+
+def dlt_check(data, cam, view_index=0) -> dict:
+    """The seeds' DLT on one view's true 3D–2D pairs (the 2D truth *undistorted* to the ideal
+    pinhole, since P = K[R|t] has no distortion). Non-coplanar points (a bent or wavy target)
+    give the 11-parameter P; a flat target is degenerate for it and gives the 8-parameter
+    homography, compared with K[r1 r2 t]."""
+    from lenssim.calib import dlt
+
+    v = cam["views"][view_index]
+    obj = np.asarray(data["target"]["object_points"], np.float64)
+    vis = np.asarray(v["visible"], bool)
+    K = np.asarray(cam["K"])
+    R, t = np.asarray(v["R"]), np.asarray(v["t"])
+    P_true = K @ np.column_stack([R, t])
+    # ideal (undistorted) positions of the same points: the projection P·X itself
+    uvw = obj @ P_true[:, :3].T + P_true[:, 3]
+    ideal = uvw[:, :2] / uvw[:, 2:3]
+    X, x = obj[vis], ideal[vis]
+    if dlt.is_coplanar(X):
+        H = dlt.estimate_homography(X[:, :2], x)
+        H_true = K @ np.column_stack([R[:, 0], R[:, 1], t])
+        H_true = H_true / H_true[2, 2]
+        return {"view": view_index, "kind": "homography (planar target: the 11-parameter DLT is degenerate)",
+                "relative_error": float(np.linalg.norm(H - H_true) / np.linalg.norm(H_true)),
+                "reprojection_max_px": float(dlt.reprojection_error(H, X[:, :2], x).max()),
+                "estimate": H.tolist(), "truth": H_true.tolist()}
+    P = dlt.estimate_projection(X, x)
+    Pn = P_true / P_true[2, 3]
+    return {"view": view_index, "kind": "projection matrix P (11 parameters, P[2,3] = 1)",
+            "relative_error": float(np.linalg.norm(P - Pn) / np.linalg.norm(Pn)),
+            "reprojection_max_px": float(dlt.reprojection_error(P, X, x).max()),
+            "estimate": P.tolist(), "truth": Pn.tolist()}
+
+
+def format_report(rep: dict) -> str:
+    lines = []
+    for r in rep["cameras"]:
+        lines.append(f"camera {r['camera']}: target detected in {r['views_detected']}/{r['views']} views, "
+                     f"{r['points']} points; detected vs. true: mean {r['detection_mean_px']:.4f} px, "
+                     f"max {r['detection_max_px']:.4f} px")
+        lines.append(f"  cv2.calibrateCamera ({r['dist_model']}): RMS reprojection {r['rms_px']:.4f} px")
+        lines.append(f"  {'param':<6} {'truth':>14} {'estimate':>14} {'error':>12} {'relative':>10}")
+        for row in r["table"]:
+            rel = f"{100 * row['relative']:+.4f}%" if row["relative"] is not None else "—"
+            lines.append(f"  {row['param']:<6} {row['truth']:>14.6f} {row['estimate']:>14.6f} "
+                         f"{row['error']:>+12.6f} {rel:>10}")
+    for s in rep["stereo"]:
+        lines.append(f"stereo cam0–cam{s['pair'][1]} (cv2.stereoCalibrate, {s['views']} views): RMS {s['rms_px']:.4f} px; "
+                     f"baseline truth {s['baseline_true_m']:.6f} m, estimate {s['baseline_est_m']:.6f} m "
+                     f"({100 * s['baseline_rel_error']:+.4f}%); rotation error {s['rotation_error_deg']:.4f}°")
+    d = rep.get("dlt")
+    if d:
+        lines.append(f"DLT (view {d['view']}, {d['kind']}): relative error {d['relative_error']:.2e}, "
+                     f"max reprojection {d['reprojection_max_px']:.2e} px")
+    return "\n".join(lines)
