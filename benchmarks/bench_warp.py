@@ -43,6 +43,9 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", default="1920x1080,4096x3072")
     ap.add_argument("--repeat", type=int, default=7)
+    ap.add_argument("--render-spp", type=int, default=4,
+                    help="also time a render of scenes/checkerboard.toml at the first size with this "
+                         "many spp, scaled to 64 spp, to put the post-pass cost in proportion (0: skip)")
     args = ap.parse_args(argv)
 
     import cv2
@@ -82,6 +85,10 @@ def main(argv=None):
                 warp.apply_lens(ideal_np, Ki, K, size, lens)
 
             name = "1x bilinear" if ss == 1 else "2x box+bilinear"
+            warp.clear_map_cache()
+            t0 = time.perf_counter()
+            run_dev()
+            rows.append((f"lenssim {name} first call (maps)", time.perf_counter() - t0))
             rows.append((f"lenssim {name} (device)", best_time(run_dev, args.repeat)))
             rows.append((f"lenssim {name} (numpy in/out)", best_time(run_np, max(2, args.repeat // 2))))
             if ss == 1:
@@ -112,6 +119,25 @@ def main(argv=None):
         print(f"{spec:>10} | max |lenssim 1x − cv2 bilinear| on random data: {diff:.2e} "
               "(cv2 quantises bilinear weights to 1/32 px)")
         print("-" * 90)
+        if args.render_spp > 0 and spec == args.sizes.split(",")[0]:
+            import dataclasses
+
+            import lenssim
+            from lenssim.renderer import Renderer
+
+            scene = lenssim.load(os.path.join(os.path.dirname(__file__), "..", "scenes", "checkerboard.toml"))
+            r = Renderer(scene)
+            cam = dataclasses.replace(scene.camera, width=W, height=H, K=K)
+            r.render_radiance(cam, 1, 0)  # compile
+            t0 = time.perf_counter()
+            r.render_radiance(cam, args.render_spp, 0)
+            t_render = (time.perf_counter() - t0) * 64 / args.render_spp
+            t_post = dict(rows)["lenssim 2x box+bilinear (numpy in/out)"]
+            t_first = dict(rows)["lenssim 2x box+bilinear first call (maps)"]
+            print(f"{spec:>10} | 64-spp render (from {args.render_spp} spp, x{64 // args.render_spp}): {t_render:.1f} s; "
+                  f"2x warp per frame {100 * t_post / t_render:.2f} % of it "
+                  f"(first frame of a camera, maps included: {100 * (t_first + t_post) / t_render:.2f} %)")
+            print("-" * 90)
     return 0
 
 
