@@ -287,3 +287,31 @@ def lens_from_dict(table: dict | None, source: str | None = None) -> LensConfig:
 
     return LensConfig(mode=mode, supersample=ss, distortion=distortion, field_deg=field, tca=tca,
                       axial=axial, natural=natural, optical=optical, mechanical=mechanical)
+
+
+def lens_from_truth(truth: dict | None) -> LensConfig:
+    """Rebuild the LensConfig recorded by :meth:`LensConfig.to_truth` (the ``.json``'s "lens" entry),
+    e.g. for ``lenssim.project(points, truth)``. None or {} gives the ideal lens."""
+    if not truth:
+        return LensConfig()
+    d = truth.get("distortion") or {"model": "none", "coefficients": {}}
+    model = d.get("model", "none")
+    coeffs = tuple(float(d.get("coefficients", {}).get(k, 0.0)) for k in MODELS[model])
+    tca = axial = None
+    ch = truth.get("chromatic")
+    if ch and ch.get("model") == "tca_poly3":
+        c = ch["channels"]
+        tca = TCA(v=tuple(float(c[n]["v"]) for n in CHANNELS), c=tuple(float(c[n]["c"]) for n in CHANNELS),
+                  b=tuple(float(c[n]["b"]) for n in CHANNELS))
+    elif ch and ch.get("model") == "axial":
+        axial = Axial(float(ch["n_d"]), float(ch["V_d"]), tuple(float(w) for w in ch["wavelengths_m"]),
+                      CHANNELS.index(ch.get("focus_channel", "G")))
+    v = truth.get("vignetting") or {}
+    opt = v.get("optical")
+    mech = v.get("mechanical")
+    return LensConfig(
+        mode=truth.get("mode", "warp"), supersample=int(truth.get("supersample", 2)),
+        distortion=Distortion(model, coeffs), field_deg=d.get("field_deg"), tca=tca, axial=axial,
+        natural=bool(v.get("natural", False)),
+        optical=None if not opt else tuple(float(opt.get(k, 0.0)) for k in OPTICAL_KEYS),
+        mechanical=None if not mech else Mechanical(float(mech["stop_diameter_m"]), float(mech["stop_distance_m"])))

@@ -80,3 +80,20 @@ def test_bad_ranges():
         lens_from_dict({"supersample": 9})
     with pytest.raises(ConfigError, match="lens.vignetting.optical"):
         lens_from_dict({"vignetting": {"optical": {"k1": -2.0}}})
+
+
+@pytest.mark.parametrize("table", [
+    {},
+    {"distortion": {"model": "fisheye", "k1": 0.01, "k3": -0.002, "field_deg": 150}},
+    {"distortion": {"model": "ptlens", "a": 0.01, "b": -0.02, "c": 0.003},
+     "chromatic": {"model": "tca_poly3", "vr": 1.001, "br": 0.0001, "vb": 0.999},
+     "vignetting": {"natural": True, "optical": {"k1": -0.2, "k3": 0.01},
+                    "mechanical": {"stop_diameter_mm": 20, "stop_distance_mm": 5}}},
+    {"mode": "rays", "chromatic": {"model": "axial", "n_d": 1.62, "V_d": 36.4, "focus_channel": "R"}},
+])
+def test_truth_round_trip(table):
+    from lenssim.lens.config import lens_from_truth
+
+    lens = lens_from_dict(table)
+    again = lens_from_truth(json.loads(json.dumps(lens.to_truth())))
+    assert again == lens
