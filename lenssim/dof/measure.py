@@ -36,7 +36,7 @@ profile is again a chord profile, of radius R_n = (c/2)·√((n_x/p_x)² + (n_y/
 what :func:`predicted_radius_px` returns and what the fit measures.
 
 Accuracy: on noise-free synthetic edges (64×64 sub-sampled pixels) the fit recovers D within
-0.1 % from 2 px up; rendered targets agree with the thin-lens prediction within 1 % from
+0.02 % from 2 px up (0.1 % at 1 px); rendered targets agree with the thin-lens prediction within 1 % from
 2 px up (tests/dof).
 """
 
@@ -62,8 +62,15 @@ def disk_esf(x, radius):
 
 
 def _box_taps(width: float, step: float) -> np.ndarray:
-    n = max(1, int(round(abs(width) / step)))
-    return np.full(n, 1.0 / n)
+    """A box of ``width`` sampled on a grid of ``step``: odd length, centred, the end taps
+    weighted by their overlap with the box (so the width is exact, not rounded to the grid)."""
+    half = 0.5 * abs(width) / step
+    if half < 1e-9:
+        return np.ones(1)
+    j_max = int(math.ceil(half - 0.5)) if half > 0.5 else 0
+    j = np.arange(-j_max, j_max + 1, dtype=np.float64)
+    w = np.clip(np.minimum(j + 0.5, half) - np.maximum(j - 0.5, -half), 0.0, None)
+    return w / w.sum()
 
 
 def pixel_esf(x, radius, normal):
@@ -79,10 +86,8 @@ def pixel_esf(x, radius, normal):
     kernel = np.convolve(_box_taps(a, h), _box_taps(b, h))
     k = len(kernel)
     padded = np.concatenate([np.zeros(k), e, np.ones(k)])
-    conv = np.convolve(padded, kernel, mode="same")[k:-k]
-    # with an even-length kernel, mode "same" returns the value half a step left of each grid point
-    shift = -((k - 1) % 2) * 0.5 * h
-    return np.interp(x, grid + shift, conv, left=0.0, right=1.0)
+    conv = np.convolve(padded, kernel, mode="same")[k:-k]  # odd, centred kernel: no shift
+    return np.interp(x, grid, conv, left=0.0, right=1.0)
 
 
 @dataclasses.dataclass

@@ -1,0 +1,59 @@
+"""``lenssim dolly``: the subject keeps its projected height (within 0.5 %) while the
+background magnification follows the prediction [d/(d + Δ)] / [d₀/(d₀ + Δ)] (within 0.5 %),
+both measured from marker centroids in the rendered frames; the GIF has every frame."""
+
+import csv
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lenssim.cli import main
+
+ROOT = Path(__file__).resolve().parents[2]
+SCENE = str(ROOT / "scenes" / "dolly.toml")
+
+
+@pytest.fixture(scope="module")
+def dolly(tmp_path_factory):
+    out = tmp_path_factory.mktemp("dolly")
+    assert main(["dolly", SCENE, "--frames", "5", "-o", str(out), "--progress", "none", "--quiet"]) == 0
+    with open(out / "dolly.csv") as fh:
+        return out, list(csv.DictReader(fh))
+
+
+def test_subject_height_constant_background_as_predicted(dolly):
+    out, rows = dolly
+    assert len(rows) == 5
+    h = np.array([float(r["subject_measured_px"]) for r in rows])
+    assert np.abs(h / h.mean() - 1).max() < 0.005
+    d = np.array([float(r["distance_m"]) for r in rows])
+    delta = 7.9  # background markers (z = 7.9) behind the subject markers (z = 0)
+    predicted = (d / (d + delta)) / (d[0] / (d[0] + delta))
+    measured = np.array([float(r["background_measured_ratio"]) for r in rows])
+    np.testing.assert_allclose(measured, predicted, rtol=0.005)
+    assert measured[-1] > 1.7  # the background grows by ×1.77 from 3 m to 7.5 m
+    f = np.array([float(r["focal_length_mm"]) for r in rows])
+    m = 0.025 / (3.0 - 0.025)
+    np.testing.assert_allclose(f, 1e3 * m * d / (1 + m), rtol=1e-9)  # f tied to d
+    print(f"\nsubject height spread {100 * np.abs(h / h.mean() - 1).max():.3f} %, background ratio error "
+          f"{100 * np.abs(measured / predicted - 1).max():.3f} %")
+
+
+def test_animation(dolly):
+    out, rows = dolly
+    from PIL import Image
+
+    gif = Image.open(out / "dolly.gif")
+    assert gif.n_frames == 5 and gif.size == (480, 270)
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["--frames", "1"], "--frames"),
+    (["--end-distance", "-2"], "--end-distance"),
+    (["--subject", "nobody"], "nobody"),
+])
+def test_bad_input(argv, needle, tmp_path, capsys):
+    assert main(["dolly", SCENE, "-o", str(tmp_path / "o")] + argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and needle in err
