@@ -39,7 +39,8 @@ def test_specfilm_channel_is_photon_counting_integral(ccd):
             mi.set_variant(previous)
     # ∫ L_λ QE(λ) λ/(hc) dλ over 360-830 nm with λ in nm (specfilm integrates over nm)
     expected = quad(lambda x: l_lambda * float(ccd.qe(x * 1e-9)) * x * 1e-9 / (H_PLANCK * C_LIGHT),
-                    360, 830, limit=400)[0]
+                    360, 830, points=[w * 1e9 for w in ccd.qe.wavelength_m if 360e-9 < w < 830e-9],
+                    limit=400)[0]
     assert img.mean() == pytest.approx(expected, rel=0.01)
     # the sensor takes that image as detected-photon radiance: electrons = π/(4N²)·A·T·value
     cfg = dataclasses.replace(ccd, stages={k: False for k in ccd.stages} | {"radiometry": True, "qe": True})
