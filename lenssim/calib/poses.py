@@ -5,7 +5,7 @@ points, so that over the session the board visits every region, corners included
 distance drawn from a range, tilted about the board's x and y axes by up to ``max_tilt_deg``
 (stratified: every view draws from its own slice of the tilt range, in shuffled order) and
 rolled by up to ``max_roll_deg``. A view is accepted when every point is inside the image with
-``margin_px`` to spare (after the full lens model, in every rig camera); otherwise the aim point
+``margin_px`` to spare and the whole sheet (its white border) with ``margin_px / 4`` (after the full lens model, in every rig camera); otherwise the aim point
 is pulled towards the image centre step by step, so boards aimed at a corner end up touching it.
 A chosen ``partial_fraction`` of views instead aims past the image border and keeps views in
 which 30–90 % of the points are visible.
@@ -99,7 +99,7 @@ def sample_poses(target, cameras, project, opts: PoseOptions) -> list[dict]:
     obj = target.object_points()
     flat = target.flat_points()
     normals = target.surface_normal(flat[:, 0], flat[:, 1])
-    x0, y0, x1, y1 = target.extent()
+    outline = target.outline_points()
     centre = np.array([0.5 * (flat[:, 0].min() + flat[:, 0].max()), 0.5 * (flat[:, 1].min() + flat[:, 1].max()), 0.0])
     near, far = opts.distance_m or default_distances(target, K, W)
     n = opts.views
@@ -122,19 +122,21 @@ def sample_poses(target, cameras, project, opts: PoseOptions) -> list[dict]:
         ci, cj = cells[order[v % len(cells)]]
         tries = 0
         accepted = None
-        for attempt in range(60):
-            if attempt % 10 == 0 and attempt:
+        for attempt in range(100):
+            if attempt % 20 == 0 and attempt:
                 # re-draw the view's tilt/roll/distance when pulling in did not help
-                tilt_x[v] = rng.uniform(-tmax, tmax) * 0.8 ** (attempt // 10)
-                tilt_y[v] = rng.uniform(-tmax, tmax) * 0.8 ** (attempt // 10)
-                dists[v] = rng.uniform(near, far) * (1 + 0.1 * (attempt // 10))
-            if attempt % 10 == 0:
+                tilt_x[v] = rng.uniform(-tmax, tmax) * 0.8 ** (attempt // 20)
+                tilt_y[v] = rng.uniform(-tmax, tmax) * 0.8 ** (attempt // 20)
+                dists[v] = rng.uniform(near, far) * (1 + 0.1 * (attempt // 20))
+            if attempt % 20 == 0:
                 au = (ci + rng.random()) / gx
                 av = (cj + rng.random()) / gy
-                if partial_flags[v]:  # push past the border
-                    au, av = 0.5 + 1.4 * (au - 0.5), 0.5 + 1.4 * (av - 0.5)
+                # aim beyond the frame: pulled in step by step, the board ends up touching the
+                # edge (partial views: the border is crossed, nothing is pulled in)
+                stretch = 1.4 if partial_flags[v] else 1.3
+                au, av = 0.5 + stretch * (au - 0.5), 0.5 + stretch * (av - 0.5)
                 roll = math.radians(rng.uniform(-opts.max_roll_deg, opts.max_roll_deg))
-            pull = 0.0 if partial_flags[v] else 0.1 * (attempt % 10)
+            pull = 0.0 if partial_flags[v] else 0.05 * (attempt % 20)
             aim = np.array([(0.5 + (au - 0.5) * (1 - pull)) * W - 0.5, (0.5 + (av - 0.5) * (1 - pull)) * H - 0.5])
             R = rot_z(roll) @ rot_y(tilt_y[v]) @ rot_x(tilt_x[v])
             ray = Kinv @ np.array([aim[0], aim[1], 1.0])
@@ -152,6 +154,16 @@ def sample_poses(target, cameras, project, opts: PoseOptions) -> list[dict]:
                 uv = project(j, pc)
                 vis = visible(uv, pc, normals @ Rj.T, cam.width, cam.height,
                               margin=0.0 if partial_flags[v] else opts.margin_px)
+                if not partial_flags[v]:  # the whole sheet (white border included) inside
+                    po = outline @ Rj.T + tj
+                    if np.any(po[:, 2] <= 0):
+                        ok = False
+                        break
+                    uvo = project(j, po)
+                    m = opts.margin_px * 0.25
+                    if not np.all((uvo[:, 0] >= m - 0.5) & (uvo[:, 0] <= cam.width - 0.5 - m)
+                                  & (uvo[:, 1] >= m - 0.5) & (uvo[:, 1] <= cam.height - 0.5 - m)):
+                        vis = vis & False
                 fractions.append(vis.mean())
             if not ok:
                 continue

@@ -165,6 +165,15 @@ class Target:
             pts = pts + DISK_OFFSET_M * self.surface_normal(p[:, 0], p[:, 1])
         return pts
 
+    def outline_points(self, per_side: int = 16) -> np.ndarray:
+        """(M, 3) points along the sheet's edge (target frame): what must be inside the image
+        for the white border to be whole."""
+        x0, y0, x1, y1 = self.extent()
+        a = np.linspace(0.0, 1.0, per_side, endpoint=False)
+        xs = np.concatenate([x0 + a * (x1 - x0), np.full(per_side, x1), x1 - a * (x1 - x0), np.full(per_side, x0)])
+        ys = np.concatenate([np.full(per_side, y0), y0 + a * (y1 - y0), np.full(per_side, y1), y1 - a * (y1 - y0)])
+        return np.column_stack([xs, ys, self.surface_z(xs, ys)])
+
     def ids(self) -> np.ndarray:
         return np.arange(len(self.flat_points()))
 

@@ -1,7 +1,8 @@
 """Verify a dataset with OpenCV: detect, compare with the truth, calibrate, DLT.
 
 ``verify(folder)`` detects the target in every image (checkerboard: ``findChessboardCornersSB``
-with ``CALIB_CB_ACCURACY``; circles: ``findCirclesGrid``; ChArUco: ``CharucoDetector``),
+with ``CALIB_CB_ACCURACY | CALIB_CB_EXHAUSTIVE`` — ``CALIB_CB_NORMALIZE_IMAGE`` made it miss
+clearly visible tilted boards on these renders; circles: ``findCirclesGrid``; ChArUco: ``CharucoDetector``),
 matches each detection to the true point (by id for ChArUco, nearest true point otherwise, so a
 detector's reversed ordering does not matter), reports mean/max pixel error, runs
 ``cv2.calibrateCamera`` on the detections (and ``cv2.stereoCalibrate`` for rigs), and a DLT on
@@ -46,8 +47,7 @@ def detect(gray, target: dict):
     kind = target["type"]
     size = tuple(int(v) for v in target["pattern_size"])
     if kind == "checkerboard":
-        ok, c = cv2.findChessboardCornersSB(gray, size, flags=cv2.CALIB_CB_ACCURACY | cv2.CALIB_CB_NORMALIZE_IMAGE
-                                            | cv2.CALIB_CB_EXHAUSTIVE)
+        ok, c = cv2.findChessboardCornersSB(gray, size, flags=cv2.CALIB_CB_ACCURACY | cv2.CALIB_CB_EXHAUSTIVE)
         return (c.reshape(-1, 2).astype(np.float64), None) if ok else (None, None)
     if kind in ("circles", "acircles"):
         flag = cv2.CALIB_CB_SYMMETRIC_GRID if kind == "circles" else cv2.CALIB_CB_ASYMMETRIC_GRID
