@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import signal
 import sys
+import threading
 
 
 def add_parser(sub) -> None:
@@ -56,7 +57,9 @@ def run(args: argparse.Namespace) -> int:
     from lenssim.batch.worker import STOP
 
     STOP.clear()
-    old = {sig: signal.signal(sig, _interrupt) for sig in (signal.SIGTERM, signal.SIGINT)}
+    old = {}
+    if threading.current_thread() is threading.main_thread():  # signals can only be set there
+        old = {sig: signal.signal(sig, _interrupt) for sig in (signal.SIGTERM, signal.SIGINT)}
     try:
         res = engine.run_batch(args.sweep, args.output, workers=args.workers, scheduler=args.scheduler,
                                resume=args.resume, engine=args.engine, progress=args.progress,

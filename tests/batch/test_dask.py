@@ -62,3 +62,49 @@ def test_unreachable_scheduler_is_one_line_exit_2(tmp_path, capsys, monkeypatch)
     assert rc == 2
     assert "cannot connect" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
+
+
+def test_a_lost_dask_worker_is_rescheduled(tmp_path, cluster):
+    """SIGKILL one Dask worker mid-batch: Dask reschedules its tasks; the files are the same."""
+    import signal
+    import threading
+    import time
+
+    from lenssim.batch import manifest
+
+    from conftest import SWEEP
+
+    sweep_file = write_sweep(tmp_path / "in", SWEEP.replace('"render.spp" = 2', '"render.spp" = 16'))
+    local, out = tmp_path / "local", tmp_path / "dask"
+    assert main(["batch", str(sweep_file), "-o", str(local), "--progress", "none", "--quiet"]) == 0
+    rc = {}
+    t = threading.Thread(target=lambda: rc.setdefault("rc", main(
+        ["batch", str(sweep_file), "-o", str(out), "--scheduler", cluster.scheduler_address, "--chunk", "1",
+         "--progress", "none", "--quiet"])))
+    with distributed.Client(cluster.scheduler_address) as client:
+        pids = client.run(os.getpid)
+        t.start()
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 60 and len(manifest.read(out / "manifest.jsonl")) < 2:
+            time.sleep(0.01)
+        at_kill = len(manifest.read(out / "manifest.jsonl"))
+        victim = next(iter(pids.values()))
+        os.kill(victim, signal.SIGKILL)
+        t.join(timeout=120)
+    assert rc.get("rc") == 0
+    assert at_kill < 12                                    # the kill landed mid-batch
+    print(f"killed worker {victim} after {at_kill} frames")
+    assert output_digests(out) == output_digests(local)
+
+
+def test_local_dask_cluster_from_the_command_line(tmp_path):
+    import subprocess
+    import sys
+
+    sweep_file = write_sweep(tmp_path / "in")
+    ref = tmp_path / "ref"
+    assert main(["batch", str(sweep_file), "-o", str(ref), "--progress", "none", "--quiet"]) == 0
+    out = tmp_path / "out"
+    subprocess.run([sys.executable, "-m", "lenssim", "batch", str(sweep_file), "-o", str(out), "--engine", "dask",
+                    "--workers", "2", "--progress", "plain"], check=True, capture_output=True, timeout=120)
+    assert output_digests(out) == output_digests(ref)
