@@ -287,11 +287,25 @@ def _batch_info(sweep, n_frames) -> dict:
 def run_batch(sweep_path, out_dir=None, *, workers: int = 1, scheduler: str | None = None,
               resume: bool = False, engine: str = "auto", progress: str = "auto",
               log_interval: float = 10.0, chunk: int | None = None, stream=None) -> BatchResult:
-    """Render a sweep file into ``out_dir`` (default ``renders/<sweep name>``)."""
+    """Render a sweep into ``out_dir`` (default ``renders/<sweep name>``).
+
+    ``sweep_path`` is a sweep file or a :class:`~lenssim.batch.sweep.Sweep` (e.g. built by
+    ``sweep.from_dict`` in a tool that makes its own frames, like a calibration set).
+    """
     stream = stream or sys.stderr
     t0 = time.perf_counter()
-    sweep = sweep_mod.load(sweep_path)
-    out_dir = Path(out_dir) if out_dir else Path("renders") / Path(sweep_path).stem
+    if isinstance(sweep_path, sweep_mod.Sweep):
+        sweep = sweep_path
+        if not sweep.sha256:
+            import hashlib
+            import json
+
+            sweep.sha256 = hashlib.sha256(json.dumps(
+                [sweep.fixed, [dataclasses.asdict(f) for f in sweep.frames]], sort_keys=True,
+                default=str).encode()).hexdigest()
+    else:
+        sweep = sweep_mod.load(sweep_path)
+    out_dir = Path(out_dir) if out_dir else Path("renders") / Path(sweep.source).stem
     if out_dir.exists() and not out_dir.is_dir():
         raise UserError(f"{out_dir}: exists and is not a folder")
     out_dir = out_dir.resolve()

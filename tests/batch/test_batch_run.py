@@ -133,3 +133,17 @@ def test_process_pool_gives_the_same_bytes(reference, tmp_path):
     assert output_digests(out) == output_digests(ref)
     workers = {r["worker"] for r in manifest_lines(out)}
     assert len(workers) == 2 and all(str(os.getpid()) not in w for w in workers)
+
+
+def test_python_api_with_a_sweep_built_in_code(tmp_path):
+    """Tools (calibration sets, DOF studies) can hand run_batch a Sweep made from a dict."""
+    from lenssim.batch import run_batch, sweep
+
+    write_sweep(tmp_path / "in")
+    sw = sweep.from_dict({"scene": "scene.toml", "name": "pose_{index}", "set": {"render.spp": 1},
+                          "axes": [{"kind": "zip", "values": {"camera.position": [[0, 0, -0.8], [0.1, 0, -0.8]]}}]},
+                         source="calib-poses", base_dir=tmp_path / "in")
+    res = run_batch(sw, tmp_path / "out", progress="none")
+    assert res.exit_code == 0 and res.ok == 2
+    assert (tmp_path / "out" / "pose_1.exr").exists()
+    assert run_batch(sw, tmp_path / "out", progress="none", resume=True).rendered == 0
