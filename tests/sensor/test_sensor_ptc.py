@@ -13,8 +13,10 @@ import numpy as np
 import pytest
 
 from lenssim.sensor import emva
+from lenssim.sensor.config import DATA_DIR
 
-from conftest import CCD_FILE, CMOS_FILE
+CCD_FILE = DATA_DIR / "sony_icx285al.toml"
+CMOS_FILE = DATA_DIR / "nikon_d5100_cmos.toml"
 
 ONE_PERCENT = ("qe", "gain_dn_per_e", "dark_noise_e", "dark_current_e_per_s", "dsnu_e", "prnu_pct")
 
