@@ -118,7 +118,8 @@ def write_preview_png(path, rgb8: np.ndarray) -> None:
         Image.fromarray(np.ascontiguousarray(rgb8, dtype=np.uint8), mode="RGB").save(tmp, format="PNG")
 
 
-def write_dng(path, dn: np.ndarray, cfg, colour_matrix: np.ndarray | None = None) -> None:
+def write_dng(path, dn: np.ndarray, cfg, colour_matrix: np.ndarray | None = None,
+              exposure_s: float | None = None, f_number: float | None = None) -> None:
     """Minimal DNG 1.4 of a raw frame (CFA mosaic or monochrome), readable by dcraw-based developers.
 
     ``colour_matrix``: 3×3 XYZ(D65) → camera (DNG ColorMatrix1); default: the inverse of sRGB→XYZ
@@ -138,6 +139,10 @@ def write_dng(path, dn: np.ndarray, cfg, colour_matrix: np.ndarray | None = None
         (50714, "H", 1, (int(round(cfg.black_level_dn)),), True),   # BlackLevel
         (50717, "I", 1, (int(cfg.dn_max),), True),    # WhiteLevel
     ]
+    if exposure_s:
+        tags.append((33434, "2I", 1, (max(1, int(round(exposure_s * 1e6))), 1000000), True))  # ExposureTime
+    if f_number:
+        tags.append((33437, "2I", 1, (int(round(f_number * 100)), 100), True))  # FNumber
     if cfg.is_colour:
         from lenssim.sensor.cfa import pattern_block
 
@@ -193,7 +198,8 @@ def write_frame(out_stem, frame, cfg, *, png: bool = True, tiff: bool = True, ex
         write_preview_png(stem.parent / files["preview_png"], frame.preview)
     if dng and frame.dn.ndim == 2 and not deep:
         files["dng"] = stem.name + ".dng"
-        write_dng(stem.parent / files["dng"], frame.dn, cfg)
+        write_dng(stem.parent / files["dng"], frame.dn, cfg, exposure_s=frame.stats.get("exposure_s"),
+                  f_number=frame.stats.get("f_number"))
     truth = {"sensor": cfg.to_truth(), "frame": frame.stats, "files": files,
              "raw_encoding": "value = DN (no scaling); CFA pattern at pixel (0,0) as sensor.cfa"}
     if truth_extra:
