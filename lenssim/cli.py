@@ -19,6 +19,7 @@ from lenssim.errors import UserError
 COMMAND_MODULES = [
     "lenssim.commands.render",
     "lenssim.commands.doctor",
+    "lenssim.commands.sensor",
     "lenssim.commands.batch",
     "lenssim.commands.calib",
     "lenssim.commands.dof",
