@@ -56,21 +56,11 @@ def main(argv=None) -> int:
     from lenssim.batch import engine as batch_engine
     from lenssim.batch import manifest, sweep, worker
 
-    # 1. the batch engine
-    t0 = time.perf_counter()
-    res = batch_engine.run_batch(sweep_file, tmp / "batch", progress="none")
-    batch_wall = time.perf_counter() - t0
-    assert res.exit_code == 0, res
-    recs = manifest.read(tmp / "batch" / manifest.MANIFEST).values()
-    batch_frame_sum = sum(r["wall_time_s"] for r in recs)
-    render_sum = sum(r["render_time_s"] for r in recs)
-
-    # 2. bare mi.render on a loaded scene
+    # A. bare mi.render on a loaded scene (timed before and after the batch: the machine is shared)
     import mitsuba as mi
     import numpy as np
 
     from lenssim import mitsuba_scene
-    from lenssim.camera import raygen
     from lenssim.renderer import film_dict, sampler_dict
 
     sw = sweep.load(sweep_file)
@@ -78,22 +68,43 @@ def main(argv=None) -> int:
     base = worker.base_scene(str(sw.scene_path), sw.fixed)
     scenes = [worker.frame_scene(base, f.task_frame()) for f in plan.frames]
     engine.set_variant(base.render.variant, spectral=base.render.spectral)
+    from lenssim.camera import raygen
     mi_scene = mi.load_dict(mitsuba_scene.scene_dict(base))
     integrator = mi.load_dict(mitsuba_scene.integrator_dict(base.render))
     cam0 = scenes[0].camera
     sensor = raygen.make_sensor(cam0, film_dict(cam0.width, cam0.height),
                                 sampler_dict(base.render.sampler, args.spp))
     np.array(mi.render(mi_scene, sensor=sensor, integrator=integrator, spp=args.spp, seed=0))  # warm-up
-    bare = []
-    for s in scenes:
-        t = time.perf_counter()
-        sensor.set_camera(s.camera)
-        img = mi.render(mi_scene, sensor=sensor, integrator=integrator, spp=args.spp, seed=s.render.seed)
-        np.array(img)
-        bare.append(time.perf_counter() - t)
-    bare_total = sum(bare)
 
-    # 3. separate lenssim render processes
+    first = {}
+
+    def bare_pass() -> float:
+        total = 0.0
+        for s in scenes:
+            t = time.perf_counter()
+            sensor.set_camera(s.camera)
+            img = mi.render(mi_scene, sensor=sensor, integrator=integrator, spp=args.spp, seed=s.render.seed)
+            arr = np.array(img)
+            total += time.perf_counter() - t
+            first.setdefault("image", arr)
+        return total
+
+    bare_before = bare_pass()
+
+    # B. the batch engine (a fresh Renderer: load and first compile are in its wall time)
+    t0 = time.perf_counter()
+    worker._RENDERERS.clear()
+    res = batch_engine.run_batch(sweep_file, tmp / "batch", progress="none")
+    batch_wall = time.perf_counter() - t0
+    assert res.exit_code == 0, res
+    recs = manifest.read(tmp / "batch" / manifest.MANIFEST).values()
+    batch_frame_sum = sum(r["wall_time_s"] for r in recs)
+    render_sum = sum(r["render_time_s"] for r in recs)
+
+    bare_after = bare_pass()
+    bare_total = (bare_before + bare_after) / 2
+
+    # C. separate lenssim render processes
     procs = []
     for s in scenes[: args.processes]:
         pos = ",".join(repr(v) for v in s.raw["camera"]["position"])
@@ -111,7 +122,9 @@ def main(argv=None) -> int:
           f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     print(f"{'method':<46}{'total s':>9}{'per frame s':>13}{'× bare':>8}")
     rows = [
-        ("bare mi.render on a loaded scene (no files)", bare_total, bare_total / n),
+        ("bare mi.render, before the batch", bare_before, bare_before / n),
+        ("bare mi.render, after the batch", bare_after, bare_after / n),
+        ("bare mi.render on a loaded scene: mean", bare_total, bare_total / n),
         ("lenssim batch (load+plan+write+hash, wall)", batch_wall, batch_wall / n),
         ("  frame wall, render+write (overlapped)", batch_frame_sum, batch_frame_sum / n),
         ("  of which rendering (manifest render_time)", render_sum, render_sum / n),
@@ -121,6 +134,10 @@ def main(argv=None) -> int:
         print(f"{name:<46}{tot:>9.2f}{per:>13.3f}{per / (bare_total / n):>8.2f}")
     print(f"batch per frame / bare per frame:        {batch_wall / bare_total:.2f}  (issue asks <= 1.2)")
     print(f"separate processes / batch:              {proc_mean * n / batch_wall:.1f}×  (issue asks >= 3)")
+    from lenssim import io
+
+    same = np.array_equal(io.read_exr(tmp / "batch" / "bench_000.exr")[0]["RGB"], first["image"])
+    print(f"batch frame 0 == bare mi.render of frame 0 (bit for bit): {same}")
     print(f"outputs in {tmp}")
     return 0
 

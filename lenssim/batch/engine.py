@@ -338,7 +338,7 @@ def _run(sweep, the_plan, executor, out_dir, resume, progress, log_interval, chu
     from lenssim.atomic import write_text
     from lenssim.io import dumps
 
-    if not info_path.exists():
+    if not resume or not info_path.exists():
         write_text(info_path, dumps(_batch_info(sweep, len(the_plan.frames))) + "\n")
 
     previous = manifest_mod.read(man_path) if resume else {}
