@@ -37,6 +37,7 @@ TOP_FIELDS = {
     "lights": F("any", []),
     "lens": F("table", None),
     "sensor": F("table", None),
+    "calib": F("table", None, "calibration-dataset settings, read by `lenssim calib`; ignored by render"),
 }
 
 RENDER_FIELDS = {
