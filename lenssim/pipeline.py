@@ -100,7 +100,8 @@ def _render_through_lens(renderer, scene, lens):
         for c, ch in enumerate(chans):
             cam_c = dataclasses.replace(ideal_camera, focus_distance_m=min(ch.focus_distance, 1e7),
                                         aperture_diameter_m=2.0 * ch.aperture_radius)
-            img = renderer.render_radiance(cam_c, spp_ideal, scene.render.seed)
+            # independent sample streams per channel (seed + c), as three separate exposures would be
+            img = renderer.render_radiance(cam_c, spp_ideal, (scene.render.seed + c) % 2**31)
             planes.append(img[..., c])
         ideal = np.stack(planes, axis=-1).astype(np.float32)
         channels_info = [{"wavelength_m": ch.wavelength, "refractive_index": ch.n, "focal_length_m": ch.focal_length,

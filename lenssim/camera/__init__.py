@@ -21,11 +21,11 @@ def project_truth(points_world, truth, channel=None) -> np.ndarray:
         return truth.project(points_world)
     camera = camera_from_truth(truth)
     lens_truth = truth.get("lens") if isinstance(truth, dict) else None
-    if lens_truth and lens_truth.get("config"):
-        from lenssim.lens.config import lens_from_dict
+    if lens_truth:
+        from lenssim.lens.config import lens_from_truth
         from lenssim.lens.warp import project_points
 
-        lens = lens_from_dict(lens_truth["config"], "<truth>")
+        lens = lens_from_truth(lens_truth)
         index = _channel_index(channel)
         return project_points(camera.to_camera(points_world), camera.K, (camera.width, camera.height), lens, index)
     return camera.project(points_world)
