@@ -209,7 +209,7 @@ class DaskExecutor:
             threads = max(1, (os.cpu_count() or 1) // self.workers)
             os.environ.setdefault("DRJIT_NUM_THREADS", str(threads))
             self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
-                                        dashboard_address=None)
+                                        dashboard_address=":0")
             self.client = Client(self.cluster)
 
     def close(self) -> None:
@@ -334,6 +334,17 @@ def _run(sweep, the_plan, executor, out_dir, resume, progress, log_interval, chu
     man_path = out_dir / manifest_mod.MANIFEST
     info_path = out_dir / manifest_mod.BATCH_INFO
     out_dir.mkdir(parents=True, exist_ok=True)
+    man = manifest_mod.Manifest(man_path)  # locked: no other batch writes here from now on
+    try:
+        return _render_todo(sweep, the_plan, executor, out_dir, resume, progress, log_interval, chunk,
+                            stream, t0, man)
+    finally:
+        man.close()
+
+
+def _render_todo(sweep, the_plan, executor, out_dir, resume, progress, log_interval, chunk, stream, t0, man):
+    man_path = out_dir / manifest_mod.MANIFEST
+    info_path = out_dir / manifest_mod.BATCH_INFO
     _clean_tmp(out_dir)
     from lenssim.atomic import write_text
     from lenssim.io import dumps
@@ -363,31 +374,29 @@ def _run(sweep, the_plan, executor, out_dir, resume, progress, log_interval, chu
 
     total = len(the_plan.frames)
     counts = {"ok": len(ok_before), "failed": 0, "rendered": 0}
-    bar = None
-    with manifest_mod.Manifest(man_path) as man:
-        for f, rec in invalid:
-            if rec is None or rec.get("error") != f.error:
-                man.append({"index": f.index, "name": f.name, "params": f.params, "status": "error",
-                            "files": [], "error": f.error, "error_kind": "invalid parameters",
-                            "wall_time_s": 0.0})
-            counts["failed"] += 1
-        if resume:
-            print(f"batch: resuming {out_dir}: {len(ok_before)} frames complete, {n_todo} to render"
-                  + (f", {len(invalid)} invalid" if invalid else ""), file=stream, flush=True)
-        bar = make_progress(total, len(ok_before) + len(invalid), progress, log_interval, stream)
+    for f, rec in invalid:
+        if rec is None or rec.get("error") != f.error:
+            man.append({"index": f.index, "name": f.name, "params": f.params, "status": "error",
+                        "files": [], "error": f.error, "error_kind": "invalid parameters",
+                        "wall_time_s": 0.0})
+        counts["failed"] += 1
+    if resume:
+        print(f"batch: resuming {out_dir}: {len(ok_before)} frames complete, {n_todo} to render"
+              + (f", {len(invalid)} invalid" if invalid else ""), file=stream, flush=True)
+    bar = make_progress(total, len(ok_before) + len(invalid), progress, log_interval, stream)
 
-        def on_record(rec: dict) -> None:
-            man.append(rec)
-            counts["rendered"] += 1
-            good = rec.get("status") == "ok"
-            counts["ok" if good else "failed"] += 1
-            bar.advance(good)
+    def on_record(rec: dict) -> None:
+        man.append(rec)
+        counts["rendered"] += 1
+        good = rec.get("status") == "ok"
+        counts["ok" if good else "failed"] += 1
+        bar.advance(good)
 
-        try:
-            if tasks:
-                executor.run(tasks, on_record)
-        finally:
-            bar.close()
+    try:
+        if tasks:
+            executor.run(tasks, on_record)
+    finally:
+        bar.close()
     _clean_tmp(out_dir)  # every task has ended: what is left is from a worker that died mid-write
     result = BatchResult(out_dir, total, counts["ok"], counts["failed"], len(ok_before), counts["rendered"],
                          time.perf_counter() - t0)

@@ -79,13 +79,29 @@ def verify(record: dict, out_dir: Path) -> str | None:
 
 
 class Manifest:
-    """Append-only writer (one process writes the manifest: the batch's coordinator)."""
+    """Append-only writer (one process writes the manifest: the batch's coordinator).
+
+    Holds an exclusive ``flock`` on the manifest while open, so a second batch started on
+    the same folder stops with a one-line error instead of interleaving with the first.
+    """
 
     def __init__(self, path: str | os.PathLike):
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._repair()
         self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+        try:
+            import fcntl
+
+            fcntl.flock(self._fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except ImportError:  # pragma: no cover - not POSIX
+            pass
+        except OSError:
+            os.close(self._fd)
+            self._fd = None
+            from lenssim.errors import UserError
+
+            raise UserError(f"{self.path}: another lenssim batch is writing this folder") from None
+        self._repair()
 
     def _repair(self) -> None:
         """Cut a torn last line (a kill during a write) so appends start on a fresh line."""

@@ -147,3 +147,13 @@ def test_python_api_with_a_sweep_built_in_code(tmp_path):
     assert res.exit_code == 0 and res.ok == 2
     assert (tmp_path / "out" / "pose_1.exr").exists()
     assert run_batch(sw, tmp_path / "out", progress="none", resume=True).rendered == 0
+
+
+def test_a_second_batch_on_the_same_folder_is_refused(reference, tmp_path, capsys):
+    from lenssim.batch.manifest import Manifest
+
+    sweep_file, _ = reference
+    out = tmp_path / "out"
+    with Manifest(out / "manifest.jsonl"):
+        assert main(["batch", str(sweep_file), "-o", str(out), "--resume", "--progress", "none"]) == 2
+    assert "another lenssim batch" in capsys.readouterr().err

@@ -17,7 +17,7 @@ def cluster():
     os.environ["DRJIT_NUM_THREADS"] = "1"          # two workers on two cores
     try:
         with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                      dashboard_address=None, silence_logs=40) as c:
+                                      dashboard_address=":0", silence_logs=40) as c:
             yield c
     finally:
         if old is None:
@@ -97,14 +97,52 @@ def test_a_lost_dask_worker_is_rescheduled(tmp_path, cluster):
     assert output_digests(out) == output_digests(local)
 
 
-def test_local_dask_cluster_from_the_command_line(tmp_path):
+def test_local_dask_cluster_without_a_scheduler(tmp_path, monkeypatch):
+    """--engine dask with no address starts (and stops) a LocalCluster of --workers processes."""
+    monkeypatch.setenv("DRJIT_NUM_THREADS", "1")
+    sweep_file = write_sweep(tmp_path / "in")
+    ref, out = tmp_path / "ref", tmp_path / "out"
+    assert main(["batch", str(sweep_file), "-o", str(ref), "--progress", "none", "--quiet"]) == 0
+    assert main(["batch", str(sweep_file), "-o", str(out), "--engine", "dask", "--workers", "2",
+                 "--progress", "none", "--quiet"]) == 0
+    assert output_digests(out) == output_digests(ref)
+
+
+def test_dask_scheduler_and_worker_commands(tmp_path):
+    """The README's multi-machine recipe on one machine: `dask scheduler` and `dask worker`
+    processes started here, plain workers with no lenssim set-up of their own."""
+    import socket
     import subprocess
     import sys
+    from pathlib import Path
 
-    sweep_file = write_sweep(tmp_path / "in")
-    ref = tmp_path / "ref"
-    assert main(["batch", str(sweep_file), "-o", str(ref), "--progress", "none", "--quiet"]) == 0
-    out = tmp_path / "out"
-    subprocess.run([sys.executable, "-m", "lenssim", "batch", str(sweep_file), "-o", str(out), "--engine", "dask",
-                    "--workers", "2", "--progress", "plain"], check=True, capture_output=True, timeout=120)
-    assert output_digests(out) == output_digests(ref)
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    address = f"tcp://127.0.0.1:{port}"
+    dask_cli = str(Path(sys.executable).with_name("dask"))
+    env = dict(os.environ, DRJIT_NUM_THREADS="1")
+    env.pop("DRJIT_LIBLLVM_PATH", None)                # workers find libLLVM themselves
+    procs = [subprocess.Popen([dask_cli, "scheduler", "--host", "127.0.0.1", "--port", str(port),
+                               "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    try:
+        procs.append(subprocess.Popen([dask_cli, "worker", address, "--nworkers", "2", "--nthreads", "1",
+                                       "--no-dashboard"], env=env, stdout=subprocess.DEVNULL,
+                                      stderr=subprocess.DEVNULL))
+        with distributed.Client(address, timeout="30s") as client:
+            client.wait_for_workers(2, timeout=60)
+        sweep_file = write_sweep(tmp_path / "in")
+        ref, out = tmp_path / "ref", tmp_path / "out"
+        assert main(["batch", str(sweep_file), "-o", str(ref), "--progress", "none", "--quiet"]) == 0
+        assert main(["batch", str(sweep_file), "-o", str(out), "--scheduler", address, "--chunk", "2",
+                     "--progress", "none", "--quiet"]) == 0
+        assert output_digests(out) == output_digests(ref)
+        assert len({r["worker"] for r in manifest_lines(out)}) == 2
+    finally:
+        for p in reversed(procs):
+            p.terminate()
+        for p in procs:
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                p.kill()
