@@ -5,7 +5,7 @@ import os
 
 import pytest
 
-from conftest import digest, manifest_lines, output_digests, write_sweep
+from batch_helpers import digest, manifest_lines, output_digests, write_sweep
 from lenssim.batch import manifest
 from lenssim.cli import main
 

@@ -5,7 +5,7 @@ import os
 
 import pytest
 
-from conftest import manifest_lines, output_digests, write_sweep
+from batch_helpers import manifest_lines, output_digests, write_sweep
 from lenssim.cli import main
 
 distributed = pytest.importorskip("distributed")
@@ -72,7 +72,7 @@ def test_a_lost_dask_worker_is_rescheduled(tmp_path, cluster):
 
     from lenssim.batch import manifest
 
-    from conftest import SWEEP
+    from batch_helpers import SWEEP
 
     sweep_file = write_sweep(tmp_path / "in", SWEEP.replace('"render.spp" = 2', '"render.spp" = 16'))
     local, out = tmp_path / "local", tmp_path / "dask"

@@ -8,7 +8,7 @@ import subprocess
 import sys
 import time
 
-from conftest import manifest_lines, output_digests, write_sweep
+from batch_helpers import manifest_lines, output_digests, write_sweep
 from lenssim.batch import manifest
 from lenssim.cli import main
 

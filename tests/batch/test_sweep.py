@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from conftest import write_sweep
+from batch_helpers import write_sweep
 from lenssim.batch import engine, sweep
 from lenssim.cli import main
 from lenssim.errors import ConfigError
