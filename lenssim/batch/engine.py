@@ -81,9 +81,15 @@ def plan(sweep: sweep_mod.Sweep) -> Plan:
             try:
                 from lenssim.scene import apply_overrides
 
-                apply_overrides(copy.deepcopy(base.raw), sweep_mod.as_set_strings({key: value}), base.source)
+                raw = apply_overrides(copy.deepcopy(base.raw), sweep_mod.as_set_strings({key: value}), base.source)
+                if key.split(".")[0] in ("lens", "sensor"):  # free-form tables: checked on validation
+                    from lenssim.scene import from_dict
+
+                    from_dict(raw, source=base.source, base_dir=base.base_dir)
             except ConfigError as exc:
-                if any(s in exc.message for s in _SWEEP_KEY_ERRORS):
+                k = exc.key or ""
+                if (exc.source == "--set" and any(s in exc.message for s in _SWEEP_KEY_ERRORS)) or \
+                        ("unknown key" in exc.message and (key == k or key.startswith(k + "."))):
                     raise ConfigError(sweep.source, f"axes: {key}", exc.message) from None
     frames = []
     for f in sweep.frames:

@@ -104,6 +104,15 @@ def test_cli_bad_input_is_one_line_exit_2(tmp_path, capsys):
     assert main(["batch", str(bad_toml)]) == 2
 
 
+@pytest.mark.parametrize("key, value", [("camra.fx_px", "1.0"), ("camera.fxx_px", "1.0"),
+                                        ("objects.7.position", "[0.0, 0.0, 0.0]"), ("render.spp.x", "1")])
+def test_a_key_that_does_not_exist_is_a_sweep_error(tmp_path, key, value):
+    path = write_sweep(tmp_path, f'scene = "scene.toml"\n[[axes]]\nkind = "zip"\n[axes.values]\n"{key}" = [{value}]\n')
+    with pytest.raises(ConfigError) as err:
+        engine.plan(sweep.load(path))
+    assert err.value.key == f"axes: {key}" and err.value.source == str(path)
+
+
 def test_dry_run_lists_frames(sweep_file, capsys, tmp_path):
     assert main(["batch", str(sweep_file), "--dry-run"]) == 0
     out = capsys.readouterr().out.splitlines()
