@@ -79,9 +79,9 @@ def _render_through_lens(renderer, scene, lens):
     camera = scene.camera
     if camera.is_affine:
         raise ConfigError(scene.source, "lens", f"lens effects need a perspective camera (model is {camera.model!r})")
-    if lens.mode == "rays":
-        raise ConfigError(scene.source, "lens.mode", '"rays" is not available yet; use "warp"')
     size = (camera.width, camera.height)
+    if lens.mode == "rays":
+        return _render_lens_rays(renderer, scene, lens, size, t0)
     K_ideal, (wi, hi) = warp.overscan(camera.K, size, lens, source=scene.source)
     ss = lens.supersample
     spp = scene.render.spp
@@ -131,6 +131,46 @@ def _render_through_lens(renderer, scene, lens):
         lens_truth["chromatic"]["channels"] = channels_info
     result.truth["lens"] = lens_truth
     result.truth["render"]["spp"] = spp_ideal * ss * ss
+    result.truth["render"]["wall_time_s"] = time.perf_counter() - t0
+    return result
+
+
+def _lens_truth(scene, lens, extra=None) -> dict:
+    out = lens.to_truth()
+    out["config"] = scene.raw.get("lens")
+    out.update(extra or {})
+    return out
+
+
+def _render_lens_rays(renderer, scene, lens, size, t0):
+    """Ray-space lens mode: each sample is traced along the inverse lens model; no resampling.
+
+    One render when all channels share one geometry, else one per channel (lateral CA),
+    each keeping its own channel. Axial CA needs the warp mode's per-channel thin lenses.
+    """
+    import time
+
+    from lenssim.errors import ConfigError
+    from lenssim.lens import warp
+
+    camera = scene.camera
+    if lens.axial is not None:
+        raise ConfigError(scene.source, "lens.mode", 'axial chromatic aberration needs mode = "warp"')
+    warp.overscan(camera.K, size, lens, source=scene.source)  # the same fold / field checks as the warp
+    spp, seed = scene.render.spp, scene.render.seed
+    if lens.tca is not None and not lens.tca.is_identity:
+        planes = [renderer.render_radiance(camera, spp, (seed + c) % 2**31, lens_rays=(lens, c))[..., c]
+                  for c in range(3)]
+        image = np.stack(planes, axis=-1).astype(np.float32)
+    else:
+        image = renderer.render_radiance(camera, spp, seed, lens_rays=(lens, 1))
+    result = renderer.render_scene(scene, ideal_only=True, depth=False)
+    result.image = image
+    if scene.render.depth_map:
+        v, u = np.mgrid[0:camera.height, 0:camera.width].astype(np.float64)
+        rays = warp.unproject_pixels(np.stack([u.ravel(), v.ravel()], -1), camera.K, size, lens, 1)
+        result.depth = renderer.depth_map(camera, rays_camera=rays)
+    result.truth["lens"] = _lens_truth(scene, lens)
     result.truth["render"]["wall_time_s"] = time.perf_counter() - t0
     return result
 

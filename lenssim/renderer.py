@@ -173,10 +173,18 @@ class Renderer:
             sensor.set_camera(camera)
         return sensor
 
-    def render_radiance(self, camera, spp: int, seed: int) -> np.ndarray:
-        """The ideal (lens-pass-free) radiance image for ``camera``: (H, W, C) float32."""
+    def render_radiance(self, camera, spp: int, seed: int, lens_rays=None) -> np.ndarray:
+        """The radiance image for ``camera``: (H, W, C) float32.
+
+        Ideal (no lens effects) unless ``lens_rays = (lens, channel)`` asks for the ray-space
+        lens mode (see :meth:`LenssimSensor.set_lens_rays`).
+        """
         mi = self._mi
         sensor = self._sensor(camera, spp)
+        if lens_rays is None:
+            sensor.set_lens_rays(None)
+        else:
+            sensor.set_lens_rays(lens_rays[0], lens_rays[1], camera)
         passes = spp_passes(camera.width, camera.height, spp)
         acc = None
         for i, n in enumerate(passes):

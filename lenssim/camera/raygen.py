@@ -59,6 +59,7 @@ class LenssimSensor(mi.Sensor):
         self.lens_radius = _opaque_float(0.0)
         self.focus_distance = _opaque_float(1.0)
         self.aperture_rotation = _opaque_float(0.0)
+        self.lens_rays = None
 
     # -- configuration (host side) -------------------------------------------------------
     def set_intrinsics(self, K, affine_scale=None) -> None:
@@ -86,6 +87,23 @@ class LenssimSensor(mi.Sensor):
         self.centre = mi.Point3f(*[float(c) for c in centre])
         if dr.is_jit_v(mi.Float):
             dr.make_opaque(self.world_rot, self.centre)
+
+    def set_lens_rays(self, lens=None, channel: int = 1, camera=None) -> None:
+        """Ray-space lens mode: trace each sample along the lens's inverse model (distortion,
+        lateral CA of ``channel``) and weight it by the vignetting, instead of warping an ideal
+        image afterwards. ``lens=None`` switches it off. The lens coefficients and K are baked
+        into the kernel (a new lens or K compiles once); the pose stays a kernel input.
+        """
+        if lens is None:
+            self.lens_rays = None
+            return
+        from lenssim.lens import warp
+
+        backend = "cuda" if mi.variant().startswith("cuda") else "llvm"
+        self.lens_rays = {"lens": lens, "channel": int(channel), "K": np.asarray(camera.K, np.float64),
+                          "size": (camera.width, camera.height), "xp": warp.dr_math(backend),
+                          "aperture_radius": camera.lens_radius_m or None,
+                          "object_distance": camera.focus_distance_m or math.inf}
 
     def set_camera(self, camera) -> None:
         """Configure everything from a :class:`lenssim.camera.Camera`."""
@@ -119,27 +137,42 @@ class LenssimSensor(mi.Sensor):
         return p * self.lens_radius
 
     def _camera_ray(self, position_sample, aperture_sample):
+        """(origin, direction, weight) in the OpenCV camera frame for one film sample."""
         u = position_sample.x * self.width - 0.5
         v = position_sample.y * self.height - 0.5
-        y = (v - self.cy) * self.inv_fy
-        x = (u - self.cx - self.skew * y) * self.inv_fx
+        weight = 1.0
+        if self.lens_rays is not None and self.model_code != 2:
+            from lenssim.lens import warp
+
+            lr = self.lens_rays
+            x, y, z = warp.source_rays_dr(u, v, lr["K"], lr["size"], lr["lens"], lr["channel"], lr["xp"])
+            weight = warp.vignetting_factor(x, y, z, u, v, lr["K"], lr["size"], lr["lens"], lr["xp"],
+                                            lr["aperture_radius"], lr["object_distance"])
+            if isinstance(z, float):
+                z = mi.Float(z)
+            x, y = x / z, y / z
+        else:
+            y = (v - self.cy) * self.inv_fy
+            x = (u - self.cx - self.skew * y) * self.inv_fx
         if self.model_code == 2:
-            return mi.Point3f(x, y, 0.0), mi.Vector3f(0.0, 0.0, 1.0)
+            return mi.Point3f(x, y, 0.0), mi.Vector3f(0.0, 0.0, 1.0), weight
         if self.model_code == 1:
             focus = mi.Point3f(x * self.focus_distance, y * self.focus_distance, self.focus_distance)
             lens = self._aperture_point(aperture_sample)
             origin = mi.Point3f(lens.x, lens.y, 0.0)
-            return origin, dr.normalize(focus - origin)
-        return mi.Point3f(0.0, 0.0, 0.0), dr.normalize(mi.Vector3f(x, y, 1.0))
+            return origin, dr.normalize(focus - origin), weight
+        return mi.Point3f(0.0, 0.0, 0.0), dr.normalize(mi.Vector3f(x, y, 1.0)), weight
 
     def sample_ray(self, time, wavelength_sample, position_sample, aperture_sample, active=True):
-        origin_cam, dir_cam = self._camera_ray(position_sample, aperture_sample)
+        origin_cam, dir_cam, factor = self._camera_ray(position_sample, aperture_sample)
         origin = self.world_rot @ mi.Vector3f(origin_cam) + self.centre
         direction = self.world_rot @ dir_cam
         if mi.is_spectral:
             wavelengths, weight = mi.sample_rgb_spectrum(mi.sample_shifted(wavelength_sample))
         else:
             wavelengths, weight = [], mi.Spectrum(1.0)
+        if not isinstance(factor, float) or factor != 1.0:
+            weight = weight * mi.Float(factor)
         ray = mi.Ray3f(mi.Point3f(origin), direction, time, wavelengths)
         return ray, weight
 

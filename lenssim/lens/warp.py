@@ -5,13 +5,14 @@ Per output pixel (u, v) and channel c, fused in one Dr.Jit kernel per channel (L
     p_green = TCA_c⁻¹(u, v)                 (1-D radial Newton; identity without TCA)
     (x, y)  = distortion⁻¹(K⁻¹ p_green)     (fixed-point + Newton in float32, 8 steps)
     q       = K_ideal · (x, y, 1)           (the ideal image's pixel)
-    out_c   = J_c(q) · vignetting(x, y, u, v)
+    out_c   = mean over the output pixel's ss×ss sub-samples of bilinear(ideal_c, q(sub-sample))
+              · vignetting(x, y, u, v)
 
-where J is the ideal image box-prefiltered over ss×ss ideal pixels and sampled bilinearly. With
-supersample ss = 2 that is *exactly* the average of 2×2 bilinear sub-samples at ±0.5 ideal px
-(bilinear interpolation is linear, so the four-sample mean equals one bilinear sample of the
-pair-averaged image): DESIGN's "2× overscan, 2×2 bilinear sub-samples" at the cost of one lookup.
-The kernel is symmetric about the sample point, so edges do not shift.
+The sub-sample positions are mapped through the lens to first order (the Jacobian of the
+cached map), so the filter is the output pixel's own footprint in the ideal image — DESIGN's
+"2× overscan, average 2×2 bilinear sub-samples per output pixel". The kernel is symmetric
+about each sample point, so edges do not shift; ray-space rendering (lens.mode = "rays")
+gives the same marker centroids within ~0.01 px (tests/core/test_lens_modes.py).
 
 Entry points: :func:`overscan` (the ideal camera to render), :func:`apply_lens` (the warp),
 :func:`project_points` / :func:`unproject_pixels` (the float64 ground truth, per channel), and
@@ -274,6 +275,45 @@ def _sample_box_bilinear(flat, Hi, Wi, C, ch, qx, qy, ss, xp):
     return acc
 
 
+def _sample_footprint(flat, Hi, Wi, C, W, H, qx, qy, ss, xp):
+    """Average of ss×ss bilinear samples of the ideal image taken at the output pixel's own
+    sub-sample positions (u + (i + ½)/ss − ½, v + (j + ½)/ss − ½) mapped into the ideal image.
+
+    The sub-sample positions follow the mapping to first order: q(u + a, v + b) ≈ q + a·∂q/∂u
+    + b·∂q/∂v, with the Jacobian from central differences of the cached map (one-sided at the
+    border). So the filter footprint is the output pixel's true (sheared, scaled) footprint in
+    the ideal image, wherever the distortion compresses or stretches it; a fixed axis-aligned
+    ss×ss ideal-pixel box is only right where the Jacobian is ss·I (it shifted blob centroids
+    near the corners of strongly distorted frames by ~0.02 px against the ray-space mode).
+    """
+    dr, mod = xp.dr, xp.mod
+    n = W * H * C
+    lane = dr.arange(mod.UInt32, n)
+    ch = lane % C
+    pix = lane // C
+    px, py = pix % W, pix // W
+    has_l, has_r = px > 0, px < W - 1
+    has_u, has_d = py > 0, py < H - 1
+    l_lane = dr.select(has_l, lane - C, lane)
+    r_lane = dr.select(has_r, lane + C, lane)
+    u_lane = dr.select(has_u, lane - W * C, lane)
+    d_lane = dr.select(has_d, lane + W * C, lane)
+    su = 1.0 / mod.Float(dr.select(has_l, 1, 0) + dr.select(has_r, 1, 0))
+    sv = 1.0 / mod.Float(dr.select(has_u, 1, 0) + dr.select(has_d, 1, 0))
+    qx_du = (dr.gather(mod.Float, qx, r_lane) - dr.gather(mod.Float, qx, l_lane)) * su
+    qy_du = (dr.gather(mod.Float, qy, r_lane) - dr.gather(mod.Float, qy, l_lane)) * su
+    qx_dv = (dr.gather(mod.Float, qx, d_lane) - dr.gather(mod.Float, qx, u_lane)) * sv
+    qy_dv = (dr.gather(mod.Float, qy, d_lane) - dr.gather(mod.Float, qy, u_lane)) * sv
+    offsets = [(i + 0.5) / ss - 0.5 for i in range(ss)]
+    acc = mod.Float(0.0)
+    for b in offsets:
+        for a in offsets:
+            sx = qx + a * qx_du + b * qx_dv
+            sy = qy + a * qy_du + b * qy_dv
+            acc += _sample_box_bilinear(flat, Hi, Wi, C, ch, sx, sy, 1, xp)
+    return acc * (1.0 / (ss * ss))
+
+
 _MAP_CACHE: dict = {}
 _MAP_CACHE_SIZE = 4
 
@@ -329,10 +369,11 @@ def apply_lens(ideal, K_ideal, K, size, lens: LensConfig, *, aperture_radius=Non
     3-channel image). aperture_radius: thin-lens aperture radius (m), needed only for mechanical
     vignetting; object_distance: m, for the stop's projection (default: infinity).
     Returns (H, W, C) float32 numpy (or a Dr.Jit TensorXf with ``return_numpy=False``).
-    The sampling filter is the ss×ss box (ss = K_ideal[0,0]/K[0,0], rounded) plus bilinear.
+    The sampling filter: ss×ss bilinear sub-samples at the output pixel's mapped sub-sample
+    positions (ss = K_ideal[0,0]/K[0,0], rounded), see :func:`_sample_footprint`.
     Two kernels: the per-camera source maps (green inverse in full, red and blue refined from it
     by two Newton steps, vignetting factors; cached per camera, see :func:`clear_map_cache`), and
-    the resampling proper, one lane per output value with (ss+1)² gathers.
+    the resampling proper, one lane per output value with 8 + 4·ss² gathers.
     """
     backend = _pick_backend(ideal, backend)
     xp = _dr_namespace(backend)
@@ -370,8 +411,7 @@ def apply_lens(ideal, K_ideal, K, size, lens: LensConfig, *, aperture_radius=Non
         _MAP_CACHE[key] = maps
     qx, qy, vg = maps
     # the resampling (one kernel): one lane per output value (pixel, channel), already interleaved
-    ch = dr.arange(mod.UInt32, W * H * C) % C
-    out = _sample_box_bilinear(flat, Hi, Wi, C, ch, qx, qy, ss, xp) * vg
+    out = _sample_footprint(flat, Hi, Wi, C, W, H, qx, qy, ss, xp) * vg
     dr.eval(out)
     t = mod.TensorXf(out, (H, W, C))
     if return_numpy:
