@@ -78,8 +78,11 @@ def main(argv=None) -> int:
 
     first = {}
 
+    cpu = {}
+
     def bare_pass() -> float:
         total = 0.0
+        c0 = time.process_time()
         for s in scenes:
             t = time.perf_counter()
             sensor.set_camera(s.camera)
@@ -87,15 +90,17 @@ def main(argv=None) -> int:
             arr = np.array(img)
             total += time.perf_counter() - t
             first.setdefault("image", arr)
+        cpu.setdefault("bare", []).append(time.process_time() - c0)
         return total
 
     bare_before = bare_pass()
 
     # B. the batch engine (a fresh Renderer: load and first compile are in its wall time)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     worker._RENDERERS.clear()
     res = batch_engine.run_batch(sweep_file, tmp / "batch", progress="none")
     batch_wall = time.perf_counter() - t0
+    cpu["batch"] = time.process_time() - c0
     assert res.exit_code == 0, res
     recs = manifest.read(tmp / "batch" / manifest.MANIFEST).values()
     batch_frame_sum = sum(r["wall_time_s"] for r in recs)
@@ -105,7 +110,10 @@ def main(argv=None) -> int:
     bare_total = (bare_before + bare_after) / 2
 
     # C. separate lenssim render processes
+    import resource
+
     procs = []
+    ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     for s in scenes[: args.processes]:
         pos = ",".join(repr(v) for v in s.raw["camera"]["position"])
         cmd = [sys.executable, "-m", "lenssim", "render", str(scene_path), "-o", str(tmp / "single"),
@@ -115,6 +123,8 @@ def main(argv=None) -> int:
         subprocess.run(cmd, check=True)
         procs.append(time.perf_counter() - t)
     proc_mean = sum(procs) / len(procs)
+    ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu["proc"] = (ru1.ru_utime + ru1.ru_stime - ru0.ru_utime - ru0.ru_stime) / len(procs)
 
     n = args.frames
     print(f"{n} frames, 640×480, {args.spp} spp, checkerboard scene, "
@@ -132,6 +142,10 @@ def main(argv=None) -> int:
     ]
     for name, tot, per in rows:
         print(f"{name:<46}{tot:>9.2f}{per:>13.3f}{per / (bare_total / n):>8.2f}")
+    bare_cpu = sum(cpu["bare"]) / len(cpu["bare"]) / n
+    print(f"CPU time per frame (all threads; less sensitive to other load): bare {bare_cpu:.3f} s, "
+          f"batch {cpu['batch'] / n:.3f} s ({cpu['batch'] / n / bare_cpu:.2f}×), "
+          f"separate process {cpu['proc']:.3f} s ({cpu['proc'] / bare_cpu:.2f}×)")
     print(f"batch per frame / bare per frame:        {batch_wall / bare_total:.2f}  (issue asks <= 1.2)")
     print(f"separate processes / batch:              {proc_mean * n / batch_wall:.1f}×  (issue asks >= 3)")
     from lenssim import io
