@@ -73,18 +73,15 @@ def plan(sweep: sweep_mod.Sweep) -> Plan:
     :class:`ConfigError`; an invalid value of one frame does not.
     """
     from lenssim.renderer import Renderer
+    from lenssim.scene import apply_overrides, from_dict
 
     base = worker.base_scene(str(sweep.scene_path), sweep.fixed)
     # A key that does not exist is an error of the sweep file, not of one frame.
     if sweep.frames:
         for key, value in sweep.frames[0].params.items():
             try:
-                from lenssim.scene import apply_overrides
-
                 raw = apply_overrides(copy.deepcopy(base.raw), sweep_mod.as_set_strings({key: value}), base.source)
                 if key.split(".")[0] in ("lens", "sensor"):  # free-form tables: checked on validation
-                    from lenssim.scene import from_dict
-
                     from_dict(raw, source=base.source, base_dir=base.base_dir)
             except ConfigError as exc:
                 k = exc.key or ""

@@ -84,12 +84,12 @@ def renderer_for(scene):
     return _cache_get(_RENDERERS, Renderer.geometry_key(scene), lambda: Renderer(scene))
 
 
-def stable_truth(result, frame: dict, sweep_params: dict) -> float:
+def stable_truth(result, frame: dict) -> float:
     """Make the per-frame truth reproducible: the wall time moves to the manifest; the
     frame's index and parameters are added. Returns the wall time taken out."""
     render = result.truth.get("render", {})
     wall = float(render.pop("wall_time_s", 0.0) or 0.0)
-    result.truth["batch"] = {"index": frame["index"], "name": frame["name"], "params": sweep_params}
+    result.truth["batch"] = {"index": frame["index"], "name": frame["name"], "params": frame["params"]}
     return wall
 
 
@@ -120,7 +120,7 @@ def _render(task: dict, frame: dict):
         result = render_frame(scene, renderer)
         # the how-many-th frame of this process's loaded scene: 1 = it was loaded for this one
         record["loaded_scene_frame"] = renderer.frames_rendered
-        record["render_time_s"] = stable_truth(result, frame, frame["params"])
+        record["render_time_s"] = stable_truth(result, frame)
     except Exception as exc:  # a failed frame is recorded; the batch goes on
         _failed(record, exc, "render failed")
         result = None
