@@ -42,7 +42,7 @@ def write_png(path, image_u8: np.ndarray) -> None:
     if arr.ndim == 3 and arr.shape[2] == 1:
         arr = arr[..., 0]
     with atomic_path(path) as tmp:
-        Image.fromarray(arr).save(tmp, format="PNG", optimize=False, compress_level=6)
+        Image.fromarray(arr).save(tmp, format="PNG", optimize=False, compress_level=1)
 
 
 def _header_value(value):

@@ -8,8 +8,9 @@ detector's reversed ordering does not matter), reports mean/max pixel error, run
 ``cv2.calibrateCamera`` on the detections (and ``cv2.stereoCalibrate`` for rigs), and a DLT on
 one view. OpenCV (``opencv-python-headless`` >= 4.7) is an optional extra, needed only here.
 
-Calibration flags (``dist_model``): "auto" fits k1, k2, p1, p2 (k3 fixed at 0) when the truth's
-k3..k6 are zero, k1, k2, p1, p2, k3 when k3 is not, the rational model when k4..k6 are not.
+Calibration flags (``dist_model``): "auto" fits the truth's model family: k1, k2, p1, p2 (k3 fixed
+at 0) when the truth's k3..k6 are zero, k1, k2, p1, p2, k3 when k3 is not, the rational model when
+k4..k6 are not; p1, p2 are fixed at 0 when the truth's are 0 (otherwise they trade against cx, cy).
 """
 
 from __future__ import annotations
@@ -79,9 +80,13 @@ def match(points, ids, truth_uv, visible):
 def calib_flags(dist_true, dist_model="auto"):
     cv2 = _cv2()
     d = list(dist_true) + [0.0] * 12
-    if dist_model == "auto":
+    auto = dist_model == "auto"
+    if auto:
         dist_model = "rational" if any(abs(x) > 0 for x in d[5:8]) else ("k3" if abs(d[4]) > 0 else "k1k2")
     flags = {"k1k2": cv2.CALIB_FIX_K3, "k3": 0, "rational": cv2.CALIB_RATIONAL_MODEL}[dist_model]
+    if auto and d[2] == 0.0 and d[3] == 0.0:
+        # the truth has no tangential terms: fitting them anyway trades them against cx, cy
+        flags |= cv2.CALIB_ZERO_TANGENT_DIST
     names = {"k1k2": ["k1", "k2", "p1", "p2"], "k3": ["k1", "k2", "p1", "p2", "k3"],
              "rational": ["k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6"]}[dist_model]
     return flags, names, dist_model

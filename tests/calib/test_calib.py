@@ -212,10 +212,16 @@ def test_opencv_recovers_truth_at_reduced_size(tmp_path):
 
 @pytest.mark.slow
 def test_acceptance_full_size(tmp_path):
-    """The issue's check: 1280×960, 20 views, noise-free, no defocus, moderate barrel distortion."""
+    """The issue's check: 1280×960, 20 views, noise-free, no defocus, moderate barrel distortion.
+
+    Tilts up to 30°: beyond ~40° findChessboardCornersSB itself errs by 0.1–0.5 px on some corners
+    (the same views rendered without any resampling, lens.mode = "rays", give the same errors, and
+    cornerSubPix disagrees with SB there by as much), which is the detector, not the images.
+    """
     from lenssim.calib import dataset, verify
 
-    dataset.build(SCENE, tmp_path / "full", views=20, stream=open(os.devnull, "w"))
+    dataset.build(SCENE, tmp_path / "full", views=20, stream=open(os.devnull, "w"),
+                  pose_overrides={"max_tilt_deg": 30.0})
     rep = verify.verify(tmp_path / "full")
     r = rep["cameras"][0]
     rows = {row["param"]: row for row in r["table"]}
