@@ -186,7 +186,8 @@ def _apply_sensor(result, scene) -> None:
         raise ConfigError(scene.source, "camera.f_number", "is required with a [sensor] (the camera equation "
                                                            "needs the f-number; a pinhole's is its aperture ratio)")
     m = thinlens.magnification(camera.focal_length_m, camera.focus_distance_m) if camera.model == "thinlens" else 0.0
-    frame = simulate(result.image, cfg, Optics(f_number=camera.f_number, magnification=m),
+    spectral = scene.render.spectral
+    frame = simulate(result.image, cfg, Optics(f_number=camera.f_number, magnification=m, spectral=spectral),
                      seed=scene.render.seed, frame_index=0)
     name = scene.name
     result.extra["sensor_frame"] = frame
@@ -199,6 +200,10 @@ def _apply_sensor(result, scene) -> None:
         if frame.dn.dtype.itemsize <= 2:
             writers.append((f"{name}_raw.png", lambda p, dn=frame.dn: write_raw_png(p, dn)))
         writers.append((f"{name}_raw.tiff", lambda p, dn=frame.dn: write_raw_tiff(p, dn)))
+    if spectral:
+        result.truth["channels"] = ["RGB"[i] if cfg.is_colour else "Y" for i in range(result.image.shape[2])]
+        result.truth["radiance_unit"] = ("detected-photon radiance per sensor colour, e⁻·s⁻¹·m⁻²·sr⁻¹ "
+                                         "(specfilm with QE·T·λ/(hc))")
     result.truth["sensor"] = {**cfg.to_truth(), "frame": frame.stats,
                               "raw_encoding": "value = DN (no scaling); CFA pattern at pixel (0,0) as sensor.cfa"}
 

@@ -80,9 +80,28 @@ def sampler_dict(kind: str, spp: int) -> dict:
     return {"type": sampler_kind(kind, spp), "sample_count": int(spp)}
 
 
-def film_dict(width: int, height: int) -> dict:
+def film_dict(width: int, height: int, responses=None) -> dict:
+    """The film: ``hdrfilm`` (RGB radiance), or ``specfilm`` with one channel per spectral
+    ``responses`` entry ((wavelengths nm, values) pairs), e.g. a sensor's QE·T_k·λ/(hc)."""
+    if responses:
+        film = {"type": "specfilm", "width": int(width), "height": int(height), "rfilter": {"type": "box"},
+                "component_format": "float32"}
+        for i, (wl, values) in enumerate(responses):
+            film[f"ch{i}"] = {"type": "irregular", "wavelengths": ",".join(f"{w:.6f}" for w in wl),
+                              "values": ",".join(f"{v:.9e}" for v in values)}
+        return film
     return {"type": "hdrfilm", "width": int(width), "height": int(height), "rfilter": {"type": "box"},
             "pixel_format": "rgb", "component_format": "float32", "sample_border": False}
+
+
+def sensor_responses(scene):
+    """specfilm responses for a spectral render with a [sensor]: per sensor colour QE·T_k·λ/(hc)
+    (electrons per joule), so each channel is the detected-photon radiance (lenssim.sensor.qe)."""
+    if not (scene.render.spectral and scene.sensor is not None):
+        return None
+    from lenssim.sensor.qe import specfilm_responses
+
+    return specfilm_responses(scene.sensor.qe, list(scene.sensor.filters))
 
 
 def spp_passes(width: int, height: int, spp: int) -> list[int]:
@@ -162,11 +181,13 @@ class Renderer:
     def _sensor(self, camera, spp: int):
         from lenssim.camera import raygen
 
-        key = (camera.width, camera.height, sampler_kind(self.scene.render.sampler, spp))
+        responses = sensor_responses(self.scene)
+        resp_key = None if responses is None else hash(tuple(float(v) for _, vals in responses for v in vals[::7]))
+        key = (camera.width, camera.height, sampler_kind(self.scene.render.sampler, spp), resp_key)
         sensor = self._sensors.get(key)
         if sensor is None:
-            check_memory(camera.width, camera.height, 3, self.scene.source)
-            sensor = raygen.make_sensor(camera, film_dict(camera.width, camera.height),
+            check_memory(camera.width, camera.height, 3 if responses is None else len(responses), self.scene.source)
+            sensor = raygen.make_sensor(camera, film_dict(camera.width, camera.height, responses),
                                         sampler_dict(self.scene.render.sampler, spp))
             self._sensors[key] = sensor
         else:
@@ -250,7 +271,8 @@ class Renderer:
             raise ConfigError("--seed", "render.seed", f"must be in 0 .. 2^31-1 (got {seed})")
         t0 = time.perf_counter()
         if _skip_image:
-            image = np.zeros((camera.height, camera.width, 3), np.float32)
+            responses = sensor_responses(scene)
+            image = np.zeros((camera.height, camera.width, 3 if responses is None else len(responses)), np.float32)
             self.last_sample_count = spp
         else:
             image = self.render_radiance(camera, spp, seed)

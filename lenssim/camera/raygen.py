@@ -168,7 +168,10 @@ class LenssimSensor(mi.Sensor):
         origin = self.world_rot @ mi.Vector3f(origin_cam) + self.centre
         direction = self.world_rot @ dir_cam
         if mi.is_spectral:
-            wavelengths, weight = mi.sample_rgb_spectrum(mi.sample_shifted(wavelength_sample))
+            # the Endpoint's own sampling: it follows the film's sensor response (specfilm's
+            # channels) when there is one, else the RGB-response distribution
+            wavelengths, weight = self.sample_wavelengths(dr.zeros(mi.SurfaceInteraction3f),
+                                                          wavelength_sample, active)
         else:
             wavelengths, weight = [], mi.Spectrum(1.0)
         if not isinstance(factor, float) or factor != 1.0:

@@ -124,3 +124,33 @@ def test_sensor_needs_f_number(tmp_path, capsys):
     assert main(["render", str(scene), "-o", str(tmp_path / "o"), "--quiet"]) == 2
     assert "camera.f_number" in capsys.readouterr().err
     assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())
+
+
+@pytest.mark.parametrize("preset,n_channels", [("sony_icx285al", 1), ("nikon_d5100_cmos", 3)])
+def test_spectral_variant_renders_sensor_colours_with_specfilm(tmp_path, preset, n_channels):
+    # In a spectral variant each EXR channel is one sensor colour's detected-photon radiance
+    # ∫ L(λ)·QE(λ)·T_k(λ)·λ/(hc) dλ (Mitsuba's specfilm); the sensor then only applies the
+    # camera equation: mean photo-electrons = π/(4N²) · pixel area · fill factor · T · mean(channel).
+    text = SCENE.split("[lens.distortion]")[0].replace("spp = 64", "spp = 4\nspectral = true") \
+        .replace("[800, 600]", "[80, 60]").replace("fx_px = 700.0", "fx_px = 70.0").replace("fy_px = 690.0", "fy_px = 69.0") \
+        .replace("[403.7, 296.2]", "[40.4, 29.6]").replace("radiance = 1.0", "radiance = 5e-4")
+    text += f'\n[sensor]\npreset = "{preset}"\nexposure_ms = 10\n'
+    scene = tmp_path / "sp.toml"
+    scene.write_text(text)
+    assert main(["render", str(scene), "-o", str(tmp_path / "o"), "--quiet"]) == 0
+    truth = json.loads((tmp_path / "o" / "sp.json").read_text())
+    assert truth["render"]["variant"].endswith("spectral")
+    assert len(truth["channels"]) == n_channels
+    channels, _ = io.read_exr(tmp_path / "o" / "sp.exr")
+    signal = channels["RGB"] if n_channels == 3 else channels["Y"][..., None]
+    sensor = truth["sensor"]
+    g = np.pi / (4 * 4.0**2) * (sensor["pixel_pitch_um"] * 1e-6) ** 2 * sensor["fill_factor"] * 0.01
+    if n_channels == 3:  # the Bayer mosaic samples one colour per pixel: RGGB
+        mosaic = np.empty(signal.shape[:2])
+        mosaic[0::2, 0::2], mosaic[0::2, 1::2] = signal[0::2, 0::2, 0], signal[0::2, 1::2, 1]
+        mosaic[1::2, 0::2], mosaic[1::2, 1::2] = signal[1::2, 0::2, 1], signal[1::2, 1::2, 2]
+        expected = g * mosaic.mean()
+    else:
+        expected = g * signal.mean()
+    assert expected > 100  # a real signal, not a rounding residue
+    assert sensor["frame"]["mean_photoelectrons_e"] == pytest.approx(expected, rel=1e-3)
