@@ -45,11 +45,15 @@ def _opaque_float(value: float):
     return v
 
 
-class LenssimSensor(mi.Sensor):
-    """Mitsuba sensor honouring a full OpenCV K, thin-lens apertures and affine models."""
+class _LenssimSensorMethods:
+    """Mitsuba sensor honouring a full OpenCV K, thin-lens apertures and affine models.
+
+    The methods live in this mixin; :func:`sensor_class` combines it with the ``mi.Sensor`` of
+    the active variant (each variant has its own ``mi.Sensor`` class).
+    """
 
     def __init__(self, props):
-        mi.Sensor.__init__(self, props)
+        type(self)._mitsuba_base.__init__(self, props)
         size = self.film().size()
         self.width, self.height = int(size[0]), int(size[1])
         self.model_code = 0
@@ -191,18 +195,29 @@ class LenssimSensor(mi.Sensor):
         return f"LenssimSensor[{self.width}x{self.height}, model={self.model_code}]"
 
 
-_REGISTERED_FOR: set[str] = set()
+_CLASSES: dict = {}
+
+
+def sensor_class():
+    """The sensor class for the active Mitsuba variant (created once per variant)."""
+    variant = mi.variant()
+    cls = _CLASSES.get(variant)
+    if cls is None:
+        methods = {k: v for k, v in vars(_LenssimSensorMethods).items() if not k.startswith("__") or k in ("__init__", "__doc__")}
+        methods["_mitsuba_base"] = mi.Sensor
+        cls = type("LenssimSensor", (mi.Sensor,), methods)
+        _CLASSES[variant] = cls
+    return cls
 
 
 def register() -> None:
-    """Register the plugin for the active variant (idempotent)."""
-    variant = mi.variant()
-    if variant not in _REGISTERED_FOR:
-        mi.register_sensor(PLUGIN_NAME, lambda props: LenssimSensor(props))
-        _REGISTERED_FOR.add(variant)
+    """Register the plugin for the active variant (idempotent per variant; re-registering
+    after a variant switch points the plugin name at that variant's class)."""
+    cls = sensor_class()
+    mi.register_sensor(PLUGIN_NAME, lambda props: cls(props))
 
 
-def make_sensor(camera, film: dict, sampler: dict) -> LenssimSensor:
+def make_sensor(camera, film: dict, sampler: dict):
     """Instantiate and configure the sensor for ``camera``."""
     register()
     sensor = mi.load_dict({"type": PLUGIN_NAME, "film": film, "sampler": sampler})
