@@ -10,9 +10,12 @@ extras=""
 if [[ "${1:-}" == "--test" ]]; then extras="[test]"; fi
 
 have_llvm() {
-    ls /usr/lib/*/libLLVM.so.1[7-9]* /usr/lib/*/libLLVM-1[7-9].so /usr/lib/*/libLLVM.so.2[0-9]* \
-       /usr/lib/*/libLLVM-2[0-9].so /usr/lib/llvm-1[7-9]/lib/libLLVM*.so* /usr/lib/llvm-2[0-9]/lib/libLLVM*.so* \
-       >/dev/null 2>&1
+    local f
+    for f in /usr/lib/*/libLLVM.so.1[7-9]* /usr/lib/*/libLLVM-1[7-9].so* /usr/lib/*/libLLVM.so.[2-9][0-9]* \
+             /usr/lib/*/libLLVM-[2-9][0-9].so* /usr/lib/llvm-1[7-9]/lib/libLLVM*.so* /usr/lib/llvm-[2-9][0-9]/lib/libLLVM*.so*; do
+        [[ -e "$f" ]] && return 0
+    done
+    return 1
 }
 
 if ! have_llvm; then
