@@ -61,20 +61,8 @@ def bsdf_dict(mat: dict) -> dict:
 
 
 def object_matrix(obj: dict) -> np.ndarray:
-    """4×4 world_from_object = T(position) · R(rotation_deg) · S(scale)."""
-    m = np.eye(4)
-    if obj.get("scale") is not None:
-        s = obj["scale"]
-        m = np.diag(list(s if isinstance(s, list) else [s, s, s]) + [1.0])
-    if obj.get("rotation_deg") is not None:
-        r = np.eye(4)
-        r[:3, :3] = frames.euler_xyz_deg(obj["rotation_deg"])
-        m = r @ m
-    if obj.get("position") is not None:
-        t = np.eye(4)
-        t[:3, 3] = obj["position"]
-        m = t @ m
-    return m
+    """4×4 world_from_object of a scene object (see :func:`lenssim.camera.frames.world_from_object`)."""
+    return frames.world_from_object(obj)
 
 
 def _transform(m: np.ndarray):

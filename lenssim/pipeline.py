@@ -116,23 +116,29 @@ def _render_through_lens(renderer, scene, lens):
     # the truth of the frame, built as for a direct render of the output camera
     result = renderer.render_scene(scene, ideal_only=True, depth=False)
     result.image = image
-    if scene.render.depth_map:
-        v, u = np.mgrid[0:camera.height, 0:camera.width].astype(np.float64)
-        rays = warp.unproject_pixels(np.stack([u.ravel(), v.ravel()], -1), camera.K, size, lens, 1)
-        result.depth = renderer.depth_map(camera, rays_camera=rays)
-        result.truth["depth"] = {"channel": "Z", "unit": "m", "definition": "camera-space z of the surface hit by "
-                                 "the chief ray through the pixel centre (through the lens distortion, green); "
-                                 "inf: no surface"}
-    lens_truth = lens.to_truth()
-    lens_truth["config"] = scene.raw.get("lens")
-    lens_truth["ideal_render"] = {"K": K_ideal.tolist(), "image_size": [wi, hi], "supersample": ss,
-                                  "spp_per_ideal_pixel": spp_ideal}
+    _depth_through_lens(renderer, scene, lens, result)
+    lens_truth = _lens_truth(scene, lens, {"ideal_render": {"K": K_ideal.tolist(), "image_size": [wi, hi],
+                                                            "supersample": ss, "spp_per_ideal_pixel": spp_ideal}})
     if channels_info:
         lens_truth["chromatic"]["channels"] = channels_info
     result.truth["lens"] = lens_truth
     result.truth["render"]["spp"] = spp_ideal * ss * ss
     result.truth["render"]["wall_time_s"] = time.perf_counter() - t0
     return result
+
+
+def _depth_through_lens(renderer, scene, lens, result) -> None:
+    """The depth map along each pixel centre's chief ray through the lens (green channel)."""
+    if not scene.render.depth_map:
+        return
+    from lenssim.lens import warp
+
+    camera = scene.camera
+    v, u = np.mgrid[0:camera.height, 0:camera.width].astype(np.float64)
+    rays = warp.unproject_pixels(np.stack([u.ravel(), v.ravel()], -1), camera.K, (camera.width, camera.height), lens, 1)
+    result.depth = renderer.depth_map(camera, rays_camera=rays)
+    result.truth["depth"] = {"channel": "Z", "unit": "m", "definition": "camera-space z of the surface hit by the "
+                             "chief ray through the pixel centre (through the lens distortion, green); inf: no surface"}
 
 
 def _lens_truth(scene, lens, extra=None) -> dict:
@@ -166,10 +172,7 @@ def _render_lens_rays(renderer, scene, lens, size, t0):
         image = renderer.render_radiance(camera, spp, seed, lens_rays=(lens, 1))
     result = renderer.render_scene(scene, ideal_only=True, depth=False)
     result.image = image
-    if scene.render.depth_map:
-        v, u = np.mgrid[0:camera.height, 0:camera.width].astype(np.float64)
-        rays = warp.unproject_pixels(np.stack([u.ravel(), v.ravel()], -1), camera.K, size, lens, 1)
-        result.depth = renderer.depth_map(camera, rays_camera=rays)
+    _depth_through_lens(renderer, scene, lens, result)
     result.truth["lens"] = _lens_truth(scene, lens)
     result.truth["render"]["wall_time_s"] = time.perf_counter() - t0
     return result

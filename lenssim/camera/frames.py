@@ -79,3 +79,21 @@ def euler_xyz_deg(angles_deg) -> np.ndarray:
     ry = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
     rz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
     return rz @ ry @ rx
+
+
+def world_from_object(obj: dict) -> np.ndarray:
+    """4×4 world_from_object = T(position) · R(rotation_deg: x, then y, then z) · S(scale) of a
+    validated scene object (keys ``position``, ``rotation_deg``, ``scale``; each may be None)."""
+    m = np.eye(4)
+    if obj.get("scale") is not None:
+        s = obj["scale"]
+        m = np.diag(list(s if isinstance(s, list) else [s, s, s]) + [1.0])
+    if obj.get("rotation_deg") is not None:
+        r = np.eye(4)
+        r[:3, :3] = euler_xyz_deg(obj["rotation_deg"])
+        m = r @ m
+    if obj.get("position") is not None:
+        t = np.eye(4)
+        t[:3, 3] = obj["position"]
+        m = t @ m
+    return m
