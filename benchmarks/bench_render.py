@@ -51,7 +51,7 @@ def main() -> None:
     ap.add_argument("--width", type=int, default=1920)
     ap.add_argument("--height", type=int, default=1080)
     ap.add_argument("--spp", type=int, default=64)
-    ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--scene", default="scenes/dof_row.toml")
     args = ap.parse_args()
 
@@ -64,8 +64,8 @@ def main() -> None:
 
     base_overrides = [f"camera.resolution=[{args.width}, {args.height}]", f"render.spp={args.spp}",
                       "camera.aperture_blades=0", "camera.sensor_width_mm=36"]
-    print(f"{args.width}×{args.height}, {args.spp} spp, scene {args.scene}, best of {args.repeat}")
-    print(f"{'model':<10} {'bare Msamples/s':>16} {'lenssim Msamples/s':>19} {'overhead':>9}")
+    print(f"{args.width}×{args.height}, {args.spp} spp, scene {args.scene}, {args.repeat} interleaved pairs")
+    print(f"{'model':<10} {'bare Msamples/s':>16} {'lenssim Msamples/s':>19} {'overhead':>9} (median of pairs)")
     samples = args.width * args.height * args.spp
     for model in ("pinhole", "thinlens"):
         overrides = list(base_overrides)
@@ -87,10 +87,15 @@ def main() -> None:
             r.render()
 
         run_bare(), run_lenssim()  # compile both
-        t_bare = timed(run_bare, args.repeat)
-        t_lens = timed(run_lenssim, args.repeat)
-        print(f"{model:<10} {samples / t_bare / 1e6:>16.2f} {samples / t_lens / 1e6:>19.2f} "
-              f"{(t_lens / t_bare - 1) * 100:>8.1f}%")
+        # interleave the two so slow drifts of the machine hit both alike; report the median
+        t_bare, t_lens = [], []
+        for _ in range(args.repeat):
+            t_bare.append(timed(run_bare, 1))
+            t_lens.append(timed(run_lenssim, 1))
+        ratios = sorted(b / a for a, b in zip(t_bare, t_lens))
+        med = ratios[len(ratios) // 2]
+        print(f"{model:<10} {samples / min(t_bare) / 1e6:>16.2f} {samples / min(t_lens) / 1e6:>19.2f} "
+              f"{(med - 1) * 100:>8.1f}%   (per-pair ratios {', '.join(f'{x:.3f}' for x in ratios)})")
 
     # first vs. second render with a moved camera, in a fresh Renderer
     scene = lenssim.load(args.scene, overrides=base_overrides)

@@ -162,7 +162,7 @@ def _render_lens_rays(renderer, scene, lens, size, t0):
     camera = scene.camera
     if lens.axial is not None:
         raise ConfigError(scene.source, "lens.mode", 'axial chromatic aberration needs mode = "warp"')
-    warp.overscan(camera.K, size, lens, source=scene.source)  # the same fold / field checks as the warp
+    lens.validate_for_camera(camera.K, size, scene.source)  # the fold checks (no overscan limit: no ideal image)
     spp, seed = scene.render.spp, scene.render.seed
     if lens.tca is not None and not lens.tca.is_identity:
         planes = [renderer.render_radiance(camera, spp, (seed + c) % 2**31, lens_rays=(lens, c))[..., c]

@@ -154,6 +154,8 @@ class _LenssimSensorMethods:
                                             lr["aperture_radius"], lr["object_distance"])
             if isinstance(z, float):
                 z = mi.Float(z)
+            if self.model_code == 0:  # a pinhole takes the ray as it is (fisheye: up to 180° and beyond)
+                return mi.Point3f(0.0, 0.0, 0.0), dr.normalize(mi.Vector3f(x, y, z)), weight
             x, y = x / z, y / z
         else:
             y = (v - self.cy) * self.inv_fy
