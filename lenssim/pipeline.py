@@ -82,7 +82,7 @@ def _render_through_lens(renderer, scene, lens):
     size = (camera.width, camera.height)
     if lens.mode == "rays":
         return _render_lens_rays(renderer, scene, lens, size, t0)
-    K_ideal, (wi, hi) = warp.overscan(camera.K, size, lens, source=scene.source)
+    K_ideal, (wi, hi) = _overscan_cached(camera.K, size, lens, scene.source)
     ss = lens.supersample
     spp = scene.render.spp
     spp_ideal = max(1, int(round(spp / (ss * ss))))
@@ -109,7 +109,7 @@ def _render_through_lens(renderer, scene, lens):
                           "focus_distance_m": None if math.isinf(ch.focus_distance) else ch.focus_distance,
                           "aperture_diameter_m": 2.0 * ch.aperture_radius} for ch in chans]
     else:
-        ideal = renderer.render_radiance(ideal_camera, spp_ideal, scene.render.seed)
+        ideal = renderer.render_radiance(ideal_camera, spp_ideal, scene.render.seed, device=True)
     image = warp.apply_lens(ideal, K_ideal, camera.K, size, lens,
                             aperture_radius=camera.lens_radius_m or None,
                             object_distance=camera.focus_distance_m or math.inf)
@@ -125,6 +125,23 @@ def _render_through_lens(renderer, scene, lens):
     result.truth["render"]["spp"] = spp_ideal * ss * ss
     result.truth["render"]["wall_time_s"] = time.perf_counter() - t0
     return result
+
+
+_OVERSCAN_CACHE: dict = {}
+
+
+def _overscan_cached(K, size, lens, source):
+    """:func:`lenssim.lens.warp.overscan` (with its fold checks), once per (K, size, lens)."""
+    from lenssim.lens import warp
+
+    key = (np.asarray(K, np.float64).tobytes(), tuple(size), lens)
+    hit = _OVERSCAN_CACHE.get(key)
+    if hit is None:
+        hit = warp.overscan(K, size, lens, source=source)
+        if len(_OVERSCAN_CACHE) > 16:
+            _OVERSCAN_CACHE.clear()
+        _OVERSCAN_CACHE[key] = hit
+    return hit[0].copy(), hit[1]
 
 
 def _depth_through_lens(renderer, scene, lens, result) -> None:

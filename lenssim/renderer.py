@@ -194,12 +194,15 @@ class Renderer:
             sensor.set_camera(camera)
         return sensor
 
-    def render_radiance(self, camera, spp: int, seed: int, lens_rays=None) -> np.ndarray:
-        """The radiance image for ``camera``: (H, W, C) float32.
+    def render_radiance(self, camera, spp: int, seed: int, lens_rays=None, device: bool = False):
+        """The radiance image for ``camera``: (H, W, C) float32 numpy array.
 
         Ideal (no lens effects) unless ``lens_rays = (lens, channel)`` asks for the ray-space
-        lens mode (see :meth:`LenssimSensor.set_lens_rays`).
+        lens mode (see :meth:`LenssimSensor.set_lens_rays`). ``device=True`` returns the Dr.Jit
+        tensor instead (no copy to the host; for passes that run on the device next).
         """
+        import drjit as dr
+
         mi = self._mi
         sensor = self._sensor(camera, spp)
         if lens_rays is None:
@@ -212,11 +215,16 @@ class Renderer:
             pass_seed = (seed + i * 2**30) % 2**31
             img = mi.render(self.mi_scene, sensor=sensor, integrator=self.integrator, spp=int(n),
                             seed=int(pass_seed))
-            arr = np.array(img, dtype=np.float32)
             self.last_sample_count = int(sensor.sampler().sample_count())
-            acc = arr * n if acc is None else acc + arr * n
-        image = acc / float(spp) if len(passes) > 1 else acc / float(passes[0])
-        return image.astype(np.float32, copy=False)
+            if len(passes) == 1:
+                acc = img
+            else:  # weighted mean of the passes, accumulated on the device
+                acc = img * (n / spp) if acc is None else acc + img * (n / spp)
+                dr.eval(acc)
+        if device:
+            dr.eval(acc)
+            return acc
+        return np.array(acc, dtype=np.float32)
 
     def depth_map(self, camera, rays_camera=None) -> np.ndarray:
         """Camera-space z (metres) of the first surface along each pixel centre's chief ray.

@@ -47,7 +47,9 @@ def centroid_errors(cam_table, depths_fn, radius_px=3.0, spp=64):
         c, _, total = blob_moments(result.image, p, radius_px + 4)
         assert total > 0, f"no marker near {p}"
         errors.append(np.linalg.norm(c - p))
-    return np.array(errors), result
+    errors = np.array(errors)
+    print(f"{cam_table['model']}: {len(errors)} markers, centroid error mean {errors.mean():.4f} px, max {errors.max():.4f} px")
+    return errors, result
 
 
 FULL_K = {"fx_px": 300.0, "fy_px": 285.0, "principal_point_px": [170.3, 112.6]}

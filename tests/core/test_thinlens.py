@@ -45,6 +45,8 @@ def test_blur_disk_matches_circle_of_confusion():
         assert predicted.min() > 2.0
         centre, var, _ = blob_moments(image, p, predicted.max() / 2 + rs + 4)
         measured = 2 * np.sqrt(4 * (var - 1 / 12) - rs_px**2)
+        print(f"z = {z} m: CoC predicted {predicted.round(3)} px, measured {measured.round(3)} px, "
+              f"error {((measured / predicted - 1) * 100).round(2)} %")
         np.testing.assert_allclose(measured, predicted, rtol=0.01, err_msg=f"depth {z} m")
         assert np.linalg.norm(centre - p) < 0.2  # the blur is centred on the chief ray
 
