@@ -23,15 +23,30 @@ def srgb_encode(linear: np.ndarray) -> np.ndarray:
     return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1.0 / 2.4) - 0.055)
 
 
+_SRGB_LUT_SIZE = 1 << 16
+_SRGB_LUT = None
+
+
+def _srgb_lut() -> np.ndarray:
+    """uint8 sRGB codes for linear values k/65535: within 0.05 of a code of the exact encoding."""
+    global _SRGB_LUT
+    if _SRGB_LUT is None:
+        x = np.arange(_SRGB_LUT_SIZE, dtype=np.float64) / (_SRGB_LUT_SIZE - 1)
+        _SRGB_LUT = np.round(srgb_encode(x) * 255.0).astype(np.uint8)
+    return _SRGB_LUT
+
+
 def preview_8bit(image: np.ndarray, exposure: float = 1.0) -> np.ndarray:
-    """(H, W, C) linear radiance → (H, W, 3 or 1) uint8 sRGB, values above 1 clipped."""
-    img = np.asarray(image, dtype=np.float32) * exposure
+    """(H, W, C) linear radiance → (H, W, 3 or 1) uint8 sRGB, values above 1 clipped, NaN → 0."""
+    img = np.asarray(image, dtype=np.float32)
     if img.ndim == 2:
         img = img[..., None]
     if img.shape[2] > 3:
         img = img[..., :3]
-    img = np.nan_to_num(img, nan=0.0, posinf=1.0, neginf=0.0)
-    return np.round(srgb_encode(img) * 255.0).astype(np.uint8)
+    scale = np.float32((_SRGB_LUT_SIZE - 1) * exposure)
+    idx = np.nan_to_num(img * scale, nan=0.0, posinf=_SRGB_LUT_SIZE - 1, neginf=0.0)
+    np.clip(idx, 0, _SRGB_LUT_SIZE - 1, out=idx)
+    return _srgb_lut()[(idx + 0.5).astype(np.int32)]
 
 
 def write_png(path, image_u8: np.ndarray) -> None:
