@@ -19,12 +19,15 @@ name = "k_{index:02d}"
 "render.spp" = 4
 [[axes]]
 kind = "random"
-count = 12
+count = 30
 seed = 5
 [axes.values]
 "camera.position" = { dist = "uniform", low = [-0.1, -0.1, -0.8], high = [0.1, 0.1, -0.7] }
 "lights.1.intensity" = { dist = "choice", values = [0.1, 0.3] }
 """
+
+
+N_FRAMES = 30  # enough frames that every kill lands mid-batch even when frames take milliseconds
 
 
 def start(sweep_file, out):
@@ -48,13 +51,13 @@ def test_kill_at_random_points_then_resume(tmp_path):
     log = []
     for sig in kills:
         before = done_lines(out) if out.exists() else 0
-        if before >= 11:
+        if before >= N_FRAMES - 1:
             break
         proc = start(sweep_file, out)
         # SIGKILL may land anywhere, start-up included; SIGTERM/SIGINT once this run has
         # recorded a frame (the batch's handler is installed: it must exit with status 130)
         first = before if sig == signal.SIGKILL else before + 1
-        target = rng.randint(first, min(before + 3, 11))
+        target = rng.randint(first, min(before + 3, N_FRAMES - 1))
         t0 = time.monotonic()
         while proc.poll() is None and time.monotonic() - t0 < 60:
             if (out / "manifest.jsonl").exists() and done_lines(out) >= target:
@@ -78,10 +81,10 @@ def test_kill_at_random_points_then_resume(tmp_path):
             break
     assert proc.returncode == 0, err
     assert output_digests(out) == output_digests(ref), log
-    assert sorted(output_digests(out)) == sorted(f"k_{i:02d}.{e}" for i in range(12) for e in ("exr", "png", "json"))
+    assert sorted(output_digests(out)) == sorted(f"k_{i:02d}.{e}" for i in range(N_FRAMES) for e in ("exr", "png", "json"))
     recs = manifest_lines(out)                               # no torn line left behind
     ok = collections.Counter(r["index"] for r in recs if r["status"] == "ok")
-    assert ok == {i: 1 for i in range(12)}, (ok, log)          # each frame rendered (recorded) once
+    assert ok == {i: 1 for i in range(N_FRAMES)}, (ok, log)    # each frame rendered (recorded) once
     assert all(r["status"] == "ok" for r in recs)
     assert not [p for p in out.iterdir() if p.name.startswith(".lenssim-tmp")]
 
@@ -107,4 +110,4 @@ def test_a_lost_pool_worker_is_replaced(tmp_path):
     assert proc.returncode == 0, err
     assert output_digests(out) == output_digests(ref)
     ok = collections.Counter(r["index"] for r in manifest_lines(out) if r["status"] == "ok")
-    assert ok == {i: 1 for i in range(12)}
+    assert ok == {i: 1 for i in range(N_FRAMES)}
