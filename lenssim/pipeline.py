@@ -7,6 +7,7 @@ passed in so many frames reuse one loaded scene.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
 from pathlib import Path
 
@@ -57,16 +58,32 @@ def render_frame(scene, renderer=None):
     if renderer is None or not renderer.accepts(scene):
         renderer = Renderer(scene)
     lens = scene.lens
-    if lens is None or lens.is_identity:
-        result = renderer.render_scene(scene)
+    stop = _mechanical_stop(scene)  # mechanical vignetting of a thin lens: clip its rays, exactly
+    rest = dataclasses.replace(lens, mechanical=None) if stop else lens
+    if lens is None or rest.is_identity:
+        result = renderer.render_scene(scene, stop=stop)
+        if lens is not None:
+            result.truth["lens"] = _lens_truth(scene, lens)
     else:
-        result = _render_through_lens(renderer, scene, lens)
+        result = _render_through_lens(renderer, scene, rest, stop)
+        result.truth["lens"]["vignetting"] = lens.to_truth()["vignetting"]  # the full lens, stop included
+    if stop:
+        result.truth["lens"]["vignetting"]["mechanical"]["method"] = (
+            "exact: the thin lens's rays are clipped where they cross the stop plane")
     if scene.sensor is not None:
         _apply_sensor(result, scene)
     return result
 
 
-def _render_through_lens(renderer, scene, lens):
+def _mechanical_stop(scene):
+    """(stop radius, stop distance) in m when the lens asks for mechanical vignetting of a thin lens."""
+    lens, camera = scene.lens, scene.camera
+    if lens is None or lens.mechanical is None or camera.model != "thinlens":
+        return None
+    return 0.5 * lens.mechanical.stop_diameter, lens.mechanical.stop_distance
+
+
+def _render_through_lens(renderer, scene, lens, stop=None):
     import dataclasses
     import math
 
@@ -81,7 +98,7 @@ def _render_through_lens(renderer, scene, lens):
         raise ConfigError(scene.source, "lens", f"lens effects need a perspective camera (model is {camera.model!r})")
     size = (camera.width, camera.height)
     if lens.mode == "rays":
-        return _render_lens_rays(renderer, scene, lens, size, t0)
+        return _render_lens_rays(renderer, scene, lens, size, t0, stop)
     K_ideal, (wi, hi) = _overscan_cached(camera.K, size, lens, scene.source)
     ss = lens.supersample
     spp = scene.render.spp
@@ -101,7 +118,7 @@ def _render_through_lens(renderer, scene, lens):
             cam_c = dataclasses.replace(ideal_camera, focus_distance_m=min(ch.focus_distance, 1e7),
                                         aperture_diameter_m=2.0 * ch.aperture_radius)
             # independent sample streams per channel (seed + c), as three separate exposures would be
-            img = renderer.render_radiance(cam_c, spp_ideal, (scene.render.seed + c) % 2**31)
+            img = renderer.render_radiance(cam_c, spp_ideal, (scene.render.seed + c) % 2**31, stop=stop)
             planes.append(img[..., c])
         ideal = np.stack(planes, axis=-1).astype(np.float32)
         channels_info = [{"wavelength_m": ch.wavelength, "refractive_index": ch.n, "focal_length_m": ch.focal_length,
@@ -109,7 +126,7 @@ def _render_through_lens(renderer, scene, lens):
                           "focus_distance_m": None if math.isinf(ch.focus_distance) else ch.focus_distance,
                           "aperture_diameter_m": 2.0 * ch.aperture_radius} for ch in chans]
     else:
-        ideal = renderer.render_radiance(ideal_camera, spp_ideal, scene.render.seed, device=True)
+        ideal = renderer.render_radiance(ideal_camera, spp_ideal, scene.render.seed, device=True, stop=stop)
     image = warp.apply_lens(ideal, K_ideal, camera.K, size, lens,
                             aperture_radius=camera.lens_radius_m or None,
                             object_distance=camera.focus_distance_m or math.inf)
@@ -165,7 +182,7 @@ def _lens_truth(scene, lens, extra=None) -> dict:
     return out
 
 
-def _render_lens_rays(renderer, scene, lens, size, t0):
+def _render_lens_rays(renderer, scene, lens, size, t0, stop=None):
     """Ray-space lens mode: each sample is traced along the inverse lens model; no resampling.
 
     One render when all channels share one geometry, else one per channel (lateral CA),
@@ -182,11 +199,11 @@ def _render_lens_rays(renderer, scene, lens, size, t0):
     lens.validate_for_camera(camera.K, size, scene.source)  # the fold checks (no overscan limit: no ideal image)
     spp, seed = scene.render.spp, scene.render.seed
     if lens.tca is not None and not lens.tca.is_identity:
-        planes = [renderer.render_radiance(camera, spp, (seed + c) % 2**31, lens_rays=(lens, c))[..., c]
+        planes = [renderer.render_radiance(camera, spp, (seed + c) % 2**31, lens_rays=(lens, c), stop=stop)[..., c]
                   for c in range(3)]
         image = np.stack(planes, axis=-1).astype(np.float32)
     else:
-        image = renderer.render_radiance(camera, spp, seed, lens_rays=(lens, 1))
+        image = renderer.render_radiance(camera, spp, seed, lens_rays=(lens, 1), stop=stop)
     result = renderer.render_scene(scene, ideal_only=True, depth=False)
     result.image = image
     _depth_through_lens(renderer, scene, lens, result)

@@ -162,7 +162,7 @@ class Renderer:
         """True when ``scene`` can be rendered by this Renderer without reloading."""
         return self.geometry_key(scene) == self._geometry_key
 
-    def render_scene(self, scene, depth: bool | None = None, ideal_only: bool = False) -> RenderResult:
+    def render_scene(self, scene, depth: bool | None = None, ideal_only: bool = False, stop=None) -> RenderResult:
         """Render another scene with the same geometry (see :meth:`accepts`): its camera,
         spp and seed; no reload, no recompilation unless the resolution is new.
 
@@ -174,7 +174,7 @@ class Renderer:
         previous = self.scene
         self.scene = scene
         try:
-            return self.render(depth=depth, _skip_image=ideal_only)
+            return self.render(depth=depth, _skip_image=ideal_only, stop=stop)
         finally:
             self.scene = previous
 
@@ -194,12 +194,13 @@ class Renderer:
             sensor.set_camera(camera)
         return sensor
 
-    def render_radiance(self, camera, spp: int, seed: int, lens_rays=None, device: bool = False):
+    def render_radiance(self, camera, spp: int, seed: int, lens_rays=None, device: bool = False, stop=None):
         """The radiance image for ``camera``: (H, W, C) float32 numpy array.
 
         Ideal (no lens effects) unless ``lens_rays = (lens, channel)`` asks for the ray-space
         lens mode (see :meth:`LenssimSensor.set_lens_rays`). ``device=True`` returns the Dr.Jit
         tensor instead (no copy to the host; for passes that run on the device next).
+        ``stop = (radius_m, distance_m)``: a mechanical stop clipping the thin lens's rays.
         """
         import drjit as dr
 
@@ -209,6 +210,7 @@ class Renderer:
             sensor.set_lens_rays(None)
         else:
             sensor.set_lens_rays(lens_rays[0], lens_rays[1], camera)
+        sensor.set_stop(*(stop or (None, None)))
         passes = spp_passes(camera.width, camera.height, spp)
         acc = None
         for i, n in enumerate(passes):
@@ -265,7 +267,7 @@ class Renderer:
         return z.reshape(h, w).astype(np.float32)
 
     def render(self, camera=None, spp: int | None = None, seed: int | None = None,
-               depth: bool | None = None, _skip_image: bool = False) -> RenderResult:
+               depth: bool | None = None, _skip_image: bool = False, stop=None) -> RenderResult:
         """Render one frame; ``camera`` defaults to the scene's."""
         import mitsuba as mi
 
@@ -283,7 +285,7 @@ class Renderer:
             image = np.zeros((camera.height, camera.width, 3 if responses is None else len(responses)), np.float32)
             self.last_sample_count = spp
         else:
-            image = self.render_radiance(camera, spp, seed)
+            image = self.render_radiance(camera, spp, seed, stop=stop)
         depth_arr = None
         if depth if depth is not None else scene.render.depth_map:
             depth_arr = self.depth_map(camera)

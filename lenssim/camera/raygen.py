@@ -64,6 +64,7 @@ class _LenssimSensorMethods:
         self.focus_distance = _opaque_float(1.0)
         self.aperture_rotation = _opaque_float(0.0)
         self.lens_rays = None
+        self.stop = None
 
     # -- configuration (host side) -------------------------------------------------------
     def set_intrinsics(self, K, affine_scale=None) -> None:
@@ -108,6 +109,16 @@ class _LenssimSensorMethods:
                           "size": (camera.width, camera.height), "xp": warp.dr_math(backend),
                           "aperture_radius": camera.lens_radius_m or None,
                           "object_distance": camera.focus_distance_m or math.inf}
+
+    def set_stop(self, stop_radius_m=None, stop_distance_m=None) -> None:
+        """Mechanical vignetting, exactly: a circular stop of radius ``stop_radius_m`` at
+        ``stop_distance_m`` in front of the thin lens (object side). A ray from lens point L
+        towards its focus-plane point F crosses the stop plane at L + (F − L)·d/F_z; rays
+        outside the stop carry no radiance (cat's-eye bokeh off-axis). None switches it off."""
+        if stop_radius_m is None:
+            self.stop = None
+            return
+        self.stop = (_opaque_float(float(stop_radius_m) ** 2), _opaque_float(float(stop_distance_m)))
 
     def set_camera(self, camera) -> None:
         """Configure everything from a :class:`lenssim.camera.Camera`."""
@@ -166,6 +177,12 @@ class _LenssimSensorMethods:
             focus = mi.Point3f(x * self.focus_distance, y * self.focus_distance, self.focus_distance)
             lens = self._aperture_point(aperture_sample)
             origin = mi.Point3f(lens.x, lens.y, 0.0)
+            if self.stop is not None:
+                radius2, distance = self.stop
+                t = distance / focus.z
+                px = origin.x + (focus.x - origin.x) * t
+                py = origin.y + (focus.y - origin.y) * t
+                weight = weight * dr.select(px * px + py * py <= radius2, 1.0, 0.0)
             return origin, dr.normalize(focus - origin), weight
         return mi.Point3f(0.0, 0.0, 0.0), dr.normalize(mi.Vector3f(x, y, 1.0)), weight
 
