@@ -84,7 +84,7 @@ def main(argv=None):
             def run_np():
                 warp.apply_lens(ideal_np, Ki, K, size, lens)
 
-            name = "1x bilinear" if ss == 1 else "2x box+bilinear"
+            name = "1x bilinear" if ss == 1 else "2x footprint (2×2 bilinear)"
             warp.clear_map_cache()
             t0 = time.perf_counter()
             run_dev()

@@ -191,7 +191,6 @@ def _render_lens_rays(renderer, scene, lens, size, t0, stop=None):
     import time
 
     from lenssim.errors import ConfigError
-    from lenssim.lens import warp
 
     camera = scene.camera
     if lens.axial is not None:

@@ -177,3 +177,19 @@ def parse_override(text: str, field: Field | None, key: str):
             return text
         raise ConfigError("--set", key, f"cannot read {text!r} as {field.describe()}")
     return lit
+
+
+def parse_set_items(items, flag: str = "--set") -> dict:
+    """``["key=value", ...]`` → ``{key: value}`` with values read as TOML literals where they are
+    valid ones (numbers, lists, booleans, quoted strings), else kept as text; never evaluated.
+    Used where the keys are checked later, by the scene schema (e.g. per sweep frame)."""
+    from lenssim.errors import UserError
+
+    out = {}
+    for item in items or []:
+        if "=" not in item:
+            raise UserError(f"{flag}: expected KEY=VALUE (got {item!r})")
+        key, text = item.split("=", 1)
+        lit = parse_literal(text)
+        out[key.strip()] = text.strip() if lit is None else lit
+    return out

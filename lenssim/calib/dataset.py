@@ -29,7 +29,6 @@ includes exactly the lens model the pipeline applied.
 from __future__ import annotations
 
 import copy
-import math
 import os
 import sys
 import time
@@ -38,7 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from lenssim.calib import poses as poses_mod
-from lenssim.calib.targets import Target, target_from_dict
+from lenssim.calib.targets import target_from_dict
 from lenssim.errors import ConfigError, UserError
 
 CALIB_KEYS = {"views", "seed", "target", "poses", "rig", "exr"}
@@ -294,7 +293,7 @@ def build(calib_path, out_dir, *, views=None, seed=None, target_overrides=None, 
             if cam_truth is None:
                 cam_truth, lens_truth = vt["camera"], vt.get("lens")
             if cam_scenes[j].lens is not None and vt.get("lens") is None and not lens_warned:
-                print(f"calib: warning: the scene's [lens] table was not applied by the render pipeline; "
+                print("calib: warning: the scene's [lens] table was not applied by the render pipeline; "
                       "the images and the truth are distortion-free", file=stream)
                 lens_warned = True
             R = np.asarray(vt["camera"]["R"])

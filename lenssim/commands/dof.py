@@ -147,15 +147,9 @@ def run(args: argparse.Namespace) -> int:
         raise UserError("dof: nothing to sweep: give --f-number, --focus, --focal-length or --grid KEY=v1,v2")
     if not args.no_plot:
         study.check_plot_available()
-    fixed = {}
-    from lenssim.schema import parse_literal
+    from lenssim.schema import parse_set_items
 
-    for item in args.overrides:
-        if "=" not in item:
-            raise UserError(f"--set: expected KEY=VALUE (got {item!r})")
-        k, v = item.split("=", 1)
-        lit = parse_literal(v)
-        fixed[k.strip()] = v.strip() if lit is None else lit
+    fixed = parse_set_items(args.overrides)
     if args.spp is not None:
         fixed["render.spp"] = args.spp
     if args.seed is not None:

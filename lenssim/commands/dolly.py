@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 from lenssim.errors import UserError
@@ -41,7 +40,6 @@ def add_parser(sub) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from lenssim.dof import dolly
-    from lenssim.schema import parse_literal
 
     if not Path(args.scene).is_file():
         raise UserError(f"{args.scene}: file not found")
@@ -51,13 +49,9 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--spp: must be >= 1 (got {args.spp})")
     if args.workers < 1:
         raise UserError(f"--workers: must be >= 1 (got {args.workers})")
-    fixed = {}
-    for item in args.overrides:
-        if "=" not in item:
-            raise UserError(f"--set: expected KEY=VALUE (got {item!r})")
-        k, v = item.split("=", 1)
-        lit = parse_literal(v)
-        fixed[k.strip()] = v.strip() if lit is None else lit
+    from lenssim.schema import parse_set_items
+
+    fixed = parse_set_items(args.overrides)
     if args.spp is not None:
         fixed["render.spp"] = args.spp
     out_dir = Path(args.output) if args.output else Path("renders") / "dolly"

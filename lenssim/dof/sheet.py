@@ -7,7 +7,6 @@ sweep order, the first key slowest); each row and column is labelled with its va
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np

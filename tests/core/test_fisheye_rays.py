@@ -6,7 +6,7 @@ import numpy as np
 import lenssim
 from lenssim import scene as scene_mod
 from lenssim.pipeline import render_frame
-from markers import blob_moments, disk_objects
+from markers import blob_moments
 
 W, H = 240, 240
 

@@ -7,7 +7,6 @@ the frame's truth JSON (not from the CSV's own prediction).
 """
 
 import json
-import math
 from pathlib import Path
 
 import pytest

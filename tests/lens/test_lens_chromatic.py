@@ -1,6 +1,5 @@
 """Chromatic aberration physics: dispersion fit, lensmaker, per-channel focus and blur."""
 
-import math
 
 import numpy as np
 import pytest

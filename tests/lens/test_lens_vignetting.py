@@ -1,6 +1,5 @@
 """Vignetting factors: cos⁴, pa, and the mechanical stop's circle–circle clipping."""
 
-import math
 
 import numpy as np
 import pytest
