@@ -229,6 +229,9 @@ def from_dict(raw: dict, source: str = "<dict>", base_dir: str | os.PathLike = "
         from lenssim.lens.config import lens_from_dict
 
         lens = lens_from_dict(top["lens"], source)
+        if lens.mechanical is not None and camera.model != "thinlens":
+            raise ConfigError(source, "lens.vignetting.mechanical",
+                              f"needs the thinlens model: the stop clips the lens aperture (model is {camera.model!r})")
     if top["sensor"]:
         from lenssim.sensor.config import sensor_from_dict
 

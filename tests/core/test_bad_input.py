@@ -133,3 +133,9 @@ def test_pose_missing(tmp_path, capsys):
 def test_variant_not_available(tmp_path, capsys):
     line = run_bad(tmp_path, capsys, args=["--variant", "cuda_ad_rgb_nope"])
     assert "render.variant" in line
+
+
+def test_mechanical_vignetting_needs_a_thin_lens(tmp_path, capsys):
+    text = GOOD + '\n[lens.vignetting]\nmechanical = { stop_diameter_mm = 20.0, stop_distance_mm = 10.0 }\n'
+    line = run_bad(tmp_path, capsys, text)
+    assert "lens.vignetting.mechanical" in line and "thinlens" in line
