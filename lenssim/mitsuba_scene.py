@@ -60,9 +60,6 @@ def bsdf_dict(mat: dict) -> dict:
     return out
 
 
-def object_matrix(obj: dict) -> np.ndarray:
-    """4×4 world_from_object of a scene object (see :func:`lenssim.camera.frames.world_from_object`)."""
-    return frames.world_from_object(obj)
 
 
 def _transform(m: np.ndarray):
@@ -115,7 +112,7 @@ def load_mesh(path: str, world_from_object: np.ndarray, source: str, key: str, f
 def shape_entry(obj: dict, source: str, index: int):
     """One shape for ``load_dict``: a dict for built-in shapes, an ``mi.Mesh`` for meshes."""
     key = f"objects[{index}]"
-    m = object_matrix(obj)
+    m = frames.world_from_object(obj)
     kind = obj["type"]
     bsdf = bsdf_dict(obj["material"])
     emitter = {"type": "area", "radiance": _emission(obj["emitter"]["radiance"])} if obj["emitter"] else None

@@ -9,11 +9,14 @@ from __future__ import annotations
 import copy
 import dataclasses
 import json
+import math
+import time
 from pathlib import Path
 
 import numpy as np
 
 from lenssim import io
+from lenssim.errors import ConfigError
 
 
 def exr_attributes(truth: dict) -> dict:
@@ -84,13 +87,7 @@ def _mechanical_stop(scene):
 
 
 def _render_through_lens(renderer, scene, lens, stop=None):
-    import dataclasses
-    import math
-
-    from lenssim.errors import ConfigError
     from lenssim.lens import warp
-
-    import time
 
     t0 = time.perf_counter()
     camera = scene.camera
@@ -188,10 +185,6 @@ def _render_lens_rays(renderer, scene, lens, size, t0, stop=None):
     One render when all channels share one geometry, else one per channel (lateral CA),
     each keeping its own channel. Axial CA needs the warp mode's per-channel thin lenses.
     """
-    import time
-
-    from lenssim.errors import ConfigError
-
     camera = scene.camera
     if lens.axial is not None:
         raise ConfigError(scene.source, "lens.mode", 'axial chromatic aberration needs mode = "warp"')
@@ -213,7 +206,6 @@ def _render_lens_rays(renderer, scene, lens, size, t0, stop=None):
 
 def _apply_sensor(result, scene) -> None:
     from lenssim.camera import thinlens
-    from lenssim.errors import ConfigError
     from lenssim.sensor.io import write_raw_png, write_raw_tiff
     from lenssim.sensor.pipeline import Optics, simulate
 

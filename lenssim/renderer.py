@@ -13,7 +13,6 @@ into seeded passes (pass i uses seed ``seed + i·2³⁰ mod 2³¹``) and average
 from __future__ import annotations
 
 import dataclasses
-import os
 import time
 
 import numpy as np
@@ -213,16 +212,18 @@ class Renderer:
         sensor.set_stop(*(stop or (None, None)))
         passes = spp_passes(camera.width, camera.height, spp)
         acc = None
+        taken = 0
         for i, n in enumerate(passes):
             pass_seed = (seed + i * 2**30) % 2**31
             img = mi.render(self.mi_scene, sensor=sensor, integrator=self.integrator, spp=int(n),
                             seed=int(pass_seed))
-            self.last_sample_count = int(sensor.sampler().sample_count())
+            taken += int(sensor.sampler().sample_count())
             if len(passes) == 1:
                 acc = img
             else:  # weighted mean of the passes, accumulated on the device
                 acc = img * (n / spp) if acc is None else acc + img * (n / spp)
                 dr.eval(acc)
+        self.last_sample_count = taken
         if device:
             dr.eval(acc)
             return acc
@@ -317,7 +318,3 @@ def render(scene, spp: int | None = None, seed: int | None = None, variant: str 
            camera=None, depth: bool | None = None) -> RenderResult:
     """Render ``scene`` once (loads the Mitsuba scene; use :class:`Renderer` for many frames)."""
     return Renderer(scene, variant=variant).render(camera=camera, spp=spp, seed=seed, depth=depth)
-
-
-def default_threads() -> None:
-    os.environ.setdefault("DRJIT_NUM_THREADS", str(os.cpu_count() or 2))

@@ -22,9 +22,6 @@ from lenssim.camera import frames
 LOCAL_CORNERS = np.array([[-1.0, -1.0, 0.0], [1.0, -1.0, 0.0], [1.0, 1.0, 0.0], [-1.0, 1.0, 0.0]])
 
 
-def object_matrix(obj: dict) -> np.ndarray:
-    """4×4 world_from_object of a scene object (see :func:`lenssim.camera.frames.world_from_object`)."""
-    return frames.world_from_object(obj)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -83,7 +80,7 @@ def edge_targets(scene) -> list[EdgeTarget]:
     chosen = named or rects
     out = []
     for i, o in chosen:
-        m = object_matrix(o)
+        m = frames.world_from_object(o)
         corners = (np.c_[LOCAL_CORNERS, np.ones(4)] @ m.T)[:, :3]
         out.append(EdgeTarget(str(o.get("name") or f"object{i}"), i, corners))
     return out
