@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lenssim.atomic import atomic_path, write_text
+from lenssim.atomic import atomic_path, write_bytes, write_text
 
 
 def srgb_encode(linear: np.ndarray) -> np.ndarray:
@@ -43,21 +43,20 @@ def preview_8bit(image: np.ndarray, exposure: float = 1.0) -> np.ndarray:
         img = img[..., None]
     if img.shape[2] > 3:
         img = img[..., :3]
-    scale = np.float32((_SRGB_LUT_SIZE - 1) * exposure)
-    idx = np.nan_to_num(img * scale, nan=0.0, posinf=_SRGB_LUT_SIZE - 1, neginf=0.0)
-    np.clip(idx, 0, _SRGB_LUT_SIZE - 1, out=idx)
-    return _srgb_lut()[(idx + 0.5).astype(np.int32)]
+    top = np.float32(_SRGB_LUT_SIZE - 1)
+    idx = np.multiply(img, np.float32(top * exposure))
+    np.fmax(idx, np.float32(0.0), out=idx)  # fmax drops NaN: NaN → 0, and -inf → 0
+    np.fmin(idx, top, out=idx)  # +inf → the top code
+    idx += np.float32(0.5)
+    return _srgb_lut()[idx.astype(np.uint16)]
 
 
-def write_png(path, image_u8: np.ndarray) -> None:
-    """Write an 8-bit (H, W), (H, W, 1) or (H, W, 3) image as PNG (deterministic)."""
-    from PIL import Image
+def write_png(path, image: np.ndarray) -> None:
+    """Write a uint8 or uint16 (H, W), (H, W, 1) or (H, W, 3) image as PNG (deterministic;
+    :mod:`lenssim.png`, zlib level 1)."""
+    from lenssim import png
 
-    arr = np.asarray(image_u8)
-    if arr.ndim == 3 and arr.shape[2] == 1:
-        arr = arr[..., 0]
-    with atomic_path(path) as tmp:
-        Image.fromarray(arr).save(tmp, format="PNG", optimize=False, compress_level=1)
+    write_bytes(path, png.encode(image))
 
 
 def _header_value(value):
@@ -69,9 +68,18 @@ def _header_value(value):
     return json.dumps(np.asarray(value).tolist())
 
 
+#: lenssim's names of the lossless OpenEXR codecs → the OpenEXR module's constants. zip (16
+#: scanlines per block) is read by every EXR reader; zstd and htj2k (high-throughput JPEG 2000,
+#: 256 scanlines per block) need OpenEXR >= 3.4 to read; none writes fastest, largest.
+EXR_CODECS = {"zip": "ZIP_COMPRESSION", "zips": "ZIPS_COMPRESSION", "piz": "PIZ_COMPRESSION",
+              "rle": "RLE_COMPRESSION", "zstd": "ZSTD_COMPRESSION", "htj2k": "HTJ2K256_COMPRESSION",
+              "none": "NO_COMPRESSION"}
+
+
 def write_exr(path, channels: dict[str, np.ndarray], attributes: dict | None = None,
               compression: str = "zip") -> None:
-    """Write float32 channels to an OpenEXR file.
+    """Write float32 channels to an OpenEXR file, losslessly (``compression``: a key of
+    :data:`EXR_CODECS`).
 
     ``channels`` maps a name to (H, W) or (H, W, 3) arrays; the name ``"RGB"`` with a
     3-channel array writes R, G, B. ``attributes`` are extra header entries: 3×3/4×4
@@ -80,9 +88,7 @@ def write_exr(path, channels: dict[str, np.ndarray], attributes: dict | None = N
     """
     import OpenEXR
 
-    comp = {"zip": OpenEXR.ZIP_COMPRESSION, "none": OpenEXR.NO_COMPRESSION,
-            "piz": OpenEXR.PIZ_COMPRESSION, "zips": OpenEXR.ZIPS_COMPRESSION}[compression]
-    header = {"compression": comp, "type": OpenEXR.scanlineimage}
+    header = {"compression": getattr(OpenEXR, EXR_CODECS[compression]), "type": OpenEXR.scanlineimage}
     for key, value in (attributes or {}).items():
         header[key] = value if isinstance(value, str) else _header_value(value)
     data = {name: np.ascontiguousarray(arr, dtype=np.float32) for name, arr in channels.items()}

@@ -30,20 +30,9 @@ def _check_dn(dn: np.ndarray, max_bits: int) -> np.ndarray:
 
 def write_raw_png(path, dn: np.ndarray) -> None:
     """16-bit PNG, value = DN. (H, W) → grey; (H, W, 3) → RGB."""
-    dn = _check_dn(dn, 16).astype(np.uint16)
-    with atomic_path(path) as tmp:
-        try:
-            import cv2
+    from lenssim.io import write_png
 
-            img = dn[..., ::-1] if dn.ndim == 3 else dn
-            if not cv2.imwrite(str(tmp), np.ascontiguousarray(img)):
-                raise OSError(f"OpenCV could not write {path}")
-        except ImportError:
-            if dn.ndim == 3:
-                raise UserError("a 16-bit RGB PNG needs OpenCV (pip install opencv-python-headless)") from None
-            from PIL import Image
-
-            Image.fromarray(dn, mode="I;16").save(tmp, format="PNG")
+    write_png(path, _check_dn(dn, 16).astype(np.uint16))
 
 
 def write_raw_tiff(path, dn: np.ndarray, description: str | None = None) -> None:
@@ -87,13 +76,9 @@ def read_raw(path) -> np.ndarray:
 
 def write_exr(path, channels: dict[str, np.ndarray]) -> None:
     """Float32 EXR with the given named (H, W) channels (ZIP compression)."""
-    import OpenEXR
+    from lenssim import io
 
-    chans = {name: np.ascontiguousarray(a, dtype=np.float32) for name, a in channels.items()}
-    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
-    with atomic_path(path) as tmp:
-        with OpenEXR.File(header, chans) as f:
-            f.write(str(tmp))
+    io.write_exr(path, channels)
 
 
 def write_electrons_exr(path, electrons: np.ndarray) -> None:
