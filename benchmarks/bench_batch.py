@@ -1,14 +1,22 @@
 """Batch throughput: 50 frames at 640×480 with moved cameras, three ways, side by side.
 
-1. ``lenssim batch`` (this process, inline engine): plan + load once + 50 frames, each written as
-   EXR + PNG + JSON, hashed and recorded in the manifest. Whole wall time, load included.
+1. ``lenssim batch`` (this process, inline engine): plan + load once + 50 frames, each written
+   (the scene's ``render.outputs``: EXR + PNG by default, + JSON), hashed and recorded in the
+   manifest. Reported twice: the whole wall time (plan, load and first compile included) and
+   the steady cost per frame (first manifest line to last, over n - 1 frames).
 2. Bare ``mi.render`` of each frame on a loaded scene (the same Mitsuba scene dict from
    ``lenssim.mitsuba_scene.scene_dict`` and the same sensor/film/sampler), pixels copied to
-   numpy, nothing written. The scene load and one warm-up render are not timed.
-3. Separate ``lenssim render`` processes: ``--processes`` of them are timed (default 5) and the
-   mean is extrapolated to 50 frames (said so in the output).
+   numpy, nothing written. The scene load and one warm-up render are not timed; timed before
+   and after the batch (the machine is shared) and averaged.
+3. Separate ``lenssim render`` processes with the same settings (so the same files):
+   ``--processes`` of them are timed (default 5) and the mean is extrapolated to 50 frames.
 
-Run: ``.venv/bin/python benchmarks/bench_batch.py [--spp 4] [--frames 50] [--processes 5]``.
+Each ``--spp`` value × each ``--outputs`` choice is one configuration; ``--outputs`` takes
+``default`` (the scene's: EXR zip + PNG) or ``FORMATS[:CODEC]``, e.g. ``exr:none``,
+``exr,png:htj2k`` or ``png``.
+
+Run: ``.venv/bin/python benchmarks/bench_batch.py [--spp 4 16] [--outputs default exr:none]
+[--frames 50] [--processes 5]``.
 """
 
 from __future__ import annotations
@@ -27,12 +35,14 @@ from lenssim import engine  # noqa: E402
 engine.configure_llvm()
 
 ROOT = Path(__file__).resolve().parents[1]
+SCENE = ROOT / "scenes" / "checkerboard.toml"
 SWEEP = """
 scene = "{scene}"
 name = "bench_{{index:03d}}"
 [set]
 "render.spp" = {spp}
 "camera.resolution" = [640, 480]
+{extra}
 [[axes]]
 kind = "random"
 count = {frames}
@@ -42,116 +52,169 @@ seed = 42
 """
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--spp", type=int, default=4)
-    ap.add_argument("--frames", type=int, default=50)
-    ap.add_argument("--processes", type=int, default=5)
-    args = ap.parse_args(argv)
-    scene_path = ROOT / "scenes" / "checkerboard.toml"
-    tmp = Path(tempfile.mkdtemp(prefix="lenssim-bench-batch-"))
-    sweep_file = tmp / "bench.toml"
-    sweep_file.write_text(SWEEP.format(scene=scene_path, spp=args.spp, frames=args.frames))
+def output_sets(choice: str) -> list[str]:
+    """``default`` → no override; ``exr,png:htj2k`` → the --set items for it."""
+    if choice == "default":
+        return []
+    formats, _, codec = choice.partition(":")
+    sets = [f"render.outputs=[{formats}]"]
+    if codec:
+        sets.append(f"render.exr_compression={codec}")
+    return sets
 
-    from lenssim.batch import engine as batch_engine
-    from lenssim.batch import manifest, sweep, worker
 
-    # A. bare mi.render on a loaded scene (timed before and after the batch: the machine is shared)
-    import mitsuba as mi
-    import numpy as np
+class Bare:
+    """Bare ``mi.render`` of the sweep's frames on one loaded Mitsuba scene."""
 
-    from lenssim import mitsuba_scene
-    from lenssim.renderer import film_dict, sampler_dict
+    def __init__(self, scenes):
+        import mitsuba as mi
 
-    sw = sweep.load(sweep_file)
-    plan = batch_engine.plan(sw)
-    base = worker.base_scene(str(sw.scene_path), sw.fixed)
-    scenes = [worker.frame_scene(base, f.task_frame()) for f in plan.frames]
-    engine.set_variant(base.render.variant, spectral=base.render.spectral)
-    from lenssim.camera import raygen
-    mi_scene = mi.load_dict(mitsuba_scene.scene_dict(base))
-    integrator = mi.load_dict(mitsuba_scene.integrator_dict(base.render))
-    cam0 = scenes[0].camera
-    sensor = raygen.make_sensor(cam0, film_dict(cam0.width, cam0.height),
-                                sampler_dict(base.render.sampler, args.spp))
-    np.array(mi.render(mi_scene, sensor=sensor, integrator=integrator, spp=args.spp, seed=0))  # warm-up
+        from lenssim import mitsuba_scene
 
-    first = {}
+        base = scenes[0]
+        engine.set_variant(base.render.variant, spectral=base.render.spectral)
+        self.mi = mi
+        self.mi_scene = mi.load_dict(mitsuba_scene.scene_dict(base))
+        self.integrator = mi.load_dict(mitsuba_scene.integrator_dict(base.render))
 
-    cpu = {}
+    def run(self, scenes, spp):
+        """(seconds of rendering, CPU seconds, first image)."""
+        import numpy as np
 
-    def bare_pass() -> float:
-        total = 0.0
+        from lenssim.camera import raygen
+        from lenssim.renderer import film_dict, sampler_dict
+
+        mi = self.mi
+        cam0 = scenes[0].camera
+        sensor = raygen.make_sensor(cam0, film_dict(cam0.width, cam0.height),
+                                    sampler_dict(scenes[0].render.sampler, spp))
+        np.array(mi.render(self.mi_scene, sensor=sensor, integrator=self.integrator, spp=spp, seed=0))  # warm-up
+        total, first = 0.0, None
         c0 = time.process_time()
         for s in scenes:
             t = time.perf_counter()
             sensor.set_camera(s.camera)
-            img = mi.render(mi_scene, sensor=sensor, integrator=integrator, spp=args.spp, seed=s.render.seed)
+            img = mi.render(self.mi_scene, sensor=sensor, integrator=self.integrator, spp=spp, seed=s.render.seed)
             arr = np.array(img)
             total += time.perf_counter() - t
-            first.setdefault("image", arr)
-        cpu.setdefault("bare", []).append(time.process_time() - c0)
-        return total
+            first = arr if first is None else first
+        return total, time.process_time() - c0, first
 
-    bare_before = bare_pass()
 
-    # B. the batch engine (a fresh Renderer: load and first compile are in its wall time)
-    t0, c0 = time.perf_counter(), time.process_time()
-    worker._RENDERERS.clear()
-    res = batch_engine.run_batch(sweep_file, tmp / "batch", progress="none")
-    batch_wall = time.perf_counter() - t0
-    cpu["batch"] = time.process_time() - c0
+def run_config(tmp: Path, spp: int, choice: str, frames: int, processes: int, bare_cache: dict) -> dict:
+    import numpy as np
+
+    from lenssim import io
+    from lenssim.batch import engine as batch_engine
+    from lenssim.batch import manifest, sweep, worker
+    from lenssim.batch.sweep import toml_literal
+    from lenssim.schema import parse_set_items
+
+    sets = output_sets(choice)
+    extra = "\n".join(f"{toml_literal(k)} = {toml_literal(v)}" for k, v in parse_set_items(sets).items())
+    folder = tmp / f"spp{spp}_{choice.replace(',', '+').replace(':', '_')}"
+    folder.mkdir()
+    sweep_file = folder / "bench.toml"
+    sweep_file.write_text(SWEEP.format(scene=SCENE, spp=spp, frames=frames, extra=extra))
+    sw = sweep.load(sweep_file)
+    the_plan = batch_engine.plan(sw)
+    base = worker.base_scene(str(sw.scene_path), sw.fixed)
+    scenes = [worker.frame_scene(base, f.task_frame()) for f in the_plan.frames]
+    if "bare" not in bare_cache:
+        bare_cache["bare"] = Bare(scenes)
+    bare = bare_cache["bare"]
+
+    before, cpu_before, first = bare.run(scenes, spp)
+
+    # the batch engine, from a fresh Renderer: load and first compile are in its wall time.
+    # The moment each manifest line is appended gives the steady per-frame cost.
+    appended = []
+    append = manifest.Manifest.append
+
+    def timed_append(self, record):
+        append(self, record)
+        appended.append(time.perf_counter())
+
+    manifest.Manifest.append = timed_append
+    try:
+        worker._RENDERERS.clear()
+        t0, c0 = time.perf_counter(), time.process_time()
+        res = batch_engine.run_batch(sweep_file, folder / "batch", progress="none")
+        batch_wall, batch_cpu = time.perf_counter() - t0, time.process_time() - c0
+    finally:
+        manifest.Manifest.append = append
     assert res.exit_code == 0, res
-    recs = manifest.read(tmp / "batch" / manifest.MANIFEST).values()
-    batch_frame_sum = sum(r["wall_time_s"] for r in recs)
-    render_sum = sum(r["render_time_s"] for r in recs)
+    steady = (appended[-1] - appended[0]) / (len(appended) - 1)
+    files = next(iter(manifest.read(folder / "batch" / manifest.MANIFEST).values()))["files"]
 
-    bare_after = bare_pass()
-    bare_total = (bare_before + bare_after) / 2
+    after, cpu_after, _ = bare.run(scenes, spp)
+    bare_frame = (before + after) / 2 / frames
+    bare_cpu = (cpu_before + cpu_after) / 2 / frames
 
-    # C. separate lenssim render processes
     import resource
 
     procs = []
     ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    for s in scenes[: args.processes]:
+    for s in scenes[:processes]:
         pos = ",".join(repr(v) for v in s.raw["camera"]["position"])
-        cmd = [sys.executable, "-m", "lenssim", "render", str(scene_path), "-o", str(tmp / "single"),
-               "--spp", str(args.spp), "--seed", str(s.render.seed), "--quiet",
+        cmd = [sys.executable, "-m", "lenssim", "render", str(SCENE), "-o", str(folder / "single"),
+               "--spp", str(spp), "--seed", str(s.render.seed), "--quiet",
                "--set", "camera.resolution=[640,480]", "--set", f"camera.position=[{pos}]"]
+        for item in sets:
+            cmd += ["--set", item]
         t = time.perf_counter()
         subprocess.run(cmd, check=True)
         procs.append(time.perf_counter() - t)
-    proc_mean = sum(procs) / len(procs)
     ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    cpu["proc"] = (ru1.ru_utime + ru1.ru_stime - ru0.ru_utime - ru0.ru_stime) / len(procs)
+    proc_frame = sum(procs) / len(procs)
+    proc_cpu = (ru1.ru_utime + ru1.ru_stime - ru0.ru_utime - ru0.ru_stime) / len(procs)
 
+    same = True
+    exr0 = folder / "batch" / "bench_000.exr"
+    if exr0.exists():
+        same = bool(np.array_equal(io.read_exr(exr0)[0]["RGB"], first))
+    return {"spp": spp, "outputs": choice, "files": ", ".join(f"{f['path'].split('.')[-1]} "
+                                                                 f"{f['bytes'] / 1e6:.2f} MB" for f in files),
+            "bare": bare_frame, "bare_before": before / frames, "bare_after": after / frames,
+            "batch_wall": batch_wall / frames, "steady": steady, "process": proc_frame,
+            "cpu_bare": bare_cpu, "cpu_batch": batch_cpu / frames, "cpu_process": proc_cpu,
+            "first_line_s": appended[0] - t0, "bit_identical": same}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--spp", type=int, nargs="+", default=[4])
+    ap.add_argument("--outputs", nargs="+", default=["default"],
+                    help="default, or FORMATS[:CODEC] such as exr:none, exr,png:htj2k, png")
+    ap.add_argument("--frames", type=int, default=50)
+    ap.add_argument("--processes", type=int, default=5)
+    args = ap.parse_args(argv)
+    import mitsuba as mi
+
+    tmp = Path(tempfile.mkdtemp(prefix="lenssim-bench-batch-"))
+    cache: dict = {}
+    rows = [run_config(tmp, spp, choice, args.frames, args.processes, cache)
+            for spp in args.spp for choice in args.outputs]
     n = args.frames
-    print(f"{n} frames, 640×480, {args.spp} spp, checkerboard scene, "
-          f"{os.environ.get('DRJIT_NUM_THREADS')} Dr.Jit threads, variant {mi.variant()}, "
-          f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
-    print(f"{'method':<46}{'total s':>9}{'per frame s':>13}{'× bare':>8}")
-    rows = [
-        ("bare mi.render, before the batch", bare_before, bare_before / n),
-        ("bare mi.render, after the batch", bare_after, bare_after / n),
-        ("bare mi.render on a loaded scene: mean", bare_total, bare_total / n),
-        ("lenssim batch (load+plan+write+hash, wall)", batch_wall, batch_wall / n),
-        ("  frame wall, render+write (overlapped)", batch_frame_sum, batch_frame_sum / n),
-        ("  of which rendering (manifest render_time)", render_sum, render_sum / n),
-        (f"separate lenssim render (×{len(procs)}, extrapolated)", proc_mean * n, proc_mean),
-    ]
-    for name, tot, per in rows:
-        print(f"{name:<46}{tot:>9.2f}{per:>13.3f}{per / (bare_total / n):>8.2f}")
-    bare_cpu = sum(cpu["bare"]) / len(cpu["bare"]) / n
-    print(f"CPU time per frame (all threads; less sensitive to other load): bare {bare_cpu:.3f} s, "
-          f"batch {cpu['batch'] / n:.3f} s ({cpu['batch'] / n / bare_cpu:.2f}×), "
-          f"separate process {cpu['proc']:.3f} s ({cpu['proc'] / bare_cpu:.2f}×)")
-    print(f"batch per frame / bare per frame:        {batch_wall / bare_total:.2f}  (issue asks <= 1.2)")
-    print(f"separate processes / batch:              {proc_mean * n / batch_wall:.1f}×  (issue asks >= 3)")
-    from lenssim import io
-
-    same = np.array_equal(io.read_exr(tmp / "batch" / "bench_000.exr")[0]["RGB"], first["image"])
-    print(f"batch frame 0 == bare mi.render of frame 0 (bit for bit): {same}")
+    print(f"{n} frames, 640×480, checkerboard scene, {os.environ.get('DRJIT_NUM_THREADS')} Dr.Jit threads, "
+          f"variant {mi.variant()}, load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+    print("per frame, seconds; × = ratio to the bare mi.render of the same frames (mean of before and after)")
+    head = (f"{'spp':>4} {'outputs':<14}{'bare':>7}{'batch':>7}{'×':>6}{'steady':>8}{'×':>6}"
+            f"{'separate':>9}{'sep/batch':>10}{'CPU ×':>7}  files")
+    print(head)
+    for r in rows:
+        print(f"{r['spp']:>4} {r['outputs']:<14}{r['bare']:>7.3f}{r['batch_wall']:>7.3f}"
+              f"{r['batch_wall'] / r['bare']:>6.2f}{r['steady']:>8.3f}{r['steady'] / r['bare']:>6.2f}"
+              f"{r['process']:>9.3f}{r['process'] / r['batch_wall']:>10.1f}{r['cpu_batch'] / r['cpu_bare']:>7.2f}"
+              f"  {r['files']}")
+    print("batch = whole batch wall / frames (plan, load, first compile, writing, hashing included); "
+          "steady = first to last manifest line / (frames - 1); separate = one `lenssim render` process "
+          "(extrapolated from --processes runs); CPU × = batch CPU / bare CPU (all threads)")
+    print("issue 5 asks: batch ≤ 1.2× bare, separate ≥ 3× batch")
+    for r in rows:
+        print(f"spp {r['spp']} {r['outputs']}: bare before/after {r['bare_before']:.3f}/{r['bare_after']:.3f} s, "
+              f"first manifest line after {r['first_line_s']:.2f} s, "
+              f"batch frame 0 == bare frame 0 bit for bit: {r['bit_identical']}")
     print(f"outputs in {tmp}")
     return 0
 

@@ -75,6 +75,8 @@ def render_frame(scene, renderer=None):
             "exact: the thin lens's rays are clipped where they cross the stop plane")
     if scene.sensor is not None:
         _apply_sensor(result, scene)
+    result.extra["outputs"] = scene.render.outputs
+    result.extra["exr_compression"] = scene.render.exr_compression
     return result
 
 
@@ -237,23 +239,28 @@ def _apply_sensor(result, scene) -> None:
 
 
 def write_outputs(result, out_dir: Path, basename: str) -> list[Path]:
-    """Write ``<basename>.exr``, ``.png`` and ``.json`` of a result; returns the paths."""
+    """Write ``<basename>.exr`` and/or ``.png`` (the scene's ``render.outputs``, EXR codec
+    ``render.exr_compression``; kept in ``result.extra`` by :func:`render_frame`), any sensor
+    raw files, and ``<basename>.json``; returns the paths."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    exr_path = out_dir / f"{basename}.exr"
-    png_path = out_dir / f"{basename}.png"
-    json_path = out_dir / f"{basename}.json"
-    channels = {"RGB": result.image} if result.image.shape[2] == 3 else {"Y": result.image[..., 0]}
-    if result.depth is not None:
-        channels["Z"] = result.depth
-    for name, arr in result.extra.get("exr_channels", {}).items():
-        channels[name] = arr
+    formats = result.extra.get("outputs", ("exr", "png"))
     written = []
-    io.write_exr(exr_path, channels, exr_attributes(result.truth))
-    written.append(exr_path)
-    preview = result.extra.get("preview_u8")
-    io.write_png(png_path, preview if preview is not None else io.preview_8bit(result.image))
-    written.append(png_path)
+    if "exr" in formats:
+        exr_path = out_dir / f"{basename}.exr"
+        channels = {"RGB": result.image} if result.image.shape[2] == 3 else {"Y": result.image[..., 0]}
+        if result.depth is not None:
+            channels["Z"] = result.depth
+        for name, arr in result.extra.get("exr_channels", {}).items():
+            channels[name] = arr
+        io.write_exr(exr_path, channels, exr_attributes(result.truth), result.extra.get("exr_compression", "zip"))
+        written.append(exr_path)
+    if "png" in formats:
+        png_path = out_dir / f"{basename}.png"
+        preview = result.extra.get("preview_u8")
+        io.write_png(png_path, preview if preview is not None else io.preview_8bit(result.image))
+        written.append(png_path)
+    json_path = out_dir / f"{basename}.json"
     for path, writer in result.extra.get("writers", []):
         writer(out_dir / path)
         written.append(out_dir / path)

@@ -40,6 +40,11 @@ TOP_FIELDS = {
     "calib": F("table", None, "calibration-dataset settings, read by `lenssim calib`; ignored by render"),
 }
 
+#: Image files a render can write (the JSON truth is always written).
+OUTPUT_FORMATS = ("exr", "png")
+#: Lossless OpenEXR codecs (lenssim.io.write_exr); lossy ones are not offered: the EXR is the data.
+EXR_COMPRESSIONS = ("zip", "zips", "piz", "rle", "zstd", "htj2k", "none")
+
 RENDER_FIELDS = {
     "spp": F("int", 16, "samples per pixel", min=1, max=1 << 20),
     "seed": F("int", 0, "sampler seed", min=0, max=2**31 - 1),
@@ -50,6 +55,10 @@ RENDER_FIELDS = {
                  choices=("auto", "stratified", "independent", "multijitter", "ldsampler")),
     "depth_map": F("bool", False, "also write a depth channel (metres along +z)"),
     "spectral": F("bool", False, "use a spectral variant"),
+    "outputs": F("str_list", ("exr", "png"), "image files written next to the .json truth: the linear "
+                 "EXR and/or the 8-bit sRGB PNG preview", choices=OUTPUT_FORMATS),
+    "exr_compression": F("str", "zip", "lossless EXR codec; zip is read by every EXR reader, zstd and htj2k "
+                         "need OpenEXR >= 3.4 readers, none is fastest to write", choices=EXR_COMPRESSIONS),
 }
 
 CAMERA_FIELDS = {
@@ -151,6 +160,8 @@ class RenderSettings:
     sampler: str
     depth_map: bool
     spectral: bool
+    outputs: tuple
+    exr_compression: str
 
 
 @dataclasses.dataclass
@@ -216,6 +227,9 @@ def from_dict(raw: dict, source: str = "<dict>", base_dir: str | os.PathLike = "
     base_dir = Path(base_dir)
     top = check_table(source, "", raw, TOP_FIELDS)
     render = RenderSettings(**check_table(source, "render.", top["render"], RENDER_FIELDS))
+    if render.depth_map and "exr" not in render.outputs:
+        raise ConfigError(source, "render.outputs", "must include 'exr' with depth_map = true (the depth is "
+                                                    "the EXR's Z channel)")
     camera = build_camera(source, check_table(source, "camera.", top["camera"], CAMERA_FIELDS))
     objects = [check_object(source, i, o, base_dir) for i, o in enumerate(_list_of_tables(source, "objects", top["objects"]))]
     lights = [check_light(source, i, o, base_dir) for i, o in enumerate(_list_of_tables(source, "lights", top["lights"]))]

@@ -20,8 +20,8 @@ from lenssim.errors import ConfigError
 REQUIRED = object()
 
 #: Kinds understood by :func:`check_value`.
-KINDS = ("float", "int", "bool", "str", "vec2", "vec3", "ivec2", "float_or_vec2", "float_or_vec3",
-         "mat3", "spectrum", "table", "any")
+KINDS = ("float", "int", "bool", "str", "str_list", "vec2", "vec3", "ivec2", "float_or_vec2",
+         "float_or_vec3", "mat3", "spectrum", "table", "any")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -82,6 +82,20 @@ def _vector(source, key, value, n, field, integer=False):
     return [_number(source, f"{key}[{i}]", v, field, integer) for i, v in enumerate(value)]
 
 
+def _str_list(source, key, value, field: Field) -> tuple[str, ...]:
+    """A non-empty list of distinct strings, each one of ``field.choices`` when given."""
+    allowed = f"a list of one or more of {', '.join(map(repr, field.choices))}" if field.choices \
+        else "a list of strings"
+    if not isinstance(value, (list, tuple)) or not value or not all(isinstance(v, str) for v in value):
+        raise ConfigError(source, key, f"must be {allowed}, got {value!r}")
+    for v in value:
+        if field.choices and v not in field.choices:
+            raise ConfigError(source, key, f"must be {allowed}{suggest(v, field.choices)} (got {v!r})")
+    if len(set(value)) != len(value):
+        raise ConfigError(source, key, f"lists a value twice: {value!r}")
+    return tuple(value)
+
+
 def check_value(source, key, value, field: Field):
     """Validate and normalise one value; raise ConfigError naming ``key``."""
     kind = field.kind
@@ -100,6 +114,8 @@ def check_value(source, key, value, field: Field):
             raise ConfigError(source, key, f"must be one of {', '.join(map(repr, field.choices))}"
                                            f"{suggest(value, field.choices)} (got {value!r})")
         return value
+    if kind == "str_list":
+        return _str_list(source, key, value, field)
     if kind == "vec2":
         return _vector(source, key, value, 2, field)
     if kind == "ivec2":
@@ -169,6 +185,13 @@ def parse_override(text: str, field: Field | None, key: str):
     if kind == "str":
         lit = parse_literal(text)
         return lit if isinstance(lit, str) else text
+    if kind == "str_list":  # ["exr", "png"], [exr, png], exr,png (or any of them quoted as one string)
+        lit = parse_literal(text)
+        if isinstance(lit, list):
+            return lit
+        if isinstance(lit, str):
+            text = lit
+        return [p.strip().strip("\"'") for p in text.strip().strip("[]").split(",") if p.strip()]
     lit = parse_literal(text)
     if lit is None and kind in ("vec2", "vec3", "ivec2", "float_or_vec2", "float_or_vec3", "spectrum"):
         lit = parse_literal(f"[{text}]")

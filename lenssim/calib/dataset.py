@@ -166,14 +166,17 @@ def _lens_projector(cameras, lenses):
 
 
 # -- rendering --------------------------------------------------------------------------------
-def render_views(scene_path: Path, out_dir: Path, frames: list[dict], progress=None) -> list[dict]:
+def render_views(scene_path: Path, out_dir: Path, frames: list[dict], progress=None,
+                 exr: bool = True) -> list[dict]:
     """Render frames ({"index", "name", "params"}) of one scene file into ``out_dir`` on one
-    loaded scene, through the batch engine's worker; returns the manifest records.
+    loaded scene, through the batch engine's worker; returns the manifest records. Each view
+    writes its PNG (what a detector reads), its JSON truth and, with ``exr``, its linear EXR.
 
     The one place datasets render: switch it here if the batch engine grows another entry point."""
     from lenssim.batch import worker
 
-    task = {"scene": str(scene_path), "fixed": {}, "out_dir": str(out_dir), "frames": frames}
+    fixed = {"render.outputs": ["exr", "png"] if exr else ["png"]}
+    task = {"scene": str(scene_path), "fixed": fixed, "out_dir": str(out_dir), "frames": frames}
     records = []
 
     def on_record(rec):
@@ -274,7 +277,7 @@ def build(calib_path, out_dir, *, views=None, seed=None, target_overrides=None, 
         def progress(rec, j=j):
             print(f"calib: camera {j} view {rec['name']}: {rec.get('render_time_s', 0):.2f} s", file=stream, flush=True)
 
-        records_all.append(render_views(scene_path, img_dir, frames, progress))
+        records_all.append(render_views(scene_path, img_dir, frames, progress, exr=want_exr))
     render_wall = time.perf_counter() - t_render
 
     # truth
@@ -312,8 +315,6 @@ def build(calib_path, out_dir, *, views=None, seed=None, target_overrides=None, 
                     "render_time_s": records_all[j][v].get("render_time_s")}
             if want_exr:
                 view["exr"] = view["image"][:-4] + ".exr"
-            else:
-                (img_dir / f"{v:04d}.exr").unlink(missing_ok=True)
             if tca:
                 view["image_points_per_channel"] = {c: project_view(obj, vt, cam_scenes[j].lens, channel=c).tolist()
                                                     for c in CHANNELS}

@@ -195,7 +195,7 @@ def render(scene_path, frames: int, out_dir, *, end_distance_m: float | None = N
     from lenssim.camera.model import camera_from_truth
     from lenssim.errors import ConfigError
 
-    fixed = dict(fixed or {})
+    fixed = {**(fixed or {}), "render.outputs": ["exr", "png"]}  # measured from the EXR, animated from the PNG
     if fmt not in ("gif", "mp4", "none"):
         raise UserError(f"--format: must be gif, mp4 or none (got {fmt!r})")
     if not (math.isfinite(fps) and fps > 0):

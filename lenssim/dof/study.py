@@ -279,6 +279,7 @@ def run_study(scene_path, axes: dict, fixed: dict, out_dir, *, coc_m: float | No
               progress: str = "auto", stream=None) -> dict:
     """Render, measure and write ``dof.csv`` (+ contact sheet, + plot). Returns the paths and rows."""
     out_dir = Path(out_dir)
+    fixed = {**fixed, "render.outputs": ["exr", "png"]}  # measured from the EXR, the contact sheet from the PNG
     frames = render_frames(scene_path, axes, fixed, out_dir, workers=workers, scheduler=scheduler,
                            progress=progress, stream=stream)
     rows = measure_outputs(out_dir, frames, scene_path, fixed, coc_m)

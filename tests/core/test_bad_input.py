@@ -139,3 +139,18 @@ def test_mechanical_vignetting_needs_a_thin_lens(tmp_path, capsys):
     text = GOOD + '\n[lens.vignetting]\nmechanical = { stop_diameter_mm = 20.0, stop_distance_mm = 10.0 }\n'
     line = run_bad(tmp_path, capsys, text)
     assert "lens.vignetting.mechanical" in line and "thinlens" in line
+
+
+def test_bad_output_format_lists_the_allowed(tmp_path, capsys):
+    line = run_bad(tmp_path, capsys, args=["--set", "render.outputs=[exr,jpg]"])
+    assert "render.outputs" in line and "'exr', 'png'" in line and "'jpg'" in line
+
+
+def test_lossy_or_unknown_exr_codec_is_refused(tmp_path, capsys):
+    line = run_bad(tmp_path, capsys, replace("spp = 1", 'spp = 1\nexr_compression = "dwaa"'))
+    assert "render.exr_compression" in line and "'zip'" in line and "'dwaa'" in line
+
+
+def test_depth_map_needs_the_exr(tmp_path, capsys):
+    line = run_bad(tmp_path, capsys, replace("spp = 1", 'spp = 1\ndepth_map = true\noutputs = ["png"]'))
+    assert "render.outputs" in line and "exr" in line

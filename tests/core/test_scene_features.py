@@ -219,3 +219,60 @@ type = "constant"
     assert scene.camera.model == "thinlens" and scene.camera.f_number == pytest.approx(2.8)
     assert np.allclose(scene.camera.centre, [0, 1, -3])
     assert scene.objects[0]["material"]["reflectance"] == [0.1, 0.2, 0.3]
+
+
+OUTPUTS_SCENE = """
+name = "sel"
+[render]
+spp = 1
+[camera]
+resolution = [24, 16]
+fx_px = 20.0
+position = [0, 0, -3]
+look_at = [0, 0, 0]
+[[objects]]
+type = "sphere"
+[[lights]]
+type = "constant"
+"""
+
+
+@pytest.mark.parametrize("outputs, expect", [
+    ("[png]", ["sel.json", "sel.png"]),
+    ('["exr"]', ["sel.exr", "sel.json"]),
+    ("exr,png", ["sel.exr", "sel.json", "sel.png"]),
+])
+def test_render_outputs_select_the_files(tmp_path, outputs, expect):
+    scene_file = tmp_path / "s.toml"
+    scene_file.write_text(OUTPUTS_SCENE)
+    out = tmp_path / "o"
+    assert main(["render", str(scene_file), "-o", str(out), "--quiet", "--set", f"render.outputs={outputs}"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == expect
+    truth = json.loads((out / "sel.json").read_text())
+    assert sorted(truth["files"].values()) == [n for n in expect if not n.endswith(".json")]
+
+
+@pytest.mark.parametrize("codec", ["zip", "zips", "piz", "rle", "zstd", "htj2k", "none"])
+def test_exr_codecs_are_lossless_and_recorded(tmp_path, codec):
+    """Every offered codec gives back the float32 pixels bit for bit (noise, NaN and ±inf in Z)."""
+    import OpenEXR
+
+    rng = np.random.default_rng(3)
+    rgb = rng.gamma(2.0, 0.3, (37, 53, 3)).astype(np.float32)
+    z = rng.uniform(0.5, 9.0, (37, 53)).astype(np.float32)
+    z[0, :3] = [np.inf, -np.inf, np.nan]
+    path = tmp_path / f"{codec}.exr"
+    io.write_exr(path, {"RGB": rgb, "Z": z}, compression=codec)
+    channels, header = io.read_exr(path)
+    assert channels["RGB"].tobytes() == rgb.tobytes() and channels["Z"].tobytes() == z.tobytes()
+    assert header["compression"] == getattr(OpenEXR, io.EXR_CODECS[codec])
+
+
+def test_exr_compression_key_reaches_the_file(tmp_path):
+    import OpenEXR
+
+    scene_file = tmp_path / "s.toml"
+    scene_file.write_text(OUTPUTS_SCENE)
+    out = tmp_path / "o"
+    assert main(["render", str(scene_file), "-o", str(out), "--quiet", "--set", "render.exr_compression=htj2k"]) == 0
+    assert io.read_exr(out / "sel.exr")[1]["compression"] == OpenEXR.HTJ2K256_COMPRESSION
