@@ -15,8 +15,9 @@ Each ``--spp`` value × each ``--outputs`` choice is one configuration; ``--outp
 ``default`` (the scene's: EXR zip + PNG) or ``FORMATS[:CODEC]``, e.g. ``exr:none``,
 ``exr,png:htj2k`` or ``png``.
 
-Run: ``.venv/bin/python benchmarks/bench_batch.py [--spp 4 16] [--outputs default exr:none]
-[--frames 50] [--processes 5]``.
+Run: ``.venv/bin/python benchmarks/bench_batch.py [--spp 4 16] [--outputs default exr:htj2k]
+[--frames 50] [--processes 5] [--repeat 3]`` (``--repeat``: each configuration that many
+times, interleaved; the table shows medians, the range of the batch ratio is printed below).
 """
 
 from __future__ import annotations
@@ -112,8 +113,7 @@ def run_config(tmp: Path, spp: int, choice: str, frames: int, processes: int, ba
 
     sets = output_sets(choice)
     extra = "\n".join(f"{toml_literal(k)} = {toml_literal(v)}" for k, v in parse_set_items(sets).items())
-    folder = tmp / f"spp{spp}_{choice.replace(',', '+').replace(':', '_')}"
-    folder.mkdir()
+    folder = Path(tempfile.mkdtemp(prefix=f"spp{spp}_{choice.replace(',', '+').replace(':', '_')}_", dir=tmp))
     sweep_file = folder / "bench.toml"
     sweep_file.write_text(SWEEP.format(scene=SCENE, spp=spp, frames=frames, extra=extra))
     sw = sweep.load(sweep_file)
@@ -183,37 +183,59 @@ def run_config(tmp: Path, spp: int, choice: str, frames: int, processes: int, ba
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--spp", type=int, nargs="+", default=[4])
-    ap.add_argument("--outputs", nargs="+", default=["default"],
+    ap.add_argument("--spp", type=int, nargs="+", default=[4, 16])
+    ap.add_argument("--outputs", nargs="+", default=["default", "exr:htj2k"],
                     help="default, or FORMATS[:CODEC] such as exr:none, exr,png:htj2k, png")
     ap.add_argument("--frames", type=int, default=50)
     ap.add_argument("--processes", type=int, default=5)
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="run every configuration this many times, interleaved; report the medians")
     args = ap.parse_args(argv)
+    import statistics
+
     import mitsuba as mi
 
     tmp = Path(tempfile.mkdtemp(prefix="lenssim-bench-batch-"))
     cache: dict = {}
-    rows = [run_config(tmp, spp, choice, args.frames, args.processes, cache)
-            for spp in args.spp for choice in args.outputs]
+    runs: dict = {}
+    for _ in range(args.repeat):
+        for spp in args.spp:
+            for choice in args.outputs:
+                runs.setdefault((spp, choice), []).append(
+                    run_config(tmp, spp, choice, args.frames, args.processes, cache))
+    rows = []
+    for group in runs.values():  # per configuration: the median of each figure over the repeats
+        row = dict(group[0])
+        for key, value in group[0].items():
+            if isinstance(value, float):
+                row[key] = statistics.median(g[key] for g in group)
+        for ratio, (num, den) in {"r_batch": ("batch_wall", "bare"), "r_steady": ("steady", "bare"),
+                                  "r_sep": ("process", "batch_wall"), "r_cpu": ("cpu_batch", "cpu_bare")}.items():
+            vals = sorted(g[num] / g[den] for g in group)
+            row[ratio] = statistics.median(vals)
+            row[ratio + "_range"] = (vals[0], vals[-1])
+        row["bit_identical"] = all(g["bit_identical"] for g in group)
+        rows.append(row)
     n = args.frames
     print(f"{n} frames, 640×480, checkerboard scene, {os.environ.get('DRJIT_NUM_THREADS')} Dr.Jit threads, "
           f"variant {mi.variant()}, load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
-    print("per frame, seconds; × = ratio to the bare mi.render of the same frames (mean of before and after)")
+    print(f"per frame, seconds; × = ratio to the bare mi.render of the same frames (mean of before and after); "
+          f"medians of {args.repeat} interleaved run(s)")
     head = (f"{'spp':>4} {'outputs':<14}{'bare':>7}{'batch':>7}{'×':>6}{'steady':>8}{'×':>6}"
             f"{'separate':>9}{'sep/batch':>10}{'CPU ×':>7}  files")
     print(head)
     for r in rows:
         print(f"{r['spp']:>4} {r['outputs']:<14}{r['bare']:>7.3f}{r['batch_wall']:>7.3f}"
-              f"{r['batch_wall'] / r['bare']:>6.2f}{r['steady']:>8.3f}{r['steady'] / r['bare']:>6.2f}"
-              f"{r['process']:>9.3f}{r['process'] / r['batch_wall']:>10.1f}{r['cpu_batch'] / r['cpu_bare']:>7.2f}"
-              f"  {r['files']}")
+              f"{r['r_batch']:>6.2f}{r['steady']:>8.3f}{r['r_steady']:>6.2f}"
+              f"{r['process']:>9.3f}{r['r_sep']:>10.1f}{r['r_cpu']:>7.2f}  {r['files']}")
     print("batch = whole batch wall / frames (plan, load, first compile, writing, hashing included); "
           "steady = first to last manifest line / (frames - 1); separate = one `lenssim render` process "
           "(extrapolated from --processes runs); CPU × = batch CPU / bare CPU (all threads)")
     print("issue 5 asks: batch ≤ 1.2× bare, separate ≥ 3× batch")
     for r in rows:
-        print(f"spp {r['spp']} {r['outputs']}: bare before/after {r['bare_before']:.3f}/{r['bare_after']:.3f} s, "
-              f"first manifest line after {r['first_line_s']:.2f} s, "
+        lo, hi = r["r_batch_range"]
+        print(f"spp {r['spp']} {r['outputs']}: batch × over the runs {lo:.2f}–{hi:.2f}; bare before/after "
+              f"{r['bare_before']:.3f}/{r['bare_after']:.3f} s; first manifest line after {r['first_line_s']:.2f} s; "
               f"batch frame 0 == bare frame 0 bit for bit: {r['bit_identical']}")
     print(f"outputs in {tmp}")
     return 0

@@ -70,7 +70,8 @@ def _header_value(value):
 
 #: lenssim's names of the lossless OpenEXR codecs → the OpenEXR module's constants. zip (16
 #: scanlines per block) is read by every EXR reader; zstd and htj2k (high-throughput JPEG 2000,
-#: 256 scanlines per block) need OpenEXR >= 3.4 to read; none writes fastest, largest.
+#: 256 scanlines per block) only by OpenEXR >= 3.4 (Mitsuba 3.9's Bitmap cannot read them);
+#: none writes fastest, largest.
 EXR_CODECS = {"zip": "ZIP_COMPRESSION", "zips": "ZIPS_COMPRESSION", "piz": "PIZ_COMPRESSION",
               "rle": "RLE_COMPRESSION", "zstd": "ZSTD_COMPRESSION", "htj2k": "HTJ2K256_COMPRESSION",
               "none": "NO_COMPRESSION"}

@@ -57,8 +57,9 @@ RENDER_FIELDS = {
     "spectral": F("bool", False, "use a spectral variant"),
     "outputs": F("str_list", ("exr", "png"), "image files written next to the .json truth: the linear "
                  "EXR and/or the 8-bit sRGB PNG preview", choices=OUTPUT_FORMATS),
-    "exr_compression": F("str", "zip", "lossless EXR codec; zip is read by every EXR reader, zstd and htj2k "
-                         "need OpenEXR >= 3.4 readers, none is fastest to write", choices=EXR_COMPRESSIONS),
+    "exr_compression": F("str", "zip", "lossless EXR codec; zip is read by every EXR reader; zstd and htj2k "
+                         "(faster, smaller) only by OpenEXR >= 3.4 (not Mitsuba 3.9's Bitmap); none is "
+                         "fastest to write, largest", choices=EXR_COMPRESSIONS),
 }
 
 CAMERA_FIELDS = {
