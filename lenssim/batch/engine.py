@@ -335,7 +335,6 @@ def run_batch(sweep_path, out_dir=None, *, workers: int = 1, scheduler: str | No
 
 def _run(sweep, the_plan, executor, out_dir, resume, progress, log_interval, chunk, stream, t0):
     man_path = out_dir / manifest_mod.MANIFEST
-    info_path = out_dir / manifest_mod.BATCH_INFO
     out_dir.mkdir(parents=True, exist_ok=True)
     man = manifest_mod.Manifest(man_path)  # locked: no other batch writes here from now on
     try:

@@ -43,7 +43,6 @@ def ideal_grid(Ki, size_i):
 @pytest.mark.parametrize("name", list(LENSES))
 def test_kernel_positions_match_float64_model(name):
     """The float32 Dr.Jit inverse (what the warp samples at) vs the float64 reference."""
-    import drjit as dr
     from drjit.llvm import Float
 
     lens = lens_from_dict(LENSES[name])
