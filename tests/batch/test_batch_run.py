@@ -157,3 +157,25 @@ def test_a_second_batch_on_the_same_folder_is_refused(reference, tmp_path, capsy
     with Manifest(out / "manifest.jsonl"):
         assert main(["batch", str(sweep_file), "-o", str(out), "--resume", "--progress", "none"]) == 2
     assert "another lenssim batch" in capsys.readouterr().err
+
+
+def test_sweep_chooses_the_files_and_the_exr_codec(reference, tmp_path):
+    """``render.outputs`` / ``render.exr_compression`` in [set]: only the EXR, htj2k-coded, holding
+    the same pixels as the reference batch's zip-coded EXR; the manifest lists what was written."""
+    import OpenEXR
+
+    from batch_helpers import SWEEP
+    from lenssim import io
+
+    _, ref_out = reference
+    text = SWEEP.replace('"render.spp" = 2', '"render.spp" = 2\n"render.outputs" = ["exr"]\n'
+                                            '"render.exr_compression" = "htj2k"')
+    out = tmp_path / "out"
+    assert run(write_sweep(tmp_path / "in", text), "-o", out) == 0
+    for rec in manifest_lines(out):
+        assert [f["path"] for f in rec["files"]] == [f"{rec['name']}.{e}" for e in ("exr", "json")]
+        channels, header = io.read_exr(out / f"{rec['name']}.exr")
+        assert header["compression"] == OpenEXR.HTJ2K256_COMPRESSION
+        ref = io.read_exr(ref_out / f"{rec['name']}.exr")[0]["RGB"]
+        assert channels["RGB"].tobytes() == ref.tobytes()
+    assert not list(out.glob("*.png"))
