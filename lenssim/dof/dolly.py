@@ -204,7 +204,7 @@ def render(scene_path, frames: int, out_dir, *, end_distance_m: float | None = N
         try:
             import imageio_ffmpeg  # noqa: F401
         except ImportError:
-            raise UserError("--format mp4 needs imageio-ffmpeg: pip install imageio imageio-ffmpeg "
+            raise UserError("--format mp4 needs imageio-ffmpeg: pip install 'lenssim[video]' "
                             "(or use --format gif)") from None
     scene = scene_mod.load(scene_path, overrides=as_set_strings(fixed))
     dplan = plan(scene, frames, end_distance_m, subject)
@@ -275,7 +275,8 @@ def write_animation(pngs, path, fps: float) -> Path:
         if path.suffix == ".gif":
             iio.imwrite(tmp, np.stack(frames), extension=".gif", duration=1000.0 / fps, loop=0)
         else:
-            iio.imwrite(tmp, np.stack(frames), extension=".mp4", fps=fps, plugin="FFMPEG")
+            # H.264 in yuv420p needs even sizes (macro_block_size=2: an odd size is resized by 1 px)
+            iio.imwrite(tmp, np.stack(frames), extension=".mp4", fps=fps, plugin="FFMPEG", macro_block_size=2)
     return path
 
 

@@ -57,3 +57,22 @@ def test_bad_input(argv, needle, tmp_path, capsys):
     assert main(["dolly", SCENE, "-o", str(tmp_path / "o")] + argv) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and needle in err
+
+
+def test_mp4_has_every_frame(dolly, tmp_path):
+    """``--format mp4`` (imageio-ffmpeg, H.264): every rendered frame, in order, at the frame size."""
+    pytest.importorskip("imageio_ffmpeg")
+    import imageio.v3 as iio
+
+    from lenssim.dof.dolly import write_animation
+
+    out, rows = dolly
+    pngs = sorted(out.glob("dolly_*.png"))
+    assert len(pngs) == 5
+    video = iio.imread(write_animation(pngs, tmp_path / "dolly.mp4", 12.0), plugin="FFMPEG")
+    frames = np.stack([iio.imread(p) for p in pngs]).astype(np.float64)
+    assert video.shape == frames.shape == (5, 270, 480, 3)
+    err = np.abs(video.astype(np.float64) - frames).mean(axis=(1, 2, 3))  # lossy: a few codes per pixel
+    assert err.max() < 6.0, err
+    order = [int(np.argmin([np.abs(v.astype(np.float64) - f).mean() for f in frames])) for v in video]
+    assert order == list(range(5))
