@@ -284,7 +284,8 @@ def _batch_info(sweep, n_frames) -> dict:
     from lenssim import __version__
 
     return {"sweep": str(Path(sweep.source).resolve()), "sweep_sha256": sweep.sha256,
-            "scene": str(sweep.scene_path), "frames": n_frames, "lenssim_version": __version__}
+            "scene": str(sweep.scene_path), "set": sweep.fixed, "frames": n_frames,
+            "lenssim_version": __version__}
 
 
 def run_batch(sweep_path, out_dir=None, *, workers: int = 1, scheduler: str | None = None,
@@ -322,8 +323,8 @@ def run_batch(sweep_path, out_dir=None, *, workers: int = 1, scheduler: str | No
 
         old = json.loads(info_path.read_text())
         if old.get("sweep_sha256") and old["sweep_sha256"] != sweep.sha256:
-            raise UserError(f"{sweep_path}: the sweep file changed since this batch began in {out_dir} "
-                            "(SHA-256 differs); render it into a new folder")
+            raise UserError(f"{sweep.source}: the sweep (its file or --set) changed since this batch began in "
+                            f"{out_dir} (SHA-256 differs); render it into a new folder")
     the_plan = plan(sweep)
     executor = make_executor(engine, workers, scheduler)
     executor.start()
@@ -412,11 +413,12 @@ def make_progress(total, done, mode, interval, stream):
 
 
 def dry_run(sweep_path, stream=None) -> int:
-    """List the frames a sweep would render (index, name, parameters); validates them."""
+    """List the frames a sweep (a file or a :class:`~lenssim.batch.sweep.Sweep`) would render:
+    index, name, parameters; validates them."""
     import json
 
     stream = stream or sys.stdout
-    sweep = sweep_mod.load(sweep_path)
+    sweep = sweep_path if isinstance(sweep_path, sweep_mod.Sweep) else sweep_mod.load(sweep_path)
     the_plan = plan(sweep)
     for f in the_plan.frames:
         status = "" if f.error is None else f"  INVALID: {f.error}"

@@ -42,6 +42,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import itertools
+import json
 import math
 import os
 import re
@@ -281,16 +282,30 @@ def frame_name(source: str, template: str, index: int, params: dict) -> str:
 
 
 # -- the sweep --------------------------------------------------------------------------------
-def load(path: str | os.PathLike) -> Sweep:
-    """Read and expand a sweep file; raises :class:`ConfigError` (exit 2) on bad input."""
+def load(path: str | os.PathLike, overrides: dict | None = None) -> Sweep:
+    """Read and expand a sweep file; raises :class:`ConfigError` (exit 2) on bad input.
+
+    ``overrides`` (dotted scene key → value, e.g. from ``lenssim batch --set``) are added to
+    the file's ``[set]``, replacing its entries; a key an axis varies is refused. They are
+    part of the sweep's SHA-256, so ``--resume`` with other overrides is refused too.
+    """
     from lenssim.scene import read_toml
 
     path = Path(path)
     source = str(path)
     raw = read_toml(path)
-    data = path.read_bytes()
-    return from_dict(raw, source=source, base_dir=path.resolve().parent,
-                     sha256=hashlib.sha256(data).hexdigest())
+    digest = hashlib.sha256(path.read_bytes())
+    if overrides:
+        raw = {**raw, "set": {**_flatten_set(raw.get("set", {}) if isinstance(raw.get("set"), dict) else {}),
+                              **overrides}}
+        digest.update(json.dumps(overrides, sort_keys=True, default=str).encode())
+    sweep = from_dict(raw, source=source, base_dir=path.resolve().parent, sha256=digest.hexdigest())
+    varied = {k for f in sweep.frames for k in f.params}  # the axes' keys (per-frame seeds come later)
+    for key in overrides or {}:
+        if key in varied:
+            raise ConfigError("--set", key, f"is varied by the sweep's axes in {source}; --set can only fix "
+                                            "keys the axes leave alone")
+    return sweep
 
 
 def from_dict(raw: dict, source: str = "<sweep>", base_dir: str | os.PathLike = ".", sha256: str = "") -> Sweep:

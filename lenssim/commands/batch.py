@@ -26,6 +26,9 @@ def add_parser(sub) -> None:
                         "dask without --scheduler starts a local Dask cluster of N workers")
     p.add_argument("--resume", action="store_true",
                    help="finish a batch in DIR: keep frames whose files match the manifest, render the rest")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="fix a scene key for every frame, as the sweep's [set] does (repeatable; "
+                        "e.g. --set render.spp=64); a key the axes vary is refused")
     p.add_argument("--dry-run", action="store_true", help="list the frames and exit")
     p.add_argument("--progress", default="auto", choices=["auto", "bar", "plain", "none"],
                    help="auto: a live bar on a terminal, plain log lines otherwise")
@@ -52,8 +55,12 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--workers: must be >= 1 (got {args.workers})")
     if args.chunk is not None and args.chunk < 1:
         raise UserError(f"--chunk: must be >= 1 (got {args.chunk})")
+    from lenssim.batch import sweep as sweep_mod
+    from lenssim.schema import parse_set_items
+
+    sweep = sweep_mod.load(args.sweep, overrides=parse_set_items(args.set))
     if args.dry_run:
-        return engine.dry_run(args.sweep)
+        return engine.dry_run(sweep)
     from lenssim.batch.worker import STOP
 
     STOP.clear()
@@ -61,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
     if threading.current_thread() is threading.main_thread():  # signals can only be set there
         old = {sig: signal.signal(sig, _interrupt) for sig in (signal.SIGTERM, signal.SIGINT)}
     try:
-        res = engine.run_batch(args.sweep, args.output, workers=args.workers, scheduler=args.scheduler,
+        res = engine.run_batch(sweep, args.output, workers=args.workers, scheduler=args.scheduler,
                                resume=args.resume, engine=args.engine, progress=args.progress,
                                log_interval=args.log_interval, chunk=args.chunk)
     finally:

@@ -2,6 +2,7 @@
 
 import json
 import os
+import textwrap
 
 import pytest
 
@@ -179,3 +180,48 @@ def test_sweep_chooses_the_files_and_the_exr_codec(reference, tmp_path):
         ref = io.read_exr(ref_out / f"{rec['name']}.exr")[0]["RGB"]
         assert channels["RGB"].tobytes() == ref.tobytes()
     assert not list(out.glob("*.png"))
+
+
+def test_set_on_the_command_line_fixes_a_key_for_every_frame(reference, tmp_path, capsys):
+    sweep_file, _ = reference
+    out = tmp_path / "out"
+    assert run(sweep_file, "-o", out, "--set", "render.spp=1", "--set", "camera.skew_px=0.5") == 0
+    for rec in manifest_lines(out):
+        truth = json.loads((out / f"{rec['name']}.json").read_text())
+        assert truth["render"]["spp"] == 1 and truth["camera"]["K"][0][1] == 0.5
+    assert json.loads((out / "batch.json").read_text())["set"]["render.spp"] == 1
+    capsys.readouterr()
+    # the same folder with other overrides is another sweep: --resume refuses it, in one line
+    assert run(sweep_file, "-o", out, "--resume", "--set", "render.spp=3") == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "changed" in err
+    # a key the axes vary cannot be fixed
+    assert run(sweep_file, "-o", tmp_path / "o2", "--set", "camera.fx_px=75") == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "camera.fx_px" in err and "axes" in err
+    assert not (tmp_path / "o2").exists()
+
+
+def test_dry_run_into_a_closed_pipe_ends_quietly(tmp_path):
+    """`lenssim batch --dry-run big.toml | head -1`: no traceback when the reader leaves early."""
+    import subprocess
+    import sys
+
+    from batch_helpers import SWEEP
+
+    text = SWEEP.split("[[axes]]")[0] + textwrap.dedent("""
+        [[axes]]
+        kind = "random"
+        count = 600
+        seed = 1
+        [axes.values]
+        "camera.fx_px" = { dist = "uniform", low = 60.0, high = 90.0 }
+        """)
+    sweep_file = write_sweep(tmp_path / "in", text)
+    proc = subprocess.Popen([sys.executable, "-m", "lenssim", "batch", str(sweep_file), "--dry-run"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    first = proc.stdout.readline()
+    proc.stdout.close()  # as `head -1` does
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) in (0, 141), err
+    assert first.split()[0] == b"0" and "Traceback" not in err and "Error" not in err, err
