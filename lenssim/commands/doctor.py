@@ -27,6 +27,8 @@ def run(args) -> int:
           f"Python {platform.python_version()} on {platform.system()} {platform.machine()}")
     for line in report.lines():
         print(line)
+    print(_outputs_line())
+    print(_extras_line())
     if report.variant is None:
         return 1
     if args.render_check:
@@ -41,3 +43,32 @@ def run(args) -> int:
         print(f"render check: {'ok' if ok else 'FAILED'} ({time.perf_counter() - t0:.2f} s)")
         return 0 if ok else 1
     return 0
+
+
+def _outputs_line() -> str:
+    """The OpenEXR library and the EXR codecs it can write (``render.exr_compression``)."""
+    import zlib
+    from importlib import metadata
+
+    import OpenEXR
+
+    from lenssim.io import EXR_CODECS
+
+    codecs = [name for name, const in EXR_CODECS.items() if hasattr(OpenEXR, const)]
+    return (f"outputs: OpenEXR {metadata.version('OpenEXR')} (EXR codecs: {', '.join(codecs)}); "
+            f"PNG: lenssim.png on zlib {zlib.ZLIB_RUNTIME_VERSION}")
+
+
+def _extras_line() -> str:
+    """Which optional extras are installed (pip install 'lenssim[NAME]')."""
+    from importlib import metadata
+
+    extras = {"opencv": "opencv-python-headless", "dask": "distributed", "slurm": "dask-jobqueue",
+              "plot": "matplotlib", "emva": "emva1288", "video": "imageio-ffmpeg"}
+    parts = []
+    for extra, dist in extras.items():
+        try:
+            parts.append(f"{extra} ({dist} {metadata.version(dist)})")
+        except metadata.PackageNotFoundError:
+            parts.append(f"{extra}: not installed")
+    return "extras: " + ", ".join(parts)

@@ -56,4 +56,6 @@ def test_doctor_cli(capsys):
     assert main(["doctor"]) == 0
     out = capsys.readouterr().out
     assert "variant:" in out and "libLLVM" in out and "CUDA" in out
+    assert "EXR codecs: zip" in out and "htj2k" in out  # OpenEXR >= 3.4, as pyproject requires
+    assert "extras: opencv" in out
     assert main(["doctor", "--variant", "no_such_variant"]) == 1
