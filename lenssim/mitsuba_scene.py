@@ -60,6 +60,9 @@ def bsdf_dict(mat: dict) -> dict:
     return out
 
 
+def area_emitter_dict(emitter: dict) -> dict:
+    """An object's ``emitter`` table → Mitsuba's area emitter."""
+    return {"type": "area", "radiance": _emission(emitter["radiance"])}
 
 
 def _transform(m: np.ndarray):
@@ -115,7 +118,7 @@ def shape_entry(obj: dict, source: str, index: int):
     m = frames.world_from_object(obj)
     kind = obj["type"]
     bsdf = bsdf_dict(obj["material"])
-    emitter = {"type": "area", "radiance": _emission(obj["emitter"]["radiance"])} if obj["emitter"] else None
+    emitter = area_emitter_dict(obj["emitter"]) if obj["emitter"] else None
     if kind == "mesh":
         return load_mesh(obj["file"], m, source, f"{key}.file", obj["face_normals"], bsdf, emitter)
     entry = {"type": kind, "to_world": _transform(m), "bsdf": bsdf}

@@ -60,6 +60,7 @@ def render_frame(scene, renderer=None):
 
     if renderer is None or not renderer.accepts(scene):
         renderer = Renderer(scene)
+    renderer.use(scene)  # its object and light values (positions, colours, strengths), set in place
     lens = scene.lens
     stop = _mechanical_stop(scene)  # mechanical vignetting of a thin lens: clip its rays, exactly
     rest = dataclasses.replace(lens, mechanical=None) if stop else lens

@@ -140,26 +140,46 @@ class Renderer:
         self.integrator = mi.load_dict(mitsuba_scene.integrator_dict(scene.render))
         self.load_time_s = time.perf_counter() - t0
         self._geometry_key = self.geometry_key(scene)
+        self._shown = scene  # the scene whose object and light values mi_scene holds now
         self._sensors: dict = {}
         self.frames_rendered = 0
+        self.loads = 1  # scene loads: 1, plus one per update that could not be made in place
 
     @staticmethod
     def geometry_key(scene) -> str:
-        """What the loaded Mitsuba scene depends on: objects, lights, base, integrator, variant.
+        """What the loaded Mitsuba scene depends on: the structure of its objects and lights
+        (:func:`lenssim.scene_values.structure`: positions, colours, light strengths left out),
+        the base XML, integrator and variant.
 
-        Two scenes with the same key render with one :class:`Renderer` (the camera, spp,
-        seed, lens and sensor passes may all differ between them).
+        Two scenes with the same key render with one :class:`Renderer`: the camera, spp, seed,
+        lens and sensor passes, and the updatable object and light values may all differ.
         """
         import json
 
+        from lenssim import scene_values
+
         r = scene.render
-        return json.dumps({"objects": scene.objects, "lights": scene.lights, "base": str(scene.base),
+        return json.dumps({**scene_values.structure(scene), "base": str(scene.base),
                            "integrator": r.integrator, "max_depth": r.max_depth, "variant": r.variant,
                            "spectral": r.spectral, "sampler": r.sampler}, sort_keys=True, default=str)
 
     def accepts(self, scene) -> bool:
         """True when ``scene`` can be rendered by this Renderer without reloading."""
         return self.geometry_key(scene) == self._geometry_key
+
+    def use(self, scene) -> None:
+        """Give the loaded Mitsuba scene ``scene``'s object and light values (``accepts(scene)``
+        must hold): set in place (:func:`lenssim.scene_values.update`), or, where Mitsuba does
+        not expose one, by loading the scene again (counted in :attr:`loads`)."""
+        if scene is self._shown or (scene.objects == self._shown.objects and scene.lights == self._shown.lights):
+            self._shown = scene
+            return
+        from lenssim import mitsuba_scene, scene_values
+
+        if not scene_values.update(self.mi_scene, self._shown, scene):
+            self.mi_scene = self._mi.load_dict(mitsuba_scene.scene_dict(scene))
+            self.loads += 1
+        self._shown = scene
 
     def render_scene(self, scene, depth: bool | None = None, ideal_only: bool = False, stop=None) -> RenderResult:
         """Render another scene with the same geometry (see :meth:`accepts`): its camera,
@@ -273,6 +293,7 @@ class Renderer:
         import mitsuba as mi
 
         scene = self.scene
+        self.use(scene)
         camera = camera or scene.camera
         spp = int(spp if spp is not None else scene.render.spp)
         seed = int(seed if seed is not None else scene.render.seed)

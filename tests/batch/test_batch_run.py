@@ -44,15 +44,30 @@ def test_outputs_and_manifest(reference):
     assert info["frames"] == 12
 
 
-def test_one_load_per_geometry(reference):
-    """Frames of one geometry share one loaded scene: its frame counter only goes up."""
+def test_one_load_for_the_whole_sweep(reference):
+    """Camera moves, focal lengths and a light's intensity (set in place, lenssim.scene_values)
+    all render on one loaded scene: its frame counter goes 1, 2, … 12 in frame order."""
     _, out = reference
-    groups = {}
-    for rec in sorted(manifest_lines(out), key=lambda r: r["index"]):
-        groups.setdefault(rec["params"]["lights.1.intensity"], []).append(rec["loaded_scene_frame"])
-    assert len(groups) == 2
-    for counts in groups.values():
-        assert counts == list(range(counts[0], counts[0] + 6))
+    counts = [rec["loaded_scene_frame"] for rec in sorted(manifest_lines(out), key=lambda r: r["index"])]
+    assert counts == list(range(1, 13))
+    assert len({rec["params"]["lights.1.intensity"] for rec in manifest_lines(out)}) == 2
+
+
+def test_frames_equal_fresh_renders_of_their_scenes(reference):
+    """Each frame's pixels are those of its scene rendered on a freshly loaded scene, bit for bit
+    (the in-place updates change nothing else)."""
+    from lenssim import io
+    from lenssim.batch import engine, worker
+    from lenssim.batch import sweep as sweep_mod
+    from lenssim.renderer import Renderer
+
+    sweep_file, out = reference
+    sw = sweep_mod.load(sweep_file)
+    base = worker.base_scene(str(sw.scene_path), sw.fixed)
+    for f in engine.plan(sw).frames[::5]:
+        scene = worker.frame_scene(base, f.task_frame())
+        fresh = Renderer(scene).render().image
+        assert io.read_exr(out / f"{f.name}.exr")[0]["RGB"].tobytes() == fresh.tobytes(), f.name
 
 
 def test_existing_batch_needs_resume(reference, capsys):

@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from batch_helpers import write_sweep
+from batch_helpers import SWEEP, write_sweep
 from lenssim.batch import engine, sweep
 from lenssim.cli import main
 from lenssim.errors import ConfigError
@@ -23,11 +23,15 @@ def test_grid_zip_product_and_names(sweep_file):
     assert sw.fixed == {"render.spp": 2}
 
 
-def test_per_frame_seeds_and_geometry_groups(sweep_file):
+def test_per_frame_seeds_and_geometry_groups(sweep_file, tmp_path):
     p = engine.plan(sweep.load(sweep_file))
     assert [f.params["render.seed"] for f in p.frames] == [3 + i for i in range(12)]
-    # the point light's intensity changes the loaded scene: two geometry groups
-    assert len(p.groups) == 2 and all(len(g) == 6 for g in p.groups.values())
+    # the point light's intensity is set in place (lenssim.scene_values): one loaded scene
+    assert len(p.groups) == 1
+    # an object's placement is not: one loaded scene per position
+    moved = SWEEP.replace('"lights.1.intensity" = [0.1, 0.3]', '"objects.1.position" = [[0, 0, 0.2], [0, 0, 0.3]]')
+    p2 = engine.plan(sweep.load(write_sweep(tmp_path / "moved", moved)))
+    assert len(p2.groups) == 2 and all(len(g) == 6 for g in p2.groups.values())
 
 
 def test_random_axis_is_seeded_and_in_range(tmp_path):
@@ -117,7 +121,7 @@ def test_dry_run_lists_frames(sweep_file, capsys, tmp_path):
     assert main(["batch", str(sweep_file), "--dry-run"]) == 0
     out = capsys.readouterr().out.splitlines()
     assert len(out) == 13 and out[0].split()[:2] == ["0", "f_00"]
-    assert "12 frames, 2 geometry group(s)" in out[-1]
+    assert "12 frames, 1 geometry group(s)" in out[-1]
 
 
 def test_typed_values_round_trip_through_set_literals():

@@ -1,0 +1,106 @@
+"""Materials, area emitters and lights changed in place on a loaded scene (lenssim.scene_values):
+the same pixels as a freshly loaded scene, bit for bit, with no reload and no kernel compiled."""
+
+import numpy as np
+import pytest
+
+import lenssim
+from lenssim.renderer import Renderer
+
+SCENE = """
+[render]
+spp = 2
+seed = 4
+[camera]
+resolution = [48, 32]
+fx_px = 45.0
+position = [0, 0.5, -3]
+look_at = [0, 0, 0]
+[[objects]]
+type = "sphere"
+radius = 0.5
+material = { type = "diffuse", reflectance = [0.8, 0.3, 0.2] }
+[[objects]]
+type = "cube"
+position = [1, 0, 0]
+scale = 0.3
+material = { type = "roughplastic", diffuse_reflectance = 0.5 }
+[[objects]]
+type = "rectangle"
+position = [0, 1.2, 0]
+rotation_deg = [90, 0, 0]
+scale = 0.3
+emitter = { radiance = 3.0 }
+[[objects]]
+type = "rectangle"
+position = [0, 0, 1]
+rotation_deg = [0, 180, 0]
+scale = 3
+material = { type = "diffuse", reflectance = { type = "checkerboard", color0 = 0.1, color1 = 0.8, scale = [4, 4] } }
+[[lights]]
+type = "point"
+position = [1, 2, -2]
+intensity = 8.0
+[[lights]]
+type = "constant"
+radiance = 0.1
+[[lights]]
+type = "directional"
+direction = [0, -1, 1]
+irradiance = 0.5
+[[lights]]
+type = "spot"
+position = [0, 2, -2]
+look_at = [0, 0, 0]
+intensity = 5.0
+"""
+
+CHANGES = [
+    ["objects.0.material.reflectance=[0.2, 0.7, 0.4]"],
+    ["objects.1.material.diffuse_reflectance=0.25", "objects.1.material.alpha=0.3"],
+    ['objects.3.material.reflectance={type="checkerboard", color0=0.3, color1=0.6, scale=[4, 4]}'],
+    ["objects.2.emitter.radiance=[5, 4, 2]"],
+    ["lights.0.intensity=12", "lights.0.position=[-1, 2.5, -2]"],
+    ["lights.1.radiance=0.3", "lights.2.irradiance=1.5", "lights.2.direction=[0.3, -1, 1]", "lights.3.intensity=9"],
+]
+
+
+@pytest.fixture(scope="module")
+def loaded(tmp_path_factory):
+    path = tmp_path_factory.mktemp("sv") / "scene.toml"
+    path.write_text(SCENE)
+    base = lenssim.load(path)
+    renderer = Renderer(base)
+    renderer.render()
+    return base, renderer
+
+
+@pytest.mark.parametrize("change", CHANGES, ids=lambda c: c[0].split("=")[0])
+def test_changed_values_render_as_a_fresh_load(loaded, change):
+    import drjit as dr
+
+    base, renderer = loaded
+    scene = base.with_overrides(change)
+    assert renderer.accepts(scene)
+    fresh = Renderer(scene).render().image
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    dr.kernel_history()  # clear
+    try:
+        updated = renderer.render_scene(scene).image
+        history = [k for k in dr.kernel_history() if k["type"] == dr.KernelType.JIT]
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, False)
+    assert not np.array_equal(updated, renderer.render_scene(base).image)  # the change shows
+    assert updated.tobytes() == fresh.tobytes()
+    assert renderer.loads == 1
+    assert history and all(k["cache_hit"] for k in history), "a changed value recompiled a kernel"
+
+
+@pytest.mark.parametrize("change", [["objects.0.position=[0.1, 0, 0]"], ["objects.1.rotation_deg=[0, 20, 0]"],
+                                    ["objects.1.material.int_ior=1.6"], ["lights.3.look_at=[0.2, 0, 0]"],
+                                    ["objects.0.material.reflectance=0.5"]])
+def test_other_changes_need_a_new_load(loaded, change):
+    """Placement, an index of refraction, a spot light's aim, a colour turning into a grey
+    (another Mitsuba type): not updated in place, so a batch loads the scene for them."""
+    base, renderer = loaded
+    assert not renderer.accepts(base.with_overrides(change))
