@@ -7,7 +7,7 @@ own map (OpenCV k1, k2, p1, p2, k3 + Lensfun TCA poly3 on red and blue). cv2.rem
 float32 maps precomputed (building them is not timed: the cached-per-camera case) and remaps the
 three channel planes; lenssim computes the inverse model inside its kernel. lenssim is timed
   * "1x bilinear": ideal image at the output's resolution (the work cv2.remap does), and
-  * "2x box+bilinear": the quality mode (2x overscanned ideal, the 2x2 sub-sample average),
+  * "2x footprint (2×2 bilinear)": the quality mode (2x overscanned ideal, the 2x2 sub-sample average),
   from a device-resident TensorXf to a TensorXf (the post-pass as render.py would chain it), and
   once from/to numpy (transfers included). Figures are megapixels (output pixels, all 3 channels)
 per second; the best of --repeat runs (the machine is shared, so the best is the least disturbed).
@@ -76,7 +76,7 @@ def main(argv=None):
             ideal = TensorXf(ideal_np)
             dr.eval(ideal)
 
-            def run_dev():
+            def run_dev(ideal=ideal):  # bound now: the loop frees the tensor (del) before the next size
                 out = warp.apply_lens(ideal, Ki, K, size, lens, return_numpy=False)
                 dr.eval(out)
                 dr.sync_thread()
@@ -132,8 +132,8 @@ def main(argv=None):
             t0 = time.perf_counter()
             r.render_radiance(cam, args.render_spp, 0)
             t_render = (time.perf_counter() - t0) * 64 / args.render_spp
-            t_post = dict(rows)["lenssim 2x box+bilinear (numpy in/out)"]
-            t_first = dict(rows)["lenssim 2x box+bilinear first call (maps)"]
+            t_post = dict(rows)["lenssim 2x footprint (2×2 bilinear) (numpy in/out)"]
+            t_first = dict(rows)["lenssim 2x footprint (2×2 bilinear) first call (maps)"]
             print(f"{spec:>10} | 64-spp render (from {args.render_spp} spp, x{64 // args.render_spp}): {t_render:.1f} s; "
                   f"2x warp per frame {100 * t_post / t_render:.2f} % of it "
                   f"(first frame of a camera, maps included: {100 * (t_first + t_post) / t_render:.2f} %)")
