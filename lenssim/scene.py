@@ -22,6 +22,7 @@ from lenssim.camera import frames, thinlens
 from lenssim.camera.intrinsics import centred_principal_point, intrinsics_matrix
 from lenssim.camera.model import MODELS, Camera
 from lenssim.errors import ConfigError
+from lenssim.io import EXR_CODECS
 from lenssim.schema import REQUIRED, Field, check_table, check_value, parse_override, suggest, unknown_key_error
 
 F = Field
@@ -42,8 +43,8 @@ TOP_FIELDS = {
 
 #: Image files a render can write (the JSON truth is always written).
 OUTPUT_FORMATS = ("exr", "png")
-#: Lossless OpenEXR codecs (lenssim.io.write_exr); lossy ones are not offered: the EXR is the data.
-EXR_COMPRESSIONS = ("zip", "zips", "piz", "rle", "zstd", "htj2k", "none")
+#: Lossless OpenEXR codecs (lenssim.io.EXR_CODECS); lossy ones are not offered: the EXR is the data.
+EXR_COMPRESSIONS = tuple(EXR_CODECS)
 
 RENDER_FIELDS = {
     "spp": F("int", 16, "samples per pixel", min=1, max=1 << 20),

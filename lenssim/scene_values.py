@@ -39,6 +39,8 @@ EMITTER_KEYS = frozenset({"radiance"})
 LIGHT_KEYS = {"constant": frozenset({"radiance"}), "point": frozenset({"intensity", "position"}),
               "spot": frozenset({"intensity"}), "directional": frozenset({"irradiance", "direction"}),
               "envmap": frozenset()}
+#: emitted quantities: a grey or an RGB value both become an RGB emitter spectrum
+EMISSION_KEYS = frozenset({"radiance", "intensity", "irradiance"})
 
 
 def _shape_of(value):
@@ -49,10 +51,6 @@ def _shape_of(value):
             isinstance(v, numbers.Real) and not isinstance(v, bool) for v in value):
         return f"<vec{len(value)}>"
     return None
-
-
-#: emitted quantities: a grey or an RGB value both become an RGB emitter spectrum
-EMISSION_KEYS = frozenset({"radiance", "intensity", "irradiance"})
 
 
 def _masked(table: dict, keys: frozenset, nested: dict | None = None) -> dict:

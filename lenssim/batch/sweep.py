@@ -296,8 +296,9 @@ def load(path: str | os.PathLike, overrides: dict | None = None) -> Sweep:
     raw = read_toml(path)
     digest = hashlib.sha256(path.read_bytes())
     if overrides:
-        raw = {**raw, "set": {**_flatten_set(raw.get("set", {}) if isinstance(raw.get("set"), dict) else {}),
-                              **overrides}}
+        fixed = raw.get("set", {})
+        if isinstance(fixed, dict):  # else from_dict reports the malformed [set]
+            raw = {**raw, "set": {**_flatten_set(fixed), **overrides}}
         digest.update(json.dumps(overrides, sort_keys=True, default=str).encode())
     sweep = from_dict(raw, source=source, base_dir=path.resolve().parent, sha256=digest.hexdigest())
     varied = {k for f in sweep.frames for k in f.params}  # the axes' keys (per-frame seeds come later)

@@ -74,15 +74,10 @@ def read_raw(path) -> np.ndarray:
         return np.asarray(Image.open(path))
 
 
-def write_exr(path, channels: dict[str, np.ndarray]) -> None:
-    """Float32 EXR with the given named (H, W) channels (ZIP compression)."""
-    from lenssim import io
-
-    io.write_exr(path, channels)
-
-
 def write_electrons_exr(path, electrons: np.ndarray) -> None:
     """The collected electrons as EXR channel ``electrons`` (or electrons.R/G/B for 3-colour frames)."""
+    from lenssim.io import write_exr
+
     if electrons.ndim == 3:
         write_exr(path, {f"electrons.{c}": electrons[..., i] for i, c in enumerate("RGB")})
     else:
