@@ -87,9 +87,19 @@ def _plain(value):
     if hasattr(type(value), "matrix"):  # the class's field: on an instance, getattr would swizzle
         value = value.matrix
     try:
-        return np.asarray(dr.ravel(value) if dr.is_array_v(value) else value).ravel()
+        return _components(value, dr).ravel()
     except Exception:  # an object without an array form: never equal, always copied
         return None
+
+
+def _components(value, dr) -> np.ndarray:
+    """The value's numbers read component by component. ``dr.ravel`` would do it in one call,
+    but it packs nested arrays with a (tiny) scatter kernel, compiled the first time each
+    shape of value is compared: on a cold kernel cache that was the one compilation an
+    in-place update caused."""
+    if dr.is_array_v(value) and dr.depth_v(value) > 1:
+        return np.concatenate([_components(value[i], dr).ravel() for i in range(len(value))])
+    return np.asarray(value, dtype=np.float64 if not dr.is_array_v(value) else None)
 
 
 def update(mi_scene, loaded, scene) -> bool:

@@ -75,23 +75,36 @@ def loaded(tmp_path_factory):
     return base, renderer
 
 
-@pytest.mark.parametrize("change", CHANGES, ids=lambda c: c[0].split("=")[0])
-def test_changed_values_render_as_a_fresh_load(loaded, change):
+def _jit_kernels(render):
+    """Run ``render()`` and return (its result, the JIT kernels it launched)."""
     import drjit as dr
 
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    dr.kernel_history()  # clear
+    try:
+        result = render()
+        return result, [k for k in dr.kernel_history() if k["type"] == dr.KernelType.JIT]
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, False)
+
+
+@pytest.mark.parametrize("change", CHANGES, ids=lambda c: c[0].split("=")[0])
+def test_changed_values_render_as_a_fresh_load(loaded, change):
+    """The first update of a kind may compile Mitsuba's own one-element parameter kernel
+    (e.g. roughplastic's 1/eta² and sampling weight, computed in C++ at load but in a JIT
+    kernel on update); it is value-independent, so it is compiled once per process, or
+    loaded from the disk cache ($HOME/.drjit). The render kernels are never compiled again,
+    and a later update of the same values compiles nothing at all."""
     base, renderer = loaded
     scene = base.with_overrides(change)
     assert renderer.accepts(scene)
     fresh = Renderer(scene).render().image
-    dr.set_flag(dr.JitFlag.KernelHistory, True)
-    dr.kernel_history()  # clear
-    try:
-        updated = renderer.render_scene(scene).image
-        history = [k for k in dr.kernel_history() if k["type"] == dr.KernelType.JIT]
-    finally:
-        dr.set_flag(dr.JitFlag.KernelHistory, False)
-    assert not np.array_equal(updated, renderer.render_scene(base).image)  # the change shows
-    assert updated.tobytes() == fresh.tobytes()
+    first, history = _jit_kernels(lambda: renderer.render_scene(scene).image)
+    compiled = [k for k in history if not k["cache_hit"]]
+    assert all(k["size"] == 1 for k in compiled), f"a changed value recompiled a render kernel: {compiled}"
+    assert not np.array_equal(first, renderer.render_scene(base).image)  # the change shows
+    again, history = _jit_kernels(lambda: renderer.render_scene(scene).image)
+    assert first.tobytes() == fresh.tobytes() and again.tobytes() == fresh.tobytes()
     assert renderer.loads == 1
     assert history and all(k["cache_hit"] for k in history), "a changed value recompiled a kernel"
 
