@@ -28,8 +28,18 @@ COMMAND_MODULES = [
 ]
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """An ArgumentParser whose usage errors are one line on stderr, exit status 2:
+    ``lenssim <command>: error: <what> (see lenssim <command> --help)``, like every other
+    bad input (argparse's own two lines, usage then error, are reduced to the error).
+    Sub-command parsers inherit the class (``add_subparsers`` uses the parent's type)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="lenssim",
         description="Physically based pinhole / thin-lens camera simulator (Mitsuba 3).",
     )
