@@ -17,6 +17,7 @@ import numpy as np
 
 from lenssim import io
 from lenssim.errors import ConfigError
+from lenssim.names import check_file_stem
 
 
 def exr_attributes(truth: dict) -> dict:
@@ -242,7 +243,9 @@ def _apply_sensor(result, scene) -> None:
 def write_outputs(result, out_dir: Path, basename: str) -> list[Path]:
     """Write ``<basename>.exr`` and/or ``.png`` (the scene's ``render.outputs``, EXR codec
     ``render.exr_compression``; kept in ``result.extra`` by :func:`render_frame`), any sensor
-    raw files, and ``<basename>.json``; returns the paths."""
+    raw files, and ``<basename>.json``; returns the paths. ``basename`` must be a plain file
+    stem (checked again here, so no name can place a file outside ``out_dir``)."""
+    check_file_stem(basename, None, "output name")
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     formats = result.extra.get("outputs", ("exr", "png"))

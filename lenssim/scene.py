@@ -23,6 +23,7 @@ from lenssim.camera.intrinsics import centred_principal_point, intrinsics_matrix
 from lenssim.camera.model import MODELS, Camera
 from lenssim.errors import ConfigError
 from lenssim.io import EXR_CODECS
+from lenssim.names import check_file_stem, file_stem_problem
 from lenssim.schema import REQUIRED, Field, check_table, check_value, parse_override, suggest, unknown_key_error
 
 F = Field
@@ -221,13 +222,14 @@ def load(path: str | os.PathLike, overrides=None) -> Scene:
     path = Path(path)
     raw = read_toml(path)
     apply_overrides(raw, overrides or [], str(path))
-    return from_dict(raw, source=str(path), base_dir=path.resolve().parent, name=raw.get("name") or path.stem)
+    return from_dict(raw, source=str(path), base_dir=path.resolve().parent)
 
 
 def from_dict(raw: dict, source: str = "<dict>", base_dir: str | os.PathLike = ".", name: str | None = None) -> Scene:
     """Validate a scene given as a dict (the parsed TOML)."""
     base_dir = Path(base_dir)
     top = check_table(source, "", raw, TOP_FIELDS)
+    scene_id = scene_name(source, name if name is not None else top["name"])
     render = RenderSettings(**check_table(source, "render.", top["render"], RENDER_FIELDS))
     if render.depth_map and "exr" not in render.outputs:
         raise ConfigError(source, "render.outputs", "must include 'exr' with depth_map = true (the depth is "
@@ -252,9 +254,23 @@ def from_dict(raw: dict, source: str = "<dict>", base_dir: str | os.PathLike = "
         from lenssim.sensor.config import sensor_from_dict
 
         sensor = sensor_from_dict(top["sensor"], source, base_dir)
-    return Scene(name=name or top["name"] or Path(source).stem, source=source, base_dir=base_dir,
+    return Scene(name=scene_id, source=source, base_dir=base_dir,
                  camera=camera, render=render, objects=objects, lights=lights, base=base,
                  lens=lens, sensor=sensor, raw=copy.deepcopy(raw))
+
+
+def scene_name(source: str, given: str | None) -> str:
+    """The scene's name (the stem of its output files): ``given`` (even ``""``), else (None) the
+    scene file's stem (the text inside the brackets of an in-memory source such as ``<dict>``);
+    refused unless it is a plain file stem (:func:`lenssim.names.check_file_stem`)."""
+    if given is not None:
+        return check_file_stem(given, source, "name")
+    stem = source[1:-1] if source.startswith("<") and source.endswith(">") else Path(source).stem
+    problem = file_stem_problem(stem)
+    if problem:
+        raise ConfigError(source, "name", f"the default name (the file's stem) {problem}"
+                                          "; set name = \"...\" in the file or rename it")
+    return stem
 
 
 def _list_of_tables(source, key, value) -> list[dict]:

@@ -309,7 +309,15 @@ def run_batch(sweep_path, out_dir=None, *, workers: int = 1, scheduler: str | No
                 default=str).encode()).hexdigest()
     else:
         sweep = sweep_mod.load(sweep_path)
-    out_dir = Path(out_dir) if out_dir else Path("renders") / Path(sweep.source).stem
+    if not out_dir:  # the default folder is named by the sweep file: a plain stem only
+        from lenssim.names import file_stem_problem
+
+        problem = file_stem_problem(Path(sweep.source).stem)
+        if problem:
+            raise UserError(f"{sweep.source}: the file's stem names the default output folder and {problem}; "
+                            "pass -o DIR")
+        out_dir = Path("renders") / Path(sweep.source).stem
+    out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise UserError(f"{out_dir}: exists and is not a folder")
     out_dir = out_dir.resolve()

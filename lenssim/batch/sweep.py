@@ -34,7 +34,8 @@ Several ``[[axes]]`` blocks combine as a cartesian product, the first block vary
 Keys are the dotted keys of ``lenssim render --set``; values are typed TOML values and go
 through the same schema checks. Frame names may use ``{index}`` and any axis key, written as
 the key (``{camera.f_number:.1f}``) or with underscores (``{camera_f_number}``); a name must
-be a plain file name (letters, digits, ``._-+=,``): no ``/``, no ``..``, no absolute path.
+be a plain file stem (:mod:`lenssim.names`: ASCII letters, digits and ``._-``, not starting with
+``.``, at most 128 characters): no ``/``, no ``..``, no absolute path.
 """
 
 from __future__ import annotations
@@ -51,13 +52,12 @@ from pathlib import Path
 from typing import Any
 
 from lenssim.errors import ConfigError
+from lenssim.names import file_stem_problem
 
 AXIS_KINDS = ("grid", "zip", "random")
 DISTRIBUTIONS = ("uniform", "normal", "choice")
 TOP_KEYS = {"scene", "name", "seeds", "set", "axes", "description"}
-NAME_RE = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9._+=,-]*$")
 RESERVED_NAMES = {"manifest", "batch"}
-MAX_NAME_LEN = 200
 
 
 @dataclasses.dataclass(frozen=True)
@@ -247,20 +247,12 @@ class _Formatter(string.Formatter):
 
 
 def check_name(source: str, name: str, index: int) -> str:
-    """Refuse a frame name that could leave the output folder or is not a plain file name."""
+    """Refuse a frame name that is not a plain file stem (:mod:`lenssim.names`: it could leave
+    the output folder or be an odd file name) or that the batch's own files use."""
     where = "name"
-    if not name:
-        raise _err(source, where, f"frame {index}: the name is empty")
-    if os.path.isabs(name) or name.startswith(("/", "\\")) or "/" in name or "\\" in name:
-        raise _err(source, where, f"frame {index}: {name!r} is not a plain file name (no '/' or absolute "
-                   "paths: frames stay in the output folder)")
-    if name in (".", "..") or ".." in name.split("."):
-        raise _err(source, where, f"frame {index}: {name!r} contains '..' (frames stay in the output folder)")
-    if len(name) > MAX_NAME_LEN:
-        raise _err(source, where, f"frame {index}: name longer than {MAX_NAME_LEN} characters")
-    if not NAME_RE.match(name):
-        raise _err(source, where, f"frame {index}: {name!r} has characters outside letters, digits and "
-                   "'._-+=,' (or starts with one of '.-+=,')")
+    problem = file_stem_problem(name)
+    if problem:
+        raise _err(source, where, f"frame {index}: {problem}")
     if name.lower() in RESERVED_NAMES:
         raise _err(source, where, f"frame {index}: {name!r} is reserved for the batch's own files")
     return name

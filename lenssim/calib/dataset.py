@@ -39,6 +39,7 @@ import numpy as np
 from lenssim.calib import poses as poses_mod
 from lenssim.calib.targets import target_from_dict
 from lenssim.errors import ConfigError, UserError
+from lenssim.names import check_file_stem
 
 CALIB_KEYS = {"views", "seed", "target", "poses", "rig", "exr"}
 CHANNELS = ("R", "G", "B")
@@ -122,6 +123,8 @@ def rig_cameras(rig_tables, base_raw, source, base_dir):
         bad = set(tab) - {"position_m", "rotation_deg", "set", "name"}
         if bad:
             raise ConfigError(source, f"{key}.{sorted(bad)[0]}", "unknown key; valid: name, position_m, rotation_deg, set")
+        if "name" in tab:  # a label today (files go to images/cam<j>/), held to the file-name rule
+            check_file_stem(tab["name"], source, f"{key}.name")
         c = np.asarray(tab.get("position_m", [0.0, 0.0, 0.0]), np.float64)
         if c.shape != (3,):
             raise ConfigError(source, f"{key}.position_m", "must be [x, y, z] (metres, camera 0 frame)")
@@ -229,6 +232,7 @@ def build(calib_path, out_dir, *, views=None, seed=None, target_overrides=None, 
     popts = poses_mod.PoseOptions(views=n_views, seed=seed,
                                   **{k: (tuple(v) if isinstance(v, list) else v) for k, v in pdict.items()})
     want_exr = bool(exr if exr is not None else calib.get("exr", True))
+    rig = rig_cameras(calib.get("rig"), raw, source, base_dir)  # checked before anything is written
 
     # the scene every view renders: the base scene + the target, camera pose by R|t
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -249,7 +253,6 @@ def build(calib_path, out_dir, *, views=None, seed=None, target_overrides=None, 
                + dump_toml(gen))
 
     # rig cameras: validated scenes (their K, size, lens) for pose sampling
-    rig = rig_cameras(calib.get("rig"), raw, source, base_dir)
     from lenssim.batch.sweep import as_set_strings
 
     cam_scenes = []
