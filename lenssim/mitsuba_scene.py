@@ -179,6 +179,34 @@ def base_entries(path: Path, source: str) -> dict:
     return out
 
 
+def load_scene(scene):
+    """``mi.load_dict(scene_dict(scene))``; a plugin Mitsuba cannot instantiate (a texture or an
+    environment map that got past :func:`lenssim.scene.resolve_image`, e.g. one damaged past its
+    header) becomes a one-line :class:`ConfigError` naming the scene file and the object or light."""
+    try:
+        return mi.load_dict(scene_dict(scene))
+    except RuntimeError as exc:
+        raise ConfigError(scene.source, *_mitsuba_error_key(str(exc))) from None
+
+
+def _mitsuba_error_key(text: str) -> tuple[str | None, str]:
+    """(scene key, message) for Mitsuba's load error ``[parser.cpp:N] At dictionary node
+    "object_3.bsdf...": failed to ...``: object_3 → objects[3], light_1 → lights[1]."""
+    import re
+
+    one_line = " ".join(text.split())
+    key = None
+    m = re.search(r'At dictionary node "(object|light|base_shape|base_emitter)_(\d+)[^"]*":\s*', one_line)
+    if m:
+        kind, index = m.group(1), m.group(2)
+        key = {"object": f"objects[{index}]", "light": f"lights[{index}]"}.get(kind, "base")
+        one_line = one_line[m.end():]
+    one_line = re.sub(r"^\[[\w.]+:\d+\]\s*", "", one_line)
+    if len(one_line) > 300:
+        one_line = one_line[:297] + "..."
+    return key, f"Mitsuba cannot load it: {one_line}"
+
+
 def scene_dict(scene) -> dict:
     """The Mitsuba ``load_dict`` dictionary for a validated scene (no sensor, no integrator)."""
     out: dict = {"type": "scene"}

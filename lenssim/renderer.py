@@ -136,7 +136,7 @@ class Renderer:
 
         self._mi = mi
         t0 = time.perf_counter()
-        self.mi_scene = mi.load_dict(mitsuba_scene.scene_dict(scene))
+        self.mi_scene = mitsuba_scene.load_scene(scene)
         self.integrator = mi.load_dict(mitsuba_scene.integrator_dict(scene.render))
         self.load_time_s = time.perf_counter() - t0
         self._geometry_key = self.geometry_key(scene)
@@ -177,7 +177,7 @@ class Renderer:
         from lenssim import mitsuba_scene, scene_values
 
         if not scene_values.update(self.mi_scene, self._shown, scene):
-            self.mi_scene = self._mi.load_dict(mitsuba_scene.scene_dict(scene))
+            self.mi_scene = mitsuba_scene.load_scene(scene)
             self.loads += 1
         self._shown = scene
 

@@ -296,6 +296,18 @@ def resolve_file(source, key, value, base_dir: Path, suffixes=None) -> Path:
     return path
 
 
+def resolve_image(source, key, value, base_dir: Path) -> Path:
+    """:func:`resolve_file` for a texture or an environment map, whose header must be one
+    Mitsuba can read (:func:`lenssim.imagefile.image_problem`): refused here, before any render."""
+    from lenssim.imagefile import image_problem
+
+    path = resolve_file(source, key, value, base_dir, IMAGE_SUFFIXES)
+    problem = image_problem(path)
+    if problem:
+        raise ConfigError(source, key, f"{path} {problem}")
+    return path
+
+
 # -- camera: the unit boundary ----------------------------------------------------------------
 def _pitch(source, c, width, height) -> tuple[float, float] | None:
     given = [k for k in ("pixel_pitch_um", "sensor_width_mm") if c[k] is not None]
@@ -448,7 +460,7 @@ def check_spectrum(source, key, value, base_dir):
         if k in tex and isinstance(tex[k], dict):
             raise ConfigError(source, f"{key}.{k}", "must be a number or [r, g, b]")
     if kind == "bitmap":
-        tex["file"] = str(resolve_file(source, f"{key}.file", tex["file"], base_dir, IMAGE_SUFFIXES))
+        tex["file"] = str(resolve_image(source, f"{key}.file", tex["file"], base_dir))
     return tex
 
 
@@ -505,7 +517,7 @@ def check_light(source, index, table, base_dir) -> dict:
         if field.kind == "spectrum" and isinstance(out[k], dict):
             raise ConfigError(source, f"{key}.{k}", "must be a number or [r, g, b]")
     if kind == "envmap":
-        out["file"] = str(resolve_file(source, f"{key}.file", out["file"], base_dir, IMAGE_SUFFIXES))
+        out["file"] = str(resolve_image(source, f"{key}.file", out["file"], base_dir))
     if kind == "directional" and not np.any(out["direction"]):
         raise ConfigError(source, f"{key}.direction", "must not be zero")
     out["type"] = kind
