@@ -78,4 +78,6 @@ def run(args: argparse.Namespace) -> int:
     print(f"calib: {len(data['cameras'])} camera(s) × {data['source']['views']} views into {out}: "
           f"{t['per_view_s']:.2f} s per view, {t['total_s']:.1f} s in all; "
           f"coverage {100 * data['coverage']['covered_fraction']:.0f} % of image cells")
+    if data["exports"]["colmap"] != "colmap/":
+        print(f"calib: colmap/ {data['exports']['colmap']}", file=sys.stderr)
     return 0

@@ -175,6 +175,16 @@ def test_colmap_export(tiny):
     assert float(f[6]) == pytest.approx(data["camera"]["K"][0][2] + 0.5)
     imgs = [ln for ln in (out / "colmap" / "images.txt").read_text().splitlines() if not ln.startswith("#")]
     assert len(imgs) == 2 * 3 and imgs[0].split()[-1] == "images/0000.png"
+    assert data["exports"]["colmap"] == "colmap/"
+    pycolmap = pytest.importorskip("pycolmap")
+    rec = pycolmap.Reconstruction()
+    rec.read_text(str(out / "colmap"))  # COLMAP's own reader and camera model
+    (camera,) = rec.cameras.values()
+    for image in rec.images.values():
+        truth = np.asarray(data["views"][image.image_id - 1]["image_points"]) + 0.5
+        for p in image.points2D:
+            uv = camera.img_from_cam(image.cam_from_world() * rec.points3D[p.point3D_id].xyz)
+            assert np.abs(uv - truth[p.point3D_id - 1]).max() < 1e-9
 
 
 def test_cli_calib_and_verify(tmp_path, capsys):
