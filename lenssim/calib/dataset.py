@@ -356,9 +356,13 @@ def build(calib_path, out_dir, *, views=None, seed=None, target_overrides=None, 
     data["camera"] = {k: c0[k] for k in ("K", "image_size", "distortion", "camera", "lens", "sensor")}
     data["views"] = c0["views"]
     data["coverage"] = c0["coverage"]
+    colmap_skipped = export.colmap_unsupported(data)
+    data["exports"] = {"dataset_yml": "dataset.yml",
+                       "colmap": "colmap/" if colmap_skipped is None else f"not written: {colmap_skipped}"}
     io.write_json(out_dir / "dataset.json", data)
     export.write_yml(out_dir / "dataset.yml", data)
-    export.write_colmap(out_dir / "colmap", data)
+    if colmap_skipped is None:
+        export.write_colmap(out_dir / "colmap", data)
     return data
 
 
