@@ -23,21 +23,22 @@ from lenssim.names import check_file_stem
 def exr_attributes(truth: dict) -> dict:
     """Camera matrices (and the truth minus timings) as EXR header attributes.
 
-    ``K`` (m33f), ``R`` (m33f), ``t`` (v3f), ``worldToCamera`` ([[R, t], [0, 1]], m44f,
-    OpenCV camera frame), ``P`` and ``lenssim_truth`` as JSON strings. Wall times are left
-    out so the same seed gives byte-identical files.
+    ``K`` (m33f), ``R`` (m33f), ``t`` (v3f) in the OpenCV frame (X_cam = R·X_world + t);
+    ``worldToCamera`` (m44f), OpenEXR's standard attribute as OpenEXR defines it (y up,
+    Imath's row-vector layout: :func:`lenssim.camera.frames.openexr_world_to_camera`);
+    ``P`` and ``lenssim_truth`` as JSON strings. Wall times are left out so the same seed
+    gives byte-identical files.
     """
+    from lenssim.camera.frames import openexr_world_to_camera
+
     cam = truth["camera"]
-    rt = np.eye(4)
-    rt[:3, :3] = cam["R"]
-    rt[:3, 3] = cam["t"]
     stable = copy.deepcopy(truth)
     stable.get("render", {}).pop("wall_time_s", None)
     return {
         "K": np.asarray(cam["K"]),
         "R": np.asarray(cam["R"]),
         "t": np.asarray(cam["t"]),
-        "worldToCamera": rt,
+        "worldToCamera": openexr_world_to_camera(cam["R"], cam["t"]),
         "P": json.dumps(cam["P"]),
         "lenssim_camera_model": cam["model"],
         "lenssim_truth": json.dumps(io._jsonable(stable), sort_keys=True),

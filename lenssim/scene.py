@@ -28,6 +28,19 @@ from lenssim.schema import REQUIRED, Field, check_table, check_value, parse_over
 
 F = Field
 POS = dict(min=0.0, min_exclusive=True)
+#: Bound on world coordinates and lengths, metres: far beyond any scene (the Earth–Sun distance is
+#: 1.5e11 m), and small enough that differences, squares and float32 (Mitsuba) stay finite.
+MAX_COORD_M = 1e12
+COORD = dict(min=-MAX_COORD_M, max=MAX_COORD_M)
+#: The smallest size of a shape, metres: below it the shape is degenerate in float32 (a radius² of
+#: 1e-30 m is 0 in float32, Mitsuba warns and draws nothing).
+MIN_SIZE_M = 1e-9
+SIZE = dict(min=MIN_SIZE_M, max=MAX_COORD_M)
+#: Focal lengths in pixels (fx, fy): below 1e-3 px rays through the image corners leave float32
+#: range; above 1e9 px (a 100 m lens on 0.1 µm pixels) there is no real camera.
+FOCAL_PX = dict(min=1e-3, max=1e9)
+#: Principal point and skew, pixels: at most this far from the image (65536 px wide at most).
+PIXEL_COORD = dict(min=-1e9, max=1e9)
 
 TOP_FIELDS = {
     "name": F("str", None, "scene name (default: the file's stem); names the outputs"),
@@ -67,29 +80,29 @@ RENDER_FIELDS = {
 CAMERA_FIELDS = {
     "model": F("str", "pinhole", choices=MODELS),
     "resolution": F("ivec2", REQUIRED, "[width, height]", "px", min=1, max=65536),
-    "focal_length_mm": F("float", None, "lens focal length f", "mm", **POS),
-    "sensor_width_mm": F("float", None, "sensor width (pixel pitch = width / W)", "mm", **POS),
-    "sensor_height_mm": F("float", None, "sensor height (default: square pixels)", "mm", **POS),
-    "pixel_pitch_um": F("float_or_vec2", None, "pixel pitch, or [x, y]", "µm", **POS),
-    "principal_point_px": F("vec2", None, "[cx, cy] (default: image centre)", "px"),
-    "fx_px": F("float", None, "K[0,0] directly", "px", **POS),
-    "fy_px": F("float", None, "K[1,1] directly (default fx)", "px", **POS),
-    "cx_px": F("float", None, "K[0,2] directly", "px"),
-    "cy_px": F("float", None, "K[1,2] directly", "px"),
-    "skew_px": F("float", 0.0, "K[0,1]", "px"),
-    "position": F("vec3", None, "camera centre (world)", "m"),
-    "look_at": F("vec3", None, "point the camera looks at (world)", "m"),
-    "up": F("vec3", [0.0, 1.0, 0.0], "world direction that is up in the image"),
+    "focal_length_mm": F("float", None, "lens focal length f", "mm", **POS, max=1e6),
+    "sensor_width_mm": F("float", None, "sensor width (pixel pitch = width / W)", "mm", **POS, max=1e6),
+    "sensor_height_mm": F("float", None, "sensor height (default: square pixels)", "mm", **POS, max=1e6),
+    "pixel_pitch_um": F("float_or_vec2", None, "pixel pitch, or [x, y]", "µm", **POS, max=1e6),
+    "principal_point_px": F("vec2", None, "[cx, cy] (default: image centre)", "px", **PIXEL_COORD),
+    "fx_px": F("float", None, "K[0,0] directly", "px", **FOCAL_PX),
+    "fy_px": F("float", None, "K[1,1] directly (default fx)", "px", **FOCAL_PX),
+    "cx_px": F("float", None, "K[0,2] directly", "px", **PIXEL_COORD),
+    "cy_px": F("float", None, "K[1,2] directly", "px", **PIXEL_COORD),
+    "skew_px": F("float", 0.0, "K[0,1]", "px", **PIXEL_COORD),
+    "position": F("vec3", None, "camera centre (world)", "m", **COORD),
+    "look_at": F("vec3", None, "point the camera looks at (world)", "m", **COORD),
+    "up": F("vec3", [0.0, 1.0, 0.0], "world direction that is up in the image", **COORD),
     "rotation": F("mat3", None, "R, world → camera (OpenCV)"),
-    "translation": F("vec3", None, "t, world → camera (OpenCV)", "m"),
-    "f_number": F("float", None, "N = f / A", **POS),
-    "aperture_diameter_mm": F("float", None, "A (instead of f_number)", "mm", **POS),
-    "focus_distance_m": F("float", None, "distance of the in-focus plane (camera z)", "m", **POS),
+    "translation": F("vec3", None, "t, world → camera (OpenCV)", "m", **COORD),
+    "f_number": F("float", None, "N = f / A", **POS, max=1e4),
+    "aperture_diameter_mm": F("float", None, "A (instead of f_number)", "mm", **POS, max=1e6),
+    "focus_distance_m": F("float", None, "distance of the in-focus plane (camera z)", "m", **POS, max=MAX_COORD_M),
     "aperture_blades": F("int", 0, "0: circular; N >= 3: regular N-gon", min=0, max=64),
     "aperture_rotation_deg": F("float", 0.0, "rotation of the aperture polygon", "deg"),
-    "reference_depth_m": F("float", None, "Z0 of weak perspective", "m", **POS),
-    "magnification": F("float", None, "orthographic image size / object size", **POS),
-    "view_width_m": F("float", None, "orthographic: world width seen across the image", "m", **POS),
+    "reference_depth_m": F("float", None, "Z0 of weak perspective", "m", **SIZE),
+    "magnification": F("float", None, "orthographic image size / object size", **POS, max=1e6),
+    "view_width_m": F("float", None, "orthographic: world width seen across the image", "m", **SIZE),
 }
 
 SHAPE_TYPES = ("sphere", "cube", "rectangle", "disk", "cylinder", "mesh")
@@ -97,11 +110,11 @@ OBJECT_FIELDS = {
     "type": F("str", REQUIRED, choices=SHAPE_TYPES),
     "name": F("str", None),
     "file": F("str", None, "mesh file (OBJ, PLY, STL, OFF, GLB/glTF), relative to the scene file"),
-    "center": F("vec3", None, "sphere centre", "m"),
-    "radius": F("float", None, "sphere / cylinder radius", "m", **POS),
-    "p0": F("vec3", None, "cylinder start", "m"),
-    "p1": F("vec3", None, "cylinder end", "m"),
-    "position": F("vec3", None, "translation", "m"),
+    "center": F("vec3", None, "sphere centre", "m", **COORD),
+    "radius": F("float", None, "sphere / cylinder radius", "m", **SIZE),
+    "p0": F("vec3", None, "cylinder start", "m", **COORD),
+    "p1": F("vec3", None, "cylinder end", "m", **COORD),
+    "position": F("vec3", None, "translation", "m", **COORD),
     "rotation_deg": F("vec3", None, "rotation about x, then y, then z", "deg"),
     "scale": F("float_or_vec3", None, "scale (unit shapes: cube [-1,1]³, rectangle/disk of half-size 1)"),
     "flip_normals": F("bool", False),
@@ -140,13 +153,13 @@ LIGHT_FIELDS = {
     "constant": {"radiance": F("spectrum", 1.0, "W·m⁻²·sr⁻¹", **SPEC)},
     "envmap": {"file": F("str", REQUIRED), "scale": F("float", 1.0, min=0.0),
                "rotation_deg": F("vec3", None, "deg")},
-    "point": {"position": F("vec3", REQUIRED, unit="m"), "intensity": F("spectrum", 1.0, "W·sr⁻¹", **SPEC)},
-    "spot": {"position": F("vec3", REQUIRED, unit="m"), "look_at": F("vec3", REQUIRED, unit="m"),
-             "up": F("vec3", [0.0, 1.0, 0.0]),
+    "point": {"position": F("vec3", REQUIRED, unit="m", **COORD), "intensity": F("spectrum", 1.0, "W·sr⁻¹", **SPEC)},
+    "spot": {"position": F("vec3", REQUIRED, unit="m", **COORD), "look_at": F("vec3", REQUIRED, unit="m", **COORD),
+             "up": F("vec3", [0.0, 1.0, 0.0], **COORD),
              "intensity": F("spectrum", 1.0, "W·sr⁻¹", **SPEC),
              "cutoff_angle_deg": F("float", 20.0, unit="deg", **POS, max=90.0),
              "beam_width_deg": F("float", None, unit="deg", **POS, max=90.0)},
-    "directional": {"direction": F("vec3", REQUIRED), "irradiance": F("spectrum", 1.0, "W·m⁻²", **SPEC)},
+    "directional": {"direction": F("vec3", REQUIRED, **COORD), "irradiance": F("spectrum", 1.0, "W·m⁻²", **SPEC)},
 }
 
 MESH_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
@@ -343,8 +356,8 @@ def _pose(source, c) -> tuple[np.ndarray, np.ndarray]:
         raise ConfigError(source, "camera.position", "the pose is required: position + look_at (+ up), or rotation + translation")
     try:
         r = frames.rotation_look_at(c["position"], c["look_at"], c["up"])
-    except ValueError as exc:
-        raise ConfigError(source, "camera.look_at", str(exc)) from None
+    except frames.LookAtError as exc:
+        raise ConfigError(source, f"camera.{exc.argument}", str(exc)) from None
     return r, frames.translation_from_position(r, c["position"])
 
 
@@ -389,6 +402,8 @@ def build_camera(source: str, c: dict) -> Camera:
         if f_number is None and aperture is None:
             raise ConfigError(source, "camera.f_number", "is required for the thin lens (or aperture_diameter_mm)")
         aperture = aperture if aperture is not None else f / f_number
+        if aperture > 1e3:
+            raise ConfigError(source, "camera.f_number", f"gives an aperture f/N of {aperture:g} m (at most 1000 m)")
         f_number = f / aperture
         sensor_distance = thinlens.sensor_distance(f, focus)
         blades = c["aperture_blades"]
@@ -433,6 +448,10 @@ def build_camera(source: str, c: dict) -> Camera:
         if pitch is None:
             raise ConfigError(source, "camera.sensor_width_mm", "is required with focal_length_mm (or pixel_pitch_um)")
         fx, fy = sensor_distance / pitch[0], sensor_distance / pitch[1]
+        lo, hi = FOCAL_PX["min"], FOCAL_PX["max"]
+        if not (lo <= fx <= hi and lo <= fy <= hi):
+            raise ConfigError(source, "camera.focal_length_mm", f"over the pixel pitch gives fx = {fx:g} px, fy = "
+                                                                f"{fy:g} px; allowed: {lo:g} .. {hi:g} px")
     K = intrinsics_matrix(fx, fy, cx, cy, c["skew_px"])
     if model == "weak_perspective":
         reference_depth = need("reference_depth_m", "for weak perspective (Z0, the reference depth)")
@@ -483,6 +502,32 @@ def check_material(source, key, table, base_dir) -> dict:
     return out
 
 
+def _check_not_degenerate(source, key, o) -> None:
+    """Refuse a shape with no extent: a scale component 0 (or below :data:`MIN_SIZE_M`, or above
+    :data:`MAX_COORD_M`), a cylinder whose p0 equals p1, a sphere or cylinder whose radius times
+    its scale is below :data:`MIN_SIZE_M` (Mitsuba warns and draws nothing, a mesh's normals
+    cannot be transformed)."""
+    scale = o["scale"]
+    factors = [1.0, 1.0, 1.0] if scale is None else (scale if isinstance(scale, list) else [scale] * 3)
+    for i, v in enumerate(factors):
+        if not MIN_SIZE_M <= abs(v) <= MAX_COORD_M:
+            where = f"{key}.scale" + (f"[{i}]" if isinstance(scale, list) else "")
+            what = "0 flattens the shape" if v == 0 else f"{v!r} is out of range"
+            raise ConfigError(source, where, f"{what} (allowed: {MIN_SIZE_M:g} <= |scale| <= {MAX_COORD_M:g}; "
+                                             "negative mirrors)")
+    smallest = min(abs(v) for v in factors)
+    if o["type"] in ("sphere", "cylinder"):
+        radius = 1.0 if o["radius"] is None else o["radius"]
+        if radius * smallest < MIN_SIZE_M:
+            raise ConfigError(source, f"{key}.radius", f"radius × scale = {radius * smallest:g} m is below "
+                                                      f"{MIN_SIZE_M:g} m: the shape is degenerate")
+    if o["type"] == "cylinder" and o["p0"] is not None:
+        length = float(np.linalg.norm(np.subtract(o["p1"], o["p0"])))
+        if length * smallest < MIN_SIZE_M:
+            raise ConfigError(source, f"{key}.p1", f"is {length:g} m from p0 (scaled {length * smallest:g} m): the "
+                                                  f"cylinder has no length (at least {MIN_SIZE_M:g} m)")
+
+
 def check_object(source, index, table, base_dir) -> dict:
     key = f"objects[{index}]"
     o = check_table(source, f"{key}.", table, OBJECT_FIELDS)
@@ -497,6 +542,7 @@ def check_object(source, index, table, base_dir) -> dict:
         raise ConfigError(source, f"{key}.p1", "p0 and p1 go together")
     if kind not in ("sphere", "cylinder") and (o["radius"] is not None or o["center"] is not None):
         raise ConfigError(source, f"{key}.radius", f"radius/center only apply to spheres and cylinders (type is {kind!r})")
+    _check_not_degenerate(source, key, o)
     o["material"] = check_material(source, f"{key}.material", o["material"], base_dir)
     if o["emitter"] is not None:
         em = check_table(source, f"{key}.emitter.", o["emitter"], EMITTER_FIELDS)
@@ -520,6 +566,11 @@ def check_light(source, index, table, base_dir) -> dict:
         out["file"] = str(resolve_image(source, f"{key}.file", out["file"], base_dir))
     if kind == "directional" and not np.any(out["direction"]):
         raise ConfigError(source, f"{key}.direction", "must not be zero")
+    if kind == "spot":
+        try:
+            frames.rotation_look_at(out["position"], out["look_at"], out["up"])
+        except frames.LookAtError as exc:
+            raise ConfigError(source, f"{key}.{exc.argument}", str(exc)) from None
     out["type"] = kind
     return out
 

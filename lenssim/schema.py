@@ -66,13 +66,14 @@ def _number(source, key, value, field: Field, integer=False) -> float | int:
             raise ConfigError(source, key, f"must be a whole number, got {value!r}")
     if not math.isfinite(value):
         raise ConfigError(source, key, f"must be finite, got {value!r}")
+    unit = f" {field.unit}" if field.unit else ""
     if field.min is not None:
         if field.min_exclusive and not value > field.min:
-            raise ConfigError(source, key, f"must be > {field.min:g} (got {value!r})")
+            raise ConfigError(source, key, f"must be > {field.min:g}{unit} (got {value!r})")
         if not field.min_exclusive and value < field.min:
-            raise ConfigError(source, key, f"must be >= {field.min:g} (got {value!r})")
+            raise ConfigError(source, key, f"must be >= {field.min:g}{unit} (got {value!r})")
     if field.max is not None and value > field.max:
-        raise ConfigError(source, key, f"must be <= {field.max:g} (got {value!r})")
+        raise ConfigError(source, key, f"must be <= {field.max:g}{unit} (got {value!r})")
     return int(value) if integer else float(value)
 
 

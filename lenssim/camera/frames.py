@@ -10,23 +10,52 @@ from __future__ import annotations
 import numpy as np
 
 
+class LookAtError(ValueError):
+    """A look-at pose that defines no rotation; ``argument`` names the input at fault:
+    ``"look_at"`` (it equals the position) or ``"up"`` (zero, or parallel to the viewing direction)."""
+
+    def __init__(self, argument: str, message: str):
+        super().__init__(message)
+        self.argument = argument
+
+
+def _unit(v: np.ndarray) -> tuple[np.ndarray, float]:
+    """(v / |v|, |v|) computed without overflow or underflow (scaled by max |v_i| first);
+    (v, 0.0) for a zero or non-finite vector."""
+    scale = float(np.max(np.abs(v)))
+    if not np.isfinite(scale) or scale == 0.0:
+        return v, 0.0
+    w = v / scale
+    n = float(np.sqrt(np.dot(w, w)))
+    return w / n, n * scale
+
+
 def rotation_look_at(position, target, up) -> np.ndarray:
     """Rotation R (3×3, world→camera) of a camera at ``position`` looking at ``target``.
 
     ``up`` (world frame) is the direction that appears up in the image, i.e. the camera's
-    −y axis lies in the plane of ``up`` and the viewing direction. Raises ``ValueError``
-    when the viewing direction is zero or parallel to ``up``.
+    −y axis lies in the plane of ``up`` and the viewing direction. Raises :class:`LookAtError`
+    (a ``ValueError``) naming the argument at fault when the viewing direction is zero or not
+    finite (``look_at``) or ``up`` is zero or parallel to it (``up``). Any finite inputs are
+    safe: lengths are computed scaled, so 1e300 overflows nothing.
     """
     position, target, up = (np.asarray(a, dtype=np.float64) for a in (position, target, up))
-    forward = target - position
-    norm = np.linalg.norm(forward)
-    if not np.isfinite(norm) or norm == 0.0:
-        raise ValueError("look_at equals position: no viewing direction")
-    z_axis = forward / norm
-    up_perp = up - np.dot(up, z_axis) * z_axis
-    n_up = np.linalg.norm(up_perp)
-    if n_up < 1e-9 * max(1.0, np.linalg.norm(up)):
-        raise ValueError("up is parallel to the viewing direction")
+    if not (np.all(np.isfinite(position)) and np.all(np.isfinite(target))):
+        raise LookAtError("look_at", "position and look_at must be finite")
+    with np.errstate(over="ignore"):
+        forward = target - position
+    z_axis, norm = _unit(forward)
+    if norm == 0.0:
+        reason = "look_at equals position" if np.all(forward == 0) else "look_at − position overflows"
+        raise LookAtError("look_at", f"{reason}: no viewing direction")
+    up_dir, n_up0 = _unit(up)
+    if n_up0 == 0.0:
+        raise LookAtError("up", f"must be a finite, non-zero direction (got {up.tolist()})")
+    up_perp = up_dir - np.dot(up_dir, z_axis) * z_axis
+    n_up = float(np.linalg.norm(up_perp))
+    if n_up < 1e-9:
+        raise LookAtError("up", f"is parallel to the viewing direction look_at − position (up {up.tolist()}, "
+                                f"direction {z_axis.round(6).tolist()})")
     y_axis = -up_perp / n_up  # image y points down
     x_axis = np.cross(y_axis, z_axis)
     return np.stack([x_axis, y_axis, z_axis])
@@ -48,6 +77,19 @@ def camera_from_world(rotation, translation) -> np.ndarray:
     m[:3, :3] = rotation
     m[:3, 3] = translation
     return m
+
+
+def openexr_world_to_camera(rotation, translation) -> np.ndarray:
+    """The OpenEXR standard attribute ``worldToCamera`` (M44f), as OpenEXR defines it.
+
+    OpenEXR's camera space (ImfStandardAttributes.h, "the same as in Pixar's Renderman") is
+    left-handed: x right and y up in the image, +z the viewing direction. That is the OpenCV
+    camera frame with y flipped: ``X_exr = diag(1, −1, 1)·(R·X_world + t)``. Imath multiplies
+    row vectors from the left (``p' = p·M``), so the matrix stored is the transpose of that
+    column-vector transform: the translation sits in the last row, M[3][0..2].
+    """
+    flip_y = np.diag([1.0, -1.0, 1.0, 1.0])
+    return (flip_y @ camera_from_world(rotation, translation)).T
 
 
 def world_from_camera(rotation, translation) -> np.ndarray:
