@@ -61,10 +61,10 @@ def write_png(path, image: np.ndarray) -> None:
 
 def _header_value(value):
     arr = np.asarray(value, dtype=np.float64)
-    if arr.shape in ((3, 3), (4, 4)):
-        return arr.astype(np.float32)
-    if arr.shape in ((2,), (3,)):
-        return arr.astype(np.float32)
+    if arr.shape in ((3, 3), (4, 4), (2,), (3,)):
+        # C order: the OpenEXR binding reads the buffer as it lies, ignoring strides (a
+        # transposed view would be stored untransposed)
+        return np.ascontiguousarray(arr, dtype=np.float32)
     return json.dumps(np.asarray(value).tolist())
 
 
