@@ -68,6 +68,17 @@ KEYS = ("name", "description", "reference", "seed", "pixel_pitch_um", "fill_fact
         "read_noise_e", "gain_dn_per_e", "black_level_dn", "bit_depth", "row_noise_dn", "col_noise_dn",
         "exposure_ms", "demosaic", "stages", "ptc", "preset", "file")
 REQUIRED = ("pixel_pitch_um", "full_well_e", "gain_dn_per_e")
+#: Upper bounds that keep every simulated quantity finite (electrons and DN are float32; numpy's
+#: Poisson sampler refuses means above ~1e19), each far beyond real sensors: the largest pixels
+#: hold ~1e6 e⁻, pixels are 0.5-200 µm, sensors run from -120 to 150 °C.
+MAX_ELECTRONS_E = 1e9        # full well, read noise, DSNU (e⁻)
+MAX_DARK_E_PER_S = 1e9       # dark current at the sensor's temperature (e⁻/s)
+MAX_EXPOSURE_MS = 1e8        # 27.8 hours
+MAX_PITCH_UM = 1e4           # 1 cm
+MAX_TEMPERATURE_C = 1000.0
+MAX_NOISE_DN = float(2**32)  # row/column patterns: the range of a 32-bit ADC
+MAX_PTC_LEVELS = 10000       # also spatial frames
+MAX_FRAME_PX = 65536         # PTC frame width/height
 
 
 @dataclasses.dataclass(frozen=True)
@@ -199,20 +210,23 @@ def _unknown(source, prefix, key, valid):
     raise ConfigError(source, f"{prefix}{key}", f"unknown key{hint}")
 
 
-def _num(table, key, source, default=None, *, minimum=None, exclusive=False, maximum=None, integer=False):
+def _num(table, key, source, default=None, *, minimum=None, exclusive=False, maximum=None, integer=False,
+         prefix="sensor."):
+    """``table[key]`` checked as a finite number in range; errors name ``<prefix><key>``."""
+    name = f"{prefix}{key}"
     if key not in table:
         if default is None:
-            raise ConfigError(source, f"sensor.{key}", "is required")
+            raise ConfigError(source, name, "is required")
         return default
     v = table[key]
     if isinstance(v, bool) or not isinstance(v, (int, float)) or (integer and not isinstance(v, int)):
-        raise ConfigError(source, f"sensor.{key}", f"must be {'an integer' if integer else 'a number'} (got {v!r})")
+        raise ConfigError(source, name, f"must be {'an integer' if integer else 'a number'} (got {v!r})")
     if not math.isfinite(v):
-        raise ConfigError(source, f"sensor.{key}", f"must be finite (got {v!r})")
+        raise ConfigError(source, name, f"must be finite (got {v!r})")
     if minimum is not None and (v <= minimum if exclusive else v < minimum):
-        raise ConfigError(source, f"sensor.{key}", f"must be {'>' if exclusive else '>='} {minimum:g} (got {v!r})")
+        raise ConfigError(source, name, f"must be {'>' if exclusive else '>='} {minimum:g} (got {v!r})")
     if maximum is not None and v > maximum:
-        raise ConfigError(source, f"sensor.{key}", f"must be <= {maximum:g} (got {v!r})")
+        raise ConfigError(source, name, f"must be <= {maximum:g} (got {v!r})")
     return v
 
 
@@ -230,13 +244,21 @@ def preset_names() -> list[str]:
 
 
 def _load_toml(path: Path, source: str, key: str) -> dict:
+    """A sensor file's table. Errors name ``source`` and ``key`` (the scene that loads the file,
+    and its ``sensor.file``/``sensor.preset``) and the file itself when they differ."""
     if not path.is_file():
         raise ConfigError(source, key, f"sensor file not found: {path}")
+    where = (lambda msg: ConfigError(str(path), None, msg)) if str(path) == source else \
+        (lambda msg: ConfigError(source, key, f"{path}: {msg}"))
     try:
         with open(path, "rb") as fh:
             data = tomllib.load(fh)
     except tomllib.TOMLDecodeError as err:
-        raise ConfigError(str(path), None, f"not valid TOML: {err}") from None
+        raise where(f"not valid TOML: {err}") from None
+    except UnicodeDecodeError as err:
+        raise where(f"not a TOML text file (byte {err.start} is not UTF-8)") from None
+    except OSError as err:
+        raise where(f"cannot be read ({err.strerror or err})") from None
     return data.get("sensor", data) if isinstance(data.get("sensor"), dict) else data
 
 
@@ -282,7 +304,16 @@ def sensor_from_dict(table: dict, source: str = "<sensor>", base_dir: Path | str
         base_cfg_dir = path.parent
         # curve paths in the base file are relative to the base file: make them absolute first
         base = _absolutise_paths(base, base_cfg_dir)
-        return sensor_from_dict(_merge(base, rest), source if rest else str(path), base_dir, _depth + 1)
+        try:
+            return sensor_from_dict(_merge(base, rest), source if rest else str(path), base_dir, _depth + 1)
+        except ConfigError as err:
+            # a key the including table sets is its error; anything else is the included file's
+            top = (err.key or "").removeprefix("sensor.").split(".")[0]
+            if top in rest:
+                raise
+            include_key = "sensor.file" if "file" in table else "sensor.preset"
+            inner = str(err) if err.source != source else str(ConfigError(str(path), err.key, err.message))
+            raise ConfigError(source, include_key, inner) from None
     return _build(table, source, base_dir)
 
 
@@ -297,12 +328,13 @@ def _absolutise_paths(t: dict, d: Path) -> dict:
 
 
 def _curve_or_error(path: Path, key: str, source: str, column: int = 1) -> Curve:
+    """A curve file; an error names the sensor table's file and key, and the curve file."""
     try:
         return load_curve_csv(path, key, column)
     except ConfigError as err:
-        if err.source is None:
+        if err.source is None or err.source == source:
             raise ConfigError(source, key, err.message) from None
-        raise
+        raise ConfigError(source, key, f"{err.source}: {err.message}") from None
 
 
 def _build(t: dict, source: str, base_dir: Path) -> SensorConfig:
@@ -310,7 +342,7 @@ def _build(t: dict, source: str, base_dir: Path) -> SensorConfig:
     name = t.get("name", "custom")
     if not isinstance(name, str):
         raise ConfigError(source, "sensor.name", "must be a string")
-    pitch = n("pixel_pitch_um", minimum=0, exclusive=True)
+    pitch = n("pixel_pitch_um", minimum=0, exclusive=True, maximum=MAX_PITCH_UM)
     ff = n("fill_factor", 1.0, minimum=0, exclusive=True, maximum=1)
     # QE
     if "qe_curve" in t and "qe" in t:
@@ -355,7 +387,7 @@ def _build(t: dict, source: str, base_dir: Path) -> SensorConfig:
                             for lo, hi in ((600e-9, 700e-9), (500e-9, 600e-9), (400e-9, 500e-9)))
     elif "filter_curves" in t or "filter_file" in t:
         raise ConfigError(source, "sensor.filter_curves", "only a CFA sensor has colour filters (set sensor.cfa)")
-    fw = n("full_well_e", minimum=0, exclusive=True)
+    fw = n("full_well_e", minimum=0, exclusive=True, maximum=MAX_ELECTRONS_E)
     bits = n("bit_depth", 12, integer=True)
     if not 1 <= bits <= 32:
         raise ConfigError(source, "sensor.bit_depth", f"must be an integer within 1..32 (got {bits!r})")
@@ -383,34 +415,52 @@ def _build(t: dict, source: str, base_dir: Path) -> SensorConfig:
         for k in p:
             if k not in PTC_KEYS:
                 _unknown(source, "sensor.ptc.", k, PTC_KEYS)
-        pn = lambda key, default, **kw: _num(p, key, source, default, **kw)  # noqa: E731
-        wl = pn("wavelength_nm", 0, minimum=0)
-        ptc = PTCSettings(wavelength_m=(wl * 1e-9) or None, levels=pn("levels", 50, integer=True, minimum=3),
-                          width=pn("width", 128, integer=True, minimum=2), height=pn("height", 128, integer=True, minimum=2),
-                          max_exposure_s=pn("max_exposure_ms", 50, minimum=0, exclusive=True) * 1e-3,
-                          spatial_frames=pn("spatial_frames", 64, integer=True, minimum=2))
+        pn = lambda key, default, **kw: _num(p, key, source, default, prefix="sensor.ptc.", **kw)  # noqa: E731
+        wl = pn("wavelength_nm", 0, minimum=0, maximum=1e5)
+        ptc = PTCSettings(wavelength_m=(wl * 1e-9) or None,
+                          levels=pn("levels", 50, integer=True, minimum=3, maximum=MAX_PTC_LEVELS),
+                          width=pn("width", 128, integer=True, minimum=2, maximum=MAX_FRAME_PX),
+                          height=pn("height", 128, integer=True, minimum=2, maximum=MAX_FRAME_PX),
+                          max_exposure_s=pn("max_exposure_ms", 50, minimum=0, exclusive=True,
+                                            maximum=MAX_EXPOSURE_MS) * 1e-3,
+                          spatial_frames=pn("spatial_frames", 64, integer=True, minimum=2, maximum=MAX_PTC_LEVELS))
     seed = n("seed", 0, integer=True, minimum=0)
-    ref_t = n("dark_reference_temp_c", 25.0, minimum=-273.15)
+    ref_t = n("dark_reference_temp_c", 25.0, minimum=-273.15, maximum=MAX_TEMPERATURE_C)
+    gain = n("gain_dn_per_e", minimum=0, exclusive=True)
+    if gain > (1 << bits) - 1:
+        raise ConfigError(source, "sensor.gain_dn_per_e", f"must be <= {(1 << bits) - 1} DN/e⁻ (got {gain!r}): one "
+                                                          f"electron would pass the {bits}-bit ADC's top code")
     for k in ("name", "description", "reference"):
         if k in t and not isinstance(t[k], str):
             raise ConfigError(source, f"sensor.{k}", "must be a string")
     if "blooming" in t and not isinstance(t["blooming"], bool):
         raise ConfigError(source, "sensor.blooming", "must be true or false")
-    return SensorConfig(
+    cfg = SensorConfig(
         name=name, description=t.get("description", ""), reference=t.get("reference", ""), source=source,
         seed=seed, pixel_pitch_m=pitch * 1e-6, fill_factor=float(ff), qe=qe, filters=filters, cfa=pattern,
         full_well_e=float(fw), blooming=bool(t.get("blooming", False)),
-        dark_current_e_per_s=float(n("dark_current_e_per_s", 0.0, minimum=0)),
-        temperature_c=float(n("temperature_c", ref_t, minimum=-273.15)), dark_reference_temp_c=float(ref_t),
+        dark_current_e_per_s=float(n("dark_current_e_per_s", 0.0, minimum=0, maximum=MAX_DARK_E_PER_S)),
+        temperature_c=float(n("temperature_c", ref_t, minimum=-273.15, maximum=MAX_TEMPERATURE_C)),
+        dark_reference_temp_c=float(ref_t),
         dark_doubling_c=float(n("dark_doubling_c", 0.0, minimum=0)),
-        prnu=float(n("prnu_pct", 0.0, minimum=0, maximum=100)) / 100.0, dsnu_e=float(n("dsnu_e", 0.0, minimum=0)),
-        read_noise_e=float(n("read_noise_e", 0.0, minimum=0)),
-        gain_dn_per_e=float(n("gain_dn_per_e", minimum=0, exclusive=True)), black_level_dn=float(black),
-        bit_depth=int(bits), row_noise_dn=float(n("row_noise_dn", 0.0, minimum=0)),
-        col_noise_dn=float(n("col_noise_dn", 0.0, minimum=0)),
-        exposure_s=float(n("exposure_ms", 10.0, minimum=0, exclusive=True)) * 1e-3,
+        prnu=float(n("prnu_pct", 0.0, minimum=0, maximum=100)) / 100.0, dsnu_e=float(n("dsnu_e", 0.0, minimum=0, maximum=MAX_ELECTRONS_E)),
+        read_noise_e=float(n("read_noise_e", 0.0, minimum=0, maximum=MAX_ELECTRONS_E)),
+        gain_dn_per_e=float(gain), black_level_dn=float(black),
+        bit_depth=int(bits), row_noise_dn=float(n("row_noise_dn", 0.0, minimum=0, maximum=MAX_NOISE_DN)),
+        col_noise_dn=float(n("col_noise_dn", 0.0, minimum=0, maximum=MAX_NOISE_DN)),
+        exposure_s=float(n("exposure_ms", 10.0, minimum=0, exclusive=True, maximum=MAX_EXPOSURE_MS)) * 1e-3,
         demosaic=demosaic, stages=stages, ptc=ptc,
     )
+    try:
+        dark_at_t = cfg.dark_current_at_temp()
+    except OverflowError:
+        dark_at_t = math.inf
+    if not dark_at_t <= MAX_DARK_E_PER_S:
+        raise ConfigError(source, "sensor.temperature_c", f"gives a dark current of {dark_at_t:g} e⁻/s (doubling "
+                                                          f"every {cfg.dark_doubling_c:g} °C from "
+                                                          f"{cfg.dark_reference_temp_c:g} °C); at most "
+                                                          f"{MAX_DARK_E_PER_S:g} e⁻/s")
+    return cfg
 
 
 def sensor_from_file(path: str | Path, overrides: dict | None = None) -> SensorConfig:

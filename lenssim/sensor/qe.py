@@ -91,19 +91,26 @@ def load_curve_csv(path: Path, key: str, column: int = 1) -> Curve:
     src = str(path)
     if not path.is_file():
         raise ConfigError(None, key, f"curve file not found: {src}")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(src, key, f"is not a text CSV file (byte {exc.start} is not UTF-8)") from None
+    except OSError as exc:
+        raise ConfigError(src, key, f"cannot be read ({exc.strerror or exc})") from None
+    if "\0" in text:
+        raise ConfigError(src, key, "is not a text CSV file (it holds NUL bytes)")
     comments, rows = [], []
-    with open(path, newline="", encoding="utf-8") as fh:
-        for n, row in enumerate(csv.reader(fh), start=1):
-            if not row or not "".join(row).strip():
-                continue
-            if row[0].lstrip().startswith("#"):
-                comments.append(",".join(row).lstrip("# ").strip())
-                continue
-            try:
-                rows.append([float(x) for x in row])
-            except ValueError:
-                if rows:  # a header row is allowed only before the data
-                    raise ConfigError(src, key, f"line {n}: not a number: {row}") from None
+    for n, row in enumerate(csv.reader(text.splitlines()), start=1):
+        if not row or not "".join(row).strip():
+            continue
+        if row[0].lstrip().startswith("#"):
+            comments.append(",".join(row).lstrip("# ").strip())
+            continue
+        try:
+            rows.append([float(x) for x in row])
+        except ValueError:
+            if rows:  # a header row is allowed only before the data
+                raise ConfigError(src, key, f"line {n}: not a number: {row}") from None
     if not rows:
         raise ConfigError(src, key, "no data rows")
     if any(len(r) <= column for r in rows):
