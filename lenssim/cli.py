@@ -3,7 +3,9 @@
 Each sub-command lives in ``lenssim/commands/<name>.py`` and exposes
 ``add_parser(subparsers)``, which registers its parser and sets ``func(args) -> int``.
 Bad input raises :class:`lenssim.errors.UserError`; it is printed as one line and the
-exit status is 2, with no traceback.
+exit status is 2, with no traceback. An output the system refused (a full disk, a read-only
+file system: :class:`lenssim.errors.OutputError`, or any other ``OSError``) is one line
+``<path>: <reason>`` and exit status 1.
 """
 
 from __future__ import annotations
@@ -69,6 +71,10 @@ def main(argv: list[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())  # so the interpreter's final flush does not fail again
         return 141  # 128 + SIGPIPE, as a shell reports it
+    except OSError as err:  # the system refused something no writer named (each writer names its path)
+        where = f"{err.filename}: " if err.filename else ""
+        print(f"lenssim: error: {where}{err.strerror or err}", file=sys.stderr)
+        return 1
 
 
 def entry() -> None:
