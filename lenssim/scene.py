@@ -250,6 +250,7 @@ def from_dict(raw: dict, source: str = "<dict>", base_dir: str | os.PathLike = "
     camera = build_camera(source, check_table(source, "camera.", top["camera"], CAMERA_FIELDS))
     objects = [check_object(source, i, o, base_dir) for i, o in enumerate(_list_of_tables(source, "objects", top["objects"]))]
     lights = [check_light(source, i, o, base_dir) for i, o in enumerate(_list_of_tables(source, "lights", top["lights"]))]
+    _check_one_environment(source, lights)
     base = None
     if top["base"]:
         base = resolve_file(source, "base", top["base"], base_dir, (".xml",))
@@ -550,6 +551,18 @@ def check_object(source, index, table, base_dir) -> dict:
             raise ConfigError(source, f"{key}.emitter.radiance", "must be a number or [r, g, b]")
         o["emitter"] = em
     return o
+
+
+ENVIRONMENT_LIGHTS = ("constant", "envmap")
+
+
+def _check_one_environment(source, lights) -> None:
+    """Mitsuba takes at most one environment emitter per scene (constant or envmap)."""
+    envs = [i for i, light in enumerate(lights) if light["type"] in ENVIRONMENT_LIGHTS]
+    if len(envs) > 1:
+        raise ConfigError(source, f"lights[{envs[1]}].type", f"a second environment light (lights[{envs[0]}] is "
+                                                             f"{lights[envs[0]]['type']!r}): a scene takes at most "
+                                                             "one constant or envmap light")
 
 
 def check_light(source, index, table, base_dir) -> dict:
