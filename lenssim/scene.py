@@ -473,7 +473,7 @@ def check_spectrum(source, key, value, base_dir):
     if not isinstance(value, dict):
         return value
     kind = value.get("type")
-    if kind not in TEXTURE_FIELDS:
+    if not isinstance(kind, str) or kind not in TEXTURE_FIELDS:
         raise ConfigError(source, f"{key}.type", f"must be one of {', '.join(map(repr, TEXTURE_FIELDS))} (got {kind!r})")
     tex = check_table(source, f"{key}.", value, TEXTURE_FIELDS[kind])
     for k in ("color0", "color1"):
@@ -488,7 +488,7 @@ def check_material(source, key, table, base_dir) -> dict:
     table = dict(table)
     kind = table.pop("type", "diffuse")
     twosided = table.pop("twosided", None)
-    if kind not in MATERIAL_FIELDS:
+    if not isinstance(kind, str) or kind not in MATERIAL_FIELDS:
         raise ConfigError(source, f"{key}.type", f"must be one of {', '.join(map(repr, MATERIAL_FIELDS))}"
                                                  f"{suggest(str(kind), MATERIAL_FIELDS)} (got {kind!r})")
     if twosided is not None and not isinstance(twosided, bool):
@@ -569,7 +569,7 @@ def check_light(source, index, table, base_dir) -> dict:
     key = f"lights[{index}]"
     table = dict(table)
     kind = table.pop("type", None)
-    if kind not in LIGHT_FIELDS:
+    if not isinstance(kind, str) or kind not in LIGHT_FIELDS:
         raise ConfigError(source, f"{key}.type", f"must be one of {', '.join(map(repr, LIGHT_FIELDS))} (got {kind!r})")
     out = check_table(source, f"{key}.", table, LIGHT_FIELDS[kind])
     for k, field in LIGHT_FIELDS[kind].items():
@@ -603,20 +603,27 @@ def _field_for(path: list[str], raw: dict) -> Field | None:
     if head in ("objects", "lights"):
         if len(path) < 3 or not path[1].isdigit():
             return None
-        items = raw.get(head) or []
+        items = raw.get(head)
+        items = [items] if isinstance(items, dict) else items if isinstance(items, list) else []
         idx = int(path[1])
         item = items[idx] if idx < len(items) and isinstance(items[idx], dict) else {}
         if head == "objects":
             if len(path) == 3:
                 return OBJECT_FIELDS.get(path[2])
             if path[2] == "material" and len(path) == 4:
-                mat = item.get("material", {}).get("type", "diffuse")
-                return MATERIAL_FIELDS.get(mat, {}).get(path[3], Field("str") if path[3] in ("type",) else None)
+                mat = item.get("material")
+                mat = mat.get("type", "diffuse") if isinstance(mat, dict) else "diffuse"
+                fields = MATERIAL_FIELDS.get(mat, {}) if isinstance(mat, str) else {}
+                return fields.get(path[3], Field("str") if path[3] in ("type",) else None)
             if path[2] == "emitter" and len(path) == 4:
                 return EMITTER_FIELDS.get(path[3])
             return None
+        if len(path) != 3:
+            return None
+        if path[2] == "type":
+            return Field("str")
         kind = item.get("type")
-        return LIGHT_FIELDS.get(kind, {}).get(path[2]) if len(path) == 3 else None
+        return LIGHT_FIELDS.get(kind, {}).get(path[2]) if isinstance(kind, str) else None
     return None
 
 
@@ -652,17 +659,22 @@ def apply_overrides(raw: dict, overrides, source: str = "--set") -> dict:
         value = parse_override(text, field, key)
         if field is not None:
             value = check_value("--set", key, value, field)
+        if path[0] in ("objects", "lights") and isinstance(raw.get(path[0]), dict):
+            raw[path[0]] = [raw[path[0]]]  # one table written as [objects] is the list of that one
         node: Any = raw
         for i, part in enumerate(path[:-1]):
             if isinstance(node, list):
+                if not part.isdigit():
+                    raise ConfigError("--set", key, f"{'.'.join(path[:i])} is a list: address its items by "
+                                                    "index (e.g. objects.0.position)")
                 idx = int(part)
                 if idx >= len(node):
                     raise ConfigError("--set", key, f"index {idx} out of range ({len(node)} items)")
                 node = node[idx]
             else:
                 node = node.setdefault(part, {})
-                if not isinstance(node, (dict, list)):
-                    raise ConfigError("--set", key, f"{'.'.join(path[: i + 1])} is not a table")
+            if not isinstance(node, (dict, list)):
+                raise ConfigError("--set", key, f"{'.'.join(path[: i + 1])} is not a table")
         if isinstance(node, list):
             raise ConfigError("--set", key, "cannot replace a whole item of a list")
         node[path[-1]] = value
