@@ -18,6 +18,7 @@ import time
 import numpy as np
 
 from lenssim import __version__, engine
+from lenssim.camera import vanishing
 from lenssim.errors import ConfigError
 
 MAX_LANES_PER_PASS = 2**31
@@ -328,6 +329,7 @@ class Renderer:
                        "wall_time_s": wall},
             "channels": CHANNEL_NAMES.get(image.shape[2], [f"C{i}" for i in range(image.shape[2])]),
             "radiance_unit": "W·m⁻²·sr⁻¹ (per channel band)",
+            **vanishing.truth_block(camera.P, camera.is_affine, scene.truth.directions, scene.truth.ground_normal),
         }
         if depth_arr is not None:
             truth["depth"] = {"channel": "Z", "unit": "m", "definition": "camera-space z of the surface "

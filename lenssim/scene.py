@@ -53,6 +53,14 @@ TOP_FIELDS = {
     "lens": F("table", None),
     "sensor": F("table", None),
     "calib": F("table", None, "calibration-dataset settings, read by `lenssim calib`; ignored by render"),
+    "truth": F("table", {}, "extra ground truth: vanishing points of listed directions, horizon of a plane"),
+}
+
+TRUTH_FIELDS = {
+    "directions": F("any", [], "world directions [[x, y, z], ...] whose vanishing points the truth gives "
+                               "(besides the world axes)"),
+    "ground_normal": F("vec3", [0.0, 1.0, 0.0], "normal of the ground plane whose vanishing line is the "
+                                                "truth's horizon (world)"),
 }
 
 #: Image files a render can write (the JSON truth is always written).
@@ -180,6 +188,33 @@ class RenderSettings:
     exr_compression: str
 
 
+@dataclasses.dataclass(frozen=True)
+class TruthSettings:
+    """``[truth]``: world directions (unit vectors) for vanishing points; the ground normal (unit)."""
+
+    directions: tuple
+    ground_normal: tuple
+
+
+def check_truth(source, table: dict) -> TruthSettings:
+    t = check_table(source, "truth.", table, TRUTH_FIELDS)
+    dirs = t["directions"]
+    if not isinstance(dirs, list):
+        raise ConfigError(source, "truth.directions", f"must be a list of [x, y, z] directions, got {dirs!r}")
+    if len(dirs) > 1000:
+        raise ConfigError(source, "truth.directions", f"at most 1000 directions (got {len(dirs)})")
+    keyed = [(f"truth.directions[{i}]", check_value(source, f"truth.directions[{i}]", d, F("vec3")))
+             for i, d in enumerate(dirs)] + [("truth.ground_normal", t["ground_normal"])]
+    unit = []
+    for key, d in keyed:
+        largest = max(abs(x) for x in d)
+        if largest == 0.0:
+            raise ConfigError(source, key, f"must be a non-zero direction (got {d!r})")
+        v = np.asarray(d, np.float64) / largest  # scaled first: the norm of [1e308, ...] would overflow
+        unit.append(tuple(float(x) for x in v / np.linalg.norm(v)))
+    return TruthSettings(directions=tuple(unit[:-1]), ground_normal=unit[-1])
+
+
 @dataclasses.dataclass
 class Scene:
     """A validated scene: SI units, absolute paths, ready to render."""
@@ -194,6 +229,7 @@ class Scene:
     base: Path | None = None
     lens: Any = None
     sensor: Any = None
+    truth: TruthSettings = dataclasses.field(default_factory=lambda: TruthSettings((), (0.0, 1.0, 0.0)))
     raw: dict = dataclasses.field(default_factory=dict, repr=False)
 
     def with_overrides(self, overrides) -> "Scene":
@@ -254,6 +290,7 @@ def from_dict(raw: dict, source: str = "<dict>", base_dir: str | os.PathLike = "
     base = None
     if top["base"]:
         base = resolve_file(source, "base", top["base"], base_dir, (".xml",))
+        check_xml(base, source, "base")  # plugin types, includes, files: before Mitsuba reads it
     if not objects and not lights and base is None:
         raise ConfigError(source, "objects", "the scene is empty: add [[objects]], [[lights]] or a base XML")
     lens = sensor = None
@@ -494,6 +531,10 @@ def check_material(source, key, table, base_dir) -> dict:
     if twosided is not None and not isinstance(twosided, bool):
         raise ConfigError(source, f"{key}.twosided", "must be true or false")
     out = check_table(source, f"{key}.", table, MATERIAL_FIELDS[kind])
+    metals = conductor_names()
+    if "material" in out and metals and out["material"] not in metals:
+        raise ConfigError(source, f"{key}.material", f"unknown conductor{suggest(out['material'], metals)} "
+                                                     f"(got {out['material']!r}; Mitsuba's list: {', '.join(metals)})")
     for k, field in MATERIAL_FIELDS[kind].items():
         if field.kind == "spectrum":
             out[k] = check_spectrum(source, f"{key}.{k}", out[k], base_dir)
@@ -600,6 +641,8 @@ def _field_for(path: list[str], raw: dict) -> Field | None:
         return RENDER_FIELDS.get(path[1]) if len(path) == 2 else None
     if head == "camera":
         return CAMERA_FIELDS.get(path[1]) if len(path) == 2 else None
+    if head == "truth":
+        return TRUTH_FIELDS.get(path[1]) if len(path) == 2 else None
     if head in ("objects", "lights"):
         if len(path) < 3 or not path[1].isdigit():
             return None
