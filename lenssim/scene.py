@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import functools
+import importlib.util
 import math
 import os
 import tomllib
@@ -521,6 +523,18 @@ def check_spectrum(source, key, value, base_dir):
     return tex
 
 
+@functools.lru_cache(maxsize=1)
+def conductor_names() -> tuple[str, ...]:
+    """The conductor names Mitsuba has data for (``mitsuba/data/ior/<name>.eta.spd``) and ``"none"``
+    (a perfect mirror); () when its data folder is not found (Mitsuba checks the name itself then)."""
+    spec = importlib.util.find_spec("mitsuba")
+    for folder in (spec.submodule_search_locations or []) if spec else []:
+        names = sorted(p.name[: -len(".eta.spd")] for p in (Path(folder) / "data" / "ior").glob("*.eta.spd"))
+        if names:
+            return (*names, "none")
+    return ()
+
+
 def check_material(source, key, table, base_dir) -> dict:
     table = dict(table)
     kind = table.pop("type", "diffuse")
@@ -531,6 +545,10 @@ def check_material(source, key, table, base_dir) -> dict:
     if twosided is not None and not isinstance(twosided, bool):
         raise ConfigError(source, f"{key}.twosided", "must be true or false")
     out = check_table(source, f"{key}.", table, MATERIAL_FIELDS[kind])
+    metals = conductor_names()
+    if "material" in out and metals and out["material"] not in metals:
+        raise ConfigError(source, f"{key}.material", f"unknown conductor{suggest(out['material'], metals)} "
+                                                     f"(got {out['material']!r}; Mitsuba's list: {', '.join(metals)})")
     metals = conductor_names()
     if "material" in out and metals and out["material"] not in metals:
         raise ConfigError(source, f"{key}.material", f"unknown conductor{suggest(out['material'], metals)} "
