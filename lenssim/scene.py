@@ -282,6 +282,8 @@ def from_dict(raw: dict, source: str = "<dict>", base_dir: str | os.PathLike = "
     top = check_table(source, "", raw, TOP_FIELDS)
     scene_id = scene_name(source, name if name is not None else top["name"])
     render = RenderSettings(**check_table(source, "render.", top["render"], RENDER_FIELDS))
+    if not render.variant.strip():
+        raise ConfigError(source, "render.variant", "must be a Mitsuba variant name or 'auto' (got '')")
     if render.depth_map and "exr" not in render.outputs:
         raise ConfigError(source, "render.outputs", "must include 'exr' with depth_map = true (the depth is "
                                                     "the EXR's Z channel)")
