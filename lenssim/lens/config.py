@@ -201,6 +201,11 @@ def _num(t, k, source, prefix, default=0.0, lo=None, hi=None, lo_open=False):
     return v
 
 
+def _off(v) -> bool:
+    """An effect table left out or set to false (only these: 0 or "" are errors, not "off")."""
+    return v is None or v is False
+
+
 def _choice(v, choices, source, key):
     if v not in choices:
         near = _nearest(v, choices)
@@ -266,7 +271,7 @@ def lens_from_dict(table: dict | None, source: str | None = None) -> LensConfig:
     if not isinstance(natural, bool):
         raise ConfigError(source, "lens.vignetting.natural", f"must be true or false (got {natural!r})")
     optical = mechanical = None
-    if vt.get("optical") not in (None, False):
+    if not _off(vt.get("optical")):
         ot = _table(vt["optical"], source, "lens.vignetting.optical")
         _unknown(ot, OPTICAL_KEYS, source, "lens.vignetting.optical")
         optical = tuple(_num(ot, k, source, "lens.vignetting.optical") for k in OPTICAL_KEYS)
@@ -275,7 +280,7 @@ def lens_from_dict(table: dict | None, source: str | None = None) -> LensConfig:
         if not np.all(f > 0):
             raise ConfigError(source, "lens.vignetting.optical",
                               "the pa polynomial 1 + k1 r² + k2 r⁴ + k3 r⁶ must stay > 0 out to the corner")
-    if vt.get("mechanical") not in (None, False):
+    if not _off(vt.get("mechanical")):
         mt = _table(vt["mechanical"], source, "lens.vignetting.mechanical")
         _unknown(mt, MECHANICAL_KEYS, source, "lens.vignetting.mechanical")
         for k in MECHANICAL_KEYS:
