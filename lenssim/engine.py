@@ -232,7 +232,8 @@ _WARNED = False
 def set_variant(requested: str = "auto", spectral: bool = False) -> str:
     """Select and activate a Mitsuba variant; returns its name.
 
-    Warns once (one line on stderr) when falling back to a scalar variant.
+    Warns once (one line on stderr) when falling back to a scalar variant. Loads Mitsuba's
+    plugins from its own package folder (:func:`lenssim.mitsuba_plugins.preload`).
     """
     global _WARNED
     report = probe(requested, spectral)
@@ -242,6 +243,9 @@ def set_variant(requested: str = "auto", spectral: bool = False) -> str:
 
     if mi.variant() != report.variant:
         mi.set_variant(report.variant)
+    from lenssim import mitsuba_plugins
+
+    mitsuba_plugins.preload()  # every plugin from the package folder, none from the cwd or a scene's folder
     if report.variant.startswith("scalar") and requested in ("auto", None) and not _WARNED:
         print(f"lenssim: warning: running the slow {report.variant} variant; {FAST_PATH_HINT}",
               file=sys.stderr)

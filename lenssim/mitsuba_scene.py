@@ -15,8 +15,10 @@ from pathlib import Path
 import mitsuba as mi
 import numpy as np
 
+from lenssim import mitsuba_plugins
 from lenssim.camera import frames
 from lenssim.errors import ConfigError
+from lenssim.xml_guard import check_xml
 
 
 def _spectrum(value):
@@ -164,7 +166,10 @@ def light_entry(light: dict) -> dict:
 
 
 def base_entries(path: Path, source: str) -> dict:
-    """Shapes and emitters of a Mitsuba XML scene, as already-instantiated objects."""
+    """Shapes and emitters of a Mitsuba XML scene, as already-instantiated objects. The file is
+    checked again right before Mitsuba reads it (:func:`lenssim.xml_guard.check_xml`), against
+    the plugins loaded from Mitsuba's own folder (:func:`lenssim.mitsuba_plugins.preload`)."""
+    check_xml(path, source, "base", allowed=mitsuba_plugins.preload())
     try:
         base = mi.load_file(str(path))
     except Exception as exc:

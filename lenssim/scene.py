@@ -26,6 +26,7 @@ from lenssim.camera.model import MODELS, Camera
 from lenssim.errors import ConfigError
 from lenssim.io import EXR_CODECS
 from lenssim.names import check_file_stem, file_stem_problem
+from lenssim.xml_guard import check_xml
 from lenssim.schema import REQUIRED, Field, check_table, check_value, parse_override, suggest, unknown_key_error
 
 F = Field

@@ -36,7 +36,7 @@ def run(args) -> int:
 
         import numpy as np
 
-        mi.set_variant(report.variant)
+        engine.set_variant(report.variant)
         t0 = time.perf_counter()
         img = mi.render(mi.load_dict(mi.cornell_box()), spp=4)
         ok = bool(np.isfinite(np.array(img)).all())
