@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from lenssim import io
+from lenssim.atomic import file_set
 from lenssim.errors import ConfigError
 from lenssim.names import check_file_stem
 
@@ -245,10 +246,19 @@ def write_outputs(result, out_dir: Path, basename: str) -> list[Path]:
     """Write ``<basename>.exr`` and/or ``.png`` (the scene's ``render.outputs``, EXR codec
     ``render.exr_compression``; kept in ``result.extra`` by :func:`render_frame`), any sensor
     raw files, and ``<basename>.json``; returns the paths. ``basename`` must be a plain file
-    stem (checked again here, so no name can place a file outside ``out_dir``)."""
+    stem (checked again here, so no name can place a file outside ``out_dir``).
+
+    The files are one set (:func:`lenssim.atomic.file_set`): all are written under temporary
+    names and renamed into place only when every one is complete, the JSON last; after a
+    failure no file of this set is there under its final name (an older complete set stays
+    when the failure came before the renames). A refused write (full disk,
+    read-only file system) raises :class:`lenssim.errors.OutputError` naming the file."""
     check_file_stem(basename, None, "output name")
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    with file_set():
+        return _write_frame_files(result, Path(out_dir), basename)
+
+
+def _write_frame_files(result, out_dir: Path, basename: str) -> list[Path]:
     formats = result.extra.get("outputs", ("exr", "png"))
     written = []
     if "exr" in formats:

@@ -13,7 +13,14 @@ Executors (all run :func:`lenssim.batch.worker.render_chunk` on plain-data tasks
 Only the coordinator (this process) writes ``manifest.jsonl``; a frame counts as done once
 its line is fsynced. A kill at any moment leaves complete files (atomic renames), maybe a
 torn last manifest line (ignored and cut on resume) and maybe a few stray temporary files
-(removed on resume).
+(removed on resume). A frame's files are one set renamed into place together, its JSON last
+(:func:`lenssim.atomic.file_set`), and its manifest line lists them all with their SHA-256:
+resume counts a frame as done only when that line is there and every file matches it.
+
+The batch folder is created and probed before any frame renders (:mod:`lenssim.outdir`).
+A write the system refuses (a full disk, a read-only file system), a frame's file or a
+manifest line, stops the batch with :class:`~lenssim.errors.OutputError` (one line, exit
+status 1): the frames recorded so far stay valid, and ``--resume`` finishes the batch.
 """
 
 from __future__ import annotations
@@ -29,9 +36,8 @@ from pathlib import Path
 from lenssim.batch import manifest as manifest_mod
 from lenssim.batch import sweep as sweep_mod
 from lenssim.batch import worker
-from lenssim.errors import ConfigError, UserError
-
-TMP_PREFIX = ".lenssim-tmp-"
+from lenssim.atomic import FOREIGN_STALE_S, remove_stale_temps
+from lenssim.errors import ConfigError, OutputError, UserError
 ENGINES = ("auto", "inline", "processes", "dask")
 MAX_TRIES = 3  # pool breaks a task may see before its frames are recorded as lost
 
@@ -169,6 +175,8 @@ class ProcessExecutor:
                     task = futures[fut]
                     try:
                         records = fut.result()
+                    except OutputError:  # the disk, not the frame: stop the batch
+                        raise
                     except BrokenProcessPool as exc:
                         tries[id(task)] += 1
                         if tries[id(task)] < MAX_TRIES:
@@ -236,6 +244,8 @@ class DaskExecutor:
             for fut in as_completed(list(futures)):
                 try:
                     records = fut.result()
+                except OutputError:  # the disk, not the frame: stop the batch
+                    raise
                 except Exception as exc:  # KilledWorker and friends
                     records = lost_records(futures[fut], f"worker lost: {type(exc).__name__}: {exc}")
                 for rec in records:
@@ -272,12 +282,9 @@ class BatchResult:
         return 0 if self.failed == 0 and self.ok == self.total else 1
 
 
-def _clean_tmp(out_dir: Path) -> None:
-    for p in out_dir.glob(TMP_PREFIX + "*"):
-        try:
-            p.unlink()
-        except OSError:
-            pass
+def _clean_tmp(out_dir: Path, foreign_age_s: float = FOREIGN_STALE_S) -> None:
+    """Remove the temporary files of writers that are gone (:func:`lenssim.atomic.remove_stale_temps`)."""
+    remove_stale_temps(out_dir, foreign_age_s)
 
 
 def _batch_info(sweep, n_frames) -> dict:
@@ -335,16 +342,18 @@ def run_batch(sweep_path, out_dir=None, *, workers: int = 1, scheduler: str | No
                             f"{out_dir} (SHA-256 differs); render it into a new folder")
     the_plan = plan(sweep)
     executor = make_executor(engine, workers, scheduler)
-    executor.start()
-    try:
-        return _run(sweep, the_plan, executor, out_dir, resume, progress, log_interval, chunk, stream, t0)
-    finally:
-        executor.close()
+    from lenssim.outdir import prepared
+
+    with prepared(out_dir):  # created and written once before any frame renders
+        executor.start()
+        try:
+            return _run(sweep, the_plan, executor, out_dir, resume, progress, log_interval, chunk, stream, t0)
+        finally:
+            executor.close()
 
 
 def _run(sweep, the_plan, executor, out_dir, resume, progress, log_interval, chunk, stream, t0):
     man_path = out_dir / manifest_mod.MANIFEST
-    out_dir.mkdir(parents=True, exist_ok=True)
     man = manifest_mod.Manifest(man_path)  # locked: no other batch writes here from now on
     try:
         return _render_todo(sweep, the_plan, executor, out_dir, resume, progress, log_interval, chunk,
@@ -408,7 +417,7 @@ def _render_todo(sweep, the_plan, executor, out_dir, resume, progress, log_inter
             executor.run(tasks, on_record)
     finally:
         bar.close()
-    _clean_tmp(out_dir)  # every task has ended: what is left is from a worker that died mid-write
+    _clean_tmp(out_dir, 0.0)  # every task has ended: what is left is from a worker that died mid-write
     result = BatchResult(out_dir, total, counts["ok"], counts["failed"], len(ok_before), counts["rendered"],
                          time.perf_counter() - t0)
     return result

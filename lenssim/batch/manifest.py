@@ -3,7 +3,9 @@
 Each line is one complete JSON object written with a single ``write`` on an ``O_APPEND``
 descriptor and fsynced before the next frame is counted as done. A kill can only leave a
 torn *last* line (no newline at its end); :func:`read` ignores it and :class:`Manifest`
-truncates it away before appending, so the file stays one valid object per line.
+truncates it away before appending, so the file stays one valid object per line. A write
+the system refuses (a full disk) is cut back to the last complete line and raised as
+:class:`~lenssim.errors.OutputError` naming the manifest.
 
 A record::
 
@@ -86,9 +88,15 @@ class Manifest:
     """
 
     def __init__(self, path: str | os.PathLike):
+        from lenssim.errors import output_error
+
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+        except OSError as exc:
+            self._fd = None
+            raise output_error(exc, self.path) from None
         try:
             import fcntl
 
@@ -101,7 +109,11 @@ class Manifest:
             from lenssim.errors import UserError
 
             raise UserError(f"{self.path}: another lenssim batch is writing this folder") from None
-        self._repair()
+        try:
+            self._repair()
+        except OSError as exc:
+            self.close()
+            raise output_error(exc, self.path) from None
 
     def _repair(self) -> None:
         """Cut a torn last line (a kill during a write) so appends start on a fresh line."""
@@ -122,12 +134,23 @@ class Manifest:
             os.fsync(fh.fileno())
 
     def append(self, record: dict) -> None:
+        """Write one record as one line and fsync it; a refused write leaves the file as it was."""
         line = (json.dumps(record, sort_keys=True, ensure_ascii=False, default=str) + "\n").encode("utf-8")
         view = memoryview(line)
-        while view:  # a regular-file write is complete in practice; loop for safety
-            n = os.write(self._fd, view)
-            view = view[n:]
-        os.fsync(self._fd)
+        size = os.fstat(self._fd).st_size
+        try:
+            while view:  # a regular-file write is complete in practice; loop for safety
+                n = os.write(self._fd, view)
+                view = view[n:]
+            os.fsync(self._fd)
+        except OSError as exc:
+            from lenssim.errors import output_error
+
+            try:  # no torn line: cut back to the last complete one (frees space, works on a full disk)
+                os.ftruncate(self._fd, size)
+            except OSError:
+                pass  # the next Manifest() cuts it (see _repair)
+            raise output_error(exc, self.path) from None
 
     def close(self) -> None:
         if self._fd is not None:

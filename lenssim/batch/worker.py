@@ -129,8 +129,12 @@ def _render(task: dict, frame: dict):
 
 
 def _write(task: dict, record: dict, result) -> dict:
-    """Write a rendered frame's files (atomically) and complete its record."""
+    """Write a rendered frame's files (one set, renamed into place together) and complete its
+    record. A write the system refuses (:class:`~lenssim.errors.OutputError`: a full disk, a
+    read-only file system) is raised, not recorded: it is the folder's problem, not the frame's,
+    and it stops the batch."""
     from lenssim.batch.manifest import file_entry
+    from lenssim.errors import OutputError
     from lenssim.pipeline import write_outputs
 
     if result is None:
@@ -141,6 +145,8 @@ def _write(task: dict, record: dict, result) -> dict:
         paths = write_outputs(result, out_dir, record["name"])
         record["files"] = [file_entry(Path(p), out_dir) for p in paths]
         record["status"] = "ok"
+    except OutputError:
+        raise
     except Exception as exc:
         _failed(record, exc, "writing failed")
     record["write_time_s"] = time.perf_counter() - t0

@@ -27,6 +27,7 @@ def add_parser(sub) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from lenssim import scene as scene_mod
+    from lenssim.outdir import prepared
     from lenssim.pipeline import render_to_files
 
     overrides = list(args.overrides)
@@ -42,7 +43,8 @@ def run(args: argparse.Namespace) -> int:
     out_dir = Path(args.output) if args.output else Path("renders") / scene.name
     if out_dir.exists() and not out_dir.is_dir():
         raise UserError(f"{out_dir}: exists and is not a folder")
-    written = render_to_files(scene, out_dir)
+    with prepared(out_dir):  # created and written once before the render; removed again if it fails
+        written = render_to_files(scene, out_dir)
     if not args.quiet:
         truth = written["truth"]
         r = truth["render"]

@@ -49,10 +49,13 @@ def _cmd_ptc(args) -> int:
     w, h = args.size or (None, None)
     if args.levels is not None and args.levels < 50:
         print(f"lenssim: warning: {args.levels} levels; EMVA 1288 asks for at least 50", file=sys.stderr)
-    idx = write_ptc(cfg, args.output, levels=args.levels, width=w, height=h,
-                    wavelength_m=args.wavelength_nm * 1e-9 if args.wavelength_nm else None,
-                    max_exposure_s=args.max_exposure_ms * 1e-3 if args.max_exposure_ms else None,
-                    spatial_frames=args.spatial_frames, seed=args.seed, fmt=args.format)
+    from lenssim.outdir import prepared
+
+    with prepared(args.output):  # written once before the series; removed again if it fails
+        idx = write_ptc(cfg, args.output, levels=args.levels, width=w, height=h,
+                        wavelength_m=args.wavelength_nm * 1e-9 if args.wavelength_nm else None,
+                        max_exposure_s=args.max_exposure_ms * 1e-3 if args.max_exposure_ms else None,
+                        spatial_frames=args.spatial_frames, seed=args.seed, fmt=args.format)
     n = len(idx["levels"])
     print(f"wrote {n} levels x 4 frames + {2 * len(idx['spatial']['bright'])} spatial frames "
           f"({idx['width']}x{idx['height']}, {idx['wavelength_nm']:.1f} nm) and ptc.json to {args.output}")
@@ -86,17 +89,19 @@ def _cmd_analyze(args) -> int:
 def _cmd_flat(args) -> int:
     import numpy as np
 
+    from lenssim.outdir import prepared
     from lenssim.sensor.io import write_frame
     from lenssim.sensor.pipeline import Optics, simulate
 
     cfg = _load(args.sensor)
     w, h = args.size
     rad = np.full((h, w, 3), args.radiance, np.float32)
-    fr = simulate(rad, cfg, Optics(args.f_number), args.exposure_ms * 1e-3 if args.exposure_ms else None,
-                  seed=args.seed)
     out = Path(args.output)
-    truth = write_frame(out / "flat", fr, cfg, dng=args.dng,
-                        truth_extra={"input": {"radiance_w_m2_sr": args.radiance, "f_number": args.f_number}})
+    with prepared(out):  # written once before the simulation; removed again if it fails
+        fr = simulate(rad, cfg, Optics(args.f_number), args.exposure_ms * 1e-3 if args.exposure_ms else None,
+                      seed=args.seed)
+        truth = write_frame(out / "flat", fr, cfg, dng=args.dng,
+                            truth_extra={"input": {"radiance_w_m2_sr": args.radiance, "f_number": args.f_number}})
     st = truth["frame"]
     print(f"mean {st['mean_electrons_e']:.1f} e-, {st['mean_dn']:.1f} DN; clipped: "
           f"{st['clipped_full_well_px']} px at full well, {st['clipped_adc_high_px']} px at the ADC top; "

@@ -220,7 +220,9 @@ def render(scene_path, frames: int, out_dir, *, end_distance_m: float | None = N
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise UserError(f"{out_dir}: exists and is not a folder")
-    out_dir.mkdir(parents=True, exist_ok=True)
+    from lenssim.outdir import preflight
+
+    preflight(out_dir)  # created and written once before anything renders (a refusal: OutputError, exit 1)
     sweep_path = out_dir / SWEEP_FILE
     has_batch = (out_dir / manifest.MANIFEST).exists()
     if has_batch and (not sweep_path.exists() or sweep_path.read_text() != text):

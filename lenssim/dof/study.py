@@ -79,7 +79,9 @@ def render_frames(scene_path, axes: dict, fixed: dict, out_dir, *, workers: int 
         raise UserError(f"{out_dir}: exists and is not a folder")
     text = sweep_document(Path(scene_path), axes, fixed)
     validate_sweep(text)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    from lenssim.outdir import preflight
+
+    preflight(out_dir)  # created and written once before anything renders (a refusal: OutputError, exit 1)
     sweep_path = out_dir / SWEEP_FILE
     has_batch = (out_dir / manifest.MANIFEST).exists()
     if has_batch and sweep_path.exists() and sweep_path.read_text() != text:

@@ -156,12 +156,21 @@ def write_frame(out_stem, frame, cfg, *, png: bool = True, tiff: bool = True, ex
                 preview: bool = True, dng: bool = False, truth_extra: dict | None = None) -> dict:
     """Write one :class:`~lenssim.sensor.pipeline.SensorFrame` as ``<stem>_raw.png``, ``<stem>_raw.tiff``,
     ``<stem>_electrons.exr``, ``<stem>_preview.png``, optionally ``<stem>.dng``, and ``<stem>.json``
-    (the sensor parameters and the frame statistics, incl. clipped-pixel counts). Returns the truth."""
+    (the sensor parameters and the frame statistics, incl. clipped-pixel counts). Returns the truth.
+
+    The files are one set (:func:`lenssim.atomic.file_set`): renamed into place together when
+    all are written, the JSON last; after a failure none of them is there under its final name."""
+    from lenssim.atomic import file_set
+
+    with file_set():
+        return _write_frame_files(Path(out_stem), frame, cfg, png, tiff, exr, preview, dng, truth_extra)
+
+
+def _write_frame_files(stem: Path, frame, cfg, png, tiff, exr, preview, dng, truth_extra) -> dict:
     import json
 
     from lenssim.atomic import write_text
 
-    stem = Path(out_stem)
     files = {}
     deep = frame.dn.dtype.kind in "ui" and frame.dn.dtype.itemsize > 2
     if png and frame.dn.dtype.kind in "ui" and not deep:
