@@ -5,7 +5,10 @@ with libLLVM 15 (Debian 12's default) and older. It works with LLVM >= 17. So be
 ``drjit`` is imported anywhere, :func:`configure_llvm` looks for a compatible libLLVM and
 points ``DRJIT_LIBLLVM_PATH`` at it; when none is found it points the variable at a path
 that does not exist, so Dr.Jit disables its LLVM backend instead of loading an
-incompatible library and crashing later.
+incompatible library and crashing later. It looks only where a library is trusted to be:
+``$DRJIT_LIBLLVM_PATH``, the system and LLVM install folders (:data:`LLVM_SEARCH_GLOBS`) and
+wheels in the running interpreter's site-packages; never the current folder or other
+``sys.path`` entries (a ``libLLVM*.so`` planted there would be loaded, its constructor run).
 
 :func:`select_variant` then prefers a CUDA variant when a GPU works, the LLVM variant
 next, and falls back to ``scalar_*`` with a one-line warning that says how to get the
@@ -21,13 +24,17 @@ import dataclasses
 import glob
 import os
 import re
+import site
 import sys
+import sysconfig
 from pathlib import Path
 
 MIN_LLVM_MAJOR = 17
 _DISABLED_LLVM = "/nonexistent/lenssim-no-compatible-libLLVM.so"
 
-#: Where libLLVM shared objects are looked for, in order (after $DRJIT_LIBLLVM_PATH).
+#: System and LLVM install folders searched for libLLVM (after $DRJIT_LIBLLVM_PATH, before the
+#: wheels in the interpreter's site-packages, :func:`_wheel_candidates`). Never the current
+#: folder or other sys.path entries: a library found is loaded into the process.
 LLVM_SEARCH_GLOBS = (
     "/usr/lib/x86_64-linux-gnu/libLLVM*.so*",
     "/usr/lib/aarch64-linux-gnu/libLLVM*.so*",
@@ -45,12 +52,18 @@ FAST_PATH_HINT = (
 )
 
 
+#: Where a chosen libLLVM came from (LLVMChoice.origin) → the words doctor prints.
+LLVM_ORIGINS = {"env": "from $DRJIT_LIBLLVM_PATH", "system": "from a system library folder",
+                "wheel": "from a Python wheel in this interpreter's site-packages"}
+
+
 @dataclasses.dataclass
 class LLVMChoice:
     path: str | None
     version: str | None
     reason: str
     rejected: list[tuple[str, str]] = dataclasses.field(default_factory=list)
+    origin: str | None = None  #: a key of LLVM_ORIGINS (None when nothing was chosen)
 
 
 @dataclasses.dataclass
@@ -66,7 +79,8 @@ class EngineReport:
     def lines(self) -> list[str]:
         out = []
         if self.llvm.path:
-            out.append(f"libLLVM: {self.llvm.path} (version {self.llvm.version}): {self.llvm.reason}")
+            where = LLVM_ORIGINS.get(self.llvm.origin, "origin unknown")
+            out.append(f"libLLVM: {self.llvm.path} (version {self.llvm.version}, {where}): {self.llvm.reason}")
         else:
             out.append(f"libLLVM: none compatible ({self.llvm.reason})")
         for path, why in self.llvm.rejected:
@@ -105,14 +119,31 @@ def _version_by_loading(path: str) -> tuple[int, ...] | None:
     return (major.value, minor.value, patch.value)
 
 
+def site_package_folders() -> list[str]:
+    """The running interpreter's own site-packages folders (absolute, existing): the system
+    and virtual-environment ones, the user's when user site-packages are enabled. Not
+    ``sys.path``, which holds the current folder (``python -m``, ``''``) and PYTHONPATH entries."""
+    folders = list(site.getsitepackages())
+    if site.ENABLE_USER_SITE:
+        folders.append(site.getusersitepackages())
+    paths = sysconfig.get_paths()
+    folders += [paths["purelib"], paths["platlib"]]
+    out = []
+    for folder in folders:
+        if folder and os.path.isabs(folder) and os.path.isdir(folder):
+            real = os.path.realpath(folder)
+            if real not in out:
+                out.append(real)
+    return out
+
+
 def _wheel_candidates() -> list[str]:
-    """libLLVM shipped inside Python packages on sys.path (e.g. LLVM wheels)."""
+    """libLLVM shipped inside installed Python packages (LLVM wheels): one folder level below
+    the interpreter's site-packages (:func:`site_package_folders`), or in its lib/ or _lib/."""
     found = []
-    for entry in sys.path:
-        if not entry or not os.path.isdir(entry):
-            continue
+    for entry in site_package_folders():
         for pattern in ("*/lib/libLLVM*.so*", "*/libLLVM*.so*", "*/_lib/libLLVM*.so*"):
-            found.extend(glob.glob(os.path.join(entry, pattern)))
+            found.extend(sorted(glob.glob(os.path.join(entry, pattern))))
     return found
 
 
@@ -132,12 +163,13 @@ def find_llvm(env: dict[str, str] | None = None) -> LLVMChoice:
             ver = _version_from_name(user) or _version_by_loading(user)
             if ver is None or ver[0] >= MIN_LLVM_MAJOR:
                 return LLVMChoice(user, ".".join(map(str, ver)) if ver else "unknown",
-                                  "from DRJIT_LIBLLVM_PATH", rejected)
+                                  "from DRJIT_LIBLLVM_PATH", rejected, origin="env")
             rejected.append((user, f"version {ver[0]} < {MIN_LLVM_MAJOR} crashes Dr.Jit"))
-    candidates: list[tuple[tuple[int, ...], str]] = []
+    candidates: list[tuple[tuple[int, ...], str, str]] = []
     seen = set()
-    paths = [p for g in LLVM_SEARCH_GLOBS for p in sorted(glob.glob(g))] + _wheel_candidates()
-    for path in paths:
+    paths = [(p, "system") for g in LLVM_SEARCH_GLOBS for p in sorted(glob.glob(g))]
+    paths += [(p, "wheel") for p in _wheel_candidates()]
+    for path, origin in paths:
         real = os.path.realpath(path)
         if real in seen or not os.path.isfile(real):
             continue
@@ -148,11 +180,11 @@ def find_llvm(env: dict[str, str] | None = None) -> LLVMChoice:
         if ver[0] < MIN_LLVM_MAJOR:
             rejected.append((path, f"version {ver[0]} < {MIN_LLVM_MAJOR} crashes Dr.Jit (fminimum)"))
             continue
-        candidates.append((ver, path))
+        candidates.append((ver, path, origin))
     if not candidates:
         return LLVMChoice(None, None, f"no libLLVM >= {MIN_LLVM_MAJOR} found; {FAST_PATH_HINT}", rejected)
-    ver, path = max(candidates)
-    return LLVMChoice(path, ".".join(map(str, ver)), "newest compatible library found", rejected)
+    ver, path, origin = max(candidates)
+    return LLVMChoice(path, ".".join(map(str, ver)), "newest compatible library found", rejected, origin=origin)
 
 
 _CONFIGURED: LLVMChoice | None = None

@@ -5,7 +5,9 @@ from __future__ import annotations
 
 def add_parser(sub) -> None:
     p = sub.add_parser("doctor", help="say which Mitsuba variant will run and why",
-                       description="Report the libLLVM found (and those rejected), whether a CUDA GPU works, "
+                       description="Report the libLLVM found, where it came from ($DRJIT_LIBLLVM_PATH, a system "
+                                   "folder or a wheel in site-packages; never the current folder) and those "
+                                   "rejected, whether a CUDA GPU works, "
                                    "and the Mitsuba variant lenssim will use. Exit status 1 if none can run.")
     p.add_argument("--variant", default="auto", help="check a specific variant instead of 'auto'")
     p.add_argument("--spectral", action="store_true", help="check the spectral variants")

@@ -34,9 +34,11 @@ def build_marker_library(folder: Path, file_name: str, marker: Path) -> Path:
     return out
 
 
-def run_lenssim(args, cwd: Path, timeout: float = 300) -> subprocess.CompletedProcess:
-    """``python -m lenssim ARGS`` in a fresh process (nothing loaded yet) with ``cwd``, and
-    without PYTHONPATH (the installed lenssim is found through the interpreter's site-packages)."""
-    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+def run_lenssim(args, cwd: Path, timeout: float = 300, unset=()) -> subprocess.CompletedProcess:
+    """``python -m lenssim ARGS`` in a fresh process (nothing loaded yet) with ``cwd``, without
+    PYTHONPATH (the installed lenssim is found through the interpreter's site-packages) and
+    without the environment variables ``unset``."""
+    drop = {"PYTHONPATH", *unset}
+    env = {k: v for k, v in os.environ.items() if k not in drop}
     return subprocess.run([sys.executable, "-m", "lenssim", *args], cwd=cwd, env=env, capture_output=True,
                           text=True, timeout=timeout)
