@@ -147,13 +147,46 @@ def verify_camera(folder: Path, data: dict, cam: dict, dist_model="auto", max_vi
             "per_view": view_stats, "_obj": objp, "_img": imgp, "_used": used}
 
 
-def verify(folder, dist_model="auto", max_views=None, dlt_view=0) -> dict:
+def read_dataset(path) -> dict:
+    """``dataset.json``, checked to be a lenssim dataset with its cameras and their views
+    (each view's image inside the dataset folder); a UserError naming the file otherwise."""
+    import json
+
     from lenssim import io
 
+    try:
+        data = io.read_json(path)
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise UserError(f"{path}: not a JSON file ({exc})") from None
+    if not isinstance(data, dict) or not str(data.get("format", "")).startswith("lenssim-calib-dataset/"):
+        raise UserError(f"{path}: not a lenssim calib dataset (no \"format\": \"lenssim-calib-dataset/1\")")
+    cams = data.get("cameras")
+    if not isinstance(cams, list) or not cams:
+        raise UserError(f"{path}: cameras: must be a non-empty list")
+    folder = Path(path).parent.resolve()
+    for j, cam in enumerate(cams):
+        for key in ("index", "K", "image_size", "views", "distortion"):
+            if not isinstance(cam, dict) or key not in cam:
+                raise UserError(f"{path}: cameras[{j}].{key}: missing")
+        for v, view in enumerate(cam["views"]):
+            image = view.get("image") if isinstance(view, dict) else None
+            if not isinstance(image, str) or not (folder / image).resolve().is_relative_to(folder):
+                raise UserError(f"{path}: cameras[{j}].views[{v}].image: must name a file inside {folder}")
+            if not (folder / image).is_file():
+                raise UserError(f"{path}: cameras[{j}].views[{v}].image: {folder / image}: file not found")
+    for key in ("target",):
+        if not isinstance(data.get(key), dict):
+            raise UserError(f"{path}: {key}: missing")
+    return data
+
+
+def verify(folder, dist_model="auto", max_views=None, dlt_view=0) -> dict:
     folder = Path(folder)
+    if not folder.is_dir():
+        raise UserError(f"{folder}: no such folder (give a dataset folder written by lenssim calib)")
     if not (folder / "dataset.json").is_file():
         raise UserError(f"{folder}: no dataset.json (not a lenssim calib dataset)")
-    data = io.read_json(folder / "dataset.json")
+    data = read_dataset(folder / "dataset.json")
     results = [verify_camera(folder, data, cam, dist_model, max_views) for cam in data["cameras"]]
     out = {"cameras": results, "stereo": []}
     if len(results) > 1:

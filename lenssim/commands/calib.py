@@ -52,21 +52,43 @@ def add_parser(sub) -> None:
     p.set_defaults(func=run)
 
 
+#: Flags (argparse dest → flag) that only apply to rendering a dataset, and only to verify.
+DATASET_FLAGS = {"output": "-o", "views": "--views", "seed": "--seed", "spp": "--spp", "target": "--target",
+                 "grid": "--grid", "square_mm": "--square-mm", "bend_mm": "--bend-mm", "wave_mm": "--wave-mm",
+                 "max_tilt": "--max-tilt", "distance": "--distance", "margin_px": "--margin-px",
+                 "partial": "--partial", "no_exr": "--no-exr", "overrides": "--set"}
+VERIFY_FLAGS = {"json": "--json"}
+
+
+def _refuse_flags(args, flags: dict, mode: str) -> None:
+    for dest, flag in flags.items():
+        value = getattr(args, dest)
+        if value is not None and value is not False and value != []:  # (--views 0 is given)
+            raise UserError(f"{flag}: does not apply to {mode}")
+    if mode != "calib verify" and args.dist_model != "auto":
+        raise UserError(f"--dist-model: does not apply to {mode} (only to calib verify)")
+
+
 def run(args: argparse.Namespace) -> int:
     if args.file == "verify":
         if not args.dir:
-            raise UserError("usage: lenssim calib verify DIR")
+            raise UserError("calib verify: give the dataset folder: lenssim calib verify DIR")
+        _refuse_flags(args, DATASET_FLAGS, "calib verify")
         from lenssim.calib import verify
 
         rep = verify.verify(args.dir, dist_model=args.dist_model)
         print(json.dumps(rep, indent=1) if args.json else verify.format_report(rep))
         return 0
+    if args.dir:
+        raise UserError(f"calib: unexpected argument {args.dir!r} after {args.file!r} (a dataset is rendered "
+                        "from one FILE; to check one: lenssim calib verify DIR)")
+    _refuse_flags(args, VERIFY_FLAGS, "rendering a dataset")
     from lenssim.calib import dataset
 
     target = {"type": args.target, "square_mm": args.square_mm, "bend_mm": args.bend_mm, "wave_mm": args.wave_mm}
     if args.grid:
         c, r = _floats(args.grid, 2, "--grid")
-        target.update(cols=int(c), rows=int(r))
+        target.update(cols=c, rows=r)  # whole numbers, checked with the [calib.target] schema
     poses = {"max_tilt_deg": args.max_tilt, "margin_px": args.margin_px, "partial_fraction": args.partial,
              "distance_m": _floats(args.distance, 2, "--distance") if args.distance else None}
     out = Path(args.output) if args.output else Path("renders") / Path(args.file).stem
