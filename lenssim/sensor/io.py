@@ -145,10 +145,16 @@ def write_dng(path, dn: np.ndarray, cfg, colour_matrix: np.ndarray | None = None
         ]
         photometric = 32803  # CFA
     else:
-        photometric = 1  # BlackIsZero: a monochrome DNG
+        photometric = 1  # written as BlackIsZero, then marked LinearRaw below
     with atomic_path(path) as tmp:
         tifffile.imwrite(tmp, dn, photometric=photometric, subfiletype=0, extratags=tags,
                          software="lenssim", metadata=None)
+        if not cfg.is_colour:
+            # The DNG specification allows raw data only as CFA or LinearRaw (34892), and LibRaw
+            # refuses a BlackIsZero one; tifffile writes LinearRaw only with 3 samples per pixel,
+            # so the one-sample monochrome frame gets its tag rewritten in place.
+            with tifffile.TiffFile(tmp, mode="r+b") as tif:
+                tif.pages[0].tags["PhotometricInterpretation"].overwrite(34892)
     return None
 
 
