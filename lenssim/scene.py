@@ -552,10 +552,6 @@ def check_material(source, key, table, base_dir) -> dict:
     if "material" in out and metals and out["material"] not in metals:
         raise ConfigError(source, f"{key}.material", f"unknown conductor{suggest(out['material'], metals)} "
                                                      f"(got {out['material']!r}; Mitsuba's list: {', '.join(metals)})")
-    metals = conductor_names()
-    if "material" in out and metals and out["material"] not in metals:
-        raise ConfigError(source, f"{key}.material", f"unknown conductor{suggest(out['material'], metals)} "
-                                                     f"(got {out['material']!r}; Mitsuba's list: {', '.join(metals)})")
     for k, field in MATERIAL_FIELDS[kind].items():
         if field.kind == "spectrum":
             out[k] = check_spectrum(source, f"{key}.{k}", out[k], base_dir)
