@@ -43,3 +43,15 @@ def check_file_stem(value, source: str | None, key: str | None) -> str:
     if problem:
         raise ConfigError(source, key, problem)
     return value
+
+
+def check_relative_file(value, source: str | None, key: str | None) -> str:
+    """Return ``value`` when it names a file *inside* a folder: a relative path whose parts
+    (``images/0000.png``: ``/``-separated) are each plain file names (:func:`file_stem_problem`,
+    so no ``..``, no absolute path, no hidden part). For names read back from a folder's own
+    index (a batch manifest, a ``ptc.json``): such an index cannot send a reader elsewhere."""
+    parts = value.split("/") if isinstance(value, str) else None
+    if not parts or any(file_stem_problem(p) for p in parts):
+        raise ConfigError(source, key, "must be a file inside the folder: a relative path of plain file names "
+                                       f"(ASCII letters, digits, . _ -; no '..', no leading '/') (got {_shown(value)})")
+    return value

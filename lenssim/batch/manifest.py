@@ -59,6 +59,19 @@ def read(path: str | os.PathLike) -> dict[int, dict]:
     return out
 
 
+def _outside_folder(name) -> bool:
+    """True unless ``name`` is a relative path of plain file names (a manifest cannot point
+    the check at a file outside the batch folder)."""
+    from lenssim.errors import ConfigError
+    from lenssim.names import check_relative_file
+
+    try:
+        check_relative_file(name, None, None)
+    except ConfigError:
+        return True
+    return False
+
+
 def verify(record: dict, out_dir: Path) -> str | None:
     """None when every file of an ``ok`` record exists with its recorded size and SHA-256;
     otherwise why the frame must be rendered again."""
@@ -68,6 +81,8 @@ def verify(record: dict, out_dir: Path) -> str | None:
     if not files:
         return "no files recorded"
     for f in files:
+        if not isinstance(f, dict) or _outside_folder(f.get("path")):
+            return f"a recorded file name is not a file inside the folder: {f!r:.80}"
         p = out_dir / f["path"]
         try:
             size = p.stat().st_size

@@ -68,7 +68,7 @@ def _cmd_analyze(args) -> int:
     ch = {"R": 0, "G": 1, "B": 2, None: None}[args.channel]
     res = emva.analyze(args.folder, channel=ch)
     out = {"lenssim": {k: v for k, v in res.items() if k != "series"}}
-    index = json.loads((Path(args.folder) / "ptc.json").read_text())
+    index = emva.read_index(args.folder)
     if "expected" in index:
         out["expected"] = index["expected"]
         out["relative_error"] = emva.compare(res, index["expected"])

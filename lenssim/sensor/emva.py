@@ -21,6 +21,7 @@ Implements the linear-model evaluation of EMVA Standard 1288 Release 4.0 Linear:
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -50,20 +51,66 @@ def _peak_photons(mp: np.ndarray, s2y: np.ndarray, isat: int, half: int = 4) -> 
     return float(np.clip(xv, x[0], x[-1]))
 
 
+def read_index(folder: Path | str) -> dict:
+    """``folder/ptc.json`` (written by :func:`lenssim.sensor.ptc.write_series`), checked: one
+    line naming the file and key for a missing, malformed or foreign index, and frame names
+    only inside ``folder``."""
+    from lenssim.errors import ConfigError
+    from lenssim.names import check_relative_file
+
+    idx_path = Path(folder) / "ptc.json"
+    src = str(idx_path)
+    if not idx_path.is_file():
+        raise UserError(f"{idx_path}: no ptc.json index (run `lenssim sensor ptc` first)")
+    try:
+        index = json.loads(idx_path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise ConfigError(src, None, f"not a ptc.json index: {exc}") from None
+    if not isinstance(index, dict):
+        raise ConfigError(src, None, "not a ptc.json index: expected a JSON object")
+    for key in ("width", "height"):
+        v = index.get(key)
+        if not isinstance(v, int) or isinstance(v, bool) or not 1 <= v <= 65536:
+            raise ConfigError(src, key, f"must be a whole number of pixels from 1 to 65536 (got {v!r})")
+    if not isinstance(index.get("cfa", "none"), str):
+        raise ConfigError(src, "cfa", f"must be a CFA pattern name (got {index.get('cfa')!r})")
+    levels = index.get("levels")
+    if not isinstance(levels, list) or len(levels) < 2:
+        raise ConfigError(src, "levels", "must be a list of at least 2 exposure levels")
+    for i, lv in enumerate(levels):
+        key = f"levels[{i}]"
+        if not isinstance(lv, dict):
+            raise ConfigError(src, key, "must be a table of bright, dark, exposure_s, photons_per_pixel")
+        for k in ("exposure_s", "photons_per_pixel"):
+            v = lv.get(k)
+            if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v) or v < 0:
+                raise ConfigError(src, f"{key}.{k}", f"must be a finite number >= 0 (got {v!r})")
+        for k in ("bright", "dark"):
+            pair = lv.get(k)
+            if not isinstance(pair, list) or len(pair) != 2:
+                raise ConfigError(src, f"{key}.{k}", f"must be a pair of frame file names (got {pair!r})")
+            for j, name in enumerate(pair):
+                check_relative_file(name, src, f"{key}.{k}[{j}]")
+    return index
+
+
 def analyze(folder: Path | str, channel: int | None = None) -> dict:
     """Characterise the camera from ``folder/ptc.json``; returns EMVA 1288 parameters (e⁻, DN, %)."""
     folder = Path(folder)
-    idx_path = folder / "ptc.json"
-    if not idx_path.is_file():
-        raise UserError(f"{idx_path}: no ptc.json index (run `lenssim sensor ptc` first)")
-    index = json.loads(idx_path.read_text())
+    index = read_index(folder)
     mask = None
     if index.get("cfa", "none") != "none":
         ch = 1 if channel is None else channel
-        mask = colour_index(index["cfa"], (index["height"], index["width"])) == ch
+        try:
+            mask = colour_index(index["cfa"], (index["height"], index["width"])) == ch
+        except (KeyError, ValueError):
+            raise UserError(f"{Path(folder) / 'ptc.json'}: cfa: unknown CFA pattern {index['cfa']!r}") from None
 
     def load(name):
         a = read_raw(folder / name).astype(np.float64)
+        if a.shape[:2] != (index["height"], index["width"]):
+            raise UserError(f"{folder / name}: {a.shape[1]}x{a.shape[0]} px, but ptc.json says "
+                            f"{index['width']}x{index['height']}")
         return a[mask] if mask is not None else a.ravel()
 
     t, mp, my, s2y, myd, s2yd = [], [], [], [], [], []
@@ -137,8 +184,18 @@ def analyze_emva1288(folder: Path | str) -> dict:
     from emva1288.process import Data1288, LoadImageData, ParseEmvaDescriptorFile, Results1288
 
     folder = Path(folder)
+    if not (folder / "emva1288.txt").is_file():
+        raise UserError(f"{folder / 'emva1288.txt'}: no EMVA 1288 descriptor (run `lenssim sensor ptc` first)")
+    inside = folder.resolve()
+
+    def load_inside(name):  # the descriptor names frames: read only those inside the folder
+        path = Path(name).resolve()
+        if not path.is_relative_to(inside):
+            raise UserError(f"{folder / 'emva1288.txt'}: names a frame outside the folder: {name}")
+        return read_raw(path)
+
     parser = ParseEmvaDescriptorFile(str(folder / "emva1288.txt"), loglevel=logging.WARNING)
-    loader = LoadImageData(parser.images, loglevel=logging.WARNING, fload=lambda f: read_raw(f))
+    loader = LoadImageData(parser.images, loglevel=logging.WARNING, fload=load_inside)
     data = Data1288(loader.data)
     res = Results1288(data.data, loglevel=logging.WARNING)
     return {"qe": float(res.QE) / 100.0, "gain_dn_per_e": float(res.K), "dark_noise_e": float(res.sigma_d),
