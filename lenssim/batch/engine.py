@@ -72,6 +72,19 @@ _SWEEP_KEY_ERRORS = ("unknown key", "not a settable key", "out of range", "is no
                      "cannot replace", "expected KEY=VALUE", "empty key")
 
 
+def _set_error(sweep: sweep_mod.Sweep, exc: ConfigError) -> ConfigError:
+    """An error of the base scene with the sweep's fixed keys applied, named where the value
+    came from: ``<sweep file>: set.<key>`` for the file's ``[set]``, ``--set: <key>`` for the
+    command line's, the scene file's own key otherwise."""
+    k = exc.key or ""
+    from_set = exc.source in ("--set", str(sweep.scene_path))
+    keys = [key for key in sweep.fixed if key == k or key.startswith(k + ".") or k.startswith(key + ".")] \
+        if k and from_set else []
+    if not keys or keys[0] in sweep.set_from_cli:
+        return exc
+    return ConfigError(sweep.source, f"set.{keys[0]}", exc.message)
+
+
 def plan(sweep: sweep_mod.Sweep) -> Plan:
     """Validate every frame (invalid ones are kept, with their error) and find its geometry.
 
@@ -81,7 +94,10 @@ def plan(sweep: sweep_mod.Sweep) -> Plan:
     from lenssim.renderer import Renderer
     from lenssim.scene import apply_overrides, from_dict
 
-    base = worker.base_scene(str(sweep.scene_path), sweep.fixed)
+    try:
+        base = worker.base_scene(str(sweep.scene_path), sweep.fixed)
+    except ConfigError as exc:
+        raise _set_error(sweep, exc) from None
     # A key that does not exist is an error of the sweep file, not of one frame.
     if sweep.frames:
         for key, value in sweep.frames[0].params.items():

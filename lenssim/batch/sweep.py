@@ -83,6 +83,7 @@ class Sweep:
     axes: list[dict]
     frames: list[Frame]
     sha256: str
+    set_from_cli: tuple = ()  # the keys of ``fixed`` given on the command line (batch --set)
 
     def overrides(self, frame: Frame) -> dict:
         """All overrides of ``frame`` in application order: [set] first, then the frame's."""
@@ -293,6 +294,7 @@ def load(path: str | os.PathLike, overrides: dict | None = None) -> Sweep:
             raw = {**raw, "set": {**_flatten_set(fixed), **overrides}}
         digest.update(json.dumps(overrides, sort_keys=True, default=str).encode())
     sweep = from_dict(raw, source=source, base_dir=path.resolve().parent, sha256=digest.hexdigest())
+    sweep.set_from_cli = tuple(overrides or {})
     varied = {k for f in sweep.frames for k in f.params}  # the axes' keys (per-frame seeds come later)
     for key in overrides or {}:
         if key in varied:

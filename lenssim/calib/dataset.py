@@ -221,6 +221,7 @@ def build(calib_path, out_dir, *, views=None, seed=None, target_overrides=None, 
     flags.update({("target", k): v for k, v in (target_overrides or {}).items()})
     flags.update({("poses", k): v for k, v in (pose_overrides or {}).items()})
     settings = calib_config.calib_settings(source, calib, flags)
+    flags_given = {k for k, v in flags.items() if v is not None}
     try:
         target = target_from_dict(settings.target)
     except ConfigError as exc:
@@ -250,7 +251,12 @@ def build(calib_path, out_dir, *, views=None, seed=None, target_overrides=None, 
         cam_scenes.append(scene_mod.from_dict(one, source=source, base_dir=base_dir))
     cameras = [(sc.camera, R, T) for sc, (_, R, T) in zip(cam_scenes, rig)]
     lenses = [sc.lens for sc in cam_scenes]
-    sampled = poses_mod.sample_poses(target, cameras, _lens_projector([c for c, _, _ in cameras], lenses), popts)
+    try:
+        sampled = poses_mod.sample_poses(target, cameras, _lens_projector([c for c, _, _ in cameras], lenses), popts)
+    except ConfigError as exc:  # no pose fits: named by the flag, else by the file's key
+        if exc.source is None and exc.key == "--distance" and ("poses", "distance_m") not in flags_given:
+            raise ConfigError(source, "calib.poses.distance_m", exc.message) from None
+        raise
 
     # the scene every view renders: the base scene + the target at the world origin
     from lenssim.outdir import preflight

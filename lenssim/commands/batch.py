@@ -51,10 +51,18 @@ def run(args: argparse.Namespace) -> int:
     from lenssim.batch import engine
     from lenssim.errors import UserError
 
-    if args.workers < 1:
-        raise UserError(f"--workers: must be >= 1 (got {args.workers})")
+    from lenssim.commands import flags
+
+    flags.workers(args.workers)
     if args.chunk is not None and args.chunk < 1:
         raise UserError(f"--chunk: must be >= 1 (got {args.chunk})")
+    flags.positive(args.log_interval, "--log-interval")
+    if args.engine == "inline" and args.workers != 1:
+        raise UserError(f"--workers: --engine inline renders in this process, one frame at a time (got {args.workers})")
+    if args.scheduler is not None and args.engine in ("inline", "processes"):
+        raise UserError(f"--scheduler: needs --engine dask or auto (got --engine {args.engine})")
+    if args.dry_run and args.resume:
+        raise UserError("--resume: --dry-run lists every frame of the sweep and renders nothing; drop one of them")
     from lenssim.batch import sweep as sweep_mod
     from lenssim.schema import parse_set_items
 

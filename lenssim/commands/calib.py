@@ -84,6 +84,9 @@ def run(args: argparse.Namespace) -> int:
                         "from one FILE; to check one: lenssim calib verify DIR)")
     _refuse_flags(args, VERIFY_FLAGS, "rendering a dataset")
     from lenssim.calib import dataset
+    from lenssim.commands import flags
+
+    flags.spp(args.spp)
 
     target = {"type": args.target, "square_mm": args.square_mm, "bend_mm": args.bend_mm, "wave_mm": args.wave_mm}
     if args.grid:

@@ -51,11 +51,9 @@ def add_parser(sub) -> None:
 
 
 def _positive(value, flag):
-    import math
+    from lenssim.commands import flags
 
-    if value is not None and not (math.isfinite(value) and value > 0):
-        raise UserError(f"{flag}: must be a positive number (got {value:g})")
-    return value
+    return flags.positive(value, flag)
 
 
 def run_table(args) -> int:
@@ -137,11 +135,16 @@ def run(args: argparse.Namespace) -> int:
         raise UserError("dof: give a scene file (e.g. scenes/dof_targets.toml), or --table")
     if not Path(args.scene).is_file():
         raise UserError(f"{args.scene}: file not found")
-    if args.spp is not None and args.spp < 1:
-        raise UserError(f"--spp: must be >= 1 (got {args.spp})")
-    if args.workers < 1:
-        raise UserError(f"--workers: must be >= 1 (got {args.workers})")
+    from lenssim.commands import flags
+
+    flags.spp(args.spp)
+    flags.seed(args.seed)
+    flags.workers(args.workers)
     _positive(args.coc_mm, "--coc-mm")
+    for flag, value in (("--focal-length-mm", args.focal_length_mm), ("--sensor-mm", args.sensor_mm),
+                        ("--csv", args.csv or None)):
+        if value is not None:
+            raise UserError(f"{flag}: only applies with --table")
     axes = axes_from_args(args)
     if not axes:
         raise UserError("dof: nothing to sweep: give --f-number, --focus, --focal-length or --grid KEY=v1,v2")

@@ -7,6 +7,8 @@ from pathlib import Path
 
 from lenssim.errors import UserError
 
+MAX_FRAMES = 10000
+
 
 def add_parser(sub) -> None:
     p = sub.add_parser(
@@ -43,12 +45,19 @@ def run(args: argparse.Namespace) -> int:
 
     if not Path(args.scene).is_file():
         raise UserError(f"{args.scene}: file not found")
-    if args.frames < 2:
-        raise UserError(f"--frames: must be >= 2 (got {args.frames})")
-    if args.spp is not None and args.spp < 1:
-        raise UserError(f"--spp: must be >= 1 (got {args.spp})")
-    if args.workers < 1:
-        raise UserError(f"--workers: must be >= 1 (got {args.workers})")
+    from lenssim.commands import flags
+
+    if not 2 <= args.frames <= MAX_FRAMES:
+        raise UserError(f"--frames: must be 2..{MAX_FRAMES} (got {args.frames})")
+    flags.spp(args.spp)
+    flags.workers(args.workers)
+    flags.positive(args.fps, "--fps", maximum=1000.0)
+    flags.positive(args.end_distance, "--end-distance", maximum=1e12)
+    for flag, prefix in (("--subject", args.subject), ("--background", args.background)):
+        if not prefix.strip():
+            raise UserError(f"{flag}: must be a non-empty name prefix")
+    if args.subject == args.background:
+        raise UserError(f"--background: must differ from --subject (both {args.subject!r})")
     from lenssim.schema import parse_set_items
 
     fixed = parse_set_items(args.overrides)

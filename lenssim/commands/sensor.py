@@ -13,10 +13,15 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
 from lenssim.errors import UserError
+
+MAX_FRAME_PX = 65536       # frame width/height (as lenssim.sensor.config's PTC size)
+MAX_SEED = 2**63 - 1       # numpy's seeds are non-negative
+MAX_RADIANCE = 1e12        # W m^-2 sr^-1: the Sun's disk is ~2e7
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -26,14 +31,42 @@ def _size(text: str) -> tuple[int, int]:
         raise argparse.ArgumentTypeError(f"size must be WIDTHxHEIGHT, e.g. 128x128 (got {text!r})") from None
     if w < 2 or h < 2:
         raise argparse.ArgumentTypeError(f"size must be at least 2x2 (got {text!r})")
+    if max(w, h) > MAX_FRAME_PX:
+        raise argparse.ArgumentTypeError(f"size must be at most {MAX_FRAME_PX}x{MAX_FRAME_PX} (got {text!r})")
     return w, h
 
 
 def _positive(text: str) -> float:
+    """A finite number > 0 (argparse type)."""
     v = float(text)
-    if not v > 0:
-        raise argparse.ArgumentTypeError(f"must be > 0 (got {text})")
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0 (got {text})")
     return v
+
+
+def _check_counts(args) -> None:
+    """Counts, seeds and values of the flags, checked before the sensor file is read."""
+    from lenssim.sensor.config import MAX_EXPOSURE_MS, MAX_PTC_LEVELS
+
+    for flag, value, lo in (("--levels", getattr(args, "levels", None), 3),
+                            ("--spatial-frames", getattr(args, "spatial_frames", None), 2)):
+        if value is not None and not lo <= value <= MAX_PTC_LEVELS:
+            raise UserError(f"{flag}: must be {lo}..{MAX_PTC_LEVELS} (got {value})")
+    if not 0 <= args.seed <= MAX_SEED:
+        raise UserError(f"--seed: must be 0..{MAX_SEED} (got {args.seed})")
+    for flag, value in (("--max-exposure-ms", getattr(args, "max_exposure_ms", None)),
+                        ("--exposure-ms", getattr(args, "exposure_ms", None))):
+        if value is not None and value > MAX_EXPOSURE_MS:
+            raise UserError(f"{flag}: must be <= {MAX_EXPOSURE_MS:g} ms (got {value:g})")
+    wavelength = getattr(args, "wavelength_nm", None)
+    if wavelength is not None and not 100 <= wavelength <= 1e5:
+        raise UserError(f"--wavelength-nm: must be 100..100000 nm (got {wavelength:g})")
+    radiance = getattr(args, "radiance", None)
+    if radiance is not None and not (math.isfinite(radiance) and 0 <= radiance <= MAX_RADIANCE):
+        raise UserError(f"--radiance: must be a finite number 0..{MAX_RADIANCE:g} W m^-2 sr^-1 (got {radiance:g})")
+    f_number = getattr(args, "f_number", None)
+    if f_number is not None and f_number > 1e4:
+        raise UserError(f"--f-number: must be <= 10000 (got {f_number:g})")
 
 
 def _load(name: str):
@@ -45,7 +78,10 @@ def _load(name: str):
 def _cmd_ptc(args) -> int:
     from lenssim.sensor.ptc import write_ptc
 
+    _check_counts(args)
     cfg = _load(args.sensor)
+    if args.wavelength_nm is not None and cfg.qe_at(args.wavelength_nm * 1e-9, 1 if cfg.is_colour else 0) <= 0:
+        raise UserError(f"--wavelength-nm: the sensor {args.sensor} has no QE at {args.wavelength_nm:g} nm")
     w, h = args.size or (None, None)
     if args.levels is not None and args.levels < 50:
         print(f"lenssim: warning: {args.levels} levels; EMVA 1288 asks for at least 50", file=sys.stderr)
@@ -93,6 +129,7 @@ def _cmd_flat(args) -> int:
     from lenssim.sensor.io import write_frame
     from lenssim.sensor.pipeline import Optics, simulate
 
+    _check_counts(args)
     cfg = _load(args.sensor)
     w, h = args.size
     rad = np.full((h, w, 3), args.radiance, np.float32)

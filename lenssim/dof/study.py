@@ -114,10 +114,12 @@ def validate_sweep(text: str) -> None:
 
     try:
         sw = sweep_mod.from_dict(tomllib.loads(text), source="--grid")
+        sw.set_from_cli = tuple(sw.fixed)  # dof --set
         the_plan = engine.plan(sw)
     except ConfigError as exc:
-        key = (exc.key or "").replace("axes: ", "")
-        raise UserError(f"{key or exc.source}: {exc.message}") from None
+        if (exc.key or "").startswith("axes: "):  # a swept key that does not exist
+            raise UserError(f"--grid {exc.key[len('axes: '):]}: {exc.message}") from None
+        raise UserError(str(exc)) from None
     for f in the_plan.frames:
         if f.error:
             raise UserError(f"frame {f.index} ({', '.join(f'{k}={v}' for k, v in f.params.items() if k != 'render.seed')}): {f.error}")
@@ -282,6 +284,7 @@ def run_study(scene_path, axes: dict, fixed: dict, out_dir, *, coc_m: float | No
     """Render, measure and write ``dof.csv`` (+ contact sheet, + plot). Returns the paths and rows."""
     out_dir = Path(out_dir)
     fixed = {**fixed, "render.outputs": ["exr", "png"]}  # measured from the EXR, the contact sheet from the PNG
+    check_scene(scene_path, fixed, axes)
     frames = render_frames(scene_path, axes, fixed, out_dir, workers=workers, scheduler=scheduler,
                            progress=progress, stream=stream)
     rows = measure_outputs(out_dir, frames, scene_path, fixed, coc_m)
@@ -301,6 +304,22 @@ def run_study(scene_path, axes: dict, fixed: dict, out_dir, *, coc_m: float | No
     return {"files": files, "rows": rows, "frames": frames}
 
 
+def check_scene(scene_path, fixed: dict, axes: dict) -> None:
+    """Before anything renders: the scene loads with the fixed overrides (an error names
+    ``--set``), has a thin-lens camera (unless an axis sweeps ``camera.model``) and slanted-edge
+    targets to measure."""
+    from lenssim import scene as scene_mod
+    from lenssim.batch.sweep import as_set_strings
+    from lenssim.dof import targets as tg
+
+    scene = scene_mod.load(scene_path, overrides=as_set_strings(fixed))
+    if scene.camera.model != "thinlens" and "camera.model" not in axes:
+        raise UserError(f"{scene_path}: camera.model: the DOF study needs \"thinlens\" (got {scene.camera.model!r})")
+    if not tg.edge_targets(scene):
+        raise UserError(f"{scene_path}: objects: no slanted-edge targets to measure (emissive rectangles, "
+                        "named \"edge…\")")
+
+
 def parse_floats(text: str, flag: str, positive: bool = True) -> list[float]:
     """``"1.4,2.8"`` → [1.4, 2.8]; a bad item raises UserError naming ``flag``."""
     out = []
@@ -312,6 +331,8 @@ def parse_floats(text: str, flag: str, positive: bool = True) -> list[float]:
             raise UserError(f"{flag}: {item!r} is not a number (expected a comma-separated list, e.g. 1.4,2.8)") from None
         if not math.isfinite(v) or (positive and v <= 0):
             raise UserError(f"{flag}: values must be positive numbers (got {item})")
+        if v in out:
+            raise UserError(f"{flag}: {item} is listed twice (each value renders once)")
         out.append(v)
     if not out:
         raise UserError(f"{flag}: needs at least one value")
@@ -343,6 +364,11 @@ def parse_grid(items: list[str]) -> dict:
                 values.append(part if v is None else v)
         if key in out:
             raise UserError(f"--grid {key}: given twice")
+        seen = []
+        for v in values:
+            if v in seen:
+                raise UserError(f"--grid {key}: {v!r} is listed twice (each value renders once)")
+            seen.append(v)
         out[key] = values
     return out
 

@@ -1,0 +1,43 @@
+"""Checks of command-line values that several commands share: each raises a one-line
+:class:`~lenssim.errors.UserError` naming the flag (exit status 2), before anything is rendered
+or written. The ranges are those of the scene keys the flags set (``render.spp``,
+``render.seed``) or practical bounds (workers)."""
+
+from __future__ import annotations
+
+import math
+
+from lenssim.errors import UserError
+
+#: Most worker processes a command starts: each holds a loaded Mitsuba scene (~0.2-1 GB).
+MAX_WORKERS = 256
+MAX_SPP = 1 << 20      # render.spp
+MAX_SEED = 2**31 - 1   # render.seed
+
+
+def _in_range(value, lo, hi, flag: str, what: str = "") -> None:
+    if value is not None and not lo <= value <= hi:
+        raise UserError(f"{flag}: must be {what}{lo}..{hi} (got {value})")
+
+
+def workers(value: int, flag: str = "--workers") -> int:
+    _in_range(value, 1, MAX_WORKERS, flag)
+    return value
+
+
+def spp(value: int | None, flag: str = "--spp") -> int | None:
+    _in_range(value, 1, MAX_SPP, flag)
+    return value
+
+
+def seed(value: int | None, flag: str = "--seed") -> int | None:
+    _in_range(value, 0, MAX_SEED, flag)
+    return value
+
+
+def positive(value: float | None, flag: str, maximum: float = math.inf) -> float | None:
+    """A finite number > 0 (and <= ``maximum``), or None when the flag was not given."""
+    if value is not None and not (math.isfinite(value) and 0 < value <= maximum):
+        bound = f" and <= {maximum:g}" if math.isfinite(maximum) else ""
+        raise UserError(f"{flag}: must be a finite number > 0{bound} (got {value:g})")
+    return value
