@@ -26,12 +26,12 @@ def workers(value: int, flag: str = "--workers") -> int:
 
 
 def spp(value: int | None, flag: str = "--spp") -> int | None:
-    _in_range(value, 1, MAX_SPP, flag)
+    _in_range(value, 1, MAX_SPP, f"{flag} (render.spp)")
     return value
 
 
 def seed(value: int | None, flag: str = "--seed") -> int | None:
-    _in_range(value, 0, MAX_SEED, flag)
+    _in_range(value, 0, MAX_SEED, f"{flag} (render.seed)")
     return value
 
 

@@ -30,6 +30,10 @@ def run(args: argparse.Namespace) -> int:
     from lenssim.outdir import prepared
     from lenssim.pipeline import render_to_files
 
+    from lenssim.commands import flags
+
+    flags.spp(args.spp)
+    flags.seed(args.seed)
     overrides = list(args.overrides)
     if args.spp is not None:
         overrides.append(f"render.spp={args.spp}")
