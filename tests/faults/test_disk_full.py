@@ -5,6 +5,7 @@ byte-identical to a run that never failed."""
 
 import collections
 import json
+import re
 
 import pytest
 
@@ -91,3 +92,18 @@ def test_batch_on_a_full_disk_then_resume(tmp_path, inputs, capsys, where):
         lines = (out / "manifest.jsonl").read_text().splitlines()
         assert collections.Counter(json.loads(s)["index"] for s in lines) == {0: 1, 1: 1, 2: 1}
         assert temp_files(fs.path) == []
+
+
+def test_batch_pool_worker_on_a_full_disk(tmp_path, inputs, capsys):
+    """A pool worker's refused write reaches the coordinator as the same one line, exit 1."""
+    _, sweep = inputs
+    with mounted_tmpfs(tmp_path / "mnt", "1m") as fs:
+        out = fs.path / "b"
+        fs.leave_free(1)                                    # batch.json fits, no frame file does
+        rc = main(["batch", str(sweep), "-o", str(out), "--workers", "2", "--chunk", "1",
+                   "--progress", "none", "--quiet"])
+        line = assert_one_line_error(rc, capsys.readouterr().err)
+        assert re.fullmatch(rf"lenssim: error: {re.escape(str(out))}/f_0[012]\.exr: No space left on device", line)
+        finals = sorted(p.name for p in out.iterdir() if not p.name.startswith(".lenssim-tmp-"))
+        assert finals == ["batch.json", "manifest.jsonl"]     # (a worker stopped mid-write may leave a
+        #                                                       temporary file: the next run removes it)
