@@ -468,6 +468,9 @@ def sensor_from_file(path: str | Path, overrides: dict | None = None) -> SensorC
     p = Path(path)
     if not p.exists() and (DATA_DIR / f"{path}.toml").is_file():
         p = DATA_DIR / f"{path}.toml"
+    if not p.is_file():
+        raise ConfigError(str(path), None, f"sensor file not found (nor the name of a shipped sensor: "
+                                           f"{', '.join(preset_names())})")
     table = _load_toml(p, str(path), "sensor.file")
     if overrides:
         table = _merge(table, overrides)

@@ -163,7 +163,7 @@ def assert_refused(tmp_path: Path, capsys, monkeypatch, c: Case) -> str:
     work = tmp_path / "cwd"
     work.mkdir()
     monkeypatch.chdir(work)
-    argv = [a.replace("p/", "../p/", 1) if a.startswith("p/") else a for a in c.argv]
+    argv = ["../" + a if a == "p" or a.startswith("p/") else a for a in c.argv]
     before = tree(tmp_path)
     capsys.readouterr()
     rc = main(argv)
