@@ -107,3 +107,79 @@ CASES = [
 @pytest.mark.parametrize("c", CASES, ids=str)
 def test_render_refuses(tmp_path, capsys, monkeypatch, c):
     assert_refused(tmp_path, capsys, monkeypatch, c)
+
+
+def _images(folder):
+    """One small valid image per format Mitsuba reads, written by independent writers."""
+    import cv2
+    import numpy as np
+    import OpenEXR
+    from PIL import Image
+
+    rgb8 = (np.arange(4 * 8 * 3).reshape(4, 8, 3) * 2).astype(np.uint8)
+    rgbf = rgb8.astype(np.float32) / 255.0
+    for ext in ("png", "jpg", "bmp", "tga"):
+        Image.fromarray(rgb8).save(folder / f"ok.{ext}")
+    OpenEXR.File({"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage},
+                 {"RGB": rgbf}).write(str(folder / "ok.exr"))
+    cv2.imwrite(str(folder / "ok.hdr"), rgbf)
+    (folder / "ok.pfm").write_bytes(b"PF\n8 4\n-1.0\n" + rgbf[::-1].tobytes())
+    return ["ok.png", "ok.jpg", "ok.bmp", "ok.tga", "ok.exr", "ok.hdr", "ok.pfm"]
+
+
+def test_every_image_format_mitsuba_reads_is_accepted(tmp_path):
+    """The header check refuses no image that Mitsuba's Bitmap reads (each read here too)."""
+    import mitsuba as mi
+
+    from lenssim import engine
+    from lenssim.imagefile import image_problem
+    from lenssim.scene import resolve_image
+
+    engine.set_variant("auto")
+    for name in _images(tmp_path):
+        assert image_problem(tmp_path / name) is None, name
+        assert resolve_image("s.toml", "k", name, tmp_path) == tmp_path / name
+        assert list(mi.Bitmap(str(tmp_path / name)).size()) == [8, 4], name
+
+
+def test_images_mitsuba_cannot_read_are_refused(tmp_path):
+    """Damaged images and an EXR codec Mitsuba 3.9 cannot decode: Mitsuba fails on each, the
+    header check names each."""
+    import mitsuba as mi
+    import numpy as np
+    import OpenEXR
+
+    from lenssim import engine
+    from lenssim.imagefile import image_problem
+
+    engine.set_variant("auto")
+    _images(tmp_path)
+    OpenEXR.File({"compression": OpenEXR.ZSTD_COMPRESSION, "type": OpenEXR.scanlineimage},
+                 {"RGB": np.ones((4, 8, 3), np.float32)}).write(str(tmp_path / "zstd.exr"))
+    (tmp_path / "short.pfm").write_bytes((tmp_path / "ok.pfm").read_bytes()[:60])
+    (tmp_path / "cut.png").write_bytes((tmp_path / "ok.png").read_bytes()[:50])
+    (tmp_path / "text.png").write_text("not an image\n")
+    (tmp_path / "empty.exr").write_bytes(b"")
+    for name, words in (("zstd.exr", "ZSTD"), ("short.pfm", "damaged PFM"), ("cut.png", "damaged PNG"),
+                        ("text.png", "not an image"), ("empty.exr", "not an image")):
+        with pytest.raises(RuntimeError):
+            mi.Bitmap(str(tmp_path / name))
+        problem = image_problem(tmp_path / name)
+        assert problem is not None and words in problem, (name, problem)
+
+
+def test_look_at_is_exact_for_huge_and_tiny_coordinates():
+    """rotation_look_at scales before it squares: 1e300 and 1e-300 offsets give the exact
+    rotation of the unit case (it overflowed into 'look_at equals position')."""
+    import numpy as np
+
+    from lenssim.camera import frames
+
+    unit = frames.rotation_look_at([0, 0, 0], [1.0, 0.5, 2.0], [0, 1, 0])
+    for scale in (1e300, 1e-300):
+        r = frames.rotation_look_at([0, 0, 0], np.array([1.0, 0.5, 2.0]) * scale, [0, scale, 0])
+        assert np.allclose(r, unit, rtol=0, atol=1e-15)
+    assert np.allclose(unit @ unit.T, np.eye(3), atol=1e-15)
+    with pytest.raises(frames.LookAtError) as exc:
+        frames.rotation_look_at([0, 0, 0], [0, 0, 1], [0, 0, 3])
+    assert exc.value.argument == "up"
