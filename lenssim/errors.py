@@ -3,14 +3,26 @@
 from __future__ import annotations
 
 
+def one_line(text: str) -> str:
+    """``text`` with line breaks and other unprintable characters escaped (a newline as ``\\n``),
+    so that a message quoting a user's key, value or path stays one line."""
+    if text.isprintable():
+        return text
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
 class UserError(Exception):
     """Bad input from the user: a scene file, a flag, a data file.
 
     ``str(err)`` is the whole one-line message, e.g.
-    ``scenes/x.toml: camera.f_number: must be > 0 (got -2)``.
+    ``scenes/x.toml: camera.f_number: must be > 0 (got -2)``; any line break that a quoted
+    key, value or path brings in is escaped (:func:`one_line`).
     """
 
     exit_code = 2
+
+    def __str__(self) -> str:
+        return one_line(super().__str__())
 
 
 class ConfigError(UserError):
