@@ -58,6 +58,9 @@ AXIS_KINDS = ("grid", "zip", "random")
 DISTRIBUTIONS = ("uniform", "normal", "choice")
 TOP_KEYS = {"scene", "name", "seeds", "set", "axes", "description"}
 RESERVED_NAMES = {"manifest", "batch"}
+#: The most frames a sweep expands to: a larger random count or grid is refused before anything is
+#: drawn or listed (a count of 1e12 tried to allocate terabytes; a product of grids grows as fast).
+MAX_FRAMES = 1_000_000
 
 
 @dataclasses.dataclass(frozen=True)
@@ -138,6 +141,11 @@ def _err(source, key, msg):
     return ConfigError(source, key, msg)
 
 
+def _check_frame_count(source: str, key: str, n: int) -> None:
+    if n > MAX_FRAMES:
+        raise _err(source, key, f"makes {n} frames; a sweep has at most {MAX_FRAMES} (split it into several)")
+
+
 def _axis_points(source: str, i: int, axis: Any) -> tuple[list[str], list[dict]]:
     where = f"axes.{i}"
     if not isinstance(axis, dict):
@@ -161,6 +169,7 @@ def _axis_points(source: str, i: int, axis: Any) -> tuple[list[str], list[dict]]
             if not isinstance(v, list) or not v:
                 raise _err(source, f"{where}.values.{k}", "a grid axis needs a non-empty list of values")
             lists.append(v)
+        _check_frame_count(source, f"{where}.values", math.prod(len(v) for v in lists))
         return keys, [dict(zip(keys, combo)) for combo in itertools.product(*lists)]
     if kind == "zip":
         n = None
@@ -179,6 +188,7 @@ def _axis_points(source: str, i: int, axis: Any) -> tuple[list[str], list[dict]]
         raise _err(source, f"{where}.count", f"a random axis needs count = an integer >= 1 (got {count!r})")
     if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
         raise _err(source, f"{where}.seed", f"a random axis needs seed = an integer >= 0 (got {seed!r})")
+    _check_frame_count(source, f"{where}.count", count)
     import numpy as np
 
     rng = np.random.Generator(np.random.PCG64(seed))
@@ -340,6 +350,7 @@ def from_dict(raw: dict, source: str = "<sweep>", base_dir: str | os.PathLike = 
                 raise _err(source, f"axes.{i}.values.{k}", f"is already varied by axes.{seen_keys[k]}")
             seen_keys[k] = i
         blocks.append(points)
+    _check_frame_count(source, "axes", math.prod(len(b) for b in blocks))
     combos = itertools.product(*blocks) if blocks else [()]
     frames = []
     names: dict[str, int] = {}
