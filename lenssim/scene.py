@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from lenssim import inputfile
 from lenssim.camera import frames, thinlens
 from lenssim.camera.intrinsics import centred_principal_point, intrinsics_matrix
 from lenssim.camera.model import MODELS, Camera
@@ -345,7 +346,7 @@ def resolve_file(source, key, value, base_dir: Path, suffixes=None) -> Path:
     if suffixes and path.suffix.lower() not in suffixes:
         raise ConfigError(source, key, f"unsupported file type {path.suffix!r} for {value!r}; "
                                        f"allowed: {', '.join(suffixes)}")
-    if not path.is_file():
+    if not inputfile.is_file(path):
         raise ConfigError(source, key, f"file not found: {path}")
     if not os.access(path, os.R_OK):
         raise ConfigError(source, key, f"file not readable: {path}")

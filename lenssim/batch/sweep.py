@@ -51,6 +51,7 @@ import string
 from pathlib import Path
 from typing import Any
 
+from lenssim import inputfile
 from lenssim.errors import ConfigError
 from lenssim.names import file_stem_problem
 
@@ -324,7 +325,7 @@ def from_dict(raw: dict, source: str = "<sweep>", base_dir: str | os.PathLike = 
     if not scene_path.is_absolute():
         scene_path = Path(base_dir) / scene_path
     scene_path = Path(os.path.normpath(scene_path))
-    if not scene_path.is_file():
+    if not inputfile.is_file(scene_path):
         raise _err(source, "scene", f"{scene_path}: file not found")
     template = raw.get("name", "frame_{index:05d}")
     if not isinstance(template, str):

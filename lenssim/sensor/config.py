@@ -54,6 +54,7 @@ from typing import Any
 
 import numpy as np
 
+from lenssim import inputfile
 from lenssim.errors import ConfigError
 from lenssim.sensor import cfa as cfa_mod
 from lenssim.sensor.qe import Curve, constant_curve, load_curve_csv, make_curve
@@ -234,7 +235,7 @@ def _resolve(base_dir: Path, name: str) -> Path:
     p = Path(name).expanduser()
     if not p.is_absolute():
         p = base_dir / p
-        if not p.exists() and (DATA_DIR / name).exists():
+        if not inputfile.exists(p) and inputfile.exists(DATA_DIR / name):
             p = DATA_DIR / name
     return p
 
@@ -246,7 +247,7 @@ def preset_names() -> list[str]:
 def _load_toml(path: Path, source: str, key: str) -> dict:
     """A sensor file's table. Errors name ``source`` and ``key`` (the scene that loads the file,
     and its ``sensor.file``/``sensor.preset``) and the file itself when they differ."""
-    if not path.is_file():
+    if not inputfile.is_file(path):
         raise ConfigError(source, key, f"sensor file not found: {path}")
     where = (lambda msg: ConfigError(str(path), None, msg)) if str(path) == source else \
         (lambda msg: ConfigError(source, key, f"{path}: {msg}"))
@@ -289,7 +290,7 @@ def sensor_from_dict(table: dict, source: str = "<sensor>", base_dir: Path | str
             raise ConfigError(source, "sensor.preset", "give either preset or file, not both")
         if "preset" in table:
             name = table["preset"]
-            if not isinstance(name, str) or not (DATA_DIR / f"{name}.toml").is_file():
+            if not isinstance(name, str) or not inputfile.is_file(DATA_DIR / f"{name}.toml"):
                 near = difflib.get_close_matches(str(name), preset_names(), n=1)
                 hint = f"; did you mean {near[0]!r}?" if near else ""
                 raise ConfigError(source, "sensor.preset",
@@ -466,9 +467,9 @@ def _build(t: dict, source: str, base_dir: Path) -> SensorConfig:
 def sensor_from_file(path: str | Path, overrides: dict | None = None) -> SensorConfig:
     """Load a standalone sensor file (a top-level table, or one ``[sensor]`` table), or a preset name."""
     p = Path(path)
-    if not p.exists() and (DATA_DIR / f"{path}.toml").is_file():
+    if not inputfile.exists(p) and inputfile.is_file(DATA_DIR / f"{path}.toml"):
         p = DATA_DIR / f"{path}.toml"
-    if not p.is_file():
+    if not inputfile.is_file(p):
         raise ConfigError(str(path), None, f"sensor file not found (nor the name of a shipped sensor: "
                                            f"{', '.join(preset_names())})")
     table = _load_toml(p, str(path), "sensor.file")

@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lenssim import inputfile
 from lenssim.errors import ConfigError
 from lenssim.sensor.radiometry import PLANCK_H, SPEED_OF_LIGHT_C
 
@@ -89,7 +90,7 @@ def load_curve_csv(path: Path, key: str, column: int = 1) -> Curve:
     """Read ``wavelength_nm, value[, value...]`` rows; ``column`` picks the value column (1-based after λ)."""
     path = Path(path)
     src = str(path)
-    if not path.is_file():
+    if not inputfile.is_file(path):
         raise ConfigError(None, key, f"curve file not found: {src}")
     try:
         text = path.read_text(encoding="utf-8")
