@@ -62,6 +62,8 @@ SPHERE, CUBE, RECT, DISK, CYL, MESH = (h.OBJECT_INDEX[k] for k in ("sphere", "cu
                                                                     "cylinder", "mesh"))
 MODEL_LINE = 'model = "pinhole"'
 CONST, POINT, SPOT, DIR = (h.LIGHT_INDEX[k] for k in ("constant", "point", "spot", "directional"))
+#: A file name longer than any file system allows (Path.is_file raises OSError for it).
+TOO_LONG = "x" * 300
 BAD_CSV = "# wavelength_nm, qe\n400, 0.2\n500, 0.5\nfive hundred, 0.4\n"
 
 TOP = [
@@ -69,6 +71,7 @@ TOP = [
     C("top-name-not-string", "name", S("name", 5)),
     C("top-description-table", "description", S("description", {"text": "x"})),
     C("top-base-missing-file", "base", S("base", "nothere.xml")),
+    C("top-base-name-too-long", "base", S("base", TOO_LONG + ".xml")),
     C("top-base-wrong-suffix", "base", S("base", "mesh.obj")),
     C("top-render-not-table", "render", S("render", 16)),
     C("top-camera-missing", "camera", D("camera")),
@@ -235,6 +238,8 @@ OBJECTS = [
       S(f"objects.{RECT}.material.reflectance.filter_type", "cubic")),
     C("rect-texture-raw-string", f"objects[{RECT}].material.reflectance.raw",
       S(f"objects.{RECT}.material.reflectance.raw", "yes")),
+    C("rect-texture-name-too-long", f"objects[{RECT}].material.reflectance.file",
+      S(f"objects.{RECT}.material.reflectance.file", TOO_LONG + ".png")),
     C("rect-texture-non-ascii-missing", f"objects[{RECT}].material.reflectance.file",
       S(f"objects.{RECT}.material.reflectance.file", "tëxtür€.png")),
     C("checker-color-texture", f"objects[{SPHERE}].material.reflectance.color0",
@@ -292,6 +297,7 @@ OBJECTS = [
     C("mesh-file-garbage", f"objects[{MESH}].file", S(f"objects.{MESH}.file", "junk.ply"),
       files={"junk.ply": b"\x00\x01binary junk\xff" * 10}),
     C("mesh-file-number", f"objects[{MESH}].file", S(f"objects.{MESH}.file", 42)),
+    C("mesh-file-name-too-long", f"objects[{MESH}].file", S(f"objects.{MESH}.file", TOO_LONG + ".obj")),
     C("mesh-face-normals-integer", f"objects[{MESH}].face_normals", S(f"objects.{MESH}.face_normals", 1)),
     C("mesh-scale-zero", f"objects[{MESH}].scale", S(f"objects.{MESH}.scale", 0.0), marks=KNOWN),
 ]
@@ -320,6 +326,8 @@ LIGHTS = [
     C("directional-missing", f"lights[{DIR}].direction", D(f"lights.{DIR}.direction")),
     C("directional-irradiance-string", f"lights[{DIR}].irradiance", S(f"lights.{DIR}.irradiance", "1")),
     C("envmap-file-not-found", f"lights[{CONST}].file", S(f"lights.{CONST}.file", "sky.exr"), envmap=True),
+    C("envmap-file-name-too-long", f"lights[{CONST}].file", S(f"lights.{CONST}.file", TOO_LONG + ".exr"),
+      envmap=True),
     C("envmap-file-missing-key", f"lights[{CONST}].file", D(f"lights.{CONST}.file"), envmap=True),
     C("envmap-file-wrong-suffix", f"lights[{CONST}].file", S(f"lights.{CONST}.file", "mesh.obj"), envmap=True),
     C("envmap-file-not-an-image", f"lights[{CONST}].file", S(f"lights.{CONST}.file", "fake.exr"),
@@ -411,6 +419,7 @@ SENSOR = [
     C("sensor-qe-above-one", "sensor.qe", D("sensor.qe_curve"), S("sensor.qe", 1.5)),
     C("sensor-no-qe", "sensor.qe_curve", D("sensor.qe_curve")),
     C("sensor-qe-curve-not-found", "sensor.qe_curve", S("sensor.qe_curve", "nothere.csv")),
+    C("sensor-qe-curve-name-too-long", "sensor.qe_curve", S("sensor.qe_curve", TOO_LONG + ".csv")),
     C("sensor-qe-curve-number", "sensor.qe_curve", S("sensor.qe_curve", 5)),
     C("sensor-qe-curve-garbage-row", "sensor.qe_curve", S("sensor.qe_curve", "bad.csv"),
       files={"bad.csv": BAD_CSV}),
@@ -447,6 +456,8 @@ SENSOR = [
     C("sensor-preset-unknown", "sensor.preset", S("sensor", {"preset": "nikon"})),
     C("sensor-preset-and-file", "sensor.preset", S("sensor", {"preset": "sony_icx285al", "file": "s.toml"})),
     C("sensor-file-not-found", "sensor.file", S("sensor", {"file": "nothere.toml"})),
+    C("sensor-file-name-too-long", "sensor.file", S("sensor", {"file": TOO_LONG + ".toml"})),
+    C("sensor-preset-name-too-long", "sensor.preset", S("sensor", {"preset": TOO_LONG})),
     C("sensor-file-number", "sensor.file", S("sensor", {"file": 5})),
     C("sensor-file-bad-toml", "sensor.file", S("sensor", {"file": "s.toml"}), files={"s.toml": "pixel_pitch_um = \n"}),
     C("sensor-name-number", "sensor.name", S("sensor.name", 5)),
