@@ -108,11 +108,10 @@ def run_config(tmp: Path, spp: int, choice: str, frames: int, processes: int, ba
     from lenssim import io
     from lenssim.batch import engine as batch_engine
     from lenssim.batch import manifest, sweep, worker
-    from lenssim.batch.sweep import toml_literal
     from lenssim.schema import parse_set_items
 
     sets = output_sets(choice)
-    extra = "\n".join(f"{toml_literal(k)} = {toml_literal(v)}" for k, v in parse_set_items(sets).items())
+    extra = io.toml_text(parse_set_items(sets))
     folder = Path(tempfile.mkdtemp(prefix=f"spp{spp}_{choice.replace(',', '+').replace(':', '_')}_", dir=tmp))
     sweep_file = folder / "bench.toml"
     sweep_file.write_text(SWEEP.format(scene=SCENE, spp=spp, frames=frames, extra=extra))

@@ -134,6 +134,15 @@ def dumps(data: dict) -> str:
     return _NUMBER_LIST.sub(lambda m: "[" + ", ".join(p.strip() for p in m.group(1).split(",")) + "]", text)
 
 
+def toml_text(document: dict, comment: str = "") -> str:
+    """A TOML document for ``document`` (a dict of TOML values; numpy values become plain ones),
+    written by tomli-w, the one TOML writer of lenssim, with ``comment`` lines on top."""
+    import tomli_w
+
+    head = "".join(f"# {line}\n" for line in comment.splitlines())
+    return head + tomli_w.dumps(_jsonable(document))
+
+
 def write_json(path, data: dict) -> None:
     write_text(path, dumps(data) + "\n")
 

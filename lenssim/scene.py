@@ -270,11 +270,13 @@ def read_toml(path: str | os.PathLike) -> dict:
         raise ConfigError(where, None, f"malformed TOML: {msg}") from None
 
 
-def load(path: str | os.PathLike, overrides=None) -> Scene:
-    """Load and validate a scene file; ``overrides`` are ``"key.path=value"`` strings."""
+def load(path: str | os.PathLike, overrides=None, values: dict | None = None) -> Scene:
+    """Load and validate a scene file; ``overrides`` are ``"key.path=value"`` strings (``--set``),
+    ``values`` typed values by dotted key (:func:`apply_values`), applied after them."""
     path = Path(path)
     raw = read_toml(path)
     apply_overrides(raw, overrides or [], str(path))
+    apply_values(raw, values or {})
     return from_dict(raw, source=str(path), base_dir=path.resolve().parent)
 
 
@@ -313,7 +315,7 @@ def from_dict(raw: dict, source: str = "<dict>", base_dir: str | os.PathLike = "
         sensor = sensor_from_dict(top["sensor"], source, base_dir)
     return Scene(name=scene_id, source=source, base_dir=base_dir,
                  camera=camera, render=render, objects=objects, lights=lights, base=base,
-                 lens=lens, sensor=sensor, raw=copy.deepcopy(raw))
+                 lens=lens, sensor=sensor, truth=check_truth(source, top["truth"]), raw=copy.deepcopy(raw))
 
 
 def scene_name(source: str, given: str | None) -> str:
@@ -693,50 +695,66 @@ def _valid_children(parent: list[str]) -> dict:
     if not parent:
         return TOP_FIELDS
     if len(parent) == 1:
-        return {"render": RENDER_FIELDS, "camera": CAMERA_FIELDS}.get(parent[0], {})
+        return {"render": RENDER_FIELDS, "camera": CAMERA_FIELDS, "truth": TRUTH_FIELDS}.get(parent[0], {})
     return {}
 
 
 def apply_overrides(raw: dict, overrides, source: str = "--set") -> dict:
-    """Apply ``key.path=value`` strings to the raw scene dict in place (typed by the schema)."""
+    """Apply ``key.path=value`` strings (``--set``) to the raw scene dict in place, each value
+    read by the schema's kind for its key (:func:`lenssim.schema.parse_override`)."""
     for item in overrides or []:
         if "=" not in item:
             raise ConfigError("--set", item, "expected KEY=VALUE, e.g. camera.f_number=2.8")
         key, text = item.split("=", 1)
-        key = key.strip()
-        path = [p for p in key.split(".") if p]
-        if not path:
-            raise ConfigError("--set", item, "empty key")
-        if path[0] not in TOP_FIELDS:
-            raise unknown_key_error("--set", "", path[0], TOP_FIELDS)
-        field = _field_for(path, raw)
-        free_form = path[0] in ("lens", "sensor") and len(path) > 1
-        if field is None and not free_form:
-            parent = _valid_children(path[:-1])
-            if parent:
-                raise unknown_key_error("--set", ".".join(path[:-1]) + ".", path[-1], parent)
-            raise ConfigError("--set", key, "not a settable key (objects and lights are addressed as "
-                                            "objects.<index>.<key>, e.g. objects.0.position)")
-        value = parse_override(text, field, key)
-        if field is not None:
-            value = check_value("--set", key, value, field)
-        if path[0] in ("objects", "lights") and isinstance(raw.get(path[0]), dict):
-            raw[path[0]] = [raw[path[0]]]  # one table written as [objects] is the list of that one
-        node: Any = raw
-        for i, part in enumerate(path[:-1]):
-            if isinstance(node, list):
-                if not part.isdigit():
-                    raise ConfigError("--set", key, f"{'.'.join(path[:i])} is a list: address its items by "
-                                                    "index (e.g. objects.0.position)")
-                idx = int(part)
-                if idx >= len(node):
-                    raise ConfigError("--set", key, f"index {idx} out of range ({len(node)} items)")
-                node = node[idx]
-            else:
-                node = node.setdefault(part, {})
-            if not isinstance(node, (dict, list)):
-                raise ConfigError("--set", key, f"{'.'.join(path[: i + 1])} is not a table")
-        if isinstance(node, list):
-            raise ConfigError("--set", key, "cannot replace a whole item of a list")
-        node[path[-1]] = value
+        _set_value(raw, key.strip(), text, parse=True)
     return raw
+
+
+def apply_values(raw: dict, values: dict) -> dict:
+    """Apply typed values (dotted key → a value as TOML would give it, e.g. a sweep frame's
+    parameters) to the raw scene dict in place: the same keys and checks as ``--set``, with no
+    text in between. Errors name the key as ``--set`` errors do (source ``--set``)."""
+    for key, value in values.items():
+        _set_value(raw, str(key).strip(), value, parse=False)
+    return raw
+
+
+def _set_value(raw: dict, key: str, value, parse: bool) -> None:
+    """One ``--set`` assignment: resolve the dotted ``key`` against the schema, read ``value``
+    (text when ``parse``, else an already typed value), check it, and store it in ``raw``."""
+    path = [p for p in key.split(".") if p]
+    if not path:
+        raise ConfigError("--set", key, "empty key")
+    if path[0] not in TOP_FIELDS:
+        raise unknown_key_error("--set", "", path[0], TOP_FIELDS)
+    field = _field_for(path, raw)
+    free_form = path[0] in ("lens", "sensor") and len(path) > 1
+    if field is None and not free_form:
+        parent = _valid_children(path[:-1])
+        if parent:
+            raise unknown_key_error("--set", ".".join(path[:-1]) + ".", path[-1], parent)
+        raise ConfigError("--set", key, "not a settable key (objects and lights are addressed as "
+                                        "objects.<index>.<key>, e.g. objects.0.position)")
+    if parse:
+        value = parse_override(value, field, key)
+    if field is not None:
+        value = check_value("--set", key, value, field)
+    if path[0] in ("objects", "lights") and isinstance(raw.get(path[0]), dict):
+        raw[path[0]] = [raw[path[0]]]  # one table written as [objects] is the list of that one
+    node: Any = raw
+    for i, part in enumerate(path[:-1]):
+        if isinstance(node, list):
+            if not part.isdigit():
+                raise ConfigError("--set", key, f"{'.'.join(path[:i])} is a list: address its items by "
+                                                "index (e.g. objects.0.position)")
+            idx = int(part)
+            if idx >= len(node):
+                raise ConfigError("--set", key, f"index {idx} out of range ({len(node)} items)")
+            node = node[idx]
+        else:
+            node = node.setdefault(part, {})
+        if not isinstance(node, (dict, list)):
+            raise ConfigError("--set", key, f"{'.'.join(path[: i + 1])} is not a table")
+    if isinstance(node, list):
+        raise ConfigError("--set", key, "cannot replace a whole item of a list")
+    node[path[-1]] = value

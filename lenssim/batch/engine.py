@@ -92,7 +92,7 @@ def plan(sweep: sweep_mod.Sweep) -> Plan:
     :class:`ConfigError`; an invalid value of one frame does not.
     """
     from lenssim.renderer import Renderer
-    from lenssim.scene import apply_overrides, from_dict
+    from lenssim.scene import apply_values, from_dict
 
     try:
         base = worker.base_scene(str(sweep.scene_path), sweep.fixed)
@@ -102,7 +102,7 @@ def plan(sweep: sweep_mod.Sweep) -> Plan:
     if sweep.frames:
         for key, value in sweep.frames[0].params.items():
             try:
-                raw = apply_overrides(copy.deepcopy(base.raw), sweep_mod.as_set_strings({key: value}), base.source)
+                raw = apply_values(copy.deepcopy(base.raw), {key: value})
                 if key.split(".")[0] in ("lens", "sensor"):  # free-form tables: checked on validation
                     from_dict(raw, source=base.source, base_dir=base.base_dir)
             except ConfigError as exc:

@@ -46,7 +46,6 @@ import itertools
 import json
 import math
 import os
-import re
 import string
 from pathlib import Path
 from typing import Any
@@ -94,38 +93,6 @@ class Sweep:
         out = dict(self.fixed)
         out.update(frame.params)
         return out
-
-
-# -- values → --set literals -------------------------------------------------------------------
-def toml_literal(value: Any) -> str:
-    """A TOML literal for a typed value (what ``--set key=<literal>`` would read back exactly)."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        if math.isnan(value):
-            return "nan"
-        if math.isinf(value):
-            return "inf" if value > 0 else "-inf"
-        return repr(value)
-    if isinstance(value, str):
-        return '"' + value.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(toml_literal(v) for v in value) + "]"
-    if isinstance(value, dict):
-        return "{ " + ", ".join(f"{_toml_key(k)} = {toml_literal(v)}" for k, v in value.items()) + " }"
-    if hasattr(value, "item"):  # numpy scalar
-        return toml_literal(value.item())
-    raise TypeError(f"cannot write {type(value).__name__} as a TOML value")
-
-
-def _toml_key(key: str) -> str:
-    return key if re.fullmatch(r"[A-Za-z0-9_-]+", key) else toml_literal(str(key))
-
-
-def as_set_strings(overrides: dict) -> list[str]:
-    return [f"{k}={toml_literal(v)}" for k, v in overrides.items()]
 
 
 def _plain(value: Any) -> Any:

@@ -62,19 +62,19 @@ def base_scene(scene_path: str, fixed: dict):
     import json
 
     from lenssim import scene as scene_mod
-    from lenssim.batch.sweep import as_set_strings
 
     key = (scene_path, json.dumps(fixed, sort_keys=True, default=str))
-    return _cache_get(_BASES, key, lambda: scene_mod.load(scene_path, overrides=as_set_strings(fixed)))
+    return _cache_get(_BASES, key, lambda: scene_mod.load(scene_path, values=fixed))
 
 
 def frame_scene(base, frame: dict):
     """The validated scene of one frame (raises ConfigError when its parameters are invalid)."""
-    from lenssim import scene as scene_mod
-    from lenssim.batch.sweep import as_set_strings
+    import copy
 
-    raw = __import__("copy").deepcopy(base.raw)
-    scene_mod.apply_overrides(raw, as_set_strings(frame["params"]), base.source)
+    from lenssim import scene as scene_mod
+
+    raw = copy.deepcopy(base.raw)
+    scene_mod.apply_values(raw, frame["params"])
     return scene_mod.from_dict(raw, source=base.source, base_dir=base.base_dir, name=frame["name"])
 
 

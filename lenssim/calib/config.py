@@ -193,13 +193,12 @@ def check_rig_overrides(source: str, index: int, overrides: dict, base_raw: dict
     import copy
 
     from lenssim import scene as scene_mod
-    from lenssim.batch.sweep import as_set_strings
 
     prefix = f"calib.rig[{index}].set"
     raw = copy.deepcopy(base_raw)
     for key, value in overrides.items():
         try:
-            scene_mod.apply_overrides(raw, as_set_strings({key: value}), source)
+            scene_mod.apply_values(raw, {key: value})
         except ConfigError as exc:
             raise ConfigError(source, f"{prefix}.{key}", exc.message) from None
     try:

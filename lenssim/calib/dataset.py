@@ -80,34 +80,10 @@ def _absolute_paths(node, base_dir: Path):
 
 
 def dump_toml(raw: dict) -> str:
-    """A TOML text for a scene dict (tables, arrays of tables, inline tables below)."""
-    from lenssim.batch.sweep import toml_literal
+    """A TOML text for a scene dict (:func:`lenssim.io.toml_text`)."""
+    from lenssim import io
 
-    lines = []
-    simple = {k: v for k, v in raw.items() if not isinstance(v, dict) and not _is_table_list(v)}
-    for k, v in simple.items():
-        lines.append(f"{k} = {toml_literal(v)}")
-    for k, v in raw.items():
-        if isinstance(v, dict):
-            lines.append(f"\n[{k}]")
-            for kk, vv in v.items():
-                lines.append(f"{_key(kk)} = {toml_literal(vv)}")
-        elif _is_table_list(v):
-            for item in v:
-                lines.append(f"\n[[{k}]]")
-                for kk, vv in item.items():
-                    lines.append(f"{_key(kk)} = {toml_literal(vv)}")
-    return "\n".join(lines) + "\n"
-
-
-def _key(k):
-    import re
-
-    return k if re.fullmatch(r"[A-Za-z0-9_-]+", k) else '"' + k + '"'
-
-
-def _is_table_list(v):
-    return isinstance(v, list) and v and all(isinstance(x, dict) for x in v)
+    return io.toml_text(raw)
 
 
 # -- rig ------------------------------------------------------------------------------------
@@ -241,13 +217,11 @@ def build(calib_path, out_dir, *, views=None, seed=None, target_overrides=None, 
     cam_raw["camera"] = cam
 
     # rig cameras: validated scenes (their K, size, lens) for pose sampling
-    from lenssim.batch.sweep import as_set_strings
-
     cam_scenes = []
     for j, (ov, _, _) in enumerate(rig):
         if ov:
             calib_config.check_rig_overrides(source, j - 1, ov, cam_raw, base_dir)
-        one = scene_mod.apply_overrides(copy.deepcopy(cam_raw), as_set_strings(ov), source)
+        one = scene_mod.apply_values(copy.deepcopy(cam_raw), ov)
         cam_scenes.append(scene_mod.from_dict(one, source=source, base_dir=base_dir))
     cameras = [(sc.camera, R, T) for sc, (_, R, T) in zip(cam_scenes, rig)]
     lenses = [sc.lens for sc in cam_scenes]

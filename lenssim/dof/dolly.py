@@ -113,21 +113,14 @@ def plan(scene, frames: int, end_distance_m: float | None = None, subject: str =
     return DollyPlan(dist, focal, positions, axis_point, m, thin)
 
 
-def sweep_document(scene_path, dplan: DollyPlan, fixed: dict) -> str:
-    from lenssim.batch.sweep import toml_literal
-
+def sweep_document(scene_path, dplan: DollyPlan, fixed: dict) -> dict:
+    """The sweep (lenssim batch syntax, as a dict) of the dolly's frames: one zip axis."""
     params = dplan.params()
-    keys = list(params[0])
-    lines = ["# written by `lenssim dolly`: the frames of a dolly zoom (lenssim batch syntax)",
-             f"scene = {toml_literal(str(Path(scene_path).resolve()))}", 'name = "dolly_{index:04d}"',
-             'seeds = "fixed"', ""]
+    doc = {"scene": str(Path(scene_path).resolve()), "name": "dolly_{index:04d}", "seeds": "fixed"}
     if fixed:
-        lines.append("[set]")
-        lines += [f"{toml_literal(k)} = {toml_literal(v)}" for k, v in fixed.items()]
-        lines.append("")
-    lines += ["[[axes]]", 'kind = "zip"', "[axes.values]"]
-    lines += [f"{toml_literal(k)} = {toml_literal([p[k] for p in params])}" for k in keys]
-    return "\n".join(lines) + "\n"
+        doc["set"] = dict(fixed)
+    doc["axes"] = [{"kind": "zip", "values": {k: [p[k] for p in params] for k in params[0]}}]
+    return doc
 
 
 def centroid(image, guess, half_window: float) -> np.ndarray:
@@ -183,15 +176,14 @@ def render(scene_path, frames: int, out_dir, *, end_distance_m: float | None = N
            subject: str = "subject", background: str = "background", fps: float = 24.0, fmt: str = "gif",
            workers: int = 1, progress: str = "auto", stream=None) -> dict:
     """Plan, render (batch engine), measure and animate a dolly zoom; returns files and rows."""
+    import hashlib
     import json
-    import tomllib
 
     from lenssim import io
     from lenssim import scene as scene_mod
     from lenssim.atomic import write_text
     from lenssim.batch import engine, manifest
     from lenssim.batch import sweep as sweep_mod
-    from lenssim.batch.sweep import as_set_strings
     from lenssim.camera.model import camera_from_truth
     from lenssim.errors import ConfigError
 
@@ -206,12 +198,13 @@ def render(scene_path, frames: int, out_dir, *, end_distance_m: float | None = N
         except ImportError:
             raise UserError("--format mp4 needs imageio-ffmpeg: pip install 'lenssim[video]' "
                             "(or use --format gif)") from None
-    scene = scene_mod.load(scene_path, overrides=as_set_strings(fixed))
+    scene = scene_mod.load(scene_path, values=fixed)
     dplan = plan(scene, frames, end_distance_m, subject)
     subj, bg = markers(scene, subject), markers(scene, background)
-    text = sweep_document(scene_path, dplan, fixed)
+    doc = sweep_document(scene_path, dplan, fixed)
+    text = io.toml_text(doc, "written by `lenssim dolly`: the frames of a dolly zoom (lenssim batch syntax)")
     try:
-        the_plan = engine.plan(sweep_mod.from_dict(tomllib.loads(text), source="dolly"))
+        the_plan = engine.plan(sweep_mod.from_dict(doc, source="dolly"))
     except ConfigError as exc:
         raise UserError(str(exc)) from None
     bad = [f for f in the_plan.frames if f.error]
@@ -229,7 +222,9 @@ def render(scene_path, frames: int, out_dir, *, end_distance_m: float | None = N
         raise UserError(f"{out_dir}: holds another batch; choose another -o")
     if not sweep_path.exists():
         write_text(sweep_path, text)
-    res = engine.run_batch(sweep_path, out_dir, workers=workers, resume=has_batch, progress=progress, stream=stream)
+    sweep = sweep_mod.from_dict(doc, source=str(sweep_path), base_dir=out_dir,
+                                sha256=hashlib.sha256(text.encode()).hexdigest())  # as the file's own
+    res = engine.run_batch(sweep, out_dir, workers=workers, resume=has_batch, progress=progress, stream=stream)
     records = manifest.read(out_dir / manifest.MANIFEST)
     if res.failed:
         bad = [r for r in records.values() if r.get("status") != "ok"]

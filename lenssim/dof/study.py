@@ -46,21 +46,14 @@ class FrameSpec:
     params: dict
 
 
-def sweep_document(scene_path: Path, axes: dict, fixed: dict) -> str:
-    """The TOML text of the sweep file for ``axes`` (key → list of values, first slowest)."""
-    from lenssim.batch.sweep import toml_literal
-
-    lines = ['# written by `lenssim dof`: the frames of this DOF study (lenssim batch syntax)',
-             f"scene = {toml_literal(str(Path(scene_path).resolve()))}",
-             'name = "dof_{index:03d}"', 'seeds = "fixed"', ""]
+def sweep_document(scene_path: Path, axes: dict, fixed: dict) -> dict:
+    """The sweep (lenssim batch syntax, as a dict) for ``axes`` (key → list of values, first slowest)."""
+    doc = {"scene": str(Path(scene_path).resolve()), "name": "dof_{index:03d}", "seeds": "fixed"}
     if fixed:
-        lines.append("[set]")
-        lines += [f"{toml_literal(k)} = {toml_literal(v)}" for k, v in fixed.items()]
-        lines.append("")
+        doc["set"] = dict(fixed)
     if axes:
-        lines += ["[[axes]]", 'kind = "grid"', "[axes.values]"]
-        lines += [f"{toml_literal(k)} = {toml_literal(list(v))}" for k, v in axes.items()]
-    return "\n".join(lines) + "\n"
+        doc["axes"] = [{"kind": "grid", "values": {k: list(v) for k, v in axes.items()}}]
+    return doc
 
 
 def render_frames(scene_path, axes: dict, fixed: dict, out_dir, *, workers: int = 1,
@@ -71,14 +64,19 @@ def render_frames(scene_path, axes: dict, fixed: dict, out_dir, *, workers: int 
     manifest are kept); one that holds another sweep is refused. Returns the frames (in
     sweep order) that rendered; raises :class:`UserError` when none did.
     """
+    import hashlib
+
+    from lenssim import io
     from lenssim.atomic import write_text
     from lenssim.batch import engine, manifest
+    from lenssim.batch import sweep as sweep_mod
 
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise UserError(f"{out_dir}: exists and is not a folder")
-    text = sweep_document(Path(scene_path), axes, fixed)
-    validate_sweep(text)
+    doc = sweep_document(Path(scene_path), axes, fixed)
+    validate_sweep(doc)
+    text = io.toml_text(doc, "written by `lenssim dof`: the frames of this DOF study (lenssim batch syntax)")
     from lenssim.outdir import preflight
 
     preflight(out_dir)  # created and written once before anything renders (a refusal: OutputError, exit 1)
@@ -90,7 +88,9 @@ def render_frames(scene_path, axes: dict, fixed: dict, out_dir, *, workers: int 
         raise UserError(f"{out_dir}: holds a batch that is not a DOF study; choose another -o")
     if not sweep_path.exists() or sweep_path.read_text() != text:
         write_text(sweep_path, text)
-    res = engine.run_batch(sweep_path, out_dir, workers=workers, scheduler=scheduler, resume=has_batch,
+    sweep = sweep_mod.from_dict(doc, source=str(sweep_path), base_dir=out_dir,
+                                sha256=hashlib.sha256(text.encode()).hexdigest())  # as the file's own
+    res = engine.run_batch(sweep, out_dir, workers=workers, scheduler=scheduler, resume=has_batch,
                            progress=progress, stream=stream)
     records = manifest.read(out_dir / manifest.MANIFEST)
     frames = [FrameSpec(i, r["name"], r["params"]) for i, r in sorted(records.items()) if r.get("status") == "ok"]
@@ -104,16 +104,14 @@ def render_frames(scene_path, axes: dict, fixed: dict, out_dir, *, workers: int 
     return frames
 
 
-def validate_sweep(text: str) -> None:
+def validate_sweep(doc: dict) -> None:
     """Check every frame of a sweep document before anything is rendered or written: a bad
     key or value raises :class:`UserError` naming it (exit 2), like ``lenssim render --set``."""
-    import tomllib
-
     from lenssim.batch import engine, sweep as sweep_mod
     from lenssim.errors import ConfigError
 
     try:
-        sw = sweep_mod.from_dict(tomllib.loads(text), source="--grid")
+        sw = sweep_mod.from_dict(doc, source="--grid")
         sw.set_from_cli = tuple(sw.fixed)  # dof --set
         the_plan = engine.plan(sw)
     except ConfigError as exc:
@@ -309,10 +307,9 @@ def check_scene(scene_path, fixed: dict, axes: dict) -> None:
     ``--set``), has a thin-lens camera (unless an axis sweeps ``camera.model``) and slanted-edge
     targets to measure."""
     from lenssim import scene as scene_mod
-    from lenssim.batch.sweep import as_set_strings
     from lenssim.dof import targets as tg
 
-    scene = scene_mod.load(scene_path, overrides=as_set_strings(fixed))
+    scene = scene_mod.load(scene_path, values=fixed)
     if scene.camera.model != "thinlens" and "camera.model" not in axes:
         raise UserError(f"{scene_path}: camera.model: the DOF study needs \"thinlens\" (got {scene.camera.model!r})")
     if not tg.edge_targets(scene):

@@ -124,9 +124,19 @@ def test_dry_run_lists_frames(sweep_file, capsys, tmp_path):
     assert "12 frames, 1 geometry group(s)" in out[-1]
 
 
-def test_typed_values_round_trip_through_set_literals():
-    for v in (0.1, 1e-300, -2.5e17, 3, True, "a \"q\" \\ b", [0.1, [2, 3]], {"type": "diffuse", "reflectance": 0.5}):
-        lit = sweep.toml_literal(v)
-        import tomllib
+def test_typed_values_apply_as_set_does():
+    """A sweep frame's typed values reach the scene as `render --set` text would, with no text between."""
+    import copy
 
-        assert tomllib.loads(f"v = {lit}")["v"] == v
+    from lenssim import scene as scene_mod
+
+    raw = {"camera": {"resolution": [8, 8]}, "objects": [{"type": "sphere", "material": {"type": "diffuse"}}]}
+    for key, v, literal in (("camera.f_number", 0.1, "0.1"), ("camera.fx_px", 123.45678901234567, "123.45678901234567"),
+                            ("camera.skew_px", -2.5e-17, "-2.5e-17"), ("render.spp", 3, "3"),
+                            ("render.depth_map", True, "true"), ("name", "a_q-b", '"a_q-b"'),
+                            ("camera.position", [0.1, 2, 3], "[0.1, 2, 3]"),
+                            ("objects.0.material", {"type": "diffuse", "reflectance": 0.5},
+                             '{type = "diffuse", reflectance = 0.5}')):
+        typed = scene_mod.apply_values(copy.deepcopy(raw), {key: v})
+        text = scene_mod.apply_overrides(copy.deepcopy(raw), [f"{key}={literal}"])
+        assert typed == text, key
