@@ -194,6 +194,7 @@ def render(scene_path, frames: int, out_dir, *, end_distance_m: float | None = N
         raise UserError(f"--fps: must be > 0 (got {fps})")
     if fmt == "mp4":
         try:
+            import imageio  # noqa: F401
             import imageio_ffmpeg  # noqa: F401
         except ImportError:
             raise UserError("--format mp4 needs imageio-ffmpeg: pip install 'lenssim[video]' "
@@ -261,19 +262,24 @@ def render(scene_path, frames: int, out_dir, *, end_distance_m: float | None = N
 
 
 def write_animation(pngs, path, fps: float) -> Path:
-    """An animated GIF (Pillow through imageio) or MP4 (imageio-ffmpeg) of the frames; loops."""
-    import imageio.v3 as iio
+    """An animated GIF (Pillow, looping) or an MP4 (H.264 through imageio-ffmpeg, extra ``video``)
+    of the frames, at ``fps`` frames per second."""
+    from PIL import Image
 
     from lenssim.atomic import atomic_path
 
-    frames = [iio.imread(p) for p in pngs]
     path = Path(path)
     with atomic_path(path) as tmp:
         if path.suffix == ".gif":
-            iio.imwrite(tmp, np.stack(frames), extension=".gif", duration=1000.0 / fps, loop=0)
+            frames = [Image.open(p).convert("RGB") for p in pngs]
+            frames[0].save(tmp, format="GIF", save_all=True, append_images=frames[1:],
+                           duration=round(1000.0 / fps), loop=0)
         else:
+            import imageio.v3 as iio
+
+            frames = np.stack([np.asarray(Image.open(p).convert("RGB")) for p in pngs])
             # H.264 in yuv420p needs even sizes (macro_block_size=2: an odd size is resized by 1 px)
-            iio.imwrite(tmp, np.stack(frames), extension=".mp4", fps=fps, plugin="FFMPEG", macro_block_size=2)
+            iio.imwrite(tmp, frames, extension=".mp4", fps=fps, plugin="FFMPEG", macro_block_size=2)
     return path
 
 
