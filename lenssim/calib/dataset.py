@@ -121,15 +121,7 @@ def project_view(points_world, view_truth, lens=None, channel=None):
         from lenssim.camera import camera_from_truth
 
         return camera_from_truth(view_truth).project(points_world)
-    try:
-        return project_truth(points_world, view_truth, channel=channel)
-    except ImportError:  # lens helper's truth adapter not there yet: same model via LensConfig
-        from lenssim.camera import camera_from_truth
-        from lenssim.lens.warp import project_points
-
-        cam = camera_from_truth(view_truth)
-        ch = {"R": 0, "G": 1, "B": 2}.get(channel, 1 if channel is None else channel)
-        return project_points(cam.to_camera(points_world), cam.K, (cam.width, cam.height), lens, ch)
+    return project_truth(points_world, view_truth, channel=channel)
 
 
 def _lens_projector(cameras, lenses):

@@ -9,8 +9,6 @@ lens focused nearer).
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 
@@ -24,11 +22,4 @@ def centred_principal_point(width: int, height: int) -> tuple[float, float]:
     return (width - 1) / 2.0, (height - 1) / 2.0
 
 
-def focal_px(distance_m: float, pitch_m: float) -> float:
-    """Focal length in pixels of a sensor at ``distance_m`` with pixel pitch ``pitch_m``."""
-    return float(distance_m) / float(pitch_m)
 
-
-def field_of_view(size_px: int, focal_px_: float) -> float:
-    """Full field of view (radians) across ``size_px`` pixels: 2·atan(size / (2·f_px))."""
-    return 2.0 * math.atan(size_px / (2.0 * focal_px_))

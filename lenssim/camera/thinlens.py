@@ -23,10 +23,6 @@ def sensor_distance(focal_length_m, focus_distance_m):
     return out if out.shape else float(out)
 
 
-def focus_distance_for_sensor(focal_length_m, sensor_distance_m):
-    """Object distance z_f = f·z' / (z' − f) in focus for a sensor at z' > f."""
-    f, s = float(focal_length_m), float(sensor_distance_m)
-    return f * s / (s - f)
 
 
 def aperture_diameter(focal_length_m, f_number):

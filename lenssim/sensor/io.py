@@ -40,18 +40,11 @@ def write_raw_tiff(path, dn: np.ndarray, description: str | None = None) -> None
     dn = _check_dn(dn, 32)
     dt = np.uint16 if dn.size == 0 or int(dn.max()) <= 0xFFFF and dn.dtype.itemsize <= 2 else np.uint32
     dn = dn.astype(dt)
+    import tifffile
+
     with atomic_path(path) as tmp:
-        try:
-            import tifffile
-
-            tifffile.imwrite(tmp, dn, photometric="rgb" if dn.ndim == 3 else "minisblack",
-                             description=description, metadata=None)
-        except ImportError:
-            if dn.ndim == 3 or dt != np.uint16:
-                raise UserError("this raw TIFF needs tifffile (pip install tifffile)") from None
-            from PIL import Image
-
-            Image.fromarray(dn, mode="I;16").save(tmp, format="TIFF")
+        tifffile.imwrite(tmp, dn, photometric="rgb" if dn.ndim == 3 else "minisblack",
+                         description=description, metadata=None)
 
 
 def read_raw(path) -> np.ndarray:
