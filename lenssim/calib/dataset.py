@@ -363,15 +363,7 @@ def distortion_block(lens_truth) -> dict:
 
 
 def _rvec(R):
-    import math as _m
+    """The Rodrigues vector (axis × angle, radians) of a rotation matrix, as ``cv2.Rodrigues``."""
+    from scipy.spatial.transform import Rotation
 
-    R = np.asarray(R, np.float64)
-    c = (np.trace(R) - 1) / 2
-    ang = _m.acos(max(-1.0, min(1.0, c)))
-    if ang < 1e-12:
-        return np.zeros(3)
-    if abs(ang - _m.pi) < 1e-6:
-        w, V = np.linalg.eigh((R + np.eye(3)) / 2)
-        return V[:, -1] * ang
-    v = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]]) / (2 * _m.sin(ang))
-    return v * ang
+    return Rotation.from_matrix(np.asarray(R, np.float64)).as_rotvec()

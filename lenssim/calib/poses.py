@@ -20,6 +20,7 @@ import dataclasses
 import math
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from lenssim.errors import ConfigError
 
@@ -50,21 +51,6 @@ class PoseOptions:
             raise ConfigError(None, "--partial", f"must be in 0..1 (got {self.partial_fraction:g})")
         if self.distance_m is not None and not (0 < self.distance_m[0] <= self.distance_m[1]):
             raise ConfigError(None, "--distance", f"need 0 < near <= far (got {self.distance_m})")
-
-
-def rot_x(a):
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]], np.float64)
-
-
-def rot_y(a):
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]], np.float64)
-
-
-def rot_z(a):
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]], np.float64)
 
 
 def default_distances(target, K, width) -> tuple[float, float]:
@@ -138,7 +124,7 @@ def sample_poses(target, cameras, project, opts: PoseOptions) -> list[dict]:
                 roll = math.radians(rng.uniform(-opts.max_roll_deg, opts.max_roll_deg))
             pull = 0.0 if partial_flags[v] else 0.05 * (attempt % 20)
             aim = np.array([(0.5 + (au - 0.5) * (1 - pull)) * W - 0.5, (0.5 + (av - 0.5) * (1 - pull)) * H - 0.5])
-            R = rot_z(roll) @ rot_y(tilt_y[v]) @ rot_x(tilt_x[v])
+            R = Rotation.from_euler("xyz", [tilt_x[v], tilt_y[v], roll]).as_matrix()  # Rz·Ry·Rx
             ray = Kinv @ np.array([aim[0], aim[1], 1.0])
             ray /= np.linalg.norm(ray)
             t = dists[v] * ray - R @ centre

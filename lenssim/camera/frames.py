@@ -114,13 +114,11 @@ def check_rotation(rotation, atol: float = 1e-6) -> np.ndarray:
 
 
 def euler_xyz_deg(angles_deg) -> np.ndarray:
-    """Rotation matrix Rz·Ry·Rx for angles (degrees) about x, then y, then z (extrinsic)."""
-    ax, ay, az = np.radians(np.asarray(angles_deg, dtype=np.float64))
-    cx, sx, cy, sy, cz, sz = np.cos(ax), np.sin(ax), np.cos(ay), np.sin(ay), np.cos(az), np.sin(az)
-    rx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
-    ry = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
-    rz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
-    return rz @ ry @ rx
+    """Rotation matrix Rz·Ry·Rx for angles (degrees) about x, then y, then z (extrinsic: the
+    fixed world axes), as ``scipy.spatial.transform.Rotation.from_euler("xyz", ...)``."""
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_euler("xyz", np.asarray(angles_deg, dtype=np.float64), degrees=True).as_matrix()
 
 
 def world_from_object(obj: dict) -> np.ndarray:

@@ -71,7 +71,9 @@ def test_non_flat_target_points_lie_on_the_mesh(tmp_path):
 def test_dlt_recovers_projection_matrix_and_rejects_planar_points():
     rng = np.random.default_rng(1)
     K = np.array([[800, 0.5, 320.3], [0, 790, 241.1], [0, 0, 1]])
-    R = poses.rot_x(0.2) @ poses.rot_y(-0.3)
+    from scipy.spatial.transform import Rotation
+
+    R = Rotation.from_euler("yx", [-0.3, 0.2]).as_matrix()  # about y, then the fixed x: Rx(0.2)·Ry(-0.3)
     t = np.array([0.05, -0.02, 1.2])
     P = K @ np.column_stack([R, t])
     X = rng.uniform(-0.2, 0.2, (30, 3))
