@@ -326,7 +326,7 @@ def build(calib_path, out_dir, *, views=None, seed=None, target_overrides=None, 
         "timing": {"render_wall_s": render_wall, "views_rendered": n_views * len(rig),
                    "per_view_s": render_wall / (n_views * len(rig)), "total_s": time.perf_counter() - t_start},
     }
-    # the single-camera shortcuts the issue names
+    # single-camera shortcuts: camera 0's camera, views and coverage at the top level
     c0 = cams_out[0]
     data["camera"] = {k: c0[k] for k in ("K", "image_size", "distortion", "camera", "lens", "sensor")}
     data["views"] = c0["views"]

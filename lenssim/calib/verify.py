@@ -233,7 +233,7 @@ def stereo_check(data, r0, rj) -> dict:
 
 
 def dlt_check(data, cam, view_index=0) -> dict:
-    """The seeds' DLT on one view's true 3D–2D pairs (the 2D truth *undistorted* to the ideal
+    """The DLT (Hartley & Zisserman §7.1) on one view's true 3D–2D pairs (the 2D truth *undistorted* to the ideal
     pinhole, since P = K[R|t] has no distortion). Non-coplanar points (a bent or wavy target)
     give the 11-parameter P; a flat target is degenerate for it and gives the 8-parameter
     homography, compared with K[r1 r2 t]."""

@@ -1,6 +1,6 @@
 """The camera: model, intrinsics, pose and physical parameters, all in SI units.
 
-Models (seeds: camera-model lecture; Hartley & Zisserman ch. 6):
+Models (Hartley & Zisserman, *Multiple View Geometry*, 2nd ed., ch. 6):
 
 ``pinhole``           u ~ K·[R | t]·X (perspective).
 ``thinlens``          the same projection for points on the focus plane, with K built from
@@ -8,7 +8,7 @@ Models (seeds: camera-model lecture; Hartley & Zisserman ch. 6):
 ``orthographic``      parallel projection, u = cx + mx·Xc (+ skew), v = cy + my·Yc, with
                       mx, my in px/m (magnification / pixel pitch).
 ``weak_perspective``  scaled orthographic: mx = fx / Z0, my = fy / Z0 for a reference
-                      depth Z0 (magnification f/Z0), as the seeds define it.
+                      depth Z0 (magnification f/Z0; Hartley & Zisserman §6.3.1).
 
 For the affine models P is the affine 3×4 [[mx, s/Z0, 0, cx'], [0, my, 0, cy'], [0, 0, 0, 1]]·
 [[R, t], [0, 1]] (third row (0, 0, 0, 1)).

@@ -1,7 +1,7 @@
 """Calibration datasets: targets, poses, truth, exports, and OpenCV recovering the truth.
 
 Default tests render small (320×240 .. 640×480, few views, low spp); the full-size acceptance
-check of the issue (1280×960, 20 views) is marked slow.
+check the README's figures come from (1280×960, 20 views) is marked slow.
 """
 
 import json
@@ -204,7 +204,7 @@ def test_cli_calib_and_verify(tmp_path, capsys):
 
 # -- OpenCV recovers the truth ----------------------------------------------------------------
 def test_opencv_recovers_truth_at_reduced_size(tmp_path):
-    """640×480, 10 views, 16 spp, k1 = -0.12, k2 = 0.03, tilts up to 35° (the issue's numbers are
+    """640×480, 10 views, 16 spp, k1 = -0.12, k2 = 0.03, tilts up to 35° (the acceptance figures are
     for 1280×960; at 640×480 a 45° tilt leaves ~10 px squares on which findChessboardCornersSB
     misplaces a corner by up to 3 px)."""
     from lenssim.calib import verify
@@ -224,7 +224,7 @@ def test_opencv_recovers_truth_at_reduced_size(tmp_path):
 
 @pytest.mark.slow
 def test_acceptance_full_size(tmp_path):
-    """The issue's check: 1280×960, 20 views, noise-free, no defocus, moderate barrel distortion.
+    """The acceptance check: 1280×960, 20 views, noise-free, no defocus, moderate barrel distortion.
 
     Tilts up to 30°: beyond ~40° findChessboardCornersSB itself errs by 0.1–0.5 px on some corners
     (the same views rendered without any resampling, lens.mode = "rays", give the same errors, and

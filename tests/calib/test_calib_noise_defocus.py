@@ -1,4 +1,4 @@
-"""The issue's robustness check: with sensor noise and mild defocus, OpenCV still recovers K
+"""The robustness check: with sensor noise and mild defocus, OpenCV still recovers K
 within 1 % from lenssim's images (640×480, 10 views; the images are the sensor's developed
 output, with shot noise, read noise, PRNU/DSNU and an out-of-focus thin lens)."""
 
