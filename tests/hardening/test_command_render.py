@@ -1,5 +1,5 @@
 """Malformed input to ``lenssim render``: its flags, ``--set`` syntax, and the scene values the
-hardening issue found accepted or answered with a traceback (non-image textures, zero scales,
+hardening review found accepted or answered with a traceback (non-image textures, zero scales,
 huge coordinates, degenerate shapes, values whose render cannot be finite, bad sensor data files).
 Each case: exit 2, one stderr line naming the file and key (or flag), nothing written."""
 
