@@ -40,7 +40,8 @@ def add_parser(sub) -> None:
     p.add_argument("--no-sheet", action="store_true", help="do not write the contact sheet")
     p.add_argument("--workers", type=int, default=1, metavar="N", help="batch worker processes (default 1)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler for the batch, e.g. tcp://HOST:8786")
-    p.add_argument("--progress", default="auto", choices=["auto", "bar", "plain", "none"])
+    p.add_argument("--progress", default="auto", choices=["auto", "bar", "plain", "none"],
+                   help="batch progress: auto (a live bar on a terminal, plain lines otherwise), bar, plain, none")
     p.add_argument("--table", action="store_true", help="print a DOF table (no rendering)")
     p.add_argument("--focal-length-mm", type=float, help="--table: the lens focal length in mm (default: the scene's)")
     p.add_argument("--sensor-mm", metavar="WxH", help="--table: sensor size for the default CoC (default: the "

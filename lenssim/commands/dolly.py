@@ -35,8 +35,9 @@ def add_parser(sub) -> None:
                    help="fixed override for every frame (repeatable)")
     p.add_argument("--spp", type=int, help="samples per pixel (render.spp)")
     p.add_argument("--workers", type=int, default=1, metavar="N", help="batch worker processes")
-    p.add_argument("--progress", default="auto", choices=["auto", "bar", "plain", "none"])
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--progress", default="auto", choices=["auto", "bar", "plain", "none"],
+                   help="batch progress: auto (a live bar on a terminal, plain lines otherwise), bar, plain, none")
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     p.set_defaults(func=run)
 
 

@@ -167,8 +167,9 @@ def add_parser(subparsers) -> None:
     sub.required = True
 
     q = sub.add_parser("ptc", help="write an EMVA 1288 photon-transfer series of flat fields")
-    q.add_argument("sensor", metavar="SENSOR_FILE")
-    q.add_argument("-o", "--output", required=True, type=Path, metavar="DIR")
+    q.add_argument("sensor", metavar="SENSOR_FILE", help="sensor TOML file or shipped preset name")
+    q.add_argument("-o", "--output", required=True, type=Path, metavar="DIR",
+                   help="output folder for the frames, ptc.json and emva1288.txt")
     q.add_argument("--levels", type=int, help="equally spaced levels up to 90%% of saturation (default 50; "
                    "0.5%% steps follow through saturation)")
     q.add_argument("--size", type=_size, help="WIDTHxHEIGHT of the frames (default from the sensor, 128x128)")
@@ -180,25 +181,25 @@ def add_parser(subparsers) -> None:
     q.set_defaults(func=_cmd_ptc)
 
     a = sub.add_parser("analyze", help="EMVA 1288 mean-variance analysis of a ptc folder")
-    a.add_argument("folder", type=Path, metavar="DIR")
+    a.add_argument("folder", type=Path, metavar="DIR", help="a folder written by `lenssim sensor ptc`")
     a.add_argument("--channel", choices=("R", "G", "B"), help="Bayer colour to analyse (default G)")
     a.add_argument("--emva1288", action="store_true", help="also run the emva1288 reference implementation")
     a.add_argument("--json", type=Path, help="also write the results to this file")
     a.set_defaults(func=_cmd_analyze)
 
     f = sub.add_parser("flat", help="simulate one uniform flat field and write all sensor outputs")
-    f.add_argument("sensor", metavar="SENSOR_FILE")
-    f.add_argument("-o", "--output", required=True, type=Path, metavar="DIR")
+    f.add_argument("sensor", metavar="SENSOR_FILE", help="sensor TOML file or shipped preset name")
+    f.add_argument("-o", "--output", required=True, type=Path, metavar="DIR", help="output folder")
     f.add_argument("--radiance", type=float, default=1.0, help="W m^-2 sr^-1 per RGB band (default 1)")
-    f.add_argument("--f-number", type=_positive, default=4.0)
-    f.add_argument("--exposure-ms", type=_positive)
-    f.add_argument("--size", type=_size, default=(256, 256))
-    f.add_argument("--seed", type=int, default=0)
+    f.add_argument("--f-number", type=_positive, default=4.0, help="f-number of the camera equation (default 4)")
+    f.add_argument("--exposure-ms", type=_positive, help="exposure time in ms (default: the sensor's)")
+    f.add_argument("--size", type=_size, default=(256, 256), help="WIDTHxHEIGHT in pixels (default 256x256)")
+    f.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
     f.add_argument("--dng", action="store_true", help="also write a DNG")
     f.set_defaults(func=_cmd_flat)
 
     s = sub.add_parser("show", help="print a sensor's validated parameters as JSON")
-    s.add_argument("sensor", metavar="SENSOR_FILE")
+    s.add_argument("sensor", metavar="SENSOR_FILE", help="sensor TOML file or shipped preset name")
     s.set_defaults(func=_cmd_show)
 
     lst = sub.add_parser("list", help="list the shipped example sensors")
