@@ -1,0 +1,446 @@
+"""The sensor as an ordered list of stages: one small object per physical effect, registered by name.
+
+:func:`lenssim.sensor.pipeline.simulate` runs :data:`DEFAULT_ORDER` (or any list of registered names)
+in order: each enabled stage's :meth:`Stage.apply` changes the frame's :class:`SensorState`; a stage
+switched off (its ``[stages]`` toggle false, or nothing to do) runs :meth:`Stage.skip` instead, which
+records what the frame holds without it. The order is the fixed physical order of a detector, grouped
+as in Pyxel's detection pipeline (:data:`GROUPS`):
+
+=============== ==================== ============ ==================================================
+stage           group                toggle       effect (module)
+=============== ==================== ============ ==================================================
+radiometry      photon_collection    radiometry   étendue·time π/(4N²(1+|m|)²)·A·FF·T (radiometry);
+                                                  off: the input is photons per pixel per channel
+cfa             photon_collection    cfa          each pixel of a Bayer sensor sees one colour (cfa)
+qe              charge_generation    qe           QE × filter per rendered band (qe); off: ideal
+photoelectrons  charge_generation    —            mean photo-electrons: the three above applied in
+                                                  one pass (one float32 matrix per CFA site)
+prnu            charge_generation    prnu         photo-response non-uniformity, × (1 + p) (noise)
+dark_current    charge_generation    dark_current + I_dark(T)·t (noise)
+shot_noise      charge_generation    shot_noise   Poisson counts (noise; temporal stream TAG_SHOT)
+full_well       charge_collection    full_well    clip at the full well, blooming (noise)
+read_noise      charge_measurement   read_noise   + N(0, σ_read²) e⁻ (readout; stream TAG_READ)
+dsnu            charge_measurement   dsnu         + fixed offset pattern, e⁻ (noise)
+gain            charge_measurement   —            y = K·signal + black level, DN (readout)
+row_col_noise   readout_electronics  row_col_noise + fixed row/column pattern, DN (readout)
+adc             readout_electronics  —            clip to 0..2^bits − 1, round unless
+                                                  ``[stages] quantisation = false`` (readout)
+preview         data_processing      —            demosaic + colour + sRGB (preview), when asked for
+=============== ==================== ============ ==================================================
+
+Protocol (:class:`Stage`): ``name``, ``group``, ``toggle`` (the ``[stages]`` key or None), ``needs`` /
+``makes`` (the :class:`SensorState` fields it reads / writes), ``enabled(state)``, ``apply(state, rng)``,
+``skip(state)``. Arrays go in and out through the state: ``radiance`` (H, W, C) float32 input;
+``energy_per_unit`` and ``response`` (the linear optical model); ``electrons`` (H, W[, K]) float32 e⁻,
+the collected charge that becomes :attr:`SensorFrame.electrons`; ``signal_e`` the readout node (a copy
+of the electrons that read noise and DSNU add to); ``analog_dn`` y in DN; ``dn`` the ADC codes;
+``preview``. Each stage writes its own part of the truth into ``state.stats``.
+
+Random numbers are never global: each stage gets the frame's :class:`FrameRandom` and draws from its
+own stream — temporal noise from (seed, frame_index, stream tag, row block), fixed patterns from
+(sensor seed, H, W, tag) — so inserting, removing or switching a stage leaves every other stage's
+numbers unchanged. A new stage is a :class:`Stage` subclass put in :data:`REGISTRY` (:func:`register`)
+and named in the list given to ``simulate(..., stages=[...])``; :func:`resolve` checks the list.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import functools
+
+import numpy as np
+
+from lenssim.errors import UserError
+from lenssim.sensor import cfa as cfa_mod
+from lenssim.sensor import noise, readout
+from lenssim.sensor.preview import make_preview
+from lenssim.sensor.radiometry import geometric_factor
+from lenssim.sensor.response import photon_input_energy_j, response_for
+
+#: The detector's processing groups in physical order (after Pyxel's pipeline); a stage list must
+#: visit them in this order.
+GROUPS = ("photon_collection", "charge_generation", "charge_collection", "charge_measurement",
+          "readout_electronics", "data_processing")
+
+
+@dataclasses.dataclass(frozen=True)
+class FrameRandom:
+    """The random streams of one frame, handed to every stage.
+
+    seed, frame_index  select the temporal noise (shot, read noise): :meth:`temporal`.
+    sensor_seed        the sensor instance (``cfg.seed``): its fixed patterns, :meth:`pattern`.
+    """
+
+    seed: int
+    frame_index: int
+    sensor_seed: int
+
+    def temporal(self, stream: int, block: int = 0) -> np.random.Generator:
+        """The Generator of one row block of this frame's temporal stream ``stream`` (a tag)."""
+        return noise.temporal_rng(self.seed, self.frame_index, stream, block)
+
+    def pattern(self, kind: str, shape: tuple, a: float, b: float = 0.0) -> np.ndarray | None:
+        """The sensor's read-only fixed pattern ``kind`` ("prnu" gain, "dsnu" e⁻, "rowcol" DN) for an
+        image of ``shape`` (H, W); None for a zero row/column pattern."""
+        return _pattern(kind, self.sensor_seed, tuple(shape), a, b)
+
+
+@functools.lru_cache(maxsize=8)
+def _pattern(kind: str, seed: int, shape: tuple, a: float, b: float = 0.0):
+    if kind == "prnu":
+        p = noise.prnu_gain(seed, shape, a)
+    elif kind == "dsnu":
+        p = noise.dsnu_offset(seed, shape, a)
+    else:
+        p = readout.row_column_pattern(seed, shape, a, b)
+    if p is not None:
+        p.setflags(write=False)
+    return p
+
+
+@dataclasses.dataclass
+class SensorState:
+    """One frame on its way through the stages (see the module docstring for the fields)."""
+
+    cfg: object            # SensorConfig
+    optics: object         # lenssim.sensor.pipeline.Optics
+    exposure_s: float
+    radiance: np.ndarray   # (H, W, C) float32, ≥ 0, finite; stages must not write it
+    want_preview: bool = True
+    energy_per_unit: float | np.ndarray | None = None  # J (or m²·sr·s) per input unit: scalar or (1, C)
+    response: np.ndarray | None = None                 # (K, C) e⁻ per J (dimensionless if spectral)
+    cfa_block: np.ndarray | None = None                # 2×2 colour indices when each site sees one colour
+    electrons: np.ndarray | None = None
+    signal_e: np.ndarray | None = None
+    analog_dn: np.ndarray | None = None
+    dn: np.ndarray | None = None
+    preview: np.ndarray | None = None
+    stats: dict = dataclasses.field(default_factory=dict)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.radiance.shape[:2]
+
+    def readout_signal(self) -> np.ndarray:
+        """The readout node's signal (e⁻) that readout stages add to: on first use a copy of the
+        collected electrons, which stay untouched as the frame's ``electrons``."""
+        if self.signal_e is None:
+            self.signal_e = self.electrons.copy()
+        return self.signal_e
+
+
+def _per_pixel(pattern: np.ndarray, like: np.ndarray) -> np.ndarray:
+    """An (H, W) pattern broadcast over the colours of an (H, W, K) array."""
+    return pattern if like.ndim == 2 else pattern[..., None]
+
+
+class Stage:
+    """One sensor effect. Subclasses set the class attributes and override :meth:`apply`."""
+
+    name: str = ""
+    group: str = ""
+    toggle: str | None = None    # the sensor file's [stages] key that switches it; None: always on
+    needs: tuple[str, ...] = ()  # SensorState fields that an earlier stage must have made
+    makes: tuple[str, ...] = ()  # fields it makes (in apply and skip)
+
+    def enabled(self, state: SensorState) -> bool:
+        """Whether it acts on this frame (default: its toggle, true unless the sensor file says false)."""
+        return self.toggle is None or state.cfg.stage(self.toggle)
+
+    def apply(self, state: SensorState, rng: FrameRandom) -> None:
+        raise NotImplementedError
+
+    def skip(self, state: SensorState) -> None:
+        """What the frame holds when the stage is off (default: nothing changes)."""
+
+    def __repr__(self) -> str:
+        return f"<sensor stage {self.name}>"
+
+
+#: Registered stages by name.
+REGISTRY: dict[str, Stage] = {}
+
+
+def register(cls: type[Stage]) -> type[Stage]:
+    """Class decorator: put one instance of ``cls`` in :data:`REGISTRY` under ``cls.name``."""
+    if not cls.name or cls.group not in GROUPS:
+        raise ValueError(f"stage {cls.__name__}: needs a name and a group in {GROUPS}")
+    REGISTRY[cls.name] = cls()
+    return cls
+
+
+# --- photon collection and charge generation ------------------------------------------------------
+
+@register
+class Radiometry(Stage):
+    """Camera equation: J per pixel per unit radiance, π/(4N²(1+|m|)²)·A·FF·T (m²·sr·s). Off: the
+    input is photons per pixel per channel, each carrying hc/λ."""
+
+    name, group, toggle, makes = "radiometry", "photon_collection", "radiometry", ("energy_per_unit",)
+
+    def apply(self, state, rng):
+        cfg, o = state.cfg, state.optics
+        state.energy_per_unit = geometric_factor(o.f_number, o.magnification, cfg.pixel_area_m2,
+                                                 cfg.fill_factor, state.exposure_s)
+
+    def skip(self, state):
+        state.energy_per_unit = photon_input_energy_j(state.optics, state.radiance.shape[2])
+
+
+@register
+class ColourFilterArray(Stage):
+    """A Bayer sensor's pixels each see one colour (its 2×2 pattern). Off, or monochrome: every
+    pixel sees every colour of the response (a 3-chip camera when colour)."""
+
+    name, group, toggle = "cfa", "photon_collection", "cfa"
+
+    def enabled(self, state):
+        return state.cfg.is_colour and super().enabled(state)
+
+    def apply(self, state, rng):
+        state.cfa_block = cfa_mod.pattern_block(state.cfg.cfa)
+
+
+@register
+class QuantumEfficiency(Stage):
+    """QE(λ) × filter T_k(λ) integrated over each rendered band → (K, C) e⁻ per J. Off: the ideal
+    detector (QE = 1, ideal filters)."""
+
+    name, group, toggle, makes = "qe", "charge_generation", "qe", ("response",)
+
+    def apply(self, state, rng):
+        state.response = response_for(state.cfg, state.optics, state.radiance.shape[2], qe=True)
+
+    def skip(self, state):
+        state.response = response_for(state.cfg, state.optics, state.radiance.shape[2], qe=False)
+
+
+@register
+class Photoelectrons(Stage):
+    """Mean photo-electrons per pixel: the response scaled by the energy per input unit, as float32,
+    applied to the radiance — one row per CFA site, or all K colours. Stats: mean_photoelectrons_e."""
+
+    name, group = "photoelectrons", "charge_generation"
+    needs, makes = ("energy_per_unit", "response"), ("electrons",)
+
+    def apply(self, state, rng):
+        radiance = state.radiance
+        h, w, c = radiance.shape
+        mg = (state.response * state.energy_per_unit).astype(np.float32)
+        if state.cfa_block is not None:
+            block = state.cfa_block
+            e = np.empty((h, w), np.float32)
+            for dy in (0, 1):
+                for dx in (0, 1):
+                    row = mg[block[dy, dx]]
+                    sub = radiance[dy::2, dx::2]
+                    acc = sub[..., 0] * row[0]
+                    for j in range(1, c):
+                        acc += sub[..., j] * row[j]
+                    e[dy::2, dx::2] = acc
+        elif mg.shape[0] == 1:
+            e = radiance[..., 0] * mg[0, 0]
+            for j in range(1, c):
+                e += radiance[..., j] * mg[0, j]
+        else:
+            e = (radiance.reshape(-1, c) @ mg.T).reshape(h, w, mg.shape[0])
+        if not e.flags.writeable:
+            e = e.copy()
+        state.electrons = e
+        state.stats["mean_photoelectrons_e"] = float(e.mean(dtype=np.float64))
+
+
+@register
+class PRNU(Stage):
+    """Photo-response non-uniformity: electrons × (1 + p), p the sensor's fixed pattern (std = PRNU)."""
+
+    name, group, toggle, needs, makes = "prnu", "charge_generation", "prnu", ("electrons",), ("electrons",)
+
+    def enabled(self, state):
+        return super().enabled(state) and state.cfg.prnu > 0
+
+    def apply(self, state, rng):
+        g = rng.pattern("prnu", state.shape, state.cfg.prnu)
+        state.electrons *= _per_pixel(g, state.electrons)
+
+
+@register
+class DarkCurrent(Stage):
+    """Dark signal I_dark(T)·t e⁻ added to every pixel (its shot noise comes with the shot-noise
+    stage). Stats: dark_signal_e (0 when off)."""
+
+    name, group, toggle, needs, makes = ("dark_current", "charge_generation", "dark_current", ("electrons",),
+                                         ("electrons",))
+
+    def apply(self, state, rng):
+        dark_e = state.cfg.dark_current_at_temp() * state.exposure_s
+        if dark_e:
+            state.electrons += np.float32(dark_e)
+        state.stats["dark_signal_e"] = float(dark_e)
+
+    def skip(self, state):
+        state.stats["dark_signal_e"] = 0.0
+
+
+@register
+class ShotNoise(Stage):
+    """Photon and dark-current shot noise: Poisson counts of the mean electrons (stream TAG_SHOT)."""
+
+    name, group, toggle, needs, makes = "shot_noise", "charge_generation", "shot_noise", ("electrons",), ("electrons",)
+
+    def apply(self, state, rng):
+        state.electrons = noise.shot_noise(state.electrons, rng.seed, rng.frame_index)
+
+
+@register
+class FullWell(Stage):
+    """Clip at the full-well capacity (with blooming along columns if configured). Stats:
+    clipped_full_well_px and its fraction of all pixels (0 when off)."""
+
+    name, group, toggle, needs, makes = "full_well", "charge_collection", "full_well", ("electrons",), ("electrons",)
+
+    def apply(self, state, rng):
+        state.electrons, n = noise.full_well(state.electrons, state.cfg.full_well_e, state.cfg.blooming)
+        self._stats(state, n)
+
+    def skip(self, state):
+        self._stats(state, 0)
+
+    @staticmethod
+    def _stats(state, n):
+        state.stats["clipped_full_well_px"] = n
+        state.stats["clipped_full_well_fraction"] = n / int(state.electrons.size)
+
+
+# --- charge measurement and readout -----------------------------------------------------------------
+
+@register
+class ReadNoise(Stage):
+    """Temporal read noise N(0, σ_read²) e⁻ at the readout node (stream TAG_READ)."""
+
+    name, group, toggle, needs, makes = "read_noise", "charge_measurement", "read_noise", ("electrons",), ("signal_e",)
+
+    def enabled(self, state):
+        return super().enabled(state) and state.cfg.read_noise_e > 0
+
+    def apply(self, state, rng):
+        sig = state.readout_signal()
+        sig += readout.read_noise(sig.shape, state.cfg.read_noise_e, rng.seed, rng.frame_index)
+
+
+@register
+class DSNU(Stage):
+    """Dark-signal non-uniformity: the sensor's fixed offset pattern (e⁻) at the readout node."""
+
+    name, group, toggle, needs, makes = "dsnu", "charge_measurement", "dsnu", ("electrons",), ("signal_e",)
+
+    def enabled(self, state):
+        return super().enabled(state) and state.cfg.dsnu_e > 0
+
+    def apply(self, state, rng):
+        sig = state.readout_signal()
+        sig += _per_pixel(rng.pattern("dsnu", state.shape, state.cfg.dsnu_e), sig)
+
+
+@register
+class Gain(Stage):
+    """Conversion gain and offset: y = K·signal + black level (DN, analog, float32)."""
+
+    name, group, needs, makes = "gain", "charge_measurement", ("electrons",), ("analog_dn",)
+
+    def apply(self, state, rng):
+        sig = state.signal_e if state.signal_e is not None else state.electrons
+        state.analog_dn = readout.to_dn(sig, state.cfg.gain_dn_per_e, state.cfg.black_level_dn)
+        state.signal_e = None
+
+
+@register
+class RowColumnNoise(Stage):
+    """Fixed row + column offset pattern (DN) of the readout electronics."""
+
+    name, group, toggle, needs, makes = ("row_col_noise", "readout_electronics", "row_col_noise", ("analog_dn",),
+                                         ("analog_dn",))
+
+    def apply(self, state, rng):
+        pat = rng.pattern("rowcol", state.shape, state.cfg.row_noise_dn, state.cfg.col_noise_dn)
+        if pat is not None:
+            state.analog_dn += _per_pixel(pat, state.analog_dn)
+
+
+@register
+class ADC(Stage):
+    """Analog-to-digital conversion: clip to 0..2^bits − 1 and round to codes (uint16/uint32); with
+    ``[stages] quantisation = false`` the clipped analog value stays (float32). Stats: the pixels
+    clipped at the top code and at 0, and their fractions."""
+
+    name, group, needs, makes = "adc", "readout_electronics", ("analog_dn",), ("dn",)
+
+    def apply(self, state, rng):
+        cfg, y = state.cfg, state.analog_dn
+        state.analog_dn = None
+        if cfg.bit_depth > 24:
+            y = y.astype(np.float64)
+        state.dn, n_high, n_low = readout.quantise(y, cfg.bit_depth, cfg.stage("quantisation"))
+        npx = int(state.dn.size)
+        state.stats.update(clipped_adc_high_px=n_high, clipped_adc_low_px=n_low,
+                           clipped_adc_high_fraction=n_high / npx, clipped_adc_low_fraction=n_low / npx)
+
+
+@register
+class Preview(Stage):
+    """The sRGB preview (demosaic, colour correction), when the caller asks for one."""
+
+    name, group, needs, makes = "preview", "data_processing", ("dn",), ("preview",)
+
+    def enabled(self, state):
+        return state.want_preview
+
+    def apply(self, state, rng):
+        state.preview = make_preview(state.dn, state.cfg, state.optics, state.radiance.shape[2])
+
+
+#: The built-in stages in physical order: what ``simulate`` runs by default.
+DEFAULT_ORDER = ("radiometry", "cfa", "qe", "photoelectrons", "prnu", "dark_current", "shot_noise",
+                 "full_well", "read_noise", "dsnu", "gain", "row_col_noise", "adc", "preview")
+
+
+def resolve(names=DEFAULT_ORDER, require: tuple[str, ...] = ("electrons", "dn")) -> list[Stage]:
+    """The stages named (registered names or :class:`Stage` instances), checked: known names, each
+    once, groups in :data:`GROUPS` order, each stage's ``needs`` made by an earlier one, and the
+    ``require`` fields made at all. Errors are :class:`UserError` naming the stage."""
+    stages, seen, made, last = [], set(), {"radiance"}, 0
+    for item in names:
+        st = item if isinstance(item, Stage) else REGISTRY.get(item)
+        if st is None:
+            near = difflib.get_close_matches(str(item), list(REGISTRY), n=1)
+            hint = f"; did you mean {near[0]!r}?" if near else f"; registered: {', '.join(REGISTRY)}"
+            raise UserError(f"sensor stage {item!r} is not registered{hint}")
+        if st.name in seen:
+            raise UserError(f"sensor stage {st.name!r} is listed twice")
+        rank = GROUPS.index(st.group)
+        if rank < last:
+            raise UserError(f"sensor stage {st.name!r} ({st.group}) cannot come after a {GROUPS[last]} stage "
+                            f"(order: {', '.join(GROUPS)})")
+        missing = [f for f in st.needs if f not in made]
+        if missing:
+            raise UserError(f"sensor stage {st.name!r} needs {', '.join(missing)}, which no earlier stage makes")
+        stages.append(st)
+        seen.add(st.name)
+        made.update(st.makes)
+        last = rank
+    for field in require:
+        if field not in made:
+            raise UserError(f"the sensor stages make no {field} (built-in: photoelectrons makes electrons, "
+                            f"adc makes dn)")
+    return stages
+
+
+def run(stages: list[Stage], state: SensorState, rng: FrameRandom) -> SensorState:
+    """Run ``stages`` (from :func:`resolve`) in order on ``state``: apply if enabled, else skip."""
+    for st in stages:
+        if st.enabled(state):
+            st.apply(state, rng)
+        else:
+            st.skip(state)
+    return state
