@@ -20,6 +20,7 @@ Implements the linear-model evaluation of EMVA Standard 1288 Release 4.0 Linear:
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 from pathlib import Path
@@ -168,17 +169,34 @@ def analyze(folder: Path | str, channel: int | None = None) -> dict:
     }
 
 
-def restore_numpy_for_emva1288() -> None:
-    """numpy 2 removed ``np.asfarray`` and ``np.int``, which emva1288 still uses; put them back."""
+@contextlib.contextmanager
+def numpy_for_emva1288():
+    """numpy 2 removed ``np.asfarray`` and ``np.int``, which emva1288 still uses: put back those that
+    are missing for the duration of the ``with`` block only, then remove them again, so the rest of
+    the process keeps numpy's own behaviour (e.g. ``np.int`` raising AttributeError). Not thread-safe:
+    other threads see the aliases while the block runs."""
+    added = []
     if not hasattr(np, "asfarray"):
         np.asfarray = lambda a, dtype=np.float64: np.asarray(a, dtype=dtype)  # type: ignore[attr-defined]
+        added.append("asfarray")
     if "int" not in np.__dict__:
         np.int = int  # type: ignore[attr-defined]
+        added.append("int")
+    try:
+        yield
+    finally:
+        for name in added:
+            if name in np.__dict__:
+                delattr(np, name)
 
 
 def analyze_emva1288(folder: Path | str) -> dict:
     """Run the ``emva1288`` reference implementation on ``folder/emva1288.txt`` (if installed)."""
-    restore_numpy_for_emva1288()
+    with numpy_for_emva1288():
+        return _analyze_emva1288(folder)
+
+
+def _analyze_emva1288(folder: Path | str) -> dict:
     import logging
 
     from emva1288.process import Data1288, LoadImageData, ParseEmvaDescriptorFile, Results1288

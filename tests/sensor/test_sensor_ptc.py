@@ -82,6 +82,25 @@ def test_emva1288_reference_implementation_agrees(ptc_dir):
     _check(ref, exp)
 
 
+def test_emva1288_leaves_numpy_as_it_was(ptc_dir):
+    """The aliases emva1288 needs exist only during its call: numpy 2 has no asfarray / np.int after it."""
+    pytest.importorskip("emva1288")
+    before = {name: name in np.__dict__ for name in ("asfarray", "int")}
+    seen = {}
+    with emva.numpy_for_emva1288():
+        seen = {"asfarray": np.asfarray([1], dtype=np.float32).dtype, "int": np.int}
+    assert seen == {"asfarray": np.float32, "int": int}
+    emva.analyze_emva1288(ptc_dir)
+    assert {name: name in np.__dict__ for name in ("asfarray", "int")} == before
+    if int(np.__version__.split(".")[0]) >= 2:
+        assert not hasattr(np, "asfarray")
+        with pytest.raises(AttributeError):
+            np.int  # noqa: B018
+    with pytest.raises(KeyError), emva.numpy_for_emva1288():  # restored on an error too
+        raise KeyError("x")
+    assert {name: name in np.__dict__ for name in ("asfarray", "int")} == before
+
+
 def test_analyze_cli(ptc_dir, run_cli, tmp_path, capsys):
     out = tmp_path / "res.json"
     assert run_cli(["sensor", "analyze", str(ptc_dir), "--json", str(out)]) == 0
