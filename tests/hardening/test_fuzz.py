@@ -43,6 +43,7 @@ LONG_RUN = int(os.environ.get("LENSSIM_FUZZ_EXAMPLES", "0"))
 LOAD_EXAMPLES = LONG_RUN or 400
 SWEEP_EXAMPLES = max(LONG_RUN // 5, 100)
 RENDER_EXAMPLES = max(LONG_RUN // 100, 10)
+SET_EXAMPLES = max(LONG_RUN // 5, 150)
 #: Seconds one example may take before it counts as a hang (a file must not make lenssim spin).
 EXAMPLE_TIMEOUT_S = 60
 
@@ -175,6 +176,18 @@ def check_refusal(err: UserError, root: Path):
     assert str(root) in msg or msg.startswith("--set"), f"the message names no file: {msg!r}"
 
 
+def numbers_in(node):
+    """Every float in nested dicts / lists / tuples."""
+    if isinstance(node, float):
+        yield node
+    elif isinstance(node, dict):
+        for v in node.values():
+            yield from numbers_in(v)
+    elif isinstance(node, (list, tuple)):
+        for v in node:
+            yield from numbers_in(v)
+
+
 def check_accepted(scene):
     """An accepted scene makes sense: finite camera matrices, a rotation, positive image size."""
     cam = scene.camera
@@ -187,6 +200,12 @@ def check_accepted(scene):
         assert value is None or (math.isfinite(value) and value > 0), f"camera.{name} = {value!r}"
     assert np.allclose(cam.rotation @ cam.rotation.T, np.eye(3), atol=1e-6), cam.rotation
     assert cam.width >= 1 and cam.height >= 1
+    for where, values in (("objects", scene.objects), ("lights", scene.lights)):
+        bad = [x for x in numbers_in(values) if not math.isfinite(x)]
+        assert not bad, f"{where} hold non-finite values: {bad}"
+    if scene.sensor is not None:
+        bad = {k: v for k, v in vars(scene.sensor).items() if isinstance(v, float) and not math.isfinite(v)}
+        assert not bad, f"sensor: {bad}"
     if scene.lens is not None and cam.model in ("pinhole", "thinlens"):
         try:
             scene.lens.validate_for_camera(cam.K, (cam.width, cam.height), scene.source)
@@ -220,6 +239,48 @@ def load_or_refuse(path: Path, root: Path):
 def test_mutated_scene_loads_or_is_refused(fuzz_root, data):
     doc = data.draw(st.sampled_from(SCENE_DOCS).flatmap(mutated), label="document")
     load_or_refuse(write_mutant(fuzz_root, doc), fuzz_root)
+
+
+SET_TEXT = st.one_of(TEXT, VALUES.map(lambda v: h.dumps({"v": v})[4:].strip()), st.sampled_from(
+    ["nan", "inf", "-1", "0", "1e300", "[1, 2]", "1,2,3", "{a = 1}", "true", "[[1]]", "", "=", "\"\""]))
+
+
+@st.composite
+def set_items(draw, doc):
+    """``--set KEY=VALUE`` items: keys are positions in ``doc`` (``objects.0.radius``) or random."""
+    random_key = st.one_of(KEYS.filter(bool), st.lists(st.one_of(KEYS, st.integers(0, 9).map(str)), min_size=1,
+                                          max_size=4).map(".".join))
+    items = []
+    for _ in range(draw(st.integers(1, 3))):
+        path = draw(st.sampled_from([p for p in all_paths(doc) if p and isinstance(p[-1], str)]))
+        if draw(st.integers(0, 4)) == 0:
+            items.append(f"{draw(random_key)}={draw(SET_TEXT)}")
+            continue
+        same = get(doc, path)
+        value = draw(st.one_of(st.just(same), numbers_like(same), SET_TEXT, VALUES)
+                     .map(lambda v: v if isinstance(v, str) else h.dumps({"v": v})[4:].strip()))
+        items.append(".".join(str(p) for p in path) + f"={value}")
+    return items
+
+
+@settings(max_examples=SET_EXAMPLES, **FUZZ)
+@given(data=st.data())
+def test_set_overrides_apply_or_are_refused(fuzz_root, data):
+    """``--set`` on any key of a (possibly mutated) scene: loaded, or a one-line UserError."""
+    doc = data.draw(st.sampled_from(SCENE_DOCS), label="document")
+    if data.draw(st.booleans(), label="mutate the file too"):
+        doc = data.draw(mutated(doc, n_max=1), label="mutated")
+    items = data.draw(set_items(doc), label="--set")
+    path = write_mutant(fuzz_root, doc)
+    try:
+        with time_limit(EXAMPLE_TIMEOUT_S):
+            scene = scene_mod.load(path, overrides=items)
+    except UserError as err:
+        check_refusal(err, fuzz_root)
+        event("refused")
+        return
+    event("accepted")
+    check_accepted(scene)
 
 
 @settings(max_examples=RENDER_EXAMPLES, **FUZZ)
