@@ -102,11 +102,11 @@ class _LenssimSensorMethods:
         if lens is None:
             self.lens_rays = None
             return
-        from lenssim.lens import warp
+        from lenssim.lens.xp import dr_math
 
         backend = "cuda" if mi.variant().startswith("cuda") else "llvm"
         self.lens_rays = {"lens": lens, "channel": int(channel), "K": np.asarray(camera.K, np.float64),
-                          "size": (camera.width, camera.height), "xp": warp.dr_math(backend),
+                          "size": (camera.width, camera.height), "xp": dr_math(backend),
                           "aperture_radius": camera.lens_radius_m or None,
                           "object_distance": camera.focus_distance_m or math.inf}
 
@@ -158,11 +158,12 @@ class _LenssimSensorMethods:
         weight = 1.0
         if self.lens_rays is not None and self.model_code != 2:
             from lenssim.lens import warp
+            from lenssim.lens.vignetting import vignetting_factor
 
             lr = self.lens_rays
             x, y, z = warp.source_rays_dr(u, v, lr["K"], lr["size"], lr["lens"], lr["channel"], lr["xp"])
-            weight = warp.vignetting_factor(x, y, z, u, v, lr["K"], lr["size"], lr["lens"], lr["xp"],
-                                            lr["aperture_radius"], lr["object_distance"])
+            weight = vignetting_factor(x, y, z, u, v, lr["K"], lr["size"], lr["lens"], lr["xp"],
+                                       lr["aperture_radius"], lr["object_distance"])
             if isinstance(z, float):
                 z = mi.Float(z)
             if self.model_code == 0:  # a pinhole takes the ray as it is (fisheye: up to 180° and beyond)

@@ -39,7 +39,9 @@ import math
 
 import numpy as np
 
-from lenssim.lens.distortion import LensConvergenceError
+from lenssim.camera import thinlens
+from lenssim.lens.distortion import LensConvergenceError, lensfun_radius_px
+from lenssim.lens.xp import NP
 
 LAMBDA_D = 587.5618e-9  # m, He d line
 LAMBDA_F = 486.1327e-9  # m, H F line
@@ -113,7 +115,7 @@ def tca_pixels(pixels_green, K, size, tca: TCA, channel: int):
         return np.asarray(pixels_green, dtype=np.float64)
     K = np.asarray(K, dtype=np.float64)
     c0 = K[:2, 2]
-    R = 0.5 * min(size)
+    R = lensfun_radius_px(size)
     d = (np.asarray(pixels_green, dtype=np.float64) - c0) / R
     r = np.linalg.norm(d, axis=-1, keepdims=True)
     v, c, b = tca.channel(channel)
@@ -121,12 +123,13 @@ def tca_pixels(pixels_green, K, size, tca: TCA, channel: int):
 
 
 def tca_pixels_inverse(pixels_channel, K, size, tca: TCA, channel: int):
-    """Inverse of :func:`tca_pixels` (float64, checked)."""
+    """Inverse of :func:`tca_pixels` (float64, checked; :func:`green_pixels_from_channel` is the
+    fixed-iteration kernel form)."""
     if tca is None or tca.is_identity_channel(channel):
         return np.asarray(pixels_channel, dtype=np.float64)
     K = np.asarray(K, dtype=np.float64)
     c0 = K[:2, 2]
-    R = 0.5 * min(size)
+    R = lensfun_radius_px(size)
     d = (np.asarray(pixels_channel, dtype=np.float64) - c0) / R
     rc = np.linalg.norm(d, axis=-1, keepdims=True)
     v, c, b = tca.channel(channel)
@@ -134,6 +137,23 @@ def tca_pixels_inverse(pixels_channel, K, size, tca: TCA, channel: int):
     with np.errstate(all="ignore"):
         g = np.where(rc > 0, r / np.where(rc > 0, rc, 1.0), 1.0 / v)
     return c0 + d * R * g
+
+
+def green_pixels_from_channel(u, v, K, size, tca: TCA, channel: int, xp=NP, n_newton=4):
+    """Kernel form of :func:`tca_pixels_inverse` (fixed ``n_newton`` radial Newton steps; numpy or
+    Dr.Jit arrays): the channel's pixel coordinates (u, v) -> the green channel's (u, v).
+    Identity (the inputs returned) without TCA for this channel."""
+    if tca is None or tca.is_identity_channel(channel):
+        return u, v
+    K = np.asarray(K, dtype=np.float64)
+    cx, cy = float(K[0, 2]), float(K[1, 2])
+    R = lensfun_radius_px(size)
+    dx, dy = (u - cx) * (1.0 / R), (v - cy) * (1.0 / R)
+    rc = xp.sqrt(dx * dx + dy * dy)
+    vv, cc, bb = tca.channel(channel)
+    r = tca_radius_inverse(rc, vv, cc, bb, n_newton)
+    g = xp.where(rc > 1e-20, r / xp.where(rc > 1e-20, rc, 1.0), 1.0 / vv)
+    return cx + dx * R * g, cy + dy * R * g
 
 
 # ----------------------------------------------------------------------------- axial
@@ -154,22 +174,17 @@ def focal_length(wavelength, f_d, n_d, V_d):
     return f_d * (n_d - 1.0) / (refractive_index(wavelength, n_d, V_d) - 1.0)
 
 
-def image_distance(z, f):
-    """Thin lens: image distance of an object at distance z > f (metres); inf at z = f."""
-    z = np.asarray(z, dtype=np.float64)
-    with np.errstate(divide="ignore"):
-        return np.where(np.isinf(z), f, f * z / (z - f))
-
-
 def object_distance_in_focus(z_sensor, f):
-    """Object distance imaged sharply on a sensor at z_sensor (inf when z_sensor <= f)."""
+    """Object distance imaged sharply on a sensor at z_sensor (inf when z_sensor <= f: the
+    channel's focus lies "beyond infinity"); the thin-lens law solved for the object distance."""
     return f * z_sensor / (z_sensor - f) if z_sensor > f else math.inf
 
 
 def coc_diameter(z, f, z_sensor, aperture_diameter):
     """Blur-disk diameter on the sensor (metres) of a point at distance z through a thin lens of
-    focal length f with the sensor at z_sensor: D·|z_sensor − z_i|/z_i."""
-    zi = image_distance(z, f)
+    focal length f with the sensor at z_sensor: D·|z_sensor − z_i|/z_i, z_i the image distance
+    (:func:`lenssim.camera.thinlens.sensor_distance`)."""
+    zi = thinlens.sensor_distance(f, z)
     return aperture_diameter * np.abs(z_sensor - zi) / zi
 
 
@@ -194,7 +209,7 @@ def axial_channels(f_d, focus_distance, f_number, n_d, V_d, wavelengths=DEFAULT_
     """
     fs = [float(focal_length(w, f_d, n_d, V_d)) for w in wavelengths]
     f_ref = fs[focus_channel]
-    z_sensor = float(image_distance(focus_distance, f_ref))
+    z_sensor = float(thinlens.sensor_distance(f_ref, focus_distance))
     a = f_d / (2.0 * f_number)
     return [AxialChannel(float(w), float(refractive_index(w, n_d, V_d)), f, z_sensor,
                          object_distance_in_focus(z_sensor, f), a) for w, f in zip(wavelengths, fs)]

@@ -33,8 +33,9 @@ import math
 import numpy as np
 
 from lenssim.errors import ConfigError
-from lenssim.lens.chromatic import CHANNELS, DEFAULT_WAVELENGTHS, TCA
-from lenssim.lens.distortion import MODELS, Distortion, check_finite, check_monotonic
+from lenssim.lens.chromatic import CHANNELS, DEFAULT_WAVELENGTHS, TCA, tca_radius_derivative
+from lenssim.lens.distortion import MODELS, Distortion, check_finite, check_monotonic, lensfun_radius_px
+from lenssim.lens.vignetting import pa_factor
 
 LENS_KEYS = ("mode", "supersample", "distortion", "chromatic", "vignetting")
 MODES = ("warp", "rays")
@@ -106,14 +107,14 @@ class LensConfig:
                         field_deg=self.field_deg if self.distortion.model == "fisheye" else None)
         if self.tca is not None:
             # the TCA radius polynomial must be monotonic out to the corner
-            R = 0.5 * min(size)
+            R = lensfun_radius_px(size)
             W, H = size
             K = np.asarray(K, dtype=np.float64)
             rc = max(math.hypot(x - K[0, 2], y - K[1, 2]) for x in (-0.5, W - 0.5) for y in (-0.5, H - 0.5)) / R
             r = np.linspace(0, 1.5 * rc, 2000)
             for i, name in ((0, "r"), (2, "b")):
                 v, c, b = self.tca.channel(i)
-                if not np.all(v + r * (2 * c + r * 3 * b) > 0):
+                if not np.all(tca_radius_derivative(r, v, c, b) > 0):
                     raise ConfigError(source, f"lens.chromatic.v{name}",
                                       f"the {CHANNELS[i]} TCA polynomial folds inside the image "
                                       "(r·(v + c·r + b·r²) is not increasing out to the corner)")
@@ -276,8 +277,7 @@ def lens_from_dict(table: dict | None, source: str | None = None) -> LensConfig:
         _unknown(ot, OPTICAL_KEYS, source, "lens.vignetting.optical")
         optical = tuple(_num(ot, k, source, "lens.vignetting.optical") for k in OPTICAL_KEYS)
         r = np.linspace(0, 1, 1001)
-        f = 1 + r ** 2 * (optical[0] + r ** 2 * (optical[1] + r ** 2 * optical[2]))
-        if not np.all(f > 0):
+        if not np.all(pa_factor(r, *optical) > 0):
             raise ConfigError(source, "lens.vignetting.optical",
                               "the pa polynomial 1 + k1 r² + k2 r⁴ + k3 r⁶ must stay > 0 out to the corner")
     if not _off(vt.get("mechanical")):

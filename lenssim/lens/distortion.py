@@ -38,11 +38,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import types
 
 import numpy as np
 
 from lenssim.errors import ConfigError
+from lenssim.lens.xp import NP
 
 __all__ = [
     "MODELS", "N_COEFFS", "Distortion", "LensConvergenceError",
@@ -51,7 +51,8 @@ __all__ = [
     "project_rays_fisheye", "unproject_points_fisheye",
     "distort_radius_lensfun", "undistort_radius_lensfun", "jacobian_radius_lensfun",
     "pixels_from_rays", "rays_from_pixels", "pixels_from_normalized", "normalized_from_pixels",
-    "check_monotonic", "check_finite",
+    "distorted_normalized_from_normalized", "normalized_from_distorted_normalized",
+    "rays_from_distorted_normalized", "lensfun_radius_px", "check_monotonic", "check_finite",
 ]
 
 #: Models and their coefficient names, in storage order (OpenCV's order for "opencv").
@@ -94,13 +95,6 @@ class Distortion:
     def is_radial_pixel(self) -> bool:
         """Lensfun models: radial in (ideal) pixel offsets normalised by half the shorter side."""
         return self.model in ("poly3", "ptlens")
-
-
-# ----------------------------------------------------------------------------- math namespaces
-NP = types.SimpleNamespace(
-    sqrt=np.sqrt, atan2=np.arctan2, sin=np.sin, cos=np.cos, where=np.where, abs=np.abs,
-    maximum=np.maximum,
-)
 
 
 # ----------------------------------------------------------------------------- generic kernels
@@ -401,6 +395,29 @@ def normalized_from_distorted_normalized(xd, yd, dist, K, size, xp=NP, n_newton=
         y = qy * R / fy
         return (qx * R - s * y) / fx, y
     raise ValueError(f"{dist.model}: not a pinhole-type model")
+
+
+def rays_from_distorted_normalized(xd, yd, dist, K, size, xp=NP, n_newton=5, n_fixed=2, init=None):
+    """Generic kernel (fixed iteration counts, numpy or Dr.Jit): distorted normalized (x'', y'')
+    -> the camera ray (x, y, z) it came from, for every model.
+
+    Pinhole-type models give (x, y, 1.0) with (x, y) ideal normalized; the fisheye a unit ray
+    (Newton on θd = θ(1 + k1θ² + …), ``n_newton`` + 2 steps from θ = θd). "opencv": ``n_fixed``
+    fixed-point steps then ``n_newton`` Newton steps; ``init`` = an (x, y) starting point (e.g.
+    another channel's solution) replaces the fixed-point steps. Lensfun models: ``n_newton`` + 2
+    radial Newton steps. The float64 API (:func:`rays_from_pixels`) adds convergence checks.
+    """
+    if dist.model == "fisheye":
+        td = xp.sqrt(xd * xd + yd * yd)
+        k = dist.coeffs
+        theta = _newton_1d(lambda t: (_poly_theta(t, k), _poly_theta_d(t, k)), td, td, n_newton + 2)
+        return _fisheye_unproject_dirs(xd, yd, theta, xp)
+    if dist.model == "opencv" and not dist.is_identity:
+        x, y = _opencv_inv(xd, yd, dist.coeffs, xp, n_fixed=0 if init is not None else n_fixed,
+                           n_newton=n_newton, x0=init)
+        return x, y, 1.0
+    x, y = normalized_from_distorted_normalized(xd, yd, dist, K, size, xp, n_newton + 2)
+    return x, y, 1.0
 
 
 def pixels_from_rays(rays_camera, K, size, dist: Distortion):

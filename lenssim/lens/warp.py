@@ -22,7 +22,6 @@ Entry points: :func:`overscan` (the ideal camera to render), :func:`apply_lens` 
 from __future__ import annotations
 
 import math
-import types
 
 import numpy as np
 
@@ -30,6 +29,8 @@ from lenssim.errors import ConfigError
 from lenssim.lens import chromatic as _ca
 from lenssim.lens import distortion as _d
 from lenssim.lens.config import LensConfig
+from lenssim.lens.vignetting import vignetting_factor
+from lenssim.lens.xp import dr_math
 
 #: Refuse ideal renders with more than this many times the supersampled output's pixels.
 MAX_OVERSCAN_AREA = 4.0
@@ -126,30 +127,8 @@ def overscan(K, size, lens: LensConfig, supersample: int | None = None, *, sourc
 
 
 # ----------------------------------------------------------------------------- Dr.Jit kernels
-def _dr_namespace(backend):
-    import drjit as dr
-
-    mod = dr.cuda if backend == "cuda" else dr.llvm
-    ns = types.SimpleNamespace(
-        sqrt=dr.sqrt, atan2=dr.atan2, sin=dr.sin, cos=dr.cos, where=dr.select, abs=dr.abs,
-        maximum=dr.maximum, acos=dr.acos, tan=dr.tan, mod=mod, dr=dr)
-    return ns
-
-
-def dr_math(backend: str = "llvm"):
-    """The math namespace the generic lens kernels take as ``xp`` for Dr.Jit arrays (any Dr.Jit
-    type: mi.Float in a Mitsuba variant works too). ``backend`` picks ``xp.mod`` (drjit.llvm or
-    drjit.cuda) for the arrays the warp creates."""
-    return _dr_namespace(backend)
-
-
-def vignetting_factor(x, y, z, u, v, K, size, lens: LensConfig, xp, aperture_radius=None,
-                      object_distance=math.inf):
-    """Product of the enabled vignetting factors for the chief ray (x, y, z) (as
-    :func:`source_rays_dr` returns it) landing on output pixel (u, v); arrays of numpy or Dr.Jit.
-    For a ray-space sensor: multiply each sample's weight by it (mechanical vignetting is then the
-    expected aperture fraction; clipping the aperture samples themselves is the exact alternative)."""
-    return _vignetting_dr(x, y, z, u, v, K, size, lens, xp, aperture_radius, object_distance)
+# dr_math (lenssim.lens.xp) and vignetting_factor (lenssim.lens.vignetting) are imported above and
+# stay importable from here (the ray-space sensor and older callers use these names).
 
 
 def _pick_backend(image, backend):
@@ -186,64 +165,11 @@ def source_rays_dr(u, v, K, size, lens: LensConfig, channel: int, xp, n_newton=5
     """
     K = np.asarray(K, dtype=np.float64)
     fx, s, cx, fy, cy = float(K[0, 0]), float(K[0, 1]), float(K[0, 2]), float(K[1, 1]), float(K[1, 2])
-    if lens.tca is not None and not lens.tca.is_identity_channel(channel):
-        R = 0.5 * min(size)
-        dx, dy = (u - cx) * (1.0 / R), (v - cy) * (1.0 / R)
-        rc = xp.sqrt(dx * dx + dy * dy)
-        vv, cc, bb = lens.tca.channel(channel)
-        r = _ca.tca_radius_inverse(rc, vv, cc, bb, 4)
-        g = xp.where(rc > 1e-20, r / xp.where(rc > 1e-20, rc, 1.0), 1.0 / vv)
-        u, v = cx + dx * R * g, cy + dy * R * g
+    u, v = _ca.green_pixels_from_channel(u, v, K, size, lens.tca, channel, xp, 4)
     yd = (v - cy) * (1.0 / fy)
     xd = (u - cx - s * yd) * (1.0 / fx)
-    dist = lens.distortion
-    if dist.model == "fisheye":
-        td = xp.sqrt(xd * xd + yd * yd)
-        k = dist.coeffs
-        t = _d._newton_1d(lambda t: (_d._poly_theta(t, k), _d._poly_theta_d(t, k)), td, td, n_newton + 2)
-        x, y, z = _d._fisheye_unproject_dirs(xd, yd, t, xp)
-        return x, y, z
-    if dist.model == "opencv" and not dist.is_identity:
-        x, y = _d._opencv_inv(xd, yd, dist.coeffs, xp, n_fixed=0 if init is not None else n_fixed,
-                              n_newton=n_newton, x0=init)
-        return x, y, 1.0
-    x, y = _d.normalized_from_distorted_normalized(xd, yd, dist, K, size, xp, n_newton + 2)
-    return x, y, 1.0
-
-
-def _vignetting_dr(x, y, z, u, v, K, size, lens, xp, aperture_radius, object_distance):
-    f = 1.0
-    if lens.natural:
-        c2 = z * z / (x * x + y * y + z * z)
-        f = f * c2 * c2
-    if lens.optical is not None:
-        K = np.asarray(K, dtype=np.float64)
-        Rn = 1.0 / (0.5 * math.hypot(*size))
-        du, dv = (u - float(K[0, 2])) * Rn, (v - float(K[1, 2])) * Rn
-        r2 = du * du + dv * dv
-        k1, k2, k3 = lens.optical
-        f = f * (1.0 + r2 * (k1 + r2 * (k2 + r2 * k3)))
-    if lens.mechanical is not None:
-        if aperture_radius is None:
-            raise ValueError("mechanical vignetting needs the thin lens's aperture_radius (m)")
-        d = lens.mechanical.stop_distance
-        a = float(aperture_radius)
-        t = xp.sqrt(x * x + y * y) / z
-        if math.isinf(object_distance):
-            Rs, e = 0.5 * lens.mechanical.stop_diameter, d * t
-        else:
-            zz = float(object_distance)
-            Rs, e = 0.5 * lens.mechanical.stop_diameter * zz / (zz - d), d * zz * t / (zz - d)
-        # circle-circle intersection area / (π a²), vectorised with selects
-        ee = xp.maximum(e, 1e-30)
-        c1 = xp.dr.clip((ee * ee + a * a - Rs * Rs) / (2.0 * ee * a), -1.0, 1.0)
-        c2 = xp.dr.clip((ee * ee + Rs * Rs - a * a) / (2.0 * ee * Rs), -1.0, 1.0)
-        kk = (-ee + a + Rs) * (ee + a - Rs) * (ee - a + Rs) * (ee + a + Rs)
-        part = a * a * xp.acos(c1) + Rs * Rs * xp.acos(c2) - 0.5 * xp.sqrt(xp.maximum(kk, 0.0))
-        full = math.pi * min(a, Rs) ** 2
-        area = xp.where(e <= abs(a - Rs), full, xp.where(e >= a + Rs, 0.0, part))
-        f = f * area * (1.0 / (math.pi * a * a))
-    return f
+    return _d.rays_from_distorted_normalized(xd, yd, lens.distortion, K, size, xp, n_newton=n_newton,
+                                             n_fixed=n_fixed, init=init)
 
 
 def _sample_box_bilinear(flat, Hi, Wi, C, ch, qx, qy, ss, xp):
@@ -348,7 +274,7 @@ def _source_maps(K, Ki, size, lens, C, xp, aperture_radius, object_distance):
         xn, yn = (x / z, y / z) if lens.distortion.model == "fisheye" else (x, y)
         qx = fxi * xn + si * yn + cxi
         qy = fyi * yn + cyi
-        vig = _vignetting_dr(x, y, z, u, v, K, size, lens, xp, aperture_radius, object_distance)
+        vig = vignetting_factor(x, y, z, u, v, K, size, lens, xp, aperture_radius, object_distance)
         per.append((qx, qy, mod.Float(vig) if isinstance(vig, float) else vig))
     uniq = per if per_channel else per[:1]  # one map per channel, or one shared map
     qx_all = dr.concat([p[0] for p in uniq]) if len(uniq) > 1 else uniq[0][0]
@@ -376,7 +302,7 @@ def apply_lens(ideal, K_ideal, K, size, lens: LensConfig, *, aperture_radius=Non
     the resampling proper, one lane per output value with 8 + 4·ss² gathers.
     """
     backend = _pick_backend(ideal, backend)
-    xp = _dr_namespace(backend)
+    xp = dr_math(backend)
     dr, mod = xp.dr, xp.mod
     K = np.asarray(K, dtype=np.float64)
     Ki = np.asarray(K_ideal, dtype=np.float64)

@@ -38,3 +38,37 @@ def test_cos4_and_pa():
     np.testing.assert_allclose(V.cos4_from_normalized(x, y), np.cos(th) ** 4, rtol=1e-14)
     np.testing.assert_allclose(V.cos4_from_rays(np.stack([x, y, np.ones(3)], -1)), np.cos(th) ** 4, rtol=1e-14)
     assert V.pa_factor(1.0, -0.3, 0.1, -0.05) == pytest.approx(0.75)
+
+
+def test_one_formula_for_numpy_and_drjit():
+    """vignetting_factor (cos⁴ · pa · stop overlap) is one implementation: its float32 Dr.Jit run
+    (what the warp and the ray-space sensor use) equals its float64 numpy run."""
+    from drjit.llvm import Float
+
+    from lenssim.lens.config import lens_from_dict
+    from lenssim.lens.xp import dr_math
+
+    lens = lens_from_dict({"vignetting": {"natural": True, "optical": {"k1": -0.25, "k2": 0.05, "k3": -0.01},
+                                          "mechanical": {"stop_diameter_mm": 24, "stop_distance_mm": 12}}})
+    K = np.array([[500.0, 0.0, 319.6], [0.0, 502.0, 240.3], [0.0, 0.0, 1.0]])
+    rng = np.random.default_rng(5)
+    u, v = rng.uniform(-0.5, 639.5, 2000), rng.uniform(-0.5, 479.5, 2000)
+    x, y = (u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1]
+    a = 0.05 / (2 * 2.8)
+    ref = V.vignetting_factor(x, y, 1.0, u, v, K, (640, 480), lens, V.NP, a, 2.0)
+    assert ref.min() < 0.5 and ref.max() > 0.95  # all three factors act
+    got = V.vignetting_factor(Float(x), Float(y), 1.0, Float(u), Float(v), K, (640, 480), lens, dr_math(), a, 2.0)
+    np.testing.assert_allclose(np.asarray(got, np.float64), ref, rtol=2e-5, atol=2e-6)
+    # the overlap on its own, across the three regimes (inside, partial, apart)
+    d = np.linspace(0.0, 2.0, 401)
+    area = V.circle_intersection_area(1.0, 0.6, d)
+    assert area[0] == pytest.approx(np.pi * 0.36) and area[-1] == 0.0
+    np.testing.assert_allclose(np.asarray(V.circle_intersection_area(1.0, 0.6, Float(d), dr_math())), area, atol=2e-6)
+
+
+def test_cos4_from_rays_is_zero_behind_the_lens_plane():
+    rays = np.array([[0.3, 0.4, 1.0], [0.3, 0.4, -1.0], [1.0, 0.0, 0.0]])
+    c = V.cos4_from_rays(rays)
+    assert c[0] == pytest.approx((1 / 1.25) ** 2, rel=1e-15) and c[1] == 0.0 and c[2] == 0.0
+    # the kernel form is even in z (a fisheye's ray-space weight beyond 90°)
+    assert V.cos4_from_ray(0.3, 0.4, -1.0) == pytest.approx(c[0], rel=1e-15)

@@ -48,7 +48,7 @@ def test_kernel_positions_match_float64_model(name):
     lens = lens_from_dict(LENSES[name])
     Ki, size_i = warp.overscan(K, SIZE, lens)
     px = out_pixels(SIZE)[::7]
-    xp = warp._dr_namespace("llvm")
+    xp = warp.dr_math("llvm")
     for ch in range(3):
         ref = warp.source_normalized(px, K, SIZE, lens, ch)
         x, y, z = warp.source_rays_dr(Float(px[:, 0]), Float(px[:, 1]), K, SIZE, lens, ch, xp)
