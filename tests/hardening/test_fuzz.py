@@ -8,8 +8,8 @@ unknown keys), writes it back with tomli_w and loads it. The property: the loade
 accepts the file, giving a scene whose camera matrices are finite, or refuses it with a
 :class:`~lenssim.errors.UserError` of one line naming the file; any other exception fails.
 A smaller share renders accepted mutants through the CLI at 16×12 px, 1 spp (exit 0 with its
-files only under -o, or exit 2 with one line and no file), and sweeps go through
-``lenssim batch --dry-run``.
+files only under -o, or exit 2 with one line and no file), sweeps go through
+``lenssim batch --dry-run``, and ``--set`` items on the scenes' keys through ``scene.load``.
 
 CI runs a small seeded share (derandomized, no example database). A longer run, e.g.
 ``LENSSIM_FUZZ_EXAMPLES=5000 pytest tests/hardening/test_fuzz.py``, sets the number of scene
