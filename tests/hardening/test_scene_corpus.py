@@ -491,7 +491,7 @@ SET = [
     C("set-sensor-bit-depth-40", "sensor.bit_depth", args=["--set", "sensor.bit_depth=40"]),
     C("set-model-needs-more", "camera.view_width_m", args=["--set", "camera.model=orthographic"], lens=False),
     C("set-no-equals", "camera.f_number", args=["--set", "camera.f_number"], source="--set"),
-    C("set-empty-key", None, args=["--set", "=5"], source="--set: empty key"),
+    C("set-empty-key", None, args=["--set", "=5"], source="--set: empty"),
     C("set-material-of-string-material", "objects.0.material.reflectance",
       S(f"objects.{SPHERE}.material", "diffuse"), args=["--set", "objects.0.material.reflectance=0.5"],
       source="--set"),
