@@ -69,6 +69,7 @@ def render_frame(scene, renderer=None):
     rest = dataclasses.replace(lens, mechanical=None) if stop else lens
     if lens is None or rest.is_identity:
         result = renderer.render_scene(scene, stop=stop)
+        result.extra = {}
         if lens is not None:
             result.truth["lens"] = _lens_truth(scene, lens)
     else:
@@ -134,8 +135,7 @@ def _render_through_lens(renderer, scene, lens, stop=None):
                             aperture_radius=camera.lens_radius_m or None,
                             object_distance=camera.focus_distance_m or math.inf)
     # the truth of the frame, built as for a direct render of the output camera
-    result = renderer.render_scene(scene, ideal_only=True, depth=False)
-    result.image = image
+    result = _nominal_result(renderer, scene, image)
     _depth_through_lens(renderer, scene, lens, result)
     lens_truth = _lens_truth(scene, lens, {"ideal_render": {"K": K_ideal.tolist(), "image_size": [wi, hi],
                                                             "supersample": ss, "spp_per_ideal_pixel": spp_ideal}})
@@ -144,6 +144,21 @@ def _render_through_lens(renderer, scene, lens, stop=None):
     result.truth["lens"] = lens_truth
     result.truth["render"]["spp"] = spp_ideal * ss * ss
     result.truth["render"]["wall_time_s"] = time.perf_counter() - t0
+    return result
+
+
+def _nominal_result(renderer, scene, image):
+    """The frame as a direct render of the output camera would record it (spp as asked)."""
+    from lenssim.frame import FrameResult
+    from lenssim.renderer import sampler_kind
+    from lenssim.truth import build_truth
+
+    renderer.use(scene)
+    renderer.frames_rendered += 1
+    spp = scene.render.spp
+    run = renderer.run_info(spp, scene.render.seed, sampler_kind(scene.render.sampler, spp), spp, image.shape[2], 0.0)
+    result = FrameResult(image=image, truth=build_truth(scene, scene.camera, run))
+    result.extra = {}
     return result
 
 
@@ -202,8 +217,7 @@ def _render_lens_rays(renderer, scene, lens, size, t0, stop=None):
         image = np.stack(planes, axis=-1).astype(np.float32)
     else:
         image = renderer.render_radiance(camera, spp, seed, lens_rays=(lens, 1), stop=stop)
-    result = renderer.render_scene(scene, ideal_only=True, depth=False)
-    result.image = image
+    result = _nominal_result(renderer, scene, image)
     _depth_through_lens(renderer, scene, lens, result)
     result.truth["lens"] = _lens_truth(scene, lens)
     result.truth["render"]["wall_time_s"] = time.perf_counter() - t0

@@ -12,33 +12,19 @@ into seeded passes (pass i uses seed ``seed + i·2³⁰ mod 2³¹``) and average
 
 from __future__ import annotations
 
-import dataclasses
 import time
 
 import numpy as np
 
-from lenssim import __version__, engine
-from lenssim.camera import vanishing
+from lenssim import engine
 from lenssim.errors import ConfigError
+from lenssim.frame import FrameResult
+from lenssim.truth import RunInfo, build_truth, depth_entry
 
 MAX_LANES_PER_PASS = 2**31
-CHANNEL_NAMES = {3: ["R", "G", "B"], 1: ["Y"]}
 
-
-@dataclasses.dataclass
-class RenderResult:
-    """One rendered frame.
-
-    image: (H, W, C) float32 linear radiance (W·m⁻²·sr⁻¹ per channel band).
-    depth: (H, W) float32 camera-space z (metres, +z forward) of the surface seen through
-        each pixel centre (chief ray), ``inf`` where nothing is hit; None unless asked.
-    truth: the ground-truth dict written as ``<name>.json``.
-    """
-
-    image: np.ndarray
-    truth: dict
-    depth: np.ndarray | None = None
-    extra: dict = dataclasses.field(default_factory=dict)
+#: The frame a direct render returns (:class:`lenssim.frame.FrameResult`; the old name).
+RenderResult = FrameResult
 
 
 def available_memory_bytes() -> int | None:
@@ -182,50 +168,45 @@ class Renderer:
             self.loads += 1
         self._shown = scene
 
-    def render_scene(self, scene, depth: bool | None = None, ideal_only: bool = False, stop=None) -> RenderResult:
-        """Render another scene with the same geometry (see :meth:`accepts`): its camera,
-        spp and seed; no reload, no recompilation unless the resolution is new.
-
-        ``ideal_only``: skip the radiance render and return the frame's truth (and depth map)
-        with an empty image, for callers that render the pixels themselves (lens passes).
-        """
+    def render_scene(self, scene, depth: bool | None = None, stop=None) -> FrameResult:
+        """Render another scene with the same geometry (see :meth:`accepts`) directly (no lens or
+        sensor stages: :func:`lenssim.pipeline.render_frame` applies those): its camera, spp and
+        seed; no reload, no recompilation unless the resolution is new."""
         if not self.accepts(scene):
             raise ValueError("scene geometry differs from the loaded one; make a new Renderer")
-        previous = self.scene
-        self.scene = scene
-        try:
-            return self.render(depth=depth, _skip_image=ideal_only, stop=stop)
-        finally:
-            self.scene = previous
+        return self._render_direct(scene, scene.camera, scene.render.spp, scene.render.seed, depth, stop)
 
-    def _sensor(self, camera, spp: int):
+    def _sensor(self, camera, spp: int, scene):
         from lenssim.camera import raygen
 
-        responses = sensor_responses(self.scene)
+        responses = sensor_responses(scene)
         resp_key = None if responses is None else hash(tuple(float(v) for _, vals in responses for v in vals[::7]))
-        key = (camera.width, camera.height, sampler_kind(self.scene.render.sampler, spp), resp_key)
+        key = (camera.width, camera.height, sampler_kind(scene.render.sampler, spp), resp_key)
         sensor = self._sensors.get(key)
         if sensor is None:
-            check_memory(camera.width, camera.height, 3 if responses is None else len(responses), self.scene.source)
+            check_memory(camera.width, camera.height, 3 if responses is None else len(responses), scene.source)
             sensor = raygen.make_sensor(camera, film_dict(camera.width, camera.height, responses),
-                                        sampler_dict(self.scene.render.sampler, spp))
+                                        sampler_dict(scene.render.sampler, spp))
             self._sensors[key] = sensor
         else:
             sensor.set_camera(camera)
         return sensor
 
-    def render_radiance(self, camera, spp: int, seed: int, lens_rays=None, device: bool = False, stop=None):
+    def render_radiance(self, camera, spp: int, seed: int, lens_rays=None, device: bool = False, stop=None,
+                        scene=None):
         """The radiance image for ``camera``: (H, W, C) float32 numpy array.
 
         Ideal (no lens effects) unless ``lens_rays = (lens, channel)`` asks for the ray-space
         lens mode (see :meth:`LenssimSensor.set_lens_rays`). ``device=True`` returns the Dr.Jit
         tensor instead (no copy to the host; for passes that run on the device next).
         ``stop = (radius_m, distance_m)``: a mechanical stop clipping the thin lens's rays.
+        ``scene``: whose sampler and spectral responses to use (default: the Renderer's; any
+        scene it :meth:`accepts`).
         """
         import drjit as dr
 
         mi = self._mi
-        sensor = self._sensor(camera, spp)
+        sensor = self._sensor(camera, spp, scene if scene is not None else self.scene)
         if lens_rays is None:
             sensor.set_lens_rays(None)
         else:
@@ -288,56 +269,46 @@ class Renderer:
         z = t * d_cam[:, 2]
         return z.reshape(h, w).astype(np.float32)
 
-    def render(self, camera=None, spp: int | None = None, seed: int | None = None,
-               depth: bool | None = None, _skip_image: bool = False, stop=None) -> RenderResult:
-        """Render one frame; ``camera`` defaults to the scene's."""
+    def run_info(self, spp: int, seed: int, sampler: str, samples_taken: int, n_channels: int,
+                 wall_time_s: float | None) -> RunInfo:
+        """The truth's ``render`` entry for a frame this Renderer made (its variant and the
+        Mitsuba and Dr.Jit versions filled in)."""
+        import drjit
         import mitsuba as mi
 
+        return RunInfo(variant=self.variant, spp=int(spp), seed=int(seed), sampler=sampler,
+                       samples_per_pixel_taken=int(samples_taken), n_channels=int(n_channels),
+                       mitsuba_version=mi.MI_VERSION, drjit_version=drjit.__version__, wall_time_s=wall_time_s)
+
+    def render(self, camera=None, spp: int | None = None, seed: int | None = None,
+               depth: bool | None = None, stop=None) -> FrameResult:
+        """Render one frame of the Renderer's scene directly (no lens or sensor stages);
+        ``camera`` defaults to the scene's."""
         scene = self.scene
+        return self._render_direct(scene, camera or scene.camera, scene.render.spp if spp is None else spp,
+                                   scene.render.seed if seed is None else seed, depth, stop)
+
+    def _render_direct(self, scene, camera, spp, seed, depth, stop) -> FrameResult:
         self.use(scene)
-        camera = camera or scene.camera
-        spp = int(spp if spp is not None else scene.render.spp)
-        seed = int(seed if seed is not None else scene.render.seed)
+        spp, seed = int(spp), int(seed)
         if spp < 1:
             raise ConfigError("--spp", "render.spp", f"must be >= 1 (got {spp})")
         if not 0 <= seed < 2**31:
             raise ConfigError("--seed", "render.seed", f"must be in 0 .. 2^31-1 (got {seed})")
         t0 = time.perf_counter()
-        if _skip_image:
-            responses = sensor_responses(scene)
-            image = np.zeros((camera.height, camera.width, 3 if responses is None else len(responses)), np.float32)
-            self.last_sample_count = spp
-        else:
-            image = self.render_radiance(camera, spp, seed, stop=stop)
+        image = self.render_radiance(camera, spp, seed, stop=stop, scene=scene)
         depth_arr = None
         if depth if depth is not None else scene.render.depth_map:
             depth_arr = self.depth_map(camera)
         wall = time.perf_counter() - t0
         self.frames_rendered += 1
-        truth = {
-            "lenssim_version": __version__,
-            "conventions": ("OpenCV: X_cam = R·X_world + t; camera x right, y down, z forward; "
-                            "pixel (0,0) centre at (0,0); metres, radians, pixels; P = K[R|t] "
-                            "(affine models: 3×4 with last row 0 0 0 1)"),
-            "scene": {"name": scene.name, "file": str(scene.source)},
-            "camera": camera.truth(),
-            "render": {"variant": self.variant, "spp": spp, "seed": seed, "sampler": sampler_kind(scene.render.sampler, spp),
-                       "samples_per_pixel_taken": self.last_sample_count,
-                       "reconstruction_filter": "box", "integrator": scene.render.integrator,
-                       "max_depth": scene.render.max_depth, "mitsuba_version": mi.MI_VERSION,
-                       "drjit_version": __import__("drjit").__version__, "lenssim_version": __version__,
-                       "wall_time_s": wall},
-            "channels": CHANNEL_NAMES.get(image.shape[2], [f"C{i}" for i in range(image.shape[2])]),
-            "radiance_unit": "W·m⁻²·sr⁻¹ (per channel band)",
-            **vanishing.truth_block(camera.P, camera.is_affine, scene.truth.directions, scene.truth.ground_normal),
-        }
-        if depth_arr is not None:
-            truth["depth"] = {"channel": "Z", "unit": "m", "definition": "camera-space z of the surface "
-                              "hit by the chief ray through the pixel centre; inf: no surface"}
-        return RenderResult(image=image, truth=truth, depth=depth_arr)
+        run = self.run_info(spp, seed, sampler_kind(scene.render.sampler, spp), self.last_sample_count,
+                            image.shape[2], wall)
+        truth = build_truth(scene, camera, run, depth=depth_entry() if depth_arr is not None else None)
+        return FrameResult(image=image, truth=truth, depth=depth_arr, wall_time_s=wall)
 
 
 def render(scene, spp: int | None = None, seed: int | None = None, variant: str | None = None,
-           camera=None, depth: bool | None = None) -> RenderResult:
+           camera=None, depth: bool | None = None) -> FrameResult:
     """Render ``scene`` once (loads the Mitsuba scene; use :class:`Renderer` for many frames)."""
     return Renderer(scene, variant=variant).render(camera=camera, spp=spp, seed=seed, depth=depth)

@@ -1,0 +1,42 @@
+"""One rendered frame, typed: its image planes, depth, sensor products and truth.
+
+:func:`lenssim.pipeline.render_frame` and :meth:`lenssim.renderer.Renderer.render` return a
+:class:`FrameResult`; :func:`lenssim.pipeline.write_outputs` writes one, given the scene's render
+settings (which files, which EXR codec). Nothing else travels with a frame.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+
+@dataclasses.dataclass
+class FrameResult:
+    """One rendered frame.
+
+    image:      (H, W, C) float32 linear radiance (W·m⁻²·sr⁻¹ per channel band; in a spectral
+                render with a sensor, detected-photon radiance per sensor colour), after the lens
+                stages: the EXR's RGB (C = 3) or Y (C = 1) planes.
+    truth:      the ground-truth dict written as ``<name>.json`` (:func:`lenssim.truth.build_truth`).
+    depth:      (H, W) float32 camera-space z (metres, +z forward) of the surface seen along each
+                pixel centre's chief ray, ``inf`` where nothing is hit; None unless asked for.
+    electrons:  (H, W) float32 collected charge, e⁻ (the sensor's; the mean over colours for a
+                sensor without a CFA): the EXR's ``electrons`` plane; None without a [sensor].
+    raw:        the sensor's raw frame in DN, (H, W) (or (H, W, 3) without a CFA), unsigned
+                integers (written as ``_raw.png`` when ≤ 16 bit and ``_raw.tiff``) or float32 when
+                quantisation is off (not written); None without a [sensor].
+    preview:    (H, W, 3) uint8 sRGB from the sensor (the PNG then shows it instead of the
+                radiance preview); None without one.
+    wall_time_s: seconds the frame took (render and stages); the truth holds it too, except in
+                a batch, whose manifest keeps it.
+    """
+
+    image: np.ndarray
+    truth: dict
+    depth: np.ndarray | None = None
+    electrons: np.ndarray | None = None
+    raw: np.ndarray | None = None
+    preview: np.ndarray | None = None
+    wall_time_s: float = 0.0

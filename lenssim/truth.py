@@ -1,0 +1,127 @@
+"""The frame's ground truth (the ``<name>.json``), built in one place.
+
+:func:`build_truth` is pure: the validated scene, the output camera, the run (:class:`RunInfo`),
+the lens as configured, and the stages' own entries go in; the truth dict comes out. Every
+frame's truth is made by it — a direct render (:meth:`lenssim.renderer.Renderer.render`), a
+frame through the lens and sensor stages (:func:`lenssim.pipeline.render_frame`), a batch frame
+(no wall time: the manifest keeps it; plus its ``batch`` entry). Only the writers add to it
+afterwards: ``files``, the names of the files written with it.
+
+Entries, in the JSON's order::
+
+    lenssim_version, conventions, scene, camera, render, channels, radiance_unit,
+    vanishing_points / horizon (lenssim.camera.vanishing), depth, lens,
+    the stages' entries in stage order (e.g. sensor), batch
+
+A stage's entry is a nested dict merged into the truth (:func:`merged`): a dict merges into the
+dict already there (new keys go last), any other value replaces the one there in place (so
+``{"render": {"spp": 16}}`` corrects the spp without moving it).
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+
+from lenssim import __version__
+from lenssim.camera import vanishing
+
+CONVENTIONS = ("OpenCV: X_cam = R·X_world + t; camera x right, y down, z forward; "
+               "pixel (0,0) centre at (0,0); metres, radians, pixels; P = K[R|t] "
+               "(affine models: 3×4 with last row 0 0 0 1)")
+RADIANCE_UNIT = "W·m⁻²·sr⁻¹ (per channel band)"
+CHANNEL_NAMES = {3: ["R", "G", "B"], 1: ["Y"]}
+
+
+@dataclasses.dataclass(frozen=True)
+class RunInfo:
+    """How the frame was rendered (the truth's ``render`` entry).
+
+    variant: the Mitsuba variant; spp: samples per output pixel; seed: the sampler seed
+    (0 .. 2³¹−1); sampler: the resolved sampler kind; samples_per_pixel_taken: what the sampler
+    reported; n_channels: channels of the radiance image (names: :data:`CHANNEL_NAMES`);
+    wall_time_s: seconds, or None to leave it out (a batch keeps it in its manifest).
+    """
+
+    variant: str
+    spp: int
+    seed: int
+    sampler: str
+    samples_per_pixel_taken: int
+    n_channels: int
+    mitsuba_version: str
+    drjit_version: str
+    wall_time_s: float | None = None
+
+
+def channel_names(n: int) -> list[str]:
+    """Names of an n-channel radiance image: R, G, B / Y / C0, C1, …"""
+    return list(CHANNEL_NAMES.get(n, [f"C{i}" for i in range(n)]))
+
+
+def depth_entry(through: str | None = None) -> dict:
+    """The ``depth`` entry; ``through``: what the chief rays pass on their way (e.g. "through the
+    lens distortion, green"), None for the ideal camera's rays K⁻¹·(u, v, 1)."""
+    along = f" ({through})" if through else ""
+    return {"channel": "Z", "unit": "m", "definition": "camera-space z of the surface hit by the chief ray "
+            f"through the pixel centre{along}; inf: no surface"}
+
+
+def lens_entry(lens, config_table) -> dict:
+    """The ``lens`` entry: the validated lens (:meth:`lenssim.lens.config.LensConfig.to_truth`)
+    and the scene file's ``[lens]`` table as written (``config``)."""
+    out = lens.to_truth()
+    out["config"] = copy.deepcopy(config_table)
+    return out
+
+
+def merged(truth: dict, part: dict) -> dict:
+    """``truth`` with ``part`` merged in (a new dict; neither input changes): dicts merge
+    recursively, new keys go last, other values replace the old ones in place."""
+    out = dict(truth)
+    for key, value in part.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = merged(out[key], value)
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
+
+
+def build_truth(scene, camera, run: RunInfo, *, depth: dict | None = None, lens=None, parts=(),
+                batch: dict | None = None) -> dict:
+    """The truth of one frame.
+
+    scene: the validated :class:`lenssim.scene.Scene` (its name, file, render settings,
+    ``[truth]`` directions, ``[lens]`` table); camera: the output camera
+    (:class:`lenssim.camera.Camera`); run: :class:`RunInfo`; depth: the ``depth`` entry
+    (:func:`depth_entry`) when a depth map was made; lens: the applied
+    :class:`~lenssim.lens.config.LensConfig` (None: no ``lens`` entry); parts: the stages'
+    entries, merged in order (:func:`merged`); batch: the batch frame's index, name and
+    parameters. Pure: nothing is read from files or the renderer.
+    """
+    r = scene.render
+    render = {"variant": run.variant, "spp": run.spp, "seed": run.seed, "sampler": run.sampler,
+              "samples_per_pixel_taken": run.samples_per_pixel_taken, "reconstruction_filter": "box",
+              "integrator": r.integrator, "max_depth": r.max_depth, "mitsuba_version": run.mitsuba_version,
+              "drjit_version": run.drjit_version, "lenssim_version": __version__}
+    if run.wall_time_s is not None:
+        render["wall_time_s"] = run.wall_time_s
+    truth = {
+        "lenssim_version": __version__,
+        "conventions": CONVENTIONS,
+        "scene": {"name": scene.name, "file": str(scene.source)},
+        "camera": camera.truth(),
+        "render": render,
+        "channels": channel_names(run.n_channels),
+        "radiance_unit": RADIANCE_UNIT,
+        **vanishing.truth_block(camera.P, camera.is_affine, scene.truth.directions, scene.truth.ground_normal),
+    }
+    if depth is not None:
+        truth["depth"] = copy.deepcopy(depth)
+    if lens is not None:
+        truth["lens"] = lens_entry(lens, scene.raw.get("lens"))
+    for part in parts:
+        truth = merged(truth, part)
+    if batch is not None:
+        truth["batch"] = copy.deepcopy(batch)
+    return truth
