@@ -19,7 +19,6 @@ import scene_helpers as h
 from lenssim import scene as scene_mod
 
 #: A known finding another change is fixing; the lead removes the mark when it lands.
-KNOWN = pytest.mark.xfail(strict=False, reason="known finding, fixed separately")
 
 
 def S(path, value):
@@ -153,14 +152,14 @@ CAMERA = [
     C("camera-fx-with-sensor-width", "camera.fx_px", S("camera.fx_px", 30.0)),
     C("camera-fy-without-fx", "camera.fy_px", D("camera.sensor_width_mm"), S("camera.fy_px", 30.0)),
     C("camera-fx-zero", "camera.fx_px", D("camera.sensor_width_mm"), S("camera.fx_px", 0.0)),
-    C("camera-fx-huge", "camera.fx_px", D("camera.sensor_width_mm"), S("camera.fx_px", 1e300), marks=KNOWN),
+    C("camera-fx-huge", "camera.fx_px", D("camera.sensor_width_mm"), S("camera.fx_px", 1e300)),
     C("camera-skew-inf", "camera.skew_px", S("camera.skew_px", float("-inf"))),
     C("camera-position-two-numbers", "camera.position", S("camera.position", [0.0, 0.0])),
     C("camera-position-string-element", "camera.position[2]", S("camera.position", [0.0, 0.0, "far"])),
-    C("camera-position-huge", "camera.position", S("camera.position", [0.0, 0.0, -1e308]), marks=KNOWN),
+    C("camera-position-huge", "camera.position[2]", S("camera.position", [0.0, 0.0, -1e308])),
     C("camera-position-missing", "camera.position", D("camera.position")),
     C("camera-look-at-is-position", "camera.look_at", S("camera.look_at", [0.0, 0.5, -3.0])),
-    C("camera-up-zero", "camera.up", S("camera.up", [0.0, 0.0, 0.0]), marks=KNOWN),
+    C("camera-up-zero", "camera.up", S("camera.up", [0.0, 0.0, 0.0])),
     C("camera-rotation-with-position", "camera.rotation",
       S("camera.rotation", [[1, 0, 0], [0, 1, 0], [0, 0, 1]]), S("camera.translation", [0, 0, 3])),
     C("camera-rotation-without-translation", "camera.rotation", D("camera.position"), D("camera.look_at"),
@@ -207,7 +206,7 @@ OBJECTS = [
       S(f"objects.{SPHERE}.center", [float("nan"), 0.0, 0.0])),
     C("sphere-unknown-key", f"objects[{SPHERE}].radious", S(f"objects.{SPHERE}.radious", 0.3)),
     C("sphere-file-given", f"objects[{SPHERE}].file", S(f"objects.{SPHERE}.file", "mesh.obj")),
-    C("sphere-scale-zero", f"objects[{SPHERE}].scale", S(f"objects.{SPHERE}.scale", 0.0), marks=KNOWN),
+    C("sphere-scale-zero", f"objects[{SPHERE}].scale", S(f"objects.{SPHERE}.scale", 0.0)),
     C("object-type-missing", f"objects[{SPHERE}].type", D(f"objects.{SPHERE}.type")),
     C("object-type-number", f"objects[{SPHERE}].type", S(f"objects.{SPHERE}.type", 3)),
     C("object-type-empty", f"objects[{SPHERE}].type", S(f"objects.{SPHERE}.type", "")),
@@ -231,7 +230,7 @@ OBJECTS = [
     C("rect-texture-not-an-image-suffix", f"objects[{RECT}].material.reflectance.file",
       S(f"objects.{RECT}.material.reflectance.file", "qe.csv")),
     C("rect-texture-not-an-image", f"objects[{RECT}].material.reflectance.file",
-      S(f"objects.{RECT}.material.reflectance.file", "fake.png"), files={"fake.png": "not a png"}, marks=KNOWN),
+      S(f"objects.{RECT}.material.reflectance.file", "fake.png"), files={"fake.png": "not a png"}),
     C("rect-texture-file-missing-key", f"objects[{RECT}].material.reflectance.file",
       D(f"objects.{RECT}.material.reflectance.file")),
     C("rect-texture-filter-unknown", f"objects[{RECT}].material.reflectance.filter_type",
@@ -288,7 +287,7 @@ OBJECTS = [
     C("disk-emitter-unknown-key", f"objects[{DISK}].emitter.power", S(f"objects.{DISK}.emitter.power", 2.0)),
     C("cylinder-p0-only", f"objects[{CYL}].p1", D(f"objects.{CYL}.p1")),
     C("cylinder-p1-nan", f"objects[{CYL}].p1[2]", S(f"objects.{CYL}.p1", [0.6, 0.5, float("nan")])),
-    C("cylinder-p0-equals-p1", f"objects[{CYL}].p1", S(f"objects.{CYL}.p1", [0.6, 0.0, -0.5]), marks=KNOWN),
+    C("cylinder-p0-equals-p1", f"objects[{CYL}].p1", S(f"objects.{CYL}.p1", [0.6, 0.0, -0.5])),
     C("cylinder-radius-negative", f"objects[{CYL}].radius", S(f"objects.{CYL}.radius", -0.1)),
     C("mesh-file-not-found", f"objects[{MESH}].file", S(f"objects.{MESH}.file", "nothere.obj")),
     C("mesh-file-missing-key", f"objects[{MESH}].file", D(f"objects.{MESH}.file")),
@@ -299,7 +298,7 @@ OBJECTS = [
     C("mesh-file-number", f"objects[{MESH}].file", S(f"objects.{MESH}.file", 42)),
     C("mesh-file-name-too-long", f"objects[{MESH}].file", S(f"objects.{MESH}.file", TOO_LONG + ".obj")),
     C("mesh-face-normals-integer", f"objects[{MESH}].face_normals", S(f"objects.{MESH}.face_normals", 1)),
-    C("mesh-scale-zero", f"objects[{MESH}].scale", S(f"objects.{MESH}.scale", 0.0), marks=KNOWN),
+    C("mesh-scale-zero", f"objects[{MESH}].scale", S(f"objects.{MESH}.scale", 0.0)),
 ]
 
 LIGHTS = [
@@ -331,7 +330,7 @@ LIGHTS = [
     C("envmap-file-missing-key", f"lights[{CONST}].file", D(f"lights.{CONST}.file"), envmap=True),
     C("envmap-file-wrong-suffix", f"lights[{CONST}].file", S(f"lights.{CONST}.file", "mesh.obj"), envmap=True),
     C("envmap-file-not-an-image", f"lights[{CONST}].file", S(f"lights.{CONST}.file", "fake.exr"),
-      files={"fake.exr": "not an exr"}, envmap=True, marks=KNOWN),
+      files={"fake.exr": "not an exr"}, envmap=True),
     C("envmap-scale-negative", f"lights[{CONST}].scale", S(f"lights.{CONST}.scale", -1.0), envmap=True),
     C("envmap-rotation-two-numbers", f"lights[{CONST}].rotation_deg", S(f"lights.{CONST}.rotation_deg", [0, 1]),
       envmap=True),
@@ -411,10 +410,10 @@ SENSOR = [
     C("sensor-pitch-string", "sensor.pixel_pitch_um", S("sensor.pixel_pitch_um", "5")),
     C("sensor-full-well-negative", "sensor.full_well_e", S("sensor.full_well_e", -1.0)),
     C("sensor-full-well-nan", "sensor.full_well_e", S("sensor.full_well_e", float("nan"))),
-    C("sensor-full-well-huge", "sensor.full_well_e", S("sensor.full_well_e", 1e300), marks=KNOWN),
+    C("sensor-full-well-huge", "sensor.full_well_e", S("sensor.full_well_e", 1e300)),
     C("sensor-full-well-missing", "sensor.full_well_e", D("sensor.full_well_e")),
     C("sensor-gain-zero", "sensor.gain_dn_per_e", S("sensor.gain_dn_per_e", 0.0)),
-    C("sensor-gain-huge", "sensor.gain_dn_per_e", S("sensor.gain_dn_per_e", 1e300), marks=KNOWN),
+    C("sensor-gain-huge", "sensor.gain_dn_per_e", S("sensor.gain_dn_per_e", 1e300)),
     C("sensor-qe-and-curve", "sensor.qe", S("sensor.qe", 0.5)),
     C("sensor-qe-above-one", "sensor.qe", D("sensor.qe_curve"), S("sensor.qe", 1.5)),
     C("sensor-no-qe", "sensor.qe_curve", D("sensor.qe_curve")),
@@ -424,7 +423,7 @@ SENSOR = [
     C("sensor-qe-curve-garbage-row", "sensor.qe_curve", S("sensor.qe_curve", "bad.csv"),
       files={"bad.csv": BAD_CSV}),
     C("sensor-qe-curve-binary", "sensor.qe_curve", S("sensor.qe_curve", "bin.csv"),
-      files={"bin.csv": b"\x89PNG\r\n\x1a\n\x00\xff\xfe"}, marks=KNOWN),
+      files={"bin.csv": b"\x89PNG\r\n\x1a\n\x00\xff\xfe"}),
     C("sensor-cfa-unknown", "sensor.cfa", S("sensor.cfa", "RGBW")),
     C("sensor-cfa-number", "sensor.cfa", S("sensor.cfa", 5)),
     C("sensor-filters-on-mono", "sensor.filter_curves", S("sensor.cfa", "none"),
