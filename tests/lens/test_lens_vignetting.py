@@ -26,10 +26,28 @@ def test_mechanical_factor_limits():
     assert V.mechanical_factor((0.015 + a) / 0.02 * 1.01, a, 0.03, 0.02) == 0.0
     # small stop: factor = stop area / aperture area on axis
     assert V.mechanical_factor(0.0, a, 0.01, 0.02) == pytest.approx(0.25)
-    # finite object distance -> the stop's shadow grows and shifts by z/(z - d)
+    # finite object distance -> the stop's shadow grows and shifts by z/(z - d): against rays traced from
+    # the object point through the stop (measured |difference| <= 6.3e-6, the grid's own error)
+    for t, z in ((0.3, 0.5), (0.45, 0.5), (0.6, 1.0), (0.3, 1e9)):
+        f = V.mechanical_factor(t, a, 0.03, 0.02, object_distance=z)
+        assert f == pytest.approx(_traced_fraction(t, a, 0.03, 0.02, z), abs=2e-5), (t, z)
     f_inf = V.mechanical_factor(0.3, a, 0.03, 0.02)
     f_near = V.mechanical_factor(0.3, a, 0.03, 0.02, object_distance=0.5)
-    assert f_near != pytest.approx(f_inf)
+    assert f_inf == pytest.approx(_traced_fraction(0.3, a, 0.03, 0.02, 1e9), abs=2e-5)
+    assert f_near - f_inf == pytest.approx(0.015256, abs=4e-5)  # 0.985148 vs 0.969892: less clipping up close
+
+
+def _traced_fraction(tan_theta, aperture_radius, stop_diameter, stop_distance, z, n=2001):
+    """Fraction of a uniform n×n grid of points on the lens aperture whose ray to the object point
+    P = (−z·tanθ, 0, −z) (lens plane at 0, object and stop in front) crosses the stop plane −d inside
+    the stop: the ray at a lens point L crosses it at L + (P − L)·d/z."""
+    g = ((np.arange(n) + 0.5) / n * 2 - 1) * aperture_radius
+    lx, ly = np.meshgrid(g, g, sparse=True)
+    inside = lx * lx + ly * ly < aperture_radius**2
+    sx = lx + (-z * tan_theta - lx) * (stop_distance / z)
+    sy = ly * (1 - stop_distance / z)
+    passed = inside & (sx * sx + sy * sy < (0.5 * stop_diameter) ** 2)
+    return np.count_nonzero(passed) / np.count_nonzero(inside)
 
 
 def test_cos4_and_pa():
