@@ -28,14 +28,20 @@ def test_mosaic_keeps_each_sites_colour(pattern):
 @pytest.mark.parametrize("pattern", cfa.PATTERNS)
 @pytest.mark.parametrize("method", demosaic.METHODS)
 def test_demosaic_exact_on_constant_and_linear_images(pattern, method):
+    """Both methods reproduce linear images exactly away from the border: bilinear's neighbour means of a
+    linear function are its centre value, and Malvar's Laplacian corrections (each kernel's weights on
+    the known channel sum to zero with zero first moments) vanish. Measured: ≤ 1.9e-6 (float32 of
+    values up to 8, 4 ulp)."""
     yy, xx = np.mgrid[0:32, 0:40].astype(np.float32)
-    img = np.stack([3 + 0 * xx, 2 + 0.1 * xx + 0.05 * yy, 7 - 0.02 * xx], -1).astype(np.float32)
-    out = demosaic.demosaic(cfa.mosaic(img, pattern), pattern, method)
-    interior = (slice(3, -3), slice(3, -3))
-    if method == "bilinear":
-        assert np.abs(out - img)[interior].max() < 1e-4
-    else:  # Malvar's Laplacian terms vanish on linear images only per channel pair: check the constant one
-        assert np.abs(out[..., 0] - img[..., 0])[interior].max() < 0.05
+    for img in (np.stack([3 + 0 * xx, 2 + 0.1 * xx + 0.05 * yy, 7 - 0.02 * xx], -1),
+                np.stack([1 + 0.03 * xx - 0.02 * yy, 2 + 0.1 * xx + 0.05 * yy, 7 - 0.02 * xx + 0.04 * yy], -1)):
+        img = img.astype(np.float32)
+        out = demosaic.demosaic(cfa.mosaic(img, pattern), pattern, method)
+        assert np.abs(out - img)[3:-3, 3:-3].max() < 6e-6
+    # a quadratic image is not linear: the check can fail (both methods are 0.02 off, measured)
+    curved = np.stack([(xx - 20) ** 2 / 100, 2 + 0 * xx, (yy - 16) ** 2 / 50], -1).astype(np.float32)
+    out = demosaic.demosaic(cfa.mosaic(curved, pattern), pattern, method)
+    assert np.abs(out - curved)[3:-3, 3:-3].max() > 0.01
 
 
 @pytest.mark.parametrize("pattern", cfa.PATTERNS)
@@ -44,10 +50,12 @@ def test_demosaic_matches_colour_demosaicing(pattern):
     rng = np.random.default_rng(1)
     img = rng.random((48, 64, 3)).astype(np.float32)
     raw = cfa.mosaic(img, pattern)
+    # colour-demosaicing mirrors the border with the edge pixel repeated (scipy's "reflect"), which
+    # shifts the Bayer phase; lenssim does not (reflect-101): they agree from the kernels' radius inwards
     ours, ref = demosaic.malvar(raw, pattern), cd.demosaicing_CFA_Bayer_Malvar2004(raw, pattern)
-    assert np.abs(ours - ref)[4:-4, 4:-4].max() < 1e-5
+    assert np.abs(ours - ref)[2:-2, 2:-2].max() < 1e-6   # measured 1.9e-7 to 2.3e-7 on values in [0, 1)
     ours, ref = demosaic.bilinear(raw, pattern), cd.demosaicing_CFA_Bayer_bilinear(raw, pattern)
-    assert np.abs(ours - ref)[4:-4, 4:-4].max() < 1e-5
+    assert np.abs(ours - ref)[1:-1, 1:-1].max() < 3e-7   # measured 7.5e-8
 
 
 def test_malvar_beats_bilinear_on_a_natural_like_image():
