@@ -7,7 +7,10 @@ variance-peak capacity the configuration implies, see lenssim.sensor.ptc.emva_sa
 
 from __future__ import annotations
 
+import csv
 import json
+import math
+import tomllib
 
 import numpy as np
 import pytest
@@ -62,14 +65,31 @@ def test_ptc_index_is_what_emva1288_needs(ptc_dir):
     assert mp == pytest.approx(mp0, rel=1e-9)
 
 
+def _expected_from_sensor_file(path):
+    """η, K, σd, dark current, DSNU, PRNU as EMVA 1288 should find them, from the sensor file itself: the QE
+    curve's CSV interpolated at [ptc].wavelength_nm times the fill factor, the dark current doubled every
+    dark_doubling_c from dark_reference_temp_c, the DSNU with the row/column patterns in e⁻."""
+    t = tomllib.loads(path.read_text())
+    with open(path.parent / t["qe_curve"], newline="") as fh:
+        rows = [r for r in csv.reader(fh) if r and not r[0].startswith("#")][1:]
+    wl, qe = np.array([[float(v) for v in r] for r in rows]).T
+    gain = t["gain_dn_per_e"]
+    dark = t.get("dark_current_e_per_s", 0.0)
+    if t.get("dark_doubling_c"):
+        dark *= 2.0 ** ((t.get("temperature_c", 25.0) - t.get("dark_reference_temp_c", 25.0)) / t["dark_doubling_c"])
+    pattern_dn2 = t.get("row_noise_dn", 0.0) ** 2 + t.get("col_noise_dn", 0.0) ** 2
+    return {"qe": float(np.interp(t["ptc"]["wavelength_nm"], wl, qe)) * t.get("fill_factor", 1.0),
+            "gain_dn_per_e": gain, "dark_noise_e": t["read_noise_e"], "dark_current_e_per_s": dark,
+            "dsnu_e": math.sqrt(t.get("dsnu_e", 0.0) ** 2 + pattern_dn2 / gain**2), "prnu_pct": t["prnu_pct"]}
+
+
 def test_photon_transfer_recovers_configured_ccd(ptc_dir):
     res = emva.analyze(ptc_dir)
     idx = json.loads((ptc_dir / "ptc.json").read_text())
     exp = idx["expected"]
-    # the expectations are the configuration's own numbers
-    assert exp["gain_dn_per_e"] == 0.2519375 and exp["dark_noise_e"] == 8.0 and exp["prnu_pct"] == 1.0
-    assert exp["dsnu_e"] == 4.0 and exp["dark_current_e_per_s"] == 50.0
-    assert exp["qe"] == pytest.approx(0.66, abs=1e-9)  # the CSV row at 525 nm (fill factor 1)
+    # the expectations are the sensor file's own numbers, read here with tomllib and csv
+    from_file = _expected_from_sensor_file(CCD_FILE)
+    assert {k: exp[k] for k in from_file} == pytest.approx(from_file, rel=1e-12)
     _check(res, exp)
     # the variance peak lies a few σ below the ADC clip level, by design of the EMVA definition
     assert 0.93 < res["saturation_capacity_e"] / exp["clip_capacity_e"] < 1.0
