@@ -17,6 +17,11 @@ from pathlib import Path
 
 #: EXR codecs Mitsuba 3.9's Bitmap cannot decode (OpenEXR >= 3.4 writes them).
 EXR_CODECS_MITSUBA_CANNOT_READ = ("ZSTD_COMPRESSION", "HTJ2K256_COMPRESSION", "HTJ2K32_COMPRESSION")
+#: The most pixels an image header may claim: Pillow's own limit (it refuses PNG, JPEG, BMP and TGA
+#: headers above 2 x ``PIL.Image.MAX_IMAGE_PIXELS``), applied to the formats read here without
+#: Pillow. A Radiance or OpenEXR header claiming 100000x100000 px made Mitsuba allocate for it
+#: (std::bad_alloc at load time, after the output folder was made).
+MAX_PIXELS = 2 * 89_478_485
 _SIGNATURES = ((b"\x89PNG\r\n\x1a\n", "PNG"), (b"\xff\xd8\xff", "JPEG"), (b"\x76\x2f\x31\x01", "EXR"),
                (b"#?", "RGBE"), (b"PF", "PFM"), (b"Pf", "PFM"), (b"BM", "BMP"))
 
@@ -71,6 +76,14 @@ def _exr_problem(path: Path) -> str | None:
         header = OpenEXR.File(str(path), header_only=True).header()
     except Exception as exc:
         return str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+    window = header.get("dataWindow")
+    try:
+        (x0, y0), (x1, y1) = (tuple(int(v) for v in corner) for corner in window)
+    except (TypeError, ValueError):
+        return "no dataWindow in its header"
+    too_big = _too_many_pixels(x1 - x0 + 1, y1 - y0 + 1)
+    if too_big:
+        return too_big
     codec = header.get("compression")
     codec_name = getattr(codec, "name", str(codec))
     if any(codec_name.endswith(c) or codec_name == c for c in EXR_CODECS_MITSUBA_CANNOT_READ):
@@ -102,6 +115,9 @@ def _rgbe_problem(path: Path) -> str | None:
     _, a, _, b = lines[after].split()
     if int(a) < 1 or int(b) < 1:
         return "no pixels"
+    too_big = _too_many_pixels(int(b), int(a))
+    if too_big:
+        return too_big
     if path.stat().st_size <= pos:
         return "no pixel data"
     return None
@@ -124,8 +140,18 @@ def _pfm_problem(path: Path) -> str | None:
         return f"header {' '.join(tokens)!r} is not 'PF|Pf width height scale'"
     if width < 1 or height < 1 or scale == 0:
         return f"header {' '.join(tokens)!r}: no pixels or a zero scale"
+    too_big = _too_many_pixels(width, height)
+    if too_big:
+        return too_big
     need = width * height * (3 if tokens[0] == "PF" else 1) * 4
     have = path.stat().st_size - pos
     if have < need:
         return f"{have} bytes of pixel data, {need} expected for {width}x{height}"
+    return None
+
+
+def _too_many_pixels(width: int, height: int) -> str | None:
+    """The problem of a header claiming ``width`` x ``height`` px beyond :data:`MAX_PIXELS`, or None."""
+    if width * height > MAX_PIXELS:
+        return f"its header claims {width}x{height} px, more than the {MAX_PIXELS} px an image may have"
     return None

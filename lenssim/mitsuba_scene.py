@@ -83,8 +83,18 @@ def load_mesh(path: str, world_from_object: np.ndarray, source: str, key: str, f
     if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
         raise ConfigError(source, key, f"no triangles in mesh {path}")
     vertices = np.asarray(loaded.vertices, dtype=np.float64)
-    faces = np.asarray(loaded.faces, dtype=np.uint32)
-    vertices = vertices @ world_from_object[:3, :3].T + world_from_object[:3, 3]
+    faces = np.asarray(loaded.faces, dtype=np.int64)
+    if faces.ndim != 2 or faces.shape[1] != 3 or faces.min() < 0 or faces.max() >= len(vertices):
+        raise ConfigError(source, key, f"mesh {path}: a face names a vertex that is not in the file "
+                                       f"({len(vertices)} vertices)")
+    with np.errstate(all="ignore"):
+        vertices = vertices @ world_from_object[:3, :3].T + world_from_object[:3, 3]
+        finite = np.isfinite(vertices.astype(np.float32)).all(axis=1)
+    if not finite.all():
+        bad = int(np.argmin(finite))
+        raise ConfigError(source, key, f"mesh {path}: vertex {bad + 1} is not a finite position in float32 after "
+                                       f"the object's transform (got {loaded.vertices[bad].tolist()})")
+    faces = faces.astype(np.uint32)
     uv = None
     visual = getattr(loaded, "visual", None)
     if visual is not None and getattr(visual, "uv", None) is not None and len(visual.uv) == len(vertices):

@@ -248,13 +248,13 @@ def read_toml(path: str | os.PathLike) -> dict:
     """Read a TOML file; errors become ``file:line:col: message`` ConfigErrors."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError(str(path), None, "file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(str(path), None, f"cannot read: {exc}") from None
+        text = inputfile.read_text(path)  # a regular file only (not /dev/zero, not a fifo), at most 16 MiB
+    except inputfile.NotReadable as exc:
+        raise ConfigError(str(path), None, str(exc)) from None
     try:
         return tomllib.loads(text)
+    except RecursionError:
+        raise ConfigError(str(path), None, f"malformed TOML: {inputfile.NESTED_TOO_DEEPLY}") from None
     except tomllib.TOMLDecodeError as exc:
         msg = str(exc)
         line = getattr(exc, "lineno", None)

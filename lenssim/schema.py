@@ -167,12 +167,18 @@ def check_table(source, prefix: str, table: dict, fields: dict[str, Field]) -> d
     return out
 
 
-def parse_literal(text: str):
-    """Parse a TOML value literal (``1.5``, ``[1, 2]``, ``true``, ``"s"``); None if invalid."""
+def parse_literal(text: str, source: str | None = "--set", key: str | None = None):
+    """Parse a TOML value literal (``1.5``, ``[1, 2]``, ``true``, ``"s"``); None if invalid.
+    A literal nested deeper than the parser can recurse is a :class:`ConfigError` naming
+    ``source`` and ``key``."""
     try:
         return tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
         return None
+    except RecursionError:
+        from lenssim.inputfile import NESTED_TOO_DEEPLY
+
+        raise ConfigError(source, key, f"cannot read the value: {NESTED_TOO_DEEPLY}") from None
 
 
 def parse_override(text: str, field: Field | None, key: str):
@@ -184,18 +190,18 @@ def parse_override(text: str, field: Field | None, key: str):
     kind = field.kind if field else "any"
     text = text.strip()
     if kind == "str":
-        lit = parse_literal(text)
+        lit = parse_literal(text, key=key)
         return lit if isinstance(lit, str) else text
     if kind == "str_list":  # ["exr", "png"], [exr, png], exr,png (or any of them quoted as one string)
-        lit = parse_literal(text)
+        lit = parse_literal(text, key=key)
         if isinstance(lit, list):
             return lit
         if isinstance(lit, str):
             text = lit
         return [p.strip().strip("\"'") for p in text.strip().strip("[]").split(",") if p.strip()]
-    lit = parse_literal(text)
+    lit = parse_literal(text, key=key)
     if lit is None and kind in ("vec2", "vec3", "ivec2", "float_or_vec2", "float_or_vec3", "spectrum"):
-        lit = parse_literal(f"[{text}]")
+        lit = parse_literal(f"[{text}]", key=key)
     if lit is None:
         if kind == "any":
             return text
@@ -214,6 +220,6 @@ def parse_set_items(items, flag: str = "--set") -> dict:
         if "=" not in item:
             raise UserError(f"{flag}: expected KEY=VALUE (got {item!r})")
         key, text = item.split("=", 1)
-        lit = parse_literal(text)
+        lit = parse_literal(text, flag, key.strip())
         out[key.strip()] = text.strip() if lit is None else lit
     return out

@@ -348,7 +348,7 @@ def parse_grid(items: list[str]) -> dict:
         key = key.strip()
         if not key:
             raise UserError(f"--grid: empty key in {item!r}")
-        lit = parse_literal(text) if text.strip().startswith("[") else None
+        lit = parse_literal(text, "--grid", key) if text.strip().startswith("[") else None
         if isinstance(lit, list):
             values = lit
         else:
@@ -357,7 +357,7 @@ def parse_grid(items: list[str]) -> dict:
                 part = part.strip()
                 if not part:
                     raise UserError(f"--grid {key}: empty value in {text!r}")
-                v = parse_literal(part)
+                v = parse_literal(part, "--grid", key)
                 values.append(part if v is None else v)
         if key in out:
             raise UserError(f"--grid {key}: given twice")

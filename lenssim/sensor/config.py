@@ -252,14 +252,13 @@ def _load_toml(path: Path, source: str, key: str) -> dict:
     where = (lambda msg: ConfigError(str(path), None, msg)) if str(path) == source else \
         (lambda msg: ConfigError(source, key, f"{path}: {msg}"))
     try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
+        data = tomllib.loads(inputfile.read_text(path))  # a regular file of at most 16 MiB
     except tomllib.TOMLDecodeError as err:
         raise where(f"not valid TOML: {err}") from None
-    except UnicodeDecodeError as err:
-        raise where(f"not a TOML text file (byte {err.start} is not UTF-8)") from None
-    except OSError as err:
-        raise where(f"cannot be read ({err.strerror or err})") from None
+    except RecursionError:
+        raise where(f"not valid TOML: {inputfile.NESTED_TOO_DEEPLY}") from None
+    except inputfile.NotReadable as err:
+        raise where(str(err)) from None
     return data.get("sensor", data) if isinstance(data.get("sensor"), dict) else data
 
 
