@@ -84,13 +84,10 @@ def renderer_for(scene):
     return _cache_get(_RENDERERS, Renderer.geometry_key(scene), lambda: Renderer(scene))
 
 
-def stable_truth(result, frame: dict) -> float:
-    """Make the per-frame truth reproducible: the wall time moves to the manifest; the
-    frame's index and parameters are added. Returns the wall time taken out."""
-    render = result.truth.get("render", {})
-    wall = float(render.pop("wall_time_s", 0.0) or 0.0)
-    result.truth["batch"] = {"index": frame["index"], "name": frame["name"], "params": frame["params"]}
-    return wall
+def batch_entry(frame: dict) -> dict:
+    """The frame's ``batch`` truth entry: its index, name and parameters. With it the truth
+    leaves the wall time out (the manifest keeps it), so the same seed gives the same bytes."""
+    return {"index": frame["index"], "name": frame["name"], "params": frame["params"]}
 
 
 def _failed(record: dict, exc: BaseException, kind: str) -> None:
@@ -106,7 +103,8 @@ def _failed(record: dict, exc: BaseException, kind: str) -> None:
 
 
 def _render(task: dict, frame: dict):
-    """Render one frame; returns (record, result or None). Never raises for a bad frame."""
+    """Render one frame; returns (record, (result, render settings) or None). Never raises for a
+    bad frame."""
     t0 = time.perf_counter()
     record = {"index": frame["index"], "name": frame["name"], "params": frame["params"],
               "status": "error", "files": [], "error": None, "worker": worker_id()}
@@ -117,10 +115,10 @@ def _render(task: dict, frame: dict):
         base = base_scene(task["scene"], task.get("fixed", {}))
         scene = frame_scene(base, frame)
         renderer = renderer_for(scene)
-        result = render_frame(scene, renderer)
+        result = render_frame(scene, renderer, batch=batch_entry(frame)), scene.render
         # the how-many-th frame of this process's loaded scene: 1 = it was loaded for this one
         record["loaded_scene_frame"] = renderer.frames_rendered
-        record["render_time_s"] = stable_truth(result, frame)
+        record["render_time_s"] = result[0].wall_time_s
     except Exception as exc:  # a failed frame is recorded; the batch goes on
         _failed(record, exc, "render failed")
         result = None
@@ -141,8 +139,9 @@ def _write(task: dict, record: dict, result) -> dict:
         return record
     t0 = time.perf_counter()
     out_dir = Path(task["out_dir"])
+    rendered, settings = result
     try:
-        paths = write_outputs(result, out_dir, record["name"])
+        paths = write_outputs(rendered, out_dir, record["name"], settings)
         record["files"] = [file_entry(Path(p), out_dir) for p in paths]
         record["status"] = "ok"
     except OutputError:

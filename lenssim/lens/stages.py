@@ -1,0 +1,208 @@
+"""The lens's frame stages (:mod:`lenssim.stages`): the [lens] table as ordered steps.
+
+``mechanical_stop``  thin lens with [lens.vignetting.mechanical]: the stop clips the thin lens's
+                     rays where they cross its plane (exact; a ray hook of the sensor). The other
+                     lens stages then leave the mechanical factor out of their vignetting.
+``lens_rays``        mode = "rays": every sample follows the inverse lens model (distortion,
+                     lateral CA of its channel) and carries the vignetting factor; one render per
+                     channel when the channels' geometries differ (lateral CA).
+``lens_warp``        mode = "warp": the ideal image is an overscanned, supersampled pinhole render
+                     (:func:`lenssim.lens.warp.overscan`, spp / ss² samples per ideal pixel: the
+                     same total), resampled by :func:`lenssim.lens.warp.apply_lens`.
+``axial_chromatic``  axial CA (warp mode, thin lens): one ideal render per channel, each through
+                     its own thin lens (:func:`lenssim.lens.chromatic.axial_channels`).
+
+A lens that changes nothing (``is_identity``, the stop aside) makes no geometric stage: the frame
+is rendered directly. The ``lens`` truth entry itself (the validated lens and its table) is
+:func:`lenssim.truth.lens_entry`; each stage adds only its own part.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from lenssim.errors import ConfigError
+from lenssim.stages import Stage
+
+#: The depth map's chief rays through the lens: the green channel's, through the distortion.
+THROUGH_LENS = "through the lens distortion, green"
+
+
+def _without_stop(lens):
+    """The lens the warp or the ray-space sensor applies: its mechanical vignetting is the
+    ``mechanical_stop`` stage's (the scene allows it only with a thin lens)."""
+    return dataclasses.replace(lens, mechanical=None) if lens.mechanical is not None else lens
+
+
+def _geometric_lens(scene, mode):
+    """The lens (stop left out) when the scene's lens changes the image in ``mode``, else None."""
+    if scene.lens is None:
+        return None
+    lens = _without_stop(scene.lens)
+    if lens.is_identity or lens.mode != mode:
+        return None
+    camera = scene.camera
+    if camera.is_affine:
+        raise ConfigError(scene.source, "lens", f"lens effects need a perspective camera (model is {camera.model!r})")
+    return lens
+
+
+def chief_rays_through(camera, lens):
+    """Unit chief rays (H·W, 3), camera frame, of the output pixel centres through ``lens``
+    (green channel), row-major from pixel (0, 0)."""
+    from lenssim.lens import warp
+
+    v, u = np.mgrid[0:camera.height, 0:camera.width].astype(np.float64)
+    return warp.unproject_pixels(np.stack([u.ravel(), v.ravel()], -1), camera.K, (camera.width, camera.height),
+                                 lens, 1)
+
+
+class MechanicalStop(Stage):
+    """Mechanical vignetting of a thin lens, exactly: a ray hook clipping the rays at the stop."""
+
+    name = "mechanical_stop"
+
+    def __init__(self, radius_m: float, distance_m: float):
+        self.radius_m, self.distance_m = radius_m, distance_m
+
+    @classmethod
+    def from_scene(cls, scene):
+        lens = scene.lens
+        if lens is None or lens.mechanical is None or scene.camera.model != "thinlens":
+            return None
+        return cls(0.5 * lens.mechanical.stop_diameter, lens.mechanical.stop_distance)
+
+    def plan(self, request, ctx):
+        request.stop = (self.radius_m, self.distance_m)
+
+    def truth(self, ctx):
+        return {"lens": {"vignetting": {"mechanical": {
+            "method": "exact: the thin lens's rays are clipped where they cross the stop plane"}}}}
+
+
+class LensRays(Stage):
+    """Ray-space lens mode: no ideal image, no resampling."""
+
+    name = "lens_rays"
+
+    def __init__(self, lens):
+        self.lens = lens
+
+    @classmethod
+    def from_scene(cls, scene):
+        lens = _geometric_lens(scene, "rays")
+        if lens is None:
+            return None
+        if lens.axial is not None:
+            raise ConfigError(scene.source, "lens.mode", 'axial chromatic aberration needs mode = "warp"')
+        camera = scene.camera
+        lens.validate_for_camera(camera.K, (camera.width, camera.height), scene.source)  # no overscan: no ideal image
+        return cls(lens)
+
+    def plan(self, request, ctx):
+        request.lens_rays = self.lens
+        if self.lens.tca is not None and not self.lens.tca.is_identity:
+            request.split_channels(3)  # each channel along its own inverse model
+
+    def chief_rays(self, ctx):
+        return chief_rays_through(ctx.camera, self.lens), THROUGH_LENS
+
+
+_OVERSCAN_CACHE: dict = {}
+
+
+def overscan_cached(K, size, lens, source):
+    """:func:`lenssim.lens.warp.overscan` (with its fold checks), once per (K, size, lens)."""
+    from lenssim.lens import warp
+
+    key = (np.asarray(K, np.float64).tobytes(), tuple(size), lens)
+    hit = _OVERSCAN_CACHE.get(key)
+    if hit is None:
+        hit = warp.overscan(K, size, lens, source=source)
+        if len(_OVERSCAN_CACHE) > 16:
+            _OVERSCAN_CACHE.clear()
+        _OVERSCAN_CACHE[key] = hit
+    return hit[0].copy(), hit[1]
+
+
+class LensWarp(Stage):
+    """Warp mode: an overscanned, supersampled ideal render, then the one resampling pass."""
+
+    name = "lens_warp"
+    accepts_device = True
+
+    def __init__(self, lens, K_ideal, size_ideal, spp_ideal: int):
+        self.lens, self.K_ideal, self.size_ideal, self.spp_ideal = lens, K_ideal, size_ideal, spp_ideal
+
+    @classmethod
+    def from_scene(cls, scene):
+        lens = _geometric_lens(scene, "warp")
+        if lens is None:
+            return None
+        camera = scene.camera
+        K_ideal, size_ideal = overscan_cached(camera.K, (camera.width, camera.height), lens, scene.source)
+        ss = lens.supersample
+        return cls(lens, K_ideal, size_ideal, max(1, int(round(scene.render.spp / (ss * ss)))))
+
+    def plan(self, request, ctx):
+        wi, hi = self.size_ideal
+        request.camera = dataclasses.replace(request.camera, K=self.K_ideal, width=wi, height=hi)
+        request.spp = self.spp_ideal
+        request.device = True
+
+    def apply(self, image, ctx):
+        from lenssim.lens import warp
+
+        camera = ctx.camera
+        return warp.apply_lens(image, self.K_ideal, camera.K, (camera.width, camera.height), self.lens,
+                               aperture_radius=camera.lens_radius_m or None,
+                               object_distance=camera.focus_distance_m or math.inf)
+
+    def chief_rays(self, ctx):
+        return chief_rays_through(ctx.camera, self.lens), THROUGH_LENS
+
+    def truth(self, ctx):
+        ss = self.lens.supersample
+        wi, hi = self.size_ideal
+        return {"render": {"spp": self.spp_ideal * ss * ss},
+                "lens": {"ideal_render": {"K": self.K_ideal.tolist(), "image_size": [wi, hi], "supersample": ss,
+                                          "spp_per_ideal_pixel": self.spp_ideal}}}
+
+
+class AxialChromatic(Stage):
+    """Axial CA of a thin singlet: each channel rendered through its own thin lens (focus
+    distance and the common physical aperture), all on one sensor plane."""
+
+    name = "axial_chromatic"
+
+    def __init__(self, channels):
+        self.channels = channels
+
+    @classmethod
+    def from_scene(cls, scene):
+        lens = _geometric_lens(scene, "warp")
+        if lens is None or lens.axial is None:
+            return None
+        camera = scene.camera
+        if camera.model != "thinlens":
+            raise ConfigError(scene.source, "lens.chromatic", "axial chromatic aberration needs the thinlens model")
+        from lenssim.lens.chromatic import axial_channels
+
+        a = lens.axial
+        return cls(axial_channels(camera.focal_length_m, camera.focus_distance_m, camera.f_number, a.n_d, a.V_d,
+                                  a.wavelengths, a.focus_channel))
+
+    def plan(self, request, ctx):
+        for p, ch in zip(request.split_channels(3), self.channels):
+            p.camera_changes.update(focus_distance_m=min(ch.focus_distance, 1e7),
+                                    aperture_diameter_m=2.0 * ch.aperture_radius)
+
+    def truth(self, ctx):
+        return {"lens": {"chromatic": {"channels": [
+            {"wavelength_m": ch.wavelength, "refractive_index": ch.n, "focal_length_m": ch.focal_length,
+             "sensor_distance_m": ch.sensor_distance,
+             "focus_distance_m": None if math.isinf(ch.focus_distance) else ch.focus_distance,
+             "aperture_diameter_m": 2.0 * ch.aperture_radius} for ch in self.channels]}}}

@@ -1,0 +1,201 @@
+"""Frame stages: the lens's effects and the sensor as small objects applied in list order.
+
+:func:`lenssim.pipeline.render_frame` knows no lens or sensor effect by name. It asks every
+registered stage class, in registry order, whether the scene wants it (:meth:`Stage.from_scene`),
+lets the stages say what they need from the renderer (:meth:`Stage.plan` on one
+:class:`RenderRequest`), renders that, then runs each stage's image step (:meth:`Stage.apply`)
+in list order, follows the stages' chief rays for the depth map (:meth:`Stage.chief_rays`) and
+merges their truth entries (:meth:`Stage.truth`) into the frame's truth
+(:func:`lenssim.truth.build_truth`). A new effect (a compound lens, a shutter) is a new stage
+class registered here, not an edit of ``render_frame``.
+
+The registry, in order (built-ins: :mod:`lenssim.lens.stages`, :mod:`lenssim.sensor_stage`)::
+
+    mechanical_stop   thin lens + [lens.vignetting.mechanical]: clip the rays at the stop (ray hook)
+    lens_rays         [lens] mode = "rays": trace the inverse lens model (ray hook; a pass per
+                      channel with lateral CA)
+    lens_warp         [lens] mode = "warp": render an overscanned, supersampled ideal image, warp it
+    axial_chromatic   axial CA: one pass per channel through its own thin lens (after lens_warp in
+                      the list so its checks come after the warp's; it has no image step)
+    sensor            [sensor]: radiance -> electrons, raw DN, preview (lenssim.sensor.pipeline.simulate)
+
+Stage protocol (override what the stage needs; the defaults do nothing):
+
+``name``              unique registry name (class attribute).
+``from_scene(scene)`` classmethod: the stage this validated scene asks for (its checks raise
+                      :class:`~lenssim.errors.ConfigError` here, before anything renders), or None.
+``plan(request, ctx)`` change what the renderer renders: ``request.camera`` / ``request.spp`` (the
+                      ideal image), ``request.split_channels()`` (one pass per channel, with
+                      ``camera_changes`` or seeds of its own), ``request.stop`` / ``request.lens_rays``
+                      (ray-space hooks of the sensor's ray generation).
+``apply(image, ctx)`` the image step: (H, W, C) radiance in, the new image out (numpy float32, or a
+                      Dr.Jit tensor when the class sets ``accepts_device = True`` and gets one).
+                      Stages that do not override it have no image step.
+``chief_rays(ctx)``   for the depth map: ``(rays (H·W, 3) camera frame, "through …")`` or None.
+``truth(ctx)``        its entry, merged into the truth (called after every ``apply``).
+
+Random numbers: a stage draws them from ``ctx.seed`` / ``ctx.frame_index``, never from a global RNG.
+Stage objects are made per frame (``from_scene``), so they may keep that frame's state.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+
+
+@dataclasses.dataclass
+class ChannelPass:
+    """One render of the frame that keeps one channel: ``channel`` (0 = R, 1 = G, 2 = B), its
+    sampler ``seed``, ``camera_changes`` (fields of :class:`lenssim.camera.Camera` to replace for
+    this pass, e.g. a channel's focus distance); with ``request.lens_rays`` the pass traces that
+    channel's inverse lens model."""
+
+    channel: int
+    seed: int
+    camera_changes: dict = dataclasses.field(default_factory=dict)
+
+
+@dataclasses.dataclass
+class RenderRequest:
+    """What the renderer renders for a frame, as the stages planned it.
+
+    camera: the camera rendered (default: the scene's, the output camera); spp: samples per
+    rendered pixel; seed: the sampler seed; stop: (radius m, distance m) of a mechanical stop
+    that clips the thin lens's rays; lens_rays: a :class:`~lenssim.lens.config.LensConfig` whose
+    inverse model the rays follow (ray-space lens mode); channel_passes: None (one render, all
+    channels) or one :class:`ChannelPass` per channel; device: keep the image on the Dr.Jit
+    device for the next stage (only for one render; ignored with channel passes).
+    """
+
+    camera: object
+    spp: int
+    seed: int
+    stop: tuple | None = None
+    lens_rays: object | None = None
+    channel_passes: list | None = None
+    device: bool = False
+
+    def split_channels(self, n: int = 3) -> list:
+        """One pass per channel (created once: seeds ``seed + c`` mod 2³¹, independent sample
+        streams as separate exposures would have); returns the passes for the caller to adjust."""
+        if self.channel_passes is None:
+            self.channel_passes = [ChannelPass(c, (self.seed + c) % 2**31) for c in range(n)]
+        return self.channel_passes
+
+
+@dataclasses.dataclass
+class FrameContext:
+    """What a stage may read while a frame is made, and where the sensor stage leaves its planes.
+
+    scene: the validated scene; renderer: the :class:`~lenssim.renderer.Renderer`; camera: the
+    output camera; request: the :class:`RenderRequest`; seed, frame_index: the frame's random
+    stream (a stage's RNG is derived from them); electrons, raw, preview: the sensor's products
+    (:class:`lenssim.frame.FrameResult` fields), None until a stage sets them.
+    """
+
+    scene: object
+    renderer: object
+    camera: object
+    request: RenderRequest
+    seed: int
+    frame_index: int = 0
+    electrons: object = None
+    raw: object = None
+    preview: object = None
+
+
+class Stage:
+    """Base class of the frame stages; see the module docstring for the protocol."""
+
+    name: str = ""
+    accepts_device: bool = False
+
+    @classmethod
+    def from_scene(cls, scene) -> "Stage | None":
+        return None
+
+    def plan(self, request: RenderRequest, ctx: FrameContext) -> None:
+        return None
+
+    def apply(self, image, ctx: FrameContext):
+        return image
+
+    def chief_rays(self, ctx: FrameContext):
+        return None
+
+    def truth(self, ctx: FrameContext) -> dict:
+        return {}
+
+    @property
+    def has_image_step(self) -> bool:
+        """True when the class overrides :meth:`apply`."""
+        return type(self).apply is not Stage.apply
+
+
+_REGISTRY: list | None = None
+
+
+def _builtin() -> list:
+    from lenssim.lens.stages import AxialChromatic, LensRays, LensWarp, MechanicalStop
+    from lenssim.sensor_stage import SensorStage
+
+    return [MechanicalStop, LensRays, LensWarp, AxialChromatic, SensorStage]
+
+
+def _registry() -> list:
+    global _REGISTRY
+    if _REGISTRY is None:
+        _REGISTRY = _builtin()
+    return _REGISTRY
+
+
+def registered_names() -> list[str]:
+    """The registered stage names, in the order their stages are applied."""
+    return [cls.name for cls in _registry()]
+
+
+def register(cls, *, before: str | None = None):
+    """Add the stage class ``cls`` to the registry: at the end, or just before the stage named
+    ``before``. Its ``name`` must be new. Returns ``cls``."""
+    reg = _registry()
+    if not (isinstance(cls, type) and issubclass(cls, Stage)) or not cls.name:
+        raise ValueError(f"{cls!r}: a stage is a Stage subclass with a name")
+    if cls.name in registered_names():
+        raise ValueError(f"a stage named {cls.name!r} is registered already")
+    if before is None:
+        reg.append(cls)
+    else:
+        names = registered_names()
+        if before not in names:
+            raise ValueError(f"no stage named {before!r} (registered: {', '.join(names)})")
+        reg.insert(names.index(before), cls)
+    return cls
+
+
+def unregister(name: str) -> None:
+    """Remove the stage class registered as ``name``."""
+    names = registered_names()
+    if name not in names:
+        raise ValueError(f"no stage named {name!r}")
+    del _registry()[names.index(name)]
+
+
+@contextlib.contextmanager
+def registered(cls, *, before: str | None = None):
+    """``with registered(MyStage, before="sensor"):`` — registered for the block only."""
+    register(cls, before=before)
+    try:
+        yield cls
+    finally:
+        unregister(cls.name)
+
+
+def stages_for(scene) -> list:
+    """The stages ``scene`` asks for, in registry order (each class's :meth:`Stage.from_scene`)."""
+    out = []
+    for cls in list(_registry()):
+        stage = cls.from_scene(scene)
+        if stage is not None:
+            out.append(stage)
+    return out
