@@ -1,7 +1,10 @@
 """Lens effects: distortion, chromatic aberration, vignetting, and the one resampling warp.
 
-Physics modules (distortion, chromatic, vignetting) are pure float64 numpy (their kernels also run
-on Dr.Jit arrays); :mod:`lenssim.lens.warp` imports drjit lazily, inside its functions.
+Physics modules (distortion, chromatic, vignetting) are pure; each formula is written once on
+array-like values and an array namespace ``xp`` (:mod:`lenssim.lens.xp`: numpy float64 for the
+truth, Dr.Jit for the warp and ray kernels). :mod:`lenssim.lens.warp` imports drjit lazily,
+inside its functions. :mod:`lenssim.lens.stages` turns a scene's [lens] into frame stages
+(:mod:`lenssim.stages`).
 
 Main entry points::
 
