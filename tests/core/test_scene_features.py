@@ -80,24 +80,116 @@ def test_base_xml_scene_camera_replaced(tmp_path):
     assert img[0, 0] == pytest.approx(0.25, abs=1e-3)  # the XML's environment light
 
 
-@pytest.mark.parametrize("material", [
-    {"type": "diffuse", "reflectance": [0.2, 0.5, 0.8]},
-    {"type": "plastic", "diffuse_reflectance": 0.4},
-    {"type": "roughplastic", "diffuse_reflectance": 0.4, "alpha": 0.2},
-    {"type": "conductor", "material": "Au"},
-    {"type": "roughconductor", "material": "Cu", "alpha": 0.3},
-    {"type": "dielectric", "int_ior": 1.5},
-    {"type": "roughdielectric", "alpha": 0.2},
-    {"type": "thindielectric"},
-    {"type": "diffuse", "reflectance": {"type": "checkerboard", "color0": 0.1, "color1": [0.9, 0.2, 0.2], "scale": [4, 4]}},
-])
-def test_materials_render(material):
-    scene = make_scene(CAM, [{"type": "sphere", "radius": 0.8, "material": material},
-                             {"type": "rectangle", "position": [0, -0.8, 0], "rotation_deg": [-90, 0, 0], "scale": 3.0}],
-                       spp=4, extra={"lights": [{"type": "constant", "radiance": 0.5},
-                                                {"type": "point", "position": [2, 3, -2], "intensity": 10.0}]})
-    img = lenssim.render(scene).image
-    assert np.isfinite(img).all() and img.max() > 0.05
+L_ENV, SPHERE_R = 0.5, 0.8  # uniform environment radiance; a sphere at the origin, alone in it
+
+
+def _sphere_pixels(cam):
+    """Pixels fully on the sphere (all four corners' rays hit it), pixels fully off it, and the cosine
+    between the pixel-centre ray and the surface normal, from the truth's K, R, t."""
+    K, R, t = (np.array(cam[k], dtype=np.float64) for k in ("K", "R", "t"))
+    centre = -R.T @ t
+    W, H = cam["image_size"]
+    v, u = np.mgrid[0:H, 0:W].astype(np.float64)
+
+    def hit(du, dv):
+        d = np.stack([u + du, v + dv, np.ones_like(u)], -1) @ np.linalg.inv(K).T @ R  # world directions
+        d /= np.linalg.norm(d, axis=-1, keepdims=True)
+        b = d @ centre
+        disc = b * b - (centre @ centre - SPHERE_R**2)
+        normal = (centre + (-b - np.sqrt(np.maximum(disc, 0)))[..., None] * d) / SPHERE_R
+        return disc > 0, -(normal * d).sum(-1)
+
+    corners = [hit(du, dv)[0] for du in (-0.5, 0.5) for dv in (-0.5, 0.5)]
+    return np.logical_and.reduce(corners), ~np.logical_or.reduce(corners), hit(0.0, 0.0)[1]
+
+
+def _fresnel(cos_i, eta):
+    """Unpolarised Fresnel reflectance at incidence cosine cos_i for a relative index eta (complex for a
+    conductor, n + i·k): Born & Wolf, Principles of Optics, §1.5.2 and §14.2."""
+    eta = np.asarray(eta, dtype=np.complex128)
+    cos_t = np.sqrt(1 - (1 - cos_i**2) / eta**2)
+    rs = (cos_i - eta * cos_t) / (cos_i + eta * cos_t)
+    rp = (eta * cos_i - cos_t) / (eta * cos_i + cos_t)
+    return 0.5 * (np.abs(rs) ** 2 + np.abs(rp) ** 2)
+
+
+def _conductor_eta(name):
+    import mitsuba as mi
+
+    params = mi.traverse(mi.load_dict({"type": "conductor", "material": name}))
+    return np.ravel(params["eta.value"]) + 1j * np.ravel(params["k.value"])  # Mitsuba's own data, per channel
+
+
+def _check_plastic(px, cos, scale=1.0, tol=0.01):
+    # smooth plastic under uniform light: the coating reflects F·L, the rest reaches the diffuse base:
+    # L·(F + (1 − F)·ρ) (the internal-reflection terms cancel by reciprocity, 1 − F_dr,ext = η²(1 − F_dr,int))
+    f = _fresnel(cos, 1.49 / 1.000277)
+    model = L_ENV * (f + (1 - f) * 0.4)
+    assert np.ptp(px, axis=1).max() == 0  # grey
+    assert (px[:, 1] / model).mean() == pytest.approx(scale, abs=tol)
+
+
+def _check_conductor(px, cos, name, scale=1.0, tol=0.003):
+    model = L_ENV * np.stack([_fresnel(cos, e) for e in _conductor_eta(name)], -1)
+    if scale == 1.0:  # a mirror: each pixel is the environment times the conductor's Fresnel reflectance
+        assert np.abs(px - model).max() < tol
+    else:
+        np.testing.assert_allclose(px.mean(0) / model.mean(0), scale, atol=tol)
+    assert (px.mean(0)[0] > px.mean(0)[1] > px.mean(0)[2])  # gold and copper: red > green > blue
+
+
+def _check_checkerboard(px, cos):
+    # each pixel is color0·L (grey 0.1), color1·L ([0.9, 0.2, 0.2]) or a mix across a square's edge
+    assert np.array_equal(px[:, 1], px[:, 2])  # green = blue in both colours
+    ratio = px[:, 0] / px[:, 1]
+    assert ratio.min() > 1 - 1e-5 and ratio.max() < 4.5 + 1e-5
+    grey, red = ratio < 1.01, ratio > 4.45
+    assert grey.mean() > 0.25 and red.mean() > 0.25  # measured 0.37 and 0.33 of the pixels
+    np.testing.assert_allclose(px[grey].mean(0), 0.1 * L_ENV, rtol=0.02)   # measured -0.2 %
+    np.testing.assert_allclose(px[red].mean(0), [0.45, 0.1, 0.1], rtol=0.02)  # measured -0.6 %
+
+
+# Each material on a sphere alone under a uniform environment L (path tracing to depth 64, 16 spp),
+# against the radiance it must have there. Measured deviations at this seed are in the comments.
+MATERIAL_CHECKS = {
+    # Lambertian: ρ·L per channel (mean over 569 pixels: within 0.35 %)
+    "diffuse": ({"type": "diffuse", "reflectance": [0.2, 0.5, 0.8]},
+                lambda px, cos: np.testing.assert_allclose(px.mean(0), [0.1, 0.25, 0.4], rtol=0.01)),
+    "plastic": ({"type": "plastic", "diffuse_reflectance": 0.4}, _check_plastic),  # measured -0.25 %
+    # rough coating (α = 0.2): single-scattering microfacets lose energy: 6.5 % below the smooth model
+    "roughplastic": ({"type": "roughplastic", "diffuse_reflectance": 0.4, "alpha": 0.2},
+                     lambda px, cos: _check_plastic(px, cos, scale=0.935, tol=0.015)),
+    # a gold mirror reflects the environment: per pixel L·F_Au(θ), measured max |diff| 9e-4
+    "conductor": ({"type": "conductor", "material": "Au"}, lambda px, cos: _check_conductor(px, cos, "Au")),
+    # rough copper (α = 0.3): 2.7-2.9 % below the smooth mirror in every channel
+    "roughconductor": ({"type": "roughconductor", "material": "Cu", "alpha": 0.3},
+                       lambda px, cos: _check_conductor(px, cos, "Cu", scale=0.972, tol=0.01)),
+    # lossless dielectrics: whatever is reflected or refracted reaches the same environment: L (max |diff| 1.6e-3)
+    "dielectric": ({"type": "dielectric", "int_ior": 1.5}, lambda px, cos: np.testing.assert_allclose(px, L_ENV, atol=5e-3)),
+    "thindielectric": ({"type": "thindielectric"}, lambda px, cos: np.testing.assert_allclose(px, L_ENV, atol=5e-3)),
+    # rough glass (α = 0.2) loses 2.7 % to single-scattering microfacets (mean 0.4867)
+    "roughdielectric": ({"type": "roughdielectric", "alpha": 0.2},
+                        lambda px, cos: np.testing.assert_allclose(px.mean(0), 0.973 * L_ENV, rtol=0.01)),
+    "checkerboard": ({"type": "diffuse", "reflectance": {"type": "checkerboard", "color0": 0.1,
+                                                         "color1": [0.9, 0.2, 0.2], "scale": [4, 4]}},
+                     _check_checkerboard),
+}
+
+
+@pytest.mark.parametrize("name", list(MATERIAL_CHECKS))
+def test_materials_under_uniform_light(name):
+    material, check = MATERIAL_CHECKS[name]
+    scene = make_scene(CAM, [{"type": "sphere", "radius": SPHERE_R, "material": material}],
+                       extra={"render": {"spp": 16, "seed": 1, "max_depth": 64},
+                              "lights": [{"type": "constant", "radiance": L_ENV}]})
+    result = lenssim.render(scene)
+    img = result.image.astype(np.float64)
+    assert np.isfinite(img).all()
+    on, off, cos = _sphere_pixels(result.truth["camera"])
+    assert np.abs(img[off] - L_ENV).max() < 1e-6  # the environment itself, exactly
+    core = on & (cos > 0.5)  # view within 60° of the normal
+    assert core.sum() > 500
+    check(img[core], cos[core])
 
 
 def test_bitmap_texture_and_envmap(tmp_path):
