@@ -7,6 +7,8 @@ import signal
 import sys
 import threading
 
+from lenssim.commands import flags
+
 
 def add_parser(sub) -> None:
     p = sub.add_parser(
@@ -16,7 +18,7 @@ def add_parser(sub) -> None:
                     "manifest.jsonl. Exit status: 0 all frames ok, 1 some frames failed (see the "
                     "manifest), 2 bad input.")
     p.add_argument("sweep", help="sweep file (TOML)")
-    p.add_argument("-o", "--output", metavar="DIR", help="batch folder (default: renders/<sweep name>); "
+    p.add_argument("-o", "--output", metavar="DIR", type=flags.output_path, help="batch folder (default: renders/<sweep name>); "
                    "with --scheduler it must be a path every worker shares")
     p.add_argument("--workers", type=int, default=1, metavar="N",
                    help="local worker processes (default 1: this process renders, Dr.Jit uses every core)")

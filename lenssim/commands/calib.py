@@ -7,6 +7,7 @@ import json
 import sys
 from pathlib import Path
 
+from lenssim.commands import flags
 from lenssim.errors import UserError
 
 
@@ -29,7 +30,8 @@ def add_parser(sub) -> None:
                     "`lenssim calib verify DIR` checks a dataset with OpenCV.")
     p.add_argument("file", help="calibration scene file (TOML), or 'verify'")
     p.add_argument("dir", nargs="?", help="(verify) the dataset folder")
-    p.add_argument("-o", "--output", metavar="DIR", help="dataset folder (default: renders/<name>)")
+    p.add_argument("-o", "--output", metavar="DIR", type=flags.output_path,
+                   help="dataset folder (default: renders/<name>)")
     p.add_argument("--views", type=int, help="number of views (default: calib.views or 20)")
     p.add_argument("--seed", type=int, help="pose-sampling seed (default: calib.seed or 0)")
     p.add_argument("--spp", type=int, help="samples per pixel (overrides render.spp)")

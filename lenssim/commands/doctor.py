@@ -21,6 +21,10 @@ def run(args) -> int:
 
     from lenssim import __version__, engine
 
+    if not args.variant.strip():
+        from lenssim.errors import UserError
+
+        raise UserError("--variant: must be a Mitsuba variant name or 'auto' (got '')")
     report = engine.probe(args.variant, spectral=args.spectral)
     import drjit as dr
     import mitsuba as mi

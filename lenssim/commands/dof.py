@@ -6,6 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from lenssim import inputfile
+from lenssim.commands import flags
 from lenssim.errors import UserError
 
 STANDARD_F_NUMBERS = "1.4,2,2.8,4,5.6,8,11,16"
@@ -25,7 +27,8 @@ def add_parser(sub) -> None:
                "  lenssim dof --table --focal-length-mm 50 --f-number 2.8,8 --focus 2,5 --coc-mm 0.03",
         formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("scene", nargs="?", help="scene file with slanted-edge targets (optional with --table)")
-    p.add_argument("-o", "--output", metavar="DIR", help="output folder (default: renders/dof)")
+    p.add_argument("-o", "--output", metavar="DIR", type=flags.output_path,
+                   help="output folder (default: renders/dof)")
     p.add_argument("--f-number", metavar="N1,N2,..", help="f-numbers to sweep (camera.f_number)")
     p.add_argument("--focus", metavar="M1,M2,..", help="focus distances in m (camera.focus_distance_m)")
     p.add_argument("--focal-length", metavar="MM1,MM2,..", help="focal lengths in mm (camera.focal_length_mm)")
@@ -62,7 +65,7 @@ def run_table(args) -> int:
     from lenssim.dof.study import parse_floats
 
     _positive(args.coc_mm, "--coc-mm")
-    _positive(args.focal_length_mm, "--focal-length-mm")
+    flags.positive(args.focal_length_mm, "--focal-length-mm", maximum=1e6)  # camera.focal_length_mm, mm
     f_m = args.focal_length_mm * 1e-3 if args.focal_length_mm else None
     if f_m is None and args.focal_length:
         vals = parse_floats(args.focal_length, "--focal-length")
@@ -75,8 +78,8 @@ def run_table(args) -> int:
             w, h = (float(x) for x in args.sensor_mm.lower().split("x"))
         except ValueError:
             raise UserError(f"--sensor-mm: expected WIDTHxHEIGHT in mm, e.g. 36x24 (got {args.sensor_mm!r})") from None
-        if not (w > 0 and h > 0):
-            raise UserError(f"--sensor-mm: sizes must be positive (got {args.sensor_mm!r})")
+        if not (0 < w <= 1e6 and 0 < h <= 1e6):  # camera.sensor_width_mm's range
+            raise UserError(f"--sensor-mm: sizes must be finite numbers > 0 and <= 1e6 mm (got {args.sensor_mm!r})")
         sensor = (w * 1e-3, h * 1e-3)
     focus_given = args.focus
     if args.scene:
@@ -94,8 +97,8 @@ def run_table(args) -> int:
     if f_m is None:
         raise UserError("--table needs --focal-length-mm (or a scene file whose camera has a focal length)")
     coc = args.coc_mm * 1e-3 if args.coc_mm else table.default_coc(*(sensor or table.FULL_FRAME_M))
-    f_numbers = parse_floats(args.f_number or STANDARD_F_NUMBERS, "--f-number")
-    focus = parse_floats(focus_given or DEFAULT_TABLE_FOCUS, "--focus")
+    f_numbers = parse_floats(args.f_number or STANDARD_F_NUMBERS, "--f-number", maximum=1e4)  # camera.f_number
+    focus = parse_floats(focus_given or DEFAULT_TABLE_FOCUS, "--focus", maximum=1e12)  # camera.focus_distance_m
     try:
         rows = table.dof_table(f_m, f_numbers, focus, coc)
     except ValueError as exc:
@@ -134,7 +137,7 @@ def run(args: argparse.Namespace) -> int:
 
     if not args.scene:
         raise UserError("dof: give a scene file (e.g. scenes/dof_targets.toml), or --table")
-    if not Path(args.scene).is_file():
+    if not inputfile.is_file(args.scene):
         raise UserError(f"{args.scene}: file not found")
     from lenssim.commands import flags
 

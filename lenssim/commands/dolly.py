@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from lenssim import inputfile
+from lenssim.commands import flags
 from lenssim.errors import UserError
 
 MAX_FRAMES = 10000
@@ -24,7 +26,8 @@ def add_parser(sub) -> None:
     p.add_argument("--frames", type=int, default=48, help="number of frames (default 48)")
     p.add_argument("--end-distance", type=float, metavar="M",
                    help="camera-to-subject distance of the last frame in m (default 2.5 × the first)")
-    p.add_argument("-o", "--output", metavar="DIR", help="output folder (default: renders/dolly)")
+    p.add_argument("-o", "--output", metavar="DIR", type=flags.output_path,
+                   help="output folder (default: renders/dolly)")
     p.add_argument("--fps", type=float, default=24.0, help="animation frame rate (default 24)")
     p.add_argument("--format", default="gif", choices=["gif", "mp4", "none"],
                    help="animation format (mp4 needs imageio-ffmpeg)")
@@ -44,7 +47,7 @@ def add_parser(sub) -> None:
 def run(args: argparse.Namespace) -> int:
     from lenssim.dof import dolly
 
-    if not Path(args.scene).is_file():
+    if not inputfile.is_file(args.scene):
         raise UserError(f"{args.scene}: file not found")
     from lenssim.commands import flags
 

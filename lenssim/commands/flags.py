@@ -5,7 +5,9 @@ or written. The ranges are those of the scene keys the flags set (``render.spp``
 
 from __future__ import annotations
 
+import argparse
 import math
+from pathlib import Path
 
 from lenssim.errors import UserError
 
@@ -41,3 +43,17 @@ def positive(value: float | None, flag: str, maximum: float = math.inf) -> float
         bound = f" and <= {maximum:g}" if math.isfinite(maximum) else ""
         raise UserError(f"{flag}: must be a finite number > 0{bound} (got {value:g})")
     return value
+
+
+def output_path(text: str) -> str:
+    """argparse ``type`` of ``-o`` and the other output paths: the path, refused when it is empty
+    (``-o "$OUT"`` with OUT unset would otherwise write into the default folder, or, as ``Path("")``
+    is ``.``, into the current one)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("must not be empty (give a path, e.g. -o renders/x)")
+    return text
+
+
+def output_folder(text: str) -> Path:
+    """:func:`output_path` as a :class:`~pathlib.Path`."""
+    return Path(output_path(text))

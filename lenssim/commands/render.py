@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from lenssim.commands import flags
 from lenssim.errors import UserError
 
 
@@ -14,7 +15,8 @@ def add_parser(sub) -> None:
                                    "camera matrices in the header), <name>.png (sRGB preview) and <name>.json "
                                    "(ground truth) into renders/<name>/ or -o DIR.")
     p.add_argument("scene", help="scene file (TOML)")
-    p.add_argument("-o", "--output", metavar="DIR", help="output folder (default: renders/<name>)")
+    p.add_argument("-o", "--output", metavar="DIR", type=flags.output_path,
+                   help="output folder (default: renders/<name>)")
     p.add_argument("--spp", type=int, help="samples per pixel (overrides render.spp)")
     p.add_argument("--seed", type=int, help="sampler seed (overrides render.seed)")
     p.add_argument("--variant", help="Mitsuba variant, or 'auto' (overrides render.variant)")

@@ -17,6 +17,7 @@ import math
 import sys
 from pathlib import Path
 
+from lenssim.commands import flags
 from lenssim.errors import UserError
 
 MAX_FRAME_PX = 65536       # frame width/height (as lenssim.sensor.config's PTC size)
@@ -168,7 +169,7 @@ def add_parser(subparsers) -> None:
 
     q = sub.add_parser("ptc", help="write an EMVA 1288 photon-transfer series of flat fields")
     q.add_argument("sensor", metavar="SENSOR_FILE", help="sensor TOML file or shipped preset name")
-    q.add_argument("-o", "--output", required=True, type=Path, metavar="DIR",
+    q.add_argument("-o", "--output", required=True, type=flags.output_folder, metavar="DIR",
                    help="output folder for the frames, ptc.json and emva1288.txt")
     q.add_argument("--levels", type=int, help="equally spaced levels up to 90%% of saturation (default 50; "
                    "0.5%% steps follow through saturation)")
@@ -184,12 +185,12 @@ def add_parser(subparsers) -> None:
     a.add_argument("folder", type=Path, metavar="DIR", help="a folder written by `lenssim sensor ptc`")
     a.add_argument("--channel", choices=("R", "G", "B"), help="Bayer colour to analyse (default G)")
     a.add_argument("--emva1288", action="store_true", help="also run the emva1288 reference implementation")
-    a.add_argument("--json", type=Path, help="also write the results to this file")
+    a.add_argument("--json", type=flags.output_folder, help="also write the results to this file")
     a.set_defaults(func=_cmd_analyze)
 
     f = sub.add_parser("flat", help="simulate one uniform flat field and write all sensor outputs")
     f.add_argument("sensor", metavar="SENSOR_FILE", help="sensor TOML file or shipped preset name")
-    f.add_argument("-o", "--output", required=True, type=Path, metavar="DIR", help="output folder")
+    f.add_argument("-o", "--output", required=True, type=flags.output_folder, metavar="DIR", help="output folder")
     f.add_argument("--radiance", type=float, default=1.0, help="W m^-2 sr^-1 per RGB band (default 1)")
     f.add_argument("--f-number", type=_positive, default=4.0, help="f-number of the camera equation (default 4)")
     f.add_argument("--exposure-ms", type=_positive, help="exposure time in ms (default: the sensor's)")

@@ -317,8 +317,9 @@ def check_scene(scene_path, fixed: dict, axes: dict) -> None:
                         "named \"edge…\")")
 
 
-def parse_floats(text: str, flag: str, positive: bool = True) -> list[float]:
-    """``"1.4,2.8"`` → [1.4, 2.8]; a bad item raises UserError naming ``flag``."""
+def parse_floats(text: str, flag: str, positive: bool = True, maximum: float = math.inf) -> list[float]:
+    """``"1.4,2.8"`` → [1.4, 2.8]; a bad item (not a finite number, not > 0 when ``positive``, above
+    ``maximum``, listed twice) raises UserError naming ``flag``."""
     out = []
     for item in str(text).split(","):
         item = item.strip()
@@ -328,6 +329,8 @@ def parse_floats(text: str, flag: str, positive: bool = True) -> list[float]:
             raise UserError(f"{flag}: {item!r} is not a number (expected a comma-separated list, e.g. 1.4,2.8)") from None
         if not math.isfinite(v) or (positive and v <= 0):
             raise UserError(f"{flag}: values must be positive numbers (got {item})")
+        if v > maximum:
+            raise UserError(f"{flag}: values must be <= {maximum:g} (got {item})")
         if v in out:
             raise UserError(f"{flag}: {item} is listed twice (each value renders once)")
         out.append(v)
