@@ -47,7 +47,7 @@ def exr_attributes(truth: dict) -> dict:
     }
 
 
-def render_frame(scene, renderer=None, *, batch: dict | None = None, stages=None):
+def render_frame(scene, renderer=None, *, batch: dict | None = None):
     """Render one frame of ``scene`` through its stages (:mod:`lenssim.stages`).
 
     1. the stages the scene asks for (:func:`lenssim.stages.stages_for`: the lens's, then the
@@ -63,7 +63,6 @@ def render_frame(scene, renderer=None, *, batch: dict | None = None, stages=None
     ``Renderer.accepts``) is reused when given, so many frames share one loaded scene.
     ``batch`` ({"index", "name", "params"}): a batch frame; its truth has no wall time (the
     manifest keeps it, so the same seed gives the same bytes) and ends with this ``batch`` entry.
-    ``stages``: the stage objects to use instead of the registry's (tests).
     Returns a :class:`lenssim.frame.FrameResult`.
     """
     from lenssim.renderer import Renderer, sampler_kind
@@ -74,15 +73,17 @@ def render_frame(scene, renderer=None, *, batch: dict | None = None, stages=None
         renderer = Renderer(scene)
     renderer.use(scene)  # its object and light values (positions, colours, strengths), set in place
     t0 = time.perf_counter()
-    stages = stages_for(scene) if stages is None else list(stages)
+    stages = stages_for(scene)
     camera, settings = scene.camera, scene.render
     request = RenderRequest(camera=camera, spp=settings.spp, seed=settings.seed)
     ctx = FrameContext(scene=scene, renderer=renderer, camera=camera, request=request, seed=settings.seed)
     for stage in stages:
         stage.plan(request, ctx)
     image = render_request(renderer, scene, request)
-    # kept from before the stages: a render the stages reshaped (ideal camera, passes, lens rays)
-    # records the spp asked for as taken; a direct one what the sampler reported
+    # kept as it was before the stages (the truth's bytes): a render the stages reshaped (ideal
+    # camera, passes, lens rays) records the spp asked for as taken, a direct one what the sampler
+    # reported; the sampler kind is the one for the scene's spp (the warp's ideal render may use
+    # another: spp 2 at ss 2 renders 1 stratified sample per ideal pixel)
     direct = (request.camera is camera and request.spp == settings.spp and request.channel_passes is None
               and request.lens_rays is None)
     taken = renderer.last_sample_count if direct else settings.spp
