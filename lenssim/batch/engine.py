@@ -346,13 +346,13 @@ def run_batch(sweep_path, out_dir=None, *, workers: int = 1, scheduler: str | No
     out_dir = out_dir.resolve()
     man_path = out_dir / manifest_mod.MANIFEST
     info_path = out_dir / manifest_mod.BATCH_INFO
+    for path in (man_path, info_path):  # no link, fifo or folder in their place
+        manifest_mod.check_index_file(path)
     if man_path.exists() and not resume:
         raise UserError(f"{out_dir}: already holds a batch ({manifest_mod.MANIFEST}); pass --resume to "
                         "finish it, or choose another -o")
     if resume and info_path.exists():
-        import json
-
-        old = json.loads(info_path.read_text())
+        old = manifest_mod.read_info(info_path)
         if old.get("sweep_sha256") and old["sweep_sha256"] != sweep.sha256:
             raise UserError(f"{sweep.source}: the sweep (its file or --set) changed since this batch began in "
                             f"{out_dir} (SHA-256 differs); render it into a new folder")

@@ -52,7 +52,7 @@ def read(path: str | os.PathLike) -> dict[int, dict]:
     for line in data.split(b"\n")[:-1]:  # the last piece is empty or a torn line
         try:
             rec = json.loads(line)
-        except (ValueError, UnicodeDecodeError):
+        except (ValueError, UnicodeDecodeError, RecursionError):  # RecursionError: nested too deeply
             continue
         if isinstance(rec, dict) and isinstance(rec.get("index"), int):
             out[rec["index"]] = rec
@@ -80,6 +80,8 @@ def verify(record: dict, out_dir: Path) -> str | None:
     files = record.get("files") or []
     if not files:
         return "no files recorded"
+    if not isinstance(files, list):
+        return f"the recorded files are not a list: {files!r:.80}"
     for f in files:
         if not isinstance(f, dict) or _outside_folder(f.get("path")):
             return f"a recorded file name is not a file inside the folder: {f!r:.80}"
@@ -95,6 +97,53 @@ def verify(record: dict, out_dir: Path) -> str | None:
     return None
 
 
+def check_index_file(path: Path) -> None:
+    """Refuse a batch folder whose ``manifest.jsonl`` or ``batch.json`` is there but is not a
+    regular file: a link (appending to it would write wherever it points), a folder, a fifo (opening
+    it waits for a writer) or a device. A :class:`~lenssim.errors.ConfigError` naming the file."""
+    import stat
+
+    from lenssim.errors import ConfigError
+
+    try:
+        st = os.lstat(path)
+    except FileNotFoundError:
+        return
+    except OSError as exc:
+        raise ConfigError(str(path), None, f"cannot be read ({exc.strerror or exc})") from None
+    if stat.S_ISLNK(st.st_mode):
+        raise ConfigError(str(path), None, "is a symbolic link; a batch folder's own files must be regular files "
+                                           "(remove the link or choose another -o)")
+    if not stat.S_ISREG(st.st_mode):
+        what = "a folder" if stat.S_ISDIR(st.st_mode) else "not a regular file"
+        raise ConfigError(str(path), None, f"is {what}; a batch folder's own files must be regular files "
+                                           "(remove it or choose another -o)")
+
+
+def read_info(path: Path) -> dict:
+    """``batch.json`` (see :func:`check_index_file`) as a dict whose ``sweep_sha256``, when there, is
+    a string; a :class:`~lenssim.errors.ConfigError` naming the file (and key) otherwise."""
+    from lenssim import inputfile
+    from lenssim.errors import ConfigError
+
+    check_index_file(path)
+    try:
+        info = json.loads(inputfile.read_text(path))
+    except inputfile.NotReadable as exc:
+        raise ConfigError(str(path), None, str(exc)) from None
+    except RecursionError:
+        raise ConfigError(str(path), None, f"not JSON: {inputfile.NESTED_TOO_DEEPLY}") from None
+    except ValueError as exc:
+        raise ConfigError(str(path), None, f"not JSON ({exc}); it is written by lenssim batch: render into a "
+                                           "new folder, or remove it to resume without the check") from None
+    if not isinstance(info, dict):
+        raise ConfigError(str(path), None, f"not a batch.json: expected a JSON object, got {type(info).__name__}")
+    if "sweep_sha256" in info and not isinstance(info["sweep_sha256"], str):
+        raise ConfigError(str(path), "sweep_sha256", f"must be the sweep's SHA-256 as a string (got "
+                                                     f"{info['sweep_sha256']!r:.80})")
+    return info
+
+
 class Manifest:
     """Append-only writer (one process writes the manifest: the batch's coordinator).
 
@@ -108,7 +157,8 @@ class Manifest:
         self.path = Path(path)
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+            # O_NOFOLLOW: a manifest.jsonl planted as a link would have us append outside the folder
+            self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_NOFOLLOW | os.O_NONBLOCK, 0o644)
         except OSError as exc:
             self._fd = None
             raise output_error(exc, self.path) from None
