@@ -155,3 +155,33 @@ def _too_many_pixels(width: int, height: int) -> str | None:
     if width * height > MAX_PIXELS:
         return f"its header claims {width}x{height} px, more than the {MAX_PIXELS} px an image may have"
     return None
+
+
+def read_with_opencv(path: str | Path, max_bytes: int = 1 << 32):
+    """``cv2.imdecode(<the file>, IMREAD_UNCHANGED)`` for a tool that reads images back (sensor
+    analyze, calib verify): a file that is missing, not a regular file or not an image OpenCV can
+    decode is a :class:`~lenssim.errors.UserError` naming it, and OpenCV's own log lines (``[ WARN:0@…]
+    imread_(…): can't open/read file``, ``[ERROR:…] readHeader …``) are silenced, so the error stays one
+    line. Returns the array (H, W) or (H, W, C), OpenCV's BGR order. ImportError without OpenCV."""
+    import cv2
+    import numpy as np
+
+    from lenssim import inputfile
+    from lenssim.errors import UserError
+
+    try:
+        data = inputfile.read_bytes(path, max_bytes)
+    except inputfile.NotReadable as exc:
+        raise UserError(f"{path}: {exc}") from None
+    log = getattr(getattr(cv2, "utils", None), "logging", None)
+    old = log.getLogLevel() if log is not None else None
+    if log is not None:
+        log.setLogLevel(log.LOG_LEVEL_SILENT)
+    try:
+        img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED) if data else None
+    finally:
+        if log is not None:
+            log.setLogLevel(old)
+    if img is None or img.ndim not in (2, 3):
+        raise UserError(f"{path}: not an image OpenCV can read (damaged, or not an image file)")
+    return img

@@ -17,6 +17,7 @@ import math
 import sys
 from pathlib import Path
 
+from lenssim import inputfile
 from lenssim.commands import flags
 from lenssim.errors import UserError
 
@@ -103,6 +104,9 @@ def _cmd_analyze(args) -> int:
     from lenssim.sensor import emva
 
     ch = {"R": 0, "G": 1, "B": 2, None: None}[args.channel]
+    if args.json is not None and inputfile.exists(args.json) and not inputfile.is_file(args.json):
+        # the report replaces a file by renaming over it: over a fifo or a device (/dev/stdout) it would replace that
+        raise UserError(f"--json: {args.json} exists and is not a regular file (give a file name)")
     res = emva.analyze(args.folder, channel=ch)
     out = {"lenssim": {k: v for k, v in res.items() if k != "series"}}
     index = emva.read_index(args.folder)

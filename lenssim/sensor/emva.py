@@ -63,10 +63,14 @@ def read_index(folder: Path | str) -> dict:
     src = str(idx_path)
     if not idx_path.is_file():
         raise UserError(f"{idx_path}: no ptc.json index (run `lenssim sensor ptc` first)")
+    from lenssim import inputfile
+
     try:
-        index = json.loads(idx_path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        index = json.loads(inputfile.read_text(idx_path))
+    except (inputfile.NotReadable, ValueError) as exc:
         raise ConfigError(src, None, f"not a ptc.json index: {exc}") from None
+    except RecursionError:
+        raise ConfigError(src, None, f"not a ptc.json index: {inputfile.NESTED_TOO_DEEPLY}") from None
     if not isinstance(index, dict):
         raise ConfigError(src, None, "not a ptc.json index: expected a JSON object")
     for key in ("width", "height"):
@@ -92,6 +96,19 @@ def read_index(folder: Path | str) -> dict:
                 raise ConfigError(src, f"{key}.{k}", f"must be a pair of frame file names (got {pair!r})")
             for j, name in enumerate(pair):
                 check_relative_file(name, src, f"{key}.{k}[{j}]")
+    spatial = index.get("spatial")
+    if not isinstance(spatial, dict):
+        raise ConfigError(src, "spatial", "must be a table of bright and dark frame lists (the PRNU/DSNU set)")
+    for k in ("bright", "dark"):
+        names = spatial.get(k)
+        if not isinstance(names, list) or len(names) < 2:
+            raise ConfigError(src, f"spatial.{k}", f"must be a list of at least 2 frame file names (got {names!r:.80})")
+        for j, name in enumerate(names):
+            check_relative_file(name, src, f"spatial.{k}[{j}]")
+    expected = index.get("expected", {})
+    if not isinstance(expected, dict) or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in expected.values()):
+        raise ConfigError(src, "expected", f"must be a table of numbers (the configured values; got {expected!r:.80})")
     return index
 
 

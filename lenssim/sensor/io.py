@@ -48,18 +48,27 @@ def write_raw_tiff(path, dn: np.ndarray, description: str | None = None) -> None
 
 
 def read_raw(path) -> np.ndarray:
-    """Read a raw PNG / TIFF back as written (DN values, RGB order)."""
+    """Read a raw PNG / TIFF back as written (DN values, RGB order). A file that is missing, not a
+    regular file or not a readable image is a :class:`UserError` naming it."""
     path = Path(path)
     if path.suffix.lower() in (".tif", ".tiff", ".dng"):
         import tifffile
 
-        return tifffile.imread(path)
-    try:
-        import cv2
+        from lenssim import inputfile
 
-        img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-        if img is None:
-            raise UserError(f"cannot read {path}")
+        if not inputfile.is_file(path):
+            raise UserError(f"{path}: file not found (or not a regular file)")
+        try:
+            img = tifffile.imread(path)
+        except Exception as exc:  # tifffile raises many types for a damaged file
+            raise UserError(f"{path}: not a TIFF file tifffile can read ({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})") from None
+        if img.ndim not in (2, 3):
+            raise UserError(f"{path}: not a 2-D image ({img.ndim} dimensions)")
+        return img
+    try:
+        from lenssim.imagefile import read_with_opencv
+
+        img = read_with_opencv(path)
         return img[..., ::-1] if img.ndim == 3 else img
     except ImportError:
         from PIL import Image
