@@ -21,11 +21,48 @@ REQUIRED = object()
 
 #: Kinds understood by :func:`check_value`.
 KINDS = ("float", "int", "bool", "str", "str_list", "vec2", "vec3", "ivec2", "float_or_vec2",
-         "float_or_vec3", "mat3", "spectrum", "table", "any")
+         "float_or_vec3", "mat3", "spectrum", "table", "table_list", "switch_table", "any")
+
+
+@dataclasses.dataclass(frozen=True)
+class Variants:
+    """The keys of a table that depend on one of its keys (the discriminator), e.g. a material's
+    ``type`` or a distortion's ``model``: ``tables[value]`` holds the other keys for that value.
+
+    ``default`` is the value taken when the discriminator is absent (None: it is required);
+    ``common`` holds keys that every variant has (a material's ``twosided``)."""
+
+    key: str
+    tables: dict
+    default: str | None = None
+    doc: str = ""
+    common: dict = dataclasses.field(default_factory=dict)
+
+    def fields_for(self, value) -> dict:
+        """The Fields of the variant ``value`` (with the discriminator and the common keys), or {}."""
+        table = self.tables.get(value) if isinstance(value, str) else None
+        if table is None:
+            return {}
+        return {self.key: Field("str", self.default, self.doc, choices=tuple(self.tables)), **self.common, **table}
+
+    def all_fields(self) -> dict:
+        """Every key of any variant, each Field from the first variant that has it."""
+        out = {self.key: Field("str", self.default, self.doc, choices=tuple(self.tables)), **self.common}
+        for table in self.tables.values():
+            for k, f in table.items():
+                out.setdefault(k, f)
+        return out
 
 
 @dataclasses.dataclass(frozen=True)
 class Field:
+    """One key of a TOML table: its kind (:data:`KINDS`), default (:data:`REQUIRED` when it must be
+    given), one line of documentation, file unit and range; for a table, its keys.
+
+    ``fields`` are the keys of a ``table`` / ``switch_table`` (or of each item of a ``table_list``);
+    ``variants`` instead when they depend on one key (:class:`Variants`). ``schema`` is an explicit
+    JSON Schema fragment for a value that :func:`json_schema` cannot derive from the kind."""
+
     kind: str
     default: Any = None
     doc: str = ""
@@ -34,6 +71,22 @@ class Field:
     max: float | None = None
     min_exclusive: bool = False
     choices: tuple[str, ...] | None = None
+    fields: dict | None = None
+    variants: Variants | None = None
+    schema: dict | None = None
+
+    def children(self, value=None) -> dict:
+        """The Fields of this table's keys (of the variant that ``value``, the table, selects)."""
+        if self.fields is not None:
+            return self.fields
+        if self.variants is not None:
+            if isinstance(value, dict):
+                chosen = value.get(self.variants.key, self.variants.default)
+                found = self.variants.fields_for(chosen)
+                if found:
+                    return found
+            return self.variants.all_fields()
+        return {}
 
     def describe(self) -> str:
         parts = [self.kind]
@@ -142,6 +195,16 @@ def check_value(source, key, value, field: Field):
         if not isinstance(value, dict):
             raise ConfigError(source, key, f"must be a table, got {value!r}")
         return value
+    if kind == "switch_table":  # a table, or false: off
+        if value is not False and not isinstance(value, dict):
+            raise ConfigError(source, key, f"must be a table or false, got {value!r}")
+        return value
+    if kind == "table_list":  # [[key]] tables; one [key] table is the list of that one
+        if isinstance(value, dict):
+            value = [value]
+        if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
+            raise ConfigError(source, key, f"must be an array of tables ([[{key}]]), got {value!r}")
+        return value
     return value
 
 
@@ -222,4 +285,109 @@ def parse_set_items(items, flag: str = "--set") -> dict:
         key, text = item.split("=", 1)
         lit = parse_literal(text, flag, key.strip())
         out[key.strip()] = text.strip() if lit is None else lit
+    return out
+
+
+# -- JSON Schema ------------------------------------------------------------------------------
+def _describe_doc(field: Field) -> str:
+    return "; ".join(p for p in (field.doc, f"unit: {field.unit}" if field.unit else "") if p)
+
+
+def _number_schema(field: Field, integer: bool = False) -> dict:
+    out: dict = {"type": "integer" if integer else "number"}
+    if field.min is not None:
+        out["exclusiveMinimum" if field.min_exclusive else "minimum"] = field.min
+    if field.max is not None:
+        out["maximum"] = field.max
+    return out
+
+
+def _array(items: dict, n: int | None = None) -> dict:
+    out: dict = {"type": "array", "items": items}
+    if n is not None:
+        out.update(minItems=n, maxItems=n)
+    return out
+
+
+def _json_default(value):
+    """``value`` as JSON (tuples as lists), or None when it has no JSON form (REQUIRED, None)."""
+    if value is REQUIRED or value is None:
+        return None
+    if isinstance(value, tuple):
+        return [_json_default(v) for v in value]
+    return value
+
+
+def table_schema(fields: dict, textures: dict | None = None) -> dict:
+    """The JSON Schema of a table of ``fields``: its keys, the required ones, no others."""
+    props = {k: json_schema(f, textures) for k, f in fields.items()}
+    required = [k for k, f in fields.items() if f.default is REQUIRED]
+    out: dict = {"type": "object", "properties": props, "additionalProperties": False}
+    if required:
+        out["required"] = required
+    return out
+
+
+def variants_schema(v: Variants, textures) -> dict:
+    options = []
+    for name, table in v.tables.items():
+        disc = {"const": name}
+        fields = {**v.common, **{k: f for k, f in table.items() if k != v.key}}
+        body = table_schema(fields, textures)
+        body["properties"] = {v.key: disc, **body["properties"]}
+        if name != v.default:
+            body["required"] = [v.key, *body.get("required", [])]
+        body["title"] = f"{v.key} = {name!r}"
+        options.append(body)
+    return {"anyOf": options}
+
+
+def json_schema(field: Field, textures: dict | None = None) -> dict:
+    """The JSON Schema (draft 2020-12) of one Field: type, range, choices, default, description.
+
+    ``textures`` is the schema of the texture tables a ``spectrum`` may also be (None: numbers
+    and [r, g, b] only)."""
+    kind = field.kind
+    if field.schema is not None:
+        out = dict(field.schema)
+    elif kind in ("float", "int"):
+        out = _number_schema(field, integer=kind == "int")
+    elif kind == "bool":
+        out = {"type": "boolean"}
+    elif kind == "str":
+        out = {"type": "string"}
+        if field.choices:
+            out["enum"] = list(field.choices)
+    elif kind == "str_list":
+        item = {"type": "string", **({"enum": list(field.choices)} if field.choices else {})}
+        out = {**_array(item), "minItems": 1, "uniqueItems": True}
+    elif kind in ("vec2", "vec3", "ivec2"):
+        out = _array(_number_schema(field, integer=kind == "ivec2"), 3 if kind == "vec3" else 2)
+    elif kind in ("float_or_vec2", "float_or_vec3"):
+        num = _number_schema(field)
+        out = {"anyOf": [num, _array(num, 2 if kind.endswith("2") else 3)]}
+    elif kind == "mat3":
+        out = _array(_array({"type": "number"}, 3), 3)
+    elif kind == "spectrum":
+        num = _number_schema(field)
+        out = {"anyOf": [num, _array(num, 3)] + ([textures] if textures else [])}
+    elif kind in ("table", "switch_table", "table_list"):
+        if field.fields is not None:
+            out = table_schema(field.fields, textures)
+        elif field.variants is not None:
+            out = variants_schema(field.variants, textures)
+        else:
+            out = {"type": "object"}
+        if kind == "switch_table":
+            out = {"anyOf": [{"const": False}, out]}
+        elif kind == "table_list":
+            out = {"anyOf": [_array(out), out]}
+    else:
+        out = {}
+    doc = _describe_doc(field)
+    if doc:
+        out["description"] = doc
+    default = _json_default(field.default)
+    if default is not None and not (isinstance(default, (dict, list)) and not default):
+        out["default"] = default
     return out

@@ -53,14 +53,68 @@ from typing import Any
 from lenssim import inputfile
 from lenssim.errors import ConfigError
 from lenssim.names import file_stem_problem
+from lenssim.schema import REQUIRED, Field, Variants, table_schema, variants_schema
 
 AXIS_KINDS = ("grid", "zip", "random")
 DISTRIBUTIONS = ("uniform", "normal", "choice")
-TOP_KEYS = {"scene", "name", "seeds", "set", "axes", "description"}
 RESERVED_NAMES = {"manifest", "batch"}
 #: The most frames a sweep expands to: a larger random count or grid is refused before anything is
 #: drawn or listed (a count of 1e12 tried to allocate terabytes; a product of grids grows as fast).
 MAX_FRAMES = 1_000_000
+
+_LIST = {"type": "array", "minItems": 1}
+_NUMBERS = {"anyOf": [{"type": "number"}, {"type": "array", "items": {"type": "number"}}]}
+#: What a random axis draws a key's values from: { dist = ..., and the distribution's keys }.
+DIST_FIELDS = {
+    "uniform": {"low": Field("any", REQUIRED, "lower bound: a number or a list (per component)", schema=_NUMBERS),
+                "high": Field("any", REQUIRED, "upper bound, >= low (same shape)", schema=_NUMBERS)},
+    "normal": {"mean": Field("any", REQUIRED, "mean: a number or a list", schema=_NUMBERS),
+               "std": Field("any", REQUIRED, "standard deviation, >= 0 (same shape)", schema=_NUMBERS)},
+    "choice": {"values": Field("any", REQUIRED, "the values drawn from, uniformly", schema=_LIST)},
+}
+_DIST = Variants("dist", DIST_FIELDS, doc="uniform | normal | choice")
+
+
+def _values_field(doc: str, value_schema: dict) -> Field:
+    return Field("table", REQUIRED, doc, schema={"type": "object", "minProperties": 1,
+                                                 "additionalProperties": value_schema})
+
+
+#: The keys of each kind of ``[[axes]]`` block.
+AXIS_FIELDS = {
+    "grid": {"values": _values_field("dotted scene key → a non-empty list of values; the cartesian product",
+                                     _LIST)},
+    "zip": {"values": _values_field("dotted scene key → a list of values; all lists the same length, paired",
+                                    _LIST)},
+    "random": {"count": Field("int", REQUIRED, "frames drawn", min=1, max=MAX_FRAMES),
+               "seed": Field("int", REQUIRED, "seed of the draws", min=0),
+               "values": _values_field("dotted scene key → { dist = \"uniform\", low, high } | { dist = "
+                                       "\"normal\", mean, std } | { dist = \"choice\", values }",
+                                       variants_schema(_DIST, None))},
+}
+#: The top-level keys of a sweep file.
+SWEEP_FIELDS = {
+    "scene": Field("str", REQUIRED, "the base scene file, relative to the sweep file"),
+    "name": Field("str", "frame_{index:05d}", "frame-name template: {index} and the axis keys "
+                  "({camera.f_number:.1f} or {camera_f_number}); a plain file stem"),
+    "seeds": Field("str", "per-frame", "per-frame: render.seed = the scene's seed + index; fixed: all the same",
+                   choices=("per-frame", "fixed")),
+    "set": Field("table", {}, "dotted scene keys (the --set keys) fixed for every frame"),
+    "axes": Field("table_list", [], "[[axes]] blocks, combined as a cartesian product, the first varying slowest",
+                  variants=Variants("kind", AXIS_FIELDS, doc="grid (cartesian) | zip (paired lists) | random "
+                                                            "(seeded draws)")),
+    "description": Field("str", "", "free text"),
+}
+TOP_KEYS = set(SWEEP_FIELDS)
+
+
+def sweep_json_schema() -> dict:
+    """The JSON Schema (draft 2020-12) of a sweep file (``lenssim schema --sweep``)."""
+    from lenssim.scene_schema import SCHEMA_DIALECT
+
+    return {"$schema": SCHEMA_DIALECT, "title": "lenssim sweep file",
+            "description": "A lenssim sweep (TOML): a base scene, fixed keys and axes over any scene key",
+            **table_schema(SWEEP_FIELDS)}
 
 
 @dataclasses.dataclass(frozen=True)

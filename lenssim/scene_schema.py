@@ -1,0 +1,91 @@
+"""The whole scene file's schema as one tree of :class:`~lenssim.schema.Field`, and its JSON Schema.
+
+Each section declares its keys once, next to the code that reads them: ``[render]``,
+``[camera]``, ``[[objects]]``, ``[[lights]]`` and ``[truth]`` in :mod:`lenssim.scene`, ``[lens]``
+in :mod:`lenssim.lens.config`, ``[sensor]`` in :mod:`lenssim.sensor.config`, ``[calib]`` in
+:mod:`lenssim.calib.config`. This module only puts them together: :func:`scene_fields` is the
+tree (what ``--set`` types a key by), :func:`scene_json_schema` the JSON Schema an editor can
+complete and check a scene file with (``lenssim schema``).
+
+The JSON Schema says what one key may hold (type, range, choices, the keys of each table); the
+loader checks more: files exist, values that depend on each other (a thin lens needs a focus
+distance beyond its focal length), a lens that folds inside the image. So a file the loader
+accepts always passes the schema, not the other way round.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+from lenssim.schema import Field, Variants, variants_schema, table_schema
+
+SCHEMA_DIALECT = "https://json-schema.org/draft/2020-12/schema"
+_TEXTURE_REF = {"$ref": "#/$defs/texture"}
+
+
+@functools.lru_cache(maxsize=1)
+def scene_fields() -> dict[str, Field]:
+    """The top-level keys of a scene file, each table with its keys (a tree of Fields)."""
+    from lenssim import scene as s
+
+    table = dataclasses.replace
+    material = Variants("type", s.MATERIAL_FIELDS, default="diffuse", doc="the BSDF",
+                        common={"twosided": Field("bool", None, "shade both sides (default: true for opaque "
+                                                                "materials)")})
+    objects = dict(s.OBJECT_FIELDS)
+    objects["material"] = table(objects["material"], variants=material)
+    objects["emitter"] = table(objects["emitter"], kind="table", fields=None,
+                               schema=table_schema(s.EMITTER_FIELDS))
+    lights = Variants("type", s.LIGHT_FIELDS, doc="the kind of light")
+    top = dict(s.TOP_FIELDS)
+    top["render"] = table(top["render"], fields=s.RENDER_FIELDS)
+    top["camera"] = table(top["camera"], fields=s.CAMERA_FIELDS)
+    top["objects"] = table(top["objects"], kind="table_list", fields=objects,
+                           doc="the shapes: [[objects]] tables")
+    top["lights"] = table(top["lights"], kind="table_list", variants=lights, doc="the lights: [[lights]] tables",
+                          schema=_light_list_schema(lights))
+    top["truth"] = table(top["truth"], fields=_truth_fields(s.TRUTH_FIELDS))
+    top["calib"] = table(top["calib"], fields=calib_fields())
+    return top
+
+
+def calib_fields() -> dict[str, Field]:
+    """``[calib]`` (:mod:`lenssim.calib.config`) with its target, poses and rig tables."""
+    from lenssim.calib import config as c
+
+    out = dict(c.CALIB_FIELDS)
+    out["target"] = dataclasses.replace(out["target"], fields=c.TARGET_FIELDS)
+    out["poses"] = dataclasses.replace(out["poses"], fields=c.POSE_FIELDS)
+    out["rig"] = dataclasses.replace(out["rig"], kind="table_list", fields=c.RIG_FIELDS)
+    return out
+
+
+def _light_list_schema(lights: Variants) -> dict:
+    """Lights take numbers or [r, g, b] for their spectra, never a texture."""
+    one = variants_schema(lights, None)
+    return {"anyOf": [{"type": "array", "items": one}, one]}
+
+
+def _truth_fields(fields: dict) -> dict:
+    out = dict(fields)
+    vec3 = {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3}
+    out["directions"] = dataclasses.replace(out["directions"], schema={"type": "array", "items": vec3,
+                                                                      "maxItems": 1000})
+    return out
+
+
+def texture_schema() -> dict:
+    """The texture tables a spectrum (a material's colour) may be."""
+    from lenssim import scene as s
+
+    return variants_schema(Variants("type", s.TEXTURE_FIELDS), None)
+
+
+def scene_json_schema() -> dict:
+    """The JSON Schema (draft 2020-12) of a scene file, as a dict."""
+    body = table_schema(scene_fields(), _TEXTURE_REF)
+    return {"$schema": SCHEMA_DIALECT, "title": "lenssim scene file",
+            "description": "A lenssim scene (TOML): camera, render settings, objects, lights, lens, sensor, "
+                           "calibration and truth settings. File units: mm, µm, degrees, metres.",
+            **body, "$defs": {"texture": texture_schema()}}
