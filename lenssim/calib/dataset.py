@@ -63,6 +63,17 @@ def read_calib_file(path, overrides=None):
     return raw, calib, path.resolve().parent
 
 
+def _refuse_linked_folders(out_dir: Path, n_cameras: int) -> None:
+    """A dataset folder's sub-folders (images/, images/camN/, target/, colmap/) that are already
+    there as symbolic links would have the dataset written wherever they point: refused, naming
+    the link (UserError, exit 2)."""
+    subs = ["images", "target", "colmap"] + [f"images/cam{j}" for j in range(n_cameras)]
+    for sub in subs:
+        if (out_dir / sub).is_symlink():
+            raise UserError(f"{out_dir / sub}: is a symbolic link; lenssim calib writes only into real folders "
+                            "inside -o (remove the link or choose another -o)")
+
+
 def _absolute_paths(node, base_dir: Path):
     """Make relative file paths (keys ``file``, ``base``, ``*_file``) absolute."""
     if isinstance(node, dict):
@@ -227,6 +238,7 @@ def build(calib_path, out_dir, *, views=None, seed=None, target_overrides=None, 
     # the scene every view renders: the base scene + the target at the world origin
     from lenssim.outdir import preflight
 
+    _refuse_linked_folders(out_dir, len(cameras))
     preflight(out_dir)  # created and written once before anything renders (a refusal: OutputError, exit 1)
     target_objs = target.write_assets(out_dir.resolve() / "target")  # absolute: scene.toml is in out_dir
     gen = copy.deepcopy(cam_raw)

@@ -31,10 +31,10 @@ def _cv2():
 
 
 def load_gray(path) -> np.ndarray:
+    from lenssim.imagefile import read_with_opencv
+
     cv2 = _cv2()
-    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if img is None:
-        raise UserError(f"{path}: cannot read the image")
+    img = read_with_opencv(path)  # a UserError naming the file when it is not a readable image
     if img.dtype != np.uint8:
         img = (img.astype(np.float64) * (255.0 / np.iinfo(img.dtype).max)).round().astype(np.uint8)
     if img.ndim == 3:
@@ -147,17 +147,91 @@ def verify_camera(folder: Path, data: dict, cam: dict, dist_model="auto", max_vi
             "per_view": view_stats, "_obj": objp, "_img": imgp, "_used": used}
 
 
+def _numbers(value, shape: tuple, what: str, where, finite: bool = True) -> np.ndarray:
+    """``value`` as a float64 array of ``shape`` (``-1``: any length), raising ``where(message)``."""
+    try:
+        arr = np.asarray(value, np.float64)
+    except (TypeError, ValueError):
+        raise where(f"must be {what} (got {value!r:.80})") from None
+    if arr.ndim != len(shape) or any(n not in (-1, m) for n, m in zip(shape, arr.shape)) or \
+            (finite and not np.isfinite(arr).all()):
+        raise where(f"must be {what} (got {value!r:.80})")
+    return arr
+
+
+def _check_dataset(path, data: dict) -> None:
+    """The keys verify reads, each of the shape it needs: a ConfigError naming ``path`` and the key
+    otherwise (a hand-edited or foreign dataset.json was a KeyError/TypeError traceback)."""
+    from lenssim.errors import ConfigError
+
+    src = str(path)
+
+    def at(key):
+        return lambda message: ConfigError(src, key, message)
+
+    target = data.get("target")
+    if not isinstance(target, dict):
+        raise ConfigError(src, "target", "missing (the board: type, pattern_size, object_points)")
+    kinds = ("checkerboard", "circles", "acircles", "charuco")
+    if target.get("type") not in kinds:
+        raise ConfigError(src, "target.type", f"must be one of {', '.join(kinds)} (got {target.get('type')!r:.40})")
+    size = _numbers(target.get("pattern_size"), (2,), "[cols, rows]: two whole numbers 2..1000", at("target.pattern_size"))
+    if not all(v == int(v) and 2 <= v <= 1000 for v in size):
+        raise ConfigError(src, "target.pattern_size", f"must be two whole numbers 2..1000 (got {size.tolist()})")
+    n_points = len(_numbers(target.get("object_points"), (-1, 3), "a list of [x, y, z] board points in metres",
+                            at("target.object_points")))
+    if target["type"] == "charuco":
+        grid = target.get("grid")
+        if not (isinstance(grid, dict) and all(isinstance(grid.get(k), int) and 3 <= grid[k] <= 1000
+                                               for k in ("cols", "rows"))):
+            raise ConfigError(src, "target.grid", f"must hold whole numbers cols and rows 3..1000 (got {grid!r:.80})")
+        if not isinstance(target.get("aruco_dictionary"), str):
+            raise ConfigError(src, "target.aruco_dictionary", "must be an OpenCV ArUco dictionary name")
+        square = target.get("square_size_m")
+        if isinstance(square, bool) or not isinstance(square, (int, float)) or not 0 < square < 1e3:
+            raise ConfigError(src, "target.square_size_m", f"must be a number of metres > 0 (got {square!r:.40})")
+    for j, cam in enumerate(data["cameras"]):
+        c = f"cameras[{j}]"
+        _numbers(cam["K"], (3, 3), "a 3x3 matrix of finite numbers", at(f"{c}.K"))
+        wh = _numbers(cam["image_size"], (2,), "[width, height] in pixels", at(f"{c}.image_size"))
+        if not all(v == int(v) and 1 <= v <= 65536 for v in wh):
+            raise ConfigError(src, f"{c}.image_size", f"must be two whole numbers 1..65536 (got {wh.tolist()})")
+        dist = cam["distortion"]
+        if not isinstance(dist, dict) or not (dist.get("dist_coeffs") is None or isinstance(dist["dist_coeffs"], list)):
+            raise ConfigError(src, f"{c}.distortion", "must be a table with dist_coeffs, a list of numbers")
+        _numbers(dist.get("dist_coeffs") or [], (-1,), "a list of finite numbers", at(f"{c}.distortion.dist_coeffs"))
+        if j > 0:
+            _numbers(cam.get("R_from_cam0"), (3, 3), "a 3x3 rotation", at(f"{c}.R_from_cam0"))
+            _numbers(cam.get("T_from_cam0"), (-1,), "a translation [x, y, z]", at(f"{c}.T_from_cam0"))
+        if not cam["views"]:
+            raise ConfigError(src, f"{c}.views", "must list at least one view")
+        for v, view in enumerate(cam["views"]):
+            w = f"{c}.views[{v}]"
+            if not isinstance(view.get("index"), int) or isinstance(view.get("index"), bool):
+                raise ConfigError(src, f"{w}.index", f"must be a whole number (got {view.get('index')!r:.40})")
+            _numbers(view.get("image_points"), (n_points, 2), f"a list of {n_points} [u, v] pixel positions, one per "
+                                                              "board point", at(f"{w}.image_points"))
+            vis = view.get("visible")
+            if not (isinstance(vis, list) and len(vis) == n_points and all(isinstance(b, bool) for b in vis)):
+                raise ConfigError(src, f"{w}.visible", f"must be a list of {n_points} true/false, one per board point")
+            _numbers(view.get("R"), (3, 3), "a 3x3 rotation", at(f"{w}.R"))
+            _numbers(view.get("t"), (3,), "a translation [x, y, z]", at(f"{w}.t"))
+
+
 def read_dataset(path) -> dict:
     """``dataset.json``, checked to be a lenssim dataset with its cameras and their views
-    (each view's image inside the dataset folder); a UserError naming the file otherwise."""
+    (each view's image inside the dataset folder) and every key verify reads of its shape
+    (:func:`_check_dataset`); a one-line UserError naming the file (and key) otherwise."""
     import json
 
-    from lenssim import io
+    from lenssim import inputfile
 
     try:
-        data = io.read_json(path)
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        data = json.loads(inputfile.read_text(path))
+    except (inputfile.NotReadable, json.JSONDecodeError) as exc:
         raise UserError(f"{path}: not a JSON file ({exc})") from None
+    except RecursionError:
+        raise UserError(f"{path}: not a JSON file ({inputfile.NESTED_TOO_DEEPLY})") from None
     if not isinstance(data, dict) or not str(data.get("format", "")).startswith("lenssim-calib-dataset/"):
         raise UserError(f"{path}: not a lenssim calib dataset (no \"format\": \"lenssim-calib-dataset/1\")")
     cams = data.get("cameras")
@@ -168,15 +242,15 @@ def read_dataset(path) -> dict:
         for key in ("index", "K", "image_size", "views", "distortion"):
             if not isinstance(cam, dict) or key not in cam:
                 raise UserError(f"{path}: cameras[{j}].{key}: missing")
+        if not isinstance(cam["views"], list) or not all(isinstance(view, dict) for view in cam["views"]):
+            raise UserError(f"{path}: cameras[{j}].views: must be a list of view tables")
         for v, view in enumerate(cam["views"]):
             image = view.get("image") if isinstance(view, dict) else None
             if not isinstance(image, str) or not (folder / image).resolve().is_relative_to(folder):
                 raise UserError(f"{path}: cameras[{j}].views[{v}].image: must name a file inside {folder}")
             if not (folder / image).is_file():
                 raise UserError(f"{path}: cameras[{j}].views[{v}].image: {folder / image}: file not found")
-    for key in ("target",):
-        if not isinstance(data.get(key), dict):
-            raise UserError(f"{path}: {key}: missing")
+    _check_dataset(path, data)
     return data
 
 
