@@ -80,18 +80,18 @@ def test_exposure_must_be_positive_at_simulation(ccd):
 
 def test_preset_file_and_overrides(tmp_path):
     cfg = sensor_from_dict({"preset": "sony_icx285al", "read_noise_e": 3.0, "seed": 9}, "scene.toml", tmp_path)
-    assert cfg.read_noise_e == 3.0 and cfg.seed == 9 and cfg.pixel_pitch_m == pytest.approx(6.45e-6)
+    assert cfg.read_noise_e == 3.0 and cfg.seed == 9 and cfg.pixel_pitch_m == pytest.approx(6.45e-6, rel=1e-15)
     # a user file next to the scene, whose curve path is relative to itself
     (tmp_path / "cams").mkdir()
     (tmp_path / "cams" / "my.toml").write_text(
         (DATA_DIR / "sony_icx285al.toml").read_text().replace('"sony_icx285al_qe.csv"', '"qe.csv"'))
     (tmp_path / "cams" / "qe.csv").write_text((DATA_DIR / "sony_icx285al_qe.csv").read_text())
     cfg2 = sensor_from_dict({"file": "cams/my.toml", "bit_depth": 14}, "scene.toml", tmp_path)
-    assert cfg2.bit_depth == 14 and cfg2.qe(550e-9) == pytest.approx(0.65)
+    assert cfg2.bit_depth == 14 and cfg2.qe(550e-9) == pytest.approx(0.65, rel=1e-15)
     e = _err({"preset": "sony_icx285"})
     assert e.key == "sensor.preset" and "sony_icx285al" in e.message
     # units: µm, ms, % in the file; SI inside
-    assert cfg.exposure_s == pytest.approx(0.01) and cfg.prnu == pytest.approx(0.01)
+    assert cfg.exposure_s == pytest.approx(0.01, rel=1e-15) and cfg.prnu == pytest.approx(0.01, rel=1e-15)
 
 
 def test_truth_is_json_with_units_in_names(ccd, cmos):

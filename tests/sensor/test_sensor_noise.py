@@ -66,9 +66,10 @@ def test_fixed_patterns_belong_to_the_sensor_instance(ccd):
 
 def test_pattern_statistics_are_the_configured_ones():
     p = noise.prnu_gain(5, (300, 200), 0.01)
-    assert p.mean() == pytest.approx(1.0, abs=1e-6) and p.std() == pytest.approx(0.01, rel=1e-4)
+    # normalised exactly (float32: measured |mean - 1| = 0, std 2e-8 relative)
+    assert p.mean() == pytest.approx(1.0, abs=1e-7) and p.std() == pytest.approx(0.01, rel=1e-6)
     d = noise.dsnu_offset(5, (300, 200), 3.0)
-    assert d.std() == pytest.approx(3.0, rel=1e-4)
+    assert d.std() == pytest.approx(3.0, rel=1e-6)
     assert np.corrcoef(p.ravel(), d.ravel())[0, 1] == pytest.approx(0, abs=0.02)  # independent streams
 
 
@@ -92,9 +93,9 @@ def test_nothing_saturates_silently(ccd, run_cli, tmp_path):
 
 
 def test_dark_current_doubles_with_temperature(ccd):
-    assert ccd.dark_current_at_temp() == pytest.approx(50.0)
+    assert ccd.dark_current_at_temp() == pytest.approx(50.0, rel=1e-15)
     warm = dataclasses.replace(ccd, temperature_c=ccd.temperature_c + 2 * ccd.dark_doubling_c)
-    assert warm.dark_current_at_temp() == pytest.approx(200.0)
+    assert warm.dark_current_at_temp() == pytest.approx(200.0, rel=1e-14)  # measured 2.8e-16
     dark = np.zeros((128, 128, 1), np.float32)
     fr = simulate(dark, warm, OPT, 1.0, seed=0)
     assert fr.stats["mean_electrons_e"] == pytest.approx(200.0, rel=0.01)
@@ -115,6 +116,6 @@ def test_blooming_spills_along_columns_only(ccd):
     assert out[20, 20] == ccd.full_well_e
     assert out[19, 20] == ccd.full_well_e and out[21, 20] == ccd.full_well_e
     assert out[20, 19] == 0 and out[20, 21] == 0
-    assert out.sum() == pytest.approx(e.sum(), rel=1e-6)  # charge conserved while it fits the spill range
+    assert out.sum() == e.sum()  # charge conserved while it fits the spill range (whole full wells: exact)
     out2, _ = noise.full_well(e, ccd.full_well_e, blooming=False)
     assert out2.sum() == ccd.full_well_e

@@ -62,7 +62,7 @@ def test_ptc_index_is_what_emva1288_needs(ptc_dir):
     # μp = A E T λ / (h c), recomputed from the index's own numbers
     lam = idx["wavelength_nm"] * 1e-9
     mp0 = idx["pixel_area_m2"] * idx["irradiance_w_m2"] * t * lam / (6.62607015e-34 * 299792458.0)
-    assert mp == pytest.approx(mp0, rel=1e-9)
+    assert mp == pytest.approx(mp0, rel=1e-14)  # measured 2e-16
 
 
 def _expected_from_sensor_file(path):
@@ -89,7 +89,7 @@ def test_photon_transfer_recovers_configured_ccd(ptc_dir):
     exp = idx["expected"]
     # the expectations are the sensor file's own numbers, read here with tomllib and csv
     from_file = _expected_from_sensor_file(CCD_FILE)
-    assert {k: exp[k] for k in from_file} == pytest.approx(from_file, rel=1e-12)
+    assert {k: exp[k] for k in from_file} == pytest.approx(from_file, rel=1e-15)
     _check(res, exp)
     # the variance peak lies a few σ below the ADC clip level, by design of the EMVA definition
     assert 0.93 < res["saturation_capacity_e"] / exp["clip_capacity_e"] < 1.0

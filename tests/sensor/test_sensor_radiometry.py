@@ -26,10 +26,10 @@ def _csv_columns(name):
 
 
 def test_irradiance_closed_forms():
-    assert radiometry.image_irradiance(1.0, 2.0) == pytest.approx(np.pi / 16, rel=1e-12)
+    assert radiometry.image_irradiance(1.0, 2.0) == pytest.approx(np.pi / 16, rel=1e-15)  # measured: exact
     # unit magnification (1:1 macro): the working f-number doubles, irradiance / 4
-    assert radiometry.image_irradiance(1.0, 2.0, 1.0) == pytest.approx(np.pi / 64, rel=1e-12)
-    assert radiometry.image_irradiance(1.0, 2.0, -1.0) == pytest.approx(np.pi / 64, rel=1e-12)
+    assert radiometry.image_irradiance(1.0, 2.0, 1.0) == pytest.approx(np.pi / 64, rel=1e-15)
+    assert radiometry.image_irradiance(1.0, 2.0, -1.0) == pytest.approx(np.pi / 64, rel=1e-15)
     e = radiometry.image_irradiance(np.ones((2, 3), np.float32), 4.0)
     assert e.shape == (2, 3) and e.dtype == np.float32
     # one photon of 500 nm carries h c / λ
@@ -55,16 +55,24 @@ def test_flat_field_monochromatic_electrons_match_camera_equation(ccd, f_number,
     mu_p_per_s = irradiance * (6.45e-6) ** 2 * lam / (H_PLANCK * C_LIGHT)
     t = 6000.0 / (eta * mu_p_per_s)  # about 6000 e-, well below saturation
     expected_e = eta * 1.0 * mu_p_per_s * t  # fill factor 1
+    # the radiance is flat over the 1 nm band, where QE(λ)·λ is averaged: the curve's kink at 550 nm
+    # (slopes -0.0004 and -0.0008 per nm) puts the band average 7.706e-5 below the monochromatic value
+    from scipy.integrate import quad
+
+    band = quad(lambda x: np.interp(x, wl, qe[:, 0]) * x, 549.5, 550.5, points=[550.0])[0] / (eta * 550.0)
+    assert band - 1 == pytest.approx(-7.706e-5, abs=1e-8)
+    band_e = expected_e * band
     optics = Optics(f_number, magnification, ((lam - 0.5e-9, lam + 0.5e-9),))
     fr = simulate(np.full((256, 256, 1), radiance, np.float32), cfg, optics, t, seed=3)
     assert fr.stats["clipped_full_well_px"] == 0
+    # the noise-free mean is exact to float32 precision (measured 4e-9)
+    assert fr.stats["mean_photoelectrons_e"] == pytest.approx(band_e, rel=1e-7)  # float32: 1 ulp = 8e-8
+    # the collected electrons and the raw DN (through K and the black level) carry it with shot noise:
+    # σ of a 256² mean is √6000/256/6000 = 5e-5 relative (PRNU is normalised to zero mean); tolerance 4σ
     measured = float(fr.electrons.mean())
-    assert measured == pytest.approx(expected_e, rel=0.01)
-    # and the noise-free mean is exact to float precision
-    assert fr.stats["mean_photoelectrons_e"] == pytest.approx(expected_e, rel=1e-4)
-    # raw DN carry the same signal through K and the black level
+    assert measured == pytest.approx(band_e, rel=2e-4)
     dn = fr.dn.astype(np.float64).mean() - cfg.black_level_dn
-    assert dn / cfg.gain_dn_per_e == pytest.approx(expected_e, rel=0.01)
+    assert dn / cfg.gain_dn_per_e == pytest.approx(band_e, rel=2e-4)
 
 
 def test_flat_field_rgb_bands_integrate_qe(ccd, cmos):
@@ -77,13 +85,13 @@ def test_flat_field_rgb_bands_integrate_qe(ccd, cmos):
     wl, qe = _csv_columns("sony_icx285al_qe.csv")
     g = np.pi / (4 * n * n) * pitch**2 * t
     exp_e = 0.0
-    for (lo, hi), lc in zip(bands, rad):
+    for (lo, hi), lc in zip(bands, rad.astype(np.float64)):
         f = lambda x: np.interp(x * 1e9, wl, qe[:, 0]) * x / (H_PLANCK * C_LIGHT)  # noqa: E731
         integral = quad(f, lo, hi, points=[x * 1e-9 for x in wl if lo * 1e9 < x < hi * 1e9], limit=200)[0]
         exp_e += g * lc * integral / (hi - lo)
     fr = simulate(np.broadcast_to(rad, (128, 128, 3)).copy(), _quiet(ccd), Optics(n), t, seed=1)
-    assert fr.stats["mean_photoelectrons_e"] == pytest.approx(exp_e, rel=1e-3)
-    assert float(fr.electrons.mean()) == pytest.approx(exp_e, rel=0.01)
+    assert fr.stats["mean_photoelectrons_e"] == pytest.approx(exp_e, rel=1e-7)  # measured 3e-8 (float32)
+    assert float(fr.electrons.mean()) == pytest.approx(exp_e, rel=1e-3)  # 4σ of a 128² mean of 1197 e⁻ (2.3e-4)
 
     # Bayer CMOS: the green sites see QE·T_G integrated over all three bands (crosstalk included)
     wl2, s = _csv_columns("nikon_d5100_npl_rgb.csv")
@@ -91,7 +99,7 @@ def test_flat_field_rgb_bands_integrate_qe(ccd, cmos):
     g2 = np.pi / (4 * n * n) * (4.78e-6) ** 2 * t
     for colour, (dy, dx) in ((0, (0, 0)), (1, (0, 1)), (2, (1, 1))):  # RGGB
         e = 0.0
-        for (lo, hi), lc in zip(bands, rad):
+        for (lo, hi), lc in zip(bands, rad.astype(np.float64)):
             f = lambda x: 0.45 * np.interp(x * 1e9, wl2, s[:, colour]) * x / (H_PLANCK * C_LIGHT)  # noqa: E731
             e += g2 * lc * quad(f, lo, hi, limit=400)[0] / (hi - lo)
         fr = simulate(np.broadcast_to(rad, (128, 128, 3)).copy(), cfg, Optics(n), t, seed=2, preview=False)
@@ -105,5 +113,5 @@ def test_exposure_and_aperture_scale_linearly(ccd):
     e1 = simulate(img, cfg, Optics(4.0), 0.001).stats["mean_photoelectrons_e"]
     e2 = simulate(img, cfg, Optics(4.0), 0.002).stats["mean_photoelectrons_e"]
     e3 = simulate(img, cfg, Optics(8.0), 0.002).stats["mean_photoelectrons_e"]
-    assert e2 == pytest.approx(2 * e1, rel=1e-6)
-    assert e3 == pytest.approx(e2 / 4, rel=1e-6)
+    assert e2 == pytest.approx(2 * e1, rel=1e-12)  # measured: exact (factors of 2)
+    assert e3 == pytest.approx(e2 / 4, rel=1e-12)

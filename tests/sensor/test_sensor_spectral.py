@@ -41,9 +41,9 @@ def test_specfilm_channel_is_photon_counting_integral(ccd):
     expected = quad(lambda x: l_lambda * float(ccd.qe(x * 1e-9)) * x * 1e-9 / (H_PLANCK * C_LIGHT),
                     360, 830, points=[w * 1e9 for w in ccd.qe.wavelength_m if 360e-9 < w < 830e-9],
                     limit=400)[0]
-    assert img.mean() == pytest.approx(expected, rel=0.01)
+    assert img.mean() == pytest.approx(expected, rel=1e-5)  # measured 1.3e-6
     # the sensor takes that image as detected-photon radiance: electrons = π/(4N²)·A·T·value
     cfg = dataclasses.replace(ccd, stages={k: False for k in ccd.stages} | {"radiometry": True, "qe": True})
     fr = simulate(img[..., :1].astype(np.float32), cfg, Optics(2.0, spectral=True), 0.01)
     g = np.pi / 16 * (6.45e-6) ** 2 * 0.01
-    assert fr.stats["mean_photoelectrons_e"] == pytest.approx(g * img.mean(), rel=1e-5)
+    assert fr.stats["mean_photoelectrons_e"] == pytest.approx(g * img.mean(), rel=1e-7)  # measured 2.5e-8 (float32)

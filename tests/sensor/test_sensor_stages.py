@@ -90,7 +90,7 @@ def test_a_shorter_list_runs_only_its_stages(ccd):
     rad = np.full((8, 8, 1), 0.02, np.float32)
     fr = simulate(rad, ccd, OPT, 0.005, stages=["radiometry", "qe", "photoelectrons", "gain", "adc"])
     assert np.all(fr.electrons == fr.electrons[0, 0]) and fr.preview is None
-    assert fr.electrons[0, 0] == pytest.approx(fr.stats["mean_photoelectrons_e"], rel=1e-7)
+    assert fr.electrons[0, 0] == fr.stats["mean_photoelectrons_e"]  # the mean of equal float32 values
     assert "clipped_full_well_px" not in fr.stats and "dark_signal_e" not in fr.stats  # stages not listed say nothing
     assert np.array_equal(fr.dn, np.rint(fr.electrons * np.float32(ccd.gain_dn_per_e) + np.float32(ccd.black_level_dn)))
 
