@@ -110,4 +110,60 @@ def remove_empty(folders: list[Path]) -> None:
             d.rmdir()
 
 
-__all__ = ["OutputError", "create", "preflight", "prepared", "probe", "remove_empty"]
+def input_files(scene) -> dict[str, Path]:
+    """The files a validated scene reads, by the key that names them: ``""`` the scene file itself,
+    ``base``, ``objects[i].file`` (meshes), ``...material.<k>.file`` (textures), ``lights[i].file``
+    (environment maps), ``sensor.file`` and ``sensor.qe_curve`` / ``sensor.filter_curves.<c>``."""
+    found: dict[str, Path] = {"": Path(scene.source)}
+    if scene.base is not None:
+        found["base"] = Path(scene.base)
+
+    def walk(node, key):
+        if isinstance(node, dict):
+            for k, v in node.items():
+                if k == "file" and isinstance(v, str):
+                    found[f"{key}.file"] = Path(v)
+                else:
+                    walk(v, f"{key}.{k}")
+
+    for kind, items in (("objects", scene.objects), ("lights", scene.lights)):
+        for i, item in enumerate(items):
+            walk(item, f"{kind}[{i}]")
+    sensor = scene.sensor
+    if sensor is not None:
+        if getattr(sensor, "source", "") and sensor.source != scene.source:
+            found["sensor.file"] = Path(sensor.source)
+        curves = [("sensor.qe_curve", sensor.qe)] + [(f"sensor.filter_curves.{c}", f)
+                                                     for c, f in zip("RGB", sensor.filters) if f is not None]
+        for key, curve in curves:
+            if curve.source and Path(curve.source).is_absolute():
+                found[key] = Path(curve.source)
+    return found
+
+
+def refuse_replacing_inputs(outputs, inputs: dict[str, Path], source: str) -> None:
+    """Refuse (a :class:`~lenssim.errors.ConfigError` naming ``source`` and the input's key) when
+    one of the ``outputs`` paths is one of the ``inputs`` files (links resolved): ``-o`` the scene's
+    own folder with a texture named like an output (``<name>.png``) would overwrite that texture."""
+    from lenssim.errors import ConfigError
+
+    def real(p):
+        try:
+            return os.path.realpath(p)
+        except (OSError, ValueError):
+            return None
+
+    taken = {real(p): key for key, p in inputs.items()}
+    taken.pop(None, None)
+    for out in outputs:
+        out = Path(out)
+        parent = real(out.parent)  # the output itself is renamed into place: a link there is replaced, not followed
+        key = taken.get(os.path.join(parent, out.name)) if parent is not None else None
+        if key is not None:
+            where = f"{key}: " if key else ""
+            raise ConfigError(source, key or None, f"{out} would be written over this input file "
+                                                  f"({where or 'the scene file'}); choose another -o or another name")
+
+
+__all__ = ["OutputError", "create", "input_files", "preflight", "prepared", "probe", "refuse_replacing_inputs",
+           "remove_empty"]

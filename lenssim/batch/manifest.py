@@ -107,10 +107,8 @@ def check_index_file(path: Path) -> None:
 
     try:
         st = os.lstat(path)
-    except FileNotFoundError:
+    except OSError:  # not there (or -o under a file: creating the folder reports that, exit 1)
         return
-    except OSError as exc:
-        raise ConfigError(str(path), None, f"cannot be read ({exc.strerror or exc})") from None
     if stat.S_ISLNK(st.st_mode):
         raise ConfigError(str(path), None, "is a symbolic link; a batch folder's own files must be regular files "
                                            "(remove the link or choose another -o)")

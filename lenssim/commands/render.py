@@ -49,6 +49,11 @@ def run(args: argparse.Namespace) -> int:
     out_dir = Path(args.output) if args.output else Path("renders") / scene.name
     if out_dir.exists() and not out_dir.is_dir():
         raise UserError(f"{out_dir}: exists and is not a folder")
+    from lenssim.outdir import input_files, refuse_replacing_inputs
+
+    name = scene.name
+    outputs = [out_dir / f"{name}{suffix}" for suffix in (".exr", ".png", ".json", "_raw.png", "_raw.tiff")]
+    refuse_replacing_inputs(outputs, input_files(scene), scene.source)
     with prepared(out_dir):  # created and written once before the render; removed again if it fails
         written = render_to_files(scene, out_dir)
     if not args.quiet:
