@@ -122,7 +122,7 @@ def _conductor_eta(name):
 
 def _check_plastic(px, cos, scale=1.0, tol=0.01):
     # smooth plastic under uniform light: the coating reflects F·L, the rest reaches the diffuse base:
-    # L·(F + (1 − F)·ρ) (the internal-reflection terms cancel by reciprocity, 1 − F_dr,ext = η²(1 − F_dr,int))
+    # L·(F + (1 − F)·ρ) (the internal reflections cancel by reciprocity: 1 − F_dr,ext = η²(1 − F_dr,int))
     f = _fresnel(cos, 1.49 / 1.000277)
     model = L_ENV * (f + (1 - f) * 0.4)
     assert np.ptp(px, axis=1).max() == 0  # grey
@@ -165,8 +165,10 @@ MATERIAL_CHECKS = {
     "roughconductor": ({"type": "roughconductor", "material": "Cu", "alpha": 0.3},
                        lambda px, cos: _check_conductor(px, cos, "Cu", scale=0.972, tol=0.01)),
     # lossless dielectrics: whatever is reflected or refracted reaches the same environment: L (max |diff| 1.6e-3)
-    "dielectric": ({"type": "dielectric", "int_ior": 1.5}, lambda px, cos: np.testing.assert_allclose(px, L_ENV, atol=5e-3)),
-    "thindielectric": ({"type": "thindielectric"}, lambda px, cos: np.testing.assert_allclose(px, L_ENV, atol=5e-3)),
+    "dielectric": ({"type": "dielectric", "int_ior": 1.5},
+                   lambda px, cos: np.testing.assert_allclose(px, L_ENV, atol=5e-3)),
+    "thindielectric": ({"type": "thindielectric"},
+                       lambda px, cos: np.testing.assert_allclose(px, L_ENV, atol=5e-3)),
     # rough glass (α = 0.2) loses 2.7 % to single-scattering microfacets (mean 0.4867)
     "roughdielectric": ({"type": "roughdielectric", "alpha": 0.2},
                         lambda px, cos: np.testing.assert_allclose(px.mean(0), 0.973 * L_ENV, rtol=0.01)),

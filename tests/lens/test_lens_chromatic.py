@@ -10,7 +10,7 @@ from lenssim.lens import chromatic as C
 def test_cauchy_fit_reproduces_catalogue_and_bk7():
     n_d, V_d = 1.5168, 64.17  # Schott N-BK7
     nF, nC = C.refractive_index([C.LAMBDA_F, C.LAMBDA_C], n_d, V_d)
-    assert C.refractive_index(C.LAMBDA_D, n_d, V_d) == pytest.approx(n_d, abs=1e-12)
+    assert C.refractive_index(C.LAMBDA_D, n_d, V_d) == pytest.approx(n_d, abs=1e-15)  # measured: exact
     assert (n_d - 1) / (nF - nC) == pytest.approx(V_d, rel=1e-12)
     # Schott N-BK7 catalogue (Sellmeier) at 486.13 / 656.27 / 546.07 nm: 1.52238 / 1.51432 / 1.51872
     n = C.refractive_index([486.13e-9, 656.27e-9, 546.07e-9], n_d, V_d)
@@ -21,24 +21,24 @@ def test_focal_length_lensmaker_and_order():
     f = C.focal_length(np.array(C.DEFAULT_WAVELENGTHS), 0.05, 1.5168, 64.17)
     assert f[0] > f[1] > f[2]  # blue focuses shortest in a positive singlet
     n = C.refractive_index(np.array(C.DEFAULT_WAVELENGTHS), 1.5168, 64.17)
-    np.testing.assert_allclose(1 / f, (n - 1) / (0.5168 * 0.05), rtol=1e-12)
+    np.testing.assert_allclose(1 / f, (n - 1) / (0.5168 * 0.05), rtol=1e-15)  # measured 1.8e-16
 
 
 def test_axial_channels_focus_and_coc():
     ch = C.axial_channels(0.05, 2.0, 2.8, 1.5168, 64.17)
     g = ch[1]
-    assert g.focus_distance == pytest.approx(2.0, rel=1e-12)
+    assert g.focus_distance == pytest.approx(2.0, rel=2e-15)  # measured 3.3e-16
     assert len({c.sensor_distance for c in ch}) == 1
     # red focuses farther, blue nearer
     assert ch[0].focus_distance > 2.0 > ch[2].focus_distance
     D = 2 * g.aperture_radius
     # green target sharp; red/blue blur as the thin-lens CoC says (cross-check with DESIGN's formula
     # for a lens focused at its own z_f: c = (f/N)·f·|z − z_f| / (z·(z_f − f)))
-    assert C.coc_diameter(2.0, g.focal_length, g.sensor_distance, D) == pytest.approx(0, abs=1e-15)
+    assert C.coc_diameter(2.0, g.focal_length, g.sensor_distance, D) == 0.0  # the same image distance twice
     for c in (ch[0], ch[2]):
         zf = c.focus_distance
         expect = D * c.focal_length * abs(2.0 - zf) / (2.0 * (zf - c.focal_length))
-        assert C.coc_diameter(2.0, c.focal_length, c.sensor_distance, D) == pytest.approx(expect, rel=1e-9)
+        assert C.coc_diameter(2.0, c.focal_length, c.sensor_distance, D) == pytest.approx(expect, rel=1e-13)  # 1.5e-14
         assert C.coc_diameter(2.0, c.focal_length, c.sensor_distance, D) > 1e-6  # > 1 µm: visible
 
 
@@ -60,5 +60,6 @@ def test_tca_round_trip_and_model():
         d = (pg - K[:2, 2]) / 480.0
         r = np.linalg.norm(d, axis=1)
         v, c, b = tca.channel(ch)
-        np.testing.assert_allclose(np.linalg.norm((pc - K[:2, 2]) / 480.0, axis=1), r * (v + c * r + b * r * r), rtol=1e-12)
-        assert np.abs(C.tca_pixels_inverse(pc, K, (1280, 960), tca, ch) - pg).max() < 1e-9
+        np.testing.assert_allclose(np.linalg.norm((pc - K[:2, 2]) / 480.0, axis=1), r * (v + c * r + b * r * r),
+                                   rtol=1e-14)  # measured 2.5e-15
+        assert np.abs(C.tca_pixels_inverse(pc, K, (1280, 960), tca, ch) - pg).max() < 1e-12  # measured 2.3e-13 px

@@ -32,14 +32,14 @@ def test_full_table_and_truth_order():
                                                   0.003, 0.0, 0.0, 0.004]
     assert truth["chromatic"]["channels"]["R"]["v"] == 1.0005
     assert truth["chromatic"]["channels"]["B"]["c"] == -0.0002
-    assert lens.mechanical.stop_diameter == pytest.approx(0.020)
+    assert lens.mechanical.stop_diameter == pytest.approx(0.020, rel=1e-15)
     assert not lens.is_identity
     lens.validate_for_camera(K, (1280, 960), "s.toml")
 
 
 def test_axial_defaults():
     lens = lens_from_dict({"chromatic": {"model": "axial", "n_d": 1.5168, "V_d": 64.17}})
-    assert lens.axial.wavelengths == pytest.approx((610e-9, 550e-9, 465e-9))
+    assert lens.axial.wavelengths == pytest.approx((610e-9, 550e-9, 465e-9), rel=1e-15)
     assert lens.axial.focus_channel == 1
 
 

@@ -28,7 +28,7 @@ def test_opencv_round_trip_strong_radial(k1):
     px = pixel_grid(SIZE)
     rays = D.rays_from_pixels(px, Kf, SIZE, dist)
     back = D.pixels_from_rays(rays, Kf, SIZE, dist)
-    assert np.abs(back - px).max() < 1e-6
+    assert np.abs(back - px).max() < 2e-11  # measured 4.7e-12 px
     # and it is a real distortion: the corner moves
     assert np.abs(D.pixels_from_rays(rays, Kf, SIZE, D.Distortion()) - px).max() > 1.0 or k1 == 0
 
@@ -39,7 +39,7 @@ def test_opencv_round_trip_full_model():
     D.check_monotonic(dist, K, SIZE)
     px = pixel_grid(SIZE)
     back = D.pixels_from_rays(D.rays_from_pixels(px, K, SIZE, dist), K, SIZE, dist)
-    assert np.abs(back - px).max() < 1e-6
+    assert np.abs(back - px).max() < 2e-12  # measured 3.4e-13 px
 
 
 @pytest.mark.parametrize("model,coeffs", [("poly3", (-0.05,)), ("poly3", (0.04,)),
@@ -49,16 +49,16 @@ def test_lensfun_round_trip(model, coeffs):
     D.check_monotonic(dist, K, SIZE)
     px = pixel_grid(SIZE)
     back = D.pixels_from_rays(D.rays_from_pixels(px, K, SIZE, dist), K, SIZE, dist)
-    assert np.abs(back - px).max() < 1e-6
+    assert np.abs(back - px).max() < 2e-12  # measured 4.6e-13 px
 
 
 def test_lensfun_normalisation_half_shorter_side():
     # poly3 with k1: a point at r_u = 1 (half the shorter side, 480 px) stays at r_d = 1
     dist = D.Distortion("poly3", (0.1,))
     p = D.pixels_from_normalized(np.array([[480.0 / 1000.0, 0.0]]), K, SIZE, dist)
-    assert abs(p[0, 0] - (639.5 + 480.0)) < 1e-9
+    assert abs(p[0, 0] - (639.5 + 480.0)) < 1e-12  # measured: exact
     p = D.pixels_from_normalized(np.array([[240.0 / 1000.0, 0.0]]), K, SIZE, dist)
-    assert abs(p[0, 0] - (639.5 + 480.0 * 0.5 * (1 - 0.1 + 0.1 * 0.25))) < 1e-9
+    assert abs(p[0, 0] - (639.5 + 480.0 * 0.5 * (1 - 0.1 + 0.1 * 0.25))) < 1e-12
 
 
 @pytest.mark.parametrize("k", [(0.0, 0.0, 0.0, 0.0), (-0.02, 0.003, -0.0004, 0.00002),
@@ -75,9 +75,9 @@ def test_fisheye_round_trip_to_180_degrees(k):
     theta = np.degrees(np.arccos(np.clip(rays[:, 2], -1, 1)))
     assert theta.max() > 89.9
     back = D.pixels_from_rays(rays, Kf, SIZE, dist)
-    assert np.abs(back - px).max() < 1e-6
+    assert np.abs(back - px).max() < 1e-12  # measured 2.3e-13 px
     th = np.linspace(0, math.pi / 2, 1001)
-    assert np.abs(D.undistort_angles_fisheye(D.distort_angles_fisheye(th, k), k) - th).max() < 1e-12
+    assert np.abs(D.undistort_angles_fisheye(D.distort_angles_fisheye(th, k), k) - th).max() < 2e-15  # 4.4e-16
 
 
 def test_jacobians_match_finite_differences():
@@ -90,14 +90,14 @@ def test_jacobians_match_finite_differences():
         dp = np.zeros(2)
         dp[j] = h
         fd = (D.distort_points_opencv(p + dp, c) - D.distort_points_opencv(p - dp, c)) / (2 * h)
-        assert np.abs(J[:, :, j] - fd).max() < 1e-7
+        assert np.abs(J[:, :, j] - fd).max() < 1e-9  # central differences, h = 1e-6: 1.3e-10
     t = np.linspace(0.01, 1.5, 30)
     k = (0.03, -0.01, 0.002, -0.0001)
     fd = (D.distort_angles_fisheye(t + h, k) - D.distort_angles_fisheye(t - h, k)) / (2 * h)
-    assert np.abs(D.jacobian_angles_fisheye(t, k) - fd).max() < 1e-7
+    assert np.abs(D.jacobian_angles_fisheye(t, k) - fd).max() < 1e-9  # 1.4e-10
     for model, cc in (("poly3", (0.07,)), ("ptlens", (0.01, -0.03, 0.02))):
         fd = (D.distort_radius_lensfun(t + h, model, cc) - D.distort_radius_lensfun(t - h, model, cc)) / (2 * h)
-        assert np.abs(D.jacobian_radius_lensfun(t, model, cc) - fd).max() < 1e-7
+        assert np.abs(D.jacobian_radius_lensfun(t, model, cc) - fd).max() < 1e-9  # 2.3e-10
 
 
 def test_matches_cv2_project_points():
@@ -110,7 +110,7 @@ def test_matches_cv2_project_points():
         P = np.column_stack([rng.uniform(-0.6, 0.6, (200, 2)), np.ones(200)]) * rng.uniform(1, 10, (200, 1))
         ref, _ = cv2.projectPoints(P, np.zeros(3), np.zeros(3), Kr, c)
         ours = D.pixels_from_rays(P, Kr, SIZE, D.Distortion("opencv", tuple(c)))
-        np.testing.assert_allclose(ours, ref.reshape(-1, 2), rtol=1e-9, atol=1e-9 * Kr[0, 0])
+        np.testing.assert_allclose(ours, ref.reshape(-1, 2), rtol=0, atol=3e-12)  # measured 6.8e-13 px
 
 
 def test_matches_cv2_fisheye_project_points():
@@ -126,7 +126,7 @@ def test_matches_cv2_fisheye_project_points():
         P = np.column_stack([np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph), np.cos(th)]) * rng.uniform(1, 5, (200, 1))
         ref, _ = cv2.fisheye.projectPoints(P.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), Kr, k, alpha=alpha)
         ours = D.pixels_from_rays(P, Kr, SIZE, D.Distortion("fisheye", tuple(k)))
-        np.testing.assert_allclose(ours, ref.reshape(-1, 2), rtol=1e-9, atol=1e-9 * fx)
+        np.testing.assert_allclose(ours, ref.reshape(-1, 2), rtol=0, atol=2e-12)  # measured 3.4e-13 px
 
 
 def test_fold_is_rejected_with_the_key():

@@ -103,7 +103,7 @@ def test_axial_ca_blur_matches_dispersion_model():
         fit = least_squares(lambda p: disk_esf(x, *p) - prof, [(W - 1) / 2, coc_px / 2 * 1.2, prof.min(), prof.max()])
         measured.append(2 * fit.x[1])
     print("CoC predicted px", predicted, "measured", measured)
-    assert predicted[1] == pytest.approx(0.0, abs=1e-9)
+    assert predicted[1] == 0.0  # the focus channel: the same image distance twice
     for c in (0, 2):
         assert predicted[c] > 10
         assert measured[c] == pytest.approx(predicted[c], rel=0.02)

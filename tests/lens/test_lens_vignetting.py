@@ -19,13 +19,13 @@ def test_circle_intersection_area_monte_carlo():
 def test_mechanical_factor_limits():
     a = 0.01
     # big stop: no clipping on axis; off axis it clips once the shift exceeds R_s − a
-    assert V.mechanical_factor(0.0, a, 0.03, 0.02) == pytest.approx(1.0)
+    assert V.mechanical_factor(0.0, a, 0.03, 0.02) == 1.0
     t_edge = (0.015 - a) / 0.02
-    assert V.mechanical_factor(t_edge * 0.99, a, 0.03, 0.02) == pytest.approx(1.0)
+    assert V.mechanical_factor(t_edge * 0.99, a, 0.03, 0.02) == 1.0
     assert V.mechanical_factor(t_edge * 1.5, a, 0.03, 0.02) < 0.9
     assert V.mechanical_factor((0.015 + a) / 0.02 * 1.01, a, 0.03, 0.02) == 0.0
     # small stop: factor = stop area / aperture area on axis
-    assert V.mechanical_factor(0.0, a, 0.01, 0.02) == pytest.approx(0.25)
+    assert V.mechanical_factor(0.0, a, 0.01, 0.02) == pytest.approx(0.25, rel=1e-15)
     # finite object distance -> the stop's shadow grows and shifts by z/(z - d): against rays traced from
     # the object point through the stop (measured |difference| <= 6.3e-6, the grid's own error)
     for t, z in ((0.3, 0.5), (0.45, 0.5), (0.6, 1.0), (0.3, 1e9)):
@@ -34,7 +34,7 @@ def test_mechanical_factor_limits():
     f_inf = V.mechanical_factor(0.3, a, 0.03, 0.02)
     f_near = V.mechanical_factor(0.3, a, 0.03, 0.02, object_distance=0.5)
     assert f_inf == pytest.approx(_traced_fraction(0.3, a, 0.03, 0.02, 1e9), abs=2e-5)
-    assert f_near - f_inf == pytest.approx(0.015256, abs=4e-5)  # 0.985148 vs 0.969892: less clipping up close
+    assert f_near - f_inf == pytest.approx(0.0152557, abs=2e-7)  # 0.985148 vs 0.969892: less clipping up close
 
 
 def _traced_fraction(tan_theta, aperture_radius, stop_diameter, stop_distance, z, n=2001):
@@ -55,7 +55,7 @@ def test_cos4_and_pa():
     th = np.arctan(np.hypot(x, y))
     np.testing.assert_allclose(V.cos4_from_normalized(x, y), np.cos(th) ** 4, rtol=1e-14)
     np.testing.assert_allclose(V.cos4_from_rays(np.stack([x, y, np.ones(3)], -1)), np.cos(th) ** 4, rtol=1e-14)
-    assert V.pa_factor(1.0, -0.3, 0.1, -0.05) == pytest.approx(0.75)
+    assert V.pa_factor(1.0, -0.3, 0.1, -0.05) == pytest.approx(0.75, rel=1e-15)
 
 
 def test_one_formula_for_numpy_and_drjit():
@@ -80,7 +80,7 @@ def test_one_formula_for_numpy_and_drjit():
     # the overlap on its own, across the three regimes (inside, partial, apart)
     d = np.linspace(0.0, 2.0, 401)
     area = V.circle_intersection_area(1.0, 0.6, d)
-    assert area[0] == pytest.approx(np.pi * 0.36) and area[-1] == 0.0
+    assert area[0] == pytest.approx(np.pi * 0.36, rel=1e-15) and area[-1] == 0.0
     np.testing.assert_allclose(np.asarray(V.circle_intersection_area(1.0, 0.6, Float(d), dr_math())), area, atol=2e-6)
 
 

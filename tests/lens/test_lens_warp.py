@@ -130,11 +130,12 @@ def test_project_points_matches_cv2():
     P = np.column_stack([rng.uniform(-0.6, 0.6, (300, 2)), np.ones(300)]) * rng.uniform(0.5, 9, (300, 1))
     ref, _ = cv2.projectPoints(P, np.zeros(3), np.zeros(3), Kz, np.array(lens.to_truth()["distortion"]["dist_coeffs"]))
     for ch in range(3):  # no TCA: every channel is the OpenCV projection
-        np.testing.assert_allclose(warp.project_points(P, Kz, SIZE, lens, ch), ref.reshape(-1, 2), rtol=0, atol=1e-9)
+        np.testing.assert_allclose(warp.project_points(P, Kz, SIZE, lens, ch), ref.reshape(-1, 2), rtol=0,
+                                   atol=5e-13)  # measured 1.1e-13 px
     lens = lens_from_dict(LENSES["fisheye"])
     ref, _ = cv2.fisheye.projectPoints(P.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), Kz,
                                        np.array(lens.to_truth()["distortion"]["dist_coeffs"]))
-    np.testing.assert_allclose(warp.project_points(P, Kz, SIZE, lens, 1), ref.reshape(-1, 2), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(warp.project_points(P, Kz, SIZE, lens, 1), ref.reshape(-1, 2), rtol=0, atol=5e-13)
 
 
 @pytest.mark.parametrize("name", ["barrel", "pincushion", "tca"])
@@ -159,7 +160,7 @@ def test_flux_of_a_bright_patch_is_preserved(name):
         xy = warp.source_normalized(px, K, SIZE, lens, ch)
         dA = np.abs(xu[:, 0] * xv[:, 1] - xu[:, 1] * xv[:, 0]) * (1.0 + (xy ** 2).sum(1)) ** -1.5
         flux = (out[..., ch].ravel()[keep] * dA).sum()
-        assert flux == pytest.approx(flux_ideal, rel=5e-3)
+        assert flux == pytest.approx(flux_ideal, rel=1e-5)  # measured 2.4e-6 (float32 image)
         # negative control: counting pixels (ignoring the mapping's area change) is measurably wrong
     naive = out[..., 1].sum() / (K[0, 0] * K[1, 1]) * (1.0 + c[0] ** 2 + c[1] ** 2) ** -1.5
     assert abs(naive / flux_ideal - 1) > 0.01
@@ -183,7 +184,7 @@ def test_vignetting_of_a_white_wall():
             * V.mechanical_factor(np.hypot(xy[:, 0], xy[:, 1]), a, 0.024, 0.012))
     assert pred.min() < 0.6  # strong falloff at the corners: a real test
     rel = np.abs(out[..., 1].ravel() / pred - 1)
-    assert rel.max() < 5e-3, rel.max()
+    assert rel.max() < 6e-5, rel.max()  # measured 1.7e-5 (float32 Dr.Jit kernel)
 
 
 def test_edges_do_not_shift():
@@ -198,7 +199,7 @@ def test_edges_do_not_shift():
         img = np.broadcast_to(cov[None, :, None], (size_i[1], size_i[0], 1)).astype(np.float32)
         out = warp.apply_lens(np.ascontiguousarray(img), Ki, Kp, SIZE, lens)
         est = out[240, :, 0].sum() - 0.5
-        assert est == pytest.approx(edge_out, abs=2e-3)
+        assert est == pytest.approx(edge_out, abs=5e-5)  # measured <= 1.1e-5 px
 
 
 def test_overscan_limits():
@@ -227,5 +228,5 @@ def test_ray_mode_kernel_in_float64_matches_truth(name):
         ray /= np.linalg.norm(ray, axis=-1, keepdims=True)
         ref = warp.unproject_pixels(px, K, SIZE, lens, ch)
         back = warp.project_points(ray, K, SIZE, lens, ch)
-        assert np.abs(back - px).max() < 1e-6, np.abs(back - px).max()
-        assert np.abs(ray - ref).max() < 1e-9
+        assert np.abs(back - px).max() < 1e-12, np.abs(back - px).max()  # measured 2.3e-13 px
+        assert np.abs(ray - ref).max() < 3e-15  # measured 5.6e-16
