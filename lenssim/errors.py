@@ -26,12 +26,68 @@ class UserError(Exception):
 
 
 class ConfigError(UserError):
-    """A problem with one key of one configuration file."""
+    """A problem with one key of one configuration file: ``source`` (the file, or a flag such as
+    ``--set``), ``key`` (the dotted key, e.g. ``camera.f_number``) and ``message`` (what is wrong,
+    then what is allowed). ``str(err)`` is ``<source>: <key>: <message>``.
+
+    The subclasses say what kind of problem it is, for code that must tell them apart (the
+    batch engine: a key that does not exist is the sweep's fault, a bad value one frame's);
+    a plain ConfigError is any other (two keys that contradict each other, a missing file)."""
 
     def __init__(self, source: str | None, key: str | None, message: str):
         self.source, self.key, self.message = source, key, message
         where = ": ".join(p for p in (source, key) if p)
         super().__init__(f"{where}: {message}" if where else message)
+
+    def relocated(self, source: str | None, key: str | None, message: str | None = None) -> "ConfigError":
+        """The same kind of error (same class, same extra attributes) named at another source
+        and key, e.g. a sweep's ``set.<key>`` for an error ``--set`` found; ``message`` replaces
+        the message when given."""
+        new = self.__class__.__new__(self.__class__)
+        new.__dict__.update(self.__dict__)
+        ConfigError.__init__(new, source, key, self.message if message is None else message)
+        return new
+
+    def __reduce__(self):  # picklable (process pools, Dask), whatever the subclass adds
+        return (_rebuild_config_error, (self.__class__, self.__dict__))
+
+
+def _rebuild_config_error(cls, state):
+    err = cls.__new__(cls)
+    err.__dict__.update(state)
+    ConfigError.__init__(err, state.get("source"), state.get("key"), state.get("message", ""))
+    return err
+
+
+class UnknownKeyError(ConfigError):
+    """A key the schema does not have (a typo); the message suggests the nearest valid key.
+    ``valid`` holds the keys allowed there."""
+
+    def __init__(self, source, key, message, valid=()):
+        self.valid = tuple(valid)
+        super().__init__(source, key, message)
+
+
+class MissingKeyError(ConfigError):
+    """A required key is absent."""
+
+
+class TypeMismatchError(ConfigError):
+    """A value of the wrong kind: a string for a number, a table for a list, a list of the wrong
+    length, a text ``--set`` cannot read as the key's kind."""
+
+
+class RangeError(ConfigError):
+    """A number outside its range (or not finite)."""
+
+
+class ChoiceError(ConfigError):
+    """A name that is not one of the allowed names (a model, a type, a format)."""
+
+
+class KeyPathError(ConfigError):
+    """A dotted key (``--set``, a sweep's keys) that addresses no value: empty, not settable,
+    through a list without an index, an index out of range, into a value that is not a table."""
 
 
 class OutputError(UserError):

@@ -24,7 +24,7 @@ from lenssim import inputfile
 from lenssim.camera import frames, thinlens
 from lenssim.camera.intrinsics import centred_principal_point, intrinsics_matrix
 from lenssim.camera.model import MODELS, Camera
-from lenssim.errors import ConfigError
+from lenssim.errors import ConfigError, KeyPathError
 from lenssim.io import EXR_CODECS
 from lenssim.names import check_file_stem, file_stem_problem
 from lenssim.xml_guard import check_xml
@@ -704,7 +704,7 @@ def apply_overrides(raw: dict, overrides, source: str = "--set") -> dict:
     read by the schema's kind for its key (:func:`lenssim.schema.parse_override`)."""
     for item in overrides or []:
         if "=" not in item:
-            raise ConfigError("--set", item, "expected KEY=VALUE, e.g. camera.f_number=2.8")
+            raise KeyPathError("--set", item, "expected KEY=VALUE, e.g. camera.f_number=2.8")
         key, text = item.split("=", 1)
         _set_value(raw, key.strip(), text, parse=True)
     return raw
@@ -724,7 +724,7 @@ def _set_value(raw: dict, key: str, value, parse: bool) -> None:
     (text when ``parse``, else an already typed value), check it, and store it in ``raw``."""
     path = [p for p in key.split(".") if p]
     if not path:
-        raise ConfigError("--set", key, "empty key")
+        raise KeyPathError("--set", key, "empty key")
     if path[0] not in TOP_FIELDS:
         raise unknown_key_error("--set", "", path[0], TOP_FIELDS)
     field = _field_for(path, raw)
@@ -733,8 +733,8 @@ def _set_value(raw: dict, key: str, value, parse: bool) -> None:
         parent = _valid_children(path[:-1])
         if parent:
             raise unknown_key_error("--set", ".".join(path[:-1]) + ".", path[-1], parent)
-        raise ConfigError("--set", key, "not a settable key (objects and lights are addressed as "
-                                        "objects.<index>.<key>, e.g. objects.0.position)")
+        raise KeyPathError("--set", key, "not a settable key (objects and lights are addressed as "
+                                         "objects.<index>.<key>, e.g. objects.0.position)")
     if parse:
         value = parse_override(value, field, key)
     if field is not None:
@@ -745,16 +745,16 @@ def _set_value(raw: dict, key: str, value, parse: bool) -> None:
     for i, part in enumerate(path[:-1]):
         if isinstance(node, list):
             if not part.isdigit():
-                raise ConfigError("--set", key, f"{'.'.join(path[:i])} is a list: address its items by "
-                                                "index (e.g. objects.0.position)")
+                raise KeyPathError("--set", key, f"{'.'.join(path[:i])} is a list: address its items by "
+                                                 "index (e.g. objects.0.position)")
             idx = int(part)
             if idx >= len(node):
-                raise ConfigError("--set", key, f"index {idx} out of range ({len(node)} items)")
+                raise KeyPathError("--set", key, f"index {idx} out of range ({len(node)} items)")
             node = node[idx]
         else:
             node = node.setdefault(part, {})
         if not isinstance(node, (dict, list)):
-            raise ConfigError("--set", key, f"{'.'.join(path[: i + 1])} is not a table")
+            raise KeyPathError("--set", key, f"{'.'.join(path[: i + 1])} is not a table")
     if isinstance(node, list):
-        raise ConfigError("--set", key, "cannot replace a whole item of a list")
+        raise KeyPathError("--set", key, "cannot replace a whole item of a list")
     node[path[-1]] = value

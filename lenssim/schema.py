@@ -15,7 +15,7 @@ import math
 import tomllib
 from typing import Any
 
-from lenssim.errors import ConfigError
+from lenssim.errors import ChoiceError, ConfigError, MissingKeyError, RangeError, TypeMismatchError, UnknownKeyError
 
 REQUIRED = object()
 
@@ -102,37 +102,37 @@ def suggest(key: str, valid) -> str:
     return f" (did you mean {near[0]!r}?)" if near else ""
 
 
-def unknown_key_error(source, prefix, key, valid) -> ConfigError:
+def unknown_key_error(source, prefix, key, valid) -> UnknownKeyError:
     allowed = ", ".join(sorted(valid))
-    return ConfigError(source, f"{prefix}{key}",
-                       f"unknown key{suggest(key, valid)}; allowed here: {allowed}")
+    return UnknownKeyError(source, f"{prefix}{key}", f"unknown key{suggest(key, valid)}; allowed here: {allowed}",
+                           valid=sorted(valid))
 
 
 def _number(source, key, value, field: Field, integer=False) -> float | int:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigError(source, key, f"must be a {'whole number' if integer else 'number'}, "
-                                       f"got {type(value).__name__} {value!r}")
+        raise TypeMismatchError(source, key, f"must be a {'whole number' if integer else 'number'}, "
+                                             f"got {type(value).__name__} {value!r}")
     if integer and not isinstance(value, int):
         if float(value).is_integer():
             value = int(value)
         else:
-            raise ConfigError(source, key, f"must be a whole number, got {value!r}")
+            raise TypeMismatchError(source, key, f"must be a whole number, got {value!r}")
     if not math.isfinite(value):
-        raise ConfigError(source, key, f"must be finite, got {value!r}")
+        raise RangeError(source, key, f"must be finite, got {value!r}")
     unit = f" {field.unit}" if field.unit else ""
     if field.min is not None:
         if field.min_exclusive and not value > field.min:
-            raise ConfigError(source, key, f"must be > {field.min:g}{unit} (got {value!r})")
+            raise RangeError(source, key, f"must be > {field.min:g}{unit} (got {value!r})")
         if not field.min_exclusive and value < field.min:
-            raise ConfigError(source, key, f"must be >= {field.min:g}{unit} (got {value!r})")
+            raise RangeError(source, key, f"must be >= {field.min:g}{unit} (got {value!r})")
     if field.max is not None and value > field.max:
-        raise ConfigError(source, key, f"must be <= {field.max:g}{unit} (got {value!r})")
+        raise RangeError(source, key, f"must be <= {field.max:g}{unit} (got {value!r})")
     return int(value) if integer else float(value)
 
 
 def _vector(source, key, value, n, field, integer=False):
     if not isinstance(value, (list, tuple)) or len(value) != n:
-        raise ConfigError(source, key, f"must be a list of {n} numbers, got {value!r}")
+        raise TypeMismatchError(source, key, f"must be a list of {n} numbers, got {value!r}")
     return [_number(source, f"{key}[{i}]", v, field, integer) for i, v in enumerate(value)]
 
 
@@ -141,12 +141,12 @@ def _str_list(source, key, value, field: Field) -> tuple[str, ...]:
     allowed = f"a list of one or more of {', '.join(map(repr, field.choices))}" if field.choices \
         else "a list of strings"
     if not isinstance(value, (list, tuple)) or not value or not all(isinstance(v, str) for v in value):
-        raise ConfigError(source, key, f"must be {allowed}, got {value!r}")
+        raise TypeMismatchError(source, key, f"must be {allowed}, got {value!r}")
     for v in value:
         if field.choices and v not in field.choices:
-            raise ConfigError(source, key, f"must be {allowed}{suggest(v, field.choices)} (got {v!r})")
+            raise ChoiceError(source, key, f"must be {allowed}{suggest(v, field.choices)} (got {v!r})")
     if len(set(value)) != len(value):
-        raise ConfigError(source, key, f"lists a value twice: {value!r}")
+        raise ChoiceError(source, key, f"lists a value twice: {value!r}")
     return tuple(value)
 
 
@@ -159,14 +159,14 @@ def check_value(source, key, value, field: Field):
         return _number(source, key, value, field, integer=True)
     if kind == "bool":
         if not isinstance(value, bool):
-            raise ConfigError(source, key, f"must be true or false, got {value!r}")
+            raise TypeMismatchError(source, key, f"must be true or false, got {value!r}")
         return value
     if kind == "str":
         if not isinstance(value, str):
-            raise ConfigError(source, key, f"must be a string, got {value!r}")
+            raise TypeMismatchError(source, key, f"must be a string, got {value!r}")
         if field.choices and value not in field.choices:
-            raise ConfigError(source, key, f"must be one of {', '.join(map(repr, field.choices))}"
-                                           f"{suggest(value, field.choices)} (got {value!r})")
+            raise ChoiceError(source, key, f"must be one of {', '.join(map(repr, field.choices))}"
+                                          f"{suggest(value, field.choices)} (got {value!r})")
         return value
     if kind == "str_list":
         return _str_list(source, key, value, field)
@@ -183,7 +183,7 @@ def check_value(source, key, value, field: Field):
         return _number(source, key, value, field)
     if kind == "mat3":
         if not (isinstance(value, (list, tuple)) and len(value) == 3):
-            raise ConfigError(source, key, f"must be a 3×3 list of lists, got {value!r}")
+            raise TypeMismatchError(source, key, f"must be a 3×3 list of lists, got {value!r}")
         return [_vector(source, f"{key}[{i}]", row, 3, Field("float")) for i, row in enumerate(value)]
     if kind == "spectrum":
         if isinstance(value, dict):
@@ -193,17 +193,17 @@ def check_value(source, key, value, field: Field):
         return _number(source, key, value, field)
     if kind == "table":
         if not isinstance(value, dict):
-            raise ConfigError(source, key, f"must be a table, got {value!r}")
+            raise TypeMismatchError(source, key, f"must be a table, got {value!r}")
         return value
     if kind == "switch_table":  # a table, or false: off
         if value is not False and not isinstance(value, dict):
-            raise ConfigError(source, key, f"must be a table or false, got {value!r}")
+            raise TypeMismatchError(source, key, f"must be a table or false, got {value!r}")
         return value
     if kind == "table_list":  # [[key]] tables; one [key] table is the list of that one
         if isinstance(value, dict):
             value = [value]
         if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
-            raise ConfigError(source, key, f"must be an array of tables ([[{key}]]), got {value!r}")
+            raise TypeMismatchError(source, key, f"must be an array of tables ([[{key}]]), got {value!r}")
         return value
     return value
 
@@ -215,7 +215,7 @@ def check_table(source, prefix: str, table: dict, fields: dict[str, Field]) -> d
     Required fields (default :data:`REQUIRED`) that are missing raise ConfigError.
     """
     if not isinstance(table, dict):
-        raise ConfigError(source, prefix.rstrip("."), f"must be a table, got {table!r}")
+        raise TypeMismatchError(source, prefix.rstrip("."), f"must be a table, got {table!r}")
     for key in table:
         if key not in fields:
             raise unknown_key_error(source, prefix, key, fields)
@@ -224,7 +224,7 @@ def check_table(source, prefix: str, table: dict, fields: dict[str, Field]) -> d
         if key in table:
             out[key] = check_value(source, prefix + key, table[key], field)
         elif field.default is REQUIRED:
-            raise ConfigError(source, prefix + key, f"is required ({field.describe()})")
+            raise MissingKeyError(source, prefix + key, f"is required ({field.describe()})")
         else:
             out[key] = field.default
     return out
@@ -241,7 +241,7 @@ def parse_literal(text: str, source: str | None = "--set", key: str | None = Non
     except RecursionError:
         from lenssim.inputfile import NESTED_TOO_DEEPLY
 
-        raise ConfigError(source, key, f"cannot read the value: {NESTED_TOO_DEEPLY}") from None
+        raise TypeMismatchError(source, key, f"cannot read the value: {NESTED_TOO_DEEPLY}") from None
 
 
 def parse_override(text: str, field: Field | None, key: str):
@@ -268,7 +268,7 @@ def parse_override(text: str, field: Field | None, key: str):
     if lit is None:
         if kind == "any":
             return text
-        raise ConfigError("--set", key, f"cannot read {text!r} as {field.describe()}")
+        raise TypeMismatchError("--set", key, f"cannot read {text!r} as {field.describe()}")
     return lit
 
 

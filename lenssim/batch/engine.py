@@ -37,7 +37,7 @@ from lenssim.batch import manifest as manifest_mod
 from lenssim.batch import sweep as sweep_mod
 from lenssim.batch import worker
 from lenssim.atomic import FOREIGN_STALE_S, remove_stale_temps
-from lenssim.errors import ConfigError, OutputError, UserError
+from lenssim.errors import ConfigError, KeyPathError, OutputError, UnknownKeyError, UserError
 ENGINES = ("auto", "inline", "processes", "dask")
 MAX_TRIES = 3  # pool breaks a task may see before its frames are recorded as lost
 
@@ -68,8 +68,9 @@ class Plan:
         return out
 
 
-_SWEEP_KEY_ERRORS = ("unknown key", "not a settable key", "out of range", "is not a table",
-                     "cannot replace", "expected KEY=VALUE", "empty key")
+#: Errors of a key itself (it does not exist, or addresses no value), not of its value: a sweep
+#: whose axes use such a key is wrong as a whole, not in one frame.
+KEY_ERRORS = (UnknownKeyError, KeyPathError)
 
 
 def _set_error(sweep: sweep_mod.Sweep, exc: ConfigError) -> ConfigError:
@@ -82,7 +83,7 @@ def _set_error(sweep: sweep_mod.Sweep, exc: ConfigError) -> ConfigError:
         if k and from_set else []
     if not keys or keys[0] in sweep.set_from_cli:
         return exc
-    return ConfigError(sweep.source, f"set.{keys[0]}", exc.message)
+    return exc.relocated(sweep.source, f"set.{keys[0]}")
 
 
 def plan(sweep: sweep_mod.Sweep) -> Plan:
@@ -107,9 +108,9 @@ def plan(sweep: sweep_mod.Sweep) -> Plan:
                     from_dict(raw, source=base.source, base_dir=base.base_dir)
             except ConfigError as exc:
                 k = exc.key or ""
-                if (exc.source == "--set" and any(s in exc.message for s in _SWEEP_KEY_ERRORS)) or \
-                        ("unknown key" in exc.message and (key == k or key.startswith(k + "."))):
-                    raise ConfigError(sweep.source, f"axes: {key}", exc.message) from None
+                if (exc.source == "--set" and isinstance(exc, KEY_ERRORS)) or \
+                        (isinstance(exc, UnknownKeyError) and (key == k or key.startswith(k + "."))):
+                    raise exc.relocated(sweep.source, f"axes: {key}") from None
     frames = []
     for f in sweep.frames:
         params = dict(f.params)

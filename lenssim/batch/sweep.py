@@ -51,7 +51,7 @@ from pathlib import Path
 from typing import Any
 
 from lenssim import inputfile
-from lenssim.errors import ConfigError
+from lenssim.errors import ConfigError, UnknownKeyError
 from lenssim.names import file_stem_problem
 from lenssim.schema import REQUIRED, Field, Variants, table_schema, variants_schema
 
@@ -178,7 +178,8 @@ def _axis_points(source: str, i: int, axis: Any) -> tuple[list[str], list[dict]]
     allowed = {"kind", "values"} | ({"count", "seed"} if kind == "random" else set())
     for k in axis:
         if k not in allowed:
-            raise _err(source, f"{where}.{k}", f"unknown key; allowed in a {kind} axis: {', '.join(sorted(allowed))}")
+            raise UnknownKeyError(source, f"{where}.{k}", f"unknown key; allowed in a {kind} axis: "
+                                                         f"{', '.join(sorted(allowed))}", valid=sorted(allowed))
     values = axis.get("values")
     if not isinstance(values, dict) or not values:
         raise _err(source, f"{where}.values", "needs a table of dotted scene keys, e.g. "
@@ -227,7 +228,8 @@ def _axis_points(source: str, i: int, axis: Any) -> tuple[list[str], list[dict]]
         need = {"uniform": ("low", "high"), "normal": ("mean", "std"), "choice": ("values",)}[dist]
         for k2 in spec:
             if k2 not in need + ("dist",):
-                raise _err(source, f"{kw}.{k2}", f"unknown key for dist = {dist!r}; allowed: dist, {', '.join(need)}")
+                raise UnknownKeyError(source, f"{kw}.{k2}", f"unknown key for dist = {dist!r}; allowed: dist, "
+                                                            f"{', '.join(need)}", valid=("dist",) + need)
         for k2 in need:
             if k2 not in spec:
                 raise _err(source, f"{kw}.{k2}", f"missing (dist = {dist!r} needs {', '.join(need)})")
@@ -338,7 +340,8 @@ def load(path: str | os.PathLike, overrides: dict | None = None) -> Sweep:
 def from_dict(raw: dict, source: str = "<sweep>", base_dir: str | os.PathLike = ".", sha256: str = "") -> Sweep:
     for k in raw:
         if k not in TOP_KEYS:
-            raise _err(source, k, f"unknown key; allowed: {', '.join(sorted(TOP_KEYS))}")
+            raise UnknownKeyError(source, k, f"unknown key; allowed: {', '.join(sorted(TOP_KEYS))}",
+                                  valid=sorted(TOP_KEYS))
     scene = raw.get("scene")
     if not isinstance(scene, str) or not scene:
         raise _err(source, "scene", "names the base scene file (relative to the sweep file)")

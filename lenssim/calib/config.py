@@ -200,8 +200,8 @@ def check_rig_overrides(source: str, index: int, overrides: dict, base_raw: dict
         try:
             scene_mod.apply_values(raw, {key: value})
         except ConfigError as exc:
-            raise ConfigError(source, f"{prefix}.{key}", exc.message) from None
+            raise exc.relocated(source, f"{prefix}.{key}") from None
     try:
         scene_mod.from_dict(raw, source=source, base_dir=base_dir)
     except ConfigError as exc:
-        raise ConfigError(source, prefix, f"{exc.key}: {exc.message}" if exc.key else exc.message) from None
+        raise exc.relocated(source, prefix, f"{exc.key}: {exc.message}" if exc.key else None) from None

@@ -32,7 +32,7 @@ import math
 
 import numpy as np
 
-from lenssim.errors import ConfigError
+from lenssim.errors import ConfigError, UnknownKeyError
 from lenssim.lens.chromatic import CHANNELS, DEFAULT_WAVELENGTHS, TCA, tca_radius_derivative
 from lenssim.lens.distortion import MODELS, Distortion, check_finite, check_monotonic, lensfun_radius_px
 from lenssim.lens.vignetting import pa_factor
@@ -178,7 +178,7 @@ def _unknown(table, allowed, source, prefix):
         if k not in allowed:
             near = _nearest(k, allowed)
             hint = f"; did you mean {near[0]!r}?" if near else f" (valid: {', '.join(allowed)})"
-            raise ConfigError(source, f"{prefix}.{k}", f"unknown key{hint}")
+            raise UnknownKeyError(source, f"{prefix}.{k}", f"unknown key{hint}", valid=allowed)
 
 
 def _table(v, source, key):

@@ -55,7 +55,7 @@ from typing import Any
 import numpy as np
 
 from lenssim import inputfile
-from lenssim.errors import ConfigError
+from lenssim.errors import ConfigError, UnknownKeyError
 from lenssim.sensor import cfa as cfa_mod
 from lenssim.sensor.qe import Curve, constant_curve, load_curve_csv, make_curve
 
@@ -208,7 +208,7 @@ class SensorConfig:
 def _unknown(source, prefix, key, valid):
     near = difflib.get_close_matches(key, valid, n=1)
     hint = f"; did you mean {prefix}{near[0]!r}?" if near else f"; valid keys: {', '.join(valid)}"
-    raise ConfigError(source, f"{prefix}{key}", f"unknown key{hint}")
+    raise UnknownKeyError(source, f"{prefix}{key}", f"unknown key{hint}", valid=valid)
 
 
 def _num(table, key, source, default=None, *, minimum=None, exclusive=False, maximum=None, integer=False,
@@ -313,7 +313,7 @@ def sensor_from_dict(table: dict, source: str = "<sensor>", base_dir: Path | str
                 raise
             include_key = "sensor.file" if "file" in table else "sensor.preset"
             inner = str(err) if err.source != source else str(ConfigError(str(path), err.key, err.message))
-            raise ConfigError(source, include_key, inner) from None
+            raise err.relocated(source, include_key, inner) from None
     return _build(table, source, base_dir)
 
 
@@ -333,8 +333,8 @@ def _curve_or_error(path: Path, key: str, source: str, column: int = 1) -> Curve
         return load_curve_csv(path, key, column)
     except ConfigError as err:
         if err.source is None or err.source == source:
-            raise ConfigError(source, key, err.message) from None
-        raise ConfigError(source, key, f"{err.source}: {err.message}") from None
+            raise err.relocated(source, key) from None
+        raise err.relocated(source, key, f"{err.source}: {err.message}") from None
 
 
 def _build(t: dict, source: str, base_dir: Path) -> SensorConfig:

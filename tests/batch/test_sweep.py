@@ -7,7 +7,7 @@ import pytest
 from batch_helpers import SWEEP, write_sweep
 from lenssim.batch import engine, sweep
 from lenssim.cli import main
-from lenssim.errors import ConfigError
+from lenssim.errors import ConfigError, KeyPathError, UnknownKeyError
 
 
 def test_grid_zip_product_and_names(sweep_file):
@@ -108,13 +108,25 @@ def test_cli_bad_input_is_one_line_exit_2(tmp_path, capsys):
     assert main(["batch", str(bad_toml)]) == 2
 
 
-@pytest.mark.parametrize("key, value", [("camra.fx_px", "1.0"), ("camera.fxx_px", "1.0"),
-                                        ("objects.7.position", "[0.0, 0.0, 0.0]"), ("render.spp.x", "1")])
-def test_a_key_that_does_not_exist_is_a_sweep_error(tmp_path, key, value):
+@pytest.mark.parametrize("key, value, cls", [
+    ("camra.fx_px", "1.0", UnknownKeyError), ("camera.fxx_px", "1.0", UnknownKeyError),
+    ("objects.7.position", "[0.0, 0.0, 0.0]", KeyPathError), ("render.spp.x", "1", KeyPathError),
+    ("lens.distortion.kk1", "0.1", UnknownKeyError), ("sensor.read_nois_e", "1.0", UnknownKeyError)])
+def test_a_key_that_does_not_exist_is_a_sweep_error(tmp_path, key, value, cls):
     path = write_sweep(tmp_path, f'scene = "scene.toml"\n[[axes]]\nkind = "zip"\n[axes.values]\n"{key}" = [{value}]\n')
     with pytest.raises(ConfigError) as err:
         engine.plan(sweep.load(path))
     assert err.value.key == f"axes: {key}" and err.value.source == str(path)
+    assert type(err.value) is cls  # told apart by class, not by the words of the message
+
+
+@pytest.mark.parametrize("key, value", [("camera.fx_px", "-1.0"), ("lens.distortion.k1", "nan"),
+                                        ("render.sampler", '"sobol"')])
+def test_a_bad_value_is_the_frames_error(tmp_path, key, value):
+    """A key that exists with a value out of its range makes that frame invalid; the sweep plans."""
+    path = write_sweep(tmp_path, f'scene = "scene.toml"\n[[axes]]\nkind = "zip"\n[axes.values]\n"{key}" = [{value}]\n')
+    frames = engine.plan(sweep.load(path)).frames
+    assert len(frames) == 1 and frames[0].geometry is None and key in frames[0].error
 
 
 def test_dry_run_lists_frames(sweep_file, capsys, tmp_path):
