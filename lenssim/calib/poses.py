@@ -53,6 +53,10 @@ class PoseOptions:
             raise ConfigError(None, "--distance", f"need 0 < near <= far (got {self.distance_m})")
 
 
+#: The narrowest a board may appear at the nearest distance of the range, pixels.
+MIN_BOARD_PX = 16
+
+
 def default_distances(target, K, width) -> tuple[float, float]:
     x0, _, x1, _ = target.extent()
     w = x1 - x0
@@ -88,6 +92,12 @@ def sample_poses(target, cameras, project, opts: PoseOptions) -> list[dict]:
     outline = target.outline_points()
     centre = np.array([0.5 * (flat[:, 0].min() + flat[:, 0].max()), 0.5 * (flat[:, 1].min() + flat[:, 1].max()), 0.0])
     near, far = opts.distance_m or default_distances(target, K, W)
+    x0, _, x1, _ = target.extent()
+    board_px = float(K[0, 0]) * (x1 - x0) / near  # the board's width in pixels at the nearest distance
+    if not board_px >= MIN_BOARD_PX:  # every view would show an unreadable speck (found: distance 1e6 m)
+        raise ConfigError(None, "--distance", f"at the nearest distance, {near:g} m, the board is {board_px:.3g} px "
+                                              f"wide: at least {MIN_BOARD_PX} px are needed to see its pattern "
+                                              "(bring the distance range closer)")
     n = opts.views
     n_partial = int(round(opts.partial_fraction * n))
     partial_flags = np.zeros(n, bool)
