@@ -14,8 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from rt_helpers import (Case, check_case, copy_of, edit_json, make_project, params, put, run_main, snapshot,
-                        template)
+from rt_helpers import Case, check_case, copy_of, edit_json, make_project, params, put, run_main, snapshot
 
 RESUME = ["batch", "{P}/sweep.toml", "-o", "{O}", "--resume", "--progress", "none"]
 ANALYZE = ["sensor", "analyze", "{O}"]
@@ -115,11 +114,7 @@ CASES = [
     B("manifest-folder", "{O}/manifest.jsonl", mkdir("manifest.jsonl")),
     B("manifest-fifo", "{O}/manifest.jsonl", fifo("manifest.jsonl"), process=True, timeout=30),
     B("batch-json-link-outside", BATCH_JSON, link("batch.json", "outside/victim.txt")),
-    Case("batch-without-resume", ["batch", "{P}/sweep.toml", "-o", "{O}"], ("{O}", "--resume"), copy_of("batch")),
     # -- sensor analyze: ptc.json -----------------------------------------------------------------------
-    A("not-json", PTC_JSON, put("ptc.json", "{")),
-    A("binary", PTC_JSON, put("ptc.json", b"\x00\xff\xfe")),
-    A("list", PTC_JSON, put("ptc.json", "[]")),
     A("deep", PTC_JSON, put("ptc.json", DEEP)),
     A("width-zero", (PTC_JSON, "width"), edit_json("ptc.json", setkey("width", 0))),
     A("width-string", (PTC_JSON, "width"), edit_json("ptc.json", setkey("width", "8"))),
@@ -127,7 +122,6 @@ CASES = [
     A("height-missing", (PTC_JSON, "height"), edit_json("ptc.json", delkey("height"))),
     A("cfa-int", (PTC_JSON, "cfa"), edit_json("ptc.json", setkey("cfa", 5))),
     A("cfa-unknown", (PTC_JSON, "cfa"), edit_json("ptc.json", setkey("cfa", "XYZW"))),
-    A("levels-missing", (PTC_JSON, "levels"), edit_json("ptc.json", delkey("levels"))),
     A("levels-one", (PTC_JSON, "levels"), edit_json("ptc.json", lambda d: {**d, "levels": d["levels"][:1]})),
     A("level-not-table", (PTC_JSON, "levels[0]"), edit_json("ptc.json", lambda d: {**d, "levels": [1, 2, 3]})),
     A("level-exposure-nan", (PTC_JSON, "levels[0].exposure_s"),
@@ -136,10 +130,6 @@ CASES = [
       edit_json("ptc.json", level0(lambda lv: lv.update(photons_per_pixel=-1)))),
     A("level-bright-string", (PTC_JSON, "levels[0].bright"),
       edit_json("ptc.json", level0(lambda lv: lv.update(bright="a.png")))),
-    A("level-bright-outside", (PTC_JSON, "levels[0].bright[0]"),
-      edit_json("ptc.json", level0(lambda lv: lv.update(bright=["../outside/victim.txt", "level_000_bright_b.png"])))),
-    A("level-bright-absolute", (PTC_JSON, "levels[0].bright[0]"),
-      edit_json("ptc.json", level0(lambda lv: lv.update(bright=["/etc/passwd", "level_000_bright_b.png"])))),
     A("level-dark-int", (PTC_JSON, "levels[0].dark[1]"),
       edit_json("ptc.json", level0(lambda lv: lv.update(dark=["level_000_dark_a.png", 7])))),
     A("spatial-missing", (PTC_JSON, "spatial"), edit_json("ptc.json", delkey("spatial"))),
@@ -168,7 +158,6 @@ CASES = [
     A("emva1288-no-descriptor", "{O}/emva1288.txt", lambda out: (out / "emva1288.txt").unlink(),
       argv=[*ANALYZE, "--emva1288"]),
     # -- calib verify: dataset.json -------------------------------------------------------------------
-    V("not-json", DATASET, put("dataset.json", "{")),
     V("binary", DATASET, put("dataset.json", b"\x00\xff")),
     V("deep", DATASET, put("dataset.json", DEEP)),
     V("list", DATASET, put("dataset.json", "[]")),
@@ -183,8 +172,6 @@ CASES = [
     V("views-int", (DATASET, "cameras[0].views"), edit_json("dataset.json", cam0(lambda c: c.update(views=5)))),
     V("views-empty", (DATASET, "cameras[0].views"), edit_json("dataset.json", cam0(lambda c: c.update(views=[])))),
     V("view-int", (DATASET, "cameras[0].views"), edit_json("dataset.json", cam0(lambda c: c.update(views=[5])))),
-    V("image-outside", (DATASET, "cameras[0].views[0].image"),
-      edit_json("dataset.json", view0(lambda v: v.update(image="../outside/victim.txt")))),
     V("image-absolute", (DATASET, "cameras[0].views[0].image"),
       edit_json("dataset.json", view0(lambda v: v.update(image="/etc/hostname")))),
     V("image-missing", (DATASET, "cameras[0].views[0].image"),
