@@ -47,7 +47,14 @@ def scene_fields() -> dict[str, Field]:
                           schema=_light_list_schema(lights))
     top["truth"] = table(top["truth"], fields=_truth_fields(s.TRUTH_FIELDS))
     top["calib"] = table(top["calib"], fields=calib_fields())
+    top["lens"] = table(top["lens"], fields=_lens_fields())
     return top
+
+
+def _lens_fields() -> dict[str, Field]:
+    from lenssim.lens.config import LENS_FIELDS
+
+    return LENS_FIELDS
 
 
 def calib_fields() -> dict[str, Field]:

@@ -71,6 +71,7 @@ class Field:
     max: float | None = None
     min_exclusive: bool = False
     choices: tuple[str, ...] | None = None
+    strict: bool = False  # an "int" that refuses a TOML float (2.0) too
     fields: dict | None = None
     variants: Variants | None = None
     schema: dict | None = None
@@ -97,9 +98,19 @@ class Field:
         return " ".join(parts)
 
 
+def nearest(word: str, choices, cutoff: float = 0.5) -> str | None:
+    """The choice most similar to ``word`` (difflib's ratio, ignoring case; a tie goes to the
+    earlier choice), or None when none reaches ``cutoff``."""
+    word = str(word).lower()
+    best = max(((difflib.SequenceMatcher(None, word, str(c).lower()).ratio(), -i, c) for i, c in enumerate(choices)),
+               default=None)
+    return best[2] if best and best[0] >= cutoff else None
+
+
 def suggest(key: str, valid) -> str:
-    near = difflib.get_close_matches(key, list(valid), n=1, cutoff=0.5)
-    return f" (did you mean {near[0]!r}?)" if near else ""
+    """`` (did you mean 'x'?)`` for the nearest of ``valid`` (:func:`nearest`), or ``""``."""
+    near = nearest(key, list(valid))
+    return f" (did you mean {near!r}?)" if near is not None else ""
 
 
 def unknown_key_error(source, prefix, key, valid) -> UnknownKeyError:
@@ -113,6 +124,8 @@ def _number(source, key, value, field: Field, integer=False) -> float | int:
         raise TypeMismatchError(source, key, f"must be a {'whole number' if integer else 'number'}, "
                                              f"got {type(value).__name__} {value!r}")
     if integer and not isinstance(value, int):
+        if field.strict:
+            raise TypeMismatchError(source, key, f"must be an integer (no decimal point), got {value!r}")
         if float(value).is_integer():
             value = int(value)
         else:

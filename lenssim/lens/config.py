@@ -21,30 +21,93 @@
     optical = { k1 = -0.3, k2 = 0.0, k3 = 0.0 }              # Lensfun pa
     mechanical = { stop_diameter_mm = 20, stop_distance_mm = 15 }
 
-Unknown keys are errors that name the key and suggest the nearest valid one.
+Every key is a :class:`~lenssim.schema.Field` of :data:`LENS_FIELDS` (kind, default, range, unit,
+one line of documentation), the keys of a distortion or chromatic model a
+:class:`~lenssim.schema.Variants` by ``model``. Unknown keys are errors that name the key and
+suggest the nearest valid one.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import math
 
 import numpy as np
 
-from lenssim.errors import ConfigError, UnknownKeyError
+from lenssim.errors import ConfigError
 from lenssim.lens.chromatic import CHANNELS, DEFAULT_WAVELENGTHS, TCA, tca_radius_derivative
-from lenssim.lens.distortion import MODELS, Distortion, check_finite, check_monotonic, lensfun_radius_px
+from lenssim.lens.distortion import MODELS, Distortion, check_monotonic, lensfun_radius_px
 from lenssim.lens.vignetting import pa_factor
+from lenssim.schema import REQUIRED, Field, Variants, check_table, check_value
 
-LENS_KEYS = ("mode", "supersample", "distortion", "chromatic", "vignetting")
 MODES = ("warp", "rays")
-CHROMATIC_MODELS = ("none", "tca_poly3", "axial")
-TCA_KEYS = ("vr", "cr", "br", "vb", "cb", "bb")
-AXIAL_KEYS = ("n_d", "V_d", "wavelengths_nm", "focus_channel")
-VIGNETTING_KEYS = ("natural", "optical", "mechanical")
-OPTICAL_KEYS = ("k1", "k2", "k3")
-MECHANICAL_KEYS = ("stop_diameter_mm", "stop_distance_mm")
+F = Field
+
+#: The coefficients of each distortion model (lenssim.lens.distortion.MODELS), dimensionless.
+_COEFF_DOCS = {
+    "opencv": {"k1": "radial r²", "k2": "radial r⁴", "p1": "tangential", "p2": "tangential", "k3": "radial r⁶",
+               "k4": "rational denominator r²", "k5": "rational denominator r⁴", "k6": "rational denominator r⁶",
+               "s1": "thin prism", "s2": "thin prism", "s3": "thin prism", "s4": "thin prism"},
+    "fisheye": {"k1": "θ³", "k2": "θ⁵", "k3": "θ⁷", "k4": "θ⁹"},
+    "poly3": {"k1": "Lensfun poly3: r_d = r·(1 − k1 + k1·r²)"},
+    "ptlens": {"a": "Lensfun ptlens r⁴", "b": "Lensfun ptlens r³", "c": "Lensfun ptlens r²"},
+}
+DISTORTION_FIELDS = {model: {k: F("float", 0.0, _COEFF_DOCS[model][k]) for k in keys}
+                     for model, keys in MODELS.items()}
+DISTORTION_FIELDS["fisheye"]["field_deg"] = F("float", 180.0, "full field of view the fold check covers", "deg",
+                                              min=0.0, min_exclusive=True, max=360.0)
+#: ``[lens.distortion]``: the model, then its coefficients (missing = 0). An empty or missing
+#: table is no distortion; a table without ``model`` is OpenCV's.
+DISTORTION = Variants("model", DISTORTION_FIELDS, default="opencv",
+                      doc="none | opencv (cv2.projectPoints) | fisheye (cv2.fisheye) | poly3 | ptlens (Lensfun)")
+
+TCA_FIELDS = {
+    "vr": F("float", 1.0, "red: r_R = r·(vr + cr·r + br·r²)", min=0.0, min_exclusive=True),
+    "cr": F("float", 0.0, "red, linear term"),
+    "br": F("float", 0.0, "red, quadratic term"),
+    "vb": F("float", 1.0, "blue: r_B = r·(vb + cb·r + bb·r²)", min=0.0, min_exclusive=True),
+    "cb": F("float", 0.0, "blue, linear term"),
+    "bb": F("float", 0.0, "blue, quadratic term"),
+}
+AXIAL_FIELDS = {
+    "n_d": F("float", 1.5168, "refractive index of the glass at 587.6 nm", min=1.0, min_exclusive=True, max=3.0),
+    "V_d": F("float", 64.17, "Abbe number of the glass", min=5.0, max=150.0),
+    "wavelengths_nm": F("vec3", [w * 1e9 for w in DEFAULT_WAVELENGTHS], "the R, G, B channels' wavelengths",
+                        "nm", min=300.0, max=1100.0),
+    "focus_channel": F("str", "G", "the channel in focus at the scene's focus distance", choices=CHANNELS),
+}
+#: ``[lens.chromatic]``: lateral CA (Lensfun TCA, green the reference) or axial CA from a glass.
+CHROMATIC = Variants("model", {"none": {}, "tca_poly3": TCA_FIELDS, "axial": AXIAL_FIELDS}, default="tca_poly3",
+                     doc="none | tca_poly3 (lateral, Lensfun) | axial (from the glass; thin lens only)")
+OPTICAL_FIELDS = {k: F("float", 0.0, f"Lensfun pa: 1 + k1·r² + k2·r⁴ + k3·r⁶ (r = 1 at the image corner); {k}")
+                  for k in ("k1", "k2", "k3")}
+MECHANICAL_FIELDS = {
+    "stop_diameter_mm": F("float", REQUIRED, "diameter of a circular stop in front of the thin lens", "mm",
+                          min=0.0, min_exclusive=True),
+    "stop_distance_mm": F("float", REQUIRED, "distance of the stop in front of the lens", "mm", min=0.0),
+}
+VIGNETTING_FIELDS = {
+    "natural": F("bool", False, "cos⁴ of the chief-ray angle, through the distortion"),
+    "optical": F("switch_table", None, "Lensfun pa polynomial (a table, or false: off)", fields=OPTICAL_FIELDS),
+    "mechanical": F("switch_table", None, "a stop clipping the aperture (thin lens only; a table, or false: off)",
+                    fields=MECHANICAL_FIELDS),
+}
+#: The ``[lens]`` table.
+LENS_FIELDS = {
+    "mode": F("str", "warp", "warp: render an overscanned ideal image, then resample once; rays: distort the "
+                             "sensor's rays", choices=MODES),
+    "supersample": F("int", 2, "warp mode: ideal pixels per output pixel, per axis", min=1, max=4, strict=True),
+    "distortion": F("table", None, "geometric distortion", variants=DISTORTION),
+    "chromatic": F("table", None, "chromatic aberration", variants=CHROMATIC),
+    "vignetting": F("table", None, "vignetting: natural, optical, mechanical", fields=VIGNETTING_FIELDS),
+}
+LENS_KEYS = tuple(LENS_FIELDS)
+CHROMATIC_MODELS = tuple(CHROMATIC.tables)
+TCA_KEYS = tuple(TCA_FIELDS)
+AXIAL_KEYS = tuple(AXIAL_FIELDS)
+VIGNETTING_KEYS = tuple(VIGNETTING_FIELDS)
+OPTICAL_KEYS = tuple(OPTICAL_FIELDS)
+MECHANICAL_KEYS = tuple(MECHANICAL_FIELDS)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -165,133 +228,76 @@ class LensConfig:
 
 
 # ----------------------------------------------------------------------------- parsing
-def _nearest(word, choices, cutoff=0.5):
-    """The most similar choice (difflib ratio; ties go to the earlier choice), or []."""
-    scored = [(difflib.SequenceMatcher(None, str(word).lower(), c.lower()).ratio(), -i, c)
-              for i, c in enumerate(choices)]
-    best = max(scored, default=None)
-    return [best[2]] if best and best[0] >= cutoff else []
+def _section(source, key: str, table, field: Field, fields: dict) -> dict:
+    """``table`` (a sub-table of ``[lens]``, None when absent) checked against ``fields``:
+    defaults filled in, every error naming ``key.<name>``."""
+    if table is None:
+        table = {}
+    check_value(source, key, table, field)
+    return check_table(source, f"{key}.", table, fields)
 
 
-def _unknown(table, allowed, source, prefix):
-    for k in table:
-        if k not in allowed:
-            near = _nearest(k, allowed)
-            hint = f"; did you mean {near[0]!r}?" if near else f" (valid: {', '.join(allowed)})"
-            raise UnknownKeyError(source, f"{prefix}.{k}", f"unknown key{hint}", valid=allowed)
-
-
-def _table(v, source, key):
-    if v is None:
-        return {}
-    if not isinstance(v, dict):
-        raise ConfigError(source, key, f"must be a table (got {type(v).__name__})")
-    return v
-
-
-def _num(t, k, source, prefix, default=0.0, lo=None, hi=None, lo_open=False):
-    v = t.get(k, default)
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise ConfigError(source, f"{prefix}.{k}", f"must be a number (got {v!r})")
-    check_finite([v], source, f"{prefix}.{k}")
-    v = float(v)
-    if lo is not None and (v <= lo if lo_open else v < lo):
-        raise ConfigError(source, f"{prefix}.{k}", f"must be {'>' if lo_open else '>='} {lo} (got {v:g})")
-    if hi is not None and v > hi:
-        raise ConfigError(source, f"{prefix}.{k}", f"must be <= {hi} (got {v:g})")
-    return v
-
-
-def _off(v) -> bool:
-    """An effect table left out or set to false (only these: 0 or "" are errors, not "off")."""
-    return v is None or v is False
-
-
-def _choice(v, choices, source, key):
-    if v not in choices:
-        near = _nearest(v, choices)
-        hint = f"; did you mean {near[0]!r}?" if near else ""
-        raise ConfigError(source, key, f"must be one of {', '.join(map(repr, choices))} (got {v!r}){hint}")
-    return v
+def _whole_list(source, key, value, field: Field):
+    """check_value for a list that is one value (the wavelengths): an error about one item is
+    named at the list's key, saying which item."""
+    try:
+        return check_value(source, key, value, field)
+    except ConfigError as err:
+        if err.key == key:
+            raise
+        raise err.relocated(source, key, f"item {err.key[len(key):]} {err.message}") from None
 
 
 def lens_from_dict(table: dict | None, source: str | None = None) -> LensConfig:
-    """Validate the scene file's ``[lens]`` table (a dict, as tomllib gives it) into a LensConfig.
+    """Validate the scene file's ``[lens]`` table (a dict, as tomllib gives it) into a LensConfig,
+    each key against its Field (:data:`LENS_FIELDS`).
 
-    ``source`` names the file for error messages. Raises ConfigError(source, "lens.<key>", why).
+    ``source`` names the file for error messages. Raises ConfigError(source, "lens.<key>", why)
+    (its subclasses: UnknownKeyError, TypeMismatchError, RangeError, ...).
     An empty or missing table is the ideal lens (``is_identity``).
     """
-    t = _table(table, source, "lens")
-    _unknown(t, LENS_KEYS, source, "lens")
-    mode = _choice(t.get("mode", "warp"), MODES, source, "lens.mode")
-    ss = t.get("supersample", 2)
-    if isinstance(ss, bool) or not isinstance(ss, int) or not 1 <= ss <= 4:
-        raise ConfigError(source, "lens.supersample", f"must be an integer 1..4 (got {ss!r})")
+    t = check_table(source, "lens.", {} if table is None else table, LENS_FIELDS)
 
     # distortion
-    dt = _table(t.get("distortion"), source, "lens.distortion")
-    model = _choice(dt.get("model", "none" if not dt else "opencv"), tuple(MODELS), source,
-                    "lens.distortion.model")
-    allowed = ("model",) + MODELS[model] + (("field_deg",) if model == "fisheye" else ())
-    _unknown(dt, allowed, source, "lens.distortion")
-    coeffs = tuple(_num(dt, k, source, "lens.distortion") for k in MODELS[model])
-    field = None
-    if model == "fisheye":
-        field = _num(dt, "field_deg", source, "lens.distortion", default=180.0, lo=0.0, hi=360.0, lo_open=True)
+    dt = {} if t["distortion"] is None else t["distortion"]
+    model = check_value(source, "lens.distortion.model", dt.get("model", "none" if not dt else "opencv"),
+                        Field("str", choices=tuple(MODELS)))
+    d = _section(source, "lens.distortion", dt, LENS_FIELDS["distortion"], DISTORTION.fields_for(model))
+    coeffs = tuple(d[k] for k in MODELS[model])
+    field = d["field_deg"] if model == "fisheye" else None
     distortion = Distortion(model, coeffs)
 
     # chromatic
-    ct = _table(t.get("chromatic"), source, "lens.chromatic")
-    cmodel = _choice(ct.get("model", "none" if not ct else "tca_poly3"), CHROMATIC_MODELS, source,
-                     "lens.chromatic.model")
+    ct = {} if t["chromatic"] is None else t["chromatic"]
+    cmodel = check_value(source, "lens.chromatic.model", ct.get("model", "none" if not ct else "tca_poly3"),
+                         Field("str", choices=CHROMATIC_MODELS))
+    fields = dict(CHROMATIC.fields_for(cmodel))
+    if "wavelengths_nm" in fields:  # checked below as one value
+        fields["wavelengths_nm"] = Field("any", AXIAL_FIELDS["wavelengths_nm"].default)
+    c = _section(source, "lens.chromatic", ct, LENS_FIELDS["chromatic"], fields)
     tca = axial = None
     if cmodel == "tca_poly3":
-        _unknown(ct, ("model",) + TCA_KEYS, source, "lens.chromatic")
-        p = {k: _num(ct, k, source, "lens.chromatic", default=1.0 if k[0] == "v" else 0.0) for k in TCA_KEYS}
-        for k in ("vr", "vb"):
-            if p[k] <= 0:
-                raise ConfigError(source, f"lens.chromatic.{k}", f"must be > 0 (got {p[k]:g})")
-        tca = TCA(v=(p["vr"], 1.0, p["vb"]), c=(p["cr"], 0.0, p["cb"]), b=(p["br"], 0.0, p["bb"]))
+        tca = TCA(v=(c["vr"], 1.0, c["vb"]), c=(c["cr"], 0.0, c["cb"]), b=(c["br"], 0.0, c["bb"]))
     elif cmodel == "axial":
-        _unknown(ct, ("model",) + AXIAL_KEYS, source, "lens.chromatic")
-        n_d = _num(ct, "n_d", source, "lens.chromatic", default=1.5168, lo=1.0, hi=3.0, lo_open=True)
-        V_d = _num(ct, "V_d", source, "lens.chromatic", default=64.17, lo=5.0, hi=150.0)
-        wl = ct.get("wavelengths_nm", [w * 1e9 for w in DEFAULT_WAVELENGTHS])
-        if not isinstance(wl, (list, tuple)) or len(wl) != 3:
-            raise ConfigError(source, "lens.chromatic.wavelengths_nm", f"must be 3 numbers [R, G, B] (got {wl!r})")
-        check_finite(wl, source, "lens.chromatic.wavelengths_nm")
-        if any(isinstance(w, bool) or not 300 <= float(w) <= 1100 for w in wl):
-            raise ConfigError(source, "lens.chromatic.wavelengths_nm", f"must lie in 300..1100 nm (got {wl!r})")
-        fc = _choice(ct.get("focus_channel", "G"), CHANNELS, source, "lens.chromatic.focus_channel")
-        axial = Axial(n_d, V_d, tuple(float(w) * 1e-9 for w in wl), CHANNELS.index(fc))
+        wl = _whole_list(source, "lens.chromatic.wavelengths_nm", c["wavelengths_nm"], AXIAL_FIELDS["wavelengths_nm"])
+        axial = Axial(c["n_d"], c["V_d"], tuple(float(w) * 1e-9 for w in wl), CHANNELS.index(c["focus_channel"]))
 
     # vignetting
-    vt = _table(t.get("vignetting"), source, "lens.vignetting")
-    _unknown(vt, VIGNETTING_KEYS, source, "lens.vignetting")
-    natural = vt.get("natural", False)
-    if not isinstance(natural, bool):
-        raise ConfigError(source, "lens.vignetting.natural", f"must be true or false (got {natural!r})")
+    v = _section(source, "lens.vignetting", t["vignetting"], LENS_FIELDS["vignetting"], VIGNETTING_FIELDS)
     optical = mechanical = None
-    if not _off(vt.get("optical")):
-        ot = _table(vt["optical"], source, "lens.vignetting.optical")
-        _unknown(ot, OPTICAL_KEYS, source, "lens.vignetting.optical")
-        optical = tuple(_num(ot, k, source, "lens.vignetting.optical") for k in OPTICAL_KEYS)
+    if v["optical"] not in (None, False):
+        o = check_table(source, "lens.vignetting.optical.", v["optical"], OPTICAL_FIELDS)
+        optical = tuple(o[k] for k in OPTICAL_KEYS)
         r = np.linspace(0, 1, 1001)
         if not np.all(pa_factor(r, *optical) > 0):
             raise ConfigError(source, "lens.vignetting.optical",
                               "the pa polynomial 1 + k1 r² + k2 r⁴ + k3 r⁶ must stay > 0 out to the corner")
-    if not _off(vt.get("mechanical")):
-        mt = _table(vt["mechanical"], source, "lens.vignetting.mechanical")
-        _unknown(mt, MECHANICAL_KEYS, source, "lens.vignetting.mechanical")
-        for k in MECHANICAL_KEYS:
-            if k not in mt:
-                raise ConfigError(source, f"lens.vignetting.mechanical.{k}", "missing (millimetres)")
-        mechanical = Mechanical(
-            _num(mt, "stop_diameter_mm", source, "lens.vignetting.mechanical", lo=0.0, lo_open=True) * 1e-3,
-            _num(mt, "stop_distance_mm", source, "lens.vignetting.mechanical", lo=0.0) * 1e-3)
+    if v["mechanical"] not in (None, False):
+        m = check_table(source, "lens.vignetting.mechanical.", v["mechanical"], MECHANICAL_FIELDS)
+        mechanical = Mechanical(m["stop_diameter_mm"] * 1e-3, m["stop_distance_mm"] * 1e-3)
 
-    return LensConfig(mode=mode, supersample=ss, distortion=distortion, field_deg=field, tca=tca,
-                      axial=axial, natural=natural, optical=optical, mechanical=mechanical)
+    return LensConfig(mode=t["mode"], supersample=t["supersample"], distortion=distortion, field_deg=field, tca=tca,
+                      axial=axial, natural=v["natural"], optical=optical, mechanical=mechanical)
 
 
 def lens_from_truth(truth: dict | None) -> LensConfig:
