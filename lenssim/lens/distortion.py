@@ -346,8 +346,10 @@ def undistort_radius_lensfun(r_d, model, coeffs, *, tol=1e-15, max_iter=50):
 
 # ----------------------------------------------------------------------------- pixels <-> rays
 def lensfun_radius_px(size):
-    """Lensfun's unit radius in pixels: half the shorter image side. size = (W, H)."""
-    return 0.5 * min(size)
+    """Lensfun's unit radius for distortion and TCA, pixels: half the shorter side measured between
+    the centres of the outer pixels, (min(W, H) − 1)/2, as Lensfun 0.3 does (libs/lensfun/modifier.cpp)
+    for a camera matching the lens's calibration. size = (W, H)."""
+    return 0.5 * (min(size) - 1)
 
 
 def _K(K):

@@ -58,9 +58,10 @@ def pa_factor(r, k1, k2=0.0, k3=0.0):
 
 
 def pa_radius_px(size):
-    """Lensfun pa's unit radius, pixels: half the image diagonal. size = (W, H)."""
+    """Lensfun pa's unit radius, pixels: half the diagonal between the centres of the corner pixels,
+    hypot(W − 1, H − 1)/2, as Lensfun 0.3 does for a camera matching the calibration. size = (W, H)."""
     W, H = size
-    return 0.5 * math.hypot(W, H)
+    return 0.5 * math.hypot(W - 1, H - 1)
 
 
 def optical_factor(u, v, K, size, coeffs):

@@ -57,9 +57,9 @@ def test_tca_round_trip_and_model():
     pg = rng.uniform([-0.5, -0.5], [1279.5, 959.5], (500, 2))
     for ch in (0, 2):
         pc = C.tca_pixels(pg, K, (1280, 960), tca, ch)
-        d = (pg - K[:2, 2]) / 480.0
+        d = (pg - K[:2, 2]) / 479.5  # Lensfun's unit radius: (min(W, H) − 1)/2
         r = np.linalg.norm(d, axis=1)
         v, c, b = tca.channel(ch)
-        np.testing.assert_allclose(np.linalg.norm((pc - K[:2, 2]) / 480.0, axis=1), r * (v + c * r + b * r * r),
+        np.testing.assert_allclose(np.linalg.norm((pc - K[:2, 2]) / 479.5, axis=1), r * (v + c * r + b * r * r),
                                    rtol=1e-14)  # measured 2.5e-15
         assert np.abs(C.tca_pixels_inverse(pc, K, (1280, 960), tca, ch) - pg).max() < 1e-12  # measured 2.3e-13 px

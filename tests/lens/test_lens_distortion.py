@@ -53,12 +53,14 @@ def test_lensfun_round_trip(model, coeffs):
 
 
 def test_lensfun_normalisation_half_shorter_side():
-    # poly3 with k1: a point at r_u = 1 (half the shorter side, 480 px) stays at r_d = 1
+    # poly3 with k1: a point at r_u = 1 (Lensfun's unit: half the shorter side between the outer
+    # pixel centres, (960 − 1)/2 = 479.5 px) stays at r_d = 1
     dist = D.Distortion("poly3", (0.1,))
-    p = D.pixels_from_normalized(np.array([[480.0 / 1000.0, 0.0]]), K, SIZE, dist)
-    assert abs(p[0, 0] - (639.5 + 480.0)) < 1e-12  # measured: exact
-    p = D.pixels_from_normalized(np.array([[240.0 / 1000.0, 0.0]]), K, SIZE, dist)
-    assert abs(p[0, 0] - (639.5 + 480.0 * 0.5 * (1 - 0.1 + 0.1 * 0.25))) < 1e-12
+    assert D.lensfun_radius_px(SIZE) == 479.5
+    p = D.pixels_from_normalized(np.array([[479.5 / 1000.0, 0.0]]), K, SIZE, dist)
+    assert abs(p[0, 0] - (639.5 + 479.5)) < 1e-12  # measured: exact
+    p = D.pixels_from_normalized(np.array([[239.75 / 1000.0, 0.0]]), K, SIZE, dist)
+    assert abs(p[0, 0] - (639.5 + 479.5 * 0.5 * (1 - 0.1 + 0.1 * 0.25))) < 1e-12
 
 
 @pytest.mark.parametrize("k", [(0.0, 0.0, 0.0, 0.0), (-0.02, 0.003, -0.0004, 0.00002),

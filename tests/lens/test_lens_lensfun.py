@@ -10,12 +10,12 @@ sqrt(a_lens² + 1)/sqrt(a_img² + 1) · crop_lens/crop_camera (a = aspect ratios
 is further divided by sqrt(a_lens² + 1)). The Hugin focal-length correction enters only the
 geometry (projection) conversion, not these models.
 
-lenssim measures from the principal point in units of half the shorter side, min(W, H)/2 (distortion,
-TCA), and half the diagonal, hypot(W, H)/2 (pa): it is Lensfun with the lens's aspect ratio W/H and a
-crop factor ratio crop_lens/crop_camera = hypot(W − 1, H − 1)/hypot(W, H) (:func:`_lenssim_settings`),
-or, the other way round, Lensfun with matched sensors (coordinate_correction = 1) is lenssim given
-the size (W − 1, H − 1). The two conventions differ by 1/min(W, H) in the unit radius (0.5 % at
-200 px; 0.24 px at the corner of a 300×200 frame for poly3 k1 = −0.05), the negative control below.
+lenssim uses Lensfun's convention for a camera matching the calibration (coordinate_correction = 1):
+from the principal point in units of (min(W, H) − 1)/2 (distortion, TCA) and hypot(W − 1, H − 1)/2
+(pa). Lensfun is given that camera here (:func:`_matched_settings`). The negative control is the
+convention lenssim used before, min(W, H)/2 and hypot(W, H)/2 (Lensfun with the lens's aspect ratio
+W/H and a crop ratio hypot(W − 1, H − 1)/hypot(W, H), :func:`_old_settings`): 1/min(W, H) apart in the
+unit radius (0.5 % at 200 px; 0.24 px at the corner of a 300×200 frame for poly3 k1 = −0.05).
 
 Lensfun computes in float32: the measured agreement is 3e-5 to 8e-5 px (distortion, TCA) and 2e-6
 (pa factor) on frames up to 640 px; the tolerances are 2.5e-4 px and 6e-6. Lensfun 0.3.4's SSE code for
@@ -67,8 +67,9 @@ def _modifier(lens, crop, size, flags, reverse=False):
     return m
 
 
-def _lenssim_settings(size):
-    """Lensfun's aspect ratio and camera crop factor (lens crop 1) under which it uses lenssim's convention."""
+def _old_settings(size):
+    """Lensfun's aspect ratio and camera crop factor (lens crop 1) under which it uses lenssim's former
+    convention (min(W, H)/2, hypot(W, H)/2): the negative control."""
     W, H = size
     return max(W, H) / min(W, H), math.hypot(W, H) / math.hypot(W - 1, H - 1)
 
@@ -112,24 +113,21 @@ DISTORTIONS = [("poly3", (-0.05,), 'k1="-0.05"'), ("poly3", (0.04,), 'k1="0.04"'
 def test_distortion_matches_lensfun(size, model, coeffs, attrs, centre):
     xml = f'<distortion model="{model}" focal="{FOCAL_MM}" {attrs}/>'
     dist, pts, K = D.Distortion(model, coeffs), _points(size), _K(size, centre)
-    aspect, crop = _lenssim_settings(size)
+    aspect, crop = _matched_settings(size)  # a camera matching the calibration
     ref = _lensfun_distorted(_modifier(_lens(xml, aspect, centre), crop, size, lensfunpy.ModifyFlags.DISTORTION), pts)
     ours = _lenssim_distorted(pts, K, size, dist)
     assert np.abs(ours - ref).max() < 2.5e-4  # measured ≤ 8e-5 px (float32 in Lensfun)
     assert np.abs(ref - pts).max() > 3.0       # and the distortion is real
-    # a sensor matching the calibration: Lensfun's unit is (min(W, H) − 1)/2, lenssim's with size − 1
-    aspect, crop = _matched_settings(size)
-    ref = _lensfun_distorted(_modifier(_lens(xml, aspect, centre), crop, size, lensfunpy.ModifyFlags.DISTORTION), pts)
-    W, H = size
-    assert np.abs(_lenssim_distorted(pts, K, (W - 1, H - 1), dist) - ref).max() < 2.5e-4  # measured ≤ 8e-5 px
-    # negative control: lenssim's own size under those settings is the documented 1/min(W, H) difference
-    assert np.abs(ours - ref).max() > (0.1 if model == "poly3" else 0.03)  # measured 0.15-0.26 / 0.050-0.057 px
+    # negative control: Lensfun under the former convention's settings is 1/min(W, H) apart
+    aspect, crop = _old_settings(size)
+    old = _lensfun_distorted(_modifier(_lens(xml, aspect, centre), crop, size, lensfunpy.ModifyFlags.DISTORTION), pts)
+    assert np.abs(ours - old).max() > (0.1 if model == "poly3" else 0.03)  # measured 0.15-0.26 / 0.050-0.057 px
 
 
 @pytest.mark.parametrize("size", SIZES)
 def test_tca_matches_lensfun(size):
     dist_xml = f'<distortion model="poly3" focal="{FOCAL_MM}" k1="-0.05"/>'
-    aspect, crop = _lenssim_settings(size)
+    aspect, crop = _matched_settings(size)
     m = _modifier(_lens(dist_xml, aspect), crop, size, lensfunpy.ModifyFlags.TCA)
     pts, K = _points(size, seed=1), _K(size)
     ref = np.array([m.apply_subpixel_distortion(x, y, 1, 1)[0, 0] for x, y in pts], np.float64)  # (N, RGB, xy)
@@ -143,19 +141,19 @@ def test_tca_matches_lensfun(size):
 @pytest.mark.parametrize("size", SIZES)
 def test_pa_vignetting_matches_lensfun(size):
     dist_xml = f'<distortion model="poly3" focal="{FOCAL_MM}" k1="-0.05"/>'
-    aspect, crop = _lenssim_settings(size)
-    m = _modifier(_lens(dist_xml, aspect), crop, size, lensfunpy.ModifyFlags.VIGNETTING, reverse=True)
     W, H = size
-    img = np.ones((H, W, 3), np.float64)
-    m.apply_color_modification(img)  # reverse: multiplies by the vignetting factor 1 + k1 r² + k2 r⁴ + k3 r⁶
     v, u = np.mgrid[0:H, 0:W].astype(np.float64)
     ours = V.optical_factor(u, v, _K(size), size, PA)
+
+    def lensfun_factor(settings):
+        aspect, crop = settings
+        img = np.ones((H, W, 3), np.float64)
+        _modifier(_lens(dist_xml, aspect), crop, size, lensfunpy.ModifyFlags.VIGNETTING, reverse=True) \
+            .apply_color_modification(img)  # reverse: multiplies by the factor 1 + k1 r² + k2 r⁴ + k3 r⁶
+        return img
+
+    img = lensfun_factor(_matched_settings(size))
     assert np.abs(img - ours[..., None]).max() < 6e-6  # measured ≤ 1.8e-6
     assert img.min() < 0.78                           # corner factor 0.77: the model is active
-    # matched sensor: Lensfun's unit is hypot(W − 1, H − 1)/2, lenssim's hypot(W, H)/2 (the control)
-    aspect, crop = _matched_settings(size)
-    img2 = np.ones((H, W, 3), np.float64)
-    _modifier(_lens(dist_xml, aspect), crop, size, lensfunpy.ModifyFlags.VIGNETTING, reverse=True) \
-        .apply_color_modification(img2)
-    assert np.abs(img2 - V.optical_factor(u, v, _K(size), (W - 1, H - 1), PA)[..., None]).max() < 6e-6
-    assert np.abs(img2 - ours[..., None]).max() > 5e-4  # measured 7.4e-4 (640×480), 1.6e-3 (300×200)
+    # negative control: the former convention, hypot(W, H)/2
+    assert np.abs(lensfun_factor(_old_settings(size)) - ours[..., None]).max() > 5e-4  # measured 7.4e-4 .. 1.6e-3

@@ -179,7 +179,7 @@ def test_vignetting_of_a_white_wall():
 
     px = out_pixels(SIZE)
     xy = warp.source_normalized(px, K, SIZE, lens, 1)
-    r = np.hypot(px[:, 0] - K[0, 2], px[:, 1] - K[1, 2]) / (0.5 * math.hypot(*SIZE))
+    r = np.hypot(px[:, 0] - K[0, 2], px[:, 1] - K[1, 2]) / V.pa_radius_px(SIZE)
     pred = (V.cos4_from_normalized(xy[:, 0], xy[:, 1]) * V.pa_factor(r, -0.25, 0.05, -0.01)
             * V.mechanical_factor(np.hypot(xy[:, 0], xy[:, 1]), a, 0.024, 0.012))
     assert pred.min() < 0.6  # strong falloff at the corners: a real test
