@@ -250,7 +250,8 @@ def read_toml(path: str | os.PathLike) -> dict:
     try:
         text = inputfile.read_text(path)  # a regular file only (not /dev/zero, not a fifo), at most 16 MiB
     except inputfile.NotReadable as exc:
-        raise ConfigError(str(path), None, str(exc)) from None
+        reason = str(exc)
+        raise ConfigError(str(path), None, reason if reason == "file not found" else f"cannot read: {reason}") from None
     try:
         return tomllib.loads(text)
     except RecursionError:
