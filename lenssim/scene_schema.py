@@ -48,6 +48,7 @@ def scene_fields() -> dict[str, Field]:
     top["truth"] = table(top["truth"], fields=_truth_fields(s.TRUTH_FIELDS))
     top["calib"] = table(top["calib"], fields=calib_fields())
     top["lens"] = table(top["lens"], fields=_lens_fields())
+    top["sensor"] = table(top["sensor"], fields=_sensor_fields())
     return top
 
 
@@ -55,6 +56,14 @@ def _lens_fields() -> dict[str, Field]:
     from lenssim.lens.config import LENS_FIELDS
 
     return LENS_FIELDS
+
+
+def _sensor_fields() -> dict[str, Field]:
+    """``[sensor]``: no key is required in the scene's table (a preset or file may give it)."""
+    from lenssim.schema import REQUIRED
+    from lenssim.sensor.config import SENSOR_FIELDS
+
+    return {k: dataclasses.replace(f, default=None) if f.default is REQUIRED else f for k, f in SENSOR_FIELDS.items()}
 
 
 def calib_fields() -> dict[str, Field]:

@@ -89,6 +89,16 @@ class Field:
             return self.variants.all_fields()
         return {}
 
+    def range_text(self) -> str:
+        """The range in words: ``1..32``, ``> 0 and <= 1 mm``, ``>= 0``, or ``""``."""
+        unit = f" {self.unit}" if self.unit else ""
+        lo, hi = self.min, self.max
+        if lo is not None and hi is not None and not self.min_exclusive:
+            return f"{lo:g}..{hi:g}{unit}"
+        parts = ([f"{'>' if self.min_exclusive else '>='} {lo:g}"] if lo is not None else []) + \
+            ([f"<= {hi:g}"] if hi is not None else [])
+        return " and ".join(parts) + (unit if parts else "")
+
     def describe(self) -> str:
         parts = [self.kind]
         if self.unit:
@@ -133,13 +143,14 @@ def _number(source, key, value, field: Field, integer=False) -> float | int:
     if not math.isfinite(value):
         raise RangeError(source, key, f"must be finite, got {value!r}")
     unit = f" {field.unit}" if field.unit else ""
+    allowed = f"; allowed: {field.range_text()}" if field.min is not None and field.max is not None else ""
     if field.min is not None:
         if field.min_exclusive and not value > field.min:
-            raise RangeError(source, key, f"must be > {field.min:g}{unit} (got {value!r})")
+            raise RangeError(source, key, f"must be > {field.min:g}{unit} (got {value!r}{allowed})")
         if not field.min_exclusive and value < field.min:
-            raise RangeError(source, key, f"must be >= {field.min:g}{unit} (got {value!r})")
+            raise RangeError(source, key, f"must be >= {field.min:g}{unit} (got {value!r}{allowed})")
     if field.max is not None and value > field.max:
-        raise RangeError(source, key, f"must be <= {field.max:g}{unit} (got {value!r})")
+        raise RangeError(source, key, f"must be <= {field.max:g}{unit} (got {value!r}{allowed})")
     return int(value) if integer else float(value)
 
 

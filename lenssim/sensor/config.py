@@ -3,41 +3,9 @@
 The same table is either the ``[sensor]`` table of a scene file or the whole of a sensor file
 (``lenssim/sensor/data/<name>.toml`` or a user file). A scene's table may start from a shipped
 sensor with ``preset = "<name>"`` or from a file with ``file = "path.toml"`` (relative to the scene)
-and override any key. Keys and their units in files:
-
-==========================  ======  ===============================================================
-key                         unit    meaning (default)
-==========================  ======  ===============================================================
-name, description           —       labels ("custom", "")
-seed                        —       sensor instance: fixes the PRNU/DSNU/row/column patterns (0)
-pixel_pitch_um              µm      pixel pitch, square pixels (required), > 0
-fill_factor                 —       0 < ff ≤ 1 (1; includes microlens gain)
-qe_curve | qe               —       CSV file (λ nm, QE 0..1; relative to the file) or a constant 0..1
-cfa                         —       "none" (monochrome) or RGGB, BGGR, GRBG, GBRG ("none")
-filter_curves               —       table R/G/B → CSV (λ nm, T 0..1); CFA sensors only (ideal bands)
-filter_file                 —       one CSV with columns λ, R, G, B (alternative to filter_curves)
-full_well_e                 e⁻      full-well capacity, > 0 (required)
-blooming                    —       spill full pixels' excess into column neighbours (false)
-dark_current_e_per_s        e⁻/s    mean dark current per pixel at dark_reference_temp_c (0)
-temperature_c               °C      sensor temperature (= dark_reference_temp_c)
-dark_reference_temp_c       °C      temperature at which dark_current_e_per_s holds (25)
-dark_doubling_c             °C      dark current doubles every this many °C; 0 = off (0)
-prnu_pct                    %       photo-response non-uniformity, spatial std (0)
-dsnu_e                      e⁻      dark-signal (offset) non-uniformity, spatial std (0)
-read_noise_e                e⁻      temporal read noise rms (0)
-gain_dn_per_e               DN/e⁻   conversion gain K, > 0 (required)
-black_level_dn              DN      offset added before the ADC, ≥ 0 (0)
-bit_depth                   bits    ADC resolution, 1..32 (12)
-row_noise_dn, col_noise_dn  DN      fixed row / column offset patterns, spatial std (0)
-exposure_ms                 ms      default exposure time, > 0 (10)
-demosaic                    —       preview demosaic: "malvar" or "bilinear" ("malvar")
-[stages]                    —       booleans, all true by default: radiometry, qe, shot_noise,
-                                    dark_current, prnu, dsnu, full_well, read_noise, row_col_noise,
-                                    quantisation, cfa
-[ptc]                       —       photon-transfer defaults: wavelength_nm (QE peak), levels (50),
-                                    width, height (128), max_exposure_ms (50), spatial_frames (64)
-reference                   —       where the numbers and curves come from (citation text)
-==========================  ======  ===============================================================
+and override any key. Every key, with its unit (file units: µm, e⁻, DN, ms, °C, nm, %), range,
+default and meaning, is a :class:`~lenssim.schema.Field` of :data:`SENSOR_FIELDS` (``[stages]``:
+:data:`STAGE_FIELDS`, ``[ptc]``: :data:`PTC_FIELDS`); ``lenssim schema`` prints them as JSON Schema.
 
 Unknown keys are errors that name the nearest valid key. Every error is a
 :class:`lenssim.errors.ConfigError` naming ``sensor.<key>``.
@@ -46,7 +14,6 @@ Unknown keys are errors that name the nearest valid key. Every error is a
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import math
 import tomllib
 from pathlib import Path
@@ -55,7 +22,8 @@ from typing import Any
 import numpy as np
 
 from lenssim import inputfile
-from lenssim.errors import ConfigError, UnknownKeyError
+from lenssim.errors import ChoiceError, ConfigError, MissingKeyError, TypeMismatchError
+from lenssim.schema import REQUIRED, Field, check_value, nearest, unknown_key_error
 from lenssim.sensor import cfa as cfa_mod
 from lenssim.sensor.qe import Curve, constant_curve, load_curve_csv, make_curve
 
@@ -63,12 +31,6 @@ DATA_DIR = Path(__file__).parent / "data"
 STAGES = ("radiometry", "qe", "shot_noise", "dark_current", "prnu", "dsnu", "full_well",
           "read_noise", "row_col_noise", "quantisation", "cfa")
 PTC_KEYS = ("wavelength_nm", "levels", "width", "height", "max_exposure_ms", "spatial_frames")
-KEYS = ("name", "description", "reference", "seed", "pixel_pitch_um", "fill_factor", "qe_curve", "qe",
-        "cfa", "filter_curves", "filter_file", "full_well_e", "blooming", "dark_current_e_per_s",
-        "temperature_c", "dark_reference_temp_c", "dark_doubling_c", "prnu_pct", "dsnu_e",
-        "read_noise_e", "gain_dn_per_e", "black_level_dn", "bit_depth", "row_noise_dn", "col_noise_dn",
-        "exposure_ms", "demosaic", "stages", "ptc", "preset", "file")
-REQUIRED = ("pixel_pitch_um", "full_well_e", "gain_dn_per_e")
 #: Upper bounds that keep every simulated quantity finite (electrons and DN are float32; numpy's
 #: Poisson sampler refuses means above ~1e19), each far beyond real sensors: the largest pixels
 #: hold ~1e6 e⁻, pixels are 0.5-200 µm, sensors run from -120 to 150 °C.
@@ -80,6 +42,68 @@ MAX_TEMPERATURE_C = 1000.0
 MAX_NOISE_DN = float(2**32)  # row/column patterns: the range of a 32-bit ADC
 MAX_PTC_LEVELS = 10000       # also spatial frames
 MAX_FRAME_PX = 65536         # PTC frame width/height
+
+F = Field
+_NON_NEG = dict(min=0.0)
+_POSITIVE = dict(min=0.0, min_exclusive=True)
+_CELSIUS = dict(min=-273.15, max=MAX_TEMPERATURE_C)
+CFA_PATTERNS = ("none",) + cfa_mod.PATTERNS
+#: ``[sensor.stages]``: each effect on (true, the default) or off.
+STAGE_FIELDS = {name: F("bool", True, f"the {name.replace('_', ' ')} stage") for name in STAGES}
+#: ``[sensor.ptc]``: defaults of ``lenssim sensor ptc`` (photon transfer, EMVA 1288).
+PTC_FIELDS = {
+    "wavelength_nm": F("float", 0.0, "illumination wavelength; 0: the wavelength of peak QE·T", "nm",
+                       min=0.0, max=1e5),
+    "levels": F("int", 50, "exposure levels from dark to saturation", min=3, max=MAX_PTC_LEVELS, strict=True),
+    "width": F("int", 128, "frame width", "px", min=2, max=MAX_FRAME_PX, strict=True),
+    "height": F("int", 128, "frame height", "px", min=2, max=MAX_FRAME_PX, strict=True),
+    "max_exposure_ms": F("float", 50.0, "longest exposure", "ms", **_POSITIVE, max=MAX_EXPOSURE_MS),
+    "spatial_frames": F("int", 64, "frames averaged for the spatial (non-uniformity) set", min=2,
+                        max=MAX_PTC_LEVELS, strict=True),
+}
+FILTER_CURVE_FIELDS = {c: F("str", REQUIRED, f"{c} filter transmission: CSV (wavelength nm, T 0..1)")
+                       for c in ("R", "G", "B")}
+#: Every key of a sensor table (a scene's ``[sensor]`` or a sensor file), in file units.
+SENSOR_FIELDS = {
+    "name": F("str", "custom", "label"),
+    "description": F("str", "", "free text"),
+    "reference": F("str", "", "where the numbers and curves come from (citation text)"),
+    "seed": F("int", 0, "sensor instance: fixes the PRNU/DSNU/row/column patterns", min=0, strict=True),
+    "pixel_pitch_um": F("float", REQUIRED, "pixel pitch, square pixels", "µm", **_POSITIVE, max=MAX_PITCH_UM),
+    "fill_factor": F("float", 1.0, "light-sensitive share of the pixel (includes microlens gain)", **_POSITIVE,
+                     max=1.0),
+    "qe_curve": F("str", None, "QE curve: CSV (wavelength nm, QE 0..1), relative to the file (or qe)"),
+    "qe": F("float", None, "a constant QE (instead of qe_curve)", min=0.0, max=1.0),
+    "cfa": F("str", "none", "colour filter array: none (monochrome) or a Bayer pattern (any case)",
+             choices=CFA_PATTERNS, schema={"type": "string", "pattern": "^(" + "|".join(
+                 "".join(f"[{ch.upper()}{ch.lower()}]" for ch in name) for name in CFA_PATTERNS) + ")$"}),
+    "filter_curves": F("table", None, "CFA sensors: R, G, B transmission CSV files (default: ideal bands)",
+                       fields=FILTER_CURVE_FIELDS),
+    "filter_file": F("str", None, "one CSV with columns wavelength, R, G, B (instead of filter_curves)"),
+    "full_well_e": F("float", REQUIRED, "full-well capacity", "e⁻", **_POSITIVE, max=MAX_ELECTRONS_E),
+    "blooming": F("bool", False, "spill full pixels' excess into their column neighbours"),
+    "dark_current_e_per_s": F("float", 0.0, "mean dark current per pixel at dark_reference_temp_c", "e⁻/s",
+                              **_NON_NEG, max=MAX_DARK_E_PER_S),
+    "temperature_c": F("float", None, "sensor temperature (default: dark_reference_temp_c)", "°C", **_CELSIUS),
+    "dark_reference_temp_c": F("float", 25.0, "temperature at which dark_current_e_per_s holds", "°C", **_CELSIUS),
+    "dark_doubling_c": F("float", 0.0, "dark current doubles every this many °C; 0: off", "°C", **_NON_NEG),
+    "prnu_pct": F("float", 0.0, "photo-response non-uniformity, spatial std", "%", min=0.0, max=100.0),
+    "dsnu_e": F("float", 0.0, "dark-signal (offset) non-uniformity, spatial std", "e⁻", **_NON_NEG,
+                max=MAX_ELECTRONS_E),
+    "read_noise_e": F("float", 0.0, "temporal read noise, rms", "e⁻", **_NON_NEG, max=MAX_ELECTRONS_E),
+    "gain_dn_per_e": F("float", REQUIRED, "conversion gain K (at most the ADC's top code)", "DN/e⁻", **_POSITIVE),
+    "black_level_dn": F("float", 0.0, "offset added before the ADC (below its top code)", "DN", **_NON_NEG),
+    "bit_depth": F("int", 12, "ADC resolution", "bits", min=1, max=32, strict=True),
+    "row_noise_dn": F("float", 0.0, "fixed row offset pattern, spatial std", "DN", **_NON_NEG, max=MAX_NOISE_DN),
+    "col_noise_dn": F("float", 0.0, "fixed column offset pattern, spatial std", "DN", **_NON_NEG, max=MAX_NOISE_DN),
+    "exposure_ms": F("float", 10.0, "default exposure time", "ms", **_POSITIVE, max=MAX_EXPOSURE_MS),
+    "demosaic": F("str", "malvar", "preview demosaic", choices=("malvar", "bilinear")),
+    "stages": F("table", None, "effects on or off (all on by default)", fields=STAGE_FIELDS),
+    "ptc": F("table", None, "photon-transfer defaults", fields=PTC_FIELDS),
+    "preset": F("str", None, "start from a shipped sensor (lenssim sensor list), then override any key"),
+    "file": F("str", None, "start from a sensor file (relative to the scene), then override any key"),
+}
+KEYS = tuple(SENSOR_FIELDS)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -206,29 +230,18 @@ class SensorConfig:
 # --- parsing ------------------------------------------------------------------------------------
 
 def _unknown(source, prefix, key, valid):
-    near = difflib.get_close_matches(key, valid, n=1)
-    hint = f"; did you mean {prefix}{near[0]!r}?" if near else f"; valid keys: {', '.join(valid)}"
-    raise UnknownKeyError(source, f"{prefix}{key}", f"unknown key{hint}", valid=valid)
+    raise unknown_key_error(source, prefix, key, valid)
 
 
-def _num(table, key, source, default=None, *, minimum=None, exclusive=False, maximum=None, integer=False,
-         prefix="sensor."):
-    """``table[key]`` checked as a finite number in range; errors name ``<prefix><key>``."""
-    name = f"{prefix}{key}"
+def _get(table: dict, key: str, source, fields: dict = SENSOR_FIELDS, prefix: str = "sensor."):
+    """``table[key]`` checked against its Field (:data:`SENSOR_FIELDS`); the Field's default when
+    the key is absent, a :class:`MissingKeyError` when it is required. Errors name ``<prefix><key>``."""
+    field = fields[key]
     if key not in table:
-        if default is None:
-            raise ConfigError(source, name, "is required")
-        return default
-    v = table[key]
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or (integer and not isinstance(v, int)):
-        raise ConfigError(source, name, f"must be {'an integer' if integer else 'a number'} (got {v!r})")
-    if not math.isfinite(v):
-        raise ConfigError(source, name, f"must be finite (got {v!r})")
-    if minimum is not None and (v <= minimum if exclusive else v < minimum):
-        raise ConfigError(source, name, f"must be {'>' if exclusive else '>='} {minimum:g} (got {v!r})")
-    if maximum is not None and v > maximum:
-        raise ConfigError(source, name, f"must be <= {maximum:g} (got {v!r})")
-    return v
+        if field.default is REQUIRED:
+            raise MissingKeyError(source, f"{prefix}{key}", f"is required ({field.describe()})")
+        return field.default
+    return check_value(source, f"{prefix}{key}", table[key], field)
 
 
 def _resolve(base_dir: Path, name: str) -> Path:
@@ -278,10 +291,10 @@ def sensor_from_dict(table: dict, source: str = "<sensor>", base_dir: Path | str
     """
     base_dir = Path(base_dir) if base_dir is not None else Path.cwd()
     if not isinstance(table, dict):
-        raise ConfigError(source, "sensor", "must be a table")
+        raise TypeMismatchError(source, "sensor", "must be a table")
     for k in table:
-        if k not in KEYS:
-            _unknown(source, "sensor.", k, KEYS)
+        if k not in SENSOR_FIELDS:
+            _unknown(source, "sensor.", k, SENSOR_FIELDS)
     if "preset" in table or "file" in table:
         if _depth > 4:
             raise ConfigError(source, "sensor.file", "sensor files include each other too deeply")
@@ -290,14 +303,14 @@ def sensor_from_dict(table: dict, source: str = "<sensor>", base_dir: Path | str
         if "preset" in table:
             name = table["preset"]
             if not isinstance(name, str) or not inputfile.is_file(DATA_DIR / f"{name}.toml"):
-                near = difflib.get_close_matches(str(name), preset_names(), n=1)
-                hint = f"; did you mean {near[0]!r}?" if near else ""
-                raise ConfigError(source, "sensor.preset",
+                near = nearest(str(name), preset_names(), cutoff=0.6) if isinstance(name, str) else None
+                hint = f"; did you mean {near!r}?" if near else ""
+                raise ChoiceError(source, "sensor.preset",
                                   f"unknown preset {name!r} (available: {', '.join(preset_names())}){hint}")
             path = DATA_DIR / f"{name}.toml"
         else:
             if not isinstance(table["file"], str):
-                raise ConfigError(source, "sensor.file", "must be a path string")
+                raise TypeMismatchError(source, "sensor.file", "must be a path string")
             path = _resolve(base_dir, table["file"])
         base = _load_toml(path, source, "sensor.file" if "file" in table else "sensor.preset")
         rest = {k: v for k, v in table.items() if k not in ("preset", "file")}
@@ -338,48 +351,43 @@ def _curve_or_error(path: Path, key: str, source: str, column: int = 1) -> Curve
 
 
 def _build(t: dict, source: str, base_dir: Path) -> SensorConfig:
-    n = lambda key, default=None, **kw: _num(t, key, source, default, **kw)  # noqa: E731
-    name = t.get("name", "custom")
-    if not isinstance(name, str):
-        raise ConfigError(source, "sensor.name", "must be a string")
-    pitch = n("pixel_pitch_um", minimum=0, exclusive=True, maximum=MAX_PITCH_UM)
-    ff = n("fill_factor", 1.0, minimum=0, exclusive=True, maximum=1)
+    n = lambda key: _get(t, key, source)  # noqa: E731
+    name = n("name")
+    pitch = n("pixel_pitch_um")
+    ff = n("fill_factor")
     # QE
     if "qe_curve" in t and "qe" in t:
         raise ConfigError(source, "sensor.qe", "give either qe (a constant) or qe_curve (a file), not both")
     if "qe_curve" in t:
-        if not isinstance(t["qe_curve"], str):
-            raise ConfigError(source, "sensor.qe_curve", "must be a CSV file path")
-        qe = _curve_or_error(_resolve(base_dir, t["qe_curve"]), "sensor.qe_curve", source)
+        qe = _curve_or_error(_resolve(base_dir, n("qe_curve")), "sensor.qe_curve", source)
     elif "qe" in t:
-        v = n("qe", minimum=0)
-        if v > 1:
-            raise ConfigError(source, "sensor.qe", f"must be within 0..1 (got {v!r})")
-        qe = constant_curve(float(v))
+        qe = constant_curve(float(n("qe")))
     else:
-        raise ConfigError(source, "sensor.qe_curve", "is required (or a constant sensor.qe)")
+        raise MissingKeyError(source, "sensor.qe_curve", "is required (or a constant sensor.qe)")
     # CFA + filters
     pattern = t.get("cfa", "none")
     if not isinstance(pattern, str) or pattern.upper() not in cfa_mod.PATTERNS + ("NONE",):
-        raise ConfigError(source, "sensor.cfa", f"must be none, {', '.join(cfa_mod.PATTERNS)} (got {pattern!r})")
+        cls = ChoiceError if isinstance(pattern, str) else TypeMismatchError
+        raise cls(source, "sensor.cfa", f"must be none, {', '.join(cfa_mod.PATTERNS)} (got {pattern!r})")
     pattern = pattern.upper() if pattern.upper() != "NONE" else "none"
     filters: tuple = (None,)
     if pattern != "none":
         if "filter_curves" in t and "filter_file" in t:
             raise ConfigError(source, "sensor.filter_file", "give either filter_file or filter_curves, not both")
         if "filter_file" in t:
-            p = _resolve(base_dir, str(t["filter_file"]))
+            p = _resolve(base_dir, n("filter_file"))
             filters = tuple(_curve_or_error(p, "sensor.filter_file", source, column=i) for i in (1, 2, 3))
         elif "filter_curves" in t:
             fc = t["filter_curves"]
             if not isinstance(fc, dict):
-                raise ConfigError(source, "sensor.filter_curves", "must be a table R/G/B = \"file.csv\"")
+                raise TypeMismatchError(source, "sensor.filter_curves", "must be a table R/G/B = \"file.csv\"")
             for k in fc:
-                if k not in ("R", "G", "B"):
-                    _unknown(source, "sensor.filter_curves.", k, ("R", "G", "B"))
-            if set(fc) != {"R", "G", "B"}:
-                raise ConfigError(source, "sensor.filter_curves", "needs all of R, G, B")
-            filters = tuple(_curve_or_error(_resolve(base_dir, str(fc[c])), f"sensor.filter_curves.{c}", source)
+                if k not in FILTER_CURVE_FIELDS:
+                    _unknown(source, "sensor.filter_curves.", k, FILTER_CURVE_FIELDS)
+            if set(fc) != set(FILTER_CURVE_FIELDS):
+                raise MissingKeyError(source, "sensor.filter_curves", "needs all of R, G, B")
+            files = {c: _get(fc, c, source, FILTER_CURVE_FIELDS, "sensor.filter_curves.") for c in "RGB"}
+            filters = tuple(_curve_or_error(_resolve(base_dir, files[c]), f"sensor.filter_curves.{c}", source)
                             for c in "RGB")
         else:  # ideal filters: each passes exactly its default RGB band
             filters = tuple(make_curve([lo * 1e9 - 1e-3, lo * 1e9, hi * 1e9, hi * 1e9 + 1e-3], [0, 1, 1, 0],
@@ -387,68 +395,55 @@ def _build(t: dict, source: str, base_dir: Path) -> SensorConfig:
                             for lo, hi in ((600e-9, 700e-9), (500e-9, 600e-9), (400e-9, 500e-9)))
     elif "filter_curves" in t or "filter_file" in t:
         raise ConfigError(source, "sensor.filter_curves", "only a CFA sensor has colour filters (set sensor.cfa)")
-    fw = n("full_well_e", minimum=0, exclusive=True, maximum=MAX_ELECTRONS_E)
-    bits = n("bit_depth", 12, integer=True)
-    if not 1 <= bits <= 32:
-        raise ConfigError(source, "sensor.bit_depth", f"must be an integer within 1..32 (got {bits!r})")
-    black = n("black_level_dn", 0.0, minimum=0)
+    fw = n("full_well_e")
+    bits = n("bit_depth")
+    black = n("black_level_dn")
     if black >= (1 << bits) - 1:
         raise ConfigError(source, "sensor.black_level_dn", f"must be below the ADC top code {(1 << bits) - 1}")
-    demosaic = t.get("demosaic", "malvar")
-    if demosaic not in ("malvar", "bilinear"):
-        raise ConfigError(source, "sensor.demosaic", f"must be 'malvar' or 'bilinear' (got {demosaic!r})")
+    demosaic = n("demosaic")
     stages = {s: True for s in STAGES}
     if "stages" in t:
         if not isinstance(t["stages"], dict):
-            raise ConfigError(source, "sensor.stages", "must be a table of booleans")
-        for k, v in t["stages"].items():
-            if k not in STAGES:
-                _unknown(source, "sensor.stages.", k, STAGES)
-            if not isinstance(v, bool):
-                raise ConfigError(source, f"sensor.stages.{k}", f"must be true or false (got {v!r})")
-            stages[k] = v
+            raise TypeMismatchError(source, "sensor.stages", "must be a table of booleans")
+        for k in t["stages"]:
+            if k not in STAGE_FIELDS:
+                _unknown(source, "sensor.stages.", k, STAGE_FIELDS)
+            stages[k] = _get(t["stages"], k, source, STAGE_FIELDS, "sensor.stages.")
     ptc = PTCSettings()
     if "ptc" in t:
         p = t["ptc"]
         if not isinstance(p, dict):
-            raise ConfigError(source, "sensor.ptc", "must be a table")
+            raise TypeMismatchError(source, "sensor.ptc", "must be a table")
         for k in p:
-            if k not in PTC_KEYS:
-                _unknown(source, "sensor.ptc.", k, PTC_KEYS)
-        pn = lambda key, default, **kw: _num(p, key, source, default, prefix="sensor.ptc.", **kw)  # noqa: E731
-        wl = pn("wavelength_nm", 0, minimum=0, maximum=1e5)
-        ptc = PTCSettings(wavelength_m=(wl * 1e-9) or None,
-                          levels=pn("levels", 50, integer=True, minimum=3, maximum=MAX_PTC_LEVELS),
-                          width=pn("width", 128, integer=True, minimum=2, maximum=MAX_FRAME_PX),
-                          height=pn("height", 128, integer=True, minimum=2, maximum=MAX_FRAME_PX),
-                          max_exposure_s=pn("max_exposure_ms", 50, minimum=0, exclusive=True,
-                                            maximum=MAX_EXPOSURE_MS) * 1e-3,
-                          spatial_frames=pn("spatial_frames", 64, integer=True, minimum=2, maximum=MAX_PTC_LEVELS))
-    seed = n("seed", 0, integer=True, minimum=0)
-    ref_t = n("dark_reference_temp_c", 25.0, minimum=-273.15, maximum=MAX_TEMPERATURE_C)
-    gain = n("gain_dn_per_e", minimum=0, exclusive=True)
+            if k not in PTC_FIELDS:
+                _unknown(source, "sensor.ptc.", k, PTC_FIELDS)
+        pn = lambda key: _get(p, key, source, PTC_FIELDS, "sensor.ptc.")  # noqa: E731
+        wl = pn("wavelength_nm")
+        ptc = PTCSettings(wavelength_m=(wl * 1e-9) or None, levels=pn("levels"), width=pn("width"),
+                          height=pn("height"), max_exposure_s=pn("max_exposure_ms") * 1e-3,
+                          spatial_frames=pn("spatial_frames"))
+    seed = n("seed")
+    ref_t = n("dark_reference_temp_c")
+    gain = n("gain_dn_per_e")
     if gain > (1 << bits) - 1:
         raise ConfigError(source, "sensor.gain_dn_per_e", f"must be <= {(1 << bits) - 1} DN/e⁻ (got {gain!r}): one "
                                                           f"electron would pass the {bits}-bit ADC's top code")
-    for k in ("name", "description", "reference"):
-        if k in t and not isinstance(t[k], str):
-            raise ConfigError(source, f"sensor.{k}", "must be a string")
-    if "blooming" in t and not isinstance(t["blooming"], bool):
-        raise ConfigError(source, "sensor.blooming", "must be true or false")
+    description, reference, blooming = n("description"), n("reference"), n("blooming")
+    temperature = n("temperature_c")
     cfg = SensorConfig(
-        name=name, description=t.get("description", ""), reference=t.get("reference", ""), source=source,
+        name=name, description=description, reference=reference, source=source,
         seed=seed, pixel_pitch_m=pitch * 1e-6, fill_factor=float(ff), qe=qe, filters=filters, cfa=pattern,
-        full_well_e=float(fw), blooming=bool(t.get("blooming", False)),
-        dark_current_e_per_s=float(n("dark_current_e_per_s", 0.0, minimum=0, maximum=MAX_DARK_E_PER_S)),
-        temperature_c=float(n("temperature_c", ref_t, minimum=-273.15, maximum=MAX_TEMPERATURE_C)),
+        full_well_e=float(fw), blooming=blooming,
+        dark_current_e_per_s=float(n("dark_current_e_per_s")),
+        temperature_c=float(ref_t if temperature is None else temperature),
         dark_reference_temp_c=float(ref_t),
-        dark_doubling_c=float(n("dark_doubling_c", 0.0, minimum=0)),
-        prnu=float(n("prnu_pct", 0.0, minimum=0, maximum=100)) / 100.0, dsnu_e=float(n("dsnu_e", 0.0, minimum=0, maximum=MAX_ELECTRONS_E)),
-        read_noise_e=float(n("read_noise_e", 0.0, minimum=0, maximum=MAX_ELECTRONS_E)),
+        dark_doubling_c=float(n("dark_doubling_c")),
+        prnu=float(n("prnu_pct")) / 100.0, dsnu_e=float(n("dsnu_e")),
+        read_noise_e=float(n("read_noise_e")),
         gain_dn_per_e=float(gain), black_level_dn=float(black),
-        bit_depth=int(bits), row_noise_dn=float(n("row_noise_dn", 0.0, minimum=0, maximum=MAX_NOISE_DN)),
-        col_noise_dn=float(n("col_noise_dn", 0.0, minimum=0, maximum=MAX_NOISE_DN)),
-        exposure_s=float(n("exposure_ms", 10.0, minimum=0, exclusive=True, maximum=MAX_EXPOSURE_MS)) * 1e-3,
+        bit_depth=int(bits), row_noise_dn=float(n("row_noise_dn")),
+        col_noise_dn=float(n("col_noise_dn")),
+        exposure_s=float(n("exposure_ms")) * 1e-3,
         demosaic=demosaic, stages=stages, ptc=ptc,
     )
     try:

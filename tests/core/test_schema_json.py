@@ -102,6 +102,14 @@ def test_example_sweeps_pass(schemas, path):
     assert not errors
 
 
+@pytest.mark.parametrize("cfa", ["none", "NONE", "rggb", "BGGR", "GrBg", "gbrg"])
+def test_cfa_names_in_any_case_pass_both(schemas, tmp_path, cfa):
+    doc = copy.deepcopy(BASE)
+    doc["sensor"]["cfa"] = cfa
+    scene_mod.from_dict(copy.deepcopy(doc), source="s.toml", base_dir=tmp_path)
+    assert validator(schemas["scene"]).is_valid(doc)
+
+
 def test_base_scene_passes_both(schemas, tmp_path):
     """The negative control of the bad cases below: the loader and the schema accept it."""
     scene_mod.from_dict(copy.deepcopy(BASE), source="s.toml", base_dir=tmp_path)
@@ -164,6 +172,15 @@ BAD = [
     ("lens-optical-unknown", "lens.vignetting.optical.k4", 0.0),
     ("lens-mechanical-missing-distance", "lens.vignetting.mechanical", {"stop_diameter_mm": 20.0}),
     ("lens-natural-int", "lens.vignetting.natural", 1),
+    ("sensor-unknown", "sensor.read_nois_e", 1.0),
+    ("sensor-bit-depth-40", "sensor.bit_depth", 40),
+    ("sensor-cfa-rgbw", "sensor.cfa", "RGBW"),
+    ("sensor-fill-factor-over-one", "sensor.fill_factor", 1.5),
+    ("sensor-stage-unknown", "sensor.stages.qee", True),
+    ("sensor-stage-string", "sensor.stages.prnu", "no"),
+    ("sensor-ptc-levels-two", "sensor.ptc.levels", 2),
+    ("sensor-demosaic", "sensor.demosaic", "vng"),
+    ("sensor-filter-channel", "sensor.filter_curves", {"X": "a.csv"}),
     ("calib-views-zero", "calib.views", 0),
     ("calib-target-type", "calib.target.type", "dots"),
     ("calib-rig-unknown", "calib.rig.0.offset", [0, 0, 0]),
@@ -210,3 +227,13 @@ def test_schema_indent_flag(capsys):
     assert out.count("\n") == 1 and json.loads(out)["title"] == "lenssim scene file"
     assert main(["schema", "--indent", "99"]) == 2
     assert capsys.readouterr().err.count("\n") == 1
+
+
+@pytest.mark.parametrize("path", sorted((REPO / "lenssim" / "sensor" / "data").glob("*.toml")),
+                         ids=lambda p: p.name)
+def test_shipped_sensor_files_pass_the_sensor_schema(schemas, path):
+    doc = tomllib.loads(path.read_text())
+    doc = doc.get("sensor", doc)
+    sensor_schema = {**schemas["scene"]["properties"]["sensor"], "$defs": schemas["scene"]["$defs"]}
+    errors = [f"{list(e.absolute_path)}: {e.message}" for e in validator(sensor_schema).iter_errors(doc)]
+    assert not errors
