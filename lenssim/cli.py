@@ -37,6 +37,10 @@ class OneLineParser(argparse.ArgumentParser):
     bad input (argparse's own two lines, usage then error, are reduced to the error).
     Sub-command parsers inherit the class (``add_subparsers`` uses the parent's type)."""
 
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("allow_abbrev", False)  # `--sp 4` is an unknown flag, not --spp (or --spectral)
+        super().__init__(*args, **kwargs)
+
     def error(self, message: str):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 

@@ -32,3 +32,11 @@ def test_every_sub_command_has_help_text():
                 helped = {a.dest for a in action._choices_actions if (a.help or "").strip()}
                 missing += [f"{' '.join(path)} {name}" for name in action.choices if name not in helped]
     assert not missing, "sub-commands without help text: " + ", ".join(missing)
+
+
+def test_abbreviated_flags_are_not_guessed(capsys):
+    from lenssim.cli import main
+
+    assert main(["render", "scene.toml", "--sp", "4"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "unrecognized arguments: --sp 4" in err, err
