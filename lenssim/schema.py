@@ -248,7 +248,8 @@ def check_table(source, prefix: str, table: dict, fields: dict[str, Field]) -> d
         if key in table:
             out[key] = check_value(source, prefix + key, table[key], field)
         elif field.default is REQUIRED:
-            raise MissingKeyError(source, prefix + key, f"is required ({field.describe()})")
+            what = ([field.describe()] if field.kind != "any" else []) + ([field.doc] if field.doc else [])
+            raise MissingKeyError(source, prefix + key, f"is required ({': '.join(what) or 'a value'})")
         else:
             out[key] = field.default
     return out

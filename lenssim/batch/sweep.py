@@ -51,12 +51,10 @@ from pathlib import Path
 from typing import Any
 
 from lenssim import inputfile
-from lenssim.errors import ConfigError, UnknownKeyError
+from lenssim.errors import ConfigError, MissingKeyError, TypeMismatchError
 from lenssim.names import file_stem_problem
-from lenssim.schema import REQUIRED, Field, Variants, table_schema, variants_schema
+from lenssim.schema import REQUIRED, Field, Variants, check_table, check_value, table_schema, variants_schema
 
-AXIS_KINDS = ("grid", "zip", "random")
-DISTRIBUTIONS = ("uniform", "normal", "choice")
 RESERVED_NAMES = {"manifest", "batch"}
 #: The most frames a sweep expands to: a larger random count or grid is refused before anything is
 #: drawn or listed (a count of 1e12 tried to allocate terabytes; a product of grids grows as fast).
@@ -72,7 +70,8 @@ DIST_FIELDS = {
                "std": Field("any", REQUIRED, "standard deviation, >= 0 (same shape)", schema=_NUMBERS)},
     "choice": {"values": Field("any", REQUIRED, "the values drawn from, uniformly", schema=_LIST)},
 }
-_DIST = Variants("dist", DIST_FIELDS, doc="uniform | normal | choice")
+_DIST = Variants("dist", DIST_FIELDS, doc="uniform, normal or choice")
+DISTRIBUTIONS = tuple(DIST_FIELDS)
 
 
 def _values_field(doc: str, value_schema: dict) -> Field:
@@ -86,12 +85,15 @@ AXIS_FIELDS = {
                                      _LIST)},
     "zip": {"values": _values_field("dotted scene key → a list of values; all lists the same length, paired",
                                     _LIST)},
-    "random": {"count": Field("int", REQUIRED, "frames drawn", min=1, max=MAX_FRAMES),
-               "seed": Field("int", REQUIRED, "seed of the draws", min=0),
+    "random": {"count": Field("int", REQUIRED, f"frames drawn (a sweep makes at most {MAX_FRAMES})", min=1,
+                              strict=True),
+               "seed": Field("int", REQUIRED, "seed of the draws", min=0, strict=True),
                "values": _values_field("dotted scene key → { dist = \"uniform\", low, high } | { dist = "
                                        "\"normal\", mean, std } | { dist = \"choice\", values }",
                                        variants_schema(_DIST, None))},
 }
+AXES = Variants("kind", AXIS_FIELDS, doc="grid (cartesian), zip (paired lists) or random (seeded draws)")
+AXIS_KINDS = tuple(AXIS_FIELDS)
 #: The top-level keys of a sweep file.
 SWEEP_FIELDS = {
     "scene": Field("str", REQUIRED, "the base scene file, relative to the sweep file"),
@@ -101,8 +103,7 @@ SWEEP_FIELDS = {
                    choices=("per-frame", "fixed")),
     "set": Field("table", {}, "dotted scene keys (the --set keys) fixed for every frame"),
     "axes": Field("table_list", [], "[[axes]] blocks, combined as a cartesian product, the first varying slowest",
-                  variants=Variants("kind", AXIS_FIELDS, doc="grid (cartesian) | zip (paired lists) | random "
-                                                            "(seeded draws)")),
+                  variants=AXES),
     "description": Field("str", "", "free text"),
 }
 TOP_KEYS = set(SWEEP_FIELDS)
@@ -171,17 +172,11 @@ def _check_frame_count(source: str, key: str, n: int) -> None:
 def _axis_points(source: str, i: int, axis: Any) -> tuple[list[str], list[dict]]:
     where = f"axes.{i}"
     if not isinstance(axis, dict):
-        raise _err(source, where, "each [[axes]] entry must be a table")
-    kind = axis.get("kind")
-    if kind not in AXIS_KINDS:
-        raise _err(source, f"{where}.kind", f"must be one of {', '.join(AXIS_KINDS)} (got {kind!r})")
-    allowed = {"kind", "values"} | ({"count", "seed"} if kind == "random" else set())
-    for k in axis:
-        if k not in allowed:
-            raise UnknownKeyError(source, f"{where}.{k}", f"unknown key; allowed in a {kind} axis: "
-                                                         f"{', '.join(sorted(allowed))}", valid=sorted(allowed))
-    values = axis.get("values")
-    if not isinstance(values, dict) or not values:
+        raise TypeMismatchError(source, where, "each [[axes]] entry must be a table")
+    kind = _discriminator(source, f"{where}.kind", axis, AXES)
+    axis = check_table(source, f"{where}.", axis, AXES.fields_for(kind))  # the kind's keys (AXIS_FIELDS)
+    values = axis["values"]
+    if not values:
         raise _err(source, f"{where}.values", "needs a table of dotted scene keys, e.g. "
                    "[axes.values] \"camera.f_number\" = [2.8, 4.0]")
     keys = list(values)
@@ -206,11 +201,7 @@ def _axis_points(source: str, i: int, axis: Any) -> tuple[list[str], list[dict]]
             n = len(v)
         return keys, [{k: values[k][j] for k in keys} for j in range(n)]
     # random
-    count, seed = axis.get("count"), axis.get("seed")
-    if not isinstance(count, int) or isinstance(count, bool) or count < 1:
-        raise _err(source, f"{where}.count", f"a random axis needs count = an integer >= 1 (got {count!r})")
-    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
-        raise _err(source, f"{where}.seed", f"a random axis needs seed = an integer >= 0 (got {seed!r})")
+    count, seed = axis["count"], axis["seed"]
     _check_frame_count(source, f"{where}.count", count)
     import numpy as np
 
@@ -222,17 +213,9 @@ def _axis_points(source: str, i: int, axis: Any) -> tuple[list[str], list[dict]]
         if not isinstance(spec, dict):
             raise _err(source, kw, "a random axis value is a table: { dist = \"uniform\", low = .., high = .. }, "
                        "{ dist = \"normal\", mean = .., std = .. } or { dist = \"choice\", values = [..] }")
-        dist = spec.get("dist")
-        if dist not in DISTRIBUTIONS:
-            raise _err(source, f"{kw}.dist", f"must be one of {', '.join(DISTRIBUTIONS)} (got {dist!r})")
-        need = {"uniform": ("low", "high"), "normal": ("mean", "std"), "choice": ("values",)}[dist]
-        for k2 in spec:
-            if k2 not in need + ("dist",):
-                raise UnknownKeyError(source, f"{kw}.{k2}", f"unknown key for dist = {dist!r}; allowed: dist, "
-                                                            f"{', '.join(need)}", valid=("dist",) + need)
-        for k2 in need:
-            if k2 not in spec:
-                raise _err(source, f"{kw}.{k2}", f"missing (dist = {dist!r} needs {', '.join(need)})")
+        dist = _discriminator(source, f"{kw}.dist", spec, _DIST)
+        check_table(source, f"{kw}.", spec, _DIST.fields_for(dist))  # the distribution's keys (DIST_FIELDS)
+        need = tuple(DIST_FIELDS[dist])
         if dist == "choice":
             opts = spec["values"]
             if not isinstance(opts, list) or not opts:
@@ -260,6 +243,14 @@ def _axis_points(source: str, i: int, axis: Any) -> tuple[list[str], list[dict]]
             x = rng.normal(a_arr, b_arr, size=(count,) + a_arr.shape)
         draws[k] = [_plain(row) for row in x]
     return keys, [{k: draws[k][j] for k in keys} for j in range(count)]
+
+
+def _discriminator(source: str, key: str, table: dict, variants: Variants) -> str:
+    """The value of ``table``'s discriminator (an axis's ``kind``, a draw's ``dist``), checked."""
+    name = key.rsplit(".", 1)[-1]
+    if name not in table:
+        raise MissingKeyError(source, key, f"is required: {variants.doc}")
+    return check_value(source, key, table[name], variants.all_fields()[name])
 
 
 # -- names ------------------------------------------------------------------------------------
@@ -338,12 +329,10 @@ def load(path: str | os.PathLike, overrides: dict | None = None) -> Sweep:
 
 
 def from_dict(raw: dict, source: str = "<sweep>", base_dir: str | os.PathLike = ".", sha256: str = "") -> Sweep:
-    for k in raw:
-        if k not in TOP_KEYS:
-            raise UnknownKeyError(source, k, f"unknown key; allowed: {', '.join(sorted(TOP_KEYS))}",
-                                  valid=sorted(TOP_KEYS))
-    scene = raw.get("scene")
-    if not isinstance(scene, str) or not scene:
+    # each [[axes]] block is checked by _axis_points, which names it axes.<i>
+    top = check_table(source, "", raw, {**SWEEP_FIELDS, "axes": Field("any", [])})
+    scene = top["scene"]
+    if not scene:
         raise _err(source, "scene", "names the base scene file (relative to the sweep file)")
     scene_path = Path(scene)
     if not scene_path.is_absolute():
@@ -351,21 +340,13 @@ def from_dict(raw: dict, source: str = "<sweep>", base_dir: str | os.PathLike = 
     scene_path = Path(os.path.normpath(scene_path))
     if not inputfile.is_file(scene_path):
         raise _err(source, "scene", f"{scene_path}: file not found")
-    template = raw.get("name", "frame_{index:05d}")
-    if not isinstance(template, str):
-        raise _err(source, "name", "must be a string template, e.g. \"frame_{index:04d}\"")
-    seeds = raw.get("seeds", "per-frame")
-    if seeds not in ("per-frame", "fixed"):
-        raise _err(source, "seeds", f"must be \"per-frame\" or \"fixed\" (got {seeds!r})")
-    fixed = raw.get("set", {})
-    if not isinstance(fixed, dict):
-        raise _err(source, "set", "must be a table of dotted scene keys")
-    fixed = _flatten_set(fixed)
-    axes = raw.get("axes", [])
+    template, seeds = top["name"], top["seeds"]
+    fixed = _flatten_set(top["set"])
+    axes = top["axes"]
     if isinstance(axes, dict):
         axes = [axes]
     if not isinstance(axes, list):
-        raise _err(source, "axes", "must be an array of tables ([[axes]])")
+        raise TypeMismatchError(source, "axes", "must be an array of tables ([[axes]])")
     blocks = []
     seen_keys: dict[str, int] = {}
     for i, axis in enumerate(axes):

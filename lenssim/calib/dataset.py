@@ -39,10 +39,11 @@ import numpy as np
 from lenssim.calib import config as calib_config
 from lenssim.calib import poses as poses_mod
 from lenssim.calib.targets import target_from_dict
-from lenssim.errors import ConfigError, UserError
+from lenssim.errors import ConfigError, TypeMismatchError, UserError
 from lenssim.names import check_file_stem
+from lenssim.schema import unknown_key_error
 
-CALIB_KEYS = {"views", "seed", "target", "poses", "rig", "exr"}
+CALIB_KEYS = set(calib_config.CALIB_FIELDS)
 CHANNELS = ("R", "G", "B")
 
 
@@ -55,10 +56,10 @@ def read_calib_file(path, overrides=None):
     raw = scene_mod.read_toml(path)
     calib = raw.pop("calib", None) or {}
     if not isinstance(calib, dict):
-        raise ConfigError(str(path), "calib", "must be a table")
-    bad = set(calib) - CALIB_KEYS
-    if bad:
-        raise ConfigError(str(path), f"calib.{sorted(bad)[0]}", f"unknown key; valid: {', '.join(sorted(CALIB_KEYS))}")
+        raise TypeMismatchError(str(path), "calib", "must be a table")
+    for k in calib:
+        if k not in calib_config.CALIB_FIELDS:
+            raise unknown_key_error(str(path), "calib.", k, calib_config.CALIB_FIELDS)
     scene_mod.apply_overrides(raw, overrides or [], str(path))
     return raw, calib, path.resolve().parent
 
@@ -108,9 +109,9 @@ def rig_cameras(rig_tables, base_raw, source, base_dir):
     out = [({}, np.eye(3), np.zeros(3))]
     for i, tab in enumerate(rig_tables or []):
         key = f"calib.rig[{i}]"
-        bad = set(tab) - {"position_m", "rotation_deg", "set", "name"}
-        if bad:
-            raise ConfigError(source, f"{key}.{sorted(bad)[0]}", "unknown key; valid: name, position_m, rotation_deg, set")
+        for k in tab:
+            if k not in calib_config.RIG_FIELDS:
+                raise unknown_key_error(source, f"{key}.", k, calib_config.RIG_FIELDS)
         if "name" in tab:  # a label today (files go to images/cam<j>/), held to the file-name rule
             check_file_stem(tab["name"], source, f"{key}.name")
         c = np.asarray(tab.get("position_m", [0.0, 0.0, 0.0]), np.float64)
@@ -204,7 +205,7 @@ def build(calib_path, out_dir, *, views=None, seed=None, target_overrides=None, 
     try:
         target = target_from_dict(settings.target)
     except ConfigError as exc:
-        raise ConfigError(source, exc.key, exc.message) from None
+        raise exc.relocated(source, exc.key) from None
     n_views, seed, want_exr = settings.views, settings.seed, settings.exr
     popts = poses_mod.PoseOptions(views=n_views, seed=seed, **{k: (tuple(v) if isinstance(v, list) else v)
                                                                for k, v in settings.poses.items()})
@@ -232,7 +233,7 @@ def build(calib_path, out_dir, *, views=None, seed=None, target_overrides=None, 
         sampled = poses_mod.sample_poses(target, cameras, _lens_projector([c for c, _, _ in cameras], lenses), popts)
     except ConfigError as exc:  # no pose fits: named by the flag, else by the file's key
         if exc.source is None and exc.key == "--distance" and ("poses", "distance_m") not in flags_given:
-            raise ConfigError(source, "calib.poses.distance_m", exc.message) from None
+            raise exc.relocated(source, "calib.poses.distance_m") from None
         raise
 
     # the scene every view renders: the base scene + the target at the world origin

@@ -269,21 +269,21 @@ class Target:
 
 def target_from_dict(d: dict) -> Target:
     """A Target from a ``[calib.target]`` table / flags dict (file units: mm)."""
-    d = dict(d)
-    known = {"type", "cols", "rows", "square_mm", "border", "dictionary", "radius_mm", "black", "white",
-             "bend_mm", "wave_mm", "wave_period_mm", "subdiv", "bits_per_square"}
-    bad = set(d) - known
-    if bad:
-        raise ConfigError(None, f"calib.target.{sorted(bad)[0]}", f"unknown key; valid: {', '.join(sorted(known))}")
+    from lenssim.calib.config import TARGET_FIELDS
+    from lenssim.schema import unknown_key_error
+
+    for k in d:
+        if k not in TARGET_FIELDS:
+            raise unknown_key_error(None, "calib.target.", k, TARGET_FIELDS)
+    d = {**{k: f.default for k, f in TARGET_FIELDS.items()}, **d}  # the defaults: calib.config.TARGET_FIELDS
     mm = 1e-3
-    kw = dict(kind=d.get("type", "checkerboard"), cols=int(d.get("cols", 9)), rows=int(d.get("rows", 6)),
-              square_m=float(d.get("square_mm", 30.0)) * mm, border=int(d.get("border", 1)),
-              dictionary=str(d.get("dictionary", "DICT_4X4_50")),
-              bits_per_square=int(d.get("bits_per_square", 8)),
-              radius_m=float(d["radius_mm"]) * mm if d.get("radius_mm") is not None else None,
-              black=float(d.get("black", 0.04)), white=float(d.get("white", 0.85)),
-              bend_m=float(d.get("bend_mm", 0.0)) * mm, wave_m=float(d.get("wave_mm", 0.0)) * mm,
-              wave_period_m=float(d.get("wave_period_mm", 100.0)) * mm, subdiv=int(d.get("subdiv", 4)))
+    kw = dict(kind=d["type"], cols=int(d["cols"]), rows=int(d["rows"]),
+              square_m=float(d["square_mm"]) * mm, border=int(d["border"]),
+              dictionary=str(d["dictionary"]), bits_per_square=int(d["bits_per_square"]),
+              radius_m=float(d["radius_mm"]) * mm if d["radius_mm"] is not None else None,
+              black=float(d["black"]), white=float(d["white"]),
+              bend_m=float(d["bend_mm"]) * mm, wave_m=float(d["wave_mm"]) * mm,
+              wave_period_m=float(d["wave_period_mm"]) * mm, subdiv=int(d["subdiv"]))
     return Target(**kw)
 
 

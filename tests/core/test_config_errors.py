@@ -134,3 +134,49 @@ def test_config_errors_pickle(err):
 def test_every_class_is_a_user_error_with_exit_2():
     for cls in (UnknownKeyError, MissingKeyError, TypeMismatchError, RangeError, ChoiceError, KeyPathError):
         assert issubclass(cls, ConfigError) and issubclass(cls, UserError) and cls.exit_code == 2
+
+
+@pytest.mark.parametrize("text,cls,key", [
+    ('scene = 3\n', TypeMismatchError, "scene"),
+    ('', MissingKeyError, "scene"),
+    ('scene = "s.toml"\naxis = 1\n', UnknownKeyError, "axis"),
+    ('scene = "s.toml"\nseeds = "random"\n', ChoiceError, "seeds"),
+    ('scene = "s.toml"\naxes = [3]\n', TypeMismatchError, "axes.0"),
+    ('scene = "s.toml"\n[[axes]]\nvalues = {a = [1]}\n', MissingKeyError, "axes.0.kind"),
+    ('scene = "s.toml"\n[[axes]]\nkind = "spiral"\n', ChoiceError, "axes.0.kind"),
+    ('scene = "s.toml"\n[[axes]]\nkind = "grid"\ncount = 3\n', UnknownKeyError, "axes.0.count"),
+    ('scene = "s.toml"\n[[axes]]\nkind = "random"\ncount = 2.0\nseed = 1\n', TypeMismatchError, "axes.0.count"),
+    ('scene = "s.toml"\n[[axes]]\nkind = "random"\ncount = 0\nseed = 1\n', RangeError, "axes.0.count"),
+    ('scene = "s.toml"\n[[axes]]\nkind = "random"\ncount = 2\nseed = 1\n[axes.values]\na = { dist = "uniform", low = 1 }\n',
+     MissingKeyError, "axes.0.values.a.high"),
+    ('scene = "s.toml"\n[[axes]]\nkind = "random"\ncount = 2\nseed = 1\n[axes.values]\na = { dist = "beta" }\n',
+     ChoiceError, "axes.0.values.a.dist"),
+    ('scene = "s.toml"\n[[axes]]\nkind = "random"\ncount = 2\nseed = 1\n[axes.values]\n'
+     'a = { dist = "normal", mean = 1, std = 1, low = 0 }\n', UnknownKeyError, "axes.0.values.a.low"),
+])
+def test_sweep_faults_raise_their_class(tmp_path, text, cls, key):
+    import tomllib
+
+    from lenssim.batch import sweep
+
+    (tmp_path / "s.toml").write_text("")
+    with pytest.raises(ConfigError) as err:
+        sweep.from_dict(tomllib.loads(text), source="sw.toml", base_dir=tmp_path)
+    assert type(err.value) is cls and err.value.key == key and err.value.source == "sw.toml"
+
+
+def test_calib_unknown_keys_are_unknown_key_errors(tmp_path):
+    from lenssim.calib.dataset import read_calib_file, rig_cameras
+    from lenssim.calib.targets import target_from_dict
+
+    path = tmp_path / "c.toml"
+    path.write_text("[camera]\nresolution = [8, 8]\n[calib]\nveiws = 3\n")
+    with pytest.raises(UnknownKeyError) as err:
+        read_calib_file(path)
+    assert err.value.key == "calib.veiws" and "did you mean 'views'" in str(err.value)
+    with pytest.raises(UnknownKeyError) as err:
+        target_from_dict({"colls": 5})
+    assert err.value.key == "calib.target.colls" and "'cols'" in str(err.value)
+    with pytest.raises(UnknownKeyError) as err:
+        rig_cameras([{"positon_m": [0, 0, 0]}], {}, "c.toml", tmp_path)
+    assert err.value.key == "calib.rig[0].positon_m" and "'position_m'" in str(err.value)
