@@ -651,11 +651,19 @@ def check_light(source, index, table, base_dir) -> dict:
 
 
 # -- overrides --------------------------------------------------------------------------------
+#: Sections whose keys are typed from the scene's schema tree (lenssim.scene_schema).
+_TREE_SECTIONS = ("lens", "sensor", "calib")
+
+
 def _field_for(path: list[str], raw: dict) -> Field | None:
-    """The schema Field for a dotted path, or None for free-form (lens/sensor) sections."""
+    """The schema Field of a dotted path (a ``--set`` key), or None when the path names no key:
+    the lens, sensor and calib keys from :func:`lenssim.scene_schema.field_at`, list items
+    (objects, lights) by index and by the type the item has in ``raw``."""
     head = path[0]
-    if head in ("lens", "sensor"):
-        return None
+    if head in _TREE_SECTIONS and len(path) > 1:
+        from lenssim.scene_schema import field_at
+
+        return field_at(path)
     if len(path) == 1:
         return TOP_FIELDS.get(head)
     if head == "render":
@@ -678,7 +686,12 @@ def _field_for(path: list[str], raw: dict) -> Field | None:
                 mat = item.get("material")
                 mat = mat.get("type", "diffuse") if isinstance(mat, dict) else "diffuse"
                 fields = MATERIAL_FIELDS.get(mat, {}) if isinstance(mat, str) else {}
-                return fields.get(path[3], Field("str") if path[3] in ("type",) else None)
+                return fields.get(path[3], {"type": Field("str"), "twosided": Field("bool")}.get(path[3]))
+            if path[2] == "material" and len(path) == 5:  # a texture's key: objects.0.material.reflectance.scale
+                mat = item.get("material")
+                tex = mat.get(path[3]) if isinstance(mat, dict) else None
+                kind = tex.get("type") if isinstance(tex, dict) else None
+                return TEXTURE_FIELDS[kind].get(path[4]) if isinstance(kind, str) and kind in TEXTURE_FIELDS else None
             if path[2] == "emitter" and len(path) == 4:
                 return EMITTER_FIELDS.get(path[3])
             return None
@@ -695,9 +708,31 @@ def _valid_children(parent: list[str]) -> dict:
     """Valid keys under the table at ``parent`` (a dotted path as a list)."""
     if not parent:
         return TOP_FIELDS
+    if parent[0] in _TREE_SECTIONS:
+        from lenssim.scene_schema import keys_at
+
+        return keys_at(parent)
     if len(parent) == 1:
         return {"render": RENDER_FIELDS, "camera": CAMERA_FIELDS, "truth": TRUTH_FIELDS}.get(parent[0], {})
     return {}
+
+
+def _tree_key_error(path: list[str], key: str) -> None:
+    """Raise the error of a lens/sensor/calib ``key`` that names no Field: the first part that is
+    not a key of its table (UnknownKeyError, named up to that part), or a part below a value that
+    is not a table (KeyPathError)."""
+    from lenssim.scene_schema import field_at, keys_at
+
+    for i in range(1, len(path)):
+        if field_at(path[: i + 1]) is None:
+            parent = field_at(path[:i])
+            if parent is not None and parent.kind == "table_list":
+                raise KeyPathError("--set", key, f"{'.'.join(path[:i])} is a list: address its items by index "
+                                                 f"(e.g. {'.'.join(path[:i])}.0.{path[-1]})")
+            valid = keys_at(path[:i])
+            if valid:
+                raise unknown_key_error("--set", ".".join(path[:i]) + ".", path[i], valid)
+            raise KeyPathError("--set", key, f"{'.'.join(path[:i])} is not a table")
 
 
 def apply_overrides(raw: dict, overrides, source: str = "--set") -> dict:
@@ -729,8 +764,9 @@ def _set_value(raw: dict, key: str, value, parse: bool) -> None:
     if path[0] not in TOP_FIELDS:
         raise unknown_key_error("--set", "", path[0], TOP_FIELDS)
     field = _field_for(path, raw)
-    free_form = path[0] in ("lens", "sensor") and len(path) > 1
-    if field is None and not free_form:
+    if field is None and path[0] in _TREE_SECTIONS:
+        _tree_key_error(path, key)
+    if field is None:
         parent = _valid_children(path[:-1])
         if parent:
             raise unknown_key_error("--set", ".".join(path[:-1]) + ".", path[-1], parent)
@@ -738,8 +774,7 @@ def _set_value(raw: dict, key: str, value, parse: bool) -> None:
                                          "objects.<index>.<key>, e.g. objects.0.position)")
     if parse:
         value = parse_override(value, field, key)
-    if field is not None:
-        value = check_value("--set", key, value, field)
+    value = check_value("--set", key, value, field)
     if path[0] in ("objects", "lights") and isinstance(raw.get(path[0]), dict):
         raw[path[0]] = [raw[path[0]]]  # one table written as [objects] is the list of that one
     node: Any = raw

@@ -105,3 +105,40 @@ def scene_json_schema() -> dict:
             "description": "A lenssim scene (TOML): camera, render settings, objects, lights, lens, sensor, "
                            "calibration and truth settings. File units: mm, µm, degrees, metres.",
             **body, "$defs": {"texture": texture_schema()}}
+
+
+def _walk(path: list[str]) -> Field | None:
+    node = Field("table", fields=scene_fields())
+    for part in path:
+        if node.kind == "table_list":  # [[calib.rig]]: items by index
+            if not part.isdigit():
+                return None
+            node = dataclasses.replace(node, kind="table")
+            continue
+        children = _children(node)
+        if part not in children:
+            return None
+        node = children[part]
+    return node
+
+
+def _children(node: Field | None) -> dict[str, Field]:
+    """The keys of a table Field: its fields, or those of every variant (so that ``--set`` can give
+    a model's coefficient before the model: the loader checks the combination)."""
+    if node is None or node.kind not in ("table", "switch_table"):
+        return {}
+    if node.fields is not None:
+        return node.fields
+    return node.variants.all_fields() if node.variants is not None else {}
+
+
+def field_at(path: list[str]) -> Field | None:
+    """The Field of a dotted key (split at the dots) in the scene's tree, e.g.
+    ``["lens", "distortion", "k1"]``, ``["calib", "rig", "0", "position_m"]``; None when there is
+    none (an unknown key, or a path into a value that is not a table)."""
+    return _walk(path)
+
+
+def keys_at(path: list[str]) -> dict[str, Field]:
+    """The keys of the table at ``path`` ({} when it is no table), for an unknown key's message."""
+    return _children(_walk(path))

@@ -54,13 +54,13 @@ def read_calib_file(path, overrides=None):
 
     path = Path(path)
     raw = scene_mod.read_toml(path)
+    scene_mod.apply_overrides(raw, overrides or [], str(path))  # --set calib.<key> too
     calib = raw.pop("calib", None) or {}
     if not isinstance(calib, dict):
         raise TypeMismatchError(str(path), "calib", "must be a table")
     for k in calib:
         if k not in calib_config.CALIB_FIELDS:
             raise unknown_key_error(str(path), "calib.", k, calib_config.CALIB_FIELDS)
-    scene_mod.apply_overrides(raw, overrides or [], str(path))
     return raw, calib, path.resolve().parent
 
 

@@ -74,8 +74,8 @@ SENSOR_FIELDS = {
                      max=1.0),
     "qe_curve": F("str", None, "QE curve: CSV (wavelength nm, QE 0..1), relative to the file (or qe)"),
     "qe": F("float", None, "a constant QE (instead of qe_curve)", min=0.0, max=1.0),
-    "cfa": F("str", "none", "colour filter array: none (monochrome) or a Bayer pattern (any case)",
-             choices=CFA_PATTERNS, schema={"type": "string", "pattern": "^(" + "|".join(
+    "cfa": F("str", "none", "colour filter array: none (monochrome), RGGB, BGGR, GRBG or GBRG (any case)",
+             schema={"type": "string", "pattern": "^(" + "|".join(
                  "".join(f"[{ch.upper()}{ch.lower()}]" for ch in name) for name in CFA_PATTERNS) + ")$"}),
     "filter_curves": F("table", None, "CFA sensors: R, G, B transmission CSV files (default: ideal bands)",
                        fields=FILTER_CURVE_FIELDS),
