@@ -105,13 +105,14 @@ class Bare:
 def run_config(tmp: Path, spp: int, choice: str, frames: int, processes: int, bare_cache: dict) -> dict:
     import numpy as np
 
-    from lenssim import io
+    from lenssim.formats import exr
+    from lenssim.formats import jsonfile
     from lenssim.batch import engine as batch_engine
     from lenssim.batch import manifest, sweep, worker
     from lenssim.schema import parse_set_items
 
     sets = output_sets(choice)
-    extra = io.toml_text(parse_set_items(sets))
+    extra = jsonfile.toml_text(parse_set_items(sets))
     folder = Path(tempfile.mkdtemp(prefix=f"spp{spp}_{choice.replace(',', '+').replace(':', '_')}_", dir=tmp))
     sweep_file = folder / "bench.toml"
     sweep_file.write_text(SWEEP.format(scene=SCENE, spp=spp, frames=frames, extra=extra))
@@ -171,7 +172,7 @@ def run_config(tmp: Path, spp: int, choice: str, frames: int, processes: int, ba
     same = True
     exr0 = folder / "batch" / "bench_000.exr"
     if exr0.exists():
-        same = bool(np.array_equal(io.read_exr(exr0)[0]["RGB"], first))
+        same = bool(np.array_equal(exr.read_exr(exr0)[0]["RGB"], first))
     return {"spp": spp, "outputs": choice, "files": ", ".join(f"{f['path'].split('.')[-1]} "
                                                                  f"{f['bytes'] / 1e6:.2f} MB" for f in files),
             "bare": bare_frame, "bare_before": before / frames, "bare_after": after / frames,

@@ -22,8 +22,9 @@ class FrameResult:
     truth:      the ground-truth dict written as ``<name>.json`` (:func:`lenssim.truth.build_truth`).
     depth:      (H, W) float32 camera-space z (metres, +z forward) of the surface seen along each
                 pixel centre's chief ray, ``inf`` where nothing is hit; None unless asked for.
-    electrons:  (H, W) float32 collected charge, e⁻ (the sensor's; the mean over colours for a
-                sensor without a CFA): the EXR's ``electrons`` plane; None without a [sensor].
+    electrons:  (H, W) float32 collected charge, e⁻ (the sensor's), or (H, W, 3) for a sensor
+                without a CFA: the EXR's ``electrons`` plane, or ``electrons.R/G/B``
+                (:func:`lenssim.formats.exr.electrons_channels`); None without a [sensor].
     raw:        the sensor's raw frame in DN, (H, W) (or (H, W, 3) without a CFA), unsigned
                 integers (written as ``_raw.png`` when ≤ 16 bit and ``_raw.tiff``) or float32 when
                 quantisation is off (not written); None without a [sensor].

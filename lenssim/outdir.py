@@ -6,7 +6,7 @@ Every command that writes (render, batch, calib, dof, dolly, sensor ptc/flat) re
 1. creates the folder (and missing parents): ``-o`` under a regular file, on a read-only
    file system or without permission fails here, not after a long render;
 2. writes, fsyncs and removes a probe file: a full disk (no byte fits) fails here too;
-3. removes stale lenssim temporary files (:func:`lenssim.atomic.remove_stale_temps`), e.g.
+3. removes stale lenssim temporary files (:func:`lenssim.formats.atomic.remove_stale_temps`), e.g.
    those of a render killed in this folder.
 
 Such failures are :class:`~lenssim.errors.OutputError` (``<folder>: <the system's reason>``,
@@ -23,7 +23,7 @@ import os
 from pathlib import Path
 from typing import Iterator
 
-from lenssim.atomic import remove_stale_temps, temp_prefix
+from lenssim.formats.atomic import remove_stale_temps, temp_prefix
 from lenssim.errors import OutputError, UserError, output_error
 
 

@@ -8,43 +8,20 @@ with the scene's render settings. Shared by ``lenssim render`` and the tools bui
 
 from __future__ import annotations
 
-import copy
 import dataclasses
-import json
 import time
 from pathlib import Path
 
 import numpy as np
 
-from lenssim import io
-from lenssim.atomic import file_set
+from lenssim.formats.atomic import file_set
+from lenssim.formats.exr import electrons_channels, exr_attributes, write_exr
+from lenssim.formats.jsonfile import write_json
+from lenssim.formats.png import write_png
+from lenssim.formats.raw import write_raw_png, write_raw_tiff
+from lenssim.formats.srgb import preview_8bit
 from lenssim.frame import FrameResult
 from lenssim.names import check_file_stem
-
-
-def exr_attributes(truth: dict) -> dict:
-    """Camera matrices (and the truth minus timings) as EXR header attributes.
-
-    ``K`` (m33f), ``R`` (m33f), ``t`` (v3f) in the OpenCV frame (X_cam = R·X_world + t);
-    ``worldToCamera`` (m44f), OpenEXR's standard attribute as OpenEXR defines it (y up,
-    Imath's row-vector layout: :func:`lenssim.camera.frames.openexr_world_to_camera`);
-    ``P`` and ``lenssim_truth`` as JSON strings. Wall times are left out so the same seed
-    gives byte-identical files.
-    """
-    from lenssim.camera.frames import openexr_world_to_camera
-
-    cam = truth["camera"]
-    stable = copy.deepcopy(truth)
-    stable.get("render", {}).pop("wall_time_s", None)
-    return {
-        "K": np.asarray(cam["K"]),
-        "R": np.asarray(cam["R"]),
-        "t": np.asarray(cam["t"]),
-        "worldToCamera": openexr_world_to_camera(cam["R"], cam["t"]),
-        "P": json.dumps(cam["P"]),
-        "lenssim_camera_model": cam["model"],
-        "lenssim_truth": json.dumps(io._jsonable(stable), sort_keys=True),
-    }
 
 
 def render_frame(scene, renderer=None, *, batch: dict | None = None):
@@ -140,11 +117,11 @@ def write_outputs(frame, out_dir: Path, basename: str, settings=None) -> list[Pa
     (the truth plus ``files``); returns the paths. ``basename`` must be a plain file stem
     (checked again here, so no name can place a file outside ``out_dir``).
 
-    The EXR holds RGB (or Y), Z (the depth map) and electrons (the sensor's) planes, and the
-    camera and truth in its header (:func:`exr_attributes`); the PNG shows the sensor's preview
+    The EXR holds RGB (or Y), Z (the depth map) and the sensor's electrons (:func:`lenssim.formats.exr.electrons_channels`), and the
+    camera and truth in its header (:func:`lenssim.formats.exr.exr_attributes`); the PNG shows the sensor's preview
     when there is one, else the radiance's.
 
-    The files are one set (:func:`lenssim.atomic.file_set`): all are written under temporary
+    The files are one set (:func:`lenssim.formats.atomic.file_set`): all are written under temporary
     names and renamed into place only when every one is complete, the JSON last; after a
     failure no file of this set is there under its final name (an older complete set stays
     when the failure came before the renames). A refused write (full disk,
@@ -155,8 +132,6 @@ def write_outputs(frame, out_dir: Path, basename: str, settings=None) -> list[Pa
 
 
 def _write_frame_files(frame, out_dir: Path, basename: str, settings) -> list[Path]:
-    from lenssim.sensor.io import write_raw_png, write_raw_tiff
-
     formats = ("exr", "png") if settings is None else settings.outputs
     codec = "zip" if settings is None else settings.exr_compression
     image = frame.image
@@ -167,12 +142,12 @@ def _write_frame_files(frame, out_dir: Path, basename: str, settings) -> list[Pa
         if frame.depth is not None:
             channels["Z"] = frame.depth
         if frame.electrons is not None:
-            channels["electrons"] = frame.electrons
-        io.write_exr(exr_path, channels, exr_attributes(frame.truth), codec)
+            channels.update(electrons_channels(frame.electrons))
+        write_exr(exr_path, channels, exr_attributes(frame.truth), codec)
         written.append(exr_path)
     if "png" in formats:
         png_path = out_dir / f"{basename}.png"
-        io.write_png(png_path, frame.preview if frame.preview is not None else io.preview_8bit(image))
+        write_png(png_path, frame.preview if frame.preview is not None else preview_8bit(image))
         written.append(png_path)
     raw = frame.raw
     if raw is not None and raw.dtype.kind in "ui":  # float DN (quantisation off) has no raw file
@@ -185,7 +160,7 @@ def _write_frame_files(frame, out_dir: Path, basename: str, settings) -> list[Pa
     truth = dict(frame.truth)
     truth["files"] = {(p.suffix.lstrip(".") if p.stem == basename else p.stem[len(basename) + 1:] + p.suffix.replace(".", "_")):
                       p.name for p in written}
-    io.write_json(json_path, truth)
+    write_json(json_path, truth)
     written.append(json_path)
     return written
 

@@ -25,7 +25,7 @@ from lenssim.camera import frames, thinlens
 from lenssim.camera.intrinsics import centred_principal_point, intrinsics_matrix
 from lenssim.camera.model import MODELS, Camera
 from lenssim.errors import ConfigError, KeyPathError
-from lenssim.io import EXR_CODECS
+from lenssim.formats.exr import EXR_CODECS
 from lenssim.names import check_file_stem, file_stem_problem
 from lenssim.xml_guard import check_xml
 from lenssim.schema import REQUIRED, Field, check_table, check_value, parse_override, suggest, unknown_key_error
@@ -69,7 +69,7 @@ TRUTH_FIELDS = {
 
 #: Image files a render can write (the JSON truth is always written).
 OUTPUT_FORMATS = ("exr", "png")
-#: Lossless OpenEXR codecs (lenssim.io.EXR_CODECS); lossy ones are not offered: the EXR is the data.
+#: Lossless OpenEXR codecs (lenssim.formats.exr.EXR_CODECS); lossy ones are not offered: the EXR is the data.
 EXR_COMPRESSIONS = tuple(EXR_CODECS)
 
 RENDER_FIELDS = {

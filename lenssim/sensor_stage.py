@@ -3,9 +3,9 @@
 model's business).
 
 The image it gets is the radiance after the lens stages; it leaves that image as it is (the EXR
-keeps the radiance) and puts its products on the frame: electrons (the EXR's ``electrons``
-plane), the raw DN (``_raw.png`` / ``_raw.tiff``) and the sRGB preview (the PNG). Its truth
-entry is ``sensor`` (the configuration, the frame statistics, the raw encoding) and, in a
+keeps the radiance) and puts its products on the frame: electrons (the EXR's ``electrons`` plane,
+or ``electrons.R/G/B`` for a three-colour frame), the raw DN (``_raw.png`` / ``_raw.tiff``) and the
+sRGB preview (the PNG). Its truth entry is ``sensor`` (the configuration, the frame statistics, the raw encoding) and, in a
 spectral render, the channels' names and unit (each channel is one sensor colour).
 """
 
@@ -43,7 +43,7 @@ class SensorStage(Stage):
         frame = simulate(image, self.cfg, Optics(f_number=camera.f_number, magnification=m,
                                                  spectral=scene.render.spectral),
                          seed=ctx.seed, frame_index=ctx.frame_index)
-        ctx.electrons = frame.electrons if frame.electrons.ndim == 2 else frame.electrons.mean(axis=2)
+        ctx.electrons = frame.electrons  # written by formats.exr.electrons_channels
         ctx.raw = frame.dn
         ctx.preview = frame.preview
         self.stats = frame.stats

@@ -14,7 +14,7 @@ Only the coordinator (this process) writes ``manifest.jsonl``; a frame counts as
 its line is fsynced. A kill at any moment leaves complete files (atomic renames), maybe a
 torn last manifest line (ignored and cut on resume) and maybe a few stray temporary files
 (removed on resume). A frame's files are one set renamed into place together, its JSON last
-(:func:`lenssim.atomic.file_set`), and its manifest line lists them all with their SHA-256:
+(:func:`lenssim.formats.atomic.file_set`), and its manifest line lists them all with their SHA-256:
 resume counts a frame as done only when that line is there and every file matches it.
 
 The batch folder is created and probed before any frame renders (:mod:`lenssim.outdir`).
@@ -36,7 +36,7 @@ from pathlib import Path
 from lenssim.batch import manifest as manifest_mod
 from lenssim.batch import sweep as sweep_mod
 from lenssim.batch import worker
-from lenssim.atomic import FOREIGN_STALE_S, remove_stale_temps
+from lenssim.formats.atomic import FOREIGN_STALE_S, remove_stale_temps
 from lenssim.errors import ConfigError, KeyPathError, OutputError, UnknownKeyError, UserError
 ENGINES = ("auto", "inline", "processes", "dask")
 MAX_TRIES = 3  # pool breaks a task may see before its frames are recorded as lost
@@ -300,7 +300,7 @@ class BatchResult:
 
 
 def _clean_tmp(out_dir: Path, foreign_age_s: float = FOREIGN_STALE_S) -> None:
-    """Remove the temporary files of writers that are gone (:func:`lenssim.atomic.remove_stale_temps`)."""
+    """Remove the temporary files of writers that are gone (:func:`lenssim.formats.atomic.remove_stale_temps`)."""
     remove_stale_temps(out_dir, foreign_age_s)
 
 
@@ -383,8 +383,8 @@ def _render_todo(sweep, the_plan, executor, out_dir, resume, progress, log_inter
     man_path = out_dir / manifest_mod.MANIFEST
     info_path = out_dir / manifest_mod.BATCH_INFO
     _clean_tmp(out_dir)
-    from lenssim.atomic import write_text
-    from lenssim.io import dumps
+    from lenssim.formats.atomic import write_text
+    from lenssim.formats.jsonfile import dumps
 
     if not resume or not info_path.exists():
         write_text(info_path, dumps(_batch_info(sweep, len(the_plan.frames))) + "\n")

@@ -212,7 +212,7 @@ class Target:
     def write_assets(self, folder: Path) -> list[dict]:
         """Write the board mesh (and texture) into ``folder``; return scene ``[[objects]]``
         tables (target frame = world frame)."""
-        from lenssim import io
+        from lenssim.formats import exr
 
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
@@ -221,7 +221,7 @@ class Target:
         tex = self.texture()
         if tex is not None:
             tex_path = folder / "target.exr"
-            io.write_exr(tex_path, {"RGB": np.repeat(tex[..., None], 3, axis=2)})
+            exr.write_exr(tex_path, {"RGB": np.repeat(tex[..., None], 3, axis=2)})
             refl = {"type": "bitmap", "file": str(tex_path), "filter_type": "nearest", "raw": True}
         else:
             refl = self.white
@@ -293,7 +293,7 @@ def write_board_obj(path: Path, target: Target) -> None:
     Checked by rendering a ChArUco board and decoding its markers: through trimesh and
     Mitsuba's bitmap texture, v = 0 is the texture's *top* row (a mirrored board decodes no
     marker)."""
-    from lenssim.atomic import write_text
+    from lenssim.formats.atomic import write_text
 
     x0, y0, x1, y1 = target.extent()
     s = target.square_m

@@ -58,11 +58,11 @@ def _outputs_line() -> str:
 
     import OpenEXR
 
-    from lenssim.io import EXR_CODECS
+    from lenssim.formats.exr import EXR_CODECS
 
     codecs = [name for name, const in EXR_CODECS.items() if hasattr(OpenEXR, const)]
     return (f"outputs: OpenEXR {metadata.version('OpenEXR')} (EXR codecs: {', '.join(codecs)}); "
-            f"PNG: lenssim.png on zlib {zlib.ZLIB_RUNTIME_VERSION}")
+            f"PNG: lenssim.formats.png on zlib {zlib.ZLIB_RUNTIME_VERSION}")
 
 
 def _extras_line() -> str:

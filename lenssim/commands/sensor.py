@@ -120,7 +120,7 @@ def _cmd_analyze(args) -> int:
             raise UserError("the emva1288 package is not installed (pip install emva1288)") from None
     text = json.dumps(out, indent=1)
     if args.json:
-        from lenssim.atomic import write_text
+        from lenssim.formats.atomic import write_text
 
         write_text(args.json, text)
     print(text)

@@ -179,9 +179,10 @@ def render(scene_path, frames: int, out_dir, *, end_distance_m: float | None = N
     import hashlib
     import json
 
-    from lenssim import io
+    from lenssim.formats import exr
+    from lenssim.formats import jsonfile
     from lenssim import scene as scene_mod
-    from lenssim.atomic import write_text
+    from lenssim.formats.atomic import write_text
     from lenssim.batch import engine, manifest
     from lenssim.batch import sweep as sweep_mod
     from lenssim.camera.model import camera_from_truth
@@ -203,7 +204,7 @@ def render(scene_path, frames: int, out_dir, *, end_distance_m: float | None = N
     dplan = plan(scene, frames, end_distance_m, subject)
     subj, bg = markers(scene, subject), markers(scene, background)
     doc = sweep_document(scene_path, dplan, fixed)
-    text = io.toml_text(doc, "written by `lenssim dolly`: the frames of a dolly zoom (lenssim batch syntax)")
+    text = jsonfile.toml_text(doc, "written by `lenssim dolly`: the frames of a dolly zoom (lenssim batch syntax)")
     try:
         the_plan = engine.plan(sweep_mod.from_dict(doc, source="dolly"))
     except ConfigError as exc:
@@ -236,7 +237,7 @@ def render(scene_path, frames: int, out_dir, *, end_distance_m: float | None = N
         name = rec["name"]
         truth = json.loads((out_dir / f"{name}.json").read_text())
         cam = camera_from_truth(truth)
-        image = io.read_exr(out_dir / f"{name}.exr")[0]["RGB"]
+        image = exr.read_exr(out_dir / f"{name}.exr")[0]["RGB"]
         row = {"frame": name, "distance_m": float(dplan.distances_m[i]),
                "focal_length_mm": float(dplan.focal_lengths_m[i] * 1e3),
                "fov_deg": math.degrees(cam.fov_rad[0])}
@@ -266,7 +267,7 @@ def write_animation(pngs, path, fps: float) -> Path:
     of the frames, at ``fps`` frames per second."""
     from PIL import Image
 
-    from lenssim.atomic import atomic_path
+    from lenssim.formats.atomic import atomic_path
 
     path = Path(path)
     with atomic_path(path) as tmp:

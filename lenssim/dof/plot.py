@@ -22,7 +22,7 @@ def plot_blur(rows, out_path, title: str | None = None) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from lenssim.atomic import atomic_path
+    from lenssim.formats.atomic import atomic_path
     from lenssim.camera import thinlens
 
     curves: dict = {}

@@ -66,17 +66,17 @@ def render_frames(scene_path, axes: dict, fixed: dict, out_dir, *, workers: int 
     """
     import hashlib
 
-    from lenssim import io
-    from lenssim.atomic import write_text
     from lenssim.batch import engine, manifest
     from lenssim.batch import sweep as sweep_mod
+    from lenssim.formats import jsonfile
+    from lenssim.formats.atomic import write_text
 
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise UserError(f"{out_dir}: exists and is not a folder")
     doc = sweep_document(Path(scene_path), axes, fixed)
     validate_sweep(doc)
-    text = io.toml_text(doc, "written by `lenssim dof`: the frames of this DOF study (lenssim batch syntax)")
+    text = jsonfile.toml_text(doc, "written by `lenssim dof`: the frames of this DOF study (lenssim batch syntax)")
     from lenssim.outdir import preflight
 
     preflight(out_dir)  # created and written once before anything renders (a refusal: OutputError, exit 1)
@@ -229,8 +229,8 @@ def measure_outputs(out_dir, frames: list[FrameSpec], scene_path, fixed: dict,
     """Measure the rendered frames in ``out_dir`` (their EXR and truth JSON)."""
     import json
 
-    from lenssim import io
     from lenssim.batch import worker
+    from lenssim.formats import exr
     from lenssim.camera.model import camera_from_truth
     from lenssim.dof import targets as tg
 
@@ -238,7 +238,7 @@ def measure_outputs(out_dir, frames: list[FrameSpec], scene_path, fixed: dict,
     rows = []
     for fr in frames:
         truth = json.loads((Path(out_dir) / f"{fr.name}.json").read_text())
-        channels, _ = io.read_exr(Path(out_dir) / f"{fr.name}.exr")
+        channels, _ = exr.read_exr(Path(out_dir) / f"{fr.name}.exr")
         image = channels.get("RGB")
         if image is None:
             image = next(iter(channels.values()))
@@ -252,7 +252,7 @@ def measure_outputs(out_dir, frames: list[FrameSpec], scene_path, fixed: dict,
 
 
 def write_csv(path, rows: list[TargetMeasurement]) -> None:
-    from lenssim.atomic import write_text
+    from lenssim.formats.atomic import write_text
 
     buf = _io.StringIO()
     w = csv.DictWriter(buf, fieldnames=CSV_COLUMNS, lineterminator="\n")

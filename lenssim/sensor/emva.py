@@ -29,7 +29,7 @@ import numpy as np
 
 from lenssim.errors import UserError
 from lenssim.sensor.cfa import colour_index
-from lenssim.sensor.io import read_raw
+from lenssim.formats.raw import read_raw
 
 
 def _fit0(x, y) -> float:

@@ -24,9 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
-from lenssim.atomic import write_text
+from lenssim.formats.atomic import write_text
 from lenssim.sensor.config import SensorConfig
-from lenssim.sensor.io import write_raw_png, write_raw_tiff
+from lenssim.formats.raw import write_raw_png, write_raw_tiff
 from lenssim.sensor.pipeline import Optics, simulate
 from lenssim.sensor.radiometry import image_irradiance, photons_per_pixel
 

@@ -56,7 +56,7 @@ def test_one_load_for_the_whole_sweep(reference):
 def test_frames_equal_fresh_renders_of_their_scenes(reference):
     """Each frame's pixels are those of its scene rendered on a freshly loaded scene, bit for bit
     (the in-place updates change nothing else)."""
-    from lenssim import io
+    from lenssim.formats import exr
     from lenssim.batch import engine, worker
     from lenssim.batch import sweep as sweep_mod
     from lenssim.renderer import Renderer
@@ -67,7 +67,7 @@ def test_frames_equal_fresh_renders_of_their_scenes(reference):
     for f in engine.plan(sw).frames[::5]:
         scene = worker.frame_scene(base, f.task_frame())
         fresh = Renderer(scene).render().image
-        assert io.read_exr(out / f"{f.name}.exr")[0]["RGB"].tobytes() == fresh.tobytes(), f.name
+        assert exr.read_exr(out / f"{f.name}.exr")[0]["RGB"].tobytes() == fresh.tobytes(), f.name
 
 
 def test_existing_batch_needs_resume(reference, capsys):
@@ -181,7 +181,7 @@ def test_sweep_chooses_the_files_and_the_exr_codec(reference, tmp_path):
     import OpenEXR
 
     from batch_helpers import SWEEP
-    from lenssim import io
+    from lenssim.formats import exr
 
     _, ref_out = reference
     text = SWEEP.replace('"render.spp" = 2', '"render.spp" = 2\n"render.outputs" = ["exr"]\n'
@@ -190,9 +190,9 @@ def test_sweep_chooses_the_files_and_the_exr_codec(reference, tmp_path):
     assert run(write_sweep(tmp_path / "in", text), "-o", out) == 0
     for rec in manifest_lines(out):
         assert [f["path"] for f in rec["files"]] == [f"{rec['name']}.{e}" for e in ("exr", "json")]
-        channels, header = io.read_exr(out / f"{rec['name']}.exr")
+        channels, header = exr.read_exr(out / f"{rec['name']}.exr")
         assert header["compression"] == OpenEXR.HTJ2K256_COMPRESSION
-        ref = io.read_exr(ref_out / f"{rec['name']}.exr")[0]["RGB"]
+        ref = exr.read_exr(ref_out / f"{rec['name']}.exr")[0]["RGB"]
         assert channels["RGB"].tobytes() == ref.tobytes()
     assert not list(out.glob("*.png"))
 

@@ -11,7 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lenssim.calib import dlt, export, poses
+from lenssim.calib import dlt, poses
+from lenssim.formats import colmap
 from lenssim.calib.targets import Target, target_from_dict
 from lenssim.camera.model import Camera
 
@@ -119,7 +120,7 @@ def test_colmap_quaternion_round_trip():
     from scipy.spatial.transform import Rotation
 
     R = Rotation.from_euler("xyz", [170, -20, 35], degrees=True).as_matrix()
-    q = export.quaternion_from_matrix(R)
+    q = colmap.quaternion_from_matrix(R)
     assert np.allclose(Rotation.from_quat([q[1], q[2], q[3], q[0]]).as_matrix(), R, atol=1e-12)
 
 

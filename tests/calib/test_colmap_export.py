@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from lenssim.calib import export
+from lenssim.formats import colmap as export
 
 pycolmap = pytest.importorskip("pycolmap")
 

@@ -8,7 +8,7 @@ import struct
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from lenssim import io
+from lenssim.formats import exr
 from lenssim.camera import frames
 
 
@@ -40,7 +40,7 @@ def test_world_point_maps_as_openexr_defines(tmp_path):
     R = Rotation.from_euler("xyz", [12, -35, 170], degrees=True).as_matrix()
     t = np.array([0.3, -0.2, 2.5])
     path = tmp_path / "x.exr"
-    io.write_exr(path, {"Y": np.zeros((2, 2), np.float32)},
+    exr.write_exr(path, {"Y": np.zeros((2, 2), np.float32)},
                  {"worldToCamera": frames.openexr_world_to_camera(R, t)}, "none")
     kind, value = raw_attribute(path, "worldToCamera")
     assert kind == "m44f"

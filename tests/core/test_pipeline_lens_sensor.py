@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import lenssim
-from lenssim import io
+from lenssim.formats import exr
 from lenssim.cli import main
 
 SCENE = """
@@ -65,7 +65,7 @@ def test_distorted_checkerboard_corners_match_truth(tmp_path):
     assert main(["render", str(scene), "-o", str(tmp_path / "out"), "--quiet"]) == 0
     truth = json.loads((tmp_path / "out" / "cb.json").read_text())
     assert truth["lens"]["distortion"]["dist_coeffs"][:5] == [-0.22, 0.06, 0.0008, -0.0005, 0.0]
-    channels, _ = io.read_exr(tmp_path / "out" / "cb.exr")
+    channels, _ = exr.read_exr(tmp_path / "out" / "cb.exr")
     gray = channels["RGB"].mean(axis=2)
     img8 = np.clip(gray / gray.max() * 255.0, 0, 255).round().astype(np.uint8)
     ok, found = cv2.findChessboardCornersSB(img8, (9, 6), flags=cv2.CALIB_CB_ACCURACY | cv2.CALIB_CB_EXHAUSTIVE)
@@ -97,7 +97,7 @@ def test_sensor_outputs_through_render(tmp_path):
     assert main(["render", str(scene), "-o", str(tmp_path / "o"), "--quiet"]) == 0
     names = sorted(p.name for p in (tmp_path / "o").iterdir())
     assert names == ["s.exr", "s.json", "s.png", "s_raw.png", "s_raw.tiff"]
-    from lenssim.sensor.io import read_raw
+    from lenssim.formats.raw import read_raw
 
     dn = read_raw(tmp_path / "o" / "s_raw.tiff")
     assert dn.shape == (150, 200) and dn.dtype == np.uint16
@@ -106,7 +106,7 @@ def test_sensor_outputs_through_render(tmp_path):
     frame = truth["sensor"]["frame"]
     assert frame["mean_dn"] == pytest.approx(dn.mean(), rel=1e-9)
     assert frame["clipped_adc_high_px"] == int((dn == 2**14 - 1).sum())
-    channels, _ = io.read_exr(tmp_path / "o" / "s.exr")
+    channels, _ = exr.read_exr(tmp_path / "o" / "s.exr")
     assert channels["electrons"].shape == (150, 200)
     # the camera equation: mean electrons scale with the exposure and 1/N²
     text2 = text.replace("f_number = 4.0", "f_number = 8.0")
@@ -141,7 +141,7 @@ def test_spectral_variant_renders_sensor_colours_with_specfilm(tmp_path, preset,
     truth = json.loads((tmp_path / "o" / "sp.json").read_text())
     assert truth["render"]["variant"].endswith("spectral")
     assert len(truth["channels"]) == n_channels
-    channels, _ = io.read_exr(tmp_path / "o" / "sp.exr")
+    channels, _ = exr.read_exr(tmp_path / "o" / "sp.exr")
     signal = channels["RGB"] if n_channels == 3 else channels["Y"][..., None]
     sensor = truth["sensor"]
     g = np.pi / (4 * 4.0**2) * (sensor["pixel_pitch_um"] * 1e-6) ** 2 * sensor["fill_factor"] * 0.01

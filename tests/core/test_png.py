@@ -1,10 +1,10 @@
-"""lenssim.png: the PNG writer, decoded by Pillow (and OpenCV when installed), pixel for pixel."""
+"""lenssim.formats.png: the PNG writer, decoded by Pillow (and OpenCV when installed), pixel for pixel."""
 
 import numpy as np
 import pytest
 from PIL import Image
 
-from lenssim import io, png
+from lenssim.formats import png, srgb
 
 
 # Pillow reads 16-bit RGB back as 8 bits: that case is checked with OpenCV below.
@@ -14,7 +14,7 @@ def test_pillow_decodes_the_same_pixels(tmp_path, dtype, shape):
     rng = np.random.default_rng(7)
     img = rng.integers(0, np.iinfo(dtype).max, shape, endpoint=True).astype(dtype)
     path = tmp_path / "a.png"
-    io.write_png(path, img)
+    png.write_png(path, img)
     with Image.open(path) as im:
         im.load()  # Pillow checks every chunk's CRC and the zlib stream here
         back = np.asarray(im)
@@ -26,7 +26,7 @@ def test_pillow_decodes_the_same_pixels(tmp_path, dtype, shape):
 def test_opencv_decodes_rgb(tmp_path, dtype):
     cv2 = pytest.importorskip("cv2")
     img = np.random.default_rng(8).integers(0, np.iinfo(dtype).max, (9, 31, 3), endpoint=True).astype(dtype)
-    io.write_png(tmp_path / "b.png", img)
+    png.write_png(tmp_path / "b.png", img)
     back = cv2.imread(str(tmp_path / "b.png"), cv2.IMREAD_UNCHANGED)[..., ::-1]
     assert back.dtype == img.dtype and np.array_equal(back, img)
 
@@ -39,7 +39,7 @@ def test_deterministic_and_about_pillows_size_on_a_render(tmp_path):
     scene = make_scene(cam, [{"type": "sphere", "radius": 0.6, "material": {"type": "diffuse", "reflectance": [0.7, 0.4, 0.2]}}],
                        spp=16, extra={"lights": [{"type": "point", "position": [1, 2, -2], "intensity": 5.0},
                                                  {"type": "constant", "radiance": 0.2}]})
-    img = io.preview_8bit(lenssim.render(scene).image)
+    img = srgb.preview_8bit(lenssim.render(scene).image)
     assert png.encode(img) == png.encode(img.copy())
     Image.fromarray(img).save(tmp_path / "pil.png", compress_level=1)
     assert len(png.encode(img)) <= 1.1 * (tmp_path / "pil.png").stat().st_size

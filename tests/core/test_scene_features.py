@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import lenssim
-from lenssim import io
+from lenssim.formats import exr
 from lenssim.cli import main
 from markers import make_scene
 
@@ -262,7 +262,7 @@ type = "constant"
     files = sorted(p.name for p in (tmp_path / "o").iterdir())
     assert files == ["outname.exr", "outname.json", "outname.png"]
     truth = json.loads((tmp_path / "o" / "outname.json").read_text())
-    channels, header = io.read_exr(tmp_path / "o" / "outname.exr")
+    channels, header = exr.read_exr(tmp_path / "o" / "outname.exr")
     assert channels["RGB"].shape == (10, 20, 3) and channels["RGB"].dtype == np.float32
     assert channels["Z"].shape == (10, 20)
     np.testing.assert_allclose(header["K"], truth["camera"]["K"], rtol=1e-6)
@@ -356,10 +356,10 @@ def test_exr_codecs_are_lossless_and_recorded(tmp_path, codec):
     z = rng.uniform(0.5, 9.0, (37, 53)).astype(np.float32)
     z[0, :3] = [np.inf, -np.inf, np.nan]
     path = tmp_path / f"{codec}.exr"
-    io.write_exr(path, {"RGB": rgb, "Z": z}, compression=codec)
-    channels, header = io.read_exr(path)
+    exr.write_exr(path, {"RGB": rgb, "Z": z}, compression=codec)
+    channels, header = exr.read_exr(path)
     assert channels["RGB"].tobytes() == rgb.tobytes() and channels["Z"].tobytes() == z.tobytes()
-    assert header["compression"] == getattr(OpenEXR, io.EXR_CODECS[codec])
+    assert header["compression"] == getattr(OpenEXR, exr.EXR_CODECS[codec])
 
 
 def test_exr_compression_key_reaches_the_file(tmp_path):
@@ -369,4 +369,4 @@ def test_exr_compression_key_reaches_the_file(tmp_path):
     scene_file.write_text(OUTPUTS_SCENE)
     out = tmp_path / "o"
     assert main(["render", str(scene_file), "-o", str(out), "--quiet", "--set", "render.exr_compression=htj2k"]) == 0
-    assert io.read_exr(out / "sel.exr")[1]["compression"] == OpenEXR.HTJ2K256_COMPRESSION
+    assert exr.read_exr(out / "sel.exr")[1]["compression"] == OpenEXR.HTJ2K256_COMPRESSION

@@ -1,4 +1,4 @@
-"""lenssim.atomic: files of one set renamed into place together, stale temporary files, OS errors
+"""lenssim.formats.atomic: files of one set renamed into place together, stale temporary files, OS errors
 turned into one-line OutputErrors naming the final path."""
 
 import errno
@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from lenssim import atomic
+from lenssim.formats import atomic
 from lenssim.errors import OutputError, output_error
 
 NAMES = ("f.exr", "f.png", "f.json")

@@ -9,6 +9,7 @@ import subprocess
 import numpy as np
 import pytest
 
+from lenssim.formats import exr, raw
 from lenssim.sensor import cfa, demosaic, io
 from lenssim.sensor.pipeline import Optics, simulate
 
@@ -87,10 +88,10 @@ def test_raw_files_hold_dn_unscaled(tmp_path, ccd, cmos):
         fr = simulate(rad, cfg, Optics(2.0), 0.01, seed=4)
         truth = io.write_frame(tmp_path / cfg.name, fr, cfg, dng=True)
         for key in ("raw_png", "raw_tiff"):
-            back = io.read_raw(tmp_path / truth["files"][key])
+            back = raw.read_raw(tmp_path / truth["files"][key])
             assert back.dtype == np.uint16 and np.array_equal(back, fr.dn)
-        exr = io.read_exr(tmp_path / truth["files"]["electrons_exr"])
-        assert np.array_equal(exr["electrons"], fr.electrons)
+        channels, _ = exr.read_exr(tmp_path / truth["files"]["electrons_exr"])
+        assert np.array_equal(channels["electrons"], fr.electrons)
         assert json.loads((tmp_path / f"{cfg.name}.json").read_text())["sensor"]["name"] == cfg.name
         import tifffile
 
@@ -113,7 +114,7 @@ def test_deep_adc_writes_uint32_tiff(tmp_path, ccd):
     cfg = dataclasses.replace(ccd, bit_depth=20, gain_dn_per_e=20.0)
     fr = simulate(np.full((8, 8, 1), 0.05, np.float32), cfg, Optics(2.0, 0, ((520e-9, 530e-9),)), 0.01)
     assert fr.dn.dtype == np.uint32 and fr.dn.max() > 65535
-    io.write_raw_tiff(tmp_path / "deep.tiff", fr.dn)
-    assert np.array_equal(io.read_raw(tmp_path / "deep.tiff"), fr.dn)
+    raw.write_raw_tiff(tmp_path / "deep.tiff", fr.dn)
+    assert np.array_equal(raw.read_raw(tmp_path / "deep.tiff"), fr.dn)
     with pytest.raises(Exception, match="16 bits"):
-        io.write_raw_png(tmp_path / "deep.png", fr.dn)
+        raw.write_raw_png(tmp_path / "deep.png", fr.dn)

@@ -18,6 +18,8 @@ import zlib
 
 import numpy as np
 
+from lenssim.formats.atomic import write_bytes
+
 SIGNATURE = b"\x89PNG\r\n\x1a\n"
 _COLOUR_TYPE = {1: 0, 3: 2}  # channels → PNG colour type: 0 greyscale, 2 truecolour (RGB)
 
@@ -55,3 +57,9 @@ def encode(image: np.ndarray, level: int = 1) -> bytes:
     header = struct.pack(">IIBBBBB", w, h, bit_depth, _COLOUR_TYPE[c], 0, 0, 0)
     return b"".join((SIGNATURE, _chunk(b"IHDR", header), _chunk(b"IDAT", zlib.compress(rows.data, level)),
                      _chunk(b"IEND", b"")))
+
+
+def write_png(path, image: np.ndarray) -> None:
+    """Write a uint8 or uint16 (H, W), (H, W, 1) or (H, W, 3) image as PNG (deterministic;
+    :func:`encode`, zlib level 1)."""
+    write_bytes(path, encode(image))

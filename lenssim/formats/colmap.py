@@ -1,21 +1,8 @@
-"""Dataset exports: ``dataset.yml`` (OpenCV FileStorage YAML) and COLMAP text (OPENCV model).
-
-``dataset.yml`` is written by a small writer of OpenCV's YAML dialect (``%YAML:1.0``,
-``!!opencv-matrix``), so writing needs no OpenCV; tests read it back with ``cv2.FileStorage``.
-Keys (per camera ``j``; the single-camera keys without suffix mirror camera 0)::
-
-    image_width, image_height, camera_matrix, distortion_coefficients (1×n, OpenCV order),
-    board_type, board_width, board_height (OpenCV patternSize), square_size (m),
-    object_points (N×3), nr_of_frames, nr_of_points,
-    extrinsic_parameters (nviews×6: rvec | tvec, target → camera, as OpenCV's calibration sample),
-    image_points (nviews·N × 2, view-major; invisible points are -1, -1), visibility (nviews×N),
-    camera_matrix_j, distortion_coefficients_j, ... and for rigs R_0j, T_0j (X_j = R·X_0 + T).
-
-COLMAP: ``cameras.txt`` (OPENCV, FULL_OPENCV or OPENCV_FISHEYE, see :func:`colmap_camera`;
-not written for Lensfun models, thin-prism s1..s4 or skew, which COLMAP cannot hold), ``images.txt`` (world = target frame; quaternion of R target → camera and t), and
-``points3D.txt`` (the target points with their tracks). COLMAP puts the centre of the top-left
-pixel at (0.5, 0.5): cx, cy and the 2D points are shifted by +0.5 px from OpenCV's convention.
-"""
+"""COLMAP's text model of a calibration dataset: ``cameras.txt`` (OPENCV, FULL_OPENCV or
+OPENCV_FISHEYE, see :func:`colmap_camera`; not written for Lensfun models, thin-prism s1..s4 or skew,
+which COLMAP cannot hold), ``images.txt`` (world = target frame; quaternion of R target → camera
+and t) and ``points3D.txt`` (the target points with their tracks). COLMAP puts the centre of the
+top-left pixel at (0.5, 0.5): cx, cy and the 2D points are shifted by +0.5 px from OpenCV's."""
 
 from __future__ import annotations
 
@@ -23,66 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lenssim.atomic import write_text
-
-
-def _fmt(x) -> str:
-    x = float(x)
-    if np.isnan(x):
-        return ".Nan"
-    if np.isinf(x):
-        return ".Inf" if x > 0 else "-.Inf"
-    return repr(x)
-
-
-def _matrix(name, m, dt="d") -> str:
-    m = np.atleast_2d(np.asarray(m, np.float64))
-    rows, cols = m.shape
-    data = ", ".join(_fmt(v) for v in m.ravel())
-    return (f"{name}: !!opencv-matrix\n   rows: {rows}\n   cols: {cols}\n   dt: {dt}\n"
-            f"   data: [ {data} ]\n")
-
-
-def _camera_keys(cam: dict, target: dict, suffix: str) -> list[str]:
-    W, H = cam["image_size"]
-    out = [f"image_width{suffix}: {int(W)}\n", f"image_height{suffix}: {int(H)}\n",
-           _matrix(f"camera_matrix{suffix}", cam["K"]),
-           _matrix(f"distortion_coefficients{suffix}", [cam["distortion"]["dist_coeffs"] or [0.0] * 5])]
-    views = cam["views"]
-    ext = [list(v["rvec"]) + list(v["t"]) for v in views]
-    n = len(target["object_points"])
-    pts = np.full((len(views) * n, 2), -1.0)
-    vis = np.zeros((len(views), n))
-    for i, v in enumerate(views):
-        uv = np.asarray(v["image_points"])
-        m = np.asarray(v["visible"], bool)
-        block = pts[i * n:(i + 1) * n]
-        block[m] = uv[m]
-        vis[i] = m
-    out += [_matrix(f"extrinsic_parameters{suffix}", ext), _matrix(f"image_points{suffix}", pts),
-            _matrix(f"visibility{suffix}", vis, dt="u")]
-    return out
-
-
-def write_yml(path, data: dict) -> None:
-    """Write ``dataset.yml`` (see the module docstring)."""
-    t = data["target"]
-    parts = ["%YAML:1.0\n---\n"]
-    parts.append(f"board_type: {t['type']}\n")
-    parts.append(f"board_width: {int(t['pattern_size'][0])}\nboard_height: {int(t['pattern_size'][1])}\n")
-    parts.append(f"square_size: {_fmt(t['square_size_m'])}\n")
-    parts.append(_matrix("object_points", t["object_points"]))
-    parts.append(f"nr_of_frames: {len(data['cameras'][0]['views'])}\nnr_of_points: {len(t['object_points'])}\n")
-    parts.append(f"nr_of_cameras: {len(data['cameras'])}\n")
-    parts += _camera_keys(data["cameras"][0], t, "")
-    if len(data["cameras"]) > 1:
-        for cam in data["cameras"]:
-            parts += _camera_keys(cam, t, f"_{cam['index']}")
-        for r in data["rig"]:
-            a, b = r["pair"]
-            parts.append(_matrix(f"R_{a}{b}", r["R"]))
-            parts.append(_matrix(f"T_{a}{b}", np.reshape(r["T"], (3, 1))))
-    write_text(path, "".join(parts))
+from lenssim.formats.atomic import write_text
 
 
 def quaternion_from_matrix(R) -> np.ndarray:

@@ -1,0 +1,103 @@
+"""OpenEXR files: lossless float32 channels with header attributes (matrices as m33f/m44f), the
+frame's camera attributes (``worldToCamera`` as OpenEXR defines it), and reading them back.
+
+Every writer goes through :func:`lenssim.formats.atomic.atomic_path`; writers are deterministic
+(same pixels → same bytes)."""
+
+from __future__ import annotations
+
+import copy
+import json
+
+import numpy as np
+
+from lenssim.formats.atomic import atomic_path
+from lenssim.formats.jsonfile import jsonable
+
+
+def _header_value(value):
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.shape in ((3, 3), (4, 4), (2,), (3,)):
+        # C order: the OpenEXR binding reads the buffer as it lies, ignoring strides (a
+        # transposed view would be stored untransposed)
+        return np.ascontiguousarray(arr, dtype=np.float32)
+    return json.dumps(np.asarray(value).tolist())
+
+
+#: lenssim's names of the lossless OpenEXR codecs → the OpenEXR module's constants. zip (16
+#: scanlines per block) is read by every EXR reader; zstd and htj2k (high-throughput JPEG 2000,
+#: 256 scanlines per block) only by OpenEXR >= 3.4 (Mitsuba 3.9's Bitmap cannot read them);
+#: none writes fastest, largest.
+EXR_CODECS = {"zip": "ZIP_COMPRESSION", "zips": "ZIPS_COMPRESSION", "piz": "PIZ_COMPRESSION",
+              "rle": "RLE_COMPRESSION", "zstd": "ZSTD_COMPRESSION", "htj2k": "HTJ2K256_COMPRESSION",
+              "none": "NO_COMPRESSION"}
+
+
+def write_exr(path, channels: dict[str, np.ndarray], attributes: dict | None = None,
+              compression: str = "zip") -> None:
+    """Write float32 channels to an OpenEXR file, losslessly (``compression``: a key of
+    :data:`EXR_CODECS`).
+
+    ``channels`` maps a name to (H, W) or (H, W, 3) arrays; the name ``"RGB"`` with a
+    3-channel array writes R, G, B. ``attributes`` are extra header entries: 3×3/4×4
+    matrices become m33f/m44f, 2/3-vectors v2f/v3f, strings stay strings, anything else is
+    stored as a JSON string.
+    """
+    import OpenEXR
+
+    header = {"compression": getattr(OpenEXR, EXR_CODECS[compression]), "type": OpenEXR.scanlineimage}
+    for key, value in (attributes or {}).items():
+        header[key] = value if isinstance(value, str) else _header_value(value)
+    data = {name: np.ascontiguousarray(arr, dtype=np.float32) for name, arr in channels.items()}
+    with atomic_path(path) as tmp:
+        OpenEXR.File(header, data).write(str(tmp))
+
+
+def read_exr(path) -> tuple[dict[str, np.ndarray], dict]:
+    """Read an EXR; returns (channels, header). RGB channels come back as one "RGB" array."""
+    import OpenEXR
+
+    with OpenEXR.File(str(path)) as f:
+        header = dict(f.header())
+        channels = {name: np.array(ch.pixels) for name, ch in f.channels().items()}
+    return channels, header
+
+
+def electrons_channels(electrons: np.ndarray) -> dict[str, np.ndarray]:
+    """The collected electrons as EXR channels: ``electrons`` for a mono or CFA-mosaic frame
+    (H, W), ``electrons.R``, ``electrons.G``, ``electrons.B`` for a three-colour one (H, W, 3):
+    one convention for every file lenssim writes them into."""
+    electrons = np.asarray(electrons)
+    if electrons.ndim == 3:
+        return {f"electrons.{c}": electrons[..., i] for i, c in enumerate("RGB"[: electrons.shape[2]])}
+    return {"electrons": electrons}
+
+
+def write_electrons_exr(path, electrons: np.ndarray) -> None:
+    """An EXR holding only the electrons (:func:`electrons_channels`)."""
+    write_exr(path, electrons_channels(electrons))
+
+
+def exr_attributes(truth: dict) -> dict:
+    """Camera matrices (and the truth minus timings) as EXR header attributes.
+
+    ``K`` (m33f), ``R`` (m33f), ``t`` (v3f) in the OpenCV frame (X_cam = R·X_world + t);
+    ``worldToCamera`` (m44f), OpenEXR's standard attribute as OpenEXR defines it (y up,
+    Imath's row-vector layout: :func:`lenssim.camera.frames.openexr_world_to_camera`);
+    ``P`` and ``lenssim_truth`` as JSON strings. Wall times are left out so the same seed
+    gives byte-identical files.
+    """
+    from lenssim.camera.frames import openexr_world_to_camera
+
+    cam = truth["camera"]
+    stable = copy.deepcopy(truth)
+    stable.get("render", {}).pop("wall_time_s", None)
+    return {
+        "K": np.asarray(cam["K"]),
+        "R": np.asarray(cam["R"]),
+        "t": np.asarray(cam["t"]),
+        "worldToCamera": openexr_world_to_camera(cam["R"], cam["t"]),
+        "P": json.dumps(cam["P"]),
+        "lenssim_camera_model": cam["model"],
+        "lenssim_truth": json.dumps(jsonable(stable), sort_keys=True),
+    }

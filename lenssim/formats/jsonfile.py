@@ -1,0 +1,59 @@
+"""The JSON ground truth and indexes: lists of numbers on one line, non-finite numbers as
+null / "inf" / "-inf", written atomically; and the TOML writer (tomli-w) for the few TOML files
+lenssim writes (a calib dataset's ``scene.toml``, dof/dolly sweep records)."""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+
+from lenssim.formats.atomic import write_text
+
+
+def jsonable(obj):
+    """``obj`` with numpy values, paths and non-finite floats made JSON (and TOML) friendly."""
+    if isinstance(obj, dict):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return jsonable(obj.tolist())
+    if isinstance(obj, (np.floating,)):
+        obj = float(obj)
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None if math.isnan(obj) else ("inf" if obj > 0 else "-inf")
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+_NUMBER_LIST = re.compile(r"\[\s*([-+0-9.eE, \n\"infa]+?)\s*\]")
+
+
+def dumps(data: dict) -> str:
+    """JSON with indentation, but lists of numbers (matrix rows, vectors) on one line."""
+    text = json.dumps(jsonable(data), indent=2, ensure_ascii=False)
+    return _NUMBER_LIST.sub(lambda m: "[" + ", ".join(p.strip() for p in m.group(1).split(",")) + "]", text)
+
+
+def toml_text(document: dict, comment: str = "") -> str:
+    """A TOML document for ``document`` (a dict of TOML values; numpy values become plain ones),
+    written by tomli-w, the one TOML writer of lenssim, with ``comment`` lines on top."""
+    import tomli_w
+
+    head = "".join(f"# {line}\n" for line in comment.splitlines())
+    return head + tomli_w.dumps(jsonable(document))
+
+
+def write_json(path, data: dict) -> None:
+    write_text(path, dumps(data) + "\n")
+
+
+def read_json(path) -> dict:
+    return json.loads(Path(path).read_text(encoding="utf-8"))
