@@ -3,6 +3,8 @@ preview codes through one 16-bit table, used by the frame preview and the sensor
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 
@@ -12,19 +14,26 @@ def srgb_encode(linear: np.ndarray) -> np.ndarray:
     return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1.0 / 2.4) - 0.055)
 
 
+#: entries of the 8-bit code table: linear values k / 65535
 _SRGB_LUT_SIZE = 1 << 16
 
 
-_SRGB_LUT = None
-
-
+@functools.lru_cache(maxsize=1)
 def _srgb_lut() -> np.ndarray:
     """uint8 sRGB codes for linear values k/65535: within 0.05 of a code of the exact encoding."""
-    global _SRGB_LUT
-    if _SRGB_LUT is None:
-        x = np.arange(_SRGB_LUT_SIZE, dtype=np.float64) / (_SRGB_LUT_SIZE - 1)
-        _SRGB_LUT = np.round(srgb_encode(x) * 255.0).astype(np.uint8)
-    return _SRGB_LUT
+    x = np.arange(_SRGB_LUT_SIZE, dtype=np.float64) / (_SRGB_LUT_SIZE - 1)
+    return np.round(srgb_encode(x) * 255.0).astype(np.uint8)
+
+
+def srgb_8bit(linear: np.ndarray, exposure: float = 1.0) -> np.ndarray:
+    """uint8 sRGB codes of linear values (any shape, the same shape out) times ``exposure``:
+    clipped to [0, 1], NaN and −inf → 0, +inf → 255, through the 16-bit table."""
+    top = np.float32(_SRGB_LUT_SIZE - 1)
+    idx = np.multiply(np.asarray(linear, dtype=np.float32), np.float32(top * exposure))
+    np.fmax(idx, np.float32(0.0), out=idx)  # fmax drops NaN: NaN → 0, and -inf → 0
+    np.fmin(idx, top, out=idx)  # +inf → the top code
+    idx += np.float32(0.5)
+    return _srgb_lut()[idx.astype(np.uint16)]
 
 
 def preview_8bit(image: np.ndarray, exposure: float = 1.0) -> np.ndarray:
@@ -34,9 +43,4 @@ def preview_8bit(image: np.ndarray, exposure: float = 1.0) -> np.ndarray:
         img = img[..., None]
     if img.shape[2] > 3:
         img = img[..., :3]
-    top = np.float32(_SRGB_LUT_SIZE - 1)
-    idx = np.multiply(img, np.float32(top * exposure))
-    np.fmax(idx, np.float32(0.0), out=idx)  # fmax drops NaN: NaN → 0, and -inf → 0
-    np.fmin(idx, top, out=idx)  # +inf → the top code
-    idx += np.float32(0.5)
-    return _srgb_lut()[idx.astype(np.uint16)]
+    return srgb_8bit(img, exposure)

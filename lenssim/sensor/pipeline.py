@@ -28,7 +28,7 @@ import numpy as np
 from lenssim.errors import ConfigError, UserError
 from lenssim.sensor import stages as stages_mod
 from lenssim.sensor.config import SensorConfig
-from lenssim.sensor.preview import make_preview, srgb_encode  # noqa: F401  (public here too)
+from lenssim.sensor.preview import make_preview  # noqa: F401  (public here too)
 from lenssim.sensor.qe import DEFAULT_RGB_BANDS_M
 from lenssim.sensor.response import response_for  # noqa: F401  (public here too)
 from lenssim.sensor.stages import FrameRandom, SensorState

@@ -7,29 +7,13 @@ scaled so that a neutral white just saturating the most sensitive colour is 1.0 
 
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 
 from lenssim.errors import UserError
+from lenssim.formats.srgb import srgb_8bit
 from lenssim.sensor import demosaic as demosaic_mod
 from lenssim.sensor.config import SensorConfig
 from lenssim.sensor.response import response_for
-
-
-@functools.lru_cache(maxsize=1)
-def _srgb_lut() -> np.ndarray:
-    x = np.arange(65536, dtype=np.float64) / 65535.0
-    v = np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
-    return (v * 255.0 + 0.5).astype(np.uint8)
-
-
-def srgb_encode(linear: np.ndarray) -> np.ndarray:
-    """IEC 61966-2-1 sRGB transfer function on [0, 1] (clipped) → uint8, through a 16-bit table."""
-    idx = np.multiply(linear, np.float32(65535.0), dtype=np.float32)
-    np.clip(idx, 0, 65535, out=idx)
-    idx += np.float32(0.5)
-    return _srgb_lut()[idx.astype(np.uint16)]
 
 
 def make_preview(dn: np.ndarray, cfg: SensorConfig, optics, n_channels: int = 3) -> np.ndarray:
@@ -42,7 +26,7 @@ def make_preview(dn: np.ndarray, cfg: SensorConfig, optics, n_channels: int = 3)
     e = (dn.astype(np.float32) - np.float32(cfg.black_level_dn)) / np.float32(cfg.gain_dn_per_e)
     sat = np.float32(cfg.saturation_capacity_e)
     if not cfg.is_colour:
-        g = srgb_encode(e / sat)
+        g = srgb_8bit(e / sat)
         return np.repeat(g[..., None] if g.ndim == 2 else g[..., :1], 3, axis=2)
     cam = demosaic_mod.demosaic(e, cfg.cfa, cfg.demosaic) if e.ndim == 2 else e
     try:
@@ -57,5 +41,5 @@ def make_preview(dn: np.ndarray, cfg: SensorConfig, optics, n_channels: int = 3)
         lin = cam[..., 0] * minv[c, 0]
         lin += cam[..., 1] * minv[c, 1]
         lin += cam[..., 2] * minv[c, 2]
-        out[..., c] = srgb_encode(lin)
+        out[..., c] = srgb_8bit(lin)
     return out
