@@ -316,7 +316,7 @@ def load(path: str | os.PathLike, overrides: dict | None = None) -> Sweep:
     if overrides:
         fixed = raw.get("set", {})
         if isinstance(fixed, dict):  # else from_dict reports the malformed [set]
-            raw = {**raw, "set": {**_flatten_set(fixed), **overrides}}
+            raw = {**raw, "set": {**flatten_set(fixed), **overrides}}
         digest.update(json.dumps(overrides, sort_keys=True, default=str).encode())
     sweep = from_dict(raw, source=source, base_dir=path.resolve().parent, sha256=digest.hexdigest())
     sweep.set_from_cli = tuple(overrides or {})
@@ -341,7 +341,7 @@ def from_dict(raw: dict, source: str = "<sweep>", base_dir: str | os.PathLike = 
     if not inputfile.is_file(scene_path):
         raise _err(source, "scene", f"{scene_path}: file not found")
     template, seeds = top["name"], top["seeds"]
-    fixed = _flatten_set(top["set"])
+    fixed = flatten_set(top["set"])
     axes = top["axes"]
     if isinstance(axes, dict):
         axes = [axes]
@@ -374,7 +374,7 @@ def from_dict(raw: dict, source: str = "<sweep>", base_dir: str | os.PathLike = 
                  fixed=fixed, axes=list(axes), frames=frames, sha256=sha256)
 
 
-def _flatten_set(table: dict, prefix: str = "") -> dict:
+def flatten_set(table: dict, prefix: str = "") -> dict:
     """``[set]`` accepts quoted dotted keys (``"camera.f_number" = 2.8``) or nested tables
     (unquoted ``camera.f_number = 2.8`` is a nested table in TOML); both become dotted keys.
     A table with a ``type`` (a material, a texture) is a value, not a level of keys."""
@@ -382,7 +382,7 @@ def _flatten_set(table: dict, prefix: str = "") -> dict:
     for k, v in table.items():
         key = f"{prefix}{k}"
         if isinstance(v, dict) and "type" not in v:
-            out.update(_flatten_set(v, key + "."))
+            out.update(flatten_set(v, key + "."))
         else:
             out[key] = v
     return out

@@ -173,7 +173,7 @@ def _check_charuco(t: dict, where: _Where) -> None:
 
 def _rig_tables(source: str, rig) -> list[dict]:
     """Each ``[[calib.rig]]`` table checked against :data:`RIG_FIELDS`; ``set`` flattened to dotted keys."""
-    from lenssim.batch.sweep import _flatten_set
+    from lenssim.batch.sweep import flatten_set
 
     if isinstance(rig, dict):
         rig = [rig]
@@ -182,7 +182,7 @@ def _rig_tables(source: str, rig) -> list[dict]:
     out = []
     for i, tab in enumerate(rig):
         checked = check_table(source, f"calib.rig[{i}].", tab, RIG_FIELDS)
-        checked["set"] = _flatten_set(checked["set"])
+        checked["set"] = flatten_set(checked["set"])
         out.append({k: v for k, v in checked.items() if k in tab or k == "set"})
     return out
 

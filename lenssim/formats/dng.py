@@ -8,7 +8,7 @@ import numpy as np
 
 from lenssim.errors import UserError
 from lenssim.formats.atomic import atomic_path
-from lenssim.formats.raw import _check_dn
+from lenssim.formats.raw import check_dn
 
 
 def write_dng(path, dn: np.ndarray, cfg, colour_matrix: np.ndarray | None = None,
@@ -20,7 +20,7 @@ def write_dng(path, dn: np.ndarray, cfg, colour_matrix: np.ndarray | None = None
     """
     import tifffile
 
-    dn = _check_dn(dn, 16).astype(np.uint16)
+    dn = check_dn(dn, 16).astype(np.uint16)
     if dn.ndim != 2:
         raise UserError("DNG output needs a single-channel raw frame (turn the cfa stage on)")
     h, w = dn.shape

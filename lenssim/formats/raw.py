@@ -13,7 +13,8 @@ from lenssim.formats.atomic import atomic_path
 from lenssim.formats.png import write_png
 
 
-def _check_dn(dn: np.ndarray, max_bits: int) -> np.ndarray:
+def check_dn(dn: np.ndarray, max_bits: int) -> np.ndarray:
+    """``dn`` as an integer array that fits ``max_bits`` (16: a PNG), or a UserError saying why not."""
     dn = np.asarray(dn)
     if dn.dtype.kind not in "ui":
         raise UserError(f"raw output needs integer DN (got {dn.dtype}); turn the quantisation stage on")
@@ -24,12 +25,12 @@ def _check_dn(dn: np.ndarray, max_bits: int) -> np.ndarray:
 
 def write_raw_png(path, dn: np.ndarray) -> None:
     """16-bit PNG, value = DN. (H, W) → grey; (H, W, 3) → RGB."""
-    write_png(path, _check_dn(dn, 16).astype(np.uint16))
+    write_png(path, check_dn(dn, 16).astype(np.uint16))
 
 
 def write_raw_tiff(path, dn: np.ndarray, description: str | None = None) -> None:
     """Uncompressed TIFF, value = DN (uint16, or uint32 above 16 bits)."""
-    dn = _check_dn(dn, 32)
+    dn = check_dn(dn, 32)
     dt = np.uint16 if dn.size == 0 or int(dn.max()) <= 0xFFFF and dn.dtype.itemsize <= 2 else np.uint32
     dn = dn.astype(dt)
     import tifffile
