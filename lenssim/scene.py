@@ -159,19 +159,25 @@ TEXTURE_FIELDS = {
                "filter_type": F("str", "bilinear", choices=("bilinear", "nearest")),
                "raw": F("bool", False, "true: the file is linear data, not sRGB")},
 }
-EMITTER_FIELDS = {"radiance": F("spectrum", REQUIRED, "W·m⁻²·sr⁻¹", **SPEC)}
+EMITTER_FIELDS = {"radiance": F("spectrum", REQUIRED, "emitted radiance: a number or [r, g, b]", "W·m⁻²·sr⁻¹",
+                                 **SPEC)}
 
 LIGHT_FIELDS = {
-    "constant": {"radiance": F("spectrum", 1.0, "W·m⁻²·sr⁻¹", **SPEC)},
-    "envmap": {"file": F("str", REQUIRED), "scale": F("float", 1.0, min=0.0),
-               "rotation_deg": F("vec3", None, "deg")},
-    "point": {"position": F("vec3", REQUIRED, unit="m", **COORD), "intensity": F("spectrum", 1.0, "W·sr⁻¹", **SPEC)},
-    "spot": {"position": F("vec3", REQUIRED, unit="m", **COORD), "look_at": F("vec3", REQUIRED, unit="m", **COORD),
-             "up": F("vec3", [0.0, 1.0, 0.0], **COORD),
-             "intensity": F("spectrum", 1.0, "W·sr⁻¹", **SPEC),
-             "cutoff_angle_deg": F("float", 20.0, unit="deg", **POS, max=90.0),
-             "beam_width_deg": F("float", None, unit="deg", **POS, max=90.0)},
-    "directional": {"direction": F("vec3", REQUIRED, **COORD), "irradiance": F("spectrum", 1.0, "W·m⁻²", **SPEC)},
+    "constant": {"radiance": F("spectrum", 1.0, "radiance from every direction", "W·m⁻²·sr⁻¹", **SPEC)},
+    "envmap": {"file": F("str", REQUIRED, "environment image (lat-long), relative to the scene file"),
+               "scale": F("float", 1.0, "radiance scale", min=0.0),
+               "rotation_deg": F("vec3", None, "rotation about x, then y, then z", "deg")},
+    "point": {"position": F("vec3", REQUIRED, "the light's position (world)", "m", **COORD),
+              "intensity": F("spectrum", 1.0, "radiant intensity", "W·sr⁻¹", **SPEC)},
+    "spot": {"position": F("vec3", REQUIRED, "the light's position (world)", "m", **COORD),
+             "look_at": F("vec3", REQUIRED, "the point it aims at (world)", "m", **COORD),
+             "up": F("vec3", [0.0, 1.0, 0.0], "world direction that is up for the spot's frame", **COORD),
+             "intensity": F("spectrum", 1.0, "radiant intensity on the axis", "W·sr⁻¹", **SPEC),
+             "cutoff_angle_deg": F("float", 20.0, "half-angle of the cone", "deg", **POS, max=90.0),
+             "beam_width_deg": F("float", None, "half-angle of full intensity (default: Mitsuba's, 3/4 of "
+                                                "the cutoff)", "deg", **POS, max=90.0)},
+    "directional": {"direction": F("vec3", REQUIRED, "direction the light travels (world)", **COORD),
+                    "irradiance": F("spectrum", 1.0, "irradiance on a surface facing the light", "W·m⁻²", **SPEC)},
 }
 
 MESH_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")

@@ -35,20 +35,23 @@ def scene_fields() -> dict[str, Field]:
                                                                 "materials)")})
     objects = dict(s.OBJECT_FIELDS)
     objects["material"] = table(objects["material"], variants=material)
-    objects["emitter"] = table(objects["emitter"], kind="table", fields=None,
+    objects["emitter"] = table(objects["emitter"], kind="table", fields=_no_textures(s.EMITTER_FIELDS),
                                schema=table_schema(s.EMITTER_FIELDS))
-    lights = Variants("type", s.LIGHT_FIELDS, doc="the kind of light")
+    lights = Variants("type", {k: _no_textures(t) for k, t in s.LIGHT_FIELDS.items()}, doc="the kind of light")
     top = dict(s.TOP_FIELDS)
-    top["render"] = table(top["render"], fields=s.RENDER_FIELDS)
-    top["camera"] = table(top["camera"], fields=s.CAMERA_FIELDS)
+    top["render"] = table(top["render"], fields=s.RENDER_FIELDS, doc="how the image is rendered")
+    top["camera"] = table(top["camera"], fields=s.CAMERA_FIELDS, doc="the camera: model, intrinsics, pose")
     top["objects"] = table(top["objects"], kind="table_list", fields=objects,
                            doc="the shapes: [[objects]] tables")
     top["lights"] = table(top["lights"], kind="table_list", variants=lights, doc="the lights: [[lights]] tables",
                           schema=_light_list_schema(lights))
     top["truth"] = table(top["truth"], fields=_truth_fields(s.TRUTH_FIELDS))
     top["calib"] = table(top["calib"], fields=calib_fields())
-    top["lens"] = table(top["lens"], fields=_lens_fields())
-    top["sensor"] = table(top["sensor"], fields=_sensor_fields())
+    top["lens"] = table(top["lens"], fields=_lens_fields(), doc="lens effects: distortion, chromatic aberration, "
+                                                                "vignetting (default: none)")
+    top["sensor"] = table(top["sensor"], fields=_sensor_fields(), doc="the sensor: radiance to raw digital "
+                                                                      "numbers (default: none, the image stays "
+                                                                      "radiance)")
     return top
 
 
@@ -75,6 +78,11 @@ def calib_fields() -> dict[str, Field]:
     out["poses"] = dataclasses.replace(out["poses"], fields=c.POSE_FIELDS)
     out["rig"] = dataclasses.replace(out["rig"], kind="table_list", fields=c.RIG_FIELDS)
     return out
+
+
+def _no_textures(fields: dict) -> dict:
+    """Lights and emitters take a number or [r, g, b] where a material's spectrum may be a texture."""
+    return {k: dataclasses.replace(f, kind="float_or_vec3") if f.kind == "spectrum" else f for k, f in fields.items()}
 
 
 def _light_list_schema(lights: Variants) -> dict:
@@ -142,3 +150,106 @@ def field_at(path: list[str]) -> Field | None:
 def keys_at(path: list[str]) -> dict[str, Field]:
     """The keys of the table at ``path`` ({} when it is no table), for an unknown key's message."""
     return _children(_walk(path))
+
+
+# -- Markdown key tables ----------------------------------------------------------------------
+_KIND_WORDS = {
+    "float": "number", "int": "integer", "bool": "true/false", "str": "string", "str_list": "list of strings",
+    "vec2": "[x, y]", "vec3": "[x, y, z]", "ivec2": "[int, int]", "float_or_vec2": "number or [x, y]",
+    "float_or_vec3": "number or [x, y, z]", "mat3": "3×3 list", "spectrum": "number, [r, g, b] or texture",
+    "table": "table", "table_list": "array of tables", "switch_table": "table or false", "any": "any",
+}
+
+
+def _cell(text: str) -> str:
+    return str(text).replace("|", "\\|").replace("\n", " ")
+
+
+def _toml_value(value) -> str:
+    import json
+
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    if isinstance(value, float):
+        return f"{value:g}"
+    return json.dumps(value, ensure_ascii=False)
+
+
+def _row(key: str, field: Field) -> str:
+    from lenssim.schema import REQUIRED
+
+    default = "required" if field.default is REQUIRED else _toml_value(field.default)
+    if isinstance(field.default, (dict, list, tuple)) and not field.default:
+        default = ""
+    allowed = ", ".join(repr(c).replace("'", '"') for c in field.choices) if field.choices else field.range_text()
+    cells = [f"`{key}`", _KIND_WORDS.get(field.kind, field.kind), field.unit, f"`{default}`" if default else "",
+             allowed, field.doc]
+    return "| " + " | ".join(_cell(c) for c in cells) + " |"
+
+
+def _tables(title: str, fields: dict[str, Field], out: list[str]) -> None:
+    """One Markdown table for ``fields`` under ``title``, then one per sub-table (depth first)."""
+    out += [f"#### {title}", "", "| key | type | unit | default | allowed | meaning |",
+            "|---|---|---|---|---|---|"]
+    out += [_row(k, f) for k, f in fields.items()]
+    out.append("")
+    for key, field in fields.items():
+        name = _sub_title(title, key, field.kind)
+        if field.fields is not None and field.kind in ("table", "switch_table", "table_list"):
+            _tables(name, field.fields, out)
+        elif field.variants is not None:
+            v = field.variants
+            for value, table in v.tables.items():
+                keys = {k: f for k, f in {**v.common, **table}.items() if k != v.key}
+                if keys:
+                    _tables(f"{name} with {v.key} = \"{value}\"", keys, out)
+
+
+def _sub_title(title: str, key: str, kind: str) -> str:
+    inner = title.split("`")[1] if "`" in title else ""
+    inner = inner.strip("[]")
+    path = f"{inner}.{key}" if inner else key
+    return f"`[[{path}]]`" if kind == "table_list" else f"`[{path}]`"
+
+
+def markdown() -> str:
+    """The key tables of every section of a scene file, as Markdown (``lenssim schema --markdown``):
+    key, type, unit, default, allowed values and meaning, one table per table of the file."""
+    out = ["<!-- generated by `lenssim schema --markdown` from the schema (lenssim/scene_schema.py); "
+           "do not edit: tests/core/test_schema_docs.py checks it -->", ""]
+    top = scene_fields()
+    _tables("top level", {k: f for k, f in top.items()}, out)
+    return "\n".join(out).rstrip() + "\n"
+
+
+KEYS_BEGIN, KEYS_END = "<!-- keys:begin -->", "<!-- keys:end -->"
+
+
+def write_key_tables(path) -> bool:
+    """Replace the block between :data:`KEYS_BEGIN` and :data:`KEYS_END` in the Markdown file
+    ``path`` (scenes/README.md) with :func:`markdown`; True when it changed."""
+    from pathlib import Path
+
+    path = Path(path)
+    text = path.read_text(encoding="utf-8")
+    head, rest = text.split(KEYS_BEGIN, 1)
+    tail = rest.split(KEYS_END, 1)[1]
+    new = f"{head}{KEYS_BEGIN}\n{markdown()}{KEYS_END}{tail}"
+    if new != text:
+        path.write_text(new, encoding="utf-8")
+    return new != text
+
+
+if __name__ == "__main__":  # python -m lenssim.scene_schema [--write]: regenerate scenes/README.md's tables
+    import sys
+    from pathlib import Path
+
+    if sys.argv[1:] == ["--write"]:
+        target = Path(__file__).resolve().parents[1] / "scenes" / "README.md"
+        print(f"{target}: {'updated' if write_key_tables(target) else 'up to date'}")
+    else:
+        sys.stdout.write(markdown())

@@ -92,11 +92,11 @@ class Field:
     def range_text(self) -> str:
         """The range in words: ``1..32``, ``> 0 and <= 1 mm``, ``>= 0``, or ``""``."""
         unit = f" {self.unit}" if self.unit else ""
-        lo, hi = self.min, self.max
+        lo, hi = (None if x is None else str(x) if isinstance(x, int) else f"{x:g}" for x in (self.min, self.max))
         if lo is not None and hi is not None and not self.min_exclusive:
-            return f"{lo:g}..{hi:g}{unit}"
-        parts = ([f"{'>' if self.min_exclusive else '>='} {lo:g}"] if lo is not None else []) + \
-            ([f"<= {hi:g}"] if hi is not None else [])
+            return f"{lo}..{hi}{unit}"
+        parts = ([f"{'>' if self.min_exclusive else '>='} {lo}"] if lo is not None else []) + \
+            ([f"<= {hi}"] if hi is not None else [])
         return " and ".join(parts) + (unit if parts else "")
 
     def describe(self) -> str:

@@ -14,6 +14,8 @@ def add_parser(sub) -> None:
                                    "#:schema ./scene.schema.json). The loader checks more than the schema "
                                    "can say (files exist, values that depend on each other).")
     p.add_argument("--sweep", action="store_true", help="the schema of sweep files (lenssim batch) instead")
+    p.add_argument("--markdown", action="store_true",
+                   help="print the scene file's key tables as Markdown instead (as in scenes/README.md)")
     p.add_argument("--indent", type=int, default=2, metavar="N", help="indentation of the JSON (default 2)")
     p.set_defaults(func=run)
 
@@ -23,6 +25,13 @@ def run(args) -> int:
 
     if not 0 <= args.indent <= 16:
         raise UserError(f"--indent: must be within 0..16 (got {args.indent})")
+    if args.markdown:
+        if args.sweep:
+            raise UserError("--markdown: the key tables are the scene file's (sweep files: sweeps/README.md)")
+        from lenssim.scene_schema import markdown
+
+        sys.stdout.write(markdown())
+        return 0
     if args.sweep:
         from lenssim.batch.sweep import sweep_json_schema
 
