@@ -64,9 +64,21 @@ def _lens_fields() -> dict[str, Field]:
 def _sensor_fields() -> dict[str, Field]:
     """``[sensor]``: no key is required in the scene's table (a preset or file may give it)."""
     from lenssim.schema import REQUIRED
+    from lenssim.sensor.config import SENSOR_FIELDS, preset_names
+
+    out = {k: dataclasses.replace(f, default=None) if f.default is REQUIRED else f for k, f in SENSOR_FIELDS.items()}
+    out["preset"] = dataclasses.replace(out["preset"], schema={"type": "string", "enum": preset_names()})
+    return out
+
+
+def _sensor_needs(schema: dict) -> None:
+    """A sensor table without a preset or file must give the required keys and a QE itself."""
+    from lenssim.schema import REQUIRED
     from lenssim.sensor.config import SENSOR_FIELDS
 
-    return {k: dataclasses.replace(f, default=None) if f.default is REQUIRED else f for k, f in SENSOR_FIELDS.items()}
+    required = [k for k, f in SENSOR_FIELDS.items() if f.default is REQUIRED]
+    schema["if"] = {"not": {"anyOf": [{"required": ["preset"]}, {"required": ["file"]}]}}
+    schema["then"] = {"required": required, "anyOf": [{"required": ["qe"]}, {"required": ["qe_curve"]}]}
 
 
 def calib_fields() -> dict[str, Field]:
@@ -109,6 +121,7 @@ def texture_schema() -> dict:
 def scene_json_schema() -> dict:
     """The JSON Schema (draft 2020-12) of a scene file, as a dict."""
     body = table_schema(scene_fields(), _TEXTURE_REF)
+    _sensor_needs(body["properties"]["sensor"])
     return {"$schema": SCHEMA_DIALECT, "title": "lenssim scene file",
             "description": "A lenssim scene (TOML): camera, render settings, objects, lights, lens, sensor, "
                            "calibration and truth settings. File units: mm, µm, degrees, metres.",
