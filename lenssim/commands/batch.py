@@ -18,7 +18,8 @@ def add_parser(sub) -> None:
                     "manifest.jsonl. Exit status: 0 all frames ok, 1 some frames failed (see the "
                     "manifest), 2 bad input.")
     p.add_argument("sweep", help="sweep file (TOML)")
-    p.add_argument("-o", "--output", metavar="DIR", type=flags.output_path, help="batch folder (default: renders/<sweep name>); "
+    p.add_argument("-o", "--output", metavar="DIR", type=flags.output_path,
+                   help="batch folder (default: renders/<sweep file stem>); "
                    "with --scheduler it must be a path every worker shares")
     p.add_argument("--workers", type=int, default=1, metavar="N",
                    help="local worker processes (default 1: this process renders, Dr.Jit uses every core)")
@@ -34,7 +35,7 @@ def add_parser(sub) -> None:
     p.add_argument("--dry-run", action="store_true", help="list the frames and exit")
     p.add_argument("--progress", default="auto", choices=["auto", "bar", "plain", "none"],
                    help="auto: a live bar on a terminal, plain log lines otherwise")
-    p.add_argument("--log-interval", type=float, default=10.0, metavar="S",
+    p.add_argument("--log-interval-s", type=float, default=10.0, metavar="S",
                    help="seconds between plain progress lines (default 10)")
     p.add_argument("--chunk", type=int, metavar="K", help="frames per task (default: automatic)")
     p.add_argument("--quiet", action="store_true", help="no summary line")
@@ -58,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
     flags.workers(args.workers)
     if args.chunk is not None and args.chunk < 1:
         raise UserError(f"--chunk: must be >= 1 (got {args.chunk})")
-    flags.positive(args.log_interval, "--log-interval")
+    flags.positive(args.log_interval_s, "--log-interval-s")
     if args.engine == "inline" and args.workers != 1:
         raise UserError(f"--workers: --engine inline renders in this process, one frame at a time (got {args.workers})")
     if args.scheduler is not None and args.engine in ("inline", "processes"):
@@ -80,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         res = engine.run_batch(sweep, args.output, workers=args.workers, scheduler=args.scheduler,
                                resume=args.resume, engine=args.engine, progress=args.progress,
-                               log_interval=args.log_interval, chunk=args.chunk)
+                               log_interval=args.log_interval_s, chunk=args.chunk)
     finally:
         for sig, handler in old.items():
             signal.signal(sig, handler)

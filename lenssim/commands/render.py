@@ -16,7 +16,7 @@ def add_parser(sub) -> None:
                                    "(ground truth) into renders/<name>/ or -o DIR.")
     p.add_argument("scene", help="scene file (TOML)")
     p.add_argument("-o", "--output", metavar="DIR", type=flags.output_path,
-                   help="output folder (default: renders/<name>)")
+                   help="output folder (default: renders/<scene name>)")
     p.add_argument("--spp", type=int, help="samples per pixel (overrides render.spp)")
     p.add_argument("--seed", type=int, help="sampler seed (overrides render.seed)")
     p.add_argument("--variant", help="Mitsuba variant, or 'auto' (overrides render.variant)")

@@ -1,8 +1,10 @@
 """``lenssim sensor``: sensor tools — photon-transfer data, EMVA 1288 analysis, flat fields, presets.
 
-    lenssim sensor ptc SENSOR_FILE -o DIR       EMVA 1288 photon-transfer series + DIR/ptc.json index
-    lenssim sensor analyze DIR                  EMVA 1288 mean-variance analysis of such a series
-    lenssim sensor flat SENSOR_FILE -o DIR      one uniform flat field through the whole sensor
+    lenssim sensor ptc SENSOR_FILE [-o DIR]     EMVA 1288 photon-transfer series + DIR/ptc.json index
+                                                (DIR default: renders/<sensor name>_ptc)
+    lenssim sensor analyze DIR [--report FILE]  EMVA 1288 mean-variance analysis of such a series
+    lenssim sensor flat SENSOR_FILE [-o DIR]    one uniform flat field through the whole sensor
+                                                (DIR default: renders/<sensor name>_flat)
     lenssim sensor show SENSOR_FILE             the validated parameters (the .json truth's "sensor")
     lenssim sensor list                         shipped example sensors
 
@@ -63,9 +65,10 @@ def _check_counts(args) -> None:
     wavelength = getattr(args, "wavelength_nm", None)
     if wavelength is not None and not 100 <= wavelength <= 1e5:
         raise UserError(f"--wavelength-nm: must be 100..100000 nm (got {wavelength:g})")
-    radiance = getattr(args, "radiance", None)
+    radiance = getattr(args, "radiance_w_m2_sr", None)
     if radiance is not None and not (math.isfinite(radiance) and 0 <= radiance <= MAX_RADIANCE):
-        raise UserError(f"--radiance: must be a finite number 0..{MAX_RADIANCE:g} W m^-2 sr^-1 (got {radiance:g})")
+        raise UserError(f"--radiance-w-m2-sr: must be a finite number 0..{MAX_RADIANCE:g} W m^-2 sr^-1 "
+                        f"(got {radiance:g})")
     f_number = getattr(args, "f_number", None)
     if f_number is not None and f_number > 1e4:
         raise UserError(f"--f-number: must be <= 10000 (got {f_number:g})")
@@ -77,11 +80,28 @@ def _load(name: str):
     return sensor_from_file(name)
 
 
+def _output(args, cfg, suffix: str) -> Path:
+    """``-o DIR``, else ``renders/<sensor name><suffix>``: the sensor's ``name`` must then be a
+    plain file stem (the rule of :func:`lenssim.names.check_file_stem`; an error names the file's
+    ``sensor.name``)."""
+    if args.output is not None:
+        return args.output
+    from lenssim.errors import ConfigError
+    from lenssim.names import file_stem_problem
+
+    problem = file_stem_problem(cfg.name)
+    if problem:
+        raise ConfigError(cfg.source, "sensor.name", f"{problem}; it names the default output folder "
+                                                     f"renders/<name>{suffix} (or give -o DIR)")
+    return Path("renders") / f"{cfg.name}{suffix}"
+
+
 def _cmd_ptc(args) -> int:
     from lenssim.sensor.ptc import write_ptc
 
     _check_counts(args)
     cfg = _load(args.sensor)
+    out = _output(args, cfg, "_ptc")
     if args.wavelength_nm is not None and cfg.qe_at(args.wavelength_nm * 1e-9, 1 if cfg.is_colour else 0) <= 0:
         raise UserError(f"--wavelength-nm: the sensor {args.sensor} has no QE at {args.wavelength_nm:g} nm")
     w, h = args.size or (None, None)
@@ -89,14 +109,14 @@ def _cmd_ptc(args) -> int:
         print(f"lenssim: warning: {args.levels} levels; EMVA 1288 asks for at least 50", file=sys.stderr)
     from lenssim.outdir import prepared
 
-    with prepared(args.output):  # written once before the series; removed again if it fails
-        idx = write_ptc(cfg, args.output, levels=args.levels, width=w, height=h,
+    with prepared(out):  # written once before the series; removed again if it fails
+        idx = write_ptc(cfg, out, levels=args.levels, width=w, height=h,
                         wavelength_m=args.wavelength_nm * 1e-9 if args.wavelength_nm else None,
                         max_exposure_s=args.max_exposure_ms * 1e-3 if args.max_exposure_ms else None,
                         spatial_frames=args.spatial_frames, seed=args.seed, fmt=args.format)
     n = len(idx["levels"])
     print(f"wrote {n} levels x 4 frames + {2 * len(idx['spatial']['bright'])} spatial frames "
-          f"({idx['width']}x{idx['height']}, {idx['wavelength_nm']:.1f} nm) and ptc.json to {args.output}")
+          f"({idx['width']}x{idx['height']}, {idx['wavelength_nm']:.1f} nm) and ptc.json to {out}")
     return 0
 
 
@@ -104,9 +124,9 @@ def _cmd_analyze(args) -> int:
     from lenssim.sensor import emva
 
     ch = {"R": 0, "G": 1, "B": 2, None: None}[args.channel]
-    if args.json is not None and inputfile.exists(args.json) and not inputfile.is_file(args.json):
+    if args.report is not None and inputfile.exists(args.report) and not inputfile.is_file(args.report):
         # the report replaces a file by renaming over it: over a fifo or a device (/dev/stdout) it would replace that
-        raise UserError(f"--json: {args.json} exists and is not a regular file (give a file name)")
+        raise UserError(f"--report: {args.report} exists and is not a regular file (give a file name)")
     res = emva.analyze(args.folder, channel=ch)
     out = {"lenssim": {k: v for k, v in res.items() if k != "series"}}
     index = emva.read_index(args.folder)
@@ -119,10 +139,10 @@ def _cmd_analyze(args) -> int:
         except ImportError:
             raise UserError("the emva1288 package is not installed (pip install emva1288)") from None
     text = json.dumps(out, indent=1)
-    if args.json:
+    if args.report:
         from lenssim.formats.atomic import write_text
 
-        write_text(args.json, text)
+        write_text(args.report, text)
     print(text)
     return 0
 
@@ -137,13 +157,14 @@ def _cmd_flat(args) -> int:
     _check_counts(args)
     cfg = _load(args.sensor)
     w, h = args.size
-    rad = np.full((h, w, 3), args.radiance, np.float32)
-    out = Path(args.output)
+    rad = np.full((h, w, 3), args.radiance_w_m2_sr, np.float32)
+    out = _output(args, cfg, "_flat")
     with prepared(out):  # written once before the simulation; removed again if it fails
         fr = simulate(rad, cfg, Optics(args.f_number), args.exposure_ms * 1e-3 if args.exposure_ms else None,
                       seed=args.seed)
         truth = write_frame(out / "flat", fr, cfg, dng=args.dng,
-                            truth_extra={"input": {"radiance_w_m2_sr": args.radiance, "f_number": args.f_number}})
+                            truth_extra={"input": {"radiance_w_m2_sr": args.radiance_w_m2_sr,
+                                                         "f_number": args.f_number}})
     st = truth["frame"]
     print(f"mean {st['mean_electrons_e']:.1f} e-, {st['mean_dn']:.1f} DN; clipped: "
           f"{st['clipped_full_well_px']} px at full well, {st['clipped_adc_high_px']} px at the ADC top; "
@@ -173,8 +194,8 @@ def add_parser(subparsers) -> None:
 
     q = sub.add_parser("ptc", help="write an EMVA 1288 photon-transfer series of flat fields")
     q.add_argument("sensor", metavar="SENSOR_FILE", help="sensor TOML file or shipped preset name")
-    q.add_argument("-o", "--output", required=True, type=flags.output_folder, metavar="DIR",
-                   help="output folder for the frames, ptc.json and emva1288.txt")
+    q.add_argument("-o", "--output", type=flags.output_folder, metavar="DIR",
+                   help="output folder for the frames, ptc.json and emva1288.txt (default: renders/<sensor name>_ptc)")
     q.add_argument("--levels", type=int, help="equally spaced levels up to 90%% of saturation (default 50; "
                    "0.5%% steps follow through saturation)")
     q.add_argument("--size", type=_size, help="WIDTHxHEIGHT of the frames (default from the sensor, 128x128)")
@@ -189,13 +210,16 @@ def add_parser(subparsers) -> None:
     a.add_argument("folder", type=Path, metavar="DIR", help="a folder written by `lenssim sensor ptc`")
     a.add_argument("--channel", choices=("R", "G", "B"), help="Bayer colour to analyse (default G)")
     a.add_argument("--emva1288", action="store_true", help="also run the emva1288 reference implementation")
-    a.add_argument("--json", type=flags.output_folder, help="also write the results to this file")
+    a.add_argument("--report", type=flags.output_folder, metavar="FILE",
+                   help="also write the JSON results (printed on stdout) to this file")
     a.set_defaults(func=_cmd_analyze)
 
     f = sub.add_parser("flat", help="simulate one uniform flat field and write all sensor outputs")
     f.add_argument("sensor", metavar="SENSOR_FILE", help="sensor TOML file or shipped preset name")
-    f.add_argument("-o", "--output", required=True, type=flags.output_folder, metavar="DIR", help="output folder")
-    f.add_argument("--radiance", type=float, default=1.0, help="W m^-2 sr^-1 per RGB band (default 1)")
+    f.add_argument("-o", "--output", type=flags.output_folder, metavar="DIR",
+                   help="output folder (default: renders/<sensor name>_flat)")
+    f.add_argument("--radiance-w-m2-sr", type=float, default=1.0, metavar="L",
+                   help="radiance in W m^-2 sr^-1 per RGB band (default 1)")
     f.add_argument("--f-number", type=_positive, default=4.0, help="f-number of the camera equation (default 4)")
     f.add_argument("--exposure-ms", type=_positive, help="exposure time in ms (default: the sensor's)")
     f.add_argument("--size", type=_size, default=(256, 256), help="WIDTHxHEIGHT in pixels (default 256x256)")

@@ -32,7 +32,7 @@ N_FRAMES = 30  # enough frames that every kill lands mid-batch even when frames 
 
 def start(sweep_file, out):
     cmd = [sys.executable, "-m", "lenssim", "batch", str(sweep_file), "-o", str(out), "--resume",
-           "--progress", "plain", "--log-interval", "0.5", "--chunk", "3"]
+           "--progress", "plain", "--log-interval-s", "0.5", "--chunk", "3"]
     return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
 
 

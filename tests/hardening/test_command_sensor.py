@@ -54,7 +54,8 @@ CASES = [
     case("show-preset-unknown", "sensor show p/outer.toml", "outer.toml", "sensor.preset",
          files={"outer.toml": 'preset = "nikon_d5101"\n'}),
     # ptc
-    case("ptc-no-output", "sensor ptc p/sensor.toml", "-o/--output"),
+    case("ptc-default-output-name-not-a-stem", "sensor ptc p/sensor.toml", "sensor.toml", "sensor.name",
+         "renders/<name>_ptc", files=sensor('name = "test"', 'name = "my sensor"')),
     case("ptc-missing-file", "sensor ptc p/none.toml -o out", "none.toml"),
     case("ptc-levels-two", P + " --levels 2", "--levels"),
     case("ptc-levels-huge", P + " --levels 1000000", "--levels"),
@@ -72,10 +73,12 @@ CASES = [
     case("ptc-bad-sensor-value", P, "sensor.toml", "sensor.full_well_e",
          files=sensor("full_well_e = 20000.0", "full_well_e = -1.0")),
     # flat
-    case("flat-no-output", "sensor flat p/sensor.toml", "-o/--output"),
-    case("flat-radiance-nan", F + " --radiance nan", "--radiance"),
-    case("flat-radiance-negative", F + " --radiance -1", "--radiance"),
-    case("flat-radiance-huge", F + " --radiance 1e300", "--radiance"),
+    case("flat-default-output-name-not-a-stem", "sensor flat p/sensor.toml", "sensor.toml", "sensor.name",
+         "renders/<name>_flat", files=sensor('name = "test"', 'name = "../up"')),
+    case("flat-radiance-nan", F + " --radiance-w-m2-sr nan", "--radiance-w-m2-sr"),
+    case("flat-radiance-negative", F + " --radiance-w-m2-sr -1", "--radiance-w-m2-sr"),
+    case("flat-radiance-huge", F + " --radiance-w-m2-sr 1e300", "--radiance-w-m2-sr"),
+    case("flat-old-radiance-flag", F + " --radiance 1", "unrecognized arguments: --radiance 1"),
     case("flat-f-number-zero", F + " --f-number 0", "--f-number"),
     case("flat-f-number-huge", F + " --f-number 1e300", "--f-number"),
     case("flat-exposure-inf", F + " --exposure-ms inf", "--exposure-ms"),
@@ -91,6 +94,7 @@ CASES = [
     case("analyze-index-no-levels", "sensor analyze p/ptc", "ptc.json", "levels",
          files={"ptc/ptc.json": json.dumps({"width": 8, "height": 8})}),
     case("analyze-channel-choice", "sensor analyze p/ptc --channel X", "--channel"),
+    case("analyze-old-json-flag", "sensor analyze p/ptc --json r.json", "unrecognized arguments: --json"),
 ]
 
 

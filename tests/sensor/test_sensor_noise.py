@@ -85,7 +85,8 @@ def test_nothing_saturates_silently(ccd, run_cli, tmp_path):
     # the CLI's .json truth carries the counts
     import json
 
-    rc = run_cli(["sensor", "flat", "sony_icx285al", "-o", str(tmp_path), "--radiance", "50", "--size", "16x16"])
+    rc = run_cli(["sensor", "flat", "sony_icx285al", "-o", str(tmp_path), "--radiance-w-m2-sr", "50",
+                  "--size", "16x16"])
     assert rc == 0
     truth = json.loads((tmp_path / "flat.json").read_text())
     assert truth["frame"]["clipped_adc_high_px"] == 256

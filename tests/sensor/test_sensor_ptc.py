@@ -123,7 +123,7 @@ def test_emva1288_leaves_numpy_as_it_was(ptc_dir):
 
 def test_analyze_cli(ptc_dir, run_cli, tmp_path, capsys):
     out = tmp_path / "res.json"
-    assert run_cli(["sensor", "analyze", str(ptc_dir), "--json", str(out)]) == 0
+    assert run_cli(["sensor", "analyze", str(ptc_dir), "--report", str(out)]) == 0
     res = json.loads(out.read_text())
     assert set(ONE_PERCENT) <= set(res["relative_error"])
     assert run_cli(["sensor", "analyze", str(tmp_path / "nothing")]) == 2
