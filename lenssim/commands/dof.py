@@ -22,16 +22,19 @@ def add_parser(sub) -> None:
                     "(measured vs thin-lens blur per frame and target), contact_sheet.png and dof.png. "
                     "With --table, print near/far limits, hyperfocal distance and total DOF instead.",
         epilog="examples:\n"
-               "  lenssim dof scenes/dof_targets.toml --f-number 1.4,2.8,5.6,11 --focus 1.0,2.0 -o renders/dof\n"
+               "  lenssim dof scenes/dof_targets.toml --f-number 1.4,2.8,5.6,11 --focus-m 1.0,2.0 -o renders/dof\n"
                "  lenssim dof scenes/dof_targets.toml --grid camera.aperture_blades=0,6 --f-number 2,4\n"
-               "  lenssim dof --table --focal-length-mm 50 --f-number 2.8,8 --focus 2,5 --coc-mm 0.03",
+               "  lenssim dof --table --focal-length-mm 50 --f-number 2.8,8 --focus-m 2,5 --coc-mm 0.03",
         formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("scene", nargs="?", help="scene file with slanted-edge targets (optional with --table)")
     p.add_argument("-o", "--output", metavar="DIR", type=flags.output_path,
-                   help="output folder (default: renders/dof)")
-    p.add_argument("--f-number", metavar="N1,N2,..", help="f-numbers to sweep (camera.f_number)")
-    p.add_argument("--focus", metavar="M1,M2,..", help="focus distances in m (camera.focus_distance_m)")
-    p.add_argument("--focal-length", metavar="MM1,MM2,..", help="focal lengths in mm (camera.focal_length_mm)")
+                   help="output folder (default: renders/<scene name>_dof)")
+    p.add_argument("--f-number", metavar="N1,N2,..", help="f-numbers to sweep (camera.f_number); with --table "
+                   f"the rows' f-numbers (default: the scene's, else {STANDARD_F_NUMBERS})")
+    p.add_argument("--focus-m", metavar="M1,M2,..", help="focus distances in m to sweep (camera.focus_distance_m); "
+                   f"with --table the rows' distances (default: the scene's, else {DEFAULT_TABLE_FOCUS})")
+    p.add_argument("--focal-length-mm", metavar="MM1,MM2,..", help="focal lengths in mm to sweep "
+                   "(camera.focal_length_mm); with --table one focal length (default: the scene's)")
     p.add_argument("--grid", action="append", default=[], metavar="KEY=v1,v2,..",
                    help="sweep any scene key (dotted, as --set), e.g. camera.aperture_blades=0,5,7 (repeatable)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
@@ -46,7 +49,6 @@ def add_parser(sub) -> None:
     p.add_argument("--progress", default="auto", choices=["auto", "bar", "plain", "none"],
                    help="batch progress: auto (a live bar on a terminal, plain lines otherwise), bar, plain, none")
     p.add_argument("--table", action="store_true", help="print a DOF table (no rendering)")
-    p.add_argument("--focal-length-mm", type=float, help="--table: the lens focal length in mm (default: the scene's)")
     p.add_argument("--sensor-mm", metavar="WxH", help="--table: sensor size for the default CoC (default: the "
                    "scene's, else 36x24)")
     p.add_argument("--csv", action="store_true", help="--table: print CSV instead of aligned columns")
@@ -65,12 +67,12 @@ def run_table(args) -> int:
     from lenssim.dof.study import parse_floats
 
     _positive(args.coc_mm, "--coc-mm")
-    flags.positive(args.focal_length_mm, "--focal-length-mm", maximum=1e6)  # camera.focal_length_mm, mm
-    f_m = args.focal_length_mm * 1e-3 if args.focal_length_mm else None
-    if f_m is None and args.focal_length:
-        vals = parse_floats(args.focal_length, "--focal-length")
+    f_m = None
+    if args.focal_length_mm is not None:
+        vals = parse_floats(args.focal_length_mm, "--focal-length-mm", maximum=1e6)  # camera.focal_length_mm, mm
         if len(vals) != 1:
-            raise UserError("--table takes one focal length (--focal-length-mm 50)")
+            raise UserError(f"--focal-length-mm: --table takes one focal length, e.g. --focal-length-mm 50 "
+                            f"(got {args.focal_length_mm!r})")
         f_m = vals[0] * 1e-3
     sensor = None
     if args.sensor_mm:
@@ -81,7 +83,7 @@ def run_table(args) -> int:
         if not (0 < w <= 1e6 and 0 < h <= 1e6):  # camera.sensor_width_mm's range
             raise UserError(f"--sensor-mm: sizes must be finite numbers > 0 and <= 1e6 mm (got {args.sensor_mm!r})")
         sensor = (w * 1e-3, h * 1e-3)
-    focus_given = args.focus
+    focus_given = args.focus_m
     if args.scene:
         from lenssim import scene as scene_mod
 
@@ -98,11 +100,11 @@ def run_table(args) -> int:
         raise UserError("--table needs --focal-length-mm (or a scene file whose camera has a focal length)")
     coc = args.coc_mm * 1e-3 if args.coc_mm else table.default_coc(*(sensor or table.FULL_FRAME_M))
     f_numbers = parse_floats(args.f_number or STANDARD_F_NUMBERS, "--f-number", maximum=1e4)  # camera.f_number
-    focus = parse_floats(focus_given or DEFAULT_TABLE_FOCUS, "--focus", maximum=1e12)  # camera.focus_distance_m
+    focus = parse_floats(focus_given or DEFAULT_TABLE_FOCUS, "--focus-m", maximum=1e12)  # camera.focus_distance_m
     try:
         rows = table.dof_table(f_m, f_numbers, focus, coc)
     except ValueError as exc:
-        raise UserError(f"--focus: {exc}") from None
+        raise UserError(f"--focus-m: {exc}") from None
     if args.csv:
         import csv
 
@@ -120,8 +122,8 @@ def axes_from_args(args) -> dict:
     from lenssim.dof.study import parse_floats, parse_grid
 
     axes = parse_grid(args.grid)
-    for flag, key, value in (("--focal-length", "camera.focal_length_mm", args.focal_length),
-                             ("--focus", "camera.focus_distance_m", args.focus),
+    for flag, key, value in (("--focal-length-mm", "camera.focal_length_mm", args.focal_length_mm),
+                             ("--focus-m", "camera.focus_distance_m", args.focus_m),
                              ("--f-number", "camera.f_number", args.f_number)):
         if value is not None:
             if key in axes:
@@ -145,13 +147,12 @@ def run(args: argparse.Namespace) -> int:
     flags.seed(args.seed)
     flags.workers(args.workers)
     _positive(args.coc_mm, "--coc-mm")
-    for flag, value in (("--focal-length-mm", args.focal_length_mm), ("--sensor-mm", args.sensor_mm),
-                        ("--csv", args.csv or None)):
+    for flag, value in (("--sensor-mm", args.sensor_mm), ("--csv", args.csv or None)):
         if value is not None:
             raise UserError(f"{flag}: only applies with --table")
     axes = axes_from_args(args)
     if not axes:
-        raise UserError("dof: nothing to sweep: give --f-number, --focus, --focal-length or --grid KEY=v1,v2")
+        raise UserError("dof: nothing to sweep: give --f-number, --focus-m, --focal-length-mm or --grid KEY=v1,v2")
     if not args.no_plot:
         study.check_plot_available()
     from lenssim.schema import parse_set_items
@@ -161,7 +162,7 @@ def run(args: argparse.Namespace) -> int:
         fixed["render.spp"] = args.spp
     if args.seed is not None:
         fixed["render.seed"] = args.seed
-    out_dir = Path(args.output) if args.output else Path("renders") / "dof"
+    out_dir = Path(args.output) if args.output else None  # None: renders/<scene name>_dof
     stream = open("/dev/null", "w") if args.quiet else sys.stderr
     try:
         res = study.run_study(args.scene, axes, fixed, out_dir, coc_m=args.coc_mm * 1e-3 if args.coc_mm else None,

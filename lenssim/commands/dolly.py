@@ -20,14 +20,14 @@ def add_parser(sub) -> None:
                     "background changes size. Renders the frames through the batch engine into DIR, writes "
                     "dolly.gif (or .mp4) and dolly.csv (subject height and background separation measured "
                     "from emissive markers, next to the prediction).",
-        epilog="example:\n  lenssim dolly scenes/dolly.toml --frames 48 -o renders/dolly",
+        epilog="example:\n  lenssim dolly scenes/dolly.toml --frames 48 --end-distance-m 6",
         formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("scene", help="scene file with markers named subject_* and background_*")
     p.add_argument("--frames", type=int, default=48, help="number of frames (default 48)")
-    p.add_argument("--end-distance", type=float, metavar="M",
+    p.add_argument("--end-distance-m", type=float, metavar="M",
                    help="camera-to-subject distance of the last frame in m (default 2.5 × the first)")
     p.add_argument("-o", "--output", metavar="DIR", type=flags.output_path,
-                   help="output folder (default: renders/dolly)")
+                   help="output folder (default: renders/<scene name>_dolly)")
     p.add_argument("--fps", type=float, default=24.0, help="animation frame rate (default 24)")
     p.add_argument("--format", default="gif", choices=["gif", "mp4", "none"],
                    help="animation format (mp4 needs imageio-ffmpeg)")
@@ -56,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
     flags.spp(args.spp)
     flags.workers(args.workers)
     flags.positive(args.fps, "--fps", maximum=1000.0)
-    flags.positive(args.end_distance, "--end-distance", maximum=1e12)
+    flags.positive(args.end_distance_m, "--end-distance-m", maximum=1e12)
     for flag, prefix in (("--subject", args.subject), ("--background", args.background)):
         if not prefix.strip():
             raise UserError(f"{flag}: must be a non-empty name prefix")
@@ -67,8 +67,8 @@ def run(args: argparse.Namespace) -> int:
     fixed = parse_set_items(args.overrides)
     if args.spp is not None:
         fixed["render.spp"] = args.spp
-    out_dir = Path(args.output) if args.output else Path("renders") / "dolly"
-    res = dolly.render(args.scene, args.frames, out_dir, end_distance_m=args.end_distance, fixed=fixed,
+    out_dir = Path(args.output) if args.output else None  # None: renders/<scene name>_dolly
+    res = dolly.render(args.scene, args.frames, out_dir, end_distance_m=args.end_distance_m, fixed=fixed,
                        subject=args.subject, background=args.background, fps=args.fps, fmt=args.format,
                        workers=args.workers, progress="none" if args.quiet else args.progress)
     if not args.quiet:

@@ -98,14 +98,14 @@ def plan(scene, frames: int, end_distance_m: float | None = None, subject: str =
         raise UserError(f"{scene.source}: the subject must lie in front of the camera (camera z = {d0:g} m)")
     d1 = float(end_distance_m) if end_distance_m is not None else 2.5 * d0
     if not (math.isfinite(d1) and d1 > 0):
-        raise UserError(f"--end-distance: must be a positive distance in m (got {end_distance_m})")
+        raise UserError(f"--end-distance-m: must be a positive distance in m (got {end_distance_m})")
     f0 = cam.focal_length_m
     thin = cam.model == "thinlens"
     m = f0 / (d0 - f0) if thin else f0 / d0
     dist = np.linspace(d0, d1, frames)
     focal = m * dist / (1.0 + m) if thin else m * dist
     if (dist <= 1.5 * focal).any():
-        raise UserError(f"--end-distance: {d1:g} m is too close for this magnification")
+        raise UserError(f"--end-distance-m: {d1:g} m is too close for this magnification")
     forward = cam.rotation[2]
     # the camera centre sits on the line through the subject's marker plane point on its axis
     axis_point = cam.centre + d0 * forward
@@ -172,10 +172,16 @@ def measure_frame(image, camera, subject: list[Marker], background: list[Marker]
     return out
 
 
-def render(scene_path, frames: int, out_dir, *, end_distance_m: float | None = None, fixed: dict | None = None,
+def default_output(scene_name: str) -> Path:
+    """The dolly zoom's folder when ``-o`` is not given: ``renders/<scene name>_dolly``."""
+    return Path("renders") / f"{scene_name}_dolly"
+
+
+def render(scene_path, frames: int, out_dir=None, *, end_distance_m: float | None = None, fixed: dict | None = None,
            subject: str = "subject", background: str = "background", fps: float = 24.0, fmt: str = "gif",
            workers: int = 1, progress: str = "auto", stream=None) -> dict:
-    """Plan, render (batch engine), measure and animate a dolly zoom; returns files and rows."""
+    """Plan, render (batch engine), measure and animate a dolly zoom into ``out_dir`` (None:
+    ``renders/<scene name>_dolly``, the name as validated with ``fixed``); returns files and rows."""
     import hashlib
     import json
 
@@ -212,7 +218,7 @@ def render(scene_path, frames: int, out_dir, *, end_distance_m: float | None = N
     bad = [f for f in the_plan.frames if f.error]
     if bad:
         raise UserError(f"dolly frame {bad[0].index}: {bad[0].error}")
-    out_dir = Path(out_dir)
+    out_dir = Path(out_dir) if out_dir is not None else default_output(scene.name)
     if out_dir.exists() and not out_dir.is_dir():
         raise UserError(f"{out_dir}: exists and is not a folder")
     from lenssim.outdir import preflight

@@ -276,13 +276,15 @@ def summary(rows: list[TargetMeasurement], min_blur_px: float = MIN_TESTED_BLUR_
             f"mean {errs.mean():.2f} %, max {errs.max():.2f} %")
 
 
-def run_study(scene_path, axes: dict, fixed: dict, out_dir, *, coc_m: float | None = None,
+def run_study(scene_path, axes: dict, fixed: dict, out_dir=None, *, coc_m: float | None = None,
               plot: bool = True, sheet: bool = True, workers: int = 1, scheduler: str | None = None,
               progress: str = "auto", stream=None) -> dict:
-    """Render, measure and write ``dof.csv`` (+ contact sheet, + plot). Returns the paths and rows."""
-    out_dir = Path(out_dir)
+    """Render, measure and write ``dof.csv`` (+ contact sheet, + plot) into ``out_dir`` (None:
+    ``renders/<scene name>_dof``, the name as validated with the fixed overrides). Returns the
+    paths and rows."""
     fixed = {**fixed, "render.outputs": ["exr", "png"]}  # measured from the EXR, the contact sheet from the PNG
-    check_scene(scene_path, fixed, axes)
+    scene = check_scene(scene_path, fixed, axes)
+    out_dir = Path(out_dir) if out_dir is not None else default_output(scene.name)
     frames = render_frames(scene_path, axes, fixed, out_dir, workers=workers, scheduler=scheduler,
                            progress=progress, stream=stream)
     rows = measure_outputs(out_dir, frames, scene_path, fixed, coc_m)
@@ -302,10 +304,15 @@ def run_study(scene_path, axes: dict, fixed: dict, out_dir, *, coc_m: float | No
     return {"files": files, "rows": rows, "frames": frames}
 
 
-def check_scene(scene_path, fixed: dict, axes: dict) -> None:
+def default_output(scene_name: str) -> Path:
+    """The study's folder when ``-o`` is not given: ``renders/<scene name>_dof``."""
+    return Path("renders") / f"{scene_name}_dof"
+
+
+def check_scene(scene_path, fixed: dict, axes: dict):
     """Before anything renders: the scene loads with the fixed overrides (an error names
     ``--set``), has a thin-lens camera (unless an axis sweeps ``camera.model``) and slanted-edge
-    targets to measure."""
+    targets to measure. Returns the loaded scene."""
     from lenssim import scene as scene_mod
     from lenssim.dof import targets as tg
 
@@ -315,6 +322,7 @@ def check_scene(scene_path, fixed: dict, axes: dict) -> None:
     if not tg.edge_targets(scene):
         raise UserError(f"{scene_path}: objects: no slanted-edge targets to measure (emissive rectangles, "
                         "named \"edge…\")")
+    return scene
 
 
 def parse_floats(text: str, flag: str, positive: bool = True, maximum: float = math.inf) -> list[float]:

@@ -21,7 +21,7 @@ SCENE = str(ROOT / "scenes" / "dof_targets.toml")
 @pytest.fixture(scope="module")
 def study(tmp_path_factory):
     out = tmp_path_factory.mktemp("dof")
-    rc = main(["dof", SCENE, "--f-number", "2,5.6", "--focus", "1.0,1.4", "--spp", "100", "-o", str(out),
+    rc = main(["dof", SCENE, "--f-number", "2,5.6", "--focus-m", "1.0,1.4", "--spp", "100", "-o", str(out),
                "--progress", "none"])
     assert rc == 0
     return out
@@ -64,7 +64,7 @@ def test_measured_blur_matches_thin_lens_within_one_percent(study):
 
 def test_rerun_resumes_without_rendering(study, capsys):
     before = (study / "manifest.jsonl").read_text()
-    assert main(["dof", SCENE, "--f-number", "2,5.6", "--focus", "1.0,1.4", "--spp", "100", "-o", str(study),
+    assert main(["dof", SCENE, "--f-number", "2,5.6", "--focus-m", "1.0,1.4", "--spp", "100", "-o", str(study),
                  "--progress", "none", "--no-plot"]) == 0
     assert (study / "manifest.jsonl").read_text() == before
     # a different sweep in the same folder is refused
@@ -74,7 +74,7 @@ def test_rerun_resumes_without_rendering(study, capsys):
 
 @pytest.mark.parametrize("argv,needle", [
     (["--f-number", "2,abc"], "--f-number"),
-    (["--focus", "-1"], "--focus"),
+    (["--focus-m", "-1"], "--focus-m"),
     (["--grid", "camera.f_numbr=2,4"], "camera.f_numbr"),
     (["--grid", "camera.f_number"], "--grid"),
     (["--grid", "camera.aperture_blades=0,2"], "camera.aperture_blades"),

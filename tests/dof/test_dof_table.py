@@ -66,7 +66,7 @@ def test_bad_values_raise(bad):
 
 
 def test_table_command_prints_limits(capsys):
-    assert main(["dof", "--table", "--focal-length-mm", "50", "--f-number", "8", "--focus", "3", "--coc-mm", "0.03",
+    assert main(["dof", "--table", "--focal-length-mm", "50", "--f-number", "8", "--focus-m", "3", "--coc-mm", "0.03",
                  "--csv"]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
     assert lines[0].startswith("focal_length_mm,f_number,focus_m")
@@ -87,7 +87,8 @@ def test_table_from_scene_uses_its_lens_and_sensor(capsys):
 
 @pytest.mark.parametrize("argv,flag", [
     (["--focal-length-mm", "50", "--f-number", "2.8,x"], "--f-number"),
-    (["--focal-length-mm", "50", "--focus", "0.01"], "--focus"),
+    (["--focal-length-mm", "50", "--focus-m", "0.01"], "--focus-m"),
+    (["--focal-length-mm", "35,50"], "--focal-length-mm"),
     (["--focal-length-mm", "-5"], "--focal-length-mm"),
     (["--focal-length-mm", "50", "--coc-mm", "0"], "--coc-mm"),
     (["--focal-length-mm", "50", "--sensor-mm", "36by24"], "--sensor-mm"),

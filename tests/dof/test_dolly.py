@@ -50,7 +50,7 @@ def test_animation(dolly):
 
 @pytest.mark.parametrize("argv,needle", [
     (["--frames", "1"], "--frames"),
-    (["--end-distance", "-2"], "--end-distance"),
+    (["--end-distance-m", "-2"], "--end-distance-m"),
     (["--subject", "nobody"], "nobody"),
 ])
 def test_bad_input(argv, needle, tmp_path, capsys):
