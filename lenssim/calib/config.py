@@ -1,16 +1,16 @@
-"""The ``[calib]`` table of a calibration file and the flags of ``lenssim calib``, validated
+"""The ``[calib]`` table of a calibration file and the flags of ``lenssim calib make``, validated
 together before anything is written.
 
 Every key has a :class:`~lenssim.schema.Field` (kind, default, range, unit); an error names the
 file and the dotted key (``calib.target.cols``) when the value is the file's, or the flag
-(``--grid``) when a flag gave it. Flags override the file. Checks that involve two values
+(``--pattern-size``) when a flag gave it. Flags override the file. Checks that involve two values
 (``black < white``, near <= far, a ChArUco board's markers) name the one the user gave last.
 
 ==================================  ==========================================================
 ``[calib]``                         views (1..100000, 20), seed (>= 0, 0), exr (bool, true)
-``[calib.target]``                  see :data:`TARGET_FIELDS` (``--target``, ``--grid``,
+``[calib.target]``                  see :data:`TARGET_FIELDS` (``--target``, ``--pattern-size``,
                                     ``--square-mm``, ``--bend-mm``, ``--wave-mm``)
-``[calib.poses]``                   see :data:`POSE_FIELDS` (``--max-tilt``, ``--distance``,
+``[calib.poses]``                   see :data:`POSE_FIELDS` (``--max-tilt-deg``, ``--distance-m``,
                                     ``--margin-px``, ``--partial``)
 ``[[calib.rig]]``                   name, position_m, rotation_deg, set (scene keys)
 ==================================  ==========================================================
@@ -71,10 +71,11 @@ RIG_FIELDS = {
 
 #: The flag that gives each value, by (section, key); section "" is [calib] itself.
 FLAGS = {("", "views"): "--views", ("", "seed"): "--seed", ("", "exr"): "--no-exr",
-         ("target", "type"): "--target", ("target", "cols"): "--grid", ("target", "rows"): "--grid",
+         ("target", "type"): "--target",
+         ("target", "cols"): "--pattern-size", ("target", "rows"): "--pattern-size",
          ("target", "square_mm"): "--square-mm", ("target", "bend_mm"): "--bend-mm",
-         ("target", "wave_mm"): "--wave-mm", ("poses", "max_tilt_deg"): "--max-tilt",
-         ("poses", "distance_m"): "--distance", ("poses", "margin_px"): "--margin-px",
+         ("target", "wave_mm"): "--wave-mm", ("poses", "max_tilt_deg"): "--max-tilt-deg",
+         ("poses", "distance_m"): "--distance-m", ("poses", "margin_px"): "--margin-px",
          ("poses", "partial_fraction"): "--partial"}
 _SECTION_FIELDS = {"": CALIB_FIELDS, "target": TARGET_FIELDS, "poses": POSE_FIELDS}
 

@@ -46,11 +46,11 @@ class PoseOptions:
         if self.views < 1:
             raise ConfigError(None, "--views", f"must be >= 1 (got {self.views})")
         if not 0 <= self.max_tilt_deg <= 80:
-            raise ConfigError(None, "--max-tilt", f"must be in 0..80 degrees (got {self.max_tilt_deg:g})")
+            raise ConfigError(None, "--max-tilt-deg", f"must be in 0..80 degrees (got {self.max_tilt_deg:g})")
         if not 0 <= self.partial_fraction <= 1:
             raise ConfigError(None, "--partial", f"must be in 0..1 (got {self.partial_fraction:g})")
         if self.distance_m is not None and not (0 < self.distance_m[0] <= self.distance_m[1]):
-            raise ConfigError(None, "--distance", f"need 0 < near <= far (got {self.distance_m})")
+            raise ConfigError(None, "--distance-m", f"need 0 < near <= far (got {self.distance_m})")
 
 
 #: The narrowest a board may appear at the nearest distance of the range, pixels.
@@ -95,7 +95,7 @@ def sample_poses(target, cameras, project, opts: PoseOptions) -> list[dict]:
     x0, _, x1, _ = target.extent()
     board_px = float(K[0, 0]) * (x1 - x0) / near  # the board's width in pixels at the nearest distance
     if not board_px >= MIN_BOARD_PX:  # every view would show an unreadable speck (found: distance 1e6 m)
-        raise ConfigError(None, "--distance", f"at the nearest distance, {near:g} m, the board is {board_px:.3g} px "
+        raise ConfigError(None, "--distance-m", f"at the nearest distance, {near:g} m, the board is {board_px:.3g} px "
                                               f"wide: at least {MIN_BOARD_PX} px are needed to see its pattern "
                                               "(bring the distance range closer)")
     n = opts.views
@@ -171,8 +171,9 @@ def sample_poses(target, cameras, project, opts: PoseOptions) -> list[dict]:
                 accepted = (R, t, aim, roll)
                 break
         if accepted is None:
-            raise ConfigError(None, "--distance", f"view {v}: found no pose with the whole target inside the image "
-                                                  f"after {tries} tries; widen the distance range or lower --max-tilt")
+            raise ConfigError(None, "--distance-m", f"view {v}: found no pose with the whole target inside the image "
+                                                    f"after {tries} tries; widen the distance range or lower "
+                                                    "--max-tilt-deg")
         R, t, aim, roll = accepted
         out.append({"R": R, "t": t, "partial": bool(partial_flags[v]), "aim_px": aim.tolist(),
                     "distance_m": float(np.linalg.norm(R @ centre + t)),

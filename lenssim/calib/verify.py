@@ -257,7 +257,7 @@ def read_dataset(path) -> dict:
 def verify(folder, dist_model="auto", max_views=None, dlt_view=0) -> dict:
     folder = Path(folder)
     if not folder.is_dir():
-        raise UserError(f"{folder}: no such folder (give a dataset folder written by lenssim calib)")
+        raise UserError(f"{folder}: no such folder (give a dataset folder written by lenssim calib make)")
     if not (folder / "dataset.json").is_file():
         raise UserError(f"{folder}: no dataset.json (not a lenssim calib dataset)")
     data = read_dataset(folder / "dataset.json")

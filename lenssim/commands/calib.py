@@ -1,4 +1,8 @@
-"""``lenssim calib FILE.toml -o DIR``: render a calibration dataset; ``lenssim calib verify DIR``."""
+"""``lenssim calib``: calibration datasets.
+
+    lenssim calib make FILE.toml [-o DIR] ...   render a dataset (images, dataset.json/.yml, colmap/)
+    lenssim calib verify DIR [--json]           detect, calibrate with OpenCV and compare with the truth
+"""
 
 from __future__ import annotations
 
@@ -22,81 +26,80 @@ def _floats(text, n, flag):
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser(
-        "calib", help="render a synthetic calibration dataset (or: calib verify DIR)",
+    p = sub.add_parser("calib", help="calibration datasets: render one (make) or check one with OpenCV (verify)",
+                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    calib_sub = p.add_subparsers(dest="calib_command", metavar="SUBCOMMAND")
+    calib_sub.required = True
+
+    m = calib_sub.add_parser(
+        "make", help="render a synthetic calibration dataset from a calibration file",
         description="Render a calibration dataset from FILE (a scene file with an optional [calib] table): "
                     "images/NNNN.png (+ .exr, .json), dataset.json (exact truth), dataset.yml (cv2.FileStorage), "
-                    "colmap/ (cameras.txt, images.txt, points3D.txt). "
-                    "`lenssim calib verify DIR` checks a dataset with OpenCV.")
-    p.add_argument("file", help="calibration scene file (TOML), or 'verify'")
-    p.add_argument("dir", nargs="?", help="(verify) the dataset folder")
-    p.add_argument("-o", "--output", metavar="DIR", type=flags.output_path,
-                   help="dataset folder (default: renders/<name>)")
-    p.add_argument("--views", type=int, help="number of views (default: calib.views or 20)")
-    p.add_argument("--seed", type=int, help="pose-sampling seed (default: calib.seed or 0)")
-    p.add_argument("--spp", type=int, help="samples per pixel (overrides render.spp)")
-    p.add_argument("--target", choices=("checkerboard", "circles", "acircles", "charuco"), help="target type")
-    p.add_argument("--grid", metavar="COLS,ROWS", help="inner corners / circles / charuco squares")
-    p.add_argument("--square-mm", type=float, help="square size / circle spacing (mm)")
-    p.add_argument("--bend-mm", type=float, help="non-flat target: parabolic bow amplitude (mm)")
-    p.add_argument("--wave-mm", type=float, help="non-flat target: waviness amplitude (mm)")
-    p.add_argument("--max-tilt", type=float, help="tilt bound about both board axes (deg, default 45)")
-    p.add_argument("--distance", metavar="NEAR,FAR", help="camera–board distance range (m)")
-    p.add_argument("--margin-px", type=float, help="free pixels around the target (default 20)")
-    p.add_argument("--partial", type=float, help="fraction of views with the target partly outside (0..1)")
-    p.add_argument("--no-exr", action="store_true", help="do not keep the linear EXR images")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                    "colmap/ (cameras.txt, images.txt, points3D.txt). Flags override the [calib] table.")
+    m.add_argument("file", metavar="FILE", help="calibration scene file (TOML)")
+    m.add_argument("-o", "--output", metavar="DIR", type=flags.output_path,
+                   help="dataset folder (default: renders/<FILE's stem>)")
+    m.add_argument("--views", type=int, help="number of views (default: calib.views or 20)")
+    m.add_argument("--seed", type=int, help="pose-sampling seed (default: calib.seed or 0)")
+    m.add_argument("--spp", type=int, help="samples per pixel (overrides render.spp)")
+    m.add_argument("--target", choices=("checkerboard", "circles", "acircles", "charuco"), help="target type")
+    m.add_argument("--pattern-size", metavar="COLS,ROWS",
+                   help="inner corners / circles / charuco squares across and down (calib.target.cols, rows)")
+    m.add_argument("--square-mm", type=float, help="square size / circle spacing (mm)")
+    m.add_argument("--bend-mm", type=float, help="non-flat target: parabolic bow amplitude (mm)")
+    m.add_argument("--wave-mm", type=float, help="non-flat target: waviness amplitude (mm)")
+    m.add_argument("--max-tilt-deg", type=float, help="tilt bound about both board axes (degrees, default 45)")
+    m.add_argument("--distance-m", metavar="NEAR,FAR", help="camera–board distance range (m)")
+    m.add_argument("--margin-px", type=float, help="free pixels around the target (default 20)")
+    m.add_argument("--partial", type=float, help="fraction of views with the target partly outside (0..1)")
+    m.add_argument("--no-exr", action="store_true", help="do not keep the linear EXR images")
+    m.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scene key (repeatable)")
-    p.add_argument("--dist-model", default="auto", choices=("auto", "k1k2", "k3", "rational"),
-                   help="(verify) distortion model fitted by calibrateCamera")
-    p.add_argument("--json", action="store_true", help="(verify) print the report as JSON")
-    p.add_argument("--quiet", action="store_true", help="print only the summary")
-    p.set_defaults(func=run)
+    m.add_argument("--quiet", action="store_true", help="print only the summary")
+    m.set_defaults(func=run_make)
+
+    v = calib_sub.add_parser(
+        "verify", help="check a dataset with OpenCV: detections, calibrateCamera vs the truth",
+        description="Detect the target in every image of DIR, compare the detections with dataset.json, run "
+                    "cv2.calibrateCamera (and stereoCalibrate for a rig) and print truth vs estimate "
+                    "(needs opencv-python-headless).")
+    v.add_argument("dir", metavar="DIR", help="the dataset folder (written by lenssim calib make)")
+    v.add_argument("--dist-model", default="auto", choices=("auto", "k1k2", "k3", "rational"),
+                   help="distortion model fitted by calibrateCamera (default auto: the truth's)")
+    v.add_argument("--json", action="store_true", help="print the report as machine-readable JSON on stdout")
+    v.set_defaults(func=run_verify)
 
 
-#: Flags (argparse dest → flag) that only apply to rendering a dataset, and only to verify.
-DATASET_FLAGS = {"output": "-o", "views": "--views", "seed": "--seed", "spp": "--spp", "target": "--target",
-                 "grid": "--grid", "square_mm": "--square-mm", "bend_mm": "--bend-mm", "wave_mm": "--wave-mm",
-                 "max_tilt": "--max-tilt", "distance": "--distance", "margin_px": "--margin-px",
-                 "partial": "--partial", "no_exr": "--no-exr", "overrides": "--set"}
-VERIFY_FLAGS = {"json": "--json"}
+def run_verify(args: argparse.Namespace) -> int:
+    from lenssim.calib import verify
+
+    rep = verify.verify(args.dir, dist_model=args.dist_model)
+    print(json.dumps(rep, indent=1) if args.json else verify.format_report(rep))
+    return 0
 
 
-def _refuse_flags(args, flags: dict, mode: str) -> None:
-    for dest, flag in flags.items():
-        value = getattr(args, dest)
-        if value is not None and value is not False and value != []:  # (--views 0 is given)
-            raise UserError(f"{flag}: does not apply to {mode}")
-    if mode != "calib verify" and args.dist_model != "auto":
-        raise UserError(f"--dist-model: does not apply to {mode} (only to calib verify)")
+def _default_output(file: str) -> Path:
+    """``renders/<FILE's stem>``, the dataset folder without ``-o``: the stem must be a plain file
+    stem (the rule of :func:`lenssim.names.check_file_stem`), as a batch's sweep file's."""
+    from lenssim.names import file_stem_problem
+
+    problem = file_stem_problem(Path(file).stem)
+    if problem:
+        raise UserError(f"{file}: the file's stem names the default output folder and {problem}; pass -o DIR")
+    return Path("renders") / Path(file).stem
 
 
-def run(args: argparse.Namespace) -> int:
-    if args.file == "verify":
-        if not args.dir:
-            raise UserError("calib verify: give the dataset folder: lenssim calib verify DIR")
-        _refuse_flags(args, DATASET_FLAGS, "calib verify")
-        from lenssim.calib import verify
-
-        rep = verify.verify(args.dir, dist_model=args.dist_model)
-        print(json.dumps(rep, indent=1) if args.json else verify.format_report(rep))
-        return 0
-    if args.dir:
-        raise UserError(f"calib: unexpected argument {args.dir!r} after {args.file!r} (a dataset is rendered "
-                        "from one FILE; to check one: lenssim calib verify DIR)")
-    _refuse_flags(args, VERIFY_FLAGS, "rendering a dataset")
+def run_make(args: argparse.Namespace) -> int:
     from lenssim.calib import dataset
-    from lenssim.commands import flags
 
     flags.spp(args.spp)
-
     target = {"type": args.target, "square_mm": args.square_mm, "bend_mm": args.bend_mm, "wave_mm": args.wave_mm}
-    if args.grid:
-        c, r = _floats(args.grid, 2, "--grid")
+    if args.pattern_size:
+        c, r = _floats(args.pattern_size, 2, "--pattern-size")
         target.update(cols=c, rows=r)  # whole numbers, checked with the [calib.target] schema
-    poses = {"max_tilt_deg": args.max_tilt, "margin_px": args.margin_px, "partial_fraction": args.partial,
-             "distance_m": _floats(args.distance, 2, "--distance") if args.distance else None}
-    out = Path(args.output) if args.output else Path("renders") / Path(args.file).stem
+    poses = {"max_tilt_deg": args.max_tilt_deg, "margin_px": args.margin_px, "partial_fraction": args.partial,
+             "distance_m": _floats(args.distance_m, 2, "--distance-m") if args.distance_m else None}
+    out = Path(args.output) if args.output else _default_output(args.file)
     stream = open("/dev/null", "w") if args.quiet else sys.stderr
     data = dataset.build(args.file, out, views=args.views, seed=args.seed, target_overrides=target,
                          pose_overrides=poses, scene_overrides=args.overrides, spp=args.spp,

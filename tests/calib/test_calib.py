@@ -194,10 +194,10 @@ def test_cli_calib_and_verify(tmp_path, capsys):
     from lenssim.cli import main
 
     out = tmp_path / "cli"
-    rc = main(["calib", str(SCENE), "--views", "2", "-o", str(out), "--quiet", "--no-exr"]
+    rc = main(["calib", "make", str(SCENE), "--views", "2", "-o", str(out), "--quiet", "--no-exr"]
               + sum((["--set", s] for s in small(320, 240, 4)), []))
     assert rc == 0 and (out / "images" / "0001.png").is_file() and not (out / "images" / "0001.exr").exists()
-    assert main(["calib", str(SCENE), "--views", "2", "-o", str(out)]) == 2  # refuses to overwrite
+    assert main(["calib", "make", str(SCENE), "--views", "2", "-o", str(out)]) == 2  # refuses to overwrite
     assert main(["calib", "verify", str(out)]) == 0
     text = capsys.readouterr().out
     assert "fx" in text and "RMS" in text and "DLT" in text

@@ -120,7 +120,7 @@ def test_relocated_keeps_class_and_attributes():
     assert type(moved) is UnknownKeyError and moved.valid == ("fx_px",)
     assert str(moved) == "sweep.toml: set.camera.fxx: unknown key (did you mean 'fx_px'?)"
     assert str(err) == "a.toml: camera.fxx: unknown key (did you mean 'fx_px'?)"
-    assert str(err.relocated(None, "--grid", "bad")) == "--grid: bad"
+    assert str(err.relocated(None, "--pattern-size", "bad")) == "--pattern-size: bad"
 
 
 @pytest.mark.parametrize("err", [ConfigError("a.toml", "k", "m"), RangeError("a", "b", "c\nd"),

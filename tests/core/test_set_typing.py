@@ -120,7 +120,7 @@ def test_a_models_coefficient_may_come_before_the_model():
 
 
 def test_calib_set_reaches_the_calib_settings(tmp_path):
-    """`lenssim calib --set calib.views=3` sets the calibration table (it was refused as no key)."""
+    """`lenssim calib make --set calib.views=3` sets the calibration table (it was refused as no key)."""
     from lenssim.calib.dataset import read_calib_file
 
     path = tmp_path / "c.toml"

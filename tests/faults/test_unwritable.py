@@ -17,7 +17,7 @@ def command_args(name, inputs, out):
     return {
         "render": ["render", scene, "-o", out],
         "batch": ["batch", sweep, "-o", out, "--progress", "none"],
-        "calib": ["calib", SCENES / "calib_checkerboard.toml", "--views", "2", "-o", out, "--quiet"],
+        "calib": ["calib", "make", SCENES / "calib_checkerboard.toml", "--views", "2", "-o", out, "--quiet"],
         "dof": ["dof", SCENES / "dof_targets.toml", "--f-number", "2,4", "--focus-m", "1", "-o", out,
                 "--progress", "none", "--quiet"],
         "dolly": ["dolly", SCENES / "dolly.toml", "--frames", "2", "-o", out, "--progress", "none", "--quiet"],

@@ -1,5 +1,6 @@
-"""Malformed input to ``lenssim calib``: every key of [calib], [calib.target], [calib.poses] and
-[[calib.rig]], every flag, --set, and calib verify. A value from the file is named as
+"""Malformed input to ``lenssim calib make`` and ``calib verify``: every key of [calib],
+[calib.target], [calib.poses] and [[calib.rig]], every flag, --set, the flags each sub-command
+does not have. A value from the file is named as
 ``cal.toml: calib.<key>``, one from a flag by the flag; nothing is written (calib used to write
 scene.toml and target/ before validating)."""
 
@@ -9,7 +10,7 @@ import pytest
 
 from cmd_helpers import CALIB, assert_refused, case, replaced
 
-C = "calib p/cal.toml -o out"
+C = "calib make p/cal.toml -o out"
 
 
 def cal(old, new):
@@ -91,31 +92,39 @@ CASES = [
     case("flag-seed-negative", C + " --seed -1", "--seed"),
     case("flag-spp-zero", C + " --spp 0", "--spp"),
     case("flag-target-choice", C + " --target hexagons", "--target"),
-    case("flag-grid-one-number", C + " --grid 9", "--grid"),
-    case("flag-grid-not-numbers", C + " --grid a,b", "--grid"),
-    case("flag-grid-fraction", C + " --grid 9.5,6", "--grid"),
-    case("flag-grid-charuco-too-small", C + " --target charuco --grid 2,2", "--grid"),
+    case("flag-pattern-size-one-number", C + " --pattern-size 9", "--pattern-size"),
+    case("flag-pattern-size-not-numbers", C + " --pattern-size a,b", "--pattern-size"),
+    case("flag-pattern-size-fraction", C + " --pattern-size 9.5,6", "--pattern-size"),
+    case("flag-pattern-size-charuco-too-small", C + " --target charuco --pattern-size 2,2", "--pattern-size"),
     case("flag-square-zero", C + " --square-mm 0", "--square-mm"),
     case("flag-square-nan", C + " --square-mm nan", "--square-mm"),
     case("flag-bend-inf", C + " --bend-mm inf", "--bend-mm"),
     case("flag-wave-not-number", C + " --wave-mm abc", "--wave-mm"),
-    case("flag-max-tilt-95", C + " --max-tilt 95", "--max-tilt"),
-    case("flag-distance-one", C + " --distance 1", "--distance"),
-    case("flag-distance-reversed", C + " --distance 2,1", "--distance"),
-    case("flag-distance-no-fit", C + " --distance 0.01,0.02", "--distance", "no pose"),
+    case("flag-max-tilt-deg-95", C + " --max-tilt-deg 95", "--max-tilt-deg"),
+    case("flag-distance-m-one", C + " --distance-m 1", "--distance-m"),
+    case("flag-distance-m-reversed", C + " --distance-m 2,1", "--distance-m"),
+    case("flag-distance-m-no-fit", C + " --distance-m 0.01,0.02", "--distance-m", "no pose"),
     case("flag-margin-negative", C + " --margin-px -1", "--margin-px"),
     case("flag-partial-1.5", C + " --partial 1.5", "--partial"),
-    case("flag-json-without-verify", C + " --json", "--json"),
-    case("flag-dist-model-without-verify", C + " --dist-model k3", "--dist-model"),
-    case("flag-dist-model-choice", C + " --dist-model cubic", "--dist-model"),
-    case("extra-argument", "calib p/cal.toml extra", "extra"),
-    case("missing-file", "calib p/none.toml -o out", "none.toml", "not found"),
+    case("flag-json-on-make", C + " --json", "unrecognized arguments: --json"),
+    case("flag-dist-model-on-make", C + " --dist-model k3", "unrecognized arguments: --dist-model"),
+    case("extra-argument", "calib make p/cal.toml extra", "extra"),
+    case("missing-file", "calib make p/none.toml -o out", "none.toml", "not found"),
+    case("file-stem-names-no-folder", ["calib", "make", "p/bad name.toml"], "bad name.toml", "stem", "-o DIR",
+         files={"bad name.toml": CALIB}),
+    # the spellings before the flags had units and calib had sub-commands: unknown now
+    case("old-grid-flag", C + " --grid 9,6", "unrecognized arguments: --grid"),
+    case("old-max-tilt-flag", C + " --max-tilt 30", "unrecognized arguments: --max-tilt"),
+    case("old-distance-flag", C + " --distance 0.5,1", "unrecognized arguments: --distance"),
+    case("old-file-without-make", "calib p/cal.toml -o out", "lenssim calib", "invalid choice", "make"),
+    case("no-subcommand", "calib", "lenssim calib", "SUBCOMMAND"),
     case("set-without-equals", C + " --set camera.fx_px", "--set", "camera.fx_px"),
     case("set-unknown-key", C + " --set camera.fxx=3", "--set", "camera.fxx"),
     case("set-bad-type", C + " --set render.spp=many", "--set", "render.spp"),
     case("set-bad-toml", C + " --set camera.position=[0,0", "--set", "camera.position"),
     # calib verify
-    case("verify-no-folder", "calib verify", "calib verify", "DIR"),
+    case("verify-no-folder", "calib verify", "lenssim calib verify", "DIR"),
+    case("verify-dist-model-choice", "calib verify p --dist-model cubic", "--dist-model"),
     case("verify-missing-folder", "calib verify p/nodir", "nodir"),
     case("verify-no-dataset", "calib verify p", "dataset.json"),
     case("verify-not-json", "calib verify p/ds", "dataset.json", "JSON", files={"ds/dataset.json": "{nope"}),
@@ -126,7 +135,8 @@ CASES = [
              "format": "lenssim-calib-dataset/1", "target": {},
              "cameras": [{"index": 0, "K": [], "image_size": [4, 4], "distortion": {},
                           "views": [{"image": "../../cal.toml"}]}]})}),
-    case("verify-dataset-flag", "calib verify p --views 3", "--views"),
+    case("verify-dataset-flag", "calib verify p --views 3", "unrecognized arguments: --views"),
+    case("verify-output-flag", "calib verify p -o out", "unrecognized arguments: -o"),
 ]
 
 

@@ -320,7 +320,7 @@ def template(kind: str) -> Path:
         argv = {"batch": ["batch", str(proj / "sweep.toml"), "-o", str(out), "--progress", "none", "--quiet"],
                 "ptc": ["sensor", "ptc", str(proj / "sensor.toml"), "-o", str(out), "--size", "8x8", "--levels", "5",
                         "--spatial-frames", "2"],
-                "calib": ["calib", str(proj / "calib.toml"), "-o", str(out), "--views", "2", "--quiet",
+                "calib": ["calib", "make", str(proj / "calib.toml"), "-o", str(out), "--views", "2", "--quiet",
                           "--set", "camera.resolution=[320, 240]", "--set", "camera.fx_px=300.0"]}[kind]
         old = os.getcwd()
         os.chdir(base)

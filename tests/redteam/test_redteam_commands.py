@@ -11,7 +11,7 @@ from rt_helpers import Case, check_case, params, scene, write, cam
 
 R = ["render", "{P}/scene.toml", "-o", "{O}"]
 B = ["batch", "{P}/sweep.toml", "-o", "{O}"]
-CAL = ["calib", "{P}/calib.toml", "-o", "{O}"]
+CAL = ["calib", "make", "{P}/calib.toml", "-o", "{O}"]
 DOF = ["dof", "{P}/scene.toml", "-o", "{O}", "--f-number", "2.8"]
 DOLLY = ["dolly", "{P}/scene.toml", "-o", "{O}"]
 PTC = ["sensor", "ptc", "{P}/sensor.toml", "-o", "{O}"]
@@ -97,18 +97,18 @@ CASES = [
     Case("batch-output-is-file", ["batch", "{P}/sweep.toml", "-o", "{P}/scene.toml"], "{P}/scene.toml"),
     Case("batch-output-under-file", ["batch", "{P}/sweep.toml", "-o", "{P}/scene.toml/x"], "{P}/scene.toml", code=1),
     # -- calib ---------------------------------------------------------------------------------------
-    Case("calib-file-folder", ["calib", "{P}", "-o", "{O}"], "{P}"),
+    Case("calib-file-folder", ["calib", "make", "{P}", "-o", "{O}"], "{P}"),
     Case("calib-views-negative", [*CAL, "--views", "-3"], "--views"),
     Case("calib-views-huge", [*CAL, "--views", "1000000000"], "--views"),
-    Case("calib-grid-tiny", [*CAL, "--grid", "1,1"], "--grid"),
-    Case("calib-grid-huge", [*CAL, "--grid", "100000,100000"], "--grid"),
-    Case("calib-grid-nan", [*CAL, "--grid", "nan,6"], "--grid"),
+    Case("calib-pattern-size-tiny", [*CAL, "--pattern-size", "1,1"], "--pattern-size"),
+    Case("calib-pattern-size-huge", [*CAL, "--pattern-size", "100000,100000"], "--pattern-size"),
+    Case("calib-pattern-size-nan", [*CAL, "--pattern-size", "nan,6"], "--pattern-size"),
     Case("calib-square-inf", [*CAL, "--square-mm", "inf"], "--square-mm"),
-    Case("calib-distance-nan", [*CAL, "--distance", "nan,1"], "--distance"),
-    Case("calib-distance-negative", [*CAL, "--distance", "-1,1"], "--distance"),
+    Case("calib-distance-nan", [*CAL, "--distance-m", "nan,1"], "--distance-m"),
+    Case("calib-distance-negative", [*CAL, "--distance-m", "-1,1"], "--distance-m"),
     Case("calib-set-bad", [*CAL, "--set", "camera.fx_px=-1"], "camera.fx_px"),
-    Case("calib-output-empty", ["calib", "{P}/calib.toml", "-o", ""], "-o"),
-    Case("calib-output-is-file", ["calib", "{P}/calib.toml", "-o", "{P}/scene.toml"], "{P}/scene.toml"),
+    Case("calib-output-empty", ["calib", "make", "{P}/calib.toml", "-o", ""], "-o"),
+    Case("calib-output-is-file", ["calib", "make", "{P}/calib.toml", "-o", "{P}/scene.toml"], "{P}/scene.toml"),
     Case("calib-verify-with-output", ["calib", "verify", "{P}", "-o", "{O}"], "-o"),
     Case("calib-verify-file", ["calib", "verify", "{P}/scene.toml"], "{P}/scene.toml"),
     Case("calib-verify-dist-model", ["calib", "verify", "{P}", "--dist-model", "fisheye"], "--dist-model"),

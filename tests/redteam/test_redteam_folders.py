@@ -303,7 +303,7 @@ def test_calib_does_not_write_through_a_linked_subfolder(sub, tmp_path, capfd, m
     (out / sub).symlink_to(outside, target_is_directory=True)
     before = snapshot(tmp_path)
     monkeypatch.chdir(tmp_path)
-    res = run_main(["calib", str(proj / "calib.toml"), "-o", str(out), "--quiet"], capfd)
+    res = run_main(["calib", "make", str(proj / "calib.toml"), "-o", str(out), "--quiet"], capfd)
     assert list(outside.iterdir()) == []
     lines = [line for line in res.err.splitlines() if line.strip()]
     assert res.code == 2 and len(lines) == 1 and f"{out / sub}" in lines[0], res.err

@@ -41,7 +41,7 @@ def xml(id, body, *more, names=("base",), raw=None):
                 steps(scene(top='base = "b.xml"'), write("b.xml", text), *more))
 
 
-CAL = ["calib", "{P}/calib.toml", "-o", "{O}", "--quiet"]
+CAL = ["calib", "make", "{P}/calib.toml", "-o", "{O}", "--quiet"]
 CF = "{P}/calib.toml"
 
 

@@ -141,7 +141,7 @@ def test_calib_refuses_a_bad_rig_camera_name_before_writing(tmp_path, capsys):
     """)
     (tmp_path / "rig.toml").write_text(text)
     before = files_under(tmp_path)
-    assert main(["calib", str(tmp_path / "rig.toml"), "-o", str(tmp_path / "out")]) == 2
+    assert main(["calib", "make", str(tmp_path / "rig.toml"), "-o", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and "rig.toml: calib.rig[0].name: must be a plain file name" in err
     assert files_under(tmp_path) == before
