@@ -124,3 +124,40 @@ def test_bad_input_found_while_rendering_leaves_no_folder(tmp_path, capsys):
     line = assert_one_line_error(rc, capsys.readouterr().err, rc=2)
     assert "lens effects need a perspective camera" in line
     assert files_under(tmp_path) == ["o.toml"]
+
+
+#: The folder each command writes without -o: renders/ and a name taken from its input (the scene's
+#: name, the sweep or calibration file's stem, the sensor's name) and what it makes.
+DEFAULT_OUTPUT = {"render": "renders/s", "batch": "renders/sw", "calib": "renders/calib_checkerboard",
+                  "dof": "renders/dof_targets_dof", "dolly": "renders/dolly_dolly",
+                  "sensor ptc": "renders/sony_icx285al_ptc", "sensor flat": "renders/sony_icx285al_flat"}
+
+
+def without_output(argv: list) -> list[str]:
+    i = argv.index("-o")
+    return [str(a) for a in argv[:i] + argv[i + 2:]]
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_default_output_folder_is_named_by_the_input(tmp_path, capsys, monkeypatch, nothing_runs, command):
+    """Without -o every writing command writes into renders/<input name>[_<what>] (found here
+    by making renders/ a regular file: the refusal names the folder the command chose)."""
+    inputs = write_inputs(tmp_path / "in")
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "renders").write_text("not a folder\n")
+    rc = main(without_output(command_args(command, inputs, "unused")))
+    line = assert_one_line_error(rc, capsys.readouterr().err)
+    assert line.replace(f"{tmp_path.resolve()}/", "") == f"lenssim: error: {DEFAULT_OUTPUT[command]}: Not a directory"
+
+
+@pytest.mark.parametrize("command, name, folder", [("dof", "study1", "renders/study1_dof"),
+                                                   ("dolly", "zoom1", "renders/zoom1_dolly")])
+def test_default_output_folder_uses_the_validated_scene_name(tmp_path, capsys, monkeypatch, nothing_runs,
+                                                             command, name, folder):
+    """The scene's name as loaded with --set (not the file's stem) names the study's folder."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "renders").write_text("not a folder\n")
+    argv = without_output(command_args(command, write_inputs(tmp_path / "in"), "unused"))
+    rc = main(argv + ["--set", f"name={name}"])
+    line = assert_one_line_error(rc, capsys.readouterr().err)
+    assert line.replace(f"{tmp_path.resolve()}/", "") == f"lenssim: error: {folder}: Not a directory"
