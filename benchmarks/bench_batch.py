@@ -82,7 +82,7 @@ class Bare:
         """(seconds of rendering, CPU seconds, first image)."""
         import numpy as np
 
-        from lenssim.camera import raygen
+        from lenssim import raygen
         from lenssim.renderer import film_dict, sampler_dict
 
         mi = self.mi

@@ -31,6 +31,6 @@ def render(scene, **kwargs):
 
 def project(points_world, truth, channel=None):
     """Pixel positions (OpenCV convention) of world points; see :func:`lenssim.camera.project`."""
-    from lenssim.camera import project_truth
+    from lenssim.projection import project_truth
 
     return project_truth(points_world, truth, channel=channel)

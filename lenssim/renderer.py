@@ -177,7 +177,7 @@ class Renderer:
         return self._render_direct(scene, scene.camera, scene.render.spp, scene.render.seed, depth, stop)
 
     def _sensor(self, camera, spp: int, scene):
-        from lenssim.camera import raygen
+        from lenssim import raygen
 
         responses = sensor_responses(scene)
         resp_key = None if responses is None else hash(tuple(float(v) for _, vals in responses for v in vals[::7]))

@@ -127,7 +127,7 @@ def rig_cameras(rig_tables, base_raw, source, base_dir):
 def project_view(points_world, view_truth, lens=None, channel=None):
     """Pixels (N, 2) of target points in one view: :func:`lenssim.project` with the view's
     render truth (its lens block, if the pipeline applied one)."""
-    from lenssim.camera import project_truth
+    from lenssim.projection import project_truth
 
     if view_truth.get("lens") is None:
         from lenssim.camera import camera_from_truth

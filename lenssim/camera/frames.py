@@ -79,19 +79,6 @@ def camera_from_world(rotation, translation) -> np.ndarray:
     return m
 
 
-def openexr_world_to_camera(rotation, translation) -> np.ndarray:
-    """The OpenEXR standard attribute ``worldToCamera`` (M44f), as OpenEXR defines it.
-
-    OpenEXR's camera space (ImfStandardAttributes.h, "the same as in Pixar's Renderman") is
-    left-handed: x right and y up in the image, +z the viewing direction. That is the OpenCV
-    camera frame with y flipped: ``X_exr = diag(1, −1, 1)·(R·X_world + t)``. Imath multiplies
-    row vectors from the left (``p' = p·M``), so the matrix stored is the transpose of that
-    column-vector transform: the translation sits in the last row, M[3][0..2].
-    """
-    flip_y = np.diag([1.0, -1.0, 1.0, 1.0])
-    return (flip_y @ camera_from_world(rotation, translation)).T
-
-
 def world_from_camera(rotation, translation) -> np.ndarray:
     """The 4×4 inverse of :func:`camera_from_world` (OpenCV camera frame → world)."""
     r = np.asarray(rotation, np.float64)

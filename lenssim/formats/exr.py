@@ -78,17 +78,31 @@ def write_electrons_exr(path, electrons: np.ndarray) -> None:
     write_exr(path, electrons_channels(electrons))
 
 
+def openexr_world_to_camera(rotation, translation) -> np.ndarray:
+    """The OpenEXR standard attribute ``worldToCamera`` (M44f), as OpenEXR defines it.
+
+    OpenEXR's camera space (ImfStandardAttributes.h, "the same as in Pixar's Renderman") is
+    left-handed: x right and y up in the image, +z the viewing direction. That is the OpenCV
+    camera frame with y flipped: ``X_exr = diag(1, −1, 1)·(R·X_world + t)``. Imath multiplies
+    row vectors from the left (``p' = p·M``), so the matrix stored is the transpose of that
+    column-vector transform: the translation sits in the last row, M[3][0..2].
+    """
+    camera_from_world = np.eye(4)
+    camera_from_world[:3, :3] = rotation
+    camera_from_world[:3, 3] = translation
+    flip_y = np.diag([1.0, -1.0, 1.0, 1.0])
+    return (flip_y @ camera_from_world).T
+
+
 def exr_attributes(truth: dict) -> dict:
     """Camera matrices (and the truth minus timings) as EXR header attributes.
 
     ``K`` (m33f), ``R`` (m33f), ``t`` (v3f) in the OpenCV frame (X_cam = R·X_world + t);
     ``worldToCamera`` (m44f), OpenEXR's standard attribute as OpenEXR defines it (y up,
-    Imath's row-vector layout: :func:`lenssim.camera.frames.openexr_world_to_camera`);
+    Imath's row-vector layout: :func:`openexr_world_to_camera`);
     ``P`` and ``lenssim_truth`` as JSON strings. Wall times are left out so the same seed
     gives byte-identical files.
     """
-    from lenssim.camera.frames import openexr_world_to_camera
-
     cam = truth["camera"]
     stable = copy.deepcopy(truth)
     stable.get("render", {}).pop("wall_time_s", None)

@@ -8,8 +8,8 @@ import struct
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from lenssim.formats import exr
 from lenssim.camera import frames
+from lenssim.formats import exr
 
 
 def raw_attribute(path, name: str) -> tuple[str, bytes]:
@@ -41,7 +41,7 @@ def test_world_point_maps_as_openexr_defines(tmp_path):
     t = np.array([0.3, -0.2, 2.5])
     path = tmp_path / "x.exr"
     exr.write_exr(path, {"Y": np.zeros((2, 2), np.float32)},
-                 {"worldToCamera": frames.openexr_world_to_camera(R, t)}, "none")
+                 {"worldToCamera": exr.openexr_world_to_camera(R, t)}, "none")
     kind, value = raw_attribute(path, "worldToCamera")
     assert kind == "m44f"
     M = imath_m44f(value)
