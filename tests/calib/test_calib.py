@@ -216,10 +216,11 @@ def test_opencv_recovers_truth_at_reduced_size(tmp_path):
     rows = {row["param"]: row for row in r["table"]}
     print(verify.format_report(rep))
     assert r["views_detected"] == 10
-    assert r["detection_mean_px"] < 0.1 and r["rms_px"] < 0.15
-    assert abs(rows["fx"]["relative"]) < 6e-3 and abs(rows["fy"]["relative"]) < 6e-3
-    assert abs(rows["cx"]["error"]) < 1.5 and abs(rows["cy"]["error"]) < 1.5
-    assert abs(rows["k1"]["relative"]) < 0.06
+    assert r["detection_mean_px"] < 0.1 and r["rms_px"] < 0.15  # measured 0.064 px, RMS 0.074 px
+    # measured: fx +0.080 %, fy +0.068 %, cx +0.02 px, cy +0.20 px, k1 +0.15 % (seeded: the same each run)
+    assert abs(rows["fx"]["relative"]) < 3e-3 and abs(rows["fy"]["relative"]) < 3e-3
+    assert abs(rows["cx"]["error"]) < 0.6 and abs(rows["cy"]["error"]) < 0.6
+    assert abs(rows["k1"]["relative"]) < 6e-3
     assert rep["dlt"]["relative_error"] < 1e-9
 
 

@@ -48,7 +48,7 @@ def test_blur_disk_matches_circle_of_confusion():
         print(f"z = {z} m: CoC predicted {predicted.round(3)} px, measured {measured.round(3)} px, "
               f"error {((measured / predicted - 1) * 100).round(2)} %")
         np.testing.assert_allclose(measured, predicted, rtol=0.01, err_msg=f"depth {z} m")
-        assert np.linalg.norm(centre - p) < 0.2  # the blur is centred on the chief ray
+        assert np.linalg.norm(centre - p) < 0.03  # the blur is centred on the chief ray (measured ≤ 0.0094 px)
 
 
 def test_polygonal_aperture_gives_polygonal_bokeh():
