@@ -37,4 +37,8 @@ if [[ ! -x .venv/bin/python ]]; then
 fi
 .venv/bin/python -m pip install -q --upgrade pip >/dev/null
 .venv/bin/python -m pip install -q -e ".${extras}"
+if [[ -n "$extras" ]]; then
+    # the lens-design reference of the lens-system tests, without the Qt GUI its metadata pulls
+    .venv/bin/python -m pip install -q --no-deps "opticalglass==1.1.1" "rayoptics==0.9.8"
+fi
 .venv/bin/lenssim doctor
