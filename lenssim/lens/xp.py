@@ -3,7 +3,7 @@
 Every lens formula that both the float64 ground truth and a Dr.Jit kernel need is written once,
 as arithmetic on array-like values plus calls through a small namespace ``xp``:
 
-``xp.sqrt, atan2, sin, cos, tan, acos, abs, maximum, minimum, clip, where``
+``xp.sqrt, atan2, sin, cos, tan, acos, abs, maximum, minimum, clip, floor, where``
 
 :data:`NP` is the numpy namespace (float64 reference); :func:`dr_math` the Dr.Jit one (``where``
 is ``drjit.select``; ``xp.mod`` is the backend module, drjit.llvm or drjit.cuda, for kernels that
@@ -19,7 +19,7 @@ import numpy as np
 #: The numpy namespace (float64 reference computations).
 NP = types.SimpleNamespace(
     sqrt=np.sqrt, atan2=np.arctan2, sin=np.sin, cos=np.cos, tan=np.tan, acos=np.arccos, where=np.where,
-    abs=np.abs, maximum=np.maximum, minimum=np.minimum, clip=np.clip,
+    abs=np.abs, maximum=np.maximum, minimum=np.minimum, clip=np.clip, floor=np.floor,
 )
 
 
@@ -32,4 +32,4 @@ def dr_math(backend: str = "llvm"):
     mod = dr.cuda if backend == "cuda" else dr.llvm
     return types.SimpleNamespace(
         sqrt=dr.sqrt, atan2=dr.atan2, sin=dr.sin, cos=dr.cos, tan=dr.tan, acos=dr.acos, where=dr.select,
-        abs=dr.abs, maximum=dr.maximum, minimum=dr.minimum, clip=dr.clip, mod=mod, dr=dr)
+        abs=dr.abs, maximum=dr.maximum, minimum=dr.minimum, clip=dr.clip, floor=dr.floor, mod=mod, dr=dr)
