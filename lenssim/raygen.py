@@ -35,7 +35,7 @@ import numpy as np
 
 PLUGIN_NAME = "lenssim_camera"
 
-_MODEL_CODES = {"pinhole": 0, "thinlens": 1, "orthographic": 2, "weak_perspective": 2}
+_MODEL_CODES = {"pinhole": 0, "thinlens": 1, "orthographic": 2, "weak_perspective": 2, "lens": 3}
 
 
 def _opaque_float(value: float):
@@ -65,6 +65,7 @@ class _LenssimSensorMethods:
         self.aperture_rotation = _opaque_float(0.0)
         self.lens_rays = None
         self.stop = None
+        self.lens_system = None
 
     # -- configuration (host side) -------------------------------------------------------
     def set_intrinsics(self, K, affine_scale=None) -> None:
@@ -120,6 +121,22 @@ class _LenssimSensorMethods:
             return
         self.stop = (_opaque_float(float(stop_radius_m) ** 2), _opaque_float(float(stop_distance_m)))
 
+    def set_lens_system(self, camera) -> None:
+        """The real lens of ``camera.model == "lens"`` (:mod:`lenssim.lenssystem.kernel`), or None."""
+        if camera.lens_system is None:
+            self.lens_system = None
+            return
+        import types
+
+        from lenssim.lens.xp import dr_math
+        from lenssim.lenssystem.kernel import KernelLens, kernel_mode
+
+        xp = dr_math("cuda" if mi.variant().startswith("cuda") else "llvm")
+        xp.mod = types.SimpleNamespace(Float=mi.Float, UInt32=mi.UInt32)
+        self.lens_system = KernelLens(camera.lens_system, camera.width, camera.height, camera.K,
+                                      camera.pixel_pitch_m, xp)
+        self.lens_mode = kernel_mode(mi.variant())
+
     def set_camera(self, camera) -> None:
         """Configure everything from a :class:`lenssim.camera.Camera`."""
         if (camera.width, camera.height) != (self.width, self.height):
@@ -131,6 +148,7 @@ class _LenssimSensorMethods:
         self.lens_radius = _opaque_float(camera.lens_radius_m)
         self.focus_distance = _opaque_float(camera.focus_distance_m or 1.0)
         self.aperture_rotation = _opaque_float(camera.aperture_rotation_rad)
+        self.set_lens_system(camera)
 
     # -- ray generation (traced) ---------------------------------------------------------
     def _aperture_point(self, sample):
@@ -187,7 +205,33 @@ class _LenssimSensorMethods:
             return origin, dr.normalize(focus - origin), weight
         return mi.Point3f(0.0, 0.0, 0.0), dr.normalize(mi.Vector3f(x, y, 1.0)), weight
 
+    def _lens_system_sample(self, time, wavelength_sample, position_sample, aperture_sample, active):
+        """A ray traced through the real lens (camera model "lens")."""
+        ls = self.lens_system
+        wavelengths, spectral_weight, hero = [], mi.Spectrum(1.0), None
+        if mi.is_spectral:
+            wavelengths, spectral_weight = self.sample_wavelengths(dr.zeros(mi.SurfaceInteraction3f),
+                                                                   wavelength_sample, active)
+            hero = wavelengths[0]
+        mode = self.lens_mode
+        origin_cam, dir_cam, factor, channel = ls.ray(position_sample, aperture_sample, mode, hero)
+        origin = self.world_rot @ mi.Vector3f(*origin_cam) + self.centre
+        direction = self.world_rot @ mi.Vector3f(*dir_cam)
+        if mode == "rgb":
+            three = factor * 3.0
+            weight = mi.Spectrum(dr.select(channel == 0, three, 0.0), dr.select(channel == 1, three, 0.0),
+                                 dr.select(channel == 2, three, 0.0))
+        elif mode == "spectral":
+            # the hero wavelength carries the sample; Mitsuba's film averages its wavelengths
+            n = dr.size_v(mi.Spectrum)
+            weight = spectral_weight * mi.Spectrum(*([factor * n] + [0.0] * (n - 1)))
+        else:
+            weight = mi.Spectrum(factor)
+        return mi.Ray3f(mi.Point3f(origin), direction, time, wavelengths), weight
+
     def sample_ray(self, time, wavelength_sample, position_sample, aperture_sample, active=True):
+        if self.lens_system is not None:
+            return self._lens_system_sample(time, wavelength_sample, position_sample, aperture_sample, active)
         origin_cam, dir_cam, factor = self._camera_ray(position_sample, aperture_sample)
         origin = self.world_rot @ mi.Vector3f(origin_cam) + self.centre
         direction = self.world_rot @ dir_cam

@@ -23,8 +23,8 @@ import numpy as np
 
 from lenssim.camera import frames
 
-MODELS = ("pinhole", "thinlens", "orthographic", "weak_perspective")
-PERSPECTIVE_MODELS = ("pinhole", "thinlens")
+MODELS = ("pinhole", "thinlens", "orthographic", "weak_perspective", "lens")
+PERSPECTIVE_MODELS = ("pinhole", "thinlens", "lens")
 
 
 @dataclasses.dataclass
@@ -47,6 +47,9 @@ class Camera:
         aperture_rotation_rad: rotation of the polygon (radians, about +z, from +x towards +y).
         reference_depth_m: Z0 for weak perspective.
         affine_scale: (mx, my) in px/m for the affine models.
+        lens_system: for ``model == "lens"``, the focused lens
+            (:class:`lenssim.lenssystem.camera.LensSystemCamera`); the camera centre is its
+            entrance pupil and K its paraxial K at the focused sensor position.
     """
 
     model: str
@@ -65,6 +68,7 @@ class Camera:
     aperture_rotation_rad: float = 0.0
     reference_depth_m: float | None = None
     affine_scale: tuple[float, float] | None = None
+    lens_system: object | None = None
 
     # -- derived -------------------------------------------------------------------------
     @property

@@ -1,0 +1,227 @@
+"""A lens system set up as a camera: stopped down, focused, with its K and its pupil bounds.
+
+This is where the lens frame (mm, z towards the sensor, first vertex at 0) meets lenssim's
+camera frame (OpenCV, metres, z towards the scene):
+
+- the camera centre (the origin of the camera frame, the point ``camera.position`` names) is
+  the centre of the entrance pupil at the primary wavelength: every chief ray in object space
+  passes through it, so K maps directions from it to pixels, as for the pinhole;
+- camera coordinates: X_c = x·1e-3, Y_c = y·1e-3, Z_c = (z_EP − z)·1e-3 (a reflection of the lens
+  frame; the lens is rotationally symmetric, and the stop's polygon angle is measured from +x
+  towards +y in both);
+- the image is inverted: pixel (u, v) lies on the sensor at x = −(u − cx)·pitch_x,
+  y = −(v − cy)·pitch_y;
+- ``focus_distance_m`` is the camera-frame depth of the in-focus plane (from the entrance pupil,
+  like the thin lens's, whose pupil is the lens).
+
+Everything here is solved with real rays at the primary wavelength (the G channel's):
+focus moves the sensor to where a ray from the on-axis object point at 10⁻³ of the pupil meets
+the axis (the paraxial image, found with the real trace), so focus breathing follows; K's focal
+lengths come from a chief ray at 10⁻⁴ rad; the stop radius for an f-number N = EFL / D_EP from
+a marginal ray at 10⁻³ of the stop.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from lenssim.errors import ConfigError
+from lenssim.lenssystem import pupil
+from lenssim.lenssystem.prescription import Prescription
+from lenssim.lenssystem.trace import trace_numpy
+
+#: Relative heights of the near-axis real rays.
+_SMALL = 1e-3
+_SMALL_ANGLE = 1e-4
+
+
+@dataclasses.dataclass(frozen=True)
+class LensSystemCamera:
+    """A prescription focused and stopped down for one camera (mm, nm; lens frame).
+
+    wavelengths_nm: the traced R, G, B wavelengths (RGB variants draw one per ray); the G one is
+        the primary (focus, K, pupil position).
+    stop_radius_mm: the stop's radius at ``f_number``. sensor_z_mm: the focused sensor plane.
+    entrance_pupil_z_mm: z of the entrance pupil (the camera centre). efl_mm: effective focal
+        length at the primary wavelength. focus_distance_mm: object depth in focus (inf allowed).
+    pupil_bounds_mm: (BINS, 4) exit-pupil boxes (:func:`lenssim.lenssystem.pupil.exit_pupil_bounds`),
+        film_radius_mm the sensor radius they cover. axial_factor_sr: G₀ (pupil module).
+    blades, rotation_rad: the stop's shape (0 = round).
+    """
+
+    prescription: Prescription
+    wavelengths_nm: tuple[float, float, float]
+    f_number: float
+    stop_radius_mm: float
+    sensor_z_mm: float
+    entrance_pupil_z_mm: float
+    efl_mm: float
+    focus_distance_mm: float
+    pupil_bounds_mm: np.ndarray
+    film_radius_mm: float
+    axial_factor_sr: float
+    blades: int = 0
+    rotation_rad: float = 0.0
+
+    @property
+    def primary_nm(self) -> float:
+        return self.wavelengths_nm[1]
+
+    @property
+    def working_f_number(self) -> float:
+        return pupil.working_f_number(self.axial_factor_sr)
+
+    def lens_from_camera_mm(self, points_m) -> np.ndarray:
+        """(N, 3) camera-frame points (m) → lens-frame points (mm)."""
+        p = np.asarray(points_m, np.float64).reshape(-1, 3) * 1e3
+        return np.column_stack([p[:, 0], p[:, 1], self.entrance_pupil_z_mm - p[:, 2]])
+
+    def camera_from_lens_m(self, points_mm) -> np.ndarray:
+        p = np.asarray(points_mm, np.float64).reshape(-1, 3)
+        return np.column_stack([p[:, 0], p[:, 1], self.entrance_pupil_z_mm - p[:, 2]]) * 1e-3
+
+
+# ----------------------------------------------------------------------------- near-axis rays
+def _trace_one(prescription, wavelength_nm, origin, direction, backward=False, stop_radius=None):
+    points, directions, alive = trace_numpy(prescription, wavelength_nm, [origin], [direction], backward,
+                                            stop_radius)
+    return points[0], directions[0], bool(alive[0])
+
+
+def efl_mm(prescription: Prescription, wavelength_nm: float) -> float:
+    """Effective focal length (mm) from a real ray parallel to the axis at 10⁻³ of the first
+    semi-diameter: EFL = −h / tan u′."""
+    h = _SMALL * prescription.surfaces[0].semi_diameter_mm
+    p, d, ok = _trace_one(prescription, wavelength_nm, (h, 0.0, -1.0), (0.0, 0.0, 1.0), stop_radius=math.inf)
+    if not ok or d[0] == 0:
+        raise ValueError("a near-axis ray does not pass the lens")
+    return float(-h / (d[0] / d[2]))
+
+
+def entrance_pupil_z_mm(prescription: Prescription, wavelength_nm: float) -> float:
+    """z of the entrance pupil: where the object-space line of a ray leaving the stop's centre
+    at 10⁻⁴ rad towards the object meets the axis (mm, lens frame)."""
+    stop = prescription.stop_index
+    front = dataclasses.replace(prescription, surfaces=prescription.surfaces[:stop])
+    z_stop = prescription.vertex_z_mm()[stop]
+    if not front.surfaces:
+        return z_stop
+    p, d, ok = _trace_one(front, wavelength_nm, (0.0, 0.0, z_stop), (_SMALL_ANGLE, 0.0, -1.0), backward=True,
+                          stop_radius=math.inf)
+    if not ok:
+        raise ValueError("a ray from the stop's centre does not leave the lens")
+    return float(p[2] - p[0] * d[2] / d[0])
+
+
+def stop_radius_for(prescription: Prescription, wavelength_nm: float, f_number: float) -> float:
+    """The stop radius (mm) that makes the entrance pupil EFL/N wide: D_EP/D_stop from a ray
+    parallel to the axis, traced to the stop at 10⁻³ of the first semi-diameter."""
+    stop = prescription.stop_index
+    h = _SMALL * prescription.surfaces[0].semi_diameter_mm
+    if stop == 0:
+        ratio = 1.0
+    else:
+        front = dataclasses.replace(prescription, surfaces=prescription.surfaces[:stop + 1])
+        p, _, ok = _trace_one(front, wavelength_nm, (h, 0.0, -1.0), (0.0, 0.0, 1.0), stop_radius=math.inf)
+        ratio = p[0] / h
+    return abs(efl_mm(prescription, wavelength_nm) / (2.0 * f_number) * ratio)
+
+
+def widest_f_number(prescription: Prescription, wavelength_nm: float) -> float:
+    """N at the stop's semi-diameter as the prescription gives it."""
+    stop = prescription.surfaces[prescription.stop_index]
+    return stop_radius_for(prescription, wavelength_nm, 1.0) / stop.semi_diameter_mm
+
+
+def image_z_mm(prescription: Prescription, wavelength_nm: float, object_z_mm: float, ep_z: float,
+               ep_radius: float) -> float | None:
+    """z where a real ray from the on-axis object point at ``object_z_mm`` (−inf: at infinity),
+    aimed at 10⁻³ of the entrance pupil, meets the axis behind the lens; None when it does not
+    (a virtual image: the object is inside the front focal length) or the ray is blocked."""
+    h = _SMALL * ep_radius
+    if math.isinf(object_z_mm):
+        origin, direction = (h, 0.0, min(0.0, ep_z) - 1.0), (0.0, 0.0, 1.0)
+    else:
+        origin, direction = (0.0, 0.0, object_z_mm), (h, 0.0, ep_z - object_z_mm)
+    p, d, ok = _trace_one(prescription, wavelength_nm, origin, direction, stop_radius=math.inf)
+    if not ok or d[2] <= 0 or p[0] * d[0] >= 0:
+        return None
+    return float(p[2] - p[0] * d[2] / d[0])
+
+
+def focal_lengths_px(prescription, wavelength_nm, ep_z, sensor_z, pitch_m) -> tuple[float, float]:
+    """(fx, fy) of K: a chief ray through the entrance pupil's centre from an object point at
+    camera direction X/Z = −10⁻⁴ (it travels towards +x in the lens frame) meets the sensor
+    plane at x = y; the image is inverted (pixel u − cx = −x/pitch), so u − cx = fx·X/Z gives
+    f = y / 10⁻⁴, over the pitch."""
+    start_z = min(0.0, ep_z) - 1.0
+    t = _SMALL_ANGLE
+    origin = (t * (start_z - ep_z), 0.0, start_z)
+    p, d, ok = _trace_one(prescription, wavelength_nm, origin, (t, 0.0, 1.0), stop_radius=math.inf)
+    if not ok:
+        raise ValueError("the near-axis chief ray does not pass the lens")
+    y = p[0] + d[0] * (sensor_z - p[2]) / d[2]
+    f_mm = y / t
+    return f_mm * 1e-3 / pitch_m[0], f_mm * 1e-3 / pitch_m[1]
+
+
+# ----------------------------------------------------------------------------- the camera
+def focus_lens(prescription: Prescription, wavelengths_nm, f_number: float | None, focus_distance_m: float | None,
+               width: int, height: int, pitch_m, principal_point, blades: int = 0, rotation_rad: float = 0.0,
+               source: str = "") -> LensSystemCamera:
+    """Stop down, focus and bound the pupil of ``prescription`` for a camera; raises ConfigError
+    (``camera.f_number``, ``camera.focus_distance_m``, ``camera.lens_file``) for what cannot be."""
+    wavelengths_nm = tuple(float(w) for w in wavelengths_nm)
+    primary = wavelengths_nm[1]
+    lens_where = prescription.source or prescription.name
+    try:
+        efl = efl_mm(prescription, primary)
+        ep_z = entrance_pupil_z_mm(prescription, primary)
+        widest = widest_f_number(prescription, primary)
+    except ValueError as err:
+        raise ConfigError(source, "camera.lens_file", f"{lens_where}: {err}") from None
+    if efl <= 0:
+        raise ConfigError(source, "camera.lens_file", f"{lens_where}: the lens diverges (EFL {efl:.4g} mm): no "
+                                                      "real image reaches the sensor")
+    if f_number is None:
+        f_number = widest
+    elif f_number < widest * (1 - 1e-9):
+        raise ConfigError(source, "camera.f_number", f"f/{f_number:g} is wider than the lens opens: its stop "
+                                                     f"allows f/{widest:.4g} at the widest")
+    stop_r = stop_radius_for(prescription, primary, f_number)
+    ep_radius = efl / (2.0 * f_number)
+    focus_mm = math.inf if focus_distance_m is None or math.isinf(focus_distance_m) else focus_distance_m * 1e3
+    object_z = -math.inf if math.isinf(focus_mm) else ep_z - focus_mm
+    if not math.isinf(object_z) and object_z >= -1e-9:
+        raise ConfigError(source, "camera.focus_distance_m", f"{focus_distance_m:g} m lies inside the lens (its "
+                                                             f"front vertex is {ep_z * 1e-3:.4g} m in front of the camera centre)")
+    sensor_z = image_z_mm(prescription, primary, object_z, ep_z, ep_radius)
+    last_z = prescription.vertex_z_mm()[-1]
+    if sensor_z is None or sensor_z <= last_z:
+        raise ConfigError(source, "camera.focus_distance_m",
+                          f"{focus_distance_m:g} m cannot be focused by {lens_where}: its image would be virtual or "
+                          "inside the lens (focus farther away)")
+    pitch = tuple(pitch_m)
+    cx, cy = principal_point
+    corners_u = np.array([-0.5, width - 0.5]) - cx
+    corners_v = np.array([-0.5, height - 0.5]) - cy
+    film_radius = 1.001 * float(np.hypot(np.abs(corners_u).max() * pitch[0], np.abs(corners_v).max() * pitch[1])) * 1e3
+    bounds = pupil.exit_pupil_bounds(prescription, sensor_z, film_radius, wavelengths_nm, stop_r)
+    if not np.any(bounds[:, 1] > bounds[:, 0]):
+        raise ConfigError(source, "camera.lens_file", f"{lens_where}: no ray from the sensor passes the lens")
+    g0 = pupil.irradiance_factor(prescription, sensor_z, 0.0, primary, stop_r)
+    if g0 <= 0:
+        raise ConfigError(source, "camera.lens_file", f"{lens_where}: no ray reaches the sensor's centre")
+    return LensSystemCamera(prescription, wavelengths_nm, float(f_number), stop_r, sensor_z, ep_z, efl, focus_mm,
+                            bounds, film_radius, g0, int(blades), float(rotation_rad))
+
+
+def intrinsics(lens: LensSystemCamera, pitch_m, principal_point) -> np.ndarray:
+    """K (3×3, OpenCV pixels) at the focused sensor position, primary wavelength."""
+    from lenssim.camera.intrinsics import intrinsics_matrix
+
+    fx, fy = focal_lengths_px(lens.prescription, lens.primary_nm, lens.entrance_pupil_z_mm, lens.sensor_z_mm, pitch_m)
+    return intrinsics_matrix(fx, fy, principal_point[0], principal_point[1])
