@@ -111,6 +111,10 @@ CAMERA_FIELDS = {
     "aperture_diameter_mm": F("float", None, "A (instead of f_number)", "mm", **POS, max=1e6),
     "focus_distance_m": F("float", None, "distance of the in-focus plane (camera z)", "m", **POS, max=MAX_COORD_M),
     "aperture_blades": F("int", 0, "0: circular; N >= 3: regular N-gon", min=0, max=64),
+    "lens_file": F("str", None, "model \"lens\": the prescription (.toml, .dat, .zmx; lenses/README.md), "
+                   "relative to the scene file"),
+    "wavelengths_nm": F("vec3", [610.0, 550.0, 465.0], "model \"lens\": the R, G, B wavelengths the lens is "
+                        "traced at in RGB variants (G: focus and K)", "nm", min=300.0, max=2500.0),
     "aperture_rotation_deg": F("float", 0.0, "rotation of the aperture polygon", "deg"),
     "reference_depth_m": F("float", None, "Z0 of weak perspective", "m", **SIZE),
     "magnification": F("float", None, "orthographic image size / object size", **POS, max=1e6),
@@ -298,7 +302,7 @@ def from_dict(raw: dict, source: str = "<dict>", base_dir: str | os.PathLike = "
     if render.depth_map and "exr" not in render.outputs:
         raise ConfigError(source, "render.outputs", "must include 'exr' with depth_map = true (the depth is "
                                                     "the EXR's Z channel)")
-    camera = build_camera(source, check_table(source, "camera.", top["camera"], CAMERA_FIELDS))
+    camera = build_camera(source, check_table(source, "camera.", top["camera"], CAMERA_FIELDS), base_dir)
     objects = [check_object(source, i, o, base_dir) for i, o in enumerate(_list_of_tables(source, "objects", top["objects"]))]
     lights = [check_light(source, i, o, base_dir) for i, o in enumerate(_list_of_tables(source, "lights", top["lights"]))]
     _check_one_environment(source, lights)
@@ -309,6 +313,11 @@ def from_dict(raw: dict, source: str = "<dict>", base_dir: str | os.PathLike = "
     if not objects and not lights and base is None:
         raise ConfigError(source, "objects", "the scene is empty: add [[objects]], [[lights]] or a base XML")
     lens = sensor = None
+    if top["lens"] and camera.model == "lens":
+        section = next(iter(top["lens"])) if isinstance(top["lens"], dict) and top["lens"] else ""
+        raise ConfigError(source, f"lens.{section}".rstrip("."),
+                          "does not apply to model 'lens': the lens system's distortion, colour and vignetting "
+                          "come from its prescription (camera.lens_file); remove the [lens] table")
     if top["lens"]:
         from lenssim.lens.config import lens_from_dict
 
@@ -414,13 +423,18 @@ def _pose(source, c) -> tuple[np.ndarray, np.ndarray]:
     return r, frames.translation_from_position(r, c["position"])
 
 
-def build_camera(source: str, c: dict) -> Camera:
-    """Turn a validated ``[camera]`` table into a :class:`Camera` (SI units)."""
+def build_camera(source: str, c: dict, base_dir: Path = Path(".")) -> Camera:
+    """Turn a validated ``[camera]`` table into a :class:`Camera` (SI units); ``base_dir``: the
+    scene file's folder (a lens file is relative to it)."""
     model = c["model"]
     width, height = c["resolution"]
     pitch = _pitch(source, c, width, height)
     f = c["focal_length_mm"] * 1e-3 if c["focal_length_mm"] is not None else None
     rotation, translation = _pose(source, c)
+    if model == "lens":
+        return _lens_camera(source, c, base_dir, pitch, rotation, translation)
+    if c["lens_file"] is not None:
+        raise ConfigError(source, "camera.lens_file", f"needs camera.model = \"lens\" (model is {model!r})")
     direct_k = c["fx_px"] is not None or c["fy_px"] is not None
     if c["fy_px"] is not None and c["fx_px"] is None:
         raise ConfigError(source, "camera.fy_px", "needs fx_px too")
@@ -517,6 +531,24 @@ def build_camera(source: str, c: dict) -> Camera:
                   sensor_distance_m=sensor_distance, aperture_blades=c["aperture_blades"],
                   aperture_rotation_rad=math.radians(c["aperture_rotation_deg"]),
                   reference_depth_m=reference_depth, affine_scale=affine_scale)
+
+
+def _lens_camera(source, c, base_dir, pitch, rotation, translation) -> Camera:
+    """model = "lens": the prescription in ``camera.lens_file``, focused (lenssim.lenssystem)."""
+    from lenssim.lenssystem.camera import scene_camera
+    from lenssim.lenssystem.readers import LENS_SUFFIXES, load_lens
+
+    if c["lens_file"] is None:
+        raise ConfigError(source, "camera.lens_file", "is required for model 'lens' (a prescription: "
+                                                      f"{', '.join(LENS_SUFFIXES)}; see lenses/README.md)")
+    width, height = c["resolution"]
+    path = resolve_file(source, "camera.lens_file", c["lens_file"], base_dir, LENS_SUFFIXES)
+    cx, cy = centred_principal_point(width, height)
+    if c["principal_point_px"] is not None:
+        cx, cy = c["principal_point_px"]
+    cx = c["cx_px"] if c["cx_px"] is not None else cx
+    cy = c["cy_px"] if c["cy_px"] is not None else cy
+    return scene_camera(source, c, load_lens(path), width, height, pitch, (cx, cy), rotation, translation)
 
 
 # -- objects, materials, lights ---------------------------------------------------------------

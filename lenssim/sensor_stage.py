@@ -40,7 +40,10 @@ class SensorStage(Stage):
 
         camera, scene = ctx.camera, ctx.scene
         m = thinlens.magnification(camera.focal_length_m, camera.focus_distance_m) if camera.model == "thinlens" else 0.0
-        frame = simulate(image, self.cfg, Optics(f_number=camera.f_number, magnification=m,
+        f_number = camera.f_number
+        if camera.lens_system is not None:  # its film holds radiance × relative illumination
+            f_number, m = camera.lens_system.working_f_number, 0.0
+        frame = simulate(image, self.cfg, Optics(f_number=f_number, magnification=m,
                                                  spectral=scene.render.spectral),
                          seed=ctx.seed, frame_index=ctx.frame_index)
         ctx.electrons = frame.electrons  # written by formats.exr.electrons_channels

@@ -120,6 +120,10 @@ def build_truth(scene, camera, run: RunInfo, *, depth: dict | None = None, lens=
         truth["depth"] = copy.deepcopy(depth)
     if lens is not None:
         truth["lens"] = lens_entry(lens, scene.raw.get("lens"))
+    if getattr(camera, "lens_system", None) is not None:
+        from lenssim.lenssystem.truth import system_truth
+
+        truth.setdefault("lens", {})["system"] = system_truth(camera.lens_system)
     for part in parts:
         truth = merged(truth, part)
     if batch is not None:

@@ -24,6 +24,7 @@ a marginal ray at 10⁻³ of the stop.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import numpy as np
@@ -225,3 +226,49 @@ def intrinsics(lens: LensSystemCamera, pitch_m, principal_point) -> np.ndarray:
 
     fx, fy = focal_lengths_px(lens.prescription, lens.primary_nm, lens.entrance_pupil_z_mm, lens.sensor_z_mm, pitch_m)
     return intrinsics_matrix(fx, fy, principal_point[0], principal_point[1])
+
+
+# ----------------------------------------------------------------------------- from a scene
+#: Camera keys that the lens file decides for a lens system (the message says why).
+_NOT_WITH_LENS = {
+    "fx_px": "K follows from the lens and the pixel pitch", "fy_px": "K follows from the lens and the pixel pitch",
+    "focal_length_mm": "the lens file gives the focal length",
+    "aperture_diameter_mm": "give camera.f_number (the stop is set so that EFL / entrance pupil = N)",
+    "reference_depth_m": "it belongs to weak_perspective", "magnification": "it belongs to orthographic",
+    "view_width_m": "it belongs to orthographic",
+}
+
+
+@functools.lru_cache(maxsize=32)
+def _focused(prescription, wavelengths, f_number, focus_m, width, height, pitch, pp, blades, rotation, source):
+    return focus_lens(prescription, wavelengths, f_number, focus_m, width, height, pitch, pp, blades, rotation, source)
+
+
+def scene_camera(source: str, c: dict, prescription: Prescription, width: int, height: int, pitch_m,
+                 principal_point, rotation, translation):
+    """The :class:`lenssim.camera.Camera` of a validated ``[camera]`` table with model "lens"
+    (SI units out; focusing and bounding cached per lens, f-number, focus and sensor)."""
+    from lenssim.camera.model import Camera
+
+    for key, why in _NOT_WITH_LENS.items():
+        if c.get(key) is not None:
+            raise ConfigError(source, f"camera.{key}", f"does not apply to model 'lens': {why}")
+    if c.get("skew_px"):
+        raise ConfigError(source, "camera.skew_px", "does not apply to model 'lens' (a lens has no skew)")
+    if pitch_m is None:
+        raise ConfigError(source, "camera.pixel_pitch_um", "is required for model 'lens' (or sensor_width_mm)")
+    blades = int(c["aperture_blades"])
+    if blades in (1, 2):
+        raise ConfigError(source, "camera.aperture_blades", "must be 0 (circular) or >= 3 (got %d)" % blades)
+    focus = c["focus_distance_m"]
+    lens = _focused(prescription, tuple(float(w) for w in c["wavelengths_nm"]), c["f_number"],
+                    None if focus is None else float(focus), int(width), int(height), tuple(pitch_m),
+                    tuple(float(p) for p in principal_point), blades, math.radians(c["aperture_rotation_deg"]),
+                    source)
+    K = intrinsics(lens, pitch_m, principal_point)
+    return Camera("lens", width, height, K, rotation, translation, focal_length_m=lens.efl_mm * 1e-3,
+                  pixel_pitch_m=tuple(pitch_m), f_number=lens.f_number,
+                  aperture_diameter_m=lens.efl_mm / lens.f_number * 1e-3,
+                  focus_distance_m=math.inf if focus is None else float(focus),
+                  sensor_distance_m=float(K[0, 0]) * pitch_m[0], aperture_blades=blades,
+                  aperture_rotation_rad=lens.rotation_rad, lens_system=lens)

@@ -135,4 +135,4 @@ class Prescription:
 
     def truth(self) -> dict[str, Any]:
         return {"name": self.name, "source": self.source, "citation": self.citation,
-                "surfaces": [s.truth() for s in self.surfaces]}
+                "object_medium": self.object_medium.truth(), "surfaces": [s.truth() for s in self.surfaces]}

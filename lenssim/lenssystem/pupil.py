@@ -29,7 +29,7 @@ import math
 import numpy as np
 
 from lenssim.lenssystem.prescription import Prescription
-from lenssim.lenssystem.trace import trace_numpy
+from lenssim.lenssystem.trace import trace_bundle
 
 #: Radial bins of the exit-pupil bounds, and the grid traced per bin and sensor point.
 BINS = 64
@@ -51,30 +51,33 @@ def _grid(prescription: Prescription, n: int):
 
 
 def _passing(prescription, wavelength_nm, sensor_z, film_x, gx, gy, stop_radius):
+    """Whether the ray from the sensor point (film_x, 0, sensor_z) (film_x: scalar or (m,) array)
+    to each grid point (gx, gy) of the sampling plane passes the lens; (m·len(gx),) booleans."""
     z_plane = sampling_plane_z(prescription)
-    n = len(gx)
-    origins = np.column_stack([np.full(n, film_x), np.zeros(n), np.full(n, sensor_z)])
-    directions = np.column_stack([gx - film_x, gy, np.full(n, z_plane - sensor_z)])
-    _, _, alive = trace_numpy(prescription, wavelength_nm, origins, directions, backward=True,
-                              stop_radius=stop_radius)
-    return alive
+    fx = np.repeat(np.atleast_1d(np.asarray(film_x, np.float64)), len(gx))
+    gx_all, gy_all = np.tile(gx, len(fx) // len(gx)), np.tile(gy, len(fx) // len(gx))
+    n = len(fx)
+    origins = np.column_stack([fx, np.zeros(n), np.full(n, sensor_z)])
+    directions = np.column_stack([gx_all - fx, gy_all, np.full(n, z_plane - sensor_z)])
+    return trace_bundle(prescription, wavelength_nm, origins, directions, backward=True, stop_radius=stop_radius)
 
 
 def exit_pupil_bounds(prescription: Prescription, sensor_z_mm: float, film_radius_mm: float, wavelengths_nm,
                       stop_radius_mm: float) -> np.ndarray:
     """(BINS, 4) boxes (x_min, x_max, y_min, y_max) on the sampling plane, mm, for sensor points
-    on the +x axis of the lens frame, bin i covering radii [i, i+1]·film_radius_mm/BINS; the union over
-    ``wavelengths_nm``. An empty box (no ray passes) is (0, 0, 0, 0)."""
+    on the +x axis of the lens frame, bin i covering radii [i, i+1]·film_radius_mm/BINS; the
+    union over ``wavelengths_nm``. An empty box (no ray passes) is (0, 0, 0, 0)."""
     gx, gy, step = _grid(prescription, GRID)
+    edges = np.linspace(0.0, film_radius_mm, BINS + 1)
+    radii = np.concatenate([np.linspace(edges[i], edges[i + 1], POINTS_PER_BIN) for i in range(BINS)])
+    hit = np.zeros(len(radii) * len(gx), bool)
+    for w in wavelengths_nm:
+        hit |= _passing(prescription, w, sensor_z_mm, radii, gx, gy, stop_radius_mm)
+    hit = hit.reshape(BINS, POINTS_PER_BIN, len(gx)).any(axis=1)
     out = np.zeros((BINS, 4))
     for i in range(BINS):
-        r0, r1 = i * film_radius_mm / BINS, (i + 1) * film_radius_mm / BINS
-        hit = np.zeros(len(gx), bool)
-        for r in np.linspace(r0, r1, POINTS_PER_BIN):
-            for w in wavelengths_nm:
-                hit |= _passing(prescription, w, sensor_z_mm, r, gx, gy, stop_radius_mm)
-        if hit.any():
-            xs, ys = gx[hit], gy[hit]
+        if hit[i].any():
+            xs, ys = gx[hit[i]], gy[hit[i]]
             out[i] = (xs.min() - step, xs.max() + step, ys.min() - step, ys.max() + step)
     return out
 

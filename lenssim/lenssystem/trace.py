@@ -203,3 +203,40 @@ def trace_numpy(prescription: Prescription, wavelength_nm: float, origins, direc
             backward, stop_radius, blades, rotation_rad, np.ones(len(o), bool), path)
     alive = alive & np.isfinite(px) & np.isfinite(dx)
     return np.stack([px, py, pz], 1), np.stack([dx, dy, dz], 1), alive
+
+
+def _llvm_available() -> bool:
+    try:
+        import drjit as dr
+
+        return bool(dr.has_backend(dr.JitBackend.LLVM))
+    except Exception:  # no Dr.Jit LLVM backend: numpy does the work
+        return False
+
+
+def trace_bundle(prescription: Prescription, wavelength_nm: float, origins, directions, backward=False,
+                 stop_radius=None, blades=0, rotation_rad=0.0):
+    """Whether each ray passes (N,) — :func:`trace` of a large bundle in float32 on Dr.Jit's LLVM
+    backend (about 10× numpy on many rays; pupil bounds and radiometry), numpy where that backend
+    is missing. origins, directions: (N, 3) arrays."""
+    import numpy as np
+
+    if not _llvm_available():
+        return trace_numpy(prescription, wavelength_nm, origins, directions, backward, stop_radius, blades,
+                           rotation_rad)[2]
+    import drjit as dr
+    from drjit.llvm import Bool, Float
+
+    from lenssim.lens.xp import dr_math
+
+    xp = dr_math("llvm")
+    o = np.asarray(origins, np.float32).reshape(-1, 3)
+    d = np.asarray(directions, np.float32).reshape(-1, 3)
+    origin = tuple(Float(o[:, i]) for i in range(3))
+    direction = unit(xp, tuple(Float(d[:, i]) for i in range(3)))
+    radius = None if stop_radius is None else float(stop_radius)
+    (px, _, _), (dx, _, _), alive = trace(xp, trace_surfaces(prescription), origin, direction,
+                                          prescription.indices(wavelength_nm), backward, radius, blades,
+                                          rotation_rad, dr.full(Bool, True, len(o)))
+    alive = alive & dr.isfinite(px) & dr.isfinite(dx)
+    return np.array(alive, dtype=bool)

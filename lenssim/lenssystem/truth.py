@@ -1,0 +1,48 @@
+"""The truth's ``lens.system`` entry of a frame rendered through a lens system.
+
+Keys: ``prescription`` (as read: surfaces, media with their dispersion coefficients, source and
+citation), ``state`` (how the camera set it up: sensor position, stop radius, f-number, focus,
+entrance pupil — the camera centre — and the working f-number the sensor's camera equation
+uses, measured with real rays), ``wavelengths_nm`` (R, G, B) and ``paraxial``: one table per
+traced wavelength (:func:`lenssim.lenssystem.paraxial.paraxial_summary`, at the set stop and
+the focused sensor position), keyed by channel name. Lengths in mm, positions z in the lens
+frame (:mod:`lenssim.lenssystem`).
+"""
+
+from __future__ import annotations
+
+import math
+
+
+def _finite(value):
+    return None if isinstance(value, float) and not math.isfinite(value) else value
+
+
+def state_truth(lens) -> dict:
+    """How the camera set the lens up (:class:`lenssim.lenssystem.camera.LensSystemCamera`)."""
+    return {
+        "sensor_z_mm": lens.sensor_z_mm,
+        "back_focal_distance_mm": lens.sensor_z_mm - lens.prescription.vertex_z_mm()[-1],
+        "stop_radius_mm": lens.stop_radius_mm,
+        "f_number": lens.f_number,
+        "focus_distance_mm": _finite(lens.focus_distance_mm),
+        "entrance_pupil_z_mm": lens.entrance_pupil_z_mm,
+        "efl_mm": lens.efl_mm,
+        "working_f_number_real": lens.working_f_number,
+        "aperture_blades": lens.blades,
+        "aperture_rotation_rad": lens.rotation_rad,
+        "definition": "camera centre = entrance pupil centre (G wavelength); camera z = (entrance_pupil_z_mm − z)"
+                      "·1e-3 m; the film records radiance × relative illumination; working_f_number_real = "
+                      "√(π / (4·G₀)), G₀ the on-axis exit pupil's projected solid angle from real rays",
+    }
+
+
+def system_truth(lens, channel_names=("R", "G", "B")) -> dict:
+    """The whole ``lens.system`` entry."""
+    from lenssim.lenssystem.paraxial import paraxial_summary
+
+    paraxial = {name: paraxial_summary(lens.prescription, w, stop_semi_diameter_mm=lens.stop_radius_mm,
+                                       sensor_z_mm=None if math.isinf(lens.focus_distance_mm) else lens.sensor_z_mm)
+                for name, w in zip(channel_names, lens.wavelengths_nm)}
+    return {"prescription": lens.prescription.truth(), "wavelengths_nm": list(lens.wavelengths_nm),
+            "state": state_truth(lens), "paraxial": paraxial}
