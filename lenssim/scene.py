@@ -536,19 +536,22 @@ def build_camera(source: str, c: dict, base_dir: Path = Path(".")) -> Camera:
 def _lens_camera(source, c, base_dir, pitch, rotation, translation) -> Camera:
     """model = "lens": the prescription in ``camera.lens_file``, focused (lenssim.lenssystem)."""
     from lenssim.lenssystem.camera import scene_camera
-    from lenssim.lenssystem.readers import LENS_SUFFIXES, load_lens
+    from lenssim.lenssystem.readers import READERS, load_lens
+
+    suffixes = tuple(READERS)
 
     if c["lens_file"] is None:
         raise ConfigError(source, "camera.lens_file", "is required for model 'lens' (a prescription: "
-                                                      f"{', '.join(LENS_SUFFIXES)}; see lenses/README.md)")
+                                                      f"{', '.join(suffixes)}; see lenses/README.md)")
     width, height = c["resolution"]
-    path = resolve_file(source, "camera.lens_file", c["lens_file"], base_dir, LENS_SUFFIXES)
+    path = resolve_file(source, "camera.lens_file", c["lens_file"], base_dir, suffixes)
     cx, cy = centred_principal_point(width, height)
     if c["principal_point_px"] is not None:
         cx, cy = c["principal_point_px"]
     cx = c["cx_px"] if c["cx_px"] is not None else cx
     cy = c["cy_px"] if c["cy_px"] is not None else cy
-    return scene_camera(source, c, load_lens(path), width, height, pitch, (cx, cy), rotation, translation)
+    prescription = load_lens(path, source=c["lens_file"])
+    return scene_camera(source, c, prescription, width, height, pitch, (cx, cy), rotation, translation)
 
 
 # -- objects, materials, lights ---------------------------------------------------------------

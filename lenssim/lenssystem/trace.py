@@ -234,7 +234,10 @@ def trace_bundle(prescription: Prescription, wavelength_nm: float, origins, dire
     d = np.asarray(directions, np.float32).reshape(-1, 3)
     origin = tuple(Float(o[:, i]) for i in range(3))
     direction = unit(xp, tuple(Float(d[:, i]) for i in range(3)))
-    radius = None if stop_radius is None else float(stop_radius)
+    radius = None
+    if stop_radius is not None:  # a kernel input, not a literal: stopping down compiles no new kernel
+        radius = Float(float(stop_radius))
+        dr.make_opaque(radius)
     (px, _, _), (dx, _, _), alive = trace(xp, trace_surfaces(prescription), origin, direction,
                                           prescription.indices(wavelength_nm), backward, radius, blades,
                                           rotation_rad, dr.full(Bool, True, len(o)))
