@@ -40,6 +40,10 @@ from lenssim.errors import ConfigError, UserError
 from lenssim.lenssystem.prescription import Prescription
 
 
+#: A ray segment meeting the axis farther than this (mm) from its vertex counts as parallel to it.
+PARALLEL_MM = 1e12
+
+
 # ----------------------------------------------------------------------------- the y–nu trace
 @dataclasses.dataclass(frozen=True)
 class ParaxialRay:
@@ -72,15 +76,14 @@ class ParaxialRay:
 
     def axis_crossing_z_mm(self, medium: int = -1) -> float:
         """z (lens frame) where the segment in ``medium`` (or its extension) meets the axis;
-        ±inf for a segment parallel to the axis (the sign of its distance, + for a ray that
-        never meets the axis)."""
-        n_surfaces = len(self.y_mm)
-        medium = medium % (n_surfaces + 1)
+        ±inf for a segment parallel to the axis (farther than :data:`PARALLEL_MM`): +inf when
+        it would meet the axis downstream, −inf upstream (+inf for u = 0)."""
+        medium = medium % (len(self.y_mm) + 1)
         anchor = medium - 1 if medium > 0 else 0
-        u = self.u[medium]
-        if u == 0:
-            return math.inf
-        return float(self.vertex_z_mm[anchor] - self.y_mm[anchor] / u)
+        u, y = self.u[medium], self.y_mm[anchor]
+        if abs(y) >= PARALLEL_MM * abs(u):  # also u == 0
+            return math.inf if y * u <= 0 else -math.inf
+        return float(self.vertex_z_mm[anchor] - y / u)
 
 
 def surface_powers(prescription: Prescription, indices: Sequence[float]) -> np.ndarray:

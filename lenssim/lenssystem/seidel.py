@@ -1,9 +1,9 @@
 """Third-order (Seidel) aberration sums of a prescription from its paraxial marginal and chief rays.
 
-Source: W. T. Welford, *Aberrations of Optical Systems* (Adam Hilger, 1986), ch. 8 (the Seidel
-sums of a spherical refracting surface) and ch. 9 (the contribution of an aspheric surface's
-fourth-order deformation); the same expressions as rayoptics' ``parax.thirdorder``, which the
-tests compare against surface by surface.
+Source: W. T. Welford, *Aberrations of Optical Systems* (Adam Hilger, 1986), the chapter on the
+Seidel aberrations: the sums of a spherical refracting surface and the contribution of an
+aspheric surface's fourth-order deformation. They are the expressions of rayoptics'
+``parax.thirdorder`` too, which the tests compare against surface by surface.
 
 With, at surface i, y and ȳ the marginal and chief ray heights, u and u' their slopes before and
 after it (see :mod:`.paraxial`), n and n' the indices before and after, c the vertex curvature,
@@ -17,7 +17,7 @@ A = n·(u + y·c) and Ā = n·(ū + ȳ·c) the refraction invariants, H the Lagr
     S_V   = −Ā³·y·Δ(1/n²) + Ā·ȳ·c·(2·y·Ā − ȳ·A)·Δ(1/n)   distortion
 
 An aspheric surface, sag z = c·r²/(1 + √(1 − (1+k)·c²·r²)) + A4·r⁴ + …, departs from its vertex
-sphere by a·r⁴ to fourth order, a = k·c³/8 + A4, which adds (Welford, ch. 9)
+sphere by a·r⁴ to fourth order, a = k·c³/8 + A4, which adds (Welford)
 
     δS_I = 8·a·Δn·y⁴,  δS_II = δS_I·(ȳ/y),  δS_III = δS_I·(ȳ/y)²,  δS_IV = 0,  δS_V = δS_I·(ȳ/y)³
 
