@@ -209,7 +209,7 @@ def focus_lens(prescription: Prescription, wavelengths_nm, f_number: float | Non
     cx, cy = principal_point
     corners_u = np.array([-0.5, width - 0.5]) - cx
     corners_v = np.array([-0.5, height - 0.5]) - cy
-    film_radius = 1.001 * float(np.hypot(np.abs(corners_u).max() * pitch[0], np.abs(corners_v).max() * pitch[1])) * 1e3
+    film_radius = pupil.FILM_MARGIN * float(np.hypot(np.abs(corners_u).max() * pitch[0], np.abs(corners_v).max() * pitch[1])) * 1e3
     bounds = pupil.exit_pupil_bounds(prescription, sensor_z, film_radius, wavelengths_nm, stop_r)
     if not np.any(bounds[:, 1] > bounds[:, 0]):
         raise ConfigError(source, "camera.lens_file", f"{lens_where}: no ray from the sensor passes the lens")

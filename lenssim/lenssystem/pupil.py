@@ -31,6 +31,9 @@ import numpy as np
 from lenssim.lenssystem.prescription import Prescription
 from lenssim.lenssystem.trace import trace_bundle
 
+#: The bounds reach this much beyond the sensor's farthest corner (a sample at the very corner).
+FILM_MARGIN = 1.001
+
 #: Radial bins of the exit-pupil bounds, and the grid traced per bin and sensor point.
 BINS = 64
 GRID = 48

@@ -13,9 +13,16 @@ from __future__ import annotations
 
 import math
 
+from lenssim.lenssystem import pupil
+
 
 def _finite(value):
     return None if isinstance(value, float) and not math.isfinite(value) else value
+
+
+def _field_deg(lens, half_diagonal_mm) -> float:
+    """The object-space field angle (deg) of the sensor's corner for a lens focused at infinity."""
+    return math.degrees(math.atan(half_diagonal_mm / lens.efl_mm))
 
 
 def state_truth(lens) -> dict:
@@ -41,8 +48,13 @@ def system_truth(lens, channel_names=("R", "G", "B")) -> dict:
     """The whole ``lens.system`` entry."""
     from lenssim.lenssystem.paraxial import paraxial_summary
 
+    at_infinity = math.isinf(lens.focus_distance_mm)
+    # the Seidel sums' field: the chief ray to the sensor's corner (its half-diagonal)
+    half_diagonal = lens.film_radius_mm / pupil.FILM_MARGIN
     paraxial = {name: paraxial_summary(lens.prescription, w, stop_semi_diameter_mm=lens.stop_radius_mm,
-                                       sensor_z_mm=None if math.isinf(lens.focus_distance_mm) else lens.sensor_z_mm)
+                                       sensor_z_mm=None if at_infinity else lens.sensor_z_mm,
+                                       image_height_mm=half_diagonal if not at_infinity else None,
+                                       field_angle_deg=None if not at_infinity else _field_deg(lens, half_diagonal))
                 for name, w in zip(channel_names, lens.wavelengths_nm)}
     return {"prescription": lens.prescription.truth(), "wavelengths_nm": list(lens.wavelengths_nm),
             "state": state_truth(lens), "paraxial": paraxial}
