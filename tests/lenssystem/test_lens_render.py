@@ -240,3 +240,52 @@ def test_loaded_lens_matches_file(tmp_path):
     (tmp_path / "lens.dat").write_text(textwrap.dedent(DGAUSS))
     p = load_lens(tmp_path / "lens.dat")
     assert len(p.surfaces) == 11 and p.surfaces[5].is_stop
+
+
+def spot_centroid_px(lens, K, pitch_mm, point_camera_m, wavelength_nm, n=201):
+    """The centroid of the spot of a point source, traced here independently of lenssim's own
+    chief-ray and spot code: a square grid of rays from the point over the entrance pupil
+    (uniform in its area, as the light of a distant point is), forward through the lens to the
+    focused sensor, mapped to pixels with the inversion of lenssim.lenssystem.camera."""
+    z_obj = lens.entrance_pupil_z_mm - point_camera_m[2] * 1e3
+    origin = np.array([point_camera_m[0] * 1e3, point_camera_m[1] * 1e3, z_obj])
+    a = lens.efl_mm / lens.f_number / 2 * 1.2  # a little wider than the pupil: the stop clips
+    g = np.linspace(-a, a, n)
+    gx, gy = np.meshgrid(g, g)
+    inside = gx ** 2 + gy ** 2 <= a * a
+    aim = np.column_stack([gx[inside], gy[inside], np.full(inside.sum(), lens.entrance_pupil_z_mm)])
+    points, dirs, alive = trace_numpy(lens.prescription, wavelength_nm, np.tile(origin, (len(aim), 1)), aim - origin,
+                                      stop_radius=lens.stop_radius_mm)
+    t = (lens.sensor_z_mm - points[alive, 2]) / dirs[alive, 2]
+    x = points[alive, 0] + t * dirs[alive, 0]
+    y = points[alive, 1] + t * dirs[alive, 1]
+    return np.array([K[0, 2] - x.mean() / pitch_mm, K[1, 2] - y.mean() / pitch_mm]), alive.sum()
+
+
+def test_point_source_centroids_match_the_traced_spots(tmp_path):
+    """Small emitting spheres at several field angles: each channel's image centroid equals the
+    independently traced spot centroid at that channel's wavelength within 0.05 px."""
+    field = [(0.0, 0.0), (0.03, 0.0), (0.0, -0.05), (0.06, 0.04), (-0.08, -0.055)]
+    spheres = "\n".join(
+        f'[[objects]]\ntype = "sphere"\ncenter = [{x}, {y}, 0.0]\nradius = 0.002\n'
+        'material = { type = "diffuse", reflectance = 0.0 }\nemitter = { radiance = 1.0 }\n' for x, y in field)
+    (tmp_path / "lens.dat").write_text(DGAUSS)
+    text = SCENE.format(model="lens", w=128, h=96, pitch=100.0, spp=2048, extra='lens_file = "lens.dat"\nf_number = 4.0')
+    text = text.split("[[objects]]")[0] + spheres
+    path = tmp_path / "points.toml"
+    path.write_text(text)
+    scene = lenssim.load(path)
+    lens, K = scene.camera.lens_system, scene.camera.K
+    image = lenssim.render(scene).image
+    worst = 0.0
+    for x, y in field:
+        camera_point = scene.camera.to_camera([[x, y, 0.0]])[0]
+        for channel, wavelength in enumerate(lens.wavelengths_nm):
+            expected, n_rays = spot_centroid_px(lens, K, 0.1, camera_point, wavelength)
+            assert n_rays > 1000
+            u0, v0 = np.round(expected).astype(int)
+            win = image[v0 - 6:v0 + 7, u0 - 6:u0 + 7, channel].astype(np.float64)
+            vv, uu = np.mgrid[v0 - 6:v0 + 7, u0 - 6:u0 + 7]
+            measured = np.array([(win * uu).sum() / win.sum(), (win * vv).sum() / win.sum()])
+            worst = max(worst, float(np.abs(measured - expected).max()))
+    assert worst < 0.05, worst
