@@ -289,3 +289,23 @@ def test_point_source_centroids_match_the_traced_spots(tmp_path):
             measured = np.array([(win * uu).sum() / win.sum(), (win * vv).sum() / win.sum()])
             worst = max(worst, float(np.abs(measured - expected).max()))
     assert worst < 0.05, worst
+
+
+def test_sensor_electrons_use_the_real_working_f_number(tmp_path):
+    """With a [sensor], a lens system's centre collects what a pinhole of the lens's real working
+    f-number collects from the same radiance (its film holds radiance × relative illumination,
+    1 on the axis; the working f-number is checked against an independent pupil measure above)."""
+    from lenssim.pipeline import render_frame
+
+    sensor = '\n[sensor]\npreset = "sony_icx285al"\nexposure_ms = 2.0\n'
+    path = write_scene(tmp_path, w=32, h=24, spp=64, extra="f_number = 4.0", objects=False)
+    path.write_text(path.read_text() + sensor)
+    scene = lenssim.load(path)
+    n_w = scene.camera.lens_system.working_f_number
+    assert n_w == pytest.approx(4.2566, abs=2e-3)  # > N: focused at 0.75 m (paraxial: 4.268)
+    pin = write_scene(tmp_path, "pin.toml", model="pinhole", w=32, h=24, spp=64, objects=False,
+                      extra=f"focal_length_mm = 50.0\nf_number = {n_w!r}")
+    pin.write_text(pin.read_text() + sensor)
+    lens_e = float(render_frame(scene).electrons[8:16, 12:20].astype(np.float64).mean())
+    pin_e = float(render_frame(lenssim.load(pin)).electrons[8:16, 12:20].astype(np.float64).mean())
+    assert lens_e == pytest.approx(pin_e, rel=0.01)  # measured: 0.24 % (shot noise and render noise)
