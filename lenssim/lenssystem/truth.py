@@ -44,17 +44,27 @@ def state_truth(lens) -> dict:
     }
 
 
-def system_truth(lens, channel_names=("R", "G", "B")) -> dict:
-    """The whole ``lens.system`` entry."""
+def paraxial_tables(lens, wavelengths_nm, names, half_diagonal_mm: float | None = None) -> dict:
+    """``{name: paraxial_summary}`` at each of ``wavelengths_nm``, for the lens as the camera set it
+    up (its stop radius; the focused sensor, or the object at infinity). The Seidel sums' field
+    is the chief ray to the image height ``half_diagonal_mm`` (default: the sensor's corner)."""
     from lenssim.lenssystem.paraxial import paraxial_summary
 
     at_infinity = math.isinf(lens.focus_distance_mm)
-    # the Seidel sums' field: the chief ray to the sensor's corner (its half-diagonal)
-    half_diagonal = lens.film_radius_mm / pupil.FILM_MARGIN
-    paraxial = {name: paraxial_summary(lens.prescription, w, stop_semi_diameter_mm=lens.stop_radius_mm,
-                                       sensor_z_mm=None if at_infinity else lens.sensor_z_mm,
-                                       image_height_mm=half_diagonal if not at_infinity else None,
-                                       field_angle_deg=None if not at_infinity else _field_deg(lens, half_diagonal))
-                for name, w in zip(channel_names, lens.wavelengths_nm)}
-    return {"prescription": lens.prescription.truth(), "wavelengths_nm": list(lens.wavelengths_nm),
-            "state": state_truth(lens), "paraxial": paraxial}
+    half_diagonal = lens.film_radius_mm / pupil.FILM_MARGIN if half_diagonal_mm is None else half_diagonal_mm
+    return {name: paraxial_summary(lens.prescription, w, stop_semi_diameter_mm=lens.stop_radius_mm,
+                                   sensor_z_mm=None if at_infinity else lens.sensor_z_mm,
+                                   image_height_mm=half_diagonal if not at_infinity else None,
+                                   field_angle_deg=None if not at_infinity else _field_deg(lens, half_diagonal))
+            for name, w in zip(names, wavelengths_nm)}
+
+
+def system_truth(lens, channel_names=("R", "G", "B"), wavelengths_nm=None,
+                 half_diagonal_mm: float | None = None) -> dict:
+    """The whole ``lens.system`` entry: one paraxial table per channel name at the traced
+    wavelengths, or at ``wavelengths_nm`` with the Seidel field at ``half_diagonal_mm`` (as
+    ``lenssim lens info`` gives them; :func:`paraxial_tables`)."""
+    wavelengths = tuple(lens.wavelengths_nm if wavelengths_nm is None else wavelengths_nm)
+    return {"prescription": lens.prescription.truth(), "wavelengths_nm": list(wavelengths),
+            "state": state_truth(lens),
+            "paraxial": paraxial_tables(lens, wavelengths, channel_names, half_diagonal_mm)}
