@@ -291,21 +291,26 @@ def test_point_source_centroids_match_the_traced_spots(tmp_path):
     assert worst < 0.05, worst
 
 
-def test_sensor_electrons_use_the_real_working_f_number(tmp_path):
+@pytest.mark.parametrize("spectral", [False, True], ids=["rgb", "spectral"])
+def test_sensor_electrons_use_the_real_working_f_number(tmp_path, spectral):
     """With a [sensor], a lens system's centre collects what a pinhole of the lens's real working
     f-number collects from the same radiance (its film holds radiance × relative illumination,
     1 on the axis; the working f-number is checked against an independent pupil measure above)."""
     from lenssim.pipeline import render_frame
 
-    sensor = '\n[sensor]\npreset = "sony_icx285al"\nexposure_ms = 2.0\n'
+    # a constant environment of 1 W m⁻² sr⁻¹ nm⁻¹ (spectral) gives far more light than 1 per channel
+    sensor = f'\n[sensor]\npreset = "sony_icx285al"\nexposure_ms = {0.01 if spectral else 1.0}\n'
     path = write_scene(tmp_path, w=32, h=24, spp=64, extra="f_number = 4.0", objects=False)
-    path.write_text(path.read_text() + sensor)
+    path.write_text(path.read_text().replace("max_depth = 2", f"max_depth = 2\nspectral = {str(spectral).lower()}")
+                    + sensor)
     scene = lenssim.load(path)
     n_w = scene.camera.lens_system.working_f_number
     assert n_w == pytest.approx(4.2566, abs=2e-3)  # > N: focused at 0.75 m (paraxial: 4.268)
     pin = write_scene(tmp_path, "pin.toml", model="pinhole", w=32, h=24, spp=64, objects=False,
                       extra=f"focal_length_mm = 50.0\nf_number = {n_w!r}")
-    pin.write_text(pin.read_text() + sensor)
+    pin.write_text(pin.read_text().replace("max_depth = 2", f"max_depth = 2\nspectral = {str(spectral).lower()}")
+                   + sensor)
     lens_e = float(render_frame(scene).electrons[8:16, 12:20].astype(np.float64).mean())
     pin_e = float(render_frame(lenssim.load(pin)).electrons[8:16, 12:20].astype(np.float64).mean())
-    assert lens_e == pytest.approx(pin_e, rel=0.01)  # measured: 0.24 % (shot noise and render noise)
+    assert 2000 < pin_e < 15000  # well inside the full well (18 ke⁻)
+    assert lens_e == pytest.approx(pin_e, rel=0.01)  # measured: 0.30 % RGB, 0.14 % spectral (shot and render noise)
