@@ -190,8 +190,8 @@ def focus_lens(prescription: Prescription, wavelengths_nm, f_number: float | Non
     if f_number is None:
         f_number = widest
     elif f_number < widest * (1 - 1e-9):
-        raise ConfigError(source, "camera.f_number", f"f/{f_number:g} is wider than the lens opens: its stop "
-                                                     f"allows f/{widest:.4g} at the widest")
+        raise ConfigError(source, "camera.f_number", f"f/{f_number:.5g} is wider than the lens opens: its stop "
+                                                     f"allows f/{widest:.5g} at the widest")
     stop_r = stop_radius_for(prescription, primary, f_number)
     ep_radius = efl / (2.0 * f_number)
     focus_mm = math.inf if focus_distance_m is None or math.isinf(focus_distance_m) else focus_distance_m * 1e3
