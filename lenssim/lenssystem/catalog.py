@@ -65,18 +65,26 @@ def _catalog_name(catalog: str) -> str:
     raise ChoiceError(None, None, f'unknown glass catalog "{catalog}" (one of {", ".join(CATALOGS)})')
 
 
-def glass(name: str, catalog: str | None = None) -> Medium:
+def glass(name: str, catalog: str | tuple[str, ...] | None = None, model_hint: str = "{ n_d, V_d }") -> Medium:
     """The catalog glass called ``name`` (case-insensitive), in ``catalog`` (one of
-    :data:`CATALOGS`, any case) or, when None, in whichever catalog has it.
+    :data:`CATALOGS`, any case) or, when None, in whichever catalog has it. A tuple of catalogs
+    is searched in its order, the first that has the glass winning (as Zemax reads ``GCAT``).
 
     Raises :class:`lenssim.errors.ChoiceError` (no source or key: the caller relocates it) for an
-    unknown catalog, an unknown glass (the message lists the nearest names) or a name that several
-    catalogs have (the message asks for the catalog)."""
+    unknown catalog, an unknown glass (the message lists the nearest names and, as the way out,
+    ``model_hint``: how the caller's format writes a model glass) or, with ``catalog`` None, a
+    name that several catalogs have (the message asks for the catalog)."""
     table = _table()
-    wanted = None if catalog is None else _catalog_name(catalog)
+    if isinstance(catalog, tuple):
+        order = tuple(_catalog_name(c) for c in catalog)
+    else:
+        order = (_catalog_name(catalog),) if catalog is not None else None
 
     def pick(found):
-        return [m for m in found if wanted is None or m.catalog == wanted]
+        if order is None:
+            return found
+        ranked = sorted((m for m in found if m.catalog in order), key=lambda m: order.index(m.catalog))
+        return ranked[:1]
 
     for found in (pick(table.by_upper.get(name.strip().upper(), [])), pick(table.by_key.get(_key(name), []))):
         if len(found) == 1:
@@ -85,12 +93,13 @@ def glass(name: str, catalog: str | None = None) -> Medium:
             where = " and ".join(f"{m.catalog} ({m.name})" for m in found)
             raise ChoiceError(None, None, f'glass "{name}" is in several catalogs: {where} (give the catalog: '
                                           f'{{ glass = "{found[0].name}", catalog = "{found[0].catalog}" }})')
-    pool = [m.name for m in table.media if wanted is None or m.catalog == wanted]
+    pool = [m.name for m in table.media if order is None or m.catalog in order]
     nearest = difflib.get_close_matches(name.strip().upper(), [n.upper() for n in pool], n=5, cutoff=0.5)
     names = {n.upper(): n for n in pool}
     hint = f"nearest: {', '.join(names[n] for n in nearest)}; " if nearest else ""
-    in_catalog = f" in the {wanted} catalog" if wanted else f" in the {', '.join(CATALOGS)} catalogs"
-    raise ChoiceError(None, None, f'unknown glass "{name}"{in_catalog} ({hint}or give {{ n_d, V_d }})')
+    searched = order or CATALOGS
+    in_catalog = f" in the {searched[0]} catalog" if len(searched) == 1 else f" in the {', '.join(searched)} catalogs"
+    raise ChoiceError(None, None, f'unknown glass "{name}"{in_catalog} ({hint}or give {model_hint})')
 
 
 __all__ = ["CATALOGS", "all_glasses", "glass"]
