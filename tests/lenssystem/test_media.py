@@ -32,13 +32,11 @@ def _reference_glass(medium):
 
 
 def _shipped_glasses():
-    """Every catalog glass the shipped lenses name (read by the readers once they exist)."""
+    """Every catalog glass the shipped lenses name, plus one of each catalog."""
+    from lenssim.lenssystem.readers import load_lens
+
     names = {("N-BK7", "Schott"), ("N-SF5", "Schott"), ("N-SF6HT", "Schott"), ("S-BSL7", "Ohara"),
              ("E-FD1", "Hoya"), ("H-K9L", "CDGM")}
-    try:
-        from lenssim.lenssystem.readers import load_lens
-    except ImportError:
-        return sorted(names)
     for path in sorted(LENSES.glob("*.*")):
         if path.suffix in (".toml", ".dat", ".zmx"):
             for s in load_lens(path).surfaces:
@@ -51,8 +49,9 @@ def _sample():
     rng = random.Random(13)
     table = catalog.all_glasses()
     assert len(table) > 600  # all four catalogs
-    chosen = {(m.name, m.catalog) for m in rng.sample(table, 220)} | set(_shipped_glasses())
-    return sorted(chosen)
+    shipped = set(_shipped_glasses())
+    assert {("N-BAF10", "Schott"), ("N-SF10", "Schott"), ("N-SK4", "Schott")} <= shipped
+    return sorted({(m.name, m.catalog) for m in rng.sample(table, 220)} | shipped)
 
 
 def test_table_reproduces_opticalglass_indices():
