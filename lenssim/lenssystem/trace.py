@@ -90,6 +90,8 @@ def intersect(xp, surf: TraceSurface, origin, direction):
     ox, oy, oz = origin[0], origin[1], origin[2] - surf.z_mm
     dx, dy, dz = direction
     c, k1 = surf.c, 1.0 + surf.k
+    if c == 0 and not surf.is_aspheric:  # a plane: one division
+        return -oz / xp.where(xp.abs(dz) > 1e-30, dz, 1e-30), xp.abs(dz) > 1e-30
     a = c * (dx * dx + dy * dy + k1 * dz * dz)
     b = c * (ox * dx + oy * dy + k1 * oz * dz) - dz
     cc = c * (ox * ox + oy * oy + k1 * oz * oz) - 2.0 * oz
@@ -111,8 +113,21 @@ def intersect(xp, surf: TraceSurface, origin, direction):
 
 
 def normal(xp, surf: TraceSurface, point):
-    """The unit surface normal at ``point`` (on the surface), pointing towards +z."""
+    """The unit surface normal at ``point`` (on the surface), pointing towards +z.
+
+    A plane's is (0, 0, 1); a conic's is ∝ (−c·x, −c·y, 1 − (1+k)·c·z) (the gradient of its
+    implicit form c·(x² + y² + (1+k)·z²) − 2z, a unit vector already for a sphere); an
+    asphere's is the gradient of z − sag(s)."""
     x, y = point[0], point[1]
+    if not surf.is_aspheric:
+        if surf.c == 0:
+            return 0.0 * x, 0.0 * x, 1.0 + 0.0 * x
+        c = surf.c
+        nx, ny, nz = -c * x, -c * y, 1.0 - (1.0 + surf.k) * c * (point[2] - surf.z_mm)
+        if surf.k == 0:
+            return nx, ny, nz
+        inv = 1.0 / xp.sqrt(nx * nx + ny * ny + nz * nz)
+        return nx * inv, ny * inv, nz * inv
     slope = sag_slope(xp, x * x + y * y, surf)
     nx, ny, nz = -2.0 * x * slope, -2.0 * y * slope, 1.0 + 0.0 * x
     inv = 1.0 / xp.sqrt(nx * nx + ny * ny + nz * nz)
