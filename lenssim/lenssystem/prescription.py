@@ -81,7 +81,8 @@ class Surface:
         may be omitted.
     is_stop: the aperture stop (exactly one surface of a prescription). A stop is usually a
         flat surface in air, but may be any surface.
-    where: where it was read, for messages ("lens.dat:7", "surface 3").
+    where: where it was read, the key of its messages: "line 7" (pbrt), "line 22 (SURF 1)"
+        (Zemax), "surfaces[3]" (lenssim TOML); see :mod:`lenssim.lenssystem.readers`.
     """
 
     radius_mm: float
@@ -118,7 +119,8 @@ class Surface:
 class Prescription:
     """A lens: its surfaces, object side first, and where it came from.
 
-    name: a short name (the file's stem). source: the file as the scene names it (relative).
+    name: a short name (a TOML file's ``[lens].name``, else the file's stem). source: the file as
+        the scene names it (relative).
     citation: where the design comes from (a patent, a book), as the file states it.
     object_medium: the medium in front of the first surface (air).
     """
