@@ -98,7 +98,8 @@ def efl_mm(prescription: Prescription, wavelength_nm: float) -> float:
     h = _SMALL * prescription.surfaces[0].semi_diameter_mm
     p, d, ok = _trace_one(prescription, wavelength_nm, (h, 0.0, -1.0), (0.0, 0.0, 1.0), stop_radius=math.inf)
     if not ok or d[0] == 0:
-        raise ValueError("a near-axis ray does not pass the lens")
+        raise ValueError("no ray reaches the sensor: a ray parallel to the axis, 10⁻³ of the front "
+                         "semi-diameter from it, is blocked (a semi-diameter, the stop, or total reflection)")
     return float(-h / (d[0] / d[2]))
 
 

@@ -207,11 +207,14 @@ def test_focus_breathing_and_real_focus(tmp_path):
     ('lens_file = "lens.dat"\nf_number = 1.2', "camera.f_number", "wider than the lens opens"),
     ('lens_file = "lens.dat"\nfocus_distance_m = 0.02', "camera.focus_distance_m", "cannot be focused"),
     ('lens_file = "missing.dat"', "camera.lens_file", "file not found"),
+    ('lens_file = "blocked.dat"', "camera.lens_file", "no ray reaches the sensor"),
 ])
 def test_bad_lens_camera_is_one_line(tmp_path, capsys, extra, key, words):
     from lenssim.cli import main
 
     (tmp_path / "lens.dat").write_text(DGAUSS)
+    # an element of 0.2 µm clear aperture behind the stop: nothing passes
+    (tmp_path / "blocked.dat").write_text(DGAUSS.replace("-14.495 1.18 1.603 17", "-14.495 1.18 1.603 0.0002"))
     text = SCENE.format(model="lens", w=16, h=12, pitch=20.0, spp=1, extra=extra)
     if "focus_distance_m" in extra:
         text = text.replace("focus_distance_m = 0.75\n", "")
