@@ -317,3 +317,62 @@ def test_sensor_electrons_use_the_real_working_f_number(tmp_path, spectral):
     pin_e = float(render_frame(lenssim.load(pin)).electrons[8:16, 12:20].astype(np.float64).mean())
     assert 2000 < pin_e < 15000  # well inside the full well (18 ke⁻)
     assert lens_e == pytest.approx(pin_e, rel=0.01)  # measured: 0.30 % RGB, 0.14 % spectral (shot and render noise)
+
+
+def _spot_moments(image, centre, half):
+    u0, v0 = int(round(centre[0])), int(round(centre[1]))
+    win = image[v0 - half:v0 + half + 1, u0 - half:u0 + half + 1].mean(axis=2).astype(np.float64)
+    vv, uu = np.mgrid[v0 - half:v0 + half + 1, u0 - half:u0 + half + 1]
+    w = win.sum()
+    cu, cv = (win * uu).sum() / w, (win * vv).sum() / w
+    cov = np.array([[(win * (uu - cu) ** 2).sum(), (win * (uu - cu) * (vv - cv)).sum()],
+                    [(win * (uu - cu) * (vv - cv)).sum(), (win * (vv - cv) ** 2).sum()]]) / w
+    return win, np.array([cu, cv]), cov
+
+
+def _point_source(x, y, z, radius, radiance):
+    return (f'[[objects]]\ntype = "sphere"\ncenter = [{x}, {y}, {z}]\nradius = {radius}\n'
+            f'material = {{ type = "diffuse", reflectance = 0.0 }}\nemitter = {{ radiance = {radiance} }}\n')
+
+
+def test_bokeh_takes_the_stop_shape_and_the_cat_eye_off_axis(tmp_path):
+    """A far point, defocused: on the axis its blur is the hexagonal stop (6 blades: the extent
+    towards a vertex is 1/cos 30° = 1.155 that towards an edge); in the field corner the glass
+    cuts it to a cat's eye, narrower along the radius than across it."""
+    (tmp_path / "lens.dat").write_text(DGAUSS)
+    text = SCENE.format(model="lens", w=160, h=120, pitch=20.0, spp=1024,
+                        extra='lens_file = "lens.dat"\nf_number = 2.8\naperture_blades = 6')
+    text = text.replace("focus_distance_m = 0.75", "focus_distance_m = 0.5").split("[[objects]]")[0]
+    path = tmp_path / "bokeh.toml"
+    path.write_text(text + _point_source(0.0, 0.0, 9.25, 0.01, 100.0))
+    scene = lenssim.load(path)
+    image = lenssim.render(scene).image
+    half = 55
+    win, centre, _ = _spot_moments(image, scene.camera.project([[0, 0, 9.25]])[0], half)
+    corner = np.round(scene.camera.project([[0, 0, 9.25]])[0]).astype(int) - half
+    from scipy.ndimage import uniform_filter
+
+    smooth = uniform_filter(win, 5)
+    mask = smooth > 0.5 * np.median(smooth[smooth > 0.2 * smooth.max()])
+    vv, uu = np.nonzero(mask)
+    du, dv = uu + corner[0] - centre[0], vv + corner[1] - centre[1]
+    angle = np.degrees(np.arctan2(dv, du)) % 60.0
+    radius = np.hypot(du, dv)
+    towards_vertex = radius[(angle < 4) | (angle > 56)].max()
+    towards_edge = radius[np.abs(angle - 30) < 4].max()
+    # measured 1.119: the 2.7 px image of the source and the 5 px smoothing round the vertices (a
+    # round stop gives 1.0, a hexagon turned by 30° 0.866)
+    assert towards_vertex / towards_edge == pytest.approx(1 / math.cos(math.radians(30)), abs=0.05)
+    # a point far off the axis (the corner of a 32 × 24 mm sensor, 200 µm pixels), wide open: a cat's eye
+    path = write_scene(tmp_path, "corner.toml", w=160, h=120, pitch=200.0, spp=256, objects=False,
+                       extra="f_number = 2.05")
+    text = path.read_text().replace("focus_distance_m = 0.75", "focus_distance_m = 0.5").split("[[lights]]")[0]
+    path.write_text(text + _point_source(-2.4, -1.6, 9.25, 0.02, 100.0))
+    scene = lenssim.load(path)
+    image = lenssim.render(scene).image
+    _, off_centre, cov = _spot_moments(image, scene.camera.project([[-2.4, -1.6, 9.25]])[0], 12)
+    offset = off_centre - scene.camera.K[:2, 2]
+    radial = offset / np.linalg.norm(offset)
+    tangential = np.array([-radial[1], radial[0]])
+    assert np.linalg.norm(offset) > 60  # far in the field
+    assert radial @ cov @ radial < 0.7 * (tangential @ cov @ tangential)  # measured 0.43
