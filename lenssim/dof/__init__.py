@@ -6,6 +6,7 @@ Modules (importing this package imports neither drjit nor mitsuba):
 - :mod:`lenssim.dof.table`   near/far limits, hyperfocal distance, total DOF (photographers' formulas)
 - :mod:`lenssim.dof.targets` slanted-edge targets of a scene and their edges in an image
 - :mod:`lenssim.dof.measure` blur-disk diameter from an edge-spread function (ESF fit)
+- :mod:`lenssim.dof.thick`   the paraxial thick-lens blur of a lens system (EFL, pupils, pupil magnification)
 - :mod:`lenssim.dof.study`   the sweep: render (through :mod:`lenssim.batch`), measure, ``dof.csv``
 - :mod:`lenssim.dof.sheet`   contact sheet (labelled grid of frames)
 - :mod:`lenssim.dof.plot`    ``dof.png``: measured blur vs depth over the thin-lens curves

@@ -4,6 +4,9 @@ One colour per f-number; one line style per focus distance (and focal length); m
 points as markers over the predicted curve c(z)/pitch; the acceptable CoC as a horizontal
 line; the near and far limits of acceptable sharpness of each curve as short vertical ticks
 where the curve crosses that line (dotted vertical lines to the axis).
+Lens-system frames (``camera.model = "lens"``) draw their paraxial thick-lens prediction
+(:mod:`lenssim.dof.thick`) as the curve and the thin lens of the same EFL and f-number as a
+thin, pale curve of the same colour and style, so the measured points sit against both.
 matplotlib is an optional dependency (``pip install matplotlib``).
 """
 
@@ -24,11 +27,13 @@ def plot_blur(rows, out_path, title: str | None = None) -> Path:
 
     from lenssim.formats.atomic import atomic_path
     from lenssim.camera import thinlens
+    from lenssim.dof.thick import thin_lens_blur_m
 
     curves: dict = {}
     for r in rows:
-        key = (r.focal_length_m, r.f_number, r.focus_m, r.pixel_pitch_m)
+        key = (r.focal_length_m, r.f_number, r.focus_m, r.pixel_pitch_m, getattr(r, "lens_optics", None))
         curves.setdefault(key, []).append(r)
+    any_lens = any(k[4] is not None for k in curves)
     f_numbers = sorted({k[1] for k in curves})
     cmap = plt.get_cmap("viridis")
     colours = {n: cmap(0.9 * i / max(1, len(f_numbers) - 1)) for i, n in enumerate(f_numbers)}
@@ -38,13 +43,17 @@ def plot_blur(rows, out_path, title: str | None = None) -> Path:
     zmin, zmax = max(1e-3, depths.min() * 0.8), depths.max() * 1.25
     fig, ax = plt.subplots(figsize=(9, 5.5), dpi=110)
     acc_px = None
-    for key, rs in sorted(curves.items()):
-        f, n, s, pitch = key
+    for key, rs in sorted(curves.items(), key=lambda kv: kv[0][:4]):
+        f, n, s, pitch, optics = key
         pitch_px = math.sqrt(pitch[0] * pitch[1])
         z = np.geomspace(max(zmin, f * 1.05), zmax, 400)
-        pred = thinlens.circle_of_confusion(z, f, n, s) / pitch_px
         ls = styles[focus_keys.index((f, s)) % len(styles)]
         lab = f"f/{n:g}, focus {s:g} m" + (f", {f * 1e3:g} mm" if len({k[0] for k in curves}) > 1 else "")
+        if optics is None:
+            pred = thinlens.circle_of_confusion(z, f, n, s) / pitch_px
+        else:
+            pred = optics.blur_m(z, s) / pitch_px
+            ax.plot(z, thin_lens_blur_m(z, f, n, s) / pitch_px, ls, color=colours[n], lw=0.9, alpha=0.45)
         ax.plot(z, pred, ls, color=colours[n], lw=1.4, label=lab)
         zs = [r.depth_m for r in rs]
         ms = [r.measured_px for r in rs]
@@ -58,7 +67,11 @@ def plot_blur(rows, out_path, title: str | None = None) -> Path:
         ax.axhline(acc_px, color="crimson", lw=1.0, ls="--",
                    label=f"acceptable CoC {rows[0].acceptable_coc_m * 1e3:.4f} mm = {acc_px:.2f} px")
     ax.plot([], [], "o", color="grey", mec="black", label="measured (slanted-edge ESF)")
-    ax.plot([], [], "-", color="grey", label="thin-lens prediction")
+    if any_lens:
+        ax.plot([], [], "-", color="grey", label="paraxial thick-lens prediction (EFL, pupils)")
+        ax.plot([], [], "-", color="grey", lw=0.9, alpha=0.45, label="thin lens of the same EFL and f-number")
+    else:
+        ax.plot([], [], "-", color="grey", label="thin-lens prediction")
     ax.plot([], [], "|", color="grey", ms=12, mew=2, label="near / far DOF limits")
     ax.set_xscale("log")
     from matplotlib.ticker import FuncFormatter
@@ -70,7 +83,8 @@ def plot_blur(rows, out_path, title: str | None = None) -> Path:
     ax.set_xlim(zmin, zmax)
     ax.set_ylim(bottom=0)
     ax.grid(True, which="both", alpha=0.25)
-    ax.set_title(title or "Defocus blur vs depth: measured vs thin-lens theory")
+    ax.set_title(title or ("Defocus blur vs depth: measured vs paraxial and thin-lens theory" if any_lens
+                           else "Defocus blur vs depth: measured vs thin-lens theory"))
     ax.legend(fontsize=8, loc="upper center", ncol=2)
     fig.tight_layout()
     out_path = Path(out_path)

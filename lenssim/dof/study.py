@@ -9,6 +9,14 @@ four edges (:mod:`lenssim.dof.measure`) next to the thin-lens prediction
 c = (f/N)·f·|z − z_f| / (z·(z_f − f)) / pitch, and writes ``dof.csv``, the contact sheet
 ``contact_sheet.png`` (:mod:`lenssim.dof.sheet`) and ``dof.png`` (:mod:`lenssim.dof.plot`).
 
+A lens-system scene (``camera.model = "lens"``) is measured the same way; its
+``predicted_px`` is then the paraxial thick-lens blur c = A·f·|z − z_f| / (z·(z_f − f/m_p))
+(:mod:`lenssim.dof.thick`: EFL f, entrance pupil A, pupil magnification m_p, depths from the
+entrance pupil, from the frame truth's ``lens.system``), its near/far limits those of that
+blur, and ``thin_lens_px`` the thin lens of the same EFL and f-number, so the CSV shows where
+thin-lens theory departs from the lens; ``pupil_magnification`` and ``efl_mm`` are filled for
+lens frames only. For a thin-lens frame ``thin_lens_px`` equals ``predicted_px``.
+
 The acceptable CoC of the CSV and the plot is the sensor diagonal / 1500 unless given.
 """
 
@@ -36,7 +44,9 @@ MIN_TESTED_BLUR_PX = 2.0
 CSV_COLUMNS = ["frame", "focal_length_mm", "f_number", "focus_m", "params", "target", "depth_m",
                "tilt_deg", "predicted_px", "measured_px", "error_pct", "edge_std_px", "edges",
                "predicted_coc_mm", "acceptable_coc_mm", "acceptable_coc_px", "near_limit_m",
-               "far_limit_m", "in_dof"]
+               "far_limit_m", "in_dof", "thin_lens_px", "pupil_magnification", "efl_mm"]
+#: The camera models the study measures.
+DOF_MODELS = ("thinlens", "lens")
 
 
 @dataclasses.dataclass
@@ -142,6 +152,8 @@ class TargetMeasurement:
     acceptable_coc_m: float
     near_m: float
     far_m: float
+    thin_lens_px: float = math.nan
+    lens_optics: object = None  # lenssim.dof.thick.LensOptics of a lens-system frame
 
     @property
     def error_pct(self) -> float:
@@ -171,7 +183,10 @@ class TargetMeasurement:
                 "acceptable_coc_mm": f"{self.acceptable_coc_m * 1e3:.5f}",
                 "acceptable_coc_px": f"{self.acceptable_coc_px:.4f}",
                 "near_limit_m": f"{self.near_m:.6g}", "far_limit_m": f"{self.far_m:.6g}",
-                "in_dof": "yes" if self.in_dof else "no"}
+                "in_dof": "yes" if self.in_dof else "no",
+                "thin_lens_px": f"{self.thin_lens_px:.4f}",
+                "pupil_magnification": "" if self.lens_optics is None else f"{self.lens_optics.pupil_magnification:.6g}",
+                "efl_mm": "" if self.lens_optics is None else f"{self.lens_optics.efl_m * 1e3:.6g}"}
 
 
 def acceptable_coc_for(camera, coc_m: float | None = None) -> float:
@@ -186,41 +201,60 @@ def acceptable_coc_for(camera, coc_m: float | None = None) -> float:
 
 
 def measure_frame(image, camera, targets, frame: str = "", params: dict | None = None,
-                  coc_m: float | None = None) -> list[TargetMeasurement]:
-    """Measure the blur of every target in one rendered frame of a thin-lens camera.
+                  coc_m: float | None = None, lens_optics=None) -> list[TargetMeasurement]:
+    """Measure the blur of every target in one rendered frame of a thin-lens or lens-system camera.
 
     image: (H, W, C) linear radiance. camera: the frame's :class:`~lenssim.camera.model.Camera`
     (e.g. from its truth JSON). targets: :func:`lenssim.dof.targets.edge_targets` of its scene.
+    lens_optics: for ``camera.model == "lens"``, its :class:`lenssim.dof.thick.LensOptics`
+    (e.g. :func:`lenssim.dof.thick.from_truth`); default: from ``camera.lens_system``.
     The measured diameter is the mean over the target's edges that fit; the prediction is the
-    thin-lens CoC in pixels across each edge, averaged the same way.
+    thin-lens CoC (a lens system: the paraxial thick-lens CoC, :mod:`lenssim.dof.thick`) in
+    pixels across each edge, averaged the same way; ``thin_lens_px`` likewise.
     """
-    from lenssim.camera import thinlens
-    from lenssim.dof import measure, table
+    from lenssim.dof import measure, table, thick
     from lenssim.dof import targets as tg
 
-    if camera.model != "thinlens":
-        raise UserError(f"frame {frame}: the DOF study needs camera.model = \"thinlens\" (got {camera.model!r})")
+    if camera.model not in DOF_MODELS:
+        raise UserError(f"frame {frame}: the DOF study needs camera.model = \"thinlens\" or \"lens\" "
+                        f"(got {camera.model!r})")
     f, n, s = camera.focal_length_m, camera.f_number, camera.focus_distance_m
     acc = acceptable_coc_for(camera, coc_m)
+    optics = None
+    if camera.model == "lens":
+        optics = lens_optics
+        if optics is None and camera.lens_system is not None:
+            optics = thick.from_lens(camera.lens_system)
+        if optics is None:
+            raise UserError(f"frame {frame}: a lens-system frame needs its lens (the truth's lens.system)")
+        f = optics.efl_m
     out = []
     for t in targets:
         v = tg.view(t, camera)
         if not v.depth_m > 0 or not v.inside_image(camera.width, camera.height):
             continue
-        c = float(thinlens.circle_of_confusion(v.depth_m, f, n, s))
-        meas, pred = [], []
+        c_thin = float(thick.thin_lens_blur_m(v.depth_m, f, n, s))
+        c = c_thin if optics is None else float(optics.blur_m(v.depth_m, s))
+        meas, pred, pred_thin = [], [], []
         for a, b in v.edges():
             fit = measure.fit_edge(image, a, b, v.centre_px)
             if fit.ok:
                 meas.append(fit.diameter_px)
                 pred.append(2.0 * measure.predicted_radius_px(c, fit.normal, camera.pixel_pitch_m))
+                pred_thin.append(2.0 * measure.predicted_radius_px(c_thin, fit.normal, camera.pixel_pitch_m))
+        if optics is None:
+            near, far = table.near_limit(s, f, n, acc), table.far_limit(s, f, n, acc)
+        else:
+            near, far = optics.near_limit_m(s, acc), optics.far_limit_m(s, acc)
         out.append(TargetMeasurement(
             frame=frame, params=dict(params or {}), target=t.name, depth_m=v.depth_m, tilt_deg=v.tilt_deg,
             focal_length_m=f, f_number=n, focus_m=s, pixel_pitch_m=tuple(camera.pixel_pitch_m),
             predicted_px=float(np.mean(pred)) if pred else c / camera.pixel_pitch_m[0],
             measured_px=float(np.mean(meas)) if meas else math.nan,
             edge_std_px=float(np.std(meas)) if meas else math.nan, edges=len(meas), coc_m=c,
-            acceptable_coc_m=acc, near_m=table.near_limit(s, f, n, acc), far_m=table.far_limit(s, f, n, acc)))
+            acceptable_coc_m=acc, near_m=near, far_m=far,
+            thin_lens_px=float(np.mean(pred_thin)) if pred_thin else c_thin / camera.pixel_pitch_m[0],
+            lens_optics=optics))
     return out
 
 
@@ -233,6 +267,7 @@ def measure_outputs(out_dir, frames: list[FrameSpec], scene_path, fixed: dict,
     from lenssim.formats import exr
     from lenssim.camera.model import camera_from_truth
     from lenssim.dof import targets as tg
+    from lenssim.dof import thick
 
     base = worker.base_scene(str(Path(scene_path).resolve()), fixed)
     rows = []
@@ -247,7 +282,11 @@ def measure_outputs(out_dir, frames: list[FrameSpec], scene_path, fixed: dict,
         if not targets:
             raise UserError(f"{scene_path}: no slanted-edge targets (emissive rectangles named \"edge…\")")
         params = {k: v for k, v in fr.params.items() if k != "render.seed"}
-        rows += measure_frame(image, camera_from_truth(truth), targets, fr.name, params, coc_m)
+        camera = camera_from_truth(truth)
+        optics = None
+        if camera.model == "lens":
+            optics = thick.from_truth(truth.get("lens", {}).get("system", {}), f"{fr.name}.json")
+        rows += measure_frame(image, camera, targets, fr.name, params, coc_m, optics)
     return rows
 
 
@@ -311,14 +350,15 @@ def default_output(scene_name: str) -> Path:
 
 def check_scene(scene_path, fixed: dict, axes: dict):
     """Before anything renders: the scene loads with the fixed overrides (an error names
-    ``--set``), has a thin-lens camera (unless an axis sweeps ``camera.model``) and slanted-edge
-    targets to measure. Returns the loaded scene."""
+    ``--set``), has a thin-lens or lens-system camera (unless an axis sweeps ``camera.model``)
+    and slanted-edge targets to measure. Returns the loaded scene."""
     from lenssim import scene as scene_mod
     from lenssim.dof import targets as tg
 
     scene = scene_mod.load(scene_path, values=fixed)
-    if scene.camera.model != "thinlens" and "camera.model" not in axes:
-        raise UserError(f"{scene_path}: camera.model: the DOF study needs \"thinlens\" (got {scene.camera.model!r})")
+    if scene.camera.model not in DOF_MODELS and "camera.model" not in axes:
+        raise UserError(f"{scene_path}: camera.model: the DOF study needs \"thinlens\" or \"lens\" "
+                        f"(got {scene.camera.model!r})")
     if not tg.edge_targets(scene):
         raise UserError(f"{scene_path}: objects: no slanted-edge targets to measure (emissive rectangles, "
                         "named \"edge…\")")
