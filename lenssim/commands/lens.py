@@ -29,7 +29,7 @@ def _common(p, what: str) -> None:
                    help="one wavelength, or R,G,B (camera.wavelengths_nm; G focuses); default 610,550,465")
     p.add_argument("--field-deg", type=float, metavar="θ",
                    help="the full field angle in degrees (default: the largest whose chief rays pass every "
-                        "semi-diameter at every wavelength)")
+                        "semi-diameter at every wavelength, at most 45)")
 
 
 def add_parser(sub) -> None:

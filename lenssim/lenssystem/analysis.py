@@ -42,6 +42,11 @@ from lenssim.lenssystem.trace import sag, trace_numpy, trace_surfaces
 CHANNEL_WAVELENGTHS_NM = (610.0, 550.0, 465.0)
 #: Fields of the spot diagrams, ray fans and MTF curves, as fractions of the full field.
 FIELD_FRACTIONS = (0.0, 0.7, 1.0)
+#: The largest default full field, degrees (:func:`full_field_deg`).
+FIELD_CAP_DEG = 45.0
+#: What :func:`full_field_deg` is, for reports.
+FIELD_FROM = ("the largest field whose real chief rays pass every semi-diameter at every wavelength, "
+              f"at most {FIELD_CAP_DEG:g}°")
 #: The wavelength range of the longitudinal-colour curve, nm.
 COLOUR_RANGE_NM = (450.0, 700.0)
 
@@ -190,10 +195,13 @@ def max_field_deg(lens: LensSystemCamera, wavelength_nm: float | None = None, li
     return float(fine[int(np.argmin(ok)) - 1])
 
 
-def full_field_deg(lens: LensSystemCamera) -> float:
-    """The lens's own full field: the smallest :func:`max_field_deg` over its traced wavelengths
-    (so that every colour still passes at the full field), degrees."""
-    return min(max_field_deg(lens, w) for w in sorted(set(lens.wavelengths_nm)))
+def full_field_deg(lens: LensSystemCamera, cap_deg: float | None = None) -> float:
+    """The lens's own full field (degrees): the smallest :func:`max_field_deg` over its traced
+    wavelengths (so that every colour still passes at the full field), at most ``cap_deg``
+    (default :data:`FIELD_CAP_DEG`: a lens whose stop is its first surface, a singlet or a
+    doublet, has semi-diameters that stop no chief ray before 89°)."""
+    cap = FIELD_CAP_DEG if cap_deg is None else float(cap_deg)
+    return min(cap, min(max_field_deg(lens, w, limit_deg=cap) for w in sorted(set(lens.wavelengths_nm))))
 
 
 # ----------------------------------------------------------------------------- beams and spots
@@ -387,8 +395,8 @@ def element_outlines(prescription: Prescription, samples: int = 41) -> list[np.n
     return out
 
 
-__all__ = ["Beam", "CHANNEL_WAVELENGTHS_NM", "COLOUR_RANGE_NM", "FIELD_FRACTIONS", "beam", "chief_ray_image_mm",
-           "chief_ray_images_mm", "chief_ray_offset_mm", "chief_ray_offsets_mm", "distortion_percent",
-           "element_outlines", "entrance_pupil_radius_mm", "full_field_deg", "geometric_mtf", "longitudinal_colour_mm",
-           "max_field_deg", "mtf_curves", "object_rays", "paraxial_image_scale_mm", "relative_illumination", "setup",
-           "surface_profile"]
+__all__ = ["Beam", "CHANNEL_WAVELENGTHS_NM", "COLOUR_RANGE_NM", "FIELD_CAP_DEG", "FIELD_FRACTIONS", "FIELD_FROM",
+           "beam", "chief_ray_image_mm", "chief_ray_images_mm", "chief_ray_offset_mm", "chief_ray_offsets_mm",
+           "distortion_percent", "element_outlines", "entrance_pupil_radius_mm", "full_field_deg", "geometric_mtf",
+           "longitudinal_colour_mm", "max_field_deg", "mtf_curves", "object_rays", "paraxial_image_scale_mm",
+           "relative_illumination", "setup", "surface_profile"]

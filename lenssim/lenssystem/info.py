@@ -4,8 +4,8 @@
 stopped down to the f-number, focused with real rays at the focus distance) and returns the
 truth's ``lens.system`` entry for it (:func:`lenssim.lenssystem.truth.system_truth`: the
 prescription, the set-up ``state``, one ``paraxial`` table per wavelength), plus ``field``: the
-Seidel sums' field, by default the largest field angle the lens's semi-diameters pass
-(:func:`lenssim.lenssystem.analysis.full_field_deg`). :func:`format_info` prints it as text: the
+Seidel sums' field, by default the largest field angle the lens's semi-diameters pass, at most
+45° (:func:`lenssim.lenssystem.analysis.full_field_deg`). :func:`format_info` prints it as text: the
 surfaces, the set-up, then the paraxial rows with one column per wavelength.
 
 Wavelengths: three (R, G, B, as ``camera.wavelengths_nm``; G focuses) give tables named R, G, B
@@ -56,8 +56,7 @@ def lens_info(prescription: Prescription, *, wavelengths_nm=analysis.CHANNEL_WAV
     height = analysis.paraxial_image_scale_mm(lens) * math.tan(math.radians(angle))
     out = system_truth(lens, channel_names(wavelengths), wavelengths, half_diagonal_mm=height)
     out["field"] = {"angle_deg": angle, "image_height_mm": height,
-                    "from": "--field-deg" if given else "the largest field whose real chief rays pass every "
-                                                        "semi-diameter at every wavelength"}
+                    "from": "--field-deg" if given else analysis.FIELD_FROM}
     return out
 
 

@@ -18,7 +18,8 @@ name when anything fails; :mod:`lenssim.formats.atomic`):
 ``lens_plot.json``          the files and every curve's numbers
 
 The field: ``field_deg``, or the largest field angle whose real chief ray passes every clear
-semi-diameter at every traced wavelength (:func:`lenssim.lenssystem.analysis.full_field_deg`).
+semi-diameter at every traced wavelength, at most 45°
+(:func:`lenssim.lenssystem.analysis.full_field_deg`).
 """
 
 from __future__ import annotations
@@ -84,8 +85,7 @@ def plot_data(lens, field_deg: float | None = None) -> dict:
         t, s = analysis.mtf_curves(lens, angle, freqs, grid=128)
         mtf.append({"angle_deg": angle, "tangential": t, "sagittal": s})
     return {
-        "field_deg": full, "field_from": "--field-deg" if field_deg is not None else
-        "the largest field whose real chief rays pass every semi-diameter at every wavelength",
+        "field_deg": full, "field_from": "--field-deg" if field_deg is not None else analysis.FIELD_FROM,
         "fields_deg": fields, "wavelengths_nm": list(lens.wavelengths_nm), "primary_nm": lens.primary_nm,
         "distortion": {"angle_deg": angles, "percent": analysis.distortion_percent(lens, angles)},
         "relative_illumination": {"angle_deg": angles, "value": analysis.relative_illumination(lens, angles),
@@ -152,15 +152,20 @@ def _draw_layout(plt, lens, data):
                 first = path[1]
                 d = first - path[0]
                 d = d / np.linalg.norm(d)
-                start = first - d * (lead / max(d[2], 1e-6))
+                start = first - d * ((first[2] - z0 + lead) / max(d[2], 1e-6))  # from z = −lead
                 pts = np.vstack([start, path[1:]])
                 ax.plot(pts[:, 2], pts[:, 1], color=wavelength_colour(w), lw=0.7, alpha=0.85, zorder=4)
-                heights.append(abs(path[-1, 1]))
-    h = max(max(heights), max(s.semi_diameter_mm for s in p.surfaces)) * 1.1
+        chief = analysis.chief_ray_image_mm(lens, angle)
+        heights.append(0.0 if chief is None else abs(chief[1]))
+    # the view: the elements and the chief rays' image heights (aberrated rays may leave it)
+    h = max(max(heights), max(s.semi_diameter_mm for s in p.surfaces)) * 1.15
     ax.plot([lens.sensor_z_mm] * 2, [-h, h], color="dimgrey", lw=1.5, zorder=3)
     ax.axhline(0.0, color="grey", lw=0.5, ls="-.", zorder=1)
     for w in sorted(set(lens.wavelengths_nm), reverse=True):
         ax.plot([], [], color=wavelength_colour(w), label=f"{w:g} nm")
+    front = min([z0] + [float(o[:, 0].min()) for o in analysis.element_outlines(p)])
+    ax.set_xlim(front - 1.1 * lead, lens.sensor_z_mm + 0.03 * length)
+    ax.set_ylim(-h, h)
     ax.set_aspect("equal")
     ax.set_xlabel("z (mm, lens frame: first vertex at 0)")
     ax.set_ylabel("y (mm)")
@@ -174,18 +179,18 @@ def _draw_layout(plt, lens, data):
 def _draw_spots(plt, lens, data):
     fig, axes = plt.subplots(1, len(data["spots"]), figsize=(4 * len(data["spots"]), 4.4), dpi=110)
     for ax, spot in zip(np.atleast_1d(axes), data["spots"]):
-        extent = 1e-3
-        for entry in spot["by_wavelength"]:
-            pts = entry["points_um"]
-            if len(pts):
-                ax.scatter(pts[:, 0], pts[:, 1], s=0.6, color=wavelength_colour(entry["wavelength_nm"]),
-                           label=f"{entry['wavelength_nm']:g} nm: RMS {entry['rms_radius_um']:.3g} µm")
-                extent = max(extent, float(np.abs(pts).max()))
-        ax.set_xlim(-1.1 * extent, 1.1 * extent)
-        ax.set_ylim(-1.1 * extent, 1.1 * extent)
+        entries = [e for e in spot["by_wavelength"] if len(e["points_um"])]
+        extent = max([1e-3] + [float(np.abs(e["points_um"]).max()) for e in entries])
+        unit, scale = ("mm", 1e-3) if extent > 2000 else ("µm", 1.0)
+        for entry in entries:
+            pts = entry["points_um"] * scale
+            ax.scatter(pts[:, 0], pts[:, 1], s=0.4, alpha=0.5, lw=0, color=wavelength_colour(entry["wavelength_nm"]),
+                       label=f"{entry['wavelength_nm']:g} nm: RMS {entry['rms_radius_um']:.3g} µm")
+        ax.set_xlim(-1.1 * extent * scale, 1.1 * extent * scale)
+        ax.set_ylim(-1.1 * extent * scale, 1.1 * extent * scale)
         ax.set_aspect("equal")
-        ax.set_xlabel("x (µm)")
-        ax.set_ylabel("y − chief ray (µm)")
+        ax.set_xlabel(f"x ({unit})")
+        ax.set_ylabel(f"y − chief ray ({unit})")
         ax.set_title(f"{spot['angle_deg']:.3g}° (image height {spot['chief_mm'][1]:.4g} mm)", fontsize=10)
         ax.legend(fontsize=7, loc="upper right", markerscale=8)
     fig.suptitle(f"{_title(lens)}: spot diagrams on the sensor", fontsize=10)

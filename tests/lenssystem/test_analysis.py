@@ -154,6 +154,15 @@ def test_max_field_is_where_the_chief_ray_meets_a_semi_diameter():
     assert analysis.chief_ray_image_mm(lens, full, apertures=True) is not None
     assert analysis.chief_ray_image_mm(lens, full + 0.02, apertures=True) is None
     assert analysis.chief_ray_image_mm(lens, full + 0.02, apertures=False) is not None
+    # the full field: every traced wavelength's chief ray passes, 0.02° beyond one does not
+    common = analysis.full_field_deg(lens)
+    assert common <= full
+    assert all(analysis.chief_ray_image_mm(lens, common, w, apertures=True) for w in lens.wavelengths_nm)
+    assert not all(analysis.chief_ray_image_mm(lens, common + 0.02, w, apertures=True) for w in lens.wavelengths_nm)
+    # a singlet behind its stop: no semi-diameter stops the chief ray, the default field is the cap
+    singlet = _lens([(0.0, 1.0, None, 5.0), (50.0, 5.0, media.model_glass(1.5, 60.0), 12.0),
+                     (-50.0, 45.0, None, 12.0)], stop=0)
+    assert analysis.full_field_deg(analysis.setup(singlet)) == analysis.FIELD_CAP_DEG
 
 
 def test_element_outlines_follow_the_sags():
