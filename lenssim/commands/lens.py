@@ -1,7 +1,7 @@
 """``lenssim lens``: lens systems (prescription files, lenses/README.md).
 
-    lenssim lens info FILE [--json] [--focus-m Z] [--wavelength-nm λ] [--f-number N]
-    lenssim lens plot FILE [-o DIR] [--focus-m Z] [--f-number N] [--field-deg θ]
+    lenssim lens info FILE [--json] [--focus-m Z] [--wavelength-nm λ] [--f-number N] [--field-deg θ]
+    lenssim lens plot FILE [-o DIR] [--focus-m Z] [--f-number N] [--wavelength-nm λ] [--field-deg θ]
 """
 
 from __future__ import annotations
@@ -19,17 +19,17 @@ _FLAG_OF_KEY = {"camera.f_number": "--f-number", "camera.focus_distance_m": "--f
                 "camera.lens_file": None}
 
 
-def _common(p, what: str) -> None:
+def _common(p, field: str) -> None:
     p.add_argument("file", metavar="FILE", help="lens file: .toml (lenssim), .dat (pbrt-v4) or .zmx (Zemax)")
     p.add_argument("--focus-m", type=float, metavar="Z",
-                   help=f"{what} focused at Z m from the entrance pupil (camera.focus_distance_m; default infinity)")
+                   help="the lens focused at Z m from the entrance pupil (camera.focus_distance_m; default infinity)")
     p.add_argument("--f-number", type=float, metavar="N",
                    help="stop the lens down to f/N (camera.f_number; default: wide open)")
     p.add_argument("--wavelength-nm", metavar="λ[,λ,λ]",
                    help="one wavelength, or R,G,B (camera.wavelengths_nm; G focuses); default 610,550,465")
     p.add_argument("--field-deg", type=float, metavar="θ",
-                   help="the full field angle in degrees (default: the largest whose chief rays pass every "
-                        "semi-diameter at every wavelength, at most 45)")
+                   help=f"{field} in degrees (default: the largest whose chief rays pass every semi-diameter at "
+                        "every wavelength, at most 45)")
 
 
 def add_parser(sub) -> None:
@@ -48,7 +48,7 @@ def add_parser(sub) -> None:
                "  lenssim lens info lenses/dgauss50.toml --focus-m 2 --f-number 4 --json\n"
                "  lenssim lens info lenses/cooke-triplet.toml --wavelength-nm 587.56",
         formatter_class=argparse.RawDescriptionHelpFormatter)
-    _common(i, "the lens")
+    _common(i, "the Seidel sums' field angle")
     i.add_argument("--json", action="store_true", help="print the truth's lens.system entry as JSON")
     i.set_defaults(func=run_info)
     pl = lens_sub.add_parser(
@@ -62,7 +62,7 @@ def add_parser(sub) -> None:
                "  lenssim lens plot lenses/dgauss50.toml -o renders/dgauss50_lens\n"
                "  lenssim lens plot lenses/wide.22mm.dat --f-number 8 --focus-m 1 --field-deg 30",
         formatter_class=argparse.RawDescriptionHelpFormatter)
-    _common(pl, "the lens")
+    _common(pl, "the full field angle of the figures")
     pl.add_argument("-o", "--output", metavar="DIR", type=flags.output_path,
                     help="output folder (default: renders/<FILE's stem>_lens)")
     pl.set_defaults(func=run_plot)
