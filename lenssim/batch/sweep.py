@@ -32,7 +32,13 @@ A sweep file (TOML)::
 
 Several ``[[axes]]`` blocks combine as a cartesian product, the first block varying slowest.
 Keys are the dotted keys of ``lenssim render --set``; values are typed TOML values and go
-through the same schema checks. Frame names may use ``{index}`` and any axis key, written as
+through the same schema checks. A value that names a file (``camera.lens_file``, a texture's
+``file``, ``base``) is resolved as the scene file's own value would be: relative to the scene
+file's folder, not the sweep file's or the working directory (``"camera.lens_file" =
+["../lenses/dgauss50.toml", "../lenses/cooke-triplet.toml"]`` for a scene in ``scenes/``).
+Sweeping ``camera.lens_file``, ``camera.f_number`` or ``camera.focus_distance_m`` changes the
+camera only: the frames render on one loaded scene (a new lens compiles its ray kernel once).
+Frame names may use ``{index}`` and any axis key, written as
 the key (``{camera.f_number:.1f}``) or with underscores (``{camera_f_number}``); a name must
 be a plain file stem (:mod:`lenssim.names`: ASCII letters, digits and ``._-``, not starting with
 ``.``, at most 128 characters): no ``/``, no ``..``, no absolute path.
