@@ -29,8 +29,9 @@ def render(scene, **kwargs):
     return _render(scene, **kwargs)
 
 
-def project(points_world, truth, channel=None):
-    """Pixel positions (OpenCV convention) of world points; see :func:`lenssim.camera.project`."""
+def project(points_world, truth, channel=None, detail=False):
+    """Pixel positions (OpenCV convention) of world points; see :func:`lenssim.projection.project_truth`
+    (``detail=True``: per channel the chief ray's hit and the spot's centroid)."""
     from lenssim.projection import project_truth
 
-    return project_truth(points_world, truth, channel=channel)
+    return project_truth(points_world, truth, channel=channel, detail=detail)

@@ -10,14 +10,41 @@ from lenssim.lens.config import lens_from_truth
 from lenssim.lens.warp import project_points
 
 
-def project_truth(points_world, truth, channel=None) -> np.ndarray:
+def project_truth(points_world, truth, channel=None, detail: bool = False) -> np.ndarray | dict:
     """Pixel positions (N, 2), OpenCV convention, of world points (N, 3) in metres.
 
     ``truth`` is a render's ground-truth dict (the ``.json``), its ``camera`` block, or a
     :class:`Camera`. When the truth carries a lens model, the positions include its
     distortion (and, for ``channel`` = 0/1/2 or "R"/"G"/"B", that channel's lateral
     chromatic aberration); otherwise they are the ideal projection ``P·X``.
+
+    A lens system (``camera.model = "lens"``: the truth's ``lens.system``, or a Camera with its
+    ``lens_system``) gives the hit of each point's chief ray at ``channel``'s wavelength (G when
+    None), the real ray through the stop's centre, traced through the prescription to the
+    focused sensor (:mod:`lenssim.lenssystem.image_points`); NaN rows for points behind or
+    inside the lens or whose chief ray is blocked.
+
+    ``detail=True`` returns per channel both image points: ``{"R" | "G" | "B": {"wavelength_nm",
+    "chief_px": (N, 2), "centroid_px": (N, 2)}}``, the centroid being that of the point's spot
+    (the rays from it that pass the lens, flux-weighted). The other models have no spot: their
+    ``centroid_px`` is their projection (the thin lens's blur disk is centred on it), and
+    ``wavelength_nm`` is None.
     """
+    system, camera = _lens_system(truth)
+    if system is not None:
+        from lenssim.lenssystem.image_points import CHANNELS, image_points
+
+        names = CHANNELS if detail else ("RGB"[_channel_index(channel)],)
+        points_cam = camera.to_camera(points_world)
+        pp = (float(camera.K[0, 2]), float(camera.K[1, 2]))
+        out = image_points(system, points_cam, pp, camera.pixel_pitch_m, names, spots=detail)
+        return out if detail else out[names[0]]["chief_px"]
+    if detail:
+        out = {}
+        for i, name in enumerate("RGB"):
+            uv = project_truth(points_world, truth, channel=i)
+            out[name] = {"wavelength_nm": None, "chief_px": uv, "centroid_px": uv.copy()}
+        return out
     if isinstance(truth, Camera):
         return truth.project(points_world)
     camera = camera_from_truth(truth)
@@ -27,6 +54,25 @@ def project_truth(points_world, truth, channel=None) -> np.ndarray:
         index = _channel_index(channel)
         return project_points(camera.to_camera(points_world), camera.K, (camera.width, camera.height), lens, index)
     return camera.project(points_world)
+
+
+def _lens_system(truth):
+    """(the lens system set-up, the Camera) of a truth / Camera with a lens system; (None, None)
+    otherwise (a truth's set-up rebuilt from its ``lens.system``: prescription and state)."""
+    if isinstance(truth, Camera):
+        lens = getattr(truth, "lens_system", None)
+        return (lens, truth) if lens is not None else (None, None)
+    if not isinstance(truth, dict):
+        return None, None
+    system = (truth.get("lens") or {}).get("system") if isinstance(truth.get("lens"), dict) else None
+    if not system:
+        return None, None
+    from lenssim.lenssystem.truth import setup_from_truth
+
+    camera = camera_from_truth(truth)
+    if camera.pixel_pitch_m is None:
+        raise ValueError("a lens-system truth needs camera.physical.pixel_pitch_m")
+    return setup_from_truth(system), camera
 
 
 def _channel_index(channel) -> int:

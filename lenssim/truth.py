@@ -123,7 +123,9 @@ def build_truth(scene, camera, run: RunInfo, *, depth: dict | None = None, lens=
     if getattr(camera, "lens_system", None) is not None:
         from lenssim.lenssystem.truth import system_truth
 
-        truth.setdefault("lens", {})["system"] = system_truth(camera.lens_system)
+        truth.setdefault("lens", {})["system"] = system_truth(camera.lens_system, K=camera.K,
+                                                              image_size=(camera.width, camera.height),
+                                                              pitch_m=camera.pixel_pitch_m)
     for part in parts:
         truth = merged(truth, part)
     if batch is not None:

@@ -5,15 +5,22 @@ citation), ``state`` (how the camera set it up: sensor position, stop radius, f-
 entrance pupil — the camera centre — and the working f-number the sensor's camera equation
 uses, measured with real rays), ``wavelengths_nm`` (R, G, B) and ``paraxial``: one table per
 traced wavelength (:func:`lenssim.lenssystem.paraxial.paraxial_summary`, at the set stop and
-the focused sensor position), keyed by channel name. Lengths in mm, positions z in the lens
-frame (:mod:`lenssim.lenssystem`).
+the focused sensor position), keyed by channel name; with the camera's K, image size and pixel
+pitch also ``opencv_fit``: the best OpenCV distortion fit per channel, with its RMS and maximum
+residual in pixels (:func:`lenssim.lenssystem.fit.opencv_fit`). Lengths in mm, positions z in
+the lens frame (:mod:`lenssim.lenssystem`).
+
+:class:`LensSetup` rebuilds from such an entry what chief rays and spots need
+(:func:`setup_from_truth`), for ``lenssim.project``.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 from lenssim.lenssystem import pupil
+from lenssim.lenssystem.prescription import Prescription
 
 
 def _finite(value):
@@ -60,11 +67,72 @@ def paraxial_tables(lens, wavelengths_nm, names, half_diagonal_mm: float | None 
 
 
 def system_truth(lens, channel_names=("R", "G", "B"), wavelengths_nm=None,
-                 half_diagonal_mm: float | None = None) -> dict:
+                 half_diagonal_mm: float | None = None, K=None, image_size=None, pitch_m=None) -> dict:
     """The whole ``lens.system`` entry: one paraxial table per channel name at the traced
     wavelengths, or at ``wavelengths_nm`` with the Seidel field at ``half_diagonal_mm`` (as
-    ``lenssim lens info`` gives them; :func:`paraxial_tables`)."""
+    ``lenssim lens info`` gives them; :func:`paraxial_tables`). With the camera's ``K`` (3×3),
+    ``image_size`` (W, H) and ``pitch_m`` (x, y) also ``opencv_fit`` at the traced wavelengths."""
     wavelengths = tuple(lens.wavelengths_nm if wavelengths_nm is None else wavelengths_nm)
-    return {"prescription": lens.prescription.truth(), "wavelengths_nm": list(wavelengths),
-            "state": state_truth(lens),
-            "paraxial": paraxial_tables(lens, wavelengths, channel_names, half_diagonal_mm)}
+    out = {"prescription": lens.prescription.truth(), "wavelengths_nm": list(wavelengths),
+           "state": state_truth(lens),
+           "paraxial": paraxial_tables(lens, wavelengths, channel_names, half_diagonal_mm)}
+    if K is not None and image_size is not None and pitch_m is not None:
+        out["opencv_fit"] = cached_opencv_fit(lens, K, image_size, pitch_m, tuple(channel_names))
+    return out
+
+
+_FIT_CACHE: dict = {}
+
+
+def cached_opencv_fit(lens, K, image_size, pitch_m, channel_names=("R", "G", "B")) -> dict:
+    """:func:`lenssim.lenssystem.fit.opencv_fit`, kept for the last 8 set-ups (a batch or a
+    calibration dataset renders many frames of one focused lens; the camera caches that lens
+    object, so its identity is the key, held with it)."""
+    import copy
+
+    import numpy as np
+
+    from lenssim.lenssystem.fit import opencv_fit
+
+    key = (id(lens), np.asarray(K, np.float64).tobytes(), tuple(int(v) for v in image_size),
+           tuple(float(p) for p in pitch_m), tuple(channel_names))
+    hit = _FIT_CACHE.get(key)
+    if hit is None or hit[0] is not lens:
+        hit = (lens, opencv_fit(lens, K, image_size, pitch_m, channel_names))
+        while len(_FIT_CACHE) >= 8:
+            _FIT_CACHE.pop(next(iter(_FIT_CACHE)))
+        _FIT_CACHE[key] = hit
+    return copy.deepcopy(hit[1])
+
+
+@dataclasses.dataclass(frozen=True)
+class LensSetup:
+    """What chief rays and spots need of a lens set up as a camera (the attributes of
+    :class:`lenssim.lenssystem.camera.LensSystemCamera` they read), rebuilt from a truth."""
+
+    prescription: Prescription
+    wavelengths_nm: tuple[float, ...]
+    sensor_z_mm: float
+    stop_radius_mm: float
+    entrance_pupil_z_mm: float
+    efl_mm: float
+    f_number: float
+    focus_distance_mm: float
+    blades: int = 0
+    rotation_rad: float = 0.0
+
+    @property
+    def primary_nm(self) -> float:
+        return self.wavelengths_nm[1] if len(self.wavelengths_nm) > 1 else self.wavelengths_nm[0]
+
+
+def setup_from_truth(system: dict) -> LensSetup:
+    """The :class:`LensSetup` of a truth's ``lens.system`` entry (as :func:`system_truth` wrote it,
+    or read back from the JSON, where inf is "inf" or null)."""
+    st = system["state"]
+    focus = st.get("focus_distance_mm")
+    return LensSetup(Prescription.from_truth(system["prescription"]),
+                     tuple(float(w) for w in system["wavelengths_nm"]), float(st["sensor_z_mm"]),
+                     float(st["stop_radius_mm"]), float(st["entrance_pupil_z_mm"]), float(st["efl_mm"]),
+                     float(st["f_number"]), math.inf if focus is None else float(focus),
+                     int(st.get("aperture_blades") or 0), float(st.get("aperture_rotation_rad") or 0.0))
