@@ -23,7 +23,11 @@ task per rig camera: frames differ only in ``camera.rotation``/``camera.translat
 neither reloads nor recompiles per view. Each view goes through ``pipeline.render_frame`` (lens
 and sensor passes as the scene asks) and ``write_outputs`` (``NNNN.png``, ``.exr``, ``.json``).
 The 2D truth comes from each view's own render truth via :func:`lenssim.project`, so it
-includes exactly the lens model the pipeline applied.
+includes exactly the lens model the pipeline applied. Through a lens system (camera.model =
+"lens") the corners are traced through the prescription: ``image_points`` are the centroids of
+their G spots (what a corner detector finds: blurring a saddle by a spot moves it to the spot's
+centroid, to first order), ``image_points_chief`` their G chief rays' hits, and
+``image_points_per_channel`` the R, G, B centroids (the lens's own lateral colour).
 """
 
 from __future__ import annotations
@@ -126,9 +130,12 @@ def rig_cameras(rig_tables, base_raw, source, base_dir):
 # -- projection through the render's own truth ------------------------------------------------
 def project_view(points_world, view_truth, lens=None, channel=None):
     """Pixels (N, 2) of target points in one view: :func:`lenssim.project` with the view's
-    render truth (its lens block, if the pipeline applied one)."""
+    render truth (its lens block, if the pipeline applied one; through a lens system the
+    centroid of the channel's spot, see the module docstring)."""
     from lenssim.projection import project_truth
 
+    if is_lens_system(view_truth.get("lens")):
+        return project_truth(points_world, view_truth, detail=True)[channel or "G"]["centroid_px"]
     if view_truth.get("lens") is None:
         from lenssim.camera import camera_from_truth
 
@@ -136,10 +143,19 @@ def project_view(points_world, view_truth, lens=None, channel=None):
     return project_truth(points_world, view_truth, channel=channel)
 
 
+def is_lens_system(lens_truth) -> bool:
+    """Whether a view's ``lens`` truth is a lens system's (camera.model = "lens")."""
+    return isinstance(lens_truth, dict) and lens_truth.get("system") is not None
+
+
 def _lens_projector(cameras, lenses):
-    """project(j, points_cam) for pose sampling (the scene's lens model, green channel)."""
+    """project(j, points_cam) for pose sampling (the scene's lens model, green channel; for a
+    lens system its best 8-coefficient OpenCV fit, far faster than chief rays and within the fit's
+    RMS of them, NaN outside the field it was fitted in)."""
     def project(j, pc):
         cam, lens = cameras[j], lenses[j]
+        if getattr(cam, "lens_system", None) is not None:
+            return _fitted_lens_system(cam, pc)
         if lens is None or lens.is_geometric_identity:
             uvw = pc @ cam.K.T
             return uvw[:, :2] / uvw[:, 2:3]
@@ -147,6 +163,25 @@ def _lens_projector(cameras, lenses):
 
         return project_points(pc, cam.K, (cam.width, cam.height), lens, 1)
     return project
+
+
+def _fitted_lens_system(cam, pc):
+    """Pixels (N, 2) of camera-frame points through a lens system's G opencv8 fit (pose sampling)."""
+    from lenssim.lenssystem.fit import project_normalised
+    from lenssim.lenssystem.truth import cached_opencv_fit
+
+    fit = cached_opencv_fit(cam.lens_system, cam.K, (cam.width, cam.height), cam.pixel_pitch_m)
+    if not (fit["channels"] or {}).get("G"):  # too few chief rays pass to fit: trace them
+        from lenssim.lenssystem.image_points import image_points
+
+        pp = (float(cam.K[0, 2]), float(cam.K[1, 2]))
+        return image_points(cam.lens_system, pc, pp, cam.pixel_pitch_m, ("G",), spots=False)["G"]["chief_px"]
+    coeffs = fit["channels"]["G"]["opencv8"]["dist_coeffs"]
+    z = np.where(pc[:, 2] > 0, pc[:, 2], np.nan)
+    xn, yn = pc[:, 0] / z, pc[:, 1] / z
+    uv = project_normalised(xn, yn, cam.K, coeffs)
+    uv[~(np.hypot(xn, yn) <= 1.02 * fit["max_normalised_radius"])] = np.nan
+    return uv
 
 
 # -- rendering --------------------------------------------------------------------------------
@@ -294,7 +329,14 @@ def build(calib_path, out_dir, *, views=None, seed=None, target_overrides=None, 
             t = np.asarray(vt["camera"]["t"])
             pc = obj @ R.T + t
             tca = bool(lens_truth and lens_truth.get("chromatic") and lens_truth["chromatic"].get("model") == "tca_poly3")
-            uv = project_view(obj, vt, cam_scenes[j].lens, channel="G")
+            system = is_lens_system(lens_truth)
+            if system:
+                from lenssim.projection import project_truth
+
+                traced = project_truth(obj, vt, detail=True)
+                uv = traced["G"]["centroid_px"]
+            else:
+                uv = project_view(obj, vt, cam_scenes[j].lens, channel="G")
             W, H = vt["camera"]["image_size"]
             vis = poses_mod.visible(uv, pc, normals @ R.T, W, H)
             view = {"index": v, "image": str((img_dir / f"{v:04d}.png").relative_to(out_dir)),
@@ -309,6 +351,9 @@ def build(calib_path, out_dir, *, views=None, seed=None, target_overrides=None, 
             if tca:
                 view["image_points_per_channel"] = {c: project_view(obj, vt, cam_scenes[j].lens, channel=c).tolist()
                                                     for c in CHANNELS}
+            if system:
+                view["image_points_chief"] = traced["G"]["chief_px"].tolist()
+                view["image_points_per_channel"] = {c: traced[c]["centroid_px"].tolist() for c in CHANNELS}
             view_list.append(view)
         W, H = cam_truth["image_size"]
         cov = poses_mod.coverage_map([np.asarray(v["image_points"])[np.asarray(v["visible"])] for v in view_list],
@@ -333,6 +378,9 @@ def build(calib_path, out_dir, *, views=None, seed=None, target_overrides=None, 
                               "margin_px": popts.margin_px, "partial_fraction": popts.partial_fraction}},
         "detector_channel": "G (the reference channel: lateral CA moves R and B; per channel in "
                             "image_points_per_channel when lateral CA is on)",
+        "image_points_definition": (IMAGE_POINTS_LENS_SYSTEM if is_lens_system(cams_out[0]["lens"]) else
+                                    "the corners projected through the camera and the lens model the pipeline "
+                                    "applied (lenssim.project)"),
         "cameras": cams_out,
         "rig": [{"pair": [0, j], "R": c["R_from_cam0"], "T": c["T_from_cam0"],
                  "baseline_m": float(np.linalg.norm(c["T_from_cam0"]))} for j, c in enumerate(cams_out) if j],
@@ -363,8 +411,27 @@ def _sensor_truth(path):
         return None
 
 
+IMAGE_POINTS_LENS_SYSTEM = ("centroids of the corners' G spots, traced through the lens system (the rays from "
+                            "each corner that pass the lens, flux-weighted): what a corner detector finds, since "
+                            "blurring a saddle by a spot moves it to the spot's centroid (to first order); "
+                            "image_points_chief: the G chief rays' hits; image_points_per_channel: R, G, B centroids")
+
+
 def distortion_block(lens_truth) -> dict:
-    """OpenCV-order distortion of a view's lens truth (zeros when no lens was applied)."""
+    """OpenCV-order distortion of a view's lens truth (zeros when no lens was applied). A lens
+    system has no OpenCV coefficients of its own: its block holds the best 5-coefficient fit of
+    its G channel (``lens.system.opencv_fit``; ``source`` says so), with that fit's RMS and
+    maximum residual, and the whole fit (5, 8 and 14 coefficients, per channel) as ``opencv_fit``."""
+    if is_lens_system(lens_truth):
+        fit = lens_truth["system"].get("opencv_fit") or {}
+        g = ((fit.get("channels") or {}).get("G") or {}).get("opencv5")
+        if g is None:
+            return {"model": "none", "dist_coeffs": [0.0] * 5, "dist_coeffs_order": ["k1", "k2", "p1", "p2", "k3"],
+                    "applied": True, "source": "lens system without an OpenCV fit in its truth"}
+        return {"model": "opencv", "dist_coeffs": list(g["dist_coeffs"]), "dist_coeffs_order": g["dist_coeffs_order"],
+                "applied": True, "source": "lens system: the best 5-coefficient OpenCV fit of its G chief rays "
+                                           "(lens.system.opencv_fit); the lens itself is traced",
+                "fit_rms_px": g["rms_px"], "fit_max_px": g["max_px"], "opencv_fit": fit}
     if not lens_truth:
         return {"model": "none", "dist_coeffs": [0.0] * 5,
                 "dist_coeffs_order": ["k1", "k2", "p1", "p2", "k3"], "applied": False}

@@ -11,6 +11,13 @@ one view. OpenCV (``opencv-python-headless`` >= 4.7) is an optional extra, neede
 Calibration flags (``dist_model``): "auto" fits the truth's model family: k1, k2, p1, p2 (k3 fixed
 at 0) when the truth's k3..k6 are zero, k1, k2, p1, p2, k3 when k3 is not, the rational model when
 k4..k6 are not; p1, p2 are fixed at 0 when the truth's are 0 (otherwise they trade against cx, cy).
+
+A dataset rendered through a lens system (camera.model = "lens") has no true coefficients, only
+the lens's best OpenCV fit (its truth's ``lens.system.opencv_fit``: chief rays over the whole
+field, K fixed). For it verify also calibrates with each OpenCV model — 5 coefficients (k1, k2,
+p1, p2, k3), 8 (``CALIB_RATIONAL_MODEL``) and 14 (``| CALIB_THIN_PRISM_MODEL |
+CALIB_TILTED_MODEL``) — and reports, per model, the calibration's RMS and K error next to the
+truth fit's RMS and maximum residual: how well each model can follow that lens (``lens_system_models``).
 """
 
 from __future__ import annotations
@@ -77,6 +84,10 @@ def match(points, ids, truth_uv, visible):
     return cand[np.argmin(d, axis=1)]
 
 
+#: Coefficients smaller than this are zero (they move no point by 10⁻⁹ px at a 1000 px focal length).
+NUMERICALLY_ZERO = 1e-12
+
+
 def calib_flags(dist_true, dist_model="auto"):
     cv2 = _cv2()
     d = list(dist_true) + [0.0] * 12
@@ -84,8 +95,9 @@ def calib_flags(dist_true, dist_model="auto"):
     if auto:
         dist_model = "rational" if any(abs(x) > 0 for x in d[5:8]) else ("k3" if abs(d[4]) > 0 else "k1k2")
     flags = {"k1k2": cv2.CALIB_FIX_K3, "k3": 0, "rational": cv2.CALIB_RATIONAL_MODEL}[dist_model]
-    if auto and d[2] == 0.0 and d[3] == 0.0:
+    if auto and abs(d[2]) < NUMERICALLY_ZERO and abs(d[3]) < NUMERICALLY_ZERO:
         # the truth has no tangential terms: fitting them anyway trades them against cx, cy
+        # (a lens system's fit gives them as rounding noise: its lens is symmetric about cx, cy)
         flags |= cv2.CALIB_ZERO_TANGENT_DIST
     names = {"k1k2": ["k1", "k2", "p1", "p2"], "k3": ["k1", "k2", "p1", "p2", "k3"],
              "rational": ["k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6"]}[dist_model]
@@ -140,11 +152,52 @@ def verify_camera(folder: Path, data: dict, cam: dict, dist_model="auto", max_vi
         true = dist_true[i] if i < len(dist_true) else 0.0
         est = float(dist[i]) if i < len(dist) else 0.0
         rows.append({"param": name, "truth": float(true), "estimate": est, "error": est - float(true),
-                     "relative": (est - true) / true if true else None})
-    return {"camera": cam["index"], "views_detected": len(used), "views": len(cam["views"][:max_views]),
-            "points": int(len(all_e)), "detection_mean_px": float(all_e.mean()), "detection_max_px": float(all_e.max()),
-            "rms_px": float(rms), "dist_model": model, "table": rows, "K": K.tolist(), "dist": dist.tolist(),
-            "per_view": view_stats, "_obj": objp, "_img": imgp, "_used": used}
+                     "relative": (est - true) / true if abs(true) >= NUMERICALLY_ZERO else None})
+    out = {"camera": cam["index"], "views_detected": len(used), "views": len(cam["views"][:max_views]),
+           "points": int(len(all_e)), "detection_mean_px": float(all_e.mean()), "detection_max_px": float(all_e.max()),
+           "rms_px": float(rms), "dist_model": model, "table": rows, "K": K.tolist(), "dist": dist.tolist(),
+           "per_view": view_stats, "_obj": objp, "_img": imgp, "_used": used}
+    fit = _lens_system_fit(cam)
+    if fit is not None:
+        out["lens_system_models"] = lens_system_models(objp, imgp, (int(W), int(H)), K_true, fit, K0, crit)
+    return out
+
+
+#: OpenCV's models for a lens system: coefficient count → calibrateCamera flags (by name).
+LENS_SYSTEM_MODELS = {"opencv5": ((), 5), "opencv8": (("CALIB_RATIONAL_MODEL",), 8),
+                      "opencv14": (("CALIB_RATIONAL_MODEL", "CALIB_THIN_PRISM_MODEL", "CALIB_TILTED_MODEL"), 14)}
+
+
+def _lens_system_fit(cam: dict):
+    """The G channel's OpenCV fits of a lens-system camera's truth, or None (not a lens system)."""
+    lens = cam.get("lens")
+    if not (isinstance(lens, dict) and isinstance(lens.get("system"), dict)):
+        return None
+    fit = lens["system"].get("opencv_fit") or {}
+    return ((fit.get("channels") or {}).get("G")) or {}
+
+
+def lens_system_models(objp, imgp, size, K_true, fit: dict, K0=None, crit=None) -> list[dict]:
+    """Per OpenCV model (5, 8, 14 coefficients): cv2.calibrateCamera on the detections with that
+    model, its RMS and K error, next to the truth fit's RMS and maximum residual (G chief rays)."""
+    cv2 = _cv2()
+    rows = []
+    for name, (flag_names, n) in LENS_SYSTEM_MODELS.items():
+        flags = 0
+        for f in flag_names:
+            flags |= getattr(cv2, f)
+        if K0 is not None:
+            flags |= cv2.CALIB_USE_INTRINSIC_GUESS
+        rms, K, dist, _, _ = cv2.calibrateCamera(objp, imgp, size, None if K0 is None else K0.copy(), None,
+                                                 flags=flags, criteria=crit)
+        truth = fit.get(name) or {}
+        rows.append({"model": name, "coefficients": n, "rms_px": float(rms), "dist": dist.ravel()[:n].tolist(),
+                     "K": K.tolist(), "fx_error": float(K[0, 0] - K_true[0, 0]),
+                     "fy_error": float(K[1, 1] - K_true[1, 1]), "cx_error": float(K[0, 2] - K_true[0, 2]),
+                     "cy_error": float(K[1, 2] - K_true[1, 2]),
+                     "truth_fit_rms_px": truth.get("rms_px"), "truth_fit_max_px": truth.get("max_px"),
+                     "truth_fit_dist": truth.get("dist_coeffs")})
+    return rows
 
 
 def _numbers(value, shape: tuple, what: str, where, finite: bool = True) -> np.ndarray:
@@ -351,6 +404,16 @@ def format_report(rep: dict) -> str:
             rel = f"{100 * row['relative']:+.4f}%" if row["relative"] is not None else "—"
             lines.append(f"  {row['param']:<6} {row['truth']:>14.6f} {row['estimate']:>14.6f} "
                          f"{row['error']:>+12.6f} {rel:>10}")
+        if r.get("lens_system_models"):
+            lines.append("  lens system: how well each OpenCV model fits (truth fit: K fixed, G chief rays over the "
+                         "whole field; calibration: cv2.calibrateCamera on the detections)")
+            lines.append(f"  {'model':<9} {'fit RMS px':>11} {'fit max px':>11} {'calib RMS px':>13} "
+                         f"{'fx error':>10} {'cx error':>10}")
+            for m in r["lens_system_models"]:
+                fit_rms = "—" if m["truth_fit_rms_px"] is None else f"{m['truth_fit_rms_px']:.3e}"
+                fit_max = "—" if m["truth_fit_max_px"] is None else f"{m['truth_fit_max_px']:.3e}"
+                lines.append(f"  {m['model']:<9} {fit_rms:>11} {fit_max:>11} {m['rms_px']:>13.5f} "
+                             f"{m['fx_error']:>+10.4f} {m['cx_error']:>+10.4f}")
     for s in rep["stereo"]:
         lines.append(f"stereo cam0–cam{s['pair'][1]} (cv2.stereoCalibrate, {s['views']} views): RMS {s['rms_px']:.4f} px; "
                      f"baseline truth {s['baseline_true_m']:.6f} m, estimate {s['baseline_est_m']:.6f} m "
