@@ -210,3 +210,17 @@ def test_calib_dataset_through_a_lens_system(tmp_path):
         assert 0 < m["rms_px"] < 0.4
     text = verify.format_report(rep)
     assert "lens system: how well each OpenCV model fits" in text and "opencv14" in text
+
+
+@pytest.mark.parametrize("name", ["dgauss50.toml", "dgauss.50mm.dat", "cooke-triplet.toml", "ac254-050-a.zmx"])
+def test_prescription_from_truth_inverts_truth(name):
+    """Catalog glasses (their formula and coefficients), model glasses, and V_d = inf (written "inf")
+    come back equal from the truth's JSON text."""
+    from lenssim.lenssystem.prescription import Prescription
+    from lenssim.lenssystem.readers import load_lens
+
+    p = load_lens(LENSES / name)
+    back = Prescription.from_truth(json.loads(jsonfile.dumps(p.truth())))
+    assert back.truth() == p.truth()
+    assert [s.medium for s in back.surfaces] == [s.medium for s in p.surfaces]
+    assert back.indices(587.56) == p.indices(587.56)
