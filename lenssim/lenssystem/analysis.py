@@ -33,7 +33,7 @@ import math
 import numpy as np
 
 from lenssim.lens.xp import NP
-from lenssim.lenssystem import paraxial, pupil
+from lenssim.lenssystem import chief, paraxial, pupil
 from lenssim.lenssystem.camera import LensSystemCamera, focus_lens
 from lenssim.lenssystem.prescription import Prescription
 from lenssim.lenssystem.trace import sag, trace_numpy, trace_surfaces
@@ -80,7 +80,8 @@ def entrance_pupil_radius_mm(lens: LensSystemCamera) -> float:
 # ----------------------------------------------------------------------------- object-space rays
 def object_rays(lens: LensSystemCamera, angle_deg, a_mm, b_mm):
     """(origins, directions), (N, 3): the object-space rays of field ``angle_deg`` (one angle, or
-    one per ray) through the points (a, b) of the entrance-pupil plane z = z_EP."""
+    one per ray) through the points (a, b) of the entrance-pupil plane z = z_EP (for an object at
+    infinity starting on the plane :func:`lenssim.lenssystem.chief.start_z_mm`)."""
     a = np.atleast_1d(np.asarray(a_mm, np.float64))
     b = np.atleast_1d(np.asarray(b_mm, np.float64))
     theta = np.radians(np.broadcast_to(np.asarray(angle_deg, np.float64), a.shape))
@@ -90,7 +91,7 @@ def object_rays(lens: LensSystemCamera, angle_deg, a_mm, b_mm):
         rise = d * np.tan(theta)
         origins = np.column_stack([np.zeros(len(a)), -rise, np.full(len(a), ep - d)])
         return origins, np.column_stack([a, b + rise, np.full(len(a), d)])
-    start_z = min(0.0, ep) - 1.0
+    start_z = chief.start_z_mm(lens.prescription)  # in front of the first surface's rim
     s, c = np.sin(theta), np.cos(theta)
     t = (ep - start_z) / c
     origins = np.column_stack([a, b - t * s, np.full(len(a), start_z)])

@@ -136,6 +136,29 @@ def test_chief_ray_meets_the_stop_centre():
     assert alive[0] and abs(points[0, 1]) < 1e-9 and abs(points[0, 0]) < 1e-12
 
 
+@pytest.mark.parametrize("focus_m", [None, 1.5])
+def test_chief_rays_agree_with_lenssystem_chief(focus_m):
+    """The secant aim here (meridional, from the paraxial chief ray) and lenssim.lenssystem.chief's
+    2-D Newton (from a scan) find the same rays where both converge."""
+    from lenssim.lenssystem import chief
+
+    lens = analysis.setup(symmetric(), f_number=4.0, focus_m=focus_m)
+    angles = np.array([0.0, 5.0, 15.0, 25.0, 35.0])
+    theta = np.radians(angles)
+    if focus_m is None:
+        points, directions = None, np.column_stack([0 * theta, np.sin(theta), np.cos(theta)])
+    else:
+        d = lens.focus_distance_mm
+        z = np.full(len(theta), lens.entrance_pupil_z_mm - d)
+        points, directions = np.column_stack([0 * theta, -d * np.tan(theta), z]), None
+    theirs = chief.chief_rays(lens, lens.primary_nm, points, directions)
+    assert theirs.valid.all()
+    np.testing.assert_allclose(analysis.chief_ray_images_mm(lens, angles, apertures=True), theirs.sensor_mm,
+                               atol=2e-11)  # measured 2.7e-12 mm
+    np.testing.assert_allclose(analysis.chief_ray_offsets_mm(lens, angles), theirs.aim_mm[:, 1],
+                               atol=1e-10)  # measured 1.0e-11 mm (both stop residuals are < 1e-10 mm)
+
+
 def test_axial_beam_fills_the_entrance_pupil():
     lens = analysis.setup(symmetric(), f_number=8.0)
     beam = analysis.beam(lens, 0.0, grid=200)
