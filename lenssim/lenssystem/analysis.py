@@ -78,6 +78,20 @@ def entrance_pupil_radius_mm(lens: LensSystemCamera) -> float:
 
 
 # ----------------------------------------------------------------------------- object-space rays
+def field_sources(lens: LensSystemCamera, angles_deg):
+    """(points, directions) of the fields ``angles_deg``, as
+    :func:`lenssim.lenssystem.chief.chief_rays` and :func:`lenssim.lenssystem.spot.spot_centroids`
+    take them: the object points (N, 3) of the in-focus plane and None, or None and the
+    directions (N, 3) of an object at infinity."""
+    theta = np.radians(np.atleast_1d(np.asarray(angles_deg, np.float64)))
+    if _finite_focus(lens):
+        d = lens.focus_distance_mm
+        points = np.column_stack([np.zeros(len(theta)), -d * np.tan(theta),
+                                  np.full(len(theta), lens.entrance_pupil_z_mm - d)])
+        return points, None
+    return None, np.column_stack([np.zeros(len(theta)), np.sin(theta), np.cos(theta)])
+
+
 def object_rays(lens: LensSystemCamera, angle_deg, a_mm, b_mm):
     """(origins, directions), (N, 3): the object-space rays of field ``angle_deg`` (one angle, or
     one per ray) through the points (a, b) of the entrance-pupil plane z = z_EP (for an object at
@@ -212,8 +226,11 @@ class Beam:
 
     pupil_mm: (N, 2) their (a, b) on the entrance-pupil plane; sensor_mm: (N, 2) their (x, y) on
     the sensor plane; chief_mm: the chief ray's (x, y) there (None if blocked); cell_mm2: the
-    entrance-pupil area each ray stands for; paths: with ``paths=True``, (N, surfaces + 2, 3) the
-    points of each ray from its start through every surface to the sensor, else None.
+    entrance-pupil area each ray stands for; weights: (N,) each ray's share of the flux (1 for an
+    object at infinity, whose beam is uniform over the pupil plane; for an object point the solid
+    angle its cell subtends there, |Δz|·dA/d³, as :mod:`lenssim.lenssystem.spot` weighs it);
+    paths: with ``paths=True``, (N, surfaces + 2, 3) the points of each ray from its start
+    through every surface to the sensor, else None.
     """
 
     angle_deg: float
@@ -222,11 +239,14 @@ class Beam:
     sensor_mm: np.ndarray
     chief_mm: tuple[float, float] | None
     cell_mm2: float
+    weights: np.ndarray
     paths: np.ndarray | None = None
 
     @property
     def centroid_mm(self) -> tuple[float, float]:
-        return float(self.sensor_mm[:, 0].mean()), float(self.sensor_mm[:, 1].mean())
+        """The flux-weighted mean of the sensor hits (mm)."""
+        x, y = np.average(self.sensor_mm, axis=0, weights=self.weights)
+        return float(x), float(y)
 
 
 def _trace_to_sensor(lens, wavelength_nm, origins, directions, want_paths=False):
@@ -286,9 +306,13 @@ def beam(lens: LensSystemCamera, angle_deg: float, wavelength_nm: float | None =
         a, b, cell = _grid(-half, half, b0 - half, b0 + half, grid, meridional)
     origins, directions = object_rays(lens, angle_deg, a, b)
     hits, alive, ray_paths = _trace_to_sensor(lens, w, origins, directions, paths)
-    chief = chief_ray_image_mm(lens, angle_deg, w)
-    return Beam(float(angle_deg), w, np.column_stack([a, b])[alive], hits[alive][:, :2], chief,
-                cell[0] * cell[1], None if ray_paths is None else ray_paths[alive])
+    weights = np.ones(int(alive.sum()))
+    if _finite_focus(lens):
+        delta = np.column_stack([a, b, np.full(len(a), lens.entrance_pupil_z_mm)])[alive] - origins[alive]
+        weights = np.abs(delta[:, 2]) / np.linalg.norm(delta, axis=1) ** 3
+    chief_hit = chief_ray_image_mm(lens, angle_deg, w)
+    return Beam(float(angle_deg), w, np.column_stack([a, b])[alive], hits[alive][:, :2], chief_hit,
+                cell[0] * cell[1], weights, None if ray_paths is None else ray_paths[alive])
 
 
 # ----------------------------------------------------------------------------- curves
@@ -367,9 +391,10 @@ def geometric_mtf(coordinates_mm, frequencies_per_mm, weights=None) -> np.ndarra
 def mtf_curves(lens: LensSystemCamera, angle_deg: float, frequencies_per_mm, wavelength_nm: float | None = None,
                grid: int = 128) -> tuple[np.ndarray, np.ndarray]:
     """(tangential, sagittal) geometric MTF (:func:`geometric_mtf`) of the spot of field
-    ``angle_deg`` on the sensor: its intercepts projected on y, and on x."""
-    spot = beam(lens, angle_deg, wavelength_nm, grid).sensor_mm
-    return geometric_mtf(spot[:, 1], frequencies_per_mm), geometric_mtf(spot[:, 0], frequencies_per_mm)
+    ``angle_deg`` on the sensor: its intercepts projected on y, and on x, weighted by flux."""
+    b = beam(lens, angle_deg, wavelength_nm, grid)
+    return (geometric_mtf(b.sensor_mm[:, 1], frequencies_per_mm, b.weights),
+            geometric_mtf(b.sensor_mm[:, 0], frequencies_per_mm, b.weights))
 
 
 # ----------------------------------------------------------------------------- element outlines
@@ -398,6 +423,6 @@ def element_outlines(prescription: Prescription, samples: int = 41) -> list[np.n
 
 __all__ = ["Beam", "CHANNEL_WAVELENGTHS_NM", "COLOUR_RANGE_NM", "FIELD_CAP_DEG", "FIELD_FRACTIONS", "FIELD_FROM",
            "beam", "chief_ray_image_mm", "chief_ray_images_mm", "chief_ray_offset_mm", "chief_ray_offsets_mm",
-           "distortion_percent", "element_outlines", "entrance_pupil_radius_mm", "full_field_deg", "geometric_mtf",
-           "longitudinal_colour_mm", "max_field_deg", "mtf_curves", "object_rays", "paraxial_image_scale_mm",
-           "relative_illumination", "setup", "surface_profile"]
+           "distortion_percent", "element_outlines", "entrance_pupil_radius_mm", "field_sources", "full_field_deg",
+           "geometric_mtf", "longitudinal_colour_mm", "max_field_deg", "mtf_curves", "object_rays",
+           "paraxial_image_scale_mm", "relative_illumination", "setup", "surface_profile"]

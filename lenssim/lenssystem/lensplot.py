@@ -51,11 +51,12 @@ def check_available() -> None:
                         "(or pip install 'lenssim[plot]')") from None
 
 
-def _rms_um(points_mm) -> float:
-    if len(points_mm) == 0:
+def _rms_um(beam) -> float:
+    """The flux-weighted RMS radius of a beam's spot about its centroid (µm)."""
+    if len(beam.sensor_mm) == 0:
         return math.nan
-    d = points_mm - points_mm.mean(axis=0)
-    return float(np.sqrt(np.mean(np.sum(d * d, axis=1))) * 1e3)
+    d = beam.sensor_mm - np.array(beam.centroid_mm)
+    return float(np.sqrt(np.average(np.sum(d * d, axis=1), weights=beam.weights)) * 1e3)
 
 
 def plot_data(lens, field_deg: float | None = None) -> dict:
@@ -74,10 +75,11 @@ def plot_data(lens, field_deg: float | None = None) -> dict:
         for w in wavelengths:
             b = analysis.beam(lens, angle, w, grid=64)
             per_w[w] = b
-        ref = per_w[lens.primary_nm].chief_mm or per_w[lens.primary_nm].centroid_mm
+        primary = per_w[lens.primary_nm]
+        ref = primary.chief_mm or (primary.centroid_mm if len(primary.sensor_mm) else (0.0, 0.0))
         spots.append({"angle_deg": angle, "chief_mm": list(ref),
                       "by_wavelength": [{"wavelength_nm": w, "rays": int(len(b.sensor_mm)),
-                                         "rms_radius_um": _rms_um(b.sensor_mm),
+                                         "rms_radius_um": _rms_um(b),
                                          "points_um": ((b.sensor_mm - np.array(ref)) * 1e3)}
                                         for w, b in per_w.items()]})
     mtf = []

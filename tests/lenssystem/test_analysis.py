@@ -159,6 +159,23 @@ def test_chief_rays_agree_with_lenssystem_chief(focus_m):
                                atol=1e-10)  # measured 1.0e-11 mm (both stop residuals are < 1e-10 mm)
 
 
+@pytest.mark.parametrize("focus_m", [None, 1.0])
+def test_beam_centroid_agrees_with_lenssystem_spot(focus_m):
+    """The flux-weighted centroid of a beam (a plain lattice) vs lenssim.lenssystem.spot's
+    (a lattice with its edge cells refined), off the axis where the cat's eye shapes the spot."""
+    from pathlib import Path
+
+    from lenssim.lenssystem import spot
+    from lenssim.lenssystem.readers import load_lens
+
+    lens = analysis.setup(load_lens(Path(__file__).parents[2] / "lenses" / "dgauss50.toml"), f_number=2.8,
+                          focus_m=focus_m)
+    points, directions = analysis.field_sources(lens, [20.0])
+    theirs, _ = spot.spot_centroids(lens, lens.primary_nm, points, directions, grid=64)
+    ours = analysis.beam(lens, 20.0, grid=256)
+    assert np.array(ours.centroid_mm) == pytest.approx(theirs[0], abs=5e-5)  # measured 1.4e-5 mm
+
+
 def test_axial_beam_fills_the_entrance_pupil():
     lens = analysis.setup(symmetric(), f_number=8.0)
     beam = analysis.beam(lens, 0.0, grid=200)
