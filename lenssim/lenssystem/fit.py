@@ -20,9 +20,9 @@ with K fixed to the camera's (paraxial, G) K: the ideal point (x′, y′) = (X/
 then the sensor tilt (τx, τy) of OpenCV's ``computeTiltProjectionMatrix``, then u = fx·x‴ + cx,
 v = fy·y‴ + cy. Three models: ``opencv5`` (k1, k2, p1, p2, k3), ``opencv8`` (+ k4, k5, k6:
 ``CALIB_RATIONAL_MODEL``), ``opencv14`` (+ s1 … s4, τx, τy: ``CALIB_THIN_PRISM_MODEL |
-CALIB_TILTED_MODEL``), each fitted by Levenberg–Marquardt (scipy ``least_squares``) on the
-pixel residuals, started from the previous model's solution (so RMS₁₄ ≤ RMS₈ ≤ RMS₅);
-opencv5 is linear in its coefficients with K fixed and is solved in closed form.
+CALIB_TILTED_MODEL``), each fitted by least squares on the pixel residuals (with a negligible
+ridge that keeps ill-determined coefficients finite, :func:`fit_models`), started from the
+previous model's solution (so RMS₁₄ ≤ RMS₈ ≤ RMS₅ but for that ridge's 10⁻⁶ share).
 ``rms_px`` is √(mean |residual|²) over the points (cv2.calibrateCamera's definition),
 ``max_px`` the largest |residual|. tests/lenssystem/test_chief_fit.py checks the formulas
 against ``cv2.projectPoints``.
@@ -41,10 +41,9 @@ NAMES = ("k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6", "s1", "s2", "s3", "s4",
 MODELS = {"opencv5": 5, "opencv8": 8, "opencv14": 14}
 GRID = (24, 18)
 FAN = 64
-#: Levenberg–Marquardt evaluations at most per model. With K fixed, a channel whose magnification
-#: differs from G's (lateral colour) is followed by the rational model only as k1…k6 → ∞ (a
-#: constant radial factor ≠ 1), so its fit creeps on; it stops here, its RMS then an upper bound.
-MAX_EVALUATIONS = 200
+#: Levenberg–Marquardt iterations at most per model; the ridge weight (see :func:`fit_models`).
+MAX_ITERATIONS = 200
+RIDGE = 1e-9
 
 DEFINITION = ("OpenCV's distortion (cv2.projectPoints) with K fixed to the camera's, least-squares fitted per channel "
               "to the chief rays of object points on the in-focus plane whose images fill a grid over the whole image "
@@ -130,40 +129,73 @@ def jacobian(xn, yn, K, coeffs) -> np.ndarray:
     return J
 
 
-def _linear_fit5(xn, yn, uv, K) -> np.ndarray:
-    """opencv5 in closed form: with K fixed (no skew) its pixels are linear in k1, k2, p1, p2, k3."""
-    r2 = xn * xn + yn * yn
-    fx, fy = K[0, 0], K[1, 1]
-    ax = np.column_stack([xn * r2, xn * r2 * r2, 2 * xn * yn, r2 + 2 * xn * xn, xn * r2 ** 3]) * fx
-    ay = np.column_stack([yn * r2, yn * r2 * r2, r2 + 2 * yn * yn, 2 * xn * yn, yn * r2 ** 3]) * fy
-    bx = uv[:, 0] - K[0, 2] - fx * xn - K[0, 1] * yn
-    by = uv[:, 1] - K[1, 2] - fy * yn
-    A = np.vstack([ax + K[0, 1] * ay / fy, ay])
-    return np.linalg.lstsq(A, np.concatenate([bx, by]), rcond=None)[0]
+def _ridge_scales(xn, yn, K, n) -> np.ndarray:
+    """s_j (px per unit coefficient): the RMS over the points of coefficient j's pixel pattern."""
+    J0 = jacobian(xn, yn, K, np.zeros(n))
+    s = np.sqrt((J0 * J0).sum(axis=0) / max(len(xn), 1))
+    return np.where(s > 0, s, 1.0)
+
+
+def _levenberg_marquardt(fun, jac, x0, iterations: int = MAX_ITERATIONS) -> np.ndarray:
+    """Minimise |fun(x)|² from ``x0``: Marquardt-scaled damping (×10 / ÷10), stopping when a
+    step with damping ≤ 10⁻⁶ lowers the cost by less than 10⁻¹⁵ of it or no damped step lowers it. numpy and
+    LAPACK only, so the same input gives the same bits in any process (scipy's MINPACK did not:
+    its result moved with its work arrays' memory alignment)."""
+    x = np.array(x0, np.float64)
+    r = fun(x)
+    cost = float(r @ r)
+    damping = 1e-3
+    for _ in range(iterations):
+        J = jac(x)
+        A, g = J.T @ J, J.T @ r
+        d = np.diag(A).copy()
+        d[d <= 0] = 1.0
+        while damping < 1e16:
+            step = np.linalg.solve(A + damping * np.diag(d), -g)
+            trial = x + step
+            r_trial = fun(trial)
+            c_trial = float(r_trial @ r_trial)
+            if np.isfinite(c_trial) and c_trial < cost:
+                break
+            damping *= 10.0
+        else:
+            break
+        # converged: a (nearly) Gauss-Newton step that no longer lowers the cost
+        done = cost - c_trial <= 1e-15 * cost and damping <= 1e-6
+        x, r, cost = trial, r_trial, c_trial
+        damping = max(damping * 0.1, 1e-15)
+        if done:
+            break
+    return x
 
 
 def fit_models(xn, yn, uv, K) -> dict:
     """{model: {"dist_coeffs", "dist_coeffs_order", "rms_px", "max_px"}} for the three models,
-    fitted to pixels ``uv`` (N, 2) of ideal normalised points (xn, yn) with K fixed: opencv5 in
-    closed form (it is linear in its coefficients), the others by Levenberg–Marquardt from the
-    previous model's solution."""
-    from scipy.optimize import least_squares
+    fitted to pixels ``uv`` (N, 2) of ideal normalised points (xn, yn) with K fixed.
 
+    Each minimises Σ|residual|² + (RIDGE·s⊙c)²·N (:data:`RIDGE`, s from :func:`_ridge_scales`):
+    a coefficient whose pixel pattern has RMS a px costs as much as RIDGE·a px of residual RMS,
+    nothing for what a lens shows, but it keeps the coefficients finite where the data do not
+    pin them down (a small field, or a channel's magnification, which the rational model only
+    reaches as k → ∞). opencv5 is linear in its coefficients with K fixed and is solved in closed
+    form; opencv8 and opencv14 by :func:`_levenberg_marquardt` from the previous model's solution."""
     xn, yn, uv = np.asarray(xn, np.float64), np.asarray(yn, np.float64), np.asarray(uv, np.float64)
+    weight = RIDGE * np.sqrt(len(xn))
 
-    def residual(c):
+    def data(c):
         return (project_normalised(xn, yn, K, c) - uv).ravel()
 
     out, start = {}, np.zeros(0)
     for name, n in MODELS.items():
-        if n == 5:
-            coeffs = _linear_fit5(xn, yn, uv, K)
+        ridge = weight * _ridge_scales(xn, yn, K, n)
+        if n == 5:  # one exact Gauss-Newton step from 0
+            J0 = np.vstack([jacobian(xn, yn, K, np.zeros(5)), np.diag(ridge)])
+            coeffs = np.linalg.lstsq(J0, -np.concatenate([data(np.zeros(5)), np.zeros(5)]), rcond=None)[0]
         else:
             x0 = np.concatenate([start, np.zeros(n - len(start))])
-            sol = least_squares(residual, x0, jac=lambda c: jacobian(xn, yn, K, c), method="lm", x_scale="jac",
-                                xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=MAX_EVALUATIONS)
-            coeffs = sol.x if np.sum(sol.fun ** 2) <= np.sum(residual(x0) ** 2) else x0
-        e = np.hypot(*residual(coeffs).reshape(-1, 2).T)
+            coeffs = _levenberg_marquardt(lambda c: np.concatenate([data(c), ridge * c]),
+                                          lambda c: np.vstack([jacobian(xn, yn, K, c), np.diag(ridge)]), x0)
+        e = np.hypot(*data(coeffs).reshape(-1, 2).T)
         out[name] = {"dist_coeffs": [float(c) for c in coeffs], "dist_coeffs_order": list(NAMES[:n]),
                      "rms_px": float(np.sqrt(np.mean(e ** 2))), "max_px": float(e.max())}
         start = coeffs

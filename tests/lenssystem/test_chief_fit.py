@@ -235,7 +235,7 @@ def test_opencv_fit_of_a_barrel_lens(which):
         g5 = models["opencv5"]
         assert g5["dist_coeffs"][0] < -0.01  # barrel
         assert models["opencv8"]["rms_px"] < 0.5 * g5["rms_px"]
-        assert models["opencv14"]["rms_px"] <= models["opencv8"]["rms_px"] * (1 + 1e-9)
+        assert models["opencv14"]["rms_px"] <= models["opencv8"]["rms_px"] * (1 + 1e-6) + 1e-9  # (the ridge)
         # the data: chief hits of the same field points, here traced again
         points, directions = (None, np.column_stack([-tx, -ty, np.ones_like(tx)])) if math.isinf(
             lens.focus_distance_mm) else (camera_points(lens, tx, ty, lens.focus_distance_mm * 1e-3), None)

@@ -123,8 +123,8 @@ def test_truth_holds_the_best_opencv_fit(rendered):
     for name in "RGB":
         models = entry["channels"][name]
         assert [len(models[m]["dist_coeffs"]) for m in ("opencv5", "opencv8", "opencv14")] == [5, 8, 14]
-        assert models["opencv14"]["rms_px"] <= models["opencv8"]["rms_px"] * (1 + 1e-9)
-        assert models["opencv8"]["rms_px"] <= models["opencv5"]["rms_px"] * (1 + 1e-9)
+        assert models["opencv14"]["rms_px"] <= models["opencv8"]["rms_px"] * (1 + 1e-6) + 1e-9  # (the ridge)
+        assert models["opencv8"]["rms_px"] <= models["opencv5"]["rms_px"] * (1 + 1e-6) + 1e-9
         assert models["opencv5"]["max_px"] >= models["opencv5"]["rms_px"]
     # on the in-focus plane, inside the image, the fitted model follows project() within its max residual
     lens = cam.lens_system
