@@ -22,7 +22,9 @@ v = fy·y‴ + cy. Three models: ``opencv5`` (k1, k2, p1, p2, k3), ``opencv8`` (
 ``CALIB_RATIONAL_MODEL``), ``opencv14`` (+ s1 … s4, τx, τy: ``CALIB_THIN_PRISM_MODEL |
 CALIB_TILTED_MODEL``), each fitted by least squares on the pixel residuals (with a negligible
 ridge that keeps ill-determined coefficients finite, :func:`fit_models`), started from the
-previous model's solution (so RMS₁₄ ≤ RMS₈ ≤ RMS₅ but for that ridge's 10⁻⁶ share).
+previous model's solution (so RMS₁₄ ≤ RMS₈ ≤ RMS₅, to within that ridge). With K fixed, the
+rational model follows a channel whose magnification differs from G's only with large
+coefficients (numerator and denominator growing together); the ridge bounds them.
 ``rms_px`` is √(mean |residual|²) over the points (cv2.calibrateCamera's definition),
 ``max_px`` the largest |residual|. tests/lenssystem/test_chief_fit.py checks the formulas
 against ``cv2.projectPoints``.
@@ -47,7 +49,8 @@ RIDGE = 1e-9
 
 DEFINITION = ("OpenCV's distortion (cv2.projectPoints) with K fixed to the camera's, least-squares fitted per channel "
               "to the chief rays of object points on the in-focus plane whose images fill a grid over the whole image "
-              "(corners included); rms_px = sqrt(mean |residual|²), max_px = max |residual| over those points. "
+              "(corners included), with a 1e-9 ridge on each coefficient's pixel pattern; rms_px = sqrt(mean "
+              "|residual|²), max_px = max |residual| over those points. "
               "opencv5: k1 k2 p1 p2 k3; opencv8: + k4 k5 k6 (rational); opencv14: + s1 s2 s3 s4 tau_x tau_y "
               "(thin prism, tilted sensor)")
 
