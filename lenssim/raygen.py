@@ -227,7 +227,10 @@ class _LenssimSensorMethods:
             weight = spectral_weight * mi.Spectrum(*([factor * n] + [0.0] * (n - 1)))
         else:
             weight = mi.Spectrum(factor)
-        return mi.Ray3f(mi.Point3f(origin), direction, time, wavelengths), weight
+        ray = mi.Ray3f(mi.Point3f(origin), direction, time, wavelengths)
+        # a blocked ray (weight 0) ends at its origin: the scene is not traversed for it
+        ray.maxt = dr.select(factor > 0.0, ray.maxt, 0.0)
+        return ray, weight
 
     def sample_ray(self, time, wavelength_sample, position_sample, aperture_sample, active=True):
         if self.lens_system is not None:

@@ -38,6 +38,8 @@ class KernelLens:
         self.media = lens.prescription.media()
         self.channel_indices = [[float(m.index(w)) for m in self.media] for w in lens.wavelengths_nm]
         self.primary_indices = self.channel_indices[1]
+        # n_from / n_to of each surface, traced from the sensor (n after → n before), per channel
+        self.channel_etas = [[n[i + 1] / n[i] for i in range(len(self.surfaces))] for n in self.channel_indices]
         self.blades = int(lens.blades)
         self.rotation = float(lens.rotation_rad)
         self.z_plane = float(pupil.sampling_plane_z(lens.prescription))
@@ -67,6 +69,15 @@ class KernelLens:
         r, g, b = self.channel_indices
         return [nr if nr == ng == nb else xp.where(channel == 0, nr, xp.where(channel == 1, ng, nb))
                 for nr, ng, nb in zip(r, g, b)]
+
+    def etas_for(self, channel):
+        """Per-surface index ratios of the backward trace by channel (RGB), None otherwise."""
+        if channel is None:
+            return None
+        xp = self.xp
+        r, g, b = self.channel_etas
+        return [er if er == eg == eb else xp.where(channel == 0, er, xp.where(channel == 1, eg, eb))
+                for er, eg, eb in zip(r, g, b)]
 
     def ray(self, position_sample, aperture_sample, mode: str, wavelength_nm=None):
         """(origin, direction, weight, channel): camera-frame ray (m), the radiometric weight
@@ -106,7 +117,8 @@ class KernelLens:
         origin = (sx, sy, self.sensor_z + 0.0 * sx)
         (ox, oy, oz), (dx, dy, dzo), alive = trace(xp, self.surfaces, origin, direction, indices, backward=True,
                                                    stop_radius=self.stop_radius, blades=self.blades,
-                                                   rotation_rad=self.rotation, alive=weight > 0.0)
+                                                   rotation_rad=self.rotation, alive=weight > 0.0,
+                                                   etas=self.etas_for(channel))
         weight = xp.where(alive, weight, 0.0)
         origin_cam = (ox * 1e-3, oy * 1e-3, (self.ep_z - oz) * 1e-3)
         direction_cam = (xp.where(alive, dx, 0.0), xp.where(alive, dy, 0.0), xp.where(alive, -dzo, 1.0))

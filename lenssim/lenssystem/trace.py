@@ -134,16 +134,17 @@ def normal(xp, surf: TraceSurface, point):
     return nx * inv, ny * inv, nz * inv
 
 
-def refract(xp, direction, surface_normal, n_from, n_to):
+def refract(xp, direction, surface_normal, n_from, n_to, eta=None):
     """(new direction, ok): Snell's law for a unit ``direction`` crossing a surface of unit
-    normal ``surface_normal`` (either orientation) from index ``n_from`` into ``n_to``; ok is
-    False on total internal reflection."""
+    normal ``surface_normal`` (either orientation) from index ``n_from`` into ``n_to`` (or their
+    ratio ``eta`` = n_from/n_to, given instead); ok is False on total internal reflection."""
     dx, dy, dz = direction
     nx, ny, nz = surface_normal
     cos_i = -(nx * dx + ny * dy + nz * dz)
     flip = xp.where(cos_i < 0.0, -1.0, 1.0)
     nx, ny, nz, cos_i = nx * flip, ny * flip, nz * flip, cos_i * flip
-    eta = n_from / n_to
+    if eta is None:
+        eta = n_from / n_to
     k = 1.0 - eta * eta * (1.0 - cos_i * cos_i)
     ok = k >= 0.0
     g = eta * cos_i - xp.sqrt(xp.maximum(k, 0.0))
@@ -164,7 +165,7 @@ def inside_stop(xp, x, y, radius, blades: int = 0, rotation_rad: float = 0.0):
 
 # ----------------------------------------------------------------------------- the trace
 def trace(xp, surfaces, origin, direction, indices, backward: bool, stop_radius=None, blades: int = 0,
-          rotation_rad: float = 0.0, alive=True, path=None):
+          rotation_rad: float = 0.0, alive=True, path=None, etas=None):
     """Trace rays through ``surfaces`` (:func:`trace_surfaces`).
 
     origin, direction: (x, y, z) tuples (mm; direction a unit vector), in the medium before the
@@ -175,6 +176,8 @@ def trace(xp, surfaces, origin, direction, indices, backward: bool, stop_radius=
     stop_radius: the stop's radius (mm) when stopped down (None: its semi-diameter);
         blades, rotation_rad: its shape (:func:`inside_stop`).
     alive: rays already dead; path: a list that receives each hit point (for plots and tests).
+    etas: optionally, each surface's index ratio n_from/n_to for this direction (a kernel
+        precomputes it per channel), used instead of dividing ``indices``.
 
     Returns (origin, direction, alive): the last hit and the refracted direction there.
     """
@@ -189,7 +192,8 @@ def trace(xp, surfaces, origin, direction, indices, backward: bool, stop_radius=
             radius = surf.semi_diameter_mm if stop_radius is None else stop_radius
             alive = alive & inside_stop(xp, point[0], point[1], radius, blades, rotation_rad)
         n_from, n_to = (indices[i + 1], indices[i]) if backward else (indices[i], indices[i + 1])
-        direction, ok = refract(xp, direction, normal(xp, surf, point), n_from, n_to)
+        direction, ok = refract(xp, direction, normal(xp, surf, point), n_from, n_to,
+                                None if etas is None else etas[i])
         alive = alive & ok
         origin = point
         if path is not None:

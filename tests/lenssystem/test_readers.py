@@ -236,7 +236,7 @@ def _abcd_efl_mm(lens: Prescription, wavelength_nm: float = 587.5618) -> float:
 NOMINAL_EFL_MM = {
     "dgauss.50mm.dat": (50.0, 0.01), "dgauss50.toml": (50.0, 0.01), "wide.22mm.dat": (22.0, 0.005),
     "telephoto.250mm.dat": (250.0, 0.005), "cooke-triplet.toml": (100.0, 0.005),
-    "ac254-050-a.zmx": (50.0, 0.005), "la1131.zmx": (50.0, 0.005),
+    "ac254-050-a.zmx": (50.0, 0.005), "la1131.zmx": (50.0, 0.005), "asphere-pcx-50.toml": (50.0, 1e-9),
 }
 
 
