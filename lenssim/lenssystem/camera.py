@@ -40,40 +40,33 @@ _SMALL_ANGLE = 1e-4
 
 
 @dataclasses.dataclass(frozen=True)
-class LensSystemCamera:
-    """A prescription focused and stopped down for one camera (mm, nm; lens frame).
+class LensState:
+    """A prescription as one camera set it up (mm, nm; lens frame): what the chief rays, spots
+    and the truth need; :class:`LensSystemCamera` adds what the renderer needs, and
+    :func:`lenssim.lenssystem.truth.setup_from_truth` rebuilds a LensState from a truth.
 
     wavelengths_nm: the traced R, G, B wavelengths (RGB variants draw one per ray); the G one is
         the primary (focus, K, pupil position).
-    stop_radius_mm: the stop's radius at ``f_number``. sensor_z_mm: the focused sensor plane.
+    sensor_z_mm: the focused sensor plane. stop_radius_mm: the stop's radius at ``f_number``.
     entrance_pupil_z_mm: z of the entrance pupil (the camera centre). efl_mm: effective focal
         length at the primary wavelength. focus_distance_mm: object depth in focus (inf allowed).
-    pupil_bounds_mm: (BINS, 4) exit-pupil boxes (:func:`lenssim.lenssystem.pupil.exit_pupil_bounds`),
-        film_radius_mm the sensor radius they cover. axial_factor_sr: G₀ (pupil module).
     blades, rotation_rad: the stop's shape (0 = round).
     """
 
     prescription: Prescription
-    wavelengths_nm: tuple[float, float, float]
-    f_number: float
-    stop_radius_mm: float
+    wavelengths_nm: tuple[float, ...]
     sensor_z_mm: float
+    stop_radius_mm: float
     entrance_pupil_z_mm: float
     efl_mm: float
+    f_number: float
     focus_distance_mm: float
-    pupil_bounds_mm: np.ndarray
-    film_radius_mm: float
-    axial_factor_sr: float
     blades: int = 0
     rotation_rad: float = 0.0
 
     @property
     def primary_nm(self) -> float:
-        return self.wavelengths_nm[1]
-
-    @property
-    def working_f_number(self) -> float:
-        return pupil.working_f_number(self.axial_factor_sr)
+        return self.wavelengths_nm[1] if len(self.wavelengths_nm) > 1 else self.wavelengths_nm[0]
 
     def lens_from_camera_mm(self, points_m) -> np.ndarray:
         """(N, 3) camera-frame points (m) → lens-frame points (mm)."""
@@ -83,6 +76,23 @@ class LensSystemCamera:
     def camera_from_lens_m(self, points_mm) -> np.ndarray:
         p = np.asarray(points_mm, np.float64).reshape(-1, 3)
         return np.column_stack([p[:, 0], p[:, 1], self.entrance_pupil_z_mm - p[:, 2]]) * 1e-3
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class LensSystemCamera(LensState):
+    """A :class:`LensState` with the sampling data of the ray kernel.
+
+    pupil_bounds_mm: (BINS, 4) exit-pupil boxes (:func:`lenssim.lenssystem.pupil.exit_pupil_bounds`),
+        film_radius_mm the sensor radius they cover. axial_factor_sr: G₀ (pupil module).
+    """
+
+    pupil_bounds_mm: np.ndarray
+    film_radius_mm: float
+    axial_factor_sr: float
+
+    @property
+    def working_f_number(self) -> float:
+        return pupil.working_f_number(self.axial_factor_sr)
 
 
 # ----------------------------------------------------------------------------- near-axis rays
@@ -217,8 +227,10 @@ def focus_lens(prescription: Prescription, wavelengths_nm, f_number: float | Non
     g0 = pupil.irradiance_factor(prescription, sensor_z, 0.0, primary, stop_r)
     if g0 <= 0:
         raise ConfigError(source, "camera.lens_file", f"{lens_where}: no ray reaches the sensor's centre")
-    return LensSystemCamera(prescription, wavelengths_nm, float(f_number), stop_r, sensor_z, ep_z, efl, focus_mm,
-                            bounds, film_radius, g0, int(blades), float(rotation_rad))
+    return LensSystemCamera(prescription=prescription, wavelengths_nm=wavelengths_nm, sensor_z_mm=sensor_z,
+                            stop_radius_mm=stop_r, entrance_pupil_z_mm=ep_z, efl_mm=efl, f_number=float(f_number),
+                            focus_distance_mm=focus_mm, blades=int(blades), rotation_rad=float(rotation_rad),
+                            pupil_bounds_mm=bounds, film_radius_mm=film_radius, axial_factor_sr=g0)
 
 
 def intrinsics(lens: LensSystemCamera, pitch_m, principal_point) -> np.ndarray:

@@ -25,7 +25,7 @@ centre reaches the point), or a chief ray blocked by a semi-diameter or totally 
 The lens is duck-typed: anything with ``prescription``, ``entrance_pupil_z_mm``,
 ``sensor_z_mm``, ``stop_radius_mm``, ``blades`` and ``rotation_rad``
 (:class:`lenssim.lenssystem.camera.LensSystemCamera`, or
-:class:`lenssim.lenssystem.truth.LensSetup` rebuilt from a truth). Units: mm, nm; lens frame
+:class:`lenssim.lenssystem.camera.LensState` rebuilt from a truth). Units: mm, nm; lens frame
 (:mod:`lenssim.lenssystem`).
 """
 

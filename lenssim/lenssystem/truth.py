@@ -10,16 +10,16 @@ pitch also ``opencv_fit``: the best OpenCV distortion fit per channel, with its 
 residual in pixels (:func:`lenssim.lenssystem.fit.opencv_fit`). Lengths in mm, positions z in
 the lens frame (:mod:`lenssim.lenssystem`).
 
-:class:`LensSetup` rebuilds from such an entry what chief rays and spots need
+:class:`~lenssim.lenssystem.camera.LensState` rebuilds from such an entry what chief rays and spots need
 (:func:`setup_from_truth`), for ``lenssim.project``.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 from lenssim.lenssystem import pupil
+from lenssim.lenssystem.camera import LensState
 from lenssim.lenssystem.prescription import Prescription
 
 
@@ -105,33 +105,13 @@ def cached_opencv_fit(lens, K, image_size, pitch_m, channel_names=("R", "G", "B"
     return copy.deepcopy(hit[1])
 
 
-@dataclasses.dataclass(frozen=True)
-class LensSetup:
-    """What chief rays and spots need of a lens set up as a camera (the attributes of
-    :class:`lenssim.lenssystem.camera.LensSystemCamera` they read), rebuilt from a truth."""
-
-    prescription: Prescription
-    wavelengths_nm: tuple[float, ...]
-    sensor_z_mm: float
-    stop_radius_mm: float
-    entrance_pupil_z_mm: float
-    efl_mm: float
-    f_number: float
-    focus_distance_mm: float
-    blades: int = 0
-    rotation_rad: float = 0.0
-
-    @property
-    def primary_nm(self) -> float:
-        return self.wavelengths_nm[1] if len(self.wavelengths_nm) > 1 else self.wavelengths_nm[0]
-
-
-def setup_from_truth(system: dict) -> LensSetup:
-    """The :class:`LensSetup` of a truth's ``lens.system`` entry (as :func:`system_truth` wrote it,
+def setup_from_truth(system: dict) -> LensState:
+    """The :class:`~lenssim.lenssystem.camera.LensState` of a truth's ``lens.system`` entry (as
+    :func:`system_truth` wrote it,
     or read back from the JSON, where inf is "inf" or null)."""
     st = system["state"]
     focus = st.get("focus_distance_mm")
-    return LensSetup(Prescription.from_truth(system["prescription"]),
+    return LensState(Prescription.from_truth(system["prescription"]),
                      tuple(float(w) for w in system["wavelengths_nm"]), float(st["sensor_z_mm"]),
                      float(st["stop_radius_mm"]), float(st["entrance_pupil_z_mm"]), float(st["efl_mm"]),
                      float(st["f_number"]), math.inf if focus is None else float(focus),

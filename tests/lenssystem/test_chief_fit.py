@@ -21,7 +21,7 @@ from lenssim.lenssystem.camera import focal_lengths_px, focus_lens, image_z_mm, 
 from lenssim.lenssystem.media import model_glass
 from lenssim.lenssystem.prescription import AIR, Prescription, Surface
 from lenssim.lenssystem.trace import trace_numpy
-from lenssim.lenssystem.truth import LensSetup
+from lenssim.lenssystem.camera import LensState
 
 LENSES = Path(__file__).resolve().parents[2] / "lenses"
 WAVELENGTHS = (610.0, 550.0, 465.0)
@@ -115,7 +115,7 @@ def test_distortion_free_symmetric_lens_images_as_k_x_over_z():
     # the object plane whose paraxial image is its mirror image about the stop
     z_obj = brentq(lambda z: image_z_mm(p, w, z, ep_z, 1.0) - (2 * z_stop - z), -300.0, -40.0, xtol=1e-12)
     sensor_z = 2 * z_stop - z_obj
-    lens = LensSetup(p, (w, w, w), sensor_z, 6.0, ep_z, efl_mm(p, w), 4.0, ep_z - z_obj)
+    lens = LensState(p, (w, w, w), sensor_z, 6.0, ep_z, efl_mm(p, w), 4.0, ep_z - z_obj)
     fx, fy = focal_lengths_px(p, w, ep_z, sensor_z, PITCH)
     K = np.array([[fx, 0, 500.0], [0, fy, 400.0], [0, 0, 1]])
     depth_mm = ep_z - z_obj
