@@ -81,7 +81,7 @@ def test_keys_carry_type_range_unit_default_and_doc(schemas):
     cam = schemas["scene"]["properties"]["camera"]["properties"]
     assert cam["focal_length_mm"] == {"type": "number", "exclusiveMinimum": 0.0, "maximum": 1e6,
                                       "description": "lens focal length f; unit: mm"}
-    assert cam["model"]["enum"] == ["pinhole", "thinlens", "orthographic", "weak_perspective"]
+    assert cam["model"]["enum"] == ["pinhole", "thinlens", "orthographic", "weak_perspective", "lens"]
     assert cam["model"]["default"] == "pinhole"
     spp = schemas["scene"]["properties"]["render"]["properties"]["spp"]
     assert spp == {"type": "integer", "minimum": 1, "maximum": 1 << 20, "description": "samples per pixel",
