@@ -115,10 +115,10 @@ def exit_pupil_bounds(prescription: Prescription, sensor_z_mm: float, film_radiu
 
 
 def irradiance_factor(prescription: Prescription, sensor_z_mm: float, film_r_mm: float, wavelength_nm: float,
-                      stop_radius_mm: float, grid: int = 256) -> float:
+                      stop_radius_mm: float, grid: int = 1024) -> float:
     """G(r) = ∫ cos⁴θ/Δz² dA over the passing points (sr, the projected solid angle of the exit
     pupil seen from the sensor point at radius ``film_r_mm`` on the x axis); midpoint rule on a
-    ``grid``² lattice over the sampling square."""
+    ``grid``² lattice over the sampling square (1024²: within 2e-4 of the area of a 9 mm pupil)."""
     gx, gy, step = _grid(prescription, grid)
     alive = _passing(prescription, wavelength_nm, sensor_z_mm, film_r_mm, gx, gy, stop_radius_mm)
     dz = sensor_z_mm - sampling_plane_z(prescription)
