@@ -1,4 +1,5 @@
-"""``lenssim dof``: depth-of-field sweeps measured against thin-lens theory, and DOF tables."""
+"""``lenssim dof``: depth-of-field sweeps measured against thin-lens theory (or, through a real lens
+system, the paraxial thick lens and the thin lens of its EFL), and DOF tables."""
 
 from __future__ import annotations
 
@@ -19,11 +20,14 @@ def add_parser(sub) -> None:
         "dof", help="depth-of-field study (sweep, measured blur vs theory, sheet, plot) or DOF table",
         description="Render SCENE over a grid of lens settings through the batch engine and measure the "
                     "blur of its slanted-edge targets: writes every frame (EXR+PNG+JSON), dof.csv "
-                    "(measured vs thin-lens blur per frame and target), contact_sheet.png and dof.png. "
+                    "(measured vs thin-lens blur per frame and target; through a real lens system "
+                    "(camera.model = \"lens\") vs the paraxial thick-lens blur, with the thin lens of its EFL "
+                    "next to it), contact_sheet.png and dof.png. "
                     "With --table, print near/far limits, hyperfocal distance and total DOF instead.",
         epilog="examples:\n"
                "  lenssim dof scenes/dof_targets.toml --f-number 1.4,2.8,5.6,11 --focus-m 1.0,2.0 -o renders/dof\n"
                "  lenssim dof scenes/dof_targets.toml --grid camera.aperture_blades=0,6 --f-number 2,4\n"
+               "  lenssim dof scenes/dof_lens.toml --f-number 2.8,5.6,11 --focus-m 1.0,2.0\n"
                "  lenssim dof --table --focal-length-mm 50 --f-number 2.8,8 --focus-m 2,5 --coc-mm 0.03",
         formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("scene", nargs="?", help="scene file with slanted-edge targets (optional with --table)")
