@@ -4,6 +4,8 @@ validate and have their nominal focal lengths (by an independent ABCD-matrix tra
 
 from __future__ import annotations
 
+import json
+
 import codecs
 import math
 import warnings
@@ -31,7 +33,8 @@ def _medium_toml(m) -> str:
 
 
 def to_toml(lens: Prescription) -> str:
-    out = ['[lens]', f'name = "{lens.name}"', f'citation = "{lens.citation}"', 'units = "mm"']
+    # TOML basic strings take JSON's escapes (a citation may quote a title)
+    out = ['[lens]', f'name = {json.dumps(lens.name)}', f'citation = {json.dumps(lens.citation)}', 'units = "mm"']
     for s in lens.surfaces:
         out += ["", "[[surfaces]]", f"radius_mm = {s.radius_mm!r}", f"thickness_mm = {s.thickness_mm!r}",
                 f"medium = {_medium_toml(s.medium)}", f"semi_diameter_mm = {s.semi_diameter_mm!r}",
