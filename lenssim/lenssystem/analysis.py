@@ -119,34 +119,13 @@ def _opened(prescription: Prescription, count: int) -> Prescription:
 
 
 def chief_ray_offsets_mm(lens: LensSystemCamera, angles_deg, wavelength_nm: float | None = None) -> np.ndarray:
-    """b (mm) for each field angle: where its real chief ray crosses the entrance-pupil plane,
-    aimed at the stop's centre by secant iterations on b (|y| at the stop < 1e-10 mm); NaN
-    where no ray of the field reaches the stop."""
-    p = lens.prescription
-    front = _opened(p, p.stop_index + 1)
-    w = _wavelength(lens, wavelength_nm)
-    angles = np.atleast_1d(np.asarray(angles_deg, np.float64))
-
-    def stop_y(rows, b):
-        points, _, alive = trace_numpy(front, w, *object_rays(lens, angles[rows], np.zeros(len(rows)), b),
-                                       stop_radius=math.inf)
-        return np.where(alive, points[:, 1], np.nan)
-
-    rows = np.arange(len(angles))
-    b0 = np.zeros(len(angles))
-    b1 = np.full(len(angles), 1e-3 * max(entrance_pupil_radius_mm(lens), 1e-3))
-    f0, f1 = stop_y(rows, b0), stop_y(rows, b1)
-    out = np.full(len(angles), np.nan)
-    for _ in range(30):
-        done = np.isfinite(f1) & ((np.abs(f1) < 1e-10) | (f1 == f0))
-        out[rows[done]] = b1[done]
-        keep = np.isfinite(f0) & np.isfinite(f1) & ~done
-        if not keep.any():
-            break
-        rows, b0, b1, f0, f1 = rows[keep], b0[keep], b1[keep], f0[keep], f1[keep]
-        b0, b1, f0 = b1, b1 - f1 * (b1 - b0) / (f1 - f0), f1
-        f1 = stop_y(rows, b1)
-    return out
+    """b (mm) for each field angle: where its real chief ray crosses the entrance-pupil plane
+    (:func:`lenssim.lenssystem.chief.solve_aims`, aimed at the stop's centre); NaN where no ray
+    of the field reaches the stop."""
+    points, directions = field_sources(lens, angles_deg)
+    aim, _ = chief.solve_aims(lens.prescription, _wavelength(lens, wavelength_nm), lens.entrance_pupil_z_mm,
+                              points=points, directions=directions)
+    return aim[:, 1]
 
 
 def chief_ray_offset_mm(lens: LensSystemCamera, angle_deg: float, wavelength_nm: float | None = None) -> float:

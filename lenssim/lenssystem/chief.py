@@ -7,8 +7,9 @@ the object point towards (a, b, z_EP) is traced through the surfaces in front of
 the stop surface itself, with the clear semi-diameters lifted (only the geometry counts while
 solving), and the residual is its hit (x, y) on the stop, to be (0, 0):
 
-1. start: 41 rays in the point's meridional plane, crossing the front vertex plane z = 0 at
-   −1 … +1 front semi-diameters; the pair whose radial stop heights change sign, the one with
+1. start: 81 rays in the point's meridional plane, crossing the front vertex plane z = 0 at
+   −2 … +2 front semi-diameters (a steep ray can cross that plane outside the rim and still
+   meet a curved front surface inside it); the pair whose radial stop heights change sign, the one with
    the smaller residual, gives the linearly interpolated start (real pupils move off the
    paraxial centre at wide fields, so the paraxial guess a = b = 0 can miss the lens);
 2. 2-D Newton with a forward-difference Jacobian (step 10⁻⁶ mm), a step halved (up to 10
@@ -44,7 +45,7 @@ TOLERANCE_MM = 1e-11
 #: Newton iterations at most; forward-difference step (mm); rays of the starting scan.
 MAX_ITERATIONS = 30
 FD_STEP_MM = 1e-6
-SCAN_RAYS = 41
+SCAN_RAYS = 81
 
 
 @dataclasses.dataclass(frozen=True)
@@ -135,7 +136,7 @@ def _start(residual, n, ep_z, points, directions, semi_mm):
     scan ray pair brackets the stop's centre."""
     base = points[:, :2] if points is not None else directions[:, :2]
     m = _meridian(base)
-    q = np.linspace(-semi_mm, semi_mm, SCAN_RAYS)
+    q = np.linspace(-2.0 * semi_mm, 2.0 * semi_mm, SCAN_RAYS)
     rows = np.repeat(np.arange(n), SCAN_RAYS)
     cross = q[None, :, None] * m[:, None, :]  # (N, S, 2) points on the plane z = 0
     if points is not None:

@@ -126,37 +126,18 @@ def test_longitudinal_colour_of_a_thick_singlet_is_gullstrands():
 
 
 # ----------------------------------------------------------------------------- rays
-def test_chief_ray_meets_the_stop_centre():
+@pytest.mark.parametrize("angle_deg, f_number", [(12.0, 4.0), (35.0, 8.0), (40.0, 8.0)])
+def test_chief_ray_meets_the_stop_centre(angle_deg, f_number):
+    """Re-traced through the front group, the chief ray of a field meets the stop's centre. At
+    40° it crosses the front vertex plane 9.04 mm from the axis, outside the 9 mm rim, yet meets
+    the curved front surface inside it (the aim's starting scan must reach that far)."""
     p = symmetric()
-    lens = analysis.setup(p, f_number=4.0)
-    b = analysis.chief_ray_offset_mm(lens, 12.0)
+    lens = analysis.setup(p, f_number=f_number)
+    b = analysis.chief_ray_offset_mm(lens, angle_deg)
     front = Prescription("front", p.surfaces[:p.stop_index + 1])
-    o, d = analysis.object_rays(lens, 12.0, [0.0], [b])
+    o, d = analysis.object_rays(lens, angle_deg, [0.0], [b])
     points, _, alive = trace_numpy(front, lens.primary_nm, o, d, stop_radius=math.inf)
     assert alive[0] and abs(points[0, 1]) < 1e-9 and abs(points[0, 0]) < 1e-12
-
-
-@pytest.mark.parametrize("focus_m", [None, 1.5])
-def test_chief_rays_agree_with_lenssystem_chief(focus_m):
-    """The secant aim here (meridional, from the paraxial chief ray) and lenssim.lenssystem.chief's
-    2-D Newton (from a scan) find the same rays where both converge."""
-    from lenssim.lenssystem import chief
-
-    lens = analysis.setup(symmetric(), f_number=4.0, focus_m=focus_m)
-    angles = np.array([0.0, 5.0, 15.0, 25.0, 35.0])
-    theta = np.radians(angles)
-    if focus_m is None:
-        points, directions = None, np.column_stack([0 * theta, np.sin(theta), np.cos(theta)])
-    else:
-        d = lens.focus_distance_mm
-        z = np.full(len(theta), lens.entrance_pupil_z_mm - d)
-        points, directions = np.column_stack([0 * theta, -d * np.tan(theta), z]), None
-    theirs = chief.chief_rays(lens, lens.primary_nm, points, directions)
-    assert theirs.valid.all()
-    np.testing.assert_allclose(analysis.chief_ray_images_mm(lens, angles, apertures=True), theirs.sensor_mm,
-                               atol=2e-11)  # measured 2.7e-12 mm
-    np.testing.assert_allclose(analysis.chief_ray_offsets_mm(lens, angles), theirs.aim_mm[:, 1],
-                               atol=1e-10)  # measured 1.0e-11 mm (both stop residuals are < 1e-10 mm)
 
 
 @pytest.mark.parametrize("focus_m", [None, 1.0])
