@@ -183,10 +183,10 @@ class Keyframes(Trajectory):
                                            f"{rotations.shape} and {centres.shape})")
         for i in range(k):
             if not np.isfinite(times[i]):
-                raise ConfigError(source, f"{key}[{i}].{time_key}", f"must be a finite number (got {times[i]!r})")
+                raise ConfigError(source, f"{key}[{i}].{time_key}", f"must be a finite number (got {float(times[i])!r})")
             if i and not times[i] > times[i - 1]:
                 raise ConfigError(source, f"{key}[{i}].{time_key}",
-                                  f"{times[i]:g} s is not after keyframe {i - 1}'s {times[i - 1]:g} s "
+                                  f"{float(times[i])!r} s is not after keyframe {i - 1}'s {float(times[i - 1])!r} s "
                                   "(times must increase strictly)")
             problem = _rotation_problem(rotations[i])
             if problem:
@@ -324,7 +324,7 @@ def read_trajectory_csv(path: str | os.PathLike, source: str | None = None, key:
                 raise ConfigError(where, name, f"{cell[:40]!r} is not finite (allowed: finite numbers)")
             values.append(value)
         if rows and not values[0] > rows[-1][0]:
-            raise ConfigError(where, "t", f"{values[0]:.9g} s is not after the previous row's {rows[-1][0]:.9g} s "
+            raise ConfigError(where, "t", f"{values[0]!r} s is not after the previous row's {rows[-1][0]!r} s "
                                           "(times must increase strictly)")
         norm = float(np.linalg.norm(values[4:]))
         if not abs(norm - 1.0) <= ROTATION_TOLERANCE:
