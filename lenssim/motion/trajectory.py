@@ -183,7 +183,8 @@ class Keyframes(Trajectory):
                                            f"{rotations.shape} and {centres.shape})")
         for i in range(k):
             if not np.isfinite(times[i]):
-                raise ConfigError(source, f"{key}[{i}].{time_key}", f"must be a finite number (got {float(times[i])!r})")
+                raise ConfigError(source, f"{key}[{i}].{time_key}",
+                                  f"must be a finite number (got {float(times[i])!r})")
             if i and not times[i] > times[i - 1]:
                 raise ConfigError(source, f"{key}[{i}].{time_key}",
                                   f"{float(times[i])!r} s is not after keyframe {i - 1}'s {float(times[i - 1])!r} s "

@@ -279,9 +279,9 @@ def test_bad_keyframes():
     assert "3 rotations" in keyframe_error(times[:3], rotations, centres)
     skewed = rotations.copy()
     skewed[3] = skewed[3] * 1.00001
-    assert keyframe_error(times, skewed, centres).startswith(
-        "s.toml: camera.motion.keyframes[3].rotation: is not a proper rotation (max |RᵀR − I| = 2e-05, det = 1.00003; "
-        "allowed: orthonormal within 1e-06 with det +1)")
+    assert keyframe_error(times, skewed, centres) == (
+        "s.toml: camera.motion.keyframes[3].rotation: is not a proper rotation (max |RᵀR − I| = 2e-05, "
+        "det = 1.00003; allowed: orthonormal within 1e-06 with det +1)")
     mirrored = rotations.copy()
     mirrored[1] = -mirrored[1]
     assert "det = -1;" in keyframe_error(times, mirrored, centres)
