@@ -11,6 +11,79 @@ from lenssim.lens.warp import project_points
 
 
 def project_truth(points_world, truth, channel=None, detail: bool = False) -> np.ndarray | dict:
+    """Pixel positions (N, 2), OpenCV convention, of world points (N, 3) in metres (see
+    :func:`project_instant`). A truth of a moving camera with a rolling shutter (its
+    ``exposure`` entry) gives each point's image in the line that saw it:
+    :func:`project_rolling`."""
+    if isinstance(truth, dict) and _rolling_exposure(truth) is not None:
+        return project_rolling(points_world, truth, channel, detail)
+    return project_instant(points_world, truth, channel, detail)
+
+
+def _rolling_exposure(truth: dict):
+    exposure = truth.get("exposure")
+    if isinstance(exposure, dict) and exposure.get("moving") and exposure.get("shutter", {}).get("type") == "rolling":
+        return exposure
+    return None
+
+
+def _line_coordinate(uv, direction: str, width: int, height: int):
+    """The continuous readout line (0 = read first) of pixel coordinates (N, 2)."""
+    u, v = uv[:, 0], uv[:, 1]
+    return {"top_to_bottom": v, "bottom_to_top": height - 1 - v, "left_to_right": u,
+            "right_to_left": width - 1 - u}[direction]
+
+
+def _poses_at_lines(exposure: dict, lines):
+    """(R (N, 3, 3), t (N, 3)) world → camera at continuous readout lines (the truth's per-line
+    poses, interpolated: slerp in rotation, linear in the camera centre)."""
+    from scipy.spatial.transform import Rotation, Slerp
+
+    R = np.asarray(exposure["R"], np.float64)
+    t = np.asarray(exposure["t"], np.float64)
+    centres = -np.einsum("nji,nj->ni", R, t)
+    n = len(R)
+    x = np.clip(np.asarray(lines, np.float64), 0.0, n - 1.0)
+    slerp = Slerp(np.arange(n, dtype=np.float64), Rotation.from_matrix(R))
+    Ri = slerp(x).as_matrix()
+    i = np.minimum(np.floor(x).astype(int), n - 2) if n > 1 else np.zeros(len(x), int)
+    a = (x - i)[:, None]
+    c = centres[i] + a * (centres[np.minimum(i + 1, n - 1)] - centres[i])
+    return Ri, -np.einsum("nij,nj->ni", Ri, c)
+
+
+def project_rolling(points_world, truth: dict, channel=None, detail: bool = False, iterations: int = 50,
+                    tolerance_px: float = 1e-9):
+    """The rolling-shutter image of world points: v = proj(X, pose(t(v))), solved by fixed-point
+    iteration from the reference pose: each point is projected with the pose of the readout line
+    it lands on, until the pixel moves by less than ``tolerance_px``. Lines are continuous here
+    (the pose between two lines' mid-exposures is interpolated), so a sub-pixel corner gets the
+    time of its own position; a rendered row integrates its one line's window, which differs by
+    less than half a line delay of motion. Converges when the image moves by less than one line
+    per line delay (any motion slower than the readout sweeps the sensor)."""
+    exposure = _rolling_exposure(truth)
+    shutter = exposure["shutter"]
+    cam = truth["camera"]
+    width, height = int(cam["image_size"][0]), int(cam["image_size"][1])
+    points = np.asarray(points_world, np.float64).reshape(-1, 3)
+    still = dict(truth, camera=dict(cam, R=np.eye(3).tolist(), t=[0.0, 0.0, 0.0]))
+    still.pop("exposure", None)
+    uv = project_instant(points, truth, channel)
+    for _ in range(iterations):
+        R, t = _poses_at_lines(exposure, _line_coordinate(uv, shutter["direction"], width, height))
+        points_cam = np.einsum("nij,nj->ni", R, points) + t
+        new = project_instant(points_cam, still, channel)
+        done = np.nanmax(np.abs(new - uv)) < tolerance_px if np.isfinite(new).any() else True
+        uv = new
+        if done:
+            break
+    if not detail:
+        return uv
+    R, t = _poses_at_lines(exposure, _line_coordinate(uv, shutter["direction"], width, height))
+    return project_instant(np.einsum("nij,nj->ni", R, points) + t, still, channel, detail=True)
+
+
+def project_instant(points_world, truth, channel=None, detail: bool = False) -> np.ndarray | dict:
     """Pixel positions (N, 2), OpenCV convention, of world points (N, 3) in metres.
 
     ``truth`` is a render's ground-truth dict (the ``.json``), its ``camera`` block, or a
@@ -42,7 +115,7 @@ def project_truth(points_world, truth, channel=None, detail: bool = False) -> np
     if detail:
         out = {}
         for i, name in enumerate("RGB"):
-            uv = project_truth(points_world, truth, channel=i)
+            uv = project_instant(points_world, truth, channel=i)
             out[name] = {"wavelength_nm": None, "chief_px": uv, "centroid_px": uv.copy()}
         return out
     if isinstance(truth, Camera):

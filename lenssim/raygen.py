@@ -45,6 +45,18 @@ def _opaque_float(value: float):
     return v
 
 
+def _opaque_array(values):
+    """A flat float32 kernel input (row-major) of a numpy array."""
+    v = mi.Float(np.ascontiguousarray(values, np.float32).ravel())
+    if dr.is_jit_v(v):
+        dr.make_opaque(v)
+    return v
+
+
+#: Poses in a moving camera's table over the frame's window (a fixed size: one kernel).
+POSE_TABLE = 1024
+
+
 class _LenssimSensorMethods:
     """Mitsuba sensor honouring a full OpenCV K, thin-lens apertures and affine models.
 
@@ -66,6 +78,7 @@ class _LenssimSensorMethods:
         self.lens_rays = None
         self.stop = None
         self.lens_system = None
+        self.motion = None
 
     # -- configuration (host side) -------------------------------------------------------
     def set_intrinsics(self, K, affine_scale=None) -> None:
@@ -137,6 +150,67 @@ class _LenssimSensorMethods:
                                       camera.pixel_pitch_m, xp)
         self.lens_mode = kernel_mode(mi.variant())
 
+    def set_motion(self, camera) -> None:
+        """A moving camera (``camera.motion`` with ``camera.shutter``): each ray's pose at its own
+        time. Mitsuba hands ``sample_ray`` a time u in [0, 1) (the sensor is made with
+        shutter_open 0, shutter_close 1, see :func:`make_sensor`); the ray's readout line k (its
+        pixel's row or column, in the shutter's direction) makes it t = open + k·line_delay +
+        u·exposure, and the pose is interpolated at t from a table of :data:`POSE_TABLE`
+        poses over the frame's window (positions linearly, rotations by slerp; kernel inputs,
+        so a new trajectory or shutter compiles no kernel). A static camera (no motion, or zero
+        velocity) keeps its one pose and takes no time sample."""
+        motion, shutter = camera.motion, camera.shutter
+        if motion is None or shutter is None or motion.is_static:
+            self.motion = None
+            return
+        from lenssim.motion.trajectory import pose_table
+
+        start, end = shutter.window_s(camera.width, camera.height)
+        _, quaternions, centres = pose_table(motion, start, end, POSE_TABLE)
+        scale = (POSE_TABLE - 1) / (end - start)
+        self.motion = {
+            "q": _opaque_array(quaternions), "c": _opaque_array(centres), "t0": _opaque_float(start),
+            "scale": _opaque_float(scale), "open": _opaque_float(shutter.open_s),
+            "exposure": _opaque_float(shutter.exposure_s),
+            "delay": _opaque_float(shutter.line_delay_s if shutter.kind == "rolling" else 0.0),
+            "direction": shutter.direction,
+        }
+
+    def _pose_at(self, time, position_sample):
+        """(world_rot, centre, t): the camera → world pose of each ray and its time (s)."""
+        m = self.motion
+        if m is None:
+            return self.world_rot, self.centre, time
+        direction = m["direction"]
+        if direction in ("top_to_bottom", "bottom_to_top"):
+            line = dr.floor(position_sample.y * self.height)
+            line = line if direction == "top_to_bottom" else (self.height - 1) - line
+        else:
+            line = dr.floor(position_sample.x * self.width)
+            line = line if direction == "left_to_right" else (self.width - 1) - line
+        t = m["open"] + line * m["delay"] + time * m["exposure"]
+        f = dr.clip((t - m["t0"]) * m["scale"], 0.0, POSE_TABLE - 1.0)
+        i = mi.UInt32(dr.minimum(dr.floor(f), POSE_TABLE - 2.0))
+        a = f - mi.Float(i)
+        q0 = [dr.gather(mi.Float, m["q"], i * 4 + k) for k in range(4)]
+        q1 = [dr.gather(mi.Float, m["q"], (i + 1) * 4 + k) for k in range(4)]
+        c0 = [dr.gather(mi.Float, m["c"], i * 3 + k) for k in range(3)]
+        c1 = [dr.gather(mi.Float, m["c"], (i + 1) * 3 + k) for k in range(3)]
+        cos_theta = dr.clip(sum(x * y for x, y in zip(q0, q1)), -1.0, 1.0)
+        theta = dr.acos(cos_theta)
+        sin_theta = dr.sin(theta)
+        small = sin_theta < 1e-6
+        w0 = dr.select(small, 1.0 - a, dr.sin((1.0 - a) * theta) / dr.select(small, 1.0, sin_theta))
+        w1 = dr.select(small, a, dr.sin(a * theta) / dr.select(small, 1.0, sin_theta))
+        w, x, y, z = [w0 * p + w1 * q for p, q in zip(q0, q1)]
+        inv = dr.rsqrt(w * w + x * x + y * y + z * z)
+        w, x, y, z = w * inv, x * inv, y * inv, z * inv
+        rot = mi.Matrix3f(1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
+                          2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
+                          2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y))
+        centre = mi.Point3f(*[p + a * (q - p) for p, q in zip(c0, c1)])
+        return rot, centre, t
+
     def set_camera(self, camera) -> None:
         """Configure everything from a :class:`lenssim.camera.Camera`."""
         if (camera.width, camera.height) != (self.width, self.height):
@@ -149,6 +223,7 @@ class _LenssimSensorMethods:
         self.focus_distance = _opaque_float(camera.focus_distance_m or 1.0)
         self.aperture_rotation = _opaque_float(camera.aperture_rotation_rad)
         self.set_lens_system(camera)
+        self.set_motion(camera)
 
     # -- ray generation (traced) ---------------------------------------------------------
     def _aperture_point(self, sample):
@@ -215,8 +290,9 @@ class _LenssimSensorMethods:
             hero = wavelengths[0]
         mode = self.lens_mode
         origin_cam, dir_cam, factor, channel = ls.ray(position_sample, aperture_sample, mode, hero)
-        origin = self.world_rot @ mi.Vector3f(*origin_cam) + self.centre
-        direction = self.world_rot @ mi.Vector3f(*dir_cam)
+        world_rot, centre, time = self._pose_at(time, position_sample)
+        origin = world_rot @ mi.Vector3f(*origin_cam) + centre
+        direction = world_rot @ mi.Vector3f(*dir_cam)
         if mode == "rgb":
             three = factor * 3.0
             weight = mi.Spectrum(dr.select(channel == 0, three, 0.0), dr.select(channel == 1, three, 0.0),
@@ -236,8 +312,9 @@ class _LenssimSensorMethods:
         if self.lens_system is not None:
             return self._lens_system_sample(time, wavelength_sample, position_sample, aperture_sample, active)
         origin_cam, dir_cam, factor = self._camera_ray(position_sample, aperture_sample)
-        origin = self.world_rot @ mi.Vector3f(origin_cam) + self.centre
-        direction = self.world_rot @ dir_cam
+        world_rot, centre, time = self._pose_at(time, position_sample)
+        origin = world_rot @ mi.Vector3f(origin_cam) + centre
+        direction = world_rot @ dir_cam
         if mi.is_spectral:
             # the Endpoint's own sampling: it follows the film's sensor response (specfilm's
             # channels) when there is one, else the RGB-response distribution
@@ -284,9 +361,18 @@ def register() -> None:
     mi.register_sensor(PLUGIN_NAME, lambda props: cls(props))
 
 
+def is_moving(camera) -> bool:
+    """Whether ``camera`` needs per-ray time (a trajectory that moves, and a shutter)."""
+    return camera.motion is not None and camera.shutter is not None and not camera.motion.is_static
+
+
 def make_sensor(camera, film: dict, sampler: dict):
-    """Instantiate and configure the sensor for ``camera``."""
+    """Instantiate and configure the sensor for ``camera`` (a moving camera's takes Mitsuba's
+    time sample: shutter_open 0, shutter_close 1, mapped to seconds by set_motion)."""
     register()
-    sensor = mi.load_dict({"type": PLUGIN_NAME, "film": film, "sampler": sampler})
+    props = {"type": PLUGIN_NAME, "film": film, "sampler": sampler}
+    if is_moving(camera):
+        props.update(shutter_open=0.0, shutter_close=1.0)
+    sensor = mi.load_dict(props)
     sensor.set_camera(camera)
     return sensor

@@ -181,7 +181,7 @@ class Renderer:
 
         responses = sensor_responses(scene)
         resp_key = None if responses is None else hash(tuple(float(v) for _, vals in responses for v in vals[::7]))
-        key = (camera.width, camera.height, sampler_kind(scene.render.sampler, spp), resp_key)
+        key = (camera.width, camera.height, sampler_kind(scene.render.sampler, spp), resp_key, raygen.is_moving(camera))
         sensor = self._sensors.get(key)
         if sensor is None:
             check_memory(camera.width, camera.height, 3 if responses is None else len(responses), scene.source)

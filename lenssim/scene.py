@@ -26,6 +26,7 @@ from lenssim.camera.intrinsics import centred_principal_point, intrinsics_matrix
 from lenssim.camera.model import MODELS, Camera
 from lenssim.errors import ConfigError, KeyPathError
 from lenssim.formats.exr import EXR_CODECS
+from lenssim.motion.config import MOTION_FIELDS, SHUTTER_FIELDS
 from lenssim.names import check_file_stem, file_stem_problem
 from lenssim.xml_guard import check_xml
 from lenssim.schema import REQUIRED, Field, check_table, check_value, parse_override, suggest, unknown_key_error
@@ -117,6 +118,10 @@ CAMERA_FIELDS = {
                         "traced at in RGB variants (G: focus and K)", "nm", min=300.0, max=2500.0),
     "aperture_rotation_deg": F("float", 0.0, "rotation of the aperture polygon", "deg"),
     "reference_depth_m": F("float", None, "Z0 of weak perspective", "m", **SIZE),
+    "motion": F("table", None, "a moving camera: constant velocity, keyframes or a trajectory file "
+                "([camera.motion]; needs [camera.shutter])", fields=MOTION_FIELDS),
+    "shutter": F("table", None, "when the pixels collect light: global or rolling ([camera.shutter])",
+                 fields=SHUTTER_FIELDS),
     "magnification": F("float", None, "orthographic image size / object size", **POS, max=1e6),
     "view_width_m": F("float", None, "orthographic: world width seen across the image", "m", **SIZE),
 }
@@ -329,6 +334,10 @@ def from_dict(raw: dict, source: str = "<dict>", base_dir: str | os.PathLike = "
         from lenssim.sensor.config import sensor_from_dict
 
         sensor = sensor_from_dict(top["sensor"], source, base_dir)
+    camera, sensor = _with_motion(source, top["camera"], camera, sensor, top["sensor"], base_dir)
+    if lens is not None and lens.mode == "warp" and camera.shutter is not None and camera.shutter.is_rolling:
+        raise ConfigError(source, "lens.mode", "a rolling shutter needs \"rays\": the warp resamples an ideal "
+                                               "image, whose rows are not the sensor's lines")
     return Scene(name=scene_id, source=source, base_dir=base_dir,
                  camera=camera, render=render, objects=objects, lights=lights, base=base,
                  lens=lens, sensor=sensor, truth=check_truth(source, top["truth"]), raw=copy.deepcopy(raw))
@@ -401,25 +410,27 @@ def _pitch(source, c, width, height) -> tuple[float, float] | None:
     return None
 
 
-def _pose(source, c) -> tuple[np.ndarray, np.ndarray]:
+def _pose(source, c, prefix: str = "camera.") -> tuple[np.ndarray, np.ndarray]:
+    """(R, t), world → camera, of a table with position/look_at/up or rotation/translation
+    (the camera's, or a keyframe's: ``prefix`` names it in messages)."""
     by_look = c["position"] is not None or c["look_at"] is not None
     by_rt = c["rotation"] is not None or c["translation"] is not None
     if by_look and by_rt:
-        raise ConfigError(source, "camera.rotation", "give the pose either by position/look_at/up or by rotation/translation, not both")
+        raise ConfigError(source, f"{prefix}rotation", "give the pose either by position/look_at/up or by rotation/translation, not both")
     if by_rt:
         if c["rotation"] is None or c["translation"] is None:
-            raise ConfigError(source, "camera.rotation", "rotation and translation go together")
+            raise ConfigError(source, f"{prefix}rotation", "rotation and translation go together")
         try:
             r = frames.check_rotation(c["rotation"])
         except ValueError as exc:
-            raise ConfigError(source, "camera.rotation", str(exc)) from None
+            raise ConfigError(source, f"{prefix}rotation", str(exc)) from None
         return r, np.asarray(c["translation"], np.float64)
     if c["position"] is None or c["look_at"] is None:
-        raise ConfigError(source, "camera.position", "the pose is required: position + look_at (+ up), or rotation + translation")
+        raise ConfigError(source, f"{prefix}position", "the pose is required: position + look_at (+ up), or rotation + translation")
     try:
         r = frames.rotation_look_at(c["position"], c["look_at"], c["up"])
     except frames.LookAtError as exc:
-        raise ConfigError(source, f"camera.{exc.argument}", str(exc)) from None
+        raise ConfigError(source, f"{prefix}{exc.argument}", str(exc)) from None
     return r, frames.translation_from_position(r, c["position"])
 
 
@@ -531,6 +542,28 @@ def build_camera(source: str, c: dict, base_dir: Path = Path(".")) -> Camera:
                   sensor_distance_m=sensor_distance, aperture_blades=c["aperture_blades"],
                   aperture_rotation_rad=math.radians(c["aperture_rotation_deg"]),
                   reference_depth_m=reference_depth, affine_scale=affine_scale)
+
+
+def _with_motion(source, raw_camera, camera, sensor, raw_sensor, base_dir):
+    """The camera with its ``[camera.shutter]`` and ``[camera.motion]`` (lenssim.motion), and the
+    sensor with the shutter's exposure (one exposure: both files' values must agree)."""
+    shutter_table, motion_table = raw_camera.get("shutter"), raw_camera.get("motion")
+    if shutter_table is None and motion_table is None:
+        return camera, sensor
+    from lenssim.motion.config import motion_from_dict, shutter_from_dict
+
+    given = raw_sensor.get("exposure_ms") if isinstance(raw_sensor, dict) else None
+    if shutter_table is None:
+        raise ConfigError(source, "camera.shutter", "is required with camera.motion (the exposure: type and "
+                                                    "exposure_ms)")
+    shutter = shutter_from_dict(source, shutter_table, camera.width, camera.height,
+                                None if given is None else float(given))
+    if sensor is not None and given is None:
+        sensor = dataclasses.replace(sensor, exposure_s=shutter.exposure_s)
+    motion = None
+    if motion_table is not None:
+        motion = motion_from_dict(source, motion_table, base_dir, camera.rotation, camera.translation, _pose)
+    return dataclasses.replace(camera, shutter=shutter, motion=motion), sensor
 
 
 def _lens_camera(source, c, base_dir, pitch, rotation, translation) -> Camera:
@@ -710,6 +743,12 @@ def _field_for(path: list[str], raw: dict) -> Field | None:
     if head == "render":
         return RENDER_FIELDS.get(path[1]) if len(path) == 2 else None
     if head == "camera":
+        if len(path) == 3 and path[1] in ("motion", "shutter"):  # camera.shutter.exposure_ms
+            return (MOTION_FIELDS if path[1] == "motion" else SHUTTER_FIELDS).get(path[2])
+        if len(path) == 5 and path[1:3] == ["motion", "keyframes"] and path[3].isdigit():
+            from lenssim.motion.config import KEYFRAME_FIELDS
+
+            return KEYFRAME_FIELDS.get(path[4])
         return CAMERA_FIELDS.get(path[1]) if len(path) == 2 else None
     if head == "truth":
         return TRUTH_FIELDS.get(path[1]) if len(path) == 2 else None

@@ -10,7 +10,7 @@ afterwards: ``files``, the names of the files written with it.
 Entries, in the JSON's order::
 
     lenssim_version, conventions, scene, camera, render, channels, radiance_unit,
-    vanishing_points / horizon (lenssim.camera.vanishing), depth, lens,
+    vanishing_points / horizon (lenssim.camera.vanishing), depth, exposure (lenssim.motion.truth), lens,
     the stages' entries in stage order (e.g. sensor), batch
 
 A stage's entry is a nested dict merged into the truth (:func:`merged`): a dict merges into the
@@ -100,6 +100,11 @@ def build_truth(scene, camera, run: RunInfo, *, depth: dict | None = None, lens=
     parameters. Pure: nothing is read from files or the renderer.
     """
     r = scene.render
+    moving_camera = camera
+    if getattr(camera, "shutter", None) is not None:
+        from lenssim.motion.truth import reference_camera
+
+        camera = reference_camera(camera)  # the pose at the exposure's reference time
     render = {"variant": run.variant, "spp": run.spp, "seed": run.seed, "sampler": run.sampler,
               "samples_per_pixel_taken": run.samples_per_pixel_taken, "reconstruction_filter": "box",
               "integrator": r.integrator, "max_depth": r.max_depth, "mitsuba_version": run.mitsuba_version,
@@ -118,6 +123,10 @@ def build_truth(scene, camera, run: RunInfo, *, depth: dict | None = None, lens=
     }
     if depth is not None:
         truth["depth"] = copy.deepcopy(depth)
+    if getattr(moving_camera, "shutter", None) is not None:
+        from lenssim.motion.truth import exposure_truth
+
+        truth["exposure"] = exposure_truth(moving_camera)
     if lens is not None:
         truth["lens"] = lens_entry(lens, scene.raw.get("lens"))
     if getattr(camera, "lens_system", None) is not None:

@@ -50,6 +50,9 @@ class Camera:
         lens_system: for ``model == "lens"``, the focused lens
             (:class:`lenssim.lenssystem.camera.LensSystemCamera`); the camera centre is its
             entrance pupil and K its paraxial K at the focused sensor position.
+        shutter: when the pixels collect light (:class:`lenssim.motion.shutter.Shutter`), or None
+            (an instant). motion: the trajectory (:mod:`lenssim.motion.trajectory`), or None
+            (the pose R, t at every time); R, t are the pose at t = 0.
     """
 
     model: str
@@ -69,6 +72,8 @@ class Camera:
     reference_depth_m: float | None = None
     affine_scale: tuple[float, float] | None = None
     lens_system: object | None = None
+    shutter: object | None = None
+    motion: object | None = None
 
     # -- derived -------------------------------------------------------------------------
     @property

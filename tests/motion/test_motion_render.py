@@ -1,0 +1,113 @@
+"""Rendering a moving camera: per-ray time in the kernel, against the static render and against
+the kinematics of a pan.
+
+A pan about the world's vertical axis at ω (rad/s) moves the image of a point near the image
+centre by du/dt = fx·ω (pinhole projection u = cx + fx·tan(θ), dθ/dt = ω; at the centre
+d tan θ/dθ = 1). So (Liang, Chang & Chen, IEEE TIP 17(8), 2008) a rolling shutter with line
+delay δ slants a vertical bar by fx·ω·δ pixels per row, and a global shutter open for T smears
+it over fx·ω·T pixels (a box of that length convolved with the bar: the variance grows by L²/12,
+the flux stays).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import lenssim
+
+FX = 200.0
+W, H = 160, 120
+
+SCENE = """\
+[render]
+spp = {spp}
+seed = 5
+max_depth = 1
+
+[camera]
+model = "pinhole"
+resolution = [{w}, {h}]
+fx_px = {fx}
+position = [0.0, 0.0, 0.0]
+look_at = [0.0, 0.0, 1.0]
+{camera_extra}
+
+[[objects]]
+name = "bar"
+type = "rectangle"
+position = [0.0, 0.0, 2.0]
+rotation_deg = [0.0, 180.0, 0.0]
+scale = [{half_width}, 1.0, 1.0]
+material = {{ type = "diffuse", reflectance = 0.0 }}
+emitter = {{ radiance = 1.0 }}
+"""
+
+
+def scene(tmp_path, camera_extra="", spp=64, half_width=0.01, name="s.toml"):
+    path = tmp_path / name
+    path.write_text(SCENE.format(spp=spp, w=W, h=H, fx=FX, camera_extra=camera_extra, half_width=half_width))
+    return lenssim.load(path)
+
+
+def motion(omega_deg_s, shutter):
+    return (f"\n[camera.motion]\nangular_velocity_deg_s = [0.0, {omega_deg_s}, 0.0]\n"
+            f"\n[camera.shutter]\n{shutter}\n")
+
+
+@pytest.mark.parametrize("shutter", ['type = "global"\nexposure_ms = 5.0',
+                                     'type = "rolling"\nexposure_ms = 5.0\nline_delay_us = 50.0'])
+def test_zero_velocity_is_bit_identical_to_the_static_render(tmp_path, shutter):
+    static = lenssim.render(scene(tmp_path, spp=16)).image
+    still = lenssim.render(scene(tmp_path, motion(0.0, shutter), spp=16, name="m.toml")).image
+    assert np.array_equal(static, still)
+
+
+def _row_centroids(image):
+    lum = image.mean(axis=2).astype(np.float64)
+    u = np.arange(lum.shape[1])
+    return (lum * u).sum(axis=1) / lum.sum(axis=1), lum
+
+
+def test_rolling_shutter_slants_a_bar_by_fx_omega_line_delay(tmp_path):
+    omega = 90.0  # deg/s
+    delay = 100e-6
+    sc = scene(tmp_path, motion(omega, f'type = "rolling"\nexposure_ms = 0.1\nline_delay_us = {delay * 1e6}'),
+               spp=256)
+    centroids, _ = _row_centroids(lenssim.render(sc).image)
+    rows = np.arange(H)
+    keep = np.abs(rows - H / 2) < 40  # near the centre, where d tan θ / dθ ≈ 1
+    slope = np.polyfit(rows[keep], centroids[keep], 1)[0]
+    expected = FX * math.radians(omega) * delay
+    # the sign: looking along +z with up +y, the camera's x axis is the world's −x; a positive turn
+    # about +y swings the view towards world +x, the camera's left, so the scene moves to +u in
+    # the later (lower) rows of a top-to-bottom readout
+    assert slope == pytest.approx(expected, rel=0.02)
+
+
+def test_global_shutter_smears_a_bar_over_fx_omega_t_and_keeps_its_flux(tmp_path):
+    omega, exposure = 90.0, 10e-3
+    static_img = lenssim.render(scene(tmp_path, spp=256)).image
+    moving = scene(tmp_path, motion(omega, f'type = "global"\nexposure_ms = {exposure * 1e3}'), spp=256,
+                   name="m.toml")
+    moving_img = lenssim.render(moving).image
+    band = slice(H // 2 - 20, H // 2 + 20)
+    u = np.arange(W)
+
+    def profile(img):
+        p = img[band].mean(axis=(0, 2)).astype(np.float64)
+        m = (p * u).sum() / p.sum()
+        return p.sum(), m, ((u - m) ** 2 * p).sum() / p.sum()
+
+    flux_static, centre_static, _ = profile(static_img)
+    flux_moving, centre_moving, var_moving = profile(moving_img)
+    expected = FX * math.tan(math.radians(omega) * exposure)  # u = cx + fx·tan(ωt): 3.1417 px
+    # the smear is a box of length L: the centroid moves by L/2, and the profile (the 2 px bar
+    # convolved with the 1 px pixel and the L px box) has the variance (2² + 1 + L²)/12
+    assert 2.0 * (centre_moving - centre_static) == pytest.approx(expected, rel=0.01)
+    bar_px = 2.0 * 0.01 * FX / 2.0
+    assert math.sqrt(12.0 * var_moving - bar_px ** 2 - 1.0) == pytest.approx(expected, rel=0.02)
+    # the flux over the whole frame (measured: −5e-5, the Monte Carlo noise of the smeared edges)
+    assert float(moving_img.sum()) == pytest.approx(float(static_img.sum()), rel=2e-3)
