@@ -88,7 +88,32 @@ def render_frame(scene, renderer=None, *, batch: dict | None = None):
 
 def render_request(renderer, scene, request):
     """Render what the stages asked for: one render, or one per channel pass (each keeps its
-    channel); (H, W, C) float32 numpy, or the Dr.Jit tensor with ``request.device`` (one render)."""
+    channel); (H, W, C) float32 numpy, or the Dr.Jit tensor with ``request.device`` (one render).
+    Moving objects: the mean of the sub-frames (:mod:`lenssim.motion.objects`)."""
+    from lenssim.motion import objects as moving_objects
+
+    if moving_objects.moving(scene):
+        return _render_sub_frames(renderer, scene, request)
+    return _render_request(renderer, scene, request)
+
+
+def _render_sub_frames(renderer, scene, request):
+    from lenssim.motion import objects as moving_objects
+
+    parts = moving_objects.sub_frames(scene, request.camera)
+    spp = max(1, round(request.spp / len(parts)))
+    acc = None
+    for k, (scene_k, camera_k) in enumerate(parts):
+        renderer.reload(scene_k)
+        sub = dataclasses.replace(request, camera=camera_k, spp=spp, seed=(request.seed + 7919 * k) % 2**31,
+                                  device=False)
+        image = _host(_render_request(renderer, scene_k, sub)).astype(np.float64)
+        acc = image if acc is None else acc + image
+    renderer.reload(scene)  # the loaded geometry the renderer's key describes
+    return (acc / len(parts)).astype(np.float32)
+
+
+def _render_request(renderer, scene, request):
     lens_rays = request.lens_rays
     if request.channel_passes is None:
         return renderer.render_radiance(request.camera, request.spp, request.seed,

@@ -154,6 +154,16 @@ class Renderer:
         """True when ``scene`` can be rendered by this Renderer without reloading."""
         return self.geometry_key(scene) == self._geometry_key
 
+    def reload(self, scene) -> None:
+        """Load ``scene``'s Mitsuba scene in place of the current one (a sub-frame of moving
+        objects: their placement is not updatable in place, see :mod:`lenssim.scene_values`);
+        the compiled kernels stay."""
+        from lenssim import mitsuba_scene
+
+        self.mi_scene = mitsuba_scene.load_scene(scene)
+        self._shown = scene
+        self.loads += 1
+
     def use(self, scene) -> None:
         """Give the loaded Mitsuba scene ``scene``'s object and light values (``accepts(scene)``
         must hold): set in place (:func:`lenssim.scene_values.update`), or, where Mitsuba does

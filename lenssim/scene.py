@@ -75,6 +75,8 @@ EXR_COMPRESSIONS = tuple(EXR_CODECS)
 
 RENDER_FIELDS = {
     "spp": F("int", 16, "samples per pixel", min=1, max=1 << 20),
+    "sub_frames": F("int", 8, "moving objects: the exposure is rendered as this many sub-frames (the blur "
+                    "converges as 1/N²)", min=1, max=4096),
     "seed": F("int", 0, "sampler seed", min=0, max=2**31 - 1),
     "variant": F("str", "auto", "Mitsuba variant or 'auto'"),
     "integrator": F("str", "path", choices=("path", "direct", "volpath")),
@@ -136,6 +138,8 @@ OBJECT_FIELDS = {
     "p0": F("vec3", None, "cylinder start", "m", **COORD),
     "p1": F("vec3", None, "cylinder end", "m", **COORD),
     "position": F("vec3", None, "translation", "m", **COORD),
+    "velocity_m_s": F("vec3", None, "moves the object at this velocity during the exposure (world frame; needs "
+                      "[camera.shutter], rendered as render.sub_frames sub-frames)", "m/s", min=-1e6, max=1e6),
     "rotation_deg": F("vec3", None, "rotation about x, then y, then z", "deg"),
     "scale": F("float_or_vec3", None, "scale (unit shapes: cube [-1,1]³, rectangle/disk of half-size 1)"),
     "flip_normals": F("bool", False),
@@ -196,6 +200,7 @@ IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".exr", ".hdr", ".pfm", ".bmp", ".tga
 @dataclasses.dataclass
 class RenderSettings:
     spp: int
+    sub_frames: int
     seed: int
     variant: str
     integrator: str
@@ -335,6 +340,14 @@ def from_dict(raw: dict, source: str = "<dict>", base_dir: str | os.PathLike = "
 
         sensor = sensor_from_dict(top["sensor"], source, base_dir)
     camera, sensor = _with_motion(source, top["camera"], camera, sensor, top["sensor"], base_dir)
+    for i, o in enumerate(objects):
+        if o["velocity_m_s"] is not None and any(o["velocity_m_s"]):
+            if camera.shutter is None:
+                raise ConfigError(source, f"objects[{i}].velocity_m_s", "needs [camera.shutter] (the exposure during "
+                                                                        "which it moves)")
+            if camera.shutter.kind == "rolling":
+                raise ConfigError(source, f"objects[{i}].velocity_m_s", "moving objects need a global shutter "
+                                                                        "(sub-frames cannot follow each line's window)")
     if lens is not None and lens.mode == "warp" and camera.shutter is not None and camera.shutter.is_rolling:
         raise ConfigError(source, "lens.mode", "a rolling shutter needs \"rays\": the warp resamples an ideal "
                                                "image, whose rows are not the sensor's lines")

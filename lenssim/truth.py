@@ -127,6 +127,11 @@ def build_truth(scene, camera, run: RunInfo, *, depth: dict | None = None, lens=
         from lenssim.motion.truth import exposure_truth
 
         truth["exposure"] = exposure_truth(moving_camera)
+        from lenssim.motion.objects import moving
+
+        if moving(scene):
+            truth["exposure"]["moving_objects"] = moving(scene)
+            truth["exposure"]["sub_frames"] = int(scene.render.sub_frames)
     if lens is not None:
         truth["lens"] = lens_entry(lens, scene.raw.get("lens"))
     if getattr(camera, "lens_system", None) is not None:
