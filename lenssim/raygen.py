@@ -156,7 +156,7 @@ class _LenssimSensorMethods:
         shutter_open 0, shutter_close 1, see :func:`make_sensor`); the ray's readout line k (its
         pixel's row or column, in the shutter's direction) makes it t = open + k·line_delay +
         u·exposure, and the pose is interpolated at t from a table of :data:`POSE_TABLE`
-        poses over the frame's window (positions linearly, rotations by slerp; kernel inputs,
+        poses over the frame's window (positions linearly, rotations by normalised lerp; kernel inputs,
         so a new trajectory or shutter compiles no kernel). A static camera (no motion, or zero
         velocity) keeps its one pose and takes no time sample."""
         motion, shutter = camera.motion, camera.shutter
@@ -196,13 +196,10 @@ class _LenssimSensorMethods:
         q1 = [dr.gather(mi.Float, m["q"], (i + 1) * 4 + k) for k in range(4)]
         c0 = [dr.gather(mi.Float, m["c"], i * 3 + k) for k in range(3)]
         c1 = [dr.gather(mi.Float, m["c"], (i + 1) * 3 + k) for k in range(3)]
-        cos_theta = dr.clip(sum(x * y for x, y in zip(q0, q1)), -1.0, 1.0)
-        theta = dr.acos(cos_theta)
-        sin_theta = dr.sin(theta)
-        small = sin_theta < 1e-6
-        w0 = dr.select(small, 1.0 - a, dr.sin((1.0 - a) * theta) / dr.select(small, 1.0, sin_theta))
-        w1 = dr.select(small, a, dr.sin(a * theta) / dr.select(small, 1.0, sin_theta))
-        w, x, y, z = [w0 * p + w1 * q for p, q in zip(q0, q1)]
+        # normalised lerp of neighbouring table poses: they are ω·Δt apart (Δt = window/1023), where
+        # it differs from slerp by ~(ω·Δt)³/12 rad, far below float32 (and float32's acos of two
+        # such quaternions is 0 anyway)
+        w, x, y, z = [p + a * (q - p) for p, q in zip(q0, q1)]
         inv = dr.rsqrt(w * w + x * x + y * y + z * z)
         w, x, y, z = w * inv, x * inv, y * inv, z * inv
         rot = mi.Matrix3f(1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
