@@ -185,8 +185,14 @@ class Camera:
         return out
 
     def with_pose(self, rotation, translation) -> "Camera":
-        return dataclasses.replace(self, rotation=np.asarray(rotation, np.float64),
-                                   translation=np.asarray(translation, np.float64))
+        """The camera at another pose (world → camera R, t). A motion relative to the scene's
+        pose (constant velocity) follows it; keyframes are absolute poses and stay."""
+        rotation = np.asarray(rotation, np.float64)
+        translation = np.asarray(translation, np.float64)
+        motion = self.motion
+        if motion is not None and hasattr(motion, "at_pose"):
+            motion = motion.at_pose(rotation.T, frames.camera_centre(rotation, translation))
+        return dataclasses.replace(self, rotation=rotation, translation=translation, motion=motion)
 
 
 def camera_from_truth(truth: dict) -> Camera:

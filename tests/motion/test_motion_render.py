@@ -111,3 +111,15 @@ def test_global_shutter_smears_a_bar_over_fx_omega_t_and_keeps_its_flux(tmp_path
     assert math.sqrt(12.0 * var_moving - bar_px ** 2 - 1.0) == pytest.approx(expected, rel=0.02)
     # the flux over the whole frame (measured: −5e-5, the Monte Carlo noise of the smeared edges)
     assert float(moving_img.sum()) == pytest.approx(float(static_img.sum()), rel=2e-3)
+
+
+def test_a_moved_camera_takes_its_constant_velocity_along(tmp_path):
+    """Camera.with_pose (calib views, dolly frames) re-anchors a constant-velocity motion at the new
+    pose: the velocities are the scene's, the pose at t = 0 the new one."""
+    sc = scene(tmp_path, motion(30.0, 'type = "global"\nexposure_ms = 5.0'), spp=1)
+    R = np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])
+    moved = sc.camera.with_pose(R, np.array([0.1, 0.2, 0.3]))
+    R_wc, centre = moved.motion.pose(np.array([0.0, 0.01]))
+    assert np.allclose(R_wc[0], R.T) and np.allclose(centre[0], moved.centre)
+    step = R_wc[1] @ R_wc[0].T  # the world-frame rotation over 10 ms: 0.3° about world y
+    assert np.allclose(step, sc.camera.motion.pose(np.array([0.01]))[0][0] @ sc.camera.rotation, atol=1e-12)
