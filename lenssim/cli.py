@@ -27,6 +27,7 @@ COMMAND_MODULES = [
     "lenssim.commands.calib",
     "lenssim.commands.dof",
     "lenssim.commands.dolly",
+    "lenssim.commands.sequence",
     "lenssim.commands.lens",
     "lenssim.commands.schema",
 ]
