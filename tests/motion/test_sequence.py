@@ -203,6 +203,7 @@ def test_moving_the_shutter_opening_compiles_no_kernel(rendered, tmp_path):
     finally:
         dr.set_flag(dr.JitFlag.KernelHistory, False)
     assert [r["loaded_scene_frame"] for r in recs] == [2, 3]
+    assert [r.loads for r in worker._RENDERERS.values()] == [1]  # one Mitsuba scene, never reloaded
     assert history and all(k["cache_hit"] for k in history), "a new shutter opening compiled a kernel"
     assert (tmp_path / "seq_00002.exr").read_bytes() == (out / "seq_00002.exr").read_bytes()
 
