@@ -23,10 +23,12 @@ def command_args(name, inputs, out):
         "dolly": ["dolly", SCENES / "dolly.toml", "--frames", "2", "-o", out, "--progress", "none", "--quiet"],
         "sensor ptc": ["sensor", "ptc", "sony_icx285al", "--levels", "50", "--size", "8x8", "-o", out],
         "sensor flat": ["sensor", "flat", "sony_icx285al", "--size", "8x8", "-o", out],
+        "sequence": ["sequence", SCENES / "sequence_pan.toml", "--fps", "10", "--duration", "0.2", "--format", "none",
+                     "-o", out, "--progress", "none", "--quiet"],
     }[name]
 
 
-COMMANDS = ["render", "batch", "calib", "dof", "dolly", "sensor ptc", "sensor flat"]
+COMMANDS = ["render", "batch", "calib", "dof", "dolly", "sensor ptc", "sensor flat", "sequence"]
 
 
 @pytest.fixture
@@ -130,7 +132,8 @@ def test_bad_input_found_while_rendering_leaves_no_folder(tmp_path, capsys):
 #: name, the sweep or calibration file's stem, the sensor's name) and what it makes.
 DEFAULT_OUTPUT = {"render": "renders/s", "batch": "renders/sw", "calib": "renders/calib_checkerboard",
                   "dof": "renders/dof_targets_dof", "dolly": "renders/dolly_dolly",
-                  "sensor ptc": "renders/sony_icx285al_ptc", "sensor flat": "renders/sony_icx285al_flat"}
+                  "sensor ptc": "renders/sony_icx285al_ptc", "sensor flat": "renders/sony_icx285al_flat",
+                  "sequence": "renders/sequence_pan_seq"}
 
 
 def without_output(argv: list) -> list[str]:
