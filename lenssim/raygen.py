@@ -170,7 +170,9 @@ class _LenssimSensorMethods:
         scale = (POSE_TABLE - 1) / (end - start)
         self.motion = {
             "q": _opaque_array(quaternions), "c": _opaque_array(centres), "t0": _opaque_float(start),
-            "scale": _opaque_float(scale), "open": _opaque_float(shutter.open_s),
+            # times in the kernel count from the window's start (float32 holds a late frame's
+            # absolute time only to its ulp: 61 µs at 1000 s, more than a line delay)
+            "scale": _opaque_float(scale), "open_rel": _opaque_float(shutter.open_s - start),
             "exposure": _opaque_float(shutter.exposure_s),
             "delay": _opaque_float(shutter.line_delay_s if shutter.kind == "rolling" else 0.0),
             "direction": shutter.direction,
@@ -188,8 +190,8 @@ class _LenssimSensorMethods:
         else:
             line = dr.floor(position_sample.x * self.width)
             line = line if direction == "left_to_right" else (self.width - 1) - line
-        t = m["open"] + line * m["delay"] + time * m["exposure"]
-        f = dr.clip((t - m["t0"]) * m["scale"], 0.0, POSE_TABLE - 1.0)
+        t_rel = m["open_rel"] + line * m["delay"] + time * m["exposure"]  # s after the window's start
+        f = dr.clip(t_rel * m["scale"], 0.0, POSE_TABLE - 1.0)
         i = mi.UInt32(dr.minimum(dr.floor(f), POSE_TABLE - 2.0))
         a = f - mi.Float(i)
         q0 = [dr.gather(mi.Float, m["q"], i * 4 + k) for k in range(4)]
@@ -206,7 +208,7 @@ class _LenssimSensorMethods:
                           2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
                           2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y))
         centre = mi.Point3f(*[p + a * (q - p) for p, q in zip(c0, c1)])
-        return rot, centre, t
+        return rot, centre, m["t0"] + t_rel
 
     def set_camera(self, camera) -> None:
         """Configure everything from a :class:`lenssim.camera.Camera`."""
