@@ -89,6 +89,9 @@ def calib_fields() -> dict[str, Field]:
     out["target"] = dataclasses.replace(out["target"], fields=c.TARGET_FIELDS)
     out["poses"] = dataclasses.replace(out["poses"], fields=c.POSE_FIELDS)
     out["rig"] = dataclasses.replace(out["rig"], kind="table_list", fields=c.RIG_FIELDS)
+    from lenssim.motion.handheld import MOTION_FIELDS
+
+    out["motion"] = dataclasses.replace(out["motion"], fields=MOTION_FIELDS)
     return out
 
 

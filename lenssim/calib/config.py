@@ -13,6 +13,7 @@ file and the dotted key (``calib.target.cols``) when the value is the file's, or
 ``[calib.poses]``                   see :data:`POSE_FIELDS` (``--max-tilt-deg``, ``--distance-m``,
                                     ``--margin-px``, ``--partial``)
 ``[[calib.rig]]``                   name, position_m, rotation_deg, set (scene keys)
+``[calib.motion]``                  hand-held views: see :data:`lenssim.motion.handheld.MOTION_FIELDS`
 ==================================  ==========================================================
 """
 
@@ -35,6 +36,7 @@ CALIB_FIELDS = {
     "target": F("table", {}, "the board"),
     "poses": F("table", {}, "how views are drawn"),
     "rig": F("any", [], "extra cameras: [[calib.rig]] tables"),
+    "motion": F("table", {}, "hand-held views along one trajectory, with a Kalibr-like export"),
 }
 TARGET_FIELDS = {
     "type": F("str", "checkerboard", choices=KINDS),
@@ -90,6 +92,8 @@ class CalibSettings:
     target: dict
     poses: dict
     rig: list[dict]
+    #: [calib.motion] (:class:`lenssim.motion.handheld.HandheldOptions`), None when not hand-held
+    motion: object = None
 
 
 class _Where:
@@ -130,8 +134,10 @@ def calib_settings(source: str, calib: dict, flags: dict | None = None) -> Calib
     near_far = poses["distance_m"]
     if near_far is not None and not near_far[0] <= near_far[1]:
         raise where.error("poses", "distance_m", f"needs near <= far (got {near_far})")
+    from lenssim.motion.handheld import handheld_options
+
     return CalibSettings(views=top["views"], seed=top["seed"], exr=top["exr"], target=target, poses=poses,
-                         rig=_rig_tables(source, top["rig"]))
+                         rig=_rig_tables(source, top["rig"]), motion=handheld_options(source, top["motion"]))
 
 
 def _check_target(t: dict, where: _Where) -> None:

@@ -14,6 +14,10 @@ A calibration file is a lenssim scene file (camera, lens, sensor, lights) with a
                          # in camera 0's frame), rotation_deg (x-y-z Euler, camera 0 → this
                          # camera), set = { "camera.fx_px" = ... } (per-camera scene keys)
 
+    [calib.motion]       # handheld = true: the views along one hand-held trajectory
+                         # (lenssim.motion.handheld: fps, angular_amplitude_deg,
+                         # translation_amplitude_mm, frequency_hz, imu_rate_hz, gravity_m_s2)
+
 Flags of ``lenssim calib make`` override the file. The camera moves, the target stays at the world
 origin (target frame = world frame), so one loaded scene renders every view.
 
@@ -28,6 +32,17 @@ includes exactly the lens model the pipeline applied. Through a lens system (cam
 their G spots (what a corner detector finds: blurring a saddle by a spot moves it to the spot's
 centroid, to first order), ``image_points_chief`` their G chief rays' hits, and
 ``image_points_per_channel`` the R, G, B centroids (the lens's own lateral colour).
+
+Hand-held (``[calib.motion] handheld = true``, with a ``[camera.shutter]``): view k opens its
+shutter at k / fps (+ ``camera.shutter.open_ms``) along one trajectory through the sampled
+poses with a tremor (:mod:`lenssim.motion.handheld`), written as ``trajectory.csv`` and given to
+every view as ``camera.motion.file`` (cubic): each ray's pose at its own time, as the shutter
+(global or rolling) says. A view's ``R``, ``t`` are then the pose at its reference time, its
+``image_points`` what :func:`lenssim.project` gives through its truth (for a rolling shutter
+v = proj(X, pose(t(v)))), ``image_points_instant`` the instant projection at ``R``, ``t``, and
+``time`` its shutter times and Kalibr timestamp; ``kalibr/`` holds the Kalibr-like export
+(:mod:`lenssim.formats.kalibr`: images by timestamp, the IMU, camchain, target). Without the
+table a dataset is what it was.
 """
 
 from __future__ import annotations
@@ -72,7 +87,7 @@ def _refuse_linked_folders(out_dir: Path, n_cameras: int) -> None:
     """A dataset folder's sub-folders (images/, images/camN/, target/, colmap/) that are already
     there as symbolic links would have the dataset written wherever they point: refused, naming
     the link (UserError, exit 2)."""
-    subs = ["images", "target", "colmap"] + [f"images/cam{j}" for j in range(n_cameras)]
+    subs = ["images", "target", "colmap", "kalibr", "kalibr/cam0"] + [f"images/cam{j}" for j in range(n_cameras)]
     for sub in subs:
         if (out_dir / sub).is_symlink():
             raise UserError(f"{out_dir / sub}: is a symbolic link; lenssim calib make writes only into real folders "
@@ -245,6 +260,9 @@ def build(calib_path, out_dir, *, views=None, seed=None, target_overrides=None, 
     popts = poses_mod.PoseOptions(views=n_views, seed=seed, **{k: (tuple(v) if isinstance(v, list) else v)
                                                                for k, v in settings.poses.items()})
     rig = rig_cameras(settings.rig, raw, source, base_dir)
+    handheld = settings.motion
+    if handheld is not None:
+        _check_handheld(source, handheld, raw, base_scene, rig, n_views)
 
     # the camera of every view: the base scene's, posed by R|t (set per view)
     cam_raw = copy.deepcopy(raw)
@@ -279,6 +297,10 @@ def build(calib_path, out_dir, *, views=None, seed=None, target_overrides=None, 
     target_objs = target.write_assets(out_dir.resolve() / "target")  # absolute: scene.toml is in out_dir
     gen = copy.deepcopy(cam_raw)
     gen["objects"] = list(gen.get("objects", [])) + target_objs
+    if handheld is not None:  # the trajectory through the sampled poses, read by every view
+        trajectory_path = _write_handheld_trajectory(out_dir / "trajectory.csv", sampled, handheld,
+                                                     base_scene.camera, seed)
+        gen["camera"]["motion"] = {"file": str(trajectory_path.resolve()), "interpolation": "cubic"}
     gen.setdefault("name", base_scene.name)
     scene_path = out_dir / "scene.toml"
     from lenssim.formats.atomic import write_text
@@ -298,6 +320,8 @@ def build(calib_path, out_dir, *, views=None, seed=None, target_overrides=None, 
             params = {"camera.rotation": _rot_list(R), "camera.translation": [float(x) for x in t],
                       "render.seed": int(base_scene.render.seed + v + 100000 * j)}
             params.update(ov)
+            if handheld is not None:
+                params["camera.shutter.open_ms"] = _view_open_s(base_scene.camera, handheld, v) * 1e3
             frames.append({"index": v, "name": f"{v:04d}", "params": params})
 
         def progress(rec, j=j):
@@ -335,6 +359,10 @@ def build(calib_path, out_dir, *, views=None, seed=None, target_overrides=None, 
 
                 traced = project_truth(obj, vt, detail=True)
                 uv = traced["G"]["centroid_px"]
+            elif handheld is not None:  # the rolling-shutter points, whether or not a lens was applied
+                from lenssim.projection import project_truth
+
+                uv = project_truth(obj, vt, channel="G")
             else:
                 uv = project_view(obj, vt, cam_scenes[j].lens, channel="G")
             W, H = vt["camera"]["image_size"]
@@ -354,6 +382,10 @@ def build(calib_path, out_dir, *, views=None, seed=None, target_overrides=None, 
             if system:
                 view["image_points_chief"] = traced["G"]["chief_px"].tolist()
                 view["image_points_per_channel"] = {c: traced[c]["centroid_px"].tolist() for c in CHANNELS}
+            if handheld is not None:
+                view["image_points_instant"] = _instant_points(obj, vt, system).tolist()
+                view["time"] = _view_time(vt)
+                view["pose_sampled"] = {"R": np.asarray(p["R"]).tolist(), "t": np.asarray(p["t"]).tolist()}
             view_list.append(view)
         W, H = cam_truth["image_size"]
         cov = poses_mod.coverage_map([np.asarray(v["image_points"])[np.asarray(v["visible"])] for v in view_list],
@@ -395,11 +427,107 @@ def build(calib_path, out_dir, *, views=None, seed=None, target_overrides=None, 
     colmap_skipped = colmap.colmap_unsupported(data)
     data["exports"] = {"dataset_yml": "dataset.yml",
                        "colmap": "colmap/" if colmap_skipped is None else f"not written: {colmap_skipped}"}
+    if handheld is not None:
+        _handheld_truth_and_export(data, out_dir, handheld, base_scene.camera, trajectory_path)
     jsonfile.write_json(out_dir / "dataset.json", data)
     opencv_yaml.write_yml(out_dir / "dataset.yml", data)
     if colmap_skipped is None:
         colmap.write_colmap(out_dir / "colmap", data)
     return data
+
+
+# -- hand-held views ([calib.motion]) ---------------------------------------------------------------
+def _check_handheld(source, handheld, raw, base_scene, rig, n_views) -> None:
+    """What a hand-held dataset needs, checked before anything is written: one camera, a
+    [camera.shutter], no [camera.motion] of its own, each view's window inside the frame period,
+    and a trajectory and IMU of bounded size."""
+    from lenssim.motion import handheld as hh
+
+    if len(rig) > 1:
+        raise ConfigError(source, "calib.rig", "a hand-held dataset (calib.motion.handheld = true) has one camera "
+                                               "(remove [[calib.rig]] or the hand-held motion)")
+    if isinstance(raw.get("camera"), dict) and raw["camera"].get("motion") is not None:
+        raise ConfigError(source, "camera.motion", "calib.motion.handheld = true makes the camera's trajectory "
+                                                  "(leave [camera.motion] out)")
+    camera = base_scene.camera
+    if camera.shutter is None:
+        raise ConfigError(source, "camera.shutter", "is required with calib.motion.handheld = true (type = "
+                                                    "\"global\" or \"rolling\", exposure_ms, line_delay_us)")
+    hh.check_frame_period(source, handheld, camera.shutter, camera.width, camera.height)
+    hh.check_sizes(source, handheld, hh.duration_s(handheld, n_views, camera.shutter.open_s))
+
+
+def _view_open_s(camera, handheld, index: int) -> float:
+    """When view ``index`` opens its shutter (s): the scene's open time + index / fps."""
+    return camera.shutter.open_s + index / handheld.fps
+
+
+def _write_handheld_trajectory(path: Path, sampled, handheld, camera, seed: int) -> Path:
+    """The hand-held trajectory through the sampled poses, each at its view's reference time, as a
+    trajectory CSV (camera.motion.file)."""
+    from lenssim.motion import handheld as hh
+
+    shutter, W, H = camera.shutter, camera.width, camera.height
+    offset = shutter.reference_time_s(W, H) - shutter.open_s
+    times = [_view_open_s(camera, handheld, v) + offset for v in range(len(sampled))]
+    keyframes = hh.handheld_samples([p["R"] for p in sampled], [p["t"] for p in sampled], times, handheld, seed,
+                                    hh.duration_s(handheld, len(sampled), shutter.open_s))
+    hh.write_trajectory_csv(path, *keyframes)
+    return path
+
+
+def _instant_points(obj, view_truth, system: bool):
+    """The corners' instant projection at the view's reference pose (its truth's camera block)."""
+    from lenssim.projection import project_instant
+
+    if system:
+        return project_instant(obj, view_truth, detail=True)["G"]["centroid_px"]
+    return project_instant(obj, view_truth, channel="G")
+
+
+def _view_time(view_truth) -> dict:
+    """A hand-held view's times (s from the dataset's t = 0) and its Kalibr timestamp (ns: the first
+    readout line's mid-exposure, :func:`lenssim.formats.kalibr.timestamp_ns`)."""
+    from lenssim.formats.kalibr import timestamp_ns
+
+    sh = view_truth["exposure"]["shutter"]
+    first_mid = sh["open_s"] + 0.5 * sh["exposure_s"]
+    return {"open_s": sh["open_s"], "first_line_mid_s": first_mid, "reference_time_s": sh["reference_time_s"],
+            "window_s": sh["window_s"], "timestamp_ns": timestamp_ns(first_mid)}
+
+
+HANDHELD_POINTS = {
+    "rolling": ("the corners' rolling-shutter image points: v = proj(X, pose(t(v))), each corner seen with the pose "
+                "of the readout line it lands on (lenssim.project through the view's truth, with the lens model "
+                "the pipeline applied); image_points_instant: the instant projection at the reference pose R, t"),
+    "global": ("the corners projected at the reference pose R, t (mid-exposure: the centre of the motion blur, to "
+               "first order), through the lens model the pipeline applied; image_points_instant: the same"),
+}
+
+
+def _handheld_truth_and_export(data: dict, out_dir: Path, handheld, camera, trajectory_path: Path) -> None:
+    """``data``'s motion block and hand-held definitions, and the Kalibr-like ``kalibr/`` folder."""
+    from lenssim.formats import kalibr
+    from lenssim.motion import handheld as hh
+    from lenssim.motion.trajectory import read_trajectory_csv
+
+    shutter, W, H = camera.shutter, camera.width, camera.height
+    duration = hh.duration_s(handheld, data["source"]["views"], shutter.open_s)
+    data["motion"] = {**handheld.truth(), "trajectory_file": trajectory_path.name, "duration_s": duration,
+                      "shutter": shutter.truth(W, H),
+                      "view_times": "view k opens its shutter at shutter.open_s + k / fps (s); its pose truth "
+                                    "R, t is the pose at its reference time (time.reference_time_s)",
+                      "world_frame": "the target frame (x along the columns, y down the rows, z into the board)",
+                      "imu": {"frame": "the camera's (OpenCV axes), at the camera centre: T_cam_imu = identity",
+                              "gyro": "R^T omega (rad/s)", "accel": "R^T (a - g) (m/s^2)",
+                              "file": "kalibr/imu0.csv"}}
+    rolling = shutter.is_rolling
+    data["image_points_definition"] += "; hand-held: " + HANDHELD_POINTS["rolling" if rolling else "global"]
+    trajectory = read_trajectory_csv(trajectory_path, interpolation="cubic")
+    imu = hh.imu_samples(trajectory, duration, handheld.imu_rate_hz, handheld.gravity_m_s2)
+    data["motion"]["imu"]["samples"] = len(imu["times_s"])
+    written = kalibr.write_kalibr(out_dir / "kalibr", data, imu, out_dir)
+    data["exports"]["kalibr"] = {"folder": "kalibr/", "files": written}
 
 
 def _sensor_truth(path):

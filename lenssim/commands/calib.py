@@ -35,7 +35,11 @@ def add_parser(sub) -> None:
         "make", help="render a synthetic calibration dataset from a calibration file",
         description="Render a calibration dataset from FILE (a scene file with an optional [calib] table): "
                     "images/NNNN.png (+ .exr, .json), dataset.json (exact truth), dataset.yml (cv2.FileStorage), "
-                    "colmap/ (cameras.txt, images.txt, points3D.txt). Flags override the [calib] table.")
+                    "colmap/ (cameras.txt, images.txt, points3D.txt); with [calib.motion] handheld = true (and a "
+                    "[camera.shutter]) the views lie along one hand-held trajectory (trajectory.csv), rendered with "
+                    "their shutter's per-line times, plus kalibr/ (cam0/<timestamp_ns>.png, imu0.csv, camchain.yaml, "
+                    "imu.yaml, target.yaml, README.txt: for kalibr_bagcreater --folder). Flags override the [calib] "
+                    "table.")
     m.add_argument("file", metavar="FILE", help="calibration scene file (TOML)")
     m.add_argument("-o", "--output", metavar="DIR", type=flags.output_path,
                    help="dataset folder (default: renders/<FILE's stem>)")
@@ -110,4 +114,7 @@ def run_make(args: argparse.Namespace) -> int:
           f"coverage {100 * data['coverage']['covered_fraction']:.0f} % of image cells")
     if data["exports"]["colmap"] != "colmap/":
         print(f"calib: colmap/ {data['exports']['colmap']}", file=sys.stderr)
+    for name, state in (data["exports"].get("kalibr") or {}).get("files", {}).items():
+        if state != "written":
+            print(f"calib: kalibr/{name} {state}", file=sys.stderr)
     return 0

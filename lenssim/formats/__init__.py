@@ -9,4 +9,5 @@
 - :mod:`~lenssim.formats.dng`      DNG 1.4 raw frames
 - :mod:`~lenssim.formats.opencv_yaml` calibration datasets as OpenCV FileStorage YAML
 - :mod:`~lenssim.formats.colmap`   calibration datasets as COLMAP text models
+- :mod:`~lenssim.formats.kalibr`   hand-held calibration datasets as a Kalibr-like folder (images, IMU CSV, YAML)
 """
