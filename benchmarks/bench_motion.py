@@ -49,7 +49,8 @@ def scene_text(width: int, height: int, spp: int, shutter: dict | None) -> str:
     cam = doc["camera"]
     for key, scale in (("fx_px", width / 640), ("fy_px", height / 480)):
         cam[key] = cam[key] * scale
-    cam["principal_point_px"] = [cam["principal_point_px"][0] * width / 640, cam["principal_point_px"][1] * height / 480]
+    cx, cy = cam["principal_point_px"]
+    cam["principal_point_px"] = [cx * width / 640, cy * height / 480]
     cam["resolution"] = [width, height]
     if shutter is not None:
         cam["motion"] = {"angular_velocity_deg_s": [0.0, 30.0, 0.0], "linear_velocity_m_s": [0.1, 0.0, 0.0]}
