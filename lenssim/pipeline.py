@@ -118,13 +118,14 @@ def _render_request(renderer, scene, request):
     if request.channel_passes is None:
         return renderer.render_radiance(request.camera, request.spp, request.seed,
                                         lens_rays=None if lens_rays is None else (lens_rays, 1),
-                                        device=request.device, stop=request.stop, scene=scene)
+                                        device=request.device, stop=request.stop, scene=scene,
+                                        readout=request.readout)
     planes = []
     for p in request.channel_passes:
         cam = dataclasses.replace(request.camera, **p.camera_changes) if p.camera_changes else request.camera
         img = renderer.render_radiance(cam, request.spp, p.seed,
                                        lens_rays=None if lens_rays is None else (lens_rays, p.channel),
-                                       stop=request.stop, scene=scene)
+                                       stop=request.stop, scene=scene, readout=request.readout)
         planes.append(img[..., p.channel])
     return np.stack(planes, axis=-1).astype(np.float32)
 

@@ -79,6 +79,7 @@ class _LenssimSensorMethods:
         self.stop = None
         self.lens_system = None
         self.motion = None
+        self.readout = None
 
     # -- configuration (host side) -------------------------------------------------------
     def set_intrinsics(self, K, affine_scale=None) -> None:
@@ -150,7 +151,43 @@ class _LenssimSensorMethods:
                                       camera.pixel_pitch_m, xp)
         self.lens_mode = kernel_mode(mi.variant())
 
-    def set_motion(self, camera) -> None:
+    def set_readout(self, readout, camera) -> None:
+        """A rolling shutter reading another camera's rows (``readout`` = (distortion, K, size)
+        of the output camera; the rendered ``camera`` is the warp's ideal one): each ray's line is
+        its ideal pixel carried through the distortion onto the output
+        (:func:`lenssim.lens.distortion.distorted_normalized_from_normalized`). None: the
+        rendered camera's own rows."""
+        if readout is None or self.motion is None:
+            self.readout = None
+            return
+        dist, K_out, size_out = readout
+        K_out = np.asarray(K_out, np.float64)
+        self.readout = {"dist": dist, "K": K_out, "size": tuple(int(v) for v in size_out)}
+        self.set_motion(camera, size=self.readout["size"])
+
+    def _readout_line(self, position_sample, direction):
+        """The output pixel row or column (continuous) of each ray's ideal pixel."""
+        from lenssim.lens.distortion import distorted_normalized_from_normalized
+        from lenssim.lens.xp import dr_math
+
+        ro = self.readout
+        u = position_sample.x * self.width - 0.5
+        v = position_sample.y * self.height - 0.5
+        y = (v - self.cy) * self.inv_fy
+        x = (u - self.cx - self.skew * y) * self.inv_fx
+        xd, yd = distorted_normalized_from_normalized(x, y, ro["dist"], ro["K"], ro["size"],
+                                                      dr_math("cuda" if mi.variant().startswith("cuda") else "llvm"))
+        K = [[float(v) for v in row] for row in ro["K"]]  # Python floats: numpy scalars would take over
+        v_out = K[1][1] * yd + K[1][2]
+        u_out = K[0][0] * xd + K[0][1] * yd + K[0][2]
+        w, h = ro["size"]
+        if direction in ("top_to_bottom", "bottom_to_top"):
+            row = dr.clip(dr.floor(v_out + 0.5), 0.0, h - 1.0)
+            return row if direction == "top_to_bottom" else (h - 1) - row
+        col = dr.clip(dr.floor(u_out + 0.5), 0.0, w - 1.0)
+        return col if direction == "left_to_right" else (w - 1) - col
+
+    def set_motion(self, camera, size=None) -> None:
         """A moving camera (``camera.motion`` with ``camera.shutter``): each ray's pose at its own
         time. Mitsuba hands ``sample_ray`` a time u in [0, 1) (the sensor is made with
         shutter_open 0, shutter_close 1, see :func:`make_sensor`); the ray's readout line k (its
@@ -165,7 +202,8 @@ class _LenssimSensorMethods:
             return
         from lenssim.motion.trajectory import pose_table
 
-        start, end = shutter.window_s(camera.width, camera.height)
+        width, height = size if size is not None else (camera.width, camera.height)
+        start, end = shutter.window_s(width, height)
         _, quaternions, centres = pose_table(motion, start, end, POSE_TABLE)
         scale = (POSE_TABLE - 1) / (end - start)
         self.motion = {
@@ -184,7 +222,9 @@ class _LenssimSensorMethods:
         if m is None:
             return self.world_rot, self.centre, time
         direction = m["direction"]
-        if direction in ("top_to_bottom", "bottom_to_top"):
+        if self.readout is not None:
+            line = self._readout_line(position_sample, direction)
+        elif direction in ("top_to_bottom", "bottom_to_top"):
             line = dr.floor(position_sample.y * self.height)
             line = line if direction == "top_to_bottom" else (self.height - 1) - line
         else:

@@ -203,7 +203,7 @@ class Renderer:
         return sensor
 
     def render_radiance(self, camera, spp: int, seed: int, lens_rays=None, device: bool = False, stop=None,
-                        scene=None):
+                        scene=None, readout=None):
         """The radiance image for ``camera``: (H, W, C) float32 numpy array.
 
         Ideal (no lens effects) unless ``lens_rays = (lens, channel)`` asks for the ray-space
@@ -211,7 +211,8 @@ class Renderer:
         tensor instead (no copy to the host; for passes that run on the device next).
         ``stop = (radius_m, distance_m)``: a mechanical stop clipping the thin lens's rays.
         ``scene``: whose sampler and spectral responses to use (default: the Renderer's; any
-        scene it :meth:`accepts`).
+        scene it :meth:`accepts`). ``readout``: the output camera whose rows a rolling shutter
+        reads, when ``camera`` is the warp's ideal one (:class:`lenssim.stages.RenderRequest`).
         """
         import drjit as dr
 
@@ -222,6 +223,7 @@ class Renderer:
         else:
             sensor.set_lens_rays(lens_rays[0], lens_rays[1], camera)
         sensor.set_stop(*(stop or (None, None)))
+        sensor.set_readout(readout, camera)
         passes = spp_passes(camera.width, camera.height, spp)
         acc = None
         taken = 0

@@ -75,6 +75,7 @@ class RenderRequest:
     lens_rays: object | None = None
     channel_passes: list | None = None
     device: bool = False
+    readout: tuple | None = None
 
     def split_channels(self, n: int = 3) -> list:
         """One pass per channel (created once: seeds ``seed + c`` mod 2³¹, independent sample

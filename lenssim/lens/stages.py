@@ -149,6 +149,9 @@ class LensWarp(Stage):
 
     def plan(self, request, ctx):
         wi, hi = self.size_ideal
+        output = request.camera
+        if output.shutter is not None and output.shutter.is_rolling:  # the output's rows are read
+            request.readout = (self.lens.distortion, output.K, (output.width, output.height))
         request.camera = dataclasses.replace(request.camera, K=self.K_ideal, width=wi, height=hi)
         request.spp = self.spp_ideal
         request.device = True

@@ -123,3 +123,27 @@ def test_a_moved_camera_takes_its_constant_velocity_along(tmp_path):
     assert np.allclose(R_wc[0], R.T) and np.allclose(centre[0], moved.centre)
     step = R_wc[1] @ R_wc[0].T  # the world-frame rotation over 10 ms: 0.3° about world y
     assert np.allclose(step, sc.camera.motion.pose(np.array([0.01]))[0][0] @ sc.camera.rotation, atol=1e-12)
+
+
+@pytest.mark.parametrize("mode", ["warp", "rays"])
+def test_rolling_shutter_through_a_distortion_in_both_lens_modes(tmp_path, mode):
+    """Through a barrel distortion the rolling shutter reads the output's rows in both lens
+    modes: the warp's ideal render maps each ray's ideal pixel through the distortion onto the
+    output to find its line. The bar's per-row centroids of the two modes agree, and both differ
+    from the static distorted bar by the slant."""
+    lens = f'\n[lens]\nmode = "{mode}"\n\n[lens.distortion]\nmodel = "opencv"\nk1 = -0.15\n'
+    shutter = 'type = "rolling"\nexposure_ms = 0.1\nline_delay_us = 100.0'
+    path = tmp_path / f"{mode}.toml"
+    path.write_text(SCENE.format(spp=256, w=W, h=H, fx=FX, camera_extra=motion(90.0, shutter), half_width=0.01) + lens)
+    from lenssim.pipeline import render_frame
+
+    moving = render_frame(lenssim.load(path)).image
+    still = tmp_path / f"{mode}_still.toml"
+    still.write_text(SCENE.format(spp=256, w=W, h=H, fx=FX, camera_extra="", half_width=0.01) + lens)
+    static = render_frame(lenssim.load(still)).image
+    rows = np.arange(H)
+    keep = np.abs(rows - H / 2) < 40
+    shift = _row_centroids(moving)[0] - _row_centroids(static)[0]
+    slope = np.polyfit(rows[keep], shift[keep], 1)[0]
+    # the pan moves the image near the centre by fx·ω per second (the distortion's slope there is 1)
+    assert slope == pytest.approx(FX * math.radians(90.0) * 100e-6, rel=0.03)
