@@ -110,7 +110,10 @@ def _render_sub_frames(renderer, scene, request):
         image = _host(_render_request(renderer, scene_k, sub)).astype(np.float64)
         acc = image if acc is None else acc + image
     renderer.reload(scene)  # the loaded geometry the renderer's key describes
-    return (acc / len(parts)).astype(np.float32)
+    # global: each sub-frame is its slice's image (the mean); rolling: each already carries
+    # slice / exposure inside its lines' windows (the sum)
+    rolling = request.camera.shutter.kind == "rolling"
+    return (acc if rolling else acc / len(parts)).astype(np.float32)
 
 
 def _render_request(renderer, scene, request):

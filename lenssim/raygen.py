@@ -197,10 +197,13 @@ class _LenssimSensorMethods:
         so a new trajectory or shutter compiles no kernel). A static camera (no motion, or zero
         velocity) keeps its one pose and takes no time sample."""
         motion, shutter = camera.motion, camera.shutter
-        if motion is None or shutter is None or motion.is_static:
+        if not is_moving(camera):
             self.motion = None
             return
-        from lenssim.motion.trajectory import pose_table
+        from lenssim.motion.trajectory import ConstantVelocity, pose_table
+
+        if motion is None:  # a still camera timing its rays for a sub-frame slice
+            motion = ConstantVelocity(camera.rotation.T, camera.centre, np.zeros(3), np.zeros(3))
 
         width, height = size if size is not None else (camera.width, camera.height)
         start, end = shutter.window_s(width, height)
@@ -215,12 +218,17 @@ class _LenssimSensorMethods:
             "delay": _opaque_float(shutter.line_delay_s if shutter.kind == "rolling" else 0.0),
             "direction": shutter.direction,
         }
+        if shutter.slice_s is not None:  # a sub-frame: rays timed in the slice, lit inside their line
+            self.motion["slice_start"] = _opaque_float(shutter.slice_s[0] - start)
+            self.motion["slice_len"] = _opaque_float(shutter.slice_s[1])
+            self.motion["slice_weight"] = _opaque_float(shutter.slice_s[1] / shutter.exposure_s)
 
     def _pose_at(self, time, position_sample):
-        """(world_rot, centre, t): the camera → world pose of each ray and its time (s)."""
+        """(world_rot, centre, t, factor): the camera → world pose of each ray, its time (s) and
+        a weight factor (a sub-frame slice: 0 outside the ray's line window, else slice/exposure)."""
         m = self.motion
         if m is None:
-            return self.world_rot, self.centre, time
+            return self.world_rot, self.centre, time, 1.0
         direction = m["direction"]
         if self.readout is not None:
             line = self._readout_line(position_sample, direction)
@@ -230,7 +238,14 @@ class _LenssimSensorMethods:
         else:
             line = dr.floor(position_sample.x * self.width)
             line = line if direction == "left_to_right" else (self.width - 1) - line
-        t_rel = m["open_rel"] + line * m["delay"] + time * m["exposure"]  # s after the window's start
+        factor = 1.0
+        if "slice_start" in m:
+            line_open = m["open_rel"] + line * m["delay"]
+            t_rel = m["slice_start"] + time * m["slice_len"]
+            inside = (t_rel >= line_open) & (t_rel < line_open + m["exposure"])
+            factor = dr.select(inside, m["slice_weight"], 0.0)
+        else:
+            t_rel = m["open_rel"] + line * m["delay"] + time * m["exposure"]  # s after the window's start
         f = dr.clip(t_rel * m["scale"], 0.0, POSE_TABLE - 1.0)
         i = mi.UInt32(dr.minimum(dr.floor(f), POSE_TABLE - 2.0))
         a = f - mi.Float(i)
@@ -248,7 +263,7 @@ class _LenssimSensorMethods:
                           2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
                           2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y))
         centre = mi.Point3f(*[p + a * (q - p) for p, q in zip(c0, c1)])
-        return rot, centre, m["t0"] + t_rel
+        return rot, centre, m["t0"] + t_rel, factor
 
     def set_camera(self, camera) -> None:
         """Configure everything from a :class:`lenssim.camera.Camera`."""
@@ -329,7 +344,8 @@ class _LenssimSensorMethods:
             hero = wavelengths[0]
         mode = self.lens_mode
         origin_cam, dir_cam, factor, channel = ls.ray(position_sample, aperture_sample, mode, hero)
-        world_rot, centre, time = self._pose_at(time, position_sample)
+        world_rot, centre, time, slice_factor = self._pose_at(time, position_sample)
+        factor = factor * slice_factor
         origin = world_rot @ mi.Vector3f(*origin_cam) + centre
         direction = world_rot @ mi.Vector3f(*dir_cam)
         if mode == "rgb":
@@ -351,7 +367,9 @@ class _LenssimSensorMethods:
         if self.lens_system is not None:
             return self._lens_system_sample(time, wavelength_sample, position_sample, aperture_sample, active)
         origin_cam, dir_cam, factor = self._camera_ray(position_sample, aperture_sample)
-        world_rot, centre, time = self._pose_at(time, position_sample)
+        world_rot, centre, time, slice_factor = self._pose_at(time, position_sample)
+        if not isinstance(slice_factor, float):
+            factor = factor * slice_factor
         origin = world_rot @ mi.Vector3f(origin_cam) + centre
         direction = world_rot @ dir_cam
         if mi.is_spectral:
@@ -364,6 +382,8 @@ class _LenssimSensorMethods:
         if not isinstance(factor, float) or factor != 1.0:
             weight = weight * mi.Float(factor)
         ray = mi.Ray3f(mi.Point3f(origin), direction, time, wavelengths)
+        if not isinstance(slice_factor, float):  # a ray outside its line's window ends at its origin
+            ray.maxt = dr.select(slice_factor > 0.0, ray.maxt, 0.0)
         return ray, weight
 
     def sample_ray_differential(self, time, wavelength_sample, position_sample, aperture_sample,
@@ -401,8 +421,12 @@ def register() -> None:
 
 
 def is_moving(camera) -> bool:
-    """Whether ``camera`` needs per-ray time (a trajectory that moves, and a shutter)."""
-    return camera.motion is not None and camera.shutter is not None and not camera.motion.is_static
+    """Whether ``camera`` needs per-ray time: a shutter, and a trajectory that moves or a
+    sub-frame slice (moving objects under a rolling shutter)."""
+    shutter = camera.shutter
+    if shutter is None:
+        return False
+    return (camera.motion is not None and not camera.motion.is_static) or shutter.slice_s is not None
 
 
 def make_sensor(camera, film: dict, sampler: dict):

@@ -138,8 +138,8 @@ OBJECT_FIELDS = {
     "p0": F("vec3", None, "cylinder start", "m", **COORD),
     "p1": F("vec3", None, "cylinder end", "m", **COORD),
     "position": F("vec3", None, "translation", "m", **COORD),
-    "velocity_m_s": F("vec3", None, "moves the object at this velocity during the exposure (world frame; needs "
-                      "[camera.shutter], rendered as render.sub_frames sub-frames)", "m/s", min=-1e6, max=1e6),
+    "velocity_m_s": F("vec3", None, "moves the object at this velocity (world frame, from its position at t = 0; "
+                      "needs [camera.shutter], rendered as render.sub_frames sub-frames)", "m/s", min=-1e6, max=1e6),
     "rotation_deg": F("vec3", None, "rotation about x, then y, then z", "deg"),
     "scale": F("float_or_vec3", None, "scale (unit shapes: cube [-1,1]³, rectangle/disk of half-size 1)"),
     "flip_normals": F("bool", False),
@@ -345,9 +345,6 @@ def from_dict(raw: dict, source: str = "<dict>", base_dir: str | os.PathLike = "
             if camera.shutter is None:
                 raise ConfigError(source, f"objects[{i}].velocity_m_s", "needs [camera.shutter] (the exposure during "
                                                                         "which it moves)")
-            if camera.shutter.kind == "rolling":
-                raise ConfigError(source, f"objects[{i}].velocity_m_s", "moving objects need a global shutter "
-                                                                        "(sub-frames cannot follow each line's window)")
     if (lens is not None and lens.mode == "warp" and camera.shutter is not None and camera.shutter.is_rolling
             and lens.distortion.model == "fisheye"):
         raise ConfigError(source, "lens.mode", "a rolling shutter with a fisheye distortion needs \"rays\" (the "

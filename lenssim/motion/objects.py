@@ -8,8 +8,12 @@ the frame is the mean of the N sub-frames (each rendered with spp/N samples, at 
 image of an object moving by L pixels during the exposure is then N copies L/N apart instead
 of a continuous smear: its blur's variance is L²·(N² − 1)/(12·N²) against L²/12, converging as
 1/N² (tests/motion/test_moving_objects.py). N is in the truth (``exposure.sub_frames``).
-Only a global shutter is supported with moving objects (a rolling shutter's lines see other
-sub-frame times; refused with one line).
+Under a rolling shutter the lines' windows differ, so the sub-frames cut the whole frame
+window (first opening to last closing) instead: in sub-frame k every ray takes a time in that
+slice, and carries light only when the time lies in its own line's window (weighted by
+slice / exposure, so the N sub-frames sum to each line's exposure). Each line then sees the
+objects at the slices inside its window; only a fraction ≈ (exposure + slice) / window of a
+sub-frame's samples count, so such frames are noisier per spp.
 """
 
 from __future__ import annotations
@@ -39,11 +43,20 @@ def scene_at(scene, time_s: float):
 
 
 def sub_frames(scene, camera):
-    """[(scene at t_k, camera whose shutter is sub-frame k's slice)] for the N sub-frames."""
+    """[(scene at t_k, camera whose shutter is sub-frame k's slice)] for the N sub-frames
+    (``camera``: the camera rendered; the window is the scene's output camera's)."""
     n = int(scene.render.sub_frames)
     shutter = camera.shutter
-    slice_s = shutter.exposure_s / n
     out = []
+    if shutter.kind == "rolling":
+        start, end = shutter.window_s(scene.camera.width, scene.camera.height)
+        slice_s = (end - start) / n
+        for k in range(n):
+            t0 = start + k * slice_s
+            sliced = dataclasses.replace(shutter, slice_s=(t0, slice_s))
+            out.append((scene_at(scene, t0 + 0.5 * slice_s), dataclasses.replace(camera, shutter=sliced)))
+        return out
+    slice_s = shutter.exposure_s / n
     for k in range(n):
         start = shutter.open_s + k * slice_s
         sliced = dataclasses.replace(shutter, open_s=start, exposure_s=slice_s)

@@ -35,6 +35,9 @@ class Shutter:
     exposure_s: float
     line_delay_s: float = 0.0
     direction: str = "top_to_bottom"
+    #: (start s, length s): render only the light collected in this part of the frame's window
+    #: (a sub-frame of moving objects under a rolling shutter, :mod:`lenssim.motion.objects`)
+    slice_s: tuple | None = None
 
     @property
     def is_rolling(self) -> bool:

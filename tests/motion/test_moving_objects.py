@@ -101,12 +101,30 @@ def test_sub_frames_converge_to_the_continuous_smear(tmp_path):
     assert errors[-1] < 0.02  # measured 0.80, 0.30, 0.075, 0.005 for N = 1, 2, 4, 16: as 1/N²
 
 
-def test_a_moving_object_needs_a_global_shutter(tmp_path):
+def test_a_moving_object_under_a_rolling_shutter_leans_by_its_line_delay(tmp_path):
+    """A still camera, a rolling shutter (line delay δ, short exposure) and a bar moving sideways at
+    v: row r sees the bar at its own time, so the bar leans by fx·v·δ/Z pixels per row (the
+    sub-frames cut the whole window; each row takes the slices inside its own window)."""
+    v, delay = 2.0, 200e-6  # m/s, s: 200 · 2 · 2e-4 / 2 = 0.04 px per row, 2.4 px over 60 rows
+    # only the slices inside a row's window light it: ≈ (exposure + slice) / window of the samples count
+    text = SCENE.format(spp=2048, n=32, w=W, h=H, fx=FX, z=Z, velocity=f"velocity_m_s = [{v}, 0.0, 0.0]")
     path = tmp_path / "rs.toml"
-    text = SCENE.format(spp=1, n=2, w=16, h=8, fx=FX, z=Z, velocity="velocity_m_s = [1.0, 0.0, 0.0]")
-    path.write_text(text.replace('type = "global"', 'type = "rolling"\nline_delay_us = 10.0'))
-    with pytest.raises(lenssim.errors.ConfigError, match=r"objects\[0\]\.velocity_m_s: moving objects need a global"):
-        lenssim.load(path)
+    path.write_text(text.replace('type = "global"\nexposure_ms = 20.0',
+                                 f'type = "rolling"\nexposure_ms = 0.2\nline_delay_us = {delay * 1e6}'))
+    frame = _frame(lenssim.load(path))
+    lum = frame.image.mean(axis=2).astype(np.float64)
+    u = np.arange(W)
+    centroids = (lum * u).sum(axis=1) / lum.sum(axis=1)
+    rows = np.arange(H)
+    slope = np.polyfit(rows, centroids, 1)[0]
+    # world +x is the image's −u for this camera: later rows see the bar further to the left
+    assert slope == pytest.approx(-FX * v * delay / Z, rel=0.03)
+    assert lum.sum() / H == pytest.approx(2 * 0.01 * FX / Z, rel=0.02)  # each row's flux: the bar's width
+    assert frame.truth["exposure"]["sub_frames"] == 32
+
+
+def test_a_moving_object_needs_a_shutter(tmp_path):
+    path = tmp_path / "noshutter.toml"
     path.write_text(SCENE.format(spp=1, n=2, w=16, h=8, fx=FX, z=Z, velocity="velocity_m_s = [1.0, 0.0, 0.0]")
                     .replace('[camera.shutter]\ntype = "global"\nexposure_ms = 20.0\n', ""))
     with pytest.raises(lenssim.errors.ConfigError, match=r"objects\[0\]\.velocity_m_s: needs \[camera.shutter\]"):
