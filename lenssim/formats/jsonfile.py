@@ -19,6 +19,8 @@ def jsonable(obj):
     if isinstance(obj, dict):
         return {str(k): jsonable(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
+        if all(type(v) is int or (type(v) is float and math.isfinite(v)) for v in obj):
+            return list(obj)  # plain numbers (per-line poses, IMU samples): no recursion
         return [jsonable(v) for v in obj]
     if isinstance(obj, np.ndarray):
         return jsonable(obj.tolist())
