@@ -6,7 +6,6 @@ Every writer goes through :func:`lenssim.formats.atomic.atomic_path`; writers ar
 
 from __future__ import annotations
 
-import copy
 import json
 
 import numpy as np
@@ -104,8 +103,9 @@ def exr_attributes(truth: dict) -> dict:
     gives byte-identical files.
     """
     cam = truth["camera"]
-    stable = copy.deepcopy(truth)
-    stable.get("render", {}).pop("wall_time_s", None)
+    stable = dict(truth)  # shallow: only the render entry changes (a deep copy of a rolling
+    if isinstance(stable.get("render"), dict):  # shutter's per-line poses costs more than the write)
+        stable["render"] = {k: v for k, v in stable["render"].items() if k != "wall_time_s"}
     return {
         "K": np.asarray(cam["K"]),
         "R": np.asarray(cam["R"]),
