@@ -39,9 +39,36 @@ _NUMBER_LIST = re.compile(r"\[\s*([-+0-9.eE, \n\"infa]+?)\s*\]")
 
 
 def dumps(data: dict) -> str:
-    """JSON with indentation, but lists of numbers (matrix rows, vectors) on one line."""
-    text = json.dumps(jsonable(data), indent=2, ensure_ascii=False)
+    """JSON with indentation, but lists of numbers (matrix rows, vectors) on one line.
+
+    The text is what ``json.dumps(indent=2)`` gives with each innermost list of numbers joined
+    onto one line; lists of plain numbers are written by the C encoder in one piece (Python's
+    indenting encoder is pure Python, slow on a rolling shutter's per-line arrays)."""
+    text = _indented(jsonable(data), 0)
     return _NUMBER_LIST.sub(lambda m: "[" + ", ".join(p.strip() for p in m.group(1).split(",")) + "]", text)
+
+
+def _plain_numbers(items) -> bool:
+    return bool(items) and all(type(v) is int or type(v) is float for v in items)
+
+
+def _indented(obj, level: int) -> str:
+    """``json.dumps(obj, indent=2, ensure_ascii=False)`` at nesting ``level``, except that a
+    non-empty list of plain numbers is written on one line."""
+    if isinstance(obj, dict):
+        if not obj:
+            return "{}"
+        pad, inner = "  " * level, "  " * (level + 1)
+        items = (f"{inner}{json.dumps(str(k), ensure_ascii=False)}: {_indented(v, level + 1)}" for k, v in obj.items())
+        return "{\n" + ",\n".join(items) + "\n" + pad + "}"
+    if isinstance(obj, list):
+        if not obj:
+            return "[]"
+        if _plain_numbers(obj):
+            return json.dumps(obj)
+        pad, inner = "  " * level, "  " * (level + 1)
+        return "[\n" + ",\n".join(inner + _indented(v, level + 1) for v in obj) + "\n" + pad + "]"
+    return json.dumps(obj, ensure_ascii=False)
 
 
 def toml_text(document: dict, comment: str = "") -> str:
