@@ -167,16 +167,19 @@ class _LenssimSensorMethods:
 
     def _readout_line(self, position_sample, direction):
         """The output pixel row or column (continuous) of each ray's ideal pixel."""
-        from lenssim.lens.distortion import distorted_normalized_from_normalized
+        from lenssim.lens.distortion import _fisheye_project, distorted_normalized_from_normalized
         from lenssim.lens.xp import dr_math
 
         ro = self.readout
+        xp = dr_math("cuda" if mi.variant().startswith("cuda") else "llvm")
         u = position_sample.x * self.width - 0.5
         v = position_sample.y * self.height - 0.5
         y = (v - self.cy) * self.inv_fy
         x = (u - self.cx - self.skew * y) * self.inv_fx
-        xd, yd = distorted_normalized_from_normalized(x, y, ro["dist"], ro["K"], ro["size"],
-                                                      dr_math("cuda" if mi.variant().startswith("cuda") else "llvm"))
+        if ro["dist"].model == "fisheye":  # the ideal ray (x, y, 1) through cv2.fisheye's model
+            xd, yd = _fisheye_project(x, y, 1.0 + 0.0 * x, [float(c) for c in ro["dist"].coeffs], xp)
+        else:
+            xd, yd = distorted_normalized_from_normalized(x, y, ro["dist"], ro["K"], ro["size"], xp)
         K = [[float(v) for v in row] for row in ro["K"]]  # Python floats: numpy scalars would take over
         v_out = K[1][1] * yd + K[1][2]
         u_out = K[0][0] * xd + K[0][1] * yd + K[0][2]

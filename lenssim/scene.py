@@ -345,10 +345,6 @@ def from_dict(raw: dict, source: str = "<dict>", base_dir: str | os.PathLike = "
             if camera.shutter is None:
                 raise ConfigError(source, f"objects[{i}].velocity_m_s", "needs [camera.shutter] (the exposure during "
                                                                         "which it moves)")
-    if (lens is not None and lens.mode == "warp" and camera.shutter is not None and camera.shutter.is_rolling
-            and lens.distortion.model == "fisheye"):
-        raise ConfigError(source, "lens.mode", "a rolling shutter with a fisheye distortion needs \"rays\" (the "
-                                               "warp's ideal image cannot map its rows onto the fisheye's)")
     return Scene(name=scene_id, source=source, base_dir=base_dir,
                  camera=camera, render=render, objects=objects, lights=lights, base=base,
                  lens=lens, sensor=sensor, truth=check_truth(source, top["truth"]), raw=copy.deepcopy(raw))

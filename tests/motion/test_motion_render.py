@@ -125,13 +125,15 @@ def test_a_moved_camera_takes_its_constant_velocity_along(tmp_path):
     assert np.allclose(step, sc.camera.motion.pose(np.array([0.01]))[0][0] @ sc.camera.rotation, atol=1e-12)
 
 
-@pytest.mark.parametrize("mode", ["warp", "rays"])
-def test_rolling_shutter_through_a_distortion_in_both_lens_modes(tmp_path, mode):
+@pytest.mark.parametrize("mode, distortion", [("warp", "opencv\nk1 = -0.15"), ("rays", "opencv\nk1 = -0.15"),
+                                              ("warp", "fisheye\nk1 = -0.02"), ("rays", "fisheye\nk1 = -0.02")])
+def test_rolling_shutter_through_a_distortion_in_both_lens_modes(tmp_path, mode, distortion):
     """Through a barrel distortion the rolling shutter reads the output's rows in both lens
     modes: the warp's ideal render maps each ray's ideal pixel through the distortion onto the
     output to find its line. The bar's per-row centroids of the two modes agree, and both differ
     from the static distorted bar by the slant."""
-    lens = f'\n[lens]\nmode = "{mode}"\n\n[lens.distortion]\nmodel = "opencv"\nk1 = -0.15\n'
+    lens = f'\n[lens]\nmode = "{mode}"\n\n[lens.distortion]\nmodel = "{distortion.split()[0]}"\n' + \
+        "\n".join(distortion.split("\n")[1:]) + "\n"
     shutter = 'type = "rolling"\nexposure_ms = 0.1\nline_delay_us = 100.0'
     path = tmp_path / f"{mode}.toml"
     path.write_text(SCENE.format(spp=256, w=W, h=H, fx=FX, camera_extra=motion(90.0, shutter), half_width=0.01) + lens)
