@@ -14,11 +14,11 @@ camera frame (OpenCV, metres, z towards the scene):
 - ``focus_distance_m`` is the camera-frame depth of the in-focus plane (from the entrance pupil,
   like the thin lens's, whose pupil is the lens).
 
-Everything here is solved with real rays at the primary wavelength (the G channel's):
-focus moves the sensor to where a ray from the on-axis object point at 10⁻³ of the pupil meets
-the axis (the paraxial image, found with the real trace), so focus breathing follows; K's focal
-lengths come from a chief ray at 10⁻⁴ rad; the stop radius for an f-number N = EFL / D_EP from
-a marginal ray at 10⁻³ of the stop.
+At the primary wavelength (the G channel's): focus moves the sensor to where a real ray from
+the on-axis object point at 10⁻³ of the pupil meets the axis (the paraxial image, found with
+the real trace), so focus breathing follows; the EFL, the entrance pupil, the stop radius for
+an f-number N = EFL / D_EP and K's focal lengths at that sensor are the paraxial ones
+(:mod:`lenssim.lenssystem.paraxial`, one implementation for the camera and the truth).
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ import math
 import numpy as np
 
 from lenssim.errors import ConfigError
-from lenssim.lenssystem import pupil
+from lenssim.lenssystem import paraxial, pupil
 from lenssim.lenssystem.prescription import Prescription
 from lenssim.lenssystem.trace import trace_numpy
 
@@ -102,50 +102,24 @@ def _trace_one(prescription, wavelength_nm, origin, direction, backward=False, s
     return points[0], directions[0], bool(alive[0])
 
 
-def efl_mm(prescription: Prescription, wavelength_nm: float) -> float:
-    """Effective focal length (mm) from a real ray parallel to the axis at 10⁻³ of the first
-    semi-diameter: EFL = −h / tan u′."""
+def check_near_axis_ray(prescription: Prescription, wavelength_nm: float) -> None:
+    """Raise ValueError when a real ray parallel to the axis, 10⁻³ of the front semi-diameter
+    from it, does not pass the lens (no ray would reach the sensor)."""
     h = _SMALL * prescription.surfaces[0].semi_diameter_mm
-    p, d, ok = _trace_one(prescription, wavelength_nm, (h, 0.0, -1.0), (0.0, 0.0, 1.0), stop_radius=math.inf)
+    _, d, ok = _trace_one(prescription, wavelength_nm, (h, 0.0, -1.0), (0.0, 0.0, 1.0), stop_radius=math.inf)
     if not ok or d[0] == 0:
         raise ValueError("no ray reaches the sensor: a ray parallel to the axis, 10⁻³ of the front "
                          "semi-diameter from it, is blocked (a semi-diameter, the stop, or total reflection)")
-    return float(-h / (d[0] / d[2]))
+
+
+def efl_mm(prescription: Prescription, wavelength_nm: float) -> float:
+    """Effective focal length (mm) at ``wavelength_nm`` (:func:`lenssim.lenssystem.paraxial.cardinal_points`)."""
+    return float(paraxial.cardinal_points(prescription, prescription.indices(wavelength_nm)).efl_mm)
 
 
 def entrance_pupil_z_mm(prescription: Prescription, wavelength_nm: float) -> float:
-    """z of the entrance pupil: where the object-space line of a ray leaving the stop's centre
-    at 10⁻⁴ rad towards the object meets the axis (mm, lens frame)."""
-    stop = prescription.stop_index
-    front = dataclasses.replace(prescription, surfaces=prescription.surfaces[:stop])
-    z_stop = prescription.vertex_z_mm()[stop]
-    if not front.surfaces:
-        return z_stop
-    p, d, ok = _trace_one(front, wavelength_nm, (0.0, 0.0, z_stop), (_SMALL_ANGLE, 0.0, -1.0), backward=True,
-                          stop_radius=math.inf)
-    if not ok:
-        raise ValueError("a ray from the stop's centre does not leave the lens")
-    return float(p[2] - p[0] * d[2] / d[0])
-
-
-def stop_radius_for(prescription: Prescription, wavelength_nm: float, f_number: float) -> float:
-    """The stop radius (mm) that makes the entrance pupil EFL/N wide: D_EP/D_stop from a ray
-    parallel to the axis, traced to the stop at 10⁻³ of the first semi-diameter."""
-    stop = prescription.stop_index
-    h = _SMALL * prescription.surfaces[0].semi_diameter_mm
-    if stop == 0:
-        ratio = 1.0
-    else:
-        front = dataclasses.replace(prescription, surfaces=prescription.surfaces[:stop + 1])
-        p, _, ok = _trace_one(front, wavelength_nm, (h, 0.0, -1.0), (0.0, 0.0, 1.0), stop_radius=math.inf)
-        ratio = p[0] / h
-    return abs(efl_mm(prescription, wavelength_nm) / (2.0 * f_number) * ratio)
-
-
-def widest_f_number(prescription: Prescription, wavelength_nm: float) -> float:
-    """N at the stop's semi-diameter as the prescription gives it."""
-    stop = prescription.surfaces[prescription.stop_index]
-    return stop_radius_for(prescription, wavelength_nm, 1.0) / stop.semi_diameter_mm
+    """z of the entrance pupil (mm, lens frame; :func:`lenssim.lenssystem.paraxial.pupils`)."""
+    return float(paraxial.pupils(prescription, prescription.indices(wavelength_nm))[0].position_z_mm)
 
 
 def image_z_mm(prescription: Prescription, wavelength_nm: float, object_z_mm: float, ep_z: float,
@@ -168,7 +142,8 @@ def focal_lengths_px(prescription, wavelength_nm, ep_z, sensor_z, pitch_m) -> tu
     """(fx, fy) of K: a chief ray through the entrance pupil's centre from an object point at
     camera direction X/Z = −10⁻⁴ (it travels towards +x in the lens frame) meets the sensor
     plane at x = y; the image is inverted (pixel u − cx = −x/pitch), so u − cx = fx·X/Z gives
-    f = y / 10⁻⁴, over the pitch."""
+    f = y / 10⁻⁴, over the pitch. The real ray at this angle is the paraxial chief ray
+    (:func:`lenssim.lenssystem.paraxial.chief_ray_scale_mm`) to ~1e-8 relative."""
     start_z = min(0.0, ep_z) - 1.0
     t = _SMALL_ANGLE
     origin = (t * (start_z - ep_z), 0.0, start_z)
@@ -189,10 +164,12 @@ def focus_lens(prescription: Prescription, wavelengths_nm, f_number: float | Non
     wavelengths_nm = tuple(float(w) for w in wavelengths_nm)
     primary = wavelengths_nm[1]
     lens_where = prescription.source or prescription.name
+    indices = prescription.indices(primary)
     try:
+        check_near_axis_ray(prescription, primary)
         efl = efl_mm(prescription, primary)
         ep_z = entrance_pupil_z_mm(prescription, primary)
-        widest = widest_f_number(prescription, primary)
+        widest = paraxial.f_number(prescription, indices)
     except ValueError as err:
         raise ConfigError(source, "camera.lens_file", f"{lens_where}: {err}") from None
     if efl <= 0:
@@ -203,7 +180,7 @@ def focus_lens(prescription: Prescription, wavelengths_nm, f_number: float | Non
     elif f_number < widest * (1 - 1e-9):
         raise ConfigError(source, "camera.f_number", f"f/{f_number:.5g} is wider than the lens opens: its stop "
                                                      f"allows f/{widest:.5g} at the widest")
-    stop_r = stop_radius_for(prescription, primary, f_number)
+    stop_r = paraxial.stop_semi_diameter_for_f_number(prescription, indices, f_number, source=source)
     ep_radius = efl / (2.0 * f_number)
     focus_mm = math.inf if focus_distance_m is None or math.isinf(focus_distance_m) else focus_distance_m * 1e3
     object_z = -math.inf if math.isinf(focus_mm) else ep_z - focus_mm
