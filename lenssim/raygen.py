@@ -10,7 +10,12 @@ film pixel i covers [i, i + 1), so the OpenCV pixel coordinate is
 
 Rays are built in OpenCV's camera frame and moved to the world by ``world_from_camera``:
 
-- pinhole: origin 0, direction K⁻¹·(u, v, 1).
+- pinhole: origin 0, direction K⁻¹·(u, v, 1) = (x_n, y_n, 1). A finite pinhole (opening of
+  diameter d > 0, :attr:`Camera.pinhole_diameter_m`): the pixel's film point lies behind the
+  opening at −z'·(x_n, y_n, 1); a ray leaves a uniform point a of the opening's disk (z = 0,
+  Mitsuba's aperture sample, as the thin lens) along a − film ∝ (x_n + a_x/z', y_n + a_y/z', 1),
+  so a point at depth z spreads over a disk of d·(1 + z'/z). The radius and a/z' are kernel
+  inputs (a new d compiles nothing); d = 0 takes the ideal pinhole's code unchanged.
 - thin lens: the chief ray through the lens centre meets the focus plane z = z_f at
   z_f·K⁻¹·(u, v, 1); a ray leaves a point L of the aperture (disk or regular N-gon of
   circumradius A/2 in the plane z = 0) towards that point. Every ray from one sensor
@@ -74,6 +79,7 @@ class _LenssimSensorMethods:
         self.set_pose(np.eye(3), np.zeros(3))
         self.lens_radius = _opaque_float(0.0)
         self.focus_distance = _opaque_float(1.0)
+        self.pinhole = None  # a finite pinhole: (radius m, 1/z' per m), kernel inputs; None: ideal
         self.aperture_rotation = _opaque_float(0.0)
         self.lens_rays = None
         self.stop = None
@@ -279,8 +285,27 @@ class _LenssimSensorMethods:
         self.lens_radius = _opaque_float(camera.lens_radius_m)
         self.focus_distance = _opaque_float(camera.focus_distance_m or 1.0)
         self.aperture_rotation = _opaque_float(camera.aperture_rotation_rad)
+        self.set_pinhole(camera)
         self.set_lens_system(camera)
         self.set_motion(camera)
+
+    def set_pinhole(self, camera) -> None:
+        """A finite pinhole's opening (``camera.pinhole_diameter_m`` > 0 on the pinhole model),
+        or the ideal pinhole (None: the code path of an ideal pinhole, bit for bit)."""
+        d = float(getattr(camera, "pinhole_diameter_m", 0.0) or 0.0)
+        if camera.model != "pinhole" or d <= 0.0:
+            self.pinhole = None
+            return
+        self.pinhole = (_opaque_float(0.5 * d), _opaque_float(1.0 / camera.sensor_distance_m))
+
+    def _pinhole_ray(self, x, y, z, aperture_sample):
+        """(origin, direction) of a finite pinhole's ray for the chief-ray direction (x, y, z)
+        (camera frame): from a uniform point a of the opening towards the scene, direction
+        ∝ (x + z·a_x/z', y + z·a_y/z', z), i.e. (x_n + a_x/z', y_n + a_y/z', 1) for z > 0."""
+        radius, inv_z = self.pinhole
+        a = mi.warp.square_to_uniform_disk_concentric(aperture_sample) * radius
+        k = z * inv_z
+        return mi.Point3f(a.x, a.y, 0.0), dr.normalize(mi.Vector3f(x + k * a.x, y + k * a.y, z))
 
     # -- ray generation (traced) ---------------------------------------------------------
     def _aperture_point(self, sample):
@@ -317,6 +342,8 @@ class _LenssimSensorMethods:
             if isinstance(z, float):
                 z = mi.Float(z)
             if self.model_code == 0:  # a pinhole takes the ray as it is (fisheye: up to 180° and beyond)
+                if self.pinhole is not None:
+                    return (*self._pinhole_ray(x, y, z, aperture_sample), weight)
                 return mi.Point3f(0.0, 0.0, 0.0), dr.normalize(mi.Vector3f(x, y, z)), weight
             x, y = x / z, y / z
         else:
@@ -335,6 +362,8 @@ class _LenssimSensorMethods:
                 py = origin.y + (focus.y - origin.y) * t
                 weight = weight * dr.select(px * px + py * py <= radius2, 1.0, 0.0)
             return origin, dr.normalize(focus - origin), weight
+        if self.model_code == 0 and self.pinhole is not None:
+            return (*self._pinhole_ray(x, y, 1.0, aperture_sample), weight)
         return mi.Point3f(0.0, 0.0, 0.0), dr.normalize(mi.Vector3f(x, y, 1.0)), weight
 
     def _lens_system_sample(self, time, wavelength_sample, position_sample, aperture_sample, active):

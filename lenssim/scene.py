@@ -114,6 +114,10 @@ CAMERA_FIELDS = {
     "aperture_diameter_mm": F("float", None, "A (instead of f_number)", "mm", **POS, max=1e6),
     "focus_distance_m": F("float", None, "distance of the in-focus plane (camera z)", "m", **POS, max=MAX_COORD_M),
     "aperture_blades": F("int", 0, "0: circular; N >= 3: regular N-gon", min=0, max=64),
+    "pinhole_diameter_mm": F("float", 0.0, "model \"pinhole\": diameter d of the opening (0: the ideal "
+                             "pinhole); each ray leaves a random point of it; needs focal_length_mm (the "
+                             "pinhole-to-sensor distance z'); without f_number the sensor's N is z'/d", "mm",
+                             min=0.0, max=1e6),
     "lens_file": F("str", None, "model \"lens\": the prescription (.toml, .dat, .zmx; lenses/README.md), "
                    "relative to the scene file"),
     "wavelengths_nm": F("vec3", [610.0, 550.0, 465.0], "model \"lens\": the R, G, B wavelengths the lens is "
@@ -449,6 +453,7 @@ def build_camera(source: str, c: dict, base_dir: Path = Path(".")) -> Camera:
     pitch = _pitch(source, c, width, height)
     f = c["focal_length_mm"] * 1e-3 if c["focal_length_mm"] is not None else None
     rotation, translation = _pose(source, c)
+    pinhole = _pinhole_diameter(source, c, model, f)
     if model == "lens":
         return _lens_camera(source, c, base_dir, pitch, rotation, translation)
     if c["lens_file"] is not None:
@@ -478,6 +483,8 @@ def build_camera(source: str, c: dict, base_dir: Path = Path(".")) -> Camera:
         raise ConfigError(source, "camera.aperture_diameter_mm", "give f_number or aperture_diameter_mm, not both")
     focus = c["focus_distance_m"]
     sensor_distance = f
+    if pinhole and f_number is None and aperture is None:
+        f_number = f / pinhole  # the opening is the aperture (radiometry): N = z'/d
     if model == "thinlens":
         f = need("focal_length_mm", "for the thin lens") * 1e-3
         focus = need("focus_distance_m", "for the thin lens")
@@ -548,7 +555,26 @@ def build_camera(source: str, c: dict, base_dir: Path = Path(".")) -> Camera:
                   focus_distance_m=focus if model == "thinlens" else None,
                   sensor_distance_m=sensor_distance, aperture_blades=c["aperture_blades"],
                   aperture_rotation_rad=math.radians(c["aperture_rotation_deg"]),
-                  reference_depth_m=reference_depth, affine_scale=affine_scale)
+                  reference_depth_m=reference_depth, affine_scale=affine_scale, pinhole_diameter_m=pinhole)
+
+
+def _pinhole_diameter(source, c, model, sensor_distance) -> float:
+    """``camera.pinhole_diameter_mm`` in metres (0: the ideal pinhole). A finite opening is a
+    pinhole's only (a lens has its aperture) and needs the physical pinhole-to-sensor distance z'
+    (``focal_length_mm``): its blur d·(1 + z'/z) and the rays' spread a/z' depend on it."""
+    d_mm = c.get("pinhole_diameter_mm") or 0.0
+    if not d_mm:
+        return 0.0
+    if not math.isfinite(d_mm):
+        raise ConfigError(source, "camera.pinhole_diameter_mm", f"must be a finite number of mm (got {d_mm})")
+    if model != "pinhole":
+        raise ConfigError(source, "camera.pinhole_diameter_mm", f"only applies to the pinhole model (model is "
+                                                                f"{model!r}; a lens's opening is f_number or "
+                                                                "aperture_diameter_mm)")
+    if sensor_distance is None:
+        raise ConfigError(source, "camera.pinhole_diameter_mm", "needs focal_length_mm (the pinhole-to-sensor "
+                                                                "distance z'), also when K is given by fx_px")
+    return d_mm * 1e-3
 
 
 def _with_motion(source, raw_camera, camera, sensor, raw_sensor, base_dir):

@@ -45,6 +45,10 @@ class Camera:
         sensor_distance_m: z' (lens → sensor), f for a pinhole.
         aperture_blades: 0 = circular aperture, N ≥ 3 = regular N-gon.
         aperture_rotation_rad: rotation of the polygon (radians, about +z, from +x towards +y).
+        pinhole_diameter_m: ``pinhole`` only: diameter d (m, ≥ 0) of the opening, a disk in the
+            camera's z = 0 plane; 0 is the ideal pinhole. A finite one blurs a point at depth z
+            into a disk of d·(1 + z'/z) on the sensor (z' = :attr:`sensor_distance_m`); K and the
+            pose keep their meaning (the chief ray through the opening's centre).
         reference_depth_m: Z0 for weak perspective.
         affine_scale: (mx, my) in px/m for the affine models.
         lens_system: for ``model == "lens"``, the focused lens
@@ -74,6 +78,7 @@ class Camera:
     lens_system: object | None = None
     shutter: object | None = None
     motion: object | None = None
+    pinhole_diameter_m: float = 0.0
 
     # -- derived -------------------------------------------------------------------------
     @property
@@ -166,6 +171,7 @@ class Camera:
             "focus_distance_m": self.focus_distance_m,
             "aperture_blades": self.aperture_blades,
             "aperture_rotation_rad": self.aperture_rotation_rad,
+            "pinhole_diameter_m": self.pinhole_diameter_m,
             "reference_depth_m": self.reference_depth_m,
             "affine_scale_px_per_m": list(self.affine_scale) if self.affine_scale else None,
         }
@@ -211,4 +217,5 @@ def camera_from_truth(truth: dict) -> Camera:
         aperture_blades=int(phys.get("aperture_blades") or 0),
         aperture_rotation_rad=float(phys.get("aperture_rotation_rad") or 0.0),
         reference_depth_m=phys.get("reference_depth_m"), affine_scale=tuple(scale) if scale else None,
+        pinhole_diameter_m=float(phys.get("pinhole_diameter_m") or 0.0),
     )
