@@ -53,6 +53,28 @@ def check_memory(width: int, height: int, channels: int, source: str = "<scene>"
                           f"{avail / 2**30:.1f} GiB is available")
 
 
+#: A frame whose radiance image holds at least this many bytes (64 MiB: about 5.6 MP RGB float32)
+#: gives Dr.Jit's cached device memory back once the image is on the host (see
+#: :func:`release_device_memory`).
+RELEASE_CACHE_BYTES = 64 * 2**20
+
+
+def release_device_memory(image_bytes: int) -> None:
+    """Return Dr.Jit's cache of freed device buffers (the render's film and kernel temporaries)
+    to the system after a large frame (``image_bytes`` ≥ :data:`RELEASE_CACHE_BYTES`).
+
+    Dr.Jit keeps freed buffers for reuse; after a 4096×3072 render they are ~0.15 GB that the
+    host-side steps (sensor, sRGB preview, PNG, EXR) would otherwise allocate again on top: the
+    peak RSS of ``lenssim render`` at that size fell from 1.13× to 0.98× a bare Mitsuba render
+    with an EXR write (``benchmarks/bench_memory.py``). Smaller frames keep the cache: there the next
+    frame's re-allocation (page faults) would cost more than the memory is worth.
+    """
+    if image_bytes >= RELEASE_CACHE_BYTES:
+        import drjit as dr
+
+        dr.flush_malloc_cache()
+
+
 def sampler_kind(kind: str, spp: int) -> str:
     """Resolve ``auto``: ``stratified`` (about half the corner error of ``independent`` on
     checkerboards, DESIGN.md) needs a square sample count; other counts use ``independent``."""
@@ -241,7 +263,10 @@ class Renderer:
         if device:
             dr.eval(acc)
             return acc
-        return np.array(acc, dtype=np.float32)
+        host = np.array(acc, dtype=np.float32)
+        del acc, img
+        release_device_memory(host.nbytes)
+        return host
 
     def depth_map(self, camera, rays_camera=None) -> np.ndarray:
         """Camera-space z (metres) of the first surface along each pixel centre's chief ray.

@@ -25,15 +25,31 @@ def _srgb_lut() -> np.ndarray:
     return np.round(srgb_encode(x) * 255.0).astype(np.uint8)
 
 
+#: values encoded per block by :func:`srgb_8bit`: its float32 and uint16 temporaries stay this
+#: small (6 MB) instead of 6 bytes per value of the whole frame (226 MB at 4096×3072 RGB)
+_SRGB_BLOCK = 1 << 20
+
+
 def srgb_8bit(linear: np.ndarray, exposure: float = 1.0) -> np.ndarray:
     """uint8 sRGB codes of linear values (any shape, the same shape out) times ``exposure``:
-    clipped to [0, 1], NaN and −inf → 0, +inf → 255, through the 16-bit table."""
+    clipped to [0, 1], NaN and −inf → 0, +inf → 255, through the 16-bit table (in blocks of
+    :data:`_SRGB_BLOCK` values: the same codes, without frame-sized temporaries)."""
     top = np.float32(_SRGB_LUT_SIZE - 1)
-    idx = np.multiply(np.asarray(linear, dtype=np.float32), np.float32(top * exposure))
-    np.fmax(idx, np.float32(0.0), out=idx)  # fmax drops NaN: NaN → 0, and -inf → 0
-    np.fmin(idx, top, out=idx)  # +inf → the top code
-    idx += np.float32(0.5)
-    return _srgb_lut()[idx.astype(np.uint16)]
+    scale = np.float32(top * exposure)
+    lut = _srgb_lut()
+    src = np.asarray(linear)
+    flat = src.reshape(-1)  # a view when contiguous; the blocks below convert to float32 as they go
+    out = np.empty(flat.shape, np.uint8)
+    idx = np.empty(min(flat.size, _SRGB_BLOCK), np.float32)
+    for start in range(0, flat.size, _SRGB_BLOCK):
+        part = flat[start:start + _SRGB_BLOCK]
+        buf = idx[:part.size]
+        np.multiply(part.astype(np.float32, copy=False), scale, out=buf)
+        np.fmax(buf, np.float32(0.0), out=buf)  # fmax drops NaN: NaN → 0, and -inf → 0
+        np.fmin(buf, top, out=buf)  # +inf → the top code
+        buf += np.float32(0.5)
+        np.take(lut, buf.astype(np.uint16), out=out[start:start + part.size])
+    return out.reshape(src.shape)
 
 
 def preview_8bit(image: np.ndarray, exposure: float = 1.0) -> np.ndarray:
