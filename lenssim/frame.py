@@ -32,6 +32,8 @@ class FrameResult:
                 radiance preview); None without one.
     wall_time_s: seconds the frame took (render and stages); the truth holds it too, except in
                 a batch, whose manifest keeps it.
+    timings_s:  where that time went, stage key → seconds (:mod:`lenssim.timings`); ``write`` is
+                filled in by :func:`lenssim.pipeline.write_outputs`. None for a direct render.
     """
 
     image: np.ndarray
@@ -41,3 +43,4 @@ class FrameResult:
     raw: np.ndarray | None = None
     preview: np.ndarray | None = None
     wall_time_s: float = 0.0
+    timings_s: dict | None = None

@@ -38,10 +38,22 @@ def render_frame(scene, renderer=None, *, batch: dict | None = None):
 
     ``renderer`` (a :class:`lenssim.renderer.Renderer` whose loaded geometry matches, see
     ``Renderer.accepts``) is reused when given, so many frames share one loaded scene.
-    ``batch`` ({"index", "name", "params"}): a batch frame; its truth has no wall time (the
-    manifest keeps it, so the same seed gives the same bytes) and ends with this ``batch`` entry.
+    ``batch`` ({"index", "name", "params"}): a batch frame; its truth has no wall time and no
+    timings (the manifest keeps them, so the same seed gives the same bytes) and ends with this
+    ``batch`` entry. Where the time went (:mod:`lenssim.timings`: load, compile, render, lens,
+    sensor) is the result's ``timings_s`` and, outside a batch, the truth's ``render.timings_s``.
     Returns a :class:`lenssim.frame.FrameResult`.
     """
+    from lenssim.timings import FrameClock
+
+    clock = FrameClock()
+    try:
+        return _render_frame(scene, renderer, batch, clock)
+    finally:
+        clock.stop()
+
+
+def _render_frame(scene, renderer, batch, clock):
     from lenssim.renderer import Renderer, sampler_kind
     from lenssim.stages import FrameContext, RenderRequest, stages_for
     from lenssim.truth import build_truth, depth_entry
@@ -49,7 +61,7 @@ def render_frame(scene, renderer=None, *, batch: dict | None = None):
     if renderer is None or not renderer.accepts(scene):
         renderer = Renderer(scene)
     renderer.use(scene)  # its object and light values (positions, colours, strengths), set in place
-    t0 = time.perf_counter()
+    clock.lap("load")
     stages = stages_for(scene)
     camera, settings = scene.camera, scene.render
     request = RenderRequest(camera=camera, spp=settings.spp, seed=settings.seed)
@@ -64,10 +76,13 @@ def render_frame(scene, renderer=None, *, batch: dict | None = None):
     direct = (request.camera is camera and request.spp == settings.spp and request.channel_passes is None
               and request.lens_rays is None)
     taken = renderer.last_sample_count if direct else settings.spp
+    clock.lap("render")
     for stage in stages:
         if stage.has_image_step:
             image = stage.apply(image if stage.accepts_device else _host(image), ctx)
+            clock.lap(stage.timing_key)
     image = _host(image)
+    clock.lap("render")  # a device image's copy to the host
     depth = through = None
     if settings.depth_map:
         rays = None
@@ -76,14 +91,18 @@ def render_frame(scene, renderer=None, *, batch: dict | None = None):
             if found is not None:
                 rays, through = found
         depth = renderer.depth_map(camera, rays_camera=rays)
-    wall = time.perf_counter() - t0
+    clock.lap("render")
+    wall = clock.elapsed()
+    timings = clock.stop()
     renderer.frames_rendered += 1
     run = renderer.run_info(settings.spp, settings.seed, sampler_kind(settings.sampler, settings.spp), taken,
                             image.shape[2], None if batch is not None else wall)
+    if batch is None:  # a batch frame's truth has no timings (the manifest keeps them)
+        run = dataclasses.replace(run, timings_s=timings)
     truth = build_truth(scene, camera, run, depth=depth_entry(through) if depth is not None else None,
                         lens=scene.lens, parts=[stage.truth(ctx) for stage in stages], batch=batch)
     return FrameResult(image=image, truth=truth, depth=depth, electrons=ctx.electrons, raw=ctx.raw,
-                       preview=ctx.preview, wall_time_s=wall)
+                       preview=ctx.preview, wall_time_s=wall, timings_s=timings)
 
 
 def render_request(renderer, scene, request):
@@ -154,7 +173,10 @@ def write_outputs(frame, out_dir: Path, basename: str, settings=None) -> list[Pa
     names and renamed into place only when every one is complete, the JSON last; after a
     failure no file of this set is there under its final name (an older complete set stays
     when the failure came before the renames). A refused write (full disk,
-    read-only file system) raises :class:`lenssim.errors.OutputError` naming the file."""
+    read-only file system) raises :class:`lenssim.errors.OutputError` naming the file.
+
+    The seconds spent writing the image files (all but the JSON) become the frame's
+    ``timings_s["write"]`` and, when the truth has ``render.timings_s``, its ``write`` in the JSON."""
     check_file_stem(basename, None, "output name")
     with file_set():
         return _write_frame_files(frame, Path(out_dir), basename, settings)
@@ -165,6 +187,7 @@ def _write_frame_files(frame, out_dir: Path, basename: str, settings) -> list[Pa
     codec = "zip" if settings is None else settings.exr_compression
     image = frame.image
     written = []
+    t_write = time.perf_counter()
     if "exr" in formats:
         exr_path = out_dir / f"{basename}.exr"
         channels = {"RGB": image} if image.shape[2] == 3 else {"Y": image[..., 0]}
@@ -189,6 +212,12 @@ def _write_frame_files(frame, out_dir: Path, basename: str, settings) -> list[Pa
     truth = dict(frame.truth)
     truth["files"] = {(p.suffix.lstrip(".") if p.stem == basename else p.stem[len(basename) + 1:] + p.suffix.replace(".", "_")):
                       p.name for p in written}
+    write_s = time.perf_counter() - t_write
+    if frame.timings_s is not None:
+        frame.timings_s["write"] = write_s
+    render = truth.get("render")
+    if isinstance(render, dict) and isinstance(render.get("timings_s"), dict):
+        truth["render"] = {**render, "timings_s": {**render["timings_s"], "write": write_s}}
     write_json(json_path, truth)
     written.append(json_path)
     return written

@@ -19,6 +19,7 @@ class SensorStage(Stage):
     """[sensor]: radiance -> electrons, raw DN, preview, with the frame's seed (frame index 0)."""
 
     name = "sensor"
+    timing_key = "sensor"
 
     def __init__(self, cfg):
         self.cfg = cfg

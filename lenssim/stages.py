@@ -22,6 +22,8 @@ The registry, in order (built-ins: :mod:`lenssim.lens.stages`, :mod:`lenssim.sen
 Stage protocol (override what the stage needs; the defaults do nothing):
 
 ``name``              unique registry name (class attribute).
+``timing_key``        the ``render.timings_s`` key its image step is timed under (class attribute;
+                      default ``"lens"``, the sensor's ``"sensor"``; a new key joins the table).
 ``from_scene(scene)`` classmethod: the stage this validated scene asks for (its checks raise
                       :class:`~lenssim.errors.ConfigError` here, before anything renders), or None.
 ``plan(request, ctx)`` change what the renderer renders: ``request.camera`` / ``request.spp`` (the
@@ -111,6 +113,8 @@ class Stage:
 
     name: str = ""
     accepts_device: bool = False
+    #: the ``render.timings_s`` key its image step's seconds go to (:mod:`lenssim.timings`)
+    timing_key: str = "lens"
 
     @classmethod
     def from_scene(cls, scene) -> "Stage | None":

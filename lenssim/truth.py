@@ -40,7 +40,8 @@ class RunInfo:
     variant: the Mitsuba variant; spp: samples per output pixel; seed: the sampler seed
     (0 .. 2³¹−1); sampler: the resolved sampler kind; samples_per_pixel_taken: what the sampler
     reported; n_channels: channels of the radiance image (names: :data:`CHANNEL_NAMES`);
-    wall_time_s: seconds, or None to leave it out (a batch keeps it in its manifest).
+    wall_time_s: seconds, or None to leave it out (a batch keeps it in its manifest);
+    timings_s: stage key → seconds (:mod:`lenssim.timings`), or None to leave it out (likewise).
     """
 
     variant: str
@@ -52,6 +53,7 @@ class RunInfo:
     mitsuba_version: str
     drjit_version: str
     wall_time_s: float | None = None
+    timings_s: dict | None = None
 
 
 def channel_names(n: int) -> list[str]:
@@ -111,6 +113,8 @@ def build_truth(scene, camera, run: RunInfo, *, depth: dict | None = None, lens=
               "drjit_version": run.drjit_version, "lenssim_version": __version__}
     if run.wall_time_s is not None:
         render["wall_time_s"] = run.wall_time_s
+    if run.timings_s is not None:
+        render["timings_s"] = dict(run.timings_s)
     truth = {
         "lenssim_version": __version__,
         "conventions": CONVENTIONS,

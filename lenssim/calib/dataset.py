@@ -373,7 +373,8 @@ def build(calib_path, out_dir, *, views=None, seed=None, target_overrides=None, 
                     "image_points": uv.tolist(), "visible": vis.astype(bool).tolist(),
                     "n_visible": int(vis.sum()), "partial": p["partial"],
                     "sampling": {k: p[k] for k in ("aim_px", "distance_m", "tilt_deg", "roll_deg", "tries")},
-                    "render_time_s": records_all[j][v].get("render_time_s")}
+                    "render_time_s": records_all[j][v].get("render_time_s"),
+                    "timings_s": records_all[j][v].get("timings_s")}  # where its time went (lenssim.timings)
             if want_exr:
                 view["exr"] = view["image"][:-4] + ".exr"
             if tca:

@@ -24,6 +24,9 @@ def add_parser(sub) -> None:
                    help="override a scene key, e.g. --set camera.f_number=2.8 (repeatable)")
     p.add_argument("--depth", action="store_true", help="also write the depth map (EXR channel Z)")
     p.add_argument("--quiet", action="store_true", help="print nothing on success")
+    p.add_argument("--profile", action="store_true",
+                   help="print where the frame's time went: load, compile, render, lens, sensor, write "
+                        "(seconds and %% of the frame; the truth's render.timings_s)")
     p.set_defaults(func=run)
 
 
@@ -63,4 +66,8 @@ def run(args: argparse.Namespace) -> int:
               f"{r['spp']} spp, {r['variant']}, {r['wall_time_s']:.2f} s")
         for path in written["files"]:
             print(f"  {path}")
+    if args.profile:
+        from lenssim.timings import profile_table
+
+        print(profile_table(written["result"].timings_s))
     return 0

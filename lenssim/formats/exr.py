@@ -99,13 +99,13 @@ def exr_attributes(truth: dict) -> dict:
     ``K`` (m33f), ``R`` (m33f), ``t`` (v3f) in the OpenCV frame (X_cam = R·X_world + t);
     ``worldToCamera`` (m44f), OpenEXR's standard attribute as OpenEXR defines it (y up,
     Imath's row-vector layout: :func:`openexr_world_to_camera`);
-    ``P`` and ``lenssim_truth`` as JSON strings. Wall times are left out so the same seed
+    ``P`` and ``lenssim_truth`` as JSON strings. Wall times and stage timings are left out so the same seed
     gives byte-identical files.
     """
     cam = truth["camera"]
     stable = dict(truth)  # shallow: only the render entry changes (a deep copy of a rolling
     if isinstance(stable.get("render"), dict):  # shutter's per-line poses costs more than the write)
-        stable["render"] = {k: v for k, v in stable["render"].items() if k != "wall_time_s"}
+        stable["render"] = {k: v for k, v in stable["render"].items() if k not in ("wall_time_s", "timings_s")}
     return {
         "K": np.asarray(cam["K"]),
         "R": np.asarray(cam["R"]),
