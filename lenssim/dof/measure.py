@@ -38,6 +38,29 @@ what :func:`predicted_radius_px` returns and what the fit measures.
 Accuracy: on noise-free synthetic edges (64×64 sub-sampled pixels) the fit recovers D within
 0.02 % from 2 px up (0.1 % at 1 px); rendered targets agree with the thin-lens prediction within 1 % from
 2 px up (tests/dof).
+
+With diffraction (``[lens.diffraction] model = "airy"``) the image is the geometric image
+convolved with the Airy pattern of the working f-number N = z′/D at each channel's wavelength
+λ, so the blur across an edge is disk ⊗ Airy ⊗ pixel box. :class:`Diffraction` holds λ·N of
+every channel; :func:`fit_edge` given one fits that model (:func:`diffraction_esf`) and its R
+is the *geometric* part alone. The Airy pattern's line-spread function is computed once per λN
+(in pixels across the edge) as the cosine transform of the circular pupil's MTF
+(:func:`lenssim.diffraction.optics.circular_mtf`; the LSF is the 1-D Fourier transform of the
+OTF's slice, Goodman §6.3 / Boreman, *Modulation Transfer Function in Optical and
+Electro-Optical Systems*, §1.3) on the 0.01 px grid, by FFT. Its tails fall as 1/x² (the Airy
+irradiance as r⁻³), so it is cut at the fit window plus R: cutting and renormalising an LSF
+maps the ESF inside the window affinely (a·E + b), which the fitted plateaus lo, hi absorb
+exactly. The image's channels are averaged, so the model is the mean of the channels' models:
+right for a grey target (equal contrast in every channel), which the shipped targets are.
+
+The *total* blur, model-free, is the disk-equivalent diameter: the plain disk model fitted to
+the same edge (``diameter_px`` of a fit without :class:`Diffraction`), the diameter of the
+uniform disk whose edge profile matches best. A second-moment width (4σ of the LSF) is not
+used because the Airy pattern has none: its irradiance falls as r⁻³ (J1(v)² ~ 2cos²(…)/(πv),
+Born & Wolf §8.5.2), so ∫ r²·I dA diverges and the LSF's variance depends on where it is
+cut. A pure Airy pattern's disk-equivalent diameter is about 1.5 λN (``tests/dof``), not the
+2.44 λN of its first dark ring, which is why the measured total falls below the quadrature
+rule √(c² + (2.44 λN)²) where diffraction dominates.
 """
 
 from __future__ import annotations
@@ -90,6 +113,97 @@ def pixel_esf(x, radius, normal):
     return np.interp(x, grid, conv, left=0.0, right=1.0)
 
 
+@dataclasses.dataclass(frozen=True)
+class Diffraction:
+    """The Airy blur of a frame, for :func:`fit_edge`.
+
+    lambda_n_m: λ·N (metres) of every image channel, N the working f-number z′/D (> 0 each).
+    pixel_pitch_m: (p_x, p_y) metres. weights: per channel (default equal), summing to anything > 0.
+    """
+
+    lambda_n_m: tuple
+    pixel_pitch_m: tuple
+    weights: tuple | None = None
+
+    def lambda_n_px(self, normal) -> np.ndarray:
+        """λN of each channel in pixels across an edge with unit normal ``normal`` (pixel frame)."""
+        scale = math.hypot(normal[0] / self.pixel_pitch_m[0], normal[1] / self.pixel_pitch_m[1])
+        return np.asarray(self.lambda_n_m, np.float64) * scale
+
+    def airy_diameter_px(self, normal) -> np.ndarray:
+        """Airy diameter 2.44·λN of each channel, in pixels across the edge."""
+        from lenssim.diffraction.optics import airy_diameter
+
+        return airy_diameter(self.lambda_n_px(normal), 1.0)
+
+    def kernel(self, normal, half_width_px: float) -> np.ndarray:
+        """The channels' mean Airy LSF on the :data:`GRID_STEP_PX` grid, ±``half_width_px``
+        (odd length, centred, unit sum)."""
+        lam = self.lambda_n_px(normal)
+        w = np.ones(len(lam)) if self.weights is None else np.asarray(self.weights, np.float64)
+        half = int(math.ceil(half_width_px / 8.0)) * 8  # few distinct widths: cached
+        out = sum(wi * airy_lsf(round(float(li), 6), half) for wi, li in zip(w, lam))
+        return out / out.sum()
+
+
+_AIRY_LSF_CACHE: dict = {}
+
+
+def airy_lsf(lambda_n_px: float, half_width_px: float) -> np.ndarray:
+    """Line-spread function of the Airy pattern with λN = ``lambda_n_px`` (pixels) sampled on the
+    :data:`GRID_STEP_PX` grid over ±``half_width_px`` (odd length, centred on 0, unit sum).
+
+    LSF(x) = 2∫₀^{1/λN} MTF(ν)·cos(2πνx) dν with the circular pupil's MTF
+    (:func:`lenssim.diffraction.optics.circular_mtf`), evaluated by an inverse real FFT of period
+    ≥ 64 half widths: the MTF is band-limited, so the samples are exact but for the period's
+    wrapped-around tails, a near-constant that moves the ESF by < 2e-6 (vs direct quadrature of
+    the Airy irradiance, tests/dof)."""
+    from lenssim.diffraction.optics import circular_mtf
+
+    key = (float(lambda_n_px), float(half_width_px))
+    hit = _AIRY_LSF_CACHE.get(key)
+    if hit is not None:
+        return hit
+    if not lambda_n_px > 0:
+        raise ValueError(f"λN must be > 0 px (got {lambda_n_px!r})")
+    h = GRID_STEP_PX
+    m = int(math.ceil(half_width_px / h))
+    n = 1 << int(math.ceil(math.log2(max(64 * m, 4096))))  # period n·h ≥ 64 half widths
+    nu = np.arange(n // 2 + 1) / (n * h)  # cycles/px
+    spectrum = circular_mtf(nu, float(lambda_n_px), 1.0)
+    lsf = np.fft.irfft(spectrum, n)
+    taps = np.concatenate([lsf[-m:], lsf[:m + 1]])
+    taps = taps / taps.sum()
+    if len(_AIRY_LSF_CACHE) > 64:
+        _AIRY_LSF_CACHE.clear()
+    _AIRY_LSF_CACHE[key] = taps
+    return taps
+
+
+def diffraction_esf(x, radius, normal, diffraction: Diffraction, half_width_px: float):
+    """The ESF of disk(``radius``) ⊗ the channels' Airy pattern ⊗ unit-square pixel, across an edge
+    with unit normal ``normal``, at signed distances ``x`` (px); exact (up to an affine map that
+    the plateaus absorb, see the module docstring) for |x| ≤ ``half_width_px``.
+
+    The disk enters as its exact mass per 0.01 px cell, the pixel as the overlap-weighted
+    box taps of :func:`pixel_esf`, the Airy LSF as :func:`airy_lsf`; the ESF is the running sum."""
+    from scipy.signal import fftconvolve
+
+    h = GRID_STEP_PX
+    r = max(float(radius), 0.0)
+    a, b = abs(float(normal[0])), abs(float(normal[1]))
+    j = int(math.ceil((r + h) / h))
+    edges = (np.arange(-j, j + 2) - 0.5) * h  # cell edges of centres −j..j
+    mass = np.diff(disk_esf(edges, r)) if r > 1e-9 else (np.arange(-j, j + 1) == 0).astype(np.float64)
+    lsf = np.convolve(mass, np.convolve(_box_taps(a, h), _box_taps(b, h)))
+    k_half = half_width_px + r + 0.5 * (a + b) + 1.0
+    lsf = fftconvolve(lsf, diffraction.kernel(normal, k_half))
+    centre = (len(lsf) - 1) // 2  # every factor is odd and centred
+    esf = np.cumsum(lsf)
+    grid = (np.arange(len(lsf)) - centre + 0.5) * h  # the running sum holds at the cells' right edges
+    return np.interp(np.asarray(x, np.float64), grid, esf / esf[-1], left=0.0, right=1.0)
+
+
 @dataclasses.dataclass
 class EdgeFit:
     """Result of :func:`fit_edge`. Lengths in pixels.
@@ -138,7 +252,7 @@ def _strip(shape, a, b, inside, trim, w_in, w_out):
     return p[keep], along[keep], across[keep], t, n, length
 
 
-def _fit(img, p, a, t, n, length, x0):
+def _fit(img, p, a, t, n, length, x0, diffraction=None, half_width_px=0.0):
     from scipy.optimize import least_squares
 
     values = img[p[:, 1].astype(int), p[:, 0].astype(int)]
@@ -150,6 +264,8 @@ def _fit(img, p, a, t, n, length, x0):
         c, s = math.cos(ang), math.sin(ang)
         nn = np.array([c * n[0] - s * n[1], s * n[0] + c * n[1]])
         x = rel @ nn - off
+        if diffraction is not None:
+            return lo + (hi - lo) * diffraction_esf(x, r, nn, diffraction, half_width_px), nn
         return lo + (hi - lo) * pixel_esf(x, r, nn), nn
 
     def resid(q):
@@ -162,13 +278,17 @@ def _fit(img, p, a, t, n, length, x0):
     return res, model(res.x)[1], values
 
 
-def fit_edge(image, a, b, inside, max_window_px: float = 60.0) -> EdgeFit:
+def fit_edge(image, a, b, inside, max_window_px: float = 60.0, diffraction: Diffraction | None = None) -> EdgeFit:
     """Fit the blur of one straight edge of a uniformly bright region.
 
     image: (H, W) or (H, W, C) linear image (channels are averaged).
     a, b: the edge's end points (OpenCV pixels: pixel (0,0) centred at (0,0)).
     inside: any point on the bright side (e.g. the target's centre).
     max_window_px: the first pass looks at most this far across the edge.
+    diffraction: None fits a uniform disk ⊗ pixel (``diameter_px`` is then the whole blur's
+    disk-equivalent diameter); a :class:`Diffraction` fits disk ⊗ Airy ⊗ pixel, and
+    ``diameter_px`` is the geometric disk alone. The second pass's strip then reaches
+    R + (the largest Airy diameter) + 5 px across.
     Returns an :class:`EdgeFit`; ``ok`` is False (with a message) when the strip is empty or
     too short, or the fit failed.
     """
@@ -188,15 +308,18 @@ def fit_edge(image, a, b, inside, max_window_px: float = 60.0) -> EdgeFit:
     lo0, hi0 = np.percentile(vals, 5), np.percentile(vals, 95)
     frac = np.mean((vals > lo0 + 0.1 * (hi0 - lo0)) & (vals < lo0 + 0.9 * (hi0 - lo0)))
     r0 = max(0.5, frac * 2 * w1 / 1.2)
-    res, nn, _ = _fit(img, p, a, t, n, length, np.array([lo0, hi0, 0.0, 0.0, r0]))
+    airy = 0.0 if diffraction is None else float(np.max(diffraction.airy_diameter_px(n)))
+    if diffraction is not None:
+        r0 = max(0.5, 0.5 * r0 - 0.25 * airy)
+    res, nn, _ = _fit(img, p, a, t, n, length, np.array([lo0, hi0, 0.0, 0.0, r0]), diffraction, w1)
     r = float(res.x[4])
-    trim = min(max(r + 3.0, 2.0), 0.5 * length - 3.0)
-    win = max(r + 5.0, 6.0)
+    trim = min(max(r + airy + 3.0, 2.0), 0.5 * length - 3.0)
+    win = max(r + airy + 5.0, 6.0)
     strip = _strip(img.shape, a, b, inside, trim, win, win)
     if strip is None or len(strip[0]) < 20:
-        return dataclasses.replace(nan, message=f"blur ({2 * r:.1f} px) too large for this edge ({length:.0f} px)")
+        return dataclasses.replace(nan, message=f"blur ({2 * r + airy:.1f} px) too large for this edge ({length:.0f} px)")
     p, along, across, t, n, length = strip
-    res, nn, values = _fit(img, p, a, t, n, length, res.x)
+    res, nn, values = _fit(img, p, a, t, n, length, res.x, diffraction, win)
     lo, hi, off, ang, r = (float(v) for v in res.x)
     rms = float(np.sqrt(np.mean(res.fun ** 2)))
     ok = bool(res.success) and hi > lo
