@@ -115,10 +115,14 @@ def _render(task: dict, frame: dict):
         base = base_scene(task["scene"], task.get("fixed", {}))
         scene = frame_scene(base, frame)
         renderer = renderer_for(scene)
+        load_s = time.perf_counter() - t0  # the frame's scene read, and loaded into Mitsuba when new
         result = render_frame(scene, renderer, batch=batch_entry(frame)), scene.render
         # the how-many-th frame of this process's loaded scene: 1 = it was loaded for this one
         record["loaded_scene_frame"] = renderer.frames_rendered
         record["render_time_s"] = result[0].wall_time_s
+        # where the time went (lenssim.timings); write is added once the files are written
+        record["timings_s"] = result[0].timings_s
+        record["timings_s"]["load"] += load_s
     except Exception as exc:  # a failed frame is recorded; the batch goes on
         _failed(record, exc, "render failed")
         result = None
@@ -159,12 +163,21 @@ def render_one(task: dict, frame: dict) -> dict:
     return _write(task, record, result)
 
 
-def render_chunk(task: dict, on_record=None, overlap: bool = True) -> list[dict]:
-    """Render every frame of ``task`` in order; ``on_record(record)`` after each one.
+#: Set to "0" to write every frame on the rendering thread (the reference of the writer-thread tests).
+WRITE_THREAD_ENV = "LENSSIM_WRITE_THREAD"
+
+
+def render_chunk(task: dict, on_record=None, overlap: bool | None = None) -> list[dict]:
+    """Render every frame of ``task`` in order; ``on_record(record)`` after each one, on this
+    thread, once the frame's files are whole (a batch appends its manifest line there).
 
     With ``overlap`` the files of frame i are written (PNG/EXR compression, hashing) on a
-    second thread while frame i+1 renders; at most one frame waits to be written.
+    second thread while frame i+1 renders (:class:`lenssim.writer.FrameWriter`, depth 1: at
+    most one frame waits to be written); the files and records are the same either way.
+    ``overlap=None``: on unless the environment sets ``LENSSIM_WRITE_THREAD=0``.
     """
+    from lenssim.writer import FrameWriter
+
     init_process()
     out: list[dict] = []
 
@@ -174,22 +187,12 @@ def render_chunk(task: dict, on_record=None, overlap: bool = True) -> list[dict]
         out.append(rec)
 
     frames = task["frames"]
-    if not overlap or len(frames) < 2:
-        for frame in frames:
-            if STOP.is_set():
-                raise KeyboardInterrupt
-            emit(render_one(task, frame))
-        return out
-    from concurrent.futures import ThreadPoolExecutor
-
-    with ThreadPoolExecutor(1, thread_name_prefix="lenssim-write") as pool:
-        pending = None
+    if overlap is None:
+        overlap = os.environ.get(WRITE_THREAD_ENV, "1") != "0"
+    with FrameWriter(threaded=overlap and len(frames) > 1) as writer:
         for frame in frames:
             if STOP.is_set():
                 raise KeyboardInterrupt
             record, result = _render(task, frame)
-            if pending is not None:
-                emit(pending.result())
-            pending = pool.submit(_write, task, record, result)
-        emit(pending.result())
+            writer.submit(lambda record=record, result=result: _write(task, record, result), emit)
     return out
