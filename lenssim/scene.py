@@ -257,6 +257,7 @@ class Scene:
     base: Path | None = None
     lens: Any = None
     sensor: Any = None
+    diffraction: Any = None  # [lens.diffraction]: lenssim.diffraction.config.DiffractionConfig, or None
     truth: TruthSettings = dataclasses.field(default_factory=lambda: TruthSettings((), (0.0, 1.0, 0.0)))
     raw: dict = dataclasses.field(default_factory=dict, repr=False)
 
@@ -326,13 +327,21 @@ def from_dict(raw: dict, source: str = "<dict>", base_dir: str | os.PathLike = "
         check_xml(base, source, "base")  # plugin types, includes, files: before Mitsuba reads it
     if not objects and not lights and base is None:
         raise ConfigError(source, "objects", "the scene is empty: add [[objects]], [[lights]] or a base XML")
-    lens = sensor = None
-    if top["lens"] and camera.model == "lens":
-        section = next(iter(top["lens"])) if isinstance(top["lens"], dict) and top["lens"] else ""
+    lens = sensor = diffraction = None
+    # [lens.diffraction] is no lens effect (scene.diffraction, lenssim.diffraction.config); the
+    # other [lens] keys are (scene.lens), and a lens system has those from its prescription
+    lens_effects = ({k: v for k, v in top["lens"].items() if k != "diffraction"} if isinstance(top["lens"], dict)
+                    else top["lens"])
+    if isinstance(top["lens"], dict) and top["lens"].get("diffraction") is not None:
+        from lenssim.diffraction.config import diffraction_from_dict
+
+        diffraction = diffraction_from_dict(top["lens"]["diffraction"], source)
+    if lens_effects and camera.model == "lens":
+        section = next(iter(lens_effects)) if isinstance(lens_effects, dict) else ""
         raise ConfigError(source, f"lens.{section}".rstrip("."),
                           "does not apply to model 'lens': the lens system's distortion, colour and vignetting "
                           "come from its prescription (camera.lens_file); remove the [lens] table")
-    if top["lens"]:
+    if lens_effects:
         from lenssim.lens.config import lens_from_dict
 
         lens = lens_from_dict(top["lens"], source)
@@ -351,7 +360,8 @@ def from_dict(raw: dict, source: str = "<dict>", base_dir: str | os.PathLike = "
                                                                         "which it moves)")
     return Scene(name=scene_id, source=source, base_dir=base_dir,
                  camera=camera, render=render, objects=objects, lights=lights, base=base,
-                 lens=lens, sensor=sensor, truth=check_truth(source, top["truth"]), raw=copy.deepcopy(raw))
+                 lens=lens, sensor=sensor, truth=check_truth(source, top["truth"]), raw=copy.deepcopy(raw),
+                 diffraction=diffraction)
 
 
 def scene_name(source: str, given: str | None) -> str:

@@ -14,6 +14,8 @@ The registry, in order (built-ins: :mod:`lenssim.lens.stages`, :mod:`lenssim.sen
     mechanical_stop   thin lens + [lens.vignetting.mechanical]: clip the rays at the stop (ray hook)
     lens_rays         [lens] mode = "rays": trace the inverse lens model (ray hook; a pass per
                       channel with lateral CA)
+    diffraction       [lens.diffraction]: convolve each channel with its PSF (lenssim.diffraction.stage;
+                      before the warp, so at the supersampled resolution)
     lens_warp         [lens] mode = "warp": render an overscanned, supersampled ideal image, warp it
     axial_chromatic   axial CA: one pass per channel through its own thin lens (after lens_warp in
                       the list so its checks come after the warp's; it has no image step)
@@ -142,10 +144,11 @@ _REGISTRY: list | None = None
 
 
 def _builtin() -> list:
+    from lenssim.diffraction.stage import DiffractionStage
     from lenssim.lens.stages import AxialChromatic, LensRays, LensWarp, MechanicalStop
     from lenssim.sensor_stage import SensorStage
 
-    return [MechanicalStop, LensRays, LensWarp, AxialChromatic, SensorStage]
+    return [MechanicalStop, LensRays, DiffractionStage, LensWarp, AxialChromatic, SensorStage]
 
 
 def _registry() -> list:

@@ -34,6 +34,7 @@ import math
 
 import numpy as np
 
+from lenssim.diffraction.config import DIFFRACTION
 from lenssim.errors import ConfigError
 from lenssim.lens.chromatic import CHANNELS, DEFAULT_WAVELENGTHS, TCA, tca_radius_derivative
 from lenssim.lens.distortion import MODELS, Distortion, check_monotonic, lensfun_radius_px
@@ -100,6 +101,8 @@ LENS_FIELDS = {
     "distortion": F("table", None, "geometric distortion", variants=DISTORTION),
     "chromatic": F("table", None, "chromatic aberration", variants=CHROMATIC),
     "vignetting": F("table", None, "vignetting: natural, optical, mechanical", fields=VIGNETTING_FIELDS),
+    "diffraction": F("table", None, "diffraction PSF convolved before the sensor (lenssim.diffraction; "
+                                    "read into scene.diffraction, not LensConfig)", variants=DIFFRACTION),
 }
 LENS_KEYS = tuple(LENS_FIELDS)
 CHROMATIC_MODELS = tuple(CHROMATIC.tables)

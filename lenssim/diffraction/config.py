@@ -1,0 +1,98 @@
+"""The scene file's ``[lens.diffraction]`` table -> a validated :class:`DiffractionConfig` (SI).
+
+::
+
+    [lens.diffraction]
+    model = "airy"                # "none" | "airy" (Fraunhofer pattern of the aperture: the
+                                  # circle, or the camera.aperture_blades polygon)
+    wavelengths_nm = [610, 550, 465]   # optional: one wavelength per channel, no band integration
+    band_integrate = true         # with a [sensor]: integrate over each channel's band
+    write_psf = false             # write <stem>_psf.exr next to the frame
+
+The table is a key of ``[lens]`` (:data:`lenssim.lens.config.LENS_FIELDS`), but a ``[lens]``
+that holds only ``diffraction`` is no lens effect: :func:`lenssim.scene.from_dict` then leaves
+``scene.lens`` None and puts the parsed table on ``scene.diffraction`` (also for the lens-system
+camera, whose other lens effects come from its prescription). With other ``[lens]`` keys,
+``scene.lens`` is their :class:`~lenssim.lens.config.LensConfig` and ``scene.diffraction`` this.
+
+The wavelengths a stage uses (:func:`lenssim.diffraction.stage.channel_spectra`):
+``wavelengths_nm`` given: exactly those (monochromatic, ``band_integrate`` has no effect);
+absent: with a [sensor], each channel's band weighted by the sensor's response (QE · filter ·
+photon count per joule, ∝ λ) — integrated (``band_integrate = true``) or its weighted mean
+wavelength (false); without a sensor [610, 550, 465] nm (a one-channel image: 550 nm).
+
+Other helpers add models to :data:`DIFFRACTION` ("pupil", "fresnel"); keys of their variants
+that :class:`DiffractionConfig` has no field for travel in ``options``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from lenssim.schema import Field, Variants, check_table, check_value
+
+F = Field
+
+#: Default R, G, B wavelengths (m) without a sensor curve.
+DEFAULT_WAVELENGTHS_M = (610e-9, 550e-9, 465e-9)
+
+AIRY_FIELDS = {
+    "wavelengths_nm": F("vec3", None, "the R, G, B channels' wavelengths (given: one wavelength per channel, no band "
+                                      "integration; default: from the [sensor]'s response, else 610, 550, 465)",
+                        "nm", min=0.0, min_exclusive=True, max=1e5),
+    "band_integrate": F("bool", True, "with a [sensor] and no wavelengths_nm: integrate the PSF over each channel's "
+                                      "band weighted by QE·filter·photon count (false: its mean wavelength)"),
+    "write_psf": F("bool", False, "write the applied PSF as <stem>_psf.exr next to the frame"),
+}
+#: ``[lens.diffraction]``'s keys by ``model`` (other models are added by their modules).
+DIFFRACTION_FIELDS = {"none": {}, "airy": AIRY_FIELDS}
+DIFFRACTION = Variants("model", DIFFRACTION_FIELDS, default="airy",
+                       doc="none | airy (Fraunhofer pattern of the aperture: circle or aperture_blades polygon)")
+#: Fields of DiffractionConfig filled from the table (the other keys go to ``options``).
+_CONFIG_KEYS = ("wavelengths_nm", "band_integrate", "write_psf")
+
+
+@dataclasses.dataclass(frozen=True)
+class DiffractionConfig:
+    """A validated ``[lens.diffraction]`` table.
+
+    model: "none", "airy" (or a model another module registered); wavelengths_m: one per
+    channel (m, > 0), or None (from the sensor, else :data:`DEFAULT_WAVELENGTHS_M`);
+    band_integrate: integrate over a sensor channel's band; write_psf: write ``<stem>_psf.exr``;
+    options: the model's other keys as sorted (key, value) pairs (:meth:`option`).
+    """
+
+    model: str = "airy"
+    wavelengths_m: tuple | None = None
+    band_integrate: bool = True
+    write_psf: bool = False
+    options: tuple = ()
+
+    @property
+    def is_identity(self) -> bool:
+        return self.model == "none"
+
+    def option(self, key: str, default=None):
+        return dict(self.options).get(key, default)
+
+    def to_truth(self) -> dict:
+        return {"model": self.model, "wavelengths_m": None if self.wavelengths_m is None else list(self.wavelengths_m),
+                "band_integrate": self.band_integrate, "write_psf": self.write_psf,
+                **{k: v for k, v in self.options}}
+
+
+def diffraction_from_dict(table: dict | None, source: str | None = None) -> DiffractionConfig | None:
+    """Validate ``[lens.diffraction]`` (a dict as tomllib gives it; None: absent -> None).
+    Errors name ``lens.diffraction.<key>`` (unknown keys suggest the nearest valid one)."""
+    if table is None:
+        return None
+    key = "lens.diffraction"
+    check_value(source, key, table, Field("table"))
+    model = check_value(source, f"{key}.model", table.get("model", DIFFRACTION.default),
+                        Field("str", choices=tuple(DIFFRACTION.tables)))
+    t = check_table(source, f"{key}.", table, DIFFRACTION.fields_for(model))
+    wl = t.get("wavelengths_nm")
+    options = tuple(sorted((k, v) for k, v in t.items() if k != "model" and k not in _CONFIG_KEYS))
+    return DiffractionConfig(model=model, wavelengths_m=None if wl is None else tuple(float(w) * 1e-9 for w in wl),
+                             band_integrate=bool(t.get("band_integrate", True)), write_psf=bool(t.get("write_psf", False)),
+                             options=options)

@@ -1,0 +1,117 @@
+"""Convolution of a linear (H, W, C) image with one PSF per channel, by FFT, with mirror edges.
+
+Dr.Jit has no FFT, so this runs on the host with scipy.fft (pocketfft) in float32 / complex64,
+``workers`` = the CPU count; a Dr.Jit tensor is copied to the host once (:func:`host_image`).
+
+Edge mode ("mirror"): the scene beyond the frame is taken to be the frame mirrored at its edges
+(half-sample symmetric, numpy's "symmetric"), so light that the PSF carries out of the frame is
+replaced by the mirror image's light carried in, and nothing wraps around to the opposite edge.
+It is exact to any PSF size: the mirrored image is periodic with period (2H, 2W), and a circular
+convolution on that period *is* the linear convolution of the infinite mirrored image.
+
+- :func:`convolve_transfer_dct`: a PSF mirror-symmetric in x and in y (the circle), given by its
+  spectrum on the DCT grid (:func:`dct_frequencies`): DCT-II, multiply, inverse DCT-II — the
+  symmetric convolution theorem (Martucci 1994), at the cost of two real FFTs of the frame.
+- :func:`convolve_transfer_fft`: any point-symmetric PSF (a rotated polygon), given by its
+  spectrum on the rfft grid of the (2H, 2W) mirrored image (:func:`fft_frequencies`).
+- :func:`convolve_kernels`: an explicit kernel array per channel (e.g. a pupil-function PSF),
+  linear convolution of the mirror-padded image (pad = the kernel's half size), FFT size
+  :func:`scipy.fft.next_fast_len`.
+
+Flux: a spectrum with T(0) = 1 (a kernel summing to 1) keeps the mirrored image's total; the frame
+keeps its own exactly for PSFs mirror-symmetric in x and y (the DCT path), and a point source
+next to one straight edge loses to it exactly what its mirror image gives back for any
+point-symmetric PSF; only near a corner does a PSF that is not mirror-symmetric move ~1e-4
+of the local flux.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+
+def workers() -> int:
+    return max(1, os.cpu_count() or 1)
+
+
+def host_image(image) -> np.ndarray:
+    """(H, W, C) float32 numpy: a Dr.Jit tensor copied once, a numpy array as it is (float32)."""
+    if isinstance(image, np.ndarray):
+        return image if image.dtype == np.float32 else image.astype(np.float32)
+    return np.array(image, dtype=np.float32)
+
+
+def dct_frequencies(height: int, width: int, pitch_m) -> tuple[np.ndarray, np.ndarray]:
+    """(ν_x (W,), ν_y (H,)) cycles/m of the DCT-II grid of an (H, W) image with pitch (p_x, p_y):
+    ν = k / (2·n·p), k = 0 … n − 1."""
+    return (np.arange(width) / (2.0 * width * pitch_m[0]), np.arange(height) / (2.0 * height * pitch_m[1]))
+
+
+def fft_frequencies(height: int, width: int, pitch_m) -> tuple[np.ndarray, np.ndarray]:
+    """(ν_x (W + 1,), ν_y (2H,)) cycles/m of the rfft2 grid of the (2H, 2W) mirrored image."""
+    return np.fft.rfftfreq(2 * width, pitch_m[0]), np.fft.fftfreq(2 * height, pitch_m[1])
+
+
+def convolve_transfer_dct(image, transfers) -> np.ndarray:
+    """``image`` (H, W, C) convolved per channel c with the PSF whose spectrum on the DCT grid is
+    ``transfers[c]`` ((H, W) real, :func:`dct_frequencies`; a PSF mirror-symmetric in x and y),
+    mirror edges. Returns (H, W, C) float32."""
+    from scipy import fft
+
+    img = host_image(image)
+    out = np.empty_like(img)
+    for c in range(img.shape[2]):
+        spec = fft.dctn(img[..., c], type=2, norm="ortho", workers=workers())
+        spec *= np.asarray(transfers[c], np.float32)
+        out[..., c] = fft.idctn(spec, type=2, norm="ortho", workers=workers())
+    return out
+
+
+def mirrored(plane: np.ndarray) -> np.ndarray:
+    """(H, W) -> (2H, 2W): the plane and its mirror images (one period of the mirrored scene)."""
+    top = np.concatenate([plane, plane[:, ::-1]], axis=1)
+    return np.concatenate([top, top[::-1]], axis=0)
+
+
+def convolve_transfer_fft(image, transfers) -> np.ndarray:
+    """``image`` (H, W, C) convolved per channel with the PSF whose spectrum on the rfft grid of the
+    (2H, 2W) mirrored image is ``transfers[c]`` ((2H, W + 1) real or complex,
+    :func:`fft_frequencies`), mirror edges. Returns (H, W, C) float32."""
+    from scipy import fft
+
+    img = host_image(image)
+    h, w = img.shape[:2]
+    out = np.empty_like(img)
+    for c in range(img.shape[2]):
+        spec = fft.rfft2(mirrored(img[..., c]), workers=workers())
+        spec *= np.asarray(transfers[c], np.complex64 if np.iscomplexobj(transfers[c]) else np.float32)
+        out[..., c] = fft.irfft2(spec, s=(2 * h, 2 * w), workers=workers())[:h, :w]
+    return out
+
+
+def convolve_kernels(image, kernels) -> np.ndarray:
+    """``image`` (H, W, C) convolved per channel with ``kernels[c]`` ((kh, kw), odd sides, centred
+    on (kh // 2, kw // 2), axis 0 = y; normalise it to sum 1 to keep flux), mirror edges (the image
+    padded symmetrically by the kernel's half size: exact as long as that is within the frame,
+    repeated mirrors beyond). Linear convolution by rfft2 at scipy.fft.next_fast_len sizes.
+    Returns (H, W, C) float32."""
+    from scipy import fft
+
+    img = host_image(image)
+    h, w, nc = img.shape
+    out = np.empty_like(img)
+    for c in range(nc):
+        k = np.asarray(kernels[c], np.float32)
+        kh, kw = k.shape
+        if kh % 2 == 0 or kw % 2 == 0:
+            raise ValueError(f"kernel {c}: odd sides needed (got {kh}x{kw})")
+        ry, rx = kh // 2, kw // 2
+        padded = np.pad(img[..., c], ((ry, ry), (rx, rx)), mode="symmetric")
+        shape = (fft.next_fast_len(padded.shape[0] + kh - 1, real=True),
+                 fft.next_fast_len(padded.shape[1] + kw - 1, real=True))
+        full = fft.irfft2(fft.rfft2(padded, shape, workers=workers()) * fft.rfft2(k, shape, workers=workers()),
+                          shape, workers=workers())
+        out[..., c] = full[2 * ry:2 * ry + h, 2 * rx:2 * rx + w]
+    return out

@@ -1,0 +1,274 @@
+"""Fraunhofer PSFs of a circular or N-blade polygonal aperture, as transfer functions on a pixel grid.
+
+Model (Goodman, *Introduction to Fourier Optics*, 3rd ed., §6.3): an aberration-free system with a
+pupil P of diameter D at distance z′ from the sensor has the incoherent PSF |FT P|² (scaled by
+λz′) and the OTF = the normalised autocorrelation of P at the shift λz′·ν, ν in cycles/m on the
+sensor. Its cut-off is ν_c = 1/(λN), N = z′/D the working f-number. The circle's OTF is
+:func:`lenssim.diffraction.optics.circular_mtf`; a polygon's is the autocorrelation of the
+rasterised pupil (:func:`polygon_otf_table`, FFT, 512² cells: error ~1e-3).
+
+Why transfer functions and not a sampled kernel: the Airy irradiance falls as r⁻³, so the energy
+outside radius r falls only as 2λN/(π²r) — keeping the truncated energy below 1e-4 needs a kernel
+of radius ≈ 2000·λN, larger than most frames. The OTF instead has compact support, so the exact
+PSF (no truncation at all) is applied in the frequency domain:
+
+- **box integration over each pixel** (the pixel integrates the irradiance over its area) is the
+  factor sinc(p_x ν_x)·sinc(p_y ν_y) (np.sinc, sin(πx)/(πx));
+- **sampling at the pixel centres** folds the spectrum: the discrete kernel's spectrum is
+  T(ν) = Σ_m OTF(ν + m/p)·sinc(p_x ν_x + m_x)·sinc(p_y ν_y + m_y) (Poisson summation), a
+  finite sum because the OTF vanishes beyond ν_c (:func:`transfer_function`). T(0) = 1 exactly:
+  the kernel sums to 1 and flux is kept.
+
+Aperture convention (as :meth:`lenssim.raygen.LenssimSensor._aperture_point` samples the thin
+lens and :func:`lenssim.lenssystem.trace.inside_stop` clips the stop): a regular polygon of
+circumradius D/2 with vertices at angles rotation + k·2π/N in the camera frame (x right, y down,
+angle from +x towards +y). Image rows are y and columns x, so the PSF array's axis 0 is y. The
+PSF is point-symmetric (the OTF of a real pupil is real and even), so the sensor's inversion of
+the image does not turn it. Its spikes run along the normals of the blade edges, at the angles
+rotation + π/N + k·2π/N and their opposites: N spikes for an even N, 2N for an odd one.
+
+Units: SI (metres, cycles/m); ``*_px`` in pixels of the image the PSF is applied to.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from lenssim.diffraction import optics
+
+#: Pupil cells across the polygon's circumdiameter in :func:`polygon_otf_table`.
+POLYGON_CELLS = 256
+#: Sub-samples per cell and axis for the pupil's area coverage.
+POLYGON_SUBSAMPLES = 4
+#: Samples of a radial OTF table (over 0..ν_max).
+RADIAL_SAMPLES = 8192
+
+
+@dataclasses.dataclass(frozen=True)
+class Aperture:
+    """The aperture's shape: blades 0 (a circle) or ≥ 3 (regular polygon); rotation_rad: the first
+    vertex's angle in the camera frame (from +x towards +y)."""
+
+    blades: int = 0
+    rotation_rad: float = 0.0
+
+    @property
+    def is_circle(self) -> bool:
+        return self.blades < 3
+
+
+@dataclasses.dataclass(frozen=True)
+class ChannelSpectrum:
+    """The wavelengths (m, > 0) that one image channel's PSF integrates and their weights (≥ 0,
+    normalised here); one wavelength with weight 1 is a monochromatic PSF. band_m: (lo, hi) of
+    the band, or None."""
+
+    wavelengths_m: tuple
+    weights: tuple
+    band_m: tuple | None = None
+
+    @property
+    def normalised_weights(self) -> np.ndarray:
+        w = np.asarray(self.weights, np.float64)
+        s = w.sum()
+        return w / s if s > 0 else np.full(len(w), 1.0 / len(w))
+
+    @property
+    def mean_wavelength_m(self) -> float:
+        """The weighted mean wavelength (m): the one the analytic figures are quoted at."""
+        return float(np.dot(self.normalised_weights, self.wavelengths_m))
+
+    @property
+    def max_wavelength_m(self) -> float:
+        return float(max(self.wavelengths_m))
+
+
+def polygon_vertices(blades: int, rotation_rad: float = 0.0, circumradius: float = 1.0) -> np.ndarray:
+    """(blades, 2) vertices (x, y) of the regular polygon, camera-frame angles rotation + k·2π/N."""
+    a = rotation_rad + 2.0 * math.pi * np.arange(blades) / blades
+    return circumradius * np.stack([np.cos(a), np.sin(a)], -1)
+
+
+def inside_polygon(x, y, blades: int, rotation_rad: float = 0.0, circumradius: float = 1.0):
+    """Whether (x, y) lies inside the regular polygon (the rule of lenssystem.trace.inside_stop)."""
+    sector = 2.0 * math.pi / blades
+    phi = np.arctan2(y, x) - rotation_rad
+    phi = np.mod(phi, sector) - 0.5 * sector
+    return np.hypot(x, y) * np.cos(phi) <= circumradius * math.cos(math.pi / blades)
+
+
+def pupil_coverage(aperture: Aperture, cells: int = POLYGON_CELLS, subsamples: int = POLYGON_SUBSAMPLES) -> np.ndarray:
+    """(cells, cells) fraction of each pupil cell inside the aperture, over [-1, 1]² in units of the
+    circumradius (axis 0 = y); cell centres at -1 + (i + ½)·2/cells."""
+    n = cells * subsamples
+    c = -1.0 + (np.arange(n) + 0.5) * 2.0 / n
+    x, y = np.meshgrid(c, c)
+    if aperture.is_circle:
+        inside = x * x + y * y <= 1.0
+    else:
+        inside = inside_polygon(x, y, aperture.blades, aperture.rotation_rad)
+    return inside.reshape(cells, subsamples, cells, subsamples).mean(axis=(1, 3))
+
+
+def polygon_otf_table(aperture: Aperture, cells: int = POLYGON_CELLS) -> np.ndarray:
+    """The aperture's OTF (normalised autocorrelation of the pupil) on a (2·cells, 2·cells) grid:
+    entry [cells + j, cells + i] is the OTF at the shift (i, j)·D/cells, i.e. at the sensor
+    frequency ν = (i, j)/cells · ν_c with ν_c = 1/(λN). Real, 1 at the centre, 0 beyond ν_c."""
+    from scipy import fft
+
+    p = np.zeros((2 * cells, 2 * cells))
+    p[:cells, :cells] = pupil_coverage(aperture, cells)
+    spec = fft.rfft2(p)
+    auto = fft.irfft2(spec * np.conj(spec), s=p.shape)
+    auto = np.fft.fftshift(auto) / max(float((p * p).sum()), 1e-300)
+    return np.clip(auto, 0.0, None)
+
+
+class OTF:
+    """A channel's OTF (band-integrated when its spectrum has several wavelengths), callable on
+    sensor frequencies (cycles/m): ``otf(nu_x, nu_y)`` broadcasts; ``support`` (cycles/m) is the
+    radius beyond which it is 0. ``f_number``: the working f-number N."""
+
+    def __init__(self, aperture: Aperture, spectrum: ChannelSpectrum, f_number: float):
+        self.aperture, self.spectrum, self.f_number = aperture, spectrum, float(f_number)
+        lam = np.asarray(spectrum.wavelengths_m, np.float64)
+        w = spectrum.normalised_weights
+        self.support = float(optics.cutoff_frequency(lam.min(), f_number))
+        if aperture.is_circle:
+            rho = np.linspace(0.0, self.support, RADIAL_SAMPLES)
+            self._radial = rho, sum(wi * optics.circular_mtf(rho, li, f_number) for wi, li in zip(w, lam))
+            self._table = None
+        else:
+            from scipy import ndimage
+
+            base = polygon_otf_table(aperture)
+            cells = base.shape[0] // 2
+            # band table over ν in units of the support: index cells + k ↔ ν = k/cells · support;
+            # the OTF at λ is base at ν·λN (units of D), i.e. at index cells + k·(λ/λ_min)
+            k = np.arange(2 * cells) - cells
+            table = np.zeros_like(base)
+            for wi, li in zip(w, lam):
+                s = li / lam.min()
+                jj, ii = np.meshgrid(k * s + cells, k * s + cells, indexing="ij")
+                table += wi * ndimage.map_coordinates(base, [jj, ii], order=1, mode="constant", cval=0.0)
+            self._table, self._cells, self._radial = table, cells, None
+
+    def __call__(self, nu_x, nu_y):
+        nu_x, nu_y = np.asarray(nu_x, np.float64), np.asarray(nu_y, np.float64)
+        if self._radial is not None:
+            rho, values = self._radial
+            return np.interp(np.hypot(nu_x, nu_y), rho, values, right=0.0)
+        from scipy import ndimage
+
+        c = self._cells
+        ii = np.broadcast_to(nu_x / self.support * c + c, np.broadcast_shapes(nu_x.shape, nu_y.shape))
+        jj = np.broadcast_to(nu_y / self.support * c + c, ii.shape)
+        return ndimage.map_coordinates(self._table, [jj, ii], order=1, mode="constant", cval=0.0)
+
+
+def transfer_function(otf, nu_x, nu_y, pitch_m, pixel_integrate: bool = True) -> np.ndarray:
+    """The discrete kernel's spectrum T (real, (len(nu_y), len(nu_x)), float64) at the grid
+    frequencies ``nu_x``, ``nu_y`` (1-D, cycles/m, within ±1/(2p)) of an image with pixel pitch
+    ``pitch_m`` = (p_x, p_y) (m): Σ_m OTF(ν + m/p)·sinc(p_x ν_x + m_x)·sinc(p_y ν_y + m_y), the
+    folded spectrum of the PSF box-integrated over each pixel and sampled at the pixel centres
+    (``pixel_integrate=False``: point-sampled, no sinc). Only the aliases inside the OTF's support
+    are evaluated (each on its own sub-block)."""
+    nu_x, nu_y = np.asarray(nu_x, np.float64), np.asarray(nu_y, np.float64)
+    px, py = float(pitch_m[0]), float(pitch_m[1])
+    out = np.zeros((nu_y.size, nu_x.size))
+    nu_c = otf.support
+    mx_max, my_max = int(math.ceil(nu_c * px + 0.5)), int(math.ceil(nu_c * py + 0.5))
+    for mx in range(-mx_max, mx_max + 1):
+        ux = nu_x + mx / px
+        ix = np.nonzero(np.abs(ux) < nu_c)[0]
+        if ix.size == 0:
+            continue
+        sx = np.sinc(px * nu_x[ix] + mx) if pixel_integrate else np.ones(ix.size)
+        for my in range(-my_max, my_max + 1):
+            uy = nu_y + my / py
+            iy = np.nonzero(np.abs(uy) < nu_c)[0]
+            if iy.size == 0:
+                continue
+            sy = np.sinc(py * nu_y[iy] + my) if pixel_integrate else np.ones(iy.size)
+            block = otf(ux[ix][None, :], uy[iy][:, None]) * (sy[:, None] * sx[None, :])
+            out[np.ix_(iy, ix)] += block
+    return out
+
+
+def psf_array(otf, pitch_m, radius_px: int, pixel_integrate: bool = True) -> np.ndarray:
+    """The applied PSF, (2r + 1, 2r + 1) float64 centred on pixel (r, r), axis 0 = y: the inverse
+    DFT of :func:`transfer_function` on a grid of at least 4r + 1 px (the tail beyond it folds in:
+    at most the energy outside 2r px, a few 1e-3 of a ring-free far halo)."""
+    from scipy import fft
+
+    r = int(radius_px)
+    m = fft.next_fast_len(max(4 * r + 1, 64))
+    t = transfer_function(otf, np.fft.fftfreq(m, pitch_m[0]), np.fft.fftfreq(m, pitch_m[1]), pitch_m,
+                          pixel_integrate)
+    k = np.fft.fftshift(np.real(np.fft.ifft2(t)))
+    c = m // 2
+    return k[c - r:c + r + 1, c - r:c + r + 1]
+
+
+def fine_psf(otf, step_m: float, radius_m: float, pitch_m=None):
+    """The PSF sampled finely (spacing ``step_m`` m, radius ``radius_m``): optical (pitch_m None)
+    or box-integrated over a pixel of ``pitch_m`` (p_x, p_y) — the applied PSF between the pixel
+    centres. Returns (psf (n, n) normalised to the sum 1 × step², coordinates (n,) m). The step
+    must resolve the cut-off: step ≤ 1/(2·support) (checked)."""
+    from scipy import fft
+
+    if step_m > 0.5 / otf.support * (1 + 1e-9):
+        raise ValueError("fine_psf: step_m must be <= 1/(2 support)")
+    n = fft.next_fast_len(int(math.ceil(4 * radius_m / step_m)) + 1)
+    nu = np.fft.fftfreq(n, step_m)
+    t = otf(nu[None, :], nu[:, None])
+    if pitch_m is not None:
+        t = t * np.sinc(pitch_m[0] * nu)[None, :] * np.sinc(pitch_m[1] * nu)[:, None]
+    k = np.fft.fftshift(np.real(np.fft.ifft2(t)))
+    x = (np.arange(n) - n // 2) * step_m
+    keep = np.abs(x) <= radius_m
+    return k[np.ix_(keep, keep)] / (step_m * step_m), x[keep]
+
+
+def radial_profile(image, coords_m, bins: int | None = None):
+    """Azimuthal mean of a centred (n, n) array with sample coordinates ``coords_m`` (both axes):
+    (radii (m), mean values), in rings one sample wide."""
+    step = float(coords_m[1] - coords_m[0])
+    x, y = np.meshgrid(coords_m, coords_m)
+    r = np.hypot(x, y)
+    idx = np.rint(r / step).astype(int)
+    nb = idx.max() + 1 if bins is None else bins
+    sums = np.bincount(idx.ravel(), image.ravel(), minlength=nb)[:nb]
+    counts = np.bincount(idx.ravel(), minlength=nb)[:nb]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.arange(nb) * step, sums / np.maximum(counts, 1)
+
+
+def measure(otf, pitch_m) -> dict:
+    """FWHM and first minimum (m) of the PSF, optical and box-integrated over a pixel of
+    ``pitch_m``: measured on fine samples (λN/24 apart) of the same OTF the stage applies.
+    FWHM: the diameter of the circle with the area above half the peak (the Airy FWHM for the
+    circle); first minimum: of the azimuthal-mean radial profile (the first dark ring, 1.22 λN
+    for the circle; a box-integrated PSF's first minimum is shallower and a little further out)."""
+    lam_n = 1.0 / otf.support
+    step = min(lam_n / 24.0, 0.5 / otf.support)
+    radius = 4.0 * lam_n + 2.0 * max(pitch_m)
+    out = {}
+    for name, p in (("optical", None), ("pixel", pitch_m)):
+        psf, x = fine_psf(otf, step, radius, p)
+        peak = psf.max()
+        area = float((psf >= 0.5 * peak).sum()) * step * step
+        rr, prof = radial_profile(psf, x)
+        rr, prof = rr[rr <= radius], prof[rr <= radius]
+        interior = np.nonzero((prof[1:-1] <= prof[:-2]) & (prof[1:-1] < prof[2:]))[0]
+        first_min = float("nan")
+        if interior.size:  # the parabola through the smallest sample and its neighbours
+            i = interior[0] + 1
+            a, b, c = prof[i - 1], prof[i], prof[i + 1]
+            den = a - 2.0 * b + c
+            first_min = float(rr[i] + (0.5 * (a - c) / den * step if den > 0 else 0.0))
+        out[name] = {"fwhm_m": 2.0 * math.sqrt(area / math.pi), "first_minimum_m": first_min}
+    return out
