@@ -81,8 +81,10 @@ RENDER_FIELDS = {
     "variant": F("str", "auto", "Mitsuba variant or 'auto'"),
     "integrator": F("str", "path", choices=("path", "direct", "volpath")),
     "max_depth": F("int", 8, "path length limit (-1: unlimited)", min=-1),
-    "sampler": F("str", "auto", "auto: stratified when spp is a perfect square, else independent",
-                 choices=("auto", "stratified", "independent", "multijitter", "ldsampler")),
+    "sampler": F("str", "auto", "auto: stratified when spp is a perfect square, else independent; Mitsuba "
+                 "rounds the count up: stratified to a square, ldsampler to a power of 4, orthogonal to a prime's "
+                 "square, multijitter to n·(n+1) or n²",
+                 choices=("auto", "stratified", "independent", "multijitter", "orthogonal", "ldsampler")),
     "depth_map": F("bool", False, "also write a depth channel (metres along +z)"),
     "spectral": F("bool", False, "use a spectral variant"),
     "outputs": F("str_list", ("exr", "png"), "image files written next to the .json truth: the linear "
