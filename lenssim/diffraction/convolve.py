@@ -3,26 +3,25 @@
 Dr.Jit has no FFT, so this runs on the host with scipy.fft (pocketfft) in float32 / complex64,
 ``workers`` = the CPU count; a Dr.Jit tensor is copied to the host once (:func:`host_image`).
 
-Edge mode ("mirror"): the scene beyond the frame is taken to be the frame mirrored at its edges
-(half-sample symmetric, numpy's "symmetric"), so light that the PSF carries out of the frame is
-replaced by the mirror image's light carried in, and nothing wraps around to the opposite edge.
-It is exact to any PSF size: the mirrored image is periodic with period (2H, 2W), and a circular
-convolution on that period *is* the linear convolution of the infinite mirrored image.
+Edge mode ("mirror"): the frame's edges reflect — light that the PSF carries out of the frame
+comes back in, mirrored at the edge it crossed (half-sample symmetric, numpy's "symmetric"), and
+nothing wraps around to the opposite edge. For a PSF mirror-symmetric in x and y this is the same
+as taking the scene beyond the frame to be the frame's mirror image. It is exact to any PSF size
+(no truncation): the reflections of the frame tile the plane with period (2H, 2W), so a circular
+convolution of the zero-padded (2H, 2W) image, folded back onto the frame, *is* the infinite
+series of reflections; and it keeps the flux exactly for any PSF.
 
 - :func:`convolve_transfer_dct`: a PSF mirror-symmetric in x and in y (the circle), given by its
   spectrum on the DCT grid (:func:`dct_frequencies`): DCT-II, multiply, inverse DCT-II — the
   symmetric convolution theorem (Martucci 1994), at the cost of two real FFTs of the frame.
-- :func:`convolve_transfer_fft`: any point-symmetric PSF (a rotated polygon), given by its
-  spectrum on the rfft grid of the (2H, 2W) mirrored image (:func:`fft_frequencies`).
+- :func:`convolve_transfer_fft`: any PSF (a rotated polygon), given by its spectrum on the rfft
+  grid of the (2H, 2W) period (:func:`fft_frequencies`): zero-pad, multiply, fold back.
 - :func:`convolve_kernels`: an explicit kernel array per channel (e.g. a pupil-function PSF),
   linear convolution of the mirror-padded image (pad = the kernel's half size), FFT size
   :func:`scipy.fft.next_fast_len`.
 
-Flux: a spectrum with T(0) = 1 (a kernel summing to 1) keeps the mirrored image's total; the frame
-keeps its own exactly for PSFs mirror-symmetric in x and y (the DCT path), and a point source
-next to one straight edge loses to it exactly what its mirror image gives back for any
-point-symmetric PSF; only near a corner does a PSF that is not mirror-symmetric move ~1e-4
-of the local flux.
+Flux: with T(0) = 1 (a kernel summing to 1) the frame's total is kept (to float32 rounding) on
+both transfer paths, whatever the PSF; :func:`convolve_kernels` keeps it for mirror-symmetric kernels.
 """
 
 from __future__ import annotations
@@ -50,7 +49,7 @@ def dct_frequencies(height: int, width: int, pitch_m) -> tuple[np.ndarray, np.nd
 
 
 def fft_frequencies(height: int, width: int, pitch_m) -> tuple[np.ndarray, np.ndarray]:
-    """(ν_x (W + 1,), ν_y (2H,)) cycles/m of the rfft2 grid of the (2H, 2W) mirrored image."""
+    """(ν_x (W + 1,), ν_y (2H,)) cycles/m of the rfft2 grid of the (2H, 2W) period."""
     return np.fft.rfftfreq(2 * width, pitch_m[0]), np.fft.fftfreq(2 * height, pitch_m[1])
 
 
@@ -69,25 +68,27 @@ def convolve_transfer_dct(image, transfers) -> np.ndarray:
     return out
 
 
-def mirrored(plane: np.ndarray) -> np.ndarray:
-    """(H, W) -> (2H, 2W): the plane and its mirror images (one period of the mirrored scene)."""
-    top = np.concatenate([plane, plane[:, ::-1]], axis=1)
-    return np.concatenate([top, top[::-1]], axis=0)
+def folded(period: np.ndarray, h: int, w: int) -> np.ndarray:
+    """(2H, 2W) -> (H, W): one period of the reflected series folded back onto the frame (each
+    reflection's light added at its mirror position)."""
+    return (period[:h, :w] + period[:h, 2 * w - 1:w - 1:-1] + period[2 * h - 1:h - 1:-1, :w]
+            + period[2 * h - 1:h - 1:-1, 2 * w - 1:w - 1:-1])
 
 
 def convolve_transfer_fft(image, transfers) -> np.ndarray:
     """``image`` (H, W, C) convolved per channel with the PSF whose spectrum on the rfft grid of the
-    (2H, 2W) mirrored image is ``transfers[c]`` ((2H, W + 1) real or complex,
-    :func:`fft_frequencies`), mirror edges. Returns (H, W, C) float32."""
+    (2H, 2W) period is ``transfers[c]`` ((2H, W + 1) real or complex, :func:`fft_frequencies`),
+    mirror edges (reflecting: the image zero-padded to (2H, 2W), convolved circularly, folded
+    back by :func:`folded`). Returns (H, W, C) float32."""
     from scipy import fft
 
     img = host_image(image)
     h, w = img.shape[:2]
     out = np.empty_like(img)
     for c in range(img.shape[2]):
-        spec = fft.rfft2(mirrored(img[..., c]), workers=workers())
+        spec = fft.rfft2(img[..., c], s=(2 * h, 2 * w), workers=workers())
         spec *= np.asarray(transfers[c], np.complex64 if np.iscomplexobj(transfers[c]) else np.float32)
-        out[..., c] = fft.irfft2(spec, s=(2 * h, 2 * w), workers=workers())[:h, :w]
+        out[..., c] = folded(fft.irfft2(spec, s=(2 * h, 2 * w), workers=workers()), h, w)
     return out
 
 

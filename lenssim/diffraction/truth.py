@@ -53,7 +53,7 @@ def diffraction_truth(stage) -> dict:
                                    "rotation_rad + k*2pi/blades (camera frame, from +x towards +y)"},
         "sensor_distance_m": g.sensor_distance_m,
         "working_f_number": g.f_number,
-        "edge_mode": "mirror (the scene beyond the frame is the frame mirrored at its edges)",
+        "edge_mode": "mirror (the frame's edges reflect the light the PSF carries across them)",
         "method": METHOD,
         "config": stage.cfg.to_truth(),
     }
