@@ -1,22 +1,34 @@
-"""Distortion + lateral-CA warp throughput: lenssim (Dr.Jit) vs cv2.remap, side by side, one run.
+"""The lens warp vs OpenCV on the same work: lenssim.lens.warp.apply_lens against cv2, interleaved.
 
-    .venv/bin/python benchmarks/bench_warp.py [--sizes 1920x1080,4096x3072] [--repeat 7]
+    .venv/bin/python benchmarks/bench_warp.py [--sizes 1920x1080,4096x3072] [--repeat 5] [--render-spp 0]
 
-The same work for every contender: a 3-channel float32 image, one resampling per channel with its
-own map (OpenCV k1, k2, p1, p2, k3 + Lensfun TCA poly3 on red and blue). cv2.remap gets the three
-float32 maps precomputed (building them is not timed: the cached-per-camera case) and remaps the
-three channel planes; lenssim computes the inverse model inside its kernel. lenssim is timed
-  * "1x bilinear": ideal image at the output's resolution (the work cv2.remap does), and
-  * "2x footprint (2×2 bilinear)": the quality mode (2x overscanned ideal, the 2x2 sub-sample average),
-  from a device-resident TensorXf to a TensorXf (the post-pass as render.py would chain it), and
-  once from/to numpy (transfers included). Figures are megapixels (output pixels, all 3 channels)
-per second; the best of --repeat runs (the machine is shared, so the best is the least disturbed).
+Same footprint, same taps, same output, for a 3-channel float32 image with the OpenCV distortion
+(k1, k2, p1, p2, k3), once with Lensfun TCA on red and blue ("3 maps": each channel its own
+map) and once without ("1 map": one map for all channels):
+
+  * 1×: the ideal image at the output's resolution, one bilinear sample per output value
+    (4 taps). OpenCV: ``cv2.remap`` bilinear with float32 maps of the output pixel centres.
+  * 2×: the default quality mode, the 2× overscanned ideal image, the mean of the output
+    pixel's 2×2 bilinear sub-samples (16 taps). OpenCV: ``cv2.remap`` bilinear on the 2× grid
+    of sub-sample positions (u + (i + ½)/2 − ½), then ``cv2.resize`` with ``INTER_AREA`` to the
+    output size (the 2×2 mean).
+
+OpenCV's maps are the exact per-channel maps (lenssim's inverse model, evaluated once, not
+timed: the cached-per-camera case); lenssim's are its own per-camera cache (the first call,
+which builds them, is printed apart). lenssim is timed from the render's device tensor to the
+numpy image (what the pipeline's ``lens_warp`` stage does) and from numpy to numpy (OpenCV's
+input and output). The contenders alternate within each of ``--repeat`` rounds; the ratio
+``t(OpenCV) / t(lenssim)`` (> 1: lenssim faster) is printed as the median and the range over
+the rounds, with the largest difference between the two outputs (OpenCV rounds its bilinear
+weights to 1/32 px). ``--render-spp N`` also renders scenes/checkerboard.toml at the first size
+with N spp and prints the 2× warp's share of a 64-spp render.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import statistics
 import sys
 import time
 
@@ -28,116 +40,160 @@ engine.configure_llvm()
 
 import numpy as np  # noqa: E402
 
-
-def best_time(fn, repeat):
-    fn()  # warm-up (kernel compile / cache)
-    ts = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t0)
-    return min(ts)
+LENSES = {
+    "3 maps": {"distortion": {"model": "opencv", "k1": -0.18, "k2": 0.04, "p1": 0.0008, "p2": -0.0005,
+                              "k3": -0.005},
+               "chromatic": {"model": "tca_poly3", "vr": 1.0008, "cr": 0.0002, "vb": 0.9993, "cb": -0.0001}},
+    "1 map": {"distortion": {"model": "opencv", "k1": -0.18, "k2": 0.04, "p1": 0.0008, "p2": -0.0005,
+                             "k3": -0.005}},
+}
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--sizes", default="1920x1080,4096x3072")
-    ap.add_argument("--repeat", type=int, default=7)
-    ap.add_argument("--render-spp", type=int, default=4,
-                    help="also time a render of scenes/checkerboard.toml at the first size with this "
-                         "many spp, scaled to 64 spp, to put the post-pass cost in proportion (0: skip)")
-    args = ap.parse_args(argv)
+def opencv_maps(K, Ki, size, lens, ss, channels):
+    """float32 (mx, my) per channel: the ideal-image position of each sub-sample of the
+    (ss·W)×(ss·H) grid, through lenssim's inverse lens model (converged, per channel)."""
+    import drjit as dr
+    from drjit.llvm import Float, UInt32
 
+    from lenssim.lens import warp
+
+    W, H = size
+    xp = warp.dr_math("llvm")
+    idx = dr.arange(UInt32, ss * W * ss * H)
+    u = (Float(idx % (ss * W)) + 0.5) / ss - 0.5
+    v = (Float(idx // (ss * W)) + 0.5) / ss - 0.5
+    maps = []
+    for ch in channels:
+        x, y, _ = warp.source_rays_dr(u, v, K, size, lens, ch, xp)
+        qx = float(Ki[0, 0]) * x + float(Ki[0, 1]) * y + float(Ki[0, 2])
+        qy = float(Ki[1, 1]) * y + float(Ki[1, 2])
+        dr.eval(qx, qy)
+        maps.append((np.asarray(qx).reshape(ss * H, ss * W), np.asarray(qy).reshape(ss * H, ss * W)))
+    return maps
+
+
+def opencv_warp(ideal, planes, maps, size, ss):
+    """The OpenCV side: remap (per channel with 3 maps, all channels at once with 1), then the
+    2×2 mean with INTER_AREA when ss = 2."""
     import cv2
+
+    W, H = size
+
+    def one(img, mx, my):
+        out = cv2.remap(img, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        return out if ss == 1 else cv2.resize(out, (W, H), interpolation=cv2.INTER_AREA)
+
+    if len(maps) == 1:
+        return one(ideal, *maps[0])
+    out = np.empty((H, W, len(maps)), np.float32)
+    for c, (mx, my) in enumerate(maps):
+        out[..., c] = one(planes[c], mx, my)
+    return out
+
+
+def timed(fn):
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
+
+
+def run_case(spec, lens_name, ss, repeat):
     import drjit as dr
     from drjit.llvm import TensorXf
 
     from lenssim.lens import warp
     from lenssim.lens.config import lens_from_dict
 
-    lens = lens_from_dict({
-        "distortion": {"model": "opencv", "k1": -0.18, "k2": 0.04, "p1": 0.0008, "p2": -0.0005, "k3": -0.005},
-        "chromatic": {"model": "tca_poly3", "vr": 1.0008, "cr": 0.0002, "vb": 0.9993, "cb": -0.0001},
-    })
-    print(f"threads: Dr.Jit {dr.thread_count()}, OpenCV {cv2.getNumThreads()}; cpu count {os.cpu_count()}")
-    print(f"{'size':>10} | {'contender':<34} | {'ms':>8} | {'MP/s':>7} | {'vs remap bilinear':>17}")
-    print("-" * 90)
+    W, H = (int(v) for v in spec.lower().split("x"))
+    size = (W, H)
+    f = 0.9 * W
+    K = np.array([[f, 0, (W - 1) / 2 + 0.3], [0, f, (H - 1) / 2 - 0.2], [0, 0, 1.0]])
+    lens = lens_from_dict(LENSES[lens_name])
+    Ki, (Wi, Hi) = warp.overscan(K, size, lens, supersample=ss)
+    ideal_np = np.random.default_rng(0).random((Hi, Wi, 3), dtype=np.float32)
+    ideal_dev = TensorXf(ideal_np)
+    dr.eval(ideal_dev)
+    maps = opencv_maps(K, Ki, size, lens, ss, (0, 1, 2) if lens_name == "3 maps" else (1,))
+    planes = [np.ascontiguousarray(ideal_np[..., c]) for c in range(3)] if len(maps) > 1 else None
+
+    def lens_dev():
+        return warp.apply_lens(ideal_dev, Ki, K, size, lens)
+
+    def lens_np():
+        return warp.apply_lens(ideal_np, Ki, K, size, lens)
+
+    def cv():
+        return opencv_warp(ideal_np, planes, maps, size, ss)
+
+    warp.clear_map_cache()
+    t_first = timed(lens_dev)
+    ours, ref = lens_np(), cv()
+    diff = float(np.abs(ours[4:-4, 4:-4] - ref[4:-4, 4:-4]).max())
+    t = {"dev": [], "np": [], "cv": []}
+    for _ in range(repeat):
+        for name, fn in (("cv", cv), ("dev", lens_dev), ("np", lens_np)):
+            t[name].append(timed(fn))
+    del ideal_dev
+    warp.clear_map_cache()
+    return t, t_first, diff
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", default="1920x1080,4096x3072")
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--lenses", default="3 maps,1 map")
+    ap.add_argument("--render-spp", type=int, default=0,
+                    help="also time a render of scenes/checkerboard.toml at the first size with this "
+                         "many spp, scaled to 64 spp, to put the warp's cost in proportion (0: skip)")
+    args = ap.parse_args(argv)
+
+    import cv2
+    import drjit as dr
+
+    print(f"threads: Dr.Jit {dr.thread_count()}, OpenCV {cv2.getNumThreads()}; cpu count {os.cpu_count()}; "
+          f"{args.repeat} interleaved rounds")
+    print(f"{'size':>9} | {'lens':<6} | {'work':<24} | {'OpenCV ms':>9} | {'lenssim ms dev→np / np':>22} | "
+          f"{'OpenCV/lenssim dev→np':>27} | {'np→np':>21} | {'max |Δ|':>7}")
+    print("-" * 148)
+    post = {}
     for spec in args.sizes.split(","):
+        for lens_name in args.lenses.split(","):
+            for ss in (1, 2):
+                t, t_first, diff = run_case(spec, lens_name, ss, args.repeat)
+                r_dev = [c / d for c, d in zip(t["cv"], t["dev"])]
+                r_np = [c / d for c, d in zip(t["cv"], t["np"])]
+                work = "1× bilinear (4 taps)" if ss == 1 else "2× footprint (16 taps)"
+                med = statistics.median
+                print(f"{spec:>9} | {lens_name:<6} | {work:<24} | {med(t['cv']) * 1e3:9.1f} | "
+                      f"{med(t['dev']) * 1e3:10.1f} / {med(t['np']) * 1e3:9.1f} | "
+                      f"{med(r_dev):6.2f}× ({min(r_dev):.2f}–{max(r_dev):.2f}) | "
+                      f"{med(r_np):6.2f}× ({min(r_np):.2f}–{max(r_np):.2f}) | {diff:7.1e}", flush=True)
+                if ss == 2:
+                    post[(spec, lens_name)] = (med(t["dev"]), t_first)
+                print(f"{'':>9} | {'':<6} | first call (builds the maps): {t_first * 1e3:.0f} ms")
+        print("-" * 148)
+    if args.render_spp > 0:
+        import dataclasses
+
+        import lenssim
+        from lenssim.renderer import Renderer
+
+        spec = args.sizes.split(",")[0]
         W, H = (int(v) for v in spec.lower().split("x"))
-        size = (W, H)
         f = 0.9 * W
         K = np.array([[f, 0, (W - 1) / 2 + 0.3], [0, f, (H - 1) / 2 - 0.2], [0, 0, 1.0]])
-        mp = W * H / 1e6
-        rows = []
-        rng = np.random.default_rng(0)
-        for ss in (1, 2):
-            Ki, (Wi, Hi) = warp.overscan(K, size, lens, supersample=ss)
-            ideal_np = rng.random((Hi, Wi, 3), dtype=np.float32)
-            ideal = TensorXf(ideal_np)
-            dr.eval(ideal)
-
-            def run_dev(ideal=ideal):  # bound now: the loop frees the tensor (del) before the next size
-                out = warp.apply_lens(ideal, Ki, K, size, lens, return_numpy=False)
-                dr.eval(out)
-                dr.sync_thread()
-
-            def run_np():
-                warp.apply_lens(ideal_np, Ki, K, size, lens)
-
-            name = "1x bilinear" if ss == 1 else "2x footprint (2×2 bilinear)"
-            warp.clear_map_cache()
-            t0 = time.perf_counter()
-            run_dev()
-            rows.append((f"lenssim {name} first call (maps)", time.perf_counter() - t0))
-            rows.append((f"lenssim {name} (device)", best_time(run_dev, args.repeat)))
-            rows.append((f"lenssim {name} (numpy in/out)", best_time(run_np, max(2, args.repeat // 2))))
-            if ss == 1:
-                # cv2.remap on the same 1x ideal, with the exact per-channel float32 maps
-                px = np.stack(np.meshgrid(np.arange(W, dtype=np.float64), np.arange(H, dtype=np.float64)), -1).reshape(-1, 2)
-                maps = []
-                for ch in range(3):
-                    xy = warp.source_normalized(px, K, size, lens, ch)
-                    mx = (Ki[0, 0] * xy[:, 0] + Ki[0, 1] * xy[:, 1] + Ki[0, 2]).reshape(H, W).astype(np.float32)
-                    my = (Ki[1, 1] * xy[:, 1] + Ki[1, 2]).reshape(H, W).astype(np.float32)
-                    maps.append((mx, my))
-                planes = [np.ascontiguousarray(ideal_np[..., c]) for c in range(3)]
-                for interp, label in ((cv2.INTER_LINEAR, "bilinear"), (cv2.INTER_CUBIC, "bicubic")):
-                    def run_cv(interp=interp):
-                        out = np.empty((H, W, 3), np.float32)
-                        for c in range(3):
-                            out[..., c] = cv2.remap(planes[c], maps[c][0], maps[c][1], interp,
-                                                    borderMode=cv2.BORDER_REPLICATE)
-                    rows.append((f"cv2.remap {label} (3 maps)", best_time(run_cv, args.repeat)))
-                # accuracy cross-check: lenssim 1x vs cv2 bilinear on the same data
-                ours = warp.apply_lens(ideal_np, Ki, K, size, lens)
-                ref = np.stack([cv2.remap(planes[c], *maps[c], cv2.INTER_LINEAR) for c in range(3)], -1)
-                diff = float(np.abs(ours[4:-4, 4:-4] - ref[4:-4, 4:-4]).max())
-            del ideal
-        ref_t = dict(rows)["cv2.remap bilinear (3 maps)"]
-        for name, t in rows:
-            print(f"{spec:>10} | {name:<34} | {t * 1e3:8.2f} | {mp / t:7.1f} | {ref_t / t:16.2f}x")
-        print(f"{spec:>10} | max |lenssim 1x − cv2 bilinear| on random data: {diff:.2e} "
-              "(cv2 quantises bilinear weights to 1/32 px)")
-        print("-" * 90)
-        if args.render_spp > 0 and spec == args.sizes.split(",")[0]:
-            import dataclasses
-
-            import lenssim
-            from lenssim.renderer import Renderer
-
-            scene = lenssim.load(os.path.join(os.path.dirname(__file__), "..", "scenes", "checkerboard.toml"))
-            r = Renderer(scene)
-            cam = dataclasses.replace(scene.camera, width=W, height=H, K=K)
-            r.render_radiance(cam, 1, 0)  # compile
-            t0 = time.perf_counter()
-            r.render_radiance(cam, args.render_spp, 0)
-            t_render = (time.perf_counter() - t0) * 64 / args.render_spp
-            t_post = dict(rows)["lenssim 2x footprint (2×2 bilinear) (numpy in/out)"]
-            t_first = dict(rows)["lenssim 2x footprint (2×2 bilinear) first call (maps)"]
-            print(f"{spec:>10} | 64-spp render (from {args.render_spp} spp, x{64 // args.render_spp}): {t_render:.1f} s; "
-                  f"2x warp per frame {100 * t_post / t_render:.2f} % of it "
-                  f"(first frame of a camera, maps included: {100 * (t_first + t_post) / t_render:.2f} %)")
-            print("-" * 90)
+        scene = lenssim.load(os.path.join(os.path.dirname(__file__), "..", "scenes", "checkerboard.toml"))
+        r = Renderer(scene)
+        cam = dataclasses.replace(scene.camera, width=W, height=H, K=K)
+        r.render_radiance(cam, 1, 0)  # compile
+        t0 = time.perf_counter()
+        r.render_radiance(cam, args.render_spp, 0)
+        t_render = (time.perf_counter() - t0) * 64 / args.render_spp
+        t_warp, t_first = post[(spec, args.lenses.split(",")[0])]
+        print(f"{spec}: 64-spp render (from {args.render_spp} spp): {t_render:.1f} s; the 2× warp "
+              f"{100 * t_warp / t_render:.2f} % of it (a camera's first frame, maps included: "
+              f"{100 * (t_first + t_warp) / t_render:.2f} %)")
     return 0
 
 

@@ -178,6 +178,8 @@ def _sample_box_bilinear(flat, Hi, Wi, C, ch, qx, qy, ss, xp):
 
     Pixel k of the ideal image is centred at k. With t = q − (ss−1)/2, m0 = ⌊t⌋, f = t − m0, the
     1-D weights of pixels m0 … m0+ss are ((1−f), 1, …, 1, f)/ss; ss = 1 is plain bilinear.
+    ``ch``: the channel (a Dr.Jit array, one per lane), or a list of channels (Python ints)
+    sampled with the same weights; returns one value, or a list of values in that order.
     """
     dr, mod = xp.dr, xp.mod
     off = 0.5 * (ss - 1)
@@ -191,17 +193,22 @@ def _sample_box_bilinear(flat, Hi, Wi, C, ch, qx, qy, ss, xp):
     inv = 1.0 / ss
     wx = [(1.0 - fx) * inv] + [inv] * (ss - 1) + [fx * inv]
     wy = [(1.0 - fy) * inv] + [inv] * (ss - 1) + [fy * inv]
-    base = (iy * Wi + ix) * C + ch
-    acc = mod.Float(0.0)
-    for a in range(ss + 1):
-        racc = mod.Float(0.0)
-        for b in range(ss + 1):
-            racc += wx[b] * dr.gather(mod.Float, flat, base + (a * Wi + b) * C)
-        acc += wy[a] * racc
-    return acc
+    chans = ch if isinstance(ch, list) else [ch]
+    base = (iy * Wi + ix) * C
+    accs = []
+    for c in chans:
+        base_c = base + c
+        acc = mod.Float(0.0)
+        for a in range(ss + 1):
+            racc = mod.Float(0.0)
+            for b in range(ss + 1):
+                racc += wx[b] * dr.gather(mod.Float, flat, base_c + (a * Wi + b) * C)
+            acc += wy[a] * racc
+        accs.append(acc)
+    return accs if isinstance(ch, list) else accs[0]
 
 
-def _sample_footprint(flat, Hi, Wi, C, W, H, qx, qy, ss, xp):
+def _sample_footprint(flat, Hi, Wi, C, W, H, qx, qy, ss, xp, per_pixel=False):
     """Average of ss×ss bilinear samples of the ideal image taken at the output pixel's own
     sub-sample positions (u + (i + ½)/ss − ½, v + (j + ½)/ss − ½) mapped into the ideal image.
 
@@ -211,19 +218,28 @@ def _sample_footprint(flat, Hi, Wi, C, W, H, qx, qy, ss, xp):
     the ideal image, wherever the distortion compresses or stretches it; a fixed axis-aligned
     ss×ss ideal-pixel box is only right where the Jacobian is ss·I (it shifted blob centroids
     near the corners of strongly distorted frames by ~0.02 px against the ray-space mode).
+
+    Lanes: one per output value (pixel-major, channel-minor; ``qx``, ``qy`` in that order, a map
+    per channel), returning one array; or, with ``per_pixel`` (one map shared by the channels,
+    ``qx``, ``qy`` per pixel), one per output pixel, its positions, Jacobian and weights
+    computed once for all C channels, returning C arrays. Both give the same values.
     """
     dr, mod = xp.dr, xp.mod
-    n = W * H * C
+    stride = 1 if per_pixel else C  # lanes per output pixel
+    n = W * H * stride
+    ch = list(range(C)) if per_pixel else dr.arange(mod.UInt32, n) % C
+    if ss == 1:  # one sub-sample at the pixel centre: no Jacobian (q + 0·∂q/∂u + 0·∂q/∂v = q)
+        taps = _sample_box_bilinear(flat, Hi, Wi, C, ch, qx, qy, 1, xp)
+        return taps
     lane = dr.arange(mod.UInt32, n)
-    ch = lane % C
-    pix = lane // C
+    pix = lane if per_pixel else lane // C
     px, py = pix % W, pix // W
     has_l, has_r = px > 0, px < W - 1
     has_u, has_d = py > 0, py < H - 1
-    l_lane = dr.select(has_l, lane - C, lane)
-    r_lane = dr.select(has_r, lane + C, lane)
-    u_lane = dr.select(has_u, lane - W * C, lane)
-    d_lane = dr.select(has_d, lane + W * C, lane)
+    l_lane = dr.select(has_l, lane - stride, lane)
+    r_lane = dr.select(has_r, lane + stride, lane)
+    u_lane = dr.select(has_u, lane - W * stride, lane)
+    d_lane = dr.select(has_d, lane + W * stride, lane)
     su = 1.0 / mod.Float(dr.select(has_l, 1, 0) + dr.select(has_r, 1, 0))
     sv = 1.0 / mod.Float(dr.select(has_u, 1, 0) + dr.select(has_d, 1, 0))
     qx_du = (dr.gather(mod.Float, qx, r_lane) - dr.gather(mod.Float, qx, l_lane)) * su
@@ -231,13 +247,16 @@ def _sample_footprint(flat, Hi, Wi, C, W, H, qx, qy, ss, xp):
     qx_dv = (dr.gather(mod.Float, qx, d_lane) - dr.gather(mod.Float, qx, u_lane)) * sv
     qy_dv = (dr.gather(mod.Float, qy, d_lane) - dr.gather(mod.Float, qy, u_lane)) * sv
     offsets = [(i + 0.5) / ss - 0.5 for i in range(ss)]
-    acc = mod.Float(0.0)
+    accs = [mod.Float(0.0) for _ in range(C if per_pixel else 1)]
     for b in offsets:
         for a in offsets:
             sx = qx + a * qx_du + b * qx_dv
             sy = qy + a * qy_du + b * qy_dv
-            acc += _sample_box_bilinear(flat, Hi, Wi, C, ch, sx, sy, 1, xp)
-    return acc * (1.0 / (ss * ss))
+            taps = _sample_box_bilinear(flat, Hi, Wi, C, ch, sx, sy, 1, xp)
+            for k, t in enumerate(taps if per_pixel else [taps]):
+                accs[k] += t
+    accs = [acc * (1.0 / (ss * ss)) for acc in accs]
+    return accs if per_pixel else accs[0]
 
 
 _MAP_CACHE: dict = {}
@@ -299,7 +318,12 @@ def apply_lens(ideal, K_ideal, K, size, lens: LensConfig, *, aperture_radius=Non
     positions (ss = K_ideal[0,0]/K[0,0], rounded), see :func:`_sample_footprint`.
     Two kernels: the per-camera source maps (green inverse in full, red and blue refined from it
     by two Newton steps, vignetting factors; cached per camera, see :func:`clear_map_cache`), and
-    the resampling proper, one lane per output value with 8 + 4·ss² gathers.
+    the resampling proper. With one map for all channels (no lateral CA) that is one lane per
+    output pixel (8 gathers of the map for its Jacobian, 4·ss²·C taps, one C-vector scatter; the
+    map 3 floats per pixel); with a map per channel, one lane per output value (8 + 4·ss² gathers,
+    the maps interleaved in output order, 3 floats per value). ss = 1 samples the pixel centre
+    (no Jacobian). Both give the same values (the per-pixel lane is the per-value lanes' sum,
+    term by term; at 1080p, 2×: 41–44 ms of CPU per frame instead of 54–60).
     """
     backend = _pick_backend(ideal, backend)
     xp = dr_math(backend)
@@ -323,21 +347,33 @@ def apply_lens(ideal, K_ideal, K, size, lens: LensConfig, *, aperture_radius=Non
     maps = _MAP_CACHE.get(key)
     if maps is None:
         qx_all, qy_all, vg_all, n_maps = _source_maps(K, Ki, size, lens, C, xp, aperture_radius, object_distance)
-        # reorder once per camera into output-value order (pixel-major, channel-minor), so that
-        # the per-frame kernel streams them instead of gathering
-        lane = dr.arange(mod.UInt32, W * H * C)
-        src = lane // C + ((lane % C) * (W * H) if n_maps > 1 else 0)
-        qx = dr.gather(mod.Float, qx_all, src)
-        qy = dr.gather(mod.Float, qy_all, src)
-        vg = dr.gather(mod.Float, vg_all, src) if dr.width(vg_all) > 1 else vg_all
-        dr.eval(qx, qy, vg)
-        maps = (qx, qy, vg)
+        if n_maps == 1 and C <= 4:  # one map for every channel: kept per pixel (3 floats/pixel)
+            maps = (qx_all, qy_all, vg_all, True)
+        else:
+            # a map per channel: reordered once per camera into output-value order (pixel-major,
+            # channel-minor), so that the per-frame kernel streams them instead of gathering
+            lane = dr.arange(mod.UInt32, W * H * C)
+            src = lane // C + (lane % C) * (W * H)
+            qx = dr.gather(mod.Float, qx_all, src)
+            qy = dr.gather(mod.Float, qy_all, src)
+            vg = dr.gather(mod.Float, vg_all, src) if dr.width(vg_all) > 1 else vg_all
+            dr.eval(qx, qy, vg)
+            maps = (qx, qy, vg, False)
+            del qx_all, qy_all, vg_all
         if len(_MAP_CACHE) >= _MAP_CACHE_SIZE:
             _MAP_CACHE.clear()
         _MAP_CACHE[key] = maps
-    qx, qy, vg = maps
-    # the resampling (one kernel): one lane per output value (pixel, channel), already interleaved
-    out = _sample_footprint(flat, Hi, Wi, C, W, H, qx, qy, ss, xp) * vg
+    qx, qy, vg, per_pixel = maps
+    # the resampling (one kernel)
+    if per_pixel:  # one lane per output pixel, its C values scattered in (pixel, channel) order
+        values = [value * vg for value in _sample_footprint(flat, Hi, Wi, C, W, H, qx, qy, ss, xp, per_pixel=True)]
+        if C == 1:
+            out = values[0]
+        else:  # one scatter of a C-vector per lane: one kernel (C scalar scatters launch C kernels)
+            out = dr.empty(mod.Float, W * H * C)
+            dr.scatter(out, getattr(mod, f"Array{C}f")(*values), dr.arange(mod.UInt32, W * H))
+    else:  # one lane per output value (pixel, channel), the maps already interleaved
+        out = _sample_footprint(flat, Hi, Wi, C, W, H, qx, qy, ss, xp) * vg
     dr.eval(out)
     t = mod.TensorXf(out, (H, W, C))
     if return_numpy:
