@@ -52,6 +52,17 @@ def srgb_8bit(linear: np.ndarray, exposure: float = 1.0) -> np.ndarray:
     return out.reshape(src.shape)
 
 
+def srgb_8bit_into(linear: np.ndarray, out: np.ndarray, exposure: float = 1.0) -> np.ndarray:
+    """:func:`srgb_8bit` of a float32 ``linear`` (overwritten: used as scratch) written into the uint8
+    array ``out`` of its shape (a view is fine): the same codes, without temporaries."""
+    top = np.float32(_SRGB_LUT_SIZE - 1)
+    idx = np.multiply(linear, np.float32(top * exposure), out=linear)
+    np.fmax(idx, np.float32(0.0), out=idx)
+    np.fmin(idx, top, out=idx)
+    idx += np.float32(0.5)
+    return np.take(_srgb_lut(), idx.astype(np.uint16), out=out, mode="clip")
+
+
 def preview_8bit(image: np.ndarray, exposure: float = 1.0) -> np.ndarray:
     """(H, W, C) linear radiance → (H, W, 3 or 1) uint8 sRGB, values above 1 clipped, NaN → 0."""
     img = np.asarray(image, dtype=np.float32)

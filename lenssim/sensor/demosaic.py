@@ -58,19 +58,44 @@ def _site_types(pattern: str):
     return out
 
 
-def bilinear(raw: np.ndarray, pattern: str) -> np.ndarray:
-    """Bilinear demosaic of an (H, W) Bayer mosaic → (H, W, 3) float32."""
+def bilinear_planes(raw: np.ndarray, pattern: str) -> list[np.ndarray]:
+    """Bilinear demosaic of an (H, W) Bayer mosaic as three (H, W) float32 planes R, G, B."""
     raw = np.asarray(raw, dtype=np.float32)
     h, w = raw.shape
     b = pattern_block(pattern)
-    out = np.empty((h, w, 3), np.float32)
+    planes = []
     for c in range(3):
         mask = np.zeros((h, w), np.float32)
         for dy in (0, 1):
             for dx in (0, 1):
                 if b[dy, dx] == c:
                     mask[dy::2, dx::2] = 1
-        out[..., c] = convolve(raw * mask, _K_G_BILIN if c == 1 else _K_RB_BILIN)
+        planes.append(convolve(raw * mask, _K_G_BILIN if c == 1 else _K_RB_BILIN))
+    return planes
+
+
+def bilinear(raw: np.ndarray, pattern: str) -> np.ndarray:
+    """Bilinear demosaic of an (H, W) Bayer mosaic → (H, W, 3) float32."""
+    return np.stack(bilinear_planes(raw, pattern), axis=-1)
+
+
+def malvar_sites(raw: np.ndarray, pattern: str) -> list[tuple[int, int, list[np.ndarray]]]:
+    """Malvar-He-Cutler (2004) demosaic of an (H, W) Bayer mosaic, unassembled: for each site (dy, dx)
+    of the 2×2 block, the three full-size (H, W) float32 images whose pixels at that site
+    ``[dy::2, dx::2]`` are its R, G and B (the mosaic itself or one of four filtered images)."""
+    raw = np.asarray(raw, dtype=np.float32)
+    f_g = convolve(raw, _K_G_AT_RB)
+    f_row = convolve(raw, _K_ROW)
+    f_col = convolve(raw, _K_COL)
+    f_diag = convolve(raw, _K_DIAG)
+    out = []
+    for dy, dx, c, row_other in _site_types(pattern):
+        src = [None, None, None]
+        if c == 1:  # green site: R and B from the row / column kernels
+            src[1], src[row_other], src[2 - row_other] = raw, f_row, f_col
+        else:
+            src[c], src[1], src[2 - c] = raw, f_g, f_diag
+        out.append((dy, dx, src))
     return out
 
 
@@ -78,22 +103,11 @@ def malvar(raw: np.ndarray, pattern: str) -> np.ndarray:
     """Malvar-He-Cutler (2004) demosaic of an (H, W) Bayer mosaic → (H, W, 3) float32."""
     raw = np.asarray(raw, dtype=np.float32)
     h, w = raw.shape
-    f_g = convolve(raw, _K_G_AT_RB)
-    f_row = convolve(raw, _K_ROW)
-    f_col = convolve(raw, _K_COL)
-    f_diag = convolve(raw, _K_DIAG)
     out = np.empty((h, w, 3), np.float32)
-    for dy, dx, c, row_other in _site_types(pattern):
+    for dy, dx, src in malvar_sites(raw, pattern):
         s = (slice(dy, None, 2), slice(dx, None, 2))
-        if c == 1:  # green site: R and B from the row / column kernels
-            other_row, other_col = row_other, 2 - row_other
-            out[s + (1,)] = raw[s]
-            out[s + (other_row,)] = f_row[s]
-            out[s + (other_col,)] = f_col[s]
-        else:
-            out[s + (c,)] = raw[s]
-            out[s + (1,)] = f_g[s]
-            out[s + (2 - c,)] = f_diag[s]
+        for c in range(3):
+            out[s + (c,)] = src[c][s]
     return out
 
 

@@ -3,14 +3,18 @@
 All charges are in electrons (e⁻), arrays shaped (H, W) or (H, W, K), float32.
 
 Fixed patterns (PRNU, DSNU, row/column FPN in :mod:`lenssim.sensor.readout`) belong to one sensor
-*instance*: they are drawn from ``numpy.random.default_rng([sensor_seed, H, W, tag])`` and so are the
-same in every frame of that sensor (and of that image size), different for another ``seed``. Each is
-normalised to zero mean and exactly the configured spatial standard deviation, so the EMVA 1288
-spatial measurement recovers the configured value without the ±1/√(2N) scatter of one random draw.
+*instance*: they are drawn in blocks of :data:`BLOCK_ROWS` rows, block 0 from
+``numpy.random.default_rng([sensor_seed, H, W, tag])`` and block b > 0 from ``[sensor_seed, H, W, tag,
+b]`` (patterns under :data:`PATTERN_BLOCK_MIN_PIXELS` pixels all from the first), and so are the same in every frame of that sensor (and of that image size), different for another
+``seed``. Each is normalised to zero mean and exactly the configured spatial standard deviation, so the
+EMVA 1288 spatial measurement recovers the configured value without the ±1/√(2N) scatter of one draw.
 
 Temporal noise (shot noise, read noise) is drawn in blocks of :data:`BLOCK_ROWS` rows, each from its
 own Generator seeded by (render seed, frame index, stream, block), so blocks can run on several threads
-(numpy releases the GIL while it fills arrays) and the result does not depend on the thread count.
+(numpy releases the GIL while it fills arrays; :mod:`lenssim.sensor.blocks`) and the result does not
+depend on the thread count. Within a block the numbers are drawn in chunks of :data:`CHUNK_ROWS` rows
+from the block's one Generator, in row order: the same numbers as one call over the block, with
+cache-sized temporaries.
 
 References: EMVA Standard 1288 Release 4.0 Linear, §2.2–2.5 (linear signal model: μe = η·μp + μd,
 σ²e = μe Poisson; PRNU as the relative spatial std of the photo-response, DSNU as the spatial std of
@@ -20,10 +24,9 @@ doubling temperature, full well, blooming).
 
 from __future__ import annotations
 
-import concurrent.futures
-import os
-
 import numpy as np
+
+from lenssim.sensor.blocks import for_row_blocks
 
 # tags that separate the fixed-pattern streams of one sensor instance
 TAG_PRNU, TAG_DSNU, TAG_ROW, TAG_COL = 0x5052, 0x4453, 0x524F, 0x434F
@@ -31,9 +34,13 @@ _TEMPORAL_TAG = 0x7E3B
 
 
 TAG_SHOT, TAG_READ = 0x5307, 0x5245
+#: Rows per random-number block: part of the streams' definition (changing it changes the noise).
 BLOCK_ROWS = 256
-_PARALLEL_MIN_PIXELS = 1 << 20
-_POOL: concurrent.futures.ThreadPoolExecutor | None = None
+#: Rows per chunk inside a block (does not change the numbers).
+CHUNK_ROWS = 16
+_PARALLEL_MIN_PIXELS = 1 << 18
+#: Fixed patterns of fewer pixels are drawn from one Generator (part of the patterns' definition).
+PATTERN_BLOCK_MIN_PIXELS = 1 << 18
 
 
 def temporal_rng(seed: int, frame_index: int, stream: int = 0, block: int = 0) -> np.random.Generator:
@@ -42,25 +49,26 @@ def temporal_rng(seed: int, frame_index: int, stream: int = 0, block: int = 0) -
 
 
 def _blocks(n_rows: int, fill, n_pixels: int) -> None:
-    global _POOL
-    starts = range(0, n_rows, BLOCK_ROWS)
-    workers = min(os.cpu_count() or 1, 8)
-    if n_pixels < _PARALLEL_MIN_PIXELS or workers == 1:
-        for b, r0 in enumerate(starts):
-            fill(b, slice(r0, r0 + BLOCK_ROWS))
-        return
-    if _POOL is None:
-        _POOL = concurrent.futures.ThreadPoolExecutor(workers, thread_name_prefix="lenssim-noise")
-    list(_POOL.map(lambda a: fill(a[0], slice(a[1], a[1] + BLOCK_ROWS)), enumerate(starts)))
+    for_row_blocks(n_rows, fill, n_pixels, BLOCK_ROWS, _PARALLEL_MIN_PIXELS)
 
 
-def poisson_counts(mean_e: np.ndarray, seed: int, frame_index: int) -> np.ndarray:
-    """Poisson-distributed counts with means ``mean_e`` (e⁻, negatives taken as 0), float32."""
-    out = np.empty(mean_e.shape, np.float32)
+def _chunks(rows: slice):
+    return (slice(r, min(r + CHUNK_ROWS, rows.stop)) for r in range(rows.start, rows.stop, CHUNK_ROWS))
+
+
+def poisson_counts(mean_e: np.ndarray, seed: int, frame_index: int, out: np.ndarray | None = None) -> np.ndarray:
+    """Poisson-distributed counts with means ``mean_e`` (e⁻, negatives taken as 0), float32.
+
+    ``out``: a float32 array of ``mean_e``'s shape to write the counts into (it may be ``mean_e``
+    itself); by default a new one. numpy's exact samplers (multiplication below λ = 10, PTRS above).
+    """
+    if out is None:
+        out = np.empty(mean_e.shape, np.float32)
 
     def fill(b, rows):
-        m = np.maximum(mean_e[rows], 0)
-        out[rows] = temporal_rng(seed, frame_index, TAG_SHOT, b).poisson(m)
+        rng = temporal_rng(seed, frame_index, TAG_SHOT, b)
+        for r in _chunks(rows):
+            out[r] = rng.poisson(np.maximum(mean_e[r], 0, dtype=np.float64))
 
     _blocks(mean_e.shape[0], fill, mean_e.size)
     return out
@@ -80,14 +88,64 @@ def gaussian(shape: tuple, sigma: float, seed: int, frame_index: int, stream: in
     return out
 
 
+def add_gaussian(out: np.ndarray, source: np.ndarray, sigma: float, seed: int, frame_index: int,
+                 stream: int = TAG_READ) -> np.ndarray:
+    """``out = source + gaussian(source.shape, sigma, …)`` (float32), bit for bit, without the full-size
+    noise array; ``out`` may be ``source``."""
+    s = np.float32(sigma)
+
+    def fill(b, rows):
+        rng = temporal_rng(seed, frame_index, stream, b)
+        for r in _chunks(rows):
+            v = rng.standard_normal(source[r].shape, dtype=np.float32)
+            v *= s
+            np.add(source[r], v, out=out[r])
+
+    _blocks(source.shape[0], fill, source.size)
+    return out
+
+
 def fixed_pattern(sensor_seed: int, shape: tuple[int, ...], tag: int, std: float) -> np.ndarray:
-    """Zero-mean Gaussian pattern with spatial std exactly ``std`` (float32, ``shape``); zeros if std == 0."""
+    """Zero-mean Gaussian pattern with spatial std exactly ``std`` (float32, ``shape``); zeros if std == 0.
+
+    Drawn in blocks of :data:`BLOCK_ROWS` rows (see the module docstring), normalised with float64
+    sums per block.
+    """
     if std == 0 or int(np.prod(shape)) < 2:
         return np.zeros(shape, dtype=np.float32)
-    rng = np.random.default_rng([int(sensor_seed) & 0xFFFFFFFFFFFF, *[int(s) for s in shape], tag])
-    p = rng.standard_normal(shape, dtype=np.float32)
-    p -= p.mean(dtype=np.float64)
-    p *= np.float32(std / p.std(dtype=np.float64))
+    key = [int(sensor_seed) & 0xFFFFFFFFFFFF, *[int(s) for s in shape], tag]
+    if shape[0] <= BLOCK_ROWS or int(np.prod(shape)) < PATTERN_BLOCK_MIN_PIXELS:  # one Generator
+        p = np.random.default_rng(key).standard_normal(shape, dtype=np.float32)
+        p -= p.mean(dtype=np.float64)
+        p *= np.float32(std / p.std(dtype=np.float64))
+        return p
+    p = np.empty(shape, np.float32)
+    n = p.size
+
+    def draw(b, rows):
+        np.random.default_rng(key + [b] if b else key).standard_normal(p[rows].shape, dtype=np.float32, out=p[rows])
+        return float(p[rows].sum(dtype=np.float64))
+
+    mean = np.float64(sum(for_row_blocks(shape[0], draw, n, BLOCK_ROWS)) / n)
+
+    def centre(b, rows):
+        p[rows] -= mean
+        total = total_sq = 0.0
+        for r in _chunks(rows):
+            v = p[r].ravel().astype(np.float64)
+            total += float(v.sum())
+            v *= v  # (not np.dot: BLAS threads would spin on the cores the bands use)
+            total_sq += float(v.sum())
+        return total, total_sq
+
+    sums = for_row_blocks(shape[0], centre, n, BLOCK_ROWS)
+    residual = sum(t for t, _ in sums) / n  # the float32 rounding of the subtraction
+    scale = np.float32(std / np.sqrt(sum(q for _, q in sums) / n - residual**2))
+
+    def scale_rows(b, rows):
+        p[rows] *= scale
+
+    for_row_blocks(shape[0], scale_rows, n)
     return p
 
 
@@ -114,13 +172,27 @@ def dark_current_rate(dark_e_per_s: float, temperature_c: float, reference_c: fl
     return float(dark_e_per_s) * 2.0 ** ((temperature_c - reference_c) / doubling_c)
 
 
-def shot_noise(mean_e: np.ndarray, seed: int, frame_index: int) -> np.ndarray:
-    """Photon (and dark-current) shot noise: Poisson counts of the mean electrons, float32."""
-    return poisson_counts(mean_e, seed, frame_index)
+def shot_noise(mean_e: np.ndarray, seed: int, frame_index: int, out: np.ndarray | None = None) -> np.ndarray:
+    """Photon (and dark-current) shot noise: Poisson counts of the mean electrons, float32 (into ``out``
+    if given, which may be ``mean_e``)."""
+    return poisson_counts(mean_e, seed, frame_index, out)
+
+
+def count_above(a: np.ndarray, limit, below=None) -> int | tuple[int, int]:
+    """Number of elements of ``a`` above ``limit`` (and, with ``below``, also the number under it),
+    counted in row bands without a full-size mask."""
+    def count(b, rows):
+        v = a[rows]
+        return (int(np.count_nonzero(v > limit)),
+                0 if below is None else int(np.count_nonzero(v < below)))
+
+    counts = for_row_blocks(a.shape[0], count, a.size)
+    high = sum(c[0] for c in counts)
+    return high if below is None else (high, sum(c[1] for c in counts))
 
 
 def full_well(e: np.ndarray, full_well_e: float, blooming: bool = False,
-              max_spill_px: int = 16) -> tuple[np.ndarray, int]:
+              max_spill_px: int = 16, inplace: bool = False) -> tuple[np.ndarray, int]:
     """Clip charge at the full-well capacity; returns (electrons, number of pixels that overflowed).
 
     With ``blooming`` the excess of a full pixel spills half up, half down its column (axis 0), as
@@ -128,15 +200,18 @@ def full_well(e: np.ndarray, full_well_e: float, blooming: bool = False,
     fills the first pixels with room. A bloom reaches at most ``max_spill_px`` pixels beyond the pixel
     it started from; what is left then is drained (as by an anti-blooming drain), and charge that
     reaches the top or bottom edge is lost. Without blooming all excess is drained at once.
-    Only the columns that overflow are processed.
+    Only the columns that overflow are processed. ``inplace``: without blooming, clip ``e`` itself.
     """
     fw = np.float32(full_well_e)
-    over = e > fw
-    n_over = int(np.count_nonzero(over))
+    n_over = count_above(e, fw)
     if n_over == 0:
         return e, 0
+    if inplace and not blooming:
+        for_row_blocks(e.shape[0], lambda b, rows: np.minimum(e[rows], fw, out=e[rows]), e.size)
+        return e, n_over
     out = np.minimum(e, fw)
     if blooming:
+        over = e > fw
         cols = np.flatnonzero(over.any(axis=tuple(i for i in range(e.ndim) if i != 1)))
         c0, c1 = int(cols[0]), int(cols[-1]) + 1
         sub = out[:, c0:c1]

@@ -27,6 +27,7 @@ import numpy as np
 
 from lenssim.errors import ConfigError, UserError
 from lenssim.sensor import stages as stages_mod
+from lenssim.sensor.blocks import for_row_blocks
 from lenssim.sensor.config import SensorConfig
 from lenssim.sensor.preview import make_preview  # noqa: F401  (public here too)
 from lenssim.sensor.qe import DEFAULT_RGB_BANDS_M
@@ -103,11 +104,13 @@ def _check_radiance(radiance) -> np.ndarray:
     if a.ndim != 3:
         raise UserError(f"sensor input must be an (H, W, C) image (got shape {a.shape})")
     a = a.astype(np.float32, copy=False)
+    # min and max per row band (NaN propagates through both): no full-size masks when all is well
+    ranges = for_row_blocks(a.shape[0], lambda _, rows: (a[rows].min(), a[rows].max()), a.size) if a.size else []
+    if all(np.isfinite(lo) and np.isfinite(hi) and lo >= 0 for lo, hi in ranges):
+        return a
     if not np.isfinite(a).all():
         raise UserError("sensor input radiance contains NaN or inf")
-    if (a < 0).any():
-        raise UserError("sensor input radiance is negative somewhere")
-    return a
+    raise UserError("sensor input radiance is negative somewhere")
 
 
 def simulate(radiance: np.ndarray, cfg: SensorConfig, optics: Optics, exposure_s: float | None = None,

@@ -10,8 +10,9 @@ from __future__ import annotations
 import numpy as np
 
 from lenssim.errors import UserError
-from lenssim.formats.srgb import srgb_8bit
+from lenssim.formats.srgb import srgb_8bit_into
 from lenssim.sensor import demosaic as demosaic_mod
+from lenssim.sensor.blocks import for_row_blocks
 from lenssim.sensor.config import SensorConfig
 from lenssim.sensor.response import response_for
 
@@ -22,13 +23,36 @@ def make_preview(dn: np.ndarray, cfg: SensorConfig, optics, n_channels: int = 3)
     Raw DN → electrons (minus black level, / K) → demosaic → inverse of the sensor's response matrix
     (camera colours → rendered linear RGB, which also white-balances) → scaled so that a neutral white
     just saturating the most sensitive colour is 1.0 → sRGB.
+
+    After the demosaic's filters (OpenCV's threads) the rest runs in row bands on the sensor's
+    thread pool, one colour plane at a time, straight from the demosaic's per-site sources into the
+    8-bit codes: the same codes as demosaicing to (H, W, 3), multiplying by the matrix and encoding.
     """
-    e = (dn.astype(np.float32) - np.float32(cfg.black_level_dn)) / np.float32(cfg.gain_dn_per_e)
+    h, w = dn.shape[:2]
+    k, b = np.float32(cfg.gain_dn_per_e), np.float32(cfg.black_level_dn)
+    e = np.empty(dn.shape, np.float32)
+
+    def electrons(_, rows):
+        v = e[rows]
+        v[...] = dn[rows]
+        v -= b
+        v /= k
+
+    for_row_blocks(h, electrons, dn.size)
     sat = np.float32(cfg.saturation_capacity_e)
+    out = np.empty((h, w, 3), np.uint8)
     if not cfg.is_colour:
-        g = srgb_8bit(e / sat)
-        return np.repeat(g[..., None] if g.ndim == 2 else g[..., :1], 3, axis=2)
-    cam = demosaic_mod.demosaic(e, cfg.cfa, cfg.demosaic) if e.ndim == 2 else e
+        if e.ndim == 3:
+            e = np.ascontiguousarray(e[..., :1])
+
+        def grey(_, rows):
+            v = e[rows]
+            v /= sat
+            g = srgb_8bit_into(v, np.empty(v.shape, np.uint8))
+            out[rows] = g if g.ndim == 3 else g[..., None]
+
+        for_row_blocks(h, grey, e.size)
+        return out
     try:
         m = response_for(cfg, optics, n_channels if not optics.spectral else 3)
     except UserError:
@@ -36,10 +60,25 @@ def make_preview(dn: np.ndarray, cfg: SensorConfig, optics, n_channels: int = 3)
     if m.shape != (3, 3):
         m = np.eye(3)
     minv = (np.linalg.inv(m) * float(m.sum(axis=1).max()) / float(sat)).astype(np.float32)
-    out = np.empty(cam.shape[:2] + (3,), np.uint8)
-    for c in range(3):  # per-channel multiply-adds: much faster than an (N, 3) @ (3, 3) matmul
-        lin = cam[..., 0] * minv[c, 0]
-        lin += cam[..., 1] * minv[c, 1]
-        lin += cam[..., 2] * minv[c, 2]
-        out[..., c] = srgb_8bit(lin)
+    if e.ndim == 3:  # three colours at every pixel (the cfa stage off)
+        sites, step = [(0, 0, [e[..., 0], e[..., 1], e[..., 2]])], 1
+    elif cfg.demosaic == "bilinear":
+        sites, step = [(0, 0, demosaic_mod.bilinear_planes(e, cfg.cfa))], 1
+    elif cfg.demosaic == "malvar":
+        sites, step = demosaic_mod.malvar_sites(e, cfg.cfa), 2
+    else:
+        demosaic_mod.demosaic(e, cfg.cfa, cfg.demosaic)  # the error for an unknown method
+
+    def band(_, rows):
+        lin = np.empty((rows.stop - rows.start, w), np.float32)
+        for c in range(3):  # lin = Σ_j cam_j·minv[c, j], the channels added in order (float32)
+            for dy, dx, src in sites:
+                acc = lin[dy::step, dx::step]
+                cam = [s_[rows][dy::step, dx::step] for s_ in src]
+                np.multiply(cam[0], minv[c, 0], out=acc)
+                acc += cam[1] * minv[c, 1]
+                acc += cam[2] * minv[c, 2]
+            srgb_8bit_into(lin, out[rows, :, c])
+
+    for_row_blocks(h, band, dn.size)
     return out

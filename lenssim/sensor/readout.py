@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from lenssim.sensor.blocks import for_row_blocks
 from lenssim.sensor.noise import TAG_COL, TAG_READ, TAG_ROW, fixed_pattern, gaussian
 
 
@@ -34,13 +35,26 @@ def row_column_pattern(sensor_seed: int, shape: tuple[int, int], row_dn: float, 
 
 
 def to_dn(signal_e: np.ndarray, gain_dn_per_e: float, black_level_dn: float,
-          pattern_dn: np.ndarray | None = None) -> np.ndarray:
-    """Analog output y = K·signal + black level (+ row/column pattern), DN, float32."""
-    y = signal_e * np.float32(gain_dn_per_e)
-    y += np.float32(black_level_dn)
-    if pattern_dn is not None:
-        y += pattern_dn if y.ndim == 2 else pattern_dn[..., None]
-    return y
+          pattern_dn: np.ndarray | None = None, out: np.ndarray | None = None) -> np.ndarray:
+    """Analog output y = K·signal + black level (+ row/column pattern), DN, float32.
+
+    ``out``: a float32 array of the signal's shape to write y into (it may be ``signal_e``); by default
+    a new one. Computed in row bands on the sensor's thread pool (the same bytes as one pass).
+    """
+    k, b = np.float32(gain_dn_per_e), np.float32(black_level_dn)
+    if out is None:
+        out = np.empty(signal_e.shape, np.result_type(signal_e, np.float32))
+    pattern = None if pattern_dn is None else (pattern_dn if signal_e.ndim == 2 else pattern_dn[..., None])
+
+    def band(_, rows):
+        y = out[rows]
+        np.multiply(signal_e[rows], k, out=y)
+        y += b
+        if pattern is not None:
+            y += pattern[rows]
+
+    for_row_blocks(signal_e.shape[0], band, signal_e.size)
+    return out
 
 
 def dn_max(bit_depth: int) -> int:
@@ -53,12 +67,18 @@ def quantise(y: np.ndarray, bit_depth: int, quantisation: bool = True) -> tuple[
 
     Returns (DN, pixels clipped at the top, pixels clipped at 0). DN is uint16 for bit depths ≤ 16,
     uint32 above; with ``quantisation`` False the clipped analog values are returned as float32.
+    One pass in row bands on the sensor's thread pool (counts, rounding, clipping, the integer codes).
     """
     top = np.float32(dn_max(bit_depth))
-    n_high = int(np.count_nonzero(y > top))
-    n_low = int(np.count_nonzero(y < 0))
-    if quantisation:
-        q = np.rint(y)
+    codes = np.empty(y.shape, (np.uint16 if bit_depth <= 16 else np.uint32) if quantisation else np.float32)
+
+    def band(_, rows):
+        v = y[rows]
+        counts = int(np.count_nonzero(v > top)), int(np.count_nonzero(v < 0))
+        q = np.rint(v) if quantisation else v.copy()
         np.clip(q, 0, top, out=q)
-        return q.astype(np.uint16 if bit_depth <= 16 else np.uint32), n_high, n_low
-    return np.clip(y, 0, top).astype(np.float32), n_high, n_low
+        codes[rows] = q
+        return counts
+
+    counts = for_row_blocks(y.shape[0], band, y.size)
+    return codes, sum(c[0] for c in counts), sum(c[1] for c in counts)

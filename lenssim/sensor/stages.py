@@ -54,6 +54,7 @@ import numpy as np
 from lenssim.errors import UserError
 from lenssim.sensor import cfa as cfa_mod
 from lenssim.sensor import noise, readout
+from lenssim.sensor.blocks import for_row_blocks
 from lenssim.sensor.preview import make_preview
 from lenssim.sensor.radiometry import geometric_factor
 from lenssim.sensor.response import photon_input_energy_j, response_for
@@ -133,6 +134,13 @@ class SensorState:
 def _per_pixel(pattern: np.ndarray, like: np.ndarray) -> np.ndarray:
     """An (H, W) pattern broadcast over the colours of an (H, W, K) array."""
     return pattern if like.ndim == 2 else pattern[..., None]
+
+
+def _in_place(op, a: np.ndarray, b) -> None:
+    """``a = op(a, b)`` in place, in row bands on the sensor's thread pool; ``b`` a scalar or an array
+    with ``a``'s rows (the same bytes as one whole-array operation)."""
+    rowwise = isinstance(b, np.ndarray) and b.ndim == a.ndim and b.shape[0] == a.shape[0]
+    for_row_blocks(a.shape[0], lambda _, r: op(a[r], b[r] if rowwise else b, out=a[r]), a.size)
 
 
 class Stage:
@@ -228,27 +236,28 @@ class Photoelectrons(Stage):
         radiance = state.radiance
         h, w, c = radiance.shape
         mg = (state.response * state.energy_per_unit).astype(np.float32)
-        if state.cfa_block is not None:
-            block = state.cfa_block
+        if state.cfa_block is not None or mg.shape[0] == 1:
             e = np.empty((h, w), np.float32)
-            for dy in (0, 1):
-                for dx in (0, 1):
-                    row = mg[block[dy, dx]]
-                    sub = radiance[dy::2, dx::2]
-                    acc = sub[..., 0] * row[0]
-                    for j in range(1, c):
-                        acc += sub[..., j] * row[j]
-                    e[dy::2, dx::2] = acc
-        elif mg.shape[0] == 1:
-            e = radiance[..., 0] * mg[0, 0]
-            for j in range(1, c):
-                e += radiance[..., j] * mg[0, j]
+            for_row_blocks(h, lambda _, rows: self._band(radiance[rows], mg, state.cfa_block, e[rows]), e.size)
         else:
             e = (radiance.reshape(-1, c) @ mg.T).reshape(h, w, mg.shape[0])
         if not e.flags.writeable:
             e = e.copy()
         state.electrons = e
         state.stats["mean_photoelectrons_e"] = float(e.mean(dtype=np.float64))
+
+    @staticmethod
+    def _band(radiance, mg, block, out):
+        """One band (starting on an even row) of the mean photo-electrons: Σ_j L_j·mg[k, j] in float32,
+        the channels added in order, k the band pixel's CFA colour (or the one colour)."""
+        c = radiance.shape[2]
+        sites = [(dy, dx, block[dy, dx]) for dy in (0, 1) for dx in (0, 1)] if block is not None else [(0, 0, 0)]
+        step = 2 if block is not None else 1
+        for dy, dx, k in sites:
+            sub, acc, row = radiance[dy::step, dx::step], out[dy::step, dx::step], mg[k]
+            np.multiply(sub[..., 0], row[0], out=acc)
+            for j in range(1, c):
+                acc += sub[..., j] * row[j]
 
 
 @register
@@ -262,7 +271,7 @@ class PRNU(Stage):
 
     def apply(self, state, rng):
         g = rng.pattern("prnu", state.shape, state.cfg.prnu)
-        state.electrons *= _per_pixel(g, state.electrons)
+        _in_place(np.multiply, state.electrons, _per_pixel(g, state.electrons))
 
 
 @register
@@ -276,7 +285,7 @@ class DarkCurrent(Stage):
     def apply(self, state, rng):
         dark_e = state.cfg.dark_current_at_temp() * state.exposure_s
         if dark_e:
-            state.electrons += np.float32(dark_e)
+            _in_place(np.add, state.electrons, np.float32(dark_e))
         state.stats["dark_signal_e"] = float(dark_e)
 
     def skip(self, state):
@@ -290,7 +299,7 @@ class ShotNoise(Stage):
     name, group, toggle, needs, makes = "shot_noise", "charge_generation", "shot_noise", ("electrons",), ("electrons",)
 
     def apply(self, state, rng):
-        state.electrons = noise.shot_noise(state.electrons, rng.seed, rng.frame_index)
+        state.electrons = noise.shot_noise(state.electrons, rng.seed, rng.frame_index, out=state.electrons)
 
 
 @register
@@ -301,7 +310,7 @@ class FullWell(Stage):
     name, group, toggle, needs, makes = "full_well", "charge_collection", "full_well", ("electrons",), ("electrons",)
 
     def apply(self, state, rng):
-        state.electrons, n = noise.full_well(state.electrons, state.cfg.full_well_e, state.cfg.blooming)
+        state.electrons, n = noise.full_well(state.electrons, state.cfg.full_well_e, state.cfg.blooming, inplace=True)
         self._stats(state, n)
 
     def skip(self, state):
@@ -325,8 +334,11 @@ class ReadNoise(Stage):
         return super().enabled(state) and state.cfg.read_noise_e > 0
 
     def apply(self, state, rng):
-        sig = state.readout_signal()
-        sig += readout.read_noise(sig.shape, state.cfg.read_noise_e, rng.seed, rng.frame_index)
+        if state.signal_e is None:  # the readout node: the electrons plus this noise, in one pass
+            source, state.signal_e = state.electrons, np.empty_like(state.electrons)
+        else:
+            source = state.signal_e
+        noise.add_gaussian(state.signal_e, source, state.cfg.read_noise_e, rng.seed, rng.frame_index, noise.TAG_READ)
 
 
 @register
@@ -340,7 +352,7 @@ class DSNU(Stage):
 
     def apply(self, state, rng):
         sig = state.readout_signal()
-        sig += _per_pixel(rng.pattern("dsnu", state.shape, state.cfg.dsnu_e), sig)
+        _in_place(np.add, sig, _per_pixel(rng.pattern("dsnu", state.shape, state.cfg.dsnu_e), sig))
 
 
 @register
@@ -350,8 +362,10 @@ class Gain(Stage):
     name, group, needs, makes = "gain", "charge_measurement", ("electrons",), ("analog_dn",)
 
     def apply(self, state, rng):
-        sig = state.signal_e if state.signal_e is not None else state.electrons
-        state.analog_dn = readout.to_dn(sig, state.cfg.gain_dn_per_e, state.cfg.black_level_dn)
+        own = state.signal_e  # the readout node's copy can become y; the electrons stay as they are
+        sig = own if own is not None else state.electrons
+        state.analog_dn = readout.to_dn(sig, state.cfg.gain_dn_per_e, state.cfg.black_level_dn,
+                                        out=own if own is not None and own.dtype == np.float32 else None)
         state.signal_e = None
 
 
@@ -365,7 +379,7 @@ class RowColumnNoise(Stage):
     def apply(self, state, rng):
         pat = rng.pattern("rowcol", state.shape, state.cfg.row_noise_dn, state.cfg.col_noise_dn)
         if pat is not None:
-            state.analog_dn += _per_pixel(pat, state.analog_dn)
+            _in_place(np.add, state.analog_dn, _per_pixel(pat, state.analog_dn))
 
 
 @register

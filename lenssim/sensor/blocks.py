@@ -1,0 +1,39 @@
+"""Row blocks: the sensor's per-pixel work split into horizontal bands run on a small thread pool.
+
+numpy releases the GIL inside its loops over large arrays, so two bands of one image run on two
+cores at once. Every function here gives the same bytes whatever the number of threads: a band's
+result depends only on its own rows, and the random streams are keyed by the band's index
+(:data:`lenssim.sensor.noise.BLOCK_ROWS` rows each), never by the thread that runs it.
+
+Bands of :data:`WORK_ROWS` rows (an even number, so every band starts on the same Bayer row phase)
+keep each band's arrays small enough to stay in the cache between the passes of one stage.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import os
+
+#: Rows per band for work that draws no random numbers (even: bands keep the CFA row phase).
+WORK_ROWS = 64
+#: Images smaller than this (pixels) run on the calling thread: the pool costs more than it saves.
+PARALLEL_MIN_PIXELS = 1 << 18
+_POOL: concurrent.futures.ThreadPoolExecutor | None = None
+
+
+def workers() -> int:
+    """Threads the pool uses: the CPU count, at most 8."""
+    return min(os.cpu_count() or 1, 8)
+
+
+def for_row_blocks(n_rows: int, fill, n_pixels: int, block_rows: int = WORK_ROWS,
+                   min_pixels: int = PARALLEL_MIN_PIXELS) -> list:
+    """Call ``fill(index, rows)`` for each band ``rows = slice(r0, r0 + block_rows)`` of ``n_rows`` rows,
+    on the pool when the image has at least ``min_pixels`` pixels; returns the results in band order."""
+    global _POOL
+    jobs = [(b, slice(r0, min(r0 + block_rows, n_rows))) for b, r0 in enumerate(range(0, n_rows, block_rows))]
+    if n_pixels < min_pixels or workers() == 1 or len(jobs) == 1:
+        return [fill(b, rows) for b, rows in jobs]
+    if _POOL is None:
+        _POOL = concurrent.futures.ThreadPoolExecutor(workers(), thread_name_prefix="lenssim-sensor")
+    return list(_POOL.map(lambda job: fill(*job), jobs))
