@@ -56,6 +56,10 @@ def add_parser(sub) -> None:
     p.add_argument("--sensor-mm", metavar="WxH", help="--table: sensor size for the default CoC (default: the "
                    "scene's, else 36x24)")
     p.add_argument("--csv", action="store_true", help="--table: print CSV instead of aligned columns")
+    p.add_argument("--wavelength-nm", type=float, metavar="NM", help="--table: wavelength of the Airy "
+                   "diameter and the diffraction-limited f-number (default 550)")
+    p.add_argument("--pixel-um", type=float, metavar="UM", help="--table: pixel pitch for the pixel criterion "
+                   "(Airy diameter = 2 pixels; default: the scene's)")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     p.set_defaults(func=run)
 
@@ -87,6 +91,16 @@ def run_table(args) -> int:
         if not (0 < w <= 1e6 and 0 < h <= 1e6):  # camera.sensor_width_mm's range
             raise UserError(f"--sensor-mm: sizes must be finite numbers > 0 and <= 1e6 mm (got {args.sensor_mm!r})")
         sensor = (w * 1e-3, h * 1e-3)
+    wavelength_m = table.DEFAULT_WAVELENGTH_M
+    if args.wavelength_nm is not None:
+        if not (args.wavelength_nm > 0 and args.wavelength_nm <= 1e5):
+            raise UserError(f"--wavelength-nm: must be a number > 0 and <= 1e5 nm (got {args.wavelength_nm:g})")
+        wavelength_m = args.wavelength_nm * 1e-9
+    pitch_m = None
+    if args.pixel_um is not None:
+        if not (args.pixel_um > 0 and args.pixel_um <= 1e6):
+            raise UserError(f"--pixel-um: must be a number > 0 and <= 1e6 µm (got {args.pixel_um:g})")
+        pitch_m = args.pixel_um * 1e-6
     focus_given = args.focus_m
     if args.scene:
         from lenssim import scene as scene_mod
@@ -96,6 +110,8 @@ def run_table(args) -> int:
             f_m = cam.focal_length_m
         if sensor is None and cam.pixel_pitch_m:
             sensor = (cam.pixel_pitch_m[0] * cam.width, cam.pixel_pitch_m[1] * cam.height)
+        if pitch_m is None and cam.pixel_pitch_m:
+            pitch_m = max(cam.pixel_pitch_m)
         if args.f_number is None and cam.f_number:
             args.f_number = f"{cam.f_number:g}"
         if focus_given is None and cam.focus_distance_m:
@@ -106,19 +122,24 @@ def run_table(args) -> int:
     f_numbers = parse_floats(args.f_number or STANDARD_F_NUMBERS, "--f-number", maximum=1e4)  # camera.f_number
     focus = parse_floats(focus_given or DEFAULT_TABLE_FOCUS, "--focus-m", maximum=1e12)  # camera.focus_distance_m
     try:
-        rows = table.dof_table(f_m, f_numbers, focus, coc)
+        rows = table.dof_table(f_m, f_numbers, focus, coc, wavelength_m)
     except ValueError as exc:
         raise UserError(f"--focus-m: {exc}") from None
     if args.csv:
         import csv
 
         w = csv.writer(sys.stdout, lineterminator="\n")
-        w.writerow(["focal_length_mm", "f_number", "focus_m", "coc_mm", "near_m", "far_m", "total_m", "hyperfocal_m"])
+        w.writerow(["focal_length_mm", "f_number", "focus_m", "coc_mm", "near_m", "far_m", "total_m", "hyperfocal_m",
+                    "wavelength_nm", "working_f_number", "airy_mm", "diffraction_limited_f_number",
+                    "pixel_limited_f_number", "diffraction_limited"])
+        pixel_n = "" if pitch_m is None else f"{table.pixel_limited_f_number(pitch_m, wavelength_m):.6g}"
         for r in rows:
             w.writerow([f"{r.focal_length_m * 1e3:g}", f"{r.f_number:g}", f"{r.focus_m:g}", f"{r.coc_m * 1e3:.5f}",
-                        f"{r.near_m:.6g}", f"{r.far_m:.6g}", f"{r.total_m:.6g}", f"{r.hyperfocal_m:.6g}"])
+                        f"{r.near_m:.6g}", f"{r.far_m:.6g}", f"{r.total_m:.6g}", f"{r.hyperfocal_m:.6g}",
+                        f"{r.wavelength_m * 1e9:g}", f"{r.working_f_number:.6g}", f"{r.airy_m * 1e3:.6g}",
+                        f"{r.diffraction_limited_f_number:.6g}", pixel_n, "yes" if r.diffraction_limited else "no"])
     else:
-        print(table.format_table(rows))
+        print(table.format_table(rows, pitch_m))
     return 0
 
 
@@ -151,7 +172,8 @@ def run(args: argparse.Namespace) -> int:
     flags.seed(args.seed)
     flags.workers(args.workers)
     _positive(args.coc_mm, "--coc-mm")
-    for flag, value in (("--sensor-mm", args.sensor_mm), ("--csv", args.csv or None)):
+    for flag, value in (("--sensor-mm", args.sensor_mm), ("--csv", args.csv or None),
+                        ("--wavelength-nm", args.wavelength_nm), ("--pixel-um", args.pixel_um)):
         if value is not None:
             raise UserError(f"{flag}: only applies with --table")
     axes = axes_from_args(args)

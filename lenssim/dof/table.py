@@ -19,6 +19,16 @@ which is D_n; for z > s, z = f²·s / (f² − N·c·(s − f)) = D_f.
 The default acceptable CoC is the sensor diagonal / 1500 (the "Zeiss formula" variant used by
 most calculators: 0.0288 mm for 36 × 24 mm, often rounded to 0.029 or 0.03 mm).
 
+Diffraction: a row's Airy diameter is 2.44·λ·N_w (:func:`lenssim.diffraction.optics.airy_diameter`)
+at the working f-number N_w = N·s/(s − f) (the thin lens's image distance over the aperture
+diameter, what the diffraction stage uses), and the row is *diffraction-limited* when that
+diameter reaches the acceptable CoC, i.e. N_w ≥ N_d = c/(2.44·λ)
+(:func:`lenssim.diffraction.optics.diffraction_limited_f_number`): beyond N_d stopping down
+blurs more than the CoC allows everywhere, in focus too. The pixel criterion N_p is the same
+with c = 2 pixel pitches (the Airy disk spanning two pixels, the usual "diffraction-limited
+sensor" rule, e.g. Cambridge in Colour, "Diffraction limited photography"). λ defaults to
+550 nm (green).
+
 Units: metres inside; the command line speaks mm (focal length, CoC) and m (distances).
 """
 
@@ -32,6 +42,10 @@ import numpy as np
 #: Full-frame 35 mm sensor (width, height) in metres: the default when no sensor is given.
 FULL_FRAME_M = (0.036, 0.024)
 COC_DIAGONAL_DIVISOR = 1500.0
+#: Wavelength (m) of the table's diffraction columns unless one is given: green.
+DEFAULT_WAVELENGTH_M = 550e-9
+#: The pixel criterion: diffraction-limited once the Airy diameter spans this many pixel pitches.
+AIRY_PIXELS = 2.0
 
 
 def default_coc(sensor_width_m: float, sensor_height_m: float) -> float:
@@ -80,26 +94,63 @@ class DofRow:
     hyperfocal_m: float
     near_m: float
     far_m: float
+    wavelength_m: float = DEFAULT_WAVELENGTH_M
 
     @property
     def total_m(self) -> float:
         return self.far_m - self.near_m
 
+    @property
+    def working_f_number(self) -> float:
+        """N_w = N·s/(s − f): the thin lens's image distance over its aperture diameter."""
+        return self.f_number * self.focus_m / (self.focus_m - self.focal_length_m)
+
+    @property
+    def airy_m(self) -> float:
+        """Airy diameter 2.44·λ·N_w (m) on the sensor."""
+        from lenssim.diffraction.optics import airy_diameter
+
+        return float(airy_diameter(self.wavelength_m, self.working_f_number))
+
+    @property
+    def diffraction_limited_f_number(self) -> float:
+        """N_d = c/(2.44·λ): the working f-number whose Airy diameter is the acceptable CoC."""
+        from lenssim.diffraction.optics import diffraction_limited_f_number
+
+        return float(diffraction_limited_f_number(self.coc_m, self.wavelength_m))
+
+    @property
+    def diffraction_limited(self) -> bool:
+        """True when N_w ≥ N_d: the Airy disk alone is as large as the acceptable CoC."""
+        return self.working_f_number >= self.diffraction_limited_f_number
+
     def as_dict(self) -> dict:
         d = dataclasses.asdict(self)
         d["total_m"] = self.total_m
+        d.update(working_f_number=self.working_f_number, airy_m=self.airy_m,
+                 diffraction_limited_f_number=self.diffraction_limited_f_number,
+                 diffraction_limited=self.diffraction_limited)
         return d
 
 
-def dof_table(focal_length_m: float, f_numbers, focus_distances_m, coc_m: float) -> list[DofRow]:
-    """Rows for every (f-number, focus distance) pair, f-numbers varying slowest.
+def pixel_limited_f_number(pixel_pitch_m: float, wavelength_m: float = DEFAULT_WAVELENGTH_M) -> float:
+    """N_p: the working f-number whose Airy diameter spans :data:`AIRY_PIXELS` pixel pitches."""
+    from lenssim.diffraction.optics import diffraction_limited_f_number
+
+    return float(diffraction_limited_f_number(AIRY_PIXELS * pixel_pitch_m, wavelength_m))
+
+
+def dof_table(focal_length_m: float, f_numbers, focus_distances_m, coc_m: float,
+              wavelength_m: float = DEFAULT_WAVELENGTH_M) -> list[DofRow]:
+    """Rows for every (f-number, focus distance) pair, f-numbers varying slowest; ``wavelength_m``
+    (> 0) sets the rows' diffraction columns.
 
     Raises ``ValueError`` for non-positive or non-finite inputs, or a focus distance not
     beyond the focal length (nothing closer than f can be focused).
     """
     f = float(focal_length_m)
     c = float(coc_m)
-    for name, v in (("focal length", f), ("CoC", c)):
+    for name, v in (("focal length", f), ("CoC", c), ("wavelength", float(wavelength_m))):
         if not (math.isfinite(v) and v > 0):
             raise ValueError(f"{name} must be a positive number (got {v!r})")
     rows = []
@@ -112,7 +163,7 @@ def dof_table(focal_length_m: float, f_numbers, focus_distances_m, coc_m: float)
             s = float(s)
             if not s > f or math.isnan(s):
                 raise ValueError(f"focus distance must exceed the focal length {f:g} m (got {s!r})")
-            rows.append(DofRow(f, n, s, c, h, near_limit(s, f, n, c), far_limit(s, f, n, c)))
+            rows.append(DofRow(f, n, s, c, h, near_limit(s, f, n, c), far_limit(s, f, n, c), float(wavelength_m)))
     return rows
 
 
@@ -122,14 +173,27 @@ def _fmt_m(x: float) -> str:
     return f"{x:.3f}" if x < 100 else f"{x:.1f}"
 
 
-def format_table(rows: list[DofRow]) -> str:
-    """A plain-text table like a photographers' DOF calculator prints (metres, mm)."""
+def format_table(rows: list[DofRow], pixel_pitch_m: float | None = None) -> str:
+    """A plain-text table like a photographers' DOF calculator prints (metres, mm), with each
+    row's Airy diameter and a ``*`` where it is diffraction-limited (N_w ≥ N_d); the second line
+    gives N_d and, with ``pixel_pitch_m``, the pixel criterion N_p."""
     if not rows:
         return ""
-    head = (f"focal length {rows[0].focal_length_m * 1e3:g} mm, acceptable CoC {rows[0].coc_m * 1e3:.4f} mm\n"
-            f"{'f-number':>8}  {'focus m':>8}  {'near m':>8}  {'far m':>8}  {'total m':>8}  {'hyperfocal m':>12}")
+    r0 = rows[0]
+    limits = (f"diffraction-limited beyond f/{r0.diffraction_limited_f_number:.3g} "
+              f"(working f-number; Airy 2.44·λ·N = CoC at {r0.wavelength_m * 1e9:g} nm)")
+    if pixel_pitch_m:
+        limits += (f", f/{pixel_limited_f_number(pixel_pitch_m, r0.wavelength_m):.3g} for "
+                   f"{pixel_pitch_m * 1e6:g} µm pixels (Airy = {AIRY_PIXELS:g} px)")
+    head = (f"focal length {r0.focal_length_m * 1e3:g} mm, acceptable CoC {r0.coc_m * 1e3:.4f} mm\n"
+            f"{limits}\n"
+            f"{'f-number':>8}  {'focus m':>8}  {'near m':>8}  {'far m':>8}  {'total m':>8}  {'hyperfocal m':>12}"
+            f"  {'Airy mm':>8}")
     lines = [head]
     for r in rows:
         lines.append(f"{'f/' + format(r.f_number, 'g'):>8}  {_fmt_m(r.focus_m):>8}  {_fmt_m(r.near_m):>8}  "
-                     f"{_fmt_m(r.far_m):>8}  {_fmt_m(r.total_m):>8}  {_fmt_m(r.hyperfocal_m):>12}")
+                     f"{_fmt_m(r.far_m):>8}  {_fmt_m(r.total_m):>8}  {_fmt_m(r.hyperfocal_m):>12}"
+                     f"  {r.airy_m * 1e3:>8.4f}{' *' if r.diffraction_limited else ''}")
+    if any(r.diffraction_limited for r in rows):
+        lines.append("* diffraction-limited: the Airy disk alone is at least the acceptable CoC")
     return "\n".join(lines)
