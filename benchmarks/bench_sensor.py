@@ -1,98 +1,122 @@
-"""Benchmark: the whole sensor stage on a 4096×3072 frame vs a 64-spp render of the same frame.
+"""Benchmark: the whole sensor stage vs a 64-spp render of the same size, interleaved.
 
-    .venv/bin/python benchmarks/bench_sensor.py [--render-spp 4] [--repeat 3] [--no-render]
+    .venv/bin/python benchmarks/bench_sensor.py [--sizes 1920x1080,4096x3072] [--repeat 3] [--render-spp 4]
+                                                [--no-render]
 
-Prints ms per frame for each example sensor (radiance → raw DN + electrons + preview), and the time of
-an ``llvm_ad_rgb`` render of a small scene at the same resolution. To keep the benchmark short the
-render runs at ``--render-spp`` samples per pixel and is scaled to 64 spp (Mitsuba's cost is linear in
-spp: one kernel, samples in a loop; DESIGN.md). The ratio sensor / render(64 spp) must be < 2 %.
+For each size and each example sensor (the CCD ``sony_icx285al``, the CMOS ``nikon_d5100_cmos``) it
+times :func:`lenssim.sensor.pipeline.simulate` (radiance → raw DN + electrons + sRGB preview) on a
+structured radiance image at ~30 % of saturation, twice per round:
+
+  * ``warm``: the sensor's fixed patterns (PRNU, DSNU, row/column) already drawn, as from the second
+    frame of a batch on;
+  * ``cold``: the patterns drawn in the frame (their cache cleared), as in a one-frame ``lenssim render``.
+
+Each round also renders ``scenes/checkerboard.toml`` at the same size with ``--render-spp`` samples
+per pixel (Mitsuba, ``llvm_ad_rgb``), scaled to 64 spp: the render's cost is linear in spp (one
+kernel, the samples in a loop; DESIGN.md), so the 64-spp figure is an extrapolation from the render
+measured in the same round. The contenders alternate within each of ``--repeat`` rounds, and the
+ratio sensor / render(64 spp) is printed as the median and the range over the rounds (the issue's
+goal: ≤ 1 %). ``--no-render`` prints the sensor times only.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
+import statistics
 import sys
 import time
-from pathlib import Path
 
-import numpy as np
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from lenssim import engine  # noqa: E402
 
-W, H = 4096, 3072
+engine.configure_llvm()
+
+import numpy as np  # noqa: E402
+
+SENSORS = (("sony_icx285al", 0.012), ("nikon_d5100_cmos", 0.5))  # radiance level for ~30 % of saturation
 
 
-def bench_sensor(repeat: int) -> dict[str, float]:
+def radiance(w: int, h: int, level: float) -> np.ndarray:
+    """(H, W, 3) float32 radiance with structure (not a constant) around ``level`` W·m⁻²·sr⁻¹."""
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+    base = (0.5 + 0.4 * np.sin(xx / 37.0) * np.cos(yy / 53.0)).astype(np.float32)
+    rad = np.empty((h, w, 3), np.float32)
+    for c, g in enumerate((0.9, 1.0, 0.7)):
+        rad[..., c] = base * np.float32(level * g)
+    rad += np.random.default_rng(0).random((h, w, 3), dtype=np.float32) * np.float32(0.01 * level)
+    return rad
+
+
+def make_renderer(w: int, h: int):
+    """A function that renders scenes/checkerboard.toml at w×h with n spp and returns its seconds."""
+    import lenssim
+    from lenssim.renderer import Renderer
+
+    scene = lenssim.load(os.path.join(os.path.dirname(__file__), "..", "scenes", "checkerboard.toml"))
+    r = Renderer(scene)
+    f = 0.9 * w
+    K = np.array([[f, 0, (w - 1) / 2], [0, f, (h - 1) / 2], [0, 0, 1.0]])
+    cam = dataclasses.replace(scene.camera, width=w, height=h, K=K)
+    r.render_radiance(cam, 1, 0)  # compile
+
+    def render(spp: int) -> float:
+        t0 = time.perf_counter()
+        np.asarray(r.render_radiance(cam, spp, 0))
+        return time.perf_counter() - t0
+
+    return render
+
+
+def spread(values, scale=1.0, fmt="{:.0f}") -> str:
+    v = [x * scale for x in values]
+    return f"{fmt.format(statistics.median(v))} ({fmt.format(min(v))}–{fmt.format(max(v))})"
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", default="1920x1080,4096x3072")
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--render-spp", type=int, default=4)
+    ap.add_argument("--no-render", action="store_true")
+    a = ap.parse_args()
+    from lenssim.sensor import blocks
+    from lenssim.sensor import stages as stages_mod
     from lenssim.sensor.config import sensor_from_file
     from lenssim.sensor.pipeline import Optics, simulate
 
-    rng = np.random.default_rng(0)
-    # a radiance image with structure (not a constant), ~30 % of saturation on average
-    yy, xx = np.mgrid[0:H, 0:W].astype(np.float32)
-    base = (0.5 + 0.4 * np.sin(xx / 37.0) * np.cos(yy / 53.0)).astype(np.float32)
-    out = {}
-    for name, level in (("sony_icx285al", 0.012), ("nikon_d5100_cmos", 0.5)):
-        cfg = sensor_from_file(name)
-        rad = np.empty((H, W, 3), np.float32)
-        for c, g in enumerate((0.9, 1.0, 0.7)):
-            rad[..., c] = base * (level * g)
-        rad += rng.random((H, W, 3), dtype=np.float32) * np.float32(0.01 * level)
-        simulate(rad[:64, :64], cfg, Optics(4.0), None, seed=0)  # warm caches of the response
-        times = []
-        for i in range(repeat):
-            t = time.perf_counter()
-            fr = simulate(rad, cfg, Optics(4.0), None, seed=0, frame_index=i)
-            times.append(time.perf_counter() - t)
-        out[name] = min(times) * 1e3
-        st = fr.stats
-        print(f"sensor {name:18s} {W}x{H}: {min(times) * 1e3:7.0f} ms/frame (best of {repeat}; "
-              f"median {np.median(times) * 1e3:.0f} ms)  mean {st['mean_electrons_e']:.0f} e-, "
-              f"clipped {st['clipped_adc_high_px']} px")
-    return out
-
-
-def bench_render(spp: int) -> float:
-    from lenssim import engine
-
-    engine.configure_llvm()
-    import mitsuba as mi
-
-    mi.set_variant("llvm_ad_rgb")
-    scene = mi.load_dict({
-        "type": "scene", "integrator": {"type": "path", "max_depth": 4},
-        "sensor": {"type": "perspective", "fov": 40, "to_world": mi.ScalarTransform4f().look_at(
-            origin=[0, 1, 4], target=[0, 0, 0], up=[0, 1, 0]),
-            "film": {"type": "hdrfilm", "width": W, "height": H, "rfilter": {"type": "box"}},
-            "sampler": {"type": "stratified", "sample_count": spp}},
-        "light": {"type": "constant", "radiance": 1.0},
-        "sphere": {"type": "sphere", "center": [0, 0.5, 0], "radius": 0.5,
-                   "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.8, 0.3, 0.2]}}},
-        "floor": {"type": "rectangle", "to_world": mi.ScalarTransform4f().rotate([1, 0, 0], -90).scale(5),
-                  "bsdf": {"type": "diffuse", "reflectance": {"type": "checkerboard"}}},
-    })
-    img = mi.render(scene, spp=1)  # compile
-    t = time.perf_counter()
-    img = mi.render(scene, spp=spp)
-    np.asarray(img)
-    dt = time.perf_counter() - t
-    print(f"render llvm_ad_rgb {W}x{H} at {spp} spp: {dt:.1f} s  → 64 spp ≈ {dt * 64 / spp:.0f} s "
-          f"(threads: {os.environ.get('DRJIT_NUM_THREADS', 'all')})")
-    return dt * 64 / spp
-
-
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--render-spp", type=int, default=4)
-    ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--no-render", action="store_true")
-    a = ap.parse_args()
-    sens = bench_sensor(a.repeat)
-    if not a.no_render:
-        r64 = bench_render(a.render_spp)
-        for name, ms in sens.items():
-            print(f"{name}: sensor / render(64 spp) = {ms / 1e3 / r64 * 100:.2f} %  (limit 2 %)")
+    print(f"threads: sensor pool {blocks.workers()}, Dr.Jit {os.environ.get('DRJIT_NUM_THREADS', 'all')}; "
+          f"load average {os.getloadavg()[0]:.1f}; {a.repeat} interleaved rounds, median (min–max)")
+    for spec in a.sizes.split(","):
+        w, h = (int(v) for v in spec.lower().split("x"))
+        sensors = [(name, sensor_from_file(name), radiance(w, h, level)) for name, level in SENSORS]
+        for _, cfg, rad in sensors:
+            simulate(rad[:64, :64], cfg, Optics(4.0))  # the response and the sRGB table
+        render = None if a.no_render else make_renderer(w, h)
+        t = {(name, kind): [] for name, _, _ in sensors for kind in ("warm", "cold")}
+        t_render = []
+        for i in range(a.repeat):
+            if render is not None:
+                t_render.append(render(a.render_spp) * 64 / a.render_spp)
+            for name, cfg, rad in sensors:
+                for kind in ("cold", "warm"):  # cold first: it draws the patterns warm then finds
+                    if kind == "cold":
+                        stages_mod._pattern.cache_clear()
+                    t0 = time.perf_counter()
+                    simulate(rad, cfg, Optics(4.0), None, seed=0, frame_index=i)
+                    t[(name, kind)].append(time.perf_counter() - t0)
+        if t_render:
+            print(f"{spec}: render 64 spp (from {a.render_spp} spp, scenes/checkerboard.toml) "
+                  f"{spread(t_render, 1, '{:.1f}')} s")
+        for (name, kind), v in t.items():
+            line = f"{spec}: sensor {name:17s} {kind}: {spread(v, 1e3)} ms"
+            if t_render:
+                line += f"  = {spread([s / r for s, r in zip(v, t_render)], 100, '{:.2f}')} % of the render"
+            print(line, flush=True)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())
