@@ -17,6 +17,16 @@ blur, and ``thin_lens_px`` the thin lens of the same EFL and f-number, so the CS
 thin-lens theory departs from the lens; ``pupil_magnification`` and ``efl_mm`` are filled for
 lens frames only. For a thin-lens frame ``thin_lens_px`` equals ``predicted_px``.
 
+With a diffraction stage (``[lens.diffraction] model = "airy"``, circular aperture; the frame
+truth's ``diffraction`` entry gives each channel's wavelength and the working f-number
+N = z′/D) every edge is fitted twice (:mod:`lenssim.dof.measure`): ``measured_px`` stays the
+plain disk fit, now the total blur's disk-equivalent diameter, and ``measured_geometric_px``
+is the geometric disk of a disk ⊗ Airy ⊗ pixel fit. The columns after ``efl_mm`` hold the
+working f-number, the green (middle) channel's wavelength, its Airy diameter 2.44·λ·N (px and
+mm), the quadrature combination √(c² + a²) of it with the geometric prediction, the geometric
+part's error and measured total / combination − 1; they are blank without diffraction (and for
+a polygonal aperture, whose pattern is not the Airy pattern the fit models).
+
 The acceptable CoC of the CSV and the plot is the sensor diagonal / 1500 unless given.
 """
 
@@ -44,7 +54,11 @@ MIN_TESTED_BLUR_PX = 2.0
 CSV_COLUMNS = ["frame", "focal_length_mm", "f_number", "focus_m", "params", "target", "depth_m",
                "tilt_deg", "predicted_px", "measured_px", "error_pct", "edge_std_px", "edges",
                "predicted_coc_mm", "acceptable_coc_mm", "acceptable_coc_px", "near_limit_m",
-               "far_limit_m", "in_dof", "thin_lens_px", "pupil_magnification", "efl_mm"]
+               "far_limit_m", "in_dof", "thin_lens_px", "pupil_magnification", "efl_mm",
+               "working_f_number", "wavelength_nm", "airy_px", "airy_mm", "combined_px",
+               "measured_geometric_px", "geometric_error_pct", "total_vs_combined_pct"]
+#: The columns a frame with a diffraction stage fills (blank otherwise); see :class:`TargetMeasurement`.
+DIFFRACTION_COLUMNS = CSV_COLUMNS[CSV_COLUMNS.index("working_f_number"):]
 #: The camera models the study measures.
 DOF_MODELS = ("thinlens", "lens")
 
@@ -133,6 +147,41 @@ def validate_sweep(doc: dict) -> None:
             raise UserError(f"frame {f.index} ({', '.join(f'{k}={v}' for k, v in f.params.items() if k != 'render.seed')}): {f.error}")
 
 
+@dataclasses.dataclass(frozen=True)
+class FrameDiffraction:
+    """A frame's Airy blur, as its truth records it: the wavelength (m) of every image channel and
+    the working f-number N = z′/D the stage used (:mod:`lenssim.diffraction`)."""
+
+    wavelengths_m: tuple
+    working_f_number: float
+
+    @property
+    def green_wavelength_m(self) -> float:
+        """The reported channel's wavelength: the middle one (G of R, G, B; the only one of one)."""
+        return float(self.wavelengths_m[len(self.wavelengths_m) // 2])
+
+    def model(self, pixel_pitch_m):
+        """The :class:`lenssim.dof.measure.Diffraction` the ESF fit convolves with."""
+        from lenssim.dof.measure import Diffraction
+
+        return Diffraction(tuple(float(w) * self.working_f_number for w in self.wavelengths_m), tuple(pixel_pitch_m))
+
+
+def frame_diffraction(truth: dict) -> FrameDiffraction | None:
+    """The :class:`FrameDiffraction` of a frame's truth JSON: its ``diffraction`` entry's working
+    f-number and each channel's (mean) wavelength; None without the entry, with model "none",
+    or a model whose blur is not the aperture's Airy pattern (only "airy" is measured so).
+    A band-integrated channel is modelled at its mean wavelength."""
+    entry = truth.get("diffraction") if isinstance(truth, dict) else None
+    if not isinstance(entry, dict) or entry.get("model") != "airy" or not entry.get("channels"):
+        return None
+    shape = (entry.get("aperture") or {}).get("shape", "circle")
+    if shape != "circle":
+        return None  # a polygon's pattern is not the circular Airy pattern the fit models
+    return FrameDiffraction(tuple(float(c["wavelength_m"]) for c in entry["channels"]),
+                            float(entry["working_f_number"]))
+
+
 @dataclasses.dataclass
 class TargetMeasurement:
     frame: str
@@ -154,6 +203,38 @@ class TargetMeasurement:
     far_m: float
     thin_lens_px: float = math.nan
     lens_optics: object = None  # lenssim.dof.thick.LensOptics of a lens-system frame
+    # With a diffraction stage (else NaN): the green channel's wavelength (m), the working f-number
+    # z′/D, its Airy diameter 2.44·λN (m; in px across the edges, averaged as predicted_px) and the
+    # disk ⊗ Airy fit's geometric diameter (px). measured_px stays the plain disk fit: the total
+    # blur's disk-equivalent diameter.
+    wavelength_m: float = math.nan
+    working_f_number: float = math.nan
+    airy_px: float = math.nan
+    airy_m: float = math.nan
+    measured_geometric_px: float = math.nan
+
+    @property
+    def has_diffraction(self) -> bool:
+        return math.isfinite(self.airy_px)
+
+    @property
+    def combined_px(self) -> float:
+        """√(c² + a²) of the geometric prediction and the Airy diameter (px); c alone without diffraction."""
+        from lenssim.diffraction.optics import combined_blur
+
+        return float(combined_blur(self.predicted_px, self.airy_px if self.has_diffraction else 0.0))
+
+    @property
+    def geometric_error_pct(self) -> float:
+        if not self.predicted_px > 0 or not math.isfinite(self.measured_geometric_px):
+            return math.nan
+        return 100.0 * (self.measured_geometric_px / self.predicted_px - 1.0)
+
+    @property
+    def total_vs_combined_pct(self) -> float:
+        if not self.has_diffraction or not math.isfinite(self.measured_px):
+            return math.nan
+        return 100.0 * (self.measured_px / self.combined_px - 1.0)
 
     @property
     def error_pct(self) -> float:
@@ -186,7 +267,19 @@ class TargetMeasurement:
                 "in_dof": "yes" if self.in_dof else "no",
                 "thin_lens_px": f"{self.thin_lens_px:.4f}",
                 "pupil_magnification": "" if self.lens_optics is None else f"{self.lens_optics.pupil_magnification:.6g}",
-                "efl_mm": "" if self.lens_optics is None else f"{self.lens_optics.efl_m * 1e3:.6g}"}
+                "efl_mm": "" if self.lens_optics is None else f"{self.lens_optics.efl_m * 1e3:.6g}",
+                **self._diffraction_cells()}
+
+    def _diffraction_cells(self) -> dict:
+        if not self.has_diffraction:
+            return dict.fromkeys(DIFFRACTION_COLUMNS, "")
+        pct = lambda v: "" if math.isnan(v) else f"{v:+.3f}"  # noqa: E731
+        return {"working_f_number": f"{self.working_f_number:.6g}", "wavelength_nm": f"{self.wavelength_m * 1e9:.6g}",
+                "airy_px": f"{self.airy_px:.4f}", "airy_mm": f"{self.airy_m * 1e3:.6g}",
+                "combined_px": f"{self.combined_px:.4f}",
+                "measured_geometric_px": "" if math.isnan(self.measured_geometric_px) else f"{self.measured_geometric_px:.4f}",
+                "geometric_error_pct": pct(self.geometric_error_pct),
+                "total_vs_combined_pct": pct(self.total_vs_combined_pct)}
 
 
 def acceptable_coc_for(camera, coc_m: float | None = None) -> float:
@@ -201,7 +294,8 @@ def acceptable_coc_for(camera, coc_m: float | None = None) -> float:
 
 
 def measure_frame(image, camera, targets, frame: str = "", params: dict | None = None,
-                  coc_m: float | None = None, lens_optics=None) -> list[TargetMeasurement]:
+                  coc_m: float | None = None, lens_optics=None,
+                  diffraction: FrameDiffraction | None = None) -> list[TargetMeasurement]:
     """Measure the blur of every target in one rendered frame of a thin-lens or lens-system camera.
 
     image: (H, W, C) linear radiance. camera: the frame's :class:`~lenssim.camera.model.Camera`
@@ -211,6 +305,10 @@ def measure_frame(image, camera, targets, frame: str = "", params: dict | None =
     The measured diameter is the mean over the target's edges that fit; the prediction is the
     thin-lens CoC (a lens system: the paraxial thick-lens CoC, :mod:`lenssim.dof.thick`) in
     pixels across each edge, averaged the same way; ``thin_lens_px`` likewise.
+    diffraction: the frame's Airy blur (:func:`frame_diffraction` of its truth), or None. With it,
+    each edge is fitted twice: the plain disk model gives ``measured_px`` (the total blur's
+    disk-equivalent diameter), disk ⊗ Airy gives ``measured_geometric_px``; ``airy_px`` is the
+    green channel's 2.44·λN across the edges.
     """
     from lenssim.dof import measure, table, thick
     from lenssim.dof import targets as tg
@@ -228,6 +326,20 @@ def measure_frame(image, camera, targets, frame: str = "", params: dict | None =
         if optics is None:
             raise UserError(f"frame {frame}: a lens-system frame needs its lens (the truth's lens.system)")
         f = optics.efl_m
+    airy_m = math.nan
+    if diffraction is not None:
+        from lenssim.diffraction.optics import airy_diameter
+
+        airy_model = diffraction.model(camera.pixel_pitch_m)
+        airy_m = float(airy_diameter(diffraction.green_wavelength_m, diffraction.working_f_number))
+
+    def diffraction_fields(geo, airy):
+        if diffraction is None:
+            return {}
+        return {"wavelength_m": diffraction.green_wavelength_m, "working_f_number": diffraction.working_f_number,
+                "airy_m": airy_m, "airy_px": float(np.mean(airy)) if airy else airy_m / camera.pixel_pitch_m[0],
+                "measured_geometric_px": float(np.mean(geo)) if geo else math.nan}
+
     out = []
     for t in targets:
         v = tg.view(t, camera)
@@ -235,13 +347,18 @@ def measure_frame(image, camera, targets, frame: str = "", params: dict | None =
             continue
         c_thin = float(thick.thin_lens_blur_m(v.depth_m, f, n, s))
         c = c_thin if optics is None else float(optics.blur_m(v.depth_m, s))
-        meas, pred, pred_thin = [], [], []
+        meas, pred, pred_thin, geo, airy = [], [], [], [], []
         for a, b in v.edges():
             fit = measure.fit_edge(image, a, b, v.centre_px)
             if fit.ok:
                 meas.append(fit.diameter_px)
                 pred.append(2.0 * measure.predicted_radius_px(c, fit.normal, camera.pixel_pitch_m))
                 pred_thin.append(2.0 * measure.predicted_radius_px(c_thin, fit.normal, camera.pixel_pitch_m))
+                if diffraction is not None:
+                    airy.append(2.0 * measure.predicted_radius_px(airy_m, fit.normal, camera.pixel_pitch_m))
+                    gfit = measure.fit_edge(image, a, b, v.centre_px, diffraction=airy_model)
+                    if gfit.ok:
+                        geo.append(gfit.diameter_px)
         if optics is None:
             near, far = table.near_limit(s, f, n, acc), table.far_limit(s, f, n, acc)
         else:
@@ -254,7 +371,7 @@ def measure_frame(image, camera, targets, frame: str = "", params: dict | None =
             edge_std_px=float(np.std(meas)) if meas else math.nan, edges=len(meas), coc_m=c,
             acceptable_coc_m=acc, near_m=near, far_m=far,
             thin_lens_px=float(np.mean(pred_thin)) if pred_thin else c_thin / camera.pixel_pitch_m[0],
-            lens_optics=optics))
+            lens_optics=optics, **diffraction_fields(geo, airy)))
     return out
 
 
@@ -286,7 +403,7 @@ def measure_outputs(out_dir, frames: list[FrameSpec], scene_path, fixed: dict,
         optics = None
         if camera.model == "lens":
             optics = thick.from_truth(truth.get("lens", {}).get("system", {}), f"{fr.name}.json")
-        rows += measure_frame(image, camera, targets, fr.name, params, coc_m, optics)
+        rows += measure_frame(image, camera, targets, fr.name, params, coc_m, optics, frame_diffraction(truth))
     return rows
 
 
@@ -310,9 +427,28 @@ def summary(rows: list[TargetMeasurement], min_blur_px: float = MIN_TESTED_BLUR_
     tested = [r for r in rows if r.predicted_px > min_blur_px and math.isfinite(r.measured_px)]
     if not tested:
         return f"no target blurred more than {min_blur_px:g} px"
+    if any(r.has_diffraction for r in rows):
+        return diffraction_summary(rows, min_blur_px)
     errs = np.array([abs(r.error_pct) for r in tested])
     return (f"{len(tested)} target measurements with blur > {min_blur_px:g} px: |measured/predicted − 1| "
             f"mean {errs.mean():.2f} %, max {errs.max():.2f} %")
+
+
+def diffraction_summary(rows: list[TargetMeasurement], min_blur_px: float = MIN_TESTED_BLUR_PX) -> str:
+    """With diffraction: the geometric part (disk ⊗ Airy fit) vs the geometric prediction, over the
+    targets whose geometric blur exceeds ``min_blur_px``, and the measured total (the plain disk
+    fit) / √(c² + a²) over all."""
+    geo = [abs(r.geometric_error_pct) for r in rows
+           if r.predicted_px > min_blur_px and math.isfinite(r.geometric_error_pct)]
+    ratio = [r.measured_px / r.combined_px for r in rows if r.has_diffraction and math.isfinite(r.measured_px)]
+    parts = []
+    if geo:
+        parts.append(f"geometric part of {len(geo)} target measurements with c > {min_blur_px:g} px: "
+                     f"|measured/predicted − 1| mean {np.mean(geo):.2f} %, max {np.max(geo):.2f} %")
+    if ratio:
+        parts.append(f"measured total / √(c² + (2.44λN)²) {np.min(ratio):.3f}–{np.max(ratio):.3f} "
+                     f"over {len(ratio)}")
+    return "; ".join(parts) or "no target measured"
 
 
 def run_study(scene_path, axes: dict, fixed: dict, out_dir=None, *, coc_m: float | None = None,
