@@ -8,7 +8,8 @@ The same scene for both (scenes/checkerboard.toml at the given resolution, K sca
              integrator) with Mitsuba's own ``perspective`` sensor, the same film (float32 RGB, box
              filter) and sampler, ``mi.render``, then ``mi.Bitmap(image).write("bare.exr")``;
   * lenssim: ``lenssim.cli.main(["render", ...])`` as a user runs it, with the default files
-             (EXR + PNG + JSON) and with ``render.outputs = ["exr"]``.
+             (EXR + PNG + JSON), with ``render.outputs = ["exr"]``, and (case ``lenssim-depth``,
+             not in the default cases: the bare render has no depth map) with ``--depth``.
 
 Each case runs in a fresh Python process (imports included on both sides); its peak resident
 set size is the child's ``ru_maxrss`` (``os.wait4``). Cases are interleaved over ``--repeat``
@@ -58,7 +59,14 @@ if case == "bare":
     mi.Bitmap(img).write(os.path.join(out, "bare.exr"))
 else:
     from lenssim.cli import main
-    extra = ["--set", 'render.outputs=["exr"]'] if case == "lenssim-exr" else []
+    extra = {{"lenssim-exr": ["--set", 'render.outputs=["exr"]'], "lenssim-depth": ["--depth"]}}.get(case, [])
+    if os.environ.get("BENCH_MEMORY_OLD_DEPTH"):  # the whole-frame depth map of before (a before/after check)
+        import importlib.util
+        from lenssim import renderer
+        spec = importlib.util.spec_from_file_location("renderer_old", os.environ["BENCH_MEMORY_OLD_DEPTH"])
+        old = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(old)
+        renderer.Renderer.depth_map = old.Renderer.depth_map
     argv = ["render", {scene!r}, "-o", out, "--quiet"] + [a for o in overrides for a in ("--set", o)] + extra
     rc = main(argv)
     if rc:

@@ -53,6 +53,9 @@ def check_memory(width: int, height: int, channels: int, source: str = "<scene>"
                           f"{avail / 2**30:.1f} GiB is available")
 
 
+#: Rays per block of :meth:`Renderer.depth_map` (≈ 0.1 GB of float64 temporaries per block).
+DEPTH_BLOCK_RAYS = 1 << 20
+
 #: A frame whose radiance image holds at least this many bytes (64 MiB: about 5.6 MP RGB float32)
 #: gives Dr.Jit's cached device memory back once the image is on the host (see
 #: :func:`release_device_memory`).
@@ -272,13 +275,27 @@ class Renderer:
         """Camera-space z (metres) of the first surface along each pixel centre's chief ray.
 
         ``rays_camera`` (H·W, 3): the chief-ray directions in the camera frame (e.g. through a
-        lens distortion); default: the ideal ones, K⁻¹·(u, v, 1).
+        lens distortion); default: the ideal ones, K⁻¹·(u, v, 1). Computed in blocks of
+        :data:`DEPTH_BLOCK_RAYS` rays (each ray's arithmetic is its own: the same values as one
+        whole-frame pass, without its ~10 float64 copies of the frame's rays, 3 GB at 4096×3072).
         """
+        w, h = camera.width, camera.height
+        n = w * h
+        rays = None if rays_camera is None else np.asarray(rays_camera).reshape(-1, 3)
+        z = np.empty(n, np.float32)
+        for start in range(0, n, DEPTH_BLOCK_RAYS):
+            stop = min(n, start + DEPTH_BLOCK_RAYS)
+            z[start:stop] = self._depth_block(camera, start, stop, None if rays is None else rays[start:stop])
+        return z.reshape(h, w)
+
+    def _depth_block(self, camera, start, stop, rays_camera):
+        """:meth:`depth_map` for the pixels start … stop − 1 (row-major), float32."""
         import drjit as dr
 
         mi = self._mi
-        w, h = camera.width, camera.height
-        v, u = np.mgrid[0:h, 0:w].astype(np.float64)
+        w = camera.width
+        idx = np.arange(start, stop)
+        v, u = (idx // w).astype(np.float64), (idx % w).astype(np.float64)
         K = camera.K
         if rays_camera is not None:
             d_cam = np.asarray(rays_camera, np.float64).reshape(-1, 3)
@@ -304,7 +321,7 @@ class Renderer:
         si = self.mi_scene.ray_intersect(ray)
         t = np.array(dr.select(si.is_valid(), si.t, dr.inf), dtype=np.float64)
         z = t * d_cam[:, 2]
-        return z.reshape(h, w).astype(np.float32)
+        return z.astype(np.float32)
 
     def run_info(self, spp: int, seed: int, sampler: str, samples_taken: int, n_channels: int,
                  wall_time_s: float | None) -> RunInfo:
