@@ -52,7 +52,8 @@ def add_parser(sub) -> None:
     p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler for the batch, e.g. tcp://HOST:8786")
     p.add_argument("--progress", default="auto", choices=["auto", "bar", "plain", "none"],
                    help="batch progress: auto (a live bar on a terminal, plain lines otherwise), bar, plain, none")
-    p.add_argument("--table", action="store_true", help="print a DOF table (no rendering)")
+    p.add_argument("--table", action="store_true", help="print a DOF table (no rendering); a lens-system scene "
+                   "(camera.model = \"lens\") without --focal-length-mm gets its paraxial thick-lens rows")
     p.add_argument("--sensor-mm", metavar="WxH", help="--table: sensor size for the default CoC (default: the "
                    "scene's, else 36x24)")
     p.add_argument("--csv", action="store_true", help="--table: print CSV instead of aligned columns")
@@ -102,10 +103,15 @@ def run_table(args) -> int:
             raise UserError(f"--pixel-um: must be a number > 0 and <= 1e6 µm (got {args.pixel_um:g})")
         pitch_m = args.pixel_um * 1e-6
     focus_given = args.focus_m
+    lens_optics = None
     if args.scene:
         from lenssim import scene as scene_mod
 
         cam = scene_mod.load(args.scene, overrides=args.overrides).camera
+        if f_m is None and cam.model == "lens" and cam.lens_system is not None:
+            from lenssim.dof import thick
+
+            lens_optics = thick.from_lens(cam.lens_system)  # paraxial thick-lens rows (lenssim.dof.table)
         if f_m is None:
             f_m = cam.focal_length_m
         if sensor is None and cam.pixel_pitch_m:
@@ -122,7 +128,10 @@ def run_table(args) -> int:
     f_numbers = parse_floats(args.f_number or STANDARD_F_NUMBERS, "--f-number", maximum=1e4)  # camera.f_number
     focus = parse_floats(focus_given or DEFAULT_TABLE_FOCUS, "--focus-m", maximum=1e12)  # camera.focus_distance_m
     try:
-        rows = table.dof_table(f_m, f_numbers, focus, coc, wavelength_m)
+        if lens_optics is not None:
+            rows = table.lens_dof_table(lens_optics, f_numbers, focus, coc, wavelength_m)
+        else:
+            rows = table.dof_table(f_m, f_numbers, focus, coc, wavelength_m)
     except ValueError as exc:
         raise UserError(f"--focus-m: {exc}") from None
     if args.csv:
@@ -131,13 +140,14 @@ def run_table(args) -> int:
         w = csv.writer(sys.stdout, lineterminator="\n")
         w.writerow(["focal_length_mm", "f_number", "focus_m", "coc_mm", "near_m", "far_m", "total_m", "hyperfocal_m",
                     "wavelength_nm", "working_f_number", "airy_mm", "diffraction_limited_f_number",
-                    "pixel_limited_f_number", "diffraction_limited"])
+                    "pixel_limited_f_number", "diffraction_limited", "pupil_magnification"])
         pixel_n = "" if pitch_m is None else f"{table.pixel_limited_f_number(pitch_m, wavelength_m):.6g}"
         for r in rows:
             w.writerow([f"{r.focal_length_m * 1e3:g}", f"{r.f_number:g}", f"{r.focus_m:g}", f"{r.coc_m * 1e3:.5f}",
                         f"{r.near_m:.6g}", f"{r.far_m:.6g}", f"{r.total_m:.6g}", f"{r.hyperfocal_m:.6g}",
                         f"{r.wavelength_m * 1e9:g}", f"{r.working_f_number:.6g}", f"{r.airy_m * 1e3:.6g}",
-                        f"{r.diffraction_limited_f_number:.6g}", pixel_n, "yes" if r.diffraction_limited else "no"])
+                        f"{r.diffraction_limited_f_number:.6g}", pixel_n, "yes" if r.diffraction_limited else "no",
+                        f"{r.pupil_magnification:.6g}"])
     else:
         print(table.format_table(rows, pitch_m))
     return 0

@@ -29,6 +29,16 @@ with c = 2 pixel pitches (the Airy disk spanning two pixels, the usual "diffract
 sensor" rule, e.g. Cambridge in Colour, "Diffraction limited photography"). λ defaults to
 550 nm (green).
 
+A lens system (``camera.model = "lens"``) gets the paraxial thick-lens rows of
+:func:`lens_dof_table` instead (:mod:`lenssim.dof.thick`: EFL f, entrance pupil A = f/N, pupil
+magnification m_p, depths from the entrance pupil): the near/far limits solve
+c = A·f·|z − z_f|/(z·(z_f − f/m_p)) = CoC, the hyperfocal distance is the z_f at which the far
+limit reaches infinity, z_f = f/m_p + A·f/c, and the working f-number is N·(1 + |m|/m_p) with
+|m| = f/(z_f − f/m_p) the focus plane's magnification (the paraxial working f-number of finite
+conjugates, N_w ≈ (1 − m/P)·N with m < 0 and P = m_p; Wikipedia, "F-number", §"Working
+f-number"). With m_p = 1 and
+the pupils at the principal planes these are the thin-lens rows.
+
 Units: metres inside; the command line speaks mm (focal length, CoC) and m (distances).
 """
 
@@ -95,6 +105,10 @@ class DofRow:
     near_m: float
     far_m: float
     wavelength_m: float = DEFAULT_WAVELENGTH_M
+    #: 1 for the thin lens; a lens system's m_p (rows of :func:`lens_dof_table`).
+    pupil_magnification: float = 1.0
+    #: "thinlens" or "lens" (a lens system's paraxial thick-lens row).
+    model: str = "thinlens"
 
     @property
     def total_m(self) -> float:
@@ -102,8 +116,11 @@ class DofRow:
 
     @property
     def working_f_number(self) -> float:
-        """N_w = N·s/(s − f): the thin lens's image distance over its aperture diameter."""
-        return self.f_number * self.focus_m / (self.focus_m - self.focal_length_m)
+        """N_w = N·(1 + |m|/m_p), |m| = f/(s − f/m_p): for the thin lens N·s/(s − f), its image
+        distance over its aperture diameter."""
+        m_p = self.pupil_magnification
+        magnification = self.focal_length_m / (self.focus_m - self.focal_length_m / m_p)
+        return self.f_number * (1.0 + magnification / m_p)
 
     @property
     def airy_m(self) -> float:
@@ -173,6 +190,34 @@ def _fmt_m(x: float) -> str:
     return f"{x:.3f}" if x < 100 else f"{x:.1f}"
 
 
+def lens_dof_table(optics, f_numbers, focus_distances_m, coc_m: float,
+                   wavelength_m: float = DEFAULT_WAVELENGTH_M) -> list[DofRow]:
+    """The rows of a lens system from its paraxial optics (:class:`lenssim.dof.thick.LensOptics`
+    at any stop: the entrance pupil becomes f/N and the exit pupil m_p·f/N at each f-number);
+    focus distances from the entrance pupil, > f/m_p. ``ValueError`` as :func:`dof_table`."""
+    f, m_p = float(optics.efl_m), float(optics.pupil_magnification)
+    c = float(coc_m)
+    for name, v in (("CoC", c), ("wavelength", float(wavelength_m))):
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"{name} must be a positive number (got {v!r})")
+    rows = []
+    for n in f_numbers:
+        n = float(n)
+        if not (math.isfinite(n) and n > 0):
+            raise ValueError(f"f-number must be a positive number (got {n!r})")
+        a = f / n
+        o = dataclasses.replace(optics, entrance_pupil_diameter_m=a, exit_pupil_diameter_m=m_p * a)
+        h = f / m_p + a * f / c
+        for s in focus_distances_m:
+            s = float(s)
+            if not s > f / m_p or math.isnan(s):
+                raise ValueError(f"focus distance must exceed f/m_p = {f / m_p:g} m, the focal length seen from "
+                                 f"the entrance pupil (got {s!r})")
+            rows.append(DofRow(f, n, s, c, h, o.near_limit_m(s, c), o.far_limit_m(s, c), float(wavelength_m),
+                               m_p, "lens"))
+    return rows
+
+
 def format_table(rows: list[DofRow], pixel_pitch_m: float | None = None) -> str:
     """A plain-text table like a photographers' DOF calculator prints (metres, mm), with each
     row's Airy diameter and a ``*`` where it is diffraction-limited (N_w ≥ N_d); the second line
@@ -186,7 +231,9 @@ def format_table(rows: list[DofRow], pixel_pitch_m: float | None = None) -> str:
         limits += (f", f/{pixel_limited_f_number(pixel_pitch_m, r0.wavelength_m):.3g} for "
                    f"{pixel_pitch_m * 1e6:g} µm pixels (Airy = {AIRY_PIXELS:g} px)")
     head = (f"focal length {r0.focal_length_m * 1e3:g} mm, acceptable CoC {r0.coc_m * 1e3:.4f} mm\n"
-            f"{limits}\n"
+            + (f"lens system: paraxial thick lens (EFL, pupil magnification m_p = {r0.pupil_magnification:.4g}), "
+               "depths from the entrance pupil\n" if r0.model == "lens" else "")
+            + f"{limits}\n"
             f"{'f-number':>8}  {'focus m':>8}  {'near m':>8}  {'far m':>8}  {'total m':>8}  {'hyperfocal m':>12}"
             f"  {'Airy mm':>8}")
     lines = [head]
