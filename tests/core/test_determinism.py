@@ -47,5 +47,6 @@ def test_same_seed_same_bytes_other_seed_differs(tmp_path):
         assert digest(tmp_path / "a" / f"d.{ext}") != digest(tmp_path / "c" / f"d.{ext}")
     ta = json.loads((tmp_path / "a" / "d.json").read_text())
     tb = json.loads((tmp_path / "b" / "d.json").read_text())
-    ta["render"].pop("wall_time_s"), tb["render"].pop("wall_time_s")
+    for t in (ta, tb):  # the wall time and where it went (render.timings_s) are the only differences
+        t["render"].pop("wall_time_s"), t["render"].pop("timings_s")
     assert ta == tb

@@ -70,8 +70,9 @@ def test_a_stage_registered_from_a_test_changes_the_frame():
     assert t["test_doubling"] == {"factor": 2.0}
     assert list(t)[-2:] == ["lens", "test_doubling"]  # stage entries after the lens entry
     assert list(t["render"])[-1] == "doubled" and t["render"]["spp"] == base.truth["render"]["spp"]
+    assert "test_doubling" not in t["render"]["timings_s"]  # timed under its timing_key: "lens"
     for truth in (t, base.truth):
-        truth["render"].pop("wall_time_s")
+        truth["render"].pop("wall_time_s"), truth["render"].pop("timings_s")
     t.pop("test_doubling"), t["render"].pop("doubled")
     assert t == base.truth  # nothing else in the truth changed
     np.testing.assert_array_equal(render_frame(s, renderer).image, base.image)  # unregistered: gone

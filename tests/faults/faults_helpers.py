@@ -92,9 +92,10 @@ def digest(path: Path) -> str:
 
 
 def stable_json(path: Path) -> dict:
-    """A frame's truth without its wall time (the one value that differs between runs)."""
+    """A frame's truth without its wall time and stage timings (the values that differ between runs)."""
     data = json.loads(path.read_text())
     data.get("render", {}).pop("wall_time_s", None)
+    data.get("render", {}).pop("timings_s", None)
     return data
 
 
