@@ -26,6 +26,12 @@ def workers() -> int:
     return min(os.cpu_count() or 1, 8)
 
 
+def band_rows(values_per_row: int, target: int = 1 << 16) -> int:
+    """Rows per band (even, 2 to :data:`WORK_ROWS`) for bands of about ``target`` values: small enough
+    that a stage's several passes over one band find it in the core's cache."""
+    return max(2, min(WORK_ROWS, (target // max(1, values_per_row)) & ~1))
+
+
 def for_row_blocks(n_rows: int, fill, n_pixels: int, block_rows: int = WORK_ROWS,
                    min_pixels: int = PARALLEL_MIN_PIXELS) -> list:
     """Call ``fill(index, rows)`` for each band ``rows = slice(r0, r0 + block_rows)`` of ``n_rows`` rows,

@@ -12,7 +12,7 @@ import numpy as np
 from lenssim.errors import UserError
 from lenssim.formats.srgb import srgb_8bit_into
 from lenssim.sensor import demosaic as demosaic_mod
-from lenssim.sensor.blocks import for_row_blocks
+from lenssim.sensor.blocks import band_rows, for_row_blocks
 from lenssim.sensor.config import SensorConfig
 from lenssim.sensor.response import response_for
 
@@ -80,5 +80,5 @@ def make_preview(dn: np.ndarray, cfg: SensorConfig, optics, n_channels: int = 3)
                 acc += cam[2] * minv[c, 2]
             srgb_8bit_into(lin, out[rows, :, c])
 
-    for_row_blocks(h, band, dn.size)
+    for_row_blocks(h, band, dn.size, band_rows(w))
     return out
