@@ -16,7 +16,8 @@ per pixel (Mitsuba, ``llvm_ad_rgb``), scaled to 64 spp: the render's cost is lin
 kernel, the samples in a loop; DESIGN.md), so the 64-spp figure is an extrapolation from the render
 measured in the same round. The contenders alternate within each of ``--repeat`` rounds, and the
 ratio sensor / render(64 spp) is printed as the median and the range over the rounds (the issue's
-goal: ≤ 1 %). ``--no-render`` prints the sensor times only.
+goal: ≤ 1 %). The CPU time of all threads is printed beside the wall time: on a loaded machine it
+shows the work the wall time hides. ``--no-render`` prints the sensor times only.
 """
 
 from __future__ import annotations
@@ -96,6 +97,7 @@ def main() -> int:
             simulate(rad[:64, :64], cfg, Optics(4.0))  # the response and the sRGB table
         render = None if a.no_render else make_renderer(w, h)
         t = {(name, kind): [] for name, _, _ in sensors for kind in ("warm", "cold")}
+        cpu = {key: [] for key in t}
         t_render = []
         for i in range(a.repeat):
             if render is not None:
@@ -104,14 +106,15 @@ def main() -> int:
                 for kind in ("cold", "warm"):  # cold first: it draws the patterns warm then finds
                     if kind == "cold":
                         stages_mod._pattern.cache_clear()
-                    t0 = time.perf_counter()
+                    t0, c0 = time.perf_counter(), time.process_time()
                     simulate(rad, cfg, Optics(4.0), None, seed=0, frame_index=i)
                     t[(name, kind)].append(time.perf_counter() - t0)
+                    cpu[(name, kind)].append(time.process_time() - c0)
         if t_render:
             print(f"{spec}: render 64 spp (from {a.render_spp} spp, scenes/checkerboard.toml) "
                   f"{spread(t_render, 1, '{:.1f}')} s")
         for (name, kind), v in t.items():
-            line = f"{spec}: sensor {name:17s} {kind}: {spread(v, 1e3)} ms"
+            line = f"{spec}: sensor {name:17s} {kind}: {spread(v, 1e3)} ms (CPU, all threads: {spread(cpu[(name, kind)], 1e3)} ms)"
             if t_render:
                 line += f"  = {spread([s / r for s, r in zip(v, t_render)], 100, '{:.2f}')} % of the render"
             print(line, flush=True)
