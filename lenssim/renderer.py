@@ -265,6 +265,7 @@ class Renderer:
         self.last_sample_count = taken
         if device:
             dr.eval(acc)
+            dr.sync_thread()  # LLVM kernels run asynchronously: the render's time stays the render's
             return acc
         host = np.array(acc, dtype=np.float32)
         del acc, img
