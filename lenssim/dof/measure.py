@@ -60,7 +60,9 @@ used because the Airy pattern has none: its irradiance falls as r⁻³ (J1(v)² 
 Born & Wolf §8.5.2), so ∫ r²·I dA diverges and the LSF's variance depends on where it is
 cut. A pure Airy pattern's disk-equivalent diameter is about 1.5 λN (``tests/dof``), not the
 2.44 λN of its first dark ring, which is why the measured total falls below the quadrature
-rule √(c² + (2.44 λN)²) where diffraction dominates.
+rule √(c² + (2.44 λN)²) where diffraction dominates. :func:`disk_equivalent_diameter_px`
+predicts that reading from the model (c ⊗ Airy ⊗ pixel), within 0.25 % of the plain fit of an
+independent synthetic edge (tests/dof), so the measured total can be held to a prediction.
 """
 
 from __future__ import annotations
@@ -325,6 +327,35 @@ def fit_edge(image, a, b, inside, max_window_px: float = 60.0, diffraction: Diff
     ok = bool(res.success) and hi > lo
     return EdgeFit(2 * r, off, ang, lo, hi, rms, int(len(values)), (float(nn[0]), float(nn[1])), ok,
                    "" if ok else f"fit did not converge: {res.message}")
+
+
+def disk_equivalent_diameter_px(radius_px: float, normal, diffraction: Diffraction,
+                                edge_length_px: float, max_window_px: float = 60.0) -> float:
+    """What the plain disk fit (:func:`fit_edge` without ``diffraction``) reads on an exact,
+    noise-free edge of disk(``radius_px``) ⊗ the Airy pattern ⊗ pixel: the model's total blur as a
+    disk-equivalent diameter (px), to set beside the measured one.
+
+    The same two passes on the ESF sampled every 0.05 px across the edge (a slanted edge's
+    pixels sample the distance from it uniformly): the first ±min(0.45·edge length,
+    ``max_window_px``), the second ±max(R₁ + 5, 6) px with R₁ the first pass's radius."""
+    from scipy.optimize import least_squares
+
+    airy = float(np.max(diffraction.airy_diameter_px(normal)))
+
+    def fit(window, r_start):
+        x = np.arange(-window, window + 1e-9, 0.05)
+        y = diffraction_esf(x, radius_px, normal, diffraction, window)
+
+        def resid(q):
+            lo, hi, off, r = q
+            return lo + (hi - lo) * pixel_esf(x - off, r, normal) - y
+
+        res = least_squares(resid, [0.0, 1.0, 0.0, r_start], bounds=([-np.inf] * 3 + [1e-3], [np.inf] * 4),
+                            x_scale="jac", diff_step=1e-4)
+        return float(res.x[3])
+
+    r1 = fit(min(0.45 * edge_length_px, max_window_px), max(radius_px + 0.3 * airy, 0.5))
+    return 2.0 * fit(max(r1 + 5.0, 6.0), r1)
 
 
 def predicted_radius_px(coc_m: float, normal, pixel_pitch_m) -> float:

@@ -10,7 +10,8 @@ thin, pale curve of the same colour and style, so the measured points sit agains
 With a diffraction stage (rows with ``airy_px``) a second panel plots blur against the
 f-number, one colour per target: the measured total blur (the plain disk fit, circles) and
 the measured geometric part (the disk ⊗ Airy fit, crosses) over the geometric prediction c,
-the Airy diameter 2.44·λN (green channel) and their combination √(c² + a²).
+the Airy diameter 2.44·λN (green channel), their combination √(c² + a²) and the disk-equivalent
+diameter of the exact model c ⊗ Airy ⊗ pixel (``model_total_px``).
 matplotlib is an optional dependency (``pip install matplotlib``).
 """
 
@@ -122,6 +123,7 @@ def plot_vs_f_number(ax, rows) -> None:
         lab = f"{key[0]} ({rs[0].depth_m:g} m)"
         ax.plot(n, [r.predicted_px for r in rs], "--", color=col, lw=1.1)
         ax.plot(n, [r.combined_px for r in rs], "-", color=col, lw=1.6, label=lab)
+        ax.plot(n, [getattr(r, "model_total_px", math.nan) for r in rs], "-.", color=col, lw=1.0, alpha=0.7)
         ax.plot(n, [r.measured_px for r in rs], "o", color=col, mec="black", mew=0.6, ms=6)
         ax.plot(n, [r.measured_geometric_px for r in rs], "x", color=col, ms=7, mew=1.6)
         if not airy_done:
@@ -130,6 +132,7 @@ def plot_vs_f_number(ax, rows) -> None:
             airy_done = True
     ax.plot([], [], "-", color="grey", lw=1.6, label="combined √(c² + a²)")
     ax.plot([], [], "--", color="grey", lw=1.1, label="geometric prediction c")
+    ax.plot([], [], "-.", color="grey", lw=1.0, label="exact model c ⊗ Airy ⊗ pixel (disk-equivalent)")
     ax.plot([], [], "o", color="grey", mec="black", label="measured total (disk-equivalent)")
     ax.plot([], [], "x", color="grey", mew=1.6, label="measured geometric part (disk ⊗ Airy fit)")
     ax.set_xscale("log")

@@ -24,7 +24,11 @@ plain disk fit, now the total blur's disk-equivalent diameter, and ``measured_ge
 is the geometric disk of a disk ⊗ Airy ⊗ pixel fit. The columns after ``efl_mm`` hold the
 working f-number, the green (middle) channel's wavelength, its Airy diameter 2.44·λ·N (px and
 mm), the quadrature combination √(c² + a²) of it with the geometric prediction, the geometric
-part's error and measured total / combination − 1; they are blank without diffraction (and for
+part's error, measured total / combination − 1, and ``model_total_px``: what the plain disk fit
+reads on an exact, noise-free c ⊗ Airy ⊗ pixel edge
+(:func:`lenssim.dof.measure.disk_equivalent_diameter_px`), with measured / model − 1 (the
+quadrature rule is a rule of thumb; this is the prediction of the total to hold the
+measurement to). They are blank without diffraction (and for
 a polygonal aperture, whose pattern is not the Airy pattern the fit models).
 
 The acceptable CoC of the CSV and the plot is the sensor diagonal / 1500 unless given.
@@ -56,7 +60,8 @@ CSV_COLUMNS = ["frame", "focal_length_mm", "f_number", "focus_m", "params", "tar
                "predicted_coc_mm", "acceptable_coc_mm", "acceptable_coc_px", "near_limit_m",
                "far_limit_m", "in_dof", "thin_lens_px", "pupil_magnification", "efl_mm",
                "working_f_number", "wavelength_nm", "airy_px", "airy_mm", "combined_px",
-               "measured_geometric_px", "geometric_error_pct", "total_vs_combined_pct"]
+               "measured_geometric_px", "geometric_error_pct", "total_vs_combined_pct", "model_total_px",
+               "total_vs_model_pct"]
 #: The columns a frame with a diffraction stage fills (blank otherwise); see :class:`TargetMeasurement`.
 DIFFRACTION_COLUMNS = CSV_COLUMNS[CSV_COLUMNS.index("working_f_number"):]
 #: The camera models the study measures.
@@ -212,6 +217,8 @@ class TargetMeasurement:
     airy_px: float = math.nan
     airy_m: float = math.nan
     measured_geometric_px: float = math.nan
+    # the plain disk fit's reading on an exact c ⊗ Airy ⊗ pixel edge (measure.disk_equivalent_diameter_px)
+    model_total_px: float = math.nan
 
     @property
     def has_diffraction(self) -> bool:
@@ -235,6 +242,12 @@ class TargetMeasurement:
         if not self.has_diffraction or not math.isfinite(self.measured_px):
             return math.nan
         return 100.0 * (self.measured_px / self.combined_px - 1.0)
+
+    @property
+    def total_vs_model_pct(self) -> float:
+        if not (self.model_total_px > 0) or not math.isfinite(self.measured_px):
+            return math.nan
+        return 100.0 * (self.measured_px / self.model_total_px - 1.0)
 
     @property
     def error_pct(self) -> float:
@@ -279,7 +292,9 @@ class TargetMeasurement:
                 "combined_px": f"{self.combined_px:.4f}",
                 "measured_geometric_px": "" if math.isnan(self.measured_geometric_px) else f"{self.measured_geometric_px:.4f}",
                 "geometric_error_pct": pct(self.geometric_error_pct),
-                "total_vs_combined_pct": pct(self.total_vs_combined_pct)}
+                "total_vs_combined_pct": pct(self.total_vs_combined_pct),
+                "model_total_px": "" if math.isnan(self.model_total_px) else f"{self.model_total_px:.4f}",
+                "total_vs_model_pct": pct(self.total_vs_model_pct)}
 
 
 def acceptable_coc_for(camera, coc_m: float | None = None) -> float:
@@ -333,10 +348,10 @@ def measure_frame(image, camera, targets, frame: str = "", params: dict | None =
         airy_model = diffraction.model(camera.pixel_pitch_m)
         airy_m = float(airy_diameter(diffraction.green_wavelength_m, diffraction.working_f_number))
 
-    def diffraction_fields(geo, airy):
+    def diffraction_fields(geo, airy, model):
         if diffraction is None:
             return {}
-        return {"wavelength_m": diffraction.green_wavelength_m, "working_f_number": diffraction.working_f_number,
+        return {"model_total_px": float(np.mean(model)) if model else math.nan,"wavelength_m": diffraction.green_wavelength_m, "working_f_number": diffraction.working_f_number,
                 "airy_m": airy_m, "airy_px": float(np.mean(airy)) if airy else airy_m / camera.pixel_pitch_m[0],
                 "measured_geometric_px": float(np.mean(geo)) if geo else math.nan}
 
@@ -347,7 +362,7 @@ def measure_frame(image, camera, targets, frame: str = "", params: dict | None =
             continue
         c_thin = float(thick.thin_lens_blur_m(v.depth_m, f, n, s))
         c = c_thin if optics is None else float(optics.blur_m(v.depth_m, s))
-        meas, pred, pred_thin, geo, airy = [], [], [], [], []
+        meas, pred, pred_thin, geo, airy, model = [], [], [], [], [], []
         for a, b in v.edges():
             fit = measure.fit_edge(image, a, b, v.centre_px)
             if fit.ok:
@@ -359,6 +374,8 @@ def measure_frame(image, camera, targets, frame: str = "", params: dict | None =
                     gfit = measure.fit_edge(image, a, b, v.centre_px, diffraction=airy_model)
                     if gfit.ok:
                         geo.append(gfit.diameter_px)
+                    model.append(measure.disk_equivalent_diameter_px(
+                        0.5 * pred[-1], fit.normal, airy_model, float(np.linalg.norm(np.subtract(b, a)))))
         if optics is None:
             near, far = table.near_limit(s, f, n, acc), table.far_limit(s, f, n, acc)
         else:
@@ -371,7 +388,7 @@ def measure_frame(image, camera, targets, frame: str = "", params: dict | None =
             edge_std_px=float(np.std(meas)) if meas else math.nan, edges=len(meas), coc_m=c,
             acceptable_coc_m=acc, near_m=near, far_m=far,
             thin_lens_px=float(np.mean(pred_thin)) if pred_thin else c_thin / camera.pixel_pitch_m[0],
-            lens_optics=optics, **diffraction_fields(geo, airy)))
+            lens_optics=optics, **diffraction_fields(geo, airy, model)))
     return out
 
 

@@ -142,3 +142,16 @@ def test_airy_lsf_matches_direct_quadrature():
 def test_diffraction_rejects_a_non_positive_lambda_n():
     with pytest.raises(ValueError):
         measure.airy_lsf(0.0, 10.0)
+
+
+@pytest.mark.parametrize("diameter,lam_n_px", [(0.0, 0.5), (0.0, 2.0), (4.0, 1.0), (6.0, 3.0)])
+def test_disk_equivalent_of_the_model_is_what_the_plain_fit_reads(diameter, lam_n_px):
+    # the study's model_total_px: the plain fit's reading predicted in 1-D from the model, vs the
+    # plain fit of the independent synthetic edge (16×16 sub-pixel positions, 80 px long); measured
+    # +0.24 % (in focus, λN = 0.5 px), −0.04 %, +0.02 %, −0.04 %
+    a, b, inside = edge()
+    img = synthetic_edge(100, a, b, inside, diameter / 2, (lam_n_px,))
+    plain = measure.fit_edge(img, a, b, inside)
+    dif = measure.Diffraction((lam_n_px * PITCH_M,), (PITCH_M, PITCH_M))
+    predicted = measure.disk_equivalent_diameter_px(diameter / 2, plain.normal, dif, 80.0)
+    assert predicted == pytest.approx(plain.diameter_px, rel=5e-3)

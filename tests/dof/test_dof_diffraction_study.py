@@ -10,6 +10,8 @@ Stated tolerances (measured at 64 spp in the comment beside each):
   where c ≥ 3 a, and between 0.62 and 1.03 of it everywhere: the quadrature rule with the
   2.44 λN first-ring diameter overstates the disk-equivalent blur up to 1/0.64× where
   diffraction dominates (a pure Airy pattern is a disk of ~1.6 λN, tests/dof/test_dof_diffraction_fit.py);
+- the measured total within 2 % of the exact model's disk-equivalent diameter (``model_total_px``)
+  for the defocused target at f/2.8–f/5.6;
 - the crossover: the defocused target's total blur is least at f/5.6 or f/8 and ≥ 1.3× that at
   f/2.8 and at f/22; the in-focus target's grows with N.
 """
@@ -86,6 +88,15 @@ def test_total_blur_tracks_the_quadrature_combination(study):
             assert abs(ratio - 1) < 0.02  # +0.4 % (f/2.8), −0.3 % (f/4)
 
 
+def test_total_blur_matches_the_exact_model_where_defocus_leads(study):
+    _, rows = study
+    for r in by_target(rows, "edge_0.8m"):
+        if float(r["f_number"]) <= 5.6:
+            ratio = float(r["measured_px"]) / float(r["model_total_px"])
+            assert abs(ratio - 1) < 0.02, f"f/{r['f_number']}: {ratio:.4f}"  # −0.8, −1.3, −1.2 %
+            assert float(r["total_vs_model_pct"]) == pytest.approx(100 * (ratio - 1), abs=0.01)
+
+
 def test_the_crossover_is_visible(study):
     _, rows = study
     total = {float(r["f_number"]): float(r["measured_px"]) for r in by_target(rows, "edge_0.8m")}
@@ -115,6 +126,6 @@ def test_without_diffraction_the_columns_stay_blank(tmp_path, capsys):
                  "-o", str(out), "--progress", "none", "--no-sheet", "--no-plot"]) == 0
     rows = read_csv(out / "dof.csv")
     for col in ("working_f_number", "airy_px", "airy_mm", "combined_px", "measured_geometric_px",
-                "geometric_error_pct", "total_vs_combined_pct"):
+                "geometric_error_pct", "total_vs_combined_pct", "model_total_px", "total_vs_model_pct"):
         assert all(r[col] == "" for r in rows), col
     assert "|measured/predicted − 1|" in capsys.readouterr().out
