@@ -22,9 +22,12 @@ class SensorStage(Stage):
     timing_key = "sensor"
 
     def __init__(self, cfg):
+        from lenssim.sensor.blocks import prefetch
+
         self.cfg = cfg
         self.stats = None
         self.n_channels = None
+        prefetch()  # the sensor's first-frame imports overlap the render
 
     @classmethod
     def from_scene(cls, scene):

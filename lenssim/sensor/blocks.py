@@ -12,7 +12,9 @@ keep each band's arrays small enough to stay in the cache between the passes of 
 from __future__ import annotations
 
 import concurrent.futures
+import importlib
 import os
+import threading
 
 #: Rows per band for work that draws no random numbers (even: bands keep the CFA row phase).
 WORK_ROWS = 64
@@ -43,3 +45,27 @@ def for_row_blocks(n_rows: int, fill, n_pixels: int, block_rows: int = WORK_ROWS
     if _POOL is None:
         _POOL = concurrent.futures.ThreadPoolExecutor(workers(), thread_name_prefix="lenssim-sensor")
     return list(_POOL.map(lambda job: fill(*job), jobs))
+
+
+_PREFETCH: threading.Thread | None = None
+
+
+def prefetch() -> threading.Thread:
+    """Import what a process's first sensor frame needs (the sensor pipeline, OpenCV for the demosaic,
+    the sRGB table: 0.1–0.3 s here) on a daemon thread, once per process, so that it overlaps the
+    render instead of adding to the sensor stage. The frame itself waits for any import in progress
+    (Python's import lock), so nothing depends on when the thread finishes."""
+    global _PREFETCH
+    if _PREFETCH is None:
+        def load():
+            try:
+                for name in ("cv2", "lenssim.sensor.pipeline"):
+                    importlib.import_module(name)
+                from lenssim.formats.srgb import _srgb_lut
+                _srgb_lut()
+            except Exception:  # noqa: BLE001 — the frame imports again and reports any error itself
+                pass
+
+        _PREFETCH = threading.Thread(target=load, name="lenssim-sensor-prefetch", daemon=True)
+        _PREFETCH.start()
+    return _PREFETCH
