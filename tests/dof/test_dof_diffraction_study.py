@@ -129,3 +129,16 @@ def test_without_diffraction_the_columns_stay_blank(tmp_path, capsys):
                 "geometric_error_pct", "total_vs_combined_pct", "model_total_px", "total_vs_model_pct"):
         assert all(r[col] == "" for r in rows), col
     assert "|measured/predicted − 1|" in capsys.readouterr().out
+
+
+def test_frame_diffraction_reads_the_truth_entry():
+    from lenssim.dof.study import frame_diffraction
+
+    entry = {"model": "airy", "aperture": {"shape": "circle"}, "working_f_number": 8.13,
+             "channels": [{"wavelength_m": 610e-9}, {"wavelength_m": 550e-9}, {"wavelength_m": 465e-9}]}
+    fd = frame_diffraction({"diffraction": entry})
+    assert fd.working_f_number == 8.13 and fd.green_wavelength_m == 550e-9
+    assert fd.model((4e-6, 4e-6)).lambda_n_m == pytest.approx((610e-9 * 8.13, 550e-9 * 8.13, 465e-9 * 8.13))
+    assert frame_diffraction({}) is None
+    assert frame_diffraction({"diffraction": {**entry, "model": "none"}}) is None
+    assert frame_diffraction({"diffraction": {**entry, "aperture": {"shape": "polygon"}}}) is None
