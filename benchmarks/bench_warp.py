@@ -20,7 +20,8 @@ numpy image (what the pipeline's ``lens_warp`` stage does) and from numpy to num
 input and output). The contenders alternate within each of ``--repeat`` rounds; the ratio
 ``t(OpenCV) / t(lenssim)`` (> 1: lenssim faster) is printed as the median and the range over
 the rounds, with the largest difference between the two outputs (OpenCV rounds its bilinear
-weights to 1/32 px). ``--render-spp N`` also renders scenes/checkerboard.toml at the first size
+weights to 1/32 px), and the same ratio of process CPU time (all threads; steadier than wall
+time on a machine that other work shares). ``--render-spp N`` also renders scenes/checkerboard.toml at the first size
 with N spp and prints the 2× warp's share of a 64-spp render.
 """
 
@@ -92,9 +93,10 @@ def opencv_warp(ideal, planes, maps, size, ss):
 
 
 def timed(fn):
-    t0 = time.perf_counter()
+    """(wall s, CPU s of the whole process: every thread of OpenCV and Dr.Jit) of one call."""
+    c0, t0 = time.process_time(), time.perf_counter()
     fn()
-    return time.perf_counter() - t0
+    return time.perf_counter() - t0, time.process_time() - c0
 
 
 def run_case(spec, lens_name, ss, repeat):
@@ -126,16 +128,19 @@ def run_case(spec, lens_name, ss, repeat):
         return opencv_warp(ideal_np, planes, maps, size, ss)
 
     warp.clear_map_cache()
-    t_first = timed(lens_dev)
+    t_first = timed(lens_dev)[0]
     ours, ref = lens_np(), cv()
     diff = float(np.abs(ours[4:-4, 4:-4] - ref[4:-4, 4:-4]).max())
     t = {"dev": [], "np": [], "cv": []}
+    cpu = {"dev": [], "np": [], "cv": []}
     for _ in range(repeat):
         for name, fn in (("cv", cv), ("dev", lens_dev), ("np", lens_np)):
-            t[name].append(timed(fn))
+            wall_s, cpu_s = timed(fn)
+            t[name].append(wall_s)
+            cpu[name].append(cpu_s)
     del ideal_dev
     warp.clear_map_cache()
-    return t, t_first, diff
+    return t, cpu, t_first, diff
 
 
 def main(argv=None):
@@ -160,9 +165,10 @@ def main(argv=None):
     for spec in args.sizes.split(","):
         for lens_name in args.lenses.split(","):
             for ss in (1, 2):
-                t, t_first, diff = run_case(spec, lens_name, ss, args.repeat)
+                t, cpu, t_first, diff = run_case(spec, lens_name, ss, args.repeat)
                 r_dev = [c / d for c, d in zip(t["cv"], t["dev"])]
                 r_np = [c / d for c, d in zip(t["cv"], t["np"])]
+                r_cpu = [c / d for c, d in zip(cpu["cv"], cpu["dev"])]
                 work = "1× bilinear (4 taps)" if ss == 1 else "2× footprint (16 taps)"
                 med = statistics.median
                 print(f"{spec:>9} | {lens_name:<6} | {work:<24} | {med(t['cv']) * 1e3:9.1f} | "
@@ -171,7 +177,9 @@ def main(argv=None):
                       f"{med(r_np):6.2f}× ({min(r_np):.2f}–{max(r_np):.2f}) | {diff:7.1e}", flush=True)
                 if ss == 2:
                     post[(spec, lens_name)] = (med(t["dev"]), t_first)
-                print(f"{'':>9} | {'':<6} | first call (builds the maps): {t_first * 1e3:.0f} ms")
+                print(f"{'':>9} | {'':<6} | CPU time OpenCV/lenssim dev→np {med(r_cpu):.2f}× "
+                      f"({min(r_cpu):.2f}–{max(r_cpu):.2f}; {med(cpu['cv']) * 1e3:.1f} / "
+                      f"{med(cpu['dev']) * 1e3:.1f} ms); first call (builds the maps): {t_first * 1e3:.0f} ms")
         print("-" * 148)
     if args.render_spp > 0:
         import dataclasses
