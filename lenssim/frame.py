@@ -32,6 +32,9 @@ class FrameResult:
                 radiance preview); None without one.
     wall_time_s: seconds the frame took (render and stages); the truth holds it too, except in
                 a batch, whose manifest keeps it.
+    extra_exr:  EXR files a stage asks to write next to the frame: suffix → (channels {name: (h, w)
+                float32}, truth key path of its file name or None), written as
+                ``<basename>_<suffix>.exr`` (the diffraction stage's ``psf``); None: none.
     timings_s:  where that time went, stage key → seconds (:mod:`lenssim.timings`); ``write`` is
                 filled in by :func:`lenssim.pipeline.write_outputs`. None for a direct render.
     """
@@ -44,3 +47,4 @@ class FrameResult:
     preview: np.ndarray | None = None
     wall_time_s: float = 0.0
     timings_s: dict | None = None
+    extra_exr: dict | None = None

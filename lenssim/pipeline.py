@@ -101,8 +101,9 @@ def _render_frame(scene, renderer, batch, clock):
         run = dataclasses.replace(run, timings_s=timings)
     truth = build_truth(scene, camera, run, depth=depth_entry(through) if depth is not None else None,
                         lens=scene.lens, parts=[stage.truth(ctx) for stage in stages], batch=batch)
+    extra = {k: v for stage in stages for k, v in (getattr(stage, "extra_exr", None) or {}).items()}
     return FrameResult(image=image, truth=truth, depth=depth, electrons=ctx.electrons, raw=ctx.raw,
-                       preview=ctx.preview, wall_time_s=wall, timings_s=timings)
+                       preview=ctx.preview, wall_time_s=wall, timings_s=timings, extra_exr=extra or None)
 
 
 def render_request(renderer, scene, request):
@@ -187,6 +188,9 @@ def _write_frame_files(frame, out_dir: Path, basename: str, settings) -> list[Pa
     codec = "zip" if settings is None else settings.exr_compression
     image = frame.image
     written = []
+    extra = frame.extra_exr or {}
+    if extra:  # the truth names each extra file (relative to the frame's folder) where its stage asks
+        frame = dataclasses.replace(frame, truth=_with_names(frame.truth, extra, basename))
     t_write = time.perf_counter()
     if "exr" in formats:
         exr_path = out_dir / f"{basename}.exr"
@@ -201,6 +205,10 @@ def _write_frame_files(frame, out_dir: Path, basename: str, settings) -> list[Pa
         png_path = out_dir / f"{basename}.png"
         write_png(png_path, frame.preview if frame.preview is not None else preview_8bit(image))
         written.append(png_path)
+    for suffix, (planes, _) in extra.items():
+        path = out_dir / f"{basename}_{suffix}.exr"
+        write_exr(path, planes, None, codec)
+        written.append(path)
     raw = frame.raw
     if raw is not None and raw.dtype.kind in "ui":  # float DN (quantisation off) has no raw file
         if raw.dtype.itemsize <= 2:
@@ -221,6 +229,19 @@ def _write_frame_files(frame, out_dir: Path, basename: str, settings) -> list[Pa
     write_json(json_path, truth)
     written.append(json_path)
     return written
+
+
+def _with_names(truth: dict, extra: dict, basename: str) -> dict:
+    """``truth`` with each extra EXR's file name at its stage's key path (e.g. diffraction.psf_file)."""
+    from lenssim.truth import merged
+
+    for suffix, (_, key_path) in extra.items():
+        if key_path:
+            part = f"{basename}_{suffix}.exr"
+            for key in reversed(key_path):
+                part = {key: part}
+            truth = merged(truth, part)
+    return truth
 
 
 def render_to_files(scene, out_dir: Path, renderer=None, basename: str | None = None) -> dict:

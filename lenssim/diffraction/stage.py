@@ -51,6 +51,15 @@ CHANNEL_NAMES = ("R", "G", "B")
 MODEL_BUILDERS: dict = {}
 
 
+def _pupil_builder(scene, cfg):
+    from lenssim.diffraction.pupil_stage import build
+
+    return build(scene, cfg)
+
+
+MODEL_BUILDERS["pupil"] = _pupil_builder
+
+
 @dataclasses.dataclass(frozen=True)
 class ApertureGeometry:
     """What sets the PSF's scale: aperture diameter D (m), sensor distance z′ (m), working
@@ -147,7 +156,8 @@ class DiffractionStage(Stage):
         self.cfg, self.geometry, self.spectra, self.source = cfg, geometry, spectra, source
         self.applied = None   # filled by apply: (OTFs, pitch (p_x, p_y) m, spectra)
         self.applied_to = None
-        self.psf_file = None  # the written PSF's file name (write_psf), set by the frame writer
+        self.psf_file = None  # not known here: the frame writer puts the file name in the truth
+        self.extra_exr = None  # write_psf: {"psf": ({"R": psf, ...}, truth key path)} for the writer
 
     @classmethod
     def from_scene(cls, scene):
@@ -198,15 +208,22 @@ class DiffractionStage(Stage):
         self.applied = (otfs, pitch, spectra)
         self.applied_to = ("output image" if ctx.request.camera is ctx.camera
                            else "supersampled ideal image (before the lens warp)")
+        if self.cfg.write_psf:  # written by lenssim.pipeline.write_outputs as <stem>_psf.exr
+            names = CHANNEL_NAMES if nc == 3 else ("Y",) * nc
+            planes = {names[c]: self.psf(c).astype(np.float32) for c in range(nc)}
+            if nc == 1:
+                planes = {"Y": planes["Y"]}
+            self.extra_exr = {"psf": (planes, ("diffraction", "psf_file"))}
         return out
 
     def psf(self, channel: int):
         """The applied PSF of ``channel`` as a (2r + 1)² array (axis 0 = y), pixels of the applied
-        image (after :meth:`apply`)."""
+        image (after :meth:`apply`); r: :func:`psf_radius_px` of the longest wavelength of all channels,
+        so every channel's array has one size."""
         from lenssim.diffraction.psf import psf_array
 
         otfs, pitch, spectra = self.applied
-        r = psf_radius_px(self.geometry, spectra[channel].max_wavelength_m, min(pitch))
+        r = psf_radius_px(self.geometry, max(s.max_wavelength_m for s in spectra), min(pitch))
         return psf_array(otfs[channel], pitch, r)
 
     def truth(self, ctx):
