@@ -44,10 +44,19 @@ AIRY_FIELDS = {
                                       "band weighted by QE·filter·photon count (false: its mean wavelength)"),
     "write_psf": F("bool", False, "write the applied PSF as <stem>_psf.exr next to the frame"),
 }
+#: model = "pupil" (camera.model = "lens"; lenssim.diffraction.pupil_stage): the field-varying
+#: pupil-function PSF of the traced lens, one per tile and channel.
+PUPIL_FIELDS = {
+    "wavelengths_nm": AIRY_FIELDS["wavelengths_nm"],
+    "tiles": F("ivec2", [4, 3], "tiles across and down the frame: one PSF per tile and channel, blended "
+                                "bilinearly between tile centres", min=1, max=16),
+    "pupil_grid": F("int", 64, "rays per side of each tile's pupil grid", min=16, max=256),
+}
 #: ``[lens.diffraction]``'s keys by ``model`` (other models are added by their modules).
-DIFFRACTION_FIELDS = {"none": {}, "airy": AIRY_FIELDS}
+DIFFRACTION_FIELDS = {"none": {}, "airy": AIRY_FIELDS, "pupil": PUPIL_FIELDS}
 DIFFRACTION = Variants("model", DIFFRACTION_FIELDS, default="airy",
-                       doc="none | airy (Fraunhofer pattern of the aperture: circle or aperture_blades polygon)")
+                       doc="none | airy (Fraunhofer pattern of the aperture: circle or aperture_blades polygon) | "
+                           "pupil (the traced lens's pupil function per tile; camera.model = 'lens')")
 #: Fields of DiffractionConfig filled from the table (the other keys go to ``options``).
 _CONFIG_KEYS = ("wavelengths_nm", "band_integrate", "write_psf")
 

@@ -1,0 +1,207 @@
+"""``[lens.diffraction] model = "pupil"``: the field-varying pupil-function PSF of a traced lens
+system, applied by tiles (:mod:`lenssim.diffraction.pupil`, :mod:`lenssim.diffraction.tiles`).
+
+::
+
+    [lens.diffraction]
+    model = "pupil"          # camera.model = "lens" only
+    tiles = [4, 3]           # tiles across and down the frame, one PSF per tile and channel
+    pupil_grid = 64          # rays per side of each pupil grid
+    wavelengths_nm = [610, 550, 465]   # optional; default from the [sensor] (each channel's
+                                       # response-weighted mean wavelength), else these
+
+Per tile (its centre pixel → the sensor point → the object at the focus distance whose chief
+ray lands there, at the primary wavelength) and channel (its wavelength): the
+:class:`~lenssim.diffraction.pupil.Wavefront`; the kernel applied is the diffraction pattern of
+that field point's real pupil — its shape, vignetting and scale — box-integrated over the
+pixels of the image it is applied to; the lens's aberrations are already in the real-ray render
+(see :mod:`lenssim.diffraction.pupil`). The truth gives per channel and tile the whole wave PSF's
+FWHM, its Strehl ratio and the RMS wavefront error (piston and tilt removed), and the kernel's
+FWHM.
+
+The PSFs are cached per (lens state, wavelengths, tile grid, frame, principal point, pitch, pupil
+grid): the frames of a batch with one camera compute them once.
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import math
+
+import numpy as np
+
+from lenssim.diffraction import pupil, tiles
+from lenssim.errors import ConfigError
+from lenssim.stages import Stage
+
+KEY = "lens.diffraction"
+DEFAULT_TILES = (4, 3)
+DEFAULT_PUPIL_GRID = pupil.PUPIL_GRID
+CHANNEL_NAMES = ("R", "G", "B")
+#: Tiled PSF sets kept (LRU).
+CACHE_SIZE = 8
+_CACHE: collections.OrderedDict = collections.OrderedDict()
+METHOD = ("per tile and channel: real rays on a grid over the entrance pupil to the reference sphere about the chief "
+          "ray's sensor point (OPD W, vignetting), pupil P = A exp(i 2 pi W / lambda); applied kernel: |FFT A|^2 "
+          "(the real pupil's diffraction; the aberrations are in the real-ray render), box-integrated over each "
+          "pixel, cut at 20 lambda N and normalised to 1; tiles blended by bilinear weights on the source image "
+          "(flux kept), mirror edges")
+
+
+@dataclasses.dataclass(frozen=True)
+class TiledPSF:
+    """kernels[j][i][c]: the kernel of tile row j, column i, channel c (odd-sided, sum 1);
+    figures[c][j][i]: that PSF's measured figures (dict) or None where the field point has no
+    chief ray (its kernel is then the identity); centres_px: ((nx,), (ny,)) tile centres."""
+
+    kernels: list
+    figures: list
+    centres_px: tuple
+
+
+def _lens_key(lens) -> tuple:
+    return (lens.prescription, tuple(lens.wavelengths_nm), lens.sensor_z_mm, lens.stop_radius_mm,
+            lens.entrance_pupil_z_mm, lens.efl_mm, lens.f_number, lens.focus_distance_mm, lens.blades,
+            lens.rotation_rad)
+
+
+def _figures(wf: pupil.Wavefront, kernel: np.ndarray, kernel_grid: pupil.PSFGrid, pitch_mm) -> dict:
+    p = min(pitch_mm)
+    fwhm = pupil.fwhm_m(wf, aberrations=True)
+    kernel_fwhm = pupil.fwhm_m(wf, aberrations=False, grid=kernel_grid)
+    steps = np.abs(np.diff(np.nan_to_num(wf.opd_waves), axis=0))[(wf.amplitude[1:] > 0) & (wf.amplitude[:-1] > 0)]
+    return {"fwhm_m": fwhm, "fwhm_px": fwhm / (p * 1e-3),
+            "strehl_ratio": pupil.strehl_ratio(wf), "rms_wavefront_waves": pupil.rms_wavefront_waves(wf),
+            "working_f_number": wf.working_f_number, "kernel_fwhm_m": kernel_fwhm,
+            "kernel_fwhm_px": kernel_fwhm / (p * 1e-3), "kernel_size_px": int(kernel.shape[0]),
+            "chief_ray_sensor_mm": [float(wf.image_mm[0]), float(wf.image_mm[1])],
+            "reference_sphere_radius_mm": wf.radius_mm,
+            # the wave PSF's FFT field holds it when the phase changes by < 1/2 wave between pupil cells
+            "wave_psf_sampled": bool(steps.size == 0 or steps.max() < 0.5)}
+
+
+def tiled_psf(lens, wavelengths_nm, tile_grid, width: int, height: int, principal_point, pitch_m,
+              pupil_grid: int = DEFAULT_PUPIL_GRID) -> TiledPSF:
+    """The :class:`TiledPSF` of ``lens`` (a LensState) for a ``width`` × ``height`` image of pixel
+    pitch ``pitch_m`` (x, y) (m) and principal point (cx, cy), tiles ``tile_grid`` (nx, ny),
+    one channel per ``wavelengths_nm``; cached (module docstring)."""
+    nx, ny = int(tile_grid[0]), int(tile_grid[1])
+    key = (_lens_key(lens), tuple(float(w) for w in wavelengths_nm), nx, ny, int(width), int(height),
+           tuple(float(c) for c in principal_point), tuple(float(p) for p in pitch_m), int(pupil_grid))
+    hit = _CACHE.get(key)
+    if hit is not None:
+        _CACHE.move_to_end(key)
+        return hit
+    from lenssim.lenssystem.chief import pixel_to_sensor
+
+    pitch_mm = (pitch_m[0] * 1e3, pitch_m[1] * 1e3)
+    cu, cv = tiles.tile_centres(width, nx), tiles.tile_centres(height, ny)
+    uu, vv = np.meshgrid(cu, cv, indexing="xy")
+    sensor = pixel_to_sensor(np.column_stack([uu.ravel(), vv.ravel()]), principal_point, pitch_m)
+    points, directions = pupil.object_for_sensor_point(lens, lens.primary_nm, sensor)
+    identity = np.ones((1, 1))
+    kernels = [[[identity] * len(wavelengths_nm) for _ in range(nx)] for _ in range(ny)]
+    figures = [[[None] * nx for _ in range(ny)] for _ in wavelengths_nm]
+    for t in range(nx * ny):
+        j, i = divmod(t, nx)
+        src = points if points is not None else directions
+        if not np.all(np.isfinite(src[t])):
+            continue
+        for c, wl in enumerate(wavelengths_nm):
+            try:
+                wf = pupil.wavefront(lens, wl, point_mm=None if points is None else points[t],
+                                     direction=None if directions is None else directions[t], n=pupil_grid)
+            except ValueError:  # no chief ray or no ray at this field point: no light to spread
+                continue
+            grid = pupil.psf_grid(wf, aberrations=False)
+            k = pupil.pupil_psf(wf, pitch_mm, grid=grid)
+            kernels[j][i][c] = k
+            figures[c][j][i] = _figures(wf, k, grid, pitch_mm)
+    out = TiledPSF(kernels, figures, (cu, cv))
+    _CACHE[key] = out
+    while len(_CACHE) > CACHE_SIZE:
+        _CACHE.popitem(last=False)
+    return out
+
+
+class PupilStage(Stage):
+    """The "pupil" model's frame stage (registered as the ``diffraction`` stage's "pupil" builder)."""
+
+    name = "diffraction"
+
+    def __init__(self, cfg, lens, wavelengths_nm, tile_grid, pupil_grid, source=None):
+        self.cfg, self.lens, self.source = cfg, lens, source
+        self.wavelengths_nm = tuple(float(w) for w in wavelengths_nm)
+        self.tile_grid, self.pupil_grid = tuple(int(t) for t in tile_grid), int(pupil_grid)
+        self.applied = None  # (TiledPSF, pitch (m), applied_to)
+
+    @classmethod
+    def from_scene(cls, scene, cfg):
+        from lenssim.diffraction.stage import _n_channels, channel_spectra
+
+        camera = scene.camera
+        if camera.model != "lens" or getattr(camera, "lens_system", None) is None:
+            raise ConfigError(scene.source, f"{KEY}.model", f"'pupil' needs a traced lens system (camera.model = "
+                                                            f"'lens'; got {camera.model!r}): use model = 'airy'")
+        nx, ny = (int(t) for t in cfg.option("tiles", DEFAULT_TILES))
+        if nx > camera.width or ny > camera.height:
+            raise ConfigError(scene.source, f"{KEY}.tiles", f"[{nx}, {ny}] has more tiles than the frame has pixels "
+                                                            f"({camera.width}x{camera.height})")
+        spectra = channel_spectra(scene, dataclasses.replace(cfg, band_integrate=False), _n_channels(scene))
+        wavelengths = [s.mean_wavelength_m * 1e9 for s in spectra]
+        lens = camera.lens_system
+        pitch = min(camera.pixel_pitch_m)
+        reach = pupil.KERNEL_RADIUS_LAMBDA_N * max(wavelengths) * 1e-9 * lens.working_f_number
+        r = int(math.ceil(reach / pitch))
+        if (2 * r + 1) ** 2 > camera.width * camera.height:
+            raise ConfigError(scene.source, KEY, f"the PSF ({2 * r + 1}x{2 * r + 1} px at f/{lens.working_f_number:.3g}"
+                                                 f" with {pitch * 1e6:.3g} um pixels) needs more memory than the frame "
+                                                 f"({camera.width}x{camera.height} px): lower the f-number or raise "
+                                                 "the resolution")
+        return cls(cfg, lens, wavelengths, (nx, ny), int(cfg.option("pupil_grid", DEFAULT_PUPIL_GRID)), scene.source)
+
+    def psfs_for(self, camera, channels: int) -> tuple:
+        """(TiledPSF, pitch (x, y) m) for the image ``camera`` renders with ``channels`` channels."""
+        wl = self.wavelengths_nm if len(self.wavelengths_nm) == channels else (self.lens.primary_nm,) * channels
+        pitch = camera.pixel_pitch_m or (camera.sensor_distance_m / camera.fx, camera.sensor_distance_m / camera.fy)
+        return tiled_psf(self.lens, wl, self.tile_grid, camera.width, camera.height, (camera.cx, camera.cy), pitch,
+                         self.pupil_grid), tuple(pitch)
+
+    def apply(self, image, ctx):
+        from lenssim.diffraction.convolve import host_image
+
+        img = host_image(image)
+        camera = ctx.request.camera
+        psfs, pitch = self.psfs_for(camera, img.shape[2])
+        self.applied = (psfs, pitch, "output image" if camera is ctx.camera
+                        else "supersampled ideal image (before the lens warp)")
+        return tiles.convolve_tiled(img, psfs.kernels)
+
+    def truth(self, ctx):
+        out = {"model": "pupil", "method": METHOD, "config": self.cfg.to_truth(), "tiles": list(self.tile_grid),
+               "pupil_grid": self.pupil_grid, "working_f_number": float(self.lens.working_f_number),
+               "edge_mode": "mirror (the frame's edges reflect the light the PSF carries across them)",
+               "blend": "bilinear weights between tile centres on the source image (a partition of unity)"}
+        if self.applied is not None:
+            psfs, pitch, applied_to = self.applied
+            nx, ny = self.tile_grid
+            names = CHANNEL_NAMES if len(psfs.figures) == 3 else ("Y",) * len(psfs.figures)
+            wl = self.wavelengths_nm if len(self.wavelengths_nm) == len(psfs.figures) else \
+                (self.lens.primary_nm,) * len(psfs.figures)
+            out.update({"pixel_pitch_m": list(pitch), "applied_to": applied_to,
+                        "tile_centres_px": {"u": [float(u) for u in psfs.centres_px[0]],
+                                            "v": [float(v) for v in psfs.centres_px[1]]}})
+            out["channels"] = [{"channel": names[c], "wavelength_m": wl[c] * 1e-9,
+                                "tiles": [[psfs.figures[c][j][i] for i in range(nx)] for j in range(ny)]}
+                               for c in range(len(psfs.figures))]
+            out["measured"] = ("per tile (rows top to bottom, columns left to right): fwhm of the whole wave PSF "
+                               "|FFT P|^2 (diameter of the disk with the area above half its peak, before the "
+                               "pixel), strehl_ratio |sum A exp(i 2 pi W')|^2/(sum A)^2 and rms_wavefront_waves "
+                               "with piston and tilt removed; kernel_fwhm of the applied |FFT A|^2; null: no chief ray")
+        return {"diffraction": out}
+
+
+def build(scene, cfg):
+    """:data:`lenssim.diffraction.stage.MODEL_BUILDERS` entry for "pupil"."""
+    return PupilStage.from_scene(scene, cfg)

@@ -1,0 +1,114 @@
+"""``[lens.diffraction] model = "pupil"`` in the frame pipeline: refused without a lens system (one
+line, exit 2), the tiled stage keeps the flux, its truth per channel and tile, the cache, and a
+tiny render through it."""
+
+from __future__ import annotations
+
+import copy
+import json
+import types
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lenssim.diffraction import pupil_stage
+from lenssim.diffraction.stage import DiffractionStage
+from lenssim.scene import from_dict
+
+pytest.importorskip("scipy")
+tomli_w = pytest.importorskip("tomli_w")
+LENS = str(Path(__file__).resolve().parents[2] / "lenses" / "asphere-pcx-50.toml")
+
+
+def lens_scene(W=48, H=32, **diffraction):
+    return {"render": {"spp": 1, "seed": 1},
+            "camera": {"model": "lens", "lens_file": LENS, "resolution": [W, H], "pixel_pitch_um": 5.0,
+                       "f_number": 8.0, "focus_distance_m": 5.0, "position": [0.0, 0.0, 0.0],
+                       "look_at": [0.0, 0.0, 1.0]},
+            "objects": [{"type": "sphere", "position": [0.0, 0.0, 5.0], "radius": 0.05}],
+            "lights": [{"type": "constant", "radiance": 1.0}],
+            "lens": {"diffraction": {"model": "pupil", "wavelengths_nm": [610.0, 550.0, 465.0], **diffraction}}}
+
+
+def run_cli(tmp_path, raw, capsys, *extra):
+    from lenssim.cli import main
+
+    path = tmp_path / "s.toml"
+    path.write_text(tomli_w.dumps(raw))
+    out = tmp_path / "out"
+    code = main(["render", str(path), "-o", str(out), *extra])
+    return code, capsys.readouterr().err.strip(), out
+
+
+@pytest.mark.parametrize("change, needle", [
+    ({"camera": {"model": "thinlens", "focal_length_mm": 50.0, "lens_file": None}}, "'pupil' needs a traced lens system"),
+    ({"diffraction": {"tiles": [0, 3]}}, "lens.diffraction.tiles[0]: must be >= 1"),
+    ({"camera": {"resolution": [32, 12]}, "diffraction": {"tiles": [4, 16]}}, "more tiles than the frame has pixels"),
+    ({"diffraction": {"pupil_grid": 8}}, "lens.diffraction.pupil_grid: must be >= 16"),
+    ({"diffraction": {"tile": [4, 3]}}, "did you mean 'tiles'"),
+    ({"camera": {"f_number": 16.0}}, "needs more memory than the frame"),
+])
+def test_bad_input_is_one_line_exit_2(tmp_path, capsys, change, needle):
+    raw = lens_scene(W=32, H=24)
+    for k, v in change.get("camera", {}).items():
+        if v is None:
+            raw["camera"].pop(k)
+        else:
+            raw["camera"][k] = v
+    raw["lens"]["diffraction"].update(change.get("diffraction", {}))
+    code, err, out = run_cli(tmp_path, raw, capsys)
+    print(err)
+    assert code == 2
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+    assert needle in err and "lens.diffraction" in err
+    assert not out.exists() or not any(out.iterdir())
+
+
+def _stage(raw):
+    scene = from_dict(copy.deepcopy(raw), source="<pupil>")
+    stage = DiffractionStage.from_scene(scene)
+    ctx = types.SimpleNamespace(scene=scene, camera=scene.camera, request=types.SimpleNamespace(camera=scene.camera))
+    return scene, stage, ctx
+
+
+def test_stage_keeps_flux_and_reports_each_tile():
+    raw = lens_scene(W=64, H=48, tiles=[3, 2])
+    scene, stage, ctx = _stage(raw)
+    assert isinstance(stage, pupil_stage.PupilStage)
+    rng = np.random.default_rng(2)
+    img = rng.random((48, 64, 3)).astype(np.float32)
+    img[0, 0] += 20.0
+    out = stage.apply(img, ctx)
+    rel = np.abs(out.sum(axis=(0, 1), dtype=np.float64) / img.sum(axis=(0, 1), dtype=np.float64) - 1.0)
+    assert rel.max() < 1e-4  # measured 1e-8
+    assert np.abs(out - img).max() > 1e-3  # it did blur
+    truth = json.loads(json.dumps(stage.truth(ctx)))["diffraction"]
+    assert truth["model"] == "pupil" and truth["tiles"] == [3, 2]
+    assert [c["channel"] for c in truth["channels"]] == ["R", "G", "B"]
+    for c in truth["channels"]:
+        assert len(c["tiles"]) == 2 and all(len(row) == 3 for row in c["tiles"])
+        for row in c["tiles"]:
+            for f in row:
+                assert 0.0 < f["strehl_ratio"] <= 1.0 + 1e-12 and f["rms_wavefront_waves"] >= 0.0
+                assert f["fwhm_m"] > 0 and f["kernel_fwhm_m"] > 0 and f["wave_psf_sampled"]
+    # the d-line design is nearly stigmatic near the axis: G (550 nm) is close to diffraction-limited,
+    # B (465 nm) sees the singlet's axial colour (focus set at G)
+    g = truth["channels"][1]["tiles"][0][1]
+    b = truth["channels"][2]["tiles"][0][1]
+    assert g["strehl_ratio"] > 0.8 and b["strehl_ratio"] < g["strehl_ratio"]
+    # a second stage of the same camera reuses the PSFs (one computation per batch)
+    psfs = stage.applied[0]
+    _, again, ctx2 = _stage(raw)
+    again.apply(img, ctx2)
+    assert again.applied[0] is psfs
+
+
+def test_tiny_render_through_the_pupil_stage(tmp_path, capsys):
+    raw = lens_scene(W=64, H=48, tiles=[2, 2])
+    code, err, out = run_cli(tmp_path, raw, capsys)
+    assert code == 0, err
+    truth = json.loads(next(out.glob("*.json")).read_text())
+    d = truth["diffraction"]
+    assert d["model"] == "pupil" and d["applied_to"] == "output image"
+    assert len(d["channels"][1]["tiles"]) == 2
