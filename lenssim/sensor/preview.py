@@ -17,6 +17,12 @@ from lenssim.sensor.config import SensorConfig
 from lenssim.sensor.response import response_for
 
 
+#: Rows of context above and below a band for the demosaic's 5×5 filters (even: the Bayer phase).
+HALO = 2
+#: Rows per band at least: the halo's extra filtering stays ≤ 2·HALO/PREVIEW_ROWS of the frame.
+PREVIEW_ROWS = 32
+
+
 def make_preview(dn: np.ndarray, cfg: SensorConfig, optics, n_channels: int = 3) -> np.ndarray:
     """Demosaiced, white-balanced, colour-corrected sRGB preview (H, W, 3) uint8.
 
@@ -24,34 +30,34 @@ def make_preview(dn: np.ndarray, cfg: SensorConfig, optics, n_channels: int = 3)
     (camera colours → rendered linear RGB, which also white-balances) → scaled so that a neutral white
     just saturating the most sensitive colour is 1.0 → sRGB.
 
-    After the demosaic's filters (OpenCV's threads) the rest runs in row bands on the sensor's
-    thread pool, one colour plane at a time, straight from the demosaic's per-site sources into the
-    8-bit codes: the same codes as demosaicing to (H, W, 3), multiplying by the matrix and encoding.
+    Everything runs in row bands on the sensor's thread pool: a band's electrons (with
+    :data:`HALO` rows above and below for the demosaic's 5×5 filters), its demosaic sources, then one
+    colour plane at a time straight from those sources into the 8-bit codes — the same codes as
+    demosaicing the whole frame to (H, W, 3), multiplying by the matrix and encoding, with no
+    frame-sized float arrays.
     """
     h, w = dn.shape[:2]
     k, b = np.float32(cfg.gain_dn_per_e), np.float32(cfg.black_level_dn)
-    e = np.empty(dn.shape, np.float32)
+    sat = np.float32(cfg.saturation_capacity_e)
+    out = np.empty((h, w, 3), np.uint8)
 
-    def electrons(_, rows):
-        v = e[rows]
+    def electrons(rows):
+        v = np.empty(dn[rows].shape, np.float32)
         v[...] = dn[rows]
         v -= b
         v /= k
+        return v
 
-    for_row_blocks(h, electrons, dn.size)
-    sat = np.float32(cfg.saturation_capacity_e)
-    out = np.empty((h, w, 3), np.uint8)
     if not cfg.is_colour:
-        if e.ndim == 3:
-            e = np.ascontiguousarray(e[..., :1])
-
         def grey(_, rows):
-            v = e[rows]
+            v = electrons(rows)
+            if v.ndim == 3:
+                v = np.ascontiguousarray(v[..., :1])
             v /= sat
             g = srgb_8bit_into(v, np.empty(v.shape, np.uint8))
             out[rows] = g if g.ndim == 3 else g[..., None]
 
-        for_row_blocks(h, grey, e.size)
+        for_row_blocks(h, grey, dn.size, band_rows(w))
         return out
     try:
         m = response_for(cfg, optics, n_channels if not optics.spectral else 3)
@@ -60,25 +66,29 @@ def make_preview(dn: np.ndarray, cfg: SensorConfig, optics, n_channels: int = 3)
     if m.shape != (3, 3):
         m = np.eye(3)
     minv = (np.linalg.inv(m) * float(m.sum(axis=1).max()) / float(sat)).astype(np.float32)
-    if e.ndim == 3:  # three colours at every pixel (the cfa stage off)
-        sites, step = [(0, 0, [e[..., 0], e[..., 1], e[..., 2]])], 1
-    elif cfg.demosaic == "bilinear":
-        sites, step = [(0, 0, demosaic_mod.bilinear_planes(e, cfg.cfa))], 1
-    elif cfg.demosaic == "malvar":
-        sites, step = demosaic_mod.malvar_sites(e, cfg.cfa), 2
-    else:
-        demosaic_mod.demosaic(e, cfg.cfa, cfg.demosaic)  # the error for an unknown method
+    if dn.ndim == 2 and cfg.demosaic not in demosaic_mod.METHODS:
+        demosaic_mod.demosaic(dn[:2, :2], cfg.cfa, cfg.demosaic)  # the error for an unknown method
+    halo = HALO if dn.ndim == 2 else 0
 
     def band(_, rows):
-        lin = np.empty((rows.stop - rows.start, w), np.float32)
+        lo, hi = max(0, rows.start - halo), min(h, rows.stop + halo)  # lo even: the same Bayer phase
+        e = electrons(slice(lo, hi))
+        if e.ndim == 3:  # three colours at every pixel (the cfa stage off)
+            sites, step = [(0, 0, [e[..., 0], e[..., 1], e[..., 2]])], 1
+        elif cfg.demosaic == "bilinear":
+            sites, step = [(0, 0, demosaic_mod.bilinear_planes(e, cfg.cfa))], 1
+        else:
+            sites, step = demosaic_mod.malvar_sites(e, cfg.cfa), 2
+        n, off = rows.stop - rows.start, rows.start - lo
+        lin = np.empty((n, w), np.float32)
         for c in range(3):  # lin = Σ_j cam_j·minv[c, j], the channels added in order (float32)
             for dy, dx, src in sites:
                 acc = lin[dy::step, dx::step]
-                cam = [s_[rows][dy::step, dx::step] for s_ in src]
+                cam = [s_[off:off + n][dy::step, dx::step] for s_ in src]
                 np.multiply(cam[0], minv[c, 0], out=acc)
                 acc += cam[1] * minv[c, 1]
                 acc += cam[2] * minv[c, 2]
             srgb_8bit_into(lin, out[rows, :, c])
 
-    for_row_blocks(h, band, dn.size, band_rows(w))
+    for_row_blocks(h, band, dn.size, max(PREVIEW_ROWS, band_rows(w)))
     return out
