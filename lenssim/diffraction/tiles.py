@@ -54,22 +54,37 @@ def _fold_axis(full: np.ndarray, start: int, size: int, axis: int) -> np.ndarray
     coordinate −1 → 0, size → size − 1); returns the (…, size, …) frame-sized array."""
     full = np.moveaxis(full, axis, 0)
     n = full.shape[0]
-    coord = start + np.arange(n)
-    # reflect repeatedly until inside (a kernel larger than the frame folds more than once)
-    period = 2 * size
-    m = np.mod(coord, period)
-    target = np.where(m < size, m, period - 1 - m)
+    below, above = max(0, -start), max(0, start + n - size)
     out = np.zeros((size,) + full.shape[1:], full.dtype)
-    np.add.at(out, target, full)
+    if below <= size and above <= size and start < size and start + n > 0:
+        lo, hi = max(0, start), min(size, start + n)
+        out[lo:hi] += full[lo - start:hi - start]
+        if below:
+            out[:below] += full[below - 1::-1] if below < n else full[::-1][-below:]
+        if above:
+            out[size - above:] += full[n - above:][::-1]
+    else:  # a kernel wider than the frame: reflect repeatedly
+        coord = np.mod(start + np.arange(n), 2 * size)
+        np.add.at(out, np.where(coord < size, coord, 2 * size - 1 - coord), full)
     return np.moveaxis(out, 0, axis)
+
+
+def _linear_convolution(region: np.ndarray, kernel: np.ndarray) -> np.ndarray:
+    """The full linear convolution (float32) of ``region`` with ``kernel``, by rfft2 at
+    scipy.fft.next_fast_len sizes on all cores."""
+    from scipy import fft
+
+    shape = (region.shape[0] + kernel.shape[0] - 1, region.shape[1] + kernel.shape[1] - 1)
+    fast = (fft.next_fast_len(shape[0], real=True), fft.next_fast_len(shape[1], real=True))
+    spec = fft.rfft2(region, fast, workers=-1)
+    spec *= fft.rfft2(kernel, fast, workers=-1)
+    return fft.irfft2(spec, fast, workers=-1)[:shape[0], :shape[1]]
 
 
 def convolve_tiled(image, kernels) -> np.ndarray:
     """``image`` (H, W) or (H, W, C) convolved with the tiled PSF ``kernels[j][i]`` (tile row
     j of ny, column i of nx; each a (kh, kw) array, or for a C-channel image a list of C arrays),
     module docstring. Returns float32 of the image's shape."""
-    from scipy.signal import fftconvolve
-
     img = np.asarray(image, np.float32)
     squeeze = img.ndim == 2
     if squeeze:
@@ -77,7 +92,7 @@ def convolve_tiled(image, kernels) -> np.ndarray:
     h, w, nc = img.shape
     ny, nx = len(kernels), len(kernels[0])
     wy, wx = tent_weights(h, ny), tent_weights(w, nx)
-    out = np.zeros((h, w, nc), np.float64)
+    out = np.zeros((h, w, nc), np.float32)
     for j in range(ny):
         rows = np.flatnonzero(wy[j] > 0)
         r0, r1 = rows[0], rows[-1] + 1
@@ -86,16 +101,14 @@ def convolve_tiled(image, kernels) -> np.ndarray:
             c0, c1 = cols[0], cols[-1] + 1
             weight = (wy[j, r0:r1, None] * wx[i, None, c0:c1]).astype(np.float32)
             for c in range(nc):
-                k = kernels[j][i] if squeeze else kernels[j][i][c]
-                k = np.asarray(k, np.float32)
+                k = np.asarray(kernels[j][i] if squeeze else kernels[j][i][c], np.float32)
                 ry, rx = k.shape[0] // 2, k.shape[1] // 2
-                part = fftconvolve(img[r0:r1, c0:c1, c] * weight, k, mode="full").astype(np.float64)
+                region = img[r0:r1, c0:c1, c] * weight
+                part = region * k[0, 0] if k.size == 1 else _linear_convolution(region, k)
                 # part[0, 0] lies at frame (r0 − ry, c0 − rx)
                 lo_y, lo_x = r0 - ry, c0 - rx
-                inside = (lo_y >= 0 and lo_x >= 0 and lo_y + part.shape[0] <= h and lo_x + part.shape[1] <= w)
-                if inside:
+                if lo_y >= 0 and lo_x >= 0 and lo_y + part.shape[0] <= h and lo_x + part.shape[1] <= w:
                     out[lo_y:lo_y + part.shape[0], lo_x:lo_x + part.shape[1], c] += part
                 else:
                     out[..., c] += _fold_axis(_fold_axis(part, lo_y, h, 0), lo_x, w, 1)
-    out = out.astype(np.float32)
     return out[..., 0] if squeeze else out
