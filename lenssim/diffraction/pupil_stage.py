@@ -8,7 +8,8 @@ system, applied by tiles (:mod:`lenssim.diffraction.pupil`, :mod:`lenssim.diffra
     tiles = [4, 3]           # tiles across and down the frame, one PSF per tile and channel
     pupil_grid = 64          # rays per side of each pupil grid
     wavelengths_nm = [610, 550, 465]   # optional; default from the [sensor] (each channel's
-                                       # response-weighted mean wavelength), else these
+                                       # response-weighted mean wavelength), else the R, G, B
+                                       # wavelengths the lens is traced at (camera.wavelengths_nm)
 
 Per tile (its centre pixel → the sensor point → the object at the focus distance whose chief
 ray lands there, at the primary wavelength) and channel (its wavelength): the
@@ -148,9 +149,13 @@ class PupilStage(Stage):
         if nx > camera.width or ny > camera.height:
             raise ConfigError(scene.source, f"{KEY}.tiles", f"[{nx}, {ny}] has more tiles than the frame has pixels "
                                                             f"({camera.width}x{camera.height})")
-        spectra = channel_spectra(scene, dataclasses.replace(cfg, band_integrate=False), _n_channels(scene))
-        wavelengths = [s.mean_wavelength_m * 1e9 for s in spectra]
         lens = camera.lens_system
+        channels = _n_channels(scene)
+        if cfg.wavelengths_m is None and scene.sensor is None and channels == 3:
+            wavelengths = list(lens.wavelengths_nm)  # the R, G, B wavelengths the render traced
+        else:
+            spectra = channel_spectra(scene, dataclasses.replace(cfg, band_integrate=False), channels)
+            wavelengths = [s.mean_wavelength_m * 1e9 for s in spectra]
         pitch = min(camera.pixel_pitch_m)
         reach = pupil.KERNEL_RADIUS_LAMBDA_N * max(wavelengths) * 1e-9 * lens.working_f_number
         r = int(math.ceil(reach / pitch))

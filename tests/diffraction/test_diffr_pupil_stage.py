@@ -112,3 +112,11 @@ def test_tiny_render_through_the_pupil_stage(tmp_path, capsys):
     d = truth["diffraction"]
     assert d["model"] == "pupil" and d["applied_to"] == "output image"
     assert len(d["channels"][1]["tiles"]) == 2
+
+
+def test_default_wavelengths_are_the_traced_ones_without_a_sensor():
+    raw = lens_scene(W=64, H=48, tiles=[1, 1])
+    raw["camera"]["wavelengths_nm"] = [600.0, 540.0, 470.0]
+    del raw["lens"]["diffraction"]["wavelengths_nm"]
+    _, stage, _ = _stage(raw)
+    assert stage.wavelengths_nm == (600.0, 540.0, 470.0)
