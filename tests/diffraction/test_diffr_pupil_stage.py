@@ -120,3 +120,24 @@ def test_default_wavelengths_are_the_traced_ones_without_a_sensor():
     del raw["lens"]["diffraction"]["wavelengths_nm"]
     _, stage, _ = _stage(raw)
     assert stage.wavelengths_nm == (600.0, 540.0, 470.0)
+
+
+def test_a_diffraction_limited_lens_gives_the_airy_model():
+    """The stigmatic singlet on the axis, one tile: the pupil model's image of a point is the
+    "airy" model's (lenssim.diffraction.stage, exact through its OTF) to 2.5 % of the peak: the
+    kernel's cut at 20 λN, which keeps 1 % of the Airy energy out and is normalised to 1, and the
+    traced pupil's f-number vs the radiometric working f-number (measured 1.4–1.6 %)."""
+    W = H = 160
+    raw = lens_scene(W=W, H=H, tiles=[1, 1])
+    raw["camera"].update(f_number=11.0, pixel_pitch_um=2.0)
+    img = np.zeros((H, W, 3), np.float32)
+    img[H // 2, W // 2] = 1.0
+    _, stage, ctx = _stage(raw)
+    raw["lens"]["diffraction"]["model"] = "airy"
+    del raw["lens"]["diffraction"]["tiles"]
+    _, airy, ctx_airy = _stage(raw)
+    ours, ref = stage.apply(img, ctx), airy.apply(img, ctx_airy)
+    for c in range(3):
+        err = np.abs(ours[..., c] - ref[..., c]).max() / ref[..., c].max()
+        assert err < 0.025, (c, err)
+        assert abs(float(ours[..., c].sum()) - 1.0) < 1e-5
