@@ -148,7 +148,7 @@ def test_opd_matches_rayoptics(name, f_number, fields):
             largest = max(largest, abs(w))
     print(f"{name}: |W - W_rayoptics| <= {worst_ro:.2e} mm, with the sphere root fixed {worst_fixed:.2e} mm, "
           f"E {worst_e:.2e} mm; largest |W| {largest:.3e} mm")
-    # measured: rayoptics as it is ≤ 9.5e-7 mm (1.6e-3 waves); with its sphere root fixed ≤ 1.6e-10 mm
+    # measured: rayoptics as it is ≤ 7.9e-7 mm (1.3e-3 waves); with its sphere root fixed ≤ 1.6e-10 mm
     # (3e-7 waves: round-off over the 5 m paths); E ≤ 1.4e-11 mm; largest |W| 2.1e-3 … 4.9e-3 mm
     assert worst_ro < 2e-6
     assert worst_fixed < 5e-10

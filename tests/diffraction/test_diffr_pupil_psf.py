@@ -50,7 +50,7 @@ def test_stigmatic_singlet_on_axis_gives_the_airy_pattern(f_number, pitch_m):
         k = pupil.pupil_psf(wf, (pitch_m * 1e3,) * 2, radius_px=30, aberrations=aberrations)
         ref = _box_airy(k.shape[0] // 2, pitch_m, D_LINE * 1e-9, n_w)
         err = np.abs(k - ref).max() / ref.max()
-        assert err < 6e-3, err  # measured 4.0e-3 (64² pupil grid; 1.2e-3 with 128²)
+        assert err < 4e-3, err  # measured 1.8e-3 (f/16), 1.6e-3 (f/11) with the 64² pupil grid
     fwhm = pupil.fwhm_m(wf)
     assert fwhm == pytest.approx(float(optics.airy_fwhm(D_LINE * 1e-9, n_w)), rel=2e-3)  # measured 5.4e-4
     assert pupil.strehl_ratio(wf) == pytest.approx(1.0, abs=1e-9)
@@ -70,7 +70,7 @@ def test_defocus_strehl_ratio(w020_waves):
     assert pupil.rms_wavefront_waves(wf) == pytest.approx(sigma, rel=5e-3)
     strehl = pupil.strehl_ratio(wf)
     exact = (math.sin(math.pi * w020_waves) / (math.pi * w020_waves)) ** 2
-    assert strehl == pytest.approx(exact, abs=2e-3)  # measured within 3e-4
+    assert strehl == pytest.approx(exact, abs=2e-3)  # measured within 6.7e-4 (W020 = 0.2: 0.87447 vs 0.87514)
     marechal = math.exp(-(2.0 * math.pi * sigma) ** 2)
     assert strehl == pytest.approx(marechal, abs=3e-3)  # the approximation: 1.6e-3 off at W020 = 0.2
     peak = pupil.psf_grid(wf, True).intensity.max() / pupil.psf_grid(wf, False).intensity.max()
@@ -85,7 +85,7 @@ def test_vignetted_pupil_off_axis():
     corner = pupil.wavefront(lens, D_LINE, (-11.0, -7.0))
     cell = abs(np.linalg.det(axis.grid_to_u)), abs(np.linalg.det(corner.grid_to_u))
     area_axis, area_corner = axis.amplitude.sum() * cell[0], corner.amplitude.sum() * cell[1]
-    assert area_corner < 0.8 * area_axis  # measured 0.45 (the cat's eye)
+    assert area_corner < 0.8 * area_axis  # measured 0.51 (the cat's eye)
     k = pupil.pupil_psf(corner, (4e-3, 4e-3), radius_px=6)
     assert k.sum() == pytest.approx(1.0, abs=1e-12)
     np.testing.assert_allclose(k, k[::-1, ::-1], atol=1e-6 * k.max())
