@@ -27,7 +27,9 @@ aberrations and image assessment for a general optical system", Opt. Acta 28 (19
    the zero-padded grid gives the PSF at x′ = λ·G⁻ᵀ·k/N: on the axis a spacing λ·R/(N·Δ) with Δ
    the exit-pupil sample spacing;
 6. the PSF is resampled (cubic spline, periodic) onto sub-pixel points and box-integrated over
-   each pixel of the kernel (8 × 8 points per pixel), then normalised to sum 1.
+   each pixel of the kernel (:func:`subpixels`: ~16 points per λN, 2…8 per pixel side), out to
+   20 λN (:data:`KERNEL_RADIUS_LAMBDA_N`; the Airy pattern has 1 % of its energy beyond, which
+   the normalisation to sum 1 puts back inside).
 
 The image stage convolves with the *diffraction* PSF of this pupil — A, the real pupil's
 shape and vignetting at that field point, without W — because lenssim's real-ray render of
@@ -455,7 +457,8 @@ def subpixels(wf: Wavefront, pitch_mm) -> int:
 
 
 def pupil_psf(wf: Wavefront, pitch_mm, radius_px: int | None = None, aberrations: bool = False,
-              centre_mm=None, subpixel_count: int | None = None, pad: int = PAD, grid: PSFGrid | None = None) -> np.ndarray:
+              centre_mm=None, subpixel_count: int | None = None, pad: int = PAD,
+              grid: PSFGrid | None = None) -> np.ndarray:
     """The kernel (2r+1, 2r+1), sum 1, rows y: the PSF box-integrated over each pixel of
     ``pitch_mm`` (x, y), pixel offset (dv, du) from the source pixel. The image is inverted
     (:mod:`lenssim.lenssystem.camera`): a pixel offset +du lies at sensor x′ = −du·pitch_x.
