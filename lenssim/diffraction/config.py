@@ -52,11 +52,20 @@ PUPIL_FIELDS = {
                                 "bilinearly between tile centres", min=1, max=16),
     "pupil_grid": F("int", 64, "rays per side of each tile's pupil grid", min=16, max=256),
 }
+#: model = "fresnel" (camera.model = "pinhole" with pinhole_diameter_mm > 0;
+#: lenssim.diffraction.fresnel_stage): the exact scalar Fresnel PSF of the opening.
+FRESNEL_FIELDS = {
+    **AIRY_FIELDS,
+    "object_distance_m": F("float", None, "depth z of the imaged points (camera z): the Fresnel phase of their "
+                                          "spherical wave, 1/z_eff = 1/z' + 1/z (default: infinity, a plane wave)",
+                           "m", min=0.0, min_exclusive=True, max=1e12),
+}
 #: ``[lens.diffraction]``'s keys by ``model`` (other models are added by their modules).
-DIFFRACTION_FIELDS = {"none": {}, "airy": AIRY_FIELDS, "pupil": PUPIL_FIELDS}
+DIFFRACTION_FIELDS = {"none": {}, "airy": AIRY_FIELDS, "pupil": PUPIL_FIELDS, "fresnel": FRESNEL_FIELDS}
 DIFFRACTION = Variants("model", DIFFRACTION_FIELDS, default="airy",
                        doc="none | airy (Fraunhofer pattern of the aperture: circle or aperture_blades polygon) | "
-                           "pupil (the traced lens's pupil function per tile; camera.model = 'lens')")
+                           "pupil (the traced lens's pupil function per tile; camera.model = 'lens') | "
+                           "fresnel (the exact near-field PSF of a finite pinhole; camera.pinhole_diameter_mm > 0)")
 #: Fields of DiffractionConfig filled from the table (the other keys go to ``options``).
 _CONFIG_KEYS = ("wavelengths_nm", "band_integrate", "write_psf")
 

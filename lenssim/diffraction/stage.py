@@ -60,6 +60,15 @@ def _pupil_builder(scene, cfg):
 MODEL_BUILDERS["pupil"] = _pupil_builder
 
 
+def _fresnel_builder(scene, cfg):
+    from lenssim.diffraction.fresnel_stage import build
+
+    return build(scene, cfg)
+
+
+MODEL_BUILDERS["fresnel"] = _fresnel_builder
+
+
 @dataclasses.dataclass(frozen=True)
 class ApertureGeometry:
     """What sets the PSF's scale: aperture diameter D (m), sensor distance z′ (m), working
@@ -189,6 +198,10 @@ class DiffractionStage(Stage):
         z = self.geometry.sensor_distance_m
         return z / camera.fx, z / camera.fy
 
+    def make_otf(self, spectrum):
+        """The OTF of one channel's spectrum (a subclass's model overrides it: fresnel)."""
+        return OTF(self.geometry.aperture, spectrum, self.geometry.f_number)
+
     def apply(self, image, ctx):
         from lenssim.diffraction import convolve
 
@@ -196,7 +209,7 @@ class DiffractionStage(Stage):
         h, w, nc = img.shape
         pitch = self.pitch_of(ctx.request.camera)
         spectra = self.spectra if len(self.spectra) == nc else channel_spectra(ctx.scene, self.cfg, nc)
-        otfs = [OTF(self.geometry.aperture, s, self.geometry.f_number) for s in spectra]
+        otfs = [self.make_otf(s) for s in spectra]
         from lenssim.diffraction.psf import transfer_function
 
         if self.geometry.aperture.is_circle:  # mirror-symmetric in x and y: the DCT path

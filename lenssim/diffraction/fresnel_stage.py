@@ -1,0 +1,110 @@
+"""``[lens.diffraction] model = "fresnel"``: a finite pinhole's exact scalar Fresnel PSF
+(:mod:`lenssim.diffraction.fresnel`) convolved with the image, in place of its rays' spread.
+
+::
+
+    [camera]
+    model = "pinhole"
+    focal_length_mm = 50          # z', the pinhole-to-sensor distance
+    pinhole_diameter_mm = 0.3     # d > 0
+
+    [lens.diffraction]
+    model = "fresnel"
+    object_distance_m = 3.0       # optional: depth z of the scene (default: infinity, a plane wave)
+    wavelengths_nm = [610, 550, 465]   # optional, as for "airy"
+
+The Fresnel pattern already holds the opening's geometric shadow (radius a·(1 + z'/z)), so the
+rays are rendered from the pinhole's centre (:meth:`FresnelStage.plan` renders the camera with
+``pinhole_diameter_m = 0``): the frame's camera and its truth keep the real opening, and the
+geometric blur is not counted twice. One ``object_distance_m`` serves the whole frame: the
+pattern of a point at another depth z₂ has the phase of 1/z₂ (it matters when z is within a
+few z' of the pinhole, or N_F·z'/z is not small). The PSF is applied exactly through its OTF
+(the defocused-pupil autocorrelation, compact support), box-integrated over the pixels and
+folded at their sampling, like the Airy model (:mod:`lenssim.diffraction.stage`).
+
+Sources: Born & Wolf, *Principles of Optics*, 7th ed., §8.8; Rayleigh, Phil. Mag. 31 (1891) 87;
+Young, Appl. Opt. 10 (1971) 2763; Hopkins, Proc. R. Soc. A 231 (1955) 91.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from lenssim.diffraction import fresnel, optics
+from lenssim.diffraction.stage import (PSF_ARRAY_RINGS, DiffractionStage, _n_channels, aperture_of,
+                                       channel_spectra)
+from lenssim.errors import ConfigError
+
+KEY = "lens.diffraction"
+METHOD = ("scalar Fresnel PSF of the circular opening (paraxial Fresnel-Kirchhoff; spherical wave from "
+          "object_distance_m) applied exactly through its OTF, the autocorrelation of the pupil with the quadratic "
+          "phase pi rho^2/(lambda z_eff) (no truncation): box-integrated over each pixel (sinc), folded at the pixel "
+          "sampling; rays rendered from the pinhole's centre (the PSF holds the geometric shadow)")
+
+
+def build(scene, cfg):
+    """The stage of a ``model = "fresnel"`` table, or a ConfigError naming the key."""
+    camera = scene.camera
+    if camera.model != "pinhole":
+        raise ConfigError(scene.source, f"{KEY}.model", "fresnel is the diffraction of a finite pinhole: it needs "
+                                                        f"camera.model = \"pinhole\" (model is {camera.model!r}; "
+                                                        "a lens: model = \"airy\")")
+    geometry = aperture_of(scene)  # refuses the ideal pinhole and a K without z'
+    spectra = channel_spectra(scene, cfg, _n_channels(scene))
+    z = cfg.option("object_distance_m")
+    return FresnelStage(cfg, geometry, spectra, scene.source, math.inf if z is None else float(z))
+
+
+class FresnelStage(DiffractionStage):
+    """The Fresnel PSF of the pinhole, one OTF per channel (see the module docstring)."""
+
+    def __init__(self, cfg, geometry, spectra, source=None, object_distance_m: float = math.inf):
+        super().__init__(cfg, geometry, spectra, source)
+        self.object_distance_m = float(object_distance_m)
+
+    def plan(self, request, ctx):
+        # the PSF holds the opening's shadow: the rays leave the opening's centre
+        request.camera = dataclasses.replace(request.camera, pinhole_diameter_m=0.0)
+
+    def make_otf(self, spectrum):
+        return fresnel.FresnelOTF(spectrum, self.geometry.diameter_m, self.geometry.sensor_distance_m,
+                                  self.object_distance_m, self.geometry.aperture)
+
+    def psf_radius_px(self, pitch_m: float) -> int:
+        """The written PSF array's radius: the geometric shadow plus PSF_ARRAY_RINGS Airy rings."""
+        otfs, _, spectra = self.applied
+        lam = max(s.max_wavelength_m for s in spectra)
+        extent = (fresnel.shadow_radius(self.geometry.diameter_m, self.geometry.sensor_distance_m,
+                                        self.object_distance_m)
+                  + PSF_ARRAY_RINGS * float(optics.airy_first_zero_radius(lam, self.geometry.f_number)))
+        return max(4, int(math.ceil(extent / pitch_m)))
+
+    def psf(self, channel: int):
+        from lenssim.diffraction.psf import psf_array
+
+        otfs, pitch, _ = self.applied
+        return psf_array(otfs[channel], pitch, self.psf_radius_px(min(pitch)))
+
+    def truth(self, ctx):
+        out = super().truth(ctx)
+        entry = out["diffraction"]
+        g = self.geometry
+        z = self.object_distance_m
+        entry["method"] = METHOD
+        rc, oc = ctx.request.camera, ctx.camera
+        if "applied_to" in entry and (rc.width, rc.height) == (oc.width, oc.height) and (rc.K == oc.K).all():
+            entry["applied_to"] = "output image"  # the request differs from it only by the opening
+        entry["object_distance_m"] = None if math.isinf(z) else z
+        entry["effective_distance_m"] = float(fresnel.effective_distance(g.sensor_distance_m, z))
+        entry["geometric_shadow_diameter_m"] = float(optics.pinhole_geometric_blur(g.diameter_m,
+                                                                                   g.sensor_distance_m, z))
+        entry["rays"] = ("rendered from the pinhole's centre (pinhole_diameter_m 0 for the renderer): the Fresnel PSF "
+                         "holds the opening's geometric shadow")
+        for ch in entry.get("channels", []):
+            lam = ch["wavelength_m"]
+            ch["fresnel_number"] = float(fresnel.fresnel_number(g.diameter_m, lam, g.sensor_distance_m, z))
+            ch["rayleigh_diameter_m"] = float(optics.rayleigh_pinhole_diameter(g.sensor_distance_m, lam))
+            ch["peak_optimum_diameter_m"] = fresnel.PEAK_OPTIMUM_FACTOR * math.sqrt(
+                lam * float(fresnel.effective_distance(g.sensor_distance_m, z)))
+        return out
