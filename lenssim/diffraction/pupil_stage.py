@@ -68,18 +68,23 @@ def _lens_key(lens) -> tuple:
 
 
 def _figures(wf: pupil.Wavefront, kernel: np.ndarray, kernel_grid: pupil.PSFGrid, pitch_mm) -> dict:
-    p = min(pitch_mm)
-    fwhm = pupil.fwhm_m(wf, aberrations=True)
+    """The truth's figures of one tile and channel; the wave PSF's FWHM only where the pupil grid
+    samples its phase (< 1/2 wave between neighbouring cells: the FFT field then holds the PSF),
+    else None (``wave_psf_sampled`` false; raise ``pupil_grid``)."""
+    p = min(pitch_mm) * 1e-3
+    waves = np.nan_to_num(wf.opd_waves)
+    both_y = (wf.amplitude[1:] > 0) & (wf.amplitude[:-1] > 0)
+    both_x = (wf.amplitude[:, 1:] > 0) & (wf.amplitude[:, :-1] > 0)
+    steps = np.concatenate([np.abs(np.diff(waves, axis=0))[both_y], np.abs(np.diff(waves, axis=1))[both_x]])
+    sampled = bool(steps.size == 0 or steps.max() < 0.5)
+    fwhm = pupil.fwhm_m(wf, aberrations=True) if sampled else None
     kernel_fwhm = pupil.fwhm_m(wf, aberrations=False, grid=kernel_grid)
-    steps = np.abs(np.diff(np.nan_to_num(wf.opd_waves), axis=0))[(wf.amplitude[1:] > 0) & (wf.amplitude[:-1] > 0)]
-    return {"fwhm_m": fwhm, "fwhm_px": fwhm / (p * 1e-3),
+    return {"fwhm_m": fwhm, "fwhm_px": None if fwhm is None else fwhm / p,
             "strehl_ratio": pupil.strehl_ratio(wf), "rms_wavefront_waves": pupil.rms_wavefront_waves(wf),
             "working_f_number": wf.working_f_number, "kernel_fwhm_m": kernel_fwhm,
-            "kernel_fwhm_px": kernel_fwhm / (p * 1e-3), "kernel_size_px": int(kernel.shape[0]),
+            "kernel_fwhm_px": kernel_fwhm / p, "kernel_size_px": int(kernel.shape[0]),
             "chief_ray_sensor_mm": [float(wf.image_mm[0]), float(wf.image_mm[1])],
-            "reference_sphere_radius_mm": wf.radius_mm,
-            # the wave PSF's FFT field holds it when the phase changes by < 1/2 wave between pupil cells
-            "wave_psf_sampled": bool(steps.size == 0 or steps.max() < 0.5)}
+            "reference_sphere_radius_mm": wf.radius_mm, "wave_psf_sampled": sampled}
 
 
 def tiled_psf(lens, wavelengths_nm, tile_grid, width: int, height: int, principal_point, pitch_m,
@@ -202,7 +207,8 @@ class PupilStage(Stage):
                                for c in range(len(psfs.figures))]
             out["measured"] = ("per tile (rows top to bottom, columns left to right): fwhm of the whole wave PSF "
                                "|FFT P|^2 (diameter of the disk with the area above half its peak, before the "
-                               "pixel), strehl_ratio |sum A exp(i 2 pi W')|^2/(sum A)^2 and rms_wavefront_waves "
+                               "pixel; null where the pupil grid undersamples W: wave_psf_sampled false), strehl_ratio "
+                               "|sum A exp(i 2 pi W')|^2/(sum A)^2 and rms_wavefront_waves "
                                "with piston and tilt removed; kernel_fwhm of the applied |FFT A|^2; null: no chief ray")
         return {"diffraction": out}
 
