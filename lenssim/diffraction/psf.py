@@ -169,7 +169,57 @@ class OTF:
         return ndimage.map_coordinates(self._table, [jj, ii], order=1, mode="constant", cval=0.0)
 
 
+#: Nodes per half band of the coarse grid :func:`transfer_function` interpolates from.
+COARSE_NODES = 257
+
+
+def _interpolation_matrix(nodes: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """(len(at), len(nodes)) linear-interpolation weights on the regular ``nodes``."""
+    step = nodes[1] - nodes[0]
+    pos = np.clip((at - nodes[0]) / step, 0.0, len(nodes) - 1.000001)
+    i = np.floor(pos).astype(int)
+    frac = pos - i
+    out = np.zeros((len(at), len(nodes)))
+    rows = np.arange(len(at))
+    out[rows, i] = 1.0 - frac
+    out[rows, i + 1] += frac
+    return out
+
+
+#: At most this many OTF evaluations (nodes × aliases) for a coarse grid.
+ALIAS_BUDGET = 6_000_000
+
+
+def _aliases(otf, pitch_m) -> int:
+    nu_c = otf.support
+    return (2 * int(math.ceil(nu_c * pitch_m[0] + 0.5)) + 1) * (2 * int(math.ceil(nu_c * pitch_m[1] + 0.5)) + 1)
+
+
+def _coarse_axis(nu: np.ndarray, pitch: float, nodes: int) -> np.ndarray:
+    """Regular nodes covering ``nu`` (within ±1/(2p)), 0 among them, ``nodes`` per half band."""
+    half = 0.5 / pitch
+    lo = -half if nu.min() < 0 else 0.0
+    return np.linspace(lo, half, nodes if lo == 0.0 else 2 * nodes - 1)
+
+
 def transfer_function(otf, nu_x, nu_y, pitch_m, pixel_integrate: bool = True) -> np.ndarray:
+    """:func:`transfer_function_exact` at the grid frequencies; on a grid larger than the coarse one
+    (COARSE_NODES per half band, ν = 0 a node) it is evaluated there and interpolated
+    (bilinear; T(0) = 1 stays exact). T is the spectrum of the kernel alone (not of the frame),
+    smooth on the scale of 1/(pixel pitch × the PSF's core in px), so a frame's fine grid adds
+    nothing but cost — one alias costs a whole grid, and there are ~(2 p/(λN) + 3)² of them."""
+    nu_x, nu_y = np.asarray(nu_x, np.float64), np.asarray(nu_y, np.float64)
+    # nodes per half band: COARSE_NODES, fewer when the PSF is much smaller than a pixel (many
+    # aliases; its spectrum is then smoother still), at least 65
+    nodes = int(max(65, min(COARSE_NODES, math.sqrt(ALIAS_BUDGET / (2.0 * _aliases(otf, pitch_m))))))
+    if nu_x.size * nu_y.size <= 2 * nodes * nodes:
+        return transfer_function_exact(otf, nu_x, nu_y, pitch_m, pixel_integrate)
+    cx, cy = _coarse_axis(nu_x, float(pitch_m[0]), nodes), _coarse_axis(nu_y, float(pitch_m[1]), nodes)
+    coarse = transfer_function_exact(otf, cx, cy, pitch_m, pixel_integrate)
+    return _interpolation_matrix(cy, nu_y) @ coarse @ _interpolation_matrix(cx, nu_x).T
+
+
+def transfer_function_exact(otf, nu_x, nu_y, pitch_m, pixel_integrate: bool = True) -> np.ndarray:
     """The discrete kernel's spectrum T (real, (len(nu_y), len(nu_x)), float64) at the grid
     frequencies ``nu_x``, ``nu_y`` (1-D, cycles/m, within ±1/(2p)) of an image with pixel pitch
     ``pitch_m`` = (p_x, p_y) (m): Σ_m OTF(ν + m/p)·sinc(p_x ν_x + m_x)·sinc(p_y ν_y + m_y), the
@@ -194,7 +244,10 @@ def transfer_function(otf, nu_x, nu_y, pitch_m, pixel_integrate: bool = True) ->
                 continue
             sy = np.sinc(py * nu_y[iy] + my) if pixel_integrate else np.ones(iy.size)
             block = otf(ux[ix][None, :], uy[iy][:, None]) * (sy[:, None] * sx[None, :])
-            out[np.ix_(iy, ix)] += block
+            if iy[-1] - iy[0] == iy.size - 1 and ix[-1] - ix[0] == ix.size - 1:  # contiguous: a slice
+                out[iy[0]:iy[-1] + 1, ix[0]:ix[-1] + 1] += block
+            else:
+                out[np.ix_(iy, ix)] += block
     return out
 
 
@@ -249,15 +302,18 @@ def radial_profile(image, coords_m, bins: int | None = None):
 
 def measure(otf, pitch_m) -> dict:
     """FWHM and first minimum (m) of the PSF, optical and box-integrated over a pixel of
-    ``pitch_m``: measured on fine samples (λN/24 apart) of the same OTF the stage applies.
+    ``pitch_m``: measured on fine samples (λN/24 apart; coarser, to ~1000² samples, for a pixel
+    much larger than the PSF) of the same OTF the stage applies.
     FWHM: the diameter of the circle with the area above half the peak (the Airy FWHM for the
     circle); first minimum: of the azimuthal-mean radial profile (the first dark ring, 1.22 λN
     for the circle; a box-integrated PSF's first minimum is shallower and a little further out)."""
     lam_n = 1.0 / otf.support
-    step = min(lam_n / 24.0, 0.5 / otf.support)
-    radius = 4.0 * lam_n + 2.0 * max(pitch_m)
     out = {}
     for name, p in (("optical", None), ("pixel", pitch_m)):
+        radius = 4.0 * lam_n + (0.0 if p is None else 2.0 * max(p))
+        # λN/24 apart, or coarser for pixels much larger than the PSF (at most ~1000² samples;
+        # never beyond the cut-off's Nyquist step)
+        step = min(max(lam_n / 24.0, radius / 256.0), 0.45 / otf.support)
         psf, x = fine_psf(otf, step, radius, p)
         peak = psf.max()
         area = float((psf >= 0.5 * peak).sum()) * step * step

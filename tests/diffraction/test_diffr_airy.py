@@ -186,3 +186,61 @@ def test_dct_and_fft_paths_agree_with_an_explicit_mirror_padded_convolution():
     # the explicit kernel stops at 120 px: the Airy tail beyond holds 2λN/(π²r) = 0.17 % of the energy,
     # which the transfer paths keep and the truncated (renormalised) kernel spreads as its core
     assert np.abs(dct - ref).max() < 1e-3
+
+
+@pytest.mark.parametrize("preset", ["nikon_d5100_cmos", "sony_icx285al"])
+def test_sensor_bands_give_the_wavelengths_and_the_band_integral(preset):
+    """With a [sensor] and no wavelengths_nm: each channel's band (R 600-700, G 500-600, B 400-500 nm)
+    weighted by QE·T·λ; its PSF is the weighted mean of the monochromatic PSFs (checked against a
+    direct sum of box-integrated Airy patterns), and band_integrate = false uses the mean wavelength."""
+    from lenssim.diffraction.stage import channel_spectra
+    from lenssim.sensor.qe import DEFAULT_RGB_BANDS_M
+
+    raw = scene_dict((64, 64), f_number=8.0, pitch_um=2.0)
+    raw["lens"]["diffraction"].pop("wavelengths_nm")
+    raw["sensor"] = {"preset": preset}
+    scene, stage, ctx = stage_and_ctx(raw)
+    sensor = scene.sensor
+    spectra = channel_spectra(scene, scene.diffraction, 3)
+    for c, spec in enumerate(spectra):
+        lo, hi = DEFAULT_RGB_BANDS_M[c]
+        assert spec.band_m == (lo, hi) and len(spec.wavelengths_m) == 21
+        lam = np.linspace(lo, hi, 2001)
+        filt = sensor.filters[c] if sensor.is_colour else None
+        w = sensor.qe(lam) * (1.0 if filt is None else filt(lam)) * lam
+        assert spec.mean_wavelength_m == pytest.approx(float((w * lam).sum() / w.sum()), rel=2e-4)
+    out = stage.apply(delta(64, 64), ctx)
+    truth = stage.truth(ctx)["diffraction"]
+    N = stage.geometry.f_number
+    for c, spec in enumerate(spectra):
+        ref = sum(wi * box_airy(64, 64, li, N, 2e-6, sub=8) for wi, li in zip(spec.normalised_weights,
+                                                                              spec.wavelengths_m))
+        assert np.abs(out[..., c] - ref).max() / ref.max() < 2e-3
+        ch = truth["channels"][c]
+        assert ch["band_integrated"] and ch["wavelength_m"] == pytest.approx(spec.mean_wavelength_m)
+    raw["lens"]["diffraction"]["band_integrate"] = False
+    scene2 = from_dict(raw, source="<diffr>")
+    mono = channel_spectra(scene2, scene2.diffraction, 3)
+    assert [len(s.wavelengths_m) for s in mono] == [1, 1, 1]
+    assert [s.wavelengths_m[0] for s in mono] == pytest.approx([s.mean_wavelength_m for s in spectra])
+
+
+@pytest.mark.parametrize("lam_n_px, blades", [(0.5, 0), (2.0, 0), (6.0, 0), (2.0, 6)])
+def test_coarse_transfer_grid_matches_the_exact_alias_sum(lam_n_px, blades):
+    """A frame larger than the coarse grid gets T interpolated from it: the same image as the exact
+    alias sum on every frequency of the frame (measured ≤ 7.4e-5 of the peak, at λN = 6 px)."""
+    from lenssim.diffraction import convolve as C
+
+    pitch, lam = (2e-6, 2e-6), 550e-9
+    otf = P.OTF(P.Aperture(blades, 0.2), P.ChannelSpectrum((lam,), (1.0,)), lam_n_px * pitch[0] / lam)
+    H, W = 420, 560
+    img = np.zeros((H, W, 1), np.float32)
+    img[H // 2, W // 2] = img[10, 20] = 1.0
+    freqs, conv = ((C.dct_frequencies, C.convolve_transfer_dct) if blades == 0
+                   else (C.fft_frequencies, C.convolve_transfer_fft))
+    nx, ny = freqs(H, W, pitch)
+    assert nx.size * ny.size > 2 * P.COARSE_NODES ** 2  # the coarse path
+    a = conv(img, [P.transfer_function(otf, nx, ny, pitch)])
+    b = conv(img, [P.transfer_function_exact(otf, nx, ny, pitch)])
+    assert np.abs(a - b).max() / b.max() < 2e-4
+    assert abs(float(a.sum()) - 2.0) < 1e-5
