@@ -114,7 +114,8 @@ def main() -> int:
             print(f"{spec}: render 64 spp (from {a.render_spp} spp, scenes/checkerboard.toml) "
                   f"{spread(t_render, 1, '{:.1f}')} s")
         for (name, kind), v in t.items():
-            line = f"{spec}: sensor {name:17s} {kind}: {spread(v, 1e3)} ms (CPU, all threads: {spread(cpu[(name, kind)], 1e3)} ms)"
+            line = (f"{spec}: sensor {name:17s} {kind}: {spread(v, 1e3)} ms "
+                    f"(CPU, all threads: {spread(cpu[(name, kind)], 1e3)} ms)")
             if t_render:
                 line += f"  = {spread([s / r for s, r in zip(v, t_render)], 100, '{:.2f}')} % of the render"
             print(line, flush=True)

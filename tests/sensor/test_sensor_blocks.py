@@ -78,7 +78,8 @@ def test_preview_is_demosaic_then_matrix_then_srgb(cmos, method, cfa):
     e = (dn.astype(np.float32) - np.float32(cfg.black_level_dn)) / np.float32(cfg.gain_dn_per_e)
     cam = demosaic.demosaic(e, cfa, method)
     m = response_for(cfg, Optics(4.0), 3)
-    minv = (np.linalg.inv(m) * float(m.sum(axis=1).max()) / float(np.float32(cfg.saturation_capacity_e))).astype(np.float32)
+    sat = float(np.float32(cfg.saturation_capacity_e))
+    minv = (np.linalg.inv(m) * float(m.sum(axis=1).max()) / sat).astype(np.float32)
     ref = np.empty((203, 300, 3), np.uint8)
     for c in range(3):
         lin = cam[..., 0] * minv[c, 0]
