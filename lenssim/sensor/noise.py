@@ -6,8 +6,9 @@ Fixed patterns (PRNU, DSNU, row/column FPN in :mod:`lenssim.sensor.readout`) bel
 *instance*: they are drawn in blocks of :data:`BLOCK_ROWS` rows, block 0 from
 ``numpy.random.default_rng([sensor_seed, H, W, tag])`` and block b > 0 from ``[sensor_seed, H, W, tag,
 b]`` (patterns under :data:`PATTERN_BLOCK_MIN_PIXELS` pixels all from the first), and so are the
-same in every frame of that sensor (and of that image size), different for another ``seed``. Each is normalised to zero mean and exactly the configured spatial standard deviation, so the
-EMVA 1288 spatial measurement recovers the configured value without the ±1/√(2N) scatter of one draw.
+same in every frame of that sensor (and of that image size), different for another ``seed``. Each is
+normalised to zero mean and exactly the configured spatial standard deviation, so the EMVA 1288
+spatial measurement recovers the configured value without the ±1/√(2N) scatter of one draw.
 
 Temporal noise (shot noise, read noise) is drawn in blocks of :data:`BLOCK_ROWS` rows, each from its
 own Generator seeded by (render seed, frame index, stream, block), so blocks can run on several threads
