@@ -102,7 +102,8 @@ def main(argv=None) -> int:
         print(f"round {r + 1}: frame {frames[-1]:.2f} s; " + ", ".join(
             f"{k} {v[-1]:.3f} s ({100 * v[-1] / frames[-1]:.2f} %)" for k, v in rows.items()), flush=True)
     fm = statistics.median(frames)
-    print(f"\n{a.width}x{a.height}, {a.spp} spp: frame median {fm:.2f} s (rounds {', '.join(f'{f:.2f}' for f in frames)})")
+    rounds = ", ".join(f"{f:.2f}" for f in frames)
+    print(f"\n{a.width}x{a.height}, {a.spp} spp: frame median {fm:.2f} s (rounds {rounds})")
     for k, v in rows.items():
         ratios = [t / f for t, f in zip(v, frames)]
         print(f"  {k:12s} stage median {statistics.median(v):.3f} s = {100 * statistics.median(ratios):.2f} % of the "

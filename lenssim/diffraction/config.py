@@ -112,5 +112,6 @@ def diffraction_from_dict(table: dict | None, source: str | None = None) -> Diff
     wl = t.get("wavelengths_nm")
     options = tuple(sorted((k, v) for k, v in t.items() if k != "model" and k not in _CONFIG_KEYS))
     return DiffractionConfig(model=model, wavelengths_m=None if wl is None else tuple(float(w) * 1e-9 for w in wl),
-                             band_integrate=bool(t.get("band_integrate", True)), write_psf=bool(t.get("write_psf", False)),
+                             band_integrate=bool(t.get("band_integrate", True)),
+                             write_psf=bool(t.get("write_psf", False)),
                              options=options)

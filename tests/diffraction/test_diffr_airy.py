@@ -151,7 +151,8 @@ def test_hexagon_has_six_spikes_that_follow_the_blade_rotation(rotation_deg):
     spike = math.degrees(np.angle(a6) / 6.0)
     expected = (rotation_deg + 30.0) % 60.0
     diff = (spike - expected + 30.0) % 60.0 - 30.0
-    print(f"rotation {rotation_deg}: spikes at {spike % 60:.2f} + k*60 deg (expected {expected:.2f}), |a6| {abs(a6):.3f}")
+    print(f"rotation {rotation_deg}: spikes at {spike % 60:.2f} + k*60 deg (expected {expected:.2f}), "
+          f"|a6| {abs(a6):.3f}")
     assert abs(diff) < 1.5
     # and a histogram: the brightest 5° sector lies on a spike
     bins = np.mod(np.degrees(theta[ring]) - expected + 2.5, 60.0) // 5.0

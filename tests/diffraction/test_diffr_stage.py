@@ -191,3 +191,20 @@ def test_rendered_point_emitter_through_the_stage():
         print(f"channel {c}: max |stage - plain * box Airy| / peak = {err:.2e}")
         assert err < 1e-3
         assert abs(diffr[..., c].sum() / plain[..., c].sum() - 1.0) < 1e-4
+
+
+def test_finite_pinhole_f_number_is_its_distance_over_its_diameter():
+    from lenssim.diffraction.stage import DiffractionStage
+    from lenssim.scene import CAMERA_FIELDS
+
+    if "pinhole_diameter_mm" not in CAMERA_FIELDS:
+        pytest.skip("no finite pinhole in this tree")
+    raw = base(96, 96, model="pinhole", pinhole_diameter_mm=0.3, pixel_pitch_um=20.0)
+    for k in ("f_number", "focus_distance_m"):
+        raw["camera"].pop(k)
+    raw["lens"] = {"diffraction": {}}
+    scene = from_dict(raw, source="<pinhole>")
+    stage = DiffractionStage.from_scene(scene)
+    assert stage.geometry.diameter_m == pytest.approx(0.3e-3)
+    assert stage.geometry.f_number == pytest.approx(0.05 / 0.3e-3)
+    assert stage.geometry.aperture.is_circle
