@@ -39,28 +39,12 @@ engine.configure_llvm()
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLERS = ("independent", "stratified", "multijitter", "orthogonal", "ldsampler")
-#: lens path → scene overrides
-#: detections: SB on the PNG, SB on the linear EXR (8 bit)
+#: detections: SB on the PNG, SB on the linear EXR (8 bit, lenssim.calib.verify.load_linear_gray)
 SOURCES = ("png", "exr")
+#: lens path → scene overrides
 LENS_PATHS = {"warp2": ["lens.mode=warp", "lens.supersample=2"],
               "warp1": ["lens.mode=warp", "lens.supersample=1"],
               "rays": ["lens.mode=rays"]}
-
-
-def exr_linear(path: Path) -> np.ndarray:
-    """The EXR's G channel (linear radiance), stretched linearly so its 0.1th percentile is 0 and
-    its 99.9th is 1 (float32)."""
-    from lenssim.formats.exr import read_exr
-
-    channels = read_exr(path)[0]
-    g = (channels["RGB"][..., 1] if "RGB" in channels else channels["Y"]).astype(np.float64)
-    lo, hi = np.percentile(g, [0.1, 99.9])
-    return ((g - lo) / max(hi - lo, 1e-12)).astype(np.float32)
-
-
-def exr_gray(path: Path) -> np.ndarray:
-    """:func:`exr_linear` as 8 bit (no sRGB curve)."""
-    return np.clip(np.rint(exr_linear(path) * 255.0), 0, 255).astype(np.uint8)
 
 
 def corner_errors(folder: Path, data: dict, source: str) -> tuple[np.ndarray, int]:
@@ -69,8 +53,7 @@ def corner_errors(folder: Path, data: dict, source: str) -> tuple[np.ndarray, in
 
     errs, found = [], 0
     for v in data["views"]:
-        image = folder / v["image"]
-        gray = verify.load_gray(image) if source == "png" else exr_gray(image.with_suffix(".exr"))
+        gray = verify.view_gray(folder, v, source)  # lenssim calib verify --detect-on png | exr
         pts, ids = verify.detect(gray, data["target"])
         if pts is None:
             continue

@@ -49,6 +49,35 @@ def load_gray(path) -> np.ndarray:
     return img
 
 
+def load_linear_gray(path) -> np.ndarray:
+    """A view's linear EXR as the detector's 8-bit image: its G channel (the dataset's detector
+    channel; Y for a one-channel EXR) stretched linearly, 0.1th percentile → 0, 99.9th → 255, no
+    sRGB curve (benchmarks/bench_calib_samplers.py: less corner bias than the sRGB PNG from 64 spp on)."""
+    from lenssim.formats.exr import read_exr
+
+    try:
+        channels = read_exr(path)[0]
+    except OSError as exc:
+        raise UserError(f"{path}: cannot read the EXR ({exc})") from None
+    plane = channels["RGB"][..., 1] if "RGB" in channels else channels.get("Y")
+    if plane is None:
+        raise UserError(f"{path}: the EXR has no RGB or Y channels")
+    g = np.asarray(plane, np.float64)
+    lo, hi = np.nanpercentile(g, [0.1, 99.9])
+    return np.clip(np.rint((g - lo) / max(hi - lo, 1e-12) * 255.0), 0, 255).astype(np.uint8)
+
+
+def view_gray(folder: Path, view: dict, detect_on: str = "png") -> np.ndarray:
+    """The image a view's target is detected in: its sRGB PNG, or (``detect_on="exr"``) its linear
+    EXR (:func:`load_linear_gray`; a dataset made with ``--no-exr`` has none: a UserError)."""
+    if detect_on == "png":
+        return load_gray(folder / view["image"])
+    if not view.get("exr"):
+        raise UserError(f"{folder}: view {view.get('index')} has no EXR (the dataset was made with --no-exr); "
+                        "detect on the PNG")
+    return load_linear_gray(folder / view["exr"])
+
+
 def detect(gray, target: dict):
     """(points (M, 2) float64, ids (M,) or None) or (None, None) when the target is not found."""
     cv2 = _cv2()
@@ -104,14 +133,14 @@ def calib_flags(dist_true, dist_model="auto"):
     return flags, names, dist_model
 
 
-def verify_camera(folder: Path, data: dict, cam: dict, dist_model="auto", max_views=None) -> dict:
+def verify_camera(folder: Path, data: dict, cam: dict, dist_model="auto", max_views=None, detect_on="png") -> dict:
     cv2 = _cv2()
     target = data["target"]
     obj = np.asarray(target["object_points"], np.float64)
     errs, objp, imgp, used, view_stats = [], [], [], [], []
     W, H = cam["image_size"]
     for v in cam["views"][:max_views]:
-        gray = load_gray(folder / v["image"])
+        gray = view_gray(folder, v, detect_on)
         pts, ids = detect(gray, target)
         truth = np.asarray(v["image_points"], np.float64)
         vis = np.asarray(v["visible"], bool)
@@ -155,7 +184,7 @@ def verify_camera(folder: Path, data: dict, cam: dict, dist_model="auto", max_vi
                      "relative": (est - true) / true if abs(true) >= NUMERICALLY_ZERO else None})
     out = {"camera": cam["index"], "views_detected": len(used), "views": len(cam["views"][:max_views]),
            "points": int(len(all_e)), "detection_mean_px": float(all_e.mean()), "detection_max_px": float(all_e.max()),
-           "rms_px": float(rms), "dist_model": model, "table": rows, "K": K.tolist(), "dist": dist.tolist(),
+           "rms_px": float(rms), "dist_model": model, "detected_on": detect_on, "table": rows, "K": K.tolist(), "dist": dist.tolist(),
            "per_view": view_stats, "_obj": objp, "_img": imgp, "_used": used}
     fit = _lens_system_fit(cam)
     if fit is not None:
@@ -307,14 +336,14 @@ def read_dataset(path) -> dict:
     return data
 
 
-def verify(folder, dist_model="auto", max_views=None, dlt_view=0) -> dict:
+def verify(folder, dist_model="auto", max_views=None, dlt_view=0, detect_on="png") -> dict:
     folder = Path(folder)
     if not folder.is_dir():
         raise UserError(f"{folder}: no such folder (give a dataset folder written by lenssim calib make)")
     if not (folder / "dataset.json").is_file():
         raise UserError(f"{folder}: no dataset.json (not a lenssim calib dataset)")
     data = read_dataset(folder / "dataset.json")
-    results = [verify_camera(folder, data, cam, dist_model, max_views) for cam in data["cameras"]]
+    results = [verify_camera(folder, data, cam, dist_model, max_views, detect_on) for cam in data["cameras"]]
     out = {"cameras": results, "stereo": []}
     if len(results) > 1:
         out["stereo"] = [stereo_check(data, results[0], r) for r in results[1:]]

@@ -70,6 +70,9 @@ def add_parser(sub) -> None:
     v.add_argument("dir", metavar="DIR", help="the dataset folder (written by lenssim calib make)")
     v.add_argument("--dist-model", default="auto", choices=("auto", "k1k2", "k3", "rational"),
                    help="distortion model fitted by calibrateCamera (default auto: the truth's)")
+    v.add_argument("--detect-on", default="png", choices=("png", "exr"),
+                   help="detect in the sRGB PNG (default) or in the linear EXR (G, stretched to 8 bit: less "
+                        "corner bias from 64 spp on)")
     v.add_argument("--json", action="store_true", help="print the report as machine-readable JSON on stdout")
     v.set_defaults(func=run_verify)
 
@@ -77,7 +80,7 @@ def add_parser(sub) -> None:
 def run_verify(args: argparse.Namespace) -> int:
     from lenssim.calib import verify
 
-    rep = verify.verify(args.dir, dist_model=args.dist_model)
+    rep = verify.verify(args.dir, dist_model=args.dist_model, detect_on=args.detect_on)
     print(json.dumps(rep, indent=1) if args.json else verify.format_report(rep))
     return 0
 

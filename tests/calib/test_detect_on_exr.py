@@ -1,0 +1,64 @@
+"""lenssim calib verify --detect-on exr: the target detected in the linear EXR (G, stretched to
+8 bit, lenssim.calib.verify.load_linear_gray); each view's stage timings in dataset.json."""
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+cv2 = pytest.importorskip("cv2")
+
+from lenssim.calib import dataset, verify  # noqa: E402
+from lenssim.cli import main  # noqa: E402
+from lenssim.timings import STAGE_KEYS  # noqa: E402
+
+SCENE = Path(__file__).resolve().parents[2] / "scenes" / "calib_checkerboard.toml"
+SMALL = ["camera.resolution=[320, 240]", "camera.fx_px=275.0", "camera.fy_px=274.5",
+         "camera.principal_point_px=[160.8, 119.65]"]
+
+
+def build(out, **kw):
+    return dataset.build(SCENE, out, views=2, spp=4, scene_overrides=SMALL, stream=open(os.devnull, "w"), **kw)
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    out = tmp_path_factory.mktemp("exr") / "ds"
+    return out, build(out)
+
+
+def test_linear_gray_stretches_the_green_channel(tmp_path):
+    from lenssim.formats.exr import write_exr
+
+    g = np.tile(np.linspace(0.0, 2.0, 1001, dtype=np.float32), (4, 1))
+    rgb = np.stack([np.zeros_like(g), g, np.full_like(g, 5.0)], axis=-1)
+    write_exr(tmp_path / "ramp.exr", {"RGB": rgb}, {}, "zip")
+    gray = verify.load_linear_gray(tmp_path / "ramp.exr")
+    assert gray.dtype == np.uint8 and gray.shape == g.shape
+    lo, hi = np.percentile(g, [0.1, 99.9])
+    expect = np.clip(np.rint((g - lo) / (hi - lo) * 255), 0, 255)
+    assert np.array_equal(gray, expect)  # linear in G (R and B play no part), no sRGB curve
+    assert gray[0, 0] == 0 and gray[0, -1] == 255 and gray[0, 250] == 64
+
+
+def test_verify_detects_on_the_exr_and_the_png(tiny):
+    out, _ = tiny
+    for source in ("exr", "png"):
+        cam = verify.verify(out, detect_on=source)["cameras"][0]
+        assert cam["detected_on"] == source and cam["views_detected"] == cam["views"] == 2
+        assert cam["detection_mean_px"] < 0.25, (source, cam["detection_mean_px"])
+
+
+def test_cli_detect_on_exr_without_exrs_is_one_line_exit_2(tmp_path, capsys):
+    out = tmp_path / "ds"
+    build(out, exr=False)
+    assert main(["calib", "verify", str(out), "--detect-on", "exr"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "has no EXR" in err[0] and "--no-exr" in err[0]
+
+
+def test_views_keep_their_stage_timings(tiny):
+    _, data = tiny
+    for v in data["views"]:
+        assert set(STAGE_KEYS) <= set(v["timings_s"]) and all(s >= 0 for s in v["timings_s"].values())
