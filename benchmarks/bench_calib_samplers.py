@@ -166,7 +166,8 @@ def _err(e: dict) -> str:
 
 
 def _line(r: dict) -> str:
-    return (f"{r['sampler']:<12} spp {r['spp']:>4} ({r['spp_taken']:>4}) {r['lens']:<6} render {r['render_s']:6.2f} s/view "
+    return (f"{r['sampler']:<12} spp {r['spp']:>4} ({r['spp_taken']:>4}) {r['lens']:<6} "
+            f"render {r['render_s']:6.2f} s/view "
             f"(wall {r['view_wall_s']:6.2f}) " + "  ".join(f"{s} {_err(r[s])}" for s in SOURCES))
 
 

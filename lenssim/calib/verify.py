@@ -184,7 +184,8 @@ def verify_camera(folder: Path, data: dict, cam: dict, dist_model="auto", max_vi
                      "relative": (est - true) / true if abs(true) >= NUMERICALLY_ZERO else None})
     out = {"camera": cam["index"], "views_detected": len(used), "views": len(cam["views"][:max_views]),
            "points": int(len(all_e)), "detection_mean_px": float(all_e.mean()), "detection_max_px": float(all_e.max()),
-           "rms_px": float(rms), "dist_model": model, "detected_on": detect_on, "table": rows, "K": K.tolist(), "dist": dist.tolist(),
+           "rms_px": float(rms), "dist_model": model, "detected_on": detect_on, "table": rows, "K": K.tolist(),
+           "dist": dist.tolist(),
            "per_view": view_stats, "_obj": objp, "_img": imgp, "_used": used}
     fit = _lens_system_fit(cam)
     if fit is not None:

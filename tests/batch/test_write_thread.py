@@ -6,7 +6,6 @@ frame's stage timings (lenssim.timings), its truth none."""
 import errno
 import json
 import os
-import shutil
 import threading
 
 import pytest
