@@ -25,7 +25,10 @@ Rendering: through the batch engine's worker (:func:`lenssim.batch.worker.render
 task per rig camera: frames differ only in ``camera.rotation``/``camera.translation`` (and
 ``render.seed``), so the worker keeps one loaded :class:`~lenssim.renderer.Renderer` and
 neither reloads nor recompiles per view. Each view goes through ``pipeline.render_frame`` (lens
-and sensor passes as the scene asks) and ``write_outputs`` (``NNNN.png``, ``.exr``, ``.json``).
+and sensor passes as the scene asks) and ``write_outputs`` (``NNNN.png``, ``.exr``, ``.json``),
+written on the worker's writer thread while the next view renders (:mod:`lenssim.writer`).
+Sampler: the file's ``render.sampler``, or when it sets none :func:`default_sampler` (ldsampler,
+or multijitter for counts that are no power of 4), recorded in dataset.json's ``source``.
 The 2D truth comes from each view's own render truth via :func:`lenssim.project`, so it
 includes exactly the lens model the pipeline applied. Through a lens system (camera.model =
 "lens") the corners are traced through the prescription: ``image_points`` are the centroids of
@@ -224,6 +227,23 @@ def render_views(scene_path: Path, out_dir: Path, frames: list[dict], progress=N
     return records
 
 
+def default_sampler(raw: dict, scene) -> str | None:
+    """The sampler a dataset renders with when its file (and ``--set``) leave ``render.sampler``
+    unset (None when it is set): ``ldsampler`` when the samples per rendered pixel (``render.spp``,
+    or spp / supersample² for the lens warp's ideal image) are a power of 4 (Mitsuba rounds its
+    count up to one), else ``multijitter`` (any count). In benchmarks/bench_calib_samplers.py
+    (1280×960 checkerboard views) the two gave the smallest corner errors per render second of the
+    five samplers at 16, 64 and 256 spp (README: calibration accuracy per second)."""
+    render = raw.get("render")
+    if isinstance(render, dict) and "sampler" in render:
+        return None
+    from lenssim.lens.stages import LensWarp
+
+    warp = LensWarp.from_scene(scene)
+    n = warp.spp_ideal if warp is not None else scene.render.spp
+    return "ldsampler" if n & (n - 1) == 0 and (n.bit_length() - 1) % 2 == 0 else "multijitter"
+
+
 def _rot_list(R):
     return [[float(v) for v in row] for row in np.asarray(R)]
 
@@ -246,6 +266,10 @@ def build(calib_path, out_dir, *, views=None, seed=None, target_overrides=None, 
     if out_dir.exists() and (out_dir / "dataset.json").exists():
         raise UserError(f"{out_dir}: already holds a dataset (dataset.json); choose another -o")
     base_scene = scene_mod.from_dict(copy.deepcopy(raw), source=source, base_dir=base_dir)
+    sampler = default_sampler(raw, base_scene)
+    if sampler is not None:
+        raw.setdefault("render", {})["sampler"] = sampler
+        base_scene = scene_mod.from_dict(copy.deepcopy(raw), source=source, base_dir=base_dir)
     # everything is validated, and the poses drawn, before anything is written
     flags = {("", "views"): views, ("", "seed"): seed, ("", "exr"): exr}
     flags.update({("target", k): v for k, v in (target_overrides or {}).items()})
@@ -403,7 +427,8 @@ def build(calib_path, out_dir, *, views=None, seed=None, target_overrides=None, 
                         "pixel (0,0) centre at (0,0); metres, radians, pixels. Rig: X_j = R·X_0 + T "
                         "(cv2.stereoCalibrate's R, T for the pair (cam0, camj))."),
         "source": {"calib_file": str(calib_path), "scene": str(scene_path.relative_to(out_dir)),
-                   "views": n_views, "seed": seed, "spp": base_scene.render.spp},
+                   "views": n_views, "seed": seed, "spp": base_scene.render.spp,
+                   "sampler": base_scene.render.sampler},
         "target": target.to_truth(),
         "poses": {"options": {"max_tilt_deg": popts.max_tilt_deg, "max_roll_deg": popts.max_roll_deg,
                               "distance_m": list(popts.distance_m or poses_mod.default_distances(

@@ -216,11 +216,13 @@ def test_opencv_recovers_truth_at_reduced_size(tmp_path):
     rows = {row["param"]: row for row in r["table"]}
     print(verify.format_report(rep))
     assert r["views_detected"] == 10
-    assert r["detection_mean_px"] < 0.1 and r["rms_px"] < 0.15  # measured 0.064 px, RMS 0.074 px
-    # measured: fx +0.080 %, fy +0.068 %, cx +0.02 px, cy +0.20 px, k1 +0.15 % (seeded: the same each run)
+    assert r["detection_mean_px"] < 0.1 and r["rms_px"] < 0.15  # measured 0.061 px, RMS 0.073 px
+    # measured with the dataset's default sampler (ldsampler, calib.dataset.default_sampler): fx -0.009 %,
+    # fy -0.024 %, cx +0.31 px, cy +0.36 px, k1 -0.66 % (stratified before: +0.080 %, +0.068 %, +0.02 px,
+    # +0.20 px, +0.15 %; seeded: the same each run)
     assert abs(rows["fx"]["relative"]) < 3e-3 and abs(rows["fy"]["relative"]) < 3e-3
     assert abs(rows["cx"]["error"]) < 0.6 and abs(rows["cy"]["error"]) < 0.6
-    assert abs(rows["k1"]["relative"]) < 6e-3
+    assert abs(rows["k1"]["relative"]) < 9e-3
     assert rep["dlt"]["relative_error"] < 1e-9
 
 

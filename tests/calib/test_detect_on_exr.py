@@ -62,3 +62,22 @@ def test_views_keep_their_stage_timings(tiny):
     _, data = tiny
     for v in data["views"]:
         assert set(STAGE_KEYS) <= set(v["timings_s"]) and all(s >= 0 for s in v["timings_s"].values())
+
+
+def test_dataset_default_sampler(tiny, tmp_path):
+    """Unset render.sampler: ldsampler when the samples per rendered pixel are a power of 4,
+    else multijitter; a sampler the file or --set names is kept."""
+    import lenssim
+
+    _, data = tiny
+    assert data["source"]["sampler"] == "ldsampler"  # 4 spp through the 2× warp: 1 per ideal pixel
+    scene = lenssim.load(SCENE, overrides=SMALL)
+    for spp, mode, expect in ((64, "warp", "ldsampler"), (32, "warp", "multijitter"), (16, "rays", "ldsampler"),
+                              (32, "rays", "multijitter")):
+        s = scene.with_overrides([f"render.spp={spp}", f"lens.mode={mode}"])
+        assert dataset.default_sampler({"render": {"spp": spp}}, s) == expect, (spp, mode)
+    assert dataset.default_sampler({"render": {"sampler": "stratified"}}, scene) is None
+    out = tmp_path / "st"
+    kept = dataset.build(SCENE, out, views=1, spp=4, stream=open(os.devnull, "w"),
+                         scene_overrides=SMALL + ["render.sampler=stratified"])
+    assert kept["source"]["sampler"] == "stratified"
