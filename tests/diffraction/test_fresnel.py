@@ -59,10 +59,11 @@ def test_on_axis_closed_form_and_flux(d, z):
     got = fresnel.irradiance_per_flux(np.array([0.0]), LAM, d, ZP, z)[0]
     assert got == pytest.approx(fresnel.peak_per_flux(LAM, d, ZP, z), rel=1e-9)
     n = ZP / d
-    r = np.linspace(0.0, 400 * LAM * n, 400001)
+    r = np.linspace(0.0, 60 * LAM * n, 12001)
     i = fresnel.irradiance_per_flux(r, LAM, d, ZP, z)
     flux = np.trapezoid(2 * np.pi * r * i, r)
-    assert 0.997 < flux < 1.0  # the rest lies beyond 400 λN (the r⁻³ tail)
+    # the rest lies beyond 60 λN: the Airy-like r⁻³ tail holds ≈ 2/(π²·60) = 0.34 % there
+    assert 0.994 < flux < 0.998
 
 
 def test_peak_per_flux_optimum_is_1_723_sqrt_f_lambda():
@@ -96,7 +97,7 @@ def test_pixel_psf_far_field_matches_box_integrated_airy():
 def test_pixel_psf_anisotropic_pitch_and_bad_input():
     psf = fresnel.pixel_psf(LAM, 0.3e-3, ZP, (10e-6, 20e-6), radius_px=30)
     assert psf.sum() == pytest.approx(1.0)
-    assert psf[30, 31] < psf[31, 30]  # a step of 10 µm in x keeps more than 20 µm in y... by rows
+    assert psf[30, 31] > psf[31, 30]  # the x neighbour (column) is 10 µm away, the y neighbour (row) 20 µm
     for bad in (dict(wavelength_m=-1.0), dict(diameter_m=0.0), dict(sensor_distance_m=math.nan)):
         args = dict(wavelength_m=LAM, diameter_m=0.3e-3, sensor_distance_m=ZP)
         args.update(bad)
