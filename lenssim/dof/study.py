@@ -61,11 +61,13 @@ CSV_COLUMNS = ["frame", "focal_length_mm", "f_number", "focus_m", "params", "tar
                "far_limit_m", "in_dof", "thin_lens_px", "pupil_magnification", "efl_mm",
                "working_f_number", "wavelength_nm", "airy_px", "airy_mm", "combined_px",
                "measured_geometric_px", "geometric_error_pct", "total_vs_combined_pct", "model_total_px",
-               "total_vs_model_pct"]
+               "total_vs_model_pct", "pinhole_diameter_mm", "rayleigh_mm", "edge_rise_px", "model_edge_rise_px"]
 #: The columns a frame with a diffraction stage fills (blank otherwise); see :class:`TargetMeasurement`.
-DIFFRACTION_COLUMNS = CSV_COLUMNS[CSV_COLUMNS.index("working_f_number"):]
+DIFFRACTION_COLUMNS = CSV_COLUMNS[CSV_COLUMNS.index("working_f_number"):CSV_COLUMNS.index("pinhole_diameter_mm")]
+#: The columns of a pinhole frame (lenssim.dof.pinhole; blank otherwise).
+PINHOLE_COLUMNS = CSV_COLUMNS[CSV_COLUMNS.index("pinhole_diameter_mm"):]
 #: The camera models the study measures.
-DOF_MODELS = ("thinlens", "lens")
+DOF_MODELS = ("thinlens", "lens", "pinhole")
 
 
 @dataclasses.dataclass
@@ -219,6 +221,12 @@ class TargetMeasurement:
     measured_geometric_px: float = math.nan
     # the plain disk fit's reading on an exact c ⊗ Airy ⊗ pixel edge (measure.disk_equivalent_diameter_px)
     model_total_px: float = math.nan
+    # a pinhole frame (lenssim.dof.pinhole): the opening d (m), Rayleigh's 1.9·√(z′λ) (m), the
+    # measured 10–90 % edge rise (px) and the same figure of the frame's exact PSF (px)
+    pinhole_diameter_m: float = math.nan
+    rayleigh_m: float = math.nan
+    edge_rise_px: float = math.nan
+    model_edge_rise_px: float = math.nan
 
     @property
     def has_diffraction(self) -> bool:
@@ -281,7 +289,15 @@ class TargetMeasurement:
                 "thin_lens_px": f"{self.thin_lens_px:.4f}",
                 "pupil_magnification": "" if self.lens_optics is None else f"{self.lens_optics.pupil_magnification:.6g}",
                 "efl_mm": "" if self.lens_optics is None else f"{self.lens_optics.efl_m * 1e3:.6g}",
-                **self._diffraction_cells()}
+                **self._diffraction_cells(), **self._pinhole_cells()}
+
+    def _pinhole_cells(self) -> dict:
+        if math.isnan(self.pinhole_diameter_m):
+            return dict.fromkeys(PINHOLE_COLUMNS, "")
+        cell = lambda v, fmt: "" if math.isnan(v) else format(v, fmt)  # noqa: E731
+        return {"pinhole_diameter_mm": f"{self.pinhole_diameter_m * 1e3:.6g}",
+                "rayleigh_mm": f"{self.rayleigh_m * 1e3:.6g}", "edge_rise_px": cell(self.edge_rise_px, ".4f"),
+                "model_edge_rise_px": cell(self.model_edge_rise_px, ".4f")}
 
     def _diffraction_cells(self) -> dict:
         if not self.has_diffraction:
@@ -328,9 +344,9 @@ def measure_frame(image, camera, targets, frame: str = "", params: dict | None =
     from lenssim.dof import measure, table, thick
     from lenssim.dof import targets as tg
 
-    if camera.model not in DOF_MODELS:
-        raise UserError(f"frame {frame}: the DOF study needs camera.model = \"thinlens\" or \"lens\" "
-                        f"(got {camera.model!r})")
+    if camera.model not in DOF_MODELS or camera.model == "pinhole":
+        raise UserError(f"frame {frame}: this measures a thin-lens or lens-system frame (got {camera.model!r}; "
+                        "a pinhole frame: lenssim.dof.pinhole.measure_frame)")
     f, n, s = camera.focal_length_m, camera.f_number, camera.focus_distance_m
     acc = acceptable_coc_for(camera, coc_m)
     optics = None
@@ -417,6 +433,11 @@ def measure_outputs(out_dir, frames: list[FrameSpec], scene_path, fixed: dict,
             raise UserError(f"{scene_path}: no slanted-edge targets (emissive rectangles named \"edge…\")")
         params = {k: v for k, v in fr.params.items() if k != "render.seed"}
         camera = camera_from_truth(truth)
+        if camera.model == "pinhole":  # the pinhole study (lenssim.dof.pinhole)
+            from lenssim.dof import pinhole
+
+            rows += pinhole.measure_frame(image, camera, targets, truth, fr.name, params, coc_m)
+            continue
         optics = None
         if camera.model == "lens":
             optics = thick.from_truth(truth.get("lens", {}).get("system", {}), f"{fr.name}.json")
@@ -441,6 +462,10 @@ def read_csv(path) -> list[dict]:
 
 
 def summary(rows: list[TargetMeasurement], min_blur_px: float = MIN_TESTED_BLUR_PX) -> str:
+    if any(math.isfinite(r.pinhole_diameter_m) for r in rows):
+        from lenssim.dof.pinhole import optimum_summary
+
+        return optimum_summary(rows) or f"{len(rows)} pinhole target measurements (3 diameters or more find the optimum)"
     tested = [r for r in rows if r.predicted_px > min_blur_px and math.isfinite(r.measured_px)]
     if not tested:
         return f"no target blurred more than {min_blur_px:g} px"
@@ -492,7 +517,12 @@ def run_study(scene_path, axes: dict, fixed: dict, out_dir=None, *, coc_m: float
         from lenssim.dof.plot import plot_blur
 
         files["plot"] = out_dir / PLOT_FILE
-        plot_blur(rows, files["plot"])
+        if any(math.isfinite(r.pinhole_diameter_m) for r in rows):
+            from lenssim.dof.pinhole import plot_optimum
+
+            plot_optimum(rows, files["plot"])
+        else:
+            plot_blur(rows, files["plot"])
     return {"files": files, "rows": rows, "frames": frames}
 
 
@@ -510,7 +540,7 @@ def check_scene(scene_path, fixed: dict, axes: dict):
 
     scene = scene_mod.load(scene_path, values=fixed)
     if scene.camera.model not in DOF_MODELS and "camera.model" not in axes:
-        raise UserError(f"{scene_path}: camera.model: the DOF study needs \"thinlens\" or \"lens\" "
+        raise UserError(f"{scene_path}: camera.model: the DOF study needs \"thinlens\", \"lens\" or \"pinhole\" "
                         f"(got {scene.camera.model!r})")
     if not tg.edge_targets(scene):
         raise UserError(f"{scene_path}: objects: no slanted-edge targets to measure (emissive rectangles, "
