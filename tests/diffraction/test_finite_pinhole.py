@@ -113,3 +113,22 @@ def test_bad_input_one_line_exit_2(camera, needle, tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and needle in err and "Traceback" not in err, err
     assert not out.exists() or not any(out.iterdir())
+
+
+def test_a_new_opening_compiles_no_kernel():
+    import drjit as dr
+
+    from lenssim.renderer import Renderer
+
+    objects = [edge_square("edge", 1.0, 10.0)]
+    renderer = Renderer(pinhole_scene(objects, 0.2, (48, 36), spp=4))
+    renderer.render()
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    try:
+        dr.kernel_history()  # drained
+        for d in (0.25, 0.3):
+            renderer.render(camera=pinhole_scene(objects, d, (48, 36), spp=4).camera)
+        jit = [k for k in dr.kernel_history() if k.get("type") == dr.KernelType.JIT]
+        assert jit and all(k.get("cache_hit") for k in jit)  # the radius and 1/z' are kernel inputs
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, False)
