@@ -17,7 +17,7 @@ import pytest
 from lenssim import scene as scene_mod
 from lenssim.cli import main
 from lenssim.diffraction import fresnel
-from lenssim.diffraction.psf import ChannelSpectrum, psf_array
+from lenssim.diffraction.psf import ChannelSpectrum
 from lenssim.dof import measure
 from lenssim.dof import targets as tg
 from lenssim.pipeline import render_frame
@@ -30,8 +30,12 @@ LAM, ZP = 550e-9, 0.05
 def test_otf_route_equals_direct_fresnel_integral(d, z, pitch):
     otf = fresnel.FresnelOTF(ChannelSpectrum((LAM,), (1.0,)), d, ZP, z)
     r = 40
-    a = psf_array(otf, (pitch, pitch), 3 * r)
-    c = a.shape[0] // 2
+    from lenssim.diffraction.psf import transfer_function_exact
+
+    m = 4 * 3 * r + 1  # the exact alias sum's inverse DFT (psf_array interpolates a coarse grid)
+    nu = np.fft.fftfreq(m, pitch)
+    a = np.fft.fftshift(np.real(np.fft.ifft2(transfer_function_exact(otf, nu, nu, (pitch, pitch)))))
+    c = m // 2
     from lenssim.diffraction.psf import transfer_function
 
     # flux: the discrete kernel's spectrum at 0 (its sum over the whole plane) is 1
