@@ -19,8 +19,8 @@ rays are rendered from the pinhole's centre (:meth:`FresnelStage.plan` renders t
 geometric blur is not counted twice. One ``object_distance_m`` serves the whole frame: the
 pattern of a point at another depth z₂ has the phase of 1/z₂ (it matters when z is within a
 few z' of the pinhole, or N_F·z'/z is not small). The PSF is applied exactly through its OTF
-(the defocused-pupil autocorrelation, compact support), box-integrated over the pixels and
-folded at their sampling, like the Airy model (:mod:`lenssim.diffraction.stage`).
+(the defocused-pupil autocorrelation, compact support) to the rendered image, whose pixels the
+render box-integrated already (no second pixel sinc), like the Airy model (:mod:`lenssim.diffraction.stage`).
 
 Sources: Born & Wolf, *Principles of Optics*, 7th ed., §8.8; Rayleigh, Phil. Mag. 31 (1891) 87;
 Young, Appl. Opt. 10 (1971) 2763; Hopkins, Proc. R. Soc. A 231 (1955) 91.
@@ -39,8 +39,8 @@ from lenssim.errors import ConfigError
 KEY = "lens.diffraction"
 METHOD = ("scalar Fresnel PSF of the circular opening (paraxial Fresnel-Kirchhoff; spherical wave from "
           "object_distance_m) applied exactly through its OTF, the autocorrelation of the pupil with the quadratic "
-          "phase pi rho^2/(lambda z_eff) (no truncation): box-integrated over each pixel (sinc), folded at the pixel "
-          "sampling; rays rendered from the pinhole's centre (the PSF holds the geometric shadow)")
+          "phase pi rho^2/(lambda z_eff) (no truncation) to the rendered image, whose pixels the render "
+          "box-integrated already (no second pixel sinc); rays rendered from the pinhole's centre (the PSF holds the geometric shadow)")
 
 
 def build(scene, cfg):

@@ -251,6 +251,24 @@ def transfer_function_exact(otf, nu_x, nu_y, pitch_m, pixel_integrate: bool = Tr
     return out
 
 
+def image_transfer(otf, nu_x, nu_y) -> np.ndarray:
+    """The spectrum (real, (len(nu_y), len(nu_x)), float64) the stage multiplies a *rendered* image
+    by: the OTF itself at the grid frequencies (1-D, cycles/m, within ±1/(2p)), with no pixel sinc
+    and no aliases folded in.
+
+    The render has already integrated each pixel over its square (Mitsuba's box filter), so the
+    frame is (scene ⊗ box) sampled; the optics add the PSF, (scene ⊗ PSF ⊗ box) sampled. Its
+    spectrum inside the band is the render's times OTF(ν), exactly where the render is band-limited
+    (a defocus disk, the PSF itself beyond λN ≈ 2 px) — the kernel is the PSF alone. Multiplying by
+    :func:`transfer_function` (the PSF box-integrated again) would blur by a second pixel box:
+    +1/12 px² of variance per axis, measured as +6.9 % of a 2 px defocus disk at f/8 on 4 µm
+    pixels (tests/dof/test_dof_diffraction_study.py). What the render aliased above the band
+    (a sharp edge's content) no filter applied afterwards can blur as the optics would: render
+    supersampled (warp mode) where that matters."""
+    nu_x, nu_y = np.asarray(nu_x, np.float64), np.asarray(nu_y, np.float64)
+    return np.asarray(otf(nu_x[None, :], nu_y[:, None]), np.float64)
+
+
 def psf_array(otf, pitch_m, radius_px: int, pixel_integrate: bool = True) -> np.ndarray:
     """The applied PSF, (2r + 1, 2r + 1) float64 centred on pixel (r, r), axis 0 = y: the inverse
     DFT of :func:`transfer_function` on a grid of at least 4r + 1 px (the tail beyond it folds in:

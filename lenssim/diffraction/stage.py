@@ -210,14 +210,14 @@ class DiffractionStage(Stage):
         pitch = self.pitch_of(ctx.request.camera)
         spectra = self.spectra if len(self.spectra) == nc else channel_spectra(ctx.scene, self.cfg, nc)
         otfs = [self.make_otf(s) for s in spectra]
-        from lenssim.diffraction.psf import transfer_function
+        from lenssim.diffraction.psf import image_transfer  # the render integrated its pixels already
 
         if self.geometry.aperture.is_circle:  # mirror-symmetric in x and y: the DCT path
             nu_x, nu_y = convolve.dct_frequencies(h, w, pitch)
-            out = convolve.convolve_transfer_dct(img, [transfer_function(o, nu_x, nu_y, pitch) for o in otfs])
+            out = convolve.convolve_transfer_dct(img, [image_transfer(o, nu_x, nu_y) for o in otfs])
         else:
             nu_x, nu_y = convolve.fft_frequencies(h, w, pitch)
-            out = convolve.convolve_transfer_fft(img, [transfer_function(o, nu_x, nu_y, pitch) for o in otfs])
+            out = convolve.convolve_transfer_fft(img, [image_transfer(o, nu_x, nu_y) for o in otfs])
         self.applied = (otfs, pitch, spectra)
         self.applied_to = ("output image" if ctx.request.camera is ctx.camera
                            else "supersampled ideal image (before the lens warp)")

@@ -27,8 +27,8 @@ import math
 from lenssim.diffraction import optics
 
 CHANNEL_NAMES = ("R", "G", "B")
-METHOD = ("Fraunhofer PSF |FT pupil|^2 applied exactly through its OTF (no truncation): box-integrated over "
-          "each pixel (sinc), folded at the pixel sampling; FFT on the host (scipy.fft)")
+METHOD = ("Fraunhofer PSF |FT pupil|^2 applied exactly through its OTF (no truncation) to the rendered image, "
+          "whose pixels the render already box-integrated (so no second pixel sinc); FFT on the host (scipy.fft)")
 
 
 def _px(value_m, pitch):

@@ -1,5 +1,5 @@
-"""The diffraction stage against analytic references: the Airy pattern (box-integrated over each
-pixel), its first zero 1.22 λN and the 83.8 % inside it, the circular pupil's MTF, the hexagon's
+"""The diffraction stage against analytic references: the Airy pattern (at the pixel centres: the
+render has box-integrated its pixels already, so the stage's kernel is the PSF alone), its first zero 1.22 λN and the 83.8 % inside it, the circular pupil's MTF, the hexagon's
 spikes following the blade rotation, and the flux (lenssim.diffraction)."""
 
 import math
@@ -55,20 +55,22 @@ def box_airy(W, H, lam, N, pitch, sub=12):
     return e / (4.0 * (lam * N) ** 2 / math.pi)
 
 
-def test_delta_gives_the_box_integrated_airy_pattern_per_channel():
+def test_delta_gives_the_airy_pattern_at_the_pixel_centres_per_channel():
+    """λN ≥ 2 px (f/11 on 2 µm): the OTF ends inside the band, so the stage's kernel is exactly the
+    Airy pattern sampled at the pixel centres (the band-limited PSF); its spectrum is the OTF alone."""
     W = H = 64
-    scene, stage, ctx = stage_and_ctx(scene_dict((W, H), f_number=8.0, pitch_um=2.0))
+    scene, stage, ctx = stage_and_ctx(scene_dict((W, H), f_number=11.0, pitch_um=2.0))
     out = stage.apply(delta(W, H), ctx)
     N = stage.geometry.f_number
     z = stage.geometry.sensor_distance_m
-    assert N == pytest.approx(z / (0.05 / 8.0))
+    assert N == pytest.approx(z / (0.05 / 11.0))
     worst = 0.0
     for c, lam_nm in enumerate(WAVELENGTHS_NM):
-        ref = box_airy(W, H, lam_nm * 1e-9, N, 2e-6)
+        ref = box_airy(W, H, lam_nm * 1e-9, N, 2e-6, sub=1)
         err = np.abs(out[..., c] - ref).max() / ref.max()
         worst = max(worst, err)
-        assert err < 2e-3, (c, err)
-    print("max |stage - box-integrated Airy| / peak:", worst)
+        assert err < 5e-4, (c, err)  # measured 1.5e-4
+    print("max |stage - Airy at the pixel centres| / peak:", worst)
 
 
 @pytest.mark.parametrize("blades", [0, 6])
@@ -124,7 +126,7 @@ def test_mtf_of_the_stage_is_the_circular_pupils():
     keep = (nu >= 0) & (nu < 0.5e6)
     for c, lam_nm in enumerate(WAVELENGTHS_NM):
         spec = np.abs(np.fft.fft2(np.fft.ifftshift(out[..., c].astype(np.float64))))[0]
-        mtf = spec[keep] / np.sinc(1e-6 * nu[keep])  # the pixel's box out
+        mtf = spec[keep]  # the render's pixel box is in the image already: the stage adds the OTF alone
         ref = optics.circular_mtf(nu[keep], lam_nm * 1e-9, N)
         err = np.abs(mtf - ref).max()
         print(f"{lam_nm} nm: max |MTF - circular_mtf| = {err:.2e}")
@@ -193,11 +195,11 @@ def test_dct_and_fft_paths_agree_with_an_explicit_mirror_padded_convolution():
 def test_sensor_bands_give_the_wavelengths_and_the_band_integral(preset):
     """With a [sensor] and no wavelengths_nm: each channel's band (R 600-700, G 500-600, B 400-500 nm)
     weighted by QE·T·λ; its PSF is the weighted mean of the monochromatic PSFs (checked against a
-    direct sum of box-integrated Airy patterns), and band_integrate = false uses the mean wavelength."""
+    direct sum of Airy patterns at the pixel centres, λN ≥ 2 px), and band_integrate = false uses the mean wavelength."""
     from lenssim.diffraction.stage import channel_spectra
     from lenssim.sensor.qe import DEFAULT_RGB_BANDS_M
 
-    raw = scene_dict((64, 64), f_number=8.0, pitch_um=2.0)
+    raw = scene_dict((64, 64), f_number=11.0, pitch_um=2.0)
     raw["lens"]["diffraction"].pop("wavelengths_nm")
     raw["sensor"] = {"preset": preset}
     scene, stage, ctx = stage_and_ctx(raw)
@@ -214,7 +216,7 @@ def test_sensor_bands_give_the_wavelengths_and_the_band_integral(preset):
     truth = stage.truth(ctx)["diffraction"]
     N = stage.geometry.f_number
     for c, spec in enumerate(spectra):
-        ref = sum(wi * box_airy(64, 64, li, N, 2e-6, sub=8) for wi, li in zip(spec.normalised_weights,
+        ref = sum(wi * box_airy(64, 64, li, N, 2e-6, sub=1) for wi, li in zip(spec.normalised_weights,
                                                                               spec.wavelengths_m))
         assert np.abs(out[..., c] - ref).max() / ref.max() < 2e-3
         ch = truth["channels"][c]

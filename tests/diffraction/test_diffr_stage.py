@@ -161,8 +161,9 @@ def test_lens_table_with_only_diffraction_is_allowed_for_a_lens_system():
 
 def test_rendered_point_emitter_through_the_stage():
     """A small, distant, in-focus emitter rendered without and with the stage: the diffracted frame
-    is the plain one convolved with the box-integrated Airy pattern (checked by an explicit spatial
-    convolution with optics.airy_irradiance integrated over each pixel)."""
+    is the plain one convolved with the Airy pattern at the pixel centres (the render integrated its
+    pixels already; λN ≥ 2.5 px, so those samples are the whole band-limited PSF), checked by an
+    explicit spatial convolution with optics.airy_irradiance."""
     from scipy.signal import fftconvolve
 
     from lenssim.pipeline import render_frame
@@ -178,7 +179,7 @@ def test_rendered_point_emitter_through_the_stage():
     diffr = render_frame(scene).image.astype(np.float64)
     assert plain.sum() > 0
     N = scene.camera.sensor_distance_m / scene.camera.aperture_diameter_m
-    sub = 8
+    sub = 1
     off = (np.arange(sub) + 0.5) / sub - 0.5
     r_k = 24
     u = np.arange(-r_k, r_k + 1)[None, :, None, None] + off[None, None, None, :]
@@ -188,7 +189,7 @@ def test_rendered_point_emitter_through_the_stage():
         k *= (2e-6) ** 2 / (4.0 * (lam * N) ** 2 / math.pi)  # each pixel's fraction of the whole pattern
         ref = fftconvolve(np.pad(plain[..., c], r_k, mode="symmetric"), k, mode="valid")
         err = np.abs(diffr[..., c] - ref).max() / ref.max()
-        print(f"channel {c}: max |stage - plain * box Airy| / peak = {err:.2e}")
+        print(f"channel {c}: max |stage - plain * Airy| / peak = {err:.2e}")
         assert err < 1e-3
         assert abs(diffr[..., c].sum() / plain[..., c].sum() - 1.0) < 1e-4
 

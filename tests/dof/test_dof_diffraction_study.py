@@ -107,10 +107,6 @@ def test_the_crossover_is_visible(study):
     assert all(b > a for a, b in zip(focus, focus[1:]))  # the in-focus target: diffraction alone
 
 
-@pytest.mark.xfail(strict=True, reason="the airy stage applies the pixel-integrated PSF to an image the renderer "
-                                       "already integrated over each pixel: one pixel box too many where λN > 1 px "
-                                       "(measured 1.0 px of geometric blur on the in-focus target at f/11; "
-                                       "/work/notes/F_diffraction_pixel_box.md). Remove this mark when fixed.")
 def test_no_geometric_blur_appears_where_diffraction_leads(study):
     _, rows = study
     for r in by_target(rows, "edge_1.0m"):
