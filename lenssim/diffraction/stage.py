@@ -160,6 +160,7 @@ class DiffractionStage(Stage):
     exact PSF through its transfer function: :mod:`lenssim.diffraction.psf`, ``convolve``)."""
 
     name = "diffraction"
+    timing_key = "diffraction"  # its own row in render.timings_s / render --profile
 
     def __init__(self, cfg: DiffractionConfig, geometry: ApertureGeometry, spectra: list, source=None):
         self.cfg, self.geometry, self.spectra, self.source = cfg, geometry, spectra, source
