@@ -29,7 +29,11 @@ aberrations and image assessment for a general optical system", Opt. Acta 28 (19
 6. the PSF is resampled (cubic spline, periodic) onto sub-pixel points and box-integrated over
    each pixel of the kernel (:func:`subpixels`: ~16 points per λN, 2…8 per pixel side), out to
    20 λN (:data:`KERNEL_RADIUS_LAMBDA_N`; the Airy pattern has 1 % of its energy beyond, which
-   the normalisation to sum 1 puts back inside).
+   the normalisation to sum 1 puts back inside): what a point records on a pixel;
+7. the kernel the image stage applies to a *rendered* image (which Mitsuba's box filter has
+   integrated over each pixel already) is the band-limited PSF instead, whose DFT is the OTF —
+   the pupil's autocorrelation — at the pixel grid's frequencies (:func:`band_limited_kernel`):
+   box-integrating it again would blur by a second pixel box.
 
 The image stage convolves with the *diffraction* PSF of this pupil — A, the real pupil's
 shape and vignetting at that field point, without W — because lenssim's real-ray render of
@@ -478,6 +482,52 @@ def pupil_psf(wf: Wavefront, pitch_mm, radius_px: int | None = None, aberrations
     values = (grid or psf_grid(wf, aberrations, pad)).at(xy)
     size = 2 * r + 1
     kernel = values.reshape(size, s, size, s).sum(axis=(1, 3))
+    return kernel / kernel.sum()
+
+
+def otf_samples(wf: Wavefront, nu_mm, aberrations: bool = False, grid: PSFGrid | None = None) -> np.ndarray:
+    """The OTF H(ν) (complex, H(0) = 1) at sensor frequencies ``nu_mm`` (…, 2) (x, y; cycles/mm):
+    the normalised autocorrelation c of the pupil function, c[d] = Σ P[k + d]·P*[k] (the inverse
+    FFT of the :class:`PSFGrid`'s |FFT P|²; exact, the zero padding PAD ≥ 2 leaves no wrap), at the
+    lag d = λ·G⁻¹·ν (grid cells; the PSF is Σ_d c[d]·exp(−i2π x′·G·d/λ), so H(ν) = c(−d)/c(0)),
+    linear between the integer lags (a disk's c is sampled ~n times across its cut-off: ~1e-4)
+    and 0 beyond the pupil's autocorrelation support."""
+    from scipy import fft
+    from scipy.ndimage import map_coordinates
+
+    g = grid or psf_grid(wf, aberrations)
+    c = np.fft.fftshift(fft.ifft2(g.intensity, workers=-1))
+    # lag 0: the pupil's area Σ A, not Σ A² (a grey edge cell's coverage A is its share of rays; the
+    # autocorrelation of the true sharp-edged pupil at zero shift is its area, and Σ A² falls short by
+    # the edge cells' A(1 − A): 1.1 % on a 64² grid, which raised the whole normalised OTF)
+    c[g.size // 2, g.size // 2] = float(wf.amplitude.sum())
+    nu = np.asarray(nu_mm, np.float64)
+    d = np.einsum("ij,...j->...i", np.linalg.inv(wf.grid_to_u), nu) * wf.wavelength_mm
+    at = [g.size // 2 - d[..., 1].ravel(), g.size // 2 - d[..., 0].ravel()]
+    value = (map_coordinates(c.real, at, order=1, mode="constant", cval=0.0)
+             + 1j * map_coordinates(c.imag, at, order=1, mode="constant", cval=0.0))
+    return value.reshape(nu.shape[:-1]) / c[g.size // 2, g.size // 2].real
+
+
+def band_limited_kernel(wf: Wavefront, pitch_mm, radius_px: int | None = None, aberrations: bool = False,
+                        grid: PSFGrid | None = None) -> np.ndarray:
+    """The kernel (2r+1, 2r+1) float64, sum 1, rows y, that the image stage applies to a *rendered*
+    image: the band-limited PSF, whose DFT is the OTF itself at the kernel grid's frequencies
+    f = m/(2r+1) cycles/px (|f| < ½, no pixel sinc and no folded aliases; the render's box filter
+    has integrated each pixel already, :func:`lenssim.diffraction.psf.image_transfer`). Where the
+    cut-off 1/(λN) lies within Nyquist (λN ≥ 2 px) it is the PSF at the pixel centres. A pixel
+    offset (dv, du) lies at sensor x′ = (−du·p_x, −dv·p_y) (the inverted image), so the DFT at
+    (f_u, f_v) is H(−f_u/p_x, −f_v/p_y) (:func:`otf_samples`). The inverse DFT on the kernel's own
+    (2r+1)² grid sums the PSF's tail beyond r periodically into the kernel (the sum stays
+    H(0) = 1 exactly; an Airy pattern's 1 % beyond 20 λN lands as a floor of 1e-2/(2r+1)² per
+    pixel instead of scaling the peak by 1/0.99)."""
+    from scipy import fft
+
+    r = kernel_radius_px(wf, pitch_mm) if radius_px is None else int(radius_px)
+    f = np.fft.fftfreq(2 * r + 1)
+    fu, fv = np.meshgrid(f, f, indexing="xy")
+    nu = np.stack([-fu / pitch_mm[0], -fv / pitch_mm[1]], axis=-1)
+    kernel = np.fft.fftshift(fft.ifft2(otf_samples(wf, nu, aberrations, grid)).real)
     return kernel / kernel.sum()
 
 

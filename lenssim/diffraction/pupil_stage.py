@@ -14,8 +14,10 @@ system, applied by tiles (:mod:`lenssim.diffraction.pupil`, :mod:`lenssim.diffra
 Per tile (its centre pixel → the sensor point → the object at the focus distance whose chief
 ray lands there, at the primary wavelength) and channel (its wavelength): the
 :class:`~lenssim.diffraction.pupil.Wavefront`; the kernel applied is the diffraction pattern of
-that field point's real pupil — its shape, vignetting and scale — box-integrated over the
-pixels of the image it is applied to; the lens's aberrations are already in the real-ray render
+that field point's real pupil — its shape, vignetting and scale — band-limited to the pixel
+grid of the image it is applied to (its DFT is the OTF at the grid's frequencies, no pixel sinc:
+the render has integrated each pixel already, :func:`lenssim.diffraction.pupil.band_limited_kernel`);
+the lens's aberrations are already in the real-ray render
 (see :mod:`lenssim.diffraction.pupil`). The truth gives per channel and tile the whole wave PSF's
 FWHM, its Strehl ratio and the RMS wavefront error (piston and tilt removed), and the kernel's
 FWHM.
@@ -45,8 +47,9 @@ CACHE_SIZE = 8
 _CACHE: collections.OrderedDict = collections.OrderedDict()
 METHOD = ("per tile and channel: real rays on a grid over the entrance pupil to the reference sphere about the chief "
           "ray's sensor point (OPD W, vignetting), pupil P = A exp(i 2 pi W / lambda); applied kernel: |FFT A|^2 "
-          "(the real pupil's diffraction; the aberrations are in the real-ray render), box-integrated over each "
-          "pixel, cut at 20 lambda N and normalised to 1; tiles blended by bilinear weights on the source image "
+          "(the real pupil's diffraction; the aberrations are in the real-ray render), band-limited: the inverse DFT "
+          "of its OTF (the autocorrelation of A) at the kernel grid's frequencies within Nyquist (no pixel box: "
+          "the render integrated each pixel), on a grid of 20 lambda N radius (the tail beyond folds in; sum 1); tiles blended by bilinear weights on the source image "
           "(flux kept), mirror edges")
 
 
@@ -121,7 +124,7 @@ def tiled_psf(lens, wavelengths_nm, tile_grid, width: int, height: int, principa
             except ValueError:  # no chief ray or no ray at this field point: no light to spread
                 continue
             grid = pupil.psf_grid(wf, aberrations=False)
-            k = pupil.pupil_psf(wf, pitch_mm, grid=grid)
+            k = pupil.band_limited_kernel(wf, pitch_mm, grid=grid)
             kernels[j][i][c] = k
             figures[c][j][i] = _figures(wf, k, grid, pitch_mm)
     out = TiledPSF(kernels, figures, (cu, cv))

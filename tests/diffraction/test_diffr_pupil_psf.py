@@ -95,3 +95,36 @@ def test_vignetted_pupil_off_axis():
     radial = ((xx * d[0] + yy * d[1]) ** 2 * k).sum()
     tangential = ((-xx * d[1] + yy * d[0]) ** 2 * k).sum()
     assert radial > 1.1 * tangential  # a narrower pupil spreads more
+
+
+@pytest.mark.parametrize("f_number,pitch_m", [(16.0, 2e-6), (11.0, 3e-6)])
+def test_applied_kernel_is_the_airy_pattern_at_the_pixel_centres(f_number, pitch_m):
+    """The kernel the stage applies to a rendered image (pupil.band_limited_kernel: no second pixel
+    box) is, for λN ≥ 2 px, the Airy irradiance at the pixel centres × p² (the true PSF's samples,
+    not renormalised over the kernel), and sums to 1."""
+    lens = _lens("asphere-pcx-50.toml", f_number, pitch_m)
+    wf = pupil.wavefront(lens, D_LINE, (0.0, 0.0))
+    n_w, lam = wf.working_f_number, D_LINE * 1e-9
+    assert lam * n_w >= 2.0 * pitch_m
+    k = pupil.band_limited_kernel(wf, (pitch_m * 1e3,) * 2, radius_px=30)
+    ax = np.arange(-30, 31) * pitch_m
+    x, y = np.meshgrid(ax, ax)
+    ref = optics.airy_irradiance(np.hypot(x, y), lam, n_w) * pitch_m ** 2 * math.pi / (4.0 * (lam * n_w) ** 2)
+    err = np.abs(k - ref).max() / ref.max()
+    assert err < 1e-3, err  # measured 4.2e-4 (f/16, 2 um), 2.4e-4 (f/11, 3 um)
+    assert k.sum() == pytest.approx(1.0, abs=1e-12)
+
+
+@pytest.mark.parametrize("f_number,pitch_m", [(4.0, 4e-6), (8.0, 3e-6)])
+def test_applied_kernel_spectrum_is_the_otf_without_pixel_sinc(f_number, pitch_m):
+    """PSFs smaller than 2 px: the kernel's DFT is the circular MTF at the grid's frequencies within
+    Nyquist (no sinc(p nu) of a pixel box, no aliases folded in), real."""
+    lens = _lens("asphere-pcx-50.toml", f_number, pitch_m)
+    wf = pupil.wavefront(lens, D_LINE, (0.0, 0.0))
+    k = pupil.band_limited_kernel(wf, (pitch_m * 1e3,) * 2)
+    spectrum = np.fft.fft2(np.fft.ifftshift(k))
+    f = np.fft.fftfreq(k.shape[0])
+    mtf = optics.circular_mtf(np.hypot(f[None, :], f[:, None]) / pitch_m, D_LINE * 1e-9, wf.working_f_number)
+    assert np.abs(spectrum - mtf).max() < 4e-3  # measured 2.1e-3 (the 64² pupil grid's autocorrelation)
+    boxed = mtf * np.sinc(f[None, :]) * np.sinc(f[:, None])
+    assert np.abs(spectrum - boxed).max() > 0.05  # the box-integrated kernel's spectrum is told apart (0.28, 0.064)

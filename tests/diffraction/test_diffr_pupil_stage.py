@@ -124,9 +124,9 @@ def test_default_wavelengths_are_the_traced_ones_without_a_sensor():
 
 def test_a_diffraction_limited_lens_gives_the_airy_model():
     """The stigmatic singlet on the axis, one tile: the pupil model's image of a point is the
-    "airy" model's (lenssim.diffraction.stage, exact through its OTF) to 2.5 % of the peak: the
-    kernel's cut at 20 λN, which keeps 1 % of the Airy energy out and is normalised to 1, and the
-    traced pupil's f-number vs the radiometric working f-number (measured 1.4–1.6 %)."""
+    "airy" model's at the working f-number (lenssim.diffraction.stage: the OTF alone on the frame,
+    no second pixel box) to 5e-3 of the peak (measured 7e-4, 1.5e-3, 3.1e-3 for R, G, B: the 64²
+    pupil grid's OTF and the kernel's periodic tail beyond 20 λN vs the frame's mirrored one)."""
     W = H = 160
     raw = lens_scene(W=W, H=H, tiles=[1, 1])
     raw["camera"].update(f_number=11.0, pixel_pitch_um=2.0)
@@ -139,5 +139,5 @@ def test_a_diffraction_limited_lens_gives_the_airy_model():
     ours, ref = stage.apply(img, ctx), airy.apply(img, ctx_airy)
     for c in range(3):
         err = np.abs(ours[..., c] - ref[..., c]).max() / ref[..., c].max()
-        assert err < 0.025, (c, err)
+        assert err < 5e-3, (c, err)
         assert abs(float(ours[..., c].sum()) - 1.0) < 1e-5
