@@ -18,6 +18,27 @@ law. ``model_edge_rise_px`` is the same figure computed, without rendering, from
 frame's truth records (fresnel: the Fresnel OTF; airy: the geometric disk's OTF × the Airy OTF;
 none: the disk), box-integrated over the pixel across the edge: the measurement is held to it,
 and its minimum is the metric's own optimum.
+
+**The definition of a point's image** (Rayleigh's own criterion: "On pin-hole photography",
+Phil. Mag. 31 (1891) 87–99, judged the opening by the brightness at the centre of a point's
+image for a given flux, i.e. the definition / Strehl-like figure): a point target (an emissive
+object named ``point…``, :func:`lenssim.dof.targets.point_targets`, whose image falls inside one
+pixel, in a frame of its own on a black background) gives the **peak irradiance per unit flux**
+(``peak_per_flux_mm2``, :func:`measure_point`: the mean irradiance over the pixel the point's
+image is centred in, divided by the point's flux, the frame's sum: the diffraction stage's mirror
+edges keep the flux) and its **disk-equivalent diameter** D_eq = 2/√(π·peak) (``d_eq_um``: the
+diameter of a uniform disk with the same peak per flux, :func:`disk_equivalent_diameter_m`: the
+PSF's equivalent area flux/peak, Bracewell's equivalent width ∫f/f(0) in two dimensions, as a disk's
+diameter; Bracewell, *The Fourier Transform and Its Applications*, ch. 8), next to the
+exact Fresnel PSF's, box-integrated over the same pixel at the same offset (``model_…``,
+:func:`model_point_peak`). Its optimum (:func:`optimum` on D_eq with ``log_d``) is
+d = 1.7228·√(λ z_eff) (:data:`lenssim.diffraction.fresnel.PEAK_OPTIMUM_FACTOR`, tan x = 2x), 9.3 %
+below Rayleigh's rounded 1.9 for a distant point (1/z_eff = 1/z′ + 1/z: −10.1 % against
+1.9·√(z′λ) at 3 m with z′ = 50 mm: 1.708·√(z′λ)); pixels ≤ 10 µm keep the pixel integration's
+shift of it to 0.1 % (40 µm: −1.5 %). A point inside one pixel is rendered into that pixel and
+the stage gives it the PSF's value at the pixel's centre, not its mean over the pixel (the stage
+takes the render's box filter as the pixel integration): the measured peak lies 0.2–0.7 % above the
+model's at 10 µm (scenes/pinhole_definition.toml).
 """
 
 from __future__ import annotations
@@ -128,8 +149,9 @@ def measured_esf(image, fit, a, b, half_width_px: float, bin_px: float = 0.1):
 
 
 def measure_frame(image, camera, targets, truth: dict, frame: str = "", params: dict | None = None,
-                  coc_m: float | None = None) -> list:
-    """The study's rows (:class:`lenssim.dof.study.TargetMeasurement`) of one pinhole frame."""
+                  coc_m: float | None = None, points=()) -> list:
+    """The study's rows (:class:`lenssim.dof.study.TargetMeasurement`) of one pinhole frame: its
+    slanted edges ``targets``, then its point targets ``points`` (:func:`measure_points`)."""
     from lenssim.diffraction import optics
     from lenssim.dof import measure
     from lenssim.dof import targets as tg
@@ -175,12 +197,90 @@ def measure_frame(image, camera, targets, truth: dict, frame: str = "", params: 
             airy_px=mean(airy) if chans else math.nan, airy_m=airy_m,
             pinhole_diameter_m=d, rayleigh_m=float(optics.rayleigh_pinhole_diameter(zp, lam)),
             edge_rise_px=mean(rise), model_edge_rise_px=mean(model_rise)))
+    return out + measure_points(image, camera, points, truth, frame, params, acc)
+
+
+def disk_equivalent_diameter_m(peak_per_flux_m2):
+    """D_eq (m) = 2/√(π·peak): the diameter of a uniform disk whose irradiance per unit flux,
+    4/(π D²), equals ``peak_per_flux_m2`` (m⁻², > 0)."""
+    return 2.0 / np.sqrt(np.pi * np.asarray(peak_per_flux_m2, np.float64))
+
+
+def measure_point(image, camera, target, channel: int = 1):
+    """(peak per flux m⁻², offset px (dx, dy) of the pixel's centre from the point's image, depth m)
+    of a point target (:class:`lenssim.dof.targets.PointTarget`) in a frame holding only its light:
+    the value of the pixel nearest the point's chief-ray image divided by the frame's sum (the
+    point's flux) and by the pixel area. ``channel``: the (H, W, C) image's channel (the green)."""
+    img = np.asarray(image, np.float64)
+    if img.ndim == 3:
+        img = img[..., min(channel, img.shape[2] - 1)]
+    depth = float(camera.to_camera(target.centre_world[None])[0][2])
+    u, v = (float(c) for c in camera.project(target.centre_world[None])[0])
+    i, j = int(round(v)), int(round(u))
+    h, w = img.shape
+    flux = float(img.sum())
+    if not (depth > 0 and 0 <= i < h and 0 <= j < w and flux > 0):
+        return math.nan, (math.nan, math.nan), depth
+    px, py = (float(p) for p in camera.pixel_pitch_m)
+    return float(img[i, j]) / (flux * px * py), (j - u, i - v), depth
+
+
+def model_point_peak(truth: dict, camera, offset_px, subsamples: int = 16) -> float:
+    """The exact Fresnel PSF (the frame's green channel, its truth's ``object_distance_m``) per unit
+    flux, box-integrated over the pixel whose centre lies ``offset_px`` (dx, dy) from the point's
+    image (midpoint rule, ``subsamples``² nodes), in m⁻². NaN unless the frame's model is "fresnel"."""
+    from lenssim.diffraction import fresnel
+
+    entry = truth.get("diffraction") or {}
+    chans = entry.get("channels") or []
+    d = float(camera.pinhole_diameter_m or 0.0)
+    if entry.get("model") != "fresnel" or not chans or d <= 0 or not all(map(math.isfinite, offset_px)):
+        return math.nan
+    lam = float(chans[len(chans) // 2]["wavelength_m"])
+    z = entry.get("object_distance_m")
+    px, py = (float(p) for p in camera.pixel_pitch_m)
+    o = (np.arange(subsamples) + 0.5) / subsamples - 0.5
+    xx, yy = np.meshgrid((o + offset_px[0]) * px, (o + offset_px[1]) * py)
+    r = np.hypot(xx, yy)
+    return float(np.mean(fresnel.irradiance_per_flux(r, lam, d, camera.sensor_distance_m,
+                                                     math.inf if z is None else float(z))))
+
+
+def measure_points(image, camera, points, truth: dict, frame: str, params: dict | None, acc: float) -> list:
+    """The study's rows of the point targets of one pinhole frame (the definition: peak per flux)."""
+    from lenssim.diffraction import optics
+    from lenssim.dof.study import TargetMeasurement
+
+    d, zp = float(camera.pinhole_diameter_m or 0.0), camera.sensor_distance_m
+    pitch = tuple(camera.pixel_pitch_m)
+    chans = (truth.get("diffraction") or {}).get("channels") or []
+    lam = float(chans[len(chans) // 2]["wavelength_m"]) if chans else 550e-9
+    n = zp / d if d > 0 else math.inf
+    out = []
+    for t in points:
+        peak, offset, depth = measure_point(image, camera, t, len(chans) // 2 if chans else 1)
+        if not depth > 0:
+            continue
+        c = float(optics.pinhole_geometric_blur(d, zp, depth))
+        out.append(TargetMeasurement(
+            frame=frame, params=dict(params or {}), target=t.name, depth_m=depth, tilt_deg=0.0,
+            focal_length_m=zp, f_number=n, focus_m=math.nan, pixel_pitch_m=pitch, predicted_px=c / pitch[0],
+            measured_px=math.nan, edge_std_px=math.nan, edges=0, coc_m=c, acceptable_coc_m=acc,
+            near_m=math.nan, far_m=math.nan, wavelength_m=lam if chans else math.nan,
+            working_f_number=n if chans else math.nan,
+            airy_px=float(optics.airy_diameter(lam, n)) / pitch[0] if (chans and d > 0) else math.nan,
+            airy_m=float(optics.airy_diameter(lam, n)) if (chans and d > 0) else math.nan,
+            pinhole_diameter_m=d, rayleigh_m=float(optics.rayleigh_pinhole_diameter(zp, lam)),
+            peak_per_flux_m2=peak, model_peak_per_flux_m2=model_point_peak(truth, camera, offset)))
     return out
 
 
-def optimum(diameters_m, values) -> float:
+def optimum(diameters_m, values, log_d: bool = False) -> float:
     """The diameter (m) minimising ``values`` over a grid: the vertex of the parabola through the
-    smallest value and its two neighbours (the grid's end point if the minimum lies there)."""
+    smallest value and its two neighbours (the grid's end point if the minimum lies there), in d
+    or, with ``log_d``, in ln d (for a figure like D_eq that rises steeply on the large side)."""
+    if log_d:
+        return float(np.exp(optimum(np.log(np.asarray(diameters_m, np.float64)), values)))
     d = np.asarray(diameters_m, np.float64)
     y = np.asarray(values, np.float64)
     order = np.argsort(d)
@@ -197,7 +297,8 @@ def optimum(diameters_m, values) -> float:
 
 
 def optimum_summary(rows) -> str:
-    """One line per target: the measured and the model's optimum diameter vs Rayleigh's."""
+    """One line per target: the measured and the model's optimum diameter vs Rayleigh's (an edge:
+    by the 10–90 % rise; a point: by the definition, D_eq minimised in ln d)."""
     by_target: dict = {}
     for r in rows:
         if math.isfinite(getattr(r, "pinhole_diameter_m", math.nan)) and r.pinhole_diameter_m > 0:
@@ -207,10 +308,18 @@ def optimum_summary(rows) -> str:
         if len(rs) < 3:
             continue
         d = [r.pinhole_diameter_m for r in rs]
-        best = optimum(d, [r.edge_rise_px for r in rs])
-        best_model = optimum(d, [r.model_edge_rise_px for r in rs])
         ray = rs[0].rayleigh_m
         root = ray / 1.9
+        if any(math.isfinite(r.peak_per_flux_m2) for r in rs):  # a point target: the definition
+            best = optimum(d, disk_equivalent_diameter_m([r.peak_per_flux_m2 for r in rs]), log_d=True)
+            best_model = optimum(d, disk_equivalent_diameter_m([r.model_peak_per_flux_m2 for r in rs]), log_d=True)
+            lines.append(f"{name}: sharpest pinhole by the definition (peak irradiance per flux of a point's image, "
+                         f"D_eq = 2/√(π·peak)) {best * 1e3:.4g} mm ({best / root:.3g}·√(fλ)), model "
+                         f"{best_model * 1e3:.4g} mm; Rayleigh 1.9·√(fλ) = {ray * 1e3:.4g} mm "
+                         f"(measured / Rayleigh {best / ray:.3f})")
+            continue
+        best = optimum(d, [r.edge_rise_px for r in rs])
+        best_model = optimum(d, [r.model_edge_rise_px for r in rs])
         lines.append(f"{name}: sharpest pinhole by the 10-90 % edge rise {best * 1e3:.4g} mm "
                      f"({best / root:.3g}·√(fλ)), model {best_model * 1e3:.4g} mm; Rayleigh 1.9·√(fλ) = "
                      f"{ray * 1e3:.4g} mm (measured / Rayleigh {best / ray:.3f})")
@@ -218,8 +327,8 @@ def optimum_summary(rows) -> str:
 
 
 def plot_optimum(rows, path) -> None:
-    """``dof.png`` of a pinhole study: per target the measured 10–90 % edge rise and the model's
-    against d, the geometric blur d·(1 + z′/z), the Airy diameter 2.44·λN and Rayleigh's d."""
+    """``dof.png`` of a pinhole study: per target the measured 10–90 % edge rise (a point: D_eq)
+    and the model's against d, the geometric blur d·(1 + z′/z), the Airy diameter 2.44·λN and Rayleigh's d."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -235,8 +344,15 @@ def plot_optimum(rows, path) -> None:
     for name, rs in by_target.items():
         rs = sorted(rs, key=lambda r: r.pinhole_diameter_m)
         d = np.array([r.pinhole_diameter_m for r in rs]) * 1e3
-        ax.plot(d, [r.edge_rise_px for r in rs], "o", label=f"{name}: measured 10–90 % edge rise")
-        ax.plot(d, [r.model_edge_rise_px for r in rs], "-", label=f"{name}: exact PSF ⊗ pixel")
+        if any(math.isfinite(r.peak_per_flux_m2) for r in rs):  # a point target: D_eq in px
+            p = rs[0].pixel_pitch_m[0]
+            ax.plot(d, disk_equivalent_diameter_m([r.peak_per_flux_m2 for r in rs]) / p, "s",
+                    label=f"{name}: measured D_eq = 2/√(π·peak per flux)")
+            ax.plot(d, disk_equivalent_diameter_m([r.model_peak_per_flux_m2 for r in rs]) / p, "-",
+                    label=f"{name}: D_eq of the exact PSF ⊗ pixel")
+        else:
+            ax.plot(d, [r.edge_rise_px for r in rs], "o", label=f"{name}: measured 10–90 % edge rise")
+            ax.plot(d, [r.model_edge_rise_px for r in rs], "-", label=f"{name}: exact PSF ⊗ pixel")
         ax.plot(d, [r.predicted_px for r in rs], ":", label="geometric d(1 + z′/z)")
         ax.plot(d, [r.airy_px for r in rs], "--", label="Airy 2.44 λN")
     if rows:

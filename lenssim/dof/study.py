@@ -61,7 +61,8 @@ CSV_COLUMNS = ["frame", "focal_length_mm", "f_number", "focus_m", "params", "tar
                "far_limit_m", "in_dof", "thin_lens_px", "pupil_magnification", "efl_mm",
                "working_f_number", "wavelength_nm", "airy_px", "airy_mm", "combined_px",
                "measured_geometric_px", "geometric_error_pct", "total_vs_combined_pct", "model_total_px",
-               "total_vs_model_pct", "pinhole_diameter_mm", "rayleigh_mm", "edge_rise_px", "model_edge_rise_px"]
+               "total_vs_model_pct", "pinhole_diameter_mm", "rayleigh_mm", "edge_rise_px", "model_edge_rise_px",
+               "peak_per_flux_mm2", "model_peak_per_flux_mm2", "d_eq_um", "model_d_eq_um"]
 #: The columns a frame with a diffraction stage fills (blank otherwise); see :class:`TargetMeasurement`.
 DIFFRACTION_COLUMNS = CSV_COLUMNS[CSV_COLUMNS.index("working_f_number"):CSV_COLUMNS.index("pinhole_diameter_mm")]
 #: The columns of a pinhole frame (lenssim.dof.pinhole; blank otherwise).
@@ -227,6 +228,11 @@ class TargetMeasurement:
     rayleigh_m: float = math.nan
     edge_rise_px: float = math.nan
     model_edge_rise_px: float = math.nan
+    # a point target of a pinhole frame: the measured peak irradiance per unit flux of its image
+    # (m⁻², the pixel's mean) and the exact Fresnel PSF's, box-integrated over the same pixel
+    # (lenssim.dof.pinhole.measure_point); CSV: per mm² and D_eq = 2/√(π·peak) in µm
+    peak_per_flux_m2: float = math.nan
+    model_peak_per_flux_m2: float = math.nan
 
     @property
     def has_diffraction(self) -> bool:
@@ -297,7 +303,17 @@ class TargetMeasurement:
         cell = lambda v, fmt: "" if math.isnan(v) else format(v, fmt)  # noqa: E731
         return {"pinhole_diameter_mm": f"{self.pinhole_diameter_m * 1e3:.6g}",
                 "rayleigh_mm": f"{self.rayleigh_m * 1e3:.6g}", "edge_rise_px": cell(self.edge_rise_px, ".4f"),
-                "model_edge_rise_px": cell(self.model_edge_rise_px, ".4f")}
+                "model_edge_rise_px": cell(self.model_edge_rise_px, ".4f"),
+                **self._point_cells(cell)}
+
+    def _point_cells(self, cell) -> dict:
+        from lenssim.dof.pinhole import disk_equivalent_diameter_m
+
+        deq = lambda peak: disk_equivalent_diameter_m(peak) * 1e6 if peak > 0 else math.nan  # noqa: E731
+        return {"peak_per_flux_mm2": cell(self.peak_per_flux_m2 * 1e-6, ".6g"),
+                "model_peak_per_flux_mm2": cell(self.model_peak_per_flux_m2 * 1e-6, ".6g"),
+                "d_eq_um": cell(deq(self.peak_per_flux_m2), ".5g"),
+                "model_d_eq_um": cell(deq(self.model_peak_per_flux_m2), ".5g")}
 
     def _diffraction_cells(self) -> dict:
         if not self.has_diffraction:
@@ -429,14 +445,15 @@ def measure_outputs(out_dir, frames: list[FrameSpec], scene_path, fixed: dict,
             image = next(iter(channels.values()))
         scene = worker.frame_scene(base, {"index": fr.index, "name": fr.name, "params": fr.params})
         targets = tg.edge_targets(scene)
-        if not targets:
+        points = tg.point_targets(scene) if scene.camera.model == "pinhole" else []
+        if not targets and not points:
             raise UserError(f"{scene_path}: no slanted-edge targets (emissive rectangles named \"edge…\")")
         params = {k: v for k, v in fr.params.items() if k != "render.seed"}
         camera = camera_from_truth(truth)
         if camera.model == "pinhole":  # the pinhole study (lenssim.dof.pinhole)
             from lenssim.dof import pinhole
 
-            rows += pinhole.measure_frame(image, camera, targets, truth, fr.name, params, coc_m)
+            rows += pinhole.measure_frame(image, camera, targets, truth, fr.name, params, coc_m, points)
             continue
         optics = None
         if camera.model == "lens":
@@ -542,7 +559,10 @@ def check_scene(scene_path, fixed: dict, axes: dict):
     if scene.camera.model not in DOF_MODELS and "camera.model" not in axes:
         raise UserError(f"{scene_path}: camera.model: the DOF study needs \"thinlens\", \"lens\" or \"pinhole\" "
                         f"(got {scene.camera.model!r})")
-    if not tg.edge_targets(scene):
+    if scene.camera.model == "pinhole" and tg.point_targets(scene) and tg.edge_targets(scene):
+        raise UserError(f"{scene_path}: objects: point targets need a scene without slanted edges (the point's flux "
+                        "is the frame's sum: put edges and points in different scenes)")
+    if not tg.edge_targets(scene) and not (scene.camera.model == "pinhole" and tg.point_targets(scene)):
         raise UserError(f"{scene_path}: objects: no slanted-edge targets to measure (emissive rectangles, "
                         "named \"edge…\")")
     return scene

@@ -8,6 +8,10 @@ from those, so the depth of every target is known exactly from the scene and any
 For a fair measurement the targets should face the camera (fronto-parallel: one depth per
 target) with their sides tilted a few degrees against the pixel grid, and be further apart
 in the image than the largest blur.
+
+A point target (the pinhole study's "definition", :mod:`lenssim.dof.pinhole`) is an emissive
+object whose ``name`` starts with ``"point"``: small enough that its image lies inside one pixel;
+it is never taken for a slanted edge.
 """
 
 from __future__ import annotations
@@ -75,7 +79,8 @@ class TargetView:
 def edge_targets(scene) -> list[EdgeTarget]:
     """The slanted-edge targets of a validated scene, in file order."""
     objs = list(scene.objects)
-    rects = [(i, o) for i, o in enumerate(objs) if o.get("type") == "rectangle" and o.get("emitter")]
+    rects = [(i, o) for i, o in enumerate(objs) if o.get("type") == "rectangle" and o.get("emitter")
+             and not str(o.get("name") or "").startswith(POINT_PREFIX)]
     named = [(i, o) for i, o in rects if str(o.get("name") or "").startswith("edge")]
     chosen = named or rects
     out = []
@@ -83,6 +88,29 @@ def edge_targets(scene) -> list[EdgeTarget]:
         m = frames.world_from_object(o)
         corners = (np.c_[LOCAL_CORNERS, np.ones(4)] @ m.T)[:, :3]
         out.append(EdgeTarget(str(o.get("name") or f"object{i}"), i, corners))
+    return out
+
+
+#: Name prefix of a point target.
+POINT_PREFIX = "point"
+
+
+@dataclasses.dataclass(frozen=True)
+class PointTarget:
+    """A point target: its name, index in ``scene.objects`` and world position (3,) in m (the
+    object's origin: the centre of a rectangle or a sphere)."""
+
+    name: str
+    index: int
+    centre_world: np.ndarray
+
+
+def point_targets(scene) -> list[PointTarget]:
+    """The point targets of a validated scene (emissive objects named ``point…``), in file order."""
+    out = []
+    for i, o in enumerate(scene.objects):
+        if o.get("emitter") and str(o.get("name") or "").startswith(POINT_PREFIX):
+            out.append(PointTarget(str(o["name"]), i, frames.world_from_object(o)[:3, 3].copy()))
     return out
 
 
