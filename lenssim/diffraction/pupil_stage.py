@@ -49,19 +49,28 @@ METHOD = ("per tile and channel: real rays on a grid over the entrance pupil to 
           "ray's sensor point (OPD W, vignetting), pupil P = A exp(i 2 pi W / lambda); applied kernel: |FFT A|^2 "
           "(the real pupil's diffraction; the aberrations are in the real-ray render), band-limited: the inverse DFT "
           "of its OTF (the autocorrelation of A) at the kernel grid's frequencies within Nyquist (no pixel box: "
-          "the render integrated each pixel), on a grid of 20 lambda N radius (the tail beyond folds in; sum 1); tiles blended by bilinear weights on the source image "
-          "(flux kept), mirror edges")
+          "the render integrated each pixel), on a grid of 20 lambda N radius (the tail beyond folds in; sum 1); "
+          "tiles blended by bilinear weights on the source image (flux kept), mirror edges")
 
 
 @dataclasses.dataclass(frozen=True)
 class TiledPSF:
     """kernels[j][i][c]: the kernel of tile row j, column i, channel c (odd-sided, sum 1);
     figures[c][j][i]: that PSF's measured figures (dict) or None where the field point has no
-    chief ray (its kernel is then the identity); centres_px: ((nx,), (ny,)) tile centres."""
+    chief ray (its kernel is then the identity); centres_px: ((nx,), (ny,)) tile centres;
+    plans: the :func:`lenssim.diffraction.tiles.plan` (the kernels' spectra) per (height, width,
+    channels) of the images they were applied to, made on first use and kept with the PSFs."""
 
     kernels: list
     figures: list
     centres_px: tuple
+    plans: dict = dataclasses.field(default_factory=dict, compare=False, repr=False)
+
+    def plan_for(self, height: int, width: int, channels: int) -> tiles.TiledPlan:
+        key = (int(height), int(width), int(channels))
+        if key not in self.plans:
+            self.plans[key] = tiles.plan(height, width, self.kernels, channels)
+        return self.plans[key]
 
 
 def _lens_key(lens) -> tuple:
@@ -189,7 +198,8 @@ class PupilStage(Stage):
         psfs, pitch = self.psfs_for(camera, img.shape[2])
         self.applied = (psfs, pitch, "output image" if camera is ctx.camera
                         else "supersampled ideal image (before the lens warp)")
-        return tiles.convolve_tiled(img, psfs.kernels)
+        h, w, nc = img.shape
+        return tiles.convolve_tiled(img, psfs.kernels, psfs.plan_for(h, w, nc))
 
     def truth(self, ctx):
         out = {"model": "pupil", "method": METHOD, "config": self.cfg.to_truth(), "tiles": list(self.tile_grid),

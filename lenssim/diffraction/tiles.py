@@ -18,12 +18,21 @@ the centre) grown by the kernel's radius; light carried beyond the frame's edge 
 mirrored at the edge it crossed (:mod:`lenssim.diffraction.convolve`'s "mirror" edges), so no
 light is lost at the frame's edges either.
 
+Cost (:func:`convolve_tiled` with a :func:`plan`): per tile one float32 real FFT of the weighted
+support of all channels at once, padded by the kernel to scipy.fft.next_fast_len sizes, times
+the kernels' spectra (computed once in the plan, kept by the stage with its PSFs), one inverse;
+the parts are added into a canvas with the largest kernel radius as margin, folded once.
+
 Arrays: (H, W) or (H, W, C), axis 0 = y (rows); kernels odd-sided, centred.
 """
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
+
+from lenssim.diffraction.convolve import workers
 
 
 def tile_centres(size: int, count: int) -> np.ndarray:
@@ -69,46 +78,124 @@ def _fold_axis(full: np.ndarray, start: int, size: int, axis: int) -> np.ndarray
     return np.moveaxis(out, 0, axis)
 
 
-def _linear_convolution(region: np.ndarray, kernel: np.ndarray) -> np.ndarray:
-    """The full linear convolution (float32) of ``region`` with ``kernel``, by rfft2 at
-    scipy.fft.next_fast_len sizes on all cores."""
+def _padded(kernels, ry: int, rx: int) -> np.ndarray:
+    """(C, 2ry+1, 2rx+1) float32: each centred kernel zero-padded to the common half-sizes."""
+    out = np.zeros((len(kernels), 2 * ry + 1, 2 * rx + 1), np.float32)
+    for c, k in enumerate(kernels):
+        hy, hx = k.shape[0] // 2, k.shape[1] // 2
+        out[c, ry - hy:ry + hy + 1, rx - hx:rx + hx + 1] = k
+    return out
+
+
+@dataclasses.dataclass(frozen=True)
+class _Term:
+    """One tile's share: its weight's support rows [r0, r1) × columns [c0, c1), the weight there
+    (float32), the kernels' common half-sizes (ry, rx), the FFT size, and the kernels' real
+    spectra (C, fy, fx//2+1) complex64 at that size, or per-channel scales for 1 × 1 kernels."""
+
+    r0: int
+    r1: int
+    c0: int
+    c1: int
+    weight: np.ndarray
+    ry: int
+    rx: int
+    fast: tuple
+    spectra: np.ndarray | None
+    scales: np.ndarray | None
+
+
+@dataclasses.dataclass(frozen=True)
+class TiledPlan:
+    """What :func:`convolve_tiled` needs besides the image, made once per (image size, channels,
+    kernels) by :func:`plan`: the terms of the tiles and the outer margin R (the largest kernel
+    half-size) of the canvas the parts are added into before the edges fold."""
+
+    height: int
+    width: int
+    channels: int
+    margin: int
+    terms: tuple
+
+
+def plan(height: int, width: int, kernels, channels: int | None = None) -> TiledPlan:
+    """The :class:`TiledPlan` of ``kernels`` (as :func:`convolve_tiled`; ``channels`` None: one
+    kernel per tile for a 2-D image) on a ``height`` × ``width`` image: per tile the weight's
+    support, the FFT size (scipy.fft.next_fast_len of support + kernel − 1 per axis) and the
+    kernels' spectra there, computed once (the stage keeps the plan with its PSFs)."""
     from scipy import fft
 
-    shape = (region.shape[0] + kernel.shape[0] - 1, region.shape[1] + kernel.shape[1] - 1)
-    fast = (fft.next_fast_len(shape[0], real=True), fft.next_fast_len(shape[1], real=True))
-    spec = fft.rfft2(region, fast, workers=-1)
-    spec *= fft.rfft2(kernel, fast, workers=-1)
-    return fft.irfft2(spec, fast, workers=-1)[:shape[0], :shape[1]]
-
-
-def convolve_tiled(image, kernels) -> np.ndarray:
-    """``image`` (H, W) or (H, W, C) convolved with the tiled PSF ``kernels[j][i]`` (tile row
-    j of ny, column i of nx; each a (kh, kw) array, or for a C-channel image a list of C arrays),
-    module docstring. Returns float32 of the image's shape."""
-    img = np.asarray(image, np.float32)
-    squeeze = img.ndim == 2
-    if squeeze:
-        img = img[..., None]
-    h, w, nc = img.shape
     ny, nx = len(kernels), len(kernels[0])
-    wy, wx = tent_weights(h, ny), tent_weights(w, nx)
-    out = np.zeros((h, w, nc), np.float32)
+    wy, wx = tent_weights(height, ny), tent_weights(width, nx)
+    terms, margin = [], 0
     for j in range(ny):
         rows = np.flatnonzero(wy[j] > 0)
-        r0, r1 = rows[0], rows[-1] + 1
+        r0, r1 = int(rows[0]), int(rows[-1]) + 1
         for i in range(nx):
             cols = np.flatnonzero(wx[i] > 0)
-            c0, c1 = cols[0], cols[-1] + 1
+            c0, c1 = int(cols[0]), int(cols[-1]) + 1
+            ks = [np.asarray(kernels[j][i], np.float64)] if channels is None else \
+                [np.asarray(k, np.float64) for k in kernels[j][i]]
             weight = (wy[j, r0:r1, None] * wx[i, None, c0:c1]).astype(np.float32)
-            for c in range(nc):
-                k = np.asarray(kernels[j][i] if squeeze else kernels[j][i][c], np.float32)
-                ry, rx = k.shape[0] // 2, k.shape[1] // 2
-                region = img[r0:r1, c0:c1, c] * weight
-                part = region * k[0, 0] if k.size == 1 else _linear_convolution(region, k)
-                # part[0, 0] lies at frame (r0 − ry, c0 − rx)
-                lo_y, lo_x = r0 - ry, c0 - rx
-                if lo_y >= 0 and lo_x >= 0 and lo_y + part.shape[0] <= h and lo_x + part.shape[1] <= w:
-                    out[lo_y:lo_y + part.shape[0], lo_x:lo_x + part.shape[1], c] += part
-                else:
-                    out[..., c] += _fold_axis(_fold_axis(part, lo_y, h, 0), lo_x, w, 1)
-    return out[..., 0] if squeeze else out
+            ry, rx = max(k.shape[0] // 2 for k in ks), max(k.shape[1] // 2 for k in ks)
+            margin = max(margin, ry, rx)
+            if ry == 0 and rx == 0:
+                scales = np.array([k[0, 0] for k in ks], np.float32)[:, None, None]
+                terms.append(_Term(r0, r1, c0, c1, weight, 0, 0, (), None, scales))
+                continue
+            fast = (fft.next_fast_len(r1 - r0 + 2 * ry, real=True), fft.next_fast_len(c1 - c0 + 2 * rx, real=True))
+            spectra = fft.rfft2(_padded(ks, ry, rx), fast, workers=workers()).astype(np.complex64)
+            terms.append(_Term(r0, r1, c0, c1, weight, ry, rx, fast, spectra, None))
+    return TiledPlan(int(height), int(width), 1 if channels is None else int(channels), margin, tuple(terms))
+
+
+def convolve_tiled(image, kernels, tiled_plan: TiledPlan | None = None) -> np.ndarray:
+    """``image`` (H, W) or (H, W, C) convolved with the tiled PSF ``kernels[j][i]`` (tile row
+    j of ny, column i of nx; each a (kh, kw) array, or for a C-channel image a list of C arrays),
+    module docstring. ``tiled_plan``: :func:`plan` of these kernels for this image size (made here
+    when None). Per tile one real FFT of the weighted support (all channels at once, float32) grown
+    by the kernel, times the kernels' cached spectra, one inverse; the parts are added into a
+    canvas with a margin of the largest kernel radius, whose border is folded back (mirror)
+    once at the end. Returns float32 of the image's shape."""
+    from scipy import fft
+
+    img = np.asarray(image, np.float32)
+    squeeze = img.ndim == 2
+    planes = np.ascontiguousarray(img[None] if squeeze else np.moveaxis(img, -1, 0))  # (C, H, W)
+    nc, h, w = planes.shape
+    p = tiled_plan or plan(h, w, kernels, None if squeeze else nc)
+    if (p.height, p.width, p.channels) != (h, w, nc):
+        raise ValueError("convolve_tiled: the plan was made for another image size or channel count")
+    m = p.margin
+    canvas = np.zeros((nc, h + 2 * m, w + 2 * m), np.float32)
+    threads = workers()
+    for t in p.terms:
+        region = planes[:, t.r0:t.r1, t.c0:t.c1] * t.weight
+        if t.spectra is None:
+            part = region * t.scales
+        else:
+            spec = fft.rfft2(region, t.fast, workers=threads)
+            spec *= t.spectra
+            part = fft.irfft2(spec, t.fast, workers=threads)[:, :t.r1 - t.r0 + 2 * t.ry, :t.c1 - t.c0 + 2 * t.rx]
+        # part[:, 0, 0] lies at frame (r0 − ry, c0 − rx), canvas (m + r0 − ry, m + c0 − rx)
+        y0, x0 = m + t.r0 - t.ry, m + t.c0 - t.rx
+        canvas[:, y0:y0 + part.shape[1], x0:x0 + part.shape[2]] += part
+    out = _fold_canvas(canvas, m, h, w)
+    out = out[0] if squeeze else np.moveaxis(out, 0, -1)
+    return np.ascontiguousarray(out)
+
+
+def _fold_canvas(canvas: np.ndarray, m: int, h: int, w: int) -> np.ndarray:
+    """The (C, h, w) frame of a (C, h + 2m, w + 2m) ``canvas`` whose margin m is folded back into
+    it, mirrored at the edge it crossed (half-sample: frame coordinate −1 → 0, h → h − 1), in place
+    for a margin within the frame (:func:`_fold_axis` for a wider one)."""
+    if m == 0:
+        return canvas
+    if m > h or m > w:
+        return _fold_axis(_fold_axis(canvas, -m, h, 1), -m, w, 2)
+    canvas[:, m:2 * m] += canvas[:, m - 1::-1]
+    canvas[:, h:h + m] += canvas[:, h + 2 * m - 1:h + m - 1:-1]
+    rows = canvas[:, m:m + h]
+    rows[:, :, m:2 * m] += rows[:, :, m - 1::-1]
+    rows[:, :, w:w + m] += rows[:, :, w + 2 * m - 1:w + m - 1:-1]
+    return rows[:, :, m:m + w]

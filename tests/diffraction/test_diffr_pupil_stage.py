@@ -102,6 +102,7 @@ def test_stage_keeps_flux_and_reports_each_tile():
     _, again, ctx2 = _stage(raw)
     again.apply(img, ctx2)
     assert again.applied[0] is psfs
+    assert list(psfs.plans) == [(48, 64, 3)]  # and the kernels' spectra (tiles.plan), made once
 
 
 def test_tiny_render_through_the_pupil_stage(tmp_path, capsys):

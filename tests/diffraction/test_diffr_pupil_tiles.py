@@ -106,3 +106,24 @@ def test_a_constant_image_stays_nearly_constant_and_there_are_no_seams():
         if previous is not None:  # the shape changes by one pixel's share of the ramp at most
             assert np.abs(shifted - previous).max() <= 1.0 / 16 * max(k.max() for row in kern for k in row) + 1e-6
         previous = shifted
+
+
+def test_a_plan_gives_the_same_image_and_a_kernel_wider_than_the_frame_folds():
+    """tiles.plan (the kernels' spectra, made once per image size) gives the image made without
+    one, bit for bit; a plan for another size is refused; a kernel wider than the frame (margin >
+    height) still keeps the flux (the repeated-reflection fold) and equals the plain mirror
+    convolution."""
+    rng = np.random.default_rng(11)
+    img = rng.random((24, 40, 3)).astype(np.float32)
+    ks = _kernels(rng, 4, 3)
+    plan = tiles.plan(24, 40, ks, 3)
+    np.testing.assert_array_equal(tiles.convolve_tiled(img, ks, plan), tiles.convolve_tiled(img, ks))
+    with pytest.raises(ValueError):
+        tiles.convolve_tiled(img[:20], ks, plan)
+    y, x = np.mgrid[-15:16, -15:16]
+    wide = np.exp(-(x * x + y * y) / 60.0)
+    wide /= wide.sum()
+    small = img[:12, :16, :1]
+    out = tiles.convolve_tiled(small, [[[wide]] * 2] * 2)
+    assert abs(float(out.sum(dtype=np.float64)) / float(small.sum(dtype=np.float64)) - 1.0) < 1e-6
+    assert np.abs(out - convolve.convolve_kernels(small, [wide])).max() < 2e-6
