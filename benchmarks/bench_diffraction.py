@@ -9,7 +9,11 @@ the convolutions of the three channels, band-free wavelengths; and its truth ent
 the PSF) for three apertures: the circle (DCT path), a 7-blade polygon (FFT path, the scene's own
 blades) and the circle with a sensor's band integration (21 wavelengths per channel). Warp mode's
 stage runs on the supersampled ideal image (ss = 2: 4× the pixels); that case is timed on a
-(2H, 2W) image. Printed: per round the seconds and stage/frame ratios, then their medians.
+(2H, 2W) image. The "pupil" model (a lens system: scenes/lens_dgauss.toml's double Gauss at
+f/11 on 4 um pixels, 4 x 3 tiles) is timed on the same image twice: "pupil" with its PSFs
+computed (cache cleared: 36 traced pupils, kernels, truth figures, the kernels' spectra) and
+"pupil cached" with them cached (a batch's later frames: the tiled convolution and the truth).
+Printed: per round the seconds and stage/frame ratios, then their medians.
 
     .venv/bin/python benchmarks/bench_diffraction.py [--width 1920 --height 1080 --spp 64 --repeat 3]
 """
@@ -67,6 +71,31 @@ def timed_stage(raw: dict, image, base_dir: Path) -> float:
     return time.perf_counter() - t0
 
 
+def timed_pupil(image, base_dir: Path) -> tuple[float, float]:
+    """(seconds uncached, seconds cached) of the "pupil" stage's apply + truth on ``image``."""
+    import tomllib
+
+    from lenssim.diffraction import pupil_stage
+    from lenssim.diffraction.stage import DiffractionStage
+    from lenssim.scene import from_dict
+
+    raw = tomllib.loads((base_dir / "lens_dgauss.toml").read_text())
+    raw["camera"].pop("sensor_width_mm", None)
+    raw["camera"].update(resolution=[image.shape[1], image.shape[0]], pixel_pitch_um=4.0, f_number=11.0)
+    raw["lens"] = {"diffraction": {"model": "pupil", "tiles": [4, 3]}}
+    scene = from_dict(raw, source="<bench>", base_dir=base_dir)
+    stage = DiffractionStage.from_scene(scene)
+    ctx = types.SimpleNamespace(scene=scene, camera=scene.camera, request=types.SimpleNamespace(camera=scene.camera))
+    pupil_stage._CACHE.clear()
+    seconds = []
+    for _ in range(2):
+        t0 = time.perf_counter()
+        stage.apply(image, ctx)
+        stage.truth(ctx)
+        seconds.append(time.perf_counter() - t0)
+    return seconds[0], seconds[1]
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--width", type=int, default=1920)
@@ -88,7 +117,7 @@ def main(argv=None) -> int:
     renderer = Renderer(plain)
     render_frame(plain, renderer)  # compile
     cases = {"circle": (0, False), "heptagon": (7, False), "circle+band": (0, True)}
-    rows = {k: [] for k in (*cases, "circle ss2")}
+    rows = {k: [] for k in (*cases, "circle ss2", "pupil", "pupil cached")}
     frames = []
     for r in range(a.repeat):
         t0 = time.perf_counter()
@@ -99,6 +128,8 @@ def main(argv=None) -> int:
             rows[name].append(timed_stage(scene_raw(a.width, a.height, a.spp, blades, sensor), image, base_dir))
         big = np.repeat(np.repeat(image, 2, axis=0), 2, axis=1)
         rows["circle ss2"].append(timed_stage(scene_raw(a.width, a.height, a.spp, 0, False), big, base_dir))
+        for k, v in zip(("pupil", "pupil cached"), timed_pupil(np.asarray(image, np.float32), base_dir)):
+            rows[k].append(v)
         print(f"round {r + 1}: frame {frames[-1]:.2f} s; " + ", ".join(
             f"{k} {v[-1]:.3f} s ({100 * v[-1] / frames[-1]:.2f} %)" for k, v in rows.items()), flush=True)
     fm = statistics.median(frames)
