@@ -29,8 +29,10 @@ grid): the frames of a batch with one camera compute them once.
 from __future__ import annotations
 
 import collections
+import concurrent.futures
 import dataclasses
 import math
+import os
 
 import numpy as np
 
@@ -121,21 +123,26 @@ def tiled_psf(lens, wavelengths_nm, tile_grid, width: int, height: int, principa
     identity = np.ones((1, 1))
     kernels = [[[identity] * len(wavelengths_nm) for _ in range(nx)] for _ in range(ny)]
     figures = [[[None] * nx for _ in range(ny)] for _ in wavelengths_nm]
-    for t in range(nx * ny):
-        j, i = divmod(t, nx)
-        src = points if points is not None else directions
-        if not np.all(np.isfinite(src[t])):
-            continue
-        for c, wl in enumerate(wavelengths_nm):
-            try:
-                wf = pupil.wavefront(lens, wl, point_mm=None if points is None else points[t],
-                                     direction=None if directions is None else directions[t], n=pupil_grid)
-            except ValueError:  # no chief ray or no ray at this field point: no light to spread
-                continue
-            grid = pupil.psf_grid(wf, aberrations=False)
-            k = pupil.band_limited_kernel(wf, pitch_mm, grid=grid)
-            kernels[j][i][c] = k
-            figures[c][j][i] = _figures(wf, k, grid, pitch_mm)
+    src = points if points is not None else directions
+    jobs = [(t, c, wl) for t in range(nx * ny) if np.all(np.isfinite(src[t])) for c, wl in enumerate(wavelengths_nm)]
+
+    def one(job):
+        t, _, wl = job
+        try:
+            wf = pupil.wavefront(lens, wl, point_mm=None if points is None else points[t],
+                                 direction=None if directions is None else directions[t], n=pupil_grid)
+        except ValueError:  # no chief ray or no ray at this field point: no light to spread
+            return None
+        grid = pupil.psf_grid(wf, aberrations=False)
+        k = pupil.band_limited_kernel(wf, pitch_mm, grid=grid)
+        return k, _figures(wf, k, grid, pitch_mm)
+
+    # the (tile, channel) pupils are independent: numpy and scipy.fft release the GIL in their loops
+    with concurrent.futures.ThreadPoolExecutor(max_workers=min(len(jobs), os.cpu_count() or 1) or 1) as pool:
+        for (t, c, _), result in zip(jobs, pool.map(one, jobs)):
+            if result is not None:
+                j, i = divmod(t, nx)
+                kernels[j][i][c], figures[c][j][i] = result
     out = TiledPSF(kernels, figures, (cu, cv))
     _CACHE[key] = out
     while len(_CACHE) > CACHE_SIZE:
