@@ -144,7 +144,9 @@ def plan(height: int, width: int, kernels, channels: int | None = None) -> Tiled
                 terms.append(_Term(r0, r1, c0, c1, weight, 0, 0, (), None, scales))
                 continue
             fast = (fft.next_fast_len(r1 - r0 + 2 * ry, real=True), fft.next_fast_len(c1 - c0 + 2 * rx, real=True))
-            spectra = fft.rfft2(_padded(ks, ry, rx), fast, workers=workers()).astype(np.complex64)
+            # rfft2 pruned: along x only the kernel's 2ry+1 rows are non-zero, then along y
+            rows_x = fft.rfft(_padded(ks, ry, rx), fast[1], axis=-1, workers=workers())
+            spectra = fft.fft(rows_x, fast[0], axis=-2, workers=workers()).astype(np.complex64)
             terms.append(_Term(r0, r1, c0, c1, weight, ry, rx, fast, spectra, None))
     return TiledPlan(int(height), int(width), 1 if channels is None else int(channels), margin, tuple(terms))
 
