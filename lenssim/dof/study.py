@@ -562,7 +562,7 @@ def check_scene(scene_path, fixed: dict, axes: dict):
     if (scene.camera.model == "pinhole" and not getattr(scene.camera, "pinhole_diameter_m", 0.0)
             and "camera.pinhole_diameter_mm" not in axes and "camera.model" not in axes):
         raise UserError(f"{scene_path}: camera.model: an ideal pinhole (camera.pinhole_diameter_mm = 0) has no blur to "
-                        "measure: the DOF study needs \"thinlens\", \"lens\" or a finite pinhole")
+                        "measure: the DOF study needs \"thinlens\" or \"lens\", or a finite pinhole")
     if scene.camera.model == "pinhole" and tg.point_targets(scene) and tg.edge_targets(scene):
         raise UserError(f"{scene_path}: objects: point targets need a scene without slanted edges (the point's flux "
                         "is the frame's sum: put edges and points in different scenes)")

@@ -27,10 +27,21 @@ def test_python_dash_m_runs_and_reports_bad_input_without_traceback(tmp_path):
     assert "not found" in proc.stderr and "Traceback" not in proc.stderr
 
 
+#: Shipped scenes whose only content is a point source (the pinhole study's point target).
+POINT_SCENES = {"pinhole_definition"}
+
+
 @pytest.mark.parametrize("path", SCENES, ids=[p.stem for p in SCENES])
 def test_example_scene_renders(path, tmp_path):
     scene = lenssim.load(path)
     w, h = scene.camera.width, scene.camera.height
+    if path.stem in POINT_SCENES:  # a point on black at full size (a smaller frame would miss it), its stages on
+        from lenssim.pipeline import render_frame
+
+        result = render_frame(scene)
+        assert np.isfinite(result.image).all() and result.image.sum() > 0.1  # the point's flux
+        assert np.count_nonzero(result.image.max(axis=2) > 1e-3 * result.image.max()) > 100  # diffracted
+        return
     overrides = [f"camera.resolution=[{w // 8}, {h // 8}]", "render.spp=1"]
     cam = scene.raw["camera"]
     for key in ("fx_px", "fy_px"):

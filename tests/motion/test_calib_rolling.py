@@ -294,6 +294,7 @@ def test_without_the_hand_held_motion_a_dataset_is_unchanged(tmp_path):
         for views in (d["views"], d["cameras"][0]["views"]):
             for v in views:
                 v.pop("render_time_s", None)
+                v.pop("timings_s", None)
     assert json.dumps(plain, sort_keys=True) == json.dumps(off, sort_keys=True)
     assert "motion" not in off and set(off["exports"]) == {"dataset_yml", "colmap"} and "time" not in off["views"][0]
 
