@@ -167,14 +167,11 @@ def dof_table(focal_length_m: float, f_numbers, focus_distances_m, coc_m: float,
     """
     f = float(focal_length_m)
     c = float(coc_m)
-    for name, v in (("focal length", f), ("CoC", c), ("wavelength", float(wavelength_m))):
-        if not (math.isfinite(v) and v > 0):
-            raise ValueError(f"{name} must be a positive number (got {v!r})")
+    _check_positive(("focal length", f), ("CoC", c), ("wavelength", float(wavelength_m)))
     rows = []
     for n in f_numbers:
         n = float(n)
-        if not (math.isfinite(n) and n > 0):
-            raise ValueError(f"f-number must be a positive number (got {n!r})")
+        _check_positive(("f-number", n))
         h = hyperfocal(f, n, c)
         for s in focus_distances_m:
             s = float(s)
@@ -182,6 +179,13 @@ def dof_table(focal_length_m: float, f_numbers, focus_distances_m, coc_m: float,
                 raise ValueError(f"focus distance must exceed the focal length {f:g} m (got {s!r})")
             rows.append(DofRow(f, n, s, c, h, near_limit(s, f, n, c), far_limit(s, f, n, c), float(wavelength_m)))
     return rows
+
+
+def _check_positive(*named) -> None:
+    """ValueError naming the first (name, value) pair whose value is not a finite number > 0."""
+    for name, v in named:
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"{name} must be a positive number (got {v!r})")
 
 
 def _fmt_m(x: float) -> str:
@@ -197,14 +201,11 @@ def lens_dof_table(optics, f_numbers, focus_distances_m, coc_m: float,
     focus distances from the entrance pupil, > f/m_p. ``ValueError`` as :func:`dof_table`."""
     f, m_p = float(optics.efl_m), float(optics.pupil_magnification)
     c = float(coc_m)
-    for name, v in (("CoC", c), ("wavelength", float(wavelength_m))):
-        if not (math.isfinite(v) and v > 0):
-            raise ValueError(f"{name} must be a positive number (got {v!r})")
+    _check_positive(("CoC", c), ("wavelength", float(wavelength_m)))
     rows = []
     for n in f_numbers:
         n = float(n)
-        if not (math.isfinite(n) and n > 0):
-            raise ValueError(f"f-number must be a positive number (got {n!r})")
+        _check_positive(("f-number", n))
         a = f / n
         o = dataclasses.replace(optics, entrance_pupil_diameter_m=a, exit_pupil_diameter_m=m_p * a)
         h = f / m_p + a * f / c
