@@ -81,7 +81,10 @@ def profile_table(timings: dict, wall_s: float | None = None) -> str:
     """``lenssim render --profile``'s table: stage, seconds, % of the frame (the sum of every
     key, the write included). One header line, one line per key, a total line."""
     total = sum(timings.values()) if wall_s is None else wall_s
-    keys = list(STAGE_KEYS) + [k for k in timings if k not in STAGE_KEYS]
+    # a stage's own key (e.g. "diffraction") is printed with the image steps, before the sensor
+    extra = [k for k in timings if k not in STAGE_KEYS]
+    at = STAGE_KEYS.index("sensor")
+    keys = list(STAGE_KEYS[:at]) + extra + list(STAGE_KEYS[at:])
     lines = [f"{'stage':<12}{'seconds':>10}{'% of frame':>12}"]
     for k in keys:
         s = float(timings.get(k, 0.0))
