@@ -61,7 +61,8 @@ class TiledPSF:
     figures[c][j][i]: that PSF's measured figures (dict) or None where the field point has no
     chief ray (its kernel is then the identity); centres_px: ((nx,), (ny,)) tile centres;
     plans: the :func:`lenssim.diffraction.tiles.plan` (the kernels' spectra) per (height, width,
-    channels) of the images they were applied to, made on first use and kept with the PSFs."""
+    channels) of the images they were applied to, made on first use and kept with the PSFs (only
+    the latest TiledPSF to make one keeps its plans: ~0.1 GB for 4 x 3 tiles on a 1080p frame)."""
 
     kernels: list
     figures: list
@@ -71,6 +72,9 @@ class TiledPSF:
     def plan_for(self, height: int, width: int, channels: int) -> tiles.TiledPlan:
         key = (int(height), int(width), int(channels))
         if key not in self.plans:
+            for other in _CACHE.values():
+                if other is not self:
+                    other.plans.clear()
             self.plans[key] = tiles.plan(height, width, self.kernels, channels)
         return self.plans[key]
 

@@ -103,6 +103,10 @@ def test_stage_keeps_flux_and_reports_each_tile():
     again.apply(img, ctx2)
     assert again.applied[0] is psfs
     assert list(psfs.plans) == [(48, 64, 3)]  # and the kernels' spectra (tiles.plan), made once
+    raw["camera"]["f_number"] = 5.6  # another camera's stage: only its PSFs keep their spectra
+    _, other, ctx3 = _stage(raw)
+    other.apply(img, ctx3)
+    assert other.applied[0] is not psfs and list(other.applied[0].plans) == [(48, 64, 3)] and not psfs.plans
 
 
 def test_tiny_render_through_the_pupil_stage(tmp_path, capsys):
