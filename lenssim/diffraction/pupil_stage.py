@@ -158,6 +158,7 @@ class PupilStage(Stage):
     """The "pupil" model's frame stage (registered as the ``diffraction`` stage's "pupil" builder)."""
 
     name = "diffraction"
+    timing_key = "diffraction"  # its own row in render.timings_s / render --profile
 
     def __init__(self, cfg, lens, wavelengths_nm, tile_grid, pupil_grid, source=None):
         self.cfg, self.lens, self.source = cfg, lens, source
