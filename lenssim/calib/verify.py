@@ -2,7 +2,11 @@
 
 ``verify(folder)`` detects the target in every image (checkerboard: ``findChessboardCornersSB``
 with ``CALIB_CB_ACCURACY | CALIB_CB_EXHAUSTIVE`` — ``CALIB_CB_NORMALIZE_IMAGE`` made it miss
-clearly visible tilted boards on these renders; circles: ``findCirclesGrid``; ChArUco: ``CharucoDetector``),
+clearly visible tilted boards on these renders — its corners then refined (``refine="saddle"``, the
+default) to the saddle points of the Gaussian-smoothed *linear* image (:mod:`lenssim.calib.saddle`:
+the PNG decoded from sRGB, or the EXR's G plane; 0.007 px mean instead of SB's 0.023–0.03 px on
+1280×960 views at 64 spp, benchmarks/bench_calib_samplers.py); circles: ``findCirclesGrid``; ChArUco:
+``CharucoDetector``),
 matches each detection to the true point (by id for ChArUco, nearest true point otherwise, so a
 detector's reversed ordering does not matter), reports mean/max pixel error, runs
 ``cv2.calibrateCamera`` on the detections (and ``cv2.stereoCalibrate`` for rigs), and a DLT on
@@ -49,10 +53,23 @@ def load_gray(path) -> np.ndarray:
     return img
 
 
-def load_linear_gray(path) -> np.ndarray:
-    """A view's linear EXR as the detector's 8-bit image: its G channel (the dataset's detector
-    channel; Y for a one-channel EXR) stretched linearly, 0.1th percentile → 0, 99.9th → 255, no
-    sRGB curve (benchmarks/bench_calib_samplers.py: less corner bias than the sRGB PNG from 64 spp on)."""
+def load_png_linear(path) -> np.ndarray:
+    """A view's PNG as linear float64 (H, W) in [0, 1]: its green channel (gray: itself) decoded
+    from sRGB (:func:`lenssim.formats.srgb.srgb_decode`) — the image the saddle refinement reads
+    (the tone curve biased the saddle by up to 0.04 px per view; decoded, the PNG did as well as the EXR)."""
+    from lenssim.formats.srgb import srgb_decode
+    from lenssim.imagefile import read_with_opencv
+
+    _cv2()
+    img = read_with_opencv(path)
+    plane = img[..., 1] if img.ndim == 3 else img  # BGR(A): G
+    scale = np.iinfo(plane.dtype).max if np.issubdtype(plane.dtype, np.integer) else 1.0
+    return srgb_decode(plane.astype(np.float64) / scale)
+
+
+def load_linear_plane(path) -> np.ndarray:
+    """A view's linear EXR as float64 (H, W): its G channel (the dataset's detector channel; Y for
+    a one-channel EXR), as rendered (with a [sensor], the radiance before the sensor's noise)."""
     from lenssim.formats.exr import read_exr
 
     try:
@@ -62,30 +79,65 @@ def load_linear_gray(path) -> np.ndarray:
     plane = channels["RGB"][..., 1] if "RGB" in channels else channels.get("Y")
     if plane is None:
         raise UserError(f"{path}: the EXR has no RGB or Y channels")
+    return np.asarray(plane, np.float64)
+
+
+def stretch_to_8bit(plane) -> np.ndarray:
+    """A linear plane stretched to uint8: 0.1th percentile → 0, 99.9th → 255, no sRGB curve."""
     g = np.asarray(plane, np.float64)
     lo, hi = np.nanpercentile(g, [0.1, 99.9])
     return np.clip(np.rint((g - lo) / max(hi - lo, 1e-12) * 255.0), 0, 255).astype(np.uint8)
 
 
+def load_linear_gray(path) -> np.ndarray:
+    """A view's linear EXR as the detector's 8-bit image: its G channel (the dataset's detector
+    channel; Y for a one-channel EXR) stretched linearly, 0.1th percentile → 0, 99.9th → 255, no
+    sRGB curve (benchmarks/bench_calib_samplers.py: less corner bias than the sRGB PNG from 64 spp on)."""
+    return stretch_to_8bit(load_linear_plane(path))
+
+
 def view_gray(folder: Path, view: dict, detect_on: str = "png") -> np.ndarray:
     """The image a view's target is detected in: its sRGB PNG, or (``detect_on="exr"``) its linear
     EXR (:func:`load_linear_gray`; a dataset made with ``--no-exr`` has none: a UserError)."""
+    return view_images(folder, view, detect_on)[0]
+
+
+def view_images(folder: Path, view: dict, detect_on: str = "png", linear: bool = False):
+    """(the 8-bit image the detector reads (:func:`view_gray`), the linear float image the corners are
+    refined in or None (``linear=False``)): for ``detect_on="png"`` the PNG (:func:`load_png_linear`),
+    for ``"exr"`` the EXR's G plane (:func:`load_linear_plane`)."""
     if detect_on == "png":
-        return load_gray(folder / view["image"])
+        path = folder / view["image"]
+        return load_gray(path), (load_png_linear(path) if linear else None)
     if not view.get("exr"):
         raise UserError(f"{folder}: view {view.get('index')} has no EXR (the dataset was made with --no-exr); "
                         "detect on the PNG")
-    return load_linear_gray(folder / view["exr"])
+    plane = load_linear_plane(folder / view["exr"])
+    return stretch_to_8bit(plane), (plane if linear else None)
 
 
-def detect(gray, target: dict):
-    """(points (M, 2) float64, ids (M,) or None) or (None, None) when the target is not found."""
+#: corner refinements after the detector: "saddle" (:mod:`lenssim.calib.saddle`, checkerboards), "none"
+REFINEMENTS = ("saddle", "none")
+
+
+def detect(gray, target: dict, refine_image=None):
+    """(points (M, 2) float64, ids (M,) or None) or (None, None) when the target is not found.
+    With ``refine_image`` (a linear float image of the view), a checkerboard's corners are refined
+    to its saddle points (:func:`lenssim.calib.saddle.refine_saddles`; a corner whose window holds
+    no saddle keeps SB's position)."""
     cv2 = _cv2()
     kind = target["type"]
     size = tuple(int(v) for v in target["pattern_size"])
     if kind == "checkerboard":
         ok, c = cv2.findChessboardCornersSB(gray, size, flags=cv2.CALIB_CB_ACCURACY | cv2.CALIB_CB_EXHAUSTIVE)
-        return (c.reshape(-1, 2).astype(np.float64), None) if ok else (None, None)
+        if not ok:
+            return None, None
+        pts = c.reshape(-1, 2).astype(np.float64)
+        if refine_image is not None:
+            from lenssim.calib.saddle import refine_saddles
+
+            pts = refine_saddles(refine_image, pts)[0]
+        return pts, None
     if kind in ("circles", "acircles"):
         flag = cv2.CALIB_CB_SYMMETRIC_GRID if kind == "circles" else cv2.CALIB_CB_ASYMMETRIC_GRID
         params = cv2.SimpleBlobDetector_Params()
@@ -133,15 +185,17 @@ def calib_flags(dist_true, dist_model="auto"):
     return flags, names, dist_model
 
 
-def verify_camera(folder: Path, data: dict, cam: dict, dist_model="auto", max_views=None, detect_on="png") -> dict:
+def verify_camera(folder: Path, data: dict, cam: dict, dist_model="auto", max_views=None, detect_on="png",
+                  refine="saddle") -> dict:
     cv2 = _cv2()
     target = data["target"]
+    refine = refine if target["type"] == "checkerboard" else "none"  # X-junction saddles: checkerboards only
     obj = np.asarray(target["object_points"], np.float64)
     errs, objp, imgp, used, view_stats = [], [], [], [], []
     W, H = cam["image_size"]
     for v in cam["views"][:max_views]:
-        gray = view_gray(folder, v, detect_on)
-        pts, ids = detect(gray, target)
+        gray, linear = view_images(folder, v, detect_on, linear=refine == "saddle")
+        pts, ids = detect(gray, target, linear)
         truth = np.asarray(v["image_points"], np.float64)
         vis = np.asarray(v["visible"], bool)
         if pts is None:
@@ -184,7 +238,8 @@ def verify_camera(folder: Path, data: dict, cam: dict, dist_model="auto", max_vi
                      "relative": (est - true) / true if abs(true) >= NUMERICALLY_ZERO else None})
     out = {"camera": cam["index"], "views_detected": len(used), "views": len(cam["views"][:max_views]),
            "points": int(len(all_e)), "detection_mean_px": float(all_e.mean()), "detection_max_px": float(all_e.max()),
-           "rms_px": float(rms), "dist_model": model, "detected_on": detect_on, "table": rows, "K": K.tolist(),
+           "rms_px": float(rms), "dist_model": model, "detected_on": detect_on, "refined": refine, "table": rows,
+           "K": K.tolist(),
            "dist": dist.tolist(),
            "per_view": view_stats, "_obj": objp, "_img": imgp, "_used": used}
     fit = _lens_system_fit(cam)
@@ -337,14 +392,14 @@ def read_dataset(path) -> dict:
     return data
 
 
-def verify(folder, dist_model="auto", max_views=None, dlt_view=0, detect_on="png") -> dict:
+def verify(folder, dist_model="auto", max_views=None, dlt_view=0, detect_on="png", refine="saddle") -> dict:
     folder = Path(folder)
     if not folder.is_dir():
         raise UserError(f"{folder}: no such folder (give a dataset folder written by lenssim calib make)")
     if not (folder / "dataset.json").is_file():
         raise UserError(f"{folder}: no dataset.json (not a lenssim calib dataset)")
     data = read_dataset(folder / "dataset.json")
-    results = [verify_camera(folder, data, cam, dist_model, max_views, detect_on) for cam in data["cameras"]]
+    results = [verify_camera(folder, data, cam, dist_model, max_views, detect_on, refine) for cam in data["cameras"]]
     out = {"cameras": results, "stereo": []}
     if len(results) > 1:
         out["stereo"] = [stereo_check(data, results[0], r) for r in results[1:]]
@@ -426,7 +481,8 @@ def format_report(rep: dict) -> str:
     lines = []
     for r in rep["cameras"]:
         lines.append(f"camera {r['camera']}: target detected in {r['views_detected']}/{r['views']} views, "
-                     f"{r['points']} points; detected vs. true: mean {r['detection_mean_px']:.4f} px, "
+                     f"{r['points']} points{'' if r.get('refined', 'none') == 'none' else ' (saddle-refined)'}; "
+                     f"detected vs. true: mean {r['detection_mean_px']:.4f} px, "
                      f"max {r['detection_max_px']:.4f} px")
         lines.append(f"  cv2.calibrateCamera ({r['dist_model']}): RMS reprojection {r['rms_px']:.4f} px")
         lines.append(f"  {'param':<6} {'truth':>14} {'estimate':>14} {'error':>12} {'relative':>10}")

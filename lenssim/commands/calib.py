@@ -73,6 +73,9 @@ def add_parser(sub) -> None:
     v.add_argument("--detect-on", default="png", choices=("png", "exr"),
                    help="detect in the sRGB PNG (default) or in the linear EXR (G, stretched to 8 bit: less "
                         "corner bias from 64 spp on)")
+    v.add_argument("--refine", default="saddle", choices=("saddle", "none"),
+                   help="checkerboard corners: refine findChessboardCornersSB's to the saddle points of the "
+                        "smoothed linear image (default; the PNG decoded from sRGB, or the EXR), or none")
     v.add_argument("--json", action="store_true", help="print the report as machine-readable JSON on stdout")
     v.set_defaults(func=run_verify)
 
@@ -80,7 +83,7 @@ def add_parser(sub) -> None:
 def run_verify(args: argparse.Namespace) -> int:
     from lenssim.calib import verify
 
-    rep = verify.verify(args.dir, dist_model=args.dist_model, detect_on=args.detect_on)
+    rep = verify.verify(args.dir, dist_model=args.dist_model, detect_on=args.detect_on, refine=args.refine)
     print(json.dumps(rep, indent=1) if args.json else verify.format_report(rep))
     return 0
 

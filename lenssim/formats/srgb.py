@@ -14,6 +14,12 @@ def srgb_encode(linear: np.ndarray) -> np.ndarray:
     return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1.0 / 2.4) - 0.055)
 
 
+def srgb_decode(encoded: np.ndarray) -> np.ndarray:
+    """The inverse of :func:`srgb_encode`: sRGB values in [0, 1] (clipped) → linear in [0, 1]."""
+    c = np.clip(np.asarray(encoded, np.float64), 0.0, 1.0)
+    return np.where(c <= 0.04045, c / 12.92, np.power((c + 0.055) / 1.055, 2.4))
+
+
 #: entries of the 8-bit code table: linear values k / 65535
 _SRGB_LUT_SIZE = 1 << 16
 

@@ -216,10 +216,12 @@ def test_opencv_recovers_truth_at_reduced_size(tmp_path):
     rows = {row["param"]: row for row in r["table"]}
     print(verify.format_report(rep))
     assert r["views_detected"] == 10
-    assert r["detection_mean_px"] < 0.1 and r["rms_px"] < 0.15  # measured 0.061 px, RMS 0.073 px
-    # measured with the dataset's default sampler (ldsampler, calib.dataset.default_sampler): fx -0.009 %,
-    # fy -0.024 %, cx +0.31 px, cy +0.36 px, k1 -0.66 % (stratified before: +0.080 %, +0.068 %, +0.02 px,
-    # +0.20 px, +0.15 %; seeded: the same each run)
+    # measured 0.027 px, RMS 0.029 px with the saddle refinement (verify's default; SB alone: 0.061, 0.073)
+    assert r["detection_mean_px"] < 0.06 and r["rms_px"] < 0.08
+    # measured with the dataset's default sampler (ldsampler, calib.dataset.default_sampler), saddle-refined:
+    # fx -0.079 %, fy -0.084 %, cx +0.15 px, cy +0.01 px, k1 -0.49 % (SB alone: -0.009 %, -0.024 %, +0.31 px,
+    # +0.36 px, -0.66 %; stratified before: +0.080 %, +0.068 %, +0.02 px, +0.20 px, +0.15 %; seeded: the same
+    # each run)
     assert abs(rows["fx"]["relative"]) < 3e-3 and abs(rows["fy"]["relative"]) < 3e-3
     assert abs(rows["cx"]["error"]) < 0.6 and abs(rows["cy"]["error"]) < 0.6
     assert abs(rows["k1"]["relative"]) < 9e-3
@@ -245,7 +247,8 @@ def test_acceptance_full_size(tmp_path):
     assert abs(rows["fx"]["relative"]) < 5e-4 and abs(rows["fy"]["relative"]) < 5e-4
     assert abs(rows["cx"]["error"]) < 0.2 and abs(rows["cy"]["error"]) < 0.2
     assert abs(rows["k1"]["relative"]) < 0.01
-    assert r["rms_px"] <= 0.05 and r["detection_mean_px"] <= 0.03
+    # the goal of issue 15: 0.02 px; measured 0.0082 px mean, RMS 0.0089 px saddle-refined (SB alone ~0.025)
+    assert r["rms_px"] <= 0.02 and r["detection_mean_px"] <= 0.02
 
 
 @pytest.mark.slow
