@@ -9,6 +9,9 @@ corners with ``findChessboardCornersSB`` (the detector ``lenssim calib verify`` 
 - ``png``: the 8-bit sRGB PNG every dataset has;
 - ``exr``: the linear EXR's G channel (the dataset's detector channel) stretched linearly to
   8 bit (its 0.1th percentile → 0, 99.9th → 255), no sRGB curve;
+- ``png+saddle`` / ``exr+saddle``: SB's corners refined to the saddle points of the smoothed linear
+  image (lenssim.calib.saddle; the PNG decoded from sRGB, the EXR's G plane as rendered): what
+  ``lenssim calib verify`` does by default (``--refine saddle``; ``--refine none`` gives the first two);
 
 and prints, per configuration: the samples taken per output pixel, render seconds per view
 (the frame's render + lens + sensor laps of ``render.timings_s``: kernel compiles and the scene
@@ -20,6 +23,11 @@ error meets --goal-px within --goal-s per view is named (or the most accurate on
     .venv/bin/python benchmarks/bench_calib_samplers.py [--views 3] [--spp 16,64,256]
         [--samplers independent,stratified,multijitter,orthogonal,ldsampler] [--lens warp2,warp1,rays]
     .venv/bin/python benchmarks/bench_calib_samplers.py --quick     # 2 views, 2 samplers, 16 spp, warp2
+
+Measured (2 cores shared with other jobs, load 2–6: render seconds ±50 %; --spp 4,16,64,256, four
+samplers, warp2 and rays, 3 views): SB alone never met 0.02 px (PNG 0.030 px at best, EXR 0.0225 px);
+saddle-refined, ldsampler at 64 spp gave 0.0068 px (PNG) / 0.0065 px (EXR) through rays and 0.0074 /
+0.0073 px through the 2× warp at 2–5 s per view, 16 spp 0.016 px (rays) / 0.025 px (warp2) at ~1 s.
 """
 
 from __future__ import annotations
@@ -39,22 +47,27 @@ engine.configure_llvm()
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLERS = ("independent", "stratified", "multijitter", "orthogonal", "ldsampler")
-#: detections: SB on the PNG, SB on the linear EXR (8 bit, lenssim.calib.verify.load_linear_gray)
-SOURCES = ("png", "exr")
+#: detections: label → (the image SB reads, the refinement): SB on the PNG, SB on the linear EXR
+#: (8 bit, lenssim.calib.verify.load_linear_gray), each with and without the saddle refinement
+DETECTIONS = {"png": ("png", "none"), "exr": ("exr", "none"),
+              "png+saddle": ("png", "saddle"), "exr+saddle": ("exr", "saddle")}
+SOURCES = tuple(DETECTIONS)
 #: lens path → scene overrides
 LENS_PATHS = {"warp2": ["lens.mode=warp", "lens.supersample=2"],
               "warp1": ["lens.mode=warp", "lens.supersample=1"],
               "rays": ["lens.mode=rays"]}
 
 
-def corner_errors(folder: Path, data: dict, source: str) -> tuple[np.ndarray, int]:
+def corner_errors(folder: Path, data: dict, detection: str) -> tuple[np.ndarray, int]:
     """Every detected corner's distance to its true position (px), and the views detected."""
     from lenssim.calib import verify
 
+    source, refine = DETECTIONS[detection]
     errs, found = [], 0
     for v in data["views"]:
-        gray = verify.view_gray(folder, v, source)  # lenssim calib verify --detect-on png | exr
-        pts, ids = verify.detect(gray, data["target"])
+        # lenssim calib verify --detect-on png | exr --refine saddle | none
+        gray, linear = verify.view_images(folder, v, source, linear=refine == "saddle")
+        pts, ids = verify.detect(gray, data["target"], linear)
         if pts is None:
             continue
         truth = np.asarray(v["image_points"], np.float64)
@@ -147,8 +160,9 @@ def main() -> None:
             shutil.rmtree(out / f"{s}_{n}_{lp}", ignore_errors=True)
     rows.sort(key=lambda r: (r["lens"], r["spp"], r["sampler"]))
     print()
-    print("| sampler | spp (taken) | lens | render s/view | wall s/view | PNG mean / max px | EXR mean / max px |")
-    print("|---|---|---|---|---|---|---|")
+    print("| sampler | spp (taken) | lens | render s/view | wall s/view | "
+          + " | ".join(f"{d} mean / max px" for d in SOURCES) + " |")
+    print("|---|---|---|---|---|" + "---|" * len(SOURCES))
     for r in rows:
         print(f"| {r['sampler']} | {r['spp']} ({r['spp_taken']}) | {r['lens']} | {r['render_s']:.2f} | "
               f"{r['view_wall_s']:.2f} | " + " | ".join(_err(r[s]) for s in SOURCES) + " |")
