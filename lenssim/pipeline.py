@@ -9,6 +9,7 @@ with the scene's render settings. Shared by ``lenssim render`` and the tools bui
 from __future__ import annotations
 
 import dataclasses
+import os
 import time
 from pathlib import Path
 
@@ -192,6 +193,7 @@ def _write_frame_files(frame, out_dir: Path, basename: str, settings) -> list[Pa
     if extra:  # the truth names each extra file (relative to the frame's folder) where its stage asks
         frame = dataclasses.replace(frame, truth=_with_names(frame.truth, extra, basename))
     t_write = time.perf_counter()
+    jobs = []  # (path, write): the image files, encoded concurrently (zlib and OpenEXR release the GIL)
     if "exr" in formats:
         exr_path = out_dir / f"{basename}.exr"
         channels = {"RGB": image} if image.shape[2] == 3 else {"Y": image[..., 0]}
@@ -199,23 +201,23 @@ def _write_frame_files(frame, out_dir: Path, basename: str, settings) -> list[Pa
             channels["Z"] = frame.depth
         if frame.electrons is not None:
             channels.update(electrons_channels(frame.electrons))
-        write_exr(exr_path, channels, exr_attributes(frame.truth), codec)
-        written.append(exr_path)
+        jobs.append((exr_path, lambda p=exr_path: write_exr(p, channels, exr_attributes(frame.truth), codec)))
     if "png" in formats:
         png_path = out_dir / f"{basename}.png"
-        write_png(png_path, frame.preview if frame.preview is not None else preview_8bit(image))
-        written.append(png_path)
+        jobs.append((png_path, lambda p=png_path: write_png(
+            p, frame.preview if frame.preview is not None else preview_8bit(image))))
     for suffix, (planes, _) in extra.items():
         path = out_dir / f"{basename}_{suffix}.exr"
-        write_exr(path, planes, None, codec)
-        written.append(path)
+        jobs.append((path, lambda p=path, planes=planes: write_exr(p, planes, None, codec)))
     raw = frame.raw
     if raw is not None and raw.dtype.kind in "ui":  # float DN (quantisation off) has no raw file
         if raw.dtype.itemsize <= 2:
-            write_raw_png(out_dir / f"{basename}_raw.png", raw)
-            written.append(out_dir / f"{basename}_raw.png")
-        write_raw_tiff(out_dir / f"{basename}_raw.tiff", raw)
-        written.append(out_dir / f"{basename}_raw.tiff")
+            path = out_dir / f"{basename}_raw.png"
+            jobs.append((path, lambda p=path: write_raw_png(p, raw)))
+        path = out_dir / f"{basename}_raw.tiff"
+        jobs.append((path, lambda p=path: write_raw_tiff(p, raw)))
+    _run_writes([write for _, write in jobs])
+    written.extend(path for path, _ in jobs)
     json_path = out_dir / f"{basename}.json"
     truth = dict(frame.truth)
     truth["files"] = {(p.suffix.lstrip(".") if p.stem == basename else p.stem[len(basename) + 1:] + p.suffix.replace(".", "_")):
@@ -229,6 +231,37 @@ def _write_frame_files(frame, out_dir: Path, basename: str, settings) -> list[Pa
     write_json(json_path, truth)
     written.append(json_path)
     return written
+
+
+_WRITE_POOL = None
+
+
+def _run_writes(writes: list) -> None:
+    """Run one frame's file writes, at once on a small thread pool when there are several; every
+    write joins the caller's file set (:func:`lenssim.formats.atomic.joined`), all are waited
+    for, and then the first error in list order is raised (the set then removes every file)."""
+    from lenssim.formats import atomic
+
+    if len(writes) <= 1 or os.environ.get("LENSSIM_WRITE_THREAD") == "0":
+        for write in writes:
+            write()
+        return
+    global _WRITE_POOL
+    if _WRITE_POOL is None:
+        import concurrent.futures
+
+        _WRITE_POOL = concurrent.futures.ThreadPoolExecutor(max_workers=3, thread_name_prefix="lenssim-encode")
+    files = atomic.current_set()
+
+    def joined(write):
+        with atomic.joined(files):
+            write()
+
+    futures = [_WRITE_POOL.submit(joined, write) for write in writes]
+    errors = [f.exception() for f in futures]  # waits for every write
+    for err in errors:
+        if err is not None:
+            raise err
 
 
 def _with_names(truth: dict, extra: dict, basename: str) -> dict:
