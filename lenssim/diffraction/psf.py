@@ -33,6 +33,7 @@ Units: SI (metres, cycles/m); ``*_px`` in pixels of the image the PSF is applied
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import numpy as np
@@ -116,15 +117,22 @@ def pupil_coverage(aperture: Aperture, cells: int = POLYGON_CELLS, subsamples: i
 def polygon_otf_table(aperture: Aperture, cells: int = POLYGON_CELLS) -> np.ndarray:
     """The aperture's OTF (normalised autocorrelation of the pupil) on a (2·cells, 2·cells) grid:
     entry [cells + j, cells + i] is the OTF at the shift (i, j)·D/cells, i.e. at the sensor
-    frequency ν = (i, j)/cells · ν_c with ν_c = 1/(λN). Real, 1 at the centre, 0 beyond ν_c."""
+    frequency ν = (i, j)/cells · ν_c with ν_c = 1/(λN). Real, 1 at the centre, 0 beyond ν_c.
+    Cached per (aperture, cells) (the channels of a frame share one; read-only)."""
+    return _polygon_otf_table(aperture, int(cells))
+
+
+@functools.lru_cache(maxsize=8)
+def _polygon_otf_table(aperture: Aperture, cells: int) -> np.ndarray:
     from scipy import fft
 
     p = np.zeros((2 * cells, 2 * cells))
     p[:cells, :cells] = pupil_coverage(aperture, cells)
     spec = fft.rfft2(p)
     auto = fft.irfft2(spec * np.conj(spec), s=p.shape)
-    auto = np.fft.fftshift(auto) / max(float((p * p).sum()), 1e-300)
-    return np.clip(auto, 0.0, None)
+    auto = np.clip(np.fft.fftshift(auto) / max(float((p * p).sum()), 1e-300), 0.0, None)
+    auto.setflags(write=False)
+    return auto
 
 
 class OTF:
@@ -149,8 +157,8 @@ class OTF:
             # band table over ν in units of the support: index cells + k ↔ ν = k/cells · support;
             # the OTF at λ is base at ν·λN (units of D), i.e. at index cells + k·(λ/λ_min)
             k = np.arange(2 * cells) - cells
-            table = np.zeros_like(base)
-            for wi, li in zip(w, lam):
+            table = np.zeros_like(base) if lam.size > 1 else base  # one wavelength: the base table itself
+            for wi, li in (zip(w, lam) if lam.size > 1 else ()):
                 s = li / lam.min()
                 jj, ii = np.meshgrid(k * s + cells, k * s + cells, indexing="ij")
                 table += wi * ndimage.map_coordinates(base, [jj, ii], order=1, mode="constant", cval=0.0)
@@ -167,6 +175,55 @@ class OTF:
         ii = np.broadcast_to(nu_x / self.support * c + c, np.broadcast_shapes(nu_x.shape, nu_y.shape))
         jj = np.broadcast_to(nu_y / self.support * c + c, ii.shape)
         return ndimage.map_coordinates(self._table, [jj, ii], order=1, mode="constant", cval=0.0)
+
+    def on_grid(self, nu_x, nu_y) -> np.ndarray:
+        """The OTF on the tensor grid of the 1-D frequencies ``nu_x``, ``nu_y`` (cycles/m):
+        (len(nu_y), len(nu_x)) float32, the values of ``self(nu_x[None, :], nu_y[:, None])`` to
+        float32 rounding, computed without a float64 frame-sized temporary. The circle: one
+        float32 lookup of the same uniform radial table (linear, as np.interp; 0 beyond the
+        support). The polygon: the same bilinear interpolation of the table, which on a tensor
+        grid is separable: W_y · table · W_xᵀ with W the 1-D linear-interpolation weights
+        (restricted to the table rows/columns the grid touches)."""
+        nu_x, nu_y = np.asarray(nu_x, np.float64).ravel(), np.asarray(nu_y, np.float64).ravel()
+        if self._radial is not None:
+            rho, values = self._radial
+            n = rho.size
+            inv_step = (n - 1) / float(rho[-1])
+            vals = np.append(np.asarray(values, np.float64), 0.0)  # index n - 1 + 1: beyond the support
+            slope = np.diff(vals).astype(np.float32)
+            vals = vals.astype(np.float32)
+            pos = np.square(nu_y * inv_step).astype(np.float32)[:, None] + np.square(nu_x * inv_step).astype(
+                np.float32)[None, :]
+            np.sqrt(pos, out=pos)
+            np.minimum(pos, np.float32(n - 1), out=pos)  # at and beyond the support: the last sample (0)
+            i = pos.astype(np.int32)
+            pos -= i
+            out = slope[i]
+            out *= pos
+            out += vals[i]
+            return out
+        c = self._cells
+        wy, y0 = _linear_weights(nu_y / self.support * c + c, 2 * c)
+        wx, x0 = _linear_weights(nu_x / self.support * c + c, 2 * c)
+        sub = self._table[y0:y0 + wy.shape[1], x0:x0 + wx.shape[1]]
+        return np.asarray(wy @ sub, np.float32) @ np.asarray(wx.T, np.float32)
+
+
+def _linear_weights(pos: np.ndarray, n: int) -> tuple[np.ndarray, int]:
+    """(weights (len(pos), k), first index) of linear interpolation at the fractional indices
+    ``pos`` into n samples, as ndimage.map_coordinates(order=1, mode="constant", cval=0): 0 outside
+    [0, n − 1]; k: the samples the positions touch."""
+    inside = (pos >= 0.0) & (pos <= n - 1)
+    if not inside.any():
+        return np.zeros((pos.size, 1)), 0
+    i = np.minimum(np.floor(np.where(inside, pos, 0.0)).astype(np.int64), n - 2)
+    lo, hi = int(i[inside].min()), int(i[inside].max()) + 2
+    w = np.zeros((pos.size, hi - lo))
+    rows = np.nonzero(inside)[0]
+    frac = pos[rows] - i[rows]
+    w[rows, i[rows] - lo] = 1.0 - frac
+    w[rows, i[rows] - lo + 1] += frac
+    return w, lo
 
 
 #: Nodes per half band of the coarse grid :func:`transfer_function` interpolates from.
@@ -252,7 +309,7 @@ def transfer_function_exact(otf, nu_x, nu_y, pitch_m, pixel_integrate: bool = Tr
 
 
 def image_transfer(otf, nu_x, nu_y) -> np.ndarray:
-    """The spectrum (real, (len(nu_y), len(nu_x)), float64) the stage multiplies a *rendered* image
+    """The spectrum (real, (len(nu_y), len(nu_x)), float32 for :class:`OTF`) the stage multiplies a *rendered* image
     by: the OTF itself at the grid frequencies (1-D, cycles/m, within ±1/(2p)), with no pixel sinc
     and no aliases folded in.
 
@@ -265,8 +322,17 @@ def image_transfer(otf, nu_x, nu_y) -> np.ndarray:
     pixels (tests/dof/test_dof_diffraction_study.py). What the render aliased above the band
     (a sharp edge's content) no filter applied afterwards can blur as the optics would: render
     supersampled (warp mode) where that matters."""
+    return otf_on_grid(otf, nu_x, nu_y)
+
+
+def otf_on_grid(otf, nu_x, nu_y) -> np.ndarray:
+    """``otf`` on the tensor grid of the 1-D ``nu_x``, ``nu_y`` (cycles/m): (len(nu_y), len(nu_x)),
+    float32 through :meth:`OTF.on_grid` where the model has it, else ``otf(nu_x[None, :], nu_y[:, None])``."""
+    on_grid = getattr(otf, "on_grid", None)
+    if on_grid is not None:
+        return on_grid(nu_x, nu_y)
     nu_x, nu_y = np.asarray(nu_x, np.float64), np.asarray(nu_y, np.float64)
-    return np.asarray(otf(nu_x[None, :], nu_y[:, None]), np.float64)
+    return np.asarray(otf(nu_x[None, :], nu_y[:, None]))
 
 
 def psf_array(otf, pitch_m, radius_px: int, pixel_integrate: bool = True) -> np.ndarray:
@@ -295,7 +361,7 @@ def fine_psf(otf, step_m: float, radius_m: float, pitch_m=None):
         raise ValueError("fine_psf: step_m must be <= 1/(2 support)")
     n = fft.next_fast_len(int(math.ceil(4 * radius_m / step_m)) + 1)
     nu = np.fft.fftfreq(n, step_m)
-    t = otf(nu[None, :], nu[:, None])
+    t = np.asarray(otf_on_grid(otf, nu, nu), np.float64)
     if pitch_m is not None:
         t = t * np.sinc(pitch_m[0] * nu)[None, :] * np.sinc(pitch_m[1] * nu)[:, None]
     k = np.fft.fftshift(np.real(np.fft.ifft2(t)))
