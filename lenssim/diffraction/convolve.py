@@ -84,11 +84,20 @@ def convolve_transfer_fft(image, transfers) -> np.ndarray:
 
     img = host_image(image)
     h, w = img.shape[:2]
+    n = workers()
     out = np.empty_like(img)
     for c in range(img.shape[2]):
-        spec = fft.rfft2(img[..., c], s=(2 * h, 2 * w), workers=workers())
+        # the rfft2 of the zero-padded (2H, 2W) period, axis by axis: the x transform of the H
+        # image rows only (the padding rows' are 0), then the y transform of length 2H
+        spec = fft.fft(fft.rfft(img[..., c], n=2 * w, axis=1, workers=n), n=2 * h, axis=0, workers=n,
+                       overwrite_x=True)
         spec *= np.asarray(transfers[c], np.complex64 if np.iscomplexobj(transfers[c]) else np.float32)
-        out[..., c] = folded(fft.irfft2(spec, s=(2 * h, 2 * w), workers=workers()), h, w)
+        rows = fft.ifft(spec, axis=0, workers=n, overwrite_x=True)
+        # the fold of :func:`folded` along y before the x transform (both linear, on separate axes):
+        # half the rows to transform back
+        rows = rows[:h] + rows[2 * h - 1:h - 1:-1]
+        period = fft.irfft(rows, n=2 * w, axis=1, workers=n, overwrite_x=True)
+        np.add(period[:, :w], period[:, 2 * w - 1:w - 1:-1], out=out[..., c])
     return out
 
 
