@@ -62,9 +62,10 @@ def convolve_transfer_dct(image, transfers) -> np.ndarray:
     img = host_image(image)
     out = np.empty_like(img)
     for c in range(img.shape[2]):
-        spec = fft.dctn(img[..., c], type=2, norm="ortho", workers=workers())
+        spec = fft.dctn(np.ascontiguousarray(img[..., c]), type=2, norm="ortho", workers=workers(),
+                        overwrite_x=True)  # a contiguous copy of the plane, transformed in place
         spec *= np.asarray(transfers[c], np.float32)
-        out[..., c] = fft.idctn(spec, type=2, norm="ortho", workers=workers())
+        out[..., c] = fft.idctn(spec, type=2, norm="ortho", workers=workers(), overwrite_x=True)
     return out
 
 
