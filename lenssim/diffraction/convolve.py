@@ -62,8 +62,10 @@ def convolve_transfer_dct(image, transfers) -> np.ndarray:
     img = host_image(image)
     out = np.empty_like(img)
     for c in range(img.shape[2]):
-        spec = fft.dctn(np.ascontiguousarray(img[..., c]), type=2, norm="ortho", workers=workers(),
-                        overwrite_x=True)  # a contiguous copy of the plane, transformed in place
+        # a contiguous copy of the plane (always a copy: with one channel the plane is the caller's
+        # image itself), transformed in place
+        spec = fft.dctn(np.array(img[..., c], order="C", copy=True), type=2, norm="ortho", workers=workers(),
+                        overwrite_x=True)
         spec *= np.asarray(transfers[c], np.float32)
         out[..., c] = fft.idctn(spec, type=2, norm="ortho", workers=workers(), overwrite_x=True)
     return out
