@@ -542,13 +542,19 @@ def fwhm_m(wf: Wavefront, aberrations: bool = True, pad: int = PAD, samples: int
     index = np.where(index > g.size / 2, index - g.size, index)
     centre = g.index_to_mm @ index
     half = 4.0 * wf.wavelength_mm * wf.working_f_number
-    for _ in range(6):  # widen the window until the half-maximum region lies inside it
-        c = np.linspace(-half, half, samples)
+    # first the central half of that window at the same spacing (a quarter of the samples: the
+    # half-maximum region of a PSF near the diffraction limit, radius ~0.5 λN, lies well inside);
+    # then, as before, the whole window and wider ones. Same samples as the whole window's where
+    # its half-maximum region lies inside the central half (unless a detached lobe above half the
+    # peak lies between 2 λN and 4 λN)
+    tries = ([(0.5 * half, (samples - 1) // 2 + 1)] if samples % 4 == 1 else []) + [(half * 2.0 ** k, samples)
+                                                                                   for k in range(6)]
+    for half, n in tries:  # widen the window until the half-maximum region lies inside it
+        c = np.linspace(-half, half, n)
         gx, gy = np.meshgrid(c, c, indexing="xy")
         values = g.at(np.stack([gx, gy], axis=-1) + centre)
         above = values >= 0.5 * values.max()
         if not (above[0].any() or above[-1].any() or above[:, 0].any() or above[:, -1].any()):
             break
-        half *= 2.0
     cell = (c[1] - c[0]) ** 2
     return float(2.0 * math.sqrt(above.sum() * cell / math.pi)) * 1e-3
