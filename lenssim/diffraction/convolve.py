@@ -60,15 +60,12 @@ def convolve_transfer_dct(image, transfers) -> np.ndarray:
     from scipy import fft
 
     img = host_image(image)
-    out = np.empty_like(img)
+    # all channels at once along axes 0 and 1 (pocketfft runs the interleaved channels' 1-D
+    # transforms together; no per-plane copies); dctn's output is a new array, the inverse in place
+    spec = fft.dctn(img, type=2, axes=(0, 1), norm="ortho", workers=workers())
     for c in range(img.shape[2]):
-        # a contiguous copy of the plane (always a copy: with one channel the plane is the caller's
-        # image itself), transformed in place
-        spec = fft.dctn(np.array(img[..., c], order="C", copy=True), type=2, norm="ortho", workers=workers(),
-                        overwrite_x=True)
-        spec *= np.asarray(transfers[c], np.float32)
-        out[..., c] = fft.idctn(spec, type=2, norm="ortho", workers=workers(), overwrite_x=True)
-    return out
+        spec[..., c] *= np.asarray(transfers[c], np.float32)
+    return fft.idctn(spec, type=2, axes=(0, 1), norm="ortho", workers=workers(), overwrite_x=True)
 
 
 def folded(period: np.ndarray, h: int, w: int) -> np.ndarray:

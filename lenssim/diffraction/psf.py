@@ -189,24 +189,41 @@ class OTF:
             rho, values = self._radial
             n = rho.size
             inv_step = (n - 1) / float(rho[-1])
-            vals = np.append(np.asarray(values, np.float64), 0.0)  # index n - 1 + 1: beyond the support
+            pos = _grid_radius(nu_x, nu_y) * np.float32(inv_step)  # fractional table index (float32)
+            # the table extended by zeros to the grid's largest radius (beyond the support: 0, and
+            # the last sample, at the support, is 0); linear between the samples as np.interp
+            top = int(math.sqrt(float(np.max(nu_x ** 2)) + float(np.max(nu_y ** 2))) * inv_step * (1 + 1e-6)) + 2
+            vals = np.zeros(max(n, top) + 1)
+            vals[:n] = values
             slope = np.diff(vals).astype(np.float32)
-            vals = vals.astype(np.float32)
-            pos = np.square(nu_y * inv_step).astype(np.float32)[:, None] + np.square(nu_x * inv_step).astype(
-                np.float32)[None, :]
-            np.sqrt(pos, out=pos)
-            np.minimum(pos, np.float32(n - 1), out=pos)  # at and beyond the support: the last sample (0)
+            vals = vals[:-1].astype(np.float32)
             i = pos.astype(np.int32)
-            pos -= i
-            out = slope[i]
+            np.subtract(pos, i, out=pos)
+            out = np.take(slope, i)
             out *= pos
-            out += vals[i]
+            out += np.take(vals, i)
             return out
         c = self._cells
         wy, y0 = _linear_weights(nu_y / self.support * c + c, 2 * c)
         wx, x0 = _linear_weights(nu_x / self.support * c + c, 2 * c)
         sub = self._table[y0:y0 + wy.shape[1], x0:x0 + wx.shape[1]]
         return np.asarray(wy @ sub, np.float32) @ np.asarray(wx.T, np.float32)
+
+
+_RADIUS_CACHE: list = []  # [((nu_x bytes, nu_y bytes), radius grid)]: the latest grid's
+
+
+def _grid_radius(nu_x: np.ndarray, nu_y: np.ndarray) -> np.ndarray:
+    """hypot(ν_x, ν_y) on the tensor grid, (len(nu_y), len(nu_x)) float32, read-only; the latest
+    grid's is kept (a frame's channels share it)."""
+    key = (nu_x.tobytes(), nu_y.tobytes())
+    if _RADIUS_CACHE and _RADIUS_CACHE[0][0] == key:
+        return _RADIUS_CACHE[0][1]
+    r = np.add(np.square(nu_y).astype(np.float32)[:, None], np.square(nu_x).astype(np.float32)[None, :])
+    np.sqrt(r, out=r)
+    r.setflags(write=False)
+    _RADIUS_CACHE[:] = [(key, r)]
+    return r
 
 
 def _linear_weights(pos: np.ndarray, n: int) -> tuple[np.ndarray, int]:
