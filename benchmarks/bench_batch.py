@@ -58,7 +58,7 @@ def output_sets(choice: str) -> list[str]:
     if choice == "default":
         return []
     formats, _, codec = choice.partition(":")
-    sets = [f"render.outputs=[{formats}]"]
+    sets = ["render.outputs=[" + ", ".join(f'"{f}"' for f in formats.split(",")) + "]"]
     if codec:
         sets.append(f"render.exr_compression={codec}")
     return sets

@@ -47,7 +47,8 @@ def main() -> int:
 
     overrides = [f"camera.resolution=[{args.width},{args.height}]", f"render.spp={args.spp}"]
     if not args.no_lens:
-        overrides.append("lens.distortion.k1=-0.1")
+        # the checkerboard's fx = 820 px is kept, so 1080p is a wide view: a mild barrel that does not fold
+        overrides.append("lens.distortion.k1=-0.02")
     if not args.no_sensor:
         overrides += ['sensor.preset="nikon_d5100_cmos"', "camera.f_number=8", "sensor.exposure_ms=10"]
     if args.diffraction:
