@@ -15,11 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
-from lenssim.formats.atomic import file_set
+from lenssim.formats.atomic import file_set, write_bytes
 from lenssim.formats.exr import electrons_channels, exr_attributes, write_exr
 from lenssim.formats.jsonfile import write_json
-from lenssim.formats.png import write_png
-from lenssim.formats.raw import write_raw_png, write_raw_tiff
+from lenssim.formats.png import encode as png_encode
+from lenssim.formats.raw import check_dn, write_raw_tiff
 from lenssim.formats.srgb import preview_8bit
 from lenssim.frame import FrameResult
 from lenssim.names import check_file_stem
@@ -193,7 +193,17 @@ def _write_frame_files(frame, out_dir: Path, basename: str, settings) -> list[Pa
     if extra:  # the truth names each extra file (relative to the frame's folder) where its stage asks
         frame = dataclasses.replace(frame, truth=_with_names(frame.truth, extra, basename))
     t_write = time.perf_counter()
-    jobs = []  # (path, write): the image files, encoded concurrently (zlib and OpenEXR release the GIL)
+    # the PNGs' deflate (zlib releases the GIL) runs on a helper thread while the EXR is written;
+    # the files are still written one after another in this order, so which file a full disk
+    # stops at, and the set's renames, stay as they were
+    preview = frame.preview
+    png_bytes = raw_png_bytes = None
+    if "png" in formats:
+        png_bytes = _encode_later(lambda: png_encode(preview if preview is not None else preview_8bit(image)))
+    raw = frame.raw
+    raw_files = raw is not None and raw.dtype.kind in "ui"  # float DN (quantisation off) has no raw file
+    if raw_files and raw.dtype.itemsize <= 2:
+        raw_png_bytes = _encode_later(lambda: png_encode(check_dn(raw, 16).astype(np.uint16)))
     if "exr" in formats:
         exr_path = out_dir / f"{basename}.exr"
         channels = {"RGB": image} if image.shape[2] == 3 else {"Y": image[..., 0]}
@@ -201,23 +211,22 @@ def _write_frame_files(frame, out_dir: Path, basename: str, settings) -> list[Pa
             channels["Z"] = frame.depth
         if frame.electrons is not None:
             channels.update(electrons_channels(frame.electrons))
-        jobs.append((exr_path, lambda p=exr_path: write_exr(p, channels, exr_attributes(frame.truth), codec)))
-    if "png" in formats:
+        write_exr(exr_path, channels, exr_attributes(frame.truth), codec)
+        written.append(exr_path)
+    if png_bytes is not None:
         png_path = out_dir / f"{basename}.png"
-        jobs.append((png_path, lambda p=png_path: write_png(
-            p, frame.preview if frame.preview is not None else preview_8bit(image))))
+        write_bytes(png_path, png_bytes.result())
+        written.append(png_path)
     for suffix, (planes, _) in extra.items():
         path = out_dir / f"{basename}_{suffix}.exr"
-        jobs.append((path, lambda p=path, planes=planes: write_exr(p, planes, None, codec)))
-    raw = frame.raw
-    if raw is not None and raw.dtype.kind in "ui":  # float DN (quantisation off) has no raw file
-        if raw.dtype.itemsize <= 2:
-            path = out_dir / f"{basename}_raw.png"
-            jobs.append((path, lambda p=path: write_raw_png(p, raw)))
-        path = out_dir / f"{basename}_raw.tiff"
-        jobs.append((path, lambda p=path: write_raw_tiff(p, raw)))
-    _run_writes([write for _, write in jobs])
-    written.extend(path for path, _ in jobs)
+        write_exr(path, planes, None, codec)
+        written.append(path)
+    if raw_files:
+        if raw_png_bytes is not None:
+            write_bytes(out_dir / f"{basename}_raw.png", raw_png_bytes.result())
+            written.append(out_dir / f"{basename}_raw.png")
+        write_raw_tiff(out_dir / f"{basename}_raw.tiff", raw)
+        written.append(out_dir / f"{basename}_raw.tiff")
     json_path = out_dir / f"{basename}.json"
     truth = dict(frame.truth)
     truth["files"] = {(p.suffix.lstrip(".") if p.stem == basename else p.stem[len(basename) + 1:] + p.suffix.replace(".", "_")):
@@ -233,35 +242,30 @@ def _write_frame_files(frame, out_dir: Path, basename: str, settings) -> list[Pa
     return written
 
 
-_WRITE_POOL = None
+_ENCODE_POOL = None
 
 
-def _run_writes(writes: list) -> None:
-    """Run one frame's file writes, at once on a small thread pool when there are several; every
-    write joins the caller's file set (:func:`lenssim.formats.atomic.joined`), all are waited
-    for, and then the first error in list order is raised (the set then removes every file)."""
-    from lenssim.formats import atomic
+class _Now:
+    """An encode done on the calling thread, with the interface of a future."""
 
-    if len(writes) <= 1 or os.environ.get("LENSSIM_WRITE_THREAD") == "0":
-        for write in writes:
-            write()
-        return
-    global _WRITE_POOL
-    if _WRITE_POOL is None:
+    def __init__(self, fn):
+        self._fn = fn
+
+    def result(self):
+        return self._fn()
+
+
+def _encode_later(fn):
+    """``fn`` (bytes of an image file) on the encode thread, or on the caller's at its ``result()``
+    with ``LENSSIM_WRITE_THREAD=0``; its error is raised by ``result()``."""
+    if os.environ.get("LENSSIM_WRITE_THREAD") == "0":
+        return _Now(fn)
+    global _ENCODE_POOL
+    if _ENCODE_POOL is None:
         import concurrent.futures
 
-        _WRITE_POOL = concurrent.futures.ThreadPoolExecutor(max_workers=3, thread_name_prefix="lenssim-encode")
-    files = atomic.current_set()
-
-    def joined(write):
-        with atomic.joined(files):
-            write()
-
-    futures = [_WRITE_POOL.submit(joined, write) for write in writes]
-    errors = [f.exception() for f in futures]  # waits for every write
-    for err in errors:
-        if err is not None:
-            raise err
+        _ENCODE_POOL = concurrent.futures.ThreadPoolExecutor(max_workers=2, thread_name_prefix="lenssim-encode")
+    return _ENCODE_POOL.submit(fn)
 
 
 def _with_names(truth: dict, extra: dict, basename: str) -> dict:

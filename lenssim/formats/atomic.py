@@ -89,7 +89,7 @@ class FileSet:
         self.pending: list[tuple[Path, Path]] = []  # (temporary, final), in writing order
 
     def add(self, tmp: Path, final: Path) -> None:
-        self.pending.append((tmp, final))  # list.append is atomic: writers on several threads may add
+        self.pending.append((tmp, final))
 
     def discard(self) -> None:
         """Remove every temporary file of the set (after a failed write)."""
@@ -144,24 +144,6 @@ def file_set() -> Iterator[FileSet]:
         raise
     finally:
         _SET.files = None
-
-
-@contextlib.contextmanager
-def joined(files: "FileSet | None") -> Iterator[None]:
-    """Make this thread's :func:`atomic_path` writes join ``files`` (a :class:`FileSet` another
-    thread opened with :func:`file_set`), so one frame's files can be encoded on several threads
-    and still be renamed into place together. ``None``: no set (each file renamed on its own)."""
-    before = getattr(_SET, "files", None)
-    _SET.files = files
-    try:
-        yield
-    finally:
-        _SET.files = before
-
-
-def current_set() -> "FileSet | None":
-    """The :class:`FileSet` this thread's writes join, or None."""
-    return getattr(_SET, "files", None)
 
 
 def _fsync_folder(folder: Path) -> None:

@@ -61,16 +61,16 @@ def test_a_refused_write_stops_the_batch_then_resume_is_byte_identical(unthreade
     from lenssim.formats.atomic import atomic_path
 
     sweep_file, ref = unthreaded
-    real = pipeline.write_png
+    real = pipeline.write_bytes  # the PNG's bytes are encoded ahead, then written by it
 
-    def full_disk(path, image):
+    def full_disk(path, data):
         if path.name == "f_05.png":
             with atomic_path(path) as tmp:
                 tmp.write_bytes(b"half a png")
                 raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
-        return real(path, image)
+        return real(path, data)
 
-    monkeypatch.setattr(pipeline, "write_png", full_disk)
+    monkeypatch.setattr(pipeline, "write_bytes", full_disk)
     out = tmp_path / "out"
     assert run(sweep_file, "-o", out) == 1
     err = capsys.readouterr().err.strip().splitlines()
@@ -79,7 +79,7 @@ def test_a_refused_write_stops_the_batch_then_resume_is_byte_identical(unthreade
     assert indices == list(range(5))  # the lines of the frames written before it, none after
     assert not (out / "f_05.exr").exists() and not (out / "f_05.json").exists()
     assert not [p for p in out.iterdir() if p.name.startswith(".lenssim-tmp")]
-    monkeypatch.setattr(pipeline, "write_png", real)
+    monkeypatch.setattr(pipeline, "write_bytes", real)
     assert run(sweep_file, "-o", out, "--resume") == 0
     assert output_digests(out) == output_digests(ref)
 
