@@ -292,7 +292,7 @@ class _LenssimSensorMethods:
     def set_pinhole(self, camera) -> None:
         """A finite pinhole's opening (``camera.pinhole_diameter_m`` > 0 on the pinhole model),
         or the ideal pinhole (None: the code path of an ideal pinhole, bit for bit)."""
-        d = float(getattr(camera, "pinhole_diameter_m", 0.0) or 0.0)
+        d = float(camera.pinhole_diameter_m)
         if camera.model != "pinhole" or d <= 0.0:
             self.pinhole = None
             return

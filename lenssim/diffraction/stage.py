@@ -95,7 +95,7 @@ def aperture_of(scene) -> ApertureGeometry:
         n = float(system.working_f_number)
         return ApertureGeometry(z / n, z, n, Aperture(int(system.blades or 0), float(system.rotation_rad)))
     if model == "pinhole":
-        d = float(getattr(camera, "pinhole_diameter_m", 0.0) or 0.0)
+        d = float(camera.pinhole_diameter_m)
         if d <= 0.0:
             raise ConfigError(source, KEY, "an ideal pinhole (camera.pinhole_diameter_mm = 0) has no opening to "
                                            "diffract at: give camera.pinhole_diameter_mm > 0")

@@ -559,7 +559,7 @@ def check_scene(scene_path, fixed: dict, axes: dict):
     if scene.camera.model not in DOF_MODELS and "camera.model" not in axes:
         raise UserError(f"{scene_path}: camera.model: the DOF study needs \"thinlens\", \"lens\" or \"pinhole\" "
                         f"(got {scene.camera.model!r})")
-    if (scene.camera.model == "pinhole" and not getattr(scene.camera, "pinhole_diameter_m", 0.0)
+    if (scene.camera.model == "pinhole" and not scene.camera.pinhole_diameter_m
             and "camera.pinhole_diameter_mm" not in axes and "camera.model" not in axes):
         raise UserError(f"{scene_path}: camera.model: an ideal pinhole (camera.pinhole_diameter_mm = 0) has no blur to "
                         "measure: the DOF study needs \"thinlens\" or \"lens\", or a finite pinhole")
