@@ -53,7 +53,6 @@ def run(args) -> int:
 
 def _outputs_line() -> str:
     """The OpenEXR library and the EXR codecs it can write (``render.exr_compression``)."""
-    import zlib
     from importlib import metadata
 
     import OpenEXR
@@ -62,7 +61,7 @@ def _outputs_line() -> str:
 
     codecs = [name for name, const in EXR_CODECS.items() if hasattr(OpenEXR, const)]
     return (f"outputs: OpenEXR {metadata.version('OpenEXR')} (EXR codecs: {', '.join(codecs)}); "
-            f"PNG: lenssim.formats.png on zlib {zlib.ZLIB_RUNTIME_VERSION}")
+            f"PNG: lenssim.formats.png on ISA-L (isal {metadata.version('isal')})")
 
 
 def _extras_line() -> str:
