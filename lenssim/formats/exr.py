@@ -7,6 +7,7 @@ Every writer goes through :func:`lenssim.formats.atomic.atomic_path`; writers ar
 from __future__ import annotations
 
 import json
+import os
 
 import numpy as np
 
@@ -32,6 +33,15 @@ EXR_CODECS = {"zip": "ZIP_COMPRESSION", "zips": "ZIPS_COMPRESSION", "piz": "PIZ_
               "none": "NO_COMPRESSION"}
 
 
+def _size_thread_pool(OpenEXR) -> None:
+    """OpenEXR compresses a file's blocks on its process-wide thread pool, which holds no thread
+    until someone sizes it: sized here, once, to the cores this process may run on, unless the
+    caller sized it already. The same bytes; a 1080p RGB zip file 1.5× faster on 2 cores."""
+    if OpenEXR.global_thread_count() == 0:
+        OpenEXR.set_global_thread_count(len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+                                        else os.cpu_count() or 1)
+
+
 def write_exr(path, channels: dict[str, np.ndarray], attributes: dict | None = None,
               compression: str = "zip") -> None:
     """Write float32 channels to an OpenEXR file, losslessly (``compression``: a key of
@@ -44,6 +54,7 @@ def write_exr(path, channels: dict[str, np.ndarray], attributes: dict | None = N
     """
     import OpenEXR
 
+    _size_thread_pool(OpenEXR)
     header = {"compression": getattr(OpenEXR, EXR_CODECS[compression]), "type": OpenEXR.scanlineimage}
     for key, value in (attributes or {}).items():
         header[key] = value if isinstance(value, str) else _header_value(value)

@@ -17,6 +17,9 @@ def run(*args):
 
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
+    from lenssim.batch import worker
+
+    worker._RENDERERS.clear()  # a fresh loaded scene: its frame counter starts at 1 whatever ran before
     folder = tmp_path_factory.mktemp("ref")
     sweep_file = write_sweep(folder / "in")
     out = folder / "out"
