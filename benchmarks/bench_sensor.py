@@ -1,7 +1,7 @@
 """Benchmark: the whole sensor stage vs a 64-spp render of the same size, interleaved.
 
     .venv/bin/python benchmarks/bench_sensor.py [--sizes 1920x1080,4096x3072] [--repeat 3] [--render-spp 4]
-                                                [--no-render]
+                                                [--no-render] [--scene scenes/dof_row.toml]
 
 For each size and each example sensor (the CCD ``sony_icx285al``, the CMOS ``nikon_d5100_cmos``) it
 times :func:`lenssim.sensor.pipeline.simulate` (radiance → raw DN + electrons + sRGB preview) on a
@@ -11,7 +11,7 @@ structured radiance image at ~30 % of saturation, twice per round:
     frame of a batch on;
   * ``cold``: the patterns drawn in the frame (their cache cleared), as in a one-frame ``lenssim render``.
 
-Each round also renders ``scenes/checkerboard.toml`` at the same size with ``--render-spp`` samples
+Each round also renders ``scenes/checkerboard.toml`` (or ``--scene``) at the same size with ``--render-spp`` samples
 per pixel (Mitsuba, ``llvm_ad_rgb``), scaled to 64 spp: the render's cost is linear in spp (one
 kernel, the samples in a loop; DESIGN.md), so the 64-spp figure is an extrapolation from the render
 measured in the same round. The contenders alternate within each of ``--repeat`` rounds, and the
@@ -51,16 +51,25 @@ def radiance(w: int, h: int, level: float) -> np.ndarray:
     return rad
 
 
-def make_renderer(w: int, h: int):
-    """A function that renders scenes/checkerboard.toml at w×h with n spp and returns its seconds."""
+CHECKERBOARD = os.path.join(os.path.dirname(__file__), "..", "scenes", "checkerboard.toml")
+
+
+def make_renderer(w: int, h: int, scene_file: str | None):
+    """A function that renders a scene at w×h with n spp and returns its seconds: ``scene_file``
+    as ``lenssim render --set camera.resolution=[w,h]`` would, or (None) the checkerboard with
+    fx = fy = 0.9·w."""
     import lenssim
     from lenssim.renderer import Renderer
 
-    scene = lenssim.load(os.path.join(os.path.dirname(__file__), "..", "scenes", "checkerboard.toml"))
+    if scene_file is None:
+        scene = lenssim.load(CHECKERBOARD)
+        f = 0.9 * w
+        K = np.array([[f, 0, (w - 1) / 2], [0, f, (h - 1) / 2], [0, 0, 1.0]])
+        cam = dataclasses.replace(scene.camera, width=w, height=h, K=K)
+    else:
+        scene = lenssim.load(scene_file, overrides=[f"camera.resolution=[{w},{h}]"])
+        cam = scene.camera
     r = Renderer(scene)
-    f = 0.9 * w
-    K = np.array([[f, 0, (w - 1) / 2], [0, f, (h - 1) / 2], [0, 0, 1.0]])
-    cam = dataclasses.replace(scene.camera, width=w, height=h, K=K)
     r.render_radiance(cam, 1, 0)  # compile
 
     def render(spp: int) -> float:
@@ -82,6 +91,9 @@ def main() -> int:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--render-spp", type=int, default=4)
     ap.add_argument("--no-render", action="store_true")
+    ap.add_argument("--scene", default=None,
+                    help="the scene whose 64-spp render is the reference, at each size (default: the "
+                         "checkerboard with fx = 0.9·w; scenes/dof_row.toml is the README's default scene)")
     a = ap.parse_args()
     from lenssim.sensor import blocks
     from lenssim.sensor import stages as stages_mod
@@ -95,7 +107,7 @@ def main() -> int:
         sensors = [(name, sensor_from_file(name), radiance(w, h, level)) for name, level in SENSORS]
         for _, cfg, rad in sensors:
             simulate(rad[:64, :64], cfg, Optics(4.0))  # the response and the sRGB table
-        render = None if a.no_render else make_renderer(w, h)
+        render = None if a.no_render else make_renderer(w, h, a.scene)
         t = {(name, kind): [] for name, _, _ in sensors for kind in ("warm", "cold")}
         cpu = {key: [] for key in t}
         t_render = []
@@ -111,7 +123,7 @@ def main() -> int:
                     t[(name, kind)].append(time.perf_counter() - t0)
                     cpu[(name, kind)].append(time.process_time() - c0)
         if t_render:
-            print(f"{spec}: render 64 spp (from {a.render_spp} spp, scenes/checkerboard.toml) "
+            print(f"{spec}: render 64 spp (from {a.render_spp} spp, {os.path.relpath(a.scene or CHECKERBOARD)}) "
                   f"{spread(t_render, 1, '{:.1f}')} s")
         for (name, kind), v in t.items():
             line = (f"{spec}: sensor {name:17s} {kind}: {spread(v, 1e3)} ms "

@@ -1,6 +1,7 @@
 """The lens warp vs OpenCV on the same work: lenssim.lens.warp.apply_lens against cv2, interleaved.
 
     .venv/bin/python benchmarks/bench_warp.py [--sizes 1920x1080,4096x3072] [--repeat 5] [--render-spp 0]
+                                              [--backend llvm|cuda]
 
 Same footprint, same taps, same output, for a 3-channel float32 image with the OpenCV distortion
 (k1, k2, p1, p2, k3), once with Lensfun TCA on red and blue ("3 maps": each channel its own
@@ -50,16 +51,26 @@ LENSES = {
 }
 
 
+#: Dr.Jit's backend for lenssim's side: "llvm" (CPU) or "cuda" (--backend)
+BACKEND = "llvm"
+
+
+def _backend():
+    import importlib
+
+    return importlib.import_module(f"drjit.{BACKEND}")
+
+
 def opencv_maps(K, Ki, size, lens, ss, channels):
     """float32 (mx, my) per channel: the ideal-image position of each sub-sample of the
     (ss·W)×(ss·H) grid, through lenssim's inverse lens model (converged, per channel)."""
     import drjit as dr
-    from drjit.llvm import Float, UInt32
 
     from lenssim.lens import warp
 
+    Float, UInt32 = _backend().Float, _backend().UInt32
     W, H = size
-    xp = warp.dr_math("llvm")
+    xp = warp.dr_math(BACKEND)
     idx = dr.arange(UInt32, ss * W * ss * H)
     u = (Float(idx % (ss * W)) + 0.5) / ss - 0.5
     v = (Float(idx // (ss * W)) + 0.5) / ss - 0.5
@@ -101,10 +112,11 @@ def timed(fn):
 
 def run_case(spec, lens_name, ss, repeat):
     import drjit as dr
-    from drjit.llvm import TensorXf
 
     from lenssim.lens import warp
     from lenssim.lens.config import lens_from_dict
+
+    TensorXf = _backend().TensorXf
 
     W, H = (int(v) for v in spec.lower().split("x"))
     size = (W, H)
@@ -151,12 +163,16 @@ def main(argv=None):
     ap.add_argument("--render-spp", type=int, default=0,
                     help="also time a render of scenes/checkerboard.toml at the first size with this "
                          "many spp, scaled to 64 spp, to put the warp's cost in proportion (0: skip)")
+    ap.add_argument("--backend", choices=("llvm", "cuda"), default="llvm",
+                    help="Dr.Jit backend of lenssim's warp (cuda: on a GPU machine; OpenCV stays on the CPU)")
     args = ap.parse_args(argv)
+    global BACKEND
+    BACKEND = args.backend
 
     import cv2
     import drjit as dr
 
-    print(f"threads: Dr.Jit {dr.thread_count()}, OpenCV {cv2.getNumThreads()}; cpu count {os.cpu_count()}; "
+    print(f"backend {BACKEND}; threads: Dr.Jit {dr.thread_count()}, OpenCV {cv2.getNumThreads()}; cpu count {os.cpu_count()}; "
           f"{args.repeat} interleaved rounds")
     print(f"{'size':>9} | {'lens':<6} | {'work':<24} | {'OpenCV ms':>9} | {'lenssim ms dev→np / np':>22} | "
           f"{'OpenCV/lenssim dev→np':>27} | {'np→np':>21} | {'max |Δ|':>7}")

@@ -215,6 +215,8 @@ CASES = [
 
 @params(CASES)
 def test_folder_refused(case, tmp_path, capfd, monkeypatch):
+    if "emva1288" in case.id:  # without the package the command stops first at "not installed"
+        pytest.importorskip("emva1288")
     check_case(case, tmp_path, capfd, monkeypatch)
 
 
