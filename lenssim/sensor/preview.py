@@ -31,10 +31,9 @@ def make_preview(dn: np.ndarray, cfg: SensorConfig, optics, n_channels: int = 3)
     just saturating the most sensitive colour is 1.0 → sRGB.
 
     Everything runs in row bands on the sensor's thread pool: a band's electrons (with
-    :data:`HALO` rows above and below for the demosaic's 5×5 filters), its demosaic sources, then one
-    colour plane at a time straight from those sources into the 8-bit codes — the same codes as
-    demosaicing the whole frame to (H, W, 3), multiplying by the matrix and encoding, with no
-    frame-sized float arrays.
+    :data:`HALO` rows above and below for the demosaic's 5×5 filters), its camera-colour planes, then
+    one output colour at a time into the 8-bit codes — the same codes as demosaicing the whole frame
+    to (H, W, 3), multiplying by the matrix and encoding, with no frame-sized float arrays.
     """
     h, w = dn.shape[:2]
     k, b = np.float32(cfg.gain_dn_per_e), np.float32(cfg.black_level_dn)
@@ -73,22 +72,24 @@ def make_preview(dn: np.ndarray, cfg: SensorConfig, optics, n_channels: int = 3)
     def band(_, rows):
         lo, hi = max(0, rows.start - halo), min(h, rows.stop + halo)  # lo even: the same Bayer phase
         e = electrons(slice(lo, hi))
-        if e.ndim == 3:  # three colours at every pixel (the cfa stage off)
-            sites, step = [(0, 0, [e[..., 0], e[..., 1], e[..., 2]])], 1
-        elif cfg.demosaic == "bilinear":
-            sites, step = [(0, 0, demosaic_mod.bilinear_planes(e, cfg.cfa))], 1
-        else:
-            sites, step = demosaic_mod.malvar_sites(e, cfg.cfa), 2
         n, off = rows.stop - rows.start, rows.start - lo
-        lin = np.empty((n, w), np.float32)
+        if e.ndim == 3:  # three colours at every pixel (the cfa stage off)
+            cam = [np.ascontiguousarray(e[off:off + n, :, c]) for c in range(3)]
+        elif cfg.demosaic == "bilinear":
+            cam = [plane[off:off + n] for plane in demosaic_mod.bilinear_planes(e, cfg.cfa)]
+        else:  # each site's three colours gathered into contiguous planes (strided arithmetic is slow)
+            cam = np.empty((3, n, w), np.float32)
+            for dy, dx, src in demosaic_mod.malvar_sites(e, cfg.cfa):
+                for j in range(3):
+                    cam[j, dy::2, dx::2] = src[j][off:off + n][dy::2, dx::2]
+        lin, term = np.empty((n, w), np.float32), np.empty((n, w), np.float32)
+        codes = np.empty((3, n, w), np.uint8)
         for c in range(3):  # lin = Σ_j cam_j·minv[c, j], the channels added in order (float32)
-            for dy, dx, src in sites:
-                acc = lin[dy::step, dx::step]
-                cam = [s_[off:off + n][dy::step, dx::step] for s_ in src]
-                np.multiply(cam[0], minv[c, 0], out=acc)
-                acc += cam[1] * minv[c, 1]
-                acc += cam[2] * minv[c, 2]
-            srgb_8bit_into(lin, out[rows, :, c])
+            np.multiply(cam[0], minv[c, 0], out=lin)
+            lin += np.multiply(cam[1], minv[c, 1], out=term)
+            lin += np.multiply(cam[2], minv[c, 2], out=term)
+            srgb_8bit_into(lin, codes[c])
+        out[rows] = codes.transpose(1, 2, 0)
 
     for_row_blocks(h, band, dn.size, max(PREVIEW_ROWS, band_rows(w)))
     return out
