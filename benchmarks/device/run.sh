@@ -14,9 +14,11 @@
 # Logs go to $OUT (the device tool brings them back), else to /tmp/lenssim-device:
 #   device.txt (GPU, lenssim doctor), tests.txt, bench.txt, summary.txt.
 # Mitsuba's "auto" variant is CUDA where a GPU works (lenssim.engine), so the suite and every
-# scene-driven benchmark run on cuda_ad_rgb there without a flag; doctor.txt says which ran.
-# LENSSIM_DEVICE_TESTS picks test files or ids instead of tests/, LENSSIM_DEVICE_PYTEST adds pytest arguments (e.g. "-n 4 --dist loadfile"), LENSSIM_DEVICE_BACKEND
-# sets bench_warp's backend (default cuda, or llvm where no GPU is seen).
+# scene-driven benchmark run on cuda_ad_rgb there without a flag; device.txt says which ran.
+# LENSSIM_DEVICE_TESTS picks test files or ids instead of tests/; LENSSIM_DEVICE_PYTEST replaces
+# the default pytest arguments ("-n 4 --dist loadfile" where pytest-xdist is installed; "" for one
+# process); LENSSIM_DEVICE_BACKEND sets bench_warp's backend (default cuda, or llvm where no GPU
+# is seen); LENSSIM_DEVICE_PYTHON the interpreter (default python3).
 set -uo pipefail
 cd "$(dirname "$0")/../.."
 
@@ -53,10 +55,18 @@ if [ -w "$site_packages" ]; then
 fi
 export PYTHONPATH="$paths${PYTHONPATH:+:$PYTHONPATH}"
 export PYTHONUNBUFFERED=1
+# Dr.Jit opens libcuda.so / libnvoptix.so.1 through the loader's path and /usr/lib/<arch>; a driver
+# mounted elsewhere (/usr/local/nvidia here) is named to it explicitly
+for lib in /usr/local/nvidia/lib64 /usr/local/nvidia/lib /usr/lib64; do
+    [ -z "${DRJIT_LIBCUDA_PATH:-}" ] && [ -e "$lib/libcuda.so.1" ] && export DRJIT_LIBCUDA_PATH="$lib/libcuda.so.1"
+    [ -z "${DRJIT_LIBOPTIX_PATH:-}" ] && [ -e "$lib/libnvoptix.so.1" ] && export DRJIT_LIBOPTIX_PATH="$lib/libnvoptix.so.1"
+done
 
 {
     date -u
     command -v nvidia-smi >/dev/null && nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv
+    echo "DRJIT_LIBCUDA_PATH=${DRJIT_LIBCUDA_PATH:-} DRJIT_LIBOPTIX_PATH=${DRJIT_LIBOPTIX_PATH:-}"
+    ldconfig -p 2>/dev/null | grep -E "libcuda\.so|libnvoptix|libLLVM" || true
     "$py" -m lenssim doctor --render-check
 } > "$out/device.txt" 2>&1
 cat "$out/device.txt"
@@ -69,8 +79,15 @@ if [ "$what" != bench ]; then
     [ "$quick" = 1 ] && tests=(tests/core/test_png.py tests/core/test_truth.py tests/batch/test_batch_run.py)
     timeout=()
     "$py" -c "import pytest_timeout" 2>/dev/null && timeout=(--timeout 300)
+    # four test processes where pytest-xdist is installed (a test file stays in one process: its
+    # module fixtures are shared), each with a quarter of the cores for Dr.Jit's LLVM threads
+    parallel=""
+    if "$py" -c "import xdist" 2>/dev/null; then
+        parallel="-n 4 --dist loadfile"
+        export DRJIT_NUM_THREADS=${DRJIT_NUM_THREADS:-$(( ($(nproc) + 3) / 4 ))}
+    fi
     # shellcheck disable=SC2086
-    "$py" -m pytest -q -p no:cacheprovider -rfE "${timeout[@]}" ${LENSSIM_DEVICE_PYTEST:-} "${tests[@]}" \
+    "$py" -m pytest -q -p no:cacheprovider -rfE "${timeout[@]}" ${LENSSIM_DEVICE_PYTEST-$parallel} "${tests[@]}" \
         2>&1 | tee "$out/tests.txt"
     status=${PIPESTATUS[0]}
 fi
