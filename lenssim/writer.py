@@ -117,9 +117,9 @@ class FrameWriter:
                 self._finished.clear()
             self._closed = True
             self._cond.notify_all()
-        if self._thread is not None:
-            self._thread.join()
-            self._thread = None
+        thread, self._thread = self._thread, None
+        if thread is not None and thread.ident is not None:  # None: a signal came before start()
+            thread.join()
 
     def _raise_error(self) -> None:
         err = self._error

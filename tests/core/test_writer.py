@@ -93,3 +93,17 @@ def test_an_exception_in_the_caller_waits_for_the_job_in_flight_and_drops_its_do
 def test_depth_must_be_positive():
     with pytest.raises(ValueError):
         FrameWriter(depth=0)
+
+
+def test_an_interrupt_before_the_thread_starts_leaves_cleanly(monkeypatch):
+    """Ctrl-C between creating the writer's thread and starting it: leaving the ``with`` block
+    re-raises the KeyboardInterrupt, not "cannot join thread before it is started"."""
+    def interrupted_start(self):
+        raise KeyboardInterrupt
+
+    ran = []
+    monkeypatch.setattr(threading.Thread, "start", interrupted_start)
+    with pytest.raises(KeyboardInterrupt):
+        with FrameWriter() as w:
+            w.submit(lambda: ran.append(1))
+    assert ran == []  # the queued job was dropped, not run
