@@ -84,5 +84,38 @@ def main(argv: list[str] | None = None) -> int:
         return 1
 
 
+def _ignore_late_signals() -> None:
+    """The command has finished (its files are whole, its status decided): a Ctrl-C or SIGTERM
+    that arrives while the interpreter joins its threads and unloads Dr.Jit, Mitsuba and OpenEXR
+    is ignored, so the process ends with the command's status, not killed with the signal's
+    (−2, −15). Python restores the default action of the signals it handles when it finalises;
+    an ignored signal stays ignored. SIGKILL still ends a process that would not exit."""
+    import signal
+    import threading
+
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, signal.SIG_IGN)
+
+
+def _leave_interrupted(code: int) -> None:
+    """End an interrupted command (status 130) at once, without the interpreter's teardown. Its
+    cleanup has run (every ``finally``: the writer aborted, temporary files removed, pools and
+    clusters closed), but the interrupt may have left Dr.Jit or Mitsuba mid-call, and tearing
+    them down then went wrong in about one interrupted batch in ten here (SIGINT and SIGTERM
+    during the first frame): a fatal "the GIL is released" abort, or an exit by SIGINT (−2)
+    instead of 130. Streams are flushed first."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(code)
+
+
 def entry() -> None:
-    sys.exit(main())
+    code = main()
+    _ignore_late_signals()
+    if code == 130:
+        _leave_interrupted(code)
+    sys.exit(code)

@@ -205,6 +205,31 @@ def configure_llvm() -> LLVMChoice:
     return choice
 
 
+def import_native() -> None:
+    """Import Dr.Jit and Mitsuba (their native extensions) after :func:`configure_llvm`, with
+    SIGINT and SIGTERM held until both are in: a KeyboardInterrupt raised inside an extension's
+    initialisation makes it fail (an ImportError) or crash the process. A signal that came in
+    the meantime is then raised as KeyboardInterrupt. Commands that install their own handlers
+    call this first."""
+    import signal
+    import threading
+
+    configure_llvm()
+    held: list[int] = []
+    old = {}
+    if threading.current_thread() is threading.main_thread():  # handlers can only be set there
+        old = {sig: signal.signal(sig, lambda signum, _frame: held.append(signum))
+               for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        import drjit  # noqa: F401
+        import mitsuba  # noqa: F401
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+    if held:
+        raise KeyboardInterrupt
+
+
 def _cuda_usable() -> tuple[bool, str]:
     import drjit as dr
 

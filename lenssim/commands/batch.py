@@ -75,6 +75,9 @@ def run(args: argparse.Namespace) -> int:
     from lenssim.batch.worker import STOP
 
     STOP.clear()
+    from lenssim import engine as render_engine
+
+    render_engine.import_native()  # before the handlers below (a signal inside a native import can crash)
     old = {}
     if threading.current_thread() is threading.main_thread():  # signals can only be set there
         old = {sig: signal.signal(sig, _interrupt) for sig in (signal.SIGTERM, signal.SIGINT)}
