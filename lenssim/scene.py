@@ -654,7 +654,11 @@ def conductor_names() -> tuple[str, ...]:
     """The conductor names Mitsuba has data for (``mitsuba/data/ior/<name>.eta.spd``) and ``"none"``
     (a perfect mirror); () when its data folder is not found (Mitsuba checks the name itself then)."""
     spec = importlib.util.find_spec("mitsuba")
-    for folder in (spec.submodule_search_locations or []) if spec else []:
+    folders = list(spec.submodule_search_locations or []) if spec else []
+    if spec is not None and spec.origin:
+        # once imported, mitsuba is its alias extension module: no search locations, the same folder
+        folders.append(str(Path(spec.origin).parent))
+    for folder in folders:
         names = sorted(p.name[: -len(".eta.spd")] for p in (Path(folder) / "data" / "ior").glob("*.eta.spd"))
         if names:
             return (*names, "none")

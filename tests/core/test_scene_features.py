@@ -370,3 +370,16 @@ def test_exr_compression_key_reaches_the_file(tmp_path):
     out = tmp_path / "o"
     assert main(["render", str(scene_file), "-o", str(out), "--quiet", "--set", "render.exr_compression=htj2k"]) == 0
     assert exr.read_exr(out / "sel.exr")[1]["compression"] == OpenEXR.HTJ2K256_COMPRESSION
+
+
+def test_conductor_names_are_found_after_mitsuba_is_imported():
+    """The metals come from Mitsuba's data folder whether or not Mitsuba is imported yet: once it
+    is, its module is an alias extension without search locations (the first call is cached, so
+    a call after the import once left the list empty and Mitsuba, not lenssim, refused a metal)."""
+    import subprocess
+    import sys
+
+    code = ("from lenssim import engine, scene; engine.configure_llvm(); import mitsuba; "
+            "names = scene.conductor_names(); print('Au' in names, 'none' in names, len(names) > 10)")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert res.stdout.split() == ["True", "True", "True"], (res.stdout, res.stderr)
