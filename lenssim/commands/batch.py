@@ -43,11 +43,17 @@ def add_parser(sub) -> None:
 
 
 def _interrupt(signum, frame):
-    """SIGINT/SIGTERM: stop after (or during) the current frame; what is recorded stays valid."""
+    """SIGINT/SIGTERM: stop after (or during) the current frame; what is recorded stays valid.
+    Inside the import system's critical section (the global import lock held) the exception is
+    not raised there, where it would leave the lock held and the next import hung: the batch
+    stops at the next frame instead (``STOP``)."""
+    import _imp
+
     from lenssim.batch.worker import STOP
 
     STOP.set()
-    raise KeyboardInterrupt
+    if not _imp.lock_held():
+        raise KeyboardInterrupt
 
 
 def run(args: argparse.Namespace) -> int:

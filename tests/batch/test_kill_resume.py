@@ -111,3 +111,28 @@ def test_a_lost_pool_worker_is_replaced(tmp_path):
     assert output_digests(out) == output_digests(ref)
     ok = collections.Counter(r["index"] for r in manifest_lines(out) if r["status"] == "ok")
     assert ok == {i: 1 for i in range(N_FRAMES)}
+
+
+def test_the_handler_does_not_raise_inside_the_import_lock(monkeypatch):
+    """SIGINT/SIGTERM while the global import lock is held (a module lock being made or dropped)
+    only sets STOP, which ends the batch at the next frame: a KeyboardInterrupt raised there left
+    the lock held and the next import hung (1 in ~80 batches signalled during their start)."""
+    import _imp
+
+    import pytest
+
+    from lenssim.batch.worker import STOP
+    from lenssim.commands.batch import _interrupt
+
+    try:
+        STOP.clear()
+        monkeypatch.setattr(_imp, "lock_held", lambda: True)
+        _interrupt(signal.SIGINT, None)
+        assert STOP.is_set()
+        STOP.clear()
+        monkeypatch.setattr(_imp, "lock_held", lambda: False)
+        with pytest.raises(KeyboardInterrupt):
+            _interrupt(signal.SIGTERM, None)
+        assert STOP.is_set()
+    finally:
+        STOP.clear()
