@@ -41,9 +41,6 @@ def srgb_8bit(linear: np.ndarray, exposure: float = 1.0) -> np.ndarray:
     """uint8 sRGB codes of linear values (any shape, the same shape out) times ``exposure``:
     clipped to [0, 1], NaN and −inf → 0, +inf → 255, through the 16-bit table (in blocks of
     :data:`_SRGB_BLOCK` values: the same codes, without frame-sized temporaries)."""
-    top = np.float32(_SRGB_LUT_SIZE - 1)
-    scale = np.float32(top * exposure)
-    lut = _srgb_lut()
     src = np.asarray(linear)
     flat = src.reshape(-1)  # a view when contiguous; the blocks below convert to float32 as they go
     out = np.empty(flat.shape, np.uint8)
@@ -51,26 +48,26 @@ def srgb_8bit(linear: np.ndarray, exposure: float = 1.0) -> np.ndarray:
     scratch, codes = np.empty(n, np.float32), np.empty(n, np.uint16)
     for start in range(0, flat.size, _SRGB_BLOCK):
         part = flat[start:start + _SRGB_BLOCK]
-        buf, idx = scratch[:part.size], codes[:part.size]
+        buf = scratch[:part.size]
         np.copyto(buf, part, casting="unsafe")  # to float32 first: the product is rounded in float32
-        buf *= scale
-        np.fmax(buf, np.float32(0.0), out=buf)  # fmax drops NaN: NaN → 0, and -inf → 0
-        np.fmin(buf, top, out=buf)  # +inf → the top code
-        buf += np.float32(0.5)
-        np.copyto(idx, buf, casting="unsafe")  # truncation of x + 0.5 ≥ 0.5: rounding
-        np.take(lut, idx, out=out[start:start + part.size], mode="clip")
+        srgb_8bit_into(buf, out[start:start + part.size], exposure, codes[:part.size])
     return out.reshape(src.shape)
 
 
-def srgb_8bit_into(linear: np.ndarray, out: np.ndarray, exposure: float = 1.0) -> np.ndarray:
+def srgb_8bit_into(linear: np.ndarray, out: np.ndarray, exposure: float = 1.0,
+                   codes: np.ndarray | None = None) -> np.ndarray:
     """:func:`srgb_8bit` of a float32 ``linear`` (overwritten: used as scratch) written into the uint8
-    array ``out`` of its shape (a view is fine): the same codes, without temporaries."""
+    array ``out`` of its shape (a view is fine): the same codes, without temporaries. ``codes``: a
+    uint16 scratch array of that shape for the table indices (else one is made)."""
     top = np.float32(_SRGB_LUT_SIZE - 1)
     idx = np.multiply(linear, np.float32(top * exposure), out=linear)
-    np.fmax(idx, np.float32(0.0), out=idx)
-    np.fmin(idx, top, out=idx)
+    np.fmax(idx, np.float32(0.0), out=idx)  # fmax drops NaN: NaN → 0, and -inf → 0
+    np.fmin(idx, top, out=idx)  # +inf → the top code
     idx += np.float32(0.5)
-    return np.take(_srgb_lut(), idx.astype(np.uint16), out=out, mode="clip")
+    if codes is None:
+        codes = np.empty(idx.shape, np.uint16)
+    np.copyto(codes, idx, casting="unsafe")  # truncation of x + 0.5 ≥ 0.5: rounding
+    return np.take(_srgb_lut(), codes, out=out, mode="clip")
 
 
 def preview_8bit(image: np.ndarray, exposure: float = 1.0) -> np.ndarray:
