@@ -10,7 +10,10 @@ same in every frame of that sensor (and of that image size), different for anoth
 normalised to zero mean and exactly the configured spatial standard deviation, so the EMVA 1288
 spatial measurement recovers the configured value without the ±1/√(2N) scatter of one draw.
 
-Temporal noise (shot noise, read noise) is drawn in blocks of :data:`BLOCK_ROWS` rows, each from its
+Shot noise is drawn in one Dr.Jit kernel (:mod:`lenssim.sensor.poisson`), each element from its own
+PCG32 stream keyed by (render seed, frame index, TAG_SHOT, element index), numpy's blocks below only
+where no Dr.Jit backend works. Read noise (and the numpy shot noise) is drawn in blocks of
+:data:`BLOCK_ROWS` rows, each from its
 own Generator seeded by (render seed, frame index, stream, block), so blocks can run on several threads
 (numpy releases the GIL while it fills arrays; :mod:`lenssim.sensor.blocks`) and the result does not
 depend on the thread count. Within a block the numbers are drawn in chunks of :data:`CHUNK_ROWS` rows
@@ -27,6 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from lenssim.sensor import poisson
 from lenssim.sensor.blocks import for_row_blocks
 
 # tags that separate the fixed-pattern streams of one sensor instance
@@ -58,13 +62,33 @@ def _chunks(rows: slice):
 
 
 def poisson_counts(mean_e: np.ndarray, seed: int, frame_index: int, out: np.ndarray | None = None) -> np.ndarray:
-    """Poisson-distributed counts with means ``mean_e`` (e⁻, negatives taken as 0), float32.
+    """Poisson-distributed counts with means ``mean_e`` (e⁻, negatives and −inf taken as 0), float32.
 
     ``out``: a float32 array of ``mean_e``'s shape to write the counts into (it may be ``mean_e``
-    itself); by default a new one. numpy's exact samplers (multiplication below λ = 10, PTRS above).
+    itself); by default a new one. A NaN or +inf mean raises ValueError.
+
+    Exact for every mean up to float32's largest, in one Dr.Jit kernel on the render's backend
+    (:mod:`lenssim.sensor.poisson`: inversion below λ = 10, Hörmann's PTRS above, float64; element i
+    of the flattened array draws from its own PCG32 stream keyed by (seed, frame_index, TAG_SHOT, i),
+    so the counts do not depend on threads, blocks or the array's shape). Where no Dr.Jit backend
+    works, numpy's samplers (multiplication below λ = 10, PTRS above) per block of
+    :data:`BLOCK_ROWS` rows, as before: the same distribution, other numbers, and means above
+    ~9.2e18 refused (ValueError) as numpy does.
     """
     if out is None:
         out = np.empty(mean_e.shape, np.float32)
+    if mean_e.size == 0:
+        return out
+    name = poisson.backend()
+    if name is not None:
+        return poisson.poisson_counts_dr(mean_e, poisson.stream_key(seed, frame_index, _TEMPORAL_TAG, TAG_SHOT),
+                                         out, name)
+    return poisson_counts_numpy(mean_e, seed, frame_index, out)
+
+
+def poisson_counts_numpy(mean_e: np.ndarray, seed: int, frame_index: int, out: np.ndarray) -> np.ndarray:
+    """:func:`poisson_counts` without Dr.Jit: numpy's Generator.poisson per block (the counts lenssim
+    drew before the kernel); ValueError for NaN, +inf and means above ~9.2e18."""
 
     def fill(b, rows):
         rng = temporal_rng(seed, frame_index, TAG_SHOT, b)
