@@ -22,7 +22,10 @@ input and output). The contenders alternate within each of ``--repeat`` rounds; 
 ``t(OpenCV) / t(lenssim)`` (> 1: lenssim faster) is printed as the median and the range over
 the rounds, with the largest difference between the two outputs (OpenCV rounds its bilinear
 weights to 1/32 px), and the same ratio of process CPU time (all threads; steadier than wall
-time on a machine that other work shares). ``--render-spp N`` also renders scenes/checkerboard.toml at the first size
+time on a machine that other work shares), the first call's time and the map build's alone
+(``warp._source_maps``: the float64 lens model evaluated on the device, every output pixel,
+rounded to float32 maps; "3 maps" at 4096×3072 is the 12 MP TCA map), and the load average
+before and after (a ratio is only worth quoting when both are low). ``--render-spp N`` also renders scenes/checkerboard.toml at the first size
 with N spp and prints the 2× warp's share of a 64-spp render.
 """
 
@@ -68,7 +71,7 @@ def opencv_maps(K, Ki, size, lens, ss, channels):
 
     from lenssim.lens import warp
 
-    Float, UInt32 = _backend().Float, _backend().UInt32
+    Float, UInt32 = _backend().Float64, _backend().UInt32  # float64 model, float32 maps: as lenssim's
     W, H = size
     xp = warp.dr_math(BACKEND)
     idx = dr.arange(UInt32, ss * W * ss * H)
@@ -80,7 +83,8 @@ def opencv_maps(K, Ki, size, lens, ss, channels):
         qx = float(Ki[0, 0]) * x + float(Ki[0, 1]) * y + float(Ki[0, 2])
         qy = float(Ki[1, 1]) * y + float(Ki[1, 2])
         dr.eval(qx, qy)
-        maps.append((np.asarray(qx).reshape(ss * H, ss * W), np.asarray(qy).reshape(ss * H, ss * W)))
+        maps.append((np.asarray(qx, dtype=np.float32).reshape(ss * H, ss * W),
+                     np.asarray(qy, dtype=np.float32).reshape(ss * H, ss * W)))
     return maps
 
 
@@ -141,6 +145,7 @@ def run_case(spec, lens_name, ss, repeat):
 
     warp.clear_map_cache()
     t_first = timed(lens_dev)[0]
+    t_map = map_build_seconds(warp, K, Ki, size, lens, BACKEND)
     ours, ref = lens_np(), cv()
     diff = float(np.abs(ours[4:-4, 4:-4] - ref[4:-4, 4:-4]).max())
     t = {"dev": [], "np": [], "cv": []}
@@ -152,7 +157,21 @@ def run_case(spec, lens_name, ss, repeat):
             cpu[name].append(cpu_s)
     del ideal_dev
     warp.clear_map_cache()
-    return t, cpu, t_first, diff
+    return t, cpu, t_first, diff, t_map
+
+
+def map_build_seconds(warp, K, Ki, size, lens, backend):
+    """Wall seconds of building the per-camera source maps alone (the float64 lens model on the
+    device, rounded to float32; kernels already compiled by the first call), synchronised."""
+    import drjit as dr
+
+    xp = warp.dr_math(backend)
+    dr.sync_thread()
+    t0 = time.perf_counter()
+    maps = warp._source_maps(K, Ki, size, lens, 3, xp, None, float("inf"))
+    dr.sync_thread()
+    del maps
+    return time.perf_counter() - t0
 
 
 def main(argv=None):
@@ -172,6 +191,7 @@ def main(argv=None):
     import cv2
     import drjit as dr
 
+    print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())} (quiet: < 0.3 on 2 cores)")
     print(f"backend {BACKEND}; threads: Dr.Jit {dr.thread_count()}, OpenCV {cv2.getNumThreads()}; cpu count {os.cpu_count()}; "
           f"{args.repeat} interleaved rounds")
     print(f"{'size':>9} | {'lens':<6} | {'work':<24} | {'OpenCV ms':>9} | {'lenssim ms dev→np / np':>22} | "
@@ -181,7 +201,7 @@ def main(argv=None):
     for spec in args.sizes.split(","):
         for lens_name in args.lenses.split(","):
             for ss in (1, 2):
-                t, cpu, t_first, diff = run_case(spec, lens_name, ss, args.repeat)
+                t, cpu, t_first, diff, t_map = run_case(spec, lens_name, ss, args.repeat)
                 r_dev = [c / d for c, d in zip(t["cv"], t["dev"])]
                 r_np = [c / d for c, d in zip(t["cv"], t["np"])]
                 r_cpu = [c / d for c, d in zip(cpu["cv"], cpu["dev"])]
@@ -195,8 +215,10 @@ def main(argv=None):
                     post[(spec, lens_name)] = (med(t["dev"]), t_first)
                 print(f"{'':>9} | {'':<6} | CPU time OpenCV/lenssim dev→np {med(r_cpu):.2f}× "
                       f"({min(r_cpu):.2f}–{max(r_cpu):.2f}; {med(cpu['cv']) * 1e3:.1f} / "
-                      f"{med(cpu['dev']) * 1e3:.1f} ms); first call (builds the maps): {t_first * 1e3:.0f} ms")
+                      f"{med(cpu['dev']) * 1e3:.1f} ms); first call (builds the maps): {t_first * 1e3:.0f} ms; "
+                      f"the {lens_name} build alone: {t_map * 1e3:.0f} ms")
         print("-" * 148)
+    print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     if args.render_spp > 0:
         import dataclasses
 

@@ -35,6 +35,9 @@ from lenssim.lens.xp import dr_math
 #: Refuse ideal renders with more than this many times the supersampled output's pixels.
 MAX_OVERSCAN_AREA = 4.0
 MARGIN_PX = 2.0  # ideal pixels kept free around every source position (bilinear + prefilter support)
+#: What the cached float32 source maps may differ from the float64 inverse model, in ideal px
+#: (float32 rounds positions below 16384 px by ≤ 4.9e-4 px; see :func:`_source_maps`).
+MAP_ERROR_BUDGET_PX = 1e-3
 
 
 # ----------------------------------------------------------------------------- float64 truth
@@ -269,16 +272,24 @@ def clear_map_cache():
 
 
 def _source_maps(K, Ki, size, lens, C, xp, aperture_radius, object_distance):
-    """Phase 1 (one kernel): per channel, each output pixel's position in the ideal image and its
-    vignetting factor, evaluated and cached per camera (K, size, lens, K_ideal)."""
+    """Phase 1 (one kernel): per channel, each output pixel's position in the ideal image (ideal
+    px) and its vignetting factor, evaluated and cached per camera (K, size, lens, K_ideal).
+
+    The lens model is evaluated in float64 (Dr.Jit Float64) and only the results are rounded to
+    float32: in float32 the inverse itself (normalized coordinates near 1, ulp 1.2e-7, times
+    the ideal focal length of ~7400 px at 4096 × 3072, 2×) errs by up to 3.7e-3 ideal px; in
+    float64 the only error left is float32's rounding of the position (half an ulp: 2.4e-4 px
+    below 8192 px, 4.9e-4 px up to 16384 px), measured ≤ 5.5e-4 px at 12 MP with TCA
+    (:data:`MAP_ERROR_BUDGET_PX`, tests/lens/test_tca_map_grid.py).
+    Returns (qx, qy, vg, n_maps): float32 arrays, channel-major (n_maps × W·H values each; vg
+    of width 1 when the vignetting is one constant)."""
     W, H = size
     dr, mod = xp.dr, xp.mod
     fxi, si, cxi, fyi, cyi = float(Ki[0, 0]), float(Ki[0, 1]), float(Ki[0, 2]), float(Ki[1, 1]), float(Ki[1, 2])
     per_channel = lens.tca is not None and not lens.tca.is_identity and C >= 3
     idx = dr.arange(mod.UInt32, W * H)
-    u = mod.Float(idx % W)
-    v = mod.Float(idx // W)
-    # phase 1 (one kernel): per channel, the ideal-image position and the vignetting factor
+    u = mod.Float64(idx % W)
+    v = mod.Float64(idx // W)
     xg, yg, zg = source_rays_dr(u, v, K, size, lens, 1, xp)
     per = []
     for ch in range(C):
@@ -291,15 +302,19 @@ def _source_maps(K, Ki, size, lens, C, xp, aperture_radius, object_distance):
         else:
             x, y, z = xg, yg, zg
         xn, yn = (x / z, y / z) if lens.distortion.model == "fisheye" else (x, y)
-        qx = fxi * xn + si * yn + cxi
-        qy = fyi * yn + cyi
+        qx = mod.Float(fxi * xn + si * yn + cxi)
+        qy = mod.Float(fyi * yn + cyi)
         vig = vignetting_factor(x, y, z, u, v, K, size, lens, xp, aperture_radius, object_distance)
-        per.append((qx, qy, mod.Float(vig) if isinstance(vig, float) else vig))
+        per.append((qx, qy, vig if isinstance(vig, float) else mod.Float(vig)))
     uniq = per if per_channel else per[:1]  # one map per channel, or one shared map
     qx_all = dr.concat([p[0] for p in uniq]) if len(uniq) > 1 else uniq[0][0]
     qy_all = dr.concat([p[1] for p in uniq]) if len(uniq) > 1 else uniq[0][1]
-    vg_all = dr.concat([(p[2] + dr.zeros(mod.Float, W * H)) if dr.width(p[2]) == 1 else p[2] for p in uniq]) \
-        if len(uniq) > 1 else uniq[0][2]
+    vigs = [p[2] for p in uniq]
+    if all(isinstance(g, float) for g in vigs) and len(set(vigs)) == 1:
+        vg_all = mod.Float(vigs[0])  # one constant (no vignetting: 1): not stored per value
+    else:
+        vg_all = dr.concat([mod.Float(g) + dr.zeros(mod.Float, W * H) if isinstance(g, float) else g
+                            for g in vigs]) if len(vigs) > 1 else mod.Float(vigs[0])
     dr.eval(qx_all, qy_all, vg_all)
     return qx_all, qy_all, vg_all, len(uniq)
 
