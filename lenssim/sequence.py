@@ -11,6 +11,8 @@ followed from frame to frame. Each frame's exposure and readout, readout_s + exp
 (:class:`lenssim.motion.shutter.Shutter`), must fit in the frame period 1/fps: the windows of
 consecutive frames never overlap (``open_s`` is the phase of the exposure within each period).
 A scene without ``[camera.motion]`` gives a static sequence (the same pose in every frame).
+Keyframes and trajectory files must hold every frame's window, from the first frame's opening
+to the last frame's closing (unless ``camera.motion.hold_ends``): refused before rendering.
 
 Frames render through the batch engine (:mod:`lenssim.batch`): the output folder gets a sweep
 file (:data:`SWEEP_FILE`, lenssim batch syntax: one zip axis over ``camera.shutter.open_ms``,
@@ -112,6 +114,20 @@ def open_times_ms(scene, fps: float, n: int) -> list[float]:
     return opens
 
 
+def check_trajectory(scene, fps: float, opens_ms: list[float]) -> None:
+    """The scene's trajectory holds every frame's window: from the first frame's opening to the
+    last frame's last line closing (:func:`lenssim.motion.config.check_window`; keyframes and
+    files end, unless ``camera.motion.hold_ends``)."""
+    from lenssim.motion.config import check_window
+
+    cam = scene.camera
+    busy = cam.shutter.readout_s(cam.width, cam.height) + cam.shutter.exposure_s
+    n = len(opens_ms)
+    check_window(scene.source, cam.motion, (opens_ms[0] * 1e-3, opens_ms[-1] * 1e-3 + busy),
+                 exposed=f"the sequence's {n} frame{'s' if n != 1 else ''} at --fps {fps:g} are exposed",
+                 allowed="; a shorter --duration")
+
+
 def check_format(fmt: str) -> None:
     """``fmt`` is one of :data:`FORMATS`; mp4 needs the ``video`` extra (imageio-ffmpeg)."""
     if fmt not in FORMATS:
@@ -127,9 +143,12 @@ def check_format(fmt: str) -> None:
 
 # -- the sweep --------------------------------------------------------------------------------
 def sweep_document(scene_path, opens_ms: list[float], fixed: dict) -> dict:
-    """The sweep (lenssim batch syntax, as a dict): one zip axis over ``camera.shutter.open_ms``."""
+    """The sweep (lenssim batch syntax, as a dict): one zip axis over ``camera.shutter.open_ms``.
+    A phase given in ``fixed`` stays in ``[set]`` as the first frame's opening: the batch checks
+    the base scene with ``[set]`` alone, and a trajectory of later times holds only that."""
     doc = {"scene": str(Path(scene_path).resolve()), "name": NAME_TEMPLATE, "seeds": "per-frame"}
-    fixed = {k: v for k, v in fixed.items() if k != OPEN_KEY}  # the phase is in the axis's values
+    if OPEN_KEY in fixed:
+        fixed = {**fixed, OPEN_KEY: opens_ms[0]}  # the axis sets every frame's own
     if fixed:
         doc["set"] = fixed
     doc["axes"] = [{"kind": "zip", "values": {OPEN_KEY: list(opens_ms)}}]
@@ -166,6 +185,7 @@ def render(scene_path, fps: float, duration_s: float, out_dir=None, *, fixed: di
     scene = scene_mod.load(scene_path, values=fixed)
     check_timing(scene, fps)
     opens = open_times_ms(scene, fps, n)
+    check_trajectory(scene, fps, opens)
     if fmt != "none" and "png" not in scene.render.outputs:  # the video is made of the PNGs
         fixed["render.outputs"] = [*scene.render.outputs, "png"]
     doc = sweep_document(scene_path, opens, fixed)

@@ -91,9 +91,12 @@ def wavelengths(text: str | None) -> tuple[float, ...]:
 
 def _settings(args) -> dict:
     flags.positive(args.f_number, "--f-number", maximum=1e4)
-    focus = args.focus_m
-    if focus is not None and not (focus > 0 and not math.isnan(focus)):
-        raise UserError(f"--focus-m: must be a number > 0 m, or inf (got {focus:g})")
+    from lenssim.scene import CAMERA_FIELDS
+
+    focus, farthest = args.focus_m, CAMERA_FIELDS["focus_distance_m"].max
+    if focus is not None and not (0 < focus <= farthest or focus == math.inf):
+        raise UserError(f"--focus-m: must be a number > 0 m and at most {farthest:g} m (camera.focus_distance_m's "
+                        f"range), or inf (got {focus:g})")
     if args.field_deg is not None and not (0 < args.field_deg < 90):
         raise UserError(f"--field-deg: must be within 0..90 degrees, both excluded (got {args.field_deg:g})")
     return {"f_number": args.f_number, "focus_m": None if focus is None or math.isinf(focus) else focus,

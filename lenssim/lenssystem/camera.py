@@ -29,7 +29,7 @@ import math
 
 import numpy as np
 
-from lenssim.errors import ConfigError
+from lenssim.errors import ConfigError, UserError
 from lenssim.lenssystem import paraxial, pupil
 from lenssim.lenssystem.prescription import Prescription
 from lenssim.lenssystem.trace import trace_numpy
@@ -37,6 +37,8 @@ from lenssim.lenssystem.trace import trace_numpy
 #: Relative heights of the near-axis real rays.
 _SMALL = 1e-3
 _SMALL_ANGLE = 1e-4
+#: Focus distances tried for the range a refused focus names (:func:`focusable_range_mm`).
+FOCUS_SAMPLES = 64
 
 
 @dataclasses.dataclass(frozen=True)
@@ -104,12 +106,16 @@ def _trace_one(prescription, wavelength_nm, origin, direction, backward=False, s
 
 def check_near_axis_ray(prescription: Prescription, wavelength_nm: float) -> None:
     """Raise ValueError when a real ray parallel to the axis, 10⁻³ of the front semi-diameter
-    from it, does not pass the lens (no ray would reach the sensor)."""
+    from it, does not pass the lens (no ray would reach the sensor), or leaves it parallel (an
+    afocal lens: no image)."""
     h = _SMALL * prescription.surfaces[0].semi_diameter_mm
     _, d, ok = _trace_one(prescription, wavelength_nm, (h, 0.0, -1.0), (0.0, 0.0, 1.0), stop_radius=math.inf)
-    if not ok or d[0] == 0:
+    if not ok:
         raise ValueError("no ray reaches the sensor: a ray parallel to the axis, 10⁻³ of the front "
                          "semi-diameter from it, is blocked (a semi-diameter, the stop, or total reflection)")
+    if d[0] == 0:
+        raise ValueError("the lens is afocal: a ray parallel to the axis leaves it parallel (no power, no image; "
+                         "a camera lens must focus)")
 
 
 def efl_mm(prescription: Prescription, wavelength_nm: float) -> float:
@@ -128,14 +134,29 @@ def image_z_mm(prescription: Prescription, wavelength_nm: float, object_z_mm: fl
     aimed at 10⁻³ of the entrance pupil, meets the axis behind the lens; None when it does not
     (a virtual image: the object is inside the front focal length) or the ray is blocked."""
     h = _SMALL * ep_radius
+    start_z = min(0.0, ep_z) - 1.0
     if math.isinf(object_z_mm):
-        origin, direction = (h, 0.0, min(0.0, ep_z) - 1.0), (0.0, 0.0, 1.0)
+        origin, direction = (h, 0.0, start_z), (0.0, 0.0, 1.0)
     else:
-        origin, direction = (0.0, 0.0, object_z_mm), (h, 0.0, ep_z - object_z_mm)
+        # started on its way, at z = start_z (or at the object point, when that is nearer): a
+        # distant object's ray then keeps its precision (from z = −1e15 mm the hit on the first
+        # surface would be uncertain by ~0.1 mm), and its direction is (slope, 0, 1)
+        slope = h / (ep_z - object_z_mm)
+        start_z = max(start_z, object_z_mm)
+        origin, direction = (slope * (start_z - object_z_mm), 0.0, start_z), (slope, 0.0, 1.0)
+    crossing = _axis_crossing_z_mm(prescription, wavelength_nm, origin, direction)
+    return None if crossing is None or not crossing[1] else crossing[0]
+
+
+def _axis_crossing_z_mm(prescription, wavelength_nm, origin, direction):
+    """(z, ahead) where the near-axis ray (origin, direction) meets the axis after the lens: ahead
+    is True when it meets it behind the last surface it left (a real image), False when only
+    its line, extended backwards, does (a virtual image, or one inside the lens); None when the
+    ray is blocked or leaves parallel to the axis (an image at infinity)."""
     p, d, ok = _trace_one(prescription, wavelength_nm, origin, direction, stop_radius=math.inf)
-    if not ok or d[2] <= 0 or p[0] * d[0] >= 0:
+    if not ok or d[2] <= 0 or d[0] == 0 or not math.isfinite(p[0] / d[0]):
         return None
-    return float(p[2] - p[0] * d[2] / d[0])
+    return float(p[2] - p[0] * d[2] / d[0]), bool(p[0] * d[0] < 0)
 
 
 def focal_lengths_px(prescription, wavelength_nm, ep_z, sensor_z, pitch_m) -> tuple[float, float]:
@@ -155,12 +176,106 @@ def focal_lengths_px(prescription, wavelength_nm, ep_z, sensor_z, pitch_m) -> tu
     return f_mm * 1e-3 / pitch_m[0], f_mm * 1e-3 / pitch_m[1]
 
 
+def _distance_m(focus_mm: float) -> str:
+    return "infinity" if math.isinf(focus_mm) else f"{focus_mm * 1e-3:.4g} m"
+
+
+def focusable_range_mm(prescription: Prescription, wavelength_nm: float, ep_z: float, ep_radius: float,
+                       samples: int = FOCUS_SAMPLES) -> tuple[float, float] | None:
+    """(nearest, farthest) focus distance (mm from the entrance pupil; inf: infinity) whose image
+    (:func:`image_z_mm`) lies behind the last surface, or None when none does: found among
+    ``samples`` distances spaced logarithmically from the lens to 10⁸ EFL, and infinity, and
+    each end refined by bisection to 0.1 % (for the message of a distance that cannot be
+    focused; a lens with several separate ranges gives the outermost ends). Nearest is
+    ``max(ep_z, 0)``, the front vertex's distance, when the lens focuses from its front on."""
+    last_z = prescription.vertex_z_mm()[-1]
+    efl = abs(efl_mm(prescription, wavelength_nm))
+    front = max(ep_z, 0.0)
+    near = front + 1e-3 * efl
+
+    def focuses(d):
+        z = image_z_mm(prescription, wavelength_nm, -math.inf if math.isinf(d) else ep_z - d, ep_z, ep_radius)
+        return z is not None and z > last_z
+
+    distances = [*(float(d) for d in np.geomspace(near, near + 1e8 * efl, samples)), math.inf]
+    ok = [focuses(d) for d in distances]
+    if not any(ok):
+        return None
+    first, last = ok.index(True), len(ok) - 1 - ok[::-1].index(True)
+
+    def refine(good, bad):  # bisect (geometrically) between a focusable and an unfocusable distance
+        for _ in range(40):
+            if abs(bad - good) <= 1e-3 * min(good, bad):
+                break
+            mid = math.sqrt(good * bad)
+            good, bad = (mid, bad) if focuses(mid) else (good, mid)
+        return good
+
+    lo = front if first == 0 else refine(distances[first], distances[first - 1])
+    hi = distances[last] if last == len(ok) - 1 else refine(distances[last], distances[last + 1])
+    return lo, hi
+
+
+def unfocusable(prescription: Prescription, wavelength_nm: float, focus_mm: float, ep_z: float, ep_radius: float,
+                lens_where: str, default: bool = False) -> str:
+    """The message for a focus distance ``focus_mm`` (mm from the entrance pupil; inf; ``default``:
+    infinity because none was given) whose image does not lie behind the last surface: where the
+    image falls and which distances the lens can focus (:func:`focusable_range_mm`)."""
+    last_z = prescription.vertex_z_mm()[-1]
+    last = prescription.surfaces[-1].where or "the last surface"
+    h = _SMALL * ep_radius
+    if math.isinf(focus_mm):
+        origin, direction = (h, 0.0, min(0.0, ep_z) - 1.0), (0.0, 0.0, 1.0)
+    else:
+        object_z = ep_z - focus_mm
+        start_z = max(min(0.0, ep_z) - 1.0, object_z)
+        slope = h / focus_mm
+        origin, direction = (slope * (start_z - object_z), 0.0, start_z), (slope, 0.0, 1.0)
+    crossing = _axis_crossing_z_mm(prescription, wavelength_nm, origin, direction)
+    if crossing is None:
+        where = "its image lies at infinity, or the near-axis ray from it is blocked"
+    elif crossing[1]:  # ahead, but not behind the last vertex: the image lies within the last surface's sag
+        where = (f"its image would lie at z = {crossing[0]:.6g} mm, not behind the last surface ({last}, vertex "
+                 f"at z = {last_z:.6g} mm)")
+    elif crossing[0] > last_z or crossing[0] < 0.0:
+        where = (f"its image is virtual (the rays leave the lens diverging, as from z = {crossing[0]:.6g} mm; "
+                 "the front vertex is at z = 0)")
+    else:
+        where = (f"its image would lie inside the lens, at z = {crossing[0]:.6g} mm, "
+                 f"{last_z - crossing[0]:.4g} mm before the last surface ({last}, vertex at z = {last_z:.6g} mm), "
+                 "where no sensor can be")
+    span = focusable_range_mm(prescription, wavelength_nm, ep_z, ep_radius)
+    if span is None:
+        allowed = "this lens focuses no distance from the lens to infinity behind its last surface"
+    elif span[0] == span[1]:
+        allowed = f"allowed: about {_distance_m(span[0])}"
+    elif span[0] <= max(ep_z, 0.0):
+        allowed = f"allowed: from the front vertex to about {_distance_m(span[1])}"
+    else:
+        allowed = f"allowed: about {_distance_m(span[0])} to {_distance_m(span[1])}"
+    what = _distance_m(focus_mm) + (" (the default)" if default else "")
+    return f"{what} cannot be focused by {lens_where}: {where} ({allowed})"
+
+
 # ----------------------------------------------------------------------------- the camera
 def focus_lens(prescription: Prescription, wavelengths_nm, f_number: float | None, focus_distance_m: float | None,
                width: int, height: int, pitch_m, principal_point, blades: int = 0, rotation_rad: float = 0.0,
                source: str = "") -> LensSystemCamera:
     """Stop down, focus and bound the pupil of ``prescription`` for a camera; raises ConfigError
-    (``camera.f_number``, ``camera.focus_distance_m``, ``camera.lens_file``) for what cannot be."""
+    (``camera.f_number``, ``camera.focus_distance_m``, ``camera.lens_file``) for what cannot be:
+    the paraxial optics' own refusals (an afocal lens, a stop at a focal point; UserError naming
+    the lens file) become ``camera.lens_file``'s."""
+    try:
+        return _focus_lens(prescription, wavelengths_nm, f_number, focus_distance_m, width, height, pitch_m,
+                           principal_point, blades, rotation_rad, source)
+    except ConfigError:
+        raise
+    except UserError as err:
+        raise ConfigError(source, "camera.lens_file", str(err)) from None
+
+
+def _focus_lens(prescription, wavelengths_nm, f_number, focus_distance_m, width, height, pitch_m, principal_point,
+                blades, rotation_rad, source) -> LensSystemCamera:
     wavelengths_nm = tuple(float(w) for w in wavelengths_nm)
     primary = wavelengths_nm[1]
     lens_where = prescription.source or prescription.name
@@ -172,6 +287,10 @@ def focus_lens(prescription: Prescription, wavelengths_nm, f_number: float | Non
         widest = paraxial.f_number(prescription, indices)
     except ValueError as err:
         raise ConfigError(source, "camera.lens_file", f"{lens_where}: {err}") from None
+    if not (math.isfinite(efl) and math.isfinite(ep_z) and math.isfinite(widest) and widest > 0):
+        raise ConfigError(source, "camera.lens_file", f"{lens_where}: the lens forms no image (EFL {efl:.4g} mm, "
+                                                      f"entrance pupil at z = {ep_z:.4g} mm, f/{widest:.4g}: an "
+                                                      "afocal or degenerate lens)")
     if efl <= 0:
         raise ConfigError(source, "camera.lens_file", f"{lens_where}: the lens diverges (EFL {efl:.4g} mm): no "
                                                       "real image reaches the sensor")
@@ -191,8 +310,8 @@ def focus_lens(prescription: Prescription, wavelengths_nm, f_number: float | Non
     last_z = prescription.vertex_z_mm()[-1]
     if sensor_z is None or sensor_z <= last_z:
         raise ConfigError(source, "camera.focus_distance_m",
-                          f"{focus_distance_m:g} m cannot be focused by {lens_where}: its image would be virtual or "
-                          "inside the lens (focus farther away)")
+                          unfocusable(prescription, primary, focus_mm, ep_z, ep_radius, lens_where,
+                                      default=focus_distance_m is None))
     pitch = tuple(pitch_m)
     cx, cy = principal_point
     corners_u = np.array([-0.5, width - 0.5]) - cx
@@ -200,7 +319,11 @@ def focus_lens(prescription: Prescription, wavelengths_nm, f_number: float | Non
     film_radius = pupil.FILM_MARGIN * float(np.hypot(np.abs(corners_u).max() * pitch[0], np.abs(corners_v).max() * pitch[1])) * 1e3
     bounds = pupil.exit_pupil_bounds(prescription, sensor_z, film_radius, wavelengths_nm, stop_r)
     if not np.any(bounds[:, 1] > bounds[:, 0]):
-        raise ConfigError(source, "camera.lens_file", f"{lens_where}: no ray from the sensor passes the lens")
+        raise ConfigError(source, "camera.lens_file",
+                          f"{lens_where}: no ray from the sensor passes the lens at f/{f_number:.4g} focused at "
+                          f"{_distance_m(focus_mm)} (sensor at z = {sensor_z:.6g} mm, {sensor_z - last_z:.4g} mm "
+                          f"behind the last surface, {prescription.surfaces[-1].where or 'the last surface'}; "
+                          "allowed: a nearer focus or a wider aperture)")
     g0 = pupil.irradiance_factor(prescription, sensor_z, 0.0, primary, stop_r)
     if g0 <= 0:
         raise ConfigError(source, "camera.lens_file", f"{lens_where}: no ray reaches the sensor's centre")

@@ -154,7 +154,11 @@ def _levenberg_marquardt(fun, jac, x0, iterations: int = MAX_ITERATIONS) -> np.n
         d = np.diag(A).copy()
         d[d <= 0] = 1.0
         while damping < 1e16:
-            step = np.linalg.solve(A + damping * np.diag(d), -g)
+            try:
+                step = np.linalg.solve(A + damping * np.diag(d), -g)
+            except np.linalg.LinAlgError:  # singular to working precision (a degenerate lens's
+                damping *= 10.0            # points): more damping makes it diagonal-dominant
+                continue
             trial = x + step
             r_trial = fun(trial)
             c_trial = float(r_trial @ r_trial)

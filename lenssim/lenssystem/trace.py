@@ -98,9 +98,15 @@ def intersect(xp, surf: TraceSurface, origin, direction):
     disc = b * b - a * cc
     hit = disc >= 0.0
     sign = xp.where(dz >= 0.0, 1.0, -1.0)
-    denom = b - sign * xp.sqrt(xp.maximum(disc, 0.0))
+    root = xp.sqrt(xp.maximum(disc, 0.0))
+    denom = b - sign * root
     denom = xp.where(xp.abs(denom) > 1e-30, denom, 1e-30)
     t = -cc / denom
+    # the same root as (−b − sgn·√disc)/a; that form is the well-conditioned one where b has the
+    # sign of d_z (then b − sgn·√disc cancels): a ray that starts on the far side of this
+    # surface's own sphere, as inside a ball lens, whose hemispheres are one sphere (cc ≈ 0)
+    far = (sign * b > 0.0) & (xp.abs(a) > 1e-30)
+    t = xp.where(far, -(b + sign * root) / xp.where(far, a, 1.0), t)
     if surf.is_aspheric:
         for _ in range(NEWTON_STEPS):
             x, y = ox + t * dx, oy + t * dy

@@ -54,16 +54,27 @@ def state_truth(lens) -> dict:
 def paraxial_tables(lens, wavelengths_nm, names, half_diagonal_mm: float | None = None) -> dict:
     """``{name: paraxial_summary}`` at each of ``wavelengths_nm``, for the lens as the camera set it
     up (its stop radius; the focused sensor, or the object at infinity). The Seidel sums' field
-    is the chief ray to the image height ``half_diagonal_mm`` (default: the sensor's corner)."""
-    from lenssim.lenssystem.paraxial import paraxial_summary
+    is the chief ray to the image height ``half_diagonal_mm`` (default: the sensor's corner).
+    A wavelength whose rear focal point lies behind the focused sensor (the sensor is conjugate
+    to no real object there: a dispersive lens focused beyond some 100 m) gets the table of the
+    object at the focus distance instead, its field at that image's plane."""
+    from lenssim.lenssystem.paraxial import object_distance_for_image, paraxial_summary
 
     at_infinity = math.isinf(lens.focus_distance_mm)
     half_diagonal = lens.film_radius_mm / pupil.FILM_MARGIN if half_diagonal_mm is None else half_diagonal_mm
-    return {name: paraxial_summary(lens.prescription, w, stop_semi_diameter_mm=lens.stop_radius_mm,
-                                   sensor_z_mm=None if at_infinity else lens.sensor_z_mm,
-                                   image_height_mm=half_diagonal if not at_infinity else None,
-                                   field_angle_deg=None if not at_infinity else _field_deg(lens, half_diagonal))
-            for name, w in zip(names, wavelengths_nm)}
+    out = {}
+    for name, w in zip(names, wavelengths_nm):
+        conjugate = {"sensor_z_mm": None if at_infinity else lens.sensor_z_mm}
+        if not at_infinity and not object_distance_for_image(lens.prescription, lens.prescription.indices(w),
+                                                             lens.sensor_z_mm) > 0:
+            # the sensor lies before this wavelength's rear focal point (longitudinal colour of a lens
+            # focused far away, or rounding): no real object is sharp there, so the table is that of
+            # the object the camera is focused on (its distance in front of the first vertex)
+            conjugate = {"object_distance_mm": lens.focus_distance_mm - lens.entrance_pupil_z_mm}
+        out[name] = paraxial_summary(lens.prescription, w, stop_semi_diameter_mm=lens.stop_radius_mm, **conjugate,
+                                     image_height_mm=half_diagonal if not at_infinity else None,
+                                     field_angle_deg=None if not at_infinity else _field_deg(lens, half_diagonal))
+    return out
 
 
 def system_truth(lens, channel_names=("R", "G", "B"), wavelengths_nm=None,

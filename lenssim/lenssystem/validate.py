@@ -5,6 +5,10 @@ locates it (``Surface.where``: ``line 7`` for a pbrt or Zemax file, ``surfaces[3
 lenssim TOML file) and what is wrong, then what is allowed:
 
 - every number finite; semi-diameters > 0; the last surface's thickness (to the sensor) ≥ 0;
+- lengths of a lens, not of a landscape or an atom (:data:`MAX_LENGTH_MM`, :data:`MIN_LENGTH_MM`):
+  |thickness| and semi-diameters at most 1 km, |radius| (0: flat) and semi-diameters at least
+  1 nm, |radius| at most 10⁶ km (flatter than any lens can tell from flat: give 0), |conic| at
+  most 10⁶;
 - exactly one aperture stop;
 - no semi-diameter larger than the surface can have: a sphere ends at h = |R|, a conic where
   1 − (1+k)·c²·h² reaches 0 (an oblate ellipsoid's rim, k > 0), a hyperboloid or paraboloid
@@ -31,6 +35,14 @@ CROSSING_TOLERANCE_MM = 1e-3
 
 #: Heights sampled per surface pair for the crossing test (rim included).
 CROSSING_SAMPLES = 257
+
+#: The longest thickness or semi-diameter (mm) and the shortest non-zero |radius| or
+#: semi-diameter (mm) a prescription may give; radii up to :data:`MAX_RADIUS_MM`, conics up to
+#: :data:`MAX_CONIC` in magnitude. Beyond them the tracer's numbers overflow or lose all digits.
+MAX_LENGTH_MM = 1e6
+MIN_LENGTH_MM = 1e-6
+MAX_RADIUS_MM = 1e12
+MAX_CONIC = 1e6
 
 
 def sag_mm(surface: Surface, h_mm):
@@ -110,6 +122,15 @@ def _check_numbers(s: Surface, source):
     if not s.semi_diameter_mm > 0:
         raise RangeError(source, s.where or None,
                          f"semi-diameter is {s.semi_diameter_mm:g} mm (must be > 0: the clear aperture's radius)")
+    ranges = [("|thickness|", abs(s.thickness_mm), 0.0, MAX_LENGTH_MM, " mm"),
+              ("semi-diameter", s.semi_diameter_mm, MIN_LENGTH_MM, MAX_LENGTH_MM, " mm"),
+              ("|conic|", abs(s.conic), 0.0, MAX_CONIC, "")]
+    if s.radius_mm != 0:
+        ranges.append(("|radius|", abs(s.radius_mm), MIN_LENGTH_MM, MAX_RADIUS_MM, " mm (0: flat)"))
+    for what, value, lo, hi, unit in ranges:
+        if not lo <= value <= hi:
+            raise RangeError(source, s.where or None,
+                             f"{what} is {value:g}{unit.split(' (')[0]} (must be {lo:g}..{hi:g}{unit})")
 
 
 def _check_no_crossing(a: Surface, za: float, b: Surface, zb: float, source):

@@ -51,6 +51,9 @@ MOTION_FIELDS = {
                            "quaternion), relative to the scene file"),
     "interpolation": F("str", "linear", "keyframes and files: linear in position and slerp in rotation, or a "
                                         "cubic spline", choices=("linear", "cubic")),
+    "hold_ends": F("bool", False, "keyframes and files: before the first and after the last time the camera "
+                                  "rests at the first or last pose; false: a frame exposed outside those times "
+                                  "is refused"),
 }
 SHUTTER_FIELDS = {
     "type": F("str", "global", "global: every pixel open together; rolling: line by line", choices=KINDS),
@@ -107,6 +110,9 @@ def motion_from_dict(source: str, table: dict, base_dir, rotation, translation, 
     if len(ways) + bool(velocity) != 1:
         raise ConfigError(source, "camera.motion", "give one trajectory: linear_velocity_m_s / "
                                                   "angular_velocity_deg_s, [[camera.motion.keyframes]], or file")
+    if velocity and table.get("hold_ends") is not None:
+        raise ConfigError(source, "camera.motion.hold_ends", "only applies to keyframes and a file (a constant "
+                                                             "velocity has no first or last pose)")
     if velocity:
         v = np.asarray(t["linear_velocity_m_s"] or [0.0, 0.0, 0.0], np.float64)
         w = np.radians(np.asarray(t["angular_velocity_deg_s"] or [0.0, 0.0, 0.0], np.float64))
@@ -116,7 +122,8 @@ def motion_from_dict(source: str, table: dict, base_dir, rotation, translation, 
         from lenssim.scene import resolve_file
 
         path = resolve_file(source, "camera.motion.file", t["file"], base_dir, (".csv",))
-        return tr.read_trajectory_csv(path, t["file"], "camera.motion.file", interpolation=t["interpolation"])
+        return tr.read_trajectory_csv(path, t["file"], "camera.motion.file", interpolation=t["interpolation"],
+                                      hold_ends=t["hold_ends"])
     frames_list = t["keyframes"]
     times, rotations, centres = [], [], []
     for i, raw in enumerate(frames_list):
@@ -127,4 +134,27 @@ def motion_from_dict(source: str, table: dict, base_dir, rotation, translation, 
         rotations.append(r.T)
         centres.append(frames.camera_centre(r, tt))
     return tr.Keyframes(np.asarray(times), np.asarray(rotations), np.asarray(centres), t["interpolation"],
-                        source=source, key="camera.motion.keyframes")
+                        source=source, key="camera.motion.keyframes", hold_ends=t["hold_ends"])
+
+
+def check_window(source: str, trajectory, window_s, exposed: str = "the frame is exposed",
+                 allowed: str = "") -> None:
+    """Refuse (ConfigError, one line naming ``source``, the trajectory's key and file, and both time
+    ranges) a ``trajectory`` whose times do not hold ``window_s`` = (start, end) s, the times the
+    exposure needs poses for; ``exposed`` says whose exposure it is, ``allowed`` adds ways out.
+    Keyframes and files hold their times (:attr:`~lenssim.motion.trajectory.Trajectory.time_range_s`)
+    unless ``hold_ends`` lets the camera rest at the ends; a constant velocity holds every time.
+    Rounding: the window may overrun by 1 ps plus a few ulp of the times."""
+    if trajectory is None or getattr(trajectory, "hold_ends", True):
+        return
+    first, last = trajectory.time_range_s
+    start, end = (float(v) for v in window_s)
+    slack = 1e-12 + 8.0 * float(np.spacing(max(abs(first), abs(last), abs(start), abs(end))))
+    if start >= first - slack and end <= last + slack:
+        return
+    key = trajectory.key or "camera.motion"
+    what = f"{trajectory.source} covers" if key.endswith(".file") else "the keyframes cover"
+    raise ConfigError(source, key, f"{what} t = {first:.9g} … {last:.9g} s, but {exposed} from t = {start:.9g} "
+                                   f"to {end:.9g} s (camera.shutter: open_ms, the readout and exposure_ms) "
+                                   f"(allowed: an exposure within the trajectory's times{allowed}; or "
+                                   "camera.motion.hold_ends = true to hold its first and last poses)")

@@ -22,6 +22,7 @@ world frame (dR/dt = [ω]×·R), the rotation about the camera centre.
 
 from __future__ import annotations
 
+import math
 import os
 from typing import NamedTuple
 
@@ -51,6 +52,16 @@ class Trajectory:
     """The camera's pose over time (see the module docstring for the interface and frames)."""
 
     is_static: bool = False
+    #: (first, last) time (s) the trajectory is defined for; ±inf: every time.
+    time_range_s: tuple[float, float] = (-np.inf, np.inf)
+    #: Whether a pose outside :attr:`time_range_s` may be asked for (the end pose is held there):
+    #: a scene's frame exposed outside it is refused otherwise
+    #: (:func:`lenssim.motion.config.check_window`).
+    hold_ends: bool = True
+    #: What the trajectory came from, for messages: the file as the user named it and the scene
+    #: key (``camera.motion.file``, ``camera.motion.keyframes``).
+    source: str | None = None
+    key: str | None = None
 
     def pose(self, t) -> tuple[np.ndarray, np.ndarray]:
         """(R_world_from_camera (S, 3, 3), centre_world (S, 3) m) at times t (s, shape S)."""
@@ -162,8 +173,10 @@ class Keyframes(Trajectory):
                   centre spline likewise (clamped to the end segments' mean velocities), so two
                   keyframes give the linear interpolation's motion. Derivatives are the splines'.
 
-    Outside [t₀, t_K] the pose is held at the end keyframe and every velocity and acceleration is
-    0 (the camera rests there; nothing is extrapolated).
+    Outside [t₀, t_K] (:attr:`time_range_s`) the pose is held at the end keyframe and every
+    velocity and acceleration is 0 (the camera rests there; nothing is extrapolated). A scene
+    refuses a frame exposed outside those times unless ``hold_ends`` is True
+    (:func:`lenssim.motion.config.check_window`; ``camera.motion.hold_ends``).
 
     Bad input raises :class:`ConfigError` naming ``source`` and ``key[i].<field>``, with
     ``field_keys`` = (time, rotation, centre) field names, e.g.
@@ -173,8 +186,9 @@ class Keyframes(Trajectory):
 
     def __init__(self, times_s, R_world_from_camera, centres_world, interpolation: str = "linear",
                  source: str | None = None, key: str = "camera.motion.keyframes",
-                 field_keys: tuple[str, str, str] = ("time_s", "rotation", "position")):
+                 field_keys: tuple[str, str, str] = ("time_s", "rotation", "position"), hold_ends: bool = True):
         time_key, rotation_key, centre_key = field_keys
+        self.source, self.key, self.hold_ends = source, key, bool(hold_ends)
         if interpolation not in INTERPOLATIONS:
             raise ChoiceError(source, key.rsplit(".", 1)[0] + ".interpolation",
                               f"unknown interpolation {interpolation!r} (one of {', '.join(INTERPOLATIONS)})")
@@ -203,6 +217,7 @@ class Keyframes(Trajectory):
                                   f"must be 3 finite numbers (got {centres[i].tolist()!r})")
         self.interpolation = interpolation
         self.times_s = times
+        self.time_range_s = (float(times[0]), float(times[-1]))
         self.rotations = Rotation.from_matrix(rotations)
         self.R_world_from_camera = self.rotations.as_matrix()
         self.centres_world = centres
@@ -282,13 +297,14 @@ class Keyframes(Trajectory):
 
 # -- trajectory files ---------------------------------------------------------------------------
 def read_trajectory_csv(path: str | os.PathLike, source: str | None = None, key: str | None = None,
-                        interpolation: str = "linear") -> Keyframes:
+                        interpolation: str = "linear", hold_ends: bool = True) -> Keyframes:
     """The :class:`Keyframes` of a trajectory CSV file.
 
     The first line that is not blank or a ``#`` comment is the header ``t,px,py,pz,qw,qx,qy,qz``;
-    each row after it is one keyframe: t the time (s, strictly increasing), (px, py, pz) the
-    camera centre in the world (m) and (qw, qx, qy, qz) the unit quaternion camera → world
-    (scalar first; |q| within :data:`ROTATION_TOLERANCE` of 1, then normalised). At least 2
+    each row after it is one keyframe: t the time (s, strictly increasing, |t| <= 1e6), (px, py,
+    pz) the camera centre in the world (m, each |·| <= 1e12: the ranges of a scene's keyframes)
+    and (qw, qx, qy, qz) the unit quaternion camera → world (scalar first; |q| within
+    :data:`ROTATION_TOLERANCE` of 1, then normalised). At least 2
     rows; blank lines and ``#`` comments anywhere; a UTF-8 BOM is skipped. A regular file of at
     most :data:`lenssim.inputfile.MAX_TEXT_BYTES` (16 MiB, some 200 000 rows).
 
@@ -296,9 +312,13 @@ def read_trajectory_csv(path: str | os.PathLike, source: str | None = None, key:
     scene key that named it (``camera.motion.file``), in messages about the file as a whole.
     Raises :class:`ConfigError`, one line: ``<file>:<line>: <column>: <what> (<allowed>)`` for a
     row, ``<file>: <key>: <what>`` for the file (unreadable, no header, fewer than 2 rows).
+    ``hold_ends``: as :class:`Keyframes`'s.
     """
     from lenssim import inputfile
+    from lenssim.motion.config import KEYFRAME_FIELDS
 
+    # |t| (s) and |centre| (m) as a scene's [[camera.motion.keyframes]] allow; a quaternion is unit
+    limits = {"t": KEYFRAME_FIELDS["time_s"].max, **dict.fromkeys(("px", "py", "pz"), KEYFRAME_FIELDS["position"].max)}
     source = str(path) if source is None else source
     try:
         text = inputfile.read_text(path)
@@ -329,11 +349,15 @@ def read_trajectory_csv(path: str | os.PathLike, source: str | None = None, key:
                 raise ConfigError(where, name, f"{cell[:40]!r} is not a number (allowed: finite numbers)") from None
             if not np.isfinite(value):
                 raise ConfigError(where, name, f"{cell[:40]!r} is not finite (allowed: finite numbers)")
+            limit = limits.get(name)
+            if limit is not None and not abs(value) <= limit:
+                raise ConfigError(where, name, f"{cell[:40]!r} is out of range (allowed: -{limit:g} .. {limit:g}, "
+                                               "as a scene's keyframes)")
             values.append(value)
         if rows and not values[0] > rows[-1][0]:
             raise ConfigError(where, "t", f"{values[0]!r} s is not after the previous row's {rows[-1][0]!r} s "
                                           "(times must increase strictly)")
-        norm = float(np.linalg.norm(values[4:]))
+        norm = math.hypot(*values[4:])  # no overflow for huge components
         if not abs(norm - 1.0) <= ROTATION_TOLERANCE:
             raise ConfigError(where, "qw,qx,qy,qz", f"|q| = {norm:.9g} (allowed: a unit quaternion, |q| within "
                                                     f"{ROTATION_TOLERANCE:g} of 1)")
@@ -346,7 +370,8 @@ def read_trajectory_csv(path: str | os.PathLike, source: str | None = None, key:
     table = np.asarray(rows)
     quaternions = table[:, 4:] / np.linalg.norm(table[:, 4:], axis=1, keepdims=True)
     rotations = Rotation.from_quat(quaternions, scalar_first=True).as_matrix()
-    return Keyframes(table[:, 0], rotations, table[:, 1:4], interpolation, source=source, key=key or "trajectory")
+    return Keyframes(table[:, 0], rotations, table[:, 1:4], interpolation, source=source, key=key or "trajectory",
+                     hold_ends=hold_ends)
 
 
 # -- the kernel's pose table --------------------------------------------------------------------
