@@ -235,4 +235,11 @@ def scene_dict(scene) -> dict:
 
 
 def integrator_dict(settings) -> dict:
-    return {"type": settings.integrator, "max_depth": int(settings.max_depth)}
+    """Mitsuba's integrator for the render settings: only the properties that integrator takes
+    (:data:`lenssim.scene.INTEGRATORS`; Mitsuba refuses an unreferenced one)."""
+    from lenssim.scene import INTEGRATORS
+
+    out = {"type": settings.integrator}
+    if "max_depth" in INTEGRATORS[settings.integrator]:
+        out["max_depth"] = int(settings.max_depth)
+    return out

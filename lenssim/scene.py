@@ -25,7 +25,7 @@ from lenssim.camera import frames, thinlens
 from lenssim.camera.intrinsics import centred_principal_point, intrinsics_matrix
 from lenssim.camera.model import MODELS, Camera
 from lenssim.errors import ConfigError, KeyPathError
-from lenssim.formats.exr import EXR_CODECS
+from lenssim.formats.exr import DEFAULT_ZIP_LEVEL, EXR_CODECS, ZIP_LEVELS
 from lenssim.motion.config import MOTION_FIELDS, SHUTTER_FIELDS
 from lenssim.names import check_file_stem, file_stem_problem
 from lenssim.xml_guard import check_xml
@@ -73,17 +73,23 @@ OUTPUT_FORMATS = ("exr", "png")
 #: Lossless OpenEXR codecs (lenssim.formats.exr.EXR_CODECS); lossy ones are not offered: the EXR is the data.
 EXR_COMPRESSIONS = tuple(EXR_CODECS)
 
+#: Mitsuba's integrators a scene may name → the render settings each one takes (Mitsuba refuses a
+#: property its plugin does not read: ``direct`` has no ``max_depth``).
+INTEGRATORS = {"path": ("max_depth",), "direct": (), "volpath": ("max_depth",)}
+
 RENDER_FIELDS = {
     "spp": F("int", 16, "samples per pixel", min=1, max=1 << 20),
     "sub_frames": F("int", 8, "moving objects: the exposure is rendered as this many sub-frames (the blur "
                     "converges as 1/N²)", min=1, max=4096),
     "seed": F("int", 0, "sampler seed", min=0, max=2**31 - 1),
     "variant": F("str", "auto", "Mitsuba variant or 'auto'"),
-    "integrator": F("str", "path", choices=("path", "direct", "volpath")),
-    "max_depth": F("int", 8, "path length limit (-1: unlimited)", min=-1),
+    "integrator": F("str", "path", "path: paths up to max_depth; direct: direct illumination only (no "
+                    "max_depth); volpath: paths through participating media", choices=tuple(INTEGRATORS)),
+    "max_depth": F("int", 8, "path length limit (-1: unlimited); path and volpath only", min=-1),
     "sampler": F("str", "auto", "auto: stratified when spp is a perfect square, else independent; Mitsuba "
-                 "rounds the count up: stratified to a square, ldsampler to a power of 4, orthogonal to a prime's "
-                 "square, multijitter to n·(n+1) or n²",
+                 "rounds the count up: stratified to a square, ldsampler to a power of 4 (at least 4), "
+                 "orthogonal to a prime's square, multijitter to a·⌈n/a⌉ with a = ⌊√n⌋ (lenssim warns; the "
+                 "truth records the samples taken)",
                  choices=("auto", "stratified", "independent", "multijitter", "orthogonal", "ldsampler")),
     "depth_map": F("bool", False, "also write a depth channel (metres along +z)"),
     "spectral": F("bool", False, "use a spectral variant"),
@@ -92,6 +98,9 @@ RENDER_FIELDS = {
     "exr_compression": F("str", "zip", "lossless EXR codec; zip is read by every EXR reader; zstd and htj2k "
                          "(faster, smaller) only by OpenEXR >= 3.4 (not Mitsuba 3.9's Bitmap); none is "
                          "fastest to write, largest", choices=EXR_COMPRESSIONS),
+    "exr_zip_level": F("int", DEFAULT_ZIP_LEVEL, "deflate level of the zip and zips codecs: 0 fastest … 9 "
+                       "smallest, the same pixels (4: OpenEXR's default)", min=ZIP_LEVELS.start,
+                       max=ZIP_LEVELS.stop - 1),
 }
 
 CAMERA_FIELDS = {
@@ -216,6 +225,7 @@ class RenderSettings:
     spectral: bool
     outputs: tuple
     exr_compression: str
+    exr_zip_level: int = DEFAULT_ZIP_LEVEL
 
 
 @dataclasses.dataclass(frozen=True)
@@ -595,7 +605,7 @@ def _with_motion(source, raw_camera, camera, sensor, raw_sensor, base_dir):
     shutter_table, motion_table = raw_camera.get("shutter"), raw_camera.get("motion")
     if shutter_table is None and motion_table is None:
         return camera, sensor
-    from lenssim.motion.config import motion_from_dict, shutter_from_dict
+    from lenssim.motion.config import check_window, motion_from_dict, shutter_from_dict
 
     given = raw_sensor.get("exposure_ms") if isinstance(raw_sensor, dict) else None
     if shutter_table is None:
@@ -608,6 +618,7 @@ def _with_motion(source, raw_camera, camera, sensor, raw_sensor, base_dir):
     motion = None
     if motion_table is not None:
         motion = motion_from_dict(source, motion_table, base_dir, camera.rotation, camera.translation, _pose)
+        check_window(source, motion, shutter.window_s(camera.width, camera.height))
     return dataclasses.replace(camera, shutter=shutter, motion=motion), sensor
 
 

@@ -6,8 +6,11 @@ Every writer goes through :func:`lenssim.formats.atomic.atomic_path`; writers ar
 
 from __future__ import annotations
 
+import ctypes
 import json
 import os
+import threading
+import warnings
 
 import numpy as np
 
@@ -33,6 +36,35 @@ EXR_CODECS = {"zip": "ZIP_COMPRESSION", "zips": "ZIPS_COMPRESSION", "piz": "PIZ_
               "none": "NO_COMPRESSION"}
 
 
+#: The deflate levels a scene may ask for (``render.exr_zip_level``), for the zip and zips codecs.
+ZIP_LEVELS = range(0, 10)
+#: OpenEXR's default level: its API calls it −1, which libdeflate takes as 4 (the same bytes).
+DEFAULT_ZIP_LEVEL = 4
+# the level is a process-wide default of OpenEXR's C library, read when the binding builds a
+# header: set and write hold this lock, so two threads writing at two levels keep theirs
+_ZIP_LEVEL_LOCK = threading.Lock()
+_zip_level_setter = None
+
+
+def _set_zip_level(OpenEXR, level: int) -> bool:
+    """Set OpenEXR's default deflate level (0 fastest … 9 smallest) through its C function
+    ``exr_set_default_zip_compression_level``, reached with ctypes in the binding's own shared
+    object (OpenEXR's core is linked into it; the symbol is exported). False where the binding
+    does not export it (then files are written at OpenEXR's default level)."""
+    global _zip_level_setter
+    if _zip_level_setter is None:
+        try:
+            fn = ctypes.CDLL(OpenEXR.__file__).exr_set_default_zip_compression_level
+            fn.argtypes, fn.restype = [ctypes.c_int], None
+            _zip_level_setter = fn
+        except (OSError, AttributeError, TypeError):
+            _zip_level_setter = False
+    if _zip_level_setter is False:
+        return False
+    _zip_level_setter(int(level))
+    return True
+
+
 def _size_thread_pool(OpenEXR) -> None:
     """OpenEXR compresses a file's blocks on its process-wide thread pool, which holds no thread
     until someone sizes it: sized here, once, to the cores this process may run on, unless the
@@ -43,9 +75,10 @@ def _size_thread_pool(OpenEXR) -> None:
 
 
 def write_exr(path, channels: dict[str, np.ndarray], attributes: dict | None = None,
-              compression: str = "zip") -> None:
+              compression: str = "zip", zip_level: int = DEFAULT_ZIP_LEVEL) -> None:
     """Write float32 channels to an OpenEXR file, losslessly (``compression``: a key of
-    :data:`EXR_CODECS`).
+    :data:`EXR_CODECS`; ``zip_level``: the deflate level of zip and zips, one of
+    :data:`ZIP_LEVELS`, ignored by the other codecs; the pixels are the same at every level).
 
     ``channels`` maps a name to (H, W) or (H, W, 3) arrays; the name ``"RGB"`` with a
     3-channel array writes R, G, B. ``attributes`` are extra header entries: 3×3/4×4
@@ -59,7 +92,10 @@ def write_exr(path, channels: dict[str, np.ndarray], attributes: dict | None = N
     for key, value in (attributes or {}).items():
         header[key] = value if isinstance(value, str) else _header_value(value)
     data = {name: np.ascontiguousarray(arr, dtype=np.float32) for name, arr in channels.items()}
-    with atomic_path(path) as tmp:
+    with atomic_path(path) as tmp, _ZIP_LEVEL_LOCK:
+        if not _set_zip_level(OpenEXR, zip_level) and zip_level != DEFAULT_ZIP_LEVEL:
+            warnings.warn(f"this OpenEXR binding cannot set the zip level: EXR files are written at its "
+                          f"default ({DEFAULT_ZIP_LEVEL}), not {zip_level}", stacklevel=2)
         OpenEXR.File(header, data).write(str(tmp))
 
 
