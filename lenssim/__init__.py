@@ -4,7 +4,7 @@ Importing lenssim imports neither drjit nor mitsuba; the engine is configured at
 points (:func:`render`, the CLI). Public API::
 
     scene = lenssim.load("scenes/checkerboard.toml", overrides=["camera.f_number=4"])
-    result = lenssim.render(scene, spp=64)      # result.image: (H, W, C) float32 radiance
+    result = lenssim.render(scene, spp=64)      # the frame `lenssim render` writes: image, truth, …
     uv = lenssim.project(points_world, result.truth)
 """
 
@@ -22,11 +22,12 @@ def load(path, overrides=None):
     return _load(path, overrides=overrides)
 
 
-def render(scene, **kwargs):
-    """Render a loaded scene; see :func:`lenssim.renderer.render`."""
-    from lenssim.renderer import render as _render
+def render(scene, spp=None, seed=None, variant=None, camera=None, depth=None, stages="all"):
+    """The frame ``lenssim render`` writes, in memory: see :func:`lenssim.pipeline.render`
+    (``stages="none"``: the radiance before the lens and sensor stages)."""
+    from lenssim.pipeline import render as _render
 
-    return _render(scene, **kwargs)
+    return _render(scene, spp=spp, seed=seed, variant=variant, camera=camera, depth=depth, stages=stages)
 
 
 def project(points_world, truth, channel=None, detail=False):

@@ -6,12 +6,17 @@ Bad input raises :class:`lenssim.errors.UserError`; it is printed as one line an
 exit status is 2, with no traceback. An output the system refused (a full disk, a read-only
 file system: :class:`lenssim.errors.OutputError`, or any other ``OSError``) is one line
 ``<path>: <reason>`` and exit status 1.
+
+Messages: lenssim's log (the Python logger ``lenssim``) goes to stderr as ``lenssim: warning: …``;
+``-v`` / ``--verbose`` (before or after the command) adds its INFO lines, among them every line
+Mitsuba and Dr.Jit logged (:mod:`lenssim.engine_log`), which otherwise never reach the terminal.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import logging
 import os
 import sys
 
@@ -57,7 +62,40 @@ def build_parser() -> argparse.ArgumentParser:
     sub.required = True
     for name in COMMAND_MODULES:
         importlib.import_module(name).add_parser(sub)
+    _add_verbose(parser, top=True)
     return parser
+
+
+def _add_verbose(parser: argparse.ArgumentParser, top: bool = False) -> None:
+    """``-v`` / ``--verbose`` on ``parser`` and every (sub-)command parser below it, so it may stand
+    before or after the command; counted once whichever place it takes."""
+    parser.add_argument("-v", "--verbose", action="count", default=0 if top else argparse.SUPPRESS,
+                        help="also print lenssim's INFO lines, among them what Mitsuba and Dr.Jit logged")
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for child in action.choices.values():
+                _add_verbose(child)
+
+
+class _StderrHandler(logging.Handler):
+    """lenssim's log lines on the current ``sys.stderr``: ``lenssim: warning: …`` (WARNING and up),
+    ``lenssim: …`` (INFO, with ``-v``)."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        try:
+            kind = "warning: " if record.levelno >= logging.WARNING else ""
+            print(f"lenssim: {kind}{record.getMessage()}", file=sys.stderr)
+        except Exception:  # a log line must never end a command
+            self.handleError(record)
+
+
+def configure_logging(verbosity: int) -> None:
+    """The ``lenssim`` logger for a command: one stderr handler; WARNING, or INFO with ``-v``."""
+    logger = logging.getLogger("lenssim")
+    if not any(isinstance(h, _StderrHandler) for h in logger.handlers):
+        logger.addHandler(_StderrHandler())
+    logger.propagate = False
+    logger.setLevel(logging.INFO if verbosity > 0 else logging.WARNING)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -66,6 +104,7 @@ def main(argv: list[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse: --help (0) or a usage error (2)
         return int(exc.code or 0)
+    configure_logging(getattr(args, "verbose", 0) or 0)
     try:
         return int(args.func(args) or 0)
     except UserError as err:

@@ -248,6 +248,9 @@ def probe(requested: str = "auto", spectral: bool = False) -> EngineReport:
     import drjit as dr
     import mitsuba as mi
 
+    from lenssim import engine_log
+
+    engine_log.install()  # before a backend starts: its warnings go to lenssim's log, not the terminal
     available = list(mi.variants())
     cuda, cuda_reason = _cuda_usable()
     llvm_ok = bool(llvm.path) and dr.has_backend(dr.JitBackend.LLVM)
@@ -300,7 +303,9 @@ def set_variant(requested: str = "auto", spectral: bool = False) -> str:
 
     if mi.variant() != report.variant:
         mi.set_variant(report.variant)
-    from lenssim import mitsuba_plugins
+    from lenssim import engine_log, mitsuba_plugins
+
+    engine_log.install()  # Mitsuba's logger exists once a variant is set
 
     mitsuba_plugins.preload()  # every plugin from the package folder, none from the cwd or a scene's folder
     if report.variant.startswith("scalar") and requested in ("auto", None) and not _WARNED:

@@ -36,7 +36,9 @@ class FrameResult:
                 float32}, truth key path of its file name or None), written as
                 ``<basename>_<suffix>.exr`` (the diffraction stage's ``psf``); None: none.
     timings_s:  where that time went, stage key → seconds (:mod:`lenssim.timings`); ``write`` is
-                filled in by :func:`lenssim.pipeline.write_outputs`. None for a direct render.
+                filled in by :func:`lenssim.pipeline.write_outputs`.
+    engine_log: the lines Mitsuba and Dr.Jit logged while the frame was made (:mod:`lenssim.engine_log`;
+                the truth's ``render.engine_log``, a batch frame's manifest line); None: none.
     """
 
     image: np.ndarray
@@ -48,3 +50,4 @@ class FrameResult:
     wall_time_s: float = 0.0
     timings_s: dict | None = None
     extra_exr: dict | None = None
+    engine_log: list | None = None

@@ -2,7 +2,10 @@
 
 :func:`render_frame` makes a :class:`~lenssim.frame.FrameResult` through the scene's frame
 stages (:mod:`lenssim.stages`: the lens's, then the sensor); :func:`write_outputs` writes one
-with the scene's render settings. Shared by ``lenssim render`` and the tools built on it; one
+with the scene's render settings. It is the one frame path: ``lenssim render`` (through
+:func:`render_to_files`), the Python API (:func:`render`, which ``lenssim.render`` and
+``Renderer.render`` call), batch, calib, dof, dolly and sequence all make their frames with it, so
+a frame is the same whichever door it came through (``tests/core/test_one_frame_path.py``). One
 :class:`~lenssim.renderer.Renderer` can be passed in so many frames reuse one loaded scene.
 """
 
@@ -16,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from lenssim.formats.atomic import file_set, write_bytes
-from lenssim.formats.exr import electrons_channels, exr_attributes, write_exr
+from lenssim.formats.exr import DEFAULT_ZIP_LEVEL, electrons_channels, exr_attributes, write_exr
 from lenssim.formats.jsonfile import write_json
 from lenssim.formats.png import encode as png_encode
 from lenssim.formats.raw import check_dn, write_raw_tiff
@@ -25,7 +28,43 @@ from lenssim.frame import FrameResult
 from lenssim.names import check_file_stem
 
 
-def render_frame(scene, renderer=None, *, batch: dict | None = None):
+def with_settings(scene, *, spp: int | None = None, seed: int | None = None, variant: str | None = None,
+                  camera=None, depth: bool | None = None):
+    """``scene`` with the render settings and camera given (None: the scene's own), each checked as
+    its scene key is (``render.spp``, ``render.seed``, ``render.variant``, ``render.depth_map``): the
+    scene ``lenssim render --spp … --seed … --variant … --depth`` renders. ``scene`` is not changed."""
+    from lenssim.scene import RENDER_FIELDS
+    from lenssim.schema import check_value
+
+    given = {"spp": spp, "seed": seed, "variant": variant, "depth_map": depth}
+    changes = {key: check_value(flag_source(key), f"render.{key}", value, RENDER_FIELDS[key])
+               for key, value in given.items() if value is not None}
+    if not changes and camera is None:
+        return scene
+    out = dataclasses.replace(scene, render=dataclasses.replace(scene.render, **changes)) if changes else scene
+    return dataclasses.replace(out, camera=camera) if camera is not None else out
+
+
+def flag_source(key: str) -> str:
+    """The name an API argument's error is given under (as the CLI flag that sets the key)."""
+    return {"spp": "--spp", "seed": "--seed", "variant": "--variant", "depth_map": "--depth"}[key]
+
+
+def render(scene, *, spp: int | None = None, seed: int | None = None, variant: str | None = None, camera=None,
+           depth: bool | None = None, stages="all", renderer=None):
+    """The frame ``lenssim render`` writes for ``scene``, in memory (a :class:`~lenssim.frame.FrameResult`):
+    the same image bit for bit (same seed, spp and variant), the same truth apart from the file
+    names and the timings, and the depth, electrons, raw and preview planes where the scene asks
+    for them. ``spp``, ``seed``, ``variant``, ``camera``, ``depth`` replace the scene's (as
+    ``--spp``, ``--seed``, ``--variant``, ``--depth`` and a moved camera would); ``stages``:
+    ``"all"`` (every stage the scene asks for), ``"none"`` (the radiance the renderer made, before
+    the lens and sensor stages) or a list of stage names (:func:`lenssim.stages.registered_names`).
+    ``renderer``: a :class:`~lenssim.renderer.Renderer` to reuse when it accepts the scene."""
+    scene = with_settings(scene, spp=spp, seed=seed, variant=variant, camera=camera, depth=depth)
+    return render_frame(scene, renderer, stages=stages)
+
+
+def render_frame(scene, renderer=None, *, batch: dict | None = None, stages="all"):
     """Render one frame of ``scene`` through its stages (:mod:`lenssim.stages`).
 
     1. the stages the scene asks for (:func:`lenssim.stages.stages_for`: the lens's, then the
@@ -39,6 +78,8 @@ def render_frame(scene, renderer=None, *, batch: dict | None = None):
 
     ``renderer`` (a :class:`lenssim.renderer.Renderer` whose loaded geometry matches, see
     ``Renderer.accepts``) is reused when given, so many frames share one loaded scene.
+    ``stages``: which of the scene's stages run (:func:`lenssim.stages.stages_for`): ``"all"``,
+    ``"none"`` or a list of names; the truth's ``render.stages`` lists those that ran.
     ``batch`` ({"index", "name", "params"}): a batch frame; its truth has no wall time and no
     timings (the manifest keeps them, so the same seed gives the same bytes) and ends with this
     ``batch`` entry. Where the time went (:mod:`lenssim.timings`: load, compile, render, lens,
@@ -49,34 +90,32 @@ def render_frame(scene, renderer=None, *, batch: dict | None = None):
 
     clock = FrameClock()
     try:
-        return _render_frame(scene, renderer, batch, clock)
+        return _render_frame(scene, renderer, batch, clock, stages)
     finally:
         clock.stop()
 
 
-def _render_frame(scene, renderer, batch, clock):
-    from lenssim.renderer import Renderer, sampler_kind
+def _render_frame(scene, renderer, batch, clock, which):
+    from lenssim import engine_log
+    from lenssim.renderer import Renderer
+    from lenssim.samplers import resolve as resolve_sampler
     from lenssim.stages import FrameContext, RenderRequest, stages_for
     from lenssim.truth import build_truth, depth_entry
 
+    stages = stages_for(scene, which)  # the stages' checks, before anything loads or renders
     if renderer is None or not renderer.accepts(scene):
         renderer = Renderer(scene)
     renderer.use(scene)  # its object and light values (positions, colours, strengths), set in place
     clock.lap("load")
-    stages = stages_for(scene)
     camera, settings = scene.camera, scene.render
     request = RenderRequest(camera=camera, spp=settings.spp, seed=settings.seed)
     ctx = FrameContext(scene=scene, renderer=renderer, camera=camera, request=request, seed=settings.seed)
     for stage in stages:
         stage.plan(request, ctx)
-    image = render_request(renderer, scene, request)
-    # kept as it was before the stages (the truth's bytes): a render the stages reshaped (ideal
-    # camera, passes, lens rays) records the spp asked for as taken, a direct one what the sampler
-    # reported; the sampler kind is the one for the scene's spp (the warp's ideal render may use
-    # another: spp 2 at ss 2 renders 1 stratified sample per ideal pixel)
-    direct = (request.camera is camera and request.spp == settings.spp and request.channel_passes is None
-              and request.lens_rays is None)
-    taken = renderer.last_sample_count if direct else settings.spp
+    image, taken = render_request(renderer, scene, request)
+    taken *= request.rendered_per_output_pixel
+    # the sampler kind is the one for the scene's spp (the warp's ideal render may use another:
+    # spp 2 at ss 2 renders 1 stratified sample per ideal pixel)
     clock.lap("render")
     for stage in stages:
         if stage.has_image_step:
@@ -96,20 +135,30 @@ def _render_frame(scene, renderer, batch, clock):
     wall = clock.elapsed()
     timings = clock.stop()
     renderer.frames_rendered += 1
-    run = renderer.run_info(settings.spp, settings.seed, sampler_kind(settings.sampler, settings.spp), taken,
+    engine_lines = engine_log.take()  # what Mitsuba and Dr.Jit said since the last frame
+    run = renderer.run_info(settings.spp, settings.seed, resolve_sampler(settings.sampler, settings.spp), taken,
                             image.shape[2], None if batch is not None else wall)
-    if batch is None:  # a batch frame's truth has no timings (the manifest keeps them)
-        run = dataclasses.replace(run, timings_s=timings)
+    run = dataclasses.replace(run, stages=tuple(stage.name for stage in stages))
+    if batch is None:  # a batch frame's truth has no timings or engine lines (the manifest keeps them)
+        run = dataclasses.replace(run, timings_s=timings, engine_log=tuple(engine_lines) or None)
+    lens_ran = which == "all" or any(stage.name in LENS_STAGE_NAMES for stage in stages)
     truth = build_truth(scene, camera, run, depth=depth_entry(through) if depth is not None else None,
-                        lens=scene.lens, parts=[stage.truth(ctx) for stage in stages], batch=batch)
+                        lens=scene.lens if lens_ran else None, parts=[stage.truth(ctx) for stage in stages],
+                        batch=batch)
     extra = {k: v for stage in stages for k, v in (getattr(stage, "extra_exr", None) or {}).items()}
     return FrameResult(image=image, truth=truth, depth=depth, electrons=ctx.electrons, raw=ctx.raw,
-                       preview=ctx.preview, wall_time_s=wall, timings_s=timings, extra_exr=extra or None)
+                       preview=ctx.preview, wall_time_s=wall, timings_s=timings, extra_exr=extra or None,
+                       engine_log=engine_lines or None)
+
+
+#: The stages that apply the scene's ``[lens]`` table (its truth entry goes with them).
+LENS_STAGE_NAMES = ("mechanical_stop", "lens_rays", "lens_warp", "axial_chromatic")
 
 
 def render_request(renderer, scene, request):
     """Render what the stages asked for: one render, or one per channel pass (each keeps its
-    channel); (H, W, C) float32 numpy, or the Dr.Jit tensor with ``request.device`` (one render).
+    channel); returns (image, samples taken per rendered pixel, as the sampler reported): the image
+    (H, W, C) float32 numpy, or the Dr.Jit tensor with ``request.device`` (one render).
     Moving objects: the mean of the sub-frames (:mod:`lenssim.motion.objects`)."""
     from lenssim.motion import objects as moving_objects
 
@@ -124,34 +173,40 @@ def _render_sub_frames(renderer, scene, request):
     parts = moving_objects.sub_frames(scene, request.camera)
     spp = max(1, round(request.spp / len(parts)))
     acc = None
+    taken = 0
     for k, (scene_k, camera_k) in enumerate(parts):
         renderer.reload(scene_k)
         sub = dataclasses.replace(request, camera=camera_k, spp=spp, seed=(request.seed + 7919 * k) % 2**31,
                                   device=False)
-        image = _host(_render_request(renderer, scene_k, sub)).astype(np.float64)
+        image, taken_k = _render_request(renderer, scene_k, sub)
+        image = _host(image).astype(np.float64)
+        taken += taken_k
         acc = image if acc is None else acc + image
     renderer.reload(scene)  # the loaded geometry the renderer's key describes
     # global: each sub-frame is its slice's image (the mean); rolling: each already carries
     # slice / exposure inside its lines' windows (the sum)
     rolling = request.camera.shutter.kind == "rolling"
-    return (acc if rolling else acc / len(parts)).astype(np.float32)
+    return (acc if rolling else acc / len(parts)).astype(np.float32), taken
 
 
 def _render_request(renderer, scene, request):
     lens_rays = request.lens_rays
+    frame = request.frame  # the lens model's radius is normalised by the frame, not its margin
+    frame_size = (frame.width, frame.height)
     if request.channel_passes is None:
-        return renderer.render_radiance(request.camera, request.spp, request.seed,
-                                        lens_rays=None if lens_rays is None else (lens_rays, 1),
-                                        device=request.device, stop=request.stop, scene=scene,
-                                        readout=request.readout)
+        image = renderer.render_radiance(request.camera, request.spp, request.seed,
+                                         lens_rays=None if lens_rays is None else (lens_rays, 1, frame_size),
+                                         device=request.device, stop=request.stop, scene=scene,
+                                         readout=request.readout)
+        return image, renderer.last_sample_count
     planes = []
-    for p in request.channel_passes:
+    for p in request.channel_passes:  # each channel's samples come from its own pass
         cam = dataclasses.replace(request.camera, **p.camera_changes) if p.camera_changes else request.camera
         img = renderer.render_radiance(cam, request.spp, p.seed,
-                                       lens_rays=None if lens_rays is None else (lens_rays, p.channel),
+                                       lens_rays=None if lens_rays is None else (lens_rays, p.channel, frame_size),
                                        stop=request.stop, scene=scene, readout=request.readout)
         planes.append(img[..., p.channel])
-    return np.stack(planes, axis=-1).astype(np.float32)
+    return np.stack(planes, axis=-1).astype(np.float32), renderer.last_sample_count
 
 
 def _host(image):
@@ -187,6 +242,7 @@ def write_outputs(frame, out_dir: Path, basename: str, settings=None) -> list[Pa
 def _write_frame_files(frame, out_dir: Path, basename: str, settings) -> list[Path]:
     formats = ("exr", "png") if settings is None else settings.outputs
     codec = "zip" if settings is None else settings.exr_compression
+    zip_level = DEFAULT_ZIP_LEVEL if settings is None else settings.exr_zip_level
     image = frame.image
     written = []
     extra = frame.extra_exr or {}
@@ -211,7 +267,7 @@ def _write_frame_files(frame, out_dir: Path, basename: str, settings) -> list[Pa
             channels["Z"] = frame.depth
         if frame.electrons is not None:
             channels.update(electrons_channels(frame.electrons))
-        write_exr(exr_path, channels, exr_attributes(frame.truth), codec)
+        write_exr(exr_path, channels, exr_attributes(frame.truth), codec, zip_level=zip_level)
         written.append(exr_path)
     if png_bytes is not None:
         png_path = out_dir / f"{basename}.png"
@@ -219,7 +275,7 @@ def _write_frame_files(frame, out_dir: Path, basename: str, settings) -> list[Pa
         written.append(png_path)
     for suffix, (planes, _) in extra.items():
         path = out_dir / f"{basename}_{suffix}.exr"
-        write_exr(path, planes, None, codec)
+        write_exr(path, planes, None, codec, zip_level=zip_level)
         written.append(path)
     if raw_files:
         if raw_png_bytes is not None:

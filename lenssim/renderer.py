@@ -19,13 +19,11 @@ import numpy as np
 from lenssim import engine
 from lenssim.errors import ConfigError
 from lenssim.frame import FrameResult
-from lenssim.truth import RunInfo, build_truth, depth_entry
+from lenssim.samplers import resolve as resolve_sampler
+from lenssim.samplers import sampler_dict
+from lenssim.truth import RunInfo
 
 MAX_LANES_PER_PASS = 2**31
-
-#: The frame a direct render returns (:class:`lenssim.frame.FrameResult`; the old name).
-RenderResult = FrameResult
-
 
 def available_memory_bytes() -> int | None:
     try:
@@ -78,17 +76,23 @@ def release_device_memory(image_bytes: int) -> None:
         dr.flush_malloc_cache()
 
 
-def sampler_kind(kind: str, spp: int) -> str:
-    """Resolve ``auto``: ``stratified`` (about half the corner error of ``independent`` on
-    checkerboards, DESIGN.md) needs a square sample count; other counts use ``independent``."""
-    if kind != "auto":
-        return kind
-    root = int(round(spp ** 0.5))
-    return "stratified" if root * root == spp else "independent"
+_ROUNDING_SAID: set = set()
 
 
-def sampler_dict(kind: str, spp: int) -> dict:
-    return {"type": sampler_kind(kind, spp), "sample_count": int(spp)}
+def warn_if_rounded(source: str, kind: str, spp: int) -> None:
+    """One lenssim warning (once per process, kind and count) when the scene's sampler takes more
+    samples than asked (:func:`lenssim.samplers.samples_taken`); Mitsuba's own line about it only
+    reaches lenssim's log (:mod:`lenssim.engine_log`)."""
+    import logging
+
+    from lenssim.samplers import samples_taken
+
+    taken = samples_taken(kind, spp)
+    if taken != spp and (kind, spp) not in _ROUNDING_SAID:
+        _ROUNDING_SAID.add((kind, spp))
+        logging.getLogger("lenssim").warning(
+            f"{source}: render.sampler: {kind!r} takes {taken} samples per rendered pixel for the {spp} asked "
+            f"(the truth records both: render.spp, render.samples_per_pixel_taken)")
 
 
 def film_dict(width: int, height: int, responses=None) -> dict:
@@ -203,20 +207,24 @@ class Renderer:
             self.loads += 1
         self._shown = scene
 
-    def render_scene(self, scene, depth: bool | None = None, stop=None) -> FrameResult:
-        """Render another scene with the same geometry (see :meth:`accepts`) directly (no lens or
-        sensor stages: :func:`lenssim.pipeline.render_frame` applies those): its camera, spp and
-        seed; no reload, no recompilation unless the resolution is new."""
+    def render_scene(self, scene, depth: bool | None = None, stages="all") -> FrameResult:
+        """The frame of another scene with the same geometry (see :meth:`accepts`): its camera,
+        spp, seed, lens and sensor, through the one frame pipeline (:func:`lenssim.pipeline.render`,
+        ``stages`` as there); no reload, no recompilation unless the resolution is new."""
         if not self.accepts(scene):
             raise ValueError("scene geometry differs from the loaded one; make a new Renderer")
-        return self._render_direct(scene, scene.camera, scene.render.spp, scene.render.seed, depth, stop)
+        from lenssim.pipeline import render  # the frame layer, above this one (imported when used)
+
+        return render(scene, depth=depth, stages=stages, renderer=self)
 
     def _sensor(self, camera, spp: int, scene):
         from lenssim import raygen
 
+        warn_if_rounded(scene.source, resolve_sampler(scene.render.sampler, spp), spp)
         responses = sensor_responses(scene)
         resp_key = None if responses is None else hash(tuple(float(v) for _, vals in responses for v in vals[::7]))
-        key = (camera.width, camera.height, sampler_kind(scene.render.sampler, spp), resp_key, raygen.is_moving(camera))
+        key = (camera.width, camera.height, resolve_sampler(scene.render.sampler, spp), resp_key,
+               raygen.is_moving(camera))
         sensor = self._sensors.get(key)
         if sensor is None:
             check_memory(camera.width, camera.height, 3 if responses is None else len(responses), scene.source)
@@ -246,7 +254,7 @@ class Renderer:
         if lens_rays is None:
             sensor.set_lens_rays(None)
         else:
-            sensor.set_lens_rays(lens_rays[0], lens_rays[1], camera)
+            sensor.set_lens_rays(*lens_rays[:2], camera, size=lens_rays[2] if len(lens_rays) > 2 else None)
         sensor.set_stop(*(stop or (None, None)))
         sensor.set_readout(readout, camera)
         passes = spp_passes(camera.width, camera.height, spp)
@@ -336,34 +344,11 @@ class Renderer:
                        mitsuba_version=mi.MI_VERSION, drjit_version=drjit.__version__, wall_time_s=wall_time_s)
 
     def render(self, camera=None, spp: int | None = None, seed: int | None = None,
-               depth: bool | None = None, stop=None) -> FrameResult:
-        """Render one frame of the Renderer's scene directly (no lens or sensor stages);
-        ``camera`` defaults to the scene's."""
-        scene = self.scene
-        return self._render_direct(scene, camera or scene.camera, scene.render.spp if spp is None else spp,
-                                   scene.render.seed if seed is None else seed, depth, stop)
+               depth: bool | None = None, stages="all") -> FrameResult:
+        """One frame of the Renderer's scene through the one frame pipeline
+        (:func:`lenssim.pipeline.render`: the lens and sensor stages, ``stages`` as there);
+        ``camera``, ``spp``, ``seed``, ``depth`` default to the scene's."""
+        from lenssim.pipeline import render  # the frame layer, above this one (imported when used)
 
-    def _render_direct(self, scene, camera, spp, seed, depth, stop) -> FrameResult:
-        self.use(scene)
-        spp, seed = int(spp), int(seed)
-        if spp < 1:
-            raise ConfigError("--spp", "render.spp", f"must be >= 1 (got {spp})")
-        if not 0 <= seed < 2**31:
-            raise ConfigError("--seed", "render.seed", f"must be in 0 .. 2^31-1 (got {seed})")
-        t0 = time.perf_counter()
-        image = self.render_radiance(camera, spp, seed, stop=stop, scene=scene)
-        depth_arr = None
-        if depth if depth is not None else scene.render.depth_map:
-            depth_arr = self.depth_map(camera)
-        wall = time.perf_counter() - t0
-        self.frames_rendered += 1
-        run = self.run_info(spp, seed, sampler_kind(scene.render.sampler, spp), self.last_sample_count,
-                            image.shape[2], wall)
-        truth = build_truth(scene, camera, run, depth=depth_entry() if depth_arr is not None else None)
-        return FrameResult(image=image, truth=truth, depth=depth_arr, wall_time_s=wall)
+        return render(self.scene, spp=spp, seed=seed, camera=camera, depth=depth, stages=stages, renderer=self)
 
-
-def render(scene, spp: int | None = None, seed: int | None = None, variant: str | None = None,
-           camera=None, depth: bool | None = None) -> FrameResult:
-    """Render ``scene`` once (loads the Mitsuba scene; use :class:`Renderer` for many frames)."""
-    return Renderer(scene, variant=variant).render(camera=camera, spp=spp, seed=seed, depth=depth)

@@ -31,7 +31,12 @@ Stage protocol (override what the stage needs; the defaults do nothing):
 ``plan(request, ctx)`` change what the renderer renders: ``request.camera`` / ``request.spp`` (the
                       ideal image), ``request.split_channels()`` (one pass per channel, with
                       ``camera_changes`` or seeds of its own), ``request.stop`` / ``request.lens_rays``
-                      (ray-space hooks of the sensor's ray generation).
+                      (ray-space hooks of the sensor's ray generation), ``request.set_margin()`` (pixels
+                      rendered around the frame, for a stage whose image step spreads light across
+                      the frame's edges and crops them again: diffraction). A stage that replaces
+                      the frame rendered (the warp's ideal camera) does so with
+                      ``request.set_frame(camera)``, which keeps the margin; ``request.frame`` is
+                      the camera rendered without it.
 ``apply(image, ctx)`` the image step: (H, W, C) radiance in, the new image out (numpy float32, or a
                       Dr.Jit tensor when the class sets ``accepts_device = True`` and gets one).
                       Stages that do not override it have no image step.
@@ -46,6 +51,9 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import math
+
+import numpy as np
 
 
 @dataclasses.dataclass
@@ -60,6 +68,26 @@ class ChannelPass:
     camera_changes: dict = dataclasses.field(default_factory=dict)
 
 
+def padded_camera(camera, margin_px):
+    """``camera`` with ``margin_px`` = (m_x, m_y) more pixels on each side (negative: fewer): width
+    + 2·m_x, height + 2·m_y, the principal point (cx + m_x, cy + m_y); nothing else changes, so
+    pixel (u, v) of ``camera`` is pixel (u + m_x, v + m_y) of the result, on the same ray (the ray
+    generation of every model maps a pixel through K's centre and pitch, not the frame's size)."""
+    mx, my = (int(m) for m in margin_px)
+    if mx == 0 and my == 0:
+        return camera
+    K = np.array(camera.K, dtype=np.float64)
+    K[0, 2] += mx
+    K[1, 2] += my
+    return dataclasses.replace(camera, K=K, width=camera.width + 2 * mx, height=camera.height + 2 * my)
+
+
+def margin_pixels(margin, camera) -> tuple[int, int]:
+    """(m_x, m_y): the pixels of ``camera`` that span ``margin`` = (x, y) on the z = 1 image plane,
+    ⌈x·f_x⌉ and ⌈y·f_y⌉."""
+    return tuple(int(math.ceil(m * f - 1e-9)) if m > 0 else 0 for m, f in zip(margin, (camera.fx, camera.fy)))
+
+
 @dataclasses.dataclass
 class RenderRequest:
     """What the renderer renders for a frame, as the stages planned it.
@@ -69,7 +97,16 @@ class RenderRequest:
     that clips the thin lens's rays; lens_rays: a :class:`~lenssim.lens.config.LensConfig` whose
     inverse model the rays follow (ray-space lens mode); channel_passes: None (one render, all
     channels) or one :class:`ChannelPass` per channel; device: keep the image on the Dr.Jit
-    device for the next stage (only for one render; ignored with channel passes).
+    device for the next stage (only for one render; ignored with channel passes);
+    rendered_per_output_pixel: rendered pixels per output pixel (the warp's supersample², so the
+    truth's samples taken per output pixel are the sampler's count times this); readout:
+    (distortion, K, size) of the output camera whose rows a rolling shutter reads when the camera
+    rendered is another (the warp's ideal camera, a margin).
+
+    margin: (x, y) on the z = 1 image plane (a distance on the sensor over the sensor distance z′)
+    rendered beyond the frame on each side (:meth:`set_margin`); margin_px: the pixels of
+    ``camera`` that are margin on each side (``camera`` is :attr:`frame` padded by them,
+    :func:`padded_camera`).
     """
 
     camera: object
@@ -80,6 +117,33 @@ class RenderRequest:
     channel_passes: list | None = None
     device: bool = False
     readout: tuple | None = None
+    rendered_per_output_pixel: int = 1
+    margin: tuple = (0.0, 0.0)
+    margin_px: tuple = (0, 0)
+
+    @property
+    def frame(self):
+        """The camera rendered without its margin (the frame whose pixels the stages keep)."""
+        return padded_camera(self.camera, (-self.margin_px[0], -self.margin_px[1]))
+
+    def set_frame(self, camera) -> None:
+        """Render ``camera``'s frame (a stage's own camera, e.g. the warp's ideal one) with this
+        request's margin, in ``camera``'s pixels (:func:`margin_pixels`). A rolling shutter whose
+        rows no stage has mapped yet (``readout`` None) reads ``camera``'s rows: a margin pixel
+        takes the time of the nearest row or column of the frame (a sensor has none beyond it)."""
+        self.margin_px = margin_pixels(self.margin, camera)
+        self.camera = padded_camera(camera, self.margin_px)
+        shutter = getattr(camera, "shutter", None)
+        if self.margin_px != (0, 0) and self.readout is None and shutter is not None and shutter.is_rolling:
+            from lenssim.lens.distortion import Distortion  # none: the rendered pixel's own row, shifted
+
+            self.readout = (Distortion(), np.asarray(camera.K, np.float64), (camera.width, camera.height))
+
+    def set_margin(self, margin) -> None:
+        """Render ``margin`` = (x, y) (z = 1 image plane, ≥ 0) beyond the frame on each side."""
+        frame = self.frame
+        self.margin = (float(margin[0]), float(margin[1]))
+        self.set_frame(frame)
 
     def split_channels(self, n: int = 3) -> list:
         """One pass per channel (created once: seeds ``seed + c`` mod 2³¹, independent sample
@@ -199,10 +263,24 @@ def registered(cls, *, before: str | None = None):
         unregister(cls.name)
 
 
-def stages_for(scene) -> list:
-    """The stages ``scene`` asks for, in registry order (each class's :meth:`Stage.from_scene`)."""
+def stages_for(scene, which="all") -> list:
+    """The stages ``scene`` asks for, in registry order (each class's :meth:`Stage.from_scene`):
+    ``which`` = ``"all"`` of them, ``"none"``, or those of a list of registered names (a name not
+    registered is a ValueError naming the registered ones)."""
+    if which == "none":
+        return []
+    names = registered_names()
+    if which != "all":
+        if isinstance(which, str) or not all(isinstance(n, str) for n in which):
+            raise ValueError(f"stages: 'all', 'none' or a list of stage names (registered: {', '.join(names)}), "
+                             f"got {which!r}")
+        unknown = [n for n in which if n not in names]
+        if unknown:
+            raise ValueError(f"stages: no stage named {', '.join(map(repr, unknown))} (registered: {', '.join(names)})")
     out = []
     for cls in list(_registry()):
+        if which != "all" and cls.name not in which:
+            continue
         stage = cls.from_scene(scene)
         if stage is not None:
             out.append(stage)

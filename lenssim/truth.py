@@ -2,10 +2,10 @@
 
 :func:`build_truth` is pure: the validated scene, the output camera, the run (:class:`RunInfo`),
 the lens as configured, and the stages' own entries go in; the truth dict comes out. Every
-frame's truth is made by it — a direct render (:meth:`lenssim.renderer.Renderer.render`), a
-frame through the lens and sensor stages (:func:`lenssim.pipeline.render_frame`), a batch frame
-(no wall time: the manifest keeps it; plus its ``batch`` entry). Only the writers add to it
-afterwards: ``files``, the names of the files written with it.
+frame's truth is made by it, in :func:`lenssim.pipeline.render_frame` (the one frame path of the
+API, the CLI and the studies); a batch frame's has no wall time, timings or engine lines (the
+manifest keeps them) and ends with its ``batch`` entry. Only the writers add to it afterwards:
+``files``, the names of the files written with it.
 
 Entries, in the JSON's order::
 
@@ -25,6 +25,7 @@ import dataclasses
 
 from lenssim import __version__
 from lenssim.camera import vanishing
+from lenssim.scene import INTEGRATORS
 
 CONVENTIONS = ("OpenCV: X_cam = R·X_world + t; camera x right, y down, z forward; "
                "pixel (0,0) centre at (0,0); metres, radians, pixels; P = K[R|t] "
@@ -41,7 +42,10 @@ class RunInfo:
     (0 .. 2³¹−1); sampler: the resolved sampler kind; samples_per_pixel_taken: what the sampler
     reported; n_channels: channels of the radiance image (names: :data:`CHANNEL_NAMES`);
     wall_time_s: seconds, or None to leave it out (a batch keeps it in its manifest);
-    timings_s: stage key → seconds (:mod:`lenssim.timings`), or None to leave it out (likewise).
+    timings_s: stage key → seconds (:mod:`lenssim.timings`), or None to leave it out (likewise);
+    stages: the names of the frame stages that made the image, in order (None: left out);
+    engine_log: the lines Mitsuba and Dr.Jit logged for the frame (:mod:`lenssim.engine_log`;
+    None: left out, as in a batch, whose manifest keeps them).
     """
 
     variant: str
@@ -54,6 +58,8 @@ class RunInfo:
     drjit_version: str
     wall_time_s: float | None = None
     timings_s: dict | None = None
+    stages: tuple | None = None
+    engine_log: tuple | None = None
 
 
 def channel_names(n: int) -> list[str]:
@@ -109,12 +115,18 @@ def build_truth(scene, camera, run: RunInfo, *, depth: dict | None = None, lens=
         camera = reference_camera(camera)  # the pose at the exposure's reference time
     render = {"variant": run.variant, "spp": run.spp, "seed": run.seed, "sampler": run.sampler,
               "samples_per_pixel_taken": run.samples_per_pixel_taken, "reconstruction_filter": "box",
-              "integrator": r.integrator, "max_depth": r.max_depth, "mitsuba_version": run.mitsuba_version,
+              "integrator": r.integrator,
+              "max_depth": r.max_depth if "max_depth" in INTEGRATORS.get(r.integrator, ("max_depth",)) else None,
+              "mitsuba_version": run.mitsuba_version,
               "drjit_version": run.drjit_version, "lenssim_version": __version__}
+    if run.stages is not None:
+        render["stages"] = list(run.stages)
     if run.wall_time_s is not None:
         render["wall_time_s"] = run.wall_time_s
     if run.timings_s is not None:
         render["timings_s"] = dict(run.timings_s)
+    if run.engine_log:
+        render["engine_log"] = list(run.engine_log)
     truth = {
         "lenssim_version": __version__,
         "conventions": CONVENTIONS,

@@ -123,6 +123,8 @@ def _render(task: dict, frame: dict):
         # where the time went (lenssim.timings); write is added once the files are written
         record["timings_s"] = result[0].timings_s
         record["timings_s"]["load"] += load_s
+        if result[0].engine_log:  # what Mitsuba and Dr.Jit logged (the truth leaves it out in a batch)
+            record["engine_log"] = result[0].engine_log
     except Exception as exc:  # a failed frame is recorded; the batch goes on
         _failed(record, exc, "render failed")
         result = None

@@ -227,21 +227,27 @@ def render_views(scene_path: Path, out_dir: Path, frames: list[dict], progress=N
     return records
 
 
+#: The samplers a dataset prefers, best first (:func:`default_sampler`).
+DATASET_SAMPLERS = ("ldsampler", "multijitter")
+
+
 def default_sampler(raw: dict, scene) -> str | None:
     """The sampler a dataset renders with when its file (and ``--set``) leave ``render.sampler``
-    unset (None when it is set): ``ldsampler`` when the samples per rendered pixel (``render.spp``,
-    or spp / supersample² for the lens warp's ideal image) are a power of 4 (Mitsuba rounds its
-    count up to one), else ``multijitter`` (any count). In benchmarks/bench_calib_samplers.py
+    unset (None when it is set): of ``ldsampler`` and ``multijitter``, the first that takes exactly
+    the samples per rendered pixel (``render.spp``, or spp / supersample² for the lens warp's ideal
+    image; :func:`lenssim.samplers.samples_taken`: ldsampler keeps powers of 4 from 4 on), else
+    ``independent``, so the samples taken are the samples asked. In benchmarks/bench_calib_samplers.py
     (1280×960 checkerboard views) the two gave the smallest corner errors per render second of the
     five samplers at 16, 64 and 256 spp (README: calibration accuracy per second)."""
     render = raw.get("render")
     if isinstance(render, dict) and "sampler" in render:
         return None
     from lenssim.lens.stages import LensWarp
+    from lenssim.samplers import first_exact
 
     warp = LensWarp.from_scene(scene)
     n = warp.spp_ideal if warp is not None else scene.render.spp
-    return "ldsampler" if n & (n - 1) == 0 and (n.bit_length() - 1) % 2 == 0 else "multijitter"
+    return first_exact(DATASET_SAMPLERS, n)
 
 
 def _rot_list(R):

@@ -149,11 +149,12 @@ class LensWarp(Stage):
 
     def plan(self, request, ctx):
         wi, hi = self.size_ideal
-        output = request.camera
+        output = request.frame  # without the margin a stage asked for (diffraction): it follows the ideal frame
         if output.shutter is not None and output.shutter.is_rolling:  # the output's rows are read
             request.readout = (self.lens.distortion, output.K, (output.width, output.height))
-        request.camera = dataclasses.replace(request.camera, K=self.K_ideal, width=wi, height=hi)
+        request.set_frame(dataclasses.replace(output, K=self.K_ideal, width=wi, height=hi))
         request.spp = self.spp_ideal
+        request.rendered_per_output_pixel = self.lens.supersample ** 2
         request.device = True
 
     def apply(self, image, ctx):
@@ -170,8 +171,7 @@ class LensWarp(Stage):
     def truth(self, ctx):
         ss = self.lens.supersample
         wi, hi = self.size_ideal
-        return {"render": {"spp": self.spp_ideal * ss * ss},
-                "lens": {"ideal_render": {"K": self.K_ideal.tolist(), "image_size": [wi, hi], "supersample": ss,
+        return {"lens": {"ideal_render": {"K": self.K_ideal.tolist(), "image_size": [wi, hi], "supersample": ss,
                                           "spp_per_ideal_pixel": self.spp_ideal}}}
 
 

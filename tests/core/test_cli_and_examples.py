@@ -2,16 +2,13 @@
 
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 import lenssim
 from lenssim.cli import main
-
-ROOT = Path(__file__).resolve().parents[2]
-SCENES = sorted((ROOT / "scenes").glob("*.toml"))
+from shipped_scenes import POINT_SCENES, SCENES, small_overrides
 
 
 def test_help_lists_commands(capsys):
@@ -27,10 +24,6 @@ def test_python_dash_m_runs_and_reports_bad_input_without_traceback(tmp_path):
     assert "not found" in proc.stderr and "Traceback" not in proc.stderr
 
 
-#: Shipped scenes whose only content is a point source (the pinhole study's point target).
-POINT_SCENES = {"pinhole_definition"}
-
-
 @pytest.mark.parametrize("path", SCENES, ids=[p.stem for p in SCENES])
 def test_example_scene_renders(path, tmp_path):
     scene = lenssim.load(path)
@@ -42,14 +35,7 @@ def test_example_scene_renders(path, tmp_path):
         assert np.isfinite(result.image).all() and result.image.sum() > 0.1  # the point's flux
         assert np.count_nonzero(result.image.max(axis=2) > 1e-3 * result.image.max()) > 100  # diffracted
         return
-    overrides = [f"camera.resolution=[{w // 8}, {h // 8}]", "render.spp=1"]
-    cam = scene.raw["camera"]
-    for key in ("fx_px", "fy_px"):
-        if key in cam:
-            overrides.append(f"camera.{key}={cam[key] / 8}")
-    if "principal_point_px" in cam:
-        overrides.append(f"camera.principal_point_px=[{scene.camera.cx / 8}, {scene.camera.cy / 8}]")
-    small = scene.with_overrides(overrides)
+    small = scene.with_overrides(small_overrides(scene))
     result = lenssim.render(small)
     assert result.image.shape == (h // 8, w // 8, 3)
     assert np.isfinite(result.image).all() and result.image.mean() > 0.01

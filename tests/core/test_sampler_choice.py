@@ -37,3 +37,37 @@ def test_unknown_sampler_is_refused(tmp_path):
     path.write_text(SCENE)
     with pytest.raises(ConfigError, match="render.sampler"):
         lenssim.load(path, overrides=["render.sampler=sobol"])
+
+
+# -- the samples taken are the samples asked (issue 22 §3) ---------------------------------------
+def test_samples_taken_is_mitsubas_own_rounding():
+    """lenssim.samplers.samples_taken against each Mitsuba sampler's own sample_count()."""
+    import mitsuba as mi
+
+    from lenssim import engine, samplers
+
+    engine.set_variant("auto")
+    for kind in samplers.KINDS:
+        for n in range(1, 140):
+            taken = mi.load_dict({"type": kind, "sample_count": n}).sample_count()
+            assert samplers.samples_taken(kind, n) == taken, (kind, n)
+
+
+@pytest.mark.parametrize("spp", [1, 2, 3, 4, 5, 6, 7, 8, 12, 16])
+def test_lenssims_own_choices_take_the_samples_asked(spp):
+    from lenssim import samplers
+    from lenssim.calib.dataset import DATASET_SAMPLERS
+
+    for kind in (samplers.resolve("auto", spp), samplers.first_exact(DATASET_SAMPLERS, spp)):
+        assert samplers.samples_taken(kind, spp) == spp, (kind, spp)
+
+
+def test_a_warped_frame_takes_the_samples_asked(tmp_path):
+    """The warp renders its ideal frame at supersample² × fewer samples per ideal pixel (1 for
+    --spp 4 at 2×): a sampler that rounds 1 up to 4 took 4× the work (the calib datasets' ldsampler)."""
+    path = tmp_path / "s.toml"
+    path.write_text(SCENE + "[lens.distortion]\nmodel = \"opencv\"\nk1 = -0.2\n")
+    scene = lenssim.load(path, overrides=["render.spp=4"])
+    render = lenssim.render(scene).truth["render"]
+    assert (render["spp"], render["samples_per_pixel_taken"]) == (4, 4)
+    assert lenssim.render(scene).truth["lens"]["ideal_render"]["spp_per_ideal_pixel"] == 1

@@ -75,6 +75,7 @@ def test_a_stage_registered_from_a_test_changes_the_frame():
     for truth in (t, base.truth):
         truth["render"].pop("wall_time_s"), truth["render"].pop("timings_s")
     t.pop("test_doubling"), t["render"].pop("doubled")
+    assert t["render"].pop("stages") == [*base.truth["render"].pop("stages"), "test_doubling"]  # the names run
     assert t == base.truth  # nothing else in the truth changed
     np.testing.assert_array_equal(render_frame(s, renderer).image, base.image)  # unregistered: gone
 
@@ -135,3 +136,37 @@ def test_a_stage_before_the_warp_sees_the_ideal_image_on_the_host():
     assert ideal_hw == shape[:2] and ideal["supersample"] == 2 and shape[1] > 2 * W
     assert frame.truth["render"]["spp"] == 16 and ideal["spp_per_ideal_pixel"] == 4
     assert frame.image.shape == (H, W, 3)
+
+
+class Margin(stages.Stage):
+    """Renders a margin around the frame and crops it again (what diffraction does, without its
+    convolution): the frame must not change, whichever lens path renders it."""
+
+    name = "test_margin"
+
+    @classmethod
+    def from_scene(cls, scene):
+        return cls()
+
+    def plan(self, request, ctx):
+        request.set_margin((0.25, 0.25))
+
+    def apply(self, image, ctx):
+        mx, my = ctx.request.margin_px  # in the pixels rendered (the warp's ideal ones)
+        assert mx > 0 and my > 0
+        return np.asarray(image)[my:image.shape[0] - my, mx:image.shape[1] - mx]
+
+
+@pytest.mark.parametrize("distortion", [{"model": "opencv", "k1": -0.2}, {"model": "ptlens", "a": 0.05},
+                                        {"model": "poly3", "k1": -0.03}])
+@pytest.mark.parametrize("mode", ["warp", "rays"])
+def test_a_margin_leaves_the_frame_as_it_was(distortion, mode):
+    """The lens model's radius is the frame's (Lensfun's models normalise by its size), not the
+    rendered area's: the frame with a margin is the frame without one, up to the sample noise."""
+    lens = {"mode": mode, "distortion": distortion}
+    base = render_frame(scene(lens, spp=16)).image
+    noise = np.abs(render_frame(scene(lens, spp=16, seed=12)).image - base).mean()  # another seed's
+    with stages.registered(Margin, before="lens_warp"):
+        framed = render_frame(scene(lens, spp=16)).image
+    assert framed.shape == base.shape
+    assert np.abs(framed - base).mean() < 1.25 * noise, (np.abs(framed - base).mean(), noise)
