@@ -8,6 +8,8 @@
     wavelengths_nm = [610, 550, 465]   # optional: one wavelength per channel, no band integration
     band_integrate = true         # with a [sensor]: integrate over each channel's band
     write_psf = false             # write <stem>_psf.exr next to the frame
+    margin_energy = 1e-4          # every model: the PSF energy the rendered margin may leave out
+    max_render_area = 4.0         # every model: frame + margin at most this multiple of the frame
 
 The table is a key of ``[lens]`` (:data:`lenssim.lens.config.LENS_FIELDS`), but a ``[lens]``
 that holds only ``diffraction`` is no lens effect: :func:`lenssim.scene.from_dict` then leaves
@@ -20,6 +22,14 @@ The wavelengths a stage uses (:func:`lenssim.diffraction.stage.channel_spectra`)
 absent: with a [sensor], each channel's band weighted by the sensor's response (QE · filter ·
 photon count per joule, ∝ λ) — integrated (``band_integrate = true``) or its weighted mean
 wavelength (false); without a sensor [610, 550, 465] nm (a one-channel image: 550 nm).
+
+The margin (:mod:`lenssim.diffraction.margin`): the frame is rendered with a margin around it,
+convolved, and cropped, so light spreads out of the frame and comes in from beyond it as it
+does on a real sensor. The margin is the distance beyond which a straight edge holds
+``margin_energy`` of the PSF's energy; the Airy pattern's tail falls only as 2λN/(π³d), so
+1e-4 asks for 645 λN. ``max_render_area`` caps the cost: where the margin would make the
+rendered area larger than that multiple of the frame's, it is cut to fit, and the truth's
+``diffraction.margin`` gives the energy it leaves out.
 
 Other helpers add models to :data:`DIFFRACTION` ("pupil", "fresnel"); keys of their variants
 that :class:`DiffractionConfig` has no field for travel in ``options``.
@@ -36,7 +46,17 @@ F = Field
 #: Default R, G, B wavelengths (m) without a sensor curve.
 DEFAULT_WAVELENGTHS_M = (610e-9, 550e-9, 465e-9)
 
+#: The overscan margin (every model; :mod:`lenssim.diffraction.margin`, :mod:`lenssim.diffraction.stage`).
+MARGIN_FIELDS = {
+    "margin_energy": F("float", 1e-4, "the PSF energy the rendered margin may leave out: the frame is rendered with a "
+                                      "margin as wide as the distance beyond which a straight edge holds this fraction "
+                                      "of the PSF's energy, convolved, then cropped", min=1e-6, max=0.5),
+    "max_render_area": F("float", 4.0, "the rendered area (the frame and its margin) at most this multiple of the "
+                                       "frame's: a margin it cuts leaves out more than margin_energy (the truth's "
+                                       "diffraction.margin says how much)", min=1.0, max=1e4),
+}
 AIRY_FIELDS = {
+    **MARGIN_FIELDS,
     "wavelengths_nm": F("vec3", None, "the R, G, B channels' wavelengths (given: one wavelength per channel, no band "
                                       "integration; default: from the [sensor]'s response, else 610, 550, 465)",
                         "nm", min=0.0, min_exclusive=True, max=1e5),
@@ -47,6 +67,7 @@ AIRY_FIELDS = {
 #: model = "pupil" (camera.model = "lens"; lenssim.diffraction.pupil_stage): the field-varying
 #: pupil-function PSF of the traced lens, one per tile and channel.
 PUPIL_FIELDS = {
+    **MARGIN_FIELDS,
     "wavelengths_nm": AIRY_FIELDS["wavelengths_nm"],
     "tiles": F("ivec2", [4, 3], "tiles across and down the frame: one PSF per tile and channel, blended "
                                 "bilinearly between tile centres", min=1, max=16),
@@ -92,6 +113,16 @@ class DiffractionConfig:
 
     def option(self, key: str, default=None):
         return dict(self.options).get(key, default)
+
+    @property
+    def margin_energy(self) -> float:
+        """The PSF energy the rendered margin may leave out (:data:`MARGIN_FIELDS`)."""
+        return float(self.option("margin_energy", MARGIN_FIELDS["margin_energy"].default))
+
+    @property
+    def max_render_area(self) -> float:
+        """The rendered area's cap, a multiple of the frame's (:data:`MARGIN_FIELDS`)."""
+        return float(self.option("max_render_area", MARGIN_FIELDS["max_render_area"].default))
 
     def to_truth(self) -> dict:
         return {"model": self.model, "wavelengths_m": None if self.wavelengths_m is None else list(self.wavelengths_m),

@@ -1,27 +1,23 @@
-"""Convolution of a linear (H, W, C) image with one PSF per channel, by FFT, with mirror edges.
+"""Convolution of a linear (H, W, C) image with one PSF per channel, by FFT, on a grid larger than the image.
 
 Dr.Jit has no FFT, so this runs on the host with scipy.fft (pocketfft) in float32 / complex64,
 ``workers`` = the CPU count; a Dr.Jit tensor is copied to the host once (:func:`host_image`).
 
-Edge mode ("mirror"): the frame's edges reflect — light that the PSF carries out of the frame
-comes back in, mirrored at the edge it crossed (half-sample symmetric, numpy's "symmetric"), and
-nothing wraps around to the opposite edge. For a PSF mirror-symmetric in x and y this is the same
-as taking the scene beyond the frame to be the frame's mirror image. It is exact to any PSF size
-(no truncation): the reflections of the frame tile the plane with period (2H, 2W), so a circular
-convolution of the zero-padded (2H, 2W) image, folded back onto the frame, *is* the infinite
-series of reflections; and it keeps the flux exactly for any PSF.
+Edges: none are mirrored. The image given is the rendered area — the frame and the margin the
+stage rendered around it (:mod:`lenssim.diffraction.margin`) — and zero beyond it; the stage keeps
+the frame (``crop``). The grid is the image plus ``guard`` zero pixels per axis
+(:func:`fft_shape`, then scipy.fft.next_fast_len), periodic: the light a PSF carries past the
+grid's edge re-enters at the opposite edge, so with a guard g it reaches the frame only after
+travelling at least m + g (a margin m on each side of the frame, plus g of zeros); the stage
+takes g = the rendered area's own size (at least the PSF array's radius), so wrapped light has
+crossed the whole area again (a guard of m alone let a point's wrapped Airy tail add 1.4e-3 to a
+128² frame at f/32).
 
-- :func:`convolve_transfer_dct`: a PSF mirror-symmetric in x and in y (the circle), given by its
-  spectrum on the DCT grid (:func:`dct_frequencies`): DCT-II, multiply, inverse DCT-II — the
-  symmetric convolution theorem (Martucci 1994), at the cost of two real FFTs of the frame.
-- :func:`convolve_transfer_fft`: any PSF (a rotated polygon), given by its spectrum on the rfft
-  grid of the (2H, 2W) period (:func:`fft_frequencies`): zero-pad, multiply, fold back.
-- :func:`convolve_kernels`: an explicit kernel array per channel (e.g. a pupil-function PSF),
-  linear convolution of the mirror-padded image (pad = the kernel's half size), FFT size
-  :func:`scipy.fft.next_fast_len`.
+- :func:`convolve_transfer`: the PSF given by its spectrum on the rfft2 grid of that shape
+  (:func:`frequencies`; real or complex, one per channel): rfft2, multiply, inverse, crop.
 
-Flux: with T(0) = 1 (a kernel summing to 1) the frame's total is kept (to float32 rounding) on
-both transfer paths, whatever the PSF; :func:`convolve_kernels` keeps it for mirror-symmetric kernels.
+Flux: with T(0) = 1 (a kernel summing to 1) the grid keeps the image's total exactly (to float32
+rounding); the frame keeps what lands in it.
 """
 
 from __future__ import annotations
@@ -42,86 +38,44 @@ def host_image(image) -> np.ndarray:
     return np.array(image, dtype=np.float32)
 
 
-def dct_frequencies(height: int, width: int, pitch_m) -> tuple[np.ndarray, np.ndarray]:
-    """(ν_x (W,), ν_y (H,)) cycles/m of the DCT-II grid of an (H, W) image with pitch (p_x, p_y):
-    ν = k / (2·n·p), k = 0 … n − 1."""
-    return (np.arange(width) / (2.0 * width * pitch_m[0]), np.arange(height) / (2.0 * height * pitch_m[1]))
+def fft_shape(height: int, width: int, guard=(0, 0)) -> tuple[int, int]:
+    """(n_y, n_x): the FFT grid of an (H, W) image with ``guard`` = (g_x, g_y) zero pixels added
+    per axis, each rounded up to scipy.fft.next_fast_len."""
+    from scipy import fft
+
+    return (fft.next_fast_len(int(height) + int(guard[1]), real=True),
+            fft.next_fast_len(int(width) + int(guard[0]), real=True))
 
 
-def fft_frequencies(height: int, width: int, pitch_m) -> tuple[np.ndarray, np.ndarray]:
-    """(ν_x (W + 1,), ν_y (2H,)) cycles/m of the rfft2 grid of the (2H, 2W) period."""
-    return np.fft.rfftfreq(2 * width, pitch_m[0]), np.fft.fftfreq(2 * height, pitch_m[1])
+def frequencies(shape, pitch_m) -> tuple[np.ndarray, np.ndarray]:
+    """(ν_x (n_x//2 + 1,), ν_y (n_y,)) cycles/m of the rfft2 grid of ``shape`` = (n_y, n_x) with
+    pixel pitch (p_x, p_y) m."""
+    n_y, n_x = shape
+    return np.fft.rfftfreq(int(n_x), pitch_m[0]), np.fft.fftfreq(int(n_y), pitch_m[1])
 
 
-def convolve_transfer_dct(image, transfers) -> np.ndarray:
-    """``image`` (H, W, C) convolved per channel c with the PSF whose spectrum on the DCT grid is
-    ``transfers[c]`` ((H, W) real, :func:`dct_frequencies`; a PSF mirror-symmetric in x and y),
-    mirror edges. Returns (H, W, C) float32."""
+def convolve_transfer(image, transfers, shape, crop=None) -> np.ndarray:
+    """``image`` (H, W, C), zero beyond it, convolved per channel c with the PSF whose spectrum on
+    the rfft2 grid of ``shape`` (:func:`frequencies`) is ``transfers[c]`` ((n_y, n_x//2 + 1) real
+    or complex); the grid is periodic (module docstring). ``crop`` = (y0, x0, h, w): the block of
+    the result kept (the frame; default the image's own H × W at (0, 0)). Returns (h, w, C) float32."""
     from scipy import fft
 
     img = host_image(image)
-    # all channels at once along axes 0 and 1 (pocketfft runs the interleaved channels' 1-D
-    # transforms together; no per-plane copies); dctn's output is a new array, the inverse in place
-    spec = fft.dctn(img, type=2, axes=(0, 1), norm="ortho", workers=workers())
-    for c in range(img.shape[2]):
-        spec[..., c] *= np.asarray(transfers[c], np.float32)
-    return fft.idctn(spec, type=2, axes=(0, 1), norm="ortho", workers=workers(), overwrite_x=True)
-
-
-def folded(period: np.ndarray, h: int, w: int) -> np.ndarray:
-    """(2H, 2W) -> (H, W): one period of the reflected series folded back onto the frame (each
-    reflection's light added at its mirror position)."""
-    return (period[:h, :w] + period[:h, 2 * w - 1:w - 1:-1] + period[2 * h - 1:h - 1:-1, :w]
-            + period[2 * h - 1:h - 1:-1, 2 * w - 1:w - 1:-1])
-
-
-def convolve_transfer_fft(image, transfers) -> np.ndarray:
-    """``image`` (H, W, C) convolved per channel with the PSF whose spectrum on the rfft grid of the
-    (2H, 2W) period is ``transfers[c]`` ((2H, W + 1) real or complex, :func:`fft_frequencies`),
-    mirror edges (reflecting: the image zero-padded to (2H, 2W), convolved circularly, folded
-    back by :func:`folded`). Returns (H, W, C) float32."""
-    from scipy import fft
-
-    img = host_image(image)
-    h, w = img.shape[:2]
+    h_img, w_img, nc = img.shape
+    n_y, n_x = (int(v) for v in shape)
+    if n_y < h_img or n_x < w_img:
+        raise ValueError(f"convolve_transfer: the grid {n_y}x{n_x} is smaller than the image {h_img}x{w_img}")
+    y0, x0, h, w = crop if crop is not None else (0, 0, h_img, w_img)
     n = workers()
-    out = np.empty_like(img)
-    for c in range(img.shape[2]):
-        # the rfft2 of the zero-padded (2H, 2W) period, axis by axis: the x transform of the H
-        # image rows only (the padding rows' are 0), then the y transform of length 2H
-        spec = fft.fft(fft.rfft(img[..., c], n=2 * w, axis=1, workers=n), n=2 * h, axis=0, workers=n,
-                       overwrite_x=True)
-        spec *= np.asarray(transfers[c], np.complex64 if np.iscomplexobj(transfers[c]) else np.float32)
-        rows = fft.ifft(spec, axis=0, workers=n, overwrite_x=True)
-        # the fold of :func:`folded` along y before the x transform (both linear, on separate axes):
-        # half the rows to transform back
-        rows = rows[:h] + rows[2 * h - 1:h - 1:-1]
-        period = fft.irfft(rows, n=2 * w, axis=1, workers=n, overwrite_x=True)
-        np.add(period[:, :w], period[:, 2 * w - 1:w - 1:-1], out=out[..., c])
-    return out
-
-
-def convolve_kernels(image, kernels) -> np.ndarray:
-    """``image`` (H, W, C) convolved per channel with ``kernels[c]`` ((kh, kw), odd sides, centred
-    on (kh // 2, kw // 2), axis 0 = y; normalise it to sum 1 to keep flux), mirror edges (the image
-    padded symmetrically by the kernel's half size: exact as long as that is within the frame,
-    repeated mirrors beyond). Linear convolution by rfft2 at scipy.fft.next_fast_len sizes.
-    Returns (H, W, C) float32."""
-    from scipy import fft
-
-    img = host_image(image)
-    h, w, nc = img.shape
-    out = np.empty_like(img)
+    out = np.empty((h, w, nc), np.float32)
     for c in range(nc):
-        k = np.asarray(kernels[c], np.float32)
-        kh, kw = k.shape
-        if kh % 2 == 0 or kw % 2 == 0:
-            raise ValueError(f"kernel {c}: odd sides needed (got {kh}x{kw})")
-        ry, rx = kh // 2, kw // 2
-        padded = np.pad(img[..., c], ((ry, ry), (rx, rx)), mode="symmetric")
-        shape = (fft.next_fast_len(padded.shape[0] + kh - 1, real=True),
-                 fft.next_fast_len(padded.shape[1] + kw - 1, real=True))
-        full = fft.irfft2(fft.rfft2(padded, shape, workers=workers()) * fft.rfft2(k, shape, workers=workers()),
-                          shape, workers=workers())
-        out[..., c] = full[2 * ry:2 * ry + h, 2 * rx:2 * rx + w]
+        # the rfft2 of the zero-padded grid, axis by axis: the x transform of the image's rows only
+        # (the padding rows' are 0), then the y transform of length n_y
+        spec = fft.fft(fft.rfft(img[..., c], n=n_x, axis=1, workers=n), n=n_y, axis=0, workers=n,
+                       overwrite_x=True)
+        t = transfers[c]
+        spec *= np.asarray(t, np.complex64 if np.iscomplexobj(t) else np.float32)
+        rows = fft.ifft(spec, axis=0, workers=n, overwrite_x=True)[y0:y0 + h]  # only the kept rows back in x
+        out[..., c] = fft.irfft(rows, n=n_x, axis=1, workers=n, overwrite_x=True)[:, x0:x0 + w]
     return out

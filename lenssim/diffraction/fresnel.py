@@ -160,6 +160,22 @@ def pixel_psf(wavelength_m, diameter_m, sensor_distance_m, pixel_pitch_m, object
 OTF_SAMPLES = 4096
 
 
+def defocus_nodes(fresnel_n) -> int:
+    """Gauss–Legendre nodes of :func:`defocus_otf` for Fresnel number N_F: 32 + 3πN_F (the
+    phase's oscillations, three nodes per half period)."""
+    return int(32 + 3.0 * math.pi * float(fresnel_n))
+
+
+def otf_memory_bytes(fresnel_n, samples: int = None) -> float:
+    """Bytes a :class:`FresnelOTF` table for Fresnel number N_F needs at once: numpy's
+    Gauss–Legendre rule builds an n × n companion matrix (≈ 3 float64 n² arrays while it finds its
+    eigenvalues), and the integrand is ``samples`` × n float64 (≈ 6 temporaries); n =
+    :func:`defocus_nodes`."""
+    n = float(defocus_nodes(fresnel_n))
+    m = float(OTF_SAMPLES if samples is None else samples)
+    return 8.0 * n * (3.0 * n + 6.0 * m)
+
+
 def defocus_otf(sigma, fresnel_n):
     """The OTF of the Fresnel pattern at ν = σ·ν_c (σ ∈ [0, 1], ν_c = 1/(λN) = d/(λ z')), for
     Fresnel number N_F (the quadratic pupil phase π N_F (ρ/a)² is a defocus of N_F/2 waves).
@@ -175,7 +191,7 @@ def defocus_otf(sigma, fresnel_n):
     Gauss–Legendre in θ (a smooth integrand) with nodes for the phase's oscillations."""
     sigma = np.clip(np.asarray(sigma, np.float64), 0.0, 1.0)
     nf = float(fresnel_n)
-    n = int(32 + 3.0 * math.pi * nf)
+    n = defocus_nodes(nf)
     t, w = np.polynomial.legendre.leggauss(n)
     lo = np.arcsin(sigma)[..., None]
     half = 0.5 * (0.5 * math.pi - lo)

@@ -53,7 +53,28 @@ def build(scene, cfg):
     geometry = aperture_of(scene)  # refuses the ideal pinhole and a K without z'
     spectra = channel_spectra(scene, cfg, _n_channels(scene))
     z = cfg.option("object_distance_m")
-    return FresnelStage(cfg, geometry, spectra, scene.source, math.inf if z is None else float(z))
+    z = math.inf if z is None else float(z)
+    check_otf_memory(geometry, spectra, z, scene.source)
+    return FresnelStage(cfg, geometry, spectra, scene.source, z)
+
+
+def check_otf_memory(geometry, spectra, object_distance_m: float, source=None) -> None:
+    """Refuse an opening whose Fresnel OTF tables (:func:`lenssim.diffraction.fresnel.otf_memory_bytes`
+    at the largest Fresnel number, the shortest wavelength's) would not fit in the memory
+    available, before any is made (as :func:`lenssim.renderer.check_memory` refuses a film)."""
+    from lenssim.renderer import available_memory_bytes
+
+    lam = min(min(s.wavelengths_m) for s in spectra)
+    n_f = float(fresnel.fresnel_number(geometry.diameter_m, lam, geometry.sensor_distance_m, object_distance_m))
+    need = fresnel.otf_memory_bytes(n_f)
+    avail = available_memory_bytes()
+    if avail is not None and need > 0.8 * avail:
+        d_mm = geometry.diameter_m * 1e3
+        raise ConfigError(source, "camera.pinhole_diameter_mm",
+                          f"the Fresnel PSF of a {d_mm:.4g} mm opening (Fresnel number {n_f:.3g} at "
+                          f"{lam * 1e9:.0f} nm) needs about {need / 2**30:.3g} GiB of memory for its OTF but only "
+                          f"{avail / 2**30:.1f} GiB is available: a smaller pinhole_diameter_mm, or "
+                          f"lens.diffraction.model = \"airy\" (its far field)")
 
 
 class FresnelStage(DiffractionStage):
@@ -64,8 +85,14 @@ class FresnelStage(DiffractionStage):
         self.object_distance_m = float(object_distance_m)
 
     def plan(self, request, ctx):
+        super().plan(request, ctx)  # the margin
         # the PSF holds the opening's shadow: the rays leave the opening's centre
         request.camera = dataclasses.replace(request.camera, pinhole_diameter_m=0.0)
+
+    def margin_reach_m(self) -> float:
+        """The geometric shadow's radius a·(1 + z'/z): the pattern's extent before its far tail."""
+        return float(fresnel.shadow_radius(self.geometry.diameter_m, self.geometry.sensor_distance_m,
+                                           self.object_distance_m))
 
     def make_otf(self, spectrum):
         return fresnel.FresnelOTF(spectrum, self.geometry.diameter_m, self.geometry.sensor_distance_m,
@@ -92,9 +119,6 @@ class FresnelStage(DiffractionStage):
         g = self.geometry
         z = self.object_distance_m
         entry["method"] = METHOD
-        rc, oc = ctx.request.camera, ctx.camera
-        if "applied_to" in entry and (rc.width, rc.height) == (oc.width, oc.height) and (rc.K == oc.K).all():
-            entry["applied_to"] = "output image"  # the request differs from it only by the opening
         entry["object_distance_m"] = None if math.isinf(z) else z
         entry["effective_distance_m"] = float(fresnel.effective_distance(g.sensor_distance_m, z))
         entry["geometric_shadow_diameter_m"] = float(optics.pinhole_geometric_blur(g.diameter_m,

@@ -52,7 +52,8 @@ METHOD = ("per tile and channel: real rays on a grid over the entrance pupil to 
           "(the real pupil's diffraction; the aberrations are in the real-ray render), band-limited: the inverse DFT "
           "of its OTF (the autocorrelation of A) at the kernel grid's frequencies within Nyquist (no pixel box: "
           "the render integrated each pixel), on a grid of 20 lambda N radius (the tail beyond folds in; sum 1); "
-          "tiles blended by bilinear weights on the source image (flux kept), mirror edges")
+          "tiles blended by bilinear weights on the source image; the frame rendered with a margin of the kernel radius, "
+          "convolved, cropped (no mirror)")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -69,14 +70,35 @@ class TiledPSF:
     centres_px: tuple
     plans: dict = dataclasses.field(default_factory=dict, compare=False, repr=False)
 
-    def plan_for(self, height: int, width: int, channels: int) -> tiles.TiledPlan:
-        key = (int(height), int(width), int(channels))
+    def plan_for(self, height: int, width: int, channels: int, margin=(0, 0)) -> tiles.TiledPlan:
+        """The tiles' plan for a ``height`` × ``width`` frame rendered with ``margin`` (m_x, m_y)."""
+        key = (int(height), int(width), int(channels), tuple(int(m) for m in margin))
         if key not in self.plans:
             for other in _CACHE.values():
                 if other is not self:
                     other.plans.clear()
-            self.plans[key] = tiles.plan(height, width, self.kernels, channels)
+            self.plans[key] = tiles.plan(height, width, self.kernels, channels, margin)
         return self.plans[key]
+
+    @property
+    def reach_px(self) -> int:
+        """The largest kernel half-size (px): the margin that holds every kernel whole."""
+        return max(max(k.shape[0] // 2, k.shape[1] // 2) for row in self.kernels for tile in row for k in tile)
+
+    def left_out(self, margin_px) -> tuple:
+        """(x, y): the largest share of a kernel beyond ``margin_px`` (m_x, m_y) from its centre
+        along x and along y (0 where the margin holds them whole)."""
+        out = [0.0, 0.0]
+        for row in self.kernels:
+            for tile in row:
+                for k in tile:
+                    ry, rx = k.shape[0] // 2, k.shape[1] // 2
+                    mx, my = int(margin_px[0]), int(margin_px[1])
+                    if rx > mx:
+                        out[0] = max(out[0], float(k[:, :rx - mx].sum() + k[:, rx + mx + 1:].sum()))
+                    if ry > my:
+                        out[1] = max(out[1], float(k[:ry - my].sum() + k[ry + my + 1:].sum()))
+        return tuple(out)
 
 
 def _lens_key(lens) -> tuple:
@@ -165,6 +187,8 @@ class PupilStage(Stage):
         self.wavelengths_nm = tuple(float(w) for w in wavelengths_nm)
         self.tile_grid, self.pupil_grid = tuple(int(t) for t in tile_grid), int(pupil_grid)
         self.applied = None  # (TiledPSF, pitch (m), applied_to)
+        self.margin = None   # filled by plan: the MarginPlan (lenssim.diffraction.margin)
+        self.rendered_px = self.margin_px = None  # filled by apply
 
     @classmethod
     def from_scene(cls, scene, cfg):
@@ -202,22 +226,49 @@ class PupilStage(Stage):
         return tiled_psf(self.lens, wl, self.tile_grid, camera.width, camera.height, (camera.cx, camera.cy), pitch,
                          self.pupil_grid), tuple(pitch)
 
+    def plan(self, request, ctx):
+        """Render a margin of the largest kernel radius around the frame (the kernels hold their
+        whole energy within it), cut where the rendered area would exceed ``max_render_area`` ×
+        the frame's (:func:`lenssim.diffraction.margin.capped_distance`)."""
+        from lenssim.diffraction.margin import MarginPlan, capped_distance
+
+        frame = request.frame
+        psfs, pitch = self.psfs_for(frame, len(self.wavelengths_nm))
+        limit = capped_distance((frame.width, frame.height), pitch, self.cfg.max_render_area)
+        reach = [min(psfs.reach_px, int(limit / p)) for p in pitch]
+        self.margin = MarginPlan((reach[0] * pitch[0], reach[1] * pitch[1]), psfs.left_out(reach),
+                                 min(reach) < psfs.reach_px)
+        request.set_margin((reach[0] / frame.fx, reach[1] / frame.fy))
+        check_tiles_memory(request.camera, len(self.wavelengths_nm), self.source)
+
     def apply(self, image, ctx):
+        """The tiles' convolution of the rendered area (the frame and its margin), the frame kept
+        (:func:`lenssim.diffraction.tiles.convolve_tiled`)."""
         from lenssim.diffraction.convolve import host_image
+        from lenssim.diffraction.stage import applied_to
 
         img = host_image(image)
-        camera = ctx.request.camera
-        psfs, pitch = self.psfs_for(camera, img.shape[2])
-        self.applied = (psfs, pitch, "output image" if camera is ctx.camera
-                        else "supersampled ideal image (before the lens warp)")
-        h, w, nc = img.shape
-        return tiles.convolve_tiled(img, psfs.kernels, psfs.plan_for(h, w, nc))
+        request = ctx.request
+        frame = request.frame
+        psfs, pitch = self.psfs_for(frame, img.shape[2])
+        self.applied = (psfs, pitch, applied_to(request, ctx.camera))
+        self.rendered_px, self.margin_px = (img.shape[1], img.shape[0]), tuple(request.margin_px)
+        return tiles.convolve_tiled(img, psfs.kernels,
+                                    psfs.plan_for(frame.height, frame.width, img.shape[2], request.margin_px))
 
     def truth(self, ctx):
+        from lenssim.diffraction.truth import EDGE_MODE, margin_truth
+
         out = {"model": "pupil", "method": METHOD, "config": self.cfg.to_truth(), "tiles": list(self.tile_grid),
                "pupil_grid": self.pupil_grid, "working_f_number": float(self.lens.working_f_number),
-               "edge_mode": "mirror (the frame's edges reflect the light the PSF carries across them)",
-               "blend": "bilinear weights between tile centres on the source image (a partition of unity)"}
+               "edge_mode": EDGE_MODE,
+               "blend": "bilinear weights between tile centres on the source image (a partition of unity; the "
+                        "margin's pixels belong to the outer tiles)"}
+        if self.margin is not None:
+            out["margin"] = margin_truth(self.margin, self.cfg, self.margin_px, self.rendered_px)
+            out["margin"]["meaning"] = ("px: the largest kernel radius (the kernels hold their whole energy within "
+                                        "it) unless max_render_area cut it (capped); energy_left_out: the largest "
+                                        "share of a kernel beyond the margin along x and y")
         if self.applied is not None:
             psfs, pitch, applied_to = self.applied
             nx, ny = self.tile_grid
@@ -236,6 +287,21 @@ class PupilStage(Stage):
                                "|sum A exp(i 2 pi W')|^2/(sum A)^2 and rms_wavefront_waves "
                                "with piston and tilt removed; kernel_fwhm of the applied |FFT A|^2; null: no chief ray")
         return {"diffraction": out}
+
+
+def check_tiles_memory(camera, channels: int, source=None) -> None:
+    """Refuse a rendered area whose tiled convolution (each tile's weighted support and its FFT,
+    float32 and complex64, about 6 copies of the area per channel in all) would not fit in the
+    memory available."""
+    from lenssim.renderer import available_memory_bytes
+
+    need = camera.width * camera.height * max(1, int(channels)) * 4 * 6
+    avail = available_memory_bytes()
+    if avail is not None and need > 0.8 * avail:
+        raise ConfigError(source, f"{KEY}.max_render_area",
+                          f"the frame with its margin ({camera.width}x{camera.height} px) needs about "
+                          f"{need / 2**30:.1f} GiB for the tiled convolution but only {avail / 2**30:.1f} GiB is "
+                          "available: lower max_render_area or the resolution")
 
 
 def build(scene, cfg):

@@ -156,8 +156,9 @@ def _n_channels(scene) -> int:
 
 
 class DiffractionStage(Stage):
-    """The Fraunhofer ("airy") PSF of the camera's aperture, convolved per channel (mirror edges,
-    exact PSF through its transfer function: :mod:`lenssim.diffraction.psf`, ``convolve``)."""
+    """The Fraunhofer ("airy") PSF of the camera's aperture, convolved per channel (on the frame
+    rendered with a margin, then cropped: :meth:`plan`, :meth:`apply`; the exact PSF through its
+    transfer function: :mod:`lenssim.diffraction.psf`, ``convolve``)."""
 
     name = "diffraction"
     timing_key = "diffraction"  # its own row in render.timings_s / render --profile
@@ -166,6 +167,9 @@ class DiffractionStage(Stage):
         self.cfg, self.geometry, self.spectra, self.source = cfg, geometry, spectra, source
         self.applied = None   # filled by apply: (OTFs, pitch (p_x, p_y) m, spectra)
         self.applied_to = None
+        self.margin = None      # filled by plan: the MarginPlan (lenssim.diffraction.margin)
+        self.rendered_px = None  # filled by apply: (W, H) of the rendered area (frame + margin)
+        self.margin_px = None    # filled by apply: (m_x, m_y) px of margin per side
         self.psf_file = None  # not known here: the frame writer puts the file name in the truth
         self.extra_exr = None  # write_psf: {"psf": ({"R": psf, ...}, truth key path)} for the writer
 
@@ -203,25 +207,49 @@ class DiffractionStage(Stage):
         """The OTF of one channel's spectrum (a subclass's model overrides it: fresnel)."""
         return OTF(self.geometry.aperture, spectrum, self.geometry.f_number)
 
-    def apply(self, image, ctx):
-        from lenssim.diffraction import convolve
+    def margin_reach_m(self) -> float:
+        """The PSF's geometric extent (m) past which the margin search looks (0: the far field's
+        tail alone; the Fresnel model: its shadow)."""
+        return 0.0
 
-        img = convolve.host_image(image)
-        h, w, nc = img.shape
-        pitch = self.pitch_of(ctx.request.camera)
-        spectra = self.spectra if len(self.spectra) == nc else channel_spectra(ctx.scene, self.cfg, nc)
-        otfs = [self.make_otf(s) for s in spectra]
+    def plan(self, request, ctx):
+        """Render a margin around the frame wide enough that a straight edge beyond it holds at
+        most ``margin_energy`` of the PSF's energy (:func:`lenssim.diffraction.margin.plan_margin`),
+        capped by ``max_render_area``; ``request.set_margin`` takes it on the z = 1 image plane."""
+        from lenssim.diffraction import margin
+
+        frame = request.frame
+        otfs = [self.make_otf(s) for s in self.spectra]
+        self.margin = margin.plan_margin(otf_sections(otfs), self.cfg.margin_energy, (frame.width, frame.height),
+                                         self.pitch_of(frame), self.cfg.max_render_area, self.margin_reach_m())
+        z = self.geometry.sensor_distance_m
+        request.set_margin((self.margin.distance_m[0] / z, self.margin.distance_m[1] / z))
+        check_convolution_memory(request.camera, len(self.spectra), self.source)
+
+    def apply(self, image, ctx):
+        """Convolve the rendered area (the frame and its margin; zero beyond, no mirror) with each
+        channel's PSF through its OTF and keep the frame (:func:`lenssim.diffraction.convolve.convolve_transfer`)."""
+        from lenssim.diffraction import convolve
         from lenssim.diffraction.psf import image_transfer  # the render integrated its pixels already
 
-        if self.geometry.aperture.is_circle:  # mirror-symmetric in x and y: the DCT path
-            nu_x, nu_y = convolve.dct_frequencies(h, w, pitch)
-            out = convolve.convolve_transfer_dct(img, [image_transfer(o, nu_x, nu_y) for o in otfs])
-        else:
-            nu_x, nu_y = convolve.fft_frequencies(h, w, pitch)
-            out = convolve.convolve_transfer_fft(img, [image_transfer(o, nu_x, nu_y) for o in otfs])
+        img = convolve.host_image(image)
+        request = ctx.request
+        mx, my = request.margin_px
+        h, w, nc = img.shape
+        pitch = self.pitch_of(request.camera)
+        spectra = self.spectra if len(self.spectra) == nc else channel_spectra(ctx.scene, self.cfg, nc)
+        otfs = [self.make_otf(s) for s in spectra]
+        # the grid is periodic: with a guard of the rendered area's own size, light wrapping past its
+        # edge reaches the frame only after crossing the whole area again (a guard of the margin alone
+        # let a point's wrapped Airy tail add 1.4e-3 to a 128² frame at f/32: tests/diffraction/test_diffr_margin.py)
+        core = psf_radius_px(self.geometry, max(s.max_wavelength_m for s in spectra), min(pitch))
+        shape = convolve.fft_shape(h, w, guard=(max(w, core), max(h, core)))
+        nu_x, nu_y = convolve.frequencies(shape, pitch)
+        out = convolve.convolve_transfer(img, [image_transfer(o, nu_x, nu_y) for o in otfs], shape,
+                                         crop=(my, mx, h - 2 * my, w - 2 * mx))
         self.applied = (otfs, pitch, spectra)
-        self.applied_to = ("output image" if ctx.request.camera is ctx.camera
-                           else "supersampled ideal image (before the lens warp)")
+        self.applied_to = applied_to(request, ctx.camera)
+        self.rendered_px, self.margin_px = (w, h), (mx, my)
         if self.cfg.write_psf:  # written by lenssim.pipeline.write_outputs as <stem>_psf.exr
             names = CHANNEL_NAMES if nc == 3 else ("Y",) * nc
             planes = {names[c]: self.psf(c).astype(np.float32) for c in range(nc)}
@@ -244,3 +272,44 @@ class DiffractionStage(Stage):
         from lenssim.diffraction.truth import diffraction_truth
 
         return {"diffraction": diffraction_truth(self)}
+
+
+def otf_sections(otfs) -> tuple:
+    """((x sections), (y sections)): each channel's OTF section normal to the frame's vertical
+    edges, M(ν) = OTF(ν, 0), and to its horizontal ones, OTF(0, ν)
+    (:class:`lenssim.diffraction.margin.Section`)."""
+    from lenssim.diffraction.margin import Section
+
+    along_x = tuple(Section(lambda nu, o=o: o(nu, 0.0 * nu), o.support) for o in otfs)
+    along_y = tuple(Section(lambda nu, o=o: o(0.0 * nu, nu), o.support) for o in otfs)
+    return along_x, along_y
+
+
+#: Bytes per cell of the convolution's FFT grid and channel: the complex64 spectrum and its
+#: inverse rows (8 + 8), the float32 transfer (4), the rows transformed back (4).
+CONVOLUTION_BYTES_PER_CELL = 24
+
+
+def check_convolution_memory(camera, channels: int, source=None) -> None:
+    """Refuse a convolution grid (the rendered ``camera``'s frame plus a guard of its own size,
+    :func:`lenssim.diffraction.convolve.fft_shape`) that would not fit in the memory available,
+    as :func:`lenssim.renderer.check_memory` refuses a film."""
+    from lenssim.diffraction.convolve import fft_shape
+    from lenssim.renderer import available_memory_bytes
+
+    n_y, n_x = fft_shape(camera.height, camera.width, guard=(camera.width, camera.height))  # as apply's
+    need = n_y * n_x * CONVOLUTION_BYTES_PER_CELL * max(1, int(channels)) + camera.width * camera.height * channels * 8
+    avail = available_memory_bytes()
+    if avail is not None and need > 0.8 * avail:
+        raise ConfigError(source, f"{KEY}.max_render_area",
+                          f"the frame with its margin ({camera.width}x{camera.height} px, FFT grid {n_x}x{n_y}) "
+                          f"needs about {need / 2**30:.1f} GiB for the convolution but only {avail / 2**30:.1f} GiB "
+                          "is available: lower max_render_area or the resolution")
+
+
+def applied_to(request, camera) -> str:
+    """What the PSF was applied to: the output image (the frame rendered is ``camera``'s, up to
+    the margin and the opening) or the warp's supersampled ideal image."""
+    frame = request.frame
+    same = (frame.width, frame.height) == (camera.width, camera.height) and np.array_equal(frame.K, camera.K)
+    return "output image" if same else "supersampled ideal image (before the lens warp)"

@@ -7,7 +7,11 @@
       "sensor_distance_m", "working_f_number",
       "pixel_pitch_m": [p_x, p_y]          # of the image the PSF was applied to (warp: the ideal one)
       "applied_to": "output image" | "supersampled ideal image (before the lens warp)",
-      "edge_mode": "mirror", "method": ..., "config": {the validated table},
+      "edge_mode": "margin", "method": ..., "config": {the validated table},
+      "margin": {"px": [m_x, m_y],          # rendered beyond each side (pixels of the applied image)
+                 "m": [d_x, d_y],            # the same on the sensor
+                 "energy_asked": margin_energy, "energy_left_out": [T_x, T_y],  # beyond a straight edge
+                 "capped": bool, "max_render_area", "rendered_size_px": [W', H']},
       "channels": [{"channel": "R", "wavelength_m" (the weighted mean), "band_m": [lo, hi] | null,
                     "band_integrated": bool, "wavelengths_m"/"weights" (band samples),
                     "fwhm_m", "fwhm_px", "first_zero_radius_m", "first_zero_radius_px",   # measured,
@@ -29,6 +33,24 @@ from lenssim.diffraction import optics
 CHANNEL_NAMES = ("R", "G", "B")
 METHOD = ("Fraunhofer PSF |FT pupil|^2 applied exactly through its OTF (no truncation) to the rendered image, "
           "whose pixels the render already box-integrated (so no second pixel sinc); FFT on the host (scipy.fft)")
+
+
+EDGE_MODE = ("margin: the frame rendered with a margin around it (zero beyond), convolved, and cropped; no "
+             "mirror, so light leaves the frame and comes in from beyond it")
+
+
+def margin_truth(plan, cfg, margin_px, rendered_px) -> dict:
+    """The ``margin`` entry: ``plan`` (a :class:`lenssim.diffraction.margin.MarginPlan`), the
+    pixels per side and the rendered (W, H) the image step saw (None before it ran)."""
+    return {"px": None if margin_px is None else [int(m) for m in margin_px],
+            "m": [float(d) for d in plan.distance_m],
+            "energy_asked": cfg.margin_energy,
+            "energy_left_out": [float(t) for t in plan.left_out],
+            "capped": bool(plan.capped), "max_render_area": cfg.max_render_area,
+            "rendered_size_px": None if rendered_px is None else [int(v) for v in rendered_px],
+            "meaning": "energy_left_out: the fraction of the PSF's energy beyond a straight edge at the margin's "
+                       "distance (x: the left and right edges, y: the top and bottom ones), what a uniform scene's "
+                       "edge pixel misses; capped: max_render_area cut the margin, so it leaves out more than energy_asked"}
 
 
 def _px(value_m, pitch):
@@ -53,10 +75,12 @@ def diffraction_truth(stage) -> dict:
                                    "rotation_rad + k*2pi/blades (camera frame, from +x towards +y)"},
         "sensor_distance_m": g.sensor_distance_m,
         "working_f_number": g.f_number,
-        "edge_mode": "mirror (the frame's edges reflect the light the PSF carries across them)",
+        "edge_mode": EDGE_MODE,
         "method": METHOD,
         "config": stage.cfg.to_truth(),
     }
+    if stage.margin is not None:
+        out["margin"] = margin_truth(stage.margin, stage.cfg, stage.margin_px, stage.rendered_px)
     if stage.applied is None:
         return out
     otfs, pitch, spectra = stage.applied

@@ -25,8 +25,8 @@ image for a given flux, i.e. the definition / Strehl-like figure): a point targe
 object named ``point…``, :func:`lenssim.dof.targets.point_targets`, whose image falls inside one
 pixel, in a frame of its own on a black background) gives the **peak irradiance per unit flux**
 (``peak_per_flux_mm2``, :func:`measure_point`: the mean irradiance over the pixel the point's
-image is centred in, divided by the point's flux, the frame's sum: the diffraction stage's mirror
-edges keep the flux) and its **disk-equivalent diameter** D_eq = 2/√(π·peak) (``d_eq_um``: the
+image is centred in, divided by the point's flux in the frame, the frame's sum: the light the PSF spreads beyond the
+frame leaves it, as on a sensor) and its **disk-equivalent diameter** D_eq = 2/√(π·peak) (``d_eq_um``: the
 diameter of a uniform disk with the same peak per flux, :func:`disk_equivalent_diameter_m`: the
 PSF's equivalent area flux/peak, Bracewell's equivalent width ∫f/f(0) in two dimensions, as a disk's
 diameter; Bracewell, *The Fourier Transform and Its Applications*, ch. 8), next to the
@@ -225,10 +225,12 @@ def measure_point(image, camera, target, channel: int = 1):
     return float(img[i, j]) / (flux * px * py), (j - u, i - v), depth
 
 
-def model_point_peak(truth: dict, camera, offset_px, subsamples: int = 16) -> float:
+def model_point_peak(truth: dict, camera, offset_px, subsamples: int = 16, image_point_px=None) -> float:
     """The exact Fresnel PSF (the frame's green channel, its truth's ``object_distance_m``) per unit
     flux, box-integrated over the pixel whose centre lies ``offset_px`` (dx, dy) from the point's
-    image (midpoint rule, ``subsamples``² nodes), in m⁻². NaN unless the frame's model is "fresnel"."""
+    image (midpoint rule, ``subsamples``² nodes), in m⁻²; with ``image_point_px`` (u, v), per unit
+    flux in the frame (:func:`frame_energy_fraction`), as :func:`measure_point` measures it. NaN
+    unless the frame's model is "fresnel"."""
     from lenssim.diffraction import fresnel
 
     entry = truth.get("diffraction") or {}
@@ -238,12 +240,29 @@ def model_point_peak(truth: dict, camera, offset_px, subsamples: int = 16) -> fl
         return math.nan
     lam = float(chans[len(chans) // 2]["wavelength_m"])
     z = entry.get("object_distance_m")
+    z = math.inf if z is None else float(z)
     px, py = (float(p) for p in camera.pixel_pitch_m)
     o = (np.arange(subsamples) + 0.5) / subsamples - 0.5
     xx, yy = np.meshgrid((o + offset_px[0]) * px, (o + offset_px[1]) * py)
     r = np.hypot(xx, yy)
-    return float(np.mean(fresnel.irradiance_per_flux(r, lam, d, camera.sensor_distance_m,
-                                                     math.inf if z is None else float(z))))
+    peak = float(np.mean(fresnel.irradiance_per_flux(r, lam, d, camera.sensor_distance_m, z)))
+    return peak / frame_energy_fraction(camera, image_point_px, lambda r_m: fresnel.irradiance_per_flux(
+        r_m, lam, d, camera.sensor_distance_m, z))
+
+
+def frame_energy_fraction(camera, image_point_px, psf_per_flux, subsamples: int = 2) -> float:
+    """The share of a PSF's energy that lands in the frame: ``psf_per_flux`` (radius m → m⁻², a
+    circular PSF integrating to 1) centred on ``image_point_px`` (u, v) px, integrated over the
+    camera's width × height pixels (midpoint rule, ``subsamples``² nodes per pixel). A frame's
+    sum is this share of the point's flux (the light spread beyond the frame leaves it)."""
+    if image_point_px is None:
+        return 1.0
+    px, py = (float(p) for p in camera.pixel_pitch_m)
+    o = (np.arange(subsamples) + 0.5) / subsamples - 0.5
+    xs = ((np.arange(camera.width)[:, None] + o[None]).ravel() - image_point_px[0]) * px
+    ys = ((np.arange(camera.height)[:, None] + o[None]).ravel() - image_point_px[1]) * py
+    r = np.hypot(xs[None, :], ys[:, None])
+    return float(np.sum(psf_per_flux(r)) * px * py / subsamples**2)
 
 
 def measure_points(image, camera, points, truth: dict, frame: str, params: dict | None, acc: float) -> list:
@@ -271,7 +290,9 @@ def measure_points(image, camera, points, truth: dict, frame: str, params: dict 
             airy_px=float(optics.airy_diameter(lam, n)) / pitch[0] if (chans and d > 0) else math.nan,
             airy_m=float(optics.airy_diameter(lam, n)) if (chans and d > 0) else math.nan,
             pinhole_diameter_m=d, rayleigh_m=float(optics.rayleigh_pinhole_diameter(zp, lam)),
-            peak_per_flux_m2=peak, model_peak_per_flux_m2=model_point_peak(truth, camera, offset)))
+            peak_per_flux_m2=peak,
+            model_peak_per_flux_m2=model_point_peak(truth, camera, offset,
+                                                    image_point_px=camera.project(t.centre_world[None])[0])))
     return out
 
 

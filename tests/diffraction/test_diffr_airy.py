@@ -1,6 +1,6 @@
 """The diffraction stage against analytic references: the Airy pattern (at the pixel centres: the
 render has box-integrated its pixels already, so the stage's kernel is the PSF alone), its first zero 1.22 λN and the 83.8 % inside it, the circular pupil's MTF, the hexagon's
-spikes following the blade rotation, and the flux (lenssim.diffraction)."""
+spikes following the blade rotation, and the edges (no mirror) (lenssim.diffraction)."""
 
 import math
 import types
@@ -32,9 +32,14 @@ def scene_dict(size=(96, 96), f_number=8.0, pitch_um=2.0, blades=0, rotation_deg
 
 
 def stage_and_ctx(raw):
+    """The stage and a context whose request renders the frame alone (no margin: the image given
+    is the frame, zero beyond it)."""
+    from lenssim.stages import RenderRequest
+
     scene = from_dict(raw, source="<diffr>")
     stage = DiffractionStage.from_scene(scene)
-    ctx = types.SimpleNamespace(scene=scene, camera=scene.camera, request=types.SimpleNamespace(camera=scene.camera))
+    ctx = types.SimpleNamespace(scene=scene, camera=scene.camera, request=RenderRequest(camera=scene.camera, spp=1,
+                                                                                        seed=1))
     return scene, stage, ctx
 
 
@@ -74,18 +79,26 @@ def test_delta_gives_the_airy_pattern_at_the_pixel_centres_per_channel():
 
 
 @pytest.mark.parametrize("blades", [0, 6])
-def test_flux_is_kept(blades):
+def test_the_frame_keeps_what_lands_in_it(blades):
+    """No mirror: a frame given without a margin loses what the PSF carries past its edges (a bright
+    corner, a point on an edge) and keeps the rest; an interior patch loses only the Airy tail."""
     W, H = 80, 60
     rng = np.random.default_rng(4)
-    img = rng.random((H, W, 3)).astype(np.float32)
-    img[:3, :3] += 20.0  # a bright corner
-    img[H // 2, -1] += 50.0  # and a point on an edge
+    img = np.zeros((H, W, 3), np.float32)
+    img[20:40, 30:50] = rng.random((20, 20, 3))  # an interior patch, 20 px from every edge
     _, stage, ctx = stage_and_ctx(scene_dict((W, H), f_number=11.0, pitch_um=1.5, blades=blades, rotation_deg=10.0))
     out = stage.apply(img, ctx)
     rel = np.abs(out.astype(np.float64).sum((0, 1)) / img.astype(np.float64).sum((0, 1)) - 1.0)
-    print("flux change", blades, rel)
-    assert np.all(rel < 1e-4)
+    print("interior flux change", blades, rel)
+    # what the Airy tail carries past the four edges 20-40 px away: 2λN/(π³ d) per edge, λN ≈ 4 px: ≈ 1.5 %
+    assert np.all(rel < 0.025)
     assert np.abs(out - img).max() > 0.1  # it did blur
+    edge = np.zeros((H, W, 3), np.float32)
+    edge[:3, :3] = 20.0  # a bright corner
+    edge[H // 2, -1] = 50.0  # and a point on an edge
+    lost = 1.0 - stage.apply(edge, ctx).astype(np.float64).sum((0, 1)) / edge.astype(np.float64).sum((0, 1))
+    print("edge flux lost", blades, lost)
+    assert np.all(lost > 0.1)  # about half of the edge point's light, 3/4 of the corner's, leaves
 
 
 def test_first_zero_and_encircled_energy_per_channel():
@@ -129,8 +142,11 @@ def test_mtf_of_the_stage_is_the_circular_pupils():
         mtf = spec[keep]  # the render's pixel box is in the image already: the stage adds the OTF alone
         ref = optics.circular_mtf(nu[keep], lam_nm * 1e-9, N)
         err = np.abs(mtf - ref).max()
-        print(f"{lam_nm} nm: max |MTF - circular_mtf| = {err:.2e}")
-        assert err < 5e-4
+        # the frame holds the PSF out to 128 px only (no mirror): the tail beyond changes the spectrum by
+        # at most its energy
+        tail = 1.0 - float(out[..., c].sum(dtype=np.float64))
+        print(f"{lam_nm} nm: max |MTF - circular_mtf| = {err:.2e}, tail beyond the frame {tail:.2e}")
+        assert 0.0 < tail < 2e-2 and err < tail + 5e-4  # tail: about 2λN/(π² · 128 px) ≈ 1e-2
         assert ref.min() == 0.0 and ref.max() == 1.0  # cut-off 1/(λN) inside the band
 
 
@@ -170,25 +186,27 @@ def test_polygon_vertices_follow_the_ray_sampling_convention():
                                 math.radians(10))
 
 
-def test_dct_and_fft_paths_agree_with_an_explicit_mirror_padded_convolution():
+def test_transfer_path_agrees_with_an_explicit_zero_padded_convolution():
+    """The circle's and a polygon's OTF path equals the linear convolution of the image (zero beyond
+    it) with the explicit PSF array, kept on the image's own pixels."""
+    from scipy.signal import fftconvolve
+
     from lenssim.diffraction import convolve as C
 
     rng = np.random.default_rng(2)
     H, W = 40, 56
     img = rng.random((H, W, 1)).astype(np.float32)
     pitch = (2.2e-6, 2.2e-6)
-    otf = P.OTF(P.Aperture(), P.ChannelSpectrum((550e-9,), (1.0,)), 4.0)
-    k = P.psf_array(otf, pitch, 120)
-    ref = C.convolve_kernels(img, [k / k.sum()])
-    nx, ny = C.dct_frequencies(H, W, pitch)
-    dct = C.convolve_transfer_dct(img, [P.transfer_function(otf, nx, ny, pitch)])
-    nx, ny = C.fft_frequencies(H, W, pitch)
-    fft = C.convolve_transfer_fft(img, [P.transfer_function(otf, nx, ny, pitch)])
-    print("dct-fft", np.abs(dct - fft).max(), "dct-kernel", np.abs(dct - ref).max())
-    assert np.abs(dct - fft).max() < 1e-5
-    # the explicit kernel stops at 120 px: the Airy tail beyond holds 2λN/(π²r) = 0.17 % of the energy,
-    # which the transfer paths keep and the truncated (renormalised) kernel spreads as its core
-    assert np.abs(dct - ref).max() < 1e-3
+    for aperture in (P.Aperture(), P.Aperture(6, 0.3)):
+        otf = P.OTF(aperture, P.ChannelSpectrum((550e-9,), (1.0,)), 4.0)
+        k = P.psf_array(otf, pitch, 120)
+        ref = fftconvolve(img[..., 0], k / k.sum(), mode="same")
+        shape = C.fft_shape(H, W, guard=(W, H))  # the periodic grid's wrap beyond the image's width
+        out = C.convolve_transfer(img, [P.transfer_function(otf, *C.frequencies(shape, pitch), pitch)], shape)
+        print(aperture, "transfer-kernel", np.abs(out[..., 0] - ref).max())
+        # the explicit kernel stops at 120 px: the Airy tail beyond holds 2λN/(π²r) = 0.17 % of the energy,
+        # which the transfer path keeps and the truncated (renormalised) kernel spreads as its core
+        assert np.abs(out[..., 0] - ref).max() < 1e-3
 
 
 @pytest.mark.parametrize("preset", ["nikon_d5100_cmos", "sony_icx285al"])
@@ -239,11 +257,11 @@ def test_coarse_transfer_grid_matches_the_exact_alias_sum(lam_n_px, blades):
     H, W = 420, 560
     img = np.zeros((H, W, 1), np.float32)
     img[H // 2, W // 2] = img[10, 20] = 1.0
-    freqs, conv = ((C.dct_frequencies, C.convolve_transfer_dct) if blades == 0
-                   else (C.fft_frequencies, C.convolve_transfer_fft))
-    nx, ny = freqs(H, W, pitch)
+    shape = C.fft_shape(H, W, guard=(64, 64))
+    nx, ny = C.frequencies(shape, pitch)
     assert nx.size * ny.size > 2 * P.COARSE_NODES ** 2  # the coarse path
-    a = conv(img, [P.transfer_function(otf, nx, ny, pitch)])
-    b = conv(img, [P.transfer_function_exact(otf, nx, ny, pitch)])
+    whole = (0, 0) + shape
+    a = C.convolve_transfer(img, [P.transfer_function(otf, nx, ny, pitch)], shape, crop=whole)
+    b = C.convolve_transfer(img, [P.transfer_function_exact(otf, nx, ny, pitch)], shape, crop=whole)
     assert np.abs(a - b).max() / b.max() < 2e-4
-    assert abs(float(a.sum()) - 2.0) < 1e-5
+    assert abs(float(a.sum()) - 2.0) < 1e-5  # the periodic grid keeps the flux

@@ -1,5 +1,5 @@
 """The stage's fast paths give the values of the plain ones: OTF.on_grid vs OTF.__call__ (circle,
-polygon, band-integrated polygon), and the transfer convolutions leave their input image alone."""
+polygon, band-integrated polygon), and the transfer convolution leaves its input image alone."""
 
 import numpy as np
 import pytest
@@ -17,8 +17,8 @@ from lenssim.diffraction import psf as P
 ])
 def test_on_grid_equals_the_pointwise_otf(aperture, wavelengths, f_number, pitch):
     otf = P.OTF(aperture, P.ChannelSpectrum(wavelengths, (1.0,) * len(wavelengths)), f_number)
-    for freqs in (C.dct_frequencies, C.fft_frequencies):
-        nu_x, nu_y = freqs(60, 84, (pitch, 1.1 * pitch))
+    for shape in (C.fft_shape(60, 84), C.fft_shape(60, 84, guard=(17, 9))):
+        nu_x, nu_y = C.frequencies(shape, (pitch, 1.1 * pitch))
         ref = otf(nu_x[None, :], nu_y[:, None])
         got = otf.on_grid(nu_x, nu_y)
         assert got.dtype == np.float32 and got.shape == ref.shape
@@ -34,10 +34,14 @@ def test_transfer_convolutions_leave_the_input_alone(channels):
     keep = img.copy()
     otf = P.OTF(P.Aperture(6, 0.2), P.ChannelSpectrum((550e-9,), (1.0,)), 8.0)
     pitch = (3e-6, 3e-6)
-    out_dct = C.convolve_transfer_dct(img, [otf.on_grid(*C.dct_frequencies(24, 32, pitch))] * channels)
-    out_fft = C.convolve_transfer_fft(img, [otf.on_grid(*C.fft_frequencies(24, 32, pitch))] * channels)
+    shape = C.fft_shape(24, 32, guard=(8, 8))
+    spectrum = otf.on_grid(*C.frequencies(shape, pitch))
+    out = C.convolve_transfer(img, [spectrum] * channels, shape)
+    whole = C.convolve_transfer(img, [spectrum] * channels, shape, crop=(0, 0) + shape)
     assert np.array_equal(img, keep)
-    for out in (out_dct, out_fft):
-        assert out.shape == img.shape and out.dtype == np.float32
-        assert abs(out.sum(dtype=np.float64) / keep.sum(dtype=np.float64) - 1.0) < 1e-5  # flux
-        assert not np.allclose(out, keep, atol=1e-3)  # it did blur
+    assert out.shape == img.shape and out.dtype == np.float32
+    assert whole.shape == shape + (channels,)
+    assert np.array_equal(whole[:24, :32], out)  # the crop is a block of the grid
+    assert abs(whole.sum(dtype=np.float64) / keep.sum(dtype=np.float64) - 1.0) < 1e-5  # the grid keeps the flux
+    assert out.sum(dtype=np.float64) < keep.sum(dtype=np.float64)  # the frame does not: no mirror
+    assert not np.allclose(out, keep, atol=1e-3)  # it did blur

@@ -65,25 +65,49 @@ def test_bad_input_is_one_line_exit_2(tmp_path, capsys, change, needle):
     assert not out.exists() or not any(out.iterdir())
 
 
-def _stage(raw):
+def _stage(raw, plan=False):
+    """The stage and its context; ``plan``: with the margin the stage asks for (its request's
+    margin_px), else the frame alone."""
+    from lenssim.stages import RenderRequest
+
     scene = from_dict(copy.deepcopy(raw), source="<pupil>")
     stage = DiffractionStage.from_scene(scene)
-    ctx = types.SimpleNamespace(scene=scene, camera=scene.camera, request=types.SimpleNamespace(camera=scene.camera))
+    ctx = types.SimpleNamespace(scene=scene, camera=scene.camera,
+                                request=RenderRequest(camera=scene.camera, spp=1, seed=1))
+    if plan:
+        stage.plan(ctx.request, ctx)
     return scene, stage, ctx
 
 
-def test_stage_keeps_flux_and_reports_each_tile():
+def _padded(img, margin_px):
+    mx, my = margin_px
+    return np.pad(img, ((my, my), (mx, mx), (0, 0)))
+
+
+def test_stage_renders_its_kernels_radius_as_margin_and_reports_each_tile():
+    """The margin is the largest kernel radius: a uniform scene stays uniform to the frame's last
+    pixel (no light is missing from beyond the edges; the kernels' variation across the tiles
+    alone moves it), an interior patch keeps its flux, and the truth reports the margin."""
     raw = lens_scene(W=64, H=48, tiles=[3, 2])
-    scene, stage, ctx = _stage(raw)
+    scene, stage, ctx = _stage(raw, plan=True)
     assert isinstance(stage, pupil_stage.PupilStage)
+    margin = ctx.request.margin_px
+    assert margin[0] > 0 and ctx.request.camera.width == 64 + 2 * margin[0]
     rng = np.random.default_rng(2)
-    img = rng.random((48, 64, 3)).astype(np.float32)
-    img[0, 0] += 20.0
-    out = stage.apply(img, ctx)
+    uniform = np.ones((48 + 2 * margin[1], 64 + 2 * margin[0], 3), np.float32)
+    flat = stage.apply(uniform, ctx)
+    assert flat.shape == (48, 64, 3)
+    print("uniform scene: max |out - 1|", np.abs(flat - 1.0).max())
+    assert np.abs(flat - 1.0).max() < 1e-3
+    img = np.zeros((48, 64, 3), np.float32)
+    img[20:28, 28:36] = rng.random((8, 8, 3)) + 20.0 * (np.arange(8)[:, None, None] == 0)
+    out = stage.apply(_padded(img, margin), ctx)
     rel = np.abs(out.sum(axis=(0, 1), dtype=np.float64) / img.sum(axis=(0, 1), dtype=np.float64) - 1.0)
-    assert rel.max() < 1e-4  # measured 1e-8
+    assert rel.max() < 1e-3  # the kernels reach 20 λN ≈ 7 px, less than the patch's 20 px to the edges
     assert np.abs(out - img).max() > 1e-3  # it did blur
     truth = json.loads(json.dumps(stage.truth(ctx)))["diffraction"]
+    assert truth["margin"]["px"] == list(margin) and not truth["margin"]["capped"]
+    assert truth["margin"]["energy_left_out"] == [0.0, 0.0]
     assert truth["model"] == "pupil" and truth["tiles"] == [3, 2]
     assert [c["channel"] for c in truth["channels"]] == ["R", "G", "B"]
     for c in truth["channels"]:
@@ -99,14 +123,15 @@ def test_stage_keeps_flux_and_reports_each_tile():
     assert g["strehl_ratio"] > 0.8 and b["strehl_ratio"] < g["strehl_ratio"]
     # a second stage of the same camera reuses the PSFs (one computation per batch)
     psfs = stage.applied[0]
-    _, again, ctx2 = _stage(raw)
-    again.apply(img, ctx2)
+    _, again, ctx2 = _stage(raw, plan=True)
+    again.apply(_padded(img, margin), ctx2)
     assert again.applied[0] is psfs
-    assert list(psfs.plans) == [(48, 64, 3)]  # and the kernels' spectra (tiles.plan), made once
+    assert list(psfs.plans) == [(48, 64, 3, margin)]  # and the kernels' spectra (tiles.plan), made once
     raw["camera"]["f_number"] = 5.6  # another camera's stage: only its PSFs keep their spectra
     _, other, ctx3 = _stage(raw)
     other.apply(img, ctx3)
-    assert other.applied[0] is not psfs and list(other.applied[0].plans) == [(48, 64, 3)] and not psfs.plans
+    assert other.applied[0] is not psfs and list(other.applied[0].plans) == [(48, 64, 3, (0, 0))]
+    assert not psfs.plans
 
 
 def test_tiny_render_through_the_pupil_stage(tmp_path, capsys):
@@ -131,7 +156,7 @@ def test_a_diffraction_limited_lens_gives_the_airy_model():
     """The stigmatic singlet on the axis, one tile: the pupil model's image of a point is the
     "airy" model's at the working f-number (lenssim.diffraction.stage: the OTF alone on the frame,
     no second pixel box) to 5e-3 of the peak (measured 7e-4, 1.5e-3, 3.1e-3 for R, G, B: the 64²
-    pupil grid's OTF and the kernel's periodic tail beyond 20 λN vs the frame's mirrored one)."""
+    pupil grid's OTF and the kernel's periodic tail beyond 20 λN vs the Airy tail beyond it)."""
     W = H = 160
     raw = lens_scene(W=W, H=H, tiles=[1, 1])
     raw["camera"].update(f_number=11.0, pixel_pitch_um=2.0)

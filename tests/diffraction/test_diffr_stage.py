@@ -81,7 +81,10 @@ def test_without_the_table_there_is_no_stage_and_the_image_is_the_same():
     c = render_frame(from_dict(on, source="<plain>"))
     assert c.truth["diffraction"]["model"] == "airy" and "lens" not in c.truth
     assert c.image.tobytes() != a.image.tobytes()
-    assert abs(float(c.image.sum()) / float(a.image.sum()) - 1.0) < 1e-5  # the flux stays
+    # the flux stays but for what the margin (cut by max_render_area) leaves out at the edges
+    left_out = max(c.truth["diffraction"]["margin"]["energy_left_out"])
+    assert c.truth["diffraction"]["margin"]["capped"] and 0 < left_out < 0.02
+    assert abs(float(c.image.sum()) / float(a.image.sum()) - 1.0) < 2 * left_out
 
 
 def test_shipped_scenes_ask_for_no_diffraction():
@@ -173,10 +176,14 @@ def test_rendered_point_emitter_through_the_stage():
     raw["objects"] = [{"type": "sphere", "position": [0.0, 0.0, 20.0], "radius": 0.002}]
     raw["lights"] = [{"type": "point", "position": [0.0, 0.0, 19.0], "intensity": 50.0}]
     raw["render"]["spp"] = 16
-    plain = render_frame(from_dict(copy.deepcopy(raw), source="<pt>")).image.astype(np.float64)
+    with_margin = copy.deepcopy(raw)
     raw["lens"] = {"diffraction": {"wavelengths_nm": [610.0, 550.0, 465.0]}}
     scene = from_dict(raw, source="<pt>")
-    diffr = render_frame(scene).image.astype(np.float64)
+    result = render_frame(scene)
+    diffr = result.image.astype(np.float64)
+    m = result.truth["diffraction"]["margin"]["px"][0]  # the plain frame rendered as the stage did: with the margin
+    with_margin["camera"]["resolution"] = [W + 2 * m, H + 2 * m]
+    plain = render_frame(from_dict(with_margin, source="<pt>")).image.astype(np.float64)
     assert plain.sum() > 0
     N = scene.camera.sensor_distance_m / scene.camera.aperture_diameter_m
     sub = 1
@@ -187,11 +194,10 @@ def test_rendered_point_emitter_through_the_stage():
     for c, lam in enumerate((610e-9, 550e-9, 465e-9)):
         k = optics.airy_irradiance(np.hypot(u, v) * 2e-6, lam, N).mean(axis=(2, 3))
         k *= (2e-6) ** 2 / (4.0 * (lam * N) ** 2 / math.pi)  # each pixel's fraction of the whole pattern
-        ref = fftconvolve(np.pad(plain[..., c], r_k, mode="symmetric"), k, mode="valid")
+        ref = fftconvolve(plain[..., c], k, mode="same")[m:m + H, m:m + W]
         err = np.abs(diffr[..., c] - ref).max() / ref.max()
         print(f"channel {c}: max |stage - plain * Airy| / peak = {err:.2e}")
         assert err < 1e-3
-        assert abs(diffr[..., c].sum() / plain[..., c].sum() - 1.0) < 1e-4
 
 
 def test_finite_pinhole_f_number_is_its_distance_over_its_diameter():

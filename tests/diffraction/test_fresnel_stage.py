@@ -93,9 +93,12 @@ def test_geometric_regime_blur_is_the_shadow_counted_once():
     assert entry["geometric_shadow_diameter_m"] == pytest.approx(d * (1 + ZP / z))
     assert entry["channels"][1]["fresnel_number"] == pytest.approx(fresnel.fresnel_number(d, LAM, ZP, z))
     assert frame.truth["camera"]["physical"]["pinhole_diameter_m"] == pytest.approx(d)
-    # flux: the stage keeps the image's sum (mirror edges)
+    # flux: the target lies inside the frame on black; its rays' shadow stays inside, the PSF's far tail
+    # (2λN/(π³ d) beyond a distance d) partly leaves the frame (no mirror): measured −0.31 %
     ideal = render_frame(fresnel_scene(d * 1e3, model=None, z=z))  # rays through the opening, no PSF
-    assert frame.image.sum() == pytest.approx(ideal.image.sum(), rel=2e-3)  # the target is well inside
+    ratio = frame.image.sum() / ideal.image.sum()
+    print("flux ratio", ratio, "margin", entry["margin"]["px"])
+    assert 0.99 < ratio < 1.0 + 1e-3
 
 
 def test_rays_leave_the_centre_under_fresnel():

@@ -14,6 +14,7 @@ the issue's 10 %, though only by 0.5 %.
 
 import math
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -50,9 +51,14 @@ def test_point_definition_matches_the_exact_fresnel_psf(study):
     assert deq == pytest.approx(2.0 / np.sqrt(np.pi * peak) * 1e3, rel=1e-4)  # µm from mm⁻²
     assert model_deq == pytest.approx(2.0 / np.sqrt(np.pi * model) * 1e3, rel=1e-4)
     assert np.all(np.abs(deq / model_deq - 1.0) < 0.005), deq / model_deq - 1.0
-    # the model itself: a 10 µm pixel's mean is within 1 % of the closed-form peak sin²x/x
+    # the model itself: per unit flux in the 161² frame (the PSF's tail beyond it leaves it: 1–3 %);
+    # per unit flux, a 10 µm pixel's mean is within 1 % of the closed-form peak sin²x/x
+    frame = SimpleNamespace(width=161, height=161, pixel_pitch_m=(PITCH, PITCH))
     for d, m in zip(column(rows, "pinhole_diameter_mm") * 1e-3, model):
-        assert m * 1e6 == pytest.approx(fresnel.peak_per_flux(LAM, d, F, Z), rel=0.01)
+        inside = pinhole.frame_energy_fraction(frame, (80.0, 80.0),
+                                               lambda r: fresnel.irradiance_per_flux(r, LAM, d, F, Z))
+        assert 0.95 < inside < 0.995
+        assert m * 1e6 * inside == pytest.approx(fresnel.peak_per_flux(LAM, d, F, Z), rel=0.01)
 
 
 def test_definition_optimum_vs_model_and_rayleigh(study):
