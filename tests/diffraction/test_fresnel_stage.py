@@ -116,6 +116,8 @@ def test_rays_leave_the_centre_under_fresnel():
 @pytest.mark.parametrize("camera,needle", [
     ({"model": "thinlens", "f_number": 2.8, "focus_distance_m": 2.0, "pinhole_diameter_mm": 0.0}, "pinhole"),
     ({"pinhole_diameter_mm": 0.0}, "pinhole_diameter_mm"),
+    # the MemoryError: the memory its OTF needs is checked before anything is allocated
+    ({"pinhole_diameter_mm": 1e6}, "GiB of memory for its OTF"),
 ])
 def test_bad_input_one_line_exit_2(camera, needle, tmp_path, capsys):
     import tomli_w
