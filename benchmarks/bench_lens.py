@@ -1,6 +1,8 @@
-"""Real lens systems (camera.model = "lens"), the three performance checks of issue 13, in one run:
+"""Real lens systems (camera.model = "lens"): the three performance checks of issue 13 and the
+colour noise of issue 22 §6, in one run:
 
-(a) a render through the shipped double Gauss vs a thin-lens render of the same scene
+(a) a render through the shipped double Gauss (each ray weighted for all three channels, see (d))
+    vs a thin-lens render of the same scene
     (scenes/checkerboard.toml; the thin lens with the double Gauss's EFL, the same f-number,
     focus, pixel pitch, principal point, resolution and spp), interleaved repeats, the per-pair
     time ratios (median and spread); the issue asks for at most 2×;
@@ -10,7 +12,15 @@
     Mitsuba sensor traces, here on Dr.Jit's LLVM backend, RGB mode), counted by weight > 0;
     also at 0.5 and 0.9 of the film radius; the issue asks for at least 60 % on the axis;
 (c) ``lenssim lens info`` on the shipped lens with the most surfaces, as a user runs it (a new
-    Python process; the best and the median of --repeat), and in-process; the issue asks < 1 s.
+    Python process; the best and the median of --repeat), and in-process; the issue asks < 1 s;
+(d) colour noise (issue 22 §6): the render of (a) with each ray weighted for all three channels
+    (the default, lenssim.lenssystem.kernel.KernelLens.ray_all_channels), with one channel per
+    ray (weight 3, the former kernel: the sensor's ``lens_all_channels = False``) and the thin
+    lens, --colour-seeds renders each at (a)'s spp, interleaved: the per-pixel variance of each
+    channel across the seeds and of R − G and B − G (the colour noise; 0 for the thin lens on
+    this grey scene), and the time of the first two, per interleaved pair; then the kernel's own
+    rays at three field points of (a)'s pixel: each channel's weight variance over the hero
+    weight's (what a lens without colour would have, its vignetting included).
 
     .venv/bin/python benchmarks/bench_lens.py [--width 640 --height 480 --spp 16 --repeat 5]
 """
@@ -102,7 +112,102 @@ def bench_render(args, folder: Path):
     med = statistics.median(ratios)
     print(f"    ratio lens/thin: median {med:.2f}× (pairs in order {', '.join(f'{x:.2f}' for x in ratios)}); "
           f"issue: ≤ 2× -> {'ok' if med <= 2.0 else 'NOT MET'}")
-    return med, ratios, lens_scene
+    return med, ratios, lens_scene, thin_scene
+
+
+def bench_colour(args, lens_scene, thin_scene, folder: Path):
+    """(d): colour noise and time of the all-channel kernel vs one channel per ray vs the thin lens."""
+    import numpy as np
+
+    from lenssim.renderer import Renderer
+
+    lens_r, thin_r = Renderer(lens_scene), Renderer(thin_scene)
+    sensor = lens_r._sensor(lens_scene.camera, args.spp, lens_scene)  # the sensor render_radiance uses
+
+    def render(mode, seed):
+        if mode == "thin":
+            return thin_r.render_radiance(thin_scene.camera, args.spp, seed)
+        sensor.lens_all_channels = mode == "all"
+        return lens_r.render_radiance(lens_scene.camera, args.spp, seed)
+
+    modes = ("all", "one", "thin")
+    images, times = {m: [] for m in modes}, {m: [] for m in modes}
+    for m in modes:
+        render(m, 10_000)  # compile
+    for i in range(args.colour_seeds):
+        for m in (modes if i % 2 == 0 else modes[::-1]):
+            t0 = time.perf_counter()
+            images[m].append(render(m, 100 + i).astype(np.float64))
+            times[m].append(time.perf_counter() - t0)
+    sensor.lens_all_channels = True
+    print(f"(d) colour noise, the render of (a) ({args.spp} spp), {args.colour_seeds} seeds each, interleaved; "
+          "per-pixel variance across seeds, mean over the frame:")
+    channel_var = {}
+    for m, label in (("all", "all channels per ray (default)"), ("one", "one channel per ray, weight 3"),
+                     ("thin", "thin lens")):
+        a = np.stack(images[m])
+        var = a.var(axis=0, ddof=1).mean(axis=(0, 1))
+        chroma = (a[..., 0] - a[..., 1]).var(axis=0, ddof=1).mean() + (a[..., 2] - a[..., 1]).var(axis=0, ddof=1).mean()
+        channel_var[m] = var.mean()
+        print(f"    {label:<32} R, G, B {', '.join(f'{v:.2e}' for v in var)}; R−G + B−G {chroma:.2e}")
+    print(f"    per-channel variance, one channel per ray over all channels: "
+          f"{channel_var['one'] / channel_var['all']:.2f}×; all channels over the thin lens: "
+          f"{channel_var['all'] / channel_var['thin']:.1f}× (the lens's vignetting and pupil sampling, not colour: "
+          "see the kernel's figures below)")
+    ratios = sorted(a / b for a, b in zip(times["all"], times["one"]))
+    print(f"    time, all channels / one channel: median {statistics.median(ratios):.2f}× "
+          f"(pairs {', '.join(f'{x:.2f}' for x in ratios)}); issue: ≤ 1.3× -> "
+          f"{'ok' if statistics.median(ratios) <= 1.3 else 'NOT MET'}")
+    bench_colour_kernel(lens_scene, args.rays, folder)
+
+
+def colour_variance_ratios(camera, pixel, n: int, rng) -> tuple[float, float]:
+    """(all channels, one channel per ray): the channels' mean weight variance over the hero
+    weight's (a lens without colour), for ``n`` uniform samples of ``pixel`` through the kernel."""
+    import numpy as np
+    from drjit.llvm import Float
+
+    from lenssim.lens.xp import dr_math
+    from lenssim.lenssystem.kernel import KernelLens
+
+    kernel = KernelLens(camera.lens_system, camera.width, camera.height, camera.K, camera.pixel_pitch_m,
+                        dr_math("llvm"))
+    position = (Float((pixel[0] + rng.random(n)) / camera.width), Float((pixel[1] + rng.random(n)) / camera.height))
+    aperture = (Float(rng.random(n)), Float(rng.random(n)))
+    _, _, hero_weight, hero = kernel.ray(position, aperture, "rgb")
+    _, _, weights = kernel.ray_all_channels(position, aperture)
+    w, hero = np.array(hero_weight, np.float64), np.array(hero)
+    achromatic = w.var()
+    one = np.mean([(3.0 * w * (hero == c)).var() for c in range(3)]) / achromatic
+    every = np.mean([np.array(x, np.float64).var() for x in weights]) / achromatic
+    return every, one
+
+
+def bench_colour_kernel(lens_scene, n: int, folder: Path, seed: int = 0) -> None:
+    """(d), the kernel's rays: per-channel weight variance over the hero weight's at three pixels
+    of (a)'s camera, then at the centre of a 24 × 18 mm sensor of other pixel pitches."""
+    import numpy as np
+
+    cam = lens_scene.camera
+    rng = np.random.default_rng(seed)
+    parts = []
+    for fraction in (0.0, 0.5, 0.95):
+        px = int(cam.K[0, 2] + fraction * (cam.width - 1 - cam.K[0, 2]))
+        py = int(cam.K[1, 2] + fraction * (cam.height - 1 - cam.K[1, 2]))
+        every, one = colour_variance_ratios(cam, (px, py), n, rng)
+        parts.append(f"{fraction:g} of the way to the corner: all channels {every:.2f}×, one channel {one:.2f}×")
+    pitch_um = cam.pixel_pitch_m[0] * 1e6
+    print(f"    kernel rays ({n} per pixel, {pitch_um:.0f} µm pixels), channel weight variance over the hero "
+          "weight's: " + "; ".join(parts) + "; issue: within 1.2× of a lens without colour")
+    parts = []
+    for pitch in (4.0, 10.0, 25.0, 60.0, 120.0, 250.0):
+        w, h = int(24000 / pitch), int(18000 / pitch)
+        text = scene_text("lens", w, h, 1, pitch, cam.lens_system.f_number)
+        camera = load_scene(folder, f"pitch{pitch:g}", text).camera
+        every, one = colour_variance_ratios(camera, (int(camera.K[0, 2]), int(camera.K[1, 2])), n, rng)
+        parts.append(f"{pitch:g} µm {every:.2f}× ({one:.2f}×)")
+    print("    the same at the centre of a 24 × 18 mm sensor, all channels (one channel) by pixel pitch: "
+          + ", ".join(parts))
 
 
 def pass_fraction(lens_scene, radius_fraction: float, n: int, seed: int = 0) -> float:
@@ -200,14 +305,17 @@ def main(argv=None) -> int:
     ap.add_argument("--spp", type=int, default=16)
     ap.add_argument("--f-number", type=float, default=4.0)
     ap.add_argument("--repeat", type=int, default=5)
-    ap.add_argument("--rays", type=int, default=200000, help="(b): rays per pupil bin")
+    ap.add_argument("--rays", type=int, default=200000, help="(b): rays per pupil bin; (d): per pixel")
+    ap.add_argument("--colour-seeds", type=int, default=6, help="(d): renders per kernel (0: skip (d))")
     args = ap.parse_args(argv)
     import drjit as dr
 
     print(f"threads: Dr.Jit {dr.thread_count()}; cpu count {os.cpu_count()}")
     with tempfile.TemporaryDirectory() as tmp:
-        _, _, lens_scene = bench_render(args, Path(tmp))
+        _, _, lens_scene, thin_scene = bench_render(args, Path(tmp))
         bench_pass_fraction(lens_scene, args.rays)
+        if args.colour_seeds > 1:
+            bench_colour(args, lens_scene, thin_scene, Path(tmp))
     bench_info(args.repeat)
     return 0
 

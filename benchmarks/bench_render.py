@@ -4,7 +4,10 @@ For the pinhole and the thin lens at 1920×1080 and 64 spp (defaults), prints sa
   - bare:    Mitsuba's own ``perspective`` / ``thinlens`` sensor, ``mi.render`` on the same
              scene dict that lenssim builds (same film, box filter, sampler, integrator),
   - lenssim: ``Renderer.render`` (lenssim's Python sensor traced into the kernel, full K),
-and their ratio (lenssim's overhead), then the first vs. second render time of lenssim
+and their ratio (lenssim's overhead: the median of interleaved pairs, each pair's order
+alternating), the same ratio of the Dr.Jit kernels' own execution time and of the process's
+CPU time (steadier on a machine shared with other work), the operation count of each render
+kernel (the per-ray work of the two sensors), then the first vs. second render time of lenssim
 with a moved camera (the second must not reload or recompile).
 
     .venv/bin/python benchmarks/bench_render.py [--width 1920 --height 1080 --spp 64 --repeat 2]
@@ -14,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import statistics
 import time
 
 from lenssim import engine
@@ -37,13 +41,32 @@ def bare_sensor(camera, film, sampler):
     return mi.load_dict(d)
 
 
-def timed(fn, repeat):
-    best = math.inf
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
+def timed_with_kernels(fn):
+    """(wall s, s of Dr.Jit kernel execution, CPU s of this process: all its threads) of one call
+    of ``fn``. The CPU time is the steadiest of the three on a machine shared with other work: time
+    the scheduler gives to other processes is not counted."""
+    import drjit as dr
+
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    dr.kernel_history()  # clear
+    c0, t0 = time.process_time(), time.perf_counter()
+    fn()
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    kernels = dr.kernel_history()
+    dr.set_flag(dr.JitFlag.KernelHistory, False)
+    return wall, sum(k.get("execution_time", 0.0) for k in kernels) * 1e-3, cpu
+
+
+def kernel_ops(fn) -> int:
+    """The operation count of the largest JIT kernel one call of ``fn`` launches (the render's)."""
+    import drjit as dr
+
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    dr.kernel_history()
+    fn()
+    ops = max((k.get("operation_count", 0) for k in dr.kernel_history() if k["type"] == dr.KernelType.JIT), default=0)
+    dr.set_flag(dr.JitFlag.KernelHistory, False)
+    return ops
 
 
 def main() -> None:
@@ -87,15 +110,27 @@ def main() -> None:
             r.render()
 
         run_bare(), run_lenssim()  # compile both
-        # interleave the two so slow drifts of the machine hit both alike; report the median
-        t_bare, t_lens = [], []
-        for _ in range(args.repeat):
-            t_bare.append(timed(run_bare, 1))
-            t_lens.append(timed(run_lenssim, 1))
+        # interleave the two so slow drifts of the machine hit both alike, alternating which goes
+        # first so that an order effect favours neither; report the median
+        t_bare, t_lens, k_bare, k_lens, c_bare, c_lens = [], [], [], [], [], []
+        for i in range(args.repeat):
+            for name in (("bare", "lenssim") if i % 2 == 0 else ("lenssim", "bare")):
+                wall, kernel, cpu = timed_with_kernels(run_bare if name == "bare" else run_lenssim)
+                (t_bare if name == "bare" else t_lens).append(wall)
+                (k_bare if name == "bare" else k_lens).append(kernel)
+                (c_bare if name == "bare" else c_lens).append(cpu)
         ratios = sorted(b / a for a, b in zip(t_bare, t_lens))
+        kernel_ratios = sorted(b / a for a, b in zip(k_bare, k_lens))
+        cpu_ratios = sorted(b / a for a, b in zip(c_bare, c_lens))
         med = ratios[len(ratios) // 2]
         print(f"{model:<10} {samples / min(t_bare) / 1e6:>16.2f} {samples / min(t_lens) / 1e6:>19.2f} "
               f"{(med - 1) * 100:>8.1f}%   (per-pair ratios {', '.join(f'{x:.3f}' for x in ratios)})")
+        print(f"{'':<10} kernel time only (Dr.Jit's kernel history): median "
+              f"{(statistics.median(kernel_ratios) - 1) * 100:+.1f}% "
+              f"(pairs {', '.join(f'{x:.3f}' for x in kernel_ratios)}); "
+              f"operations in the render kernel: bare {kernel_ops(run_bare)}, lenssim {kernel_ops(run_lenssim)}")
+        print(f"{'':<10} CPU time of the process (all threads): median "
+              f"{(statistics.median(cpu_ratios) - 1) * 100:+.1f}% (pairs {', '.join(f'{x:.3f}' for x in cpu_ratios)})")
 
     # first vs. second render with a moved camera, in a fresh Renderer
     scene = lenssim.load(args.scene, overrides=base_overrides)

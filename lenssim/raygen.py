@@ -84,6 +84,9 @@ class _LenssimSensorMethods:
         self.lens_rays = None
         self.stop = None
         self.lens_system = None
+        #: RGB lens systems: weight the hero channel's ray for all three channels (KernelLens.ray_all_channels);
+        #: False draws one channel per ray with weight 3 (the former kernel, kept for benchmarks)
+        self.lens_all_channels = True
         self.motion = None
         self.readout = None
 
@@ -114,11 +117,14 @@ class _LenssimSensorMethods:
         if dr.is_jit_v(mi.Float):
             dr.make_opaque(self.world_rot, self.centre)
 
-    def set_lens_rays(self, lens=None, channel: int = 1, camera=None) -> None:
+    def set_lens_rays(self, lens=None, channel: int = 1, camera=None, size=None) -> None:
         """Ray-space lens mode: trace each sample along the lens's inverse model (distortion,
         lateral CA of ``channel``) and weight it by the vignetting, instead of warping an ideal
         image afterwards. ``lens=None`` switches it off. The lens coefficients and K are baked
         into the kernel (a new lens or K compiles once); the pose stays a kernel input.
+        ``size`` (width, height): the frame the lens model's radius is normalised by (Lensfun's
+        models), when ``camera`` renders more than the frame (a margin around it); default
+        ``camera``'s own.
         """
         if lens is None:
             self.lens_rays = None
@@ -127,7 +133,7 @@ class _LenssimSensorMethods:
 
         backend = "cuda" if mi.variant().startswith("cuda") else "llvm"
         self.lens_rays = {"lens": lens, "channel": int(channel), "K": np.asarray(camera.K, np.float64),
-                          "size": (camera.width, camera.height), "xp": dr_math(backend),
+                          "size": tuple(size) if size is not None else (camera.width, camera.height), "xp": dr_math(backend),
                           "aperture_radius": camera.lens_radius_m or None,
                           "object_distance": camera.focus_distance_m or math.inf}
 
@@ -375,12 +381,18 @@ class _LenssimSensorMethods:
                                                                    wavelength_sample, active)
             hero = wavelengths[0]
         mode = self.lens_mode
-        origin_cam, dir_cam, factor, channel = ls.ray(position_sample, aperture_sample, mode, hero)
+        if mode == "rgb" and self.lens_all_channels:  # one scene ray weighted for all three channels
+            origin_cam, dir_cam, channel_weights = ls.ray_all_channels(position_sample, aperture_sample)
+            factor = channel_weights[0] + channel_weights[1] + channel_weights[2]
+        else:
+            origin_cam, dir_cam, factor, channel = ls.ray(position_sample, aperture_sample, mode, hero)
         world_rot, centre, time, slice_factor = self._pose_at(time, position_sample)
         factor = factor * slice_factor
         origin = world_rot @ mi.Vector3f(*origin_cam) + centre
         direction = world_rot @ mi.Vector3f(*dir_cam)
-        if mode == "rgb":
+        if mode == "rgb" and self.lens_all_channels:
+            weight = mi.Spectrum(*[w * slice_factor for w in channel_weights])
+        elif mode == "rgb":  # the hero channel alone, weight 3 (lens_all_channels off: a benchmark's reference)
             three = factor * 3.0
             weight = mi.Spectrum(dr.select(channel == 0, three, 0.0), dr.select(channel == 1, three, 0.0),
                                  dr.select(channel == 2, three, 0.0))
