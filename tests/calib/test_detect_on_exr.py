@@ -65,15 +65,17 @@ def test_views_keep_their_stage_timings(tiny):
 
 
 def test_dataset_default_sampler(tiny, tmp_path):
-    """Unset render.sampler: ldsampler when the samples per rendered pixel are a power of 4,
-    else multijitter; a sampler the file or --set names is kept."""
+    """Unset render.sampler: ldsampler when it takes exactly the samples per rendered pixel (a
+    power of 4 from 4 on), else multijitter when it does (a·⌈n/a⌉ = n, a = ⌊√n⌋), else
+    independent: the samples asked are the samples taken; a sampler the file or --set names is kept."""
     import lenssim
 
     _, data = tiny
-    assert data["source"]["sampler"] == "ldsampler"  # 4 spp through the 2× warp: 1 per ideal pixel
+    # 4 spp through the 2× warp: 1 per ideal pixel, which ldsampler would round up to 4
+    assert data["source"]["sampler"] == "multijitter"
     scene = lenssim.load(SCENE, overrides=SMALL)
     for spp, mode, expect in ((64, "warp", "ldsampler"), (32, "warp", "multijitter"), (16, "rays", "ldsampler"),
-                              (32, "rays", "multijitter")):
+                              (32, "rays", "independent")):  # multijitter takes 35 for 32
         s = scene.with_overrides([f"render.spp={spp}", f"lens.mode={mode}"])
         assert dataset.default_sampler({"render": {"spp": spp}}, s) == expect, (spp, mode)
     assert dataset.default_sampler({"render": {"sampler": "stratified"}}, scene) is None

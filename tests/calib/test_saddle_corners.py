@@ -135,14 +135,15 @@ def test_cli_verify_refine_saddle_and_none(tmp_path, capsys):
     small = ["camera.resolution=[320, 240]", "camera.fx_px=275.0", "camera.fy_px=274.5",
              "camera.principal_point_px=[160.8, 119.65]"]
     out = tmp_path / "ds"
-    dataset.build(scene, out, views=2, spp=4, scene_overrides=small, stream=open(os.devnull, "w"))
+    # 16 spp: 4 per ideal pixel of the 2× warp (what 4 spp took before ldsampler stopped rounding 1 up to 4)
+    dataset.build(scene, out, views=2, spp=16, scene_overrides=small, stream=open(os.devnull, "w"))
     reports = {}
     for refine in ("saddle", "none"):
         argv = ["calib", "verify", str(out), "--json"] + ([] if refine == "saddle" else ["--refine", "none"])
         assert main(argv) == 0
         reports[refine] = json.loads(capsys.readouterr().out)["cameras"][0]
         assert reports[refine]["refined"] == refine and reports[refine]["views_detected"] == 2
-    # 320 × 240 at 4 spp: measured 0.033 px mean refined, 0.096 px SB alone
+    # 320 × 240 at 16 spp: measured 0.033 px mean refined, 0.096 px SB alone
     assert reports["saddle"]["detection_mean_px"] < min(0.1, 0.6 * reports["none"]["detection_mean_px"]), \
         (reports["saddle"]["detection_mean_px"], reports["none"]["detection_mean_px"])
     assert main(["calib", "verify", str(out)]) == 0
