@@ -46,6 +46,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lenssim.checks import positive
 from lenssim.errors import UserError
 
 SWEEP_FILE = "sequence_sweep.toml"
@@ -69,10 +70,8 @@ class FramesFailed(UserError):
 # -- checks (before anything is written) ------------------------------------------------------
 def frame_count(fps: float, duration_s: float) -> int:
     """⌊fps · duration_s + ½⌋ after checking both (finite, > 0) and the count (1 … MAX_FRAMES)."""
-    from lenssim.commands import flags
-
-    flags.positive(fps, "--fps")
-    flags.positive(duration_s, "--duration")
+    positive(fps, "--fps")
+    positive(duration_s, "--duration")
     exact = fps * duration_s
     if not exact <= MAX_FRAMES + 0.5:
         raise UserError(f"--duration: {duration_s:g} s at {fps:g} fps makes {exact:.6g} frames (allowed: at most "

@@ -9,6 +9,7 @@ import argparse
 import math
 from pathlib import Path
 
+from lenssim.checks import positive  # noqa: F401 (the commands' flags.positive)
 from lenssim.errors import UserError
 
 #: Most worker processes a command starts: each holds a loaded Mitsuba scene (~0.2-1 GB).
@@ -34,14 +35,6 @@ def spp(value: int | None, flag: str = "--spp") -> int | None:
 
 def seed(value: int | None, flag: str = "--seed") -> int | None:
     _in_range(value, 0, MAX_SEED, f"{flag} (render.seed)")
-    return value
-
-
-def positive(value: float | None, flag: str, maximum: float = math.inf) -> float | None:
-    """A finite number > 0 (and <= ``maximum``), or None when the flag was not given."""
-    if value is not None and not (math.isfinite(value) and 0 < value <= maximum):
-        bound = f" and <= {maximum:g}" if math.isfinite(maximum) else ""
-        raise UserError(f"{flag}: must be a finite number > 0{bound} (got {value:g})")
     return value
 
 
