@@ -27,7 +27,6 @@ import re
 import site
 import sys
 import sysconfig
-from pathlib import Path
 
 MIN_LLVM_MAJOR = 17
 _DISABLED_LLVM = "/nonexistent/lenssim-no-compatible-libLLVM.so"
@@ -313,7 +312,3 @@ def set_variant(requested: str = "auto", spectral: bool = False) -> str:
               file=sys.stderr)
         _WARNED = True
     return report.variant
-
-
-def kernel_cache_dir() -> Path:
-    return Path(os.environ.get("HOME", "~")).expanduser() / ".drjit"

@@ -230,10 +230,6 @@ class FresnelOTF:
             values[inside] += wi * defocus_otf(nu[inside] / cut, nf)
         self._radial = nu, values
 
-    def fresnel_numbers(self) -> list[float]:
-        return [float(fresnel_number(self.diameter_m, li, self.sensor_distance_m, self.object_distance_m))
-                for li in self.spectrum.wavelengths_m]
-
     def __call__(self, nu_x, nu_y):
         rho, values = self._radial
         return np.interp(np.hypot(np.asarray(nu_x, np.float64), np.asarray(nu_y, np.float64)), rho, values,

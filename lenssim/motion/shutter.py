@@ -47,13 +47,6 @@ class Shutter:
         """How many lines the readout has: rows (vertical readouts) or columns."""
         return height if self.direction in ("top_to_bottom", "bottom_to_top") else width
 
-    def line_of(self, u_px, v_px, width: int, height: int):
-        """The readout line (0 = read first) of pixel coordinates (u, v) (arrays, continuous:
-        a pixel's line is that of its centre's row/column, ``floor(v + 0.5)``)."""
-        row, col = np.floor(np.asarray(v_px) + 0.5), np.floor(np.asarray(u_px) + 0.5)
-        return {"top_to_bottom": row, "bottom_to_top": height - 1 - row, "left_to_right": col,
-                "right_to_left": width - 1 - col}[self.direction]
-
     def line_start_s(self, line):
         """When readout line ``line`` opens (s); array ok."""
         delay = self.line_delay_s if self.kind == "rolling" else 0.0

@@ -88,15 +88,6 @@ class SensorFrame:
     stats: dict
 
 
-def mean_photoelectrons(radiance: np.ndarray, cfg: SensorConfig, optics: Optics, exposure_s: float) -> np.ndarray:
-    """Stages radiometry, cfa, qe, photoelectrons alone: mean photo-electrons per pixel, (H, W) or
-    (H, W, 3) float32, from a checked (H, W, C) float32 radiance."""
-    state = SensorState(cfg, optics, exposure_s, radiance)
-    rng = FrameRandom(0, 0, cfg.seed)
-    optical = stages_mod.resolve(stages_mod.DEFAULT_ORDER[:4], require=("electrons",))
-    return stages_mod.run(optical, state, rng).electrons
-
-
 def _check_radiance(radiance) -> np.ndarray:
     a = np.asarray(radiance)
     if a.ndim == 2:

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from lenssim.diffraction import optics
+from lenssim.errors import ConfigError
 from lenssim.scene import from_dict
 
 pytest.importorskip("scipy")
@@ -157,9 +158,8 @@ def test_lens_table_with_only_diffraction_is_allowed_for_a_lens_system():
     stage = DiffractionStage.from_scene(scene)
     assert stage.geometry.f_number == pytest.approx(scene.camera.lens_system.working_f_number)
     raw["lens"]["distortion"] = {"k1": 0.1}
-    with pytest.raises(Exception) as e:  # the other [lens] keys are still refused for model "lens"
-        from_dict(raw, source="<sys>", base_dir=root)
-    assert "lens.distortion" in str(e.value)
+    with pytest.raises(ConfigError, match=r"lens\.distortion: does not apply to model 'lens'"):
+        from_dict(raw, source="<sys>", base_dir=root)  # the other [lens] keys are still refused for model "lens"
 
 
 def test_rendered_point_emitter_through_the_stage():

@@ -9,6 +9,7 @@ import subprocess
 import numpy as np
 import pytest
 
+from lenssim.errors import UserError
 from lenssim.formats import exr, raw
 from lenssim.sensor import cfa, demosaic, io
 from lenssim.sensor.pipeline import Optics, simulate
@@ -116,5 +117,5 @@ def test_deep_adc_writes_uint32_tiff(tmp_path, ccd):
     assert fr.dn.dtype == np.uint32 and fr.dn.max() > 65535
     raw.write_raw_tiff(tmp_path / "deep.tiff", fr.dn)
     assert np.array_equal(raw.read_raw(tmp_path / "deep.tiff"), fr.dn)
-    with pytest.raises(Exception, match="16 bits"):
+    with pytest.raises(UserError, match="raw PNG holds at most 16 bits; write TIFF for deeper ADCs"):
         raw.write_raw_png(tmp_path / "deep.png", fr.dn)
