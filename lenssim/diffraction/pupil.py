@@ -441,11 +441,6 @@ def psf_grid(wf: Wavefront, aberrations: bool = True, pad: int = PAD) -> PSFGrid
     return PSFGrid(wf, field.real.astype(np.float64) ** 2 + field.imag.astype(np.float64) ** 2, size)
 
 
-def psf_samples(wf: Wavefront, xy_mm, aberrations: bool = True, pad: int = PAD) -> np.ndarray:
-    """The PSF (unnormalised) at image offsets ``xy_mm`` (…, 2) from Q (:func:`psf_grid`)."""
-    return psf_grid(wf, aberrations, pad).at(xy_mm)
-
-
 def kernel_radius_px(wf: Wavefront, pitch_mm) -> int:
     """Half-size (pixels) of the kernel: KERNEL_RADIUS_LAMBDA_N·λ·N_w, at most the FFT field's
     half-width (the pupil grid's sampling), at least 1."""

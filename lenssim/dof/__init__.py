@@ -9,6 +9,7 @@ Modules (importing this package imports neither drjit nor mitsuba):
 - :mod:`lenssim.dof.measure` blur-disk diameter from an edge-spread function (ESF fit; with diffraction
   disk ⊗ Airy ⊗ pixel, the geometric part alone)
 - :mod:`lenssim.dof.thick`   the paraxial thick-lens blur of a lens system (EFL, pupils, pupil magnification)
+- :mod:`lenssim.dof.measurement` one target's measurement and its ``dof.csv`` row
 - :mod:`lenssim.dof.study`   the sweep: render (through :mod:`lenssim.batch`), measure, ``dof.csv``
 - :mod:`lenssim.dof.sheet`   contact sheet (labelled grid of frames)
 - :mod:`lenssim.dof.plot`    ``dof.png``: measured blur vs depth over the thin-lens curves

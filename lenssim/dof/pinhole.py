@@ -27,7 +27,7 @@ pixel, in a frame of its own on a black background) gives the **peak irradiance 
 (``peak_per_flux_mm2``, :func:`measure_point`: the mean irradiance over the pixel the point's
 image is centred in, divided by the point's flux in the frame, the frame's sum: the light the PSF spreads beyond the
 frame leaves it, as on a sensor) and its **disk-equivalent diameter** D_eq = 2/√(π·peak) (``d_eq_um``: the
-diameter of a uniform disk with the same peak per flux, :func:`disk_equivalent_diameter_m`: the
+diameter of a uniform disk with the same peak per flux, :func:`lenssim.dof.measurement.disk_equivalent_diameter_m`: the
 PSF's equivalent area flux/peak, Bracewell's equivalent width ∫f/f(0) in two dimensions, as a disk's
 diameter; Bracewell, *The Fourier Transform and Its Applications*, ch. 8), next to the
 exact Fresnel PSF's, box-integrated over the same pixel at the same offset (``model_…``,
@@ -46,6 +46,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+from lenssim.dof.measurement import TargetMeasurement, disk_equivalent_diameter_m
+from lenssim.dof.table import acceptable_coc_for
 
 #: ESF level crossings of the rise distance.
 RISE_LEVELS = (0.1, 0.9)
@@ -150,12 +153,11 @@ def measured_esf(image, fit, a, b, half_width_px: float, bin_px: float = 0.1):
 
 def measure_frame(image, camera, targets, truth: dict, frame: str = "", params: dict | None = None,
                   coc_m: float | None = None, points=()) -> list:
-    """The study's rows (:class:`lenssim.dof.study.TargetMeasurement`) of one pinhole frame: its
+    """The study's rows (:class:`lenssim.dof.measurement.TargetMeasurement`) of one pinhole frame: its
     slanted edges ``targets``, then its point targets ``points`` (:func:`measure_points`)."""
     from lenssim.diffraction import optics
     from lenssim.dof import measure
     from lenssim.dof import targets as tg
-    from lenssim.dof.study import TargetMeasurement, acceptable_coc_for
 
     d, zp = float(camera.pinhole_diameter_m or 0.0), camera.sensor_distance_m
     pitch = tuple(camera.pixel_pitch_m)
@@ -198,12 +200,6 @@ def measure_frame(image, camera, targets, truth: dict, frame: str = "", params: 
             pinhole_diameter_m=d, rayleigh_m=float(optics.rayleigh_pinhole_diameter(zp, lam)),
             edge_rise_px=mean(rise), model_edge_rise_px=mean(model_rise)))
     return out + measure_points(image, camera, points, truth, frame, params, acc)
-
-
-def disk_equivalent_diameter_m(peak_per_flux_m2):
-    """D_eq (m) = 2/√(π·peak): the diameter of a uniform disk whose irradiance per unit flux,
-    4/(π D²), equals ``peak_per_flux_m2`` (m⁻², > 0)."""
-    return 2.0 / np.sqrt(np.pi * np.asarray(peak_per_flux_m2, np.float64))
 
 
 def measure_point(image, camera, target, channel: int = 1):
@@ -268,7 +264,6 @@ def frame_energy_fraction(camera, image_point_px, psf_per_flux, subsamples: int 
 def measure_points(image, camera, points, truth: dict, frame: str, params: dict | None, acc: float) -> list:
     """The study's rows of the point targets of one pinhole frame (the definition: peak per flux)."""
     from lenssim.diffraction import optics
-    from lenssim.dof.study import TargetMeasurement
 
     d, zp = float(camera.pinhole_diameter_m or 0.0), camera.sensor_distance_m
     pitch = tuple(camera.pixel_pitch_m)

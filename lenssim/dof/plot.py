@@ -24,7 +24,7 @@ import numpy as np
 
 
 def plot_blur(rows, out_path, title: str | None = None) -> Path:
-    """Plot :class:`lenssim.dof.study.TargetMeasurement` rows into ``out_path`` (PNG)."""
+    """Plot :class:`lenssim.dof.measurement.TargetMeasurement` rows into ``out_path`` (PNG)."""
     import matplotlib
 
     matplotlib.use("Agg")

@@ -49,6 +49,8 @@ import math
 
 import numpy as np
 
+from lenssim.errors import UserError
+
 #: Full-frame 35 mm sensor (width, height) in metres: the default when no sensor is given.
 FULL_FRAME_M = (0.036, 0.024)
 COC_DIAGONAL_DIVISOR = 1500.0
@@ -61,6 +63,15 @@ AIRY_PIXELS = 2.0
 def default_coc(sensor_width_m: float, sensor_height_m: float) -> float:
     """Acceptable circle of confusion = sensor diagonal / 1500 (metres)."""
     return math.hypot(sensor_width_m, sensor_height_m) / COC_DIAGONAL_DIVISOR
+
+
+def acceptable_coc_for(camera, coc_m: float | None = None) -> float:
+    """The CoC criterion: ``coc_m`` if given, else the camera's sensor diagonal / 1500."""
+    if coc_m is not None:
+        return float(coc_m)
+    if not camera.pixel_pitch_m:
+        raise UserError("the camera has no physical sensor size (give sensor_width_mm or --coc-mm)")
+    return default_coc(camera.pixel_pitch_m[0] * camera.width, camera.pixel_pitch_m[1] * camera.height)
 
 
 def hyperfocal(focal_length_m, f_number, coc_m):

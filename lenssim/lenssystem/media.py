@@ -1,26 +1,10 @@
-"""Refractive index of the media a prescription names: air, catalog glasses, model glasses.
-
-Each dispersion formula is written once, as arithmetic plus calls through an array namespace
-``xp`` (:mod:`lenssim.lens.xp`), so that the same code gives the float64 reference and runs
-inside the Dr.Jit ray kernel. Wavelengths in nm.
-
-Formulas:
-
-``cauchy``  n(λ) = A + B/λ², the two-term fit through n_d and V_d of
-            :func:`lenssim.lens.chromatic.cauchy_coefficients` (coefficients (A, B) with B in m²);
-            a model glass ``{ n_d, V_d }``. V_d = inf gives a constant index.
-``sellmeier3``  n² = 1 + Σᵢ Bᵢ·λ²/(λ² − Cᵢ), i = 1..3, λ in µm; coefficients (B1, B2, B3, C1, C2,
-            C3), C in µm². The Schott and Ohara catalogs (Schott, *Optical Glass — Data Sheets*,
-            "Dispersion formula"; opticalglass's ``schott.py``, ``ohara.py``).
-``laurent``  n² = A0 + A1·λ² + A2·λ⁻² + A3·λ⁻⁴ + A4·λ⁻⁶ + A5·λ⁻⁸, λ in µm; coefficients (A0 … A5).
-            Schott's former formula, which the Hoya and CDGM catalogs use (opticalglass's
-            ``hoya.py``, ``cdgm.py``).
-
-Catalog formulas take the wavelength in air and give the index relative to air, as the catalogs
-state them. Only ``+ − × ÷`` and ``xp.sqrt`` are used, so a Dr.Jit kernel can evaluate them.
+"""The media a prescription names: air, catalog glasses, model glasses.
 
 Media come from a prescription's text through :func:`medium_from_spec`: ``"air"``, a glass name
-(:func:`lenssim.lenssystem.catalog.glass`), ``{ glass, catalog }`` or ``{ n_d, V_d }``.
+(:func:`lenssim.lenssystem.catalog.glass`), ``{ glass, catalog }`` or ``{ n_d, V_d }``. A model
+glass (:func:`model_glass`) is dispersed by the two-term Cauchy fit through its n_d and V_d; the
+dispersion formulas and their index, the same code for numpy and Dr.Jit, are
+:mod:`lenssim.lenssystem.dispersion`'s. Wavelengths in nm.
 """
 
 from __future__ import annotations
@@ -28,7 +12,6 @@ from __future__ import annotations
 import math
 
 from lenssim.errors import ConfigError, RangeError, TypeMismatchError, UnknownKeyError
-from lenssim.lens.xp import NP
 from lenssim.lenssystem.catalog import glass
 from lenssim.lenssystem.prescription import AIR, Medium
 
@@ -45,30 +28,6 @@ def model_glass(n_d: float, V_d: float = math.inf) -> Medium:
         coefficients = (float(A), float(B))
     name = f"model n_d={n_d:g} V_d={V_d:g}"
     return Medium("model", name=name, formula="cauchy", coefficients=coefficients, n_d=float(n_d), V_d=float(V_d))
-
-
-def refractive_index(medium: Medium, wavelength_nm, xp=None):
-    """n of ``medium`` at ``wavelength_nm`` (nm; array or Dr.Jit value), relative to air."""
-    if xp is None or xp is NP:
-        import numpy as np
-
-        xp, wavelength_nm = NP, np.asarray(wavelength_nm, np.float64)
-    if medium.kind == "air":
-        return 1.0 + 0.0 * wavelength_nm
-    if medium.formula == "cauchy":
-        A, B = medium.coefficients
-        lam_m = wavelength_nm * 1e-9
-        return A + B / (lam_m * lam_m)
-    if medium.formula == "sellmeier3":
-        B1, B2, B3, C1, C2, C3 = medium.coefficients
-        lam2 = (wavelength_nm * 1e-3) * (wavelength_nm * 1e-3)  # µm²
-        return xp.sqrt(1.0 + B1 * lam2 / (lam2 - C1) + B2 * lam2 / (lam2 - C2) + B3 * lam2 / (lam2 - C3))
-    if medium.formula == "laurent":
-        A0, A1, A2, A3, A4, A5 = medium.coefficients
-        lam2 = (wavelength_nm * 1e-3) * (wavelength_nm * 1e-3)  # µm²
-        inv2 = 1.0 / lam2
-        return xp.sqrt(A0 + A1 * lam2 + inv2 * (A2 + inv2 * (A3 + inv2 * (A4 + inv2 * A5))))
-    raise ValueError(f"unknown dispersion formula {medium.formula!r} of {medium.name}")
 
 
 _MODEL_KEYS = ("n_d", "V_d")
@@ -137,4 +96,4 @@ def _catalog_glass(name: str, catalog: str | None, source, key) -> Medium:
         raise exc.relocated(source, key) from None
 
 
-__all__ = ["AIR", "glass", "medium_from_spec", "model_glass", "refractive_index"]
+__all__ = ["AIR", "glass", "medium_from_spec", "model_glass"]

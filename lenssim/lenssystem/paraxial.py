@@ -26,6 +26,8 @@ through the edge of the stop (height ``stop_semi_diameter_mm`` there, > 0), and 
 through the centre of the stop, whose object-space slope is ū = tan(field angle) (> 0: the
 object point lies below the axis, its image, for an ordinary lens, above). The Lagrange
 invariant is then H = n·(ū·y − u·ȳ), the same in every medium, > 0 for a positive field.
+The ray (:class:`.paraxial_ray.ParaxialRay`) and H (:func:`.paraxial_ray.lagrange_invariant`)
+are :mod:`.paraxial_ray`'s.
 """
 
 from __future__ import annotations
@@ -37,58 +39,14 @@ from typing import Any, Sequence
 import numpy as np
 
 from lenssim.errors import ConfigError, UserError
+from lenssim.lenssystem.paraxial_ray import ParaxialRay, checked_indices
 from lenssim.lenssystem.prescription import Prescription
 
 
-#: A ray segment meeting the axis farther than this (mm) from its vertex counts as parallel to it.
-PARALLEL_MM = 1e12
-
-
 # ----------------------------------------------------------------------------- the y–nu trace
-@dataclasses.dataclass(frozen=True)
-class ParaxialRay:
-    """A paraxial ray through a prescription of N surfaces.
-
-    y_mm: the ray's height at each surface's vertex plane (N,), mm.
-    nu: the reduced slope n·u in each medium (N + 1,): nu[0] in object space, nu[i + 1] after
-        surface i, nu[N] in image space.
-    indices: the media's indices (N + 1,), as given.
-    vertex_z_mm: each surface's vertex z (N,), lens frame.
-    """
-
-    y_mm: np.ndarray
-    nu: np.ndarray
-    indices: np.ndarray
-    vertex_z_mm: np.ndarray
-
-    @property
-    def u(self) -> np.ndarray:
-        """The slope dy/dz in each medium (N + 1,)."""
-        return self.nu / self.indices
-
-    def height_at(self, z_mm: float, medium: int = -1) -> float:
-        """The height (mm) of the ray's straight segment in ``medium`` (0 = object space, −1 =
-        image space) at the plane ``z_mm`` (lens frame; may lie outside the segment: the
-        segment's extension)."""
-        medium = medium % (len(self.y_mm) + 1)
-        anchor = medium - 1 if medium > 0 else 0  # the segment's end at a vertex
-        return float(self.y_mm[anchor] + (z_mm - self.vertex_z_mm[anchor]) * self.u[medium])
-
-    def axis_crossing_z_mm(self, medium: int = -1) -> float:
-        """z (lens frame) where the segment in ``medium`` (or its extension) meets the axis;
-        ±inf for a segment parallel to the axis (farther than :data:`PARALLEL_MM`): +inf when
-        it would meet the axis downstream, −inf upstream (+inf for u = 0)."""
-        medium = medium % (len(self.y_mm) + 1)
-        anchor = medium - 1 if medium > 0 else 0
-        u, y = self.u[medium], self.y_mm[anchor]
-        if abs(y) >= PARALLEL_MM * abs(u):  # also u == 0
-            return math.inf if y * u <= 0 else -math.inf
-        return float(self.vertex_z_mm[anchor] - y / u)
-
-
 def surface_powers(prescription: Prescription, indices: Sequence[float]) -> np.ndarray:
     """The refracting power φ_i = (n_{i+1} − n_i)·c_i of each surface (1/mm, (N,))."""
-    n = _indices(prescription, indices)
+    n = checked_indices(prescription, indices)
     c = np.array([s.curvature_per_mm for s in prescription.surfaces])
     return (n[1:] - n[:-1]) * c
 
@@ -96,7 +54,7 @@ def surface_powers(prescription: Prescription, indices: Sequence[float]) -> np.n
 def trace(prescription: Prescription, indices: Sequence[float], y0_mm: float, nu0: float) -> ParaxialRay:
     """The y–nu trace of the ray of height ``y0_mm`` at the first vertex plane (z = 0) and reduced
     slope ``nu0`` = n_0·u_0 in object space, through every surface (see the module docstring)."""
-    n = _indices(prescription, indices)
+    n = checked_indices(prescription, indices)
     phi = surface_powers(prescription, n)
     t = np.array([s.thickness_mm for s in prescription.surfaces])
     count = len(prescription.surfaces)
@@ -145,7 +103,7 @@ class CardinalPoints:
 def cardinal_points(prescription: Prescription, indices: Sequence[float]) -> CardinalPoints:
     """The focal and principal points (see :class:`CardinalPoints`). Raises UserError for an
     afocal lens (φ = 0)."""
-    n = _indices(prescription, indices)
+    n = checked_indices(prescription, indices)
     (A, _B), (C, D) = system_matrix(prescription, n)
     phi = -C
     if abs(phi) < 1e-12:
@@ -177,7 +135,7 @@ def marginal_ray(prescription: Prescription, indices: Sequence[float], *, object
     """The marginal ray: from the axial object point at z = −``object_distance_mm`` (mm in front
     of the first vertex, > 0; inf: parallel to the axis) through the edge of the stop, height
     +``stop_semi_diameter_mm`` there (default: the stop surface's clear semi-diameter)."""
-    n = _indices(prescription, indices)
+    n = checked_indices(prescription, indices)
     d = _object_distance(prescription, object_distance_mm)
     r_stop = stop_semi_diameter(prescription, stop_semi_diameter_mm)
     s = prescription.stop_index
@@ -199,7 +157,7 @@ def chief_ray(prescription: Prescription, indices: Sequence[float], *, field_slo
     """The chief ray: through the centre of the stop with object-space slope ū = ``field_slope``
     (tan of the field angle; > 0: see the module docstring). It does not depend on the object
     distance; scale it linearly for another field."""
-    n = _indices(prescription, indices)
+    n = checked_indices(prescription, indices)
     s = prescription.stop_index
     p_s = trace(prescription, n, 1.0, 0.0).y_mm[s]
     q_s = trace(prescription, n, 0.0, 1.0).y_mm[s]
@@ -208,12 +166,6 @@ def chief_ray(prescription: Prescription, indices: Sequence[float], *, field_slo
                         "pupil is at infinity (object-space telecentric), no chief ray of finite slope")
     nu0 = n[0] * field_slope
     return trace(prescription, n, -nu0 * q_s / p_s, nu0)
-
-
-def lagrange_invariant(marginal: ParaxialRay, chief: ParaxialRay) -> float:
-    """H = n·(ū·y − u·ȳ) (mm), evaluated in object space at the first vertex plane; the same at
-    every surface."""
-    return float(chief.nu[0] * marginal.y_mm[0] - marginal.nu[0] * chief.y_mm[0])
 
 
 # ----------------------------------------------------------------------------- pupils
@@ -235,7 +187,7 @@ def pupils(prescription: Prescription, indices: Sequence[float], *,
     object space, and through those after it, seen from image space): where the chief ray (or
     its extension) meets the axis in object and image space, of the diameter twice the marginal
     ray's height there (which does not depend on the object distance)."""
-    n = _indices(prescription, indices)
+    n = checked_indices(prescription, indices)
     chief = chief_ray(prescription, n)
     marginal = marginal_ray(prescription, n, stop_semi_diameter_mm=stop_semi_diameter_mm)
     out = []
@@ -252,7 +204,7 @@ def pupil_magnification(prescription: Prescription, indices: Sequence[float]) ->
     """The paraxial pupil magnification m_p: the signed ratio of the marginal ray's heights at
     the exit and the entrance pupil (> 0 for an erect image of the stop in both; |m_p| =
     exit-pupil diameter / entrance-pupil diameter)."""
-    n = _indices(prescription, indices)
+    n = checked_indices(prescription, indices)
     chief, marginal = chief_ray(prescription, n), marginal_ray(prescription, n)
     z_en, z_ex = chief.axis_crossing_z_mm(0), chief.axis_crossing_z_mm(-1)
     if math.isinf(z_ex):
@@ -310,7 +262,7 @@ def object_distance_for_image(prescription: Prescription, indices: Sequence[floa
     """The object distance (mm in front of the first vertex; inf when ``image_z_mm`` is the rear
     focal point; negative for a virtual object, behind the first vertex) whose paraxial image
     lies at the plane ``image_z_mm`` (lens frame), e.g. the sensor's."""
-    n = _indices(prescription, indices)
+    n = checked_indices(prescription, indices)
     (A, B), (C, D) = system_matrix(prescription, n)
     t = image_z_mm - prescription.vertex_z_mm()[-1]
     # image height y' = (A + t·C/n_k)·y0 + (B + t·D/n_k)·nu0; for the ray y0 = u0·d, nu0 = n0·u0 to
@@ -335,7 +287,7 @@ def stop_semi_diameter_for_f_number(prescription: Prescription, indices: Sequenc
     """The stop semi-diameter (mm) that makes the paraxial f-number EFL/EPD equal
     ``f_number_value``. Raises ConfigError(``source``, ``key``) when that needs a stop wider
     than the stop surface's clear semi-diameter (the lens's full aperture)."""
-    n = _indices(prescription, indices)
+    n = checked_indices(prescription, indices)
     if not (f_number_value > 0 and math.isfinite(f_number_value)):
         raise ConfigError(source, key, f"must be a finite number > 0 (got {f_number_value!r})")
     full = stop_semi_diameter(prescription)
@@ -352,14 +304,14 @@ def stop_semi_diameter_for_f_number(prescription: Prescription, indices: Sequenc
 def petzval_sum_per_mm(prescription: Prescription, indices: Sequence[float]) -> float:
     """The Petzval sum Σ φ_i / (n_i·n_i') (1/mm), n_i, n_i' the indices before and after surface
     i; times H² it is the Seidel sum S_IV (Welford 1986; :mod:`.seidel`)."""
-    n = _indices(prescription, indices)
+    n = checked_indices(prescription, indices)
     return float(np.sum(surface_powers(prescription, n) / (n[:-1] * n[1:])))
 
 
 def petzval_radius_mm(prescription: Prescription, indices: Sequence[float]) -> float:
     """The radius of the Petzval surface, −1 / (n_k·Σ φ/(n·n')) (mm; < 0, concave towards the
     lens, for a positive lens: −n·f for a thin lens in air; inf for a flat Petzval surface)."""
-    n = _indices(prescription, indices)
+    n = checked_indices(prescription, indices)
     total = petzval_sum_per_mm(prescription, n)
     return math.inf if total == 0 else float(-1.0 / (n[-1] * total))
 
@@ -429,14 +381,6 @@ def paraxial_summary(prescription: Prescription, wavelength_nm: float, *, stop_s
 
 
 # ----------------------------------------------------------------------------- helpers
-def _indices(prescription: Prescription, indices: Sequence[float]) -> np.ndarray:
-    n = np.asarray(indices, dtype=np.float64)
-    if n.shape != (len(prescription.surfaces) + 1,):
-        raise ValueError(f"indices: need {len(prescription.surfaces) + 1} (object space, then after each surface), "
-                         f"got shape {n.shape}")
-    return n
-
-
 def _object_distance(prescription: Prescription, object_distance_mm: float) -> float:
     d = float(object_distance_mm)
     if not d > 0:

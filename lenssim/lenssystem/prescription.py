@@ -12,6 +12,8 @@ import dataclasses
 import math
 from typing import Any
 
+from lenssim.lenssystem import dispersion
+
 
 @dataclasses.dataclass(frozen=True)
 class Medium:
@@ -21,7 +23,7 @@ class Medium:
         lens-design programs do), ``"catalog"`` (a glass of a maker's catalog: ``name`` and
         ``catalog``, with its dispersion ``formula`` and ``coefficients``) or ``"model"``
         (``n_d``, ``V_d`` only: the two-term Cauchy fit of :mod:`lenssim.lens.chromatic`).
-    formula: the dispersion formula's name (see :mod:`lenssim.lenssystem.media`), "" for air.
+    formula: the dispersion formula's name (see :mod:`lenssim.lenssystem.dispersion`), "" for air.
     coefficients: that formula's coefficients, in the units the formula states.
     n_d, V_d: the index at 587.56 nm and the Abbe number (catalog values for a catalog glass).
     """
@@ -37,9 +39,7 @@ class Medium:
     def index(self, wavelength_nm, xp=None):
         """n(λ) at ``wavelength_nm`` (nm, 300–2500; array ok). ``xp`` is an array namespace
         (:mod:`lenssim.lens.xp`; numpy when None) so the same formula runs in a Dr.Jit kernel."""
-        from lenssim.lenssystem import media
-
-        return media.refractive_index(self, wavelength_nm, xp)
+        return dispersion.refractive_index(self, wavelength_nm, xp)
 
     def truth(self) -> dict[str, Any]:
         out: dict[str, Any] = {"kind": self.kind, "name": self.name}
@@ -150,11 +150,6 @@ class Prescription:
     def indices(self, wavelength_nm: float) -> list[float]:
         """n before surface 0, then after each surface, at ``wavelength_nm``."""
         return [float(m.index(wavelength_nm)) for m in self.media()]
-
-    def replace_surface(self, index: int, **changes) -> "Prescription":
-        surfaces = list(self.surfaces)
-        surfaces[index] = dataclasses.replace(surfaces[index], **changes)
-        return dataclasses.replace(self, surfaces=tuple(surfaces))
 
     def truth(self) -> dict[str, Any]:
         return {"name": self.name, "source": self.source, "citation": self.citation,

@@ -37,7 +37,7 @@ from typing import Sequence
 
 import numpy as np
 
-from lenssim.lenssystem.paraxial import ParaxialRay, _indices, lagrange_invariant
+from lenssim.lenssystem.paraxial_ray import ParaxialRay, checked_indices, lagrange_invariant
 from lenssim.lenssystem.prescription import Prescription
 
 NAMES = ("S1", "S2", "S3", "S4", "S5")
@@ -72,7 +72,7 @@ def seidel_sums(prescription: Prescription, indices: Sequence[float], marginal: 
     """The Seidel sums of ``prescription`` for the paraxial ``marginal`` and ``chief`` rays
     (:func:`.paraxial.marginal_ray`, :func:`.paraxial.chief_ray`), traced with the same
     ``indices``."""
-    n = _indices(prescription, indices)
+    n = checked_indices(prescription, indices)
     n_before, n_after = n[:-1], n[1:]
     c = np.array([s.curvature_per_mm for s in prescription.surfaces])
     y, y_bar = marginal.y_mm, chief.y_mm

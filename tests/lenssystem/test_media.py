@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from lenssim.errors import ConfigError
-from lenssim.lenssystem import catalog, media
+from lenssim.lenssystem import catalog, dispersion, media
 
 WAVELENGTHS_NM = np.array([400.0, 486.1327, 587.5618, 656.2725, 750.0])
 LENSES = Path(__file__).resolve().parents[2] / "lenses"
@@ -64,7 +64,7 @@ def test_table_reproduces_opticalglass_indices():
         count += 1
         ours = catalog.glass(name, cat)
         ref = np.array([_reference_glass(ours).calc_rindex(w) for w in WAVELENGTHS_NM], np.float64)
-        got = media.refractive_index(ours, WAVELENGTHS_NM)
+        got = dispersion.refractive_index(ours, WAVELENGTHS_NM)
         worst = max(worst, float(np.max(np.abs(got - ref))))
     assert count >= 220 and worst <= 9e-16, worst
 
@@ -76,7 +76,7 @@ def test_catalog_n_d_and_V_d_agree_with_the_formula():
     20.4 listed, 20.36 computed); Schott, whose V_d has two decimals, to 0.02 %."""
     worst_n, worst_v, worst_v_schott = 0.0, 0.0, 0.0
     for m in catalog.all_glasses():
-        n_d, n_F, n_C = media.refractive_index(m, [587.5618, 486.1327, 656.2725])
+        n_d, n_F, n_C = dispersion.refractive_index(m, [587.5618, 486.1327, 656.2725])
         worst_n = max(worst_n, abs(n_d - m.n_d))
         error_v = abs((n_d - 1) / (n_F - n_C) / m.V_d - 1)
         worst_v = max(worst_v, error_v)
@@ -104,9 +104,9 @@ def test_numpy_and_drjit_give_the_same_index():
     xp = dr_math("llvm")
     for medium in (catalog.glass("N-SF6HT"), catalog.glass("S-LAH79"), catalog.glass("E-FD1"),
                    catalog.glass("H-ZF52"), media.model_glass(1.6, 40.0), media.AIR):
-        ref = media.refractive_index(medium, lam)
-        got64 = np.asarray(media.refractive_index(medium, Float64(lam), xp), np.float64)
-        got32 = np.asarray(media.refractive_index(medium, Float(lam), xp), np.float64)
+        ref = dispersion.refractive_index(medium, lam)
+        got64 = np.asarray(dispersion.refractive_index(medium, Float64(lam), xp), np.float64)
+        got32 = np.asarray(dispersion.refractive_index(medium, Float(lam), xp), np.float64)
         np.testing.assert_allclose(got64, ref, rtol=2e-15, atol=0)
         np.testing.assert_allclose(got32, ref, rtol=1.5e-7, atol=0)
 
@@ -114,14 +114,14 @@ def test_numpy_and_drjit_give_the_same_index():
 @pytest.mark.parametrize("n_d, V_d", [(1.5168, 64.17), (1.8052, 25.36), (1.4338, 95.1)])
 def test_model_glass_has_its_n_d_and_V_d(n_d, V_d):
     m = media.medium_from_spec({"n_d": n_d, "V_d": V_d})
-    n_d_got, n_F, n_C = media.refractive_index(m, [587.5618, 486.1327, 656.2725])
+    n_d_got, n_F, n_C = dispersion.refractive_index(m, [587.5618, 486.1327, 656.2725])
     assert n_d_got == pytest.approx(n_d, abs=1e-14)
     assert (n_d_got - 1) / (n_F - n_C) == pytest.approx(V_d, rel=1e-12)
 
 
 def test_model_glass_without_dispersion_is_constant():
     m = media.medium_from_spec({"n_d": 1.7, "V_d": math.inf})
-    np.testing.assert_array_equal(media.refractive_index(m, WAVELENGTHS_NM), np.full(5, 1.7))
+    np.testing.assert_array_equal(dispersion.refractive_index(m, WAVELENGTHS_NM), np.full(5, 1.7))
 
 
 @pytest.mark.parametrize("spec, name, cat", [
@@ -136,7 +136,7 @@ def test_glass_names_are_found(spec, name, cat):
 
 def test_air_in_any_case():
     assert media.medium_from_spec("Air") is media.AIR
-    assert media.refractive_index(media.AIR, 500.0) == 1.0
+    assert dispersion.refractive_index(media.AIR, 500.0) == 1.0
 
 
 @pytest.mark.parametrize("spec, message", [

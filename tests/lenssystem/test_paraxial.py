@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from lenssim.errors import ConfigError, UserError
-from lenssim.lenssystem import media, paraxial, seidel
+from lenssim.lenssystem import media, paraxial, paraxial_ray, seidel
 from lenssim.lenssystem.prescription import AIR, Prescription, Surface
 
 WAVELENGTH_NM = 587.56
@@ -424,7 +424,7 @@ def test_lagrange_invariant_and_petzval_sum(name):
     p = LENSES[name]()
     n = _n(p)
     marginal, chief = paraxial.marginal_ray(p, n, object_distance_mm=700.0), paraxial.chief_ray(p, n, field_slope=0.3)
-    H = paraxial.lagrange_invariant(marginal, chief)
+    H = paraxial_ray.lagrange_invariant(marginal, chief)
     # H = n'·(ū'·y − u'·ȳ) after every surface
     after = chief.nu[1:] * marginal.y_mm - marginal.nu[1:] * chief.y_mm
     np.testing.assert_allclose(after, H, rtol=1e-12)

@@ -8,7 +8,7 @@ For each of the Schott, Ohara, Hoya and CDGM catalogs it reads, through opticalg
 readers, every glass's name, its dispersion coefficients (as opticalglass's ``glass_coefs`` gives
 them: Hoya's mantissa/exponent pairs already combined), the catalog's n_d and V_d, and writes one
 row per glass. The formula column names the dispersion formula that opticalglass's
-``calc_rindex`` of that catalog evaluates (see :mod:`lenssim.lenssystem.media`):
+``calc_rindex`` of that catalog evaluates (see :mod:`lenssim.lenssystem.dispersion`):
 
     Schott, Ohara   sellmeier3  n² = 1 + Σ B_i·λ²/(λ² − C_i)           (B1 B2 B3 C1 C2 C3; λ in µm)
     Hoya, CDGM      laurent     n² = A0 + A1·λ² + A2/λ² + A3/λ⁴ + A4/λ⁶ + A5/λ⁸   (λ in µm)
