@@ -1,9 +1,14 @@
-"""Whether a path that a user wrote names an existing file, for any text the path may hold."""
+"""Input files a user names: whether a path names an existing file (for any text the path may
+hold), reading one safely (a regular file of bounded size), a TOML file read with its errors as
+one-line :class:`~lenssim.errors.ConfigError`\ s, and a file a scene names resolved and checked."""
 
 from __future__ import annotations
 
 import os
+import tomllib
 from pathlib import Path
+
+from lenssim.errors import ConfigError
 
 
 def is_file(path: str | os.PathLike) -> bool:
@@ -77,3 +82,45 @@ def read_text(path: str | os.PathLike, max_bytes: int = MAX_TEXT_BYTES) -> str:
 #: What a parser raises for input nested deeper than Python's recursion limit (tomllib and json
 #: recurse per level of ``[`` / ``{``): a bad file, not a bug.
 NESTED_TOO_DEEPLY = "nested too deeply (arrays or tables inside each other, hundreds of levels)"
+
+
+def read_toml(path: str | os.PathLike) -> dict:
+    """Read a TOML file; errors become ``file:line:col: message`` ConfigErrors."""
+    path = Path(path)
+    try:
+        text = read_text(path)  # a regular file only (not /dev/zero, not a fifo), at most 16 MiB
+    except NotReadable as exc:
+        reason = str(exc)
+        raise ConfigError(str(path), None, reason if reason == "file not found" else f"cannot read: {reason}") from None
+    try:
+        return tomllib.loads(text)
+    except RecursionError:
+        raise ConfigError(str(path), None, f"malformed TOML: {NESTED_TOO_DEEPLY}") from None
+    except tomllib.TOMLDecodeError as exc:
+        msg = str(exc)
+        line = getattr(exc, "lineno", None)
+        col = getattr(exc, "colno", None)
+        if line is None:
+            import re
+
+            m = re.search(r"\(at line (\d+), column (\d+)\)", msg)
+            if m:
+                line, col = int(m.group(1)), int(m.group(2))
+        msg = msg.split(" (at line")[0]
+        where = f"{path}:{line}:{col}" if line else str(path)
+        raise ConfigError(where, None, f"malformed TOML: {msg}") from None
+
+
+def resolve_file(source, key, value, base_dir: Path, suffixes=None) -> Path:
+    """Resolve ``value`` relative to the scene file's folder; check it exists and its type."""
+    path = Path(os.path.expanduser(value))
+    if not path.is_absolute():
+        path = base_dir / path
+    if suffixes and path.suffix.lower() not in suffixes:
+        raise ConfigError(source, key, f"unsupported file type {path.suffix!r} for {value!r}; "
+                                       f"allowed: {', '.join(suffixes)}")
+    if not is_file(path):
+        raise ConfigError(source, key, f"file not found: {path}")
+    if not os.access(path, os.R_OK):
+        raise ConfigError(source, key, f"file not readable: {path}")
+    return path

@@ -236,8 +236,8 @@ def scene_dict(scene) -> dict:
 
 def integrator_dict(settings) -> dict:
     """Mitsuba's integrator for the render settings: only the properties that integrator takes
-    (:data:`lenssim.scene.INTEGRATORS`; Mitsuba refuses an unreferenced one)."""
-    from lenssim.scene import INTEGRATORS
+    (:data:`lenssim.scene_keys.INTEGRATORS`; Mitsuba refuses an unreferenced one)."""
+    from lenssim.scene_keys import INTEGRATORS
 
     out = {"type": settings.integrator}
     if "max_depth" in INTEGRATORS[settings.integrator]:

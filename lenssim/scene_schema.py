@@ -1,7 +1,7 @@
 """The whole scene file's schema as one tree of :class:`~lenssim.schema.Field`, and its JSON Schema.
 
-Each section declares its keys once, next to the code that reads them: ``[render]``,
-``[camera]``, ``[[objects]]``, ``[[lights]]`` and ``[truth]`` in :mod:`lenssim.scene`, ``[lens]``
+Each section declares its keys once: ``[render]``, ``[camera]``, ``[[objects]]``, ``[[lights]]``
+and ``[truth]`` in :mod:`lenssim.scene_keys` (read by :mod:`lenssim.scene`), ``[lens]``
 in :mod:`lenssim.lens.config`, ``[sensor]`` in :mod:`lenssim.sensor.config`, ``[calib]`` in
 :mod:`lenssim.calib.config`. This module only puts them together: :func:`scene_fields` is the
 tree (what ``--set`` types a key by), :func:`scene_json_schema` the JSON Schema an editor can
@@ -18,16 +18,14 @@ from __future__ import annotations
 import dataclasses
 import functools
 
-from lenssim.schema import Field, Variants, variants_schema, table_schema
-
-SCHEMA_DIALECT = "https://json-schema.org/draft/2020-12/schema"
+from lenssim.schema import SCHEMA_DIALECT, Field, Variants, variants_schema, table_schema
 _TEXTURE_REF = {"$ref": "#/$defs/texture"}
 
 
 @functools.lru_cache(maxsize=1)
 def scene_fields() -> dict[str, Field]:
     """The top-level keys of a scene file, each table with its keys (a tree of Fields)."""
-    from lenssim import scene as s
+    from lenssim import scene_keys as s
 
     table = dataclasses.replace
     material = Variants("type", s.MATERIAL_FIELDS, default="diffuse", doc="the BSDF",
@@ -116,7 +114,7 @@ def _truth_fields(fields: dict) -> dict:
 
 def texture_schema() -> dict:
     """The texture tables a spectrum (a material's colour) may be."""
-    from lenssim import scene as s
+    from lenssim import scene_keys as s
 
     return variants_schema(Variants("type", s.TEXTURE_FIELDS), None)
 

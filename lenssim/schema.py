@@ -343,6 +343,10 @@ def _json_default(value):
     return value
 
 
+#: The JSON Schema dialect of the schemas written here (``lenssim schema``: scene and sweep files).
+SCHEMA_DIALECT = "https://json-schema.org/draft/2020-12/schema"
+
+
 def table_schema(fields: dict, textures: dict | None = None) -> dict:
     """The JSON Schema of a table of ``fields``: its keys, the required ones, no others."""
     props = {k: json_schema(f, textures) for k, f in fields.items()}

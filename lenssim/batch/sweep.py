@@ -59,7 +59,8 @@ from typing import Any
 from lenssim import inputfile
 from lenssim.errors import ConfigError, MissingKeyError, TypeMismatchError
 from lenssim.names import file_stem_problem
-from lenssim.schema import REQUIRED, Field, Variants, check_table, check_value, table_schema, variants_schema
+from lenssim.schema import (REQUIRED, SCHEMA_DIALECT, Field, Variants, check_table, check_value, table_schema,
+                            variants_schema)
 
 RESERVED_NAMES = {"manifest", "batch"}
 #: The most frames a sweep expands to: a larger random count or grid is refused before anything is
@@ -117,8 +118,6 @@ TOP_KEYS = set(SWEEP_FIELDS)
 
 def sweep_json_schema() -> dict:
     """The JSON Schema (draft 2020-12) of a sweep file (``lenssim schema --sweep``)."""
-    from lenssim.scene_schema import SCHEMA_DIALECT
-
     return {"$schema": SCHEMA_DIALECT, "title": "lenssim sweep file",
             "description": "A lenssim sweep (TOML): a base scene, fixed keys and axes over any scene key",
             **table_schema(SWEEP_FIELDS)}
@@ -313,11 +312,9 @@ def load(path: str | os.PathLike, overrides: dict | None = None) -> Sweep:
     the file's ``[set]``, replacing its entries; a key an axis varies is refused. They are
     part of the sweep's SHA-256, so ``--resume`` with other overrides is refused too.
     """
-    from lenssim.scene import read_toml
-
     path = Path(path)
     source = str(path)
-    raw = read_toml(path)
+    raw = inputfile.read_toml(path)
     digest = hashlib.sha256(path.read_bytes())
     if overrides:
         fixed = raw.get("set", {})

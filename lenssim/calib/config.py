@@ -192,23 +192,3 @@ def _rig_tables(source: str, rig) -> list[dict]:
         checked["set"] = flatten_set(checked["set"])
         out.append({k: v for k, v in checked.items() if k in tab or k == "set"})
     return out
-
-
-def check_rig_overrides(source: str, index: int, overrides: dict, base_raw: dict, base_dir) -> None:
-    """Apply one rig camera's ``set`` to the base scene and validate it; an error names
-    ``calib.rig[<index>].set.<key>`` in ``source``."""
-    import copy
-
-    from lenssim import scene as scene_mod
-
-    prefix = f"calib.rig[{index}].set"
-    raw = copy.deepcopy(base_raw)
-    for key, value in overrides.items():
-        try:
-            scene_mod.apply_values(raw, {key: value})
-        except ConfigError as exc:
-            raise exc.relocated(source, f"{prefix}.{key}") from None
-    try:
-        scene_mod.from_dict(raw, source=source, base_dir=base_dir)
-    except ConfigError as exc:
-        raise exc.relocated(source, prefix, f"{exc.key}: {exc.message}" if exc.key else None) from None

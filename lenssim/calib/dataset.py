@@ -72,10 +72,11 @@ CHANNELS = ("R", "G", "B")
 # -- calibration file ---------------------------------------------------------------------
 def read_calib_file(path, overrides=None):
     """(scene raw dict without ``[calib]``, calib dict, scene_dir)."""
+    from lenssim import inputfile
     from lenssim import scene as scene_mod
 
     path = Path(path)
-    raw = scene_mod.read_toml(path)
+    raw = inputfile.read_toml(path)
     scene_mod.apply_overrides(raw, overrides or [], str(path))  # --set calib.<key> too
     calib = raw.pop("calib", None) or {}
     if not isinstance(calib, dict):
@@ -143,6 +144,24 @@ def rig_cameras(rig_tables, base_raw, source, base_dir):
         T = -R @ c
         out.append((dict(tab.get("set", {})), R, T))
     return out
+
+
+def check_rig_overrides(source: str, index: int, overrides: dict, base_raw: dict, base_dir) -> None:
+    """Apply one rig camera's ``set`` to the base scene and validate it; an error names
+    ``calib.rig[<index>].set.<key>`` in ``source``."""
+    from lenssim import scene as scene_mod
+
+    prefix = f"calib.rig[{index}].set"
+    raw = copy.deepcopy(base_raw)
+    for key, value in overrides.items():
+        try:
+            scene_mod.apply_values(raw, {key: value})
+        except ConfigError as exc:
+            raise exc.relocated(source, f"{prefix}.{key}") from None
+    try:
+        scene_mod.from_dict(raw, source=source, base_dir=base_dir)
+    except ConfigError as exc:
+        raise exc.relocated(source, prefix, f"{exc.key}: {exc.message}" if exc.key else None) from None
 
 
 # -- projection through the render's own truth ------------------------------------------------
@@ -307,7 +326,7 @@ def build(calib_path, out_dir, *, views=None, seed=None, target_overrides=None, 
     cam_scenes = []
     for j, (ov, _, _) in enumerate(rig):
         if ov:
-            calib_config.check_rig_overrides(source, j - 1, ov, cam_raw, base_dir)
+            check_rig_overrides(source, j - 1, ov, cam_raw, base_dir)
         one = scene_mod.apply_values(copy.deepcopy(cam_raw), ov)
         cam_scenes.append(scene_mod.from_dict(one, source=source, base_dir=base_dir))
     cameras = [(sc.camera, R, T) for sc, (_, R, T) in zip(cam_scenes, rig)]

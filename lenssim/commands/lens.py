@@ -91,7 +91,7 @@ def wavelengths(text: str | None) -> tuple[float, ...]:
 
 def _settings(args) -> dict:
     flags.positive(args.f_number, "--f-number", maximum=1e4)
-    from lenssim.scene import CAMERA_FIELDS
+    from lenssim.scene_keys import CAMERA_FIELDS
 
     focus, farthest = args.focus_m, CAMERA_FIELDS["focus_distance_m"].max
     if focus is not None and not (0 < focus <= farthest or focus == math.inf):

@@ -26,16 +26,18 @@ import math
 
 import numpy as np
 
+from lenssim import inputfile
 from lenssim.errors import ConfigError
 from lenssim.motion.shutter import DIRECTIONS, KINDS, Shutter
+from lenssim.motion.trajectory import MAX_CENTRE_M, MAX_TIME_S
 from lenssim.schema import REQUIRED, Field, check_table
 
 F = Field
 _FINITE_RATE = dict(min=-1e6, max=1e6)
 
 KEYFRAME_FIELDS = {
-    "time_s": F("float", REQUIRED, "the keyframe's time", "s", min=-1e6, max=1e6),
-    "position": F("vec3", None, "camera centre (world)", "m", min=-1e12, max=1e12),
+    "time_s": F("float", REQUIRED, "the keyframe's time", "s", min=-MAX_TIME_S, max=MAX_TIME_S),
+    "position": F("vec3", None, "camera centre (world)", "m", min=-MAX_CENTRE_M, max=MAX_CENTRE_M),
     "look_at": F("vec3", None, "point the camera looks at (world)", "m", min=-1e12, max=1e12),
     "up": F("vec3", [0.0, 1.0, 0.0], "world direction that is up in the image", min=-1e12, max=1e12),
     "rotation": F("mat3", None, "R, world → camera (OpenCV)"),
@@ -119,9 +121,7 @@ def motion_from_dict(source: str, table: dict, base_dir, rotation, translation, 
         r = np.asarray(rotation, np.float64)
         return tr.ConstantVelocity(r.T, frames.camera_centre(r, translation), v, w)
     if t["file"] is not None:
-        from lenssim.scene import resolve_file
-
-        path = resolve_file(source, "camera.motion.file", t["file"], base_dir, (".csv",))
+        path = inputfile.resolve_file(source, "camera.motion.file", t["file"], base_dir, (".csv",))
         return tr.read_trajectory_csv(path, t["file"], "camera.motion.file", interpolation=t["interpolation"],
                                       hold_ends=t["hold_ends"])
     frames_list = t["keyframes"]

@@ -41,6 +41,11 @@ ROTATION_TOLERANCE = 1e-6
 #: The CSV header of a trajectory file (:func:`read_trajectory_csv`).
 CSV_COLUMNS = ("t", "px", "py", "pz", "qw", "qx", "qy", "qz")
 
+#: The largest |t| (s) and |px|, |py|, |pz| (m) of a trajectory file's rows: the ranges of a
+#: scene's ``[[camera.motion.keyframes]]`` (``time_s``, ``position``; :mod:`lenssim.motion.config`).
+MAX_TIME_S = 1e6
+MAX_CENTRE_M = 1e12
+
 
 def _times(t) -> tuple[np.ndarray, tuple]:
     """(t flattened as float64 (N,), its shape)."""
@@ -315,10 +320,9 @@ def read_trajectory_csv(path: str | os.PathLike, source: str | None = None, key:
     ``hold_ends``: as :class:`Keyframes`'s.
     """
     from lenssim import inputfile
-    from lenssim.motion.config import KEYFRAME_FIELDS
 
     # |t| (s) and |centre| (m) as a scene's [[camera.motion.keyframes]] allow; a quaternion is unit
-    limits = {"t": KEYFRAME_FIELDS["time_s"].max, **dict.fromkeys(("px", "py", "pz"), KEYFRAME_FIELDS["position"].max)}
+    limits = {"t": MAX_TIME_S, **dict.fromkeys(("px", "py", "pz"), MAX_CENTRE_M)}
     source = str(path) if source is None else source
     try:
         text = inputfile.read_text(path)

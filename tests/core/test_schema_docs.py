@@ -42,7 +42,7 @@ def test_markdown_flag_prints_the_tables(capsys):
 def test_tables_list_every_key_with_its_default_and_unit():
     """The generator's negative control: a row for each key of each table, default and unit in it."""
     from lenssim.lens.config import AXIAL_FIELDS
-    from lenssim.scene import CAMERA_FIELDS, RENDER_FIELDS
+    from lenssim.scene_keys import CAMERA_FIELDS, RENDER_FIELDS
     from lenssim.scene_schema import markdown
     from lenssim.sensor.config import PTC_FIELDS, SENSOR_FIELDS
 
@@ -130,7 +130,7 @@ def test_readme_sensor_keys_are_the_schema_keys():
 
 
 def test_readme_material_and_light_keys_are_schema_keys():
-    from lenssim.scene import LIGHT_FIELDS, MATERIAL_FIELDS, TEXTURE_FIELDS
+    from lenssim.scene_keys import LIGHT_FIELDS, MATERIAL_FIELDS, TEXTURE_FIELDS
 
     text = _paragraph((REPO / "README.md").read_text(encoding="utf-8"), "Material keys:")
     materials, lights = text.split("Lights:", 1)
