@@ -8,7 +8,7 @@ scenes/checkerboard.toml at the same resolution and spp, three cameras on one lo
 - rolling: the same motion, a rolling shutter (30 µs per row, 1 ms per row open).
 
 Each is rendered once to compile, then ``--repeat`` rounds, the order rotating each round; each
-frame is ``Renderer.render`` (the radiance and the truth: a rolling shutter's truth holds a pose
+frame is ``lenssim.render(scene, renderer=r)`` (the radiance and the truth: a rolling shutter's truth holds a pose
 and IMU rates per row). Printed: the best time of each and the per-round ratios moving/static
 (median and the rounds in order); the issue asks for at most 1.15×.
 
@@ -82,17 +82,17 @@ def main(argv=None) -> int:
     names = list(SHUTTERS)
     for name in names:
         assert renderer.accepts(scenes[name])
-        renderer.render(camera=scenes[name].camera, spp=args.spp, seed=0)  # compile
+        lenssim.render(renderer.scene, renderer=renderer, camera=scenes[name].camera, spp=args.spp, seed=0)  # compile
     times = {name: [] for name in names}
     for i in range(args.repeat):
         order = names[i % 3:] + names[:i % 3]
         for name in order:
             t0 = time.perf_counter()
-            renderer.render(camera=scenes[name].camera, spp=args.spp, seed=i + 1)
+            lenssim.render(renderer.scene, renderer=renderer, camera=scenes[name].camera, spp=args.spp, seed=i + 1)
             times[name].append(time.perf_counter() - t0)
     samples = args.width * args.height * args.spp
     print(f"frame {args.width}×{args.height}, {args.spp} spp, scenes/checkerboard.toml, {args.repeat} rounds "
-          f"(order rotating), Renderer.render (radiance + truth), one loaded scene; Mitsuba scene loads: "
+          f"(order rotating), lenssim.render on one Renderer (radiance + truth), one loaded scene; Mitsuba scene loads: "
           f"{renderer.loads}")
     for name in names:
         best = min(times[name])

@@ -3,7 +3,7 @@
 For the pinhole and the thin lens at 1920×1080 and 64 spp (defaults), prints samples/s of
   - bare:    Mitsuba's own ``perspective`` / ``thinlens`` sensor, ``mi.render`` on the same
              scene dict that lenssim builds (same film, box filter, sampler, integrator),
-  - lenssim: ``Renderer.render`` (lenssim's Python sensor traced into the kernel, full K),
+  - lenssim: ``lenssim.render(scene, renderer=r)`` (lenssim's Python sensor traced into the kernel, full K),
 and their ratio (lenssim's overhead: the median of interleaved pairs, each pair's order
 alternating), the same ratio of the Dr.Jit kernels' own execution time and of the process's
 CPU time (steadier on a machine shared with other work), the operation count of each render
@@ -107,7 +107,7 @@ def main() -> None:
             np.array(img)
 
         def run_lenssim():
-            r.render()
+            lenssim.render(r.scene, renderer=r)
 
         run_bare(), run_lenssim()  # compile both
         # interleave the two so slow drifts of the machine hit both alike, alternating which goes
@@ -138,13 +138,13 @@ def main() -> None:
     r = rmod.Renderer(scene)
     t_load = time.perf_counter() - t0
     t0 = time.perf_counter()
-    r.render()
+    lenssim.render(r.scene, renderer=r)
     t_first = time.perf_counter() - t0
     dr.set_flag(dr.JitFlag.KernelHistory, True)
     dr.kernel_history()
     moved = scene.camera.with_pose(scene.camera.rotation, scene.camera.translation + np.array([0.05, 0.0, 0.0]))
     t0 = time.perf_counter()
-    r.render(camera=moved)
+    lenssim.render(r.scene, renderer=r, camera=moved)
     t_second = time.perf_counter() - t0
     hist = [k for k in dr.kernel_history() if k["type"] == dr.KernelType.JIT]
     compiled = sum(1 for k in hist if not k.get("cache_hit"))

@@ -10,7 +10,7 @@ points (:func:`render`, the CLI). Public API::
 
 from __future__ import annotations
 
-__version__ = "0.1.0"
+from lenssim._version import __version__
 
 __all__ = ["load", "render", "project", "__version__"]
 
@@ -22,12 +22,14 @@ def load(path, overrides=None):
     return _load(path, overrides=overrides)
 
 
-def render(scene, spp=None, seed=None, variant=None, camera=None, depth=None, stages="all"):
+def render(scene, spp=None, seed=None, variant=None, camera=None, depth=None, stages="all", renderer=None):
     """The frame ``lenssim render`` writes, in memory: see :func:`lenssim.pipeline.render`
-    (``stages="none"``: the radiance before the lens and sensor stages)."""
+    (``stages="none"``: the radiance before the lens and sensor stages; ``renderer``: a
+    :class:`lenssim.renderer.Renderer` whose loaded scene many frames reuse)."""
     from lenssim.pipeline import render as _render
 
-    return _render(scene, spp=spp, seed=seed, variant=variant, camera=camera, depth=depth, stages=stages)
+    return _render(scene, spp=spp, seed=seed, variant=variant, camera=camera, depth=depth, stages=stages,
+                   renderer=renderer)
 
 
 def project(points_world, truth, channel=None, detail=False):

@@ -20,7 +20,7 @@ import logging
 import os
 import sys
 
-from lenssim import __version__
+from lenssim._version import __version__
 from lenssim.errors import UserError
 
 #: Sub-command modules, in the order ``lenssim --help`` lists them.

@@ -1,6 +1,6 @@
 """One rendered frame, typed: its image planes, depth, sensor products and truth.
 
-:func:`lenssim.pipeline.render_frame` and :meth:`lenssim.renderer.Renderer.render` return a
+:func:`lenssim.pipeline.render_frame` (and so ``lenssim.render``) returns a
 :class:`FrameResult`; :func:`lenssim.pipeline.write_outputs` writes one, given the scene's render
 settings (which files, which EXR codec). Nothing else travels with a frame.
 """

@@ -3,8 +3,8 @@
 :func:`render_frame` makes a :class:`~lenssim.frame.FrameResult` through the scene's frame
 stages (:mod:`lenssim.stages`: the lens's, then the sensor); :func:`write_outputs` writes one
 with the scene's render settings. It is the one frame path: ``lenssim render`` (through
-:func:`render_to_files`), the Python API (:func:`render`, which ``lenssim.render`` and
-``Renderer.render`` call), batch, calib, dof, dolly and sequence all make their frames with it, so
+:func:`render_to_files`), the Python API (:func:`render`, which ``lenssim.render`` calls),
+batch, calib, dof, dolly and sequence all make their frames with it, so
 a frame is the same whichever door it came through (``tests/core/test_one_frame_path.py``). One
 :class:`~lenssim.renderer.Renderer` can be passed in so many frames reuse one loaded scene.
 """
@@ -33,7 +33,7 @@ def with_settings(scene, *, spp: int | None = None, seed: int | None = None, var
     """``scene`` with the render settings and camera given (None: the scene's own), each checked as
     its scene key is (``render.spp``, ``render.seed``, ``render.variant``, ``render.depth_map``): the
     scene ``lenssim render --spp … --seed … --variant … --depth`` renders. ``scene`` is not changed."""
-    from lenssim.scene import RENDER_FIELDS
+    from lenssim.scene_keys import RENDER_FIELDS
     from lenssim.schema import check_value
 
     given = {"spp": spp, "seed": seed, "variant": variant, "depth_map": depth}
@@ -58,7 +58,7 @@ def render(scene, *, spp: int | None = None, seed: int | None = None, variant: s
     for them. ``spp``, ``seed``, ``variant``, ``camera``, ``depth`` replace the scene's (as
     ``--spp``, ``--seed``, ``--variant``, ``--depth`` and a moved camera would); ``stages``:
     ``"all"`` (every stage the scene asks for), ``"none"`` (the radiance the renderer made, before
-    the lens and sensor stages) or a list of stage names (:func:`lenssim.stages.registered_names`).
+    the lens and sensor stages) or a list of stage names (:func:`lenssim.stage_registry.registered_names`).
     ``renderer``: a :class:`~lenssim.renderer.Renderer` to reuse when it accepts the scene."""
     scene = with_settings(scene, spp=spp, seed=seed, variant=variant, camera=camera, depth=depth)
     return render_frame(scene, renderer, stages=stages)
@@ -67,7 +67,7 @@ def render(scene, *, spp: int | None = None, seed: int | None = None, variant: s
 def render_frame(scene, renderer=None, *, batch: dict | None = None, stages="all"):
     """Render one frame of ``scene`` through its stages (:mod:`lenssim.stages`).
 
-    1. the stages the scene asks for (:func:`lenssim.stages.stages_for`: the lens's, then the
+    1. the stages the scene asks for (:func:`lenssim.stage_registry.stages_for`: the lens's, then the
        sensor), checked before anything renders;
     2. their plans, one :class:`~lenssim.stages.RenderRequest`: the camera, spp, per-channel
        passes and ray hooks the renderer is to use (default: the scene's camera, directly);
@@ -78,7 +78,7 @@ def render_frame(scene, renderer=None, *, batch: dict | None = None, stages="all
 
     ``renderer`` (a :class:`lenssim.renderer.Renderer` whose loaded geometry matches, see
     ``Renderer.accepts``) is reused when given, so many frames share one loaded scene.
-    ``stages``: which of the scene's stages run (:func:`lenssim.stages.stages_for`): ``"all"``,
+    ``stages``: which of the scene's stages run (:func:`lenssim.stage_registry.stages_for`): ``"all"``,
     ``"none"`` or a list of names; the truth's ``render.stages`` lists those that ran.
     ``batch`` ({"index", "name", "params"}): a batch frame; its truth has no wall time and no
     timings (the manifest keeps them, so the same seed gives the same bytes) and ends with this
@@ -99,7 +99,8 @@ def _render_frame(scene, renderer, batch, clock, which):
     from lenssim import engine_log
     from lenssim.renderer import Renderer
     from lenssim.samplers import resolve as resolve_sampler
-    from lenssim.stages import FrameContext, RenderRequest, stages_for
+    from lenssim.stage_registry import stages_for
+    from lenssim.stages import FrameContext, RenderRequest
     from lenssim.truth import build_truth, depth_entry
 
     stages = stages_for(scene, which)  # the stages' checks, before anything loads or renders

@@ -179,7 +179,7 @@ class _LenssimSensorMethods:
 
     def _readout_line(self, position_sample, direction):
         """The output pixel row or column (continuous) of each ray's ideal pixel."""
-        from lenssim.lens.distortion import _fisheye_project, distorted_normalized_from_normalized
+        from lenssim.lens.distortion import distorted_normalized_from_normalized, fisheye_project
         from lenssim.lens.xp import dr_math
 
         ro = self.readout
@@ -189,7 +189,7 @@ class _LenssimSensorMethods:
         y = (v - self.cy) * self.inv_fy
         x = (u - self.cx - self.skew * y) * self.inv_fx
         if ro["dist"].model == "fisheye":  # the ideal ray (x, y, 1) through cv2.fisheye's model
-            xd, yd = _fisheye_project(x, y, 1.0 + 0.0 * x, [float(c) for c in ro["dist"].coeffs], xp)
+            xd, yd = fisheye_project(x, y, 1.0 + 0.0 * x, [float(c) for c in ro["dist"].coeffs], xp)
         else:
             xd, yd = distorted_normalized_from_normalized(x, y, ro["dist"], ro["K"], ro["size"], xp)
         K = [[float(v) for v in row] for row in ro["K"]]  # Python floats: numpy scalars would take over

@@ -1,8 +1,11 @@
-"""Render a validated scene with lenssim's camera; one loaded Mitsuba scene, many frames.
+"""The engine state of a validated scene: one loaded Mitsuba scene, many renders.
 
 :class:`Renderer` loads the Mitsuba scene once and keeps one sensor per film size, so
 rendering the same scene with a moved camera (or new intrinsics, aperture, focus) only
-updates kernel inputs: no reload, no recompilation. :func:`render` is the one-shot form.
+updates kernel inputs: no reload, no recompilation. It renders radiance
+(:meth:`Renderer.render_radiance`); frames (the lens and sensor stages, the truth) are the
+pipeline's: ``lenssim.render(scene, renderer=r)`` (:func:`lenssim.pipeline.render`), which
+imports this module and is never imported by it.
 
 Samples: ``render.spp`` samples per pixel with the ``stratified`` sampler and a ``box``
 reconstruction filter (physical pixel integration, uncorrelated pixel noise; DESIGN.md).
@@ -18,22 +21,12 @@ import numpy as np
 
 from lenssim import engine
 from lenssim.errors import ConfigError
-from lenssim.frame import FrameResult
+from lenssim.memory import check_fits
 from lenssim.samplers import resolve as resolve_sampler
 from lenssim.samplers import sampler_dict
 from lenssim.truth import RunInfo
 
 MAX_LANES_PER_PASS = 2**31
-
-def available_memory_bytes() -> int | None:
-    try:
-        with open("/proc/meminfo") as fh:
-            for line in fh:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        return None
-    return None
 
 
 def check_memory(width: int, height: int, channels: int, source: str = "<scene>") -> None:
@@ -43,12 +36,8 @@ def check_memory(width: int, height: int, channels: int, source: str = "<scene>"
     developed image and its numpy copy, ~4 float32 copies of (C + 2) per pixel in all.
     Samples do not add memory (one kernel runs them all; DESIGN.md).
     """
-    need = width * height * (channels + 2) * 4 * 4
-    avail = available_memory_bytes()
-    if avail is not None and need > 0.8 * avail:
-        raise ConfigError(source, "camera.resolution",
-                          f"{width}×{height} needs about {need / 2**30:.1f} GiB of film memory but only "
-                          f"{avail / 2**30:.1f} GiB is available")
+    check_fits(width * height * (channels + 2) * 4 * 4, source, "camera.resolution",
+               f"the film of {width}×{height} px", "a smaller camera.resolution")
 
 
 #: Rays per block of :meth:`Renderer.depth_map` (≈ 0.1 GB of float64 temporaries per block).
@@ -207,16 +196,6 @@ class Renderer:
             self.loads += 1
         self._shown = scene
 
-    def render_scene(self, scene, depth: bool | None = None, stages="all") -> FrameResult:
-        """The frame of another scene with the same geometry (see :meth:`accepts`): its camera,
-        spp, seed, lens and sensor, through the one frame pipeline (:func:`lenssim.pipeline.render`,
-        ``stages`` as there); no reload, no recompilation unless the resolution is new."""
-        if not self.accepts(scene):
-            raise ValueError("scene geometry differs from the loaded one; make a new Renderer")
-        from lenssim.pipeline import render  # the frame layer, above this one (imported when used)
-
-        return render(scene, depth=depth, stages=stages, renderer=self)
-
     def _sensor(self, camera, spp: int, scene):
         from lenssim import raygen
 
@@ -342,13 +321,3 @@ class Renderer:
         return RunInfo(variant=self.variant, spp=int(spp), seed=int(seed), sampler=sampler,
                        samples_per_pixel_taken=int(samples_taken), n_channels=int(n_channels),
                        mitsuba_version=mi.MI_VERSION, drjit_version=drjit.__version__, wall_time_s=wall_time_s)
-
-    def render(self, camera=None, spp: int | None = None, seed: int | None = None,
-               depth: bool | None = None, stages="all") -> FrameResult:
-        """One frame of the Renderer's scene through the one frame pipeline
-        (:func:`lenssim.pipeline.render`: the lens and sensor stages, ``stages`` as there);
-        ``camera``, ``spp``, ``seed``, ``depth`` default to the scene's."""
-        from lenssim.pipeline import render  # the frame layer, above this one (imported when used)
-
-        return render(self.scene, spp=spp, seed=seed, camera=camera, depth=depth, stages=stages, renderer=self)
-

@@ -7,9 +7,11 @@ lets the stages say what they need from the renderer (:meth:`Stage.plan` on one
 in list order, follows the stages' chief rays for the depth map (:meth:`Stage.chief_rays`) and
 merges their truth entries (:meth:`Stage.truth`) into the frame's truth
 (:func:`lenssim.truth.build_truth`). A new effect (a compound lens, a shutter) is a new stage
-class registered here, not an edit of ``render_frame``.
+class registered in :mod:`lenssim.stage_registry`, not an edit of ``render_frame``. This module
+is the protocol only (it imports no stage); the registry sits above the stages it lists.
 
-The registry, in order (built-ins: :mod:`lenssim.lens.stages`, :mod:`lenssim.sensor_stage`)::
+The registry, in order (built-ins: :mod:`lenssim.lens.stages`, :mod:`lenssim.diffraction.stage`,
+:mod:`lenssim.sensor_stage`)::
 
     mechanical_stop   thin lens + [lens.vignetting.mechanical]: clip the rays at the stop (ray hook)
     lens_rays         [lens] mode = "rays": trace the inverse lens model (ray hook; a pass per
@@ -49,7 +51,6 @@ Stage objects are made per frame (``from_scene``), so they may keep that frame's
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import math
 
@@ -202,86 +203,3 @@ class Stage:
     def has_image_step(self) -> bool:
         """True when the class overrides :meth:`apply`."""
         return type(self).apply is not Stage.apply
-
-
-_REGISTRY: list | None = None
-
-
-def _builtin() -> list:
-    from lenssim.diffraction.stage import DiffractionStage
-    from lenssim.lens.stages import AxialChromatic, LensRays, LensWarp, MechanicalStop
-    from lenssim.sensor_stage import SensorStage
-
-    return [MechanicalStop, LensRays, DiffractionStage, LensWarp, AxialChromatic, SensorStage]
-
-
-def _registry() -> list:
-    global _REGISTRY
-    if _REGISTRY is None:
-        _REGISTRY = _builtin()
-    return _REGISTRY
-
-
-def registered_names() -> list[str]:
-    """The registered stage names, in the order their stages are applied."""
-    return [cls.name for cls in _registry()]
-
-
-def register(cls, *, before: str | None = None):
-    """Add the stage class ``cls`` to the registry: at the end, or just before the stage named
-    ``before``. Its ``name`` must be new. Returns ``cls``."""
-    reg = _registry()
-    if not (isinstance(cls, type) and issubclass(cls, Stage)) or not cls.name:
-        raise ValueError(f"{cls!r}: a stage is a Stage subclass with a name")
-    if cls.name in registered_names():
-        raise ValueError(f"a stage named {cls.name!r} is registered already")
-    if before is None:
-        reg.append(cls)
-    else:
-        names = registered_names()
-        if before not in names:
-            raise ValueError(f"no stage named {before!r} (registered: {', '.join(names)})")
-        reg.insert(names.index(before), cls)
-    return cls
-
-
-def unregister(name: str) -> None:
-    """Remove the stage class registered as ``name``."""
-    names = registered_names()
-    if name not in names:
-        raise ValueError(f"no stage named {name!r}")
-    del _registry()[names.index(name)]
-
-
-@contextlib.contextmanager
-def registered(cls, *, before: str | None = None):
-    """``with registered(MyStage, before="sensor"):`` — registered for the block only."""
-    register(cls, before=before)
-    try:
-        yield cls
-    finally:
-        unregister(cls.name)
-
-
-def stages_for(scene, which="all") -> list:
-    """The stages ``scene`` asks for, in registry order (each class's :meth:`Stage.from_scene`):
-    ``which`` = ``"all"`` of them, ``"none"``, or those of a list of registered names (a name not
-    registered is a ValueError naming the registered ones)."""
-    if which == "none":
-        return []
-    names = registered_names()
-    if which != "all":
-        if isinstance(which, str) or not all(isinstance(n, str) for n in which):
-            raise ValueError(f"stages: 'all', 'none' or a list of stage names (registered: {', '.join(names)}), "
-                             f"got {which!r}")
-        unknown = [n for n in which if n not in names]
-        if unknown:
-            raise ValueError(f"stages: no stage named {', '.join(map(repr, unknown))} (registered: {', '.join(names)})")
-    out = []
-    for cls in list(_registry()):
-        if which != "all" and cls.name not in which:
-            continue
-        stage = cls.from_scene(scene)
-        if stage is not None:
-            out.append(stage)
-    return out

@@ -23,9 +23,9 @@ from __future__ import annotations
 import copy
 import dataclasses
 
-from lenssim import __version__
+from lenssim._version import __version__
 from lenssim.camera import vanishing
-from lenssim.scene import INTEGRATORS
+from lenssim.scene_keys import INTEGRATORS
 
 CONVENTIONS = ("OpenCV: X_cam = R·X_world + t; camera x right, y down, z forward; "
                "pixel (0,0) centre at (0,0); metres, radians, pixels; P = K[R|t] "

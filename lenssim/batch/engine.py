@@ -305,7 +305,7 @@ def _clean_tmp(out_dir: Path, foreign_age_s: float = FOREIGN_STALE_S) -> None:
 
 
 def _batch_info(sweep, n_frames) -> dict:
-    from lenssim import __version__
+    from lenssim._version import __version__
 
     return {"sweep": str(Path(sweep.source).resolve()), "sweep_sha256": sweep.sha256,
             "scene": str(sweep.scene_path), "set": sweep.fixed, "frames": n_frames,

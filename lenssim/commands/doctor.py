@@ -19,7 +19,8 @@ def add_parser(sub) -> None:
 def run(args) -> int:
     import platform
 
-    from lenssim import __version__, engine
+    from lenssim import engine
+    from lenssim._version import __version__
 
     if not args.variant.strip():
         from lenssim.errors import UserError

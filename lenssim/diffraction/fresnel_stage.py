@@ -32,7 +32,7 @@ import dataclasses
 import math
 
 from lenssim.diffraction import fresnel, optics
-from lenssim.diffraction.stage import (PSF_ARRAY_RINGS, DiffractionStage, _n_channels, aperture_of,
+from lenssim.diffraction.stage import (PSF_ARRAY_RINGS, DiffractionStage, aperture_of, channel_count,
                                        channel_spectra)
 from lenssim.errors import ConfigError
 
@@ -51,7 +51,7 @@ def build(scene, cfg):
                                                         f"camera.model = \"pinhole\" (model is {camera.model!r}; "
                                                         "a lens: model = \"airy\")")
     geometry = aperture_of(scene)  # refuses the ideal pinhole and a K without z'
-    spectra = channel_spectra(scene, cfg, _n_channels(scene))
+    spectra = channel_spectra(scene, cfg, channel_count(scene))
     z = cfg.option("object_distance_m")
     z = math.inf if z is None else float(z)
     check_otf_memory(geometry, spectra, z, scene.source)
@@ -62,19 +62,14 @@ def check_otf_memory(geometry, spectra, object_distance_m: float, source=None) -
     """Refuse an opening whose Fresnel OTF tables (:func:`lenssim.diffraction.fresnel.otf_memory_bytes`
     at the largest Fresnel number, the shortest wavelength's) would not fit in the memory
     available, before any is made (as :func:`lenssim.renderer.check_memory` refuses a film)."""
-    from lenssim.renderer import available_memory_bytes
+    from lenssim.memory import check_fits
 
     lam = min(min(s.wavelengths_m) for s in spectra)
     n_f = float(fresnel.fresnel_number(geometry.diameter_m, lam, geometry.sensor_distance_m, object_distance_m))
-    need = fresnel.otf_memory_bytes(n_f)
-    avail = available_memory_bytes()
-    if avail is not None and need > 0.8 * avail:
-        d_mm = geometry.diameter_m * 1e3
-        raise ConfigError(source, "camera.pinhole_diameter_mm",
-                          f"the Fresnel PSF of a {d_mm:.4g} mm opening (Fresnel number {n_f:.3g} at "
-                          f"{lam * 1e9:.0f} nm) needs about {need / 2**30:.3g} GiB of memory for its OTF but only "
-                          f"{avail / 2**30:.1f} GiB is available: a smaller pinhole_diameter_mm, or "
-                          f"lens.diffraction.model = \"airy\" (its far field)")
+    check_fits(fresnel.otf_memory_bytes(n_f), source, "camera.pinhole_diameter_mm",
+               f"the OTF of the Fresnel PSF of a {geometry.diameter_m * 1e3:.4g} mm opening (Fresnel number "
+               f"{n_f:.3g} at {lam * 1e9:.0f} nm)", "a smaller pinhole_diameter_mm, or lens.diffraction.model = "
+               "\"airy\" (its far field)")
 
 
 class FresnelStage(DiffractionStage):

@@ -37,6 +37,7 @@ import os
 import numpy as np
 
 from lenssim.diffraction import pupil, tiles
+from lenssim.diffraction.stage import applied_to, channel_count, channel_spectra
 from lenssim.errors import ConfigError
 from lenssim.stages import Stage
 
@@ -192,7 +193,6 @@ class PupilStage(Stage):
 
     @classmethod
     def from_scene(cls, scene, cfg):
-        from lenssim.diffraction.stage import _n_channels, channel_spectra
 
         camera = scene.camera
         if camera.model != "lens" or getattr(camera, "lens_system", None) is None:
@@ -203,7 +203,7 @@ class PupilStage(Stage):
             raise ConfigError(scene.source, f"{KEY}.tiles", f"[{nx}, {ny}] has more tiles than the frame has pixels "
                                                             f"({camera.width}x{camera.height})")
         lens = camera.lens_system
-        channels = _n_channels(scene)
+        channels = channel_count(scene)
         if cfg.wavelengths_m is None and scene.sensor is None and channels == 3:
             wavelengths = list(lens.wavelengths_nm)  # the R, G, B wavelengths the render traced
         else:
@@ -245,7 +245,6 @@ class PupilStage(Stage):
         """The tiles' convolution of the rendered area (the frame and its margin), the frame kept
         (:func:`lenssim.diffraction.tiles.convolve_tiled`)."""
         from lenssim.diffraction.convolve import host_image
-        from lenssim.diffraction.stage import applied_to
 
         img = host_image(image)
         request = ctx.request
@@ -293,17 +292,14 @@ def check_tiles_memory(camera, channels: int, source=None) -> None:
     """Refuse a rendered area whose tiled convolution (each tile's weighted support and its FFT,
     float32 and complex64, about 6 copies of the area per channel in all) would not fit in the
     memory available."""
-    from lenssim.renderer import available_memory_bytes
+    from lenssim.memory import check_fits
 
     need = camera.width * camera.height * max(1, int(channels)) * 4 * 6
-    avail = available_memory_bytes()
-    if avail is not None and need > 0.8 * avail:
-        raise ConfigError(source, f"{KEY}.max_render_area",
-                          f"the frame with its margin ({camera.width}x{camera.height} px) needs about "
-                          f"{need / 2**30:.1f} GiB for the tiled convolution but only {avail / 2**30:.1f} GiB is "
-                          "available: lower max_render_area or the resolution")
+    check_fits(need, source, f"{KEY}.max_render_area",
+               f"the tiled convolution of the frame with its margin ({camera.width}x{camera.height} px)",
+               "lower max_render_area or the resolution")
 
 
 def build(scene, cfg):
-    """:data:`lenssim.diffraction.stage.MODEL_BUILDERS` entry for "pupil"."""
+    """:data:`lenssim.diffraction.frame_stage.BUILDERS` entry for "pupil"."""
     return PupilStage.from_scene(scene, cfg)

@@ -20,8 +20,10 @@ spectral variant with a [sensor] each channel is one sensor colour, integrated o
 (the specfilm range) weighted by QE·T_k·λ; without a sensor the channels are treated as R, G, B
 at the configured wavelengths.
 
-Other models ("pupil", "fresnel") register a builder in :data:`MODEL_BUILDERS`:
-``builder(scene, cfg) -> Stage | None``.
+The other models' stages ("fresnel": :mod:`lenssim.diffraction.fresnel_stage`, "pupil":
+:mod:`lenssim.diffraction.pupil_stage`) build on the pieces here; the stage of a scene's model
+is chosen above all three, by :class:`lenssim.diffraction.frame_stage.Diffraction` (the frame
+stage registry's entry).
 """
 
 from __future__ import annotations
@@ -47,26 +49,6 @@ SPECTRAL_BAND_M = (360e-9, 830e-9)
 PSF_ARRAY_RINGS = 5.0
 CHANNEL_NAMES = ("R", "G", "B")
 
-#: model -> builder(scene, cfg) -> Stage | None, for models beyond "airy" (other modules add theirs).
-MODEL_BUILDERS: dict = {}
-
-
-def _pupil_builder(scene, cfg):
-    from lenssim.diffraction.pupil_stage import build
-
-    return build(scene, cfg)
-
-
-MODEL_BUILDERS["pupil"] = _pupil_builder
-
-
-def _fresnel_builder(scene, cfg):
-    from lenssim.diffraction.fresnel_stage import build
-
-    return build(scene, cfg)
-
-
-MODEL_BUILDERS["fresnel"] = _fresnel_builder
 
 
 @dataclasses.dataclass(frozen=True)
@@ -150,7 +132,8 @@ def psf_radius_px(geometry: ApertureGeometry, wavelength_m: float, pitch_m: floa
     return max(4, int(math.ceil(PSF_ARRAY_RINGS * r0 / pitch_m)))
 
 
-def _n_channels(scene) -> int:
+def channel_count(scene) -> int:
+    """The frame's channels: 1 for a spectral render through a mono sensor, else 3."""
     sensor = scene.sensor
     return 1 if (scene.render.spectral and sensor is not None and not sensor.is_colour) else 3
 
@@ -175,27 +158,14 @@ class DiffractionStage(Stage):
 
     @classmethod
     def from_scene(cls, scene):
+        """The "airy" stage of the scene's ``[lens.diffraction]`` (None without one); another
+        model's table is a ConfigError (its stage: :class:`lenssim.diffraction.frame_stage.Diffraction`)."""
         cfg = getattr(scene, "diffraction", None)
         if cfg is None or cfg.is_identity:
             return None
         if cfg.model != "airy":
-            builder = MODEL_BUILDERS.get(cfg.model)
-            if builder is None:
-                raise ConfigError(scene.source, f"{KEY}.model", f"model {cfg.model!r} has no stage here")
-            return builder(scene, cfg)
-        geometry = aperture_of(scene)
-        spectra = channel_spectra(scene, cfg, _n_channels(scene))
-        camera = scene.camera
-        pitch = geometry.sensor_distance_m / max(camera.fx, camera.fy)
-        lam = max(s.max_wavelength_m for s in spectra)
-        r = psf_radius_px(geometry, lam, pitch)
-        if (2 * r + 1) ** 2 > camera.width * camera.height:
-            r0 = float(optics.airy_first_zero_radius(lam, geometry.f_number)) / pitch
-            raise ConfigError(scene.source, KEY,
-                              f"the PSF (first dark ring {r0:.3g} px, array {2 * r + 1}x{2 * r + 1} px at f/"
-                              f"{geometry.f_number:.3g}) needs more memory than the frame ({camera.width}x"
-                              f"{camera.height} px): lower the f-number or raise the resolution")
-        return cls(cfg, geometry, spectra, scene.source)
+            raise ConfigError(scene.source, f"{KEY}.model", f"model {cfg.model!r} is not the airy stage's")
+        return build_airy(scene, cfg)
 
     # -- the image step ------------------------------------------------------------------
     def pitch_of(self, camera) -> tuple[float, float]:
@@ -295,16 +265,13 @@ def check_convolution_memory(camera, channels: int, source=None) -> None:
     :func:`lenssim.diffraction.convolve.fft_shape`) that would not fit in the memory available,
     as :func:`lenssim.renderer.check_memory` refuses a film."""
     from lenssim.diffraction.convolve import fft_shape
-    from lenssim.renderer import available_memory_bytes
+    from lenssim.memory import check_fits
 
     n_y, n_x = fft_shape(camera.height, camera.width, guard=(camera.width, camera.height))  # as apply's
     need = n_y * n_x * CONVOLUTION_BYTES_PER_CELL * max(1, int(channels)) + camera.width * camera.height * channels * 8
-    avail = available_memory_bytes()
-    if avail is not None and need > 0.8 * avail:
-        raise ConfigError(source, f"{KEY}.max_render_area",
-                          f"the frame with its margin ({camera.width}x{camera.height} px, FFT grid {n_x}x{n_y}) "
-                          f"needs about {need / 2**30:.1f} GiB for the convolution but only {avail / 2**30:.1f} GiB "
-                          "is available: lower max_render_area or the resolution")
+    check_fits(need, source, f"{KEY}.max_render_area",
+               f"the convolution of the frame with its margin ({camera.width}x{camera.height} px, FFT grid "
+               f"{n_x}x{n_y})", "lower max_render_area or the resolution")
 
 
 def applied_to(request, camera) -> str:
@@ -313,3 +280,20 @@ def applied_to(request, camera) -> str:
     frame = request.frame
     same = (frame.width, frame.height) == (camera.width, camera.height) and np.array_equal(frame.K, camera.K)
     return "output image" if same else "supersampled ideal image (before the lens warp)"
+
+
+def build_airy(scene, cfg: DiffractionConfig) -> DiffractionStage:
+    """The stage of a ``model = "airy"`` table, or a ConfigError naming the key."""
+    geometry = aperture_of(scene)
+    spectra = channel_spectra(scene, cfg, channel_count(scene))
+    camera = scene.camera
+    pitch = geometry.sensor_distance_m / max(camera.fx, camera.fy)
+    lam = max(s.max_wavelength_m for s in spectra)
+    r = psf_radius_px(geometry, lam, pitch)
+    if (2 * r + 1) ** 2 > camera.width * camera.height:
+        r0 = float(optics.airy_first_zero_radius(lam, geometry.f_number)) / pitch
+        raise ConfigError(scene.source, KEY,
+                          f"the PSF (first dark ring {r0:.3g} px, array {2 * r + 1}x{2 * r + 1} px at f/"
+                          f"{geometry.f_number:.3g}) needs more memory than the frame ({camera.width}x"
+                          f"{camera.height} px): lower the f-number or raise the resolution")
+    return DiffractionStage(cfg, geometry, spectra, scene.source)

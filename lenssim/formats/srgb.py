@@ -25,7 +25,7 @@ _SRGB_LUT_SIZE = 1 << 16
 
 
 @functools.lru_cache(maxsize=1)
-def _srgb_lut() -> np.ndarray:
+def srgb_lut() -> np.ndarray:
     """uint8 sRGB codes for linear values k/65535: within 0.05 of a code of the exact encoding."""
     x = np.arange(_SRGB_LUT_SIZE, dtype=np.float64) / (_SRGB_LUT_SIZE - 1)
     return np.round(srgb_encode(x) * 255.0).astype(np.uint8)
@@ -67,7 +67,7 @@ def srgb_8bit_into(linear: np.ndarray, out: np.ndarray, exposure: float = 1.0,
     if codes is None:
         codes = np.empty(idx.shape, np.uint16)
     np.copyto(codes, idx, casting="unsafe")  # truncation of x + 0.5 ≥ 0.5: rounding
-    return np.take(_srgb_lut(), codes, out=out, mode="clip")
+    return np.take(srgb_lut(), codes, out=out, mode="clip")
 
 
 def preview_8bit(image: np.ndarray, exposure: float = 1.0) -> np.ndarray:

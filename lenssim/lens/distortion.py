@@ -278,7 +278,7 @@ def undistort_angles_fisheye(theta_d, k, *, tol=1e-15, max_iter=50):
     return t
 
 
-def _fisheye_project(x, y, z, k, xp):
+def fisheye_project(x, y, z, k, xp):
     r = xp.sqrt(x * x + y * y)
     theta = xp.atan2(r, z)
     td = _poly_theta(theta, k)
@@ -298,7 +298,7 @@ def project_rays_fisheye(rays_camera, k):
     """cv2.fisheye.projectPoints before K: rays_camera (..., 3) -> points_distorted_normalized (..., 2)."""
     r = np.asarray(rays_camera, dtype=np.float64)
     with np.errstate(all="ignore"):
-        xd, yd = _fisheye_project(r[..., 0], r[..., 1], r[..., 2], _as_coeffs(k, 4), NP)
+        xd, yd = fisheye_project(r[..., 0], r[..., 1], r[..., 2], _as_coeffs(k, 4), NP)
     return np.stack([xd, yd], axis=-1)
 
 
@@ -434,7 +434,7 @@ def pixels_from_rays(rays_camera, K, size, dist: Distortion):
     fx, s, cx, fy, cy = _K(K)
     with np.errstate(all="ignore"):
         if dist.model == "fisheye":
-            xd, yd = _fisheye_project(P[..., 0], P[..., 1], P[..., 2], dist.coeffs, NP)
+            xd, yd = fisheye_project(P[..., 0], P[..., 1], P[..., 2], dist.coeffs, NP)
         else:
             z = np.where(P[..., 2] > 0, P[..., 2], np.nan)
             xd, yd = distorted_normalized_from_normalized(P[..., 0] / z, P[..., 1] / z, dist, K, size)

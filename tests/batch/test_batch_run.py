@@ -59,9 +59,10 @@ def test_one_load_for_the_whole_sweep(reference):
 def test_frames_equal_fresh_renders_of_their_scenes(reference):
     """Each frame's pixels are those of its scene rendered on a freshly loaded scene, bit for bit
     (the in-place updates change nothing else)."""
-    from lenssim.formats import exr
+    import lenssim
     from lenssim.batch import engine, worker
     from lenssim.batch import sweep as sweep_mod
+    from lenssim.formats import exr
     from lenssim.renderer import Renderer
 
     sweep_file, out = reference
@@ -69,7 +70,7 @@ def test_frames_equal_fresh_renders_of_their_scenes(reference):
     base = worker.base_scene(str(sw.scene_path), sw.fixed)
     for f in engine.plan(sw).frames[::5]:
         scene = worker.frame_scene(base, f.task_frame())
-        fresh = Renderer(scene).render().image
+        fresh = lenssim.render(scene, renderer=Renderer(scene)).image
         assert exr.read_exr(out / f"{f.name}.exr")[0]["RGB"].tobytes() == fresh.tobytes(), f.name
 
 

@@ -4,24 +4,14 @@ log, shown with -v, and into the run record (issue 22 §3)."""
 import json
 import subprocess
 import sys
+from pathlib import Path
+
+from test_sampler_choice import SCENE as SAMPLER_SCENE
 
 from lenssim import engine_log
 
-SCENE = """
-[render]
-spp = 3
-sampler = "ldsampler"
-[camera]
-model = "pinhole"
-resolution = [16, 12]
-fx_px = 20.0
-fy_px = 20.0
-position = [0.0, 0.0, -0.75]
-look_at = [0.0, 0.0, 0.0]
-[[lights]]
-type = "constant"
-radiance = 1.0
-"""
+SCENE = SAMPLER_SCENE.replace("spp = 4", "spp = 3\nsampler = \"ldsampler\"")
+CALIB_SCENE = Path(__file__).resolve().parents[2] / "scenes" / "calib_checkerboard.toml"
 ROUNDING = "Sample count should be square and power of two"
 
 
@@ -32,7 +22,7 @@ def lenssim_cli(*args, cwd=None):
 
 def test_calib_make_prints_no_engine_line(tmp_path):
     """The issue's command: before, one red Mitsuba WARN per view (ldsampler rounding 1 to 4)."""
-    proc = lenssim_cli("calib", "make", "scenes/calib_checkerboard.toml", "--views", 2, "--spp", 4, "--no-exr",
+    proc = lenssim_cli("calib", "make", CALIB_SCENE, "--views", 2, "--spp", 4, "--no-exr",
                        "--set", "camera.resolution=[320,240]", "-o", tmp_path / "ds")
     assert proc.returncode == 0, proc.stderr
     out = proc.stdout + proc.stderr

@@ -1,6 +1,6 @@
 """The package's import structure (issue 23): the command line's contract (import-linter, run by
-.ci/run) covers every library module, and the import cycles between modules, counted by grimp with
-function-local imports, are only those still listed here to be taken apart (none may be added)."""
+.ci/run) covers every library module, and no two modules import each other, directly or through
+others, counting function-local imports (grimp's graph)."""
 
 import pkgutil
 import tomllib
@@ -11,20 +11,6 @@ import grimp
 import lenssim
 
 PYPROJECT = Path(__file__).resolve().parents[2] / "pyproject.toml"
-
-#: The import cycles (strongly connected modules) the package still has, each to be taken apart
-#: (issue 23); a new one fails this test, and so does one taken apart but still listed.
-KNOWN_CYCLES = {
-    frozenset({"lenssim.lenssystem.catalog", "lenssim.lenssystem.media", "lenssim.lenssystem.prescription"}),
-    frozenset({"lenssim.lenssystem.paraxial", "lenssim.lenssystem.seidel"}),
-    frozenset({"lenssim.dof.pinhole", "lenssim.dof.study"}),
-    frozenset({"lenssim.batch.sweep", "lenssim.calib.config", "lenssim.motion.config", "lenssim.motion.handheld",
-               "lenssim.motion.trajectory", "lenssim.scene", "lenssim.scene_schema"}),
-    frozenset({"lenssim", "lenssim.diffraction.fresnel_stage", "lenssim.diffraction.pupil_stage",
-               "lenssim.diffraction.stage", "lenssim.lens.stages", "lenssim.pipeline", "lenssim.renderer",
-               "lenssim.sensor_stage", "lenssim.stages", "lenssim.truth"}),
-}
-
 
 def strongly_connected(graph) -> set:
     """The sets of two or more modules that import each other, directly or through others
@@ -73,10 +59,14 @@ def test_the_cycle_finder_finds_a_cycle():
     assert strongly_connected(graph) == {frozenset({"a.b", "a.c"})}
 
 
-def test_no_new_import_cycle():
-    found = strongly_connected(grimp.build_graph("lenssim"))
-    assert found - KNOWN_CYCLES == set(), "new import cycles"
-    assert KNOWN_CYCLES - found == set(), "cycles taken apart: remove them from KNOWN_CYCLES"
+def test_no_import_cycle():
+    assert strongly_connected(grimp.build_graph("lenssim")) == set()
+
+
+def test_the_version_is_the_projects():
+    from lenssim._version import __version__
+
+    assert __version__ == tomllib.loads(PYPROJECT.read_text())["project"]["version"] == lenssim.__version__
 
 
 def test_the_command_line_contract_lists_every_library_module():

@@ -98,16 +98,20 @@ def test_the_issue_case_has_the_lens_and_only_asks_for_radiance_by_name(tmp_path
         lenssim.render(scene, stages=["lenz"])
 
 
-def test_renderer_methods_give_the_pipeline_frame(tmp_path):
+def test_a_reused_renderer_gives_the_same_frame(tmp_path):
+    """Many frames on one loaded scene (``renderer=``): the frame of a fresh load, nothing reloaded."""
     path = next(p for p in SCENES if p.stem == "checkerboard")
     scene = lenssim.load(path, overrides=DISTORTED + ["render.depth_map=true"])
     reference = lenssim.render(scene)
     renderer = Renderer(scene)
-    for frame in (renderer.render(), renderer.render_scene(scene)):
+    for _ in range(2):
+        frame = lenssim.render(scene, renderer=renderer)
         assert np.array_equal(frame.image, reference.image) and np.array_equal(frame.depth, reference.depth)
         assert _comparable(frame.truth) == _comparable(reference.truth)
     moved = scene.with_overrides(["camera.position=[0.05, 0.0, -1.2]"])
-    assert np.array_equal(renderer.render(camera=moved.camera).image, lenssim.render(moved).image)
+    assert np.array_equal(lenssim.render(scene, camera=moved.camera, renderer=renderer).image,
+                          lenssim.render(moved).image)
+    assert renderer.loads == 1
 
 
 def test_api_arguments_are_the_cli_flags(tmp_path):

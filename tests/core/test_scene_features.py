@@ -280,11 +280,11 @@ def test_python_api_moved_camera_reuses_kernels():
 
     scene = make_scene(CAM, [{"type": "sphere", "radius": 0.5}], spp=4, extra={"lights": [{"type": "constant"}]})
     renderer = Renderer(scene)
-    first = renderer.render()
+    first = lenssim.render(renderer.scene, renderer=renderer)
     dr.set_flag(dr.JitFlag.KernelHistory, True)
     dr.kernel_history()  # clear
     moved = scene.camera.with_pose(scene.camera.rotation, scene.camera.translation + [0.2, 0.0, 0.0])
-    second = renderer.render(camera=moved)
+    second = lenssim.render(renderer.scene, renderer=renderer, camera=moved)
     history = [k for k in dr.kernel_history() if k["type"] == dr.KernelType.JIT]
     dr.set_flag(dr.JitFlag.KernelHistory, False)
     assert history and all(k["cache_hit"] for k in history), "a moved camera recompiled a kernel"

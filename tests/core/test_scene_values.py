@@ -71,7 +71,7 @@ def loaded(tmp_path_factory):
     path.write_text(SCENE)
     base = lenssim.load(path)
     renderer = Renderer(base)
-    renderer.render()
+    lenssim.render(renderer.scene, renderer=renderer)
     return base, renderer
 
 
@@ -98,12 +98,12 @@ def test_changed_values_render_as_a_fresh_load(loaded, change):
     base, renderer = loaded
     scene = base.with_overrides(change)
     assert renderer.accepts(scene)
-    fresh = Renderer(scene).render().image
-    first, history = _jit_kernels(lambda: renderer.render_scene(scene).image)
+    fresh = lenssim.render(scene, renderer=Renderer(scene)).image
+    first, history = _jit_kernels(lambda: lenssim.render(scene, renderer=renderer).image)
     compiled = [k for k in history if not k["cache_hit"]]
     assert all(k["size"] == 1 for k in compiled), f"a changed value recompiled a render kernel: {compiled}"
-    assert not np.array_equal(first, renderer.render_scene(base).image)  # the change shows
-    again, history = _jit_kernels(lambda: renderer.render_scene(scene).image)
+    assert not np.array_equal(first, lenssim.render(base, renderer=renderer).image)  # the change shows
+    again, history = _jit_kernels(lambda: lenssim.render(scene, renderer=renderer).image)
     assert first.tobytes() == fresh.tobytes() and again.tobytes() == fresh.tobytes()
     assert renderer.loads == 1
     assert history and all(k["cache_hit"] for k in history), "a changed value recompiled a kernel"

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from lenssim import scene as scene_mod
-from lenssim import stages
+from lenssim import stage_registry, stages
 from lenssim.pipeline import render_frame
 from lenssim.renderer import Renderer
 
@@ -46,25 +46,25 @@ class Doubling(stages.Stage):
 
 
 def test_builtin_registry_order_and_checks():
-    assert stages.registered_names() == ["mechanical_stop", "lens_rays", "diffraction", "lens_warp", "axial_chromatic",
+    assert stage_registry.registered_names() == ["mechanical_stop", "lens_rays", "diffraction", "lens_warp", "axial_chromatic",
                                          "sensor"]
     with pytest.raises(ValueError, match="registered already"):
-        stages.register(type("Dup", (stages.Stage,), {"name": "sensor"}))
+        stage_registry.register(type("Dup", (stages.Stage,), {"name": "sensor"}))
     with pytest.raises(ValueError, match="no stage named 'nope'"):
-        stages.register(Doubling, before="nope")
+        stage_registry.register(Doubling, before="nope")
     with pytest.raises(ValueError, match="Stage subclass with a name"):
-        stages.register(type("Nameless", (stages.Stage,), {}))
-    assert "test_doubling" not in stages.registered_names()
+        stage_registry.register(type("Nameless", (stages.Stage,), {}))
+    assert "test_doubling" not in stage_registry.registered_names()
 
 
 def test_a_stage_registered_from_a_test_changes_the_frame():
     s = scene(LENS)
     renderer = Renderer(s)
     base = render_frame(s, renderer)
-    with stages.registered(Doubling, before="sensor"):
-        assert stages.registered_names()[-2:] == ["test_doubling", "sensor"]
+    with stage_registry.registered(Doubling, before="sensor"):
+        assert stage_registry.registered_names()[-2:] == ["test_doubling", "sensor"]
         doubled = render_frame(s, renderer)
-    assert "test_doubling" not in stages.registered_names()
+    assert "test_doubling" not in stage_registry.registered_names()
     assert base.image.max() > 0.1
     np.testing.assert_array_equal(doubled.image, 2.0 * base.image)  # after the warp, bit for bit
     t = doubled.truth
@@ -99,7 +99,7 @@ class ChannelSeeds(stages.Stage):
 def test_a_planning_stage_gets_one_pass_per_channel():
     s = scene()
     renderer = Renderer(s)
-    with stages.registered(ChannelSeeds):
+    with stage_registry.registered(ChannelSeeds):
         frame = render_frame(s, renderer)
     assert frame.truth["render"]["channel_seeds"] == [11, 12, 13]
     assert "lens" not in frame.truth
@@ -128,7 +128,7 @@ class IdealProbe(stages.Stage):
 def test_a_stage_before_the_warp_sees_the_ideal_image_on_the_host():
     s = scene(LENS, spp=16)
     IdealProbe.seen.clear()
-    with stages.registered(IdealProbe, before="lens_warp"):
+    with stage_registry.registered(IdealProbe, before="lens_warp"):
         frame = render_frame(s)
     (kind, shape, ideal_hw), = IdealProbe.seen
     ideal = frame.truth["lens"]["ideal_render"]
@@ -166,7 +166,7 @@ def test_a_margin_leaves_the_frame_as_it_was(distortion, mode):
     lens = {"mode": mode, "distortion": distortion}
     base = render_frame(scene(lens, spp=16)).image
     noise = np.abs(render_frame(scene(lens, spp=16, seed=12)).image - base).mean()  # another seed's
-    with stages.registered(Margin, before="lens_warp"):
+    with stage_registry.registered(Margin, before="lens_warp"):
         framed = render_frame(scene(lens, spp=16)).image
     assert framed.shape == base.shape
     assert np.abs(framed - base).mean() < 1.25 * noise, (np.abs(framed - base).mean(), noise)

@@ -9,7 +9,8 @@ import time
 import pytest
 
 from lenssim.cli import main
-from lenssim.stages import Stage, registered
+from lenssim.stage_registry import registered
+from lenssim.stages import Stage
 from lenssim.timings import STAGE_KEYS, FrameClock, profile_table
 
 SCENE = """

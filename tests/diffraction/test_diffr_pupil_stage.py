@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from lenssim.diffraction import pupil_stage
-from lenssim.diffraction.stage import DiffractionStage
+from lenssim.diffraction.frame_stage import Diffraction
 from lenssim.scene import from_dict
 
 pytest.importorskip("scipy")
@@ -71,7 +71,7 @@ def _stage(raw, plan=False):
     from lenssim.stages import RenderRequest
 
     scene = from_dict(copy.deepcopy(raw), source="<pupil>")
-    stage = DiffractionStage.from_scene(scene)
+    stage = Diffraction.from_scene(scene)
     ctx = types.SimpleNamespace(scene=scene, camera=scene.camera,
                                 request=RenderRequest(camera=scene.camera, spp=1, seed=1))
     if plan:

@@ -61,7 +61,7 @@ def test_bad_input_is_one_line_exit_2_nothing_written(tmp_path, capsys, diffract
 
 def test_without_the_table_there_is_no_stage_and_the_image_is_the_same():
     from lenssim.pipeline import render_frame
-    from lenssim.stages import registered_names, stages_for
+    from lenssim.stage_registry import registered_names, stages_for
 
     assert registered_names().index("diffraction") < registered_names().index("lens_warp")
     raw = base()
@@ -92,7 +92,7 @@ def test_shipped_scenes_ask_for_no_diffraction():
     from pathlib import Path
 
     import lenssim
-    from lenssim.stages import stages_for
+    from lenssim.stage_registry import stages_for
 
     root = Path(__file__).resolve().parents[2] / "scenes"
     for name in ("checkerboard.toml", "dof_row.toml"):
@@ -147,7 +147,7 @@ def test_lens_table_with_only_diffraction_is_allowed_for_a_lens_system():
     from pathlib import Path
 
     from lenssim.diffraction.stage import DiffractionStage
-    from lenssim.scene import read_toml
+    from lenssim.inputfile import read_toml
 
     root = Path(__file__).resolve().parents[2] / "scenes"
     raw = read_toml(root / "lens_dgauss.toml")
@@ -202,7 +202,7 @@ def test_rendered_point_emitter_through_the_stage():
 
 def test_finite_pinhole_f_number_is_its_distance_over_its_diameter():
     from lenssim.diffraction.stage import DiffractionStage
-    from lenssim.scene import CAMERA_FIELDS
+    from lenssim.scene_keys import CAMERA_FIELDS
 
     if "pinhole_diameter_mm" not in CAMERA_FIELDS:
         pytest.skip("no finite pinhole in this tree")

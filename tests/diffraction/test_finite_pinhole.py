@@ -122,12 +122,12 @@ def test_a_new_opening_compiles_no_kernel():
 
     objects = [edge_square("edge", 1.0, 10.0)]
     renderer = Renderer(pinhole_scene(objects, 0.2, (48, 36), spp=4))
-    renderer.render()
+    lenssim.render(renderer.scene, renderer=renderer)
     dr.set_flag(dr.JitFlag.KernelHistory, True)
     try:
         dr.kernel_history()  # drained
         for d in (0.25, 0.3):
-            renderer.render(camera=pinhole_scene(objects, d, (48, 36), spp=4).camera)
+            lenssim.render(renderer.scene, renderer=renderer, camera=pinhole_scene(objects, d, (48, 36), spp=4).camera)
         jit = [k for k in dr.kernel_history() if k.get("type") == dr.KernelType.JIT]
         assert jit and all(k.get("cache_hit") for k in jit)  # the radius and 1/z' are kernel inputs
     finally:

@@ -102,11 +102,12 @@ def test_geometric_regime_blur_is_the_shadow_counted_once():
 
 
 def test_rays_leave_the_centre_under_fresnel():
+    from lenssim.diffraction.frame_stage import Diffraction
     from lenssim.diffraction.fresnel_stage import FresnelStage
     from lenssim.stages import RenderRequest
 
     scene = fresnel_scene(0.3)
-    stage = FresnelStage.from_scene(scene)
+    stage = Diffraction.from_scene(scene)
     assert isinstance(stage, FresnelStage)
     req = RenderRequest(scene.camera, 4, 0)
     stage.plan(req, None)
@@ -117,7 +118,7 @@ def test_rays_leave_the_centre_under_fresnel():
     ({"model": "thinlens", "f_number": 2.8, "focus_distance_m": 2.0, "pinhole_diameter_mm": 0.0}, "pinhole"),
     ({"pinhole_diameter_mm": 0.0}, "pinhole_diameter_mm"),
     # the MemoryError: the memory its OTF needs is checked before anything is allocated
-    ({"pinhole_diameter_mm": 1e6}, "GiB of memory for its OTF"),
+    ({"pinhole_diameter_mm": 1e6}, "the OTF of the Fresnel PSF of a 1e+06 mm opening"),
 ])
 def test_bad_input_one_line_exit_2(camera, needle, tmp_path, capsys):
     import tomli_w

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_system_render import DGAUSS
 
 import lenssim
 
@@ -162,19 +163,7 @@ def test_render_draws_all_channels_from_each_ray(tmp_path):
     assert ratio < 1.0, ratio
 
 
-ACHROMATIC = """# a double Gauss whose glasses have one index each (no dispersion)
-29.475 3.76 1.67 25.2
-84.83 0.12 1 25.2
-19.275 4.025 1.67 23
-40.77 3.275 1.699 23
-12.75 5.705 1 18
-0 4.5 0 17.1
--14.495 1.18 1.603 17
-40.77 6.065 1.658 20
--20.385 0.19 1 20
-437.065 3.22 1.717 20
--39.73 36.1 1 20
-"""
+ACHROMATIC = DGAUSS  # one index per glass: no dispersion
 
 
 def test_lens_without_dispersion_gives_every_channel_the_same_ray(tmp_path):

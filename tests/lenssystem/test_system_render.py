@@ -162,13 +162,13 @@ def test_focus_fnumber_and_pose_compile_no_new_kernel(tmp_path):
     path = write_scene(tmp_path, w=32, h=24, spp=4, extra="f_number = 4.0")
     scene = lenssim.load(path)
     renderer = Renderer(scene)
-    first = renderer.render()
+    first = lenssim.render(renderer.scene, renderer=renderer)
     changed = lenssim.load(path, overrides=["camera.f_number=5.6", "camera.focus_distance_m=1.5",
                                             "camera.position=0.01,0.02,-0.8"])
     dr.set_flag(dr.JitFlag.KernelHistory, True)
     dr.kernel_history()
     try:
-        second = renderer.render(camera=changed.camera)
+        second = lenssim.render(renderer.scene, renderer=renderer, camera=changed.camera)
         history = [k for k in dr.kernel_history() if k["type"] == dr.KernelType.JIT]
     finally:
         dr.set_flag(dr.JitFlag.KernelHistory, False)
