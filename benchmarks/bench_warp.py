@@ -155,7 +155,7 @@ def run_case(spec, lens_name, ss, repeat):
             wall_s, cpu_s = timed(fn)
             t[name].append(wall_s)
             cpu[name].append(cpu_s)
-    del ideal_dev
+    ideal_dev = None  # frees the device copy (lens_dev, its only other user, has run)
     warp.clear_map_cache()
     return t, cpu, t_first, diff, t_map
 

@@ -1,4 +1,4 @@
-"""Input files a user names: whether a path names an existing file (for any text the path may
+r"""Input files a user names: whether a path names an existing file (for any text the path may
 hold), reading one safely (a regular file of bounded size), a TOML file read with its errors as
 one-line :class:`~lenssim.errors.ConfigError`\ s, and a file a scene names resolved and checked."""
 

@@ -15,7 +15,7 @@ import math
 import tomllib
 from typing import Any
 
-from lenssim.errors import ChoiceError, ConfigError, MissingKeyError, RangeError, TypeMismatchError, UnknownKeyError
+from lenssim.errors import ChoiceError, MissingKeyError, RangeError, TypeMismatchError, UnknownKeyError
 
 REQUIRED = object()
 

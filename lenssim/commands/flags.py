@@ -6,7 +6,6 @@ or written. The ranges are those of the scene keys the flags set (``render.spp``
 from __future__ import annotations
 
 import argparse
-import math
 from pathlib import Path
 
 from lenssim.checks import positive  # noqa: F401 (the commands' flags.positive)

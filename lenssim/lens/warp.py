@@ -102,7 +102,7 @@ def overscan(K, size, lens: LensConfig, supersample: int | None = None, *, sourc
         try:
             xy = source_normalized(px, K, size, lens, ch)
         except _d.LensConvergenceError as e:
-            raise ConfigError(source, "lens.distortion", f"the inverse mapping fails inside the image: {e}")
+            raise ConfigError(source, "lens.distortion", f"the inverse mapping fails inside the image: {e}") from None
         if not np.all(np.isfinite(xy)):
             raise ConfigError(source, "lens.distortion", (
                 "part of the image sees 90° or more off-axis, which no pinhole ideal image can hold; "

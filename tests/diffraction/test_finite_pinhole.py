@@ -7,7 +7,6 @@ Young, "Pinhole optics", Appl. Opt. 10 (1971) 2763). Measured with the slanted-e
 :mod:`lenssim.dof.measure` (a disk-blurred edge), diffraction off.
 """
 
-import math
 
 import numpy as np
 import pytest

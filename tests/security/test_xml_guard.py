@@ -165,7 +165,7 @@ def test_planted_plugin_next_to_the_xml_is_not_loaded(tmp_path):
     there first; lenssim has loaded every plugin from the package before. A fresh process, so
     that 'sphere' is not loaded already."""
     marker = tmp_path / "MARKER"
-    scene = write_scene(tmp_path / "s", xml('<shape type="sphere"/>\n<emitter type="constant"/>'))
+    write_scene(tmp_path / "s", xml('<shape type="sphere"/>\n<emitter type="constant"/>'))
     build_marker_library(tmp_path / "s" / "plugins", "sphere.so", marker)
     build_marker_library(tmp_path / "s" / "plugins", "constant.so", marker)
     res = run_lenssim(["render", "scene.toml", "-o", "out", "--quiet"], cwd=tmp_path / "s")
