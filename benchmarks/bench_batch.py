@@ -105,10 +105,9 @@ class Bare:
 def run_config(tmp: Path, spp: int, choice: str, frames: int, processes: int, bare_cache: dict) -> dict:
     import numpy as np
 
-    from lenssim.formats import exr
-    from lenssim.formats import jsonfile
     from lenssim.batch import engine as batch_engine
     from lenssim.batch import manifest, sweep, worker
+    from lenssim.formats import exr, jsonfile
     from lenssim.schema import parse_set_items
 
     sets = output_sets(choice)

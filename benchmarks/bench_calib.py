@@ -48,7 +48,8 @@ def main() -> None:
 
     # the bare reference: the dataset's own scene file (base scene + target), Mitsuba's sensor
     import lenssim
-    from lenssim import mitsuba_scene, renderer as rmod
+    from lenssim import mitsuba_scene
+    from lenssim import renderer as rmod
     from lenssim.lens import warp
 
     scene = lenssim.load(out / "scene.toml")

@@ -39,7 +39,7 @@ class ConfigError(UserError):
         where = ": ".join(p for p in (source, key) if p)
         super().__init__(f"{where}: {message}" if where else message)
 
-    def relocated(self, source: str | None, key: str | None, message: str | None = None) -> "ConfigError":
+    def relocated(self, source: str | None, key: str | None, message: str | None = None) -> ConfigError:
         """The same kind of error (same class, same extra attributes) named at another source
         and key, e.g. a sweep's ``set.<key>`` for an error ``--set`` found; ``message`` replaces
         the message when given."""

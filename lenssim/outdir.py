@@ -20,11 +20,11 @@ from __future__ import annotations
 import contextlib
 import errno
 import os
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Iterator
 
-from lenssim.formats.atomic import remove_stale_temps, temp_prefix
 from lenssim.errors import OutputError, UserError, output_error
+from lenssim.formats.atomic import remove_stale_temps, temp_prefix
 
 
 @contextlib.contextmanager

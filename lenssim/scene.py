@@ -28,10 +28,22 @@ from lenssim.formats.exr import DEFAULT_ZIP_LEVEL
 from lenssim.inputfile import read_toml, resolve_file
 from lenssim.motion.config import MOTION_FIELDS, SHUTTER_FIELDS
 from lenssim.names import check_file_stem, file_stem_problem
-from lenssim.scene_keys import (CAMERA_FIELDS, EMITTER_FIELDS, FOCAL_PX, LIGHT_FIELDS, MATERIAL_FIELDS, MAX_COORD_M,
-                                MIN_SIZE_M, OBJECT_FIELDS, RENDER_FIELDS, TEXTURE_FIELDS, TOP_FIELDS, TRUTH_FIELDS)
-from lenssim.xml_guard import check_xml
+from lenssim.scene_keys import (
+    CAMERA_FIELDS,
+    EMITTER_FIELDS,
+    FOCAL_PX,
+    LIGHT_FIELDS,
+    MATERIAL_FIELDS,
+    MAX_COORD_M,
+    MIN_SIZE_M,
+    OBJECT_FIELDS,
+    RENDER_FIELDS,
+    TEXTURE_FIELDS,
+    TOP_FIELDS,
+    TRUTH_FIELDS,
+)
 from lenssim.schema import Field, check_table, check_value, parse_override, suggest, unknown_key_error
+from lenssim.xml_guard import check_xml
 
 MESH_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".exr", ".hdr", ".pfm", ".bmp", ".tga")
@@ -98,7 +110,7 @@ class Scene:
     truth: TruthSettings = dataclasses.field(default_factory=lambda: TruthSettings((), (0.0, 1.0, 0.0)))
     raw: dict = dataclasses.field(default_factory=dict, repr=False)
 
-    def with_overrides(self, overrides) -> "Scene":
+    def with_overrides(self, overrides) -> Scene:
         """A new Scene with ``--set``-style overrides applied to this one's file content."""
         raw = copy.deepcopy(self.raw)
         apply_overrides(raw, overrides, self.source)
@@ -306,7 +318,7 @@ def build_camera(source: str, c: dict, base_dir: Path = Path(".")) -> Camera:
         sensor_distance = thinlens.sensor_distance(f, focus)
         blades = c["aperture_blades"]
         if blades in (1, 2):
-            raise ConfigError(source, "camera.aperture_blades", "must be 0 (circular) or >= 3 (got %d)" % blades)
+            raise ConfigError(source, "camera.aperture_blades", f"must be 0 (circular) or >= 3 (got {blades:d})")
     else:
         # focus_distance_m, aperture_blades and aperture_rotation_deg describe a lens aperture
         # and are ignored by the other models (so `--set camera.model=pinhole` works on a

@@ -18,7 +18,8 @@ from __future__ import annotations
 import dataclasses
 import functools
 
-from lenssim.schema import SCHEMA_DIALECT, Field, Variants, variants_schema, table_schema
+from lenssim.schema import SCHEMA_DIALECT, Field, Variants, table_schema, variants_schema
+
 _TEXTURE_REF = {"$ref": "#/$defs/texture"}
 
 

@@ -184,7 +184,7 @@ class Stage:
     timing_key: str = "lens"
 
     @classmethod
-    def from_scene(cls, scene) -> "Stage | None":
+    def from_scene(cls, scene) -> Stage | None:
         return None
 
     def plan(self, request: RenderRequest, ctx: FrameContext) -> None:

@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import collections
 import threading
-from typing import Callable
+from collections.abc import Callable
 
 #: Jobs that may wait or run at once by default (the frame rendering now is not counted).
 DEFAULT_DEPTH = 1
@@ -100,7 +100,7 @@ class FrameWriter:
         removed) and stop the thread; no ``done`` runs. For an exception in the caller."""
         self._stop(cancel=True)
 
-    def __enter__(self) -> "FrameWriter":
+    def __enter__(self) -> FrameWriter:
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:

@@ -36,8 +36,9 @@ from pathlib import Path
 from lenssim.batch import manifest as manifest_mod
 from lenssim.batch import sweep as sweep_mod
 from lenssim.batch import worker
-from lenssim.formats.atomic import FOREIGN_STALE_S, remove_stale_temps
 from lenssim.errors import ConfigError, KeyPathError, OutputError, UnknownKeyError, UserError
+from lenssim.formats.atomic import FOREIGN_STALE_S, remove_stale_temps
+
 ENGINES = ("auto", "inline", "processes", "dask")
 MAX_TRIES = 3  # pool breaks a task may see before its frames are recorded as lost
 

@@ -54,8 +54,14 @@ class RichProgress(PlainProgress):
     def __init__(self, total: int, done: int = 0, interval: float = 10.0, stream=None, label: str = "batch"):
         super().__init__(total, done, interval, stream, label)
         from rich.console import Console
-        from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn,
-                                   TimeRemainingColumn)
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeElapsedColumn,
+            TimeRemainingColumn,
+        )
 
         self._bar = Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
                              TextColumn("{task.fields[rate]} frames/s"), TextColumn("{task.fields[failed]}"),

@@ -59,8 +59,16 @@ from typing import Any
 from lenssim import inputfile
 from lenssim.errors import ConfigError, MissingKeyError, TypeMismatchError
 from lenssim.names import file_stem_problem
-from lenssim.schema import (REQUIRED, SCHEMA_DIALECT, Field, Variants, check_table, check_value, table_schema,
-                            variants_schema)
+from lenssim.schema import (
+    REQUIRED,
+    SCHEMA_DIALECT,
+    Field,
+    Variants,
+    check_table,
+    check_value,
+    table_schema,
+    variants_schema,
+)
 
 RESERVED_NAMES = {"manifest", "batch"}
 #: The most frames a sweep expands to: a larger random count or grid is refused before anything is

@@ -190,7 +190,7 @@ class Camera:
             out["fov_deg"] = [math.degrees(fov[0]), math.degrees(fov[1])]
         return out
 
-    def with_pose(self, rotation, translation) -> "Camera":
+    def with_pose(self, rotation, translation) -> Camera:
         """The camera at another pose (world → camera R, t). A motion relative to the scene's
         pose (constant velocity) follows it; keyframes are absolute poses and stay."""
         rotation = np.asarray(rotation, np.float64)

@@ -58,9 +58,8 @@ def _interrupt(signum, frame):
 
 def run(args: argparse.Namespace) -> int:
     from lenssim.batch import engine
-    from lenssim.errors import UserError
-
     from lenssim.commands import flags
+    from lenssim.errors import UserError
 
     flags.workers(args.workers)
     if args.chunk is not None and args.chunk < 1:

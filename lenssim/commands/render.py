@@ -32,10 +32,9 @@ def add_parser(sub) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from lenssim import scene as scene_mod
+    from lenssim.commands import flags
     from lenssim.outdir import prepared
     from lenssim.pipeline import render_to_files
-
-    from lenssim.commands import flags
 
     flags.spp(args.spp)
     flags.seed(args.seed)

@@ -32,8 +32,7 @@ import dataclasses
 import math
 
 from lenssim.diffraction import fresnel, optics
-from lenssim.diffraction.stage import (PSF_ARRAY_RINGS, DiffractionStage, aperture_of, channel_count,
-                                       channel_spectra)
+from lenssim.diffraction.stage import PSF_ARRAY_RINGS, DiffractionStage, aperture_of, channel_count, channel_spectra
 from lenssim.errors import ConfigError
 
 KEY = "lens.diffraction"

@@ -248,7 +248,7 @@ class FieldReference:
     opl_chief_mm: float
     chief_ray: tuple = ()
 
-    def with_exit_pupil(self, exit_pupil_mm) -> "FieldReference":
+    def with_exit_pupil(self, exit_pupil_mm) -> FieldReference:
         """The same field with the reference sphere through another pupil centre E (3,) (mm)."""
         e = np.asarray(exit_pupil_mm, np.float64)
         ref = dataclasses.replace(self, exit_pupil_mm=e, radius_mm=float(np.linalg.norm(self.image_mm - e)),

@@ -185,14 +185,13 @@ def render(scene_path, frames: int, out_dir=None, *, end_distance_m: float | Non
     import hashlib
     import json
 
-    from lenssim.formats import exr
-    from lenssim.formats import jsonfile
     from lenssim import scene as scene_mod
-    from lenssim.formats.atomic import write_text
     from lenssim.batch import engine, manifest
     from lenssim.batch import sweep as sweep_mod
     from lenssim.camera.model import camera_from_truth
     from lenssim.errors import ConfigError
+    from lenssim.formats import exr, jsonfile
+    from lenssim.formats.atomic import write_text
 
     fixed = {**(fixed or {}), "render.outputs": ["exr", "png"]}  # measured from the EXR, animated from the PNG
     if fmt not in ("gif", "mp4", "none"):

@@ -151,6 +151,11 @@ def measured_esf(image, fit, a, b, half_width_px: float, bin_px: float = 0.1):
     return centres[ok], sums[ok] / counts[ok]
 
 
+def _mean_or_nan(values) -> float:
+    """The mean of ``values`` (NaNs left out), or NaN when there are none."""
+    return float(np.nanmean(values)) if values else math.nan
+
+
 def measure_frame(image, camera, targets, truth: dict, frame: str = "", params: dict | None = None,
                   coc_m: float | None = None, points=()) -> list:
     """The study's rows (:class:`lenssim.dof.measurement.TargetMeasurement`) of one pinhole frame: its
@@ -188,17 +193,16 @@ def measure_frame(image, camera, targets, truth: dict, frame: str = "", params: 
             if otf is not None:
                 xs, es = model_esf(otf, pitch[0], fit.normal, half)
                 model_rise.append(rise_distance(xs, es))
-        mean = (lambda v: float(np.nanmean(v)) if v else math.nan)
         out.append(TargetMeasurement(
             frame=frame, params=dict(params or {}), target=t.name, depth_m=v.depth_m, tilt_deg=v.tilt_deg,
             focal_length_m=zp, f_number=n, focus_m=math.nan, pixel_pitch_m=pitch,
-            predicted_px=mean(pred) if pred else c / pitch[0], measured_px=mean(meas),
+            predicted_px=_mean_or_nan(pred) if pred else c / pitch[0], measured_px=_mean_or_nan(meas),
             edge_std_px=float(np.std(meas)) if meas else math.nan, edges=len(meas), coc_m=c,
             acceptable_coc_m=acc, near_m=math.nan, far_m=math.nan, thin_lens_px=math.nan,
             wavelength_m=lam if chans else math.nan, working_f_number=n if chans else math.nan,
-            airy_px=mean(airy) if chans else math.nan, airy_m=airy_m,
+            airy_px=_mean_or_nan(airy) if chans else math.nan, airy_m=airy_m,
             pinhole_diameter_m=d, rayleigh_m=float(optics.rayleigh_pinhole_diameter(zp, lam)),
-            edge_rise_px=mean(rise), model_edge_rise_px=mean(model_rise)))
+            edge_rise_px=_mean_or_nan(rise), model_edge_rise_px=_mean_or_nan(model_rise)))
     return out + measure_points(image, camera, points, truth, frame, params, acc)
 
 

@@ -128,7 +128,8 @@ def render_frames(scene_path, axes: dict, fixed: dict, out_dir, *, workers: int 
 def validate_sweep(doc: dict) -> None:
     """Check every frame of a sweep document before anything is rendered or written: a bad
     key or value raises :class:`UserError` naming it (exit 2), like ``lenssim render --set``."""
-    from lenssim.batch import engine, sweep as sweep_mod
+    from lenssim.batch import engine
+    from lenssim.batch import sweep as sweep_mod
     from lenssim.errors import ConfigError
 
     try:
@@ -269,10 +270,10 @@ def measure_outputs(out_dir, frames: list[FrameSpec], scene_path, fixed: dict,
     import json
 
     from lenssim.batch import worker
-    from lenssim.formats import exr
     from lenssim.camera.model import camera_from_truth
     from lenssim.dof import targets as tg
     from lenssim.dof import thick
+    from lenssim.formats import exr
 
     base = worker.base_scene(str(Path(scene_path).resolve()), fixed)
     rows = []

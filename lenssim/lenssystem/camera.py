@@ -372,7 +372,7 @@ def scene_camera(source: str, c: dict, prescription: Prescription, width: int, h
         raise ConfigError(source, "camera.pixel_pitch_um", "is required for model 'lens' (or sensor_width_mm)")
     blades = int(c["aperture_blades"])
     if blades in (1, 2):
-        raise ConfigError(source, "camera.aperture_blades", "must be 0 (circular) or >= 3 (got %d)" % blades)
+        raise ConfigError(source, "camera.aperture_blades", f"must be 0 (circular) or >= 3 (got {blades:d})")
     focus = c["focus_distance_m"]
     lens = _focused(prescription, tuple(float(w) for w in c["wavelengths_nm"]), c["f_number"],
                     None if focus is None else float(focus), int(width), int(height), tuple(pitch_m),

@@ -10,12 +10,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
 from lenssim.lenssystem.prescription import Prescription
-
 
 #: A ray segment meeting the axis farther than this (mm) from its vertex counts as parallel to it.
 PARALLEL_MM = 1e12

@@ -49,7 +49,7 @@ class Medium:
         return out
 
     @classmethod
-    def from_truth(cls, d: dict) -> "Medium":
+    def from_truth(cls, d: dict) -> Medium:
         """The inverse of :meth:`truth` (a truth JSON's medium; inf may be written "inf" or null)."""
         if d.get("kind", "air") == "air":
             return AIR
@@ -108,7 +108,7 @@ class Surface:
                 "aspheric": list(self.aspheric), "is_stop": self.is_stop}
 
     @classmethod
-    def from_truth(cls, d: dict, where: str = "") -> "Surface":
+    def from_truth(cls, d: dict, where: str = "") -> Surface:
         """The inverse of :meth:`truth`."""
         return cls(float(d["radius_mm"]), float(d["thickness_mm"]), Medium.from_truth(d["medium"]),
                    float(d["semi_diameter_mm"]), float(d.get("conic", 0.0)),
@@ -156,7 +156,7 @@ class Prescription:
                 "object_medium": self.object_medium.truth(), "surfaces": [s.truth() for s in self.surfaces]}
 
     @classmethod
-    def from_truth(cls, d: dict) -> "Prescription":
+    def from_truth(cls, d: dict) -> Prescription:
         """The inverse of :meth:`truth` (a truth JSON's ``lens.system.prescription``)."""
         surfaces = tuple(Surface.from_truth(s) for s in d["surfaces"])
         return cls(d.get("name", ""), surfaces, d.get("source", ""), d.get("citation", ""),

@@ -33,7 +33,7 @@ paraxial focus, the longitudinal aberration being −S_I / (2·n'·u'²) (:func:
 from __future__ import annotations
 
 import dataclasses
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 

@@ -152,7 +152,7 @@ class ConstantVelocity(Trajectory):
     def linear_acceleration(self, t):
         return self._constant(t, np.zeros(3))
 
-    def at_pose(self, R0_world_from_camera, centre0_world) -> "ConstantVelocity":
+    def at_pose(self, R0_world_from_camera, centre0_world) -> ConstantVelocity:
         """The same velocities from another pose at t = 0 (a camera moved by
         :meth:`lenssim.camera.Camera.with_pose`: the motion is relative to the scene's pose)."""
         return ConstantVelocity(R0_world_from_camera, centre0_world, self.linear_velocity_m_s,

@@ -28,8 +28,8 @@ from pathlib import Path
 import numpy as np
 
 from lenssim.errors import UserError
-from lenssim.sensor.cfa import colour_index
 from lenssim.formats.raw import read_raw
+from lenssim.sensor.cfa import colour_index
 
 
 def _fit0(x, y) -> float:

@@ -16,7 +16,6 @@ from lenssim.sensor.blocks import band_rows, for_row_blocks
 from lenssim.sensor.config import SensorConfig
 from lenssim.sensor.response import response_for
 
-
 #: Rows of context above and below a band for the demosaic's 5×5 filters (even: the Bayer phase).
 HALO = 2
 #: Rows per band at least: the halo's extra filtering stays ≤ 2·HALO/PREVIEW_ROWS of the frame.

@@ -25,8 +25,8 @@ from pathlib import Path
 import numpy as np
 
 from lenssim.formats.atomic import write_text
-from lenssim.sensor.config import SensorConfig
 from lenssim.formats.raw import write_raw_png, write_raw_tiff
+from lenssim.sensor.config import SensorConfig
 from lenssim.sensor.pipeline import Optics, simulate
 from lenssim.sensor.radiometry import image_irradiance, photons_per_pixel
 

@@ -8,7 +8,6 @@ import json
 import textwrap
 from pathlib import Path
 
-
 SCENE = """
 [render]
 spp = 4

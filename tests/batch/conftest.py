@@ -1,7 +1,6 @@
 """Fixtures of the batch tests; helpers live in batch_helpers.py."""
 
 import pytest
-
 from batch_helpers import write_sweep
 
 

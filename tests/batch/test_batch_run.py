@@ -5,8 +5,8 @@ import os
 import textwrap
 
 import pytest
-
 from batch_helpers import digest, manifest_lines, output_digests, write_sweep
+
 from lenssim.batch import manifest
 from lenssim.cli import main
 
@@ -183,8 +183,8 @@ def test_sweep_chooses_the_files_and_the_exr_codec(reference, tmp_path):
     """``render.outputs`` / ``render.exr_compression`` in [set]: only the EXR, htj2k-coded, holding
     the same pixels as the reference batch's zip-coded EXR; the manifest lists what was written."""
     import OpenEXR
-
     from batch_helpers import SWEEP
+
     from lenssim.formats import exr
 
     _, ref_out = reference

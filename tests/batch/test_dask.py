@@ -4,8 +4,8 @@ here) renders the same files as the local path."""
 import os
 
 import pytest
-
 from batch_helpers import manifest_lines, output_digests, write_sweep
+
 from lenssim.cli import main
 
 distributed = pytest.importorskip("distributed")
@@ -70,9 +70,9 @@ def test_a_lost_dask_worker_is_rescheduled(tmp_path, cluster):
     import threading
     import time
 
-    from lenssim.batch import manifest
-
     from batch_helpers import SWEEP
+
+    from lenssim.batch import manifest
 
     sweep_file = write_sweep(tmp_path / "in", SWEEP.replace('"render.spp" = 2', '"render.spp" = 16'))
     local, out = tmp_path / "local", tmp_path / "dask"

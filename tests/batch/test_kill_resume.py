@@ -9,6 +9,7 @@ import sys
 import time
 
 from batch_helpers import manifest_lines, output_digests, write_sweep
+
 from lenssim.batch import manifest
 from lenssim.cli import main
 

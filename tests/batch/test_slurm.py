@@ -9,8 +9,8 @@ import sys
 import textwrap
 
 import pytest
-
 from batch_helpers import output_digests, write_sweep
+
 from lenssim.batch import run_batch
 
 dask_jobqueue = pytest.importorskip("dask_jobqueue")

@@ -3,8 +3,8 @@
 import json
 
 import pytest
-
 from batch_helpers import SWEEP, write_sweep
+
 from lenssim.batch import engine, sweep
 from lenssim.cli import main
 from lenssim.errors import ConfigError, KeyPathError, UnknownKeyError

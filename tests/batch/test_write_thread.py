@@ -9,8 +9,8 @@ import os
 import threading
 
 import pytest
-
 from batch_helpers import manifest_lines, output_digests, write_sweep
+
 from lenssim import pipeline
 from lenssim.batch import worker
 from lenssim.cli import main

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from lenssim.calib import dlt, poses
-from lenssim.formats import colmap
 from lenssim.calib.targets import Target, target_from_dict
 from lenssim.camera.model import Camera
+from lenssim.formats import colmap
 
 cv2 = pytest.importorskip("cv2")
 

@@ -5,10 +5,10 @@ import sys
 
 import numpy as np
 import pytest
+from shipped_scenes import POINT_SCENES, SCENES, small_overrides
 
 import lenssim
 from lenssim.cli import main
-from shipped_scenes import POINT_SCENES, SCENES, small_overrides
 
 
 def test_help_lists_commands(capsys):

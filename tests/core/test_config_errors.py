@@ -10,8 +10,16 @@ import pickle
 import pytest
 
 from lenssim import scene as scene_mod
-from lenssim.errors import (ChoiceError, ConfigError, KeyPathError, MissingKeyError, RangeError, TypeMismatchError,
-                            UnknownKeyError, UserError)
+from lenssim.errors import (
+    ChoiceError,
+    ConfigError,
+    KeyPathError,
+    MissingKeyError,
+    RangeError,
+    TypeMismatchError,
+    UnknownKeyError,
+    UserError,
+)
 from lenssim.lens.config import lens_from_dict
 from lenssim.sensor.config import sensor_from_dict
 

@@ -3,7 +3,6 @@
 import hashlib
 import json
 
-
 from lenssim.cli import main
 
 SCENE = """

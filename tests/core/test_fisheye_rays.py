@@ -2,11 +2,11 @@
 optical axis land where lenssim.project (Kannala–Brandt, as cv2.fisheye) puts them."""
 
 import numpy as np
+from markers import blob_moments
 
 import lenssim
 from lenssim import scene as scene_mod
 from lenssim.pipeline import render_frame
-from markers import blob_moments
 
 W, H = 240, 240
 

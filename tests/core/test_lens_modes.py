@@ -3,11 +3,11 @@ give the same geometry (within 0.02 px, README "Measured") and the same vignetti
 
 import numpy as np
 import pytest
+from markers import blob_moments, disk_objects, grid_pixels
 
 from lenssim import scene as scene_mod
 from lenssim.pipeline import render_frame
 from lenssim.renderer import Renderer
-from markers import blob_moments, disk_objects, grid_pixels
 
 W, H = 320, 240
 CAM = {"model": "pinhole", "resolution": [W, H], "fx_px": 260.0, "fy_px": 255.0, "principal_point_px": [162.2, 118.7],

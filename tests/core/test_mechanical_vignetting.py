@@ -9,11 +9,11 @@ independently in closed form). Off axis an out-of-focus point becomes a cat's ey
 import math
 
 import numpy as np
+from markers import blob_moments, disk_objects
 
 from lenssim import scene as scene_mod
 from lenssim.lens.vignetting import mechanical_factor
 from lenssim.pipeline import render_frame
-from markers import blob_moments, disk_objects
 
 W, H = 160, 120
 F, N, ZF = 0.05, 1.4, 2.0

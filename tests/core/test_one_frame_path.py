@@ -13,13 +13,13 @@ import json
 
 import numpy as np
 import pytest
+from shipped_scenes import POINT_SCENES, SCENES, small_overrides
 
 import lenssim
 from lenssim.cli import main
 from lenssim.formats.exr import read_exr
 from lenssim.formats.jsonfile import jsonable
 from lenssim.renderer import Renderer
-from shipped_scenes import POINT_SCENES, SCENES, small_overrides
 
 #: The truth's run-dependent entries: the wall time and the table of where it went.
 TIMING_KEYS = ("wall_time_s", "timings_s")

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 import lenssim
-from lenssim.formats import exr
 from lenssim.cli import main
+from lenssim.formats import exr
 
 SCENE = """
 [render]

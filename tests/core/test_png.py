@@ -32,8 +32,9 @@ def test_opencv_decodes_rgb(tmp_path, dtype):
 
 
 def test_deterministic_and_about_pillows_size_on_a_render(tmp_path):
-    import lenssim
     from markers import make_scene
+
+    import lenssim
 
     cam = {"model": "pinhole", "resolution": [96, 64], "fx_px": 80.0, "position": [0.4, 0.3, -2.5], "look_at": [0, 0, 0]}
     scene = make_scene(cam, [{"type": "sphere", "radius": 0.6, "material": {"type": "diffuse", "reflectance": [0.7, 0.4, 0.2]}}],

@@ -10,9 +10,9 @@ Targets (README, "Measured"): mean <= 0.02 px, max <= 0.05 px.
 
 import numpy as np
 import pytest
+from markers import blob_moments, disk_objects, grid_pixels, make_scene
 
 import lenssim
-from markers import blob_moments, disk_objects, grid_pixels, make_scene
 
 W, H = 320, 240
 

@@ -4,11 +4,11 @@ import json
 
 import numpy as np
 import pytest
+from markers import make_scene
 
 import lenssim
-from lenssim.formats import exr
 from lenssim.cli import main
-from markers import make_scene
+from lenssim.formats import exr
 
 CAM = {"model": "pinhole", "resolution": [64, 48], "fx_px": 70.0, "fy_px": 66.0, "principal_point_px": [31.2, 24.9],
        "position": [1.5, 1.2, -3.0], "look_at": [0, 0, 0]}

@@ -141,6 +141,6 @@ def test_readme_material_and_light_keys_are_schema_keys():
             assert kinds and all(k in table for k in kinds), kinds
             assert set(keys) <= set().union(*(table[k] for k in kinds)), (kinds, keys)
     for kind in ("checkerboard", "bitmap"):
-        braces = re.search(r'\{ type = "%s",?([^}]*)\}' % kind, text).group(1)
+        braces = re.search(r'\{ type = "' + kind + r'",?([^}]*)\}', text).group(1)
         keys = re.findall(r"\b([a-z_0-9]+)\b(?: = \[[^]]*\])?", re.sub(r"\[[^]]*\]", "", braces))
         assert keys and set(keys) <= set(TEXTURE_FIELDS[kind]), (kind, keys)

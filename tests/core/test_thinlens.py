@@ -8,10 +8,10 @@ per-axis variance of the image is (ρs² + ρc²)/4 + 1/12, from which ρc is me
 
 import numpy as np
 import pytest
+from markers import blob_moments, disk_objects, grid_pixels, make_scene
 
 import lenssim
 from lenssim.camera import thinlens
-from markers import blob_moments, disk_objects, grid_pixels, make_scene
 
 W, H = 400, 300
 PITCH = (20e-6, 22e-6)

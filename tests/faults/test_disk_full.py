@@ -8,9 +8,16 @@ import json
 import re
 
 import pytest
+from faults_helpers import (
+    assert_one_line_error,
+    assert_same_frame,
+    digest,
+    mounted_tmpfs,
+    pages,
+    temp_files,
+    write_inputs,
+)
 
-from faults_helpers import (assert_one_line_error, assert_same_frame, digest, mounted_tmpfs, pages, temp_files,
-                            write_inputs)
 from lenssim.batch import manifest
 from lenssim.cli import main
 

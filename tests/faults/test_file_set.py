@@ -8,8 +8,8 @@ import sys
 
 import pytest
 
-from lenssim.formats import atomic
 from lenssim.errors import OutputError, output_error
+from lenssim.formats import atomic
 
 NAMES = ("f.exr", "f.png", "f.json")
 

@@ -18,8 +18,8 @@ import time
 from pathlib import Path
 
 import pytest
+from faults_helpers import TMP_PREFIX, assert_same_frame, digest, stable_json, temp_files, write_inputs
 
-from faults_helpers import (TMP_PREFIX, assert_same_frame, digest, stable_json, temp_files, write_inputs)
 from lenssim.batch import manifest
 from lenssim.cli import main
 

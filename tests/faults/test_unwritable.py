@@ -5,8 +5,8 @@ simulates anything, and leaves nothing behind. Bad input still comes first (exit
 from pathlib import Path
 
 import pytest
-
 from faults_helpers import assert_one_line_error, mounted_tmpfs, write_inputs
+
 from lenssim.cli import main
 
 SCENES = Path(__file__).resolve().parents[2] / "scenes"

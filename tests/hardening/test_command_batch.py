@@ -5,7 +5,6 @@ naming the sweep file and key (``set.<key>``, ``axes.<i>...``) or the flag, noth
 import json
 
 import pytest
-
 from cmd_helpers import SWEEP, assert_refused, case, replaced
 
 B = "batch p/sweep.toml -o out"

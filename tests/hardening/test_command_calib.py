@@ -7,7 +7,6 @@ scene.toml and target/ before validating)."""
 import json
 
 import pytest
-
 from cmd_helpers import CALIB, assert_refused, case, replaced
 
 C = "calib make p/cal.toml -o out"

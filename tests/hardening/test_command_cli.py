@@ -2,8 +2,8 @@
 exit 2, no usage block), like every other bad input; --help and --version still print in full."""
 
 import pytest
-
 from cmd_helpers import assert_refused, case
+
 from lenssim.cli import main
 
 COMMANDS = ["render", "doctor", "sensor", "sensor ptc", "sensor analyze", "sensor flat", "sensor show",

@@ -4,7 +4,6 @@ cannot measure. All refused before anything renders: exit 2, one line naming the
 and key, nothing written."""
 
 import pytest
-
 from cmd_helpers import REPO, SCENE, assert_refused, case, replaced
 
 D = "dof p/dof.toml -o out --no-plot --f-number 2.8"

@@ -4,7 +4,6 @@ huge coordinates, degenerate shapes, values whose render cannot be finite, bad s
 Each case: exit 2, one stderr line naming the file and key (or flag), nothing written."""
 
 import pytest
-
 from cmd_helpers import SCENE, SENSOR, assert_refused, case, replaced
 
 SPHERE = 'type = "sphere"\nradius = 0.5'

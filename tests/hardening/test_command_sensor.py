@@ -5,7 +5,6 @@ bad flags. Exit 2, one line naming the file and key or the flag, nothing written
 import json
 
 import pytest
-
 from cmd_helpers import BINARY, SENSOR, assert_refused, case, replaced
 
 

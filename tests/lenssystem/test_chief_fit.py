@@ -17,11 +17,10 @@ import numpy as np
 import pytest
 
 from lenssim.lenssystem import chief, fit, spot
-from lenssim.lenssystem.camera import focal_lengths_px, focus_lens, image_z_mm, intrinsics
+from lenssim.lenssystem.camera import LensState, focal_lengths_px, focus_lens, image_z_mm, intrinsics
 from lenssim.lenssystem.media import model_glass
 from lenssim.lenssystem.prescription import AIR, Prescription, Surface
 from lenssim.lenssystem.trace import trace_numpy
-from lenssim.lenssystem.camera import LensState
 
 LENSES = Path(__file__).resolve().parents[2] / "lenses"
 WAVELENGTHS = (610.0, 550.0, 465.0)
@@ -107,8 +106,9 @@ def test_distortion_free_symmetric_lens_images_as_k_x_over_z():
     wide field, whereas the double Gauss's are not (its distortion is measured, > 1 px)."""
     p = symmetric_lens()
     w = 550.0
-    from lenssim.lenssystem.camera import entrance_pupil_z_mm, efl_mm
     from scipy.optimize import brentq
+
+    from lenssim.lenssystem.camera import efl_mm, entrance_pupil_z_mm
 
     ep_z = entrance_pupil_z_mm(p, w)
     z_stop = p.vertex_z_mm()[2]

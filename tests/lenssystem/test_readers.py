@@ -4,9 +4,8 @@ validate and have their nominal focal lengths (by an independent ABCD-matrix tra
 
 from __future__ import annotations
 
-import json
-
 import codecs
+import json
 import math
 import warnings
 from pathlib import Path

@@ -16,7 +16,6 @@
 
 from __future__ import annotations
 
-
 import numpy as np
 import pytest
 
@@ -24,7 +23,6 @@ import lenssim
 from lenssim.motion import trajectory as tr
 from lenssim.projection import project_instant
 from lenssim.scene import from_dict
-
 
 # -- the rolling-shutter checkerboard -------------------------------------------------------------
 BOARD_W, BOARD_H, BOARD_FX = 640, 480, 600.0

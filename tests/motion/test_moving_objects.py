@@ -6,7 +6,6 @@ converges to the continuous smear's L²/12 as N grows."""
 
 from __future__ import annotations
 
-
 import numpy as np
 import pytest
 

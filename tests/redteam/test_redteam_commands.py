@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import os
 
-from rt_helpers import Case, check_case, params, scene, write, cam
+from rt_helpers import Case, cam, check_case, params, scene, write
 
 R = ["render", "{P}/scene.toml", "-o", "{O}"]
 B = ["batch", "{P}/sweep.toml", "-o", "{O}"]

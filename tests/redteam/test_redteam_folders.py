@@ -13,7 +13,6 @@ import os
 from pathlib import Path
 
 import pytest
-
 from rt_helpers import Case, check_case, copy_of, edit_json, make_project, params, put, run_main, snapshot
 
 RESUME = ["batch", "{P}/sweep.toml", "-o", "{O}", "--resume", "--progress", "none"]

@@ -5,7 +5,7 @@ the key (the XML file and line for a base scene), nothing written."""
 
 from __future__ import annotations
 
-from rt_helpers import (CALIB_TOML, Case, check_case, params, png_bytes, scene, steps, write)
+from rt_helpers import CALIB_TOML, Case, check_case, params, png_bytes, scene, steps, write
 
 BATCH = ["batch", "{P}/sweep.toml", "-o", "{O}", "--progress", "none"]
 SW = "{P}/sweep.toml"

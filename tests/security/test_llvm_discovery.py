@@ -3,8 +3,9 @@
 import os
 import sys
 
-from lenssim import engine
 from sec_helpers import build_marker_library, run_lenssim
+
+from lenssim import engine
 
 
 def test_sys_path_entries_are_not_searched(tmp_path, monkeypatch):

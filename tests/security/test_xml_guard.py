@@ -6,11 +6,11 @@ import time
 from pathlib import Path
 
 import pytest
+from sec_helpers import build_marker_library, run_lenssim
 
 from lenssim import mitsuba_plugins, xml_guard
 from lenssim.cli import main
 from lenssim.errors import ConfigError
-from sec_helpers import build_marker_library, run_lenssim
 
 ROOT = Path(__file__).resolve().parents[2]
 

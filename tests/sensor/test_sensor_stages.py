@@ -125,7 +125,10 @@ def _chain(radiance, cfg, optics, t, seed, frame_index):
         e = (radiance.reshape(-1, c) @ mg.T).reshape(h, w, mg.shape[0])
     stats = {"mean_photoelectrons_e": float(e.mean(dtype=np.float64)), "clipped_full_well_px": 0,
              "dark_signal_e": cfg.dark_current_at_temp() * t if cfg.stage("dark_current") else 0.0}
-    per_px = (lambda p: p if e.ndim == 2 else p[..., None])
+
+    def per_px(p):
+        return p if e.ndim == 2 else p[..., None]
+
     if cfg.stage("prnu") and cfg.prnu > 0:
         e *= per_px(noise.prnu_gain(cfg.seed, (h, w), cfg.prnu))
     if cfg.stage("dark_current") and cfg.dark_current_at_temp():
