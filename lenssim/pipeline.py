@@ -146,7 +146,7 @@ def _render_frame(scene, renderer, batch, clock, which):
     truth = build_truth(scene, camera, run, depth=depth_entry(through) if depth is not None else None,
                         lens=scene.lens if lens_ran else None, parts=[stage.truth(ctx) for stage in stages],
                         batch=batch)
-    extra = {k: v for stage in stages for k, v in (getattr(stage, "extra_exr", None) or {}).items()}
+    extra = {k: v for stage in stages for k, v in (stage.extra_exr or {}).items()}
     return FrameResult(image=image, truth=truth, depth=depth, electrons=ctx.electrons, raw=ctx.raw,
                        preview=ctx.preview, wall_time_s=wall, timings_s=timings, extra_exr=extra or None,
                        engine_log=engine_lines or None)

@@ -44,6 +44,8 @@ Stage protocol (override what the stage needs; the defaults do nothing):
                       Stages that do not override it have no image step.
 ``chief_rays(ctx)``   for the depth map: ``(rays (H·W, 3) camera frame, "through …")`` or None.
 ``truth(ctx)``        its entry, merged into the truth (called after every ``apply``).
+``extra_exr``         optional output (attribute, default None): EXR files to write next to the
+                      frame, set by ``apply`` (suffix → (channels, the truth key of the file name)).
 
 Random numbers: a stage draws them from ``ctx.seed`` / ``ctx.frame_index``, never from a global RNG.
 Stage objects are made per frame (``from_scene``), so they may keep that frame's state.
@@ -182,6 +184,10 @@ class Stage:
     accepts_device: bool = False
     #: the ``render.timings_s`` key its image step's seconds go to (:mod:`lenssim.timings`)
     timing_key: str = "lens"
+    #: optional output, set by :meth:`apply`: EXR files to write next to the frame, suffix →
+    #: (channels {name: (h, w) float32}, the truth key path that gets the file's name)
+    #: (:attr:`lenssim.frame.FrameResult.extra_exr`; the diffraction stage's ``write_psf``)
+    extra_exr: dict | None = None
 
     @classmethod
     def from_scene(cls, scene) -> Stage | None:

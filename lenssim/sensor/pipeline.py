@@ -115,7 +115,7 @@ def simulate(radiance: np.ndarray, cfg: SensorConfig, optics: Optics, exposure_s
     seed, frame_index  select the temporal noise; the fixed patterns depend only on ``cfg.seed``.
     preview     make the sRGB preview (the preview stage).
     stages      the stages to run, in order: names in :data:`lenssim.sensor.stages.REGISTRY` or
-                :class:`~lenssim.sensor.stages.Stage` objects (default: all built-in ones,
+                :class:`~lenssim.sensor.stages.SensorStep` objects (default: all built-in ones,
                 :data:`~lenssim.sensor.stages.DEFAULT_ORDER`), checked by
                 :func:`~lenssim.sensor.stages.resolve`.
     """

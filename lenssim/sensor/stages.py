@@ -1,8 +1,10 @@
-"""The sensor as an ordered list of stages: one small object per physical effect, registered by name.
+"""The sensor as an ordered list of steps (its "stages", the sensor file's ``[stages]`` toggles): one
+small object per physical effect, registered by name. A :class:`SensorStep` is a step inside the
+one ``sensor`` frame stage (:mod:`lenssim.sensor_stage`), not a frame stage (:class:`lenssim.stages.Stage`).
 
 :func:`lenssim.sensor.pipeline.simulate` runs :data:`DEFAULT_ORDER` (or any list of registered names)
-in order: each enabled stage's :meth:`Stage.apply` changes the frame's :class:`SensorState`; a stage
-switched off (its ``[stages]`` toggle false, or nothing to do) runs :meth:`Stage.skip` instead, which
+in order: each enabled stage's :meth:`SensorStep.apply` changes the frame's :class:`SensorState`; a stage
+switched off (its ``[stages]`` toggle false, or nothing to do) runs :meth:`SensorStep.skip` instead, which
 records what the frame holds without it. The order is the fixed physical order of a detector, grouped
 as in Pyxel's detection pipeline (:data:`GROUPS`):
 
@@ -28,7 +30,7 @@ adc             readout_electronics  —            clip to 0..2^bits − 1, rou
 preview         data_processing      —            demosaic + colour + sRGB (preview), when asked for
 =============== ==================== ============ ==================================================
 
-Protocol (:class:`Stage`): ``name``, ``group``, ``toggle`` (the ``[stages]`` key or None), ``needs`` /
+Protocol (:class:`SensorStep`): ``name``, ``group``, ``toggle`` (the ``[stages]`` key or None), ``needs`` /
 ``makes`` (the :class:`SensorState` fields it reads / writes), ``enabled(state)``, ``apply(state, rng)``,
 ``skip(state)``. Arrays go in and out through the state: ``radiance`` (H, W, C) float32 input;
 ``energy_per_unit`` and ``response`` (the linear optical model); ``electrons`` (H, W[, K]) float32 e⁻,
@@ -39,7 +41,7 @@ of the electrons that read noise and DSNU add to); ``analog_dn`` y in DN; ``dn``
 Random numbers are never global: each stage gets the frame's :class:`FrameRandom` and draws from its
 own stream — temporal noise from (seed, frame_index, stream tag, row block), fixed patterns from
 (sensor seed, H, W, tag) — so inserting, removing or switching a stage leaves every other stage's
-numbers unchanged. A new stage is a :class:`Stage` subclass put in :data:`REGISTRY` (:func:`register`)
+numbers unchanged. A new stage is a :class:`SensorStep` subclass put in :data:`REGISTRY` (:func:`register_step`)
 and named in the list given to ``simulate(..., stages=[...])``; :func:`resolve` checks the list.
 """
 
@@ -143,7 +145,7 @@ def _in_place(op, a: np.ndarray, b) -> None:
     for_row_blocks(a.shape[0], lambda _, r: op(a[r], b[r] if rowwise else b, out=a[r]), a.size)
 
 
-class Stage:
+class SensorStep:
     """One sensor effect. Subclasses set the class attributes and override :meth:`apply`."""
 
     name: str = ""
@@ -167,10 +169,10 @@ class Stage:
 
 
 #: Registered stages by name.
-REGISTRY: dict[str, Stage] = {}
+REGISTRY: dict[str, SensorStep] = {}
 
 
-def register(cls: type[Stage]) -> type[Stage]:
+def register_step(cls: type[SensorStep]) -> type[SensorStep]:
     """Class decorator: put one instance of ``cls`` in :data:`REGISTRY` under ``cls.name``."""
     if not cls.name or cls.group not in GROUPS:
         raise ValueError(f"stage {cls.__name__}: needs a name and a group in {GROUPS}")
@@ -180,8 +182,8 @@ def register(cls: type[Stage]) -> type[Stage]:
 
 # --- photon collection and charge generation ------------------------------------------------------
 
-@register
-class Radiometry(Stage):
+@register_step
+class Radiometry(SensorStep):
     """Camera equation: J per pixel per unit radiance, π/(4N²(1+|m|)²)·A·FF·T (m²·sr·s). Off: the
     input is photons per pixel per channel, each carrying hc/λ."""
 
@@ -196,8 +198,8 @@ class Radiometry(Stage):
         state.energy_per_unit = photon_input_energy_j(state.optics, state.radiance.shape[2])
 
 
-@register
-class ColourFilterArray(Stage):
+@register_step
+class ColourFilterArray(SensorStep):
     """A Bayer sensor's pixels each see one colour (its 2×2 pattern). Off, or monochrome: every
     pixel sees every colour of the response (a 3-chip camera when colour)."""
 
@@ -210,8 +212,8 @@ class ColourFilterArray(Stage):
         state.cfa_block = cfa_mod.pattern_block(state.cfg.cfa)
 
 
-@register
-class QuantumEfficiency(Stage):
+@register_step
+class QuantumEfficiency(SensorStep):
     """QE(λ) × filter T_k(λ) integrated over each rendered band → (K, C) e⁻ per J. Off: the ideal
     detector (QE = 1, ideal filters)."""
 
@@ -224,8 +226,8 @@ class QuantumEfficiency(Stage):
         state.response = response_for(state.cfg, state.optics, state.radiance.shape[2], qe=False)
 
 
-@register
-class Photoelectrons(Stage):
+@register_step
+class Photoelectrons(SensorStep):
     """Mean photo-electrons per pixel: the response scaled by the energy per input unit, as float32,
     applied to the radiance — one row per CFA site, or all K colours. Stats: mean_photoelectrons_e."""
 
@@ -260,8 +262,8 @@ class Photoelectrons(Stage):
                 acc += sub[..., j] * row[j]
 
 
-@register
-class PRNU(Stage):
+@register_step
+class PRNU(SensorStep):
     """Photo-response non-uniformity: electrons × (1 + p), p the sensor's fixed pattern (std = PRNU)."""
 
     name, group, toggle, needs, makes = "prnu", "charge_generation", "prnu", ("electrons",), ("electrons",)
@@ -274,8 +276,8 @@ class PRNU(Stage):
         _in_place(np.multiply, state.electrons, _per_pixel(g, state.electrons))
 
 
-@register
-class DarkCurrent(Stage):
+@register_step
+class DarkCurrent(SensorStep):
     """Dark signal I_dark(T)·t e⁻ added to every pixel (its shot noise comes with the shot-noise
     stage). Stats: dark_signal_e (0 when off)."""
 
@@ -292,8 +294,8 @@ class DarkCurrent(Stage):
         state.stats["dark_signal_e"] = 0.0
 
 
-@register
-class ShotNoise(Stage):
+@register_step
+class ShotNoise(SensorStep):
     """Photon and dark-current shot noise: Poisson counts of the mean electrons (stream TAG_SHOT)."""
 
     name, group, toggle, needs, makes = "shot_noise", "charge_generation", "shot_noise", ("electrons",), ("electrons",)
@@ -302,8 +304,8 @@ class ShotNoise(Stage):
         state.electrons = noise.shot_noise(state.electrons, rng.seed, rng.frame_index, out=state.electrons)
 
 
-@register
-class FullWell(Stage):
+@register_step
+class FullWell(SensorStep):
     """Clip at the full-well capacity (with blooming along columns if configured). Stats:
     clipped_full_well_px and its fraction of all pixels (0 when off)."""
 
@@ -324,8 +326,8 @@ class FullWell(Stage):
 
 # --- charge measurement and readout -----------------------------------------------------------------
 
-@register
-class ReadNoise(Stage):
+@register_step
+class ReadNoise(SensorStep):
     """Temporal read noise N(0, σ_read²) e⁻ at the readout node (stream TAG_READ)."""
 
     name, group, toggle, needs, makes = "read_noise", "charge_measurement", "read_noise", ("electrons",), ("signal_e",)
@@ -341,8 +343,8 @@ class ReadNoise(Stage):
         noise.add_gaussian(state.signal_e, source, state.cfg.read_noise_e, rng.seed, rng.frame_index, noise.TAG_READ)
 
 
-@register
-class DSNU(Stage):
+@register_step
+class DSNU(SensorStep):
     """Dark-signal non-uniformity: the sensor's fixed offset pattern (e⁻) at the readout node."""
 
     name, group, toggle, needs, makes = "dsnu", "charge_measurement", "dsnu", ("electrons",), ("signal_e",)
@@ -355,8 +357,8 @@ class DSNU(Stage):
         _in_place(np.add, sig, _per_pixel(rng.pattern("dsnu", state.shape, state.cfg.dsnu_e), sig))
 
 
-@register
-class Gain(Stage):
+@register_step
+class Gain(SensorStep):
     """Conversion gain and offset: y = K·signal + black level (DN, analog, float32)."""
 
     name, group, needs, makes = "gain", "charge_measurement", ("electrons",), ("analog_dn",)
@@ -369,8 +371,8 @@ class Gain(Stage):
         state.signal_e = None
 
 
-@register
-class RowColumnNoise(Stage):
+@register_step
+class RowColumnNoise(SensorStep):
     """Fixed row + column offset pattern (DN) of the readout electronics."""
 
     name, group, toggle, needs, makes = ("row_col_noise", "readout_electronics", "row_col_noise", ("analog_dn",),
@@ -382,8 +384,8 @@ class RowColumnNoise(Stage):
             _in_place(np.add, state.analog_dn, _per_pixel(pat, state.analog_dn))
 
 
-@register
-class ADC(Stage):
+@register_step
+class ADC(SensorStep):
     """Analog-to-digital conversion: clip to 0..2^bits − 1 and round to codes (uint16/uint32); with
     ``[stages] quantisation = false`` the clipped analog value stays (float32). Stats: the pixels
     clipped at the top code and at 0, and their fractions."""
@@ -401,8 +403,8 @@ class ADC(Stage):
                            clipped_adc_high_fraction=n_high / npx, clipped_adc_low_fraction=n_low / npx)
 
 
-@register
-class Preview(Stage):
+@register_step
+class Preview(SensorStep):
     """The sRGB preview (demosaic, colour correction), when the caller asks for one."""
 
     name, group, needs, makes = "preview", "data_processing", ("dn",), ("preview",)
@@ -419,13 +421,13 @@ DEFAULT_ORDER = ("radiometry", "cfa", "qe", "photoelectrons", "prnu", "dark_curr
                  "full_well", "read_noise", "dsnu", "gain", "row_col_noise", "adc", "preview")
 
 
-def resolve(names=DEFAULT_ORDER, require: tuple[str, ...] = ("electrons", "dn")) -> list[Stage]:
-    """The stages named (registered names or :class:`Stage` instances), checked: known names, each
+def resolve(names=DEFAULT_ORDER, require: tuple[str, ...] = ("electrons", "dn")) -> list[SensorStep]:
+    """The stages named (registered names or :class:`SensorStep` instances), checked: known names, each
     once, groups in :data:`GROUPS` order, each stage's ``needs`` made by an earlier one, and the
     ``require`` fields made at all. Errors are :class:`UserError` naming the stage."""
     stages, seen, made, last = [], set(), {"radiance"}, 0
     for item in names:
-        st = item if isinstance(item, Stage) else REGISTRY.get(item)
+        st = item if isinstance(item, SensorStep) else REGISTRY.get(item)
         if st is None:
             near = difflib.get_close_matches(str(item), list(REGISTRY), n=1)
             hint = f"; did you mean {near[0]!r}?" if near else f"; registered: {', '.join(REGISTRY)}"
@@ -450,7 +452,7 @@ def resolve(names=DEFAULT_ORDER, require: tuple[str, ...] = ("electrons", "dn"))
     return stages
 
 
-def run(stages: list[Stage], state: SensorState, rng: FrameRandom) -> SensorState:
+def run(stages: list[SensorStep], state: SensorState, rng: FrameRandom) -> SensorState:
     """Run ``stages`` (from :func:`resolve`) in order on ``state``: apply if enabled, else skip."""
     for st in stages:
         if st.enabled(state):

@@ -32,7 +32,7 @@ def test_default_order_is_the_physical_one():
     assert sorted(toggles + ["quantisation"]) == sorted(STAGES) and len(set(toggles)) == len(toggles)
 
 
-class HotPixels(stages.Stage):
+class HotPixels(stages.SensorStep):
     """A test-only stage: adds ``charge_e`` to pixels drawn from its own temporal stream."""
 
     name, group, needs, makes = "hot_pixels", "charge_collection", ("electrons",), ("electrons",)
