@@ -33,8 +33,7 @@ def add_parser(sub) -> None:
                    help="fix a scene key for every frame, as the sweep's [set] does (repeatable; "
                         "e.g. --set render.spp=64); a key the axes vary is refused")
     p.add_argument("--dry-run", action="store_true", help="list the frames and exit")
-    p.add_argument("--progress", default="auto", choices=["auto", "bar", "plain", "none"],
-                   help="auto: a live bar on a terminal, plain log lines otherwise")
+    flags.add_progress(p)
     p.add_argument("--log-interval-s", type=float, default=10.0, metavar="S",
                    help="seconds between plain progress lines (default 10)")
     p.add_argument("--chunk", type=int, metavar="K", help="frames per task (default: automatic)")
@@ -58,7 +57,6 @@ def _interrupt(signum, frame):
 
 def run(args: argparse.Namespace) -> int:
     from lenssim.batch import engine
-    from lenssim.commands import flags
     from lenssim.errors import UserError
 
     flags.workers(args.workers)

@@ -7,7 +7,6 @@ import argparse
 import sys
 from pathlib import Path
 
-from lenssim import inputfile
 from lenssim.commands import flags
 from lenssim.errors import UserError
 
@@ -50,8 +49,7 @@ def add_parser(sub) -> None:
     p.add_argument("--no-sheet", action="store_true", help="do not write the contact sheet")
     p.add_argument("--workers", type=int, default=1, metavar="N", help="batch worker processes (default 1)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler for the batch, e.g. tcp://HOST:8786")
-    p.add_argument("--progress", default="auto", choices=["auto", "bar", "plain", "none"],
-                   help="batch progress: auto (a live bar on a terminal, plain lines otherwise), bar, plain, none")
+    flags.add_progress(p)
     p.add_argument("--table", action="store_true", help="print a DOF table (no rendering); a lens-system scene "
                    "(camera.model = \"lens\") without --focal-length-mm gets its paraxial thick-lens rows")
     p.add_argument("--sensor-mm", metavar="WxH", help="--table: sensor size for the default CoC (default: the "
@@ -66,8 +64,6 @@ def add_parser(sub) -> None:
 
 
 def _positive(value, flag):
-    from lenssim.commands import flags
-
     return flags.positive(value, flag)
 
 
@@ -174,10 +170,7 @@ def run(args: argparse.Namespace) -> int:
 
     if not args.scene:
         raise UserError("dof: give a scene file (e.g. scenes/dof_targets.toml), or --table")
-    if not inputfile.is_file(args.scene):
-        raise UserError(f"{args.scene}: file not found")
-    from lenssim.commands import flags
-
+    flags.scene_file(args.scene)
     flags.spp(args.spp)
     flags.seed(args.seed)
     flags.workers(args.workers)

@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from lenssim import inputfile
 from lenssim.commands import flags
 from lenssim.errors import UserError
 
@@ -38,8 +37,7 @@ def add_parser(sub) -> None:
                    help="fixed override for every frame (repeatable)")
     p.add_argument("--spp", type=int, help="samples per pixel (render.spp)")
     p.add_argument("--workers", type=int, default=1, metavar="N", help="batch worker processes")
-    p.add_argument("--progress", default="auto", choices=["auto", "bar", "plain", "none"],
-                   help="batch progress: auto (a live bar on a terminal, plain lines otherwise), bar, plain, none")
+    flags.add_progress(p)
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     p.set_defaults(func=run)
 
@@ -47,10 +45,7 @@ def add_parser(sub) -> None:
 def run(args: argparse.Namespace) -> int:
     from lenssim.dof import dolly
 
-    if not inputfile.is_file(args.scene):
-        raise UserError(f"{args.scene}: file not found")
-    from lenssim.commands import flags
-
+    flags.scene_file(args.scene)
     if not 2 <= args.frames <= MAX_FRAMES:
         raise UserError(f"--frames: must be 2..{MAX_FRAMES} (got {args.frames})")
     flags.spp(args.spp)

@@ -49,3 +49,22 @@ def output_path(text: str) -> str:
 def output_folder(text: str) -> Path:
     """:func:`output_path` as a :class:`~pathlib.Path`."""
     return Path(output_path(text))
+
+
+#: The batch progress display of the commands that render through the batch engine.
+PROGRESS_MODES = ("auto", "bar", "plain", "none")
+
+
+def add_progress(parser: argparse.ArgumentParser) -> None:
+    """The ``--progress`` flag of the commands that render through the batch engine."""
+    parser.add_argument("--progress", default="auto", choices=PROGRESS_MODES,
+                        help="batch progress: auto (a live bar on a terminal, plain lines otherwise), bar, plain, none")
+
+
+def scene_file(path: str) -> str:
+    """``path`` when it names a regular file, else one line (exit 2): "<path>: file not found"."""
+    from lenssim import inputfile
+
+    if not inputfile.is_file(path):
+        raise UserError(f"{path}: file not found")
+    return path

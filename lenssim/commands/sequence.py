@@ -7,9 +7,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from lenssim import inputfile
 from lenssim.commands import flags
-from lenssim.errors import UserError
 
 
 def add_parser(sub) -> None:
@@ -46,8 +44,7 @@ def add_parser(sub) -> None:
     p.add_argument("--resume", action="store_true",
                    help="finish the sequence in DIR (it must hold one): keep frames whose files match the "
                         "manifest, render the rest")
-    p.add_argument("--progress", default="auto", choices=["auto", "bar", "plain", "none"],
-                   help="batch progress: auto (a live bar on a terminal, plain lines otherwise), bar, plain, none")
+    flags.add_progress(p)
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     p.set_defaults(func=run)
 
@@ -55,8 +52,7 @@ def add_parser(sub) -> None:
 def run(args: argparse.Namespace) -> int:
     from lenssim import sequence
 
-    if not inputfile.is_file(args.scene):
-        raise UserError(f"{args.scene}: file not found")
+    flags.scene_file(args.scene)
     flags.spp(args.spp)
     flags.workers(args.workers)
     from lenssim.schema import parse_set_items
