@@ -8,36 +8,12 @@ import json
 import textwrap
 from pathlib import Path
 
-SCENE = """
-[render]
-spp = 4
-seed = 3
-[camera]
-model = "pinhole"
-resolution = [64, 48]
-fx_px = 80.0
-fy_px = 80.0
-principal_point_px = [31.5, 23.5]
-position = [0.05, 0.12, -0.75]
-look_at = [0.0, 0.0, 0.0]
-[[objects]]
-type = "rectangle"
-scale = [0.15, 0.105, 1.0]
-rotation_deg = [0.0, 180.0, 0.0]
-material = { type = "diffuse", reflectance = { type = "checkerboard", color0 = 0.05, color1 = 0.9, scale = [5.0, 3.5] } }
-[[objects]]
-type = "cube"
-position = [0.0, 0.0, 0.2]
-scale = 0.05
-material = { type = "diffuse", reflectance = 0.5 }
-[[lights]]
-type = "constant"
-radiance = 1.0
-[[lights]]
-type = "point"
-position = [0.3, 0.4, -0.6]
-intensity = 0.2
-"""
+from scene_toml import CONSTANT_1, checker_rect, pinhole, scene_toml
+
+SCENE = "\n" + scene_toml(
+    {"spp": 4, "seed": 3}, pinhole([64, 48], [0.05, 0.12, -0.75], [0.0, 0.0, 0.0], fx_px=80.0, fy_px=80.0, principal_point_px=[31.5, 23.5]),
+    objects=[checker_rect(), {"type": "cube", "position": [0.0, 0.0, 0.2], "scale": 0.05, "material": {"type": "diffuse", "reflectance": 0.5}}],
+    lights=[CONSTANT_1, {"type": "point", "position": [0.3, 0.4, -0.6], "intensity": 0.2}])
 
 SWEEP = """
 scene = "scene.toml"

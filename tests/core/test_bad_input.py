@@ -1,27 +1,12 @@
 """Bad input: one line naming the file and key, exit status 2, no traceback, no output files."""
 
-import textwrap
 
 import pytest
+from scene_toml import SPHERE_SCENE
 
 from lenssim.cli import main
 
-GOOD = textwrap.dedent("""
-    [render]
-    spp = 1
-    [camera]
-    model = "pinhole"
-    resolution = [32, 24]
-    focal_length_mm = 35.0
-    sensor_width_mm = 36.0
-    position = [0, 0, -2]
-    look_at = [0, 0, 0]
-    [[objects]]
-    type = "sphere"
-    radius = 0.5
-    [[lights]]
-    type = "constant"
-""")
+GOOD = "\n" + SPHERE_SCENE  # the camera's model on line 5
 
 
 def run_bad(tmp_path, capsys, text=None, args=(), name="bad.toml"):

@@ -3,33 +3,14 @@
 import hashlib
 import json
 
+from scene_toml import DIFFUSE_RED, DIM, POINT_8, pinhole, scene_toml
+
 from lenssim.cli import main
 
-SCENE = """
-[render]
-spp = 4
-[camera]
-model = "thinlens"
-resolution = [48, 32]
-focal_length_mm = 35.0
-sensor_width_mm = 24.0
-f_number = 2.0
-focus_distance_m = 2.0
-position = [0.1, 0.2, -2]
-look_at = [0, 0, 0]
-[[objects]]
-type = "cube"
-scale = 0.4
-rotation_deg = [20, 30, 0]
-material = { type = "diffuse", reflectance = [0.8, 0.3, 0.2] }
-[[lights]]
-type = "point"
-position = [1, 2, -2]
-intensity = 8.0
-[[lights]]
-type = "constant"
-radiance = 0.1
-"""
+SCENE = "\n" + scene_toml(
+    {"spp": 4}, pinhole([48, 32], [0.1, 0.2, -2], model="thinlens", focal_length_mm=35.0, sensor_width_mm=24.0,
+                        f_number=2.0, focus_distance_m=2.0),
+    objects=[{"type": "cube", "scale": 0.4, "rotation_deg": [20, 30, 0], "material": DIFFUSE_RED}], lights=[POINT_8, DIM])
 
 
 def digest(path):

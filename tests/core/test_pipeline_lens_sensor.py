@@ -9,50 +9,18 @@ import json
 
 import numpy as np
 import pytest
+from scene_toml import CONSTANT_1, checker_rect, pinhole, scene_toml
 
 import lenssim
 from lenssim.cli import main
 from lenssim.formats import exr
 
-SCENE = """
-[render]
-spp = 64
-seed = 3
-
-[camera]
-model = "pinhole"
-resolution = [800, 600]
-fx_px = 700.0
-fy_px = 690.0
-principal_point_px = [403.7, 296.2]
-f_number = 4.0
-position = [0.03, 0.05, -0.42]
-look_at = [0.0, 0.0, 0.0]
-
-[[objects]]
-type = "rectangle"
-scale = [0.15, 0.105, 1.0]
-rotation_deg = [0.0, 180.0, 0.0]
-material = { type = "diffuse", reflectance = { type = "checkerboard", color0 = 0.04, color1 = 0.85, scale = [5.0, 3.5] } }
-
-[[objects]]
-type = "rectangle"
-position = [0.0, 0.0, 0.001]
-scale = [0.3, 0.25, 1.0]
-rotation_deg = [0.0, 180.0, 0.0]
-material = { type = "diffuse", reflectance = 0.85 }
-
-[[lights]]
-type = "constant"
-radiance = 1.0
-
-[lens.distortion]
-model = "opencv"
-k1 = -0.22
-k2 = 0.06
-p1 = 0.0008
-p2 = -0.0005
-"""
+SCENE = "\n" + scene_toml(
+    {"spp": 64, "seed": 3}, pinhole([800, 600], [0.03, 0.05, -0.42], [0.0, 0.0, 0.0], fx_px=700.0, fy_px=690.0,
+                                    principal_point_px=[403.7, 296.2], f_number=4.0),
+    objects=[checker_rect(color0=0.04, color1=0.85), {"type": "rectangle", "position": [0.0, 0.0, 0.001], "scale": [0.3, 0.25, 1.0],
+                                                      "rotation_deg": [0.0, 180.0, 0.0], "material": {"type": "diffuse", "reflectance": 0.85}}],
+    lights=[CONSTANT_1], tables={"lens.distortion": {"model": "opencv", "k1": -0.22, "k2": 0.06, "p1": 0.0008, "p2": -0.0005}}, blank=True)
 
 # 10 × 7 squares of 30 mm: 9 × 6 inner corners in the board plane z = 0 (world).
 CORNERS_WORLD = np.array([[-0.12 + 0.03 * i, -0.075 + 0.03 * j, 0.0] for j in range(6) for i in range(9)])

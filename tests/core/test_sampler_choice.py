@@ -2,24 +2,13 @@
 truth records it and the count Mitsuba took (it rounds some counts up)."""
 
 import pytest
+from scene_toml import CONSTANT_1, pinhole, scene_toml
 
 import lenssim
 from lenssim.errors import ConfigError
 
-SCENE = """
-[render]
-spp = 4
-[camera]
-model = "pinhole"
-resolution = [16, 12]
-fx_px = 20.0
-fy_px = 20.0
-position = [0.0, 0.0, -0.75]
-look_at = [0.0, 0.0, 0.0]
-[[lights]]
-type = "constant"
-radiance = 1.0
-"""
+SCENE = "\n" + scene_toml({"spp": 4}, pinhole([16, 12], [0.0, 0.0, -0.75], [0.0, 0.0, 0.0], fx_px=20.0, fy_px=20.0),
+                           lights=[CONSTANT_1])
 
 
 @pytest.mark.parametrize("sampler, spp, taken", [("orthogonal", 4, 4), ("orthogonal", 16, 25),

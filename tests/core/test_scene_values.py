@@ -3,57 +3,19 @@ the same pixels as a freshly loaded scene, bit for bit, with no reload and no ke
 
 import numpy as np
 import pytest
+from scene_toml import DIFFUSE_RED, DIM, POINT_8, checker, scene_toml
 
 import lenssim
 from lenssim.renderer import Renderer
 
-SCENE = """
-[render]
-spp = 2
-seed = 4
-[camera]
-resolution = [48, 32]
-fx_px = 45.0
-position = [0, 0.5, -3]
-look_at = [0, 0, 0]
-[[objects]]
-type = "sphere"
-radius = 0.5
-material = { type = "diffuse", reflectance = [0.8, 0.3, 0.2] }
-[[objects]]
-type = "cube"
-position = [1, 0, 0]
-scale = 0.3
-material = { type = "roughplastic", diffuse_reflectance = 0.5 }
-[[objects]]
-type = "rectangle"
-position = [0, 1.2, 0]
-rotation_deg = [90, 0, 0]
-scale = 0.3
-emitter = { radiance = 3.0 }
-[[objects]]
-type = "rectangle"
-position = [0, 0, 1]
-rotation_deg = [0, 180, 0]
-scale = 3
-material = { type = "diffuse", reflectance = { type = "checkerboard", color0 = 0.1, color1 = 0.8, scale = [4, 4] } }
-[[lights]]
-type = "point"
-position = [1, 2, -2]
-intensity = 8.0
-[[lights]]
-type = "constant"
-radiance = 0.1
-[[lights]]
-type = "directional"
-direction = [0, -1, 1]
-irradiance = 0.5
-[[lights]]
-type = "spot"
-position = [0, 2, -2]
-look_at = [0, 0, 0]
-intensity = 5.0
-"""
+SCENE = "\n" + scene_toml({"spp": 2, "seed": 4}, {"resolution": [48, 32], "fx_px": 45.0, "position": [0, 0.5, -3], "look_at": [0, 0, 0]},
+                           objects=[
+    {"type": "sphere", "radius": 0.5, "material": DIFFUSE_RED},
+    {"type": "cube", "position": [1, 0, 0], "scale": 0.3, "material": {"type": "roughplastic", "diffuse_reflectance": 0.5}},
+    {"type": "rectangle", "position": [0, 1.2, 0], "rotation_deg": [90, 0, 0], "scale": 0.3, "emitter": {"radiance": 3.0}},
+    {"type": "rectangle", "position": [0, 0, 1], "rotation_deg": [0, 180, 0], "scale": 3, "material": checker(0.1, 0.8, (4, 4))},
+], lights=[POINT_8, DIM, {"type": "directional", "direction": [0, -1, 1], "irradiance": 0.5},
+           {"type": "spot", "position": [0, 2, -2], "look_at": [0, 0, 0], "intensity": 5.0}])
 
 CHANGES = [
     ["objects.0.material.reflectance=[0.2, 0.7, 0.4]"],

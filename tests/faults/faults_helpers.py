@@ -15,29 +15,14 @@ import sys
 from pathlib import Path
 
 import pytest
+from scene_toml import checker, pinhole, scene_toml
 
 TMP_PREFIX = ".lenssim-tmp-"
 PAGE = os.sysconf("SC_PAGE_SIZE") if hasattr(os, "sysconf") else 4096
 
-SCENE = """
-[render]
-spp = 1
-seed = 5
-[camera]
-model = "pinhole"
-resolution = [64, 48]
-fx_px = 70.0
-position = [0.1, 0.2, -2]
-look_at = [0, 0, 0]
-[[objects]]
-type = "cube"
-scale = 0.4
-rotation_deg = [20, 30, 0]
-material = { type = "diffuse", reflectance = { type = "checkerboard", color0 = 0.1, color1 = 0.8, scale = [4.0, 4.0] } }
-[[lights]]
-type = "constant"
-radiance = 0.7
-"""
+SCENE = "\n" + scene_toml({"spp": 1, "seed": 5}, pinhole([64, 48], [0.1, 0.2, -2], fx_px=70.0), objects=[
+    {"type": "cube", "scale": 0.4, "rotation_deg": [20, 30, 0], "material": checker(0.1, 0.8, (4.0, 4.0))}],
+    lights=[{"type": "constant", "radiance": 0.7}])
 
 SWEEP = """
 scene = "s.toml"

@@ -17,49 +17,18 @@ import dataclasses
 import shutil
 from pathlib import Path
 
+from scene_toml import CONSTANT, SPHERE_SCENE, pinhole, scene_toml
+
 from lenssim.cli import main
 
 REPO = Path(__file__).resolve().parents[2]
 
-SCENE = """\
-[render]
-spp = 1
-[camera]
-model = "pinhole"
-resolution = [32, 24]
-focal_length_mm = 35.0
-sensor_width_mm = 36.0
-position = [0, 0, -2]
-look_at = [0, 0, 0]
-[[objects]]
-type = "sphere"
-radius = 0.5
-[[lights]]
-type = "constant"
-"""
+SCENE = SPHERE_SCENE
 
-CALIB = """\
-[render]
-spp = 1
-[camera]
-model = "pinhole"
-resolution = [64, 48]
-fx_px = 60.0
-position = [0.0, 0.0, -0.8]
-look_at = [0.0, 0.0, 0.0]
-[[lights]]
-type = "constant"
-[calib]
-views = 2
-seed = 0
-[calib.target]
-type = "checkerboard"
-cols = 4
-rows = 3
-square_mm = 30.0
-[calib.poses]
-margin_px = 2.0
-"""
+CALIB = scene_toml({"spp": 1}, pinhole([64, 48], [0.0, 0.0, -0.8], [0.0, 0.0, 0.0], fx_px=60.0), lights=[CONSTANT],
+                   tables={"calib": {"views": 2, "seed": 0},
+                           "calib.target": {"type": "checkerboard", "cols": 4, "rows": 3, "square_mm": 30.0},
+                           "calib.poses": {"margin_px": 2.0}})
 
 SWEEP = """\
 scene = "scene.toml"

@@ -15,6 +15,7 @@ import shutil
 from pathlib import Path
 
 import pytest
+from scene_toml import CONSTANT_1, checker_rect, lens_camera, scene_toml
 
 from lenssim.batch import engine, worker
 from lenssim.batch import sweep as sweep_mod
@@ -24,32 +25,8 @@ ROOT = Path(__file__).resolve().parents[2]
 LENS_FILES = ("dgauss.50mm.dat", "la1131.zmx")  # a double Gauss (f/2.03 wide open) and a singlet (f/2.18)
 F_NUMBERS = (2.8, 5.6)
 
-SCENE = """\
-[render]
-spp = 4
-seed = 3
-max_depth = 2
-
-[camera]
-model = "lens"
-lens_file = "optics/dgauss.50mm.dat"
-resolution = [32, 24]
-pixel_pitch_um = 200.0
-f_number = 4.0
-focus_distance_m = 0.75
-position = [0.0, 0.0, -0.75]
-look_at = [0.0, 0.0, 0.0]
-
-[[objects]]
-type = "rectangle"
-scale = [0.15, 0.105, 1.0]
-rotation_deg = [0.0, 180.0, 0.0]
-material = { type = "diffuse", reflectance = { type = "checkerboard", color0 = 0.05, color1 = 0.9, scale = [5.0, 3.5] } }
-
-[[lights]]
-type = "constant"
-radiance = 1.0
-"""
+SCENE = scene_toml({"spp": 4, "seed": 3, "max_depth": 2}, lens_camera("optics/dgauss.50mm.dat", [32, 24], 200.0, 4.0, 0.75),
+                   objects=[checker_rect()], lights=[CONSTANT_1], blank=True)
 
 SWEEP = """\
 scene = "../scenes/scene.toml"

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scene_toml import CONSTANT_1, checker_rect, lens_camera, scene_toml
 
 import lenssim
 from lenssim.formats import jsonfile
@@ -18,32 +19,8 @@ from lenssim.lenssystem.image_points import lens_points_mm
 
 LENSES = Path(__file__).resolve().parents[2] / "lenses"
 
-SCENE = """\
-[render]
-spp = 1
-seed = 3
-max_depth = 2
-
-[camera]
-model = "lens"
-lens_file = "dgauss50.toml"
-resolution = [32, 24]
-pixel_pitch_um = 1000.0
-f_number = 4.0
-focus_distance_m = 0.75
-position = [0.0, 0.0, -0.75]
-look_at = [0.0, 0.0, 0.0]
-
-[[objects]]
-type = "rectangle"
-scale = [0.3, 0.2, 1.0]
-rotation_deg = [0.0, 180.0, 0.0]
-material = { type = "diffuse", reflectance = { type = "checkerboard", color0 = 0.05, color1 = 0.9, scale = [5.0, 3.5] } }
-
-[[lights]]
-type = "constant"
-radiance = 1.0
-"""
+SCENE = scene_toml({"spp": 1, "seed": 3, "max_depth": 2}, lens_camera("dgauss50.toml", [32, 24], 1000.0, 4.0, 0.75),
+                   objects=[checker_rect((0.3, 0.2, 1.0))], lights=[CONSTANT_1], blank=True)
 
 
 @pytest.fixture(scope="module")
@@ -137,42 +114,11 @@ def test_truth_holds_the_best_opencv_fit(rendered):
     assert np.hypot(*(model - traced).T).max() <= g["max_px"] * 1.01 + 1e-9
 
 
-CALIB = """\
-[render]
-spp = 8
-seed = 1
-max_depth = 2
-
-[camera]
-model = "lens"
-lens_file = "dgauss50.toml"
-resolution = [480, 360]
-pixel_pitch_um = 66.6667
-f_number = 8.0
-focus_distance_m = 0.8
-position = [0.0, 0.0, -0.8]
-look_at = [0.0, 0.0, 0.0]
-
-[[lights]]
-type = "constant"
-radiance = 1.0
-
-[calib]
-views = 3
-seed = 0
-
-[calib.target]
-type = "checkerboard"
-cols = 9
-rows = 6
-square_mm = 30.0
-border = 1
-
-[calib.poses]
-max_tilt_deg = 30.0
-margin_px = 10.0
-distance_m = [0.7, 0.9]
-"""
+CALIB = scene_toml({"spp": 8, "seed": 1, "max_depth": 2}, lens_camera("dgauss50.toml", [480, 360], 66.6667, 8.0, 0.8),
+                   lights=[CONSTANT_1], blank=True, tables={
+    "calib": {"views": 3, "seed": 0},
+    "calib.target": {"type": "checkerboard", "cols": 9, "rows": 6, "square_mm": 30.0, "border": 1},
+    "calib.poses": {"max_tilt_deg": 30.0, "margin_px": 10.0, "distance_m": [0.7, 0.9]}})
 
 
 def test_calib_dataset_through_a_lens_system(tmp_path):

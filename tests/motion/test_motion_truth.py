@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from motion_helpers import CLI_SCENE
 
 import lenssim
 from lenssim.motion import trajectory as tr
@@ -373,27 +374,6 @@ def test_global_truth_holds_start_middle_end():
 
 
 # -- bad input ------------------------------------------------------------------------------------
-CLI_SCENE = """\
-[render]
-spp = 1
-[camera]
-model = "pinhole"
-resolution = [32, 24]
-fx_px = 40.0
-position = [0.0, 0.0, -2.0]
-look_at = [0.0, 0.0, 0.0]
-[camera.shutter]
-type = "rolling"
-exposure_ms = 2.0
-{shutter}
-[camera.motion]
-{motion}
-[[objects]]
-type = "sphere"
-radius = 0.5
-[[lights]]
-type = "constant"
-"""
 TURN = "angular_velocity_deg_s = [0.0, 10.0, 0.0]"
 KEYFRAMES = """\
 [[camera.motion.keyframes]]

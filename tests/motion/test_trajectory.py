@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from motion_helpers import CLI_SCENE
 from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation, RotationSpline, Slerp
 
@@ -395,27 +396,6 @@ def test_unreadable_trajectory_files(tmp_path):
     assert csv_error(binary) == "traj.csv: camera.motion.file: is not UTF-8 text (byte 23 is 0xff)"
 
 
-CLI_SCENE = """\
-[render]
-spp = 1
-[camera]
-model = "pinhole"
-resolution = [32, 24]
-fx_px = 40.0
-position = [0.0, 0.0, -2.0]
-look_at = [0.0, 0.0, 0.0]
-[camera.shutter]
-type = "rolling"
-exposure_ms = 2.0
-line_delay_us = 10.0
-[camera.motion]
-{motion}
-[[objects]]
-type = "sphere"
-radius = 0.5
-[[lights]]
-type = "constant"
-"""
 
 
 @pytest.mark.parametrize("motion, csv, message", [
@@ -432,7 +412,7 @@ def test_cli_bad_trajectory_exits_2_with_one_line(tmp_path, capsys, monkeypatch,
     from lenssim.cli import main
 
     monkeypatch.chdir(tmp_path)
-    (tmp_path / "s.toml").write_text(CLI_SCENE.format(motion=motion))
+    (tmp_path / "s.toml").write_text(CLI_SCENE.format(shutter="line_delay_us = 10.0", motion=motion))
     if csv is not None:
         (tmp_path / "traj.csv").write_text(csv)
     rc = main(["render", "s.toml", "-o", "out"])
