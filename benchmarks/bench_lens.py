@@ -101,7 +101,7 @@ def bench_render(args, folder: Path):
             t0 = time.perf_counter()
             r.render_radiance(cam, args.spp, i + 1)
             times[name].append(time.perf_counter() - t0)
-    ratios = [a / b for a, b in zip(times["lens"], times["thin"])]
+    ratios = [a / b for a, b in zip(times["lens"], times["thin"], strict=True)]
     samples = args.width * args.height * args.spp
     print(f"(a) render {args.width}×{args.height}, {args.spp} spp, f/{args.f_number:g}, focus 0.75 m, "
           f"{args.repeat} interleaved pairs")
@@ -154,7 +154,7 @@ def bench_colour(args, lens_scene, thin_scene, folder: Path):
           f"{channel_var['one'] / channel_var['all']:.2f}×; all channels over the thin lens: "
           f"{channel_var['all'] / channel_var['thin']:.1f}× (the lens's vignetting and pupil sampling, not colour: "
           "see the kernel's figures below)")
-    ratios = sorted(a / b for a, b in zip(times["all"], times["one"]))
+    ratios = sorted(a / b for a, b in zip(times["all"], times["one"], strict=True))
     print(f"    time, all channels / one channel: median {statistics.median(ratios):.2f}× "
           f"(pairs {', '.join(f'{x:.2f}' for x in ratios)}); issue: ≤ 1.3× -> "
           f"{'ok' if statistics.median(ratios) <= 1.3 else 'NOT MET'}")

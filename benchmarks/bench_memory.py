@@ -106,7 +106,7 @@ def main(argv=None) -> int:
         print(f"round {rnd + 1}: " + ", ".join(f"{c} {peaks[c][-1]:.0f} MB" for c in cases), flush=True)
     print(f"{'case':<14} {'peak MB (min–max)':>20} {'× bare (min–max over rounds)':>30}")
     for case in cases:
-        ratios = [a / b for a, b in zip(peaks[case], peaks["bare"])]
+        ratios = [a / b for a, b in zip(peaks[case], peaks["bare"], strict=True)]
         print(f"{case:<14} {min(peaks[case]):>9.0f}–{max(peaks[case]):<9.0f} "
               f"{min(ratios):>14.3f}–{max(ratios):.3f}")
     return 0

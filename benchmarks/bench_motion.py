@@ -100,7 +100,7 @@ def main(argv=None) -> int:
               f"{statistics.median(times[name]):.3f} s")
     ok = True
     for name in ("global", "rolling"):
-        ratios = [a / b for a, b in zip(times[name], times["static"])]
+        ratios = [a / b for a, b in zip(times[name], times["static"], strict=True)]
         med = statistics.median(ratios)
         ok = ok and med <= 1.15
         print(f"    ratio {name}/static: median {med:.3f}× (rounds in order {', '.join(f'{x:.2f}' for x in ratios)}; "

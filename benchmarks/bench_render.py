@@ -101,12 +101,12 @@ def main() -> None:
         sampler = rmod.sampler_dict(scene.render.sampler, args.spp)
         bare = bare_sensor(cam, film, sampler)
 
-        def run_bare():
+        def run_bare(r=r, bare=bare):  # bound: called in this iteration only
             img = mi.render(r.mi_scene, sensor=bare, integrator=r.integrator, spp=args.spp, seed=0)
             dr.eval(img)
             np.array(img)
 
-        def run_lenssim():
+        def run_lenssim(r=r):
             lenssim.render(r.scene, renderer=r)
 
         run_bare(), run_lenssim()  # compile both
@@ -119,9 +119,9 @@ def main() -> None:
                 (t_bare if name == "bare" else t_lens).append(wall)
                 (k_bare if name == "bare" else k_lens).append(kernel)
                 (c_bare if name == "bare" else c_lens).append(cpu)
-        ratios = sorted(b / a for a, b in zip(t_bare, t_lens))
-        kernel_ratios = sorted(b / a for a, b in zip(k_bare, k_lens))
-        cpu_ratios = sorted(b / a for a, b in zip(c_bare, c_lens))
+        ratios = sorted(b / a for a, b in zip(t_bare, t_lens, strict=True))
+        kernel_ratios = sorted(b / a for a, b in zip(k_bare, k_lens, strict=True))
+        cpu_ratios = sorted(b / a for a, b in zip(c_bare, c_lens, strict=True))
         med = ratios[len(ratios) // 2]
         print(f"{model:<10} {samples / min(t_bare) / 1e6:>16.2f} {samples / min(t_lens) / 1e6:>19.2f} "
               f"{(med - 1) * 100:>8.1f}%   (per-pair ratios {', '.join(f'{x:.3f}' for x in ratios)})")

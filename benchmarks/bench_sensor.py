@@ -129,7 +129,8 @@ def main() -> int:
             line = (f"{spec}: sensor {name:17s} {kind}: {spread(v, 1e3)} ms "
                     f"(CPU, all threads: {spread(cpu[(name, kind)], 1e3)} ms)")
             if t_render:
-                line += f"  = {spread([s / r for s, r in zip(v, t_render)], 100, '{:.2f}')} % of the render"
+                ratios = [s / r for s, r in zip(v, t_render, strict=True)]
+                line += f"  = {spread(ratios, 100, '{:.2f}')} % of the render"
             print(line, flush=True)
     return 0
 

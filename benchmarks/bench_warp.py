@@ -202,9 +202,9 @@ def main(argv=None):
         for lens_name in args.lenses.split(","):
             for ss in (1, 2):
                 t, cpu, t_first, diff, t_map = run_case(spec, lens_name, ss, args.repeat)
-                r_dev = [c / d for c, d in zip(t["cv"], t["dev"])]
-                r_np = [c / d for c, d in zip(t["cv"], t["np"])]
-                r_cpu = [c / d for c, d in zip(cpu["cv"], cpu["dev"])]
+                r_dev = [c / d for c, d in zip(t["cv"], t["dev"], strict=True)]
+                r_np = [c / d for c, d in zip(t["cv"], t["np"], strict=True)]
+                r_cpu = [c / d for c, d in zip(cpu["cv"], cpu["dev"], strict=True)]
                 work = "1× bilinear (4 taps)" if ss == 1 else "2× footprint (16 taps)"
                 med = statistics.median
                 print(f"{spec:>9} | {lens_name:<6} | {work:<24} | {med(t['cv']) * 1e3:9.1f} | "

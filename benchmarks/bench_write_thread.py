@@ -85,7 +85,7 @@ def main() -> None:
     finally:
         os.environ.pop(worker.WRITE_THREAD_ENV, None)
         shutil.rmtree(tmp, ignore_errors=True)
-    ratios = [b / a for a, b in zip(times["thread"], times["no thread"])]
+    ratios = [b / a for a, b in zip(times["thread"], times["no thread"], strict=True)]
     print(f"{args.frames} frames {w}×{h} {args.spp} spp, EXR zip + PNG + JSON, cores: {os.cpu_count()}")
     print(f"no thread / thread: median {statistics.median(ratios):.3f}× (range {min(ratios):.3f}–{max(ratios):.3f}, "
           f"{len(ratios)} interleaved pairs); same bytes both ways")

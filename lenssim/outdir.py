@@ -133,8 +133,10 @@ def input_files(scene) -> dict[str, Path]:
     if sensor is not None:
         if getattr(sensor, "source", "") and sensor.source != scene.source:
             found["sensor.file"] = Path(sensor.source)
+        # not strict: a mono sensor's filters are (None,), one entry against "RGB"
         curves = [("sensor.qe_curve", sensor.qe)] + [(f"sensor.filter_curves.{c}", f)
-                                                     for c, f in zip("RGB", sensor.filters) if f is not None]
+                                                     for c, f in zip("RGB", sensor.filters, strict=False)
+                                                     if f is not None]
         for key, curve in curves:
             if curve.source and Path(curve.source).is_absolute():
                 found[key] = Path(curve.source)

@@ -271,13 +271,13 @@ class _LenssimSensorMethods:
         # normalised lerp of neighbouring table poses: they are ω·Δt apart (Δt = window/1023), where
         # it differs from slerp by ~(ω·Δt)³/12 rad, far below float32 (and float32's acos of two
         # such quaternions is 0 anyway)
-        w, x, y, z = [p + a * (q - p) for p, q in zip(q0, q1)]
+        w, x, y, z = [p + a * (q - p) for p, q in zip(q0, q1, strict=True)]
         inv = dr.rsqrt(w * w + x * x + y * y + z * z)
         w, x, y, z = w * inv, x * inv, y * inv, z * inv
         rot = mi.Matrix3f(1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
                           2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
                           2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y))
-        centre = mi.Point3f(*[p + a * (q - p) for p, q in zip(c0, c1)])
+        centre = mi.Point3f(*[p + a * (q - p) for p, q in zip(c0, c1, strict=True)])
         return rot, centre, m["t0"] + t_rel, factor
 
     def set_camera(self, camera) -> None:

@@ -115,12 +115,12 @@ def update(mi_scene, loaded, scene) -> bool:
     from lenssim import mitsuba_scene
 
     parts = []  # (parameter prefix in the loaded scene, the changed part built alone)
-    for i, (old, new) in enumerate(zip(loaded.objects, scene.objects)):
+    for i, (old, new) in enumerate(zip(loaded.objects, scene.objects, strict=True)):
         if old["material"] != new["material"]:
             parts.append((f"object_{i}.bsdf", mitsuba_scene.bsdf_dict(new["material"])))
         if old["emitter"] != new["emitter"]:
             parts.append((f"object_{i}.emitter", mitsuba_scene.area_emitter_dict(new["emitter"])))
-    for i, (old, new) in enumerate(zip(loaded.lights, scene.lights)):
+    for i, (old, new) in enumerate(zip(loaded.lights, scene.lights, strict=True)):
         if old != new:
             parts.append((f"light_{i}", mitsuba_scene.light_entry(new)))
     params = mi.traverse(mi_scene)

@@ -263,9 +263,9 @@ def frame_rows(out_dir, records: list[dict]) -> list[dict]:
     if quaternions[0, 0] < 0:
         quaternions[0] *= -1.0
     quaternions = continuous_signs(quaternions)
-    for row, q in zip(rows, quaternions):
-        row.update(zip(("px", "py", "pz"), row.pop("centre")))
-        row.update(zip(("qw", "qx", "qy", "qz"), (float(v) for v in q)))
+    for row, q in zip(rows, quaternions, strict=True):
+        row.update(zip(("px", "py", "pz"), row.pop("centre"), strict=True))
+        row.update(zip(("qw", "qx", "qy", "qz"), (float(v) for v in q), strict=True))
     return rows
 
 

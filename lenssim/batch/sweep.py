@@ -201,7 +201,7 @@ def _axis_points(source: str, i: int, axis: Any) -> tuple[list[str], list[dict]]
                 raise _err(source, f"{where}.values.{k}", "a grid axis needs a non-empty list of values")
             lists.append(v)
         _check_frame_count(source, f"{where}.values", math.prod(len(v) for v in lists))
-        return keys, [dict(zip(keys, combo)) for combo in itertools.product(*lists)]
+        return keys, [dict(zip(keys, combo, strict=True)) for combo in itertools.product(*lists)]
     if kind == "zip":
         n = None
         for k in keys:

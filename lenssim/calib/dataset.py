@@ -329,7 +329,7 @@ def build(calib_path, out_dir, *, views=None, seed=None, target_overrides=None, 
             check_rig_overrides(source, j - 1, ov, cam_raw, base_dir)
         one = scene_mod.apply_values(copy.deepcopy(cam_raw), ov)
         cam_scenes.append(scene_mod.from_dict(one, source=source, base_dir=base_dir))
-    cameras = [(sc.camera, R, T) for sc, (_, R, T) in zip(cam_scenes, rig)]
+    cameras = [(sc.camera, R, T) for sc, (_, R, T) in zip(cam_scenes, rig, strict=True)]
     lenses = [sc.lens for sc in cam_scenes]
     try:
         sampled = poses_mod.sample_poses(target, cameras, _lens_projector([c for c, _, _ in cameras], lenses), popts)

@@ -43,7 +43,7 @@ def estimate_projection(X, x) -> np.ndarray:
     xn = _h(x) @ T2.T
     xn = xn[:, :2] / xn[:, 2:3]
     rows = []
-    for Xi, (u, v) in zip(Xn, xn):
+    for Xi, (u, v) in zip(Xn, xn, strict=True):
         rows.append(np.concatenate([Xi, np.zeros(4), -u * Xi]))
         rows.append(np.concatenate([np.zeros(4), Xi, -v * Xi]))
     _, _, Vt = np.linalg.svd(np.asarray(rows))
@@ -61,7 +61,7 @@ def estimate_homography(Xp, x) -> np.ndarray:
     b = _h(x) @ T2.T
     b = b[:, :2] / b[:, 2:3]
     rows = []
-    for ai, (u, v) in zip(a, b):
+    for ai, (u, v) in zip(a, b, strict=True):
         rows.append(np.concatenate([ai, np.zeros(3), -u * ai]))
         rows.append(np.concatenate([np.zeros(3), ai, -v * ai]))
     _, _, Vt = np.linalg.svd(np.asarray(rows))

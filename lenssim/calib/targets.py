@@ -231,7 +231,7 @@ class Target:
             flat = self.flat_points()
             centres = self.object_points()
             normals = self.surface_normal(flat[:, 0], flat[:, 1])
-            for c, n in zip(centres, normals):
+            for c, n in zip(centres, normals, strict=True):
                 objs.append({"type": "disk", "position": [float(v) for v in c], "scale": float(self.radius),
                              "rotation_deg": [float(a) for a in _euler_for_normal(n)],
                              "material": {"type": "diffuse", "reflectance": self.black}})
@@ -314,8 +314,9 @@ def write_board_obj(path: Path, target: Target) -> None:
     U = (X - x0) / (x1 - x0)
     V = (Y - y0) / (y1 - y0)
     lines = ["# lenssim calibration target (target frame, metres)"]
-    lines += [f"v {float(x)!r} {float(y)!r} {float(z)!r}" for x, y, z in zip(X.ravel(), Y.ravel(), Z.ravel())]
-    lines += [f"vt {float(u)!r} {float(v)!r}" for u, v in zip(U.ravel(), V.ravel())]
+    lines += [f"v {float(x)!r} {float(y)!r} {float(z)!r}"
+              for x, y, z in zip(X.ravel(), Y.ravel(), Z.ravel(), strict=True)]
+    lines += [f"vt {float(u)!r} {float(v)!r}" for u, v in zip(U.ravel(), V.ravel(), strict=True)]
     nx = len(xs)
     for j in range(len(ys) - 1):
         for i in range(nx - 1):

@@ -291,7 +291,7 @@ def _numbers(value, shape: tuple, what: str, where, finite: bool = True) -> np.n
         arr = np.asarray(value, np.float64)
     except (TypeError, ValueError):
         raise where(f"must be {what} (got {value!r:.80})") from None
-    if arr.ndim != len(shape) or any(n not in (-1, m) for n, m in zip(shape, arr.shape)) or \
+    if arr.ndim != len(shape) or any(n not in (-1, m) for n, m in zip(shape, arr.shape, strict=True)) or \
             (finite and not np.isfinite(arr).all()):
         raise where(f"must be {what} (got {value!r:.80})")
     return arr

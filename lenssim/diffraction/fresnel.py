@@ -223,7 +223,7 @@ class FresnelOTF:
         self.support = float(1.0 / (lam.min() * self.f_number))
         nu = np.linspace(0.0, self.support, OTF_SAMPLES)
         values = np.zeros_like(nu)
-        for wi, li in zip(spectrum.normalised_weights, lam):
+        for wi, li in zip(spectrum.normalised_weights, lam, strict=True):
             cut = 1.0 / (li * self.f_number)
             inside = nu < cut
             nf = float(fresnel_number(diameter_m, li, sensor_distance_m, object_distance_m))

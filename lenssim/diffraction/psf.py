@@ -147,7 +147,7 @@ class OTF:
         self.support = float(optics.cutoff_frequency(lam.min(), f_number))
         if aperture.is_circle:
             rho = np.linspace(0.0, self.support, RADIAL_SAMPLES)
-            self._radial = rho, sum(wi * optics.circular_mtf(rho, li, f_number) for wi, li in zip(w, lam))
+            self._radial = rho, sum(wi * optics.circular_mtf(rho, li, f_number) for wi, li in zip(w, lam, strict=True))
             self._table = None
         else:
             from scipy import ndimage
@@ -158,7 +158,7 @@ class OTF:
             # the OTF at λ is base at ν·λN (units of D), i.e. at index cells + k·(λ/λ_min)
             k = np.arange(2 * cells) - cells
             table = np.zeros_like(base) if lam.size > 1 else base  # one wavelength: the base table itself
-            for wi, li in (zip(w, lam) if lam.size > 1 else ()):
+            for wi, li in (zip(w, lam, strict=True) if lam.size > 1 else ()):
                 s = li / lam.min()
                 jj, ii = np.meshgrid(k * s + cells, k * s + cells, indexing="ij")
                 table += wi * ndimage.map_coordinates(base, [jj, ii], order=1, mode="constant", cval=0.0)

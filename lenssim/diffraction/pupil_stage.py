@@ -166,7 +166,7 @@ def tiled_psf(lens, wavelengths_nm, tile_grid, width: int, height: int, principa
 
     # the (tile, channel) pupils are independent: numpy and scipy.fft release the GIL in their loops
     with concurrent.futures.ThreadPoolExecutor(max_workers=min(len(jobs), os.cpu_count() or 1) or 1) as pool:
-        for (t, c, _), result in zip(jobs, pool.map(one, jobs)):
+        for (t, c, _), result in zip(jobs, pool.map(one, jobs), strict=True):
             if result is not None:
                 j, i = divmod(t, nx)
                 kernels[j][i][c], figures[c][j][i] = result

@@ -89,7 +89,7 @@ def diffraction_truth(stage) -> dict:
     out["applied_to"] = stage.applied_to
     channels = []
     names = CHANNEL_NAMES if len(spectra) == 3 else ("Y",) * len(spectra)
-    for c, (otf, spec) in enumerate(zip(otfs, spectra)):
+    for c, (otf, spec) in enumerate(zip(otfs, spectra, strict=True)):
         lam = spec.mean_wavelength_m
         m = measure(otf, pitch)
         opt, pix = m["optical"], m["pixel"]

@@ -66,7 +66,7 @@ class DollyPlan:
 
     def params(self) -> list[dict]:
         out = []
-        for d, f, c in zip(self.distances_m, self.focal_lengths_m, self.positions):
+        for d, f, c in zip(self.distances_m, self.focal_lengths_m, self.positions, strict=True):
             p = {"camera.position": [float(v) for v in c], "camera.look_at": [float(v) for v in self.look_at],
                  "camera.focal_length_mm": float(f * 1e3)}
             if self.thin_lens:
@@ -159,7 +159,7 @@ def measure_frame(image, camera, subject: list[Marker], background: list[Marker]
             continue
         proj = camera.project(np.array([m.centre_world for m in ms]))
         found = []
-        for m, p in zip(ms, proj):
+        for m, p in zip(ms, proj, strict=True):
             z = float(camera.to_camera(m.centre_world[None])[0, 2])
             rad = m.radius_m * camera.fx / z
             blur = 0.0

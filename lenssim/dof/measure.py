@@ -144,7 +144,7 @@ class Diffraction:
         lam = self.lambda_n_px(normal)
         w = np.ones(len(lam)) if self.weights is None else np.asarray(self.weights, np.float64)
         half = int(math.ceil(half_width_px / 8.0)) * 8  # few distinct widths: cached
-        out = sum(wi * airy_lsf(round(float(li), 6), half) for wi, li in zip(w, lam))
+        out = sum(wi * airy_lsf(round(float(li), 6), half) for wi, li in zip(w, lam, strict=True))
         return out / out.sum()
 
 

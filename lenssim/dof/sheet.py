@@ -84,11 +84,11 @@ def contact_sheet(images, params: list[dict], keys: list[str], out_path, tile_wi
         draw.text((left + j * (tw + gap) + tw // 2, top - gap - 2), text, fill=(255, 255, 255), font=big, anchor="mb")
     for i, rv in enumerate(row_vals):
         y = top + i * (th + gap)
-        for n, (k, r) in enumerate(zip(row_keys, rv)):
+        for n, (k, r) in enumerate(zip(row_keys, rv, strict=True)):
             p = next(pp for pp in params if repr(pp.get(k)) == r)
             draw.text((8, y + th // 2 + (n - (len(rv) - 1) / 2) * fs * 1.3), label(k, p.get(k)),
                       fill=(255, 255, 255), font=font, anchor="lm")
-    for im, p in zip(tiles, params):
+    for im, p in zip(tiles, params, strict=True):
         j = col_vals.index(p.get(col_key) if col_key else None)
         i = row_vals.index(tuple(repr(p.get(k)) for k in row_keys))
         sheet.paste(im.resize((tw, th), Image.LANCZOS), (left + j * (tw + gap), top + i * (th + gap)))

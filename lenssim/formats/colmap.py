@@ -104,7 +104,7 @@ def write_colmap(folder, data: dict) -> None:
             pts = []
             uv = np.asarray(v["image_points"])
             k = 0
-            for i, (ok, p) in enumerate(zip(v["visible"], uv)):
+            for i, (ok, p) in enumerate(zip(v["visible"], uv, strict=True)):
                 if ok:
                     pts.append(f"{_num(p[0] + 0.5)} {_num(p[1] + 0.5)} {i + 1}")
                     tracks[i].append((image_id, k))

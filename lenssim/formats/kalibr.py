@@ -171,7 +171,7 @@ def write_kalibr(folder, data: dict, imu: dict, dataset_dir) -> dict:
     written["cam0/"] = "written"
     written["views.csv"] = "written"
     rows = [",".join(IMU_HEADER)]
-    for t, w, a in zip(imu["times_s"], imu["gyro_rad_s"], imu["accel_m_s2"]):
+    for t, w, a in zip(imu["times_s"], imu["gyro_rad_s"], imu["accel_m_s2"], strict=True):
         rows.append(",".join([str(timestamp_ns(t))] + [repr(float(x)) for x in (*w, *a)]))
     write_text(folder / "imu0.csv", "\n".join(rows) + "\n")
     written["imu0.csv"] = "written"

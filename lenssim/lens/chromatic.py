@@ -212,4 +212,4 @@ def axial_channels(f_d, focus_distance, f_number, n_d, V_d, wavelengths=DEFAULT_
     z_sensor = float(thinlens.sensor_distance(f_ref, focus_distance))
     a = f_d / (2.0 * f_number)
     return [AxialChannel(float(w), float(refractive_index(w, n_d, V_d)), f, z_sensor,
-                         object_distance_in_focus(z_sensor, f), a) for w, f in zip(wavelengths, fs)]
+                         object_distance_in_focus(z_sensor, f), a) for w, f in zip(wavelengths, fs, strict=True)]

@@ -193,7 +193,7 @@ class LensConfig:
             "supersample": self.supersample,
             "distortion": {
                 "model": d.model,
-                "coefficients": dict(zip(MODELS[d.model], d.coeffs)),
+                "coefficients": dict(zip(MODELS[d.model], d.coeffs, strict=True)),
                 "dist_coeffs": self.dist_coeffs,
                 "dist_coeffs_order": list(MODELS["opencv"] if d.model in ("opencv", "none") else MODELS[d.model]),
                 "normalisation": {
@@ -207,7 +207,7 @@ class LensConfig:
             "chromatic": None,
             "vignetting": {
                 "natural": self.natural,
-                "optical": None if self.optical is None else dict(zip(OPTICAL_KEYS, self.optical),
+                "optical": None if self.optical is None else dict(zip(OPTICAL_KEYS, self.optical, strict=True),
                                                                     normalisation="r = 1 at the image corner"),
                 "mechanical": None if self.mechanical is None else {
                     "stop_diameter_m": self.mechanical.stop_diameter,
@@ -219,7 +219,7 @@ class LensConfig:
         if self.tca is not None:
             t = self.tca
             out["chromatic"] = {"model": "tca_poly3", "channels": {
-                CHANNELS[i]: dict(zip("vcb", t.channel(i))) for i in range(3)},
+                CHANNELS[i]: dict(zip("vcb", t.channel(i), strict=True)) for i in range(3)},
                 "normalisation": "r = 1 at half the shorter image side, centred on (cx, cy); "
                                  "r_c = r*(v + c*r + b*r^2) applied after distortion"}
         if self.axial is not None:

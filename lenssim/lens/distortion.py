@@ -484,7 +484,7 @@ def normalized_from_pixels(pixels, K, size, dist: Distortion):
 # ----------------------------------------------------------------------------- validation
 def check_finite(values, source, key):
     """Raise ConfigError(source, key) unless every value is a finite real number."""
-    for i, v in enumerate(np.atleast_1d(np.asarray(values, dtype=object)).ravel()):
+    for _i, v in enumerate(np.atleast_1d(np.asarray(values, dtype=object)).ravel()):
         try:
             ok = math.isfinite(float(v))
         except (TypeError, ValueError):

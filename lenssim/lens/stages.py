@@ -199,7 +199,7 @@ class AxialChromatic(Stage):
                                   a.wavelengths, a.focus_channel))
 
     def plan(self, request, ctx):
-        for p, ch in zip(request.split_channels(3), self.channels):
+        for p, ch in zip(request.split_channels(3), self.channels, strict=True):
             p.camera_changes.update(focus_distance_m=min(ch.focus_distance, 1e7),
                                     aperture_diameter_m=2.0 * ch.aperture_radius)
 

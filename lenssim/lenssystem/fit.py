@@ -200,8 +200,9 @@ def fit_models(xn, yn, uv, K) -> dict:
             coeffs = np.linalg.lstsq(J0, -np.concatenate([data(np.zeros(5)), np.zeros(5)]), rcond=None)[0]
         else:
             x0 = np.concatenate([start, np.zeros(n - len(start))])
-            coeffs = _levenberg_marquardt(lambda c: np.concatenate([data(c), ridge * c]),
-                                          lambda c: np.vstack([jacobian(xn, yn, K, c), np.diag(ridge)]), x0)
+            coeffs = _levenberg_marquardt(lambda c, ridge=ridge: np.concatenate([data(c), ridge * c]),
+                                          lambda c, ridge=ridge: np.vstack([jacobian(xn, yn, K, c), np.diag(ridge)]),
+                                          x0)
         e = np.hypot(*data(coeffs).reshape(-1, 2).T)
         out[name] = {"dist_coeffs": [float(c) for c in coeffs], "dist_coeffs_order": list(NAMES[:n]),
                      "rms_px": float(np.sqrt(np.mean(e ** 2))), "max_px": float(e.max())}
@@ -272,7 +273,7 @@ def opencv_fit(lens, K, image_size, pitch_m, channel_names=("R", "G", "B"), grid
     tx, ty, _ = field_points(lens, K, image_size, pitch_m, depth_mm, grid)
     channels = {}
     n_points = {}
-    for name, w in zip(channel_names, lens.wavelengths_nm):
+    for name, w in zip(channel_names, lens.wavelengths_nm, strict=True):
         uv = _chief_pixels(lens, w, tx, ty, depth_mm, pp, pitch_m)
         ok = np.isfinite(uv).all(axis=1)
         n_points[name] = int(ok.sum())

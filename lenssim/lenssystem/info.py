@@ -104,7 +104,7 @@ def format_info(info: dict) -> str:
     names = list(info["paraxial"])
     width = 14
     lines.append(f"{'paraxial (mm; z in the lens frame)':<30}"
-                 + "".join(f"{f'{n} {w:g} nm':>{width}}" for n, w in zip(names, info["wavelengths_nm"])))
+                 + "".join(f"{f'{n} {w:g} nm':>{width}}" for n, w in zip(names, info["wavelengths_nm"], strict=True)))
     for label, path in ROWS:
         lines.append(f"{label:<30}" + "".join(f"{_cell(_dig(info['paraxial'][n], path)):>{width}}" for n in names))
     return "\n".join(lines)

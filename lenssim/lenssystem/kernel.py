@@ -60,7 +60,7 @@ class KernelLens:
         self.channel_indices = [[float(m.index(w)) for m in self.media] for w in lens.wavelengths_nm]
         self.primary_indices = self.channel_indices[1]
         #: every channel sees the same indices (no dispersive medium): one ray is every channel's
-        self.achromatic = all(len(set(n)) == 1 for n in zip(*self.channel_indices))
+        self.achromatic = all(len(set(n)) == 1 for n in zip(*self.channel_indices, strict=True))
         # n_from / n_to of each surface, traced from the sensor (n after → n before), per channel
         self.channel_etas = [[n[i + 1] / n[i] for i in range(len(self.surfaces))] for n in self.channel_indices]
         # n_from / n_to traced from the object side (n before → n after), per channel
@@ -106,7 +106,7 @@ class KernelLens:
         xp = self.xp
         r, g, b = per_channel
         return [er if er == eg == eb else xp.where(channel == 0, er, xp.where(channel == 1, eg, eb))
-                for er, eg, eb in zip(r, g, b)]
+                for er, eg, eb in zip(r, g, b, strict=True)]
 
     def _sensor_point(self, position_sample):
         """(u, v, sx, sy): the film sample in pixels and on the sensor (mm, lens frame)."""

@@ -180,7 +180,7 @@ def _draw_layout(plt, lens, data):
 
 def _draw_spots(plt, lens, data):
     fig, axes = plt.subplots(1, len(data["spots"]), figsize=(4 * len(data["spots"]), 4.4), dpi=110)
-    for ax, spot in zip(np.atleast_1d(axes), data["spots"]):
+    for ax, spot in zip(np.atleast_1d(axes), data["spots"], strict=True):
         entries = [e for e in spot["by_wavelength"] if len(e["points_um"])]
         extent = max([1e-3] + [float(np.abs(e["points_um"]).max()) for e in entries])
         unit, scale = ("mm", 1e-3) if extent > 2000 else ("µm", 1.0)

@@ -15,6 +15,10 @@ from lenssim.errors import ConfigError, RangeError, TypeMismatchError, UnknownKe
 from lenssim.lenssystem.catalog import glass
 from lenssim.lenssystem.prescription import AIR, Medium
 
+#: The smallest Abbe number a model glass may have: optical materials lie above about 10 (rutile,
+#: 9.8); far below, the Cauchy fit's B (∝ 1/V_d) leaves float64 (a V_d of 1e-313 overflowed).
+MIN_ABBE = 1.0
+
 
 def model_glass(n_d: float, V_d: float = math.inf) -> Medium:
     """A model glass of index ``n_d`` (at 587.56 nm, ≥ 1) and Abbe number ``V_d`` (> 0; inf = no
@@ -84,8 +88,9 @@ def medium_from_spec(spec, source: str | None = None, key: str | None = None) ->
     n_d, V_d = values["n_d"], values["V_d"]
     if not (1.0 <= n_d <= 4.0):
         raise RangeError(source, f"{key}.n_d" if key else "n_d", f"must be 1 ≤ n_d ≤ 4 (got {n_d:g})")
-    if not (V_d > 0):
-        raise RangeError(source, f"{key}.V_d" if key else "V_d", f"must be > 0, or inf for no dispersion (got {V_d:g})")
+    if not (V_d >= MIN_ABBE):
+        raise RangeError(source, f"{key}.V_d" if key else "V_d",
+                         f"must be >= {MIN_ABBE:g}, or inf for no dispersion (got {V_d:g})")
     return model_glass(n_d, V_d)
 
 

@@ -54,7 +54,7 @@ def trace_surfaces(prescription: Prescription) -> list[TraceSurface]:
     """The prescription's surfaces at their vertex positions."""
     zs = prescription.vertex_z_mm()
     return [TraceSurface(z, s.curvature_per_mm, s.conic, tuple(s.aspheric), s.semi_diameter_mm, s.is_stop)
-            for z, s in zip(zs, prescription.surfaces)]
+            for z, s in zip(zs, prescription.surfaces, strict=True)]
 
 
 # ----------------------------------------------------------------------------- surfaces
@@ -191,7 +191,7 @@ def trace(xp, surfaces, origin, direction, indices, backward: bool, stop_radius=
     for i in order:
         surf = surfaces[i]
         t, hit = intersect(xp, surf, origin, direction)
-        point = tuple(o + t * d for o, d in zip(origin, direction))
+        point = tuple(o + t * d for o, d in zip(origin, direction, strict=True))
         r2 = point[0] * point[0] + point[1] * point[1]
         alive = alive & hit & (t > -1e-9) & (r2 <= surf.semi_diameter_mm ** 2)
         if surf.is_stop:

@@ -63,7 +63,7 @@ def paraxial_tables(lens, wavelengths_nm, names, half_diagonal_mm: float | None 
     at_infinity = math.isinf(lens.focus_distance_mm)
     half_diagonal = lens.film_radius_mm / pupil.FILM_MARGIN if half_diagonal_mm is None else half_diagonal_mm
     out = {}
-    for name, w in zip(names, wavelengths_nm):
+    for name, w in zip(names, wavelengths_nm, strict=True):
         conjugate = {"sensor_z_mm": None if at_infinity else lens.sensor_z_mm}
         if not at_infinity and not object_distance_for_image(lens.prescription, lens.prescription.indices(w),
                                                              lens.sensor_z_mm) > 0:

@@ -346,7 +346,7 @@ def read_trajectory_csv(path: str | os.PathLike, source: str | None = None, key:
         if len(cells) != len(CSV_COLUMNS):
             raise ConfigError(where, None, f"{len(cells)} columns (allowed: {len(CSV_COLUMNS)}, {expected})")
         values = []
-        for name, cell in zip(CSV_COLUMNS, cells):
+        for name, cell in zip(CSV_COLUMNS, cells, strict=True):
             try:
                 value = float(cell)
             except ValueError:

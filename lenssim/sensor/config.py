@@ -223,7 +223,7 @@ class SensorConfig:
             "emva_eta_at_peak": self.qe_at(lam, 1 if self.is_colour else 0) * self.fill_factor,
             "qe_curve": self.qe.to_truth(),
             "filter_curves": None if not self.is_colour else {
-                k: (f.to_truth() if f is not None else None) for k, f in zip("RGB", self.filters)},
+                k: (f.to_truth() if f is not None else None) for k, f in zip("RGB", self.filters, strict=True)},
         }
 
 

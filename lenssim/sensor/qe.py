@@ -127,7 +127,7 @@ def _grid(lo: float, hi: float, *curves: Curve) -> np.ndarray:
         knots.append(w[(w > lo) & (w < hi)])
     k = np.unique(np.concatenate(knots))
     pieces = []
-    for a, b in zip(k[:-1], k[1:]):
+    for a, b in zip(k[:-1], k[1:], strict=True):
         n = max(1, int(np.ceil((b - a) / _STEP_M)))
         pieces.append(np.linspace(a, b, n, endpoint=False))
     pieces.append(k[-1:])

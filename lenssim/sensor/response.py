@@ -52,7 +52,8 @@ def response_for(cfg, optics, n_channels: int, qe: bool | None = None) -> np.nda
     lo, hi = min(b[0] for b in bands), max(b[1] for b in bands)
     curves = {"sensor.qe_curve": cfg.qe}
     if cfg.is_colour:
-        curves.update({f"sensor.filter_curves.{c}": f for c, f in zip("RGB", cfg.filters) if f is not None})
+        curves.update({f"sensor.filter_curves.{c}": f for c, f in zip("RGB", cfg.filters, strict=True)
+                       if f is not None})
     check_overlap(curves, lo, hi)
     return _response_cached(cfg.qe, cfg.filters, bands)
 

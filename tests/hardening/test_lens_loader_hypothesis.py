@@ -12,6 +12,7 @@ lenses, so that many are accepted and reach the focusing code), with hostile num
 from __future__ import annotations
 
 import math
+import os
 import tempfile
 from pathlib import Path
 
@@ -24,7 +25,10 @@ from lenssim.lenssystem.readers import READERS, load_lens
 
 pytestmark = pytest.mark.filterwarnings("error")
 
-SETTINGS = settings(max_examples=60, deadline=None, database=None,
+#: The same examples every run (CI must not fail on a lens no commit changed); set
+#: LENSSIM_HYPOTHESIS_EXPLORE=1 to draw new ones (how the subnormal V_d of test_media.py was found).
+DERANDOMIZE = not os.environ.get("LENSSIM_HYPOTHESIS_EXPLORE")
+SETTINGS = settings(max_examples=60, deadline=None, database=None, derandomize=DERANDOMIZE,
                     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 HOSTILE = st.sampled_from([math.nan, math.inf, -math.inf, 0.0, -0.0, 1e300, -1e300, 1e-300, 5e-324])
 
@@ -155,7 +159,7 @@ def test_any_text_or_bytes_is_loaded_or_refused_in_one_line(suffix, content):
         loaded_or_refused(written(Path(folder), "any" + suffix, content))
 
 
-@settings(max_examples=15, deadline=None, database=None,
+@settings(max_examples=15, deadline=None, database=None, derandomize=DERANDOMIZE,
           suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(spec=lens(), focus_m=st.one_of(st.none(), st.floats(1e-3, 1e3)))
 def test_lens_info_reports_or_refuses_in_one_line(tmp_path, capsys, spec, focus_m):

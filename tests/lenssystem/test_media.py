@@ -153,7 +153,10 @@ def test_air_in_any_case():
     ({"n_d": 1.5}, "lenses/x.toml: surfaces[3].medium.V_d: missing: a model glass needs n_d and V_d "
                    "(V_d = inf: no dispersion)"),
     ({"n_d": 0.9, "V_d": 60}, "lenses/x.toml: surfaces[3].medium.n_d: must be 1 ≤ n_d ≤ 4 (got 0.9)"),
-    ({"n_d": 1.5, "V_d": -3}, "lenses/x.toml: surfaces[3].medium.V_d: must be > 0, or inf for no dispersion (got -3)"),
+    ({"n_d": 1.5, "V_d": -3}, "lenses/x.toml: surfaces[3].medium.V_d: must be >= 1, or inf for no dispersion (got -3)"),
+    # found by hypothesis: a subnormal V_d made the Cauchy fit's B overflow float64
+    ({"n_d": 1.5, "V_d": 2.2250738585e-313},
+     "lenses/x.toml: surfaces[3].medium.V_d: must be >= 1, or inf for no dispersion (got 2.22507e-313)"),
     ({"n_d": math.nan, "V_d": 50}, "lenses/x.toml: surfaces[3].medium.n_d: must be 1 ≤ n_d ≤ 4 (got nan)"),
     ({"n_d": "1.5", "V_d": 50}, "lenses/x.toml: surfaces[3].medium.n_d: must be a number (got '1.5')"),
     (7, 'lenses/x.toml: surfaces[3].medium: must be "air", a glass name, { glass, catalog } or { n_d, V_d } '

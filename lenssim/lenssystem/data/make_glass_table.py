@@ -41,7 +41,7 @@ OUT = Path(__file__).with_name("glasses.csv")
 
 
 def rows():
-    for catalog, module, cls, fname, formula, _ in CATALOGS:
+    for catalog, module, cls, _fname, formula, _ in CATALOGS:
         mod = importlib.import_module(f"opticalglass.{module}")
         cat = getattr(mod, cls)()
         for source_name in cat.get_glass_names():

@@ -46,7 +46,7 @@ def read_pbrt_lens(path: str | os.PathLike, source: str | None = None) -> Prescr
         if len(tokens) != 4:
             raise ConfigError(source, where, f"expected 4 numbers ({COLUMNS}), got {len(tokens)}")
         values = []
-        for name, token in zip(COLUMNS.split(), tokens):
+        for name, token in zip(COLUMNS.split(), tokens, strict=True):
             try:
                 value = float(token)
             except ValueError:

@@ -36,7 +36,7 @@ from pathlib import Path
 
 from lenssim.errors import ChoiceError, ConfigError, RangeError
 from lenssim.lenssystem import catalog
-from lenssim.lenssystem.media import AIR, model_glass
+from lenssim.lenssystem.media import AIR, MIN_ABBE, model_glass
 from lenssim.lenssystem.prescription import Medium, Prescription, Surface
 from lenssim.lenssystem.readers._text import read_lens_text
 
@@ -89,7 +89,7 @@ def read_zemax_lens(path: str | os.PathLike, source: str | None = None) -> Presc
         where = f"line {number}"
         cur = surfs[-1] if surfs else None
 
-        def num(i: int, what: str = cmd, allow_inf: bool = False) -> float:
+        def num(i: int, what: str = cmd, allow_inf: bool = False, *, args=args, where=where, cmd=cmd) -> float:
             if len(args) <= i:
                 raise ConfigError(source, where, f"{what}: expected a number after {cmd}")
             token = args[i]
@@ -216,8 +216,9 @@ def _medium(s: _Surf, catalogs, unit, source) -> Medium:
                                              "(…), with numbers") from None
         if not (math.isfinite(n_d) and 1.0 <= n_d <= 4.0):
             raise RangeError(source, where, f"GLAS ___BLANK: n_d {n_d:g} (must be 1 ≤ n_d ≤ 4)")
-        if not (math.isfinite(V_d) and V_d >= 0):
-            raise RangeError(source, where, f"GLAS ___BLANK: V_d {V_d:g} (must be > 0, or 0 for no dispersion)")
+        if not (math.isfinite(V_d) and (V_d == 0 or V_d >= MIN_ABBE)):
+            raise RangeError(source, where, f"GLAS ___BLANK: V_d {V_d:g} (must be >= {MIN_ABBE:g}, or 0 for no "
+                                            "dispersion)")
         if dpgf != 0:
             raise ConfigError(source, where, f"GLAS ___BLANK: a partial-dispersion offset ΔPgF = {dpgf:g} is not "
                                              "supported (lenssim's model glass has n_d and V_d only: set it to 0)")
