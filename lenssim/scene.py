@@ -2,7 +2,7 @@
 
 This is the boundary where file units (mm, µm, degrees) become SI (metres, radians) and
 where every value is checked. Everything downstream receives a validated :class:`Scene`.
-The file format is documented in the README ("Scene files"); the keys of the file's own
+The file format is documented in docs/scene-files.md; the keys of the file's own
 tables are declared in :mod:`lenssim.scene_keys`, the reference: each
 :class:`~lenssim.schema.Field` gives kind, default, unit and range.
 """

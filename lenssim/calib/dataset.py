@@ -257,7 +257,7 @@ def default_sampler(raw: dict, scene) -> str | None:
     image; :func:`lenssim.samplers.samples_taken`: ldsampler keeps powers of 4 from 4 on), else
     ``independent``, so the samples taken are the samples asked. In benchmarks/bench_calib_samplers.py
     (1280×960 checkerboard views) the two gave the smallest corner errors per render second of the
-    five samplers at 16, 64 and 256 spp (README: calibration accuracy per second)."""
+    five samplers at 16, 64 and 256 spp (docs/calibration.md: calibration accuracy per second)."""
     render = raw.get("render")
     if isinstance(render, dict) and "sampler" in render:
         return None

@@ -7,7 +7,7 @@ length to the distance:  f(d) = m·d / (1 + m),  m = f₀/(d₀ − f₀)  (pinh
 Everything at another distance changes size: a background plane Δ behind the subject is
 imaged at scale z'/(d + Δ) = m·d/(d + Δ), so moving back (d up) while zooming in makes the
 background grow by  [d₁/(d₁ + Δ)] / [d₀/(d₀ + Δ)]  while the subject stays put — the
-"Vertigo effect" (field of view against focal length; README, "Depth of field and the dolly zoom").
+"Vertigo effect" (field of view against focal length; docs/dof.md).
 
 The scene names its markers: small emissive spheres ``subject_*`` (at least two, e.g. top and
 bottom, at one depth) and ``background_*`` (two, far behind). The subject's distance d₀ is

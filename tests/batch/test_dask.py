@@ -109,7 +109,7 @@ def test_local_dask_cluster_without_a_scheduler(tmp_path, monkeypatch):
 
 
 def test_dask_scheduler_and_worker_commands(tmp_path):
-    """The README's multi-machine recipe on one machine: `dask scheduler` and `dask worker`
+    """The documentation's (docs/batch.md) multi-machine recipe on one machine: `dask scheduler` and `dask worker`
     processes started here, plain workers with no lenssim set-up of their own."""
     import socket
     import subprocess

@@ -1,4 +1,4 @@
-"""The README's dask-jobqueue SLURM recipe, end to end, with stand-ins for ``sbatch`` and
+"""The dask-jobqueue SLURM recipe of docs/batch.md, end to end, with stand-ins for ``sbatch`` and
 ``scancel``: each "job" runs dask-jobqueue's own job script on this machine, so the workers are
 started exactly as a SLURM node would start them. The batch they render is byte-identical to
 the local path. (What this cannot show: a real SLURM scheduler's queueing and node allocation.)"""
@@ -43,7 +43,7 @@ def test_slurm_recipe_renders_the_same_files(tmp_path, monkeypatch):
     local = tmp_path / "local"
     assert run_batch(sweep_file, local, progress="none").exit_code == 0
 
-    # the README's recipe, sized for this machine: 2 jobs of 1 core
+    # the documented recipe, sized for this machine: 2 jobs of 1 core
     cluster = dask_jobqueue.SLURMCluster(queue="compute", cores=1, processes=1, memory="2GB", walltime="00:10:00",
                                          job_script_prologue=["export DRJIT_NUM_THREADS=1"], python=sys.executable,
                                          interface="lo", scheduler_options={"dashboard_address": ":0"})

@@ -1,7 +1,7 @@
 """Calibration datasets: targets, poses, truth, exports, and OpenCV recovering the truth.
 
 Default tests render small (320×240 .. 640×480, few views, low spp); the full-size acceptance
-check the README's figures come from (1280×960, 20 views) is marked slow.
+check docs/calibration.md's figures come from (1280×960, 20 views) is marked slow.
 """
 
 import json

@@ -34,7 +34,7 @@ def _documented() -> list[tuple[str, str, bool]]:
     """(where, the text after ``lenssim ``, whether it is a whole command line) for every command
     the documentation shows or mentions."""
     found = []
-    for path in [ROOT / "README.md", ROOT / "sweeps" / "README.md"]:
+    for path in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")), ROOT / "sweeps" / "README.md"]:
         in_code = False
         for n, line in enumerate(path.read_text().splitlines(), 1):
             if line.startswith("```"):

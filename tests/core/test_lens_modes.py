@@ -1,5 +1,5 @@
 """The two lens modes — warp (render ideal, resample) and rays (distort the sensor's rays) —
-give the same geometry (within 0.02 px, README "Measured") and the same vignetting."""
+give the same geometry (within 0.02 px, docs/performance.md) and the same vignetting."""
 
 import numpy as np
 import pytest

@@ -5,7 +5,7 @@ similarity (pinhole) or an affine map, so the centroid of a disk's image is exac
 projection of its centre (a sphere's is not). Box-filtered pixels integrate the image, and
 the centroid of the pixel values equals the continuous centroid up to ~0.005 px for disks
 several pixels wide (Sheppard; sawtooth term of the disk's Fourier transform).
-Targets (README, "Measured"): mean <= 0.02 px, max <= 0.05 px.
+Targets (docs/performance.md): mean <= 0.02 px, max <= 0.05 px.
 """
 
 import numpy as np

@@ -72,9 +72,18 @@ def _toml_blocks(path: Path):
         yield tomllib.loads("\n".join(line[indent:] for line in m.group(2).splitlines()))
 
 
-@pytest.mark.parametrize("doc,schema_args", [("README.md", ["schema"]), ("sweeps/README.md", ["schema", "--sweep"])])
+#: The documentation: the front page and the site's pages.
+DOCS = ["README.md", *sorted(f"docs/{p.name}" for p in (REPO / "docs").glob("*.md"))]
+
+
+def docs_text() -> str:
+    return "\n\n".join((REPO / doc).read_text(encoding="utf-8") for doc in DOCS)
+
+
+@pytest.mark.parametrize("doc,schema_args", [*((doc, ["schema"]) for doc in DOCS),
+                                             ("sweeps/README.md", ["schema", "--sweep"])])
 def test_readme_examples_pass_the_schema(capsys, doc, schema_args):
-    """Every TOML example of the README (scene fragments) and of sweeps/README.md (sweep files)."""
+    """Every TOML example of the documentation (scene fragments) and of sweeps/README.md (sweep files)."""
     import json
 
     assert main(schema_args) == 0
@@ -82,7 +91,7 @@ def test_readme_examples_pass_the_schema(capsys, doc, schema_args):
     schema.pop("required")  # fragments: a [lens] example has no [camera]
     validator = jsonschema.Draft202012Validator(schema)
     blocks = list(_toml_blocks(REPO / doc))
-    assert blocks
+    assert blocks or doc not in ("docs/scene-files.md", "sweeps/README.md")
     for block in blocks:
         assert not [f"{list(e.absolute_path)}: {e.message}" for e in validator.iter_errors(block)]
 
@@ -102,7 +111,7 @@ def _expand(text: str) -> list[str]:
 def test_readme_lens_table_names_the_schema_keys_and_defaults():
     from lenssim.lens.config import AXIAL_FIELDS, DISTORTION_FIELDS, TCA_FIELDS
 
-    text = (REPO / "README.md").read_text(encoding="utf-8")
+    text = docs_text()
     rows = {m.group(1).strip(): m.group(2) for m in re.finditer(r"^\| ([a-z_0-9 /]+) \| (.*?) \|", text, re.M)}
     same = lambda names, fields: sorted(names) == sorted(fields)  # noqa: E731
     assert same(_expand(rows["opencv"]), DISTORTION_FIELDS["opencv"])
@@ -123,7 +132,7 @@ def _paragraph(text: str, start: str) -> str:
 def test_readme_sensor_keys_are_the_schema_keys():
     from lenssim.sensor.config import SENSOR_FIELDS
 
-    text = _paragraph((REPO / "README.md").read_text(encoding="utf-8"), "Keys (file units").split("Shipped sensors")[0]
+    text = _paragraph(docs_text(), "Keys (file units").split("Shipped sensors")[0]
     named = {m.group(1) for m in re.finditer(r"`\[?([a-z_]+)\]?(?: = [^`]*)?`", text)}
     assert named <= set(SENSOR_FIELDS)
     assert set(SENSOR_FIELDS) - named <= {"name", "description", "reference", "preset", "file"}  # told above
@@ -132,7 +141,7 @@ def test_readme_sensor_keys_are_the_schema_keys():
 def test_readme_material_and_light_keys_are_schema_keys():
     from lenssim.scene_keys import LIGHT_FIELDS, MATERIAL_FIELDS, TEXTURE_FIELDS
 
-    text = _paragraph((REPO / "README.md").read_text(encoding="utf-8"), "Material keys:")
+    text = _paragraph(docs_text(), "Material keys:")
     materials, lights = text.split("Lights:", 1)
     for table, part in ((MATERIAL_FIELDS, materials.split(";")[0]), (LIGHT_FIELDS, lights)):
         for m in re.finditer(r"((?:`[a-z]+`/?)+) \(([^)]*)\)", part):

@@ -249,7 +249,7 @@ RESUMED = {
 @pytest.mark.parametrize("how", list(RESUMED), ids=list(RESUMED))
 def test_resume_renders_again(how, tmp_path, capfd, monkeypatch):
     """A manifest whose records are corrupted is no reason for a traceback: those frames are
-    rendered again (the README's contract) and recorded anew, and nothing outside the batch
+    rendered again (the documented contract, docs/batch.md) and recorded anew, and nothing outside the batch
     folder is read as a frame or changed."""
     proj = make_project(tmp_path)
     outside = tmp_path / "outside"
