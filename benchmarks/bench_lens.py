@@ -60,7 +60,8 @@ def scene_text(model: str, width: int, height: int, spp: int, pitch_um: float, f
         cam.pop(key, None)
     cam.update(model=model, resolution=[width, height], pixel_pitch_um=pitch_um, f_number=f_number,
                focus_distance_m=0.75)
-    cam["principal_point_px"] = [cam["principal_point_px"][0] * width / 640, cam["principal_point_px"][1] * height / 480]
+    cam["principal_point_px"] = [cam["principal_point_px"][0] * width / 640,
+                                 cam["principal_point_px"][1] * height / 480]
     if model == "lens":
         cam["lens_file"] = DGAUSS.as_posix()
     else:

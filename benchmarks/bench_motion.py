@@ -92,7 +92,8 @@ def main(argv=None) -> int:
             times[name].append(time.perf_counter() - t0)
     samples = args.width * args.height * args.spp
     print(f"frame {args.width}×{args.height}, {args.spp} spp, scenes/checkerboard.toml, {args.repeat} rounds "
-          f"(order rotating), lenssim.render on one Renderer (radiance + truth), one loaded scene; Mitsuba scene loads: "
+          f"(order rotating), lenssim.render on one Renderer (radiance + truth), one loaded scene; "
+          f"Mitsuba scene loads: "
           f"{renderer.loads}")
     for name in names:
         best = min(times[name])

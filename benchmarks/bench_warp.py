@@ -25,7 +25,8 @@ weights to 1/32 px), and the same ratio of process CPU time (all threads; steadi
 time on a machine that other work shares), the first call's time and the map build's alone
 (``warp._source_maps``: the float64 lens model evaluated on the device, every output pixel,
 rounded to float32 maps; "3 maps" at 4096×3072 is the 12 MP TCA map), and the load average
-before and after (a ratio is only worth quoting when both are low). ``--render-spp N`` also renders scenes/checkerboard.toml at the first size
+before and after (a ratio is only worth quoting when both are low). ``--render-spp N`` also
+renders scenes/checkerboard.toml at the first size
 with N spp and prints the 2× warp's share of a 64-spp render.
 """
 
@@ -192,7 +193,8 @@ def main(argv=None):
     import drjit as dr
 
     print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())} (quiet: < 0.3 on 2 cores)")
-    print(f"backend {BACKEND}; threads: Dr.Jit {dr.thread_count()}, OpenCV {cv2.getNumThreads()}; cpu count {os.cpu_count()}; "
+    print(f"backend {BACKEND}; threads: Dr.Jit {dr.thread_count()}, OpenCV {cv2.getNumThreads()}; "
+          f"cpu count {os.cpu_count()}; "
           f"{args.repeat} interleaved rounds")
     print(f"{'size':>9} | {'lens':<6} | {'work':<24} | {'OpenCV ms':>9} | {'lenssim ms dev→np / np':>22} | "
           f"{'OpenCV/lenssim dev→np':>27} | {'np→np':>21} | {'max |Δ|':>7}")

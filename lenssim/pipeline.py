@@ -223,7 +223,8 @@ def write_outputs(frame, out_dir: Path, basename: str, settings=None) -> list[Pa
     (the truth plus ``files``); returns the paths. ``basename`` must be a plain file stem
     (checked again here, so no name can place a file outside ``out_dir``).
 
-    The EXR holds RGB (or Y), Z (the depth map) and the sensor's electrons (:func:`lenssim.formats.exr.electrons_channels`), and the
+    The EXR holds RGB (or Y), Z (the depth map) and the sensor's electrons
+    (:func:`lenssim.formats.exr.electrons_channels`), and the
     camera and truth in its header (:func:`lenssim.formats.exr.exr_attributes`); the PNG shows the sensor's preview
     when there is one, else the radiance's.
 
@@ -286,7 +287,8 @@ def _write_frame_files(frame, out_dir: Path, basename: str, settings) -> list[Pa
         written.append(out_dir / f"{basename}_raw.tiff")
     json_path = out_dir / f"{basename}.json"
     truth = dict(frame.truth)
-    truth["files"] = {(p.suffix.lstrip(".") if p.stem == basename else p.stem[len(basename) + 1:] + p.suffix.replace(".", "_")):
+    truth["files"] = {(p.suffix.lstrip(".") if p.stem == basename
+                       else p.stem[len(basename) + 1:] + p.suffix.replace(".", "_")):
                       p.name for p in written}
     write_s = time.perf_counter() - t_write
     if frame.timings_s is not None:

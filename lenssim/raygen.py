@@ -133,7 +133,8 @@ class _LenssimSensorMethods:
 
         backend = "cuda" if mi.variant().startswith("cuda") else "llvm"
         self.lens_rays = {"lens": lens, "channel": int(channel), "K": np.asarray(camera.K, np.float64),
-                          "size": tuple(size) if size is not None else (camera.width, camera.height), "xp": dr_math(backend),
+                          "size": tuple(size) if size is not None else (camera.width, camera.height),
+                          "xp": dr_math(backend),
                           "aperture_radius": camera.lens_radius_m or None,
                           "object_distance": camera.focus_distance_m or math.inf}
 
@@ -450,7 +451,8 @@ def sensor_class():
     variant = mi.variant()
     cls = _CLASSES.get(variant)
     if cls is None:
-        methods = {k: v for k, v in vars(_LenssimSensorMethods).items() if not k.startswith("__") or k in ("__init__", "__doc__")}
+        methods = {k: v for k, v in vars(_LenssimSensorMethods).items()
+                   if not k.startswith("__") or k in ("__init__", "__doc__")}
         methods["_mitsuba_base"] = mi.Sensor
         cls = type("LenssimSensor", (mi.Sensor,), methods)
         _CLASSES[variant] = cls

@@ -140,8 +140,10 @@ def from_dict(raw: dict, source: str = "<dict>", base_dir: str | os.PathLike = "
         raise ConfigError(source, "render.outputs", "must include 'exr' with depth_map = true (the depth is "
                                                     "the EXR's Z channel)")
     camera = build_camera(source, check_table(source, "camera.", top["camera"], CAMERA_FIELDS), base_dir)
-    objects = [check_object(source, i, o, base_dir) for i, o in enumerate(_list_of_tables(source, "objects", top["objects"]))]
-    lights = [check_light(source, i, o, base_dir) for i, o in enumerate(_list_of_tables(source, "lights", top["lights"]))]
+    objects = [check_object(source, i, o, base_dir)
+               for i, o in enumerate(_list_of_tables(source, "objects", top["objects"]))]
+    lights = [check_light(source, i, o, base_dir)
+              for i, o in enumerate(_list_of_tables(source, "lights", top["lights"]))]
     _check_one_environment(source, lights)
     base = None
     if top["base"]:
@@ -245,7 +247,8 @@ def _pose(source, c, prefix: str = "camera.") -> tuple[np.ndarray, np.ndarray]:
     by_look = c["position"] is not None or c["look_at"] is not None
     by_rt = c["rotation"] is not None or c["translation"] is not None
     if by_look and by_rt:
-        raise ConfigError(source, f"{prefix}rotation", "give the pose either by position/look_at/up or by rotation/translation, not both")
+        raise ConfigError(source, f"{prefix}rotation",
+                          "give the pose either by position/look_at/up or by rotation/translation, not both")
     if by_rt:
         if c["rotation"] is None or c["translation"] is None:
             raise ConfigError(source, f"{prefix}rotation", "rotation and translation go together")
@@ -255,7 +258,8 @@ def _pose(source, c, prefix: str = "camera.") -> tuple[np.ndarray, np.ndarray]:
             raise ConfigError(source, f"{prefix}rotation", str(exc)) from None
         return r, np.asarray(c["translation"], np.float64)
     if c["position"] is None or c["look_at"] is None:
-        raise ConfigError(source, f"{prefix}position", "the pose is required: position + look_at (+ up), or rotation + translation")
+        raise ConfigError(source, f"{prefix}position",
+                          "the pose is required: position + look_at (+ up), or rotation + translation")
     try:
         r = frames.rotation_look_at(c["position"], c["look_at"], c["up"])
     except frames.LookAtError as exc:
@@ -308,7 +312,8 @@ def build_camera(source: str, c: dict, base_dir: Path = Path(".")) -> Camera:
         focus = need("focus_distance_m", "for the thin lens")
         if focus <= f:
             raise ConfigError(source, "camera.focus_distance_m",
-                              f"must be greater than the focal length ({f:g} m): nothing closer can be focused (got {focus:g})")
+                              f"must be greater than the focal length ({f:g} m): "
+                              f"nothing closer can be focused (got {focus:g})")
         if f_number is None and aperture is None:
             raise ConfigError(source, "camera.f_number", "is required for the thin lens (or aperture_diameter_mm)")
         aperture = aperture if aperture is not None else f / f_number
@@ -341,7 +346,8 @@ def build_camera(source: str, c: dict, base_dir: Path = Path(".")) -> Camera:
                 raise ConfigError(source, "camera.magnification", "needs pixel_pitch_um or sensor_width_mm")
             affine_scale = (c["magnification"] / pitch[0], c["magnification"] / pitch[1])
         else:
-            raise ConfigError(source, "camera.view_width_m", "is required for the orthographic model (or magnification)")
+            raise ConfigError(source, "camera.view_width_m",
+                              "is required for the orthographic model (or magnification)")
         K = intrinsics_matrix(affine_scale[0], affine_scale[1], cx, cy, c["skew_px"])
         return Camera(model, width, height, K, rotation, translation, focal_length_m=f, pixel_pitch_m=pitch,
                       f_number=f_number, aperture_diameter_m=aperture, affine_scale=affine_scale)
@@ -446,7 +452,8 @@ def check_spectrum(source, key, value, base_dir):
         return value
     kind = value.get("type")
     if not isinstance(kind, str) or kind not in TEXTURE_FIELDS:
-        raise ConfigError(source, f"{key}.type", f"must be one of {', '.join(map(repr, TEXTURE_FIELDS))} (got {kind!r})")
+        raise ConfigError(source, f"{key}.type",
+                          f"must be one of {', '.join(map(repr, TEXTURE_FIELDS))} (got {kind!r})")
     tex = check_table(source, f"{key}.", value, TEXTURE_FIELDS[kind])
     for k in ("color0", "color1"):
         if k in tex and isinstance(tex[k], dict):
@@ -535,7 +542,8 @@ def check_object(source, index, table, base_dir) -> dict:
     if kind == "cylinder" and (o["p0"] is None) != (o["p1"] is None):
         raise ConfigError(source, f"{key}.p1", "p0 and p1 go together")
     if kind not in ("sphere", "cylinder") and (o["radius"] is not None or o["center"] is not None):
-        raise ConfigError(source, f"{key}.radius", f"radius/center only apply to spheres and cylinders (type is {kind!r})")
+        raise ConfigError(source, f"{key}.radius",
+                          f"radius/center only apply to spheres and cylinders (type is {kind!r})")
     _check_not_degenerate(source, key, o)
     o["material"] = check_material(source, f"{key}.material", o["material"], base_dir)
     if o["emitter"] is not None:

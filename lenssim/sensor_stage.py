@@ -5,7 +5,8 @@ model's business).
 The image it gets is the radiance after the lens stages; it leaves that image as it is (the EXR
 keeps the radiance) and puts its products on the frame: electrons (the EXR's ``electrons`` plane,
 or ``electrons.R/G/B`` for a three-colour frame), the raw DN (``_raw.png`` / ``_raw.tiff``) and the
-sRGB preview (the PNG). Its truth entry is ``sensor`` (the configuration, the frame statistics, the raw encoding) and, in a
+sRGB preview (the PNG). Its truth entry is ``sensor`` (the configuration, the frame statistics,
+the raw encoding) and, in a
 spectral render, the channels' names and unit (each channel is one sensor colour).
 """
 
@@ -43,7 +44,8 @@ class SensorStage(Stage):
         from lenssim.sensor.pipeline import Optics, simulate
 
         camera, scene = ctx.camera, ctx.scene
-        m = thinlens.magnification(camera.focal_length_m, camera.focus_distance_m) if camera.model == "thinlens" else 0.0
+        m = (thinlens.magnification(camera.focal_length_m, camera.focus_distance_m)
+             if camera.model == "thinlens" else 0.0)
         f_number = camera.f_number
         if camera.lens_system is not None:  # its film holds radiance × relative illumination
             f_number, m = camera.lens_system.working_f_number, 0.0

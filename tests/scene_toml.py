@@ -55,13 +55,15 @@ def checker(color0=0.05, color1=0.9, scale=(5.0, 3.5)) -> dict:
 
 #: a checkerboard rectangle at the origin facing a camera on -z (scale in metres)
 def checker_rect(scale=(0.15, 0.105, 1.0), **material) -> dict:
-    return {"type": "rectangle", "scale": list(scale), "rotation_deg": [0.0, 180.0, 0.0], "material": checker(**material)}
+    return {"type": "rectangle", "scale": list(scale), "rotation_deg": [0.0, 180.0, 0.0],
+            "material": checker(**material)}
 
 
 #: a camera (pinhole unless ``model`` says) at ``position``, looking at ``look_at``; ``keys`` go between
 #: the resolution and the position
 def pinhole(resolution, position, look_at=(0, 0, 0), model="pinhole", **keys) -> dict:
-    return {"model": model, "resolution": list(resolution), **keys, "position": list(position), "look_at": list(look_at)}
+    return {"model": model, "resolution": list(resolution), **keys, "position": list(position),
+            "look_at": list(look_at)}
 
 
 

@@ -171,7 +171,8 @@ def _check_charuco(t: dict, where: _Where) -> None:
     markers = t["cols"] * t["rows"] // 2
     if markers > d.bytesList.shape[0]:
         raise where.error("target", "cols", f"a {t['cols']}×{t['rows']} charuco board needs {markers} markers; "
-                                            f"{t['dictionary']} has {d.bytesList.shape[0]} (choose a larger dictionary)")
+                                            f"{t['dictionary']} has {d.bytesList.shape[0]} "
+                                            f"(choose a larger dictionary)")
     if not d.markerSize + 2 < t["bits_per_square"]:
         raise where.error("target", "bits_per_square", f"must exceed the marker's {d.markerSize + 2} bits "
                                                        f"({t['dictionary']}: {d.markerSize} + a 1-bit border; got "

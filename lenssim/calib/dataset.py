@@ -401,7 +401,8 @@ def build(calib_path, out_dir, *, views=None, seed=None, target_overrides=None, 
             R = np.asarray(vt["camera"]["R"])
             t = np.asarray(vt["camera"]["t"])
             pc = obj @ R.T + t
-            tca = bool(lens_truth and lens_truth.get("chromatic") and lens_truth["chromatic"].get("model") == "tca_poly3")
+            tca = bool(lens_truth and lens_truth.get("chromatic")
+                       and lens_truth["chromatic"].get("model") == "tca_poly3")
             system = is_lens_system(lens_truth)
             if system:
                 from lenssim.projection import project_truth

@@ -5,7 +5,8 @@ points, so that over the session the board visits every region, corners included
 distance drawn from a range, tilted about the board's x and y axes by up to ``max_tilt_deg``
 (stratified: every view draws from its own slice of the tilt range, in shuffled order) and
 rolled by up to ``max_roll_deg``. A view is accepted when every point is inside the image with
-``margin_px`` to spare and the whole sheet (its white border) with ``margin_px / 4`` (after the full lens model, in every rig camera); otherwise the aim point
+``margin_px`` to spare and the whole sheet (its white border) with ``margin_px / 4`` (after the
+full lens model, in every rig camera); otherwise the aim point
 is pulled towards the image centre step by step, so boards aimed at a corner end up touching it.
 A chosen ``partial_fraction`` of views instead aims past the image border and keeps views in
 which 30–90 % of the points are visible.

@@ -313,7 +313,8 @@ def _check_dataset(path, data: dict) -> None:
     kinds = ("checkerboard", "circles", "acircles", "charuco")
     if target.get("type") not in kinds:
         raise ConfigError(src, "target.type", f"must be one of {', '.join(kinds)} (got {target.get('type')!r:.40})")
-    size = _numbers(target.get("pattern_size"), (2,), "[cols, rows]: two whole numbers 2..1000", at("target.pattern_size"))
+    size = _numbers(target.get("pattern_size"), (2,), "[cols, rows]: two whole numbers 2..1000",
+                    at("target.pattern_size"))
     if not all(v == int(v) and 2 <= v <= 1000 for v in size):
         raise ConfigError(src, "target.pattern_size", f"must be two whole numbers 2..1000 (got {size.tolist()})")
     n_points = len(_numbers(target.get("object_points"), (-1, 3), "a list of [x, y, z] board points in metres",
@@ -501,7 +502,8 @@ def format_report(rep: dict) -> str:
                 lines.append(f"  {m['model']:<9} {fit_rms:>11} {fit_max:>11} {m['rms_px']:>13.5f} "
                              f"{m['fx_error']:>+10.4f} {m['cx_error']:>+10.4f}")
     for s in rep["stereo"]:
-        lines.append(f"stereo cam0–cam{s['pair'][1]} (cv2.stereoCalibrate, {s['views']} views): RMS {s['rms_px']:.4f} px; "
+        lines.append(f"stereo cam0–cam{s['pair'][1]} (cv2.stereoCalibrate, {s['views']} views): "
+                     f"RMS {s['rms_px']:.4f} px; "
                      f"baseline truth {s['baseline_true_m']:.6f} m, estimate {s['baseline_est_m']:.6f} m "
                      f"({100 * s['baseline_rel_error']:+.4f}%); rotation error {s['rotation_error_deg']:.4f}°")
     d = rep.get("dlt")

@@ -1,6 +1,7 @@
 """Thin-lens optics (Gaussian lens formula), pure functions in SI units.
 
-References: the thin-lens equation 1/f = 1/z + 1/z' (Hecht, *Optics*, 5th ed., §5.2.3); circle of confusion from similar triangles
+References: the thin-lens equation 1/f = 1/z + 1/z' (Hecht, *Optics*, 5th ed., §5.2.3); circle of
+confusion from similar triangles
 (e.g. Ray, *Applied Photographic Optics*, 3rd ed., ch. 15).
 Distances are positive metres measured from the lens along the optical axis.
 """

@@ -44,7 +44,8 @@ def add_parser(sub) -> None:
                    help="fixed override for every frame (repeatable)")
     p.add_argument("--spp", type=int, help="samples per pixel (render.spp)")
     p.add_argument("--seed", type=int, help="sampler seed (render.seed)")
-    p.add_argument("--coc-mm", type=float, help="acceptable circle of confusion in mm (default: sensor diagonal / 1500)")
+    p.add_argument("--coc-mm", type=float,
+                   help="acceptable circle of confusion in mm (default: sensor diagonal / 1500)")
     p.add_argument("--no-plot", action="store_true", help="do not write dof.png (no matplotlib needed)")
     p.add_argument("--no-sheet", action="store_true", help="do not write the contact sheet")
     p.add_argument("--workers", type=int, default=1, metavar="N", help="batch worker processes (default 1)")

@@ -72,7 +72,8 @@ def run(args: argparse.Namespace) -> int:
                 f"(max deviation {s['subject_height_max_dev_pct']:.3f} %)")
         if "background_ratio_end" in s:
             line += (f", background scale ×{s['background_ratio_end']:.4f} (predicted "
-                     f"×{s['background_ratio_predicted_end']:.4f}, max error {s['background_ratio_max_err_pct']:.3f} %)")
+                     f"×{s['background_ratio_predicted_end']:.4f}, "
+                     f"max error {s['background_ratio_max_err_pct']:.3f} %)")
         print(line)
         for path in res["files"].values():
             print(f"  {path}")

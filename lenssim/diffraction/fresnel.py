@@ -92,7 +92,8 @@ def amplitude(r_m, wavelength_m, diameter_m, sensor_distance_m, object_distance_
 def irradiance_per_flux(r_m, wavelength_m, diameter_m, sensor_distance_m, object_distance_m=math.inf):
     """The PSF |U(r)|² / (π a²) (m⁻²: integrates to 1 over the sensor plane) at radii ``r_m`` (m)."""
     a = 0.5 * float(diameter_m)
-    return np.abs(amplitude(r_m, wavelength_m, diameter_m, sensor_distance_m, object_distance_m)) ** 2 / (math.pi * a * a)
+    return np.abs(amplitude(r_m, wavelength_m, diameter_m, sensor_distance_m,
+                            object_distance_m)) ** 2 / (math.pi * a * a)
 
 
 def peak_per_flux(wavelength_m, diameter_m, sensor_distance_m, object_distance_m=math.inf):

@@ -39,7 +39,8 @@ KEY = "lens.diffraction"
 METHOD = ("scalar Fresnel PSF of the circular opening (paraxial Fresnel-Kirchhoff; spherical wave from "
           "object_distance_m) applied exactly through its OTF, the autocorrelation of the pupil with the quadratic "
           "phase pi rho^2/(lambda z_eff) (no truncation) to the rendered image, whose pixels the render "
-          "box-integrated already (no second pixel sinc); rays rendered from the pinhole's centre (the PSF holds the geometric shadow)")
+          "box-integrated already (no second pixel sinc); rays rendered from the pinhole's centre "
+          "(the PSF holds the geometric shadow)")
 
 
 def build(scene, cfg):

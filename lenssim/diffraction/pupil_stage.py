@@ -53,7 +53,8 @@ METHOD = ("per tile and channel: real rays on a grid over the entrance pupil to 
           "(the real pupil's diffraction; the aberrations are in the real-ray render), band-limited: the inverse DFT "
           "of its OTF (the autocorrelation of A) at the kernel grid's frequencies within Nyquist (no pixel box: "
           "the render integrated each pixel), on a grid of 20 lambda N radius (the tail beyond folds in; sum 1); "
-          "tiles blended by bilinear weights on the source image; the frame rendered with a margin of the kernel radius, "
+          "tiles blended by bilinear weights on the source image; "
+          "the frame rendered with a margin of the kernel radius, "
           "convolved, cropped (no mirror)")
 
 

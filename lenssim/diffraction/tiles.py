@@ -10,7 +10,8 @@ that tile's kernel:
     out = Σ_ij k_ij ⊛ (w_ij · image)
 
 — the PSF belongs to the *source* point, so each source pixel's flux is spread whole (each kernel
-sums to 1, the weights to 1; what lands beyond the frame is lost), and the result is continuous across tile boundaries (the weights are):
+sums to 1, the weights to 1; what lands beyond the frame is lost), and the result is continuous
+across tile boundaries (the weights are):
 no seams, the PSF varying linearly between centres (Nagy & O'Leary, "Restoring images degraded by
 spatially variant blur", SIAM J. Sci. Comput. 19 (1998) 1063, the piecewise-constant PSF
 interpolated). Each term is a linear FFT convolution of the weight's support (the tiles around

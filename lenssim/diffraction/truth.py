@@ -50,7 +50,8 @@ def margin_truth(plan, cfg, margin_px, rendered_px) -> dict:
             "rendered_size_px": None if rendered_px is None else [int(v) for v in rendered_px],
             "meaning": "energy_left_out: the fraction of the PSF's energy beyond a straight edge at the margin's "
                        "distance (x: the left and right edges, y: the top and bottom ones), what a uniform scene's "
-                       "edge pixel misses; capped: max_render_area cut the margin, so it leaves out more than energy_asked"}
+                       "edge pixel misses; capped: max_render_area cut the margin, "
+                       "so it leaves out more than energy_asked"}
 
 
 def _px(value_m, pitch):

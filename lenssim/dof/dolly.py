@@ -83,7 +83,8 @@ def plan(scene, frames: int, end_distance_m: float | None = None, subject: str =
     """
     cam = scene.camera
     if cam.model not in ("thinlens", "pinhole"):
-        raise UserError(f"{scene.source}: camera.model: the dolly zoom needs a thinlens or pinhole camera (got {cam.model!r})")
+        raise UserError(f"{scene.source}: camera.model: the dolly zoom needs a thinlens or pinhole camera "
+                        f"(got {cam.model!r})")
     if cam.focal_length_m is None:
         raise UserError(f"{scene.source}: camera.focal_length_mm: the dolly zoom needs a focal length")
     if frames < 2:

@@ -319,7 +319,8 @@ def fit_edge(image, a, b, inside, max_window_px: float = 60.0, diffraction: Diff
     win = max(r + airy + 5.0, 6.0)
     strip = _strip(img.shape, a, b, inside, trim, win, win)
     if strip is None or len(strip[0]) < 20:
-        return dataclasses.replace(nan, message=f"blur ({2 * r + airy:.1f} px) too large for this edge ({length:.0f} px)")
+        return dataclasses.replace(nan, message=f"blur ({2 * r + airy:.1f} px) too large "
+                                                f"for this edge ({length:.0f} px)")
     p, along, across, t, n, length = strip
     res, nn, values = _fit(img, p, a, t, n, length, res.x, diffraction, win)
     lo, hi, off, ang, r = (float(v) for v in res.x)

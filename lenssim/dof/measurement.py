@@ -142,7 +142,8 @@ class TargetMeasurement:
                 "near_limit_m": f"{self.near_m:.6g}", "far_limit_m": f"{self.far_m:.6g}",
                 "in_dof": "yes" if self.in_dof else "no",
                 "thin_lens_px": f"{self.thin_lens_px:.4f}",
-                "pupil_magnification": "" if self.lens_optics is None else f"{self.lens_optics.pupil_magnification:.6g}",
+                "pupil_magnification": ("" if self.lens_optics is None
+                                        else f"{self.lens_optics.pupil_magnification:.6g}"),
                 "efl_mm": "" if self.lens_optics is None else f"{self.lens_optics.efl_m * 1e3:.6g}",
                 **self._diffraction_cells(), **self._pinhole_cells()}
 
@@ -169,7 +170,8 @@ class TargetMeasurement:
         return {"working_f_number": f"{self.working_f_number:.6g}", "wavelength_nm": f"{self.wavelength_m * 1e9:.6g}",
                 "airy_px": f"{self.airy_px:.4f}", "airy_mm": f"{self.airy_m * 1e3:.6g}",
                 "combined_px": f"{self.combined_px:.4f}",
-                "measured_geometric_px": "" if math.isnan(self.measured_geometric_px) else f"{self.measured_geometric_px:.4f}",
+                "measured_geometric_px": ("" if math.isnan(self.measured_geometric_px)
+                                          else f"{self.measured_geometric_px:.4f}"),
                 "geometric_error_pct": pct(self.geometric_error_pct),
                 "total_vs_combined_pct": pct(self.total_vs_combined_pct),
                 "model_total_px": "" if math.isnan(self.model_total_px) else f"{self.model_total_px:.4f}",

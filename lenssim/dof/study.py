@@ -142,7 +142,9 @@ def validate_sweep(doc: dict) -> None:
         raise UserError(str(exc)) from None
     for f in the_plan.frames:
         if f.error:
-            raise UserError(f"frame {f.index} ({', '.join(f'{k}={v}' for k, v in f.params.items() if k != 'render.seed')}): {f.error}")
+            raise UserError(f"frame {f.index} "
+                            f"({', '.join(f'{k}={v}' for k, v in f.params.items() if k != 'render.seed')}): "
+                            f"{f.error}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -223,7 +225,8 @@ def measure_frame(image, camera, targets, frame: str = "", params: dict | None =
     def diffraction_fields(geo, airy, model):
         if diffraction is None:
             return {}
-        return {"model_total_px": float(np.mean(model)) if model else math.nan,"wavelength_m": diffraction.green_wavelength_m, "working_f_number": diffraction.working_f_number,
+        return {"model_total_px": float(np.mean(model)) if model else math.nan,
+                "wavelength_m": diffraction.green_wavelength_m, "working_f_number": diffraction.working_f_number,
                 "airy_m": airy_m, "airy_px": float(np.mean(airy)) if airy else airy_m / camera.pixel_pitch_m[0],
                 "measured_geometric_px": float(np.mean(geo)) if geo else math.nan}
 
@@ -322,7 +325,8 @@ def summary(rows: list[TargetMeasurement], min_blur_px: float = MIN_TESTED_BLUR_
     if any(math.isfinite(r.pinhole_diameter_m) for r in rows):
         from lenssim.dof.pinhole import optimum_summary
 
-        return optimum_summary(rows) or f"{len(rows)} pinhole target measurements (3 diameters or more find the optimum)"
+        return optimum_summary(rows) or (f"{len(rows)} pinhole target measurements "
+                                         f"(3 diameters or more find the optimum)")
     tested = [r for r in rows if r.predicted_px > min_blur_px and math.isfinite(r.measured_px)]
     if not tested:
         return f"no target blurred more than {min_blur_px:g} px"
@@ -421,7 +425,8 @@ def parse_floats(text: str, flag: str, positive: bool = True, maximum: float = m
         try:
             v = float(item)
         except ValueError:
-            raise UserError(f"{flag}: {item!r} is not a number (expected a comma-separated list, e.g. 1.4,2.8)") from None
+            raise UserError(f"{flag}: {item!r} is not a number "
+                            f"(expected a comma-separated list, e.g. 1.4,2.8)") from None
         if not math.isfinite(v) or (positive and v <= 0):
             raise UserError(f"{flag}: values must be positive numbers (got {item})")
         if v > maximum:

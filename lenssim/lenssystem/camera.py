@@ -305,7 +305,8 @@ def _focus_lens(prescription, wavelengths_nm, f_number, focus_distance_m, width,
     object_z = -math.inf if math.isinf(focus_mm) else ep_z - focus_mm
     if not math.isinf(object_z) and object_z >= -1e-9:
         raise ConfigError(source, "camera.focus_distance_m", f"{focus_distance_m:g} m lies inside the lens (its "
-                                                             f"front vertex is {ep_z * 1e-3:.4g} m in front of the camera centre)")
+                                                             f"front vertex is {ep_z * 1e-3:.4g} m "
+                                                             f"in front of the camera centre)")
     sensor_z = image_z_mm(prescription, primary, object_z, ep_z, ep_radius)
     last_z = prescription.vertex_z_mm()[-1]
     if sensor_z is None or sensor_z <= last_z:
@@ -316,7 +317,8 @@ def _focus_lens(prescription, wavelengths_nm, f_number, focus_distance_m, width,
     cx, cy = principal_point
     corners_u = np.array([-0.5, width - 0.5]) - cx
     corners_v = np.array([-0.5, height - 0.5]) - cy
-    film_radius = pupil.FILM_MARGIN * float(np.hypot(np.abs(corners_u).max() * pitch[0], np.abs(corners_v).max() * pitch[1])) * 1e3
+    film_radius = pupil.FILM_MARGIN * float(np.hypot(np.abs(corners_u).max() * pitch[0],
+                                                     np.abs(corners_v).max() * pitch[1])) * 1e3
     bounds = pupil.exit_pupil_bounds(prescription, sensor_z, film_radius, wavelengths_nm, stop_r)
     if not np.any(bounds[:, 1] > bounds[:, 0]):
         raise ConfigError(source, "camera.lens_file",

@@ -81,7 +81,8 @@ def medium_from_spec(spec, source: str | None = None, key: str | None = None) ->
         v = spec.get(k)
         where = f"{key}.{k}" if key else k
         if v is None:
-            raise TypeMismatchError(source, where, "missing: a model glass needs n_d and V_d (V_d = inf: no dispersion)")
+            raise TypeMismatchError(source, where,
+                                    "missing: a model glass needs n_d and V_d (V_d = inf: no dispersion)")
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise TypeMismatchError(source, where, f"must be a number (got {v!r})")
         values[k] = float(v)

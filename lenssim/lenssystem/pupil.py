@@ -8,7 +8,8 @@ pass the whole lens are bounded once per radial sensor position: the sensor radi
 ``BINS`` bins; for each, a dense grid over a square 1.5× the rear semi-diameter is traced from
 sensor points on the +x axis inside the bin, and the box of the grid points that pass (grown by
 one grid cell) is kept; a second grid over that box tightens it (lenssim's addition: the
-margin of one coarse cell would waste half the samples of a small stop). A sensor point at angle φ uses its bin's box rotated by φ (the lens is
+margin of one coarse cell would waste half the samples of a small stop). A sensor point at angle
+φ uses its bin's box rotated by φ (the lens is
 rotationally symmetric). A polygonal stop is bounded by its circumscribed disk, which contains
 it at every rotation.
 

@@ -336,7 +336,8 @@ def _absolutise_paths(t: dict, d: Path) -> dict:
         if isinstance(t.get(k), str):
             t[k] = str(_resolve(d, t[k]))
     if isinstance(t.get("filter_curves"), dict):
-        t["filter_curves"] = {c: (str(_resolve(d, v)) if isinstance(v, str) else v) for c, v in t["filter_curves"].items()}
+        t["filter_curves"] = {c: (str(_resolve(d, v)) if isinstance(v, str) else v)
+                              for c, v in t["filter_curves"].items()}
     return t
 
 

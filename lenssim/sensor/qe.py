@@ -77,7 +77,8 @@ def make_curve(wavelength_nm, value, source: str, key: str, citation: str = "") 
         raise ConfigError(source, key, "contains a non-finite number")
     if np.any(np.diff(wl) <= 0):
         i = int(np.argmax(np.diff(wl) <= 0))
-        raise ConfigError(source, key, f"wavelengths must be strictly increasing (row {i + 2}: {wl[i + 1]:g} nm after {wl[i]:g} nm)")
+        raise ConfigError(source, key, f"wavelengths must be strictly increasing "
+                                       f"(row {i + 2}: {wl[i + 1]:g} nm after {wl[i]:g} nm)")
     if wl[0] <= 0:
         raise ConfigError(source, key, f"wavelengths must be > 0 nm (got {wl[0]:g})")
     if np.any(v < 0) or np.any(v > 1):

@@ -82,7 +82,8 @@ def test_kill_at_random_points_then_resume(tmp_path):
             break
     assert proc.returncode == 0, err
     assert output_digests(out) == output_digests(ref), log
-    assert sorted(output_digests(out)) == sorted(f"k_{i:02d}.{e}" for i in range(N_FRAMES) for e in ("exr", "png", "json"))
+    assert sorted(output_digests(out)) == sorted(f"k_{i:02d}.{e}" for i in range(N_FRAMES)
+                                                 for e in ("exr", "png", "json"))
     recs = manifest_lines(out)                               # no torn line left behind
     ok = collections.Counter(r["index"] for r in recs if r["status"] == "ok")
     assert ok == {i: 1 for i in range(N_FRAMES)}, (ok, log)    # each frame rendered (recorded) once

@@ -85,9 +85,11 @@ def test_name_from_a_value_with_a_slash_is_refused(tmp_path):
     ('scene = "nope.toml"\n', "scene"),
     ('scene = "scene.toml"\nbogus = 1\n', "bogus"),
     ('scene = "scene.toml"\n[[axes]]\nkind = "spiral"\n', "axes.0.kind"),
-    ('scene = "scene.toml"\n[[axes]]\nkind = "zip"\n[axes.values]\n"camera.fx_px" = [1.0]\n"camera.fy_px" = [1.0, 2.0]\n',
+    ('scene = "scene.toml"\n[[axes]]\nkind = "zip"\n[axes.values]\n"camera.fx_px" = [1.0]\n'
+     '"camera.fy_px" = [1.0, 2.0]\n',
      "axes.0.values.camera.fy_px"),
-    ('scene = "scene.toml"\n[[axes]]\nkind = "random"\ncount = 3\n[axes.values]\n"camera.fx_px" = { dist = "uniform", low = 1 }\n',
+    ('scene = "scene.toml"\n[[axes]]\nkind = "random"\ncount = 3\n[axes.values]\n'
+     '"camera.fx_px" = { dist = "uniform", low = 1 }\n',
      "axes.0.seed"),
     ('scene = "scene.toml"\nname = "{nope}"\n', "name"),
 ])

@@ -88,7 +88,8 @@ def test_unreadable_mesh_contents(tmp_path, capsys):
 
 
 def test_missing_texture(tmp_path, capsys):
-    text = replace("radius = 0.5", 'radius = 0.5\nmaterial = { type = "diffuse", reflectance = { type = "bitmap", file = "no.png" } }')
+    text = replace("radius = 0.5",
+                   'radius = 0.5\nmaterial = { type = "diffuse", reflectance = { type = "bitmap", file = "no.png" } }')
     line = run_bad(tmp_path, capsys, text)
     assert "objects[0].material.reflectance.file" in line
 

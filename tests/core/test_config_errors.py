@@ -155,7 +155,8 @@ def test_every_class_is_a_user_error_with_exit_2():
     ('scene = "s.toml"\n[[axes]]\nkind = "grid"\ncount = 3\n', UnknownKeyError, "axes.0.count"),
     ('scene = "s.toml"\n[[axes]]\nkind = "random"\ncount = 2.0\nseed = 1\n', TypeMismatchError, "axes.0.count"),
     ('scene = "s.toml"\n[[axes]]\nkind = "random"\ncount = 0\nseed = 1\n', RangeError, "axes.0.count"),
-    ('scene = "s.toml"\n[[axes]]\nkind = "random"\ncount = 2\nseed = 1\n[axes.values]\na = { dist = "uniform", low = 1 }\n',
+    ('scene = "s.toml"\n[[axes]]\nkind = "random"\ncount = 2\nseed = 1\n[axes.values]\n'
+     'a = { dist = "uniform", low = 1 }\n',
      MissingKeyError, "axes.0.values.a.high"),
     ('scene = "s.toml"\n[[axes]]\nkind = "random"\ncount = 2\nseed = 1\n[axes.values]\na = { dist = "beta" }\n',
      ChoiceError, "axes.0.values.a.dist"),

@@ -37,7 +37,8 @@ def test_fisheye_rays_mode_beyond_ninety_degrees():
         objects.append({"type": "disk", "position": c.tolist(), "scale": 0.12,
                         "rotation_deg": euler_from_matrix(rot).tolist(),
                         "material": {"type": "diffuse", "reflectance": 0.0}, "emitter": {"radiance": 1.0}})
-    scene = scene_mod.from_dict({"render": {"spp": 64, "max_depth": 2}, "camera": cam, "objects": objects, "lens": lens},
+    scene = scene_mod.from_dict({"render": {"spp": 64, "max_depth": 2}, "camera": cam, "objects": objects,
+                                 "lens": lens},
                                 source="<t>")
     result = render_frame(scene)
     predicted = lenssim.project(centres, result.truth)

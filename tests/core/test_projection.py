@@ -48,7 +48,8 @@ def centroid_errors(cam_table, depths_fn, radius_px=3.0, spp=64):
         assert total > 0, f"no marker near {p}"
         errors.append(np.linalg.norm(c - p))
     errors = np.array(errors)
-    print(f"{cam_table['model']}: {len(errors)} markers, centroid error mean {errors.mean():.4f} px, max {errors.max():.4f} px")
+    print(f"{cam_table['model']}: {len(errors)} markers, centroid error mean {errors.mean():.4f} px, "
+          f"max {errors.max():.4f} px")
     return errors, result
 
 
@@ -65,11 +66,13 @@ def test_pinhole_markers_land_on_P():
 
 def test_pinhole_pose_by_rotation_translation():
     rng = np.random.default_rng(2)
-    R = np.array([[0.9950042, 0.0, -0.0998334], [0.0099667, -0.9950042, 0.0993347], [-0.0993347, -0.0998334, -0.9900333]])
+    R = np.array([[0.9950042, 0.0, -0.0998334], [0.0099667, -0.9950042, 0.0993347],
+                  [-0.0993347, -0.0998334, -0.9900333]])
     # make R exactly orthonormal
     u, _, vt = np.linalg.svd(R)
     R = u @ vt
-    cam = {"model": "pinhole", "resolution": [W, H], **FULL_K, "rotation": R.tolist(), "translation": [0.05, -0.02, 0.4]}
+    cam = {"model": "pinhole", "resolution": [W, H], **FULL_K, "rotation": R.tolist(),
+           "translation": [0.05, -0.02, 0.4]}
     errors, _ = centroid_errors(cam, lambda n: rng.uniform(1.0, 2.0, n))
     assert errors.mean() <= 0.02 and errors.max() <= 0.05, errors
 

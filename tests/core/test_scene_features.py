@@ -224,14 +224,16 @@ def test_spot_and_directional_lights():
                                                            "intensity": 5.0, "cutoff_angle_deg": 15.0}]})
     img = lenssim.render(spot).image.mean(axis=2)
     assert img[24, 31] > 0.1 and img[2, 2] == pytest.approx(0.0, abs=1e-6)  # lit centre, dark outside the cone
-    sun = make_scene(cam, base, spp=4, extra={"lights": [{"type": "directional", "direction": [0, 0, 1], "irradiance": 2.0}]})
+    sun = make_scene(cam, base, spp=4,
+                     extra={"lights": [{"type": "directional", "direction": [0, 0, 1], "irradiance": 2.0}]})
     img = lenssim.render(sun).image.mean(axis=2)
     # A white-ish (0.5) Lambertian under irradiance E: radiance = ρ·E/π.
     assert img[24, 31] == pytest.approx(0.5 * 2.0 / np.pi, rel=1e-3)
 
 
 def test_depth_map_is_z_along_optical_axis():
-    cam = {"model": "pinhole", "resolution": [40, 30], "fx_px": 30.0, "position": [0.3, 0, -2.0], "look_at": [0.3, 0, 0]}
+    cam = {"model": "pinhole", "resolution": [40, 30], "fx_px": 30.0, "position": [0.3, 0, -2.0],
+           "look_at": [0.3, 0, 0]}
     scene = make_scene(cam, [{"type": "rectangle", "rotation_deg": [0, 180, 0], "scale": 10.0}], spp=1)
     result = lenssim.render(scene, depth=True)
     np.testing.assert_allclose(result.depth, 2.0, rtol=1e-5)  # a fronto-parallel plane: z, not ray length

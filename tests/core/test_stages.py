@@ -46,8 +46,8 @@ class Doubling(stages.Stage):
 
 
 def test_builtin_registry_order_and_checks():
-    assert stage_registry.registered_names() == ["mechanical_stop", "lens_rays", "diffraction", "lens_warp", "axial_chromatic",
-                                         "sensor"]
+    assert stage_registry.registered_names() == ["mechanical_stop", "lens_rays", "diffraction", "lens_warp",
+                                                 "axial_chromatic", "sensor"]
     with pytest.raises(ValueError, match="registered already"):
         stage_registry.register(type("Dup", (stages.Stage,), {"name": "sensor"}))
     with pytest.raises(ValueError, match="no stage named 'nope'"):

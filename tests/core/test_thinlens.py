@@ -60,7 +60,8 @@ def test_polygonal_aperture_gives_polygonal_bokeh():
     camera = make_scene(cam, [{"type": "sphere", "radius": 0.01}]).camera
     z = 1.0
     world = np.array([[0.0, 0.0, z]]) @ camera.rotation + 0.0
-    world = (np.array([[camera.cx, camera.cy, 1.0]]) @ np.linalg.inv(camera.K).T * z - camera.translation) @ camera.rotation
+    world = ((np.array([[camera.cx, camera.cy, 1.0]]) @ np.linalg.inv(camera.K).T * z - camera.translation)
+             @ camera.rotation)
     scene = make_scene(cam, disk_objects(world, [0.5 * z / camera.fx], camera.rotation, radiance=1000.0), spp=256)
     img = lenssim.render(scene).image.mean(axis=2)
     mask = img > 0.25 * np.median(img[img > 0.05 * img.max()])

@@ -15,7 +15,8 @@ from lenssim.stages import Stage
 from lenssim.timings import STAGE_KEYS, FrameClock, profile_table
 
 SCENE = "\n" + scene_toml(
-    {"spp": 1}, pinhole([32, 24], [0.0, 0.0, -0.75], [0.0, 0.0, 0.0], fx_px=40.0, fy_px=40.0, principal_point_px=[15.5, 11.5]),
+    {"spp": 1}, pinhole([32, 24], [0.0, 0.0, -0.75], [0.0, 0.0, 0.0], fx_px=40.0, fy_px=40.0,
+                        principal_point_px=[15.5, 11.5]),
     objects=[{"type": "rectangle", "scale": [0.15, 0.105, 1.0], "rotation_deg": [0.0, 180.0, 0.0],
               "material": {"type": "diffuse", "reflectance": 0.5}}],
     lights=[CONSTANT_1], tables={"lens.distortion": {"model": "opencv", "k1": -0.1}})

@@ -1,5 +1,6 @@
 """The diffraction stage against analytic references: the Airy pattern (at the pixel centres: the
-render has box-integrated its pixels already, so the stage's kernel is the PSF alone), its first zero 1.22 λN and the 83.8 % inside it, the circular pupil's MTF, the hexagon's
+render has box-integrated its pixels already, so the stage's kernel is the PSF alone), its first
+zero 1.22 λN and the 83.8 % inside it, the circular pupil's MTF, the hexagon's
 spikes following the blade rotation, and the edges (no mirror) (lenssim.diffraction)."""
 
 import math
@@ -213,7 +214,8 @@ def test_transfer_path_agrees_with_an_explicit_zero_padded_convolution():
 def test_sensor_bands_give_the_wavelengths_and_the_band_integral(preset):
     """With a [sensor] and no wavelengths_nm: each channel's band (R 600-700, G 500-600, B 400-500 nm)
     weighted by QE·T·λ; its PSF is the weighted mean of the monochromatic PSFs (checked against a
-    direct sum of Airy patterns at the pixel centres, λN ≥ 2 px), and band_integrate = false uses the mean wavelength."""
+    direct sum of Airy patterns at the pixel centres, λN ≥ 2 px), and band_integrate = false uses the
+    mean wavelength."""
     from lenssim.diffraction.stage import channel_spectra
     from lenssim.sensor.qe import DEFAULT_RGB_BANDS_M
 

@@ -42,7 +42,8 @@ def run_cli(tmp_path, raw, capsys, *extra):
 
 
 @pytest.mark.parametrize("change, needle", [
-    ({"camera": {"model": "thinlens", "focal_length_mm": 50.0, "lens_file": None}}, "'pupil' needs a traced lens system"),
+    ({"camera": {"model": "thinlens", "focal_length_mm": 50.0, "lens_file": None}},
+     "'pupil' needs a traced lens system"),
     ({"diffraction": {"tiles": [0, 3]}}, "lens.diffraction.tiles[0]: must be >= 1"),
     ({"camera": {"resolution": [32, 12]}, "diffraction": {"tiles": [4, 16]}}, "more tiles than the frame has pixels"),
     ({"diffraction": {"pupil_grid": 8}}, "lens.diffraction.pupil_grid: must be >= 16"),

@@ -73,7 +73,8 @@ def test_geometric_part_is_recovered_where_defocus_leads(study):
         if c >= 1.5 * a:
             tested += 1
             err = float(r["measured_geometric_px"]) / c - 1
-            assert abs(err) < 0.025, f"f/{r['f_number']}: geometric {r['measured_geometric_px']} vs c {c}"  # −0.9, −1.4, −1.5 %
+            # −0.9, −1.4, −1.5 %
+            assert abs(err) < 0.025, f"f/{r['f_number']}: geometric {r['measured_geometric_px']} vs c {c}"
     assert tested == 3
 
 

@@ -84,7 +84,8 @@ CASES = [
     case("f-number-tiny", R, "scene.toml", "camera.f_number",
          files=scene('model = "pinhole"', 'model = "thinlens"\nf_number = 1e-300\nfocus_distance_m = 2.0')),
     case("full-well-1e300", R, "scene.toml", "sensor.full_well_e",
-         files=with_sensor(replaced(SENSOR, "full_well_e = 20000.0", "full_well_e = 1e300")) | {"qe.csv": "400,0.5\n700,0.5\n"}),
+         files=with_sensor(replaced(SENSOR, "full_well_e = 20000.0", "full_well_e = 1e300"))
+         | {"qe.csv": "400,0.5\n700,0.5\n"}),
     case("gain-1e300", R, "scene.toml", "sensor.gain_dn_per_e",
          files=with_sensor(replaced(SENSOR, "gain_dn_per_e = 0.2", "gain_dn_per_e = 1e300"))),
     # sensor data files: both the scene and the data file are named

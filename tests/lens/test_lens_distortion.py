@@ -125,7 +125,8 @@ def test_matches_cv2_fisheye_project_points():
         Kr = np.array([[fx, alpha * fx, 640.0], [0, fx * rng.uniform(0.98, 1.02), 480.0], [0, 0, 1.0]])
         th = rng.uniform(0, math.radians(85), 200)
         ph = rng.uniform(0, 2 * math.pi, 200)
-        P = np.column_stack([np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph), np.cos(th)]) * rng.uniform(1, 5, (200, 1))
+        P = (np.column_stack([np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph), np.cos(th)])
+             * rng.uniform(1, 5, (200, 1)))
         ref, _ = cv2.fisheye.projectPoints(P.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), Kr, k, alpha=alpha)
         ours = D.pixels_from_rays(P, Kr, SIZE, D.Distortion("fisheye", tuple(k)))
         np.testing.assert_allclose(ours, ref.reshape(-1, 2), rtol=0, atol=2e-12)  # measured 3.4e-13 px

@@ -97,7 +97,8 @@ def test_axial_ca_blur_matches_dispersion_model():
         predicted.append(coc_px)
         if coc_px < 1.0:
             # in focus: a sharp, pixel-wide edge
-            assert np.count_nonzero((prof > prof.min() + 0.05 * np.ptp(prof)) & (prof < prof.max() - 0.05 * np.ptp(prof))) <= 2
+            assert np.count_nonzero((prof > prof.min() + 0.05 * np.ptp(prof))
+                                    & (prof < prof.max() - 0.05 * np.ptp(prof))) <= 2
             measured.append(0.0)
             continue
         fit = least_squares(lambda p: disk_esf(x, *p) - prof, [(W - 1) / 2, coc_px / 2 * 1.2, prof.min(), prof.max()])

@@ -155,8 +155,10 @@ def test_flux_of_a_bright_patch_is_preserved(name):
         px = allpx[keep]
         assert 0 < keep.sum() < keep.size // 4
         h = 0.5
-        xu = (warp.source_normalized(px + [h, 0], K, SIZE, lens, ch) - warp.source_normalized(px - [h, 0], K, SIZE, lens, ch)) / (2 * h)
-        xv = (warp.source_normalized(px + [0, h], K, SIZE, lens, ch) - warp.source_normalized(px - [0, h], K, SIZE, lens, ch)) / (2 * h)
+        xu = (warp.source_normalized(px + [h, 0], K, SIZE, lens, ch)
+              - warp.source_normalized(px - [h, 0], K, SIZE, lens, ch)) / (2 * h)
+        xv = (warp.source_normalized(px + [0, h], K, SIZE, lens, ch)
+              - warp.source_normalized(px - [0, h], K, SIZE, lens, ch)) / (2 * h)
         xy = warp.source_normalized(px, K, SIZE, lens, ch)
         dA = np.abs(xu[:, 0] * xv[:, 1] - xu[:, 1] * xv[:, 0]) * (1.0 + (xy ** 2).sum(1)) ** -1.5
         flux = (out[..., ch].ravel()[keep] * dA).sum()

@@ -25,7 +25,8 @@ ROOT = Path(__file__).resolve().parents[2]
 LENS_FILES = ("dgauss.50mm.dat", "la1131.zmx")  # a double Gauss (f/2.03 wide open) and a singlet (f/2.18)
 F_NUMBERS = (2.8, 5.6)
 
-SCENE = scene_toml({"spp": 4, "seed": 3, "max_depth": 2}, lens_camera("optics/dgauss.50mm.dat", [32, 24], 200.0, 4.0, 0.75),
+SCENE = scene_toml({"spp": 4, "seed": 3, "max_depth": 2},
+                   lens_camera("optics/dgauss.50mm.dat", [32, 24], 200.0, 4.0, 0.75),
                    objects=[checker_rect()], lights=[CONSTANT_1], blank=True)
 
 SWEEP = """\
@@ -49,7 +50,8 @@ def layout(root: Path, lens_files=tuple(f"optics/{f}" for f in LENS_FILES), spp:
         shutil.copy(ROOT / "lenses" / name, root / "scenes" / "optics" / name)
     (root / "scenes" / "scene.toml").write_text(SCENE)
     path = root / "sweeps" / "sweep.toml"
-    path.write_text(SWEEP.format(spp=spp, lens_files=json.dumps(list(lens_files)), f_numbers=json.dumps(list(F_NUMBERS))))
+    path.write_text(SWEEP.format(spp=spp, lens_files=json.dumps(list(lens_files)),
+                                 f_numbers=json.dumps(list(F_NUMBERS))))
     return path
 
 

@@ -257,7 +257,8 @@ def test_telephoto_blur_follows_the_pupil_magnification_not_the_thin_lens(tmp_pa
 
 def test_dof_refuses_a_model_it_cannot_measure(tmp_path, capsys):
     scene = write_scene(tmp_path, "dgauss.50mm.dat", [("edge_a", 0.0, 1.0, 0.01)], 32, 24, 1.0, spp=1)
-    text = scene.read_text().replace('model = "lens"', 'model = "pinhole"').replace('lens_file = "dgauss.50mm.dat"\n', "")
+    text = scene.read_text().replace('model = "lens"', 'model = "pinhole"') \
+        .replace('lens_file = "dgauss.50mm.dat"\n', "")
     text = text.replace("f_number = 8.0\n", "f_number = 8.0\nfocal_length_mm = 50.0\n")
     scene.write_text(text)
     assert main(["dof", str(scene), "--f-number", "4,8", "-o", str(tmp_path / "out"), "--progress", "none"]) == 2

@@ -143,7 +143,8 @@ def test_air_in_any_case():
     ("N-BK8", 'lenses/x.toml: surfaces[3].medium: unknown glass "N-BK8" in the Schott, Ohara, Hoya, CDGM catalogs '
               "(nearest: N-BK7, N-SSK8, N-LAK8, N-FK58, N-BK10; or give { n_d, V_d })"),
     ({"glass": "N-BK7", "catalog": "Ohara"}, 'lenses/x.toml: surfaces[3].medium: unknown glass "N-BK7" in the Ohara '
-                                             "catalog (nearest: S-BSL7, S-NBH57, S-BSM71, S-BAH27; or give { n_d, V_d })"),
+                                             "catalog (nearest: S-BSL7, S-NBH57, S-BSM71, S-BAH27; "
+                                             "or give { n_d, V_d })"),
     ("F2", 'lenses/x.toml: surfaces[3].medium: glass "F2" is in several catalogs: Schott (F2) and CDGM (F2) '
            '(give the catalog: { glass = "F2", catalog = "Schott" })'),
     ({"glass": "F2", "catalog": "Zeiss"}, 'lenses/x.toml: surfaces[3].medium: unknown glass catalog "Zeiss" '

@@ -383,7 +383,8 @@ def _real_axis_crossing(p, h):
 def _plano_convex(flat_first):
     g = media.model_glass(1.5168)
     if flat_first:
-        return Prescription("convex-plano", (Surface(0.0, 5.0, g, 10.0, is_stop=True), Surface(-25.84, 45.0, AIR, 10.0)))
+        return Prescription("convex-plano", (Surface(0.0, 5.0, g, 10.0, is_stop=True),
+                                             Surface(-25.84, 45.0, AIR, 10.0)))
     return Prescription("plano-convex", (Surface(25.84, 5.0, g, 10.0, is_stop=True), Surface(0.0, 45.0, AIR, 10.0)))
 
 

@@ -42,7 +42,7 @@ SINGLET = """\
 -50 50 1 4
 """
 
-SCENE = """\
+SCENE = ("""\
 [render]
 spp = {spp}
 seed = 3
@@ -61,12 +61,14 @@ focus_distance_m = 0.75
 type = "rectangle"
 scale = [0.15, 0.105, 1.0]
 rotation_deg = [0.0, 180.0, 0.0]
-material = {{ type = "diffuse", reflectance = {{ type = "checkerboard", color0 = 0.05, color1 = 0.9, scale = [5.0, 3.5] }} }}
-
+"""
+         'material = {{ type = "diffuse", reflectance = {{ type = "checkerboard", color0 = 0.05, color1 = 0.9, '
+         'scale = [5.0, 3.5] }} }}\n'
+         """
 [[lights]]
 type = "constant"
 radiance = 1.0
-"""
+""")
 
 
 def write_scene(tmp_path, name="scene.toml", model="lens", w=96, h=72, pitch=20.0, spp=16, extra="", lens=DGAUSS,
@@ -89,14 +91,17 @@ def projected_solid_angle(prescription, sensor_point_mm, wavelength_nm, stop_rad
     z_rear = prescription.vertex_z_mm()[-1]
     dz = sensor_point_mm[2] - z_rear
     rear = prescription.surfaces[-1].semi_diameter_mm
-    reach = math.hypot(rear + math.hypot(*sensor_point_mm[:2]), 0) / math.hypot(rear + math.hypot(*sensor_point_mm[:2]), dz)
+    reach = (math.hypot(rear + math.hypot(*sensor_point_mm[:2]), 0)
+             / math.hypot(rear + math.hypot(*sensor_point_mm[:2]), dz))
     r = reach * np.sqrt(rng.random(n))
     phi = 2 * math.pi * rng.random(n)
     x, y = r * np.cos(phi), r * np.sin(phi)
     directions = np.column_stack([x, y, -np.sqrt(1 - x * x - y * y)])
     origins = np.tile(sensor_point_mm, (n, 1))
-    _, _, alive = trace_numpy(prescription, wavelength_nm, origins, directions, backward=True, stop_radius=stop_radius_mm)
-    return math.pi * reach * reach * alive.mean(), math.pi * reach * reach * math.sqrt(alive.mean() * (1 - alive.mean()) / n)
+    _, _, alive = trace_numpy(prescription, wavelength_nm, origins, directions, backward=True,
+                              stop_radius=stop_radius_mm)
+    return (math.pi * reach * reach * alive.mean(),
+            math.pi * reach * reach * math.sqrt(alive.mean() * (1 - alive.mean()) / n))
 
 
 def test_relative_illumination_matches_independent_exit_pupil(tmp_path):
@@ -273,7 +278,8 @@ def test_point_source_centroids_match_the_traced_spots(tmp_path):
         f'[[objects]]\ntype = "sphere"\ncenter = [{x}, {y}, 0.0]\nradius = 0.002\n'
         'material = { type = "diffuse", reflectance = 0.0 }\nemitter = { radiance = 1.0 }\n' for x, y in field)
     (tmp_path / "lens.dat").write_text(DGAUSS)
-    text = SCENE.format(model="lens", w=128, h=96, pitch=100.0, spp=2048, extra='lens_file = "lens.dat"\nf_number = 4.0')
+    text = SCENE.format(model="lens", w=128, h=96, pitch=100.0, spp=2048,
+                        extra='lens_file = "lens.dat"\nf_number = 4.0')
     text = text.split("[[objects]]")[0] + spheres
     path = tmp_path / "points.toml"
     path.write_text(text)

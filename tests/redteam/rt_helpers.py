@@ -123,7 +123,8 @@ def png_bytes(width: int = 4, height: int = 4, idat: bytes | None = None) -> byt
 
 
 def pfm_bytes(width: int = 2, height: int = 2) -> bytes:
-    return f"PF\n{width} {height}\n-1.0\n".encode() + struct.pack(f"<{3 * width * height}f", *[0.5] * (3 * width * height))
+    return (f"PF\n{width} {height}\n-1.0\n".encode()
+            + struct.pack(f"<{3 * width * height}f", *[0.5] * (3 * width * height)))
 
 
 def make_project(root: Path) -> Path:

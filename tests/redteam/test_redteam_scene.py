@@ -145,7 +145,8 @@ CASES = [
             write("c.ply", "ply\nformat binary_little_endian 1.0\nelement vertex 4000000000\nproperty float x\n"
                            "property float y\nproperty float z\nend_header\n"))),
     C("object-mesh-glb-junk", "objects[0].file",
-      steps(scene(objects=obj(type='"mesh"', radius=None, file='"j.glb"')), write("j.glb", b"glTF\x02\x00\x00\x00junk"))),
+      steps(scene(objects=obj(type='"mesh"', radius=None, file='"j.glb"')),
+            write("j.glb", b"glTF\x02\x00\x00\x00junk"))),
     C("object-mesh-points-only", "objects[0].file",
       steps(scene(objects=obj(type='"mesh"', radius=None, file='"p.obj"')), write("p.obj", "v 0 0 0\nv 1 0 0\n"))),
     # materials and textures
@@ -162,7 +163,8 @@ CASES = [
              '{ type = "diffuse", reflectance = { type = "checkerboard", file = "tex.png" } }'),
     C("object-bitmap-huge-header", "objects[0].material.reflectance.file",
       steps(scene(objects=obj(material=SPHERE_TEX % "big.png")),
-            lambda p, r: (p / "big.png").write_bytes(__import__("rt_helpers").png_bytes(100000, 100000, b"x\x9c\x03\x00")))),
+            lambda p, r: (p / "big.png").write_bytes(
+                __import__("rt_helpers").png_bytes(100000, 100000, b"x\x9c\x03\x00")))),
     C("object-bitmap-folder", "objects[0].material.reflectance.file",
       steps(scene(objects=obj(material=SPHERE_TEX % "d.png")), lambda p, r: (p / "d.png").mkdir())),
     C("object-bitmap-dev-zero", "objects[0].material.reflectance.file",
@@ -189,7 +191,8 @@ CASES = [
     lights("spot-beam-zero", "lights[0].beam_width_deg", type='"spot"', radiance=None, position="[0.0, 1.0, 0.0]",
            look_at="[0.0, 0.0, 0.0]", beam_width_deg="0.0"),
     C("light-envmap-pfm-short", "lights[0].file",
-      steps(scene(lights=light(type='"envmap"', radiance=None, file='"s.pfm"')), write("s.pfm", b"PF\n4000 4000\n-1.0\n\0\0"))),
+      steps(scene(lights=light(type='"envmap"', radiance=None, file='"s.pfm"')),
+            write("s.pfm", b"PF\n4000 4000\n-1.0\n\0\0"))),
     C("light-envmap-rgbe-huge", "lights[0].file",
       steps(scene(lights=light(type='"envmap"', radiance=None, file='"h.hdr"')),
             write("h.hdr", b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 100000 +X 100000\n" + b"\x02\x02\x00\x10" * 4))),

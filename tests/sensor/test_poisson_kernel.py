@@ -34,8 +34,10 @@ def chi2_pvalue(counts: np.ndarray, lam: float) -> float:
     lo = int(stats.poisson.ppf(MIN_EXPECTED / n, lam))
     hi = int(stats.poisson.isf(MIN_EXPECTED / n, lam))
     ks = np.arange(lo + 1, hi)
-    expected = n * np.concatenate([[stats.poisson.cdf(lo, lam)], stats.poisson.pmf(ks, lam), [stats.poisson.sf(hi - 1, lam)]])
-    observed = np.bincount((np.clip(counts.ravel(), lo, hi) - lo).astype(np.int64), minlength=hi - lo + 1).astype(np.float64)
+    expected = n * np.concatenate([[stats.poisson.cdf(lo, lam)], stats.poisson.pmf(ks, lam),
+                                   [stats.poisson.sf(hi - 1, lam)]])
+    observed = np.bincount((np.clip(counts.ravel(), lo, hi) - lo).astype(np.int64),
+                           minlength=hi - lo + 1).astype(np.float64)
     assert observed.sum() == n and expected.sum() == pytest.approx(n, rel=1e-9)
     chi2 = float(np.sum((observed - expected) ** 2 / expected))
     return float(stats.chi2.sf(chi2, expected.size - 1))

@@ -66,7 +66,8 @@ def test_bad_curves(tmp_path):
     # filter curves are checked the same way
     name = _csv(tmp_path, [(400, 0.5), (500, 2.0)], "f.csv")
     with pytest.raises(ConfigError) as info:
-        sensor_from_dict({**BASE, "cfa": "RGGB", "filter_curves": {"R": name, "G": name, "B": name}}, "s.toml", tmp_path)
+        sensor_from_dict({**BASE, "cfa": "RGGB", "filter_curves": {"R": name, "G": name, "B": name}}, "s.toml",
+                         tmp_path)
     assert info.value.key == "sensor.filter_curves.R"
 
 
