@@ -115,8 +115,6 @@ def _render_frame(scene, renderer, batch, clock, which):
         stage.plan(request, ctx)
     image, taken = render_request(renderer, scene, request)
     taken *= request.rendered_per_output_pixel
-    # the sampler kind is the one for the scene's spp (the warp's ideal render may use another:
-    # spp 2 at ss 2 renders 1 stratified sample per ideal pixel)
     clock.lap("render")
     for stage in stages:
         if stage.has_image_step:
@@ -137,12 +135,14 @@ def _render_frame(scene, renderer, batch, clock, which):
     timings = clock.stop()
     renderer.frames_rendered += 1
     engine_lines = engine_log.take()  # what Mitsuba and Dr.Jit said since the last frame
+    # the sampler kind is the one for the scene's spp (the warp's ideal render may use another:
+    # spp 2 at ss 2 renders 1 stratified sample per ideal pixel)
     run = renderer.run_info(settings.spp, settings.seed, resolve_sampler(settings.sampler, settings.spp), taken,
                             image.shape[2], None if batch is not None else wall)
     run = dataclasses.replace(run, stages=tuple(stage.name for stage in stages))
     if batch is None:  # a batch frame's truth has no timings or engine lines (the manifest keeps them)
         run = dataclasses.replace(run, timings_s=timings, engine_log=tuple(engine_lines) or None)
-    lens_ran = which == "all" or any(stage.name in LENS_STAGE_NAMES for stage in stages)
+    lens_ran = which == "all" or any(stage.applies_lens_table for stage in stages)
     truth = build_truth(scene, camera, run, depth=depth_entry(through) if depth is not None else None,
                         lens=scene.lens if lens_ran else None, parts=[stage.truth(ctx) for stage in stages],
                         batch=batch)
@@ -150,10 +150,6 @@ def _render_frame(scene, renderer, batch, clock, which):
     return FrameResult(image=image, truth=truth, depth=depth, electrons=ctx.electrons, raw=ctx.raw,
                        preview=ctx.preview, wall_time_s=wall, timings_s=timings, extra_exr=extra or None,
                        engine_log=engine_lines or None)
-
-
-#: The stages that apply the scene's ``[lens]`` table (its truth entry goes with them).
-LENS_STAGE_NAMES = ("mechanical_stop", "lens_rays", "lens_warp", "axial_chromatic")
 
 
 def render_request(renderer, scene, request):

@@ -46,6 +46,8 @@ Stage protocol (override what the stage needs; the defaults do nothing):
 ``truth(ctx)``        its entry, merged into the truth (called after every ``apply``).
 ``extra_exr``         optional output (attribute, default None): EXR files to write next to the
                       frame, set by ``apply`` (suffix → (channels, the truth key of the file name)).
+``applies_lens_table`` class attribute: the stage applies ``[lens]`` (the truth keeps its ``lens``
+                      entry when a caller runs only some stages).
 
 Random numbers: a stage draws them from ``ctx.seed`` / ``ctx.frame_index``, never from a global RNG.
 Stage objects are made per frame (``from_scene``), so they may keep that frame's state.
@@ -185,6 +187,9 @@ class Stage:
     accepts_device: bool = False
     #: the ``render.timings_s`` key its image step's seconds go to (:mod:`lenssim.timings`)
     timing_key: str = "lens"
+    #: whether the stage applies the scene's ``[lens]`` table (the frame's truth then has its
+    #: ``lens`` entry, even when other stages are left out)
+    applies_lens_table: bool = False
     #: optional output, set by :meth:`apply`: EXR files to write next to the frame, suffix →
     #: (channels {name: (h, w) float32}, the truth key path that gets the file's name)
     #: (:attr:`lenssim.frame.FrameResult.extra_exr`; the diffraction stage's ``write_psf``)

@@ -116,7 +116,7 @@ def build_truth(scene, camera, run: RunInfo, *, depth: dict | None = None, lens=
     render = {"variant": run.variant, "spp": run.spp, "seed": run.seed, "sampler": run.sampler,
               "samples_per_pixel_taken": run.samples_per_pixel_taken, "reconstruction_filter": "box",
               "integrator": r.integrator,
-              "max_depth": r.max_depth if "max_depth" in INTEGRATORS.get(r.integrator, ("max_depth",)) else None,
+              "max_depth": r.max_depth if "max_depth" in INTEGRATORS[r.integrator] else None,
               "mitsuba_version": run.mitsuba_version,
               "drjit_version": run.drjit_version, "lenssim_version": __version__}
     if run.stages is not None:

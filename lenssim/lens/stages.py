@@ -64,6 +64,7 @@ class MechanicalStop(Stage):
     """Mechanical vignetting of a thin lens, exactly: a ray hook clipping the rays at the stop."""
 
     name = "mechanical_stop"
+    applies_lens_table = True
 
     def __init__(self, radius_m: float, distance_m: float):
         self.radius_m, self.distance_m = radius_m, distance_m
@@ -87,6 +88,7 @@ class LensRays(Stage):
     """Ray-space lens mode: no ideal image, no resampling."""
 
     name = "lens_rays"
+    applies_lens_table = True
 
     def __init__(self, lens):
         self.lens = lens
@@ -132,6 +134,7 @@ class LensWarp(Stage):
     """Warp mode: an overscanned, supersampled ideal render, then the one resampling pass."""
 
     name = "lens_warp"
+    applies_lens_table = True
     accepts_device = True
 
     def __init__(self, lens, K_ideal, size_ideal, spp_ideal: int):
@@ -180,6 +183,7 @@ class AxialChromatic(Stage):
     distance and the common physical aperture), all on one sensor plane."""
 
     name = "axial_chromatic"
+    applies_lens_table = True
 
     def __init__(self, channels):
         self.channels = channels
