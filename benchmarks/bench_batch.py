@@ -5,7 +5,7 @@
    manifest. Reported twice: the whole wall time (plan, load and first compile included) and
    the steady cost per frame (first manifest line to last, over n - 1 frames).
 2. Bare ``mi.render`` of each frame on a loaded scene (the same Mitsuba scene dict from
-   ``lenssim.mitsuba_scene.scene_dict`` and the same sensor/film/sampler), pixels copied to
+   ``lenssim.rendering.mitsuba_scene.scene_dict`` and the same sensor/film/sampler), pixels copied to
    numpy, nothing written. The scene load and one warm-up render are not timed; timed before
    and after the batch (the machine is shared) and averaged.
 3. Separate ``lenssim render`` processes with the same settings (so the same files):
@@ -31,7 +31,7 @@ import time
 from pathlib import Path
 
 os.environ.setdefault("DRJIT_NUM_THREADS", str(os.cpu_count() or 2))
-from lenssim import engine  # noqa: E402
+from lenssim.rendering import engine  # noqa: E402
 
 engine.configure_llvm()
 
@@ -70,7 +70,7 @@ class Bare:
     def __init__(self, scenes):
         import mitsuba as mi
 
-        from lenssim import mitsuba_scene
+        from lenssim.rendering import mitsuba_scene
 
         base = scenes[0]
         engine.set_variant(base.render.variant, spectral=base.render.spectral)
@@ -82,8 +82,8 @@ class Bare:
         """(seconds of rendering, CPU seconds, first image)."""
         import numpy as np
 
-        from lenssim import raygen
-        from lenssim.renderer import film_dict, sampler_dict
+        from lenssim.rendering import raygen
+        from lenssim.rendering.renderer import film_dict, sampler_dict
 
         mi = self.mi
         cam0 = scenes[0].camera
@@ -105,10 +105,10 @@ class Bare:
 def run_config(tmp: Path, spp: int, choice: str, frames: int, processes: int, bare_cache: dict) -> dict:
     import numpy as np
 
+    from lenssim.base import exr, jsonfile
+    from lenssim.base.schema import parse_set_items
     from lenssim.batch import engine as batch_engine
     from lenssim.batch import manifest, sweep, worker
-    from lenssim.formats import exr, jsonfile
-    from lenssim.schema import parse_set_items
 
     sets = output_sets(choice)
     extra = jsonfile.toml_text(parse_set_items(sets))

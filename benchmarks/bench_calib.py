@@ -19,7 +19,7 @@ import shutil
 import time
 from pathlib import Path
 
-from lenssim import engine
+from lenssim.rendering import engine
 
 engine.configure_llvm()
 
@@ -48,9 +48,9 @@ def main() -> None:
 
     # the bare reference: the dataset's own scene file (base scene + target), Mitsuba's sensor
     import lenssim
-    from lenssim import mitsuba_scene
-    from lenssim import renderer as rmod
     from lenssim.lens import warp
+    from lenssim.rendering import mitsuba_scene
+    from lenssim.rendering import renderer as rmod
 
     scene = lenssim.load(out / "scene.toml")
     cam = scene.camera

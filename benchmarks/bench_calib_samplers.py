@@ -41,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lenssim import engine
+from lenssim.rendering import engine
 
 engine.configure_llvm()
 
@@ -112,7 +112,7 @@ def spp_taken(sampler: str, spp: int, lens: str) -> int:
     pixel on ss² ideal pixels per output pixel."""
     import mitsuba as mi
 
-    from lenssim.renderer import sampler_dict
+    from lenssim.rendering.renderer import sampler_dict
 
     ss = 1 if lens == "rays" else int(LENS_PATHS[lens][1].split("=")[1])
     ideal = max(1, int(round(spp / (ss * ss))))

@@ -2,8 +2,8 @@
 1080p frame), in one run.
 
 scenes/dof_row.toml (thin lens 50 mm, full-frame sensor) at ``--width``×``--height`` and ``--spp``,
-stopped down to f/11. One :class:`lenssim.renderer.Renderer`; each round renders the plain frame
-(``lenssim.pipeline.render_frame``, no diffraction: render, truth) and then times the diffraction
+stopped down to f/11. One :class:`lenssim.rendering.renderer.Renderer`; each round renders the plain frame
+(``lenssim.frame.pipeline.render_frame``, no diffraction: render, truth) and then times the diffraction
 stage's image step on that frame's image (``DiffractionStage.apply``: the transfer functions and
 the convolutions of the three channels, band-free wavelengths; and its truth entry, which measures
 the PSF) for three apertures: the circle (DCT path), a 7-blade polygon (FFT path, the scene's own
@@ -30,7 +30,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from lenssim import engine  # noqa: E402
+from lenssim.rendering import engine  # noqa: E402
 
 engine.configure_llvm()
 
@@ -51,7 +51,7 @@ def scene_raw(width: int, height: int, spp: int, blades: int, sensor: bool) -> d
 
 def timed_stage(raw: dict, image, base_dir: Path) -> float:
     from lenssim.diffraction.stage import DiffractionStage
-    from lenssim.scene import from_dict
+    from lenssim.scene.loader import from_dict
 
     scene = from_dict(raw, source="<bench>", base_dir=base_dir)
     stage = DiffractionStage.from_scene(scene)
@@ -77,7 +77,7 @@ def timed_pupil(image, base_dir: Path) -> tuple[float, float]:
 
     from lenssim.diffraction import pupil_stage
     from lenssim.diffraction.stage import DiffractionStage
-    from lenssim.scene import from_dict
+    from lenssim.scene.loader import from_dict
 
     raw = tomllib.loads((base_dir / "lens_dgauss.toml").read_text())
     raw["camera"].pop("sensor_width_mm", None)
@@ -106,9 +106,9 @@ def main(argv=None) -> int:
 
     import numpy as np
 
-    from lenssim.pipeline import render_frame
-    from lenssim.renderer import Renderer
-    from lenssim.scene import from_dict
+    from lenssim.frame.pipeline import render_frame
+    from lenssim.rendering.renderer import Renderer
+    from lenssim.scene.loader import from_dict
 
     base_dir = ROOT / "scenes"
     plain_raw = scene_raw(a.width, a.height, a.spp, 7, False)

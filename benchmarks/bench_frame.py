@@ -4,7 +4,7 @@ Renders one scene (default ``scenes/checkerboard.toml`` at 1920×1080, 64 spp) a
 render`` does, in this process, with the post-render steps the issue lists: the lens warp (an
 OpenCV k1 distortion, the default 2× supersampled footprint), the sensor (a preset CMOS with its
 Bayer preview) and the default files (EXR zip + PNG + JSON). Each round renders the frame once
-and writes it, and reads the frame's ``timings_s`` (:mod:`lenssim.timings`; ``write`` filled in by
+and writes it, and reads the frame's ``timings_s`` (:mod:`lenssim.base.timings`; ``write`` filled in by
 the write). The figure is a share of the same frame (both sides in one measurement), printed per
 round, then as the median and range; one warm-up frame first (kernels, maps, patterns cached).
 
@@ -42,8 +42,8 @@ def main() -> int:
     args = ap.parse_args()
 
     import lenssim
-    from lenssim.pipeline import render_frame, write_outputs
-    from lenssim.renderer import Renderer
+    from lenssim.frame.pipeline import render_frame, write_outputs
+    from lenssim.rendering.renderer import Renderer
 
     overrides = [f"camera.resolution=[{args.width},{args.height}]", f"render.spp={args.spp}"]
     if not args.no_lens:

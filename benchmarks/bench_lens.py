@@ -40,7 +40,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from lenssim import engine  # noqa: E402
+from lenssim.rendering import engine  # noqa: E402
 
 engine.configure_llvm()
 
@@ -52,7 +52,7 @@ def scene_text(model: str, width: int, height: int, spp: int, pitch_um: float, f
     """scenes/checkerboard.toml with its pinhole camera replaced by ``model`` (lens / thinlens)."""
     import tomllib
 
-    from lenssim.formats.jsonfile import toml_text
+    from lenssim.base.jsonfile import toml_text
 
     doc = tomllib.loads((ROOT / "scenes" / "checkerboard.toml").read_text())
     cam = doc["camera"]
@@ -79,7 +79,7 @@ def load_scene(folder: Path, name: str, text: str):
 
 
 def bench_render(args, folder: Path):
-    from lenssim.renderer import Renderer
+    from lenssim.rendering.renderer import Renderer
 
     # pitch: the double Gauss's focal length over the checkerboard scene's fx (820 px) at 640 px
     probe = load_scene(folder, "probe", scene_text("lens", 64, 48, 1, 60.0, args.f_number))
@@ -120,7 +120,7 @@ def bench_colour(args, lens_scene, thin_scene, folder: Path):
     """(d): colour noise and time of the all-channel kernel vs one channel per ray vs the thin lens."""
     import numpy as np
 
-    from lenssim.renderer import Renderer
+    from lenssim.rendering.renderer import Renderer
 
     lens_r, thin_r = Renderer(lens_scene), Renderer(thin_scene)
     sensor = lens_r._sensor(lens_scene.camera, args.spp, lens_scene)  # the sensor render_radiance uses

@@ -31,7 +31,7 @@ SCENE = os.path.join(ROOT, "scenes", "checkerboard.toml")
 CHILD = r"""
 import sys, os
 sys.path.insert(0, {root!r})
-from lenssim import engine
+from lenssim.rendering import engine
 engine.configure_llvm()
 case, out, W, H, spp = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4]), int(sys.argv[5])
 s = W / 640.0
@@ -41,7 +41,8 @@ if case == "bare":
     import math
     import mitsuba as mi
     import lenssim
-    from lenssim import mitsuba_scene, renderer as rmod
+    from lenssim.rendering import mitsuba_scene
+    from lenssim.rendering import renderer as rmod
     scene = lenssim.load({scene!r}, overrides=overrides)
     engine.set_variant(scene.render.variant, spectral=scene.render.spectral)
     cam = scene.camera
@@ -62,7 +63,7 @@ else:
     extra = {{"lenssim-exr": ["--set", 'render.outputs=["exr"]'], "lenssim-depth": ["--depth"]}}.get(case, [])
     if os.environ.get("BENCH_MEMORY_OLD_DEPTH"):  # the whole-frame depth map of before (a before/after check)
         import importlib.util
-        from lenssim import renderer
+        from lenssim.rendering import renderer
         spec = importlib.util.spec_from_file_location("renderer_old", os.environ["BENCH_MEMORY_OLD_DEPTH"])
         old = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(old)

@@ -1,7 +1,7 @@
 """A moving camera's frame vs a static one (issue 14's performance check), in one run.
 
 scenes/checkerboard.toml at the same resolution and spp, three cameras on one loaded scene
-(one :class:`lenssim.renderer.Renderer`):
+(one :class:`lenssim.rendering.renderer.Renderer`):
 
 - static:  the scene's camera;
 - global:  [camera.motion] a pan of 30 °/s with 0.1 m/s sideways, a global shutter open 10 ms;
@@ -28,7 +28,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from lenssim import engine  # noqa: E402
+from lenssim.rendering import engine  # noqa: E402
 
 engine.configure_llvm()
 
@@ -43,7 +43,7 @@ def scene_text(width: int, height: int, spp: int, shutter: dict | None) -> str:
     """scenes/checkerboard.toml at ``width``×``height`` and ``spp``, moving when ``shutter`` is given."""
     import tomllib
 
-    from lenssim.formats.jsonfile import toml_text
+    from lenssim.base.jsonfile import toml_text
 
     doc = tomllib.loads((ROOT / "scenes" / "checkerboard.toml").read_text())
     cam = doc["camera"]
@@ -69,7 +69,7 @@ def main(argv=None) -> int:
     import drjit as dr
 
     import lenssim
-    from lenssim.renderer import Renderer
+    from lenssim.rendering.renderer import Renderer
 
     print(f"threads: Dr.Jit {dr.thread_count()}; cpu count {os.cpu_count()}")
     with tempfile.TemporaryDirectory() as tmp:

@@ -25,7 +25,7 @@ import time
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
-from lenssim import engine  # noqa: E402
+from lenssim.rendering import engine  # noqa: E402
 
 engine.configure_llvm()
 

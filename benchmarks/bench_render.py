@@ -20,7 +20,7 @@ import math
 import statistics
 import time
 
-from lenssim import engine
+from lenssim.rendering import engine
 
 engine.configure_llvm()
 
@@ -83,7 +83,7 @@ def main() -> None:
     import numpy as np
 
     import lenssim
-    from lenssim import renderer as rmod
+    from lenssim.rendering import renderer as rmod
 
     base_overrides = [f"camera.resolution=[{args.width}, {args.height}]", f"render.spp={args.spp}",
                       "camera.aperture_blades=0", "camera.sensor_width_mm=36"]

@@ -31,7 +31,7 @@ import time
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
-from lenssim import engine  # noqa: E402
+from lenssim.rendering import engine  # noqa: E402
 
 engine.configure_llvm()
 
@@ -59,7 +59,7 @@ def make_renderer(w: int, h: int, scene_file: str | None):
     as ``lenssim render --set camera.resolution=[w,h]`` would, or (None) the checkerboard with
     fx = fy = 0.9·w."""
     import lenssim
-    from lenssim.renderer import Renderer
+    from lenssim.rendering.renderer import Renderer
 
     if scene_file is None:
         scene = lenssim.load(CHECKERBOARD)

@@ -33,7 +33,7 @@ FPS, FRAMES = 50.0, 50
 def bare(scene, opens_ms) -> float:
     import mitsuba as mi
 
-    from lenssim.renderer import Renderer
+    from lenssim.rendering.renderer import Renderer
 
     r = Renderer(scene)
     spp = scene.render.spp
@@ -77,7 +77,7 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=2)
     args = parser.parse_args()
     import lenssim
-    from lenssim import sequence as seq
+    from lenssim.batch import sequence as seq
 
     scene = lenssim.load(SCENE, overrides=[f"{k}={v}" for k, v in SETTINGS.items()])
     opens = seq.open_times_ms(scene, FPS, FRAMES)

@@ -40,7 +40,7 @@ import time
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
-from lenssim import engine  # noqa: E402
+from lenssim.rendering import engine  # noqa: E402
 
 engine.configure_llvm()
 
@@ -225,7 +225,7 @@ def main(argv=None):
         import dataclasses
 
         import lenssim
-        from lenssim.renderer import Renderer
+        from lenssim.rendering.renderer import Renderer
 
         spec = args.sizes.split(",")[0]
         W, H = (int(v) for v in spec.lower().split("x"))

@@ -1,4 +1,4 @@
-"""A batch with its files written on the writer thread (lenssim.writer) vs on the rendering thread.
+"""A batch with its files written on the writer thread (lenssim.frame.writer) vs on the rendering thread.
 
 The same sweep (``--frames`` moved cameras of scenes/checkerboard.toml at ``--size`` and
 ``--spp``, EXR zip + PNG + JSON per frame) is rendered by ``lenssim batch``'s inline engine
@@ -20,7 +20,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from lenssim import engine
+from lenssim.rendering import engine
 
 engine.configure_llvm()
 

@@ -2,14 +2,14 @@
 
 Each sub-command lives in ``lenssim/commands/<name>.py`` and exposes
 ``add_parser(subparsers)``, which registers its parser and sets ``func(args) -> int``.
-Bad input raises :class:`lenssim.errors.UserError`; it is printed as one line and the
+Bad input raises :class:`lenssim.base.errors.UserError`; it is printed as one line and the
 exit status is 2, with no traceback. An output the system refused (a full disk, a read-only
-file system: :class:`lenssim.errors.OutputError`, or any other ``OSError``) is one line
+file system: :class:`lenssim.base.errors.OutputError`, or any other ``OSError``) is one line
 ``<path>: <reason>`` and exit status 1.
 
 Messages: lenssim's log (the Python logger ``lenssim``) goes to stderr as ``lenssim: warning: …``;
 ``-v`` / ``--verbose`` (before or after the command) adds its INFO lines, among them every line
-Mitsuba and Dr.Jit logged (:mod:`lenssim.engine_log`), which otherwise never reach the terminal.
+Mitsuba and Dr.Jit logged (:mod:`lenssim.rendering.engine_log`), which otherwise never reach the terminal.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ import os
 import sys
 
 from lenssim._version import __version__
-from lenssim.errors import UserError
+from lenssim.base.errors import UserError
 
 #: Sub-command modules, in the order ``lenssim --help`` lists them.
 COMMAND_MODULES = [

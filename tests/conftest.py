@@ -4,6 +4,6 @@ import os
 
 os.environ.setdefault("DRJIT_NUM_THREADS", str(os.cpu_count() or 2))
 
-from lenssim import engine  # noqa: E402
+from lenssim.rendering import engine  # noqa: E402
 
 engine.configure_llvm()

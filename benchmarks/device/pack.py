@@ -33,7 +33,7 @@ DEST = ROOT / ".device"
 #: distributions the GPU image lacks (jsonschema's own needs after it)
 PACKAGES = ("mitsuba", "drjit", "OpenEXR", "isal", "trimesh", "defusedxml", "tomli_w",
             "jsonschema", "jsonschema-specifications", "referencing", "rpds-py")
-#: Mitsuba variants lenssim can select (lenssim.engine); the others are left out of the pack
+#: Mitsuba variants lenssim can select (lenssim.rendering.engine); the others are left out of the pack
 KEPT_VARIANTS = ("scalar_rgb", "scalar_spectral", "llvm_ad_rgb", "llvm_ad_spectral", "cuda_ad_rgb",
                  "cuda_ad_spectral")
 PLATFORMS = ("manylinux_2_28_x86_64", "manylinux_2_27_x86_64", "manylinux_2_17_x86_64", "manylinux2014_x86_64")

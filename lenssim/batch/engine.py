@@ -14,12 +14,12 @@ Only the coordinator (this process) writes ``manifest.jsonl``; a frame counts as
 its line is fsynced. A kill at any moment leaves complete files (atomic renames), maybe a
 torn last manifest line (ignored and cut on resume) and maybe a few stray temporary files
 (removed on resume). A frame's files are one set renamed into place together, its JSON last
-(:func:`lenssim.formats.atomic.file_set`), and its manifest line lists them all with their SHA-256:
+(:func:`lenssim.base.atomic.file_set`), and its manifest line lists them all with their SHA-256:
 resume counts a frame as done only when that line is there and every file matches it.
 
-The batch folder is created and probed before any frame renders (:mod:`lenssim.outdir`).
+The batch folder is created and probed before any frame renders (:mod:`lenssim.base.outdir`).
 A write the system refuses (a full disk, a read-only file system), a frame's file or a
-manifest line, stops the batch with :class:`~lenssim.errors.OutputError` (one line, exit
+manifest line, stops the batch with :class:`~lenssim.base.errors.OutputError` (one line, exit
 status 1): the frames recorded so far stay valid, and ``--resume`` finishes the batch.
 """
 
@@ -33,11 +33,11 @@ import sys
 import time
 from pathlib import Path
 
+from lenssim.base.atomic import FOREIGN_STALE_S, remove_stale_temps
+from lenssim.base.errors import ConfigError, KeyPathError, OutputError, UnknownKeyError, UserError
 from lenssim.batch import manifest as manifest_mod
 from lenssim.batch import sweep as sweep_mod
 from lenssim.batch import worker
-from lenssim.errors import ConfigError, KeyPathError, OutputError, UnknownKeyError, UserError
-from lenssim.formats.atomic import FOREIGN_STALE_S, remove_stale_temps
 
 ENGINES = ("auto", "inline", "processes", "dask")
 MAX_TRIES = 3  # pool breaks a task may see before its frames are recorded as lost
@@ -93,8 +93,9 @@ def plan(sweep: sweep_mod.Sweep) -> Plan:
     Errors of the sweep itself (the base scene, [set], a key that does not exist) raise
     :class:`ConfigError`; an invalid value of one frame does not.
     """
-    from lenssim.renderer import Renderer
-    from lenssim.scene import apply_values, from_dict
+    from lenssim.rendering.renderer import Renderer
+    from lenssim.scene.loader import from_dict
+    from lenssim.scene.overrides import apply_values
 
     try:
         base = worker.base_scene(str(sweep.scene_path), sweep.fixed)
@@ -301,7 +302,7 @@ class BatchResult:
 
 
 def _clean_tmp(out_dir: Path, foreign_age_s: float = FOREIGN_STALE_S) -> None:
-    """Remove the temporary files of writers that are gone (:func:`lenssim.formats.atomic.remove_stale_temps`)."""
+    """Remove the temporary files of writers that are gone (:func:`lenssim.base.atomic.remove_stale_temps`)."""
     remove_stale_temps(out_dir, foreign_age_s)
 
 
@@ -335,7 +336,7 @@ def run_batch(sweep_path, out_dir=None, *, workers: int = 1, scheduler: str | No
     else:
         sweep = sweep_mod.load(sweep_path)
     if not out_dir:  # the default folder is named by the sweep file: a plain stem only
-        from lenssim.names import file_stem_problem
+        from lenssim.base.names import file_stem_problem
 
         problem = file_stem_problem(Path(sweep.source).stem)
         if problem:
@@ -360,7 +361,7 @@ def run_batch(sweep_path, out_dir=None, *, workers: int = 1, scheduler: str | No
                             f"{out_dir} (SHA-256 differs); render it into a new folder")
     the_plan = plan(sweep)
     executor = make_executor(engine, workers, scheduler)
-    from lenssim.outdir import prepared
+    from lenssim.base.outdir import prepared
 
     with prepared(out_dir):  # created and written once before any frame renders
         executor.start()
@@ -384,8 +385,8 @@ def _render_todo(sweep, the_plan, executor, out_dir, resume, progress, log_inter
     man_path = out_dir / manifest_mod.MANIFEST
     info_path = out_dir / manifest_mod.BATCH_INFO
     _clean_tmp(out_dir)
-    from lenssim.formats.atomic import write_text
-    from lenssim.formats.jsonfile import dumps
+    from lenssim.base.atomic import write_text
+    from lenssim.base.jsonfile import dumps
 
     if not resume or not info_path.exists():
         write_text(info_path, dumps(_batch_info(sweep, len(the_plan.frames))) + "\n")

@@ -5,7 +5,7 @@ descriptor and fsynced before the next frame is counted as done. A kill can only
 torn *last* line (no newline at its end); :func:`read` ignores it and :class:`Manifest`
 truncates it away before appending, so the file stays one valid object per line. A write
 the system refuses (a full disk) is cut back to the last complete line and raised as
-:class:`~lenssim.errors.OutputError` naming the manifest.
+:class:`~lenssim.base.errors.OutputError` naming the manifest.
 
 A record::
 
@@ -62,8 +62,8 @@ def read(path: str | os.PathLike) -> dict[int, dict]:
 def _outside_folder(name) -> bool:
     """True unless ``name`` is a relative path of plain file names (a manifest cannot point
     the check at a file outside the batch folder)."""
-    from lenssim.errors import ConfigError
-    from lenssim.names import check_relative_file
+    from lenssim.base.errors import ConfigError
+    from lenssim.base.names import check_relative_file
 
     try:
         check_relative_file(name, None, None)
@@ -100,10 +100,10 @@ def verify(record: dict, out_dir: Path) -> str | None:
 def check_index_file(path: Path) -> None:
     """Refuse a batch folder whose ``manifest.jsonl`` or ``batch.json`` is there but is not a
     regular file: a link (appending to it would write wherever it points), a folder, a fifo (opening
-    it waits for a writer) or a device. A :class:`~lenssim.errors.ConfigError` naming the file."""
+    it waits for a writer) or a device. A :class:`~lenssim.base.errors.ConfigError` naming the file."""
     import stat
 
-    from lenssim.errors import ConfigError
+    from lenssim.base.errors import ConfigError
 
     try:
         st = os.lstat(path)
@@ -120,9 +120,9 @@ def check_index_file(path: Path) -> None:
 
 def read_info(path: Path) -> dict:
     """``batch.json`` (see :func:`check_index_file`) as a dict whose ``sweep_sha256``, when there, is
-    a string; a :class:`~lenssim.errors.ConfigError` naming the file (and key) otherwise."""
-    from lenssim import inputfile
-    from lenssim.errors import ConfigError
+    a string; a :class:`~lenssim.base.errors.ConfigError` naming the file (and key) otherwise."""
+    from lenssim.base import inputfile
+    from lenssim.base.errors import ConfigError
 
     check_index_file(path)
     try:
@@ -150,7 +150,7 @@ class Manifest:
     """
 
     def __init__(self, path: str | os.PathLike):
-        from lenssim.errors import output_error
+        from lenssim.base.errors import output_error
 
         self.path = Path(path)
         try:
@@ -169,7 +169,7 @@ class Manifest:
         except OSError:
             os.close(self._fd)
             self._fd = None
-            from lenssim.errors import UserError
+            from lenssim.base.errors import UserError
 
             raise UserError(f"{self.path}: another lenssim batch is writing this folder") from None
         try:
@@ -207,7 +207,7 @@ class Manifest:
                 view = view[n:]
             os.fsync(self._fd)
         except OSError as exc:
-            from lenssim.errors import output_error
+            from lenssim.base.errors import output_error
 
             try:  # no torn line: cut back to the last complete one (frees space, works on a full disk)
                 os.ftruncate(self._fd, size)

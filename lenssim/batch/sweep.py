@@ -40,7 +40,7 @@ Sweeping ``camera.lens_file``, ``camera.f_number`` or ``camera.focus_distance_m`
 camera only: the frames render on one loaded scene (a new lens compiles its ray kernel once).
 Frame names may use ``{index}`` and any axis key, written as
 the key (``{camera.f_number:.1f}``) or with underscores (``{camera_f_number}``); a name must
-be a plain file stem (:mod:`lenssim.names`: ASCII letters, digits and ``._-``, not starting with
+be a plain file stem (:mod:`lenssim.base.names`: ASCII letters, digits and ``._-``, not starting with
 ``.``, at most 128 characters): no ``/``, no ``..``, no absolute path.
 """
 
@@ -56,10 +56,10 @@ import string
 from pathlib import Path
 from typing import Any
 
-from lenssim import inputfile
-from lenssim.errors import ConfigError, MissingKeyError, TypeMismatchError
-from lenssim.names import file_stem_problem
-from lenssim.schema import (
+from lenssim.base import inputfile
+from lenssim.base.errors import ConfigError, MissingKeyError, TypeMismatchError
+from lenssim.base.names import file_stem_problem
+from lenssim.base.schema import (
     REQUIRED,
     SCHEMA_DIALECT,
     Field,
@@ -69,6 +69,7 @@ from lenssim.schema import (
     table_schema,
     variants_schema,
 )
+from lenssim.scene.set_table import flatten_set
 
 RESERVED_NAMES = {"manifest", "batch"}
 #: The most frames a sweep expands to: a larger random count or grid is refused before anything is
@@ -286,7 +287,7 @@ class _Formatter(string.Formatter):
 
 
 def check_name(source: str, name: str, index: int) -> str:
-    """Refuse a frame name that is not a plain file stem (:mod:`lenssim.names`: it could leave
+    """Refuse a frame name that is not a plain file stem (:mod:`lenssim.base.names`: it could leave
     the output folder or be an odd file name) or that the batch's own files use."""
     where = "name"
     problem = file_stem_problem(name)
@@ -383,17 +384,3 @@ def from_dict(raw: dict, source: str = "<sweep>", base_dir: str | os.PathLike = 
         frames.append(Frame(index=index, name=name, params=params))
     return Sweep(source=source, scene_path=scene_path, name_template=template, seeds=seeds,
                  fixed=fixed, axes=list(axes), frames=frames, sha256=sha256)
-
-
-def flatten_set(table: dict, prefix: str = "") -> dict:
-    """``[set]`` accepts quoted dotted keys (``"camera.f_number" = 2.8``) or nested tables
-    (unquoted ``camera.f_number = 2.8`` is a nested table in TOML); both become dotted keys.
-    A table with a ``type`` (a material, a texture) is a value, not a level of keys."""
-    out = {}
-    for k, v in table.items():
-        key = f"{prefix}{k}"
-        if isinstance(v, dict) and "type" not in v:
-            out.update(flatten_set(v, key + "."))
-        else:
-            out[key] = v
-    return out

@@ -1,11 +1,11 @@
 """The task a batch runs wherever it runs (this process, a pool process, a Dask worker).
 
 :func:`render_chunk` renders a list of frames that share one geometry. Each process keeps
-its loaded :class:`~lenssim.renderer.Renderer` objects (by geometry key) between chunks, so a
+its loaded :class:`~lenssim.rendering.renderer.Renderer` objects (by geometry key) between chunks, so a
 process loads each scene once and then only moves the camera and changes parameters: no
 reload and no kernel recompile per frame.
 
-The functions here call :func:`lenssim.engine.configure_llvm` before anything imports
+The functions here call :func:`lenssim.base.llvm.configure_llvm` before anything imports
 drjit, so a fresh Dask worker or pool process needs no set-up of its own.
 
 A task (plain JSON-able data, so it pickles the same for every engine)::
@@ -37,7 +37,7 @@ def init_process(threads: int | None = None) -> None:
     """Pool/worker initialiser: thread count for Dr.Jit and a compatible libLLVM."""
     if threads:
         os.environ["DRJIT_NUM_THREADS"] = str(int(threads))
-    from lenssim import engine
+    from lenssim.rendering import engine
 
     engine.configure_llvm()
 
@@ -79,7 +79,7 @@ def frame_scene(base, frame: dict):
 
 
 def renderer_for(scene):
-    from lenssim.renderer import Renderer
+    from lenssim.rendering.renderer import Renderer
 
     return _cache_get(_RENDERERS, Renderer.geometry_key(scene), lambda: Renderer(scene))
 
@@ -91,7 +91,7 @@ def batch_entry(frame: dict) -> dict:
 
 
 def _failed(record: dict, exc: BaseException, kind: str) -> None:
-    from lenssim.errors import UserError
+    from lenssim.base.errors import UserError
 
     if STOP.is_set():
         raise KeyboardInterrupt from exc
@@ -110,7 +110,7 @@ def _render(task: dict, frame: dict):
               "status": "error", "files": [], "error": None, "worker": worker_id()}
     result = None
     try:
-        from lenssim.pipeline import render_frame
+        from lenssim.frame.pipeline import render_frame
 
         base = base_scene(task["scene"], task.get("fixed", {}))
         scene = frame_scene(base, frame)
@@ -120,7 +120,7 @@ def _render(task: dict, frame: dict):
         # the how-many-th frame of this process's loaded scene: 1 = it was loaded for this one
         record["loaded_scene_frame"] = renderer.frames_rendered
         record["render_time_s"] = result[0].wall_time_s
-        # where the time went (lenssim.timings); write is added once the files are written
+        # where the time went (lenssim.base.timings); write is added once the files are written
         record["timings_s"] = result[0].timings_s
         record["timings_s"]["load"] += load_s
         if result[0].engine_log:  # what Mitsuba and Dr.Jit logged (the truth leaves it out in a batch)
@@ -134,12 +134,12 @@ def _render(task: dict, frame: dict):
 
 def _write(task: dict, record: dict, result) -> dict:
     """Write a rendered frame's files (one set, renamed into place together) and complete its
-    record. A write the system refuses (:class:`~lenssim.errors.OutputError`: a full disk, a
+    record. A write the system refuses (:class:`~lenssim.base.errors.OutputError`: a full disk, a
     read-only file system) is raised, not recorded: it is the folder's problem, not the frame's,
     and it stops the batch."""
+    from lenssim.base.errors import OutputError
     from lenssim.batch.manifest import file_entry
-    from lenssim.errors import OutputError
-    from lenssim.pipeline import write_outputs
+    from lenssim.frame.pipeline import write_outputs
 
     if result is None:
         return record
@@ -174,11 +174,11 @@ def render_chunk(task: dict, on_record=None, overlap: bool | None = None) -> lis
     thread, once the frame's files are whole (a batch appends its manifest line there).
 
     With ``overlap`` the files of frame i are written (PNG/EXR compression, hashing) on a
-    second thread while frame i+1 renders (:class:`lenssim.writer.FrameWriter`, depth 1: at
+    second thread while frame i+1 renders (:class:`lenssim.frame.writer.FrameWriter`, depth 1: at
     most one frame waits to be written); the files and records are the same either way.
     ``overlap=None``: on unless the environment sets ``LENSSIM_WRITE_THREAD=0``.
     """
-    from lenssim.writer import FrameWriter
+    from lenssim.frame.writer import FrameWriter
 
     init_process()
     out: list[dict] = []

@@ -23,10 +23,10 @@ origin (target frame = world frame), so one loaded scene renders every view.
 
 Rendering: through the batch engine's worker (:func:`lenssim.batch.worker.render_chunk`), one
 task per rig camera: frames differ only in ``camera.rotation``/``camera.translation`` (and
-``render.seed``), so the worker keeps one loaded :class:`~lenssim.renderer.Renderer` and
+``render.seed``), so the worker keeps one loaded :class:`~lenssim.rendering.renderer.Renderer` and
 neither reloads nor recompiles per view. Each view goes through ``pipeline.render_frame`` (lens
 and sensor passes as the scene asks) and ``write_outputs`` (``NNNN.png``, ``.exr``, ``.json``),
-written on the worker's writer thread while the next view renders (:mod:`lenssim.writer`).
+written on the worker's writer thread while the next view renders (:mod:`lenssim.frame.writer`).
 Sampler: the file's ``render.sampler``, or when it sets none :func:`default_sampler` (ldsampler,
 or multijitter for counts that are no power of 4), recorded in dataset.json's ``source``.
 The 2D truth comes from each view's own render truth via :func:`lenssim.project`, so it
@@ -58,12 +58,12 @@ from pathlib import Path
 
 import numpy as np
 
-from lenssim.calib import config as calib_config
+from lenssim.base.errors import ConfigError, TypeMismatchError, UserError
+from lenssim.base.names import check_file_stem
+from lenssim.base.schema import unknown_key_error
 from lenssim.calib import poses as poses_mod
 from lenssim.calib.targets import target_from_dict
-from lenssim.errors import ConfigError, TypeMismatchError, UserError
-from lenssim.names import check_file_stem
-from lenssim.schema import unknown_key_error
+from lenssim.scene import calib_table as calib_config
 
 CALIB_KEYS = set(calib_config.CALIB_FIELDS)
 CHANNELS = ("R", "G", "B")
@@ -72,8 +72,8 @@ CHANNELS = ("R", "G", "B")
 # -- calibration file ---------------------------------------------------------------------
 def read_calib_file(path, overrides=None):
     """(scene raw dict without ``[calib]``, calib dict, scene_dir)."""
-    from lenssim import inputfile
     from lenssim import scene as scene_mod
+    from lenssim.base import inputfile
 
     path = Path(path)
     raw = inputfile.read_toml(path)
@@ -115,8 +115,8 @@ def _absolute_paths(node, base_dir: Path):
 
 
 def dump_toml(raw: dict) -> str:
-    """A TOML text for a scene dict (:func:`lenssim.formats.jsonfile.toml_text`)."""
-    from lenssim.formats import jsonfile
+    """A TOML text for a scene dict (:func:`lenssim.base.jsonfile.toml_text`)."""
+    from lenssim.base import jsonfile
 
     return jsonfile.toml_text(raw)
 
@@ -169,7 +169,7 @@ def project_view(points_world, view_truth, lens=None, channel=None):
     """Pixels (N, 2) of target points in one view: :func:`lenssim.project` with the view's
     render truth (its lens block, if the pipeline applied one; through a lens system the
     centroid of the channel's spot, see the module docstring)."""
-    from lenssim.projection import project_truth
+    from lenssim.frame.projection import project_truth
 
     if is_lens_system(view_truth.get("lens")):
         return project_truth(points_world, view_truth, detail=True)[channel or "G"]["centroid_px"]
@@ -254,7 +254,7 @@ def default_sampler(raw: dict, scene) -> str | None:
     """The sampler a dataset renders with when its file (and ``--set``) leave ``render.sampler``
     unset (None when it is set): of ``ldsampler`` and ``multijitter``, the first that takes exactly
     the samples per rendered pixel (``render.spp``, or spp / supersample² for the lens warp's ideal
-    image; :func:`lenssim.samplers.samples_taken`: ldsampler keeps powers of 4 from 4 on), else
+    image; :func:`lenssim.rendering.samplers.samples_taken`: ldsampler keeps powers of 4 from 4 on), else
     ``independent``, so the samples taken are the samples asked. In benchmarks/bench_calib_samplers.py
     (1280×960 checkerboard views) the two gave the smallest corner errors per render second of the
     five samplers at 16, 64 and 256 spp (docs/calibration.md: calibration accuracy per second)."""
@@ -262,7 +262,7 @@ def default_sampler(raw: dict, scene) -> str | None:
     if isinstance(render, dict) and "sampler" in render:
         return None
     from lenssim.lens.stages import LensWarp
-    from lenssim.samplers import first_exact
+    from lenssim.rendering.samplers import first_exact
 
     warp = LensWarp.from_scene(scene)
     n = warp.spp_ideal if warp is not None else scene.render.spp
@@ -277,7 +277,8 @@ def build(calib_path, out_dir, *, views=None, seed=None, target_overrides=None, 
           scene_overrides=None, exr=None, spp=None, stream=None) -> dict:
     """Render a dataset folder; returns the dataset dict (also written as ``dataset.json``)."""
     from lenssim import scene as scene_mod
-    from lenssim.formats import colmap, jsonfile, opencv_yaml
+    from lenssim.base import jsonfile
+    from lenssim.formats import colmap, opencv_yaml
 
     stream = stream if stream is not None else sys.stderr
     t_start = time.perf_counter()
@@ -339,7 +340,7 @@ def build(calib_path, out_dir, *, views=None, seed=None, target_overrides=None, 
         raise
 
     # the scene every view renders: the base scene + the target at the world origin
-    from lenssim.outdir import preflight
+    from lenssim.base.outdir import preflight
 
     _refuse_linked_folders(out_dir, len(cameras))
     preflight(out_dir)  # created and written once before anything renders (a refusal: OutputError, exit 1)
@@ -352,7 +353,7 @@ def build(calib_path, out_dir, *, views=None, seed=None, target_overrides=None, 
         gen["camera"]["motion"] = {"file": str(trajectory_path.resolve()), "interpolation": "cubic"}
     gen.setdefault("name", base_scene.name)
     scene_path = out_dir / "scene.toml"
-    from lenssim.formats.atomic import write_text
+    from lenssim.base.atomic import write_text
 
     write_text(scene_path, "# generated by lenssim calib make: the base scene + the target at the world origin\n"
                + dump_toml(gen))
@@ -405,12 +406,12 @@ def build(calib_path, out_dir, *, views=None, seed=None, target_overrides=None, 
                        and lens_truth["chromatic"].get("model") == "tca_poly3")
             system = is_lens_system(lens_truth)
             if system:
-                from lenssim.projection import project_truth
+                from lenssim.frame.projection import project_truth
 
                 traced = project_truth(obj, vt, detail=True)
                 uv = traced["G"]["centroid_px"]
             elif handheld is not None:  # the rolling-shutter points, whether or not a lens was applied
-                from lenssim.projection import project_truth
+                from lenssim.frame.projection import project_truth
 
                 uv = project_truth(obj, vt, channel="G")
             else:
@@ -424,7 +425,7 @@ def build(calib_path, out_dir, *, views=None, seed=None, target_overrides=None, 
                     "n_visible": int(vis.sum()), "partial": p["partial"],
                     "sampling": {k: p[k] for k in ("aim_px", "distance_m", "tilt_deg", "roll_deg", "tries")},
                     "render_time_s": records_all[j][v].get("render_time_s"),
-                    "timings_s": records_all[j][v].get("timings_s")}  # where its time went (lenssim.timings)
+                    "timings_s": records_all[j][v].get("timings_s")}  # where its time went (lenssim.base.timings)
             if want_exr:
                 view["exr"] = view["image"][:-4] + ".exr"
             if tca:
@@ -530,7 +531,7 @@ def _write_handheld_trajectory(path: Path, sampled, handheld, camera, seed: int)
 
 def _instant_points(obj, view_truth, system: bool):
     """The corners' instant projection at the view's reference pose (its truth's camera block)."""
-    from lenssim.projection import project_instant
+    from lenssim.frame.projection import project_instant
 
     if system:
         return project_instant(obj, view_truth, detail=True)["G"]["centroid_px"]
@@ -583,7 +584,7 @@ def _handheld_truth_and_export(data: dict, out_dir: Path, handheld, camera, traj
 
 
 def _sensor_truth(path):
-    from lenssim.formats import jsonfile
+    from lenssim.base import jsonfile
 
     try:
         return jsonfile.read_json(path).get("sensor")

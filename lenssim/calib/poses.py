@@ -23,7 +23,7 @@ import math
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from lenssim.errors import ConfigError
+from lenssim.base.errors import ConfigError
 
 
 @dataclasses.dataclass(frozen=True)

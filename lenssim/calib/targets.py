@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lenssim.errors import ConfigError
+from lenssim.base.errors import ConfigError
 
 KINDS = ("checkerboard", "circles", "acircles", "charuco")
 DISK_OFFSET_M = 5e-5  # disks stand this far in front of the white board (towards −z)
@@ -212,7 +212,7 @@ class Target:
     def write_assets(self, folder: Path) -> list[dict]:
         """Write the board mesh (and texture) into ``folder``; return scene ``[[objects]]``
         tables (target frame = world frame)."""
-        from lenssim.formats import exr
+        from lenssim.base import exr
 
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
@@ -269,8 +269,8 @@ class Target:
 
 def target_from_dict(d: dict) -> Target:
     """A Target from a ``[calib.target]`` table / flags dict (file units: mm)."""
-    from lenssim.calib.config import TARGET_FIELDS
-    from lenssim.schema import unknown_key_error
+    from lenssim.base.schema import unknown_key_error
+    from lenssim.scene.calib_table import TARGET_FIELDS
 
     for k in d:
         if k not in TARGET_FIELDS:
@@ -293,7 +293,7 @@ def write_board_obj(path: Path, target: Target) -> None:
     Checked by rendering a ChArUco board and decoding its markers: through trimesh and
     Mitsuba's bitmap texture, v = 0 is the texture's *top* row (a mirrored board decodes no
     marker)."""
-    from lenssim.formats.atomic import write_text
+    from lenssim.base.atomic import write_text
 
     x0, y0, x1, y1 = target.extent()
     s = target.square_m

@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lenssim.errors import UserError
+from lenssim.base.errors import UserError
 
 
 def _cv2():
@@ -42,7 +42,7 @@ def _cv2():
 
 
 def load_gray(path) -> np.ndarray:
-    from lenssim.imagefile import read_with_opencv
+    from lenssim.base.imagefile import read_with_opencv
 
     cv2 = _cv2()
     img = read_with_opencv(path)  # a UserError naming the file when it is not a readable image
@@ -55,10 +55,10 @@ def load_gray(path) -> np.ndarray:
 
 def load_png_linear(path) -> np.ndarray:
     """A view's PNG as linear float64 (H, W) in [0, 1]: its green channel (gray: itself) decoded
-    from sRGB (:func:`lenssim.formats.srgb.srgb_decode`) — the image the saddle refinement reads
+    from sRGB (:func:`lenssim.base.srgb.srgb_decode`) — the image the saddle refinement reads
     (the tone curve biased the saddle by up to 0.04 px per view; decoded, the PNG did as well as the EXR)."""
-    from lenssim.formats.srgb import srgb_decode
-    from lenssim.imagefile import read_with_opencv
+    from lenssim.base.imagefile import read_with_opencv
+    from lenssim.base.srgb import srgb_decode
 
     _cv2()
     img = read_with_opencv(path)
@@ -70,7 +70,7 @@ def load_png_linear(path) -> np.ndarray:
 def load_linear_plane(path) -> np.ndarray:
     """A view's linear EXR as float64 (H, W): its G channel (the dataset's detector channel; Y for
     a one-channel EXR), as rendered (with a [sensor], the radiance before the sensor's noise)."""
-    from lenssim.formats.exr import read_exr
+    from lenssim.base.exr import read_exr
 
     try:
         channels = read_exr(path)[0]
@@ -300,7 +300,7 @@ def _numbers(value, shape: tuple, what: str, where, finite: bool = True) -> np.n
 def _check_dataset(path, data: dict) -> None:
     """The keys verify reads, each of the shape it needs: a ConfigError naming ``path`` and the key
     otherwise (a hand-edited or foreign dataset.json was a KeyError/TypeError traceback)."""
-    from lenssim.errors import ConfigError
+    from lenssim.base.errors import ConfigError
 
     src = str(path)
 
@@ -363,7 +363,7 @@ def read_dataset(path) -> dict:
     (:func:`_check_dataset`); a one-line UserError naming the file (and key) otherwise."""
     import json
 
-    from lenssim import inputfile
+    from lenssim.base import inputfile
 
     try:
         data = json.loads(inputfile.read_text(path))

@@ -56,8 +56,8 @@ def _interrupt(signum, frame):
 
 
 def run(args: argparse.Namespace) -> int:
+    from lenssim.base.errors import UserError
     from lenssim.batch import engine
-    from lenssim.errors import UserError
 
     flags.workers(args.workers)
     if args.chunk is not None and args.chunk < 1:
@@ -69,8 +69,8 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--scheduler: needs --engine dask or auto (got --engine {args.engine})")
     if args.dry_run and args.resume:
         raise UserError("--resume: --dry-run lists every frame of the sweep and renders nothing; drop one of them")
+    from lenssim.base.schema import parse_set_items
     from lenssim.batch import sweep as sweep_mod
-    from lenssim.schema import parse_set_items
 
     sweep = sweep_mod.load(args.sweep, overrides=parse_set_items(args.set))
     if args.dry_run:
@@ -78,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
     from lenssim.batch.worker import STOP
 
     STOP.clear()
-    from lenssim import engine as render_engine
+    from lenssim.rendering import engine as render_engine
 
     render_engine.import_native()  # before the handlers below (a signal inside a native import can crash)
     old = {}

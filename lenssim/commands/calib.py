@@ -11,8 +11,8 @@ import json
 import sys
 from pathlib import Path
 
+from lenssim.base.errors import UserError
 from lenssim.commands import flags
-from lenssim.errors import UserError
 
 
 def _floats(text, n, flag):
@@ -90,8 +90,8 @@ def run_verify(args: argparse.Namespace) -> int:
 
 def _default_output(file: str) -> Path:
     """``renders/<FILE's stem>``, the dataset folder without ``-o``: the stem must be a plain file
-    stem (the rule of :func:`lenssim.names.check_file_stem`), as a batch's sweep file's."""
-    from lenssim.names import file_stem_problem
+    stem (the rule of :func:`lenssim.base.names.check_file_stem`), as a batch's sweep file's."""
+    from lenssim.base.names import file_stem_problem
 
     problem = file_stem_problem(Path(file).stem)
     if problem:

@@ -19,11 +19,11 @@ def add_parser(sub) -> None:
 def run(args) -> int:
     import platform
 
-    from lenssim import engine
     from lenssim._version import __version__
+    from lenssim.rendering import engine
 
     if not args.variant.strip():
-        from lenssim.errors import UserError
+        from lenssim.base.errors import UserError
 
         raise UserError("--variant: must be a Mitsuba variant name or 'auto' (got '')")
     report = engine.probe(args.variant, spectral=args.spectral)
@@ -58,11 +58,11 @@ def _outputs_line() -> str:
 
     import OpenEXR
 
-    from lenssim.formats.exr import EXR_CODECS
+    from lenssim.base.exr import EXR_CODECS
 
     codecs = [name for name, const in EXR_CODECS.items() if hasattr(OpenEXR, const)]
     return (f"outputs: OpenEXR {metadata.version('OpenEXR')} (EXR codecs: {', '.join(codecs)}); "
-            f"PNG: lenssim.formats.png on ISA-L (isal {metadata.version('isal')})")
+            f"PNG: lenssim.base.png on ISA-L (isal {metadata.version('isal')})")
 
 
 def _extras_line() -> str:

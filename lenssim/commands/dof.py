@@ -7,8 +7,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from lenssim.base.errors import UserError
 from lenssim.commands import flags
-from lenssim.errors import UserError
 
 STANDARD_F_NUMBERS = "1.4,2,2.8,4,5.6,8,11,16"
 DEFAULT_TABLE_FOCUS = "1,2,3,5,10"
@@ -185,7 +185,7 @@ def run(args: argparse.Namespace) -> int:
         raise UserError("dof: nothing to sweep: give --f-number, --focus-m, --focal-length-mm or --grid KEY=v1,v2")
     if not args.no_plot:
         study.check_plot_available()
-    from lenssim.schema import parse_set_items
+    from lenssim.base.schema import parse_set_items
 
     fixed = parse_set_items(args.overrides)
     if args.spp is not None:

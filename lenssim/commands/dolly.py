@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from lenssim.base.errors import UserError
 from lenssim.commands import flags
-from lenssim.errors import UserError
 
 MAX_FRAMES = 10000
 
@@ -57,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
             raise UserError(f"{flag}: must be a non-empty name prefix")
     if args.subject == args.background:
         raise UserError(f"--background: must differ from --subject (both {args.subject!r})")
-    from lenssim.schema import parse_set_items
+    from lenssim.base.schema import parse_set_items
 
     fixed = parse_set_items(args.overrides)
     if args.spp is not None:

@@ -1,5 +1,5 @@
 """Checks of command-line values that several commands share: each raises a one-line
-:class:`~lenssim.errors.UserError` naming the flag (exit status 2), before anything is rendered
+:class:`~lenssim.base.errors.UserError` naming the flag (exit status 2), before anything is rendered
 or written. The ranges are those of the scene keys the flags set (``render.spp``,
 ``render.seed``) or practical bounds (workers)."""
 
@@ -8,8 +8,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from lenssim.checks import positive  # noqa: F401 (the commands' flags.positive)
-from lenssim.errors import UserError
+from lenssim.base.checks import positive  # noqa: F401 (the commands' flags.positive)
+from lenssim.base.errors import UserError
 
 #: Most worker processes a command starts: each holds a loaded Mitsuba scene (~0.2-1 GB).
 MAX_WORKERS = 256
@@ -63,7 +63,7 @@ def add_progress(parser: argparse.ArgumentParser) -> None:
 
 def scene_file(path: str) -> str:
     """``path`` when it names a regular file, else one line (exit 2): "<path>: file not found"."""
-    from lenssim import inputfile
+    from lenssim.base import inputfile
 
     if not inputfile.is_file(path):
         raise UserError(f"{path}: file not found")

@@ -11,8 +11,8 @@ import math
 import sys
 from pathlib import Path
 
+from lenssim.base.errors import ConfigError, UserError
 from lenssim.commands import flags
-from lenssim.errors import ConfigError, UserError
 
 #: The flags that stand for the scene keys a lens set-up may refuse.
 _FLAG_OF_KEY = {"camera.f_number": "--f-number", "camera.focus_distance_m": "--focus-m",
@@ -91,7 +91,7 @@ def wavelengths(text: str | None) -> tuple[float, ...]:
 
 def _settings(args) -> dict:
     flags.positive(args.f_number, "--f-number", maximum=1e4)
-    from lenssim.scene_keys import CAMERA_FIELDS
+    from lenssim.scene.keys import CAMERA_FIELDS
 
     focus, farthest = args.focus_m, CAMERA_FIELDS["focus_distance_m"].max
     if focus is not None and not (0 < focus <= farthest or focus == math.inf):
@@ -105,7 +105,7 @@ def _settings(args) -> dict:
 
 def load(file: str):
     """The validated prescription in ``file`` (one-line errors naming it)."""
-    from lenssim import inputfile
+    from lenssim.base import inputfile
     from lenssim.lenssystem.readers import load_lens
 
     if not inputfile.is_file(file):
@@ -139,7 +139,7 @@ def _setup(args):
 
 # ----------------------------------------------------------------------------- info
 def run_info(args: argparse.Namespace) -> int:
-    from lenssim.formats.jsonfile import dumps
+    from lenssim.base.jsonfile import dumps
     from lenssim.lenssystem import info
 
     settings = _settings(args)
@@ -157,7 +157,7 @@ def run_info(args: argparse.Namespace) -> int:
 
 # ----------------------------------------------------------------------------- plot
 def run_plot(args: argparse.Namespace) -> int:
-    from lenssim import outdir
+    from lenssim.base import outdir
     from lenssim.lenssystem import lensplot
 
     lensplot.check_available()

@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from lenssim.base.errors import UserError
 from lenssim.commands import flags
-from lenssim.errors import UserError
 
 
 def add_parser(sub) -> None:
@@ -32,9 +32,9 @@ def add_parser(sub) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from lenssim import scene as scene_mod
+    from lenssim.base.outdir import prepared
     from lenssim.commands import flags
-    from lenssim.outdir import prepared
-    from lenssim.pipeline import render_to_files
+    from lenssim.frame.pipeline import render_to_files
 
     flags.spp(args.spp)
     flags.seed(args.seed)
@@ -51,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
     out_dir = Path(args.output) if args.output else Path("renders") / scene.name
     if out_dir.exists() and not out_dir.is_dir():
         raise UserError(f"{out_dir}: exists and is not a folder")
-    from lenssim.outdir import input_files, refuse_replacing_inputs
+    from lenssim.base.outdir import input_files, refuse_replacing_inputs
 
     name = scene.name
     outputs = [out_dir / f"{name}{suffix}" for suffix in (".exr", ".png", ".json", "_raw.png", "_raw.tiff")]
@@ -66,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
         for path in written["files"]:
             print(f"  {path}")
     if args.profile:
-        from lenssim.timings import profile_table
+        from lenssim.base.timings import profile_table
 
         print(profile_table(written["result"].timings_s))
     return 0

@@ -21,14 +21,14 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    from lenssim.errors import UserError
+    from lenssim.base.errors import UserError
 
     if not 0 <= args.indent <= 16:
         raise UserError(f"--indent: must be within 0..16 (got {args.indent})")
     if args.markdown:
         if args.sweep:
             raise UserError("--markdown: the key tables are the scene file's (sweep files: sweeps/README.md)")
-        from lenssim.scene_schema import markdown
+        from lenssim.scene.tree import markdown
 
         sys.stdout.write(markdown())
         return 0
@@ -37,7 +37,7 @@ def run(args) -> int:
 
         schema = sweep_json_schema()
     else:
-        from lenssim.scene_schema import scene_json_schema
+        from lenssim.scene.tree import scene_json_schema
 
         schema = scene_json_schema()
     sys.stdout.write(json.dumps(schema, indent=args.indent or None, ensure_ascii=False) + "\n")

@@ -19,9 +19,9 @@ import math
 import sys
 from pathlib import Path
 
-from lenssim import inputfile
+from lenssim.base import inputfile
+from lenssim.base.errors import UserError
 from lenssim.commands import flags
-from lenssim.errors import UserError
 
 MAX_FRAME_PX = 65536       # frame width/height (as lenssim.sensor.config's PTC size)
 MAX_SEED = 2**63 - 1       # numpy's seeds are non-negative
@@ -82,12 +82,12 @@ def _load(name: str):
 
 def _output(args, cfg, suffix: str) -> Path:
     """``-o DIR``, else ``renders/<sensor name><suffix>``: the sensor's ``name`` must then be a
-    plain file stem (the rule of :func:`lenssim.names.check_file_stem`; an error names the file's
+    plain file stem (the rule of :func:`lenssim.base.names.check_file_stem`; an error names the file's
     ``sensor.name``)."""
     if args.output is not None:
         return args.output
-    from lenssim.errors import ConfigError
-    from lenssim.names import file_stem_problem
+    from lenssim.base.errors import ConfigError
+    from lenssim.base.names import file_stem_problem
 
     problem = file_stem_problem(cfg.name)
     if problem:
@@ -107,7 +107,7 @@ def _cmd_ptc(args) -> int:
     w, h = args.size or (None, None)
     if args.levels is not None and args.levels < 50:
         print(f"lenssim: warning: {args.levels} levels; EMVA 1288 asks for at least 50", file=sys.stderr)
-    from lenssim.outdir import prepared
+    from lenssim.base.outdir import prepared
 
     with prepared(out):  # written once before the series; removed again if it fails
         idx = write_ptc(cfg, out, levels=args.levels, width=w, height=h,
@@ -140,7 +140,7 @@ def _cmd_analyze(args) -> int:
             raise UserError("the emva1288 package is not installed (pip install emva1288)") from None
     text = json.dumps(out, indent=1)
     if args.report:
-        from lenssim.formats.atomic import write_text
+        from lenssim.base.atomic import write_text
 
         write_text(args.report, text)
     print(text)
@@ -150,7 +150,7 @@ def _cmd_analyze(args) -> int:
 def _cmd_flat(args) -> int:
     import numpy as np
 
-    from lenssim.outdir import prepared
+    from lenssim.base.outdir import prepared
     from lenssim.sensor.io import write_frame
     from lenssim.sensor.pipeline import Optics, simulate
 

@@ -1,5 +1,5 @@
 """``lenssim sequence SCENE``: consecutive frames along the camera's trajectory, with a video and a
-CSV of timestamps and poses (:mod:`lenssim.sequence`)."""
+CSV of timestamps and poses (:mod:`lenssim.batch.sequence`)."""
 
 from __future__ import annotations
 
@@ -50,12 +50,12 @@ def add_parser(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from lenssim import sequence
+    from lenssim.batch import sequence
 
     flags.scene_file(args.scene)
     flags.spp(args.spp)
     flags.workers(args.workers)
-    from lenssim.schema import parse_set_items
+    from lenssim.base.schema import parse_set_items
 
     fixed = parse_set_items(args.overrides)
     if args.spp is not None:

@@ -12,7 +12,7 @@
     max_render_area = 4.0         # every model: frame + margin at most this multiple of the frame
 
 The table is a key of ``[lens]`` (:data:`lenssim.lens.config.LENS_FIELDS`), but a ``[lens]``
-that holds only ``diffraction`` is no lens effect: :func:`lenssim.scene.from_dict` then leaves
+that holds only ``diffraction`` is no lens effect: :func:`lenssim.scene.loader.from_dict` then leaves
 ``scene.lens`` None and puts the parsed table on ``scene.diffraction`` (also for the lens-system
 camera, whose other lens effects come from its prescription). With other ``[lens]`` keys,
 ``scene.lens`` is their :class:`~lenssim.lens.config.LensConfig` and ``scene.diffraction`` this.
@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from lenssim.schema import Field, Variants, check_table, check_value
+from lenssim.base.schema import Field, Variants, check_table, check_value
 
 F = Field
 

@@ -1,14 +1,14 @@
-"""The ``diffraction`` entry of the frame-stage registry (:mod:`lenssim.stage_registry`): the
+"""The ``diffraction`` entry of the frame-stage registry (:mod:`lenssim.frame.stage_registry`): the
 stage of the scene's ``[lens.diffraction]`` model — "airy" (:mod:`lenssim.diffraction.stage`),
 "fresnel" (:mod:`lenssim.diffraction.fresnel_stage`), "pupil" (:mod:`lenssim.diffraction.pupil_stage`).
 It sits above the three, which share only the pieces of :mod:`lenssim.diffraction.stage`."""
 
 from __future__ import annotations
 
+from lenssim.base.errors import ConfigError
+from lenssim.base.stage import Stage
 from lenssim.diffraction import fresnel_stage, pupil_stage
 from lenssim.diffraction.stage import KEY, build_airy
-from lenssim.errors import ConfigError
-from lenssim.stages import Stage
 
 #: model -> builder(scene, cfg) -> the stage (its checks raise ConfigError naming the key).
 BUILDERS = {"airy": build_airy, "fresnel": fresnel_stage.build, "pupil": pupil_stage.build}

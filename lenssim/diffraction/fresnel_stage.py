@@ -31,9 +31,9 @@ from __future__ import annotations
 import dataclasses
 import math
 
+from lenssim.base.errors import ConfigError
 from lenssim.diffraction import fresnel, optics
 from lenssim.diffraction.stage import PSF_ARRAY_RINGS, DiffractionStage, aperture_of, channel_count, channel_spectra
-from lenssim.errors import ConfigError
 
 KEY = "lens.diffraction"
 METHOD = ("scalar Fresnel PSF of the circular opening (paraxial Fresnel-Kirchhoff; spherical wave from "
@@ -61,8 +61,8 @@ def build(scene, cfg):
 def check_otf_memory(geometry, spectra, object_distance_m: float, source=None) -> None:
     """Refuse an opening whose Fresnel OTF tables (:func:`lenssim.diffraction.fresnel.otf_memory_bytes`
     at the largest Fresnel number, the shortest wavelength's) would not fit in the memory
-    available, before any is made (as :func:`lenssim.renderer.check_memory` refuses a film)."""
-    from lenssim.memory import check_fits
+    available, before any is made (as :func:`lenssim.rendering.renderer.check_memory` refuses a film)."""
+    from lenssim.base.memory import check_fits
 
     lam = min(min(s.wavelengths_m) for s in spectra)
     n_f = float(fresnel.fresnel_number(geometry.diameter_m, lam, geometry.sensor_distance_m, object_distance_m))

@@ -19,7 +19,7 @@ PSF (no truncation at all) is applied in the frequency domain:
   finite sum because the OTF vanishes beyond ν_c (:func:`transfer_function`). T(0) = 1 exactly:
   the kernel sums to 1 and flux is kept.
 
-Aperture convention (as :meth:`lenssim.raygen.LenssimSensor._aperture_point` samples the thin
+Aperture convention (as :meth:`lenssim.rendering.raygen.LenssimSensor._aperture_point` samples the thin
 lens and :func:`lenssim.lenssystem.trace.inside_stop` clips the stop): a regular polygon of
 circumradius D/2 with vertices at angles rotation + k·2π/N in the camera frame (x right, y down,
 angle from +x towards +y). Image rows are y and columns x, so the PSF array's axis 0 is y. The

@@ -36,10 +36,10 @@ import os
 
 import numpy as np
 
+from lenssim.base.errors import ConfigError
+from lenssim.base.stage import Stage
 from lenssim.diffraction import pupil, tiles
 from lenssim.diffraction.stage import applied_to, channel_count, channel_spectra
-from lenssim.errors import ConfigError
-from lenssim.stages import Stage
 
 KEY = "lens.diffraction"
 DEFAULT_TILES = (4, 3)
@@ -293,7 +293,7 @@ def check_tiles_memory(camera, channels: int, source=None) -> None:
     """Refuse a rendered area whose tiled convolution (each tile's weighted support and its FFT,
     float32 and complex64, about 6 copies of the area per channel in all) would not fit in the
     memory available."""
-    from lenssim.memory import check_fits
+    from lenssim.base.memory import check_fits
 
     need = camera.width * camera.height * max(1, int(channels)) * 4 * 6
     check_fits(need, source, f"{KEY}.max_render_area",

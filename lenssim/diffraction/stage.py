@@ -1,4 +1,4 @@
-"""The ``diffraction`` frame stage (:mod:`lenssim.stages`): ``[lens.diffraction]`` as a convolution of
+"""The ``diffraction`` frame stage (:mod:`lenssim.base.stage`): ``[lens.diffraction]`` as a convolution of
 the linear image with each channel's PSF, before the sensor (and before the lens warp, so that
 in warp mode it runs on the supersampled ideal image, whose pixels are smaller).
 
@@ -33,11 +33,11 @@ import math
 
 import numpy as np
 
+from lenssim.base.errors import ConfigError
+from lenssim.base.stage import Stage
 from lenssim.diffraction import optics
 from lenssim.diffraction.config import DEFAULT_WAVELENGTHS_M, DiffractionConfig
 from lenssim.diffraction.psf import OTF, Aperture, ChannelSpectrum
-from lenssim.errors import ConfigError
-from lenssim.stages import Stage
 
 KEY = "lens.diffraction"
 #: Wavelength step (m) of a band integral: the PSF scales with λ, so 5 nm steps over a 100 nm band
@@ -220,7 +220,7 @@ class DiffractionStage(Stage):
         self.applied = (otfs, pitch, spectra)
         self.applied_to = applied_to(request, ctx.camera)
         self.rendered_px, self.margin_px = (w, h), (mx, my)
-        if self.cfg.write_psf:  # written by lenssim.pipeline.write_outputs as <stem>_psf.exr
+        if self.cfg.write_psf:  # written by lenssim.frame.pipeline.write_outputs as <stem>_psf.exr
             names = CHANNEL_NAMES if nc == 3 else ("Y",) * nc
             planes = {names[c]: self.psf(c).astype(np.float32) for c in range(nc)}
             if nc == 1:
@@ -263,9 +263,9 @@ CONVOLUTION_BYTES_PER_CELL = 24
 def check_convolution_memory(camera, channels: int, source=None) -> None:
     """Refuse a convolution grid (the rendered ``camera``'s frame plus a guard of its own size,
     :func:`lenssim.diffraction.convolve.fft_shape`) that would not fit in the memory available,
-    as :func:`lenssim.renderer.check_memory` refuses a film."""
+    as :func:`lenssim.rendering.renderer.check_memory` refuses a film."""
+    from lenssim.base.memory import check_fits
     from lenssim.diffraction.convolve import fft_shape
-    from lenssim.memory import check_fits
 
     n_y, n_x = fft_shape(camera.height, camera.width, guard=(camera.width, camera.height))  # as apply's
     need = n_y * n_x * CONVOLUTION_BYTES_PER_CELL * max(1, int(channels)) + camera.width * camera.height * channels * 8

@@ -31,7 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
-from lenssim.errors import UserError
+from lenssim.base.animation import write_animation
+from lenssim.base.errors import UserError
 
 SWEEP_FILE = "dolly_sweep.toml"
 CSV_FILE = "dolly.csv"
@@ -187,12 +188,12 @@ def render(scene_path, frames: int, out_dir=None, *, end_distance_m: float | Non
     import json
 
     from lenssim import scene as scene_mod
+    from lenssim.base import exr, jsonfile
+    from lenssim.base.atomic import write_text
+    from lenssim.base.errors import ConfigError
     from lenssim.batch import engine, manifest
     from lenssim.batch import sweep as sweep_mod
     from lenssim.camera.model import camera_from_truth
-    from lenssim.errors import ConfigError
-    from lenssim.formats import exr, jsonfile
-    from lenssim.formats.atomic import write_text
 
     fixed = {**(fixed or {}), "render.outputs": ["exr", "png"]}  # measured from the EXR, animated from the PNG
     if fmt not in ("gif", "mp4", "none"):
@@ -221,7 +222,7 @@ def render(scene_path, frames: int, out_dir=None, *, end_distance_m: float | Non
     out_dir = Path(out_dir) if out_dir is not None else default_output(scene.name)
     if out_dir.exists() and not out_dir.is_dir():
         raise UserError(f"{out_dir}: exists and is not a folder")
-    from lenssim.outdir import preflight
+    from lenssim.base.outdir import preflight
 
     preflight(out_dir)  # created and written once before anything renders (a refusal: OutputError, exit 1)
     sweep_path = out_dir / SWEEP_FILE
@@ -266,28 +267,6 @@ def render(scene_path, frames: int, out_dir=None, *, end_distance_m: float | Non
     if fmt != "none":
         files["animation"] = write_animation(pngs, out_dir / f"dolly.{fmt}", fps)
     return {"files": files, "rows": rows, "plan": dplan}
-
-
-def write_animation(pngs, path, fps: float) -> Path:
-    """An animated GIF (Pillow, looping) or an MP4 (H.264 through imageio-ffmpeg, extra ``video``)
-    of the frames, at ``fps`` frames per second."""
-    from PIL import Image
-
-    from lenssim.formats.atomic import atomic_path
-
-    path = Path(path)
-    with atomic_path(path) as tmp:
-        if path.suffix == ".gif":
-            frames = [Image.open(p).convert("RGB") for p in pngs]
-            frames[0].save(tmp, format="GIF", save_all=True, append_images=frames[1:],
-                           duration=round(1000.0 / fps), loop=0)
-        else:
-            import imageio.v3 as iio
-
-            frames = np.stack([np.asarray(Image.open(p).convert("RGB")) for p in pngs])
-            # H.264 in yuv420p needs even sizes (macro_block_size=2: an odd size is resized by 1 px)
-            iio.imwrite(tmp, frames, extension=".mp4", fps=fps, plugin="FFMPEG", macro_block_size=2)
-    return path
 
 
 def constancy(rows: list[dict]) -> dict:

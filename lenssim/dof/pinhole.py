@@ -354,7 +354,7 @@ def plot_optimum(rows, path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from lenssim.formats.atomic import atomic_path
+    from lenssim.base.atomic import atomic_path
 
     fig, ax = plt.subplots(figsize=(7, 4.5))
     by_target: dict = {}

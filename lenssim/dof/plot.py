@@ -30,9 +30,9 @@ def plot_blur(rows, out_path, title: str | None = None) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from lenssim.base.atomic import atomic_path
     from lenssim.camera import thinlens
     from lenssim.dof.thick import thin_lens_blur_m
-    from lenssim.formats.atomic import atomic_path
 
     curves: dict = {}
     for r in rows:

@@ -46,7 +46,7 @@ def contact_sheet(images, params: list[dict], keys: list[str], out_path, tile_wi
     """
     from PIL import Image, ImageDraw
 
-    from lenssim.formats.atomic import atomic_path
+    from lenssim.base.atomic import atomic_path
 
     keys = [k for k in keys if k != "render.seed"]
     col_key = keys[-1] if keys else None

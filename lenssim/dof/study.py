@@ -44,9 +44,9 @@ from pathlib import Path
 
 import numpy as np
 
+from lenssim.base.errors import UserError
 from lenssim.dof.measurement import CSV_COLUMNS, TargetMeasurement
 from lenssim.dof.table import acceptable_coc_for
-from lenssim.errors import UserError
 
 SWEEP_FILE = "dof_sweep.toml"
 CSV_FILE = "dof.csv"
@@ -87,10 +87,10 @@ def render_frames(scene_path, axes: dict, fixed: dict, out_dir, *, workers: int 
     """
     import hashlib
 
+    from lenssim.base import jsonfile
+    from lenssim.base.atomic import write_text
     from lenssim.batch import engine, manifest
     from lenssim.batch import sweep as sweep_mod
-    from lenssim.formats import jsonfile
-    from lenssim.formats.atomic import write_text
 
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
@@ -98,7 +98,7 @@ def render_frames(scene_path, axes: dict, fixed: dict, out_dir, *, workers: int 
     doc = sweep_document(Path(scene_path), axes, fixed)
     validate_sweep(doc)
     text = jsonfile.toml_text(doc, "written by `lenssim dof`: the frames of this DOF study (lenssim batch syntax)")
-    from lenssim.outdir import preflight
+    from lenssim.base.outdir import preflight
 
     preflight(out_dir)  # created and written once before anything renders (a refusal: OutputError, exit 1)
     sweep_path = out_dir / SWEEP_FILE
@@ -128,9 +128,9 @@ def render_frames(scene_path, axes: dict, fixed: dict, out_dir, *, workers: int 
 def validate_sweep(doc: dict) -> None:
     """Check every frame of a sweep document before anything is rendered or written: a bad
     key or value raises :class:`UserError` naming it (exit 2), like ``lenssim render --set``."""
+    from lenssim.base.errors import ConfigError
     from lenssim.batch import engine
     from lenssim.batch import sweep as sweep_mod
-    from lenssim.errors import ConfigError
 
     try:
         sw = sweep_mod.from_dict(doc, source="--grid")
@@ -272,11 +272,11 @@ def measure_outputs(out_dir, frames: list[FrameSpec], scene_path, fixed: dict,
     """Measure the rendered frames in ``out_dir`` (their EXR and truth JSON)."""
     import json
 
+    from lenssim.base import exr
     from lenssim.batch import worker
     from lenssim.camera.model import camera_from_truth
     from lenssim.dof import targets as tg
     from lenssim.dof import thick
-    from lenssim.formats import exr
 
     base = worker.base_scene(str(Path(scene_path).resolve()), fixed)
     rows = []
@@ -306,7 +306,7 @@ def measure_outputs(out_dir, frames: list[FrameSpec], scene_path, fixed: dict,
 
 
 def write_csv(path, rows: list[TargetMeasurement]) -> None:
-    from lenssim.formats.atomic import write_text
+    from lenssim.base.atomic import write_text
 
     buf = _io.StringIO()
     w = csv.DictWriter(buf, fieldnames=CSV_COLUMNS, lineterminator="\n")
@@ -441,7 +441,7 @@ def parse_floats(text: str, flag: str, positive: bool = True, maximum: float = m
 
 def parse_grid(items: list[str]) -> dict:
     """``["camera.aperture_blades=0,5,7"]`` → {key: [typed values]} (TOML literals, ``,``-split)."""
-    from lenssim.schema import parse_literal
+    from lenssim.base.schema import parse_literal
 
     out: dict = {}
     for item in items or []:

@@ -49,7 +49,7 @@ import math
 
 import numpy as np
 
-from lenssim.errors import UserError
+from lenssim.base.errors import UserError
 
 #: Full-frame 35 mm sensor (width, height) in metres: the default when no sensor is given.
 FULL_FRAME_M = (0.036, 0.024)

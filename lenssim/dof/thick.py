@@ -50,7 +50,7 @@ import math
 
 import numpy as np
 
-from lenssim.errors import UserError
+from lenssim.base.errors import UserError
 
 
 @dataclasses.dataclass(frozen=True)

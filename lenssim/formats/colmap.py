@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lenssim.formats.atomic import write_text
+from lenssim.base.atomic import write_text
 
 
 def quaternion_from_matrix(R) -> np.ndarray:

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lenssim.formats.atomic import write_bytes, write_text
+from lenssim.base.atomic import write_bytes, write_text
 
 #: Added to every timestamp (ns): 1 s, so that each name has the ten digits kalibr_bagcreater needs.
 EPOCH_NS = 1_000_000_000

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lenssim.formats.atomic import write_text
+from lenssim.base.atomic import write_text
 
 
 def _fmt(x) -> str:

@@ -4,7 +4,7 @@ Physics modules (distortion, chromatic, vignetting) are pure; each formula is wr
 array-like values and an array namespace ``xp`` (:mod:`lenssim.lens.xp`: numpy float64 for the
 truth, Dr.Jit for the warp and ray kernels). :mod:`lenssim.lens.warp` imports drjit lazily,
 inside its functions. :mod:`lenssim.lens.stages` turns a scene's [lens] into frame stages
-(:mod:`lenssim.stages`).
+(:mod:`lenssim.base.stage`).
 
 Main entry points::
 

@@ -21,9 +21,9 @@
     optical = { k1 = -0.3, k2 = 0.0, k3 = 0.0 }              # Lensfun pa
     mechanical = { stop_diameter_mm = 20, stop_distance_mm = 15 }
 
-Every key is a :class:`~lenssim.schema.Field` of :data:`LENS_FIELDS` (kind, default, range, unit,
+Every key is a :class:`~lenssim.base.schema.Field` of :data:`LENS_FIELDS` (kind, default, range, unit,
 one line of documentation), the keys of a distortion or chromatic model a
-:class:`~lenssim.schema.Variants` by ``model``. Unknown keys are errors that name the key and
+:class:`~lenssim.base.schema.Variants` by ``model``. Unknown keys are errors that name the key and
 suggest the nearest valid one.
 """
 
@@ -34,12 +34,11 @@ import math
 
 import numpy as np
 
-from lenssim.diffraction.config import DIFFRACTION
-from lenssim.errors import ConfigError
+from lenssim.base.errors import ConfigError
+from lenssim.base.schema import REQUIRED, Field, Variants, check_table, check_value
 from lenssim.lens.chromatic import CHANNELS, DEFAULT_WAVELENGTHS, TCA, tca_radius_derivative
 from lenssim.lens.distortion import MODELS, Distortion, check_monotonic, lensfun_radius_px
 from lenssim.lens.vignetting import pa_factor
-from lenssim.schema import REQUIRED, Field, Variants, check_table, check_value
 
 MODES = ("warp", "rays")
 F = Field
@@ -101,8 +100,10 @@ LENS_FIELDS = {
     "distortion": F("table", None, "geometric distortion", variants=DISTORTION),
     "chromatic": F("table", None, "chromatic aberration", variants=CHROMATIC),
     "vignetting": F("table", None, "vignetting: natural, optical, mechanical", fields=VIGNETTING_FIELDS),
+    # Its keys are lenssim.diffraction's (the scene's key tree, lenssim.scene.tree, fills them in):
+    # the lens effects here do not depend on diffraction.
     "diffraction": F("table", None, "diffraction PSF convolved before the sensor (lenssim.diffraction; "
-                                    "read into scene.diffraction, not LensConfig)", variants=DIFFRACTION),
+                                    "read into scene.diffraction, not LensConfig)"),
 }
 LENS_KEYS = tuple(LENS_FIELDS)
 CHROMATIC_MODELS = tuple(CHROMATIC.tables)

@@ -41,7 +41,7 @@ import math
 
 import numpy as np
 
-from lenssim.errors import ConfigError
+from lenssim.base.errors import ConfigError
 from lenssim.lens.xp import NP
 
 __all__ = [

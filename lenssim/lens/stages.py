@@ -1,4 +1,4 @@
-"""The lens's frame stages (:mod:`lenssim.stages`): the [lens] table as ordered steps.
+"""The lens's frame stages (:mod:`lenssim.base.stage`): the [lens] table as ordered steps.
 
 ``mechanical_stop``  thin lens with [lens.vignetting.mechanical]: the stop clips the thin lens's
                      rays where they cross its plane (exact; a ray hook of the sensor). The other
@@ -14,7 +14,7 @@
 
 A lens that changes nothing (``is_identity``, the stop aside) makes no geometric stage: the frame
 is rendered directly. The ``lens`` truth entry itself (the validated lens and its table) is
-:func:`lenssim.truth.lens_entry`; each stage adds only its own part.
+:func:`lenssim.frame.truth.lens_entry`; each stage adds only its own part.
 """
 
 from __future__ import annotations
@@ -24,8 +24,8 @@ import math
 
 import numpy as np
 
-from lenssim.errors import ConfigError
-from lenssim.stages import Stage
+from lenssim.base.errors import ConfigError
+from lenssim.base.stage import Stage
 
 #: The depth map's chief rays through the lens: the green channel's, through the distortion.
 THROUGH_LENS = "through the lens distortion, green"

@@ -119,7 +119,7 @@ def vignetting_factor(x, y, z, u, v, K, size, lens, xp=NP, aperture_radius=None,
     object_distance: m, for the stop's projection (default: infinity). Returns 1.0 (a Python
     float) when no factor is enabled. A ray-space sensor multiplies each sample's weight by it
     (mechanical vignetting is then the expected aperture fraction; clipping the aperture samples
-    themselves, :meth:`lenssim.raygen.LenssimSensor.set_stop`, is the exact alternative)."""
+    themselves, :meth:`lenssim.rendering.raygen.LenssimSensor.set_stop`, is the exact alternative)."""
     f = 1.0
     if lens.natural:
         f = f * cos4_from_ray(x, y, z)

@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 
-from lenssim.errors import ConfigError
+from lenssim.base.errors import ConfigError
 from lenssim.lens import chromatic as _ca
 from lenssim.lens import distortion as _d
 from lenssim.lens.config import LensConfig

@@ -29,7 +29,7 @@ import math
 
 import numpy as np
 
-from lenssim.errors import ConfigError, UserError
+from lenssim.base.errors import ConfigError, UserError
 from lenssim.lenssystem import paraxial, pupil
 from lenssim.lenssystem.prescription import Prescription
 from lenssim.lenssystem.trace import trace_numpy

@@ -18,7 +18,7 @@ import functools
 import io
 from importlib import resources
 
-from lenssim.errors import ChoiceError
+from lenssim.base.errors import ChoiceError
 from lenssim.lenssystem.prescription import Medium
 
 #: The catalogs of the table, as lenssim spells them (a look-up accepts any letter case).
@@ -70,7 +70,7 @@ def glass(name: str, catalog: str | tuple[str, ...] | None = None, model_hint: s
     :data:`CATALOGS`, any case) or, when None, in whichever catalog has it. A tuple of catalogs
     is searched in its order, the first that has the glass winning (as Zemax reads ``GCAT``).
 
-    Raises :class:`lenssim.errors.ChoiceError` (no source or key: the caller relocates it) for an
+    Raises :class:`lenssim.base.errors.ChoiceError` (no source or key: the caller relocates it) for an
     unknown catalog, an unknown glass (the message lists the nearest names and, as the way out,
     ``model_hint``: how the caller's format writes a model glass) or, with ``catalog`` None, a
     name that several catalogs have (the message asks for the catalog)."""

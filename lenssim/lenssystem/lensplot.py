@@ -4,7 +4,7 @@
 :func:`plot_data` computes every figure's numbers with :mod:`lenssim.lenssystem.analysis` (no
 matplotlib); :func:`write_plots` draws them and writes, as one file set (each file under a
 temporary name, renamed into place together, ``lens_plot.json`` last; nothing under its final
-name when anything fails; :mod:`lenssim.formats.atomic`):
+name when anything fails; :mod:`lenssim.base.atomic`):
 
 ``layout.png``              the elements from their sags and semi-diameters, the stop, the sensor,
                             real-ray meridional fans at the three fields, one colour per wavelength
@@ -42,7 +42,7 @@ FAN_RAYS = 7
 
 def check_available() -> None:
     """Raise a one-line UserError when matplotlib is missing."""
-    from lenssim.errors import UserError
+    from lenssim.base.errors import UserError
 
     try:
         import matplotlib  # noqa: F401
@@ -281,8 +281,8 @@ def write_plots(lens, folder, field_deg: float | None = None) -> dict:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from lenssim.formats.atomic import atomic_path, file_set
-    from lenssim.formats.jsonfile import write_json
+    from lenssim.base.atomic import atomic_path, file_set
+    from lenssim.base.jsonfile import write_json
 
     folder = Path(folder)
     data = plot_data(lens, field_deg)

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 
-from lenssim.errors import ConfigError, RangeError, TypeMismatchError, UnknownKeyError
+from lenssim.base.errors import ConfigError, RangeError, TypeMismatchError, UnknownKeyError
 from lenssim.lenssystem.catalog import glass
 from lenssim.lenssystem.prescription import AIR, Medium
 
@@ -46,7 +46,7 @@ def medium_from_spec(spec, source: str | None = None, key: str | None = None) ->
     - ``{ glass = "N-BK7", catalog = "Schott" }`` (catalog optional);
     - ``{ n_d = 1.5168, V_d = 64.17 }``: a model glass (1 ≤ n_d ≤ 4; V_d > 0, ``inf`` for none).
 
-    Raises :class:`lenssim.errors.ConfigError` (one line naming ``source`` and ``key``)."""
+    Raises :class:`lenssim.base.errors.ConfigError` (one line naming ``source`` and ``key``)."""
     if isinstance(spec, str):
         if spec.strip().lower() == "air":
             return AIR

@@ -39,7 +39,7 @@ from typing import Any
 
 import numpy as np
 
-from lenssim.errors import ConfigError, UserError
+from lenssim.base.errors import ConfigError, UserError
 from lenssim.lenssystem.paraxial_ray import ParaxialRay, checked_indices
 from lenssim.lenssystem.prescription import Prescription
 

@@ -1,6 +1,6 @@
 """Checks every prescription passes, whichever format it was read from (:func:`validate`).
 
-Each failure is a :class:`lenssim.errors.ConfigError` naming the file, the surface as the file
+Each failure is a :class:`lenssim.base.errors.ConfigError` naming the file, the surface as the file
 locates it (``Surface.where``: ``line 7`` for a pbrt or Zemax file, ``surfaces[3]`` for a
 lenssim TOML file) and what is wrong, then what is allowed:
 
@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 
-from lenssim.errors import ConfigError, RangeError
+from lenssim.base.errors import ConfigError, RangeError
 from lenssim.lenssystem.prescription import Prescription, Surface
 
 #: How far (mm) a surface may reach past the next one before they count as crossing: published

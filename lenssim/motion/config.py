@@ -26,11 +26,11 @@ import math
 
 import numpy as np
 
-from lenssim import inputfile
-from lenssim.errors import ConfigError
+from lenssim.base import inputfile
+from lenssim.base.errors import ConfigError
+from lenssim.base.schema import REQUIRED, Field, check_table
 from lenssim.motion.shutter import DIRECTIONS, KINDS, Shutter
 from lenssim.motion.trajectory import MAX_CENTRE_M, MAX_TIME_S
-from lenssim.schema import REQUIRED, Field, check_table
 
 F = Field
 _FINITE_RATE = dict(min=-1e6, max=1e6)

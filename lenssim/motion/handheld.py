@@ -40,9 +40,9 @@ import math
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from lenssim.errors import ConfigError
-from lenssim.schema import Field as F
-from lenssim.schema import check_table
+from lenssim.base.errors import ConfigError
+from lenssim.base.schema import Field as F
+from lenssim.base.schema import check_table
 
 #: Keyframes of the trajectory CSV per shortest period (of the tremor's fastest component and of
 #: the frame period 1/fps).
@@ -198,7 +198,7 @@ def write_trajectory_csv(path, times_s, R_world_from_camera, centres_world) -> N
     """A trajectory CSV (:func:`lenssim.motion.trajectory.read_trajectory_csv`'s format:
     ``t,px,py,pz,qw,qx,qy,qz``, camera → world, scalar-first quaternions with continuous signs),
     every number as its shortest round-trip decimal; written atomically."""
-    from lenssim.formats.atomic import write_text
+    from lenssim.base.atomic import write_text
     from lenssim.motion.trajectory import CSV_COLUMNS, continuous_signs
 
     q = continuous_signs(Rotation.from_matrix(np.asarray(R_world_from_camera)).as_quat(scalar_first=True))

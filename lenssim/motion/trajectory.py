@@ -29,7 +29,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from lenssim.errors import ChoiceError, ConfigError
+from lenssim.base.errors import ChoiceError, ConfigError
 
 #: Interpolations of :class:`Keyframes`.
 INTERPOLATIONS = ("linear", "cubic")
@@ -311,7 +311,7 @@ def read_trajectory_csv(path: str | os.PathLike, source: str | None = None, key:
     and (qw, qx, qy, qz) the unit quaternion camera → world (scalar first; |q| within
     :data:`ROTATION_TOLERANCE` of 1, then normalised). At least 2
     rows; blank lines and ``#`` comments anywhere; a UTF-8 BOM is skipped. A regular file of at
-    most :data:`lenssim.inputfile.MAX_TEXT_BYTES` (16 MiB, some 200 000 rows).
+    most :data:`lenssim.base.inputfile.MAX_TEXT_BYTES` (16 MiB, some 200 000 rows).
 
     ``source``: the file as the user named it, for messages (default ``str(path)``); ``key``: the
     scene key that named it (``camera.motion.file``), in messages about the file as a whole.
@@ -319,7 +319,7 @@ def read_trajectory_csv(path: str | os.PathLike, source: str | None = None, key:
     row, ``<file>: <key>: <what>`` for the file (unreadable, no header, fewer than 2 rows).
     ``hold_ends``: as :class:`Keyframes`'s.
     """
-    from lenssim import inputfile
+    from lenssim.base import inputfile
 
     # |t| (s) and |centre| (m) as a scene's [[camera.motion.keyframes]] allow; a quaternion is unit
     limits = {"t": MAX_TIME_S, **dict.fromkeys(("px", "py", "pz"), MAX_CENTRE_M)}
@@ -413,7 +413,7 @@ def pose_table(trajectory: Trajectory, t_start: float, t_end: float, n: int) -> 
 
 def slerp_table(table: PoseTable, t) -> tuple[np.ndarray, np.ndarray]:
     """(R_world_from_camera (S, 3, 3), centre_world (S, 3)) at times t (s, shape S) from a
-    :func:`pose_table`, computed as the ray kernel (:mod:`lenssim.raygen`) does it, in float64:
+    :func:`pose_table`, computed as the ray kernel (:mod:`lenssim.rendering.raygen`) does it, in float64:
     f = clip((t − t₀)·(n − 1)/(t_end − t₀), 0, n − 1), i = min(⌊f⌋, n − 2), a = f − i (held at
     the table's ends); the centre c_i + a·(c_{i+1} − c_i); the rotation by slerp, θ = acos(q_i·q_{i+1}),
     q = (sin((1 − a)θ)·q_i + sin(aθ)·q_{i+1}) / sin θ (the weights 1 − a and a where sin θ < 1e-6),

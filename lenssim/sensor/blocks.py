@@ -61,7 +61,7 @@ def prefetch() -> threading.Thread:
             try:
                 for name in ("cv2", "lenssim.sensor.pipeline"):
                     importlib.import_module(name)
-                from lenssim.formats.srgb import srgb_lut
+                from lenssim.base.srgb import srgb_lut
                 srgb_lut()
             except Exception:  # noqa: BLE001 — the frame imports again and reports any error itself
                 pass

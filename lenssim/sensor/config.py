@@ -4,11 +4,11 @@ The same table is either the ``[sensor]`` table of a scene file or the whole of 
 (``lenssim/sensor/data/<name>.toml`` or a user file). A scene's table may start from a shipped
 sensor with ``preset = "<name>"`` or from a file with ``file = "path.toml"`` (relative to the scene)
 and override any key. Every key, with its unit (file units: µm, e⁻, DN, ms, °C, nm, %), range,
-default and meaning, is a :class:`~lenssim.schema.Field` of :data:`SENSOR_FIELDS` (``[stages]``:
+default and meaning, is a :class:`~lenssim.base.schema.Field` of :data:`SENSOR_FIELDS` (``[stages]``:
 :data:`STAGE_FIELDS`, ``[ptc]``: :data:`PTC_FIELDS`); ``lenssim schema`` prints them as JSON Schema.
 
 Unknown keys are errors that name the nearest valid key. Every error is a
-:class:`lenssim.errors.ConfigError` naming ``sensor.<key>``.
+:class:`lenssim.base.errors.ConfigError` naming ``sensor.<key>``.
 """
 
 from __future__ import annotations
@@ -21,9 +21,9 @@ from typing import Any
 
 import numpy as np
 
-from lenssim import inputfile
-from lenssim.errors import ChoiceError, ConfigError, MissingKeyError, TypeMismatchError
-from lenssim.schema import REQUIRED, Field, check_value, nearest, unknown_key_error
+from lenssim.base import inputfile
+from lenssim.base.errors import ChoiceError, ConfigError, MissingKeyError, TypeMismatchError
+from lenssim.base.schema import REQUIRED, Field, check_value, nearest, unknown_key_error
 from lenssim.sensor import cfa as cfa_mod
 from lenssim.sensor.qe import Curve, constant_curve, load_curve_csv, make_curve
 

@@ -1,15 +1,15 @@
 """A sensor frame's file set: raw PNG and TIFF (value = DN), the electrons EXR, the sRGB preview,
 optionally a DNG, and the JSON with the sensor parameters and frame statistics. The formats are
-:mod:`lenssim.formats`; the set is renamed into place together (:func:`lenssim.formats.atomic.file_set`)."""
+:mod:`lenssim.formats`; the set is renamed into place together (:func:`lenssim.base.atomic.file_set`)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from lenssim.formats.dng import write_dng
-from lenssim.formats.exr import write_electrons_exr
-from lenssim.formats.png import write_png
-from lenssim.formats.raw import write_raw_png, write_raw_tiff
+from lenssim.base.exr import write_electrons_exr
+from lenssim.base.png import write_png
+from lenssim.base.raw import write_raw_png, write_raw_tiff
+from lenssim.sensor.dng import write_dng
 
 
 def write_frame(out_stem, frame, cfg, *, png: bool = True, tiff: bool = True, exr: bool = True,
@@ -18,9 +18,9 @@ def write_frame(out_stem, frame, cfg, *, png: bool = True, tiff: bool = True, ex
     ``<stem>_electrons.exr``, ``<stem>_preview.png``, optionally ``<stem>.dng``, and ``<stem>.json``
     (the sensor parameters and the frame statistics, incl. clipped-pixel counts). Returns the truth.
 
-    The files are one set (:func:`lenssim.formats.atomic.file_set`): renamed into place together when
+    The files are one set (:func:`lenssim.base.atomic.file_set`): renamed into place together when
     all are written, the JSON last; after a failure none of them is there under its final name."""
-    from lenssim.formats.atomic import file_set
+    from lenssim.base.atomic import file_set
 
     with file_set():
         return _write_frame_files(Path(out_stem), frame, cfg, png, tiff, exr, preview, dng, truth_extra)
@@ -29,7 +29,7 @@ def write_frame(out_stem, frame, cfg, *, png: bool = True, tiff: bool = True, ex
 def _write_frame_files(stem: Path, frame, cfg, png, tiff, exr, preview, dng, truth_extra) -> dict:
     import json
 
-    from lenssim.formats.atomic import write_text
+    from lenssim.base.atomic import write_text
 
     files = {}
     deep = frame.dn.dtype.kind in "ui" and frame.dn.dtype.itemsize > 2

@@ -25,7 +25,7 @@ import dataclasses
 
 import numpy as np
 
-from lenssim.errors import ConfigError, UserError
+from lenssim.base.errors import ConfigError, UserError
 from lenssim.sensor import stages as stages_mod
 from lenssim.sensor.blocks import for_row_blocks
 from lenssim.sensor.config import SensorConfig

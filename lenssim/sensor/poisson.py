@@ -60,7 +60,7 @@ def backend() -> str | None:
     """The Dr.Jit backend the kernel runs on: the active Mitsuba variant's (``"cuda"`` for a
     ``cuda_*`` variant), else ``"llvm"`` where Dr.Jit's LLVM backend works, else None (no Dr.Jit
     backend: the caller uses numpy). Without a Mitsuba variant (``lenssim sensor ptc``) lenssim's
-    libLLVM choice (:func:`lenssim.engine.configure_llvm`) is applied before Dr.Jit is imported."""
+    libLLVM choice (:func:`lenssim.base.llvm.configure_llvm`) is applied before Dr.Jit is imported."""
     mi = sys.modules.get("mitsuba")
     variant = None
     if mi is not None:
@@ -70,9 +70,9 @@ def backend() -> str | None:
             variant = None
     try:
         if "drjit" not in sys.modules:
-            from lenssim import engine
+            from lenssim.base import llvm
 
-            engine.configure_llvm()
+            llvm.configure_llvm()
         import drjit as dr
 
         if variant and variant.startswith("cuda") and dr.has_backend(dr.JitBackend.CUDA):

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from lenssim.errors import UserError
-from lenssim.formats.srgb import srgb_8bit_into
+from lenssim.base.errors import UserError
+from lenssim.base.srgb import srgb_8bit_into
 from lenssim.sensor import demosaic as demosaic_mod
 from lenssim.sensor.blocks import band_rows, for_row_blocks
 from lenssim.sensor.config import SensorConfig

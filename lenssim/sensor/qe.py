@@ -31,8 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
-from lenssim import inputfile
-from lenssim.errors import ConfigError
+from lenssim.base import inputfile
+from lenssim.base.errors import ConfigError
 from lenssim.sensor.radiometry import PLANCK_H, SPEED_OF_LIGHT_C
 
 NM = 1e-9

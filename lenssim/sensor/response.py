@@ -7,7 +7,7 @@
   an input already in photons per pixel (radiometry stage off) into the joules the matrix expects.
 
 Both validate the rendered channels against the sensor (one channel per sensor colour for spectral
-renders; the optics' bands for RGB renders) with one-line :class:`lenssim.errors.UserError` messages.
+renders; the optics' bands for RGB renders) with one-line :class:`lenssim.base.errors.UserError` messages.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import functools
 
 import numpy as np
 
-from lenssim.errors import UserError
+from lenssim.base.errors import UserError
 from lenssim.sensor.qe import check_overlap, response_matrix
 from lenssim.sensor.radiometry import PLANCK_H, SPEED_OF_LIGHT_C
 

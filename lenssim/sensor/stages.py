@@ -1,6 +1,6 @@
 """The sensor as an ordered list of steps (its "stages", the sensor file's ``[stages]`` toggles): one
 small object per physical effect, registered by name. A :class:`SensorStep` is a step inside the
-one ``sensor`` frame stage (:mod:`lenssim.sensor_stage`), not a frame stage (:class:`lenssim.stages.Stage`).
+one ``sensor`` frame stage (:mod:`lenssim.sensor.frame_stage`), not a frame stage (:class:`lenssim.base.stage.Stage`).
 
 :func:`lenssim.sensor.pipeline.simulate` runs :data:`DEFAULT_ORDER` (or any list of registered names)
 in order: each enabled stage's :meth:`SensorStep.apply` changes the frame's :class:`SensorState`; a stage
@@ -53,7 +53,7 @@ import functools
 
 import numpy as np
 
-from lenssim.errors import UserError
+from lenssim.base.errors import UserError
 from lenssim.sensor import cfa as cfa_mod
 from lenssim.sensor import noise, readout
 from lenssim.sensor.blocks import for_row_blocks

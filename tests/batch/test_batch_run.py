@@ -48,7 +48,7 @@ def test_outputs_and_manifest(reference):
 
 
 def test_one_load_for_the_whole_sweep(reference):
-    """Camera moves, focal lengths and a light's intensity (set in place, lenssim.scene_values)
+    """Camera moves, focal lengths and a light's intensity (set in place, lenssim.rendering.scene_values)
     all render on one loaded scene: its frame counter goes 1, 2, … 12 in frame order."""
     _, out = reference
     counts = [rec["loaded_scene_frame"] for rec in sorted(manifest_lines(out), key=lambda r: r["index"])]
@@ -60,10 +60,10 @@ def test_frames_equal_fresh_renders_of_their_scenes(reference):
     """Each frame's pixels are those of its scene rendered on a freshly loaded scene, bit for bit
     (the in-place updates change nothing else)."""
     import lenssim
+    from lenssim.base import exr
     from lenssim.batch import engine, worker
     from lenssim.batch import sweep as sweep_mod
-    from lenssim.formats import exr
-    from lenssim.renderer import Renderer
+    from lenssim.rendering.renderer import Renderer
 
     sweep_file, out = reference
     sw = sweep_mod.load(sweep_file)
@@ -185,7 +185,7 @@ def test_sweep_chooses_the_files_and_the_exr_codec(reference, tmp_path):
     import OpenEXR
     from batch_helpers import SWEEP
 
-    from lenssim.formats import exr
+    from lenssim.base import exr
 
     _, ref_out = reference
     text = SWEEP.replace('"render.spp" = 2', '"render.spp" = 2\n"render.outputs" = ["exr"]\n'

@@ -5,9 +5,9 @@ import json
 import pytest
 from batch_helpers import SWEEP, write_sweep
 
+from lenssim.base.errors import ConfigError, KeyPathError, UnknownKeyError
 from lenssim.batch import engine, sweep
 from lenssim.cli import main
-from lenssim.errors import ConfigError, KeyPathError, UnknownKeyError
 
 
 def test_grid_zip_product_and_names(sweep_file):
@@ -26,7 +26,7 @@ def test_grid_zip_product_and_names(sweep_file):
 def test_per_frame_seeds_and_geometry_groups(sweep_file, tmp_path):
     p = engine.plan(sweep.load(sweep_file))
     assert [f.params["render.seed"] for f in p.frames] == [3 + i for i in range(12)]
-    # the point light's intensity is set in place (lenssim.scene_values): one loaded scene
+    # the point light's intensity is set in place (lenssim.rendering.scene_values): one loaded scene
     assert len(p.groups) == 1
     # an object's placement is not: one loaded scene per position
     moved = SWEEP.replace('"lights.1.intensity" = [0.1, 0.3]', '"objects.1.position" = [[0, 0, 0.2], [0, 0, 0.3]]')

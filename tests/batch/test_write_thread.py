@@ -1,7 +1,7 @@
-"""Frames written on the writer thread (lenssim.writer) while the next one renders: the same
+"""Frames written on the writer thread (lenssim.frame.writer) while the next one renders: the same
 bytes as writing on the rendering thread, a refused write stops the batch with its usual
 one-line error and exit status, resume stays byte-identical; each manifest line holds the
-frame's stage timings (lenssim.timings), its truth none."""
+frame's stage timings (lenssim.base.timings), its truth none."""
 
 import errno
 import json
@@ -11,10 +11,10 @@ import threading
 import pytest
 from batch_helpers import manifest_lines, output_digests, write_sweep
 
-from lenssim import pipeline
+from lenssim.base.timings import STAGE_KEYS
 from lenssim.batch import worker
 from lenssim.cli import main
-from lenssim.timings import STAGE_KEYS
+from lenssim.frame import pipeline
 
 
 def run(*args):
@@ -58,7 +58,7 @@ def test_writer_thread_gives_the_same_bytes(unthreaded, tmp_path, monkeypatch):
 
 def test_a_refused_write_stops_the_batch_then_resume_is_byte_identical(unthreaded, tmp_path, monkeypatch,
                                                                        capsys):
-    from lenssim.formats.atomic import atomic_path
+    from lenssim.base.atomic import atomic_path
 
     sweep_file, ref = unthreaded
     real = pipeline.write_bytes  # the PNG's bytes are encoded ahead, then written by it

@@ -9,9 +9,9 @@ import pytest
 
 cv2 = pytest.importorskip("cv2")
 
+from lenssim.base.timings import STAGE_KEYS  # noqa: E402
 from lenssim.calib import dataset, verify  # noqa: E402
 from lenssim.cli import main  # noqa: E402
-from lenssim.timings import STAGE_KEYS  # noqa: E402
 
 SCENE = Path(__file__).resolve().parents[2] / "scenes" / "calib_checkerboard.toml"
 SMALL = ["camera.resolution=[320, 240]", "camera.fx_px=275.0", "camera.fy_px=274.5",
@@ -29,7 +29,7 @@ def tiny(tmp_path_factory):
 
 
 def test_linear_gray_stretches_the_green_channel(tmp_path):
-    from lenssim.formats.exr import write_exr
+    from lenssim.base.exr import write_exr
 
     g = np.tile(np.linspace(0.0, 2.0, 1001, dtype=np.float32), (4, 1))
     rgb = np.stack([np.zeros_like(g), g, np.full_like(g, 5.0)], axis=-1)

@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from lenssim.base.srgb import srgb_decode, srgb_encode
 from lenssim.calib.saddle import corner_sigmas, refine_saddles
-from lenssim.formats.srgb import srgb_decode, srgb_encode
 
 WHITE, BLACK = 0.9, 0.05
 

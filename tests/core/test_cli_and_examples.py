@@ -29,7 +29,7 @@ def test_example_scene_renders(path, tmp_path):
     scene = lenssim.load(path)
     w, h = scene.camera.width, scene.camera.height
     if path.stem in POINT_SCENES:  # a point on black at full size (a smaller frame would miss it), its stages on
-        from lenssim.pipeline import render_frame
+        from lenssim.frame.pipeline import render_frame
 
         result = render_frame(scene)
         assert np.isfinite(result.image).all() and result.image.sum() > 0.1  # the point's flux

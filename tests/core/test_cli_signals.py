@@ -1,4 +1,4 @@
-"""How the ``lenssim`` process ends around interrupts (lenssim.cli.entry, lenssim.engine.import_native):
+"""How the ``lenssim`` process ends around interrupts (lenssim.cli.entry, lenssim.rendering.engine.import_native):
 each case runs in a fresh interpreter, because the behaviour is the interpreter's exit."""
 
 import signal
@@ -77,7 +77,7 @@ def test_native_imports_hold_signals_until_they_are_done(tmp_path):
     (fake / "mitsuba" / "__init__.py").write_text("INITIALISED = True\n")
     res = run("""
         import sys
-        from lenssim import engine
+        from lenssim.rendering import engine
         try:
             engine.import_native()
         except KeyboardInterrupt:

@@ -10,7 +10,7 @@ import pickle
 import pytest
 
 from lenssim import scene as scene_mod
-from lenssim.errors import (
+from lenssim.base.errors import (
     ChoiceError,
     ConfigError,
     KeyPathError,

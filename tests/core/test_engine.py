@@ -2,7 +2,8 @@
 
 import os
 
-from lenssim import engine
+from lenssim.base import llvm
+from lenssim.rendering import engine
 
 
 def fake_libs(tmp_path, names):
@@ -12,34 +13,34 @@ def fake_libs(tmp_path, names):
 
 
 def test_rejects_llvm_15_and_prefers_newest(tmp_path, monkeypatch):
-    monkeypatch.setattr(engine, "LLVM_SEARCH_GLOBS",
+    monkeypatch.setattr(llvm, "LLVM_SEARCH_GLOBS",
                         fake_libs(tmp_path, ["libLLVM-15.so.1", "libLLVM.so.19.1", "libLLVM-17.so"]))
-    monkeypatch.setattr(engine, "_wheel_candidates", lambda: [])
-    choice = engine.find_llvm(env={})
+    monkeypatch.setattr(llvm, "_wheel_candidates", lambda: [])
+    choice = llvm.find_llvm(env={})
     assert choice.path.endswith("libLLVM.so.19.1") and choice.version.startswith("19")
     assert any("15" in why for _, why in choice.rejected)
 
 
 def test_only_incompatible_llvm_found(tmp_path, monkeypatch):
-    monkeypatch.setattr(engine, "LLVM_SEARCH_GLOBS", fake_libs(tmp_path, ["libLLVM-15.so", "libLLVM-14.so.1"]))
-    monkeypatch.setattr(engine, "_wheel_candidates", lambda: [])
-    choice = engine.find_llvm(env={})
+    monkeypatch.setattr(llvm, "LLVM_SEARCH_GLOBS", fake_libs(tmp_path, ["libLLVM-15.so", "libLLVM-14.so.1"]))
+    monkeypatch.setattr(llvm, "_wheel_candidates", lambda: [])
+    choice = llvm.find_llvm(env={})
     assert choice.path is None and "libllvm19" in choice.reason
     assert len(choice.rejected) == 2
 
 
 def test_env_pointing_at_llvm_15_is_rejected(tmp_path, monkeypatch):
     globs = fake_libs(tmp_path, ["libLLVM-15.so", "libLLVM-18.so"])
-    monkeypatch.setattr(engine, "LLVM_SEARCH_GLOBS", globs)
-    monkeypatch.setattr(engine, "_wheel_candidates", lambda: [])
-    choice = engine.find_llvm(env={"DRJIT_LIBLLVM_PATH": str(tmp_path / "libLLVM-15.so")})
+    monkeypatch.setattr(llvm, "LLVM_SEARCH_GLOBS", globs)
+    monkeypatch.setattr(llvm, "_wheel_candidates", lambda: [])
+    choice = llvm.find_llvm(env={"DRJIT_LIBLLVM_PATH": str(tmp_path / "libLLVM-15.so")})
     assert choice.path.endswith("libLLVM-18.so")
     assert choice.rejected[0][0].endswith("libLLVM-15.so")
 
 
 def test_env_pointing_at_compatible_llvm_is_used(tmp_path, monkeypatch):
     fake_libs(tmp_path, ["libLLVM-20.so"])
-    choice = engine.find_llvm(env={"DRJIT_LIBLLVM_PATH": str(tmp_path / "libLLVM-20.so")})
+    choice = llvm.find_llvm(env={"DRJIT_LIBLLVM_PATH": str(tmp_path / "libLLVM-20.so")})
     assert choice.path.endswith("libLLVM-20.so") and "DRJIT_LIBLLVM_PATH" in choice.reason
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from test_sampler_choice import SCENE as SAMPLER_SCENE
 
-from lenssim import engine_log
+from lenssim.rendering import engine_log
 
 SCENE = SAMPLER_SCENE.replace("spp = 4", "spp = 3\nsampler = \"ldsampler\"")
 CALIB_SCENE = Path(__file__).resolve().parents[2] / "scenes" / "calib_checkerboard.toml"
@@ -54,7 +54,7 @@ def test_drjit_lines_are_routed(capfd):
 
     import drjit as dr
 
-    from lenssim import engine
+    from lenssim.rendering import engine
 
     engine.set_variant("auto")
     engine_log.take()

@@ -1,7 +1,7 @@
 """Every documented value of every enumerated scene key renders (issue 22 §4: ``render.integrator =
 "direct"`` was documented and crashed).
 
-The keys and their values are walked from the schema itself (:func:`lenssim.scene_schema.scene_fields`),
+The keys and their values are walked from the schema itself (:func:`lenssim.scene.tree.scene_fields`),
 so a choice added later is rendered here without an edit; :data:`CONTEXT` gives the keys a value
 needs beside it (a lens file for ``camera.model = "lens"``, a file for a mesh). Calibration targets
 are made by ``calib make`` (``tests/calib``), not by a render, and are checked there.
@@ -17,7 +17,7 @@ import pytest
 
 import lenssim
 from lenssim import scene as scene_mod
-from lenssim import scene_schema
+from lenssim.scene import tree as scene_schema
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
 
@@ -125,7 +125,7 @@ def _scene_for(key: str, value, tmp_path):
     for k, v in extra.items():
         _put(raw, k, v)
     if raw["lights"][0].get("file") == "env.exr":
-        from lenssim.formats import exr
+        from lenssim.base import exr
 
         exr.write_exr(tmp_path / "env.exr", {c: np.full((8, 16), 0.5, np.float32) for c in "RGB"})
     if raw["objects"][0]["type"] in ("rectangle", "disk", "cube", "cylinder", "mesh"):

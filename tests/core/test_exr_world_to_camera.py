@@ -8,8 +8,8 @@ import struct
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from lenssim.base import exr
 from lenssim.camera import frames
-from lenssim.formats import exr
 
 
 def raw_attribute(path, name: str) -> tuple[str, bytes]:

@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 from lenssim import scene as scene_mod
-from lenssim.errors import ConfigError
-from lenssim.formats import exr
-from lenssim.frame import FrameResult
-from lenssim.pipeline import write_outputs
+from lenssim.base import exr
+from lenssim.base.errors import ConfigError
+from lenssim.frame.pipeline import write_outputs
+from lenssim.frame.result import FrameResult
 
 
 def _image() -> np.ndarray:

@@ -6,7 +6,7 @@ from markers import blob_moments
 
 import lenssim
 from lenssim import scene as scene_mod
-from lenssim.pipeline import render_frame
+from lenssim.frame.pipeline import render_frame
 
 W, H = 240, 240
 

@@ -2,9 +2,9 @@
 
 import numpy as np
 
-from lenssim.formats import exr
-from lenssim.frame import FrameResult
-from lenssim.pipeline import write_outputs
+from lenssim.base import exr
+from lenssim.frame.pipeline import write_outputs
+from lenssim.frame.result import FrameResult
 
 
 def test_electrons_are_one_plane_or_three_named_ones_in_every_writer(tmp_path):

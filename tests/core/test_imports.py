@@ -69,9 +69,36 @@ def test_the_version_is_the_projects():
     assert __version__ == tomllib.loads(PYPROJECT.read_text())["project"]["version"] == lenssim.__version__
 
 
+def test_only_the_entry_points_stand_at_the_top():
+    """Everything else lives in a package whose name says its place in the pipeline (issue 23)."""
+    top = {m.name for m in pkgutil.iter_modules(lenssim.__path__) if not m.ispkg}
+    assert top == {"__main__", "_version", "cli"}
+
+
+def test_the_layers_contract_names_every_package():
+    """A new package must be placed in the layers (pyproject.toml), or import-linter would not check it."""
+    contracts = tomllib.loads(PYPROJECT.read_text())["tool"]["importlinter"]["contracts"]
+    (layers,) = [c for c in contracts if c["type"] == "layers"]
+    layered = {name.strip() for layer in layers["layers"] for name in layer.split("|")}
+    packages = {f"lenssim.{m.name}" for m in pkgutil.iter_modules(lenssim.__path__) if m.ispkg}
+    assert layered == packages
+
+
 def test_the_command_line_contract_lists_every_library_module():
     contracts = tomllib.loads(PYPROJECT.read_text())["tool"]["importlinter"]["contracts"]
-    (forbidden,) = [c for c in contracts if c["forbidden_modules"] == ["lenssim.commands"]]
+    (forbidden,) = [c for c in contracts if c.get("forbidden_modules") == ["lenssim.commands"]]
     library = {f"lenssim.{m.name}" for m in pkgutil.iter_modules(lenssim.__path__)} - {
         "lenssim.commands", "lenssim.cli", "lenssim.__main__"}
     assert set(forbidden["source_modules"]) == library
+
+
+def test_no_package_hides_the_api():
+    """A subpackage named like an API function would replace it on import (``lenssim.render``
+    the function, not a ``lenssim/render/`` package): after importing every module, the API is
+    still the functions."""
+    import importlib
+
+    for info in pkgutil.walk_packages(lenssim.__path__, "lenssim."):
+        if info.name != "lenssim.__main__":
+            importlib.import_module(info.name)
+    assert all(callable(getattr(lenssim, name)) for name in lenssim.__all__ if name != "__version__")

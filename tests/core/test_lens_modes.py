@@ -6,8 +6,8 @@ import pytest
 from markers import blob_moments, disk_objects, grid_pixels
 
 from lenssim import scene as scene_mod
-from lenssim.pipeline import render_frame
-from lenssim.renderer import Renderer
+from lenssim.frame.pipeline import render_frame
+from lenssim.rendering.renderer import Renderer
 
 W, H = 320, 240
 CAM = {"model": "pinhole", "resolution": [W, H], "fx_px": 260.0, "fy_px": 255.0, "principal_point_px": [162.2, 118.7],

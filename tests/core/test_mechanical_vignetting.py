@@ -12,8 +12,8 @@ import numpy as np
 from markers import blob_moments, disk_objects
 
 from lenssim import scene as scene_mod
+from lenssim.frame.pipeline import render_frame
 from lenssim.lens.vignetting import mechanical_factor
-from lenssim.pipeline import render_frame
 
 W, H = 160, 120
 F, N, ZF = 0.05, 1.4, 2.0

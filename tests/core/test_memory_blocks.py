@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from lenssim.formats import srgb
+from lenssim.base import srgb
 
 
 def test_srgb_8bit_blocks_give_the_same_codes(monkeypatch):
@@ -22,7 +22,7 @@ def test_srgb_8bit_blocks_give_the_same_codes(monkeypatch):
 
 def test_depth_map_blocks_give_the_same_bytes(monkeypatch):
     import lenssim
-    from lenssim import renderer
+    from lenssim.rendering import renderer
 
     scene = lenssim.load("scenes/checkerboard.toml", overrides=[
         "camera.resolution=[40, 30]", "camera.fx_px=51.25", "camera.fy_px=50.78",

@@ -16,10 +16,10 @@ import pytest
 from shipped_scenes import POINT_SCENES, SCENES, small_overrides
 
 import lenssim
+from lenssim.base.exr import read_exr
+from lenssim.base.jsonfile import jsonable
 from lenssim.cli import main
-from lenssim.formats.exr import read_exr
-from lenssim.formats.jsonfile import jsonable
-from lenssim.renderer import Renderer
+from lenssim.rendering.renderer import Renderer
 
 #: The truth's run-dependent entries: the wall time and the table of where it went.
 TIMING_KEYS = ("wall_time_s", "timings_s")
@@ -125,7 +125,7 @@ def test_api_arguments_are_the_cli_flags(tmp_path):
     assert np.array_equal(frame.image, exr["RGB"]) and np.array_equal(frame.depth, exr["Z"])
     truth = json.loads((tmp_path / "checkerboard.json").read_text())
     assert _comparable(frame.truth) == _comparable(truth)
-    from lenssim.errors import ConfigError
+    from lenssim.base.errors import ConfigError
 
     with pytest.raises(ConfigError, match=r"--spp.*render\.spp"):
         lenssim.render(lenssim.load(path), spp=0)

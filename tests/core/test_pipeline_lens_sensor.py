@@ -12,8 +12,8 @@ import pytest
 from scene_toml import CONSTANT_1, checker_rect, pinhole, scene_toml
 
 import lenssim
+from lenssim.base import exr
 from lenssim.cli import main
-from lenssim.formats import exr
 
 SCENE = "\n" + scene_toml(
     {"spp": 64, "seed": 3}, pinhole([800, 600], [0.03, 0.05, -0.42], [0.0, 0.0, 0.0], fx_px=700.0, fy_px=690.0,
@@ -68,7 +68,7 @@ def test_sensor_outputs_through_render(tmp_path):
     assert main(["render", str(scene), "-o", str(tmp_path / "o"), "--quiet"]) == 0
     names = sorted(p.name for p in (tmp_path / "o").iterdir())
     assert names == ["s.exr", "s.json", "s.png", "s_raw.png", "s_raw.tiff"]
-    from lenssim.formats.raw import read_raw
+    from lenssim.base.raw import read_raw
 
     dn = read_raw(tmp_path / "o" / "s_raw.tiff")
     assert dn.shape == (150, 200) and dn.dtype == np.uint16

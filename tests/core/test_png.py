@@ -1,10 +1,11 @@
-"""lenssim.formats.png: the PNG writer, decoded by Pillow (and OpenCV when installed), pixel for pixel."""
+"""lenssim.base.png: the PNG writer, decoded by Pillow (and OpenCV when installed), pixel for pixel."""
 
 import numpy as np
 import pytest
 from PIL import Image
 
-from lenssim.formats import png, srgb
+# Pillow reads 16-bit RGB back as 8 bits: that case is checked with OpenCV below.
+from lenssim.base import png, srgb
 
 
 # Pillow reads 16-bit RGB back as 8 bits: that case is checked with OpenCV below.

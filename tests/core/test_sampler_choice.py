@@ -5,7 +5,7 @@ import pytest
 from scene_toml import CONSTANT_1, pinhole, scene_toml
 
 import lenssim
-from lenssim.errors import ConfigError
+from lenssim.base.errors import ConfigError
 
 SCENE = "\n" + scene_toml({"spp": 4}, pinhole([16, 12], [0.0, 0.0, -0.75], [0.0, 0.0, 0.0], fx_px=20.0, fy_px=20.0),
                            lights=[CONSTANT_1])
@@ -30,10 +30,10 @@ def test_unknown_sampler_is_refused(tmp_path):
 
 # -- the samples taken are the samples asked (issue 22 §3) ---------------------------------------
 def test_samples_taken_is_mitsubas_own_rounding():
-    """lenssim.samplers.samples_taken against each Mitsuba sampler's own sample_count()."""
+    """lenssim.rendering.samplers.samples_taken against each Mitsuba sampler's own sample_count()."""
     import mitsuba as mi
 
-    from lenssim import engine, samplers
+    from lenssim.rendering import engine, samplers
 
     engine.set_variant("auto")
     for kind in samplers.KINDS:
@@ -44,8 +44,8 @@ def test_samples_taken_is_mitsubas_own_rounding():
 
 @pytest.mark.parametrize("spp", [1, 2, 3, 4, 5, 6, 7, 8, 12, 16])
 def test_lenssims_own_choices_take_the_samples_asked(spp):
-    from lenssim import samplers
     from lenssim.calib.dataset import DATASET_SAMPLERS
+    from lenssim.rendering import samplers
 
     for kind in (samplers.resolve("auto", spp), samplers.first_exact(DATASET_SAMPLERS, spp)):
         assert samplers.samples_taken(kind, spp) == spp, (kind, spp)

@@ -7,8 +7,8 @@ import pytest
 from markers import make_scene
 
 import lenssim
+from lenssim.base import exr
 from lenssim.cli import main
-from lenssim.formats import exr
 
 CAM = {"model": "pinhole", "resolution": [64, 48], "fx_px": 70.0, "fy_px": 66.0, "principal_point_px": [31.2, 24.9],
        "position": [1.5, 1.2, -3.0], "look_at": [0, 0, 0]}
@@ -207,7 +207,7 @@ def test_bitmap_texture_and_envmap(tmp_path):
            "objects": [{"type": "rectangle", "rotation_deg": [0, 180, 0], "scale": 1.0,
                         "material": {"type": "diffuse", "reflectance": {"type": "bitmap", "file": "tex.png"}}}],
            "lights": [{"type": "envmap", "file": "env.png", "scale": 1.0}]}
-    from lenssim.scene import from_dict
+    from lenssim.scene.loader import from_dict
 
     img = lenssim.render(from_dict(raw, base_dir=tmp_path)).image
     centre = img[24, 31]
@@ -278,7 +278,7 @@ type = "constant"
 def test_python_api_moved_camera_reuses_kernels():
     import drjit as dr
 
-    from lenssim.renderer import Renderer
+    from lenssim.rendering.renderer import Renderer
 
     scene = make_scene(CAM, [{"type": "sphere", "radius": 0.5}], spp=4, extra={"lights": [{"type": "constant"}]})
     renderer = Renderer(scene)
@@ -381,7 +381,7 @@ def test_conductor_names_are_found_after_mitsuba_is_imported():
     import subprocess
     import sys
 
-    code = ("from lenssim import engine, scene; engine.configure_llvm(); import mitsuba; "
-            "names = scene.conductor_names(); print('Au' in names, 'none' in names, len(names) > 10)")
+    code = ("from lenssim.base import llvm; from lenssim.scene import objects; llvm.configure_llvm(); import mitsuba; "
+            "names = objects.conductor_names(); print('Au' in names, 'none' in names, len(names) > 10)")
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert res.stdout.split() == ["True", "True", "True"], (res.stdout, res.stderr)

@@ -1,4 +1,4 @@
-"""Materials, area emitters and lights changed in place on a loaded scene (lenssim.scene_values):
+"""Materials, area emitters and lights changed in place on a loaded scene (lenssim.rendering.scene_values):
 the same pixels as a freshly loaded scene, bit for bit, with no reload and no kernel compiled."""
 
 import numpy as np
@@ -6,7 +6,7 @@ import pytest
 from scene_toml import DIFFUSE_RED, DIM, POINT_8, checker, scene_toml
 
 import lenssim
-from lenssim.renderer import Renderer
+from lenssim.rendering.renderer import Renderer
 
 SCENE = "\n" + scene_toml({"spp": 2, "seed": 4},
                            {"resolution": [48, 32], "fx_px": 45.0, "position": [0, 0.5, -3], "look_at": [0, 0, 0]},

@@ -24,14 +24,14 @@ def _generated_block(path: Path) -> str:
 
 
 def test_scenes_readme_tables_are_the_generated_ones():
-    """Regenerate with: python -m lenssim.scene_schema --write (or paste `lenssim schema --markdown`)."""
-    from lenssim.scene_schema import markdown
+    """Regenerate with: python -m lenssim.scene.tree --write (or paste `lenssim schema --markdown`)."""
+    from lenssim.scene.tree import markdown
 
     assert _generated_block(REPO / "scenes" / "README.md") == markdown()
 
 
 def test_markdown_flag_prints_the_tables(capsys):
-    from lenssim.scene_schema import markdown
+    from lenssim.scene.tree import markdown
 
     assert main(["schema", "--markdown"]) == 0
     assert capsys.readouterr().out == markdown()
@@ -42,8 +42,8 @@ def test_markdown_flag_prints_the_tables(capsys):
 def test_tables_list_every_key_with_its_default_and_unit():
     """The generator's negative control: a row for each key of each table, default and unit in it."""
     from lenssim.lens.config import AXIAL_FIELDS
-    from lenssim.scene_keys import CAMERA_FIELDS, RENDER_FIELDS
-    from lenssim.scene_schema import markdown
+    from lenssim.scene.keys import CAMERA_FIELDS, RENDER_FIELDS
+    from lenssim.scene.tree import markdown
     from lenssim.sensor.config import PTC_FIELDS, SENSOR_FIELDS
 
     text = markdown()
@@ -139,7 +139,7 @@ def test_readme_sensor_keys_are_the_schema_keys():
 
 
 def test_readme_material_and_light_keys_are_schema_keys():
-    from lenssim.scene_keys import LIGHT_FIELDS, MATERIAL_FIELDS, TEXTURE_FIELDS
+    from lenssim.scene.keys import LIGHT_FIELDS, MATERIAL_FIELDS, TEXTURE_FIELDS
 
     text = _paragraph(docs_text(), "Material keys:")
     materials, lights = text.split("Lights:", 1)

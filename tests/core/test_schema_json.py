@@ -13,8 +13,9 @@ import jsonschema
 import pytest
 
 from lenssim import scene as scene_mod
+from lenssim.base.errors import ConfigError
 from lenssim.cli import main
-from lenssim.errors import ConfigError
+from lenssim.scene import keys
 
 REPO = Path(__file__).resolve().parents[2]
 SCENES = sorted((REPO / "scenes").glob("*.toml"))
@@ -72,7 +73,7 @@ def test_schemas_are_valid_draft_2020_12(schemas):
         jsonschema.Draft202012Validator.check_schema(schema)
         assert schema["$schema"] == "https://json-schema.org/draft/2020-12/schema"
         assert schema["additionalProperties"] is False
-    assert set(schemas["scene"]["properties"]) == set(scene_mod.TOP_FIELDS)
+    assert set(schemas["scene"]["properties"]) == set(keys.TOP_FIELDS)
     assert schemas["scene"]["required"] == ["camera"]
     assert schemas["sweep"]["required"] == ["scene"]
 
@@ -194,7 +195,7 @@ def test_bad_scenes_fail_loader_and_schema(schemas, tmp_path, case, key, value):
     assert not validator(schemas["scene"]).is_valid(doc)
     with pytest.raises(ConfigError):
         scene = scene_mod.from_dict(copy.deepcopy(doc), source="s.toml", base_dir=tmp_path)
-        from lenssim.calib.config import calib_settings
+        from lenssim.scene.calib_table import calib_settings
 
         calib_settings("s.toml", scene.raw.get("calib"))
 

@@ -8,8 +8,9 @@ import copy
 import pytest
 
 from lenssim import scene as scene_mod
-from lenssim.errors import ConfigError, KeyPathError, RangeError, TypeMismatchError, UnknownKeyError
-from lenssim.scene_schema import scene_fields
+from lenssim.base.errors import ConfigError, KeyPathError, RangeError, TypeMismatchError, UnknownKeyError
+from lenssim.scene import keys, overrides
+from lenssim.scene.tree import scene_fields
 
 RAW = {"camera": {"resolution": [8, 8]}, "calib": {"rig": [{"name": "right"}]}}
 
@@ -40,7 +41,7 @@ def test_the_tree_covers_every_section():
 
 @pytest.mark.parametrize("path,field", TREE_KEYS, ids=[".".join(p) for p, _ in TREE_KEYS])
 def test_every_key_has_its_field(path, field):
-    got = scene_mod._field_for(path, copy.deepcopy(RAW))
+    got = overrides._field_for(path, copy.deepcopy(RAW))
     assert got is not None, ".".join(path)
     assert (got.kind, got.default, got.min, got.max, got.unit) == (field.kind, field.default, field.min,
                                                                     field.max, field.unit)
@@ -48,20 +49,20 @@ def test_every_key_has_its_field(path, field):
 
 def test_items_of_objects_and_lights_have_their_fields():
     raw = {"objects": [{"type": "sphere", "material": {"type": t, "reflectance": {"type": "checkerboard"}}}
-                       for t in scene_mod.MATERIAL_FIELDS],
-           "lights": [{"type": t} for t in scene_mod.LIGHT_FIELDS]}
-    for key in scene_mod.OBJECT_FIELDS:
-        assert scene_mod._field_for(["objects", "0", key], raw) is scene_mod.OBJECT_FIELDS[key]
-    for i, (kind, fields) in enumerate(scene_mod.MATERIAL_FIELDS.items()):
+                       for t in keys.MATERIAL_FIELDS],
+           "lights": [{"type": t} for t in keys.LIGHT_FIELDS]}
+    for key in keys.OBJECT_FIELDS:
+        assert overrides._field_for(["objects", "0", key], raw) is keys.OBJECT_FIELDS[key]
+    for i, (kind, fields) in enumerate(keys.MATERIAL_FIELDS.items()):
         for key in [*fields, "type", "twosided"]:
-            assert scene_mod._field_for(["objects", str(i), "material", key], raw) is not None, (kind, key)
-    for key in scene_mod.TEXTURE_FIELDS["checkerboard"]:
-        assert scene_mod._field_for(["objects", "0", "material", "reflectance", key], raw) is not None
-    for key in scene_mod.EMITTER_FIELDS:
-        assert scene_mod._field_for(["objects", "0", "emitter", key], raw) is scene_mod.EMITTER_FIELDS[key]
-    for i, (kind, fields) in enumerate(scene_mod.LIGHT_FIELDS.items()):
+            assert overrides._field_for(["objects", str(i), "material", key], raw) is not None, (kind, key)
+    for key in keys.TEXTURE_FIELDS["checkerboard"]:
+        assert overrides._field_for(["objects", "0", "material", "reflectance", key], raw) is not None
+    for key in keys.EMITTER_FIELDS:
+        assert overrides._field_for(["objects", "0", "emitter", key], raw) is keys.EMITTER_FIELDS[key]
+    for i, (kind, fields) in enumerate(keys.LIGHT_FIELDS.items()):
         for key in [*fields, "type"]:
-            assert scene_mod._field_for(["lights", str(i), key], raw) is not None, (kind, key)
+            assert overrides._field_for(["lights", str(i), key], raw) is not None, (kind, key)
 
 
 @pytest.mark.parametrize("item,where,value", [

@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 
 from lenssim import scene as scene_mod
-from lenssim import stage_registry, stages
-from lenssim.pipeline import render_frame
-from lenssim.renderer import Renderer
+from lenssim.base import stage as stages
+from lenssim.frame import stage_registry
+from lenssim.frame.pipeline import render_frame
+from lenssim.rendering.renderer import Renderer
 
 W, H = 32, 24
 RAW = {"render": {"spp": 4, "seed": 11, "max_depth": 2},

@@ -1,4 +1,4 @@
-"""render.timings_s (lenssim.timings): every key there, ≥ 0, the laps add up to the frame's wall
+"""render.timings_s (lenssim.base.timings): every key there, ≥ 0, the laps add up to the frame's wall
 time; a stage's image step is timed under its timing_key; `lenssim render --profile` prints a
 table that parses."""
 
@@ -9,10 +9,10 @@ import time
 import pytest
 from scene_toml import CONSTANT_1, pinhole, scene_toml
 
+from lenssim.base.stage import Stage
+from lenssim.base.timings import STAGE_KEYS, FrameClock, profile_table
 from lenssim.cli import main
-from lenssim.stage_registry import registered
-from lenssim.stages import Stage
-from lenssim.timings import STAGE_KEYS, FrameClock, profile_table
+from lenssim.frame.stage_registry import registered
 
 SCENE = "\n" + scene_toml(
     {"spp": 1}, pinhole([32, 24], [0.0, 0.0, -0.75], [0.0, 0.0, 0.0], fx_px=40.0, fy_px=40.0,
@@ -57,7 +57,7 @@ def test_render_truth_has_every_timing_and_they_add_up(scene_file, tmp_path, cap
         assert rows[k][1] == pytest.approx(100 * t[k] / total, abs=0.05)
     assert rows["total"] == (pytest.approx(total, abs=5e-5), 100.0)
     # the EXR header's truth leaves the timings out (the same seed gives the same bytes)
-    from lenssim.formats.exr import read_exr
+    from lenssim.base.exr import read_exr
 
     header_truth = json.loads(read_exr(out / "tiny.exr")[1]["lenssim_truth"])
     assert "timings_s" not in header_truth["render"] and "wall_time_s" not in header_truth["render"]
@@ -80,7 +80,7 @@ class Slow(Stage):
 
 def test_a_stage_is_timed_under_its_timing_key(scene_file):
     import lenssim
-    from lenssim.pipeline import render_frame
+    from lenssim.frame.pipeline import render_frame
 
     with registered(Slow, before="sensor"):
         result = render_frame(lenssim.load(scene_file))

@@ -6,7 +6,8 @@ import copy
 import pytest
 
 from lenssim import scene as scene_mod
-from lenssim.truth import RunInfo, build_truth, depth_entry, merged
+from lenssim.frame.truth import build_truth, depth_entry, merged
+from lenssim.rendering.run_info import RunInfo
 
 RAW = {"render": {"spp": 4, "seed": 3},
        "camera": {"model": "pinhole", "resolution": [32, 24], "fx_px": 30.0, "principal_point_px": [15.5, 11.5],

@@ -1,11 +1,11 @@
-"""lenssim.writer.FrameWriter: order, bounded depth, errors at the caller, interrupts."""
+"""lenssim.frame.writer.FrameWriter: order, bounded depth, errors at the caller, interrupts."""
 
 import threading
 import time
 
 import pytest
 
-from lenssim.writer import FrameWriter
+from lenssim.frame.writer import FrameWriter
 
 
 def test_jobs_run_in_order_and_done_runs_on_the_callers_thread():

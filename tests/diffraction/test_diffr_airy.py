@@ -12,7 +12,7 @@ import pytest
 from lenssim.diffraction import optics
 from lenssim.diffraction import psf as P
 from lenssim.diffraction.stage import DiffractionStage
-from lenssim.scene import from_dict
+from lenssim.scene.loader import from_dict
 
 pytest.importorskip("scipy")
 
@@ -35,7 +35,7 @@ def scene_dict(size=(96, 96), f_number=8.0, pitch_um=2.0, blades=0, rotation_deg
 def stage_and_ctx(raw):
     """The stage and a context whose request renders the frame alone (no margin: the image given
     is the frame, zero beyond it)."""
-    from lenssim.stages import RenderRequest
+    from lenssim.base.stage import RenderRequest
 
     scene = from_dict(raw, source="<diffr>")
     stage = DiffractionStage.from_scene(scene)

@@ -10,11 +10,11 @@ import types
 import numpy as np
 import pytest
 
+from lenssim.base.stage import RenderRequest
 from lenssim.diffraction import margin as M
 from lenssim.diffraction import optics
 from lenssim.diffraction import psf as P
-from lenssim.scene import from_dict
-from lenssim.stages import RenderRequest
+from lenssim.scene.loader import from_dict
 
 pytest.importorskip("scipy")
 
@@ -114,7 +114,7 @@ def test_a_uniform_emitter_wider_than_the_frame_stays_uniform_to_the_last_pixel(
     """Uncapped (max_render_area 200): every pixel within 3e-4 of the emitter's radiance (a corner
     misses 1e-4 beyond each of its two edges); capped at the default 4: an edge pixel misses at least
     the truth's energy_left_out."""
-    from lenssim.pipeline import render_frame
+    from lenssim.frame.pipeline import render_frame
 
     full = render_frame(uniform_scene(200.0))
     m = full.truth["diffraction"]["margin"]
@@ -134,8 +134,6 @@ def test_a_uniform_emitter_wider_than_the_frame_stays_uniform_to_the_last_pixel(
 def test_a_rolling_shutter_reads_the_frames_rows_through_the_margin():
     """With a margin the camera rendered is larger; a rolling shutter still reads the frame's rows
     (the readout maps each rendered pixel onto the frame; margin pixels take the nearest row's time)."""
-    from lenssim.lens.distortion import Distortion
-
     raw = airy_scene(48, 36, 8.0, 2.0)
     raw["camera"]["motion"] = {"linear_velocity_m_s": [0.5, 0.0, 0.0]}
     raw["camera"]["shutter"] = {"type": "rolling", "exposure_ms": 5.0, "line_delay_us": 100.0}
@@ -143,7 +141,7 @@ def test_a_rolling_shutter_reads_the_frames_rows_through_the_margin():
     request, frame = ctx.request, ctx.camera
     assert request.margin_px[1] > 0 and request.camera.height == frame.height + 2 * request.margin_px[1]
     dist, K, size = request.readout
-    assert dist == Distortion() and size == (frame.width, frame.height)
+    assert dist is None and size == (frame.width, frame.height)  # None: no distortion between them
     np.testing.assert_array_equal(K, frame.K)
     assert request.frame.width == frame.width and np.array_equal(request.frame.K, frame.K)
     still = copy.deepcopy(raw)

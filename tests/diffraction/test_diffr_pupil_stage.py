@@ -14,7 +14,7 @@ import pytest
 
 from lenssim.diffraction import pupil_stage
 from lenssim.diffraction.frame_stage import Diffraction
-from lenssim.scene import from_dict
+from lenssim.scene.loader import from_dict
 
 pytest.importorskip("scipy")
 tomli_w = pytest.importorskip("tomli_w")
@@ -69,7 +69,7 @@ def test_bad_input_is_one_line_exit_2(tmp_path, capsys, change, needle):
 def _stage(raw, plan=False):
     """The stage and its context; ``plan``: with the margin the stage asks for (its request's
     margin_px), else the frame alone."""
-    from lenssim.stages import RenderRequest
+    from lenssim.base.stage import RenderRequest
 
     scene = from_dict(copy.deepcopy(raw), source="<pupil>")
     stage = Diffraction.from_scene(scene)

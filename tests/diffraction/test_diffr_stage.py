@@ -9,9 +9,9 @@ import math
 import numpy as np
 import pytest
 
+from lenssim.base.errors import ConfigError
 from lenssim.diffraction import optics
-from lenssim.errors import ConfigError
-from lenssim.scene import from_dict
+from lenssim.scene.loader import from_dict
 
 pytest.importorskip("scipy")
 tomli_w = pytest.importorskip("tomli_w")
@@ -60,8 +60,8 @@ def test_bad_input_is_one_line_exit_2_nothing_written(tmp_path, capsys, diffract
 
 
 def test_without_the_table_there_is_no_stage_and_the_image_is_the_same():
-    from lenssim.pipeline import render_frame
-    from lenssim.stage_registry import registered_names, stages_for
+    from lenssim.frame.pipeline import render_frame
+    from lenssim.frame.stage_registry import registered_names, stages_for
 
     assert registered_names().index("diffraction") < registered_names().index("lens_warp")
     raw = base()
@@ -92,7 +92,7 @@ def test_shipped_scenes_ask_for_no_diffraction():
     from pathlib import Path
 
     import lenssim
-    from lenssim.stage_registry import stages_for
+    from lenssim.frame.stage_registry import stages_for
 
     root = Path(__file__).resolve().parents[2] / "scenes"
     for name in ("checkerboard.toml", "dof_row.toml"):
@@ -109,7 +109,7 @@ def test_write_psf_file_and_truth(tmp_path, capsys):
     truth = json.loads((out / "s.json").read_text())
     d = truth["diffraction"]
     assert d["psf_file"] == "s_psf.exr" and truth["files"]["psf_exr"] == "s_psf.exr"
-    from lenssim.formats.exr import read_exr
+    from lenssim.base.exr import read_exr
 
     planes, _ = read_exr(out / "s_psf.exr")
     psf = planes["RGB"]
@@ -128,7 +128,7 @@ def test_write_psf_file_and_truth(tmp_path, capsys):
 
 
 def test_warp_mode_applies_it_at_the_supersampled_pitch():
-    from lenssim.pipeline import render_frame
+    from lenssim.frame.pipeline import render_frame
 
     raw = base()
     raw["lens"] = {"supersample": 2, "distortion": {"model": "opencv", "k1": -0.05},
@@ -146,8 +146,8 @@ def test_warp_mode_applies_it_at_the_supersampled_pitch():
 def test_lens_table_with_only_diffraction_is_allowed_for_a_lens_system():
     from pathlib import Path
 
+    from lenssim.base.inputfile import read_toml
     from lenssim.diffraction.stage import DiffractionStage
-    from lenssim.inputfile import read_toml
 
     root = Path(__file__).resolve().parents[2] / "scenes"
     raw = read_toml(root / "lens_dgauss.toml")
@@ -169,7 +169,7 @@ def test_rendered_point_emitter_through_the_stage():
     explicit spatial convolution with optics.airy_irradiance."""
     from scipy.signal import fftconvolve
 
-    from lenssim.pipeline import render_frame
+    from lenssim.frame.pipeline import render_frame
 
     W = H = 64
     raw = base(W, H, f_number=11.0, focus_distance_m=20.0)
@@ -202,7 +202,7 @@ def test_rendered_point_emitter_through_the_stage():
 
 def test_finite_pinhole_f_number_is_its_distance_over_its_diameter():
     from lenssim.diffraction.stage import DiffractionStage
-    from lenssim.scene_keys import CAMERA_FIELDS
+    from lenssim.scene.keys import CAMERA_FIELDS
 
     if "pinhole_diameter_mm" not in CAMERA_FIELDS:
         pytest.skip("no finite pinhole in this tree")

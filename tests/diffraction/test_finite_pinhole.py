@@ -117,7 +117,7 @@ def test_bad_input_one_line_exit_2(camera, needle, tmp_path, capsys):
 def test_a_new_opening_compiles_no_kernel():
     import drjit as dr
 
-    from lenssim.renderer import Renderer
+    from lenssim.rendering.renderer import Renderer
 
     objects = [edge_square("edge", 1.0, 10.0)]
     renderer = Renderer(pinhole_scene(objects, 0.2, (48, 36), spp=4))

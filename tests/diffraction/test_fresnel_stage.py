@@ -20,7 +20,7 @@ from lenssim.diffraction import fresnel
 from lenssim.diffraction.psf import ChannelSpectrum
 from lenssim.dof import measure
 from lenssim.dof import targets as tg
-from lenssim.pipeline import render_frame
+from lenssim.frame.pipeline import render_frame
 
 LAM, ZP = 550e-9, 0.05
 
@@ -102,9 +102,9 @@ def test_geometric_regime_blur_is_the_shadow_counted_once():
 
 
 def test_rays_leave_the_centre_under_fresnel():
+    from lenssim.base.stage import RenderRequest
     from lenssim.diffraction.frame_stage import Diffraction
     from lenssim.diffraction.fresnel_stage import FresnelStage
-    from lenssim.stages import RenderRequest
 
     scene = fresnel_scene(0.3)
     stage = Diffraction.from_scene(scene)

@@ -64,7 +64,7 @@ def test_mp4_has_every_frame(dolly, tmp_path):
     pytest.importorskip("imageio_ffmpeg")
     import imageio.v3 as iio
 
-    from lenssim.dof.dolly import write_animation
+    from lenssim.base.animation import write_animation
 
     out, rows = dolly
     pngs = sorted(out.glob("dolly_*.png"))

@@ -1,4 +1,4 @@
-"""lenssim.formats.atomic: files of one set renamed into place together, stale temporary files, OS errors
+"""lenssim.base.atomic: files of one set renamed into place together, stale temporary files, OS errors
 turned into one-line OutputErrors naming the final path."""
 
 import errno
@@ -8,8 +8,8 @@ import sys
 
 import pytest
 
-from lenssim.errors import OutputError, output_error
-from lenssim.formats import atomic
+from lenssim.base import atomic
+from lenssim.base.errors import OutputError, output_error
 
 NAMES = ("f.exr", "f.png", "f.json")
 

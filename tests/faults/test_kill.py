@@ -203,7 +203,7 @@ def test_resume_redoes_frames_without_a_complete_recorded_set(tmp_path, inputs, 
 def test_a_later_render_removes_only_stale_temps(tmp_path, inputs, capsys):
     """A render removes the temporary files of writers that are gone from its folder (a killed
     render, an older lenssim), never those of a writer still running."""
-    from lenssim.formats import atomic
+    from lenssim.base import atomic
 
     scene, _ = inputs
     out = tmp_path / "out"

@@ -34,14 +34,14 @@ COMMANDS = ["render", "batch", "calib", "dof", "dolly", "sensor ptc", "sensor fl
 @pytest.fixture
 def nothing_runs(monkeypatch):
     """Fail the test if anything renders or simulates (the folder must be refused first)."""
-    import lenssim.renderer
+    import lenssim.rendering.renderer
     import lenssim.sensor.ptc  # noqa: F401  imported before patching: its `from pipeline import simulate`
     # would otherwise bind the stand-in, and undoing the patch would restore the stand-in
 
     def boom(*args, **kwargs):
         raise AssertionError("rendered or simulated before the output folder was checked")
 
-    monkeypatch.setattr("lenssim.renderer.Renderer.__init__", boom)
+    monkeypatch.setattr("lenssim.rendering.renderer.Renderer.__init__", boom)
     monkeypatch.setattr("lenssim.sensor.pipeline.simulate", boom)
     monkeypatch.setattr("lenssim.sensor.ptc.simulate", boom)
 

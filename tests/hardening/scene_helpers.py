@@ -136,7 +136,7 @@ def dumps(doc: dict) -> str:
 
 
 def write_png(path: Path, height: int = 4, width: int = 8) -> None:
-    from lenssim.formats.png import write_png as _write
+    from lenssim.base.png import write_png as _write
 
     ramp = np.linspace(0, 255, height * width * 3).reshape(height, width, 3).astype(np.uint8)
     _write(path, ramp)

@@ -131,9 +131,9 @@ def test_every_image_format_mitsuba_reads_is_accepted(tmp_path):
     """The header check refuses no image that Mitsuba's Bitmap reads (each read here too)."""
     import mitsuba as mi
 
-    from lenssim import engine
-    from lenssim.imagefile import image_problem
-    from lenssim.scene import resolve_image
+    from lenssim.base.imagefile import image_problem
+    from lenssim.rendering import engine
+    from lenssim.scene.files import resolve_image
 
     engine.set_variant("auto")
     for name in _images(tmp_path):
@@ -149,8 +149,8 @@ def test_images_mitsuba_cannot_read_are_refused(tmp_path):
     import numpy as np
     import OpenEXR
 
-    from lenssim import engine
-    from lenssim.imagefile import image_problem
+    from lenssim.base.imagefile import image_problem
+    from lenssim.rendering import engine
 
     engine.set_variant("auto")
     _images(tmp_path)

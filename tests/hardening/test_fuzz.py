@@ -6,7 +6,7 @@ mutations anywhere in it (drop, duplicate under a new name, retype, extreme / ne
 inf / huge values, long and non-ASCII strings, wrong list lengths, tables in place of values,
 unknown keys), writes it back with tomli_w and loads it. The property: the loader either
 accepts the file, giving a scene whose camera matrices are finite, or refuses it with a
-:class:`~lenssim.errors.UserError` of one line naming the file; any other exception fails.
+:class:`~lenssim.base.errors.UserError` of one line naming the file; any other exception fails.
 A smaller share renders accepted mutants through the CLI at 16×12 px, 1 spp (exit 0 with its
 files only under -o, or exit 2 with one line and no file), sweeps go through
 ``lenssim batch --dry-run``, and ``--set`` items on the scenes' keys through ``scene.load``.
@@ -36,8 +36,8 @@ from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 
 from lenssim import scene as scene_mod
+from lenssim.base.errors import ConfigError, UserError
 from lenssim.cli import main
-from lenssim.errors import ConfigError, UserError
 
 LONG_RUN = int(os.environ.get("LENSSIM_FUZZ_EXAMPLES", "0"))
 LOAD_EXAMPLES = LONG_RUN or 400

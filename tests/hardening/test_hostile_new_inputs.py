@@ -20,8 +20,8 @@ import pytest
 from cmd_helpers import BINARY, REPO, assert_refused, case
 from scene_helpers import dumps, set_key
 
+from lenssim.base.inputfile import MAX_TEXT_BYTES
 from lenssim.diffraction.config import AIRY_FIELDS, FRESNEL_FIELDS, PUPIL_FIELDS
-from lenssim.inputfile import MAX_TEXT_BYTES
 from lenssim.lenssystem.readers._text import MAX_LENS_BYTES
 from lenssim.motion.config import KEYFRAME_FIELDS, MOTION_FIELDS, SHUTTER_FIELDS
 

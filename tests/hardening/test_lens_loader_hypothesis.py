@@ -20,7 +20,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from lenssim.errors import UserError
+from lenssim.base.errors import UserError
 from lenssim.lenssystem.readers import READERS, load_lens
 
 pytestmark = pytest.mark.filterwarnings("error")

@@ -15,8 +15,15 @@ import scene_helpers as h
 import test_scene_corpus as corpus
 
 from lenssim import scene as scene_mod
-from lenssim.errors import ChoiceError, ConfigError, MissingKeyError, RangeError, TypeMismatchError, UnknownKeyError
-from lenssim.scene_schema import scene_json_schema
+from lenssim.base.errors import (
+    ChoiceError,
+    ConfigError,
+    MissingKeyError,
+    RangeError,
+    TypeMismatchError,
+    UnknownKeyError,
+)
+from lenssim.scene.tree import scene_json_schema
 
 KEY_CLASSES = (UnknownKeyError, TypeMismatchError, RangeError, ChoiceError, MissingKeyError)
 

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from lenssim.errors import ConfigError
+from lenssim.base.errors import ConfigError
 from lenssim.lens.config import lens_from_dict
 
 K = np.array([[1000.0, 0, 639.5], [0, 1000.0, 479.5], [0, 0, 1]])

@@ -1,4 +1,4 @@
-"""Lens effects on real renders (lenssim.renderer): distorted checkerboard corners, axial CA blur."""
+"""Lens effects on real renders (lenssim.rendering.renderer): distorted checkerboard corners, axial CA blur."""
 
 import dataclasses
 import math
@@ -19,7 +19,7 @@ pytestmark = pytest.mark.slow
 def test_rendered_distorted_checkerboard_corners():
     cv2 = pytest.importorskip("cv2")
     import lenssim
-    from lenssim.renderer import Renderer
+    from lenssim.rendering.renderer import Renderer
 
     scene = lenssim.load(ROOT / "scenes" / "checkerboard.toml")
     W, H = 1280, 960
@@ -61,8 +61,8 @@ def test_axial_ca_blur_matches_dispersion_model():
     pytest.importorskip("scipy")
     from scipy.optimize import least_squares
 
-    from lenssim.renderer import Renderer
-    from lenssim.scene import from_dict
+    from lenssim.rendering.renderer import Renderer
+    from lenssim.scene.loader import from_dict
 
     f_d, N, z_t, pitch = 0.05, 1.4, 1.0, 10e-6
     W, H = 320, 64

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from lenssim.errors import ConfigError
+from lenssim.base.errors import ConfigError
 from lenssim.lens import distortion as D
 from lenssim.lens import warp
 from lenssim.lens.config import lens_from_dict

@@ -4,7 +4,7 @@ for per-channel maps) compute the same values, bit for bit."""
 import numpy as np
 import pytest
 
-from lenssim import engine
+from lenssim.rendering import engine
 
 engine.configure_llvm()
 dr = pytest.importorskip("drjit")

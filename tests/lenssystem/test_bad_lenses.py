@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from lenssim.errors import ConfigError
+from lenssim.base.errors import ConfigError
 from lenssim.lenssystem.readers import load_lens
 
 SINGLET = """[[surfaces]]

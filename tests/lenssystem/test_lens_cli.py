@@ -57,7 +57,7 @@ def _info_json(capsys, *flags):
 
 def _as_json(value):
     """``value`` as the command prints it (lenssim's JSON: inf as "inf"), read back."""
-    from lenssim.formats.jsonfile import dumps
+    from lenssim.base.jsonfile import dumps
 
     return json.loads(dumps(value))
 

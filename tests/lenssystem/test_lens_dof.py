@@ -171,7 +171,7 @@ def test_optics_from_the_truth_equal_the_lens_s():
     for field in ("efl_m", "entrance_pupil_diameter_m", "exit_pupil_diameter_m", "principal_offset_m",
                   "wavelength_nm"):
         assert getattr(a, field) == pytest.approx(getattr(b, field), rel=1e-12), field
-    with pytest.raises(lenssim.errors.UserError, match="lens.system.paraxial"):
+    with pytest.raises(lenssim.base.errors.UserError, match="lens.system.paraxial"):
         thick.from_truth({}, "f.json")
 
 

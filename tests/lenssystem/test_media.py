@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lenssim.errors import ConfigError
+from lenssim.base.errors import ConfigError
 from lenssim.lenssystem import catalog, dispersion, media
 
 WAVELENGTHS_NM = np.array([400.0, 486.1327, 587.5618, 656.2725, 750.0])

@@ -19,7 +19,7 @@ import math
 import numpy as np
 import pytest
 
-from lenssim.errors import ConfigError, UserError
+from lenssim.base.errors import ConfigError, UserError
 from lenssim.lenssystem import media, paraxial, paraxial_ray, seidel
 from lenssim.lenssystem.prescription import AIR, Prescription, Surface
 

@@ -13,7 +13,7 @@ import pytest
 from scene_toml import CONSTANT_1, checker_rect, lens_camera, scene_toml
 
 import lenssim
-from lenssim.formats import jsonfile
+from lenssim.base import jsonfile
 from lenssim.lenssystem import chief, fit, spot
 from lenssim.lenssystem.image_points import lens_points_mm
 
@@ -126,7 +126,7 @@ def test_calib_dataset_through_a_lens_system(tmp_path):
     calib verify reports the 5-, 8- and 14-coefficient models against the truth's fit."""
     pytest.importorskip("cv2")
     from lenssim.calib import dataset, verify
-    from lenssim.projection import project_truth
+    from lenssim.frame.projection import project_truth
 
     shutil.copy(LENSES / "dgauss50.toml", tmp_path / "dgauss50.toml")
     (tmp_path / "calib.toml").write_text(CALIB)

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lenssim.errors import ConfigError
+from lenssim.base.errors import ConfigError
 from lenssim.lenssystem import catalog, media
 from lenssim.lenssystem.prescription import Prescription, Surface
 from lenssim.lenssystem.readers import load_lens, read_pbrt_lens

@@ -162,7 +162,7 @@ def test_focus_fnumber_and_pose_compile_no_new_kernel(tmp_path):
 
     import drjit as dr
 
-    from lenssim.renderer import Renderer
+    from lenssim.rendering.renderer import Renderer
 
     path = write_scene(tmp_path, w=32, h=24, spp=4, extra="f_number = 4.0")
     scene = lenssim.load(path)
@@ -234,13 +234,13 @@ def test_bad_lens_camera_is_one_line(tmp_path, capsys, extra, key, words):
 
 def test_parametric_lens_passes_are_refused_with_a_lens_system(tmp_path):
     path = write_scene(tmp_path, w=16, h=12, extra="f_number = 4.0")
-    with pytest.raises(lenssim.errors.ConfigError, match=r"lens\.distortion: does not apply to model 'lens'"):
+    with pytest.raises(lenssim.base.errors.ConfigError, match=r"lens\.distortion: does not apply to model 'lens'"):
         lenssim.load(path, overrides=["lens.distortion.model=opencv", "lens.distortion.k1=-0.1"])
 
 
 def test_lens_file_needs_the_lens_model(tmp_path):
     path = write_scene(tmp_path, model="pinhole", w=16, h=12, extra='focal_length_mm = 50.0\nlens_file = "lens.dat"')
-    with pytest.raises(lenssim.errors.ConfigError, match=r"camera\.lens_file: needs camera\.model"):
+    with pytest.raises(lenssim.base.errors.ConfigError, match=r"camera\.lens_file: needs camera\.model"):
         lenssim.load(path)
 
 
@@ -305,7 +305,7 @@ def test_sensor_electrons_use_the_real_working_f_number(tmp_path, spectral):
     """With a [sensor], a lens system's centre collects what a pinhole of the lens's real working
     f-number collects from the same radiance (its film holds radiance × relative illumination,
     1 on the axis; the working f-number is checked against an independent pupil measure above)."""
-    from lenssim.pipeline import render_frame
+    from lenssim.frame.pipeline import render_frame
 
     # a constant environment of 1 W m⁻² sr⁻¹ nm⁻¹ (spectral) gives far more light than 1 per channel
     sensor = f'\n[sensor]\npreset = "sony_icx285al"\nexposure_ms = {0.01 if spectral else 1.0}\n'

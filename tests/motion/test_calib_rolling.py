@@ -5,7 +5,7 @@ truth, datasets without the motion unchanged, and bad values refused.
 The independent solve: a corner X seen at pixel v was read by line v at t(v) = open + v·δ + T/2
 (δ the line delay, T the exposure, top to bottom), so v = proj(X, pose(t(v))); it is solved here
 by fixed-point iteration with the trajectory CSV's spline and OpenCV's distortion written out in
-numpy, not through lenssim.projection. To first order the rolling point departs from the instant
+numpy, not through lenssim.frame.projection. To first order the rolling point departs from the instant
 one (pose at the reference time t_ref) by du/dt·(t(v) − t_ref), du/dt the instant image's speed.
 """
 

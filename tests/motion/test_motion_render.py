@@ -137,7 +137,7 @@ def test_rolling_shutter_through_a_distortion_in_both_lens_modes(tmp_path, mode,
     shutter = 'type = "rolling"\nexposure_ms = 0.1\nline_delay_us = 100.0'
     path = tmp_path / f"{mode}.toml"
     path.write_text(SCENE.format(spp=256, w=W, h=H, fx=FX, camera_extra=motion(90.0, shutter), half_width=0.01) + lens)
-    from lenssim.pipeline import render_frame
+    from lenssim.frame.pipeline import render_frame
 
     moving = render_frame(lenssim.load(path)).image
     still = tmp_path / f"{mode}_still.toml"

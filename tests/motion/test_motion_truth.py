@@ -21,9 +21,9 @@ import pytest
 from motion_helpers import CLI_SCENE
 
 import lenssim
+from lenssim.frame.projection import project_instant
 from lenssim.motion import trajectory as tr
-from lenssim.projection import project_instant
-from lenssim.scene import from_dict
+from lenssim.scene.loader import from_dict
 
 # -- the rolling-shutter checkerboard -------------------------------------------------------------
 BOARD_W, BOARD_H, BOARD_FX = 640, 480, 600.0
@@ -135,8 +135,8 @@ def test_kernel_rays_follow_the_trajectory_in_a_late_frame(open_s):
     off on a 628 px/s pan; counted from the window's start they are 2e-4 px off."""
     import mitsuba as mi
 
-    from lenssim import engine, raygen
-    from lenssim.renderer import film_dict, sampler_dict
+    from lenssim.rendering import engine, raygen
+    from lenssim.rendering.renderer import film_dict, sampler_dict
 
     raw = {"camera": {"model": "pinhole", "resolution": [BOARD_W, BOARD_H], "fx_px": BOARD_FX,
                       "rotation": np.eye(3).tolist(), "translation": [0.0, 0.0, 0.0],
@@ -276,7 +276,8 @@ def test_point_light_streak_matches_the_projected_trajectory():
 # -- the truth's exposure entry -------------------------------------------------------------------
 def _truth_of(raw: dict) -> tuple[dict, object]:
     """The truth lenssim writes for a scene dict (build_truth, as every render path calls it)."""
-    from lenssim.truth import RunInfo, build_truth
+    from lenssim.frame.truth import build_truth
+    from lenssim.rendering.run_info import RunInfo
 
     scene = from_dict(raw)
     run = RunInfo(variant="scalar_rgb", spp=1, seed=0, sampler="independent", samples_per_pixel_taken=1,

@@ -51,7 +51,7 @@ def render(tmp_path, n, velocity, spp=64):
 
 
 def _frame(scene):
-    from lenssim.pipeline import render_frame
+    from lenssim.frame.pipeline import render_frame
 
     return render_frame(scene)
 
@@ -125,5 +125,5 @@ def test_a_moving_object_needs_a_shutter(tmp_path):
     path = tmp_path / "noshutter.toml"
     path.write_text(SCENE.format(spp=1, n=2, w=16, h=8, fx=FX, z=Z, velocity="velocity_m_s = [1.0, 0.0, 0.0]")
                     .replace('[camera.shutter]\ntype = "global"\nexposure_ms = 20.0\n', ""))
-    with pytest.raises(lenssim.errors.ConfigError, match=r"objects\[0\]\.velocity_m_s: needs \[camera.shutter\]"):
+    with pytest.raises(lenssim.base.errors.ConfigError, match=r"objects\[0\]\.velocity_m_s: needs \[camera.shutter\]"):
         lenssim.load(path)

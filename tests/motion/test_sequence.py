@@ -326,7 +326,7 @@ def test_an_output_folder_under_a_regular_file_is_one_line_exit_1_before_renderi
     def boom(*args, **kwargs):
         raise AssertionError("rendered before the output folder was checked")
 
-    monkeypatch.setattr("lenssim.renderer.Renderer.__init__", boom)
+    monkeypatch.setattr("lenssim.rendering.renderer.Renderer.__init__", boom)
     scene = write_scene(tmp_path)
     (tmp_path / "file.txt").write_text("not a folder\n")
     out = tmp_path / "file.txt" / "out"

@@ -15,8 +15,8 @@ from motion_helpers import CLI_SCENE
 from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation, RotationSpline, Slerp
 
+from lenssim.base.errors import ConfigError
 from lenssim.camera import frames
-from lenssim.errors import ConfigError
 from lenssim.motion import trajectory as tr
 
 H = 1e-5  # finite-difference step, s

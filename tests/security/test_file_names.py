@@ -1,4 +1,4 @@
-"""Names that become file names: one rule (lenssim.names), refused before anything renders or is written."""
+"""Names that become file names: one rule (lenssim.base.names), refused before anything renders or is written."""
 
 import json
 import os
@@ -6,9 +6,9 @@ import textwrap
 
 import pytest
 
+from lenssim.base.errors import ConfigError
+from lenssim.base.names import MAX_STEM_LEN, check_file_stem
 from lenssim.cli import main
-from lenssim.errors import ConfigError
-from lenssim.names import MAX_STEM_LEN, check_file_stem
 
 SCENE = textwrap.dedent("""
     {name_line}
@@ -98,7 +98,7 @@ def test_render_default_folder_is_named_by_the_checked_name(tmp_path, capsys, mo
 
 
 def test_output_writer_checks_its_base_name_again(tmp_path):
-    from lenssim.pipeline import write_outputs
+    from lenssim.frame.pipeline import write_outputs
 
     with pytest.raises(ConfigError, match="output name: must be a plain file name"):
         write_outputs(object(), tmp_path / "out", "../escape")

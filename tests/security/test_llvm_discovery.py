@@ -5,7 +5,8 @@ import sys
 
 from sec_helpers import build_marker_library, run_lenssim
 
-from lenssim import engine
+from lenssim.base import llvm
+from lenssim.rendering import engine
 
 
 def test_sys_path_entries_are_not_searched(tmp_path, monkeypatch):
@@ -15,10 +16,10 @@ def test_sys_path_entries_are_not_searched(tmp_path, monkeypatch):
         (tmp_path / sub / "libLLVM.so.99").write_bytes(b"\x7fELF planted")
     monkeypatch.setattr(sys, "path", [str(tmp_path), "", ".", *sys.path])
     monkeypatch.chdir(tmp_path)
-    choice = engine.find_llvm(env={})
-    named = [choice.path or ""] + [p for p, _ in choice.rejected] + engine._wheel_candidates()
+    choice = llvm.find_llvm(env={})
+    named = [choice.path or ""] + [p for p, _ in choice.rejected] + llvm._wheel_candidates()
     assert not any(str(tmp_path) in p for p in named), named
-    assert str(tmp_path) not in engine.site_package_folders()
+    assert str(tmp_path) not in llvm.site_package_folders()
 
 
 def test_site_packages_wheels_are_searched(tmp_path, monkeypatch):
@@ -26,9 +27,9 @@ def test_site_packages_wheels_are_searched(tmp_path, monkeypatch):
     site_dir = tmp_path / "site-packages"
     (site_dir / "llvm_wheel" / "lib").mkdir(parents=True)
     (site_dir / "llvm_wheel" / "lib" / "libLLVM.so.99").write_bytes(b"\x7fELF wheel")
-    monkeypatch.setattr(engine, "site_package_folders", lambda: [str(site_dir)])
-    monkeypatch.setattr(engine, "LLVM_SEARCH_GLOBS", ())
-    choice = engine.find_llvm(env={})
+    monkeypatch.setattr(llvm, "site_package_folders", lambda: [str(site_dir)])
+    monkeypatch.setattr(llvm, "LLVM_SEARCH_GLOBS", ())
+    choice = llvm.find_llvm(env={})
     assert choice.path == str(site_dir / "llvm_wheel" / "lib" / "libLLVM.so.99")
     assert choice.origin == "wheel" and choice.version == "99"
 
@@ -36,7 +37,7 @@ def test_site_packages_wheels_are_searched(tmp_path, monkeypatch):
 def test_site_package_folders_are_the_interpreters_own():
     import site
 
-    folders = engine.site_package_folders()
+    folders = llvm.site_package_folders()
     assert folders and all(os.path.isabs(f) and os.path.isdir(f) for f in folders)
     assert os.path.realpath(site.getsitepackages()[0]) in folders
     assert os.path.realpath(os.getcwd()) not in folders
@@ -45,11 +46,11 @@ def test_site_package_folders_are_the_interpreters_own():
 def test_origin_is_reported(tmp_path, monkeypatch):
     lib = tmp_path / "libLLVM-20.so"
     lib.write_bytes(b"\x7fELF")
-    env_choice = engine.find_llvm(env={"DRJIT_LIBLLVM_PATH": str(lib)})
+    env_choice = llvm.find_llvm(env={"DRJIT_LIBLLVM_PATH": str(lib)})
     assert env_choice.origin == "env"
-    monkeypatch.setattr(engine, "LLVM_SEARCH_GLOBS", (str(tmp_path / "libLLVM*.so*"),))
-    monkeypatch.setattr(engine, "_wheel_candidates", lambda: [])
-    sys_choice = engine.find_llvm(env={})
+    monkeypatch.setattr(llvm, "LLVM_SEARCH_GLOBS", (str(tmp_path / "libLLVM*.so*"),))
+    monkeypatch.setattr(llvm, "_wheel_candidates", lambda: [])
+    sys_choice = llvm.find_llvm(env={})
     assert sys_choice.origin == "system" and sys_choice.path == str(lib)
     report = engine.EngineReport("llvm_ad_rgb", "test", sys_choice, False, "", True, [])
     assert report.lines()[0] == f"libLLVM: {lib} (version 20, from a system library folder): " \

@@ -1,4 +1,4 @@
-"""A scene's Mitsuba XML base cannot make Mitsuba load code (lenssim.xml_guard, lenssim.mitsuba_plugins)."""
+"""A scene's Mitsuba XML base cannot make Mitsuba load code (lenssim.scene.xml_guard, lenssim.base.mitsuba_plugins)."""
 
 import os
 import textwrap
@@ -8,9 +8,10 @@ from pathlib import Path
 import pytest
 from sec_helpers import build_marker_library, run_lenssim
 
-from lenssim import mitsuba_plugins, xml_guard
+from lenssim.base import mitsuba_plugins
+from lenssim.base.errors import ConfigError
 from lenssim.cli import main
-from lenssim.errors import ConfigError
+from lenssim.scene import xml_guard
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -8,7 +8,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from lenssim.formats.srgb import srgb_8bit
+from lenssim.base.srgb import srgb_8bit
 from lenssim.sensor import blocks, demosaic, noise
 from lenssim.sensor import stages as stages_mod
 from lenssim.sensor.pipeline import Optics, simulate

@@ -9,8 +9,8 @@ import subprocess
 import numpy as np
 import pytest
 
-from lenssim.errors import UserError
-from lenssim.formats import exr, raw
+from lenssim.base import exr, raw
+from lenssim.base.errors import UserError
 from lenssim.sensor import cfa, demosaic, io
 from lenssim.sensor.pipeline import Optics, simulate
 

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from lenssim.errors import ConfigError
+from lenssim.base.errors import ConfigError
 from lenssim.sensor.config import DATA_DIR, sensor_from_dict, sensor_from_file
 from lenssim.sensor.pipeline import Optics, simulate
 

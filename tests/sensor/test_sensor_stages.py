@@ -8,7 +8,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from lenssim.errors import UserError
+from lenssim.base.errors import UserError
 from lenssim.sensor import noise, readout, stages
 from lenssim.sensor.config import STAGES
 from lenssim.sensor.pipeline import Optics, simulate

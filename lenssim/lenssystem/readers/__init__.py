@@ -11,7 +11,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from lenssim.errors import ChoiceError
+from lenssim.base.errors import ChoiceError
 from lenssim.lenssystem.prescription import Prescription
 from lenssim.lenssystem.readers.pbrt_dat import read_pbrt_lens
 from lenssim.lenssystem.readers.toml_lens import read_toml_lens
@@ -27,7 +27,7 @@ def load_lens(path: str | os.PathLike, source: str | None = None) -> Prescriptio
 
     ``source`` is the file as the user named it (e.g. the scene's ``camera.lens_file``, or that
     path relative to the working folder), used in every message and kept as
-    ``Prescription.source``; default ``str(path)``. Raises :class:`lenssim.errors.ConfigError`
+    ``Prescription.source``; default ``str(path)``. Raises :class:`lenssim.base.errors.ConfigError`
     (one line: the file, the line or surface, what is wrong and what is allowed)."""
     source = str(path) if source is None else source
     suffix = Path(path).suffix.lower()

@@ -5,8 +5,8 @@ from __future__ import annotations
 import codecs
 import os
 
-from lenssim import inputfile
-from lenssim.errors import ConfigError
+from lenssim.base import inputfile
+from lenssim.base.errors import ConfigError
 
 #: The largest lens file read, bytes (real prescriptions are a few kilobytes; Zemax files with
 #: their tolerance and merit-function data some hundred).

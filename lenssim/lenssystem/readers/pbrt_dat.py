@@ -18,7 +18,7 @@ import math
 import os
 from pathlib import Path
 
-from lenssim.errors import ConfigError, RangeError
+from lenssim.base.errors import ConfigError, RangeError
 from lenssim.lenssystem.media import AIR, model_glass
 from lenssim.lenssystem.prescription import Prescription, Surface
 from lenssim.lenssystem.readers._text import read_lens_text

@@ -25,12 +25,12 @@ import os
 import tomllib
 from pathlib import Path
 
-from lenssim import inputfile
-from lenssim.errors import ConfigError, MissingKeyError, RangeError, TypeMismatchError
+from lenssim.base import inputfile
+from lenssim.base.errors import ConfigError, MissingKeyError, RangeError, TypeMismatchError
+from lenssim.base.schema import unknown_key_error
 from lenssim.lenssystem.media import AIR, medium_from_spec
 from lenssim.lenssystem.prescription import Prescription, Surface
 from lenssim.lenssystem.readers._text import read_lens_text
-from lenssim.schema import unknown_key_error
 
 TOP_KEYS = ("lens", "surfaces")
 LENS_KEYS = ("name", "citation", "units")

@@ -34,7 +34,7 @@ import math
 import os
 from pathlib import Path
 
-from lenssim.errors import ChoiceError, ConfigError, RangeError
+from lenssim.base.errors import ChoiceError, ConfigError, RangeError
 from lenssim.lenssystem import catalog
 from lenssim.lenssystem.media import AIR, MIN_ABBE, model_glass
 from lenssim.lenssystem.prescription import Medium, Prescription, Surface

@@ -1,0 +1,136 @@
+"""The frame's ground truth (the ``<name>.json``), built in one place.
+
+:func:`build_truth` is pure: the validated scene, the output camera, the run
+(:class:`~lenssim.rendering.run_info.RunInfo`),
+the lens as configured, and the stages' own entries go in; the truth dict comes out. Every
+frame's truth is made by it, in :func:`lenssim.frame.pipeline.render_frame` (the one frame path of the
+API, the CLI and the studies); a batch frame's has no wall time, timings or engine lines (the
+manifest keeps them) and ends with its ``batch`` entry. Only the writers add to it afterwards:
+``files``, the names of the files written with it.
+
+Entries, in the JSON's order::
+
+    lenssim_version, conventions, scene, camera, render, channels, radiance_unit,
+    vanishing_points / horizon (lenssim.camera.vanishing), depth, exposure (lenssim.motion.truth), lens,
+    the stages' entries in stage order (e.g. sensor), batch
+
+A stage's entry is a nested dict merged into the truth (:func:`merged`): a dict merges into the
+dict already there (new keys go last), any other value replaces the one there in place (so
+``{"render": {"spp": 16}}`` corrects the spp without moving it).
+"""
+
+from __future__ import annotations
+
+import copy
+
+from lenssim._version import __version__
+from lenssim.camera import vanishing
+from lenssim.rendering.run_info import RunInfo
+from lenssim.scene.keys import INTEGRATORS
+
+CONVENTIONS = ("OpenCV: X_cam = R·X_world + t; camera x right, y down, z forward; "
+               "pixel (0,0) centre at (0,0); metres, radians, pixels; P = K[R|t] "
+               "(affine models: 3×4 with last row 0 0 0 1)")
+RADIANCE_UNIT = "W·m⁻²·sr⁻¹ (per channel band)"
+CHANNEL_NAMES = {3: ["R", "G", "B"], 1: ["Y"]}
+
+
+def channel_names(n: int) -> list[str]:
+    """Names of an n-channel radiance image: R, G, B / Y / C0, C1, …"""
+    return list(CHANNEL_NAMES.get(n, [f"C{i}" for i in range(n)]))
+
+
+def depth_entry(through: str | None = None) -> dict:
+    """The ``depth`` entry; ``through``: what the chief rays pass on their way (e.g. "through the
+    lens distortion, green"), None for the ideal camera's rays K⁻¹·(u, v, 1)."""
+    along = f" ({through})" if through else ""
+    return {"channel": "Z", "unit": "m", "definition": "camera-space z of the surface hit by the chief ray "
+            f"through the pixel centre{along}; inf: no surface"}
+
+
+def lens_entry(lens, config_table) -> dict:
+    """The ``lens`` entry: the validated lens (:meth:`lenssim.lens.config.LensConfig.to_truth`)
+    and the scene file's ``[lens]`` table as written (``config``)."""
+    out = lens.to_truth()
+    out["config"] = copy.deepcopy(config_table)
+    return out
+
+
+def merged(truth: dict, part: dict) -> dict:
+    """``truth`` with ``part`` merged in (a new dict; neither input changes): dicts merge
+    recursively, new keys go last, other values replace the old ones in place."""
+    out = dict(truth)
+    for key, value in part.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = merged(out[key], value)
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
+
+
+def build_truth(scene, camera, run: RunInfo, *, depth: dict | None = None, lens=None, parts=(),
+                batch: dict | None = None) -> dict:
+    """The truth of one frame.
+
+    scene: the validated :class:`lenssim.scene.loader.Scene` (its name, file, render settings,
+    ``[truth]`` directions, ``[lens]`` table); camera: the output camera
+    (:class:`lenssim.camera.Camera`); run: :class:`RunInfo`; depth: the ``depth`` entry
+    (:func:`depth_entry`) when a depth map was made; lens: the applied
+    :class:`~lenssim.lens.config.LensConfig` (None: no ``lens`` entry); parts: the stages'
+    entries, merged in order (:func:`merged`); batch: the batch frame's index, name and
+    parameters. Pure: nothing is read from files or the renderer.
+    """
+    r = scene.render
+    moving_camera = camera
+    if getattr(camera, "shutter", None) is not None:
+        from lenssim.motion.truth import reference_camera
+
+        camera = reference_camera(camera)  # the pose at the exposure's reference time
+    render = {"variant": run.variant, "spp": run.spp, "seed": run.seed, "sampler": run.sampler,
+              "samples_per_pixel_taken": run.samples_per_pixel_taken, "reconstruction_filter": "box",
+              "integrator": r.integrator,
+              "max_depth": r.max_depth if "max_depth" in INTEGRATORS[r.integrator] else None,
+              "mitsuba_version": run.mitsuba_version,
+              "drjit_version": run.drjit_version, "lenssim_version": __version__}
+    if run.stages is not None:
+        render["stages"] = list(run.stages)
+    if run.wall_time_s is not None:
+        render["wall_time_s"] = run.wall_time_s
+    if run.timings_s is not None:
+        render["timings_s"] = dict(run.timings_s)
+    if run.engine_log:
+        render["engine_log"] = list(run.engine_log)
+    truth = {
+        "lenssim_version": __version__,
+        "conventions": CONVENTIONS,
+        "scene": {"name": scene.name, "file": str(scene.source)},
+        "camera": camera.truth(),
+        "render": render,
+        "channels": channel_names(run.n_channels),
+        "radiance_unit": RADIANCE_UNIT,
+        **vanishing.truth_block(camera.P, camera.is_affine, scene.truth.directions, scene.truth.ground_normal),
+    }
+    if depth is not None:
+        truth["depth"] = copy.deepcopy(depth)
+    if getattr(moving_camera, "shutter", None) is not None:
+        from lenssim.motion.truth import exposure_truth
+
+        truth["exposure"] = exposure_truth(moving_camera)
+        from lenssim.motion.objects import moving
+
+        if moving(scene):
+            truth["exposure"]["moving_objects"] = moving(scene)
+            truth["exposure"]["sub_frames"] = int(scene.render.sub_frames)
+    if lens is not None:
+        truth["lens"] = lens_entry(lens, scene.raw.get("lens"))
+    if getattr(camera, "lens_system", None) is not None:
+        from lenssim.lenssystem.truth import system_truth
+
+        truth.setdefault("lens", {})["system"] = system_truth(camera.lens_system, K=camera.K,
+                                                              image_size=(camera.width, camera.height),
+                                                              pitch_m=camera.pixel_pitch_m)
+    for part in parts:
+        truth = merged(truth, part)
+    if batch is not None:
+        truth["batch"] = copy.deepcopy(batch)
+    return truth

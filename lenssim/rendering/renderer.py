@@ -1,0 +1,323 @@
+"""The engine state of a validated scene: one loaded Mitsuba scene, many renders.
+
+:class:`Renderer` loads the Mitsuba scene once and keeps one sensor per film size, so
+rendering the same scene with a moved camera (or new intrinsics, aperture, focus) only
+updates kernel inputs: no reload, no recompilation. It renders radiance
+(:meth:`Renderer.render_radiance`); frames (the lens and sensor stages, the truth) are the
+pipeline's: ``lenssim.render(scene, renderer=r)`` (:func:`lenssim.frame.pipeline.render`), which
+imports this module and is never imported by it.
+
+Samples: ``render.spp`` samples per pixel with the ``stratified`` sampler and a ``box``
+reconstruction filter (physical pixel integration, uncorrelated pixel noise; DESIGN.md).
+When W·H·spp would exceed the 2³²-lane limit of one kernel launch, the samples are split
+into seeded passes (pass i uses seed ``seed + i·2³⁰ mod 2³¹``) and averaged.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from lenssim.base.errors import ConfigError
+from lenssim.base.memory import check_fits
+from lenssim.rendering import engine
+from lenssim.rendering.run_info import RunInfo
+from lenssim.rendering.samplers import resolve as resolve_sampler
+from lenssim.rendering.samplers import sampler_dict
+
+MAX_LANES_PER_PASS = 2**31
+
+
+def check_memory(width: int, height: int, channels: int, source: str = "<scene>") -> None:
+    """Refuse a frame whose film buffers would not fit in the memory available.
+
+    Estimate: film accumulation (C + 2 floats per pixel: channels, alpha, weight), the
+    developed image and its numpy copy, ~4 float32 copies of (C + 2) per pixel in all.
+    Samples do not add memory (one kernel runs them all; DESIGN.md).
+    """
+    check_fits(width * height * (channels + 2) * 4 * 4, source, "camera.resolution",
+               f"the film of {width}×{height} px", "a smaller camera.resolution")
+
+
+#: Rays per block of :meth:`Renderer.depth_map` (≈ 0.1 GB of float64 temporaries per block).
+DEPTH_BLOCK_RAYS = 1 << 20
+
+#: A frame whose radiance image holds at least this many bytes (64 MiB: about 5.6 MP RGB float32)
+#: gives Dr.Jit's cached device memory back once the image is on the host (see
+#: :func:`release_device_memory`).
+RELEASE_CACHE_BYTES = 64 * 2**20
+
+
+def release_device_memory(image_bytes: int) -> None:
+    """Return Dr.Jit's cache of freed device buffers (the render's film and kernel temporaries)
+    to the system after a large frame (``image_bytes`` ≥ :data:`RELEASE_CACHE_BYTES`).
+
+    Dr.Jit keeps freed buffers for reuse; after a 4096×3072 render they are ~0.15 GB that the
+    host-side steps (sensor, sRGB preview, PNG, EXR) would otherwise allocate again on top: the
+    peak RSS of ``lenssim render`` at that size fell from 1.13× to 0.98× a bare Mitsuba render
+    with an EXR write (``benchmarks/bench_memory.py``). Smaller frames keep the cache: there the next
+    frame's re-allocation (page faults) would cost more than the memory is worth.
+    """
+    if image_bytes >= RELEASE_CACHE_BYTES:
+        import drjit as dr
+
+        dr.flush_malloc_cache()
+
+
+_ROUNDING_SAID: set = set()
+
+
+def warn_if_rounded(source: str, kind: str, spp: int) -> None:
+    """One lenssim warning (once per process, kind and count) when the scene's sampler takes more
+    samples than asked (:func:`lenssim.rendering.samplers.samples_taken`); Mitsuba's own line about it only
+    reaches lenssim's log (:mod:`lenssim.rendering.engine_log`)."""
+    import logging
+
+    from lenssim.rendering.samplers import samples_taken
+
+    taken = samples_taken(kind, spp)
+    if taken != spp and (kind, spp) not in _ROUNDING_SAID:
+        _ROUNDING_SAID.add((kind, spp))
+        logging.getLogger("lenssim").warning(
+            f"{source}: render.sampler: {kind!r} takes {taken} samples per rendered pixel for the {spp} asked "
+            f"(the truth records both: render.spp, render.samples_per_pixel_taken)")
+
+
+def film_dict(width: int, height: int, responses=None) -> dict:
+    """The film: ``hdrfilm`` (RGB radiance), or ``specfilm`` with one channel per spectral
+    ``responses`` entry ((wavelengths nm, values) pairs), e.g. a sensor's QE·T_k·λ/(hc)."""
+    if responses:
+        film = {"type": "specfilm", "width": int(width), "height": int(height), "rfilter": {"type": "box"},
+                "component_format": "float32"}
+        for i, (wl, values) in enumerate(responses):
+            film[f"ch{i}"] = {"type": "irregular", "wavelengths": ",".join(f"{w:.6f}" for w in wl),
+                              "values": ",".join(f"{v:.9e}" for v in values)}
+        return film
+    return {"type": "hdrfilm", "width": int(width), "height": int(height), "rfilter": {"type": "box"},
+            "pixel_format": "rgb", "component_format": "float32", "sample_border": False}
+
+
+def sensor_responses(scene):
+    """specfilm responses for a spectral render with a [sensor]: per sensor colour QE·T_k·λ/(hc)
+    (electrons per joule), so each channel is the detected-photon radiance (lenssim.sensor.qe)."""
+    if not (scene.render.spectral and scene.sensor is not None):
+        return None
+    from lenssim.sensor.qe import specfilm_responses
+
+    return specfilm_responses(scene.sensor.qe, list(scene.sensor.filters))
+
+
+def spp_passes(width: int, height: int, spp: int) -> list[int]:
+    """Split ``spp`` so that each pass launches at most :data:`MAX_LANES_PER_PASS` lanes."""
+    per_pass = max(1, MAX_LANES_PER_PASS // max(1, width * height))
+    out = []
+    left = spp
+    while left > 0:
+        n = min(per_pass, left)
+        out.append(n)
+        left -= n
+    return out
+
+
+class Renderer:
+    """A loaded scene ready to render many frames.
+
+    Args:
+        scene: a validated :class:`lenssim.scene.loader.Scene`.
+        variant: Mitsuba variant or "auto" (default: the scene's ``render.variant``).
+    """
+
+    def __init__(self, scene, variant: str | None = None):
+        self.scene = scene
+        requested = variant or scene.render.variant
+        try:
+            self.variant = engine.set_variant(requested, spectral=scene.render.spectral)
+        except engine.EngineError as exc:
+            raise ConfigError(scene.source, "render.variant", str(exc)) from None
+        import mitsuba as mi
+
+        from lenssim.rendering import mitsuba_scene
+
+        self._mi = mi
+        t0 = time.perf_counter()
+        self.mi_scene = mitsuba_scene.load_scene(scene)
+        self.integrator = mi.load_dict(mitsuba_scene.integrator_dict(scene.render))
+        self.load_time_s = time.perf_counter() - t0
+        self._geometry_key = self.geometry_key(scene)
+        self._shown = scene  # the scene whose object and light values mi_scene holds now
+        self._sensors: dict = {}
+        self.frames_rendered = 0
+        self.loads = 1  # scene loads: 1, plus one per update that could not be made in place
+
+    @staticmethod
+    def geometry_key(scene) -> str:
+        """What the loaded Mitsuba scene depends on: the structure of its objects and lights
+        (:func:`lenssim.rendering.scene_values.structure`: positions, colours, light strengths left out),
+        the base XML, integrator and variant.
+
+        Two scenes with the same key render with one :class:`Renderer`: the camera, spp, seed,
+        lens and sensor passes, and the updatable object and light values may all differ.
+        """
+        import json
+
+        from lenssim.rendering import scene_values
+
+        r = scene.render
+        return json.dumps({**scene_values.structure(scene), "base": str(scene.base),
+                           "integrator": r.integrator, "max_depth": r.max_depth, "variant": r.variant,
+                           "spectral": r.spectral, "sampler": r.sampler}, sort_keys=True, default=str)
+
+    def accepts(self, scene) -> bool:
+        """True when ``scene`` can be rendered by this Renderer without reloading."""
+        return self.geometry_key(scene) == self._geometry_key
+
+    def reload(self, scene) -> None:
+        """Load ``scene``'s Mitsuba scene in place of the current one (a sub-frame of moving
+        objects: their placement is not updatable in place, see :mod:`lenssim.rendering.scene_values`);
+        the compiled kernels stay."""
+        from lenssim.rendering import mitsuba_scene
+
+        self.mi_scene = mitsuba_scene.load_scene(scene)
+        self._shown = scene
+        self.loads += 1
+
+    def use(self, scene) -> None:
+        """Give the loaded Mitsuba scene ``scene``'s object and light values (``accepts(scene)``
+        must hold): set in place (:func:`lenssim.rendering.scene_values.update`), or, where Mitsuba does
+        not expose one, by loading the scene again (counted in :attr:`loads`)."""
+        if scene is self._shown or (scene.objects == self._shown.objects and scene.lights == self._shown.lights):
+            self._shown = scene
+            return
+        from lenssim.rendering import mitsuba_scene, scene_values
+
+        if not scene_values.update(self.mi_scene, self._shown, scene):
+            self.mi_scene = mitsuba_scene.load_scene(scene)
+            self.loads += 1
+        self._shown = scene
+
+    def _sensor(self, camera, spp: int, scene):
+        from lenssim.rendering import raygen
+
+        warn_if_rounded(scene.source, resolve_sampler(scene.render.sampler, spp), spp)
+        responses = sensor_responses(scene)
+        resp_key = None if responses is None else hash(tuple(float(v) for _, vals in responses for v in vals[::7]))
+        key = (camera.width, camera.height, resolve_sampler(scene.render.sampler, spp), resp_key,
+               raygen.is_moving(camera))
+        sensor = self._sensors.get(key)
+        if sensor is None:
+            check_memory(camera.width, camera.height, 3 if responses is None else len(responses), scene.source)
+            sensor = raygen.make_sensor(camera, film_dict(camera.width, camera.height, responses),
+                                        sampler_dict(scene.render.sampler, spp))
+            self._sensors[key] = sensor
+        else:
+            sensor.set_camera(camera)
+        return sensor
+
+    def render_radiance(self, camera, spp: int, seed: int, lens_rays=None, device: bool = False, stop=None,
+                        scene=None, readout=None):
+        """The radiance image for ``camera``: (H, W, C) float32 numpy array.
+
+        Ideal (no lens effects) unless ``lens_rays = (lens, channel)`` asks for the ray-space
+        lens mode (see :meth:`LenssimSensor.set_lens_rays`). ``device=True`` returns the Dr.Jit
+        tensor instead (no copy to the host; for passes that run on the device next).
+        ``stop = (radius_m, distance_m)``: a mechanical stop clipping the thin lens's rays.
+        ``scene``: whose sampler and spectral responses to use (default: the Renderer's; any
+        scene it :meth:`accepts`). ``readout``: the output camera whose rows a rolling shutter
+        reads, when ``camera`` is the warp's ideal one (:class:`lenssim.base.stage.RenderRequest`).
+        """
+        import drjit as dr
+
+        mi = self._mi
+        sensor = self._sensor(camera, spp, scene if scene is not None else self.scene)
+        if lens_rays is None:
+            sensor.set_lens_rays(None)
+        else:
+            sensor.set_lens_rays(*lens_rays[:2], camera, size=lens_rays[2] if len(lens_rays) > 2 else None)
+        sensor.set_stop(*(stop or (None, None)))
+        sensor.set_readout(readout, camera)
+        passes = spp_passes(camera.width, camera.height, spp)
+        acc = None
+        taken = 0
+        for i, n in enumerate(passes):
+            pass_seed = (seed + i * 2**30) % 2**31
+            img = mi.render(self.mi_scene, sensor=sensor, integrator=self.integrator, spp=int(n),
+                            seed=int(pass_seed))
+            taken += int(sensor.sampler().sample_count())
+            if len(passes) == 1:
+                acc = img
+            else:  # weighted mean of the passes, accumulated on the device
+                acc = img * (n / spp) if acc is None else acc + img * (n / spp)
+                dr.eval(acc)
+        self.last_sample_count = taken
+        if device:
+            dr.eval(acc)
+            dr.sync_thread()  # LLVM kernels run asynchronously: the render's time stays the render's
+            return acc
+        host = np.array(acc, dtype=np.float32)
+        del acc, img
+        release_device_memory(host.nbytes)
+        return host
+
+    def depth_map(self, camera, rays_camera=None) -> np.ndarray:
+        """Camera-space z (metres) of the first surface along each pixel centre's chief ray.
+
+        ``rays_camera`` (H·W, 3): the chief-ray directions in the camera frame (e.g. through a
+        lens distortion); default: the ideal ones, K⁻¹·(u, v, 1). Computed in blocks of
+        :data:`DEPTH_BLOCK_RAYS` rays (each ray's arithmetic is its own: the same values as one
+        whole-frame pass, without its ~10 float64 copies of the frame's rays, 3 GB at 4096×3072).
+        """
+        w, h = camera.width, camera.height
+        n = w * h
+        rays = None if rays_camera is None else np.asarray(rays_camera).reshape(-1, 3)
+        z = np.empty(n, np.float32)
+        for start in range(0, n, DEPTH_BLOCK_RAYS):
+            stop = min(n, start + DEPTH_BLOCK_RAYS)
+            z[start:stop] = self._depth_block(camera, start, stop, None if rays is None else rays[start:stop])
+        return z.reshape(h, w)
+
+    def _depth_block(self, camera, start, stop, rays_camera):
+        """:meth:`depth_map` for the pixels start … stop − 1 (row-major), float32."""
+        import drjit as dr
+
+        mi = self._mi
+        w = camera.width
+        idx = np.arange(start, stop)
+        v, u = (idx // w).astype(np.float64), (idx % w).astype(np.float64)
+        K = camera.K
+        if rays_camera is not None:
+            d_cam = np.asarray(rays_camera, np.float64).reshape(-1, 3)
+            d_cam = d_cam / np.linalg.norm(d_cam, axis=1, keepdims=True)
+            o_cam = np.zeros_like(d_cam)
+        elif camera.is_affine:
+            A = camera.affine_matrix
+            y = (v - A[1, 3]) / A[1, 1]
+            x = (u - A[0, 3] - A[0, 1] * y) / A[0, 0]
+            o_cam = np.stack([x, y, np.zeros_like(x)], -1).reshape(-1, 3)
+            d_cam = np.broadcast_to([0.0, 0.0, 1.0], o_cam.shape)
+        else:
+            y = (v - K[1, 2]) / K[1, 1]
+            x = (u - K[0, 2] - K[0, 1] * y) / K[0, 0]
+            d_cam = np.stack([x, y, np.ones_like(x)], -1).reshape(-1, 3)
+            d_cam = d_cam / np.linalg.norm(d_cam, axis=1, keepdims=True)
+            o_cam = np.zeros_like(d_cam)
+        rt = camera.rotation.T
+        o_w = o_cam @ rt.T + camera.centre
+        d_w = d_cam @ rt.T
+        ray = mi.Ray3f(mi.Point3f(*[mi.Float(c.astype(np.float32)) for c in o_w.T]),
+                       mi.Vector3f(*[mi.Float(c.astype(np.float32)) for c in d_w.T]))
+        si = self.mi_scene.ray_intersect(ray)
+        t = np.array(dr.select(si.is_valid(), si.t, dr.inf), dtype=np.float64)
+        z = t * d_cam[:, 2]
+        return z.astype(np.float32)
+
+    def run_info(self, spp: int, seed: int, sampler: str, samples_taken: int, n_channels: int,
+                 wall_time_s: float | None) -> RunInfo:
+        """The truth's ``render`` entry for a frame this Renderer made (its variant and the
+        Mitsuba and Dr.Jit versions filled in)."""
+        import drjit
+        import mitsuba as mi
+
+        return RunInfo(variant=self.variant, spp=int(spp), seed=int(seed), sampler=sampler,
+                       samples_per_pixel_taken=int(samples_taken), n_channels=int(n_channels),
+                       mitsuba_version=mi.MI_VERSION, drjit_version=drjit.__version__, wall_time_s=wall_time_s)
