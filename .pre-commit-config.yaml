@@ -8,6 +8,11 @@ repos:
         entry: .venv/bin/ruff check
         language: system
         types: [python]
+      - id: ruff-format
+        name: ruff format --check (pyproject.toml [tool.ruff.format])
+        entry: .venv/bin/ruff format --check
+        language: system
+        types: [python]
       - id: lint-imports
         name: import contracts (pyproject.toml [tool.importlinter])
         entry: .venv/bin/lint-imports

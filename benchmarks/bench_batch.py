@@ -87,8 +87,9 @@ class Bare:
 
         mi = self.mi
         cam0 = scenes[0].camera
-        sensor = raygen.make_sensor(cam0, film_dict(cam0.width, cam0.height),
-                                    sampler_dict(scenes[0].render.sampler, spp))
+        sensor = raygen.make_sensor(
+            cam0, film_dict(cam0.width, cam0.height), sampler_dict(scenes[0].render.sampler, spp)
+        )
         np.array(mi.render(self.mi_scene, sensor=sensor, integrator=self.integrator, spp=spp, seed=0))  # warm-up
         total, first = 0.0, None
         c0 = time.process_time()
@@ -156,9 +157,24 @@ def run_config(tmp: Path, spp: int, choice: str, frames: int, processes: int, ba
     ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     for s in scenes[:processes]:
         pos = ",".join(repr(v) for v in s.raw["camera"]["position"])
-        cmd = [sys.executable, "-m", "lenssim", "render", str(SCENE), "-o", str(folder / "single"),
-               "--spp", str(spp), "--seed", str(s.render.seed), "--quiet",
-               "--set", "camera.resolution=[640,480]", "--set", f"camera.position=[{pos}]"]
+        cmd = [
+            sys.executable,
+            "-m",
+            "lenssim",
+            "render",
+            str(SCENE),
+            "-o",
+            str(folder / "single"),
+            "--spp",
+            str(spp),
+            "--seed",
+            str(s.render.seed),
+            "--quiet",
+            "--set",
+            "camera.resolution=[640,480]",
+            "--set",
+            f"camera.position=[{pos}]",
+        ]
         for item in sets:
             cmd += ["--set", item]
         t = time.perf_counter()
@@ -172,23 +188,38 @@ def run_config(tmp: Path, spp: int, choice: str, frames: int, processes: int, ba
     exr0 = folder / "batch" / "bench_000.exr"
     if exr0.exists():
         same = bool(np.array_equal(exr.read_exr(exr0)[0]["RGB"], first))
-    return {"spp": spp, "outputs": choice, "files": ", ".join(f"{f['path'].split('.')[-1]} "
-                                                                 f"{f['bytes'] / 1e6:.2f} MB" for f in files),
-            "bare": bare_frame, "bare_before": before / frames, "bare_after": after / frames,
-            "batch_wall": batch_wall / frames, "steady": steady, "process": proc_frame,
-            "cpu_bare": bare_cpu, "cpu_batch": batch_cpu / frames, "cpu_process": proc_cpu,
-            "first_line_s": appended[0] - t0, "bit_identical": same}
+    return {
+        "spp": spp,
+        "outputs": choice,
+        "files": ", ".join(f"{f['path'].split('.')[-1]} {f['bytes'] / 1e6:.2f} MB" for f in files),
+        "bare": bare_frame,
+        "bare_before": before / frames,
+        "bare_after": after / frames,
+        "batch_wall": batch_wall / frames,
+        "steady": steady,
+        "process": proc_frame,
+        "cpu_bare": bare_cpu,
+        "cpu_batch": batch_cpu / frames,
+        "cpu_process": proc_cpu,
+        "first_line_s": appended[0] - t0,
+        "bit_identical": same,
+    }
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--spp", type=int, nargs="+", default=[4, 16])
-    ap.add_argument("--outputs", nargs="+", default=["default", "exr:htj2k"],
-                    help="default, or FORMATS[:CODEC] such as exr:none, exr,png:htj2k, png")
+    ap.add_argument(
+        "--outputs",
+        nargs="+",
+        default=["default", "exr:htj2k"],
+        help="default, or FORMATS[:CODEC] such as exr:none, exr,png:htj2k, png",
+    )
     ap.add_argument("--frames", type=int, default=50)
     ap.add_argument("--processes", type=int, default=5)
-    ap.add_argument("--repeat", type=int, default=1,
-                    help="run every configuration this many times, interleaved; report the medians")
+    ap.add_argument(
+        "--repeat", type=int, default=1, help="run every configuration this many times, interleaved; report the medians"
+    )
     args = ap.parse_args(argv)
     import statistics
 
@@ -201,41 +232,58 @@ def main(argv=None) -> int:
         for spp in args.spp:
             for choice in args.outputs:
                 runs.setdefault((spp, choice), []).append(
-                    run_config(tmp, spp, choice, args.frames, args.processes, cache))
+                    run_config(tmp, spp, choice, args.frames, args.processes, cache)
+                )
     rows = []
     for group in runs.values():  # per configuration: the median of each figure over the repeats
         row = dict(group[0])
         for key, value in group[0].items():
             if isinstance(value, float):
                 row[key] = statistics.median(g[key] for g in group)
-        for ratio, (num, den) in {"r_batch": ("batch_wall", "bare"), "r_steady": ("steady", "bare"),
-                                  "r_sep": ("process", "batch_wall"), "r_cpu": ("cpu_batch", "cpu_bare")}.items():
+        for ratio, (num, den) in {
+            "r_batch": ("batch_wall", "bare"),
+            "r_steady": ("steady", "bare"),
+            "r_sep": ("process", "batch_wall"),
+            "r_cpu": ("cpu_batch", "cpu_bare"),
+        }.items():
             vals = sorted(g[num] / g[den] for g in group)
             row[ratio] = statistics.median(vals)
             row[ratio + "_range"] = (vals[0], vals[-1])
         row["bit_identical"] = all(g["bit_identical"] for g in group)
         rows.append(row)
     n = args.frames
-    print(f"{n} frames, 640×480, checkerboard scene, {os.environ.get('DRJIT_NUM_THREADS')} Dr.Jit threads, "
-          f"variant {mi.variant()}, load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
-    print(f"per frame, seconds; × = ratio to the bare mi.render of the same frames (mean of before and after); "
-          f"medians of {args.repeat} interleaved run(s)")
-    head = (f"{'spp':>4} {'outputs':<14}{'bare':>7}{'batch':>7}{'×':>6}{'steady':>8}{'×':>6}"
-            f"{'separate':>9}{'sep/batch':>10}{'CPU ×':>7}  files")
+    print(
+        f"{n} frames, 640×480, checkerboard scene, {os.environ.get('DRJIT_NUM_THREADS')} Dr.Jit threads, "
+        f"variant {mi.variant()}, load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores"
+    )
+    print(
+        f"per frame, seconds; × = ratio to the bare mi.render of the same frames (mean of before and after); "
+        f"medians of {args.repeat} interleaved run(s)"
+    )
+    head = (
+        f"{'spp':>4} {'outputs':<14}{'bare':>7}{'batch':>7}{'×':>6}{'steady':>8}{'×':>6}"
+        f"{'separate':>9}{'sep/batch':>10}{'CPU ×':>7}  files"
+    )
     print(head)
     for r in rows:
-        print(f"{r['spp']:>4} {r['outputs']:<14}{r['bare']:>7.3f}{r['batch_wall']:>7.3f}"
-              f"{r['r_batch']:>6.2f}{r['steady']:>8.3f}{r['r_steady']:>6.2f}"
-              f"{r['process']:>9.3f}{r['r_sep']:>10.1f}{r['r_cpu']:>7.2f}  {r['files']}")
-    print("batch = whole batch wall / frames (plan, load, first compile, writing, hashing included); "
-          "steady = first to last manifest line / (frames - 1); separate = one `lenssim render` process "
-          "(extrapolated from --processes runs); CPU × = batch CPU / bare CPU (all threads)")
+        print(
+            f"{r['spp']:>4} {r['outputs']:<14}{r['bare']:>7.3f}{r['batch_wall']:>7.3f}"
+            f"{r['r_batch']:>6.2f}{r['steady']:>8.3f}{r['r_steady']:>6.2f}"
+            f"{r['process']:>9.3f}{r['r_sep']:>10.1f}{r['r_cpu']:>7.2f}  {r['files']}"
+        )
+    print(
+        "batch = whole batch wall / frames (plan, load, first compile, writing, hashing included); "
+        "steady = first to last manifest line / (frames - 1); separate = one `lenssim render` process "
+        "(extrapolated from --processes runs); CPU × = batch CPU / bare CPU (all threads)"
+    )
     print("issue 5 asks: batch ≤ 1.2× bare, separate ≥ 3× batch")
     for r in rows:
         lo, hi = r["r_batch_range"]
-        print(f"spp {r['spp']} {r['outputs']}: batch × over the runs {lo:.2f}–{hi:.2f}; bare before/after "
-              f"{r['bare_before']:.3f}/{r['bare_after']:.3f} s; first manifest line after {r['first_line_s']:.2f} s; "
-              f"batch frame 0 == bare frame 0 bit for bit: {r['bit_identical']}")
+        print(
+            f"spp {r['spp']} {r['outputs']}: batch × over the runs {lo:.2f}–{hi:.2f}; bare before/after "
+            f"{r['bare_before']:.3f}/{r['bare_after']:.3f} s; first manifest line after {r['first_line_s']:.2f} s; "
+            f"batch frame 0 == bare frame 0 bit for bit: {r['bit_identical']}"
+        )
     print(f"outputs in {tmp}")
     return 0
 

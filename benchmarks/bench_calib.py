@@ -41,8 +41,9 @@ def main() -> None:
     from lenssim.calib import dataset
 
     t0 = time.perf_counter()
-    data = dataset.build(ROOT / "scenes" / "calib_checkerboard.toml", out, views=args.views,
-                         stream=open(os.devnull, "w"))
+    data = dataset.build(
+        ROOT / "scenes" / "calib_checkerboard.toml", out, views=args.views, stream=open(os.devnull, "w")
+    )
     wall = time.perf_counter() - t0
     per_view = wall / args.views
 
@@ -62,10 +63,18 @@ def main() -> None:
     R, t = np.array(view["R"]), np.array(view["t"])
     # camera pose: the target sits at the world origin, so world→camera is the view's R, t
     c = -R.T @ t
-    sensor = mi.load_dict({
-        "type": "perspective", "fov": math.degrees(2 * math.atan(wi / (2 * K_ideal[0, 0]))), "fov_axis": "x",
-        "to_world": mi.ScalarTransform4f().look_at(origin=c.tolist(), target=(c + R[2]).tolist(), up=(-R[1]).tolist()),
-        "film": rmod.film_dict(wi, hi), "sampler": rmod.sampler_dict("auto", spp)})
+    sensor = mi.load_dict(
+        {
+            "type": "perspective",
+            "fov": math.degrees(2 * math.atan(wi / (2 * K_ideal[0, 0]))),
+            "fov_axis": "x",
+            "to_world": mi.ScalarTransform4f().look_at(
+                origin=c.tolist(), target=(c + R[2]).tolist(), up=(-R[1]).tolist()
+            ),
+            "film": rmod.film_dict(wi, hi),
+            "sampler": rmod.sampler_dict("auto", spp),
+        }
+    )
     integ = mi.load_dict(mitsuba_scene.integrator_dict(scene.render))
 
     def bare():
@@ -75,8 +84,10 @@ def main() -> None:
 
     bare()
     best = min(_timed(bare) for _ in range(3))
-    print(f"dataset: {args.views} views 1280×960, {scene.render.spp} spp (ideal {wi}×{hi} at {spp} spp): "
-          f"{wall:.1f} s in all, {per_view:.2f} s per view (incl. poses, warp, EXR+PNG+JSON, dataset files)")
+    print(
+        f"dataset: {args.views} views 1280×960, {scene.render.spp} spp (ideal {wi}×{hi} at {spp} spp): "
+        f"{wall:.1f} s in all, {per_view:.2f} s per view (incl. poses, warp, EXR+PNG+JSON, dataset files)"
+    )
     print(f"bare mi.render of one such frame: {best:.2f} s  →  per-view / bare = {per_view / best:.2f}×")
     timing = json.loads((out / "dataset.json").read_text()).get("timing", {})
     print("dataset.json timing:", {k: round(v, 3) if isinstance(v, float) else v for k, v in timing.items()})

@@ -49,13 +49,19 @@ ROOT = Path(__file__).resolve().parents[1]
 SAMPLERS = ("independent", "stratified", "multijitter", "orthogonal", "ldsampler")
 #: detections: label → (the image SB reads, the refinement): SB on the PNG, SB on the linear EXR
 #: (8 bit, lenssim.calib.verify.load_linear_gray), each with and without the saddle refinement
-DETECTIONS = {"png": ("png", "none"), "exr": ("exr", "none"),
-              "png+saddle": ("png", "saddle"), "exr+saddle": ("exr", "saddle")}
+DETECTIONS = {
+    "png": ("png", "none"),
+    "exr": ("exr", "none"),
+    "png+saddle": ("png", "saddle"),
+    "exr+saddle": ("exr", "saddle"),
+}
 SOURCES = tuple(DETECTIONS)
 #: lens path → scene overrides
-LENS_PATHS = {"warp2": ["lens.mode=warp", "lens.supersample=2"],
-              "warp1": ["lens.mode=warp", "lens.supersample=1"],
-              "rays": ["lens.mode=rays"]}
+LENS_PATHS = {
+    "warp2": ["lens.mode=warp", "lens.supersample=2"],
+    "warp1": ["lens.mode=warp", "lens.supersample=1"],
+    "rays": ["lens.mode=rays"],
+}
 
 
 def corner_errors(folder: Path, data: dict, detection: str) -> tuple[np.ndarray, int]:
@@ -82,8 +88,15 @@ def run_config(scene: Path, out: Path, views: int, sampler: str, spp: int, lens:
 
     shutil.rmtree(out, ignore_errors=True)
     t0 = time.perf_counter()
-    dataset.build(scene, out, views=views, spp=spp, exr=True, stream=open(os.devnull, "w"),
-                  scene_overrides=[f"render.sampler={sampler}", *LENS_PATHS[lens]])
+    dataset.build(
+        scene,
+        out,
+        views=views,
+        spp=spp,
+        exr=True,
+        stream=open(os.devnull, "w"),
+        scene_overrides=[f"render.sampler={sampler}", *LENS_PATHS[lens]],
+    )
     wall = time.perf_counter() - t0
     data = verify.read_dataset(out / "dataset.json")
     row = {"sampler": sampler, "spp": spp, "lens": lens, "views": views, "wall_s": wall}
@@ -92,17 +105,23 @@ def run_config(scene: Path, out: Path, views: int, sampler: str, spp: int, lens:
     row["spp_taken"] = spp_taken(sampler, spp, lens)
     for source in SOURCES:
         e, found = corner_errors(out, data, source)
-        row[source] = {"mean": float(e.mean()) if e.size else float("nan"),
-                       "max": float(e.max()) if e.size else float("nan"), "points": int(e.size),
-                       "views": found}
+        row[source] = {
+            "mean": float(e.mean()) if e.size else float("nan"),
+            "max": float(e.max()) if e.size else float("nan"),
+            "points": int(e.size),
+            "views": found,
+        }
     return row
 
 
 def _render_seconds(out: Path, data: dict) -> float:
     """Mean over the views of render + lens + sensor (compiles and loads left out), from each
     view's ``timings_s`` in dataset.json."""
-    secs = [sum(s for k, s in v["timings_s"].items() if k not in ("load", "compile", "write"))
-            for v in data["views"] if v.get("timings_s")]
+    secs = [
+        sum(s for k, s in v["timings_s"].items() if k not in ("load", "compile", "write"))
+        for v in data["views"]
+        if v.get("timings_s")
+    ]
     return float(np.mean(secs)) if secs else float("nan")
 
 
@@ -150,8 +169,10 @@ def main() -> None:
     random.Random(15).shuffle(configs)
     out = Path(args.output)
     rows = []
-    print(f"{len(configs)} configurations × {args.views} views of {Path(args.scene).name}, cores: {os.cpu_count()}",
-          flush=True)
+    print(
+        f"{len(configs)} configurations × {args.views} views of {Path(args.scene).name}, cores: {os.cpu_count()}",
+        flush=True,
+    )
     for k, (s, n, lp) in enumerate(configs):
         row = run_config(Path(args.scene), out / f"{s}_{n}_{lp}", args.views, s, n, lp)
         rows.append(row)
@@ -160,19 +181,29 @@ def main() -> None:
             shutil.rmtree(out / f"{s}_{n}_{lp}", ignore_errors=True)
     rows.sort(key=lambda r: (r["lens"], r["spp"], r["sampler"]))
     print()
-    print("| sampler | spp (taken) | lens | render s/view | wall s/view | "
-          + " | ".join(f"{d} mean / max px" for d in SOURCES) + " |")
+    print(
+        "| sampler | spp (taken) | lens | render s/view | wall s/view | "
+        + " | ".join(f"{d} mean / max px" for d in SOURCES)
+        + " |"
+    )
     print("|---|---|---|---|---|" + "---|" * len(SOURCES))
     for r in rows:
-        print(f"| {r['sampler']} | {r['spp']} ({r['spp_taken']}) | {r['lens']} | {r['render_s']:.2f} | "
-              f"{r['view_wall_s']:.2f} | " + " | ".join(_err(r[s]) for s in SOURCES) + " |")
+        print(
+            f"| {r['sampler']} | {r['spp']} ({r['spp_taken']}) | {r['lens']} | {r['render_s']:.2f} | "
+            f"{r['view_wall_s']:.2f} | " + " | ".join(_err(r[s]) for s in SOURCES) + " |"
+        )
     for source in SOURCES:
-        ok = [r for r in rows if r[source]["mean"] <= args.goal_px and r["render_s"] <= args.goal_s
-              and r[source]["views"] == r["views"]]
+        ok = [
+            r
+            for r in rows
+            if r[source]["mean"] <= args.goal_px and r["render_s"] <= args.goal_s and r[source]["views"] == r["views"]
+        ]
         best = min(ok, key=lambda r: r["render_s"]) if ok else min(rows, key=lambda r: r[source]["mean"])
         what = "fastest meeting the goal" if ok else "goal not met; the most accurate"
-        print(f"{source}: {what}: {best['sampler']} {best['spp']} spp {best['lens']}: "
-              f"{best[source]['mean']:.4f} px mean at {best['render_s']:.2f} s/view")
+        print(
+            f"{source}: {what}: {best['sampler']} {best['spp']} spp {best['lens']}: "
+            f"{best[source]['mean']:.4f} px mean at {best['render_s']:.2f} s/view"
+        )
 
 
 def _err(e: dict) -> str:
@@ -180,9 +211,11 @@ def _err(e: dict) -> str:
 
 
 def _line(r: dict) -> str:
-    return (f"{r['sampler']:<12} spp {r['spp']:>4} ({r['spp_taken']:>4}) {r['lens']:<6} "
-            f"render {r['render_s']:6.2f} s/view "
-            f"(wall {r['view_wall_s']:6.2f}) " + "  ".join(f"{s} {_err(r[s])}" for s in SOURCES))
+    return (
+        f"{r['sampler']:<12} spp {r['spp']:>4} ({r['spp_taken']:>4}) {r['lens']:<6} "
+        f"render {r['render_s']:6.2f} s/view "
+        f"(wall {r['view_wall_s']:6.2f}) " + "  ".join(f"{s} {_err(r[s])}" for s in SOURCES)
+    )
 
 
 if __name__ == "__main__":

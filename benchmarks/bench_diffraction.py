@@ -130,15 +130,20 @@ def main(argv=None) -> int:
         rows["circle ss2"].append(timed_stage(scene_raw(a.width, a.height, a.spp, 0, False), big, base_dir))
         for k, v in zip(("pupil", "pupil cached"), timed_pupil(np.asarray(image, np.float32), base_dir), strict=True):
             rows[k].append(v)
-        print(f"round {r + 1}: frame {frames[-1]:.2f} s; " + ", ".join(
-            f"{k} {v[-1]:.3f} s ({100 * v[-1] / frames[-1]:.2f} %)" for k, v in rows.items()), flush=True)
+        print(
+            f"round {r + 1}: frame {frames[-1]:.2f} s; "
+            + ", ".join(f"{k} {v[-1]:.3f} s ({100 * v[-1] / frames[-1]:.2f} %)" for k, v in rows.items()),
+            flush=True,
+        )
     fm = statistics.median(frames)
     rounds = ", ".join(f"{f:.2f}" for f in frames)
     print(f"\n{a.width}x{a.height}, {a.spp} spp: frame median {fm:.2f} s (rounds {rounds})")
     for k, v in rows.items():
         ratios = [t / f for t, f in zip(v, frames, strict=True)]
-        print(f"  {k:12s} stage median {statistics.median(v):.3f} s = {100 * statistics.median(ratios):.2f} % of the "
-              f"frame (rounds {', '.join(f'{100 * x:.2f}' for x in ratios)} %)")
+        print(
+            f"  {k:12s} stage median {statistics.median(v):.3f} s = {100 * statistics.median(ratios):.2f} % of the "
+            f"frame (rounds {', '.join(f'{100 * x:.2f}' for x in ratios)} %)"
+        )
     return 0
 
 

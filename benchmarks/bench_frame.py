@@ -68,12 +68,18 @@ def main() -> int:
             total = sum(v for k, v in t.items()) if "write" in t else sum(t.values())
             share = after / total
             rows.append((t, share))
-            print(f"round {i + 1}: " + "  ".join(f"{k} {t.get(k, 0.0):.3f} s" for k in keys)
-                  + f"  after-render share {100 * share:.2f} %", flush=True)
+            print(
+                f"round {i + 1}: "
+                + "  ".join(f"{k} {t.get(k, 0.0):.3f} s" for k in keys)
+                + f"  after-render share {100 * share:.2f} %",
+                flush=True,
+            )
     shares = [s for _, s in rows]
-    print(f"\n{args.width}x{args.height}, {args.spp} spp, {os.cpu_count()} CPUs: everything after the render "
-          f"(lens + diffraction + sensor + write) / frame = median {100 * statistics.median(shares):.2f} % "
-          f"(range {100 * min(shares):.2f}-{100 * max(shares):.2f} %, {len(shares)} rounds); asked <= 5 %")
+    print(
+        f"\n{args.width}x{args.height}, {args.spp} spp, {os.cpu_count()} CPUs: everything after the render "
+        f"(lens + diffraction + sensor + write) / frame = median {100 * statistics.median(shares):.2f} % "
+        f"(range {100 * min(shares):.2f}-{100 * max(shares):.2f} %, {len(shares)} rounds); asked <= 5 %"
+    )
     for k in keys:
         vals = [t.get(k, 0.0) for t, _ in rows]
         print(f"  {k:12s} median {statistics.median(vals):.3f} s (range {min(vals):.3f}-{max(vals):.3f})")

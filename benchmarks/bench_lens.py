@@ -47,8 +47,15 @@ engine.configure_llvm()
 DGAUSS = ROOT / "lenses" / "dgauss50.toml"
 
 
-def scene_text(model: str, width: int, height: int, spp: int, pitch_um: float, f_number: float,
-               focal_length_mm: float | None = None) -> str:
+def scene_text(
+    model: str,
+    width: int,
+    height: int,
+    spp: int,
+    pitch_um: float,
+    f_number: float,
+    focal_length_mm: float | None = None,
+) -> str:
     """scenes/checkerboard.toml with its pinhole camera replaced by ``model`` (lens / thinlens)."""
     import tomllib
 
@@ -58,10 +65,13 @@ def scene_text(model: str, width: int, height: int, spp: int, pitch_um: float, f
     cam = doc["camera"]
     for key in ("fx_px", "fy_px"):
         cam.pop(key, None)
-    cam.update(model=model, resolution=[width, height], pixel_pitch_um=pitch_um, f_number=f_number,
-               focus_distance_m=0.75)
-    cam["principal_point_px"] = [cam["principal_point_px"][0] * width / 640,
-                                 cam["principal_point_px"][1] * height / 480]
+    cam.update(
+        model=model, resolution=[width, height], pixel_pitch_um=pitch_um, f_number=f_number, focus_distance_m=0.75
+    )
+    cam["principal_point_px"] = [
+        cam["principal_point_px"][0] * width / 640,
+        cam["principal_point_px"][1] * height / 480,
+    ]
     if model == "lens":
         cam["lens_file"] = DGAUSS.as_posix()
     else:
@@ -85,10 +95,12 @@ def bench_render(args, folder: Path):
     probe = load_scene(folder, "probe", scene_text("lens", 64, 48, 1, 60.0, args.f_number))
     efl = probe.camera.lens_system.efl_mm
     pitch_um = efl * 1e3 / 820.0 * 640.0 / args.width
-    lens_scene = load_scene(folder, "lens", scene_text("lens", args.width, args.height, args.spp, pitch_um,
-                                                       args.f_number))
-    thin_scene = load_scene(folder, "thin", scene_text("thinlens", args.width, args.height, args.spp, pitch_um,
-                                                       args.f_number, efl))
+    lens_scene = load_scene(
+        folder, "lens", scene_text("lens", args.width, args.height, args.spp, pitch_um, args.f_number)
+    )
+    thin_scene = load_scene(
+        folder, "thin", scene_text("thinlens", args.width, args.height, args.spp, pitch_um, args.f_number, efl)
+    )
     runs = {}
     for name, scene in (("lens", lens_scene), ("thin", thin_scene)):
         r = Renderer(scene)
@@ -97,22 +109,30 @@ def bench_render(args, folder: Path):
         runs[name] = (r, cam)
     times = {"lens": [], "thin": []}
     for i in range(args.repeat):
-        for name in (("lens", "thin") if i % 2 == 0 else ("thin", "lens")):
+        for name in ("lens", "thin") if i % 2 == 0 else ("thin", "lens"):
             r, cam = runs[name]
             t0 = time.perf_counter()
             r.render_radiance(cam, args.spp, i + 1)
             times[name].append(time.perf_counter() - t0)
     ratios = [a / b for a, b in zip(times["lens"], times["thin"], strict=True)]
     samples = args.width * args.height * args.spp
-    print(f"(a) render {args.width}×{args.height}, {args.spp} spp, f/{args.f_number:g}, focus 0.75 m, "
-          f"{args.repeat} interleaved pairs")
-    print(f"    double Gauss (lenses/dgauss50.toml, {len(lens_scene.camera.lens_system.prescription.surfaces)} "
-          f"surfaces): best {min(times['lens']):.3f} s ({samples / min(times['lens']) / 1e6:.2f} Msamples/s)")
-    print(f"    thin lens (f = {efl:.4g} mm):           best {min(times['thin']):.3f} s "
-          f"({samples / min(times['thin']) / 1e6:.2f} Msamples/s)")
+    print(
+        f"(a) render {args.width}×{args.height}, {args.spp} spp, f/{args.f_number:g}, focus 0.75 m, "
+        f"{args.repeat} interleaved pairs"
+    )
+    print(
+        f"    double Gauss (lenses/dgauss50.toml, {len(lens_scene.camera.lens_system.prescription.surfaces)} "
+        f"surfaces): best {min(times['lens']):.3f} s ({samples / min(times['lens']) / 1e6:.2f} Msamples/s)"
+    )
+    print(
+        f"    thin lens (f = {efl:.4g} mm):           best {min(times['thin']):.3f} s "
+        f"({samples / min(times['thin']) / 1e6:.2f} Msamples/s)"
+    )
     med = statistics.median(ratios)
-    print(f"    ratio lens/thin: median {med:.2f}× (pairs in order {', '.join(f'{x:.2f}' for x in ratios)}); "
-          f"issue: ≤ 2× -> {'ok' if med <= 2.0 else 'NOT MET'}")
+    print(
+        f"    ratio lens/thin: median {med:.2f}× (pairs in order {', '.join(f'{x:.2f}' for x in ratios)}); "
+        f"issue: ≤ 2× -> {'ok' if med <= 2.0 else 'NOT MET'}"
+    )
     return med, ratios, lens_scene, thin_scene
 
 
@@ -136,29 +156,38 @@ def bench_colour(args, lens_scene, thin_scene, folder: Path):
     for m in modes:
         render(m, 10_000)  # compile
     for i in range(args.colour_seeds):
-        for m in (modes if i % 2 == 0 else modes[::-1]):
+        for m in modes if i % 2 == 0 else modes[::-1]:
             t0 = time.perf_counter()
             images[m].append(render(m, 100 + i).astype(np.float64))
             times[m].append(time.perf_counter() - t0)
     sensor.lens_all_channels = True
-    print(f"(d) colour noise, the render of (a) ({args.spp} spp), {args.colour_seeds} seeds each, interleaved; "
-          "per-pixel variance across seeds, mean over the frame:")
+    print(
+        f"(d) colour noise, the render of (a) ({args.spp} spp), {args.colour_seeds} seeds each, interleaved; "
+        "per-pixel variance across seeds, mean over the frame:"
+    )
     channel_var = {}
-    for m, label in (("all", "all channels per ray (default)"), ("one", "one channel per ray, weight 3"),
-                     ("thin", "thin lens")):
+    for m, label in (
+        ("all", "all channels per ray (default)"),
+        ("one", "one channel per ray, weight 3"),
+        ("thin", "thin lens"),
+    ):
         a = np.stack(images[m])
         var = a.var(axis=0, ddof=1).mean(axis=(0, 1))
         chroma = (a[..., 0] - a[..., 1]).var(axis=0, ddof=1).mean() + (a[..., 2] - a[..., 1]).var(axis=0, ddof=1).mean()
         channel_var[m] = var.mean()
         print(f"    {label:<32} R, G, B {', '.join(f'{v:.2e}' for v in var)}; R−G + B−G {chroma:.2e}")
-    print(f"    per-channel variance, one channel per ray over all channels: "
-          f"{channel_var['one'] / channel_var['all']:.2f}×; all channels over the thin lens: "
-          f"{channel_var['all'] / channel_var['thin']:.1f}× (the lens's vignetting and pupil sampling, not colour: "
-          "see the kernel's figures below)")
+    print(
+        f"    per-channel variance, one channel per ray over all channels: "
+        f"{channel_var['one'] / channel_var['all']:.2f}×; all channels over the thin lens: "
+        f"{channel_var['all'] / channel_var['thin']:.1f}× (the lens's vignetting and pupil sampling, not colour: "
+        "see the kernel's figures below)"
+    )
     ratios = sorted(a / b for a, b in zip(times["all"], times["one"], strict=True))
-    print(f"    time, all channels / one channel: median {statistics.median(ratios):.2f}× "
-          f"(pairs {', '.join(f'{x:.2f}' for x in ratios)}); issue: ≤ 1.3× -> "
-          f"{'ok' if statistics.median(ratios) <= 1.3 else 'NOT MET'}")
+    print(
+        f"    time, all channels / one channel: median {statistics.median(ratios):.2f}× "
+        f"(pairs {', '.join(f'{x:.2f}' for x in ratios)}); issue: ≤ 1.3× -> "
+        f"{'ok' if statistics.median(ratios) <= 1.3 else 'NOT MET'}"
+    )
     bench_colour_kernel(lens_scene, args.rays, folder)
 
 
@@ -171,8 +200,9 @@ def colour_variance_ratios(camera, pixel, n: int, rng) -> tuple[float, float]:
     from lenssim.lens.xp import dr_math
     from lenssim.lenssystem.kernel import KernelLens
 
-    kernel = KernelLens(camera.lens_system, camera.width, camera.height, camera.K, camera.pixel_pitch_m,
-                        dr_math("llvm"))
+    kernel = KernelLens(
+        camera.lens_system, camera.width, camera.height, camera.K, camera.pixel_pitch_m, dr_math("llvm")
+    )
     position = (Float((pixel[0] + rng.random(n)) / camera.width), Float((pixel[1] + rng.random(n)) / camera.height))
     aperture = (Float(rng.random(n)), Float(rng.random(n)))
     _, _, hero_weight, hero = kernel.ray(position, aperture, "rgb")
@@ -198,8 +228,10 @@ def bench_colour_kernel(lens_scene, n: int, folder: Path, seed: int = 0) -> None
         every, one = colour_variance_ratios(cam, (px, py), n, rng)
         parts.append(f"{fraction:g} of the way to the corner: all channels {every:.2f}×, one channel {one:.2f}×")
     pitch_um = cam.pixel_pitch_m[0] * 1e6
-    print(f"    kernel rays ({n} per pixel, {pitch_um:.0f} µm pixels), channel weight variance over the hero "
-          "weight's: " + "; ".join(parts) + "; issue: within 1.2× of a lens without colour")
+    print(
+        f"    kernel rays ({n} per pixel, {pitch_um:.0f} µm pixels), channel weight variance over the hero "
+        "weight's: " + "; ".join(parts) + "; issue: within 1.2× of a lens without colour"
+    )
     parts = []
     for pitch in (4.0, 10.0, 25.0, 60.0, 120.0, 250.0):
         w, h = int(24000 / pitch), int(18000 / pitch)
@@ -207,8 +239,10 @@ def bench_colour_kernel(lens_scene, n: int, folder: Path, seed: int = 0) -> None
         camera = load_scene(folder, f"pitch{pitch:g}", text).camera
         every, one = colour_variance_ratios(camera, (int(camera.K[0, 2]), int(camera.K[1, 2])), n, rng)
         parts.append(f"{pitch:g} µm {every:.2f}× ({one:.2f}×)")
-    print("    the same at the centre of a 24 × 18 mm sensor, all channels (one channel) by pixel pitch: "
-          + ", ".join(parts))
+    print(
+        "    the same at the centre of a 24 × 18 mm sensor, all channels (one channel) by pixel pitch: "
+        + ", ".join(parts)
+    )
 
 
 def pass_fraction(lens_scene, radius_fraction: float, n: int, seed: int = 0) -> float:
@@ -243,8 +277,10 @@ def pass_fraction(lens_scene, radius_fraction: float, n: int, seed: int = 0) -> 
 
 def bench_pass_fraction(lens_scene, n: int) -> float:
     ls = lens_scene.camera.lens_system
-    print(f"(b) camera rays passing the double Gauss at f/{ls.f_number:g} (KernelLens.ray, RGB mode, {n} rays per "
-          "bin; the pupil bin at each sensor radius):")
+    print(
+        f"(b) camera rays passing the double Gauss at f/{ls.f_number:g} (KernelLens.ray, RGB mode, {n} rays per "
+        "bin; the pupil bin at each sensor radius):"
+    )
     axial = None
     for frac in (0.0, 0.5, 0.9):
         f = pass_fraction(lens_scene, frac, n)
@@ -283,8 +319,9 @@ def bench_info(repeat: int) -> float:
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     for _ in range(repeat):
         t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "lenssim", *argv], cwd=ROOT, env=env, check=True,
-                       stdout=subprocess.DEVNULL)
+        subprocess.run(
+            [sys.executable, "-m", "lenssim", *argv], cwd=ROOT, env=env, check=True, stdout=subprocess.DEVNULL
+        )
         wall.append(time.perf_counter() - t0)
     inproc = []
     for _ in range(repeat):
@@ -292,9 +329,11 @@ def bench_info(repeat: int) -> float:
         with contextlib.redirect_stdout(io.StringIO()):
             main(argv)
         inproc.append(time.perf_counter() - t0)
-    print(f"(c) lenssim lens info {rel} ({count} surfaces): new process best {min(wall):.2f} s, median "
-          f"{statistics.median(wall):.2f} s; in-process (imports warm) best {min(inproc):.2f} s, median "
-          f"{statistics.median(inproc):.2f} s")
+    print(
+        f"(c) lenssim lens info {rel} ({count} surfaces): new process best {min(wall):.2f} s, median "
+        f"{statistics.median(wall):.2f} s; in-process (imports warm) best {min(inproc):.2f} s, median "
+        f"{statistics.median(inproc):.2f} s"
+    )
     print(f"    issue: < 1 s -> {'ok' if statistics.median(wall) < 1.0 else 'NOT MET'} (median, new process)")
     return statistics.median(wall)
 

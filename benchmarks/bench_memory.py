@@ -98,8 +98,10 @@ def main(argv=None) -> int:
     cases = args.cases.split(",")
     if "bare" not in cases:
         cases.insert(0, "bare")
-    print(f"{args.width}×{args.height}, {args.spp} spp, {SCENE}; {args.repeat} interleaved rounds, "
-          "peak RSS per fresh process")
+    print(
+        f"{args.width}×{args.height}, {args.spp} spp, {SCENE}; {args.repeat} interleaved rounds, "
+        "peak RSS per fresh process"
+    )
     peaks: dict[str, list[float]] = {c: [] for c in cases}
     for rnd in range(args.repeat):
         for case in cases:
@@ -108,8 +110,7 @@ def main(argv=None) -> int:
     print(f"{'case':<14} {'peak MB (min–max)':>20} {'× bare (min–max over rounds)':>30}")
     for case in cases:
         ratios = [a / b for a, b in zip(peaks[case], peaks["bare"], strict=True)]
-        print(f"{case:<14} {min(peaks[case]):>9.0f}–{max(peaks[case]):<9.0f} "
-              f"{min(ratios):>14.3f}–{max(ratios):.3f}")
+        print(f"{case:<14} {min(peaks[case]):>9.0f}–{max(peaks[case]):<9.0f} {min(ratios):>14.3f}–{max(ratios):.3f}")
     return 0
 
 

@@ -85,28 +85,34 @@ def main(argv=None) -> int:
         lenssim.render(renderer.scene, renderer=renderer, camera=scenes[name].camera, spp=args.spp, seed=0)  # compile
     times = {name: [] for name in names}
     for i in range(args.repeat):
-        order = names[i % 3:] + names[:i % 3]
+        order = names[i % 3 :] + names[: i % 3]
         for name in order:
             t0 = time.perf_counter()
             lenssim.render(renderer.scene, renderer=renderer, camera=scenes[name].camera, spp=args.spp, seed=i + 1)
             times[name].append(time.perf_counter() - t0)
     samples = args.width * args.height * args.spp
-    print(f"frame {args.width}×{args.height}, {args.spp} spp, scenes/checkerboard.toml, {args.repeat} rounds "
-          f"(order rotating), lenssim.render on one Renderer (radiance + truth), one loaded scene; "
-          f"Mitsuba scene loads: "
-          f"{renderer.loads}")
+    print(
+        f"frame {args.width}×{args.height}, {args.spp} spp, scenes/checkerboard.toml, {args.repeat} rounds "
+        f"(order rotating), lenssim.render on one Renderer (radiance + truth), one loaded scene; "
+        f"Mitsuba scene loads: "
+        f"{renderer.loads}"
+    )
     for name in names:
         best = min(times[name])
-        print(f"    {name:<8} best {best:.3f} s ({samples / best / 1e6:.2f} Msamples/s), median "
-              f"{statistics.median(times[name]):.3f} s")
+        print(
+            f"    {name:<8} best {best:.3f} s ({samples / best / 1e6:.2f} Msamples/s), median "
+            f"{statistics.median(times[name]):.3f} s"
+        )
     ok = True
     for name in ("global", "rolling"):
         ratios = [a / b for a, b in zip(times[name], times["static"], strict=True)]
         med = statistics.median(ratios)
         ok = ok and med <= 1.15
-        print(f"    ratio {name}/static: median {med:.3f}× (rounds in order {', '.join(f'{x:.2f}' for x in ratios)}; "
-              f"best/best {min(times[name]) / min(times['static']):.3f}×); issue: ≤ 1.15× -> "
-              f"{'ok' if med <= 1.15 else 'NOT MET'}")
+        print(
+            f"    ratio {name}/static: median {med:.3f}× (rounds in order {', '.join(f'{x:.2f}' for x in ratios)}; "
+            f"best/best {min(times[name]) / min(times['static']):.3f}×); issue: ≤ 1.15× -> "
+            f"{'ok' if med <= 1.15 else 'NOT MET'}"
+        )
     return 0
 
 

@@ -67,8 +67,10 @@ def main(argv=None) -> int:
     ap.add_argument("--means", default="0.1,3,30,1e4,mixed", help="comma-separated means (e-) or 'mixed'")
     args = ap.parse_args(argv)
     w, h = (int(v) for v in args.size.lower().split("x"))
-    print(f"Dr.Jit backend: {poisson.backend()}; {w}x{h} = {w * h / 1e6:.2f} M samples; {args.repeat} rounds; "
-          f"ns/sample, median [min-max] wall, and CPU (all threads)")
+    print(
+        f"Dr.Jit backend: {poisson.backend()}; {w}x{h} = {w * h / 1e6:.2f} M samples; {args.repeat} rounds; "
+        f"ns/sample, median [min-max] wall, and CPU (all threads)"
+    )
     print(f"{'mean':>8} " + " ".join(f"{n:>30}" for n in ("kernel", "numpy Generator.poisson", "numpy blocks")))
     for spec in args.means.split(","):
         fns = contenders(means_image(spec, w, h))

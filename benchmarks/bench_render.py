@@ -85,8 +85,12 @@ def main() -> None:
     import lenssim
     from lenssim.rendering import renderer as rmod
 
-    base_overrides = [f"camera.resolution=[{args.width}, {args.height}]", f"render.spp={args.spp}",
-                      "camera.aperture_blades=0", "camera.sensor_width_mm=36"]
+    base_overrides = [
+        f"camera.resolution=[{args.width}, {args.height}]",
+        f"render.spp={args.spp}",
+        "camera.aperture_blades=0",
+        "camera.sensor_width_mm=36",
+    ]
     print(f"{args.width}×{args.height}, {args.spp} spp, scene {args.scene}, {args.repeat} interleaved pairs")
     print(f"{'model':<10} {'bare Msamples/s':>16} {'lenssim Msamples/s':>19} {'overhead':>9} (median of pairs)")
     samples = args.width * args.height * args.spp
@@ -114,7 +118,7 @@ def main() -> None:
         # first so that an order effect favours neither; report the median
         t_bare, t_lens, k_bare, k_lens, c_bare, c_lens = [], [], [], [], [], []
         for i in range(args.repeat):
-            for name in (("bare", "lenssim") if i % 2 == 0 else ("lenssim", "bare")):
+            for name in ("bare", "lenssim") if i % 2 == 0 else ("lenssim", "bare"):
                 wall, kernel, cpu = timed_with_kernels(run_bare if name == "bare" else run_lenssim)
                 (t_bare if name == "bare" else t_lens).append(wall)
                 (k_bare if name == "bare" else k_lens).append(kernel)
@@ -123,14 +127,20 @@ def main() -> None:
         kernel_ratios = sorted(b / a for a, b in zip(k_bare, k_lens, strict=True))
         cpu_ratios = sorted(b / a for a, b in zip(c_bare, c_lens, strict=True))
         med = ratios[len(ratios) // 2]
-        print(f"{model:<10} {samples / min(t_bare) / 1e6:>16.2f} {samples / min(t_lens) / 1e6:>19.2f} "
-              f"{(med - 1) * 100:>8.1f}%   (per-pair ratios {', '.join(f'{x:.3f}' for x in ratios)})")
-        print(f"{'':<10} kernel time only (Dr.Jit's kernel history): median "
-              f"{(statistics.median(kernel_ratios) - 1) * 100:+.1f}% "
-              f"(pairs {', '.join(f'{x:.3f}' for x in kernel_ratios)}); "
-              f"operations in the render kernel: bare {kernel_ops(run_bare)}, lenssim {kernel_ops(run_lenssim)}")
-        print(f"{'':<10} CPU time of the process (all threads): median "
-              f"{(statistics.median(cpu_ratios) - 1) * 100:+.1f}% (pairs {', '.join(f'{x:.3f}' for x in cpu_ratios)})")
+        print(
+            f"{model:<10} {samples / min(t_bare) / 1e6:>16.2f} {samples / min(t_lens) / 1e6:>19.2f} "
+            f"{(med - 1) * 100:>8.1f}%   (per-pair ratios {', '.join(f'{x:.3f}' for x in ratios)})"
+        )
+        print(
+            f"{'':<10} kernel time only (Dr.Jit's kernel history): median "
+            f"{(statistics.median(kernel_ratios) - 1) * 100:+.1f}% "
+            f"(pairs {', '.join(f'{x:.3f}' for x in kernel_ratios)}); "
+            f"operations in the render kernel: bare {kernel_ops(run_bare)}, lenssim {kernel_ops(run_lenssim)}"
+        )
+        print(
+            f"{'':<10} CPU time of the process (all threads): median "
+            f"{(statistics.median(cpu_ratios) - 1) * 100:+.1f}% (pairs {', '.join(f'{x:.3f}' for x in cpu_ratios)})"
+        )
 
     # first vs. second render with a moved camera, in a fresh Renderer
     scene = lenssim.load(args.scene, overrides=base_overrides)
@@ -148,8 +158,10 @@ def main() -> None:
     t_second = time.perf_counter() - t0
     hist = [k for k in dr.kernel_history() if k["type"] == dr.KernelType.JIT]
     compiled = sum(1 for k in hist if not k.get("cache_hit"))
-    print(f"thin lens, new Renderer: scene load {t_load * 1e3:.0f} ms, first render {t_first:.2f} s, "
-          f"second render (moved camera) {t_second:.2f} s, kernels compiled for the second: {compiled}")
+    print(
+        f"thin lens, new Renderer: scene load {t_load * 1e3:.0f} ms, first render {t_first:.2f} s, "
+        f"second render (moved camera) {t_second:.2f} s, kernels compiled for the second: {compiled}"
+    )
 
 
 if __name__ == "__main__":

@@ -91,17 +91,22 @@ def main() -> int:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--render-spp", type=int, default=4)
     ap.add_argument("--no-render", action="store_true")
-    ap.add_argument("--scene", default=None,
-                    help="the scene whose 64-spp render is the reference, at each size (default: the "
-                         "checkerboard with fx = 0.9·w; scenes/dof_row.toml is the README's default scene)")
+    ap.add_argument(
+        "--scene",
+        default=None,
+        help="the scene whose 64-spp render is the reference, at each size (default: the "
+        "checkerboard with fx = 0.9·w; scenes/dof_row.toml is the README's default scene)",
+    )
     a = ap.parse_args()
     from lenssim.sensor import blocks
     from lenssim.sensor import stages as stages_mod
     from lenssim.sensor.config import sensor_from_file
     from lenssim.sensor.pipeline import Optics, simulate
 
-    print(f"threads: sensor pool {blocks.workers()}, Dr.Jit {os.environ.get('DRJIT_NUM_THREADS', 'all')}; "
-          f"load average {os.getloadavg()[0]:.1f}; {a.repeat} interleaved rounds, median (min–max)")
+    print(
+        f"threads: sensor pool {blocks.workers()}, Dr.Jit {os.environ.get('DRJIT_NUM_THREADS', 'all')}; "
+        f"load average {os.getloadavg()[0]:.1f}; {a.repeat} interleaved rounds, median (min–max)"
+    )
     for spec in a.sizes.split(","):
         w, h = (int(v) for v in spec.lower().split("x"))
         sensors = [(name, sensor_from_file(name), radiance(w, h, level)) for name, level in SENSORS]
@@ -123,11 +128,15 @@ def main() -> int:
                     t[(name, kind)].append(time.perf_counter() - t0)
                     cpu[(name, kind)].append(time.process_time() - c0)
         if t_render:
-            print(f"{spec}: render 64 spp (from {a.render_spp} spp, {os.path.relpath(a.scene or CHECKERBOARD)}) "
-                  f"{spread(t_render, 1, '{:.1f}')} s")
+            print(
+                f"{spec}: render 64 spp (from {a.render_spp} spp, {os.path.relpath(a.scene or CHECKERBOARD)}) "
+                f"{spread(t_render, 1, '{:.1f}')} s"
+            )
         for (name, kind), v in t.items():
-            line = (f"{spec}: sensor {name:17s} {kind}: {spread(v, 1e3)} ms "
-                    f"(CPU, all threads: {spread(cpu[(name, kind)], 1e3)} ms)")
+            line = (
+                f"{spec}: sensor {name:17s} {kind}: {spread(v, 1e3)} ms "
+                f"(CPU, all threads: {spread(cpu[(name, kind)], 1e3)} ms)"
+            )
             if t_render:
                 ratios = [s / r for s, r in zip(v, t_render, strict=True)]
                 line += f"  = {spread(ratios, 100, '{:.2f}')} % of the render"

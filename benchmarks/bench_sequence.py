@@ -67,8 +67,10 @@ def static_sweep(folder: Path, opens_ms) -> Path:
     values = ", ".join(repr(o) for o in opens_ms)
     sets = "\n".join(f'"{k}" = {v}' for k, v in SETTINGS.items())
     sweep = folder / "static_sweep.toml"
-    sweep.write_text(f'scene = "static.toml"\nname = "f_{{index:03d}}"\n[set]\n{sets}\n'
-                     f'[[axes]]\nkind = "zip"\n[axes.values]\n"camera.shutter.open_ms" = [{values}]\n')
+    sweep.write_text(
+        f'scene = "static.toml"\nname = "f_{{index:03d}}"\n[set]\n{sets}\n'
+        f'[[axes]]\nkind = "zip"\n[axes.values]\n"camera.shutter.open_ms" = [{values}]\n'
+    )
     return sweep
 
 
@@ -87,17 +89,37 @@ def main() -> None:
     to_bare, to_batch = [], []
     for i in range(args.repeat):
         t_bare = bare(scene, opens)
-        t_seq = run_cli(["sequence", SCENE, "--fps", FPS, "--duration", FRAMES / FPS, "--format", "none",
-                         "-o", work / f"seq{i}", "--progress", "none", "--quiet", *sets])
+        t_seq = run_cli(
+            [
+                "sequence",
+                SCENE,
+                "--fps",
+                FPS,
+                "--duration",
+                FRAMES / FPS,
+                "--format",
+                "none",
+                "-o",
+                work / f"seq{i}",
+                "--progress",
+                "none",
+                "--quiet",
+                *sets,
+            ]
+        )
         t_batch = run_cli(["batch", sweep, "-o", work / f"batch{i}", "--progress", "none"])
         to_bare.append(t_seq / t_bare)
         to_batch.append(t_seq / t_batch)
         print(f"round {i}: sequence {t_seq:.2f} s, bare {t_bare:.2f} s, static batch {t_batch:.2f} s")
     shutil.rmtree(work, ignore_errors=True)
-    print(f"sequence / bare mi.render of the same frames: median {statistics.median(to_bare):.2f}× "
-          f"(rounds {', '.join(f'{r:.2f}' for r in to_bare)})")
-    print(f"sequence / static batch of the same frames:   median {statistics.median(to_batch):.2f}× "
-          f"(rounds {', '.join(f'{r:.2f}' for r in to_batch)}); issue 5's batches: 1.13–1.21× bare")
+    print(
+        f"sequence / bare mi.render of the same frames: median {statistics.median(to_bare):.2f}× "
+        f"(rounds {', '.join(f'{r:.2f}' for r in to_bare)})"
+    )
+    print(
+        f"sequence / static batch of the same frames:   median {statistics.median(to_batch):.2f}× "
+        f"(rounds {', '.join(f'{r:.2f}' for r in to_batch)}); issue 5's batches: 1.13–1.21× bare"
+    )
 
 
 if __name__ == "__main__":

@@ -47,11 +47,11 @@ engine.configure_llvm()
 import numpy as np  # noqa: E402
 
 LENSES = {
-    "3 maps": {"distortion": {"model": "opencv", "k1": -0.18, "k2": 0.04, "p1": 0.0008, "p2": -0.0005,
-                              "k3": -0.005},
-               "chromatic": {"model": "tca_poly3", "vr": 1.0008, "cr": 0.0002, "vb": 0.9993, "cb": -0.0001}},
-    "1 map": {"distortion": {"model": "opencv", "k1": -0.18, "k2": 0.04, "p1": 0.0008, "p2": -0.0005,
-                             "k3": -0.005}},
+    "3 maps": {
+        "distortion": {"model": "opencv", "k1": -0.18, "k2": 0.04, "p1": 0.0008, "p2": -0.0005, "k3": -0.005},
+        "chromatic": {"model": "tca_poly3", "vr": 1.0008, "cr": 0.0002, "vb": 0.9993, "cb": -0.0001},
+    },
+    "1 map": {"distortion": {"model": "opencv", "k1": -0.18, "k2": 0.04, "p1": 0.0008, "p2": -0.0005, "k3": -0.005}},
 }
 
 
@@ -84,8 +84,12 @@ def opencv_maps(K, Ki, size, lens, ss, channels):
         qx = float(Ki[0, 0]) * x + float(Ki[0, 1]) * y + float(Ki[0, 2])
         qy = float(Ki[1, 1]) * y + float(Ki[1, 2])
         dr.eval(qx, qy)
-        maps.append((np.asarray(qx, dtype=np.float32).reshape(ss * H, ss * W),
-                     np.asarray(qy, dtype=np.float32).reshape(ss * H, ss * W)))
+        maps.append(
+            (
+                np.asarray(qx, dtype=np.float32).reshape(ss * H, ss * W),
+                np.asarray(qy, dtype=np.float32).reshape(ss * H, ss * W),
+            )
+        )
     return maps
 
 
@@ -180,11 +184,19 @@ def main(argv=None):
     ap.add_argument("--sizes", default="1920x1080,4096x3072")
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--lenses", default="3 maps,1 map")
-    ap.add_argument("--render-spp", type=int, default=0,
-                    help="also time a render of scenes/checkerboard.toml at the first size with this "
-                         "many spp, scaled to 64 spp, to put the warp's cost in proportion (0: skip)")
-    ap.add_argument("--backend", choices=("llvm", "cuda"), default="llvm",
-                    help="Dr.Jit backend of lenssim's warp (cuda: on a GPU machine; OpenCV stays on the CPU)")
+    ap.add_argument(
+        "--render-spp",
+        type=int,
+        default=0,
+        help="also time a render of scenes/checkerboard.toml at the first size with this "
+        "many spp, scaled to 64 spp, to put the warp's cost in proportion (0: skip)",
+    )
+    ap.add_argument(
+        "--backend",
+        choices=("llvm", "cuda"),
+        default="llvm",
+        help="Dr.Jit backend of lenssim's warp (cuda: on a GPU machine; OpenCV stays on the CPU)",
+    )
     args = ap.parse_args(argv)
     global BACKEND
     BACKEND = args.backend
@@ -193,11 +205,15 @@ def main(argv=None):
     import drjit as dr
 
     print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())} (quiet: < 0.3 on 2 cores)")
-    print(f"backend {BACKEND}; threads: Dr.Jit {dr.thread_count()}, OpenCV {cv2.getNumThreads()}; "
-          f"cpu count {os.cpu_count()}; "
-          f"{args.repeat} interleaved rounds")
-    print(f"{'size':>9} | {'lens':<6} | {'work':<24} | {'OpenCV ms':>9} | {'lenssim ms dev→np / np':>22} | "
-          f"{'OpenCV/lenssim dev→np':>27} | {'np→np':>21} | {'max |Δ|':>7}")
+    print(
+        f"backend {BACKEND}; threads: Dr.Jit {dr.thread_count()}, OpenCV {cv2.getNumThreads()}; "
+        f"cpu count {os.cpu_count()}; "
+        f"{args.repeat} interleaved rounds"
+    )
+    print(
+        f"{'size':>9} | {'lens':<6} | {'work':<24} | {'OpenCV ms':>9} | {'lenssim ms dev→np / np':>22} | "
+        f"{'OpenCV/lenssim dev→np':>27} | {'np→np':>21} | {'max |Δ|':>7}"
+    )
     print("-" * 148)
     post = {}
     for spec in args.sizes.split(","):
@@ -209,16 +225,21 @@ def main(argv=None):
                 r_cpu = [c / d for c, d in zip(cpu["cv"], cpu["dev"], strict=True)]
                 work = "1× bilinear (4 taps)" if ss == 1 else "2× footprint (16 taps)"
                 med = statistics.median
-                print(f"{spec:>9} | {lens_name:<6} | {work:<24} | {med(t['cv']) * 1e3:9.1f} | "
-                      f"{med(t['dev']) * 1e3:10.1f} / {med(t['np']) * 1e3:9.1f} | "
-                      f"{med(r_dev):6.2f}× ({min(r_dev):.2f}–{max(r_dev):.2f}) | "
-                      f"{med(r_np):6.2f}× ({min(r_np):.2f}–{max(r_np):.2f}) | {diff:7.1e}", flush=True)
+                print(
+                    f"{spec:>9} | {lens_name:<6} | {work:<24} | {med(t['cv']) * 1e3:9.1f} | "
+                    f"{med(t['dev']) * 1e3:10.1f} / {med(t['np']) * 1e3:9.1f} | "
+                    f"{med(r_dev):6.2f}× ({min(r_dev):.2f}–{max(r_dev):.2f}) | "
+                    f"{med(r_np):6.2f}× ({min(r_np):.2f}–{max(r_np):.2f}) | {diff:7.1e}",
+                    flush=True,
+                )
                 if ss == 2:
                     post[(spec, lens_name)] = (med(t["dev"]), t_first)
-                print(f"{'':>9} | {'':<6} | CPU time OpenCV/lenssim dev→np {med(r_cpu):.2f}× "
-                      f"({min(r_cpu):.2f}–{max(r_cpu):.2f}; {med(cpu['cv']) * 1e3:.1f} / "
-                      f"{med(cpu['dev']) * 1e3:.1f} ms); first call (builds the maps): {t_first * 1e3:.0f} ms; "
-                      f"the {lens_name} build alone: {t_map * 1e3:.0f} ms")
+                print(
+                    f"{'':>9} | {'':<6} | CPU time OpenCV/lenssim dev→np {med(r_cpu):.2f}× "
+                    f"({min(r_cpu):.2f}–{max(r_cpu):.2f}; {med(cpu['cv']) * 1e3:.1f} / "
+                    f"{med(cpu['dev']) * 1e3:.1f} ms); first call (builds the maps): {t_first * 1e3:.0f} ms; "
+                    f"the {lens_name} build alone: {t_map * 1e3:.0f} ms"
+                )
         print("-" * 148)
     print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     if args.render_spp > 0:
@@ -239,9 +260,11 @@ def main(argv=None):
         r.render_radiance(cam, args.render_spp, 0)
         t_render = (time.perf_counter() - t0) * 64 / args.render_spp
         t_warp, t_first = post[(spec, args.lenses.split(",")[0])]
-        print(f"{spec}: 64-spp render (from {args.render_spp} spp): {t_render:.1f} s; the 2× warp "
-              f"{100 * t_warp / t_render:.2f} % of it (a camera's first frame, maps included: "
-              f"{100 * (t_first + t_warp) / t_render:.2f} %)")
+        print(
+            f"{spec}: 64-spp render (from {args.render_spp} spp): {t_render:.1f} s; the 2× warp "
+            f"{100 * t_warp / t_render:.2f} % of it (a camera's first frame, maps included: "
+            f"{100 * (t_first + t_warp) / t_render:.2f} %)"
+        )
     return 0
 
 

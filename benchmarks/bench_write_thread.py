@@ -31,7 +31,7 @@ def sweep_text(frames: int, w: int, h: int, spp: int) -> str:
     xs = [round(-0.1 + 0.2 * i / max(1, frames - 1), 4) for i in range(frames)]
     positions = ", ".join(f"[{x}, 0.1, -0.75]" for x in xs)
     return f"""
-scene = "{ROOT / 'scenes' / 'checkerboard.toml'}"
+scene = "{ROOT / "scenes" / "checkerboard.toml"}"
 name = "f_{{index:03d}}"
 [set]
 "render.spp" = {spp}
@@ -47,8 +47,11 @@ kind = "zip"
 
 
 def digests(folder: Path) -> dict:
-    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(folder.iterdir())
-            if p.suffix in (".exr", ".png", ".json") and p.name != "batch.json"}
+    return {
+        p.name: hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(folder.iterdir())
+        if p.suffix in (".exr", ".png", ".json") and p.name != "batch.json"
+    }
 
 
 def main() -> None:
@@ -80,15 +83,19 @@ def main() -> None:
                 ref = ref or d
                 assert d == ref, f"{way}: the files differ from the first run's"
                 shutil.rmtree(out)
-                print(f"round {k + 1} {way:>9}: {times[way][-1]:.2f} s ({times[way][-1] / args.frames:.3f} s/frame)",
-                      flush=True)
+                print(
+                    f"round {k + 1} {way:>9}: {times[way][-1]:.2f} s ({times[way][-1] / args.frames:.3f} s/frame)",
+                    flush=True,
+                )
     finally:
         os.environ.pop(worker.WRITE_THREAD_ENV, None)
         shutil.rmtree(tmp, ignore_errors=True)
     ratios = [b / a for a, b in zip(times["thread"], times["no thread"], strict=True)]
     print(f"{args.frames} frames {w}×{h} {args.spp} spp, EXR zip + PNG + JSON, cores: {os.cpu_count()}")
-    print(f"no thread / thread: median {statistics.median(ratios):.3f}× (range {min(ratios):.3f}–{max(ratios):.3f}, "
-          f"{len(ratios)} interleaved pairs); same bytes both ways")
+    print(
+        f"no thread / thread: median {statistics.median(ratios):.3f}× (range {min(ratios):.3f}–{max(ratios):.3f}, "
+        f"{len(ratios)} interleaved pairs); same bytes both ways"
+    )
 
 
 if __name__ == "__main__":

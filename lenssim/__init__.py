@@ -28,8 +28,9 @@ def render(scene, spp=None, seed=None, variant=None, camera=None, depth=None, st
     :class:`lenssim.rendering.renderer.Renderer` whose loaded scene many frames reuse)."""
     from lenssim.frame.pipeline import render as _render
 
-    return _render(scene, spp=spp, seed=seed, variant=variant, camera=camera, depth=depth, stages=stages,
-                   renderer=renderer)
+    return _render(
+        scene, spp=spp, seed=seed, variant=variant, camera=camera, depth=depth, stages=stages, renderer=renderer
+    )
 
 
 def project(points_world, truth, channel=None, detail=False):

@@ -69,8 +69,13 @@ def build_parser() -> argparse.ArgumentParser:
 def _add_verbose(parser: argparse.ArgumentParser, top: bool = False) -> None:
     """``-v`` / ``--verbose`` on ``parser`` and every (sub-)command parser below it, so it may stand
     before or after the command; counted once whichever place it takes."""
-    parser.add_argument("-v", "--verbose", action="count", default=0 if top else argparse.SUPPRESS,
-                        help="also print lenssim's INFO lines, among them what Mitsuba and Dr.Jit logged")
+    parser.add_argument(
+        "-v",
+        "--verbose",
+        action="count",
+        default=0 if top else argparse.SUPPRESS,
+        help="also print lenssim's INFO lines, among them what Mitsuba and Dr.Jit logged",
+    )
     for action in parser._actions:
         if isinstance(action, argparse._SubParsersAction):
             for child in action.choices.values():

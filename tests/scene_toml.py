@@ -27,8 +27,9 @@ def toml_table(header: str, keys: dict) -> str:
     return f"{header}\n" + "".join(f"{k} = {toml_value(v)}\n" for k, v in keys.items())
 
 
-def scene_toml(render: dict, camera: dict, objects=(), lights=(), tables: dict | None = None,
-               blank: bool = False) -> str:
+def scene_toml(
+    render: dict, camera: dict, objects=(), lights=(), tables: dict | None = None, blank: bool = False
+) -> str:
     """The scene's TOML text; ``blank`` puts an empty line between tables."""
     parts = [toml_table("[render]", render), toml_table("[camera]", camera)]
     parts += [toml_table("[[objects]]", o) for o in objects]
@@ -49,32 +50,52 @@ DIFFUSE_RED = {"type": "diffuse", "reflectance": [0.8, 0.3, 0.2]}
 
 #: a diffuse checkerboard material, 5 × 3.5 squares unless ``scale`` says
 def checker(color0=0.05, color1=0.9, scale=(5.0, 3.5)) -> dict:
-    return {"type": "diffuse", "reflectance": {"type": "checkerboard", "color0": color0, "color1": color1,
-                                               "scale": list(scale)}}
+    return {
+        "type": "diffuse",
+        "reflectance": {"type": "checkerboard", "color0": color0, "color1": color1, "scale": list(scale)},
+    }
 
 
 #: a checkerboard rectangle at the origin facing a camera on -z (scale in metres)
 def checker_rect(scale=(0.15, 0.105, 1.0), **material) -> dict:
-    return {"type": "rectangle", "scale": list(scale), "rotation_deg": [0.0, 180.0, 0.0],
-            "material": checker(**material)}
+    return {
+        "type": "rectangle",
+        "scale": list(scale),
+        "rotation_deg": [0.0, 180.0, 0.0],
+        "material": checker(**material),
+    }
 
 
 #: a camera (pinhole unless ``model`` says) at ``position``, looking at ``look_at``; ``keys`` go between
 #: the resolution and the position
 def pinhole(resolution, position, look_at=(0, 0, 0), model="pinhole", **keys) -> dict:
-    return {"model": model, "resolution": list(resolution), **keys, "position": list(position),
-            "look_at": list(look_at)}
-
+    return {
+        "model": model,
+        "resolution": list(resolution),
+        **keys,
+        "position": list(position),
+        "look_at": list(look_at),
+    }
 
 
 #: a lens-system camera on -z, focused at the origin ``distance_m`` away
 def lens_camera(lens_file, resolution, pixel_pitch_um, f_number, distance_m) -> dict:
-    return {"model": "lens", "lens_file": lens_file, "resolution": list(resolution), "pixel_pitch_um": pixel_pitch_um,
-            "f_number": f_number, "focus_distance_m": distance_m, "position": [0.0, 0.0, -distance_m],
-            "look_at": [0.0, 0.0, 0.0]}
+    return {
+        "model": "lens",
+        "lens_file": lens_file,
+        "resolution": list(resolution),
+        "pixel_pitch_um": pixel_pitch_um,
+        "f_number": f_number,
+        "focus_distance_m": distance_m,
+        "position": [0.0, 0.0, -distance_m],
+        "look_at": [0.0, 0.0, 0.0],
+    }
 
 
 #: a 32×24 pinhole view of a sphere of radius 0.5 from 2 m, 35 mm on a 36 mm sensor, at 1 spp
 SPHERE_SCENE = scene_toml(
-    {"spp": 1}, pinhole([32, 24], [0, 0, -2], focal_length_mm=35.0, sensor_width_mm=36.0),
-    objects=[{"type": "sphere", "radius": 0.5}], lights=[CONSTANT])
+    {"spp": 1},
+    pinhole([32, 24], [0, 0, -2], focal_length_mm=35.0, sensor_width_mm=36.0),
+    objects=[{"type": "sphere", "radius": 0.5}],
+    lights=[CONSTANT],
+)

@@ -31,19 +31,42 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 DEST = ROOT / ".device"
 #: distributions the GPU image lacks (jsonschema's own needs after it)
-PACKAGES = ("mitsuba", "drjit", "OpenEXR", "isal", "trimesh", "defusedxml", "tomli_w",
-            "jsonschema", "jsonschema-specifications", "referencing", "rpds-py")
+PACKAGES = (
+    "mitsuba",
+    "drjit",
+    "OpenEXR",
+    "isal",
+    "trimesh",
+    "defusedxml",
+    "tomli_w",
+    "jsonschema",
+    "jsonschema-specifications",
+    "referencing",
+    "rpds-py",
+)
 #: Mitsuba variants lenssim can select (lenssim.rendering.engine); the others are left out of the pack
-KEPT_VARIANTS = ("scalar_rgb", "scalar_spectral", "llvm_ad_rgb", "llvm_ad_spectral", "cuda_ad_rgb",
-                 "cuda_ad_spectral")
+KEPT_VARIANTS = ("scalar_rgb", "scalar_spectral", "llvm_ad_rgb", "llvm_ad_spectral", "cuda_ad_rgb", "cuda_ad_spectral")
 PLATFORMS = ("manylinux_2_28_x86_64", "manylinux_2_27_x86_64", "manylinux_2_17_x86_64", "manylinux2014_x86_64")
 LIMIT_BYTES = 60 * 2**20  # under the 64 MiB a call carries, the working tree beside it
 
 
 def download(python: str, folder: Path) -> None:
     pins = [f"{name}=={metadata.version(name)}" for name in PACKAGES]
-    cmd = [sys.executable, "-m", "pip", "download", "-q", "--no-deps", "--only-binary=:all:",
-           "--python-version", python, "--implementation", "cp", "-d", str(folder)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "pip",
+        "download",
+        "-q",
+        "--no-deps",
+        "--only-binary=:all:",
+        "--python-version",
+        python,
+        "--implementation",
+        "cp",
+        "-d",
+        str(folder),
+    ]
     for platform in PLATFORMS:
         cmd += ["--platform", platform]
     subprocess.run(cmd + pins, check=True)
@@ -67,8 +90,10 @@ def trim_mitsuba(wheel: Path, out: Path) -> None:
         for stub in pkg.rglob("*.pyi"):
             stub.unlink()
         config = pkg / "config.py"
-        lines = [f"MI_VARIANTS = {list(KEPT_VARIANTS)!r}" if line.startswith("MI_VARIANTS") else line
-                 for line in config.read_text().splitlines()]
+        lines = [
+            f"MI_VARIANTS = {list(KEPT_VARIANTS)!r}" if line.startswith("MI_VARIANTS") else line
+            for line in config.read_text().splitlines()
+        ]
         config.write_text("\n".join(lines) + "\n")
         with tarfile.open(out, "w:xz", preset=6) as tar:
             for entry in sorted(Path(tmp).iterdir()):

@@ -19,8 +19,9 @@ def write_animation(pngs, path, fps: float) -> Path:
     with atomic_path(path) as tmp:
         if path.suffix == ".gif":
             frames = [Image.open(p).convert("RGB") for p in pngs]
-            frames[0].save(tmp, format="GIF", save_all=True, append_images=frames[1:],
-                           duration=round(1000.0 / fps), loop=0)
+            frames[0].save(
+                tmp, format="GIF", save_all=True, append_images=frames[1:], duration=round(1000.0 / fps), loop=0
+            )
         else:
             import imageio.v3 as iio
 

@@ -104,8 +104,20 @@ class OutputError(UserError):
 
 #: errno values whose text (``os.strerror``) a library may put into a non-OSError message
 #: (OpenEXR raises ``RuntimeError("Failed to write ... No space left on device.")``).
-_REASON_ERRNOS = ("ENOSPC", "EDQUOT", "EROFS", "EIO", "EACCES", "EPERM", "EFBIG", "ENOTDIR", "EISDIR",
-                  "ENAMETOOLONG", "EMFILE", "ENFILE")
+_REASON_ERRNOS = (
+    "ENOSPC",
+    "EDQUOT",
+    "EROFS",
+    "EIO",
+    "EACCES",
+    "EPERM",
+    "EFBIG",
+    "ENOTDIR",
+    "EISDIR",
+    "ENAMETOOLONG",
+    "EMFILE",
+    "ENFILE",
+)
 
 
 def os_reason(exc: BaseException) -> str | None:

@@ -31,9 +31,15 @@ def _header_value(value):
 #: scanlines per block) is read by every EXR reader; zstd and htj2k (high-throughput JPEG 2000,
 #: 256 scanlines per block) only by OpenEXR >= 3.4 (Mitsuba 3.9's Bitmap cannot read them);
 #: none writes fastest, largest.
-EXR_CODECS = {"zip": "ZIP_COMPRESSION", "zips": "ZIPS_COMPRESSION", "piz": "PIZ_COMPRESSION",
-              "rle": "RLE_COMPRESSION", "zstd": "ZSTD_COMPRESSION", "htj2k": "HTJ2K256_COMPRESSION",
-              "none": "NO_COMPRESSION"}
+EXR_CODECS = {
+    "zip": "ZIP_COMPRESSION",
+    "zips": "ZIPS_COMPRESSION",
+    "piz": "PIZ_COMPRESSION",
+    "rle": "RLE_COMPRESSION",
+    "zstd": "ZSTD_COMPRESSION",
+    "htj2k": "HTJ2K256_COMPRESSION",
+    "none": "NO_COMPRESSION",
+}
 
 
 #: The deflate levels a scene may ask for (``render.exr_zip_level``), for the zip and zips codecs.
@@ -70,12 +76,18 @@ def _size_thread_pool(OpenEXR) -> None:
     until someone sizes it: sized here, once, to the cores this process may run on, unless the
     caller sized it already. The same bytes; a 1080p RGB zip file 1.5× faster on 2 cores."""
     if OpenEXR.global_thread_count() == 0:
-        OpenEXR.set_global_thread_count(len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
-                                        else os.cpu_count() or 1)
+        OpenEXR.set_global_thread_count(
+            len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+        )
 
 
-def write_exr(path, channels: dict[str, np.ndarray], attributes: dict | None = None,
-              compression: str = "zip", zip_level: int = DEFAULT_ZIP_LEVEL) -> None:
+def write_exr(
+    path,
+    channels: dict[str, np.ndarray],
+    attributes: dict | None = None,
+    compression: str = "zip",
+    zip_level: int = DEFAULT_ZIP_LEVEL,
+) -> None:
     """Write float32 channels to an OpenEXR file, losslessly (``compression``: a key of
     :data:`EXR_CODECS`; ``zip_level``: the deflate level of zip and zips, one of
     :data:`ZIP_LEVELS`, ignored by the other codecs; the pixels are the same at every level).
@@ -94,8 +106,11 @@ def write_exr(path, channels: dict[str, np.ndarray], attributes: dict | None = N
     data = {name: np.ascontiguousarray(arr, dtype=np.float32) for name, arr in channels.items()}
     with atomic_path(path) as tmp, _ZIP_LEVEL_LOCK:
         if not _set_zip_level(OpenEXR, zip_level) and zip_level != DEFAULT_ZIP_LEVEL:
-            warnings.warn(f"this OpenEXR binding cannot set the zip level: EXR files are written at its "
-                          f"default ({DEFAULT_ZIP_LEVEL}), not {zip_level}", stacklevel=2)
+            warnings.warn(
+                f"this OpenEXR binding cannot set the zip level: EXR files are written at its "
+                f"default ({DEFAULT_ZIP_LEVEL}), not {zip_level}",
+                stacklevel=2,
+            )
         OpenEXR.File(header, data).write(str(tmp))
 
 

@@ -22,8 +22,15 @@ EXR_CODECS_MITSUBA_CANNOT_READ = ("ZSTD_COMPRESSION", "HTJ2K256_COMPRESSION", "H
 #: Pillow. A Radiance or OpenEXR header claiming 100000x100000 px made Mitsuba allocate for it
 #: (std::bad_alloc at load time, after the output folder was made).
 MAX_PIXELS = 2 * 89_478_485
-_SIGNATURES = ((b"\x89PNG\r\n\x1a\n", "PNG"), (b"\xff\xd8\xff", "JPEG"), (b"\x76\x2f\x31\x01", "EXR"),
-               (b"#?", "RGBE"), (b"PF", "PFM"), (b"Pf", "PFM"), (b"BM", "BMP"))
+_SIGNATURES = (
+    (b"\x89PNG\r\n\x1a\n", "PNG"),
+    (b"\xff\xd8\xff", "JPEG"),
+    (b"\x76\x2f\x31\x01", "EXR"),
+    (b"#?", "RGBE"),
+    (b"PF", "PFM"),
+    (b"Pf", "PFM"),
+    (b"BM", "BMP"),
+)
 
 
 def image_format(path: Path) -> str | None:
@@ -46,8 +53,10 @@ def image_problem(path: str | Path) -> str | None:
     try:
         fmt = image_format(path)
         if fmt is None:
-            return ("is not an image Mitsuba can read (not PNG, JPEG, OpenEXR, Radiance .hdr, PFM, BMP "
-                    "or TGA by its first bytes)")
+            return (
+                "is not an image Mitsuba can read (not PNG, JPEG, OpenEXR, Radiance .hdr, PFM, BMP "
+                "or TGA by its first bytes)"
+            )
         check = {"EXR": _exr_problem, "RGBE": _rgbe_problem, "PFM": _pfm_problem}.get(fmt, _pillow_problem)
         problem = check(path)
     except OSError as exc:

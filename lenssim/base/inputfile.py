@@ -117,8 +117,9 @@ def resolve_file(source, key, value, base_dir: Path, suffixes=None) -> Path:
     if not path.is_absolute():
         path = base_dir / path
     if suffixes and path.suffix.lower() not in suffixes:
-        raise ConfigError(source, key, f"unsupported file type {path.suffix!r} for {value!r}; "
-                                       f"allowed: {', '.join(suffixes)}")
+        raise ConfigError(
+            source, key, f"unsupported file type {path.suffix!r} for {value!r}; allowed: {', '.join(suffixes)}"
+        )
     if not is_file(path):
         raise ConfigError(source, key, f"file not found: {path}")
     if not os.access(path, os.R_OK):

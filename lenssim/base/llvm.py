@@ -47,14 +47,16 @@ LLVM_SEARCH_GLOBS = (
 
 
 FAST_PATH_HINT = (
-    "install LLVM >= 17 (Debian/Ubuntu: `apt-get install libllvm19`) "
-    "or set DRJIT_LIBLLVM_PATH to a libLLVM >= 17"
+    "install LLVM >= 17 (Debian/Ubuntu: `apt-get install libllvm19`) or set DRJIT_LIBLLVM_PATH to a libLLVM >= 17"
 )
 
 
 #: Where a chosen libLLVM came from (LLVMChoice.origin) → the words doctor prints.
-LLVM_ORIGINS = {"env": "from $DRJIT_LIBLLVM_PATH", "system": "from a system library folder",
-                "wheel": "from a Python wheel in this interpreter's site-packages"}
+LLVM_ORIGINS = {
+    "env": "from $DRJIT_LIBLLVM_PATH",
+    "system": "from a system library folder",
+    "wheel": "from a Python wheel in this interpreter's site-packages",
+}
 
 
 @dataclasses.dataclass
@@ -137,8 +139,13 @@ def find_llvm(env: dict[str, str] | None = None) -> LLVMChoice:
         else:
             ver = _version_from_name(user) or _version_by_loading(user)
             if ver is None or ver[0] >= MIN_LLVM_MAJOR:
-                return LLVMChoice(user, ".".join(map(str, ver)) if ver else "unknown",
-                                  "from DRJIT_LIBLLVM_PATH", rejected, origin="env")
+                return LLVMChoice(
+                    user,
+                    ".".join(map(str, ver)) if ver else "unknown",
+                    "from DRJIT_LIBLLVM_PATH",
+                    rejected,
+                    origin="env",
+                )
             rejected.append((user, f"version {ver[0]} < {MIN_LLVM_MAJOR} crashes Dr.Jit"))
     candidates: list[tuple[tuple[int, ...], str, str]] = []
     seen = set()

@@ -28,5 +28,8 @@ def check_fits(need_bytes: float, source, key: str, what: str, remedy: str) -> N
 
     avail = available_memory_bytes()
     if avail is not None and need_bytes > MEMORY_SHARE * avail:
-        raise ConfigError(source, key, f"{what} needs about {need_bytes / 2**30:.3g} GiB but only "
-                                       f"{avail / 2**30:.1f} GiB is available: {remedy}")
+        raise ConfigError(
+            source,
+            key,
+            f"{what} needs about {need_bytes / 2**30:.3g} GiB but only {avail / 2**30:.1f} GiB is available: {remedy}",
+        )

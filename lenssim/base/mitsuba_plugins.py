@@ -57,9 +57,11 @@ def plugin_names() -> frozenset[str]:
     """The names of the plugins shipped with the installed Mitsuba: the stems of the shared
     libraries in its ``plugins`` folder (listed, not loaded) that match :data:`PLUGIN_NAME_RE`."""
     folder = plugin_folder()
-    return frozenset(p.name[:-len(_SUFFIX)] for p in folder.iterdir()
-                     if p.name.endswith(_SUFFIX) and p.is_file()
-                     and PLUGIN_NAME_RE.fullmatch(p.name[:-len(_SUFFIX)]))
+    return frozenset(
+        p.name[: -len(_SUFFIX)]
+        for p in folder.iterdir()
+        if p.name.endswith(_SUFFIX) and p.is_file() and PLUGIN_NAME_RE.fullmatch(p.name[: -len(_SUFFIX)])
+    )
 
 
 def preload() -> frozenset[str]:

@@ -19,8 +19,10 @@ from lenssim.base.errors import ConfigError
 #: Longest stem accepted (suffixes such as ``_electrons.exr`` stay well below 255 bytes).
 MAX_STEM_LEN = 128
 _STEM_RE = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9._-]*")
-RULE = (f"must be a plain file name: ASCII letters, digits and . _ - only, not starting with '.', "
-        f"1 to {MAX_STEM_LEN} characters")
+RULE = (
+    f"must be a plain file name: ASCII letters, digits and . _ - only, not starting with '.', "
+    f"1 to {MAX_STEM_LEN} characters"
+)
 
 
 def _shown(value) -> str:
@@ -52,6 +54,10 @@ def check_relative_file(value, source: str | None, key: str | None) -> str:
     index (a batch manifest, a ``ptc.json``): such an index cannot send a reader elsewhere."""
     parts = value.split("/") if isinstance(value, str) else None
     if not parts or any(file_stem_problem(p) for p in parts):
-        raise ConfigError(source, key, "must be a file inside the folder: a relative path of plain file names "
-                                       f"(ASCII letters, digits, . _ -; no '..', no leading '/') (got {_shown(value)})")
+        raise ConfigError(
+            source,
+            key,
+            "must be a file inside the folder: a relative path of plain file names "
+            f"(ASCII letters, digits, . _ -; no '..', no leading '/') (got {_shown(value)})",
+        )
     return value

@@ -134,9 +134,9 @@ def input_files(scene) -> dict[str, Path]:
         if getattr(sensor, "source", "") and sensor.source != scene.source:
             found["sensor.file"] = Path(sensor.source)
         # not strict: a mono sensor's filters are (None,), one entry against "RGB"
-        curves = [("sensor.qe_curve", sensor.qe)] + [(f"sensor.filter_curves.{c}", f)
-                                                     for c, f in zip("RGB", sensor.filters, strict=False)
-                                                     if f is not None]
+        curves = [("sensor.qe_curve", sensor.qe)] + [
+            (f"sensor.filter_curves.{c}", f) for c, f in zip("RGB", sensor.filters, strict=False) if f is not None
+        ]
         for key, curve in curves:
             if curve.source and Path(curve.source).is_absolute():
                 found[key] = Path(curve.source)
@@ -163,9 +163,21 @@ def refuse_replacing_inputs(outputs, inputs: dict[str, Path], source: str) -> No
         key = taken.get(os.path.join(parent, out.name)) if parent is not None else None
         if key is not None:
             where = f"{key}: " if key else ""
-            raise ConfigError(source, key or None, f"{out} would be written over this input file "
-                                                  f"({where or 'the scene file'}); choose another -o or another name")
+            raise ConfigError(
+                source,
+                key or None,
+                f"{out} would be written over this input file "
+                f"({where or 'the scene file'}); choose another -o or another name",
+            )
 
 
-__all__ = ["OutputError", "create", "input_files", "preflight", "prepared", "probe", "refuse_replacing_inputs",
-           "remove_empty"]
+__all__ = [
+    "OutputError",
+    "create",
+    "input_files",
+    "preflight",
+    "prepared",
+    "probe",
+    "refuse_replacing_inputs",
+    "remove_empty",
+]

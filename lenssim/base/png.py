@@ -63,11 +63,17 @@ def encode(image: np.ndarray, level: int = LEVEL) -> bytes:
     bpp = c * arr.itemsize  # bytes per complete pixel: Sub's distance
     rows = np.empty((h, 1 + raw.shape[1]), np.uint8)
     rows[:, 0] = 1  # filter type Sub: each byte minus the byte one pixel to the left, modulo 256
-    rows[:, 1:1 + bpp] = raw[:, :bpp]
-    np.subtract(raw[:, bpp:], raw[:, :-bpp], out=rows[:, 1 + bpp:])
+    rows[:, 1 : 1 + bpp] = raw[:, :bpp]
+    np.subtract(raw[:, bpp:], raw[:, :-bpp], out=rows[:, 1 + bpp :])
     header = struct.pack(">IIBBBBB", w, h, bit_depth, _COLOUR_TYPE[c], 0, 0, 0)
-    return b"".join((SIGNATURE, _chunk(b"IHDR", header), _chunk(b"IDAT", isal_zlib.compress(rows.data, level)),
-                     _chunk(b"IEND", b"")))
+    return b"".join(
+        (
+            SIGNATURE,
+            _chunk(b"IHDR", header),
+            _chunk(b"IDAT", isal_zlib.compress(rows.data, level)),
+            _chunk(b"IEND", b""),
+        )
+    )
 
 
 def write_png(path, image: np.ndarray) -> None:

@@ -36,8 +36,9 @@ def write_raw_tiff(path, dn: np.ndarray, description: str | None = None) -> None
     import tifffile
 
     with atomic_path(path) as tmp:
-        tifffile.imwrite(tmp, dn, photometric="rgb" if dn.ndim == 3 else "minisblack",
-                         description=description, metadata=None)
+        tifffile.imwrite(
+            tmp, dn, photometric="rgb" if dn.ndim == 3 else "minisblack", description=description, metadata=None
+        )
 
 
 def read_raw(path) -> np.ndarray:
@@ -54,8 +55,10 @@ def read_raw(path) -> np.ndarray:
         try:
             img = tifffile.imread(path)
         except Exception as exc:  # tifffile raises many types for a damaged file
-            raise UserError(f"{path}: not a TIFF file tifffile can read "
-                            f"({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})") from None
+            raise UserError(
+                f"{path}: not a TIFF file tifffile can read "
+                f"({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})"
+            ) from None
         if img.ndim not in (2, 3):
             raise UserError(f"{path}: not a 2-D image ({img.ndim} dimensions)")
         return img

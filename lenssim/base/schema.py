@@ -20,8 +20,24 @@ from lenssim.base.errors import ChoiceError, MissingKeyError, RangeError, TypeMi
 REQUIRED = object()
 
 #: Kinds understood by :func:`check_value`.
-KINDS = ("float", "int", "bool", "str", "str_list", "vec2", "vec3", "ivec2", "float_or_vec2",
-         "float_or_vec3", "mat3", "spectrum", "table", "table_list", "switch_table", "any")
+KINDS = (
+    "float",
+    "int",
+    "bool",
+    "str",
+    "str_list",
+    "vec2",
+    "vec3",
+    "ivec2",
+    "float_or_vec2",
+    "float_or_vec3",
+    "mat3",
+    "spectrum",
+    "table",
+    "table_list",
+    "switch_table",
+    "any",
+)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -95,8 +111,9 @@ class Field:
         lo, hi = (None if x is None else str(x) if isinstance(x, int) else f"{x:g}" for x in (self.min, self.max))
         if lo is not None and hi is not None and not self.min_exclusive:
             return f"{lo}..{hi}{unit}"
-        parts = ([f"{'>' if self.min_exclusive else '>='} {lo}"] if lo is not None else []) + \
-            ([f"<= {hi}"] if hi is not None else [])
+        parts = ([f"{'>' if self.min_exclusive else '>='} {lo}"] if lo is not None else []) + (
+            [f"<= {hi}"] if hi is not None else []
+        )
         return " and ".join(parts) + (unit if parts else "")
 
     def describe(self) -> str:
@@ -112,8 +129,10 @@ def nearest(word: str, choices, cutoff: float = 0.5) -> str | None:
     """The choice most similar to ``word`` (difflib's ratio, ignoring case; a tie goes to the
     earlier choice), or None when none reaches ``cutoff``."""
     word = str(word).lower()
-    best = max(((difflib.SequenceMatcher(None, word, str(c).lower()).ratio(), -i, c) for i, c in enumerate(choices)),
-               default=None)
+    best = max(
+        ((difflib.SequenceMatcher(None, word, str(c).lower()).ratio(), -i, c) for i, c in enumerate(choices)),
+        default=None,
+    )
     return best[2] if best and best[0] >= cutoff else None
 
 
@@ -125,14 +144,16 @@ def suggest(key: str, valid) -> str:
 
 def unknown_key_error(source, prefix, key, valid) -> UnknownKeyError:
     allowed = ", ".join(sorted(valid))
-    return UnknownKeyError(source, f"{prefix}{key}", f"unknown key{suggest(key, valid)}; allowed here: {allowed}",
-                           valid=sorted(valid))
+    return UnknownKeyError(
+        source, f"{prefix}{key}", f"unknown key{suggest(key, valid)}; allowed here: {allowed}", valid=sorted(valid)
+    )
 
 
 def _number(source, key, value, field: Field, integer=False) -> float | int:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise TypeMismatchError(source, key, f"must be a {'whole number' if integer else 'number'}, "
-                                             f"got {type(value).__name__} {value!r}")
+        raise TypeMismatchError(
+            source, key, f"must be a {'whole number' if integer else 'number'}, got {type(value).__name__} {value!r}"
+        )
     if integer and not isinstance(value, int):
         if field.strict:
             raise TypeMismatchError(source, key, f"must be an integer (no decimal point), got {value!r}")
@@ -162,8 +183,9 @@ def _vector(source, key, value, n, field, integer=False):
 
 def _str_list(source, key, value, field: Field) -> tuple[str, ...]:
     """A non-empty list of distinct strings, each one of ``field.choices`` when given."""
-    allowed = f"a list of one or more of {', '.join(map(repr, field.choices))}" if field.choices \
-        else "a list of strings"
+    allowed = (
+        f"a list of one or more of {', '.join(map(repr, field.choices))}" if field.choices else "a list of strings"
+    )
     if not isinstance(value, (list, tuple)) or not value or not all(isinstance(v, str) for v in value):
         raise TypeMismatchError(source, key, f"must be {allowed}, got {value!r}")
     for v in value:
@@ -189,8 +211,11 @@ def check_value(source, key, value, field: Field):
         if not isinstance(value, str):
             raise TypeMismatchError(source, key, f"must be a string, got {value!r}")
         if field.choices and value not in field.choices:
-            raise ChoiceError(source, key, f"must be one of {', '.join(map(repr, field.choices))}"
-                                          f"{suggest(value, field.choices)} (got {value!r})")
+            raise ChoiceError(
+                source,
+                key,
+                f"must be one of {', '.join(map(repr, field.choices))}{suggest(value, field.choices)} (got {value!r})",
+            )
         return value
     if kind == "str_list":
         return _str_list(source, key, value, field)

@@ -47,15 +47,16 @@ def srgb_8bit(linear: np.ndarray, exposure: float = 1.0) -> np.ndarray:
     n = min(flat.size, _SRGB_BLOCK)
     scratch, codes = np.empty(n, np.float32), np.empty(n, np.uint16)
     for start in range(0, flat.size, _SRGB_BLOCK):
-        part = flat[start:start + _SRGB_BLOCK]
-        buf = scratch[:part.size]
+        part = flat[start : start + _SRGB_BLOCK]
+        buf = scratch[: part.size]
         np.copyto(buf, part, casting="unsafe")  # to float32 first: the product is rounded in float32
-        srgb_8bit_into(buf, out[start:start + part.size], exposure, codes[:part.size])
+        srgb_8bit_into(buf, out[start : start + part.size], exposure, codes[: part.size])
     return out.reshape(src.shape)
 
 
-def srgb_8bit_into(linear: np.ndarray, out: np.ndarray, exposure: float = 1.0,
-                   codes: np.ndarray | None = None) -> np.ndarray:
+def srgb_8bit_into(
+    linear: np.ndarray, out: np.ndarray, exposure: float = 1.0, codes: np.ndarray | None = None
+) -> np.ndarray:
     """:func:`srgb_8bit` of a float32 ``linear`` (overwritten: used as scratch) written into the uint8
     array ``out`` of its shape (a view is fine): the same codes, without temporaries. ``codes``: a
     uint16 scratch array of that shape for the table indices (else one is made)."""

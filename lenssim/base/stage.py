@@ -90,8 +90,9 @@ def padded_camera(camera, margin_px):
 def margin_pixels(margin, camera) -> tuple[int, int]:
     """(m_x, m_y): the pixels of ``camera`` that span ``margin`` = (x, y) on the z = 1 image plane,
     ⌈x·f_x⌉ and ⌈y·f_y⌉."""
-    return tuple(int(math.ceil(m * f - 1e-9)) if m > 0 else 0
-                 for m, f in zip(margin, (camera.fx, camera.fy), strict=True))
+    return tuple(
+        int(math.ceil(m * f - 1e-9)) if m > 0 else 0 for m, f in zip(margin, (camera.fx, camera.fy), strict=True)
+    )
 
 
 @dataclasses.dataclass

@@ -48,7 +48,7 @@ class PlannedFrame:
     index: int
     name: str
     params: dict
-    geometry: str | None = None   # None: invalid parameters
+    geometry: str | None = None  # None: invalid parameters
     error: str | None = None
 
     def task_frame(self) -> dict:
@@ -80,8 +80,11 @@ def _set_error(sweep: sweep_mod.Sweep, exc: ConfigError) -> ConfigError:
     command line's, the scene file's own key otherwise."""
     k = exc.key or ""
     from_set = exc.source in ("--set", str(sweep.scene_path))
-    keys = [key for key in sweep.fixed if key == k or key.startswith(k + ".") or k.startswith(key + ".")] \
-        if k and from_set else []
+    keys = (
+        [key for key in sweep.fixed if key == k or key.startswith(k + ".") or k.startswith(key + ".")]
+        if k and from_set
+        else []
+    )
     if not keys or keys[0] in sweep.set_from_cli:
         return exc
     return exc.relocated(sweep.source, f"set.{keys[0]}")
@@ -110,8 +113,9 @@ def plan(sweep: sweep_mod.Sweep) -> Plan:
                     from_dict(raw, source=base.source, base_dir=base.base_dir)
             except ConfigError as exc:
                 k = exc.key or ""
-                if (exc.source == "--set" and isinstance(exc, KEY_ERRORS)) or \
-                        (isinstance(exc, UnknownKeyError) and (key == k or key.startswith(k + "."))):
+                if (exc.source == "--set" and isinstance(exc, KEY_ERRORS)) or (
+                    isinstance(exc, UnknownKeyError) and (key == k or key.startswith(k + "."))
+                ):
                     raise exc.relocated(sweep.source, f"axes: {key}") from None
     frames = []
     for f in sweep.frames:
@@ -128,21 +132,38 @@ def plan(sweep: sweep_mod.Sweep) -> Plan:
     return Plan(sweep, frames)
 
 
-def make_tasks(groups: dict[str, list[PlannedFrame]], scene: str, fixed: dict, out_dir: Path,
-               chunk: int | None) -> list[dict]:
+def make_tasks(
+    groups: dict[str, list[PlannedFrame]], scene: str, fixed: dict, out_dir: Path, chunk: int | None
+) -> list[dict]:
     tasks = []
     for frames in groups.values():
         size = chunk or len(frames)
         for i in range(0, len(frames), size):
-            tasks.append({"scene": scene, "fixed": fixed, "out_dir": str(out_dir),
-                          "frames": [f.task_frame() for f in frames[i:i + size]]})
+            tasks.append(
+                {
+                    "scene": scene,
+                    "fixed": fixed,
+                    "out_dir": str(out_dir),
+                    "frames": [f.task_frame() for f in frames[i : i + size]],
+                }
+            )
     return tasks
 
 
 def lost_records(task: dict, why: str) -> list[dict]:
-    return [{"index": f["index"], "name": f["name"], "params": f["params"], "status": "error",
-             "files": [], "error": why, "error_kind": "worker lost", "wall_time_s": 0.0}
-            for f in task["frames"]]
+    return [
+        {
+            "index": f["index"],
+            "name": f["name"],
+            "params": f["params"],
+            "status": "error",
+            "files": [],
+            "error": why,
+            "error_kind": "worker lost",
+            "wall_time_s": 0.0,
+        }
+        for f in task["frames"]
+    ]
 
 
 # -- executors --------------------------------------------------------------------------------
@@ -185,8 +206,12 @@ class ProcessExecutor:
         tries = {id(t): 0 for t in tasks}
         left = list(tasks)
         while left:
-            pool = ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"),
-                                       initializer=worker.init_process, initargs=(self.threads,))
+            pool = ProcessPoolExecutor(
+                self.workers,
+                mp_context=multiprocessing.get_context("spawn"),
+                initializer=worker.init_process,
+                initargs=(self.threads,),
+            )
             retry = []
             try:
                 futures = {pool.submit(worker.render_chunk, t): t for t in left}
@@ -227,7 +252,7 @@ class DaskExecutor:
         try:
             from distributed import Client, LocalCluster
         except ImportError:
-            raise UserError("the dask engine needs dask.distributed: pip install \"dask[distributed]\"") from None
+            raise UserError('the dask engine needs dask.distributed: pip install "dask[distributed]"') from None
         self.cluster = None
         if self.scheduler:
             timeout = os.environ.get("LENSSIM_DASK_CONNECT_TIMEOUT", "20s")
@@ -238,8 +263,9 @@ class DaskExecutor:
         else:
             threads = max(1, (os.cpu_count() or 1) // self.workers)
             os.environ.setdefault("DRJIT_NUM_THREADS", str(threads))
-            self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
-                                        dashboard_address=":0")
+            self.cluster = LocalCluster(
+                n_workers=self.workers, threads_per_worker=1, processes=True, dashboard_address=":0"
+            )
             self.client = Client(self.cluster)
 
     def close(self) -> None:
@@ -309,14 +335,29 @@ def _clean_tmp(out_dir: Path, foreign_age_s: float = FOREIGN_STALE_S) -> None:
 def _batch_info(sweep, n_frames) -> dict:
     from lenssim._version import __version__
 
-    return {"sweep": str(Path(sweep.source).resolve()), "sweep_sha256": sweep.sha256,
-            "scene": str(sweep.scene_path), "set": sweep.fixed, "frames": n_frames,
-            "lenssim_version": __version__}
+    return {
+        "sweep": str(Path(sweep.source).resolve()),
+        "sweep_sha256": sweep.sha256,
+        "scene": str(sweep.scene_path),
+        "set": sweep.fixed,
+        "frames": n_frames,
+        "lenssim_version": __version__,
+    }
 
 
-def run_batch(sweep_path, out_dir=None, *, workers: int = 1, scheduler: str | None = None,
-              resume: bool = False, engine: str = "auto", progress: str = "auto",
-              log_interval: float = 10.0, chunk: int | None = None, stream=None) -> BatchResult:
+def run_batch(
+    sweep_path,
+    out_dir=None,
+    *,
+    workers: int = 1,
+    scheduler: str | None = None,
+    resume: bool = False,
+    engine: str = "auto",
+    progress: str = "auto",
+    log_interval: float = 10.0,
+    chunk: int | None = None,
+    stream=None,
+) -> BatchResult:
     """Render a sweep into ``out_dir`` (default ``renders/<sweep name>``).
 
     ``sweep_path`` is a sweep file or a :class:`~lenssim.batch.sweep.Sweep` (e.g. built by
@@ -330,9 +371,11 @@ def run_batch(sweep_path, out_dir=None, *, workers: int = 1, scheduler: str | No
             import hashlib
             import json
 
-            sweep.sha256 = hashlib.sha256(json.dumps(
-                [sweep.fixed, [dataclasses.asdict(f) for f in sweep.frames]], sort_keys=True,
-                default=str).encode()).hexdigest()
+            sweep.sha256 = hashlib.sha256(
+                json.dumps(
+                    [sweep.fixed, [dataclasses.asdict(f) for f in sweep.frames]], sort_keys=True, default=str
+                ).encode()
+            ).hexdigest()
     else:
         sweep = sweep_mod.load(sweep_path)
     if not out_dir:  # the default folder is named by the sweep file: a plain stem only
@@ -340,8 +383,9 @@ def run_batch(sweep_path, out_dir=None, *, workers: int = 1, scheduler: str | No
 
         problem = file_stem_problem(Path(sweep.source).stem)
         if problem:
-            raise UserError(f"{sweep.source}: the file's stem names the default output folder and {problem}; "
-                            "pass -o DIR")
+            raise UserError(
+                f"{sweep.source}: the file's stem names the default output folder and {problem}; pass -o DIR"
+            )
         out_dir = Path("renders") / Path(sweep.source).stem
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
@@ -352,13 +396,17 @@ def run_batch(sweep_path, out_dir=None, *, workers: int = 1, scheduler: str | No
     for path in (man_path, info_path):  # no link, fifo or folder in their place
         manifest_mod.check_index_file(path)
     if man_path.exists() and not resume:
-        raise UserError(f"{out_dir}: already holds a batch ({manifest_mod.MANIFEST}); pass --resume to "
-                        "finish it, or choose another -o")
+        raise UserError(
+            f"{out_dir}: already holds a batch ({manifest_mod.MANIFEST}); pass --resume to "
+            "finish it, or choose another -o"
+        )
     if resume and info_path.exists():
         old = manifest_mod.read_info(info_path)
         if old.get("sweep_sha256") and old["sweep_sha256"] != sweep.sha256:
-            raise UserError(f"{sweep.source}: the sweep (its file or --set) changed since this batch began in "
-                            f"{out_dir} (SHA-256 differs); render it into a new folder")
+            raise UserError(
+                f"{sweep.source}: the sweep (its file or --set) changed since this batch began in "
+                f"{out_dir} (SHA-256 differs); render it into a new folder"
+            )
     the_plan = plan(sweep)
     executor = make_executor(engine, workers, scheduler)
     from lenssim.base.outdir import prepared
@@ -375,8 +423,7 @@ def _run(sweep, the_plan, executor, out_dir, resume, progress, log_interval, chu
     man_path = out_dir / manifest_mod.MANIFEST
     man = manifest_mod.Manifest(man_path)  # locked: no other batch writes here from now on
     try:
-        return _render_todo(sweep, the_plan, executor, out_dir, resume, progress, log_interval, chunk,
-                            stream, t0, man)
+        return _render_todo(sweep, the_plan, executor, out_dir, resume, progress, log_interval, chunk, stream, t0, man)
     finally:
         man.close()
 
@@ -400,8 +447,12 @@ def _render_todo(sweep, the_plan, executor, out_dir, resume, progress, log_inter
         if f.geometry is None:
             invalid.append((f, rec))
             continue
-        if rec is not None and rec.get("name") == f.name and rec.get("params") == f.params \
-                and manifest_mod.verify(rec, out_dir) is None:
+        if (
+            rec is not None
+            and rec.get("name") == f.name
+            and rec.get("params") == f.params
+            and manifest_mod.verify(rec, out_dir) is None
+        ):
             ok_before.add(f.index)
             continue
         todo.setdefault(f.geometry, []).append(f)
@@ -415,13 +466,26 @@ def _render_todo(sweep, the_plan, executor, out_dir, resume, progress, log_inter
     counts = {"ok": len(ok_before), "failed": 0, "rendered": 0}
     for f, rec in invalid:
         if rec is None or rec.get("error") != f.error:
-            man.append({"index": f.index, "name": f.name, "params": f.params, "status": "error",
-                        "files": [], "error": f.error, "error_kind": "invalid parameters",
-                        "wall_time_s": 0.0})
+            man.append(
+                {
+                    "index": f.index,
+                    "name": f.name,
+                    "params": f.params,
+                    "status": "error",
+                    "files": [],
+                    "error": f.error,
+                    "error_kind": "invalid parameters",
+                    "wall_time_s": 0.0,
+                }
+            )
         counts["failed"] += 1
     if resume:
-        print(f"batch: resuming {out_dir}: {len(ok_before)} frames complete, {n_todo} to render"
-              + (f", {len(invalid)} invalid" if invalid else ""), file=stream, flush=True)
+        print(
+            f"batch: resuming {out_dir}: {len(ok_before)} frames complete, {n_todo} to render"
+            + (f", {len(invalid)} invalid" if invalid else ""),
+            file=stream,
+            flush=True,
+        )
     bar = make_progress(total, len(ok_before) + len(invalid), progress, log_interval, stream)
 
     def on_record(rec: dict) -> None:
@@ -437,8 +501,9 @@ def _render_todo(sweep, the_plan, executor, out_dir, resume, progress, log_inter
     finally:
         bar.close()
     _clean_tmp(out_dir, 0.0)  # every task has ended: what is left is from a worker that died mid-write
-    result = BatchResult(out_dir, total, counts["ok"], counts["failed"], len(ok_before), counts["rendered"],
-                         time.perf_counter() - t0)
+    result = BatchResult(
+        out_dir, total, counts["ok"], counts["failed"], len(ok_before), counts["rendered"], time.perf_counter() - t0
+    )
     return result
 
 
@@ -460,6 +525,10 @@ def dry_run(sweep_path, stream=None) -> int:
         status = "" if f.error is None else f"  INVALID: {f.error}"
         print(f"{f.index:6d}  {f.name}  {json.dumps(f.params, separators=(',', ':'))}{status}", file=stream)
     n_bad = sum(f.error is not None for f in the_plan.frames)
-    print(f"{len(the_plan.frames)} frames, {len(the_plan.groups)} geometry group(s)"
-          + (f", {n_bad} invalid" if n_bad else "") + f"; base scene {sweep.scene_path}", file=stream)
+    print(
+        f"{len(the_plan.frames)} frames, {len(the_plan.groups)} geometry group(s)"
+        + (f", {n_bad} invalid" if n_bad else "")
+        + f"; base scene {sweep.scene_path}",
+        file=stream,
+    )
     return 0

@@ -37,8 +37,7 @@ def sha256_file(path: str | os.PathLike, bufsize: int = 1 << 20) -> str:
 
 
 def file_entry(path: Path, out_dir: Path) -> dict:
-    return {"path": path.relative_to(out_dir).as_posix(), "bytes": path.stat().st_size,
-            "sha256": sha256_file(path)}
+    return {"path": path.relative_to(out_dir).as_posix(), "bytes": path.stat().st_size, "sha256": sha256_file(path)}
 
 
 def read(path: str | os.PathLike) -> dict[int, dict]:
@@ -110,12 +109,19 @@ def check_index_file(path: Path) -> None:
     except OSError:  # not there (or -o under a file: creating the folder reports that, exit 1)
         return
     if stat.S_ISLNK(st.st_mode):
-        raise ConfigError(str(path), None, "is a symbolic link; a batch folder's own files must be regular files "
-                                           "(remove the link or choose another -o)")
+        raise ConfigError(
+            str(path),
+            None,
+            "is a symbolic link; a batch folder's own files must be regular files "
+            "(remove the link or choose another -o)",
+        )
     if not stat.S_ISREG(st.st_mode):
         what = "a folder" if stat.S_ISDIR(st.st_mode) else "not a regular file"
-        raise ConfigError(str(path), None, f"is {what}; a batch folder's own files must be regular files "
-                                           "(remove it or choose another -o)")
+        raise ConfigError(
+            str(path),
+            None,
+            f"is {what}; a batch folder's own files must be regular files (remove it or choose another -o)",
+        )
 
 
 def read_info(path: Path) -> dict:
@@ -132,13 +138,18 @@ def read_info(path: Path) -> dict:
     except RecursionError:
         raise ConfigError(str(path), None, f"not JSON: {inputfile.NESTED_TOO_DEEPLY}") from None
     except ValueError as exc:
-        raise ConfigError(str(path), None, f"not JSON ({exc}); it is written by lenssim batch: render into a "
-                                           "new folder, or remove it to resume without the check") from None
+        raise ConfigError(
+            str(path),
+            None,
+            f"not JSON ({exc}); it is written by lenssim batch: render into a "
+            "new folder, or remove it to resume without the check",
+        ) from None
     if not isinstance(info, dict):
         raise ConfigError(str(path), None, f"not a batch.json: expected a JSON object, got {type(info).__name__}")
     if "sweep_sha256" in info and not isinstance(info["sweep_sha256"], str):
-        raise ConfigError(str(path), "sweep_sha256", f"must be the sweep's SHA-256 as a string (got "
-                                                     f"{info['sweep_sha256']!r:.80})")
+        raise ConfigError(
+            str(path), "sweep_sha256", f"must be the sweep's SHA-256 as a string (got {info['sweep_sha256']!r:.80})"
+        )
     return info
 
 

@@ -63,18 +63,27 @@ class RichProgress(PlainProgress):
             TimeRemainingColumn,
         )
 
-        self._bar = Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-                             TextColumn("{task.fields[rate]} frames/s"), TextColumn("{task.fields[failed]}"),
-                             TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
-                             console=Console(file=self.stream), transient=False)
+        self._bar = Progress(
+            TextColumn("[bold]{task.description}"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TextColumn("{task.fields[rate]} frames/s"),
+            TextColumn("{task.fields[failed]}"),
+            TimeElapsedColumn(),
+            TextColumn("ETA"),
+            TimeRemainingColumn(),
+            console=Console(file=self.stream),
+            transient=False,
+        )
         self._bar.start()
         self._task = self._bar.add_task(label, total=total, completed=done, rate="-", failed="")
 
     def advance(self, ok: bool = True) -> None:
         self.done += 1
         self.failed += 0 if ok else 1
-        self._bar.update(self._task, advance=1, rate=f"{self.rate():.2f}",
-                         failed=f"{self.failed} failed" if self.failed else "")
+        self._bar.update(
+            self._task, advance=1, rate=f"{self.rate():.2f}", failed=f"{self.failed} failed" if self.failed else ""
+        )
 
     def close(self) -> None:
         self._bar.stop()

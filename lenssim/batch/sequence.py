@@ -74,12 +74,16 @@ def frame_count(fps: float, duration_s: float) -> int:
     positive(duration_s, "--duration")
     exact = fps * duration_s
     if not exact <= MAX_FRAMES + 0.5:
-        raise UserError(f"--duration: {duration_s:g} s at {fps:g} fps makes {exact:.6g} frames (allowed: at most "
-                        f"{MAX_FRAMES}; split the sequence, or lower --fps)")
+        raise UserError(
+            f"--duration: {duration_s:g} s at {fps:g} fps makes {exact:.6g} frames (allowed: at most "
+            f"{MAX_FRAMES}; split the sequence, or lower --fps)"
+        )
     n = math.floor(exact + 0.5)
     if n < 1:
-        raise UserError(f"--duration: {duration_s:g} s at {fps:g} fps makes no frame (allowed: at least 1 frame "
-                        f"period, {1.0 / fps:g} s)")
+        raise UserError(
+            f"--duration: {duration_s:g} s at {fps:g} fps makes no frame (allowed: at least 1 frame "
+            f"period, {1.0 / fps:g} s)"
+        )
     return n
 
 
@@ -88,16 +92,20 @@ def check_timing(scene, fps: float) -> None:
     cam = scene.camera
     shutter = cam.shutter
     if shutter is None:
-        raise UserError(f"{scene.source}: camera.shutter: a sequence needs [camera.shutter] (type and exposure_ms: "
-                        "each frame's exposure within its frame period)")
+        raise UserError(
+            f"{scene.source}: camera.shutter: a sequence needs [camera.shutter] (type and exposure_ms: "
+            "each frame's exposure within its frame period)"
+        )
     readout = shutter.readout_s(cam.width, cam.height)
     busy = readout + shutter.exposure_s
     period = 1.0 / fps
     if busy > period * (1.0 + 1e-12):
-        raise UserError(f"{scene.source}: camera.shutter: readout {readout * 1e3:g} ms + exposure "
-                        f"{shutter.exposure_s * 1e3:g} ms = {busy * 1e3:g} ms is longer than the frame period "
-                        f"1/fps = {period * 1e3:g} ms (--fps {fps:g}; allowed: --fps <= {1.0 / busy:g}, or a "
-                        "shorter exposure or readout)")
+        raise UserError(
+            f"{scene.source}: camera.shutter: readout {readout * 1e3:g} ms + exposure "
+            f"{shutter.exposure_s * 1e3:g} ms = {busy * 1e3:g} ms is longer than the frame period "
+            f"1/fps = {period * 1e3:g} ms (--fps {fps:g}; allowed: --fps <= {1.0 / busy:g}, or a "
+            "shorter exposure or readout)"
+        )
 
 
 def open_times_ms(scene, fps: float, n: int) -> list[float]:
@@ -108,8 +116,10 @@ def open_times_ms(scene, fps: float, n: int) -> list[float]:
     opens = [k * 1000.0 / fps + phase_ms for k in range(n)]
     limit = SHUTTER_FIELDS["open_ms"].max
     if opens[-1] > limit:
-        raise UserError(f"--duration: the last frame opens at {opens[-1]:g} ms, beyond {OPEN_KEY}'s maximum "
-                        f"{limit:g} ms (allowed: a shorter sequence)")
+        raise UserError(
+            f"--duration: the last frame opens at {opens[-1]:g} ms, beyond {OPEN_KEY}'s maximum "
+            f"{limit:g} ms (allowed: a shorter sequence)"
+        )
     return opens
 
 
@@ -122,9 +132,13 @@ def check_trajectory(scene, fps: float, opens_ms: list[float]) -> None:
     cam = scene.camera
     busy = cam.shutter.readout_s(cam.width, cam.height) + cam.shutter.exposure_s
     n = len(opens_ms)
-    check_window(scene.source, cam.motion, (opens_ms[0] * 1e-3, opens_ms[-1] * 1e-3 + busy),
-                 exposed=f"the sequence's {n} frame{'s' if n != 1 else ''} at --fps {fps:g} are exposed",
-                 allowed="; a shorter --duration")
+    check_window(
+        scene.source,
+        cam.motion,
+        (opens_ms[0] * 1e-3, opens_ms[-1] * 1e-3 + busy),
+        exposed=f"the sequence's {n} frame{'s' if n != 1 else ''} at --fps {fps:g} are exposed",
+        allowed="; a shorter --duration",
+    )
 
 
 def check_format(fmt: str) -> None:
@@ -136,8 +150,9 @@ def check_format(fmt: str) -> None:
             import imageio  # noqa: F401
             import imageio_ffmpeg  # noqa: F401
         except ImportError:
-            raise UserError("--format mp4 needs imageio-ffmpeg: pip install 'lenssim[video]' (or use --format gif "
-                            "or none)") from None
+            raise UserError(
+                "--format mp4 needs imageio-ffmpeg: pip install 'lenssim[video]' (or use --format gif or none)"
+            ) from None
 
 
 # -- the sweep --------------------------------------------------------------------------------
@@ -159,9 +174,20 @@ def default_output(scene_name: str) -> Path:
     return Path("renders") / f"{scene_name}_seq"
 
 
-def render(scene_path, fps: float, duration_s: float, out_dir=None, *, fixed: dict | None = None,
-           fmt: str = "mp4", workers: int = 1, scheduler: str | None = None, resume: bool = False,
-           progress: str = "auto", stream=None) -> dict:
+def render(
+    scene_path,
+    fps: float,
+    duration_s: float,
+    out_dir=None,
+    *,
+    fixed: dict | None = None,
+    fmt: str = "mp4",
+    workers: int = 1,
+    scheduler: str | None = None,
+    resume: bool = False,
+    progress: str = "auto",
+    stream=None,
+) -> dict:
     """Render the sequence of ``scene_path`` into ``out_dir`` (None: ``renders/<scene name>_seq``)
     and write the CSVs and the video (see the module notes). ``fixed``: dotted scene keys for
     every frame (``--set``, ``--spp``). ``resume``: the folder must already hold this sequence
@@ -188,8 +214,7 @@ def render(scene_path, fps: float, duration_s: float, out_dir=None, *, fixed: di
     if fmt != "none" and "png" not in scene.render.outputs:  # the video is made of the PNGs
         fixed["render.outputs"] = [*scene.render.outputs, "png"]
     doc = sweep_document(scene_path, opens, fixed)
-    text = jsonfile.toml_text(doc, f"written by `lenssim sequence`: {n} frames at {fps:g} fps "
-                                   "(lenssim batch syntax)")
+    text = jsonfile.toml_text(doc, f"written by `lenssim sequence`: {n} frames at {fps:g} fps (lenssim batch syntax)")
     out_dir = Path(out_dir) if out_dir is not None else default_output(scene.name)
     if out_dir.exists() and not out_dir.is_dir():
         raise UserError(f"{out_dir}: exists and is not a folder")
@@ -198,26 +223,32 @@ def render(scene_path, fps: float, duration_s: float, out_dir=None, *, fixed: di
     if has_batch and not sweep_path.is_file():
         raise UserError(f"{out_dir}: holds a batch that is not a sequence; choose another -o")
     if has_batch and sweep_path.read_text() != text:
-        raise UserError(f"{out_dir}: holds another sequence ({SWEEP_FILE} differs: other scene, --fps, "
-                        "--duration or --set); choose another -o")
+        raise UserError(
+            f"{out_dir}: holds another sequence ({SWEEP_FILE} differs: other scene, --fps, "
+            "--duration or --set); choose another -o"
+        )
     if resume and not has_batch:
         raise UserError(f"--resume: {out_dir} holds no sequence to resume (run without --resume to start one)")
     try:
-        sweep = sweep_mod.from_dict(doc, source=str(sweep_path), base_dir=out_dir,
-                                    sha256=hashlib.sha256(text.encode()).hexdigest())  # as the file's own
+        sweep = sweep_mod.from_dict(
+            doc, source=str(sweep_path), base_dir=out_dir, sha256=hashlib.sha256(text.encode()).hexdigest()
+        )  # as the file's own
     except ConfigError as exc:
         raise UserError(str(exc)) from None
     preflight(out_dir)  # created and written once before anything renders (a refusal: OutputError, exit 1)
     if not sweep_path.exists() or sweep_path.read_text() != text:
         write_text(sweep_path, text)
-    res = engine.run_batch(sweep, out_dir, workers=workers, scheduler=scheduler, resume=has_batch,
-                           progress=progress, stream=stream)
+    res = engine.run_batch(
+        sweep, out_dir, workers=workers, scheduler=scheduler, resume=has_batch, progress=progress, stream=stream
+    )
     records = manifest.read(out_dir / manifest.MANIFEST)
     if res.failed or res.ok != n:
         bad = [r for r in records.values() if r.get("status") != "ok"]
         why = bad[0].get("error") if bad else "see manifest.jsonl"
-        raise FramesFailed(f"sequence: {res.failed or n - res.ok} of {n} frames failed ({why}); "
-                           f"`--resume` renders them again into {out_dir}")
+        raise FramesFailed(
+            f"sequence: {res.failed or n - res.ok} of {n} frames failed ({why}); "
+            f"`--resume` renders them again into {out_dir}"
+        )
     rows = frame_rows(out_dir, [records[i] for i in range(n)])
     files = {"csv": out_dir / CSV_FILE, "trajectory": out_dir / TRAJECTORY_FILE}
     write_text(files["csv"], csv_text(rows))
@@ -225,8 +256,9 @@ def render(scene_path, fps: float, duration_s: float, out_dir=None, *, fixed: di
     if fmt != "none":
         from lenssim.base.animation import write_animation
 
-        files["video"] = write_animation([out_dir / f"{r['frame']}.png" for r in rows],
-                                         out_dir / f"{VIDEO_STEM}.{fmt}", fps)
+        files["video"] = write_animation(
+            [out_dir / f"{r['frame']}.png" for r in rows], out_dir / f"{VIDEO_STEM}.{fmt}", fps
+        )
     return {"files": files, "rows": rows, "out_dir": out_dir, "batch": res}
 
 
@@ -256,9 +288,15 @@ def frame_rows(out_dir, records: list[dict]) -> list[dict]:
         shutter = truth["exposure"]["shutter"]
         cam = truth["camera"]
         rotations.append(np.asarray(cam["R"], np.float64).T)  # world → camera, transposed
-        rows.append({"frame": rec["name"], "file": _image_file(rec), "t_open_s": float(shutter["open_s"]),
-                     "t_reference_s": float(shutter["reference_time_s"]),
-                     "centre": [float(c) for c in cam["camera_centre_world"]]})
+        rows.append(
+            {
+                "frame": rec["name"],
+                "file": _image_file(rec),
+                "t_open_s": float(shutter["open_s"]),
+                "t_reference_s": float(shutter["reference_time_s"]),
+                "centre": [float(c) for c in cam["camera_centre_world"]],
+            }
+        )
     quaternions = Rotation.from_matrix(np.asarray(rotations)).as_quat(scalar_first=True)
     if quaternions[0, 0] < 0:
         quaternions[0] *= -1.0
@@ -287,8 +325,11 @@ def trajectory_text(rows: list[dict]) -> str:
     """``sequence_trajectory.csv``: the poses as a trajectory file (t = each frame's reference time)."""
     from lenssim.motion.trajectory import CSV_COLUMNS as TRAJECTORY_COLUMNS
 
-    lines = ["# camera poses at the frames' reference times (written by `lenssim sequence`; "
-             "camera centre m, quaternion camera -> world)", ",".join(TRAJECTORY_COLUMNS)]
+    lines = [
+        "# camera poses at the frames' reference times (written by `lenssim sequence`; "
+        "camera centre m, quaternion camera -> world)",
+        ",".join(TRAJECTORY_COLUMNS),
+    ]
     for r in rows:
         lines.append(",".join(_cell(r[k]) for k in ("t_reference_s",) + TRAJECTORY_COLUMNS[1:]))
     return "\n".join(lines) + "\n"

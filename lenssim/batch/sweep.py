@@ -80,10 +80,14 @@ _LIST = {"type": "array", "minItems": 1}
 _NUMBERS = {"anyOf": [{"type": "number"}, {"type": "array", "items": {"type": "number"}}]}
 #: What a random axis draws a key's values from: { dist = ..., and the distribution's keys }.
 DIST_FIELDS = {
-    "uniform": {"low": Field("any", REQUIRED, "lower bound: a number or a list (per component)", schema=_NUMBERS),
-                "high": Field("any", REQUIRED, "upper bound, >= low (same shape)", schema=_NUMBERS)},
-    "normal": {"mean": Field("any", REQUIRED, "mean: a number or a list", schema=_NUMBERS),
-               "std": Field("any", REQUIRED, "standard deviation, >= 0 (same shape)", schema=_NUMBERS)},
+    "uniform": {
+        "low": Field("any", REQUIRED, "lower bound: a number or a list (per component)", schema=_NUMBERS),
+        "high": Field("any", REQUIRED, "upper bound, >= low (same shape)", schema=_NUMBERS),
+    },
+    "normal": {
+        "mean": Field("any", REQUIRED, "mean: a number or a list", schema=_NUMBERS),
+        "std": Field("any", REQUIRED, "standard deviation, >= 0 (same shape)", schema=_NUMBERS),
+    },
     "choice": {"values": Field("any", REQUIRED, "the values drawn from, uniformly", schema=_LIST)},
 }
 _DIST = Variants("dist", DIST_FIELDS, doc="uniform, normal or choice")
@@ -91,35 +95,46 @@ DISTRIBUTIONS = tuple(DIST_FIELDS)
 
 
 def _values_field(doc: str, value_schema: dict) -> Field:
-    return Field("table", REQUIRED, doc, schema={"type": "object", "minProperties": 1,
-                                                 "additionalProperties": value_schema})
+    return Field(
+        "table", REQUIRED, doc, schema={"type": "object", "minProperties": 1, "additionalProperties": value_schema}
+    )
 
 
 #: The keys of each kind of ``[[axes]]`` block.
 AXIS_FIELDS = {
-    "grid": {"values": _values_field("dotted scene key → a non-empty list of values; the cartesian product",
-                                     _LIST)},
-    "zip": {"values": _values_field("dotted scene key → a list of values; all lists the same length, paired",
-                                    _LIST)},
-    "random": {"count": Field("int", REQUIRED, f"frames drawn (a sweep makes at most {MAX_FRAMES})", min=1,
-                              strict=True),
-               "seed": Field("int", REQUIRED, "seed of the draws", min=0, strict=True),
-               "values": _values_field("dotted scene key → { dist = \"uniform\", low, high } | { dist = "
-                                       "\"normal\", mean, std } | { dist = \"choice\", values }",
-                                       variants_schema(_DIST, None))},
+    "grid": {"values": _values_field("dotted scene key → a non-empty list of values; the cartesian product", _LIST)},
+    "zip": {"values": _values_field("dotted scene key → a list of values; all lists the same length, paired", _LIST)},
+    "random": {
+        "count": Field("int", REQUIRED, f"frames drawn (a sweep makes at most {MAX_FRAMES})", min=1, strict=True),
+        "seed": Field("int", REQUIRED, "seed of the draws", min=0, strict=True),
+        "values": _values_field(
+            'dotted scene key → { dist = "uniform", low, high } | { dist = '
+            '"normal", mean, std } | { dist = "choice", values }',
+            variants_schema(_DIST, None),
+        ),
+    },
 }
 AXES = Variants("kind", AXIS_FIELDS, doc="grid (cartesian), zip (paired lists) or random (seeded draws)")
 AXIS_KINDS = tuple(AXIS_FIELDS)
 #: The top-level keys of a sweep file.
 SWEEP_FIELDS = {
     "scene": Field("str", REQUIRED, "the base scene file, relative to the sweep file"),
-    "name": Field("str", "frame_{index:05d}", "frame-name template: {index} and the axis keys "
-                  "({camera.f_number:.1f} or {camera_f_number}); a plain file stem"),
-    "seeds": Field("str", "per-frame", "per-frame: render.seed = the scene's seed + index; fixed: all the same",
-                   choices=("per-frame", "fixed")),
+    "name": Field(
+        "str",
+        "frame_{index:05d}",
+        "frame-name template: {index} and the axis keys "
+        "({camera.f_number:.1f} or {camera_f_number}); a plain file stem",
+    ),
+    "seeds": Field(
+        "str",
+        "per-frame",
+        "per-frame: render.seed = the scene's seed + index; fixed: all the same",
+        choices=("per-frame", "fixed"),
+    ),
     "set": Field("table", {}, "dotted scene keys (the --set keys) fixed for every frame"),
-    "axes": Field("table_list", [], "[[axes]] blocks, combined as a cartesian product, the first varying slowest",
-                  variants=AXES),
+    "axes": Field(
+        "table_list", [], "[[axes]] blocks, combined as a cartesian product, the first varying slowest", variants=AXES
+    ),
     "description": Field("str", "", "free text"),
 }
 TOP_KEYS = set(SWEEP_FIELDS)
@@ -127,9 +142,12 @@ TOP_KEYS = set(SWEEP_FIELDS)
 
 def sweep_json_schema() -> dict:
     """The JSON Schema (draft 2020-12) of a sweep file (``lenssim schema --sweep``)."""
-    return {"$schema": SCHEMA_DIALECT, "title": "lenssim sweep file",
-            "description": "A lenssim sweep (TOML): a base scene, fixed keys and axes over any scene key",
-            **table_schema(SWEEP_FIELDS)}
+    return {
+        "$schema": SCHEMA_DIALECT,
+        "title": "lenssim sweep file",
+        "description": "A lenssim sweep (TOML): a base scene, fixed keys and axes over any scene key",
+        **table_schema(SWEEP_FIELDS),
+    }
 
 
 @dataclasses.dataclass(frozen=True)
@@ -191,8 +209,11 @@ def _axis_points(source: str, i: int, axis: Any) -> tuple[list[str], list[dict]]
     axis = check_table(source, f"{where}.", axis, AXES.fields_for(kind))  # the kind's keys (AXIS_FIELDS)
     values = axis["values"]
     if not values:
-        raise _err(source, f"{where}.values", "needs a table of dotted scene keys, e.g. "
-                   "[axes.values] \"camera.f_number\" = [2.8, 4.0]")
+        raise _err(
+            source,
+            f"{where}.values",
+            'needs a table of dotted scene keys, e.g. [axes.values] "camera.f_number" = [2.8, 4.0]',
+        )
     keys = list(values)
     if kind == "grid":
         lists = []
@@ -210,8 +231,11 @@ def _axis_points(source: str, i: int, axis: Any) -> tuple[list[str], list[dict]]
             if not isinstance(v, list) or not v:
                 raise _err(source, f"{where}.values.{k}", "a zip axis needs a non-empty list of values")
             if n is not None and len(v) != n:
-                raise _err(source, f"{where}.values.{k}", f"has {len(v)} values but {keys[0]} has {n}; "
-                           "zip lists must have the same length")
+                raise _err(
+                    source,
+                    f"{where}.values.{k}",
+                    f"has {len(v)} values but {keys[0]} has {n}; zip lists must have the same length",
+                )
             n = len(v)
         return keys, [{k: values[k][j] for k in keys} for j in range(n)]
     # random
@@ -225,8 +249,12 @@ def _axis_points(source: str, i: int, axis: Any) -> tuple[list[str], list[dict]]
         spec = values[k]
         kw = f"{where}.values.{k}"
         if not isinstance(spec, dict):
-            raise _err(source, kw, "a random axis value is a table: { dist = \"uniform\", low = .., high = .. }, "
-                       "{ dist = \"normal\", mean = .., std = .. } or { dist = \"choice\", values = [..] }")
+            raise _err(
+                source,
+                kw,
+                'a random axis value is a table: { dist = "uniform", low = .., high = .. }, '
+                '{ dist = "normal", mean = .., std = .. } or { dist = "choice", values = [..] }',
+            )
         dist = _discriminator(source, f"{kw}.dist", spec, _DIST)
         check_table(source, f"{kw}.", spec, _DIST.fields_for(dist))  # the distribution's keys (DIST_FIELDS)
         need = tuple(DIST_FIELDS[dist])
@@ -335,8 +363,9 @@ def load(path: str | os.PathLike, overrides: dict | None = None) -> Sweep:
     varied = {k for f in sweep.frames for k in f.params}  # the axes' keys (per-frame seeds come later)
     for key in overrides or {}:
         if key in varied:
-            raise ConfigError("--set", key, f"is varied by the sweep's axes in {source}; --set can only fix "
-                                            "keys the axes leave alone")
+            raise ConfigError(
+                "--set", key, f"is varied by the sweep's axes in {source}; --set can only fix keys the axes leave alone"
+            )
     return sweep
 
 
@@ -378,9 +407,21 @@ def from_dict(raw: dict, source: str = "<sweep>", base_dir: str | os.PathLike = 
             params.update({k: _plain(v) for k, v in point.items()})
         name = frame_name(source, template, index, params)
         if name in names:
-            raise _err(source, "name", f"frames {names[name]} and {index} are both named {name!r}; "
-                       "use {index} or more axis keys in the template")
+            raise _err(
+                source,
+                "name",
+                f"frames {names[name]} and {index} are both named {name!r}; "
+                "use {index} or more axis keys in the template",
+            )
         names[name] = index
         frames.append(Frame(index=index, name=name, params=params))
-    return Sweep(source=source, scene_path=scene_path, name_template=template, seeds=seeds,
-                 fixed=fixed, axes=list(axes), frames=frames, sha256=sha256)
+    return Sweep(
+        source=source,
+        scene_path=scene_path,
+        name_template=template,
+        seeds=seeds,
+        fixed=fixed,
+        axes=list(axes),
+        frames=frames,
+        sha256=sha256,
+    )

@@ -106,8 +106,15 @@ def _render(task: dict, frame: dict):
     """Render one frame; returns (record, (result, render settings) or None). Never raises for a
     bad frame."""
     t0 = time.perf_counter()
-    record = {"index": frame["index"], "name": frame["name"], "params": frame["params"],
-              "status": "error", "files": [], "error": None, "worker": worker_id()}
+    record = {
+        "index": frame["index"],
+        "name": frame["name"],
+        "params": frame["params"],
+        "status": "error",
+        "files": [],
+        "error": None,
+        "worker": worker_id(),
+    }
     result = None
     try:
         from lenssim.frame.pipeline import render_frame

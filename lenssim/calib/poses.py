@@ -68,8 +68,12 @@ def default_distances(target, K, width) -> tuple[float, float]:
 def visible(uv, pts_cam, normals_cam, width, height, margin=0.0) -> np.ndarray:
     """Per point: in front of the camera, facing it, and inside the image with ``margin``
     (pixel centres, OpenCV: the image spans [-0.5, W-0.5] × [-0.5, H-0.5])."""
-    inside = ((uv[:, 0] >= margin - 0.5) & (uv[:, 0] <= width - 0.5 - margin)
-              & (uv[:, 1] >= margin - 0.5) & (uv[:, 1] <= height - 0.5 - margin))
+    inside = (
+        (uv[:, 0] >= margin - 0.5)
+        & (uv[:, 0] <= width - 0.5 - margin)
+        & (uv[:, 1] >= margin - 0.5)
+        & (uv[:, 1] <= height - 0.5 - margin)
+    )
     front = pts_cam[:, 2] > 1e-6
     facing = np.einsum("ij,ij->i", normals_cam, -pts_cam) > 0
     return inside & front & facing & np.isfinite(uv).all(axis=1)
@@ -96,9 +100,13 @@ def sample_poses(target, cameras, project, opts: PoseOptions) -> list[dict]:
     x0, _, x1, _ = target.extent()
     board_px = float(K[0, 0]) * (x1 - x0) / near  # the board's width in pixels at the nearest distance
     if not board_px >= MIN_BOARD_PX:  # every view would show an unreadable speck (found: distance 1e6 m)
-        raise ConfigError(None, "--distance-m", f"at the nearest distance, {near:g} m, the board is {board_px:.3g} px "
-                                              f"wide: at least {MIN_BOARD_PX} px are needed to see its pattern "
-                                              "(bring the distance range closer)")
+        raise ConfigError(
+            None,
+            "--distance-m",
+            f"at the nearest distance, {near:g} m, the board is {board_px:.3g} px "
+            f"wide: at least {MIN_BOARD_PX} px are needed to see its pattern "
+            "(bring the distance range closer)",
+        )
     n = opts.views
     n_partial = int(round(opts.partial_fraction * n))
     partial_flags = np.zeros(n, bool)
@@ -110,8 +118,8 @@ def sample_poses(target, cameras, project, opts: PoseOptions) -> list[dict]:
     order = rng.permutation(len(cells))
     # stratified tilts: per view one slice of [-max, max] for each axis, shuffled independently
     tmax = math.radians(opts.max_tilt_deg)
-    tilt_x = (-tmax + 2 * tmax * (rng.permutation(n) + rng.random(n)) / n)
-    tilt_y = (-tmax + 2 * tmax * (rng.permutation(n) + rng.random(n)) / n)
+    tilt_x = -tmax + 2 * tmax * (rng.permutation(n) + rng.random(n)) / n
+    tilt_y = -tmax + 2 * tmax * (rng.permutation(n) + rng.random(n)) / n
     dists = near + (far - near) * (rng.permutation(n) + rng.random(n)) / n
     out = []
     Kinv = np.linalg.inv(K)
@@ -149,8 +157,9 @@ def sample_poses(target, cameras, project, opts: PoseOptions) -> list[dict]:
                     ok = False
                     break
                 uv = project(j, pc)
-                vis = visible(uv, pc, normals @ Rj.T, cam.width, cam.height,
-                              margin=0.0 if partial_flags[v] else opts.margin_px)
+                vis = visible(
+                    uv, pc, normals @ Rj.T, cam.width, cam.height, margin=0.0 if partial_flags[v] else opts.margin_px
+                )
                 if not partial_flags[v]:  # the whole sheet (white border included) inside
                     po = outline @ Rj.T + tj
                     if np.any(po[:, 2] <= 0):
@@ -158,8 +167,12 @@ def sample_poses(target, cameras, project, opts: PoseOptions) -> list[dict]:
                         break
                     uvo = project(j, po)
                     m = opts.margin_px * 0.25
-                    if not np.all((uvo[:, 0] >= m - 0.5) & (uvo[:, 0] <= cam.width - 0.5 - m)
-                                  & (uvo[:, 1] >= m - 0.5) & (uvo[:, 1] <= cam.height - 0.5 - m)):
+                    if not np.all(
+                        (uvo[:, 0] >= m - 0.5)
+                        & (uvo[:, 0] <= cam.width - 0.5 - m)
+                        & (uvo[:, 1] >= m - 0.5)
+                        & (uvo[:, 1] <= cam.height - 0.5 - m)
+                    ):
                         vis = vis & False
                 fractions.append(vis.mean())
             if not ok:
@@ -172,14 +185,26 @@ def sample_poses(target, cameras, project, opts: PoseOptions) -> list[dict]:
                 accepted = (R, t, aim, roll)
                 break
         if accepted is None:
-            raise ConfigError(None, "--distance-m", f"view {v}: found no pose with the whole target inside the image "
-                                                    f"after {tries} tries; widen the distance range or lower "
-                                                    "--max-tilt-deg")
+            raise ConfigError(
+                None,
+                "--distance-m",
+                f"view {v}: found no pose with the whole target inside the image "
+                f"after {tries} tries; widen the distance range or lower "
+                "--max-tilt-deg",
+            )
         R, t, aim, roll = accepted
-        out.append({"R": R, "t": t, "partial": bool(partial_flags[v]), "aim_px": aim.tolist(),
-                    "distance_m": float(np.linalg.norm(R @ centre + t)),
-                    "tilt_deg": [math.degrees(tilt_x[v]), math.degrees(tilt_y[v])], "roll_deg": math.degrees(roll),
-                    "tries": tries})
+        out.append(
+            {
+                "R": R,
+                "t": t,
+                "partial": bool(partial_flags[v]),
+                "aim_px": aim.tolist(),
+                "distance_m": float(np.linalg.norm(R @ centre + t)),
+                "tilt_deg": [math.degrees(tilt_x[v]), math.degrees(tilt_y[v])],
+                "roll_deg": math.degrees(roll),
+                "tries": tries,
+            }
+        )
     return out
 
 
@@ -197,7 +222,11 @@ def coverage_map(points_per_view, width, height, cells=(8, 6)) -> dict:
         j = np.clip(((uv[:, 1] + 0.5) / height * ny).astype(int), 0, ny - 1)
         np.add.at(counts, (j, i), 1)
     corner_cells = [counts[0, 0], counts[0, -1], counts[-1, 0], counts[-1, -1]]
-    return {"cells": [nx, ny], "cell_size_px": [width / nx, height / ny], "counts": counts.tolist(),
-            "covered_fraction": float((counts > 0).mean()),
-            "corner_cells_covered": int(sum(c > 0 for c in corner_cells)),
-            "definition": "visible target points per image cell over all views; row 0 is the image top"}
+    return {
+        "cells": [nx, ny],
+        "cell_size_px": [width / nx, height / ny],
+        "counts": counts.tolist(),
+        "covered_fraction": float((counts > 0).mean()),
+        "corner_cells_covered": int(sum(c > 0 for c in corner_cells)),
+        "definition": "visible target points per image cell over all views; row 0 is the image top",
+    }

@@ -68,8 +68,12 @@ def refine_saddles(image, points, sigma_px=None) -> tuple[np.ndarray, np.ndarray
         half = int(np.ceil(WINDOW_SIGMAS * s + MAX_SHIFT_PX)) + 1
         off = np.arange(-half, half + 1, dtype=np.float64)
         centre = np.rint(start[sel]).astype(int)
-        inside = ((centre[:, 0] - half >= 0) & (centre[:, 0] + half < W) &
-                  (centre[:, 1] - half >= 0) & (centre[:, 1] + half < H))
+        inside = (
+            (centre[:, 0] - half >= 0)
+            & (centre[:, 0] + half < W)
+            & (centre[:, 1] - half >= 0)
+            & (centre[:, 1] + half < H)
+        )
         sel, centre = sel[inside], centre[inside]
         if not len(sel):
             continue
@@ -83,14 +87,14 @@ def refine_saddles(image, points, sigma_px=None) -> tuple[np.ndarray, np.ndarray
             dx = p[:, 0, None] - off[None, :]  # (n, 2h+1): p − q along x
             dy = p[:, 1, None] - off[None, :]
             gx, gy = np.exp(-0.5 * (dx / s) ** 2), np.exp(-0.5 * (dy / s) ** 2)
-            gx1, gy1 = -dx / s ** 2 * gx, -dy / s ** 2 * gy  # d/dp of G
-            gx2, gy2 = (dx ** 2 / s ** 4 - 1 / s ** 2) * gx, (dy ** 2 / s ** 4 - 1 / s ** 2) * gy
+            gx1, gy1 = -dx / s**2 * gx, -dy / s**2 * gy  # d/dp of G
+            gx2, gy2 = (dx**2 / s**4 - 1 / s**2) * gx, (dy**2 / s**4 - 1 / s**2) * gy
             fx = np.einsum("nyx,ny,nx->n", patch, gy, gx1)
             fy = np.einsum("nyx,ny,nx->n", patch, gy1, gx)
             fxx = np.einsum("nyx,ny,nx->n", patch, gy, gx2)
             fyy = np.einsum("nyx,ny,nx->n", patch, gy2, gx)
             fxy = np.einsum("nyx,ny,nx->n", patch, gy1, gx1)
-            det = fxx * fyy - fxy ** 2
+            det = fxx * fyy - fxy**2
             good &= det < 0
             det = np.where(det < 0, det, -1.0)
             step = -np.stack([(fyy * fx - fxy * fy) / det, (fxx * fy - fxy * fx) / det], axis=1)

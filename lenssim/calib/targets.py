@@ -123,7 +123,7 @@ class Target:
         """(N, 2) corner / centre positions in the board plane (before any bend), metres."""
         s = self.square_m
         if self.kind == "checkerboard" or self.kind == "circles":
-            j, i = np.mgrid[0:self.rows, 0:self.cols]
+            j, i = np.mgrid[0 : self.rows, 0 : self.cols]
             return np.stack([i.ravel() * s, j.ravel() * s], axis=1).astype(np.float64)
         if self.kind == "acircles":
             pts = [((2 * i + j % 2) * s, j * s) for j in range(self.rows) for i in range(self.cols)]
@@ -187,15 +187,14 @@ class Target:
             j, i = np.mgrid[0:ny, 0:nx]
             sq = np.where((i + j) % 2 == 0, self.black, self.white)
             tex = np.full((ny + 2 * b, nx + 2 * b), self.white, np.float32)
-            tex[b:b + ny, b:b + nx] = sq
+            tex[b : b + ny, b : b + nx] = sq
             return tex
         if self.kind == "charuco":
             ppsq = self.bits_per_square
-            img = self.charuco_board().generateImage((self.cols * ppsq, self.rows * ppsq), marginSize=0,
-                                                     borderBits=1)
+            img = self.charuco_board().generateImage((self.cols * ppsq, self.rows * ppsq), marginSize=0, borderBits=1)
             pattern = np.where(img > 127, self.white, self.black).astype(np.float32)
             tex = np.full(((self.rows + 2 * b) * ppsq, (self.cols + 2 * b) * ppsq), self.white, np.float32)
-            tex[b * ppsq:(b + self.rows) * ppsq, b * ppsq:(b + self.cols) * ppsq] = pattern
+            tex[b * ppsq : (b + self.rows) * ppsq, b * ppsq : (b + self.cols) * ppsq] = pattern
             return tex
         return None
 
@@ -225,16 +224,29 @@ class Target:
             refl = {"type": "bitmap", "file": str(tex_path), "filter_type": "nearest", "raw": True}
         else:
             refl = self.white
-        objs = [{"type": "mesh", "file": str(mesh_path), "name": "target",
-                 "face_normals": True, "material": {"type": "diffuse", "reflectance": refl}}]
+        objs = [
+            {
+                "type": "mesh",
+                "file": str(mesh_path),
+                "name": "target",
+                "face_normals": True,
+                "material": {"type": "diffuse", "reflectance": refl},
+            }
+        ]
         if self.kind in ("circles", "acircles"):
             flat = self.flat_points()
             centres = self.object_points()
             normals = self.surface_normal(flat[:, 0], flat[:, 1])
             for c, n in zip(centres, normals, strict=True):
-                objs.append({"type": "disk", "position": [float(v) for v in c], "scale": float(self.radius),
-                             "rotation_deg": [float(a) for a in _euler_for_normal(n)],
-                             "material": {"type": "diffuse", "reflectance": self.black}})
+                objs.append(
+                    {
+                        "type": "disk",
+                        "position": [float(v) for v in c],
+                        "scale": float(self.radius),
+                        "rotation_deg": [float(a) for a in _euler_for_normal(n)],
+                        "material": {"type": "diffuse", "reflectance": self.black},
+                    }
+                )
         return objs
 
     def to_truth(self) -> dict:
@@ -243,16 +255,24 @@ class Target:
         out = {
             "type": self.kind,
             "pattern_size": list(self.pattern_size),
-            "grid": {"cols": self.cols, "rows": self.rows,
-                     "meaning": {"checkerboard": "inner corners", "circles": "circles",
-                                 "acircles": "circles (OpenCV asymmetric grid)",
-                                 "charuco": "squares (OpenCV CharucoBoard size)"}[self.kind]},
+            "grid": {
+                "cols": self.cols,
+                "rows": self.rows,
+                "meaning": {
+                    "checkerboard": "inner corners",
+                    "circles": "circles",
+                    "acircles": "circles (OpenCV asymmetric grid)",
+                    "charuco": "squares (OpenCV CharucoBoard size)",
+                }[self.kind],
+            },
             "square_size_m": self.square_m,
             "border_squares": self.border,
             "sheet_extent_m": [x0, y0, x1, y1],
             "reflectance": {"black": self.black, "white": self.white},
             "flat": self.is_flat,
-            "bend_m": self.bend_m, "wave_m": self.wave_m, "wave_period_m": self.wave_period_m,
+            "bend_m": self.bend_m,
+            "wave_m": self.wave_m,
+            "wave_period_m": self.wave_period_m,
             "frame": "x along columns, y along rows (down the page), z into the board; metres",
             "object_points": self.object_points().tolist(),
             "point_ids": self.ids().tolist(),
@@ -277,13 +297,22 @@ def target_from_dict(d: dict) -> Target:
             raise unknown_key_error(None, "calib.target.", k, TARGET_FIELDS)
     d = {**{k: f.default for k, f in TARGET_FIELDS.items()}, **d}  # the defaults: calib.config.TARGET_FIELDS
     mm = 1e-3
-    kw = dict(kind=d["type"], cols=int(d["cols"]), rows=int(d["rows"]),
-              square_m=float(d["square_mm"]) * mm, border=int(d["border"]),
-              dictionary=str(d["dictionary"]), bits_per_square=int(d["bits_per_square"]),
-              radius_m=float(d["radius_mm"]) * mm if d["radius_mm"] is not None else None,
-              black=float(d["black"]), white=float(d["white"]),
-              bend_m=float(d["bend_mm"]) * mm, wave_m=float(d["wave_mm"]) * mm,
-              wave_period_m=float(d["wave_period_mm"]) * mm, subdiv=int(d["subdiv"]))
+    kw = dict(
+        kind=d["type"],
+        cols=int(d["cols"]),
+        rows=int(d["rows"]),
+        square_m=float(d["square_mm"]) * mm,
+        border=int(d["border"]),
+        dictionary=str(d["dictionary"]),
+        bits_per_square=int(d["bits_per_square"]),
+        radius_m=float(d["radius_mm"]) * mm if d["radius_mm"] is not None else None,
+        black=float(d["black"]),
+        white=float(d["white"]),
+        bend_m=float(d["bend_mm"]) * mm,
+        wave_m=float(d["wave_mm"]) * mm,
+        wave_period_m=float(d["wave_period_mm"]) * mm,
+        subdiv=int(d["subdiv"]),
+    )
     return Target(**kw)
 
 
@@ -314,8 +343,9 @@ def write_board_obj(path: Path, target: Target) -> None:
     U = (X - x0) / (x1 - x0)
     V = (Y - y0) / (y1 - y0)
     lines = ["# lenssim calibration target (target frame, metres)"]
-    lines += [f"v {float(x)!r} {float(y)!r} {float(z)!r}"
-              for x, y, z in zip(X.ravel(), Y.ravel(), Z.ravel(), strict=True)]
+    lines += [
+        f"v {float(x)!r} {float(y)!r} {float(z)!r}" for x, y, z in zip(X.ravel(), Y.ravel(), Z.ravel(), strict=True)
+    ]
     lines += [f"vt {float(u)!r} {float(v)!r}" for u, v in zip(U.ravel(), V.ravel(), strict=True)]
     nx = len(xs)
     for j in range(len(ys) - 1):
@@ -347,6 +377,7 @@ def _cv2():
     try:
         import cv2
     except ImportError:  # pragma: no cover
-        raise ConfigError(None, "target", "ChArUco targets and verification need OpenCV: "
-                                          "pip install opencv-python-headless") from None
+        raise ConfigError(
+            None, "target", "ChArUco targets and verification need OpenCV: pip install opencv-python-headless"
+        ) from None
     return cv2

@@ -110,8 +110,9 @@ def view_images(folder: Path, view: dict, detect_on: str = "png", linear: bool =
         path = folder / view["image"]
         return load_gray(path), (load_png_linear(path) if linear else None)
     if not view.get("exr"):
-        raise UserError(f"{folder}: view {view.get('index')} has no EXR (the dataset was made with --no-exr); "
-                        "detect on the PNG")
+        raise UserError(
+            f"{folder}: view {view.get('index')} has no EXR (the dataset was made with --no-exr); detect on the PNG"
+        )
     plane = load_linear_plane(folder / view["exr"])
     return stretch_to_8bit(plane), (plane if linear else None)
 
@@ -147,8 +148,15 @@ def detect(gray, target: dict, refine_image=None):
         return (c.reshape(-1, 2).astype(np.float64), None) if ok else (None, None)
     from lenssim.calib.targets import target_from_dict
 
-    t = target_from_dict({"type": "charuco", "cols": target["grid"]["cols"], "rows": target["grid"]["rows"],
-                          "square_mm": target["square_size_m"] * 1e3, "dictionary": target["aruco_dictionary"]})
+    t = target_from_dict(
+        {
+            "type": "charuco",
+            "cols": target["grid"]["cols"],
+            "rows": target["grid"]["rows"],
+            "square_mm": target["square_size_m"] * 1e3,
+            "dictionary": target["aruco_dictionary"],
+        }
+    )
     detector = cv2.aruco.CharucoDetector(t.charuco_board())
     cc, ci, _, _ = detector.detectBoard(gray)
     if ci is None or len(ci) < 6:
@@ -180,13 +188,17 @@ def calib_flags(dist_true, dist_model="auto"):
         # the truth has no tangential terms: fitting them anyway trades them against cx, cy
         # (a lens system's fit gives them as rounding noise: its lens is symmetric about cx, cy)
         flags |= cv2.CALIB_ZERO_TANGENT_DIST
-    names = {"k1k2": ["k1", "k2", "p1", "p2"], "k3": ["k1", "k2", "p1", "p2", "k3"],
-             "rational": ["k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6"]}[dist_model]
+    names = {
+        "k1k2": ["k1", "k2", "p1", "p2"],
+        "k3": ["k1", "k2", "p1", "p2", "k3"],
+        "rational": ["k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6"],
+    }[dist_model]
     return flags, names, dist_model
 
 
-def verify_camera(folder: Path, data: dict, cam: dict, dist_model="auto", max_views=None, detect_on="png",
-                  refine="saddle") -> dict:
+def verify_camera(
+    folder: Path, data: dict, cam: dict, dist_model="auto", max_views=None, detect_on="png", refine="saddle"
+) -> dict:
     cv2 = _cv2()
     target = data["target"]
     refine = refine if target["type"] == "checkerboard" else "none"  # X-junction saddles: checkerboards only
@@ -207,8 +219,9 @@ def verify_camera(folder: Path, data: dict, cam: dict, dist_model="auto", max_vi
         objp.append(obj[idx].astype(np.float32))
         imgp.append(pts.astype(np.float32))
         used.append(v["index"])
-        view_stats.append({"index": v["index"], "detected": int(len(pts)), "mean_px": float(e.mean()),
-                           "max_px": float(e.max())})
+        view_stats.append(
+            {"index": v["index"], "detected": int(len(pts)), "mean_px": float(e.mean()), "max_px": float(e.max())}
+        )
     if not errs:
         raise UserError(f"{folder}: the target was detected in no image")
     all_e = np.concatenate(errs)
@@ -221,27 +234,57 @@ def verify_camera(folder: Path, data: dict, cam: dict, dist_model="auto", max_vi
         flags |= cv2.CALIB_USE_INTRINSIC_GUESS
         K0 = np.array([[W, 0, W / 2 - 0.5], [0, W, H / 2 - 0.5], [0, 0, 1]], np.float64)
     crit = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 200, 1e-12)
-    rms, K, dist, rvecs, tvecs = cv2.calibrateCamera(objp, imgp, (int(W), int(H)), K0, None, flags=flags,
-                                                     criteria=crit)
+    rms, K, dist, rvecs, tvecs = cv2.calibrateCamera(objp, imgp, (int(W), int(H)), K0, None, flags=flags, criteria=crit)
     dist = dist.ravel()
     rows = []
-    for name, true, est in (("fx", K_true[0, 0], K[0, 0]), ("fy", K_true[1, 1], K[1, 1]),
-                            ("cx", K_true[0, 2], K[0, 2]), ("cy", K_true[1, 2], K[1, 2])):
-        rows.append({"param": name, "truth": float(true), "estimate": float(est), "error": float(est - true),
-                     "relative": float((est - true) / true) if true else None})
+    for name, true, est in (
+        ("fx", K_true[0, 0], K[0, 0]),
+        ("fy", K_true[1, 1], K[1, 1]),
+        ("cx", K_true[0, 2], K[0, 2]),
+        ("cy", K_true[1, 2], K[1, 2]),
+    ):
+        rows.append(
+            {
+                "param": name,
+                "truth": float(true),
+                "estimate": float(est),
+                "error": float(est - true),
+                "relative": float((est - true) / true) if true else None,
+            }
+        )
     order = ["k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6"]
     for name in names:
         i = order.index(name)
         true = dist_true[i] if i < len(dist_true) else 0.0
         est = float(dist[i]) if i < len(dist) else 0.0
-        rows.append({"param": name, "truth": float(true), "estimate": est, "error": est - float(true),
-                     "relative": (est - true) / true if abs(true) >= NUMERICALLY_ZERO else None})
-    out = {"camera": cam["index"], "views_detected": len(used), "views": len(cam["views"][:max_views]),
-           "points": int(len(all_e)), "detection_mean_px": float(all_e.mean()), "detection_max_px": float(all_e.max()),
-           "rms_px": float(rms), "dist_model": model, "detected_on": detect_on, "refined": refine, "table": rows,
-           "K": K.tolist(),
-           "dist": dist.tolist(),
-           "per_view": view_stats, "_obj": objp, "_img": imgp, "_used": used}
+        rows.append(
+            {
+                "param": name,
+                "truth": float(true),
+                "estimate": est,
+                "error": est - float(true),
+                "relative": (est - true) / true if abs(true) >= NUMERICALLY_ZERO else None,
+            }
+        )
+    out = {
+        "camera": cam["index"],
+        "views_detected": len(used),
+        "views": len(cam["views"][:max_views]),
+        "points": int(len(all_e)),
+        "detection_mean_px": float(all_e.mean()),
+        "detection_max_px": float(all_e.max()),
+        "rms_px": float(rms),
+        "dist_model": model,
+        "detected_on": detect_on,
+        "refined": refine,
+        "table": rows,
+        "K": K.tolist(),
+        "dist": dist.tolist(),
+        "per_view": view_stats,
+        "_obj": objp,
+        "_img": imgp,
+        "_used": used,
+    }
     fit = _lens_system_fit(cam)
     if fit is not None:
         out["lens_system_models"] = lens_system_models(objp, imgp, (int(W), int(H)), K_true, fit, K0, crit)
@@ -249,8 +292,11 @@ def verify_camera(folder: Path, data: dict, cam: dict, dist_model="auto", max_vi
 
 
 #: OpenCV's models for a lens system: coefficient count → calibrateCamera flags (by name).
-LENS_SYSTEM_MODELS = {"opencv5": ((), 5), "opencv8": (("CALIB_RATIONAL_MODEL",), 8),
-                      "opencv14": (("CALIB_RATIONAL_MODEL", "CALIB_THIN_PRISM_MODEL", "CALIB_TILTED_MODEL"), 14)}
+LENS_SYSTEM_MODELS = {
+    "opencv5": ((), 5),
+    "opencv8": (("CALIB_RATIONAL_MODEL",), 8),
+    "opencv14": (("CALIB_RATIONAL_MODEL", "CALIB_THIN_PRISM_MODEL", "CALIB_TILTED_MODEL"), 14),
+}
 
 
 def _lens_system_fit(cam: dict):
@@ -273,15 +319,26 @@ def lens_system_models(objp, imgp, size, K_true, fit: dict, K0=None, crit=None) 
             flags |= getattr(cv2, f)
         if K0 is not None:
             flags |= cv2.CALIB_USE_INTRINSIC_GUESS
-        rms, K, dist, _, _ = cv2.calibrateCamera(objp, imgp, size, None if K0 is None else K0.copy(), None,
-                                                 flags=flags, criteria=crit)
+        rms, K, dist, _, _ = cv2.calibrateCamera(
+            objp, imgp, size, None if K0 is None else K0.copy(), None, flags=flags, criteria=crit
+        )
         truth = fit.get(name) or {}
-        rows.append({"model": name, "coefficients": n, "rms_px": float(rms), "dist": dist.ravel()[:n].tolist(),
-                     "K": K.tolist(), "fx_error": float(K[0, 0] - K_true[0, 0]),
-                     "fy_error": float(K[1, 1] - K_true[1, 1]), "cx_error": float(K[0, 2] - K_true[0, 2]),
-                     "cy_error": float(K[1, 2] - K_true[1, 2]),
-                     "truth_fit_rms_px": truth.get("rms_px"), "truth_fit_max_px": truth.get("max_px"),
-                     "truth_fit_dist": truth.get("dist_coeffs")})
+        rows.append(
+            {
+                "model": name,
+                "coefficients": n,
+                "rms_px": float(rms),
+                "dist": dist.ravel()[:n].tolist(),
+                "K": K.tolist(),
+                "fx_error": float(K[0, 0] - K_true[0, 0]),
+                "fy_error": float(K[1, 1] - K_true[1, 1]),
+                "cx_error": float(K[0, 2] - K_true[0, 2]),
+                "cy_error": float(K[1, 2] - K_true[1, 2]),
+                "truth_fit_rms_px": truth.get("rms_px"),
+                "truth_fit_max_px": truth.get("max_px"),
+                "truth_fit_dist": truth.get("dist_coeffs"),
+            }
+        )
     return rows
 
 
@@ -291,8 +348,11 @@ def _numbers(value, shape: tuple, what: str, where, finite: bool = True) -> np.n
         arr = np.asarray(value, np.float64)
     except (TypeError, ValueError):
         raise where(f"must be {what} (got {value!r:.80})") from None
-    if arr.ndim != len(shape) or any(n not in (-1, m) for n, m in zip(shape, arr.shape, strict=True)) or \
-            (finite and not np.isfinite(arr).all()):
+    if (
+        arr.ndim != len(shape)
+        or any(n not in (-1, m) for n, m in zip(shape, arr.shape, strict=True))
+        or (finite and not np.isfinite(arr).all())
+    ):
         raise where(f"must be {what} (got {value!r:.80})")
     return arr
 
@@ -313,16 +373,25 @@ def _check_dataset(path, data: dict) -> None:
     kinds = ("checkerboard", "circles", "acircles", "charuco")
     if target.get("type") not in kinds:
         raise ConfigError(src, "target.type", f"must be one of {', '.join(kinds)} (got {target.get('type')!r:.40})")
-    size = _numbers(target.get("pattern_size"), (2,), "[cols, rows]: two whole numbers 2..1000",
-                    at("target.pattern_size"))
+    size = _numbers(
+        target.get("pattern_size"), (2,), "[cols, rows]: two whole numbers 2..1000", at("target.pattern_size")
+    )
     if not all(v == int(v) and 2 <= v <= 1000 for v in size):
         raise ConfigError(src, "target.pattern_size", f"must be two whole numbers 2..1000 (got {size.tolist()})")
-    n_points = len(_numbers(target.get("object_points"), (-1, 3), "a list of [x, y, z] board points in metres",
-                            at("target.object_points")))
+    n_points = len(
+        _numbers(
+            target.get("object_points"),
+            (-1, 3),
+            "a list of [x, y, z] board points in metres",
+            at("target.object_points"),
+        )
+    )
     if target["type"] == "charuco":
         grid = target.get("grid")
-        if not (isinstance(grid, dict) and all(isinstance(grid.get(k), int) and 3 <= grid[k] <= 1000
-                                               for k in ("cols", "rows"))):
+        if not (
+            isinstance(grid, dict)
+            and all(isinstance(grid.get(k), int) and 3 <= grid[k] <= 1000 for k in ("cols", "rows"))
+        ):
             raise ConfigError(src, "target.grid", f"must hold whole numbers cols and rows 3..1000 (got {grid!r:.80})")
         if not isinstance(target.get("aruco_dictionary"), str):
             raise ConfigError(src, "target.aruco_dictionary", "must be an OpenCV ArUco dictionary name")
@@ -348,8 +417,12 @@ def _check_dataset(path, data: dict) -> None:
             w = f"{c}.views[{v}]"
             if not isinstance(view.get("index"), int) or isinstance(view.get("index"), bool):
                 raise ConfigError(src, f"{w}.index", f"must be a whole number (got {view.get('index')!r:.40})")
-            _numbers(view.get("image_points"), (n_points, 2), f"a list of {n_points} [u, v] pixel positions, one per "
-                                                              "board point", at(f"{w}.image_points"))
+            _numbers(
+                view.get("image_points"),
+                (n_points, 2),
+                f"a list of {n_points} [u, v] pixel positions, one per board point",
+                at(f"{w}.image_points"),
+            )
             vis = view.get("visible")
             if not (isinstance(vis, list) and len(vis) == n_points and all(isinstance(b, bool) for b in vis)):
                 raise ConfigError(src, f"{w}.visible", f"must be a list of {n_points} true/false, one per board point")
@@ -372,7 +445,7 @@ def read_dataset(path) -> dict:
     except RecursionError:
         raise UserError(f"{path}: not a JSON file ({inputfile.NESTED_TOO_DEEPLY})") from None
     if not isinstance(data, dict) or not str(data.get("format", "")).startswith("lenssim-calib-dataset/"):
-        raise UserError(f"{path}: not a lenssim calib dataset (no \"format\": \"lenssim-calib-dataset/1\")")
+        raise UserError(f'{path}: not a lenssim calib dataset (no "format": "lenssim-calib-dataset/1")')
     cams = data.get("cameras")
     if not isinstance(cams, list) or not cams:
         raise UserError(f"{path}: cameras: must be a non-empty list")
@@ -433,16 +506,34 @@ def stereo_check(data, r0, rj) -> dict:
     size = tuple(int(x) for x in cam0["image_size"])
     crit = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 200, 1e-12)
     rms, _, _, _, _, R, T, _, _ = cv2.stereoCalibrate(
-        obj, p0, pj, np.asarray(r0["K"]), np.asarray(r0["dist"]), np.asarray(rj["K"]), np.asarray(rj["dist"]),
-        size, flags=cv2.CALIB_FIX_INTRINSIC, criteria=crit)
+        obj,
+        p0,
+        pj,
+        np.asarray(r0["K"]),
+        np.asarray(r0["dist"]),
+        np.asarray(rj["K"]),
+        np.asarray(rj["dist"]),
+        size,
+        flags=cv2.CALIB_FIX_INTRINSIC,
+        criteria=crit,
+    )
     R_true = np.asarray(camj["R_from_cam0"])
     T_true = np.asarray(camj["T_from_cam0"])
     cosang = (np.trace(R.T @ R_true) - 1) / 2
     b_true, b_est = float(np.linalg.norm(T_true)), float(np.linalg.norm(T))
-    return {"pair": [0, j], "views": len(obj), "rms_px": float(rms), "R": R.tolist(), "T": T.ravel().tolist(),
-            "R_true": R_true.tolist(), "T_true": T_true.tolist(), "baseline_true_m": b_true,
-            "baseline_est_m": b_est, "baseline_rel_error": (b_est - b_true) / b_true if b_true else None,
-            "rotation_error_deg": float(np.degrees(np.arccos(np.clip(cosang, -1, 1))))}
+    return {
+        "pair": [0, j],
+        "views": len(obj),
+        "rms_px": float(rms),
+        "R": R.tolist(),
+        "T": T.ravel().tolist(),
+        "R_true": R_true.tolist(),
+        "T_true": T_true.tolist(),
+        "baseline_true_m": b_true,
+        "baseline_est_m": b_est,
+        "baseline_rel_error": (b_est - b_true) / b_true if b_true else None,
+        "rotation_error_deg": float(np.degrees(np.arccos(np.clip(cosang, -1, 1)))),
+    }
 
 
 def dlt_check(data, cam, view_index=0) -> dict:
@@ -466,48 +557,69 @@ def dlt_check(data, cam, view_index=0) -> dict:
         H = dlt.estimate_homography(X[:, :2], x)
         H_true = K @ np.column_stack([R[:, 0], R[:, 1], t])
         H_true = H_true / H_true[2, 2]
-        return {"view": view_index, "kind": "homography (planar target: the 11-parameter DLT is degenerate)",
-                "relative_error": float(np.linalg.norm(H - H_true) / np.linalg.norm(H_true)),
-                "reprojection_max_px": float(dlt.reprojection_error(H, X[:, :2], x).max()),
-                "estimate": H.tolist(), "truth": H_true.tolist()}
+        return {
+            "view": view_index,
+            "kind": "homography (planar target: the 11-parameter DLT is degenerate)",
+            "relative_error": float(np.linalg.norm(H - H_true) / np.linalg.norm(H_true)),
+            "reprojection_max_px": float(dlt.reprojection_error(H, X[:, :2], x).max()),
+            "estimate": H.tolist(),
+            "truth": H_true.tolist(),
+        }
     P = dlt.estimate_projection(X, x)
     Pn = P_true / P_true[2, 3]
-    return {"view": view_index, "kind": "projection matrix P (11 parameters, P[2,3] = 1)",
-            "relative_error": float(np.linalg.norm(P - Pn) / np.linalg.norm(Pn)),
-            "reprojection_max_px": float(dlt.reprojection_error(P, X, x).max()),
-            "estimate": P.tolist(), "truth": Pn.tolist()}
+    return {
+        "view": view_index,
+        "kind": "projection matrix P (11 parameters, P[2,3] = 1)",
+        "relative_error": float(np.linalg.norm(P - Pn) / np.linalg.norm(Pn)),
+        "reprojection_max_px": float(dlt.reprojection_error(P, X, x).max()),
+        "estimate": P.tolist(),
+        "truth": Pn.tolist(),
+    }
 
 
 def format_report(rep: dict) -> str:
     lines = []
     for r in rep["cameras"]:
-        lines.append(f"camera {r['camera']}: target detected in {r['views_detected']}/{r['views']} views, "
-                     f"{r['points']} points{'' if r.get('refined', 'none') == 'none' else ' (saddle-refined)'}; "
-                     f"detected vs. true: mean {r['detection_mean_px']:.4f} px, "
-                     f"max {r['detection_max_px']:.4f} px")
+        lines.append(
+            f"camera {r['camera']}: target detected in {r['views_detected']}/{r['views']} views, "
+            f"{r['points']} points{'' if r.get('refined', 'none') == 'none' else ' (saddle-refined)'}; "
+            f"detected vs. true: mean {r['detection_mean_px']:.4f} px, "
+            f"max {r['detection_max_px']:.4f} px"
+        )
         lines.append(f"  cv2.calibrateCamera ({r['dist_model']}): RMS reprojection {r['rms_px']:.4f} px")
         lines.append(f"  {'param':<6} {'truth':>14} {'estimate':>14} {'error':>12} {'relative':>10}")
         for row in r["table"]:
             rel = f"{100 * row['relative']:+.4f}%" if row["relative"] is not None else "—"
-            lines.append(f"  {row['param']:<6} {row['truth']:>14.6f} {row['estimate']:>14.6f} "
-                         f"{row['error']:>+12.6f} {rel:>10}")
+            lines.append(
+                f"  {row['param']:<6} {row['truth']:>14.6f} {row['estimate']:>14.6f} {row['error']:>+12.6f} {rel:>10}"
+            )
         if r.get("lens_system_models"):
-            lines.append("  lens system: how well each OpenCV model fits (truth fit: K fixed, G chief rays over the "
-                         "whole field; calibration: cv2.calibrateCamera on the detections)")
-            lines.append(f"  {'model':<9} {'fit RMS px':>11} {'fit max px':>11} {'calib RMS px':>13} "
-                         f"{'fx error':>10} {'cx error':>10}")
+            lines.append(
+                "  lens system: how well each OpenCV model fits (truth fit: K fixed, G chief rays over the "
+                "whole field; calibration: cv2.calibrateCamera on the detections)"
+            )
+            lines.append(
+                f"  {'model':<9} {'fit RMS px':>11} {'fit max px':>11} {'calib RMS px':>13} "
+                f"{'fx error':>10} {'cx error':>10}"
+            )
             for m in r["lens_system_models"]:
                 fit_rms = "—" if m["truth_fit_rms_px"] is None else f"{m['truth_fit_rms_px']:.3e}"
                 fit_max = "—" if m["truth_fit_max_px"] is None else f"{m['truth_fit_max_px']:.3e}"
-                lines.append(f"  {m['model']:<9} {fit_rms:>11} {fit_max:>11} {m['rms_px']:>13.5f} "
-                             f"{m['fx_error']:>+10.4f} {m['cx_error']:>+10.4f}")
+                lines.append(
+                    f"  {m['model']:<9} {fit_rms:>11} {fit_max:>11} {m['rms_px']:>13.5f} "
+                    f"{m['fx_error']:>+10.4f} {m['cx_error']:>+10.4f}"
+                )
     for s in rep["stereo"]:
-        lines.append(f"stereo cam0–cam{s['pair'][1]} (cv2.stereoCalibrate, {s['views']} views): "
-                     f"RMS {s['rms_px']:.4f} px; "
-                     f"baseline truth {s['baseline_true_m']:.6f} m, estimate {s['baseline_est_m']:.6f} m "
-                     f"({100 * s['baseline_rel_error']:+.4f}%); rotation error {s['rotation_error_deg']:.4f}°")
+        lines.append(
+            f"stereo cam0–cam{s['pair'][1]} (cv2.stereoCalibrate, {s['views']} views): "
+            f"RMS {s['rms_px']:.4f} px; "
+            f"baseline truth {s['baseline_true_m']:.6f} m, estimate {s['baseline_est_m']:.6f} m "
+            f"({100 * s['baseline_rel_error']:+.4f}%); rotation error {s['rotation_error_deg']:.4f}°"
+        )
     d = rep.get("dlt")
     if d:
-        lines.append(f"DLT (view {d['view']}, {d['kind']}): relative error {d['relative_error']:.2e}, "
-                     f"max reprojection {d['reprojection_max_px']:.2e} px")
+        lines.append(
+            f"DLT (view {d['view']}, {d['kind']}): relative error {d['relative_error']:.2e}, "
+            f"max reprojection {d['reprojection_max_px']:.2e} px"
+        )
     return "\n".join(lines)

@@ -54,8 +54,11 @@ def rotation_look_at(position, target, up) -> np.ndarray:
     up_perp = up_dir - np.dot(up_dir, z_axis) * z_axis
     n_up = float(np.linalg.norm(up_perp))
     if n_up < 1e-9:
-        raise LookAtError("up", f"is parallel to the viewing direction look_at − position (up {up.tolist()}, "
-                                f"direction {z_axis.round(6).tolist()})")
+        raise LookAtError(
+            "up",
+            f"is parallel to the viewing direction look_at − position (up {up.tolist()}, "
+            f"direction {z_axis.round(6).tolist()})",
+        )
     y_axis = -up_perp / n_up  # image y points down
     x_axis = np.cross(y_axis, z_axis)
     return np.stack([x_axis, y_axis, z_axis])

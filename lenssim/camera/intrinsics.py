@@ -20,6 +20,3 @@ def intrinsics_matrix(fx, fy, cx, cy, skew=0.0) -> np.ndarray:
 def centred_principal_point(width: int, height: int) -> tuple[float, float]:
     """(cx, cy) of an ideally centred sensor: ((W − 1)/2, (H − 1)/2) in OpenCV pixels."""
     return (width - 1) / 2.0, (height - 1) / 2.0
-
-
-

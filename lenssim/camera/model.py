@@ -164,8 +164,11 @@ class Camera:
             "focal_length_m": self.focal_length_m,
             "sensor_distance_m": self.sensor_distance_m,
             "pixel_pitch_m": list(self.pixel_pitch_m) if self.pixel_pitch_m else None,
-            "sensor_size_m": ([self.pixel_pitch_m[0] * self.width, self.pixel_pitch_m[1] * self.height]
-                              if self.pixel_pitch_m else None),
+            "sensor_size_m": (
+                [self.pixel_pitch_m[0] * self.width, self.pixel_pitch_m[1] * self.height]
+                if self.pixel_pitch_m
+                else None
+            ),
             "f_number": self.f_number,
             "aperture_diameter_m": self.aperture_diameter_m,
             "focus_distance_m": self.focus_distance_m,
@@ -208,14 +211,21 @@ def camera_from_truth(truth: dict) -> Camera:
     pitch = phys.get("pixel_pitch_m")
     scale = phys.get("affine_scale_px_per_m")
     return Camera(
-        model=cam["model"], width=int(cam["image_size"][0]), height=int(cam["image_size"][1]),
-        K=np.asarray(cam["K"], np.float64), rotation=np.asarray(cam["R"], np.float64),
+        model=cam["model"],
+        width=int(cam["image_size"][0]),
+        height=int(cam["image_size"][1]),
+        K=np.asarray(cam["K"], np.float64),
+        rotation=np.asarray(cam["R"], np.float64),
         translation=np.asarray(cam["t"], np.float64),
-        focal_length_m=phys.get("focal_length_m"), pixel_pitch_m=tuple(pitch) if pitch else None,
-        f_number=phys.get("f_number"), aperture_diameter_m=phys.get("aperture_diameter_m"),
-        focus_distance_m=phys.get("focus_distance_m"), sensor_distance_m=phys.get("sensor_distance_m"),
+        focal_length_m=phys.get("focal_length_m"),
+        pixel_pitch_m=tuple(pitch) if pitch else None,
+        f_number=phys.get("f_number"),
+        aperture_diameter_m=phys.get("aperture_diameter_m"),
+        focus_distance_m=phys.get("focus_distance_m"),
+        sensor_distance_m=phys.get("sensor_distance_m"),
         aperture_blades=int(phys.get("aperture_blades") or 0),
         aperture_rotation_rad=float(phys.get("aperture_rotation_rad") or 0.0),
-        reference_depth_m=phys.get("reference_depth_m"), affine_scale=tuple(scale) if scale else None,
+        reference_depth_m=phys.get("reference_depth_m"),
+        affine_scale=tuple(scale) if scale else None,
         pinhole_diameter_m=float(phys.get("pinhole_diameter_m") or 0.0),
     )

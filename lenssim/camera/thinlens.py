@@ -23,8 +23,6 @@ def sensor_distance(focal_length_m, focus_distance_m):
     return out if out.shape else float(out)
 
 
-
-
 def aperture_diameter(focal_length_m, f_number):
     """Entrance-pupil diameter A = f / N (metres)."""
     return float(focal_length_m) / float(f_number)

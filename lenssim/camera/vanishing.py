@@ -65,13 +65,22 @@ def truth_block(P, is_affine: bool, directions=(), ground_normal=(0.0, 1.0, 0.0)
     points = []
     for name, d in named:
         hom, pixel = vanishing_point(M, d)
-        points.append({"name": name, "direction": [float(x) for x in d], "homogeneous": hom.tolist(),
-                       "pixel": None if pixel is None else pixel.tolist()})
+        points.append(
+            {
+                "name": name,
+                "direction": [float(x) for x in d],
+                "homogeneous": hom.tolist(),
+                "pixel": None if pixel is None else pixel.tolist(),
+            }
+        )
     if is_affine:
         line = np.array([0.0, 0.0, 1.0])
     else:
         line = vanishing_line(M, ground_normal)
-    horizon = {"normal": [float(x) for x in ground_normal], "line": line.tolist(),
-               "definition": "l = (K·R)^-T·n, scaled so l0² + l1² = 1: l·(u, v, 1) = 0 on the line, "
-                             "else the signed distance in px; (0, 0, 1): at infinity"}
+    horizon = {
+        "normal": [float(x) for x in ground_normal],
+        "line": line.tolist(),
+        "definition": "l = (K·R)^-T·n, scaled so l0² + l1² = 1: l·(u, v, 1) = 0 on the line, "
+        "else the signed distance in px; (0, 0, 1): at infinity",
+    }
     return {"vanishing_points": points, "horizon": horizon}

@@ -12,30 +12,59 @@ from lenssim.commands import flags
 
 def add_parser(sub) -> None:
     p = sub.add_parser(
-        "batch", help="render a sweep file (many frames, resumable, local or Dask)",
+        "batch",
+        help="render a sweep file (many frames, resumable, local or Dask)",
         description="Render every frame of SWEEP (a TOML sweep file: base scene, [set] overrides, grid/zip/"
-                    "random axes, a frame-name template) into DIR with <frame>.exr/.png/.json and "
-                    "manifest.jsonl. Exit status: 0 all frames ok, 1 some frames failed (see the "
-                    "manifest), 2 bad input.")
+        "random axes, a frame-name template) into DIR with <frame>.exr/.png/.json and "
+        "manifest.jsonl. Exit status: 0 all frames ok, 1 some frames failed (see the "
+        "manifest), 2 bad input.",
+    )
     p.add_argument("sweep", help="sweep file (TOML)")
-    p.add_argument("-o", "--output", metavar="DIR", type=flags.output_path,
-                   help="batch folder (default: renders/<sweep file stem>); "
-                   "with --scheduler it must be a path every worker shares")
-    p.add_argument("--workers", type=int, default=1, metavar="N",
-                   help="local worker processes (default 1: this process renders, Dr.Jit uses every core)")
+    p.add_argument(
+        "-o",
+        "--output",
+        metavar="DIR",
+        type=flags.output_path,
+        help="batch folder (default: renders/<sweep file stem>); "
+        "with --scheduler it must be a path every worker shares",
+    )
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        metavar="N",
+        help="local worker processes (default 1: this process renders, Dr.Jit uses every core)",
+    )
     p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler, e.g. tcp://HOST:8786")
-    p.add_argument("--engine", default="auto", choices=["auto", "inline", "processes", "dask"],
-                   help="auto: inline for 1 worker, a process pool for more, Dask with --scheduler; "
-                        "dask without --scheduler starts a local Dask cluster of N workers")
-    p.add_argument("--resume", action="store_true",
-                   help="finish a batch in DIR: keep frames whose files match the manifest, render the rest")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="fix a scene key for every frame, as the sweep's [set] does (repeatable; "
-                        "e.g. --set render.spp=64); a key the axes vary is refused")
+    p.add_argument(
+        "--engine",
+        default="auto",
+        choices=["auto", "inline", "processes", "dask"],
+        help="auto: inline for 1 worker, a process pool for more, Dask with --scheduler; "
+        "dask without --scheduler starts a local Dask cluster of N workers",
+    )
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="finish a batch in DIR: keep frames whose files match the manifest, render the rest",
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="fix a scene key for every frame, as the sweep's [set] does (repeatable; "
+        "e.g. --set render.spp=64); a key the axes vary is refused",
+    )
     p.add_argument("--dry-run", action="store_true", help="list the frames and exit")
     flags.add_progress(p)
-    p.add_argument("--log-interval-s", type=float, default=10.0, metavar="S",
-                   help="seconds between plain progress lines (default 10)")
+    p.add_argument(
+        "--log-interval-s",
+        type=float,
+        default=10.0,
+        metavar="S",
+        help="seconds between plain progress lines (default 10)",
+    )
     p.add_argument("--chunk", type=int, metavar="K", help="frames per task (default: automatic)")
     p.add_argument("--quiet", action="store_true", help="no summary line")
     p.set_defaults(func=run)
@@ -85,14 +114,25 @@ def run(args: argparse.Namespace) -> int:
     if threading.current_thread() is threading.main_thread():  # signals can only be set there
         old = {sig: signal.signal(sig, _interrupt) for sig in (signal.SIGTERM, signal.SIGINT)}
     try:
-        res = engine.run_batch(sweep, args.output, workers=args.workers, scheduler=args.scheduler,
-                               resume=args.resume, engine=args.engine, progress=args.progress,
-                               log_interval=args.log_interval_s, chunk=args.chunk)
+        res = engine.run_batch(
+            sweep,
+            args.output,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            resume=args.resume,
+            engine=args.engine,
+            progress=args.progress,
+            log_interval=args.log_interval_s,
+            chunk=args.chunk,
+        )
     finally:
         for sig, handler in old.items():
             signal.signal(sig, handler)
     if not args.quiet:
         failed = f", {res.failed} failed (errors in the manifest)" if res.failed else ""
-        print(f"batch: {res.ok}/{res.total} frames ok{failed}; rendered {res.rendered} in {res.wall_s:.1f} s "
-              f"-> {res.out_dir}", file=sys.stderr)
+        print(
+            f"batch: {res.ok}/{res.total} frames ok{failed}; rendered {res.rendered} in {res.wall_s:.1f} s "
+            f"-> {res.out_dir}",
+            file=sys.stderr,
+        )
     return res.exit_code

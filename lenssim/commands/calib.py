@@ -1,7 +1,7 @@
 """``lenssim calib``: calibration datasets.
 
-    lenssim calib make FILE.toml [-o DIR] ...   render a dataset (images, dataset.json/.yml, colmap/)
-    lenssim calib verify DIR [--json]           detect, calibrate with OpenCV and compare with the truth
+lenssim calib make FILE.toml [-o DIR] ...   render a dataset (images, dataset.json/.yml, colmap/)
+lenssim calib verify DIR [--json]           detect, calibrate with OpenCV and compare with the truth
 """
 
 from __future__ import annotations
@@ -26,29 +26,39 @@ def _floats(text, n, flag):
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("calib", help="calibration datasets: render one (make) or check one with OpenCV (verify)",
-                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = sub.add_parser(
+        "calib",
+        help="calibration datasets: render one (make) or check one with OpenCV (verify)",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     calib_sub = p.add_subparsers(dest="calib_command", metavar="SUBCOMMAND")
     calib_sub.required = True
 
     m = calib_sub.add_parser(
-        "make", help="render a synthetic calibration dataset from a calibration file",
+        "make",
+        help="render a synthetic calibration dataset from a calibration file",
         description="Render a calibration dataset from FILE (a scene file with an optional [calib] table): "
-                    "images/NNNN.png (+ .exr, .json), dataset.json (exact truth), dataset.yml (cv2.FileStorage), "
-                    "colmap/ (cameras.txt, images.txt, points3D.txt); with [calib.motion] handheld = true (and a "
-                    "[camera.shutter]) the views lie along one hand-held trajectory (trajectory.csv), rendered with "
-                    "their shutter's per-line times, plus kalibr/ (cam0/<timestamp_ns>.png, imu0.csv, camchain.yaml, "
-                    "imu.yaml, target.yaml, README.txt: for kalibr_bagcreater --folder). Flags override the [calib] "
-                    "table.")
+        "images/NNNN.png (+ .exr, .json), dataset.json (exact truth), dataset.yml (cv2.FileStorage), "
+        "colmap/ (cameras.txt, images.txt, points3D.txt); with [calib.motion] handheld = true (and a "
+        "[camera.shutter]) the views lie along one hand-held trajectory (trajectory.csv), rendered with "
+        "their shutter's per-line times, plus kalibr/ (cam0/<timestamp_ns>.png, imu0.csv, camchain.yaml, "
+        "imu.yaml, target.yaml, README.txt: for kalibr_bagcreater --folder). Flags override the [calib] "
+        "table.",
+    )
     m.add_argument("file", metavar="FILE", help="calibration scene file (TOML)")
-    m.add_argument("-o", "--output", metavar="DIR", type=flags.output_path,
-                   help="dataset folder (default: renders/<FILE's stem>)")
+    m.add_argument(
+        "-o", "--output", metavar="DIR", type=flags.output_path, help="dataset folder (default: renders/<FILE's stem>)"
+    )
     m.add_argument("--views", type=int, help="number of views (default: calib.views or 20)")
     m.add_argument("--seed", type=int, help="pose-sampling seed (default: calib.seed or 0)")
     m.add_argument("--spp", type=int, help="samples per pixel (overrides render.spp)")
     m.add_argument("--target", choices=("checkerboard", "circles", "acircles", "charuco"), help="target type")
-    m.add_argument("--pattern-size", metavar="COLS,ROWS",
-                   help="inner corners / circles / charuco squares across and down (calib.target.cols, rows)")
+    m.add_argument(
+        "--pattern-size",
+        metavar="COLS,ROWS",
+        help="inner corners / circles / charuco squares across and down (calib.target.cols, rows)",
+    )
     m.add_argument("--square-mm", type=float, help="square size / circle spacing (mm)")
     m.add_argument("--bend-mm", type=float, help="non-flat target: parabolic bow amplitude (mm)")
     m.add_argument("--wave-mm", type=float, help="non-flat target: waviness amplitude (mm)")
@@ -57,25 +67,45 @@ def add_parser(sub) -> None:
     m.add_argument("--margin-px", type=float, help="free pixels around the target (default 20)")
     m.add_argument("--partial", type=float, help="fraction of views with the target partly outside (0..1)")
     m.add_argument("--no-exr", action="store_true", help="do not keep the linear EXR images")
-    m.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a scene key (repeatable)")
+    m.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a scene key (repeatable)",
+    )
     m.add_argument("--quiet", action="store_true", help="print only the summary")
     m.set_defaults(func=run_make)
 
     v = calib_sub.add_parser(
-        "verify", help="check a dataset with OpenCV: detections, calibrateCamera vs the truth",
+        "verify",
+        help="check a dataset with OpenCV: detections, calibrateCamera vs the truth",
         description="Detect the target in every image of DIR, compare the detections with dataset.json, run "
-                    "cv2.calibrateCamera (and stereoCalibrate for a rig) and print truth vs estimate "
-                    "(needs opencv-python-headless).")
+        "cv2.calibrateCamera (and stereoCalibrate for a rig) and print truth vs estimate "
+        "(needs opencv-python-headless).",
+    )
     v.add_argument("dir", metavar="DIR", help="the dataset folder (written by lenssim calib make)")
-    v.add_argument("--dist-model", default="auto", choices=("auto", "k1k2", "k3", "rational"),
-                   help="distortion model fitted by calibrateCamera (default auto: the truth's)")
-    v.add_argument("--detect-on", default="png", choices=("png", "exr"),
-                   help="detect in the sRGB PNG (default) or in the linear EXR (G, stretched to 8 bit: less "
-                        "corner bias from 64 spp on)")
-    v.add_argument("--refine", default="saddle", choices=("saddle", "none"),
-                   help="checkerboard corners: refine findChessboardCornersSB's to the saddle points of the "
-                        "smoothed linear image (default; the PNG decoded from sRGB, or the EXR), or none")
+    v.add_argument(
+        "--dist-model",
+        default="auto",
+        choices=("auto", "k1k2", "k3", "rational"),
+        help="distortion model fitted by calibrateCamera (default auto: the truth's)",
+    )
+    v.add_argument(
+        "--detect-on",
+        default="png",
+        choices=("png", "exr"),
+        help="detect in the sRGB PNG (default) or in the linear EXR (G, stretched to 8 bit: less "
+        "corner bias from 64 spp on)",
+    )
+    v.add_argument(
+        "--refine",
+        default="saddle",
+        choices=("saddle", "none"),
+        help="checkerboard corners: refine findChessboardCornersSB's to the saddle points of the "
+        "smoothed linear image (default; the PNG decoded from sRGB, or the EXR), or none",
+    )
     v.add_argument("--json", action="store_true", help="print the report as machine-readable JSON on stdout")
     v.set_defaults(func=run_verify)
 
@@ -107,17 +137,32 @@ def run_make(args: argparse.Namespace) -> int:
     if args.pattern_size:
         c, r = _floats(args.pattern_size, 2, "--pattern-size")
         target.update(cols=c, rows=r)  # whole numbers, checked with the [calib.target] schema
-    poses = {"max_tilt_deg": args.max_tilt_deg, "margin_px": args.margin_px, "partial_fraction": args.partial,
-             "distance_m": _floats(args.distance_m, 2, "--distance-m") if args.distance_m else None}
+    poses = {
+        "max_tilt_deg": args.max_tilt_deg,
+        "margin_px": args.margin_px,
+        "partial_fraction": args.partial,
+        "distance_m": _floats(args.distance_m, 2, "--distance-m") if args.distance_m else None,
+    }
     out = Path(args.output) if args.output else _default_output(args.file)
     stream = open("/dev/null", "w") if args.quiet else sys.stderr
-    data = dataset.build(args.file, out, views=args.views, seed=args.seed, target_overrides=target,
-                         pose_overrides=poses, scene_overrides=args.overrides, spp=args.spp,
-                         exr=False if args.no_exr else None, stream=stream)
+    data = dataset.build(
+        args.file,
+        out,
+        views=args.views,
+        seed=args.seed,
+        target_overrides=target,
+        pose_overrides=poses,
+        scene_overrides=args.overrides,
+        spp=args.spp,
+        exr=False if args.no_exr else None,
+        stream=stream,
+    )
     t = data["timing"]
-    print(f"calib: {len(data['cameras'])} camera(s) × {data['source']['views']} views into {out}: "
-          f"{t['per_view_s']:.2f} s per view, {t['total_s']:.1f} s in all; "
-          f"coverage {100 * data['coverage']['covered_fraction']:.0f} % of image cells")
+    print(
+        f"calib: {len(data['cameras'])} camera(s) × {data['source']['views']} views into {out}: "
+        f"{t['per_view_s']:.2f} s per view, {t['total_s']:.1f} s in all; "
+        f"coverage {100 * data['coverage']['covered_fraction']:.0f} % of image cells"
+    )
     if data["exports"]["colmap"] != "colmap/":
         print(f"calib: colmap/ {data['exports']['colmap']}", file=sys.stderr)
     for name, state in (data["exports"].get("kalibr") or {}).get("files", {}).items():

@@ -4,15 +4,17 @@ from __future__ import annotations
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("doctor", help="say which Mitsuba variant will run and why",
-                       description="Report the libLLVM found, where it came from ($DRJIT_LIBLLVM_PATH, a system "
-                                   "folder or a wheel in site-packages; never the current folder) and those "
-                                   "rejected, whether a CUDA GPU works, "
-                                   "and the Mitsuba variant lenssim will use. Exit status 1 if none can run.")
+    p = sub.add_parser(
+        "doctor",
+        help="say which Mitsuba variant will run and why",
+        description="Report the libLLVM found, where it came from ($DRJIT_LIBLLVM_PATH, a system "
+        "folder or a wheel in site-packages; never the current folder) and those "
+        "rejected, whether a CUDA GPU works, "
+        "and the Mitsuba variant lenssim will use. Exit status 1 if none can run.",
+    )
     p.add_argument("--variant", default="auto", help="check a specific variant instead of 'auto'")
     p.add_argument("--spectral", action="store_true", help="check the spectral variants")
-    p.add_argument("--render-check", action="store_true",
-                   help="also render a tiny test image with the chosen variant")
+    p.add_argument("--render-check", action="store_true", help="also render a tiny test image with the chosen variant")
     p.set_defaults(func=run)
 
 
@@ -30,8 +32,10 @@ def run(args) -> int:
     import drjit as dr
     import mitsuba as mi
 
-    print(f"lenssim {__version__}, Mitsuba {mi.MI_VERSION}, Dr.Jit {dr.__version__}, "
-          f"Python {platform.python_version()} on {platform.system()} {platform.machine()}")
+    print(
+        f"lenssim {__version__}, Mitsuba {mi.MI_VERSION}, Dr.Jit {dr.__version__}, "
+        f"Python {platform.python_version()} on {platform.system()} {platform.machine()}"
+    )
     for line in report.lines():
         print(line)
     print(_outputs_line())
@@ -61,16 +65,24 @@ def _outputs_line() -> str:
     from lenssim.base.exr import EXR_CODECS
 
     codecs = [name for name, const in EXR_CODECS.items() if hasattr(OpenEXR, const)]
-    return (f"outputs: OpenEXR {metadata.version('OpenEXR')} (EXR codecs: {', '.join(codecs)}); "
-            f"PNG: lenssim.base.png on ISA-L (isal {metadata.version('isal')})")
+    return (
+        f"outputs: OpenEXR {metadata.version('OpenEXR')} (EXR codecs: {', '.join(codecs)}); "
+        f"PNG: lenssim.base.png on ISA-L (isal {metadata.version('isal')})"
+    )
 
 
 def _extras_line() -> str:
     """Which optional extras are installed (pip install 'lenssim[NAME]')."""
     from importlib import metadata
 
-    extras = {"opencv": "opencv-python-headless", "dask": "distributed", "slurm": "dask-jobqueue",
-              "plot": "matplotlib", "emva": "emva1288", "video": "imageio-ffmpeg"}
+    extras = {
+        "opencv": "opencv-python-headless",
+        "dask": "distributed",
+        "slurm": "dask-jobqueue",
+        "plot": "matplotlib",
+        "emva": "emva1288",
+        "video": "imageio-ffmpeg",
+    }
     parts = []
     for extra, dist in extras.items():
         try:

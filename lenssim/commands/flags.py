@@ -13,8 +13,8 @@ from lenssim.base.errors import UserError
 
 #: Most worker processes a command starts: each holds a loaded Mitsuba scene (~0.2-1 GB).
 MAX_WORKERS = 256
-MAX_SPP = 1 << 20      # render.spp
-MAX_SEED = 2**31 - 1   # render.seed
+MAX_SPP = 1 << 20  # render.spp
+MAX_SEED = 2**31 - 1  # render.seed
 
 
 def _in_range(value, lo, hi, flag: str, what: str = "") -> None:
@@ -57,8 +57,12 @@ PROGRESS_MODES = ("auto", "bar", "plain", "none")
 
 def add_progress(parser: argparse.ArgumentParser) -> None:
     """The ``--progress`` flag of the commands that render through the batch engine."""
-    parser.add_argument("--progress", default="auto", choices=PROGRESS_MODES,
-                        help="batch progress: auto (a live bar on a terminal, plain lines otherwise), bar, plain, none")
+    parser.add_argument(
+        "--progress",
+        default="auto",
+        choices=PROGRESS_MODES,
+        help="batch progress: auto (a live bar on a terminal, plain lines otherwise), bar, plain, none",
+    )
 
 
 def scene_file(path: str) -> str:

@@ -1,7 +1,7 @@
 """``lenssim lens``: lens systems (prescription files, lenses/README.md).
 
-    lenssim lens info FILE [--json] [--focus-m Z] [--wavelength-nm λ] [--f-number N] [--field-deg θ]
-    lenssim lens plot FILE [-o DIR] [--focus-m Z] [--f-number N] [--wavelength-nm λ] [--field-deg θ]
+lenssim lens info FILE [--json] [--focus-m Z] [--wavelength-nm λ] [--f-number N] [--field-deg θ]
+lenssim lens plot FILE [-o DIR] [--focus-m Z] [--f-number N] [--wavelength-nm λ] [--field-deg θ]
 """
 
 from __future__ import annotations
@@ -15,56 +15,80 @@ from lenssim.base.errors import ConfigError, UserError
 from lenssim.commands import flags
 
 #: The flags that stand for the scene keys a lens set-up may refuse.
-_FLAG_OF_KEY = {"camera.f_number": "--f-number", "camera.focus_distance_m": "--focus-m",
-                "camera.lens_file": None}
+_FLAG_OF_KEY = {"camera.f_number": "--f-number", "camera.focus_distance_m": "--focus-m", "camera.lens_file": None}
 
 
 def _common(p, field: str) -> None:
     p.add_argument("file", metavar="FILE", help="lens file: .toml (lenssim), .dat (pbrt-v4) or .zmx (Zemax)")
-    p.add_argument("--focus-m", type=float, metavar="Z",
-                   help="the lens focused at Z m from the entrance pupil (camera.focus_distance_m; default infinity)")
-    p.add_argument("--f-number", type=float, metavar="N",
-                   help="stop the lens down to f/N (camera.f_number; default: wide open)")
-    p.add_argument("--wavelength-nm", metavar="λ[,λ,λ]",
-                   help="one wavelength, or R,G,B (camera.wavelengths_nm; G focuses); default 610,550,465")
-    p.add_argument("--field-deg", type=float, metavar="θ",
-                   help=f"{field} in degrees (default: the largest whose chief rays pass every semi-diameter at "
-                        "every wavelength, at most 45)")
+    p.add_argument(
+        "--focus-m",
+        type=float,
+        metavar="Z",
+        help="the lens focused at Z m from the entrance pupil (camera.focus_distance_m; default infinity)",
+    )
+    p.add_argument(
+        "--f-number", type=float, metavar="N", help="stop the lens down to f/N (camera.f_number; default: wide open)"
+    )
+    p.add_argument(
+        "--wavelength-nm",
+        metavar="λ[,λ,λ]",
+        help="one wavelength, or R,G,B (camera.wavelengths_nm; G focuses); default 610,550,465",
+    )
+    p.add_argument(
+        "--field-deg",
+        type=float,
+        metavar="θ",
+        help=f"{field} in degrees (default: the largest whose chief rays pass every semi-diameter at "
+        "every wavelength, at most 45)",
+    )
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("lens", help="lens systems: paraxial table (info) and analysis figures (plot)",
-                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = sub.add_parser(
+        "lens",
+        help="lens systems: paraxial table (info) and analysis figures (plot)",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     lens_sub = p.add_subparsers(dest="lens_command", metavar="SUBCOMMAND")
     lens_sub.required = True
     i = lens_sub.add_parser(
-        "info", help="print a lens file's paraxial table (EFL, BFL, f-numbers, pupils, Petzval, Seidel sums)",
+        "info",
+        help="print a lens file's paraxial table (EFL, BFL, f-numbers, pupils, Petzval, Seidel sums)",
         description="Read FILE, set it up as a render would (stopped down, focused with real rays) and print its "
-                    "surfaces and paraxial table per wavelength: EFL, BFL, f-number, working f-number, entrance "
-                    "and exit pupils, principal planes, Petzval sum and the five Seidel sums (at the full "
-                    "field). --json prints the truth's lens.system entry.",
+        "surfaces and paraxial table per wavelength: EFL, BFL, f-number, working f-number, entrance "
+        "and exit pupils, principal planes, Petzval sum and the five Seidel sums (at the full "
+        "field). --json prints the truth's lens.system entry.",
         epilog="examples:\n"
-               "  lenssim lens info lenses/dgauss50.toml\n"
-               "  lenssim lens info lenses/dgauss50.toml --focus-m 2 --f-number 4 --json\n"
-               "  lenssim lens info lenses/cooke-triplet.toml --wavelength-nm 587.56",
-        formatter_class=argparse.RawDescriptionHelpFormatter)
+        "  lenssim lens info lenses/dgauss50.toml\n"
+        "  lenssim lens info lenses/dgauss50.toml --focus-m 2 --f-number 4 --json\n"
+        "  lenssim lens info lenses/cooke-triplet.toml --wavelength-nm 587.56",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     _common(i, "the Seidel sums' field angle")
     i.add_argument("--json", action="store_true", help="print the truth's lens.system entry as JSON")
     i.set_defaults(func=run_info)
     pl = lens_sub.add_parser(
-        "plot", help="write a lens's layout, spot, distortion, illumination, colour and MTF figures",
+        "plot",
+        help="write a lens's layout, spot, distortion, illumination, colour and MTF figures",
         description="Read FILE, set it up as a render would and write (matplotlib) layout.png (elements with real-"
-                    "ray fans), spots.png (spot diagrams at 0, 0.7 and 1.0 of the field), distortion.png, "
-                    "illumination.png (relative illumination), longitudinal_colour.png (focus shift 450-700 nm), "
-                    "mtf.png (geometric MTF, tangential and sagittal) and lens_plot.json (the files and every "
-                    "curve's numbers).",
+        "ray fans), spots.png (spot diagrams at 0, 0.7 and 1.0 of the field), distortion.png, "
+        "illumination.png (relative illumination), longitudinal_colour.png (focus shift 450-700 nm), "
+        "mtf.png (geometric MTF, tangential and sagittal) and lens_plot.json (the files and every "
+        "curve's numbers).",
         epilog="examples:\n"
-               "  lenssim lens plot lenses/dgauss50.toml -o renders/dgauss50_lens\n"
-               "  lenssim lens plot lenses/wide.22mm.dat --f-number 8 --focus-m 1 --field-deg 30",
-        formatter_class=argparse.RawDescriptionHelpFormatter)
+        "  lenssim lens plot lenses/dgauss50.toml -o renders/dgauss50_lens\n"
+        "  lenssim lens plot lenses/wide.22mm.dat --f-number 8 --focus-m 1 --field-deg 30",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     _common(pl, "the full field angle of the figures")
-    pl.add_argument("-o", "--output", metavar="DIR", type=flags.output_path,
-                    help="output folder (default: renders/<FILE's stem>_lens)")
+    pl.add_argument(
+        "-o",
+        "--output",
+        metavar="DIR",
+        type=flags.output_path,
+        help="output folder (default: renders/<FILE's stem>_lens)",
+    )
     pl.set_defaults(func=run_plot)
 
 
@@ -78,14 +102,17 @@ def wavelengths(text: str | None) -> tuple[float, ...]:
     try:
         values = tuple(float(v) for v in text.split(","))
     except ValueError:
-        raise UserError(f"--wavelength-nm: expected one or three comma-separated numbers in nm, e.g. 587.56 or "
-                        f"610,550,465 (got {text!r})") from None
+        raise UserError(
+            f"--wavelength-nm: expected one or three comma-separated numbers in nm, e.g. 587.56 or "
+            f"610,550,465 (got {text!r})"
+        ) from None
     if len(values) not in (1, 3):
         raise UserError(f"--wavelength-nm: give one wavelength or three (R,G,B) (got {len(values)})")
     for v in values:
         if not (math.isfinite(v) and 300.0 <= v <= 2500.0):
-            raise UserError(f"--wavelength-nm: each must be within 300..2500 nm (camera.wavelengths_nm's range; "
-                            f"got {v:g})")
+            raise UserError(
+                f"--wavelength-nm: each must be within 300..2500 nm (camera.wavelengths_nm's range; got {v:g})"
+            )
     return values
 
 
@@ -95,12 +122,18 @@ def _settings(args) -> dict:
 
     focus, farthest = args.focus_m, CAMERA_FIELDS["focus_distance_m"].max
     if focus is not None and not (0 < focus <= farthest or focus == math.inf):
-        raise UserError(f"--focus-m: must be a number > 0 m and at most {farthest:g} m (camera.focus_distance_m's "
-                        f"range), or inf (got {focus:g})")
+        raise UserError(
+            f"--focus-m: must be a number > 0 m and at most {farthest:g} m (camera.focus_distance_m's "
+            f"range), or inf (got {focus:g})"
+        )
     if args.field_deg is not None and not (0 < args.field_deg < 90):
         raise UserError(f"--field-deg: must be within 0..90 degrees, both excluded (got {args.field_deg:g})")
-    return {"f_number": args.f_number, "focus_m": None if focus is None or math.isinf(focus) else focus,
-            "wavelengths_nm": wavelengths(args.wavelength_nm), "field_deg": args.field_deg}
+    return {
+        "f_number": args.f_number,
+        "focus_m": None if focus is None or math.isinf(focus) else focus,
+        "wavelengths_nm": wavelengths(args.wavelength_nm),
+        "field_deg": args.field_deg,
+    }
 
 
 def load(file: str):
@@ -130,8 +163,9 @@ def _setup(args):
     traced = settings["wavelengths_nm"]
     traced = traced if len(traced) == 3 else traced * 3
     try:
-        lens = analysis.setup(prescription, f_number=settings["f_number"], focus_m=settings["focus_m"],
-                              wavelengths_nm=traced)
+        lens = analysis.setup(
+            prescription, f_number=settings["f_number"], focus_m=settings["focus_m"], wavelengths_nm=traced
+        )
     except ConfigError as err:
         raise _relocated(err) from None
     return prescription, settings, lens

@@ -10,23 +10,36 @@ from lenssim.commands import flags
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("render", help="render one scene file",
-                       description="Render SCENE (a TOML scene file) and write <name>.exr (linear float32, "
-                                   "camera matrices in the header), <name>.png (sRGB preview) and <name>.json "
-                                   "(ground truth) into renders/<name>/ or -o DIR.")
+    p = sub.add_parser(
+        "render",
+        help="render one scene file",
+        description="Render SCENE (a TOML scene file) and write <name>.exr (linear float32, "
+        "camera matrices in the header), <name>.png (sRGB preview) and <name>.json "
+        "(ground truth) into renders/<name>/ or -o DIR.",
+    )
     p.add_argument("scene", help="scene file (TOML)")
-    p.add_argument("-o", "--output", metavar="DIR", type=flags.output_path,
-                   help="output folder (default: renders/<scene name>)")
+    p.add_argument(
+        "-o", "--output", metavar="DIR", type=flags.output_path, help="output folder (default: renders/<scene name>)"
+    )
     p.add_argument("--spp", type=int, help="samples per pixel (overrides render.spp)")
     p.add_argument("--seed", type=int, help="sampler seed (overrides render.seed)")
     p.add_argument("--variant", help="Mitsuba variant, or 'auto' (overrides render.variant)")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a scene key, e.g. --set camera.f_number=2.8 (repeatable)")
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a scene key, e.g. --set camera.f_number=2.8 (repeatable)",
+    )
     p.add_argument("--depth", action="store_true", help="also write the depth map (EXR channel Z)")
     p.add_argument("--quiet", action="store_true", help="print nothing on success")
-    p.add_argument("--profile", action="store_true",
-                   help="print where the frame's time went: load, compile, render, lens, sensor, write "
-                        "(seconds and %% of the frame; the truth's render.timings_s)")
+    p.add_argument(
+        "--profile",
+        action="store_true",
+        help="print where the frame's time went: load, compile, render, lens, sensor, write "
+        "(seconds and %% of the frame; the truth's render.timings_s)",
+    )
     p.set_defaults(func=run)
 
 
@@ -61,8 +74,10 @@ def run(args: argparse.Namespace) -> int:
     if not args.quiet:
         truth = written["truth"]
         r = truth["render"]
-        print(f"rendered {scene.name}: {truth['camera']['image_size'][0]}×{truth['camera']['image_size'][1]}, "
-              f"{r['spp']} spp, {r['variant']}, {r['wall_time_s']:.2f} s")
+        print(
+            f"rendered {scene.name}: {truth['camera']['image_size'][0]}×{truth['camera']['image_size'][1]}, "
+            f"{r['spp']} spp, {r['variant']}, {r['wall_time_s']:.2f} s"
+        )
         for path in written["files"]:
             print(f"  {path}")
     if args.profile:

@@ -7,15 +7,21 @@ import sys
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("schema", help="print the JSON Schema of scene files (for editors)",
-                       description="Print the JSON Schema (draft 2020-12) of a scene file: every key with its "
-                                   "type, range, unit, default and one line of documentation, so an editor "
-                                   "can complete and check scene files (e.g. Taplo / Even Better TOML: "
-                                   "#:schema ./scene.schema.json). The loader checks more than the schema "
-                                   "can say (files exist, values that depend on each other).")
+    p = sub.add_parser(
+        "schema",
+        help="print the JSON Schema of scene files (for editors)",
+        description="Print the JSON Schema (draft 2020-12) of a scene file: every key with its "
+        "type, range, unit, default and one line of documentation, so an editor "
+        "can complete and check scene files (e.g. Taplo / Even Better TOML: "
+        "#:schema ./scene.schema.json). The loader checks more than the schema "
+        "can say (files exist, values that depend on each other).",
+    )
     p.add_argument("--sweep", action="store_true", help="the schema of sweep files (lenssim batch) instead")
-    p.add_argument("--markdown", action="store_true",
-                   help="print the scene file's key tables as Markdown instead (as in scenes/README.md)")
+    p.add_argument(
+        "--markdown",
+        action="store_true",
+        help="print the scene file's key tables as Markdown instead (as in scenes/README.md)",
+    )
     p.add_argument("--indent", type=int, default=2, metavar="N", help="indentation of the JSON (default 2)")
     p.set_defaults(func=run)
 

@@ -23,9 +23,9 @@ from lenssim.base import inputfile
 from lenssim.base.errors import UserError
 from lenssim.commands import flags
 
-MAX_FRAME_PX = 65536       # frame width/height (as lenssim.sensor.config's PTC size)
-MAX_SEED = 2**63 - 1       # numpy's seeds are non-negative
-MAX_RADIANCE = 1e12        # W m^-2 sr^-1: the Sun's disk is ~2e7
+MAX_FRAME_PX = 65536  # frame width/height (as lenssim.sensor.config's PTC size)
+MAX_SEED = 2**63 - 1  # numpy's seeds are non-negative
+MAX_RADIANCE = 1e12  # W m^-2 sr^-1: the Sun's disk is ~2e7
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -52,14 +52,18 @@ def _check_counts(args) -> None:
     """Counts, seeds and values of the flags, checked before the sensor file is read."""
     from lenssim.sensor.config import MAX_EXPOSURE_MS, MAX_PTC_LEVELS
 
-    for flag, value, lo in (("--levels", getattr(args, "levels", None), 3),
-                            ("--spatial-frames", getattr(args, "spatial_frames", None), 2)):
+    for flag, value, lo in (
+        ("--levels", getattr(args, "levels", None), 3),
+        ("--spatial-frames", getattr(args, "spatial_frames", None), 2),
+    ):
         if value is not None and not lo <= value <= MAX_PTC_LEVELS:
             raise UserError(f"{flag}: must be {lo}..{MAX_PTC_LEVELS} (got {value})")
     if not 0 <= args.seed <= MAX_SEED:
         raise UserError(f"--seed: must be 0..{MAX_SEED} (got {args.seed})")
-    for flag, value in (("--max-exposure-ms", getattr(args, "max_exposure_ms", None)),
-                        ("--exposure-ms", getattr(args, "exposure_ms", None))):
+    for flag, value in (
+        ("--max-exposure-ms", getattr(args, "max_exposure_ms", None)),
+        ("--exposure-ms", getattr(args, "exposure_ms", None)),
+    ):
         if value is not None and value > MAX_EXPOSURE_MS:
             raise UserError(f"{flag}: must be <= {MAX_EXPOSURE_MS:g} ms (got {value:g})")
     wavelength = getattr(args, "wavelength_nm", None)
@@ -67,8 +71,9 @@ def _check_counts(args) -> None:
         raise UserError(f"--wavelength-nm: must be 100..100000 nm (got {wavelength:g})")
     radiance = getattr(args, "radiance_w_m2_sr", None)
     if radiance is not None and not (math.isfinite(radiance) and 0 <= radiance <= MAX_RADIANCE):
-        raise UserError(f"--radiance-w-m2-sr: must be a finite number 0..{MAX_RADIANCE:g} W m^-2 sr^-1 "
-                        f"(got {radiance:g})")
+        raise UserError(
+            f"--radiance-w-m2-sr: must be a finite number 0..{MAX_RADIANCE:g} W m^-2 sr^-1 (got {radiance:g})"
+        )
     f_number = getattr(args, "f_number", None)
     if f_number is not None and f_number > 1e4:
         raise UserError(f"--f-number: must be <= 10000 (got {f_number:g})")
@@ -91,8 +96,11 @@ def _output(args, cfg, suffix: str) -> Path:
 
     problem = file_stem_problem(cfg.name)
     if problem:
-        raise ConfigError(cfg.source, "sensor.name", f"{problem}; it names the default output folder "
-                                                     f"renders/<name>{suffix} (or give -o DIR)")
+        raise ConfigError(
+            cfg.source,
+            "sensor.name",
+            f"{problem}; it names the default output folder renders/<name>{suffix} (or give -o DIR)",
+        )
     return Path("renders") / f"{cfg.name}{suffix}"
 
 
@@ -110,13 +118,23 @@ def _cmd_ptc(args) -> int:
     from lenssim.base.outdir import prepared
 
     with prepared(out):  # written once before the series; removed again if it fails
-        idx = write_ptc(cfg, out, levels=args.levels, width=w, height=h,
-                        wavelength_m=args.wavelength_nm * 1e-9 if args.wavelength_nm else None,
-                        max_exposure_s=args.max_exposure_ms * 1e-3 if args.max_exposure_ms else None,
-                        spatial_frames=args.spatial_frames, seed=args.seed, fmt=args.format)
+        idx = write_ptc(
+            cfg,
+            out,
+            levels=args.levels,
+            width=w,
+            height=h,
+            wavelength_m=args.wavelength_nm * 1e-9 if args.wavelength_nm else None,
+            max_exposure_s=args.max_exposure_ms * 1e-3 if args.max_exposure_ms else None,
+            spatial_frames=args.spatial_frames,
+            seed=args.seed,
+            fmt=args.format,
+        )
     n = len(idx["levels"])
-    print(f"wrote {n} levels x 4 frames + {2 * len(idx['spatial']['bright'])} spatial frames "
-          f"({idx['width']}x{idx['height']}, {idx['wavelength_nm']:.1f} nm) and ptc.json to {out}")
+    print(
+        f"wrote {n} levels x 4 frames + {2 * len(idx['spatial']['bright'])} spatial frames "
+        f"({idx['width']}x{idx['height']}, {idx['wavelength_nm']:.1f} nm) and ptc.json to {out}"
+    )
     return 0
 
 
@@ -160,15 +178,22 @@ def _cmd_flat(args) -> int:
     rad = np.full((h, w, 3), args.radiance_w_m2_sr, np.float32)
     out = _output(args, cfg, "_flat")
     with prepared(out):  # written once before the simulation; removed again if it fails
-        fr = simulate(rad, cfg, Optics(args.f_number), args.exposure_ms * 1e-3 if args.exposure_ms else None,
-                      seed=args.seed)
-        truth = write_frame(out / "flat", fr, cfg, dng=args.dng,
-                            truth_extra={"input": {"radiance_w_m2_sr": args.radiance_w_m2_sr,
-                                                         "f_number": args.f_number}})
+        fr = simulate(
+            rad, cfg, Optics(args.f_number), args.exposure_ms * 1e-3 if args.exposure_ms else None, seed=args.seed
+        )
+        truth = write_frame(
+            out / "flat",
+            fr,
+            cfg,
+            dng=args.dng,
+            truth_extra={"input": {"radiance_w_m2_sr": args.radiance_w_m2_sr, "f_number": args.f_number}},
+        )
     st = truth["frame"]
-    print(f"mean {st['mean_electrons_e']:.1f} e-, {st['mean_dn']:.1f} DN; clipped: "
-          f"{st['clipped_full_well_px']} px at full well, {st['clipped_adc_high_px']} px at the ADC top; "
-          f"files in {out}")
+    print(
+        f"mean {st['mean_electrons_e']:.1f} e-, {st['mean_dn']:.1f} DN; clipped: "
+        f"{st['clipped_full_well_px']} px at full well, {st['clipped_adc_high_px']} px at the ADC top; "
+        f"files in {out}"
+    )
     return 0
 
 
@@ -187,17 +212,29 @@ def _cmd_list(args) -> int:
 
 
 def add_parser(subparsers) -> None:
-    p = subparsers.add_parser("sensor", help="sensor tools: EMVA 1288 photon-transfer data and analysis",
-                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = subparsers.add_parser(
+        "sensor",
+        help="sensor tools: EMVA 1288 photon-transfer data and analysis",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     sub = p.add_subparsers(dest="sensor_command", metavar="SUBCOMMAND")
     sub.required = True
 
     q = sub.add_parser("ptc", help="write an EMVA 1288 photon-transfer series of flat fields")
     q.add_argument("sensor", metavar="SENSOR_FILE", help="sensor TOML file or shipped preset name")
-    q.add_argument("-o", "--output", type=flags.output_folder, metavar="DIR",
-                   help="output folder for the frames, ptc.json and emva1288.txt (default: renders/<sensor name>_ptc)")
-    q.add_argument("--levels", type=int, help="equally spaced levels up to 90%% of saturation (default 50; "
-                   "0.5%% steps follow through saturation)")
+    q.add_argument(
+        "-o",
+        "--output",
+        type=flags.output_folder,
+        metavar="DIR",
+        help="output folder for the frames, ptc.json and emva1288.txt (default: renders/<sensor name>_ptc)",
+    )
+    q.add_argument(
+        "--levels",
+        type=int,
+        help="equally spaced levels up to 90%% of saturation (default 50; 0.5%% steps follow through saturation)",
+    )
     q.add_argument("--size", type=_size, help="WIDTHxHEIGHT of the frames (default from the sensor, 128x128)")
     q.add_argument("--wavelength-nm", type=_positive, help="flat-field wavelength (default: the sensor's)")
     q.add_argument("--max-exposure-ms", type=_positive, help="longest exposure (saturation at 1/1.15 of it)")
@@ -210,16 +247,30 @@ def add_parser(subparsers) -> None:
     a.add_argument("folder", type=Path, metavar="DIR", help="a folder written by `lenssim sensor ptc`")
     a.add_argument("--channel", choices=("R", "G", "B"), help="Bayer colour to analyse (default G)")
     a.add_argument("--emva1288", action="store_true", help="also run the emva1288 reference implementation")
-    a.add_argument("--report", type=flags.output_folder, metavar="FILE",
-                   help="also write the JSON results (printed on stdout) to this file")
+    a.add_argument(
+        "--report",
+        type=flags.output_folder,
+        metavar="FILE",
+        help="also write the JSON results (printed on stdout) to this file",
+    )
     a.set_defaults(func=_cmd_analyze)
 
     f = sub.add_parser("flat", help="simulate one uniform flat field and write all sensor outputs")
     f.add_argument("sensor", metavar="SENSOR_FILE", help="sensor TOML file or shipped preset name")
-    f.add_argument("-o", "--output", type=flags.output_folder, metavar="DIR",
-                   help="output folder (default: renders/<sensor name>_flat)")
-    f.add_argument("--radiance-w-m2-sr", type=float, default=1.0, metavar="L",
-                   help="radiance in W m^-2 sr^-1 per RGB band (default 1)")
+    f.add_argument(
+        "-o",
+        "--output",
+        type=flags.output_folder,
+        metavar="DIR",
+        help="output folder (default: renders/<sensor name>_flat)",
+    )
+    f.add_argument(
+        "--radiance-w-m2-sr",
+        type=float,
+        default=1.0,
+        metavar="L",
+        help="radiance in W m^-2 sr^-1 per RGB band (default 1)",
+    )
     f.add_argument("--f-number", type=_positive, default=4.0, help="f-number of the camera equation (default 4)")
     f.add_argument("--exposure-ms", type=_positive, help="exposure time in ms (default: the sensor's)")
     f.add_argument("--size", type=_size, default=(256, 256), help="WIDTHxHEIGHT in pixels (default 256x256)")

@@ -43,8 +43,10 @@ def fft_shape(height: int, width: int, guard=(0, 0)) -> tuple[int, int]:
     per axis, each rounded up to scipy.fft.next_fast_len."""
     from scipy import fft
 
-    return (fft.next_fast_len(int(height) + int(guard[1]), real=True),
-            fft.next_fast_len(int(width) + int(guard[0]), real=True))
+    return (
+        fft.next_fast_len(int(height) + int(guard[1]), real=True),
+        fft.next_fast_len(int(width) + int(guard[0]), real=True),
+    )
 
 
 def frequencies(shape, pitch_m) -> tuple[np.ndarray, np.ndarray]:
@@ -72,10 +74,9 @@ def convolve_transfer(image, transfers, shape, crop=None) -> np.ndarray:
     for c in range(nc):
         # the rfft2 of the zero-padded grid, axis by axis: the x transform of the image's rows only
         # (the padding rows' are 0), then the y transform of length n_y
-        spec = fft.fft(fft.rfft(img[..., c], n=n_x, axis=1, workers=n), n=n_y, axis=0, workers=n,
-                       overwrite_x=True)
+        spec = fft.fft(fft.rfft(img[..., c], n=n_x, axis=1, workers=n), n=n_y, axis=0, workers=n, overwrite_x=True)
         t = transfers[c]
         spec *= np.asarray(t, np.complex64 if np.iscomplexobj(t) else np.float32)
-        rows = fft.ifft(spec, axis=0, workers=n, overwrite_x=True)[y0:y0 + h]  # only the kept rows back in x
-        out[..., c] = fft.irfft(rows, n=n_x, axis=1, workers=n, overwrite_x=True)[:, x0:x0 + w]
+        rows = fft.ifft(spec, axis=0, workers=n, overwrite_x=True)[y0 : y0 + h]  # only the kept rows back in x
+        out[..., c] = fft.irfft(rows, n=n_x, axis=1, workers=n, overwrite_x=True)[:, x0 : x0 + w]
     return out

@@ -28,6 +28,7 @@ class Diffraction(Stage):
             return None
         builder = BUILDERS.get(cfg.model)
         if builder is None:
-            raise ConfigError(scene.source, f"{KEY}.model", f"model {cfg.model!r} has no stage here "
-                                                            f"(allowed: {', '.join(BUILDERS)})")
+            raise ConfigError(
+                scene.source, f"{KEY}.model", f"model {cfg.model!r} has no stage here (allowed: {', '.join(BUILDERS)})"
+            )
         return builder(scene, cfg)

@@ -56,8 +56,11 @@ def fresnel_number(diameter_m, wavelength_m, sensor_distance_m, object_distance_
 
 
 def _check(wavelength_m, diameter_m, sensor_distance_m, object_distance_m):
-    for name, v in (("wavelength_m", wavelength_m), ("diameter_m", diameter_m),
-                    ("sensor_distance_m", sensor_distance_m)):
+    for name, v in (
+        ("wavelength_m", wavelength_m),
+        ("diameter_m", diameter_m),
+        ("sensor_distance_m", sensor_distance_m),
+    ):
         if not (math.isfinite(float(v)) and float(v) > 0):
             raise ValueError(f"{name} must be a finite number > 0 (got {v})")
     if not float(object_distance_m) > 0 or math.isnan(float(object_distance_m)):
@@ -79,21 +82,22 @@ def amplitude(r_m, wavelength_m, diameter_m, sensor_distance_m, object_distance_
     out = np.empty(flat.shape, np.complex128)
     scale = 2.0 * math.pi * a * a / (lam * zp)
     for start in range(0, flat.size, chunk):
-        rr = flat[start:start + chunk]
+        rr = flat[start : start + chunk]
         v = 2.0 * math.pi * a * rr / (lam * zp)  # Bessel argument at ρ = a
         n = int(48 + 1.5 * (math.pi * nf + (float(v.max()) if v.size else 0.0)))
         t, w = np.polynomial.legendre.leggauss(n)
         t, w = 0.5 * (t + 1.0), 0.5 * w
         phase = np.exp(1j * math.pi * nf * t * t) * (w * t)
-        out[start:start + chunk] = scale * (j0(np.outer(v, t)) @ phase)
+        out[start : start + chunk] = scale * (j0(np.outer(v, t)) @ phase)
     return out.reshape(r.shape)
 
 
 def irradiance_per_flux(r_m, wavelength_m, diameter_m, sensor_distance_m, object_distance_m=math.inf):
     """The PSF |U(r)|² / (π a²) (m⁻²: integrates to 1 over the sensor plane) at radii ``r_m`` (m)."""
     a = 0.5 * float(diameter_m)
-    return np.abs(amplitude(r_m, wavelength_m, diameter_m, sensor_distance_m,
-                            object_distance_m)) ** 2 / (math.pi * a * a)
+    return np.abs(amplitude(r_m, wavelength_m, diameter_m, sensor_distance_m, object_distance_m)) ** 2 / (
+        math.pi * a * a
+    )
 
 
 def peak_per_flux(wavelength_m, diameter_m, sensor_distance_m, object_distance_m=math.inf):
@@ -114,8 +118,15 @@ def shadow_radius(diameter_m, sensor_distance_m, object_distance_m=math.inf):
     return 0.5 * float(pinhole_geometric_blur(diameter_m, sensor_distance_m, object_distance_m))
 
 
-def pixel_psf(wavelength_m, diameter_m, sensor_distance_m, pixel_pitch_m, object_distance_m=math.inf,
-              radius_px: int | None = None, subsamples: int | None = None) -> np.ndarray:
+def pixel_psf(
+    wavelength_m,
+    diameter_m,
+    sensor_distance_m,
+    pixel_pitch_m,
+    object_distance_m=math.inf,
+    radius_px: int | None = None,
+    subsamples: int | None = None,
+) -> np.ndarray:
     """The Fresnel PSF integrated over each pixel (box), normalised to sum 1.
 
     wavelength_m, diameter_m (the opening d), sensor_distance_m (z'): m, > 0. pixel_pitch_m:
@@ -150,7 +161,7 @@ def pixel_psf(wavelength_m, diameter_m, sensor_distance_m, pixel_pitch_m, object
     n = len(idx)
     psf = np.empty((n, n))
     for i in range(n):  # one row of pixels at a time (memory: n·s² samples)
-        yy = ys[i * s:(i + 1) * s]
+        yy = ys[i * s : (i + 1) * s]
         rr = np.hypot(xs[None, :], yy[:, None])
         vals = np.interp(rr, radial, profile)
         psf[i] = vals.reshape(s, n, s).sum(axis=(0, 2))
@@ -210,8 +221,9 @@ class FresnelOTF:
     diameter_m, sensor_distance_m (z'), object_distance_m (z, inf: a plane wave): m. The PSF is
     applied exactly through it (compact support), like the Airy pattern."""
 
-    def __init__(self, spectrum, diameter_m: float, sensor_distance_m: float,
-                 object_distance_m: float = math.inf, aperture=None):
+    def __init__(
+        self, spectrum, diameter_m: float, sensor_distance_m: float, object_distance_m: float = math.inf, aperture=None
+    ):
         from lenssim.diffraction.psf import Aperture
 
         lam = np.asarray(spectrum.wavelengths_m, np.float64)
@@ -233,5 +245,4 @@ class FresnelOTF:
 
     def __call__(self, nu_x, nu_y):
         rho, values = self._radial
-        return np.interp(np.hypot(np.asarray(nu_x, np.float64), np.asarray(nu_y, np.float64)), rho, values,
-                         right=0.0)
+        return np.interp(np.hypot(np.asarray(nu_x, np.float64), np.asarray(nu_y, np.float64)), rho, values, right=0.0)

@@ -36,20 +36,26 @@ from lenssim.diffraction import fresnel, optics
 from lenssim.diffraction.stage import PSF_ARRAY_RINGS, DiffractionStage, aperture_of, channel_count, channel_spectra
 
 KEY = "lens.diffraction"
-METHOD = ("scalar Fresnel PSF of the circular opening (paraxial Fresnel-Kirchhoff; spherical wave from "
-          "object_distance_m) applied exactly through its OTF, the autocorrelation of the pupil with the quadratic "
-          "phase pi rho^2/(lambda z_eff) (no truncation) to the rendered image, whose pixels the render "
-          "box-integrated already (no second pixel sinc); rays rendered from the pinhole's centre "
-          "(the PSF holds the geometric shadow)")
+METHOD = (
+    "scalar Fresnel PSF of the circular opening (paraxial Fresnel-Kirchhoff; spherical wave from "
+    "object_distance_m) applied exactly through its OTF, the autocorrelation of the pupil with the quadratic "
+    "phase pi rho^2/(lambda z_eff) (no truncation) to the rendered image, whose pixels the render "
+    "box-integrated already (no second pixel sinc); rays rendered from the pinhole's centre "
+    "(the PSF holds the geometric shadow)"
+)
 
 
 def build(scene, cfg):
     """The stage of a ``model = "fresnel"`` table, or a ConfigError naming the key."""
     camera = scene.camera
     if camera.model != "pinhole":
-        raise ConfigError(scene.source, f"{KEY}.model", "fresnel is the diffraction of a finite pinhole: it needs "
-                                                        f"camera.model = \"pinhole\" (model is {camera.model!r}; "
-                                                        "a lens: model = \"airy\")")
+        raise ConfigError(
+            scene.source,
+            f"{KEY}.model",
+            "fresnel is the diffraction of a finite pinhole: it needs "
+            f'camera.model = "pinhole" (model is {camera.model!r}; '
+            'a lens: model = "airy")',
+        )
     geometry = aperture_of(scene)  # refuses the ideal pinhole and a K without z'
     spectra = channel_spectra(scene, cfg, channel_count(scene))
     z = cfg.option("object_distance_m")
@@ -66,10 +72,14 @@ def check_otf_memory(geometry, spectra, object_distance_m: float, source=None) -
 
     lam = min(min(s.wavelengths_m) for s in spectra)
     n_f = float(fresnel.fresnel_number(geometry.diameter_m, lam, geometry.sensor_distance_m, object_distance_m))
-    check_fits(fresnel.otf_memory_bytes(n_f), source, "camera.pinhole_diameter_mm",
-               f"the OTF of the Fresnel PSF of a {geometry.diameter_m * 1e3:.4g} mm opening (Fresnel number "
-               f"{n_f:.3g} at {lam * 1e9:.0f} nm)", "a smaller pinhole_diameter_mm, or lens.diffraction.model = "
-               "\"airy\" (its far field)")
+    check_fits(
+        fresnel.otf_memory_bytes(n_f),
+        source,
+        "camera.pinhole_diameter_mm",
+        f"the OTF of the Fresnel PSF of a {geometry.diameter_m * 1e3:.4g} mm opening (Fresnel number "
+        f"{n_f:.3g} at {lam * 1e9:.0f} nm)",
+        'a smaller pinhole_diameter_mm, or lens.diffraction.model = "airy" (its far field)',
+    )
 
 
 class FresnelStage(DiffractionStage):
@@ -86,20 +96,26 @@ class FresnelStage(DiffractionStage):
 
     def margin_reach_m(self) -> float:
         """The geometric shadow's radius a·(1 + z'/z): the pattern's extent before its far tail."""
-        return float(fresnel.shadow_radius(self.geometry.diameter_m, self.geometry.sensor_distance_m,
-                                           self.object_distance_m))
+        return float(
+            fresnel.shadow_radius(self.geometry.diameter_m, self.geometry.sensor_distance_m, self.object_distance_m)
+        )
 
     def make_otf(self, spectrum):
-        return fresnel.FresnelOTF(spectrum, self.geometry.diameter_m, self.geometry.sensor_distance_m,
-                                  self.object_distance_m, self.geometry.aperture)
+        return fresnel.FresnelOTF(
+            spectrum,
+            self.geometry.diameter_m,
+            self.geometry.sensor_distance_m,
+            self.object_distance_m,
+            self.geometry.aperture,
+        )
 
     def psf_radius_px(self, pitch_m: float) -> int:
         """The written PSF array's radius: the geometric shadow plus PSF_ARRAY_RINGS Airy rings."""
         otfs, _, spectra = self.applied
         lam = max(s.max_wavelength_m for s in spectra)
-        extent = (fresnel.shadow_radius(self.geometry.diameter_m, self.geometry.sensor_distance_m,
-                                        self.object_distance_m)
-                  + PSF_ARRAY_RINGS * float(optics.airy_first_zero_radius(lam, self.geometry.f_number)))
+        extent = fresnel.shadow_radius(
+            self.geometry.diameter_m, self.geometry.sensor_distance_m, self.object_distance_m
+        ) + PSF_ARRAY_RINGS * float(optics.airy_first_zero_radius(lam, self.geometry.f_number))
         return max(4, int(math.ceil(extent / pitch_m)))
 
     def psf(self, channel: int):
@@ -116,14 +132,18 @@ class FresnelStage(DiffractionStage):
         entry["method"] = METHOD
         entry["object_distance_m"] = None if math.isinf(z) else z
         entry["effective_distance_m"] = float(fresnel.effective_distance(g.sensor_distance_m, z))
-        entry["geometric_shadow_diameter_m"] = float(optics.pinhole_geometric_blur(g.diameter_m,
-                                                                                   g.sensor_distance_m, z))
-        entry["rays"] = ("rendered from the pinhole's centre (pinhole_diameter_m 0 for the renderer): the Fresnel PSF "
-                         "holds the opening's geometric shadow")
+        entry["geometric_shadow_diameter_m"] = float(
+            optics.pinhole_geometric_blur(g.diameter_m, g.sensor_distance_m, z)
+        )
+        entry["rays"] = (
+            "rendered from the pinhole's centre (pinhole_diameter_m 0 for the renderer): the Fresnel PSF "
+            "holds the opening's geometric shadow"
+        )
         for ch in entry.get("channels", []):
             lam = ch["wavelength_m"]
             ch["fresnel_number"] = float(fresnel.fresnel_number(g.diameter_m, lam, g.sensor_distance_m, z))
             ch["rayleigh_diameter_m"] = float(optics.rayleigh_pinhole_diameter(g.sensor_distance_m, lam))
             ch["peak_optimum_diameter_m"] = fresnel.PEAK_OPTIMUM_FACTOR * math.sqrt(
-                lam * float(fresnel.effective_distance(g.sensor_distance_m, z)))
+                lam * float(fresnel.effective_distance(g.sensor_distance_m, z))
+            )
         return out

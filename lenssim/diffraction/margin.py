@@ -79,7 +79,7 @@ def edge_energy(section: Section, distance_m) -> np.ndarray:
     slope = (gb - ga) / (b - a)
     intercept = ga - slope * a
     for start in range(0, flat.size, CHUNK):
-        k = 2.0 * math.pi * flat[start:start + CHUNK]
+        k = 2.0 * math.pi * flat[start : start + CHUNK]
         zero = k == 0.0
         k = np.where(zero, 1.0, k)[:, None]
         ca, cb, sa, sb = np.cos(k * a), np.cos(k * b), np.sin(k * a), np.sin(k * b)
@@ -88,18 +88,18 @@ def edge_energy(section: Section, distance_m) -> np.ndarray:
         integral = seg.sum(axis=1)
         si = sici(k[:, 0] * section.support)[0]
         t = 0.5 - si / math.pi - integral / math.pi
-        out[start:start + CHUNK] = np.where(zero, 0.5, t)
+        out[start : start + CHUNK] = np.where(zero, 0.5, t)
     return out.reshape(d.shape)
 
 
 def edge_energy_asymptote(section: Section, distance_m):
     """|M′(0)|/(2π² d): the far tail of :func:`edge_energy` (the circle's: 2λN/(π³ d))."""
-    return section.slope / (2.0 * math.pi ** 2 * np.asarray(distance_m, np.float64))
+    return section.slope / (2.0 * math.pi**2 * np.asarray(distance_m, np.float64))
 
 
 def circle_edge_energy_asymptote(wavelength_m, f_number, distance_m):
     """2λN/(π³ d): the far tail of the Airy pattern's energy beyond a straight edge at d (m)."""
-    return 2.0 * np.asarray(wavelength_m) * np.asarray(f_number) / (math.pi ** 3 * np.asarray(distance_m))
+    return 2.0 * np.asarray(wavelength_m) * np.asarray(f_number) / (math.pi**3 * np.asarray(distance_m))
 
 
 #: At most this many search steps in :func:`margin_distance` (a PSF whose extent is many of its
@@ -116,7 +116,7 @@ def margin_distance(section: Section, energy: float, reach_m: float = 0.0, limit
     where the tail is still above ``energy`` there, ``limit_m`` is returned (:func:`plan_margin`
     then reports what it leaves out)."""
     eps = float(energy)
-    d_a = section.slope / (2.0 * math.pi ** 2 * eps)
+    d_a = section.slope / (2.0 * math.pi**2 * eps)
     hi = min(1.1 * d_a + float(reach_m) + 4.0 / section.support, float(limit_m))
     if float(edge_energy(section, hi)) > eps:
         if hi >= limit_m:

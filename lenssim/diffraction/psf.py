@@ -158,7 +158,7 @@ class OTF:
             # the OTF at λ is base at ν·λN (units of D), i.e. at index cells + k·(λ/λ_min)
             k = np.arange(2 * cells) - cells
             table = np.zeros_like(base) if lam.size > 1 else base  # one wavelength: the base table itself
-            for wi, li in (zip(w, lam, strict=True) if lam.size > 1 else ()):
+            for wi, li in zip(w, lam, strict=True) if lam.size > 1 else ():
                 s = li / lam.min()
                 jj, ii = np.meshgrid(k * s + cells, k * s + cells, indexing="ij")
                 table += wi * ndimage.map_coordinates(base, [jj, ii], order=1, mode="constant", cval=0.0)
@@ -192,7 +192,7 @@ class OTF:
             pos = _grid_radius(nu_x, nu_y) * np.float32(inv_step)  # fractional table index (float32)
             # the table extended by zeros to the grid's largest radius (beyond the support: 0, and
             # the last sample, at the support, is 0); linear between the samples as np.interp
-            top = int(math.sqrt(float(np.max(nu_x ** 2)) + float(np.max(nu_y ** 2))) * inv_step * (1 + 1e-6)) + 2
+            top = int(math.sqrt(float(np.max(nu_x**2)) + float(np.max(nu_y**2))) * inv_step * (1 + 1e-6)) + 2
             vals = np.zeros(max(n, top) + 1)
             vals[:n] = values
             slope = np.diff(vals).astype(np.float32)
@@ -206,7 +206,7 @@ class OTF:
         c = self._cells
         wy, y0 = _linear_weights(nu_y / self.support * c + c, 2 * c)
         wx, x0 = _linear_weights(nu_x / self.support * c + c, 2 * c)
-        sub = self._table[y0:y0 + wy.shape[1], x0:x0 + wx.shape[1]]
+        sub = self._table[y0 : y0 + wy.shape[1], x0 : x0 + wx.shape[1]]
         return np.asarray(wy @ sub, np.float32) @ np.asarray(wx.T, np.float32)
 
 
@@ -319,7 +319,7 @@ def transfer_function_exact(otf, nu_x, nu_y, pitch_m, pixel_integrate: bool = Tr
             sy = np.sinc(py * nu_y[iy] + my) if pixel_integrate else np.ones(iy.size)
             block = otf(ux[ix][None, :], uy[iy][:, None]) * (sy[:, None] * sx[None, :])
             if iy[-1] - iy[0] == iy.size - 1 and ix[-1] - ix[0] == ix.size - 1:  # contiguous: a slice
-                out[iy[0]:iy[-1] + 1, ix[0]:ix[-1] + 1] += block
+                out[iy[0] : iy[-1] + 1, ix[0] : ix[-1] + 1] += block
             else:
                 out[np.ix_(iy, ix)] += block
     return out
@@ -360,11 +360,10 @@ def psf_array(otf, pitch_m, radius_px: int, pixel_integrate: bool = True) -> np.
 
     r = int(radius_px)
     m = fft.next_fast_len(max(4 * r + 1, 64))
-    t = transfer_function(otf, np.fft.fftfreq(m, pitch_m[0]), np.fft.fftfreq(m, pitch_m[1]), pitch_m,
-                          pixel_integrate)
+    t = transfer_function(otf, np.fft.fftfreq(m, pitch_m[0]), np.fft.fftfreq(m, pitch_m[1]), pitch_m, pixel_integrate)
     k = np.fft.fftshift(np.real(np.fft.ifft2(t)))
     c = m // 2
-    return k[c - r:c + r + 1, c - r:c + r + 1]
+    return k[c - r : c + r + 1, c - r : c + r + 1]
 
 
 def fine_psf(otf, step_m: float, radius_m: float, pitch_m=None):

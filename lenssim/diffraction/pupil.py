@@ -143,16 +143,18 @@ def object_for_sensor_point(lens, wavelength_nm: float, sensor_xy_mm, iterations
     target = np.asarray(sensor_xy_mm, np.float64).reshape(-1, 2)
     infinite = math.isinf(lens.focus_distance_mm)
     depth = 1.0 if infinite else lens.focus_distance_mm
-    f_sensor = paraxial.chief_ray_scale_mm(lens.prescription, lens.prescription.indices(wavelength_nm),
-                                           lens.sensor_z_mm)
+    f_sensor = paraxial.chief_ray_scale_mm(
+        lens.prescription, lens.prescription.indices(wavelength_nm), lens.sensor_z_mm
+    )
     # camera-frame tangent (X/Z, Y/Z); the image is inverted: sensor x = −f·X/Z
     tangent = -target / f_sensor
 
     def make(t):
         if infinite:
             return None, np.column_stack([-t[:, 0], -t[:, 1], np.ones(len(t))])
-        return np.column_stack([t[:, 0] * depth, t[:, 1] * depth,
-                                np.full(len(t), lens.entrance_pupil_z_mm - depth)]), None
+        return np.column_stack(
+            [t[:, 0] * depth, t[:, 1] * depth, np.full(len(t), lens.entrance_pupil_z_mm - depth)]
+        ), None
 
     for _ in range(iterations):
         points, directions = make(tangent)
@@ -176,8 +178,16 @@ def _optical_paths(lens, wavelength_nm, origins, directions, source, plane_direc
     p = lens.prescription
     n = p.indices(wavelength_nm)
     path: list = []
-    end, d_end, alive = trace_numpy(p, wavelength_nm, origins, directions, stop_radius=lens.stop_radius_mm,
-                                    blades=lens.blades, rotation_rad=lens.rotation_rad, path=path)
+    end, d_end, alive = trace_numpy(
+        p,
+        wavelength_nm,
+        origins,
+        directions,
+        stop_radius=lens.stop_radius_mm,
+        blades=lens.blades,
+        rotation_rad=lens.rotation_rad,
+        path=path,
+    )
     if source is not None:
         opl = n[0] * np.linalg.norm(origins - source, axis=1)
     else:
@@ -202,8 +212,15 @@ def _optical_paths(lens, wavelength_nm, origins, directions, source, plane_direc
 def _reference(lens, wavelength_nm, chief):
     """(Q, E, R, OPL_chief) of a traced chief ray (module docstring, step 2)."""
     o, d = chief.origin_mm[0], chief.direction[0]
-    end, d_end, ok = trace_numpy(lens.prescription, wavelength_nm, [o], [d], stop_radius=lens.stop_radius_mm,
-                                 blades=lens.blades, rotation_rad=lens.rotation_rad)
+    end, d_end, ok = trace_numpy(
+        lens.prescription,
+        wavelength_nm,
+        [o],
+        [d],
+        stop_radius=lens.stop_radius_mm,
+        blades=lens.blades,
+        rotation_rad=lens.rotation_rad,
+    )
     end, d_end = end[0], d_end[0]
     q = end + d_end * (lens.sensor_z_mm - end[2]) / d_end[2]
     lateral = d_end[0] ** 2 + d_end[1] ** 2
@@ -226,8 +243,12 @@ def _unit_grid(n: int) -> np.ndarray:
 def _boundary(alive):
     padded = np.pad(alive, 1, constant_values=False)
     centre = padded[1:-1, 1:-1]
-    return ((centre != padded[:-2, 1:-1]) | (centre != padded[2:, 1:-1])
-            | (centre != padded[1:-1, :-2]) | (centre != padded[1:-1, 2:]))
+    return (
+        (centre != padded[:-2, 1:-1])
+        | (centre != padded[2:, 1:-1])
+        | (centre != padded[1:-1, :-2])
+        | (centre != padded[1:-1, 2:])
+    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -251,8 +272,9 @@ class FieldReference:
     def with_exit_pupil(self, exit_pupil_mm) -> FieldReference:
         """The same field with the reference sphere through another pupil centre E (3,) (mm)."""
         e = np.asarray(exit_pupil_mm, np.float64)
-        ref = dataclasses.replace(self, exit_pupil_mm=e, radius_mm=float(np.linalg.norm(self.image_mm - e)),
-                                  opl_chief_mm=0.0)
+        ref = dataclasses.replace(
+            self, exit_pupil_mm=e, radius_mm=float(np.linalg.norm(self.image_mm - e)), opl_chief_mm=0.0
+        )
         return dataclasses.replace(ref, opl_chief_mm=float(ref.opd_of_rays(*self.chief_ray)[0][0]))
 
     def opd_of_rays(self, origins, directions):
@@ -261,8 +283,9 @@ class FieldReference:
         o = np.asarray(origins, np.float64).reshape(-1, 3)
         d = np.asarray(directions, np.float64).reshape(-1, 3)
         d = d / np.linalg.norm(d, axis=1, keepdims=True)
-        opl, sphere, alive = _optical_paths(self.lens, self.wavelength_nm, o, d, self.point_mm, self.direction,
-                                            self.image_mm, self.radius_mm)
+        opl, sphere, alive = _optical_paths(
+            self.lens, self.wavelength_nm, o, d, self.point_mm, self.direction, self.image_mm, self.radius_mm
+        )
         return opl - self.opl_chief_mm, sphere, alive
 
     def opd_of_aims(self, aim):
@@ -271,9 +294,13 @@ class FieldReference:
         lens = self.lens
         flat = np.asarray(aim, np.float64).reshape(-1, 2)
         rows = np.zeros(len(flat), int)
-        o, d = object_rays(flat, lens.entrance_pupil_z_mm, None if self.point_mm is None else self.point_mm[None][rows],
-                           None if self.direction is None else self.direction[None][rows],
-                           start_z_mm(lens.prescription))
+        o, d = object_rays(
+            flat,
+            lens.entrance_pupil_z_mm,
+            None if self.point_mm is None else self.point_mm[None][rows],
+            None if self.direction is None else self.direction[None][rows],
+            start_z_mm(lens.prescription),
+        )
         w, sphere, alive = self.opd_of_rays(o, d)
         shape = np.shape(aim)[:-1]
         return w.reshape(shape), sphere.reshape(shape + (3,)), alive.reshape(shape)
@@ -301,8 +328,9 @@ def field_reference(lens, wavelength_nm: float, sensor_xy_mm=None, *, point_mm=N
     return dataclasses.replace(ref, opl_chief_mm=opl_chief)
 
 
-def wavefront(lens, wavelength_nm: float, sensor_xy_mm=None, *, point_mm=None, direction=None,
-              n: int = PUPIL_GRID) -> Wavefront:
+def wavefront(
+    lens, wavelength_nm: float, sensor_xy_mm=None, *, point_mm=None, direction=None, n: int = PUPIL_GRID
+) -> Wavefront:
     """The :class:`Wavefront` of one field point (as in :func:`field_reference`) on an ``n`` × ``n``
     pupil grid. ``lens``: a :class:`lenssim.lenssystem.camera.LensState`. Raises ValueError when
     the field point has no chief ray or no ray passes."""
@@ -344,8 +372,19 @@ def wavefront(lens, wavelength_nm: float, sensor_xy_mm=None, *, point_mm=None, d
     u = np.where(alive[..., None], (sphere[..., :2] - q[:2]) / radius, np.nan)
     g = _fit_grid_to_u(u, alive)
     # a cell with amplitude but a blocked centre ray has no u of its own: only G and A enter the PSF
-    return Wavefront(wl, amplitude, np.where(amplitude > 0, opd, np.nan), u, g, q, ref.exit_pupil_mm, radius, aim,
-                     ref.point_mm, ref.direction)
+    return Wavefront(
+        wl,
+        amplitude,
+        np.where(amplitude > 0, opd, np.nan),
+        u,
+        g,
+        q,
+        ref.exit_pupil_mm,
+        radius,
+        aim,
+        ref.point_mm,
+        ref.direction,
+    )
 
 
 def _fit_grid_to_u(u, alive) -> np.ndarray:
@@ -373,7 +412,7 @@ def _tilt_removed(wf: Wavefront) -> tuple[np.ndarray, np.ndarray]:
 def rms_wavefront_waves(wf: Wavefront) -> float:
     """RMS of W with piston and tilt removed (waves), amplitude-weighted over the pupil."""
     residual, weight = _tilt_removed(wf)
-    return float(np.sqrt(np.sum(weight * residual ** 2) / np.sum(weight)))
+    return float(np.sqrt(np.sum(weight * residual**2) / np.sum(weight)))
 
 
 def strehl_ratio(wf: Wavefront) -> float:
@@ -455,9 +494,16 @@ def subpixels(wf: Wavefront, pitch_mm) -> int:
     return int(min(SUBPIXELS_MAX, max(2, math.ceil(per))))
 
 
-def pupil_psf(wf: Wavefront, pitch_mm, radius_px: int | None = None, aberrations: bool = False,
-              centre_mm=None, subpixel_count: int | None = None, pad: int = PAD,
-              grid: PSFGrid | None = None) -> np.ndarray:
+def pupil_psf(
+    wf: Wavefront,
+    pitch_mm,
+    radius_px: int | None = None,
+    aberrations: bool = False,
+    centre_mm=None,
+    subpixel_count: int | None = None,
+    pad: int = PAD,
+    grid: PSFGrid | None = None,
+) -> np.ndarray:
     """The kernel (2r+1, 2r+1), sum 1, rows y: the PSF box-integrated over each pixel of
     ``pitch_mm`` (x, y), pixel offset (dv, du) from the source pixel. The image is inverted
     (:mod:`lenssim.lenssystem.camera`): a pixel offset +du lies at sensor x′ = −du·pitch_x.
@@ -469,7 +515,7 @@ def pupil_psf(wf: Wavefront, pitch_mm, radius_px: int | None = None, aberrations
     s = subpixels(wf, pitch_mm) if subpixel_count is None else int(subpixel_count)
     frac = (np.arange(s) + 0.5) / s - 0.5
     offsets = np.arange(-r, r + 1)
-    ax = (offsets[:, None] + frac[None, :]).ravel()          # (2r+1)·s sub-pixel positions along u
+    ax = (offsets[:, None] + frac[None, :]).ravel()  # (2r+1)·s sub-pixel positions along u
     du, dv = np.meshgrid(ax, ax, indexing="xy")
     xy = np.stack([-du * pitch_mm[0], -dv * pitch_mm[1]], axis=-1)
     if centre_mm is not None:
@@ -499,13 +545,15 @@ def otf_samples(wf: Wavefront, nu_mm, aberrations: bool = False, grid: PSFGrid |
     nu = np.asarray(nu_mm, np.float64)
     d = np.einsum("ij,...j->...i", np.linalg.inv(wf.grid_to_u), nu) * wf.wavelength_mm
     at = [g.size // 2 - d[..., 1].ravel(), g.size // 2 - d[..., 0].ravel()]
-    value = (map_coordinates(c.real, at, order=1, mode="constant", cval=0.0)
-             + 1j * map_coordinates(c.imag, at, order=1, mode="constant", cval=0.0))
+    value = map_coordinates(c.real, at, order=1, mode="constant", cval=0.0) + 1j * map_coordinates(
+        c.imag, at, order=1, mode="constant", cval=0.0
+    )
     return value.reshape(nu.shape[:-1]) / c[g.size // 2, g.size // 2].real
 
 
-def band_limited_kernel(wf: Wavefront, pitch_mm, radius_px: int | None = None, aberrations: bool = False,
-                        grid: PSFGrid | None = None) -> np.ndarray:
+def band_limited_kernel(
+    wf: Wavefront, pitch_mm, radius_px: int | None = None, aberrations: bool = False, grid: PSFGrid | None = None
+) -> np.ndarray:
     """The kernel (2r+1, 2r+1) float64, sum 1, rows y, that the image stage applies to a *rendered*
     image: the band-limited PSF, whose DFT is the OTF itself at the kernel grid's frequencies
     f = m/(2r+1) cycles/px (|f| < ½, no pixel sinc and no folded aliases; the render's box filter
@@ -526,8 +574,9 @@ def band_limited_kernel(wf: Wavefront, pitch_mm, radius_px: int | None = None, a
     return kernel / kernel.sum()
 
 
-def fwhm_m(wf: Wavefront, aberrations: bool = True, pad: int = PAD, samples: int = 161,
-           grid: PSFGrid | None = None) -> float:
+def fwhm_m(
+    wf: Wavefront, aberrations: bool = True, pad: int = PAD, samples: int = 161, grid: PSFGrid | None = None
+) -> float:
     """The PSF's full width at half maximum (m) as the diameter of the disk of the area where
     it exceeds half its peak (an Airy pattern: 1.029 λN), on a ``samples``² grid of cubic-spline
     samples of |FFT(P)|² around its peak (``grid``: the :func:`psf_grid` already made)."""
@@ -542,8 +591,9 @@ def fwhm_m(wf: Wavefront, aberrations: bool = True, pad: int = PAD, samples: int
     # then, as before, the whole window and wider ones. Same samples as the whole window's where
     # its half-maximum region lies inside the central half (unless a detached lobe above half the
     # peak lies between 2 λN and 4 λN)
-    tries = ([(0.5 * half, (samples - 1) // 2 + 1)] if samples % 4 == 1 else []) + [(half * 2.0 ** k, samples)
-                                                                                   for k in range(6)]
+    tries = ([(0.5 * half, (samples - 1) // 2 + 1)] if samples % 4 == 1 else []) + [
+        (half * 2.0**k, samples) for k in range(6)
+    ]
     for half, n in tries:  # widen the window until the half-maximum region lies inside it
         c = np.linspace(-half, half, n)
         gx, gy = np.meshgrid(c, c, indexing="xy")

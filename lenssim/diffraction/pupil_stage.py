@@ -48,14 +48,16 @@ CHANNEL_NAMES = ("R", "G", "B")
 #: Tiled PSF sets kept (LRU).
 CACHE_SIZE = 8
 _CACHE: collections.OrderedDict = collections.OrderedDict()
-METHOD = ("per tile and channel: real rays on a grid over the entrance pupil to the reference sphere about the chief "
-          "ray's sensor point (OPD W, vignetting), pupil P = A exp(i 2 pi W / lambda); applied kernel: |FFT A|^2 "
-          "(the real pupil's diffraction; the aberrations are in the real-ray render), band-limited: the inverse DFT "
-          "of its OTF (the autocorrelation of A) at the kernel grid's frequencies within Nyquist (no pixel box: "
-          "the render integrated each pixel), on a grid of 20 lambda N radius (the tail beyond folds in; sum 1); "
-          "tiles blended by bilinear weights on the source image; "
-          "the frame rendered with a margin of the kernel radius, "
-          "convolved, cropped (no mirror)")
+METHOD = (
+    "per tile and channel: real rays on a grid over the entrance pupil to the reference sphere about the chief "
+    "ray's sensor point (OPD W, vignetting), pupil P = A exp(i 2 pi W / lambda); applied kernel: |FFT A|^2 "
+    "(the real pupil's diffraction; the aberrations are in the real-ray render), band-limited: the inverse DFT "
+    "of its OTF (the autocorrelation of A) at the kernel grid's frequencies within Nyquist (no pixel box: "
+    "the render integrated each pixel), on a grid of 20 lambda N radius (the tail beyond folds in; sum 1); "
+    "tiles blended by bilinear weights on the source image; "
+    "the frame rendered with a margin of the kernel radius, "
+    "convolved, cropped (no mirror)"
+)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -97,16 +99,25 @@ class TiledPSF:
                     ry, rx = k.shape[0] // 2, k.shape[1] // 2
                     mx, my = int(margin_px[0]), int(margin_px[1])
                     if rx > mx:
-                        out[0] = max(out[0], float(k[:, :rx - mx].sum() + k[:, rx + mx + 1:].sum()))
+                        out[0] = max(out[0], float(k[:, : rx - mx].sum() + k[:, rx + mx + 1 :].sum()))
                     if ry > my:
-                        out[1] = max(out[1], float(k[:ry - my].sum() + k[ry + my + 1:].sum()))
+                        out[1] = max(out[1], float(k[: ry - my].sum() + k[ry + my + 1 :].sum()))
         return tuple(out)
 
 
 def _lens_key(lens) -> tuple:
-    return (lens.prescription, tuple(lens.wavelengths_nm), lens.sensor_z_mm, lens.stop_radius_mm,
-            lens.entrance_pupil_z_mm, lens.efl_mm, lens.f_number, lens.focus_distance_mm, lens.blades,
-            lens.rotation_rad)
+    return (
+        lens.prescription,
+        tuple(lens.wavelengths_nm),
+        lens.sensor_z_mm,
+        lens.stop_radius_mm,
+        lens.entrance_pupil_z_mm,
+        lens.efl_mm,
+        lens.f_number,
+        lens.focus_distance_mm,
+        lens.blades,
+        lens.rotation_rad,
+    )
 
 
 def _figures(wf: pupil.Wavefront, kernel: np.ndarray, kernel_grid: pupil.PSFGrid, pitch_mm) -> dict:
@@ -121,22 +132,46 @@ def _figures(wf: pupil.Wavefront, kernel: np.ndarray, kernel_grid: pupil.PSFGrid
     sampled = bool(steps.size == 0 or steps.max() < 0.5)
     fwhm = pupil.fwhm_m(wf, aberrations=True) if sampled else None
     kernel_fwhm = pupil.fwhm_m(wf, aberrations=False, grid=kernel_grid)
-    return {"fwhm_m": fwhm, "fwhm_px": None if fwhm is None else fwhm / p,
-            "strehl_ratio": pupil.strehl_ratio(wf), "rms_wavefront_waves": pupil.rms_wavefront_waves(wf),
-            "working_f_number": wf.working_f_number, "kernel_fwhm_m": kernel_fwhm,
-            "kernel_fwhm_px": kernel_fwhm / p, "kernel_size_px": int(kernel.shape[0]),
-            "chief_ray_sensor_mm": [float(wf.image_mm[0]), float(wf.image_mm[1])],
-            "reference_sphere_radius_mm": wf.radius_mm, "wave_psf_sampled": sampled}
+    return {
+        "fwhm_m": fwhm,
+        "fwhm_px": None if fwhm is None else fwhm / p,
+        "strehl_ratio": pupil.strehl_ratio(wf),
+        "rms_wavefront_waves": pupil.rms_wavefront_waves(wf),
+        "working_f_number": wf.working_f_number,
+        "kernel_fwhm_m": kernel_fwhm,
+        "kernel_fwhm_px": kernel_fwhm / p,
+        "kernel_size_px": int(kernel.shape[0]),
+        "chief_ray_sensor_mm": [float(wf.image_mm[0]), float(wf.image_mm[1])],
+        "reference_sphere_radius_mm": wf.radius_mm,
+        "wave_psf_sampled": sampled,
+    }
 
 
-def tiled_psf(lens, wavelengths_nm, tile_grid, width: int, height: int, principal_point, pitch_m,
-              pupil_grid: int = DEFAULT_PUPIL_GRID) -> TiledPSF:
+def tiled_psf(
+    lens,
+    wavelengths_nm,
+    tile_grid,
+    width: int,
+    height: int,
+    principal_point,
+    pitch_m,
+    pupil_grid: int = DEFAULT_PUPIL_GRID,
+) -> TiledPSF:
     """The :class:`TiledPSF` of ``lens`` (a LensState) for a ``width`` × ``height`` image of pixel
     pitch ``pitch_m`` (x, y) (m) and principal point (cx, cy), tiles ``tile_grid`` (nx, ny),
     one channel per ``wavelengths_nm``; cached (module docstring)."""
     nx, ny = int(tile_grid[0]), int(tile_grid[1])
-    key = (_lens_key(lens), tuple(float(w) for w in wavelengths_nm), nx, ny, int(width), int(height),
-           tuple(float(c) for c in principal_point), tuple(float(p) for p in pitch_m), int(pupil_grid))
+    key = (
+        _lens_key(lens),
+        tuple(float(w) for w in wavelengths_nm),
+        nx,
+        ny,
+        int(width),
+        int(height),
+        tuple(float(c) for c in principal_point),
+        tuple(float(p) for p in pitch_m),
+        int(pupil_grid),
+    )
     hit = _CACHE.get(key)
     if hit is not None:
         _CACHE.move_to_end(key)
@@ -157,8 +192,13 @@ def tiled_psf(lens, wavelengths_nm, tile_grid, width: int, height: int, principa
     def one(job):
         t, _, wl = job
         try:
-            wf = pupil.wavefront(lens, wl, point_mm=None if points is None else points[t],
-                                 direction=None if directions is None else directions[t], n=pupil_grid)
+            wf = pupil.wavefront(
+                lens,
+                wl,
+                point_mm=None if points is None else points[t],
+                direction=None if directions is None else directions[t],
+                n=pupil_grid,
+            )
         except ValueError:  # no chief ray or no ray at this field point: no light to spread
             return None
         grid = pupil.psf_grid(wf, aberrations=False)
@@ -189,7 +229,7 @@ class PupilStage(Stage):
         self.wavelengths_nm = tuple(float(w) for w in wavelengths_nm)
         self.tile_grid, self.pupil_grid = tuple(int(t) for t in tile_grid), int(pupil_grid)
         self.applied = None  # (TiledPSF, pitch (m), applied_to)
-        self.margin = None   # filled by plan: the MarginPlan (lenssim.diffraction.margin)
+        self.margin = None  # filled by plan: the MarginPlan (lenssim.diffraction.margin)
         self.rendered_px = self.margin_px = None  # filled by apply
 
     @classmethod
@@ -197,12 +237,18 @@ class PupilStage(Stage):
 
         camera = scene.camera
         if camera.model != "lens" or getattr(camera, "lens_system", None) is None:
-            raise ConfigError(scene.source, f"{KEY}.model", f"'pupil' needs a traced lens system (camera.model = "
-                                                            f"'lens'; got {camera.model!r}): use model = 'airy'")
+            raise ConfigError(
+                scene.source,
+                f"{KEY}.model",
+                f"'pupil' needs a traced lens system (camera.model = 'lens'; got {camera.model!r}): use model = 'airy'",
+            )
         nx, ny = (int(t) for t in cfg.option("tiles", DEFAULT_TILES))
         if nx > camera.width or ny > camera.height:
-            raise ConfigError(scene.source, f"{KEY}.tiles", f"[{nx}, {ny}] has more tiles than the frame has pixels "
-                                                            f"({camera.width}x{camera.height})")
+            raise ConfigError(
+                scene.source,
+                f"{KEY}.tiles",
+                f"[{nx}, {ny}] has more tiles than the frame has pixels ({camera.width}x{camera.height})",
+            )
         lens = camera.lens_system
         channels = channel_count(scene)
         if cfg.wavelengths_m is None and scene.sensor is None and channels == 3:
@@ -214,18 +260,23 @@ class PupilStage(Stage):
         reach = pupil.KERNEL_RADIUS_LAMBDA_N * max(wavelengths) * 1e-9 * lens.working_f_number
         r = int(math.ceil(reach / pitch))
         if (2 * r + 1) ** 2 > camera.width * camera.height:
-            raise ConfigError(scene.source, KEY, f"the PSF ({2 * r + 1}x{2 * r + 1} px at f/{lens.working_f_number:.3g}"
-                                                 f" with {pitch * 1e6:.3g} um pixels) needs more memory than the frame "
-                                                 f"({camera.width}x{camera.height} px): lower the f-number or raise "
-                                                 "the resolution")
+            raise ConfigError(
+                scene.source,
+                KEY,
+                f"the PSF ({2 * r + 1}x{2 * r + 1} px at f/{lens.working_f_number:.3g}"
+                f" with {pitch * 1e6:.3g} um pixels) needs more memory than the frame "
+                f"({camera.width}x{camera.height} px): lower the f-number or raise "
+                "the resolution",
+            )
         return cls(cfg, lens, wavelengths, (nx, ny), int(cfg.option("pupil_grid", DEFAULT_PUPIL_GRID)), scene.source)
 
     def psfs_for(self, camera, channels: int) -> tuple:
         """(TiledPSF, pitch (x, y) m) for the image ``camera`` renders with ``channels`` channels."""
         wl = self.wavelengths_nm if len(self.wavelengths_nm) == channels else (self.lens.primary_nm,) * channels
         pitch = camera.pixel_pitch_m or (camera.sensor_distance_m / camera.fx, camera.sensor_distance_m / camera.fy)
-        return tiled_psf(self.lens, wl, self.tile_grid, camera.width, camera.height, (camera.cx, camera.cy), pitch,
-                         self.pupil_grid), tuple(pitch)
+        return tiled_psf(
+            self.lens, wl, self.tile_grid, camera.width, camera.height, (camera.cx, camera.cy), pitch, self.pupil_grid
+        ), tuple(pitch)
 
     def plan(self, request, ctx):
         """Render a margin of the largest kernel radius around the frame (the kernels hold their
@@ -237,8 +288,9 @@ class PupilStage(Stage):
         psfs, pitch = self.psfs_for(frame, len(self.wavelengths_nm))
         limit = capped_distance((frame.width, frame.height), pitch, self.cfg.max_render_area)
         reach = [min(psfs.reach_px, int(limit / p)) for p in pitch]
-        self.margin = MarginPlan((reach[0] * pitch[0], reach[1] * pitch[1]), psfs.left_out(reach),
-                                 min(reach) < psfs.reach_px)
+        self.margin = MarginPlan(
+            (reach[0] * pitch[0], reach[1] * pitch[1]), psfs.left_out(reach), min(reach) < psfs.reach_px
+        )
         request.set_margin((reach[0] / frame.fx, reach[1] / frame.fy))
         check_tiles_memory(request.camera, len(self.wavelengths_nm), self.source)
 
@@ -253,39 +305,65 @@ class PupilStage(Stage):
         psfs, pitch = self.psfs_for(frame, img.shape[2])
         self.applied = (psfs, pitch, applied_to(request, ctx.camera))
         self.rendered_px, self.margin_px = (img.shape[1], img.shape[0]), tuple(request.margin_px)
-        return tiles.convolve_tiled(img, psfs.kernels,
-                                    psfs.plan_for(frame.height, frame.width, img.shape[2], request.margin_px))
+        return tiles.convolve_tiled(
+            img, psfs.kernels, psfs.plan_for(frame.height, frame.width, img.shape[2], request.margin_px)
+        )
 
     def truth(self, ctx):
         from lenssim.diffraction.truth import EDGE_MODE, margin_truth
 
-        out = {"model": "pupil", "method": METHOD, "config": self.cfg.to_truth(), "tiles": list(self.tile_grid),
-               "pupil_grid": self.pupil_grid, "working_f_number": float(self.lens.working_f_number),
-               "edge_mode": EDGE_MODE,
-               "blend": "bilinear weights between tile centres on the source image (a partition of unity; the "
-                        "margin's pixels belong to the outer tiles)"}
+        out = {
+            "model": "pupil",
+            "method": METHOD,
+            "config": self.cfg.to_truth(),
+            "tiles": list(self.tile_grid),
+            "pupil_grid": self.pupil_grid,
+            "working_f_number": float(self.lens.working_f_number),
+            "edge_mode": EDGE_MODE,
+            "blend": "bilinear weights between tile centres on the source image (a partition of unity; the "
+            "margin's pixels belong to the outer tiles)",
+        }
         if self.margin is not None:
             out["margin"] = margin_truth(self.margin, self.cfg, self.margin_px, self.rendered_px)
-            out["margin"]["meaning"] = ("px: the largest kernel radius (the kernels hold their whole energy within "
-                                        "it) unless max_render_area cut it (capped); energy_left_out: the largest "
-                                        "share of a kernel beyond the margin along x and y")
+            out["margin"]["meaning"] = (
+                "px: the largest kernel radius (the kernels hold their whole energy within "
+                "it) unless max_render_area cut it (capped); energy_left_out: the largest "
+                "share of a kernel beyond the margin along x and y"
+            )
         if self.applied is not None:
             psfs, pitch, applied_to = self.applied
             nx, ny = self.tile_grid
             names = CHANNEL_NAMES if len(psfs.figures) == 3 else ("Y",) * len(psfs.figures)
-            wl = self.wavelengths_nm if len(self.wavelengths_nm) == len(psfs.figures) else \
-                (self.lens.primary_nm,) * len(psfs.figures)
-            out.update({"pixel_pitch_m": list(pitch), "applied_to": applied_to,
-                        "tile_centres_px": {"u": [float(u) for u in psfs.centres_px[0]],
-                                            "v": [float(v) for v in psfs.centres_px[1]]}})
-            out["channels"] = [{"channel": names[c], "wavelength_m": wl[c] * 1e-9,
-                                "tiles": [[psfs.figures[c][j][i] for i in range(nx)] for j in range(ny)]}
-                               for c in range(len(psfs.figures))]
-            out["measured"] = ("per tile (rows top to bottom, columns left to right): fwhm of the whole wave PSF "
-                               "|FFT P|^2 (diameter of the disk with the area above half its peak, before the "
-                               "pixel; null where the pupil grid undersamples W: wave_psf_sampled false), strehl_ratio "
-                               "|sum A exp(i 2 pi W')|^2/(sum A)^2 and rms_wavefront_waves "
-                               "with piston and tilt removed; kernel_fwhm of the applied |FFT A|^2; null: no chief ray")
+            wl = (
+                self.wavelengths_nm
+                if len(self.wavelengths_nm) == len(psfs.figures)
+                else (self.lens.primary_nm,) * len(psfs.figures)
+            )
+            out.update(
+                {
+                    "pixel_pitch_m": list(pitch),
+                    "applied_to": applied_to,
+                    "tile_centres_px": {
+                        "u": [float(u) for u in psfs.centres_px[0]],
+                        "v": [float(v) for v in psfs.centres_px[1]],
+                    },
+                }
+            )
+            out["channels"] = [
+                {
+                    "channel": names[c],
+                    "wavelength_m": wl[c] * 1e-9,
+                    "tiles": [[psfs.figures[c][j][i] for i in range(nx)] for j in range(ny)],
+                }
+                for c in range(len(psfs.figures))
+            ]
+            out["measured"] = (
+                "per tile (rows top to bottom, columns left to right): fwhm of the whole wave PSF "
+                "|FFT P|^2 (diameter of the disk with the area above half its peak, before the "
+                "pixel; null where the pupil grid undersamples W: wave_psf_sampled false), strehl_ratio "
+                "|sum A exp(i 2 pi W')|^2/(sum A)^2 and rms_wavefront_waves "
+                "with piston and tilt removed; kernel_fwhm of the applied |FFT A|^2; null: no chief ray"
+            )
         return {"diffraction": out}
 
 
@@ -296,9 +374,13 @@ def check_tiles_memory(camera, channels: int, source=None) -> None:
     from lenssim.base.memory import check_fits
 
     need = camera.width * camera.height * max(1, int(channels)) * 4 * 6
-    check_fits(need, source, f"{KEY}.max_render_area",
-               f"the tiled convolution of the frame with its margin ({camera.width}x{camera.height} px)",
-               "lower max_render_area or the resolution")
+    check_fits(
+        need,
+        source,
+        f"{KEY}.max_render_area",
+        f"the tiled convolution of the frame with its margin ({camera.width}x{camera.height} px)",
+        "lower max_render_area or the resolution",
+    )
 
 
 def build(scene, cfg):

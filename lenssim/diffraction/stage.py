@@ -50,7 +50,6 @@ PSF_ARRAY_RINGS = 5.0
 CHANNEL_NAMES = ("R", "G", "B")
 
 
-
 @dataclasses.dataclass(frozen=True)
 class ApertureGeometry:
     """What sets the PSF's scale: aperture diameter D (m), sensor distance z′ (m), working
@@ -70,8 +69,9 @@ def aperture_of(scene) -> ApertureGeometry:
         raise ConfigError(source, KEY, f"needs a perspective camera: pinhole, thinlens or lens (model is {model!r})")
     z = camera.sensor_distance_m
     if not z or not math.isfinite(z):
-        raise ConfigError(source, KEY, "needs the sensor distance: give camera.focal_length_mm (K alone has no "
-                                       "physical scale)")
+        raise ConfigError(
+            source, KEY, "needs the sensor distance: give camera.focal_length_mm (K alone has no physical scale)"
+        )
     if model == "lens":
         system = camera.lens_system
         n = float(system.working_f_number)
@@ -79,8 +79,12 @@ def aperture_of(scene) -> ApertureGeometry:
     if model == "pinhole":
         d = float(camera.pinhole_diameter_m)
         if d <= 0.0:
-            raise ConfigError(source, KEY, "an ideal pinhole (camera.pinhole_diameter_mm = 0) has no opening to "
-                                           "diffract at: give camera.pinhole_diameter_mm > 0")
+            raise ConfigError(
+                source,
+                KEY,
+                "an ideal pinhole (camera.pinhole_diameter_mm = 0) has no opening to "
+                "diffract at: give camera.pinhole_diameter_mm > 0",
+            )
         return ApertureGeometry(d, z, z / d, Aperture())
     d = float(camera.aperture_diameter_m or 0.0)
     if d <= 0.0:
@@ -148,11 +152,11 @@ class DiffractionStage(Stage):
 
     def __init__(self, cfg: DiffractionConfig, geometry: ApertureGeometry, spectra: list, source=None):
         self.cfg, self.geometry, self.spectra, self.source = cfg, geometry, spectra, source
-        self.applied = None   # filled by apply: (OTFs, pitch (p_x, p_y) m, spectra)
+        self.applied = None  # filled by apply: (OTFs, pitch (p_x, p_y) m, spectra)
         self.applied_to = None
-        self.margin = None      # filled by plan: the MarginPlan (lenssim.diffraction.margin)
+        self.margin = None  # filled by plan: the MarginPlan (lenssim.diffraction.margin)
         self.rendered_px = None  # filled by apply: (W, H) of the rendered area (frame + margin)
-        self.margin_px = None    # filled by apply: (m_x, m_y) px of margin per side
+        self.margin_px = None  # filled by apply: (m_x, m_y) px of margin per side
         self.psf_file = None  # not known here: the frame writer puts the file name in the truth
         self.extra_exr = None  # write_psf: {"psf": ({"R": psf, ...}, truth key path)} for the writer
 
@@ -190,8 +194,14 @@ class DiffractionStage(Stage):
 
         frame = request.frame
         otfs = [self.make_otf(s) for s in self.spectra]
-        self.margin = margin.plan_margin(otf_sections(otfs), self.cfg.margin_energy, (frame.width, frame.height),
-                                         self.pitch_of(frame), self.cfg.max_render_area, self.margin_reach_m())
+        self.margin = margin.plan_margin(
+            otf_sections(otfs),
+            self.cfg.margin_energy,
+            (frame.width, frame.height),
+            self.pitch_of(frame),
+            self.cfg.max_render_area,
+            self.margin_reach_m(),
+        )
         z = self.geometry.sensor_distance_m
         request.set_margin((self.margin.distance_m[0] / z, self.margin.distance_m[1] / z))
         check_convolution_memory(request.camera, len(self.spectra), self.source)
@@ -215,8 +225,9 @@ class DiffractionStage(Stage):
         core = psf_radius_px(self.geometry, max(s.max_wavelength_m for s in spectra), min(pitch))
         shape = convolve.fft_shape(h, w, guard=(max(w, core), max(h, core)))
         nu_x, nu_y = convolve.frequencies(shape, pitch)
-        out = convolve.convolve_transfer(img, [image_transfer(o, nu_x, nu_y) for o in otfs], shape,
-                                         crop=(my, mx, h - 2 * my, w - 2 * mx))
+        out = convolve.convolve_transfer(
+            img, [image_transfer(o, nu_x, nu_y) for o in otfs], shape, crop=(my, mx, h - 2 * my, w - 2 * mx)
+        )
         self.applied = (otfs, pitch, spectra)
         self.applied_to = applied_to(request, ctx.camera)
         self.rendered_px, self.margin_px = (w, h), (mx, my)
@@ -269,9 +280,13 @@ def check_convolution_memory(camera, channels: int, source=None) -> None:
 
     n_y, n_x = fft_shape(camera.height, camera.width, guard=(camera.width, camera.height))  # as apply's
     need = n_y * n_x * CONVOLUTION_BYTES_PER_CELL * max(1, int(channels)) + camera.width * camera.height * channels * 8
-    check_fits(need, source, f"{KEY}.max_render_area",
-               f"the convolution of the frame with its margin ({camera.width}x{camera.height} px, FFT grid "
-               f"{n_x}x{n_y})", "lower max_render_area or the resolution")
+    check_fits(
+        need,
+        source,
+        f"{KEY}.max_render_area",
+        f"the convolution of the frame with its margin ({camera.width}x{camera.height} px, FFT grid {n_x}x{n_y})",
+        "lower max_render_area or the resolution",
+    )
 
 
 def applied_to(request, camera) -> str:
@@ -292,8 +307,11 @@ def build_airy(scene, cfg: DiffractionConfig) -> DiffractionStage:
     r = psf_radius_px(geometry, lam, pitch)
     if (2 * r + 1) ** 2 > camera.width * camera.height:
         r0 = float(optics.airy_first_zero_radius(lam, geometry.f_number)) / pitch
-        raise ConfigError(scene.source, KEY,
-                          f"the PSF (first dark ring {r0:.3g} px, array {2 * r + 1}x{2 * r + 1} px at f/"
-                          f"{geometry.f_number:.3g}) needs more memory than the frame ({camera.width}x"
-                          f"{camera.height} px): lower the f-number or raise the resolution")
+        raise ConfigError(
+            scene.source,
+            KEY,
+            f"the PSF (first dark ring {r0:.3g} px, array {2 * r + 1}x{2 * r + 1} px at f/"
+            f"{geometry.f_number:.3g}) needs more memory than the frame ({camera.width}x"
+            f"{camera.height} px): lower the f-number or raise the resolution",
+        )
     return DiffractionStage(cfg, geometry, spectra, scene.source)

@@ -69,7 +69,7 @@ def _padded(kernels, ry: int, rx: int) -> np.ndarray:
     out = np.zeros((len(kernels), 2 * ry + 1, 2 * rx + 1), np.float32)
     for c, k in enumerate(kernels):
         hy, hx = k.shape[0] // 2, k.shape[1] // 2
-        out[c, ry - hy:ry + hy + 1, rx - hx:rx + hx + 1] = k
+        out[c, ry - hy : ry + hy + 1, rx - hx : rx + hx + 1] = k
     return out
 
 
@@ -124,8 +124,11 @@ def plan(height: int, width: int, kernels, channels: int | None = None, margin=(
         for i in range(nx):
             cols = np.flatnonzero(wx[i] > 0)
             c0, c1 = int(cols[0]), int(cols[-1]) + 1
-            ks = [np.asarray(kernels[j][i], np.float64)] if channels is None else \
-                [np.asarray(k, np.float64) for k in kernels[j][i]]
+            ks = (
+                [np.asarray(kernels[j][i], np.float64)]
+                if channels is None
+                else [np.asarray(k, np.float64) for k in kernels[j][i]]
+            )
             weight = (wy[j, r0:r1, None] * wx[i, None, c0:c1]).astype(np.float32)
             ry, rx = max(k.shape[0] // 2 for k in ks), max(k.shape[1] // 2 for k in ks)
             reach = max(reach, ry, rx)
@@ -138,8 +141,7 @@ def plan(height: int, width: int, kernels, channels: int | None = None, margin=(
             rows_x = fft.rfft(_padded(ks, ry, rx), fast[1], axis=-1, workers=workers())
             spectra = fft.fft(rows_x, fast[0], axis=-2, workers=workers()).astype(np.complex64)
             terms.append(_Term(r0, r1, c0, c1, weight, ry, rx, fast, spectra, None))
-    return TiledPlan(int(height), int(width), 1 if channels is None else int(channels), (mx, my), reach,
-                     tuple(terms))
+    return TiledPlan(int(height), int(width), 1 if channels is None else int(channels), (mx, my), reach, tuple(terms))
 
 
 def convolve_tiled(image, kernels, tiled_plan: TiledPlan | None = None, margin=(0, 0)) -> np.ndarray:
@@ -166,13 +168,13 @@ def convolve_tiled(image, kernels, tiled_plan: TiledPlan | None = None, margin=(
     out = np.zeros((nc, h, w), np.float32)
     threads = workers()
     for t in p.terms:
-        region = planes[:, t.r0:t.r1, t.c0:t.c1] * t.weight
+        region = planes[:, t.r0 : t.r1, t.c0 : t.c1] * t.weight
         if t.spectra is None:
             part = region * t.scales
         else:
             spec = fft.rfft2(region, t.fast, workers=threads)
             spec *= t.spectra
-            part = fft.irfft2(spec, t.fast, workers=threads)[:, :t.r1 - t.r0 + 2 * t.ry, :t.c1 - t.c0 + 2 * t.rx]
+            part = fft.irfft2(spec, t.fast, workers=threads)[:, : t.r1 - t.r0 + 2 * t.ry, : t.c1 - t.c0 + 2 * t.rx]
         # part[:, 0, 0] lies at rendered (r0 − ry, c0 − rx), frame (r0 − ry − m_y, c0 − rx − m_x)
         _add_inside(out, part, t.r0 - t.ry - my, t.c0 - t.rx - mx)
     out = out[0] if squeeze else np.moveaxis(out, 0, -1)
@@ -186,4 +188,4 @@ def _add_inside(frame: np.ndarray, part: np.ndarray, y0: int, x0: int) -> None:
     ya, xa = max(0, y0), max(0, x0)
     yb, xb = min(h, y0 + part.shape[1]), min(w, x0 + part.shape[2])
     if ya < yb and xa < xb:
-        frame[:, ya:yb, xa:xb] += part[:, ya - y0:yb - y0, xa - x0:xb - x0]
+        frame[:, ya:yb, xa:xb] += part[:, ya - y0 : yb - y0, xa - x0 : xb - x0]

@@ -58,18 +58,21 @@ def markers(scene, prefix: str) -> list[Marker]:
 
 @dataclasses.dataclass
 class DollyPlan:
-    distances_m: np.ndarray      # camera → subject-marker plane (camera z), per frame
+    distances_m: np.ndarray  # camera → subject-marker plane (camera z), per frame
     focal_lengths_m: np.ndarray
-    positions: np.ndarray        # (n, 3) camera centres, world
-    look_at: np.ndarray          # the subject centre (world)
-    magnification: float         # z'/d, constant
+    positions: np.ndarray  # (n, 3) camera centres, world
+    look_at: np.ndarray  # the subject centre (world)
+    magnification: float  # z'/d, constant
     thin_lens: bool
 
     def params(self) -> list[dict]:
         out = []
         for d, f, c in zip(self.distances_m, self.focal_lengths_m, self.positions, strict=True):
-            p = {"camera.position": [float(v) for v in c], "camera.look_at": [float(v) for v in self.look_at],
-                 "camera.focal_length_mm": float(f * 1e3)}
+            p = {
+                "camera.position": [float(v) for v in c],
+                "camera.look_at": [float(v) for v in self.look_at],
+                "camera.focal_length_mm": float(f * 1e3),
+            }
             if self.thin_lens:
                 p["camera.focus_distance_m"] = float(d)
             out.append(p)
@@ -84,16 +87,18 @@ def plan(scene, frames: int, end_distance_m: float | None = None, subject: str =
     """
     cam = scene.camera
     if cam.model not in ("thinlens", "pinhole"):
-        raise UserError(f"{scene.source}: camera.model: the dolly zoom needs a thinlens or pinhole camera "
-                        f"(got {cam.model!r})")
+        raise UserError(
+            f"{scene.source}: camera.model: the dolly zoom needs a thinlens or pinhole camera (got {cam.model!r})"
+        )
     if cam.focal_length_m is None:
         raise UserError(f"{scene.source}: camera.focal_length_mm: the dolly zoom needs a focal length")
     if frames < 2:
         raise UserError(f"--frames: must be >= 2 (got {frames})")
     subj = markers(scene, subject)
     if len(subj) < 2:
-        raise UserError(f"{scene.source}: needs two emissive spheres named \"{subject}…\" (subject markers); "
-                        f"found {len(subj)}")
+        raise UserError(
+            f'{scene.source}: needs two emissive spheres named "{subject}…" (subject markers); found {len(subj)}'
+        )
     centre = np.mean([m.centre_world for m in subj], axis=0)
     d0 = float(cam.to_camera(centre[None])[0, 2])
     if not d0 > cam.focal_length_m * 1.5:
@@ -166,8 +171,10 @@ def measure_frame(image, camera, subject: list[Marker], background: list[Marker]
             rad = m.radius_m * camera.fx / z
             blur = 0.0
             if camera.model == "thinlens":
-                blur = thinlens.circle_of_confusion(z, camera.focal_length_m, camera.f_number,
-                                                    camera.focus_distance_m) / camera.pixel_pitch_m[0]
+                blur = (
+                    thinlens.circle_of_confusion(z, camera.focal_length_m, camera.f_number, camera.focus_distance_m)
+                    / camera.pixel_pitch_m[0]
+                )
             found.append(centroid(image, p, rad + 0.5 * blur + 4.0))
         out[f"{label}_measured_px"] = _extent(np.array(found))
         out[f"{label}_predicted_px"] = _extent(proj)
@@ -179,9 +186,21 @@ def default_output(scene_name: str) -> Path:
     return Path("renders") / f"{scene_name}_dolly"
 
 
-def render(scene_path, frames: int, out_dir=None, *, end_distance_m: float | None = None, fixed: dict | None = None,
-           subject: str = "subject", background: str = "background", fps: float = 24.0, fmt: str = "gif",
-           workers: int = 1, progress: str = "auto", stream=None) -> dict:
+def render(
+    scene_path,
+    frames: int,
+    out_dir=None,
+    *,
+    end_distance_m: float | None = None,
+    fixed: dict | None = None,
+    subject: str = "subject",
+    background: str = "background",
+    fps: float = 24.0,
+    fmt: str = "gif",
+    workers: int = 1,
+    progress: str = "auto",
+    stream=None,
+) -> dict:
     """Plan, render (batch engine), measure and animate a dolly zoom into ``out_dir`` (None:
     ``renders/<scene name>_dolly``, the name as validated with ``fixed``); returns files and rows."""
     import hashlib
@@ -205,8 +224,9 @@ def render(scene_path, frames: int, out_dir=None, *, end_distance_m: float | Non
             import imageio  # noqa: F401
             import imageio_ffmpeg  # noqa: F401
         except ImportError:
-            raise UserError("--format mp4 needs imageio-ffmpeg: pip install 'lenssim[video]' "
-                            "(or use --format gif)") from None
+            raise UserError(
+                "--format mp4 needs imageio-ffmpeg: pip install 'lenssim[video]' (or use --format gif)"
+            ) from None
     scene = scene_mod.load(scene_path, values=fixed)
     dplan = plan(scene, frames, end_distance_m, subject)
     subj, bg = markers(scene, subject), markers(scene, background)
@@ -231,8 +251,9 @@ def render(scene_path, frames: int, out_dir=None, *, end_distance_m: float | Non
         raise UserError(f"{out_dir}: holds another batch; choose another -o")
     if not sweep_path.exists():
         write_text(sweep_path, text)
-    sweep = sweep_mod.from_dict(doc, source=str(sweep_path), base_dir=out_dir,
-                                sha256=hashlib.sha256(text.encode()).hexdigest())  # as the file's own
+    sweep = sweep_mod.from_dict(
+        doc, source=str(sweep_path), base_dir=out_dir, sha256=hashlib.sha256(text.encode()).hexdigest()
+    )  # as the file's own
     res = engine.run_batch(sweep, out_dir, workers=workers, resume=has_batch, progress=progress, stream=stream)
     records = manifest.read(out_dir / manifest.MANIFEST)
     if res.failed:
@@ -245,9 +266,12 @@ def render(scene_path, frames: int, out_dir=None, *, end_distance_m: float | Non
         truth = json.loads((out_dir / f"{name}.json").read_text())
         cam = camera_from_truth(truth)
         image = exr.read_exr(out_dir / f"{name}.exr")[0]["RGB"]
-        row = {"frame": name, "distance_m": float(dplan.distances_m[i]),
-               "focal_length_mm": float(dplan.focal_lengths_m[i] * 1e3),
-               "fov_deg": math.degrees(cam.fov_rad[0])}
+        row = {
+            "frame": name,
+            "distance_m": float(dplan.distances_m[i]),
+            "focal_length_mm": float(dplan.focal_lengths_m[i] * 1e3),
+            "fov_deg": math.degrees(cam.fov_rad[0]),
+        }
         row.update(measure_frame(image, cam, subj, bg))
         rows.append(row)
         pngs.append(out_dir / f"{name}.png")
@@ -272,8 +296,10 @@ def render(scene_path, frames: int, out_dir=None, *, end_distance_m: float | Non
 def constancy(rows: list[dict]) -> dict:
     """Summary numbers: the subject's height spread and the background ratio error (%)."""
     subj = np.array([r["subject_measured_px"] for r in rows])
-    out = {"subject_height_px_mean": float(subj.mean()),
-           "subject_height_max_dev_pct": float(100 * np.abs(subj / subj.mean() - 1).max())}
+    out = {
+        "subject_height_px_mean": float(subj.mean()),
+        "subject_height_max_dev_pct": float(100 * np.abs(subj / subj.mean() - 1).max()),
+    }
     if "background_measured_ratio" in rows[0]:
         meas = np.array([r["background_measured_ratio"] for r in rows])
         pred = np.array([r["background_predicted_ratio"] for r in rows])

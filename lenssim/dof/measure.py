@@ -174,7 +174,7 @@ def airy_lsf(lambda_n_px: float, half_width_px: float) -> np.ndarray:
     nu = np.arange(n // 2 + 1) / (n * h)  # cycles/px
     spectrum = circular_mtf(nu, float(lambda_n_px), 1.0)
     lsf = np.fft.irfft(spectrum, n)
-    taps = np.concatenate([lsf[-m:], lsf[:m + 1]])
+    taps = np.concatenate([lsf[-m:], lsf[: m + 1]])
     taps = taps / taps.sum()
     if len(_AIRY_LSF_CACHE) > 64:
         _AIRY_LSF_CACHE.clear()
@@ -238,15 +238,16 @@ def _strip(shape, a, b, inside, trim, w_in, w_out):
     if np.dot(np.asarray(inside, np.float64) - a, n) < 0:
         n = -n
     h, w = shape
-    pts = np.array([a + t * trim - n * w_out, a + t * trim + n * w_in,
-                    b - t * trim - n * w_out, b - t * trim + n * w_in])
+    pts = np.array(
+        [a + t * trim - n * w_out, a + t * trim + n * w_in, b - t * trim - n * w_out, b - t * trim + n * w_in]
+    )
     u0, v0 = np.floor(pts.min(axis=0)).astype(int)
     u1, v1 = np.ceil(pts.max(axis=0)).astype(int)
     u0, v0 = max(u0, 0), max(v0, 0)
     u1, v1 = min(u1, w - 1), min(v1, h - 1)
     if u1 < u0 or v1 < v0:
         return None
-    vv, uu = np.mgrid[v0:v1 + 1, u0:u1 + 1]
+    vv, uu = np.mgrid[v0 : v1 + 1, u0 : u1 + 1]
     p = np.stack([uu.ravel(), vv.ravel()], axis=1).astype(np.float64)
     along = (p - a) @ t
     across = (p - a) @ n
@@ -319,19 +320,31 @@ def fit_edge(image, a, b, inside, max_window_px: float = 60.0, diffraction: Diff
     win = max(r + airy + 5.0, 6.0)
     strip = _strip(img.shape, a, b, inside, trim, win, win)
     if strip is None or len(strip[0]) < 20:
-        return dataclasses.replace(nan, message=f"blur ({2 * r + airy:.1f} px) too large "
-                                                f"for this edge ({length:.0f} px)")
+        return dataclasses.replace(
+            nan, message=f"blur ({2 * r + airy:.1f} px) too large for this edge ({length:.0f} px)"
+        )
     p, along, across, t, n, length = strip
     res, nn, values = _fit(img, p, a, t, n, length, res.x, diffraction, win)
     lo, hi, off, ang, r = (float(v) for v in res.x)
-    rms = float(np.sqrt(np.mean(res.fun ** 2)))
+    rms = float(np.sqrt(np.mean(res.fun**2)))
     ok = bool(res.success) and hi > lo
-    return EdgeFit(2 * r, off, ang, lo, hi, rms, int(len(values)), (float(nn[0]), float(nn[1])), ok,
-                   "" if ok else f"fit did not converge: {res.message}")
+    return EdgeFit(
+        2 * r,
+        off,
+        ang,
+        lo,
+        hi,
+        rms,
+        int(len(values)),
+        (float(nn[0]), float(nn[1])),
+        ok,
+        "" if ok else f"fit did not converge: {res.message}",
+    )
 
 
-def disk_equivalent_diameter_px(radius_px: float, normal, diffraction: Diffraction,
-                                edge_length_px: float, max_window_px: float = 60.0) -> float:
+def disk_equivalent_diameter_px(
+    radius_px: float, normal, diffraction: Diffraction, edge_length_px: float, max_window_px: float = 60.0
+) -> float:
     """What the plain disk fit (:func:`fit_edge` without ``diffraction``) reads on an exact,
     noise-free edge of disk(``radius_px``) ⊗ the Airy pattern ⊗ pixel: the model's total blur as a
     disk-equivalent diameter (px), to set beside the measured one.
@@ -351,8 +364,13 @@ def disk_equivalent_diameter_px(radius_px: float, normal, diffraction: Diffracti
             lo, hi, off, r = q
             return lo + (hi - lo) * pixel_esf(x - off, r, normal) - y
 
-        res = least_squares(resid, [0.0, 1.0, 0.0, r_start], bounds=([-np.inf] * 3 + [1e-3], [np.inf] * 4),
-                            x_scale="jac", diff_step=1e-4)
+        res = least_squares(
+            resid,
+            [0.0, 1.0, 0.0, r_start],
+            bounds=([-np.inf] * 3 + [1e-3], [np.inf] * 4),
+            x_scale="jac",
+            diff_step=1e-4,
+        )
         return float(res.x[3])
 
     r1 = fit(min(0.45 * edge_length_px, max_window_px), max(radius_px + 0.3 * airy, 0.5))

@@ -14,18 +14,52 @@ import math
 import numpy as np
 
 #: The columns of ``dof.csv``, in order.
-CSV_COLUMNS = ["frame", "focal_length_mm", "f_number", "focus_m", "params", "target", "depth_m",
-               "tilt_deg", "predicted_px", "measured_px", "error_pct", "edge_std_px", "edges",
-               "predicted_coc_mm", "acceptable_coc_mm", "acceptable_coc_px", "near_limit_m",
-               "far_limit_m", "in_dof", "thin_lens_px", "pupil_magnification", "efl_mm",
-               "working_f_number", "wavelength_nm", "airy_px", "airy_mm", "combined_px",
-               "measured_geometric_px", "geometric_error_pct", "total_vs_combined_pct", "model_total_px",
-               "total_vs_model_pct", "pinhole_diameter_mm", "rayleigh_mm", "edge_rise_px", "model_edge_rise_px",
-               "peak_per_flux_mm2", "model_peak_per_flux_mm2", "d_eq_um", "model_d_eq_um"]
+CSV_COLUMNS = [
+    "frame",
+    "focal_length_mm",
+    "f_number",
+    "focus_m",
+    "params",
+    "target",
+    "depth_m",
+    "tilt_deg",
+    "predicted_px",
+    "measured_px",
+    "error_pct",
+    "edge_std_px",
+    "edges",
+    "predicted_coc_mm",
+    "acceptable_coc_mm",
+    "acceptable_coc_px",
+    "near_limit_m",
+    "far_limit_m",
+    "in_dof",
+    "thin_lens_px",
+    "pupil_magnification",
+    "efl_mm",
+    "working_f_number",
+    "wavelength_nm",
+    "airy_px",
+    "airy_mm",
+    "combined_px",
+    "measured_geometric_px",
+    "geometric_error_pct",
+    "total_vs_combined_pct",
+    "model_total_px",
+    "total_vs_model_pct",
+    "pinhole_diameter_mm",
+    "rayleigh_mm",
+    "edge_rise_px",
+    "model_edge_rise_px",
+    "peak_per_flux_mm2",
+    "model_peak_per_flux_mm2",
+    "d_eq_um",
+    "model_d_eq_um",
+]
 #: The columns a frame with a diffraction stage fills (blank otherwise); see :class:`TargetMeasurement`.
-DIFFRACTION_COLUMNS = CSV_COLUMNS[CSV_COLUMNS.index("working_f_number"):CSV_COLUMNS.index("pinhole_diameter_mm")]
+DIFFRACTION_COLUMNS = CSV_COLUMNS[CSV_COLUMNS.index("working_f_number") : CSV_COLUMNS.index("pinhole_diameter_mm")]
 #: The columns of a pinhole frame (lenssim.dof.pinhole; blank otherwise).
-PINHOLE_COLUMNS = CSV_COLUMNS[CSV_COLUMNS.index("pinhole_diameter_mm"):]
+PINHOLE_COLUMNS = CSV_COLUMNS[CSV_COLUMNS.index("pinhole_diameter_mm") :]
 
 
 def disk_equivalent_diameter_m(peak_per_flux_m2):
@@ -129,50 +163,69 @@ class TargetMeasurement:
     def csv_row(self) -> dict:
         import json
 
-        return {"frame": self.frame, "focal_length_mm": f"{self.focal_length_m * 1e3:.6g}",
-                "f_number": f"{self.f_number:.6g}", "focus_m": f"{self.focus_m:.6g}",
-                "params": json.dumps(self.params, sort_keys=True, separators=(",", ":")),
-                "target": self.target, "depth_m": f"{self.depth_m:.6g}", "tilt_deg": f"{self.tilt_deg:.3g}",
-                "predicted_px": f"{self.predicted_px:.4f}", "measured_px": f"{self.measured_px:.4f}",
-                "error_pct": "" if math.isnan(self.error_pct) else f"{self.error_pct:+.3f}",
-                "edge_std_px": f"{self.edge_std_px:.4f}", "edges": self.edges,
-                "predicted_coc_mm": f"{self.coc_m * 1e3:.5f}",
-                "acceptable_coc_mm": f"{self.acceptable_coc_m * 1e3:.5f}",
-                "acceptable_coc_px": f"{self.acceptable_coc_px:.4f}",
-                "near_limit_m": f"{self.near_m:.6g}", "far_limit_m": f"{self.far_m:.6g}",
-                "in_dof": "yes" if self.in_dof else "no",
-                "thin_lens_px": f"{self.thin_lens_px:.4f}",
-                "pupil_magnification": ("" if self.lens_optics is None
-                                        else f"{self.lens_optics.pupil_magnification:.6g}"),
-                "efl_mm": "" if self.lens_optics is None else f"{self.lens_optics.efl_m * 1e3:.6g}",
-                **self._diffraction_cells(), **self._pinhole_cells()}
+        return {
+            "frame": self.frame,
+            "focal_length_mm": f"{self.focal_length_m * 1e3:.6g}",
+            "f_number": f"{self.f_number:.6g}",
+            "focus_m": f"{self.focus_m:.6g}",
+            "params": json.dumps(self.params, sort_keys=True, separators=(",", ":")),
+            "target": self.target,
+            "depth_m": f"{self.depth_m:.6g}",
+            "tilt_deg": f"{self.tilt_deg:.3g}",
+            "predicted_px": f"{self.predicted_px:.4f}",
+            "measured_px": f"{self.measured_px:.4f}",
+            "error_pct": "" if math.isnan(self.error_pct) else f"{self.error_pct:+.3f}",
+            "edge_std_px": f"{self.edge_std_px:.4f}",
+            "edges": self.edges,
+            "predicted_coc_mm": f"{self.coc_m * 1e3:.5f}",
+            "acceptable_coc_mm": f"{self.acceptable_coc_m * 1e3:.5f}",
+            "acceptable_coc_px": f"{self.acceptable_coc_px:.4f}",
+            "near_limit_m": f"{self.near_m:.6g}",
+            "far_limit_m": f"{self.far_m:.6g}",
+            "in_dof": "yes" if self.in_dof else "no",
+            "thin_lens_px": f"{self.thin_lens_px:.4f}",
+            "pupil_magnification": ("" if self.lens_optics is None else f"{self.lens_optics.pupil_magnification:.6g}"),
+            "efl_mm": "" if self.lens_optics is None else f"{self.lens_optics.efl_m * 1e3:.6g}",
+            **self._diffraction_cells(),
+            **self._pinhole_cells(),
+        }
 
     def _pinhole_cells(self) -> dict:
         if math.isnan(self.pinhole_diameter_m):
             return dict.fromkeys(PINHOLE_COLUMNS, "")
         cell = lambda v, fmt: "" if math.isnan(v) else format(v, fmt)  # noqa: E731
-        return {"pinhole_diameter_mm": f"{self.pinhole_diameter_m * 1e3:.6g}",
-                "rayleigh_mm": f"{self.rayleigh_m * 1e3:.6g}", "edge_rise_px": cell(self.edge_rise_px, ".4f"),
-                "model_edge_rise_px": cell(self.model_edge_rise_px, ".4f"),
-                **self._point_cells(cell)}
+        return {
+            "pinhole_diameter_mm": f"{self.pinhole_diameter_m * 1e3:.6g}",
+            "rayleigh_mm": f"{self.rayleigh_m * 1e3:.6g}",
+            "edge_rise_px": cell(self.edge_rise_px, ".4f"),
+            "model_edge_rise_px": cell(self.model_edge_rise_px, ".4f"),
+            **self._point_cells(cell),
+        }
 
     def _point_cells(self, cell) -> dict:
         deq = lambda peak: disk_equivalent_diameter_m(peak) * 1e6 if peak > 0 else math.nan  # noqa: E731
-        return {"peak_per_flux_mm2": cell(self.peak_per_flux_m2 * 1e-6, ".6g"),
-                "model_peak_per_flux_mm2": cell(self.model_peak_per_flux_m2 * 1e-6, ".6g"),
-                "d_eq_um": cell(deq(self.peak_per_flux_m2), ".5g"),
-                "model_d_eq_um": cell(deq(self.model_peak_per_flux_m2), ".5g")}
+        return {
+            "peak_per_flux_mm2": cell(self.peak_per_flux_m2 * 1e-6, ".6g"),
+            "model_peak_per_flux_mm2": cell(self.model_peak_per_flux_m2 * 1e-6, ".6g"),
+            "d_eq_um": cell(deq(self.peak_per_flux_m2), ".5g"),
+            "model_d_eq_um": cell(deq(self.model_peak_per_flux_m2), ".5g"),
+        }
 
     def _diffraction_cells(self) -> dict:
         if not self.has_diffraction:
             return dict.fromkeys(DIFFRACTION_COLUMNS, "")
         pct = lambda v: "" if math.isnan(v) else f"{v:+.3f}"  # noqa: E731
-        return {"working_f_number": f"{self.working_f_number:.6g}", "wavelength_nm": f"{self.wavelength_m * 1e9:.6g}",
-                "airy_px": f"{self.airy_px:.4f}", "airy_mm": f"{self.airy_m * 1e3:.6g}",
-                "combined_px": f"{self.combined_px:.4f}",
-                "measured_geometric_px": ("" if math.isnan(self.measured_geometric_px)
-                                          else f"{self.measured_geometric_px:.4f}"),
-                "geometric_error_pct": pct(self.geometric_error_pct),
-                "total_vs_combined_pct": pct(self.total_vs_combined_pct),
-                "model_total_px": "" if math.isnan(self.model_total_px) else f"{self.model_total_px:.4f}",
-                "total_vs_model_pct": pct(self.total_vs_model_pct)}
+        return {
+            "working_f_number": f"{self.working_f_number:.6g}",
+            "wavelength_nm": f"{self.wavelength_m * 1e9:.6g}",
+            "airy_px": f"{self.airy_px:.4f}",
+            "airy_mm": f"{self.airy_m * 1e3:.6g}",
+            "combined_px": f"{self.combined_px:.4f}",
+            "measured_geometric_px": (
+                "" if math.isnan(self.measured_geometric_px) else f"{self.measured_geometric_px:.4f}"
+            ),
+            "geometric_error_pct": pct(self.geometric_error_pct),
+            "total_vs_combined_pct": pct(self.total_vs_combined_pct),
+            "model_total_px": "" if math.isnan(self.model_total_px) else f"{self.model_total_px:.4f}",
+            "total_vs_model_pct": pct(self.total_vs_model_pct),
+        }

@@ -156,8 +156,16 @@ def _mean_or_nan(values) -> float:
     return float(np.nanmean(values)) if values else math.nan
 
 
-def measure_frame(image, camera, targets, truth: dict, frame: str = "", params: dict | None = None,
-                  coc_m: float | None = None, points=()) -> list:
+def measure_frame(
+    image,
+    camera,
+    targets,
+    truth: dict,
+    frame: str = "",
+    params: dict | None = None,
+    coc_m: float | None = None,
+    points=(),
+) -> list:
     """The study's rows (:class:`lenssim.dof.measurement.TargetMeasurement`) of one pinhole frame: its
     slanted edges ``targets``, then its point targets ``points`` (:func:`measure_points`)."""
     from lenssim.diffraction import optics
@@ -193,16 +201,36 @@ def measure_frame(image, camera, targets, truth: dict, frame: str = "", params: 
             if otf is not None:
                 xs, es = model_esf(otf, pitch[0], fit.normal, half)
                 model_rise.append(rise_distance(xs, es))
-        out.append(TargetMeasurement(
-            frame=frame, params=dict(params or {}), target=t.name, depth_m=v.depth_m, tilt_deg=v.tilt_deg,
-            focal_length_m=zp, f_number=n, focus_m=math.nan, pixel_pitch_m=pitch,
-            predicted_px=_mean_or_nan(pred) if pred else c / pitch[0], measured_px=_mean_or_nan(meas),
-            edge_std_px=float(np.std(meas)) if meas else math.nan, edges=len(meas), coc_m=c,
-            acceptable_coc_m=acc, near_m=math.nan, far_m=math.nan, thin_lens_px=math.nan,
-            wavelength_m=lam if chans else math.nan, working_f_number=n if chans else math.nan,
-            airy_px=_mean_or_nan(airy) if chans else math.nan, airy_m=airy_m,
-            pinhole_diameter_m=d, rayleigh_m=float(optics.rayleigh_pinhole_diameter(zp, lam)),
-            edge_rise_px=_mean_or_nan(rise), model_edge_rise_px=_mean_or_nan(model_rise)))
+        out.append(
+            TargetMeasurement(
+                frame=frame,
+                params=dict(params or {}),
+                target=t.name,
+                depth_m=v.depth_m,
+                tilt_deg=v.tilt_deg,
+                focal_length_m=zp,
+                f_number=n,
+                focus_m=math.nan,
+                pixel_pitch_m=pitch,
+                predicted_px=_mean_or_nan(pred) if pred else c / pitch[0],
+                measured_px=_mean_or_nan(meas),
+                edge_std_px=float(np.std(meas)) if meas else math.nan,
+                edges=len(meas),
+                coc_m=c,
+                acceptable_coc_m=acc,
+                near_m=math.nan,
+                far_m=math.nan,
+                thin_lens_px=math.nan,
+                wavelength_m=lam if chans else math.nan,
+                working_f_number=n if chans else math.nan,
+                airy_px=_mean_or_nan(airy) if chans else math.nan,
+                airy_m=airy_m,
+                pinhole_diameter_m=d,
+                rayleigh_m=float(optics.rayleigh_pinhole_diameter(zp, lam)),
+                edge_rise_px=_mean_or_nan(rise),
+                model_edge_rise_px=_mean_or_nan(model_rise),
+            )
+        )
     return out + measure_points(image, camera, points, truth, frame, params, acc)
 
 
@@ -246,8 +274,9 @@ def model_point_peak(truth: dict, camera, offset_px, subsamples: int = 16, image
     xx, yy = np.meshgrid((o + offset_px[0]) * px, (o + offset_px[1]) * py)
     r = np.hypot(xx, yy)
     peak = float(np.mean(fresnel.irradiance_per_flux(r, lam, d, camera.sensor_distance_m, z)))
-    return peak / frame_energy_fraction(camera, image_point_px, lambda r_m: fresnel.irradiance_per_flux(
-        r_m, lam, d, camera.sensor_distance_m, z))
+    return peak / frame_energy_fraction(
+        camera, image_point_px, lambda r_m: fresnel.irradiance_per_flux(r_m, lam, d, camera.sensor_distance_m, z)
+    )
 
 
 def frame_energy_fraction(camera, image_point_px, psf_per_flux, subsamples: int = 2) -> float:
@@ -280,18 +309,37 @@ def measure_points(image, camera, points, truth: dict, frame: str, params: dict 
         if not depth > 0:
             continue
         c = float(optics.pinhole_geometric_blur(d, zp, depth))
-        out.append(TargetMeasurement(
-            frame=frame, params=dict(params or {}), target=t.name, depth_m=depth, tilt_deg=0.0,
-            focal_length_m=zp, f_number=n, focus_m=math.nan, pixel_pitch_m=pitch, predicted_px=c / pitch[0],
-            measured_px=math.nan, edge_std_px=math.nan, edges=0, coc_m=c, acceptable_coc_m=acc,
-            near_m=math.nan, far_m=math.nan, wavelength_m=lam if chans else math.nan,
-            working_f_number=n if chans else math.nan,
-            airy_px=float(optics.airy_diameter(lam, n)) / pitch[0] if (chans and d > 0) else math.nan,
-            airy_m=float(optics.airy_diameter(lam, n)) if (chans and d > 0) else math.nan,
-            pinhole_diameter_m=d, rayleigh_m=float(optics.rayleigh_pinhole_diameter(zp, lam)),
-            peak_per_flux_m2=peak,
-            model_peak_per_flux_m2=model_point_peak(truth, camera, offset,
-                                                    image_point_px=camera.project(t.centre_world[None])[0])))
+        out.append(
+            TargetMeasurement(
+                frame=frame,
+                params=dict(params or {}),
+                target=t.name,
+                depth_m=depth,
+                tilt_deg=0.0,
+                focal_length_m=zp,
+                f_number=n,
+                focus_m=math.nan,
+                pixel_pitch_m=pitch,
+                predicted_px=c / pitch[0],
+                measured_px=math.nan,
+                edge_std_px=math.nan,
+                edges=0,
+                coc_m=c,
+                acceptable_coc_m=acc,
+                near_m=math.nan,
+                far_m=math.nan,
+                wavelength_m=lam if chans else math.nan,
+                working_f_number=n if chans else math.nan,
+                airy_px=float(optics.airy_diameter(lam, n)) / pitch[0] if (chans and d > 0) else math.nan,
+                airy_m=float(optics.airy_diameter(lam, n)) if (chans and d > 0) else math.nan,
+                pinhole_diameter_m=d,
+                rayleigh_m=float(optics.rayleigh_pinhole_diameter(zp, lam)),
+                peak_per_flux_m2=peak,
+                model_peak_per_flux_m2=model_point_peak(
+                    truth, camera, offset, image_point_px=camera.project(t.centre_world[None])[0]
+                ),
+            )
+        )
     return out
 
 
@@ -308,8 +356,8 @@ def optimum(diameters_m, values, log_d: bool = False) -> float:
     i = int(np.nanargmin(y))
     if i == 0 or i == len(d) - 1:
         return float(d[i])
-    x0, x1, x2 = d[i - 1:i + 2]
-    y0, y1, y2 = y[i - 1:i + 2]
+    x0, x1, x2 = d[i - 1 : i + 2]
+    y0, y1, y2 = y[i - 1 : i + 2]
     den = (x0 - x1) * (x0 - x2) * (x1 - x2)
     aa = (x2 * (y1 - y0) + x1 * (y0 - y2) + x0 * (y2 - y1)) / den
     bb = (x2 * x2 * (y0 - y1) + x1 * x1 * (y2 - y0) + x0 * x0 * (y1 - y2)) / den
@@ -333,16 +381,20 @@ def optimum_summary(rows) -> str:
         if any(math.isfinite(r.peak_per_flux_m2) for r in rs):  # a point target: the definition
             best = optimum(d, disk_equivalent_diameter_m([r.peak_per_flux_m2 for r in rs]), log_d=True)
             best_model = optimum(d, disk_equivalent_diameter_m([r.model_peak_per_flux_m2 for r in rs]), log_d=True)
-            lines.append(f"{name}: sharpest pinhole by the definition (peak irradiance per flux of a point's image, "
-                         f"D_eq = 2/√(π·peak)) {best * 1e3:.4g} mm ({best / root:.3g}·√(fλ)), model "
-                         f"{best_model * 1e3:.4g} mm; Rayleigh 1.9·√(fλ) = {ray * 1e3:.4g} mm "
-                         f"(measured / Rayleigh {best / ray:.3f})")
+            lines.append(
+                f"{name}: sharpest pinhole by the definition (peak irradiance per flux of a point's image, "
+                f"D_eq = 2/√(π·peak)) {best * 1e3:.4g} mm ({best / root:.3g}·√(fλ)), model "
+                f"{best_model * 1e3:.4g} mm; Rayleigh 1.9·√(fλ) = {ray * 1e3:.4g} mm "
+                f"(measured / Rayleigh {best / ray:.3f})"
+            )
             continue
         best = optimum(d, [r.edge_rise_px for r in rs])
         best_model = optimum(d, [r.model_edge_rise_px for r in rs])
-        lines.append(f"{name}: sharpest pinhole by the 10-90 % edge rise {best * 1e3:.4g} mm "
-                     f"({best / root:.3g}·√(fλ)), model {best_model * 1e3:.4g} mm; Rayleigh 1.9·√(fλ) = "
-                     f"{ray * 1e3:.4g} mm (measured / Rayleigh {best / ray:.3f})")
+        lines.append(
+            f"{name}: sharpest pinhole by the 10-90 % edge rise {best * 1e3:.4g} mm "
+            f"({best / root:.3g}·√(fλ)), model {best_model * 1e3:.4g} mm; Rayleigh 1.9·√(fλ) = "
+            f"{ray * 1e3:.4g} mm (measured / Rayleigh {best / ray:.3f})"
+        )
     return "\n".join(lines)
 
 
@@ -366,10 +418,18 @@ def plot_optimum(rows, path) -> None:
         d = np.array([r.pinhole_diameter_m for r in rs]) * 1e3
         if any(math.isfinite(r.peak_per_flux_m2) for r in rs):  # a point target: D_eq in px
             p = rs[0].pixel_pitch_m[0]
-            ax.plot(d, disk_equivalent_diameter_m([r.peak_per_flux_m2 for r in rs]) / p, "s",
-                    label=f"{name}: measured D_eq = 2/√(π·peak per flux)")
-            ax.plot(d, disk_equivalent_diameter_m([r.model_peak_per_flux_m2 for r in rs]) / p, "-",
-                    label=f"{name}: D_eq of the exact PSF ⊗ pixel")
+            ax.plot(
+                d,
+                disk_equivalent_diameter_m([r.peak_per_flux_m2 for r in rs]) / p,
+                "s",
+                label=f"{name}: measured D_eq = 2/√(π·peak per flux)",
+            )
+            ax.plot(
+                d,
+                disk_equivalent_diameter_m([r.model_peak_per_flux_m2 for r in rs]) / p,
+                "-",
+                label=f"{name}: D_eq of the exact PSF ⊗ pixel",
+            )
         else:
             ax.plot(d, [r.edge_rise_px for r in rs], "o", label=f"{name}: measured 10–90 % edge rise")
             ax.plot(d, [r.model_edge_rise_px for r in rs], "-", label=f"{name}: exact PSF ⊗ pixel")

@@ -73,8 +73,13 @@ def plot_blur(rows, out_path, title: str | None = None) -> Path:
                 ax.plot([lim, lim], [0, acc_px], ":", color=colours[n], lw=1.2)
                 ax.plot([lim], [acc_px], "|", color=colours[n], ms=14, mew=2)
     if acc_px is not None:
-        ax.axhline(acc_px, color="crimson", lw=1.0, ls="--",
-                   label=f"acceptable CoC {rows[0].acceptable_coc_m * 1e3:.4f} mm = {acc_px:.2f} px")
+        ax.axhline(
+            acc_px,
+            color="crimson",
+            lw=1.0,
+            ls="--",
+            label=f"acceptable CoC {rows[0].acceptable_coc_m * 1e3:.4f} mm = {acc_px:.2f} px",
+        )
     ax.plot([], [], "o", color="grey", mec="black", label="measured (slanted-edge ESF)")
     if any_lens:
         ax.plot([], [], "-", color="grey", label="paraxial thick-lens prediction (EFL, pupils)")
@@ -92,8 +97,14 @@ def plot_blur(rows, out_path, title: str | None = None) -> Path:
     ax.set_xlim(zmin, zmax)
     ax.set_ylim(bottom=0)
     ax.grid(True, which="both", alpha=0.25)
-    ax.set_title(title or ("Defocus blur vs depth: measured vs paraxial and thin-lens theory" if any_lens
-                           else "Defocus blur vs depth: measured vs thin-lens theory"))
+    ax.set_title(
+        title
+        or (
+            "Defocus blur vs depth: measured vs paraxial and thin-lens theory"
+            if any_lens
+            else "Defocus blur vs depth: measured vs thin-lens theory"
+        )
+    )
     ax.legend(fontsize=8, loc="upper center", ncol=2)
     if diffraction_rows:
         plot_vs_f_number(ax_n, diffraction_rows)
@@ -127,8 +138,15 @@ def plot_vs_f_number(ax, rows) -> None:
         ax.plot(n, [r.measured_px for r in rs], "o", color=col, mec="black", mew=0.6, ms=6)
         ax.plot(n, [r.measured_geometric_px for r in rs], "x", color=col, ms=7, mew=1.6)
         if not airy_done:
-            ax.plot(n, [r.airy_px for r in rs], ":", color="black", lw=1.6, zorder=4,
-                    label=f"Airy diameter 2.44·λN ({rs[0].wavelength_m * 1e9:g} nm, working N)")
+            ax.plot(
+                n,
+                [r.airy_px for r in rs],
+                ":",
+                color="black",
+                lw=1.6,
+                zorder=4,
+                label=f"Airy diameter 2.44·λN ({rs[0].wavelength_m * 1e9:g} nm, working N)",
+            )
             airy_done = True
     ax.plot([], [], "-", color="grey", lw=1.6, label="combined √(c² + a²)")
     ax.plot([], [], "--", color="grey", lw=1.1, label="geometric prediction c")

@@ -11,9 +11,12 @@ from pathlib import Path
 
 import numpy as np
 
-LABELS = {"camera.f_number": lambda v: f"f/{v:g}", "camera.focus_distance_m": lambda v: f"focus {v:g} m",
-          "camera.focal_length_mm": lambda v: f"f = {v:g} mm",
-          "camera.aperture_blades": lambda v: f"{v} blades" if v else "round aperture"}
+LABELS = {
+    "camera.f_number": lambda v: f"f/{v:g}",
+    "camera.focus_distance_m": lambda v: f"focus {v:g} m",
+    "camera.focal_length_mm": lambda v: f"f = {v:g} mm",
+    "camera.aperture_blades": lambda v: f"{v} blades" if v else "round aperture",
+}
 
 
 def label(key: str, value) -> str:
@@ -37,8 +40,9 @@ def _font(size: int):
         return ImageFont.load_default()
 
 
-def contact_sheet(images, params: list[dict], keys: list[str], out_path, tile_width: int = 320,
-                  title: str | None = None) -> Path:
+def contact_sheet(
+    images, params: list[dict], keys: list[str], out_path, tile_width: int = 320, title: str | None = None
+) -> Path:
     """Write a labelled grid of ``images`` (paths or (H, W, 3) uint8 arrays) to ``out_path``.
 
     params: each image's swept values; keys: the swept keys in sweep order (the last one
@@ -86,8 +90,13 @@ def contact_sheet(images, params: list[dict], keys: list[str], out_path, tile_wi
         y = top + i * (th + gap)
         for n, (k, r) in enumerate(zip(row_keys, rv, strict=True)):
             p = next(pp for pp in params if repr(pp.get(k)) == r)
-            draw.text((8, y + th // 2 + (n - (len(rv) - 1) / 2) * fs * 1.3), label(k, p.get(k)),
-                      fill=(255, 255, 255), font=font, anchor="lm")
+            draw.text(
+                (8, y + th // 2 + (n - (len(rv) - 1) / 2) * fs * 1.3),
+                label(k, p.get(k)),
+                fill=(255, 255, 255),
+                font=font,
+                anchor="lm",
+            )
     for im, p in zip(tiles, params, strict=True):
         j = col_vals.index(p.get(col_key) if col_key else None)
         i = row_vals.index(tuple(repr(p.get(k)) for k in row_keys))

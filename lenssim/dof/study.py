@@ -77,8 +77,17 @@ def sweep_document(scene_path: Path, axes: dict, fixed: dict) -> dict:
     return doc
 
 
-def render_frames(scene_path, axes: dict, fixed: dict, out_dir, *, workers: int = 1,
-                  scheduler: str | None = None, progress: str = "auto", stream=None) -> list[FrameSpec]:
+def render_frames(
+    scene_path,
+    axes: dict,
+    fixed: dict,
+    out_dir,
+    *,
+    workers: int = 1,
+    scheduler: str | None = None,
+    progress: str = "auto",
+    stream=None,
+) -> list[FrameSpec]:
     """Render the grid ``axes`` of ``scene_path`` into ``out_dir`` through the batch engine.
 
     A folder that already holds this same sweep is resumed (frames whose files match the
@@ -109,10 +118,12 @@ def render_frames(scene_path, axes: dict, fixed: dict, out_dir, *, workers: int 
         raise UserError(f"{out_dir}: holds a batch that is not a DOF study; choose another -o")
     if not sweep_path.exists() or sweep_path.read_text() != text:
         write_text(sweep_path, text)
-    sweep = sweep_mod.from_dict(doc, source=str(sweep_path), base_dir=out_dir,
-                                sha256=hashlib.sha256(text.encode()).hexdigest())  # as the file's own
-    res = engine.run_batch(sweep, out_dir, workers=workers, scheduler=scheduler, resume=has_batch,
-                           progress=progress, stream=stream)
+    sweep = sweep_mod.from_dict(
+        doc, source=str(sweep_path), base_dir=out_dir, sha256=hashlib.sha256(text.encode()).hexdigest()
+    )  # as the file's own
+    res = engine.run_batch(
+        sweep, out_dir, workers=workers, scheduler=scheduler, resume=has_batch, progress=progress, stream=stream
+    )
     records = manifest.read(out_dir / manifest.MANIFEST)
     frames = [FrameSpec(i, r["name"], r["params"]) for i, r in sorted(records.items()) if r.get("status") == "ok"]
     if res.failed:
@@ -120,8 +131,7 @@ def render_frames(scene_path, axes: dict, fixed: dict, out_dir, *, workers: int 
         msg = bad[0].get("error") if bad else "see manifest.jsonl"
         if not frames:
             raise UserError(f"no frame of the sweep rendered: {msg}")
-        print(f"dof: {res.failed} frame(s) failed ({msg}); measuring the {len(frames)} that rendered",
-              file=stream)
+        print(f"dof: {res.failed} frame(s) failed ({msg}); measuring the {len(frames)} that rendered", file=stream)
     return frames
 
 
@@ -138,13 +148,15 @@ def validate_sweep(doc: dict) -> None:
         the_plan = engine.plan(sw)
     except ConfigError as exc:
         if (exc.key or "").startswith("axes: "):  # a swept key that does not exist
-            raise UserError(f"--grid {exc.key[len('axes: '):]}: {exc.message}") from None
+            raise UserError(f"--grid {exc.key[len('axes: ') :]}: {exc.message}") from None
         raise UserError(str(exc)) from None
     for f in the_plan.frames:
         if f.error:
-            raise UserError(f"frame {f.index} "
-                            f"({', '.join(f'{k}={v}' for k, v in f.params.items() if k != 'render.seed')}): "
-                            f"{f.error}")
+            raise UserError(
+                f"frame {f.index} "
+                f"({', '.join(f'{k}={v}' for k, v in f.params.items() if k != 'render.seed')}): "
+                f"{f.error}"
+            )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -178,13 +190,21 @@ def frame_diffraction(truth: dict) -> FrameDiffraction | None:
     shape = (entry.get("aperture") or {}).get("shape", "circle")
     if shape != "circle":
         return None  # a polygon's pattern is not the circular Airy pattern the fit models
-    return FrameDiffraction(tuple(float(c["wavelength_m"]) for c in entry["channels"]),
-                            float(entry["working_f_number"]))
+    return FrameDiffraction(
+        tuple(float(c["wavelength_m"]) for c in entry["channels"]), float(entry["working_f_number"])
+    )
 
 
-def measure_frame(image, camera, targets, frame: str = "", params: dict | None = None,
-                  coc_m: float | None = None, lens_optics=None,
-                  diffraction: FrameDiffraction | None = None) -> list[TargetMeasurement]:
+def measure_frame(
+    image,
+    camera,
+    targets,
+    frame: str = "",
+    params: dict | None = None,
+    coc_m: float | None = None,
+    lens_optics=None,
+    diffraction: FrameDiffraction | None = None,
+) -> list[TargetMeasurement]:
     """Measure the blur of every target in one rendered frame of a thin-lens or lens-system camera.
 
     image: (H, W, C) linear radiance. camera: the frame's :class:`~lenssim.camera.model.Camera`
@@ -203,8 +223,10 @@ def measure_frame(image, camera, targets, frame: str = "", params: dict | None =
     from lenssim.dof import targets as tg
 
     if camera.model not in DOF_MODELS or camera.model == "pinhole":
-        raise UserError(f"frame {frame}: this measures a thin-lens or lens-system frame (got {camera.model!r}; "
-                        "a pinhole frame: lenssim.dof.pinhole.measure_frame)")
+        raise UserError(
+            f"frame {frame}: this measures a thin-lens or lens-system frame (got {camera.model!r}; "
+            "a pinhole frame: lenssim.dof.pinhole.measure_frame)"
+        )
     f, n, s = camera.focal_length_m, camera.f_number, camera.focus_distance_m
     acc = acceptable_coc_for(camera, coc_m)
     optics = None
@@ -225,10 +247,14 @@ def measure_frame(image, camera, targets, frame: str = "", params: dict | None =
     def diffraction_fields(geo, airy, model):
         if diffraction is None:
             return {}
-        return {"model_total_px": float(np.mean(model)) if model else math.nan,
-                "wavelength_m": diffraction.green_wavelength_m, "working_f_number": diffraction.working_f_number,
-                "airy_m": airy_m, "airy_px": float(np.mean(airy)) if airy else airy_m / camera.pixel_pitch_m[0],
-                "measured_geometric_px": float(np.mean(geo)) if geo else math.nan}
+        return {
+            "model_total_px": float(np.mean(model)) if model else math.nan,
+            "wavelength_m": diffraction.green_wavelength_m,
+            "working_f_number": diffraction.working_f_number,
+            "airy_m": airy_m,
+            "airy_px": float(np.mean(airy)) if airy else airy_m / camera.pixel_pitch_m[0],
+            "measured_geometric_px": float(np.mean(geo)) if geo else math.nan,
+        }
 
     out = []
     for t in targets:
@@ -249,26 +275,45 @@ def measure_frame(image, camera, targets, frame: str = "", params: dict | None =
                     gfit = measure.fit_edge(image, a, b, v.centre_px, diffraction=airy_model)
                     if gfit.ok:
                         geo.append(gfit.diameter_px)
-                    model.append(measure.disk_equivalent_diameter_px(
-                        0.5 * pred[-1], fit.normal, airy_model, float(np.linalg.norm(np.subtract(b, a)))))
+                    model.append(
+                        measure.disk_equivalent_diameter_px(
+                            0.5 * pred[-1], fit.normal, airy_model, float(np.linalg.norm(np.subtract(b, a)))
+                        )
+                    )
         if optics is None:
             near, far = table.near_limit(s, f, n, acc), table.far_limit(s, f, n, acc)
         else:
             near, far = optics.near_limit_m(s, acc), optics.far_limit_m(s, acc)
-        out.append(TargetMeasurement(
-            frame=frame, params=dict(params or {}), target=t.name, depth_m=v.depth_m, tilt_deg=v.tilt_deg,
-            focal_length_m=f, f_number=n, focus_m=s, pixel_pitch_m=tuple(camera.pixel_pitch_m),
-            predicted_px=float(np.mean(pred)) if pred else c / camera.pixel_pitch_m[0],
-            measured_px=float(np.mean(meas)) if meas else math.nan,
-            edge_std_px=float(np.std(meas)) if meas else math.nan, edges=len(meas), coc_m=c,
-            acceptable_coc_m=acc, near_m=near, far_m=far,
-            thin_lens_px=float(np.mean(pred_thin)) if pred_thin else c_thin / camera.pixel_pitch_m[0],
-            lens_optics=optics, **diffraction_fields(geo, airy, model)))
+        out.append(
+            TargetMeasurement(
+                frame=frame,
+                params=dict(params or {}),
+                target=t.name,
+                depth_m=v.depth_m,
+                tilt_deg=v.tilt_deg,
+                focal_length_m=f,
+                f_number=n,
+                focus_m=s,
+                pixel_pitch_m=tuple(camera.pixel_pitch_m),
+                predicted_px=float(np.mean(pred)) if pred else c / camera.pixel_pitch_m[0],
+                measured_px=float(np.mean(meas)) if meas else math.nan,
+                edge_std_px=float(np.std(meas)) if meas else math.nan,
+                edges=len(meas),
+                coc_m=c,
+                acceptable_coc_m=acc,
+                near_m=near,
+                far_m=far,
+                thin_lens_px=float(np.mean(pred_thin)) if pred_thin else c_thin / camera.pixel_pitch_m[0],
+                lens_optics=optics,
+                **diffraction_fields(geo, airy, model),
+            )
+        )
     return out
 
 
-def measure_outputs(out_dir, frames: list[FrameSpec], scene_path, fixed: dict,
-                    coc_m: float | None = None) -> list[TargetMeasurement]:
+def measure_outputs(
+    out_dir, frames: list[FrameSpec], scene_path, fixed: dict, coc_m: float | None = None
+) -> list[TargetMeasurement]:
     """Measure the rendered frames in ``out_dir`` (their EXR and truth JSON)."""
     import json
 
@@ -290,7 +335,7 @@ def measure_outputs(out_dir, frames: list[FrameSpec], scene_path, fixed: dict,
         targets = tg.edge_targets(scene)
         points = tg.point_targets(scene) if scene.camera.model == "pinhole" else []
         if not targets and not points:
-            raise UserError(f"{scene_path}: no slanted-edge targets (emissive rectangles named \"edge…\")")
+            raise UserError(f'{scene_path}: no slanted-edge targets (emissive rectangles named "edge…")')
         params = {k: v for k, v in fr.params.items() if k != "render.seed"}
         camera = camera_from_truth(truth)
         if camera.model == "pinhole":  # the pinhole study (lenssim.dof.pinhole)
@@ -325,46 +370,65 @@ def summary(rows: list[TargetMeasurement], min_blur_px: float = MIN_TESTED_BLUR_
     if any(math.isfinite(r.pinhole_diameter_m) for r in rows):
         from lenssim.dof.pinhole import optimum_summary
 
-        return optimum_summary(rows) or (f"{len(rows)} pinhole target measurements "
-                                         f"(3 diameters or more find the optimum)")
+        return optimum_summary(rows) or (
+            f"{len(rows)} pinhole target measurements (3 diameters or more find the optimum)"
+        )
     tested = [r for r in rows if r.predicted_px > min_blur_px and math.isfinite(r.measured_px)]
     if not tested:
         return f"no target blurred more than {min_blur_px:g} px"
     if any(r.has_diffraction for r in rows):
         return diffraction_summary(rows, min_blur_px)
     errs = np.array([abs(r.error_pct) for r in tested])
-    return (f"{len(tested)} target measurements with blur > {min_blur_px:g} px: |measured/predicted − 1| "
-            f"mean {errs.mean():.2f} %, max {errs.max():.2f} %")
+    return (
+        f"{len(tested)} target measurements with blur > {min_blur_px:g} px: |measured/predicted − 1| "
+        f"mean {errs.mean():.2f} %, max {errs.max():.2f} %"
+    )
 
 
 def diffraction_summary(rows: list[TargetMeasurement], min_blur_px: float = MIN_TESTED_BLUR_PX) -> str:
     """With diffraction: the geometric part (disk ⊗ Airy fit) vs the geometric prediction, over the
     targets whose geometric blur exceeds ``min_blur_px``, and the measured total (the plain disk
     fit) / √(c² + a²) over all."""
-    geo = [abs(r.geometric_error_pct) for r in rows
-           if r.predicted_px > min_blur_px and math.isfinite(r.geometric_error_pct)]
+    geo = [
+        abs(r.geometric_error_pct)
+        for r in rows
+        if r.predicted_px > min_blur_px and math.isfinite(r.geometric_error_pct)
+    ]
     ratio = [r.measured_px / r.combined_px for r in rows if r.has_diffraction and math.isfinite(r.measured_px)]
     parts = []
     if geo:
-        parts.append(f"geometric part of {len(geo)} target measurements with c > {min_blur_px:g} px: "
-                     f"|measured/predicted − 1| mean {np.mean(geo):.2f} %, max {np.max(geo):.2f} %")
+        parts.append(
+            f"geometric part of {len(geo)} target measurements with c > {min_blur_px:g} px: "
+            f"|measured/predicted − 1| mean {np.mean(geo):.2f} %, max {np.max(geo):.2f} %"
+        )
     if ratio:
-        parts.append(f"measured total / √(c² + (2.44λN)²) {np.min(ratio):.3f}–{np.max(ratio):.3f} "
-                     f"over {len(ratio)}")
+        parts.append(f"measured total / √(c² + (2.44λN)²) {np.min(ratio):.3f}–{np.max(ratio):.3f} over {len(ratio)}")
     return "; ".join(parts) or "no target measured"
 
 
-def run_study(scene_path, axes: dict, fixed: dict, out_dir=None, *, coc_m: float | None = None,
-              plot: bool = True, sheet: bool = True, workers: int = 1, scheduler: str | None = None,
-              progress: str = "auto", stream=None) -> dict:
+def run_study(
+    scene_path,
+    axes: dict,
+    fixed: dict,
+    out_dir=None,
+    *,
+    coc_m: float | None = None,
+    plot: bool = True,
+    sheet: bool = True,
+    workers: int = 1,
+    scheduler: str | None = None,
+    progress: str = "auto",
+    stream=None,
+) -> dict:
     """Render, measure and write ``dof.csv`` (+ contact sheet, + plot) into ``out_dir`` (None:
     ``renders/<scene name>_dof``, the name as validated with the fixed overrides). Returns the
     paths and rows."""
     fixed = {**fixed, "render.outputs": ["exr", "png"]}  # measured from the EXR, the contact sheet from the PNG
     scene = check_scene(scene_path, fixed, axes)
     out_dir = Path(out_dir) if out_dir is not None else default_output(scene.name)
-    frames = render_frames(scene_path, axes, fixed, out_dir, workers=workers, scheduler=scheduler,
-                           progress=progress, stream=stream)
+    frames = render_frames(
+        scene_path, axes, fixed, out_dir, workers=workers, scheduler=scheduler, progress=progress, stream=stream
+    )
     rows = measure_outputs(out_dir, frames, scene_path, fixed, coc_m)
     files = {"csv": out_dir / CSV_FILE}
     write_csv(files["csv"], rows)
@@ -372,8 +436,13 @@ def run_study(scene_path, axes: dict, fixed: dict, out_dir=None, *, coc_m: float
         from lenssim.dof.sheet import contact_sheet
 
         files["sheet"] = out_dir / SHEET_FILE
-        contact_sheet([out_dir / f"{f.name}.png" for f in frames], [f.params for f in frames], list(axes),
-                      files["sheet"], title=f"{Path(scene_path).name}: depth of field")
+        contact_sheet(
+            [out_dir / f"{f.name}.png" for f in frames],
+            [f.params for f in frames],
+            list(axes),
+            files["sheet"],
+            title=f"{Path(scene_path).name}: depth of field",
+        )
     if plot:
         from lenssim.dof.plot import plot_blur
 
@@ -401,18 +470,29 @@ def check_scene(scene_path, fixed: dict, axes: dict):
 
     scene = scene_mod.load(scene_path, values=fixed)
     if scene.camera.model not in DOF_MODELS and "camera.model" not in axes:
-        raise UserError(f"{scene_path}: camera.model: the DOF study needs \"thinlens\", \"lens\" or \"pinhole\" "
-                        f"(got {scene.camera.model!r})")
-    if (scene.camera.model == "pinhole" and not scene.camera.pinhole_diameter_m
-            and "camera.pinhole_diameter_mm" not in axes and "camera.model" not in axes):
-        raise UserError(f"{scene_path}: camera.model: an ideal pinhole (camera.pinhole_diameter_mm = 0) has no blur to "
-                        "measure: the DOF study needs \"thinlens\" or \"lens\", or a finite pinhole")
+        raise UserError(
+            f'{scene_path}: camera.model: the DOF study needs "thinlens", "lens" or "pinhole" '
+            f"(got {scene.camera.model!r})"
+        )
+    if (
+        scene.camera.model == "pinhole"
+        and not scene.camera.pinhole_diameter_m
+        and "camera.pinhole_diameter_mm" not in axes
+        and "camera.model" not in axes
+    ):
+        raise UserError(
+            f"{scene_path}: camera.model: an ideal pinhole (camera.pinhole_diameter_mm = 0) has no blur to "
+            'measure: the DOF study needs "thinlens" or "lens", or a finite pinhole'
+        )
     if scene.camera.model == "pinhole" and tg.point_targets(scene) and tg.edge_targets(scene):
-        raise UserError(f"{scene_path}: objects: point targets need a scene without slanted edges (the point's flux "
-                        "is the frame's sum: put edges and points in different scenes)")
+        raise UserError(
+            f"{scene_path}: objects: point targets need a scene without slanted edges (the point's flux "
+            "is the frame's sum: put edges and points in different scenes)"
+        )
     if not tg.edge_targets(scene) and not (scene.camera.model == "pinhole" and tg.point_targets(scene)):
-        raise UserError(f"{scene_path}: objects: no slanted-edge targets to measure (emissive rectangles, "
-                        "named \"edge…\")")
+        raise UserError(
+            f'{scene_path}: objects: no slanted-edge targets to measure (emissive rectangles, named "edge…")'
+        )
     return scene
 
 
@@ -425,8 +505,9 @@ def parse_floats(text: str, flag: str, positive: bool = True, maximum: float = m
         try:
             v = float(item)
         except ValueError:
-            raise UserError(f"{flag}: {item!r} is not a number "
-                            f"(expected a comma-separated list, e.g. 1.4,2.8)") from None
+            raise UserError(
+                f"{flag}: {item!r} is not a number (expected a comma-separated list, e.g. 1.4,2.8)"
+            ) from None
         if not math.isfinite(v) or (positive and v <= 0):
             raise UserError(f"{flag}: values must be positive numbers (got {item})")
         if v > maximum:
@@ -477,5 +558,7 @@ def check_plot_available() -> None:
     try:
         import matplotlib  # noqa: F401
     except ImportError:
-        raise UserError("dof.png needs matplotlib, which is not installed: pip install matplotlib "
-                        "(or pip install 'lenssim[plot]'); or pass --no-plot") from None
+        raise UserError(
+            "dof.png needs matplotlib, which is not installed: pip install matplotlib "
+            "(or pip install 'lenssim[plot]'); or pass --no-plot"
+        ) from None

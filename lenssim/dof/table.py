@@ -155,9 +155,12 @@ class DofRow:
     def as_dict(self) -> dict:
         d = dataclasses.asdict(self)
         d["total_m"] = self.total_m
-        d.update(working_f_number=self.working_f_number, airy_m=self.airy_m,
-                 diffraction_limited_f_number=self.diffraction_limited_f_number,
-                 diffraction_limited=self.diffraction_limited)
+        d.update(
+            working_f_number=self.working_f_number,
+            airy_m=self.airy_m,
+            diffraction_limited_f_number=self.diffraction_limited_f_number,
+            diffraction_limited=self.diffraction_limited,
+        )
         return d
 
 
@@ -168,8 +171,9 @@ def pixel_limited_f_number(pixel_pitch_m: float, wavelength_m: float = DEFAULT_W
     return float(diffraction_limited_f_number(AIRY_PIXELS * pixel_pitch_m, wavelength_m))
 
 
-def dof_table(focal_length_m: float, f_numbers, focus_distances_m, coc_m: float,
-              wavelength_m: float = DEFAULT_WAVELENGTH_M) -> list[DofRow]:
+def dof_table(
+    focal_length_m: float, f_numbers, focus_distances_m, coc_m: float, wavelength_m: float = DEFAULT_WAVELENGTH_M
+) -> list[DofRow]:
     """Rows for every (f-number, focus distance) pair, f-numbers varying slowest; ``wavelength_m``
     (> 0) sets the rows' diffraction columns.
 
@@ -205,8 +209,9 @@ def _fmt_m(x: float) -> str:
     return f"{x:.3f}" if x < 100 else f"{x:.1f}"
 
 
-def lens_dof_table(optics, f_numbers, focus_distances_m, coc_m: float,
-                   wavelength_m: float = DEFAULT_WAVELENGTH_M) -> list[DofRow]:
+def lens_dof_table(
+    optics, f_numbers, focus_distances_m, coc_m: float, wavelength_m: float = DEFAULT_WAVELENGTH_M
+) -> list[DofRow]:
     """The rows of a lens system from its paraxial optics (:class:`lenssim.dof.thick.LensOptics`
     at any stop: the entrance pupil becomes f/N and the exit pupil m_p·f/N at each f-number);
     focus distances from the entrance pupil, > f/m_p. ``ValueError`` as :func:`dof_table`."""
@@ -223,10 +228,13 @@ def lens_dof_table(optics, f_numbers, focus_distances_m, coc_m: float,
         for s in focus_distances_m:
             s = float(s)
             if not s > f / m_p or math.isnan(s):
-                raise ValueError(f"focus distance must exceed f/m_p = {f / m_p:g} m, the focal length seen from "
-                                 f"the entrance pupil (got {s!r})")
-            rows.append(DofRow(f, n, s, c, h, o.near_limit_m(s, c), o.far_limit_m(s, c), float(wavelength_m),
-                               m_p, "lens"))
+                raise ValueError(
+                    f"focus distance must exceed f/m_p = {f / m_p:g} m, the focal length seen from "
+                    f"the entrance pupil (got {s!r})"
+                )
+            rows.append(
+                DofRow(f, n, s, c, h, o.near_limit_m(s, c), o.far_limit_m(s, c), float(wavelength_m), m_p, "lens")
+            )
     return rows
 
 
@@ -237,22 +245,34 @@ def format_table(rows: list[DofRow], pixel_pitch_m: float | None = None) -> str:
     if not rows:
         return ""
     r0 = rows[0]
-    limits = (f"diffraction-limited beyond f/{r0.diffraction_limited_f_number:.3g} "
-              f"(working f-number; Airy 2.44·λ·N = CoC at {r0.wavelength_m * 1e9:g} nm)")
+    limits = (
+        f"diffraction-limited beyond f/{r0.diffraction_limited_f_number:.3g} "
+        f"(working f-number; Airy 2.44·λ·N = CoC at {r0.wavelength_m * 1e9:g} nm)"
+    )
     if pixel_pitch_m:
-        limits += (f", f/{pixel_limited_f_number(pixel_pitch_m, r0.wavelength_m):.3g} for "
-                   f"{pixel_pitch_m * 1e6:g} µm pixels (Airy = {AIRY_PIXELS:g} px)")
-    head = (f"focal length {r0.focal_length_m * 1e3:g} mm, acceptable CoC {r0.coc_m * 1e3:.4f} mm\n"
-            + (f"lens system: paraxial thick lens (EFL, pupil magnification m_p = {r0.pupil_magnification:.4g}), "
-               "depths from the entrance pupil\n" if r0.model == "lens" else "")
-            + f"{limits}\n"
-            f"{'f-number':>8}  {'focus m':>8}  {'near m':>8}  {'far m':>8}  {'total m':>8}  {'hyperfocal m':>12}"
-            f"  {'Airy mm':>8}")
+        limits += (
+            f", f/{pixel_limited_f_number(pixel_pitch_m, r0.wavelength_m):.3g} for "
+            f"{pixel_pitch_m * 1e6:g} µm pixels (Airy = {AIRY_PIXELS:g} px)"
+        )
+    head = (
+        f"focal length {r0.focal_length_m * 1e3:g} mm, acceptable CoC {r0.coc_m * 1e3:.4f} mm\n"
+        + (
+            f"lens system: paraxial thick lens (EFL, pupil magnification m_p = {r0.pupil_magnification:.4g}), "
+            "depths from the entrance pupil\n"
+            if r0.model == "lens"
+            else ""
+        )
+        + f"{limits}\n"
+        f"{'f-number':>8}  {'focus m':>8}  {'near m':>8}  {'far m':>8}  {'total m':>8}  {'hyperfocal m':>12}"
+        f"  {'Airy mm':>8}"
+    )
     lines = [head]
     for r in rows:
-        lines.append(f"{'f/' + format(r.f_number, 'g'):>8}  {_fmt_m(r.focus_m):>8}  {_fmt_m(r.near_m):>8}  "
-                     f"{_fmt_m(r.far_m):>8}  {_fmt_m(r.total_m):>8}  {_fmt_m(r.hyperfocal_m):>12}"
-                     f"  {r.airy_m * 1e3:>8.4f}{' *' if r.diffraction_limited else ''}")
+        lines.append(
+            f"{'f/' + format(r.f_number, 'g'):>8}  {_fmt_m(r.focus_m):>8}  {_fmt_m(r.near_m):>8}  "
+            f"{_fmt_m(r.far_m):>8}  {_fmt_m(r.total_m):>8}  {_fmt_m(r.hyperfocal_m):>12}"
+            f"  {r.airy_m * 1e3:>8.4f}{' *' if r.diffraction_limited else ''}"
+        )
     if any(r.diffraction_limited for r in rows):
         lines.append("* diffraction-limited: the Airy disk alone is at least the acceptable CoC")
     return "\n".join(lines)

@@ -26,8 +26,6 @@ from lenssim.camera import frames
 LOCAL_CORNERS = np.array([[-1.0, -1.0, 0.0], [1.0, -1.0, 0.0], [1.0, 1.0, 0.0], [-1.0, 1.0, 0.0]])
 
 
-
-
 @dataclasses.dataclass(frozen=True)
 class EdgeTarget:
     """A target: its name (or ``object<i>``), index in ``scene.objects`` and world corners (4, 3) in m."""
@@ -72,15 +70,22 @@ class TargetView:
 
     def inside_image(self, width: int, height: int, margin: float = 0.0) -> bool:
         c = self.corners_px
-        return bool((c[:, 0] >= margin).all() and (c[:, 0] <= width - 1 - margin).all()
-                    and (c[:, 1] >= margin).all() and (c[:, 1] <= height - 1 - margin).all())
+        return bool(
+            (c[:, 0] >= margin).all()
+            and (c[:, 0] <= width - 1 - margin).all()
+            and (c[:, 1] >= margin).all()
+            and (c[:, 1] <= height - 1 - margin).all()
+        )
 
 
 def edge_targets(scene) -> list[EdgeTarget]:
     """The slanted-edge targets of a validated scene, in file order."""
     objs = list(scene.objects)
-    rects = [(i, o) for i, o in enumerate(objs) if o.get("type") == "rectangle" and o.get("emitter")
-             and not str(o.get("name") or "").startswith(POINT_PREFIX)]
+    rects = [
+        (i, o)
+        for i, o in enumerate(objs)
+        if o.get("type") == "rectangle" and o.get("emitter") and not str(o.get("name") or "").startswith(POINT_PREFIX)
+    ]
     named = [(i, o) for i, o in rects if str(o.get("name") or "").startswith("edge")]
     chosen = named or rects
     out = []
@@ -120,5 +125,11 @@ def view(target: EdgeTarget, camera) -> TargetView:
     centre = camera.to_camera(target.centre_world[None])[0]
     n_cam = camera.rotation @ target.normal_world
     tilt = math.degrees(math.acos(min(1.0, abs(float(n_cam[2])))))
-    return TargetView(target, float(centre[2]), (float(cam[:, 2].min()), float(cam[:, 2].max())), tilt,
-                      camera.project(target.corners_world), camera.project(target.centre_world[None])[0])
+    return TargetView(
+        target,
+        float(centre[2]),
+        (float(cam[:, 2].min()), float(cam[:, 2].max())),
+        tilt,
+        camera.project(target.corners_world),
+        camera.project(target.centre_world[None])[0],
+    )

@@ -125,10 +125,13 @@ def thin_lens_blur_m(depth_m, efl_m: float, f_number: float, focus_m: float):
 def _optics(where: str, efl_mm, ep_z_mm, ep_d_mm, xp_d_mm, front_principal_mm, wavelength_nm) -> LensOptics:
     values = (efl_mm, ep_z_mm, ep_d_mm, xp_d_mm, front_principal_mm)
     if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in values) or not ep_d_mm > 0:
-        raise UserError(f"{where}: the entrance or exit pupil lies at infinity (a telecentric lens): the DOF "
-                        "study measures depths from the entrance pupil and needs both pupils finite")
-    return LensOptics(efl_mm * 1e-3, ep_d_mm * 1e-3, xp_d_mm * 1e-3, (front_principal_mm - ep_z_mm) * 1e-3,
-                      float(wavelength_nm))
+        raise UserError(
+            f"{where}: the entrance or exit pupil lies at infinity (a telecentric lens): the DOF "
+            "study measures depths from the entrance pupil and needs both pupils finite"
+        )
+    return LensOptics(
+        efl_mm * 1e-3, ep_d_mm * 1e-3, xp_d_mm * 1e-3, (front_principal_mm - ep_z_mm) * 1e-3, float(wavelength_nm)
+    )
 
 
 def from_lens(lens) -> LensOptics:
@@ -140,8 +143,15 @@ def from_lens(lens) -> LensOptics:
     n = np.array(p.indices(lens.primary_nm))
     cardinal = paraxial.cardinal_points(p, n)
     entrance, exit_ = paraxial.pupils(p, n, stop_semi_diameter_mm=lens.stop_radius_mm)
-    return _optics(p.source or p.name or "lens", cardinal.efl_mm, entrance.position_z_mm, entrance.diameter_mm,
-                   exit_.diameter_mm, cardinal.front_principal_z_mm, lens.primary_nm)
+    return _optics(
+        p.source or p.name or "lens",
+        cardinal.efl_mm,
+        entrance.position_z_mm,
+        entrance.diameter_mm,
+        exit_.diameter_mm,
+        cardinal.front_principal_z_mm,
+        lens.primary_nm,
+    )
 
 
 def from_truth(system: dict, where: str = "truth") -> LensOptics:
@@ -149,8 +159,14 @@ def from_truth(system: dict, where: str = "truth") -> LensOptics:
     try:
         tables = system["paraxial"]
         table = tables["G"] if "G" in tables else list(tables.values())[1]
-        return _optics(where, table["efl_mm"], table["entrance_pupil"]["position_mm"],
-                       table["entrance_pupil"]["diameter_mm"], table["exit_pupil"]["diameter_mm"],
-                       table["principal_planes"]["front_mm"], table["wavelength_nm"])
+        return _optics(
+            where,
+            table["efl_mm"],
+            table["entrance_pupil"]["position_mm"],
+            table["entrance_pupil"]["diameter_mm"],
+            table["exit_pupil"]["diameter_mm"],
+            table["principal_planes"]["front_mm"],
+            table["wavelength_nm"],
+        )
     except (KeyError, IndexError, TypeError):
         raise UserError(f"{where}: lens.system.paraxial: no primary (G) paraxial table") from None

@@ -86,11 +86,15 @@ def write_colmap(folder, data: dict) -> None:
     folder.mkdir(parents=True, exist_ok=True)
     cams = data["cameras"]
     obj = np.asarray(data["target"]["object_points"])
-    cam_lines = ["# Camera list with one line of data per camera:",
-                 "#   CAMERA_ID, MODEL, WIDTH, HEIGHT, PARAMS[]  (lenssim truth; pixel centres +0.5)"]
-    img_lines = ["# Image list with two lines of data per image:",
-                 "#   IMAGE_ID, QW, QX, QY, QZ, TX, TY, TZ, CAMERA_ID, NAME",
-                 "#   POINTS2D[] as (X, Y, POINT3D_ID)"]
+    cam_lines = [
+        "# Camera list with one line of data per camera:",
+        "#   CAMERA_ID, MODEL, WIDTH, HEIGHT, PARAMS[]  (lenssim truth; pixel centres +0.5)",
+    ]
+    img_lines = [
+        "# Image list with two lines of data per image:",
+        "#   IMAGE_ID, QW, QX, QY, QZ, TX, TY, TZ, CAMERA_ID, NAME",
+        "#   POINTS2D[] as (X, Y, POINT3D_ID)",
+    ]
     tracks = {i: [] for i in range(len(obj))}
     image_id = 0
     for c in cams:
@@ -110,8 +114,10 @@ def write_colmap(folder, data: dict) -> None:
                     tracks[i].append((image_id, k))
                     k += 1
             img_lines.append(" ".join(pts))
-    p_lines = ["# 3D point list with one line of data per point:",
-               "#   POINT3D_ID, X, Y, Z, R, G, B, ERROR, TRACK[] as (IMAGE_ID, POINT2D_IDX)"]
+    p_lines = [
+        "# 3D point list with one line of data per point:",
+        "#   POINT3D_ID, X, Y, Z, R, G, B, ERROR, TRACK[] as (IMAGE_ID, POINT2D_IDX)",
+    ]
     for i, X in enumerate(obj):
         tr = " ".join(f"{a} {b}" for a, b in tracks[i])
         p_lines.append(f"{i + 1} " + " ".join(_num(x) for x in X) + f" 0 0 0 0 {tr}".rstrip())

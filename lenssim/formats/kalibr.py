@@ -31,11 +31,22 @@ from lenssim.base.atomic import write_bytes, write_text
 
 #: Added to every timestamp (ns): 1 s, so that each name has the ten digits kalibr_bagcreater needs.
 EPOCH_NS = 1_000_000_000
-IMU_HEADER = ("timestamp [ns]", "omega_x [rad/s]", "omega_y [rad/s]", "omega_z [rad/s]",
-              "alpha_x [m/s^2]", "alpha_y [m/s^2]", "alpha_z [m/s^2]")
+IMU_HEADER = (
+    "timestamp [ns]",
+    "omega_x [rad/s]",
+    "omega_y [rad/s]",
+    "omega_z [rad/s]",
+    "alpha_x [m/s^2]",
+    "alpha_y [m/s^2]",
+    "alpha_z [m/s^2]",
+)
 #: imu.yaml's noise figures: Kalibr needs positive ones; the data are noise-free (set your IMU's).
-NOMINAL_NOISE = {"accelerometer_noise_density": 1.0e-3, "accelerometer_random_walk": 1.0e-4,
-                 "gyroscope_noise_density": 1.0e-4, "gyroscope_random_walk": 1.0e-5}
+NOMINAL_NOISE = {
+    "accelerometer_noise_density": 1.0e-3,
+    "accelerometer_random_walk": 1.0e-4,
+    "gyroscope_noise_density": 1.0e-4,
+    "gyroscope_random_walk": 1.0e-5,
+}
 
 
 class KalibrUnsupported(ValueError):
@@ -110,8 +121,9 @@ def kalibr_distortion(cam: dict) -> tuple[str, list[float]]:
         raise KalibrUnsupported(f"distortion model {model!r} (Kalibr: radtan, equidistant, fov, none)")
     c = (coeffs + [0.0] * 12)[:12]
     if any(c[4:]):
-        raise KalibrUnsupported("distortion coefficients beyond k1, k2, p1, p2 (k3..k6, s1..s4: Kalibr's radtan "
-                                "has four)")
+        raise KalibrUnsupported(
+            "distortion coefficients beyond k1, k2, p1, p2 (k3..k6, s1..s4: Kalibr's radtan has four)"
+        )
     return "radtan", c[:4]
 
 
@@ -121,12 +133,21 @@ def camchain(cam: dict, shutter: dict) -> dict:
     K = np.asarray(cam["K"], np.float64)
     model, coeffs = kalibr_distortion(cam)
     W, H = cam["image_size"]
-    return {"camera_model": "pinhole", "intrinsics": [K[0, 0], K[1, 1], K[0, 2], K[1, 2]],
-            "distortion_model": model, "distortion_coeffs": coeffs, "resolution": [int(W), int(H)],
-            "rostopic": "/cam0/image_raw", "cam_overlaps": [],
-            "T_cam_imu": np.eye(4).tolist(), "timeshift_cam_imu": 0.0,
-            "line_delay": float(shutter["line_delay_s"]), "shutter": str(shutter["type"]),
-            "readout_direction": str(shutter["direction"]), "exposure_s": float(shutter["exposure_s"])}
+    return {
+        "camera_model": "pinhole",
+        "intrinsics": [K[0, 0], K[1, 1], K[0, 2], K[1, 2]],
+        "distortion_model": model,
+        "distortion_coeffs": coeffs,
+        "resolution": [int(W), int(H)],
+        "rostopic": "/cam0/image_raw",
+        "cam_overlaps": [],
+        "T_cam_imu": np.eye(4).tolist(),
+        "timeshift_cam_imu": 0.0,
+        "line_delay": float(shutter["line_delay_s"]),
+        "shutter": str(shutter["type"]),
+        "readout_direction": str(shutter["direction"]),
+        "exposure_s": float(shutter["exposure_s"]),
+    }
 
 
 def target_description(target: dict) -> dict:
@@ -141,10 +162,20 @@ def target_description(target: dict) -> dict:
         raise KalibrUnsupported(f"a {cols}×{rows} grid (Kalibr needs at least 3×3)")
     s = float(target["square_size_m"])
     if kind == "checkerboard":
-        return {"target_type": "checkerboard", "targetCols": cols, "targetRows": rows,
-                "rowSpacingMeters": s, "colSpacingMeters": s}
-    return {"target_type": "circlegrid", "targetCols": cols, "targetRows": rows, "spacingMeters": s,
-            "asymmetricGrid": False}
+        return {
+            "target_type": "checkerboard",
+            "targetCols": cols,
+            "targetRows": rows,
+            "rowSpacingMeters": s,
+            "colSpacingMeters": s,
+        }
+    return {
+        "target_type": "circlegrid",
+        "targetCols": cols,
+        "targetRows": rows,
+        "spacingMeters": s,
+        "asymmetricGrid": False,
+    }
 
 
 def imu_description(rate_hz: float) -> dict:
@@ -165,8 +196,10 @@ def write_kalibr(folder, data: dict, imu: dict, dataset_dir) -> dict:
         ts = v["time"]["timestamp_ns"]
         name = f"cam0/{ts}.png"
         write_bytes(folder / name, (dataset_dir / v["image"]).read_bytes())
-        view_rows.append(f"{v['index']},{v['image']},{name},{ts},{v['time']['first_line_mid_s']!r},"
-                         f"{v['time']['reference_time_s']!r},{v['time']['open_s']!r}")
+        view_rows.append(
+            f"{v['index']},{v['image']},{name},{ts},{v['time']['first_line_mid_s']!r},"
+            f"{v['time']['reference_time_s']!r},{v['time']['open_s']!r}"
+        )
     write_text(folder / "views.csv", "\n".join(view_rows) + "\n")
     written["cam0/"] = "written"
     written["views.csv"] = "written"
@@ -179,16 +212,21 @@ def write_kalibr(folder, data: dict, imu: dict, dataset_dir) -> dict:
     written["imu.yaml"] = "written"
     try:
         chain = {"cam0": camchain(cam, motion["shutter"])}
-        write_text(folder / "camchain.yaml", "# lenssim truth: cam0 as Kalibr's camchain; line_delay, shutter, "
-                   "readout_direction and exposure_s are lenssim's additions (s)\n"
-                   + "\n".join(_yaml_block(chain)) + "\n")
+        write_text(
+            folder / "camchain.yaml",
+            "# lenssim truth: cam0 as Kalibr's camchain; line_delay, shutter, "
+            "readout_direction and exposure_s are lenssim's additions (s)\n" + "\n".join(_yaml_block(chain)) + "\n",
+        )
         written["camchain.yaml"] = "written"
     except KalibrUnsupported as why:
         written["camchain.yaml"] = f"not written: {why}"
     try:
         tgt = target_description(data["target"])
-        note = "" if data["target"].get("flat", True) else \
-            "# the rendered board is not flat (bend_m, wave_m in dataset.json); Kalibr's targets are flat\n"
+        note = (
+            ""
+            if data["target"].get("flat", True)
+            else "# the rendered board is not flat (bend_m, wave_m in dataset.json); Kalibr's targets are flat\n"
+        )
         write_text(folder / "target.yaml", note + "\n".join(_yaml_block(tgt)) + "\n")
         written["target.yaml"] = "written"
     except KalibrUnsupported as why:
@@ -207,9 +245,9 @@ def readme_text(data: dict, imu: dict, written: dict) -> str:
     return f"""lenssim calib make: a hand-held calibration dataset in a Kalibr-like layout
 =============================================================================
 
-{len(views)} views at {motion['fps']:g} views/s along one trajectory, {len(imu['times_s'])} IMU samples at \
-{motion['imu_rate_hz']:g} Hz, {shutter['type']} shutter{delay}, \
-exposure {shutter['exposure_s'] * 1e3:g} ms. Everything is exact truth, without noise.
+{len(views)} views at {motion["fps"]:g} views/s along one trajectory, {len(imu["times_s"])} IMU samples at \
+{motion["imu_rate_hz"]:g} Hz, {shutter["type"]} shutter{delay}, \
+exposure {shutter["exposure_s"] * 1e3:g} ms. Everything is exact truth, without noise.
 
 Files
 {status}
@@ -219,7 +257,7 @@ cam0/<timestamp_ns>.png  the rendered views (copies of ../images/NNNN.png, RGB 8
     mid-exposure in s from the dataset's t = 0 (+1 s so that kalibr_bagcreater, which splits a name
     into seconds and nanoseconds at its ninth digit from the right, finds ten digits). Kalibr's
     rolling-shutter model times row y at timestamp + y * line_delay, as lenssim rendered it
-    (readout {shutter['direction']}; Kalibr's model reads rows top to bottom).
+    (readout {shutter["direction"]}; Kalibr's model reads rows top to bottom).
 imu0.csv  one header line, then timestamp [ns], omega_x, omega_y, omega_z [rad/s] (the gyroscope:
     the camera's angular velocity in its own frame), alpha_x, alpha_y, alpha_z [m/s^2] (the
     accelerometer: the specific force R^T (a - g), a the camera centre's acceleration, g =
@@ -251,7 +289,7 @@ With Kalibr (ROS):
   kalibr_bagcreater --folder kalibr/ --output-bag calib.bag      (topics /cam0/image_raw, /imu0)
   kalibr_calibrate_cameras --bag calib.bag --topics /cam0/image_raw --models pinhole-radtan --target kalibr/target.yaml
   kalibr_calibrate_rs_cameras --bag calib.bag --topic /cam0/image_raw --model pinhole-radtan-rs \\
-      --target kalibr/target.yaml --frame-rate {max(1, round(motion['fps']))} --inverse-feature-variance 1
+      --target kalibr/target.yaml --frame-rate {max(1, round(motion["fps"]))} --inverse-feature-variance 1
   kalibr_calibrate_imu_camera --bag calib.bag --cams kalibr/camchain.yaml --imu kalibr/imu.yaml \\
       --target kalibr/target.yaml
 """

@@ -30,15 +30,17 @@ def _matrix(name, m, dt="d") -> str:
     m = np.atleast_2d(np.asarray(m, np.float64))
     rows, cols = m.shape
     data = ", ".join(_fmt(v) for v in m.ravel())
-    return (f"{name}: !!opencv-matrix\n   rows: {rows}\n   cols: {cols}\n   dt: {dt}\n"
-            f"   data: [ {data} ]\n")
+    return f"{name}: !!opencv-matrix\n   rows: {rows}\n   cols: {cols}\n   dt: {dt}\n   data: [ {data} ]\n"
 
 
 def _camera_keys(cam: dict, target: dict, suffix: str) -> list[str]:
     W, H = cam["image_size"]
-    out = [f"image_width{suffix}: {int(W)}\n", f"image_height{suffix}: {int(H)}\n",
-           _matrix(f"camera_matrix{suffix}", cam["K"]),
-           _matrix(f"distortion_coefficients{suffix}", [cam["distortion"]["dist_coeffs"] or [0.0] * 5])]
+    out = [
+        f"image_width{suffix}: {int(W)}\n",
+        f"image_height{suffix}: {int(H)}\n",
+        _matrix(f"camera_matrix{suffix}", cam["K"]),
+        _matrix(f"distortion_coefficients{suffix}", [cam["distortion"]["dist_coeffs"] or [0.0] * 5]),
+    ]
     views = cam["views"]
     ext = [list(v["rvec"]) + list(v["t"]) for v in views]
     n = len(target["object_points"])
@@ -47,11 +49,14 @@ def _camera_keys(cam: dict, target: dict, suffix: str) -> list[str]:
     for i, v in enumerate(views):
         uv = np.asarray(v["image_points"])
         m = np.asarray(v["visible"], bool)
-        block = pts[i * n:(i + 1) * n]
+        block = pts[i * n : (i + 1) * n]
         block[m] = uv[m]
         vis[i] = m
-    out += [_matrix(f"extrinsic_parameters{suffix}", ext), _matrix(f"image_points{suffix}", pts),
-            _matrix(f"visibility{suffix}", vis, dt="u")]
+    out += [
+        _matrix(f"extrinsic_parameters{suffix}", ext),
+        _matrix(f"image_points{suffix}", pts),
+        _matrix(f"visibility{suffix}", vis, dt="u"),
+    ]
     return out
 
 

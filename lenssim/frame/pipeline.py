@@ -28,8 +28,15 @@ from lenssim.base.srgb import preview_8bit
 from lenssim.frame.result import FrameResult
 
 
-def with_settings(scene, *, spp: int | None = None, seed: int | None = None, variant: str | None = None,
-                  camera=None, depth: bool | None = None):
+def with_settings(
+    scene,
+    *,
+    spp: int | None = None,
+    seed: int | None = None,
+    variant: str | None = None,
+    camera=None,
+    depth: bool | None = None,
+):
     """``scene`` with the render settings and camera given (None: the scene's own), each checked as
     its scene key is (``render.spp``, ``render.seed``, ``render.variant``, ``render.depth_map``): the
     scene ``lenssim render --spp … --seed … --variant … --depth`` renders. ``scene`` is not changed."""
@@ -37,8 +44,11 @@ def with_settings(scene, *, spp: int | None = None, seed: int | None = None, var
     from lenssim.scene.keys import RENDER_FIELDS
 
     given = {"spp": spp, "seed": seed, "variant": variant, "depth_map": depth}
-    changes = {key: check_value(flag_source(key), f"render.{key}", value, RENDER_FIELDS[key])
-               for key, value in given.items() if value is not None}
+    changes = {
+        key: check_value(flag_source(key), f"render.{key}", value, RENDER_FIELDS[key])
+        for key, value in given.items()
+        if value is not None
+    }
     if not changes and camera is None:
         return scene
     out = dataclasses.replace(scene, render=dataclasses.replace(scene.render, **changes)) if changes else scene
@@ -50,8 +60,17 @@ def flag_source(key: str) -> str:
     return {"spp": "--spp", "seed": "--seed", "variant": "--variant", "depth_map": "--depth"}[key]
 
 
-def render(scene, *, spp: int | None = None, seed: int | None = None, variant: str | None = None, camera=None,
-           depth: bool | None = None, stages="all", renderer=None):
+def render(
+    scene,
+    *,
+    spp: int | None = None,
+    seed: int | None = None,
+    variant: str | None = None,
+    camera=None,
+    depth: bool | None = None,
+    stages="all",
+    renderer=None,
+):
     """The frame ``lenssim render`` writes for ``scene``, in memory (a :class:`~lenssim.frame.result.FrameResult`):
     the same image bit for bit (same seed, spp and variant), the same truth apart from the file
     names and the timings, and the depth, electrons, raw and preview planes where the scene asks
@@ -137,19 +156,40 @@ def _render_frame(scene, renderer, batch, clock, which):
     engine_lines = engine_log.take()  # what Mitsuba and Dr.Jit said since the last frame
     # the sampler kind is the one for the scene's spp (the warp's ideal render may use another:
     # spp 2 at ss 2 renders 1 stratified sample per ideal pixel)
-    run = renderer.run_info(settings.spp, settings.seed, resolve_sampler(settings.sampler, settings.spp), taken,
-                            image.shape[2], None if batch is not None else wall)
+    run = renderer.run_info(
+        settings.spp,
+        settings.seed,
+        resolve_sampler(settings.sampler, settings.spp),
+        taken,
+        image.shape[2],
+        None if batch is not None else wall,
+    )
     run = dataclasses.replace(run, stages=tuple(stage.name for stage in stages))
     if batch is None:  # a batch frame's truth has no timings or engine lines (the manifest keeps them)
         run = dataclasses.replace(run, timings_s=timings, engine_log=tuple(engine_lines) or None)
     lens_ran = which == "all" or any(stage.applies_lens_table for stage in stages)
-    truth = build_truth(scene, camera, run, depth=depth_entry(through) if depth is not None else None,
-                        lens=scene.lens if lens_ran else None, parts=[stage.truth(ctx) for stage in stages],
-                        batch=batch)
+    truth = build_truth(
+        scene,
+        camera,
+        run,
+        depth=depth_entry(through) if depth is not None else None,
+        lens=scene.lens if lens_ran else None,
+        parts=[stage.truth(ctx) for stage in stages],
+        batch=batch,
+    )
     extra = {k: v for stage in stages for k, v in (stage.extra_exr or {}).items()}
-    return FrameResult(image=image, truth=truth, depth=depth, electrons=ctx.electrons, raw=ctx.raw,
-                       preview=ctx.preview, wall_time_s=wall, timings_s=timings, extra_exr=extra or None,
-                       engine_log=engine_lines or None)
+    return FrameResult(
+        image=image,
+        truth=truth,
+        depth=depth,
+        electrons=ctx.electrons,
+        raw=ctx.raw,
+        preview=ctx.preview,
+        wall_time_s=wall,
+        timings_s=timings,
+        extra_exr=extra or None,
+        engine_log=engine_lines or None,
+    )
 
 
 def render_request(renderer, scene, request):
@@ -173,8 +213,9 @@ def _render_sub_frames(renderer, scene, request):
     taken = 0
     for k, (scene_k, camera_k) in enumerate(parts):
         renderer.reload(scene_k)
-        sub = dataclasses.replace(request, camera=camera_k, spp=spp, seed=(request.seed + 7919 * k) % 2**31,
-                                  device=False)
+        sub = dataclasses.replace(
+            request, camera=camera_k, spp=spp, seed=(request.seed + 7919 * k) % 2**31, device=False
+        )
         image, taken_k = _render_request(renderer, scene_k, sub)
         image = _host(image).astype(np.float64)
         taken += taken_k
@@ -191,17 +232,29 @@ def _render_request(renderer, scene, request):
     frame = request.frame  # the lens model's radius is normalised by the frame, not its margin
     frame_size = (frame.width, frame.height)
     if request.channel_passes is None:
-        image = renderer.render_radiance(request.camera, request.spp, request.seed,
-                                         lens_rays=None if lens_rays is None else (lens_rays, 1, frame_size),
-                                         device=request.device, stop=request.stop, scene=scene,
-                                         readout=request.readout)
+        image = renderer.render_radiance(
+            request.camera,
+            request.spp,
+            request.seed,
+            lens_rays=None if lens_rays is None else (lens_rays, 1, frame_size),
+            device=request.device,
+            stop=request.stop,
+            scene=scene,
+            readout=request.readout,
+        )
         return image, renderer.last_sample_count
     planes = []
     for p in request.channel_passes:  # each channel's samples come from its own pass
         cam = dataclasses.replace(request.camera, **p.camera_changes) if p.camera_changes else request.camera
-        img = renderer.render_radiance(cam, request.spp, p.seed,
-                                       lens_rays=None if lens_rays is None else (lens_rays, p.channel, frame_size),
-                                       stop=request.stop, scene=scene, readout=request.readout)
+        img = renderer.render_radiance(
+            cam,
+            request.spp,
+            p.seed,
+            lens_rays=None if lens_rays is None else (lens_rays, p.channel, frame_size),
+            stop=request.stop,
+            scene=scene,
+            readout=request.readout,
+        )
         planes.append(img[..., p.channel])
     return np.stack(planes, axis=-1).astype(np.float32), renderer.last_sample_count
 
@@ -283,9 +336,12 @@ def _write_frame_files(frame, out_dir: Path, basename: str, settings) -> list[Pa
         written.append(out_dir / f"{basename}_raw.tiff")
     json_path = out_dir / f"{basename}.json"
     truth = dict(frame.truth)
-    truth["files"] = {(p.suffix.lstrip(".") if p.stem == basename
-                       else p.stem[len(basename) + 1:] + p.suffix.replace(".", "_")):
-                      p.name for p in written}
+    truth["files"] = {
+        (
+            p.suffix.lstrip(".") if p.stem == basename else p.stem[len(basename) + 1 :] + p.suffix.replace(".", "_")
+        ): p.name
+        for p in written
+    }
     write_s = time.perf_counter() - t_write
     if frame.timings_s is not None:
         frame.timings_s["write"] = write_s

@@ -30,8 +30,9 @@ def _rolling_exposure(truth: dict):
 def _line_coordinate(uv, direction: str, width: int, height: int):
     """The continuous readout line (0 = read first) of pixel coordinates (N, 2)."""
     u, v = uv[:, 0], uv[:, 1]
-    return {"top_to_bottom": v, "bottom_to_top": height - 1 - v, "left_to_right": u,
-            "right_to_left": width - 1 - u}[direction]
+    return {"top_to_bottom": v, "bottom_to_top": height - 1 - v, "left_to_right": u, "right_to_left": width - 1 - u}[
+        direction
+    ]
 
 
 def _poses_at_lines(exposure: dict, lines):
@@ -52,8 +53,9 @@ def _poses_at_lines(exposure: dict, lines):
     return Ri, -np.einsum("nij,nj->ni", Ri, c)
 
 
-def project_rolling(points_world, truth: dict, channel=None, detail: bool = False, iterations: int = 50,
-                    tolerance_px: float = 1e-9):
+def project_rolling(
+    points_world, truth: dict, channel=None, detail: bool = False, iterations: int = 50, tolerance_px: float = 1e-9
+):
     """The rolling-shutter image of world points: v = proj(X, pose(t(v))), solved by fixed-point
     iteration from the reference pose: each point is projected with the pose of the readout line
     it lands on, until the pixel moves by less than ``tolerance_px``. Lines are continuous here

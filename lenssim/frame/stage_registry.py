@@ -71,8 +71,9 @@ def stages_for(scene, which="all") -> list:
     names = registered_names()
     if which != "all":
         if isinstance(which, str) or not all(isinstance(n, str) for n in which):
-            raise ValueError(f"stages: 'all', 'none' or a list of stage names (registered: {', '.join(names)}), "
-                             f"got {which!r}")
+            raise ValueError(
+                f"stages: 'all', 'none' or a list of stage names (registered: {', '.join(names)}), got {which!r}"
+            )
         unknown = [n for n in which if n not in names]
         if unknown:
             raise ValueError(f"stages: no stage named {', '.join(map(repr, unknown))} (registered: {', '.join(names)})")

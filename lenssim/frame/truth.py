@@ -28,9 +28,11 @@ from lenssim.camera import vanishing
 from lenssim.rendering.run_info import RunInfo
 from lenssim.scene.keys import INTEGRATORS
 
-CONVENTIONS = ("OpenCV: X_cam = R·X_world + t; camera x right, y down, z forward; "
-               "pixel (0,0) centre at (0,0); metres, radians, pixels; P = K[R|t] "
-               "(affine models: 3×4 with last row 0 0 0 1)")
+CONVENTIONS = (
+    "OpenCV: X_cam = R·X_world + t; camera x right, y down, z forward; "
+    "pixel (0,0) centre at (0,0); metres, radians, pixels; P = K[R|t] "
+    "(affine models: 3×4 with last row 0 0 0 1)"
+)
 RADIANCE_UNIT = "W·m⁻²·sr⁻¹ (per channel band)"
 CHANNEL_NAMES = {3: ["R", "G", "B"], 1: ["Y"]}
 
@@ -44,8 +46,12 @@ def depth_entry(through: str | None = None) -> dict:
     """The ``depth`` entry; ``through``: what the chief rays pass on their way (e.g. "through the
     lens distortion, green"), None for the ideal camera's rays K⁻¹·(u, v, 1)."""
     along = f" ({through})" if through else ""
-    return {"channel": "Z", "unit": "m", "definition": "camera-space z of the surface hit by the chief ray "
-            f"through the pixel centre{along}; inf: no surface"}
+    return {
+        "channel": "Z",
+        "unit": "m",
+        "definition": "camera-space z of the surface hit by the chief ray "
+        f"through the pixel centre{along}; inf: no surface",
+    }
 
 
 def lens_entry(lens, config_table) -> dict:
@@ -68,8 +74,9 @@ def merged(truth: dict, part: dict) -> dict:
     return out
 
 
-def build_truth(scene, camera, run: RunInfo, *, depth: dict | None = None, lens=None, parts=(),
-                batch: dict | None = None) -> dict:
+def build_truth(
+    scene, camera, run: RunInfo, *, depth: dict | None = None, lens=None, parts=(), batch: dict | None = None
+) -> dict:
     """The truth of one frame.
 
     scene: the validated :class:`lenssim.scene.loader.Scene` (its name, file, render settings,
@@ -86,12 +93,19 @@ def build_truth(scene, camera, run: RunInfo, *, depth: dict | None = None, lens=
         from lenssim.motion.truth import reference_camera
 
         camera = reference_camera(camera)  # the pose at the exposure's reference time
-    render = {"variant": run.variant, "spp": run.spp, "seed": run.seed, "sampler": run.sampler,
-              "samples_per_pixel_taken": run.samples_per_pixel_taken, "reconstruction_filter": "box",
-              "integrator": r.integrator,
-              "max_depth": r.max_depth if "max_depth" in INTEGRATORS[r.integrator] else None,
-              "mitsuba_version": run.mitsuba_version,
-              "drjit_version": run.drjit_version, "lenssim_version": __version__}
+    render = {
+        "variant": run.variant,
+        "spp": run.spp,
+        "seed": run.seed,
+        "sampler": run.sampler,
+        "samples_per_pixel_taken": run.samples_per_pixel_taken,
+        "reconstruction_filter": "box",
+        "integrator": r.integrator,
+        "max_depth": r.max_depth if "max_depth" in INTEGRATORS[r.integrator] else None,
+        "mitsuba_version": run.mitsuba_version,
+        "drjit_version": run.drjit_version,
+        "lenssim_version": __version__,
+    }
     if run.stages is not None:
         render["stages"] = list(run.stages)
     if run.wall_time_s is not None:
@@ -126,9 +140,9 @@ def build_truth(scene, camera, run: RunInfo, *, depth: dict | None = None, lens=
     if getattr(camera, "lens_system", None) is not None:
         from lenssim.lenssystem.truth import system_truth
 
-        truth.setdefault("lens", {})["system"] = system_truth(camera.lens_system, K=camera.K,
-                                                              image_size=(camera.width, camera.height),
-                                                              pitch_m=camera.pixel_pitch_m)
+        truth.setdefault("lens", {})["system"] = system_truth(
+            camera.lens_system, K=camera.K, image_size=(camera.width, camera.height), pitch_m=camera.pixel_pitch_m
+        )
     for part in parts:
         truth = merged(truth, part)
     if batch is not None:

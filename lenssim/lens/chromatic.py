@@ -159,8 +159,8 @@ def green_pixels_from_channel(u, v, K, size, tca: TCA, channel: int, xp=NP, n_ne
 # ----------------------------------------------------------------------------- axial
 def cauchy_coefficients(n_d, V_d):
     """(A, B [m²]) of n(λ) = A + B/λ² through n_d and n_F − n_C = (n_d − 1)/V_d."""
-    B = (n_d - 1.0) / (V_d * (LAMBDA_F ** -2 - LAMBDA_C ** -2))
-    return n_d - B / LAMBDA_D ** 2, B
+    B = (n_d - 1.0) / (V_d * (LAMBDA_F**-2 - LAMBDA_C**-2))
+    return n_d - B / LAMBDA_D**2, B
 
 
 def refractive_index(wavelength, n_d, V_d):
@@ -195,13 +195,12 @@ class AxialChannel:
     wavelength: float
     n: float
     focal_length: float
-    sensor_distance: float   # common to all channels
-    focus_distance: float    # object distance sharp for this channel on that sensor (inf possible)
-    aperture_radius: float   # common: the physical aperture, f_d/(2N)
+    sensor_distance: float  # common to all channels
+    focus_distance: float  # object distance sharp for this channel on that sensor (inf possible)
+    aperture_radius: float  # common: the physical aperture, f_d/(2N)
 
 
-def axial_channels(f_d, focus_distance, f_number, n_d, V_d, wavelengths=DEFAULT_WAVELENGTHS,
-                   focus_channel=1):
+def axial_channels(f_d, focus_distance, f_number, n_d, V_d, wavelengths=DEFAULT_WAVELENGTHS, focus_channel=1):
     """Per-channel thin lenses of a singlet focused (on channel ``focus_channel``) at ``focus_distance``.
 
     f_d: d-line focal length (m, > 0); focus_distance: m (> f); f_number: N (> 0); n_d > 1; V_d > 0;
@@ -211,5 +210,9 @@ def axial_channels(f_d, focus_distance, f_number, n_d, V_d, wavelengths=DEFAULT_
     f_ref = fs[focus_channel]
     z_sensor = float(thinlens.sensor_distance(f_ref, focus_distance))
     a = f_d / (2.0 * f_number)
-    return [AxialChannel(float(w), float(refractive_index(w, n_d, V_d)), f, z_sensor,
-                         object_distance_in_focus(z_sensor, f), a) for w, f in zip(wavelengths, fs, strict=True)]
+    return [
+        AxialChannel(
+            float(w), float(refractive_index(w, n_d, V_d)), f, z_sensor, object_distance_in_focus(z_sensor, f), a
+        )
+        for w, f in zip(wavelengths, fs, strict=True)
+    ]

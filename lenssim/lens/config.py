@@ -45,21 +45,36 @@ F = Field
 
 #: The coefficients of each distortion model (lenssim.lens.distortion.MODELS), dimensionless.
 _COEFF_DOCS = {
-    "opencv": {"k1": "radial r²", "k2": "radial r⁴", "p1": "tangential", "p2": "tangential", "k3": "radial r⁶",
-               "k4": "rational denominator r²", "k5": "rational denominator r⁴", "k6": "rational denominator r⁶",
-               "s1": "thin prism", "s2": "thin prism", "s3": "thin prism", "s4": "thin prism"},
+    "opencv": {
+        "k1": "radial r²",
+        "k2": "radial r⁴",
+        "p1": "tangential",
+        "p2": "tangential",
+        "k3": "radial r⁶",
+        "k4": "rational denominator r²",
+        "k5": "rational denominator r⁴",
+        "k6": "rational denominator r⁶",
+        "s1": "thin prism",
+        "s2": "thin prism",
+        "s3": "thin prism",
+        "s4": "thin prism",
+    },
     "fisheye": {"k1": "θ³", "k2": "θ⁵", "k3": "θ⁷", "k4": "θ⁹"},
     "poly3": {"k1": "Lensfun poly3: r_d = r·(1 − k1 + k1·r²)"},
     "ptlens": {"a": "Lensfun ptlens r⁴", "b": "Lensfun ptlens r³", "c": "Lensfun ptlens r²"},
 }
-DISTORTION_FIELDS = {model: {k: F("float", 0.0, _COEFF_DOCS[model][k]) for k in keys}
-                     for model, keys in MODELS.items()}
-DISTORTION_FIELDS["fisheye"]["field_deg"] = F("float", 180.0, "full field of view the fold check covers", "deg",
-                                              min=0.0, min_exclusive=True, max=360.0)
+DISTORTION_FIELDS = {model: {k: F("float", 0.0, _COEFF_DOCS[model][k]) for k in keys} for model, keys in MODELS.items()}
+DISTORTION_FIELDS["fisheye"]["field_deg"] = F(
+    "float", 180.0, "full field of view the fold check covers", "deg", min=0.0, min_exclusive=True, max=360.0
+)
 #: ``[lens.distortion]``: the model, then its coefficients (missing = 0). An empty or missing
 #: table is no distortion; a table without ``model`` is OpenCV's.
-DISTORTION = Variants("model", DISTORTION_FIELDS, default="opencv",
-                      doc="none | opencv (cv2.projectPoints) | fisheye (cv2.fisheye) | poly3 | ptlens (Lensfun)")
+DISTORTION = Variants(
+    "model",
+    DISTORTION_FIELDS,
+    default="opencv",
+    doc="none | opencv (cv2.projectPoints) | fisheye (cv2.fisheye) | poly3 | ptlens (Lensfun)",
+)
 
 TCA_FIELDS = {
     "vr": F("float", 1.0, "red: r_R = r·(vr + cr·r + br·r²)", min=0.0, min_exclusive=True),
@@ -72,38 +87,58 @@ TCA_FIELDS = {
 AXIAL_FIELDS = {
     "n_d": F("float", 1.5168, "refractive index of the glass at 587.6 nm", min=1.0, min_exclusive=True, max=3.0),
     "V_d": F("float", 64.17, "Abbe number of the glass", min=5.0, max=150.0),
-    "wavelengths_nm": F("vec3", [w * 1e9 for w in DEFAULT_WAVELENGTHS], "the R, G, B channels' wavelengths",
-                        "nm", min=300.0, max=1100.0),
+    "wavelengths_nm": F(
+        "vec3", [w * 1e9 for w in DEFAULT_WAVELENGTHS], "the R, G, B channels' wavelengths", "nm", min=300.0, max=1100.0
+    ),
     "focus_channel": F("str", "G", "the channel in focus at the scene's focus distance", choices=CHANNELS),
 }
 #: ``[lens.chromatic]``: lateral CA (Lensfun TCA, green the reference) or axial CA from a glass.
-CHROMATIC = Variants("model", {"none": {}, "tca_poly3": TCA_FIELDS, "axial": AXIAL_FIELDS}, default="tca_poly3",
-                     doc="none | tca_poly3 (lateral, Lensfun) | axial (from the glass; thin lens only)")
-OPTICAL_FIELDS = {k: F("float", 0.0, f"Lensfun pa: 1 + k1·r² + k2·r⁴ + k3·r⁶ (r = 1 at the image corner); {k}")
-                  for k in ("k1", "k2", "k3")}
+CHROMATIC = Variants(
+    "model",
+    {"none": {}, "tca_poly3": TCA_FIELDS, "axial": AXIAL_FIELDS},
+    default="tca_poly3",
+    doc="none | tca_poly3 (lateral, Lensfun) | axial (from the glass; thin lens only)",
+)
+OPTICAL_FIELDS = {
+    k: F("float", 0.0, f"Lensfun pa: 1 + k1·r² + k2·r⁴ + k3·r⁶ (r = 1 at the image corner); {k}")
+    for k in ("k1", "k2", "k3")
+}
 MECHANICAL_FIELDS = {
-    "stop_diameter_mm": F("float", REQUIRED, "diameter of a circular stop in front of the thin lens", "mm",
-                          min=0.0, min_exclusive=True),
+    "stop_diameter_mm": F(
+        "float", REQUIRED, "diameter of a circular stop in front of the thin lens", "mm", min=0.0, min_exclusive=True
+    ),
     "stop_distance_mm": F("float", REQUIRED, "distance of the stop in front of the lens", "mm", min=0.0),
 }
 VIGNETTING_FIELDS = {
     "natural": F("bool", False, "cos⁴ of the chief-ray angle, through the distortion"),
     "optical": F("switch_table", None, "Lensfun pa polynomial (a table, or false: off)", fields=OPTICAL_FIELDS),
-    "mechanical": F("switch_table", None, "a stop clipping the aperture (thin lens only; a table, or false: off)",
-                    fields=MECHANICAL_FIELDS),
+    "mechanical": F(
+        "switch_table",
+        None,
+        "a stop clipping the aperture (thin lens only; a table, or false: off)",
+        fields=MECHANICAL_FIELDS,
+    ),
 }
 #: The ``[lens]`` table.
 LENS_FIELDS = {
-    "mode": F("str", "warp", "warp: render an overscanned ideal image, then resample once; rays: distort the "
-                             "sensor's rays", choices=MODES),
+    "mode": F(
+        "str",
+        "warp",
+        "warp: render an overscanned ideal image, then resample once; rays: distort the sensor's rays",
+        choices=MODES,
+    ),
     "supersample": F("int", 2, "warp mode: ideal pixels per output pixel, per axis", min=1, max=4, strict=True),
     "distortion": F("table", None, "geometric distortion", variants=DISTORTION),
     "chromatic": F("table", None, "chromatic aberration", variants=CHROMATIC),
     "vignetting": F("table", None, "vignetting: natural, optical, mechanical", fields=VIGNETTING_FIELDS),
     # Its keys are lenssim.diffraction's (the scene's key tree, lenssim.scene.tree, fills them in):
     # the lens effects here do not depend on diffraction.
-    "diffraction": F("table", None, "diffraction PSF convolved before the sensor (lenssim.diffraction; "
-                                    "read into scene.diffraction, not LensConfig)"),
+    "diffraction": F(
+        "table",
+        None,
+        "diffraction PSF convolved before the sensor (lenssim.diffraction; "
+        "read into scene.diffraction, not LensConfig)",
+    ),
 }
 LENS_KEYS = tuple(LENS_FIELDS)
 CHROMATIC_MODELS = tuple(CHROMATIC.tables)
@@ -139,19 +174,24 @@ class LensConfig:
     mode: str = "warp"
     supersample: int = 2
     distortion: Distortion = Distortion()
-    field_deg: float | None = None          # fisheye: full field the fold check covers
+    field_deg: float | None = None  # fisheye: full field the fold check covers
     tca: TCA | None = None
     axial: Axial | None = None
     natural: bool = False
-    optical: tuple | None = None            # (k1, k2, k3) Lensfun pa
+    optical: tuple | None = None  # (k1, k2, k3) Lensfun pa
     mechanical: Mechanical | None = None
 
     @property
     def is_identity(self) -> bool:
         """True when the lens changes nothing in the image (no post-pass is needed)."""
-        return (self.distortion.is_identity and (self.tca is None or self.tca.is_identity)
-                and self.axial is None and not self.natural and self.optical is None
-                and self.mechanical is None)
+        return (
+            self.distortion.is_identity
+            and (self.tca is None or self.tca.is_identity)
+            and self.axial is None
+            and not self.natural
+            and self.optical is None
+            and self.mechanical is None
+        )
 
     @property
     def is_geometric_identity(self) -> bool:
@@ -170,8 +210,14 @@ class LensConfig:
     def validate_for_camera(self, K, size, source=None):
         """Checks that need the camera: no fold inside the image (every channel), raising
         ConfigError naming the key. K: (3, 3) px; size: (W, H)."""
-        check_monotonic(self.distortion, K, size, source=source, key="lens.distortion",
-                        field_deg=self.field_deg if self.distortion.model == "fisheye" else None)
+        check_monotonic(
+            self.distortion,
+            K,
+            size,
+            source=source,
+            key="lens.distortion",
+            field_deg=self.field_deg if self.distortion.model == "fisheye" else None,
+        )
         if self.tca is not None:
             # the TCA radius polynomial must be monotonic out to the corner
             R = lensfun_radius_px(size)
@@ -182,9 +228,12 @@ class LensConfig:
             for i, name in ((0, "r"), (2, "b")):
                 v, c, b = self.tca.channel(i)
                 if not np.all(tca_radius_derivative(r, v, c, b) > 0):
-                    raise ConfigError(source, f"lens.chromatic.v{name}",
-                                      f"the {CHANNELS[i]} TCA polynomial folds inside the image "
-                                      "(r·(v + c·r + b·r²) is not increasing out to the corner)")
+                    raise ConfigError(
+                        source,
+                        f"lens.chromatic.v{name}",
+                        f"the {CHANNELS[i]} TCA polynomial folds inside the image "
+                        "(r·(v + c·r + b·r²) is not increasing out to the corner)",
+                    )
 
     def to_truth(self) -> dict:
         """JSON-serialisable record for the ``.json`` truth (OpenCV conventions and order)."""
@@ -208,26 +257,36 @@ class LensConfig:
             "chromatic": None,
             "vignetting": {
                 "natural": self.natural,
-                "optical": None if self.optical is None else dict(zip(OPTICAL_KEYS, self.optical, strict=True),
-                                                                    normalisation="r = 1 at the image corner"),
-                "mechanical": None if self.mechanical is None else {
+                "optical": None
+                if self.optical is None
+                else dict(zip(OPTICAL_KEYS, self.optical, strict=True), normalisation="r = 1 at the image corner"),
+                "mechanical": None
+                if self.mechanical is None
+                else {
                     "stop_diameter_m": self.mechanical.stop_diameter,
-                    "stop_distance_m": self.mechanical.stop_distance},
+                    "stop_distance_m": self.mechanical.stop_distance,
+                },
             },
         }
         if d.model == "fisheye":
             out["distortion"]["field_deg"] = self.field_deg
         if self.tca is not None:
             t = self.tca
-            out["chromatic"] = {"model": "tca_poly3", "channels": {
-                CHANNELS[i]: dict(zip("vcb", t.channel(i), strict=True)) for i in range(3)},
+            out["chromatic"] = {
+                "model": "tca_poly3",
+                "channels": {CHANNELS[i]: dict(zip("vcb", t.channel(i), strict=True)) for i in range(3)},
                 "normalisation": "r = 1 at half the shorter image side, centred on (cx, cy); "
-                                 "r_c = r*(v + c*r + b*r^2) applied after distortion"}
+                "r_c = r*(v + c*r + b*r^2) applied after distortion",
+            }
         if self.axial is not None:
             a = self.axial
-            out["chromatic"] = {"model": "axial", "n_d": a.n_d, "V_d": a.V_d,
-                                "wavelengths_m": list(a.wavelengths),
-                                "focus_channel": CHANNELS[a.focus_channel]}
+            out["chromatic"] = {
+                "model": "axial",
+                "n_d": a.n_d,
+                "V_d": a.V_d,
+                "wavelengths_m": list(a.wavelengths),
+                "focus_channel": CHANNELS[a.focus_channel],
+            }
         return out
 
 
@@ -249,7 +308,7 @@ def _whole_list(source, key, value, field: Field):
     except ConfigError as err:
         if err.key == key:
             raise
-        raise err.relocated(source, key, f"item {err.key[len(key):]} {err.message}") from None
+        raise err.relocated(source, key, f"item {err.key[len(key) :]} {err.message}") from None
 
 
 def lens_from_dict(table: dict | None, source: str | None = None) -> LensConfig:
@@ -264,8 +323,12 @@ def lens_from_dict(table: dict | None, source: str | None = None) -> LensConfig:
 
     # distortion
     dt = {} if t["distortion"] is None else t["distortion"]
-    model = check_value(source, "lens.distortion.model", dt.get("model", "none" if not dt else "opencv"),
-                        Field("str", choices=tuple(MODELS)))
+    model = check_value(
+        source,
+        "lens.distortion.model",
+        dt.get("model", "none" if not dt else "opencv"),
+        Field("str", choices=tuple(MODELS)),
+    )
     d = _section(source, "lens.distortion", dt, LENS_FIELDS["distortion"], DISTORTION.fields_for(model))
     coeffs = tuple(d[k] for k in MODELS[model])
     field = d["field_deg"] if model == "fisheye" else None
@@ -273,8 +336,12 @@ def lens_from_dict(table: dict | None, source: str | None = None) -> LensConfig:
 
     # chromatic
     ct = {} if t["chromatic"] is None else t["chromatic"]
-    cmodel = check_value(source, "lens.chromatic.model", ct.get("model", "none" if not ct else "tca_poly3"),
-                         Field("str", choices=CHROMATIC_MODELS))
+    cmodel = check_value(
+        source,
+        "lens.chromatic.model",
+        ct.get("model", "none" if not ct else "tca_poly3"),
+        Field("str", choices=CHROMATIC_MODELS),
+    )
     fields = dict(CHROMATIC.fields_for(cmodel))
     if "wavelengths_nm" in fields:  # checked below as one value
         fields["wavelengths_nm"] = Field("any", AXIAL_FIELDS["wavelengths_nm"].default)
@@ -294,14 +361,26 @@ def lens_from_dict(table: dict | None, source: str | None = None) -> LensConfig:
         optical = tuple(o[k] for k in OPTICAL_KEYS)
         r = np.linspace(0, 1, 1001)
         if not np.all(pa_factor(r, *optical) > 0):
-            raise ConfigError(source, "lens.vignetting.optical",
-                              "the pa polynomial 1 + k1 r² + k2 r⁴ + k3 r⁶ must stay > 0 out to the corner")
+            raise ConfigError(
+                source,
+                "lens.vignetting.optical",
+                "the pa polynomial 1 + k1 r² + k2 r⁴ + k3 r⁶ must stay > 0 out to the corner",
+            )
     if v["mechanical"] not in (None, False):
         m = check_table(source, "lens.vignetting.mechanical.", v["mechanical"], MECHANICAL_FIELDS)
         mechanical = Mechanical(m["stop_diameter_mm"] * 1e-3, m["stop_distance_mm"] * 1e-3)
 
-    return LensConfig(mode=t["mode"], supersample=t["supersample"], distortion=distortion, field_deg=field, tca=tca,
-                      axial=axial, natural=v["natural"], optical=optical, mechanical=mechanical)
+    return LensConfig(
+        mode=t["mode"],
+        supersample=t["supersample"],
+        distortion=distortion,
+        field_deg=field,
+        tca=tca,
+        axial=axial,
+        natural=v["natural"],
+        optical=optical,
+        mechanical=mechanical,
+    )
 
 
 def lens_from_truth(truth: dict | None) -> LensConfig:
@@ -316,17 +395,29 @@ def lens_from_truth(truth: dict | None) -> LensConfig:
     ch = truth.get("chromatic")
     if ch and ch.get("model") == "tca_poly3":
         c = ch["channels"]
-        tca = TCA(v=tuple(float(c[n]["v"]) for n in CHANNELS), c=tuple(float(c[n]["c"]) for n in CHANNELS),
-                  b=tuple(float(c[n]["b"]) for n in CHANNELS))
+        tca = TCA(
+            v=tuple(float(c[n]["v"]) for n in CHANNELS),
+            c=tuple(float(c[n]["c"]) for n in CHANNELS),
+            b=tuple(float(c[n]["b"]) for n in CHANNELS),
+        )
     elif ch and ch.get("model") == "axial":
-        axial = Axial(float(ch["n_d"]), float(ch["V_d"]), tuple(float(w) for w in ch["wavelengths_m"]),
-                      CHANNELS.index(ch.get("focus_channel", "G")))
+        axial = Axial(
+            float(ch["n_d"]),
+            float(ch["V_d"]),
+            tuple(float(w) for w in ch["wavelengths_m"]),
+            CHANNELS.index(ch.get("focus_channel", "G")),
+        )
     v = truth.get("vignetting") or {}
     opt = v.get("optical")
     mech = v.get("mechanical")
     return LensConfig(
-        mode=truth.get("mode", "warp"), supersample=int(truth.get("supersample", 2)),
-        distortion=Distortion(model, coeffs), field_deg=d.get("field_deg"), tca=tca, axial=axial,
+        mode=truth.get("mode", "warp"),
+        supersample=int(truth.get("supersample", 2)),
+        distortion=Distortion(model, coeffs),
+        field_deg=d.get("field_deg"),
+        tca=tca,
+        axial=axial,
         natural=bool(v.get("natural", False)),
         optical=None if not opt else tuple(float(opt.get(k, 0.0)) for k in OPTICAL_KEYS),
-        mechanical=None if not mech else Mechanical(float(mech["stop_diameter_m"]), float(mech["stop_distance_m"])))
+        mechanical=None if not mech else Mechanical(float(mech["stop_diameter_m"]), float(mech["stop_distance_m"])),
+    )

@@ -45,14 +45,31 @@ from lenssim.base.errors import ConfigError
 from lenssim.lens.xp import NP
 
 __all__ = [
-    "MODELS", "N_COEFFS", "Distortion", "LensConvergenceError",
-    "distort_points_opencv", "undistort_points_opencv", "jacobian_opencv",
-    "distort_angles_fisheye", "undistort_angles_fisheye", "jacobian_angles_fisheye",
-    "project_rays_fisheye", "unproject_points_fisheye",
-    "distort_radius_lensfun", "undistort_radius_lensfun", "jacobian_radius_lensfun",
-    "pixels_from_rays", "rays_from_pixels", "pixels_from_normalized", "normalized_from_pixels",
-    "distorted_normalized_from_normalized", "normalized_from_distorted_normalized",
-    "rays_from_distorted_normalized", "lensfun_radius_px", "check_monotonic", "check_finite",
+    "MODELS",
+    "N_COEFFS",
+    "Distortion",
+    "LensConvergenceError",
+    "distort_points_opencv",
+    "undistort_points_opencv",
+    "jacobian_opencv",
+    "distort_angles_fisheye",
+    "undistort_angles_fisheye",
+    "jacobian_angles_fisheye",
+    "project_rays_fisheye",
+    "unproject_points_fisheye",
+    "distort_radius_lensfun",
+    "undistort_radius_lensfun",
+    "jacobian_radius_lensfun",
+    "pixels_from_rays",
+    "rays_from_pixels",
+    "pixels_from_normalized",
+    "normalized_from_pixels",
+    "distorted_normalized_from_normalized",
+    "normalized_from_distorted_normalized",
+    "rays_from_distorted_normalized",
+    "lensfun_radius_px",
+    "check_monotonic",
+    "check_finite",
 ]
 
 #: Models and their coefficient names, in storage order (OpenCV's order for "opencv").
@@ -237,13 +254,15 @@ def undistort_points_opencv(points_distorted_normalized, dist_coeffs, *, tol=1e-
         g = (1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))) / (1.0 + r2 * (k4 + r2 * (k5 + r2 * k6)))
     # converged, and on the invertible branch: positive radial scale (no flip through the
     # centre) and positive Jacobian (not past a fold)
-    bad = ~((res < max(tol, 1e-12) * np.maximum(1.0, np.abs(np.stack([xd, yd])).max(0)))
-            & (a * d - b * e > 0) & (g > 0))
+    bad = ~(
+        (res < max(tol, 1e-12) * np.maximum(1.0, np.abs(np.stack([xd, yd])).max(0))) & (a * d - b * e > 0) & (g > 0)
+    )
     if np.any(bad):
         i = np.flatnonzero(bad.ravel())[0]
         raise LensConvergenceError(
             f"inverse distortion did not converge for {bad.sum()} point(s), e.g. "
-            f"({xd.ravel()[i]:.6g}, {yd.ravel()[i]:.6g}) (residual {res.ravel()[i]:.3g})")
+            f"({xd.ravel()[i]:.6g}, {yd.ravel()[i]:.6g}) (residual {res.ravel()[i]:.3g})"
+        )
     return np.stack([x, y], axis=-1)
 
 
@@ -274,7 +293,8 @@ def undistort_angles_fisheye(theta_d, k, *, tol=1e-15, max_iter=50):
     if np.any(bad):
         raise LensConvergenceError(
             f"fisheye inverse did not converge for {bad.sum()} angle(s), e.g. θd = "
-            f"{td.ravel()[np.flatnonzero(bad.ravel())[0]]:.6g} rad")
+            f"{td.ravel()[np.flatnonzero(bad.ravel())[0]]:.6g} rad"
+        )
     return t
 
 
@@ -340,7 +360,8 @@ def undistort_radius_lensfun(r_d, model, coeffs, *, tol=1e-15, max_iter=50):
     if np.any(bad):
         raise LensConvergenceError(
             f"{model} inverse did not converge for {bad.sum()} radius/radii, e.g. r_d = "
-            f"{rd.ravel()[np.flatnonzero(bad.ravel())[0]]:.6g}")
+            f"{rd.ravel()[np.flatnonzero(bad.ravel())[0]]:.6g}"
+        )
     return r
 
 
@@ -415,8 +436,9 @@ def rays_from_distorted_normalized(xd, yd, dist, K, size, xp=NP, n_newton=5, n_f
         theta = _newton_1d(lambda t: (_poly_theta(t, k), _poly_theta_d(t, k)), td, td, n_newton + 2)
         return _fisheye_unproject_dirs(xd, yd, theta, xp)
     if dist.model == "opencv" and not dist.is_identity:
-        x, y = _opencv_inv(xd, yd, dist.coeffs, xp, n_fixed=0 if init is not None else n_fixed,
-                           n_newton=n_newton, x0=init)
+        x, y = _opencv_inv(
+            xd, yd, dist.coeffs, xp, n_fixed=0 if init is not None else n_fixed, n_newton=n_newton, x0=init
+        )
         return x, y, 1.0
     x, y = normalized_from_distorted_normalized(xd, yd, dist, K, size, xp, n_newton + 2)
     return x, y, 1.0
@@ -498,8 +520,9 @@ def _frame_corners_rays(K, size):
     return np.array([[-0.5, -0.5], [W - 0.5, -0.5], [-0.5, H - 0.5], [W - 0.5, H - 0.5]])
 
 
-def check_monotonic(dist: Distortion, K, size, *, source=None, key="lens.distortion",
-                    field_deg=None, n_azimuth=256, n_radius=4000):
+def check_monotonic(
+    dist: Distortion, K, size, *, source=None, key="lens.distortion", field_deg=None, n_azimuth=256, n_radius=4000
+):
     """Fold check: along every azimuth, the distorted image point must move outwards
     (d|p_d − c|/dr > 0, and the local Jacobian determinant > 0) from the axis until it has left
     the image (past the farthest corner), and — for "fisheye" — at least up to half of
@@ -539,20 +562,33 @@ def check_monotonic(dist: Distortion, K, size, *, source=None, key="lens.distort
     for i in range(n_azimuth):
         # samples that still matter: up to the first one outside the image (+1), or all for fisheye field
         out = np.flatnonzero(~inside[i])
-        stop = (out[0] if out.size else n_radius - 1)
+        stop = out[0] if out.size else n_radius - 1
         if dist.model == "fisheye" and field_deg is not None:
             stop = n_radius - 1
-        ok = np.isfinite(rad[i, : stop + 1]).all() and (drad[i, :stop] > 0).all() and \
-            (np.sign(det[i, :stop]) == np.sign(det[0, 0])).all()
+        ok = (
+            np.isfinite(rad[i, : stop + 1]).all()
+            and (drad[i, :stop] > 0).all()
+            and (np.sign(det[i, :stop]) == np.sign(det[0, 0])).all()
+        )
         if not ok:
             bad = np.flatnonzero(~((drad[i, :stop] > 0) & np.isfinite(drad[i, :stop])))
             j = bad[0] if bad.size else 0
-            raise ConfigError(source, key, (
-                f"{dist.model} coefficients {list(dist.coeffs)} fold the image: the mapping stops "
-                f"being monotonic at a field angle of {math.degrees(theta[j]):.1f}° "
-                f"(distorted radius {rad[i, j]:.0f} px, image corner at {r_corner_px:.0f} px), "
-                "so two field angles land on one pixel"))
+            raise ConfigError(
+                source,
+                key,
+                (
+                    f"{dist.model} coefficients {list(dist.coeffs)} fold the image: the mapping stops "
+                    f"being monotonic at a field angle of {math.degrees(theta[j]):.1f}° "
+                    f"(distorted radius {rad[i, j]:.0f} px, image corner at {r_corner_px:.0f} px), "
+                    "so two field angles land on one pixel"
+                ),
+            )
         if not out.size and dist.model != "fisheye":
-            raise ConfigError(source, key, (
-                f"{dist.model} coefficients {list(dist.coeffs)} never reach the image corner "
-                f"({r_corner_px:.0f} px): the mapping turns back inside the image (a fold)"))
+            raise ConfigError(
+                source,
+                key,
+                (
+                    f"{dist.model} coefficients {list(dist.coeffs)} never reach the image corner "
+                    f"({r_corner_px:.0f} px): the mapping turns back inside the image (a fold)"
+                ),
+            )

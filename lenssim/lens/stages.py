@@ -55,9 +55,8 @@ def chief_rays_through(camera, lens):
     (green channel), row-major from pixel (0, 0)."""
     from lenssim.lens import warp
 
-    v, u = np.mgrid[0:camera.height, 0:camera.width].astype(np.float64)
-    return warp.unproject_pixels(np.stack([u.ravel(), v.ravel()], -1), camera.K, (camera.width, camera.height),
-                                 lens, 1)
+    v, u = np.mgrid[0 : camera.height, 0 : camera.width].astype(np.float64)
+    return warp.unproject_pixels(np.stack([u.ravel(), v.ravel()], -1), camera.K, (camera.width, camera.height), lens, 1)
 
 
 class MechanicalStop(Stage):
@@ -80,8 +79,13 @@ class MechanicalStop(Stage):
         request.stop = (self.radius_m, self.distance_m)
 
     def truth(self, ctx):
-        return {"lens": {"vignetting": {"mechanical": {
-            "method": "exact: the thin lens's rays are clipped where they cross the stop plane"}}}}
+        return {
+            "lens": {
+                "vignetting": {
+                    "mechanical": {"method": "exact: the thin lens's rays are clipped where they cross the stop plane"}
+                }
+            }
+        }
 
 
 class LensRays(Stage):
@@ -157,16 +161,22 @@ class LensWarp(Stage):
             request.readout = (self.lens.distortion, output.K, (output.width, output.height))
         request.set_frame(dataclasses.replace(output, K=self.K_ideal, width=wi, height=hi))
         request.spp = self.spp_ideal
-        request.rendered_per_output_pixel = self.lens.supersample ** 2
+        request.rendered_per_output_pixel = self.lens.supersample**2
         request.device = True
 
     def apply(self, image, ctx):
         from lenssim.lens import warp
 
         camera = ctx.camera
-        return warp.apply_lens(image, self.K_ideal, camera.K, (camera.width, camera.height), self.lens,
-                               aperture_radius=camera.lens_radius_m or None,
-                               object_distance=camera.focus_distance_m or math.inf)
+        return warp.apply_lens(
+            image,
+            self.K_ideal,
+            camera.K,
+            (camera.width, camera.height),
+            self.lens,
+            aperture_radius=camera.lens_radius_m or None,
+            object_distance=camera.focus_distance_m or math.inf,
+        )
 
     def chief_rays(self, ctx):
         return chief_rays_through(ctx.camera, self.lens), THROUGH_LENS
@@ -174,8 +184,16 @@ class LensWarp(Stage):
     def truth(self, ctx):
         ss = self.lens.supersample
         wi, hi = self.size_ideal
-        return {"lens": {"ideal_render": {"K": self.K_ideal.tolist(), "image_size": [wi, hi], "supersample": ss,
-                                          "spp_per_ideal_pixel": self.spp_ideal}}}
+        return {
+            "lens": {
+                "ideal_render": {
+                    "K": self.K_ideal.tolist(),
+                    "image_size": [wi, hi],
+                    "supersample": ss,
+                    "spp_per_ideal_pixel": self.spp_ideal,
+                }
+            }
+        }
 
 
 class AxialChromatic(Stage):
@@ -199,17 +217,39 @@ class AxialChromatic(Stage):
         from lenssim.lens.chromatic import axial_channels
 
         a = lens.axial
-        return cls(axial_channels(camera.focal_length_m, camera.focus_distance_m, camera.f_number, a.n_d, a.V_d,
-                                  a.wavelengths, a.focus_channel))
+        return cls(
+            axial_channels(
+                camera.focal_length_m,
+                camera.focus_distance_m,
+                camera.f_number,
+                a.n_d,
+                a.V_d,
+                a.wavelengths,
+                a.focus_channel,
+            )
+        )
 
     def plan(self, request, ctx):
         for p, ch in zip(request.split_channels(3), self.channels, strict=True):
-            p.camera_changes.update(focus_distance_m=min(ch.focus_distance, 1e7),
-                                    aperture_diameter_m=2.0 * ch.aperture_radius)
+            p.camera_changes.update(
+                focus_distance_m=min(ch.focus_distance, 1e7), aperture_diameter_m=2.0 * ch.aperture_radius
+            )
 
     def truth(self, ctx):
-        return {"lens": {"chromatic": {"channels": [
-            {"wavelength_m": ch.wavelength, "refractive_index": ch.n, "focal_length_m": ch.focal_length,
-             "sensor_distance_m": ch.sensor_distance,
-             "focus_distance_m": None if math.isinf(ch.focus_distance) else ch.focus_distance,
-             "aperture_diameter_m": 2.0 * ch.aperture_radius} for ch in self.channels]}}}
+        return {
+            "lens": {
+                "chromatic": {
+                    "channels": [
+                        {
+                            "wavelength_m": ch.wavelength,
+                            "refractive_index": ch.n,
+                            "focal_length_m": ch.focal_length,
+                            "sensor_distance_m": ch.sensor_distance,
+                            "focus_distance_m": None if math.isinf(ch.focus_distance) else ch.focus_distance,
+                            "aperture_diameter_m": 2.0 * ch.aperture_radius,
+                        }
+                        for ch in self.channels
+                    ]
+                }
+            }
+        }

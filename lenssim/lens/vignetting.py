@@ -93,8 +93,7 @@ def circle_intersection_area(r1, r2, d, xp=NP):
         return xp.where(d <= abs(r1 - r2), full, xp.where(d >= r1 + r2, 0.0, part))
 
 
-def mechanical_factor(tan_theta, aperture_radius, stop_diameter, stop_distance, object_distance=math.inf,
-                      xp=NP):
+def mechanical_factor(tan_theta, aperture_radius, stop_diameter, stop_distance, object_distance=math.inf, xp=NP):
     """Fraction of the thin-lens aperture disk (radius ``aperture_radius``, m) not clipped by a stop
     of diameter ``stop_diameter`` (m) at ``stop_distance`` (m, > 0) in front of the lens, for chief
     rays at field angle θ (``tan_theta``, array, numpy or Dr.Jit) from an object at
@@ -107,7 +106,7 @@ def mechanical_factor(tan_theta, aperture_radius, stop_diameter, stop_distance, 
         z = object_distance
         scale, shift = z / (z - d), d * z * t / (z - d)
     area = circle_intersection_area(aperture_radius, 0.5 * stop_diameter * scale, shift, xp)
-    return area / (math.pi * aperture_radius ** 2)
+    return area / (math.pi * aperture_radius**2)
 
 
 def vignetting_factor(x, y, z, u, v, K, size, lens, xp=NP, aperture_radius=None, object_distance=math.inf):
@@ -129,6 +128,12 @@ def vignetting_factor(x, y, z, u, v, K, size, lens, xp=NP, aperture_radius=None,
         if aperture_radius is None:
             raise ValueError("mechanical vignetting needs the thin lens's aperture_radius (m)")
         m = lens.mechanical
-        f = f * mechanical_factor(xp.sqrt(x * x + y * y) / z, float(aperture_radius), m.stop_diameter,
-                                  m.stop_distance, float(object_distance), xp)
+        f = f * mechanical_factor(
+            xp.sqrt(x * x + y * y) / z,
+            float(aperture_radius),
+            m.stop_diameter,
+            m.stop_distance,
+            float(object_distance),
+            xp,
+        )
     return f

@@ -73,9 +73,14 @@ def _border_pixels(size, n=64):
     W, H = size
     us = np.linspace(-0.5, W - 0.5, max(n, W // 8))
     vs = np.linspace(-0.5, H - 0.5, max(n, H // 8))
-    border = np.concatenate([
-        np.stack([us, np.full_like(us, -0.5)], -1), np.stack([us, np.full_like(us, H - 0.5)], -1),
-        np.stack([np.full_like(vs, -0.5), vs], -1), np.stack([np.full_like(vs, W - 0.5), vs], -1)])
+    border = np.concatenate(
+        [
+            np.stack([us, np.full_like(us, -0.5)], -1),
+            np.stack([us, np.full_like(us, H - 0.5)], -1),
+            np.stack([np.full_like(vs, -0.5), vs], -1),
+            np.stack([np.full_like(vs, W - 0.5), vs], -1),
+        ]
+    )
     gu, gv = np.meshgrid(np.linspace(-0.5, W - 0.5, 17), np.linspace(-0.5, H - 0.5, 13))
     return np.concatenate([border, np.stack([gu.ravel(), gv.ravel()], -1)])
 
@@ -104,9 +109,14 @@ def overscan(K, size, lens: LensConfig, supersample: int | None = None, *, sourc
         except _d.LensConvergenceError as e:
             raise ConfigError(source, "lens.distortion", f"the inverse mapping fails inside the image: {e}") from None
         if not np.all(np.isfinite(xy)):
-            raise ConfigError(source, "lens.distortion", (
-                "part of the image sees 90° or more off-axis, which no pinhole ideal image can hold; "
-                'use lens.mode = "rays"'))
+            raise ConfigError(
+                source,
+                "lens.distortion",
+                (
+                    "part of the image sees 90° or more off-axis, which no pinhole ideal image can hold; "
+                    'use lens.mode = "rays"'
+                ),
+            )
         us.append(fx * xy[:, 0] + s * xy[:, 1])
         vs.append(fy * xy[:, 1])
     us, vs = np.concatenate(us), np.concatenate(vs)
@@ -121,10 +131,15 @@ def overscan(K, size, lens: LensConfig, supersample: int | None = None, *, sourc
     ratio = (Wi * Hi) / float(ss * W * ss * H)
     if ratio > MAX_OVERSCAN_AREA:
         key = "lens.distortion" if not lens.distortion.is_identity else "lens.chromatic"
-        raise ConfigError(source, key, (
-            f"the warp would need an ideal render of {Wi}×{Hi} px ({ratio:.1f}× the {ss * W}×{ss * H} "
-            f"supersampled frame; limit {MAX_OVERSCAN_AREA:g}×): the distortion pulls in too wide a "
-            'field; use lens.mode = "rays" or a smaller field of view'))
+        raise ConfigError(
+            source,
+            key,
+            (
+                f"the warp would need an ideal render of {Wi}×{Hi} px ({ratio:.1f}× the {ss * W}×{ss * H} "
+                f"supersampled frame; limit {MAX_OVERSCAN_AREA:g}×): the distortion pulls in too wide a "
+                'field; use lens.mode = "rays" or a smaller field of view'
+            ),
+        )
     K_ideal = np.array([[fx, s, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
     return K_ideal, (Wi, Hi)
 
@@ -156,8 +171,7 @@ def _pick_backend(image, backend):
     return "llvm"
 
 
-def source_rays_dr(u, v, K, size, lens: LensConfig, channel: int, xp, n_newton=5, n_fixed=2,
-                   init=None):
+def source_rays_dr(u, v, K, size, lens: LensConfig, channel: int, xp, n_newton=5, n_fixed=2, init=None):
     """The inverse model on Dr.Jit (or numpy, with ``xp=distortion.NP``) arrays.
 
     u, v: output pixel coordinates (OpenCV convention). Returns (x, y, z): for pinhole-type
@@ -171,8 +185,9 @@ def source_rays_dr(u, v, K, size, lens: LensConfig, channel: int, xp, n_newton=5
     u, v = _ca.green_pixels_from_channel(u, v, K, size, lens.tca, channel, xp, 4)
     yd = (v - cy) * (1.0 / fy)
     xd = (u - cx - s * yd) * (1.0 / fx)
-    return _d.rays_from_distorted_normalized(xd, yd, lens.distortion, K, size, xp, n_newton=n_newton,
-                                             n_fixed=n_fixed, init=init)
+    return _d.rays_from_distorted_normalized(
+        xd, yd, lens.distortion, K, size, xp, n_newton=n_newton, n_fixed=n_fixed, init=init
+    )
 
 
 def _sample_box_bilinear(flat, Hi, Wi, C, ch, qx, qy, ss, xp):
@@ -313,14 +328,28 @@ def _source_maps(K, Ki, size, lens, C, xp, aperture_radius, object_distance):
     if all(isinstance(g, float) for g in vigs) and len(set(vigs)) == 1:
         vg_all = mod.Float(vigs[0])  # one constant (no vignetting: 1): not stored per value
     else:
-        vg_all = dr.concat([mod.Float(g) + dr.zeros(mod.Float, W * H) if isinstance(g, float) else g
-                            for g in vigs]) if len(vigs) > 1 else mod.Float(vigs[0])
+        vg_all = (
+            dr.concat([mod.Float(g) + dr.zeros(mod.Float, W * H) if isinstance(g, float) else g for g in vigs])
+            if len(vigs) > 1
+            else mod.Float(vigs[0])
+        )
     dr.eval(qx_all, qy_all, vg_all)
     return qx_all, qy_all, vg_all, len(uniq)
 
 
-def apply_lens(ideal, K_ideal, K, size, lens: LensConfig, *, aperture_radius=None,
-               object_distance=math.inf, backend=None, supersample=None, return_numpy=True):
+def apply_lens(
+    ideal,
+    K_ideal,
+    K,
+    size,
+    lens: LensConfig,
+    *,
+    aperture_radius=None,
+    object_distance=math.inf,
+    backend=None,
+    supersample=None,
+    return_numpy=True,
+):
     """Warp the ideal image into the lens's image.
 
     ideal: (H_i, W_i, C) float32 radiance (numpy or Dr.Jit TensorXf), rendered by a pinhole with
@@ -357,8 +386,16 @@ def apply_lens(ideal, K_ideal, K, size, lens: LensConfig, *, aperture_radius=Non
         Hi, Wi, C = ideal.shape
         flat = mod.Float(ideal.ravel())
     W, H = size
-    key = (backend, K.tobytes(), tuple(size), lens, Ki.tobytes(), C,
-           None if aperture_radius is None else float(aperture_radius), float(object_distance))
+    key = (
+        backend,
+        K.tobytes(),
+        tuple(size),
+        lens,
+        Ki.tobytes(),
+        C,
+        None if aperture_radius is None else float(aperture_radius),
+        float(object_distance),
+    )
     maps = _MAP_CACHE.get(key)
     if maps is None:
         qx_all, qy_all, vg_all, n_maps = _source_maps(K, Ki, size, lens, C, xp, aperture_radius, object_distance)

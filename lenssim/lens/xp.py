@@ -18,8 +18,18 @@ import numpy as np
 
 #: The numpy namespace (float64 reference computations).
 NP = types.SimpleNamespace(
-    sqrt=np.sqrt, atan2=np.arctan2, sin=np.sin, cos=np.cos, tan=np.tan, acos=np.arccos, where=np.where,
-    abs=np.abs, maximum=np.maximum, minimum=np.minimum, clip=np.clip, floor=np.floor,
+    sqrt=np.sqrt,
+    atan2=np.arctan2,
+    sin=np.sin,
+    cos=np.cos,
+    tan=np.tan,
+    acos=np.arccos,
+    where=np.where,
+    abs=np.abs,
+    maximum=np.maximum,
+    minimum=np.minimum,
+    clip=np.clip,
+    floor=np.floor,
 )
 
 
@@ -31,5 +41,18 @@ def dr_math(backend: str = "llvm"):
 
     mod = dr.cuda if backend == "cuda" else dr.llvm
     return types.SimpleNamespace(
-        sqrt=dr.sqrt, atan2=dr.atan2, sin=dr.sin, cos=dr.cos, tan=dr.tan, acos=dr.acos, where=dr.select,
-        abs=dr.abs, maximum=dr.maximum, minimum=dr.minimum, clip=dr.clip, floor=dr.floor, mod=mod, dr=dr)
+        sqrt=dr.sqrt,
+        atan2=dr.atan2,
+        sin=dr.sin,
+        cos=dr.cos,
+        tan=dr.tan,
+        acos=dr.acos,
+        where=dr.select,
+        abs=dr.abs,
+        maximum=dr.maximum,
+        minimum=dr.minimum,
+        clip=dr.clip,
+        floor=dr.floor,
+        mod=mod,
+        dr=dr,
+    )

@@ -45,23 +45,32 @@ FIELD_FRACTIONS = (0.0, 0.7, 1.0)
 #: The largest default full field, degrees (:func:`full_field_deg`).
 FIELD_CAP_DEG = 45.0
 #: What :func:`full_field_deg` is, for reports.
-FIELD_FROM = ("the largest field whose real chief rays pass every semi-diameter at every wavelength, "
-              f"at most {FIELD_CAP_DEG:g}°")
+FIELD_FROM = (
+    f"the largest field whose real chief rays pass every semi-diameter at every wavelength, at most {FIELD_CAP_DEG:g}°"
+)
 #: The wavelength range of the longitudinal-colour curve, nm.
 COLOUR_RANGE_NM = (450.0, 700.0)
 
 _OPEN = 1e6  # semi-diameter of the "opened" surfaces used to aim rays (mm)
 
 
-def setup(prescription: Prescription, *, f_number: float | None = None, focus_m: float | None = None,
-          wavelengths_nm=CHANNEL_WAVELENGTHS_NM, blades: int = 0, rotation_rad: float = 0.0) -> LensSystemCamera:
+def setup(
+    prescription: Prescription,
+    *,
+    f_number: float | None = None,
+    focus_m: float | None = None,
+    wavelengths_nm=CHANNEL_WAVELENGTHS_NM,
+    blades: int = 0,
+    rotation_rad: float = 0.0,
+) -> LensSystemCamera:
     """``prescription`` stopped down to ``f_number`` (None: wide open) and focused at
     ``focus_m`` (m from the entrance pupil; None: infinity) by the renderer's own
     :func:`~lenssim.lenssystem.camera.focus_lens`, for a nominal one-pixel sensor (its pupil
     bounds are not used here). Raises ConfigError as a scene would (``camera.f_number``,
     ``camera.focus_distance_m``, ``camera.lens_file``)."""
-    return focus_lens(prescription, wavelengths_nm, f_number, focus_m, 1, 1, (1e-6, 1e-6), (0.0, 0.0),
-                      blades, rotation_rad)
+    return focus_lens(
+        prescription, wavelengths_nm, f_number, focus_m, 1, 1, (1e-6, 1e-6), (0.0, 0.0), blades, rotation_rad
+    )
 
 
 def _wavelength(lens: LensSystemCamera, wavelength_nm: float | None) -> float:
@@ -86,8 +95,9 @@ def field_sources(lens: LensSystemCamera, angles_deg):
     theta = np.radians(np.atleast_1d(np.asarray(angles_deg, np.float64)))
     if _finite_focus(lens):
         d = lens.focus_distance_mm
-        points = np.column_stack([np.zeros(len(theta)), -d * np.tan(theta),
-                                  np.full(len(theta), lens.entrance_pupil_z_mm - d)])
+        points = np.column_stack(
+            [np.zeros(len(theta)), -d * np.tan(theta), np.full(len(theta), lens.entrance_pupil_z_mm - d)]
+        )
         return points, None
     return None, np.column_stack([np.zeros(len(theta)), np.sin(theta), np.cos(theta)])
 
@@ -123,8 +133,13 @@ def chief_ray_offsets_mm(lens: LensSystemCamera, angles_deg, wavelength_nm: floa
     (:func:`lenssim.lenssystem.chief.solve_aims`, aimed at the stop's centre); NaN where no ray
     of the field reaches the stop."""
     points, directions = field_sources(lens, angles_deg)
-    aim, _ = chief.solve_aims(lens.prescription, _wavelength(lens, wavelength_nm), lens.entrance_pupil_z_mm,
-                              points=points, directions=directions)
+    aim, _ = chief.solve_aims(
+        lens.prescription,
+        _wavelength(lens, wavelength_nm),
+        lens.entrance_pupil_z_mm,
+        points=points,
+        directions=directions,
+    )
     return aim[:, 1]
 
 
@@ -143,8 +158,9 @@ def _propagate(points, directions, z):
     return points + t[:, None] * directions
 
 
-def chief_ray_images_mm(lens: LensSystemCamera, angles_deg, wavelength_nm: float | None = None,
-                        apertures: bool = False) -> np.ndarray:
+def chief_ray_images_mm(
+    lens: LensSystemCamera, angles_deg, wavelength_nm: float | None = None, apertures: bool = False
+) -> np.ndarray:
     """(N, 2): (x, y) where the real chief ray of each field angle meets the sensor plane (mm);
     NaN where it is blocked (``apertures``: by a clear semi-diameter too; otherwise only by a
     missed surface or total reflection)."""
@@ -156,15 +172,17 @@ def chief_ray_images_mm(lens: LensSystemCamera, angles_deg, wavelength_nm: float
     if not len(rows):
         return out
     p = lens.prescription if apertures else _opened(lens.prescription, len(lens.prescription.surfaces))
-    points, directions, alive = trace_numpy(p, w, *object_rays(lens, angles[rows], np.zeros(len(rows)), b[rows]),
-                                            stop_radius=math.inf)
+    points, directions, alive = trace_numpy(
+        p, w, *object_rays(lens, angles[rows], np.zeros(len(rows)), b[rows]), stop_radius=math.inf
+    )
     alive &= directions[:, 2] > 0
     out[rows[alive]] = _propagate(points[alive], directions[alive], lens.sensor_z_mm)[:, :2]
     return out
 
 
-def chief_ray_image_mm(lens: LensSystemCamera, angle_deg: float, wavelength_nm: float | None = None,
-                       apertures: bool = False) -> tuple[float, float] | None:
+def chief_ray_image_mm(
+    lens: LensSystemCamera, angle_deg: float, wavelength_nm: float | None = None, apertures: bool = False
+) -> tuple[float, float] | None:
     """:func:`chief_ray_images_mm` of one field: (x, y), or None when blocked."""
     x, y = chief_ray_images_mm(lens, [angle_deg], wavelength_nm, apertures)[0]
     return None if not math.isfinite(x) else (float(x), float(y))
@@ -174,6 +192,7 @@ def max_field_deg(lens: LensSystemCamera, wavelength_nm: float | None = None, li
     """The largest field angle (degrees, to 0.01°) whose real chief ray passes every clear
     semi-diameter and reaches the sensor: the field the lens's own semi-diameters allow. Found as
     the first blocked field of a 1° scan from the axis, refined by a 0.01° scan below it."""
+
     def passes(angles):
         return np.isfinite(chief_ray_images_mm(lens, angles, wavelength_nm, apertures=True)[:, 0])
 
@@ -230,9 +249,16 @@ class Beam:
 
 def _trace_to_sensor(lens, wavelength_nm, origins, directions, want_paths=False):
     path: list | None = [] if want_paths else None
-    points, out_dirs, alive = trace_numpy(lens.prescription, wavelength_nm, origins, directions,
-                                          stop_radius=lens.stop_radius_mm, blades=lens.blades,
-                                          rotation_rad=lens.rotation_rad, path=path)
+    points, out_dirs, alive = trace_numpy(
+        lens.prescription,
+        wavelength_nm,
+        origins,
+        directions,
+        stop_radius=lens.stop_radius_mm,
+        blades=lens.blades,
+        rotation_rad=lens.rotation_rad,
+        path=path,
+    )
     alive &= out_dirs[:, 2] > 0
     hits = _propagate(points, out_dirs, lens.sensor_z_mm)
     paths = None
@@ -253,8 +279,14 @@ def _grid(lo_a, hi_a, lo_b, hi_b, grid, meridional):
     return ga.ravel(), gb.ravel(), (step_a, step_b)
 
 
-def beam(lens: LensSystemCamera, angle_deg: float, wavelength_nm: float | None = None, grid: int = 64,
-         meridional: bool = False, paths: bool = False) -> Beam:
+def beam(
+    lens: LensSystemCamera,
+    angle_deg: float,
+    wavelength_nm: float | None = None,
+    grid: int = 64,
+    meridional: bool = False,
+    paths: bool = False,
+) -> Beam:
     """The passing rays of field ``angle_deg``, ``wavelength_nm`` (None: the primary).
 
     A square of the entrance-pupil plane centred on the chief ray's crossing, 1.5 paraxial
@@ -278,8 +310,11 @@ def beam(lens: LensSystemCamera, angle_deg: float, wavelength_nm: float | None =
     if np.any(alive):
         box = (a[alive].min() - step, a[alive].max() + step, b[alive].min() - step, b[alive].max() + step)
         if meridional:  # the beam's meridional section: its b extent at a = 0
-            box = (0.0, 0.0, b[alive & (np.abs(a) < step)].min() - step, b[alive & (np.abs(a) < step)].max() + step) \
-                if np.any(alive & (np.abs(a) < step)) else box
+            box = (
+                (0.0, 0.0, b[alive & (np.abs(a) < step)].min() - step, b[alive & (np.abs(a) < step)].max() + step)
+                if np.any(alive & (np.abs(a) < step))
+                else box
+            )
         a, b, cell = _grid(*box, grid, meridional)
     else:
         a, b, cell = _grid(-half, half, b0 - half, b0 + half, grid, meridional)
@@ -290,8 +325,16 @@ def beam(lens: LensSystemCamera, angle_deg: float, wavelength_nm: float | None =
         delta = np.column_stack([a, b, np.full(len(a), lens.entrance_pupil_z_mm)])[alive] - origins[alive]
         weights = np.abs(delta[:, 2]) / np.linalg.norm(delta, axis=1) ** 3
     chief_hit = chief_ray_image_mm(lens, angle_deg, w)
-    return Beam(float(angle_deg), w, np.column_stack([a, b])[alive], hits[alive][:, :2], chief_hit,
-                cell[0] * cell[1], weights, None if ray_paths is None else ray_paths[alive])
+    return Beam(
+        float(angle_deg),
+        w,
+        np.column_stack([a, b])[alive],
+        hits[alive][:, :2],
+        chief_hit,
+        cell[0] * cell[1],
+        weights,
+        None if ray_paths is None else ray_paths[alive],
+    )
 
 
 # ----------------------------------------------------------------------------- curves
@@ -314,8 +357,9 @@ def distortion_percent(lens: LensSystemCamera, angles_deg, wavelength_nm: float 
     return np.where(angles == 0, 0.0, out)
 
 
-def relative_illumination(lens: LensSystemCamera, angles_deg, wavelength_nm: float | None = None,
-                          grid: int = 256) -> np.ndarray:
+def relative_illumination(
+    lens: LensSystemCamera, angles_deg, wavelength_nm: float | None = None, grid: int = 256
+) -> np.ndarray:
     """E(θ)/E(0): the exit pupil's projected solid angle from the sensor point where the chief
     ray of field θ lands, over its axial value, both from
     :func:`lenssim.lenssystem.pupil.irradiance_factor` (the factor the film records; a round
@@ -329,8 +373,11 @@ def relative_illumination(lens: LensSystemCamera, angles_deg, wavelength_nm: flo
     out = np.full(len(angles), np.nan)
     for i, r in enumerate(radii):
         if math.isfinite(r) and axial > 0:
-            out[i] = 1.0 if r == 0 else pupil.irradiance_factor(p, lens.sensor_z_mm, float(r), w,
-                                                                  lens.stop_radius_mm, grid) / axial
+            out[i] = (
+                1.0
+                if r == 0
+                else pupil.irradiance_factor(p, lens.sensor_z_mm, float(r), w, lens.stop_radius_mm, grid) / axial
+            )
     return out
 
 
@@ -362,18 +409,21 @@ def geometric_mtf(coordinates_mm, frequencies_per_mm, weights=None) -> np.ndarra
     x = x - np.average(x, weights=w)
     out = np.empty(len(nu))
     for i in range(0, len(nu), 64):  # bounded memory for many rays
-        phase = 2.0 * math.pi * np.outer(nu[i:i + 64], x)
-        out[i:i + 64] = np.hypot(np.cos(phase) @ w, np.sin(phase) @ w)
+        phase = 2.0 * math.pi * np.outer(nu[i : i + 64], x)
+        out[i : i + 64] = np.hypot(np.cos(phase) @ w, np.sin(phase) @ w)
     return out / w.sum()
 
 
-def mtf_curves(lens: LensSystemCamera, angle_deg: float, frequencies_per_mm, wavelength_nm: float | None = None,
-               grid: int = 128) -> tuple[np.ndarray, np.ndarray]:
+def mtf_curves(
+    lens: LensSystemCamera, angle_deg: float, frequencies_per_mm, wavelength_nm: float | None = None, grid: int = 128
+) -> tuple[np.ndarray, np.ndarray]:
     """(tangential, sagittal) geometric MTF (:func:`geometric_mtf`) of the spot of field
     ``angle_deg`` on the sensor: its intercepts projected on y, and on x, weighted by flux."""
     b = beam(lens, angle_deg, wavelength_nm, grid)
-    return (geometric_mtf(b.sensor_mm[:, 1], frequencies_per_mm, b.weights),
-            geometric_mtf(b.sensor_mm[:, 0], frequencies_per_mm, b.weights))
+    return (
+        geometric_mtf(b.sensor_mm[:, 1], frequencies_per_mm, b.weights),
+        geometric_mtf(b.sensor_mm[:, 0], frequencies_per_mm, b.weights),
+    )
 
 
 # ----------------------------------------------------------------------------- element outlines
@@ -400,8 +450,30 @@ def element_outlines(prescription: Prescription, samples: int = 41) -> list[np.n
     return out
 
 
-__all__ = ["Beam", "CHANNEL_WAVELENGTHS_NM", "COLOUR_RANGE_NM", "FIELD_CAP_DEG", "FIELD_FRACTIONS", "FIELD_FROM",
-           "beam", "chief_ray_image_mm", "chief_ray_images_mm", "chief_ray_offset_mm", "chief_ray_offsets_mm",
-           "distortion_percent", "element_outlines", "entrance_pupil_radius_mm", "field_sources", "full_field_deg",
-           "geometric_mtf", "longitudinal_colour_mm", "max_field_deg", "mtf_curves", "object_rays",
-           "paraxial_image_scale_mm", "relative_illumination", "setup", "surface_profile"]
+__all__ = [
+    "Beam",
+    "CHANNEL_WAVELENGTHS_NM",
+    "COLOUR_RANGE_NM",
+    "FIELD_CAP_DEG",
+    "FIELD_FRACTIONS",
+    "FIELD_FROM",
+    "beam",
+    "chief_ray_image_mm",
+    "chief_ray_images_mm",
+    "chief_ray_offset_mm",
+    "chief_ray_offsets_mm",
+    "distortion_percent",
+    "element_outlines",
+    "entrance_pupil_radius_mm",
+    "field_sources",
+    "full_field_deg",
+    "geometric_mtf",
+    "longitudinal_colour_mm",
+    "max_field_deg",
+    "mtf_curves",
+    "object_rays",
+    "paraxial_image_scale_mm",
+    "relative_illumination",
+    "setup",
+    "surface_profile",
+]

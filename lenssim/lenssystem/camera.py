@@ -99,8 +99,7 @@ class LensSystemCamera(LensState):
 
 # ----------------------------------------------------------------------------- near-axis rays
 def _trace_one(prescription, wavelength_nm, origin, direction, backward=False, stop_radius=None):
-    points, directions, alive = trace_numpy(prescription, wavelength_nm, [origin], [direction], backward,
-                                            stop_radius)
+    points, directions, alive = trace_numpy(prescription, wavelength_nm, [origin], [direction], backward, stop_radius)
     return points[0], directions[0], bool(alive[0])
 
 
@@ -111,11 +110,15 @@ def check_near_axis_ray(prescription: Prescription, wavelength_nm: float) -> Non
     h = _SMALL * prescription.surfaces[0].semi_diameter_mm
     _, d, ok = _trace_one(prescription, wavelength_nm, (h, 0.0, -1.0), (0.0, 0.0, 1.0), stop_radius=math.inf)
     if not ok:
-        raise ValueError("no ray reaches the sensor: a ray parallel to the axis, 10⁻³ of the front "
-                         "semi-diameter from it, is blocked (a semi-diameter, the stop, or total reflection)")
+        raise ValueError(
+            "no ray reaches the sensor: a ray parallel to the axis, 10⁻³ of the front "
+            "semi-diameter from it, is blocked (a semi-diameter, the stop, or total reflection)"
+        )
     if d[0] == 0:
-        raise ValueError("the lens is afocal: a ray parallel to the axis leaves it parallel (no power, no image; "
-                         "a camera lens must focus)")
+        raise ValueError(
+            "the lens is afocal: a ray parallel to the axis leaves it parallel (no power, no image; "
+            "a camera lens must focus)"
+        )
 
 
 def efl_mm(prescription: Prescription, wavelength_nm: float) -> float:
@@ -128,8 +131,9 @@ def entrance_pupil_z_mm(prescription: Prescription, wavelength_nm: float) -> flo
     return float(paraxial.pupils(prescription, prescription.indices(wavelength_nm))[0].position_z_mm)
 
 
-def image_z_mm(prescription: Prescription, wavelength_nm: float, object_z_mm: float, ep_z: float,
-               ep_radius: float) -> float | None:
+def image_z_mm(
+    prescription: Prescription, wavelength_nm: float, object_z_mm: float, ep_z: float, ep_radius: float
+) -> float | None:
     """z where a real ray from the on-axis object point at ``object_z_mm`` (−inf: at infinity),
     aimed at 10⁻³ of the entrance pupil, meets the axis behind the lens; None when it does not
     (a virtual image: the object is inside the front focal length) or the ray is blocked."""
@@ -180,8 +184,9 @@ def _distance_m(focus_mm: float) -> str:
     return "infinity" if math.isinf(focus_mm) else f"{focus_mm * 1e-3:.4g} m"
 
 
-def focusable_range_mm(prescription: Prescription, wavelength_nm: float, ep_z: float, ep_radius: float,
-                       samples: int = FOCUS_SAMPLES) -> tuple[float, float] | None:
+def focusable_range_mm(
+    prescription: Prescription, wavelength_nm: float, ep_z: float, ep_radius: float, samples: int = FOCUS_SAMPLES
+) -> tuple[float, float] | None:
     """(nearest, farthest) focus distance (mm from the entrance pupil; inf: infinity) whose image
     (:func:`image_z_mm`) lies behind the last surface, or None when none does: found among
     ``samples`` distances spaced logarithmically from the lens to 10⁸ EFL, and infinity, and
@@ -216,8 +221,15 @@ def focusable_range_mm(prescription: Prescription, wavelength_nm: float, ep_z: f
     return lo, hi
 
 
-def unfocusable(prescription: Prescription, wavelength_nm: float, focus_mm: float, ep_z: float, ep_radius: float,
-                lens_where: str, default: bool = False) -> str:
+def unfocusable(
+    prescription: Prescription,
+    wavelength_nm: float,
+    focus_mm: float,
+    ep_z: float,
+    ep_radius: float,
+    lens_where: str,
+    default: bool = False,
+) -> str:
     """The message for a focus distance ``focus_mm`` (mm from the entrance pupil; inf; ``default``:
     infinity because none was given) whose image does not lie behind the last surface: where the
     image falls and which distances the lens can focus (:func:`focusable_range_mm`)."""
@@ -235,15 +247,21 @@ def unfocusable(prescription: Prescription, wavelength_nm: float, focus_mm: floa
     if crossing is None:
         where = "its image lies at infinity, or the near-axis ray from it is blocked"
     elif crossing[1]:  # ahead, but not behind the last vertex: the image lies within the last surface's sag
-        where = (f"its image would lie at z = {crossing[0]:.6g} mm, not behind the last surface ({last}, vertex "
-                 f"at z = {last_z:.6g} mm)")
+        where = (
+            f"its image would lie at z = {crossing[0]:.6g} mm, not behind the last surface ({last}, vertex "
+            f"at z = {last_z:.6g} mm)"
+        )
     elif crossing[0] > last_z or crossing[0] < 0.0:
-        where = (f"its image is virtual (the rays leave the lens diverging, as from z = {crossing[0]:.6g} mm; "
-                 "the front vertex is at z = 0)")
+        where = (
+            f"its image is virtual (the rays leave the lens diverging, as from z = {crossing[0]:.6g} mm; "
+            "the front vertex is at z = 0)"
+        )
     else:
-        where = (f"its image would lie inside the lens, at z = {crossing[0]:.6g} mm, "
-                 f"{last_z - crossing[0]:.4g} mm before the last surface ({last}, vertex at z = {last_z:.6g} mm), "
-                 "where no sensor can be")
+        where = (
+            f"its image would lie inside the lens, at z = {crossing[0]:.6g} mm, "
+            f"{last_z - crossing[0]:.4g} mm before the last surface ({last}, vertex at z = {last_z:.6g} mm), "
+            "where no sensor can be"
+        )
     span = focusable_range_mm(prescription, wavelength_nm, ep_z, ep_radius)
     if span is None:
         allowed = "this lens focuses no distance from the lens to infinity behind its last surface"
@@ -258,24 +276,56 @@ def unfocusable(prescription: Prescription, wavelength_nm: float, focus_mm: floa
 
 
 # ----------------------------------------------------------------------------- the camera
-def focus_lens(prescription: Prescription, wavelengths_nm, f_number: float | None, focus_distance_m: float | None,
-               width: int, height: int, pitch_m, principal_point, blades: int = 0, rotation_rad: float = 0.0,
-               source: str = "") -> LensSystemCamera:
+def focus_lens(
+    prescription: Prescription,
+    wavelengths_nm,
+    f_number: float | None,
+    focus_distance_m: float | None,
+    width: int,
+    height: int,
+    pitch_m,
+    principal_point,
+    blades: int = 0,
+    rotation_rad: float = 0.0,
+    source: str = "",
+) -> LensSystemCamera:
     """Stop down, focus and bound the pupil of ``prescription`` for a camera; raises ConfigError
     (``camera.f_number``, ``camera.focus_distance_m``, ``camera.lens_file``) for what cannot be:
     the paraxial optics' own refusals (an afocal lens, a stop at a focal point; UserError naming
     the lens file) become ``camera.lens_file``'s."""
     try:
-        return _focus_lens(prescription, wavelengths_nm, f_number, focus_distance_m, width, height, pitch_m,
-                           principal_point, blades, rotation_rad, source)
+        return _focus_lens(
+            prescription,
+            wavelengths_nm,
+            f_number,
+            focus_distance_m,
+            width,
+            height,
+            pitch_m,
+            principal_point,
+            blades,
+            rotation_rad,
+            source,
+        )
     except ConfigError:
         raise
     except UserError as err:
         raise ConfigError(source, "camera.lens_file", str(err)) from None
 
 
-def _focus_lens(prescription, wavelengths_nm, f_number, focus_distance_m, width, height, pitch_m, principal_point,
-                blades, rotation_rad, source) -> LensSystemCamera:
+def _focus_lens(
+    prescription,
+    wavelengths_nm,
+    f_number,
+    focus_distance_m,
+    width,
+    height,
+    pitch_m,
+    principal_point,
+    blades,
+    rotation_rad,
+    source,
+) -> LensSystemCamera:
     wavelengths_nm = tuple(float(w) for w in wavelengths_nm)
     primary = wavelengths_nm[1]
     lens_where = prescription.source or prescription.name
@@ -288,51 +338,84 @@ def _focus_lens(prescription, wavelengths_nm, f_number, focus_distance_m, width,
     except ValueError as err:
         raise ConfigError(source, "camera.lens_file", f"{lens_where}: {err}") from None
     if not (math.isfinite(efl) and math.isfinite(ep_z) and math.isfinite(widest) and widest > 0):
-        raise ConfigError(source, "camera.lens_file", f"{lens_where}: the lens forms no image (EFL {efl:.4g} mm, "
-                                                      f"entrance pupil at z = {ep_z:.4g} mm, f/{widest:.4g}: an "
-                                                      "afocal or degenerate lens)")
+        raise ConfigError(
+            source,
+            "camera.lens_file",
+            f"{lens_where}: the lens forms no image (EFL {efl:.4g} mm, "
+            f"entrance pupil at z = {ep_z:.4g} mm, f/{widest:.4g}: an "
+            "afocal or degenerate lens)",
+        )
     if efl <= 0:
-        raise ConfigError(source, "camera.lens_file", f"{lens_where}: the lens diverges (EFL {efl:.4g} mm): no "
-                                                      "real image reaches the sensor")
+        raise ConfigError(
+            source,
+            "camera.lens_file",
+            f"{lens_where}: the lens diverges (EFL {efl:.4g} mm): no real image reaches the sensor",
+        )
     if f_number is None:
         f_number = widest
     elif f_number < widest * (1 - 1e-9):
-        raise ConfigError(source, "camera.f_number", f"f/{f_number:.5g} is wider than the lens opens: its stop "
-                                                     f"allows f/{widest:.5g} at the widest")
+        raise ConfigError(
+            source,
+            "camera.f_number",
+            f"f/{f_number:.5g} is wider than the lens opens: its stop allows f/{widest:.5g} at the widest",
+        )
     stop_r = paraxial.stop_semi_diameter_for_f_number(prescription, indices, f_number, source=source)
     ep_radius = efl / (2.0 * f_number)
     focus_mm = math.inf if focus_distance_m is None or math.isinf(focus_distance_m) else focus_distance_m * 1e3
     object_z = -math.inf if math.isinf(focus_mm) else ep_z - focus_mm
     if not math.isinf(object_z) and object_z >= -1e-9:
-        raise ConfigError(source, "camera.focus_distance_m", f"{focus_distance_m:g} m lies inside the lens (its "
-                                                             f"front vertex is {ep_z * 1e-3:.4g} m "
-                                                             f"in front of the camera centre)")
+        raise ConfigError(
+            source,
+            "camera.focus_distance_m",
+            f"{focus_distance_m:g} m lies inside the lens (its "
+            f"front vertex is {ep_z * 1e-3:.4g} m "
+            f"in front of the camera centre)",
+        )
     sensor_z = image_z_mm(prescription, primary, object_z, ep_z, ep_radius)
     last_z = prescription.vertex_z_mm()[-1]
     if sensor_z is None or sensor_z <= last_z:
-        raise ConfigError(source, "camera.focus_distance_m",
-                          unfocusable(prescription, primary, focus_mm, ep_z, ep_radius, lens_where,
-                                      default=focus_distance_m is None))
+        raise ConfigError(
+            source,
+            "camera.focus_distance_m",
+            unfocusable(prescription, primary, focus_mm, ep_z, ep_radius, lens_where, default=focus_distance_m is None),
+        )
     pitch = tuple(pitch_m)
     cx, cy = principal_point
     corners_u = np.array([-0.5, width - 0.5]) - cx
     corners_v = np.array([-0.5, height - 0.5]) - cy
-    film_radius = pupil.FILM_MARGIN * float(np.hypot(np.abs(corners_u).max() * pitch[0],
-                                                     np.abs(corners_v).max() * pitch[1])) * 1e3
+    film_radius = (
+        pupil.FILM_MARGIN
+        * float(np.hypot(np.abs(corners_u).max() * pitch[0], np.abs(corners_v).max() * pitch[1]))
+        * 1e3
+    )
     bounds = pupil.exit_pupil_bounds(prescription, sensor_z, film_radius, wavelengths_nm, stop_r)
     if not np.any(bounds[:, 1] > bounds[:, 0]):
-        raise ConfigError(source, "camera.lens_file",
-                          f"{lens_where}: no ray from the sensor passes the lens at f/{f_number:.4g} focused at "
-                          f"{_distance_m(focus_mm)} (sensor at z = {sensor_z:.6g} mm, {sensor_z - last_z:.4g} mm "
-                          f"behind the last surface, {prescription.surfaces[-1].where or 'the last surface'}; "
-                          "allowed: a nearer focus or a wider aperture)")
+        raise ConfigError(
+            source,
+            "camera.lens_file",
+            f"{lens_where}: no ray from the sensor passes the lens at f/{f_number:.4g} focused at "
+            f"{_distance_m(focus_mm)} (sensor at z = {sensor_z:.6g} mm, {sensor_z - last_z:.4g} mm "
+            f"behind the last surface, {prescription.surfaces[-1].where or 'the last surface'}; "
+            "allowed: a nearer focus or a wider aperture)",
+        )
     g0 = pupil.irradiance_factor(prescription, sensor_z, 0.0, primary, stop_r)
     if g0 <= 0:
         raise ConfigError(source, "camera.lens_file", f"{lens_where}: no ray reaches the sensor's centre")
-    return LensSystemCamera(prescription=prescription, wavelengths_nm=wavelengths_nm, sensor_z_mm=sensor_z,
-                            stop_radius_mm=stop_r, entrance_pupil_z_mm=ep_z, efl_mm=efl, f_number=float(f_number),
-                            focus_distance_mm=focus_mm, blades=int(blades), rotation_rad=float(rotation_rad),
-                            pupil_bounds_mm=bounds, film_radius_mm=film_radius, axial_factor_sr=g0)
+    return LensSystemCamera(
+        prescription=prescription,
+        wavelengths_nm=wavelengths_nm,
+        sensor_z_mm=sensor_z,
+        stop_radius_mm=stop_r,
+        entrance_pupil_z_mm=ep_z,
+        efl_mm=efl,
+        f_number=float(f_number),
+        focus_distance_mm=focus_mm,
+        blades=int(blades),
+        rotation_rad=float(rotation_rad),
+        pupil_bounds_mm=bounds,
+        film_radius_mm=film_radius,
+        axial_factor_sr=g0,
+    )
 
 
 def intrinsics(lens: LensSystemCamera, pitch_m, principal_point) -> np.ndarray:
@@ -346,10 +429,12 @@ def intrinsics(lens: LensSystemCamera, pitch_m, principal_point) -> np.ndarray:
 # ----------------------------------------------------------------------------- from a scene
 #: Camera keys that the lens file decides for a lens system (the message says why).
 _NOT_WITH_LENS = {
-    "fx_px": "K follows from the lens and the pixel pitch", "fy_px": "K follows from the lens and the pixel pitch",
+    "fx_px": "K follows from the lens and the pixel pitch",
+    "fy_px": "K follows from the lens and the pixel pitch",
     "focal_length_mm": "the lens file gives the focal length",
     "aperture_diameter_mm": "give camera.f_number (the stop is set so that EFL / entrance pupil = N)",
-    "reference_depth_m": "it belongs to weak_perspective", "magnification": "it belongs to orthographic",
+    "reference_depth_m": "it belongs to weak_perspective",
+    "magnification": "it belongs to orthographic",
     "view_width_m": "it belongs to orthographic",
 }
 
@@ -359,8 +444,17 @@ def _focused(prescription, wavelengths, f_number, focus_m, width, height, pitch,
     return focus_lens(prescription, wavelengths, f_number, focus_m, width, height, pitch, pp, blades, rotation, source)
 
 
-def scene_camera(source: str, c: dict, prescription: Prescription, width: int, height: int, pitch_m,
-                 principal_point, rotation, translation):
+def scene_camera(
+    source: str,
+    c: dict,
+    prescription: Prescription,
+    width: int,
+    height: int,
+    pitch_m,
+    principal_point,
+    rotation,
+    translation,
+):
     """The :class:`lenssim.camera.Camera` of a validated ``[camera]`` table with model "lens"
     (SI units out; focusing and bounding cached per lens, f-number, focus and sensor)."""
     from lenssim.camera.model import Camera
@@ -376,14 +470,34 @@ def scene_camera(source: str, c: dict, prescription: Prescription, width: int, h
     if blades in (1, 2):
         raise ConfigError(source, "camera.aperture_blades", f"must be 0 (circular) or >= 3 (got {blades:d})")
     focus = c["focus_distance_m"]
-    lens = _focused(prescription, tuple(float(w) for w in c["wavelengths_nm"]), c["f_number"],
-                    None if focus is None else float(focus), int(width), int(height), tuple(pitch_m),
-                    tuple(float(p) for p in principal_point), blades, math.radians(c["aperture_rotation_deg"]),
-                    source)
+    lens = _focused(
+        prescription,
+        tuple(float(w) for w in c["wavelengths_nm"]),
+        c["f_number"],
+        None if focus is None else float(focus),
+        int(width),
+        int(height),
+        tuple(pitch_m),
+        tuple(float(p) for p in principal_point),
+        blades,
+        math.radians(c["aperture_rotation_deg"]),
+        source,
+    )
     K = intrinsics(lens, pitch_m, principal_point)
-    return Camera("lens", width, height, K, rotation, translation, focal_length_m=lens.efl_mm * 1e-3,
-                  pixel_pitch_m=tuple(pitch_m), f_number=lens.f_number,
-                  aperture_diameter_m=lens.efl_mm / lens.f_number * 1e-3,
-                  focus_distance_m=math.inf if focus is None else float(focus),
-                  sensor_distance_m=float(K[0, 0]) * pitch_m[0], aperture_blades=blades,
-                  aperture_rotation_rad=lens.rotation_rad, lens_system=lens)
+    return Camera(
+        "lens",
+        width,
+        height,
+        K,
+        rotation,
+        translation,
+        focal_length_m=lens.efl_mm * 1e-3,
+        pixel_pitch_m=tuple(pitch_m),
+        f_number=lens.f_number,
+        aperture_diameter_m=lens.efl_mm / lens.f_number * 1e-3,
+        focus_distance_m=math.inf if focus is None else float(focus),
+        sensor_distance_m=float(K[0, 0]) * pitch_m[0],
+        aperture_blades=blades,
+        aperture_rotation_rad=lens.rotation_rad,
+        lens_system=lens,
+    )

@@ -44,9 +44,15 @@ def _table() -> _Table:
     by_upper: dict[str, list[Medium]] = {}
     by_key: dict[str, list[Medium]] = {}
     for row in csv.DictReader(io.StringIO("\n".join(lines))):
-        medium = Medium("catalog", name=row["name"], catalog=row["catalog"], formula=row["formula"],
-                        coefficients=tuple(float(row[f"c{i}"]) for i in range(6)),
-                        n_d=float(row["n_d"]), V_d=float(row["V_d"]))
+        medium = Medium(
+            "catalog",
+            name=row["name"],
+            catalog=row["catalog"],
+            formula=row["formula"],
+            coefficients=tuple(float(row[f"c{i}"]) for i in range(6)),
+            n_d=float(row["n_d"]),
+            V_d=float(row["V_d"]),
+        )
         media.append(medium)
         by_upper.setdefault(medium.name.upper(), []).append(medium)
         by_key.setdefault(_key(medium.name), []).append(medium)
@@ -91,8 +97,12 @@ def glass(name: str, catalog: str | tuple[str, ...] | None = None, model_hint: s
             return found[0]
         if len(found) > 1:
             where = " and ".join(f"{m.catalog} ({m.name})" for m in found)
-            raise ChoiceError(None, None, f'glass "{name}" is in several catalogs: {where} (give the catalog: '
-                                          f'{{ glass = "{found[0].name}", catalog = "{found[0].catalog}" }})')
+            raise ChoiceError(
+                None,
+                None,
+                f'glass "{name}" is in several catalogs: {where} (give the catalog: '
+                f'{{ glass = "{found[0].name}", catalog = "{found[0].catalog}" }})',
+            )
     pool = [m.name for m in table.media if order is None or m.catalog in order]
     nearest = difflib.get_close_matches(name.strip().upper(), [n.upper() for n in pool], n=5, cutoff=0.5)
     names = {n.upper(): n for n in pool}

@@ -75,14 +75,14 @@ def start_z_mm(prescription) -> float:
     rim = trace_surfaces(prescription)[0]
     from lenssim.lenssystem.trace import sag
 
-    rim_sag = float(sag(NP, np.asarray(s.semi_diameter_mm ** 2), rim))
+    rim_sag = float(sag(NP, np.asarray(s.semi_diameter_mm**2), rim))
     return min(0.0, rim_sag) - 1.0
 
 
 def _front_group(prescription):
     """The trace surfaces up to and including the stop, semi-diameters lifted, and their indices."""
     stop = prescription.stop_index
-    surfaces = [dataclasses.replace(s, semi_diameter_mm=math.inf) for s in trace_surfaces(prescription)[:stop + 1]]
+    surfaces = [dataclasses.replace(s, semi_diameter_mm=math.inf) for s in trace_surfaces(prescription)[: stop + 1]]
     return surfaces, stop
 
 
@@ -106,8 +106,18 @@ def _stop_hits(surfaces, indices, origin, direction):
     """(x, y) (N, 2) of the rays on the stop surface, NaN where a surface is missed or TIR."""
     d = unit(NP, (direction[:, 0], direction[:, 1], direction[:, 2]))
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        (px, py, _), _, alive = trace(NP, surfaces, (origin[:, 0], origin[:, 1], origin[:, 2]), d, indices, False,
-                                      math.inf, 0, 0.0, np.ones(len(origin), bool))
+        (px, py, _), _, alive = trace(
+            NP,
+            surfaces,
+            (origin[:, 0], origin[:, 1], origin[:, 2]),
+            d,
+            indices,
+            False,
+            math.inf,
+            0,
+            0.0,
+            np.ones(len(origin), bool),
+        )
     out = np.column_stack([px, py])
     out[~(alive & np.isfinite(px) & np.isfinite(py))] = np.nan
     return out
@@ -115,12 +125,18 @@ def _stop_hits(surfaces, indices, origin, direction):
 
 def _residual_fn(prescription, wavelength_nm, ep_z, points, directions, z_start):
     surfaces, stop = _front_group(prescription)
-    indices = prescription.indices(wavelength_nm)[:stop + 2]
+    indices = prescription.indices(wavelength_nm)[: stop + 2]
 
     def residual(aim, rows):
-        o, d = object_rays(aim, ep_z, None if points is None else points[rows],
-                           None if directions is None else directions[rows], z_start)
+        o, d = object_rays(
+            aim,
+            ep_z,
+            None if points is None else points[rows],
+            None if directions is None else directions[rows],
+            z_start,
+        )
         return _stop_hits(surfaces, indices, o, d)
+
     return residual
 
 
@@ -203,8 +219,12 @@ def solve_aims(prescription, wavelength_nm, ep_z, points=None, directions=None):
         J = np.stack([(fx - fa) / FD_STEP_MM, (fy - fa) / FD_STEP_MM], axis=2)  # J[:, i, j] = dF_i/da_j
         det = J[:, 0, 0] * J[:, 1, 1] - J[:, 0, 1] * J[:, 1, 0]
         with np.errstate(divide="ignore", invalid="ignore"):
-            step = -np.column_stack([J[:, 1, 1] * fa[:, 0] - J[:, 0, 1] * fa[:, 1],
-                                     -J[:, 1, 0] * fa[:, 0] + J[:, 0, 0] * fa[:, 1]]) / det[:, None]
+            step = (
+                -np.column_stack(
+                    [J[:, 1, 1] * fa[:, 0] - J[:, 0, 1] * fa[:, 1], -J[:, 1, 0] * fa[:, 0] + J[:, 0, 0] * fa[:, 1]]
+                )
+                / det[:, None]
+            )
         bad = ~np.isfinite(step).all(axis=1)
         step[bad] = 0.0
         old = norm[act]
@@ -238,16 +258,26 @@ def chief_rays(lens, wavelength_nm: float, points_mm=None, directions=None) -> C
     infinity, +z towards the lens) at ``wavelength_nm``, traced to ``lens.sensor_z_mm``."""
     prescription = lens.prescription
     src = np.asarray(points_mm if points_mm is not None else directions, np.float64).reshape(-1, 3)
-    aim, res = solve_aims(prescription, wavelength_nm, lens.entrance_pupil_z_mm,
-                          src if points_mm is not None else None, src if directions is not None else None)
+    aim, res = solve_aims(
+        prescription,
+        wavelength_nm,
+        lens.entrance_pupil_z_mm,
+        src if points_mm is not None else None,
+        src if directions is not None else None,
+    )
     n = len(src)
     origin, direction = np.full((n, 3), np.nan), np.full((n, 3), np.nan)
     sensor = np.full((n, 2), np.nan)
     ok = np.isfinite(aim).all(axis=1)
     rows = np.flatnonzero(ok)
     if len(rows):
-        o, d = object_rays(aim[rows], lens.entrance_pupil_z_mm, src[rows] if points_mm is not None else None,
-                           src[rows] if directions is not None else None, start_z_mm(prescription))
+        o, d = object_rays(
+            aim[rows],
+            lens.entrance_pupil_z_mm,
+            src[rows] if points_mm is not None else None,
+            src[rows] if directions is not None else None,
+            start_z_mm(prescription),
+        )
         origin[rows], direction[rows] = o, d
         hit = to_sensor(lens, wavelength_nm, o, d)
         sensor[rows] = hit
@@ -259,8 +289,15 @@ def chief_rays(lens, wavelength_nm: float, points_mm=None, directions=None) -> C
 def to_sensor(lens, wavelength_nm: float, origins, directions) -> np.ndarray:
     """(x, y) (N, 2) where object-space rays meet the sensor plane, through the lens with its
     semi-diameters and the stopped-down stop; NaN for rays that do not pass."""
-    p, d, alive = trace_numpy(lens.prescription, wavelength_nm, origins, directions, stop_radius=lens.stop_radius_mm,
-                              blades=lens.blades, rotation_rad=lens.rotation_rad)
+    p, d, alive = trace_numpy(
+        lens.prescription,
+        wavelength_nm,
+        origins,
+        directions,
+        stop_radius=lens.stop_radius_mm,
+        blades=lens.blades,
+        rotation_rad=lens.rotation_rad,
+    )
     with np.errstate(divide="ignore", invalid="ignore"):
         t = (lens.sensor_z_mm - p[:, 2]) / d[:, 2]
         xy = p[:, :2] + d[:, :2] * t[:, None]

@@ -47,19 +47,21 @@ FAN = 64
 MAX_ITERATIONS = 200
 RIDGE = 1e-9
 
-DEFINITION = ("OpenCV's distortion (cv2.projectPoints) with K fixed to the camera's, least-squares fitted per channel "
-              "to the chief rays of object points on the in-focus plane whose images fill a grid over the whole image "
-              "(corners included), with a 1e-9 ridge on each coefficient's pixel pattern; rms_px = sqrt(mean "
-              "|residual|²), max_px = max |residual| over those points. "
-              "opencv5: k1 k2 p1 p2 k3; opencv8: + k4 k5 k6 (rational); opencv14: + s1 s2 s3 s4 tau_x tau_y "
-              "(thin prism, tilted sensor)")
+DEFINITION = (
+    "OpenCV's distortion (cv2.projectPoints) with K fixed to the camera's, least-squares fitted per channel "
+    "to the chief rays of object points on the in-focus plane whose images fill a grid over the whole image "
+    "(corners included), with a 1e-9 ridge on each coefficient's pixel pattern; rms_px = sqrt(mean "
+    "|residual|²), max_px = max |residual| over those points. "
+    "opencv5: k1 k2 p1 p2 k3; opencv8: + k4 k5 k6 (rational); opencv14: + s1 s2 s3 s4 tau_x tau_y "
+    "(thin prism, tilted sensor)"
+)
 
 
 def distort(xn, yn, coeffs):
     """OpenCV's distorted normalised coordinates (x‴, y‴) of ideal ones (module docstring);
     ``coeffs`` in :data:`NAMES` order, 0 … 14 of them (missing ones are 0)."""
     c = np.zeros(14)
-    c[:len(coeffs)] = coeffs
+    c[: len(coeffs)] = coeffs
     k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4, tx, ty = c
     x, y = np.asarray(xn, np.float64), np.asarray(yn, np.float64)
     r2 = x * x + y * y
@@ -104,11 +106,35 @@ def jacobian(xn, yn, K, coeffs) -> np.ndarray:
     den = 1 + k4 * r2 + k5 * r4 + k6 * r6
     zero = np.zeros_like(x)
     # d(x″, y″)/dc, columns in NAMES order (τ: filled below)
-    dx = [x * r2 / den, x * r4 / den, 2 * x * y, r2 + 2 * x * x, x * r6 / den, -x * num * r2 / den ** 2,
-          -x * num * r4 / den ** 2, -x * num * r6 / den ** 2, r2, r4, zero, zero]
-    dy = [y * r2 / den, y * r4 / den, r2 + 2 * y * y, 2 * x * y, y * r6 / den, -y * num * r2 / den ** 2,
-          -y * num * r4 / den ** 2, -y * num * r6 / den ** 2, zero, zero, r2, r4]
-    dx, dy = np.column_stack(dx[:min(n, 12)]), np.column_stack(dy[:min(n, 12)])
+    dx = [
+        x * r2 / den,
+        x * r4 / den,
+        2 * x * y,
+        r2 + 2 * x * x,
+        x * r6 / den,
+        -x * num * r2 / den**2,
+        -x * num * r4 / den**2,
+        -x * num * r6 / den**2,
+        r2,
+        r4,
+        zero,
+        zero,
+    ]
+    dy = [
+        y * r2 / den,
+        y * r4 / den,
+        r2 + 2 * y * y,
+        2 * x * y,
+        y * r6 / den,
+        -y * num * r2 / den**2,
+        -y * num * r4 / den**2,
+        -y * num * r6 / den**2,
+        zero,
+        zero,
+        r2,
+        r4,
+    ]
+    dx, dy = np.column_stack(dx[: min(n, 12)]), np.column_stack(dy[: min(n, 12)])
     if tx != 0 or ty != 0:  # through the tilt: (x‴, y‴) = (T₀·d, T₁·d) / (T₂·d), d = (x″, y″, 1)
         radial = num / den
         xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x) + s1 * r2 + s2 * r4
@@ -121,8 +147,8 @@ def jacobian(xn, yn, K, coeffs) -> np.ndarray:
         cc, d = ((T[1, 0] - yt * T[2, 0]) / w)[:, None], ((T[1, 1] - yt * T[2, 1]) / w)[:, None]
         dx, dy = a * dx + b * dy, cc * dx + d * dy
     J = np.empty((2 * len(x), n))
-    J[0::2, :dx.shape[1]] = K[0, 0] * dx + K[0, 1] * dy
-    J[1::2, :dy.shape[1]] = K[1, 1] * dy
+    J[0::2, : dx.shape[1]] = K[0, 0] * dx + K[0, 1] * dy
+    J[1::2, : dy.shape[1]] = K[1, 1] * dy
     for i in range(12, n):  # τx, τy
         h = 1e-7
         up, down = c.copy(), c.copy()
@@ -157,7 +183,7 @@ def _levenberg_marquardt(fun, jac, x0, iterations: int = MAX_ITERATIONS) -> np.n
             try:
                 step = np.linalg.solve(A + damping * np.diag(d), -g)
             except np.linalg.LinAlgError:  # singular to working precision (a degenerate lens's
-                damping *= 10.0            # points): more damping makes it diagonal-dominant
+                damping *= 10.0  # points): more damping makes it diagonal-dominant
                 continue
             trial = x + step
             r_trial = fun(trial)
@@ -200,12 +226,18 @@ def fit_models(xn, yn, uv, K) -> dict:
             coeffs = np.linalg.lstsq(J0, -np.concatenate([data(np.zeros(5)), np.zeros(5)]), rcond=None)[0]
         else:
             x0 = np.concatenate([start, np.zeros(n - len(start))])
-            coeffs = _levenberg_marquardt(lambda c, ridge=ridge: np.concatenate([data(c), ridge * c]),
-                                          lambda c, ridge=ridge: np.vstack([jacobian(xn, yn, K, c), np.diag(ridge)]),
-                                          x0)
+            coeffs = _levenberg_marquardt(
+                lambda c, ridge=ridge: np.concatenate([data(c), ridge * c]),
+                lambda c, ridge=ridge: np.vstack([jacobian(xn, yn, K, c), np.diag(ridge)]),
+                x0,
+            )
         e = np.hypot(*data(coeffs).reshape(-1, 2).T)
-        out[name] = {"dist_coeffs": [float(c) for c in coeffs], "dist_coeffs_order": list(NAMES[:n]),
-                     "rms_px": float(np.sqrt(np.mean(e ** 2))), "max_px": float(e.max())}
+        out[name] = {
+            "dist_coeffs": [float(c) for c in coeffs],
+            "dist_coeffs_order": list(NAMES[:n]),
+            "rms_px": float(np.sqrt(np.mean(e**2))),
+            "max_px": float(e.max()),
+        }
         start = coeffs
     return out
 
@@ -279,6 +311,12 @@ def opencv_fit(lens, K, image_size, pitch_m, channel_names=("R", "G", "B"), grid
         n_points[name] = int(ok.sum())
         channels[name] = fit_models(tx[ok], ty[ok], uv[ok], K) if ok.sum() >= 16 else None
     radius = float(np.hypot(tx, ty).max()) if len(tx) else 0.0
-    return {"definition": DEFINITION, "K": K.tolist(),
-            "object_depth_m": None if math.isinf(depth_mm) else depth_mm * 1e-3,
-            "grid": list(grid), "points": n_points, "max_normalised_radius": radius, "channels": channels}
+    return {
+        "definition": DEFINITION,
+        "K": K.tolist(),
+        "object_depth_m": None if math.isinf(depth_mm) else depth_mm * 1e-3,
+        "grid": list(grid),
+        "points": n_points,
+        "max_normalised_radius": radius,
+        "channels": channels,
+    }

@@ -31,8 +31,9 @@ def lens_points_mm(lens, points_camera_m) -> np.ndarray:
     return out
 
 
-def image_points(lens, points_camera_m, principal_point, pitch_m, channels=CHANNELS, spots: bool = True,
-                 spot_grid: int | None = None) -> dict:
+def image_points(
+    lens, points_camera_m, principal_point, pitch_m, channels=CHANNELS, spots: bool = True, spot_grid: int | None = None
+) -> dict:
     """``{channel: {"wavelength_nm", "chief_px" (N, 2), "centroid_px" (N, 2)}}`` for the named
     channels (R, G, B: ``lens.wavelengths_nm`` in that order); ``spots=False`` leaves the
     centroids out (the chief rays alone are about 50× faster)."""

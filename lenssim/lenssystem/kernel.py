@@ -64,8 +64,7 @@ class KernelLens:
         # n_from / n_to of each surface, traced from the sensor (n after → n before), per channel
         self.channel_etas = [[n[i + 1] / n[i] for i in range(len(self.surfaces))] for n in self.channel_indices]
         # n_from / n_to traced from the object side (n before → n after), per channel
-        self.channel_etas_forward = [[n[i] / n[i + 1] for i in range(len(self.surfaces))]
-                                     for n in self.channel_indices]
+        self.channel_etas_forward = [[n[i] / n[i + 1] for i in range(len(self.surfaces))] for n in self.channel_indices]
         self.blades = int(lens.blades)
         self.rotation = float(lens.rotation_rad)
         self.z_plane = float(pupil.sampling_plane_z(lens.prescription))
@@ -105,8 +104,10 @@ class KernelLens:
         """Per-ray values of the per-channel lists ``per_channel`` (R, G, B) for a channel array."""
         xp = self.xp
         r, g, b = per_channel
-        return [er if er == eg == eb else xp.where(channel == 0, er, xp.where(channel == 1, eg, eb))
-                for er, eg, eb in zip(r, g, b, strict=True)]
+        return [
+            er if er == eg == eb else xp.where(channel == 0, er, xp.where(channel == 1, eg, eb))
+            for er, eg, eb in zip(r, g, b, strict=True)
+        ]
 
     def _sensor_point(self, position_sample):
         """(u, v, sx, sy): the film sample in pixels and on the sensor (mm, lens frame)."""
@@ -151,9 +152,19 @@ class KernelLens:
         direction = unit(xp, (px - sx, py - sy, dz + 0.0 * px))
         weight = self._weight(box, direction[2])
         origin = (sx, sy, self.sensor_z + 0.0 * sx)
-        point, out, alive = trace(xp, self.surfaces, origin, direction, self.indices_for(channel, wavelength_nm),
-                                  backward=True, stop_radius=self.stop_radius, blades=self.blades,
-                                  rotation_rad=self.rotation, alive=weight > 0.0, etas=self.etas_for(channel))
+        point, out, alive = trace(
+            xp,
+            self.surfaces,
+            origin,
+            direction,
+            self.indices_for(channel, wavelength_nm),
+            backward=True,
+            stop_radius=self.stop_radius,
+            blades=self.blades,
+            rotation_rad=self.rotation,
+            alive=weight > 0.0,
+            etas=self.etas_for(channel),
+        )
         return u, v, point, out, xp.where(alive, weight, 0.0)
 
     def _camera_ray(self, point, direction, weight):
@@ -170,8 +181,9 @@ class KernelLens:
         (0 if blocked) and, for ``mode == "rgb"``, the channel (0, 1, 2) it was traced for
         (the hero channel, drawn from the aperture sample's x)."""
         aperture_sample, channel = self._hero_channel(aperture_sample, mode)
-        _, _, point, direction, weight = self._trace_from_sensor(position_sample, aperture_sample, channel,
-                                                                 wavelength_nm)
+        _, _, point, direction, weight = self._trace_from_sensor(
+            position_sample, aperture_sample, channel, wavelength_nm
+        )
         origin_cam, direction_cam = self._camera_ray(point, direction, weight)
         return origin_cam, direction_cam, weight, channel
 
@@ -206,8 +218,11 @@ class KernelLens:
             inv_others.append(self._inverse_weight_at(point, direction, channel, column, row, alive))
         total = inv_weight + inv_others[0] + inv_others[1]
         scale = xp.where(alive, 3.0 / total, 0.0)
-        by_offset = (scale, scale * xp.where(inv_others[0] > 0.0, 1.0, 0.0),
-                     scale * xp.where(inv_others[1] > 0.0, 1.0, 0.0))
+        by_offset = (
+            scale,
+            scale * xp.where(inv_others[0] > 0.0, 1.0, 0.0),
+            scale * xp.where(inv_others[1] > 0.0, 1.0, 0.0),
+        )
         # channel c is offset (c − h) mod 3
         weights = []
         for c in (0.0, 1.0, 2.0):
@@ -229,9 +244,19 @@ class KernelLens:
         inward = (-direction[0], -direction[1], -direction[2])
         # the first surface: the hero left it at ``point`` (inside its semi-diameter and stop)
         inside, ok = refract(xp, inward, normal(xp, first, point), indices[0], indices[1], etas[0])
-        q, e, passed = trace(xp, self.surfaces[1:], point, inside, indices[1:], backward=False,
-                             stop_radius=self.stop_radius, blades=self.blades, rotation_rad=self.rotation,
-                             alive=alive & ok, etas=etas[1:])
+        q, e, passed = trace(
+            xp,
+            self.surfaces[1:],
+            point,
+            inside,
+            indices[1:],
+            backward=False,
+            stop_radius=self.stop_radius,
+            blades=self.blades,
+            rotation_rad=self.rotation,
+            alive=alive & ok,
+            etas=etas[1:],
+        )
         towards_sensor = e[2] > 1e-6
         ez = xp.where(towards_sensor, e[2], 1.0)
         t_sensor = (self.sensor_z - q[2]) / ez
@@ -253,7 +278,7 @@ class KernelLens:
 
 
 def kernel_mode(variant: str) -> str:
-    """"spectral", "rgb" or "mono" for a Mitsuba variant name."""
+    """ "spectral", "rgb" or "mono" for a Mitsuba variant name."""
     if "spectral" in variant:
         return "spectral"
     return "mono" if "mono" in variant else "rgb"

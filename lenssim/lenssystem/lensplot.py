@@ -47,8 +47,10 @@ def check_available() -> None:
     try:
         import matplotlib  # noqa: F401
     except ImportError:
-        raise UserError("lens plot needs matplotlib, which is not installed: pip install matplotlib "
-                        "(or pip install 'lenssim[plot]')") from None
+        raise UserError(
+            "lens plot needs matplotlib, which is not installed: pip install matplotlib "
+            "(or pip install 'lenssim[plot]')"
+        ) from None
 
 
 def _rms_um(beam) -> float:
@@ -77,26 +79,47 @@ def plot_data(lens, field_deg: float | None = None) -> dict:
             per_w[w] = b
         primary = per_w[lens.primary_nm]
         ref = primary.chief_mm or (primary.centroid_mm if len(primary.sensor_mm) else (0.0, 0.0))
-        spots.append({"angle_deg": angle, "chief_mm": list(ref),
-                      "by_wavelength": [{"wavelength_nm": w, "rays": int(len(b.sensor_mm)),
-                                         "rms_radius_um": _rms_um(b),
-                                         "points_um": ((b.sensor_mm - np.array(ref)) * 1e3)}
-                                        for w, b in per_w.items()]})
+        spots.append(
+            {
+                "angle_deg": angle,
+                "chief_mm": list(ref),
+                "by_wavelength": [
+                    {
+                        "wavelength_nm": w,
+                        "rays": int(len(b.sensor_mm)),
+                        "rms_radius_um": _rms_um(b),
+                        "points_um": ((b.sensor_mm - np.array(ref)) * 1e3),
+                    }
+                    for w, b in per_w.items()
+                ],
+            }
+        )
     mtf = []
     for angle in fields:
         t, s = analysis.mtf_curves(lens, angle, freqs, grid=128)
         mtf.append({"angle_deg": angle, "tangential": t, "sagittal": s})
     return {
-        "field_deg": full, "field_from": "--field-deg" if field_deg is not None else analysis.FIELD_FROM,
-        "fields_deg": fields, "wavelengths_nm": list(lens.wavelengths_nm), "primary_nm": lens.primary_nm,
+        "field_deg": full,
+        "field_from": "--field-deg" if field_deg is not None else analysis.FIELD_FROM,
+        "fields_deg": fields,
+        "wavelengths_nm": list(lens.wavelengths_nm),
+        "primary_nm": lens.primary_nm,
         "distortion": {"angle_deg": angles, "percent": analysis.distortion_percent(lens, angles)},
-        "relative_illumination": {"angle_deg": angles, "value": analysis.relative_illumination(lens, angles),
-                                  "cos4": np.cos(np.radians(angles)) ** 4},
-        "longitudinal_colour": {"wavelength_nm": colour_nm,
-                                "shift_mm": analysis.longitudinal_colour_mm(lens, colour_nm)},
-        "mtf": {"frequency_per_mm": freqs, "fields": mtf,
-                "definition": "geometric: |Fourier transform| of the line-spread function of the traced spot "
-                              "(no diffraction), primary wavelength"},
+        "relative_illumination": {
+            "angle_deg": angles,
+            "value": analysis.relative_illumination(lens, angles),
+            "cos4": np.cos(np.radians(angles)) ** 4,
+        },
+        "longitudinal_colour": {
+            "wavelength_nm": colour_nm,
+            "shift_mm": analysis.longitudinal_colour_mm(lens, colour_nm),
+        },
+        "mtf": {
+            "frequency_per_mm": freqs,
+            "fields": mtf,
+            "definition": "geometric: |Fourier transform| of the line-spread function of the traced spot "
+            "(no diffraction), primary wavelength",
+        },
         "spots": spots,
     }
 
@@ -186,8 +209,15 @@ def _draw_spots(plt, lens, data):
         unit, scale = ("mm", 1e-3) if extent > 2000 else ("µm", 1.0)
         for entry in entries:
             pts = entry["points_um"] * scale
-            ax.scatter(pts[:, 0], pts[:, 1], s=0.4, alpha=0.5, lw=0, color=wavelength_colour(entry["wavelength_nm"]),
-                       label=f"{entry['wavelength_nm']:g} nm: RMS {entry['rms_radius_um']:.3g} µm")
+            ax.scatter(
+                pts[:, 0],
+                pts[:, 1],
+                s=0.4,
+                alpha=0.5,
+                lw=0,
+                color=wavelength_colour(entry["wavelength_nm"]),
+                label=f"{entry['wavelength_nm']:g} nm: RMS {entry['rms_radius_um']:.3g} µm",
+            )
         ax.set_xlim(-1.1 * extent * scale, 1.1 * extent * scale)
         ax.set_ylim(-1.1 * extent * scale, 1.1 * extent * scale)
         ax.set_aspect("equal")
@@ -226,17 +256,34 @@ def _figures(plt, lens, data) -> dict:
     figs = {
         "layout.png": _draw_layout(plt, lens, data),
         "spots.png": _draw_spots(plt, lens, data),
-        "distortion.png": _curve(plt, lens, d["angle_deg"], [(d["percent"], "-", f"real chief ray, {primary}")],
-                                 "field angle (°)", "distortion (%)",
-                                 "distortion: chief-ray height vs paraxial height S·tan θ (< 0 barrel)"),
-        "illumination.png": _curve(plt, lens, ri["angle_deg"],
-                                   [(ri["value"], "-", f"real rays, {primary}"), (ri["cos4"], "--", "cos⁴θ")],
-                                   "field angle (°)", "relative illumination E/E₀",
-                                   "relative illumination (exit pupil's projected solid angle, vignetting included)"),
-        "longitudinal_colour.png": _curve(plt, lens, lc["wavelength_nm"], [(lc["shift_mm"] * 1e3, "-", "paraxial")],
-                                          "wavelength (nm)", f"focus shift from {primary} (µm)",
-                                          "longitudinal colour: paraxial image plane vs wavelength",
-                                          ref=channel_lines),
+        "distortion.png": _curve(
+            plt,
+            lens,
+            d["angle_deg"],
+            [(d["percent"], "-", f"real chief ray, {primary}")],
+            "field angle (°)",
+            "distortion (%)",
+            "distortion: chief-ray height vs paraxial height S·tan θ (< 0 barrel)",
+        ),
+        "illumination.png": _curve(
+            plt,
+            lens,
+            ri["angle_deg"],
+            [(ri["value"], "-", f"real rays, {primary}"), (ri["cos4"], "--", "cos⁴θ")],
+            "field angle (°)",
+            "relative illumination E/E₀",
+            "relative illumination (exit pupil's projected solid angle, vignetting included)",
+        ),
+        "longitudinal_colour.png": _curve(
+            plt,
+            lens,
+            lc["wavelength_nm"],
+            [(lc["shift_mm"] * 1e3, "-", "paraxial")],
+            "wavelength (nm)",
+            f"focus shift from {primary} (µm)",
+            "longitudinal colour: paraxial image plane vs wavelength",
+            ref=channel_lines,
+        ),
     }
     fig, ax = plt.subplots(figsize=(7, 4.5), dpi=110)
     cmap = plt.get_cmap("viridis")
@@ -248,8 +295,10 @@ def _figures(plt, lens, data) -> dict:
     ax.set_ylabel("modulation")
     ax.set_ylim(0, 1.02)
     ax.grid(True, alpha=0.3)
-    ax.set_title(f"{_title(lens)}\ngeometric MTF (ray-traced spot, no diffraction), {primary}; "
-                 "T tangential, S sagittal", fontsize=10)
+    ax.set_title(
+        f"{_title(lens)}\ngeometric MTF (ray-traced spot, no diffraction), {primary}; T tangential, S sagittal",
+        fontsize=10,
+    )
     ax.legend(fontsize=8, ncol=3)
     fig.tight_layout()
     figs["mtf.png"] = fig
@@ -258,17 +307,39 @@ def _figures(plt, lens, data) -> dict:
 
 def summary(lens, data, folder: Path) -> dict:
     """``lens_plot.json``: the lens, its set-up, the files and the curves' numbers."""
-    spots = [{"angle_deg": s["angle_deg"], "chief_ray_mm": s["chief_mm"],
-              "by_wavelength": [{k: v for k, v in e.items() if k != "points_um"} for e in s["by_wavelength"]]}
-             for s in data["spots"]]
+    spots = [
+        {
+            "angle_deg": s["angle_deg"],
+            "chief_ray_mm": s["chief_mm"],
+            "by_wavelength": [{k: v for k, v in e.items() if k != "points_um"} for e in s["by_wavelength"]],
+        }
+        for s in data["spots"]
+    ]
     return {
-        "lens": {"name": lens.prescription.name, "source": lens.prescription.source,
-                 "citation": lens.prescription.citation},
-        "f_number": lens.f_number, "focus_distance_m": lens.focus_distance_mm * 1e-3, "efl_mm": lens.efl_mm,
-        "sensor_z_mm": lens.sensor_z_mm, "stop_radius_mm": lens.stop_radius_mm,
+        "lens": {
+            "name": lens.prescription.name,
+            "source": lens.prescription.source,
+            "citation": lens.prescription.citation,
+        },
+        "f_number": lens.f_number,
+        "focus_distance_m": lens.focus_distance_mm * 1e-3,
+        "efl_mm": lens.efl_mm,
+        "sensor_z_mm": lens.sensor_z_mm,
+        "stop_radius_mm": lens.stop_radius_mm,
         "files": {name: str(folder / name) for name in FILES},
-        **{k: data[k] for k in ("field_deg", "field_from", "fields_deg", "wavelengths_nm", "distortion",
-                                "relative_illumination", "longitudinal_colour", "mtf")},
+        **{
+            k: data[k]
+            for k in (
+                "field_deg",
+                "field_from",
+                "fields_deg",
+                "wavelengths_nm",
+                "distortion",
+                "relative_illumination",
+                "longitudinal_colour",
+                "mtf",
+            )
+        },
         "spots": spots,
     }
 

@@ -52,8 +52,11 @@ def medium_from_spec(spec, source: str | None = None, key: str | None = None) ->
             return AIR
         return _catalog_glass(spec, None, source, key)
     if not isinstance(spec, dict):
-        raise TypeMismatchError(source, key, f"must be \"air\", a glass name, {{ glass, catalog }} or {{ n_d, V_d }} "
-                                             f"(got {type(spec).__name__})")
+        raise TypeMismatchError(
+            source,
+            key,
+            f'must be "air", a glass name, {{ glass, catalog }} or {{ n_d, V_d }} (got {type(spec).__name__})',
+        )
     keys = set(spec)
     if keys & set(_GLASS_KEYS) or not keys & set(_MODEL_KEYS):
         allowed = _GLASS_KEYS
@@ -65,24 +68,29 @@ def medium_from_spec(spec, source: str | None = None, key: str | None = None) ->
 
             near = difflib.get_close_matches(str(k), _GLASS_KEYS + _MODEL_KEYS, n=1)
             hint = f'did you mean "{near[0]}"? ' if near else ""
-            raise UnknownKeyError(source, f"{key}.{k}" if key else str(k),
-                                  f"unknown key ({hint}a medium table holds glass and catalog, or n_d and V_d)",
-                                  valid=allowed)
+            raise UnknownKeyError(
+                source,
+                f"{key}.{k}" if key else str(k),
+                f"unknown key ({hint}a medium table holds glass and catalog, or n_d and V_d)",
+                valid=allowed,
+            )
     if allowed == _GLASS_KEYS:
         name, catalog = spec.get("glass"), spec.get("catalog")
         if not isinstance(name, str):
             raise TypeMismatchError(source, f"{key}.glass" if key else "glass", "must be a glass name (a string)")
         if catalog is not None and not isinstance(catalog, str):
-            raise TypeMismatchError(source, f"{key}.catalog" if key else "catalog",
-                                    "must be a catalog name (Schott, Ohara, Hoya, CDGM)")
+            raise TypeMismatchError(
+                source, f"{key}.catalog" if key else "catalog", "must be a catalog name (Schott, Ohara, Hoya, CDGM)"
+            )
         return _catalog_glass(name, catalog, source, key)
     values = {}
     for k in _MODEL_KEYS:
         v = spec.get(k)
         where = f"{key}.{k}" if key else k
         if v is None:
-            raise TypeMismatchError(source, where,
-                                    "missing: a model glass needs n_d and V_d (V_d = inf: no dispersion)")
+            raise TypeMismatchError(
+                source, where, "missing: a model glass needs n_d and V_d (V_d = inf: no dispersion)"
+            )
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise TypeMismatchError(source, where, f"must be a number (got {v!r})")
         values[k] = float(v)
@@ -90,8 +98,9 @@ def medium_from_spec(spec, source: str | None = None, key: str | None = None) ->
     if not (1.0 <= n_d <= 4.0):
         raise RangeError(source, f"{key}.n_d" if key else "n_d", f"must be 1 ≤ n_d ≤ 4 (got {n_d:g})")
     if not (V_d >= MIN_ABBE):
-        raise RangeError(source, f"{key}.V_d" if key else "V_d",
-                         f"must be >= {MIN_ABBE:g}, or inf for no dispersion (got {V_d:g})")
+        raise RangeError(
+            source, f"{key}.V_d" if key else "V_d", f"must be >= {MIN_ABBE:g}, or inf for no dispersion (got {V_d:g})"
+        )
     return model_glass(n_d, V_d)
 
 

@@ -114,9 +114,15 @@ def cardinal_points(prescription: Prescription, indices: Sequence[float]) -> Car
     bfl = nk * A / phi
     front_focal_z = -n0 * D / phi
     return CardinalPoints(
-        power_per_mm=float(phi), efl_mm=float(1.0 / phi), bfl_mm=float(bfl), ffl_mm=float(-front_focal_z),
-        front_focal_z_mm=float(front_focal_z), rear_focal_z_mm=float(z_last + bfl),
-        front_principal_z_mm=float(front_focal_z + n0 / phi), rear_principal_z_mm=float(z_last + bfl - nk / phi))
+        power_per_mm=float(phi),
+        efl_mm=float(1.0 / phi),
+        bfl_mm=float(bfl),
+        ffl_mm=float(-front_focal_z),
+        front_focal_z_mm=float(front_focal_z),
+        rear_focal_z_mm=float(z_last + bfl),
+        front_principal_z_mm=float(front_focal_z + n0 / phi),
+        rear_principal_z_mm=float(z_last + bfl - nk / phi),
+    )
 
 
 # ----------------------------------------------------------------------------- marginal and chief rays
@@ -126,13 +132,19 @@ def stop_semi_diameter(prescription: Prescription, stop_semi_diameter_mm: float 
     if stop_semi_diameter_mm is None:
         return float(prescription.surfaces[prescription.stop_index].semi_diameter_mm)
     if not (stop_semi_diameter_mm > 0 and math.isfinite(stop_semi_diameter_mm)):
-        raise UserError(f"{_name(prescription)}: stop semi-diameter must be a finite number > 0 mm "
-                        f"(got {stop_semi_diameter_mm!r})")
+        raise UserError(
+            f"{_name(prescription)}: stop semi-diameter must be a finite number > 0 mm (got {stop_semi_diameter_mm!r})"
+        )
     return float(stop_semi_diameter_mm)
 
 
-def marginal_ray(prescription: Prescription, indices: Sequence[float], *, object_distance_mm: float = math.inf,
-                 stop_semi_diameter_mm: float | None = None) -> ParaxialRay:
+def marginal_ray(
+    prescription: Prescription,
+    indices: Sequence[float],
+    *,
+    object_distance_mm: float = math.inf,
+    stop_semi_diameter_mm: float | None = None,
+) -> ParaxialRay:
     """The marginal ray: from the axial object point at z = −``object_distance_mm`` (mm in front
     of the first vertex, > 0; inf: parallel to the axis) through the edge of the stop, height
     +``stop_semi_diameter_mm`` there (default: the stop surface's clear semi-diameter)."""
@@ -144,8 +156,10 @@ def marginal_ray(prescription: Prescription, indices: Sequence[float], *, object
     q_s = trace(prescription, n, 0.0, 1.0).y_mm[s]
     if math.isinf(d):
         if abs(p_s) < 1e-12:
-            raise UserError(f"{_name(prescription)}: the stop lies at the front group's focal point: the entrance "
-                            "pupil is at infinity and the stop does not bound an axial beam from infinity")
+            raise UserError(
+                f"{_name(prescription)}: the stop lies at the front group's focal point: the entrance "
+                "pupil is at infinity and the stop does not bound an axial beam from infinity"
+            )
         return trace(prescription, n, r_stop / p_s, 0.0)
     denominator = d * p_s + n[0] * q_s  # stop height of the ray of unit object-space slope u0
     if abs(denominator) < 1e-12 * max(1.0, d):
@@ -163,8 +177,10 @@ def chief_ray(prescription: Prescription, indices: Sequence[float], *, field_slo
     p_s = trace(prescription, n, 1.0, 0.0).y_mm[s]
     q_s = trace(prescription, n, 0.0, 1.0).y_mm[s]
     if abs(p_s) < 1e-12:
-        raise UserError(f"{_name(prescription)}: the stop lies at the front group's focal point: the entrance "
-                        "pupil is at infinity (object-space telecentric), no chief ray of finite slope")
+        raise UserError(
+            f"{_name(prescription)}: the stop lies at the front group's focal point: the entrance "
+            "pupil is at infinity (object-space telecentric), no chief ray of finite slope"
+        )
     nu0 = n[0] * field_slope
     return trace(prescription, n, -nu0 * q_s / p_s, nu0)
 
@@ -182,8 +198,9 @@ class Pupil:
         return {"position_mm": self.position_z_mm, "diameter_mm": self.diameter_mm}
 
 
-def pupils(prescription: Prescription, indices: Sequence[float], *,
-           stop_semi_diameter_mm: float | None = None) -> tuple[Pupil, Pupil]:
+def pupils(
+    prescription: Prescription, indices: Sequence[float], *, stop_semi_diameter_mm: float | None = None
+) -> tuple[Pupil, Pupil]:
     """The entrance and the exit pupil (the stop imaged through the surfaces before it, seen from
     object space, and through those after it, seen from image space): where the chief ray (or
     its extension) meets the axis in object and image space, of the diameter twice the marginal
@@ -214,20 +231,27 @@ def pupil_magnification(prescription: Prescription, indices: Sequence[float]) ->
 
 
 # ----------------------------------------------------------------------------- f-numbers and conjugates
-def f_number(prescription: Prescription, indices: Sequence[float], *,
-             stop_semi_diameter_mm: float | None = None) -> float:
+def f_number(
+    prescription: Prescription, indices: Sequence[float], *, stop_semi_diameter_mm: float | None = None
+) -> float:
     """The paraxial f-number EFL / EPD (infinite conjugate; EPD the entrance-pupil diameter)."""
     entrance, _ = pupils(prescription, indices, stop_semi_diameter_mm=stop_semi_diameter_mm)
     return abs(cardinal_points(prescription, indices).efl_mm) / entrance.diameter_mm
 
 
-def working_f_number(prescription: Prescription, indices: Sequence[float], *, object_distance_mm: float = math.inf,
-                     stop_semi_diameter_mm: float | None = None) -> float:
+def working_f_number(
+    prescription: Prescription,
+    indices: Sequence[float],
+    *,
+    object_distance_mm: float = math.inf,
+    stop_semi_diameter_mm: float | None = None,
+) -> float:
     """The working f-number 1 / (2·n'·|u'|) of the marginal ray in image space, for the object at
     ``object_distance_mm`` (inf: equals :func:`f_number` in air); inf when the image is at
     infinity."""
-    ray = marginal_ray(prescription, indices, object_distance_mm=object_distance_mm,
-                       stop_semi_diameter_mm=stop_semi_diameter_mm)
+    ray = marginal_ray(
+        prescription, indices, object_distance_mm=object_distance_mm, stop_semi_diameter_mm=stop_semi_diameter_mm
+    )
     nu_k = abs(ray.nu[-1])
     return math.inf if nu_k == 0 else float(1.0 / (2.0 * nu_k))
 
@@ -283,8 +307,14 @@ def chief_ray_scale_mm(prescription: Prescription, indices: Sequence[float], pla
     return chief_ray(prescription, indices).height_at(plane_z_mm, -1)
 
 
-def stop_semi_diameter_for_f_number(prescription: Prescription, indices: Sequence[float], f_number_value: float, *,
-                                    source: str | None = None, key: str = "camera.f_number") -> float:
+def stop_semi_diameter_for_f_number(
+    prescription: Prescription,
+    indices: Sequence[float],
+    f_number_value: float,
+    *,
+    source: str | None = None,
+    key: str = "camera.f_number",
+) -> float:
     """The stop semi-diameter (mm) that makes the paraxial f-number EFL/EPD equal
     ``f_number_value``. Raises ConfigError(``source``, ``key``) when that needs a stop wider
     than the stop surface's clear semi-diameter (the lens's full aperture)."""
@@ -296,8 +326,12 @@ def stop_semi_diameter_for_f_number(prescription: Prescription, indices: Sequenc
     # the EPD is proportional to the stop's semi-diameter, so N is inversely proportional to it
     needed = full * wide_open / f_number_value
     if needed > full * (1 + 1e-9):
-        raise ConfigError(source, key, f"f/{f_number_value:g} is faster than {_name(prescription)} opens "
-                                       f"(allowed: >= {wide_open:.4g}, its full aperture)")
+        raise ConfigError(
+            source,
+            key,
+            f"f/{f_number_value:g} is faster than {_name(prescription)} opens "
+            f"(allowed: >= {wide_open:.4g}, its full aperture)",
+        )
     return float(min(needed, full))
 
 
@@ -318,9 +352,16 @@ def petzval_radius_mm(prescription: Prescription, indices: Sequence[float]) -> f
 
 
 # ----------------------------------------------------------------------------- the summary
-def paraxial_summary(prescription: Prescription, wavelength_nm: float, *, stop_semi_diameter_mm: float | None = None,
-                     object_distance_mm: float | None = None, sensor_z_mm: float | None = None,
-                     field_angle_deg: float | None = None, image_height_mm: float | None = None) -> dict[str, Any]:
+def paraxial_summary(
+    prescription: Prescription,
+    wavelength_nm: float,
+    *,
+    stop_semi_diameter_mm: float | None = None,
+    object_distance_mm: float | None = None,
+    sensor_z_mm: float | None = None,
+    field_angle_deg: float | None = None,
+    image_height_mm: float | None = None,
+) -> dict[str, Any]:
     """The paraxial table of the truth's ``lens.system.paraxial`` at ``wavelength_nm`` (nm).
 
     stop_semi_diameter_mm: the iris (default the stop's clear semi-diameter; see
@@ -350,9 +391,11 @@ def paraxial_summary(prescription: Prescription, wavelength_nm: float, *, stop_s
     if sensor_z_mm is not None:
         distance = object_distance_for_image(prescription, n, float(sensor_z_mm))
         if not distance > 0:
-            raise UserError(f"{_name(prescription)}: the sensor at z = {sensor_z_mm:g} mm is conjugate to no real "
-                            f"object (object distance {distance:g} mm); it must lie behind the rear focal point "
-                            f"at z = {cardinal.rear_focal_z_mm:.4g} mm")
+            raise UserError(
+                f"{_name(prescription)}: the sensor at z = {sensor_z_mm:g} mm is conjugate to no real "
+                f"object (object distance {distance:g} mm); it must lie behind the rear focal point "
+                f"at z = {cardinal.rear_focal_z_mm:.4g} mm"
+            )
     else:
         distance = math.inf if object_distance_mm is None else float(object_distance_mm)
     entrance, exit_ = pupils(prescription, n, stop_semi_diameter_mm=stop_semi_diameter_mm)
@@ -369,14 +412,17 @@ def paraxial_summary(prescription: Prescription, wavelength_nm: float, *, stop_s
         "efl_mm": cardinal.efl_mm,
         "bfl_mm": cardinal.bfl_mm,
         "f_number": abs(cardinal.efl_mm) / entrance.diameter_mm,
-        "working_f_number": working_f_number(prescription, n, object_distance_mm=distance,
-                                             stop_semi_diameter_mm=stop_semi_diameter_mm),
+        "working_f_number": working_f_number(
+            prescription, n, object_distance_mm=distance, stop_semi_diameter_mm=stop_semi_diameter_mm
+        ),
         "entrance_pupil": entrance.truth(),
         "exit_pupil": exit_.truth(),
         "principal_planes": {"front_mm": cardinal.front_principal_z_mm, "rear_mm": cardinal.rear_principal_z_mm},
         "petzval_sum_per_mm": petzval_sum_per_mm(prescription, n),
-        "seidel": {**{f"S{i + 1}": float(v) for i, v in enumerate(sums)},
-                   "field_angle_deg": math.degrees(math.atan(slope))},
+        "seidel": {
+            **{f"S{i + 1}": float(v) for i, v in enumerate(sums)},
+            "field_angle_deg": math.degrees(math.atan(slope)),
+        },
         "wavelength_nm": float(wavelength_nm),
     }
 
@@ -385,8 +431,10 @@ def paraxial_summary(prescription: Prescription, wavelength_nm: float, *, stop_s
 def _object_distance(prescription: Prescription, object_distance_mm: float) -> float:
     d = float(object_distance_mm)
     if not d > 0:
-        raise UserError(f"{_name(prescription)}: object distance must be > 0 mm in front of the first vertex, "
-                        f"or inf (got {object_distance_mm!r})")
+        raise UserError(
+            f"{_name(prescription)}: object distance must be > 0 mm in front of the first vertex, "
+            f"or inf (got {object_distance_mm!r})"
+        )
     return d
 
 

@@ -71,6 +71,8 @@ def checked_indices(prescription: Prescription, indices: Sequence[float]) -> np.
     """``indices`` as a float64 array, checked to hold one index per medium (len(surfaces) + 1)."""
     n = np.asarray(indices, dtype=np.float64)
     if n.shape != (len(prescription.surfaces) + 1,):
-        raise ValueError(f"indices: need {len(prescription.surfaces) + 1} (object space, then after each surface), "
-                         f"got shape {n.shape}")
+        raise ValueError(
+            f"indices: need {len(prescription.surfaces) + 1} (object space, then after each surface), "
+            f"got shape {n.shape}"
+        )
     return n

@@ -44,8 +44,13 @@ class Medium:
     def truth(self) -> dict[str, Any]:
         out: dict[str, Any] = {"kind": self.kind, "name": self.name}
         if self.kind != "air":
-            out.update(catalog=self.catalog or None, formula=self.formula, coefficients=list(self.coefficients),
-                       n_d=self.n_d, V_d=self.V_d)
+            out.update(
+                catalog=self.catalog or None,
+                formula=self.formula,
+                coefficients=list(self.coefficients),
+                n_d=self.n_d,
+                V_d=self.V_d,
+            )
         return out
 
     @classmethod
@@ -53,9 +58,15 @@ class Medium:
         """The inverse of :meth:`truth` (a truth JSON's medium; inf may be written "inf" or null)."""
         if d.get("kind", "air") == "air":
             return AIR
-        return cls(d["kind"], name=d.get("name", ""), catalog=d.get("catalog") or "", formula=d.get("formula", ""),
-                   coefficients=tuple(float(c) for c in d.get("coefficients", ())), n_d=_number(d.get("n_d"), 1.0),
-                   V_d=_number(d.get("V_d"), math.inf))
+        return cls(
+            d["kind"],
+            name=d.get("name", ""),
+            catalog=d.get("catalog") or "",
+            formula=d.get("formula", ""),
+            coefficients=tuple(float(c) for c in d.get("coefficients", ())),
+            n_d=_number(d.get("n_d"), 1.0),
+            V_d=_number(d.get("V_d"), math.inf),
+        )
 
 
 def _number(value, default: float) -> float:
@@ -103,16 +114,29 @@ class Surface:
         return any(a != 0 for a in self.aspheric)
 
     def truth(self) -> dict[str, Any]:
-        return {"radius_mm": self.radius_mm, "thickness_mm": self.thickness_mm, "medium": self.medium.truth(),
-                "semi_diameter_mm": self.semi_diameter_mm, "conic": self.conic,
-                "aspheric": list(self.aspheric), "is_stop": self.is_stop}
+        return {
+            "radius_mm": self.radius_mm,
+            "thickness_mm": self.thickness_mm,
+            "medium": self.medium.truth(),
+            "semi_diameter_mm": self.semi_diameter_mm,
+            "conic": self.conic,
+            "aspheric": list(self.aspheric),
+            "is_stop": self.is_stop,
+        }
 
     @classmethod
     def from_truth(cls, d: dict, where: str = "") -> Surface:
         """The inverse of :meth:`truth`."""
-        return cls(float(d["radius_mm"]), float(d["thickness_mm"]), Medium.from_truth(d["medium"]),
-                   float(d["semi_diameter_mm"]), float(d.get("conic", 0.0)),
-                   tuple(float(a) for a in d.get("aspheric", ())), bool(d.get("is_stop", False)), where)
+        return cls(
+            float(d["radius_mm"]),
+            float(d["thickness_mm"]),
+            Medium.from_truth(d["medium"]),
+            float(d["semi_diameter_mm"]),
+            float(d.get("conic", 0.0)),
+            tuple(float(a) for a in d.get("aspheric", ())),
+            bool(d.get("is_stop", False)),
+            where,
+        )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -152,12 +176,22 @@ class Prescription:
         return [float(m.index(wavelength_nm)) for m in self.media()]
 
     def truth(self) -> dict[str, Any]:
-        return {"name": self.name, "source": self.source, "citation": self.citation,
-                "object_medium": self.object_medium.truth(), "surfaces": [s.truth() for s in self.surfaces]}
+        return {
+            "name": self.name,
+            "source": self.source,
+            "citation": self.citation,
+            "object_medium": self.object_medium.truth(),
+            "surfaces": [s.truth() for s in self.surfaces],
+        }
 
     @classmethod
     def from_truth(cls, d: dict) -> Prescription:
         """The inverse of :meth:`truth` (a truth JSON's ``lens.system.prescription``)."""
         surfaces = tuple(Surface.from_truth(s) for s in d["surfaces"])
-        return cls(d.get("name", ""), surfaces, d.get("source", ""), d.get("citation", ""),
-                   Medium.from_truth(d.get("object_medium") or {"kind": "air"}))
+        return cls(
+            d.get("name", ""),
+            surfaces,
+            d.get("source", ""),
+            d.get("citation", ""),
+            Medium.from_truth(d.get("object_medium") or {"kind": "air"}),
+        )

@@ -73,9 +73,9 @@ def _bin_boxes(prescription, wavelengths_nm, sensor_z, radii, lo_x, hi_x, lo_y, 
     lattice cell; NaN where nothing passes."""
     k = (np.arange(GRID) + 0.5) / GRID
     step_x, step_y = (hi_x - lo_x) / GRID, (hi_y - lo_y) / GRID
-    gx = lo_x[:, None, None] + (hi_x - lo_x)[:, None, None] * k[None, None, :]   # (B, 1, G) along x
-    gy = lo_y[:, None, None] + (hi_y - lo_y)[:, None, None] * k[None, :, None]   # (B, G, 1) along y
-    gx, gy = np.broadcast_arrays(gx, gy)                                          # (B, G, G)
+    gx = lo_x[:, None, None] + (hi_x - lo_x)[:, None, None] * k[None, None, :]  # (B, 1, G) along x
+    gy = lo_y[:, None, None] + (hi_y - lo_y)[:, None, None] * k[None, :, None]  # (B, G, 1) along y
+    gx, gy = np.broadcast_arrays(gx, gy)  # (B, G, G)
     shape = (len(radii), POINTS_PER_BIN, GRID, GRID)
     film = np.broadcast_to(radii[:, :, None, None], shape)
     gxx = np.broadcast_to(gx[:, None], shape)
@@ -83,7 +83,7 @@ def _bin_boxes(prescription, wavelengths_nm, sensor_z, radii, lo_x, hi_x, lo_y, 
     hit = np.zeros(shape, bool).ravel()
     for w in wavelengths_nm:
         hit |= _passing(prescription, w, sensor_z, film, gxx, gyy, stop_radius)
-    hit = hit.reshape(shape).any(axis=1)                                          # (B, G, G)
+    hit = hit.reshape(shape).any(axis=1)  # (B, G, G)
     out = np.full((len(radii), 4), np.nan)
     for i in range(len(radii)):
         if hit[i].any():
@@ -92,8 +92,9 @@ def _bin_boxes(prescription, wavelengths_nm, sensor_z, radii, lo_x, hi_x, lo_y, 
     return out
 
 
-def exit_pupil_bounds(prescription: Prescription, sensor_z_mm: float, film_radius_mm: float, wavelengths_nm,
-                      stop_radius_mm: float) -> np.ndarray:
+def exit_pupil_bounds(
+    prescription: Prescription, sensor_z_mm: float, film_radius_mm: float, wavelengths_nm, stop_radius_mm: float
+) -> np.ndarray:
     """(BINS, 4) boxes (x_min, x_max, y_min, y_max) on the sampling plane, mm, for sensor points
     on the +x axis of the lens frame, bin i covering radii [i, i+1]·film_radius_mm/BINS; the
     union over ``wavelengths_nm``. Two passes: a GRID² lattice over the square 1.5× the rear
@@ -108,22 +109,29 @@ def exit_pupil_bounds(prescription: Prescription, sensor_z_mm: float, film_radiu
     out = np.zeros((BINS, 4))
     if found.any():
         c = coarse[found]
-        fine = _bin_boxes(prescription, wavelengths_nm, sensor_z_mm, radii[found], c[:, 0], c[:, 1], c[:, 2], c[:, 3],
-                          stop_radius_mm)
+        fine = _bin_boxes(
+            prescription, wavelengths_nm, sensor_z_mm, radii[found], c[:, 0], c[:, 1], c[:, 2], c[:, 3], stop_radius_mm
+        )
         fine = np.where(np.isfinite(fine), fine, c)
         out[found] = fine
     return out
 
 
-def irradiance_factor(prescription: Prescription, sensor_z_mm: float, film_r_mm: float, wavelength_nm: float,
-                      stop_radius_mm: float, grid: int = 1024) -> float:
+def irradiance_factor(
+    prescription: Prescription,
+    sensor_z_mm: float,
+    film_r_mm: float,
+    wavelength_nm: float,
+    stop_radius_mm: float,
+    grid: int = 1024,
+) -> float:
     """G(r) = ∫ cos⁴θ/Δz² dA over the passing points (sr, the projected solid angle of the exit
     pupil seen from the sensor point at radius ``film_r_mm`` on the x axis); midpoint rule on a
     ``grid``² lattice over the sampling square (1024²: within 2e-4 of the area of a 9 mm pupil)."""
     gx, gy, step = _grid(prescription, grid)
     alive = _passing(prescription, wavelength_nm, sensor_z_mm, film_r_mm, gx, gy, stop_radius_mm)
     dz = sensor_z_mm - sampling_plane_z(prescription)
-    rho2 = (gx - film_r_mm) ** 2 + gy ** 2
+    rho2 = (gx - film_r_mm) ** 2 + gy**2
     cos4 = (dz * dz / (rho2 + dz * dz)) ** 2
     return float(np.sum(np.where(alive, cos4, 0.0)) * step * step / (dz * dz))
 

@@ -67,8 +67,9 @@ class SeidelSums:
         return self.per_surface.sum(axis=0)
 
 
-def seidel_sums(prescription: Prescription, indices: Sequence[float], marginal: ParaxialRay,
-                chief: ParaxialRay) -> SeidelSums:
+def seidel_sums(
+    prescription: Prescription, indices: Sequence[float], marginal: ParaxialRay, chief: ParaxialRay
+) -> SeidelSums:
     """The Seidel sums of ``prescription`` for the paraxial ``marginal`` and ``chief`` rays
     (:func:`.paraxial.marginal_ray`, :func:`.paraxial.chief_ray`), traced with the same
     ``indices``."""
@@ -85,19 +86,24 @@ def seidel_sums(prescription: Prescription, indices: Sequence[float], marginal: 
     delta_u_over_n = u_after / n_after - u / n_before
     delta_inv_n = 1.0 / n_after - 1.0 / n_before
     delta_inv_n2 = 1.0 / n_after**2 - 1.0 / n_before**2
-    spherical = np.stack([
-        -A**2 * y * delta_u_over_n,
-        -A * A_bar * y * delta_u_over_n,
-        -A_bar**2 * y * delta_u_over_n,
-        -(H**2) * c * delta_inv_n,
-        -A_bar**3 * y * delta_inv_n2 + A_bar * y_bar * c * (2.0 * y * A_bar - y_bar * A) * delta_inv_n,
-    ], axis=1)
+    spherical = np.stack(
+        [
+            -(A**2) * y * delta_u_over_n,
+            -A * A_bar * y * delta_u_over_n,
+            -(A_bar**2) * y * delta_u_over_n,
+            -(H**2) * c * delta_inv_n,
+            -(A_bar**3) * y * delta_inv_n2 + A_bar * y_bar * c * (2.0 * y * A_bar - y_bar * A) * delta_inv_n,
+        ],
+        axis=1,
+    )
 
-    a = np.array([s.conic * s.curvature_per_mm**3 / 8.0 + (s.aspheric[0] if s.aspheric else 0.0)
-                  for s in prescription.surfaces])
+    a = np.array(
+        [s.conic * s.curvature_per_mm**3 / 8.0 + (s.aspheric[0] if s.aspheric else 0.0) for s in prescription.surfaces]
+    )
     k8 = 8.0 * a * (n_after - n_before)  # δS = 8·a·Δn·y^(4−j)·ȳ^j, written without dividing by y
-    aspheric = np.stack([k8 * y**4, k8 * y**3 * y_bar, k8 * y**2 * y_bar**2, np.zeros_like(y),
-                         k8 * y * y_bar**3], axis=1)
+    aspheric = np.stack(
+        [k8 * y**4, k8 * y**3 * y_bar, k8 * y**2 * y_bar**2, np.zeros_like(y), k8 * y * y_bar**3], axis=1
+    )
     return SeidelSums(spherical, aspheric, H)
 
 

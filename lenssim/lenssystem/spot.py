@@ -52,15 +52,20 @@ def _trace_aims(lens, wavelength_nm, aim, rows, points, directions):
     """Sensor hits (M, 2) and solid-angle weights (M,) (0 where the ray does not pass) of rays
     from point ``rows`` (M,) towards ``aim`` (M, 2) on the entrance-pupil plane."""
     z_start = start_z_mm(lens.prescription)
-    o, d = object_rays(aim, lens.entrance_pupil_z_mm, None if points is None else points[rows],
-                       None if directions is None else directions[rows], z_start)
+    o, d = object_rays(
+        aim,
+        lens.entrance_pupil_z_mm,
+        None if points is None else points[rows],
+        None if directions is None else directions[rows],
+        z_start,
+    )
     hits = to_sensor(lens, wavelength_nm, o, d)
     if points is None:
         weight = np.ones(len(aim))
     else:
         delta = np.column_stack([aim, np.full(len(aim), lens.entrance_pupil_z_mm)]) - points[rows]
         dist = np.linalg.norm(delta, axis=1)
-        weight = np.abs(delta[:, 2]) / dist ** 3
+        weight = np.abs(delta[:, 2]) / dist**3
     return hits, np.where(np.isfinite(hits).all(axis=1), weight, 0.0)
 
 
@@ -77,12 +82,15 @@ def _boundary(alive):
     """(N, g, g) → cells whose pass/block state differs from a 4-neighbour's (outside: blocked)."""
     padded = np.pad(alive, ((0, 0), (1, 1), (1, 1)), constant_values=False)
     centre = padded[:, 1:-1, 1:-1]
-    return ((centre != padded[:, :-2, 1:-1]) | (centre != padded[:, 2:, 1:-1])
-            | (centre != padded[:, 1:-1, :-2]) | (centre != padded[:, 1:-1, 2:]))
+    return (
+        (centre != padded[:, :-2, 1:-1])
+        | (centre != padded[:, 2:, 1:-1])
+        | (centre != padded[:, 1:-1, :-2])
+        | (centre != padded[:, 1:-1, 2:])
+    )
 
 
-def spot_centroids(lens, wavelength_nm: float, points_mm=None, directions=None, grid: int = GRID,
-                   chief=None):
+def spot_centroids(lens, wavelength_nm: float, points_mm=None, directions=None, grid: int = GRID, chief=None):
     """(centroid (N, 2) on the sensor plane, mm; rays passed (N,)) of ``points_mm`` (N, 3, lens
     frame) or ``directions`` (points at infinity) at ``wavelength_nm``; ``chief``: their
     :class:`~lenssim.lenssystem.chief.ChiefRays` when already traced."""

@@ -53,8 +53,10 @@ class TraceSurface:
 def trace_surfaces(prescription: Prescription) -> list[TraceSurface]:
     """The prescription's surfaces at their vertex positions."""
     zs = prescription.vertex_z_mm()
-    return [TraceSurface(z, s.curvature_per_mm, s.conic, tuple(s.aspheric), s.semi_diameter_mm, s.is_stop)
-            for z, s in zip(zs, prescription.surfaces, strict=True)]
+    return [
+        TraceSurface(z, s.curvature_per_mm, s.conic, tuple(s.aspheric), s.semi_diameter_mm, s.is_stop)
+        for z, s in zip(zs, prescription.surfaces, strict=True)
+    ]
 
 
 # ----------------------------------------------------------------------------- surfaces
@@ -170,8 +172,20 @@ def inside_stop(xp, x, y, radius, blades: int = 0, rotation_rad: float = 0.0):
 
 
 # ----------------------------------------------------------------------------- the trace
-def trace(xp, surfaces, origin, direction, indices, backward: bool, stop_radius=None, blades: int = 0,
-          rotation_rad: float = 0.0, alive=True, path=None, etas=None):
+def trace(
+    xp,
+    surfaces,
+    origin,
+    direction,
+    indices,
+    backward: bool,
+    stop_radius=None,
+    blades: int = 0,
+    rotation_rad: float = 0.0,
+    alive=True,
+    path=None,
+    etas=None,
+):
     """Trace rays through ``surfaces`` (:func:`trace_surfaces`).
 
     origin, direction: (x, y, z) tuples (mm; direction a unit vector), in the medium before the
@@ -193,13 +207,12 @@ def trace(xp, surfaces, origin, direction, indices, backward: bool, stop_radius=
         t, hit = intersect(xp, surf, origin, direction)
         point = tuple(o + t * d for o, d in zip(origin, direction, strict=True))
         r2 = point[0] * point[0] + point[1] * point[1]
-        alive = alive & hit & (t > -1e-9) & (r2 <= surf.semi_diameter_mm ** 2)
+        alive = alive & hit & (t > -1e-9) & (r2 <= surf.semi_diameter_mm**2)
         if surf.is_stop:
             radius = surf.semi_diameter_mm if stop_radius is None else stop_radius
             alive = alive & inside_stop(xp, point[0], point[1], radius, blades, rotation_rad)
         n_from, n_to = (indices[i + 1], indices[i]) if backward else (indices[i], indices[i + 1])
-        direction, ok = refract(xp, direction, normal(xp, surf, point), n_from, n_to,
-                                None if etas is None else etas[i])
+        direction, ok = refract(xp, direction, normal(xp, surf, point), n_from, n_to, None if etas is None else etas[i])
         alive = alive & ok
         origin = point
         if path is not None:
@@ -213,8 +226,17 @@ def unit(xp, vector):
     return x * inv, y * inv, z * inv
 
 
-def trace_numpy(prescription: Prescription, wavelength_nm: float, origins, directions, backward=False,
-                stop_radius=None, blades=0, rotation_rad=0.0, path=None):
+def trace_numpy(
+    prescription: Prescription,
+    wavelength_nm: float,
+    origins,
+    directions,
+    backward=False,
+    stop_radius=None,
+    blades=0,
+    rotation_rad=0.0,
+    path=None,
+):
     """:func:`trace` in float64 numpy at one wavelength; origins, directions (N, 3) arrays
     (directions need not be unit). Returns (points (N, 3), directions (N, 3), alive (N,))."""
     import numpy as np
@@ -224,8 +246,18 @@ def trace_numpy(prescription: Prescription, wavelength_nm: float, origins, direc
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         d3 = unit(NP, (d[:, 0], d[:, 1], d[:, 2]))
         (px, py, pz), (dx, dy, dz), alive = trace(
-            NP, trace_surfaces(prescription), (o[:, 0], o[:, 1], o[:, 2]), d3, prescription.indices(wavelength_nm),
-            backward, stop_radius, blades, rotation_rad, np.ones(len(o), bool), path)
+            NP,
+            trace_surfaces(prescription),
+            (o[:, 0], o[:, 1], o[:, 2]),
+            d3,
+            prescription.indices(wavelength_nm),
+            backward,
+            stop_radius,
+            blades,
+            rotation_rad,
+            np.ones(len(o), bool),
+            path,
+        )
     alive = alive & np.isfinite(px) & np.isfinite(dx)
     return np.stack([px, py, pz], 1), np.stack([dx, dy, dz], 1), alive
 
@@ -239,16 +271,25 @@ def _llvm_available() -> bool:
         return False
 
 
-def trace_bundle(prescription: Prescription, wavelength_nm: float, origins, directions, backward=False,
-                 stop_radius=None, blades=0, rotation_rad=0.0):
+def trace_bundle(
+    prescription: Prescription,
+    wavelength_nm: float,
+    origins,
+    directions,
+    backward=False,
+    stop_radius=None,
+    blades=0,
+    rotation_rad=0.0,
+):
     """Whether each ray passes (N,) — :func:`trace` of a large bundle in float32 on Dr.Jit's LLVM
     backend (about 10× numpy on many rays; pupil bounds and radiometry), numpy where that backend
     is missing. origins, directions: (N, 3) arrays."""
     import numpy as np
 
     if not _llvm_available():
-        return trace_numpy(prescription, wavelength_nm, origins, directions, backward, stop_radius, blades,
-                           rotation_rad)[2]
+        return trace_numpy(
+            prescription, wavelength_nm, origins, directions, backward, stop_radius, blades, rotation_rad
+        )[2]
     import drjit as dr
     from drjit.llvm import Bool, Float
 
@@ -263,8 +304,17 @@ def trace_bundle(prescription: Prescription, wavelength_nm: float, origins, dire
     if stop_radius is not None:  # a kernel input, not a literal: stopping down compiles no new kernel
         radius = Float(float(stop_radius))
         dr.make_opaque(radius)
-    (px, _, _), (dx, _, _), alive = trace(xp, trace_surfaces(prescription), origin, direction,
-                                          prescription.indices(wavelength_nm), backward, radius, blades,
-                                          rotation_rad, dr.full(Bool, True, len(o)))
+    (px, _, _), (dx, _, _), alive = trace(
+        xp,
+        trace_surfaces(prescription),
+        origin,
+        direction,
+        prescription.indices(wavelength_nm),
+        backward,
+        radius,
+        blades,
+        rotation_rad,
+        dr.full(Bool, True, len(o)),
+    )
     alive = alive & dr.isfinite(px) & dr.isfinite(dx)
     return np.array(alive, dtype=bool)

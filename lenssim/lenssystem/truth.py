@@ -46,8 +46,8 @@ def state_truth(lens) -> dict:
         "aperture_blades": lens.blades,
         "aperture_rotation_rad": lens.rotation_rad,
         "definition": "camera centre = entrance pupil centre (G wavelength); camera z = (entrance_pupil_z_mm − z)"
-                      "·1e-3 m; the film records radiance × relative illumination; working_f_number_real = "
-                      "√(π / (4·G₀)), G₀ the on-axis exit pupil's projected solid angle from real rays",
+        "·1e-3 m; the film records radiance × relative illumination; working_f_number_real = "
+        "√(π / (4·G₀)), G₀ the on-axis exit pupil's projected solid angle from real rays",
     }
 
 
@@ -65,28 +65,45 @@ def paraxial_tables(lens, wavelengths_nm, names, half_diagonal_mm: float | None 
     out = {}
     for name, w in zip(names, wavelengths_nm, strict=True):
         conjugate = {"sensor_z_mm": None if at_infinity else lens.sensor_z_mm}
-        if not at_infinity and not object_distance_for_image(lens.prescription, lens.prescription.indices(w),
-                                                             lens.sensor_z_mm) > 0:
+        if (
+            not at_infinity
+            and not object_distance_for_image(lens.prescription, lens.prescription.indices(w), lens.sensor_z_mm) > 0
+        ):
             # the sensor lies before this wavelength's rear focal point (longitudinal colour of a lens
             # focused far away, or rounding): no real object is sharp there, so the table is that of
             # the object the camera is focused on (its distance in front of the first vertex)
             conjugate = {"object_distance_mm": lens.focus_distance_mm - lens.entrance_pupil_z_mm}
-        out[name] = paraxial_summary(lens.prescription, w, stop_semi_diameter_mm=lens.stop_radius_mm, **conjugate,
-                                     image_height_mm=half_diagonal if not at_infinity else None,
-                                     field_angle_deg=None if not at_infinity else _field_deg(lens, half_diagonal))
+        out[name] = paraxial_summary(
+            lens.prescription,
+            w,
+            stop_semi_diameter_mm=lens.stop_radius_mm,
+            **conjugate,
+            image_height_mm=half_diagonal if not at_infinity else None,
+            field_angle_deg=None if not at_infinity else _field_deg(lens, half_diagonal),
+        )
     return out
 
 
-def system_truth(lens, channel_names=("R", "G", "B"), wavelengths_nm=None,
-                 half_diagonal_mm: float | None = None, K=None, image_size=None, pitch_m=None) -> dict:
+def system_truth(
+    lens,
+    channel_names=("R", "G", "B"),
+    wavelengths_nm=None,
+    half_diagonal_mm: float | None = None,
+    K=None,
+    image_size=None,
+    pitch_m=None,
+) -> dict:
     """The whole ``lens.system`` entry: one paraxial table per channel name at the traced
     wavelengths, or at ``wavelengths_nm`` with the Seidel field at ``half_diagonal_mm`` (as
     ``lenssim lens info`` gives them; :func:`paraxial_tables`). With the camera's ``K`` (3×3),
     ``image_size`` (W, H) and ``pitch_m`` (x, y) also ``opencv_fit`` at the traced wavelengths."""
     wavelengths = tuple(lens.wavelengths_nm if wavelengths_nm is None else wavelengths_nm)
-    out = {"prescription": lens.prescription.truth(), "wavelengths_nm": list(wavelengths),
-           "state": state_truth(lens),
-           "paraxial": paraxial_tables(lens, wavelengths, channel_names, half_diagonal_mm)}
+    out = {
+        "prescription": lens.prescription.truth(),
+        "wavelengths_nm": list(wavelengths),
+        "state": state_truth(lens),
+        "paraxial": paraxial_tables(lens, wavelengths, channel_names, half_diagonal_mm),
+    }
     if K is not None and image_size is not None and pitch_m is not None:
         out["opencv_fit"] = cached_opencv_fit(lens, K, image_size, pitch_m, tuple(channel_names))
     return out
@@ -105,8 +122,13 @@ def cached_opencv_fit(lens, K, image_size, pitch_m, channel_names=("R", "G", "B"
 
     from lenssim.lenssystem.fit import opencv_fit
 
-    key = (id(lens), np.asarray(K, np.float64).tobytes(), tuple(int(v) for v in image_size),
-           tuple(float(p) for p in pitch_m), tuple(channel_names))
+    key = (
+        id(lens),
+        np.asarray(K, np.float64).tobytes(),
+        tuple(int(v) for v in image_size),
+        tuple(float(p) for p in pitch_m),
+        tuple(channel_names),
+    )
     hit = _FIT_CACHE.get(key)
     if hit is None or hit[0] is not lens:
         hit = (lens, opencv_fit(lens, K, image_size, pitch_m, channel_names))
@@ -122,8 +144,15 @@ def setup_from_truth(system: dict) -> LensState:
     or read back from the JSON, where inf is "inf" or null)."""
     st = system["state"]
     focus = st.get("focus_distance_mm")
-    return LensState(Prescription.from_truth(system["prescription"]),
-                     tuple(float(w) for w in system["wavelengths_nm"]), float(st["sensor_z_mm"]),
-                     float(st["stop_radius_mm"]), float(st["entrance_pupil_z_mm"]), float(st["efl_mm"]),
-                     float(st["f_number"]), math.inf if focus is None else float(focus),
-                     int(st.get("aperture_blades") or 0), float(st.get("aperture_rotation_rad") or 0.0))
+    return LensState(
+        Prescription.from_truth(system["prescription"]),
+        tuple(float(w) for w in system["wavelengths_nm"]),
+        float(st["sensor_z_mm"]),
+        float(st["stop_radius_mm"]),
+        float(st["entrance_pupil_z_mm"]),
+        float(st["efl_mm"]),
+        float(st["f_number"]),
+        math.inf if focus is None else float(focus),
+        int(st.get("aperture_blades") or 0),
+        float(st.get("aperture_rotation_rad") or 0.0),
+    )

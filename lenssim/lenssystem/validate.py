@@ -79,28 +79,42 @@ def validate(lens: Prescription, source: str | None = None) -> Prescription:
         _check_numbers(s, source)
     stops = [i for i, s in enumerate(surfaces) if s.is_stop]
     if not stops:
-        raise ConfigError(source, None, "no aperture stop (mark exactly one surface as the stop: "
-                                        + _stop_hint(surfaces[0].where) + ")")
+        raise ConfigError(
+            source,
+            None,
+            "no aperture stop (mark exactly one surface as the stop: " + _stop_hint(surfaces[0].where) + ")",
+        )
     if len(stops) > 1:
         first, second = surfaces[stops[0]], surfaces[stops[1]]
-        raise ConfigError(source, second.where or None,
-                          f"a second aperture stop (the first is at {first.where}; a lens has exactly one)")
+        raise ConfigError(
+            source,
+            second.where or None,
+            f"a second aperture stop (the first is at {first.where}; a lens has exactly one)",
+        )
     last = surfaces[-1]
     if last.thickness_mm < 0:
-        raise RangeError(source, last.where or None,
-                         f"the last surface's thickness (its distance to the sensor) is {last.thickness_mm:g} mm "
-                         "(must be ≥ 0; 0 lets the focus place the sensor)")
+        raise RangeError(
+            source,
+            last.where or None,
+            f"the last surface's thickness (its distance to the sensor) is {last.thickness_mm:g} mm "
+            "(must be ≥ 0; 0 lets the focus place the sensor)",
+        )
     for s in surfaces:
         limit = max_height_mm(s)
         if s.semi_diameter_mm > limit * (1 + 1e-12):
             if s.conic == 0:
                 what = f"|radius| {abs(s.radius_mm):g} mm: a sphere ends there"
             else:
-                what = (f"{limit:.6g} mm, where this conic (radius {s.radius_mm:g} mm, conic {s.conic:g}) ends: "
-                        "1 − (1+k)·c²·h² < 0 beyond it")
-            raise RangeError(source, s.where or None,
-                             f"semi-diameter {s.semi_diameter_mm:g} mm is larger than {what} "
-                             f"(the semi-diameter must be ≤ {limit:.6g} mm)")
+                what = (
+                    f"{limit:.6g} mm, where this conic (radius {s.radius_mm:g} mm, conic {s.conic:g}) ends: "
+                    "1 − (1+k)·c²·h² < 0 beyond it"
+                )
+            raise RangeError(
+                source,
+                s.where or None,
+                f"semi-diameter {s.semi_diameter_mm:g} mm is larger than {what} "
+                f"(the semi-diameter must be ≤ {limit:.6g} mm)",
+            )
     z = lens.vertex_z_mm()
     for i in range(len(surfaces) - 1):
         _check_no_crossing(surfaces[i], z[i], surfaces[i + 1], z[i + 1], source)
@@ -114,23 +128,33 @@ def _stop_hint(where: str) -> str:
 
 
 def _check_numbers(s: Surface, source):
-    named = [("radius", s.radius_mm), ("thickness", s.thickness_mm), ("semi-diameter", s.semi_diameter_mm),
-             ("conic", s.conic)] + [(f"aspheric A{4 + 2 * i}", a) for i, a in enumerate(s.aspheric)]
+    named = [
+        ("radius", s.radius_mm),
+        ("thickness", s.thickness_mm),
+        ("semi-diameter", s.semi_diameter_mm),
+        ("conic", s.conic),
+    ] + [(f"aspheric A{4 + 2 * i}", a) for i, a in enumerate(s.aspheric)]
     for what, value in named:
         if not math.isfinite(value):
             raise RangeError(source, s.where or None, f"{what} is {value} (must be a finite number)")
     if not s.semi_diameter_mm > 0:
-        raise RangeError(source, s.where or None,
-                         f"semi-diameter is {s.semi_diameter_mm:g} mm (must be > 0: the clear aperture's radius)")
-    ranges = [("|thickness|", abs(s.thickness_mm), 0.0, MAX_LENGTH_MM, " mm"),
-              ("semi-diameter", s.semi_diameter_mm, MIN_LENGTH_MM, MAX_LENGTH_MM, " mm"),
-              ("|conic|", abs(s.conic), 0.0, MAX_CONIC, "")]
+        raise RangeError(
+            source,
+            s.where or None,
+            f"semi-diameter is {s.semi_diameter_mm:g} mm (must be > 0: the clear aperture's radius)",
+        )
+    ranges = [
+        ("|thickness|", abs(s.thickness_mm), 0.0, MAX_LENGTH_MM, " mm"),
+        ("semi-diameter", s.semi_diameter_mm, MIN_LENGTH_MM, MAX_LENGTH_MM, " mm"),
+        ("|conic|", abs(s.conic), 0.0, MAX_CONIC, ""),
+    ]
     if s.radius_mm != 0:
         ranges.append(("|radius|", abs(s.radius_mm), MIN_LENGTH_MM, MAX_RADIUS_MM, " mm (0: flat)"))
     for what, value, lo, hi, unit in ranges:
         if not lo <= value <= hi:
-            raise RangeError(source, s.where or None,
-                             f"{what} is {value:g}{unit.split(' (')[0]} (must be {lo:g}..{hi:g}{unit})")
+            raise RangeError(
+                source, s.where or None, f"{what} is {value:g}{unit.split(' (')[0]} (must be {lo:g}..{hi:g}{unit})"
+            )
 
 
 def _check_no_crossing(a: Surface, za: float, b: Surface, zb: float, source):
@@ -140,7 +164,10 @@ def _check_no_crossing(a: Surface, za: float, b: Surface, zb: float, source):
     worst = int(np.argmax(overlap))
     if overlap[worst] > CROSSING_TOLERANCE_MM:
         where_h = "on the axis" if worst == 0 else f"at height {h[worst]:.4g} mm"
-        raise ConfigError(source, b.where or None,
-                          f"this surface crosses the one before it ({a.where}): {where_h} it lies "
-                          f"{overlap[worst]:.4g} mm in front of it, inside both clear apertures (surfaces must "
-                          "follow each other; increase the thickness before it or reduce the semi-diameters)")
+        raise ConfigError(
+            source,
+            b.where or None,
+            f"this surface crosses the one before it ({a.where}): {where_h} it lies "
+            f"{overlap[worst]:.4g} mm in front of it, inside both clear apertures (surfaces must "
+            "follow each other; increase the thickness before it or reduce the semi-diameters)",
+        )

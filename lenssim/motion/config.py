@@ -44,27 +44,47 @@ KEYFRAME_FIELDS = {
     "translation": F("vec3", None, "t, world → camera (OpenCV)", "m", min=-1e12, max=1e12),
 }
 MOTION_FIELDS = {
-    "linear_velocity_m_s": F("vec3", None, "constant velocity of the camera centre (world frame)", "m/s",
-                             **_FINITE_RATE),
-    "angular_velocity_deg_s": F("vec3", None, "constant angular velocity (world frame, about the camera "
-                                "centre)", "deg/s", **_FINITE_RATE),
+    "linear_velocity_m_s": F(
+        "vec3", None, "constant velocity of the camera centre (world frame)", "m/s", **_FINITE_RATE
+    ),
+    "angular_velocity_deg_s": F(
+        "vec3", None, "constant angular velocity (world frame, about the camera centre)", "deg/s", **_FINITE_RATE
+    ),
     "keyframes": F("table_list", None, "[[camera.motion.keyframes]]: time_s and a pose", fields=KEYFRAME_FIELDS),
-    "file": F("str", None, "trajectory CSV (t,px,py,pz,qw,qx,qy,qz: camera centre and camera → world "
-                           "quaternion), relative to the scene file"),
-    "interpolation": F("str", "linear", "keyframes and files: linear in position and slerp in rotation, or a "
-                                        "cubic spline", choices=("linear", "cubic")),
-    "hold_ends": F("bool", False, "keyframes and files: before the first and after the last time the camera "
-                                  "rests at the first or last pose; false: a frame exposed outside those times "
-                                  "is refused"),
+    "file": F(
+        "str",
+        None,
+        "trajectory CSV (t,px,py,pz,qw,qx,qy,qz: camera centre and camera → world "
+        "quaternion), relative to the scene file",
+    ),
+    "interpolation": F(
+        "str",
+        "linear",
+        "keyframes and files: linear in position and slerp in rotation, or a cubic spline",
+        choices=("linear", "cubic"),
+    ),
+    "hold_ends": F(
+        "bool",
+        False,
+        "keyframes and files: before the first and after the last time the camera "
+        "rests at the first or last pose; false: a frame exposed outside those times "
+        "is refused",
+    ),
 }
 SHUTTER_FIELDS = {
     "type": F("str", "global", "global: every pixel open together; rolling: line by line", choices=KINDS),
     "open_ms": F("float", 0.0, "when the first line opens, after t = 0", "ms", min=0.0, max=1e9),
-    "exposure_ms": F("float", None, "how long each line is open (default: the [sensor]'s exposure_ms)", "ms",
-                     min=0.0, min_exclusive=True, max=1e9),
+    "exposure_ms": F(
+        "float",
+        None,
+        "how long each line is open (default: the [sensor]'s exposure_ms)",
+        "ms",
+        min=0.0,
+        min_exclusive=True,
+        max=1e9,
+    ),
     "line_delay_us": F("float", None, "rolling: the delay from one line to the next", "µs", min=0.0, max=1e9),
-    "readout_ms": F("float", None, "rolling: first to last line (instead of line_delay_us)", "ms", min=0.0,
-                    max=1e9),
+    "readout_ms": F("float", None, "rolling: first to last line (instead of line_delay_us)", "ms", min=0.0, max=1e9),
     "direction": F("str", "top_to_bottom", "rolling: the readout direction", choices=DIRECTIONS),
 }
 
@@ -74,11 +94,17 @@ def shutter_from_dict(source: str, table: dict, width: int, height: int, sensor_
     the scene file gives one (the two must agree)."""
     t = check_table(source, "camera.shutter.", table, SHUTTER_FIELDS)
     exposure = t["exposure_ms"]
-    if exposure is not None and sensor_exposure_ms is not None and not math.isclose(exposure, sensor_exposure_ms,
-                                                                                     rel_tol=1e-12):
-        raise ConfigError(source, "camera.shutter.exposure_ms",
-                          f"{exposure:g} ms differs from sensor.exposure_ms = {sensor_exposure_ms:g} ms "
-                          "(one exposure: give it in one place)")
+    if (
+        exposure is not None
+        and sensor_exposure_ms is not None
+        and not math.isclose(exposure, sensor_exposure_ms, rel_tol=1e-12)
+    ):
+        raise ConfigError(
+            source,
+            "camera.shutter.exposure_ms",
+            f"{exposure:g} ms differs from sensor.exposure_ms = {sensor_exposure_ms:g} ms "
+            "(one exposure: give it in one place)",
+        )
     exposure = exposure if exposure is not None else sensor_exposure_ms
     if exposure is None:
         raise ConfigError(source, "camera.shutter.exposure_ms", "is required (or give the [sensor]'s exposure_ms)")
@@ -87,15 +113,17 @@ def shutter_from_dict(source: str, table: dict, width: int, height: int, sensor_
         if t["line_delay_us"] is not None and t["readout_ms"] is not None:
             raise ConfigError(source, "camera.shutter.readout_ms", "give line_delay_us or readout_ms, not both")
         if t["line_delay_us"] is None and t["readout_ms"] is None:
-            raise ConfigError(source, "camera.shutter.line_delay_us",
-                              "is required for a rolling shutter (or readout_ms)")
+            raise ConfigError(
+                source, "camera.shutter.line_delay_us", "is required for a rolling shutter (or readout_ms)"
+            )
         lines = height if t["direction"] in ("top_to_bottom", "bottom_to_top") else width
-        delay_s = (t["line_delay_us"] * 1e-6 if t["line_delay_us"] is not None
-                   else t["readout_ms"] * 1e-3 / max(lines - 1, 1))
+        delay_s = (
+            t["line_delay_us"] * 1e-6 if t["line_delay_us"] is not None else t["readout_ms"] * 1e-3 / max(lines - 1, 1)
+        )
     else:
         for key in ("line_delay_us", "readout_ms"):
             if t[key] is not None:
-                raise ConfigError(source, f"camera.shutter.{key}", "only applies to type = \"rolling\"")
+                raise ConfigError(source, f"camera.shutter.{key}", 'only applies to type = "rolling"')
     return Shutter(t["type"], t["open_ms"] * 1e-3, exposure * 1e-3, delay_s, t["direction"])
 
 
@@ -110,11 +138,17 @@ def motion_from_dict(source: str, table: dict, base_dir, rotation, translation, 
     ways = [k for k in ("keyframes", "file") if t[k] is not None]
     velocity = t["linear_velocity_m_s"] is not None or t["angular_velocity_deg_s"] is not None
     if len(ways) + bool(velocity) != 1:
-        raise ConfigError(source, "camera.motion", "give one trajectory: linear_velocity_m_s / "
-                                                  "angular_velocity_deg_s, [[camera.motion.keyframes]], or file")
+        raise ConfigError(
+            source,
+            "camera.motion",
+            "give one trajectory: linear_velocity_m_s / angular_velocity_deg_s, [[camera.motion.keyframes]], or file",
+        )
     if velocity and table.get("hold_ends") is not None:
-        raise ConfigError(source, "camera.motion.hold_ends", "only applies to keyframes and a file (a constant "
-                                                             "velocity has no first or last pose)")
+        raise ConfigError(
+            source,
+            "camera.motion.hold_ends",
+            "only applies to keyframes and a file (a constant velocity has no first or last pose)",
+        )
     if velocity:
         v = np.asarray(t["linear_velocity_m_s"] or [0.0, 0.0, 0.0], np.float64)
         w = np.radians(np.asarray(t["angular_velocity_deg_s"] or [0.0, 0.0, 0.0], np.float64))
@@ -122,8 +156,9 @@ def motion_from_dict(source: str, table: dict, base_dir, rotation, translation, 
         return tr.ConstantVelocity(r.T, frames.camera_centre(r, translation), v, w)
     if t["file"] is not None:
         path = inputfile.resolve_file(source, "camera.motion.file", t["file"], base_dir, (".csv",))
-        return tr.read_trajectory_csv(path, t["file"], "camera.motion.file", interpolation=t["interpolation"],
-                                      hold_ends=t["hold_ends"])
+        return tr.read_trajectory_csv(
+            path, t["file"], "camera.motion.file", interpolation=t["interpolation"], hold_ends=t["hold_ends"]
+        )
     frames_list = t["keyframes"]
     times, rotations, centres = [], [], []
     for i, raw in enumerate(frames_list):
@@ -133,12 +168,18 @@ def motion_from_dict(source: str, table: dict, base_dir, rotation, translation, 
         times.append(k["time_s"])
         rotations.append(r.T)
         centres.append(frames.camera_centre(r, tt))
-    return tr.Keyframes(np.asarray(times), np.asarray(rotations), np.asarray(centres), t["interpolation"],
-                        source=source, key="camera.motion.keyframes", hold_ends=t["hold_ends"])
+    return tr.Keyframes(
+        np.asarray(times),
+        np.asarray(rotations),
+        np.asarray(centres),
+        t["interpolation"],
+        source=source,
+        key="camera.motion.keyframes",
+        hold_ends=t["hold_ends"],
+    )
 
 
-def check_window(source: str, trajectory, window_s, exposed: str = "the frame is exposed",
-                 allowed: str = "") -> None:
+def check_window(source: str, trajectory, window_s, exposed: str = "the frame is exposed", allowed: str = "") -> None:
     """Refuse (ConfigError, one line naming ``source``, the trajectory's key and file, and both time
     ranges) a ``trajectory`` whose times do not hold ``window_s`` = (start, end) s, the times the
     exposure needs poses for; ``exposed`` says whose exposure it is, ``allowed`` adds ways out.
@@ -154,7 +195,11 @@ def check_window(source: str, trajectory, window_s, exposed: str = "the frame is
         return
     key = trajectory.key or "camera.motion"
     what = f"{trajectory.source} covers" if key.endswith(".file") else "the keyframes cover"
-    raise ConfigError(source, key, f"{what} t = {first:.9g} … {last:.9g} s, but {exposed} from t = {start:.9g} "
-                                   f"to {end:.9g} s (camera.shutter: open_ms, the readout and exposure_ms) "
-                                   f"(allowed: an exposure within the trajectory's times{allowed}; or "
-                                   "camera.motion.hold_ends = true to hold its first and last poses)")
+    raise ConfigError(
+        source,
+        key,
+        f"{what} t = {first:.9g} … {last:.9g} s, but {exposed} from t = {start:.9g} "
+        f"to {end:.9g} s (camera.shutter: open_ms, the readout and exposure_ms) "
+        f"(allowed: an exposure within the trajectory's times{allowed}; or "
+        "camera.motion.hold_ends = true to hold its first and last poses)",
+    )

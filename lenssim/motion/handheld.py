@@ -57,17 +57,37 @@ TREMOR_SCATTER = 0.1
 
 MOTION_FIELDS = {
     "handheld": F("bool", False, "render the views along one hand-held trajectory (needs [camera.shutter])"),
-    "fps": F("float", 2.0, "views per second along the trajectory: view k opens at k / fps", "Hz",
-             min=0.0, min_exclusive=True, max=1e4),
-    "angular_amplitude_deg": F("float", 0.5, "tremor: bound on each rotation-vector component", "deg",
-                               min=0.0, max=30.0),
+    "fps": F(
+        "float",
+        2.0,
+        "views per second along the trajectory: view k opens at k / fps",
+        "Hz",
+        min=0.0,
+        min_exclusive=True,
+        max=1e4,
+    ),
+    "angular_amplitude_deg": F(
+        "float", 0.5, "tremor: bound on each rotation-vector component", "deg", min=0.0, max=30.0
+    ),
     "translation_amplitude_mm": F("float", 2.0, "tremor: bound on each offset component", "mm", min=0.0, max=1e4),
-    "frequency_hz": F("float", 2.0, "tremor: middle frequency (components at 0.6, 1 and 1.6 × it)", "Hz",
-                      min=0.0, min_exclusive=True, max=1e3),
-    "imu_rate_hz": F("float", 200.0, "the exported IMU's sampling rate", "Hz", min=0.0, min_exclusive=True,
-                     max=1e5),
-    "gravity_m_s2": F("vec3", [0.0, 0.0, 9.81], "gravity in the world (target) frame; the default: the board "
-                      "lies face up (its printed side, −z, up)", "m/s²", min=-1e3, max=1e3),
+    "frequency_hz": F(
+        "float",
+        2.0,
+        "tremor: middle frequency (components at 0.6, 1 and 1.6 × it)",
+        "Hz",
+        min=0.0,
+        min_exclusive=True,
+        max=1e3,
+    ),
+    "imu_rate_hz": F("float", 200.0, "the exported IMU's sampling rate", "Hz", min=0.0, min_exclusive=True, max=1e5),
+    "gravity_m_s2": F(
+        "vec3",
+        [0.0, 0.0, 9.81],
+        "gravity in the world (target) frame; the default: the board lies face up (its printed side, −z, up)",
+        "m/s²",
+        min=-1e3,
+        max=1e3,
+    ),
 }
 
 
@@ -83,10 +103,17 @@ class HandheldOptions:
     gravity_m_s2: tuple[float, float, float]
 
     def truth(self) -> dict:
-        return {"handheld": True, "fps": self.fps, "angular_amplitude_deg": math.degrees(self.angular_amplitude_rad),
-                "translation_amplitude_mm": self.translation_amplitude_m * 1e3, "frequency_hz": self.frequency_hz,
-                "imu_rate_hz": self.imu_rate_hz, "gravity_m_s2": list(self.gravity_m_s2),
-                "tremor_terms": [list(t) for t in TREMOR_TERMS], "keyframes_per_period": KEYFRAMES_PER_PERIOD}
+        return {
+            "handheld": True,
+            "fps": self.fps,
+            "angular_amplitude_deg": math.degrees(self.angular_amplitude_rad),
+            "translation_amplitude_mm": self.translation_amplitude_m * 1e3,
+            "frequency_hz": self.frequency_hz,
+            "imu_rate_hz": self.imu_rate_hz,
+            "gravity_m_s2": list(self.gravity_m_s2),
+            "tremor_terms": [list(t) for t in TREMOR_TERMS],
+            "keyframes_per_period": KEYFRAMES_PER_PERIOD,
+        }
 
 
 def handheld_options(source: str, table: dict | None) -> HandheldOptions | None:
@@ -95,10 +122,14 @@ def handheld_options(source: str, table: dict | None) -> HandheldOptions | None:
     t = check_table(source, "calib.motion.", table if table is not None else {}, MOTION_FIELDS)
     if not t["handheld"]:
         return None
-    return HandheldOptions(fps=t["fps"], angular_amplitude_rad=math.radians(t["angular_amplitude_deg"]),
-                           translation_amplitude_m=t["translation_amplitude_mm"] * 1e-3,
-                           frequency_hz=t["frequency_hz"], imu_rate_hz=t["imu_rate_hz"],
-                           gravity_m_s2=tuple(float(g) for g in t["gravity_m_s2"]))
+    return HandheldOptions(
+        fps=t["fps"],
+        angular_amplitude_rad=math.radians(t["angular_amplitude_deg"]),
+        translation_amplitude_m=t["translation_amplitude_mm"] * 1e-3,
+        frequency_hz=t["frequency_hz"],
+        imu_rate_hz=t["imu_rate_hz"],
+        gravity_m_s2=tuple(float(g) for g in t["gravity_m_s2"]),
+    )
 
 
 def check_frame_period(source: str, options: HandheldOptions, shutter, width: int, height: int) -> None:
@@ -107,10 +138,14 @@ def check_frame_period(source: str, options: HandheldOptions, shutter, width: in
     start, end = shutter.window_s(width, height)
     period = 1.0 / options.fps
     if not end - start <= period:
-        raise ConfigError(source, "calib.motion.fps", f"{options.fps:g} views/s give a frame period of "
-                                                      f"{period * 1e3:.6g} ms, shorter than a view's readout + "
-                                                      f"exposure of {(end - start) * 1e3:.6g} ms (allowed: fps <= "
-                                                      f"{1.0 / (end - start):.6g})")
+        raise ConfigError(
+            source,
+            "calib.motion.fps",
+            f"{options.fps:g} views/s give a frame period of "
+            f"{period * 1e3:.6g} ms, shorter than a view's readout + "
+            f"exposure of {(end - start) * 1e3:.6g} ms (allowed: fps <= "
+            f"{1.0 / (end - start):.6g})",
+        )
 
 
 def duration_s(options: HandheldOptions, views: int, shutter_open_s: float) -> float:
@@ -137,13 +172,20 @@ def check_sizes(source: str, options: HandheldOptions, duration: float) -> None:
     :data:`MAX_IMU_SAMPLES` (checked before anything renders)."""
     n = keyframe_count(options, duration)
     if n > MAX_KEYFRAMES:
-        raise ConfigError(source, "calib.motion.fps", f"{duration:.6g} s of trajectory would need {n} keyframes "
-                                                      f"(allowed: at most {MAX_KEYFRAMES}; fewer views, a higher fps "
-                                                      "or a lower frequency_hz)")
+        raise ConfigError(
+            source,
+            "calib.motion.fps",
+            f"{duration:.6g} s of trajectory would need {n} keyframes "
+            f"(allowed: at most {MAX_KEYFRAMES}; fewer views, a higher fps "
+            "or a lower frequency_hz)",
+        )
     m = imu_count(options, duration)
     if m > MAX_IMU_SAMPLES:
-        raise ConfigError(source, "calib.motion.imu_rate_hz", f"{duration:.6g} s at {options.imu_rate_hz:g} Hz are "
-                                                              f"{m} IMU samples (allowed: at most {MAX_IMU_SAMPLES})")
+        raise ConfigError(
+            source,
+            "calib.motion.imu_rate_hz",
+            f"{duration:.6g} s at {options.imu_rate_hz:g} Hz are {m} IMU samples (allowed: at most {MAX_IMU_SAMPLES})",
+        )
 
 
 class Tremor:
@@ -166,8 +208,9 @@ class Tremor:
         return values[:, :3], values[:, 3:]
 
 
-def handheld_samples(R_world_to_camera, t_world_to_camera, reference_times_s, options: HandheldOptions,
-                     seed: int, duration: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def handheld_samples(
+    R_world_to_camera, t_world_to_camera, reference_times_s, options: HandheldOptions, seed: int, duration: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The trajectory's keyframes (times (N,) s, R_world_from_camera (N, 3, 3), centres (N, 3) m)
     over [0, ``duration``]: the spline through the views' poses (``R_world_to_camera`` (V, 3, 3),
     ``t_world_to_camera`` (V, 3): the sampled world → camera poses, X_cam = R·X + t) at their
@@ -203,9 +246,11 @@ def write_trajectory_csv(path, times_s, R_world_from_camera, centres_world) -> N
 
     q = continuous_signs(Rotation.from_matrix(np.asarray(R_world_from_camera)).as_quat(scalar_first=True))
     rows = np.column_stack([np.asarray(times_s, np.float64), np.asarray(centres_world, np.float64), q])
-    lines = ["# hand-held calibration trajectory (lenssim calib make, [calib.motion]): camera centre in the "
-             "target frame (m), quaternion camera -> world",
-             ",".join(CSV_COLUMNS)]
+    lines = [
+        "# hand-held calibration trajectory (lenssim calib make, [calib.motion]): camera centre in the "
+        "target frame (m), quaternion camera -> world",
+        ",".join(CSV_COLUMNS),
+    ]
     lines += [",".join(repr(float(v)) for v in row) for row in rows]
     write_text(path, "\n".join(lines) + "\n")
 
@@ -218,5 +263,8 @@ def imu_samples(trajectory, duration: float, rate_hz: float, gravity_m_s2) -> di
     times = np.arange(int(math.floor(duration * rate_hz + 1e-9)) + 1) / rate_hz
     R, _ = trajectory.pose(times)
     a = trajectory.linear_acceleration(times) - np.asarray(gravity_m_s2, np.float64)
-    return {"times_s": times, "gyro_rad_s": trajectory.angular_velocity_camera(times),
-            "accel_m_s2": np.einsum("nji,nj->ni", R, a)}
+    return {
+        "times_s": times,
+        "gyro_rad_s": trajectory.angular_velocity_camera(times),
+        "accel_m_s2": np.einsum("nji,nj->ni", R, a),
+    }

@@ -71,8 +71,14 @@ class Shutter:
 
     def truth(self, width: int, height: int) -> dict:
         start, end = self.window_s(width, height)
-        return {"type": self.kind, "open_s": self.open_s, "exposure_s": self.exposure_s,
-                "line_delay_s": self.line_delay_s if self.kind == "rolling" else 0.0,
-                "readout_s": self.readout_s(width, height), "direction": self.direction,
-                "lines": self.lines(width, height), "window_s": [start, end],
-                "reference_time_s": self.reference_time_s(width, height)}
+        return {
+            "type": self.kind,
+            "open_s": self.open_s,
+            "exposure_s": self.exposure_s,
+            "line_delay_s": self.line_delay_s if self.kind == "rolling" else 0.0,
+            "readout_s": self.readout_s(width, height),
+            "direction": self.direction,
+            "lines": self.lines(width, height),
+            "window_s": [start, end],
+            "reference_time_s": self.reference_time_s(width, height),
+        }

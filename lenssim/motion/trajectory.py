@@ -97,8 +97,10 @@ def _rotation_problem(r: np.ndarray) -> str | None:
     off = float(np.max(np.abs(r.T @ r - np.eye(3))))
     det = float(np.linalg.det(r))
     if off > ROTATION_TOLERANCE or det <= 0:
-        return (f"is not a proper rotation (max |RᵀR − I| = {off:.3g}, det = {det:.6g}; allowed: orthonormal "
-                f"within {ROTATION_TOLERANCE:g} with det +1)")
+        return (
+            f"is not a proper rotation (max |RᵀR − I| = {off:.3g}, det = {det:.6g}; allowed: orthonormal "
+            f"within {ROTATION_TOLERANCE:g} with det +1)"
+        )
     return None
 
 
@@ -121,8 +123,15 @@ class ConstantVelocity(Trajectory):
     a :class:`ConfigError` for a bad input.
     """
 
-    def __init__(self, R0_world_from_camera, centre0_world, linear_velocity_m_s, angular_velocity_rad_s,
-                 source: str | None = None, key: str | None = "camera.motion"):
+    def __init__(
+        self,
+        R0_world_from_camera,
+        centre0_world,
+        linear_velocity_m_s,
+        angular_velocity_rad_s,
+        source: str | None = None,
+        key: str | None = "camera.motion",
+    ):
         r0 = np.asarray(R0_world_from_camera, dtype=np.float64)
         problem = "must be a 3×3 matrix" if r0.shape != (3, 3) else _rotation_problem(r0)
         if problem:
@@ -155,8 +164,9 @@ class ConstantVelocity(Trajectory):
     def at_pose(self, R0_world_from_camera, centre0_world) -> ConstantVelocity:
         """The same velocities from another pose at t = 0 (a camera moved by
         :meth:`lenssim.camera.Camera.with_pose`: the motion is relative to the scene's pose)."""
-        return ConstantVelocity(R0_world_from_camera, centre0_world, self.linear_velocity_m_s,
-                                self.angular_velocity_rad_s)
+        return ConstantVelocity(
+            R0_world_from_camera, centre0_world, self.linear_velocity_m_s, self.angular_velocity_rad_s
+        )
 
 
 class Keyframes(Trajectory):
@@ -189,14 +199,25 @@ class Keyframes(Trajectory):
     (``camera.motion.interpolation``).
     """
 
-    def __init__(self, times_s, R_world_from_camera, centres_world, interpolation: str = "linear",
-                 source: str | None = None, key: str = "camera.motion.keyframes",
-                 field_keys: tuple[str, str, str] = ("time_s", "rotation", "position"), hold_ends: bool = True):
+    def __init__(
+        self,
+        times_s,
+        R_world_from_camera,
+        centres_world,
+        interpolation: str = "linear",
+        source: str | None = None,
+        key: str = "camera.motion.keyframes",
+        field_keys: tuple[str, str, str] = ("time_s", "rotation", "position"),
+        hold_ends: bool = True,
+    ):
         time_key, rotation_key, centre_key = field_keys
         self.source, self.key, self.hold_ends = source, key, bool(hold_ends)
         if interpolation not in INTERPOLATIONS:
-            raise ChoiceError(source, key.rsplit(".", 1)[0] + ".interpolation",
-                              f"unknown interpolation {interpolation!r} (one of {', '.join(INTERPOLATIONS)})")
+            raise ChoiceError(
+                source,
+                key.rsplit(".", 1)[0] + ".interpolation",
+                f"unknown interpolation {interpolation!r} (one of {', '.join(INTERPOLATIONS)})",
+            )
         times = np.asarray(times_s, dtype=np.float64).reshape(-1)
         rotations = np.asarray(R_world_from_camera, dtype=np.float64)
         centres = np.asarray(centres_world, dtype=np.float64)
@@ -204,30 +225,40 @@ class Keyframes(Trajectory):
         if k < 2:
             raise ConfigError(source, key, f"needs at least 2 keyframes (got {k})")
         if rotations.shape != (k, 3, 3) or centres.shape != (k, 3):
-            raise ConfigError(source, key, f"{k} times need {k} rotations (3×3) and {k} centres (3) (got shapes "
-                                           f"{rotations.shape} and {centres.shape})")
+            raise ConfigError(
+                source,
+                key,
+                f"{k} times need {k} rotations (3×3) and {k} centres (3) (got shapes "
+                f"{rotations.shape} and {centres.shape})",
+            )
         for i in range(k):
             if not np.isfinite(times[i]):
-                raise ConfigError(source, f"{key}[{i}].{time_key}",
-                                  f"must be a finite number (got {float(times[i])!r})")
+                raise ConfigError(
+                    source, f"{key}[{i}].{time_key}", f"must be a finite number (got {float(times[i])!r})"
+                )
             if i and not times[i] > times[i - 1]:
-                raise ConfigError(source, f"{key}[{i}].{time_key}",
-                                  f"{float(times[i])!r} s is not after keyframe {i - 1}'s {float(times[i - 1])!r} s "
-                                  "(times must increase strictly)")
+                raise ConfigError(
+                    source,
+                    f"{key}[{i}].{time_key}",
+                    f"{float(times[i])!r} s is not after keyframe {i - 1}'s {float(times[i - 1])!r} s "
+                    "(times must increase strictly)",
+                )
             problem = _rotation_problem(rotations[i])
             if problem:
                 raise ConfigError(source, f"{key}[{i}].{rotation_key}", problem)
             if not np.all(np.isfinite(centres[i])):
-                raise ConfigError(source, f"{key}[{i}].{centre_key}",
-                                  f"must be 3 finite numbers (got {centres[i].tolist()!r})")
+                raise ConfigError(
+                    source, f"{key}[{i}].{centre_key}", f"must be 3 finite numbers (got {centres[i].tolist()!r})"
+                )
         self.interpolation = interpolation
         self.times_s = times
         self.time_range_s = (float(times[0]), float(times[-1]))
         self.rotations = Rotation.from_matrix(rotations)
         self.R_world_from_camera = self.rotations.as_matrix()
         self.centres_world = centres
-        self.is_static = bool(np.all(centres == centres[0]) and np.all(self.R_world_from_camera
-                                                                       == self.R_world_from_camera[0]))
+        self.is_static = bool(
+            np.all(centres == centres[0]) and np.all(self.R_world_from_camera == self.R_world_from_camera[0])
+        )
         dt = np.diff(times)
         self._dt = dt
         #: per segment: the rotation vector from keyframe i to i+1 in keyframe i's camera frame
@@ -301,8 +332,13 @@ class Keyframes(Trajectory):
 
 
 # -- trajectory files ---------------------------------------------------------------------------
-def read_trajectory_csv(path: str | os.PathLike, source: str | None = None, key: str | None = None,
-                        interpolation: str = "linear", hold_ends: bool = True) -> Keyframes:
+def read_trajectory_csv(
+    path: str | os.PathLike,
+    source: str | None = None,
+    key: str | None = None,
+    interpolation: str = "linear",
+    hold_ends: bool = True,
+) -> Keyframes:
     """The :class:`Keyframes` of a trajectory CSV file.
 
     The first line that is not blank or a ``#`` comment is the header ``t,px,py,pz,qw,qx,qy,qz``;
@@ -338,8 +374,11 @@ def read_trajectory_csv(path: str | os.PathLike, source: str | None = None, key:
         cells = [c.strip() for c in stripped.split(",")]
         if header_line is None:
             if [c.lower() for c in cells] != list(CSV_COLUMNS):
-                raise ConfigError(f"{source}:{number}", None, f"header {stripped[:80]!r} is not the trajectory "
-                                                              f"header (allowed: {expected})")
+                raise ConfigError(
+                    f"{source}:{number}",
+                    None,
+                    f"header {stripped[:80]!r} is not the trajectory header (allowed: {expected})",
+                )
             header_line = number
             continue
         where = f"{source}:{number}"
@@ -355,16 +394,25 @@ def read_trajectory_csv(path: str | os.PathLike, source: str | None = None, key:
                 raise ConfigError(where, name, f"{cell[:40]!r} is not finite (allowed: finite numbers)")
             limit = limits.get(name)
             if limit is not None and not abs(value) <= limit:
-                raise ConfigError(where, name, f"{cell[:40]!r} is out of range (allowed: -{limit:g} .. {limit:g}, "
-                                               "as a scene's keyframes)")
+                raise ConfigError(
+                    where,
+                    name,
+                    f"{cell[:40]!r} is out of range (allowed: -{limit:g} .. {limit:g}, as a scene's keyframes)",
+                )
             values.append(value)
         if rows and not values[0] > rows[-1][0]:
-            raise ConfigError(where, "t", f"{values[0]!r} s is not after the previous row's {rows[-1][0]!r} s "
-                                          "(times must increase strictly)")
+            raise ConfigError(
+                where,
+                "t",
+                f"{values[0]!r} s is not after the previous row's {rows[-1][0]!r} s (times must increase strictly)",
+            )
         norm = math.hypot(*values[4:])  # no overflow for huge components
         if not abs(norm - 1.0) <= ROTATION_TOLERANCE:
-            raise ConfigError(where, "qw,qx,qy,qz", f"|q| = {norm:.9g} (allowed: a unit quaternion, |q| within "
-                                                    f"{ROTATION_TOLERANCE:g} of 1)")
+            raise ConfigError(
+                where,
+                "qw,qx,qy,qz",
+                f"|q| = {norm:.9g} (allowed: a unit quaternion, |q| within {ROTATION_TOLERANCE:g} of 1)",
+            )
         rows.append(values)
         lines.append(number)
     if header_line is None:
@@ -374,8 +422,15 @@ def read_trajectory_csv(path: str | os.PathLike, source: str | None = None, key:
     table = np.asarray(rows)
     quaternions = table[:, 4:] / np.linalg.norm(table[:, 4:], axis=1, keepdims=True)
     rotations = Rotation.from_quat(quaternions, scalar_first=True).as_matrix()
-    return Keyframes(table[:, 0], rotations, table[:, 1:4], interpolation, source=source, key=key or "trajectory",
-                     hold_ends=hold_ends)
+    return Keyframes(
+        table[:, 0],
+        rotations,
+        table[:, 1:4],
+        interpolation,
+        source=source,
+        key=key or "trajectory",
+        hold_ends=hold_ends,
+    )
 
 
 # -- the kernel's pose table --------------------------------------------------------------------

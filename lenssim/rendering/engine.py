@@ -54,8 +54,10 @@ def import_native() -> None:
     held: list[int] = []
     old = {}
     if threading.current_thread() is threading.main_thread():  # handlers can only be set there
-        old = {sig: signal.signal(sig, lambda signum, _frame: held.append(signum))
-               for sig in (signal.SIGINT, signal.SIGTERM)}
+        old = {
+            sig: signal.signal(sig, lambda signum, _frame: held.append(signum))
+            for sig in (signal.SIGINT, signal.SIGTERM)
+        }
     try:
         import drjit  # noqa: F401
         import mitsuba  # noqa: F401
@@ -94,15 +96,29 @@ def probe(requested: str = "auto", spectral: bool = False) -> EngineReport:
 
     if requested and requested != "auto":
         if requested not in available:
-            return EngineReport(None, f"variant {requested!r} is not compiled into this Mitsuba "
-                                f"(available: {', '.join(available)})", llvm, cuda, cuda_reason,
-                                llvm_ok, available)
+            return EngineReport(
+                None,
+                f"variant {requested!r} is not compiled into this Mitsuba (available: {', '.join(available)})",
+                llvm,
+                cuda,
+                cuda_reason,
+                llvm_ok,
+                available,
+            )
         if requested.startswith("cuda") and not cuda:
-            return EngineReport(None, f"variant {requested!r} needs CUDA: {cuda_reason}", llvm, cuda,
-                                cuda_reason, llvm_ok, available)
+            return EngineReport(
+                None, f"variant {requested!r} needs CUDA: {cuda_reason}", llvm, cuda, cuda_reason, llvm_ok, available
+            )
         if requested.startswith("llvm") and not llvm_ok:
-            return EngineReport(None, f"variant {requested!r} needs the LLVM backend: {llvm.reason}",
-                                llvm, cuda, cuda_reason, llvm_ok, available)
+            return EngineReport(
+                None,
+                f"variant {requested!r} needs the LLVM backend: {llvm.reason}",
+                llvm,
+                cuda,
+                cuda_reason,
+                llvm_ok,
+                available,
+            )
         return EngineReport(requested, "requested", llvm, cuda, cuda_reason, llvm_ok, available)
 
     for name, ok, why in (
@@ -113,8 +129,15 @@ def probe(requested: str = "auto", spectral: bool = False) -> EngineReport:
             return EngineReport(name, why, llvm, cuda, cuda_reason, llvm_ok, available)
     name = f"scalar_{colour}"
     if name in available:
-        return EngineReport(name, f"slow fallback (no GPU, no compatible LLVM): {FAST_PATH_HINT}",
-                            llvm, cuda, cuda_reason, llvm_ok, available)
+        return EngineReport(
+            name,
+            f"slow fallback (no GPU, no compatible LLVM): {FAST_PATH_HINT}",
+            llvm,
+            cuda,
+            cuda_reason,
+            llvm_ok,
+            available,
+        )
     return EngineReport(None, "no usable Mitsuba variant", llvm, cuda, cuda_reason, llvm_ok, available)
 
 
@@ -146,7 +169,6 @@ def set_variant(requested: str = "auto", spectral: bool = False) -> str:
 
     mitsuba_plugins.preload()  # every plugin from the package folder, none from the cwd or a scene's folder
     if report.variant.startswith("scalar") and requested in ("auto", None) and not _WARNED:
-        print(f"lenssim: warning: running the slow {report.variant} variant; {FAST_PATH_HINT}",
-              file=sys.stderr)
+        print(f"lenssim: warning: running the slow {report.variant} variant; {FAST_PATH_HINT}", file=sys.stderr)
         _WARNED = True
     return report.variant

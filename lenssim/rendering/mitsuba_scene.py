@@ -41,10 +41,19 @@ def _uv(scale):
 
 def _texture(tex: dict) -> dict:
     if tex["type"] == "checkerboard":
-        return {"type": "checkerboard", "color0": _spectrum(tex["color0"]), "color1": _spectrum(tex["color1"]),
-                "to_uv": _uv(tex["scale"])}
-    return {"type": "bitmap", "filename": tex["file"], "filter_type": tex["filter_type"], "raw": tex["raw"],
-            "to_uv": _uv(tex["scale"])}
+        return {
+            "type": "checkerboard",
+            "color0": _spectrum(tex["color0"]),
+            "color1": _spectrum(tex["color1"]),
+            "to_uv": _uv(tex["scale"]),
+        }
+    return {
+        "type": "bitmap",
+        "filename": tex["file"],
+        "filter_type": tex["filter_type"],
+        "raw": tex["raw"],
+        "to_uv": _uv(tex["scale"]),
+    }
 
 
 def bsdf_dict(mat: dict) -> dict:
@@ -71,8 +80,9 @@ def _transform(m: np.ndarray):
     return mi.ScalarTransform4f(m.tolist())
 
 
-def load_mesh(path: str, world_from_object: np.ndarray, source: str, key: str, face_normals=False,
-              bsdf=None, emitter=None):
+def load_mesh(
+    path: str, world_from_object: np.ndarray, source: str, key: str, face_normals=False, bsdf=None, emitter=None
+):
     """Read a mesh with trimesh and return an ``mi.Mesh`` in world coordinates."""
     import trimesh
 
@@ -85,15 +95,20 @@ def load_mesh(path: str, world_from_object: np.ndarray, source: str, key: str, f
     vertices = np.asarray(loaded.vertices, dtype=np.float64)
     faces = np.asarray(loaded.faces, dtype=np.int64)
     if faces.ndim != 2 or faces.shape[1] != 3 or faces.min() < 0 or faces.max() >= len(vertices):
-        raise ConfigError(source, key, f"mesh {path}: a face names a vertex that is not in the file "
-                                       f"({len(vertices)} vertices)")
+        raise ConfigError(
+            source, key, f"mesh {path}: a face names a vertex that is not in the file ({len(vertices)} vertices)"
+        )
     with np.errstate(all="ignore"):
         vertices = vertices @ world_from_object[:3, :3].T + world_from_object[:3, 3]
         finite = np.isfinite(vertices.astype(np.float32)).all(axis=1)
     if not finite.all():
         bad = int(np.argmin(finite))
-        raise ConfigError(source, key, f"mesh {path}: vertex {bad + 1} is not a finite position in float32 after "
-                                       f"the object's transform (got {loaded.vertices[bad].tolist()})")
+        raise ConfigError(
+            source,
+            key,
+            f"mesh {path}: vertex {bad + 1} is not a finite position in float32 after "
+            f"the object's transform (got {loaded.vertices[bad].tolist()})",
+        )
     faces = faces.astype(np.uint32)
     uv = None
     visual = getattr(loaded, "visual", None)
@@ -111,8 +126,14 @@ def load_mesh(path: str, world_from_object: np.ndarray, source: str, key: str, f
         props["bsdf"] = mi.load_dict(bsdf)
     if emitter is not None:
         props["emitter"] = mi.load_dict(emitter)
-    mesh = mi.Mesh(Path(path).stem, len(vertices), len(faces), props=props,
-                   has_vertex_normals=normals is not None, has_vertex_texcoords=uv is not None)
+    mesh = mi.Mesh(
+        Path(path).stem,
+        len(vertices),
+        len(faces),
+        props=props,
+        has_vertex_normals=normals is not None,
+        has_vertex_texcoords=uv is not None,
+    )
     params = mi.traverse(mesh)
     params["vertex_positions"] = mi.Float(vertices.astype(np.float32).ravel())
     params["faces"] = mi.UInt32(faces.ravel())
@@ -165,10 +186,14 @@ def light_entry(light: dict) -> dict:
     if kind == "point":
         return {"type": "point", "position": light["position"], "intensity": _emission(light["intensity"])}
     if kind == "spot":
-        out = {"type": "spot", "intensity": _emission(light["intensity"]),
-               "cutoff_angle": float(light["cutoff_angle_deg"]),
-               "to_world": mi.ScalarTransform4f().look_at(origin=light["position"], target=light["look_at"],
-                                                          up=light["up"])}
+        out = {
+            "type": "spot",
+            "intensity": _emission(light["intensity"]),
+            "cutoff_angle": float(light["cutoff_angle_deg"]),
+            "to_world": mi.ScalarTransform4f().look_at(
+                origin=light["position"], target=light["look_at"], up=light["up"]
+            ),
+        }
         if light["beam_width_deg"] is not None:
             out["beam_width"] = float(light["beam_width_deg"])
         return out
@@ -215,7 +240,7 @@ def _mitsuba_error_key(text: str) -> tuple[str | None, str]:
     if m:
         kind, index = m.group(1), m.group(2)
         key = {"object": f"objects[{index}]", "light": f"lights[{index}]"}.get(kind, "base")
-        one_line = one_line[m.end():]
+        one_line = one_line[m.end() :]
     one_line = re.sub(r"^\[[\w.]+:\d+\]\s*", "", one_line)
     if len(one_line) > 300:
         one_line = one_line[:297] + "..."

@@ -132,11 +132,15 @@ class _LenssimSensorMethods:
         from lenssim.lens.xp import dr_math
 
         backend = "cuda" if mi.variant().startswith("cuda") else "llvm"
-        self.lens_rays = {"lens": lens, "channel": int(channel), "K": np.asarray(camera.K, np.float64),
-                          "size": tuple(size) if size is not None else (camera.width, camera.height),
-                          "xp": dr_math(backend),
-                          "aperture_radius": camera.lens_radius_m or None,
-                          "object_distance": camera.focus_distance_m or math.inf}
+        self.lens_rays = {
+            "lens": lens,
+            "channel": int(channel),
+            "K": np.asarray(camera.K, np.float64),
+            "size": tuple(size) if size is not None else (camera.width, camera.height),
+            "xp": dr_math(backend),
+            "aperture_radius": camera.lens_radius_m or None,
+            "object_distance": camera.focus_distance_m or math.inf,
+        }
 
     def set_stop(self, stop_radius_m=None, stop_distance_m=None) -> None:
         """Mechanical vignetting, exactly: a circular stop of radius ``stop_radius_m`` at
@@ -160,8 +164,9 @@ class _LenssimSensorMethods:
 
         xp = dr_math("cuda" if mi.variant().startswith("cuda") else "llvm")
         xp.mod = types.SimpleNamespace(Float=mi.Float, UInt32=mi.UInt32)
-        self.lens_system = KernelLens(camera.lens_system, camera.width, camera.height, camera.K,
-                                      camera.pixel_pitch_m, xp)
+        self.lens_system = KernelLens(
+            camera.lens_system, camera.width, camera.height, camera.K, camera.pixel_pitch_m, xp
+        )
         self.lens_mode = kernel_mode(mi.variant())
 
     def set_readout(self, readout, camera) -> None:
@@ -228,10 +233,13 @@ class _LenssimSensorMethods:
         _, quaternions, centres = pose_table(motion, start, end, POSE_TABLE)
         scale = (POSE_TABLE - 1) / (end - start)
         self.motion = {
-            "q": _opaque_array(quaternions), "c": _opaque_array(centres), "t0": _opaque_float(start),
+            "q": _opaque_array(quaternions),
+            "c": _opaque_array(centres),
+            "t0": _opaque_float(start),
             # times in the kernel count from the window's start (float32 holds a late frame's
             # absolute time only to its ulp: 61 µs at 1000 s, more than a line delay)
-            "scale": _opaque_float(scale), "open_rel": _opaque_float(shutter.open_s - start),
+            "scale": _opaque_float(scale),
+            "open_rel": _opaque_float(shutter.open_s - start),
             "exposure": _opaque_float(shutter.exposure_s),
             "delay": _opaque_float(shutter.line_delay_s if shutter.kind == "rolling" else 0.0),
             "direction": shutter.direction,
@@ -277,9 +285,17 @@ class _LenssimSensorMethods:
         w, x, y, z = [p + a * (q - p) for p, q in zip(q0, q1, strict=True)]
         inv = dr.rsqrt(w * w + x * x + y * y + z * z)
         w, x, y, z = w * inv, x * inv, y * inv, z * inv
-        rot = mi.Matrix3f(1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
-                          2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
-                          2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y))
+        rot = mi.Matrix3f(
+            1 - 2 * (y * y + z * z),
+            2 * (x * y - z * w),
+            2 * (x * z + y * w),
+            2 * (x * y + z * w),
+            1 - 2 * (x * x + z * z),
+            2 * (y * z - x * w),
+            2 * (x * z - y * w),
+            2 * (y * z + x * w),
+            1 - 2 * (x * x + y * y),
+        )
         centre = mi.Point3f(*[p + a * (q - p) for p, q in zip(c0, c1, strict=True)])
         return rot, centre, m["t0"] + t_rel, factor
 
@@ -346,8 +362,9 @@ class _LenssimSensorMethods:
 
             lr = self.lens_rays
             x, y, z = warp.source_rays_dr(u, v, lr["K"], lr["size"], lr["lens"], lr["channel"], lr["xp"])
-            weight = vignetting_factor(x, y, z, u, v, lr["K"], lr["size"], lr["lens"], lr["xp"],
-                                       lr["aperture_radius"], lr["object_distance"])
+            weight = vignetting_factor(
+                x, y, z, u, v, lr["K"], lr["size"], lr["lens"], lr["xp"], lr["aperture_radius"], lr["object_distance"]
+            )
             if isinstance(z, float):
                 z = mi.Float(z)
             if self.model_code == 0:  # a pinhole takes the ray as it is (fisheye: up to 180° and beyond)
@@ -380,8 +397,9 @@ class _LenssimSensorMethods:
         ls = self.lens_system
         wavelengths, spectral_weight, hero = [], mi.Spectrum(1.0), None
         if mi.is_spectral:
-            wavelengths, spectral_weight = self.sample_wavelengths(dr.zeros(mi.SurfaceInteraction3f),
-                                                                   wavelength_sample, active)
+            wavelengths, spectral_weight = self.sample_wavelengths(
+                dr.zeros(mi.SurfaceInteraction3f), wavelength_sample, active
+            )
             hero = wavelengths[0]
         mode = self.lens_mode
         if mode == "rgb" and self.lens_all_channels:  # one scene ray weighted for all three channels
@@ -397,8 +415,11 @@ class _LenssimSensorMethods:
             weight = mi.Spectrum(*[w * slice_factor for w in channel_weights])
         elif mode == "rgb":  # the hero channel alone, weight 3 (lens_all_channels off: a benchmark's reference)
             three = factor * 3.0
-            weight = mi.Spectrum(dr.select(channel == 0, three, 0.0), dr.select(channel == 1, three, 0.0),
-                                 dr.select(channel == 2, three, 0.0))
+            weight = mi.Spectrum(
+                dr.select(channel == 0, three, 0.0),
+                dr.select(channel == 1, three, 0.0),
+                dr.select(channel == 2, three, 0.0),
+            )
         elif mode == "spectral":
             # the hero wavelength carries the sample; Mitsuba's film averages its wavelengths
             n = dr.size_v(mi.Spectrum)
@@ -422,8 +443,7 @@ class _LenssimSensorMethods:
         if mi.is_spectral:
             # the Endpoint's own sampling: it follows the film's sensor response (specfilm's
             # channels) when there is one, else the RGB-response distribution
-            wavelengths, weight = self.sample_wavelengths(dr.zeros(mi.SurfaceInteraction3f),
-                                                          wavelength_sample, active)
+            wavelengths, weight = self.sample_wavelengths(dr.zeros(mi.SurfaceInteraction3f), wavelength_sample, active)
         else:
             wavelengths, weight = [], mi.Spectrum(1.0)
         if not isinstance(factor, float) or factor != 1.0:
@@ -433,8 +453,7 @@ class _LenssimSensorMethods:
             ray.maxt = dr.select(slice_factor > 0.0, ray.maxt, 0.0)
         return ray, weight
 
-    def sample_ray_differential(self, time, wavelength_sample, position_sample, aperture_sample,
-                                active=True):
+    def sample_ray_differential(self, time, wavelength_sample, position_sample, aperture_sample, active=True):
         ray, weight = self.sample_ray(time, wavelength_sample, position_sample, aperture_sample, active)
         return mi.RayDifferential3f(ray), weight
 
@@ -453,8 +472,11 @@ def sensor_class():
     variant = mi.variant()
     cls = _CLASSES.get(variant)
     if cls is None:
-        methods = {k: v for k, v in vars(_LenssimSensorMethods).items()
-                   if not k.startswith("__") or k in ("__init__", "__doc__")}
+        methods = {
+            k: v
+            for k, v in vars(_LenssimSensorMethods).items()
+            if not k.startswith("__") or k in ("__init__", "__doc__")
+        }
         methods["_mitsuba_base"] = mi.Sensor
         cls = type("LenssimSensor", (mi.Sensor,), methods)
         _CLASSES[variant] = cls

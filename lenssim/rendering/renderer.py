@@ -36,8 +36,13 @@ def check_memory(width: int, height: int, channels: int, source: str = "<scene>"
     developed image and its numpy copy, ~4 float32 copies of (C + 2) per pixel in all.
     Samples do not add memory (one kernel runs them all; DESIGN.md).
     """
-    check_fits(width * height * (channels + 2) * 4 * 4, source, "camera.resolution",
-               f"the film of {width}×{height} px", "a smaller camera.resolution")
+    check_fits(
+        width * height * (channels + 2) * 4 * 4,
+        source,
+        "camera.resolution",
+        f"the film of {width}×{height} px",
+        "a smaller camera.resolution",
+    )
 
 
 #: Rays per block of :meth:`Renderer.depth_map` (≈ 0.1 GB of float64 temporaries per block).
@@ -81,21 +86,37 @@ def warn_if_rounded(source: str, kind: str, spp: int) -> None:
         _ROUNDING_SAID.add((kind, spp))
         logging.getLogger("lenssim").warning(
             f"{source}: render.sampler: {kind!r} takes {taken} samples per rendered pixel for the {spp} asked "
-            f"(the truth records both: render.spp, render.samples_per_pixel_taken)")
+            f"(the truth records both: render.spp, render.samples_per_pixel_taken)"
+        )
 
 
 def film_dict(width: int, height: int, responses=None) -> dict:
     """The film: ``hdrfilm`` (RGB radiance), or ``specfilm`` with one channel per spectral
     ``responses`` entry ((wavelengths nm, values) pairs), e.g. a sensor's QE·T_k·λ/(hc)."""
     if responses:
-        film = {"type": "specfilm", "width": int(width), "height": int(height), "rfilter": {"type": "box"},
-                "component_format": "float32"}
+        film = {
+            "type": "specfilm",
+            "width": int(width),
+            "height": int(height),
+            "rfilter": {"type": "box"},
+            "component_format": "float32",
+        }
         for i, (wl, values) in enumerate(responses):
-            film[f"ch{i}"] = {"type": "irregular", "wavelengths": ",".join(f"{w:.6f}" for w in wl),
-                              "values": ",".join(f"{v:.9e}" for v in values)}
+            film[f"ch{i}"] = {
+                "type": "irregular",
+                "wavelengths": ",".join(f"{w:.6f}" for w in wl),
+                "values": ",".join(f"{v:.9e}" for v in values),
+            }
         return film
-    return {"type": "hdrfilm", "width": int(width), "height": int(height), "rfilter": {"type": "box"},
-            "pixel_format": "rgb", "component_format": "float32", "sample_border": False}
+    return {
+        "type": "hdrfilm",
+        "width": int(width),
+        "height": int(height),
+        "rfilter": {"type": "box"},
+        "pixel_format": "rgb",
+        "component_format": "float32",
+        "sample_border": False,
+    }
 
 
 def sensor_responses(scene):
@@ -164,9 +185,19 @@ class Renderer:
         from lenssim.rendering import scene_values
 
         r = scene.render
-        return json.dumps({**scene_values.structure(scene), "base": str(scene.base),
-                           "integrator": r.integrator, "max_depth": r.max_depth, "variant": r.variant,
-                           "spectral": r.spectral, "sampler": r.sampler}, sort_keys=True, default=str)
+        return json.dumps(
+            {
+                **scene_values.structure(scene),
+                "base": str(scene.base),
+                "integrator": r.integrator,
+                "max_depth": r.max_depth,
+                "variant": r.variant,
+                "spectral": r.spectral,
+                "sampler": r.sampler,
+            },
+            sort_keys=True,
+            default=str,
+        )
 
     def accepts(self, scene) -> bool:
         """True when ``scene`` can be rendered by this Renderer without reloading."""
@@ -202,20 +233,27 @@ class Renderer:
         warn_if_rounded(scene.source, resolve_sampler(scene.render.sampler, spp), spp)
         responses = sensor_responses(scene)
         resp_key = None if responses is None else hash(tuple(float(v) for _, vals in responses for v in vals[::7]))
-        key = (camera.width, camera.height, resolve_sampler(scene.render.sampler, spp), resp_key,
-               raygen.is_moving(camera))
+        key = (
+            camera.width,
+            camera.height,
+            resolve_sampler(scene.render.sampler, spp),
+            resp_key,
+            raygen.is_moving(camera),
+        )
         sensor = self._sensors.get(key)
         if sensor is None:
             check_memory(camera.width, camera.height, 3 if responses is None else len(responses), scene.source)
-            sensor = raygen.make_sensor(camera, film_dict(camera.width, camera.height, responses),
-                                        sampler_dict(scene.render.sampler, spp))
+            sensor = raygen.make_sensor(
+                camera, film_dict(camera.width, camera.height, responses), sampler_dict(scene.render.sampler, spp)
+            )
             self._sensors[key] = sensor
         else:
             sensor.set_camera(camera)
         return sensor
 
-    def render_radiance(self, camera, spp: int, seed: int, lens_rays=None, device: bool = False, stop=None,
-                        scene=None, readout=None):
+    def render_radiance(
+        self, camera, spp: int, seed: int, lens_rays=None, device: bool = False, stop=None, scene=None, readout=None
+    ):
         """The radiance image for ``camera``: (H, W, C) float32 numpy array.
 
         Ideal (no lens effects) unless ``lens_rays = (lens, channel)`` asks for the ray-space
@@ -241,8 +279,7 @@ class Renderer:
         taken = 0
         for i, n in enumerate(passes):
             pass_seed = (seed + i * 2**30) % 2**31
-            img = mi.render(self.mi_scene, sensor=sensor, integrator=self.integrator, spp=int(n),
-                            seed=int(pass_seed))
+            img = mi.render(self.mi_scene, sensor=sensor, integrator=self.integrator, spp=int(n), seed=int(pass_seed))
             taken += int(sensor.sampler().sample_count())
             if len(passes) == 1:
                 acc = img
@@ -304,20 +341,31 @@ class Renderer:
         rt = camera.rotation.T
         o_w = o_cam @ rt.T + camera.centre
         d_w = d_cam @ rt.T
-        ray = mi.Ray3f(mi.Point3f(*[mi.Float(c.astype(np.float32)) for c in o_w.T]),
-                       mi.Vector3f(*[mi.Float(c.astype(np.float32)) for c in d_w.T]))
+        ray = mi.Ray3f(
+            mi.Point3f(*[mi.Float(c.astype(np.float32)) for c in o_w.T]),
+            mi.Vector3f(*[mi.Float(c.astype(np.float32)) for c in d_w.T]),
+        )
         si = self.mi_scene.ray_intersect(ray)
         t = np.array(dr.select(si.is_valid(), si.t, dr.inf), dtype=np.float64)
         z = t * d_cam[:, 2]
         return z.astype(np.float32)
 
-    def run_info(self, spp: int, seed: int, sampler: str, samples_taken: int, n_channels: int,
-                 wall_time_s: float | None) -> RunInfo:
+    def run_info(
+        self, spp: int, seed: int, sampler: str, samples_taken: int, n_channels: int, wall_time_s: float | None
+    ) -> RunInfo:
         """The truth's ``render`` entry for a frame this Renderer made (its variant and the
         Mitsuba and Dr.Jit versions filled in)."""
         import drjit
         import mitsuba as mi
 
-        return RunInfo(variant=self.variant, spp=int(spp), seed=int(seed), sampler=sampler,
-                       samples_per_pixel_taken=int(samples_taken), n_channels=int(n_channels),
-                       mitsuba_version=mi.MI_VERSION, drjit_version=drjit.__version__, wall_time_s=wall_time_s)
+        return RunInfo(
+            variant=self.variant,
+            spp=int(spp),
+            seed=int(seed),
+            sampler=sampler,
+            samples_per_pixel_taken=int(samples_taken),
+            n_channels=int(n_channels),
+            mitsuba_version=mi.MI_VERSION,
+            drjit_version=drjit.__version__,
+            wall_time_s=wall_time_s,
+        )

@@ -36,9 +36,13 @@ TEXTURE_KEYS = frozenset({"color0", "color1"})
 EMITTER_KEYS = frozenset({"radiance"})
 #: per light type; a point light's position and a directional light's direction are plain
 #: parameters (a spot light's or an envmap's frame is recomputed inexactly, see the module doc)
-LIGHT_KEYS = {"constant": frozenset({"radiance"}), "point": frozenset({"intensity", "position"}),
-              "spot": frozenset({"intensity"}), "directional": frozenset({"irradiance", "direction"}),
-              "envmap": frozenset()}
+LIGHT_KEYS = {
+    "constant": frozenset({"radiance"}),
+    "point": frozenset({"intensity", "position"}),
+    "spot": frozenset({"intensity"}),
+    "directional": frozenset({"irradiance", "direction"}),
+    "envmap": frozenset(),
+}
 #: emitted quantities: a grey or an RGB value both become an RGB emitter spectrum
 EMISSION_KEYS = frozenset({"radiance", "intensity", "irradiance"})
 
@@ -47,8 +51,11 @@ def _shape_of(value):
     """A number → "<num>", a list of n numbers → "<vecn>"; anything else is not updatable (None)."""
     if isinstance(value, numbers.Real) and not isinstance(value, bool):
         return "<num>"
-    if isinstance(value, (list, tuple)) and value and all(
-            isinstance(v, numbers.Real) and not isinstance(v, bool) for v in value):
+    if (
+        isinstance(value, (list, tuple))
+        and value
+        and all(isinstance(v, numbers.Real) and not isinstance(v, bool) for v in value)
+    ):
         return f"<vec{len(value)}>"
     return None
 
@@ -76,8 +83,10 @@ def _object(obj: dict) -> dict:
 
 def structure(scene) -> dict:
     """The scene's objects and lights with their updatable values replaced by their shape."""
-    return {"objects": [_object(o) for o in scene.objects],
-            "lights": [_masked(light, LIGHT_KEYS.get(light["type"], frozenset())) for light in scene.lights]}
+    return {
+        "objects": [_object(o) for o in scene.objects],
+        "lights": [_masked(light, LIGHT_KEYS.get(light["type"], frozenset())) for light in scene.lights],
+    }
 
 
 def _plain(value):

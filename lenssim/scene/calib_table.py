@@ -57,8 +57,9 @@ TARGET_FIELDS = {
 POSE_FIELDS = {
     "max_tilt_deg": F("float", 45.0, "tilt bound about both board axes", "deg", min=0.0, max=80.0),
     "max_roll_deg": F("float", 20.0, "in-plane rotation bound", "deg", min=0.0, max=180.0),
-    "distance_m": F("vec2", None, "[near, far] camera–board distance (default from the board's size)", "m",
-                    **POS, max=1e12),
+    "distance_m": F(
+        "vec2", None, "[near, far] camera–board distance (default from the board's size)", "m", **POS, max=1e12
+    ),
     "margin_px": F("float", 20.0, "free pixels around the target", "px", min=0.0, max=1e5),
     "partial_fraction": F("float", 0.0, "share of views with the target partly outside", min=0.0, max=1.0),
     "coverage_cells": F("ivec2", [8, 6], "[nx, ny] cells of the coverage map", min=1, max=1000),
@@ -66,19 +67,28 @@ POSE_FIELDS = {
 RIG_FIELDS = {
     "name": F("str", None, "a label"),
     "position_m": F("vec3", [0.0, 0.0, 0.0], "centre in camera 0's frame", "m", min=-1e12, max=1e12),
-    "rotation_deg": F("vec3", [0.0, 0.0, 0.0], "x-y-z Euler angles, camera 0 → this camera", "deg",
-                      min=-3600.0, max=3600.0),
-    "set": F("table", {}, "scene keys for this camera, e.g. { \"camera.fx_px\" = 1000.0 }"),
+    "rotation_deg": F(
+        "vec3", [0.0, 0.0, 0.0], "x-y-z Euler angles, camera 0 → this camera", "deg", min=-3600.0, max=3600.0
+    ),
+    "set": F("table", {}, 'scene keys for this camera, e.g. { "camera.fx_px" = 1000.0 }'),
 }
 
 #: The flag that gives each value, by (section, key); section "" is [calib] itself.
-FLAGS = {("", "views"): "--views", ("", "seed"): "--seed", ("", "exr"): "--no-exr",
-         ("target", "type"): "--target",
-         ("target", "cols"): "--pattern-size", ("target", "rows"): "--pattern-size",
-         ("target", "square_mm"): "--square-mm", ("target", "bend_mm"): "--bend-mm",
-         ("target", "wave_mm"): "--wave-mm", ("poses", "max_tilt_deg"): "--max-tilt-deg",
-         ("poses", "distance_m"): "--distance-m", ("poses", "margin_px"): "--margin-px",
-         ("poses", "partial_fraction"): "--partial"}
+FLAGS = {
+    ("", "views"): "--views",
+    ("", "seed"): "--seed",
+    ("", "exr"): "--no-exr",
+    ("target", "type"): "--target",
+    ("target", "cols"): "--pattern-size",
+    ("target", "rows"): "--pattern-size",
+    ("target", "square_mm"): "--square-mm",
+    ("target", "bend_mm"): "--bend-mm",
+    ("target", "wave_mm"): "--wave-mm",
+    ("poses", "max_tilt_deg"): "--max-tilt-deg",
+    ("poses", "distance_m"): "--distance-m",
+    ("poses", "margin_px"): "--margin-px",
+    ("poses", "partial_fraction"): "--partial",
+}
 _SECTION_FIELDS = {"": CALIB_FIELDS, "target": TARGET_FIELDS, "poses": POSE_FIELDS}
 
 
@@ -136,8 +146,15 @@ def calib_settings(source: str, calib: dict, flags: dict | None = None) -> Calib
         raise where.error("poses", "distance_m", f"needs near <= far (got {near_far})")
     from lenssim.motion.handheld import handheld_options
 
-    return CalibSettings(views=top["views"], seed=top["seed"], exr=top["exr"], target=target, poses=poses,
-                         rig=_rig_tables(source, top["rig"]), motion=handheld_options(source, top["motion"]))
+    return CalibSettings(
+        views=top["views"],
+        seed=top["seed"],
+        exr=top["exr"],
+        target=target,
+        poses=poses,
+        rig=_rig_tables(source, top["rig"]),
+        motion=handheld_options(source, top["motion"]),
+    )
 
 
 def _check_target(t: dict, where: _Where) -> None:
@@ -148,8 +165,11 @@ def _check_target(t: dict, where: _Where) -> None:
     if t["radius_mm"] is not None:
         spacing = t["square_mm"] * (2**0.5 if t["type"] == "acircles" else 1.0)
         if not t["radius_mm"] < 0.5 * spacing:
-            raise where.error("target", "radius_mm", f"must be less than half the circle spacing "
-                                                     f"({0.5 * spacing:g} mm; got {t['radius_mm']:g})")
+            raise where.error(
+                "target",
+                "radius_mm",
+                f"must be less than half the circle spacing ({0.5 * spacing:g} mm; got {t['radius_mm']:g})",
+            )
     if t["type"] == "charuco":
         _check_charuco(t, where)
 
@@ -165,18 +185,30 @@ def _check_charuco(t: dict, where: _Where) -> None:
     if t["dictionary"] not in names:
         from lenssim.base.schema import suggest
 
-        raise where.error("target", "dictionary", f"unknown ArUco dictionary {t['dictionary']!r}"
-                                                  f"{suggest(t['dictionary'], names)}; e.g. DICT_4X4_50, DICT_5X5_100")
+        raise where.error(
+            "target",
+            "dictionary",
+            f"unknown ArUco dictionary {t['dictionary']!r}"
+            f"{suggest(t['dictionary'], names)}; e.g. DICT_4X4_50, DICT_5X5_100",
+        )
     d = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, t["dictionary"]))
     markers = t["cols"] * t["rows"] // 2
     if markers > d.bytesList.shape[0]:
-        raise where.error("target", "cols", f"a {t['cols']}×{t['rows']} charuco board needs {markers} markers; "
-                                            f"{t['dictionary']} has {d.bytesList.shape[0]} "
-                                            f"(choose a larger dictionary)")
+        raise where.error(
+            "target",
+            "cols",
+            f"a {t['cols']}×{t['rows']} charuco board needs {markers} markers; "
+            f"{t['dictionary']} has {d.bytesList.shape[0]} "
+            f"(choose a larger dictionary)",
+        )
     if not d.markerSize + 2 < t["bits_per_square"]:
-        raise where.error("target", "bits_per_square", f"must exceed the marker's {d.markerSize + 2} bits "
-                                                       f"({t['dictionary']}: {d.markerSize} + a 1-bit border; got "
-                                                       f"{t['bits_per_square']})")
+        raise where.error(
+            "target",
+            "bits_per_square",
+            f"must exceed the marker's {d.markerSize + 2} bits "
+            f"({t['dictionary']}: {d.markerSize} + a 1-bit border; got "
+            f"{t['bits_per_square']})",
+        )
 
 
 def _rig_tables(source: str, rig) -> list[dict]:

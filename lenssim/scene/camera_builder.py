@@ -44,8 +44,11 @@ def _pose(source, c, prefix: str = "camera.") -> tuple[np.ndarray, np.ndarray]:
     by_look = c["position"] is not None or c["look_at"] is not None
     by_rt = c["rotation"] is not None or c["translation"] is not None
     if by_look and by_rt:
-        raise ConfigError(source, f"{prefix}rotation",
-                          "give the pose either by position/look_at/up or by rotation/translation, not both")
+        raise ConfigError(
+            source,
+            f"{prefix}rotation",
+            "give the pose either by position/look_at/up or by rotation/translation, not both",
+        )
     if by_rt:
         if c["rotation"] is None or c["translation"] is None:
             raise ConfigError(source, f"{prefix}rotation", "rotation and translation go together")
@@ -55,8 +58,9 @@ def _pose(source, c, prefix: str = "camera.") -> tuple[np.ndarray, np.ndarray]:
             raise ConfigError(source, f"{prefix}rotation", str(exc)) from None
         return r, np.asarray(c["translation"], np.float64)
     if c["position"] is None or c["look_at"] is None:
-        raise ConfigError(source, f"{prefix}position",
-                          "the pose is required: position + look_at (+ up), or rotation + translation")
+        raise ConfigError(
+            source, f"{prefix}position", "the pose is required: position + look_at (+ up), or rotation + translation"
+        )
     try:
         r = frames.rotation_look_at(c["position"], c["look_at"], c["up"])
     except frames.LookAtError as exc:
@@ -76,7 +80,7 @@ def build_camera(source: str, c: dict, base_dir: Path = Path(".")) -> Camera:
     if model == "lens":
         return _lens_camera(source, c, base_dir, pitch, rotation, translation)
     if c["lens_file"] is not None:
-        raise ConfigError(source, "camera.lens_file", f"needs camera.model = \"lens\" (model is {model!r})")
+        raise ConfigError(source, "camera.lens_file", f'needs camera.model = "lens" (model is {model!r})')
     direct_k = c["fx_px"] is not None or c["fy_px"] is not None
     if c["fy_px"] is not None and c["fx_px"] is None:
         raise ConfigError(source, "camera.fy_px", "needs fx_px too")
@@ -88,8 +92,12 @@ def build_camera(source: str, c: dict, base_dir: Path = Path(".")) -> Camera:
     cx = c["cx_px"] if c["cx_px"] is not None else cx
     cy = c["cy_px"] if c["cy_px"] is not None else cy
     if direct_k and pitch is not None:
-        raise ConfigError(source, "camera.fx_px", "K given directly: leave out pixel_pitch_um / sensor_width_mm "
-                                                  "(the pitch follows from the focal length and fx)")
+        raise ConfigError(
+            source,
+            "camera.fx_px",
+            "K given directly: leave out pixel_pitch_um / sensor_width_mm "
+            "(the pitch follows from the focal length and fx)",
+        )
 
     def need(key, why):
         if c[key] is None:
@@ -108,9 +116,11 @@ def build_camera(source: str, c: dict, base_dir: Path = Path(".")) -> Camera:
         f = need("focal_length_mm", "for the thin lens") * 1e-3
         focus = need("focus_distance_m", "for the thin lens")
         if focus <= f:
-            raise ConfigError(source, "camera.focus_distance_m",
-                              f"must be greater than the focal length ({f:g} m): "
-                              f"nothing closer can be focused (got {focus:g})")
+            raise ConfigError(
+                source,
+                "camera.focus_distance_m",
+                f"must be greater than the focal length ({f:g} m): nothing closer can be focused (got {focus:g})",
+            )
         if f_number is None and aperture is None:
             raise ConfigError(source, "camera.f_number", "is required for the thin lens (or aperture_diameter_mm)")
         aperture = aperture if aperture is not None else f / f_number
@@ -143,11 +153,23 @@ def build_camera(source: str, c: dict, base_dir: Path = Path(".")) -> Camera:
                 raise ConfigError(source, "camera.magnification", "needs pixel_pitch_um or sensor_width_mm")
             affine_scale = (c["magnification"] / pitch[0], c["magnification"] / pitch[1])
         else:
-            raise ConfigError(source, "camera.view_width_m",
-                              "is required for the orthographic model (or magnification)")
+            raise ConfigError(
+                source, "camera.view_width_m", "is required for the orthographic model (or magnification)"
+            )
         K = intrinsics_matrix(affine_scale[0], affine_scale[1], cx, cy, c["skew_px"])
-        return Camera(model, width, height, K, rotation, translation, focal_length_m=f, pixel_pitch_m=pitch,
-                      f_number=f_number, aperture_diameter_m=aperture, affine_scale=affine_scale)
+        return Camera(
+            model,
+            width,
+            height,
+            K,
+            rotation,
+            translation,
+            focal_length_m=f,
+            pixel_pitch_m=pitch,
+            f_number=f_number,
+            aperture_diameter_m=aperture,
+            affine_scale=affine_scale,
+        )
 
     # perspective-like K (pinhole, thin lens, weak perspective)
     if direct_k:
@@ -163,20 +185,36 @@ def build_camera(source: str, c: dict, base_dir: Path = Path(".")) -> Camera:
         fx, fy = sensor_distance / pitch[0], sensor_distance / pitch[1]
         lo, hi = FOCAL_PX["min"], FOCAL_PX["max"]
         if not (lo <= fx <= hi and lo <= fy <= hi):
-            raise ConfigError(source, "camera.focal_length_mm", f"over the pixel pitch gives fx = {fx:g} px, fy = "
-                                                                f"{fy:g} px; allowed: {lo:g} .. {hi:g} px")
+            raise ConfigError(
+                source,
+                "camera.focal_length_mm",
+                f"over the pixel pitch gives fx = {fx:g} px, fy = {fy:g} px; allowed: {lo:g} .. {hi:g} px",
+            )
     K = intrinsics_matrix(fx, fy, cx, cy, c["skew_px"])
     if model == "weak_perspective":
         reference_depth = need("reference_depth_m", "for weak perspective (Z0, the reference depth)")
         affine_scale = (fx / reference_depth, fy / reference_depth)
     elif c["reference_depth_m"] is not None:
         raise ConfigError(source, "camera.reference_depth_m", f"only applies to weak_perspective (model is {model!r})")
-    return Camera(model, width, height, K, rotation, translation, focal_length_m=f, pixel_pitch_m=pitch,
-                  f_number=f_number, aperture_diameter_m=aperture if model == "thinlens" or aperture else aperture,
-                  focus_distance_m=focus if model == "thinlens" else None,
-                  sensor_distance_m=sensor_distance, aperture_blades=c["aperture_blades"],
-                  aperture_rotation_rad=math.radians(c["aperture_rotation_deg"]),
-                  reference_depth_m=reference_depth, affine_scale=affine_scale, pinhole_diameter_m=pinhole)
+    return Camera(
+        model,
+        width,
+        height,
+        K,
+        rotation,
+        translation,
+        focal_length_m=f,
+        pixel_pitch_m=pitch,
+        f_number=f_number,
+        aperture_diameter_m=aperture if model == "thinlens" or aperture else aperture,
+        focus_distance_m=focus if model == "thinlens" else None,
+        sensor_distance_m=sensor_distance,
+        aperture_blades=c["aperture_blades"],
+        aperture_rotation_rad=math.radians(c["aperture_rotation_deg"]),
+        reference_depth_m=reference_depth,
+        affine_scale=affine_scale,
+        pinhole_diameter_m=pinhole,
+    )
 
 
 def _pinhole_diameter(source, c, model, sensor_distance) -> float:
@@ -189,12 +227,19 @@ def _pinhole_diameter(source, c, model, sensor_distance) -> float:
     if not math.isfinite(d_mm):
         raise ConfigError(source, "camera.pinhole_diameter_mm", f"must be a finite number of mm (got {d_mm})")
     if model != "pinhole":
-        raise ConfigError(source, "camera.pinhole_diameter_mm", f"only applies to the pinhole model (model is "
-                                                                f"{model!r}; a lens's opening is f_number or "
-                                                                "aperture_diameter_mm)")
+        raise ConfigError(
+            source,
+            "camera.pinhole_diameter_mm",
+            f"only applies to the pinhole model (model is "
+            f"{model!r}; a lens's opening is f_number or "
+            "aperture_diameter_mm)",
+        )
     if sensor_distance is None:
-        raise ConfigError(source, "camera.pinhole_diameter_mm", "needs focal_length_mm (the pinhole-to-sensor "
-                                                                "distance z'), also when K is given by fx_px")
+        raise ConfigError(
+            source,
+            "camera.pinhole_diameter_mm",
+            "needs focal_length_mm (the pinhole-to-sensor distance z'), also when K is given by fx_px",
+        )
     return d_mm * 1e-3
 
 
@@ -208,10 +253,12 @@ def _with_motion(source, raw_camera, camera, sensor, raw_sensor, base_dir):
 
     given = raw_sensor.get("exposure_ms") if isinstance(raw_sensor, dict) else None
     if shutter_table is None:
-        raise ConfigError(source, "camera.shutter", "is required with camera.motion (the exposure: type and "
-                                                    "exposure_ms)")
-    shutter = shutter_from_dict(source, shutter_table, camera.width, camera.height,
-                                None if given is None else float(given))
+        raise ConfigError(
+            source, "camera.shutter", "is required with camera.motion (the exposure: type and exposure_ms)"
+        )
+    shutter = shutter_from_dict(
+        source, shutter_table, camera.width, camera.height, None if given is None else float(given)
+    )
     if sensor is not None and given is None:
         sensor = dataclasses.replace(sensor, exposure_s=shutter.exposure_s)
     motion = None
@@ -229,8 +276,11 @@ def _lens_camera(source, c, base_dir, pitch, rotation, translation) -> Camera:
     suffixes = tuple(READERS)
 
     if c["lens_file"] is None:
-        raise ConfigError(source, "camera.lens_file", "is required for model 'lens' (a prescription: "
-                                                      f"{', '.join(suffixes)}; see lenses/README.md)")
+        raise ConfigError(
+            source,
+            "camera.lens_file",
+            f"is required for model 'lens' (a prescription: {', '.join(suffixes)}; see lenses/README.md)",
+        )
     width, height = c["resolution"]
     path = resolve_file(source, "camera.lens_file", c["lens_file"], base_dir, suffixes)
     cx, cy = centred_principal_point(width, height)

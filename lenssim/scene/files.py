@@ -39,8 +39,9 @@ def check_spectrum(source, key, value, base_dir):
         return value
     kind = value.get("type")
     if not isinstance(kind, str) or kind not in TEXTURE_FIELDS:
-        raise ConfigError(source, f"{key}.type",
-                          f"must be one of {', '.join(map(repr, TEXTURE_FIELDS))} (got {kind!r})")
+        raise ConfigError(
+            source, f"{key}.type", f"must be one of {', '.join(map(repr, TEXTURE_FIELDS))} (got {kind!r})"
+        )
     tex = check_table(source, f"{key}.", value, TEXTURE_FIELDS[kind])
     for k in ("color0", "color1"):
         if k in tex and isinstance(tex[k], dict):

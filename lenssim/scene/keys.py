@@ -45,10 +45,12 @@ TOP_FIELDS = {
 }
 
 TRUTH_FIELDS = {
-    "directions": F("any", [], "world directions [[x, y, z], ...] whose vanishing points the truth gives "
-                               "(besides the world axes)"),
-    "ground_normal": F("vec3", [0.0, 1.0, 0.0], "normal of the ground plane whose vanishing line is the "
-                                                "truth's horizon (world)"),
+    "directions": F(
+        "any", [], "world directions [[x, y, z], ...] whose vanishing points the truth gives (besides the world axes)"
+    ),
+    "ground_normal": F(
+        "vec3", [0.0, 1.0, 0.0], "normal of the ground plane whose vanishing line is the truth's horizon (world)"
+    ),
 }
 
 #: Image files a render can write (the JSON truth is always written).
@@ -62,28 +64,55 @@ INTEGRATORS = {"path": ("max_depth",), "direct": (), "volpath": ("max_depth",)}
 
 RENDER_FIELDS = {
     "spp": F("int", 16, "samples per pixel", min=1, max=1 << 20),
-    "sub_frames": F("int", 8, "moving objects: the exposure is rendered as this many sub-frames (the blur "
-                    "converges as 1/N²)", min=1, max=4096),
+    "sub_frames": F(
+        "int",
+        8,
+        "moving objects: the exposure is rendered as this many sub-frames (the blur converges as 1/N²)",
+        min=1,
+        max=4096,
+    ),
     "seed": F("int", 0, "sampler seed", min=0, max=2**31 - 1),
     "variant": F("str", "auto", "Mitsuba variant or 'auto'"),
-    "integrator": F("str", "path", "path: paths up to max_depth; direct: direct illumination only (no "
-                    "max_depth); volpath: paths through participating media", choices=tuple(INTEGRATORS)),
+    "integrator": F(
+        "str",
+        "path",
+        "path: paths up to max_depth; direct: direct illumination only (no "
+        "max_depth); volpath: paths through participating media",
+        choices=tuple(INTEGRATORS),
+    ),
     "max_depth": F("int", 8, "path length limit (-1: unlimited); path and volpath only", min=-1),
-    "sampler": F("str", "auto", "auto: stratified when spp is a perfect square, else independent; Mitsuba "
-                 "rounds the count up: stratified to a square, ldsampler to a power of 4 (at least 4), "
-                 "orthogonal to a prime's square, multijitter to a·⌈n/a⌉ with a = ⌊√n⌋ (lenssim warns; the "
-                 "truth records the samples taken)",
-                 choices=("auto", "stratified", "independent", "multijitter", "orthogonal", "ldsampler")),
+    "sampler": F(
+        "str",
+        "auto",
+        "auto: stratified when spp is a perfect square, else independent; Mitsuba "
+        "rounds the count up: stratified to a square, ldsampler to a power of 4 (at least 4), "
+        "orthogonal to a prime's square, multijitter to a·⌈n/a⌉ with a = ⌊√n⌋ (lenssim warns; the "
+        "truth records the samples taken)",
+        choices=("auto", "stratified", "independent", "multijitter", "orthogonal", "ldsampler"),
+    ),
     "depth_map": F("bool", False, "also write a depth channel (metres along +z)"),
     "spectral": F("bool", False, "use a spectral variant"),
-    "outputs": F("str_list", ("exr", "png"), "image files written next to the .json truth: the linear "
-                 "EXR and/or the 8-bit sRGB PNG preview", choices=OUTPUT_FORMATS),
-    "exr_compression": F("str", "zip", "lossless EXR codec; zip is read by every EXR reader; zstd and htj2k "
-                         "(faster, smaller) only by OpenEXR >= 3.4 (not Mitsuba 3.9's Bitmap); none is "
-                         "fastest to write, largest", choices=EXR_COMPRESSIONS),
-    "exr_zip_level": F("int", DEFAULT_ZIP_LEVEL, "deflate level of the zip and zips codecs: 0 fastest … 9 "
-                       "smallest, the same pixels (4: OpenEXR's default)", min=ZIP_LEVELS.start,
-                       max=ZIP_LEVELS.stop - 1),
+    "outputs": F(
+        "str_list",
+        ("exr", "png"),
+        "image files written next to the .json truth: the linear EXR and/or the 8-bit sRGB PNG preview",
+        choices=OUTPUT_FORMATS,
+    ),
+    "exr_compression": F(
+        "str",
+        "zip",
+        "lossless EXR codec; zip is read by every EXR reader; zstd and htj2k "
+        "(faster, smaller) only by OpenEXR >= 3.4 (not Mitsuba 3.9's Bitmap); none is "
+        "fastest to write, largest",
+        choices=EXR_COMPRESSIONS,
+    ),
+    "exr_zip_level": F(
+        "int",
+        DEFAULT_ZIP_LEVEL,
+        "deflate level of the zip and zips codecs: 0 fastest … 9 smallest, the same pixels (4: OpenEXR's default)",
+        min=ZIP_LEVELS.start,
+        max=ZIP_LEVELS.stop - 1,
+    ),
 }
 
 CAMERA_FIELDS = {
@@ -108,20 +137,38 @@ CAMERA_FIELDS = {
     "aperture_diameter_mm": F("float", None, "A (instead of f_number)", "mm", **POS, max=1e6),
     "focus_distance_m": F("float", None, "distance of the in-focus plane (camera z)", "m", **POS, max=MAX_COORD_M),
     "aperture_blades": F("int", 0, "0: circular; N >= 3: regular N-gon", min=0, max=64),
-    "pinhole_diameter_mm": F("float", 0.0, "model \"pinhole\": diameter d of the opening (0: the ideal "
-                             "pinhole); each ray leaves a random point of it; needs focal_length_mm (the "
-                             "pinhole-to-sensor distance z'); without f_number the sensor's N is z'/d", "mm",
-                             min=0.0, max=1e6),
-    "lens_file": F("str", None, "model \"lens\": the prescription (.toml, .dat, .zmx; lenses/README.md), "
-                   "relative to the scene file"),
-    "wavelengths_nm": F("vec3", [610.0, 550.0, 465.0], "model \"lens\": the R, G, B wavelengths the lens is "
-                        "traced at in RGB variants (G: focus and K)", "nm", min=300.0, max=2500.0),
+    "pinhole_diameter_mm": F(
+        "float",
+        0.0,
+        'model "pinhole": diameter d of the opening (0: the ideal '
+        "pinhole); each ray leaves a random point of it; needs focal_length_mm (the "
+        "pinhole-to-sensor distance z'); without f_number the sensor's N is z'/d",
+        "mm",
+        min=0.0,
+        max=1e6,
+    ),
+    "lens_file": F(
+        "str", None, 'model "lens": the prescription (.toml, .dat, .zmx; lenses/README.md), relative to the scene file'
+    ),
+    "wavelengths_nm": F(
+        "vec3",
+        [610.0, 550.0, 465.0],
+        'model "lens": the R, G, B wavelengths the lens is traced at in RGB variants (G: focus and K)',
+        "nm",
+        min=300.0,
+        max=2500.0,
+    ),
     "aperture_rotation_deg": F("float", 0.0, "rotation of the aperture polygon", "deg"),
     "reference_depth_m": F("float", None, "Z0 of weak perspective", "m", **SIZE),
-    "motion": F("table", None, "a moving camera: constant velocity, keyframes or a trajectory file "
-                "([camera.motion]; needs [camera.shutter])", fields=MOTION_FIELDS),
-    "shutter": F("table", None, "when the pixels collect light: global or rolling ([camera.shutter])",
-                 fields=SHUTTER_FIELDS),
+    "motion": F(
+        "table",
+        None,
+        "a moving camera: constant velocity, keyframes or a trajectory file ([camera.motion]; needs [camera.shutter])",
+        fields=MOTION_FIELDS,
+    ),
+    "shutter": F(
+        "table", None, "when the pixels collect light: global or rolling ([camera.shutter])", fields=SHUTTER_FIELDS
+    ),
     "magnification": F("float", None, "orthographic image size / object size", **POS, max=1e6),
     "view_width_m": F("float", None, "orthographic: world width seen across the image", "m", **SIZE),
 }
@@ -136,8 +183,15 @@ OBJECT_FIELDS = {
     "p0": F("vec3", None, "cylinder start", "m", **COORD),
     "p1": F("vec3", None, "cylinder end", "m", **COORD),
     "position": F("vec3", None, "translation", "m", **COORD),
-    "velocity_m_s": F("vec3", None, "moves the object at this velocity (world frame, from its position at t = 0; "
-                      "needs [camera.shutter], rendered as render.sub_frames sub-frames)", "m/s", min=-1e6, max=1e6),
+    "velocity_m_s": F(
+        "vec3",
+        None,
+        "moves the object at this velocity (world frame, from its position at t = 0; "
+        "needs [camera.shutter], rendered as render.sub_frames sub-frames)",
+        "m/s",
+        min=-1e6,
+        max=1e6,
+    ),
     "rotation_deg": F("vec3", None, "rotation about x, then y, then z", "deg"),
     "scale": F("float_or_vec3", None, "scale (unit shapes: cube [-1,1]³, rectangle/disk of half-size 1)"),
     "flip_normals": F("bool", False),
@@ -149,44 +203,78 @@ OBJECT_FIELDS = {
 SPEC = dict(min=0.0)
 MATERIAL_FIELDS = {
     "diffuse": {"reflectance": F("spectrum", 0.5, **SPEC)},
-    "plastic": {"diffuse_reflectance": F("spectrum", 0.5, **SPEC), "int_ior": F("float", 1.49, **POS),
-                "ext_ior": F("float", 1.000277, **POS), "nonlinear": F("bool", False)},
-    "roughplastic": {"diffuse_reflectance": F("spectrum", 0.5, **SPEC), "int_ior": F("float", 1.49, **POS),
-                     "ext_ior": F("float", 1.000277, **POS), "alpha": F("float", 0.1, **POS),
-                     "nonlinear": F("bool", False)},
+    "plastic": {
+        "diffuse_reflectance": F("spectrum", 0.5, **SPEC),
+        "int_ior": F("float", 1.49, **POS),
+        "ext_ior": F("float", 1.000277, **POS),
+        "nonlinear": F("bool", False),
+    },
+    "roughplastic": {
+        "diffuse_reflectance": F("spectrum", 0.5, **SPEC),
+        "int_ior": F("float", 1.49, **POS),
+        "ext_ior": F("float", 1.000277, **POS),
+        "alpha": F("float", 0.1, **POS),
+        "nonlinear": F("bool", False),
+    },
     "conductor": {"material": F("str", "Al"), "specular_reflectance": F("spectrum", 1.0, **SPEC)},
-    "roughconductor": {"material": F("str", "Al"), "alpha": F("float", 0.1, **POS),
-                       "specular_reflectance": F("spectrum", 1.0, **SPEC)},
+    "roughconductor": {
+        "material": F("str", "Al"),
+        "alpha": F("float", 0.1, **POS),
+        "specular_reflectance": F("spectrum", 1.0, **SPEC),
+    },
     "dielectric": {"int_ior": F("float", 1.5046, **POS), "ext_ior": F("float", 1.000277, **POS)},
-    "roughdielectric": {"int_ior": F("float", 1.5046, **POS), "ext_ior": F("float", 1.000277, **POS),
-                        "alpha": F("float", 0.1, **POS)},
+    "roughdielectric": {
+        "int_ior": F("float", 1.5046, **POS),
+        "ext_ior": F("float", 1.000277, **POS),
+        "alpha": F("float", 0.1, **POS),
+    },
     "thindielectric": {"int_ior": F("float", 1.5046, **POS), "ext_ior": F("float", 1.000277, **POS)},
 }
 TEXTURE_FIELDS = {
-    "checkerboard": {"type": F("str", REQUIRED), "color0": F("spectrum", 0.0, **SPEC),
-                     "color1": F("spectrum", 1.0, **SPEC),
-                     "scale": F("vec2", [1.0, 1.0], "uv repeats: 2×2 squares per repeat", **POS)},
-    "bitmap": {"type": F("str", REQUIRED), "file": F("str", REQUIRED), "scale": F("vec2", [1.0, 1.0], **POS),
-               "filter_type": F("str", "bilinear", choices=("bilinear", "nearest")),
-               "raw": F("bool", False, "true: the file is linear data, not sRGB")},
+    "checkerboard": {
+        "type": F("str", REQUIRED),
+        "color0": F("spectrum", 0.0, **SPEC),
+        "color1": F("spectrum", 1.0, **SPEC),
+        "scale": F("vec2", [1.0, 1.0], "uv repeats: 2×2 squares per repeat", **POS),
+    },
+    "bitmap": {
+        "type": F("str", REQUIRED),
+        "file": F("str", REQUIRED),
+        "scale": F("vec2", [1.0, 1.0], **POS),
+        "filter_type": F("str", "bilinear", choices=("bilinear", "nearest")),
+        "raw": F("bool", False, "true: the file is linear data, not sRGB"),
+    },
 }
-EMITTER_FIELDS = {"radiance": F("spectrum", REQUIRED, "emitted radiance: a number or [r, g, b]", "W·m⁻²·sr⁻¹",
-                                 **SPEC)}
+EMITTER_FIELDS = {"radiance": F("spectrum", REQUIRED, "emitted radiance: a number or [r, g, b]", "W·m⁻²·sr⁻¹", **SPEC)}
 
 LIGHT_FIELDS = {
     "constant": {"radiance": F("spectrum", 1.0, "radiance from every direction", "W·m⁻²·sr⁻¹", **SPEC)},
-    "envmap": {"file": F("str", REQUIRED, "environment image (lat-long), relative to the scene file"),
-               "scale": F("float", 1.0, "radiance scale", min=0.0),
-               "rotation_deg": F("vec3", None, "rotation about x, then y, then z", "deg")},
-    "point": {"position": F("vec3", REQUIRED, "the light's position (world)", "m", **COORD),
-              "intensity": F("spectrum", 1.0, "radiant intensity", "W·sr⁻¹", **SPEC)},
-    "spot": {"position": F("vec3", REQUIRED, "the light's position (world)", "m", **COORD),
-             "look_at": F("vec3", REQUIRED, "the point it aims at (world)", "m", **COORD),
-             "up": F("vec3", [0.0, 1.0, 0.0], "world direction that is up for the spot's frame", **COORD),
-             "intensity": F("spectrum", 1.0, "radiant intensity on the axis", "W·sr⁻¹", **SPEC),
-             "cutoff_angle_deg": F("float", 20.0, "half-angle of the cone", "deg", **POS, max=90.0),
-             "beam_width_deg": F("float", None, "half-angle of full intensity (default: Mitsuba's, 3/4 of "
-                                                "the cutoff)", "deg", **POS, max=90.0)},
-    "directional": {"direction": F("vec3", REQUIRED, "direction the light travels (world)", **COORD),
-                    "irradiance": F("spectrum", 1.0, "irradiance on a surface facing the light", "W·m⁻²", **SPEC)},
+    "envmap": {
+        "file": F("str", REQUIRED, "environment image (lat-long), relative to the scene file"),
+        "scale": F("float", 1.0, "radiance scale", min=0.0),
+        "rotation_deg": F("vec3", None, "rotation about x, then y, then z", "deg"),
+    },
+    "point": {
+        "position": F("vec3", REQUIRED, "the light's position (world)", "m", **COORD),
+        "intensity": F("spectrum", 1.0, "radiant intensity", "W·sr⁻¹", **SPEC),
+    },
+    "spot": {
+        "position": F("vec3", REQUIRED, "the light's position (world)", "m", **COORD),
+        "look_at": F("vec3", REQUIRED, "the point it aims at (world)", "m", **COORD),
+        "up": F("vec3", [0.0, 1.0, 0.0], "world direction that is up for the spot's frame", **COORD),
+        "intensity": F("spectrum", 1.0, "radiant intensity on the axis", "W·sr⁻¹", **SPEC),
+        "cutoff_angle_deg": F("float", 20.0, "half-angle of the cone", "deg", **POS, max=90.0),
+        "beam_width_deg": F(
+            "float",
+            None,
+            "half-angle of full intensity (default: Mitsuba's, 3/4 of the cutoff)",
+            "deg",
+            **POS,
+            max=90.0,
+        ),
+    },
+    "directional": {
+        "direction": F("vec3", REQUIRED, "direction the light travels (world)", **COORD),
+        "irradiance": F("spectrum", 1.0, "irradiance on a surface facing the light", "W·m⁻²", **SPEC),
+    },
 }

@@ -77,13 +77,16 @@ def from_dict(raw: dict, source: str = "<dict>", base_dir: str | os.PathLike = "
     if not render.variant.strip():
         raise ConfigError(source, "render.variant", "must be a Mitsuba variant name or 'auto' (got '')")
     if render.depth_map and "exr" not in render.outputs:
-        raise ConfigError(source, "render.outputs", "must include 'exr' with depth_map = true (the depth is "
-                                                    "the EXR's Z channel)")
+        raise ConfigError(
+            source, "render.outputs", "must include 'exr' with depth_map = true (the depth is the EXR's Z channel)"
+        )
     camera = build_camera(source, check_table(source, "camera.", top["camera"], CAMERA_FIELDS), base_dir)
-    objects = [check_object(source, i, o, base_dir)
-               for i, o in enumerate(_list_of_tables(source, "objects", top["objects"]))]
-    lights = [check_light(source, i, o, base_dir)
-              for i, o in enumerate(_list_of_tables(source, "lights", top["lights"]))]
+    objects = [
+        check_object(source, i, o, base_dir) for i, o in enumerate(_list_of_tables(source, "objects", top["objects"]))
+    ]
+    lights = [
+        check_light(source, i, o, base_dir) for i, o in enumerate(_list_of_tables(source, "lights", top["lights"]))
+    ]
     _check_one_environment(source, lights)
     base = None
     if top["base"]:
@@ -94,24 +97,31 @@ def from_dict(raw: dict, source: str = "<dict>", base_dir: str | os.PathLike = "
     lens = sensor = diffraction = None
     # [lens.diffraction] is no lens effect (scene.diffraction, lenssim.diffraction.config); the
     # other [lens] keys are (scene.lens), and a lens system has those from its prescription
-    lens_effects = ({k: v for k, v in top["lens"].items() if k != "diffraction"} if isinstance(top["lens"], dict)
-                    else top["lens"])
+    lens_effects = (
+        {k: v for k, v in top["lens"].items() if k != "diffraction"} if isinstance(top["lens"], dict) else top["lens"]
+    )
     if isinstance(top["lens"], dict) and top["lens"].get("diffraction") is not None:
         from lenssim.diffraction.config import diffraction_from_dict
 
         diffraction = diffraction_from_dict(top["lens"]["diffraction"], source)
     if lens_effects and camera.model == "lens":
         section = next(iter(lens_effects)) if isinstance(lens_effects, dict) else ""
-        raise ConfigError(source, f"lens.{section}".rstrip("."),
-                          "does not apply to model 'lens': the lens system's distortion, colour and vignetting "
-                          "come from its prescription (camera.lens_file); remove the [lens] table")
+        raise ConfigError(
+            source,
+            f"lens.{section}".rstrip("."),
+            "does not apply to model 'lens': the lens system's distortion, colour and vignetting "
+            "come from its prescription (camera.lens_file); remove the [lens] table",
+        )
     if lens_effects:
         from lenssim.lens.config import lens_from_dict
 
         lens = lens_from_dict(top["lens"], source)
         if lens.mechanical is not None and camera.model != "thinlens":
-            raise ConfigError(source, "lens.vignetting.mechanical",
-                              f"needs the thinlens model: the stop clips the lens aperture (model is {camera.model!r})")
+            raise ConfigError(
+                source,
+                "lens.vignetting.mechanical",
+                f"needs the thinlens model: the stop clips the lens aperture (model is {camera.model!r})",
+            )
     if top["sensor"]:
         from lenssim.sensor.config import sensor_from_dict
 
@@ -120,12 +130,24 @@ def from_dict(raw: dict, source: str = "<dict>", base_dir: str | os.PathLike = "
     for i, o in enumerate(objects):
         if o["velocity_m_s"] is not None and any(o["velocity_m_s"]):
             if camera.shutter is None:
-                raise ConfigError(source, f"objects[{i}].velocity_m_s", "needs [camera.shutter] (the exposure during "
-                                                                        "which it moves)")
-    return Scene(name=scene_id, source=source, base_dir=base_dir,
-                 camera=camera, render=render, objects=objects, lights=lights, base=base,
-                 lens=lens, sensor=sensor, truth=check_truth(source, top["truth"]), raw=copy.deepcopy(raw),
-                 diffraction=diffraction)
+                raise ConfigError(
+                    source, f"objects[{i}].velocity_m_s", "needs [camera.shutter] (the exposure during which it moves)"
+                )
+    return Scene(
+        name=scene_id,
+        source=source,
+        base_dir=base_dir,
+        camera=camera,
+        render=render,
+        objects=objects,
+        lights=lights,
+        base=base,
+        lens=lens,
+        sensor=sensor,
+        truth=check_truth(source, top["truth"]),
+        raw=copy.deepcopy(raw),
+        diffraction=diffraction,
+    )
 
 
 def scene_name(source: str, given: str | None) -> str:
@@ -137,8 +159,9 @@ def scene_name(source: str, given: str | None) -> str:
     stem = source[1:-1] if source.startswith("<") and source.endswith(">") else Path(source).stem
     problem = file_stem_problem(stem)
     if problem:
-        raise ConfigError(source, "name", f"the default name (the file's stem) {problem}"
-                                          "; set name = \"...\" in the file or rename it")
+        raise ConfigError(
+            source, "name", f'the default name (the file\'s stem) {problem}; set name = "..." in the file or rename it'
+        )
     return stem
 
 

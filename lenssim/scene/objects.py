@@ -46,21 +46,32 @@ def check_material(source, key, table, base_dir) -> dict:
     kind = table.pop("type", "diffuse")
     twosided = table.pop("twosided", None)
     if not isinstance(kind, str) or kind not in MATERIAL_FIELDS:
-        raise ConfigError(source, f"{key}.type", f"must be one of {', '.join(map(repr, MATERIAL_FIELDS))}"
-                                                 f"{suggest(str(kind), MATERIAL_FIELDS)} (got {kind!r})")
+        raise ConfigError(
+            source,
+            f"{key}.type",
+            f"must be one of {', '.join(map(repr, MATERIAL_FIELDS))}"
+            f"{suggest(str(kind), MATERIAL_FIELDS)} (got {kind!r})",
+        )
     if twosided is not None and not isinstance(twosided, bool):
         raise ConfigError(source, f"{key}.twosided", "must be true or false")
     out = check_table(source, f"{key}.", table, MATERIAL_FIELDS[kind])
     metals = conductor_names()
     if "material" in out and metals and out["material"] not in metals:
-        raise ConfigError(source, f"{key}.material", f"unknown conductor{suggest(out['material'], metals)} "
-                                                     f"(got {out['material']!r}; Mitsuba's list: {', '.join(metals)})")
+        raise ConfigError(
+            source,
+            f"{key}.material",
+            f"unknown conductor{suggest(out['material'], metals)} "
+            f"(got {out['material']!r}; Mitsuba's list: {', '.join(metals)})",
+        )
     for k, field in MATERIAL_FIELDS[kind].items():
         if field.kind == "spectrum":
             out[k] = check_spectrum(source, f"{key}.{k}", out[k], base_dir)
     out["type"] = kind
-    out["twosided"] = bool(twosided) if twosided is not None else kind in ("diffuse", "plastic", "roughplastic",
-                                                                           "conductor", "roughconductor")
+    out["twosided"] = (
+        bool(twosided)
+        if twosided is not None
+        else kind in ("diffuse", "plastic", "roughplastic", "conductor", "roughconductor")
+    )
     return out
 
 
@@ -76,19 +87,27 @@ def _check_not_degenerate(source, key, o) -> None:
         if not MIN_SIZE_M <= abs(v) <= MAX_COORD_M:
             where = f"{key}.scale" + (f"[{i}]" if isinstance(scale, list) else "")
             what = "0 flattens the shape" if v == 0 else f"{v!r} is out of range"
-            raise ConfigError(source, where, f"{what} (allowed: {MIN_SIZE_M:g} <= |scale| <= {MAX_COORD_M:g}; "
-                                             "negative mirrors)")
+            raise ConfigError(
+                source, where, f"{what} (allowed: {MIN_SIZE_M:g} <= |scale| <= {MAX_COORD_M:g}; negative mirrors)"
+            )
     smallest = min(abs(v) for v in factors)
     if o["type"] in ("sphere", "cylinder"):
         radius = 1.0 if o["radius"] is None else o["radius"]
         if radius * smallest < MIN_SIZE_M:
-            raise ConfigError(source, f"{key}.radius", f"radius × scale = {radius * smallest:g} m is below "
-                                                      f"{MIN_SIZE_M:g} m: the shape is degenerate")
+            raise ConfigError(
+                source,
+                f"{key}.radius",
+                f"radius × scale = {radius * smallest:g} m is below {MIN_SIZE_M:g} m: the shape is degenerate",
+            )
     if o["type"] == "cylinder" and o["p0"] is not None:
         length = float(np.linalg.norm(np.subtract(o["p1"], o["p0"])))
         if length * smallest < MIN_SIZE_M:
-            raise ConfigError(source, f"{key}.p1", f"is {length:g} m from p0 (scaled {length * smallest:g} m): the "
-                                                  f"cylinder has no length (at least {MIN_SIZE_M:g} m)")
+            raise ConfigError(
+                source,
+                f"{key}.p1",
+                f"is {length:g} m from p0 (scaled {length * smallest:g} m): the "
+                f"cylinder has no length (at least {MIN_SIZE_M:g} m)",
+            )
 
 
 def check_object(source, index, table, base_dir) -> dict:
@@ -104,8 +123,9 @@ def check_object(source, index, table, base_dir) -> dict:
     if kind == "cylinder" and (o["p0"] is None) != (o["p1"] is None):
         raise ConfigError(source, f"{key}.p1", "p0 and p1 go together")
     if kind not in ("sphere", "cylinder") and (o["radius"] is not None or o["center"] is not None):
-        raise ConfigError(source, f"{key}.radius",
-                          f"radius/center only apply to spheres and cylinders (type is {kind!r})")
+        raise ConfigError(
+            source, f"{key}.radius", f"radius/center only apply to spheres and cylinders (type is {kind!r})"
+        )
     _check_not_degenerate(source, key, o)
     o["material"] = check_material(source, f"{key}.material", o["material"], base_dir)
     if o["emitter"] is not None:
@@ -123,9 +143,13 @@ def _check_one_environment(source, lights) -> None:
     """Mitsuba takes at most one environment emitter per scene (constant or envmap)."""
     envs = [i for i, light in enumerate(lights) if light["type"] in ENVIRONMENT_LIGHTS]
     if len(envs) > 1:
-        raise ConfigError(source, f"lights[{envs[1]}].type", f"a second environment light (lights[{envs[0]}] is "
-                                                             f"{lights[envs[0]]['type']!r}): a scene takes at most "
-                                                             "one constant or envmap light")
+        raise ConfigError(
+            source,
+            f"lights[{envs[1]}].type",
+            f"a second environment light (lights[{envs[0]}] is "
+            f"{lights[envs[0]]['type']!r}): a scene takes at most "
+            "one constant or envmap light",
+        )
 
 
 def check_light(source, index, table, base_dir) -> dict:

@@ -104,8 +104,12 @@ def _tree_key_error(path: list[str], key: str) -> None:
         if field_at(path[: i + 1]) is None:
             parent = field_at(path[:i])
             if parent is not None and parent.kind == "table_list":
-                raise KeyPathError("--set", key, f"{'.'.join(path[:i])} is a list: address its items by index "
-                                                 f"(e.g. {'.'.join(path[:i])}.0.{path[-1]})")
+                raise KeyPathError(
+                    "--set",
+                    key,
+                    f"{'.'.join(path[:i])} is a list: address its items by index "
+                    f"(e.g. {'.'.join(path[:i])}.0.{path[-1]})",
+                )
             valid = keys_at(path[:i])
             if valid:
                 raise unknown_key_error("--set", ".".join(path[:i]) + ".", path[i], valid)
@@ -147,8 +151,11 @@ def _set_value(raw: dict, key: str, value, parse: bool) -> None:
         parent = _valid_children(path[:-1])
         if parent:
             raise unknown_key_error("--set", ".".join(path[:-1]) + ".", path[-1], parent)
-        raise KeyPathError("--set", key, "not a settable key (objects and lights are addressed as "
-                                         "objects.<index>.<key>, e.g. objects.0.position)")
+        raise KeyPathError(
+            "--set",
+            key,
+            "not a settable key (objects and lights are addressed as objects.<index>.<key>, e.g. objects.0.position)",
+        )
     if parse:
         value = parse_override(value, field, key)
     value = check_value("--set", key, value, field)
@@ -158,8 +165,11 @@ def _set_value(raw: dict, key: str, value, parse: bool) -> None:
     for i, part in enumerate(path[:-1]):
         if isinstance(node, list):
             if not part.isdigit():
-                raise KeyPathError("--set", key, f"{'.'.join(path[:i])} is a list: address its items by "
-                                                 "index (e.g. objects.0.position)")
+                raise KeyPathError(
+                    "--set",
+                    key,
+                    f"{'.'.join(path[:i])} is a list: address its items by index (e.g. objects.0.position)",
+                )
             idx = int(part)
             if idx >= len(node):
                 raise KeyPathError("--set", key, f"index {idx} out of range ({len(node)} items)")

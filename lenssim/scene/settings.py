@@ -1,5 +1,4 @@
-"""The scene's ``[render]`` and ``[truth]`` settings, validated (SI units).
-"""
+"""The scene's ``[render]`` and ``[truth]`` settings, validated (SI units)."""
 
 from __future__ import annotations
 
@@ -46,8 +45,10 @@ def check_truth(source, table: dict) -> TruthSettings:
         raise ConfigError(source, "truth.directions", f"must be a list of [x, y, z] directions, got {dirs!r}")
     if len(dirs) > 1000:
         raise ConfigError(source, "truth.directions", f"at most 1000 directions (got {len(dirs)})")
-    keyed = [(f"truth.directions[{i}]", check_value(source, f"truth.directions[{i}]", d, Field("vec3")))
-             for i, d in enumerate(dirs)] + [("truth.ground_normal", t["ground_normal"])]
+    keyed = [
+        (f"truth.directions[{i}]", check_value(source, f"truth.directions[{i}]", d, Field("vec3")))
+        for i, d in enumerate(dirs)
+    ] + [("truth.ground_normal", t["ground_normal"])]
     unit = []
     for key, d in keyed:
         largest = max(abs(x) for x in d)

@@ -29,28 +29,42 @@ def scene_fields() -> dict[str, Field]:
     from lenssim.scene import keys as s
 
     table = dataclasses.replace
-    material = Variants("type", s.MATERIAL_FIELDS, default="diffuse", doc="the BSDF",
-                        common={"twosided": Field("bool", None, "shade both sides (default: true for opaque "
-                                                                "materials)")})
+    material = Variants(
+        "type",
+        s.MATERIAL_FIELDS,
+        default="diffuse",
+        doc="the BSDF",
+        common={"twosided": Field("bool", None, "shade both sides (default: true for opaque materials)")},
+    )
     objects = dict(s.OBJECT_FIELDS)
     objects["material"] = table(objects["material"], variants=material)
-    objects["emitter"] = table(objects["emitter"], kind="table", fields=_no_textures(s.EMITTER_FIELDS),
-                               schema=table_schema(s.EMITTER_FIELDS))
+    objects["emitter"] = table(
+        objects["emitter"], kind="table", fields=_no_textures(s.EMITTER_FIELDS), schema=table_schema(s.EMITTER_FIELDS)
+    )
     lights = Variants("type", {k: _no_textures(t) for k, t in s.LIGHT_FIELDS.items()}, doc="the kind of light")
     top = dict(s.TOP_FIELDS)
     top["render"] = table(top["render"], fields=s.RENDER_FIELDS, doc="how the image is rendered")
     top["camera"] = table(top["camera"], fields=s.CAMERA_FIELDS, doc="the camera: model, intrinsics, pose")
-    top["objects"] = table(top["objects"], kind="table_list", fields=objects,
-                           doc="the shapes: [[objects]] tables")
-    top["lights"] = table(top["lights"], kind="table_list", variants=lights, doc="the lights: [[lights]] tables",
-                          schema=_light_list_schema(lights))
+    top["objects"] = table(top["objects"], kind="table_list", fields=objects, doc="the shapes: [[objects]] tables")
+    top["lights"] = table(
+        top["lights"],
+        kind="table_list",
+        variants=lights,
+        doc="the lights: [[lights]] tables",
+        schema=_light_list_schema(lights),
+    )
     top["truth"] = table(top["truth"], fields=_truth_fields(s.TRUTH_FIELDS))
     top["calib"] = table(top["calib"], fields=calib_fields())
-    top["lens"] = table(top["lens"], fields=_lens_fields(), doc="lens effects: distortion, chromatic aberration, "
-                                                                "vignetting (default: none)")
-    top["sensor"] = table(top["sensor"], fields=_sensor_fields(), doc="the sensor: radiance to raw digital "
-                                                                      "numbers (default: none, the image stays "
-                                                                      "radiance)")
+    top["lens"] = table(
+        top["lens"],
+        fields=_lens_fields(),
+        doc="lens effects: distortion, chromatic aberration, vignetting (default: none)",
+    )
+    top["sensor"] = table(
+        top["sensor"],
+        fields=_sensor_fields(),
+        doc="the sensor: radiance to raw digital numbers (default: none, the image stays radiance)",
+    )
     return top
 
 
@@ -109,8 +123,9 @@ def _light_list_schema(lights: Variants) -> dict:
 def _truth_fields(fields: dict) -> dict:
     out = dict(fields)
     vec3 = {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3}
-    out["directions"] = dataclasses.replace(out["directions"], schema={"type": "array", "items": vec3,
-                                                                      "maxItems": 1000})
+    out["directions"] = dataclasses.replace(
+        out["directions"], schema={"type": "array", "items": vec3, "maxItems": 1000}
+    )
     return out
 
 
@@ -125,10 +140,14 @@ def scene_json_schema() -> dict:
     """The JSON Schema (draft 2020-12) of a scene file, as a dict."""
     body = table_schema(scene_fields(), _TEXTURE_REF)
     _sensor_needs(body["properties"]["sensor"])
-    return {"$schema": SCHEMA_DIALECT, "title": "lenssim scene file",
-            "description": "A lenssim scene (TOML): camera, render settings, objects, lights, lens, sensor, "
-                           "calibration and truth settings. File units: mm, µm, degrees, metres.",
-            **body, "$defs": {"texture": texture_schema()}}
+    return {
+        "$schema": SCHEMA_DIALECT,
+        "title": "lenssim scene file",
+        "description": "A lenssim scene (TOML): camera, render settings, objects, lights, lens, sensor, "
+        "calibration and truth settings. File units: mm, µm, degrees, metres.",
+        **body,
+        "$defs": {"texture": texture_schema()},
+    }
 
 
 def _walk(path: list[str]) -> Field | None:
@@ -170,10 +189,22 @@ def keys_at(path: list[str]) -> dict[str, Field]:
 
 # -- Markdown key tables ----------------------------------------------------------------------
 _KIND_WORDS = {
-    "float": "number", "int": "integer", "bool": "true/false", "str": "string", "str_list": "list of strings",
-    "vec2": "[x, y]", "vec3": "[x, y, z]", "ivec2": "[int, int]", "float_or_vec2": "number or [x, y]",
-    "float_or_vec3": "number or [x, y, z]", "mat3": "3×3 list", "spectrum": "number, [r, g, b] or texture",
-    "table": "table", "table_list": "array of tables", "switch_table": "table or false", "any": "any",
+    "float": "number",
+    "int": "integer",
+    "bool": "true/false",
+    "str": "string",
+    "str_list": "list of strings",
+    "vec2": "[x, y]",
+    "vec3": "[x, y, z]",
+    "ivec2": "[int, int]",
+    "float_or_vec2": "number or [x, y]",
+    "float_or_vec3": "number or [x, y, z]",
+    "mat3": "3×3 list",
+    "spectrum": "number, [r, g, b] or texture",
+    "table": "table",
+    "table_list": "array of tables",
+    "switch_table": "table or false",
+    "any": "any",
 }
 
 
@@ -202,15 +233,20 @@ def _row(key: str, field: Field) -> str:
     if isinstance(field.default, (dict, list, tuple)) and not field.default:
         default = ""
     allowed = ", ".join(repr(c).replace("'", '"') for c in field.choices) if field.choices else field.range_text()
-    cells = [f"`{key}`", _KIND_WORDS.get(field.kind, field.kind), field.unit, f"`{default}`" if default else "",
-             allowed, field.doc]
+    cells = [
+        f"`{key}`",
+        _KIND_WORDS.get(field.kind, field.kind),
+        field.unit,
+        f"`{default}`" if default else "",
+        allowed,
+        field.doc,
+    ]
     return "| " + " | ".join(_cell(c) for c in cells) + " |"
 
 
 def _tables(title: str, fields: dict[str, Field], out: list[str]) -> None:
     """One Markdown table for ``fields`` under ``title``, then one per sub-table (depth first)."""
-    out += [f"#### {title}", "", "| key | type | unit | default | allowed | meaning |",
-            "|---|---|---|---|---|---|"]
+    out += [f"#### {title}", "", "| key | type | unit | default | allowed | meaning |", "|---|---|---|---|---|---|"]
     out += [_row(k, f) for k, f in fields.items()]
     out.append("")
     for key, field in fields.items():
@@ -222,7 +258,7 @@ def _tables(title: str, fields: dict[str, Field], out: list[str]) -> None:
             for value, table in v.tables.items():
                 keys = {k: f for k, f in {**v.common, **table}.items() if k != v.key}
                 if keys:
-                    _tables(f"{name} with {v.key} = \"{value}\"", keys, out)
+                    _tables(f'{name} with {v.key} = "{value}"', keys, out)
 
 
 def _sub_title(title: str, key: str, kind: str) -> str:
@@ -235,8 +271,11 @@ def _sub_title(title: str, key: str, kind: str) -> str:
 def markdown() -> str:
     """The key tables of every section of a scene file, as Markdown (``lenssim schema --markdown``):
     key, type, unit, default, allowed values and meaning, one table per table of the file."""
-    out = ["<!-- generated by `lenssim schema --markdown` from the schema (lenssim/scene/tree.py); "
-           "do not edit: tests/core/test_schema_docs.py checks it -->", ""]
+    out = [
+        "<!-- generated by `lenssim schema --markdown` from the schema (lenssim/scene/tree.py); "
+        "do not edit: tests/core/test_schema_docs.py checks it -->",
+        "",
+    ]
     top = scene_fields()
     _tables("top level", {k: f for k, f in top.items()}, out)
     return "\n".join(out).rstrip() + "\n"

@@ -82,8 +82,10 @@ def _parse(path: Path, fail) -> list[_Element]:
         fail(exc.getLineNumber(), f"malformed XML: {exc.getMessage()}")
     except DefusedXmlException as exc:
         what = type(exc).__name__.replace("Forbidden", "")
-        fail(collector.line(), f"a DTD or entity declaration is not allowed in a Mitsuba scene ({what}: "
-                               "no entity expansion)")
+        fail(
+            collector.line(),
+            f"a DTD or entity declaration is not allowed in a Mitsuba scene ({what}: no entity expansion)",
+        )
     return collector.elements
 
 
@@ -101,8 +103,9 @@ def _find(value: str, folders: list[Path]) -> Path | None:
     return None
 
 
-def check_xml(path: str | os.PathLike, source: str, key: str = "base",
-              allowed: frozenset[str] | None = None) -> XmlCheck:
+def check_xml(
+    path: str | os.PathLike, source: str, key: str = "base", allowed: frozenset[str] | None = None
+) -> XmlCheck:
     """Check the XML scene ``path`` (named by ``key`` of the scene file ``source``) and the files
     it includes; raises :class:`ConfigError` (``source: key: file:line: ...``) on the first
     problem. ``allowed`` plugin names default to :func:`lenssim.base.mitsuba_plugins.plugin_names`."""
@@ -124,11 +127,17 @@ def check_xml(path: str | os.PathLike, source: str, key: str = "base",
             plugin = el.attrs.get("type")
             if plugin is not None:
                 if "$" in plugin:
-                    fail(el.line, f"{shown} type {plugin!r}: parameter substitution ($) is not allowed in a plugin "
-                                  "type (write the plugin name)")
+                    fail(
+                        el.line,
+                        f"{shown} type {plugin!r}: parameter substitution ($) is not allowed in a plugin "
+                        "type (write the plugin name)",
+                    )
                 if not mitsuba_plugins.PLUGIN_NAME_RE.fullmatch(plugin) or plugin not in allowed:
-                    fail(el.line, f"{shown} type {plugin!r} is not one of the {len(allowed)} plugins shipped with "
-                                  f"Mitsuba (in {mitsuba_plugins.plugin_folder()})")
+                    fail(
+                        el.line,
+                        f"{shown} type {plugin!r} is not one of the {len(allowed)} plugins shipped with "
+                        f"Mitsuba (in {mitsuba_plugins.plugin_folder()})",
+                    )
                 result.plugin_types.add(plugin)
             folders = [file.parent, base.parent, *resource_dirs]
             if el.tag == "path":
@@ -149,19 +158,23 @@ def check_xml(path: str | os.PathLike, source: str, key: str = "base",
             if reference is None:
                 continue
             if "$" in reference:
-                fail(el.line, f"{shown} {reference!r}: parameter substitution ($) is not allowed in a file name "
-                              "(write the path)")
+                fail(
+                    el.line,
+                    f"{shown} {reference!r}: parameter substitution ($) is not allowed in a file name (write the path)",
+                )
             found = _find(reference, folders)
             if found is None:
-                fail(el.line, f"{shown} {reference!r}: cannot be opened (looked in "
-                              f"{', '.join(str(f) for f in dict.fromkeys(folders))})")
+                fail(
+                    el.line,
+                    f"{shown} {reference!r}: cannot be opened (looked in "
+                    f"{', '.join(str(f) for f in dict.fromkeys(folders))})",
+                )
             if el.tag == "include":
                 found = found.resolve()
                 if found in chain:
                     fail(el.line, f"<include> filename {reference!r} includes itself (via {found})")
                 if len(chain) >= MAX_INCLUDE_DEPTH:
-                    fail(el.line, f"<include> filename {reference!r}: includes nested deeper than "
-                                  f"{MAX_INCLUDE_DEPTH}")
+                    fail(el.line, f"<include> filename {reference!r}: includes nested deeper than {MAX_INCLUDE_DEPTH}")
                 check_file(found, chain + (found,))
 
     check_file(base, (base,))

@@ -34,8 +34,9 @@ def band_rows(values_per_row: int, target: int = 1 << 16) -> int:
     return max(2, min(WORK_ROWS, (target // max(1, values_per_row)) & ~1))
 
 
-def for_row_blocks(n_rows: int, fill, n_pixels: int, block_rows: int = WORK_ROWS,
-                   min_pixels: int = PARALLEL_MIN_PIXELS) -> list:
+def for_row_blocks(
+    n_rows: int, fill, n_pixels: int, block_rows: int = WORK_ROWS, min_pixels: int = PARALLEL_MIN_PIXELS
+) -> list:
     """Call ``fill(index, rows)`` for each band ``rows = slice(r0, r0 + block_rows)`` of ``n_rows`` rows,
     on the pool when the image has at least ``min_pixels`` pixels; returns the results in band order."""
     global _POOL
@@ -57,11 +58,13 @@ def prefetch() -> threading.Thread:
     (Python's import lock), so nothing depends on when the thread finishes."""
     global _PREFETCH
     if _PREFETCH is None:
+
         def load():
             try:
                 for name in ("cv2", "lenssim.sensor.pipeline"):
                     importlib.import_module(name)
                 from lenssim.base.srgb import srgb_lut
+
                 srgb_lut()
             except Exception:  # noqa: BLE001 — the frame imports again and reports any error itself
                 pass

@@ -28,20 +28,31 @@ from lenssim.sensor import cfa as cfa_mod
 from lenssim.sensor.qe import Curve, constant_curve, load_curve_csv, make_curve
 
 DATA_DIR = Path(__file__).parent / "data"
-STAGES = ("radiometry", "qe", "shot_noise", "dark_current", "prnu", "dsnu", "full_well",
-          "read_noise", "row_col_noise", "quantisation", "cfa")
+STAGES = (
+    "radiometry",
+    "qe",
+    "shot_noise",
+    "dark_current",
+    "prnu",
+    "dsnu",
+    "full_well",
+    "read_noise",
+    "row_col_noise",
+    "quantisation",
+    "cfa",
+)
 PTC_KEYS = ("wavelength_nm", "levels", "width", "height", "max_exposure_ms", "spatial_frames")
 #: Upper bounds that keep every simulated quantity finite (electrons and DN are float32; numpy's
 #: Poisson sampler refuses means above ~1e19), each far beyond real sensors: the largest pixels
 #: hold ~1e6 e⁻, pixels are 0.5-200 µm, sensors run from -120 to 150 °C.
-MAX_ELECTRONS_E = 1e9        # full well, read noise, DSNU (e⁻)
-MAX_DARK_E_PER_S = 1e9       # dark current at the sensor's temperature (e⁻/s)
-MAX_EXPOSURE_MS = 1e8        # 27.8 hours
-MAX_PITCH_UM = 1e4           # 1 cm
+MAX_ELECTRONS_E = 1e9  # full well, read noise, DSNU (e⁻)
+MAX_DARK_E_PER_S = 1e9  # dark current at the sensor's temperature (e⁻/s)
+MAX_EXPOSURE_MS = 1e8  # 27.8 hours
+MAX_PITCH_UM = 1e4  # 1 cm
 MAX_TEMPERATURE_C = 1000.0
 MAX_NOISE_DN = float(2**32)  # row/column patterns: the range of a 32-bit ADC
-MAX_PTC_LEVELS = 10000       # also spatial frames
-MAX_FRAME_PX = 65536         # PTC frame width/height
+MAX_PTC_LEVELS = 10000  # also spatial frames
+MAX_FRAME_PX = 65536  # PTC frame width/height
 
 F = Field
 _NON_NEG = dict(min=0.0)
@@ -52,17 +63,18 @@ CFA_PATTERNS = ("none",) + cfa_mod.PATTERNS
 STAGE_FIELDS = {name: F("bool", True, f"the {name.replace('_', ' ')} stage") for name in STAGES}
 #: ``[sensor.ptc]``: defaults of ``lenssim sensor ptc`` (photon transfer, EMVA 1288).
 PTC_FIELDS = {
-    "wavelength_nm": F("float", 0.0, "illumination wavelength; 0: the wavelength of peak QE·T", "nm",
-                       min=0.0, max=1e5),
+    "wavelength_nm": F("float", 0.0, "illumination wavelength; 0: the wavelength of peak QE·T", "nm", min=0.0, max=1e5),
     "levels": F("int", 50, "exposure levels from dark to saturation", min=3, max=MAX_PTC_LEVELS, strict=True),
     "width": F("int", 128, "frame width", "px", min=2, max=MAX_FRAME_PX, strict=True),
     "height": F("int", 128, "frame height", "px", min=2, max=MAX_FRAME_PX, strict=True),
     "max_exposure_ms": F("float", 50.0, "longest exposure", "ms", **_POSITIVE, max=MAX_EXPOSURE_MS),
-    "spatial_frames": F("int", 64, "frames averaged for the spatial (non-uniformity) set", min=2,
-                        max=MAX_PTC_LEVELS, strict=True),
+    "spatial_frames": F(
+        "int", 64, "frames averaged for the spatial (non-uniformity) set", min=2, max=MAX_PTC_LEVELS, strict=True
+    ),
 }
-FILTER_CURVE_FIELDS = {c: F("str", REQUIRED, f"{c} filter transmission: CSV (wavelength nm, T 0..1)")
-                       for c in ("R", "G", "B")}
+FILTER_CURVE_FIELDS = {
+    c: F("str", REQUIRED, f"{c} filter transmission: CSV (wavelength nm, T 0..1)") for c in ("R", "G", "B")
+}
 #: Every key of a sensor table (a scene's ``[sensor]`` or a sensor file), in file units.
 SENSOR_FIELDS = {
     "name": F("str", "custom", "label"),
@@ -70,26 +82,38 @@ SENSOR_FIELDS = {
     "reference": F("str", "", "where the numbers and curves come from (citation text)"),
     "seed": F("int", 0, "sensor instance: fixes the PRNU/DSNU/row/column patterns", min=0, strict=True),
     "pixel_pitch_um": F("float", REQUIRED, "pixel pitch, square pixels", "µm", **_POSITIVE, max=MAX_PITCH_UM),
-    "fill_factor": F("float", 1.0, "light-sensitive share of the pixel (includes microlens gain)", **_POSITIVE,
-                     max=1.0),
+    "fill_factor": F(
+        "float", 1.0, "light-sensitive share of the pixel (includes microlens gain)", **_POSITIVE, max=1.0
+    ),
     "qe_curve": F("str", None, "QE curve: CSV (wavelength nm, QE 0..1), relative to the file (or qe)"),
     "qe": F("float", None, "a constant QE (instead of qe_curve)", min=0.0, max=1.0),
-    "cfa": F("str", "none", "colour filter array: none (monochrome), RGGB, BGGR, GRBG or GBRG (any case)",
-             schema={"type": "string", "pattern": "^(" + "|".join(
-                 "".join(f"[{ch.upper()}{ch.lower()}]" for ch in name) for name in CFA_PATTERNS) + ")$"}),
-    "filter_curves": F("table", None, "CFA sensors: R, G, B transmission CSV files (default: ideal bands)",
-                       fields=FILTER_CURVE_FIELDS),
+    "cfa": F(
+        "str",
+        "none",
+        "colour filter array: none (monochrome), RGGB, BGGR, GRBG or GBRG (any case)",
+        schema={
+            "type": "string",
+            "pattern": "^("
+            + "|".join("".join(f"[{ch.upper()}{ch.lower()}]" for ch in name) for name in CFA_PATTERNS)
+            + ")$",
+        },
+    ),
+    "filter_curves": F(
+        "table", None, "CFA sensors: R, G, B transmission CSV files (default: ideal bands)", fields=FILTER_CURVE_FIELDS
+    ),
     "filter_file": F("str", None, "one CSV with columns wavelength, R, G, B (instead of filter_curves)"),
     "full_well_e": F("float", REQUIRED, "full-well capacity", "e⁻", **_POSITIVE, max=MAX_ELECTRONS_E),
     "blooming": F("bool", False, "spill full pixels' excess into their column neighbours"),
-    "dark_current_e_per_s": F("float", 0.0, "mean dark current per pixel at dark_reference_temp_c", "e⁻/s",
-                              **_NON_NEG, max=MAX_DARK_E_PER_S),
+    "dark_current_e_per_s": F(
+        "float", 0.0, "mean dark current per pixel at dark_reference_temp_c", "e⁻/s", **_NON_NEG, max=MAX_DARK_E_PER_S
+    ),
     "temperature_c": F("float", None, "sensor temperature (default: dark_reference_temp_c)", "°C", **_CELSIUS),
     "dark_reference_temp_c": F("float", 25.0, "temperature at which dark_current_e_per_s holds", "°C", **_CELSIUS),
     "dark_doubling_c": F("float", 0.0, "dark current doubles every this many °C; 0: off", "°C", **_NON_NEG),
     "prnu_pct": F("float", 0.0, "photo-response non-uniformity, spatial std", "%", min=0.0, max=100.0),
-    "dsnu_e": F("float", 0.0, "dark-signal (offset) non-uniformity, spatial std", "e⁻", **_NON_NEG,
-                max=MAX_ELECTRONS_E),
+    "dsnu_e": F(
+        "float", 0.0, "dark-signal (offset) non-uniformity, spatial std", "e⁻", **_NON_NEG, max=MAX_ELECTRONS_E
+    ),
     "read_noise_e": F("float", 0.0, "temporal read noise, rms", "e⁻", **_NON_NEG, max=MAX_ELECTRONS_E),
     "gain_dn_per_e": F("float", REQUIRED, "conversion gain K (at most the ADC's top code)", "DN/e⁻", **_POSITIVE),
     "black_level_dn": F("float", 0.0, "offset added before the ADC (below its top code)", "DN", **_NON_NEG),
@@ -125,7 +149,7 @@ class SensorConfig:
     full_well_e: float
     gain_dn_per_e: float
     qe: Curve
-    filters: tuple[Curve | None, ...] = (None,)   # one per sensor colour (R, G, B) or (None,) for mono
+    filters: tuple[Curve | None, ...] = (None,)  # one per sensor colour (R, G, B) or (None,) for mono
     cfa: str = "none"
     description: str = ""
     reference: str = ""
@@ -136,7 +160,7 @@ class SensorConfig:
     temperature_c: float = 25.0
     dark_reference_temp_c: float = 25.0
     dark_doubling_c: float = 0.0
-    prnu: float = 0.0          # fraction
+    prnu: float = 0.0  # fraction
     dsnu_e: float = 0.0
     read_noise_e: float = 0.0
     black_level_dn: float = 0.0
@@ -182,8 +206,9 @@ class SensorConfig:
     def dark_current_at_temp(self) -> float:
         from lenssim.sensor.noise import dark_current_rate
 
-        return dark_current_rate(self.dark_current_e_per_s, self.temperature_c, self.dark_reference_temp_c,
-                                 self.dark_doubling_c or None)
+        return dark_current_rate(
+            self.dark_current_e_per_s, self.temperature_c, self.dark_reference_temp_c, self.dark_doubling_c or None
+        )
 
     def peak_wavelength_m(self) -> float:
         """Wavelength of peak QE·T (of green for a CFA sensor), m."""
@@ -203,31 +228,47 @@ class SensorConfig:
         """JSON-serialisable parameters, units in key names (SI except where the name says)."""
         lam = self.ptc_wavelength_m()
         return {
-            "name": self.name, "description": self.description, "reference": self.reference,
-            "source": self.source, "seed": self.seed,
-            "pixel_pitch_um": self.pixel_pitch_m * 1e6, "fill_factor": self.fill_factor,
-            "cfa": self.cfa, "full_well_e": self.full_well_e, "blooming": self.blooming,
+            "name": self.name,
+            "description": self.description,
+            "reference": self.reference,
+            "source": self.source,
+            "seed": self.seed,
+            "pixel_pitch_um": self.pixel_pitch_m * 1e6,
+            "fill_factor": self.fill_factor,
+            "cfa": self.cfa,
+            "full_well_e": self.full_well_e,
+            "blooming": self.blooming,
             "dark_current_e_per_s": self.dark_current_e_per_s,
             "dark_current_at_temperature_e_per_s": self.dark_current_at_temp(),
-            "temperature_c": self.temperature_c, "dark_reference_temp_c": self.dark_reference_temp_c,
+            "temperature_c": self.temperature_c,
+            "dark_reference_temp_c": self.dark_reference_temp_c,
             "dark_doubling_c": self.dark_doubling_c,
-            "prnu_pct": self.prnu * 100, "dsnu_e": self.dsnu_e, "read_noise_e": self.read_noise_e,
-            "gain_dn_per_e": self.gain_dn_per_e, "black_level_dn": self.black_level_dn,
-            "bit_depth": self.bit_depth, "dn_max": self.dn_max,
-            "row_noise_dn": self.row_noise_dn, "col_noise_dn": self.col_noise_dn,
-            "exposure_s": self.exposure_s, "demosaic": self.demosaic,
-            "adc_saturation_e": self.adc_saturation_e, "saturation_capacity_e": self.saturation_capacity_e,
+            "prnu_pct": self.prnu * 100,
+            "dsnu_e": self.dsnu_e,
+            "read_noise_e": self.read_noise_e,
+            "gain_dn_per_e": self.gain_dn_per_e,
+            "black_level_dn": self.black_level_dn,
+            "bit_depth": self.bit_depth,
+            "dn_max": self.dn_max,
+            "row_noise_dn": self.row_noise_dn,
+            "col_noise_dn": self.col_noise_dn,
+            "exposure_s": self.exposure_s,
+            "demosaic": self.demosaic,
+            "adc_saturation_e": self.adc_saturation_e,
+            "saturation_capacity_e": self.saturation_capacity_e,
             "stages": dict(self.stages),
             "peak_wavelength_nm": self.peak_wavelength_m() * 1e9,
             "qe_at_peak": self.qe_at(lam, 1 if self.is_colour else 0),
             "emva_eta_at_peak": self.qe_at(lam, 1 if self.is_colour else 0) * self.fill_factor,
             "qe_curve": self.qe.to_truth(),
-            "filter_curves": None if not self.is_colour else {
-                k: (f.to_truth() if f is not None else None) for k, f in zip("RGB", self.filters, strict=True)},
+            "filter_curves": None
+            if not self.is_colour
+            else {k: (f.to_truth() if f is not None else None) for k, f in zip("RGB", self.filters, strict=True)},
         }
 
 
 # --- parsing ------------------------------------------------------------------------------------
+
 
 def _unknown(source, prefix, key, valid):
     raise unknown_key_error(source, prefix, key, valid)
@@ -262,8 +303,11 @@ def _load_toml(path: Path, source: str, key: str) -> dict:
     and its ``sensor.file``/``sensor.preset``) and the file itself when they differ."""
     if not inputfile.is_file(path):
         raise ConfigError(source, key, f"sensor file not found: {path}")
-    where = (lambda msg: ConfigError(str(path), None, msg)) if str(path) == source else \
-        (lambda msg: ConfigError(source, key, f"{path}: {msg}"))
+    where = (
+        (lambda msg: ConfigError(str(path), None, msg))
+        if str(path) == source
+        else (lambda msg: ConfigError(source, key, f"{path}: {msg}"))
+    )
     try:
         data = tomllib.loads(inputfile.read_text(path))  # a regular file of at most 16 MiB
     except tomllib.TOMLDecodeError as err:
@@ -282,8 +326,9 @@ def _merge(base: dict, over: dict) -> dict:
     return out
 
 
-def sensor_from_dict(table: dict, source: str = "<sensor>", base_dir: Path | str | None = None,
-                     _depth: int = 0) -> SensorConfig:
+def sensor_from_dict(
+    table: dict, source: str = "<sensor>", base_dir: Path | str | None = None, _depth: int = 0
+) -> SensorConfig:
     """Validate a sensor table (see the module docstring) and convert it to SI units.
 
     ``source`` names the file in error messages; ``base_dir`` resolves relative curve and sensor
@@ -305,8 +350,9 @@ def sensor_from_dict(table: dict, source: str = "<sensor>", base_dir: Path | str
             if not isinstance(name, str) or not inputfile.is_file(DATA_DIR / f"{name}.toml"):
                 near = nearest(str(name), preset_names(), cutoff=0.6) if isinstance(name, str) else None
                 hint = f"; did you mean {near!r}?" if near else ""
-                raise ChoiceError(source, "sensor.preset",
-                                  f"unknown preset {name!r} (available: {', '.join(preset_names())}){hint}")
+                raise ChoiceError(
+                    source, "sensor.preset", f"unknown preset {name!r} (available: {', '.join(preset_names())}){hint}"
+                )
             path = DATA_DIR / f"{name}.toml"
         else:
             if not isinstance(table["file"], str):
@@ -336,8 +382,9 @@ def _absolutise_paths(t: dict, d: Path) -> dict:
         if isinstance(t.get(k), str):
             t[k] = str(_resolve(d, t[k]))
     if isinstance(t.get("filter_curves"), dict):
-        t["filter_curves"] = {c: (str(_resolve(d, v)) if isinstance(v, str) else v)
-                              for c, v in t["filter_curves"].items()}
+        t["filter_curves"] = {
+            c: (str(_resolve(d, v)) if isinstance(v, str) else v) for c, v in t["filter_curves"].items()
+        }
     return t
 
 
@@ -381,19 +428,27 @@ def _build(t: dict, source: str, base_dir: Path) -> SensorConfig:
         elif "filter_curves" in t:
             fc = t["filter_curves"]
             if not isinstance(fc, dict):
-                raise TypeMismatchError(source, "sensor.filter_curves", "must be a table R/G/B = \"file.csv\"")
+                raise TypeMismatchError(source, "sensor.filter_curves", 'must be a table R/G/B = "file.csv"')
             for k in fc:
                 if k not in FILTER_CURVE_FIELDS:
                     _unknown(source, "sensor.filter_curves.", k, FILTER_CURVE_FIELDS)
             if set(fc) != set(FILTER_CURVE_FIELDS):
                 raise MissingKeyError(source, "sensor.filter_curves", "needs all of R, G, B")
             files = {c: _get(fc, c, source, FILTER_CURVE_FIELDS, "sensor.filter_curves.") for c in "RGB"}
-            filters = tuple(_curve_or_error(_resolve(base_dir, files[c]), f"sensor.filter_curves.{c}", source)
-                            for c in "RGB")
+            filters = tuple(
+                _curve_or_error(_resolve(base_dir, files[c]), f"sensor.filter_curves.{c}", source) for c in "RGB"
+            )
         else:  # ideal filters: each passes exactly its default RGB band
-            filters = tuple(make_curve([lo * 1e9 - 1e-3, lo * 1e9, hi * 1e9, hi * 1e9 + 1e-3], [0, 1, 1, 0],
-                                       "ideal", "sensor.filter_curves", "ideal band-pass")
-                            for lo, hi in ((600e-9, 700e-9), (500e-9, 600e-9), (400e-9, 500e-9)))
+            filters = tuple(
+                make_curve(
+                    [lo * 1e9 - 1e-3, lo * 1e9, hi * 1e9, hi * 1e9 + 1e-3],
+                    [0, 1, 1, 0],
+                    "ideal",
+                    "sensor.filter_curves",
+                    "ideal band-pass",
+                )
+                for lo, hi in ((600e-9, 700e-9), (500e-9, 600e-9), (400e-9, 500e-9))
+            )
     elif "filter_curves" in t or "filter_file" in t:
         raise ConfigError(source, "sensor.filter_curves", "only a CFA sensor has colour filters (set sensor.cfa)")
     fw = n("full_well_e")
@@ -420,42 +475,68 @@ def _build(t: dict, source: str, base_dir: Path) -> SensorConfig:
                 _unknown(source, "sensor.ptc.", k, PTC_FIELDS)
         pn = lambda key: _get(p, key, source, PTC_FIELDS, "sensor.ptc.")  # noqa: E731
         wl = pn("wavelength_nm")
-        ptc = PTCSettings(wavelength_m=(wl * 1e-9) or None, levels=pn("levels"), width=pn("width"),
-                          height=pn("height"), max_exposure_s=pn("max_exposure_ms") * 1e-3,
-                          spatial_frames=pn("spatial_frames"))
+        ptc = PTCSettings(
+            wavelength_m=(wl * 1e-9) or None,
+            levels=pn("levels"),
+            width=pn("width"),
+            height=pn("height"),
+            max_exposure_s=pn("max_exposure_ms") * 1e-3,
+            spatial_frames=pn("spatial_frames"),
+        )
     seed = n("seed")
     ref_t = n("dark_reference_temp_c")
     gain = n("gain_dn_per_e")
     if gain > (1 << bits) - 1:
-        raise ConfigError(source, "sensor.gain_dn_per_e", f"must be <= {(1 << bits) - 1} DN/e⁻ (got {gain!r}): one "
-                                                          f"electron would pass the {bits}-bit ADC's top code")
+        raise ConfigError(
+            source,
+            "sensor.gain_dn_per_e",
+            f"must be <= {(1 << bits) - 1} DN/e⁻ (got {gain!r}): one electron would pass the {bits}-bit ADC's top code",
+        )
     description, reference, blooming = n("description"), n("reference"), n("blooming")
     temperature = n("temperature_c")
     cfg = SensorConfig(
-        name=name, description=description, reference=reference, source=source,
-        seed=seed, pixel_pitch_m=pitch * 1e-6, fill_factor=float(ff), qe=qe, filters=filters, cfa=pattern,
-        full_well_e=float(fw), blooming=blooming,
+        name=name,
+        description=description,
+        reference=reference,
+        source=source,
+        seed=seed,
+        pixel_pitch_m=pitch * 1e-6,
+        fill_factor=float(ff),
+        qe=qe,
+        filters=filters,
+        cfa=pattern,
+        full_well_e=float(fw),
+        blooming=blooming,
         dark_current_e_per_s=float(n("dark_current_e_per_s")),
         temperature_c=float(ref_t if temperature is None else temperature),
         dark_reference_temp_c=float(ref_t),
         dark_doubling_c=float(n("dark_doubling_c")),
-        prnu=float(n("prnu_pct")) / 100.0, dsnu_e=float(n("dsnu_e")),
+        prnu=float(n("prnu_pct")) / 100.0,
+        dsnu_e=float(n("dsnu_e")),
         read_noise_e=float(n("read_noise_e")),
-        gain_dn_per_e=float(gain), black_level_dn=float(black),
-        bit_depth=int(bits), row_noise_dn=float(n("row_noise_dn")),
+        gain_dn_per_e=float(gain),
+        black_level_dn=float(black),
+        bit_depth=int(bits),
+        row_noise_dn=float(n("row_noise_dn")),
         col_noise_dn=float(n("col_noise_dn")),
         exposure_s=float(n("exposure_ms")) * 1e-3,
-        demosaic=demosaic, stages=stages, ptc=ptc,
+        demosaic=demosaic,
+        stages=stages,
+        ptc=ptc,
     )
     try:
         dark_at_t = cfg.dark_current_at_temp()
     except OverflowError:
         dark_at_t = math.inf
     if not dark_at_t <= MAX_DARK_E_PER_S:
-        raise ConfigError(source, "sensor.temperature_c", f"gives a dark current of {dark_at_t:g} e⁻/s (doubling "
-                                                          f"every {cfg.dark_doubling_c:g} °C from "
-                                                          f"{cfg.dark_reference_temp_c:g} °C); at most "
-                                                          f"{MAX_DARK_E_PER_S:g} e⁻/s")
+        raise ConfigError(
+            source,
+            "sensor.temperature_c",
+            f"gives a dark current of {dark_at_t:g} e⁻/s (doubling "
+            f"every {cfg.dark_doubling_c:g} °C from "
+            f"{cfg.dark_reference_temp_c:g} °C); at most "
+            f"{MAX_DARK_E_PER_S:g} e⁻/s",
+        )
     return cfg
 
 
@@ -465,8 +546,9 @@ def sensor_from_file(path: str | Path, overrides: dict | None = None) -> SensorC
     if not inputfile.exists(p) and inputfile.is_file(DATA_DIR / f"{path}.toml"):
         p = DATA_DIR / f"{path}.toml"
     if not inputfile.is_file(p):
-        raise ConfigError(str(path), None, f"sensor file not found (nor the name of a shipped sensor: "
-                                           f"{', '.join(preset_names())})")
+        raise ConfigError(
+            str(path), None, f"sensor file not found (nor the name of a shipped sensor: {', '.join(preset_names())})"
+        )
     table = _load_toml(p, str(path), "sensor.file")
     if overrides:
         table = _merge(table, overrides)

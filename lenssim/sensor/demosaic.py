@@ -21,13 +21,22 @@ METHODS = ("bilinear", "malvar")
 _K_G_BILIN = np.array([[0, 1, 0], [1, 4, 1], [0, 1, 0]], np.float32) / 4
 _K_RB_BILIN = np.array([[1, 2, 1], [2, 4, 2], [1, 2, 1]], np.float32) / 4
 # Malvar-He-Cutler 2004, Fig. 2 (all /8)
-_K_G_AT_RB = np.array([[0, 0, -1, 0, 0], [0, 0, 2, 0, 0], [-1, 2, 4, 2, -1], [0, 0, 2, 0, 0],
-                       [0, 0, -1, 0, 0]], np.float32) / 8
-_K_ROW = np.array([[0, 0, .5, 0, 0], [0, -1, 0, -1, 0], [-1, 4, 5, 4, -1], [0, -1, 0, -1, 0],
-                   [0, 0, .5, 0, 0]], np.float32) / 8
+_K_G_AT_RB = (
+    np.array([[0, 0, -1, 0, 0], [0, 0, 2, 0, 0], [-1, 2, 4, 2, -1], [0, 0, 2, 0, 0], [0, 0, -1, 0, 0]], np.float32) / 8
+)
+_K_ROW = (
+    np.array(
+        [[0, 0, 0.5, 0, 0], [0, -1, 0, -1, 0], [-1, 4, 5, 4, -1], [0, -1, 0, -1, 0], [0, 0, 0.5, 0, 0]], np.float32
+    )
+    / 8
+)
 _K_COL = _K_ROW.T.copy()
-_K_DIAG = np.array([[0, 0, -1.5, 0, 0], [0, 2, 0, 2, 0], [-1.5, 0, 6, 0, -1.5], [0, 2, 0, 2, 0],
-                    [0, 0, -1.5, 0, 0]], np.float32) / 8
+_K_DIAG = (
+    np.array(
+        [[0, 0, -1.5, 0, 0], [0, 2, 0, 2, 0], [-1.5, 0, 6, 0, -1.5], [0, 2, 0, 2, 0], [0, 0, -1.5, 0, 0]], np.float32
+    )
+    / 8
+)
 
 
 def convolve(img: np.ndarray, kernel: np.ndarray) -> np.ndarray:
@@ -45,7 +54,7 @@ def convolve(img: np.ndarray, kernel: np.ndarray) -> np.ndarray:
     h, w = img.shape
     for (i, j), k in np.ndenumerate(kernel):
         if k != 0:
-            out += np.float32(k) * p[i:i + h, j:j + w]
+            out += np.float32(k) * p[i : i + h, j : j + w]
     return out
 
 

@@ -11,8 +11,14 @@ from lenssim.base.errors import UserError
 from lenssim.base.raw import check_dn
 
 
-def write_dng(path, dn: np.ndarray, cfg, colour_matrix: np.ndarray | None = None,
-              exposure_s: float | None = None, f_number: float | None = None) -> None:
+def write_dng(
+    path,
+    dn: np.ndarray,
+    cfg,
+    colour_matrix: np.ndarray | None = None,
+    exposure_s: float | None = None,
+    f_number: float | None = None,
+) -> None:
     """Minimal DNG 1.4 of a raw frame (CFA mosaic or monochrome), readable by dcraw-based developers.
 
     ``colour_matrix``: 3×3 XYZ(D65) → camera (DNG ColorMatrix1); default: the inverse of sRGB→XYZ
@@ -26,11 +32,11 @@ def write_dng(path, dn: np.ndarray, cfg, colour_matrix: np.ndarray | None = None
     h, w = dn.shape
     srat = lambda v: [(int(round(x * 10000)), 10000) for x in np.ravel(v)]  # noqa: E731
     tags = [
-        (50706, "B", 4, (1, 4, 0, 0), True),          # DNGVersion
-        (50707, "B", 4, (1, 1, 0, 0), True),          # DNGBackwardVersion
+        (50706, "B", 4, (1, 4, 0, 0), True),  # DNGVersion
+        (50707, "B", 4, (1, 1, 0, 0), True),  # DNGBackwardVersion
         (50708, "s", 0, f"lenssim {cfg.name}", True),  # UniqueCameraModel
-        (50714, "H", 1, (int(round(cfg.black_level_dn)),), True),   # BlackLevel
-        (50717, "I", 1, (int(cfg.dn_max),), True),    # WhiteLevel
+        (50714, "H", 1, (int(round(cfg.black_level_dn)),), True),  # BlackLevel
+        (50717, "I", 1, (int(cfg.dn_max),), True),  # WhiteLevel
     ]
     if exposure_s:
         tags.append((33434, "2I", 1, (max(1, int(round(exposure_s * 1e6))), 1000000), True))  # ExposureTime
@@ -49,19 +55,20 @@ def write_dng(path, dn: np.ndarray, cfg, colour_matrix: np.ndarray | None = None
             colour_matrix = m @ np.linalg.inv(srgb_to_xyz)
             colour_matrix = colour_matrix / colour_matrix[1].sum()
         tags += [
-            (33421, "H", 2, (2, 2), True),                                  # CFARepeatPatternDim
+            (33421, "H", 2, (2, 2), True),  # CFARepeatPatternDim
             (33422, "B", 4, tuple(int(x) for x in pattern_block(cfg.cfa).ravel()), True),  # CFAPattern
-            (50710, "B", 3, (0, 1, 2), True),                               # CFAPlaneColor
-            (50711, "H", 1, (1,), True),                                    # CFALayout: rectangular
+            (50710, "B", 3, (0, 1, 2), True),  # CFAPlaneColor
+            (50711, "H", 1, (1,), True),  # CFALayout: rectangular
             (50721, "2i", 9, [v for r in srat(colour_matrix) for v in r], True),  # ColorMatrix1 (SRATIONAL)
-            (50778, "H", 1, (21,), True),                                   # CalibrationIlluminant1: D65
+            (50778, "H", 1, (21,), True),  # CalibrationIlluminant1: D65
         ]
         photometric = 32803  # CFA
     else:
         photometric = 1  # written as BlackIsZero, then marked LinearRaw below
     with atomic_path(path) as tmp:
-        tifffile.imwrite(tmp, dn, photometric=photometric, subfiletype=0, extratags=tags,
-                         software="lenssim", metadata=None)
+        tifffile.imwrite(
+            tmp, dn, photometric=photometric, subfiletype=0, extratags=tags, software="lenssim", metadata=None
+        )
         if not cfg.is_colour:
             # The DNG specification allows raw data only as CFA or LinearRaw (34892), and LibRaw
             # refuses a BlackIsZero one; tifffile writes LinearRaw only with 3 samples per pixel,

@@ -107,7 +107,8 @@ def read_index(folder: Path | str) -> dict:
             check_relative_file(name, src, f"spatial.{k}[{j}]")
     expected = index.get("expected", {})
     if not isinstance(expected, dict) or not all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) for v in expected.values()):
+        isinstance(v, (int, float)) and not isinstance(v, bool) for v in expected.values()
+    ):
         raise ConfigError(src, "expected", f"must be a table of numbers (the configured values; got {expected!r:.80})")
     return index
 
@@ -127,8 +128,9 @@ def analyze(folder: Path | str, channel: int | None = None) -> dict:
     def load(name):
         a = read_raw(folder / name).astype(np.float64)
         if a.shape[:2] != (index["height"], index["width"]):
-            raise UserError(f"{folder / name}: {a.shape[1]}x{a.shape[0]} px, but ptc.json says "
-                            f"{index['width']}x{index['height']}")
+            raise UserError(
+                f"{folder / name}: {a.shape[1]}x{a.shape[0]} px, but ptc.json says {index['width']}x{index['height']}"
+            )
         return a[mask] if mask is not None else a.ravel()
 
     t, mp, my, s2y, myd, s2yd = [], [], [], [], [], []
@@ -172,17 +174,30 @@ def analyze(folder: Path | str, channel: int | None = None) -> dict:
     dsnu = float(np.sqrt(max(s2_d, 0.0)) / k)
     prnu = float(np.sqrt(max(s2_b - s2_d, 0.0)) / (mu_b - mu_d))
     return {
-        "qe": float(eta), "gain_dn_per_e": float(k), "responsivity_dn_per_photon": float(r),
-        "dark_noise_e": sigma_d, "sigma_y_dark_dn": float(np.sqrt(max(icpt_v, 0.0))),
-        "dark_current_e_per_s": float(slope_m / k), "dark_current_from_variance_e_per_s": float(slope_v / k**2),
-        "dsnu_e": dsnu, "prnu_pct": 100.0 * prnu,
-        "saturation_capacity_e": float(eta * mp_sat), "saturation_photons": float(mp_sat),
+        "qe": float(eta),
+        "gain_dn_per_e": float(k),
+        "responsivity_dn_per_photon": float(r),
+        "dark_noise_e": sigma_d,
+        "sigma_y_dark_dn": float(np.sqrt(max(icpt_v, 0.0))),
+        "dark_current_e_per_s": float(slope_m / k),
+        "dark_current_from_variance_e_per_s": float(slope_v / k**2),
+        "dsnu_e": dsnu,
+        "prnu_pct": 100.0 * prnu,
+        "saturation_capacity_e": float(eta * mp_sat),
+        "saturation_photons": float(mp_sat),
         "saturation_capacity_at_max_level_e": float(eta * mp[isat]),
-        "saturation_index": isat, "fit_points": int(fit.sum()),
+        "saturation_index": isat,
+        "fit_points": int(fit.sum()),
         "snr_max": float(np.sqrt(eta * mp[isat])),
         "channel": None if mask is None else int(1 if channel is None else channel),
-        "series": {"exposure_s": t.tolist(), "photons_per_pixel": mp.tolist(), "mean_dn": my.tolist(),
-                   "var_dn2": s2y.tolist(), "mean_dark_dn": myd.tolist(), "var_dark_dn2": s2yd.tolist()},
+        "series": {
+            "exposure_s": t.tolist(),
+            "photons_per_pixel": mp.tolist(),
+            "mean_dn": my.tolist(),
+            "var_dn2": s2y.tolist(),
+            "mean_dark_dn": myd.tolist(),
+            "var_dark_dn2": s2yd.tolist(),
+        },
     }
 
 
@@ -233,12 +248,21 @@ def _analyze_emva1288(folder: Path | str) -> dict:
     loader = LoadImageData(parser.images, loglevel=logging.WARNING, fload=load_inside)
     data = Data1288(loader.data)
     res = Results1288(data.data, loglevel=logging.WARNING)
-    return {"qe": float(res.QE) / 100.0, "gain_dn_per_e": float(res.K), "dark_noise_e": float(res.sigma_d),
-            "dark_current_e_per_s": float(res.u_I_mean), "dsnu_e": float(res.DSNU1288),
-            "prnu_pct": float(res.PRNU1288), "saturation_capacity_e": float(res.u_e_sat)}
+    return {
+        "qe": float(res.QE) / 100.0,
+        "gain_dn_per_e": float(res.K),
+        "dark_noise_e": float(res.sigma_d),
+        "dark_current_e_per_s": float(res.u_I_mean),
+        "dsnu_e": float(res.DSNU1288),
+        "prnu_pct": float(res.PRNU1288),
+        "saturation_capacity_e": float(res.u_e_sat),
+    }
 
 
 def compare(measured: dict, expected: dict) -> dict:
     """Relative error (measured/expected − 1) for each key both have."""
-    return {k: measured[k] / expected[k] - 1.0 for k in expected
-            if k in measured and isinstance(measured[k], (int, float)) and expected[k]}
+    return {
+        k: measured[k] / expected[k] - 1.0
+        for k in expected
+        if k in measured and isinstance(measured[k], (int, float)) and expected[k]
+    }

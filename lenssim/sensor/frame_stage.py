@@ -35,8 +35,12 @@ class SensorStage(Stage):
         if scene.sensor is None:
             return None
         if not scene.camera.f_number:
-            raise ConfigError(scene.source, "camera.f_number", "is required with a [sensor] (the camera equation "
-                                                               "needs the f-number; a pinhole's is its aperture ratio)")
+            raise ConfigError(
+                scene.source,
+                "camera.f_number",
+                "is required with a [sensor] (the camera equation "
+                "needs the f-number; a pinhole's is its aperture ratio)",
+            )
         return cls(scene.sensor)
 
     def apply(self, image, ctx):
@@ -44,14 +48,21 @@ class SensorStage(Stage):
         from lenssim.sensor.pipeline import Optics, simulate
 
         camera, scene = ctx.camera, ctx.scene
-        m = (thinlens.magnification(camera.focal_length_m, camera.focus_distance_m)
-             if camera.model == "thinlens" else 0.0)
+        m = (
+            thinlens.magnification(camera.focal_length_m, camera.focus_distance_m)
+            if camera.model == "thinlens"
+            else 0.0
+        )
         f_number = camera.f_number
         if camera.lens_system is not None:  # its film holds radiance × relative illumination
             f_number, m = camera.lens_system.working_f_number, 0.0
-        frame = simulate(image, self.cfg, Optics(f_number=f_number, magnification=m,
-                                                 spectral=scene.render.spectral),
-                         seed=ctx.seed, frame_index=ctx.frame_index)
+        frame = simulate(
+            image,
+            self.cfg,
+            Optics(f_number=f_number, magnification=m, spectral=scene.render.spectral),
+            seed=ctx.seed,
+            frame_index=ctx.frame_index,
+        )
         ctx.electrons = frame.electrons  # written by formats.exr.electrons_channels
         ctx.raw = frame.dn
         ctx.preview = frame.preview
@@ -63,8 +74,12 @@ class SensorStage(Stage):
         out = {}
         if ctx.scene.render.spectral:
             out["channels"] = ["RGB"[i] if self.cfg.is_colour else "Y" for i in range(self.n_channels)]
-            out["radiance_unit"] = ("detected-photon radiance per sensor colour, e⁻·s⁻¹·m⁻²·sr⁻¹ "
-                                    "(specfilm with QE·T·λ/(hc))")
-        out["sensor"] = {**self.cfg.to_truth(), "frame": self.stats,
-                         "raw_encoding": "value = DN (no scaling); CFA pattern at pixel (0,0) as sensor.cfa"}
+            out["radiance_unit"] = (
+                "detected-photon radiance per sensor colour, e⁻·s⁻¹·m⁻²·sr⁻¹ (specfilm with QE·T·λ/(hc))"
+            )
+        out["sensor"] = {
+            **self.cfg.to_truth(),
+            "frame": self.stats,
+            "raw_encoding": "value = DN (no scaling); CFA pattern at pixel (0,0) as sensor.cfa",
+        }
         return out

@@ -12,8 +12,18 @@ from lenssim.base.raw import write_raw_png, write_raw_tiff
 from lenssim.sensor.dng import write_dng
 
 
-def write_frame(out_stem, frame, cfg, *, png: bool = True, tiff: bool = True, exr: bool = True,
-                preview: bool = True, dng: bool = False, truth_extra: dict | None = None) -> dict:
+def write_frame(
+    out_stem,
+    frame,
+    cfg,
+    *,
+    png: bool = True,
+    tiff: bool = True,
+    exr: bool = True,
+    preview: bool = True,
+    dng: bool = False,
+    truth_extra: dict | None = None,
+) -> dict:
     """Write one :class:`~lenssim.sensor.pipeline.SensorFrame` as ``<stem>_raw.png``, ``<stem>_raw.tiff``,
     ``<stem>_electrons.exr``, ``<stem>_preview.png``, optionally ``<stem>.dng``, and ``<stem>.json``
     (the sensor parameters and the frame statistics, incl. clipped-pixel counts). Returns the truth.
@@ -47,10 +57,19 @@ def _write_frame_files(stem: Path, frame, cfg, png, tiff, exr, preview, dng, tru
         write_png(stem.parent / files["preview_png"], frame.preview)
     if dng and frame.dn.ndim == 2 and not deep:
         files["dng"] = stem.name + ".dng"
-        write_dng(stem.parent / files["dng"], frame.dn, cfg, exposure_s=frame.stats.get("exposure_s"),
-                  f_number=frame.stats.get("f_number"))
-    truth = {"sensor": cfg.to_truth(), "frame": frame.stats, "files": files,
-             "raw_encoding": "value = DN (no scaling); CFA pattern at pixel (0,0) as sensor.cfa"}
+        write_dng(
+            stem.parent / files["dng"],
+            frame.dn,
+            cfg,
+            exposure_s=frame.stats.get("exposure_s"),
+            f_number=frame.stats.get("f_number"),
+        )
+    truth = {
+        "sensor": cfg.to_truth(),
+        "frame": frame.stats,
+        "files": files,
+        "raw_encoding": "value = DN (no scaling); CFA pattern at pixel (0,0) as sensor.cfa",
+    }
     if truth_extra:
         truth.update(truth_extra)
     write_text(stem.parent / (stem.name + ".json"), json.dumps(truth, indent=1))

@@ -81,8 +81,9 @@ def poisson_counts(mean_e: np.ndarray, seed: int, frame_index: int, out: np.ndar
         return out
     name = poisson.backend()
     if name is not None:
-        return poisson.poisson_counts_dr(mean_e, poisson.stream_key(seed, frame_index, _TEMPORAL_TAG, TAG_SHOT),
-                                         out, name)
+        return poisson.poisson_counts_dr(
+            mean_e, poisson.stream_key(seed, frame_index, _TEMPORAL_TAG, TAG_SHOT), out, name
+        )
     return poisson_counts_numpy(mean_e, seed, frame_index, out)
 
 
@@ -113,8 +114,9 @@ def gaussian(shape: tuple, sigma: float, seed: int, frame_index: int, stream: in
     return out
 
 
-def add_gaussian(out: np.ndarray, source: np.ndarray, sigma: float, seed: int, frame_index: int,
-                 stream: int = TAG_READ) -> np.ndarray:
+def add_gaussian(
+    out: np.ndarray, source: np.ndarray, sigma: float, seed: int, frame_index: int, stream: int = TAG_READ
+) -> np.ndarray:
     """``out = source + gaussian(source.shape, sigma, …)`` (float32), bit for bit, without the full-size
     noise array; ``out`` may be ``source``."""
     s = np.float32(sigma)
@@ -186,8 +188,7 @@ def dsnu_offset(sensor_seed: int, shape: tuple[int, int], dsnu_e: float) -> np.n
     return fixed_pattern(sensor_seed, shape, TAG_DSNU, dsnu_e)
 
 
-def dark_current_rate(dark_e_per_s: float, temperature_c: float, reference_c: float,
-                      doubling_c: float | None) -> float:
+def dark_current_rate(dark_e_per_s: float, temperature_c: float, reference_c: float, doubling_c: float | None) -> float:
     """Dark current at ``temperature_c``: I·2^((T − T_ref)/T_double) e⁻/s/pixel (Janesick 2007 §7.2).
 
     ``doubling_c`` None or 0 disables the temperature dependence (returns ``dark_e_per_s``).
@@ -206,18 +207,19 @@ def shot_noise(mean_e: np.ndarray, seed: int, frame_index: int, out: np.ndarray 
 def count_above(a: np.ndarray, limit, below=None) -> int | tuple[int, int]:
     """Number of elements of ``a`` above ``limit`` (and, with ``below``, also the number under it),
     counted in row bands without a full-size mask."""
+
     def count(b, rows):
         v = a[rows]
-        return (int(np.count_nonzero(v > limit)),
-                0 if below is None else int(np.count_nonzero(v < below)))
+        return (int(np.count_nonzero(v > limit)), 0 if below is None else int(np.count_nonzero(v < below)))
 
     counts = for_row_blocks(a.shape[0], count, a.size)
     high = sum(c[0] for c in counts)
     return high if below is None else (high, sum(c[1] for c in counts))
 
 
-def full_well(e: np.ndarray, full_well_e: float, blooming: bool = False,
-              max_spill_px: int = 16, inplace: bool = False) -> tuple[np.ndarray, int]:
+def full_well(
+    e: np.ndarray, full_well_e: float, blooming: bool = False, max_spill_px: int = 16, inplace: bool = False
+) -> tuple[np.ndarray, int]:
     """Clip charge at the full-well capacity; returns (electrons, number of pixels that overflowed).
 
     With ``blooming`` the excess of a full pixel spills half up, half down its column (axis 0), as

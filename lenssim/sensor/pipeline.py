@@ -36,10 +36,26 @@ from lenssim.sensor.stages import FrameRandom, SensorState
 
 #: The frame statistics' keys in the order the truth JSON lists them (stage-defined keys follow).
 FRAME_STATS_ORDER = (
-    "exposure_s", "f_number", "magnification", "seed", "frame_index", "sensor_seed", "width", "height",
-    "mean_photoelectrons_e", "dark_signal_e", "mean_electrons_e", "mean_dn",
-    "clipped_full_well_px", "clipped_adc_high_px", "clipped_adc_low_px", "clipped_full_well_fraction",
-    "clipped_adc_high_fraction", "clipped_adc_low_fraction", "saturation_capacity_e")
+    "exposure_s",
+    "f_number",
+    "magnification",
+    "seed",
+    "frame_index",
+    "sensor_seed",
+    "width",
+    "height",
+    "mean_photoelectrons_e",
+    "dark_signal_e",
+    "mean_electrons_e",
+    "mean_dn",
+    "clipped_full_well_px",
+    "clipped_adc_high_px",
+    "clipped_adc_low_px",
+    "clipped_full_well_fraction",
+    "clipped_adc_high_fraction",
+    "clipped_adc_low_fraction",
+    "saturation_capacity_e",
+)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -104,9 +120,16 @@ def _check_radiance(radiance) -> np.ndarray:
     raise UserError("sensor input radiance is negative somewhere")
 
 
-def simulate(radiance: np.ndarray, cfg: SensorConfig, optics: Optics, exposure_s: float | None = None,
-             seed: int = 0, frame_index: int = 0, preview: bool = True,
-             stages=stages_mod.DEFAULT_ORDER) -> SensorFrame:
+def simulate(
+    radiance: np.ndarray,
+    cfg: SensorConfig,
+    optics: Optics,
+    exposure_s: float | None = None,
+    seed: int = 0,
+    frame_index: int = 0,
+    preview: bool = True,
+    stages=stages_mod.DEFAULT_ORDER,
+) -> SensorFrame:
     """Turn an (H, W, C) radiance image into one raw frame of sensor ``cfg``.
 
     radiance    float32 (H, W, C), W·m⁻²·sr⁻¹ per channel band (RGB variants) or detected-photon
@@ -132,9 +155,14 @@ def simulate(radiance: np.ndarray, cfg: SensorConfig, optics: Optics, exposure_s
     dn, electrons = state.dn, state.electrons
     n_fw, n_high = state.stats.get("clipped_full_well_px", 0), state.stats.get("clipped_adc_high_px", 0)
     frame_stats = {
-        "exposure_s": t, "f_number": optics.f_number, "magnification": optics.magnification,
-        "seed": int(seed), "frame_index": int(frame_index), "sensor_seed": cfg.seed,
-        "width": w, "height": h,
+        "exposure_s": t,
+        "f_number": optics.f_number,
+        "magnification": optics.magnification,
+        "seed": int(seed),
+        "frame_index": int(frame_index),
+        "sensor_seed": cfg.seed,
+        "width": w,
+        "height": h,
         "mean_electrons_e": float(electrons.mean(dtype=np.float64)),
         "mean_dn": float(dn.mean(dtype=np.float64)),
         "saturation_capacity_e": cfg.saturation_capacity_e,
@@ -144,5 +172,4 @@ def simulate(radiance: np.ndarray, cfg: SensorConfig, optics: Optics, exposure_s
     stats.update((k, v) for k, v in merged.items() if k not in stats)
     if n_fw or n_high:
         stats["warning"] = f"{n_fw} px clipped at full well, {n_high} px at the ADC top code"
-    return SensorFrame(dn=dn, electrons=electrons.astype(np.float32, copy=False), preview=state.preview,
-                       stats=stats)
+    return SensorFrame(dn=dn, electrons=electrons.astype(np.float32, copy=False), preview=state.preview, stats=stats)

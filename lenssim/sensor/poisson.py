@@ -46,12 +46,21 @@ PTRS_MIN_MEAN = 10.0
 CHUNK_ELEMENTS = 1 << 22
 #: Inversion stops where the next probability no longer changes the float64 CDF (p < F·2⁻⁵⁴):
 #: the tail left out weighs below 1e-16, and a uniform above the rounded CDF's limit gets that k.
-_INVERSION_STALL = 2.0 ** -54
+_INVERSION_STALL = 2.0**-54
 _GOLDEN = 0x9E3779B97F4A7C15
 # Stirling's series for log Γ, B₂ₙ/(2n(2n−1)): 1/12, −1/360, 1/1260, … (n = 1…10)
-_STIRLING = (8.333333333333333e-02, -2.777777777777778e-03, 7.936507936507937e-04, -5.952380952380952e-04,
-             8.417508417508418e-04, -1.917526917526918e-03, 6.410256410256410e-03, -2.955065359477124e-02,
-             1.796443723688307e-01, -1.39243221690590e+00)
+_STIRLING = (
+    8.333333333333333e-02,
+    -2.777777777777778e-03,
+    7.936507936507937e-04,
+    -5.952380952380952e-04,
+    8.417508417508418e-04,
+    -1.917526917526918e-03,
+    6.410256410256410e-03,
+    -2.955065359477124e-02,
+    1.796443723688307e-01,
+    -1.39243221690590e00,
+)
 _HALF_LOG_2PI = 0.5 * 1.8378770664093453
 _LOG_FACTORIAL = tuple(math.lgamma(k + 1.0) for k in range(6))
 
@@ -85,8 +94,9 @@ def backend() -> str | None:
 def stream_key(seed: int, frame_index: int, tag: int, stream: int) -> tuple[int, int]:
     """Two 64-bit words that key one frame's stream: the PCG32 state and sequence of element i are
     splitmix64(word + i·φ) of each (φ = 0x9E3779B97F4A7C15)."""
-    words = np.random.SeedSequence([int(seed) & 0xFFFFFFFFFFFF, int(frame_index), tag, stream, 0x504F]) \
-        .generate_state(2, np.uint64)
+    words = np.random.SeedSequence([int(seed) & 0xFFFFFFFFFFFF, int(frame_index), tag, stream, 0x504F]).generate_state(
+        2, np.uint64
+    )
     return int(words[0]), int(words[1])
 
 
@@ -111,7 +121,7 @@ def _stream(mod, dr, key, index):
 
 def _uniform(mod, rng):
     """[0, 1) with 53 random bits (two PCG32 outputs), as numpy's doubles."""
-    return mod.Float64(rng.next_uint64() >> 11) * (2.0 ** -53)
+    return mod.Float64(rng.next_uint64() >> 11) * (2.0**-53)
 
 
 def _inversion(mod, dr, rng, lam):
@@ -126,8 +136,11 @@ def _inversion(mod, dr, rng, lam):
         p = p * (lam / k)
         return k, p, f + p
 
-    k, _, _ = dr.while_loop((dr.zeros(mod.Float64, dr.width(lam)), p, mod.Float64(p)),
-                            lambda k, p, f: (u > f) & (p > f * _INVERSION_STALL), step)
+    k, _, _ = dr.while_loop(
+        (dr.zeros(mod.Float64, dr.width(lam)), p, mod.Float64(p)),
+        lambda k, p, f: (u > f) & (p > f * _INVERSION_STALL),
+        step,
+    )
     return k
 
 
@@ -149,9 +162,11 @@ def log_pmf(dr, k, d, lam, log_lam, inv_lam):
     for c in reversed(_STIRLING[:9]):
         s = s * inv_x2 + c
     big = -lam * g + 0.5 * lp - 0.5 * log_lam - _HALF_LOG_2PI - s * inv_x
-    log_fact = dr.select(k < 3.0, dr.select(k < 2.0, 0.0, _LOG_FACTORIAL[2]),
-                         dr.select(k < 4.0, _LOG_FACTORIAL[3],
-                                   dr.select(k < 5.0, _LOG_FACTORIAL[4], _LOG_FACTORIAL[5])))
+    log_fact = dr.select(
+        k < 3.0,
+        dr.select(k < 2.0, 0.0, _LOG_FACTORIAL[2]),
+        dr.select(k < 4.0, _LOG_FACTORIAL[3], dr.select(k < 5.0, _LOG_FACTORIAL[4], _LOG_FACTORIAL[5])),
+    )
     return dr.select(k >= 6.0, big, k * log_lam - lam - log_fact)
 
 
@@ -191,15 +206,17 @@ class _PTRS:
             kk, off, quick, refuse, us, v = self.propose(rng)
             us2 = us * us
             # log V + log(1/α) − log(a/u_s² + b) as one logarithm ≤ log P(k; λ)
-            test = (dr.log(v * inv_alpha * us2 / (self.a + self.b * us2))
-                    <= log_pmf(dr, kk, off + 1.0 - self.lam_frac, lam, log_lam, inv_lam))
+            test = dr.log(v * inv_alpha * us2 / (self.a + self.b * us2)) <= log_pmf(
+                dr, kk, off + 1.0 - self.lam_frac, lam, log_lam, inv_lam
+            )
             ok = quick | (~refuse & test)
             return rng, dr.select(ok, kk, k), ok
 
         def sample(rng):
             n = dr.width(lam)
-            _, k, _ = dr.while_loop((rng, dr.zeros(mod.Float64, n), dr.zeros(mod.Bool, n)),
-                                    lambda rng, k, done: ~done, body)
+            _, k, _ = dr.while_loop(
+                (rng, dr.zeros(mod.Float64, n), dr.zeros(mod.Bool, n)), lambda rng, k, done: ~done, body
+            )
             return k
 
         return sample
@@ -277,12 +294,11 @@ def poisson_counts_dr(mean_e: np.ndarray, key: tuple[int, int], out: np.ndarray,
     dest = out.reshape(flat.shape) if mean_e.ndim < 2 else out
     step = max(1, CHUNK_ELEMENTS // max(row_size, 1))
     for r0 in range(0, rows, step):
-        block = np.ascontiguousarray(flat[r0:r0 + step], dtype=np.float32)
+        block = np.ascontiguousarray(flat[r0 : r0 + step], dtype=np.float32)
         if not block.size:
             continue
-        counts, bad = _counts(mod, dr, mod.Float(block.reshape(-1)), key_dr,
-                              dr.opaque(mod.UInt64, r0 * row_size))
+        counts, bad = _counts(mod, dr, mod.Float(block.reshape(-1)), key_dr, dr.opaque(mod.UInt64, r0 * row_size))
         if bad:
             raise ValueError(f"Poisson means must be finite: {bad} are NaN or +inf")
-        dest[r0:r0 + step] = counts.numpy().reshape(block.shape)
+        dest[r0 : r0 + step] = counts.numpy().reshape(block.shape)
     return out

@@ -47,6 +47,7 @@ def make_preview(dn: np.ndarray, cfg: SensorConfig, optics, n_channels: int = 3)
         return v
 
     if not cfg.is_colour:
+
         def grey(_, rows):
             v = electrons(rows)
             if v.ndim == 3:
@@ -73,14 +74,14 @@ def make_preview(dn: np.ndarray, cfg: SensorConfig, optics, n_channels: int = 3)
         e = electrons(slice(lo, hi))
         n, off = rows.stop - rows.start, rows.start - lo
         if e.ndim == 3:  # three colours at every pixel (the cfa stage off)
-            cam = [np.ascontiguousarray(e[off:off + n, :, c]) for c in range(3)]
+            cam = [np.ascontiguousarray(e[off : off + n, :, c]) for c in range(3)]
         elif cfg.demosaic == "bilinear":
-            cam = [plane[off:off + n] for plane in demosaic_mod.bilinear_planes(e, cfg.cfa)]
+            cam = [plane[off : off + n] for plane in demosaic_mod.bilinear_planes(e, cfg.cfa)]
         else:  # each site's three colours gathered into contiguous planes (strided arithmetic is slow)
             cam = np.empty((3, n, w), np.float32)
             for dy, dx, src in demosaic_mod.malvar_sites(e, cfg.cfa):
                 for j in range(3):
-                    cam[j, dy::2, dx::2] = src[j][off:off + n][dy::2, dx::2]
+                    cam[j, dy::2, dx::2] = src[j][off : off + n][dy::2, dx::2]
         lin, term = np.empty((n, w), np.float32), np.empty((n, w), np.float32)
         codes = np.empty((3, n, w), np.uint8)
         for c in range(3):  # lin = Σ_j cam_j·minv[c, j], the channels added in order (float32)

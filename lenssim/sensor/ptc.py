@@ -31,7 +31,7 @@ from lenssim.sensor.pipeline import Optics, simulate
 from lenssim.sensor.radiometry import image_irradiance, photons_per_pixel
 
 PTC_F_NUMBER = 1.0  # the flat field's radiance is set so that the irradiance is what is asked for
-_BAND_M = 1e-9       # width of the "monochromatic" band
+_BAND_M = 1e-9  # width of the "monochromatic" band
 
 
 def exposure_series(t_sat: float, t_max: float, levels: int, fine_step: float = 0.005) -> np.ndarray:
@@ -98,16 +98,30 @@ def expected_emva(cfg: SensorConfig, wavelength_m: float, exposure_s: float | No
     dsnu = float(np.sqrt(cfg.dsnu_e**2 + (cfg.row_noise_dn**2 + cfg.col_noise_dn**2) / cfg.gain_dn_per_e**2))
     dark = cfg.dark_current_at_temp()
     return {
-        "qe": eta, "gain_dn_per_e": cfg.gain_dn_per_e, "dark_noise_e": cfg.read_noise_e,
-        "dark_current_e_per_s": dark, "dsnu_e": dsnu, "prnu_pct": 100 * cfg.prnu,
+        "qe": eta,
+        "gain_dn_per_e": cfg.gain_dn_per_e,
+        "dark_noise_e": cfg.read_noise_e,
+        "dark_current_e_per_s": dark,
+        "dsnu_e": dsnu,
+        "prnu_pct": 100 * cfg.prnu,
         "saturation_capacity_e": emva_saturation_e(cfg, dark * exposure_s if exposure_s else 0.0),
         "clip_capacity_e": cfg.saturation_capacity_e - (dark * exposure_s if exposure_s else 0.0),
     }
 
 
-def write_ptc(cfg: SensorConfig, out_dir: Path | str, *, levels: int | None = None, width: int | None = None,
-              height: int | None = None, wavelength_m: float | None = None, max_exposure_s: float | None = None,
-              spatial_frames: int | None = None, seed: int = 0, fmt: str | None = None) -> dict:
+def write_ptc(
+    cfg: SensorConfig,
+    out_dir: Path | str,
+    *,
+    levels: int | None = None,
+    width: int | None = None,
+    height: int | None = None,
+    wavelength_m: float | None = None,
+    max_exposure_s: float | None = None,
+    spatial_frames: int | None = None,
+    seed: int = 0,
+    fmt: str | None = None,
+) -> dict:
     """Simulate and write a photon-transfer series; returns the index written to ``DIR/ptc.json``."""
     out = Path(out_dir)
     p = cfg.ptc
@@ -155,9 +169,15 @@ def write_ptc(cfg: SensorConfig, out_dir: Path | str, *, levels: int | None = No
             st = shoot(bright if k.startswith("bright") else dark, float(t), n)
             clipped += st["clipped_adc_high_px"]
         mu_p = float(photons_per_pixel(irradiance, area, float(t), lam))
-        index_levels.append({"index": i, "exposure_s": float(t), "photons_per_pixel": mu_p,
-                             "bright": [names["bright_a"], names["bright_b"]],
-                             "dark": [names["dark_a"], names["dark_b"]]})
+        index_levels.append(
+            {
+                "index": i,
+                "exposure_s": float(t),
+                "photons_per_pixel": mu_p,
+                "bright": [names["bright_a"], names["bright_b"]],
+                "dark": [names["dark_a"], names["dark_b"]],
+            }
+        )
     # spatial set at ~50 % of saturation
     t_sp = 0.5 * t_sat
     sp_b = [f"spatial_bright_{j:03d}.{fmt}" for j in range(n_sp)]
@@ -167,14 +187,25 @@ def write_ptc(cfg: SensorConfig, out_dir: Path | str, *, levels: int | None = No
     for n in sp_d:
         shoot(dark, t_sp, n)
     index = {
-        "format": "lenssim-ptc-1", "method": "EMVA 1288 Release 4.0 Linear, variation of exposure time",
-        "width": w, "height": h, "bit_depth": cfg.bit_depth, "cfa": cfg.cfa,
-        "wavelength_nm": lam * 1e9, "pixel_area_m2": area, "pixel_area_um2": area * 1e12,
-        "irradiance_w_m2": float(irradiance), "seed": seed,
+        "format": "lenssim-ptc-1",
+        "method": "EMVA 1288 Release 4.0 Linear, variation of exposure time",
+        "width": w,
+        "height": h,
+        "bit_depth": cfg.bit_depth,
+        "cfa": cfg.cfa,
+        "wavelength_nm": lam * 1e9,
+        "pixel_area_m2": area,
+        "pixel_area_um2": area * 1e12,
+        "irradiance_w_m2": float(irradiance),
+        "seed": seed,
         "units": {"exposure_s": "s", "photons_per_pixel": "photons over the full pixel area per exposure"},
         "levels": index_levels,
-        "spatial": {"exposure_s": t_sp, "photons_per_pixel": float(photons_per_pixel(irradiance, area, t_sp, lam)),
-                    "bright": sp_b, "dark": sp_d},
+        "spatial": {
+            "exposure_s": t_sp,
+            "photons_per_pixel": float(photons_per_pixel(irradiance, area, t_sp, lam)),
+            "bright": sp_b,
+            "dark": sp_d,
+        },
         "clipped_adc_high_px": int(clipped),
         "sensor": cfg.to_truth(),
         "expected": expected_emva(cfg, lam, t_sat),
@@ -186,8 +217,11 @@ def write_ptc(cfg: SensorConfig, out_dir: Path | str, *, levels: int | None = No
 
 def emva1288_descriptor(index: dict) -> str:
     """The ``emva1288`` package's descriptor file (``v``/``n``/``b``/``d``/``i`` lines; exposure in ns)."""
-    lines = ["# EMVA 1288 descriptor written by lenssim sensor ptc", "v 3.1",
-             f"n {index['bit_depth']} {index['width']} {index['height']}"]
+    lines = [
+        "# EMVA 1288 descriptor written by lenssim sensor ptc",
+        "v 3.1",
+        f"n {index['bit_depth']} {index['width']} {index['height']}",
+    ]
     for lv in index["levels"]:
         ns = lv["exposure_s"] * 1e9
         lines.append(f"b {ns:.3f} {lv['photons_per_pixel']:.6f}")

@@ -58,9 +58,12 @@ class Curve:
         return float(self.wavelength_m[0]), float(self.wavelength_m[-1])
 
     def to_truth(self) -> dict:
-        return {"source": self.source, "citation": self.citation,
-                "wavelength_nm": [round(float(w) / NM, 4) for w in self.wavelength_m],
-                "value": [float(v) for v in self.value]}
+        return {
+            "source": self.source,
+            "citation": self.citation,
+            "wavelength_nm": [round(float(w) / NM, 4) for w in self.wavelength_m],
+            "value": [float(v) for v in self.value],
+        }
 
 
 def constant_curve(value: float, lo_m: float = 300e-9, hi_m: float = 1100e-9, source: str = "constant") -> Curve:
@@ -77,8 +80,9 @@ def make_curve(wavelength_nm, value, source: str, key: str, citation: str = "") 
         raise ConfigError(source, key, "contains a non-finite number")
     if np.any(np.diff(wl) <= 0):
         i = int(np.argmax(np.diff(wl) <= 0))
-        raise ConfigError(source, key, f"wavelengths must be strictly increasing "
-                                       f"(row {i + 2}: {wl[i + 1]:g} nm after {wl[i]:g} nm)")
+        raise ConfigError(
+            source, key, f"wavelengths must be strictly increasing (row {i + 2}: {wl[i + 1]:g} nm after {wl[i]:g} nm)"
+        )
     if wl[0] <= 0:
         raise ConfigError(source, key, f"wavelengths must be > 0 nm (got {wl[0]:g})")
     if np.any(v < 0) or np.any(v > 1):
@@ -158,9 +162,12 @@ def check_overlap(curves: dict[str, Curve], lo_m: float, hi_m: float) -> None:
     for key, c in curves.items():
         if overlap_m(c, lo_m, hi_m) <= 0:
             a, b = c.range_m
-            raise ConfigError(c.source or None, key,
-                              f"covers {a / NM:g}-{b / NM:g} nm, which does not overlap the rendered range "
-                              f"{lo_m / NM:g}-{hi_m / NM:g} nm")
+            raise ConfigError(
+                c.source or None,
+                key,
+                f"covers {a / NM:g}-{b / NM:g} nm, which does not overlap the rendered range "
+                f"{lo_m / NM:g}-{hi_m / NM:g} nm",
+            )
 
 
 def response_matrix(qe: Curve, filters: list[Curve | None], bands_m=DEFAULT_RGB_BANDS_M) -> np.ndarray:
@@ -186,8 +193,9 @@ def effective_qe(qe: Curve, filt: Curve | None, lo_m: float, hi_m: float) -> tup
     return s / (hi_m - lo_m), integrate(lo_m, hi_m, *curves, weight_wavelength=True) / s
 
 
-def specfilm_responses(qe: Curve, filters: list[Curve | None], lo_m: float = 360e-9, hi_m: float = 830e-9,
-                       step_m: float = 5e-9) -> list[tuple[np.ndarray, np.ndarray]]:
+def specfilm_responses(
+    qe: Curve, filters: list[Curve | None], lo_m: float = 360e-9, hi_m: float = 830e-9, step_m: float = 5e-9
+) -> list[tuple[np.ndarray, np.ndarray]]:
     """Per sensor colour: (wavelengths in nm, f_k(λ) = QE·T_k·λ/(hc) in electrons/J) for ``specfilm``.
 
     Mitsuba's ``specfilm`` takes each channel's response as an ``irregular`` spectrum (wavelengths in

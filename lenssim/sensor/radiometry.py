@@ -82,8 +82,9 @@ def irradiance_for_photons(photons, pixel_area_m2: float, exposure_s: float, wav
     return np.asarray(photons) * (PLANCK_H * SPEED_OF_LIGHT_C) / (pixel_area_m2 * exposure_s * wavelength_m)
 
 
-def geometric_factor(f_number: float, magnification: float, pixel_area_m2: float,
-                     fill_factor: float, exposure_s: float) -> float:
+def geometric_factor(
+    f_number: float, magnification: float, pixel_area_m2: float, fill_factor: float, exposure_s: float
+) -> float:
     """Étendue-times-time of one pixel: π/(4N²(1+|m|)²) · A · FF · T, in m²·sr·s.
 
     Multiplying a photon radiance (photons·s⁻¹·m⁻²·sr⁻¹) by this gives photons collected by the
@@ -94,8 +95,15 @@ def geometric_factor(f_number: float, magnification: float, pixel_area_m2: float
     return float(image_irradiance(1.0, f_number, magnification)) * pixel_area_m2 * fill_factor * exposure_s
 
 
-def electrons_mean(radiance, response, f_number: float, magnification: float,
-                   pixel_area_m2: float, fill_factor: float, exposure_s: float):
+def electrons_mean(
+    radiance,
+    response,
+    f_number: float,
+    magnification: float,
+    pixel_area_m2: float,
+    fill_factor: float,
+    exposure_s: float,
+):
     """Mean photo-electrons per pixel from per-channel radiance (stages 1 + 2 combined).
 
     Parameters

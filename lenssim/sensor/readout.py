@@ -34,8 +34,13 @@ def row_column_pattern(sensor_seed: int, shape: tuple[int, int], row_dn: float, 
     return rows + cols
 
 
-def to_dn(signal_e: np.ndarray, gain_dn_per_e: float, black_level_dn: float,
-          pattern_dn: np.ndarray | None = None, out: np.ndarray | None = None) -> np.ndarray:
+def to_dn(
+    signal_e: np.ndarray,
+    gain_dn_per_e: float,
+    black_level_dn: float,
+    pattern_dn: np.ndarray | None = None,
+    out: np.ndarray | None = None,
+) -> np.ndarray:
     """Analog output y = K·signal + black level (+ row/column pattern), DN, float32.
 
     ``out``: a float32 array of the signal's shape to write y into (it may be ``signal_e``); by default

@@ -52,8 +52,9 @@ def response_for(cfg, optics, n_channels: int, qe: bool | None = None) -> np.nda
     lo, hi = min(b[0] for b in bands), max(b[1] for b in bands)
     curves = {"sensor.qe_curve": cfg.qe}
     if cfg.is_colour:
-        curves.update({f"sensor.filter_curves.{c}": f for c, f in zip("RGB", cfg.filters, strict=True)
-                       if f is not None})
+        curves.update(
+            {f"sensor.filter_curves.{c}": f for c, f in zip("RGB", cfg.filters, strict=True) if f is not None}
+        )
     check_overlap(curves, lo, hi)
     return _response_cached(cfg.qe, cfg.filters, bands)
 
@@ -69,6 +70,9 @@ def photon_input_energy_j(optics, n_channels: int) -> float | np.ndarray:
     input is already detected-photon radiance."""
     if optics.spectral:
         return 1.0
-    lam = np.array([0.5 * (lo + hi) for lo, hi in optics.channel_bands_m][:n_channels]) if n_channels > 1 else \
-        np.array([np.mean(optics.channel_centres_m)])
+    lam = (
+        np.array([0.5 * (lo + hi) for lo, hi in optics.channel_bands_m][:n_channels])
+        if n_channels > 1
+        else np.array([np.mean(optics.channel_centres_m)])
+    )
     return (PLANCK_H * SPEED_OF_LIGHT_C / lam)[None, :]

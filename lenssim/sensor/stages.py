@@ -63,8 +63,14 @@ from lenssim.sensor.response import photon_input_energy_j, response_for
 
 #: The detector's processing groups in physical order (after Pyxel's pipeline); a stage list must
 #: visit them in this order.
-GROUPS = ("photon_collection", "charge_generation", "charge_collection", "charge_measurement",
-          "readout_electronics", "data_processing")
+GROUPS = (
+    "photon_collection",
+    "charge_generation",
+    "charge_collection",
+    "charge_measurement",
+    "readout_electronics",
+    "data_processing",
+)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -106,14 +112,14 @@ def _pattern(kind: str, seed: int, shape: tuple, a: float, b: float = 0.0):
 class SensorState:
     """One frame on its way through the stages (see the module docstring for the fields)."""
 
-    cfg: object            # SensorConfig
-    optics: object         # lenssim.sensor.pipeline.Optics
+    cfg: object  # SensorConfig
+    optics: object  # lenssim.sensor.pipeline.Optics
     exposure_s: float
-    radiance: np.ndarray   # (H, W, C) float32, ≥ 0, finite; stages must not write it
+    radiance: np.ndarray  # (H, W, C) float32, ≥ 0, finite; stages must not write it
     want_preview: bool = True
     energy_per_unit: float | np.ndarray | None = None  # J (or m²·sr·s) per input unit: scalar or (1, C)
-    response: np.ndarray | None = None                 # (K, C) e⁻ per J (dimensionless if spectral)
-    cfa_block: np.ndarray | None = None                # 2×2 colour indices when each site sees one colour
+    response: np.ndarray | None = None  # (K, C) e⁻ per J (dimensionless if spectral)
+    cfa_block: np.ndarray | None = None  # 2×2 colour indices when each site sees one colour
     electrons: np.ndarray | None = None
     signal_e: np.ndarray | None = None
     analog_dn: np.ndarray | None = None
@@ -150,7 +156,7 @@ class SensorStep:
 
     name: str = ""
     group: str = ""
-    toggle: str | None = None    # the sensor file's [stages] key that switches it; None: always on
+    toggle: str | None = None  # the sensor file's [stages] key that switches it; None: always on
     needs: tuple[str, ...] = ()  # SensorState fields that an earlier stage must have made
     makes: tuple[str, ...] = ()  # fields it makes (in apply and skip)
 
@@ -182,6 +188,7 @@ def register_step(cls: type[SensorStep]) -> type[SensorStep]:
 
 # --- photon collection and charge generation ------------------------------------------------------
 
+
 @register_step
 class Radiometry(SensorStep):
     """Camera equation: J per pixel per unit radiance, π/(4N²(1+|m|)²)·A·FF·T (m²·sr·s). Off: the
@@ -191,8 +198,9 @@ class Radiometry(SensorStep):
 
     def apply(self, state, rng):
         cfg, o = state.cfg, state.optics
-        state.energy_per_unit = geometric_factor(o.f_number, o.magnification, cfg.pixel_area_m2,
-                                                 cfg.fill_factor, state.exposure_s)
+        state.energy_per_unit = geometric_factor(
+            o.f_number, o.magnification, cfg.pixel_area_m2, cfg.fill_factor, state.exposure_s
+        )
 
     def skip(self, state):
         state.energy_per_unit = photon_input_energy_j(state.optics, state.radiance.shape[2])
@@ -281,8 +289,13 @@ class DarkCurrent(SensorStep):
     """Dark signal I_dark(T)·t e⁻ added to every pixel (its shot noise comes with the shot-noise
     stage). Stats: dark_signal_e (0 when off)."""
 
-    name, group, toggle, needs, makes = ("dark_current", "charge_generation", "dark_current", ("electrons",),
-                                         ("electrons",))
+    name, group, toggle, needs, makes = (
+        "dark_current",
+        "charge_generation",
+        "dark_current",
+        ("electrons",),
+        ("electrons",),
+    )
 
     def apply(self, state, rng):
         dark_e = state.cfg.dark_current_at_temp() * state.exposure_s
@@ -326,6 +339,7 @@ class FullWell(SensorStep):
 
 # --- charge measurement and readout -----------------------------------------------------------------
 
+
 @register_step
 class ReadNoise(SensorStep):
     """Temporal read noise N(0, σ_read²) e⁻ at the readout node (stream TAG_READ)."""
@@ -366,8 +380,12 @@ class Gain(SensorStep):
     def apply(self, state, rng):
         own = state.signal_e  # the readout node's copy can become y; the electrons stay as they are
         sig = own if own is not None else state.electrons
-        state.analog_dn = readout.to_dn(sig, state.cfg.gain_dn_per_e, state.cfg.black_level_dn,
-                                        out=own if own is not None and own.dtype == np.float32 else None)
+        state.analog_dn = readout.to_dn(
+            sig,
+            state.cfg.gain_dn_per_e,
+            state.cfg.black_level_dn,
+            out=own if own is not None and own.dtype == np.float32 else None,
+        )
         state.signal_e = None
 
 
@@ -375,8 +393,13 @@ class Gain(SensorStep):
 class RowColumnNoise(SensorStep):
     """Fixed row + column offset pattern (DN) of the readout electronics."""
 
-    name, group, toggle, needs, makes = ("row_col_noise", "readout_electronics", "row_col_noise", ("analog_dn",),
-                                         ("analog_dn",))
+    name, group, toggle, needs, makes = (
+        "row_col_noise",
+        "readout_electronics",
+        "row_col_noise",
+        ("analog_dn",),
+        ("analog_dn",),
+    )
 
     def apply(self, state, rng):
         pat = rng.pattern("rowcol", state.shape, state.cfg.row_noise_dn, state.cfg.col_noise_dn)
@@ -399,8 +422,12 @@ class ADC(SensorStep):
             y = y.astype(np.float64)
         state.dn, n_high, n_low = readout.quantise(y, cfg.bit_depth, cfg.stage("quantisation"))
         npx = int(state.dn.size)
-        state.stats.update(clipped_adc_high_px=n_high, clipped_adc_low_px=n_low,
-                           clipped_adc_high_fraction=n_high / npx, clipped_adc_low_fraction=n_low / npx)
+        state.stats.update(
+            clipped_adc_high_px=n_high,
+            clipped_adc_low_px=n_low,
+            clipped_adc_high_fraction=n_high / npx,
+            clipped_adc_low_fraction=n_low / npx,
+        )
 
 
 @register_step
@@ -417,8 +444,22 @@ class Preview(SensorStep):
 
 
 #: The built-in stages in physical order: what ``simulate`` runs by default.
-DEFAULT_ORDER = ("radiometry", "cfa", "qe", "photoelectrons", "prnu", "dark_current", "shot_noise",
-                 "full_well", "read_noise", "dsnu", "gain", "row_col_noise", "adc", "preview")
+DEFAULT_ORDER = (
+    "radiometry",
+    "cfa",
+    "qe",
+    "photoelectrons",
+    "prnu",
+    "dark_current",
+    "shot_noise",
+    "full_well",
+    "read_noise",
+    "dsnu",
+    "gain",
+    "row_col_noise",
+    "adc",
+    "preview",
+)
 
 
 def resolve(names=DEFAULT_ORDER, require: tuple[str, ...] = ("electrons", "dn")) -> list[SensorStep]:
@@ -436,8 +477,10 @@ def resolve(names=DEFAULT_ORDER, require: tuple[str, ...] = ("electrons", "dn"))
             raise UserError(f"sensor stage {st.name!r} is listed twice")
         rank = GROUPS.index(st.group)
         if rank < last:
-            raise UserError(f"sensor stage {st.name!r} ({st.group}) cannot come after a {GROUPS[last]} stage "
-                            f"(order: {', '.join(GROUPS)})")
+            raise UserError(
+                f"sensor stage {st.name!r} ({st.group}) cannot come after a {GROUPS[last]} stage "
+                f"(order: {', '.join(GROUPS)})"
+            )
         missing = [f for f in st.needs if f not in made]
         if missing:
             raise UserError(f"sensor stage {st.name!r} needs {', '.join(missing)}, which no earlier stage makes")
@@ -447,8 +490,9 @@ def resolve(names=DEFAULT_ORDER, require: tuple[str, ...] = ("electrons", "dn"))
         last = rank
     for field in require:
         if field not in made:
-            raise UserError(f"the sensor stages make no {field} (built-in: photoelectrons makes electrons, "
-                            f"adc makes dn)")
+            raise UserError(
+                f"the sensor stages make no {field} (built-in: photoelectrons makes electrons, adc makes dn)"
+            )
     return stages
 
 

@@ -11,11 +11,19 @@ from pathlib import Path
 from scene_toml import CONSTANT_1, checker_rect, pinhole, scene_toml
 
 SCENE = "\n" + scene_toml(
-    {"spp": 4, "seed": 3}, pinhole([64, 48], [0.05, 0.12, -0.75], [0.0, 0.0, 0.0], fx_px=80.0, fy_px=80.0,
-                                   principal_point_px=[31.5, 23.5]),
-    objects=[checker_rect(), {"type": "cube", "position": [0.0, 0.0, 0.2], "scale": 0.05,
-                              "material": {"type": "diffuse", "reflectance": 0.5}}],
-    lights=[CONSTANT_1, {"type": "point", "position": [0.3, 0.4, -0.6], "intensity": 0.2}])
+    {"spp": 4, "seed": 3},
+    pinhole([64, 48], [0.05, 0.12, -0.75], [0.0, 0.0, 0.0], fx_px=80.0, fy_px=80.0, principal_point_px=[31.5, 23.5]),
+    objects=[
+        checker_rect(),
+        {
+            "type": "cube",
+            "position": [0.0, 0.0, 0.2],
+            "scale": 0.05,
+            "material": {"type": "diffuse", "reflectance": 0.5},
+        },
+    ],
+    lights=[CONSTANT_1, {"type": "point", "position": [0.3, 0.4, -0.6], "intensity": 0.2}],
+)
 
 SWEEP = """
 scene = "scene.toml"
@@ -48,8 +56,11 @@ def digest(path: Path) -> str:
 
 def output_digests(folder: Path) -> dict:
     """SHA-256 of every frame output (EXR, PNG, JSON), the manifest and batch info excluded."""
-    return {p.name: digest(p) for p in sorted(folder.iterdir())
-            if p.suffix in (".exr", ".png", ".json") and p.name != "batch.json"}
+    return {
+        p.name: digest(p)
+        for p in sorted(folder.iterdir())
+        if p.suffix in (".exr", ".png", ".json") and p.name != "batch.json"
+    }
 
 
 def manifest_lines(folder: Path) -> list[dict]:

@@ -38,7 +38,7 @@ def test_outputs_and_manifest(reference):
             assert (out / f["path"]).stat().st_size == f["bytes"]
             assert digest(out / f["path"]) == f["sha256"]
         truth = json.loads((out / f"{rec['name']}.json").read_text())
-        assert "wall_time_s" not in truth["render"]          # timing lives in the manifest
+        assert "wall_time_s" not in truth["render"]  # timing lives in the manifest
         assert truth["batch"]["params"] == rec["params"]
         assert truth["render"]["seed"] == rec["params"]["render.seed"] and truth["render"]["spp"] == 2
         assert truth["camera"]["K"][0][0] == rec["params"]["camera.fx_px"]
@@ -86,20 +86,20 @@ def test_resume_repairs_missing_corrupt_and_torn(reference, tmp_path, capsys):
     sweep_file, ref = reference
     out = tmp_path / "out"
     shutil.copytree(ref, out)
-    (out / "f_03.exr").unlink()                                  # missing file
+    (out / "f_03.exr").unlink()  # missing file
     data = bytearray((out / "f_07.png").read_bytes())
     data[100] ^= 0xFF
-    (out / "f_07.png").write_bytes(bytes(data))                  # same size, wrong hash
+    (out / "f_07.png").write_bytes(bytes(data))  # same size, wrong hash
     with open(out / "f_09.json", "ab") as fh:
-        fh.write(b" ")                                           # wrong size
+        fh.write(b" ")  # wrong size
     with open(out / "manifest.jsonl", "ab") as fh:
-        fh.write(b'{"index": 5, "status": "ok", "na')            # a torn last line
-    (out / ".lenssim-tmp-f_01-abc.exr").write_bytes(b"half")     # a stray temporary file
+        fh.write(b'{"index": 5, "status": "ok", "na')  # a torn last line
+    (out / ".lenssim-tmp-f_01-abc.exr").write_bytes(b"half")  # a stray temporary file
     before = len(manifest_lines_safe(out))
     assert main(["batch", str(sweep_file), "-o", str(out), "--resume", "--progress", "none"]) == 0
     err = capsys.readouterr().err
     assert "9 frames complete, 3 to render" in err
-    lines = manifest_lines(out)                                  # every line parses again
+    lines = manifest_lines(out)  # every line parses again
     assert len(lines) == before + 3
     assert sorted(r["index"] for r in lines[before:]) == [3, 7, 9]
     assert output_digests(out) == output_digests(ref)
@@ -132,7 +132,7 @@ def test_invalid_and_failed_frames_are_recorded_and_the_batch_goes_on(tmp_path):
     assert recs[1]["status"] == "error" and "camera.fx_px" in recs[1]["error"]
     assert recs[1]["error_kind"] == "invalid parameters"
     assert not (out / "g1.exr").exists() and (out / "g2.exr").exists()
-    assert run(sweep_file, "-o", out, "--resume") == 1            # still invalid: still exit 1
+    assert run(sweep_file, "-o", out, "--resume") == 1  # still invalid: still exit 1
 
 
 def test_changed_sweep_refuses_resume(reference, tmp_path):
@@ -160,9 +160,16 @@ def test_python_api_with_a_sweep_built_in_code(tmp_path):
     from lenssim.batch import run_batch, sweep
 
     write_sweep(tmp_path / "in")
-    sw = sweep.from_dict({"scene": "scene.toml", "name": "pose_{index}", "set": {"render.spp": 1},
-                          "axes": [{"kind": "zip", "values": {"camera.position": [[0, 0, -0.8], [0.1, 0, -0.8]]}}]},
-                         source="calib-poses", base_dir=tmp_path / "in")
+    sw = sweep.from_dict(
+        {
+            "scene": "scene.toml",
+            "name": "pose_{index}",
+            "set": {"render.spp": 1},
+            "axes": [{"kind": "zip", "values": {"camera.position": [[0, 0, -0.8], [0.1, 0, -0.8]]}}],
+        },
+        source="calib-poses",
+        base_dir=tmp_path / "in",
+    )
     res = run_batch(sw, tmp_path / "out", progress="none")
     assert res.exit_code == 0 and res.ok == 2
     assert (tmp_path / "out" / "pose_1.exr").exists()
@@ -188,8 +195,9 @@ def test_sweep_chooses_the_files_and_the_exr_codec(reference, tmp_path):
     from lenssim.base import exr
 
     _, ref_out = reference
-    text = SWEEP.replace('"render.spp" = 2', '"render.spp" = 2\n"render.outputs" = ["exr"]\n'
-                                            '"render.exr_compression" = "htj2k"')
+    text = SWEEP.replace(
+        '"render.spp" = 2', '"render.spp" = 2\n"render.outputs" = ["exr"]\n"render.exr_compression" = "htj2k"'
+    )
     out = tmp_path / "out"
     assert run(write_sweep(tmp_path / "in", text), "-o", out) == 0
     for rec in manifest_lines(out):
@@ -237,8 +245,11 @@ def test_dry_run_into_a_closed_pipe_ends_quietly(tmp_path):
         "camera.fx_px" = { dist = "uniform", low = 60.0, high = 90.0 }
         """)
     sweep_file = write_sweep(tmp_path / "in", text)
-    proc = subprocess.Popen([sys.executable, "-m", "lenssim", "batch", str(sweep_file), "--dry-run"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "lenssim", "batch", str(sweep_file), "--dry-run"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
     first = proc.stdout.readline()
     proc.stdout.close()  # as `head -1` does
     err = proc.stderr.read().decode()

@@ -14,10 +14,11 @@ distributed = pytest.importorskip("distributed")
 @pytest.fixture(scope="module")
 def cluster():
     old = os.environ.get("DRJIT_NUM_THREADS")
-    os.environ["DRJIT_NUM_THREADS"] = "1"          # two workers on two cores
+    os.environ["DRJIT_NUM_THREADS"] = "1"  # two workers on two cores
     try:
-        with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                      dashboard_address=":0", silence_logs=40) as c:
+        with distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0", silence_logs=40
+        ) as c:
             yield c
     finally:
         if old is None:
@@ -30,8 +31,24 @@ def test_dask_cluster_gives_the_same_files_as_the_local_path(tmp_path, cluster):
     sweep_file = write_sweep(tmp_path / "in")
     local, remote = tmp_path / "local", tmp_path / "dask"
     assert main(["batch", str(sweep_file), "-o", str(local), "--progress", "none", "--quiet"]) == 0
-    assert main(["batch", str(sweep_file), "-o", str(remote), "--scheduler", cluster.scheduler_address,
-                 "--chunk", "2", "--progress", "none", "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "batch",
+                str(sweep_file),
+                "-o",
+                str(remote),
+                "--scheduler",
+                cluster.scheduler_address,
+                "--chunk",
+                "2",
+                "--progress",
+                "none",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     assert output_digests(remote) == output_digests(local)
     assert len(output_digests(remote)) == 36
     recs = manifest_lines(remote)
@@ -43,8 +60,17 @@ def test_dask_cluster_gives_the_same_files_as_the_local_path(tmp_path, cluster):
 def test_dask_resume_after_lost_files(tmp_path, cluster):
     sweep_file = write_sweep(tmp_path / "in")
     out = tmp_path / "dask"
-    args = ["batch", str(sweep_file), "-o", str(out), "--scheduler", cluster.scheduler_address,
-            "--progress", "none", "--quiet"]
+    args = [
+        "batch",
+        str(sweep_file),
+        "-o",
+        str(out),
+        "--scheduler",
+        cluster.scheduler_address,
+        "--progress",
+        "none",
+        "--quiet",
+    ]
     assert main(args) == 0
     ref = output_digests(out)
     (out / "f_04.exr").unlink()
@@ -57,8 +83,9 @@ def test_dask_resume_after_lost_files(tmp_path, cluster):
 def test_unreachable_scheduler_is_one_line_exit_2(tmp_path, capsys, monkeypatch):
     monkeypatch.setenv("LENSSIM_DASK_CONNECT_TIMEOUT", "2s")
     sweep_file = write_sweep(tmp_path / "in")
-    rc = main(["batch", str(sweep_file), "-o", str(tmp_path / "o"), "--scheduler", "tcp://127.0.0.1:9",
-               "--progress", "none"])
+    rc = main(
+        ["batch", str(sweep_file), "-o", str(tmp_path / "o"), "--scheduler", "tcp://127.0.0.1:9", "--progress", "none"]
+    )
     assert rc == 2
     assert "cannot connect" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
@@ -78,9 +105,26 @@ def test_a_lost_dask_worker_is_rescheduled(tmp_path, cluster):
     local, out = tmp_path / "local", tmp_path / "dask"
     assert main(["batch", str(sweep_file), "-o", str(local), "--progress", "none", "--quiet"]) == 0
     rc = {}
-    t = threading.Thread(target=lambda: rc.setdefault("rc", main(
-        ["batch", str(sweep_file), "-o", str(out), "--scheduler", cluster.scheduler_address, "--chunk", "1",
-         "--progress", "none", "--quiet"])))
+    t = threading.Thread(
+        target=lambda: rc.setdefault(
+            "rc",
+            main(
+                [
+                    "batch",
+                    str(sweep_file),
+                    "-o",
+                    str(out),
+                    "--scheduler",
+                    cluster.scheduler_address,
+                    "--chunk",
+                    "1",
+                    "--progress",
+                    "none",
+                    "--quiet",
+                ]
+            ),
+        )
+    )
     with distributed.Client(cluster.scheduler_address) as client:
         pids = client.run(os.getpid)
         t.start()
@@ -92,7 +136,7 @@ def test_a_lost_dask_worker_is_rescheduled(tmp_path, cluster):
         os.kill(victim, signal.SIGKILL)
         t.join(timeout=120)
     assert rc.get("rc") == 0
-    assert at_kill < 12                                    # the kill landed mid-batch
+    assert at_kill < 12  # the kill landed mid-batch
     print(f"killed worker {victim} after {at_kill} frames")
     assert output_digests(out) == output_digests(local)
 
@@ -103,8 +147,24 @@ def test_local_dask_cluster_without_a_scheduler(tmp_path, monkeypatch):
     sweep_file = write_sweep(tmp_path / "in")
     ref, out = tmp_path / "ref", tmp_path / "out"
     assert main(["batch", str(sweep_file), "-o", str(ref), "--progress", "none", "--quiet"]) == 0
-    assert main(["batch", str(sweep_file), "-o", str(out), "--engine", "dask", "--workers", "2",
-                 "--progress", "none", "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "batch",
+                str(sweep_file),
+                "-o",
+                str(out),
+                "--engine",
+                "dask",
+                "--workers",
+                "2",
+                "--progress",
+                "none",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     assert output_digests(out) == output_digests(ref)
 
 
@@ -122,20 +182,46 @@ def test_dask_scheduler_and_worker_commands(tmp_path):
     address = f"tcp://127.0.0.1:{port}"
     dask_cli = str(Path(sys.executable).with_name("dask"))
     env = dict(os.environ, DRJIT_NUM_THREADS="1")
-    env.pop("DRJIT_LIBLLVM_PATH", None)                # workers find libLLVM themselves
-    procs = [subprocess.Popen([dask_cli, "scheduler", "--host", "127.0.0.1", "--port", str(port),
-                               "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    env.pop("DRJIT_LIBLLVM_PATH", None)  # workers find libLLVM themselves
+    procs = [
+        subprocess.Popen(
+            [dask_cli, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+    ]
     try:
-        procs.append(subprocess.Popen([dask_cli, "worker", address, "--nworkers", "2", "--nthreads", "1",
-                                       "--no-dashboard"], env=env, stdout=subprocess.DEVNULL,
-                                      stderr=subprocess.DEVNULL))
+        procs.append(
+            subprocess.Popen(
+                [dask_cli, "worker", address, "--nworkers", "2", "--nthreads", "1", "--no-dashboard"],
+                env=env,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+            )
+        )
         with distributed.Client(address, timeout="30s") as client:
             client.wait_for_workers(2, timeout=60)
         sweep_file = write_sweep(tmp_path / "in")
         ref, out = tmp_path / "ref", tmp_path / "out"
         assert main(["batch", str(sweep_file), "-o", str(ref), "--progress", "none", "--quiet"]) == 0
-        assert main(["batch", str(sweep_file), "-o", str(out), "--scheduler", address, "--chunk", "2",
-                     "--progress", "none", "--quiet"]) == 0
+        assert (
+            main(
+                [
+                    "batch",
+                    str(sweep_file),
+                    "-o",
+                    str(out),
+                    "--scheduler",
+                    address,
+                    "--chunk",
+                    "2",
+                    "--progress",
+                    "none",
+                    "--quiet",
+                ]
+            )
+            == 0
+        )
         assert output_digests(out) == output_digests(ref)
         assert len({r["worker"] for r in manifest_lines(out)}) == 2
     finally:

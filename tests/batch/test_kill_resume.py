@@ -32,8 +32,22 @@ N_FRAMES = 30  # enough frames that every kill lands mid-batch even when frames 
 
 
 def start(sweep_file, out):
-    cmd = [sys.executable, "-m", "lenssim", "batch", str(sweep_file), "-o", str(out), "--resume",
-           "--progress", "plain", "--log-interval-s", "0.5", "--chunk", "3"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "lenssim",
+        "batch",
+        str(sweep_file),
+        "-o",
+        str(out),
+        "--resume",
+        "--progress",
+        "plain",
+        "--log-interval-s",
+        "0.5",
+        "--chunk",
+        "3",
+    ]
     return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
 
 
@@ -64,7 +78,7 @@ def test_kill_at_random_points_then_resume(tmp_path):
             if (out / "manifest.jsonl").exists() and done_lines(out) >= target:
                 break
             time.sleep(0.005)
-        time.sleep(rng.uniform(0.0, 0.06))                  # somewhere inside the next frame
+        time.sleep(rng.uniform(0.0, 0.06))  # somewhere inside the next frame
         if proc.poll() is None:
             proc.send_signal(sig)
         rc = proc.wait(timeout=60)
@@ -72,7 +86,7 @@ def test_kill_at_random_points_then_resume(tmp_path):
         if sig != signal.SIGKILL and rc != 0:
             assert rc == 130, proc.stderr.read().decode()
     interrupted = [entry for entry in log if entry[3] != 0]
-    assert len(interrupted) >= 3, log                        # most kills landed mid-batch
+    assert len(interrupted) >= 3, log  # most kills landed mid-batch
     print("kills (signal, frames before, frames after, exit status):", log)
 
     for _ in range(3):
@@ -82,11 +96,12 @@ def test_kill_at_random_points_then_resume(tmp_path):
             break
     assert proc.returncode == 0, err
     assert output_digests(out) == output_digests(ref), log
-    assert sorted(output_digests(out)) == sorted(f"k_{i:02d}.{e}" for i in range(N_FRAMES)
-                                                 for e in ("exr", "png", "json"))
-    recs = manifest_lines(out)                               # no torn line left behind
+    assert sorted(output_digests(out)) == sorted(
+        f"k_{i:02d}.{e}" for i in range(N_FRAMES) for e in ("exr", "png", "json")
+    )
+    recs = manifest_lines(out)  # no torn line left behind
     ok = collections.Counter(r["index"] for r in recs if r["status"] == "ok")
-    assert ok == {i: 1 for i in range(N_FRAMES)}, (ok, log)    # each frame rendered (recorded) once
+    assert ok == {i: 1 for i in range(N_FRAMES)}, (ok, log)  # each frame rendered (recorded) once
     assert all(r["status"] == "ok" for r in recs)
     assert not [p for p in out.iterdir() if p.name.startswith(".lenssim-tmp")]
 
@@ -98,8 +113,21 @@ def test_a_lost_pool_worker_is_replaced(tmp_path):
     ref = tmp_path / "ref"
     assert main(["batch", str(sweep_file), "-o", str(ref), "--progress", "none", "--quiet"]) == 0
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "lenssim", "batch", str(sweep_file), "-o", str(out), "--workers", "2",
-           "--chunk", "1", "--progress", "none"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "lenssim",
+        "batch",
+        str(sweep_file),
+        "-o",
+        str(out),
+        "--workers",
+        "2",
+        "--chunk",
+        "1",
+        "--progress",
+        "none",
+    ]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     t0 = time.monotonic()
     while time.monotonic() - t0 < 60 and not ((out / "manifest.jsonl").exists() and done_lines(out) >= 2):

@@ -21,17 +21,21 @@ def fake_slurm(bin_dir, log_dir):
     """``sbatch JOB.sh`` runs a copy of the script in its own session (job id = its pid);
     ``scancel ID`` ends that session."""
     bin_dir.mkdir(parents=True)
-    (bin_dir / "sbatch").write_text(textwrap.dedent(f"""\
+    (bin_dir / "sbatch").write_text(
+        textwrap.dedent(f"""\
         #!/bin/bash
         cp "$1" "{log_dir}/job.$$.sh"  # dask-jobqueue deletes its script once sbatch returns
         setsid bash "{log_dir}/job.$$.sh" > "{log_dir}/job.$$.log" 2>&1 < /dev/null &
         echo "Submitted batch job $!"
-        """))
-    (bin_dir / "scancel").write_text(textwrap.dedent("""\
+        """)
+    )
+    (bin_dir / "scancel").write_text(
+        textwrap.dedent("""\
         #!/bin/bash
         for job in "$@"; do kill -TERM -- "-$job" 2>/dev/null || kill -TERM "$job" 2>/dev/null; done
         exit 0
-        """))
+        """)
+    )
     for name in ("sbatch", "scancel"):
         (bin_dir / name).chmod(0o755)
 
@@ -44,9 +48,17 @@ def test_slurm_recipe_renders_the_same_files(tmp_path, monkeypatch):
     assert run_batch(sweep_file, local, progress="none").exit_code == 0
 
     # the documented recipe, sized for this machine: 2 jobs of 1 core
-    cluster = dask_jobqueue.SLURMCluster(queue="compute", cores=1, processes=1, memory="2GB", walltime="00:10:00",
-                                         job_script_prologue=["export DRJIT_NUM_THREADS=1"], python=sys.executable,
-                                         interface="lo", scheduler_options={"dashboard_address": ":0"})
+    cluster = dask_jobqueue.SLURMCluster(
+        queue="compute",
+        cores=1,
+        processes=1,
+        memory="2GB",
+        walltime="00:10:00",
+        job_script_prologue=["export DRJIT_NUM_THREADS=1"],
+        python=sys.executable,
+        interface="lo",
+        scheduler_options={"dashboard_address": ":0"},
+    )
     try:
         script = cluster.job_script()
         assert "#SBATCH -p compute" in script and "export DRJIT_NUM_THREADS=1" in script

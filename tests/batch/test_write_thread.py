@@ -56,8 +56,7 @@ def test_writer_thread_gives_the_same_bytes(unthreaded, tmp_path, monkeypatch):
     assert file_hashes(out) == file_hashes(ref)
 
 
-def test_a_refused_write_stops_the_batch_then_resume_is_byte_identical(unthreaded, tmp_path, monkeypatch,
-                                                                       capsys):
+def test_a_refused_write_stops_the_batch_then_resume_is_byte_identical(unthreaded, tmp_path, monkeypatch, capsys):
     from lenssim.base.atomic import atomic_path
 
     sweep_file, ref = unthreaded

@@ -25,15 +25,26 @@ SCENE = ROOT / "scenes" / "calib_checkerboard.toml"
 def small(width, height, spp, fx=None):
     """Overrides that shrink scenes/calib_*.toml (1280×960, fx 1100) to width×height."""
     s = width / 1280
-    return [f"camera.resolution=[{width}, {height}]", f"camera.fx_px={1100.0 * s}", f"camera.fy_px={1098.0 * s}",
-            f"camera.principal_point_px=[{643.2 * s}, {478.6 * s}]", f"render.spp={spp}"]
+    return [
+        f"camera.resolution=[{width}, {height}]",
+        f"camera.fx_px={1100.0 * s}",
+        f"camera.fy_px={1098.0 * s}",
+        f"camera.principal_point_px=[{643.2 * s}, {478.6 * s}]",
+        f"render.spp={spp}",
+    ]
 
 
 def build(tmp, scene=SCENE, views=4, w=320, h=240, spp=4, **kw):
     from lenssim.calib import dataset
 
-    return dataset.build(scene, tmp, views=views, scene_overrides=small(w, h, spp) + kw.pop("extra", []),
-                         stream=open(os.devnull, "w"), **kw)
+    return dataset.build(
+        scene,
+        tmp,
+        views=views,
+        scene_overrides=small(w, h, spp) + kw.pop("extra", []),
+        stream=open(os.devnull, "w"),
+        **kw,
+    )
 
 
 # -- pure geometry ----------------------------------------------------------------------------
@@ -60,8 +71,17 @@ def test_charuco_texture_decodes_every_marker():
 def test_non_flat_target_points_lie_on_the_mesh(tmp_path):
     import trimesh
 
-    t = target_from_dict({"type": "checkerboard", "cols": 5, "rows": 4, "square_mm": 30, "bend_mm": 8,
-                          "wave_mm": 1, "wave_period_mm": 90})
+    t = target_from_dict(
+        {
+            "type": "checkerboard",
+            "cols": 5,
+            "rows": 4,
+            "square_mm": 30,
+            "bend_mm": 8,
+            "wave_mm": 1,
+            "wave_period_mm": 90,
+        }
+    )
     t.write_assets(tmp_path)
     mesh = trimesh.load(tmp_path / "target.obj", process=False)
     p = t.object_points()
@@ -78,7 +98,7 @@ def test_dlt_recovers_projection_matrix_and_rejects_planar_points():
     t = np.array([0.05, -0.02, 1.2])
     P = K @ np.column_stack([R, t])
     X = rng.uniform(-0.2, 0.2, (30, 3))
-    x = (X @ P[:, :3].T + P[:, 3])
+    x = X @ P[:, :3].T + P[:, 3]
     x = x[:, :2] / x[:, 2:3]
     est = dlt.estimate_projection(X, x)
     assert np.allclose(est, P / P[2, 3], rtol=1e-8, atol=1e-8)
@@ -111,8 +131,9 @@ def test_pose_sampling_is_seeded_inside_the_frame_and_covers_the_corners():
     assert max(tilts) > 35 and max(tilts) <= 45
     cov = poses.coverage_map(uvs, 640, 480, (8, 6))
     assert cov["corner_cells_covered"] >= 1 and cov["covered_fraction"] > 0.6
-    partial = poses.sample_poses(t, [(cam, np.eye(3), np.zeros(3))], project,
-                                 poses.PoseOptions(views=10, seed=3, partial_fraction=0.3))
+    partial = poses.sample_poses(
+        t, [(cam, np.eye(3), np.zeros(3))], project, poses.PoseOptions(views=10, seed=3, partial_fraction=0.3)
+    )
     assert sum(p["partial"] for p in partial) == 3
 
 
@@ -134,8 +155,16 @@ def tiny(tmp_path_factory):
 
 def test_dataset_folder_and_json_schema(tiny):
     out, data = tiny
-    for name in ("dataset.json", "dataset.yml", "colmap/cameras.txt", "colmap/images.txt", "colmap/points3D.txt",
-                 "images/0000.png", "images/0000.exr", "scene.toml"):
+    for name in (
+        "dataset.json",
+        "dataset.yml",
+        "colmap/cameras.txt",
+        "colmap/images.txt",
+        "colmap/points3D.txt",
+        "images/0000.png",
+        "images/0000.exr",
+        "scene.toml",
+    ):
         assert (out / name).is_file(), name
     d = json.loads((out / "dataset.json").read_text())
     assert d["camera"]["image_size"] == [320, 240]
@@ -152,8 +181,13 @@ def test_dataset_folder_and_json_schema(tiny):
     assert np.allclose(uv, v["image_points"])
     # and equals OpenCV's own projection with the recorded K and distortion
     K = np.asarray(d["camera"]["K"])
-    ref, _ = cv2.projectPoints(np.asarray(d["target"]["object_points"]), np.asarray(v["rvec"]),
-                               np.asarray(v["t"]), K, np.asarray(d["camera"]["distortion"]["dist_coeffs"][:8]))
+    ref, _ = cv2.projectPoints(
+        np.asarray(d["target"]["object_points"]),
+        np.asarray(v["rvec"]),
+        np.asarray(v["t"]),
+        K,
+        np.asarray(d["camera"]["distortion"]["dist_coeffs"][:8]),
+    )
     assert np.abs(ref.reshape(-1, 2) - uv).max() < 1e-6
 
 
@@ -194,8 +228,10 @@ def test_cli_calib_and_verify(tmp_path, capsys):
     from lenssim.cli import main
 
     out = tmp_path / "cli"
-    rc = main(["calib", "make", str(SCENE), "--views", "2", "-o", str(out), "--quiet", "--no-exr"]
-              + sum((["--set", s] for s in small(320, 240, 4)), []))
+    rc = main(
+        ["calib", "make", str(SCENE), "--views", "2", "-o", str(out), "--quiet", "--no-exr"]
+        + sum((["--set", s] for s in small(320, 240, 4)), [])
+    )
     assert rc == 0 and (out / "images" / "0001.png").is_file() and not (out / "images" / "0001.exr").exists()
     assert main(["calib", "make", str(SCENE), "--views", "2", "-o", str(out)]) == 2  # refuses to overwrite
     assert main(["calib", "verify", str(out)]) == 0
@@ -238,8 +274,9 @@ def test_acceptance_full_size(tmp_path):
     """
     from lenssim.calib import dataset, verify
 
-    dataset.build(SCENE, tmp_path / "full", views=20, stream=open(os.devnull, "w"),
-                  pose_overrides={"max_tilt_deg": 30.0})
+    dataset.build(
+        SCENE, tmp_path / "full", views=20, stream=open(os.devnull, "w"), pose_overrides={"max_tilt_deg": 30.0}
+    )
     rep = verify.verify(tmp_path / "full")
     r = rep["cameras"][0]
     rows = {row["param"]: row for row in r["table"]}

@@ -16,15 +16,26 @@ from test_calib import SCENE  # noqa: E402
 
 DEFOCUS = ["camera.model=thinlens", "camera.focal_length_mm=6.0", "camera.f_number=2.0", "camera.focus_distance_m=0.75"]
 NOISE = ["sensor.preset=sony_icx285al", "sensor.exposure_ms=0.2"]
-SMALL = ["camera.resolution=[640, 480]", "camera.fx_px=550.0", "camera.fy_px=549.0",
-         "camera.principal_point_px=[321.6, 239.3]", "render.spp=16"]
+SMALL = [
+    "camera.resolution=[640, 480]",
+    "camera.fx_px=550.0",
+    "camera.fy_px=549.0",
+    "camera.principal_point_px=[321.6, 239.3]",
+    "render.spp=16",
+]
 
 
 def test_noise_and_mild_defocus_still_recover_K(tmp_path):
     from lenssim.calib import dataset, verify
 
-    dataset.build(SCENE, tmp_path / "nd", views=10, scene_overrides=SMALL + DEFOCUS + NOISE,
-                  pose_overrides={"max_tilt_deg": 35.0}, stream=open(os.devnull, "w"))
+    dataset.build(
+        SCENE,
+        tmp_path / "nd",
+        views=10,
+        scene_overrides=SMALL + DEFOCUS + NOISE,
+        pose_overrides={"max_tilt_deg": 35.0},
+        stream=open(os.devnull, "w"),
+    )
     data = json.loads((tmp_path / "nd" / "dataset.json").read_text())
     # the images really are noisy and defocused
     frame = json.loads((tmp_path / "nd" / "images" / "0000.json").read_text())

@@ -17,12 +17,20 @@ GRID = np.array([[x, y, 0.0] for y in np.linspace(-0.1, 0.1, 5) for x in np.lins
 
 def _views(project):
     views = []
-    for i, (angles, t) in enumerate([((10, -20, 5), (0.02, -0.01, 0.6)), ((-25, 15, -40), (-0.03, 0.02, 0.7)),
-                                     ((5, 30, 100), (0.0, 0.01, 0.5))]):
+    for i, (angles, t) in enumerate(
+        [((10, -20, 5), (0.02, -0.01, 0.6)), ((-25, 15, -40), (-0.03, 0.02, 0.7)), ((5, 30, 100), (0.0, 0.01, 0.5))]
+    ):
         R = Rotation.from_euler("xyz", angles, degrees=True).as_matrix()
         uv = project(GRID, R, np.asarray(t))
-        views.append({"R": R.tolist(), "t": list(t), "image": f"images/{i:04d}.png", "image_points": uv.tolist(),
-                      "visible": [True] * len(GRID)})
+        views.append(
+            {
+                "R": R.tolist(),
+                "t": list(t),
+                "image": f"images/{i:04d}.png",
+                "image_points": uv.tolist(),
+                "visible": [True] * len(GRID),
+            }
+        )
     return views
 
 
@@ -30,6 +38,7 @@ def _opencv(coeffs):
     def project(X, R, t):
         uv, _ = cv2.projectPoints(X, cv2.Rodrigues(R)[0], t, K, np.asarray(coeffs, np.float64))
         return uv.reshape(-1, 2)
+
     return project
 
 
@@ -37,6 +46,7 @@ def _fisheye(coeffs):
     def project(X, R, t):
         uv, _ = cv2.fisheye.projectPoints(X.reshape(-1, 1, 3), cv2.Rodrigues(R)[0], t, K, np.asarray(coeffs))
         return uv.reshape(-1, 2)
+
     return project
 
 
@@ -48,8 +58,13 @@ CASES = {
 
 
 def _data(model, coeffs, projector, Kmat=K):
-    cam = {"index": 0, "K": np.asarray(Kmat).tolist(), "image_size": [W, H],
-           "distortion": {"model": model, "dist_coeffs": coeffs}, "views": _views(projector(coeffs))}
+    cam = {
+        "index": 0,
+        "K": np.asarray(Kmat).tolist(),
+        "image_size": [W, H],
+        "distortion": {"model": model, "dist_coeffs": coeffs},
+        "views": _views(projector(coeffs)),
+    }
     return {"cameras": [cam], "target": {"object_points": GRID.tolist()}}
 
 
@@ -78,14 +93,21 @@ def test_colmap_reads_the_export_and_reprojects_the_truth(tmp_path, colmap_model
     assert worst < 1e-11, worst  # COLMAP's projection vs OpenCV's: measured 1.1e-13 px (float64 rounding)
 
 
-@pytest.mark.parametrize("change, reason", [
-    (dict(K=[[520.0, 0.8, 318.3], [0, 515.5, 241.7], [0, 0, 1]]), "skew"),
-    (dict(coeffs=[-0.2, 0, 0, 0, 0, 0, 0, 0, 0.001, 0, 0, 0]), "s1..s4"),
-    (dict(model="poly3", coeffs=[]), "Lensfun"),
-])
+@pytest.mark.parametrize(
+    "change, reason",
+    [
+        (dict(K=[[520.0, 0.8, 318.3], [0, 515.5, 241.7], [0, 0, 1]]), "skew"),
+        (dict(coeffs=[-0.2, 0, 0, 0, 0, 0, 0, 0, 0.001, 0, 0, 0]), "s1..s4"),
+        (dict(model="poly3", coeffs=[]), "Lensfun"),
+    ],
+)
 def test_cameras_colmap_cannot_hold_are_refused_by_name(tmp_path, change, reason):
-    data = _data(change.get("model", "opencv"), change.get("coeffs", [0.0] * 12), lambda c: _opencv([0.0] * 5),
-                 change.get("K", K))
+    data = _data(
+        change.get("model", "opencv"),
+        change.get("coeffs", [0.0] * 12),
+        lambda c: _opencv([0.0] * 5),
+        change.get("K", K),
+    )
     why = export.colmap_unsupported(data)
     assert why is not None and reason in why
     with pytest.raises(export.ColmapUnsupported, match=reason.replace(".", r"\.")):

@@ -14,8 +14,12 @@ from lenssim.calib import dataset, verify  # noqa: E402
 from lenssim.cli import main  # noqa: E402
 
 SCENE = Path(__file__).resolve().parents[2] / "scenes" / "calib_checkerboard.toml"
-SMALL = ["camera.resolution=[320, 240]", "camera.fx_px=275.0", "camera.fy_px=274.5",
-         "camera.principal_point_px=[160.8, 119.65]"]
+SMALL = [
+    "camera.resolution=[320, 240]",
+    "camera.fx_px=275.0",
+    "camera.fy_px=274.5",
+    "camera.principal_point_px=[160.8, 119.65]",
+]
 
 
 def build(out, **kw):
@@ -74,12 +78,17 @@ def test_dataset_default_sampler(tiny, tmp_path):
     # 4 spp through the 2× warp: 1 per ideal pixel, which ldsampler would round up to 4
     assert data["source"]["sampler"] == "multijitter"
     scene = lenssim.load(SCENE, overrides=SMALL)
-    for spp, mode, expect in ((64, "warp", "ldsampler"), (32, "warp", "multijitter"), (16, "rays", "ldsampler"),
-                              (32, "rays", "independent")):  # multijitter takes 35 for 32
+    for spp, mode, expect in (
+        (64, "warp", "ldsampler"),
+        (32, "warp", "multijitter"),
+        (16, "rays", "ldsampler"),
+        (32, "rays", "independent"),
+    ):  # multijitter takes 35 for 32
         s = scene.with_overrides([f"render.spp={spp}", f"lens.mode={mode}"])
         assert dataset.default_sampler({"render": {"spp": spp}}, s) == expect, (spp, mode)
     assert dataset.default_sampler({"render": {"sampler": "stratified"}}, scene) is None
     out = tmp_path / "st"
-    kept = dataset.build(SCENE, out, views=1, spp=4, stream=open(os.devnull, "w"),
-                         scene_overrides=SMALL + ["render.sampler=stratified"])
+    kept = dataset.build(
+        SCENE, out, views=1, spp=4, stream=open(os.devnull, "w"), scene_overrides=SMALL + ["render.sampler=stratified"]
+    )
     assert kept["source"]["sampler"] == "stratified"

@@ -16,6 +16,7 @@ WHITE, BLACK = 0.9, 0.05
 def axis_board(width, height, x0, y0, square, cols, rows):
     """An axis-aligned board of cols × rows squares (top-left at x0, y0 px, square px wide; square
     (0, 0) black) on white, each pixel (covering [i − ½, i + ½]) the exact mean over its area."""
+
     def cover(n, a):  # (n px, board squares): the length of each square inside each pixel
         lo = np.arange(n)[:, None] - 0.5
         k = np.arange(cols if n == width else rows)[None, :]
@@ -40,7 +41,7 @@ def homography_board(H, width, height, cols=7, rows=5, sub=32):
             acc += np.where(on, BLACK, WHITE)
     j, i = np.mgrid[1:rows, 1:cols]
     c = np.stack([i.ravel(), j.ravel(), np.ones(i.size)], -1) @ H.T
-    return acc / sub ** 2, c[:, :2] / c[:, 2:]
+    return acc / sub**2, c[:, :2] / c[:, 2:]
 
 
 PERSPECTIVE = np.array([[19.0, 3.0, 40.0], [-2.0, 18.0, 30.0], [0.006, 0.004, 1.0]])
@@ -132,8 +133,12 @@ def test_cli_verify_refine_saddle_and_none(tmp_path, capsys):
     from lenssim.cli import main
 
     scene = Path(__file__).resolve().parents[2] / "scenes" / "calib_checkerboard.toml"
-    small = ["camera.resolution=[320, 240]", "camera.fx_px=275.0", "camera.fy_px=274.5",
-             "camera.principal_point_px=[160.8, 119.65]"]
+    small = [
+        "camera.resolution=[320, 240]",
+        "camera.fx_px=275.0",
+        "camera.fy_px=274.5",
+        "camera.principal_point_px=[160.8, 119.65]",
+    ]
     out = tmp_path / "ds"
     # 16 spp: 4 per ideal pixel of the 2× warp (what 4 spp took before ldsampler stopped rounding 1 up to 4)
     dataset.build(scene, out, views=2, spp=16, scene_overrides=small, stream=open(os.devnull, "w"))
@@ -144,7 +149,9 @@ def test_cli_verify_refine_saddle_and_none(tmp_path, capsys):
         reports[refine] = json.loads(capsys.readouterr().out)["cameras"][0]
         assert reports[refine]["refined"] == refine and reports[refine]["views_detected"] == 2
     # 320 × 240 at 16 spp: measured 0.033 px mean refined, 0.096 px SB alone
-    assert reports["saddle"]["detection_mean_px"] < min(0.1, 0.6 * reports["none"]["detection_mean_px"]), \
-        (reports["saddle"]["detection_mean_px"], reports["none"]["detection_mean_px"])
+    assert reports["saddle"]["detection_mean_px"] < min(0.1, 0.6 * reports["none"]["detection_mean_px"]), (
+        reports["saddle"]["detection_mean_px"],
+        reports["none"]["detection_mean_px"],
+    )
     assert main(["calib", "verify", str(out)]) == 0
     assert "(saddle-refined)" in capsys.readouterr().out

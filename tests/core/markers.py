@@ -19,10 +19,16 @@ def disk_objects(centres_world, radii, camera_rotation, radiance=1.0):
     # rotation_deg is x-then-y-then-z Euler; recover the angles of `rot`.
     angles = euler_from_matrix(rot)
     for c, r in zip(centres_world, radii):
-        objs.append({"type": "disk", "position": [float(v) for v in c], "scale": float(r),
-                     "rotation_deg": [float(a) for a in angles],
-                     "material": {"type": "diffuse", "reflectance": 0.0},
-                     "emitter": {"radiance": radiance}})
+        objs.append(
+            {
+                "type": "disk",
+                "position": [float(v) for v in c],
+                "scale": float(r),
+                "rotation_deg": [float(a) for a in angles],
+                "material": {"type": "diffuse", "reflectance": 0.0},
+                "emitter": {"radiance": radiance},
+            }
+        )
     return objs
 
 

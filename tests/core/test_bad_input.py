@@ -1,6 +1,5 @@
 """Bad input: one line naming the file and key, exit status 2, no traceback, no output files."""
 
-
 import pytest
 from scene_toml import SPHERE_SCENE
 
@@ -43,14 +42,17 @@ def test_wrong_type(tmp_path, capsys):
     assert "camera.focal_length_mm" in line and "number" in line
 
 
-@pytest.mark.parametrize("old,new,key", [
-    ("focal_length_mm = 35.0", "focal_length_mm = -35.0", "camera.focal_length_mm"),
-    ("resolution = [32, 24]", "resolution = [0, 24]", "camera.resolution[0]"),
-    ("focal_length_mm = 35.0", "focal_length_mm = nan", "camera.focal_length_mm"),
-    ("focal_length_mm = 35.0", "focal_length_mm = inf", "camera.focal_length_mm"),
-    ("spp = 1", "spp = 0", "render.spp"),
-    ('type = "sphere"', 'type = "spere"', "objects[0].type"),
-])
+@pytest.mark.parametrize(
+    "old,new,key",
+    [
+        ("focal_length_mm = 35.0", "focal_length_mm = -35.0", "camera.focal_length_mm"),
+        ("resolution = [32, 24]", "resolution = [0, 24]", "camera.resolution[0]"),
+        ("focal_length_mm = 35.0", "focal_length_mm = nan", "camera.focal_length_mm"),
+        ("focal_length_mm = 35.0", "focal_length_mm = inf", "camera.focal_length_mm"),
+        ("spp = 1", "spp = 0", "render.spp"),
+        ('type = "sphere"', 'type = "spere"', "objects[0].type"),
+    ],
+)
 def test_out_of_range_or_non_finite(tmp_path, capsys, old, new, key):
     line = run_bad(tmp_path, capsys, replace(old, new))
     assert key in line
@@ -88,8 +90,10 @@ def test_unreadable_mesh_contents(tmp_path, capsys):
 
 
 def test_missing_texture(tmp_path, capsys):
-    text = replace("radius = 0.5",
-                   'radius = 0.5\nmaterial = { type = "diffuse", reflectance = { type = "bitmap", file = "no.png" } }')
+    text = replace(
+        "radius = 0.5",
+        'radius = 0.5\nmaterial = { type = "diffuse", reflectance = { type = "bitmap", file = "no.png" } }',
+    )
     line = run_bad(tmp_path, capsys, text)
     assert "objects[0].material.reflectance.file" in line
 
@@ -122,7 +126,7 @@ def test_variant_not_available(tmp_path, capsys):
 
 
 def test_mechanical_vignetting_needs_a_thin_lens(tmp_path, capsys):
-    text = GOOD + '\n[lens.vignetting]\nmechanical = { stop_diameter_mm = 20.0, stop_distance_mm = 10.0 }\n'
+    text = GOOD + "\n[lens.vignetting]\nmechanical = { stop_diameter_mm = 20.0, stop_distance_mm = 10.0 }\n"
     line = run_bad(tmp_path, capsys, text)
     assert "lens.vignetting.mechanical" in line and "thinlens" in line
 

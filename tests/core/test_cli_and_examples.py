@@ -18,8 +18,12 @@ def test_help_lists_commands(capsys):
 
 
 def test_python_dash_m_runs_and_reports_bad_input_without_traceback(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "lenssim", "render", str(tmp_path / "missing.toml")],
-                          capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "lenssim", "render", str(tmp_path / "missing.toml")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 2
     assert "not found" in proc.stderr and "Traceback" not in proc.stderr
 

@@ -17,8 +17,10 @@ import pytest
 from lenssim.cli import build_parser
 
 ROOT = Path(__file__).resolve().parents[2]
-COMMAND = re.compile(r"(?:^|[\s/`])lenssim ((?:render|doctor|batch|calib|dof|dolly|sequence|sensor|schema|lens)\b"
-                     r"(?:(?!\slenssim )[^`#])*)")
+COMMAND = re.compile(
+    r"(?:^|[\s/`])lenssim ((?:render|doctor|batch|calib|dof|dolly|sequence|sensor|schema|lens)\b"
+    r"(?:(?!\slenssim )[^`#])*)"
+)
 PLACEHOLDER = re.compile(r"[\[\]|<>]|\.\.\.")
 FLAG = re.compile(r"(?<![\w-])(--?[a-z][a-z0-9-]*)")
 

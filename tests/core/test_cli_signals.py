@@ -26,7 +26,8 @@ def test_an_interrupted_command_ends_with_130_without_the_teardown(tmp_path):
     """An interrupted command (130) leaves without the interpreter's teardown, where Dr.Jit and
     Mitsuba, interrupted mid-call, crashed (here an atexit handler that aborts stands in for
     that teardown); its output is flushed first."""
-    res = run("""
+    res = run(
+        """
         import atexit, os
         from lenssim import cli
 
@@ -38,7 +39,9 @@ def test_an_interrupted_command_ends_with_130_without_the_teardown(tmp_path):
 
         cli.main = interrupted
         cli.entry()
-    """, tmp_path)
+    """,
+        tmp_path,
+    )
     assert res.returncode == 130 and res.stdout == "partial output\n", (res.returncode, res.stdout, res.stderr)
 
 
@@ -46,7 +49,8 @@ def test_a_signal_during_the_exit_of_a_finished_command_keeps_its_status(tmp_pat
     """SIGINT and SIGTERM that arrive while the interpreter exits (here from an atexit handler)
     after the command returned 0 are ignored: the status stays 0."""
     for sig in (signal.SIGINT, signal.SIGTERM):
-        res = run(f"""
+        res = run(
+            f"""
             import atexit, os, signal, time
             from lenssim import cli
 
@@ -57,7 +61,9 @@ def test_a_signal_during_the_exit_of_a_finished_command_keeps_its_status(tmp_pat
             atexit.register(late)
             cli.main = lambda argv=None: 0
             cli.entry()
-        """, tmp_path)
+        """,
+            tmp_path,
+        )
         assert res.returncode == 0, (sig, res.returncode, res.stderr)
 
 
@@ -68,14 +74,17 @@ def test_native_imports_hold_signals_until_they_are_done(tmp_path):
     fake = tmp_path / "fake"
     (fake / "drjit").mkdir(parents=True)
     (fake / "mitsuba").mkdir()
-    (fake / "drjit" / "__init__.py").write_text(textwrap.dedent("""
+    (fake / "drjit" / "__init__.py").write_text(
+        textwrap.dedent("""
         import os, signal, time
         os.kill(os.getpid(), signal.SIGINT)
         time.sleep(0.05)  # the handler would run here, in the middle of the initialisation
         INITIALISED = True
-    """))
+    """)
+    )
     (fake / "mitsuba" / "__init__.py").write_text("INITIALISED = True\n")
-    res = run("""
+    res = run(
+        """
         import sys
         from lenssim.rendering import engine
         try:
@@ -86,5 +95,8 @@ def test_native_imports_hold_signals_until_they_are_done(tmp_path):
             sys.exit(0)
         print("not raised")
         sys.exit(1)
-    """, tmp_path, extra_path=fake)
+    """,
+        tmp_path,
+        extra_path=fake,
+    )
     assert res.returncode == 0 and res.stdout.strip() == "held True True", (res.stdout, res.stderr)

@@ -8,10 +8,19 @@ from scene_toml import DIFFUSE_RED, DIM, POINT_8, pinhole, scene_toml
 from lenssim.cli import main
 
 SCENE = "\n" + scene_toml(
-    {"spp": 4}, pinhole([48, 32], [0.1, 0.2, -2], model="thinlens", focal_length_mm=35.0, sensor_width_mm=24.0,
-                        f_number=2.0, focus_distance_m=2.0),
+    {"spp": 4},
+    pinhole(
+        [48, 32],
+        [0.1, 0.2, -2],
+        model="thinlens",
+        focal_length_mm=35.0,
+        sensor_width_mm=24.0,
+        f_number=2.0,
+        focus_distance_m=2.0,
+    ),
     objects=[{"type": "cube", "scale": 0.4, "rotation_deg": [20, 30, 0], "material": DIFFUSE_RED}],
-    lights=[POINT_8, DIM])
+    lights=[POINT_8, DIM],
+)
 
 
 def digest(path):

@@ -13,8 +13,9 @@ def fake_libs(tmp_path, names):
 
 
 def test_rejects_llvm_15_and_prefers_newest(tmp_path, monkeypatch):
-    monkeypatch.setattr(llvm, "LLVM_SEARCH_GLOBS",
-                        fake_libs(tmp_path, ["libLLVM-15.so.1", "libLLVM.so.19.1", "libLLVM-17.so"]))
+    monkeypatch.setattr(
+        llvm, "LLVM_SEARCH_GLOBS", fake_libs(tmp_path, ["libLLVM-15.so.1", "libLLVM.so.19.1", "libLLVM-17.so"])
+    )
     monkeypatch.setattr(llvm, "_wheel_candidates", lambda: [])
     choice = llvm.find_llvm(env={})
     assert choice.path.endswith("libLLVM.so.19.1") and choice.version.startswith("19")

@@ -10,20 +10,33 @@ from test_sampler_choice import SCENE as SAMPLER_SCENE
 
 from lenssim.rendering import engine_log
 
-SCENE = SAMPLER_SCENE.replace("spp = 4", "spp = 3\nsampler = \"ldsampler\"")
+SCENE = SAMPLER_SCENE.replace("spp = 4", 'spp = 3\nsampler = "ldsampler"')
 CALIB_SCENE = Path(__file__).resolve().parents[2] / "scenes" / "calib_checkerboard.toml"
 ROUNDING = "Sample count should be square and power of two"
 
 
 def lenssim_cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "lenssim", *map(str, args)], capture_output=True, text=True,
-                          cwd=cwd, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "lenssim", *map(str, args)], capture_output=True, text=True, cwd=cwd, timeout=300
+    )
 
 
 def test_calib_make_prints_no_engine_line(tmp_path):
     """The issue's command: before, one red Mitsuba WARN per view (ldsampler rounding 1 to 4)."""
-    proc = lenssim_cli("calib", "make", CALIB_SCENE, "--views", 2, "--spp", 4, "--no-exr",
-                       "--set", "camera.resolution=[320,240]", "-o", tmp_path / "ds")
+    proc = lenssim_cli(
+        "calib",
+        "make",
+        CALIB_SCENE,
+        "--views",
+        2,
+        "--spp",
+        4,
+        "--no-exr",
+        "--set",
+        "camera.resolution=[320,240]",
+        "-o",
+        tmp_path / "ds",
+    )
     assert proc.returncode == 0, proc.stderr
     out = proc.stdout + proc.stderr
     assert "WARN" not in out and "[LowDiscrepancySampler]" not in out and "drjit" not in out.lower(), out

@@ -23,18 +23,29 @@ REPO = pathlib.Path(__file__).resolve().parents[2]
 
 BASE = {
     "render": {"spp": 1, "seed": 1},
-    "camera": {"model": "pinhole", "resolution": [24, 16], "fx_px": 24.0, "fy_px": 24.0,
-               "position": [0.0, 0.0, -3.0], "look_at": [0.0, 0.0, 0.0]},
+    "camera": {
+        "model": "pinhole",
+        "resolution": [24, 16],
+        "fx_px": 24.0,
+        "fy_px": 24.0,
+        "position": [0.0, 0.0, -3.0],
+        "look_at": [0.0, 0.0, 0.0],
+    },
     "objects": [{"type": "sphere", "radius": 0.5, "material": {"type": "diffuse"}}],
     "lights": [{"type": "point", "position": [1.0, -1.0, -2.0], "intensity": 20.0}],
 }
 #: K from a focal length and a sensor width instead of fx, fy (None: the key is left out).
-PHYSICAL = {"camera.fx_px": None, "camera.fy_px": None, "camera.focal_length_mm": 35.0,
-            "camera.sensor_width_mm": 36.0}
+PHYSICAL = {"camera.fx_px": None, "camera.fy_px": None, "camera.focal_length_mm": 35.0, "camera.sensor_width_mm": 36.0}
 THIN_LENS = {**PHYSICAL, "camera.model": "thinlens", "camera.f_number": 4.0, "camera.focus_distance_m": 3.0}
-LENS_SYSTEM = {"camera.fx_px": None, "camera.fy_px": None, "camera.model": "lens",
-               "camera.lens_file": str(REPO / "lenses/dgauss50.toml"), "camera.f_number": 4.0,
-               "camera.focus_distance_m": 3.0, "camera.pixel_pitch_um": 500.0}
+LENS_SYSTEM = {
+    "camera.fx_px": None,
+    "camera.fy_px": None,
+    "camera.model": "lens",
+    "camera.lens_file": str(REPO / "lenses/dgauss50.toml"),
+    "camera.f_number": 4.0,
+    "camera.focus_distance_m": 3.0,
+    "camera.pixel_pitch_um": 500.0,
+}
 SENSOR = {"sensor.preset": "nikon_d5100_cmos", "sensor.exposure_ms": 10.0, "camera.f_number": 4.0}
 ROLLING = {"camera.shutter.type": "rolling", "camera.shutter.exposure_ms": 1.0, "camera.shutter.line_delay_us": 10.0}
 
@@ -44,16 +55,20 @@ CONTEXT = {
     ("camera.model", "lens"): LENS_SYSTEM,
     ("camera.model", "orthographic"): {"camera.fx_px": None, "camera.fy_px": None, "camera.view_width_m": 2.0},
     ("camera.model", "weak_perspective"): {"camera.reference_depth_m": 3.0},
-    ("camera.motion.interpolation", None): {"camera.motion.keyframes": [
-        {"time_s": 0.0, "position": [0.0, 0.0, -3.0], "look_at": [0.0, 0.0, 0.0]},
-        {"time_s": 0.01, "position": [0.1, 0.0, -3.0], "look_at": [0.0, 0.0, 0.0]},
-        {"time_s": 0.02, "position": [0.2, 0.0, -3.0], "look_at": [0.0, 0.0, 0.0]}],
-        "camera.shutter.exposure_ms": 10.0},
+    ("camera.motion.interpolation", None): {
+        "camera.motion.keyframes": [
+            {"time_s": 0.0, "position": [0.0, 0.0, -3.0], "look_at": [0.0, 0.0, 0.0]},
+            {"time_s": 0.01, "position": [0.1, 0.0, -3.0], "look_at": [0.0, 0.0, 0.0]},
+            {"time_s": 0.02, "position": [0.2, 0.0, -3.0], "look_at": [0.0, 0.0, 0.0]},
+        ],
+        "camera.shutter.exposure_ms": 10.0,
+    },
     ("camera.shutter.type", "global"): {"camera.shutter.exposure_ms": 1.0},
     ("camera.shutter.type", "rolling"): ROLLING,
     ("camera.shutter.direction", None): ROLLING,
     ("objects.type", "mesh"): {"objects.file": str(REPO / "scenes/meshes/icosphere.obj")},
-    ("objects.type", "rectangle"): {}, ("objects.type", "disk"): {},
+    ("objects.type", "rectangle"): {},
+    ("objects.type", "disk"): {},
     ("lights.type", "envmap"): {"lights.file": "env.exr"},
     ("lights.type", "spot"): {"lights.position": [0.0, 0.0, -3.0], "lights.look_at": [0.0, 0.0, 0.0]},
     ("lights.type", "directional"): {"lights.direction": [0.0, 0.0, 1.0]},
@@ -94,8 +109,12 @@ def _walk(fields: dict, prefix: str, out: dict, discriminators: set) -> dict:
 
 #: Keys that select a table's variant (its other keys depend on the value).
 DISCRIMINATORS: set = set()
-CHOICES = [(key, value) for key, values in _walk(scene_schema.scene_fields(), "", {}, DISCRIMINATORS).items()
-           if key not in NOT_RENDERED for value in values]
+CHOICES = [
+    (key, value)
+    for key, values in _walk(scene_schema.scene_fields(), "", {}, DISCRIMINATORS).items()
+    if key not in NOT_RENDERED
+    for value in values
+]
 
 
 def _put(raw: dict, key: str, value) -> None:
@@ -135,8 +154,16 @@ def _scene_for(key: str, value, tmp_path):
 
 def test_the_walk_finds_the_documented_choices():
     keys = {k for k, _ in CHOICES}
-    assert {"render.integrator", "render.sampler", "camera.model", "objects.type", "lights.type",
-            "lens.distortion.model", "lens.diffraction.model", "sensor.demosaic"} <= keys
+    assert {
+        "render.integrator",
+        "render.sampler",
+        "camera.model",
+        "objects.type",
+        "lights.type",
+        "lens.distortion.model",
+        "lens.diffraction.model",
+        "sensor.demosaic",
+    } <= keys
     assert ("render.integrator", "direct") in CHOICES
 
 

@@ -22,9 +22,9 @@ def raw_attribute(path, name: str) -> tuple[str, bytes]:
         end = data.index(b"\0", pos)
         attr = data[pos:end].decode()
         tend = data.index(b"\0", end + 1)
-        kind = data[end + 1:tend].decode()
+        kind = data[end + 1 : tend].decode()
         (size,) = struct.unpack_from("<i", data, tend + 1)
-        value = data[tend + 5:tend + 5 + size]
+        value = data[tend + 5 : tend + 5 + size]
         if attr == name:
             return kind, value
         pos = tend + 5 + size
@@ -40,8 +40,9 @@ def test_world_point_maps_as_openexr_defines(tmp_path):
     R = Rotation.from_euler("xyz", [12, -35, 170], degrees=True).as_matrix()
     t = np.array([0.3, -0.2, 2.5])
     path = tmp_path / "x.exr"
-    exr.write_exr(path, {"Y": np.zeros((2, 2), np.float32)},
-                 {"worldToCamera": exr.openexr_world_to_camera(R, t)}, "none")
+    exr.write_exr(
+        path, {"Y": np.zeros((2, 2), np.float32)}, {"worldToCamera": exr.openexr_world_to_camera(R, t)}, "none"
+    )
     kind, value = raw_attribute(path, "worldToCamera")
     assert kind == "m44f"
     M = imath_m44f(value)
@@ -63,8 +64,10 @@ def test_rendered_exr_carries_it(tmp_path):
     from lenssim.cli import main
 
     scene = tmp_path / "w2c.toml"
-    scene.write_text('[render]\nspp = 1\n[camera]\nresolution = [16, 12]\nfx_px = 20.0\n'
-                     'position = [0.4, 1.0, -2.0]\nlook_at = [0, 0, 0]\n[[lights]]\ntype = "constant"\n')
+    scene.write_text(
+        "[render]\nspp = 1\n[camera]\nresolution = [16, 12]\nfx_px = 20.0\n"
+        'position = [0.4, 1.0, -2.0]\nlook_at = [0, 0, 0]\n[[lights]]\ntype = "constant"\n'
+    )
     assert main(["render", str(scene), "-o", str(tmp_path / "out"), "--quiet"]) == 0
     truth = json.loads((tmp_path / "out" / "w2c.json").read_text())
     R, t = np.asarray(truth["camera"]["R"]), np.asarray(truth["camera"]["t"])

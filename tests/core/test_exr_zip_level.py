@@ -51,8 +51,9 @@ def test_default_level_is_openexrs_own_and_does_not_leak(tmp_path):
     _write(tmp_path / "l9.exr", 9)
     assert _write(tmp_path / "again.exr").read_bytes() == default  # the 9 did not stay
     exr._set_zip_level(OpenEXR, -1)  # OpenEXR's own default, as before lenssim set any level
-    OpenEXR.File({"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage},
-                 {"Y": _image()}).write(str(tmp_path / "binding.exr"))
+    OpenEXR.File({"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}, {"Y": _image()}).write(
+        str(tmp_path / "binding.exr")
+    )
     assert (tmp_path / "binding.exr").read_bytes() == default
 
 
@@ -61,18 +62,20 @@ def test_other_codecs_ignore_the_level(tmp_path):
 
 
 #: A small scene the loader takes: a camera with its pose and focal length, a constant light.
-SCENE = ('[[lights]]\ntype = "constant"\nradiance = 1.0\n'
-         '[camera]\nresolution = [8, 8]\nfx_px = 8.0\nposition = [0, 0, -1]\nlook_at = [0, 0, 0]\n')
+SCENE = (
+    '[[lights]]\ntype = "constant"\nradiance = 1.0\n'
+    "[camera]\nresolution = [8, 8]\nfx_px = 8.0\nposition = [0, 0, -1]\nlook_at = [0, 0, 0]\n"
+)
 
 
 def test_scene_key_is_checked(tmp_path):
     path = tmp_path / "s.toml"
-    path.write_text(SCENE + '[render]\nexr_zip_level = 9\n')
+    path.write_text(SCENE + "[render]\nexr_zip_level = 9\n")
     assert scene_mod.load(path).render.exr_zip_level == 9
     path.write_text(SCENE)
     assert scene_mod.load(path).render.exr_zip_level == exr.DEFAULT_ZIP_LEVEL == 4
     for bad in ("12", "-1", "2.5", '"max"'):
-        path.write_text(SCENE + f'[render]\nexr_zip_level = {bad}\n')
+        path.write_text(SCENE + f"[render]\nexr_zip_level = {bad}\n")
         with pytest.raises(ConfigError, match="render.exr_zip_level"):
             scene_mod.load(path)
 

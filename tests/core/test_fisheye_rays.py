@@ -12,8 +12,15 @@ W, H = 240, 240
 
 
 def test_fisheye_rays_mode_beyond_ninety_degrees():
-    cam = {"model": "pinhole", "resolution": [W, H], "fx_px": 60.0, "fy_px": 60.0, "principal_point_px": [119.5, 119.5],
-           "position": [0, 0, 0], "look_at": [0, 0, 1]}
+    cam = {
+        "model": "pinhole",
+        "resolution": [W, H],
+        "fx_px": 60.0,
+        "fy_px": 60.0,
+        "principal_point_px": [119.5, 119.5],
+        "position": [0, 0, 0],
+        "look_at": [0, 0, 1],
+    }
     lens = {"mode": "rays", "distortion": {"model": "fisheye", "k1": 0.02, "k2": -0.005, "field_deg": 240.0}}
     probe = scene_mod.from_dict({"camera": cam, "objects": [{"type": "sphere", "radius": 0.01}]}, source="<t>").camera
     angles = np.radians([30.0, 60.0, 85.0, 100.0, 110.0])
@@ -34,12 +41,19 @@ def test_fisheye_rays_mode_beyond_ninety_degrees():
         rot = np.stack([x, y, z], 1)
         from markers import euler_from_matrix
 
-        objects.append({"type": "disk", "position": c.tolist(), "scale": 0.12,
-                        "rotation_deg": euler_from_matrix(rot).tolist(),
-                        "material": {"type": "diffuse", "reflectance": 0.0}, "emitter": {"radiance": 1.0}})
-    scene = scene_mod.from_dict({"render": {"spp": 64, "max_depth": 2}, "camera": cam, "objects": objects,
-                                 "lens": lens},
-                                source="<t>")
+        objects.append(
+            {
+                "type": "disk",
+                "position": c.tolist(),
+                "scale": 0.12,
+                "rotation_deg": euler_from_matrix(rot).tolist(),
+                "material": {"type": "diffuse", "reflectance": 0.0},
+                "emitter": {"radiance": 1.0},
+            }
+        )
+    scene = scene_mod.from_dict(
+        {"render": {"spp": 64, "max_depth": 2}, "camera": cam, "objects": objects, "lens": lens}, source="<t>"
+    )
     result = render_frame(scene)
     predicted = lenssim.project(centres, result.truth)
     assert np.linalg.norm(predicted[-1] - [119.5, 119.5]) > 60.0 * np.radians(100)  # really past 90°

@@ -14,9 +14,19 @@ def test_electrons_are_one_plane_or_three_named_ones_in_every_writer(tmp_path):
     assert list(exr.electrons_channels(colour)) == ["electrons.R", "electrons.G", "electrons.B"]
     # the sensor's own EXR and a rendered frame's EXR carry the same planes, unaveraged
     exr.write_electrons_exr(tmp_path / "sensor.exr", colour)
-    frame = FrameResult(image=np.zeros((3, 4, 3), np.float32), truth={"camera": {
-        "K": np.eye(3).tolist(), "R": np.eye(3).tolist(), "t": [0.0, 0.0, 0.0], "P": np.eye(3, 4).tolist(),
-        "model": "pinhole"}}, electrons=colour)
+    frame = FrameResult(
+        image=np.zeros((3, 4, 3), np.float32),
+        truth={
+            "camera": {
+                "K": np.eye(3).tolist(),
+                "R": np.eye(3).tolist(),
+                "t": [0.0, 0.0, 0.0],
+                "P": np.eye(3, 4).tolist(),
+                "model": "pinhole",
+            }
+        },
+        electrons=colour,
+    )
     write_outputs(frame, tmp_path, "frame")
     for name in ("sensor.exr", "frame.exr"):
         channels, _ = exr.read_exr(tmp_path / name)  # OpenEXR groups the layer electrons.R/G/B back into one

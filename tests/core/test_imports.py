@@ -12,6 +12,7 @@ import lenssim
 
 PYPROJECT = Path(__file__).resolve().parents[2] / "pyproject.toml"
 
+
 def strongly_connected(graph) -> set:
     """The sets of two or more modules that import each other, directly or through others
     (Tarjan's algorithm over grimp's direct imports, iterative)."""
@@ -88,7 +89,10 @@ def test_the_command_line_contract_lists_every_library_module():
     contracts = tomllib.loads(PYPROJECT.read_text())["tool"]["importlinter"]["contracts"]
     (forbidden,) = [c for c in contracts if c.get("forbidden_modules") == ["lenssim.commands"]]
     library = {f"lenssim.{m.name}" for m in pkgutil.iter_modules(lenssim.__path__)} - {
-        "lenssim.commands", "lenssim.cli", "lenssim.__main__"}
+        "lenssim.commands",
+        "lenssim.cli",
+        "lenssim.__main__",
+    }
     assert set(forbidden["source_modules"]) == library
 
 

@@ -10,16 +10,25 @@ from lenssim.frame.pipeline import render_frame
 from lenssim.rendering.renderer import Renderer
 
 W, H = 320, 240
-CAM = {"model": "pinhole", "resolution": [W, H], "fx_px": 260.0, "fy_px": 255.0, "principal_point_px": [162.2, 118.7],
-       "f_number": 2.0, "position": [0, 0, 0], "look_at": [0, 0, 1]}
-LENS = {"distortion": {"model": "opencv", "k1": -0.25, "k2": 0.07, "p1": 0.001},
-        "chromatic": {"model": "tca_poly3", "vr": 1.0015, "vb": 0.9985},
-        "vignetting": {"natural": True}}
+CAM = {
+    "model": "pinhole",
+    "resolution": [W, H],
+    "fx_px": 260.0,
+    "fy_px": 255.0,
+    "principal_point_px": [162.2, 118.7],
+    "f_number": 2.0,
+    "position": [0, 0, 0],
+    "look_at": [0, 0, 1],
+}
+LENS = {
+    "distortion": {"model": "opencv", "k1": -0.25, "k2": 0.07, "p1": 0.001},
+    "chromatic": {"model": "tca_poly3", "vr": 1.0015, "vb": 0.9985},
+    "vignetting": {"natural": True},
+}
 
 
 def scene_with(objects, mode, spp):
-    raw = {"render": {"spp": spp, "max_depth": 2}, "camera": CAM, "objects": objects,
-           "lens": {**LENS, "mode": mode}}
+    raw = {"render": {"spp": spp, "max_depth": 2}, "camera": CAM, "objects": objects, "lens": {**LENS, "mode": mode}}
     return scene_mod.from_dict(raw, source="<test>")
 
 
@@ -51,8 +60,12 @@ def test_warp_and_rays_agree_on_geometry():
 
 
 def test_rays_mode_vignetting_on_a_uniform_sky():
-    raw = {"render": {"spp": 16}, "camera": CAM, "lights": [{"type": "constant", "radiance": 1.0}],
-           "lens": {"mode": "rays", "vignetting": {"natural": True}}}
+    raw = {
+        "render": {"spp": 16},
+        "camera": CAM,
+        "lights": [{"type": "constant", "radiance": 1.0}],
+        "lens": {"mode": "rays", "vignetting": {"natural": True}},
+    }
     scene = scene_mod.from_dict(raw, source="<test>")
     img = render_frame(scene).image[..., 1]
     v, u = np.mgrid[0:H, 0:W]

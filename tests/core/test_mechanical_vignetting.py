@@ -21,18 +21,36 @@ STOP_D, STOP_Z = 0.040, 0.05  # m (larger than the 35.7 mm aperture: only off-ax
 
 
 def camera(extra=None):
-    return {"model": "thinlens", "resolution": [W, H], "focal_length_mm": F * 1e3, "pixel_pitch_um": 150.0,
-            "f_number": N, "focus_distance_m": ZF, "position": [0, 0, 0], "look_at": [0, 0, 1], **(extra or {})}
+    return {
+        "model": "thinlens",
+        "resolution": [W, H],
+        "focal_length_mm": F * 1e3,
+        "pixel_pitch_um": 150.0,
+        "f_number": N,
+        "focus_distance_m": ZF,
+        "position": [0, 0, 0],
+        "look_at": [0, 0, 1],
+        **(extra or {}),
+    }
 
 
 LENS = {"vignetting": {"mechanical": {"stop_diameter_mm": STOP_D * 1e3, "stop_distance_mm": STOP_Z * 1e3}}}
 
 
 def test_stop_clips_rays_as_the_overlap_formula_predicts():
-    wall = [{"type": "rectangle", "position": [0, 0, ZF], "rotation_deg": [0, 180, 0], "scale": 5.0,
-             "material": {"type": "diffuse", "reflectance": 0.0}, "emitter": {"radiance": 1.0}}]
-    scene = scene_mod.from_dict({"render": {"spp": 1024, "max_depth": 1}, "camera": camera(), "objects": wall,
-                                 "lens": LENS}, source="<t>")
+    wall = [
+        {
+            "type": "rectangle",
+            "position": [0, 0, ZF],
+            "rotation_deg": [0, 180, 0],
+            "scale": 5.0,
+            "material": {"type": "diffuse", "reflectance": 0.0},
+            "emitter": {"radiance": 1.0},
+        }
+    ]
+    scene = scene_mod.from_dict(
+        {"render": {"spp": 1024, "max_depth": 1}, "camera": camera(), "objects": wall, "lens": LENS}, source="<t>"
+    )
     result = render_frame(scene)
     img = result.image[..., 1].astype(np.float64)
     cam = scene.camera
@@ -41,8 +59,10 @@ def test_stop_clips_rays_as_the_overlap_formula_predicts():
     predicted = mechanical_factor(tan_theta, cam.lens_radius_m, STOP_D, STOP_Z, ZF)
     assert predicted.min() < 0.6 and predicted.max() == 1.0  # the stop really vignettes the corners
     blocks = lambda a: a.reshape(H // 8, 8, W // 8, 8).mean(axis=(1, 3))  # noqa: E731
-    print(f"mechanical vignetting: falloff to {predicted.min():.3f}; 8×8-block |measured − predicted| "
-          f"max {np.abs(blocks(img) - blocks(predicted)).max():.4f}")
+    print(
+        f"mechanical vignetting: falloff to {predicted.min():.3f}; 8×8-block |measured − predicted| "
+        f"max {np.abs(blocks(img) - blocks(predicted)).max():.4f}"
+    )
     np.testing.assert_allclose(blocks(img), blocks(predicted), atol=0.005)
     assert result.truth["lens"]["vignetting"]["mechanical"]["method"].startswith("exact")
 
@@ -61,7 +81,7 @@ def test_off_axis_bokeh_is_a_cats_eye():
         if lens:
             raw["lens"] = lens
         img = render_frame(scene_mod.from_dict(raw, source="<t>")).image
-        out[name] = [blob_moments(img, probe.project(world[i:i + 1])[0], 18)[1] for i in range(2)]
+        out[name] = [blob_moments(img, probe.project(world[i : i + 1])[0], 18)[1] for i in range(2)]
     # without a stop both blurs are round disks of the same size
     assert math.isclose(out["open"][1][0], out["open"][1][1], rel_tol=0.05)
     # with the stop the centre stays round and the off-axis blur is squeezed radially (x here)

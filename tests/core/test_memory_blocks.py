@@ -24,9 +24,16 @@ def test_depth_map_blocks_give_the_same_bytes(monkeypatch):
     import lenssim
     from lenssim.rendering import renderer
 
-    scene = lenssim.load("scenes/checkerboard.toml", overrides=[
-        "camera.resolution=[40, 30]", "camera.fx_px=51.25", "camera.fy_px=50.78",
-        "camera.principal_point_px=[20.1, 14.8]", "render.spp=1"])
+    scene = lenssim.load(
+        "scenes/checkerboard.toml",
+        overrides=[
+            "camera.resolution=[40, 30]",
+            "camera.fx_px=51.25",
+            "camera.fy_px=50.78",
+            "camera.principal_point_px=[20.1, 14.8]",
+            "render.spp=1",
+        ],
+    )
     r = renderer.Renderer(scene)
     whole = r.depth_map(scene.camera)
     monkeypatch.setattr(renderer, "DEPTH_BLOCK_RAYS", 77)  # 16 blocks, the last one partial

@@ -76,8 +76,13 @@ def test_api_frame_is_the_cli_frame(path, tmp_path):
 
 #: Issue 22's case: scenes/checkerboard.toml at 320×240 (its K as written), barrel distortion and
 #: natural vignetting, 4 spp.
-DISTORTED_VALUES = {"lens.distortion.model": "opencv", "lens.distortion.k1": -0.3, "lens.vignetting.natural": True,
-                    "camera.resolution": [320, 240], "render.spp": 4}
+DISTORTED_VALUES = {
+    "lens.distortion.model": "opencv",
+    "lens.distortion.k1": -0.3,
+    "lens.vignetting.natural": True,
+    "camera.resolution": [320, 240],
+    "render.spp": 4,
+}
 DISTORTED = [f"{k}={json.dumps(v)}" for k, v in DISTORTED_VALUES.items()]
 
 
@@ -109,8 +114,9 @@ def test_a_reused_renderer_gives_the_same_frame(tmp_path):
         assert np.array_equal(frame.image, reference.image) and np.array_equal(frame.depth, reference.depth)
         assert _comparable(frame.truth) == _comparable(reference.truth)
     moved = scene.with_overrides(["camera.position=[0.05, 0.0, -1.2]"])
-    assert np.array_equal(lenssim.render(scene, camera=moved.camera, renderer=renderer).image,
-                          lenssim.render(moved).image)
+    assert np.array_equal(
+        lenssim.render(scene, camera=moved.camera, renderer=renderer).image, lenssim.render(moved).image
+    )
     assert renderer.loads == 1
 
 

@@ -16,13 +16,30 @@ from lenssim.base import exr
 from lenssim.cli import main
 
 SCENE = "\n" + scene_toml(
-    {"spp": 64, "seed": 3}, pinhole([800, 600], [0.03, 0.05, -0.42], [0.0, 0.0, 0.0], fx_px=700.0, fy_px=690.0,
-                                    principal_point_px=[403.7, 296.2], f_number=4.0),
-    objects=[checker_rect(color0=0.04, color1=0.85), {"type": "rectangle", "position": [0.0, 0.0, 0.001],
-                                                      "scale": [0.3, 0.25, 1.0], "rotation_deg": [0.0, 180.0, 0.0],
-                                                      "material": {"type": "diffuse", "reflectance": 0.85}}],
+    {"spp": 64, "seed": 3},
+    pinhole(
+        [800, 600],
+        [0.03, 0.05, -0.42],
+        [0.0, 0.0, 0.0],
+        fx_px=700.0,
+        fy_px=690.0,
+        principal_point_px=[403.7, 296.2],
+        f_number=4.0,
+    ),
+    objects=[
+        checker_rect(color0=0.04, color1=0.85),
+        {
+            "type": "rectangle",
+            "position": [0.0, 0.0, 0.001],
+            "scale": [0.3, 0.25, 1.0],
+            "rotation_deg": [0.0, 180.0, 0.0],
+            "material": {"type": "diffuse", "reflectance": 0.85},
+        },
+    ],
     lights=[CONSTANT_1],
-    tables={"lens.distortion": {"model": "opencv", "k1": -0.22, "k2": 0.06, "p1": 0.0008, "p2": -0.0005}}, blank=True)
+    tables={"lens.distortion": {"model": "opencv", "k1": -0.22, "k2": 0.06, "p1": 0.0008, "p2": -0.0005}},
+    blank=True,
+)
 
 # 10 × 7 squares of 30 mm: 9 × 6 inner corners in the board plane z = 0 (world).
 CORNERS_WORLD = np.array([[-0.12 + 0.03 * i, -0.075 + 0.03 * j, 0.0] for j in range(6) for i in range(9)])
@@ -50,8 +67,9 @@ def test_distorted_checkerboard_corners_match_truth(tmp_path):
     # the truth's coefficients are OpenCV's: cv2.projectPoints gives the same pixels
     R, t = np.array(truth["camera"]["R"]), np.array(truth["camera"]["t"])
     rvec, _ = cv2.Rodrigues(R)
-    cv_uv, _ = cv2.projectPoints(CORNERS_WORLD, rvec, t, np.array(truth["camera"]["K"]),
-                                 np.array(truth["lens"]["distortion"]["dist_coeffs"]))
+    cv_uv, _ = cv2.projectPoints(
+        CORNERS_WORLD, rvec, t, np.array(truth["camera"]["K"]), np.array(truth["lens"]["distortion"]["dist_coeffs"])
+    )
     np.testing.assert_allclose(cv_uv.reshape(-1, 2), predicted, atol=1e-6)
     # without the distortion the corners would be far off: the test can fail
     ideal = lenssim.project(CORNERS_WORLD, truth["camera"])
@@ -60,9 +78,13 @@ def test_distorted_checkerboard_corners_match_truth(tmp_path):
 
 def test_sensor_outputs_through_render(tmp_path):
     text = SCENE.split("[lens.distortion]")[0] + '\n[sensor]\npreset = "nikon_d5100_cmos"\nexposure_ms = 20\n'
-    text = text.replace("spp = 64", "spp = 4").replace("[800, 600]", "[200, 150]") \
-        .replace("fx_px = 700.0", "fx_px = 175.0") \
-        .replace("fy_px = 690.0", "fy_px = 172.5").replace("[403.7, 296.2]", "[100.9, 74.1]")
+    text = (
+        text.replace("spp = 64", "spp = 4")
+        .replace("[800, 600]", "[200, 150]")
+        .replace("fx_px = 700.0", "fx_px = 175.0")
+        .replace("fy_px = 690.0", "fy_px = 172.5")
+        .replace("[403.7, 296.2]", "[100.9, 74.1]")
+    )
     scene = tmp_path / "s.toml"
     scene.write_text(text)
     assert main(["render", str(scene), "-o", str(tmp_path / "o"), "--quiet"]) == 0
@@ -88,8 +110,9 @@ def test_sensor_outputs_through_render(tmp_path):
 
 
 def test_sensor_needs_f_number(tmp_path, capsys):
-    text = (SCENE.split("[lens.distortion]")[0].replace("f_number = 4.0\n", "")
-            + '\n[sensor]\npreset = "sony_icx285al"\n')
+    text = (
+        SCENE.split("[lens.distortion]")[0].replace("f_number = 4.0\n", "") + '\n[sensor]\npreset = "sony_icx285al"\n'
+    )
     text = text.replace("[800, 600]", "[40, 30]")
     scene = tmp_path / "s.toml"
     scene.write_text(text)
@@ -103,10 +126,15 @@ def test_spectral_variant_renders_sensor_colours_with_specfilm(tmp_path, preset,
     # In a spectral variant each EXR channel is one sensor colour's detected-photon radiance
     # ∫ L(λ)·QE(λ)·T_k(λ)·λ/(hc) dλ (Mitsuba's specfilm); the sensor then only applies the
     # camera equation: mean photo-electrons = π/(4N²) · pixel area · fill factor · T · mean(channel).
-    text = SCENE.split("[lens.distortion]")[0].replace("spp = 64", "spp = 4\nspectral = true") \
-        .replace("[800, 600]", "[80, 60]").replace("fx_px = 700.0", "fx_px = 70.0") \
-        .replace("fy_px = 690.0", "fy_px = 69.0") \
-        .replace("[403.7, 296.2]", "[40.4, 29.6]").replace("radiance = 1.0", "radiance = 5e-4")
+    text = (
+        SCENE.split("[lens.distortion]")[0]
+        .replace("spp = 64", "spp = 4\nspectral = true")
+        .replace("[800, 600]", "[80, 60]")
+        .replace("fx_px = 700.0", "fx_px = 70.0")
+        .replace("fy_px = 690.0", "fy_px = 69.0")
+        .replace("[403.7, 296.2]", "[40.4, 29.6]")
+        .replace("radiance = 1.0", "radiance = 5e-4")
+    )
     text += f'\n[sensor]\npreset = "{preset}"\nexposure_ms = 10\n'
     scene = tmp_path / "sp.toml"
     scene.write_text(text)

@@ -48,8 +48,10 @@ def centroid_errors(cam_table, depths_fn, radius_px=3.0, spp=64):
         assert total > 0, f"no marker near {p}"
         errors.append(np.linalg.norm(c - p))
     errors = np.array(errors)
-    print(f"{cam_table['model']}: {len(errors)} markers, centroid error mean {errors.mean():.4f} px, "
-          f"max {errors.max():.4f} px")
+    print(
+        f"{cam_table['model']}: {len(errors)} markers, centroid error mean {errors.mean():.4f} px, "
+        f"max {errors.max():.4f} px"
+    )
     return errors, result
 
 
@@ -66,21 +68,35 @@ def test_pinhole_markers_land_on_P():
 
 def test_pinhole_pose_by_rotation_translation():
     rng = np.random.default_rng(2)
-    R = np.array([[0.9950042, 0.0, -0.0998334], [0.0099667, -0.9950042, 0.0993347],
-                  [-0.0993347, -0.0998334, -0.9900333]])
+    R = np.array(
+        [[0.9950042, 0.0, -0.0998334], [0.0099667, -0.9950042, 0.0993347], [-0.0993347, -0.0998334, -0.9900333]]
+    )
     # make R exactly orthonormal
     u, _, vt = np.linalg.svd(R)
     R = u @ vt
-    cam = {"model": "pinhole", "resolution": [W, H], **FULL_K, "rotation": R.tolist(),
-           "translation": [0.05, -0.02, 0.4]}
+    cam = {
+        "model": "pinhole",
+        "resolution": [W, H],
+        **FULL_K,
+        "rotation": R.tolist(),
+        "translation": [0.05, -0.02, 0.4],
+    }
     errors, _ = centroid_errors(cam, lambda n: rng.uniform(1.0, 2.0, n))
     assert errors.mean() <= 0.02 and errors.max() <= 0.05, errors
 
 
 def test_thinlens_focused_markers_land_on_P_built_from_sensor_distance():
     # K comes from z' = f·z_f/(z_f − f), not f: markers on the focus plane must land on P.
-    cam = {"model": "thinlens", "resolution": [W, H], "focal_length_mm": 35.0, "pixel_pitch_um": [9.0, 9.5],
-           "principal_point_px": [166.2, 118.9], "f_number": 2.8, "focus_distance_m": 1.5, **POSE}
+    cam = {
+        "model": "thinlens",
+        "resolution": [W, H],
+        "focal_length_mm": 35.0,
+        "pixel_pitch_um": [9.0, 9.5],
+        "principal_point_px": [166.2, 118.9],
+        "f_number": 2.8,
+        "focus_distance_m": 1.5,
+        **POSE,
+    }
     errors, result = centroid_errors(cam, lambda n: np.full(n, 1.5))
     assert errors.mean() <= 0.02 and errors.max() <= 0.05, errors
     cam_truth = result.truth["camera"]
@@ -94,10 +110,13 @@ def test_thinlens_focused_markers_land_on_P_built_from_sensor_distance():
     assert abs(z_prime / 0.035 - 1) > 0.02
 
 
-@pytest.mark.parametrize("model,extra", [
-    ("orthographic", {"view_width_m": 0.8}),
-    ("weak_perspective", {"focal_length_mm": 25.0, "pixel_pitch_um": 20.0, "reference_depth_m": 2.0}),
-])
+@pytest.mark.parametrize(
+    "model,extra",
+    [
+        ("orthographic", {"view_width_m": 0.8}),
+        ("weak_perspective", {"focal_length_mm": 25.0, "pixel_pitch_um": 20.0, "reference_depth_m": 2.0}),
+    ],
+)
 def test_affine_markers_land_on_P(model, extra):
     rng = np.random.default_rng(3)
     cam = {"model": model, "resolution": [W, H], "principal_point_px": [158.4, 121.7], **extra, **POSE}
@@ -108,8 +127,15 @@ def test_affine_markers_land_on_P(model, extra):
 
 
 def test_weak_perspective_magnification_is_f_over_Z0():
-    cam = {"model": "weak_perspective", "resolution": [W, H], "focal_length_mm": 25.0, "pixel_pitch_um": 20.0,
-           "reference_depth_m": 2.0, "position": [0, 0, 0], "look_at": [0, 0, 1]}
+    cam = {
+        "model": "weak_perspective",
+        "resolution": [W, H],
+        "focal_length_mm": 25.0,
+        "pixel_pitch_um": 20.0,
+        "reference_depth_m": 2.0,
+        "position": [0, 0, 0],
+        "look_at": [0, 0, 1],
+    }
     camera = make_scene(cam, [{"type": "sphere", "radius": 0.01}]).camera
     # 1 m lateral at any depth → f/Z0 · 1 m on the sensor = 12.5 mm = 625 px.
     uv = camera.project(np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 1.0], [-1.0, 0.0, 7.0]]))

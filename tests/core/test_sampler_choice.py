@@ -7,12 +7,14 @@ from scene_toml import CONSTANT_1, pinhole, scene_toml
 import lenssim
 from lenssim.base.errors import ConfigError
 
-SCENE = "\n" + scene_toml({"spp": 4}, pinhole([16, 12], [0.0, 0.0, -0.75], [0.0, 0.0, 0.0], fx_px=20.0, fy_px=20.0),
-                           lights=[CONSTANT_1])
+SCENE = "\n" + scene_toml(
+    {"spp": 4}, pinhole([16, 12], [0.0, 0.0, -0.75], [0.0, 0.0, 0.0], fx_px=20.0, fy_px=20.0), lights=[CONSTANT_1]
+)
 
 
-@pytest.mark.parametrize("sampler, spp, taken", [("orthogonal", 4, 4), ("orthogonal", 16, 25),
-                                                 ("ldsampler", 9, 16), ("multijitter", 6, 6)])
+@pytest.mark.parametrize(
+    "sampler, spp, taken", [("orthogonal", 4, 4), ("orthogonal", 16, 25), ("ldsampler", 9, 16), ("multijitter", 6, 6)]
+)
 def test_sampler_is_used_and_recorded(tmp_path, sampler, spp, taken):
     path = tmp_path / "s.toml"
     path.write_text(SCENE)
@@ -55,7 +57,7 @@ def test_a_warped_frame_takes_the_samples_asked(tmp_path):
     """The warp renders its ideal frame at supersample² × fewer samples per ideal pixel (1 for
     --spp 4 at 2×): a sampler that rounds 1 up to 4 took 4× the work (the calib datasets' ldsampler)."""
     path = tmp_path / "s.toml"
-    path.write_text(SCENE + "[lens.distortion]\nmodel = \"opencv\"\nk1 = -0.2\n")
+    path.write_text(SCENE + '[lens.distortion]\nmodel = "opencv"\nk1 = -0.2\n')
     scene = lenssim.load(path, overrides=["render.spp=4"])
     render = lenssim.render(scene).truth["render"]
     assert (render["spp"], render["samples_per_pixel_taken"]) == (4, 4)

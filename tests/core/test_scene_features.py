@@ -10,8 +10,15 @@ import lenssim
 from lenssim.base import exr
 from lenssim.cli import main
 
-CAM = {"model": "pinhole", "resolution": [64, 48], "fx_px": 70.0, "fy_px": 66.0, "principal_point_px": [31.2, 24.9],
-       "position": [1.5, 1.2, -3.0], "look_at": [0, 0, 0]}
+CAM = {
+    "model": "pinhole",
+    "resolution": [64, 48],
+    "fx_px": 70.0,
+    "fy_px": 66.0,
+    "principal_point_px": [31.2, 24.9],
+    "position": [1.5, 1.2, -3.0],
+    "look_at": [0, 0, 0],
+}
 
 
 def silhouette(objects, spp=4):
@@ -135,7 +142,7 @@ def _check_conductor(px, cos, name, scale=1.0, tol=0.003):
         assert np.abs(px - model).max() < tol
     else:
         np.testing.assert_allclose(px.mean(0) / model.mean(0), scale, atol=tol)
-    assert (px.mean(0)[0] > px.mean(0)[1] > px.mean(0)[2])  # gold and copper: red > green > blue
+    assert px.mean(0)[0] > px.mean(0)[1] > px.mean(0)[2]  # gold and copper: red > green > blue
 
 
 def _check_checkerboard(px, cos):
@@ -145,7 +152,7 @@ def _check_checkerboard(px, cos):
     assert ratio.min() > 1 - 1e-5 and ratio.max() < 4.5 + 1e-5
     grey, red = ratio < 1.01, ratio > 4.45
     assert grey.mean() > 0.25 and red.mean() > 0.25  # measured 0.37 and 0.33 of the pixels
-    np.testing.assert_allclose(px[grey].mean(0), 0.1 * L_ENV, rtol=0.02)   # measured -0.2 %
+    np.testing.assert_allclose(px[grey].mean(0), 0.1 * L_ENV, rtol=0.02)  # measured -0.2 %
     np.testing.assert_allclose(px[red].mean(0), [0.45, 0.1, 0.1], rtol=0.02)  # measured -0.6 %
 
 
@@ -153,37 +160,52 @@ def _check_checkerboard(px, cos):
 # against the radiance it must have there. Measured deviations at this seed are in the comments.
 MATERIAL_CHECKS = {
     # Lambertian: ρ·L per channel (mean over 569 pixels: within 0.35 %)
-    "diffuse": ({"type": "diffuse", "reflectance": [0.2, 0.5, 0.8]},
-                lambda px, cos: np.testing.assert_allclose(px.mean(0), [0.1, 0.25, 0.4], rtol=0.01)),
+    "diffuse": (
+        {"type": "diffuse", "reflectance": [0.2, 0.5, 0.8]},
+        lambda px, cos: np.testing.assert_allclose(px.mean(0), [0.1, 0.25, 0.4], rtol=0.01),
+    ),
     "plastic": ({"type": "plastic", "diffuse_reflectance": 0.4}, _check_plastic),  # measured -0.25 %
     # rough coating (α = 0.2): single-scattering microfacets lose energy: 6.5 % below the smooth model
-    "roughplastic": ({"type": "roughplastic", "diffuse_reflectance": 0.4, "alpha": 0.2},
-                     lambda px, cos: _check_plastic(px, cos, scale=0.935, tol=0.015)),
+    "roughplastic": (
+        {"type": "roughplastic", "diffuse_reflectance": 0.4, "alpha": 0.2},
+        lambda px, cos: _check_plastic(px, cos, scale=0.935, tol=0.015),
+    ),
     # a gold mirror reflects the environment: per pixel L·F_Au(θ), measured max |diff| 9e-4
     "conductor": ({"type": "conductor", "material": "Au"}, lambda px, cos: _check_conductor(px, cos, "Au")),
     # rough copper (α = 0.3): 2.7-2.9 % below the smooth mirror in every channel
-    "roughconductor": ({"type": "roughconductor", "material": "Cu", "alpha": 0.3},
-                       lambda px, cos: _check_conductor(px, cos, "Cu", scale=0.972, tol=0.01)),
+    "roughconductor": (
+        {"type": "roughconductor", "material": "Cu", "alpha": 0.3},
+        lambda px, cos: _check_conductor(px, cos, "Cu", scale=0.972, tol=0.01),
+    ),
     # lossless dielectrics: whatever is reflected or refracted reaches the same environment: L (max |diff| 1.6e-3)
-    "dielectric": ({"type": "dielectric", "int_ior": 1.5},
-                   lambda px, cos: np.testing.assert_allclose(px, L_ENV, atol=5e-3)),
-    "thindielectric": ({"type": "thindielectric"},
-                       lambda px, cos: np.testing.assert_allclose(px, L_ENV, atol=5e-3)),
+    "dielectric": (
+        {"type": "dielectric", "int_ior": 1.5},
+        lambda px, cos: np.testing.assert_allclose(px, L_ENV, atol=5e-3),
+    ),
+    "thindielectric": ({"type": "thindielectric"}, lambda px, cos: np.testing.assert_allclose(px, L_ENV, atol=5e-3)),
     # rough glass (α = 0.2) loses 2.7 % to single-scattering microfacets (mean 0.4867)
-    "roughdielectric": ({"type": "roughdielectric", "alpha": 0.2},
-                        lambda px, cos: np.testing.assert_allclose(px.mean(0), 0.973 * L_ENV, rtol=0.01)),
-    "checkerboard": ({"type": "diffuse", "reflectance": {"type": "checkerboard", "color0": 0.1,
-                                                         "color1": [0.9, 0.2, 0.2], "scale": [4, 4]}},
-                     _check_checkerboard),
+    "roughdielectric": (
+        {"type": "roughdielectric", "alpha": 0.2},
+        lambda px, cos: np.testing.assert_allclose(px.mean(0), 0.973 * L_ENV, rtol=0.01),
+    ),
+    "checkerboard": (
+        {
+            "type": "diffuse",
+            "reflectance": {"type": "checkerboard", "color0": 0.1, "color1": [0.9, 0.2, 0.2], "scale": [4, 4]},
+        },
+        _check_checkerboard,
+    ),
 }
 
 
 @pytest.mark.parametrize("name", list(MATERIAL_CHECKS))
 def test_materials_under_uniform_light(name):
     material, check = MATERIAL_CHECKS[name]
-    scene = make_scene(CAM, [{"type": "sphere", "radius": SPHERE_R, "material": material}],
-                       extra={"render": {"spp": 16, "seed": 1, "max_depth": 64},
-                              "lights": [{"type": "constant", "radiance": L_ENV}]})
+    scene = make_scene(
+        CAM,
+        [{"type": "sphere", "radius": SPHERE_R, "material": material}],
+        extra={"render": {"spp": 16, "seed": 1, "max_depth": 64}, "lights": [{"type": "constant", "radiance": L_ENV}]},
+    )
     result = lenssim.render(scene)
     img = result.image.astype(np.float64)
     assert np.isfinite(img).all()
@@ -203,10 +225,19 @@ def test_bitmap_texture_and_envmap(tmp_path):
     Image.fromarray(tex).save(tmp_path / "tex.png")
     env = np.full((8, 16, 3), 128, np.uint8)
     Image.fromarray(env).save(tmp_path / "env.png")
-    raw = {"render": {"spp": 4}, "camera": {**CAM, "position": [0, 0, -3], "look_at": [0, 0, 0]},
-           "objects": [{"type": "rectangle", "rotation_deg": [0, 180, 0], "scale": 1.0,
-                        "material": {"type": "diffuse", "reflectance": {"type": "bitmap", "file": "tex.png"}}}],
-           "lights": [{"type": "envmap", "file": "env.png", "scale": 1.0}]}
+    raw = {
+        "render": {"spp": 4},
+        "camera": {**CAM, "position": [0, 0, -3], "look_at": [0, 0, 0]},
+        "objects": [
+            {
+                "type": "rectangle",
+                "rotation_deg": [0, 180, 0],
+                "scale": 1.0,
+                "material": {"type": "diffuse", "reflectance": {"type": "bitmap", "file": "tex.png"}},
+            }
+        ],
+        "lights": [{"type": "envmap", "file": "env.png", "scale": 1.0}],
+    }
     from lenssim.scene.loader import from_dict
 
     img = lenssim.render(from_dict(raw, base_dir=tmp_path)).image
@@ -220,20 +251,40 @@ def test_bitmap_texture_and_envmap(tmp_path):
 def test_spot_and_directional_lights():
     base = [{"type": "rectangle", "rotation_deg": [0, 180, 0], "scale": 2.0}]
     cam = {**CAM, "position": [0, 0, -3], "look_at": [0, 0, 0]}
-    spot = make_scene(cam, base, spp=4, extra={"lights": [{"type": "spot", "position": [0, 0, -1], "look_at": [0, 0, 0],
-                                                           "intensity": 5.0, "cutoff_angle_deg": 15.0}]})
+    spot = make_scene(
+        cam,
+        base,
+        spp=4,
+        extra={
+            "lights": [
+                {
+                    "type": "spot",
+                    "position": [0, 0, -1],
+                    "look_at": [0, 0, 0],
+                    "intensity": 5.0,
+                    "cutoff_angle_deg": 15.0,
+                }
+            ]
+        },
+    )
     img = lenssim.render(spot).image.mean(axis=2)
     assert img[24, 31] > 0.1 and img[2, 2] == pytest.approx(0.0, abs=1e-6)  # lit centre, dark outside the cone
-    sun = make_scene(cam, base, spp=4,
-                     extra={"lights": [{"type": "directional", "direction": [0, 0, 1], "irradiance": 2.0}]})
+    sun = make_scene(
+        cam, base, spp=4, extra={"lights": [{"type": "directional", "direction": [0, 0, 1], "irradiance": 2.0}]}
+    )
     img = lenssim.render(sun).image.mean(axis=2)
     # A white-ish (0.5) Lambertian under irradiance E: radiance = ρ·E/π.
     assert img[24, 31] == pytest.approx(0.5 * 2.0 / np.pi, rel=1e-3)
 
 
 def test_depth_map_is_z_along_optical_axis():
-    cam = {"model": "pinhole", "resolution": [40, 30], "fx_px": 30.0, "position": [0.3, 0, -2.0],
-           "look_at": [0.3, 0, 0]}
+    cam = {
+        "model": "pinhole",
+        "resolution": [40, 30],
+        "fx_px": 30.0,
+        "position": [0.3, 0, -2.0],
+        "look_at": [0.3, 0, 0],
+    }
     scene = make_scene(cam, [{"type": "rectangle", "rotation_deg": [0, 180, 0], "scale": 10.0}], spp=1)
     result = lenssim.render(scene, depth=True)
     np.testing.assert_allclose(result.depth, 2.0, rtol=1e-5)  # a fronto-parallel plane: z, not ray length
@@ -307,10 +358,19 @@ type = "sphere"
 [[lights]]
 type = "constant"
 """)
-    scene = lenssim.load(scene_file, overrides=["camera.fx_px=25", "camera.position=0,1,-3", "render.spp=9",
-                                                "objects.0.material.reflectance=[0.1, 0.2, 0.3]",
-                                                "camera.model=thinlens", "camera.focal_length_mm=20",
-                                                "camera.f_number=2.8", "camera.focus_distance_m=2.5"])
+    scene = lenssim.load(
+        scene_file,
+        overrides=[
+            "camera.fx_px=25",
+            "camera.position=0,1,-3",
+            "render.spp=9",
+            "objects.0.material.reflectance=[0.1, 0.2, 0.3]",
+            "camera.model=thinlens",
+            "camera.focal_length_mm=20",
+            "camera.f_number=2.8",
+            "camera.focus_distance_m=2.5",
+        ],
+    )
     assert scene.camera.fx == 25.0 and scene.render.spp == 9
     assert scene.camera.model == "thinlens" and scene.camera.f_number == pytest.approx(2.8)
     assert np.allclose(scene.camera.centre, [0, 1, -3])
@@ -333,11 +393,14 @@ type = "constant"
 """
 
 
-@pytest.mark.parametrize("outputs, expect", [
-    ("[png]", ["sel.json", "sel.png"]),
-    ('["exr"]', ["sel.exr", "sel.json"]),
-    ("exr,png", ["sel.exr", "sel.json", "sel.png"]),
-])
+@pytest.mark.parametrize(
+    "outputs, expect",
+    [
+        ("[png]", ["sel.json", "sel.png"]),
+        ('["exr"]', ["sel.exr", "sel.json"]),
+        ("exr,png", ["sel.exr", "sel.json", "sel.png"]),
+    ],
+)
 def test_render_outputs_select_the_files(tmp_path, outputs, expect):
     scene_file = tmp_path / "s.toml"
     scene_file.write_text(OUTPUTS_SCENE)
@@ -381,7 +444,9 @@ def test_conductor_names_are_found_after_mitsuba_is_imported():
     import subprocess
     import sys
 
-    code = ("from lenssim.base import llvm; from lenssim.scene import objects; llvm.configure_llvm(); import mitsuba; "
-            "names = objects.conductor_names(); print('Au' in names, 'none' in names, len(names) > 10)")
+    code = (
+        "from lenssim.base import llvm; from lenssim.scene import objects; llvm.configure_llvm(); import mitsuba; "
+        "names = objects.conductor_names(); print('Au' in names, 'none' in names, len(names) > 10)"
+    )
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert res.stdout.split() == ["True", "True", "True"], (res.stdout, res.stderr)

@@ -8,18 +8,39 @@ from scene_toml import DIFFUSE_RED, DIM, POINT_8, checker, scene_toml
 import lenssim
 from lenssim.rendering.renderer import Renderer
 
-SCENE = "\n" + scene_toml({"spp": 2, "seed": 4},
-                           {"resolution": [48, 32], "fx_px": 45.0, "position": [0, 0.5, -3], "look_at": [0, 0, 0]},
-                           objects=[
-    {"type": "sphere", "radius": 0.5, "material": DIFFUSE_RED},
-    {"type": "cube", "position": [1, 0, 0], "scale": 0.3,
-     "material": {"type": "roughplastic", "diffuse_reflectance": 0.5}},
-    {"type": "rectangle", "position": [0, 1.2, 0], "rotation_deg": [90, 0, 0], "scale": 0.3,
-     "emitter": {"radiance": 3.0}},
-    {"type": "rectangle", "position": [0, 0, 1], "rotation_deg": [0, 180, 0], "scale": 3,
-     "material": checker(0.1, 0.8, (4, 4))},
-], lights=[POINT_8, DIM, {"type": "directional", "direction": [0, -1, 1], "irradiance": 0.5},
-           {"type": "spot", "position": [0, 2, -2], "look_at": [0, 0, 0], "intensity": 5.0}])
+SCENE = "\n" + scene_toml(
+    {"spp": 2, "seed": 4},
+    {"resolution": [48, 32], "fx_px": 45.0, "position": [0, 0.5, -3], "look_at": [0, 0, 0]},
+    objects=[
+        {"type": "sphere", "radius": 0.5, "material": DIFFUSE_RED},
+        {
+            "type": "cube",
+            "position": [1, 0, 0],
+            "scale": 0.3,
+            "material": {"type": "roughplastic", "diffuse_reflectance": 0.5},
+        },
+        {
+            "type": "rectangle",
+            "position": [0, 1.2, 0],
+            "rotation_deg": [90, 0, 0],
+            "scale": 0.3,
+            "emitter": {"radiance": 3.0},
+        },
+        {
+            "type": "rectangle",
+            "position": [0, 0, 1],
+            "rotation_deg": [0, 180, 0],
+            "scale": 3,
+            "material": checker(0.1, 0.8, (4, 4)),
+        },
+    ],
+    lights=[
+        POINT_8,
+        DIM,
+        {"type": "directional", "direction": [0, -1, 1], "irradiance": 0.5},
+        {"type": "spot", "position": [0, 2, -2], "look_at": [0, 0, 0], "intensity": 5.0},
+    ],
+)
 
 CHANGES = [
     ["objects.0.material.reflectance=[0.2, 0.7, 0.4]"],
@@ -75,9 +96,16 @@ def test_changed_values_render_as_a_fresh_load(loaded, change):
     assert history and all(k["cache_hit"] for k in history), "a changed value recompiled a kernel"
 
 
-@pytest.mark.parametrize("change", [["objects.0.position=[0.1, 0, 0]"], ["objects.1.rotation_deg=[0, 20, 0]"],
-                                    ["objects.1.material.int_ior=1.6"], ["lights.3.look_at=[0.2, 0, 0]"],
-                                    ["objects.0.material.reflectance=0.5"]])
+@pytest.mark.parametrize(
+    "change",
+    [
+        ["objects.0.position=[0.1, 0, 0]"],
+        ["objects.1.rotation_deg=[0, 20, 0]"],
+        ["objects.1.material.int_ior=1.6"],
+        ["lights.3.look_at=[0.2, 0, 0]"],
+        ["objects.0.material.reflectance=0.5"],
+    ],
+)
 def test_other_changes_need_a_new_load(loaded, change):
     """Placement, an index of refraction, a spot light's aim, a colour turning into a grey
     (another Mitsuba type): not updated in place, so a batch loads the scene for them."""

@@ -52,9 +52,13 @@ def test_tables_list_every_key_with_its_default_and_unit():
         section = text.split(f"#### {title}\n", 1)[1].split("\n#### ", 1)[0]
         return {m.group(1): m.group(0) for m in re.finditer(r"^\| `([^`]+)` \|.*$", section, re.M)}
 
-    for title, fields in (("`[render]`", RENDER_FIELDS), ("`[camera]`", CAMERA_FIELDS), ("`[sensor]`", SENSOR_FIELDS),
-                          ("`[sensor.ptc]`", PTC_FIELDS),
-                          ('`[lens.chromatic]` with model = "axial"', AXIAL_FIELDS)):
+    for title, fields in (
+        ("`[render]`", RENDER_FIELDS),
+        ("`[camera]`", CAMERA_FIELDS),
+        ("`[sensor]`", SENSOR_FIELDS),
+        ("`[sensor.ptc]`", PTC_FIELDS),
+        ('`[lens.chromatic]` with model = "axial"', AXIAL_FIELDS),
+    ):
         got = rows(title)
         assert list(got) == list(fields), title
         for key, field in fields.items():
@@ -80,8 +84,9 @@ def docs_text() -> str:
     return "\n\n".join((REPO / doc).read_text(encoding="utf-8") for doc in DOCS)
 
 
-@pytest.mark.parametrize("doc,schema_args", [*((doc, ["schema"]) for doc in DOCS),
-                                             ("sweeps/README.md", ["schema", "--sweep"])])
+@pytest.mark.parametrize(
+    "doc,schema_args", [*((doc, ["schema"]) for doc in DOCS), ("sweeps/README.md", ["schema", "--sweep"])]
+)
 def test_readme_examples_pass_the_schema(capsys, doc, schema_args):
     """Every TOML example of the documentation (scene fragments) and of sweeps/README.md (sweep files)."""
     import json

@@ -25,26 +25,52 @@ SWEEPS = sorted((REPO / "sweeps").glob("*.toml"))
 BASE = {
     "name": "s",
     "render": {"spp": 1, "outputs": ["exr"], "exr_compression": "zip"},
-    "camera": {"model": "thinlens", "resolution": [32, 24], "focal_length_mm": 35.0, "sensor_width_mm": 36.0,
-               "f_number": 4.0, "focus_distance_m": 2.0, "aperture_blades": 6, "position": [0.0, 0.5, -3.0],
-               "look_at": [0.0, 0.0, 0.0]},
+    "camera": {
+        "model": "thinlens",
+        "resolution": [32, 24],
+        "focal_length_mm": 35.0,
+        "sensor_width_mm": 36.0,
+        "f_number": 4.0,
+        "focus_distance_m": 2.0,
+        "aperture_blades": 6,
+        "position": [0.0, 0.5, -3.0],
+        "look_at": [0.0, 0.0, 0.0],
+    },
     "objects": [
-        {"type": "sphere", "radius": 0.3, "material": {"type": "diffuse", "reflectance": {
-            "type": "checkerboard", "color0": 0.1, "color1": [0.9, 0.8, 0.7], "scale": [4.0, 4.0]}}},
-        {"type": "cube", "scale": [0.2, 0.3, 0.2], "material": {"type": "roughconductor", "material": "Au",
-                                                                "twosided": False},
-         "emitter": {"radiance": [1.0, 2.0, 3.0]}},
+        {
+            "type": "sphere",
+            "radius": 0.3,
+            "material": {
+                "type": "diffuse",
+                "reflectance": {"type": "checkerboard", "color0": 0.1, "color1": [0.9, 0.8, 0.7], "scale": [4.0, 4.0]},
+            },
+        },
+        {
+            "type": "cube",
+            "scale": [0.2, 0.3, 0.2],
+            "material": {"type": "roughconductor", "material": "Au", "twosided": False},
+            "emitter": {"radiance": [1.0, 2.0, 3.0]},
+        },
         {"type": "cylinder", "p0": [0.0, 0.0, 0.0], "p1": [0.0, 1.0, 0.0], "radius": 0.1},
     ],
-    "lights": [{"type": "constant", "radiance": 0.2},
-               {"type": "spot", "position": [0.0, 2.0, -1.0], "look_at": [0.0, 0.0, 0.0], "intensity": [1, 2, 3]}],
-    "lens": {"mode": "warp", "supersample": 2,
-             "distortion": {"model": "opencv", "k1": -0.05, "p2": 0.001},
-             "chromatic": {"model": "axial", "n_d": 1.6, "wavelengths_nm": [620, 540, 460]},
-             "vignetting": {"natural": True, "optical": {"k1": -0.2}, "mechanical": False}},
+    "lights": [
+        {"type": "constant", "radiance": 0.2},
+        {"type": "spot", "position": [0.0, 2.0, -1.0], "look_at": [0.0, 0.0, 0.0], "intensity": [1, 2, 3]},
+    ],
+    "lens": {
+        "mode": "warp",
+        "supersample": 2,
+        "distortion": {"model": "opencv", "k1": -0.05, "p2": 0.001},
+        "chromatic": {"model": "axial", "n_d": 1.6, "wavelengths_nm": [620, 540, 460]},
+        "vignetting": {"natural": True, "optical": {"k1": -0.2}, "mechanical": False},
+    },
     "sensor": {"preset": "sony_icx285al", "exposure_ms": 5.0, "stages": {"prnu": False}, "ptc": {"levels": 10}},
-    "calib": {"views": 3, "target": {"type": "circles", "cols": 5, "rows": 4},
-              "poses": {"distance_m": [0.5, 1.0]}, "rig": [{"name": "right", "position_m": [0.1, 0.0, 0.0]}]},
+    "calib": {
+        "views": 3,
+        "target": {"type": "circles", "cols": 5, "rows": 4},
+        "poses": {"distance_m": [0.5, 1.0]},
+        "rig": [{"name": "right", "position_m": [0.1, 0.0, 0.0]}],
+    },
     "truth": {"directions": [[1.0, 1.0, 0.0]], "ground_normal": [0.0, 0.0, 1.0]},
 }
 
@@ -80,13 +106,22 @@ def test_schemas_are_valid_draft_2020_12(schemas):
 
 def test_keys_carry_type_range_unit_default_and_doc(schemas):
     cam = schemas["scene"]["properties"]["camera"]["properties"]
-    assert cam["focal_length_mm"] == {"type": "number", "exclusiveMinimum": 0.0, "maximum": 1e6,
-                                      "description": "lens focal length f; unit: mm"}
+    assert cam["focal_length_mm"] == {
+        "type": "number",
+        "exclusiveMinimum": 0.0,
+        "maximum": 1e6,
+        "description": "lens focal length f; unit: mm",
+    }
     assert cam["model"]["enum"] == ["pinhole", "thinlens", "orthographic", "weak_perspective", "lens"]
     assert cam["model"]["default"] == "pinhole"
     spp = schemas["scene"]["properties"]["render"]["properties"]["spp"]
-    assert spp == {"type": "integer", "minimum": 1, "maximum": 1 << 20, "description": "samples per pixel",
-                   "default": 16}
+    assert spp == {
+        "type": "integer",
+        "minimum": 1,
+        "maximum": 1 << 20,
+        "description": "samples per pixel",
+        "default": 16,
+    }
 
 
 @pytest.mark.parametrize("path", SCENES, ids=[p.name for p in SCENES])
@@ -200,21 +235,47 @@ def test_bad_scenes_fail_loader_and_schema(schemas, tmp_path, case, key, value):
         calib_settings("s.toml", scene.raw.get("calib"))
 
 
-@pytest.mark.parametrize("edit", [
-    lambda d: d.update(seeds="random"),
-    lambda d: d.update(sweep="x"),
-    lambda d: d.pop("scene"),
-    lambda d: d["axes"][0].update(kind="cube"),
-    lambda d: d["axes"][0].update(count=3),
-    lambda d: d["axes"][0]["values"].update({"camera.f_number": []}),
-    lambda d: d["axes"].append({"kind": "random", "count": 0, "seed": 1, "values": {
-        "camera.f_number": {"dist": "uniform", "low": 2.0, "high": 4.0}}}),
-    lambda d: d["axes"].append({"kind": "random", "count": 2, "seed": 1, "values": {
-        "camera.f_number": {"dist": "gauss", "mean": 2.0, "std": 4.0}}}),
-    lambda d: d["axes"].append({"kind": "random", "count": 2, "seed": 1, "values": {
-        "camera.f_number": {"dist": "normal", "mean": 2.0}}}),
-], ids=["seeds", "unknown-top", "no-scene", "axis-kind", "grid-count", "grid-empty", "random-count-zero",
-        "random-dist", "normal-no-std"])
+@pytest.mark.parametrize(
+    "edit",
+    [
+        lambda d: d.update(seeds="random"),
+        lambda d: d.update(sweep="x"),
+        lambda d: d.pop("scene"),
+        lambda d: d["axes"][0].update(kind="cube"),
+        lambda d: d["axes"][0].update(count=3),
+        lambda d: d["axes"][0]["values"].update({"camera.f_number": []}),
+        lambda d: d["axes"].append(
+            {
+                "kind": "random",
+                "count": 0,
+                "seed": 1,
+                "values": {"camera.f_number": {"dist": "uniform", "low": 2.0, "high": 4.0}},
+            }
+        ),
+        lambda d: d["axes"].append(
+            {
+                "kind": "random",
+                "count": 2,
+                "seed": 1,
+                "values": {"camera.f_number": {"dist": "gauss", "mean": 2.0, "std": 4.0}},
+            }
+        ),
+        lambda d: d["axes"].append(
+            {"kind": "random", "count": 2, "seed": 1, "values": {"camera.f_number": {"dist": "normal", "mean": 2.0}}}
+        ),
+    ],
+    ids=[
+        "seeds",
+        "unknown-top",
+        "no-scene",
+        "axis-kind",
+        "grid-count",
+        "grid-empty",
+        "random-count-zero",
+        "random-dist",
+        "normal-no-std",
+    ],
+)
 def test_bad_sweeps_fail_schema(schemas, edit):
     doc = tomllib.loads((REPO / "sweeps" / "checkerboard_poses.toml").read_text())
     assert validator(schemas["sweep"]).is_valid(doc)
@@ -230,8 +291,7 @@ def test_schema_indent_flag(capsys):
     assert capsys.readouterr().err.count("\n") == 1
 
 
-@pytest.mark.parametrize("path", sorted((REPO / "lenssim" / "sensor" / "data").glob("*.toml")),
-                         ids=lambda p: p.name)
+@pytest.mark.parametrize("path", sorted((REPO / "lenssim" / "sensor" / "data").glob("*.toml")), ids=lambda p: p.name)
 def test_shipped_sensor_files_pass_the_sensor_schema(schemas, path):
     doc = tomllib.loads(path.read_text())
     doc = doc.get("sensor", doc)

@@ -24,8 +24,13 @@ def leaves(fields: dict, prefix=()):
         if field.kind == "table_list" and field.fields is not None:
             yield from leaves(field.fields, (*path, "0"))
         elif field.kind in ("table", "switch_table"):
-            children = field.fields if field.fields is not None else \
-                field.variants.all_fields() if field.variants is not None else {}
+            children = (
+                field.fields
+                if field.fields is not None
+                else field.variants.all_fields()
+                if field.variants is not None
+                else {}
+            )
             yield from leaves(children, tuple(path))
 
 
@@ -43,14 +48,23 @@ def test_the_tree_covers_every_section():
 def test_every_key_has_its_field(path, field):
     got = overrides._field_for(path, copy.deepcopy(RAW))
     assert got is not None, ".".join(path)
-    assert (got.kind, got.default, got.min, got.max, got.unit) == (field.kind, field.default, field.min,
-                                                                    field.max, field.unit)
+    assert (got.kind, got.default, got.min, got.max, got.unit) == (
+        field.kind,
+        field.default,
+        field.min,
+        field.max,
+        field.unit,
+    )
 
 
 def test_items_of_objects_and_lights_have_their_fields():
-    raw = {"objects": [{"type": "sphere", "material": {"type": t, "reflectance": {"type": "checkerboard"}}}
-                       for t in keys.MATERIAL_FIELDS],
-           "lights": [{"type": t} for t in keys.LIGHT_FIELDS]}
+    raw = {
+        "objects": [
+            {"type": "sphere", "material": {"type": t, "reflectance": {"type": "checkerboard"}}}
+            for t in keys.MATERIAL_FIELDS
+        ],
+        "lights": [{"type": t} for t in keys.LIGHT_FIELDS],
+    }
     for key in keys.OBJECT_FIELDS:
         assert overrides._field_for(["objects", "0", key], raw) is keys.OBJECT_FIELDS[key]
     for i, (kind, fields) in enumerate(keys.MATERIAL_FIELDS.items()):
@@ -65,25 +79,28 @@ def test_items_of_objects_and_lights_have_their_fields():
             assert overrides._field_for(["lights", str(i), key], raw) is not None, (kind, key)
 
 
-@pytest.mark.parametrize("item,where,value", [
-    ("lens.distortion.k1=-0.1", ("lens", "distortion", "k1"), -0.1),
-    ("lens.distortion.k1=1", ("lens", "distortion", "k1"), 1.0),        # an integer becomes the float it is
-    ("lens.distortion.model=poly3", ("lens", "distortion", "model"), "poly3"),   # text needs no quotes
-    ("lens.supersample=3", ("lens", "supersample"), 3),
-    ("lens.chromatic.wavelengths_nm=600,500,450", ("lens", "chromatic", "wavelengths_nm"), [600.0, 500.0, 450.0]),
-    ("lens.vignetting.optical=false", ("lens", "vignetting", "optical"), False),
-    ("lens.vignetting.natural=true", ("lens", "vignetting", "natural"), True),
-    ("sensor.preset=sony_icx285al", ("sensor", "preset"), "sony_icx285al"),
-    ("sensor.read_noise_e=3", ("sensor", "read_noise_e"), 3.0),
-    ("sensor.bit_depth=14", ("sensor", "bit_depth"), 14),
-    ("sensor.stages.qe=false", ("sensor", "stages", "qe"), False),
-    ("sensor.ptc.levels=10", ("sensor", "ptc", "levels"), 10),
-    ("sensor.filter_curves.R=r.csv", ("sensor", "filter_curves", "R"), "r.csv"),
-    ("calib.views=3", ("calib", "views"), 3),
-    ("calib.target.type=charuco", ("calib", "target", "type"), "charuco"),
-    ("calib.poses.distance_m=0.5,1.0", ("calib", "poses", "distance_m"), [0.5, 1.0]),
-    ("calib.rig.0.position_m=[0.1,0,0]", ("calib", "rig", 0, "position_m"), [0.1, 0.0, 0.0]),
-])
+@pytest.mark.parametrize(
+    "item,where,value",
+    [
+        ("lens.distortion.k1=-0.1", ("lens", "distortion", "k1"), -0.1),
+        ("lens.distortion.k1=1", ("lens", "distortion", "k1"), 1.0),  # an integer becomes the float it is
+        ("lens.distortion.model=poly3", ("lens", "distortion", "model"), "poly3"),  # text needs no quotes
+        ("lens.supersample=3", ("lens", "supersample"), 3),
+        ("lens.chromatic.wavelengths_nm=600,500,450", ("lens", "chromatic", "wavelengths_nm"), [600.0, 500.0, 450.0]),
+        ("lens.vignetting.optical=false", ("lens", "vignetting", "optical"), False),
+        ("lens.vignetting.natural=true", ("lens", "vignetting", "natural"), True),
+        ("sensor.preset=sony_icx285al", ("sensor", "preset"), "sony_icx285al"),
+        ("sensor.read_noise_e=3", ("sensor", "read_noise_e"), 3.0),
+        ("sensor.bit_depth=14", ("sensor", "bit_depth"), 14),
+        ("sensor.stages.qe=false", ("sensor", "stages", "qe"), False),
+        ("sensor.ptc.levels=10", ("sensor", "ptc", "levels"), 10),
+        ("sensor.filter_curves.R=r.csv", ("sensor", "filter_curves", "R"), "r.csv"),
+        ("calib.views=3", ("calib", "views"), 3),
+        ("calib.target.type=charuco", ("calib", "target", "type"), "charuco"),
+        ("calib.poses.distance_m=0.5,1.0", ("calib", "poses", "distance_m"), [0.5, 1.0]),
+        ("calib.rig.0.position_m=[0.1,0,0]", ("calib", "rig", 0, "position_m"), [0.1, 0.0, 0.0]),
+    ],
+)
 def test_set_reads_text_by_the_keys_kind(item, where, value):
     raw = copy.deepcopy(RAW)
     scene_mod.apply_overrides(raw, [item])
@@ -93,20 +110,23 @@ def test_set_reads_text_by_the_keys_kind(item, where, value):
     assert node == value and type(node) is type(value)
 
 
-@pytest.mark.parametrize("item,cls,key", [
-    ("lens.distortion.k1=nan", RangeError, "lens.distortion.k1"),
-    ("lens.distortion.k1=strong", TypeMismatchError, "lens.distortion.k1"),
-    ("lens.supersample=2.0", TypeMismatchError, "lens.supersample"),
-    ("lens.distortion.kk1=0.1", UnknownKeyError, "lens.distortion.kk1"),
-    ("lens.distorsion.k1=0.1", UnknownKeyError, "lens.distorsion"),
-    ("lens.mode.x=1", KeyPathError, "lens.mode.x"),
-    ("sensor.full_well_e=-5", RangeError, "sensor.full_well_e"),
-    ("sensor.bit_depth=40", RangeError, "sensor.bit_depth"),
-    ("sensor.stages.qee=false", UnknownKeyError, "sensor.stages.qee"),
-    ("calib.veiws=3", UnknownKeyError, "calib.veiws"),
-    ("calib.target.cols=1", RangeError, "calib.target.cols"),
-    ("calib.rig.x.name=a", KeyPathError, "calib.rig.x.name"),
-])
+@pytest.mark.parametrize(
+    "item,cls,key",
+    [
+        ("lens.distortion.k1=nan", RangeError, "lens.distortion.k1"),
+        ("lens.distortion.k1=strong", TypeMismatchError, "lens.distortion.k1"),
+        ("lens.supersample=2.0", TypeMismatchError, "lens.supersample"),
+        ("lens.distortion.kk1=0.1", UnknownKeyError, "lens.distortion.kk1"),
+        ("lens.distorsion.k1=0.1", UnknownKeyError, "lens.distorsion"),
+        ("lens.mode.x=1", KeyPathError, "lens.mode.x"),
+        ("sensor.full_well_e=-5", RangeError, "sensor.full_well_e"),
+        ("sensor.bit_depth=40", RangeError, "sensor.bit_depth"),
+        ("sensor.stages.qee=false", UnknownKeyError, "sensor.stages.qee"),
+        ("calib.veiws=3", UnknownKeyError, "calib.veiws"),
+        ("calib.target.cols=1", RangeError, "calib.target.cols"),
+        ("calib.rig.x.name=a", KeyPathError, "calib.rig.x.name"),
+    ],
+)
 def test_set_refuses_by_the_keys_field(item, cls, key):
     with pytest.raises(ConfigError) as err:
         scene_mod.apply_overrides(copy.deepcopy(RAW), [item])

@@ -12,13 +12,30 @@ from lenssim.frame.pipeline import render_frame
 from lenssim.rendering.renderer import Renderer
 
 W, H = 32, 24
-RAW = {"render": {"spp": 4, "seed": 11, "max_depth": 2},
-       "camera": {"model": "pinhole", "resolution": [W, H], "fx_px": 30.0, "fy_px": 29.0,
-                  "principal_point_px": [15.7, 11.2], "position": [0.0, 0.0, -1.0], "look_at": [0.0, 0.0, 0.0]},
-       "objects": [{"type": "rectangle", "scale": 0.6, "rotation_deg": [0, 180, 0],
-                    "material": {"type": "diffuse", "reflectance": {"type": "checkerboard", "color0": 0.1,
-                                                                    "color1": 0.8, "scale": [3.0, 3.0]}}}],
-       "lights": [{"type": "constant", "radiance": 1.0}]}
+RAW = {
+    "render": {"spp": 4, "seed": 11, "max_depth": 2},
+    "camera": {
+        "model": "pinhole",
+        "resolution": [W, H],
+        "fx_px": 30.0,
+        "fy_px": 29.0,
+        "principal_point_px": [15.7, 11.2],
+        "position": [0.0, 0.0, -1.0],
+        "look_at": [0.0, 0.0, 0.0],
+    },
+    "objects": [
+        {
+            "type": "rectangle",
+            "scale": 0.6,
+            "rotation_deg": [0, 180, 0],
+            "material": {
+                "type": "diffuse",
+                "reflectance": {"type": "checkerboard", "color0": 0.1, "color1": 0.8, "scale": [3.0, 3.0]},
+            },
+        }
+    ],
+    "lights": [{"type": "constant", "radiance": 1.0}],
+}
 LENS = {"distortion": {"model": "opencv", "k1": -0.2}, "vignetting": {"natural": True}}
 
 
@@ -47,8 +64,14 @@ class Doubling(stages.Stage):
 
 
 def test_builtin_registry_order_and_checks():
-    assert stage_registry.registered_names() == ["mechanical_stop", "lens_rays", "diffraction", "lens_warp",
-                                                 "axial_chromatic", "sensor"]
+    assert stage_registry.registered_names() == [
+        "mechanical_stop",
+        "lens_rays",
+        "diffraction",
+        "lens_warp",
+        "axial_chromatic",
+        "sensor",
+    ]
     with pytest.raises(ValueError, match="registered already"):
         stage_registry.register(type("Dup", (stages.Stage,), {"name": "sensor"}))
     with pytest.raises(ValueError, match="no stage named 'nope'"):
@@ -131,7 +154,7 @@ def test_a_stage_before_the_warp_sees_the_ideal_image_on_the_host():
     IdealProbe.seen.clear()
     with stage_registry.registered(IdealProbe, before="lens_warp"):
         frame = render_frame(s)
-    (kind, shape, ideal_hw), = IdealProbe.seen
+    ((kind, shape, ideal_hw),) = IdealProbe.seen
     ideal = frame.truth["lens"]["ideal_render"]
     assert kind is np.ndarray and shape == (ideal["image_size"][1], ideal["image_size"][0], 3)
     assert ideal_hw == shape[:2] and ideal["supersample"] == 2 and shape[1] > 2 * W
@@ -155,11 +178,12 @@ class Margin(stages.Stage):
     def apply(self, image, ctx):
         mx, my = ctx.request.margin_px  # in the pixels rendered (the warp's ideal ones)
         assert mx > 0 and my > 0
-        return np.asarray(image)[my:image.shape[0] - my, mx:image.shape[1] - mx]
+        return np.asarray(image)[my : image.shape[0] - my, mx : image.shape[1] - mx]
 
 
-@pytest.mark.parametrize("distortion", [{"model": "opencv", "k1": -0.2}, {"model": "ptlens", "a": 0.05},
-                                        {"model": "poly3", "k1": -0.03}])
+@pytest.mark.parametrize(
+    "distortion", [{"model": "opencv", "k1": -0.2}, {"model": "ptlens", "a": 0.05}, {"model": "poly3", "k1": -0.03}]
+)
 @pytest.mark.parametrize("mode", ["warp", "rays"])
 def test_a_margin_leaves_the_frame_as_it_was(distortion, mode):
     """The lens model's radius is the frame's (Lensfun's models normalise by its size), not the

@@ -27,9 +27,17 @@ def test_circle_of_confusion_formula_matches_sensor_distance_form():
 
 
 def test_blur_disk_matches_circle_of_confusion():
-    cam = {"model": "thinlens", "resolution": [W, H], "focal_length_mm": F * 1e3,
-           "pixel_pitch_um": [PITCH[0] * 1e6, PITCH[1] * 1e6], "f_number": N, "focus_distance_m": ZF,
-           "principal_point_px": [203.2, 148.7], "position": [0, 0, 0], "look_at": [0, 0, 1]}
+    cam = {
+        "model": "thinlens",
+        "resolution": [W, H],
+        "focal_length_mm": F * 1e3,
+        "pixel_pitch_um": [PITCH[0] * 1e6, PITCH[1] * 1e6],
+        "f_number": N,
+        "focus_distance_m": ZF,
+        "principal_point_px": [203.2, 148.7],
+        "position": [0, 0, 0],
+        "look_at": [0, 0, 1],
+    }
     camera = make_scene(cam, [{"type": "sphere", "radius": 0.01}]).camera
     depths = np.array([1.0, 1.3, 1.6, 2.6, 3.5, 6.0])  # three on each side of focus
     pixels = grid_pixels(W, H, 3, 2, 70)
@@ -45,8 +53,10 @@ def test_blur_disk_matches_circle_of_confusion():
         assert predicted.min() > 2.0
         centre, var, _ = blob_moments(image, p, predicted.max() / 2 + rs + 4)
         measured = 2 * np.sqrt(4 * (var - 1 / 12) - rs_px**2)
-        print(f"z = {z} m: CoC predicted {predicted.round(3)} px, measured {measured.round(3)} px, "
-              f"error {((measured / predicted - 1) * 100).round(2)} %")
+        print(
+            f"z = {z} m: CoC predicted {predicted.round(3)} px, measured {measured.round(3)} px, "
+            f"error {((measured / predicted - 1) * 100).round(2)} %"
+        )
         np.testing.assert_allclose(measured, predicted, rtol=0.01, err_msg=f"depth {z} m")
         assert np.linalg.norm(centre - p) < 0.03  # the blur is centred on the chief ray (measured ≤ 0.0094 px)
 
@@ -54,14 +64,24 @@ def test_blur_disk_matches_circle_of_confusion():
 def test_polygonal_aperture_gives_polygonal_bokeh():
     # A hexagonal aperture (6 blades, rotated 0°): the blur of a point has 6-fold symmetry and
     # its extent along a vertex direction exceeds that along an edge normal by 1/cos(30°).
-    cam = {"model": "thinlens", "resolution": [160, 160], "focal_length_mm": 50.0, "pixel_pitch_um": 20.0,
-           "f_number": 1.4, "focus_distance_m": 2.0, "aperture_blades": 6, "aperture_rotation_deg": 0.0,
-           "position": [0, 0, 0], "look_at": [0, 0, 1]}
+    cam = {
+        "model": "thinlens",
+        "resolution": [160, 160],
+        "focal_length_mm": 50.0,
+        "pixel_pitch_um": 20.0,
+        "f_number": 1.4,
+        "focus_distance_m": 2.0,
+        "aperture_blades": 6,
+        "aperture_rotation_deg": 0.0,
+        "position": [0, 0, 0],
+        "look_at": [0, 0, 1],
+    }
     camera = make_scene(cam, [{"type": "sphere", "radius": 0.01}]).camera
     z = 1.0
     world = np.array([[0.0, 0.0, z]]) @ camera.rotation + 0.0
-    world = ((np.array([[camera.cx, camera.cy, 1.0]]) @ np.linalg.inv(camera.K).T * z - camera.translation)
-             @ camera.rotation)
+    world = (
+        np.array([[camera.cx, camera.cy, 1.0]]) @ np.linalg.inv(camera.K).T * z - camera.translation
+    ) @ camera.rotation
     scene = make_scene(cam, disk_objects(world, [0.5 * z / camera.fx], camera.rotation, radiance=1000.0), spp=256)
     img = lenssim.render(scene).image.mean(axis=2)
     mask = img > 0.25 * np.median(img[img > 0.05 * img.max()])

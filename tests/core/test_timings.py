@@ -15,11 +15,19 @@ from lenssim.cli import main
 from lenssim.frame.stage_registry import registered
 
 SCENE = "\n" + scene_toml(
-    {"spp": 1}, pinhole([32, 24], [0.0, 0.0, -0.75], [0.0, 0.0, 0.0], fx_px=40.0, fy_px=40.0,
-                        principal_point_px=[15.5, 11.5]),
-    objects=[{"type": "rectangle", "scale": [0.15, 0.105, 1.0], "rotation_deg": [0.0, 180.0, 0.0],
-              "material": {"type": "diffuse", "reflectance": 0.5}}],
-    lights=[CONSTANT_1], tables={"lens.distortion": {"model": "opencv", "k1": -0.1}})
+    {"spp": 1},
+    pinhole([32, 24], [0.0, 0.0, -0.75], [0.0, 0.0, 0.0], fx_px=40.0, fy_px=40.0, principal_point_px=[15.5, 11.5]),
+    objects=[
+        {
+            "type": "rectangle",
+            "scale": [0.15, 0.105, 1.0],
+            "rotation_deg": [0.0, 180.0, 0.0],
+            "material": {"type": "diffuse", "reflectance": 0.5},
+        }
+    ],
+    lights=[CONSTANT_1],
+    tables={"lens.distortion": {"model": "opencv", "k1": -0.1}},
+)
 
 
 @pytest.fixture
@@ -33,7 +41,7 @@ def parse_profile(text):
     lines = text.strip().splitlines()
     start = next(i for i, line in enumerate(lines) if line.split()[:2] == ["stage", "seconds"])
     rows = {}
-    for line in lines[start + 1:]:
+    for line in lines[start + 1 :]:
         name, seconds, pct = line.split()
         rows[name] = (float(seconds), float(pct.rstrip("%")))
     return rows

@@ -21,11 +21,15 @@ def _scene_text(theta_deg, extra=""):
     stripes = ""
     for x0 in (-0.6, 0.6):
         centre = np.array([x0, 0.0, 1.0]) + 100.0 * d  # 200 m long, starting 1 m ahead
-        stripes += (f'[[objects]]\ntype = "rectangle"\nposition = [{float(centre[0])!r}, 0.0, {float(centre[2])!r}]\n'
-                    f'rotation_deg = [-90, {theta_deg!r}, 0]\nscale = [0.12, 100.0, 1.0]\n'
-                    'emitter = { radiance = 1.0 }\nmaterial = { type = "diffuse", reflectance = 0.0 }\n')
-    return (f'[render]\nspp = 64\n[camera]\nresolution = [{W}, {H}]\nfx_px = 300.0\n'
-            'position = [0.0, 1.5, -4.0]\nlook_at = [0.0, 0.0, 10.0]\n' + extra + stripes), d
+        stripes += (
+            f'[[objects]]\ntype = "rectangle"\nposition = [{float(centre[0])!r}, 0.0, {float(centre[2])!r}]\n'
+            f"rotation_deg = [-90, {theta_deg!r}, 0]\nscale = [0.12, 100.0, 1.0]\n"
+            'emitter = { radiance = 1.0 }\nmaterial = { type = "diffuse", reflectance = 0.0 }\n'
+        )
+    return (
+        f"[render]\nspp = 64\n[camera]\nresolution = [{W}, {H}]\nfx_px = 300.0\n"
+        "position = [0.0, 1.5, -4.0]\nlook_at = [0.0, 0.0, 10.0]\n" + extra + stripes
+    ), d
 
 
 def _edges(image):
@@ -34,8 +38,11 @@ def _edges(image):
     for v in range(H):
         row = image[v]
         level = 0.5
-        u = [i + (level - row[i]) / (row[i + 1] - row[i]) for i in range(W - 1)
-             if (row[i] - level) * (row[i + 1] - level) < 0]
+        u = [
+            i + (level - row[i]) / (row[i + 1] - row[i])
+            for i in range(W - 1)
+            if (row[i] - level) * (row[i + 1] - level) < 0
+        ]
         out[v] = u
     return out
 
@@ -79,16 +86,20 @@ def d_str(theta_deg):
     return f"{math.sin(th)!r}, 0.0, {math.cos(th)!r}"
 
 
-@pytest.mark.parametrize("model_keys", ["", 'model = "thinlens"\nfocal_length_mm = 20\nsensor_width_mm = 24\n'
-                                            'f_number = 4\nfocus_distance_m = 3\n'])
+@pytest.mark.parametrize(
+    "model_keys",
+    ["", 'model = "thinlens"\nfocal_length_mm = 20\nsensor_width_mm = 24\nf_number = 4\nfocus_distance_m = 3\n'],
+)
 def test_far_points_converge_to_the_vanishing_point(tmp_path, model_keys):
     """An independent path: lenssim.project of X0 + s·d for a huge s."""
     path = tmp_path / "vp.toml"
-    base = (f'[render]\nspp = 1\n[camera]\nresolution = [{W}, {H}]\n'
-            + (model_keys or "fx_px = 280.0\nfy_px = 290.0\nprincipal_point_px = [150.3, 130.7]\nskew_px = 2.0\n")
-            + 'position = [0.3, 1.1, -2.0]\nlook_at = [-0.2, 0.1, 1.0]\nup = [0.1, 1, 0]\n'
-            '[[lights]]\ntype = "constant"\n[truth]\ndirections = [[1, -0.2, 3], [-2, 0.5, 1]]\n'
-            'ground_normal = [0, 2, 0.1]\n')
+    base = (
+        f"[render]\nspp = 1\n[camera]\nresolution = [{W}, {H}]\n"
+        + (model_keys or "fx_px = 280.0\nfy_px = 290.0\nprincipal_point_px = [150.3, 130.7]\nskew_px = 2.0\n")
+        + "position = [0.3, 1.1, -2.0]\nlook_at = [-0.2, 0.1, 1.0]\nup = [0.1, 1, 0]\n"
+        '[[lights]]\ntype = "constant"\n[truth]\ndirections = [[1, -0.2, 3], [-2, 0.5, 1]]\n'
+        "ground_normal = [0, 2, 0.1]\n"
+    )
     path.write_text(base)
     scene = lenssim.load(path)
     truth = lenssim.render(scene).truth
@@ -115,8 +126,10 @@ def test_far_points_converge_to_the_vanishing_point(tmp_path, model_keys):
 
 def test_parallel_to_the_image_plane_and_affine_cameras_are_at_infinity(tmp_path):
     path = tmp_path / "inf.toml"
-    path.write_text(f'[render]\nspp = 1\n[camera]\nresolution = [{W}, {H}]\nfx_px = 300.0\n'
-                    'position = [0, 0, -3]\nlook_at = [0, 0, 0]\n[[lights]]\ntype = "constant"\n')
+    path.write_text(
+        f"[render]\nspp = 1\n[camera]\nresolution = [{W}, {H}]\nfx_px = 300.0\n"
+        'position = [0, 0, -3]\nlook_at = [0, 0, 0]\n[[lights]]\ntype = "constant"\n'
+    )
     truth = lenssim.render(lenssim.load(path)).truth
     by_name = {p["name"]: p for p in truth["vanishing_points"]}
     assert by_name["x"]["pixel"] is None and by_name["y"]["pixel"] is None
@@ -127,13 +140,17 @@ def test_parallel_to_the_image_plane_and_affine_cameras_are_at_infinity(tmp_path
     assert truth["horizon"]["line"] == [0.0, 0.0, 1.0]
 
 
-@pytest.mark.parametrize("value, key", [("[[0, 0, 0]]", "truth.directions[0]"), ("[[1, 2]]", "truth.directions[0]"),
-                                        ('"up"', "truth.directions")])
+@pytest.mark.parametrize(
+    "value, key",
+    [("[[0, 0, 0]]", "truth.directions[0]"), ("[[1, 2]]", "truth.directions[0]"), ('"up"', "truth.directions")],
+)
 def test_bad_truth_directions_are_named(tmp_path, capsys, value, key):
     path = tmp_path / "bad.toml"
-    path.write_text(f'[camera]\nresolution = [8, 8]\nfx_px = 8.0\nposition = [0, 0, -1]\nlook_at = [0, 0, 0]\n'
-                    '[[lights]]\ntype = "constant"\n'
-                    f'[truth]\ndirections = {value}\n')
+    path.write_text(
+        f"[camera]\nresolution = [8, 8]\nfx_px = 8.0\nposition = [0, 0, -1]\nlook_at = [0, 0, 0]\n"
+        '[[lights]]\ntype = "constant"\n'
+        f"[truth]\ndirections = {value}\n"
+    )
     assert main(["render", str(path), "-o", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "bad.toml" in err and key in err, err

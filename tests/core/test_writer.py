@@ -13,8 +13,10 @@ def test_jobs_run_in_order_and_done_runs_on_the_callers_thread():
     main = threading.get_ident()
     with FrameWriter() as w:
         for i in range(6):
-            w.submit(lambda i=i: (threads.append(threading.get_ident()), i)[1],
-                     lambda v: seen.append((v, threading.get_ident())))
+            w.submit(
+                lambda i=i: (threads.append(threading.get_ident()), i)[1],
+                lambda v: seen.append((v, threading.get_ident())),
+            )
     assert [v for v, _ in seen] == list(range(6))
     assert {t for _, t in seen} == {main}
     assert main not in threads  # the jobs ran on the writer's thread
@@ -87,7 +89,7 @@ def test_an_exception_in_the_caller_waits_for_the_job_in_flight_and_drops_its_do
             threading.Timer(0.2, gate.set).start()
             raise KeyboardInterrupt
     assert finished == ["whole"]  # the job in flight completed; the queued one was dropped
-    assert done == []             # no manifest line for it: resume renders it again
+    assert done == []  # no manifest line for it: resume renders it again
 
 
 def test_depth_must_be_positive():
@@ -98,6 +100,7 @@ def test_depth_must_be_positive():
 def test_an_interrupt_before_the_thread_starts_leaves_cleanly(monkeypatch):
     """Ctrl-C between creating the writer's thread and starting it: leaving the ``with`` block
     re-raises the KeyboardInterrupt, not "cannot join thread before it is started"."""
+
     def interrupted_start(self):
         raise KeyboardInterrupt
 

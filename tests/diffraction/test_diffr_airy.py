@@ -23,9 +23,18 @@ def scene_dict(size=(96, 96), f_number=8.0, pitch_um=2.0, blades=0, rotation_deg
     W, H = size
     return {
         "render": {"spp": 1, "seed": 1},
-        "camera": {"model": "thinlens", "resolution": [W, H], "focal_length_mm": 50.0, "pixel_pitch_um": pitch_um,
-                   "f_number": f_number, "focus_distance_m": 1e6, "aperture_blades": blades,
-                   "aperture_rotation_deg": rotation_deg, "position": [0.0, 0.0, 0.0], "look_at": [0.0, 0.0, 1.0]},
+        "camera": {
+            "model": "thinlens",
+            "resolution": [W, H],
+            "focal_length_mm": 50.0,
+            "pixel_pitch_um": pitch_um,
+            "f_number": f_number,
+            "focus_distance_m": 1e6,
+            "aperture_blades": blades,
+            "aperture_rotation_deg": rotation_deg,
+            "position": [0.0, 0.0, 0.0],
+            "look_at": [0.0, 0.0, 1.0],
+        },
         "objects": [{"type": "sphere", "position": [0.0, 0.0, 5.0], "radius": 0.01}],
         "lights": [{"type": "constant", "radiance": 1.0}],
         "lens": {"diffraction": {"model": "airy", "wavelengths_nm": list(WAVELENGTHS_NM), **diffraction}},
@@ -39,8 +48,9 @@ def stage_and_ctx(raw):
 
     scene = from_dict(raw, source="<diffr>")
     stage = DiffractionStage.from_scene(scene)
-    ctx = types.SimpleNamespace(scene=scene, camera=scene.camera, request=RenderRequest(camera=scene.camera, spp=1,
-                                                                                        seed=1))
+    ctx = types.SimpleNamespace(
+        scene=scene, camera=scene.camera, request=RenderRequest(camera=scene.camera, spp=1, seed=1)
+    )
     return scene, stage, ctx
 
 
@@ -154,8 +164,16 @@ def test_mtf_of_the_stage_is_the_circular_pupils():
 @pytest.mark.parametrize("rotation_deg", [0.0, 10.0, 37.0])
 def test_hexagon_has_six_spikes_that_follow_the_blade_rotation(rotation_deg):
     W = H = 160
-    _, stage, ctx = stage_and_ctx(scene_dict((W, H), f_number=16.0, pitch_um=1.0, blades=6,
-                                             rotation_deg=rotation_deg, wavelengths_nm=[550.0, 550.0, 550.0]))
+    _, stage, ctx = stage_and_ctx(
+        scene_dict(
+            (W, H),
+            f_number=16.0,
+            pitch_um=1.0,
+            blades=6,
+            rotation_deg=rotation_deg,
+            wavelengths_nm=[550.0, 550.0, 550.0],
+        )
+    )
     assert stage.geometry.aperture.blades == 6
     out = stage.apply(delta(W, H, 1), ctx)[..., 0].astype(np.float64)
     v, u = np.mgrid[0:H, 0:W]
@@ -170,8 +188,9 @@ def test_hexagon_has_six_spikes_that_follow_the_blade_rotation(rotation_deg):
     spike = math.degrees(np.angle(a6) / 6.0)
     expected = (rotation_deg + 30.0) % 60.0
     diff = (spike - expected + 30.0) % 60.0 - 30.0
-    print(f"rotation {rotation_deg}: spikes at {spike % 60:.2f} + k*60 deg (expected {expected:.2f}), "
-          f"|a6| {abs(a6):.3f}")
+    print(
+        f"rotation {rotation_deg}: spikes at {spike % 60:.2f} + k*60 deg (expected {expected:.2f}), |a6| {abs(a6):.3f}"
+    )
     assert abs(diff) < 1.5
     # and a histogram: the brightest 5° sector lies on a spike
     bins = np.mod(np.degrees(theta[ring]) - expected + 2.5, 60.0) // 5.0
@@ -183,8 +202,9 @@ def test_polygon_vertices_follow_the_ray_sampling_convention():
     verts = P.polygon_vertices(6, math.radians(10.0))
     assert math.degrees(math.atan2(verts[0, 1], verts[0, 0])) == pytest.approx(10.0)
     assert P.inside_polygon(0.99 * math.cos(math.radians(10)), 0.99 * math.sin(math.radians(10)), 6, math.radians(10))
-    assert not P.inside_polygon(0.95 * math.cos(math.radians(40)), 0.95 * math.sin(math.radians(40)), 6,
-                                math.radians(10))
+    assert not P.inside_polygon(
+        0.95 * math.cos(math.radians(40)), 0.95 * math.sin(math.radians(40)), 6, math.radians(10)
+    )
 
 
 def test_transfer_path_agrees_with_an_explicit_zero_padded_convolution():
@@ -236,8 +256,9 @@ def test_sensor_bands_give_the_wavelengths_and_the_band_integral(preset):
     truth = stage.truth(ctx)["diffraction"]
     N = stage.geometry.f_number
     for c, spec in enumerate(spectra):
-        ref = sum(wi * box_airy(64, 64, li, N, 2e-6, sub=1) for wi, li in zip(spec.normalised_weights,
-                                                                              spec.wavelengths_m))
+        ref = sum(
+            wi * box_airy(64, 64, li, N, 2e-6, sub=1) for wi, li in zip(spec.normalised_weights, spec.wavelengths_m)
+        )
         assert np.abs(out[..., c] - ref).max() / ref.max() < 2e-3
         ch = truth["channels"][c]
         assert ch["band_integrated"] and ch["wavelength_m"] == pytest.approx(spec.mean_wavelength_m)
@@ -261,7 +282,7 @@ def test_coarse_transfer_grid_matches_the_exact_alias_sum(lam_n_px, blades):
     img[H // 2, W // 2] = img[10, 20] = 1.0
     shape = C.fft_shape(H, W, guard=(64, 64))
     nx, ny = C.frequencies(shape, pitch)
-    assert nx.size * ny.size > 2 * P.COARSE_NODES ** 2  # the coarse path
+    assert nx.size * ny.size > 2 * P.COARSE_NODES**2  # the coarse path
     whole = (0, 0) + shape
     a = C.convolve_transfer(img, [P.transfer_function(otf, nx, ny, pitch)], shape, crop=whole)
     b = C.convolve_transfer(img, [P.transfer_function_exact(otf, nx, ny, pitch)], shape, crop=whole)

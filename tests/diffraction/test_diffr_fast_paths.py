@@ -8,13 +8,16 @@ from lenssim.diffraction import convolve as C
 from lenssim.diffraction import psf as P
 
 
-@pytest.mark.parametrize("aperture, wavelengths, f_number, pitch", [
-    (P.Aperture(), (465e-9,), 11.0, 18.75e-6),          # support far beyond the band
-    (P.Aperture(), (550e-9,), 2.0, 0.4e-6),             # support inside the band: zeros beyond it
-    (P.Aperture(7, 0.3), (465e-9,), 11.0, 18.75e-6),
-    (P.Aperture(5, 0.1), (550e-9,), 2.0, 0.4e-6),
-    (P.Aperture(7, 0.3), tuple(np.linspace(400e-9, 500e-9, 5)), 11.0, 4e-6),
-])
+@pytest.mark.parametrize(
+    "aperture, wavelengths, f_number, pitch",
+    [
+        (P.Aperture(), (465e-9,), 11.0, 18.75e-6),  # support far beyond the band
+        (P.Aperture(), (550e-9,), 2.0, 0.4e-6),  # support inside the band: zeros beyond it
+        (P.Aperture(7, 0.3), (465e-9,), 11.0, 18.75e-6),
+        (P.Aperture(5, 0.1), (550e-9,), 2.0, 0.4e-6),
+        (P.Aperture(7, 0.3), tuple(np.linspace(400e-9, 500e-9, 5)), 11.0, 4e-6),
+    ],
+)
 def test_on_grid_equals_the_pointwise_otf(aperture, wavelengths, f_number, pitch):
     otf = P.OTF(aperture, P.ChannelSpectrum(wavelengths, (1.0,) * len(wavelengths)), f_number)
     for shape in (C.fft_shape(60, 84), C.fft_shape(60, 84, guard=(17, 9))):

@@ -22,12 +22,21 @@ LAM = 550e-9
 
 
 def airy_scene(W, H, f_number, pitch_um, **diffraction):
-    return {"render": {"spp": 1, "seed": 1},
-            "camera": {"model": "thinlens", "resolution": [W, H], "focal_length_mm": 50.0, "pixel_pitch_um": pitch_um,
-                       "f_number": f_number, "focus_distance_m": 1e6, "position": [0.0, 0.0, 0.0],
-                       "look_at": [0.0, 0.0, 1.0]},
-            "lights": [{"type": "constant", "radiance": 1.0}],
-            "lens": {"diffraction": {"model": "airy", "wavelengths_nm": [550.0, 550.0, 550.0], **diffraction}}}
+    return {
+        "render": {"spp": 1, "seed": 1},
+        "camera": {
+            "model": "thinlens",
+            "resolution": [W, H],
+            "focal_length_mm": 50.0,
+            "pixel_pitch_um": pitch_um,
+            "f_number": f_number,
+            "focus_distance_m": 1e6,
+            "position": [0.0, 0.0, 0.0],
+            "look_at": [0.0, 0.0, 1.0],
+        },
+        "lights": [{"type": "constant", "radiance": 1.0}],
+        "lens": {"diffraction": {"model": "airy", "wavelengths_nm": [550.0, 550.0, 550.0], **diffraction}},
+    }
 
 
 def planned(raw):
@@ -58,7 +67,7 @@ def test_the_circles_margin_is_645_lambda_n_and_its_tail_the_asymptote():
     lam_n = LAM * 8.0
     d = M.margin_distance(section, 1e-4)
     print("margin for 1e-4:", d / lam_n, "λN")
-    assert d / lam_n == pytest.approx(2.0 / (math.pi ** 3 * 1e-4), rel=2e-3)  # 645 λN
+    assert d / lam_n == pytest.approx(2.0 / (math.pi**3 * 1e-4), rel=2e-3)  # 645 λN
     for k in (20.0, 100.0):
         t = float(M.edge_energy(section, k * lam_n))
         assert t == pytest.approx(float(M.circle_edge_energy_asymptote(LAM, 8.0, k * lam_n)), rel=0.01)
@@ -119,7 +128,7 @@ def test_a_uniform_emitter_wider_than_the_frame_stays_uniform_to_the_last_pixel(
     full = render_frame(uniform_scene(200.0))
     m = full.truth["diffraction"]["margin"]
     print("uncapped margin", m["px"], "left out", m["energy_left_out"], "worst", np.abs(full.image - 1.0).max())
-    assert not m["capped"] and m["px"][0] == pytest.approx(2.0 / (math.pi ** 3 * 1e-4) * LAM * 2.0 / 10e-6, abs=2)
+    assert not m["capped"] and m["px"][0] == pytest.approx(2.0 / (math.pi**3 * 1e-4) * LAM * 2.0 / 10e-6, abs=2)
     assert max(m["energy_left_out"]) <= 1e-4 * (1 + 1e-6)
     assert np.abs(full.image - 1.0).max() < 3e-4  # measured 2.3e-4 (a corner: 1e-4 beyond each of two edges)
     capped = render_frame(uniform_scene(4.0))

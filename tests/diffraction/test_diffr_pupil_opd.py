@@ -32,8 +32,11 @@ LENSES = Path(__file__).resolve().parents[2] / "lenses"
 WL = 587.56
 OBJECT_MM = 5000.0
 #: lens file, f-number, field angles (deg)
-CASES = [("dgauss50.toml", 4.0, (0.0, 10.0, 18.0)), ("cooke-triplet.toml", 8.1, (0.0, 10.0, 18.0)),
-         ("asphere-pcx-50.toml", 8.0, (0.0, 3.0, 6.0))]
+CASES = [
+    ("dgauss50.toml", 4.0, (0.0, 10.0, 18.0)),
+    ("cooke-triplet.toml", 8.1, (0.0, 10.0, 18.0)),
+    ("asphere-pcx-50.toml", 8.0, (0.0, 3.0, 6.0)),
+]
 PUPIL = [(0.0, 0.5), (0.0, 1.0), (0.0, -1.0), (0.7, 0.0), (0.5, 0.5), (-0.6, 0.6), (0.3, -0.8)]
 
 
@@ -56,20 +59,27 @@ def _rayoptics_model(p, sensor_z, epd, fields_deg):
 
             def rindex(self, wv_nm):
                 return self.calc_rindex(wv_nm)
+
         return LenssimIndex(medium.n_d, medium.name)
 
     opm = OpticalModel()
     sm, osp = opm["seq_model"], opm["optical_spec"]
     top = max(fields_deg)
     osp["pupil"] = PupilSpec(osp, key=["object", "epd"], value=epd)
-    osp["fov"] = FieldSpec(osp, key=["object", "angle"], value=top, flds=[f / top for f in fields_deg],
-                           is_relative=True)
+    osp["fov"] = FieldSpec(
+        osp, key=["object", "angle"], value=top, flds=[f / top for f in fields_deg], is_relative=True
+    )
     osp["wvls"] = WvlSpec([(WL, 1.0)], ref_wl=0)
     opm.radius_mode = True
     sm.gaps[0].thi = OBJECT_MM
     for s in p.surfaces:
-        glass = ([s.medium.name, s.medium.catalog] if s.medium.kind == "catalog"
-                 else [] if s.medium.kind == "air" else [model_glass(s.medium)])
+        glass = (
+            [s.medium.name, s.medium.catalog]
+            if s.medium.kind == "catalog"
+            else []
+            if s.medium.kind == "air"
+            else [model_glass(s.medium)]
+        )
         sm.add_surface([s.radius_mm, s.thickness_mm] + glass, sd=s.semi_diameter_mm)
         if s.conic or s.aspheric:
             sm.ifcs[sm.cur_surface].profile = EvenPolynomial(r=s.radius_mm, cc=s.conic, coefs=[0.0] + list(s.aspheric))
@@ -146,8 +156,10 @@ def test_opd_matches_rayoptics(name, f_number, fields):
             worst_ro = max(worst_ro, abs(w + opd))
             worst_fixed = max(worst_fixed, abs(w + _rayoptics_opd_exact_sphere(fld, (ray, op, WL))))
             largest = max(largest, abs(w))
-    print(f"{name}: |W - W_rayoptics| <= {worst_ro:.2e} mm, with the sphere root fixed {worst_fixed:.2e} mm, "
-          f"E {worst_e:.2e} mm; largest |W| {largest:.3e} mm")
+    print(
+        f"{name}: |W - W_rayoptics| <= {worst_ro:.2e} mm, with the sphere root fixed {worst_fixed:.2e} mm, "
+        f"E {worst_e:.2e} mm; largest |W| {largest:.3e} mm"
+    )
     # measured: rayoptics as it is ≤ 7.9e-7 mm (1.3e-3 waves); with its sphere root fixed ≤ 1.6e-10 mm
     # (3e-7 waves: round-off over the 5 m paths); E ≤ 1.4e-11 mm; largest |W| 2.1e-3 … 4.9e-3 mm
     assert worst_ro < 2e-6
@@ -176,7 +188,7 @@ def test_defocus_is_the_exact_spherical_opd(dz_mm):
     # cells away from the pupil's edge (an edge cell's W is the mean of its 4 × 4 sub-rays)
     centre = full[1:-1, 1:-1] & full[:-2, 1:-1] & full[2:, 1:-1] & full[1:-1, :-2] & full[1:-1, 2:]
     x_xy = wf.u[centre] * wf.radius_mm
-    x_z = wf.image_mm[2] - np.sqrt(wf.radius_mm ** 2 - np.sum(x_xy ** 2, axis=1))
+    x_z = wf.image_mm[2] - np.sqrt(wf.radius_mm**2 - np.sum(x_xy**2, axis=1))
     x = np.column_stack([x_xy, x_z])
     expected = np.linalg.norm(q - wf.exit_pupil_mm) - np.linalg.norm(x - q, axis=1)
     err = np.abs(wf.opd_mm[centre] - expected).max()

@@ -23,8 +23,9 @@ D_LINE = 587.56
 def _lens(name, f_number, pitch_m=2e-6, size=(64, 48)):
     p = load_lens(LENSES / name)
     w, h = size
-    return camera.focus_lens(p, (610.0, D_LINE, 465.0), f_number, None, w, h, (pitch_m, pitch_m),
-                             ((w - 1) / 2, (h - 1) / 2))
+    return camera.focus_lens(
+        p, (610.0, D_LINE, 465.0), f_number, None, w, h, (pitch_m, pitch_m), ((w - 1) / 2, (h - 1) / 2)
+    )
 
 
 def _box_airy(radius_px, pitch_m, wavelength_m, f_number, sub=16):
@@ -64,14 +65,14 @@ def test_defocus_strehl_ratio(w020_waves):
     lens = _lens("asphere-pcx-50.toml", 16.0)
     wf0 = pupil.wavefront(lens, D_LINE, (0.0, 0.0))
     sin_u = wf0.sin_aperture
-    dz = -w020_waves * D_LINE * 1e-6 / (sin_u ** 2 / 2.0)  # W020 = −Δz sin²U′/2
+    dz = -w020_waves * D_LINE * 1e-6 / (sin_u**2 / 2.0)  # W020 = −Δz sin²U′/2
     wf = pupil.wavefront(dataclasses.replace(lens, sensor_z_mm=lens.sensor_z_mm + dz), D_LINE, (0.0, 0.0))
     sigma = w020_waves / math.sqrt(12.0)
     assert pupil.rms_wavefront_waves(wf) == pytest.approx(sigma, rel=5e-3)
     strehl = pupil.strehl_ratio(wf)
     exact = (math.sin(math.pi * w020_waves) / (math.pi * w020_waves)) ** 2
     assert strehl == pytest.approx(exact, abs=2e-3)  # measured within 6.7e-4 (W020 = 0.2: 0.87447 vs 0.87514)
-    marechal = math.exp(-(2.0 * math.pi * sigma) ** 2)
+    marechal = math.exp(-((2.0 * math.pi * sigma) ** 2))
     assert strehl == pytest.approx(marechal, abs=3e-3)  # the approximation: 1.6e-3 off at W020 = 0.2
     peak = pupil.psf_grid(wf, True).intensity.max() / pupil.psf_grid(wf, False).intensity.max()
     assert peak == pytest.approx(strehl, rel=1e-6)
@@ -109,7 +110,7 @@ def test_applied_kernel_is_the_airy_pattern_at_the_pixel_centres(f_number, pitch
     k = pupil.band_limited_kernel(wf, (pitch_m * 1e3,) * 2, radius_px=30)
     ax = np.arange(-30, 31) * pitch_m
     x, y = np.meshgrid(ax, ax)
-    ref = optics.airy_irradiance(np.hypot(x, y), lam, n_w) * pitch_m ** 2 * math.pi / (4.0 * (lam * n_w) ** 2)
+    ref = optics.airy_irradiance(np.hypot(x, y), lam, n_w) * pitch_m**2 * math.pi / (4.0 * (lam * n_w) ** 2)
     err = np.abs(k - ref).max() / ref.max()
     assert err < 1e-3, err  # measured 4.2e-4 (f/16, 2 um), 2.4e-4 (f/11, 3 um)
     assert k.sum() == pytest.approx(1.0, abs=1e-12)

@@ -22,13 +22,22 @@ LENS = str(Path(__file__).resolve().parents[2] / "lenses" / "asphere-pcx-50.toml
 
 
 def lens_scene(W=48, H=32, **diffraction):
-    return {"render": {"spp": 1, "seed": 1},
-            "camera": {"model": "lens", "lens_file": LENS, "resolution": [W, H], "pixel_pitch_um": 5.0,
-                       "f_number": 8.0, "focus_distance_m": 5.0, "position": [0.0, 0.0, 0.0],
-                       "look_at": [0.0, 0.0, 1.0]},
-            "objects": [{"type": "sphere", "position": [0.0, 0.0, 5.0], "radius": 0.05}],
-            "lights": [{"type": "constant", "radiance": 1.0}],
-            "lens": {"diffraction": {"model": "pupil", "wavelengths_nm": [610.0, 550.0, 465.0], **diffraction}}}
+    return {
+        "render": {"spp": 1, "seed": 1},
+        "camera": {
+            "model": "lens",
+            "lens_file": LENS,
+            "resolution": [W, H],
+            "pixel_pitch_um": 5.0,
+            "f_number": 8.0,
+            "focus_distance_m": 5.0,
+            "position": [0.0, 0.0, 0.0],
+            "look_at": [0.0, 0.0, 1.0],
+        },
+        "objects": [{"type": "sphere", "position": [0.0, 0.0, 5.0], "radius": 0.05}],
+        "lights": [{"type": "constant", "radiance": 1.0}],
+        "lens": {"diffraction": {"model": "pupil", "wavelengths_nm": [610.0, 550.0, 465.0], **diffraction}},
+    }
 
 
 def run_cli(tmp_path, raw, capsys, *extra):
@@ -41,15 +50,23 @@ def run_cli(tmp_path, raw, capsys, *extra):
     return code, capsys.readouterr().err.strip(), out
 
 
-@pytest.mark.parametrize("change, needle", [
-    ({"camera": {"model": "thinlens", "focal_length_mm": 50.0, "lens_file": None}},
-     "'pupil' needs a traced lens system"),
-    ({"diffraction": {"tiles": [0, 3]}}, "lens.diffraction.tiles[0]: must be >= 1"),
-    ({"camera": {"resolution": [32, 12]}, "diffraction": {"tiles": [4, 16]}}, "more tiles than the frame has pixels"),
-    ({"diffraction": {"pupil_grid": 8}}, "lens.diffraction.pupil_grid: must be >= 16"),
-    ({"diffraction": {"tile": [4, 3]}}, "did you mean 'tiles'"),
-    ({"camera": {"f_number": 16.0}}, "needs more memory than the frame"),
-])
+@pytest.mark.parametrize(
+    "change, needle",
+    [
+        (
+            {"camera": {"model": "thinlens", "focal_length_mm": 50.0, "lens_file": None}},
+            "'pupil' needs a traced lens system",
+        ),
+        ({"diffraction": {"tiles": [0, 3]}}, "lens.diffraction.tiles[0]: must be >= 1"),
+        (
+            {"camera": {"resolution": [32, 12]}, "diffraction": {"tiles": [4, 16]}},
+            "more tiles than the frame has pixels",
+        ),
+        ({"diffraction": {"pupil_grid": 8}}, "lens.diffraction.pupil_grid: must be >= 16"),
+        ({"diffraction": {"tile": [4, 3]}}, "did you mean 'tiles'"),
+        ({"camera": {"f_number": 16.0}}, "needs more memory than the frame"),
+    ],
+)
 def test_bad_input_is_one_line_exit_2(tmp_path, capsys, change, needle):
     raw = lens_scene(W=32, H=24)
     for k, v in change.get("camera", {}).items():
@@ -73,8 +90,9 @@ def _stage(raw, plan=False):
 
     scene = from_dict(copy.deepcopy(raw), source="<pupil>")
     stage = Diffraction.from_scene(scene)
-    ctx = types.SimpleNamespace(scene=scene, camera=scene.camera,
-                                request=RenderRequest(camera=scene.camera, spp=1, seed=1))
+    ctx = types.SimpleNamespace(
+        scene=scene, camera=scene.camera, request=RenderRequest(camera=scene.camera, spp=1, seed=1)
+    )
     if plan:
         stage.plan(ctx.request, ctx)
     return scene, stage, ctx

@@ -57,8 +57,8 @@ def _reference(padded, kernels, margin):
                 share = padded[..., c] * wy[j][:, None] * wx[i][None, :]
                 for dy in range(-ry, ry + 1):
                     for dx in range(-rx, rx + 1):
-                        out[room + dy:room + dy + hr, room + dx:room + dx + wr, c] += share * k[dy + ry, dx + rx]
-    return out[room + my:room + my + h, room + mx:room + mx + w]
+                        out[room + dy : room + dy + hr, room + dx : room + dx + wr, c] += share * k[dy + ry, dx + rx]
+    return out[room + my : room + my + h, room + mx : room + mx + w]
 
 
 @pytest.mark.parametrize("grid, margin", [((3, 3), (0, 0)), ((4, 3), (5, 5)), ((8, 6), (3, 5))])
@@ -78,7 +78,7 @@ def test_the_tiles_equal_the_sum_written_out_and_light_leaves_the_frame(grid, ma
     point = np.zeros_like(img)
     point[my, mx] = 1.0
     kept = tiles.convolve_tiled(point, ks, margin=margin).astype(np.float64).sum(axis=(0, 1))
-    expected = [k[k.shape[0] // 2:, k.shape[1] // 2:].sum() for k in ks[0][0]]
+    expected = [k[k.shape[0] // 2 :, k.shape[1] // 2 :].sum() for k in ks[0][0]]
     np.testing.assert_allclose(kept, expected, rtol=1e-5)
 
 
@@ -90,7 +90,7 @@ def test_one_kernel_everywhere_with_its_radius_as_margin_is_the_linear_convoluti
 
     rng = np.random.default_rng(3)
     y, x = np.mgrid[-4:5, -6:7]
-    k = np.exp(-(x / 2.5) ** 2 - (y / 1.7) ** 2) * (1.0 + 0.3 * x / 6.0)  # not mirror-symmetric
+    k = np.exp(-((x / 2.5) ** 2) - (y / 1.7) ** 2) * (1.0 + 0.3 * x / 6.0)  # not mirror-symmetric
     k /= k.sum()
     img = rng.random((48 + 8, 64 + 12, 2)).astype(np.float32)
     ref = np.stack([fftconvolve(img[..., c], k, mode="same")[4:-4, 6:-6] for c in range(2)], axis=-1)
@@ -120,8 +120,11 @@ def test_a_constant_image_stays_nearly_constant_and_there_are_no_seams():
         r = k.shape[0] // 2
         d = np.abs(np.arange(-r, r + 1))
         return float((k.sum(axis=1 - axis) * d).sum())
-    spread = [max(mean_abs(k, a) for row in sym for k in row) - min(mean_abs(k, a) for row in sym for k in row)
-              for a in (0, 1)]
+
+    spread = [
+        max(mean_abs(k, a) for row in sym for k in row) - min(mean_abs(k, a) for row in sym for k in row)
+        for a in (0, 1)
+    ]
     out = tiles.convolve_tiled(flat, sym, margin=(5, 5))
     bound = spread[1] / 16.0 + spread[0] / 16.0  # tile spacings: 64/4 and 48/3 px
     assert np.abs(out - 1.0).max() <= bound + 1e-5
@@ -140,7 +143,7 @@ def test_a_constant_image_stays_nearly_constant_and_there_are_no_seams():
                 if w:
                     k = kern[j][i]
                     r = k.shape[0] // 2
-                    expected[20 - r:20 + r + 1, u - r:u + r + 1] += w * k
+                    expected[20 - r : 20 + r + 1, u - r : u + r + 1] += w * k
         assert np.abs(out - expected).max() < 1e-6
         shifted = np.roll(out, -u, axis=1)
         if previous is not None:  # the shape changes by one pixel's share of the ramp at most
@@ -165,4 +168,4 @@ def test_a_plan_gives_the_same_image_and_a_kernel_wider_than_the_frame_works():
     small = np.zeros((12, 16, 1), np.float32)
     small[5, 7] = 1.0
     out = tiles.convolve_tiled(small, [[[wide]] * 2] * 2)
-    np.testing.assert_allclose(out[..., 0], wide[15 - 5:15 + 7, 15 - 7:15 + 9], atol=1e-6)
+    np.testing.assert_allclose(out[..., 0], wide[15 - 5 : 15 + 7, 15 - 7 : 15 + 9], atol=1e-6)

@@ -18,12 +18,23 @@ tomli_w = pytest.importorskip("tomli_w")
 
 
 def base(W=48, H=36, **camera):
-    cam = {"model": "thinlens", "resolution": [W, H], "focal_length_mm": 50.0, "pixel_pitch_um": 2.0,
-           "f_number": 8.0, "focus_distance_m": 5.0, "position": [0.0, 0.0, 0.0], "look_at": [0.0, 0.0, 1.0]}
+    cam = {
+        "model": "thinlens",
+        "resolution": [W, H],
+        "focal_length_mm": 50.0,
+        "pixel_pitch_um": 2.0,
+        "f_number": 8.0,
+        "focus_distance_m": 5.0,
+        "position": [0.0, 0.0, 0.0],
+        "look_at": [0.0, 0.0, 1.0],
+    }
     cam.update(camera)
-    return {"render": {"spp": 1, "seed": 1}, "camera": cam,
-            "objects": [{"type": "sphere", "position": [0.0, 0.0, 5.0], "radius": 0.05}],
-            "lights": [{"type": "constant", "radiance": 1.0}]}
+    return {
+        "render": {"spp": 1, "seed": 1},
+        "camera": cam,
+        "objects": [{"type": "sphere", "position": [0.0, 0.0, 5.0], "radius": 0.05}],
+        "lights": [{"type": "constant", "radiance": 1.0}],
+    }
 
 
 def run_cli(tmp_path, raw, capsys):
@@ -37,14 +48,17 @@ def run_cli(tmp_path, raw, capsys):
     return code, err, out
 
 
-@pytest.mark.parametrize("diffraction, camera, needle", [
-    ({"wavelengths_nm": [0.0, 550.0, 465.0]}, {}, "lens.diffraction.wavelengths_nm[0]: must be > 0"),
-    ({"wavelengths_nm": [610.0, -550.0, 465.0]}, {}, "must be > 0"),
-    ({}, {"model": "pinhole"}, "ideal pinhole"),
-    ({}, {"f_number": 64.0, "resolution": [16, 12], "pixel_pitch_um": 1.0}, "needs more memory than the frame"),
-    ({"write_pfs": True}, {}, "did you mean 'write_psf'"),
-    ({"model": "airyy"}, {}, "did you mean 'airy'"),
-])
+@pytest.mark.parametrize(
+    "diffraction, camera, needle",
+    [
+        ({"wavelengths_nm": [0.0, 550.0, 465.0]}, {}, "lens.diffraction.wavelengths_nm[0]: must be > 0"),
+        ({"wavelengths_nm": [610.0, -550.0, 465.0]}, {}, "must be > 0"),
+        ({}, {"model": "pinhole"}, "ideal pinhole"),
+        ({}, {"f_number": 64.0, "resolution": [16, 12], "pixel_pitch_um": 1.0}, "needs more memory than the frame"),
+        ({"write_pfs": True}, {}, "did you mean 'write_psf'"),
+        ({"model": "airyy"}, {}, "did you mean 'airy'"),
+    ],
+)
 def test_bad_input_is_one_line_exit_2_nothing_written(tmp_path, capsys, diffraction, camera, needle):
     raw = base(**camera)
     if camera.get("model") == "pinhole":
@@ -131,8 +145,11 @@ def test_warp_mode_applies_it_at_the_supersampled_pitch():
     from lenssim.frame.pipeline import render_frame
 
     raw = base()
-    raw["lens"] = {"supersample": 2, "distortion": {"model": "opencv", "k1": -0.05},
-                   "diffraction": {"wavelengths_nm": [550.0, 550.0, 550.0]}}
+    raw["lens"] = {
+        "supersample": 2,
+        "distortion": {"model": "opencv", "k1": -0.05},
+        "diffraction": {"wavelengths_nm": [550.0, 550.0, 550.0]},
+    }
     scene = from_dict(raw, source="<warp>")
     assert scene.lens is not None and scene.diffraction.model == "airy"
     frame = render_frame(scene)
@@ -194,7 +211,7 @@ def test_rendered_point_emitter_through_the_stage():
     for c, lam in enumerate((610e-9, 550e-9, 465e-9)):
         k = optics.airy_irradiance(np.hypot(u, v) * 2e-6, lam, N).mean(axis=(2, 3))
         k *= (2e-6) ** 2 / (4.0 * (lam * N) ** 2 / math.pi)  # each pixel's fraction of the whole pattern
-        ref = fftconvolve(plain[..., c], k, mode="same")[m:m + H, m:m + W]
+        ref = fftconvolve(plain[..., c], k, mode="same")[m : m + H, m : m + W]
         err = np.abs(diffr[..., c] - ref).max() / ref.max()
         print(f"channel {c}: max |stage - plain * Airy| / peak = {err:.2e}")
         assert err < 1e-3

@@ -7,7 +7,6 @@ Young, "Pinhole optics", Appl. Opt. 10 (1971) 2763). Measured with the slanted-e
 :mod:`lenssim.dof.measure` (a disk-blurred edge), diffraction off.
 """
 
-
 import numpy as np
 import pytest
 
@@ -25,14 +24,26 @@ def edge_square(name, depth_m, half_px, offset_px=(0.0, 0.0), fx=F_MM / PITCH_UM
     """An emissive square facing the camera at ``depth_m``, half-width ``half_px`` in the image, its
     sides tilted 5° against the pixel grid, centred ``offset_px`` from the principal point."""
     s = depth_m / fx
-    return {"name": name, "type": "rectangle", "position": [-offset_px[0] * s, -offset_px[1] * s, depth_m],
-            "rotation_deg": [0.0, 180.0, 5.0], "scale": half_px * s,
-            "material": {"type": "diffuse", "reflectance": 0.0}, "emitter": {"radiance": 1.0}}
+    return {
+        "name": name,
+        "type": "rectangle",
+        "position": [-offset_px[0] * s, -offset_px[1] * s, depth_m],
+        "rotation_deg": [0.0, 180.0, 5.0],
+        "scale": half_px * s,
+        "material": {"type": "diffuse", "reflectance": 0.0},
+        "emitter": {"radiance": 1.0},
+    }
 
 
 def pinhole_scene(objects, diameter_mm=None, resolution=(160, 120), spp=64, extra_camera=None):
-    cam = {"model": "pinhole", "resolution": list(resolution), "focal_length_mm": F_MM,
-           "pixel_pitch_um": PITCH_UM, "position": [0, 0, 0], "look_at": [0, 0, 1]}
+    cam = {
+        "model": "pinhole",
+        "resolution": list(resolution),
+        "focal_length_mm": F_MM,
+        "pixel_pitch_um": PITCH_UM,
+        "position": [0, 0, 0],
+        "look_at": [0, 0, 1],
+    }
     if diameter_mm is not None:
         cam["pinhole_diameter_mm"] = diameter_mm
     cam.update(extra_camera or {})
@@ -55,11 +66,13 @@ def measured_diameters(image, scene):
 def test_geometric_blur_disk_is_d_times_one_plus_zprime_over_z(depth_m, diameter_mm):
     scene = pinhole_scene([edge_square("edge", depth_m, 36.0)], diameter_mm)
     image = lenssim.render(scene).image
-    (z, diam), = measured_diameters(image, scene).values()
+    ((z, diam),) = measured_diameters(image, scene).values()
     predicted = optics.pinhole_geometric_blur(diameter_mm * 1e-3, F_MM * 1e-3, z) / (PITCH_UM * 1e-6)
     ideal = diameter_mm * 1e-3 / (PITCH_UM * 1e-6)  # the opening's own size: 1 + z'/z must show
-    print(f"z = {z} m: predicted {predicted:.3f} px, measured {diam.round(3)} px "
-          f"({100 * (diam.mean() / predicted - 1):+.2f} %)")
+    print(
+        f"z = {z} m: predicted {predicted:.3f} px, measured {diam.round(3)} px "
+        f"({100 * (diam.mean() / predicted - 1):+.2f} %)"
+    )
     assert diam.mean() == pytest.approx(predicted, rel=0.015)
     assert np.all(np.abs(diam / predicted - 1) < 0.03)
     assert abs(diam.mean() / ideal - 1) > 0.04  # the depth term is resolved
@@ -91,16 +104,26 @@ def test_truth_and_radiometry():
     assert k.camera.pinhole_diameter_m == pytest.approx(0.25e-3)
 
 
-@pytest.mark.parametrize("camera,needle", [
-    ({"model": "thinlens", "f_number": 2.8, "focus_distance_m": 2.0}, "only applies to the pinhole"),
-    ({"focal_length_mm": None, "pixel_pitch_um": None, "fx_px": 800.0}, "needs focal_length_mm"),
-    ({}, "camera.pinhole_diameter_mm"),
-])
+@pytest.mark.parametrize(
+    "camera,needle",
+    [
+        ({"model": "thinlens", "f_number": 2.8, "focus_distance_m": 2.0}, "only applies to the pinhole"),
+        ({"focal_length_mm": None, "pixel_pitch_um": None, "fx_px": 800.0}, "needs focal_length_mm"),
+        ({}, "camera.pinhole_diameter_mm"),
+    ],
+)
 def test_bad_input_one_line_exit_2(camera, needle, tmp_path, capsys):
     import tomli_w
 
-    cam = {"model": "pinhole", "resolution": [32, 24], "focal_length_mm": 50.0, "pixel_pitch_um": 20.0,
-           "pinhole_diameter_mm": 0.2, "position": [0, 0, 0], "look_at": [0, 0, 1]}
+    cam = {
+        "model": "pinhole",
+        "resolution": [32, 24],
+        "focal_length_mm": 50.0,
+        "pixel_pitch_um": 20.0,
+        "pinhole_diameter_mm": 0.2,
+        "position": [0, 0, 0],
+        "look_at": [0, 0, 1],
+    }
     cam.update(camera)
     if not camera:
         cam["pinhole_diameter_mm"] = -0.1

@@ -25,8 +25,9 @@ from lenssim.frame.pipeline import render_frame
 LAM, ZP = 550e-9, 0.05
 
 
-@pytest.mark.parametrize("d,z,pitch", [(0.3e-3, math.inf, 10e-6), (0.3e-3, 0.3, 10e-6), (1e-3, 1.0, 10e-6),
-                                       (0.05e-3, math.inf, 20e-6)])
+@pytest.mark.parametrize(
+    "d,z,pitch", [(0.3e-3, math.inf, 10e-6), (0.3e-3, 0.3, 10e-6), (1e-3, 1.0, 10e-6), (0.05e-3, math.inf, 20e-6)]
+)
 def test_otf_route_equals_direct_fresnel_integral(d, z, pitch):
     otf = fresnel.FresnelOTF(ChannelSpectrum((LAM,), (1.0,)), d, ZP, z)
     r = 40
@@ -40,7 +41,7 @@ def test_otf_route_equals_direct_fresnel_integral(d, z, pitch):
 
     # flux: the discrete kernel's spectrum at 0 (its sum over the whole plane) is 1
     assert transfer_function(otf, np.zeros(1), np.zeros(1), (pitch, pitch))[0, 0] == pytest.approx(1.0, abs=1e-4)
-    a = a[c - r:c + r + 1, c - r:c + r + 1]
+    a = a[c - r : c + r + 1, c - r : c + r + 1]
     a = a / a.sum()
     b = fresnel.pixel_psf(LAM, d, ZP, pitch, z, radius_px=r, subsamples=8)
     assert np.abs(a - b).max() < 1e-3 * a.max()  # measured 3.8e-4 .. 5.4e-4
@@ -57,15 +58,33 @@ def test_defocus_otf_limits():
 
 def square(depth_m, half_px, fx):
     s = depth_m / fx
-    return {"name": "edge", "type": "rectangle", "position": [0.0, 0.0, depth_m], "rotation_deg": [0.0, 180.0, 5.0],
-            "scale": half_px * s, "material": {"type": "diffuse", "reflectance": 0.0}, "emitter": {"radiance": 1.0}}
+    return {
+        "name": "edge",
+        "type": "rectangle",
+        "position": [0.0, 0.0, depth_m],
+        "rotation_deg": [0.0, 180.0, 5.0],
+        "scale": half_px * s,
+        "material": {"type": "diffuse", "reflectance": 0.0},
+        "emitter": {"radiance": 1.0},
+    }
 
 
 def fresnel_scene(d_mm, model="fresnel", z=1.0, spp=16):
-    cam = {"model": "pinhole", "resolution": [128, 96], "focal_length_mm": 50.0, "pixel_pitch_um": 40.0,
-           "pinhole_diameter_mm": d_mm, "position": [0, 0, 0], "look_at": [0, 0, 1]}
-    raw = {"render": {"spp": spp, "seed": 2, "max_depth": 2}, "camera": cam, "objects": [square(z, 36.0, 1250.0)],
-           "lens": {"diffraction": {"model": model, "object_distance_m": z, "wavelengths_nm": [550, 550, 550]}}}
+    cam = {
+        "model": "pinhole",
+        "resolution": [128, 96],
+        "focal_length_mm": 50.0,
+        "pixel_pitch_um": 40.0,
+        "pinhole_diameter_mm": d_mm,
+        "position": [0, 0, 0],
+        "look_at": [0, 0, 1],
+    }
+    raw = {
+        "render": {"spp": spp, "seed": 2, "max_depth": 2},
+        "camera": cam,
+        "objects": [square(z, 36.0, 1250.0)],
+        "lens": {"diffraction": {"model": model, "object_distance_m": z, "wavelengths_nm": [550, 550, 550]}},
+    }
     if model is None:
         del raw["lens"]
     return scene_mod.from_dict(raw, source="<test>")
@@ -114,21 +133,39 @@ def test_rays_leave_the_centre_under_fresnel():
     assert req.camera.pinhole_diameter_m == 0.0 and scene.camera.pinhole_diameter_m == pytest.approx(0.3e-3)
 
 
-@pytest.mark.parametrize("camera,needle", [
-    ({"model": "thinlens", "f_number": 2.8, "focus_distance_m": 2.0, "pinhole_diameter_mm": 0.0}, "pinhole"),
-    ({"pinhole_diameter_mm": 0.0}, "pinhole_diameter_mm"),
-    # the MemoryError: the memory its OTF needs is checked before anything is allocated
-    ({"pinhole_diameter_mm": 1e6}, "the OTF of the Fresnel PSF of a 1e+06 mm opening"),
-])
+@pytest.mark.parametrize(
+    "camera,needle",
+    [
+        ({"model": "thinlens", "f_number": 2.8, "focus_distance_m": 2.0, "pinhole_diameter_mm": 0.0}, "pinhole"),
+        ({"pinhole_diameter_mm": 0.0}, "pinhole_diameter_mm"),
+        # the MemoryError: the memory its OTF needs is checked before anything is allocated
+        ({"pinhole_diameter_mm": 1e6}, "the OTF of the Fresnel PSF of a 1e+06 mm opening"),
+    ],
+)
 def test_bad_input_one_line_exit_2(camera, needle, tmp_path, capsys):
     import tomli_w
 
-    cam = {"model": "pinhole", "resolution": [32, 24], "focal_length_mm": 50.0, "pixel_pitch_um": 20.0,
-           "pinhole_diameter_mm": 0.2, "position": [0, 0, 0], "look_at": [0, 0, 1]}
+    cam = {
+        "model": "pinhole",
+        "resolution": [32, 24],
+        "focal_length_mm": 50.0,
+        "pixel_pitch_um": 20.0,
+        "pinhole_diameter_mm": 0.2,
+        "position": [0, 0, 0],
+        "look_at": [0, 0, 1],
+    }
     cam.update(camera)
     path = tmp_path / "s.toml"
-    path.write_text(tomli_w.dumps({"render": {"spp": 1}, "camera": cam, "objects": [square(1.0, 5.0, 2500.0)],
-                                   "lens": {"diffraction": {"model": "fresnel"}}}))
+    path.write_text(
+        tomli_w.dumps(
+            {
+                "render": {"spp": 1},
+                "camera": cam,
+                "objects": [square(1.0, 5.0, 2500.0)],
+                "lens": {"diffraction": {"model": "fresnel"}},
+            }
+        )
+    )
     out = tmp_path / "out"
     assert main(["render", str(path), "-o", str(out)]) == 2
     err = capsys.readouterr().err.strip()

@@ -55,8 +55,9 @@ def test_point_definition_matches_the_exact_fresnel_psf(study):
     # per unit flux, a 10 µm pixel's mean is within 1 % of the closed-form peak sin²x/x
     frame = SimpleNamespace(width=161, height=161, pixel_pitch_m=(PITCH, PITCH))
     for d, m in zip(column(rows, "pinhole_diameter_mm") * 1e-3, model):
-        inside = pinhole.frame_energy_fraction(frame, (80.0, 80.0),
-                                               lambda r: fresnel.irradiance_per_flux(r, LAM, d, F, Z))
+        inside = pinhole.frame_energy_fraction(
+            frame, (80.0, 80.0), lambda r: fresnel.irradiance_per_flux(r, LAM, d, F, Z)
+        )
         assert 0.95 < inside < 0.995
         assert m * 1e6 * inside == pytest.approx(fresnel.peak_per_flux(LAM, d, F, Z), rel=0.01)
 
@@ -69,8 +70,10 @@ def test_definition_optimum_vs_model_and_rayleigh(study):
     z_eff = float(fresnel.effective_distance(F, Z))
     theory = fresnel.PEAK_OPTIMUM_FACTOR * math.sqrt(LAM * z_eff)
     rayleigh = float(optics.rayleigh_pinhole_diameter(F, LAM))
-    print(f"definition optimum: measured {best * 1e3:.4f} mm = {best / math.sqrt(F * LAM):.4f} sqrt(f lambda), "
-          f"model {model * 1e3:.4f} mm, tan x = 2x {theory * 1e3:.4f} mm; measured/Rayleigh {best / rayleigh:.4f}")
+    print(
+        f"definition optimum: measured {best * 1e3:.4f} mm = {best / math.sqrt(F * LAM):.4f} sqrt(f lambda), "
+        f"model {model * 1e3:.4f} mm, tan x = 2x {theory * 1e3:.4f} mm; measured/Rayleigh {best / rayleigh:.4f}"
+    )
     assert best == pytest.approx(model, rel=0.03)
     assert model == pytest.approx(theory, rel=0.01)  # grid vertex and 10 µm pixel integration
     assert abs(best / rayleigh - 1.0) < 0.10
@@ -90,8 +93,10 @@ def test_points_and_edges_in_one_scene_is_one_line_exit_2(tmp_path, capsys):
     scene = tmp_path / "both.toml"
     scene.write_text(edge + "\n[[objects]]" + point)
     out = tmp_path / "out"
-    assert main(["dof", str(scene), "--grid", "camera.pinhole_diameter_mm=0.2,0.3", "-o", str(out),
-                 "--progress", "none"]) == 2
+    assert (
+        main(["dof", str(scene), "--grid", "camera.pinhole_diameter_mm=0.2,0.3", "-o", str(out), "--progress", "none"])
+        == 2
+    )
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "point targets need a scene without slanted edges" in err[0]
     assert not out.exists()

@@ -59,8 +59,10 @@ def test_measured_optimum_is_the_metrics_own_optimum(study):
         model = pinhole.optimum(d, [float(r["model_edge_rise_px"]) for r in rs])
         root = math.sqrt(F * LAM)
         rayleigh = float(optics.rayleigh_pinhole_diameter(F, LAM))
-        print(f"{target}: measured optimum {best * 1e3:.4f} mm = {best / root:.3f} sqrt(f lambda), model "
-              f"{model * 1e3:.4f} mm; Rayleigh {rayleigh * 1e3:.4f} mm; measured/Rayleigh {best / rayleigh:.3f}")
+        print(
+            f"{target}: measured optimum {best * 1e3:.4f} mm = {best / root:.3f} sqrt(f lambda), model "
+            f"{model * 1e3:.4f} mm; Rayleigh {rayleigh * 1e3:.4f} mm; measured/Rayleigh {best / rayleigh:.3f}"
+        )
         assert best == pytest.approx(model, rel=0.03)
         assert best / root == pytest.approx(1.28, abs=0.05)
         # by this criterion the optimum is a third below Rayleigh's 1.9: reported, not fudged

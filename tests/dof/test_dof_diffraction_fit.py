@@ -30,10 +30,10 @@ def airy_esf_reference(lam_n_px, x_max=100.0, dx=0.05):
     y = np.arange(0, x_max + dy / 2, dy)
     lsf = np.empty_like(x)
     for i in range(0, len(x), 200):
-        v = np.pi * np.hypot(x[i:i + 200, None], y[None, :]) / lam_n_px
+        v = np.pi * np.hypot(x[i : i + 200, None], y[None, :]) / lam_n_px
         v = np.where(v == 0, 1e-12, v)
         irr = (2 * j1(v) / v) ** 2
-        lsf[i:i + 200] = 2 * (irr.sum(axis=1) - 0.5 * irr[:, 0] - 0.5 * irr[:, -1]) * dy
+        lsf[i : i + 200] = 2 * (irr.sum(axis=1) - 0.5 * irr[:, 0] - 0.5 * irr[:, -1]) * dy
     # beyond |y| = x_max the asymptote (2J1(v)/v)² → 4/(πv³) (cos² averaged), integrated exactly
     big_y = y[-1]
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -56,8 +56,10 @@ def total_esf_table(lam_n_px, radius):
         else:
             th, w = np.polynomial.legendre.leggauss(96)
             th, w = th * np.pi / 2, w * np.pi / 2
-            out = sum(wi * (2 / np.pi) * math.cos(ti) ** 2 * np.interp(g - radius * math.sin(ti), xs, e, 0, 1)
-                      for ti, wi in zip(th, w))
+            out = sum(
+                wi * (2 / np.pi) * math.cos(ti) ** 2 * np.interp(g - radius * math.sin(ti), xs, e, 0, 1)
+                for ti, wi in zip(th, w)
+            )
         _ESF_CACHE[key] = (g, out)
     return _ESF_CACHE[key]
 
@@ -108,8 +110,9 @@ def test_in_focus_edge_fits_no_geometric_blur():
     a, b, inside = edge()
     lams = (2.2, 2.0, 1.7)
     img = synthetic_edge(100, a, b, inside, 0.0, lams)
-    fit = measure.fit_edge(img, a, b, inside, diffraction=measure.Diffraction(
-        tuple(lam * PITCH_M for lam in lams), (PITCH_M, PITCH_M)))
+    fit = measure.fit_edge(
+        img, a, b, inside, diffraction=measure.Diffraction(tuple(lam * PITCH_M for lam in lams), (PITCH_M, PITCH_M))
+    )
     # a disk of diameter D adds only D²/16 px² of variance: 0.1 px is 6e-4 px², the level of the
     # 16×16 sub-pixel sampling's own error (measured 0.07 px; 0.006 px with 24×24)
     assert fit.ok and fit.diameter_px < 0.1

@@ -36,8 +36,21 @@ AIRY_FACTOR = 2 * jn_zeros(1, 1)[0] / np.pi  # 2.4393: Airy diameter / (λN)
 @pytest.fixture(scope="module")
 def study(tmp_path_factory):
     out = tmp_path_factory.mktemp("dofd")
-    rc = main(["dof", SCENE, "--f-number", ",".join(map(str, F_NUMBERS)), "--spp", "64", "-o", str(out),
-               "--progress", "none", "--no-sheet"])
+    rc = main(
+        [
+            "dof",
+            SCENE,
+            "--f-number",
+            ",".join(map(str, F_NUMBERS)),
+            "--spp",
+            "64",
+            "-o",
+            str(out),
+            "--progress",
+            "none",
+            "--no-sheet",
+        ]
+    )
     assert rc == 0
     rows = read_csv(out / "dof.csv")
     assert len(rows) == 2 * len(F_NUMBERS)
@@ -119,11 +132,39 @@ def test_no_geometric_blur_appears_where_diffraction_leads(study):
 
 def test_without_diffraction_the_columns_stay_blank(tmp_path, capsys):
     out = tmp_path / "off"
-    assert main(["dof", SCENE, "--f-number", "2.8", "--spp", "16", "--set", "lens.diffraction.model=none",
-                 "-o", str(out), "--progress", "none", "--no-sheet", "--no-plot"]) == 0
+    assert (
+        main(
+            [
+                "dof",
+                SCENE,
+                "--f-number",
+                "2.8",
+                "--spp",
+                "16",
+                "--set",
+                "lens.diffraction.model=none",
+                "-o",
+                str(out),
+                "--progress",
+                "none",
+                "--no-sheet",
+                "--no-plot",
+            ]
+        )
+        == 0
+    )
     rows = read_csv(out / "dof.csv")
-    for col in ("working_f_number", "airy_px", "airy_mm", "combined_px", "measured_geometric_px",
-                "geometric_error_pct", "total_vs_combined_pct", "model_total_px", "total_vs_model_pct"):
+    for col in (
+        "working_f_number",
+        "airy_px",
+        "airy_mm",
+        "combined_px",
+        "measured_geometric_px",
+        "geometric_error_pct",
+        "total_vs_combined_pct",
+        "model_total_px",
+        "total_vs_model_pct",
+    ):
         assert all(r[col] == "" for r in rows), col
     assert "|measured/predicted − 1|" in capsys.readouterr().out
 
@@ -131,8 +172,12 @@ def test_without_diffraction_the_columns_stay_blank(tmp_path, capsys):
 def test_frame_diffraction_reads_the_truth_entry():
     from lenssim.dof.study import frame_diffraction
 
-    entry = {"model": "airy", "aperture": {"shape": "circle"}, "working_f_number": 8.13,
-             "channels": [{"wavelength_m": 610e-9}, {"wavelength_m": 550e-9}, {"wavelength_m": 465e-9}]}
+    entry = {
+        "model": "airy",
+        "aperture": {"shape": "circle"},
+        "working_f_number": 8.13,
+        "channels": [{"wavelength_m": 610e-9}, {"wavelength_m": 550e-9}, {"wavelength_m": 465e-9}],
+    }
     fd = frame_diffraction({"diffraction": entry})
     assert fd.working_f_number == 8.13 and fd.green_wavelength_m == 550e-9
     assert fd.model((4e-6, 4e-6)).lambda_n_m == pytest.approx((610e-9 * 8.13, 550e-9 * 8.13, 465e-9 * 8.13))

@@ -21,8 +21,22 @@ SCENE = str(ROOT / "scenes" / "dof_targets.toml")
 @pytest.fixture(scope="module")
 def study(tmp_path_factory):
     out = tmp_path_factory.mktemp("dof")
-    rc = main(["dof", SCENE, "--f-number", "2,5.6", "--focus-m", "1.0,1.4", "--spp", "100", "-o", str(out),
-               "--progress", "none"])
+    rc = main(
+        [
+            "dof",
+            SCENE,
+            "--f-number",
+            "2,5.6",
+            "--focus-m",
+            "1.0,1.4",
+            "--spp",
+            "100",
+            "-o",
+            str(out),
+            "--progress",
+            "none",
+        ]
+    )
     assert rc == 0
     return out
 
@@ -64,23 +78,44 @@ def test_measured_blur_matches_thin_lens_within_one_percent(study):
 
 def test_rerun_resumes_without_rendering(study, capsys):
     before = (study / "manifest.jsonl").read_text()
-    assert main(["dof", SCENE, "--f-number", "2,5.6", "--focus-m", "1.0,1.4", "--spp", "100", "-o", str(study),
-                 "--progress", "none", "--no-plot"]) == 0
+    assert (
+        main(
+            [
+                "dof",
+                SCENE,
+                "--f-number",
+                "2,5.6",
+                "--focus-m",
+                "1.0,1.4",
+                "--spp",
+                "100",
+                "-o",
+                str(study),
+                "--progress",
+                "none",
+                "--no-plot",
+            ]
+        )
+        == 0
+    )
     assert (study / "manifest.jsonl").read_text() == before
     # a different sweep in the same folder is refused
     assert main(["dof", SCENE, "--f-number", "4", "-o", str(study), "--progress", "none"]) == 2
     assert "another DOF sweep" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("argv,needle", [
-    (["--f-number", "2,abc"], "--f-number"),
-    (["--focus-m", "-1"], "--focus-m"),
-    (["--grid", "camera.f_numbr=2,4"], "camera.f_numbr"),
-    (["--grid", "camera.f_number"], "--grid"),
-    (["--grid", "camera.aperture_blades=0,2"], "camera.aperture_blades"),
-    ([], "nothing to sweep"),
-    (["--f-number", "2", "--spp", "0"], "--spp"),
-])
+@pytest.mark.parametrize(
+    "argv,needle",
+    [
+        (["--f-number", "2,abc"], "--f-number"),
+        (["--focus-m", "-1"], "--focus-m"),
+        (["--grid", "camera.f_numbr=2,4"], "camera.f_numbr"),
+        (["--grid", "camera.f_number"], "--grid"),
+        (["--grid", "camera.aperture_blades=0,2"], "camera.aperture_blades"),
+        ([], "nothing to sweep"),
+        (["--f-number", "2", "--spp", "0"], "--spp"),
+    ],
+)
 def test_bad_input_one_line_exit_2_no_files(argv, needle, tmp_path, capsys):
     out = tmp_path / "out"
     assert main(["dof", SCENE, "-o", str(out)] + argv) == 2

@@ -17,8 +17,14 @@ from lenssim.camera import thinlens
 from lenssim.cli import main
 from lenssim.dof import table
 
-CASES = [(0.05, 8.0, 3.0, 0.03e-3), (0.05, 1.4, 1.0, 0.0288e-3), (0.024, 2.8, 2.0, 0.02e-3),
-         (0.2, 4.0, 10.0, 0.03e-3), (0.035, 16.0, 1.5, 0.015e-3), (0.085, 1.8, 0.9, 0.03e-3)]
+CASES = [
+    (0.05, 8.0, 3.0, 0.03e-3),
+    (0.05, 1.4, 1.0, 0.0288e-3),
+    (0.024, 2.8, 2.0, 0.02e-3),
+    (0.2, 4.0, 10.0, 0.03e-3),
+    (0.035, 16.0, 1.5, 0.015e-3),
+    (0.085, 1.8, 0.9, 0.03e-3),
+]
 
 
 def roots(f, n, s, c):
@@ -66,8 +72,24 @@ def test_bad_values_raise(bad):
 
 
 def test_table_command_prints_limits(capsys):
-    assert main(["dof", "--table", "--focal-length-mm", "50", "--f-number", "8", "--focus-m", "3", "--coc-mm", "0.03",
-                 "--csv"]) == 0
+    assert (
+        main(
+            [
+                "dof",
+                "--table",
+                "--focal-length-mm",
+                "50",
+                "--f-number",
+                "8",
+                "--focus-m",
+                "3",
+                "--coc-mm",
+                "0.03",
+                "--csv",
+            ]
+        )
+        == 0
+    )
     lines = capsys.readouterr().out.strip().splitlines()
     assert lines[0].startswith("focal_length_mm,f_number,focus_m")
     vals = dict(zip(lines[0].split(","), lines[1].split(",")))
@@ -85,15 +107,18 @@ def test_table_from_scene_uses_its_lens_and_sensor(capsys):
     assert "focal length 50 mm" in out and "f/2.8" in out and f"{math.hypot(36, 22.5) / 1500:.4f} mm" in out
 
 
-@pytest.mark.parametrize("argv,flag", [
-    (["--focal-length-mm", "50", "--f-number", "2.8,x"], "--f-number"),
-    (["--focal-length-mm", "50", "--focus-m", "0.01"], "--focus-m"),
-    (["--focal-length-mm", "35,50"], "--focal-length-mm"),
-    (["--focal-length-mm", "-5"], "--focal-length-mm"),
-    (["--focal-length-mm", "50", "--coc-mm", "0"], "--coc-mm"),
-    (["--focal-length-mm", "50", "--sensor-mm", "36by24"], "--sensor-mm"),
-    ([], "--focal-length-mm"),
-])
+@pytest.mark.parametrize(
+    "argv,flag",
+    [
+        (["--focal-length-mm", "50", "--f-number", "2.8,x"], "--f-number"),
+        (["--focal-length-mm", "50", "--focus-m", "0.01"], "--focus-m"),
+        (["--focal-length-mm", "35,50"], "--focal-length-mm"),
+        (["--focal-length-mm", "-5"], "--focal-length-mm"),
+        (["--focal-length-mm", "50", "--coc-mm", "0"], "--coc-mm"),
+        (["--focal-length-mm", "50", "--sensor-mm", "36by24"], "--sensor-mm"),
+        ([], "--focal-length-mm"),
+    ],
+)
 def test_table_bad_input_is_one_line_exit_2(argv, flag, capsys):
     assert main(["dof", "--table"] + argv) == 2
     err = capsys.readouterr().err.strip()

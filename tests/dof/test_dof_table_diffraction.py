@@ -27,8 +27,10 @@ def airy_m(lam, n_working):
     return AIRY * lam * n_working
 
 
-@pytest.mark.parametrize("f,n,s,c,lam", [(0.05, 8.0, 3.0, 0.03e-3, 550e-9), (0.016, 22.0, 1.0, 0.01e-3, 465e-9),
-                                          (0.1, 2.8, 0.5, 0.0288e-3, 610e-9)])
+@pytest.mark.parametrize(
+    "f,n,s,c,lam",
+    [(0.05, 8.0, 3.0, 0.03e-3, 550e-9), (0.016, 22.0, 1.0, 0.01e-3, 465e-9), (0.1, 2.8, 0.5, 0.0288e-3, 610e-9)],
+)
 def test_row_diffraction_columns(f, n, s, c, lam):
     row = table.dof_table(f, [n], [s], c, lam)[0]
     v = 1.0 / (1.0 / f - 1.0 / s)
@@ -39,7 +41,8 @@ def test_row_diffraction_columns(f, n, s, c, lam):
     assert row.diffraction_limited_f_number == pytest.approx(n_d, rel=1e-9)
     assert row.diffraction_limited == (n_w >= n_d)
     assert table.pixel_limited_f_number(4e-6, lam) == pytest.approx(
-        brentq(lambda nn: airy_m(lam, nn) - 8e-6, 1e-3, 1e4, xtol=1e-12), rel=1e-9)
+        brentq(lambda nn: airy_m(lam, nn) - 8e-6, 1e-3, 1e4, xtol=1e-12), rel=1e-9
+    )
 
 
 def test_rows_are_marked_from_the_limit_on():
@@ -51,8 +54,10 @@ def test_rows_are_marked_from_the_limit_on():
 
 
 def test_text_table_keeps_its_lines_and_adds_the_limits(capsys):
-    assert main(["dof", "--table", "--focal-length-mm", "50", "--f-number", "2.8,22", "--focus-m", "2",
-                 "--pixel-um", "4"]) == 0
+    assert (
+        main(["dof", "--table", "--focal-length-mm", "50", "--f-number", "2.8,22", "--focus-m", "2", "--pixel-um", "4"])
+        == 0
+    )
     lines = capsys.readouterr().out.splitlines()
     assert lines[0] == "focal length 50 mm, acceptable CoC 0.0288 mm"
     assert f"diffraction-limited beyond f/{math.hypot(36, 24) / 1500e3 / (AIRY * 550e-9):.3g}" in lines[1]  # 21.5
@@ -64,8 +69,23 @@ def test_text_table_keeps_its_lines_and_adds_the_limits(capsys):
 
 
 def test_csv_columns_and_the_scene_pitch(capsys):
-    assert main(["dof", "scenes/dof_diffraction.toml", "--table", "--f-number", "4,22", "--focus-m", "1",
-                 "--wavelength-nm", "465", "--csv"]) == 0
+    assert (
+        main(
+            [
+                "dof",
+                "scenes/dof_diffraction.toml",
+                "--table",
+                "--f-number",
+                "4,22",
+                "--focus-m",
+                "1",
+                "--wavelength-nm",
+                "465",
+                "--csv",
+            ]
+        )
+        == 0
+    )
     lines = capsys.readouterr().out.strip().splitlines()
     rows = [dict(zip(lines[0].split(","), ln.split(","))) for ln in lines[1:]]
     coc = math.hypot(0.512e-3, 0.384e-3) / 1500  # 128 × 96 px of 4 µm
@@ -80,14 +100,17 @@ def test_csv_columns_and_the_scene_pitch(capsys):
     assert [r["diffraction_limited"] for r in rows] == ["yes", "yes"]  # a 0.43 µm CoC: f/0.4
 
 
-@pytest.mark.parametrize("argv,flag", [
-    (["--table", "--focal-length-mm", "50", "--wavelength-nm", "0"], "--wavelength-nm"),
-    (["--table", "--focal-length-mm", "50", "--wavelength-nm", "nan"], "--wavelength-nm"),
-    (["--table", "--focal-length-mm", "50", "--pixel-um", "-4"], "--pixel-um"),
-    (["--table", "--focal-length-mm", "50", "--pixel-um", "inf"], "--pixel-um"),
-    (["scenes/dof_diffraction.toml", "--f-number", "4", "--wavelength-nm", "550"], "--wavelength-nm"),
-    (["scenes/dof_diffraction.toml", "--f-number", "4", "--pixel-um", "4"], "--pixel-um"),
-])
+@pytest.mark.parametrize(
+    "argv,flag",
+    [
+        (["--table", "--focal-length-mm", "50", "--wavelength-nm", "0"], "--wavelength-nm"),
+        (["--table", "--focal-length-mm", "50", "--wavelength-nm", "nan"], "--wavelength-nm"),
+        (["--table", "--focal-length-mm", "50", "--pixel-um", "-4"], "--pixel-um"),
+        (["--table", "--focal-length-mm", "50", "--pixel-um", "inf"], "--pixel-um"),
+        (["scenes/dof_diffraction.toml", "--f-number", "4", "--wavelength-nm", "550"], "--wavelength-nm"),
+        (["scenes/dof_diffraction.toml", "--f-number", "4", "--pixel-um", "4"], "--pixel-um"),
+    ],
+)
 def test_bad_diffraction_flags_are_one_line_exit_2(argv, flag, capsys, tmp_path):
     out = tmp_path / "out"
     assert main(["dof"] + argv + ["-o", str(out)]) == 2
@@ -97,6 +120,7 @@ def test_bad_diffraction_flags_are_one_line_exit_2(argv, flag, capsys, tmp_path)
 
 
 # -- a lens system's rows: the paraxial thick lens ------------------------------------------------
+
 
 def lens_optics(m_p, efl=0.05, n=4.0):
     from lenssim.dof.thick import LensOptics

@@ -36,8 +36,10 @@ def test_subject_height_constant_background_as_predicted(dolly):
     f = np.array([float(r["focal_length_mm"]) for r in rows])
     m = 0.025 / (3.0 - 0.025)
     np.testing.assert_allclose(f, 1e3 * m * d / (1 + m), rtol=1e-9)  # f tied to d
-    print(f"\nsubject height spread {100 * np.abs(h / h.mean() - 1).max():.3f} %, background ratio error "
-          f"{100 * np.abs(measured / predicted - 1).max():.3f} %")
+    print(
+        f"\nsubject height spread {100 * np.abs(h / h.mean() - 1).max():.3f} %, background ratio error "
+        f"{100 * np.abs(measured / predicted - 1).max():.3f} %"
+    )
 
 
 def test_animation(dolly):
@@ -48,11 +50,14 @@ def test_animation(dolly):
     assert gif.n_frames == 5 and gif.size == (480, 270)
 
 
-@pytest.mark.parametrize("argv,needle", [
-    (["--frames", "1"], "--frames"),
-    (["--end-distance-m", "-2"], "--end-distance-m"),
-    (["--subject", "nobody"], "nobody"),
-])
+@pytest.mark.parametrize(
+    "argv,needle",
+    [
+        (["--frames", "1"], "--frames"),
+        (["--end-distance-m", "-2"], "--end-distance-m"),
+        (["--subject", "nobody"], "nobody"),
+    ],
+)
 def test_bad_input(argv, needle, tmp_path, capsys):
     assert main(["dolly", SCENE, "-o", str(tmp_path / "o")] + argv) == 2
     err = capsys.readouterr().err.strip()

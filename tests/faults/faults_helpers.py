@@ -20,9 +20,12 @@ from scene_toml import checker, pinhole, scene_toml
 TMP_PREFIX = ".lenssim-tmp-"
 PAGE = os.sysconf("SC_PAGE_SIZE") if hasattr(os, "sysconf") else 4096
 
-SCENE = "\n" + scene_toml({"spp": 1, "seed": 5}, pinhole([64, 48], [0.1, 0.2, -2], fx_px=70.0), objects=[
-    {"type": "cube", "scale": 0.4, "rotation_deg": [20, 30, 0], "material": checker(0.1, 0.8, (4.0, 4.0))}],
-    lights=[{"type": "constant", "radiance": 0.7}])
+SCENE = "\n" + scene_toml(
+    {"spp": 1, "seed": 5},
+    pinhole([64, 48], [0.1, 0.2, -2], fx_px=70.0),
+    objects=[{"type": "cube", "scale": 0.4, "rotation_deg": [20, 30, 0], "material": checker(0.1, 0.8, (4.0, 4.0))}],
+    lights=[{"type": "constant", "radiance": 0.7}],
+)
 
 SWEEP = """
 scene = "s.toml"
@@ -44,8 +47,9 @@ def write_inputs(folder: Path) -> tuple[Path, Path]:
 
 def lenssim(*args, timeout=120) -> subprocess.CompletedProcess:
     """Run ``python -m lenssim ARGS`` in a fresh process; stdout and stderr as text."""
-    return subprocess.run([sys.executable, "-m", "lenssim", *map(str, args)], capture_output=True, text=True,
-                          timeout=timeout)
+    return subprocess.run(
+        [sys.executable, "-m", "lenssim", *map(str, args)], capture_output=True, text=True, timeout=timeout
+    )
 
 
 def error_lines(stderr: str) -> list[str]:
@@ -123,8 +127,11 @@ def mounted_tmpfs(where: Path, size: str = "2m"):
     if sys.platform != "linux" or os.geteuid() != 0:
         pytest.skip("tmpfs fault tests need root on Linux (mount)")
     where.mkdir(parents=True, exist_ok=True)
-    res = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size},mode=0755", "lenssim-faults", str(where)],
-                         capture_output=True, text=True)
+    res = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", f"size={size},mode=0755", "lenssim-faults", str(where)],
+        capture_output=True,
+        text=True,
+    )
     if res.returncode != 0:
         pytest.skip(f"cannot mount a tmpfs here: {res.stderr.strip()}")
     try:

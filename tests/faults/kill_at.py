@@ -46,6 +46,7 @@ def main() -> int:
             elif a:
                 step(name, a[1] if name in ("replace", "rename") else a[0])
             return real(*a, **k)
+
         return wrapped
 
     for name in ("open", "replace", "rename", "unlink"):

@@ -37,14 +37,14 @@ def test_render_on_a_nearly_full_disk(tmp_path, inputs, capsys):
     ref = tmp_path / "ref"
     assert render(scene, ref, capsys)[0] == 0
     size = {ext: pages(ref / f"s.{ext}") for ext in ("exr", "png", "json")}
-    assert size["exr"] >= 2, size                     # so that an EXR can be cut in the middle
+    assert size["exr"] >= 2, size  # so that an EXR can be cut in the middle
     e, p, j = size["exr"], size["png"], size["json"]
     levels = [  # free pages → the file whose write fails (None: the folder's probe)
-        (0, None),                                    # nothing fits
-        (e - 1, "s.exr"),                             # the EXR is cut
-        (e, "s.png"),                                 # the EXR fits, the PNG does not
-        (e + p, "s.json"),                            # the PNG fits, the JSON does not
-        (e + p + j - 1, "s.json"),                    # the JSON is cut (same as above when it is 1 page)
+        (0, None),  # nothing fits
+        (e - 1, "s.exr"),  # the EXR is cut
+        (e, "s.png"),  # the EXR fits, the PNG does not
+        (e + p, "s.json"),  # the PNG fits, the JSON does not
+        (e + p + j - 1, "s.json"),  # the JSON is cut (same as above when it is 1 page)
     ]
     with mounted_tmpfs(tmp_path / "mnt", "1m") as fs:
         for i, (free, failing) in enumerate(levels):
@@ -85,10 +85,10 @@ def test_batch_on_a_full_disk_then_resume(tmp_path, inputs, capsys, where):
         failed = out / ("manifest.jsonl" if where == "manifest" else "f_00.exr")
         assert line == f"lenssim: error: {failed}: No space left on device"
         assert temp_files(fs.path) == []
-        assert (out / "manifest.jsonl").read_bytes() == b""            # no torn line
+        assert (out / "manifest.jsonl").read_bytes() == b""  # no torn line
         left = sorted(p.name for p in out.iterdir())
         frame_files = ["f_00.exr", "f_00.json", "f_00.png"] if where == "manifest" else []
-        assert left == sorted(["batch.json", "manifest.jsonl", *frame_files])   # complete sets only
+        assert left == sorted(["batch.json", "manifest.jsonl", *frame_files])  # complete sets only
 
         fs.free_all()
         assert main(["batch", str(sweep), "-o", str(out), "--resume", "--progress", "none", "--quiet"]) == 0
@@ -106,11 +106,12 @@ def test_batch_pool_worker_on_a_full_disk(tmp_path, inputs, capsys):
     _, sweep = inputs
     with mounted_tmpfs(tmp_path / "mnt", "1m") as fs:
         out = fs.path / "b"
-        fs.leave_free(1)                                    # batch.json fits, no frame file does
-        rc = main(["batch", str(sweep), "-o", str(out), "--workers", "2", "--chunk", "1",
-                   "--progress", "none", "--quiet"])
+        fs.leave_free(1)  # batch.json fits, no frame file does
+        rc = main(
+            ["batch", str(sweep), "-o", str(out), "--workers", "2", "--chunk", "1", "--progress", "none", "--quiet"]
+        )
         line = assert_one_line_error(rc, capsys.readouterr().err)
         assert re.fullmatch(rf"lenssim: error: {re.escape(str(out))}/f_0[012]\.exr: No space left on device", line)
         finals = sorted(p.name for p in out.iterdir() if not p.name.startswith(".lenssim-tmp-"))
-        assert finals == ["batch.json", "manifest.jsonl"]     # (a worker stopped mid-write may leave a
+        assert finals == ["batch.json", "manifest.jsonl"]  # (a worker stopped mid-write may leave a
         #                                                       temporary file: the next run removes it)

@@ -39,7 +39,7 @@ def test_set_appears_only_when_complete(tmp_path):
             with atomic.atomic_path(tmp_path / name) as tmp:
                 tmp.write_bytes(name.encode())
             seen.append((final_names(tmp_path), len(temp_names(tmp_path))))
-    assert seen == [([], 1), ([], 2), ([], 3)]          # nothing under a final name before the end
+    assert seen == [([], 1), ([], 2), ([], 3)]  # nothing under a final name before the end
     assert final_names(tmp_path) == sorted(NAMES) and temp_names(tmp_path) == []
     assert (tmp_path / "f.png").read_bytes() == b"f.png"
 
@@ -76,7 +76,7 @@ def test_failure_while_renaming_removes_the_whole_set(tmp_path, monkeypatch, fai
     with pytest.raises(OutputError) as info:
         write_set(tmp_path, b"new")
     assert str(info.value) == f"{tmp_path / NAMES[fail_rename]}: Input/output error"
-    assert final_names(tmp_path) == [] and temp_names(tmp_path) == []   # no mixed old/new set
+    assert final_names(tmp_path) == [] and temp_names(tmp_path) == []  # no mixed old/new set
 
 
 def test_the_last_file_is_the_commit_marker(tmp_path, monkeypatch):
@@ -85,10 +85,12 @@ def test_the_last_file_is_the_commit_marker(tmp_path, monkeypatch):
     write_set(tmp_path, b"old")
     events = []
     real_replace, real_unlink = os.replace, os.unlink
-    monkeypatch.setattr(os, "replace", lambda s, d: (events.append(("replace", os.path.basename(d))),
-                                                    real_replace(s, d))[1])
-    monkeypatch.setattr(os, "unlink", lambda p, *a, **k: (events.append(("unlink", os.path.basename(p))),
-                                                         real_unlink(p, *a, **k))[1])
+    monkeypatch.setattr(
+        os, "replace", lambda s, d: (events.append(("replace", os.path.basename(d))), real_replace(s, d))[1]
+    )
+    monkeypatch.setattr(
+        os, "unlink", lambda p, *a, **k: (events.append(("unlink", os.path.basename(p))), real_unlink(p, *a, **k))[1]
+    )
     write_set(tmp_path, b"new")
     assert events == [("unlink", "f.json"), ("replace", "f.exr"), ("replace", "f.png"), ("replace", "f.json")]
 
@@ -108,13 +110,16 @@ def test_a_single_write_outside_a_set_renames_at_once(tmp_path):
 
 
 def test_library_errors_with_an_os_reason_name_the_final_path(tmp_path):
-    exr = RuntimeError(f'Failed to write pixel data to image file "{tmp_path}/.lenssim-tmp-x.exr". '
-                       "No space left on device.")
+    exr = RuntimeError(
+        f'Failed to write pixel data to image file "{tmp_path}/.lenssim-tmp-x.exr". No space left on device.'
+    )
     assert str(output_error(exr, "renders/x/x.exr")) == "renders/x/x.exr: No space left on device"
-    assert output_error(RuntimeError("some bug"), "x") is None         # not an OS error: left alone
+    assert output_error(RuntimeError("some bug"), "x") is None  # not an OS error: left alone
     assert output_error(ValueError("bad value"), "x") is None
-    assert str(output_error(PermissionError(errno.EACCES, "Permission denied", "/tmp/.t"), "o/a.png")) == \
-        "o/a.png: Permission denied"
+    assert (
+        str(output_error(PermissionError(errno.EACCES, "Permission denied", "/tmp/.t"), "o/a.png"))
+        == "o/a.png: Permission denied"
+    )
     assert OutputError("x").exit_code == 1
 
 
@@ -122,7 +127,7 @@ def test_temp_names_carry_pid_and_host(tmp_path):
     with atomic.atomic_path(tmp_path / "frame.exr") as tmp:
         assert tmp.name.startswith(atomic.temp_prefix() + "frame-") and tmp.suffix == ".exr"
         assert atomic.temp_prefix() == f".lenssim-tmp-p{os.getpid()}h{atomic._host_tag()}-"
-        assert not atomic.is_stale_temp(tmp)                           # ours, and we are alive
+        assert not atomic.is_stale_temp(tmp)  # ours, and we are alive
         assert atomic.remove_stale_temps(tmp_path) == []
 
 
@@ -138,12 +143,12 @@ def test_stale_temps_only_of_writers_that_are_gone(tmp_path):
     live = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
     try:
         files = {
-            "dead": f".lenssim-tmp-p{dead_pid()}h{host}-f-abc.exr",        # a killed render here
-            "live": f".lenssim-tmp-p{live.pid}h{host}-f-abc.exr",          # a render running now
+            "dead": f".lenssim-tmp-p{dead_pid()}h{host}-f-abc.exr",  # a killed render here
+            "live": f".lenssim-tmp-p{live.pid}h{host}-f-abc.exr",  # a render running now
             "mine": f"{atomic.temp_prefix()}f-abc.png",
-            "legacy": ".lenssim-tmp-f_01-abc.exr",                         # no owner in the name
-            "foreign_new": f".lenssim-tmp-p1h{other_host}-f-abc.exr",      # another host, just now
-            "foreign_old": f".lenssim-tmp-p2h{other_host}-f-abc.exr",      # another host, 2 h ago
+            "legacy": ".lenssim-tmp-f_01-abc.exr",  # no owner in the name
+            "foreign_new": f".lenssim-tmp-p1h{other_host}-f-abc.exr",  # another host, just now
+            "foreign_old": f".lenssim-tmp-p2h{other_host}-f-abc.exr",  # another host, 2 h ago
             "not_ours": "lenssim-tmp-f.exr",
             "user_file": "notes.txt",
         }

@@ -40,8 +40,12 @@ def run_main(*args):
 def killed_at(out: Path, n: int, *args) -> subprocess.CompletedProcess:
     """Run lenssim ARGS under kill_at.py (n = 0: trace only); returns the finished process."""
     trace = out.parent / f"{out.name}.trace.json"
-    return subprocess.run([sys.executable, str(KILL_AT), str(out), str(n), str(trace), "--", *map(str, args)],
-                          capture_output=True, text=True, timeout=120)
+    return subprocess.run(
+        [sys.executable, str(KILL_AT), str(out), str(n), str(trace), "--", *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
 
 
 def trace_steps(out: Path, *args) -> list[list[str]]:
@@ -80,7 +84,7 @@ def test_render_killed_at_file_steps_over_an_older_set(tmp_path, inputs, capsys)
     steps = trace_steps(first, *args, first)
     assert_same_frame(first, new, "s")
     kinds = [s[0] for s in steps]
-    assert kinds.count("replace") == 3 and ["unlink", "s.json"] in steps, steps   # old marker removed first
+    assert kinds.count("replace") == 3 and ["unlink", "s.json"] in steps, steps  # old marker removed first
     assert steps.index(["replace", "s.json"]) == max(i for i, k in enumerate(kinds) if k == "replace")
     critical = [i + 1 for i, s in enumerate(steps) if s[0] in ("replace", "unlink")]
     others = [i + 1 for i in range(len(steps)) if i + 1 not in critical]
@@ -96,7 +100,7 @@ def test_render_killed_at_file_steps_over_an_older_set(tmp_path, inputs, capsys)
         assert frame_files(out) == ["s.exr", "s.json", "s.png"] and temp_files(out) == [], (n, steps[n - 1])
         assert_same_frame(out, new, "s")
     print("kill points (step, kind, set seen after the kill):", seen)
-    assert {s[2] for s in seen} >= {"old", "no JSON"}      # before the renames, and between them
+    assert {s[2] for s in seen} >= {"old", "no JSON"}  # before the renames, and between them
 
 
 def test_render_killed_after_random_delays(tmp_path, inputs):
@@ -109,16 +113,20 @@ def test_render_killed_after_random_delays(tmp_path, inputs):
 
     def started(out, anchor):
         """Start the render; return (process, time of the anchor: folder made or first temp image)."""
-        proc = subprocess.Popen([sys.executable, "-m", "lenssim", *map(str, args), str(out)],
-                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "lenssim", *map(str, args), str(out)],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+        )
         t0 = time.monotonic()
         while proc.poll() is None and time.monotonic() - t0 < 60:
             try:
                 names = os.listdir(out)
             except FileNotFoundError:
                 names = None
-            if names is not None and (anchor == "folder" or any(n.startswith(TMP_PREFIX) and "-probe-" not in n
-                                                                for n in names)):
+            if names is not None and (
+                anchor == "folder" or any(n.startswith(TMP_PREFIX) and "-probe-" not in n for n in names)
+            ):
                 break
             time.sleep(0.0002)
         return proc, time.monotonic()
@@ -137,8 +145,11 @@ def test_render_killed_after_random_delays(tmp_path, inputs):
         time.sleep(rng.uniform(0.0, windows[anchor]))
         proc.kill()
         rc = proc.wait(timeout=60)
-        left = sorted("<temp>" if p.name.startswith(TMP_PREFIX) else p.name for p in out.iterdir()) \
-            if out.exists() else None
+        left = (
+            sorted("<temp>" if p.name.startswith(TMP_PREFIX) else p.name for p in out.iterdir())
+            if out.exists()
+            else None
+        )
         log.append((anchor, rc, left))
         assert rc in (SIGKILLED, 0), proc.stderr.read().decode()
         if out.exists():
@@ -158,7 +169,7 @@ def assert_batch_complete(out: Path, ref: Path) -> None:
     assert frames_digests(out) == frames_digests(ref)
     lines = [json.loads(s) for s in (out / "manifest.jsonl").read_text().splitlines()]
     ok = [r["index"] for r in lines if r["status"] == "ok"]
-    assert sorted(ok) == [0, 1, 2], lines                   # each frame recorded once
+    assert sorted(ok) == [0, 1, 2], lines  # each frame recorded once
     assert temp_files(out) == []
 
 
@@ -169,7 +180,7 @@ def test_batch_killed_at_file_steps_then_resumed(tmp_path, inputs, capsys):
     args = ("batch", sweep, "--resume", "--progress", "none", "--quiet", "-o")
     steps = trace_steps(tmp_path / "trace", *args, tmp_path / "trace")
     assert_batch_complete(tmp_path / "trace", ref)
-    start = steps.index(["replace", "batch.json"]) + 2      # from the first step after batch.json
+    start = steps.index(["replace", "batch.json"]) + 2  # from the first step after batch.json
     candidates = list(range(start, len(steps) + 1))
     points = candidates if LONG else sorted(random.Random(11).sample(candidates, 3))
     seen = []
@@ -191,7 +202,7 @@ def test_resume_redoes_frames_without_a_complete_recorded_set(tmp_path, inputs, 
     run_main("batch", sweep, "-o", ref, "--progress", "none", "--quiet")
     out = tmp_path / "out"
     shutil.copytree(ref, out)
-    (out / "f_01.json").unlink()                              # images without their JSON
+    (out / "f_01.json").unlink()  # images without their JSON
     lines = (out / "manifest.jsonl").read_text().splitlines(keepends=True)
     (out / "manifest.jsonl").write_text("".join(s for s in lines if json.loads(s)["index"] != 2))
     run_main("batch", sweep, "-o", out, "--resume", "--progress", "none")
@@ -212,8 +223,11 @@ def test_a_later_render_removes_only_stale_temps(tmp_path, inputs, capsys):
     dead.wait()
     live = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
     host = atomic._host_tag()
-    names = {"dead": f"{TMP_PREFIX}p{dead.pid}h{host}-s-abc.exr", "live": f"{TMP_PREFIX}p{live.pid}h{host}-s-abc.exr",
-             "legacy": f"{TMP_PREFIX}s-abc.png"}
+    names = {
+        "dead": f"{TMP_PREFIX}p{dead.pid}h{host}-s-abc.exr",
+        "live": f"{TMP_PREFIX}p{live.pid}h{host}-s-abc.exr",
+        "legacy": f"{TMP_PREFIX}s-abc.png",
+    }
     try:
         for name in names.values():
             (out / name).write_bytes(b"partial")

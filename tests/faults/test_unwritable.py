@@ -18,13 +18,37 @@ def command_args(name, inputs, out):
         "render": ["render", scene, "-o", out],
         "batch": ["batch", sweep, "-o", out, "--progress", "none"],
         "calib": ["calib", "make", SCENES / "calib_checkerboard.toml", "--views", "2", "-o", out, "--quiet"],
-        "dof": ["dof", SCENES / "dof_targets.toml", "--f-number", "2,4", "--focus-m", "1", "-o", out,
-                "--progress", "none", "--quiet"],
+        "dof": [
+            "dof",
+            SCENES / "dof_targets.toml",
+            "--f-number",
+            "2,4",
+            "--focus-m",
+            "1",
+            "-o",
+            out,
+            "--progress",
+            "none",
+            "--quiet",
+        ],
         "dolly": ["dolly", SCENES / "dolly.toml", "--frames", "2", "-o", out, "--progress", "none", "--quiet"],
         "sensor ptc": ["sensor", "ptc", "sony_icx285al", "--levels", "50", "--size", "8x8", "-o", out],
         "sensor flat": ["sensor", "flat", "sony_icx285al", "--size", "8x8", "-o", out],
-        "sequence": ["sequence", SCENES / "sequence_pan.toml", "--fps", "10", "--duration", "0.2", "--format", "none",
-                     "-o", out, "--progress", "none", "--quiet"],
+        "sequence": [
+            "sequence",
+            SCENES / "sequence_pan.toml",
+            "--fps",
+            "10",
+            "--duration",
+            "0.2",
+            "--format",
+            "none",
+            "-o",
+            out,
+            "--progress",
+            "none",
+            "--quiet",
+        ],
     }[name]
 
 
@@ -130,15 +154,21 @@ def test_bad_input_found_while_rendering_leaves_no_folder(tmp_path, capsys):
 
 #: The folder each command writes without -o: renders/ and a name taken from its input (the scene's
 #: name, the sweep or calibration file's stem, the sensor's name) and what it makes.
-DEFAULT_OUTPUT = {"render": "renders/s", "batch": "renders/sw", "calib": "renders/calib_checkerboard",
-                  "dof": "renders/dof_targets_dof", "dolly": "renders/dolly_dolly",
-                  "sensor ptc": "renders/sony_icx285al_ptc", "sensor flat": "renders/sony_icx285al_flat",
-                  "sequence": "renders/sequence_pan_seq"}
+DEFAULT_OUTPUT = {
+    "render": "renders/s",
+    "batch": "renders/sw",
+    "calib": "renders/calib_checkerboard",
+    "dof": "renders/dof_targets_dof",
+    "dolly": "renders/dolly_dolly",
+    "sensor ptc": "renders/sony_icx285al_ptc",
+    "sensor flat": "renders/sony_icx285al_flat",
+    "sequence": "renders/sequence_pan_seq",
+}
 
 
 def without_output(argv: list) -> list[str]:
     i = argv.index("-o")
-    return [str(a) for a in argv[:i] + argv[i + 2:]]
+    return [str(a) for a in argv[:i] + argv[i + 2 :]]
 
 
 @pytest.mark.parametrize("command", COMMANDS)
@@ -153,10 +183,12 @@ def test_default_output_folder_is_named_by_the_input(tmp_path, capsys, monkeypat
     assert line.replace(f"{tmp_path.resolve()}/", "") == f"lenssim: error: {DEFAULT_OUTPUT[command]}: Not a directory"
 
 
-@pytest.mark.parametrize("command, name, folder", [("dof", "study1", "renders/study1_dof"),
-                                                   ("dolly", "zoom1", "renders/zoom1_dolly")])
-def test_default_output_folder_uses_the_validated_scene_name(tmp_path, capsys, monkeypatch, nothing_runs,
-                                                             command, name, folder):
+@pytest.mark.parametrize(
+    "command, name, folder", [("dof", "study1", "renders/study1_dof"), ("dolly", "zoom1", "renders/zoom1_dolly")]
+)
+def test_default_output_folder_uses_the_validated_scene_name(
+    tmp_path, capsys, monkeypatch, nothing_runs, command, name, folder
+):
     """The scene's name as loaded with --set (not the file's stem) names the study's folder."""
     monkeypatch.chdir(tmp_path)
     (tmp_path / "renders").write_text("not a folder\n")

@@ -25,10 +25,16 @@ REPO = Path(__file__).resolve().parents[2]
 
 SCENE = SPHERE_SCENE
 
-CALIB = scene_toml({"spp": 1}, pinhole([64, 48], [0.0, 0.0, -0.8], [0.0, 0.0, 0.0], fx_px=60.0), lights=[CONSTANT],
-                   tables={"calib": {"views": 2, "seed": 0},
-                           "calib.target": {"type": "checkerboard", "cols": 4, "rows": 3, "square_mm": 30.0},
-                           "calib.poses": {"margin_px": 2.0}})
+CALIB = scene_toml(
+    {"spp": 1},
+    pinhole([64, 48], [0.0, 0.0, -0.8], [0.0, 0.0, 0.0], fx_px=60.0),
+    lights=[CONSTANT],
+    tables={
+        "calib": {"views": 2, "seed": 0},
+        "calib.target": {"type": "checkerboard", "cols": 4, "rows": 3, "square_mm": 30.0},
+        "calib.poses": {"margin_px": 2.0},
+    },
+)
 
 SWEEP = """\
 scene = "scene.toml"

@@ -35,46 +35,105 @@ _BASE = {
     "name": "base",
     "description": "hardening base scene",
     "render": {"spp": 1, "seed": 0, "max_depth": 2},
-    "camera": {"model": "pinhole", "resolution": [32, 24], "focal_length_mm": 35.0,
-               "sensor_width_mm": 36.0, "f_number": 4.0, "position": [0.0, 0.5, -3.0],
-               "look_at": [0.0, 0.0, 0.0]},
+    "camera": {
+        "model": "pinhole",
+        "resolution": [32, 24],
+        "focal_length_mm": 35.0,
+        "sensor_width_mm": 36.0,
+        "f_number": 4.0,
+        "position": [0.0, 0.5, -3.0],
+        "look_at": [0.0, 0.0, 0.0],
+    },
     "objects": [
-        {"type": "sphere", "center": [-0.8, 0.3, 0.0], "radius": 0.3,
-         "material": {"type": "diffuse", "reflectance": {"type": "checkerboard", "color0": 0.1,
-                                                         "color1": 0.9, "scale": [4.0, 4.0]}}},
-        {"type": "cube", "position": [0.0, 0.2, 0.5], "scale": 0.2,
-         "material": {"type": "roughplastic", "diffuse_reflectance": [0.8, 0.2, 0.1], "alpha": 0.2}},
-        {"type": "rectangle", "rotation_deg": [-90.0, 0.0, 0.0], "scale": 3.0,
-         "material": {"type": "diffuse", "reflectance": {"type": "bitmap", "file": "tex.png"}}},
-        {"type": "disk", "position": [0.8, 0.4, 0.5], "rotation_deg": [0.0, 180.0, 0.0], "scale": 0.2,
-         "emitter": {"radiance": 2.0}},
-        {"type": "cylinder", "p0": [0.6, 0.0, -0.5], "p1": [0.6, 0.5, -0.5], "radius": 0.1,
-         "material": {"type": "roughconductor", "material": "Au", "alpha": 0.1}},
-        {"type": "mesh", "file": "mesh.obj", "position": [-0.2, 0.3, -0.6], "scale": 0.2,
-         "material": {"type": "dielectric", "int_ior": 1.5}},
+        {
+            "type": "sphere",
+            "center": [-0.8, 0.3, 0.0],
+            "radius": 0.3,
+            "material": {
+                "type": "diffuse",
+                "reflectance": {"type": "checkerboard", "color0": 0.1, "color1": 0.9, "scale": [4.0, 4.0]},
+            },
+        },
+        {
+            "type": "cube",
+            "position": [0.0, 0.2, 0.5],
+            "scale": 0.2,
+            "material": {"type": "roughplastic", "diffuse_reflectance": [0.8, 0.2, 0.1], "alpha": 0.2},
+        },
+        {
+            "type": "rectangle",
+            "rotation_deg": [-90.0, 0.0, 0.0],
+            "scale": 3.0,
+            "material": {"type": "diffuse", "reflectance": {"type": "bitmap", "file": "tex.png"}},
+        },
+        {
+            "type": "disk",
+            "position": [0.8, 0.4, 0.5],
+            "rotation_deg": [0.0, 180.0, 0.0],
+            "scale": 0.2,
+            "emitter": {"radiance": 2.0},
+        },
+        {
+            "type": "cylinder",
+            "p0": [0.6, 0.0, -0.5],
+            "p1": [0.6, 0.5, -0.5],
+            "radius": 0.1,
+            "material": {"type": "roughconductor", "material": "Au", "alpha": 0.1},
+        },
+        {
+            "type": "mesh",
+            "file": "mesh.obj",
+            "position": [-0.2, 0.3, -0.6],
+            "scale": 0.2,
+            "material": {"type": "dielectric", "int_ior": 1.5},
+        },
     ],
     "lights": [
         {"type": "constant", "radiance": 0.2},
         {"type": "point", "position": [1.0, 2.0, -1.0], "intensity": 5.0},
-        {"type": "spot", "position": [-1.0, 2.0, -1.0], "look_at": [0.0, 0.0, 0.0], "intensity": 5.0,
-         "cutoff_angle_deg": 30.0, "beam_width_deg": 20.0},
+        {
+            "type": "spot",
+            "position": [-1.0, 2.0, -1.0],
+            "look_at": [0.0, 0.0, 0.0],
+            "intensity": 5.0,
+            "cutoff_angle_deg": 30.0,
+            "beam_width_deg": 20.0,
+        },
         {"type": "directional", "direction": [-0.3, -1.0, 0.5], "irradiance": 1.0},
     ],
-    "lens": {"mode": "warp", "supersample": 1,
-             "distortion": {"model": "opencv", "k1": -0.05, "k2": 0.01},
-             "chromatic": {"model": "tca_poly3", "vr": 1.0005, "vb": 0.9995},
-             "vignetting": {"natural": True, "optical": {"k1": -0.1, "k2": 0.0, "k3": 0.0}}},
-    "sensor": {"name": "test", "pixel_pitch_um": 5.0, "qe_curve": "qe.csv", "full_well_e": 20000.0,
-               "gain_dn_per_e": 0.2, "read_noise_e": 3.0, "bit_depth": 12, "exposure_ms": 10.0,
-               "cfa": "RGGB", "stages": {"prnu": True}, "ptc": {"levels": 10}},
+    "lens": {
+        "mode": "warp",
+        "supersample": 1,
+        "distortion": {"model": "opencv", "k1": -0.05, "k2": 0.01},
+        "chromatic": {"model": "tca_poly3", "vr": 1.0005, "vb": 0.9995},
+        "vignetting": {"natural": True, "optical": {"k1": -0.1, "k2": 0.0, "k3": 0.0}},
+    },
+    "sensor": {
+        "name": "test",
+        "pixel_pitch_um": 5.0,
+        "qe_curve": "qe.csv",
+        "full_well_e": 20000.0,
+        "gain_dn_per_e": 0.2,
+        "read_noise_e": 3.0,
+        "bit_depth": 12,
+        "exposure_ms": 10.0,
+        "cfa": "RGGB",
+        "stages": {"prnu": True},
+        "ptc": {"levels": 10},
+    },
 }
 
 #: Extra valid tables: one per camera model, lens distortion / chromatic model.
 CAMERAS = {
     "pinhole": _BASE["camera"],
     "thinlens": dict(_BASE["camera"], model="thinlens", focus_distance_m=3.0, aperture_blades=6),
-    "orthographic": {"model": "orthographic", "resolution": [32, 24], "view_width_m": 3.0,
-                     "position": [0.0, 0.5, -3.0], "look_at": [0.0, 0.0, 0.0]},
+    "orthographic": {
+        "model": "orthographic",
+        "resolution": [32, 24],
+        "view_width_m": 3.0,
+        "position": [0.0, 0.5, -3.0],
+        "look_at": [0.0, 0.0, 0.0],
+    },
     "weak_perspective": dict(_BASE["camera"], model="weak_perspective", reference_depth_m=3.0),
 }
 DISTORTIONS = {
@@ -85,8 +144,13 @@ DISTORTIONS = {
 }
 CHROMATICS = {
     "tca_poly3": _BASE["lens"]["chromatic"],
-    "axial": {"model": "axial", "n_d": 1.5168, "V_d": 64.17, "wavelengths_nm": [610.0, 550.0, 465.0],
-              "focus_channel": "G"},
+    "axial": {
+        "model": "axial",
+        "n_d": 1.5168,
+        "V_d": 64.17,
+        "wavelengths_nm": [610.0, 550.0, 465.0],
+        "focus_channel": "G",
+    },
 }
 
 
@@ -197,14 +261,12 @@ def run_render(tmp_path: Path, capsys, monkeypatch, doc_or_text, args=(), suppor
     return rc, capsys.readouterr().err, scene, out, before, after
 
 
-def assert_refused(tmp_path, capsys, monkeypatch, doc_or_text, where: str, args=(), support=True,
-                   files=None) -> str:
+def assert_refused(tmp_path, capsys, monkeypatch, doc_or_text, where: str, args=(), support=True, files=None) -> str:
     """Run the render and check the refusal: exit 2, one stderr line starting with
     ``lenssim: error: <where>`` (``where`` is e.g. ``{scene}: camera.f_number:``; ``{scene}`` is
     replaced by the scene path, ``{work}`` by its folder), no traceback, no file written or
     changed anywhere under ``tmp_path``. Returns the line."""
-    rc, err, scene, out, before, after = run_render(tmp_path, capsys, monkeypatch, doc_or_text, args, support,
-                                                    files)
+    rc, err, scene, out, before, after = run_render(tmp_path, capsys, monkeypatch, doc_or_text, args, support, files)
     lines = [line for line in err.splitlines() if line.strip()]
     assert rc == 2, err
     assert "Traceback" not in err

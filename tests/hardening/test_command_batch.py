@@ -32,61 +32,151 @@ CASES = [
     case("binary-sweep", "batch p/binary.toml -o out", "binary.toml"),
     case("unknown-top-key", B, "sweep.toml", "axis", files={"sweep.toml": "axis = 1\n" + SWEEP}),
     case("scene-missing-key", B, "sweep.toml", "scene", files=sweep('scene = "scene.toml"\n', "")),
-    case("scene-not-found", B, "sweep.toml", "scene", "nothere.toml",
-         files=sweep('scene = "scene.toml"', 'scene = "nothere.toml"')),
+    case(
+        "scene-not-found",
+        B,
+        "sweep.toml",
+        "scene",
+        "nothere.toml",
+        files=sweep('scene = "scene.toml"', 'scene = "nothere.toml"'),
+    ),
     case("scene-invalid", B, "scene.toml", "camera.resolution", files={"scene.toml": "[camera]\nresolution = 3\n"}),
     case("name-not-a-string", B, "sweep.toml", "name", files=sweep('name = "f_{index:03d}"', "name = 3")),
-    case("name-unknown-field", B, "sweep.toml", "name", "{focus}",
-         files=sweep('name = "f_{index:03d}"', 'name = "f_{focus}"')),
+    case(
+        "name-unknown-field",
+        B,
+        "sweep.toml",
+        "name",
+        "{focus}",
+        files=sweep('name = "f_{index:03d}"', 'name = "f_{focus}"'),
+    ),
     case("name-bad-template", B, "sweep.toml", "name", files=sweep('name = "f_{index:03d}"', 'name = "f_{index"')),
-    case("name-same-for-all", B, "sweep.toml", "name", "both named",
-         files=sweep('name = "f_{index:03d}"', 'name = "f"')),
+    case(
+        "name-same-for-all", B, "sweep.toml", "name", "both named", files=sweep('name = "f_{index:03d}"', 'name = "f"')
+    ),
     case("name-leaves-folder", B, "sweep.toml", "name", files=sweep('name = "f_{index:03d}"', 'name = "../f_{index}"')),
     case("seeds-bad", B, "sweep.toml", "seeds", files={"sweep.toml": 'seeds = "random"\n' + SWEEP}),
-    case("set-not-a-table", B, "sweep.toml", "set",
-         files=sweep('[set]\n"render.spp" = 1', 'set = 3')),
+    case("set-not-a-table", B, "sweep.toml", "set", files=sweep('[set]\n"render.spp" = 1', "set = 3")),
     case("set-bad-value", B, "sweep.toml", "set.render.spp", files=sweep('"render.spp" = 1', '"render.spp" = "many"')),
     case("set-out-of-range", B, "sweep.toml", "set.render.spp", files=sweep('"render.spp" = 1', '"render.spp" = 0')),
     case("set-unknown-key", B, "sweep.toml", "set.camra", files=sweep('"render.spp" = 1', '"camra.x" = 1')),
-    case("set-free-form-bad", B, "sweep.toml", "set.lens.distortion.k1",
-         files=sweep('"render.spp" = 1', '"lens.distortion.k1" = "abc"')),
-    case("set-cross-field", B, "sweep.toml", "set.camera.fy_px",
-         files=sweep('"render.spp" = 1', '"camera.fy_px" = 30.0')),
-    case("axes-not-tables", B, "sweep.toml: axes:", "[[axes]]",
-         files={"sweep.toml": "axes = 3\n" + replaced(SWEEP, GRID, "")}),
+    case(
+        "set-free-form-bad",
+        B,
+        "sweep.toml",
+        "set.lens.distortion.k1",
+        files=sweep('"render.spp" = 1', '"lens.distortion.k1" = "abc"'),
+    ),
+    case(
+        "set-cross-field", B, "sweep.toml", "set.camera.fy_px", files=sweep('"render.spp" = 1', '"camera.fy_px" = 30.0')
+    ),
+    case(
+        "axes-not-tables",
+        B,
+        "sweep.toml: axes:",
+        "[[axes]]",
+        files={"sweep.toml": "axes = 3\n" + replaced(SWEEP, GRID, "")},
+    ),
     case("axis-kind-bad", B, "sweep.toml", "axes.0.kind", files=axes('[[axes]]\nkind = "cube"\n')),
-    case("axis-unknown-key", B, "sweep.toml", "axes.0.count",
-         files=axes(GRID.replace('kind = "grid"', 'kind = "grid"\ncount = 3'))),
+    case(
+        "axis-unknown-key",
+        B,
+        "sweep.toml",
+        "axes.0.count",
+        files=axes(GRID.replace('kind = "grid"', 'kind = "grid"\ncount = 3')),
+    ),
     case("axis-no-values", B, "sweep.toml", "axes.0.values", files=axes('[[axes]]\nkind = "grid"\n')),
-    case("grid-values-not-a-list", B, "sweep.toml", "axes.0.values.camera.f_number",
-         files=axes('[[axes]]\nkind = "grid"\n[axes.values]\n"camera.f_number" = 2.8\n')),
-    case("grid-values-empty", B, "sweep.toml", "axes.0.values.camera.f_number",
-         files=axes('[[axes]]\nkind = "grid"\n[axes.values]\n"camera.f_number" = []\n')),
-    case("zip-lengths-differ", B, "sweep.toml", "axes.0.values", "same length",
-         files=axes('[[axes]]\nkind = "zip"\n[axes.values]\n"camera.f_number" = [2.8, 4.0]\n'
-                    '"render.spp" = [1]\n')),
-    case("random-count-zero", B, "sweep.toml", "axes.0.count",
-         files=axes('[[axes]]\nkind = "random"\ncount = 0\nseed = 1\n[axes.values]\n'
-                    '"camera.f_number" = { dist = "uniform", low = 2.0, high = 4.0 }\n')),
-    case("random-seed-negative", B, "sweep.toml", "axes.0.seed",
-         files=axes('[[axes]]\nkind = "random"\ncount = 2\nseed = -1\n[axes.values]\n'
-                    '"camera.f_number" = { dist = "uniform", low = 2.0, high = 4.0 }\n')),
-    case("random-dist-bad", B, "sweep.toml", "axes.0.values.camera.f_number.dist",
-         files=axes('[[axes]]\nkind = "random"\ncount = 2\nseed = 1\n[axes.values]\n'
-                    '"camera.f_number" = { dist = "poisson", low = 2.0, high = 4.0 }\n')),
-    case("random-uniform-high-below-low", B, "sweep.toml", "axes.0.values.camera.f_number.high",
-         files=axes('[[axes]]\nkind = "random"\ncount = 2\nseed = 1\n[axes.values]\n'
-                    '"camera.f_number" = { dist = "uniform", low = 4.0, high = 2.0 }\n')),
-    case("random-normal-std-negative", B, "sweep.toml", "axes.0.values.camera.f_number.std",
-         files=axes('[[axes]]\nkind = "random"\ncount = 2\nseed = 1\n[axes.values]\n'
-                    '"camera.f_number" = { dist = "normal", mean = 4.0, std = -1.0 }\n')),
-    case("random-choice-empty", B, "sweep.toml", "axes.0.values.render.spp.values",
-         files=axes('[[axes]]\nkind = "random"\ncount = 2\nseed = 1\n[axes.values]\n'
-                    '"render.spp" = { dist = "choice", values = [] }\n')),
-    case("axis-key-unknown", B, "sweep.toml", "axes", "camera.f_numbr",
-         files=axes('[[axes]]\nkind = "grid"\n[axes.values]\n"camera.f_numbr" = [2.8, 4.0]\n')),
-    case("axis-key-twice", B, "sweep.toml", "axes.1.values.camera.position",
-         files=axes(GRID + GRID)),
+    case(
+        "grid-values-not-a-list",
+        B,
+        "sweep.toml",
+        "axes.0.values.camera.f_number",
+        files=axes('[[axes]]\nkind = "grid"\n[axes.values]\n"camera.f_number" = 2.8\n'),
+    ),
+    case(
+        "grid-values-empty",
+        B,
+        "sweep.toml",
+        "axes.0.values.camera.f_number",
+        files=axes('[[axes]]\nkind = "grid"\n[axes.values]\n"camera.f_number" = []\n'),
+    ),
+    case(
+        "zip-lengths-differ",
+        B,
+        "sweep.toml",
+        "axes.0.values",
+        "same length",
+        files=axes('[[axes]]\nkind = "zip"\n[axes.values]\n"camera.f_number" = [2.8, 4.0]\n"render.spp" = [1]\n'),
+    ),
+    case(
+        "random-count-zero",
+        B,
+        "sweep.toml",
+        "axes.0.count",
+        files=axes(
+            '[[axes]]\nkind = "random"\ncount = 0\nseed = 1\n[axes.values]\n'
+            '"camera.f_number" = { dist = "uniform", low = 2.0, high = 4.0 }\n'
+        ),
+    ),
+    case(
+        "random-seed-negative",
+        B,
+        "sweep.toml",
+        "axes.0.seed",
+        files=axes(
+            '[[axes]]\nkind = "random"\ncount = 2\nseed = -1\n[axes.values]\n'
+            '"camera.f_number" = { dist = "uniform", low = 2.0, high = 4.0 }\n'
+        ),
+    ),
+    case(
+        "random-dist-bad",
+        B,
+        "sweep.toml",
+        "axes.0.values.camera.f_number.dist",
+        files=axes(
+            '[[axes]]\nkind = "random"\ncount = 2\nseed = 1\n[axes.values]\n'
+            '"camera.f_number" = { dist = "poisson", low = 2.0, high = 4.0 }\n'
+        ),
+    ),
+    case(
+        "random-uniform-high-below-low",
+        B,
+        "sweep.toml",
+        "axes.0.values.camera.f_number.high",
+        files=axes(
+            '[[axes]]\nkind = "random"\ncount = 2\nseed = 1\n[axes.values]\n'
+            '"camera.f_number" = { dist = "uniform", low = 4.0, high = 2.0 }\n'
+        ),
+    ),
+    case(
+        "random-normal-std-negative",
+        B,
+        "sweep.toml",
+        "axes.0.values.camera.f_number.std",
+        files=axes(
+            '[[axes]]\nkind = "random"\ncount = 2\nseed = 1\n[axes.values]\n'
+            '"camera.f_number" = { dist = "normal", mean = 4.0, std = -1.0 }\n'
+        ),
+    ),
+    case(
+        "random-choice-empty",
+        B,
+        "sweep.toml",
+        "axes.0.values.render.spp.values",
+        files=axes(
+            '[[axes]]\nkind = "random"\ncount = 2\nseed = 1\n[axes.values]\n'
+            '"render.spp" = { dist = "choice", values = [] }\n'
+        ),
+    ),
+    case(
+        "axis-key-unknown",
+        B,
+        "sweep.toml",
+        "axes",
+        "camera.f_numbr",
+        files=axes('[[axes]]\nkind = "grid"\n[axes.values]\n"camera.f_numbr" = [2.8, 4.0]\n'),
+    ),
+    case("axis-key-twice", B, "sweep.toml", "axes.1.values.camera.position", files=axes(GRID + GRID)),
     # flags
     case("workers-zero", B + " --workers 0", "--workers"),
     case("workers-negative", B + " --workers -1", "--workers"),
@@ -101,8 +191,9 @@ CASES = [
     case("old-log-interval-flag", B + " --log-interval 5", "unrecognized arguments: --log-interval 5"),
     case("progress-choice", B + " --progress loud", "--progress"),
     case("resume-with-dry-run", B + " --resume --dry-run", "--resume", "--dry-run"),
-    case("resume-changed-sweep", "batch p/sweep.toml -o p/out --resume", "sweep.toml", "changed",
-         files=existing_batch()),
+    case(
+        "resume-changed-sweep", "batch p/sweep.toml -o p/out --resume", "sweep.toml", "changed", files=existing_batch()
+    ),
     case("existing-batch-without-resume", "batch p/sweep.toml -o p/out", "out", "--resume", files=existing_batch()),
     case("set-without-equals", B + " --set render.spp", "--set", "render.spp"),
     case("set-unknown-key", B + " --set camera.f_numbr=2", "--set", "camera.f_numbr"),

@@ -37,16 +37,23 @@ CASES = [
     case("seed-negative", C, "cal.toml", "calib.seed", files=cal("seed = 0", "seed = -1")),
     case("exr-not-bool", C, "cal.toml", "calib.exr", files=cal("seed = 0", 'seed = 0\nexr = "yes"')),
     case("unknown-calib-key", C, "cal.toml", "calib.viewz", files=cal("views = 2", "viewz = 2")),
-    case("calib-not-a-table", C, "cal.toml", "calib",
-         files={"cal.toml": CALIB.split("[calib]")[0].replace("[render]", 'calib = 3\n[render]')}),
+    case(
+        "calib-not-a-table",
+        C,
+        "cal.toml",
+        "calib",
+        files={"cal.toml": CALIB.split("[calib]")[0].replace("[render]", "calib = 3\n[render]")},
+    ),
     # [calib.target]
     case("target-type", C, "cal.toml", "calib.target.type", files=cal('"checkerboard"', '"hexagons"')),
     case("target-cols-string", C, "cal.toml", "calib.target.cols", files=cal("cols = 4", 'cols = "four"')),
     case("target-rows-one", C, "cal.toml", "calib.target.rows", files=cal("rows = 3", "rows = 1")),
-    case("target-square-zero", C, "cal.toml", "calib.target.square_mm",
-         files=cal("square_mm = 30.0", "square_mm = 0.0")),
-    case("target-square-nan", C, "cal.toml", "calib.target.square_mm",
-         files=cal("square_mm = 30.0", "square_mm = nan")),
+    case(
+        "target-square-zero", C, "cal.toml", "calib.target.square_mm", files=cal("square_mm = 30.0", "square_mm = 0.0")
+    ),
+    case(
+        "target-square-nan", C, "cal.toml", "calib.target.square_mm", files=cal("square_mm = 30.0", "square_mm = nan")
+    ),
     case("target-border-zero", C, "cal.toml", "calib.target.border", files=target("border = 0")),
     case("target-black-above-white", C, "cal.toml", "calib.target.black", files=target("black = 0.9\nwhite = 0.5")),
     case("target-white-above-one", C, "cal.toml", "calib.target.white", files=target("white = 2.0")),
@@ -55,39 +62,83 @@ CASES = [
     case("target-wave-period-zero", C, "cal.toml", "calib.target.wave_period_mm", files=target("wave_period_mm = 0")),
     case("target-subdiv-zero", C, "cal.toml", "calib.target.subdiv", files=target("subdiv = 0")),
     case("target-unknown-key", C, "cal.toml", "calib.target.colour", files=target("colour = 1")),
-    case("target-radius-too-big", C, "cal.toml", "calib.target.radius_mm",
-         files=cal('type = "checkerboard"', 'type = "circles"\nradius_mm = 20.0')),
-    case("charuco-dictionary", C, "cal.toml", "calib.target.dictionary",
-         files=cal('type = "checkerboard"', 'type = "charuco"\ndictionary = "DICT_9X9_50"')),
-    case("charuco-bits-per-square", C, "cal.toml", "calib.target.bits_per_square",
-         files=cal('type = "checkerboard"', 'type = "charuco"\nbits_per_square = 5')),
-    case("charuco-too-many-markers", C, "cal.toml", "calib.target.cols",
-         files=cal('type = "checkerboard"\ncols = 4\nrows = 3', 'type = "charuco"\ncols = 20\nrows = 20')),
-    case("charuco-too-small", C, "cal.toml", "calib.target.cols",
-         files=cal('type = "checkerboard"\ncols = 4\nrows = 3', 'type = "charuco"\ncols = 2\nrows = 3')),
+    case(
+        "target-radius-too-big",
+        C,
+        "cal.toml",
+        "calib.target.radius_mm",
+        files=cal('type = "checkerboard"', 'type = "circles"\nradius_mm = 20.0'),
+    ),
+    case(
+        "charuco-dictionary",
+        C,
+        "cal.toml",
+        "calib.target.dictionary",
+        files=cal('type = "checkerboard"', 'type = "charuco"\ndictionary = "DICT_9X9_50"'),
+    ),
+    case(
+        "charuco-bits-per-square",
+        C,
+        "cal.toml",
+        "calib.target.bits_per_square",
+        files=cal('type = "checkerboard"', 'type = "charuco"\nbits_per_square = 5'),
+    ),
+    case(
+        "charuco-too-many-markers",
+        C,
+        "cal.toml",
+        "calib.target.cols",
+        files=cal('type = "checkerboard"\ncols = 4\nrows = 3', 'type = "charuco"\ncols = 20\nrows = 20'),
+    ),
+    case(
+        "charuco-too-small",
+        C,
+        "cal.toml",
+        "calib.target.cols",
+        files=cal('type = "checkerboard"\ncols = 4\nrows = 3', 'type = "charuco"\ncols = 2\nrows = 3'),
+    ),
     # [calib.poses]
     case("poses-tilt-90", C, "cal.toml", "calib.poses.max_tilt_deg", files=poses("max_tilt_deg = 90.0")),
     case("poses-roll-negative", C, "cal.toml", "calib.poses.max_roll_deg", files=poses("max_roll_deg = -1.0")),
     case("poses-distance-three", C, "cal.toml", "calib.poses.distance_m", files=poses("distance_m = [1, 2, 3]")),
     case("poses-distance-reversed", C, "cal.toml", "calib.poses.distance_m", files=poses("distance_m = [2.0, 1.0]")),
-    case("poses-distance-no-fit", C, "cal.toml", "calib.poses.distance_m", "no pose",
-         files=poses("distance_m = [0.01, 0.02]")),
-    case("poses-margin-negative", C, "cal.toml", "calib.poses.margin_px",
-         files=cal("margin_px = 2.0", "margin_px = -2.0")),
-    case("poses-partial-above-one", C, "cal.toml", "calib.poses.partial_fraction",
-         files=poses("partial_fraction = 1.5")),
+    case(
+        "poses-distance-no-fit",
+        C,
+        "cal.toml",
+        "calib.poses.distance_m",
+        "no pose",
+        files=poses("distance_m = [0.01, 0.02]"),
+    ),
+    case(
+        "poses-margin-negative",
+        C,
+        "cal.toml",
+        "calib.poses.margin_px",
+        files=cal("margin_px = 2.0", "margin_px = -2.0"),
+    ),
+    case(
+        "poses-partial-above-one", C, "cal.toml", "calib.poses.partial_fraction", files=poses("partial_fraction = 1.5")
+    ),
     case("poses-coverage-zero", C, "cal.toml", "calib.poses.coverage_cells[0]", files=poses("coverage_cells = [0, 4]")),
     case("poses-unknown-key", C, "cal.toml", "calib.poses.tilt", files=poses("tilt = 3")),
     # [[calib.rig]]
     case("rig-position-wrong-length", C, "cal.toml", "calib.rig[0].position_m", files=rig("position_m = [0.1, 0.0]")),
-    case("rig-position-strings", C, "cal.toml", "calib.rig[0].position_m[0]",
-         files=rig('position_m = ["a", "b", "c"]')),
+    case(
+        "rig-position-strings", C, "cal.toml", "calib.rig[0].position_m[0]", files=rig('position_m = ["a", "b", "c"]')
+    ),
     case("rig-rotation-string", C, "cal.toml", "calib.rig[0].rotation_deg", files=rig('rotation_deg = "5"')),
     case("rig-unknown-key", C, "cal.toml", "calib.rig[0].pos", files=rig("pos = [0, 0, 0]")),
-    case("rig-set-bad-value", C, "cal.toml", "calib.rig[0].set.camera.fx_px",
-         files=rig('set = { "camera.fx_px" = -5.0 }')),
-    case("rig-set-unknown-key", C, "cal.toml", "calib.rig[0].set.camera.fxx",
-         files=rig('set = { "camera.fxx" = 5.0 }')),
+    case(
+        "rig-set-bad-value",
+        C,
+        "cal.toml",
+        "calib.rig[0].set.camera.fx_px",
+        files=rig('set = { "camera.fx_px" = -5.0 }'),
+    ),
+    case(
+        "rig-set-unknown-key", C, "cal.toml", "calib.rig[0].set.camera.fxx", files=rig('set = { "camera.fxx" = 5.0 }')
+    ),
     case("rig-not-tables", C, "cal.toml", "calib.rig", files=cal("seed = 0", "seed = 0\nrig = 3")),
     # flags
     case("flag-views-not-int", C + " --views ten", "--views"),
@@ -113,8 +164,14 @@ CASES = [
     case("flag-dist-model-on-make", C + " --dist-model k3", "unrecognized arguments: --dist-model"),
     case("extra-argument", "calib make p/cal.toml extra", "extra"),
     case("missing-file", "calib make p/none.toml -o out", "none.toml", "not found"),
-    case("file-stem-names-no-folder", ["calib", "make", "p/bad name.toml"], "bad name.toml", "stem", "-o DIR",
-         files={"bad name.toml": CALIB}),
+    case(
+        "file-stem-names-no-folder",
+        ["calib", "make", "p/bad name.toml"],
+        "bad name.toml",
+        "stem",
+        "-o DIR",
+        files={"bad name.toml": CALIB},
+    ),
     # the spellings before the flags had units and calib had sub-commands: unknown now
     case("old-grid-flag", C + " --grid 9,6", "unrecognized arguments: --grid"),
     case("old-max-tilt-flag", C + " --max-tilt 30", "unrecognized arguments: --max-tilt"),
@@ -131,13 +188,36 @@ CASES = [
     case("verify-missing-folder", "calib verify p/nodir", "nodir"),
     case("verify-no-dataset", "calib verify p", "dataset.json"),
     case("verify-not-json", "calib verify p/ds", "dataset.json", "JSON", files={"ds/dataset.json": "{nope"}),
-    case("verify-foreign-json", "calib verify p/ds", "dataset.json", "format",
-         files={"ds/dataset.json": json.dumps({"cameras": []})}),
-    case("verify-image-outside", "calib verify p/ds", "dataset.json", "cameras[0].views[0].image",
-         files={"ds/dataset.json": json.dumps({
-             "format": "lenssim-calib-dataset/1", "target": {},
-             "cameras": [{"index": 0, "K": [], "image_size": [4, 4], "distortion": {},
-                          "views": [{"image": "../../cal.toml"}]}]})}),
+    case(
+        "verify-foreign-json",
+        "calib verify p/ds",
+        "dataset.json",
+        "format",
+        files={"ds/dataset.json": json.dumps({"cameras": []})},
+    ),
+    case(
+        "verify-image-outside",
+        "calib verify p/ds",
+        "dataset.json",
+        "cameras[0].views[0].image",
+        files={
+            "ds/dataset.json": json.dumps(
+                {
+                    "format": "lenssim-calib-dataset/1",
+                    "target": {},
+                    "cameras": [
+                        {
+                            "index": 0,
+                            "K": [],
+                            "image_size": [4, 4],
+                            "distortion": {},
+                            "views": [{"image": "../../cal.toml"}],
+                        }
+                    ],
+                }
+            )
+        },
+    ),
     case("verify-dataset-flag", "calib verify p --views 3", "unrecognized arguments: --views"),
     case("verify-output-flag", "calib verify p -o out", "unrecognized arguments: -o"),
 ]

@@ -27,8 +27,7 @@ DOF_CASES = [
     case("grid-empty-key", D + " --grid =0,5", "--grid"),
     case("grid-empty-value", D + " --grid camera.aperture_blades=0,,5", "--grid"),
     case("grid-value-twice", D + " --grid camera.aperture_blades=0,5,5", "--grid", "twice"),
-    case("grid-key-twice", D + " --grid camera.aperture_blades=0,5 --grid camera.aperture_blades=6",
-         "--grid", "twice"),
+    case("grid-key-twice", D + " --grid camera.aperture_blades=0,5 --grid camera.aperture_blades=6", "--grid", "twice"),
     case("grid-unknown-key", D + " --grid camera.f_numbr=1,2", "--grid", "camera.f_numbr"),
     case("grid-and-flag-same-key", D + " --grid camera.f_number=4,8", "--f-number", "--grid"),
     case("grid-bad-value", D + " --grid camera.aperture_blades=1", "camera.aperture_blades"),
@@ -47,17 +46,30 @@ DOF_CASES = [
     case("set-bad-toml", D + " --set camera.position=[0,0", "--set", "camera.position"),
     case("table-flag-without-table", D + " --sensor-mm 36x24", "--sensor-mm", "--table"),
     case("not-a-thin-lens", "dof p/scene.toml -o out --no-plot --f-number 2.8", "scene.toml", "camera.model"),
-    case("no-edge-targets", "dof p/thin.toml -o out --no-plot --f-number 2.8", "thin.toml", "objects",
-         files={"thin.toml": replaced(SCENE, 'model = "pinhole"',
-                                      'model = "thinlens"\nf_number = 2.0\nfocus_distance_m = 2.0')}),
+    case(
+        "no-edge-targets",
+        "dof p/thin.toml -o out --no-plot --f-number 2.8",
+        "thin.toml",
+        "objects",
+        files={
+            "thin.toml": replaced(
+                SCENE, 'model = "pinhole"', 'model = "thinlens"\nf_number = 2.0\nfocus_distance_m = 2.0'
+            )
+        },
+    ),
     case("table-no-focal-length", "dof --table", "--focal-length-mm"),
     case("table-sensor-size", "dof --table --focal-length-mm 50 --sensor-mm 36", "--sensor-mm"),
     case("table-sensor-size-zero", "dof --table --focal-length-mm 50 --sensor-mm 0x24", "--sensor-mm"),
     case("table-focus-inside-focal-length", "dof --table --focal-length-mm 50 --focus-m 0.01", "--focus-m"),
     case("table-f-number-twice", "dof --table --focal-length-mm 50 --f-number 4,4", "--f-number", "twice"),
     case("table-focal-length-negative", "dof --table --focal-length-mm -50", "--focal-length-mm"),
-    case("table-two-focal-lengths", "dof --table --focal-length-mm 35,50", "--focal-length-mm", "--table",
-         "one focal length"),
+    case(
+        "table-two-focal-lengths",
+        "dof --table --focal-length-mm 35,50",
+        "--focal-length-mm",
+        "--table",
+        "one focal length",
+    ),
     case("table-focal-length-not-a-number", "dof --table --focal-length-mm 5O", "--focal-length-mm", "5O"),
 ]
 
@@ -82,10 +94,17 @@ DOLLY_CASES = [
     case("set-without-equals", Y + " --set render.spp", "--set", "render.spp"),
     case("set-unknown-key", Y + " --set camera.f_numbr=2", "--set", "camera.f_numbr"),
     case("set-bad-type", Y + " --set render.spp=many", "--set", "render.spp"),
-    case("orthographic-camera", Y, "dolly.toml", "camera.model",
-         files={"dolly.toml": DOLLY.replace('model = "thinlens"', 'model = "orthographic"\nview_width_m = 2.0')
-                if 'model = "thinlens"' in DOLLY else DOLLY.replace('model = "pinhole"',
-                                                                   'model = "orthographic"\nview_width_m = 2.0')}),
+    case(
+        "orthographic-camera",
+        Y,
+        "dolly.toml",
+        "camera.model",
+        files={
+            "dolly.toml": DOLLY.replace('model = "thinlens"', 'model = "orthographic"\nview_width_m = 2.0')
+            if 'model = "thinlens"' in DOLLY
+            else DOLLY.replace('model = "pinhole"', 'model = "orthographic"\nview_width_m = 2.0')
+        },
+    ),
 ]
 
 

@@ -47,33 +47,109 @@ SET_EXAMPLES = max(LONG_RUN // 5, 150)
 #: Seconds one example may take before it counts as a hang (a file must not make lenssim spin).
 EXAMPLE_TIMEOUT_S = 60
 
-FUZZ = dict(derandomize=not LONG_RUN, database=None, deadline=None, print_blob=True,
-            suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
-                                   HealthCheck.function_scoped_fixture])
+FUZZ = dict(
+    derandomize=not LONG_RUN,
+    database=None,
+    deadline=None,
+    print_blob=True,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large, HealthCheck.function_scoped_fixture],
+)
 
 SCENE_FILES = sorted((h.REPO / "scenes").glob("*.toml"))
 SWEEP_FILES = sorted((h.REPO / "sweeps").glob("*.toml"))
 
 # -- values -----------------------------------------------------------------------------------
-EXTREMES = [0, -1, 1, 2, 3, -0.0, 0.5, 1e-300, 5e-324, -1e-300, 1e300, -1e300, 1.7976931348623157e308,
-            float("nan"), float("inf"), float("-inf"), 2**31, 2**31 - 1, -(2**31), 2**63 - 1, -(2**63), 65536,
-            1 << 20, 1e6, 1e9, 1e12]
+EXTREMES = [
+    0,
+    -1,
+    1,
+    2,
+    3,
+    -0.0,
+    0.5,
+    1e-300,
+    5e-324,
+    -1e-300,
+    1e300,
+    -1e300,
+    1.7976931348623157e308,
+    float("nan"),
+    float("inf"),
+    float("-inf"),
+    2**31,
+    2**31 - 1,
+    -(2**31),
+    2**63 - 1,
+    -(2**63),
+    65536,
+    1 << 20,
+    1e6,
+    1e9,
+    1e12,
+]
 INT64 = st.integers(min_value=-(2**63), max_value=2**63 - 1)
-NON_ASCII = st.text(alphabet=st.characters(min_codepoint=0x80, max_codepoint=0x2FFFF, codec="utf-8"), min_size=1,
-                    max_size=12)
+NON_ASCII = st.text(
+    alphabet=st.characters(min_codepoint=0x80, max_codepoint=0x2FFFF, codec="utf-8"), min_size=1, max_size=12
+)
 LONG_TEXT = st.integers(min_value=200, max_value=5000).map(lambda n: "x" * n)
-NAMES = st.sampled_from(["pinhole", "thinlens", "orthographic", "weak_perspective", "sphere", "mesh",
-                         "rectangle", "cube", "disk", "cylinder", "constant", "envmap", "point", "spot",
-                         "directional", "diffuse", "bitmap", "checkerboard", "opencv", "fisheye", "poly3",
-                         "ptlens", "tca_poly3", "axial", "warp", "rays", "RGGB", "none", "exr", "png", "zip",
-                         "auto", "path", "Au", "meshes/torus.ply", "xml/cornell.xml", "tex.png", "qe.csv",
-                         "sony_icx285al", "../scenes/checkerboard.toml", "", " ", "..", "/", "nan"])
+NAMES = st.sampled_from(
+    [
+        "pinhole",
+        "thinlens",
+        "orthographic",
+        "weak_perspective",
+        "sphere",
+        "mesh",
+        "rectangle",
+        "cube",
+        "disk",
+        "cylinder",
+        "constant",
+        "envmap",
+        "point",
+        "spot",
+        "directional",
+        "diffuse",
+        "bitmap",
+        "checkerboard",
+        "opencv",
+        "fisheye",
+        "poly3",
+        "ptlens",
+        "tca_poly3",
+        "axial",
+        "warp",
+        "rays",
+        "RGGB",
+        "none",
+        "exr",
+        "png",
+        "zip",
+        "auto",
+        "path",
+        "Au",
+        "meshes/torus.ply",
+        "xml/cornell.xml",
+        "tex.png",
+        "qe.csv",
+        "sony_icx285al",
+        "../scenes/checkerboard.toml",
+        "",
+        " ",
+        "..",
+        "/",
+        "nan",
+    ]
+)
 TEXT = st.one_of(st.text(max_size=16), NON_ASCII, LONG_TEXT, NAMES)
-SCALARS = st.one_of(st.sampled_from(EXTREMES), INT64, st.floats(allow_nan=True, allow_infinity=True),
-                    st.booleans(), TEXT)
-VALUES = st.recursive(SCALARS, lambda inner: st.one_of(st.lists(inner, max_size=5),
-                                                       st.dictionaries(st.text(max_size=8), inner, max_size=3)),
-                      max_leaves=8)
+SCALARS = st.one_of(
+    st.sampled_from(EXTREMES), INT64, st.floats(allow_nan=True, allow_infinity=True), st.booleans(), TEXT
+)
+VALUES = st.recursive(
+    SCALARS,
+    lambda inner: st.one_of(st.lists(inner, max_size=5), st.dictionaries(st.text(max_size=8), inner, max_size=3)),
+    max_leaves=8,
+)
 KEYS = st.one_of(st.text(max_size=12), NON_ASCII, NAMES, st.sampled_from(["type", "file", "model", "k1", "scale"]))
 
 
@@ -112,8 +188,11 @@ def mutated(draw, doc, n_max=3):
         path = draw(st.sampled_from(list(all_paths(doc))))
         node = get(doc, path)
         parent, last = (get(doc, path[:-1]), path[-1]) if path else (None, None)
-        op = draw(st.sampled_from(["drop", "duplicate", "retype", "extreme", "related", "string", "resize",
-                                   "nest", "add_key"]))
+        op = draw(
+            st.sampled_from(
+                ["drop", "duplicate", "retype", "extreme", "related", "string", "resize", "nest", "add_key"]
+            )
+        )
         if op == "drop" and parent is not None:
             del parent[last]
         elif op == "duplicate" and parent is not None:
@@ -129,9 +208,17 @@ def mutated(draw, doc, n_max=3):
             else:
                 node.append(copy.deepcopy(node[-1]) if node and draw(st.booleans()) else draw(SCALARS))
         elif parent is not None:
-            new = {"retype": VALUES, "extreme": st.sampled_from(EXTREMES), "related": numbers_like(node),
-                   "string": TEXT, "nest": st.sampled_from([{"value": node}, [node], [[node]], {}, []]),
-                   "resize": SCALARS, "add_key": VALUES, "drop": VALUES, "duplicate": VALUES}[op]
+            new = {
+                "retype": VALUES,
+                "extreme": st.sampled_from(EXTREMES),
+                "related": numbers_like(node),
+                "string": TEXT,
+                "nest": st.sampled_from([{"value": node}, [node], [[node]], {}, []]),
+                "resize": SCALARS,
+                "add_key": VALUES,
+                "drop": VALUES,
+                "duplicate": VALUES,
+            }[op]
             parent[last] = draw(new)
     return doc
 
@@ -159,8 +246,10 @@ SWEEP_DOCS = [tomllib.loads(p.read_text(encoding="utf-8")) for p in SWEEP_FILES]
 @contextlib.contextmanager
 def time_limit(seconds):
     """Fail an example that runs longer than ``seconds`` (a hang is a finding too)."""
+
     def alarm(signum, frame):
         raise TimeoutError(f"example ran longer than {seconds} s")
+
     old = signal.signal(signal.SIGALRM, alarm)
     signal.alarm(seconds)
     try:
@@ -194,8 +283,14 @@ def check_accepted(scene):
     for name in ("K", "rotation", "translation", "P", "centre"):
         value = np.asarray(getattr(cam, name), dtype=np.float64)
         assert np.all(np.isfinite(value)), f"camera.{name} is not finite: {value}"
-    for name in ("focal_length_m", "f_number", "aperture_diameter_m", "focus_distance_m", "sensor_distance_m",
-                 "reference_depth_m"):
+    for name in (
+        "focal_length_m",
+        "f_number",
+        "aperture_diameter_m",
+        "focus_distance_m",
+        "sensor_distance_m",
+        "reference_depth_m",
+    ):
         value = getattr(cam, name)
         assert value is None or (math.isfinite(value) and value > 0), f"camera.{name} = {value!r}"
     assert np.allclose(cam.rotation @ cam.rotation.T, np.eye(3), atol=1e-6), cam.rotation
@@ -241,15 +336,19 @@ def test_mutated_scene_loads_or_is_refused(fuzz_root, data):
     load_or_refuse(write_mutant(fuzz_root, doc), fuzz_root)
 
 
-SET_TEXT = st.one_of(TEXT, VALUES.map(lambda v: h.dumps({"v": v})[4:].strip()), st.sampled_from(
-    ["nan", "inf", "-1", "0", "1e300", "[1, 2]", "1,2,3", "{a = 1}", "true", "[[1]]", "", "=", "\"\""]))
+SET_TEXT = st.one_of(
+    TEXT,
+    VALUES.map(lambda v: h.dumps({"v": v})[4:].strip()),
+    st.sampled_from(["nan", "inf", "-1", "0", "1e300", "[1, 2]", "1,2,3", "{a = 1}", "true", "[[1]]", "", "=", '""']),
+)
 
 
 @st.composite
 def set_items(draw, doc):
     """``--set KEY=VALUE`` items: keys are positions in ``doc`` (``objects.0.radius``) or random."""
-    random_key = st.one_of(KEYS.filter(bool), st.lists(st.one_of(KEYS, st.integers(0, 9).map(str)), min_size=1,
-                                          max_size=4).map(".".join))
+    random_key = st.one_of(
+        KEYS.filter(bool), st.lists(st.one_of(KEYS, st.integers(0, 9).map(str)), min_size=1, max_size=4).map(".".join)
+    )
     items = []
     for _ in range(draw(st.integers(1, 3))):
         path = draw(st.sampled_from([p for p in all_paths(doc) if p and isinstance(p[-1], str)]))
@@ -257,8 +356,11 @@ def set_items(draw, doc):
             items.append(f"{draw(random_key)}={draw(SET_TEXT)}")
             continue
         same = get(doc, path)
-        value = draw(st.one_of(st.just(same), numbers_like(same), SET_TEXT, VALUES)
-                     .map(lambda v: v if isinstance(v, str) else h.dumps({"v": v})[4:].strip()))
+        value = draw(
+            st.one_of(st.just(same), numbers_like(same), SET_TEXT, VALUES).map(
+                lambda v: v if isinstance(v, str) else h.dumps({"v": v})[4:].strip()
+            )
+        )
         items.append(".".join(str(p) for p in path) + f"={value}")
     return items
 
@@ -303,8 +405,7 @@ def test_mutated_scene_renders_or_is_refused(fuzz_root, data):
     cwd = os.getcwd()
     os.chdir(work)
     try:
-        with time_limit(EXAMPLE_TIMEOUT_S), contextlib.redirect_stderr(err), \
-                contextlib.redirect_stdout(io.StringIO()):
+        with time_limit(EXAMPLE_TIMEOUT_S), contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
             rc = main(["render", str(path), "-o", str(out)])
     finally:
         os.chdir(cwd)
@@ -338,11 +439,19 @@ def test_mutated_sweep_dry_run_lists_or_is_refused(fuzz_root, data):
     assert rc == 0 or (rc == 2 and len(lines) == 1), (rc, err.getvalue())
 
 
-@pytest.mark.parametrize("axis", [
-    {"kind": "random", "count": 10**12, "seed": 1, "values": {"camera.fx_px": {"dist": "normal", "mean": 820.0,
-                                                                              "std": 20.0}}},
-    {"kind": "grid", "values": {f"objects.0.{k}": list(range(200)) for k in ("position", "scale", "rotation_deg")}},
-], ids=["random-count-1e12", "grid-8e6"])
+@pytest.mark.parametrize(
+    "axis",
+    [
+        {
+            "kind": "random",
+            "count": 10**12,
+            "seed": 1,
+            "values": {"camera.fx_px": {"dist": "normal", "mean": 820.0, "std": 20.0}},
+        },
+        {"kind": "grid", "values": {f"objects.0.{k}": list(range(200)) for k in ("position", "scale", "rotation_deg")}},
+    ],
+    ids=["random-count-1e12", "grid-8e6"],
+)
 def test_huge_sweep_is_refused_before_it_is_expanded(fuzz_root, capsys, axis):
     """Found by the long fuzz run: count = 1e12 tried to allocate 7 TiB (MemoryError traceback)."""
     doc = {"scene": "../scenes/checkerboard.toml", "axes": [axis]}
@@ -376,8 +485,9 @@ def test_mutations_reach_every_kind_of_change():
         "nested": x_is(lambda x: isinstance(x, dict) and x.get("value") == 1.5),
         "new key": lambda d: isinstance(d.get("t"), dict) and len(d["t"]) == 3,
         "duplicated": lambda d: isinstance(d.get("t"), dict) and list(d["t"].values()).count(1.5) == 2,
-        "list length": lambda d: isinstance(d.get("t"), dict) and isinstance(d["t"].get("v"), list)
-        and len(d["t"]["v"]) != 3,
+        "list length": lambda d: (
+            isinstance(d.get("t"), dict) and isinstance(d["t"].get("v"), list) and len(d["t"]["v"]) != 3
+        ),
     }
     for name, cond in changes.items():
         assert cond(find(mutated(tiny, n_max=1), cond, settings=cfg)), name

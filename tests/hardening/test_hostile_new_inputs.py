@@ -36,8 +36,10 @@ SPECIALS = ("fifo", "dev-zero", "over-cap")
 CAMERA = {"resolution": [16, 12], "position": [0.0, 0.0, -2.0], "look_at": [0.0, 0.0, 0.0]}
 WORLD = {"objects": [{"type": "sphere", "radius": 0.5}], "lights": [{"type": "constant"}]}
 TRAJECTORY = "t,px,py,pz,qw,qx,qy,qz\n0.0,0,0,-2,1,0,0,0\n0.05,0.01,0,-2,1,0,0,0\n0.1,0.02,0,-2,1,0,0,0\n"
-KEYFRAMES = [{"time_s": 0.0, "position": [0.0, 0.0, -2.0], "look_at": [0.0, 0.0, 0.0]},
-             {"time_s": 0.1, "position": [0.1, 0.0, -2.0], "look_at": [0.0, 0.0, 0.0]}]
+KEYFRAMES = [
+    {"time_s": 0.0, "position": [0.0, 0.0, -2.0], "look_at": [0.0, 0.0, 0.0]},
+    {"time_s": 0.1, "position": [0.1, 0.0, -2.0], "look_at": [0.0, 0.0, 0.0]},
+]
 
 
 def scene(camera: dict, lens: dict | None = None) -> dict:
@@ -50,21 +52,44 @@ def scene(camera: dict, lens: dict | None = None) -> dict:
 PINHOLE = {"model": "pinhole", "focal_length_mm": 35.0, "sensor_width_mm": 36.0}
 ROLLING = {"type": "rolling", "exposure_ms": 2.0, "line_delay_us": 100.0}
 BASES = {
-    "velocity.toml": scene({**PINHOLE, "shutter": ROLLING,
-                            "motion": {"linear_velocity_m_s": [0.1, 0.0, 0.0],
-                                       "angular_velocity_deg_s": [0.0, 30.0, 0.0]}}),
-    "file.toml": scene({**PINHOLE, "shutter": {"type": "global", "exposure_ms": 2.0},
-                        "motion": {"file": "traj.csv"}}),
-    "keys.toml": scene({**PINHOLE, "shutter": {"type": "global", "exposure_ms": 2.0},
-                        "motion": {"keyframes": KEYFRAMES}}),
-    "lens.toml": scene({"model": "lens", "lens_file": "triplet.toml", "sensor_width_mm": 36.0, "f_number": 8.0,
-                        "focus_distance_m": 2.0}),
-    "airy.toml": scene({"model": "thinlens", "focal_length_mm": 50.0, "pixel_pitch_um": 2.0, "f_number": 8.0,
-                        "focus_distance_m": 2.0}, {"diffraction": {"model": "airy"}}),
-    "pupil.toml": scene({"model": "lens", "lens_file": "triplet.toml", "sensor_width_mm": 36.0, "f_number": 8.0,
-                         "focus_distance_m": 2.0}, {"diffraction": {"model": "pupil"}}),
-    "fresnel.toml": scene({"model": "pinhole", "focal_length_mm": 50.0, "pixel_pitch_um": 20.0,
-                           "pinhole_diameter_mm": 0.2}, {"diffraction": {"model": "fresnel"}}),
+    "velocity.toml": scene(
+        {
+            **PINHOLE,
+            "shutter": ROLLING,
+            "motion": {"linear_velocity_m_s": [0.1, 0.0, 0.0], "angular_velocity_deg_s": [0.0, 30.0, 0.0]},
+        }
+    ),
+    "file.toml": scene({**PINHOLE, "shutter": {"type": "global", "exposure_ms": 2.0}, "motion": {"file": "traj.csv"}}),
+    "keys.toml": scene(
+        {**PINHOLE, "shutter": {"type": "global", "exposure_ms": 2.0}, "motion": {"keyframes": KEYFRAMES}}
+    ),
+    "lens.toml": scene(
+        {
+            "model": "lens",
+            "lens_file": "triplet.toml",
+            "sensor_width_mm": 36.0,
+            "f_number": 8.0,
+            "focus_distance_m": 2.0,
+        }
+    ),
+    "airy.toml": scene(
+        {"model": "thinlens", "focal_length_mm": 50.0, "pixel_pitch_um": 2.0, "f_number": 8.0, "focus_distance_m": 2.0},
+        {"diffraction": {"model": "airy"}},
+    ),
+    "pupil.toml": scene(
+        {
+            "model": "lens",
+            "lens_file": "triplet.toml",
+            "sensor_width_mm": 36.0,
+            "f_number": 8.0,
+            "focus_distance_m": 2.0,
+        },
+        {"diffraction": {"model": "pupil"}},
+    ),
+    "fresnel.toml": scene(
+        {"model": "pinhole", "focal_length_mm": 50.0, "pixel_pitch_um": 20.0, "pinhole_diameter_mm": 0.2},
+        {"diffraction": {"model": "fresnel"}},
+    ),
 }
 TRIPLET = (REPO / "lenses" / "cooke-triplet.toml").read_text()
 SUPPORT = {"traj.csv": TRAJECTORY, "triplet.toml": TRIPLET}
@@ -121,8 +146,9 @@ def key_cases(base: str, prefix: str, fields: dict, skip=()) -> list:
 
 SCENE_KEYS = (
     key_cases("velocity.toml", "camera.shutter.", SHUTTER_FIELDS, skip=("readout_ms",))
-    + key_cases("velocity.toml", "camera.motion.", MOTION_FIELDS,
-                skip=("keyframes", "file", "interpolation", "hold_ends"))
+    + key_cases(
+        "velocity.toml", "camera.motion.", MOTION_FIELDS, skip=("keyframes", "file", "interpolation", "hold_ends")
+    )
     + key_cases("file.toml", "camera.motion.", {k: MOTION_FIELDS[k] for k in ("file", "interpolation", "hold_ends")})
     + key_cases("keys.toml", "camera.motion.keyframes.0.", KEYFRAME_FIELDS, skip=("up", "rotation", "translation"))
     + key_cases("airy.toml", "lens.diffraction.", AIRY_FIELDS)
@@ -130,16 +156,26 @@ SCENE_KEYS = (
     + key_cases("fresnel.toml", "lens.diffraction.", {"object_distance_m": FRESNEL_FIELDS["object_distance_m"]})
 )
 # the keyframes' messages name the list item as keyframes[0]
-SCENE_KEYS = [c if "keyframes.0." not in c.where[1] else
-              case(c.id, list(c.argv), c.where[0], c.where[1].replace("keyframes.0.", "keyframes[0]."),
-                   files=dict(c.files)) for c in SCENE_KEYS]
+SCENE_KEYS = [
+    c
+    if "keyframes.0." not in c.where[1]
+    else case(c.id, list(c.argv), c.where[0], c.where[1].replace("keyframes.0.", "keyframes[0]."), files=dict(c.files))
+    for c in SCENE_KEYS
+]
 
 LENS_CAMERA_KEYS = [
-    case(f"lens:{key}:{n}", render("lens.toml"), "lens.toml", f"camera.{key}",
-         files=edited("lens.toml", f"camera.{key}", v))
-    for key, values in {"focus_distance_m": {**NUMBERS, "wrong-type": "x"},
-                        "f_number": {**NUMBERS, "wrong-type": "x"},
-                        "wavelengths_nm": {n: [v, 550.0, 465.0] for n, v in NUMBERS.items()}}.items()
+    case(
+        f"lens:{key}:{n}",
+        render("lens.toml"),
+        "lens.toml",
+        f"camera.{key}",
+        files=edited("lens.toml", f"camera.{key}", v),
+    )
+    for key, values in {
+        "focus_distance_m": {**NUMBERS, "wrong-type": "x"},
+        "f_number": {**NUMBERS, "wrong-type": "x"},
+        "wavelengths_nm": {n: [v, 550.0, 465.0] for n, v in NUMBERS.items()},
+    }.items()
     for n, v in values.items()
 ]
 
@@ -151,57 +187,116 @@ def file_cases(base: str, key: str, name: str, valid: str) -> list:
     stem, suffix = name.rsplit(".", 1)
     out = [
         case(f"{base}:{key}:missing", render(base), base, key, files=edited(base, key, f"none.{suffix}")),
-        case(f"{base}:{key}:folder", render(base), base, key,
-             files={**edited(base, key, f"dir.{suffix}"), f"dir.{suffix}/x": ""}),
+        case(
+            f"{base}:{key}:folder",
+            render(base),
+            base,
+            key,
+            files={**edited(base, key, f"dir.{suffix}"), f"dir.{suffix}/x": ""},
+        ),
         case(f"{base}:{key}:wrong-type", render(base), base, key, files=edited(base, key, 7)),
-        case(f"{base}:{key}:empty", render(base), f"bad.{suffix}", files={**edited(base, key, f"bad.{suffix}"),
-                                                                          f"bad.{suffix}": ""}),
-        case(f"{base}:{key}:truncated", render(base), f"bad.{suffix}",
-             files={**edited(base, key, f"bad.{suffix}"), f"bad.{suffix}": valid[: len(valid) // 2]}),
-        case(f"{base}:{key}:binary", render(base), f"bad.{suffix}",
-             files={**edited(base, key, f"bad.{suffix}"), f"bad.{suffix}": BINARY}),
+        case(
+            f"{base}:{key}:empty",
+            render(base),
+            f"bad.{suffix}",
+            files={**edited(base, key, f"bad.{suffix}"), f"bad.{suffix}": ""},
+        ),
+        case(
+            f"{base}:{key}:truncated",
+            render(base),
+            f"bad.{suffix}",
+            files={**edited(base, key, f"bad.{suffix}"), f"bad.{suffix}": valid[: len(valid) // 2]},
+        ),
+        case(
+            f"{base}:{key}:binary",
+            render(base),
+            f"bad.{suffix}",
+            files={**edited(base, key, f"bad.{suffix}"), f"bad.{suffix}": BINARY},
+        ),
     ]
     for special in SPECIALS:
-        out.append(case(f"{base}:{key}:{special}", render(base), f"{special}.{suffix}",
-                        files=edited(base, key, f"{{special}}/{special}.{suffix}")))
+        out.append(
+            case(
+                f"{base}:{key}:{special}",
+                render(base),
+                f"{special}.{suffix}",
+                files=edited(base, key, f"{{special}}/{special}.{suffix}"),
+            )
+        )
     return out
 
 
-FILE_KEYS = (file_cases("file.toml", "camera.motion.file", "traj.csv", TRAJECTORY)
-             + file_cases("lens.toml", "camera.lens_file", "triplet.toml", TRIPLET))
+FILE_KEYS = file_cases("file.toml", "camera.motion.file", "traj.csv", TRAJECTORY) + file_cases(
+    "lens.toml", "camera.lens_file", "triplet.toml", TRIPLET
+)
 
 #: Trajectory CSV rows with one bad value each (the row of t = 0.05 s is replaced).
 ROW = "0.05,0.01,0,-2,1,0,0,0"
 CSV_ROWS = [
-    case(f"csv:{n}", render("file.toml"), "traj.csv", files={**edited("file.toml", "camera.motion.file", "traj.csv"),
-                                                             "traj.csv": TRAJECTORY.replace(ROW, row)})
-    for n, row in {"t-nan": "nan,0.01,0,-2,1,0,0,0", "t-inf": "inf,0.01,0,-2,1,0,0,0",
-                   "t-huge": "1e300,0.01,0,-2,1,0,0,0", "t-backwards": "-1,0.01,0,-2,1,0,0,0",
-                   "t-repeated": "0.0,0.01,0,-2,1,0,0,0", "p-nan": "0.05,nan,0,-2,1,0,0,0",
-                   "p-inf": "0.05,0.01,-inf,-2,1,0,0,0", "p-huge": "0.05,1e300,0,-2,1,0,0,0",
-                   "q-zero": "0.05,0.01,0,-2,0,0,0,0", "q-nan": "0.05,0.01,0,-2,nan,0,0,0",
-                   "q-huge": "0.05,0.01,0,-2,1e300,1e300,0,0", "short-row": "0.05,0.01,0",
-                   "long-row": ROW + ",1", "word": "0.05,x,0,-2,1,0,0,0"}.items()
-] + [case("csv:t-huge-last", render("file.toml"), "traj.csv", "t",
-          files={**edited("file.toml", "camera.motion.file", "traj.csv"),
-                 "traj.csv": TRAJECTORY.replace("0.1,0.02", "1e300,0.02")})]
+    case(
+        f"csv:{n}",
+        render("file.toml"),
+        "traj.csv",
+        files={**edited("file.toml", "camera.motion.file", "traj.csv"), "traj.csv": TRAJECTORY.replace(ROW, row)},
+    )
+    for n, row in {
+        "t-nan": "nan,0.01,0,-2,1,0,0,0",
+        "t-inf": "inf,0.01,0,-2,1,0,0,0",
+        "t-huge": "1e300,0.01,0,-2,1,0,0,0",
+        "t-backwards": "-1,0.01,0,-2,1,0,0,0",
+        "t-repeated": "0.0,0.01,0,-2,1,0,0,0",
+        "p-nan": "0.05,nan,0,-2,1,0,0,0",
+        "p-inf": "0.05,0.01,-inf,-2,1,0,0,0",
+        "p-huge": "0.05,1e300,0,-2,1,0,0,0",
+        "q-zero": "0.05,0.01,0,-2,0,0,0,0",
+        "q-nan": "0.05,0.01,0,-2,nan,0,0,0",
+        "q-huge": "0.05,0.01,0,-2,1e300,1e300,0,0",
+        "short-row": "0.05,0.01,0",
+        "long-row": ROW + ",1",
+        "word": "0.05,x,0,-2,1,0,0,0",
+    }.items()
+] + [
+    case(
+        "csv:t-huge-last",
+        render("file.toml"),
+        "traj.csv",
+        "t",
+        files={
+            **edited("file.toml", "camera.motion.file", "traj.csv"),
+            "traj.csv": TRAJECTORY.replace("0.1,0.02", "1e300,0.02"),
+        },
+    )
+]
 
 SEQUENCE = "sequence p/velocity.toml --format none -o p/seq"
 SEQUENCE_FLAGS = [
-    case(f"sequence:{flag}:{n}", f"{SEQUENCE} {flag} {v} {other}", flag, files=SUPPORT | {"velocity.toml":
-                                                                                         dumps(BASES["velocity.toml"])})
+    case(
+        f"sequence:{flag}:{n}",
+        f"{SEQUENCE} {flag} {v} {other}",
+        flag,
+        files=SUPPORT | {"velocity.toml": dumps(BASES["velocity.toml"])},
+    )
     for flag, other in (("--fps", "--duration 0.1"), ("--duration", "--fps 10"))
-    for n, v in {"nan": "nan", "inf": "inf", "-inf": "-inf", "zero": "0", "negative": "-1", "huge": "1e300",
-                 "word": "x"}.items()
+    for n, v in {
+        "nan": "nan",
+        "inf": "inf",
+        "-inf": "-inf",
+        "zero": "0",
+        "negative": "-1",
+        "huge": "1e300",
+        "word": "x",
+    }.items()
 ]
 
 LENS_INFO = "lens info p/triplet.toml"
 LENS_FLAGS = [
     case(f"lens-info:{flag}:{n}", f"{LENS_INFO} {flag} {v}", flag, files=SUPPORT)
-    for flag, values in {"--focus-m": ("nan", "-inf", "0", "-1", "1e300", "x"),
-                         "--f-number": ("nan", "inf", "-inf", "0", "-1", "1e300", "x"),
-                         "--field-deg": ("nan", "inf", "-inf", "0", "-1", "1e300", "x"),
-                         "--wavelength-nm": ("nan", "inf", "-inf", "0", "-1", "1e300", "x", "550,nan,465")}.items()
+    for flag, values in {
+        "--focus-m": ("nan", "-inf", "0", "-1", "1e300", "x"),
+        "--f-number": ("nan", "inf", "-inf", "0", "-1", "1e300", "x"),
+        "--field-deg": ("nan", "inf", "-inf", "0", "-1", "1e300", "x"),
+        "--wavelength-nm": ("nan", "inf", "-inf", "0", "-1", "1e300", "x", "550,nan,465"),
+    }.items()
     for n, v in zip(values, values)
 ]
 LENS_INFO_FILES = [
@@ -235,8 +330,9 @@ def with_specials(c, folder: Path):
     def fill(x):
         return x.replace("{special}", str(folder)) if isinstance(x, str) else x
 
-    return dataclasses.replace(c, argv=tuple(fill(a) for a in c.argv),
-                               files=tuple((name, fill(text)) for name, text in c.files))
+    return dataclasses.replace(
+        c, argv=tuple(fill(a) for a in c.argv), files=tuple((name, fill(text)) for name, text in c.files)
+    )
 
 
 @pytest.mark.parametrize("c", CASES, ids=str)

@@ -28,8 +28,13 @@ pytestmark = pytest.mark.filterwarnings("error")
 #: The same examples every run (CI must not fail on a lens no commit changed); set
 #: LENSSIM_HYPOTHESIS_EXPLORE=1 to draw new ones (how the subnormal V_d of test_media.py was found).
 DERANDOMIZE = not os.environ.get("LENSSIM_HYPOTHESIS_EXPLORE")
-SETTINGS = settings(max_examples=60, deadline=None, database=None, derandomize=DERANDOMIZE,
-                    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+SETTINGS = settings(
+    max_examples=60,
+    deadline=None,
+    database=None,
+    derandomize=DERANDOMIZE,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
 HOSTILE = st.sampled_from([math.nan, math.inf, -math.inf, 0.0, -0.0, 1e300, -1e300, 1e-300, 5e-324])
 
 
@@ -49,8 +54,15 @@ def lens(draw) -> dict:
     for _ in range(count):
         flat = draw(st.booleans()) and draw(st.booleans())
         radius = 0.0 if flat else draw(st.floats(1.05, 20.0)) * sd * draw(st.sampled_from([1.0, -1.0]))
-        surfaces.append({"radius": radius, "index": 1.0 if draw(st.booleans()) else draw(st.floats(1.3, 2.4)),
-                         "abbe": draw(st.floats(15.0, 95.0)), "semi_diameter": sd, "conic": 0.0})
+        surfaces.append(
+            {
+                "radius": radius,
+                "index": 1.0 if draw(st.booleans()) else draw(st.floats(1.3, 2.4)),
+                "abbe": draw(st.floats(15.0, 95.0)),
+                "semi_diameter": sd,
+                "conic": 0.0,
+            }
+        )
     for s, after in zip(surfaces, surfaces[1:] + [None]):
         gap = 0.0 if after is None else max(0.0, sag(s["radius"], sd) - sag(after["radius"], sd))
         s["thickness"] = gap + draw(st.floats(0.05, 60.0))
@@ -68,12 +80,15 @@ def toml_number(x: float) -> str:
 def as_toml(spec: dict) -> str:
     out = []
     for i, s in enumerate(spec["surfaces"]):
-        medium = ('"air"' if s["index"] == 1.0 else
-                  f"{{ n_d = {toml_number(s['index'])}, V_d = {toml_number(s['abbe'])} }}")
-        out.append(f"[[surfaces]]\nradius_mm = {toml_number(s['radius'])}\n"
-                   f"thickness_mm = {toml_number(s['thickness'])}\nmedium = {medium}\n"
-                   f"semi_diameter_mm = {toml_number(s['semi_diameter'])}\nconic = {toml_number(s['conic'])}\n"
-                   f"stop = {'true' if i == spec['stop'] else 'false'}\n")
+        medium = (
+            '"air"' if s["index"] == 1.0 else f"{{ n_d = {toml_number(s['index'])}, V_d = {toml_number(s['abbe'])} }}"
+        )
+        out.append(
+            f"[[surfaces]]\nradius_mm = {toml_number(s['radius'])}\n"
+            f"thickness_mm = {toml_number(s['thickness'])}\nmedium = {medium}\n"
+            f"semi_diameter_mm = {toml_number(s['semi_diameter'])}\nconic = {toml_number(s['conic'])}\n"
+            f"stop = {'true' if i == spec['stop'] else 'false'}\n"
+        )
     return "\n".join(out)
 
 
@@ -91,10 +106,16 @@ def as_zmx(spec: dict) -> str:
     out = ["MODE SEQ", "UNIT MM X W X CM MR CPMM", "GCAT SCHOTT", "SURF 0", "  TYPE STANDARD", "  DISZ INFINITY"]
     for i, s in enumerate(spec["surfaces"], start=1):
         curv = 0.0 if s["radius"] == 0 else 1.0 / s["radius"]
-        out += [f"SURF {i}", *(["  STOP"] if i - 1 == spec["stop"] else []), "  TYPE STANDARD",
-                f"  CURV {curv!r}", f"  DISZ {s['thickness']!r}", f"  CONI {s['conic']!r}",
-                *([] if s["index"] == 1.0 else [f"  GLAS ___BLANK 1 0 {s['index']!r} {s['abbe']!r} 0 0 0"]),
-                f'  DIAM {s["semi_diameter"]!r} 1 0 0 1 ""']
+        out += [
+            f"SURF {i}",
+            *(["  STOP"] if i - 1 == spec["stop"] else []),
+            "  TYPE STANDARD",
+            f"  CURV {curv!r}",
+            f"  DISZ {s['thickness']!r}",
+            f"  CONI {s['conic']!r}",
+            *([] if s["index"] == 1.0 else [f"  GLAS ___BLANK 1 0 {s['index']!r} {s['abbe']!r} 0 0 0"]),
+            f'  DIAM {s["semi_diameter"]!r} 1 0 0 1 ""',
+        ]
     out += [f"SURF {len(spec['surfaces']) + 1}", "  TYPE STANDARD", "  CURV 0"]
     return "\n".join(out) + "\n"
 
@@ -159,8 +180,13 @@ def test_any_text_or_bytes_is_loaded_or_refused_in_one_line(suffix, content):
         loaded_or_refused(written(Path(folder), "any" + suffix, content))
 
 
-@settings(max_examples=15, deadline=None, database=None, derandomize=DERANDOMIZE,
-          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@settings(
+    max_examples=15,
+    deadline=None,
+    database=None,
+    derandomize=DERANDOMIZE,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
 @given(spec=lens(), focus_m=st.one_of(st.none(), st.floats(1e-3, 1e3)))
 def test_lens_info_reports_or_refuses_in_one_line(tmp_path, capsys, spec, focus_m):
     """``lenssim lens info`` end to end: exit 0 with a report, or exit 2 with one line."""

@@ -1,6 +1,5 @@
 """Chromatic aberration physics: dispersion fit, lensmaker, per-channel focus and blur."""
 
-
 import numpy as np
 import pytest
 
@@ -60,6 +59,7 @@ def test_tca_round_trip_and_model():
         d = (pg - K[:2, 2]) / 479.5  # Lensfun's unit radius: (min(W, H) − 1)/2
         r = np.linalg.norm(d, axis=1)
         v, c, b = tca.channel(ch)
-        np.testing.assert_allclose(np.linalg.norm((pc - K[:2, 2]) / 479.5, axis=1), r * (v + c * r + b * r * r),
-                                   rtol=1e-14)  # measured 2.5e-15
+        np.testing.assert_allclose(
+            np.linalg.norm((pc - K[:2, 2]) / 479.5, axis=1), r * (v + c * r + b * r * r), rtol=1e-14
+        )  # measured 2.5e-15
         assert np.abs(C.tca_pixels_inverse(pc, K, (1280, 960), tca, ch) - pg).max() < 1e-12  # measured 2.3e-13 px

@@ -42,8 +42,7 @@ def test_opencv_round_trip_full_model():
     assert np.abs(back - px).max() < 2e-12  # measured 3.4e-13 px
 
 
-@pytest.mark.parametrize("model,coeffs", [("poly3", (-0.05,)), ("poly3", (0.04,)),
-                                          ("ptlens", (0.01, -0.04, 0.005))])
+@pytest.mark.parametrize("model,coeffs", [("poly3", (-0.05,)), ("poly3", (0.04,)), ("ptlens", (0.01, -0.04, 0.005))])
 def test_lensfun_round_trip(model, coeffs):
     dist = D.Distortion(model, coeffs)
     D.check_monotonic(dist, K, SIZE)
@@ -63,8 +62,7 @@ def test_lensfun_normalisation_half_shorter_side():
     assert abs(p[0, 0] - (639.5 + 479.5 * 0.5 * (1 - 0.1 + 0.1 * 0.25))) < 1e-12
 
 
-@pytest.mark.parametrize("k", [(0.0, 0.0, 0.0, 0.0), (-0.02, 0.003, -0.0004, 0.00002),
-                               (0.05, -0.01, 0.001, 0.0)])
+@pytest.mark.parametrize("k", [(0.0, 0.0, 0.0, 0.0), (-0.02, 0.003, -0.0004, 0.00002), (0.05, -0.01, 0.001, 0.0)])
 def test_fisheye_round_trip_to_180_degrees(k):
     # a frame whose corners see 90° off-axis: f such that theta_d(90°) reaches the corner
     dist = D.Distortion("fisheye", k)
@@ -107,8 +105,13 @@ def test_matches_cv2_project_points():
     rng = np.random.default_rng(7)
     for trial in range(20):
         c = rng.normal(0, [0.2, 0.05, 0.002, 0.002, 0.01, 0.05, 0.01, 0.005, 0.002, 0.001, 0.002, 0.001])
-        Kr = np.array([[rng.uniform(500, 2000), 0, rng.uniform(600, 700)],
-                       [0, rng.uniform(500, 2000), rng.uniform(400, 500)], [0, 0, 1.0]])
+        Kr = np.array(
+            [
+                [rng.uniform(500, 2000), 0, rng.uniform(600, 700)],
+                [0, rng.uniform(500, 2000), rng.uniform(400, 500)],
+                [0, 0, 1.0],
+            ]
+        )
         P = np.column_stack([rng.uniform(-0.6, 0.6, (200, 2)), np.ones(200)]) * rng.uniform(1, 10, (200, 1))
         ref, _ = cv2.projectPoints(P, np.zeros(3), np.zeros(3), Kr, c)
         ours = D.pixels_from_rays(P, Kr, SIZE, D.Distortion("opencv", tuple(c)))
@@ -125,8 +128,9 @@ def test_matches_cv2_fisheye_project_points():
         Kr = np.array([[fx, alpha * fx, 640.0], [0, fx * rng.uniform(0.98, 1.02), 480.0], [0, 0, 1.0]])
         th = rng.uniform(0, math.radians(85), 200)
         ph = rng.uniform(0, 2 * math.pi, 200)
-        P = (np.column_stack([np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph), np.cos(th)])
-             * rng.uniform(1, 5, (200, 1)))
+        P = np.column_stack([np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph), np.cos(th)]) * rng.uniform(
+            1, 5, (200, 1)
+        )
         ref, _ = cv2.fisheye.projectPoints(P.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), Kr, k, alpha=alpha)
         ours = D.pixels_from_rays(P, Kr, SIZE, D.Distortion("fisheye", tuple(k)))
         np.testing.assert_allclose(ours, ref.reshape(-1, 2), rtol=0, atol=2e-12)  # measured 3.4e-13 px
@@ -144,8 +148,7 @@ def test_fold_is_rejected_with_the_key():
     # fisheye whose θd(θ) turns back before 90°
     dist = D.Distortion("fisheye", (-0.3, 0.0, 0.0, 0.0))
     with pytest.raises(ConfigError, match="fold"):
-        D.check_monotonic(dist, np.array([[300.0, 0, 639.5], [0, 300.0, 479.5], [0, 0, 1]]), SIZE,
-                          field_deg=180.0)
+        D.check_monotonic(dist, np.array([[300.0, 0, 639.5], [0, 300.0, 479.5], [0, 0, 1]]), SIZE, field_deg=180.0)
 
 
 def test_undistort_without_convergence_raises():

@@ -35,8 +35,10 @@ from lenssim.lens import vignetting as V
 
 lensfunpy = pytest.importorskip("lensfunpy")
 if tuple(lensfunpy.lensfun_version[:3]) >= (0, 3, 95):  # pragma: no cover - not yet released in lensfunpy
-    pytest.skip("Lensfun >= 0.3.95 normalises by the focal length instead: these are 0.3.x's conventions",
-                allow_module_level=True)
+    pytest.skip(
+        "Lensfun >= 0.3.95 normalises by the focal length instead: these are 0.3.x's conventions",
+        allow_module_level=True,
+    )
 
 FOCAL_MM, APERTURE, DISTANCE_M = 50.0, 2.8, 10.0
 TCA = C.TCA(v=(1.0008, 1.0, 0.9993), c=(0.0002, 0.0, -0.0001), b=(-0.0003, 0.0, 0.0002))
@@ -103,8 +105,11 @@ def _lenssim_distorted(pts, K, size, dist):
     return D.pixels_from_normalized(ideal, K, size, dist)
 
 
-DISTORTIONS = [("poly3", (-0.05,), 'k1="-0.05"'), ("poly3", (0.04,), 'k1="0.04"'),
-               ("ptlens", (0.01, -0.04, 0.005), 'a="0.01" b="-0.04" c="0.005"')]
+DISTORTIONS = [
+    ("poly3", (-0.05,), 'k1="-0.05"'),
+    ("poly3", (0.04,), 'k1="0.04"'),
+    ("ptlens", (0.01, -0.04, 0.005), 'a="0.01" b="-0.04" c="0.005"'),
+]
 
 
 @pytest.mark.parametrize("size", SIZES)
@@ -117,7 +122,7 @@ def test_distortion_matches_lensfun(size, model, coeffs, attrs, centre):
     ref = _lensfun_distorted(_modifier(_lens(xml, aspect, centre), crop, size, lensfunpy.ModifyFlags.DISTORTION), pts)
     ours = _lenssim_distorted(pts, K, size, dist)
     assert np.abs(ours - ref).max() < 2.5e-4  # measured ≤ 8e-5 px (float32 in Lensfun)
-    assert np.abs(ref - pts).max() > 3.0       # and the distortion is real
+    assert np.abs(ref - pts).max() > 3.0  # and the distortion is real
     # negative control: Lensfun under the former convention's settings is 1/min(W, H) apart
     aspect, crop = _old_settings(size)
     old = _lensfun_distorted(_modifier(_lens(xml, aspect, centre), crop, size, lensfunpy.ModifyFlags.DISTORTION), pts)
@@ -135,7 +140,7 @@ def test_tca_matches_lensfun(size):
     for ch in (0, 2):
         ours = C.tca_pixels(pts, K, size, TCA, ch)
         assert np.abs(ours - ref[:, ch]).max() < 2.5e-4  # measured ≤ 8e-5 px
-        assert np.abs(ref[:, ch] - pts).max() > 0.05     # the channel really moves (0.064-0.175 px)
+        assert np.abs(ref[:, ch] - pts).max() > 0.05  # the channel really moves (0.064-0.175 px)
 
 
 @pytest.mark.parametrize("size", SIZES)
@@ -148,12 +153,13 @@ def test_pa_vignetting_matches_lensfun(size):
     def lensfun_factor(settings):
         aspect, crop = settings
         img = np.ones((H, W, 3), np.float64)
-        _modifier(_lens(dist_xml, aspect), crop, size, lensfunpy.ModifyFlags.VIGNETTING, reverse=True) \
-            .apply_color_modification(img)  # reverse: multiplies by the factor 1 + k1 r² + k2 r⁴ + k3 r⁶
+        _modifier(
+            _lens(dist_xml, aspect), crop, size, lensfunpy.ModifyFlags.VIGNETTING, reverse=True
+        ).apply_color_modification(img)  # reverse: multiplies by the factor 1 + k1 r² + k2 r⁴ + k3 r⁶
         return img
 
     img = lensfun_factor(_matched_settings(size))
     assert np.abs(img - ours[..., None]).max() < 6e-6  # measured ≤ 1.8e-6
-    assert img.min() < 0.78                           # corner factor 0.77: the model is active
+    assert img.min() < 0.78  # corner factor 0.77: the model is active
     # negative control: the former convention, hypot(W, H)/2
     assert np.abs(lensfun_factor(_old_settings(size)) - ours[..., None]).max() > 5e-4  # measured 7.4e-4 .. 1.6e-3

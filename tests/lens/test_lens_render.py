@@ -28,8 +28,9 @@ def test_rendered_distorted_checkerboard_corners():
     R = frames.rotation_look_at(np.array([0.03, 0.06, -0.5]), np.zeros(3), np.array([0.0, 1.0, 0.0]))
     t = frames.translation_from_position(R, np.array([0.03, 0.06, -0.5]))
     cam = dataclasses.replace(scene.camera, rotation=R, translation=t)
-    lens = lens_from_dict({"distortion": {"model": "opencv", "k1": -0.35, "k2": 0.12, "p1": 0.0015,
-                                          "p2": -0.001, "k3": 0.01}})
+    lens = lens_from_dict(
+        {"distortion": {"model": "opencv", "k1": -0.35, "k2": 0.12, "p1": 0.0015, "p2": -0.001, "k3": 0.01}}
+    )
     Ki, (Wi, Hi) = warp.overscan(K, (W, H), lens)
     ideal = Renderer(scene).render_radiance(dataclasses.replace(cam, width=Wi, height=Hi, K=Ki), 16, 1)
     out = warp.apply_lens(ideal, Ki, K, (W, H), lens)
@@ -68,14 +69,31 @@ def test_axial_ca_blur_matches_dispersion_model():
     W, H = 320, 64
     raw = {
         "render": {"spp": 64, "seed": 3},
-        "camera": {"model": "thinlens", "resolution": [W, H], "focal_length_mm": f_d * 1e3,
-                   "pixel_pitch_um": pitch * 1e6, "f_number": N, "focus_distance_m": z_t,
-                   "position": [0.0, 0.0, 0.0], "look_at": [0.0, 0.0, 1.0]},
+        "camera": {
+            "model": "thinlens",
+            "resolution": [W, H],
+            "focal_length_mm": f_d * 1e3,
+            "pixel_pitch_um": pitch * 1e6,
+            "f_number": N,
+            "focus_distance_m": z_t,
+            "position": [0.0, 0.0, 0.0],
+            "look_at": [0.0, 0.0, 1.0],
+        },
         "objects": [
-            {"type": "rectangle", "position": [0.5, 0.0, z_t], "scale": [0.5, 0.5, 1.0],
-             "rotation_deg": [0.0, 180.0, 0.0], "material": {"type": "diffuse", "reflectance": 0.9}},
-            {"type": "rectangle", "position": [0.0, 0.0, z_t + 0.001], "scale": [1.0, 1.0, 1.0],
-             "rotation_deg": [0.0, 180.0, 0.0], "material": {"type": "diffuse", "reflectance": 0.05}},
+            {
+                "type": "rectangle",
+                "position": [0.5, 0.0, z_t],
+                "scale": [0.5, 0.5, 1.0],
+                "rotation_deg": [0.0, 180.0, 0.0],
+                "material": {"type": "diffuse", "reflectance": 0.9},
+            },
+            {
+                "type": "rectangle",
+                "position": [0.0, 0.0, z_t + 0.001],
+                "scale": [1.0, 1.0, 1.0],
+                "rotation_deg": [0.0, 180.0, 0.0],
+                "material": {"type": "diffuse", "reflectance": 0.05},
+            },
         ],
         "lights": [{"type": "constant", "radiance": 1.0}],
     }
@@ -89,16 +107,19 @@ def test_axial_ca_blur_matches_dispersion_model():
     x = np.arange(W, dtype=np.float64)
     measured, predicted = [], []
     for c in range(3):
-        cam = dataclasses.replace(scene.camera, K=K, focus_distance_m=ch[c].focus_distance,
-                                  aperture_diameter_m=2 * ch[c].aperture_radius)
+        cam = dataclasses.replace(
+            scene.camera, K=K, focus_distance_m=ch[c].focus_distance, aperture_diameter_m=2 * ch[c].aperture_radius
+        )
         img = r.render_radiance(cam, 64, 3 + c)[..., c]
         prof = img.mean(0)
         coc_px = float(C.coc_diameter(z_t, ch[c].focal_length, z_s, 2 * ch[c].aperture_radius)) / pitch
         predicted.append(coc_px)
         if coc_px < 1.0:
             # in focus: a sharp, pixel-wide edge
-            assert np.count_nonzero((prof > prof.min() + 0.05 * np.ptp(prof))
-                                    & (prof < prof.max() - 0.05 * np.ptp(prof))) <= 2
+            assert (
+                np.count_nonzero((prof > prof.min() + 0.05 * np.ptp(prof)) & (prof < prof.max() - 0.05 * np.ptp(prof)))
+                <= 2
+            )
             measured.append(0.0)
             continue
         fit = least_squares(lambda p: disk_esf(x, *p) - prof, [(W - 1) / 2, coc_px / 2 * 1.2, prof.min(), prof.max()])

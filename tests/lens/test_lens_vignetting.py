@@ -1,6 +1,5 @@
 """Vignetting factors: cos⁴, pa, and the mechanical stop's circle–circle clipping."""
 
-
 import numpy as np
 import pytest
 
@@ -66,8 +65,15 @@ def test_one_formula_for_numpy_and_drjit():
     from lenssim.lens.config import lens_from_dict
     from lenssim.lens.xp import dr_math
 
-    lens = lens_from_dict({"vignetting": {"natural": True, "optical": {"k1": -0.25, "k2": 0.05, "k3": -0.01},
-                                          "mechanical": {"stop_diameter_mm": 24, "stop_distance_mm": 12}}})
+    lens = lens_from_dict(
+        {
+            "vignetting": {
+                "natural": True,
+                "optical": {"k1": -0.25, "k2": 0.05, "k3": -0.01},
+                "mechanical": {"stop_diameter_mm": 24, "stop_distance_mm": 12},
+            }
+        }
+    )
     K = np.array([[500.0, 0.0, 319.6], [0.0, 502.0, 240.3], [0.0, 0.0, 1.0]])
     rng = np.random.default_rng(5)
     u, v = rng.uniform(-0.5, 639.5, 2000), rng.uniform(-0.5, 479.5, 2000)

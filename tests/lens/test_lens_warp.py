@@ -15,16 +15,34 @@ SIZE = (640, 480)  # small frame, same field as 1280×960 at half the focal leng
 K = K * np.array([[0.5], [0.5], [1.0]])
 
 LENSES = {
-    "barrel": {"distortion": {"model": "opencv", "k1": -0.3, "k2": 0.08, "p1": 0.0012, "p2": -0.0007,
-                              "k3": -0.01, "s1": 0.001, "s3": -0.0008}},
+    "barrel": {
+        "distortion": {
+            "model": "opencv",
+            "k1": -0.3,
+            "k2": 0.08,
+            "p1": 0.0012,
+            "p2": -0.0007,
+            "k3": -0.01,
+            "s1": 0.001,
+            "s3": -0.0008,
+        }
+    },
     "pincushion": {"distortion": {"model": "opencv", "k1": 0.3, "k2": 0.05, "k4": 0.02}},
-    "fisheye": {"distortion": {"model": "fisheye", "k1": -0.02, "k2": 0.003, "k3": 0.0, "k4": 0.0,
-                               "field_deg": 120}},
+    "fisheye": {"distortion": {"model": "fisheye", "k1": -0.02, "k2": 0.003, "k3": 0.0, "k4": 0.0, "field_deg": 120}},
     "poly3": {"distortion": {"model": "poly3", "k1": -0.04}},
     "ptlens": {"distortion": {"model": "ptlens", "a": 0.01, "b": -0.04, "c": 0.01}},
-    "tca": {"distortion": {"model": "opencv", "k1": -0.2},
-            "chromatic": {"model": "tca_poly3", "vr": 1.0015, "cr": 0.0004, "br": -0.0002,
-                          "vb": 0.9985, "cb": -0.0003, "bb": 0.0001}},
+    "tca": {
+        "distortion": {"model": "opencv", "k1": -0.2},
+        "chromatic": {
+            "model": "tca_poly3",
+            "vr": 1.0015,
+            "cr": 0.0004,
+            "br": -0.0002,
+            "vb": 0.9985,
+            "cb": -0.0003,
+            "bb": 0.0001,
+        },
+    },
 }
 
 
@@ -88,7 +106,7 @@ def blob_image(Ki, size_i, centres_normalized, sigma_n):
     x, y = ideal_grid(Ki, size_i)
     img = np.zeros(x.shape)
     for cx, cy in centres_normalized:
-        img += np.exp(-((x - cx) ** 2 + (y - cy) ** 2) / (2 * sigma_n ** 2))
+        img += np.exp(-((x - cx) ** 2 + (y - cy) ** 2) / (2 * sigma_n**2))
     return img
 
 
@@ -96,8 +114,8 @@ def centroids(chan, guesses, half=8):
     res = []
     for gu, gv in guesses:
         u0, v0 = int(round(gu)), int(round(gv))
-        w = chan[v0 - half:v0 + half + 1, u0 - half:u0 + half + 1].astype(np.float64)
-        vv, uu = np.mgrid[v0 - half:v0 + half + 1, u0 - half:u0 + half + 1]
+        w = chan[v0 - half : v0 + half + 1, u0 - half : u0 + half + 1].astype(np.float64)
+        vv, uu = np.mgrid[v0 - half : v0 + half + 1, u0 - half : u0 + half + 1]
         res.append([(w * uu).sum() / w.sum(), (w * vv).sum() / w.sum()])
     return np.array(res)
 
@@ -130,11 +148,13 @@ def test_project_points_matches_cv2():
     P = np.column_stack([rng.uniform(-0.6, 0.6, (300, 2)), np.ones(300)]) * rng.uniform(0.5, 9, (300, 1))
     ref, _ = cv2.projectPoints(P, np.zeros(3), np.zeros(3), Kz, np.array(lens.to_truth()["distortion"]["dist_coeffs"]))
     for ch in range(3):  # no TCA: every channel is the OpenCV projection
-        np.testing.assert_allclose(warp.project_points(P, Kz, SIZE, lens, ch), ref.reshape(-1, 2), rtol=0,
-                                   atol=5e-13)  # measured 1.1e-13 px
+        np.testing.assert_allclose(
+            warp.project_points(P, Kz, SIZE, lens, ch), ref.reshape(-1, 2), rtol=0, atol=5e-13
+        )  # measured 1.1e-13 px
     lens = lens_from_dict(LENSES["fisheye"])
-    ref, _ = cv2.fisheye.projectPoints(P.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), Kz,
-                                       np.array(lens.to_truth()["distortion"]["dist_coeffs"]))
+    ref, _ = cv2.fisheye.projectPoints(
+        P.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), Kz, np.array(lens.to_truth()["distortion"]["dist_coeffs"])
+    )
     np.testing.assert_allclose(warp.project_points(P, Kz, SIZE, lens, 1), ref.reshape(-1, 2), rtol=0, atol=5e-13)
 
 
@@ -146,7 +166,7 @@ def test_flux_of_a_bright_patch_is_preserved(name):
     c = (0.42, -0.27)
     img = blob_image(Ki, size_i, [c], 4.0 / K[0, 0])
     x, y = ideal_grid(Ki, size_i)
-    dA_ideal = (1.0 + x ** 2 + y ** 2) ** -1.5 / (Ki[0, 0] * Ki[1, 1])  # solid angle per ideal px
+    dA_ideal = (1.0 + x**2 + y**2) ** -1.5 / (Ki[0, 0] * Ki[1, 1])  # solid angle per ideal px
     flux_ideal = (img * dA_ideal).sum()
     out = warp.apply_lens(np.repeat(img[..., None], 3, -1).astype(np.float32), Ki, K, SIZE, lens)
     allpx = out_pixels(SIZE)
@@ -155,12 +175,16 @@ def test_flux_of_a_bright_patch_is_preserved(name):
         px = allpx[keep]
         assert 0 < keep.sum() < keep.size // 4
         h = 0.5
-        xu = (warp.source_normalized(px + [h, 0], K, SIZE, lens, ch)
-              - warp.source_normalized(px - [h, 0], K, SIZE, lens, ch)) / (2 * h)
-        xv = (warp.source_normalized(px + [0, h], K, SIZE, lens, ch)
-              - warp.source_normalized(px - [0, h], K, SIZE, lens, ch)) / (2 * h)
+        xu = (
+            warp.source_normalized(px + [h, 0], K, SIZE, lens, ch)
+            - warp.source_normalized(px - [h, 0], K, SIZE, lens, ch)
+        ) / (2 * h)
+        xv = (
+            warp.source_normalized(px + [0, h], K, SIZE, lens, ch)
+            - warp.source_normalized(px - [0, h], K, SIZE, lens, ch)
+        ) / (2 * h)
         xy = warp.source_normalized(px, K, SIZE, lens, ch)
-        dA = np.abs(xu[:, 0] * xv[:, 1] - xu[:, 1] * xv[:, 0]) * (1.0 + (xy ** 2).sum(1)) ** -1.5
+        dA = np.abs(xu[:, 0] * xv[:, 1] - xu[:, 1] * xv[:, 0]) * (1.0 + (xy**2).sum(1)) ** -1.5
         flux = (out[..., ch].ravel()[keep] * dA).sum()
         assert flux == pytest.approx(flux_ideal, rel=1e-5)  # measured 2.4e-6 (float32 image)
         # negative control: counting pixels (ignoring the mapping's area change) is measurably wrong
@@ -170,8 +194,11 @@ def test_flux_of_a_bright_patch_is_preserved(name):
 
 def test_vignetting_of_a_white_wall():
     table = dict(LENSES["barrel"])
-    table["vignetting"] = {"natural": True, "optical": {"k1": -0.25, "k2": 0.05, "k3": -0.01},
-                           "mechanical": {"stop_diameter_mm": 24, "stop_distance_mm": 12}}
+    table["vignetting"] = {
+        "natural": True,
+        "optical": {"k1": -0.25, "k2": 0.05, "k3": -0.01},
+        "mechanical": {"stop_diameter_mm": 24, "stop_distance_mm": 12},
+    }
     lens = lens_from_dict(table)
     Ki, size_i = warp.overscan(K, SIZE, lens)
     a = 0.05 / (2 * 2.8)  # 50 mm f/2.8
@@ -182,8 +209,11 @@ def test_vignetting_of_a_white_wall():
     px = out_pixels(SIZE)
     xy = warp.source_normalized(px, K, SIZE, lens, 1)
     r = np.hypot(px[:, 0] - K[0, 2], px[:, 1] - K[1, 2]) / V.pa_radius_px(SIZE)
-    pred = (V.cos4_from_normalized(xy[:, 0], xy[:, 1]) * V.pa_factor(r, -0.25, 0.05, -0.01)
-            * V.mechanical_factor(np.hypot(xy[:, 0], xy[:, 1]), a, 0.024, 0.012))
+    pred = (
+        V.cos4_from_normalized(xy[:, 0], xy[:, 1])
+        * V.pa_factor(r, -0.25, 0.05, -0.01)
+        * V.mechanical_factor(np.hypot(xy[:, 0], xy[:, 1]), a, 0.024, 0.012)
+    )
     assert pred.min() < 0.6  # strong falloff at the corners: a real test
     rel = np.abs(out[..., 1].ravel() / pred - 1)
     assert rel.max() < 6e-5, rel.max()  # measured 1.7e-5 (float32 Dr.Jit kernel)

@@ -17,11 +17,12 @@ pytest.importorskip("drjit")
 
 STRONG_TCA = {  # barrel k1 = -0.3 with decentring, and TCA of 0.4 % + radial terms on R and B
     "distortion": {"model": "opencv", "k1": -0.3, "k2": 0.09, "p1": 0.001, "p2": -0.001, "k3": -0.01},
-    "chromatic": {"model": "tca_poly3", "vr": 1.004, "cr": 0.002, "br": -0.001, "vb": 0.996, "cb": -0.002,
-                  "bb": 0.001},
+    "chromatic": {"model": "tca_poly3", "vr": 1.004, "cr": 0.002, "br": -0.001, "vb": 0.996, "cb": -0.002, "bb": 0.001},
 }
-LENSFUN_TCA = {"distortion": {"model": "poly3", "k1": -0.05},
-               "chromatic": {"model": "tca_poly3", "vr": 1.003, "cr": 0.001, "vb": 0.997}}
+LENSFUN_TCA = {
+    "distortion": {"model": "poly3", "k1": -0.05},
+    "chromatic": {"model": "tca_poly3", "vr": 1.003, "cr": 0.001, "vb": 0.997},
+}
 
 
 def _map_errors(spec, size, focal_ratio, step):

@@ -27,8 +27,9 @@ def test_per_pixel_lanes_equal_per_value_lanes(ss, C):
     qy = (ss * v + 4.0 + 0.2 * np.cos(0.3 * u)).astype(np.float32).ravel()
     flat = mod.Float(ideal.ravel())
     per_pixel = warp._sample_footprint(flat, Hi, Wi, C, W, H, mod.Float(qx), mod.Float(qy), ss, xp, per_pixel=True)
-    per_value = warp._sample_footprint(flat, Hi, Wi, C, W, H, mod.Float(np.repeat(qx, C)),
-                                       mod.Float(np.repeat(qy, C)), ss, xp)
+    per_value = warp._sample_footprint(
+        flat, Hi, Wi, C, W, H, mod.Float(np.repeat(qx, C)), mod.Float(np.repeat(qy, C)), ss, xp
+    )
     a = np.stack([np.asarray(p) for p in per_pixel], -1).ravel()
     b = np.asarray(per_value)
     assert a.shape == b.shape == (W * H * C,)

@@ -25,8 +25,9 @@ from lenssim.lenssystem.trace import trace_numpy
 
 def _lens(rows, stop):
     """rows: (radius, thickness, medium or None for air, semi-diameter)."""
-    return Prescription("test", tuple(Surface(r, t, m or AIR, sd, is_stop=(i == stop))
-                                      for i, (r, t, m, sd) in enumerate(rows)))
+    return Prescription(
+        "test", tuple(Surface(r, t, m or AIR, sd, is_stop=(i == stop)) for i, (r, t, m, sd) in enumerate(rows))
+    )
 
 
 GLASS = media.model_glass(1.6, 50.0)
@@ -34,8 +35,16 @@ GLASS = media.model_glass(1.6, 50.0)
 
 def symmetric():
     """Two equal meniscus-free elements mirrored about a central stop."""
-    return _lens([(30.0, 4.0, GLASS, 9.0), (200.0, 5.0, None, 9.0), (0.0, 5.0, None, 5.0),
-                  (-200.0, 4.0, GLASS, 9.0), (-30.0, 0.0, None, 9.0)], stop=2)
+    return _lens(
+        [
+            (30.0, 4.0, GLASS, 9.0),
+            (200.0, 5.0, None, 9.0),
+            (0.0, 5.0, None, 5.0),
+            (-200.0, 4.0, GLASS, 9.0),
+            (-30.0, 0.0, None, 9.0),
+        ],
+        stop=2,
+    )
 
 
 # ----------------------------------------------------------------------------- MTF
@@ -64,8 +73,9 @@ def test_mtf_of_a_gaussian_line():
 
     x = np.array([NormalDist(0.0, sigma).inv_cdf((i + 0.5) / 40000) for i in range(40000)])
     nu = np.linspace(0.0, 60.0, 13)
-    np.testing.assert_allclose(analysis.geometric_mtf(x, nu), np.exp(-2 * math.pi ** 2 * sigma ** 2 * nu ** 2),
-                               atol=2e-5)  # measured 3.7e-6
+    np.testing.assert_allclose(
+        analysis.geometric_mtf(x, nu), np.exp(-2 * math.pi**2 * sigma**2 * nu**2), atol=2e-5
+    )  # measured 3.7e-6
 
 
 # ----------------------------------------------------------------------------- distortion
@@ -134,7 +144,7 @@ def test_chief_ray_meets_the_stop_centre(angle_deg, f_number):
     p = symmetric()
     lens = analysis.setup(p, f_number=f_number)
     b = analysis.chief_ray_offset_mm(lens, angle_deg)
-    front = Prescription("front", p.surfaces[:p.stop_index + 1])
+    front = Prescription("front", p.surfaces[: p.stop_index + 1])
     o, d = analysis.object_rays(lens, angle_deg, [0.0], [b])
     points, _, alive = trace_numpy(front, lens.primary_nm, o, d, stop_radius=math.inf)
     assert alive[0] and abs(points[0, 1]) < 1e-9 and abs(points[0, 0]) < 1e-12
@@ -149,8 +159,9 @@ def test_beam_centroid_agrees_with_lenssystem_spot(focus_m):
     from lenssim.lenssystem import spot
     from lenssim.lenssystem.readers import load_lens
 
-    lens = analysis.setup(load_lens(Path(__file__).parents[2] / "lenses" / "dgauss50.toml"), f_number=2.8,
-                          focus_m=focus_m)
+    lens = analysis.setup(
+        load_lens(Path(__file__).parents[2] / "lenses" / "dgauss50.toml"), f_number=2.8, focus_m=focus_m
+    )
     points, directions = analysis.field_sources(lens, [20.0])
     theirs, _ = spot.spot_centroids(lens, lens.primary_nm, points, directions, grid=64)
     ours = analysis.beam(lens, 20.0, grid=256)
@@ -181,8 +192,9 @@ def test_max_field_is_where_the_chief_ray_meets_a_semi_diameter():
     assert all(analysis.chief_ray_image_mm(lens, common, w, apertures=True) for w in lens.wavelengths_nm)
     assert not all(analysis.chief_ray_image_mm(lens, common + 0.02, w, apertures=True) for w in lens.wavelengths_nm)
     # a singlet behind its stop: no semi-diameter stops the chief ray, the default field is the cap
-    singlet = _lens([(0.0, 1.0, None, 5.0), (50.0, 5.0, media.model_glass(1.5, 60.0), 12.0),
-                     (-50.0, 45.0, None, 12.0)], stop=0)
+    singlet = _lens(
+        [(0.0, 1.0, None, 5.0), (50.0, 5.0, media.model_glass(1.5, 60.0), 12.0), (-50.0, 45.0, None, 12.0)], stop=0
+    )
     assert analysis.full_field_deg(analysis.setup(singlet)) == analysis.FIELD_CAP_DEG
 
 
@@ -192,5 +204,5 @@ def test_element_outlines_follow_the_sags():
     assert len(outlines) == 2  # two glasses
     first = outlines[0]
     assert first[:, 0].min() == pytest.approx(0.0, abs=1e-12)  # the front vertex
-    rim_sag = 30.0 - math.sqrt(30.0 ** 2 - 9.0 ** 2)
+    rim_sag = 30.0 - math.sqrt(30.0**2 - 9.0**2)
     assert first[:, 1].max() == pytest.approx(9.0) and first[1, 0] == pytest.approx(rim_sag)

@@ -26,30 +26,51 @@ LENSES = Path(__file__).resolve().parents[2] / "lenses"
 WAVELENGTHS = (610.0, 550.0, 465.0)
 
 # (radius, thickness, n_d, aperture diameter); the stop (radius 0) is row 5
-DGAUSS = [(29.475, 3.76, 1.67, 25.2), (84.83, 0.12, 1, 25.2), (19.275, 4.025, 1.67, 23), (40.77, 3.275, 1.699, 23),
-          (12.75, 5.705, 1, 18), (0, 4.5, 1, 17.1), (-14.495, 1.18, 1.603, 17), (40.77, 6.065, 1.658, 20),
-          (-20.385, 0.19, 1, 20), (437.065, 3.22, 1.717, 20), (-39.73, 36.1, 1, 20)]
+DGAUSS = [
+    (29.475, 3.76, 1.67, 25.2),
+    (84.83, 0.12, 1, 25.2),
+    (19.275, 4.025, 1.67, 23),
+    (40.77, 3.275, 1.699, 23),
+    (12.75, 5.705, 1, 18),
+    (0, 4.5, 1, 17.1),
+    (-14.495, 1.18, 1.603, 17),
+    (40.77, 6.065, 1.658, 20),
+    (-20.385, 0.19, 1, 20),
+    (437.065, 3.22, 1.717, 20),
+    (-39.73, 36.1, 1, 20),
+]
 
 
 def double_gauss() -> Prescription:
-    surfaces = tuple(Surface(r, t, AIR if n == 1 else model_glass(n, 50.0), d / 2, is_stop=i == 5)
-                     for i, (r, t, n, d) in enumerate(DGAUSS))
+    surfaces = tuple(
+        Surface(r, t, AIR if n == 1 else model_glass(n, 50.0), d / 2, is_stop=i == 5)
+        for i, (r, t, n, d) in enumerate(DGAUSS)
+    )
     return Prescription("dgauss", surfaces)
 
 
 def symmetric_lens() -> Prescription:
     """Mirror-symmetric about its central stop: surface k and 4 − k have opposite radii."""
     g = model_glass(1.6, math.inf)
-    return Prescription("symmetric", (Surface(30.0, 5.0, g, 10.0), Surface(100.0, 5.0, AIR, 10.0),
-                                      Surface(0.0, 5.0, AIR, 6.0, is_stop=True), Surface(-100.0, 5.0, g, 10.0),
-                                      Surface(-30.0, 40.0, AIR, 10.0)))
+    return Prescription(
+        "symmetric",
+        (
+            Surface(30.0, 5.0, g, 10.0),
+            Surface(100.0, 5.0, AIR, 10.0),
+            Surface(0.0, 5.0, AIR, 6.0, is_stop=True),
+            Surface(-100.0, 5.0, g, 10.0),
+            Surface(-30.0, 40.0, AIR, 10.0),
+        ),
+    )
 
 
 def stop_front_singlet() -> Prescription:
     """A stop 25 mm in front of a biconvex singlet (f ≈ 51 mm): strong barrel distortion."""
     g = model_glass(1.5168, 64.17)
-    return Prescription("stop-front", (Surface(0.0, 25.0, AIR, 6.0, is_stop=True), Surface(51.68, 6.0, g, 15.0),
-                                       Surface(-51.68, 47.0, AIR, 15.0)))
+    return Prescription(
+        "stop-front",
+        (Surface(0.0, 25.0, AIR, 6.0, is_stop=True), Surface(51.68, 6.0, g, 15.0), Surface(-51.68, 47.0, AIR, 15.0)),
+    )
 
 
 PITCH = (20e-6, 20e-6)
@@ -75,7 +96,7 @@ def test_chief_rays_pass_the_stop_centre(dg):
     tx, ty = rng.uniform(-0.36, 0.36, 60), rng.uniform(-0.24, 0.24, 60)  # up to the sensor's corners
     pts = camera_points(lens, tx, ty, 3.0)
     stop = lens.prescription.stop_index
-    front = dataclasses.replace(lens.prescription, surfaces=lens.prescription.surfaces[:stop + 1])
+    front = dataclasses.replace(lens.prescription, surfaces=lens.prescription.surfaces[: stop + 1])
     for w in WAVELENGTHS:
         rays = chief.chief_rays(lens, w, pts)
         assert rays.valid.all()
@@ -129,18 +150,23 @@ def test_distortion_free_symmetric_lens_images_as_k_x_over_z():
 
 def test_double_gauss_distortion_is_seen(dg):
     lens, K, (W, H) = dg
-    hits = chief.sensor_to_pixel(chief.chief_rays(lens, 550.0, camera_points(lens, [0.34], [0.22], 3.0)).sensor_mm,
-                                 (K[0, 2], K[1, 2]), PITCH)
+    hits = chief.sensor_to_pixel(
+        chief.chief_rays(lens, 550.0, camera_points(lens, [0.34], [0.22], 3.0)).sensor_mm, (K[0, 2], K[1, 2]), PITCH
+    )
     ideal = [K[0, 0] * 0.34 + K[0, 2], K[1, 1] * 0.22 + K[1, 2]]
     assert 1.0 < np.hypot(*(hits[0] - ideal)) < 20.0
 
 
 def test_no_chief_ray_gives_nan(dg):
     lens = dg[0]
-    pts = np.vstack([camera_points(lens, [0.1], [0.0], 3.0),            # fine
-                     lens.lens_from_camera_mm([[0.0, 0.0, -1.0]]),        # behind the camera
-                     lens.lens_from_camera_mm([[0.0, 0.0, 0.005]]),       # inside the lens
-                     camera_points(lens, [3.0], [0.0], 3.0)])              # 72°: no ray through the stop's centre
+    pts = np.vstack(
+        [
+            camera_points(lens, [0.1], [0.0], 3.0),  # fine
+            lens.lens_from_camera_mm([[0.0, 0.0, -1.0]]),  # behind the camera
+            lens.lens_from_camera_mm([[0.0, 0.0, 0.005]]),  # inside the lens
+            camera_points(lens, [3.0], [0.0], 3.0),
+        ]
+    )  # 72°: no ray through the stop's centre
     rays = chief.chief_rays(lens, 550.0, pts)
     assert rays.valid.tolist() == [True, False, False, False]
     assert np.isfinite(rays.sensor_mm[0]).all() and np.isnan(rays.sensor_mm[1:]).all()
@@ -155,7 +181,7 @@ def dense_centroids(lens, w, point_mm, n=801):
     a = 1.6 * lens.efl_mm / lens.f_number / 2
     g = np.linspace(-a, a, n)
     gx, gy = np.meshgrid(g, g)
-    keep = gx ** 2 + gy ** 2 <= a * a
+    keep = gx**2 + gy**2 <= a * a
     target = np.column_stack([aim[0] + gx[keep], aim[1] + gy[keep], np.full(keep.sum(), lens.entrance_pupil_z_mm)])
     xy = chief.to_sensor(lens, w, np.tile(point_mm, (len(target), 1)), target - point_mm)
     ok = np.isfinite(xy).all(axis=1)
@@ -237,17 +263,21 @@ def test_opencv_fit_of_a_barrel_lens(which):
         assert models["opencv8"]["rms_px"] < 0.5 * g5["rms_px"]
         assert models["opencv14"]["rms_px"] <= models["opencv8"]["rms_px"] * (1 + 1e-6) + 1e-9  # (the ridge)
         # the data: chief hits of the same field points, here traced again
-        points, directions = (None, np.column_stack([-tx, -ty, np.ones_like(tx)])) if math.isinf(
-            lens.focus_distance_mm) else (camera_points(lens, tx, ty, lens.focus_distance_mm * 1e-3), None)
+        points, directions = (
+            (None, np.column_stack([-tx, -ty, np.ones_like(tx)]))
+            if math.isinf(lens.focus_distance_mm)
+            else (camera_points(lens, tx, ty, lens.focus_distance_mm * 1e-3), None)
+        )
         hits = chief.sensor_to_pixel(chief.chief_rays(lens, w, points, directions).sensor_mm, pp, PITCH)
         if name == "G":  # the grid is placed with G's chief rays: they land on it
             assert np.abs(hits - grid_px).max() < 1e-4
         for model in models.values():
-            uv, _ = cv2.projectPoints(np.column_stack([tx, ty, np.ones_like(tx)]), np.zeros(3), np.zeros(3), K,
-                                      np.array(model["dist_coeffs"]))
+            uv, _ = cv2.projectPoints(
+                np.column_stack([tx, ty, np.ones_like(tx)]), np.zeros(3), np.zeros(3), K, np.array(model["dist_coeffs"])
+            )
             e = np.hypot(*(uv.reshape(-1, 2) - hits).T)
             # (the chief rays converge to 1e-11 mm at the stop: traced again they agree to ~1e-9 px)
-            assert math.sqrt(np.mean(e ** 2)) == pytest.approx(model["rms_px"], rel=1e-6, abs=1e-8)
+            assert math.sqrt(np.mean(e**2)) == pytest.approx(model["rms_px"], rel=1e-6, abs=1e-8)
             assert e.max() == pytest.approx(model["max_px"], rel=1e-6, abs=1e-8)
     if which == "wide":  # measured: 5 coefficients leave 0.032 px RMS, 0.16 px at the corners; 8 leave 2.4e-5
         assert 0.01 < result["channels"]["G"]["opencv5"]["rms_px"] < 0.1
@@ -261,8 +291,11 @@ def test_at_infinity_directions_are_the_far_points_limit(dg):
     lens, K, _ = dg
     tx, ty = np.linspace(-0.36, 0.36, 9), np.linspace(-0.24, 0.24, 9)
     at_inf = chief.chief_rays(lens, 550.0, directions=np.column_stack([-tx, -ty, np.ones_like(tx)])).sensor_mm
-    gap = [np.abs(chief.chief_rays(lens, 550.0, camera_points(lens, tx, ty, d)).sensor_mm - at_inf).max()
-           / (PITCH[0] * 1e3) for d in (1e3, 1e4)]
+    gap = [
+        np.abs(chief.chief_rays(lens, 550.0, camera_points(lens, tx, ty, d)).sensor_mm - at_inf).max()
+        / (PITCH[0] * 1e3)
+        for d in (1e3, 1e4)
+    ]
     assert gap[1] < 3e-4 and gap[0] / gap[1] == pytest.approx(10.0, rel=0.01)
     W, H = 640, 480
     pp = ((W - 1) / 2, (H - 1) / 2)

@@ -31,17 +31,21 @@ def ball_dat(n: float) -> str:
 
 
 def ball_toml(n: float) -> str:
-    return (f"[[surfaces]]\nradius_mm = {R_MM}\nthickness_mm = {2 * R_MM}\nmedium = {{ n_d = {n}, V_d = 30.0 }}\n"
-            f"semi_diameter_mm = {SD_MM}\nstop = true\n\n"
-            f"[[surfaces]]\nradius_mm = {-R_MM}\nthickness_mm = 2.5\nsemi_diameter_mm = {SD_MM}\n")
+    return (
+        f"[[surfaces]]\nradius_mm = {R_MM}\nthickness_mm = {2 * R_MM}\nmedium = {{ n_d = {n}, V_d = 30.0 }}\n"
+        f"semi_diameter_mm = {SD_MM}\nstop = true\n\n"
+        f"[[surfaces]]\nradius_mm = {-R_MM}\nthickness_mm = 2.5\nsemi_diameter_mm = {SD_MM}\n"
+    )
 
 
 def ball_zmx(n: float) -> str:
-    return ("MODE SEQ\nUNIT MM X W X CM MR CPMM\nSURF 0\n  TYPE STANDARD\n  DISZ INFINITY\n"
-            f"SURF 1\n  STOP\n  TYPE STANDARD\n  CURV {1 / R_MM}\n  DISZ {2 * R_MM}\n"
-            f"  GLAS ___BLANK 1 0 {n} 30 0 0 0\n  DIAM {SD_MM} 1 0 0 1 \"\"\n"
-            f"SURF 2\n  TYPE STANDARD\n  CURV {-1 / R_MM}\n  DISZ 2.5\n  DIAM {SD_MM} 1 0 0 1 \"\"\n"
-            "SURF 3\n  TYPE STANDARD\n  CURV 0\n")
+    return (
+        "MODE SEQ\nUNIT MM X W X CM MR CPMM\nSURF 0\n  TYPE STANDARD\n  DISZ INFINITY\n"
+        f"SURF 1\n  STOP\n  TYPE STANDARD\n  CURV {1 / R_MM}\n  DISZ {2 * R_MM}\n"
+        f'  GLAS ___BLANK 1 0 {n} 30 0 0 0\n  DIAM {SD_MM} 1 0 0 1 ""\n'
+        f'SURF 2\n  TYPE STANDARD\n  CURV {-1 / R_MM}\n  DISZ 2.5\n  DIAM {SD_MM} 1 0 0 1 ""\n'
+        "SURF 3\n  TYPE STANDARD\n  CURV 0\n"
+    )
 
 
 BALLS = {"ball.dat": ball_dat, "ball.toml": ball_toml, "ball.zmx": ball_zmx}
@@ -51,10 +55,12 @@ LAST_SURFACE = {"ball.dat": "line 3", "ball.toml": "surfaces[1]", "ball.zmx": "l
 
 def scene(lens_file: str, focus_m: float | None) -> str:
     focus = "" if focus_m is None else f"focus_distance_m = {focus_m!r}\n"
-    return ("[render]\nspp = 1\n[camera]\nmodel = \"lens\"\n"
-            f"lens_file = \"{lens_file}\"\nresolution = [16, 12]\nsensor_width_mm = 1.0\n{focus}"
-            "position = [0, 0, -0.05]\nlook_at = [0, 0, 0]\n"
-            "[[objects]]\ntype = \"sphere\"\nradius = 0.01\n[[lights]]\ntype = \"constant\"\n")
+    return (
+        '[render]\nspp = 1\n[camera]\nmodel = "lens"\n'
+        f'lens_file = "{lens_file}"\nresolution = [16, 12]\nsensor_width_mm = 1.0\n{focus}'
+        "position = [0, 0, -0.05]\nlook_at = [0, 0, 0]\n"
+        '[[objects]]\ntype = "sphere"\nradius = 0.01\n[[lights]]\ntype = "constant"\n'
+    )
 
 
 def run(capsys, argv) -> tuple[int, str, str]:
@@ -72,14 +78,17 @@ def refused_line(rc: int, out: str, err: str) -> str:
 
 @pytest.mark.parametrize("name", sorted(BALLS))
 @pytest.mark.parametrize("focus_m, said", [(None, "infinity (the default)"), (1.0, "1 m"), (1e6, "1e+06 m")])
-def test_a_ball_lens_focused_beyond_its_reach_is_refused_in_one_line(tmp_path, capsys, monkeypatch, name, focus_m,
-                                                                      said):
+def test_a_ball_lens_focused_beyond_its_reach_is_refused_in_one_line(
+    tmp_path, capsys, monkeypatch, name, focus_m, said
+):
     monkeypatch.chdir(tmp_path)
     (tmp_path / name).write_text(BALLS[name](2.2))
     (tmp_path / "s.toml").write_text(scene(name, focus_m))
     line = refused_line(*run(capsys, ["render", "s.toml", "-o", "out"]))
-    assert line.startswith(f"lenssim: error: s.toml: camera.focus_distance_m: {said} cannot be focused by {name}: "
-                           "its image would lie inside the lens"), line
+    assert line.startswith(
+        f"lenssim: error: s.toml: camera.focus_distance_m: {said} cannot be focused by {name}: "
+        "its image would lie inside the lens"
+    ), line
     assert LAST_SURFACE[name] in line and "allowed: from the front vertex to about 0.0" in line, line
     assert not (tmp_path / "out").exists()
 
@@ -155,8 +164,9 @@ def test_an_afocal_lens_is_refused_naming_the_lens_file(tmp_path, capsys, monkey
     """A glass plate (two flat surfaces) has no power: camera.lens_file, one line."""
     monkeypatch.chdir(tmp_path)
     (tmp_path / "plate.toml").write_text(
-        "[[surfaces]]\nradius_mm = 0\nthickness_mm = 5\nmedium = \"N-BK7\"\nsemi_diameter_mm = 4\nstop = true\n"
-        "[[surfaces]]\nradius_mm = 0\nthickness_mm = 10\nsemi_diameter_mm = 4\n")
+        '[[surfaces]]\nradius_mm = 0\nthickness_mm = 5\nmedium = "N-BK7"\nsemi_diameter_mm = 4\nstop = true\n'
+        "[[surfaces]]\nradius_mm = 0\nthickness_mm = 10\nsemi_diameter_mm = 4\n"
+    )
     (tmp_path / "s.toml").write_text(scene("plate.toml", None))
     line = refused_line(*run(capsys, ["render", "s.toml", "-o", "out"]))
     assert line.startswith("lenssim: error: s.toml: camera.lens_file: plate.toml: the lens is afocal"), line

@@ -25,9 +25,13 @@ ROOT = Path(__file__).resolve().parents[2]
 LENS_FILES = ("dgauss.50mm.dat", "la1131.zmx")  # a double Gauss (f/2.03 wide open) and a singlet (f/2.18)
 F_NUMBERS = (2.8, 5.6)
 
-SCENE = scene_toml({"spp": 4, "seed": 3, "max_depth": 2},
-                   lens_camera("optics/dgauss.50mm.dat", [32, 24], 200.0, 4.0, 0.75),
-                   objects=[checker_rect()], lights=[CONSTANT_1], blank=True)
+SCENE = scene_toml(
+    {"spp": 4, "seed": 3, "max_depth": 2},
+    lens_camera("optics/dgauss.50mm.dat", [32, 24], 200.0, 4.0, 0.75),
+    objects=[checker_rect()],
+    lights=[CONSTANT_1],
+    blank=True,
+)
 
 SWEEP = """\
 scene = "../scenes/scene.toml"
@@ -50,14 +54,18 @@ def layout(root: Path, lens_files=tuple(f"optics/{f}" for f in LENS_FILES), spp:
         shutil.copy(ROOT / "lenses" / name, root / "scenes" / "optics" / name)
     (root / "scenes" / "scene.toml").write_text(SCENE)
     path = root / "sweeps" / "sweep.toml"
-    path.write_text(SWEEP.format(spp=spp, lens_files=json.dumps(list(lens_files)),
-                                 f_numbers=json.dumps(list(F_NUMBERS))))
+    path.write_text(
+        SWEEP.format(spp=spp, lens_files=json.dumps(list(lens_files)), f_numbers=json.dumps(list(F_NUMBERS)))
+    )
     return path
 
 
 def digests(folder: Path) -> dict:
-    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(folder.iterdir())
-            if p.suffix in (".exr", ".png", ".json") and p.name != "batch.json"}
+    return {
+        p.name: hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(folder.iterdir())
+        if p.suffix in (".exr", ".png", ".json") and p.name != "batch.json"
+    }
 
 
 def batch(*args) -> int:
@@ -104,8 +112,9 @@ def test_two_lenses_by_two_f_numbers_render_on_one_loaded_scene(rendered):
     _, _, out = rendered
     recs = records(out)
     assert [r["status"] for r in recs] == ["ok"] * 4
-    assert [(r["params"]["camera.lens_file"], r["params"]["camera.f_number"]) for r in recs] == \
-        [(f"optics/{f}", n) for f in LENS_FILES for n in F_NUMBERS]
+    assert [(r["params"]["camera.lens_file"], r["params"]["camera.f_number"]) for r in recs] == [
+        (f"optics/{f}", n) for f in LENS_FILES for n in F_NUMBERS
+    ]
     assert [r["loaded_scene_frame"] for r in recs] == [1, 2, 3, 4]
 
 
@@ -170,7 +179,8 @@ def test_focus_and_f_number_sweep_on_one_lens(tmp_path):
     for rec in recs:
         truth = json.loads((tmp_path / "out" / f"{rec['name']}.json").read_text())
         assert truth["lens"]["system"]["state"]["focus_distance_mm"] == pytest.approx(
-            rec["params"]["camera.focus_distance_m"] * 1e3)
+            rec["params"]["camera.focus_distance_m"] * 1e3
+        )
         sensor.append(truth["lens"]["system"]["state"]["sensor_z_mm"])
         fx.append(truth["camera"]["K"][0][0])
     assert sensor[0] > sensor[1] > sensor[2] and fx[0] > fx[1] > fx[2]  # nearer focus: sensor farther back

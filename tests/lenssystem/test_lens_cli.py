@@ -85,8 +85,13 @@ def test_info_json_has_the_truths_keys_and_values(tmp_path, capsys):
     assert state["f_number"] == 4.0 and state["focus_distance_mm"] == 2000.0
     p = load_lens(DGAUSS)
     for name, w in zip("RGB", (610.0, 550.0, 465.0)):
-        expected = paraxial_summary(p, w, stop_semi_diameter_mm=state["stop_radius_mm"],
-                                    sensor_z_mm=state["sensor_z_mm"], image_height_mm=info["field"]["image_height_mm"])
+        expected = paraxial_summary(
+            p,
+            w,
+            stop_semi_diameter_mm=state["stop_radius_mm"],
+            sensor_z_mm=state["sensor_z_mm"],
+            image_height_mm=info["field"]["image_height_mm"],
+        )
         assert info["paraxial"][name] == _as_json(expected)
 
 
@@ -95,8 +100,12 @@ def test_info_json_at_infinity_and_one_wavelength(capsys):
     assert list(info["paraxial"]) == ["mono"] and info["wavelengths_nm"] == [587.56]
     assert info["state"]["focus_distance_mm"] is None
     table = info["paraxial"]["mono"]
-    expected = paraxial_summary(load_lens(DGAUSS), 587.56, stop_semi_diameter_mm=info["state"]["stop_radius_mm"],
-                                field_angle_deg=table["seidel"]["field_angle_deg"])
+    expected = paraxial_summary(
+        load_lens(DGAUSS),
+        587.56,
+        stop_semi_diameter_mm=info["state"]["stop_radius_mm"],
+        field_angle_deg=table["seidel"]["field_angle_deg"],
+    )
     assert table == _as_json(expected)
     # the default Seidel field: the largest whose chief ray passes the semi-diameters
     assert info["field"]["angle_deg"] == pytest.approx(table["seidel"]["field_angle_deg"], abs=1e-4)
@@ -108,8 +117,12 @@ def test_info_text_prints_the_paraxial_values(capsys):
     assert code == 0 and not err
     info = _info_json(capsys, "--field-deg", "10")
     rows = {line.split()[0]: line.split()[1:] for line in out.splitlines() if line and line[0].isalpha()}
-    for label, path in (("efl_mm", ("efl_mm",)), ("exit_pupil.diameter_mm", ("exit_pupil", "diameter_mm")),
-                        ("seidel.S3", ("seidel", "S3")), ("petzval_sum_per_mm", ("petzval_sum_per_mm",))):
+    for label, path in (
+        ("efl_mm", ("efl_mm",)),
+        ("exit_pupil.diameter_mm", ("exit_pupil", "diameter_mm")),
+        ("seidel.S3", ("seidel", "S3")),
+        ("petzval_sum_per_mm", ("petzval_sum_per_mm",)),
+    ):
         values = []
         for channel in "RGB":
             v = info["paraxial"][channel]
@@ -124,22 +137,25 @@ def test_info_text_prints_the_paraxial_values(capsys):
 BAD_DAT = "# a lens without a stop\n50 4 1.5 20\n-50 45 1 20\n"
 
 
-@pytest.mark.parametrize("argv, says", [
-    (["lens", "info", "nope.toml"], "nope.toml: file not found"),
-    (["lens", "info", "{tmp}/lens.txt"], "unknown lens file type '.txt'"),
-    (["lens", "info", "{tmp}/bad.dat"], "bad.dat"),
-    (["lens", "info", DGAUSS, "--f-number", "1"], "--f-number: f/1 is wider than the lens opens"),
-    (["lens", "info", DGAUSS, "--f-number", "-2"], "--f-number: must be a finite number > 0"),
-    (["lens", "info", DGAUSS, "--focus-m", "0.001"], "--focus-m: 0.001 m"),
-    (["lens", "info", DGAUSS, "--focus-m", "-1"], "--focus-m: must be a number > 0 m"),
-    (["lens", "info", DGAUSS, "--wavelength-nm", "100"], "--wavelength-nm: each must be within 300..2500 nm"),
-    (["lens", "info", DGAUSS, "--wavelength-nm", "500,600"], "--wavelength-nm: give one wavelength or three"),
-    (["lens", "info", DGAUSS, "--wavelength-nm", "green"], "--wavelength-nm: expected one or three"),
-    (["lens", "info", DGAUSS, "--field-deg", "95"], "--field-deg: must be within 0..90"),
-    (["lens", "info", DGAUSS, "--f-number", "four"], "argument --f-number: invalid float value"),
-    (["lens", "plot", DGAUSS, "-o", "{tmp}/out", "--f-number", "1"], "--f-number: f/1 is wider"),
-    (["lens", "plot", "{tmp}/bad.dat", "-o", "{tmp}/out"], "bad.dat"),
-])
+@pytest.mark.parametrize(
+    "argv, says",
+    [
+        (["lens", "info", "nope.toml"], "nope.toml: file not found"),
+        (["lens", "info", "{tmp}/lens.txt"], "unknown lens file type '.txt'"),
+        (["lens", "info", "{tmp}/bad.dat"], "bad.dat"),
+        (["lens", "info", DGAUSS, "--f-number", "1"], "--f-number: f/1 is wider than the lens opens"),
+        (["lens", "info", DGAUSS, "--f-number", "-2"], "--f-number: must be a finite number > 0"),
+        (["lens", "info", DGAUSS, "--focus-m", "0.001"], "--focus-m: 0.001 m"),
+        (["lens", "info", DGAUSS, "--focus-m", "-1"], "--focus-m: must be a number > 0 m"),
+        (["lens", "info", DGAUSS, "--wavelength-nm", "100"], "--wavelength-nm: each must be within 300..2500 nm"),
+        (["lens", "info", DGAUSS, "--wavelength-nm", "500,600"], "--wavelength-nm: give one wavelength or three"),
+        (["lens", "info", DGAUSS, "--wavelength-nm", "green"], "--wavelength-nm: expected one or three"),
+        (["lens", "info", DGAUSS, "--field-deg", "95"], "--field-deg: must be within 0..90"),
+        (["lens", "info", DGAUSS, "--f-number", "four"], "argument --f-number: invalid float value"),
+        (["lens", "plot", DGAUSS, "-o", "{tmp}/out", "--f-number", "1"], "--f-number: f/1 is wider"),
+        (["lens", "plot", "{tmp}/bad.dat", "-o", "{tmp}/out"], "bad.dat"),
+    ],
+)
 def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, argv, says):
     (tmp_path / "lens.txt").write_text("50 4 1.5 20\n")
     (tmp_path / "bad.dat").write_text(BAD_DAT)
@@ -155,8 +171,10 @@ def test_plot_writes_every_figure_and_the_summary(tmp_path, capsys):
     from lenssim.lenssystem import lensplot
 
     out_dir = tmp_path / "plots"
-    code, out, err = _run(["lens", "plot", ROOT / "lenses" / "cooke-triplet.toml", "-o", out_dir,
-                           "--f-number", "11", "--focus-m", "3"], capsys)
+    code, out, err = _run(
+        ["lens", "plot", ROOT / "lenses" / "cooke-triplet.toml", "-o", out_dir, "--f-number", "11", "--focus-m", "3"],
+        capsys,
+    )
     assert code == 0, err
     names = sorted(p.name for p in out_dir.iterdir())
     assert names == sorted(lensplot.FILES + (lensplot.SUMMARY,))
@@ -210,5 +228,6 @@ def test_plot_default_folder_is_named_by_the_lens(tmp_path, capsys, monkeypatch)
     code, out, err = _run(["lens", "plot", DGAUSS, "--field-deg", "10"], capsys)
     assert code == 0, err
     assert (tmp_path / "renders" / "dgauss50_lens" / "lens_plot.json").is_file()
-    assert math.isclose(json.loads((tmp_path / "renders" / "dgauss50_lens" / "lens_plot.json").read_text())
-                        ["field_deg"], 10.0)
+    assert math.isclose(
+        json.loads((tmp_path / "renders" / "dgauss50_lens" / "lens_plot.json").read_text())["field_deg"], 10.0
+    )

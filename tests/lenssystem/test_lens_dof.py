@@ -120,10 +120,18 @@ def real_spot_mm(lens, point_m, rays: int = 200_000, seed: int = 0) -> float:
 
 
 # ----------------------------------------------------------------------------- the formula
-@pytest.mark.parametrize("lens_file,f_number,depth_m,focus_m", [
-    ("dgauss.50mm.dat", 2.8, 4.0, 0.5), ("dgauss.50mm.dat", 8.0, 0.3, 0.5), ("dgauss50.toml", 4.0, 2.0, 1.4),
-    ("telephoto.250mm.dat", 8.0, 1.1, 1.0), ("telephoto.250mm.dat", 16.0, 3.0, 1.2),
-    ("wide.22mm.dat", 4.0, 0.2, 0.6), ("cooke-triplet.toml", 11.0, 5.0, 0.8)])
+@pytest.mark.parametrize(
+    "lens_file,f_number,depth_m,focus_m",
+    [
+        ("dgauss.50mm.dat", 2.8, 4.0, 0.5),
+        ("dgauss.50mm.dat", 8.0, 0.3, 0.5),
+        ("dgauss50.toml", 4.0, 2.0, 1.4),
+        ("telephoto.250mm.dat", 8.0, 1.1, 1.0),
+        ("telephoto.250mm.dat", 16.0, 3.0, 1.2),
+        ("wide.22mm.dat", 4.0, 0.2, 0.6),
+        ("cooke-triplet.toml", 11.0, 5.0, 0.8),
+    ],
+)
 def test_thick_lens_blur_is_the_paraxial_marginal_ray(lens_file, f_number, depth_m, focus_m):
     """c = A·f·|z − z_f|/(z·(s_f − f)) = A·f·|z − z_f|/(z·(z_f − f/m_p)) is the y–nu marginal
     ray's blur at the paraxial image of the focus plane, which is where the camera's real-ray
@@ -168,8 +176,7 @@ def test_optics_from_the_truth_equal_the_lens_s():
     lens = focused("dgauss50.toml", 4.0, 1.4)
     truth = json.loads(json.dumps(system_truth(lens)))
     a, b = thick.from_truth(truth), thick.from_lens(lens)
-    for field in ("efl_m", "entrance_pupil_diameter_m", "exit_pupil_diameter_m", "principal_offset_m",
-                  "wavelength_nm"):
+    for field in ("efl_m", "entrance_pupil_diameter_m", "exit_pupil_diameter_m", "principal_offset_m", "wavelength_nm"):
         assert getattr(a, field) == pytest.approx(getattr(b, field), rel=1e-12), field
     with pytest.raises(lenssim.base.errors.UserError, match="lens.system.paraxial"):
         thick.from_truth({}, "f.json")
@@ -190,8 +197,9 @@ def key(row):
 def dgauss(tmp_path_factory):
     """The double Gauss, two targets near the axis (±1.7°) at 4 m and 0.3 m, focused at 0.5 m."""
     folder = tmp_path_factory.mktemp("dgauss")
-    scene = write_scene(folder, "dgauss.50mm.dat", [("edge_far", 0.12, 4.0, 0.08), ("edge_near", -0.009, 0.3, 0.004)],
-                        256, 160, 0.5)
+    scene = write_scene(
+        folder, "dgauss.50mm.dat", [("edge_far", 0.12, 4.0, 0.08), ("edge_near", -0.009, 0.3, 0.004)], 256, 160, 0.5
+    )
     rows = run_dof(scene, folder / "out", "--f-number", "4,8")
     return scene, folder / "out", {key(r): r for r in rows}
 
@@ -230,8 +238,10 @@ def test_double_gauss_departs_by_its_spherical_aberration_as_the_real_rays_do(dg
     blur is the real-ray spot's within 1 % (measured ≤ 0.4 %) at both apertures."""
     scene, _, rows = dgauss
     for target, sign in (("edge_far", 1), ("edge_near", -1)):
-        departure = {n: float(rows[(n, 0.5, target)]["measured_px"]) / float(rows[(n, 0.5, target)]["predicted_px"]) - 1
-                     for n in (4.0, 8.0)}
+        departure = {
+            n: float(rows[(n, 0.5, target)]["measured_px"]) / float(rows[(n, 0.5, target)]["predicted_px"]) - 1
+            for n in (4.0, 8.0)
+        }
         assert sign * departure[8.0] > 0 and sign * departure[4.0] > 1.8 * sign * departure[8.0], (target, departure)
     points = {"edge_far": (0.12, 0.0, 4.0), "edge_near": (-0.009, 0.0, 0.3)}
     for n in (4.0, 8.0):
@@ -257,8 +267,9 @@ def test_telephoto_blur_follows_the_pupil_magnification_not_the_thin_lens(tmp_pa
 
 def test_dof_refuses_a_model_it_cannot_measure(tmp_path, capsys):
     scene = write_scene(tmp_path, "dgauss.50mm.dat", [("edge_a", 0.0, 1.0, 0.01)], 32, 24, 1.0, spp=1)
-    text = scene.read_text().replace('model = "lens"', 'model = "pinhole"') \
-        .replace('lens_file = "dgauss.50mm.dat"\n', "")
+    text = (
+        scene.read_text().replace('model = "lens"', 'model = "pinhole"').replace('lens_file = "dgauss.50mm.dat"\n', "")
+    )
     text = text.replace("f_number = 8.0\n", "f_number = 8.0\nfocal_length_mm = 50.0\n")
     scene.write_text(text)
     assert main(["dof", str(scene), "--f-number", "4,8", "-o", str(tmp_path / "out"), "--progress", "none"]) == 2

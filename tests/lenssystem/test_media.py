@@ -35,8 +35,14 @@ def _shipped_glasses():
     """Every catalog glass the shipped lenses name, plus one of each catalog."""
     from lenssim.lenssystem.readers import load_lens
 
-    names = {("N-BK7", "Schott"), ("N-SF5", "Schott"), ("N-SF6HT", "Schott"), ("S-BSL7", "Ohara"),
-             ("E-FD1", "Hoya"), ("H-K9L", "CDGM")}
+    names = {
+        ("N-BK7", "Schott"),
+        ("N-SF5", "Schott"),
+        ("N-SF6HT", "Schott"),
+        ("S-BSL7", "Ohara"),
+        ("E-FD1", "Hoya"),
+        ("H-K9L", "CDGM"),
+    }
     for path in sorted(LENSES.glob("*.*")):
         if path.suffix in (".toml", ".dat", ".zmx"):
             for s in load_lens(path).surfaces:
@@ -85,8 +91,10 @@ def test_catalog_n_d_and_V_d_agree_with_the_formula():
     assert worst_n < 1.5e-5 and worst_v < 2.5e-3 and worst_v_schott < 2.5e-4
 
 
-@pytest.mark.parametrize("name, cat, n_d", [("N-BK7", "Schott", 1.5168), ("S-BSL7", "Ohara", 1.51633),
-                                            ("BSC7", "Hoya", 1.5168), ("H-K9L", "CDGM", 1.5168)])
+@pytest.mark.parametrize(
+    "name, cat, n_d",
+    [("N-BK7", "Schott", 1.5168), ("S-BSL7", "Ohara", 1.51633), ("BSC7", "Hoya", 1.5168), ("H-K9L", "CDGM", 1.5168)],
+)
 def test_each_catalog_formula_gives_the_datasheet_n_d(name, cat, n_d):
     """One crown per catalog (each maker's BK7 equivalent): n at the d line matches the datasheet's
     n_d to its five decimals."""
@@ -102,8 +110,14 @@ def test_numpy_and_drjit_give_the_same_index():
 
     lam = np.linspace(380.0, 780.0, 81)
     xp = dr_math("llvm")
-    for medium in (catalog.glass("N-SF6HT"), catalog.glass("S-LAH79"), catalog.glass("E-FD1"),
-                   catalog.glass("H-ZF52"), media.model_glass(1.6, 40.0), media.AIR):
+    for medium in (
+        catalog.glass("N-SF6HT"),
+        catalog.glass("S-LAH79"),
+        catalog.glass("E-FD1"),
+        catalog.glass("H-ZF52"),
+        media.model_glass(1.6, 40.0),
+        media.AIR,
+    ):
         ref = dispersion.refractive_index(medium, lam)
         got64 = np.asarray(dispersion.refractive_index(medium, Float64(lam), xp), np.float64)
         got32 = np.asarray(dispersion.refractive_index(medium, Float(lam), xp), np.float64)
@@ -124,11 +138,18 @@ def test_model_glass_without_dispersion_is_constant():
     np.testing.assert_array_equal(dispersion.refractive_index(m, WAVELENGTHS_NM), np.full(5, 1.7))
 
 
-@pytest.mark.parametrize("spec, name, cat", [
-    ("N-BK7", "N-BK7", "Schott"), ("n-bk7", "N-BK7", "Schott"), ("NBK7", "N-BK7", "Schott"),
-    ("S-FSL 5", "S-FSL5", "Ohara"), ("s-fsl5", "S-FSL5", "Ohara"),
-    ({"glass": "F2", "catalog": "cdgm"}, "F2", "CDGM"), ({"glass": "F2", "catalog": "SCHOTT"}, "F2", "Schott"),
-])
+@pytest.mark.parametrize(
+    "spec, name, cat",
+    [
+        ("N-BK7", "N-BK7", "Schott"),
+        ("n-bk7", "N-BK7", "Schott"),
+        ("NBK7", "N-BK7", "Schott"),
+        ("S-FSL 5", "S-FSL5", "Ohara"),
+        ("s-fsl5", "S-FSL5", "Ohara"),
+        ({"glass": "F2", "catalog": "cdgm"}, "F2", "CDGM"),
+        ({"glass": "F2", "catalog": "SCHOTT"}, "F2", "Schott"),
+    ],
+)
 def test_glass_names_are_found(spec, name, cat):
     m = media.medium_from_spec(spec, "x.toml", "surfaces[0].medium")
     assert (m.kind, m.name, m.catalog) == ("catalog", name, cat)
@@ -139,30 +160,58 @@ def test_air_in_any_case():
     assert dispersion.refractive_index(media.AIR, 500.0) == 1.0
 
 
-@pytest.mark.parametrize("spec, message", [
-    ("N-BK8", 'lenses/x.toml: surfaces[3].medium: unknown glass "N-BK8" in the Schott, Ohara, Hoya, CDGM catalogs '
-              "(nearest: N-BK7, N-SSK8, N-LAK8, N-FK58, N-BK10; or give { n_d, V_d })"),
-    ({"glass": "N-BK7", "catalog": "Ohara"}, 'lenses/x.toml: surfaces[3].medium: unknown glass "N-BK7" in the Ohara '
-                                             "catalog (nearest: S-BSL7, S-NBH57, S-BSM71, S-BAH27; "
-                                             "or give { n_d, V_d })"),
-    ("F2", 'lenses/x.toml: surfaces[3].medium: glass "F2" is in several catalogs: Schott (F2) and CDGM (F2) '
-           '(give the catalog: { glass = "F2", catalog = "Schott" })'),
-    ({"glass": "F2", "catalog": "Zeiss"}, 'lenses/x.toml: surfaces[3].medium: unknown glass catalog "Zeiss" '
-                                          "(one of Schott, Ohara, Hoya, CDGM)"),
-    ({"nd": 1.5, "V_d": 60}, 'lenses/x.toml: surfaces[3].medium.nd: unknown key (did you mean "n_d"? a medium '
-                             "table holds glass and catalog, or n_d and V_d)"),
-    ({"n_d": 1.5}, "lenses/x.toml: surfaces[3].medium.V_d: missing: a model glass needs n_d and V_d "
-                   "(V_d = inf: no dispersion)"),
-    ({"n_d": 0.9, "V_d": 60}, "lenses/x.toml: surfaces[3].medium.n_d: must be 1 ≤ n_d ≤ 4 (got 0.9)"),
-    ({"n_d": 1.5, "V_d": -3}, "lenses/x.toml: surfaces[3].medium.V_d: must be >= 1, or inf for no dispersion (got -3)"),
-    # found by hypothesis: a subnormal V_d made the Cauchy fit's B overflow float64
-    ({"n_d": 1.5, "V_d": 2.2250738585e-313},
-     "lenses/x.toml: surfaces[3].medium.V_d: must be >= 1, or inf for no dispersion (got 2.22507e-313)"),
-    ({"n_d": math.nan, "V_d": 50}, "lenses/x.toml: surfaces[3].medium.n_d: must be 1 ≤ n_d ≤ 4 (got nan)"),
-    ({"n_d": "1.5", "V_d": 50}, "lenses/x.toml: surfaces[3].medium.n_d: must be a number (got '1.5')"),
-    (7, 'lenses/x.toml: surfaces[3].medium: must be "air", a glass name, { glass, catalog } or { n_d, V_d } '
-        "(got int)"),
-])
+@pytest.mark.parametrize(
+    "spec, message",
+    [
+        (
+            "N-BK8",
+            'lenses/x.toml: surfaces[3].medium: unknown glass "N-BK8" in the Schott, Ohara, Hoya, CDGM catalogs '
+            "(nearest: N-BK7, N-SSK8, N-LAK8, N-FK58, N-BK10; or give { n_d, V_d })",
+        ),
+        (
+            {"glass": "N-BK7", "catalog": "Ohara"},
+            'lenses/x.toml: surfaces[3].medium: unknown glass "N-BK7" in the Ohara '
+            "catalog (nearest: S-BSL7, S-NBH57, S-BSM71, S-BAH27; "
+            "or give { n_d, V_d })",
+        ),
+        (
+            "F2",
+            'lenses/x.toml: surfaces[3].medium: glass "F2" is in several catalogs: Schott (F2) and CDGM (F2) '
+            '(give the catalog: { glass = "F2", catalog = "Schott" })',
+        ),
+        (
+            {"glass": "F2", "catalog": "Zeiss"},
+            'lenses/x.toml: surfaces[3].medium: unknown glass catalog "Zeiss" (one of Schott, Ohara, Hoya, CDGM)',
+        ),
+        (
+            {"nd": 1.5, "V_d": 60},
+            'lenses/x.toml: surfaces[3].medium.nd: unknown key (did you mean "n_d"? a medium '
+            "table holds glass and catalog, or n_d and V_d)",
+        ),
+        (
+            {"n_d": 1.5},
+            "lenses/x.toml: surfaces[3].medium.V_d: missing: a model glass needs n_d and V_d "
+            "(V_d = inf: no dispersion)",
+        ),
+        ({"n_d": 0.9, "V_d": 60}, "lenses/x.toml: surfaces[3].medium.n_d: must be 1 ≤ n_d ≤ 4 (got 0.9)"),
+        (
+            {"n_d": 1.5, "V_d": -3},
+            "lenses/x.toml: surfaces[3].medium.V_d: must be >= 1, or inf for no dispersion (got -3)",
+        ),
+        # found by hypothesis: a subnormal V_d made the Cauchy fit's B overflow float64
+        (
+            {"n_d": 1.5, "V_d": 2.2250738585e-313},
+            "lenses/x.toml: surfaces[3].medium.V_d: must be >= 1, or inf for no dispersion (got 2.22507e-313)",
+        ),
+        ({"n_d": math.nan, "V_d": 50}, "lenses/x.toml: surfaces[3].medium.n_d: must be 1 ≤ n_d ≤ 4 (got nan)"),
+        ({"n_d": "1.5", "V_d": 50}, "lenses/x.toml: surfaces[3].medium.n_d: must be a number (got '1.5')"),
+        (
+            7,
+            'lenses/x.toml: surfaces[3].medium: must be "air", a glass name, { glass, catalog } or { n_d, V_d } '
+            "(got int)",
+        ),
+    ],
+)
 def test_bad_media_say_what_is_wrong(spec, message):
     with pytest.raises(ConfigError) as err:
         media.medium_from_spec(spec, "lenses/x.toml", "surfaces[3].medium")

@@ -42,18 +42,33 @@ def _lens(name, rows, stop, aspheres=None):
 def dgauss():
     """pbrt-v4-scenes lenses/dgauss.50mm.dat (US 2,673,491 after Smith, *Modern Lens Design*,
     scaled to 50 mm); each index a model glass, the last thickness 0 as in the file."""
-    rows = [(29.475, 3.76, 1.67, 12.6), (84.83, 0.12, 1, 12.6), (19.275, 4.025, 1.67, 11.5),
-            (40.77, 3.275, 1.699, 11.5), (12.75, 5.705, 1, 9.0), (0.0, 4.5, 1, 8.55),
-            (-14.495, 1.18, 1.603, 8.5), (40.77, 6.065, 1.658, 10.0), (-20.385, 0.19, 1, 10.0),
-            (437.065, 3.22, 1.717, 10.0), (-39.73, 0.0, 1, 10.0)]
+    rows = [
+        (29.475, 3.76, 1.67, 12.6),
+        (84.83, 0.12, 1, 12.6),
+        (19.275, 4.025, 1.67, 11.5),
+        (40.77, 3.275, 1.699, 11.5),
+        (12.75, 5.705, 1, 9.0),
+        (0.0, 4.5, 1, 8.55),
+        (-14.495, 1.18, 1.603, 8.5),
+        (40.77, 6.065, 1.658, 10.0),
+        (-20.385, 0.19, 1, 10.0),
+        (437.065, 3.22, 1.717, 10.0),
+        (-39.73, 0.0, 1, 10.0),
+    ]
     return _lens("dgauss", rows, stop=5)
 
 
 def cooke():
     """A Cooke triplet f ≈ 50 mm, f/3.5 (rayoptics' documentation example; N-LAK9 and N-SF5 as
     model glasses n_d), the stop on the rear face of the negative element."""
-    rows = [(23.713, 4.831, 1.691, 10.0), (7331.288, 5.86, 1, 10.0), (-24.456, 0.975, 1.6727, 5.0),
-            (21.896, 4.822, 1, 4.8), (86.759, 3.127, 1.691, 8.0), (-20.4942, 41.2365, 1, 8.0)]
+    rows = [
+        (23.713, 4.831, 1.691, 10.0),
+        (7331.288, 5.86, 1, 10.0),
+        (-24.456, 0.975, 1.6727, 5.0),
+        (21.896, 4.822, 1, 4.8),
+        (86.759, 3.127, 1.691, 8.0),
+        (-20.4942, 41.2365, 1, 8.0),
+    ]
     return _lens("cooke", rows, stop=3)
 
 
@@ -244,8 +259,17 @@ def test_finite_conjugate_matches_rayoptics():
     assert wf == pytest.approx(fod.fno, rel=1e-11)
 
 
-@pytest.mark.parametrize("name,distance_mm", [("dgauss", math.inf), ("cooke", math.inf), ("asphere", math.inf),
-                                              ("asphere", 300.0), ("dgauss", 500.0), ("cooke", 1000.0)])
+@pytest.mark.parametrize(
+    "name,distance_mm",
+    [
+        ("dgauss", math.inf),
+        ("cooke", math.inf),
+        ("asphere", math.inf),
+        ("asphere", 300.0),
+        ("dgauss", 500.0),
+        ("cooke", 1000.0),
+    ],
+)
 def test_seidel_sums_match_rayoptics_surface_by_surface(name, distance_mm):
     """rayoptics.parax.thirdorder.compute_third_order uses Welford's S_I … S_V (mm) with the
     same signs and normalisation as ours (marginal ray at the pupil's edge, chief ray at the
@@ -268,8 +292,9 @@ def test_seidel_sums_match_rayoptics_surface_by_surface(name, distance_mm):
     # infinity, rayoptics' round-off (its object at 1e10 mm, chief ray from 1e10·tan θ mm)
     tol = np.abs(ours.per_surface).max() * (1e-6 if math.isinf(distance_mm) else 1e-13)
     for i in range(len(p.surfaces)):
-        np.testing.assert_allclose(ours.spherical[i], theirs.loc[str(i + 1), cols].to_numpy(dtype=float),
-                                   rtol=0, atol=tol)
+        np.testing.assert_allclose(
+            ours.spherical[i], theirs.loc[str(i + 1), cols].to_numpy(dtype=float), rtol=0, atol=tol
+        )
         asp_row = f"{i + 1}.asp"
         expected = theirs.loc[asp_row, cols].to_numpy(dtype=float) if asp_row in theirs.index else np.zeros(5)
         np.testing.assert_allclose(ours.aspheric[i], expected, rtol=0, atol=tol)
@@ -296,8 +321,9 @@ def test_pupil_magnification_and_chief_ray_scale_match_abcd():
 
 # ----------------------------------------------------------------------------- thick and thin lenses
 def _singlet(r1, r2, t, n_glass=1.6, stop_sd=5.0):
-    return Prescription("singlet", (Surface(r1, t, media.model_glass(n_glass), stop_sd, is_stop=True),
-                                    Surface(r2, 80.0, AIR, stop_sd)))
+    return Prescription(
+        "singlet", (Surface(r1, t, media.model_glass(n_glass), stop_sd, is_stop=True), Surface(r2, 80.0, AIR, stop_sd))
+    )
 
 
 @pytest.mark.parametrize("r1,r2,t", [(50.0, -50.0, 6.0), (30.0, -200.0, 4.0), (-100.0, 25.0, 2.0), (40.0, 0.0, 5.0)])
@@ -342,8 +368,17 @@ def test_a_thin_singlet_follows_the_lensmaker_and_thin_lens_seidel_formulas(r1, 
     H, y = sums.lagrange_invariant_mm, marginal.y_mm[0]
     u, u2 = marginal.u[0], marginal.u[-1]
     B, C = (c1 + c2) / (c1 - c2), (u + u2) / (u - u2)
-    S1 = y**4 * K**3 / 4 * ((nn / (nn - 1)) ** 2 + (nn + 2) / (nn * (nn - 1) ** 2) * B**2
-                            + 4 * (nn + 1) / (nn * (nn - 1)) * B * C + (3 * nn + 2) / nn * C**2)
+    S1 = (
+        y**4
+        * K**3
+        / 4
+        * (
+            (nn / (nn - 1)) ** 2
+            + (nn + 2) / (nn * (nn - 1) ** 2) * B**2
+            + 4 * (nn + 1) / (nn * (nn - 1)) * B * C
+            + (3 * nn + 2) / nn * C**2
+        )
+    )
     S2 = y**2 * K**2 * H / 2 * ((nn + 1) / (nn * (nn - 1)) * B + (2 * nn + 1) / nn * C)
     expected = np.array([S1, S2, H**2 * K, H**2 * K / nn, 0.0])
     # measured: ≤ 5.2e-8 of the largest sum (the O(t) thickness terms)
@@ -383,13 +418,19 @@ def _real_axis_crossing(p, h):
 def _plano_convex(flat_first):
     g = media.model_glass(1.5168)
     if flat_first:
-        return Prescription("convex-plano", (Surface(0.0, 5.0, g, 10.0, is_stop=True),
-                                             Surface(-25.84, 45.0, AIR, 10.0)))
+        return Prescription(
+            "convex-plano", (Surface(0.0, 5.0, g, 10.0, is_stop=True), Surface(-25.84, 45.0, AIR, 10.0))
+        )
     return Prescription("plano-convex", (Surface(25.84, 5.0, g, 10.0, is_stop=True), Surface(0.0, 45.0, AIR, 10.0)))
 
 
-REAL_RAY_LENSES = {"plano-convex": lambda: _plano_convex(False), "convex-plano": lambda: _plano_convex(True),
-                   "asphere": asphere, "cooke": cooke, "dgauss": dgauss}
+REAL_RAY_LENSES = {
+    "plano-convex": lambda: _plano_convex(False),
+    "convex-plano": lambda: _plano_convex(True),
+    "asphere": asphere,
+    "cooke": cooke,
+    "dgauss": dgauss,
+}
 
 
 @pytest.mark.parametrize("name", sorted(REAL_RAY_LENSES))
@@ -443,8 +484,11 @@ def test_stop_semi_diameter_for_an_f_number():
     for N in (wide_open, 2.8, 8.0, 22.0):
         r = paraxial.stop_semi_diameter_for_f_number(p, n, N)
         assert paraxial.f_number(p, n, stop_semi_diameter_mm=r) == pytest.approx(N, rel=1e-12)
-    with pytest.raises(ConfigError, match=r"scene.toml: camera.f_number: f/1.4 is faster than dgauss opens "
-                                          r"\(allowed: >= 2.03"):
+    with pytest.raises(
+        ConfigError,
+        match=r"scene.toml: camera.f_number: f/1.4 is faster than dgauss opens "
+        r"\(allowed: >= 2.03",
+    ):
         paraxial.stop_semi_diameter_for_f_number(p, n, 1.4, source="scene.toml")
     for bad in (0.0, -2.0, math.inf, math.nan):
         with pytest.raises(ConfigError, match="camera.f_number: must be a finite number > 0"):
@@ -456,8 +500,18 @@ def test_paraxial_summary_keys_and_values():
     n = _n(p)
     r = paraxial.stop_semi_diameter_for_f_number(p, n, 4.0)
     out = paraxial.paraxial_summary(p, WAVELENGTH_NM, stop_semi_diameter_mm=r, object_distance_mm=1000.0)
-    assert set(out) == {"efl_mm", "bfl_mm", "f_number", "working_f_number", "entrance_pupil", "exit_pupil",
-                        "principal_planes", "petzval_sum_per_mm", "seidel", "wavelength_nm"}
+    assert set(out) == {
+        "efl_mm",
+        "bfl_mm",
+        "f_number",
+        "working_f_number",
+        "entrance_pupil",
+        "exit_pupil",
+        "principal_planes",
+        "petzval_sum_per_mm",
+        "seidel",
+        "wavelength_nm",
+    }
     assert set(out["entrance_pupil"]) == set(out["exit_pupil"]) == {"position_mm", "diameter_mm"}
     assert set(out["principal_planes"]) == {"front_mm", "rear_mm"}
     assert set(out["seidel"]) == {"S1", "S2", "S3", "S4", "S5", "field_angle_deg"}
@@ -465,7 +519,8 @@ def test_paraxial_summary_keys_and_values():
     assert out["efl_mm"] == pytest.approx(50.358, abs=5e-4)
     assert out["f_number"] == pytest.approx(4.0, rel=1e-12)
     assert out["working_f_number"] == pytest.approx(
-        paraxial.working_f_number(p, n, object_distance_mm=1000.0, stop_semi_diameter_mm=r), rel=1e-15)
+        paraxial.working_f_number(p, n, object_distance_mm=1000.0, stop_semi_diameter_mm=r), rel=1e-15
+    )
     assert out["working_f_number"] > out["f_number"]  # closer than infinity: slower
     # the sensor at the paraxial image of the 1000 mm plane gives the same conjugate
     sensor = paraxial.conjugate(p, n, 1000.0).image_z_mm
@@ -489,8 +544,10 @@ def test_an_image_space_telecentric_lens_has_its_exit_pupil_at_infinity():
     nn, t, c = 1.5, 4.0, 1 / 50.0
     f = 1 / ((nn - 1) * 2 * c - (nn - 1) ** 2 * t * c * c / nn)  # Gullstrand, c2 = −c
     ffl = f * (1 - (nn - 1) * t * c / nn)
-    p = Prescription("telecentric", (Surface(0.0, ffl, AIR, 2.0, is_stop=True),
-                                     Surface(50.0, t, g, 10.0), Surface(-50.0, 50.0, AIR, 10.0)))
+    p = Prescription(
+        "telecentric",
+        (Surface(0.0, ffl, AIR, 2.0, is_stop=True), Surface(50.0, t, g, 10.0), Surface(-50.0, 50.0, AIR, 10.0)),
+    )
     entrance, exit_ = paraxial.pupils(p, _n(p))
     assert entrance.position_z_mm == pytest.approx(0.0, abs=1e-12)
     assert exit_.position_z_mm == math.inf and exit_.diameter_mm == math.inf
@@ -509,8 +566,15 @@ def test_bad_input_is_one_user_error():
         paraxial.paraxial_summary(p, WAVELENGTH_NM, sensor_z_mm=rear_focus - 1.0)
     # an afocal pair (f = 50 and f = −25 thin lenses 25 mm apart: a Galilean telescope)
     g = media.model_glass(1.5)
-    afocal = Prescription("galilean", (Surface(50.0, 1e-9, g, 5.0, is_stop=True), Surface(-50.0, 25.0, AIR, 5.0),
-                                       Surface(-25.0, 1e-9, g, 5.0), Surface(25.0, 10.0, AIR, 5.0)))
+    afocal = Prescription(
+        "galilean",
+        (
+            Surface(50.0, 1e-9, g, 5.0, is_stop=True),
+            Surface(-50.0, 25.0, AIR, 5.0),
+            Surface(-25.0, 1e-9, g, 5.0),
+            Surface(25.0, 10.0, AIR, 5.0),
+        ),
+    )
     with pytest.raises(UserError, match="galilean: the lens is afocal"):
         paraxial.cardinal_points(afocal, _n(afocal))
     with pytest.raises(ValueError, match="indices: need 12"):

@@ -19,8 +19,13 @@ from lenssim.lenssystem.image_points import lens_points_mm
 
 LENSES = Path(__file__).resolve().parents[2] / "lenses"
 
-SCENE = scene_toml({"spp": 1, "seed": 3, "max_depth": 2}, lens_camera("dgauss50.toml", [32, 24], 1000.0, 4.0, 0.75),
-                   objects=[checker_rect((0.3, 0.2, 1.0))], lights=[CONSTANT_1], blank=True)
+SCENE = scene_toml(
+    {"spp": 1, "seed": 3, "max_depth": 2},
+    lens_camera("dgauss50.toml", [32, 24], 1000.0, 4.0, 0.75),
+    objects=[checker_rect((0.3, 0.2, 1.0))],
+    lights=[CONSTANT_1],
+    blank=True,
+)
 
 
 @pytest.fixture(scope="module")
@@ -47,9 +52,11 @@ def test_project_round_trips_through_the_written_truth(rendered):
     from_truth = lenssim.project(world, truth)
     from_camera = lenssim.project(world, cam)
     pp = (cam.K[0, 2], cam.K[1, 2])
-    direct = chief.sensor_to_pixel(chief.chief_rays(lens, lens.wavelengths_nm[1],
-                                                    lens_points_mm(lens, cam.to_camera(world))).sensor_mm,
-                                   pp, cam.pixel_pitch_m)
+    direct = chief.sensor_to_pixel(
+        chief.chief_rays(lens, lens.wavelengths_nm[1], lens_points_mm(lens, cam.to_camera(world))).sensor_mm,
+        pp,
+        cam.pixel_pitch_m,
+    )
     assert from_truth.shape == (len(world), 2)
     assert np.isnan(from_truth[-1]).all() and np.isfinite(from_truth[:-1]).all()
     assert np.abs(from_truth[:-1] - direct[:-1]).max() < 1e-9
@@ -114,11 +121,17 @@ def test_truth_holds_the_best_opencv_fit(rendered):
     assert np.hypot(*(model - traced).T).max() <= g["max_px"] * 1.01 + 1e-9
 
 
-CALIB = scene_toml({"spp": 8, "seed": 1, "max_depth": 2}, lens_camera("dgauss50.toml", [480, 360], 66.6667, 8.0, 0.8),
-                   lights=[CONSTANT_1], blank=True, tables={
-    "calib": {"views": 3, "seed": 0},
-    "calib.target": {"type": "checkerboard", "cols": 9, "rows": 6, "square_mm": 30.0, "border": 1},
-    "calib.poses": {"max_tilt_deg": 30.0, "margin_px": 10.0, "distance_m": [0.7, 0.9]}})
+CALIB = scene_toml(
+    {"spp": 8, "seed": 1, "max_depth": 2},
+    lens_camera("dgauss50.toml", [480, 360], 66.6667, 8.0, 0.8),
+    lights=[CONSTANT_1],
+    blank=True,
+    tables={
+        "calib": {"views": 3, "seed": 0},
+        "calib.target": {"type": "checkerboard", "cols": 9, "rows": 6, "square_mm": 30.0, "border": 1},
+        "calib.poses": {"max_tilt_deg": 30.0, "margin_px": 10.0, "distance_m": [0.7, 0.9]},
+    },
+)
 
 
 def test_calib_dataset_through_a_lens_system(tmp_path):

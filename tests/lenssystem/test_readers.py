@@ -33,30 +33,49 @@ def _medium_toml(m) -> str:
 
 def to_toml(lens: Prescription) -> str:
     # TOML basic strings take JSON's escapes (a citation may quote a title)
-    out = ['[lens]', f'name = {json.dumps(lens.name)}', f'citation = {json.dumps(lens.citation)}', 'units = "mm"']
+    out = ["[lens]", f"name = {json.dumps(lens.name)}", f"citation = {json.dumps(lens.citation)}", 'units = "mm"']
     for s in lens.surfaces:
-        out += ["", "[[surfaces]]", f"radius_mm = {s.radius_mm!r}", f"thickness_mm = {s.thickness_mm!r}",
-                f"medium = {_medium_toml(s.medium)}", f"semi_diameter_mm = {s.semi_diameter_mm!r}",
-                f"conic = {s.conic!r}", f"aspheric = [{', '.join(map(repr, s.aspheric))}]",
-                f"stop = {'true' if s.is_stop else 'false'}"]
+        out += [
+            "",
+            "[[surfaces]]",
+            f"radius_mm = {s.radius_mm!r}",
+            f"thickness_mm = {s.thickness_mm!r}",
+            f"medium = {_medium_toml(s.medium)}",
+            f"semi_diameter_mm = {s.semi_diameter_mm!r}",
+            f"conic = {s.conic!r}",
+            f"aspheric = [{', '.join(map(repr, s.aspheric))}]",
+            f"stop = {'true' if s.is_stop else 'false'}",
+        ]
     return "\n".join(out) + "\n"
 
 
 def to_zmx(lens: Prescription, unit: str = "MM", mm_per_unit: float = 1.0) -> str:
     k = 1.0 / mm_per_unit
-    out = ["VERS 140124 258 36214", "MODE SEQ", f"NAME {lens.name}", f"UNIT {unit} X W X CM MR CPMM",
-           "GCAT SCHOTT OHARA HOYA CDGM", "SURF 0", "  TYPE STANDARD", "  CURV 0.0", "  DISZ INFINITY"]
+    out = [
+        "VERS 140124 258 36214",
+        "MODE SEQ",
+        f"NAME {lens.name}",
+        f"UNIT {unit} X W X CM MR CPMM",
+        "GCAT SCHOTT OHARA HOYA CDGM",
+        "SURF 0",
+        "  TYPE STANDARD",
+        "  CURV 0.0",
+        "  DISZ INFINITY",
+    ]
     for i, s in enumerate(lens.surfaces, start=1):
         out += [f"SURF {i}"] + (["  STOP"] if s.is_stop else [])
-        out += [f"  TYPE {'EVENASPH' if s.aspheric else 'STANDARD'}",
-                f"  CURV {repr(0.0 if s.radius_mm == 0 else 1.0 / (s.radius_mm * k))} 0 0 0 0 \"\"",
-                f"  DISZ {s.thickness_mm * k!r}"]
+        out += [
+            f"  TYPE {'EVENASPH' if s.aspheric else 'STANDARD'}",
+            f'  CURV {repr(0.0 if s.radius_mm == 0 else 1.0 / (s.radius_mm * k))} 0 0 0 0 ""',
+            f"  DISZ {s.thickness_mm * k!r}",
+        ]
         if s.medium.kind == "catalog":
             out.append(f"  GLAS {s.medium.name} 0 0 1.5 40 0 0 0 0 0 0")
         elif s.medium.kind == "model":
-            out.append(f"  GLAS ___BLANK 1 0 {s.medium.n_d!r} {0 if math.isinf(s.medium.V_d) else s.medium.V_d!r} "
-                       "0 0 0 0 0 0")
-        out += [f"  DIAM {s.semi_diameter_mm * k!r} 1 0 0 1 \"\"", f"  CONI {s.conic!r}"]
+            out.append(
+                f"  GLAS ___BLANK 1 0 {s.medium.n_d!r} {0 if math.isinf(s.medium.V_d) else s.medium.V_d!r} 0 0 0 0 0 0"
+            )
+        out += [f'  DIAM {s.semi_diameter_mm * k!r} 1 0 0 1 ""', f"  CONI {s.conic!r}"]
         if s.aspheric:
             out.append("  PARM 1 0")
             out += [f"  PARM {j} {a * k ** (1 - 2 * j)!r}" for j, a in enumerate(s.aspheric, start=2)]
@@ -102,11 +121,14 @@ def test_dat_toml_and_zmx_of_the_same_lens_are_equal(tmp_path):
 def _aspheric_lens() -> Prescription:
     """A singlet with a catalog glass, a conic and even aspheric terms (A4, A6, A8), and a flat stop."""
     glass = catalog.glass("S-LAH79", "Ohara")
-    return Prescription("asph", (
-        Surface(0.0, 2.0, media.AIR, 6.0, is_stop=True),
-        Surface(12.5, 4.0, glass, 7.0, conic=-0.8, aspheric=(-2.5e-5, 3.0e-7, -1.5e-9)),
-        Surface(-60.0, 10.0, media.AIR, 7.0, aspheric=(1.0e-5,)),
-    ))
+    return Prescription(
+        "asph",
+        (
+            Surface(0.0, 2.0, media.AIR, 6.0, is_stop=True),
+            Surface(12.5, 4.0, glass, 7.0, conic=-0.8, aspheric=(-2.5e-5, 3.0e-7, -1.5e-9)),
+            Surface(-60.0, 10.0, media.AIR, 7.0, aspheric=(1.0e-5,)),
+        ),
+    )
 
 
 @pytest.mark.parametrize("unit, mm", [("MM", 1.0), ("CM", 10.0), ("IN", 25.4), ("METER", 1000.0)])
@@ -137,8 +159,10 @@ def test_suffix_is_matched_in_any_case(tmp_path):
 
 def test_pbrt_columns_mean_what_pbrt_says(tmp_path):
     path = tmp_path / "p.dat"
-    path.write_text("# My lens\n# after somebody\n#\n# radius thickness index aperture\n"
-                    "25 4 1.6 20  # comment after numbers\n-80 2 1 20\n\n0 3 0 14\n-30 1 1.0 16\n")
+    path.write_text(
+        "# My lens\n# after somebody\n#\n# radius thickness index aperture\n"
+        "25 4 1.6 20  # comment after numbers\n-80 2 1 20\n\n0 3 0 14\n-30 1 1.0 16\n"
+    )
     lens = read_pbrt_lens(path, "p.dat")
     assert lens.citation == "My lens; after somebody"
     assert [s.radius_mm for s in lens.surfaces] == [25, -80, 0, -30]
@@ -153,9 +177,11 @@ def test_pbrt_columns_mean_what_pbrt_says(tmp_path):
 
 def test_toml_defaults_and_names(tmp_path):
     path = tmp_path / "plain.toml"
-    path.write_text('[[surfaces]]\nradius_mm = 20\nthickness_mm = 3\nmedium = "N-BK7"\nsemi_diameter_mm = 8\n'
-                    'stop = true\naspheric = [1e-5, 0.0, 0]\n[[surfaces]]\nradius_mm = -40\nthickness_mm = 30\n'
-                    'semi_diameter_mm = 8\n')
+    path.write_text(
+        '[[surfaces]]\nradius_mm = 20\nthickness_mm = 3\nmedium = "N-BK7"\nsemi_diameter_mm = 8\n'
+        "stop = true\naspheric = [1e-5, 0.0, 0]\n[[surfaces]]\nradius_mm = -40\nthickness_mm = 30\n"
+        "semi_diameter_mm = 8\n"
+    )
     lens = load_lens(path, "plain.toml")
     assert (lens.name, lens.source, lens.citation) == ("plain", "plain.toml", "")
     first, second = lens.surfaces
@@ -236,9 +262,14 @@ def _abcd_efl_mm(lens: Prescription, wavelength_nm: float = 587.5618) -> float:
 
 #: Nominal focal lengths (mm) as the sources state them, and how far the traced EFL may be off.
 NOMINAL_EFL_MM = {
-    "dgauss.50mm.dat": (50.0, 0.01), "dgauss50.toml": (50.0, 0.01), "wide.22mm.dat": (22.0, 0.005),
-    "telephoto.250mm.dat": (250.0, 0.005), "cooke-triplet.toml": (100.0, 0.005),
-    "ac254-050-a.zmx": (50.0, 0.005), "la1131.zmx": (50.0, 0.005), "asphere-pcx-50.toml": (50.0, 1e-9),
+    "dgauss.50mm.dat": (50.0, 0.01),
+    "dgauss50.toml": (50.0, 0.01),
+    "wide.22mm.dat": (22.0, 0.005),
+    "telephoto.250mm.dat": (250.0, 0.005),
+    "cooke-triplet.toml": (100.0, 0.005),
+    "ac254-050-a.zmx": (50.0, 0.005),
+    "la1131.zmx": (50.0, 0.005),
+    "asphere-pcx-50.toml": (50.0, 1e-9),
 }
 
 
@@ -260,8 +291,10 @@ def test_shipped_lens_loads_cites_its_source_and_has_its_focal_length(name):
 
 def test_shipped_lenses_name_real_glasses_where_the_source_does():
     doublet = [s.medium for s in load_lens(LENSES / "ac254-050-a.zmx").surfaces[:2]]
-    assert [(m.kind, m.name, m.catalog) for m in doublet] == [("catalog", "N-BAF10", "Schott"),
-                                                              ("catalog", "N-SF10", "Schott")]
+    assert [(m.kind, m.name, m.catalog) for m in doublet] == [
+        ("catalog", "N-BAF10", "Schott"),
+        ("catalog", "N-SF10", "Schott"),
+    ]
     singlet = load_lens(LENSES / "la1131.zmx").surfaces[0].medium
     assert (singlet.name, singlet.catalog) == ("N-BK7", "Schott")
     dgauss = load_lens(LENSES / "dgauss50.toml")
@@ -269,8 +302,12 @@ def test_shipped_lenses_name_real_glasses_where_the_source_does():
     # the pbrt version of the same lens: same geometry and n_d, no dispersion
     pbrt = load_lens(LENSES / "dgauss.50mm.dat")
     for a, b in zip(pbrt.surfaces, dgauss.surfaces):
-        assert (a.radius_mm, a.thickness_mm, a.semi_diameter_mm, a.is_stop) == \
-               (b.radius_mm, b.thickness_mm, b.semi_diameter_mm, b.is_stop)
+        assert (a.radius_mm, a.thickness_mm, a.semi_diameter_mm, a.is_stop) == (
+            b.radius_mm,
+            b.thickness_mm,
+            b.semi_diameter_mm,
+            b.is_stop,
+        )
         assert a.medium.n_d == b.medium.n_d
 
 

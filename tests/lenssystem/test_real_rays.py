@@ -52,18 +52,33 @@ def dgauss():
     """pbrt-v4's dgauss.50mm.dat (US 2,673,491 after Smith, *Modern Lens Design*), each model
     index replaced by the Schott glass nearest in n_d (N-BAF10 1.670, N-SF15 1.699, F5 1.603,
     N-SSK5 1.658, N-SF1 1.717)."""
-    rows = [(29.475, 3.76, "N-BAF10", 12.6), (84.83, 0.12, None, 12.6), (19.275, 4.025, "N-BAF10", 11.5),
-            (40.77, 3.275, "N-SF15", 11.5), (12.75, 5.705, None, 9.0), (0.0, 4.5, None, 8.55),
-            (-14.495, 1.18, "F5", 8.5), (40.77, 6.065, "N-SSK5", 10.0), (-20.385, 0.19, None, 10.0),
-            (437.065, 3.22, "N-SF1", 10.0), (-39.73, 0.0, None, 10.0)]
+    rows = [
+        (29.475, 3.76, "N-BAF10", 12.6),
+        (84.83, 0.12, None, 12.6),
+        (19.275, 4.025, "N-BAF10", 11.5),
+        (40.77, 3.275, "N-SF15", 11.5),
+        (12.75, 5.705, None, 9.0),
+        (0.0, 4.5, None, 8.55),
+        (-14.495, 1.18, "F5", 8.5),
+        (40.77, 6.065, "N-SSK5", 10.0),
+        (-20.385, 0.19, None, 10.0),
+        (437.065, 3.22, "N-SF1", 10.0),
+        (-39.73, 0.0, None, 10.0),
+    ]
     return _lens("dgauss", rows, stop=5)
 
 
 def cooke():
     """rayoptics' documentation Cooke triplet (f ≈ 50 mm, f/3.5; N-LAK9 / N-SF5), stop on the
     negative element's rear face."""
-    rows = [(23.713, 4.831, "N-LAK9", 10.0), (7331.288, 5.86, None, 10.0), (-24.456, 0.975, "N-SF5", 5.0),
-            (21.896, 4.822, None, 4.8), (86.759, 3.127, "N-LAK9", 8.0), (-20.4942, 41.2365, None, 8.0)]
+    rows = [
+        (23.713, 4.831, "N-LAK9", 10.0),
+        (7331.288, 5.86, None, 10.0),
+        (-24.456, 0.975, "N-SF5", 5.0),
+        (21.896, 4.822, None, 4.8),
+        (86.759, 3.127, "N-LAK9", 8.0),
+        (-20.4942, 41.2365, None, 8.0),
+    ]
     return _lens("cooke", rows, stop=3)
 
 
@@ -77,8 +92,9 @@ def asphere():
 LENSES = {"dgauss": (dgauss, 20.0), "cooke": (cooke, 20.0), "asphere": (asphere, 10.0)}
 #: The pupil points (relative to the paraxial entrance pupil's radius): the meridional fan
 #: (px = 0) and the skew rays of the {−1, −½, 0, ½, 1}² grid inside the unit circle.
-PUPIL_POINTS = [(px, py) for px in (-1.0, -0.5, 0.0, 0.5, 1.0) for py in (-1.0, -0.5, 0.0, 0.5, 1.0)
-                if px * px + py * py <= 1.0]
+PUPIL_POINTS = [
+    (px, py) for px in (-1.0, -0.5, 0.0, 0.5, 1.0) for py in (-1.0, -0.5, 0.0, 0.5, 1.0) if px * px + py * py <= 1.0
+]
 FIELDS = (0.0, 0.7, 1.0)
 
 
@@ -170,8 +186,9 @@ def _rayoptics_trace(opm, p, wavelength_nm, origins, directions):
     image = np.full((len(origins), 3), np.nan)
     for j, (o, d) in enumerate(zip(origins, directions)):
         try:
-            ray, _opl, _wvl = rt.trace(opm["seq_model"], np.array([o[0], o[1], 0.0]), np.array(d), wavelength_nm,
-                                         eps=1e-14)
+            ray, _opl, _wvl = rt.trace(
+                opm["seq_model"], np.array([o[0], o[1], 0.0]), np.array(d), wavelength_nm, eps=1e-14
+            )
         except TraceError:
             continue
         for i in range(count):  # ray[0] is the object surface, ray[i + 1] surface i, ray[-1] the image
@@ -198,8 +215,11 @@ def _compare_with_rayoptics(p, full_field_deg):
             ref_hits, ref_image = _rayoptics_trace(opm, p, wavelength, origins, directions)
             traced = np.isfinite(ref_image[:, 0])
             assert traced[centre] and not np.any(alive & ~traced)
-            worst_hit = max(worst_hit, np.abs(ours_hits[:, traced] - ref_hits[:, traced]).max(),
-                            np.abs(ours_image[traced] - ref_image[traced]).max())
+            worst_hit = max(
+                worst_hit,
+                np.abs(ours_hits[:, traced] - ref_hits[:, traced]).max(),
+                np.abs(ours_image[traced] - ref_image[traced]).max(),
+            )
             ours_ta = ours_image[:, :2] - ours_image[centre, :2]
             ref_ta = ref_image[:, :2] - ref_image[centre, :2]
             worst_ta = max(worst_ta, np.abs(ours_ta[traced] - ref_ta[traced]).max())
@@ -454,8 +474,19 @@ def test_dr_jit_float32_trace_matches_numpy_float64():
     path32 = []
     o32 = tuple(Float(origins[:, i].astype(np.float32)) for i in range(3))
     d32 = tuple(Float(directions[:, i].astype(np.float32)) for i in range(3))
-    _, (dx, dy, dz), alive32 = trace(dr_math("llvm"), trace_surfaces(p), o32, d32, p.indices(PRIMARY_NM), False,
-                                     math.inf, 0, 0.0, dr.full(Bool, True, count), path32)
+    _, (dx, dy, dz), alive32 = trace(
+        dr_math("llvm"),
+        trace_surfaces(p),
+        o32,
+        d32,
+        p.indices(PRIMARY_NM),
+        False,
+        math.inf,
+        0,
+        0.0,
+        dr.full(Bool, True, count),
+        path32,
+    )
     alive32 = np.array(alive32, bool)
     sd = np.array([s.semi_diameter_mm for s in p.surfaces])
     margin = np.abs(np.stack([np.hypot(h[0], h[1]) for h in path64]) - sd[:, None])
@@ -463,8 +494,11 @@ def test_dr_jit_float32_trace_matches_numpy_float64():
     np.testing.assert_array_equal(alive32[clear], alive64[clear])
     assert clear.sum() > 0.99 * count and 0.5 * count < alive64.sum() < 0.9 * count
     both = alive32 & alive64
-    worst = max(float(np.abs(np.array(a32, np.float64) - a64)[both].max())
-                for hit64, hit32 in zip(path64, path32) for a64, a32 in zip(hit64, hit32))
+    worst = max(
+        float(np.abs(np.array(a32, np.float64) - a64)[both].max())
+        for hit64, hit32 in zip(path64, path32)
+        for a64, a32 in zip(hit64, hit32)
+    )
     # measured: 9.5e-6 mm (z up to 32 mm: float32's ulp there is 3.8e-6 mm); 1467 of 2000 pass
     assert worst < 3e-5, worst
     d = np.column_stack([np.array(v, np.float64) for v in (dx, dy, dz)])
@@ -484,8 +518,9 @@ def test_a_reversed_ray_retraces_its_path():
     back_path = []
     # start just behind the last surface so the first (backward) hit is the last surface itself
     start = points + 1e-3 * dirs
-    b_points, b_dirs, b_alive = trace_numpy(p, PRIMARY_NM, start, -dirs, backward=True, stop_radius=math.inf,
-                                            path=back_path)
+    b_points, b_dirs, b_alive = trace_numpy(
+        p, PRIMARY_NM, start, -dirs, backward=True, stop_radius=math.inf, path=back_path
+    )
     assert b_alive.all()
     for forward, backward in zip(path, reversed(back_path)):
         assert np.abs(np.stack(forward, 1) - np.stack(backward, 1)).max() < 5e-14
@@ -581,13 +616,15 @@ def test_a_polygonal_stop_clips_at_the_polygon(blades, rotation_deg):
     z_stop = p.vertex_z_mm()[stop]
     start = np.column_stack([targets, np.full(len(targets), z_stop)])
     toward_object = np.tile([0.0, 0.02, -1.0], (len(targets), 1))
-    b_points, b_dirs, b_alive = trace_numpy(front, PRIMARY_NM, start, toward_object, backward=True,
-                                            stop_radius=math.inf)
+    b_points, b_dirs, b_alive = trace_numpy(
+        front, PRIMARY_NM, start, toward_object, backward=True, stop_radius=math.inf
+    )
     assert b_alive.all()
     origins = b_points + 5.0 * b_dirs  # 5 mm further out in object space
     path = []
-    _, _, alive = trace_numpy(p, PRIMARY_NM, origins, -b_dirs, stop_radius=radius, blades=blades,
-                              rotation_rad=rotation, path=path)
+    _, _, alive = trace_numpy(
+        p, PRIMARY_NM, origins, -b_dirs, stop_radius=radius, blades=blades, rotation_rad=rotation, path=path
+    )
     x, y = path[stop][0], path[stop][1]
     np.testing.assert_allclose(np.column_stack([x, y]), targets, rtol=0, atol=1e-9)  # the aim is exact
     # all rays pass the semi-diameters with the stop opened: only the polygon decides

@@ -42,7 +42,8 @@ SINGLET = """\
 -50 50 1 4
 """
 
-SCENE = ("""\
+SCENE = (
+    """\
 [render]
 spp = {spp}
 seed = 3
@@ -62,23 +63,25 @@ type = "rectangle"
 scale = [0.15, 0.105, 1.0]
 rotation_deg = [0.0, 180.0, 0.0]
 """
-         'material = {{ type = "diffuse", reflectance = {{ type = "checkerboard", color0 = 0.05, color1 = 0.9, '
-         'scale = [5.0, 3.5] }} }}\n'
-         """
+    'material = {{ type = "diffuse", reflectance = {{ type = "checkerboard", color0 = 0.05, color1 = 0.9, '
+    "scale = [5.0, 3.5] }} }}\n"
+    """
 [[lights]]
 type = "constant"
 radiance = 1.0
-""")
+"""
+)
 
 
-def write_scene(tmp_path, name="scene.toml", model="lens", w=96, h=72, pitch=20.0, spp=16, extra="", lens=DGAUSS,
-                objects=True):
+def write_scene(
+    tmp_path, name="scene.toml", model="lens", w=96, h=72, pitch=20.0, spp=16, extra="", lens=DGAUSS, objects=True
+):
     (tmp_path / "lens.dat").write_text(lens)
     if model == "lens":
         extra = 'lens_file = "lens.dat"\n' + extra
     text = SCENE.format(model=model, w=w, h=h, pitch=pitch, spp=spp, extra=extra)
     if not objects:
-        text = text.split("[[objects]]")[0] + "[[lights]]\ntype = \"constant\"\nradiance = 1.0\n"
+        text = text.split("[[objects]]")[0] + '[[lights]]\ntype = "constant"\nradiance = 1.0\n'
     path = tmp_path / name
     path.write_text(text)
     return path
@@ -91,17 +94,21 @@ def projected_solid_angle(prescription, sensor_point_mm, wavelength_nm, stop_rad
     z_rear = prescription.vertex_z_mm()[-1]
     dz = sensor_point_mm[2] - z_rear
     rear = prescription.surfaces[-1].semi_diameter_mm
-    reach = (math.hypot(rear + math.hypot(*sensor_point_mm[:2]), 0)
-             / math.hypot(rear + math.hypot(*sensor_point_mm[:2]), dz))
+    reach = math.hypot(rear + math.hypot(*sensor_point_mm[:2]), 0) / math.hypot(
+        rear + math.hypot(*sensor_point_mm[:2]), dz
+    )
     r = reach * np.sqrt(rng.random(n))
     phi = 2 * math.pi * rng.random(n)
     x, y = r * np.cos(phi), r * np.sin(phi)
     directions = np.column_stack([x, y, -np.sqrt(1 - x * x - y * y)])
     origins = np.tile(sensor_point_mm, (n, 1))
-    _, _, alive = trace_numpy(prescription, wavelength_nm, origins, directions, backward=True,
-                              stop_radius=stop_radius_mm)
-    return (math.pi * reach * reach * alive.mean(),
-            math.pi * reach * reach * math.sqrt(alive.mean() * (1 - alive.mean()) / n))
+    _, _, alive = trace_numpy(
+        prescription, wavelength_nm, origins, directions, backward=True, stop_radius=stop_radius_mm
+    )
+    return (
+        math.pi * reach * reach * alive.mean(),
+        math.pi * reach * reach * math.sqrt(alive.mean() * (1 - alive.mean()) / n),
+    )
 
 
 def test_relative_illumination_matches_independent_exit_pupil(tmp_path):
@@ -119,8 +126,9 @@ def test_relative_illumination_matches_independent_exit_pupil(tmp_path):
     radius_px = np.hypot(u - K[0, 2], v - K[1, 2])
     for r_px in (0.0, 12.0, 24.0, 30.0):
         ring = np.abs(radius_px - r_px) < 1.0 if r_px else radius_px < 2.5
-        g, g_err = projected_solid_angle(lens.prescription, (-r_px * 0.56, 0.0, lens.sensor_z_mm), 550.0,
-                                         lens.stop_radius_mm, seed=1)
+        g, g_err = projected_solid_angle(
+            lens.prescription, (-r_px * 0.56, 0.0, lens.sensor_z_mm), 550.0, lens.stop_radius_mm, seed=1
+        )
         measured = image[ring].mean()
         noise = image[ring].std() / math.sqrt(ring.sum())
         assert measured == pytest.approx(g / g0, abs=4 * noise + 4 * g_err / g0 + 0.005), r_px
@@ -143,8 +151,15 @@ def test_nearly_thin_singlet_gives_the_thin_lens_image(tmp_path):
     lens_path = write_scene(tmp_path, "lens.toml", lens=SINGLET, extra="f_number = 16.0", spp=64, pitch=40.0)
     scene = lenssim.load(lens_path)
     efl = scene.camera.lens_system.efl_mm
-    thin_path = write_scene(tmp_path, "thin.toml", model="thinlens", lens=SINGLET, spp=64, pitch=40.0,
-                            extra=f"focal_length_mm = {efl!r}\nf_number = 16.0")
+    thin_path = write_scene(
+        tmp_path,
+        "thin.toml",
+        model="thinlens",
+        lens=SINGLET,
+        spp=64,
+        pitch=40.0,
+        extra=f"focal_length_mm = {efl!r}\nf_number = 16.0",
+    )
     thin = lenssim.load(thin_path)
     assert scene.camera.K[0, 0] == pytest.approx(thin.camera.K[0, 0], rel=2e-4)
     a = _luminance_blocks(lenssim.render(scene).image)
@@ -168,8 +183,9 @@ def test_focus_fnumber_and_pose_compile_no_new_kernel(tmp_path):
     scene = lenssim.load(path)
     renderer = Renderer(scene)
     first = lenssim.render(renderer.scene, renderer=renderer)
-    changed = lenssim.load(path, overrides=["camera.f_number=5.6", "camera.focus_distance_m=1.5",
-                                            "camera.position=0.01,0.02,-0.8"])
+    changed = lenssim.load(
+        path, overrides=["camera.f_number=5.6", "camera.focus_distance_m=1.5", "camera.position=0.01,0.02,-0.8"]
+    )
     dr.set_flag(dr.JitFlag.KernelHistory, True)
     dr.kernel_history()
     try:
@@ -206,14 +222,17 @@ def test_focus_breathing_and_real_focus(tmp_path):
     assert paraxial == pytest.approx(lens.sensor_z_mm, abs=1e-6)
 
 
-@pytest.mark.parametrize("extra, key, words", [
-    ("", "camera.lens_file", "is required"),
-    ('lens_file = "lens.dat"\nfx_px = 100.0', "camera.fx_px", "does not apply"),
-    ('lens_file = "lens.dat"\nf_number = 1.2', "camera.f_number", "wider than the lens opens"),
-    ('lens_file = "lens.dat"\nfocus_distance_m = 0.02', "camera.focus_distance_m", "cannot be focused"),
-    ('lens_file = "missing.dat"', "camera.lens_file", "file not found"),
-    ('lens_file = "blocked.dat"', "camera.lens_file", "no ray reaches the sensor"),
-])
+@pytest.mark.parametrize(
+    "extra, key, words",
+    [
+        ("", "camera.lens_file", "is required"),
+        ('lens_file = "lens.dat"\nfx_px = 100.0', "camera.fx_px", "does not apply"),
+        ('lens_file = "lens.dat"\nf_number = 1.2', "camera.f_number", "wider than the lens opens"),
+        ('lens_file = "lens.dat"\nfocus_distance_m = 0.02', "camera.focus_distance_m", "cannot be focused"),
+        ('lens_file = "missing.dat"', "camera.lens_file", "file not found"),
+        ('lens_file = "blocked.dat"', "camera.lens_file", "no ray reaches the sensor"),
+    ],
+)
 def test_bad_lens_camera_is_one_line(tmp_path, capsys, extra, key, words):
     from lenssim.cli import main
 
@@ -260,10 +279,11 @@ def spot_centroid_px(lens, K, pitch_mm, point_camera_m, wavelength_nm, n=201):
     a = lens.efl_mm / lens.f_number / 2 * 1.2  # a little wider than the pupil: the stop clips
     g = np.linspace(-a, a, n)
     gx, gy = np.meshgrid(g, g)
-    inside = gx ** 2 + gy ** 2 <= a * a
+    inside = gx**2 + gy**2 <= a * a
     aim = np.column_stack([gx[inside], gy[inside], np.full(inside.sum(), lens.entrance_pupil_z_mm)])
-    points, dirs, alive = trace_numpy(lens.prescription, wavelength_nm, np.tile(origin, (len(aim), 1)), aim - origin,
-                                      stop_radius=lens.stop_radius_mm)
+    points, dirs, alive = trace_numpy(
+        lens.prescription, wavelength_nm, np.tile(origin, (len(aim), 1)), aim - origin, stop_radius=lens.stop_radius_mm
+    )
     t = (lens.sensor_z_mm - points[alive, 2]) / dirs[alive, 2]
     x = points[alive, 0] + t * dirs[alive, 0]
     y = points[alive, 1] + t * dirs[alive, 1]
@@ -276,10 +296,13 @@ def test_point_source_centroids_match_the_traced_spots(tmp_path):
     field = [(0.0, 0.0), (0.03, 0.0), (0.0, -0.05), (0.06, 0.04), (-0.08, -0.055)]
     spheres = "\n".join(
         f'[[objects]]\ntype = "sphere"\ncenter = [{x}, {y}, 0.0]\nradius = 0.002\n'
-        'material = { type = "diffuse", reflectance = 0.0 }\nemitter = { radiance = 1.0 }\n' for x, y in field)
+        'material = { type = "diffuse", reflectance = 0.0 }\nemitter = { radiance = 1.0 }\n'
+        for x, y in field
+    )
     (tmp_path / "lens.dat").write_text(DGAUSS)
-    text = SCENE.format(model="lens", w=128, h=96, pitch=100.0, spp=2048,
-                        extra='lens_file = "lens.dat"\nf_number = 4.0')
+    text = SCENE.format(
+        model="lens", w=128, h=96, pitch=100.0, spp=2048, extra='lens_file = "lens.dat"\nf_number = 4.0'
+    )
     text = text.split("[[objects]]")[0] + spheres
     path = tmp_path / "points.toml"
     path.write_text(text)
@@ -293,8 +316,8 @@ def test_point_source_centroids_match_the_traced_spots(tmp_path):
             expected, n_rays = spot_centroid_px(lens, K, 0.1, camera_point, wavelength)
             assert n_rays > 1000
             u0, v0 = np.round(expected).astype(int)
-            win = image[v0 - 6:v0 + 7, u0 - 6:u0 + 7, channel].astype(np.float64)
-            vv, uu = np.mgrid[v0 - 6:v0 + 7, u0 - 6:u0 + 7]
+            win = image[v0 - 6 : v0 + 7, u0 - 6 : u0 + 7, channel].astype(np.float64)
+            vv, uu = np.mgrid[v0 - 6 : v0 + 7, u0 - 6 : u0 + 7]
             measured = np.array([(win * uu).sum() / win.sum(), (win * vv).sum() / win.sum()])
             worst = max(worst, float(np.abs(measured - expected).max()))
     assert worst < 0.05, worst
@@ -310,8 +333,9 @@ def test_sensor_electrons_use_the_real_working_f_number(tmp_path, spectral):
     # a constant environment of 1 W m⁻² sr⁻¹ nm⁻¹ (spectral) gives far more light than 1 per channel
     sensor = f'\n[sensor]\npreset = "sony_icx285al"\nexposure_ms = {0.01 if spectral else 1.0}\n'
     path = write_scene(tmp_path, w=32, h=24, spp=64, extra="f_number = 4.0", objects=False)
-    path.write_text(path.read_text().replace("max_depth = 2", f"max_depth = 2\nspectral = {str(spectral).lower()}")
-                    + sensor)
+    path.write_text(
+        path.read_text().replace("max_depth = 2", f"max_depth = 2\nspectral = {str(spectral).lower()}") + sensor
+    )
     scene = lenssim.load(path)
     n_w = scene.camera.lens_system.working_f_number
     # > N = 4: focused at 0.75 m; near the paraxial working f-number of the corrected lens
@@ -320,10 +344,19 @@ def test_sensor_electrons_use_the_real_working_f_number(tmp_path, spectral):
 
     paraxial = system_truth(scene.camera.lens_system)["paraxial"]["G"]["working_f_number"]
     assert n_w == pytest.approx(paraxial, rel=5e-3)
-    pin = write_scene(tmp_path, "pin.toml", model="pinhole", w=32, h=24, spp=64, objects=False,
-                      extra=f"focal_length_mm = 50.0\nf_number = {n_w!r}")
-    pin.write_text(pin.read_text().replace("max_depth = 2", f"max_depth = 2\nspectral = {str(spectral).lower()}")
-                   + sensor)
+    pin = write_scene(
+        tmp_path,
+        "pin.toml",
+        model="pinhole",
+        w=32,
+        h=24,
+        spp=64,
+        objects=False,
+        extra=f"focal_length_mm = 50.0\nf_number = {n_w!r}",
+    )
+    pin.write_text(
+        pin.read_text().replace("max_depth = 2", f"max_depth = 2\nspectral = {str(spectral).lower()}") + sensor
+    )
     lens_e = float(render_frame(scene).electrons[8:16, 12:20].astype(np.float64).mean())
     pin_e = float(render_frame(lenssim.load(pin)).electrons[8:16, 12:20].astype(np.float64).mean())
     assert 2000 < pin_e < 15000  # well inside the full well (18 ke⁻)
@@ -332,18 +365,27 @@ def test_sensor_electrons_use_the_real_working_f_number(tmp_path, spectral):
 
 def _spot_moments(image, centre, half):
     u0, v0 = int(round(centre[0])), int(round(centre[1]))
-    win = image[v0 - half:v0 + half + 1, u0 - half:u0 + half + 1].mean(axis=2).astype(np.float64)
-    vv, uu = np.mgrid[v0 - half:v0 + half + 1, u0 - half:u0 + half + 1]
+    win = image[v0 - half : v0 + half + 1, u0 - half : u0 + half + 1].mean(axis=2).astype(np.float64)
+    vv, uu = np.mgrid[v0 - half : v0 + half + 1, u0 - half : u0 + half + 1]
     w = win.sum()
     cu, cv = (win * uu).sum() / w, (win * vv).sum() / w
-    cov = np.array([[(win * (uu - cu) ** 2).sum(), (win * (uu - cu) * (vv - cv)).sum()],
-                    [(win * (uu - cu) * (vv - cv)).sum(), (win * (vv - cv) ** 2).sum()]]) / w
+    cov = (
+        np.array(
+            [
+                [(win * (uu - cu) ** 2).sum(), (win * (uu - cu) * (vv - cv)).sum()],
+                [(win * (uu - cu) * (vv - cv)).sum(), (win * (vv - cv) ** 2).sum()],
+            ]
+        )
+        / w
+    )
     return win, np.array([cu, cv]), cov
 
 
 def _point_source(x, y, z, radius, radiance):
-    return (f'[[objects]]\ntype = "sphere"\ncenter = [{x}, {y}, {z}]\nradius = {radius}\n'
-            f'material = {{ type = "diffuse", reflectance = 0.0 }}\nemitter = {{ radiance = {radiance} }}\n')
+    return (
+        f'[[objects]]\ntype = "sphere"\ncenter = [{x}, {y}, {z}]\nradius = {radius}\n'
+        f'material = {{ type = "diffuse", reflectance = 0.0 }}\nemitter = {{ radiance = {radiance} }}\n'
+    )
 
 
 def test_bokeh_takes_the_stop_shape_and_the_cat_eye_off_axis(tmp_path):
@@ -351,8 +393,14 @@ def test_bokeh_takes_the_stop_shape_and_the_cat_eye_off_axis(tmp_path):
     towards a vertex is 1/cos 30° = 1.155 that towards an edge); in the field corner the glass
     cuts it to a cat's eye, narrower along the radius than across it."""
     (tmp_path / "lens.dat").write_text(DGAUSS)
-    text = SCENE.format(model="lens", w=160, h=120, pitch=20.0, spp=1024,
-                        extra='lens_file = "lens.dat"\nf_number = 2.8\naperture_blades = 6')
+    text = SCENE.format(
+        model="lens",
+        w=160,
+        h=120,
+        pitch=20.0,
+        spp=1024,
+        extra='lens_file = "lens.dat"\nf_number = 2.8\naperture_blades = 6',
+    )
     text = text.replace("focus_distance_m = 0.75", "focus_distance_m = 0.5").split("[[objects]]")[0]
     path = tmp_path / "bokeh.toml"
     path.write_text(text + _point_source(0.0, 0.0, 9.25, 0.01, 100.0))
@@ -375,8 +423,9 @@ def test_bokeh_takes_the_stop_shape_and_the_cat_eye_off_axis(tmp_path):
     # round stop gives 1.0, a hexagon turned by 30° 0.866)
     assert towards_vertex / towards_edge == pytest.approx(1 / math.cos(math.radians(30)), abs=0.05)
     # a point far off the axis (the corner of a 32 × 24 mm sensor, 200 µm pixels), wide open: a cat's eye
-    path = write_scene(tmp_path, "corner.toml", w=160, h=120, pitch=200.0, spp=256, objects=False,
-                       extra="f_number = 2.05")
+    path = write_scene(
+        tmp_path, "corner.toml", w=160, h=120, pitch=200.0, spp=256, objects=False, extra="f_number = 2.05"
+    )
     text = path.read_text().replace("focus_distance_m = 0.75", "focus_distance_m = 0.5").split("[[lights]]")[0]
     path.write_text(text + _point_source(-2.4, -1.6, 9.25, 0.02, 100.0))
     scene = lenssim.load(path)

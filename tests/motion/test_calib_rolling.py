@@ -68,8 +68,9 @@ HANDHELD = f"[calib.motion]\nhandheld = true\nfps = {FPS}\nangular_amplitude_deg
 
 def write_scene(folder, camera_extra=SHUTTER, calib_extra=HANDHELD, name="calib.toml"):
     path = folder / name
-    path.write_text(SCENE.format(w=W, h=H, fx=FX, fy=FY, cx=CX, cy=CY, camera_extra=camera_extra,
-                                 calib_extra=calib_extra, **DIST))
+    path.write_text(
+        SCENE.format(w=W, h=H, fx=FX, fy=FY, cx=CX, cy=CY, camera_extra=camera_extra, calib_extra=calib_extra, **DIST)
+    )
     return path
 
 
@@ -176,9 +177,13 @@ def test_opencv_finds_the_rolling_corners_not_the_instant_ones(tmp_path):
     puts them (measured: 0.07-0.10 px mean, detection noise and the lens's blur), not where the
     instant projection does (0.7-2.5 px away)."""
     cv2 = pytest.importorskip("cv2")
-    scene = write_scene(tmp_path, SHUTTER.replace(f"line_delay_us = {DELAY_S * 1e6}", "line_delay_us = 60.0")
-                        .replace(f"exposure_ms = {EXPOSURE_S * 1e3}", "exposure_ms = 0.2"),
-                        HANDHELD.replace("0.5", "1.0"))
+    scene = write_scene(
+        tmp_path,
+        SHUTTER.replace(f"line_delay_us = {DELAY_S * 1e6}", "line_delay_us = 60.0").replace(
+            f"exposure_ms = {EXPOSURE_S * 1e3}", "exposure_ms = 0.2"
+        ),
+        HANDHELD.replace("0.5", "1.0"),
+    )
     text = scene.read_text().replace("spp = 1", "spp = 16").replace(f"[{W}, {H}]", "[640, 480]")
     text = text.replace(f"fx_px = {FX}", f"fx_px = {2 * FX}").replace(f"fy_px = {FY}", f"fy_px = {2 * FY}")
     scene.write_text(text.replace(f"[{CX}, {CY}]", f"[{2 * CX}, {2 * CY}]").replace("views = 3", "views = 2"))
@@ -234,8 +239,12 @@ def test_kalibr_imu_csv_is_the_trajectory_imu(handheld):
     # at the same times, the rendered views' truth holds the same trajectory's rates
     vt = json.loads((out / "images" / "0001.json").read_text())
     line_times = np.asarray(vt["exposure"]["times_s"])
-    assert np.allclose(vt["exposure"]["imu"]["angular_velocity_camera_rad_s"], traj.angular_velocity_camera(line_times),
-                       rtol=0, atol=1e-12)
+    assert np.allclose(
+        vt["exposure"]["imu"]["angular_velocity_camera_rad_s"],
+        traj.angular_velocity_camera(line_times),
+        rtol=0,
+        atol=1e-12,
+    )
 
 
 def test_kalibr_images_yaml_and_target_hold_the_truth(handheld):
@@ -261,8 +270,13 @@ def test_kalibr_images_yaml_and_target_hold_the_truth(handheld):
     assert cam0["line_delay"] == pytest.approx(DELAY_S, rel=1e-12) and isinstance(cam0["line_delay"], float)
     assert cam0["T_cam_imu"] == np.eye(4).tolist() and cam0["timeshift_cam_imu"] == 0.0
     target = yaml.safe_load((k / "target.yaml").read_text())
-    assert target == {"target_type": "checkerboard", "targetCols": 9, "targetRows": 6,
-                      "rowSpacingMeters": 0.03, "colSpacingMeters": 0.03}
+    assert target == {
+        "target_type": "checkerboard",
+        "targetCols": 9,
+        "targetRows": 6,
+        "rowSpacingMeters": 0.03,
+        "colSpacingMeters": 0.03,
+    }
     imu = yaml.safe_load((k / "imu.yaml").read_text())
     assert imu["rostopic"] == "/imu0" and imu["update_rate"] == 200.0
     assert all(isinstance(imu[key], float) and imu[key] > 0 for key in imu if key.endswith(("density", "walk")))
@@ -283,8 +297,12 @@ def test_yaml_numbers_read_back_as_pyyaml_reads_them():
 
 def test_without_the_hand_held_motion_a_dataset_is_unchanged(tmp_path):
     plain = build(write_scene(tmp_path, camera_extra="", calib_extra="", name="a.toml"), tmp_path / "a")
-    off = build(write_scene(tmp_path, camera_extra="", calib_extra="[calib.motion]\nhandheld = false\nfps = 9.0\n",
-                            name="b.toml"), tmp_path / "b")
+    off = build(
+        write_scene(
+            tmp_path, camera_extra="", calib_extra="[calib.motion]\nhandheld = false\nfps = 9.0\n", name="b.toml"
+        ),
+        tmp_path / "b",
+    )
     for name in ("0000.png", "0001.png", "0002.png"):
         assert (tmp_path / "a" / "images" / name).read_bytes() == (tmp_path / "b" / "images" / name).read_bytes()
     assert not (tmp_path / "b" / "kalibr").exists() and not (tmp_path / "b" / "trajectory.csv").exists()
@@ -299,16 +317,19 @@ def test_without_the_hand_held_motion_a_dataset_is_unchanged(tmp_path):
     assert "motion" not in off and set(off["exports"]) == {"dataset_yml", "colmap"} and "time" not in off["views"][0]
 
 
-@pytest.mark.parametrize("camera_extra, calib_extra, key", [
-    (SHUTTER, HANDHELD + "translation_amplitude_mm = -1.0\n", "calib.motion.translation_amplitude_mm"),
-    (SHUTTER, HANDHELD.replace(f"fps = {FPS}", "fps = 0.0"), "calib.motion.fps"),
-    (SHUTTER, HANDHELD.replace(f"fps = {FPS}", "fps = -2.0"), "calib.motion.fps"),
-    (SHUTTER, HANDHELD.replace(f"fps = {FPS}", "fps = 200.0"), "calib.motion.fps"),  # period 5 ms < 10.56 ms window
-    (SHUTTER, HANDHELD.replace("0.5", "-0.5"), "calib.motion.angular_amplitude_deg"),
-    ("", HANDHELD, "camera.shutter"),
-    (SHUTTER + "[camera.motion]\nangular_velocity_deg_s = [0.0, 1.0, 0.0]\n", HANDHELD, "camera.motion"),
-    (SHUTTER, HANDHELD + "[[calib.rig]]\nposition_m = [0.1, 0.0, 0.0]\n", "calib.rig"),
-])
+@pytest.mark.parametrize(
+    "camera_extra, calib_extra, key",
+    [
+        (SHUTTER, HANDHELD + "translation_amplitude_mm = -1.0\n", "calib.motion.translation_amplitude_mm"),
+        (SHUTTER, HANDHELD.replace(f"fps = {FPS}", "fps = 0.0"), "calib.motion.fps"),
+        (SHUTTER, HANDHELD.replace(f"fps = {FPS}", "fps = -2.0"), "calib.motion.fps"),
+        (SHUTTER, HANDHELD.replace(f"fps = {FPS}", "fps = 200.0"), "calib.motion.fps"),  # period 5 ms < 10.56 ms window
+        (SHUTTER, HANDHELD.replace("0.5", "-0.5"), "calib.motion.angular_amplitude_deg"),
+        ("", HANDHELD, "camera.shutter"),
+        (SHUTTER + "[camera.motion]\nangular_velocity_deg_s = [0.0, 1.0, 0.0]\n", HANDHELD, "camera.motion"),
+        (SHUTTER, HANDHELD + "[[calib.rig]]\nposition_m = [0.1, 0.0, 0.0]\n", "calib.rig"),
+    ],
+)
 def test_bad_hand_held_values_are_one_line_and_exit_2(tmp_path, capsys, camera_extra, calib_extra, key):
     path = write_scene(tmp_path, camera_extra, calib_extra)
     out = tmp_path / "out"

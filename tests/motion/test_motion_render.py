@@ -53,12 +53,12 @@ def scene(tmp_path, camera_extra="", spp=64, half_width=0.01, name="s.toml"):
 
 
 def motion(omega_deg_s, shutter):
-    return (f"\n[camera.motion]\nangular_velocity_deg_s = [0.0, {omega_deg_s}, 0.0]\n"
-            f"\n[camera.shutter]\n{shutter}\n")
+    return f"\n[camera.motion]\nangular_velocity_deg_s = [0.0, {omega_deg_s}, 0.0]\n\n[camera.shutter]\n{shutter}\n"
 
 
-@pytest.mark.parametrize("shutter", ['type = "global"\nexposure_ms = 5.0',
-                                     'type = "rolling"\nexposure_ms = 5.0\nline_delay_us = 50.0'])
+@pytest.mark.parametrize(
+    "shutter", ['type = "global"\nexposure_ms = 5.0', 'type = "rolling"\nexposure_ms = 5.0\nline_delay_us = 50.0']
+)
 def test_zero_velocity_is_bit_identical_to_the_static_render(tmp_path, shutter):
     static = lenssim.render(scene(tmp_path, spp=16)).image
     still = lenssim.render(scene(tmp_path, motion(0.0, shutter), spp=16, name="m.toml")).image
@@ -74,8 +74,7 @@ def _row_centroids(image):
 def test_rolling_shutter_slants_a_bar_by_fx_omega_line_delay(tmp_path):
     omega = 90.0  # deg/s
     delay = 100e-6
-    sc = scene(tmp_path, motion(omega, f'type = "rolling"\nexposure_ms = 0.1\nline_delay_us = {delay * 1e6}'),
-               spp=256)
+    sc = scene(tmp_path, motion(omega, f'type = "rolling"\nexposure_ms = 0.1\nline_delay_us = {delay * 1e6}'), spp=256)
     centroids, _ = _row_centroids(lenssim.render(sc).image)
     rows = np.arange(H)
     keep = np.abs(rows - H / 2) < 40  # near the centre, where d tan θ / dθ ≈ 1
@@ -90,8 +89,7 @@ def test_rolling_shutter_slants_a_bar_by_fx_omega_line_delay(tmp_path):
 def test_global_shutter_smears_a_bar_over_fx_omega_t_and_keeps_its_flux(tmp_path):
     omega, exposure = 90.0, 10e-3
     static_img = lenssim.render(scene(tmp_path, spp=256)).image
-    moving = scene(tmp_path, motion(omega, f'type = "global"\nexposure_ms = {exposure * 1e3}'), spp=256,
-                   name="m.toml")
+    moving = scene(tmp_path, motion(omega, f'type = "global"\nexposure_ms = {exposure * 1e3}'), spp=256, name="m.toml")
     moving_img = lenssim.render(moving).image
     band = slice(H // 2 - 20, H // 2 + 20)
     u = np.arange(W)
@@ -108,7 +106,7 @@ def test_global_shutter_smears_a_bar_over_fx_omega_t_and_keeps_its_flux(tmp_path
     # convolved with the 1 px pixel and the L px box) has the variance (2² + 1 + L²)/12
     assert 2.0 * (centre_moving - centre_static) == pytest.approx(expected, rel=0.01)
     bar_px = 2.0 * 0.01 * FX / 2.0
-    assert math.sqrt(12.0 * var_moving - bar_px ** 2 - 1.0) == pytest.approx(expected, rel=0.02)
+    assert math.sqrt(12.0 * var_moving - bar_px**2 - 1.0) == pytest.approx(expected, rel=0.02)
     # the flux over the whole frame (measured: −5e-5, the Monte Carlo noise of the smeared edges)
     assert float(moving_img.sum()) == pytest.approx(float(static_img.sum()), rel=2e-3)
 
@@ -125,15 +123,25 @@ def test_a_moved_camera_takes_its_constant_velocity_along(tmp_path):
     assert np.allclose(step, sc.camera.motion.pose(np.array([0.01]))[0][0] @ sc.camera.rotation, atol=1e-12)
 
 
-@pytest.mark.parametrize("mode, distortion", [("warp", "opencv\nk1 = -0.15"), ("rays", "opencv\nk1 = -0.15"),
-                                              ("warp", "fisheye\nk1 = -0.02"), ("rays", "fisheye\nk1 = -0.02")])
+@pytest.mark.parametrize(
+    "mode, distortion",
+    [
+        ("warp", "opencv\nk1 = -0.15"),
+        ("rays", "opencv\nk1 = -0.15"),
+        ("warp", "fisheye\nk1 = -0.02"),
+        ("rays", "fisheye\nk1 = -0.02"),
+    ],
+)
 def test_rolling_shutter_through_a_distortion_in_both_lens_modes(tmp_path, mode, distortion):
     """Through a barrel distortion the rolling shutter reads the output's rows in both lens
     modes: the warp's ideal render maps each ray's ideal pixel through the distortion onto the
     output to find its line. The bar's per-row centroids of the two modes agree, and both differ
     from the static distorted bar by the slant."""
-    lens = f'\n[lens]\nmode = "{mode}"\n\n[lens.distortion]\nmodel = "{distortion.split()[0]}"\n' + \
-        "\n".join(distortion.split("\n")[1:]) + "\n"
+    lens = (
+        f'\n[lens]\nmode = "{mode}"\n\n[lens.distortion]\nmodel = "{distortion.split()[0]}"\n'
+        + "\n".join(distortion.split("\n")[1:])
+        + "\n"
+    )
     shutter = 'type = "rolling"\nexposure_ms = 0.1\nline_delay_us = 100.0'
     path = tmp_path / f"{mode}.toml"
     path.write_text(SCENE.format(spp=256, w=W, h=H, fx=FX, camera_extra=motion(90.0, shutter), half_width=0.01) + lens)

@@ -27,23 +27,33 @@ from lenssim.scene.loader import from_dict
 
 # -- the rolling-shutter checkerboard -------------------------------------------------------------
 BOARD_W, BOARD_H, BOARD_FX = 640, 480, 600.0
-BOARD_DISTANCE_M = 0.4                       # 30 mm squares → 45 px
+BOARD_DISTANCE_M = 0.4  # 30 mm squares → 45 px
 BOARD_OMEGA_DEG_S = np.array([0.0, 60.0, 0.0])  # a pan: du/dt ≈ fx·ω = 628 px/s at the centre
 BOARD_VELOCITY_M_S = np.array([0.05, 0.05, 0.2])  # and a translation (0.2 m/s towards the board)
-LINE_DELAY_S = 30e-6                         # readout 14.4 ms: ±2.9 px of pan across the board
-EXPOSURE_S = 1e-4                            # 0.06 px of pan while one row is open
+LINE_DELAY_S = 30e-6  # readout 14.4 ms: ±2.9 px of pan across the board
+EXPOSURE_S = 1e-4  # 0.06 px of pan while one row is open
 
 
 def _board_raw(target_objects, rotation, translation, moving: bool) -> dict:
-    camera = {"model": "pinhole", "resolution": [BOARD_W, BOARD_H], "fx_px": BOARD_FX,
-              "rotation": np.asarray(rotation).tolist(), "translation": [float(x) for x in translation]}
+    camera = {
+        "model": "pinhole",
+        "resolution": [BOARD_W, BOARD_H],
+        "fx_px": BOARD_FX,
+        "rotation": np.asarray(rotation).tolist(),
+        "translation": [float(x) for x in translation],
+    }
     if moving:
-        camera["motion"] = {"angular_velocity_deg_s": BOARD_OMEGA_DEG_S.tolist(),
-                            "linear_velocity_m_s": BOARD_VELOCITY_M_S.tolist()}
-        camera["shutter"] = {"type": "rolling", "exposure_ms": EXPOSURE_S * 1e3,
-                             "line_delay_us": LINE_DELAY_S * 1e6}
-    return {"render": {"spp": 64, "seed": 3, "max_depth": 2}, "camera": camera, "objects": target_objects,
-            "lights": [{"type": "constant", "radiance": 1.0}]}
+        camera["motion"] = {
+            "angular_velocity_deg_s": BOARD_OMEGA_DEG_S.tolist(),
+            "linear_velocity_m_s": BOARD_VELOCITY_M_S.tolist(),
+        }
+        camera["shutter"] = {"type": "rolling", "exposure_ms": EXPOSURE_S * 1e3, "line_delay_us": LINE_DELAY_S * 1e6}
+    return {
+        "render": {"spp": 64, "seed": 3, "max_depth": 2},
+        "camera": camera,
+        "objects": target_objects,
+        "lights": [{"type": "constant", "radiance": 1.0}],
+    }
 
 
 def _corners(cv2, image, expected):
@@ -75,9 +85,15 @@ def board(tmp_path_factory):
     static = lenssim.render(from_dict(_board_raw(objects, R_ref, t_ref, False), base_dir=folder))
     rolling_uv = lenssim.project(points, truth)
     global_uv = project_instant(points, truth)
-    return {"points": points, "centre0": centre0, "truth": truth, "rolling_uv": rolling_uv, "global_uv": global_uv,
-            "rolling_found": _corners(cv2, rolling.image, rolling_uv),
-            "static_found": _corners(cv2, static.image, project_instant(points, static.truth))}
+    return {
+        "points": points,
+        "centre0": centre0,
+        "truth": truth,
+        "rolling_uv": rolling_uv,
+        "global_uv": global_uv,
+        "rolling_found": _corners(cv2, rolling.image, rolling_uv),
+        "static_found": _corners(cv2, static.image, project_instant(points, static.truth)),
+    }
 
 
 def test_project_rolling_is_the_fixed_point_along_the_trajectory(board):
@@ -101,8 +117,10 @@ def test_rolling_shutter_corners_match_lenssim_project(board):
     45 px squares, 64 spp; OpenCV's bias ≈ +0.012 px in u and v)."""
     error = np.linalg.norm(board["rolling_found"] - board["rolling_uv"], axis=1)
     floor = np.linalg.norm(board["static_found"] - board["global_uv"], axis=1)
-    print(f"rolling: mean {error.mean():.4f} max {error.max():.4f} px; static floor: mean {floor.mean():.4f} "
-          f"max {floor.max():.4f} px")
+    print(
+        f"rolling: mean {error.mean():.4f} max {error.max():.4f} px; static floor: mean {floor.mean():.4f} "
+        f"max {floor.max():.4f} px"
+    )
     # measured: rolling mean 0.0235, max 0.0425 px; the static render's mean 0.0209, max 0.0432 px
     assert error.mean() < 0.03 and error.max() < 0.05
     assert error.mean() < floor.mean() + 0.005 and error.max() < floor.max() + 0.01
@@ -138,21 +156,35 @@ def test_kernel_rays_follow_the_trajectory_in_a_late_frame(open_s):
     from lenssim.rendering import engine, raygen
     from lenssim.rendering.renderer import film_dict, sampler_dict
 
-    raw = {"camera": {"model": "pinhole", "resolution": [BOARD_W, BOARD_H], "fx_px": BOARD_FX,
-                      "rotation": np.eye(3).tolist(), "translation": [0.0, 0.0, 0.0],
-                      "motion": {"angular_velocity_deg_s": BOARD_OMEGA_DEG_S.tolist()},
-                      "shutter": {"type": "rolling", "open_ms": open_s * 1e3, "exposure_ms": EXPOSURE_S * 1e3,
-                                  "line_delay_us": LINE_DELAY_S * 1e6}},
-           "objects": [{"type": "sphere", "radius": 0.5}]}
+    raw = {
+        "camera": {
+            "model": "pinhole",
+            "resolution": [BOARD_W, BOARD_H],
+            "fx_px": BOARD_FX,
+            "rotation": np.eye(3).tolist(),
+            "translation": [0.0, 0.0, 0.0],
+            "motion": {"angular_velocity_deg_s": BOARD_OMEGA_DEG_S.tolist()},
+            "shutter": {
+                "type": "rolling",
+                "open_ms": open_s * 1e3,
+                "exposure_ms": EXPOSURE_S * 1e3,
+                "line_delay_us": LINE_DELAY_S * 1e6,
+            },
+        },
+        "objects": [{"type": "sphere", "radius": 0.5}],
+    }
     camera = from_dict(raw).camera
     engine.set_variant("auto")
     sensor = raygen.make_sensor(camera, film_dict(BOARD_W, BOARD_H), sampler_dict("independent", 1))
     rows = np.arange(0, BOARD_H, 7, dtype=np.float64)
     u = np.full(len(rows), 320.3)
     sample = np.linspace(0.0, 0.999, len(rows))
-    ray, _ = sensor.sample_ray(mi.Float(sample), mi.Float(0.0), mi.Point2f(mi.Float((u + 0.5) / BOARD_W),
-                                                                           mi.Float((rows + 0.5) / BOARD_H)),
-                               mi.Point2f(0.5, 0.5))
+    ray, _ = sensor.sample_ray(
+        mi.Float(sample),
+        mi.Float(0.0),
+        mi.Point2f(mi.Float((u + 0.5) / BOARD_W), mi.Float((rows + 0.5) / BOARD_H)),
+        mi.Point2f(0.5, 0.5),
+    )
     direction = np.array(ray.d, np.float64).reshape(3, -1).T
     rotation, _ = camera.motion.pose(open_s + rows * LINE_DELAY_S + sample * EXPOSURE_S)
     expected = np.einsum("nij,nj->ni", rotation, np.linalg.solve(camera.K, np.stack([u, rows, np.ones_like(u)])).T)
@@ -164,7 +196,7 @@ def test_kernel_rays_follow_the_trajectory_in_a_late_frame(open_s):
 # -- the point light's streak ---------------------------------------------------------------------
 STREAK_W, STREAK_H, STREAK_FX = 160, 120, 150.0
 LIGHT_CENTRE = np.array([0.5, 0.3, 2.0])
-LIGHT_RADIUS_M = 0.04                          # 2.9 px on the image
+LIGHT_RADIUS_M = 0.04  # 2.9 px on the image
 STREAK_OMEGA_DEG_S = np.array([0.0, 40.0, 60.0])  # about an axis 34° from the view (z)
 STREAK_EXPOSURE_S = 0.8
 
@@ -218,13 +250,27 @@ def test_point_light_streak_matches_the_projected_trajectory():
     centre line within 0.05–0.08 px of the curve, its curvature within 0.3 %, the sagitta 8.14 px
     within 0.02 px. The flux-weighted centroid is the time average of the path weighted by the
     spot's image area, ∝ 1/cos³ of its angle off the axis (an unweighted mean is 0.5 px off on a pan)."""
-    raw = {"render": {"spp": 4096, "seed": 2, "max_depth": 1},
-           "camera": {"model": "pinhole", "resolution": [STREAK_W, STREAK_H], "fx_px": STREAK_FX,
-                      "rotation": np.eye(3).tolist(), "translation": [0.0, 0.0, 0.0],
-                      "motion": {"angular_velocity_deg_s": STREAK_OMEGA_DEG_S.tolist()},
-                      "shutter": {"type": "global", "exposure_ms": STREAK_EXPOSURE_S * 1e3}},
-           "objects": [{"type": "sphere", "center": LIGHT_CENTRE.tolist(), "radius": LIGHT_RADIUS_M,
-                        "material": {"type": "diffuse", "reflectance": 0.0}, "emitter": {"radiance": 1.0}}]}
+    raw = {
+        "render": {"spp": 4096, "seed": 2, "max_depth": 1},
+        "camera": {
+            "model": "pinhole",
+            "resolution": [STREAK_W, STREAK_H],
+            "fx_px": STREAK_FX,
+            "rotation": np.eye(3).tolist(),
+            "translation": [0.0, 0.0, 0.0],
+            "motion": {"angular_velocity_deg_s": STREAK_OMEGA_DEG_S.tolist()},
+            "shutter": {"type": "global", "exposure_ms": STREAK_EXPOSURE_S * 1e3},
+        },
+        "objects": [
+            {
+                "type": "sphere",
+                "center": LIGHT_CENTRE.tolist(),
+                "radius": LIGHT_RADIUS_M,
+                "material": {"type": "diffuse", "reflectance": 0.0},
+                "emitter": {"radiance": 1.0},
+            }
+        ],
+    }
     scene = from_dict(raw)
     image = lenssim.render(scene).image.mean(axis=2).astype(np.float64)
 
@@ -255,10 +301,12 @@ def test_point_light_streak_matches_the_projected_trajectory():
     # the sagitta of the fitted parabola over each one's own chord
     parabola = abs(fit[0]) * (0.5 * (s1 - s0)) ** 2
     parabola_predicted = abs(fit_predicted[0]) * (0.5 * length) ** 2
-    print(f"ends {s0:+.3f} / {s1 - length:+.3f} px along, chord {chord:.3f} vs {length:.3f} px, centre line "
-          f"{np.abs(centre_line[inner] - predicted_d).max():.3f} px, curvature {2 * fit[0]:.6f} vs "
-          f"{2 * fit_predicted[0]:.6f} /px, sagitta {sagitta:.3f} vs {sagitta_predicted:.3f} px (parabola "
-          f"{parabola:.3f} vs {parabola_predicted:.3f} px)")
+    print(
+        f"ends {s0:+.3f} / {s1 - length:+.3f} px along, chord {chord:.3f} vs {length:.3f} px, centre line "
+        f"{np.abs(centre_line[inner] - predicted_d).max():.3f} px, curvature {2 * fit[0]:.6f} vs "
+        f"{2 * fit_predicted[0]:.6f} /px, sagitta {sagitta:.3f} vs {sagitta_predicted:.3f} px (parabola "
+        f"{parabola:.3f} vs {parabola_predicted:.3f} px)"
+    )
     assert length > 70 and sagitta_predicted > 8  # a long, curved streak
     assert np.linalg.norm(ends[0] - p0) < 0.15 and np.linalg.norm(ends[1] - p1) < 0.15
     assert chord == pytest.approx(length, abs=0.2)
@@ -280,8 +328,16 @@ def _truth_of(raw: dict) -> tuple[dict, object]:
     from lenssim.rendering.run_info import RunInfo
 
     scene = from_dict(raw)
-    run = RunInfo(variant="scalar_rgb", spp=1, seed=0, sampler="independent", samples_per_pixel_taken=1,
-                  n_channels=3, mitsuba_version="-", drjit_version="-")
+    run = RunInfo(
+        variant="scalar_rgb",
+        spp=1,
+        seed=0,
+        sampler="independent",
+        samples_per_pixel_taken=1,
+        n_channels=3,
+        mitsuba_version="-",
+        drjit_version="-",
+    )
     return build_truth(scene, scene.camera, run), scene
 
 
@@ -293,12 +349,23 @@ def _keyframes_raw(shutter: dict) -> tuple[dict, tr.Keyframes]:
     rotvecs = np.array([[0.0, 0.0, 0.0], [0.02, -0.05, 0.01], [0.05, -0.08, 0.03], [0.04, -0.15, 0.02]])
     centres = np.array([[0.0, 0.0, -2.0], [0.01, 0.002, -1.99], [0.03, 0.001, -1.97], [0.04, -0.01, -1.96]])
     R = Rotation.from_rotvec(rotvecs).as_matrix()  # world → camera
-    keyframes = [{"time_s": float(t), "rotation": r.tolist(), "translation": (-r @ c).tolist()}
-                 for t, r, c in zip(times, R, centres)]
-    raw = {"camera": {"model": "pinhole", "resolution": [32, 24], "fx_px": 40.0, "rotation": R[0].tolist(),
-                      "translation": (-R[0] @ centres[0]).tolist(),
-                      "motion": {"keyframes": keyframes, "interpolation": "cubic"}, "shutter": shutter},
-           "objects": [{"type": "sphere", "radius": 0.5}], "lights": [{"type": "constant"}]}
+    keyframes = [
+        {"time_s": float(t), "rotation": r.tolist(), "translation": (-r @ c).tolist()}
+        for t, r, c in zip(times, R, centres)
+    ]
+    raw = {
+        "camera": {
+            "model": "pinhole",
+            "resolution": [32, 24],
+            "fx_px": 40.0,
+            "rotation": R[0].tolist(),
+            "translation": (-R[0] @ centres[0]).tolist(),
+            "motion": {"keyframes": keyframes, "interpolation": "cubic"},
+            "shutter": shutter,
+        },
+        "objects": [{"type": "sphere", "radius": 0.5}],
+        "lights": [{"type": "constant"}],
+    }
     return raw, tr.Keyframes(times, np.transpose(R, (0, 2, 1)), centres, "cubic")
 
 
@@ -313,8 +380,9 @@ def test_rolling_truth_holds_the_trajectory_at_each_line():
     3 ms: each line's opening and mid-exposure, its pose and IMU rates equal the trajectory's;
     the camera block is the pose at the middle of the window; lenssim.project solves the
     fixed point with a column's time."""
-    raw, trajectory = _keyframes_raw({"type": "rolling", "open_ms": 3.0, "exposure_ms": 2.0, "readout_ms": 6.2,
-                                      "direction": "right_to_left"})
+    raw, trajectory = _keyframes_raw(
+        {"type": "rolling", "open_ms": 3.0, "exposure_ms": 2.0, "readout_ms": 6.2, "direction": "right_to_left"}
+    )
     truth, scene = _truth_of(raw)
     exposure = truth["exposure"]
     shutter = exposure["shutter"]
@@ -333,10 +401,12 @@ def test_rolling_truth_holds_the_trajectory_at_each_line():
     assert np.abs(np.array(exposure["R"]) - R).max() < 1e-12
     assert np.abs(np.array(exposure["t"]) - t).max() < 1e-12
     imu = exposure["imu"]
-    for key, rates in (("angular_velocity_world_rad_s", trajectory.angular_velocity_world(times)),
-                       ("angular_velocity_camera_rad_s", trajectory.angular_velocity_camera(times)),
-                       ("linear_velocity_world_m_s", trajectory.linear_velocity(times)),
-                       ("linear_acceleration_world_m_s2", trajectory.linear_acceleration(times))):
+    for key, rates in (
+        ("angular_velocity_world_rad_s", trajectory.angular_velocity_world(times)),
+        ("angular_velocity_camera_rad_s", trajectory.angular_velocity_camera(times)),
+        ("linear_velocity_world_m_s", trajectory.linear_velocity(times)),
+        ("linear_acceleration_world_m_s2", trajectory.linear_acceleration(times)),
+    ):
         assert np.abs(np.array(imu[key]) - rates).max() < 1e-9 * max(1.0, np.abs(rates).max()), key
     assert np.abs(np.array(imu["linear_acceleration_world_m_s2"])).max() > 1.0  # the spline accelerates
     R0, t0 = _world_to_camera(trajectory, [0.0])
@@ -344,8 +414,10 @@ def test_rolling_truth_holds_the_trajectory_at_each_line():
     R_ref, t_ref = _world_to_camera(trajectory, [shutter["reference_time_s"]])
     cam = truth["camera"]
     assert np.abs(np.array(cam["R"]) - R_ref[0]).max() < 1e-12 and np.abs(np.array(cam["t"]) - t_ref[0]).max() < 1e-12
-    assert np.abs(np.array(cam["camera_centre_world"]) - trajectory.pose([shutter["reference_time_s"]])[1][0]).max() \
+    assert (
+        np.abs(np.array(cam["camera_centre_world"]) - trajectory.pose([shutter["reference_time_s"]])[1][0]).max()
         < 1e-12
+    )
     K = np.array(cam["K"])
     assert np.abs(np.array(cam["P"]) - K @ np.column_stack([R_ref[0], t_ref[0]])).max() < 1e-9
     # a column's image point: u = proj(X, pose(t(u))), t(u) = open + (W − 1 − u)·delay + exposure/2
@@ -387,15 +459,18 @@ rotation = [[1.0, 0.001, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
 translation = [0.0, 0.0, 2.0]"""
 
 
-@pytest.mark.parametrize("shutter, motion, start, words", [
-    ("line_delay_us = -5.0", TURN, "s.toml: camera.shutter.line_delay_us: ", ">= 0"),
-    ("line_delay_us = nan", TURN, "s.toml: camera.shutter.line_delay_us: ", "finite"),
-    ("line_delay_us = inf", TURN, "s.toml: camera.shutter.line_delay_us: ", "finite"),
-    ("line_delay_us = -inf", TURN, "s.toml: camera.shutter.line_delay_us: ", "finite"),
-    ("readout_ms = -1.0", TURN, "s.toml: camera.shutter.readout_ms: ", ">= 0"),
-    ("readout_ms = nan", TURN, "s.toml: camera.shutter.readout_ms: ", "finite"),
-    ("line_delay_us = 10.0", KEYFRAMES, "s.toml: camera.motion.keyframes[1].rotation: ", "rotation"),
-])
+@pytest.mark.parametrize(
+    "shutter, motion, start, words",
+    [
+        ("line_delay_us = -5.0", TURN, "s.toml: camera.shutter.line_delay_us: ", ">= 0"),
+        ("line_delay_us = nan", TURN, "s.toml: camera.shutter.line_delay_us: ", "finite"),
+        ("line_delay_us = inf", TURN, "s.toml: camera.shutter.line_delay_us: ", "finite"),
+        ("line_delay_us = -inf", TURN, "s.toml: camera.shutter.line_delay_us: ", "finite"),
+        ("readout_ms = -1.0", TURN, "s.toml: camera.shutter.readout_ms: ", ">= 0"),
+        ("readout_ms = nan", TURN, "s.toml: camera.shutter.readout_ms: ", "finite"),
+        ("line_delay_us = 10.0", KEYFRAMES, "s.toml: camera.motion.keyframes[1].rotation: ", "rotation"),
+    ],
+)
 def test_bad_shutter_or_keyframe_exits_2_with_one_line(tmp_path, capsys, monkeypatch, shutter, motion, start, words):
     from lenssim.cli import main
 

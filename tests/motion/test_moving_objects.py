@@ -107,8 +107,11 @@ def test_a_moving_object_under_a_rolling_shutter_leans_by_its_line_delay(tmp_pat
     # only the slices inside a row's window light it: ≈ (exposure + slice) / window of the samples count
     text = SCENE.format(spp=2048, n=32, w=W, h=H, fx=FX, z=Z, velocity=f"velocity_m_s = [{v}, 0.0, 0.0]")
     path = tmp_path / "rs.toml"
-    path.write_text(text.replace('type = "global"\nexposure_ms = 20.0',
-                                 f'type = "rolling"\nexposure_ms = 0.2\nline_delay_us = {delay * 1e6}'))
+    path.write_text(
+        text.replace(
+            'type = "global"\nexposure_ms = 20.0', f'type = "rolling"\nexposure_ms = 0.2\nline_delay_us = {delay * 1e6}'
+        )
+    )
     frame = _frame(lenssim.load(path))
     lum = frame.image.mean(axis=2).astype(np.float64)
     u = np.arange(W)
@@ -123,7 +126,10 @@ def test_a_moving_object_under_a_rolling_shutter_leans_by_its_line_delay(tmp_pat
 
 def test_a_moving_object_needs_a_shutter(tmp_path):
     path = tmp_path / "noshutter.toml"
-    path.write_text(SCENE.format(spp=1, n=2, w=16, h=8, fx=FX, z=Z, velocity="velocity_m_s = [1.0, 0.0, 0.0]")
-                    .replace('[camera.shutter]\ntype = "global"\nexposure_ms = 20.0\n', ""))
+    path.write_text(
+        SCENE.format(spp=1, n=2, w=16, h=8, fx=FX, z=Z, velocity="velocity_m_s = [1.0, 0.0, 0.0]").replace(
+            '[camera.shutter]\ntype = "global"\nexposure_ms = 20.0\n', ""
+        )
+    )
     with pytest.raises(lenssim.base.errors.ConfigError, match=r"objects\[0\]\.velocity_m_s: needs \[camera.shutter\]"):
         lenssim.load(path)

@@ -52,8 +52,10 @@ type = "constant"
 radiance = 0.2
 """
 MOTION = "[camera.motion]\nangular_velocity_deg_s = [0.0, 40.0, 0.0]\nlinear_velocity_m_s = [0.1, 0.0, 0.0]\n"
-ROLLING = (f'[camera.shutter]\ntype = "rolling"\nopen_ms = {PHASE_MS}\nexposure_ms = {EXPOSURE_S * 1e3}\n'
-           'line_delay_us = 200.0\n')
+ROLLING = (
+    f'[camera.shutter]\ntype = "rolling"\nopen_ms = {PHASE_MS}\nexposure_ms = {EXPOSURE_S * 1e3}\n'
+    "line_delay_us = 200.0\n"
+)
 GLOBAL = '[camera.shutter]\ntype = "global"\nexposure_ms = 5.0\n'
 
 
@@ -72,8 +74,22 @@ def forget_loaded_scenes() -> None:
 
 
 def args_for(scene: Path, out: Path, *extra: str) -> list[str]:
-    return ["sequence", str(scene), "--fps", f"{FPS:g}", "--duration", f"{DURATION:g}", "-o", str(out),
-            "--spp", "2", "--progress", "none", "--quiet", *extra]
+    return [
+        "sequence",
+        str(scene),
+        "--fps",
+        f"{FPS:g}",
+        "--duration",
+        f"{DURATION:g}",
+        "-o",
+        str(out),
+        "--spp",
+        "2",
+        "--progress",
+        "none",
+        "--quiet",
+        *extra,
+    ]
 
 
 @pytest.fixture(scope="module")
@@ -110,8 +126,13 @@ def test_the_frames_csvs_and_video_are_written(rendered):
     _, out = rendered
     frames = {f"seq_{k:05d}{s}" for k in range(N) for s in (".exr", ".png", ".json")}
     assert {p.name for p in out.iterdir()} == frames | {
-        "manifest.jsonl", "batch.json", "sequence_sweep.toml", "sequence.csv", "sequence_trajectory.csv",
-        "sequence.gif"}
+        "manifest.jsonl",
+        "batch.json",
+        "sequence_sweep.toml",
+        "sequence.csv",
+        "sequence_trajectory.csv",
+        "sequence.gif",
+    }
     from PIL import Image
 
     with Image.open(out / "sequence.gif") as gif:
@@ -146,8 +167,10 @@ def test_csv_times_and_poses_are_each_frame_s_truth_and_the_trajectory(rendered)
         assert np.abs(centre - c_traj[0]).max() < 1e-15
         quaternions.append(q)
     # the camera turned 40°/s × 0.1 s and moved 0.1 m/s × 0.1 s between frames
-    step = Rotation.from_quat(quaternions[1], scalar_first=True) * \
-        Rotation.from_quat(quaternions[0], scalar_first=True).inv()
+    step = (
+        Rotation.from_quat(quaternions[1], scalar_first=True)
+        * Rotation.from_quat(quaternions[0], scalar_first=True).inv()
+    )
     assert step.as_rotvec() == pytest.approx([0.0, math.radians(4.0), 0.0], abs=1e-14)
     assert float(rows[1]["px"]) - float(rows[0]["px"]) == pytest.approx(0.01, abs=1e-15)
     assert all(np.dot(a, b) > 0 for a, b in zip(quaternions, quaternions[1:]))  # signs continuous
@@ -172,8 +195,9 @@ def test_the_frames_render_on_one_loaded_scene_and_differ_in_the_shutter_opening
     _, out = rendered
     recs = records(out)
     assert [r["loaded_scene_frame"] for r in recs] == list(range(1, N + 1))
-    assert [r["params"] for r in recs] == [{"camera.shutter.open_ms": k * 1000.0 / FPS + PHASE_MS,
-                                            "render.seed": 3 + k} for k in range(N)]
+    assert [r["params"] for r in recs] == [
+        {"camera.shutter.open_ms": k * 1000.0 / FPS + PHASE_MS, "render.seed": 3 + k} for k in range(N)
+    ]
     images = [np.asarray(__import__("PIL.Image").Image.open(out / f"seq_{k:05d}.png")) for k in range(N)]
     assert not np.array_equal(images[0], images[1])  # the camera moved
 
@@ -268,8 +292,26 @@ def test_a_missing_video_extra_is_one_line(tmp_path, monkeypatch, capsys):
 def test_a_static_camera_gives_a_static_sequence(tmp_path):
     scene = write_scene(tmp_path, motion="", shutter=GLOBAL)
     out = tmp_path / "out"
-    assert main(["sequence", str(scene), "--fps", "25", "--duration", "0.08", "-o", str(out), "--spp", "1",
-                 "--format", "none", "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "sequence",
+                str(scene),
+                "--fps",
+                "25",
+                "--duration",
+                "0.08",
+                "-o",
+                str(out),
+                "--spp",
+                "1",
+                "--format",
+                "none",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     rows = read_rows(out / "sequence.csv")
     assert [float(r["t_open_s"]) for r in rows] == [k * 1000.0 / 25 * 1e-3 for k in range(2)]
     assert [float(r["t_reference_s"]) for r in rows] == pytest.approx([k * 0.04 + 0.0025 for k in range(2)], abs=1e-15)
@@ -278,16 +320,24 @@ def test_a_static_camera_gives_a_static_sequence(tmp_path):
         q = [float(r[c]) for c in ("qw", "qx", "qy", "qz")]
         assert np.abs(Rotation.from_quat(q, scalar_first=True).as_matrix() - R0.T).max() < 1e-15
         assert [float(r[c]) for c in ("px", "py", "pz")] == [0.0, 0.0, 0.0]
-    assert sorted(p.name for p in out.glob("sequence*")) == ["sequence.csv", "sequence_sweep.toml",
-                                                            "sequence_trajectory.csv"]  # no video
+    assert sorted(p.name for p in out.glob("sequence*")) == [
+        "sequence.csv",
+        "sequence_sweep.toml",
+        "sequence_trajectory.csv",
+    ]  # no video
 
 
 # -- bad input --------------------------------------------------------------------------------
 BAD = [
     # (id, scene: motion, shutter, flags replacing --fps/--duration, words the line must hold)
     ("no shutter", "", "", ["--fps", "10", "--duration", "0.4"], ["camera.shutter", "needs [camera.shutter]"]),
-    ("readout + exposure > period", MOTION, ROLLING, ["--fps", "200", "--duration", "0.02"],
-     ["camera.shutter", "--fps 200", "longer than the frame period", "9.6 ms", "5 ms"]),
+    (
+        "readout + exposure > period",
+        MOTION,
+        ROLLING,
+        ["--fps", "200", "--duration", "0.02"],
+        ["camera.shutter", "--fps 200", "longer than the frame period", "9.6 ms", "5 ms"],
+    ),
     ("fps 0", MOTION, ROLLING, ["--fps", "0", "--duration", "1"], ["--fps", "> 0"]),
     ("fps negative", MOTION, ROLLING, ["--fps", "-10", "--duration", "1"], ["--fps", "> 0"]),
     ("fps nan", MOTION, ROLLING, ["--fps", "nan", "--duration", "1"], ["--fps", "finite"]),
@@ -297,17 +347,26 @@ BAD = [
     ("duration inf", MOTION, ROLLING, ["--fps", "10", "--duration", "inf"], ["--duration", "finite"]),
     ("too many frames", MOTION, ROLLING, ["--fps", "10", "--duration", "10000.1"], ["--duration", "100000"]),
     ("no frame", MOTION, ROLLING, ["--fps", "10", "--duration", "0.04"], ["--duration", "makes no frame"]),
-    ("resume nothing", MOTION, ROLLING, ["--fps", "10", "--duration", "0.4", "--resume"],
-     ["--resume", "holds no sequence"]),
+    (
+        "resume nothing",
+        MOTION,
+        ROLLING,
+        ["--fps", "10", "--duration", "0.4", "--resume"],
+        ["--resume", "holds no sequence"],
+    ),
     ("workers 0", MOTION, ROLLING, ["--fps", "10", "--duration", "0.4", "--workers", "0"], ["--workers"]),
-    ("bad set", MOTION, ROLLING, ["--fps", "10", "--duration", "0.4", "--set", "camera.shutter.exposure_ms=-1"],
-     ["camera.shutter.exposure_ms"]),
+    (
+        "bad set",
+        MOTION,
+        ROLLING,
+        ["--fps", "10", "--duration", "0.4", "--set", "camera.shutter.exposure_ms=-1"],
+        ["camera.shutter.exposure_ms"],
+    ),
 ]
 
 
 @pytest.mark.parametrize("motion, shutter, flags, words", [b[1:] for b in BAD], ids=[b[0] for b in BAD])
-def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, monkeypatch, capsys, motion, shutter, flags,
-                                                         words):
+def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, monkeypatch, capsys, motion, shutter, flags, words):
     scene = write_scene(tmp_path, motion=motion, shutter=shutter)
     monkeypatch.chdir(tmp_path)
     out = tmp_path / "out"
@@ -321,8 +380,7 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, monkeypatch, 
     assert sorted(p.name for p in tmp_path.iterdir()) == ["pan.toml"]  # no -o folder, no renders/
 
 
-def test_an_output_folder_under_a_regular_file_is_one_line_exit_1_before_rendering(tmp_path, monkeypatch,
-                                                                                    capsys):
+def test_an_output_folder_under_a_regular_file_is_one_line_exit_1_before_rendering(tmp_path, monkeypatch, capsys):
     def boom(*args, **kwargs):
         raise AssertionError("rendered before the output folder was checked")
 
@@ -346,8 +404,10 @@ def test_a_missing_fps_or_scene_is_one_line(tmp_path, capsys):
 def test_default_folder_is_renders_scene_name_seq(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     scene = write_scene(tmp_path, name="walk.toml")
-    assert main(["sequence", str(scene), "--fps", "10", "--duration", "0.1", "--spp", "1", "--format", "none",
-                 "--quiet"]) == 0
+    assert (
+        main(["sequence", str(scene), "--fps", "10", "--duration", "0.1", "--spp", "1", "--format", "none", "--quiet"])
+        == 0
+    )
     assert (tmp_path / "renders" / "walk_seq" / "sequence.csv").is_file()
 
 

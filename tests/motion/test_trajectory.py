@@ -36,8 +36,14 @@ def hand_held(n_keys=11, duration=1.0):
     wobbling up (up to 42°/s, 0.4 m/s)."""
     t = np.linspace(0.0, duration, n_keys)
     tau = 2 * np.pi
-    centre = np.stack([0.2 * t + 0.02 * np.sin(tau * 1.3 * t), 0.015 * np.sin(tau * 2.1 * t + 1.0),
-                       -1.0 + 0.01 * np.sin(tau * 1.7 * t + 2.0)], axis=1)
+    centre = np.stack(
+        [
+            0.2 * t + 0.02 * np.sin(tau * 1.3 * t),
+            0.015 * np.sin(tau * 2.1 * t + 1.0),
+            -1.0 + 0.01 * np.sin(tau * 1.7 * t + 2.0),
+        ],
+        axis=1,
+    )
     target = np.stack([0.05 * np.sin(tau * 0.9 * t), 0.03 * np.sin(tau * 1.1 * t + 0.5), np.zeros_like(t)], axis=1)
     up = np.stack([0.05 * np.sin(tau * 1.9 * t), np.ones_like(t), np.zeros_like(t)], axis=1)
     rotations = np.stack([frames.rotation_look_at(c, g, u).T for c, g, u in zip(centre, target, up)])
@@ -122,8 +128,12 @@ def test_keyframes_held_outside_with_zero_derivatives(interpolation):
     assert np.abs(r_b - rotations[0]).max() < 1e-14 and np.abs(c_b - centres[0]).max() < 1e-15
     assert np.abs(r_a - rotations[-1]).max() < 1e-14 and np.abs(c_a - centres[-1]).max() < 1e-14
     outside = np.concatenate([before, after])
-    for derivative in (kf.angular_velocity_world, kf.angular_velocity_camera, kf.linear_velocity,
-                       kf.linear_acceleration):
+    for derivative in (
+        kf.angular_velocity_world,
+        kf.angular_velocity_camera,
+        kf.linear_velocity,
+        kf.linear_acceleration,
+    ):
         assert np.array_equal(derivative(outside), np.zeros((4, 3)))
     # at the ends themselves: the first and the last segment's motion
     assert np.all(np.linalg.norm(kf.linear_velocity(times[[0, -1]]), axis=1) > 0.1)
@@ -158,10 +168,13 @@ def test_two_cubic_keyframes_move_as_linear_ones():
     assert np.abs(cubic.angular_velocity_world(t) - linear.angular_velocity_world(t)).max() < 1e-12
 
 
-@pytest.mark.parametrize("interpolation, omega_tol, v_tol, a_tol", [
-    ("linear", 2e-8, 1e-9, 0.0),   # measured 2.2e-9, 1.2e-10 (the acceleration is 0 by definition)
-    ("cubic", 1e-7, 2e-7, 1e-4),   # measured 2.2e-8, 5.6e-8, 2.7e-5
-])
+@pytest.mark.parametrize(
+    "interpolation, omega_tol, v_tol, a_tol",
+    [
+        ("linear", 2e-8, 1e-9, 0.0),  # measured 2.2e-9, 1.2e-10 (the acceleration is 0 by definition)
+        ("cubic", 1e-7, 2e-7, 1e-4),  # measured 2.2e-8, 5.6e-8, 2.7e-5
+    ],
+)
 def test_keyframe_derivatives_match_finite_differences(interpolation, omega_tol, v_tol, a_tol):
     times, rotations, centres = random_keyframes()
     kf = tr.Keyframes(times, rotations, centres, interpolation)
@@ -267,31 +280,38 @@ def test_bad_keyframes():
     back = np.array([0.0, 0.25, 0.25, 0.5])
     assert keyframe_error(back, rotations, centres) == (
         "s.toml: camera.motion.keyframes[2].time_s: 0.25 s is not after keyframe 1's 0.25 s "
-        "(times must increase strictly)")
+        "(times must increase strictly)"
+    )
     back[2] = 0.2500001
     back[3] = 0.25
-    assert "keyframes[3].time_s: 0.25 s is not after keyframe 2's 0.2500001 s" in keyframe_error(back, rotations,
-                                                                                                 centres)
+    assert "keyframes[3].time_s: 0.25 s is not after keyframe 2's 0.2500001 s" in keyframe_error(
+        back, rotations, centres
+    )
     back[2] = np.nan
     assert keyframe_error(back, rotations, centres) == (
-        "s.toml: camera.motion.keyframes[2].time_s: must be a finite number (got nan)")
+        "s.toml: camera.motion.keyframes[2].time_s: must be a finite number (got nan)"
+    )
     assert keyframe_error(times[:1], rotations[:1], centres[:1]) == (
-        "s.toml: camera.motion.keyframes: needs at least 2 keyframes (got 1)")
+        "s.toml: camera.motion.keyframes: needs at least 2 keyframes (got 1)"
+    )
     assert "3 rotations" in keyframe_error(times[:3], rotations, centres)
     skewed = rotations.copy()
     skewed[3] = skewed[3] * 1.00001
     assert keyframe_error(times, skewed, centres) == (
         "s.toml: camera.motion.keyframes[3].rotation: is not a proper rotation (max |RᵀR − I| = 2e-05, "
-        "det = 1.00003; allowed: orthonormal within 1e-06 with det +1)")
+        "det = 1.00003; allowed: orthonormal within 1e-06 with det +1)"
+    )
     mirrored = rotations.copy()
     mirrored[1] = -mirrored[1]
     assert "det = -1;" in keyframe_error(times, mirrored, centres)
     bad_centres = centres.copy()
     bad_centres[0, 1] = np.inf
     assert keyframe_error(times, rotations, bad_centres).startswith(
-        "s.toml: camera.motion.keyframes[0].position: must be 3 finite numbers (got [")
+        "s.toml: camera.motion.keyframes[0].position: must be 3 finite numbers (got ["
+    )
     assert keyframe_error(times, rotations, centres, "spline") == (
-        "s.toml: camera.motion.interpolation: unknown interpolation 'spline' (one of linear, cubic)")
+        "s.toml: camera.motion.interpolation: unknown interpolation 'spline' (one of linear, cubic)"
+    )
 
 
 def test_rotation_tolerance_is_1e_6():
@@ -352,36 +372,50 @@ def csv_error(path, source="traj.csv"):
 GOOD = "0,0,0,0,1,0,0,0\n"
 
 
-@pytest.mark.parametrize("body, message", [
-    (GOOD + "0.5,0,0,0,1,0,0,0\n0.5,0,0,0,1,0,0,0\n",
-     "traj.csv:4: t: 0.5 s is not after the previous row's 0.5 s (times must increase strictly)"),
-    (GOOD + "-1,0,0,0,1,0,0,0\n", "traj.csv:3: t: -1.0 s is not after the previous row's 0.0 s (times must increase "
-                                  "strictly)"),
-    (GOOD + "1,0,0,0,0.7,0.7,0,0\n", "traj.csv:3: qw,qx,qy,qz: |q| = 0.989949494 (allowed: a unit quaternion, |q| "
-                                     "within 1e-06 of 1)"),
-    (GOOD + "1,0,0,0,1,0,0,2e-3\n", "traj.csv:3: qw,qx,qy,qz: |q| = 1.000002 (allowed: a unit quaternion, |q| "
-                                    "within 1e-06 of 1)"),
-    (GOOD + "1,0,0,1,0,0,0\n", "traj.csv:3: 7 columns (allowed: 8, t,px,py,pz,qw,qx,qy,qz)"),
-    (GOOD + "1,0,0,0,1,0,0,0,5\n", "traj.csv:3: 9 columns (allowed: 8, t,px,py,pz,qw,qx,qy,qz)"),
-    (GOOD + "1,0,nan,0,1,0,0,0\n", "traj.csv:3: py: 'nan' is not finite (allowed: finite numbers)"),
-    (GOOD + "inf,0,0,0,1,0,0,0\n", "traj.csv:3: t: 'inf' is not finite (allowed: finite numbers)"),
-    (GOOD + "1,0,0,0,1,0,x,0\n", "traj.csv:3: qy: 'x' is not a number (allowed: finite numbers)"),
-    (GOOD + "1,0,0,0,1,0,,0\n", "traj.csv:3: qy: '' is not a number (allowed: finite numbers)"),
-    (GOOD, "traj.csv: camera.motion.file: 1 row(s) after the header (allowed: at least 2 keyframes)"),
-    ("", "traj.csv: camera.motion.file: 0 row(s) after the header (allowed: at least 2 keyframes)"),
-])
+@pytest.mark.parametrize(
+    "body, message",
+    [
+        (
+            GOOD + "0.5,0,0,0,1,0,0,0\n0.5,0,0,0,1,0,0,0\n",
+            "traj.csv:4: t: 0.5 s is not after the previous row's 0.5 s (times must increase strictly)",
+        ),
+        (
+            GOOD + "-1,0,0,0,1,0,0,0\n",
+            "traj.csv:3: t: -1.0 s is not after the previous row's 0.0 s (times must increase strictly)",
+        ),
+        (
+            GOOD + "1,0,0,0,0.7,0.7,0,0\n",
+            "traj.csv:3: qw,qx,qy,qz: |q| = 0.989949494 (allowed: a unit quaternion, |q| within 1e-06 of 1)",
+        ),
+        (
+            GOOD + "1,0,0,0,1,0,0,2e-3\n",
+            "traj.csv:3: qw,qx,qy,qz: |q| = 1.000002 (allowed: a unit quaternion, |q| within 1e-06 of 1)",
+        ),
+        (GOOD + "1,0,0,1,0,0,0\n", "traj.csv:3: 7 columns (allowed: 8, t,px,py,pz,qw,qx,qy,qz)"),
+        (GOOD + "1,0,0,0,1,0,0,0,5\n", "traj.csv:3: 9 columns (allowed: 8, t,px,py,pz,qw,qx,qy,qz)"),
+        (GOOD + "1,0,nan,0,1,0,0,0\n", "traj.csv:3: py: 'nan' is not finite (allowed: finite numbers)"),
+        (GOOD + "inf,0,0,0,1,0,0,0\n", "traj.csv:3: t: 'inf' is not finite (allowed: finite numbers)"),
+        (GOOD + "1,0,0,0,1,0,x,0\n", "traj.csv:3: qy: 'x' is not a number (allowed: finite numbers)"),
+        (GOOD + "1,0,0,0,1,0,,0\n", "traj.csv:3: qy: '' is not a number (allowed: finite numbers)"),
+        (GOOD, "traj.csv: camera.motion.file: 1 row(s) after the header (allowed: at least 2 keyframes)"),
+        ("", "traj.csv: camera.motion.file: 0 row(s) after the header (allowed: at least 2 keyframes)"),
+    ],
+)
 def test_bad_trajectory_rows(tmp_path, body, message):
     assert csv_error(write_csv(tmp_path, body)) == message
 
 
 def test_bad_trajectory_header(tmp_path):
     assert csv_error(write_csv(tmp_path, GOOD * 2, header="time,x,y,z,qw,qx,qy,qz\n")) == (
-        "traj.csv:1: header 'time,x,y,z,qw,qx,qy,qz' is not the trajectory header (allowed: t,px,py,pz,qw,qx,qy,qz)")
+        "traj.csv:1: header 'time,x,y,z,qw,qx,qy,qz' is not the trajectory header (allowed: t,px,py,pz,qw,qx,qy,qz)"
+    )
     assert csv_error(write_csv(tmp_path, GOOD * 2, header="")) == (  # the data's first row is no header
-        "traj.csv:1: header '0,0,0,0,1,0,0,0' is not the trajectory header (allowed: t,px,py,pz,qw,qx,qy,qz)")
+        "traj.csv:1: header '0,0,0,0,1,0,0,0' is not the trajectory header (allowed: t,px,py,pz,qw,qx,qy,qz)"
+    )
     assert csv_error(write_csv(tmp_path, "", header="# only a comment\n")) == (
         "traj.csv: camera.motion.file: no header (allowed: a first line t,px,py,pz,qw,qx,qy,qz, then one row per "
-        "keyframe)")
+        "keyframe)"
+    )
 
 
 def test_unreadable_trajectory_files(tmp_path):
@@ -396,18 +430,28 @@ def test_unreadable_trajectory_files(tmp_path):
     assert csv_error(binary) == "traj.csv: camera.motion.file: is not UTF-8 text (byte 23 is 0xff)"
 
 
-
-
-@pytest.mark.parametrize("motion, csv, message", [
-    ('file = "traj.csv"', HEADER + GOOD + "1,0,0,0,0.7,0.7,0,0\n",
-     "traj.csv:3: qw,qx,qy,qz: |q| = 0.989949494 (allowed: a unit quaternion, |q| within 1e-06 of 1)"),
-    ('file = "traj.csv"', HEADER + GOOD + "0,0,0,0,1,0,0,0\n",
-     "traj.csv:3: t: 0.0 s is not after the previous row's 0.0 s (times must increase strictly)"),
-    ('[[camera.motion.keyframes]]\ntime_s = 0.5\nposition = [0, 0, -2]\nlook_at = [0, 0, 0]\n'
-     '[[camera.motion.keyframes]]\ntime_s = 0.1\nposition = [0, 0, -1]\nlook_at = [0, 0, 0]', None,
-     "s.toml: camera.motion.keyframes[1].time_s: 0.1 s is not after keyframe 0's 0.5 s (times must increase "
-     "strictly)"),
-])
+@pytest.mark.parametrize(
+    "motion, csv, message",
+    [
+        (
+            'file = "traj.csv"',
+            HEADER + GOOD + "1,0,0,0,0.7,0.7,0,0\n",
+            "traj.csv:3: qw,qx,qy,qz: |q| = 0.989949494 (allowed: a unit quaternion, |q| within 1e-06 of 1)",
+        ),
+        (
+            'file = "traj.csv"',
+            HEADER + GOOD + "0,0,0,0,1,0,0,0\n",
+            "traj.csv:3: t: 0.0 s is not after the previous row's 0.0 s (times must increase strictly)",
+        ),
+        (
+            "[[camera.motion.keyframes]]\ntime_s = 0.5\nposition = [0, 0, -2]\nlook_at = [0, 0, 0]\n"
+            "[[camera.motion.keyframes]]\ntime_s = 0.1\nposition = [0, 0, -1]\nlook_at = [0, 0, 0]",
+            None,
+            "s.toml: camera.motion.keyframes[1].time_s: 0.1 s is not after keyframe 0's 0.5 s (times must increase "
+            "strictly)",
+        ),
+    ],
+)
 def test_cli_bad_trajectory_exits_2_with_one_line(tmp_path, capsys, monkeypatch, motion, csv, message):
     from lenssim.cli import main
 

@@ -78,15 +78,23 @@ def _key(k: str) -> str:
     return k if re.fullmatch(r"[A-Za-z0-9_-]+", k) else '"' + k.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
-def scene_text(top: str = "", render: str | None = None, camera: str | None = None, objects: str | None = None,
-               lights: str | None = None, extra: str = "") -> str:
+def scene_text(
+    top: str = "",
+    render: str | None = None,
+    camera: str | None = None,
+    objects: str | None = None,
+    lights: str | None = None,
+    extra: str = "",
+) -> str:
     """The valid scene with some parts replaced (each part is TOML text)."""
-    parts = [top,
-             table("[render]", RENDER) if render is None else render,
-             table("[camera]", CAMERA) if camera is None else camera,
-             table("[[objects]]", OBJECT) if objects is None else objects,
-             table("[[lights]]", LIGHT) if lights is None else lights,
-             extra]
+    parts = [
+        top,
+        table("[render]", RENDER) if render is None else render,
+        table("[camera]", CAMERA) if camera is None else camera,
+        table("[[objects]]", OBJECT) if objects is None else objects,
+        table("[[lights]]", LIGHT) if lights is None else lights,
+        extra,
+    ]
     return "\n".join(p for p in parts if p)
 
 
@@ -106,13 +114,17 @@ def ren(**changes) -> str:
     return table("[render]", RENDER, **changes)
 
 
-CALIB_TOML = scene_text(camera=table("[camera]", CAMERA, resolution="[160, 120]", fx_px="150.0"), objects="",
-                        extra="[calib]\nviews = 1\n[calib.target]\ncols = 4\nrows = 3\n")
+CALIB_TOML = scene_text(
+    camera=table("[camera]", CAMERA, resolution="[160, 120]", fx_px="150.0"),
+    objects="",
+    extra="[calib]\nviews = 1\n[calib.target]\ncols = 4\nrows = 3\n",
+)
 
 
 def png_bytes(width: int = 4, height: int = 4, idat: bytes | None = None) -> bytes:
     """A greyscale 8-bit PNG; ``idat`` replaces the compressed pixel data (a header may then claim
     any size)."""
+
     def chunk(kind: bytes, data: bytes) -> bytes:
         return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
 
@@ -123,8 +135,9 @@ def png_bytes(width: int = 4, height: int = 4, idat: bytes | None = None) -> byt
 
 
 def pfm_bytes(width: int = 2, height: int = 2) -> bytes:
-    return (f"PF\n{width} {height}\n-1.0\n".encode()
-            + struct.pack(f"<{3 * width * height}f", *[0.5] * (3 * width * height)))
+    return f"PF\n{width} {height}\n-1.0\n".encode() + struct.pack(
+        f"<{3 * width * height}f", *[0.5] * (3 * width * height)
+    )
 
 
 def make_project(root: Path) -> Path:
@@ -211,8 +224,15 @@ def run_main(argv: list[str], capfd) -> Result:
 def run_process(argv: list[str], cwd: Path, timeout: float = 60, stdin=None) -> Result:
     env = dict(os.environ, PYTHONPATH=str(REPO))
     try:
-        p = subprocess.run([sys.executable, "-m", "lenssim", *argv], cwd=cwd, env=env, capture_output=True,
-                           text=True, timeout=timeout, stdin=stdin if stdin is not None else subprocess.DEVNULL)
+        p = subprocess.run(
+            [sys.executable, "-m", "lenssim", *argv],
+            cwd=cwd,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=timeout,
+            stdin=stdin if stdin is not None else subprocess.DEVNULL,
+        )
     except subprocess.TimeoutExpired:
         return Result(-1, "", f"(timed out after {timeout} s)\n")
     return Result(p.returncode, p.stdout, p.stderr)
@@ -274,6 +294,7 @@ def check_case(case: Case, tmp_path: Path, capfd, monkeypatch) -> Result:
 
 def write(rel: str, data: str | bytes) -> Callable:
     """A setup that writes ``data`` to ``proj/rel`` (parents made)."""
+
     def setup(proj: Path, root: Path) -> None:
         p = proj / rel
         p.parent.mkdir(parents=True, exist_ok=True)
@@ -281,6 +302,7 @@ def write(rel: str, data: str | bytes) -> Callable:
             p.write_bytes(data)
         else:
             p.write_text(data)
+
     return setup
 
 
@@ -293,6 +315,7 @@ def steps(*setups) -> Callable:
     def setup(proj: Path, root: Path) -> None:
         for s in setups:
             s(proj, root)
+
     return setup
 
 
@@ -318,11 +341,36 @@ def template(kind: str) -> Path:
         atexit.register(shutil.rmtree, base, True)
         proj = make_project(base)
         out = base / "out"
-        argv = {"batch": ["batch", str(proj / "sweep.toml"), "-o", str(out), "--progress", "none", "--quiet"],
-                "ptc": ["sensor", "ptc", str(proj / "sensor.toml"), "-o", str(out), "--size", "8x8", "--levels", "5",
-                        "--spatial-frames", "2"],
-                "calib": ["calib", "make", str(proj / "calib.toml"), "-o", str(out), "--views", "2", "--quiet",
-                          "--set", "camera.resolution=[320, 240]", "--set", "camera.fx_px=300.0"]}[kind]
+        argv = {
+            "batch": ["batch", str(proj / "sweep.toml"), "-o", str(out), "--progress", "none", "--quiet"],
+            "ptc": [
+                "sensor",
+                "ptc",
+                str(proj / "sensor.toml"),
+                "-o",
+                str(out),
+                "--size",
+                "8x8",
+                "--levels",
+                "5",
+                "--spatial-frames",
+                "2",
+            ],
+            "calib": [
+                "calib",
+                "make",
+                str(proj / "calib.toml"),
+                "-o",
+                str(out),
+                "--views",
+                "2",
+                "--quiet",
+                "--set",
+                "camera.resolution=[320, 240]",
+                "--set",
+                "camera.fx_px=300.0",
+            ],
+        }[kind]
         old = os.getcwd()
         os.chdir(base)
         try:
@@ -336,12 +384,14 @@ def template(kind: str) -> Path:
 
 def copy_of(kind: str, edit: Callable | None = None) -> Callable:
     """A setup that copies a :func:`template` to ``root/out`` and then calls ``edit(out)``."""
+
     def setup(proj: Path, root: Path) -> None:
         import shutil
 
         shutil.copytree(template(kind), root / "out", symlinks=True)
         if edit is not None:
             edit(root / "out")
+
     return setup
 
 
@@ -353,11 +403,13 @@ def edit_json(rel: str, change: Callable) -> Callable:
         p = out / rel
         data = json.loads(p.read_text())
         p.write_text(json.dumps(change(data)))
+
     return edit
 
 
 def put(rel: str, data: str | bytes) -> Callable:
     """An ``edit`` for :func:`copy_of`: replace ``out/rel`` by ``data``."""
+
     def edit(out: Path) -> None:
         p = out / rel
         if p.is_dir() and not p.is_symlink():
@@ -367,6 +419,7 @@ def put(rel: str, data: str | bytes) -> Callable:
         elif p.exists() or p.is_symlink():
             p.unlink()
         p.write_bytes(data) if isinstance(data, bytes) else p.write_text(data)
+
     return edit
 
 
@@ -380,11 +433,13 @@ def exr_bytes(claim: tuple[int, int] | None = None) -> bytes:
 
     with tempfile.TemporaryDirectory() as d:
         path = Path(d) / "x.exr"
-        OpenEXR.File({"type": OpenEXR.scanlineimage, "compression": OpenEXR.NO_COMPRESSION},
-                     {"RGB": np.full((2, 3, 3), 0.5, np.float32)}).write(str(path))
+        OpenEXR.File(
+            {"type": OpenEXR.scanlineimage, "compression": OpenEXR.NO_COMPRESSION},
+            {"RGB": np.full((2, 3, 3), 0.5, np.float32)},
+        ).write(str(path))
         data = bytearray(path.read_bytes())
     if claim is not None:
         for name in (b"dataWindow\0box2i\0", b"displayWindow\0box2i\0"):
             at = data.index(name) + len(name) + 4  # after the attribute's size
-            data[at:at + 16] = struct.pack("<iiii", 0, 0, claim[0] - 1, claim[1] - 1)
+            data[at : at + 16] = struct.pack("<iiii", 0, 0, claim[0] - 1, claim[1] - 1)
     return bytes(data)

@@ -30,6 +30,7 @@ def link(rel, target):
         if p.exists() or p.is_symlink():
             p.unlink()
         p.symlink_to(target if str(target).startswith("/") else out.parent / target)
+
     return edit
 
 
@@ -39,6 +40,7 @@ def fifo(rel):
         if p.exists():
             p.unlink()
         os.mkfifo(p)
+
     return edit
 
 
@@ -48,6 +50,7 @@ def mkdir(rel):
         if p.exists():
             p.unlink()
         p.mkdir()
+
     return edit
 
 
@@ -55,6 +58,7 @@ def level0(change):
     def f(d):
         change(d["levels"][0])
         return d
+
     return f
 
 
@@ -62,6 +66,7 @@ def cam0(change):
     def f(d):
         change(d["cameras"][0])
         return d
+
     return f
 
 
@@ -73,6 +78,7 @@ def setkey(key, value):
     def f(d):
         d[key] = value
         return d
+
     return f
 
 
@@ -80,6 +86,7 @@ def delkey(key):
     def f(d):
         d.pop(key)
         return d
+
     return f
 
 
@@ -106,8 +113,11 @@ CASES = [
     B("batch-json-folder", BATCH_JSON, mkdir("batch.json")),
     B("batch-json-fifo", BATCH_JSON, fifo("batch.json"), process=True, timeout=30),
     B("batch-json-dev-zero", BATCH_JSON, link("batch.json", "/dev/zero"), process=True, timeout=30),
-    B("batch-json-other-sweep", ("{P}/sweep.toml", "changed"),
-      edit_json("batch.json", setkey("sweep_sha256", "0" * 64))),
+    B(
+        "batch-json-other-sweep",
+        ("{P}/sweep.toml", "changed"),
+        edit_json("batch.json", setkey("sweep_sha256", "0" * 64)),
+    ),
     B("batch-json-sha-int", (BATCH_JSON, "sweep_sha256"), edit_json("batch.json", setkey("sweep_sha256", 5))),
     B("manifest-link-outside", "{O}/manifest.jsonl", link("manifest.jsonl", "outside/victim.txt")),
     B("manifest-link-dangling", "{O}/manifest.jsonl", link("manifest.jsonl", "outside/nothing.jsonl")),
@@ -124,42 +134,80 @@ CASES = [
     A("cfa-unknown", (PTC_JSON, "cfa"), edit_json("ptc.json", setkey("cfa", "XYZW"))),
     A("levels-one", (PTC_JSON, "levels"), edit_json("ptc.json", lambda d: {**d, "levels": d["levels"][:1]})),
     A("level-not-table", (PTC_JSON, "levels[0]"), edit_json("ptc.json", lambda d: {**d, "levels": [1, 2, 3]})),
-    A("level-exposure-nan", (PTC_JSON, "levels[0].exposure_s"),
-      edit_json("ptc.json", level0(lambda lv: lv.update(exposure_s=float("nan"))))),
-    A("level-photons-negative", (PTC_JSON, "levels[0].photons_per_pixel"),
-      edit_json("ptc.json", level0(lambda lv: lv.update(photons_per_pixel=-1)))),
-    A("level-bright-string", (PTC_JSON, "levels[0].bright"),
-      edit_json("ptc.json", level0(lambda lv: lv.update(bright="a.png")))),
-    A("level-dark-int", (PTC_JSON, "levels[0].dark[1]"),
-      edit_json("ptc.json", level0(lambda lv: lv.update(dark=["level_000_dark_a.png", 7])))),
+    A(
+        "level-exposure-nan",
+        (PTC_JSON, "levels[0].exposure_s"),
+        edit_json("ptc.json", level0(lambda lv: lv.update(exposure_s=float("nan")))),
+    ),
+    A(
+        "level-photons-negative",
+        (PTC_JSON, "levels[0].photons_per_pixel"),
+        edit_json("ptc.json", level0(lambda lv: lv.update(photons_per_pixel=-1))),
+    ),
+    A(
+        "level-bright-string",
+        (PTC_JSON, "levels[0].bright"),
+        edit_json("ptc.json", level0(lambda lv: lv.update(bright="a.png"))),
+    ),
+    A(
+        "level-dark-int",
+        (PTC_JSON, "levels[0].dark[1]"),
+        edit_json("ptc.json", level0(lambda lv: lv.update(dark=["level_000_dark_a.png", 7]))),
+    ),
     A("spatial-missing", (PTC_JSON, "spatial"), edit_json("ptc.json", delkey("spatial"))),
     A("spatial-not-table", (PTC_JSON, "spatial"), edit_json("ptc.json", setkey("spatial", [1]))),
-    A("spatial-outside", (PTC_JSON, "spatial.bright[0]"),
-      edit_json("ptc.json", lambda d: {**d, "spatial": {
-          **d["spatial"], "bright": ["../outside/victim.txt", "spatial_bright_001.png"]}})),
-    A("spatial-empty", (PTC_JSON, "spatial.dark"),
-      edit_json("ptc.json", lambda d: {**d, "spatial": {**d["spatial"], "dark": []}})),
+    A(
+        "spatial-outside",
+        (PTC_JSON, "spatial.bright[0]"),
+        edit_json(
+            "ptc.json",
+            lambda d: {**d, "spatial": {**d["spatial"], "bright": ["../outside/victim.txt", "spatial_bright_001.png"]}},
+        ),
+    ),
+    A(
+        "spatial-empty",
+        (PTC_JSON, "spatial.dark"),
+        edit_json("ptc.json", lambda d: {**d, "spatial": {**d["spatial"], "dark": []}}),
+    ),
     A("expected-garbage", (PTC_JSON, "expected"), edit_json("ptc.json", setkey("expected", {"qe": "high"}))),
     A("expected-list", (PTC_JSON, "expected"), edit_json("ptc.json", setkey("expected", [1, 2]))),
     A("frame-missing", "{O}/level_000_bright_a.png", lambda out: (out / "level_000_bright_a.png").unlink()),
     A("frame-garbage", "{O}/level_000_bright_a.png", put("level_000_bright_a.png", b"\x89PNG garbage")),
     A("frame-text", "{O}/level_000_dark_b.png", put("level_000_dark_b.png", "hello\n")),
     A("frame-folder", "{O}/level_000_bright_a.png", mkdir("level_000_bright_a.png")),
-    A("frame-wrong-size", "{O}/level_000_bright_a.png",
-      lambda out: (out / "level_000_bright_a.png").write_bytes(__import__("rt_helpers").png_bytes(4, 4))),
-    A("frame-tiff-garbage", "{O}/x.tiff",
-      lambda out: (put("x.tiff", b"II*\x00garbage")(out),
-                   edit_json("ptc.json",
-                             level0(lambda lv: lv.update(bright=["x.tiff", "level_000_bright_b.png"])))(out))),
-    A("frame-tiff-missing", "{O}/y.tiff",
-      edit_json("ptc.json", level0(lambda lv: lv.update(bright=["y.tiff", "level_000_bright_b.png"])))),
-    A("report-output-fifo", ("--report", "{O}/report.json"), fifo("report.json"),
-      argv=[*ANALYZE, "--report", "{O}/report.json"]),
+    A(
+        "frame-wrong-size",
+        "{O}/level_000_bright_a.png",
+        lambda out: (out / "level_000_bright_a.png").write_bytes(__import__("rt_helpers").png_bytes(4, 4)),
+    ),
+    A(
+        "frame-tiff-garbage",
+        "{O}/x.tiff",
+        lambda out: (
+            put("x.tiff", b"II*\x00garbage")(out),
+            edit_json("ptc.json", level0(lambda lv: lv.update(bright=["x.tiff", "level_000_bright_b.png"])))(out),
+        ),
+    ),
+    A(
+        "frame-tiff-missing",
+        "{O}/y.tiff",
+        edit_json("ptc.json", level0(lambda lv: lv.update(bright=["y.tiff", "level_000_bright_b.png"]))),
+    ),
+    A(
+        "report-output-fifo",
+        ("--report", "{O}/report.json"),
+        fifo("report.json"),
+        argv=[*ANALYZE, "--report", "{O}/report.json"],
+    ),
     A("report-output-empty", "--report", None, argv=[*ANALYZE, "--report", ""]),
     A("report-output-folder", ("--report", "{O}"), None, argv=[*ANALYZE, "--report", "{O}"]),
     A("report-output-under-file", "{O}/ptc.json", None, argv=[*ANALYZE, "--report", "{O}/ptc.json/r.json"], code=1),
-    A("emva1288-no-descriptor", "{O}/emva1288.txt", lambda out: (out / "emva1288.txt").unlink(),
-      argv=[*ANALYZE, "--emva1288"]),
+    A(
+        "emva1288-no-descriptor",
+        "{O}/emva1288.txt",
+        lambda out: (out / "emva1288.txt").unlink(),
+        argv=[*ANALYZE, "--emva1288"],
+    ),
     # -- calib verify: dataset.json -------------------------------------------------------------------
     V("binary", DATASET, put("dataset.json", b"\x00\xff")),
     V("deep", DATASET, put("dataset.json", DEEP)),
@@ -170,47 +218,94 @@ CASES = [
     V("camera-int", (DATASET, "cameras[0]"), edit_json("dataset.json", setkey("cameras", [5]))),
     V("camera-no-k", (DATASET, "cameras[0].K"), edit_json("dataset.json", cam0(lambda c: c.pop("K")))),
     V("camera-k-string", (DATASET, "cameras[0].K"), edit_json("dataset.json", cam0(lambda c: c.update(K="eye")))),
-    V("camera-k-nan", (DATASET, "cameras[0].K"),
-      edit_json("dataset.json", cam0(lambda c: c.update(K=[[float("nan")] * 3] * 3)))),
+    V(
+        "camera-k-nan",
+        (DATASET, "cameras[0].K"),
+        edit_json("dataset.json", cam0(lambda c: c.update(K=[[float("nan")] * 3] * 3))),
+    ),
     V("views-int", (DATASET, "cameras[0].views"), edit_json("dataset.json", cam0(lambda c: c.update(views=5)))),
     V("views-empty", (DATASET, "cameras[0].views"), edit_json("dataset.json", cam0(lambda c: c.update(views=[])))),
     V("view-int", (DATASET, "cameras[0].views"), edit_json("dataset.json", cam0(lambda c: c.update(views=[5])))),
-    V("image-absolute", (DATASET, "cameras[0].views[0].image"),
-      edit_json("dataset.json", view0(lambda v: v.update(image="/etc/hostname")))),
-    V("image-missing", (DATASET, "cameras[0].views[0].image"),
-      edit_json("dataset.json", view0(lambda v: v.update(image="images/9999.png")))),
+    V(
+        "image-absolute",
+        (DATASET, "cameras[0].views[0].image"),
+        edit_json("dataset.json", view0(lambda v: v.update(image="/etc/hostname"))),
+    ),
+    V(
+        "image-missing",
+        (DATASET, "cameras[0].views[0].image"),
+        edit_json("dataset.json", view0(lambda v: v.update(image="images/9999.png"))),
+    ),
     V("image-garbage", "{O}/images/0000.png", put("images/0000.png", b"\x89PNG\r\n\x1a\ngarbage")),
     V("image-folder", (DATASET, "cameras[0].views[0].image"), mkdir("images/0000.png")),
     V("image-link-outside", (DATASET, "cameras[0].views[0].image"), link("images/0000.png", "outside/victim.txt")),
-    V("image-size-strings", (DATASET, "cameras[0].image_size"),
-      edit_json("dataset.json", cam0(lambda c: c.update(image_size=["a", "b"])))),
-    V("image-size-three", (DATASET, "cameras[0].image_size"),
-      edit_json("dataset.json", cam0(lambda c: c.update(image_size=[1, 2, 3])))),
-    V("image-points-missing", (DATASET, "cameras[0].views[0].image_points"),
-      edit_json("dataset.json", view0(lambda v: v.pop("image_points")))),
-    V("image-points-short", (DATASET, "cameras[0].views[0].image_points"),
-      edit_json("dataset.json", view0(lambda v: v.update(image_points=[[1.0, 2.0]])))),
-    V("visible-missing", (DATASET, "cameras[0].views[0].visible"),
-      edit_json("dataset.json", view0(lambda v: v.pop("visible")))),
-    V("view-index-missing", (DATASET, "cameras[0].views[0].index"),
-      edit_json("dataset.json", view0(lambda v: v.pop("index")))),
-    V("view-pose-missing", (DATASET, "cameras[0].views[0].R"),
-      edit_json("dataset.json", view0(lambda v: v.pop("R")))),
-    V("distortion-missing", (DATASET, "cameras[0].distortion"),
-      edit_json("dataset.json", cam0(lambda c: c.pop("distortion")))),
-    V("distortion-coeffs-string", (DATASET, "cameras[0].distortion"),
-      edit_json("dataset.json", cam0(lambda c: c["distortion"].update(dist_coeffs="none")))),
+    V(
+        "image-size-strings",
+        (DATASET, "cameras[0].image_size"),
+        edit_json("dataset.json", cam0(lambda c: c.update(image_size=["a", "b"]))),
+    ),
+    V(
+        "image-size-three",
+        (DATASET, "cameras[0].image_size"),
+        edit_json("dataset.json", cam0(lambda c: c.update(image_size=[1, 2, 3]))),
+    ),
+    V(
+        "image-points-missing",
+        (DATASET, "cameras[0].views[0].image_points"),
+        edit_json("dataset.json", view0(lambda v: v.pop("image_points"))),
+    ),
+    V(
+        "image-points-short",
+        (DATASET, "cameras[0].views[0].image_points"),
+        edit_json("dataset.json", view0(lambda v: v.update(image_points=[[1.0, 2.0]]))),
+    ),
+    V(
+        "visible-missing",
+        (DATASET, "cameras[0].views[0].visible"),
+        edit_json("dataset.json", view0(lambda v: v.pop("visible"))),
+    ),
+    V(
+        "view-index-missing",
+        (DATASET, "cameras[0].views[0].index"),
+        edit_json("dataset.json", view0(lambda v: v.pop("index"))),
+    ),
+    V("view-pose-missing", (DATASET, "cameras[0].views[0].R"), edit_json("dataset.json", view0(lambda v: v.pop("R")))),
+    V(
+        "distortion-missing",
+        (DATASET, "cameras[0].distortion"),
+        edit_json("dataset.json", cam0(lambda c: c.pop("distortion"))),
+    ),
+    V(
+        "distortion-coeffs-string",
+        (DATASET, "cameras[0].distortion"),
+        edit_json("dataset.json", cam0(lambda c: c["distortion"].update(dist_coeffs="none"))),
+    ),
     V("target-missing", (DATASET, "target"), edit_json("dataset.json", delkey("target"))),
-    V("target-type-missing", (DATASET, "target.type"),
-      edit_json("dataset.json", lambda d: (d["target"].pop("type"), d)[1])),
-    V("target-type-unknown", (DATASET, "target.type"),
-      edit_json("dataset.json", lambda d: (d["target"].update(type="hexagon"), d)[1])),
-    V("target-pattern-missing", (DATASET, "target.pattern_size"),
-      edit_json("dataset.json", lambda d: (d["target"].pop("pattern_size"), d)[1])),
-    V("target-pattern-huge", (DATASET, "target.pattern_size"),
-      edit_json("dataset.json", lambda d: (d["target"].update(pattern_size=[10**12, 3]), d)[1])),
-    V("target-points-missing", (DATASET, "target.object_points"),
-      edit_json("dataset.json", lambda d: (d["target"].pop("object_points"), d)[1])),
+    V(
+        "target-type-missing",
+        (DATASET, "target.type"),
+        edit_json("dataset.json", lambda d: (d["target"].pop("type"), d)[1]),
+    ),
+    V(
+        "target-type-unknown",
+        (DATASET, "target.type"),
+        edit_json("dataset.json", lambda d: (d["target"].update(type="hexagon"), d)[1]),
+    ),
+    V(
+        "target-pattern-missing",
+        (DATASET, "target.pattern_size"),
+        edit_json("dataset.json", lambda d: (d["target"].pop("pattern_size"), d)[1]),
+    ),
+    V(
+        "target-pattern-huge",
+        (DATASET, "target.pattern_size"),
+        edit_json("dataset.json", lambda d: (d["target"].update(pattern_size=[10**12, 3]), d)[1]),
+    ),
+    V(
+        "target-points-missing",
+        (DATASET, "target.object_points"),
+        edit_json("dataset.json", lambda d: (d["target"].pop("object_points"), d)[1]),
+    ),
     V("dataset-folder", ("{O}", "dataset.json"), mkdir("dataset.json")),
     V("dataset-fifo", ("{O}", "dataset.json"), fifo("dataset.json")),
 ]
@@ -228,6 +323,7 @@ def _manifest_lines(rewrite):
     def edit(out: Path) -> None:
         lines = [json.loads(line) for line in (out / "manifest.jsonl").read_text().splitlines()]
         (out / "manifest.jsonl").write_text("".join(rewrite(lines)))
+
     return edit
 
 
@@ -263,8 +359,9 @@ def test_resume_renders_again(how, tmp_path, capfd, monkeypatch):
     copy_of("batch", _manifest_lines(RESUMED[how]))(proj, tmp_path)
     before = snapshot(outside)
     monkeypatch.chdir(tmp_path)
-    res = run_main(["batch", str(proj / "sweep.toml"), "-o", str(out), "--resume", "--progress", "none", "--quiet"],
-                   capfd)
+    res = run_main(
+        ["batch", str(proj / "sweep.toml"), "-o", str(out), "--resume", "--progress", "none", "--quiet"], capfd
+    )
     assert "Traceback" not in res.err, res.err
     assert res.code == 0, res.err
     assert snapshot(outside) == before

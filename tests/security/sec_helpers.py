@@ -29,8 +29,9 @@ def build_marker_library(folder: Path, file_name: str, marker: Path) -> Path:
     src = folder / "marker_lib.c"
     src.write_text(MARKER_SOURCE)
     out = folder / file_name
-    subprocess.run([cc, "-shared", "-fPIC", f'-DMARKER_PATH="{marker}"', "-o", str(out), str(src)],
-                   check=True, capture_output=True)
+    subprocess.run(
+        [cc, "-shared", "-fPIC", f'-DMARKER_PATH="{marker}"', "-o", str(out), str(src)], check=True, capture_output=True
+    )
     return out
 
 
@@ -40,5 +41,6 @@ def run_lenssim(args, cwd: Path, timeout: float = 300, unset=()) -> subprocess.C
     without the environment variables ``unset``."""
     drop = {"PYTHONPATH", *unset}
     env = {k: v for k, v in os.environ.items() if k not in drop}
-    return subprocess.run([sys.executable, "-m", "lenssim", *args], cwd=cwd, env=env, capture_output=True,
-                          text=True, timeout=timeout)
+    return subprocess.run(
+        [sys.executable, "-m", "lenssim", *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout
+    )

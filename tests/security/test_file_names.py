@@ -24,8 +24,26 @@ SCENE = textwrap.dedent("""
     type = "constant"
 """)
 
-BAD_NAMES = ["../../x", "/tmp/lenssim-abs-x", "sub/dir", "..", ".", ".hidden", "a\nb", "a\x00b", "a\\b",
-             "", "my scene", "x" * (MAX_STEM_LEN + 1), "caf\u00e9", "\u0430bc", "a*b", "a:b", "a\tb", "a$HOME"]
+BAD_NAMES = [
+    "../../x",
+    "/tmp/lenssim-abs-x",
+    "sub/dir",
+    "..",
+    ".",
+    ".hidden",
+    "a\nb",
+    "a\x00b",
+    "a\\b",
+    "",
+    "my scene",
+    "x" * (MAX_STEM_LEN + 1),
+    "caf\u00e9",
+    "\u0430bc",
+    "a*b",
+    "a:b",
+    "a\tb",
+    "a$HOME",
+]
 GOOD_NAMES = ["a", "frame_0001", "edge_0.7m", "f-2.8", "-0.05", "A.b-c_D", "x" * MAX_STEM_LEN, "a..b"]
 
 
@@ -93,8 +111,12 @@ def test_render_default_folder_is_named_by_the_checked_name(tmp_path, capsys, mo
     monkeypatch.chdir(tmp_path)
     (tmp_path / "good.toml").write_text(SCENE.format(name_line='name = "ok_1"'))
     assert main(["render", "good.toml", "--quiet"]) == 0, capsys.readouterr().err
-    assert files_under(tmp_path) == ["good.toml", "renders/ok_1/ok_1.exr", "renders/ok_1/ok_1.json",
-                                     "renders/ok_1/ok_1.png"]
+    assert files_under(tmp_path) == [
+        "good.toml",
+        "renders/ok_1/ok_1.exr",
+        "renders/ok_1/ok_1.json",
+        "renders/ok_1/ok_1.png",
+    ]
 
 
 def test_output_writer_checks_its_base_name_again(tmp_path):

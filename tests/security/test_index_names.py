@@ -33,11 +33,14 @@ def _index(names):
     return {"width": 32, "height": 32, "cfa": "none", "levels": [level, level]}
 
 
-@pytest.mark.parametrize("names, key", [
-    (["/etc/hostname", "b.png", "c.png", "d.png"], "levels[0].bright[0]"),
-    (["a.png", "../b.png", "c.png", "d.png"], "levels[0].bright[1]"),
-    (["a.png", "b.png", "c.png", "sub/../../d.png"], "levels[0].dark[1]"),
-])
+@pytest.mark.parametrize(
+    "names, key",
+    [
+        (["/etc/hostname", "b.png", "c.png", "d.png"], "levels[0].bright[0]"),
+        (["a.png", "../b.png", "c.png", "d.png"], "levels[0].bright[1]"),
+        (["a.png", "b.png", "c.png", "sub/../../d.png"], "levels[0].dark[1]"),
+    ],
+)
 def test_ptc_index_names_stay_inside(tmp_path, capsys, names, key):
     (tmp_path / "ptc").mkdir()
     (tmp_path / "ptc" / "ptc.json").write_text(json.dumps(_index(names)))
@@ -46,9 +49,16 @@ def test_ptc_index_names_stay_inside(tmp_path, capsys, names, key):
     assert len(err.splitlines()) == 1 and "ptc.json" in err and key in err and "inside the folder" in err, err
 
 
-@pytest.mark.parametrize("text, key", [("{bad", "not a ptc.json index"), ("[]", "JSON object"), ("{}", "width"),
-                                       ('{"width": 4, "height": 4, "levels": 3}', "levels"),
-                                       ('{"width": 4, "height": 4, "levels": [{}, {}]}', "levels[0].exposure_s")])
+@pytest.mark.parametrize(
+    "text, key",
+    [
+        ("{bad", "not a ptc.json index"),
+        ("[]", "JSON object"),
+        ("{}", "width"),
+        ('{"width": 4, "height": 4, "levels": 3}', "levels"),
+        ('{"width": 4, "height": 4, "levels": [{}, {}]}', "levels[0].exposure_s"),
+    ],
+)
 def test_malformed_ptc_index_is_one_line(tmp_path, capsys, text, key):
     (tmp_path / "ptc").mkdir()
     (tmp_path / "ptc" / "ptc.json").write_text(text)

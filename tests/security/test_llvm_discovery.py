@@ -53,8 +53,10 @@ def test_origin_is_reported(tmp_path, monkeypatch):
     sys_choice = llvm.find_llvm(env={})
     assert sys_choice.origin == "system" and sys_choice.path == str(lib)
     report = engine.EngineReport("llvm_ad_rgb", "test", sys_choice, False, "", True, [])
-    assert report.lines()[0] == f"libLLVM: {lib} (version 20, from a system library folder): " \
-                                "newest compatible library found"
+    assert (
+        report.lines()[0] == f"libLLVM: {lib} (version 20, from a system library folder): "
+        "newest compatible library found"
+    )
 
 
 def test_doctor_does_not_load_a_libllvm_planted_in_the_working_folder(tmp_path):
@@ -69,5 +71,8 @@ def test_doctor_does_not_load_a_libllvm_planted_in_the_working_folder(tmp_path):
     assert not marker.exists(), out
     assert str(work) not in out and "libLLVM.so.99" not in out, out
     line = next(line for line in res.stdout.splitlines() if line.startswith("libLLVM:"))
-    assert "none compatible" in line or "from a system library folder" in line \
-        or "from a Python wheel in this interpreter's site-packages" in line, line
+    assert (
+        "none compatible" in line
+        or "from a system library folder" in line
+        or "from a Python wheel in this interpreter's site-packages" in line
+    ), line

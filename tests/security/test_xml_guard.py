@@ -125,8 +125,9 @@ def test_include_of_a_missing_file_is_refused(tmp_path, capsys):
 
 
 def test_include_cycle_is_refused(tmp_path, capsys):
-    scene = write_scene(tmp_path / "s", xml('<include filename="a.xml"/>'),
-                        {"a.xml": xml('<include filename="base.xml"/>')})
+    scene = write_scene(
+        tmp_path / "s", xml('<include filename="a.xml"/>'), {"a.xml": xml('<include filename="base.xml"/>')}
+    )
     line = refused(capsys, scene)
     assert "a.xml:3: <include> filename 'base.xml' includes itself" in line
 
@@ -181,8 +182,9 @@ def test_planted_plugin_in_the_working_folder_is_not_loaded(tmp_path):
     work = tmp_path / "w"
     build_marker_library(work / "plugins", "sphere.so", marker)
     build_marker_library(work / "plugins", "diffuse.so", marker)
-    (work / "scene.toml").write_text(SCENE.replace('base = "base.xml"', "")
-                                     + '[[objects]]\ntype = "sphere"\n[[lights]]\ntype = "constant"\n')
+    (work / "scene.toml").write_text(
+        SCENE.replace('base = "base.xml"', "") + '[[objects]]\ntype = "sphere"\n[[lights]]\ntype = "constant"\n'
+    )
     res = run_lenssim(["render", "scene.toml", "-o", "out", "--quiet"], cwd=work)
     assert res.returncode == 0, res.stderr
     assert not marker.exists()

@@ -34,10 +34,12 @@ def chi2_pvalue(counts: np.ndarray, lam: float) -> float:
     lo = int(stats.poisson.ppf(MIN_EXPECTED / n, lam))
     hi = int(stats.poisson.isf(MIN_EXPECTED / n, lam))
     ks = np.arange(lo + 1, hi)
-    expected = n * np.concatenate([[stats.poisson.cdf(lo, lam)], stats.poisson.pmf(ks, lam),
-                                   [stats.poisson.sf(hi - 1, lam)]])
-    observed = np.bincount((np.clip(counts.ravel(), lo, hi) - lo).astype(np.int64),
-                           minlength=hi - lo + 1).astype(np.float64)
+    expected = n * np.concatenate(
+        [[stats.poisson.cdf(lo, lam)], stats.poisson.pmf(ks, lam), [stats.poisson.sf(hi - 1, lam)]]
+    )
+    observed = np.bincount((np.clip(counts.ravel(), lo, hi) - lo).astype(np.int64), minlength=hi - lo + 1).astype(
+        np.float64
+    )
     assert observed.sum() == n and expected.sum() == pytest.approx(n, rel=1e-9)
     chi2 = float(np.sum((observed - expected) ** 2 / expected))
     return float(stats.chi2.sf(chi2, expected.size - 1))
@@ -73,8 +75,14 @@ def _log_pmf_decimal(k: float, lam: float) -> float:
         ctx.prec = 60
         x, lam_d = decimal.Decimal(k) + 1, decimal.Decimal(lam)
         pi = decimal.Decimal("3.14159265358979323846264338327950288419716939937510582097494")
-        log_gamma = (x - decimal.Decimal(0.5)) * x.ln() - x + (2 * pi).ln() / 2 + 1 / (12 * x) - 1 / (360 * x**3) \
+        log_gamma = (
+            (x - decimal.Decimal(0.5)) * x.ln()
+            - x
+            + (2 * pi).ln() / 2
+            + 1 / (12 * x)
+            - 1 / (360 * x**3)
             + 1 / (1260 * x**5)
+        )
         return float(decimal.Decimal(k) * lam_d.ln() - lam_d - log_gamma)
 
 
@@ -130,6 +138,7 @@ def test_huge_means_give_the_mean_to_float32_rounding():
 def test_without_dr_jit_numpy_draws_the_same_distribution(monkeypatch):
     monkeypatch.setattr(poisson, "backend", lambda: None)
     k = _draw(30.0, 200_000)
-    assert np.array_equal(k, noise.poisson_counts_numpy(np.full((200, 1000), 30.0, np.float32), 11, 0,
-                                                        np.empty((200, 1000), np.float32)))
+    assert np.array_equal(
+        k, noise.poisson_counts_numpy(np.full((200, 1000), 30.0, np.float32), 11, 0, np.empty((200, 1000), np.float32))
+    )
     assert chi2_pvalue(k, 30.0) > P_MIN

@@ -35,8 +35,10 @@ def test_demosaic_exact_on_constant_and_linear_images(pattern, method):
     the known channel sum to zero with zero first moments) vanish. Measured: ≤ 1.9e-6 (float32 of
     values up to 8, 4 ulp)."""
     yy, xx = np.mgrid[0:32, 0:40].astype(np.float32)
-    for img in (np.stack([3 + 0 * xx, 2 + 0.1 * xx + 0.05 * yy, 7 - 0.02 * xx], -1),
-                np.stack([1 + 0.03 * xx - 0.02 * yy, 2 + 0.1 * xx + 0.05 * yy, 7 - 0.02 * xx + 0.04 * yy], -1)):
+    for img in (
+        np.stack([3 + 0 * xx, 2 + 0.1 * xx + 0.05 * yy, 7 - 0.02 * xx], -1),
+        np.stack([1 + 0.03 * xx - 0.02 * yy, 2 + 0.1 * xx + 0.05 * yy, 7 - 0.02 * xx + 0.04 * yy], -1),
+    ):
         img = img.astype(np.float32)
         out = demosaic.demosaic(cfa.mosaic(img, pattern), pattern, method)
         assert np.abs(out - img)[3:-3, 3:-3].max() < 6e-6
@@ -55,9 +57,9 @@ def test_demosaic_matches_colour_demosaicing(pattern):
     # colour-demosaicing mirrors the border with the edge pixel repeated (scipy's "reflect"), which
     # shifts the Bayer phase; lenssim does not (reflect-101): they agree from the kernels' radius inwards
     ours, ref = demosaic.malvar(raw, pattern), cd.demosaicing_CFA_Bayer_Malvar2004(raw, pattern)
-    assert np.abs(ours - ref)[2:-2, 2:-2].max() < 1e-6   # measured 1.9e-7 to 2.3e-7 on values in [0, 1)
+    assert np.abs(ours - ref)[2:-2, 2:-2].max() < 1e-6  # measured 1.9e-7 to 2.3e-7 on values in [0, 1)
     ours, ref = demosaic.bilinear(raw, pattern), cd.demosaicing_CFA_Bayer_bilinear(raw, pattern)
-    assert np.abs(ours - ref)[1:-1, 1:-1].max() < 3e-7   # measured 7.5e-8
+    assert np.abs(ours - ref)[1:-1, 1:-1].max() < 3e-7  # measured 7.5e-8
 
 
 def test_malvar_beats_bilinear_on_a_natural_like_image():
@@ -102,8 +104,9 @@ def test_raw_files_hold_dn_unscaled(tmp_path, ccd, cmos):
             assert bytes(page.tags["DNGVersion"].value) == bytes((1, 4, 0, 0))
             assert page.tags["WhiteLevel"].value == cfg.dn_max
         if shutil.which("dcraw"):  # a raw developer opens it and reads the same numbers
-            out = subprocess.run(["dcraw", "-i", "-v", str(tmp_path / truth["files"]["dng"])],
-                                 capture_output=True, text=True)
+            out = subprocess.run(
+                ["dcraw", "-i", "-v", str(tmp_path / truth["files"]["dng"])], capture_output=True, text=True
+            )
             assert out.returncode == 0 and f"lenssim {cfg.name}" in out.stdout
             if cfg.is_colour:
                 assert "RG/GB" in out.stdout

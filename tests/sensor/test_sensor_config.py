@@ -20,15 +20,29 @@ def _err(table, tmp_path=None, **kw):
     return info.value
 
 
-@pytest.mark.parametrize("key, value, fragment", [
-    ("qe", 1.2, "0..1"), ("qe", -0.1, ">= 0"),
-    ("read_noise_e", -1.0, ">= 0"), ("dsnu_e", -0.5, ">= 0"), ("prnu_pct", -1, ">= 0"),
-    ("dark_current_e_per_s", -3, ">= 0"), ("row_noise_dn", -0.1, ">= 0"),
-    ("bit_depth", 0, "1..32"), ("bit_depth", 33, "1..32"), ("bit_depth", 12.5, "integer"),
-    ("exposure_ms", 0, "> 0"), ("exposure_ms", -5, "> 0"),
-    ("gain_dn_per_e", 0, "> 0"), ("pixel_pitch_um", -2, "> 0"), ("fill_factor", 1.5, "<= 1"),
-    ("full_well_e", 0, "> 0"), ("cfa", "RGBW", "RGGB"), ("demosaic", "vng", "malvar"),
-])
+@pytest.mark.parametrize(
+    "key, value, fragment",
+    [
+        ("qe", 1.2, "0..1"),
+        ("qe", -0.1, ">= 0"),
+        ("read_noise_e", -1.0, ">= 0"),
+        ("dsnu_e", -0.5, ">= 0"),
+        ("prnu_pct", -1, ">= 0"),
+        ("dark_current_e_per_s", -3, ">= 0"),
+        ("row_noise_dn", -0.1, ">= 0"),
+        ("bit_depth", 0, "1..32"),
+        ("bit_depth", 33, "1..32"),
+        ("bit_depth", 12.5, "integer"),
+        ("exposure_ms", 0, "> 0"),
+        ("exposure_ms", -5, "> 0"),
+        ("gain_dn_per_e", 0, "> 0"),
+        ("pixel_pitch_um", -2, "> 0"),
+        ("fill_factor", 1.5, "<= 1"),
+        ("full_well_e", 0, "> 0"),
+        ("cfa", "RGBW", "RGGB"),
+        ("demosaic", "vng", "malvar"),
+    ],
+)
 def test_bad_values_name_the_key(key, value, fragment):
     e = _err({key: value})
     assert e.key == f"sensor.{key}" and fragment in e.message
@@ -50,8 +64,12 @@ def _csv(tmp_path, rows, name="qe.csv"):
 
 def test_bad_curves(tmp_path):
     tbl = {k: v for k, v in BASE.items() if k != "qe"}
-    for rows, fragment in (([(400, 0.5), (500, 1.3)], "0..1"), ([(500, 0.5), (400, 0.4)], "increasing"),
-                           ([(400, 0.5), (400, 0.4)], "increasing"), ([(400, -0.1), (500, 0.4)], "0..1")):
+    for rows, fragment in (
+        ([(400, 0.5), (500, 1.3)], "0..1"),
+        ([(500, 0.5), (400, 0.4)], "increasing"),
+        ([(400, 0.5), (400, 0.4)], "increasing"),
+        ([(400, -0.1), (500, 0.4)], "0..1"),
+    ):
         name = _csv(tmp_path, rows)
         with pytest.raises(ConfigError) as info:
             sensor_from_dict({**tbl, "qe_curve": name}, "s.toml", tmp_path)
@@ -66,8 +84,9 @@ def test_bad_curves(tmp_path):
     # filter curves are checked the same way
     name = _csv(tmp_path, [(400, 0.5), (500, 2.0)], "f.csv")
     with pytest.raises(ConfigError) as info:
-        sensor_from_dict({**BASE, "cfa": "RGGB", "filter_curves": {"R": name, "G": name, "B": name}}, "s.toml",
-                         tmp_path)
+        sensor_from_dict(
+            {**BASE, "cfa": "RGGB", "filter_curves": {"R": name, "G": name, "B": name}}, "s.toml", tmp_path
+        )
     assert info.value.key == "sensor.filter_curves.R"
 
 
@@ -85,7 +104,8 @@ def test_preset_file_and_overrides(tmp_path):
     # a user file next to the scene, whose curve path is relative to itself
     (tmp_path / "cams").mkdir()
     (tmp_path / "cams" / "my.toml").write_text(
-        (DATA_DIR / "sony_icx285al.toml").read_text().replace('"sony_icx285al_qe.csv"', '"qe.csv"'))
+        (DATA_DIR / "sony_icx285al.toml").read_text().replace('"sony_icx285al_qe.csv"', '"qe.csv"')
+    )
     (tmp_path / "cams" / "qe.csv").write_text((DATA_DIR / "sony_icx285al_qe.csv").read_text())
     cfg2 = sensor_from_dict({"file": "cams/my.toml", "bit_depth": 14}, "scene.toml", tmp_path)
     assert cfg2.bit_depth == 14 and cfg2.qe(550e-9) == pytest.approx(0.65, rel=1e-15)
@@ -98,8 +118,18 @@ def test_preset_file_and_overrides(tmp_path):
 def test_truth_is_json_with_units_in_names(ccd, cmos):
     for cfg in (ccd, cmos):
         t = json.loads(json.dumps(cfg.to_truth()))
-        for key in ("read_noise_e", "gain_dn_per_e", "full_well_e", "pixel_pitch_um", "dsnu_e", "prnu_pct",
-                    "black_level_dn", "bit_depth", "dark_current_e_per_s", "exposure_s"):
+        for key in (
+            "read_noise_e",
+            "gain_dn_per_e",
+            "full_well_e",
+            "pixel_pitch_um",
+            "dsnu_e",
+            "prnu_pct",
+            "black_level_dn",
+            "bit_depth",
+            "dark_current_e_per_s",
+            "exposure_s",
+        ):
             assert key in t
         assert t["reference"]  # the example sensors cite their sources
     assert sensor_from_file(DATA_DIR / "nikon_d5100_cmos.toml").adc_saturation_e < cmos.full_well_e

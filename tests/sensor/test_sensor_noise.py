@@ -17,8 +17,12 @@ OPT = Optics(2.0, 0.0, ((LAM - 0.5e-9, LAM + 0.5e-9),))
 def _flat(cfg, electrons, shape=(256, 256)):
     """Radiance (H, W, 1) and exposure that give ``electrons`` mean photo-electrons per pixel."""
     t = cfg.exposure_s
-    one = simulate(np.ones((2, 2, 1), np.float32), dataclasses.replace(
-        cfg, stages={k: False for k in cfg.stages} | {"radiometry": True, "qe": True}), OPT, t)
+    one = simulate(
+        np.ones((2, 2, 1), np.float32),
+        dataclasses.replace(cfg, stages={k: False for k in cfg.stages} | {"radiometry": True, "qe": True}),
+        OPT,
+        t,
+    )
     per_unit = one.stats["mean_photoelectrons_e"]
     return np.full((*shape, 1), electrons / per_unit, np.float32), t
 
@@ -43,13 +47,14 @@ def test_temporal_variance_equals_photon_transfer_model(ccd, gain):
 
 
 def test_fixed_patterns_belong_to_the_sensor_instance(ccd):
-    cfg = dataclasses.replace(ccd, stages=dict(ccd.stages, shot_noise=False, read_noise=False),
-                              row_noise_dn=0.5, col_noise_dn=0.5)
+    cfg = dataclasses.replace(
+        ccd, stages=dict(ccd.stages, shot_noise=False, read_noise=False), row_noise_dn=0.5, col_noise_dn=0.5
+    )
     rad, t = _flat(cfg, 4000.0, (64, 80))
     f1 = simulate(rad, cfg, OPT, t, seed=1, frame_index=0).dn
     f2 = simulate(rad, cfg, OPT, t, seed=2, frame_index=7).dn
     assert np.array_equal(f1, f2)  # PRNU, DSNU, row/col: the same in every frame of this sensor
-    assert f1.std() > 5            # and they are really there (PRNU 1 % of 4000 e- ≈ 10 DN)
+    assert f1.std() > 5  # and they are really there (PRNU 1 % of 4000 e- ≈ 10 DN)
     other = simulate(rad, dataclasses.replace(cfg, seed=cfg.seed + 1), OPT, t, seed=1).dn
     assert not np.array_equal(f1, other)
     assert np.corrcoef(f1.ravel(), other.ravel())[0, 1] < 0.1
@@ -85,8 +90,9 @@ def test_nothing_saturates_silently(ccd, run_cli, tmp_path):
     # the CLI's .json truth carries the counts
     import json
 
-    rc = run_cli(["sensor", "flat", "sony_icx285al", "-o", str(tmp_path), "--radiance-w-m2-sr", "50",
-                  "--size", "16x16"])
+    rc = run_cli(
+        ["sensor", "flat", "sony_icx285al", "-o", str(tmp_path), "--radiance-w-m2-sr", "50", "--size", "16x16"]
+    )
     assert rc == 0
     truth = json.loads((tmp_path / "flat.json").read_text())
     assert truth["frame"]["clipped_adc_high_px"] == 256

@@ -78,9 +78,14 @@ def _expected_from_sensor_file(path):
     if t.get("dark_doubling_c"):
         dark *= 2.0 ** ((t.get("temperature_c", 25.0) - t.get("dark_reference_temp_c", 25.0)) / t["dark_doubling_c"])
     pattern_dn2 = t.get("row_noise_dn", 0.0) ** 2 + t.get("col_noise_dn", 0.0) ** 2
-    return {"qe": float(np.interp(t["ptc"]["wavelength_nm"], wl, qe)) * t.get("fill_factor", 1.0),
-            "gain_dn_per_e": gain, "dark_noise_e": t["read_noise_e"], "dark_current_e_per_s": dark,
-            "dsnu_e": math.sqrt(t.get("dsnu_e", 0.0) ** 2 + pattern_dn2 / gain**2), "prnu_pct": t["prnu_pct"]}
+    return {
+        "qe": float(np.interp(t["ptc"]["wavelength_nm"], wl, qe)) * t.get("fill_factor", 1.0),
+        "gain_dn_per_e": gain,
+        "dark_noise_e": t["read_noise_e"],
+        "dark_current_e_per_s": dark,
+        "dsnu_e": math.sqrt(t.get("dsnu_e", 0.0) ** 2 + pattern_dn2 / gain**2),
+        "prnu_pct": t["prnu_pct"],
+    }
 
 
 def test_photon_transfer_recovers_configured_ccd(ptc_dir):

@@ -25,22 +25,41 @@ def test_specfilm_channel_is_photon_counting_integral(ccd):
     try:
         wl, f = specfilm_responses(ccd.qe, list(ccd.filters))[0]
         l_lambda = 1e-3  # W m^-2 sr^-1 nm^-1, flat
-        scene = mi.load_dict({
-            "type": "scene", "integrator": {"type": "path"},
-            "emitter": {"type": "constant", "radiance": {"type": "uniform", "value": l_lambda}},
-            "sensor": {"type": "perspective", "fov": 30,
-                       "film": {"type": "specfilm", "width": 8, "height": 8, "rfilter": {"type": "box"},
-                                "ch0": {"type": "irregular", "wavelengths": ",".join(f"{w:.6f}" for w in wl),
-                                        "values": ",".join(f"{v:.9e}" for v in f)}},
-                       "sampler": {"type": "independent", "sample_count": 256}}})
+        scene = mi.load_dict(
+            {
+                "type": "scene",
+                "integrator": {"type": "path"},
+                "emitter": {"type": "constant", "radiance": {"type": "uniform", "value": l_lambda}},
+                "sensor": {
+                    "type": "perspective",
+                    "fov": 30,
+                    "film": {
+                        "type": "specfilm",
+                        "width": 8,
+                        "height": 8,
+                        "rfilter": {"type": "box"},
+                        "ch0": {
+                            "type": "irregular",
+                            "wavelengths": ",".join(f"{w:.6f}" for w in wl),
+                            "values": ",".join(f"{v:.9e}" for v in f),
+                        },
+                    },
+                    "sampler": {"type": "independent", "sample_count": 256},
+                },
+            }
+        )
         img = np.array(mi.render(scene), dtype=np.float64)
     finally:
         if previous:
             mi.set_variant(previous)
     # ∫ L_λ QE(λ) λ/(hc) dλ over 360-830 nm with λ in nm (specfilm integrates over nm)
-    expected = quad(lambda x: l_lambda * float(ccd.qe(x * 1e-9)) * x * 1e-9 / (H_PLANCK * C_LIGHT),
-                    360, 830, points=[w * 1e9 for w in ccd.qe.wavelength_m if 360e-9 < w < 830e-9],
-                    limit=400)[0]
+    expected = quad(
+        lambda x: l_lambda * float(ccd.qe(x * 1e-9)) * x * 1e-9 / (H_PLANCK * C_LIGHT),
+        360,
+        830,
+        points=[w * 1e9 for w in ccd.qe.wavelength_m if 360e-9 < w < 830e-9],
+        limit=400,
+    )[0]
     assert img.mean() == pytest.approx(expected, rel=1e-5)  # measured 1.3e-6
     # the sensor takes that image as detected-photon radiance: electrons = π/(4N²)·A·T·value
     cfg = dataclasses.replace(ccd, stages={k: False for k in ccd.stages} | {"radiometry": True, "qe": True})

@@ -22,8 +22,22 @@ OPT = Optics(2.0, 0.0, ((LAM - 0.5e-9, LAM + 0.5e-9),))
 
 def test_default_order_is_the_physical_one():
     names = stages.DEFAULT_ORDER
-    assert names == ("radiometry", "cfa", "qe", "photoelectrons", "prnu", "dark_current", "shot_noise",
-                     "full_well", "read_noise", "dsnu", "gain", "row_col_noise", "adc", "preview")
+    assert names == (
+        "radiometry",
+        "cfa",
+        "qe",
+        "photoelectrons",
+        "prnu",
+        "dark_current",
+        "shot_noise",
+        "full_well",
+        "read_noise",
+        "dsnu",
+        "gain",
+        "row_col_noise",
+        "adc",
+        "preview",
+    )
     resolved = stages.resolve(names)
     ranks = [stages.GROUPS.index(s.group) for s in resolved]
     assert ranks == sorted(ranks)
@@ -72,14 +86,17 @@ def test_a_stage_defined_here_is_inserted_by_name(ccd, hot_pixels):
     assert "warning" not in base.stats and list(hot.stats) == [*base.stats, "hot_pixels"]
 
 
-@pytest.mark.parametrize("names, fragment", [
-    (["radiometry", "qe", "photoelectrons", "gain", "adc", "hot_pixel"], "did you mean 'hot_pixels'"),
-    ([*stages.DEFAULT_ORDER, "hot_pixels"], "cannot come after a data_processing stage"),
-    (["radiometry", "cfa", "qe", "photoelectrons", "gain", "adc", "full_well"], "cannot come after"),
-    (["radiometry", "photoelectrons", "gain", "adc"], "needs response"),
-    (["radiometry", "qe", "qe", "photoelectrons", "gain", "adc"], "listed twice"),
-    (["radiometry", "qe", "photoelectrons", "gain"], "make no dn"),
-])
+@pytest.mark.parametrize(
+    "names, fragment",
+    [
+        (["radiometry", "qe", "photoelectrons", "gain", "adc", "hot_pixel"], "did you mean 'hot_pixels'"),
+        ([*stages.DEFAULT_ORDER, "hot_pixels"], "cannot come after a data_processing stage"),
+        (["radiometry", "cfa", "qe", "photoelectrons", "gain", "adc", "full_well"], "cannot come after"),
+        (["radiometry", "photoelectrons", "gain", "adc"], "needs response"),
+        (["radiometry", "qe", "qe", "photoelectrons", "gain", "adc"], "listed twice"),
+        (["radiometry", "qe", "photoelectrons", "gain"], "make no dn"),
+    ],
+)
 def test_bad_stage_lists_are_refused_naming_the_stage(ccd, hot_pixels, names, fragment):
     with pytest.raises(UserError, match=fragment):
         simulate(np.ones((4, 4, 1), np.float32), ccd, OPT, 0.01, stages=names)
@@ -123,8 +140,11 @@ def _chain(radiance, cfg, optics, t, seed, frame_index):
             e += radiance[..., j] * mg[0, j]
     else:
         e = (radiance.reshape(-1, c) @ mg.T).reshape(h, w, mg.shape[0])
-    stats = {"mean_photoelectrons_e": float(e.mean(dtype=np.float64)), "clipped_full_well_px": 0,
-             "dark_signal_e": cfg.dark_current_at_temp() * t if cfg.stage("dark_current") else 0.0}
+    stats = {
+        "mean_photoelectrons_e": float(e.mean(dtype=np.float64)),
+        "clipped_full_well_px": 0,
+        "dark_signal_e": cfg.dark_current_at_temp() * t if cfg.stage("dark_current") else 0.0,
+    }
 
     def per_px(p):
         return p if e.ndim == 2 else p[..., None]
@@ -142,18 +162,23 @@ def _chain(radiance, cfg, optics, t, seed, frame_index):
         sig += readout.read_noise(sig.shape, cfg.read_noise_e, seed, frame_index)
     if cfg.stage("dsnu") and cfg.dsnu_e > 0:
         sig += per_px(noise.dsnu_offset(cfg.seed, (h, w), cfg.dsnu_e))
-    pat = readout.row_column_pattern(cfg.seed, (h, w), cfg.row_noise_dn, cfg.col_noise_dn) \
-        if cfg.stage("row_col_noise") else None
+    pat = (
+        readout.row_column_pattern(cfg.seed, (h, w), cfg.row_noise_dn, cfg.col_noise_dn)
+        if cfg.stage("row_col_noise")
+        else None
+    )
     y = readout.to_dn(sig, cfg.gain_dn_per_e, cfg.black_level_dn, pat)
     dn, stats["clipped_adc_high_px"], stats["clipped_adc_low_px"] = readout.quantise(
-        y.astype(np.float64) if cfg.bit_depth > 24 else y, cfg.bit_depth, cfg.stage("quantisation"))
+        y.astype(np.float64) if cfg.bit_depth > 24 else y, cfg.bit_depth, cfg.stage("quantisation")
+    )
     stats |= {"mean_electrons_e": float(e.mean(dtype=np.float64)), "mean_dn": float(dn.mean(dtype=np.float64))}
     return dn, e, make_preview(dn, cfg, optics, c), stats
 
 
 @pytest.mark.parametrize("which", ["ccd", "cmos"])
-@pytest.mark.parametrize("off", [(), ("radiometry",), ("qe",), ("cfa",), ("prnu", "dsnu"), ("shot_noise",),
-                                 ("quantisation", "full_well")])
+@pytest.mark.parametrize(
+    "off", [(), ("radiometry",), ("qe",), ("cfa",), ("prnu", "dsnu"), ("shot_noise",), ("quantisation", "full_well")]
+)
 def test_stages_reproduce_the_chain_bit_for_bit(request, which, off):
     cfg = request.getfixturevalue(which)
     cfg = dataclasses.replace(cfg, row_noise_dn=0.6, col_noise_dn=0.3, stages={s: s not in off for s in STAGES})

@@ -67,11 +67,15 @@ def main():
     for catalog, _, _, fname, formula, version in CATALOGS:
         digest = hashlib.sha256(get_filepath(fname).read_bytes()).hexdigest()[:16]
         out.write(f"#   {catalog}: {fname} ({version}; sha256 {digest}...), formula {formula}\n")
-    out.write("# formula sellmeier3: n^2 = 1 + B1 L^2/(L^2 - C1) + B2 L^2/(L^2 - C2) + B3 L^2/(L^2 - C3),"
-              " c0..c5 = B1 B2 B3 C1 C2 C3 (C in um^2)\n")
+    out.write(
+        "# formula sellmeier3: n^2 = 1 + B1 L^2/(L^2 - C1) + B2 L^2/(L^2 - C2) + B3 L^2/(L^2 - C3),"
+        " c0..c5 = B1 B2 B3 C1 C2 C3 (C in um^2)\n"
+    )
     out.write("# formula laurent:    n^2 = A0 + A1 L^2 + A2 L^-2 + A3 L^-4 + A4 L^-6 + A5 L^-8, c0..c5 = A0..A5\n")
-    out.write("# L: the wavelength in air in micrometres; n relative to air (as the catalogs state both); "
-              "n_d, V_d: the catalog's values.\n")
+    out.write(
+        "# L: the wavelength in air in micrometres; n relative to air (as the catalogs state both); "
+        "n_d, V_d: the catalog's values.\n"
+    )
     writer = csv.writer(out, lineterminator="\n")
     writer.writerow(["catalog", "name", "formula", "c0", "c1", "c2", "c3", "c4", "c5", "n_d", "V_d"])
     count = 0

@@ -33,8 +33,9 @@ def load_lens(path: str | os.PathLike, source: str | None = None) -> Prescriptio
     suffix = Path(path).suffix.lower()
     reader = READERS.get(suffix)
     if reader is None:
-        raise ChoiceError(source, None, f"unknown lens file type {suffix or '(no suffix)'!r} "
-                                        f"(one of {', '.join(READERS)})")
+        raise ChoiceError(
+            source, None, f"unknown lens file type {suffix or '(no suffix)'!r} (one of {', '.join(READERS)})"
+        )
     return validate(reader(path, source), source)
 
 

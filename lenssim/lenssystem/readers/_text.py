@@ -25,10 +25,13 @@ def read_lens_text(path: str | os.PathLike, source: str, *, utf16: bool = False)
         reason = str(exc)
         raise ConfigError(source, None, reason if reason == "file not found" else f"cannot read: {reason}") from None
     if data.startswith(codecs.BOM_UTF8):
-        data = data[len(codecs.BOM_UTF8):]
+        data = data[len(codecs.BOM_UTF8) :]
     elif utf16 and (data.startswith((codecs.BOM_UTF16_LE, codecs.BOM_UTF16_BE)) or b"\x00" in data[:64]):
-        encoding = "utf-16" if data.startswith((codecs.BOM_UTF16_LE, codecs.BOM_UTF16_BE)) else (
-            "utf-16-le" if data[1:2] == b"\x00" else "utf-16-be")
+        encoding = (
+            "utf-16"
+            if data.startswith((codecs.BOM_UTF16_LE, codecs.BOM_UTF16_BE))
+            else ("utf-16-le" if data[1:2] == b"\x00" else "utf-16-be")
+        )
         try:
             return data.decode(encoding)
         except UnicodeDecodeError as exc:

@@ -62,10 +62,21 @@ def read_pbrt_lens(path: str | os.PathLike, source: str | None = None) -> Prescr
         else:
             raise RangeError(source, where, f"index: {index:g} (0 or 1 for air, > 1 for a glass)")
         if radius == 0 and medium is not AIR:
-            raise RangeError(source, where, f"index: {index:g} after the aperture stop (radius 0 is the stop, which "
-                                            "is in air: index 0 or 1)")
+            raise RangeError(
+                source,
+                where,
+                f"index: {index:g} after the aperture stop (radius 0 is the stop, which is in air: index 0 or 1)",
+            )
         if not diameter > 0:
             raise RangeError(source, where, f"aperture-diameter: {diameter:g} (must be > 0 mm)")
-        surfaces.append(Surface(radius_mm=radius, thickness_mm=thickness, medium=medium,
-                                semi_diameter_mm=diameter / 2.0, is_stop=radius == 0, where=where))
+        surfaces.append(
+            Surface(
+                radius_mm=radius,
+                thickness_mm=thickness,
+                medium=medium,
+                semi_diameter_mm=diameter / 2.0,
+                is_stop=radius == 0,
+                where=where,
+            )
+        )
     return Prescription(name=Path(path).stem, surfaces=tuple(surfaces), source=source, citation="; ".join(comments))

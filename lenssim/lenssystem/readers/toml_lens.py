@@ -78,17 +78,22 @@ def lens_from_dict(raw: dict, source: str, default_name: str = "lens") -> Prescr
         if key in head and not isinstance(head[key], str):
             raise TypeMismatchError(source, f"lens.{key}", f"must be a string (got {type(head[key]).__name__})")
     if head.get("units", "mm") != "mm":
-        raise RangeError(source, "lens.units", f"must be \"mm\" (got {head['units']!r}); every length of a "
-                                               "lenssim lens file is in millimetres")
+        raise RangeError(
+            source,
+            "lens.units",
+            f'must be "mm" (got {head["units"]!r}); every length of a lenssim lens file is in millimetres',
+        )
     if "surfaces" not in raw:
-        raise MissingKeyError(source, "surfaces", "missing: a lens lists its surfaces as [[surfaces]] tables, "
-                                                  "object side first")
+        raise MissingKeyError(
+            source, "surfaces", "missing: a lens lists its surfaces as [[surfaces]] tables, object side first"
+        )
     rows = raw["surfaces"]
     if not isinstance(rows, list) or not all(isinstance(r, dict) for r in rows):
         raise TypeMismatchError(source, "surfaces", "must be a list of tables ([[surfaces]])")
     surfaces = tuple(_surface(row, source, f"surfaces[{i}]") for i, row in enumerate(rows))
-    return Prescription(name=head.get("name") or default_name, surfaces=surfaces, source=source,
-                        citation=head.get("citation", ""))
+    return Prescription(
+        name=head.get("name") or default_name, surfaces=surfaces, source=source, citation=head.get("citation", "")
+    )
 
 
 def _surface(row: dict, source: str, where: str) -> Surface:
@@ -97,8 +102,9 @@ def _surface(row: dict, source: str, where: str) -> Surface:
             raise unknown_key_error(source, f"{where}.", key, SURFACE_KEYS)
     for key in REQUIRED_SURFACE_KEYS:
         if key not in row:
-            raise MissingKeyError(source, f"{where}.{key}", "missing (every surface has radius_mm, thickness_mm "
-                                                            "and semi_diameter_mm)")
+            raise MissingKeyError(
+                source, f"{where}.{key}", "missing (every surface has radius_mm, thickness_mm and semi_diameter_mm)"
+            )
     radius = _number(row["radius_mm"], source, f"{where}.radius_mm")
     thickness = _number(row["thickness_mm"], source, f"{where}.thickness_mm")
     semi = _number(row["semi_diameter_mm"], source, f"{where}.semi_diameter_mm")
@@ -107,8 +113,9 @@ def _surface(row: dict, source: str, where: str) -> Surface:
     conic = _number(row.get("conic", 0.0), source, f"{where}.conic")
     aspheric = row.get("aspheric", [])
     if not isinstance(aspheric, list) or len(aspheric) > MAX_ASPHERIC_TERMS:
-        raise TypeMismatchError(source, f"{where}.aspheric",
-                                f"must be a list of at most {MAX_ASPHERIC_TERMS} numbers, A4 … A16")
+        raise TypeMismatchError(
+            source, f"{where}.aspheric", f"must be a list of at most {MAX_ASPHERIC_TERMS} numbers, A4 … A16"
+        )
     aspheric = tuple(_number(a, source, f"{where}.aspheric[{j}]") for j, a in enumerate(aspheric))
     while aspheric and aspheric[-1] == 0:
         aspheric = aspheric[:-1]
@@ -116,8 +123,16 @@ def _surface(row: dict, source: str, where: str) -> Surface:
     if not isinstance(stop, bool):
         raise TypeMismatchError(source, f"{where}.stop", f"must be true or false (got {stop!r})")
     medium = medium_from_spec(row["medium"], source, f"{where}.medium") if "medium" in row else AIR
-    return Surface(radius_mm=radius, thickness_mm=thickness, medium=medium, semi_diameter_mm=semi, conic=conic,
-                   aspheric=aspheric, is_stop=stop, where=where)
+    return Surface(
+        radius_mm=radius,
+        thickness_mm=thickness,
+        medium=medium,
+        semi_diameter_mm=semi,
+        conic=conic,
+        aspheric=aspheric,
+        is_stop=stop,
+        where=where,
+    )
 
 
 def _number(value, source: str, key: str) -> float:

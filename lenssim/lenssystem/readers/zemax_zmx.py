@@ -45,12 +45,18 @@ UNITS_MM = {"MM": 1.0, "CM": 10.0, "IN": 25.4, "INCH": 25.4, "METER": 1000.0, "M
 SUPPORTED_TYPES = ("STANDARD", "EVENASPH")
 #: Keywords refused whenever they appear (they always change the optics).
 REFUSED = {
-    "SQAP": "has a rectangular aperture", "ELAP": "has an elliptical aperture", "OBSC": "has an obstruction",
-    "UDAD": "has a user-defined aperture", "USAP": "has a user-defined aperture",
+    "SQAP": "has a rectangular aperture",
+    "ELAP": "has an elliptical aperture",
+    "OBSC": "has an obstruction",
+    "UDAD": "has a user-defined aperture",
+    "USAP": "has a user-defined aperture",
 }
 #: Keywords refused when any value after the first is non-zero (tilt/decenter before/after).
-REFUSED_IF_NONZERO = {"SCBD": "is tilted or decentred", "SCAD": "tilts or decentres the surfaces after it",
-                      "OBDC": "has a decentred aperture"}
+REFUSED_IF_NONZERO = {
+    "SCBD": "is tilted or decentred",
+    "SCAD": "tilts or decentres the surfaces after it",
+    "OBDC": "has a decentred aperture",
+}
 _CENTRED = "which lenssim does not support (it traces centred, rotationally symmetric lenses)"
 
 
@@ -111,8 +117,9 @@ def read_zemax_lens(path: str | os.PathLike, source: str | None = None) -> Presc
         elif cmd == "UNIT":
             name = args[0].upper() if args else ""
             if name not in UNITS_MM:
-                raise ChoiceError(source, where, f"UNIT {name or '(none)'}: unknown lens unit "
-                                                 f"(one of {', '.join(UNITS_MM)})")
+                raise ChoiceError(
+                    source, where, f"UNIT {name or '(none)'}: unknown lens unit (one of {', '.join(UNITS_MM)})"
+                )
             unit = UNITS_MM[name]
         elif cmd == "NAME":
             title = raw_line.strip()[4:].strip().strip('"')
@@ -127,9 +134,13 @@ def read_zemax_lens(path: str | os.PathLike, source: str | None = None) -> Presc
         elif cmd == "TYPE":
             cur.type, cur.type_line = (args[0].upper() if args else ""), number
             if cur.type not in SUPPORTED_TYPES:
-                raise ConfigError(source, where, f"TYPE {cur.type or '(none)'}: surface {cur.index} is of a type "
-                                                 f"lenssim does not trace (only {' and '.join(SUPPORTED_TYPES)}; "
-                                                 "tilts and decenters, COORDBRK, are not supported)")
+                raise ConfigError(
+                    source,
+                    where,
+                    f"TYPE {cur.type or '(none)'}: surface {cur.index} is of a type "
+                    f"lenssim does not trace (only {' and '.join(SUPPORTED_TYPES)}; "
+                    "tilts and decenters, COORDBRK, are not supported)",
+                )
         elif cmd == "CURV":
             cur.curv = num(0)
         elif cmd == "DISZ":
@@ -138,16 +149,23 @@ def read_zemax_lens(path: str | os.PathLike, source: str | None = None) -> Presc
             if not args:
                 raise ConfigError(source, where, "GLAS: expected a glass name")
             if args[0].upper() == "MIRROR":
-                raise ConfigError(source, where, f"GLAS MIRROR: surface {cur.index} is a mirror (lenssim traces "
-                                                 "refracting lenses only)")
+                raise ConfigError(
+                    source,
+                    where,
+                    f"GLAS MIRROR: surface {cur.index} is a mirror (lenssim traces refracting lenses only)",
+                )
             cur.glas = (number, args)
         elif cmd == "DIAM":
             cur.diam = num(0)
         elif cmd == "CLAP":
             inner, outer = num(0, "CLAP inner radius"), num(1, "CLAP outer radius")
             if inner != 0:
-                raise ConfigError(source, where, f"CLAP: an annular aperture (inner radius {inner:g}) is not "
-                                                 "supported (only a circular one: CLAP 0 r)")
+                raise ConfigError(
+                    source,
+                    where,
+                    f"CLAP: an annular aperture (inner radius {inner:g}) is not "
+                    "supported (only a circular one: CLAP 0 r)",
+                )
             cur.clap = outer
         elif cmd == "CONI":
             cur.coni = num(0)
@@ -163,34 +181,49 @@ def read_zemax_lens(path: str | os.PathLike, source: str | None = None) -> Presc
             if any(v != 0 for v in values):
                 raise ConfigError(source, where, f"{cmd}: surface {cur.index} {REFUSED_IF_NONZERO[cmd]}, {_CENTRED}")
     if len(surfs) < 3:
-        raise ConfigError(source, None, f"{len(surfs)} SURF blocks: a lens file has the object surface, at least "
-                                        "one lens surface and the image surface")
+        raise ConfigError(
+            source,
+            None,
+            f"{len(surfs)} SURF blocks: a lens file has the object surface, at least "
+            "one lens surface and the image surface",
+        )
     catalogs = _catalogs(gcat)
     obj, image = surfs[0], surfs[-1]
     if obj.glas is not None and _medium(obj, catalogs, unit, source) is not AIR:
         raise ConfigError(source, f"line {obj.glas[0]}", "GLAS on the object surface: the object space must be air")
     for s in (obj, image):
         if s.stop:
-            raise ConfigError(source, f"line {s.stop_line}", f"STOP on the {'object' if s is obj else 'image'} "
-                                                             "surface (the stop must be a lens surface)")
+            raise ConfigError(
+                source,
+                f"line {s.stop_line}",
+                f"STOP on the {'object' if s is obj else 'image'} surface (the stop must be a lens surface)",
+            )
     if image.curv != 0:
-        raise ConfigError(source, f"line {image.line}", f"the image surface (SURF {image.index}) is curved "
-                                                        "(lenssim's sensor is flat: CURV 0)")
+        raise ConfigError(
+            source,
+            f"line {image.line}",
+            f"the image surface (SURF {image.index}) is curved (lenssim's sensor is flat: CURV 0)",
+        )
     surfaces = []
     for s in surfs[1:-1]:
         if math.isinf(s.disz):
-            raise RangeError(source, f"line {s.disz_line}", f"DISZ INFINITY on surface {s.index} (only the object "
-                                                            "surface may be infinitely thick)")
-        surfaces.append(Surface(
-            radius_mm=0.0 if s.curv == 0 else unit / s.curv,
-            thickness_mm=s.disz * unit,
-            medium=_medium(s, catalogs, unit, source),
-            semi_diameter_mm=min(s.diam, s.clap) * unit,
-            conic=s.coni,
-            aspheric=_aspheric(s, unit, source),
-            is_stop=s.stop,
-            where=f"line {s.line} (SURF {s.index})",
-        ))
+            raise RangeError(
+                source,
+                f"line {s.disz_line}",
+                f"DISZ INFINITY on surface {s.index} (only the object surface may be infinitely thick)",
+            )
+        surfaces.append(
+            Surface(
+                radius_mm=0.0 if s.curv == 0 else unit / s.curv,
+                thickness_mm=s.disz * unit,
+                medium=_medium(s, catalogs, unit, source),
+                semi_diameter_mm=min(s.diam, s.clap) * unit,
+                conic=s.coni,
+                aspheric=_aspheric(s, unit, source),
+                is_stop=s.stop,
+                where=f"line {s.line} (SURF {s.index})",
+            )
+        )
     citation = " ".join([title] + [n for n in notes if n]).strip()
     return Prescription(name=Path(path).stem, surfaces=tuple(surfaces), source=source, citation=citation)
 
@@ -212,16 +245,22 @@ def _medium(s: _Surf, catalogs, unit, source) -> Medium:
             n_d, V_d = float(args[3]), float(args[4])
             dpgf = float(args[5]) if len(args) > 5 else 0.0
         except (IndexError, ValueError):
-            raise ConfigError(source, where, "GLAS ___BLANK: expected a model glass as ___BLANK 1 0 n_d V_d "
-                                             "(…), with numbers") from None
+            raise ConfigError(
+                source, where, "GLAS ___BLANK: expected a model glass as ___BLANK 1 0 n_d V_d (…), with numbers"
+            ) from None
         if not (math.isfinite(n_d) and 1.0 <= n_d <= 4.0):
             raise RangeError(source, where, f"GLAS ___BLANK: n_d {n_d:g} (must be 1 ≤ n_d ≤ 4)")
         if not (math.isfinite(V_d) and (V_d == 0 or V_d >= MIN_ABBE)):
-            raise RangeError(source, where, f"GLAS ___BLANK: V_d {V_d:g} (must be >= {MIN_ABBE:g}, or 0 for no "
-                                            "dispersion)")
+            raise RangeError(
+                source, where, f"GLAS ___BLANK: V_d {V_d:g} (must be >= {MIN_ABBE:g}, or 0 for no dispersion)"
+            )
         if dpgf != 0:
-            raise ConfigError(source, where, f"GLAS ___BLANK: a partial-dispersion offset ΔPgF = {dpgf:g} is not "
-                                             "supported (lenssim's model glass has n_d and V_d only: set it to 0)")
+            raise ConfigError(
+                source,
+                where,
+                f"GLAS ___BLANK: a partial-dispersion offset ΔPgF = {dpgf:g} is not "
+                "supported (lenssim's model glass has n_d and V_d only: set it to 0)",
+            )
         return model_glass(n_d, math.inf if V_d == 0 else V_d)
     try:
         return catalog.glass(name, catalogs, model_hint="GLAS ___BLANK 1 0 n_d V_d")
@@ -234,13 +273,16 @@ def _aspheric(s: _Surf, unit, source) -> tuple[float, ...]:
         return ()
     line, r2 = s.parm.get(1, (0, 0.0))
     if r2 != 0:
-        raise ConfigError(source, f"line {line}", f"PARM 1 = {r2:g}: the r² term of an EVENASPH surface is not "
-                                                  "supported (lenssim's aspheric terms start at r⁴; fold it into "
-                                                  "CURV, or set it to 0)")
+        raise ConfigError(
+            source,
+            f"line {line}",
+            f"PARM 1 = {r2:g}: the r² term of an EVENASPH surface is not "
+            "supported (lenssim's aspheric terms start at r⁴; fold it into "
+            "CURV, or set it to 0)",
+        )
     for i, (line, value) in s.parm.items():
         if i > 8 and value != 0:
-            raise ConfigError(source, f"line {line}", f"PARM {i}: EVENASPH terms beyond r¹⁶ (PARM 8) are not "
-                                                      "supported")
+            raise ConfigError(source, f"line {line}", f"PARM {i}: EVENASPH terms beyond r¹⁶ (PARM 8) are not supported")
     terms = [s.parm.get(i, (0, 0.0))[1] * unit ** (1 - 2 * i) for i in range(2, 9)]  # A_2i in mm^(1−2i)
     while terms and terms[-1] == 0:
         terms.pop()
