@@ -13,7 +13,7 @@ import dataclasses
 import difflib
 import math
 import tomllib
-from typing import Any
+from typing import Any, TypedDict
 
 from lenssim.base.errors import ChoiceError, MissingKeyError, RangeError, TypeMismatchError, UnknownKeyError
 
@@ -68,6 +68,14 @@ class Variants:
             for k, f in table.items():
                 out.setdefault(k, f)
         return out
+
+
+class Bounds(TypedDict, total=False):
+    """A range shared by several :class:`Field` s, given as ``Field(..., **bounds)``."""
+
+    min: float
+    max: float
+    min_exclusive: bool
 
 
 @dataclasses.dataclass(frozen=True)

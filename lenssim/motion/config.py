@@ -28,12 +28,12 @@ import numpy as np
 
 from lenssim.base import inputfile
 from lenssim.base.errors import ConfigError
-from lenssim.base.schema import REQUIRED, Field, check_table
+from lenssim.base.schema import REQUIRED, Bounds, Field, check_table
 from lenssim.motion.shutter import DIRECTIONS, KINDS, Shutter
 from lenssim.motion.trajectory import MAX_CENTRE_M, MAX_TIME_S
 
 F = Field
-_FINITE_RATE = dict(min=-1e6, max=1e6)
+_FINITE_RATE = Bounds(min=-1e6, max=1e6)
 
 KEYFRAME_FIELDS = {
     "time_s": F("float", REQUIRED, "the keyframe's time", "s", min=-MAX_TIME_S, max=MAX_TIME_S),

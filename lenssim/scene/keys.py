@@ -10,25 +10,25 @@ with the other sections' (lens, sensor, calib) into the file's schema tree.
 from __future__ import annotations
 
 from lenssim.base.exr import DEFAULT_ZIP_LEVEL, EXR_CODECS, ZIP_LEVELS
-from lenssim.base.schema import REQUIRED, Field
+from lenssim.base.schema import REQUIRED, Bounds, Field
 from lenssim.camera.model import MODELS
 from lenssim.motion.config import MOTION_FIELDS, SHUTTER_FIELDS
 
 F = Field
-POS = dict(min=0.0, min_exclusive=True)
+POS = Bounds(min=0.0, min_exclusive=True)
 #: Bound on world coordinates and lengths, metres: far beyond any scene (the Earth–Sun distance is
 #: 1.5e11 m), and small enough that differences, squares and float32 (Mitsuba) stay finite.
 MAX_COORD_M = 1e12
-COORD = dict(min=-MAX_COORD_M, max=MAX_COORD_M)
+COORD = Bounds(min=-MAX_COORD_M, max=MAX_COORD_M)
 #: The smallest size of a shape, metres: below it the shape is degenerate in float32 (a radius² of
 #: 1e-30 m is 0 in float32, Mitsuba warns and draws nothing).
 MIN_SIZE_M = 1e-9
-SIZE = dict(min=MIN_SIZE_M, max=MAX_COORD_M)
+SIZE = Bounds(min=MIN_SIZE_M, max=MAX_COORD_M)
 #: Focal lengths in pixels (fx, fy): below 1e-3 px rays through the image corners leave float32
 #: range; above 1e9 px (a 100 m lens on 0.1 µm pixels) there is no real camera.
-FOCAL_PX = dict(min=1e-3, max=1e9)
+FOCAL_PX = Bounds(min=1e-3, max=1e9)
 #: Principal point and skew, pixels: at most this far from the image (65536 px wide at most).
-PIXEL_COORD = dict(min=-1e9, max=1e9)
+PIXEL_COORD = Bounds(min=-1e9, max=1e9)
 
 TOP_FIELDS = {
     "name": F("str", None, "scene name (default: the file's stem); names the outputs"),
@@ -200,7 +200,7 @@ OBJECT_FIELDS = {
     "emitter": F("table", None, "make the shape an area light: {radiance = ...}"),
 }
 
-SPEC = dict(min=0.0)
+SPEC = Bounds(min=0.0)
 MATERIAL_FIELDS = {
     "diffuse": {"reflectance": F("spectrum", 0.5, **SPEC)},
     "plastic": {

@@ -23,7 +23,7 @@ import numpy as np
 
 from lenssim.base import inputfile
 from lenssim.base.errors import ChoiceError, ConfigError, MissingKeyError, TypeMismatchError
-from lenssim.base.schema import REQUIRED, Field, check_value, nearest, unknown_key_error
+from lenssim.base.schema import REQUIRED, Bounds, Field, check_value, nearest, unknown_key_error
 from lenssim.sensor import cfa as cfa_mod
 from lenssim.sensor.qe import Curve, constant_curve, load_curve_csv, make_curve
 
@@ -55,9 +55,9 @@ MAX_PTC_LEVELS = 10000  # also spatial frames
 MAX_FRAME_PX = 65536  # PTC frame width/height
 
 F = Field
-_NON_NEG = dict(min=0.0)
-_POSITIVE = dict(min=0.0, min_exclusive=True)
-_CELSIUS = dict(min=-273.15, max=MAX_TEMPERATURE_C)
+_NON_NEG = Bounds(min=0.0)
+_POSITIVE = Bounds(min=0.0, min_exclusive=True)
+_CELSIUS = Bounds(min=-273.15, max=MAX_TEMPERATURE_C)
 CFA_PATTERNS = ("none",) + cfa_mod.PATTERNS
 #: ``[sensor.stages]``: each effect on (true, the default) or off.
 STAGE_FIELDS = {name: F("bool", True, f"the {name.replace('_', ' ')} stage") for name in STAGES}
