@@ -10,19 +10,42 @@ points (:func:`render`, the CLI). Public API::
 
 from __future__ import annotations
 
+import os
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any, Literal, overload
+
 from lenssim._version import __version__
+
+if TYPE_CHECKING:
+    import numpy as np
+    from numpy.typing import ArrayLike
+
+    from lenssim.camera.model import Camera
+    from lenssim.frame.projection import ChannelPoints
+    from lenssim.frame.result import FrameResult
+    from lenssim.rendering.renderer import Renderer
+    from lenssim.scene.loader import Scene
 
 __all__ = ["load", "render", "project", "__version__"]
 
 
-def load(path, overrides=None):
+def load(path: str | os.PathLike[str], overrides: Sequence[str] | None = None) -> Scene:
     """Load and validate a scene file (TOML); see :func:`lenssim.scene.loader.load`."""
     from lenssim.scene.loader import load as _load
 
     return _load(path, overrides=overrides)
 
 
-def render(scene, spp=None, seed=None, variant=None, camera=None, depth=None, stages="all", renderer=None):
+def render(
+    scene: Scene,
+    spp: int | None = None,
+    seed: int | None = None,
+    variant: str | None = None,
+    camera: Camera | None = None,
+    depth: bool | None = None,
+    stages: str | Sequence[str] = "all",
+    renderer: Renderer | None = None,
+) -> FrameResult:
     """The frame ``lenssim render`` writes, in memory: see :func:`lenssim.frame.pipeline.render`
     (``stages="none"``: the radiance before the lens and sensor stages; ``renderer``: a
     :class:`lenssim.rendering.renderer.Renderer` whose loaded scene many frames reuse)."""
@@ -33,7 +56,24 @@ def render(scene, spp=None, seed=None, variant=None, camera=None, depth=None, st
     )
 
 
-def project(points_world, truth, channel=None, detail=False):
+@overload
+def project(
+    points_world: ArrayLike,
+    truth: dict[str, Any] | Camera,
+    channel: int | str | None = None,
+    detail: Literal[False] = False,
+) -> np.ndarray: ...
+@overload
+def project(
+    points_world: ArrayLike, truth: dict[str, Any] | Camera, channel: int | str | None = None, *, detail: Literal[True]
+) -> ChannelPoints: ...
+@overload
+def project(
+    points_world: ArrayLike, truth: dict[str, Any] | Camera, channel: int | str | None = None, detail: bool = False
+) -> np.ndarray | ChannelPoints: ...
+def project(
+    points_world: ArrayLike, truth: dict[str, Any] | Camera, channel: int | str | None = None, detail: bool = False
+) -> np.ndarray | ChannelPoints:
     """Pixel positions (OpenCV convention) of world points; see :func:`lenssim.frame.projection.project_truth`
     (``detail=True``: per channel the chief ray's hit and the spot's centroid)."""
     from lenssim.frame.projection import project_truth

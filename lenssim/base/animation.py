@@ -25,7 +25,7 @@ def write_animation(pngs, path, fps: float) -> Path:
         else:
             import imageio.v3 as iio
 
-            frames = np.stack([np.asarray(Image.open(p).convert("RGB")) for p in pngs])
+            video = np.stack([np.asarray(Image.open(p).convert("RGB")) for p in pngs])
             # H.264 in yuv420p needs even sizes (macro_block_size=2: an odd size is resized by 1 px)
-            iio.imwrite(tmp, frames, extension=".mp4", fps=fps, plugin="FFMPEG", macro_block_size=2)
+            iio.imwrite(tmp, video, extension=".mp4", fps=fps, plugin="FFMPEG", macro_block_size=2)
     return path

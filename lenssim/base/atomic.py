@@ -212,7 +212,7 @@ def is_stale_temp(path: Path, now: float | None = None, foreign_age_s: float = F
 def remove_stale_temps(folder: str | os.PathLike, foreign_age_s: float = FOREIGN_STALE_S) -> list[Path]:
     """Remove the stale lenssim temporary files in ``folder`` (see :func:`is_stale_temp`);
     returns them. Only names starting with ``.lenssim-tmp-``; errors are ignored."""
-    removed = []
+    removed: list[Path] = []
     now = time.time()
     try:
         entries = list(Path(folder).glob(TMP_PREFIX + "*"))

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+from typing import overload
+
 
 def one_line(text: str) -> str:
     """``text`` with line breaks and other unprintable characters escaped (a newline as ``\\n``),
@@ -140,7 +143,11 @@ def os_reason(exc: BaseException) -> str | None:
     return None
 
 
-def output_error(exc: BaseException, path) -> OutputError | None:
+@overload
+def output_error(exc: OSError, path: str | os.PathLike[str]) -> OutputError: ...
+@overload
+def output_error(exc: BaseException, path: str | os.PathLike[str]) -> OutputError | None: ...
+def output_error(exc: BaseException, path: str | os.PathLike[str]) -> OutputError | None:
     """``exc`` (raised while writing ``path``) as an :class:`OutputError` naming ``path``, or
     None when it is no OS error (a bug or bad input: left as it is)."""
     if isinstance(exc, OutputError):

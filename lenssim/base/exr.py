@@ -11,6 +11,8 @@ import json
 import os
 import threading
 import warnings
+from collections.abc import Callable
+from typing import Literal
 
 import numpy as np
 
@@ -49,7 +51,7 @@ DEFAULT_ZIP_LEVEL = 4
 # the level is a process-wide default of OpenEXR's C library, read when the binding builds a
 # header: set and write hold this lock, so two threads writing at two levels keep theirs
 _ZIP_LEVEL_LOCK = threading.Lock()
-_zip_level_setter = None
+_zip_level_setter: Callable[[int], object] | Literal[False] | None = None  # False: not exported
 
 
 def _set_zip_level(OpenEXR, level: int) -> bool:

@@ -104,7 +104,8 @@ def _read_header_lines(path: Path, max_lines: int):
     """Text lines of a header (latin-1), and the byte offset after them."""
     with open(path, "rb") as fh:
         data = fh.read(4096)
-    lines, pos = [], 0
+    lines: list[str] = []
+    pos = 0
     while len(lines) < max_lines:
         end = data.find(b"\n", pos)
         if end < 0:

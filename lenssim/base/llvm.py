@@ -24,6 +24,7 @@ import re
 import site
 import sys
 import sysconfig
+from collections.abc import Mapping
 
 MIN_LLVM_MAJOR = 17
 
@@ -52,7 +53,7 @@ FAST_PATH_HINT = (
 
 
 #: Where a chosen libLLVM came from (LLVMChoice.origin) → the words doctor prints.
-LLVM_ORIGINS = {
+LLVM_ORIGINS: dict[str | None, str] = {
     "env": "from $DRJIT_LIBLLVM_PATH",
     "system": "from a system library folder",
     "wheel": "from a Python wheel in this interpreter's site-packages",
@@ -124,7 +125,7 @@ def _wheel_candidates() -> list[str]:
     return found
 
 
-def find_llvm(env: dict[str, str] | None = None) -> LLVMChoice:
+def find_llvm(env: Mapping[str, str] | None = None) -> LLVMChoice:
     """Find a libLLVM >= :data:`MIN_LLVM_MAJOR`, newest first.
 
     ``$DRJIT_LIBLLVM_PATH`` is honoured when it names a compatible library; when it names

@@ -72,18 +72,18 @@ def preload() -> frozenset[str]:
         return _LOADED
     import mitsuba as mi
 
-    previous = mi.file_resolver()
+    previous = mi.file_resolver()  # type: ignore[operator]  # mitsuba's stub: variant functions typed object
     pinned = mi.FileResolver()
     pinned.clear()
     pinned.append(str(package_folder()))
     manager = mi.PluginManager.instance()
     loaded = set()
-    mi.set_file_resolver(pinned)
+    mi.set_file_resolver(pinned)  # type: ignore[operator]  # mitsuba's stub: variant functions typed object
     try:
         for name in sorted(plugin_names()):
             if manager.plugin_type(name) != mi.ObjectType.Unknown:
                 loaded.add(name)
     finally:
-        mi.set_file_resolver(previous)
+        mi.set_file_resolver(previous)  # type: ignore[operator]  # mitsuba's stub: variant functions typed object
     _LOADED = frozenset(loaded)
     return _LOADED

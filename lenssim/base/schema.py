@@ -78,6 +78,14 @@ class Bounds(TypedDict, total=False):
     min_exclusive: bool
 
 
+class LowerBound(TypedDict, total=False):
+    """A lower bound shared by several :class:`Field` s, each with its own ``max``:
+    ``Field(..., **bound, max=...)``."""
+
+    min: float
+    min_exclusive: bool
+
+
 @dataclasses.dataclass(frozen=True)
 class Field:
     """One key of a TOML table: its kind (:data:`KINDS`), default (:data:`REQUIRED` when it must be
@@ -326,6 +334,7 @@ def parse_override(text: str, field: Field | None, key: str):
     if lit is None:
         if kind == "any":
             return text
+        assert field is not None  # no field: kind "any", returned above
         raise TypeMismatchError("--set", key, f"cannot read {text!r} as {field.describe()}")
     return lit
 

@@ -57,6 +57,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Any
 
 import numpy as np
 
@@ -90,9 +91,10 @@ def padded_camera(camera, margin_px):
 def margin_pixels(margin, camera) -> tuple[int, int]:
     """(m_x, m_y): the pixels of ``camera`` that span ``margin`` = (x, y) on the z = 1 image plane,
     ⌈x·f_x⌉ and ⌈y·f_y⌉."""
-    return tuple(
+    m_x, m_y = (
         int(math.ceil(m * f - 1e-9)) if m > 0 else 0 for m, f in zip(margin, (camera.fx, camera.fy), strict=True)
     )
+    return m_x, m_y
 
 
 @dataclasses.dataclass
@@ -116,7 +118,7 @@ class RenderRequest:
     :func:`padded_camera`).
     """
 
-    camera: object
+    camera: Any  # a lenssim.camera.model.Camera (a layer above this one: not named here)
     spp: int
     seed: int
     stop: tuple | None = None
@@ -169,15 +171,16 @@ class FrameContext:
     (:class:`lenssim.frame.result.FrameResult` fields), None until a stage sets them.
     """
 
-    scene: object
-    renderer: object
-    camera: object
+    # scene, renderer, camera: a Scene, Renderer and Camera, of the layers above this one (not named here)
+    scene: Any
+    renderer: Any
+    camera: Any
     request: RenderRequest
     seed: int
     frame_index: int = 0
-    electrons: object = None
-    raw: object = None
-    preview: object = None
+    electrons: np.ndarray | None = None
+    raw: np.ndarray | None = None
+    preview: np.ndarray | None = None
 
 
 class Stage:

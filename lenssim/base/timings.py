@@ -24,6 +24,7 @@ depend only on the seed); its manifest line keeps them (``timings_s``).
 from __future__ import annotations
 
 import time
+from typing import Any
 
 #: The keys every frame's table has, in the order ``lenssim render --profile`` prints them.
 STAGE_KEYS = ("load", "compile", "render", "lens", "sensor", "write")
@@ -34,8 +35,9 @@ class FrameClock:
 
     def __init__(self) -> None:
         self.seconds = {k: 0.0 for k in STAGE_KEYS}
-        self._dr = None
+        self._dr: Any = None  # the drjit module while this clock owns its kernel history
         self._owns_history = False
+        dr: Any  # the drjit module, or None
         try:
             import drjit as dr
         except ImportError:  # pragma: no cover - drjit is a dependency

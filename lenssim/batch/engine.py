@@ -32,12 +32,16 @@ import os
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from lenssim.base.atomic import FOREIGN_STALE_S, remove_stale_temps
 from lenssim.base.errors import ConfigError, KeyPathError, OutputError, UnknownKeyError, UserError
 from lenssim.batch import manifest as manifest_mod
 from lenssim.batch import sweep as sweep_mod
 from lenssim.batch import worker
+
+if TYPE_CHECKING:
+    from distributed import Client, LocalCluster
 
 ENGINES = ("auto", "inline", "processes", "dask")
 MAX_TRIES = 3  # pool breaks a task may see before its frames are recorded as lost
@@ -242,6 +246,8 @@ class ProcessExecutor:
 
 class DaskExecutor:
     name = "dask"
+    client: Client | None  # set by start()
+    cluster: LocalCluster | None
 
     def __init__(self, scheduler: str | None, workers: int):
         self.scheduler = scheduler
@@ -269,17 +275,20 @@ class DaskExecutor:
             self.client = Client(self.cluster)
 
     def close(self) -> None:
-        if getattr(self, "client", None) is not None:
-            self.client.close()
+        client = getattr(self, "client", None)
+        if client is not None:
+            client.close()
             self.client = None
-        if getattr(self, "cluster", None) is not None:
-            self.cluster.close()
+        cluster = getattr(self, "cluster", None)
+        if cluster is not None:
+            cluster.close()
             self.cluster = None
 
     def run(self, tasks, on_record) -> None:
         from distributed import as_completed
 
         client = self.client
+        assert client is not None  # start() connected it
         futures = {}
         try:
             stamp = time.time_ns()

@@ -167,7 +167,9 @@ class Manifest:
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             # O_NOFOLLOW: a manifest.jsonl planted as a link would have us append outside the folder
-            self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_NOFOLLOW | os.O_NONBLOCK, 0o644)
+            self._fd: int | None = os.open(
+                self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_NOFOLLOW | os.O_NONBLOCK, 0o644
+            )
         except OSError as exc:
             self._fd = None
             raise output_error(exc, self.path) from None
@@ -201,7 +203,8 @@ class Manifest:
             fh.seek(max(0, size - 1))
             if fh.read(1) == b"\n":
                 return
-            data = fh.seek(0) or fh.read()
+            fh.seek(0)
+            data = fh.read()
             keep = data.rfind(b"\n") + 1
             fh.truncate(keep)
             fh.flush()
@@ -211,6 +214,7 @@ class Manifest:
         """Write one record as one line and fsync it; a refused write leaves the file as it was."""
         line = (json.dumps(record, sort_keys=True, ensure_ascii=False, default=str) + "\n").encode("utf-8")
         view = memoryview(line)
+        assert self._fd is not None, "the manifest is closed"
         size = os.fstat(self._fd).st_size
         try:
             while view:  # a regular-file write is complete in practice; loop for safety

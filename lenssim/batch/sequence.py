@@ -43,6 +43,7 @@ import csv
 import io as _io
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -115,6 +116,7 @@ def open_times_ms(scene, fps: float, n: int) -> list[float]:
     phase_ms = float(scene.raw["camera"]["shutter"].get("open_ms", 0.0))
     opens = [k * 1000.0 / fps + phase_ms for k in range(n)]
     limit = SHUTTER_FIELDS["open_ms"].max
+    assert limit is not None  # open_ms has a maximum
     if opens[-1] > limit:
         raise UserError(
             f"--duration: the last frame opens at {opens[-1]:g} ms, beyond {OPEN_KEY}'s maximum "
@@ -160,7 +162,7 @@ def sweep_document(scene_path, opens_ms: list[float], fixed: dict) -> dict:
     """The sweep (lenssim batch syntax, as a dict): one zip axis over ``camera.shutter.open_ms``.
     A phase given in ``fixed`` stays in ``[set]`` as the first frame's opening: the batch checks
     the base scene with ``[set]`` alone, and a trajectory of later times holds only that."""
-    doc = {"scene": str(Path(scene_path).resolve()), "name": NAME_TEMPLATE, "seeds": "per-frame"}
+    doc: dict[str, Any] = {"scene": str(Path(scene_path).resolve()), "name": NAME_TEMPLATE, "seeds": "per-frame"}
     if OPEN_KEY in fixed:
         fixed = {**fixed, OPEN_KEY: opens_ms[0]}  # the axis sets every frame's own
     if fixed:

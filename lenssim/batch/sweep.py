@@ -237,6 +237,7 @@ def _axis_points(source: str, i: int, axis: Any) -> tuple[list[str], list[dict]]
                     f"has {len(v)} values but {keys[0]} has {n}; zip lists must have the same length",
                 )
             n = len(v)
+        assert n is not None  # keys is not empty (values checked above)
         return keys, [{k: values[k][j] for k in keys} for j in range(n)]
     # random
     count, seed = axis["count"], axis["seed"]

@@ -16,6 +16,7 @@ A task (plain JSON-able data, so it pickles the same for every engine)::
 
 from __future__ import annotations
 
+import functools
 import os
 import socket
 import threading
@@ -203,5 +204,5 @@ def render_chunk(task: dict, on_record=None, overlap: bool | None = None) -> lis
             if STOP.is_set():
                 raise KeyboardInterrupt
             record, result = _render(task, frame)
-            writer.submit(lambda record=record, result=result: _write(task, record, result), emit)
+            writer.submit(functools.partial(_write, task, record, result), emit)
     return out

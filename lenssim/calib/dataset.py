@@ -55,6 +55,7 @@ import os
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -321,9 +322,8 @@ def build(
     except ConfigError as exc:
         raise exc.relocated(source, exc.key) from None
     n_views, seed, want_exr = settings.views, settings.seed, settings.exr
-    popts = poses_mod.PoseOptions(
-        views=n_views, seed=seed, **{k: (tuple(v) if isinstance(v, list) else v) for k, v in settings.poses.items()}
-    )
+    pose_keys: dict[str, Any] = {k: (tuple(v) if isinstance(v, list) else v) for k, v in settings.poses.items()}
+    popts = poses_mod.PoseOptions(views=n_views, seed=seed, **pose_keys)
     rig = rig_cameras(settings.rig, raw, source, base_dir)
     handheld = settings.motion
     if handheld is not None:
@@ -471,6 +471,7 @@ def build(
                 view["time"] = _view_time(vt)
                 view["pose_sampled"] = {"R": np.asarray(p["R"]).tolist(), "t": np.asarray(p["t"]).tolist()}
             view_list.append(view)
+        assert cam_truth is not None  # PoseOptions keeps views >= 1: the loop above read a view
         W, H = cam_truth["image_size"]
         cov = poses_mod.coverage_map(
             [np.asarray(v["image_points"])[np.asarray(v["visible"])] for v in view_list],

@@ -221,7 +221,12 @@ class Target:
         if tex is not None:
             tex_path = folder / "target.exr"
             exr.write_exr(tex_path, {"RGB": np.repeat(tex[..., None], 3, axis=2)})
-            refl = {"type": "bitmap", "file": str(tex_path), "filter_type": "nearest", "raw": True}
+            refl: dict[str, object] | float = {
+                "type": "bitmap",
+                "file": str(tex_path),
+                "filter_type": "nearest",
+                "raw": True,
+            }
         else:
             refl = self.white
         objs = [

@@ -474,7 +474,7 @@ def verify(folder, dist_model="auto", max_views=None, dlt_view=0, detect_on="png
         raise UserError(f"{folder}: no dataset.json (not a lenssim calib dataset)")
     data = read_dataset(folder / "dataset.json")
     results = [verify_camera(folder, data, cam, dist_model, max_views, detect_on, refine) for cam in data["cameras"]]
-    out = {"cameras": results, "stereo": []}
+    out: dict[str, object] = {"cameras": results, "stereo": []}
     if len(results) > 1:
         out["stereo"] = [stereo_check(data, results[0], r) for r in results[1:]]
     out["dlt"] = dlt_check(data, data["cameras"][0], dlt_view)

@@ -126,6 +126,7 @@ class Camera:
     @property
     def affine_matrix(self) -> np.ndarray:
         """The 3×4 map from camera coordinates (homogeneous) to pixels for affine models."""
+        assert self.affine_scale is not None  # set for every affine model
         mx, my = self.affine_scale
         skew_affine = self.skew * (mx / self.fx) if self.fx else 0.0
         return np.array([[mx, skew_affine, 0.0, self.cx], [0.0, my, 0.0, self.cy], [0.0, 0.0, 0.0, 1.0]])

@@ -32,8 +32,9 @@ def run(args) -> int:
     import drjit as dr
     import mitsuba as mi
 
+    # the ignore: drjit's stub leaves out __version__
     print(
-        f"lenssim {__version__}, Mitsuba {mi.MI_VERSION}, Dr.Jit {dr.__version__}, "
+        f"lenssim {__version__}, Mitsuba {mi.MI_VERSION}, Dr.Jit {dr.__version__}, "  # type: ignore[attr-defined]
         f"Python {platform.python_version()} on {platform.system()} {platform.machine()}"
     )
     for line in report.lines():

@@ -180,8 +180,8 @@ def run_table(args) -> int:
     if args.csv:
         import csv
 
-        w = csv.writer(sys.stdout, lineterminator="\n")
-        w.writerow(
+        writer = csv.writer(sys.stdout, lineterminator="\n")
+        writer.writerow(
             [
                 "focal_length_mm",
                 "f_number",
@@ -202,7 +202,7 @@ def run_table(args) -> int:
         )
         pixel_n = "" if pitch_m is None else f"{table.pixel_limited_f_number(pitch_m, wavelength_m):.6g}"
         for r in rows:
-            w.writerow(
+            writer.writerow(
                 [
                     f"{r.focal_length_m * 1e3:g}",
                     f"{r.f_number:g}",

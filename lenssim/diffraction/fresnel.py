@@ -178,7 +178,7 @@ def defocus_nodes(fresnel_n) -> int:
     return int(32 + 3.0 * math.pi * float(fresnel_n))
 
 
-def otf_memory_bytes(fresnel_n, samples: int = None) -> float:
+def otf_memory_bytes(fresnel_n, samples: int | None = None) -> float:
     """Bytes a :class:`FresnelOTF` table for Fresnel number N_F needs at once: numpy's
     Gauss–Legendre rule builds an n × n companion matrix (≈ 3 float64 n² arrays while it finds its
     eigenvalues), and the integrand is ``samples`` × n float64 (≈ 6 temporaries); n =

@@ -111,6 +111,7 @@ class FresnelStage(DiffractionStage):
 
     def psf_radius_px(self, pitch_m: float) -> int:
         """The written PSF array's radius: the geometric shadow plus PSF_ARRAY_RINGS Airy rings."""
+        assert self.applied is not None  # the PSF apply() applied: apply has run
         otfs, _, spectra = self.applied
         lam = max(s.max_wavelength_m for s in spectra)
         extent = fresnel.shadow_radius(
@@ -121,6 +122,7 @@ class FresnelStage(DiffractionStage):
     def psf(self, channel: int):
         from lenssim.diffraction.psf import psf_array
 
+        assert self.applied is not None  # the PSF apply() applied: apply has run
         otfs, pitch, _ = self.applied
         return psf_array(otfs[channel], pitch, self.psf_radius_px(min(pitch)))
 

@@ -35,6 +35,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+from typing import cast
 
 import numpy as np
 
@@ -145,9 +146,14 @@ class OTF:
         lam = np.asarray(spectrum.wavelengths_m, np.float64)
         w = spectrum.normalised_weights
         self.support = float(optics.cutoff_frequency(lam.min(), f_number))
+        self._radial: tuple[np.ndarray, np.ndarray] | None  # (ρ, MTF(ρ)) of a circle, else None
         if aperture.is_circle:
             rho = np.linspace(0.0, self.support, RADIAL_SAMPLES)
-            self._radial = rho, sum(wi * optics.circular_mtf(rho, li, f_number) for wi, li in zip(w, lam, strict=True))
+            # one term per wavelength (at least one): an array, not sum()'s 0 of an empty sum
+            mtf = cast(
+                np.ndarray, sum(wi * optics.circular_mtf(rho, li, f_number) for wi, li in zip(w, lam, strict=True))
+            )
+            self._radial = rho, mtf
             self._table = None
         else:
             from scipy import ndimage
@@ -203,6 +209,7 @@ class OTF:
             out *= pos
             out += np.take(vals, i)
             return out
+        assert self._table is not None  # a polygon's table (a circle returned above)
         c = self._cells
         wy, y0 = _linear_weights(nu_y / self.support * c + c, 2 * c)
         wx, x0 = _linear_weights(nu_x / self.support * c + c, 2 * c)

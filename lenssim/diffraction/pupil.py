@@ -170,7 +170,9 @@ def object_for_sensor_point(lens, wavelength_nm: float, sensor_xy_mm, iterations
 
 
 # ----------------------------------------------------------------------------- optical paths
-def _optical_paths(lens, wavelength_nm, origins, directions, source, plane_direction, centre, radius):
+def _optical_paths(
+    lens, wavelength_nm, origins, directions, source, plane_direction, centre, radius
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(OPL (M,) to the reference sphere, sphere points (M, 3), alive (M,)) of object-space rays
     (origins on the plane in front of the lens, unit directions) from ``source`` (a point) or a
     plane wave along ``plane_direction`` (phase zero on the plane through the entrance pupil's

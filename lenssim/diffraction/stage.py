@@ -152,7 +152,8 @@ class DiffractionStage(Stage):
 
     def __init__(self, cfg: DiffractionConfig, geometry: ApertureGeometry, spectra: list, source=None):
         self.cfg, self.geometry, self.spectra, self.source = cfg, geometry, spectra, source
-        self.applied = None  # filled by apply: (OTFs, pitch (p_x, p_y) m, spectra)
+        # filled by apply: (OTFs, pitch (p_x, p_y) m, spectra)
+        self.applied: tuple[list, tuple[float, float], list[ChannelSpectrum]] | None = None
         self.applied_to = None
         self.margin = None  # filled by plan: the MarginPlan (lenssim.diffraction.margin)
         self.rendered_px = None  # filled by apply: (W, H) of the rendered area (frame + margin)
@@ -245,6 +246,7 @@ class DiffractionStage(Stage):
         so every channel's array has one size."""
         from lenssim.diffraction.psf import psf_array
 
+        assert self.applied is not None  # the PSF apply() applied: apply has run
         otfs, pitch, spectra = self.applied
         r = psf_radius_px(self.geometry, max(s.max_wavelength_m for s in spectra), min(pitch))
         return psf_array(otfs[channel], pitch, r)

@@ -123,7 +123,7 @@ def plan(scene, frames: int, end_distance_m: float | None = None, subject: str =
 def sweep_document(scene_path, dplan: DollyPlan, fixed: dict) -> dict:
     """The sweep (lenssim batch syntax, as a dict) of the dolly's frames: one zip axis."""
     params = dplan.params()
-    doc = {"scene": str(Path(scene_path).resolve()), "name": "dolly_{index:04d}", "seeds": "fixed"}
+    doc: dict[str, object] = {"scene": str(Path(scene_path).resolve()), "name": "dolly_{index:04d}", "seeds": "fixed"}
     if fixed:
         doc["set"] = dict(fixed)
     doc["axes"] = [{"kind": "zip", "values": {k: [p[k] for p in params] for k in params[0]}}]
@@ -257,8 +257,8 @@ def render(
     res = engine.run_batch(sweep, out_dir, workers=workers, resume=has_batch, progress=progress, stream=stream)
     records = manifest.read(out_dir / manifest.MANIFEST)
     if res.failed:
-        bad = [r for r in records.values() if r.get("status") != "ok"]
-        raise UserError(f"dolly: {res.failed} frame(s) failed: {bad[0].get('error') if bad else ''}")
+        bad_records = [r for r in records.values() if r.get("status") != "ok"]
+        raise UserError(f"dolly: {res.failed} frame(s) failed: {bad_records[0].get('error') if bad_records else ''}")
     rows = []
     pngs = []
     for i, rec in sorted(records.items()):

@@ -69,6 +69,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import cast
 
 import numpy as np
 
@@ -144,7 +145,8 @@ class Diffraction:
         lam = self.lambda_n_px(normal)
         w = np.ones(len(lam)) if self.weights is None else np.asarray(self.weights, np.float64)
         half = int(math.ceil(half_width_px / 8.0)) * 8  # few distinct widths: cached
-        out = sum(wi * airy_lsf(round(float(li), 6), half) for wi, li in zip(w, lam, strict=True))
+        # one term per channel (at least one): an array, not sum()'s 0 of an empty sum
+        out = cast(np.ndarray, sum(wi * airy_lsf(round(float(li), 6), half) for wi, li in zip(w, lam, strict=True)))
         return out / out.sum()
 
 

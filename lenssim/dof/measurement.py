@@ -10,8 +10,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from lenssim.dof.thick import LensOptics
 
 #: The columns of ``dof.csv``, in order.
 CSV_COLUMNS = [
@@ -93,7 +97,7 @@ class TargetMeasurement:
     near_m: float
     far_m: float
     thin_lens_px: float = math.nan
-    lens_optics: object = None  # lenssim.dof.thick.LensOptics of a lens-system frame
+    lens_optics: LensOptics | None = None  # of a lens-system frame
     # With a diffraction stage (else NaN): the green channel's wavelength (m), the working f-number
     # z′/D, its Airy diameter 2.44·λN (m; in px across the edges, averaged as predicted_px) and the
     # disk ⊗ Airy fit's geometric diameter (px). measured_px stays the plain disk fit: the total

@@ -100,7 +100,7 @@ def contact_sheet(
     for im, p in zip(tiles, params, strict=True):
         j = col_vals.index(p.get(col_key) if col_key else None)
         i = row_vals.index(tuple(repr(p.get(k)) for k in row_keys))
-        sheet.paste(im.resize((tw, th), Image.LANCZOS), (left + j * (tw + gap), top + i * (th + gap)))
+        sheet.paste(im.resize((tw, th), Image.Resampling.LANCZOS), (left + j * (tw + gap), top + i * (th + gap)))
     out_path = Path(out_path)
     with atomic_path(out_path) as tmp:
         sheet.save(tmp, format="PNG")

@@ -69,7 +69,7 @@ class FrameSpec:
 
 def sweep_document(scene_path: Path, axes: dict, fixed: dict) -> dict:
     """The sweep (lenssim batch syntax, as a dict) for ``axes`` (key → list of values, first slowest)."""
-    doc = {"scene": str(Path(scene_path).resolve()), "name": "dof_{index:03d}", "seeds": "fixed"}
+    doc: dict[str, object] = {"scene": str(Path(scene_path).resolve()), "name": "dof_{index:03d}", "seeds": "fixed"}
     if fixed:
         doc["set"] = dict(fixed)
     if axes:
@@ -147,8 +147,9 @@ def validate_sweep(doc: dict) -> None:
         sw.set_from_cli = tuple(sw.fixed)  # dof --set
         the_plan = engine.plan(sw)
     except ConfigError as exc:
-        if (exc.key or "").startswith("axes: "):  # a swept key that does not exist
-            raise UserError(f"--grid {exc.key[len('axes: ') :]}: {exc.message}") from None
+        key = exc.key or ""
+        if key.startswith("axes: "):  # a swept key that does not exist
+            raise UserError(f"--grid {key[len('axes: ') :]}: {exc.message}") from None
         raise UserError(str(exc)) from None
     for f in the_plan.frames:
         if f.error:

@@ -95,7 +95,7 @@ def write_colmap(folder, data: dict) -> None:
         "#   IMAGE_ID, QW, QX, QY, QZ, TX, TY, TZ, CAMERA_ID, NAME",
         "#   POINTS2D[] as (X, Y, POINT3D_ID)",
     ]
-    tracks = {i: [] for i in range(len(obj))}
+    tracks: dict[int, list[tuple[int, int]]] = {i: [] for i in range(len(obj))}  # point → (image id, index)
     image_id = 0
     for c in cams:
         cam_id = c["index"] + 1

@@ -14,7 +14,9 @@ from __future__ import annotations
 import dataclasses
 import os
 import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -27,16 +29,26 @@ from lenssim.base.raw import check_dn, write_raw_tiff
 from lenssim.base.srgb import preview_8bit
 from lenssim.frame.result import FrameResult
 
+if TYPE_CHECKING:
+    from concurrent.futures import Future, ThreadPoolExecutor
+
+    from lenssim.base.stage import RenderRequest
+    from lenssim.base.timings import FrameClock
+    from lenssim.camera.model import Camera
+    from lenssim.rendering.renderer import Renderer
+    from lenssim.scene.loader import Scene
+    from lenssim.scene.settings import RenderSettings
+
 
 def with_settings(
-    scene,
+    scene: Scene,
     *,
     spp: int | None = None,
     seed: int | None = None,
     variant: str | None = None,
-    camera=None,
+    camera: Camera | None = None,
     depth: bool | None = None,
-):
+) -> Scene:
     """``scene`` with the render settings and camera given (None: the scene's own), each checked as
     its scene key is (``render.spp``, ``render.seed``, ``render.variant``, ``render.depth_map``): the
     scene ``lenssim render --spp … --seed … --variant … --depth`` renders. ``scene`` is not changed."""
@@ -61,16 +73,16 @@ def flag_source(key: str) -> str:
 
 
 def render(
-    scene,
+    scene: Scene,
     *,
     spp: int | None = None,
     seed: int | None = None,
     variant: str | None = None,
-    camera=None,
+    camera: Camera | None = None,
     depth: bool | None = None,
-    stages="all",
-    renderer=None,
-):
+    stages: str | Sequence[str] = "all",
+    renderer: Renderer | None = None,
+) -> FrameResult:
     """The frame ``lenssim render`` writes for ``scene``, in memory (a :class:`~lenssim.frame.result.FrameResult`):
     the same image bit for bit (same seed, spp and variant), the same truth apart from the file
     names and the timings, and the depth, electrons, raw and preview planes where the scene asks
@@ -83,7 +95,9 @@ def render(
     return render_frame(scene, renderer, stages=stages)
 
 
-def render_frame(scene, renderer=None, *, batch: dict | None = None, stages="all"):
+def render_frame(
+    scene: Scene, renderer: Renderer | None = None, *, batch: dict | None = None, stages: str | Sequence[str] = "all"
+) -> FrameResult:
     """Render one frame of ``scene`` through its stages (:mod:`lenssim.base.stage`).
 
     1. the stages the scene asks for (:func:`lenssim.frame.stage_registry.stages_for`: the lens's, then the
@@ -114,7 +128,9 @@ def render_frame(scene, renderer=None, *, batch: dict | None = None, stages="all
         clock.stop()
 
 
-def _render_frame(scene, renderer, batch, clock, which):
+def _render_frame(
+    scene: Scene, renderer: Renderer | None, batch: dict | None, clock: FrameClock, which: str | Sequence[str]
+) -> FrameResult:
     from lenssim.base.stage import FrameContext, RenderRequest
     from lenssim.frame.stage_registry import stages_for
     from lenssim.frame.truth import build_truth, depth_entry
@@ -192,7 +208,7 @@ def _render_frame(scene, renderer, batch, clock, which):
     )
 
 
-def render_request(renderer, scene, request):
+def render_request(renderer: Renderer, scene: Scene, request: RenderRequest) -> tuple[Any, int]:
     """Render what the stages asked for: one render, or one per channel pass (each keeps its
     channel); returns (image, samples taken per rendered pixel, as the sampler reported): the image
     (H, W, C) float32 numpy, or the Dr.Jit tensor with ``request.device`` (one render).
@@ -204,7 +220,7 @@ def render_request(renderer, scene, request):
     return _render_request(renderer, scene, request)
 
 
-def _render_sub_frames(renderer, scene, request):
+def _render_sub_frames(renderer: Renderer, scene: Scene, request: RenderRequest) -> tuple[np.ndarray, int]:
     from lenssim.motion import objects as moving_objects
 
     parts = moving_objects.sub_frames(scene, request.camera)
@@ -221,13 +237,14 @@ def _render_sub_frames(renderer, scene, request):
         taken += taken_k
         acc = image if acc is None else acc + image
     renderer.reload(scene)  # the loaded geometry the renderer's key describes
+    assert acc is not None  # parts is not empty (its length divides the spp above)
     # global: each sub-frame is its slice's image (the mean); rolling: each already carries
     # slice / exposure inside its lines' windows (the sum)
     rolling = request.camera.shutter.kind == "rolling"
     return (acc if rolling else acc / len(parts)).astype(np.float32), taken
 
 
-def _render_request(renderer, scene, request):
+def _render_request(renderer: Renderer, scene: Scene, request: RenderRequest) -> tuple[Any, int]:
     lens_rays = request.lens_rays
     frame = request.frame  # the lens model's radius is normalised by the frame, not its margin
     frame_size = (frame.width, frame.height)
@@ -259,12 +276,14 @@ def _render_request(renderer, scene, request):
     return np.stack(planes, axis=-1).astype(np.float32), renderer.last_sample_count
 
 
-def _host(image):
+def _host(image: Any) -> np.ndarray:
     """A Dr.Jit tensor copied to a float32 numpy array; numpy arrays as they are."""
     return image if isinstance(image, np.ndarray) else np.array(image, dtype=np.float32)
 
 
-def write_outputs(frame, out_dir: Path, basename: str, settings=None) -> list[Path]:
+def write_outputs(
+    frame: FrameResult, out_dir: str | os.PathLike[str], basename: str, settings: RenderSettings | None = None
+) -> list[Path]:
     """Write a :class:`~lenssim.frame.result.FrameResult`'s files: ``<basename>.exr`` and/or ``.png``
     as ``settings`` (the scene's :class:`~lenssim.scene.settings.RenderSettings`: ``outputs``,
     ``exr_compression``; default EXR and PNG, ZIP) asks, the sensor's raw files
@@ -290,12 +309,12 @@ def write_outputs(frame, out_dir: Path, basename: str, settings=None) -> list[Pa
         return _write_frame_files(frame, Path(out_dir), basename, settings)
 
 
-def _write_frame_files(frame, out_dir: Path, basename: str, settings) -> list[Path]:
+def _write_frame_files(frame: FrameResult, out_dir: Path, basename: str, settings: RenderSettings | None) -> list[Path]:
     formats = ("exr", "png") if settings is None else settings.outputs
     codec = "zip" if settings is None else settings.exr_compression
     zip_level = DEFAULT_ZIP_LEVEL if settings is None else settings.exr_zip_level
     image = frame.image
-    written = []
+    written: list[Path] = []
     extra = frame.extra_exr or {}
     if extra:  # the truth names each extra file (relative to the frame's folder) where its stage asks
         frame = dataclasses.replace(frame, truth=_with_names(frame.truth, extra, basename))
@@ -304,13 +323,16 @@ def _write_frame_files(frame, out_dir: Path, basename: str, settings) -> list[Pa
     # the files are still written one after another in this order, so which file a full disk
     # stops at, and the set's renames, stay as they were
     preview = frame.preview
-    png_bytes = raw_png_bytes = None
+    png_bytes: Future[bytes] | _Now | None = None
+    raw_png_bytes: Future[bytes] | _Now | None = None
     if "png" in formats:
         png_bytes = _encode_later(lambda: png_encode(preview if preview is not None else preview_8bit(image)))
     raw = frame.raw
     raw_files = raw is not None and raw.dtype.kind in "ui"  # float DN (quantisation off) has no raw file
-    if raw_files and raw.dtype.itemsize <= 2:
-        raw_png_bytes = _encode_later(lambda: png_encode(check_dn(raw, 16).astype(np.uint16)))
+    if raw_files:
+        assert raw is not None  # raw_files: integer DN
+        if raw.dtype.itemsize <= 2:
+            raw_png_bytes = _encode_later(lambda: png_encode(check_dn(raw, 16).astype(np.uint16)))
     if "exr" in formats:
         exr_path = out_dir / f"{basename}.exr"
         channels = {"RGB": image} if image.shape[2] == 3 else {"Y": image[..., 0]}
@@ -329,6 +351,7 @@ def _write_frame_files(frame, out_dir: Path, basename: str, settings) -> list[Pa
         write_exr(path, planes, None, codec, zip_level=zip_level)
         written.append(path)
     if raw_files:
+        assert raw is not None  # raw_files: integer DN
         if raw_png_bytes is not None:
             write_bytes(out_dir / f"{basename}_raw.png", raw_png_bytes.result())
             written.append(out_dir / f"{basename}_raw.png")
@@ -353,20 +376,20 @@ def _write_frame_files(frame, out_dir: Path, basename: str, settings) -> list[Pa
     return written
 
 
-_ENCODE_POOL = None
+_ENCODE_POOL: ThreadPoolExecutor | None = None
 
 
 class _Now:
     """An encode done on the calling thread, with the interface of a future."""
 
-    def __init__(self, fn):
+    def __init__(self, fn: Callable[[], bytes]) -> None:
         self._fn = fn
 
-    def result(self):
+    def result(self) -> bytes:
         return self._fn()
 
 
-def _encode_later(fn):
+def _encode_later(fn: Callable[[], bytes]) -> Future[bytes] | _Now:
     """``fn`` (bytes of an image file) on the encode thread, or on the caller's at its ``result()``
     with ``LENSSIM_WRITE_THREAD=0``; its error is raised by ``result()``."""
     if os.environ.get("LENSSIM_WRITE_THREAD") == "0":
@@ -385,14 +408,17 @@ def _with_names(truth: dict, extra: dict, basename: str) -> dict:
 
     for suffix, (_, key_path) in extra.items():
         if key_path:
-            part = f"{basename}_{suffix}.exr"
+            part: str | dict[str, Any] = f"{basename}_{suffix}.exr"
             for key in reversed(key_path):
                 part = {key: part}
+            assert isinstance(part, dict)  # key_path is not empty
             truth = merged(truth, part)
     return truth
 
 
-def render_to_files(scene, out_dir: Path, renderer=None, basename: str | None = None) -> dict:
+def render_to_files(
+    scene: Scene, out_dir: str | os.PathLike[str], renderer: Renderer | None = None, basename: str | None = None
+) -> dict[str, Any]:
     """Render ``scene`` (all stages) and write its files; returns files, truth and the frame."""
     result = render_frame(scene, renderer=renderer)
     files = write_outputs(result, Path(out_dir), basename or scene.name, scene.render)

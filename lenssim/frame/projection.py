@@ -3,14 +3,37 @@ its truth records (``lenssim.project``)."""
 
 from __future__ import annotations
 
+from typing import Any, Literal, overload
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from lenssim.camera.model import Camera, camera_from_truth
 from lenssim.lens.config import lens_from_truth
 from lenssim.lens.warp import project_points
 
+#: ``detail=True``'s image points: ``{"R" | "G" | "B": {"wavelength_nm", "chief_px", "centroid_px"}}``
+ChannelPoints = dict[str, dict[str, Any]]
 
-def project_truth(points_world, truth, channel=None, detail: bool = False) -> np.ndarray | dict:
+
+@overload
+def project_truth(
+    points_world: ArrayLike,
+    truth: dict[str, Any] | Camera,
+    channel: int | str | None = None,
+    detail: Literal[False] = False,
+) -> np.ndarray: ...
+@overload
+def project_truth(
+    points_world: ArrayLike, truth: dict[str, Any] | Camera, channel: int | str | None = None, *, detail: Literal[True]
+) -> ChannelPoints: ...
+@overload
+def project_truth(
+    points_world: ArrayLike, truth: dict[str, Any] | Camera, channel: int | str | None = None, detail: bool = False
+) -> np.ndarray | ChannelPoints: ...
+def project_truth(
+    points_world: ArrayLike, truth: dict[str, Any] | Camera, channel: int | str | None = None, detail: bool = False
+) -> np.ndarray | ChannelPoints:
     """Pixel positions (N, 2), OpenCV convention, of world points (N, 3) in metres (see
     :func:`project_instant`). A truth of a moving camera with a rolling shutter (its
     ``exposure`` entry) gives each point's image in the line that saw it:
@@ -20,14 +43,14 @@ def project_truth(points_world, truth, channel=None, detail: bool = False) -> np
     return project_instant(points_world, truth, channel, detail)
 
 
-def _rolling_exposure(truth: dict):
+def _rolling_exposure(truth: dict[str, Any]) -> dict[str, Any] | None:
     exposure = truth.get("exposure")
     if isinstance(exposure, dict) and exposure.get("moving") and exposure.get("shutter", {}).get("type") == "rolling":
         return exposure
     return None
 
 
-def _line_coordinate(uv, direction: str, width: int, height: int):
+def _line_coordinate(uv: np.ndarray, direction: str, width: int, height: int) -> np.ndarray:
     """The continuous readout line (0 = read first) of pixel coordinates (N, 2)."""
     u, v = uv[:, 0], uv[:, 1]
     return {"top_to_bottom": v, "bottom_to_top": height - 1 - v, "left_to_right": u, "right_to_left": width - 1 - u}[
@@ -35,7 +58,7 @@ def _line_coordinate(uv, direction: str, width: int, height: int):
     ]
 
 
-def _poses_at_lines(exposure: dict, lines):
+def _poses_at_lines(exposure: dict[str, Any], lines: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """(R (N, 3, 3), t (N, 3)) world → camera at continuous readout lines (the truth's per-line
     poses, interpolated: slerp in rotation, linear in the camera centre)."""
     from scipy.spatial.transform import Rotation, Slerp
@@ -53,9 +76,42 @@ def _poses_at_lines(exposure: dict, lines):
     return Ri, -np.einsum("nij,nj->ni", Ri, c)
 
 
+@overload
 def project_rolling(
-    points_world, truth: dict, channel=None, detail: bool = False, iterations: int = 50, tolerance_px: float = 1e-9
-):
+    points_world: ArrayLike,
+    truth: dict[str, Any],
+    channel: int | str | None = None,
+    detail: Literal[False] = False,
+    iterations: int = 50,
+    tolerance_px: float = 1e-9,
+) -> np.ndarray: ...
+@overload
+def project_rolling(
+    points_world: ArrayLike,
+    truth: dict[str, Any],
+    channel: int | str | None = None,
+    *,
+    detail: Literal[True],
+    iterations: int = 50,
+    tolerance_px: float = 1e-9,
+) -> ChannelPoints: ...
+@overload
+def project_rolling(
+    points_world: ArrayLike,
+    truth: dict[str, Any],
+    channel: int | str | None = None,
+    detail: bool = False,
+    iterations: int = 50,
+    tolerance_px: float = 1e-9,
+) -> np.ndarray | ChannelPoints: ...
+def project_rolling(
+    points_world: ArrayLike,
+    truth: dict[str, Any],
+    channel: int | str | None = None,
+    detail: bool = False,
+    iterations: int = 50,
+    tolerance_px: float = 1e-9,
+) -> np.ndarray | ChannelPoints:
     """The rolling-shutter image of world points: v = proj(X, pose(t(v))), solved by fixed-point
     iteration from the reference pose: each point is projected with the pose of the readout line
     it lands on, until the pixel moves by less than ``tolerance_px``. Lines are continuous here
@@ -64,6 +120,7 @@ def project_rolling(
     less than half a line delay of motion. Converges when the image moves by less than one line
     per line delay (any motion slower than the readout sweeps the sensor)."""
     exposure = _rolling_exposure(truth)
+    assert exposure is not None, "a truth of a moving camera with a rolling shutter"
     shutter = exposure["shutter"]
     cam = truth["camera"]
     width, height = int(cam["image_size"][0]), int(cam["image_size"][1])
@@ -85,7 +142,24 @@ def project_rolling(
     return project_instant(np.einsum("nij,nj->ni", R, points) + t, still, channel, detail=True)
 
 
-def project_instant(points_world, truth, channel=None, detail: bool = False) -> np.ndarray | dict:
+@overload
+def project_instant(
+    points_world: ArrayLike,
+    truth: dict[str, Any] | Camera,
+    channel: int | str | None = None,
+    detail: Literal[False] = False,
+) -> np.ndarray: ...
+@overload
+def project_instant(
+    points_world: ArrayLike, truth: dict[str, Any] | Camera, channel: int | str | None = None, *, detail: Literal[True]
+) -> ChannelPoints: ...
+@overload
+def project_instant(
+    points_world: ArrayLike, truth: dict[str, Any] | Camera, channel: int | str | None = None, detail: bool = False
+) -> np.ndarray | ChannelPoints: ...
+def project_instant(
+    points_world: ArrayLike, truth: dict[str, Any] | Camera, channel: int | str | None = None, detail: bool = False
+) -> np.ndarray | ChannelPoints:
     """Pixel positions (N, 2), OpenCV convention, of world points (N, 3) in metres.
 
     ``truth`` is a render's ground-truth dict (the ``.json``), its ``camera`` block, or a
@@ -107,6 +181,7 @@ def project_instant(points_world, truth, channel=None, detail: bool = False) -> 
     """
     system, camera = _lens_system(truth)
     if system is not None:
+        assert camera is not None  # _lens_system gives both or neither
         from lenssim.lenssystem.image_points import CHANNELS, image_points
 
         names = CHANNELS if detail else ("RGB"[_channel_index(channel)],)
@@ -131,7 +206,7 @@ def project_instant(points_world, truth, channel=None, detail: bool = False) -> 
     return camera.project(points_world)
 
 
-def _lens_system(truth):
+def _lens_system(truth: dict[str, Any] | Camera) -> tuple[Any, Camera] | tuple[None, None]:
     """(the lens system set-up, the Camera) of a truth / Camera with a lens system; (None, None)
     otherwise (a truth's set-up rebuilt from its ``lens.system``: prescription and state)."""
     if isinstance(truth, Camera):
@@ -150,7 +225,7 @@ def _lens_system(truth):
     return setup_from_truth(system), camera
 
 
-def _channel_index(channel) -> int:
+def _channel_index(channel: int | str | None) -> int:
     """0/1/2 or "R"/"G"/"B" → channel index; None → green (1), the reference channel."""
     if channel is None:
         return 1

@@ -62,7 +62,7 @@ def registered(cls, *, before: str | None = None):
         unregister(cls.name)
 
 
-def stages_for(scene, which="all") -> list:
+def stages_for(scene, which="all") -> list[Stage]:
     """The stages ``scene`` asks for, in registry order (each class's :meth:`Stage.from_scene`):
     ``which`` = ``"all"`` of them, ``"none"``, or those of a list of registered names (a name not
     registered is a ValueError naming the registered ones)."""
@@ -77,7 +77,7 @@ def stages_for(scene, which="all") -> list:
         unknown = [n for n in which if n not in names]
         if unknown:
             raise ValueError(f"stages: no stage named {', '.join(map(repr, unknown))} (registered: {', '.join(names)})")
-    out = []
+    out: list[Stage] = []
     for cls in list(_registry()):
         if which != "all" and cls.name not in which:
             continue

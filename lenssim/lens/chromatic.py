@@ -109,7 +109,7 @@ def undistort_radius_tca(r_c, v, c, b, *, tol=1e-15, max_iter=50):
     return r
 
 
-def tca_pixels(pixels_green, K, size, tca: TCA, channel: int):
+def tca_pixels(pixels_green, K, size, tca: TCA | None, channel: int):
     """Green-channel pixel positions (..., 2) -> the channel's pixel positions (..., 2), float64."""
     if tca is None or tca.is_identity_channel(channel):
         return np.asarray(pixels_green, dtype=np.float64)
@@ -122,7 +122,7 @@ def tca_pixels(pixels_green, K, size, tca: TCA, channel: int):
     return c0 + d * R * (v + r * (c + r * b))
 
 
-def tca_pixels_inverse(pixels_channel, K, size, tca: TCA, channel: int):
+def tca_pixels_inverse(pixels_channel, K, size, tca: TCA | None, channel: int):
     """Inverse of :func:`tca_pixels` (float64, checked; :func:`green_pixels_from_channel` is the
     fixed-iteration kernel form)."""
     if tca is None or tca.is_identity_channel(channel):
@@ -139,7 +139,7 @@ def tca_pixels_inverse(pixels_channel, K, size, tca: TCA, channel: int):
     return c0 + d * R * g
 
 
-def green_pixels_from_channel(u, v, K, size, tca: TCA, channel: int, xp=NP, n_newton=4):
+def green_pixels_from_channel(u, v, K, size, tca: TCA | None, channel: int, xp=NP, n_newton=4):
     """Kernel form of :func:`tca_pixels_inverse` (fixed ``n_newton`` radial Newton steps; numpy or
     Dr.Jit arrays): the channel's pixel coordinates (u, v) -> the green channel's (u, v).
     Identity (the inputs returned) without TCA for this channel."""

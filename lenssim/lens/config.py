@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Any
 
 import numpy as np
 
@@ -238,7 +239,7 @@ class LensConfig:
     def to_truth(self) -> dict:
         """JSON-serialisable record for the ``.json`` truth (OpenCV conventions and order)."""
         d = self.distortion
-        out = {
+        out: dict[str, Any] = {
             "mode": self.mode,
             "supersample": self.supersample,
             "distortion": {
@@ -308,6 +309,7 @@ def _whole_list(source, key, value, field: Field):
     except ConfigError as err:
         if err.key == key:
             raise
+        assert err.key is not None  # check_value names ``key`` or an item of it, never no key
         raise err.relocated(source, key, f"item {err.key[len(key) :]} {err.message}") from None
 
 

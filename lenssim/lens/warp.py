@@ -102,7 +102,7 @@ def overscan(K, size, lens: LensConfig, supersample: int | None = None, *, sourc
     lens.validate_for_camera(K, size, source)
     px = _border_pixels(size)
     fx, s, fy = ss * K[0, 0], ss * K[0, 1], ss * K[1, 1]
-    us, vs = [], []
+    us_l, vs_l = [], []  # per channel; joined below
     for ch in range(3):
         try:
             xy = source_normalized(px, K, size, lens, ch)
@@ -117,9 +117,9 @@ def overscan(K, size, lens: LensConfig, supersample: int | None = None, *, sourc
                     'use lens.mode = "rays"'
                 ),
             )
-        us.append(fx * xy[:, 0] + s * xy[:, 1])
-        vs.append(fy * xy[:, 1])
-    us, vs = np.concatenate(us), np.concatenate(vs)
+        us_l.append(fx * xy[:, 0] + s * xy[:, 1])
+        vs_l.append(fy * xy[:, 1])
+    us, vs = np.concatenate(us_l), np.concatenate(vs_l)
     # the prefilter's support: ss − 1 ideal px, plus bilinear's 1 px, plus the margin
     m = MARGIN_PX + 0.5 * (ss - 1)
     cx, cy = m - us.min(), m - vs.min()

@@ -102,7 +102,7 @@ def field_sources(lens: LensSystemCamera, angles_deg):
     return None, np.column_stack([np.zeros(len(theta)), np.sin(theta), np.cos(theta)])
 
 
-def object_rays(lens: LensSystemCamera, angle_deg, a_mm, b_mm):
+def object_rays(lens: LensSystemCamera, angle_deg, a_mm, b_mm) -> tuple[np.ndarray, np.ndarray]:
     """(origins, directions), (N, 3): the object-space rays of field ``angle_deg`` (one angle, or
     one per ray) through the points (a, b) of the entrance-pupil plane z = z_EP (for an object at
     infinity starting on the plane :func:`lenssim.lenssystem.chief.start_z_mm`)."""
@@ -247,7 +247,9 @@ class Beam:
         return float(x), float(y)
 
 
-def _trace_to_sensor(lens, wavelength_nm, origins, directions, want_paths=False):
+def _trace_to_sensor(
+    lens, wavelength_nm, origins, directions, want_paths=False
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     path: list | None = [] if want_paths else None
     points, out_dirs, alive = trace_numpy(
         lens.prescription,
@@ -263,6 +265,7 @@ def _trace_to_sensor(lens, wavelength_nm, origins, directions, want_paths=False)
     hits = _propagate(points, out_dirs, lens.sensor_z_mm)
     paths = None
     if want_paths:
+        assert path is not None  # the list trace_numpy filled
         paths = np.stack([origins] + [np.column_stack(p) for p in path] + [hits], axis=1)
     return hits, alive, paths
 

@@ -81,6 +81,7 @@ def glass(name: str, catalog: str | tuple[str, ...] | None = None, model_hint: s
     ``model_hint``: how the caller's format writes a model glass) or, with ``catalog`` None, a
     name that several catalogs have (the message asks for the catalog)."""
     table = _table()
+    order: tuple[str, ...] | None
     if isinstance(catalog, tuple):
         order = tuple(_catalog_name(c) for c in catalog)
     else:

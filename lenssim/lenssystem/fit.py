@@ -106,7 +106,7 @@ def jacobian(xn, yn, K, coeffs) -> np.ndarray:
     den = 1 + k4 * r2 + k5 * r4 + k6 * r6
     zero = np.zeros_like(x)
     # d(x″, y″)/dc, columns in NAMES order (τ: filled below)
-    dx = [
+    dx_cols = [
         x * r2 / den,
         x * r4 / den,
         2 * x * y,
@@ -120,7 +120,7 @@ def jacobian(xn, yn, K, coeffs) -> np.ndarray:
         zero,
         zero,
     ]
-    dy = [
+    dy_cols = [
         y * r2 / den,
         y * r4 / den,
         r2 + 2 * y * y,
@@ -134,7 +134,7 @@ def jacobian(xn, yn, K, coeffs) -> np.ndarray:
         r2,
         r4,
     ]
-    dx, dy = np.column_stack(dx[: min(n, 12)]), np.column_stack(dy[: min(n, 12)])
+    dx, dy = np.column_stack(dx_cols[: min(n, 12)]), np.column_stack(dy_cols[: min(n, 12)])
     if tx != 0 or ty != 0:  # through the tilt: (x‴, y‴) = (T₀·d, T₁·d) / (T₂·d), d = (x″, y″, 1)
         radial = num / den
         xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x) + s1 * r2 + s2 * r4

@@ -59,7 +59,7 @@ def lens_info(
     traced = wavelengths if len(wavelengths) == 3 else wavelengths * 3
     lens = analysis.setup(prescription, f_number=f_number, focus_m=focus_m, wavelengths_nm=traced)
     given = field_deg is not None
-    angle = float(field_deg) if given else analysis.full_field_deg(lens)
+    angle = float(field_deg) if field_deg is not None else analysis.full_field_deg(lens)
     height = analysis.paraxial_image_scale_mm(lens) * math.tan(math.radians(angle))
     out = system_truth(lens, channel_names(wavelengths), wavelengths, half_diagonal_mm=height)
     out["field"] = {

@@ -34,10 +34,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from lenssim.base.errors import ConfigError, UserError
 from lenssim.lenssystem.paraxial_ray import ParaxialRay, checked_indices
@@ -45,14 +45,14 @@ from lenssim.lenssystem.prescription import Prescription
 
 
 # ----------------------------------------------------------------------------- the y–nu trace
-def surface_powers(prescription: Prescription, indices: Sequence[float]) -> np.ndarray:
+def surface_powers(prescription: Prescription, indices: ArrayLike) -> np.ndarray:
     """The refracting power φ_i = (n_{i+1} − n_i)·c_i of each surface (1/mm, (N,))."""
     n = checked_indices(prescription, indices)
     c = np.array([s.curvature_per_mm for s in prescription.surfaces])
     return (n[1:] - n[:-1]) * c
 
 
-def trace(prescription: Prescription, indices: Sequence[float], y0_mm: float, nu0: float) -> ParaxialRay:
+def trace(prescription: Prescription, indices: ArrayLike, y0_mm: float, nu0: float) -> ParaxialRay:
     """The y–nu trace of the ray of height ``y0_mm`` at the first vertex plane (z = 0) and reduced
     slope ``nu0`` = n_0·u_0 in object space, through every surface (see the module docstring)."""
     n = checked_indices(prescription, indices)
@@ -68,7 +68,7 @@ def trace(prescription: Prescription, indices: Sequence[float], y0_mm: float, nu
     return ParaxialRay(y, nu, n, np.array(prescription.vertex_z_mm()))
 
 
-def system_matrix(prescription: Prescription, indices: Sequence[float]) -> np.ndarray:
+def system_matrix(prescription: Prescription, indices: ArrayLike) -> np.ndarray:
     """The 2×2 matrix [[A, B], [C, D]] that maps (y, nu) at the first vertex plane, object side,
     to (y, nu) at the last vertex plane, image side (after the last refraction). Its
     determinant is 1; the system's power is φ = −C."""
@@ -101,7 +101,7 @@ class CardinalPoints:
     rear_principal_z_mm: float
 
 
-def cardinal_points(prescription: Prescription, indices: Sequence[float]) -> CardinalPoints:
+def cardinal_points(prescription: Prescription, indices: ArrayLike) -> CardinalPoints:
     """The focal and principal points (see :class:`CardinalPoints`). Raises UserError for an
     afocal lens (φ = 0)."""
     n = checked_indices(prescription, indices)
@@ -140,7 +140,7 @@ def stop_semi_diameter(prescription: Prescription, stop_semi_diameter_mm: float 
 
 def marginal_ray(
     prescription: Prescription,
-    indices: Sequence[float],
+    indices: ArrayLike,
     *,
     object_distance_mm: float = math.inf,
     stop_semi_diameter_mm: float | None = None,
@@ -168,7 +168,7 @@ def marginal_ray(
     return trace(prescription, n, u0 * d, n[0] * u0)
 
 
-def chief_ray(prescription: Prescription, indices: Sequence[float], *, field_slope: float = 1.0) -> ParaxialRay:
+def chief_ray(prescription: Prescription, indices: ArrayLike, *, field_slope: float = 1.0) -> ParaxialRay:
     """The chief ray: through the centre of the stop with object-space slope ū = ``field_slope``
     (tan of the field angle; > 0: see the module docstring). It does not depend on the object
     distance; scale it linearly for another field."""
@@ -199,7 +199,7 @@ class Pupil:
 
 
 def pupils(
-    prescription: Prescription, indices: Sequence[float], *, stop_semi_diameter_mm: float | None = None
+    prescription: Prescription, indices: ArrayLike, *, stop_semi_diameter_mm: float | None = None
 ) -> tuple[Pupil, Pupil]:
     """The entrance and the exit pupil (the stop imaged through the surfaces before it, seen from
     object space, and through those after it, seen from image space): where the chief ray (or
@@ -218,7 +218,7 @@ def pupils(
     return out[0], out[1]
 
 
-def pupil_magnification(prescription: Prescription, indices: Sequence[float]) -> float:
+def pupil_magnification(prescription: Prescription, indices: ArrayLike) -> float:
     """The paraxial pupil magnification m_p: the signed ratio of the marginal ray's heights at
     the exit and the entrance pupil (> 0 for an erect image of the stop in both; |m_p| =
     exit-pupil diameter / entrance-pupil diameter)."""
@@ -231,9 +231,7 @@ def pupil_magnification(prescription: Prescription, indices: Sequence[float]) ->
 
 
 # ----------------------------------------------------------------------------- f-numbers and conjugates
-def f_number(
-    prescription: Prescription, indices: Sequence[float], *, stop_semi_diameter_mm: float | None = None
-) -> float:
+def f_number(prescription: Prescription, indices: ArrayLike, *, stop_semi_diameter_mm: float | None = None) -> float:
     """The paraxial f-number EFL / EPD (infinite conjugate; EPD the entrance-pupil diameter)."""
     entrance, _ = pupils(prescription, indices, stop_semi_diameter_mm=stop_semi_diameter_mm)
     return abs(cardinal_points(prescription, indices).efl_mm) / entrance.diameter_mm
@@ -241,7 +239,7 @@ def f_number(
 
 def working_f_number(
     prescription: Prescription,
-    indices: Sequence[float],
+    indices: ArrayLike,
     *,
     object_distance_mm: float = math.inf,
     stop_semi_diameter_mm: float | None = None,
@@ -271,7 +269,7 @@ class Conjugate:
     magnification: float
 
 
-def conjugate(prescription: Prescription, indices: Sequence[float], object_distance_mm: float = math.inf) -> Conjugate:
+def conjugate(prescription: Prescription, indices: ArrayLike, object_distance_mm: float = math.inf) -> Conjugate:
     """The paraxial image of the axial object point ``object_distance_mm`` (mm in front of the
     first vertex, > 0; inf) and its lateral magnification."""
     ray = marginal_ray(prescription, indices, object_distance_mm=object_distance_mm)
@@ -283,7 +281,7 @@ def conjugate(prescription: Prescription, indices: Sequence[float], object_dista
     return Conjugate(float(object_distance_mm), z_image, m)
 
 
-def object_distance_for_image(prescription: Prescription, indices: Sequence[float], image_z_mm: float) -> float:
+def object_distance_for_image(prescription: Prescription, indices: ArrayLike, image_z_mm: float) -> float:
     """The object distance (mm in front of the first vertex; inf when ``image_z_mm`` is the rear
     focal point; negative for a virtual object, behind the first vertex) whose paraxial image
     lies at the plane ``image_z_mm`` (lens frame), e.g. the sensor's."""
@@ -299,7 +297,7 @@ def object_distance_for_image(prescription: Prescription, indices: Sequence[floa
     return float(-b / a)
 
 
-def chief_ray_scale_mm(prescription: Prescription, indices: Sequence[float], plane_z_mm: float) -> float:
+def chief_ray_scale_mm(prescription: Prescription, indices: ArrayLike, plane_z_mm: float) -> float:
     """The height (mm) at the image-space plane ``plane_z_mm`` of the chief ray of unit
     object-space slope: the paraxial image height at that plane is this times tan(field angle)
     (measured from the entrance pupil). With the plane at the rear focal point it is the EFL
@@ -309,7 +307,7 @@ def chief_ray_scale_mm(prescription: Prescription, indices: Sequence[float], pla
 
 def stop_semi_diameter_for_f_number(
     prescription: Prescription,
-    indices: Sequence[float],
+    indices: ArrayLike,
     f_number_value: float,
     *,
     source: str | None = None,
@@ -336,14 +334,14 @@ def stop_semi_diameter_for_f_number(
 
 
 # ----------------------------------------------------------------------------- field curvature
-def petzval_sum_per_mm(prescription: Prescription, indices: Sequence[float]) -> float:
+def petzval_sum_per_mm(prescription: Prescription, indices: ArrayLike) -> float:
     """The Petzval sum Σ φ_i / (n_i·n_i') (1/mm), n_i, n_i' the indices before and after surface
     i; times H² it is the Seidel sum S_IV (Welford 1986; :mod:`.seidel`)."""
     n = checked_indices(prescription, indices)
     return float(np.sum(surface_powers(prescription, n) / (n[:-1] * n[1:])))
 
 
-def petzval_radius_mm(prescription: Prescription, indices: Sequence[float]) -> float:
+def petzval_radius_mm(prescription: Prescription, indices: ArrayLike) -> float:
     """The radius of the Petzval surface, −1 / (n_k·Σ φ/(n·n')) (mm; < 0, concave towards the
     lens, for a positive lens: −n·f for a thin lens in air; inf for a flat Petzval surface)."""
     n = checked_indices(prescription, indices)

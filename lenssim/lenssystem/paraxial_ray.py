@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from lenssim.lenssystem.prescription import Prescription
 
@@ -67,7 +67,7 @@ def lagrange_invariant(marginal: ParaxialRay, chief: ParaxialRay) -> float:
     return float(chief.nu[0] * marginal.y_mm[0] - marginal.nu[0] * chief.y_mm[0])
 
 
-def checked_indices(prescription: Prescription, indices: Sequence[float]) -> np.ndarray:
+def checked_indices(prescription: Prescription, indices: ArrayLike) -> np.ndarray:
     """``indices`` as a float64 array, checked to hold one index per medium (len(surfaces) + 1)."""
     n = np.asarray(indices, dtype=np.float64)
     if n.shape != (len(prescription.surfaces) + 1,):

@@ -36,6 +36,7 @@ import dataclasses
 from collections.abc import Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from lenssim.lenssystem.paraxial_ray import ParaxialRay, checked_indices, lagrange_invariant
 from lenssim.lenssystem.prescription import Prescription
@@ -68,7 +69,7 @@ class SeidelSums:
 
 
 def seidel_sums(
-    prescription: Prescription, indices: Sequence[float], marginal: ParaxialRay, chief: ParaxialRay
+    prescription: Prescription, indices: ArrayLike, marginal: ParaxialRay, chief: ParaxialRay
 ) -> SeidelSums:
     """The Seidel sums of ``prescription`` for the paraxial ``marginal`` and ``chief`` rays
     (:func:`.paraxial.marginal_ray`, :func:`.paraxial.chief_ray`), traced with the same

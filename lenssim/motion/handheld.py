@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import cast
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -128,7 +129,8 @@ def handheld_options(source: str, table: dict | None) -> HandheldOptions | None:
         translation_amplitude_m=t["translation_amplitude_mm"] * 1e-3,
         frequency_hz=t["frequency_hz"],
         imu_rate_hz=t["imu_rate_hz"],
-        gravity_m_s2=tuple(float(g) for g in t["gravity_m_s2"]),
+        # a "vec3": check_table gave three numbers
+        gravity_m_s2=cast("tuple[float, float, float]", tuple(float(g) for g in t["gravity_m_s2"])),
     )
 
 

@@ -365,7 +365,9 @@ def read_trajectory_csv(
     except inputfile.NotReadable as exc:
         raise ConfigError(source, key, str(exc)) from None
     text = text.removeprefix("\ufeff")
-    header_line, rows, lines = None, [], []
+    header_line: int | None = None
+    rows: list[list[float]] = []
+    lines: list[int] = []
     expected = ",".join(CSV_COLUMNS)
     for number, line in enumerate(text.splitlines(), start=1):
         stripped = line.strip()

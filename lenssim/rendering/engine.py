@@ -91,7 +91,7 @@ def probe(requested: str = "auto", spectral: bool = False) -> EngineReport:
     engine_log.install()  # before a backend starts: its warnings go to lenssim's log, not the terminal
     available = list(mi.variants())
     cuda, cuda_reason = _cuda_usable()
-    llvm_ok = bool(llvm.path) and dr.has_backend(dr.JitBackend.LLVM)
+    llvm_ok = bool(llvm.path) and bool(dr.has_backend(dr.JitBackend.LLVM))  # has_backend gives 0 or 1
     colour = "spectral" if spectral else "rgb"
 
     if requested and requested != "auto":

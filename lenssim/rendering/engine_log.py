@@ -67,7 +67,7 @@ def _install_mitsuba() -> None:
         def log_progress(self, progress, name, formatted, eta, ptr=None):
             return None
 
-    logger = mi.logger()
+    logger = mi.logger()  # type: ignore[operator]  # mitsuba's stub: variant functions typed object
     formatter = logger.formatter()
     for setter in ("set_has_date", "set_has_thread"):
         if hasattr(formatter, setter):

@@ -33,6 +33,7 @@ only update kernel inputs: no reload and no recompilation.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import drjit as dr
 import mitsuba as mi
@@ -131,7 +132,9 @@ class _LenssimSensorMethods:
             return
         from lenssim.lens.xp import dr_math
 
-        backend = "cuda" if mi.variant().startswith("cuda") else "llvm"
+        variant = mi.variant()
+        assert variant is not None  # a sensor plugin exists only under a Mitsuba variant
+        backend = "cuda" if variant.startswith("cuda") else "llvm"
         self.lens_rays = {
             "lens": lens,
             "channel": int(channel),
@@ -162,12 +165,14 @@ class _LenssimSensorMethods:
         from lenssim.lens.xp import dr_math
         from lenssim.lenssystem.kernel import KernelLens, kernel_mode
 
-        xp = dr_math("cuda" if mi.variant().startswith("cuda") else "llvm")
+        variant = mi.variant()
+        assert variant is not None  # a sensor plugin exists only under a Mitsuba variant
+        xp = dr_math("cuda" if variant.startswith("cuda") else "llvm")
         xp.mod = types.SimpleNamespace(Float=mi.Float, UInt32=mi.UInt32)
         self.lens_system = KernelLens(
             camera.lens_system, camera.width, camera.height, camera.K, camera.pixel_pitch_m, xp
         )
-        self.lens_mode = kernel_mode(mi.variant())
+        self.lens_mode = kernel_mode(variant)
 
     def set_readout(self, readout, camera) -> None:
         """A rolling shutter reading another camera's rows (``readout`` = (distortion or None for
@@ -503,7 +508,7 @@ def make_sensor(camera, film: dict, sampler: dict):
     """Instantiate and configure the sensor for ``camera`` (a moving camera's takes Mitsuba's
     time sample: shutter_open 0, shutter_close 1, mapped to seconds by set_motion)."""
     register()
-    props = {"type": PLUGIN_NAME, "film": film, "sampler": sampler}
+    props: dict[str, Any] = {"type": PLUGIN_NAME, "film": film, "sampler": sampler}
     if is_moving(camera):
         props.update(shutter_open=0.0, shutter_close=1.0)
     sensor = mi.load_dict(props)

@@ -365,7 +365,7 @@ class Renderer:
             sampler=sampler,
             samples_per_pixel_taken=int(samples_taken),
             n_channels=int(n_channels),
-            mitsuba_version=mi.MI_VERSION,
-            drjit_version=drjit.__version__,
+            mitsuba_version=mi.MI_VERSION,  # type: ignore[arg-type]  # mitsuba's stub: variant names typed object
+            drjit_version=drjit.__version__,  # type: ignore[attr-defined]  # drjit's stub leaves out __version__
             wall_time_s=wall_time_s,
         )

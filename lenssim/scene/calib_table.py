@@ -22,11 +22,11 @@ from __future__ import annotations
 import dataclasses
 
 from lenssim.base.errors import ConfigError
-from lenssim.base.schema import Bounds, check_table, check_value
 from lenssim.base.schema import Field as F
+from lenssim.base.schema import LowerBound, check_table, check_value
 
 KINDS = ("checkerboard", "circles", "acircles", "charuco")
-POS = Bounds(min=0.0, min_exclusive=True)
+POS = LowerBound(min=0.0, min_exclusive=True)
 MAX_MM = 1e6  # 1 km: a bound on board lengths that keeps the board mesh and its texture finite
 
 CALIB_FIELDS = {

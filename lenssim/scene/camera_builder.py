@@ -111,6 +111,7 @@ def build_camera(source: str, c: dict, base_dir: Path = Path(".")) -> Camera:
     focus = c["focus_distance_m"]
     sensor_distance = f
     if pinhole and f_number is None and aperture is None:
+        assert f is not None  # _pinhole_diameter refuses an opening without focal_length_mm
         f_number = f / pinhole  # the opening is the aperture (radiometry): N = z'/d
     if model == "thinlens":
         f = need("focal_length_mm", "for the thin lens") * 1e-3
@@ -182,6 +183,7 @@ def build_camera(source: str, c: dict, base_dir: Path = Path(".")) -> Camera:
             raise ConfigError(source, "camera.focal_length_mm", "is required (or give K by fx_px, fy_px)")
         if pitch is None:
             raise ConfigError(source, "camera.sensor_width_mm", "is required with focal_length_mm (or pixel_pitch_um)")
+        assert sensor_distance is not None  # f, or the thin lens's z'
         fx, fy = sensor_distance / pitch[0], sensor_distance / pitch[1]
         lo, hi = FOCAL_PX["min"], FOCAL_PX["max"]
         if not (lo <= fx <= hi and lo <= fy <= hi):

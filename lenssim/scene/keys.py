@@ -10,12 +10,12 @@ with the other sections' (lens, sensor, calib) into the file's schema tree.
 from __future__ import annotations
 
 from lenssim.base.exr import DEFAULT_ZIP_LEVEL, EXR_CODECS, ZIP_LEVELS
-from lenssim.base.schema import REQUIRED, Bounds, Field
+from lenssim.base.schema import REQUIRED, Bounds, Field, LowerBound
 from lenssim.camera.model import MODELS
 from lenssim.motion.config import MOTION_FIELDS, SHUTTER_FIELDS
 
 F = Field
-POS = Bounds(min=0.0, min_exclusive=True)
+POS = LowerBound(min=0.0, min_exclusive=True)
 #: Bound on world coordinates and lengths, metres: far beyond any scene (the Earth–Sun distance is
 #: 1.5e11 m), and small enough that differences, squares and float32 (Mitsuba) stay finite.
 MAX_COORD_M = 1e12

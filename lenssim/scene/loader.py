@@ -12,6 +12,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import os
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -50,7 +51,7 @@ class Scene:
     truth: TruthSettings = dataclasses.field(default_factory=lambda: TruthSettings((), (0.0, 1.0, 0.0)))
     raw: dict = dataclasses.field(default_factory=dict, repr=False)
 
-    def with_overrides(self, overrides) -> Scene:
+    def with_overrides(self, overrides: Sequence[str]) -> Scene:
         """A new Scene with ``--set``-style overrides applied to this one's file content."""
         raw = copy.deepcopy(self.raw)
         apply_overrides(raw, overrides, self.source)
@@ -58,7 +59,7 @@ class Scene:
 
 
 # -- loading ---------------------------------------------------------------------------------
-def load(path: str | os.PathLike, overrides=None, values: dict | None = None) -> Scene:
+def load(path: str | os.PathLike[str], overrides: Sequence[str] | None = None, values: dict | None = None) -> Scene:
     """Load and validate a scene file; ``overrides`` are ``"key.path=value"`` strings (``--set``),
     ``values`` typed values by dotted key (:func:`apply_values`), applied after them."""
     path = Path(path)
@@ -68,7 +69,9 @@ def load(path: str | os.PathLike, overrides=None, values: dict | None = None) ->
     return from_dict(raw, source=str(path), base_dir=path.resolve().parent)
 
 
-def from_dict(raw: dict, source: str = "<dict>", base_dir: str | os.PathLike = ".", name: str | None = None) -> Scene:
+def from_dict(
+    raw: dict, source: str = "<dict>", base_dir: str | os.PathLike[str] = ".", name: str | None = None
+) -> Scene:
     """Validate a scene given as a dict (the parsed TOML)."""
     base_dir = Path(base_dir)
     top = check_table(source, "", raw, TOP_FIELDS)
@@ -165,7 +168,7 @@ def scene_name(source: str, given: str | None) -> str:
     return stem
 
 
-def _list_of_tables(source, key, value) -> list[dict]:
+def _list_of_tables(source: str, key: str, value: Any) -> list[dict]:
     if isinstance(value, dict):
         value = [value]
     if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):

@@ -23,7 +23,9 @@ from __future__ import annotations
 
 import dataclasses
 import os
+from collections.abc import Callable
 from pathlib import Path
+from typing import NoReturn
 from xml.sax import SAXParseException
 from xml.sax.handler import ContentHandler
 
@@ -66,7 +68,7 @@ class _Collector(ContentHandler):
         self.elements.append(_Element(name, dict(attrs.items()), self.line()))
 
 
-def _parse(path: Path, fail) -> list[_Element]:
+def _parse(path: Path, fail: Callable[[int | None, str], NoReturn]) -> list[_Element]:
     from defusedxml import DefusedXmlException
     from defusedxml.expatreader import create_parser
 
@@ -117,7 +119,7 @@ def check_xml(
     resource_dirs: list[Path] = []
 
     def check_file(file: Path, chain: tuple[Path, ...]) -> None:
-        def fail(line, message):
+        def fail(line: int | None, message: str) -> NoReturn:
             where = f"{file}:{line}" if line else str(file)
             raise ConfigError(source, key, f"{where}: {message}")
 

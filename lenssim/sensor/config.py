@@ -23,7 +23,7 @@ import numpy as np
 
 from lenssim.base import inputfile
 from lenssim.base.errors import ChoiceError, ConfigError, MissingKeyError, TypeMismatchError
-from lenssim.base.schema import REQUIRED, Bounds, Field, check_value, nearest, unknown_key_error
+from lenssim.base.schema import REQUIRED, Bounds, Field, LowerBound, check_value, nearest, unknown_key_error
 from lenssim.sensor import cfa as cfa_mod
 from lenssim.sensor.qe import Curve, constant_curve, load_curve_csv, make_curve
 
@@ -55,8 +55,8 @@ MAX_PTC_LEVELS = 10000  # also spatial frames
 MAX_FRAME_PX = 65536  # PTC frame width/height
 
 F = Field
-_NON_NEG = Bounds(min=0.0)
-_POSITIVE = Bounds(min=0.0, min_exclusive=True)
+_NON_NEG = LowerBound(min=0.0)
+_POSITIVE = LowerBound(min=0.0, min_exclusive=True)
 _CELSIUS = Bounds(min=-273.15, max=MAX_TEMPERATURE_C)
 CFA_PATTERNS = ("none",) + cfa_mod.PATTERNS
 #: ``[sensor.stages]``: each effect on (true, the default) or off.

@@ -12,6 +12,8 @@ Input and output are float32 in the same units (DN above black level, or e⁻). 
 
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
 
 from lenssim.sensor.cfa import pattern_block
@@ -102,12 +104,12 @@ def malvar_sites(raw: np.ndarray, pattern: str) -> list[tuple[int, int, list[np.
     f_diag = convolve(raw, _K_DIAG)
     out = []
     for dy, dx, c, row_other in _site_types(pattern):
-        src = [None, None, None]
+        src: list[np.ndarray | None] = [None, None, None]
         if c == 1:  # green site: R and B from the row / column kernels
             src[1], src[row_other], src[2 - row_other] = raw, f_row, f_col
         else:
             src[c], src[1], src[2 - c] = raw, f_g, f_diag
-        out.append((dy, dx, src))
+        out.append((dy, dx, cast(list[np.ndarray], src)))  # all three filled above
     return out
 
 

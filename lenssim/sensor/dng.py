@@ -73,6 +73,9 @@ def write_dng(
             # The DNG specification allows raw data only as CFA or LinearRaw (34892), and LibRaw
             # refuses a BlackIsZero one; tifffile writes LinearRaw only with 3 samples per pixel,
             # so the one-sample monochrome frame gets its tag rewritten in place.
-            with tifffile.TiffFile(tmp, mode="r+b") as tif:
-                tif.pages[0].tags["PhotometricInterpretation"].overwrite(34892)
+            # tifffile takes "r+b" (it checks for {None, "r", "r+", "rb", "r+b"}); its annotation lists "r", "r+" only
+            with tifffile.TiffFile(tmp, mode="r+b") as tif:  # type: ignore[arg-type]
+                page = tif.pages[0]
+                assert isinstance(page, tifffile.TiffPage)  # tifffile reads the first page as a TiffPage
+                page.tags["PhotometricInterpretation"].overwrite(34892)
     return None

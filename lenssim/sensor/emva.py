@@ -133,17 +133,17 @@ def analyze(folder: Path | str, channel: int | None = None) -> dict:
             )
         return a[mask] if mask is not None else a.ravel()
 
-    t, mp, my, s2y, myd, s2yd = [], [], [], [], [], []
+    t_l, mp_l, my_l, s2y_l, myd_l, s2yd_l = [], [], [], [], [], []  # per level; as arrays below
     for lv in index["levels"]:
         a, b = (load(n) for n in lv["bright"])
         da, db = (load(n) for n in lv["dark"])
-        t.append(lv["exposure_s"])
-        mp.append(lv["photons_per_pixel"])
-        my.append(0.5 * (a.mean() + b.mean()))
-        s2y.append(0.5 * np.var(a - b, ddof=1))
-        myd.append(0.5 * (da.mean() + db.mean()))
-        s2yd.append(0.5 * np.var(da - db, ddof=1))
-    t, mp, my, s2y, myd, s2yd = map(np.asarray, (t, mp, my, s2y, myd, s2yd))
+        t_l.append(lv["exposure_s"])
+        mp_l.append(lv["photons_per_pixel"])
+        my_l.append(0.5 * (a.mean() + b.mean()))
+        s2y_l.append(0.5 * np.var(a - b, ddof=1))
+        myd_l.append(0.5 * (da.mean() + db.mean()))
+        s2yd_l.append(0.5 * np.var(da - db, ddof=1))
+    t, mp, my, s2y, myd, s2yd = map(np.asarray, (t_l, mp_l, my_l, s2y_l, myd_l, s2yd_l))
     isat = int(np.argmax(s2y))
     mp_sat = _peak_photons(mp, s2y, isat)
     sig = my - myd
@@ -209,10 +209,10 @@ def numpy_for_emva1288():
     other threads see the aliases while the block runs."""
     added = []
     if not hasattr(np, "asfarray"):
-        np.asfarray = lambda a, dtype=np.float64: np.asarray(a, dtype=dtype)  # type: ignore[attr-defined]
+        np.asfarray = lambda a, dtype=np.float64: np.asarray(a, dtype=dtype)
         added.append("asfarray")
     if "int" not in np.__dict__:
-        np.int = int  # type: ignore[attr-defined]
+        np.int = int
         added.append("int")
     try:
         yield

@@ -28,6 +28,8 @@ doubling temperature, full well, blooming).
 
 from __future__ import annotations
 
+from typing import overload
+
 import numpy as np
 
 from lenssim.sensor import poisson
@@ -204,6 +206,10 @@ def shot_noise(mean_e: np.ndarray, seed: int, frame_index: int, out: np.ndarray 
     return poisson_counts(mean_e, seed, frame_index, out)
 
 
+@overload
+def count_above(a: np.ndarray, limit, below: None = None) -> int: ...
+@overload
+def count_above(a: np.ndarray, limit, below: float) -> tuple[int, int]: ...
 def count_above(a: np.ndarray, limit, below=None) -> int | tuple[int, int]:
     """Number of elements of ``a`` above ``limit`` (and, with ``below``, also the number under it),
     counted in row bands without a full-size mask."""

@@ -153,6 +153,7 @@ def simulate(
     state = SensorState(cfg, optics, t, radiance, want_preview=preview)
     stages_mod.run(pipeline, state, FrameRandom(int(seed), int(frame_index), cfg.seed))
     dn, electrons = state.dn, state.electrons
+    assert dn is not None and electrons is not None  # resolve() requires stages that make both
     n_fw, n_high = state.stats.get("clipped_full_well_px", 0), state.stats.get("clipped_adc_high_px", 0)
     frame_stats = {
         "exposure_s": t,

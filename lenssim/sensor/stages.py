@@ -50,6 +50,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import functools
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -60,6 +61,9 @@ from lenssim.sensor.blocks import for_row_blocks
 from lenssim.sensor.preview import make_preview
 from lenssim.sensor.radiometry import geometric_factor
 from lenssim.sensor.response import photon_input_energy_j, response_for
+
+if TYPE_CHECKING:
+    from lenssim.sensor.config import SensorConfig
 
 #: The detector's processing groups in physical order (after Pyxel's pipeline); a stage list must
 #: visit them in this order.
@@ -97,6 +101,7 @@ class FrameRandom:
 
 @functools.lru_cache(maxsize=8)
 def _pattern(kind: str, seed: int, shape: tuple, a: float, b: float = 0.0):
+    p: np.ndarray | None
     if kind == "prnu":
         p = noise.prnu_gain(seed, shape, a)
     elif kind == "dsnu":
@@ -112,7 +117,7 @@ def _pattern(kind: str, seed: int, shape: tuple, a: float, b: float = 0.0):
 class SensorState:
     """One frame on its way through the stages (see the module docstring for the fields)."""
 
-    cfg: object  # SensorConfig
+    cfg: SensorConfig
     optics: object  # lenssim.sensor.pipeline.Optics
     exposure_s: float
     radiance: np.ndarray  # (H, W, C) float32, ≥ 0, finite; stages must not write it
@@ -135,6 +140,7 @@ class SensorState:
         """The readout node's signal (e⁻) that readout stages add to: on first use a copy of the
         collected electrons, which stay untouched as the frame's ``electrons``."""
         if self.signal_e is None:
+            assert self.electrons is not None  # readout stages need "electrons": resolve() checked it
             self.signal_e = self.electrons.copy()
         return self.signal_e
 

@@ -119,7 +119,7 @@ def test_pose_sampling_is_seeded_inside_the_frame_and_covers_the_corners():
     opts = poses.PoseOptions(views=20, seed=3)
     a = poses.sample_poses(t, [(cam, np.eye(3), np.zeros(3))], project, opts)
     b = poses.sample_poses(t, [(cam, np.eye(3), np.zeros(3))], project, opts)
-    assert all(np.array_equal(x["R"], y["R"]) and np.array_equal(x["t"], y["t"]) for x, y in zip(a, b))
+    assert all(np.array_equal(x["R"], y["R"]) and np.array_equal(x["t"], y["t"]) for x, y in zip(a, b, strict=True))
     uvs = []
     tilts = []
     for p in a:

@@ -18,7 +18,7 @@ def disk_objects(centres_world, radii, camera_rotation, radiance=1.0):
     rot = camera_rotation.T @ flip
     # rotation_deg is x-then-y-then-z Euler; recover the angles of `rot`.
     angles = euler_from_matrix(rot)
-    for c, r in zip(centres_world, radii):
+    for c, r in zip(centres_world, radii, strict=True):
         objs.append(
             {
                 "type": "disk",

@@ -31,7 +31,7 @@ def test_fisheye_rays_mode_beyond_ninety_degrees():
     centres = (dist * dirs_cam - probe.translation) @ probe.rotation
     # disks facing the camera centre: radius chosen for ~2.5 px images near the axis
     objects = []
-    for c, d in zip(centres, dirs_cam):
+    for c, d in zip(centres, dirs_cam, strict=True):
         world_dir = probe.rotation.T @ d
         # rotation taking +z to -world_dir (the disk faces the camera)
         z = -world_dir

@@ -47,7 +47,7 @@ def test_blur_disk_matches_circle_of_confusion():
     scene = make_scene(cam, disk_objects(world, rs * depths / camera.fx, camera.rotation, radiance=100.0), spp=1024)
     image = lenssim.render(scene).image
     rs_px = np.array([rs, rs * camera.fy / camera.fx])
-    for z, p in zip(depths, camera.project(world)):
+    for z, p in zip(depths, camera.project(world), strict=True):
         c = thinlens.circle_of_confusion(z, F, N, ZF)
         predicted = np.array([c / PITCH[0], c / PITCH[1]])
         assert predicted.min() > 2.0

@@ -257,7 +257,8 @@ def test_sensor_bands_give_the_wavelengths_and_the_band_integral(preset):
     N = stage.geometry.f_number
     for c, spec in enumerate(spectra):
         ref = sum(
-            wi * box_airy(64, 64, li, N, 2e-6, sub=1) for wi, li in zip(spec.normalised_weights, spec.wavelengths_m)
+            wi * box_airy(64, 64, li, N, 2e-6, sub=1)
+            for wi, li in zip(spec.normalised_weights, spec.wavelengths_m, strict=True)
         )
         assert np.abs(out[..., c] - ref).max() / ref.max() < 2e-3
         ch = truth["channels"][c]

@@ -135,7 +135,7 @@ def test_write_psf_file_and_truth(tmp_path, capsys):
     N = d["working_f_number"]
     z = 0.05 * 5.0 / (5.0 - 0.05)  # the thin lens's sensor distance
     assert d["sensor_distance_m"] == pytest.approx(z) and N == pytest.approx(z / 6.25e-3)
-    for ch, lam in zip(d["channels"], (610e-9, 550e-9, 465e-9)):
+    for ch, lam in zip(d["channels"], (610e-9, 550e-9, 465e-9), strict=True):
         assert ch["wavelength_m"] == pytest.approx(lam)
         assert ch["first_zero_radius_m"] == pytest.approx(1.22 * lam * N, rel=3e-3)
         assert ch["airy_first_zero_radius_px"] == pytest.approx(float(optics.airy_first_zero_radius(lam, N)) / 2e-6)

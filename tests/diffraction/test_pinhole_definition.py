@@ -54,9 +54,9 @@ def test_point_definition_matches_the_exact_fresnel_psf(study):
     # the model itself: per unit flux in the 161² frame (the PSF's tail beyond it leaves it: 1–3 %);
     # per unit flux, a 10 µm pixel's mean is within 1 % of the closed-form peak sin²x/x
     frame = SimpleNamespace(width=161, height=161, pixel_pitch_m=(PITCH, PITCH))
-    for d, m in zip(column(rows, "pinhole_diameter_mm") * 1e-3, model):
+    for d, m in zip(column(rows, "pinhole_diameter_mm") * 1e-3, model, strict=True):
         inside = pinhole.frame_energy_fraction(
-            frame, (80.0, 80.0), lambda r: fresnel.irradiance_per_flux(r, LAM, d, F, Z)
+            frame, (80.0, 80.0), lambda r, d=d: fresnel.irradiance_per_flux(r, LAM, d, F, Z)
         )
         assert 0.95 < inside < 0.995
         assert m * 1e6 * inside == pytest.approx(fresnel.peak_per_flux(LAM, d, F, Z), rel=0.01)

@@ -58,7 +58,7 @@ def total_esf_table(lam_n_px, radius):
             th, w = th * np.pi / 2, w * np.pi / 2
             out = sum(
                 wi * (2 / np.pi) * math.cos(ti) ** 2 * np.interp(g - radius * math.sin(ti), xs, e, 0, 1)
-                for ti, wi in zip(th, w)
+                for ti, wi in zip(th, w, strict=True)
             )
         _ESF_CACHE[key] = (g, out)
     return _ESF_CACHE[key]

@@ -16,6 +16,7 @@ Stated tolerances (measured at 64 spp in the comment beside each):
   f/2.8 and at f/22; the in-focus target's grows with N.
 """
 
+import itertools
 import json
 import math
 from pathlib import Path
@@ -118,7 +119,7 @@ def test_the_crossover_is_visible(study):
     assert best in (5.6, 8)
     assert total[2.8] > 1.3 * total[best] and total[22] > 1.3 * total[best]
     focus = [float(r["measured_px"]) for r in by_target(rows, "edge_1.0m")]
-    assert all(b > a for a, b in zip(focus, focus[1:]))  # the in-focus target: diffraction alone
+    assert all(b > a for a, b in itertools.pairwise(focus))  # the in-focus target: diffraction alone
 
 
 def test_no_geometric_blur_appears_where_diffraction_leads(study):

@@ -92,7 +92,7 @@ def test_table_command_prints_limits(capsys):
     )
     lines = capsys.readouterr().out.strip().splitlines()
     assert lines[0].startswith("focal_length_mm,f_number,focus_m")
-    vals = dict(zip(lines[0].split(","), lines[1].split(",")))
+    vals = dict(zip(lines[0].split(","), lines[1].split(","), strict=True))
     near, far = roots(0.05, 8.0, 3.0, 0.03e-3)
     assert float(vals["near_m"]) == pytest.approx(near, rel=1e-4)
     assert float(vals["far_m"]) == pytest.approx(far, rel=1e-4)

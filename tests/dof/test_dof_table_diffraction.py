@@ -87,9 +87,9 @@ def test_csv_columns_and_the_scene_pitch(capsys):
         == 0
     )
     lines = capsys.readouterr().out.strip().splitlines()
-    rows = [dict(zip(lines[0].split(","), ln.split(","))) for ln in lines[1:]]
+    rows = [dict(zip(lines[0].split(","), ln.split(","), strict=True)) for ln in lines[1:]]
     coc = math.hypot(0.512e-3, 0.384e-3) / 1500  # 128 × 96 px of 4 µm
-    for r, n in zip(rows, (4.0, 22.0)):
+    for r, n in zip(rows, (4.0, 22.0), strict=True):
         n_w = n * 1.0 / (1.0 - 0.016)
         assert float(r["wavelength_nm"]) == 465
         assert float(r["working_f_number"]) == pytest.approx(n_w, rel=1e-5)
@@ -137,7 +137,7 @@ def test_lens_rows_solve_the_thick_lens_blur(m_p):
         for s in (0.5, 3.0):
             row = table.lens_dof_table(optics, [n], [s], c)[0]
             o = dataclasses.replace(optics, entrance_pupil_diameter_m=f / n, exit_pupil_diameter_m=m_p * f / n)
-            g = lambda z: o.blur_m(z, s) - c  # noqa: E731
+            g = lambda z, o=o, s=s: o.blur_m(z, s) - c  # noqa: E731
             assert row.near_m == pytest.approx(brentq(g, f, s, xtol=1e-14), rel=1e-9)
             if math.isfinite(row.far_m):
                 assert row.far_m == pytest.approx(brentq(g, s, 1e7, xtol=1e-12), rel=1e-8)
@@ -156,7 +156,7 @@ def test_lens_rows_solve_the_thick_lens_blur(m_p):
 def test_lens_rows_with_unit_pupil_magnification_are_the_thin_lens_rows():
     thin = table.dof_table(0.05, [2.8, 8], [1.0, 5.0], 0.03e-3)
     thick = table.lens_dof_table(lens_optics(1.0), [2.8, 8], [1.0, 5.0], 0.03e-3)
-    for a, b in zip(thin, thick):
+    for a, b in zip(thin, thick, strict=True):
         for key in ("hyperfocal_m", "near_m", "far_m", "working_f_number", "airy_m"):
             assert getattr(b, key) == pytest.approx(getattr(a, key), rel=1e-12), key
     with pytest.raises(ValueError):
@@ -166,7 +166,7 @@ def test_lens_rows_with_unit_pupil_magnification_are_the_thin_lens_rows():
 def test_lens_scene_table_uses_the_thick_lens(capsys):
     assert main(["dof", "scenes/dof_lens.toml", "--table", "--f-number", "8", "--focus-m", "1", "--csv"]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
-    r = dict(zip(lines[0].split(","), lines[1].split(",")))
+    r = dict(zip(lines[0].split(","), lines[1].split(","), strict=True))
     from lenssim import scene as scene_mod
     from lenssim.dof import thick
 

@@ -297,7 +297,7 @@ LENS_FLAGS = [
         "--field-deg": ("nan", "inf", "-inf", "0", "-1", "1e300", "x"),
         "--wavelength-nm": ("nan", "inf", "-inf", "0", "-1", "1e300", "x", "550,nan,465"),
     }.items()
-    for n, v in zip(values, values)
+    for n, v in zip(values, values, strict=True)
 ]
 LENS_INFO_FILES = [
     case("lens-info:missing", "lens info p/none.toml", "none.toml"),

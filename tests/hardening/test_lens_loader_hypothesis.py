@@ -63,7 +63,7 @@ def lens(draw) -> dict:
                 "conic": 0.0,
             }
         )
-    for s, after in zip(surfaces, surfaces[1:] + [None]):
+    for s, after in zip(surfaces, surfaces[1:] + [None], strict=True):
         gap = 0.0 if after is None else max(0.0, sag(s["radius"], sd) - sag(after["radius"], sd))
         s["thickness"] = gap + draw(st.floats(0.05, 60.0))
     if draw(st.booleans()):

@@ -44,7 +44,7 @@ def test_axial_channels_focus_and_coc():
 def test_default_wavelengths_near_srgb_dominant_wavelengths():
     colour = pytest.importorskip("colour")
     cs = colour.RGB_COLOURSPACES["sRGB"]
-    for xy, w in zip(cs.primaries, C.DEFAULT_WAVELENGTHS):
+    for xy, w in zip(cs.primaries, C.DEFAULT_WAVELENGTHS, strict=True):
         wl = float(colour.dominant_wavelength(xy, cs.whitepoint)[0])
         assert abs(wl - w * 1e9) <= 2.0
 

@@ -103,7 +103,7 @@ def test_jacobians_match_finite_differences():
 def test_matches_cv2_project_points():
     cv2 = pytest.importorskip("cv2")
     rng = np.random.default_rng(7)
-    for trial in range(20):
+    for _trial in range(20):
         c = rng.normal(0, [0.2, 0.05, 0.002, 0.002, 0.01, 0.05, 0.01, 0.005, 0.002, 0.001, 0.002, 0.001])
         Kr = np.array(
             [
@@ -121,7 +121,7 @@ def test_matches_cv2_project_points():
 def test_matches_cv2_fisheye_project_points():
     cv2 = pytest.importorskip("cv2")
     rng = np.random.default_rng(8)
-    for trial in range(20):
+    for _trial in range(20):
         k = rng.normal(0, [0.05, 0.01, 0.002, 0.0005])
         fx = rng.uniform(300, 800)
         alpha = rng.uniform(-0.01, 0.01)

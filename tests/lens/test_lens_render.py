@@ -122,7 +122,9 @@ def test_axial_ca_blur_matches_dispersion_model():
             )
             measured.append(0.0)
             continue
-        fit = least_squares(lambda p: disk_esf(x, *p) - prof, [(W - 1) / 2, coc_px / 2 * 1.2, prof.min(), prof.max()])
+        fit = least_squares(
+            lambda p, prof=prof: disk_esf(x, *p) - prof, [(W - 1) / 2, coc_px / 2 * 1.2, prof.min(), prof.max()]
+        )
         measured.append(2 * fit.x[1])
     print("CoC predicted px", predicted, "measured", measured)
     assert predicted[1] == 0.0  # the focus channel: the same image distance twice

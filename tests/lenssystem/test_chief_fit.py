@@ -256,7 +256,7 @@ def test_opencv_fit_of_a_barrel_lens(which):
     assert result["object_depth_m"] == pytest.approx(3.0)
     tx, ty, grid_px = fit.field_points(lens, K, (W, H), PITCH, lens.focus_distance_mm)
     assert grid_px[0].tolist() == [-0.5, -0.5] and grid_px[-1].tolist() == [W - 0.5, H - 0.5]
-    for name, w in zip("RGB", WAVELENGTHS):
+    for name, w in zip("RGB", WAVELENGTHS, strict=True):
         models = result["channels"][name]
         g5 = models["opencv5"]
         assert g5["dist_coeffs"][0] < -0.01  # barrel

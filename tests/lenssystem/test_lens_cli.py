@@ -84,7 +84,7 @@ def test_info_json_has_the_truths_keys_and_values(tmp_path, capsys):
     state = info["state"]
     assert state["f_number"] == 4.0 and state["focus_distance_mm"] == 2000.0
     p = load_lens(DGAUSS)
-    for name, w in zip("RGB", (610.0, 550.0, 465.0)):
+    for name, w in zip("RGB", (610.0, 550.0, 465.0), strict=True):
         expected = paraxial_summary(
             p,
             w,

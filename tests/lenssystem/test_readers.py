@@ -95,7 +95,7 @@ def assert_same_surfaces(a: Prescription, b: Prescription, rel: float = 0.0):
     """Surfaces equal in every field but ``where`` (radii, which Zemax stores as curvatures, and
     unit-converted lengths to ``rel``)."""
     assert len(a.surfaces) == len(b.surfaces)
-    for i, (s, t) in enumerate(zip(a.surfaces, b.surfaces)):
+    for i, (s, t) in enumerate(zip(a.surfaces, b.surfaces, strict=True)):
         ts, tt = s.truth(), t.truth()
         for key in ("radius_mm", "thickness_mm", "semi_diameter_mm"):
             assert ts.pop(key) == pytest.approx(tt.pop(key), rel=rel, abs=0), (i, key)
@@ -202,7 +202,7 @@ def _rayoptics_surfaces(path: Path):
         opm, info = read_lens_file(path, encoding=("utf-8", "utf-16"))
     sm = opm["seq_model"]
     rows = []
-    for ifc, gap in zip(sm.ifcs[1:-1], sm.gaps[1:]):
+    for ifc, gap in zip(sm.ifcs[1:-1], sm.gaps[1:], strict=True):
         rows.append((ifc.profile.r, gap.thi, float(gap.medium.rindex(587.5618)), ifc.max_aperture))
     return rows, sm.stop_surface, info
 
@@ -214,7 +214,7 @@ def test_rayoptics_reads_the_shipped_zmx_files_as_we_do(name, tmp_path, monkeypa
     theirs, stop, info = _rayoptics_surfaces(LENSES / name)
     assert info[1] == {}  # rayoptics found every glass in the catalog (no substitutes)
     assert len(theirs) == len(ours.surfaces)
-    for s, (r, t, n, sd) in zip(ours.surfaces, theirs):
+    for s, (r, t, n, sd) in zip(ours.surfaces, theirs, strict=True):
         assert s.radius_mm == pytest.approx(r, rel=1e-15, abs=0)
         assert s.thickness_mm == t and s.semi_diameter_mm == sd
         assert float(s.medium.index(587.5618)) == pytest.approx(n, abs=1e-15)
@@ -232,7 +232,7 @@ def test_rayoptics_and_we_read_a_real_world_zmx_alike(tmp_path, monkeypatch):
     ours = load_lens(path, "US00583336-2-scaled.zmx")
     theirs, stop, _ = _rayoptics_surfaces(path)
     assert len(theirs) == len(ours.surfaces) == 12
-    for s, (r, t, n, sd) in zip(ours.surfaces, theirs):
+    for s, (r, t, n, _sd) in zip(ours.surfaces, theirs, strict=True):
         assert s.radius_mm == pytest.approx(r, rel=1e-15, abs=0)
         assert s.thickness_mm == pytest.approx(t, rel=1e-15)
         assert float(s.medium.index(587.5618)) == pytest.approx(n, abs=1e-15)
@@ -301,7 +301,7 @@ def test_shipped_lenses_name_real_glasses_where_the_source_does():
     assert [s.medium.V_d for s in dgauss.surfaces if s.medium.kind == "model"] == [47.1, 47.1, 30.1, 38.0, 57.3, 48.0]
     # the pbrt version of the same lens: same geometry and n_d, no dispersion
     pbrt = load_lens(LENSES / "dgauss.50mm.dat")
-    for a, b in zip(pbrt.surfaces, dgauss.surfaces):
+    for a, b in zip(pbrt.surfaces, dgauss.surfaces, strict=True):
         assert (a.radius_mm, a.thickness_mm, a.semi_diameter_mm, a.is_stop) == (
             b.radius_mm,
             b.thickness_mm,

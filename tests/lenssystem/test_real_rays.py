@@ -184,7 +184,7 @@ def _rayoptics_trace(opm, p, wavelength_nm, origins, directions):
     count = len(p.surfaces)
     hits = np.full((count, len(origins), 3), np.nan)
     image = np.full((len(origins), 3), np.nan)
-    for j, (o, d) in enumerate(zip(origins, directions)):
+    for j, (o, d) in enumerate(zip(origins, directions, strict=True)):
         try:
             ray, _opl, _wvl = rt.trace(
                 opm["seq_model"], np.array([o[0], o[1], 0.0]), np.array(d), wavelength_nm, eps=1e-14
@@ -496,8 +496,8 @@ def test_dr_jit_float32_trace_matches_numpy_float64():
     both = alive32 & alive64
     worst = max(
         float(np.abs(np.array(a32, np.float64) - a64)[both].max())
-        for hit64, hit32 in zip(path64, path32)
-        for a64, a32 in zip(hit64, hit32)
+        for hit64, hit32 in zip(path64, path32, strict=True)
+        for a64, a32 in zip(hit64, hit32, strict=True)
     )
     # measured: 9.5e-6 mm (z up to 32 mm: float32's ulp there is 3.8e-6 mm); 1467 of 2000 pass
     assert worst < 3e-5, worst
@@ -522,7 +522,7 @@ def test_a_reversed_ray_retraces_its_path():
         p, PRIMARY_NM, start, -dirs, backward=True, stop_radius=math.inf, path=back_path
     )
     assert b_alive.all()
-    for forward, backward in zip(path, reversed(back_path)):
+    for forward, backward in zip(path, reversed(back_path), strict=True):
         assert np.abs(np.stack(forward, 1) - np.stack(backward, 1)).max() < 5e-14
     unit = directions / np.linalg.norm(directions, axis=1, keepdims=True)
     assert np.abs(b_dirs + unit).max() < 1e-14
@@ -545,7 +545,7 @@ def test_total_internal_reflection_ends_the_ray():
     from rayoptics.raytr.traceerror import TraceTIRError
 
     opm = _rayoptics_model(p)
-    for h, ok in zip(heights, alive):
+    for h, ok in zip(heights, alive, strict=True):
         if ok:
             rt.trace(opm["seq_model"], np.array([h, 0.0, 0.0]), np.array([0.0, 0.0, 1.0]), PRIMARY_NM)
         else:
@@ -611,7 +611,7 @@ def test_a_polygonal_stop_clips_at_the_polygon(blades, rotation_deg):
                 targets.append((r * scale * math.cos(a), r * scale * math.sin(a)))
     rng = np.random.default_rng(5)
     rr, aa = radius * 1.05 * np.sqrt(rng.random(400)), 2 * math.pi * rng.random(400)
-    targets += list(zip(rr * np.cos(aa), rr * np.sin(aa)))
+    targets += list(zip(rr * np.cos(aa), rr * np.sin(aa), strict=True))
     targets = np.array(targets)
     z_stop = p.vertex_z_mm()[stop]
     start = np.column_stack([targets, np.full(len(targets), z_stop)])

@@ -351,7 +351,7 @@ def _keyframes_raw(shutter: dict) -> tuple[dict, tr.Keyframes]:
     R = Rotation.from_rotvec(rotvecs).as_matrix()  # world → camera
     keyframes = [
         {"time_s": float(t), "rotation": r.tolist(), "translation": (-r @ c).tolist()}
-        for t, r, c in zip(times, R, centres)
+        for t, r, c in zip(times, R, centres, strict=True)
     ]
     raw = {
         "camera": {

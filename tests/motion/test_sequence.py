@@ -8,6 +8,7 @@ at k/fps + 2 ms, its reference time (the middle of its window) is 4.8 ms later."
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import shutil
@@ -173,7 +174,7 @@ def test_csv_times_and_poses_are_each_frame_s_truth_and_the_trajectory(rendered)
     )
     assert step.as_rotvec() == pytest.approx([0.0, math.radians(4.0), 0.0], abs=1e-14)
     assert float(rows[1]["px"]) - float(rows[0]["px"]) == pytest.approx(0.01, abs=1e-15)
-    assert all(np.dot(a, b) > 0 for a, b in zip(quaternions, quaternions[1:]))  # signs continuous
+    assert all(np.dot(a, b) > 0 for a, b in itertools.pairwise(quaternions))  # signs continuous
 
 
 def test_the_trajectory_csv_reads_back_as_the_frames_poses(rendered):
@@ -185,7 +186,7 @@ def test_the_trajectory_csv_reads_back_as_the_frames_poses(rendered):
     times = np.array([float(r["t_reference_s"]) for r in rows])
     assert trajectory.times_s.tolist() == times.tolist()
     R_wc, centres = trajectory.pose(times)
-    for row, R, c in zip(rows, R_wc, centres):
+    for row, R, c in zip(rows, R_wc, centres, strict=True):
         truth = truth_of(out, row["frame"])["camera"]
         assert np.abs(R - np.asarray(truth["R"]).T).max() < 1e-15
         assert c.tolist() == truth["camera_centre_world"]

@@ -46,7 +46,7 @@ def hand_held(n_keys=11, duration=1.0):
     )
     target = np.stack([0.05 * np.sin(tau * 0.9 * t), 0.03 * np.sin(tau * 1.1 * t + 0.5), np.zeros_like(t)], axis=1)
     up = np.stack([0.05 * np.sin(tau * 1.9 * t), np.ones_like(t), np.zeros_like(t)], axis=1)
-    rotations = np.stack([frames.rotation_look_at(c, g, u).T for c, g, u in zip(centre, target, up)])
+    rotations = np.stack([frames.rotation_look_at(c, g, u).T for c, g, u in zip(centre, target, up, strict=True)])
     return t, rotations, centre
 
 
@@ -339,7 +339,9 @@ def write_csv(tmp_path, body, header=HEADER, name="traj.csv"):
 
 def rows_of(times, rotations, centres):
     q = Rotation.from_matrix(rotations).as_quat(scalar_first=True)
-    return "".join(",".join(f"{x:.17g}" for x in (t, *c, *qq)) + "\n" for t, c, qq in zip(times, centres, q))
+    return "".join(
+        ",".join(f"{x:.17g}" for x in (t, *c, *qq)) + "\n" for t, c, qq in zip(times, centres, q, strict=True)
+    )
 
 
 @pytest.mark.parametrize("interpolation", ["linear", "cubic"])

@@ -109,6 +109,22 @@ def test_dark_current_doubles_with_temperature(ccd):
     assert fr.electrons.var() == pytest.approx(200.0, rel=0.05)  # its own shot noise
 
 
+@pytest.mark.parametrize("temperature_offset_c", [0.0, 17.0, -9.0])
+def test_dark_current_without_a_doubling_temperature_is_the_configured_one(ccd, temperature_offset_c):
+    """dark_doubling_c = 0 turns the temperature dependence off (Janesick 2007 §7.2 with no
+    doubling): the rate is dark_current_e_per_s at any temperature, and a dark frame's mean
+    electrons are that rate times the exposure (found by a coverage probe: a 10 % error in this
+    branch passed every sensor test)."""
+    flat = dataclasses.replace(
+        ccd, dark_doubling_c=0.0, dark_current_e_per_s=120.0, temperature_c=ccd.temperature_c + temperature_offset_c
+    )
+    assert flat.dark_current_at_temp() == 120.0
+    assert noise.dark_current_rate(120.0, 60.0, 25.0, None) == 120.0
+    fr = simulate(np.zeros((128, 128, 1), np.float32), flat, OPT, 0.5, seed=1)
+    # 16384 Poisson(60) pixels: the mean's standard error is 0.06 e⁻ (1e-3 relative); 4e-3 is 4 of them
+    assert fr.stats["mean_electrons_e"] == pytest.approx(60.0, rel=4e-3)
+
+
 def test_negative_read_noise_is_not_clipped_before_the_adc(ccd):
     fr = simulate(np.zeros((128, 128, 1), np.float32), ccd, OPT, 1e-6, seed=0)
     below = (fr.dn < ccd.black_level_dn).mean()

@@ -85,7 +85,7 @@ def test_flat_field_rgb_bands_integrate_qe(ccd, cmos):
     wl, qe = _csv_columns("sony_icx285al_qe.csv")
     g = np.pi / (4 * n * n) * pitch**2 * t
     exp_e = 0.0
-    for (lo, hi), lc in zip(bands, rad.astype(np.float64)):
+    for (lo, hi), lc in zip(bands, rad.astype(np.float64), strict=True):
         f = lambda x: np.interp(x * 1e9, wl, qe[:, 0]) * x / (H_PLANCK * C_LIGHT)  # noqa: E731
         integral = quad(f, lo, hi, points=[x * 1e-9 for x in wl if lo * 1e9 < x < hi * 1e9], limit=200)[0]
         exp_e += g * lc * integral / (hi - lo)
@@ -99,8 +99,8 @@ def test_flat_field_rgb_bands_integrate_qe(ccd, cmos):
     g2 = np.pi / (4 * n * n) * (4.78e-6) ** 2 * t
     for colour, (dy, dx) in ((0, (0, 0)), (1, (0, 1)), (2, (1, 1))):  # RGGB
         e = 0.0
-        for (lo, hi), lc in zip(bands, rad.astype(np.float64)):
-            f = lambda x: 0.45 * np.interp(x * 1e9, wl2, s[:, colour]) * x / (H_PLANCK * C_LIGHT)  # noqa: E731
+        for (lo, hi), lc in zip(bands, rad.astype(np.float64), strict=True):
+            f = lambda x, colour=colour: 0.45 * np.interp(x * 1e9, wl2, s[:, colour]) * x / (H_PLANCK * C_LIGHT)  # noqa: E731
             e += g2 * lc * quad(f, lo, hi, limit=400)[0] / (hi - lo)
         fr = simulate(np.broadcast_to(rad, (128, 128, 3)).copy(), cfg, Optics(n), t, seed=2, preview=False)
         sites = fr.electrons[dy::2, dx::2]
