@@ -31,7 +31,7 @@ __all__ = ["load", "render", "project", "__version__"]
 
 def load(path: str | os.PathLike[str], overrides: Sequence[str] | None = None) -> Scene:
     """Load and validate a scene file (TOML); see :func:`lenssim.scene.loader.load`."""
-    from lenssim.scene.loader import load as _load
+    from lenssim.scene.loader import load as _load  # here, not at the top: `import lenssim` loads nothing else
 
     return _load(path, overrides=overrides)
 

@@ -15,6 +15,9 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+from lenssim.base import inputfile
+from lenssim.base.errors import UserError
+
 #: EXR codecs Mitsuba 3.9's Bitmap cannot decode (OpenEXR >= 3.4 writes them).
 EXR_CODECS_MITSUBA_CANNOT_READ = ("ZSTD_COMPRESSION", "HTJ2K256_COMPRESSION", "HTJ2K32_COMPRESSION")
 #: The most pixels an image header may claim: Pillow's own limit (it refuses PNG, JPEG, BMP and TGA
@@ -175,9 +178,6 @@ def read_with_opencv(path: str | Path, max_bytes: int = 1 << 32):
     line. Returns the array (H, W) or (H, W, C), OpenCV's BGR order. ImportError without OpenCV."""
     import cv2
     import numpy as np
-
-    from lenssim.base import inputfile
-    from lenssim.base.errors import UserError
 
     try:
         data = inputfile.read_bytes(path, max_bytes)

@@ -3,6 +3,8 @@ grids are checked against before they are made (each refusal is one line with th
 
 from __future__ import annotations
 
+from lenssim.base.errors import ConfigError
+
 
 def available_memory_bytes() -> int | None:
     """``MemAvailable`` of /proc/meminfo (bytes), or None where that cannot be read."""
@@ -24,7 +26,6 @@ def check_fits(need_bytes: float, source, key: str, what: str, remedy: str) -> N
     """Refuse (ConfigError: ``source``, ``key``, one line) when ``need_bytes`` would take more than
     :data:`MEMORY_SHARE` of the memory available: "<what> needs about N GiB but only M GiB is
     available: <remedy>". Nothing is checked where the available memory cannot be read."""
-    from lenssim.base.errors import ConfigError
 
     avail = available_memory_bytes()
     if avail is not None and need_bytes > MEMORY_SHARE * avail:

@@ -24,7 +24,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from lenssim.base.atomic import remove_stale_temps, temp_prefix
-from lenssim.base.errors import OutputError, UserError, output_error
+from lenssim.base.errors import ConfigError, OutputError, UserError, output_error
 
 
 @contextlib.contextmanager
@@ -147,7 +147,6 @@ def refuse_replacing_inputs(outputs, inputs: dict[str, Path], source: str) -> No
     """Refuse (a :class:`~lenssim.base.errors.ConfigError` naming ``source`` and the input's key) when
     one of the ``outputs`` paths is one of the ``inputs`` files (links resolved): ``-o`` the scene's
     own folder with a texture named like an output (``<name>.png``) would overwrite that texture."""
-    from lenssim.base.errors import ConfigError
 
     def real(p):
         try:

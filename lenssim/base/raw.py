@@ -8,8 +8,10 @@ from pathlib import Path
 
 import numpy as np
 
+from lenssim.base import inputfile
 from lenssim.base.atomic import atomic_path
 from lenssim.base.errors import UserError
+from lenssim.base.imagefile import read_with_opencv
 from lenssim.base.png import write_png
 
 
@@ -48,8 +50,6 @@ def read_raw(path) -> np.ndarray:
     if path.suffix.lower() in (".tif", ".tiff", ".dng"):
         import tifffile
 
-        from lenssim.base import inputfile
-
         if not inputfile.is_file(path):
             raise UserError(f"{path}: file not found (or not a regular file)")
         try:
@@ -63,8 +63,6 @@ def read_raw(path) -> np.ndarray:
             raise UserError(f"{path}: not a 2-D image ({img.ndim} dimensions)")
         return img
     try:
-        from lenssim.base.imagefile import read_with_opencv
-
         img = read_with_opencv(path)
         return img[..., ::-1] if img.ndim == 3 else img
     except ImportError:

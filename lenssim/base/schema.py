@@ -15,7 +15,8 @@ import math
 import tomllib
 from typing import Any, TypedDict
 
-from lenssim.base.errors import ChoiceError, MissingKeyError, RangeError, TypeMismatchError, UnknownKeyError
+from lenssim.base.errors import ChoiceError, MissingKeyError, RangeError, TypeMismatchError, UnknownKeyError, UserError
+from lenssim.base.inputfile import NESTED_TOO_DEEPLY
 
 REQUIRED = object()
 
@@ -305,8 +306,6 @@ def parse_literal(text: str, source: str | None = "--set", key: str | None = Non
     except tomllib.TOMLDecodeError:
         return None
     except RecursionError:
-        from lenssim.base.inputfile import NESTED_TOO_DEEPLY
-
         raise TypeMismatchError(source, key, f"cannot read the value: {NESTED_TOO_DEEPLY}") from None
 
 
@@ -343,7 +342,6 @@ def parse_set_items(items, flag: str = "--set") -> dict:
     """``["key=value", ...]`` → ``{key: value}`` with values read as TOML literals where they are
     valid ones (numbers, lists, booleans, quoted strings), else kept as text; never evaluated.
     Used where the keys are checked later, by the scene schema (e.g. per sweep frame)."""
-    from lenssim.base.errors import UserError
 
     out = {}
     for item in items or []:

@@ -34,11 +34,19 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from lenssim.base.atomic import FOREIGN_STALE_S, remove_stale_temps
+from lenssim._version import __version__
+from lenssim.base.atomic import FOREIGN_STALE_S, remove_stale_temps, write_text
 from lenssim.base.errors import ConfigError, KeyPathError, OutputError, UnknownKeyError, UserError
+from lenssim.base.jsonfile import dumps
+from lenssim.base.names import file_stem_problem
+from lenssim.base.outdir import prepared
 from lenssim.batch import manifest as manifest_mod
 from lenssim.batch import sweep as sweep_mod
 from lenssim.batch import worker
+from lenssim.batch.progress import make_progress as mk
+from lenssim.rendering.renderer import Renderer
+from lenssim.scene.loader import from_dict
+from lenssim.scene.overrides import apply_values
 
 if TYPE_CHECKING:
     from distributed import Client, LocalCluster
@@ -100,9 +108,6 @@ def plan(sweep: sweep_mod.Sweep) -> Plan:
     Errors of the sweep itself (the base scene, [set], a key that does not exist) raise
     :class:`ConfigError`; an invalid value of one frame does not.
     """
-    from lenssim.rendering.renderer import Renderer
-    from lenssim.scene.loader import from_dict
-    from lenssim.scene.overrides import apply_values
 
     try:
         base = worker.base_scene(str(sweep.scene_path), sweep.fixed)
@@ -342,7 +347,6 @@ def _clean_tmp(out_dir: Path, foreign_age_s: float = FOREIGN_STALE_S) -> None:
 
 
 def _batch_info(sweep, n_frames) -> dict:
-    from lenssim._version import __version__
 
     return {
         "sweep": str(Path(sweep.source).resolve()),
@@ -388,8 +392,6 @@ def run_batch(
     else:
         sweep = sweep_mod.load(sweep_path)
     if not out_dir:  # the default folder is named by the sweep file: a plain stem only
-        from lenssim.base.names import file_stem_problem
-
         problem = file_stem_problem(Path(sweep.source).stem)
         if problem:
             raise UserError(
@@ -418,7 +420,6 @@ def run_batch(
             )
     the_plan = plan(sweep)
     executor = make_executor(engine, workers, scheduler)
-    from lenssim.base.outdir import prepared
 
     with prepared(out_dir):  # created and written once before any frame renders
         executor.start()
@@ -441,8 +442,6 @@ def _render_todo(sweep, the_plan, executor, out_dir, resume, progress, log_inter
     man_path = out_dir / manifest_mod.MANIFEST
     info_path = out_dir / manifest_mod.BATCH_INFO
     _clean_tmp(out_dir)
-    from lenssim.base.atomic import write_text
-    from lenssim.base.jsonfile import dumps
 
     if not resume or not info_path.exists():
         write_text(info_path, dumps(_batch_info(sweep, len(the_plan.frames))) + "\n")
@@ -517,7 +516,6 @@ def _render_todo(sweep, the_plan, executor, out_dir, resume, progress, log_inter
 
 
 def make_progress(total, done, mode, interval, stream):
-    from lenssim.batch.progress import make_progress as mk
 
     return mk(total, done, mode, interval, stream)
 

@@ -24,6 +24,10 @@ import json
 import os
 from pathlib import Path
 
+from lenssim.base import inputfile
+from lenssim.base.errors import ConfigError, UserError, output_error
+from lenssim.base.names import check_relative_file
+
 MANIFEST = "manifest.jsonl"
 BATCH_INFO = "batch.json"
 
@@ -61,8 +65,6 @@ def read(path: str | os.PathLike) -> dict[int, dict]:
 def _outside_folder(name) -> bool:
     """True unless ``name`` is a relative path of plain file names (a manifest cannot point
     the check at a file outside the batch folder)."""
-    from lenssim.base.errors import ConfigError
-    from lenssim.base.names import check_relative_file
 
     try:
         check_relative_file(name, None, None)
@@ -102,8 +104,6 @@ def check_index_file(path: Path) -> None:
     it waits for a writer) or a device. A :class:`~lenssim.base.errors.ConfigError` naming the file."""
     import stat
 
-    from lenssim.base.errors import ConfigError
-
     try:
         st = os.lstat(path)
     except OSError:  # not there (or -o under a file: creating the folder reports that, exit 1)
@@ -127,8 +127,6 @@ def check_index_file(path: Path) -> None:
 def read_info(path: Path) -> dict:
     """``batch.json`` (see :func:`check_index_file`) as a dict whose ``sweep_sha256``, when there, is
     a string; a :class:`~lenssim.base.errors.ConfigError` naming the file (and key) otherwise."""
-    from lenssim.base import inputfile
-    from lenssim.base.errors import ConfigError
 
     check_index_file(path)
     try:
@@ -161,7 +159,6 @@ class Manifest:
     """
 
     def __init__(self, path: str | os.PathLike):
-        from lenssim.base.errors import output_error
 
         self.path = Path(path)
         try:
@@ -182,7 +179,6 @@ class Manifest:
         except OSError:
             os.close(self._fd)
             self._fd = None
-            from lenssim.base.errors import UserError
 
             raise UserError(f"{self.path}: another lenssim batch is writing this folder") from None
         try:
@@ -222,8 +218,6 @@ class Manifest:
                 view = view[n:]
             os.fsync(self._fd)
         except OSError as exc:
-            from lenssim.base.errors import output_error
-
             try:  # no torn line: cut back to the last complete one (frees space, works on a full disk)
                 os.ftruncate(self._fd, size)
             except OSError:

@@ -47,8 +47,19 @@ from typing import Any
 
 import numpy as np
 
+from lenssim import scene as scene_mod
+from lenssim.base import jsonfile
+from lenssim.base.animation import write_animation
+from lenssim.base.atomic import write_text
 from lenssim.base.checks import positive
-from lenssim.base.errors import UserError
+from lenssim.base.errors import ConfigError, UserError
+from lenssim.base.jsonfile import read_json
+from lenssim.base.outdir import preflight
+from lenssim.batch import engine, manifest
+from lenssim.batch import sweep as sweep_mod
+from lenssim.motion.config import SHUTTER_FIELDS, check_window
+from lenssim.motion.trajectory import CSV_COLUMNS as TRAJECTORY_COLUMNS
+from lenssim.motion.trajectory import continuous_signs
 
 SWEEP_FILE = "sequence_sweep.toml"
 CSV_FILE = "sequence.csv"
@@ -111,7 +122,6 @@ def check_timing(scene, fps: float) -> None:
 
 def open_times_ms(scene, fps: float, n: int) -> list[float]:
     """Each frame's ``camera.shutter.open_ms``: k · 1000 / fps + the scene's open_ms (ms)."""
-    from lenssim.motion.config import SHUTTER_FIELDS
 
     phase_ms = float(scene.raw["camera"]["shutter"].get("open_ms", 0.0))
     opens = [k * 1000.0 / fps + phase_ms for k in range(n)]
@@ -129,7 +139,6 @@ def check_trajectory(scene, fps: float, opens_ms: list[float]) -> None:
     """The scene's trajectory holds every frame's window: from the first frame's opening to the
     last frame's last line closing (:func:`lenssim.motion.config.check_window`; keyframes and
     files end, unless ``camera.motion.hold_ends``)."""
-    from lenssim.motion.config import check_window
 
     cam = scene.camera
     busy = cam.shutter.readout_s(cam.width, cam.height) + cam.shutter.exposure_s
@@ -198,14 +207,6 @@ def render(
     (exit 1) after the batch, the CSVs and video unwritten. Returns the files and the CSV rows."""
     import hashlib
 
-    from lenssim import scene as scene_mod
-    from lenssim.base import jsonfile
-    from lenssim.base.atomic import write_text
-    from lenssim.base.errors import ConfigError
-    from lenssim.base.outdir import preflight
-    from lenssim.batch import engine, manifest
-    from lenssim.batch import sweep as sweep_mod
-
     fixed = dict(fixed or {})
     check_format(fmt)
     n = frame_count(fps, duration_s)
@@ -256,8 +257,6 @@ def render(
     write_text(files["csv"], csv_text(rows))
     write_text(files["trajectory"], trajectory_text(rows))
     if fmt != "none":
-        from lenssim.base.animation import write_animation
-
         files["video"] = write_animation(
             [out_dir / f"{r['frame']}.png" for r in rows], out_dir / f"{VIDEO_STEM}.{fmt}", fps
         )
@@ -280,9 +279,6 @@ def frame_rows(out_dir, records: list[dict]) -> list[dict]:
     opening and reference time (``exposure.shutter``) and the camera block's pose (the pose at
     the reference time) as centre and quaternion camera → world."""
     from scipy.spatial.transform import Rotation
-
-    from lenssim.base.jsonfile import read_json
-    from lenssim.motion.trajectory import continuous_signs
 
     rows, rotations = [], []
     for rec in records:
@@ -325,7 +321,6 @@ def csv_text(rows: list[dict]) -> str:
 
 def trajectory_text(rows: list[dict]) -> str:
     """``sequence_trajectory.csv``: the poses as a trajectory file (t = each frame's reference time)."""
-    from lenssim.motion.trajectory import CSV_COLUMNS as TRAJECTORY_COLUMNS
 
     lines = [
         "# camera poses at the frames' reference times (written by `lenssim sequence`; "

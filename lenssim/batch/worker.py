@@ -25,6 +25,14 @@ import traceback
 from collections import OrderedDict
 from pathlib import Path
 
+from lenssim import scene as scene_mod
+from lenssim.base.errors import OutputError, UserError
+from lenssim.batch.manifest import file_entry
+from lenssim.frame.pipeline import render_frame, write_outputs
+from lenssim.frame.writer import FrameWriter
+from lenssim.rendering import engine
+from lenssim.rendering.renderer import Renderer
+
 #: Set by the batch command's SIGINT/SIGTERM handler. An exception seen while it is set is
 #: the interrupt surfacing through Mitsuba (wrapped in a RuntimeError), not a failed frame.
 STOP = threading.Event()
@@ -38,7 +46,6 @@ def init_process(threads: int | None = None) -> None:
     """Pool/worker initialiser: thread count for Dr.Jit and a compatible libLLVM."""
     if threads:
         os.environ["DRJIT_NUM_THREADS"] = str(int(threads))
-    from lenssim.rendering import engine
 
     engine.configure_llvm()
 
@@ -62,8 +69,6 @@ def base_scene(scene_path: str, fixed: dict):
     """The base scene with the sweep's [set] applied (cached per process)."""
     import json
 
-    from lenssim import scene as scene_mod
-
     key = (scene_path, json.dumps(fixed, sort_keys=True, default=str))
     return _cache_get(_BASES, key, lambda: scene_mod.load(scene_path, values=fixed))
 
@@ -72,15 +77,12 @@ def frame_scene(base, frame: dict):
     """The validated scene of one frame (raises ConfigError when its parameters are invalid)."""
     import copy
 
-    from lenssim import scene as scene_mod
-
     raw = copy.deepcopy(base.raw)
     scene_mod.apply_values(raw, frame["params"])
     return scene_mod.from_dict(raw, source=base.source, base_dir=base.base_dir, name=frame["name"])
 
 
 def renderer_for(scene):
-    from lenssim.rendering.renderer import Renderer
 
     return _cache_get(_RENDERERS, Renderer.geometry_key(scene), lambda: Renderer(scene))
 
@@ -92,7 +94,6 @@ def batch_entry(frame: dict) -> dict:
 
 
 def _failed(record: dict, exc: BaseException, kind: str) -> None:
-    from lenssim.base.errors import UserError
 
     if STOP.is_set():
         raise KeyboardInterrupt from exc
@@ -118,8 +119,6 @@ def _render(task: dict, frame: dict):
     }
     result = None
     try:
-        from lenssim.frame.pipeline import render_frame
-
         base = base_scene(task["scene"], task.get("fixed", {}))
         scene = frame_scene(base, frame)
         renderer = renderer_for(scene)
@@ -145,9 +144,6 @@ def _write(task: dict, record: dict, result) -> dict:
     record. A write the system refuses (:class:`~lenssim.base.errors.OutputError`: a full disk, a
     read-only file system) is raised, not recorded: it is the folder's problem, not the frame's,
     and it stops the batch."""
-    from lenssim.base.errors import OutputError
-    from lenssim.batch.manifest import file_entry
-    from lenssim.frame.pipeline import write_outputs
 
     if result is None:
         return record
@@ -186,7 +182,6 @@ def render_chunk(task: dict, on_record=None, overlap: bool | None = None) -> lis
     most one frame waits to be written); the files and records are the same either way.
     ``overlap=None``: on unless the environment sets ``LENSSIM_WRITE_THREAD=0``.
     """
-    from lenssim.frame.writer import FrameWriter
 
     init_process()
     out: list[dict] = []

@@ -59,11 +59,29 @@ from typing import Any
 
 import numpy as np
 
+from lenssim import scene as scene_mod
+from lenssim.base import inputfile, jsonfile
+from lenssim.base.atomic import write_text
 from lenssim.base.errors import ConfigError, TypeMismatchError, UserError
 from lenssim.base.names import check_file_stem
+from lenssim.base.outdir import preflight
 from lenssim.base.schema import unknown_key_error
+from lenssim.batch import worker
 from lenssim.calib import poses as poses_mod
 from lenssim.calib.targets import target_from_dict
+from lenssim.camera import camera_from_truth
+from lenssim.camera.frames import euler_xyz_deg
+from lenssim.formats import colmap, kalibr, opencv_yaml
+from lenssim.formats.kalibr import timestamp_ns
+from lenssim.frame.projection import project_instant, project_truth
+from lenssim.lens.stages import LensWarp
+from lenssim.lens.warp import project_points
+from lenssim.lenssystem.fit import project_normalised
+from lenssim.lenssystem.image_points import image_points
+from lenssim.lenssystem.truth import cached_opencv_fit
+from lenssim.motion import handheld as hh
+from lenssim.motion.trajectory import read_trajectory_csv
+from lenssim.rendering.samplers import first_exact
 from lenssim.scene import calib_table as calib_config
 
 CALIB_KEYS = set(calib_config.CALIB_FIELDS)
@@ -73,8 +91,6 @@ CHANNELS = ("R", "G", "B")
 # -- calibration file ---------------------------------------------------------------------
 def read_calib_file(path, overrides=None):
     """(scene raw dict without ``[calib]``, calib dict, scene_dir)."""
-    from lenssim import scene as scene_mod
-    from lenssim.base import inputfile
 
     path = Path(path)
     raw = inputfile.read_toml(path)
@@ -119,7 +135,6 @@ def _absolute_paths(node, base_dir: Path):
 
 def dump_toml(raw: dict) -> str:
     """A TOML text for a scene dict (:func:`lenssim.base.jsonfile.toml_text`)."""
-    from lenssim.base import jsonfile
 
     return jsonfile.toml_text(raw)
 
@@ -130,7 +145,6 @@ def rig_cameras(rig_tables, base_raw, source, base_dir):
 
     R_rel, T_rel map camera-0 coordinates to camera j (X_j = R·X_0 + T, as
     ``cv2.stereoCalibrate`` returns them for the pair (0, j))."""
-    from lenssim.camera.frames import euler_xyz_deg
 
     out = [({}, np.eye(3), np.zeros(3))]
     for i, tab in enumerate(rig_tables or []):
@@ -152,7 +166,6 @@ def rig_cameras(rig_tables, base_raw, source, base_dir):
 def check_rig_overrides(source: str, index: int, overrides: dict, base_raw: dict, base_dir) -> None:
     """Apply one rig camera's ``set`` to the base scene and validate it; an error names
     ``calib.rig[<index>].set.<key>`` in ``source``."""
-    from lenssim import scene as scene_mod
 
     prefix = f"calib.rig[{index}].set"
     raw = copy.deepcopy(base_raw)
@@ -172,13 +185,10 @@ def project_view(points_world, view_truth, lens=None, channel=None):
     """Pixels (N, 2) of target points in one view: :func:`lenssim.project` with the view's
     render truth (its lens block, if the pipeline applied one; through a lens system the
     centroid of the channel's spot, see the module docstring)."""
-    from lenssim.frame.projection import project_truth
 
     if is_lens_system(view_truth.get("lens")):
         return project_truth(points_world, view_truth, detail=True)[channel or "G"]["centroid_px"]
     if view_truth.get("lens") is None:
-        from lenssim.camera import camera_from_truth
-
         return camera_from_truth(view_truth).project(points_world)
     return project_truth(points_world, view_truth, channel=channel)
 
@@ -200,7 +210,6 @@ def _lens_projector(cameras, lenses):
         if lens is None or lens.is_geometric_identity:
             uvw = pc @ cam.K.T
             return uvw[:, :2] / uvw[:, 2:3]
-        from lenssim.lens.warp import project_points
 
         return project_points(pc, cam.K, (cam.width, cam.height), lens, 1)
 
@@ -209,13 +218,9 @@ def _lens_projector(cameras, lenses):
 
 def _fitted_lens_system(cam, pc):
     """Pixels (N, 2) of camera-frame points through a lens system's G opencv8 fit (pose sampling)."""
-    from lenssim.lenssystem.fit import project_normalised
-    from lenssim.lenssystem.truth import cached_opencv_fit
 
     fit = cached_opencv_fit(cam.lens_system, cam.K, (cam.width, cam.height), cam.pixel_pitch_m)
     if not (fit["channels"] or {}).get("G"):  # too few chief rays pass to fit: trace them
-        from lenssim.lenssystem.image_points import image_points
-
         pp = (float(cam.K[0, 2]), float(cam.K[1, 2]))
         return image_points(cam.lens_system, pc, pp, cam.pixel_pitch_m, ("G",), spots=False)["G"]["chief_px"]
     coeffs = fit["channels"]["G"]["opencv8"]["dist_coeffs"]
@@ -233,7 +238,6 @@ def render_views(scene_path: Path, out_dir: Path, frames: list[dict], progress=N
     writes its PNG (what a detector reads), its JSON truth and, with ``exr``, its linear EXR.
 
     The one place datasets render: switch it here if the batch engine grows another entry point."""
-    from lenssim.batch import worker
 
     fixed = {"render.outputs": ["exr", "png"] if exr else ["png"]}
     task = {"scene": str(scene_path), "fixed": fixed, "out_dir": str(out_dir), "frames": frames}
@@ -265,8 +269,6 @@ def default_sampler(raw: dict, scene) -> str | None:
     render = raw.get("render")
     if isinstance(render, dict) and "sampler" in render:
         return None
-    from lenssim.lens.stages import LensWarp
-    from lenssim.rendering.samplers import first_exact
 
     warp = LensWarp.from_scene(scene)
     n = warp.spp_ideal if warp is not None else scene.render.spp
@@ -291,9 +293,6 @@ def build(
     stream=None,
 ) -> dict:
     """Render a dataset folder; returns the dataset dict (also written as ``dataset.json``)."""
-    from lenssim import scene as scene_mod
-    from lenssim.base import jsonfile
-    from lenssim.formats import colmap, opencv_yaml
 
     stream = stream if stream is not None else sys.stderr
     t_start = time.perf_counter()
@@ -355,7 +354,6 @@ def build(
         raise
 
     # the scene every view renders: the base scene + the target at the world origin
-    from lenssim.base.outdir import preflight
 
     _refuse_linked_folders(out_dir, len(cameras))
     preflight(out_dir)  # created and written once before anything renders (a refusal: OutputError, exit 1)
@@ -369,7 +367,6 @@ def build(
         gen["camera"]["motion"] = {"file": str(trajectory_path.resolve()), "interpolation": "cubic"}
     gen.setdefault("name", base_scene.name)
     scene_path = out_dir / "scene.toml"
-    from lenssim.base.atomic import write_text
 
     write_text(
         scene_path,
@@ -431,13 +428,9 @@ def build(
             )
             system = is_lens_system(lens_truth)
             if system:
-                from lenssim.frame.projection import project_truth
-
                 traced = project_truth(obj, vt, detail=True)
                 uv = traced["G"]["centroid_px"]
             elif handheld is not None:  # the rolling-shutter points, whether or not a lens was applied
-                from lenssim.frame.projection import project_truth
-
                 uv = project_truth(obj, vt, channel="G")
             else:
                 uv = project_view(obj, vt, cam_scenes[j].lens, channel="G")
@@ -572,7 +565,6 @@ def _check_handheld(source, handheld, raw, base_scene, rig, n_views) -> None:
     """What a hand-held dataset needs, checked before anything is written: one camera, a
     [camera.shutter], no [camera.motion] of its own, each view's window inside the frame period,
     and a trajectory and IMU of bounded size."""
-    from lenssim.motion import handheld as hh
 
     if len(rig) > 1:
         raise ConfigError(
@@ -606,7 +598,6 @@ def _view_open_s(camera, handheld, index: int) -> float:
 def _write_handheld_trajectory(path: Path, sampled, handheld, camera, seed: int) -> Path:
     """The hand-held trajectory through the sampled poses, each at its view's reference time, as a
     trajectory CSV (camera.motion.file)."""
-    from lenssim.motion import handheld as hh
 
     shutter, W, H = camera.shutter, camera.width, camera.height
     offset = shutter.reference_time_s(W, H) - shutter.open_s
@@ -625,7 +616,6 @@ def _write_handheld_trajectory(path: Path, sampled, handheld, camera, seed: int)
 
 def _instant_points(obj, view_truth, system: bool):
     """The corners' instant projection at the view's reference pose (its truth's camera block)."""
-    from lenssim.frame.projection import project_instant
 
     if system:
         return project_instant(obj, view_truth, detail=True)["G"]["centroid_px"]
@@ -635,7 +625,6 @@ def _instant_points(obj, view_truth, system: bool):
 def _view_time(view_truth) -> dict:
     """A hand-held view's times (s from the dataset's t = 0) and its Kalibr timestamp (ns: the first
     readout line's mid-exposure, :func:`lenssim.formats.kalibr.timestamp_ns`)."""
-    from lenssim.formats.kalibr import timestamp_ns
 
     sh = view_truth["exposure"]["shutter"]
     first_mid = sh["open_s"] + 0.5 * sh["exposure_s"]
@@ -663,9 +652,6 @@ HANDHELD_POINTS = {
 
 def _handheld_truth_and_export(data: dict, out_dir: Path, handheld, camera, trajectory_path: Path) -> None:
     """``data``'s motion block and hand-held definitions, and the Kalibr-like ``kalibr/`` folder."""
-    from lenssim.formats import kalibr
-    from lenssim.motion import handheld as hh
-    from lenssim.motion.trajectory import read_trajectory_csv
 
     shutter, W, H = camera.shutter, camera.width, camera.height
     duration = hh.duration_s(handheld, data["source"]["views"], shutter.open_s)
@@ -694,7 +680,6 @@ def _handheld_truth_and_export(data: dict, out_dir: Path, handheld, camera, traj
 
 
 def _sensor_truth(path):
-    from lenssim.base import jsonfile
 
     try:
         return jsonfile.read_json(path).get("sensor")

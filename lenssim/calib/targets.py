@@ -32,7 +32,11 @@ from pathlib import Path
 
 import numpy as np
 
+from lenssim.base import exr
+from lenssim.base.atomic import write_text
 from lenssim.base.errors import ConfigError
+from lenssim.base.schema import unknown_key_error
+from lenssim.scene.calib_table import TARGET_FIELDS
 
 KINDS = ("checkerboard", "circles", "acircles", "charuco")
 DISK_OFFSET_M = 5e-5  # disks stand this far in front of the white board (towards −z)
@@ -211,7 +215,6 @@ class Target:
     def write_assets(self, folder: Path) -> list[dict]:
         """Write the board mesh (and texture) into ``folder``; return scene ``[[objects]]``
         tables (target frame = world frame)."""
-        from lenssim.base import exr
 
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
@@ -294,8 +297,6 @@ class Target:
 
 def target_from_dict(d: dict) -> Target:
     """A Target from a ``[calib.target]`` table / flags dict (file units: mm)."""
-    from lenssim.base.schema import unknown_key_error
-    from lenssim.scene.calib_table import TARGET_FIELDS
 
     for k in d:
         if k not in TARGET_FIELDS:
@@ -327,7 +328,6 @@ def write_board_obj(path: Path, target: Target) -> None:
     Checked by rendering a ChArUco board and decoding its markers: through trimesh and
     Mitsuba's bitmap texture, v = 0 is the texture's *top* row (a mirrored board decodes no
     marker)."""
-    from lenssim.base.atomic import write_text
 
     x0, y0, x1, y1 = target.extent()
     s = target.square_m

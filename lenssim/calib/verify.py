@@ -30,7 +30,14 @@ from pathlib import Path
 
 import numpy as np
 
-from lenssim.base.errors import UserError
+from lenssim.base import inputfile
+from lenssim.base.errors import ConfigError, UserError
+from lenssim.base.exr import read_exr
+from lenssim.base.imagefile import read_with_opencv
+from lenssim.base.srgb import srgb_decode
+from lenssim.calib import dlt
+from lenssim.calib.saddle import refine_saddles
+from lenssim.calib.targets import target_from_dict
 
 
 def _cv2():
@@ -42,7 +49,6 @@ def _cv2():
 
 
 def load_gray(path) -> np.ndarray:
-    from lenssim.base.imagefile import read_with_opencv
 
     cv2 = _cv2()
     img = read_with_opencv(path)  # a UserError naming the file when it is not a readable image
@@ -57,8 +63,6 @@ def load_png_linear(path) -> np.ndarray:
     """A view's PNG as linear float64 (H, W) in [0, 1]: its green channel (gray: itself) decoded
     from sRGB (:func:`lenssim.base.srgb.srgb_decode`) — the image the saddle refinement reads
     (the tone curve biased the saddle by up to 0.04 px per view; decoded, the PNG did as well as the EXR)."""
-    from lenssim.base.imagefile import read_with_opencv
-    from lenssim.base.srgb import srgb_decode
 
     _cv2()
     img = read_with_opencv(path)
@@ -70,7 +74,6 @@ def load_png_linear(path) -> np.ndarray:
 def load_linear_plane(path) -> np.ndarray:
     """A view's linear EXR as float64 (H, W): its G channel (the dataset's detector channel; Y for
     a one-channel EXR), as rendered (with a [sensor], the radiance before the sensor's noise)."""
-    from lenssim.base.exr import read_exr
 
     try:
         channels = read_exr(path)[0]
@@ -135,8 +138,6 @@ def detect(gray, target: dict, refine_image=None):
             return None, None
         pts = c.reshape(-1, 2).astype(np.float64)
         if refine_image is not None:
-            from lenssim.calib.saddle import refine_saddles
-
             pts = refine_saddles(refine_image, pts)[0]
         return pts, None
     if kind in ("circles", "acircles"):
@@ -146,7 +147,6 @@ def detect(gray, target: dict, refine_image=None):
         det = cv2.SimpleBlobDetector_create(params)
         ok, c = cv2.findCirclesGrid(gray, size, flags=flag, blobDetector=det)
         return (c.reshape(-1, 2).astype(np.float64), None) if ok else (None, None)
-    from lenssim.calib.targets import target_from_dict
 
     t = target_from_dict(
         {
@@ -360,7 +360,6 @@ def _numbers(value, shape: tuple, what: str, where, finite: bool = True) -> np.n
 def _check_dataset(path, data: dict) -> None:
     """The keys verify reads, each of the shape it needs: a ConfigError naming ``path`` and the key
     otherwise (a hand-edited or foreign dataset.json was a KeyError/TypeError traceback)."""
-    from lenssim.base.errors import ConfigError
 
     src = str(path)
 
@@ -435,8 +434,6 @@ def read_dataset(path) -> dict:
     (each view's image inside the dataset folder) and every key verify reads of its shape
     (:func:`_check_dataset`); a one-line UserError naming the file (and key) otherwise."""
     import json
-
-    from lenssim.base import inputfile
 
     try:
         data = json.loads(inputfile.read_text(path))
@@ -541,7 +538,6 @@ def dlt_check(data, cam, view_index=0) -> dict:
     pinhole, since P = K[R|t] has no distortion). Non-coplanar points (a bent or wavy target)
     give the 11-parameter P; a flat target is degenerate for it and gives the 8-parameter
     homography, compared with K[r1 r2 t]."""
-    from lenssim.calib import dlt
 
     v = cam["views"][view_index]
     obj = np.asarray(data["target"]["object_points"], np.float64)

@@ -10,6 +10,9 @@ from pathlib import Path
 from lenssim.base.errors import UserError
 from lenssim.commands import flags
 
+# lenssim's modules are imported inside the command functions: `lenssim --help` imports every
+# command module (0.12 s so; 0.6 s with each command's imports at the top), a command what it runs.
+
 STANDARD_F_NUMBERS = "1.4,2,2.8,4,5.6,8,11,16"
 DEFAULT_TABLE_FOCUS = "1,2,3,5,10"
 

@@ -11,6 +11,9 @@ from pathlib import Path
 from lenssim.base.checks import positive  # noqa: F401 (the commands' flags.positive)
 from lenssim.base.errors import UserError
 
+# lenssim's modules are imported inside the command functions: `lenssim --help` imports every
+# command module (0.12 s so; 0.6 s with each command's imports at the top), a command what it runs.
+
 #: Most worker processes a command starts: each holds a loaded Mitsuba scene (~0.2-1 GB).
 MAX_WORKERS = 256
 MAX_SPP = 1 << 20  # render.spp

@@ -34,6 +34,9 @@ import math
 
 import numpy as np
 
+from lenssim.diffraction.optics import pinhole_geometric_blur
+from lenssim.diffraction.psf import Aperture
+
 #: The root of tan x = 2x in (0, π/2): where sin²(x)/x, the on-axis irradiance per unit flux, peaks.
 PEAK_OPTIMUM_X = 1.1655611852072114
 #: d/√(λ z_eff) at the peak-irradiance optimum: 2·√(2x/π) = 1.7228...
@@ -113,7 +116,6 @@ def peak_per_flux(wavelength_m, diameter_m, sensor_distance_m, object_distance_m
 
 def shadow_radius(diameter_m, sensor_distance_m, object_distance_m=math.inf):
     """Radius (m) of the opening's geometric shadow on the sensor: a·(1 + z'/z)."""
-    from lenssim.diffraction.optics import pinhole_geometric_blur
 
     return 0.5 * float(pinhole_geometric_blur(diameter_m, sensor_distance_m, object_distance_m))
 
@@ -224,7 +226,6 @@ class FresnelOTF:
     def __init__(
         self, spectrum, diameter_m: float, sensor_distance_m: float, object_distance_m: float = math.inf, aperture=None
     ):
-        from lenssim.diffraction.psf import Aperture
 
         lam = np.asarray(spectrum.wavelengths_m, np.float64)
         for v in lam:

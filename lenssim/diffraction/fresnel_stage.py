@@ -32,7 +32,9 @@ import dataclasses
 import math
 
 from lenssim.base.errors import ConfigError
+from lenssim.base.memory import check_fits
 from lenssim.diffraction import fresnel, optics
+from lenssim.diffraction.psf import psf_array
 from lenssim.diffraction.stage import PSF_ARRAY_RINGS, DiffractionStage, aperture_of, channel_count, channel_spectra
 
 KEY = "lens.diffraction"
@@ -68,7 +70,6 @@ def check_otf_memory(geometry, spectra, object_distance_m: float, source=None) -
     """Refuse an opening whose Fresnel OTF tables (:func:`lenssim.diffraction.fresnel.otf_memory_bytes`
     at the largest Fresnel number, the shortest wavelength's) would not fit in the memory
     available, before any is made (as :func:`lenssim.rendering.renderer.check_memory` refuses a film)."""
-    from lenssim.base.memory import check_fits
 
     lam = min(min(s.wavelengths_m) for s in spectra)
     n_f = float(fresnel.fresnel_number(geometry.diameter_m, lam, geometry.sensor_distance_m, object_distance_m))
@@ -120,7 +121,6 @@ class FresnelStage(DiffractionStage):
         return max(4, int(math.ceil(extent / pitch_m)))
 
     def psf(self, channel: int):
-        from lenssim.diffraction.psf import psf_array
 
         assert self.applied is not None  # the PSF apply() applied: apply has run
         otfs, pitch, _ = self.applied

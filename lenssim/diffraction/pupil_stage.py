@@ -37,9 +37,14 @@ import os
 import numpy as np
 
 from lenssim.base.errors import ConfigError
+from lenssim.base.memory import check_fits
 from lenssim.base.stage import Stage
 from lenssim.diffraction import pupil, tiles
+from lenssim.diffraction.convolve import host_image
+from lenssim.diffraction.margin import MarginPlan, capped_distance
 from lenssim.diffraction.stage import applied_to, channel_count, channel_spectra
+from lenssim.diffraction.truth import EDGE_MODE, margin_truth
+from lenssim.lenssystem.chief import pixel_to_sensor
 
 KEY = "lens.diffraction"
 DEFAULT_TILES = (4, 3)
@@ -176,7 +181,6 @@ def tiled_psf(
     if hit is not None:
         _CACHE.move_to_end(key)
         return hit
-    from lenssim.lenssystem.chief import pixel_to_sensor
 
     pitch_mm = (pitch_m[0] * 1e3, pitch_m[1] * 1e3)
     cu, cv = tiles.tile_centres(width, nx), tiles.tile_centres(height, ny)
@@ -282,7 +286,6 @@ class PupilStage(Stage):
         """Render a margin of the largest kernel radius around the frame (the kernels hold their
         whole energy within it), cut where the rendered area would exceed ``max_render_area`` ×
         the frame's (:func:`lenssim.diffraction.margin.capped_distance`)."""
-        from lenssim.diffraction.margin import MarginPlan, capped_distance
 
         frame = request.frame
         psfs, pitch = self.psfs_for(frame, len(self.wavelengths_nm))
@@ -297,7 +300,6 @@ class PupilStage(Stage):
     def apply(self, image, ctx):
         """The tiles' convolution of the rendered area (the frame and its margin), the frame kept
         (:func:`lenssim.diffraction.tiles.convolve_tiled`)."""
-        from lenssim.diffraction.convolve import host_image
 
         img = host_image(image)
         request = ctx.request
@@ -310,7 +312,6 @@ class PupilStage(Stage):
         )
 
     def truth(self, ctx):
-        from lenssim.diffraction.truth import EDGE_MODE, margin_truth
 
         out = {
             "model": "pupil",
@@ -371,7 +372,6 @@ def check_tiles_memory(camera, channels: int, source=None) -> None:
     """Refuse a rendered area whose tiled convolution (each tile's weighted support and its FFT,
     float32 and complex64, about 6 copies of the area per channel in all) would not fit in the
     memory available."""
-    from lenssim.base.memory import check_fits
 
     need = camera.width * camera.height * max(1, int(channels)) * 4 * 6
     check_fits(

@@ -34,10 +34,15 @@ import math
 import numpy as np
 
 from lenssim.base.errors import ConfigError
+from lenssim.base.memory import check_fits
 from lenssim.base.stage import Stage
-from lenssim.diffraction import optics
+from lenssim.diffraction import convolve, margin, optics
 from lenssim.diffraction.config import DEFAULT_WAVELENGTHS_M, DiffractionConfig
-from lenssim.diffraction.psf import OTF, Aperture, ChannelSpectrum
+from lenssim.diffraction.convolve import fft_shape
+from lenssim.diffraction.margin import Section
+from lenssim.diffraction.psf import OTF, Aperture, ChannelSpectrum, image_transfer, psf_array
+from lenssim.diffraction.truth import diffraction_truth
+from lenssim.sensor.qe import DEFAULT_RGB_BANDS_M
 
 KEY = "lens.diffraction"
 #: Wavelength step (m) of a band integral: the PSF scales with λ, so 5 nm steps over a 100 nm band
@@ -112,7 +117,6 @@ def channel_spectra(scene, cfg: DiffractionConfig, n_channels: int) -> list[Chan
         wl = cfg.wavelengths_m if cfg.wavelengths_m is not None else DEFAULT_WAVELENGTHS_M
         picked = [wl[1]] if n_channels == 1 else [wl[c % 3] for c in range(n_channels)]
         return [ChannelSpectrum((float(w),), (1.0,)) for w in picked]
-    from lenssim.sensor.qe import DEFAULT_RGB_BANDS_M
 
     sensor = scene.sensor
     out = []
@@ -191,7 +195,6 @@ class DiffractionStage(Stage):
         """Render a margin around the frame wide enough that a straight edge beyond it holds at
         most ``margin_energy`` of the PSF's energy (:func:`lenssim.diffraction.margin.plan_margin`),
         capped by ``max_render_area``; ``request.set_margin`` takes it on the z = 1 image plane."""
-        from lenssim.diffraction import margin
 
         frame = request.frame
         otfs = [self.make_otf(s) for s in self.spectra]
@@ -210,8 +213,6 @@ class DiffractionStage(Stage):
     def apply(self, image, ctx):
         """Convolve the rendered area (the frame and its margin; zero beyond, no mirror) with each
         channel's PSF through its OTF and keep the frame (:func:`lenssim.diffraction.convolve.convolve_transfer`)."""
-        from lenssim.diffraction import convolve
-        from lenssim.diffraction.psf import image_transfer  # the render integrated its pixels already
 
         img = convolve.host_image(image)
         request = ctx.request
@@ -244,7 +245,6 @@ class DiffractionStage(Stage):
         """The applied PSF of ``channel`` as a (2r + 1)² array (axis 0 = y), pixels of the applied
         image (after :meth:`apply`); r: :func:`psf_radius_px` of the longest wavelength of all channels,
         so every channel's array has one size."""
-        from lenssim.diffraction.psf import psf_array
 
         assert self.applied is not None  # the PSF apply() applied: apply has run
         otfs, pitch, spectra = self.applied
@@ -252,7 +252,6 @@ class DiffractionStage(Stage):
         return psf_array(otfs[channel], pitch, r)
 
     def truth(self, ctx):
-        from lenssim.diffraction.truth import diffraction_truth
 
         return {"diffraction": diffraction_truth(self)}
 
@@ -261,7 +260,6 @@ def otf_sections(otfs) -> tuple:
     """((x sections), (y sections)): each channel's OTF section normal to the frame's vertical
     edges, M(ν) = OTF(ν, 0), and to its horizontal ones, OTF(0, ν)
     (:class:`lenssim.diffraction.margin.Section`)."""
-    from lenssim.diffraction.margin import Section
 
     along_x = tuple(Section(lambda nu, o=o: o(nu, 0.0 * nu), o.support) for o in otfs)
     along_y = tuple(Section(lambda nu, o=o: o(0.0 * nu, nu), o.support) for o in otfs)
@@ -277,8 +275,6 @@ def check_convolution_memory(camera, channels: int, source=None) -> None:
     """Refuse a convolution grid (the rendered ``camera``'s frame plus a guard of its own size,
     :func:`lenssim.diffraction.convolve.fft_shape`) that would not fit in the memory available,
     as :func:`lenssim.rendering.renderer.check_memory` refuses a film."""
-    from lenssim.base.memory import check_fits
-    from lenssim.diffraction.convolve import fft_shape
 
     n_y, n_x = fft_shape(camera.height, camera.width, guard=(camera.width, camera.height))  # as apply's
     need = n_y * n_x * CONVOLUTION_BYTES_PER_CELL * max(1, int(channels)) + camera.width * camera.height * channels * 8

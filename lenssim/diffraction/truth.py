@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 
 from lenssim.diffraction import optics
+from lenssim.diffraction.psf import measure
 
 CHANNEL_NAMES = ("R", "G", "B")
 METHOD = (
@@ -71,7 +72,6 @@ def _num(x):
 
 def diffraction_truth(stage) -> dict:
     """The entry of a :class:`lenssim.diffraction.stage.DiffractionStage` after its ``apply``."""
-    from lenssim.diffraction.psf import measure
 
     g = stage.geometry
     ap = g.aperture

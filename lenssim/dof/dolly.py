@@ -31,8 +31,16 @@ from pathlib import Path
 
 import numpy as np
 
+from lenssim import scene as scene_mod
+from lenssim.base import exr, jsonfile
 from lenssim.base.animation import write_animation
-from lenssim.base.errors import UserError
+from lenssim.base.atomic import write_text
+from lenssim.base.errors import ConfigError, UserError
+from lenssim.base.outdir import preflight
+from lenssim.batch import engine, manifest
+from lenssim.batch import sweep as sweep_mod
+from lenssim.camera import thinlens
+from lenssim.camera.model import camera_from_truth
 
 SWEEP_FILE = "dolly_sweep.toml"
 CSV_FILE = "dolly.csv"
@@ -158,7 +166,6 @@ def _extent(points: np.ndarray) -> float:
 
 def measure_frame(image, camera, subject: list[Marker], background: list[Marker]) -> dict:
     """Measured and predicted subject height and background separation (pixels) in one frame."""
-    from lenssim.camera import thinlens
 
     out = {}
     for label, ms in (("subject", subject), ("background", background)):
@@ -206,14 +213,6 @@ def render(
     import hashlib
     import json
 
-    from lenssim import scene as scene_mod
-    from lenssim.base import exr, jsonfile
-    from lenssim.base.atomic import write_text
-    from lenssim.base.errors import ConfigError
-    from lenssim.batch import engine, manifest
-    from lenssim.batch import sweep as sweep_mod
-    from lenssim.camera.model import camera_from_truth
-
     fixed = {**(fixed or {}), "render.outputs": ["exr", "png"]}  # measured from the EXR, animated from the PNG
     if fmt not in ("gif", "mp4", "none"):
         raise UserError(f"--format: must be gif, mp4 or none (got {fmt!r})")
@@ -242,7 +241,6 @@ def render(
     out_dir = Path(out_dir) if out_dir is not None else default_output(scene.name)
     if out_dir.exists() and not out_dir.is_dir():
         raise UserError(f"{out_dir}: exists and is not a folder")
-    from lenssim.base.outdir import preflight
 
     preflight(out_dir)  # created and written once before anything renders (a refusal: OutputError, exit 1)
     sweep_path = out_dir / SWEEP_FILE

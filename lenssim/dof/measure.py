@@ -73,6 +73,8 @@ from typing import cast
 
 import numpy as np
 
+from lenssim.diffraction.optics import airy_diameter, circular_mtf
+
 GRID_STEP_PX = 0.01
 
 
@@ -135,7 +137,6 @@ class Diffraction:
 
     def airy_diameter_px(self, normal) -> np.ndarray:
         """Airy diameter 2.44·λN of each channel, in pixels across the edge."""
-        from lenssim.diffraction.optics import airy_diameter
 
         return airy_diameter(self.lambda_n_px(normal), 1.0)
 
@@ -162,7 +163,6 @@ def airy_lsf(lambda_n_px: float, half_width_px: float) -> np.ndarray:
     ≥ 64 half widths: the MTF is band-limited, so the samples are exact but for the period's
     wrapped-around tails, a near-constant that moves the ESF by < 2e-6 (vs direct quadrature of
     the Airy irradiance, tests/dof)."""
-    from lenssim.diffraction.optics import circular_mtf
 
     key = (float(lambda_n_px), float(half_width_px))
     hit = _AIRY_LSF_CACHE.get(key)

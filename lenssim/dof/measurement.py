@@ -14,6 +14,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from lenssim.diffraction.optics import combined_blur
+
 if TYPE_CHECKING:
     from lenssim.dof.thick import LensOptics
 
@@ -128,7 +130,6 @@ class TargetMeasurement:
     @property
     def combined_px(self) -> float:
         """√(c² + a²) of the geometric prediction and the Airy diameter (px); c alone without diffraction."""
-        from lenssim.diffraction.optics import combined_blur
 
         return float(combined_blur(self.predicted_px, self.airy_px if self.has_diffraction else 0.0))
 

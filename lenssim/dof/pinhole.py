@@ -47,6 +47,11 @@ import math
 
 import numpy as np
 
+from lenssim.base.atomic import atomic_path
+from lenssim.diffraction import fresnel, optics
+from lenssim.diffraction.psf import ChannelSpectrum
+from lenssim.dof import measure
+from lenssim.dof import targets as tg
 from lenssim.dof.measurement import TargetMeasurement, disk_equivalent_diameter_m
 from lenssim.dof.table import acceptable_coc_for
 
@@ -61,8 +66,6 @@ def frame_otf(truth: dict, camera, depth_m: float):
     """The radial OTF (callable on |ν| in cycles/m) of the frame's blur of a point at ``depth_m``:
     the green channel's as its truth's ``diffraction`` entry applied it ("fresnel": Fresnel PSF,
     rays from the centre; "airy": the rays' disk d·(1 + z′/z) × the Airy OTF; none: the disk)."""
-    from lenssim.diffraction import fresnel, optics
-    from lenssim.diffraction.psf import ChannelSpectrum
 
     d, zp = camera.pinhole_diameter_m, camera.sensor_distance_m
     entry = truth.get("diffraction") or {}
@@ -168,9 +171,6 @@ def measure_frame(
 ) -> list:
     """The study's rows (:class:`lenssim.dof.measurement.TargetMeasurement`) of one pinhole frame: its
     slanted edges ``targets``, then its point targets ``points`` (:func:`measure_points`)."""
-    from lenssim.diffraction import optics
-    from lenssim.dof import measure
-    from lenssim.dof import targets as tg
 
     d, zp = float(camera.pinhole_diameter_m or 0.0), camera.sensor_distance_m
     pitch = tuple(camera.pixel_pitch_m)
@@ -259,7 +259,6 @@ def model_point_peak(truth: dict, camera, offset_px, subsamples: int = 16, image
     image (midpoint rule, ``subsamples``² nodes), in m⁻²; with ``image_point_px`` (u, v), per unit
     flux in the frame (:func:`frame_energy_fraction`), as :func:`measure_point` measures it. NaN
     unless the frame's model is "fresnel"."""
-    from lenssim.diffraction import fresnel
 
     entry = truth.get("diffraction") or {}
     chans = entry.get("channels") or []
@@ -296,7 +295,6 @@ def frame_energy_fraction(camera, image_point_px, psf_per_flux, subsamples: int 
 
 def measure_points(image, camera, points, truth: dict, frame: str, params: dict | None, acc: float) -> list:
     """The study's rows of the point targets of one pinhole frame (the definition: peak per flux)."""
-    from lenssim.diffraction import optics
 
     d, zp = float(camera.pinhole_diameter_m or 0.0), camera.sensor_distance_m
     pitch = tuple(camera.pixel_pitch_m)
@@ -405,8 +403,6 @@ def plot_optimum(rows, path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from lenssim.base.atomic import atomic_path
 
     fig, ax = plt.subplots(figsize=(7, 4.5))
     by_target: dict = {}

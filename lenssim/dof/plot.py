@@ -22,6 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
+from lenssim.base.atomic import atomic_path
+from lenssim.camera import thinlens
+from lenssim.dof.thick import thin_lens_blur_m
+
 
 def plot_blur(rows, out_path, title: str | None = None) -> Path:
     """Plot :class:`lenssim.dof.measurement.TargetMeasurement` rows into ``out_path`` (PNG)."""
@@ -29,10 +33,6 @@ def plot_blur(rows, out_path, title: str | None = None) -> Path:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from lenssim.base.atomic import atomic_path
-    from lenssim.camera import thinlens
-    from lenssim.dof.thick import thin_lens_blur_m
 
     curves: dict = {}
     for r in rows:

@@ -11,6 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
+from lenssim.base.atomic import atomic_path
+
 LABELS = {
     "camera.f_number": lambda v: f"f/{v:g}",
     "camera.focus_distance_m": lambda v: f"focus {v:g} m",
@@ -49,8 +51,6 @@ def contact_sheet(
     gives the columns). Images missing from the grid (failed frames) leave a grey tile.
     """
     from PIL import Image, ImageDraw
-
-    from lenssim.base.atomic import atomic_path
 
     keys = [k for k in keys if k != "render.seed"]
     col_key = keys[-1] if keys else None

@@ -44,8 +44,23 @@ from pathlib import Path
 
 import numpy as np
 
-from lenssim.base.errors import UserError
+from lenssim import scene as scene_mod
+from lenssim.base import exr, jsonfile
+from lenssim.base.atomic import write_text
+from lenssim.base.errors import ConfigError, UserError
+from lenssim.base.outdir import preflight
+from lenssim.base.schema import parse_literal
+from lenssim.batch import engine, manifest, worker
+from lenssim.batch import sweep as sweep_mod
+from lenssim.camera.model import camera_from_truth
+from lenssim.diffraction.optics import airy_diameter
+from lenssim.dof import measure, pinhole, table, thick
+from lenssim.dof import targets as tg
+from lenssim.dof.measure import Diffraction
 from lenssim.dof.measurement import CSV_COLUMNS, TargetMeasurement
+from lenssim.dof.pinhole import optimum_summary, plot_optimum
+from lenssim.dof.plot import plot_blur
+from lenssim.dof.sheet import contact_sheet
 from lenssim.dof.table import acceptable_coc_for
 
 SWEEP_FILE = "dof_sweep.toml"
@@ -96,18 +111,12 @@ def render_frames(
     """
     import hashlib
 
-    from lenssim.base import jsonfile
-    from lenssim.base.atomic import write_text
-    from lenssim.batch import engine, manifest
-    from lenssim.batch import sweep as sweep_mod
-
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise UserError(f"{out_dir}: exists and is not a folder")
     doc = sweep_document(Path(scene_path), axes, fixed)
     validate_sweep(doc)
     text = jsonfile.toml_text(doc, "written by `lenssim dof`: the frames of this DOF study (lenssim batch syntax)")
-    from lenssim.base.outdir import preflight
 
     preflight(out_dir)  # created and written once before anything renders (a refusal: OutputError, exit 1)
     sweep_path = out_dir / SWEEP_FILE
@@ -138,9 +147,6 @@ def render_frames(
 def validate_sweep(doc: dict) -> None:
     """Check every frame of a sweep document before anything is rendered or written: a bad
     key or value raises :class:`UserError` naming it (exit 2), like ``lenssim render --set``."""
-    from lenssim.base.errors import ConfigError
-    from lenssim.batch import engine
-    from lenssim.batch import sweep as sweep_mod
 
     try:
         sw = sweep_mod.from_dict(doc, source="--grid")
@@ -175,7 +181,6 @@ class FrameDiffraction:
 
     def model(self, pixel_pitch_m):
         """The :class:`lenssim.dof.measure.Diffraction` the ESF fit convolves with."""
-        from lenssim.dof.measure import Diffraction
 
         return Diffraction(tuple(float(w) * self.working_f_number for w in self.wavelengths_m), tuple(pixel_pitch_m))
 
@@ -220,8 +225,6 @@ def measure_frame(
     disk-equivalent diameter), disk ⊗ Airy gives ``measured_geometric_px``; ``airy_px`` is the
     green channel's 2.44·λN across the edges.
     """
-    from lenssim.dof import measure, table, thick
-    from lenssim.dof import targets as tg
 
     if camera.model not in DOF_MODELS or camera.model == "pinhole":
         raise UserError(
@@ -240,8 +243,6 @@ def measure_frame(
         f = optics.efl_m
     airy_m = math.nan
     if diffraction is not None:
-        from lenssim.diffraction.optics import airy_diameter
-
         airy_model = diffraction.model(camera.pixel_pitch_m)
         airy_m = float(airy_diameter(diffraction.green_wavelength_m, diffraction.working_f_number))
 
@@ -318,12 +319,6 @@ def measure_outputs(
     """Measure the rendered frames in ``out_dir`` (their EXR and truth JSON)."""
     import json
 
-    from lenssim.base import exr
-    from lenssim.batch import worker
-    from lenssim.camera.model import camera_from_truth
-    from lenssim.dof import targets as tg
-    from lenssim.dof import thick
-
     base = worker.base_scene(str(Path(scene_path).resolve()), fixed)
     rows = []
     for fr in frames:
@@ -340,8 +335,6 @@ def measure_outputs(
         params = {k: v for k, v in fr.params.items() if k != "render.seed"}
         camera = camera_from_truth(truth)
         if camera.model == "pinhole":  # the pinhole study (lenssim.dof.pinhole)
-            from lenssim.dof import pinhole
-
             rows += pinhole.measure_frame(image, camera, targets, truth, fr.name, params, coc_m, points)
             continue
         optics = None
@@ -352,7 +345,6 @@ def measure_outputs(
 
 
 def write_csv(path, rows: list[TargetMeasurement]) -> None:
-    from lenssim.base.atomic import write_text
 
     buf = _io.StringIO()
     w = csv.DictWriter(buf, fieldnames=CSV_COLUMNS, lineterminator="\n")
@@ -369,8 +361,6 @@ def read_csv(path) -> list[dict]:
 
 def summary(rows: list[TargetMeasurement], min_blur_px: float = MIN_TESTED_BLUR_PX) -> str:
     if any(math.isfinite(r.pinhole_diameter_m) for r in rows):
-        from lenssim.dof.pinhole import optimum_summary
-
         return optimum_summary(rows) or (
             f"{len(rows)} pinhole target measurements (3 diameters or more find the optimum)"
         )
@@ -434,8 +424,6 @@ def run_study(
     files = {"csv": out_dir / CSV_FILE}
     write_csv(files["csv"], rows)
     if sheet:
-        from lenssim.dof.sheet import contact_sheet
-
         files["sheet"] = out_dir / SHEET_FILE
         contact_sheet(
             [out_dir / f"{f.name}.png" for f in frames],
@@ -445,12 +433,8 @@ def run_study(
             title=f"{Path(scene_path).name}: depth of field",
         )
     if plot:
-        from lenssim.dof.plot import plot_blur
-
         files["plot"] = out_dir / PLOT_FILE
         if any(math.isfinite(r.pinhole_diameter_m) for r in rows):
-            from lenssim.dof.pinhole import plot_optimum
-
             plot_optimum(rows, files["plot"])
         else:
             plot_blur(rows, files["plot"])
@@ -466,8 +450,6 @@ def check_scene(scene_path, fixed: dict, axes: dict):
     """Before anything renders: the scene loads with the fixed overrides (an error names
     ``--set``), has a thin-lens or lens-system camera (unless an axis sweeps ``camera.model``)
     and slanted-edge targets to measure. Returns the loaded scene."""
-    from lenssim import scene as scene_mod
-    from lenssim.dof import targets as tg
 
     scene = scene_mod.load(scene_path, values=fixed)
     if scene.camera.model not in DOF_MODELS and "camera.model" not in axes:
@@ -523,7 +505,6 @@ def parse_floats(text: str, flag: str, positive: bool = True, maximum: float = m
 
 def parse_grid(items: list[str]) -> dict:
     """``["camera.aperture_blades=0,5,7"]`` → {key: [typed values]} (TOML literals, ``,``-split)."""
-    from lenssim.base.schema import parse_literal
 
     out: dict = {}
     for item in items or []:

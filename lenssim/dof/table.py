@@ -50,6 +50,7 @@ import math
 import numpy as np
 
 from lenssim.base.errors import UserError
+from lenssim.diffraction.optics import airy_diameter, diffraction_limited_f_number
 
 #: Full-frame 35 mm sensor (width, height) in metres: the default when no sensor is given.
 FULL_FRAME_M = (0.036, 0.024)
@@ -136,14 +137,12 @@ class DofRow:
     @property
     def airy_m(self) -> float:
         """Airy diameter 2.44·λ·N_w (m) on the sensor."""
-        from lenssim.diffraction.optics import airy_diameter
 
         return float(airy_diameter(self.wavelength_m, self.working_f_number))
 
     @property
     def diffraction_limited_f_number(self) -> float:
         """N_d = c/(2.44·λ): the working f-number whose Airy diameter is the acceptable CoC."""
-        from lenssim.diffraction.optics import diffraction_limited_f_number
 
         return float(diffraction_limited_f_number(self.coc_m, self.wavelength_m))
 
@@ -166,7 +165,6 @@ class DofRow:
 
 def pixel_limited_f_number(pixel_pitch_m: float, wavelength_m: float = DEFAULT_WAVELENGTH_M) -> float:
     """N_p: the working f-number whose Airy diameter spans :data:`AIRY_PIXELS` pixel pitches."""
-    from lenssim.diffraction.optics import diffraction_limited_f_number
 
     return float(diffraction_limited_f_number(AIRY_PIXELS * pixel_pitch_m, wavelength_m))
 

@@ -51,6 +51,8 @@ import math
 import numpy as np
 
 from lenssim.base.errors import UserError
+from lenssim.camera import thinlens
+from lenssim.lenssystem import paraxial
 
 
 @dataclasses.dataclass(frozen=True)
@@ -113,7 +115,6 @@ class LensOptics:
 
 def thin_lens_blur_m(depth_m, efl_m: float, f_number: float, focus_m: float):
     """The thin-lens blur A·f·|z − z_f|/(z·(z_f − f)), A = f/N (A·f/z focused at infinity)."""
-    from lenssim.camera import thinlens
 
     if math.isinf(focus_m):
         z = np.asarray(depth_m, np.float64)
@@ -137,7 +138,6 @@ def _optics(where: str, efl_mm, ep_z_mm, ep_d_mm, xp_d_mm, front_principal_mm, w
 def from_lens(lens) -> LensOptics:
     """The optics of a :class:`lenssim.lenssystem.camera.LensSystemCamera` at its primary
     wavelength and set stop (:func:`lenssim.lenssystem.paraxial.cardinal_points`, ``pupils``)."""
-    from lenssim.lenssystem import paraxial
 
     p = lens.prescription
     n = np.array(p.indices(lens.primary_nm))

@@ -26,8 +26,18 @@ from lenssim.base.jsonfile import write_json
 from lenssim.base.names import check_file_stem
 from lenssim.base.png import encode as png_encode
 from lenssim.base.raw import check_dn, write_raw_tiff
+from lenssim.base.schema import check_value
 from lenssim.base.srgb import preview_8bit
+from lenssim.base.stage import FrameContext, RenderRequest
+from lenssim.base.timings import FrameClock
 from lenssim.frame.result import FrameResult
+from lenssim.frame.stage_registry import stages_for
+from lenssim.frame.truth import build_truth, depth_entry, merged
+from lenssim.motion import objects as moving_objects
+from lenssim.rendering import engine_log
+from lenssim.rendering.renderer import Renderer
+from lenssim.rendering.samplers import resolve as resolve_sampler
+from lenssim.scene.keys import RENDER_FIELDS
 
 if TYPE_CHECKING:
     from concurrent.futures import Future, ThreadPoolExecutor
@@ -52,8 +62,6 @@ def with_settings(
     """``scene`` with the render settings and camera given (None: the scene's own), each checked as
     its scene key is (``render.spp``, ``render.seed``, ``render.variant``, ``render.depth_map``): the
     scene ``lenssim render --spp … --seed … --variant … --depth`` renders. ``scene`` is not changed."""
-    from lenssim.base.schema import check_value
-    from lenssim.scene.keys import RENDER_FIELDS
 
     given = {"spp": spp, "seed": seed, "variant": variant, "depth_map": depth}
     changes = {
@@ -119,7 +127,6 @@ def render_frame(
     sensor) is the result's ``timings_s`` and, outside a batch, the truth's ``render.timings_s``.
     Returns a :class:`lenssim.frame.result.FrameResult`.
     """
-    from lenssim.base.timings import FrameClock
 
     clock = FrameClock()
     try:
@@ -131,12 +138,6 @@ def render_frame(
 def _render_frame(
     scene: Scene, renderer: Renderer | None, batch: dict | None, clock: FrameClock, which: str | Sequence[str]
 ) -> FrameResult:
-    from lenssim.base.stage import FrameContext, RenderRequest
-    from lenssim.frame.stage_registry import stages_for
-    from lenssim.frame.truth import build_truth, depth_entry
-    from lenssim.rendering import engine_log
-    from lenssim.rendering.renderer import Renderer
-    from lenssim.rendering.samplers import resolve as resolve_sampler
 
     stages = stages_for(scene, which)  # the stages' checks, before anything loads or renders
     if renderer is None or not renderer.accepts(scene):
@@ -213,7 +214,6 @@ def render_request(renderer: Renderer, scene: Scene, request: RenderRequest) -> 
     channel); returns (image, samples taken per rendered pixel, as the sampler reported): the image
     (H, W, C) float32 numpy, or the Dr.Jit tensor with ``request.device`` (one render).
     Moving objects: the mean of the sub-frames (:mod:`lenssim.motion.objects`)."""
-    from lenssim.motion import objects as moving_objects
 
     if moving_objects.moving(scene):
         return _render_sub_frames(renderer, scene, request)
@@ -221,7 +221,6 @@ def render_request(renderer: Renderer, scene: Scene, request: RenderRequest) -> 
 
 
 def _render_sub_frames(renderer: Renderer, scene: Scene, request: RenderRequest) -> tuple[np.ndarray, int]:
-    from lenssim.motion import objects as moving_objects
 
     parts = moving_objects.sub_frames(scene, request.camera)
     spp = max(1, round(request.spp / len(parts)))
@@ -404,7 +403,6 @@ def _encode_later(fn: Callable[[], bytes]) -> Future[bytes] | _Now:
 
 def _with_names(truth: dict, extra: dict, basename: str) -> dict:
     """``truth`` with each extra EXR's file name at its stage's key path (e.g. diffraction.psf_file)."""
-    from lenssim.frame.truth import merged
 
     for suffix, (_, key_path) in extra.items():
         if key_path:

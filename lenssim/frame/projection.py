@@ -11,6 +11,8 @@ from numpy.typing import ArrayLike
 from lenssim.camera.model import Camera, camera_from_truth
 from lenssim.lens.config import lens_from_truth
 from lenssim.lens.warp import project_points
+from lenssim.lenssystem.image_points import CHANNELS, image_points
+from lenssim.lenssystem.truth import setup_from_truth
 
 #: ``detail=True``'s image points: ``{"R" | "G" | "B": {"wavelength_nm", "chief_px", "centroid_px"}}``
 ChannelPoints = dict[str, dict[str, Any]]
@@ -182,7 +184,6 @@ def project_instant(
     system, camera = _lens_system(truth)
     if system is not None:
         assert camera is not None  # _lens_system gives both or neither
-        from lenssim.lenssystem.image_points import CHANNELS, image_points
 
         names = CHANNELS if detail else ("RGB"[_channel_index(channel)],)
         points_cam = camera.to_camera(points_world)
@@ -217,7 +218,6 @@ def _lens_system(truth: dict[str, Any] | Camera) -> tuple[Any, Camera] | tuple[N
     system = (truth.get("lens") or {}).get("system") if isinstance(truth.get("lens"), dict) else None
     if not system:
         return None, None
-    from lenssim.lenssystem.truth import setup_from_truth
 
     camera = camera_from_truth(truth)
     if camera.pixel_pitch_m is None:

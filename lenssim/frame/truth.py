@@ -25,6 +25,9 @@ import copy
 
 from lenssim._version import __version__
 from lenssim.camera import vanishing
+from lenssim.lenssystem.truth import system_truth
+from lenssim.motion.objects import moving
+from lenssim.motion.truth import exposure_truth, reference_camera
 from lenssim.rendering.run_info import RunInfo
 from lenssim.scene.keys import INTEGRATORS
 
@@ -90,8 +93,6 @@ def build_truth(
     r = scene.render
     moving_camera = camera
     if getattr(camera, "shutter", None) is not None:
-        from lenssim.motion.truth import reference_camera
-
         camera = reference_camera(camera)  # the pose at the exposure's reference time
     render = {
         "variant": run.variant,
@@ -127,10 +128,7 @@ def build_truth(
     if depth is not None:
         truth["depth"] = copy.deepcopy(depth)
     if getattr(moving_camera, "shutter", None) is not None:
-        from lenssim.motion.truth import exposure_truth
-
         truth["exposure"] = exposure_truth(moving_camera)
-        from lenssim.motion.objects import moving
 
         if moving(scene):
             truth["exposure"]["moving_objects"] = moving(scene)
@@ -138,8 +136,6 @@ def build_truth(
     if lens is not None:
         truth["lens"] = lens_entry(lens, scene.raw.get("lens"))
     if getattr(camera, "lens_system", None) is not None:
-        from lenssim.lenssystem.truth import system_truth
-
         truth.setdefault("lens", {})["system"] = system_truth(
             camera.lens_system, K=camera.K, image_size=(camera.width, camera.height), pitch_m=camera.pixel_pitch_m
         )

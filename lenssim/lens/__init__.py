@@ -12,16 +12,14 @@ Main entry points::
     from lenssim.lens.warp import overscan, apply_lens, project_points, unproject_pixels
 """
 
+from lenssim.lens import config, warp
+
 __all__ = ["lens_from_dict", "LensConfig", "overscan", "apply_lens", "project_points", "unproject_pixels"]
 
 
 def __getattr__(name):
     if name in ("lens_from_dict", "LensConfig"):
-        from lenssim.lens import config
-
         return getattr(config, name)
     if name in ("overscan", "apply_lens", "project_points", "unproject_pixels"):
-        from lenssim.lens import warp
-
         return getattr(warp, name)
     raise AttributeError(name)

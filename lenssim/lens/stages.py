@@ -26,6 +26,8 @@ import numpy as np
 
 from lenssim.base.errors import ConfigError
 from lenssim.base.stage import Stage
+from lenssim.lens import warp
+from lenssim.lens.chromatic import axial_channels
 
 #: The depth map's chief rays through the lens: the green channel's, through the distortion.
 THROUGH_LENS = "through the lens distortion, green"
@@ -53,7 +55,6 @@ def _geometric_lens(scene, mode):
 def chief_rays_through(camera, lens):
     """Unit chief rays (H·W, 3), camera frame, of the output pixel centres through ``lens``
     (green channel), row-major from pixel (0, 0)."""
-    from lenssim.lens import warp
 
     v, u = np.mgrid[0 : camera.height, 0 : camera.width].astype(np.float64)
     return warp.unproject_pixels(np.stack([u.ravel(), v.ravel()], -1), camera.K, (camera.width, camera.height), lens, 1)
@@ -122,7 +123,6 @@ _OVERSCAN_CACHE: dict = {}
 
 def overscan_cached(K, size, lens, source):
     """:func:`lenssim.lens.warp.overscan` (with its fold checks), once per (K, size, lens)."""
-    from lenssim.lens import warp
 
     key = (np.asarray(K, np.float64).tobytes(), tuple(size), lens)
     hit = _OVERSCAN_CACHE.get(key)
@@ -165,7 +165,6 @@ class LensWarp(Stage):
         request.device = True
 
     def apply(self, image, ctx):
-        from lenssim.lens import warp
 
         camera = ctx.camera
         return warp.apply_lens(
@@ -214,7 +213,6 @@ class AxialChromatic(Stage):
         camera = scene.camera
         if camera.model != "thinlens":
             raise ConfigError(scene.source, "lens.chromatic", "axial chromatic aberration needs the thinlens model")
-        from lenssim.lens.chromatic import axial_channels
 
         a = lens.axial
         return cls(

@@ -30,6 +30,8 @@ import math
 import numpy as np
 
 from lenssim.base.errors import ConfigError, UserError
+from lenssim.camera.intrinsics import intrinsics_matrix
+from lenssim.camera.model import Camera
 from lenssim.lenssystem import paraxial, pupil
 from lenssim.lenssystem.prescription import Prescription
 from lenssim.lenssystem.trace import trace_numpy
@@ -420,7 +422,6 @@ def _focus_lens(
 
 def intrinsics(lens: LensSystemCamera, pitch_m, principal_point) -> np.ndarray:
     """K (3×3, OpenCV pixels) at the focused sensor position, primary wavelength."""
-    from lenssim.camera.intrinsics import intrinsics_matrix
 
     fx, fy = focal_lengths_px(lens.prescription, lens.primary_nm, lens.entrance_pupil_z_mm, lens.sensor_z_mm, pitch_m)
     return intrinsics_matrix(fx, fy, principal_point[0], principal_point[1])
@@ -457,7 +458,6 @@ def scene_camera(
 ):
     """The :class:`lenssim.camera.Camera` of a validated ``[camera]`` table with model "lens"
     (SI units out; focusing and bounding cached per lens, f-number, focus and sensor)."""
-    from lenssim.camera.model import Camera
 
     for key, why in _NOT_WITH_LENS.items():
         if c.get(key) is not None:

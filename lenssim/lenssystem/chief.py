@@ -38,7 +38,7 @@ import math
 import numpy as np
 
 from lenssim.lens.xp import NP
-from lenssim.lenssystem.trace import trace, trace_numpy, trace_surfaces, unit
+from lenssim.lenssystem.trace import sag, trace, trace_numpy, trace_surfaces, unit
 
 #: A chief ray counts as found when its stop hit lies this close to the stop's centre (mm).
 TOLERANCE_MM = 1e-11
@@ -73,7 +73,6 @@ def start_z_mm(prescription) -> float:
     surface within its semi-diameter, and before z = 0."""
     s = prescription.surfaces[0]
     rim = trace_surfaces(prescription)[0]
-    from lenssim.lenssystem.trace import sag
 
     rim_sag = float(sag(NP, np.asarray(s.semi_diameter_mm**2), rim))
     return min(0.0, rim_sag) - 1.0

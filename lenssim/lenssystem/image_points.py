@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from lenssim.lenssystem import spot
 from lenssim.lenssystem.chief import chief_rays, sensor_to_pixel
 
 CHANNELS = ("R", "G", "B")
@@ -37,7 +38,6 @@ def image_points(
     """``{channel: {"wavelength_nm", "chief_px" (N, 2), "centroid_px" (N, 2)}}`` for the named
     channels (R, G, B: ``lens.wavelengths_nm`` in that order); ``spots=False`` leaves the
     centroids out (the chief rays alone are about 50× faster)."""
-    from lenssim.lenssystem import spot
 
     pts = lens_points_mm(lens, points_camera_m)
     out = {}

@@ -29,6 +29,9 @@ from pathlib import Path
 
 import numpy as np
 
+from lenssim.base.atomic import atomic_path, file_set
+from lenssim.base.errors import UserError
+from lenssim.base.jsonfile import write_json
 from lenssim.lenssystem import analysis
 
 FILES = ("layout.png", "spots.png", "distortion.png", "illumination.png", "longitudinal_colour.png", "mtf.png")
@@ -42,7 +45,6 @@ FAN_RAYS = 7
 
 def check_available() -> None:
     """Raise a one-line UserError when matplotlib is missing."""
-    from lenssim.base.errors import UserError
 
     try:
         import matplotlib  # noqa: F401
@@ -351,9 +353,6 @@ def write_plots(lens, folder, field_deg: float | None = None) -> dict:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from lenssim.base.atomic import atomic_path, file_set
-    from lenssim.base.jsonfile import write_json
 
     folder = Path(folder)
     data = plot_data(lens, field_deg)

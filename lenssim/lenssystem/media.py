@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 
 from lenssim.base.errors import ConfigError, RangeError, TypeMismatchError, UnknownKeyError
+from lenssim.lens.chromatic import cauchy_coefficients
 from lenssim.lenssystem.catalog import glass
 from lenssim.lenssystem.prescription import AIR, Medium
 
@@ -23,7 +24,6 @@ MIN_ABBE = 1.0
 def model_glass(n_d: float, V_d: float = math.inf) -> Medium:
     """A model glass of index ``n_d`` (at 587.56 nm, ≥ 1) and Abbe number ``V_d`` (> 0; inf = no
     dispersion), dispersed by the two-term Cauchy fit."""
-    from lenssim.lens.chromatic import cauchy_coefficients
 
     if math.isinf(V_d):
         coefficients = (float(n_d), 0.0)

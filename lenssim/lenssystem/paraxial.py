@@ -40,6 +40,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from lenssim.base.errors import ConfigError, UserError
+from lenssim.lenssystem import seidel
 from lenssim.lenssystem.paraxial_ray import ParaxialRay, checked_indices
 from lenssim.lenssystem.prescription import Prescription
 
@@ -378,7 +379,6 @@ def paraxial_summary(
     petzval_sum_per_mm, seidel {S1 … S5 (mm, totals; :mod:`.seidel`), field_angle_deg},
     wavelength_nm.
     """
-    from lenssim.lenssystem import seidel
 
     if object_distance_mm is not None and sensor_z_mm is not None:
         raise ValueError("give object_distance_mm or sensor_z_mm, not both")

@@ -27,7 +27,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from lenssim.lens.xp import NP
+from lenssim.lens.xp import NP, dr_math
 from lenssim.lenssystem.prescription import Prescription
 
 #: Newton steps for an aspheric surface (the residual of the shipped aspheres is < 1e-12 mm after 4).
@@ -292,8 +292,6 @@ def trace_bundle(
         )[2]
     import drjit as dr
     from drjit.llvm import Bool, Float
-
-    from lenssim.lens.xp import dr_math
 
     xp = dr_math("llvm")
     o = np.asarray(origins, np.float32).reshape(-1, 3)

@@ -20,6 +20,8 @@ import math
 
 from lenssim.lenssystem import pupil
 from lenssim.lenssystem.camera import LensState
+from lenssim.lenssystem.fit import opencv_fit
+from lenssim.lenssystem.paraxial import object_distance_for_image, paraxial_summary
 from lenssim.lenssystem.prescription import Prescription
 
 
@@ -58,7 +60,6 @@ def paraxial_tables(lens, wavelengths_nm, names, half_diagonal_mm: float | None 
     A wavelength whose rear focal point lies behind the focused sensor (the sensor is conjugate
     to no real object there: a dispersive lens focused beyond some 100 m) gets the table of the
     object at the focus distance instead, its field at that image's plane."""
-    from lenssim.lenssystem.paraxial import object_distance_for_image, paraxial_summary
 
     at_infinity = math.isinf(lens.focus_distance_mm)
     half_diagonal = lens.film_radius_mm / pupil.FILM_MARGIN if half_diagonal_mm is None else half_diagonal_mm
@@ -119,8 +120,6 @@ def cached_opencv_fit(lens, K, image_size, pitch_m, channel_names=("R", "G", "B"
     import copy
 
     import numpy as np
-
-    from lenssim.lenssystem.fit import opencv_fit
 
     key = (
         id(lens),

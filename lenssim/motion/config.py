@@ -29,6 +29,8 @@ import numpy as np
 from lenssim.base import inputfile
 from lenssim.base.errors import ConfigError
 from lenssim.base.schema import REQUIRED, Bounds, Field, check_table
+from lenssim.camera import frames
+from lenssim.motion import trajectory as tr
 from lenssim.motion.shutter import DIRECTIONS, KINDS, Shutter
 from lenssim.motion.trajectory import MAX_CENTRE_M, MAX_TIME_S
 
@@ -131,8 +133,6 @@ def motion_from_dict(source: str, table: dict, base_dir, rotation, translation, 
     """The trajectory of ``[camera.motion]`` (:mod:`lenssim.motion.trajectory`): constant velocity
     from the scene's pose (``rotation``, ``translation``: world → camera at t = 0), keyframes
     (``pose_of(source, keyframe_table, prefix)`` → (R, t), the scene's pose reader) or a file."""
-    from lenssim.camera import frames
-    from lenssim.motion import trajectory as tr
 
     t = check_table(source, "camera.motion.", table, MOTION_FIELDS)
     ways = [k for k in ("keyframes", "file") if t[k] is not None]

@@ -41,9 +41,11 @@ from typing import cast
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from lenssim.base.atomic import write_text
 from lenssim.base.errors import ConfigError
 from lenssim.base.schema import Field as F
 from lenssim.base.schema import check_table
+from lenssim.motion.trajectory import CSV_COLUMNS, Keyframes, continuous_signs
 
 #: Keyframes of the trajectory CSV per shortest period (of the tremor's fastest component and of
 #: the frame period 1/fps).
@@ -217,7 +219,6 @@ def handheld_samples(
     over [0, ``duration``]: the spline through the views' poses (``R_world_to_camera`` (V, 3, 3),
     ``t_world_to_camera`` (V, 3): the sampled world → camera poses, X_cam = R·X + t) at their
     ``reference_times_s`` (V,), composed with the tremor drawn from ``seed``."""
-    from lenssim.motion.trajectory import Keyframes
 
     R = np.asarray(R_world_to_camera, np.float64)
     t = np.asarray(t_world_to_camera, np.float64)
@@ -243,8 +244,6 @@ def write_trajectory_csv(path, times_s, R_world_from_camera, centres_world) -> N
     """A trajectory CSV (:func:`lenssim.motion.trajectory.read_trajectory_csv`'s format:
     ``t,px,py,pz,qw,qx,qy,qz``, camera → world, scalar-first quaternions with continuous signs),
     every number as its shortest round-trip decimal; written atomically."""
-    from lenssim.base.atomic import write_text
-    from lenssim.motion.trajectory import CSV_COLUMNS, continuous_signs
 
     q = continuous_signs(Rotation.from_matrix(np.asarray(R_world_from_camera)).as_quat(scalar_first=True))
     rows = np.column_stack([np.asarray(times_s, np.float64), np.asarray(centres_world, np.float64), q])

@@ -29,6 +29,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from lenssim.base import inputfile
 from lenssim.base.errors import ChoiceError, ConfigError
 
 #: Interpolations of :class:`Keyframes`.
@@ -355,7 +356,6 @@ def read_trajectory_csv(
     row, ``<file>: <key>: <what>`` for the file (unreadable, no header, fewer than 2 rows).
     ``hold_ends``: as :class:`Keyframes`'s.
     """
-    from lenssim.base import inputfile
 
     # |t| (s) and |centre| (m) as a scene's [[camera.motion.keyframes]] allow; a quaternion is unit
     limits = {"t": MAX_TIME_S, **dict.fromkeys(("px", "py", "pz"), MAX_CENTRE_M)}

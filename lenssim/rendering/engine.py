@@ -13,7 +13,9 @@ from __future__ import annotations
 import dataclasses
 import sys
 
+from lenssim.base import mitsuba_plugins
 from lenssim.base.llvm import FAST_PATH_HINT, LLVM_ORIGINS, LLVMChoice, configure_llvm
+from lenssim.rendering import engine_log
 
 
 @dataclasses.dataclass
@@ -85,8 +87,6 @@ def probe(requested: str = "auto", spectral: bool = False) -> EngineReport:
     llvm = configure_llvm()
     import drjit as dr
     import mitsuba as mi
-
-    from lenssim.rendering import engine_log
 
     engine_log.install()  # before a backend starts: its warnings go to lenssim's log, not the terminal
     available = list(mi.variants())
@@ -162,8 +162,6 @@ def set_variant(requested: str = "auto", spectral: bool = False) -> str:
 
     if mi.variant() != report.variant:
         mi.set_variant(report.variant)
-    from lenssim.base import mitsuba_plugins
-    from lenssim.rendering import engine_log
 
     engine_log.install()  # Mitsuba's logger exists once a variant is set
 

@@ -18,6 +18,7 @@ import numpy as np
 from lenssim.base import mitsuba_plugins
 from lenssim.base.errors import ConfigError
 from lenssim.camera import frames
+from lenssim.scene.keys import INTEGRATORS
 from lenssim.scene.xml_guard import check_xml
 
 
@@ -262,7 +263,6 @@ def scene_dict(scene) -> dict:
 def integrator_dict(settings) -> dict:
     """Mitsuba's integrator for the render settings: only the properties that integrator takes
     (:data:`lenssim.scene.keys.INTEGRATORS`; Mitsuba refuses an unreferenced one)."""
-    from lenssim.scene.keys import INTEGRATORS
 
     out = {"type": settings.integrator}
     if "max_depth" in INTEGRATORS[settings.integrator]:

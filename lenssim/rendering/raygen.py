@@ -39,6 +39,13 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+from lenssim.lens import warp
+from lenssim.lens.distortion import distorted_normalized_from_normalized, fisheye_project
+from lenssim.lens.vignetting import vignetting_factor
+from lenssim.lens.xp import dr_math
+from lenssim.lenssystem.kernel import KernelLens, kernel_mode
+from lenssim.motion.trajectory import ConstantVelocity, pose_table
+
 PLUGIN_NAME = "lenssim_camera"
 
 _MODEL_CODES = {"pinhole": 0, "thinlens": 1, "orthographic": 2, "weak_perspective": 2, "lens": 3}
@@ -130,7 +137,6 @@ class _LenssimSensorMethods:
         if lens is None:
             self.lens_rays = None
             return
-        from lenssim.lens.xp import dr_math
 
         variant = mi.variant()
         assert variant is not None  # a sensor plugin exists only under a Mitsuba variant
@@ -162,9 +168,6 @@ class _LenssimSensorMethods:
             return
         import types
 
-        from lenssim.lens.xp import dr_math
-        from lenssim.lenssystem.kernel import KernelLens, kernel_mode
-
         variant = mi.variant()
         assert variant is not None  # a sensor plugin exists only under a Mitsuba variant
         xp = dr_math("cuda" if variant.startswith("cuda") else "llvm")
@@ -190,8 +193,6 @@ class _LenssimSensorMethods:
 
     def _readout_line(self, position_sample, direction):
         """The output pixel row or column (continuous) of each ray's ideal pixel."""
-        from lenssim.lens.distortion import distorted_normalized_from_normalized, fisheye_project
-        from lenssim.lens.xp import dr_math
 
         ro = self.readout
         xp = dr_math("cuda" if mi.variant().startswith("cuda") else "llvm")
@@ -228,7 +229,6 @@ class _LenssimSensorMethods:
         if not is_moving(camera):
             self.motion = None
             return
-        from lenssim.motion.trajectory import ConstantVelocity, pose_table
 
         if motion is None:  # a still camera timing its rays for a sub-frame slice
             motion = ConstantVelocity(camera.rotation.T, camera.centre, np.zeros(3), np.zeros(3))
@@ -362,9 +362,6 @@ class _LenssimSensorMethods:
         v = position_sample.y * self.height - 0.5
         weight = 1.0
         if self.lens_rays is not None and self.model_code != 2:
-            from lenssim.lens import warp
-            from lenssim.lens.vignetting import vignetting_factor
-
             lr = self.lens_rays
             x, y, z = warp.source_rays_dr(u, v, lr["K"], lr["size"], lr["lens"], lr["channel"], lr["xp"])
             weight = vignetting_factor(

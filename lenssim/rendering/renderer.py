@@ -21,10 +21,11 @@ import numpy as np
 
 from lenssim.base.errors import ConfigError
 from lenssim.base.memory import check_fits
-from lenssim.rendering import engine
+from lenssim.rendering import engine, scene_values
 from lenssim.rendering.run_info import RunInfo
 from lenssim.rendering.samplers import resolve as resolve_sampler
-from lenssim.rendering.samplers import sampler_dict
+from lenssim.rendering.samplers import sampler_dict, samples_taken
+from lenssim.sensor.qe import specfilm_responses
 
 MAX_LANES_PER_PASS = 2**31
 
@@ -79,8 +80,6 @@ def warn_if_rounded(source: str, kind: str, spp: int) -> None:
     reaches lenssim's log (:mod:`lenssim.rendering.engine_log`)."""
     import logging
 
-    from lenssim.rendering.samplers import samples_taken
-
     taken = samples_taken(kind, spp)
     if taken != spp and (kind, spp) not in _ROUNDING_SAID:
         _ROUNDING_SAID.add((kind, spp))
@@ -124,7 +123,6 @@ def sensor_responses(scene):
     (electrons per joule), so each channel is the detected-photon radiance (lenssim.sensor.qe)."""
     if not (scene.render.spectral and scene.sensor is not None):
         return None
-    from lenssim.sensor.qe import specfilm_responses
 
     return specfilm_responses(scene.sensor.qe, list(scene.sensor.filters))
 
@@ -158,7 +156,9 @@ class Renderer:
             raise ConfigError(scene.source, "render.variant", str(exc)) from None
         import mitsuba as mi
 
-        from lenssim.rendering import mitsuba_scene
+        from lenssim.rendering import (
+            mitsuba_scene,
+        )  # not at the top: it imports mitsuba (import lenssim stays free of it)
 
         self._mi = mi
         t0 = time.perf_counter()
@@ -181,8 +181,6 @@ class Renderer:
         lens and sensor passes, and the updatable object and light values may all differ.
         """
         import json
-
-        from lenssim.rendering import scene_values
 
         r = scene.render
         return json.dumps(
@@ -207,7 +205,9 @@ class Renderer:
         """Load ``scene``'s Mitsuba scene in place of the current one (a sub-frame of moving
         objects: their placement is not updatable in place, see :mod:`lenssim.rendering.scene_values`);
         the compiled kernels stay."""
-        from lenssim.rendering import mitsuba_scene
+        from lenssim.rendering import (
+            mitsuba_scene,
+        )  # not at the top: it imports mitsuba (import lenssim stays free of it)
 
         self.mi_scene = mitsuba_scene.load_scene(scene)
         self._shown = scene
@@ -220,7 +220,10 @@ class Renderer:
         if scene is self._shown or (scene.objects == self._shown.objects and scene.lights == self._shown.lights):
             self._shown = scene
             return
-        from lenssim.rendering import mitsuba_scene, scene_values
+        from lenssim.rendering import (
+            mitsuba_scene,
+            scene_values,
+        )  # not at the top: it imports mitsuba (import lenssim stays free of it)
 
         if not scene_values.update(self.mi_scene, self._shown, scene):
             self.mi_scene = mitsuba_scene.load_scene(scene)
@@ -228,7 +231,7 @@ class Renderer:
         self._shown = scene
 
     def _sensor(self, camera, spp: int, scene):
-        from lenssim.rendering import raygen
+        from lenssim.rendering import raygen  # not at the top: it imports drjit (import lenssim stays free of it)
 
         warn_if_rounded(scene.source, resolve_sampler(scene.render.sampler, spp), spp)
         responses = sensor_responses(scene)

@@ -121,7 +121,7 @@ def update(mi_scene, loaded, scene) -> bool:
     """
     import mitsuba as mi
 
-    from lenssim.rendering import mitsuba_scene
+    from lenssim.rendering import mitsuba_scene  # not at the top: it imports mitsuba (import lenssim stays free of it)
 
     parts = []  # (parameter prefix in the loaded scene, the changed part built alone)
     for i, (old, new) in enumerate(zip(loaded.objects, scene.objects, strict=True)):

@@ -23,7 +23,9 @@ import dataclasses
 
 from lenssim.base.errors import ConfigError
 from lenssim.base.schema import Field as F
-from lenssim.base.schema import LowerBound, check_table, check_value
+from lenssim.base.schema import LowerBound, check_table, check_value, suggest
+from lenssim.motion.handheld import handheld_options
+from lenssim.scene.set_table import flatten_set
 
 KINDS = ("checkerboard", "circles", "acircles", "charuco")
 POS = LowerBound(min=0.0, min_exclusive=True)
@@ -144,7 +146,6 @@ def calib_settings(source: str, calib: dict, flags: dict | None = None) -> Calib
     near_far = poses["distance_m"]
     if near_far is not None and not near_far[0] <= near_far[1]:
         raise where.error("poses", "distance_m", f"needs near <= far (got {near_far})")
-    from lenssim.motion.handheld import handheld_options
 
     return CalibSettings(
         views=top["views"],
@@ -183,8 +184,6 @@ def _check_charuco(t: dict, where: _Where) -> None:
         raise where.error("target", "type", "charuco targets need OpenCV: pip install opencv-python-headless") from None
     names = sorted(n for n in dir(cv2.aruco) if n.startswith("DICT_"))
     if t["dictionary"] not in names:
-        from lenssim.base.schema import suggest
-
         raise where.error(
             "target",
             "dictionary",
@@ -213,7 +212,6 @@ def _check_charuco(t: dict, where: _Where) -> None:
 
 def _rig_tables(source: str, rig) -> list[dict]:
     """Each ``[[calib.rig]]`` table checked against :data:`RIG_FIELDS`; ``set`` flattened to dotted keys."""
-    from lenssim.scene.set_table import flatten_set
 
     if isinstance(rig, dict):
         rig = [rig]

@@ -15,6 +15,9 @@ from lenssim.base.inputfile import resolve_file
 from lenssim.camera import frames, thinlens
 from lenssim.camera.intrinsics import centred_principal_point, intrinsics_matrix
 from lenssim.camera.model import Camera
+from lenssim.lenssystem.camera import scene_camera
+from lenssim.lenssystem.readers import READERS, load_lens
+from lenssim.motion.config import check_window, motion_from_dict, shutter_from_dict
 from lenssim.scene.keys import (
     FOCAL_PX,
 )
@@ -251,7 +254,6 @@ def _with_motion(source, raw_camera, camera, sensor, raw_sensor, base_dir):
     shutter_table, motion_table = raw_camera.get("shutter"), raw_camera.get("motion")
     if shutter_table is None and motion_table is None:
         return camera, sensor
-    from lenssim.motion.config import check_window, motion_from_dict, shutter_from_dict
 
     given = raw_sensor.get("exposure_ms") if isinstance(raw_sensor, dict) else None
     if shutter_table is None:
@@ -272,8 +274,6 @@ def _with_motion(source, raw_camera, camera, sensor, raw_sensor, base_dir):
 
 def _lens_camera(source, c, base_dir, pitch, rotation, translation) -> Camera:
     """model = "lens": the prescription in ``camera.lens_file``, focused (lenssim.lenssystem)."""
-    from lenssim.lenssystem.camera import scene_camera
-    from lenssim.lenssystem.readers import READERS, load_lens
 
     suffixes = tuple(READERS)
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from lenssim.base.errors import ConfigError
+from lenssim.base.imagefile import image_problem
 from lenssim.base.inputfile import resolve_file
 from lenssim.base.schema import check_table
 from lenssim.scene.keys import (
@@ -23,7 +24,6 @@ def resolve_image(source, key, value, base_dir: Path) -> Path:
     """:func:`~lenssim.base.inputfile.resolve_file` for a texture or an environment map, whose header
     must be one Mitsuba can read (:func:`lenssim.base.imagefile.image_problem`): refused here, before
     any render."""
-    from lenssim.base.imagefile import image_problem
 
     path = resolve_file(source, key, value, base_dir, IMAGE_SUFFIXES)
     problem = image_problem(path)

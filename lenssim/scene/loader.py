@@ -21,6 +21,8 @@ from lenssim.base.inputfile import read_toml, resolve_file
 from lenssim.base.names import check_file_stem, file_stem_problem
 from lenssim.base.schema import check_table
 from lenssim.camera.model import Camera
+from lenssim.diffraction.config import diffraction_from_dict
+from lenssim.lens.config import lens_from_dict
 from lenssim.scene.camera_builder import _with_motion, build_camera
 from lenssim.scene.keys import (
     CAMERA_FIELDS,
@@ -31,6 +33,7 @@ from lenssim.scene.objects import _check_one_environment, check_light, check_obj
 from lenssim.scene.overrides import apply_overrides, apply_values
 from lenssim.scene.settings import RenderSettings, TruthSettings, check_truth
 from lenssim.scene.xml_guard import check_xml
+from lenssim.sensor.config import sensor_from_dict
 
 
 @dataclasses.dataclass
@@ -104,8 +107,6 @@ def from_dict(
         {k: v for k, v in top["lens"].items() if k != "diffraction"} if isinstance(top["lens"], dict) else top["lens"]
     )
     if isinstance(top["lens"], dict) and top["lens"].get("diffraction") is not None:
-        from lenssim.diffraction.config import diffraction_from_dict
-
         diffraction = diffraction_from_dict(top["lens"]["diffraction"], source)
     if lens_effects and camera.model == "lens":
         section = next(iter(lens_effects)) if isinstance(lens_effects, dict) else ""
@@ -116,8 +117,6 @@ def from_dict(
             "come from its prescription (camera.lens_file); remove the [lens] table",
         )
     if lens_effects:
-        from lenssim.lens.config import lens_from_dict
-
         lens = lens_from_dict(top["lens"], source)
         if lens.mechanical is not None and camera.model != "thinlens":
             raise ConfigError(
@@ -126,8 +125,6 @@ def from_dict(
                 f"needs the thinlens model: the stop clips the lens aperture (model is {camera.model!r})",
             )
     if top["sensor"]:
-        from lenssim.sensor.config import sensor_from_dict
-
         sensor = sensor_from_dict(top["sensor"], source, base_dir)
     camera, sensor = _with_motion(source, top["camera"], camera, sensor, top["sensor"], base_dir)
     for i, o in enumerate(objects):

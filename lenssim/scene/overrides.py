@@ -8,7 +8,7 @@ from typing import Any
 
 from lenssim.base.errors import KeyPathError
 from lenssim.base.schema import Field, check_value, parse_override, unknown_key_error
-from lenssim.motion.config import MOTION_FIELDS, SHUTTER_FIELDS
+from lenssim.motion.config import KEYFRAME_FIELDS, MOTION_FIELDS, SHUTTER_FIELDS
 from lenssim.scene.keys import (
     CAMERA_FIELDS,
     EMITTER_FIELDS,
@@ -20,6 +20,7 @@ from lenssim.scene.keys import (
     TOP_FIELDS,
     TRUTH_FIELDS,
 )
+from lenssim.scene.tree import field_at, keys_at
 
 # -- overrides --------------------------------------------------------------------------------
 #: Sections whose keys are typed from the scene's schema tree (lenssim.scene.tree).
@@ -32,8 +33,6 @@ def _field_for(path: list[str], raw: dict) -> Field | None:
     (objects, lights) by index and by the type the item has in ``raw``."""
     head = path[0]
     if head in _TREE_SECTIONS and len(path) > 1:
-        from lenssim.scene.tree import field_at
-
         return field_at(path)
     if len(path) == 1:
         return TOP_FIELDS.get(head)
@@ -43,8 +42,6 @@ def _field_for(path: list[str], raw: dict) -> Field | None:
         if len(path) == 3 and path[1] in ("motion", "shutter"):  # camera.shutter.exposure_ms
             return (MOTION_FIELDS if path[1] == "motion" else SHUTTER_FIELDS).get(path[2])
         if len(path) == 5 and path[1:3] == ["motion", "keyframes"] and path[3].isdigit():
-            from lenssim.motion.config import KEYFRAME_FIELDS
-
             return KEYFRAME_FIELDS.get(path[4])
         return CAMERA_FIELDS.get(path[1]) if len(path) == 2 else None
     if head == "truth":
@@ -86,8 +83,6 @@ def _valid_children(parent: list[str]) -> dict:
     if not parent:
         return TOP_FIELDS
     if parent[0] in _TREE_SECTIONS:
-        from lenssim.scene.tree import keys_at
-
         return keys_at(parent)
     if len(parent) == 1:
         return {"render": RENDER_FIELDS, "camera": CAMERA_FIELDS, "truth": TRUTH_FIELDS}.get(parent[0], {})
@@ -98,7 +93,6 @@ def _tree_key_error(path: list[str], key: str) -> None:
     """Raise the error of a lens/sensor/calib ``key`` that names no Field: the first part that is
     not a key of its table (UnknownKeyError, named up to that part), or a part below a value that
     is not a table (KeyPathError)."""
-    from lenssim.scene.tree import field_at, keys_at
 
     for i in range(1, len(path)):
         if field_at(path[: i + 1]) is None:

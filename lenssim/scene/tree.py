@@ -18,7 +18,13 @@ from __future__ import annotations
 import dataclasses
 import functools
 
-from lenssim.base.schema import SCHEMA_DIALECT, Field, Variants, table_schema, variants_schema
+from lenssim.base.schema import REQUIRED, SCHEMA_DIALECT, Field, Variants, table_schema, variants_schema
+from lenssim.diffraction.config import DIFFRACTION
+from lenssim.lens.config import LENS_FIELDS
+from lenssim.motion.handheld import MOTION_FIELDS
+from lenssim.scene import calib_table as c
+from lenssim.scene import keys as s
+from lenssim.sensor.config import SENSOR_FIELDS, preset_names
 
 _TEXTURE_REF = {"$ref": "#/$defs/texture"}
 
@@ -26,7 +32,6 @@ _TEXTURE_REF = {"$ref": "#/$defs/texture"}
 @functools.lru_cache(maxsize=1)
 def scene_fields() -> dict[str, Field]:
     """The top-level keys of a scene file, each table with its keys (a tree of Fields)."""
-    from lenssim.scene import keys as s
 
     table = dataclasses.replace
     material = Variants(
@@ -69,16 +74,12 @@ def scene_fields() -> dict[str, Field]:
 
 
 def _lens_fields() -> dict[str, Field]:
-    from lenssim.diffraction.config import DIFFRACTION
-    from lenssim.lens.config import LENS_FIELDS
 
     return {**LENS_FIELDS, "diffraction": dataclasses.replace(LENS_FIELDS["diffraction"], variants=DIFFRACTION)}
 
 
 def _sensor_fields() -> dict[str, Field]:
     """``[sensor]``: no key is required in the scene's table (a preset or file may give it)."""
-    from lenssim.base.schema import REQUIRED
-    from lenssim.sensor.config import SENSOR_FIELDS, preset_names
 
     out = {k: dataclasses.replace(f, default=None) if f.default is REQUIRED else f for k, f in SENSOR_FIELDS.items()}
     out["preset"] = dataclasses.replace(out["preset"], schema={"type": "string", "enum": preset_names()})
@@ -87,8 +88,6 @@ def _sensor_fields() -> dict[str, Field]:
 
 def _sensor_needs(schema: dict) -> None:
     """A sensor table without a preset or file must give the required keys and a QE itself."""
-    from lenssim.base.schema import REQUIRED
-    from lenssim.sensor.config import SENSOR_FIELDS
 
     required = [k for k, f in SENSOR_FIELDS.items() if f.default is REQUIRED]
     schema["if"] = {"not": {"anyOf": [{"required": ["preset"]}, {"required": ["file"]}]}}
@@ -97,13 +96,11 @@ def _sensor_needs(schema: dict) -> None:
 
 def calib_fields() -> dict[str, Field]:
     """``[calib]`` (:mod:`lenssim.scene.calib_table`) with its target, poses and rig tables."""
-    from lenssim.scene import calib_table as c
 
     out = dict(c.CALIB_FIELDS)
     out["target"] = dataclasses.replace(out["target"], fields=c.TARGET_FIELDS)
     out["poses"] = dataclasses.replace(out["poses"], fields=c.POSE_FIELDS)
     out["rig"] = dataclasses.replace(out["rig"], kind="table_list", fields=c.RIG_FIELDS)
-    from lenssim.motion.handheld import MOTION_FIELDS
 
     out["motion"] = dataclasses.replace(out["motion"], fields=MOTION_FIELDS)
     return out
@@ -131,7 +128,6 @@ def _truth_fields(fields: dict) -> dict:
 
 def texture_schema() -> dict:
     """The texture tables a spectrum (a material's colour) may be."""
-    from lenssim.scene import keys as s
 
     return variants_schema(Variants("type", s.TEXTURE_FIELDS), None)
 
@@ -227,7 +223,6 @@ def _toml_value(value) -> str:
 
 
 def _row(key: str, field: Field) -> str:
-    from lenssim.base.schema import REQUIRED
 
     default = "required" if field.default is REQUIRED else _toml_value(field.default)
     if isinstance(field.default, (dict, list, tuple)) and not field.default:

@@ -29,6 +29,7 @@ from typing import NoReturn
 from xml.sax import SAXParseException
 from xml.sax.handler import ContentHandler
 
+from lenssim.base import mitsuba_plugins
 from lenssim.base.errors import ConfigError
 
 #: Deepest chain of ``<include>`` files followed (Mitsuba 3.9 stops at 15 too).
@@ -111,7 +112,6 @@ def check_xml(
     """Check the XML scene ``path`` (named by ``key`` of the scene file ``source``) and the files
     it includes; raises :class:`ConfigError` (``source: key: file:line: ...``) on the first
     problem. ``allowed`` plugin names default to :func:`lenssim.base.mitsuba_plugins.plugin_names`."""
-    from lenssim.base import mitsuba_plugins
 
     allowed = mitsuba_plugins.plugin_names() if allowed is None else allowed
     base = Path(path).resolve()

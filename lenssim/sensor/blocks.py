@@ -16,6 +16,8 @@ import importlib
 import os
 import threading
 
+from lenssim.base.srgb import srgb_lut
+
 #: Rows per band for work that draws no random numbers (even: bands keep the CFA row phase).
 WORK_ROWS = 64
 #: Images smaller than this (pixels) run on the calling thread: the pool costs more than it saves.
@@ -63,7 +65,6 @@ def prefetch() -> threading.Thread:
             try:
                 for name in ("cv2", "lenssim.sensor.pipeline"):
                     importlib.import_module(name)
-                from lenssim.base.srgb import srgb_lut
 
                 srgb_lut()
             except Exception:  # noqa: BLE001 — the frame imports again and reports any error itself

@@ -25,6 +25,7 @@ from lenssim.base import inputfile
 from lenssim.base.errors import ChoiceError, ConfigError, MissingKeyError, TypeMismatchError
 from lenssim.base.schema import REQUIRED, Bounds, Field, LowerBound, check_value, nearest, unknown_key_error
 from lenssim.sensor import cfa as cfa_mod
+from lenssim.sensor.noise import dark_current_rate
 from lenssim.sensor.qe import Curve, constant_curve, load_curve_csv, make_curve
 
 DATA_DIR = Path(__file__).parent / "data"
@@ -204,7 +205,6 @@ class SensorConfig:
         return bool(self.stages.get(name, True))
 
     def dark_current_at_temp(self) -> float:
-        from lenssim.sensor.noise import dark_current_rate
 
         return dark_current_rate(
             self.dark_current_e_per_s, self.temperature_c, self.dark_reference_temp_c, self.dark_doubling_c or None

@@ -9,6 +9,8 @@ import numpy as np
 from lenssim.base.atomic import atomic_path
 from lenssim.base.errors import UserError
 from lenssim.base.raw import check_dn
+from lenssim.sensor.cfa import pattern_block
+from lenssim.sensor.pipeline import Optics, response_for
 
 
 def write_dng(
@@ -43,12 +45,9 @@ def write_dng(
     if f_number:
         tags.append((33437, "2I", 1, (int(round(f_number * 100)), 100), True))  # FNumber
     if cfg.is_colour:
-        from lenssim.sensor.cfa import pattern_block
-
         if colour_matrix is None:
             # sRGB(D65) linear → XYZ, IEC 61966-2-1; camera ≈ response·(XYZ→sRGB)
             srgb_to_xyz = np.array([[0.4124, 0.3576, 0.1805], [0.2126, 0.7152, 0.0722], [0.0193, 0.1192, 0.9505]])
-            from lenssim.sensor.pipeline import Optics, response_for
 
             m = response_for(cfg, Optics(1.0), 3)
             m = m / m.sum(axis=1).max()

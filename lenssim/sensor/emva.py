@@ -27,7 +27,9 @@ from pathlib import Path
 
 import numpy as np
 
-from lenssim.base.errors import UserError
+from lenssim.base import inputfile
+from lenssim.base.errors import ConfigError, UserError
+from lenssim.base.names import check_relative_file
 from lenssim.base.raw import read_raw
 from lenssim.sensor.cfa import colour_index
 
@@ -56,14 +58,11 @@ def read_index(folder: Path | str) -> dict:
     """``folder/ptc.json`` (written by :func:`lenssim.sensor.ptc.write_series`), checked: one
     line naming the file and key for a missing, malformed or foreign index, and frame names
     only inside ``folder``."""
-    from lenssim.base.errors import ConfigError
-    from lenssim.base.names import check_relative_file
 
     idx_path = Path(folder) / "ptc.json"
     src = str(idx_path)
     if not idx_path.is_file():
         raise UserError(f"{idx_path}: no ptc.json index (run `lenssim sensor ptc` first)")
-    from lenssim.base import inputfile
 
     try:
         index = json.loads(inputfile.read_text(idx_path))

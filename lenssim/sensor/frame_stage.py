@@ -14,6 +14,9 @@ from __future__ import annotations
 
 from lenssim.base.errors import ConfigError
 from lenssim.base.stage import Stage
+from lenssim.camera import thinlens
+from lenssim.sensor.blocks import prefetch
+from lenssim.sensor.pipeline import Optics, simulate
 
 
 class SensorStage(Stage):
@@ -23,7 +26,6 @@ class SensorStage(Stage):
     timing_key = "sensor"
 
     def __init__(self, cfg):
-        from lenssim.sensor.blocks import prefetch
 
         self.cfg = cfg
         self.stats = None
@@ -44,8 +46,6 @@ class SensorStage(Stage):
         return cls(scene.sensor)
 
     def apply(self, image, ctx):
-        from lenssim.camera import thinlens
-        from lenssim.sensor.pipeline import Optics, simulate
 
         camera, scene = ctx.camera, ctx.scene
         m = (

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from lenssim.base.atomic import file_set, write_text
 from lenssim.base.exr import write_electrons_exr
 from lenssim.base.png import write_png
 from lenssim.base.raw import write_raw_png, write_raw_tiff
@@ -30,7 +31,6 @@ def write_frame(
 
     The files are one set (:func:`lenssim.base.atomic.file_set`): renamed into place together when
     all are written, the JSON last; after a failure none of them is there under its final name."""
-    from lenssim.base.atomic import file_set
 
     with file_set():
         return _write_frame_files(Path(out_stem), frame, cfg, png, tiff, exr, preview, dng, truth_extra)
@@ -38,8 +38,6 @@ def write_frame(
 
 def _write_frame_files(stem: Path, frame, cfg, png, tiff, exr, preview, dng, truth_extra) -> dict:
     import json
-
-    from lenssim.base.atomic import write_text
 
     files = {}
     deep = frame.dn.dtype.kind in "ui" and frame.dn.dtype.itemsize > 2

@@ -40,6 +40,8 @@ import sys
 
 import numpy as np
 
+from lenssim.base import llvm
+
 #: Below this mean the kernel inverts the CDF; from it on, PTRS (numpy's switch point too).
 PTRS_MIN_MEAN = 10.0
 #: Elements per kernel launch: bounds the Dr.Jit buffers (8 bytes an element) without changing the counts.
@@ -79,8 +81,6 @@ def backend() -> str | None:
             variant = None
     try:
         if "drjit" not in sys.modules:
-            from lenssim.base import llvm
-
             llvm.configure_llvm()
         import drjit as dr
 

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from lenssim.base.atomic import write_text
+from lenssim.base.errors import ConfigError
 from lenssim.base.raw import write_raw_png, write_raw_tiff
 from lenssim.sensor.config import SensorConfig
 from lenssim.sensor.pipeline import Optics, simulate
@@ -136,8 +137,6 @@ def write_ptc(
     colour = 1 if cfg.is_colour else 0
     eta = cfg.qe_at(lam, colour) * cfg.fill_factor
     if eta <= 0:
-        from lenssim.base.errors import ConfigError
-
         raise ConfigError(cfg.source, "sensor.ptc.wavelength_nm", f"the sensor has no QE at {lam * 1e9:g} nm")
     optics = Optics(PTC_F_NUMBER, 0.0, ((lam - _BAND_M / 2, lam + _BAND_M / 2),))
     area = cfg.pixel_area_m2

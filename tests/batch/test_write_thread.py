@@ -42,13 +42,13 @@ def file_hashes(out):
 def test_writer_thread_gives_the_same_bytes(unthreaded, tmp_path, monkeypatch):
     sweep_file, ref = unthreaded
     writers = set()
-    real = pipeline.write_outputs
+    real = worker.write_outputs  # the batch worker's own name for the pipeline's writer
 
     def spy(*a, **k):
         writers.add(threading.current_thread().name)
         return real(*a, **k)
 
-    monkeypatch.setattr(pipeline, "write_outputs", spy)
+    monkeypatch.setattr(worker, "write_outputs", spy)
     out = tmp_path / "out"
     assert run(sweep_file, "-o", out) == 0
     assert writers == {"lenssim-write"}  # every frame was written off the rendering thread

@@ -59,7 +59,8 @@ COMMANDS = ["render", "batch", "calib", "dof", "dolly", "sensor ptc", "sensor fl
 def nothing_runs(monkeypatch):
     """Fail the test if anything renders or simulates (the folder must be refused first)."""
     import lenssim.rendering.renderer
-    import lenssim.sensor.ptc  # noqa: F401  imported before patching: its `from pipeline import simulate`
+    import lenssim.sensor.frame_stage
+    import lenssim.sensor.ptc  # noqa: F401  imported before patching: their `from pipeline import simulate`
     # would otherwise bind the stand-in, and undoing the patch would restore the stand-in
 
     def boom(*args, **kwargs):
@@ -68,6 +69,7 @@ def nothing_runs(monkeypatch):
     monkeypatch.setattr("lenssim.rendering.renderer.Renderer.__init__", boom)
     monkeypatch.setattr("lenssim.sensor.pipeline.simulate", boom)
     monkeypatch.setattr("lenssim.sensor.ptc.simulate", boom)
+    monkeypatch.setattr("lenssim.sensor.frame_stage.simulate", boom)
 
 
 @pytest.fixture(scope="module")
