@@ -299,7 +299,7 @@ if __name__ == "__main__":  # python -m lenssim.scene.tree [--write]: regenerate
     from pathlib import Path
 
     if sys.argv[1:] == ["--write"]:
-        target = Path(__file__).resolve().parents[1] / "scenes" / "README.md"
+        target = Path(__file__).resolve().parents[2] / "scenes" / "README.md"
         print(f"{target}: {'updated' if write_key_tables(target) else 'up to date'}")
     else:
         sys.stdout.write(markdown())

@@ -21,7 +21,7 @@ References
   familiar E = L·π/(4N²).
 - Photons per pixel, μp = A·E·T/(h·ν) = A·E·T·λ/(h·c): EMVA Standard 1288, Release 4.0 Linear
   (2021), §2.1, eq. (2). EMVA's A is the full pixel area; the fill factor is part of the measured
-  quantum efficiency η (EMVA 1288 4.0 §2.1), which is why :func:`electrons_mean` multiplies it in.
+  quantum efficiency η (EMVA 1288 4.0 §2.1), which is why :func:`geometric_factor` multiplies it in.
 """
 
 from __future__ import annotations
@@ -77,11 +77,6 @@ def photons_per_pixel(irradiance, pixel_area_m2: float, exposure_s: float, wavel
     return np.asarray(irradiance) * (pixel_area_m2 * exposure_s * wavelength_m / (PLANCK_H * SPEED_OF_LIGHT_C))
 
 
-def irradiance_for_photons(photons, pixel_area_m2: float, exposure_s: float, wavelength_m: float):
-    """Inverse of :func:`photons_per_pixel`: the irradiance (W·m⁻²) that gives ``photons`` per pixel."""
-    return np.asarray(photons) * (PLANCK_H * SPEED_OF_LIGHT_C) / (pixel_area_m2 * exposure_s * wavelength_m)
-
-
 def geometric_factor(
     f_number: float, magnification: float, pixel_area_m2: float, fill_factor: float, exposure_s: float
 ) -> float:
@@ -93,34 +88,3 @@ def geometric_factor(
     if not exposure_s > 0:
         raise ValueError(f"exposure_s must be > 0 (got {exposure_s})")
     return float(image_irradiance(1.0, f_number, magnification)) * pixel_area_m2 * fill_factor * exposure_s
-
-
-def electrons_mean(
-    radiance,
-    response,
-    f_number: float,
-    magnification: float,
-    pixel_area_m2: float,
-    fill_factor: float,
-    exposure_s: float,
-):
-    """Mean photo-electrons per pixel from per-channel radiance (stages 1 + 2 combined).
-
-    Parameters
-    ----------
-    radiance : ndarray (H, W, C)
-        Radiance per rendered channel band, W·m⁻²·sr⁻¹ (RGB variants), or detected photon radiance
-        (spectral variants rendered through ``specfilm`` with QE·T_k·λ/(hc); then ``response`` is I).
-    response : ndarray (K, C)
-        Detected photons per joule of channel-band radiant energy, photons/J, for each sensor colour k
-        (K = 1 for monochrome, 3 for R, G, B), from :func:`lenssim.sensor.qe.response_matrix`.
-
-    Returns
-    -------
-    ndarray (H, W, K) float32: μe = π/(4N²(1+|m|)²) · A · FF · T · Σ_c response[k, c] · L_c.
-    """
-    g = geometric_factor(f_number, magnification, pixel_area_m2, fill_factor, exposure_s)
-    m = np.asarray(response, dtype=np.float64) * g
-    radiance = np.asarray(radiance, dtype=np.float32)
-    h, w, c = radiance.shape
-    return (radiance.reshape(-1, c) @ m.T.astype(np.float32)).reshape(h, w, m.shape[0])

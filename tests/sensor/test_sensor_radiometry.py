@@ -32,10 +32,16 @@ def test_irradiance_closed_forms():
     assert radiometry.image_irradiance(1.0, 2.0, -1.0) == pytest.approx(np.pi / 64, rel=1e-15)
     e = radiometry.image_irradiance(np.ones((2, 3), np.float32), 4.0)
     assert e.shape == (2, 3) and e.dtype == np.float32
-    # one photon of 500 nm carries h c / λ
-    assert float(radiometry.photon_energy(500e-9)) == pytest.approx(3.972891714e-19, rel=1e-9)
-    with pytest.raises(ValueError):
+    # one photon of 500 nm carries h c / λ (abs=0: approx's default 1e-12 J would pass any energy;
+    # a mutation run found h·c·λ passing)
+    assert float(radiometry.photon_energy(500e-9)) == pytest.approx(3.972891714e-19, rel=1e-9, abs=0)
+    with pytest.raises(ValueError, match="f_number must be > 0"):
         radiometry.image_irradiance(1.0, 0.0)
+    # no exposure collects no photons: refused, not 0 (the boundary a mutation run moved)
+    with pytest.raises(ValueError, match="exposure_s must be > 0"):
+        radiometry.photons_per_pixel(1.0, 1e-11, 0.0, 500e-9)
+    with pytest.raises(ValueError, match="exposure_s must be > 0"):
+        radiometry.geometric_factor(2.0, 0.0, 1e-11, 1.0, 0.0)
 
 
 def _quiet(cfg):
