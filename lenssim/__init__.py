@@ -26,7 +26,7 @@ if TYPE_CHECKING:
     from lenssim.rendering.renderer import Renderer
     from lenssim.scene.loader import Scene
 
-__all__ = ["load", "render", "project", "__version__"]
+__all__ = ["load", "render", "project", "unproject", "__version__"]
 
 
 def load(path: str | os.PathLike[str], overrides: Sequence[str] | None = None) -> Scene:
@@ -79,3 +79,14 @@ def project(
     from lenssim.frame.projection import project_truth
 
     return project_truth(points_world, truth, channel=channel, detail=detail)
+
+
+def unproject(
+    pixels: ArrayLike, truth: dict[str, Any] | Camera, channel: int | str | None = None, frame: str = "world"
+) -> np.ndarray:
+    """Unit ray directions (N, 3) of pixels (N, 2), the inverse of :func:`project` through the
+    recorded lens model (NaN where a wide lens's pixel has no ray); see
+    :func:`lenssim.frame.projection.unproject_truth` (``frame="camera"``: camera-frame rays)."""
+    from lenssim.frame.projection import unproject_truth  # here, not at the top: `import lenssim` loads nothing else
+
+    return unproject_truth(pixels, truth, channel=channel, frame=frame)

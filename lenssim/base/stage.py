@@ -181,6 +181,7 @@ class FrameContext:
     electrons: np.ndarray | None = None
     raw: np.ndarray | None = None
     preview: np.ndarray | None = None
+    valid: np.ndarray | None = None  # (H, W) bool: the pixel has a ray (a wide lens's image circle); None: all
 
 
 class Stage:

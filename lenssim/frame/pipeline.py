@@ -157,6 +157,8 @@ def _render_frame(
             image = stage.apply(image if stage.accepts_device else _host(image), ctx)
             clock.lap(stage.timing_key)
     image = _host(image)
+    if ctx.valid is not None and ctx.preview is not None:  # outside a wide lens's image circle: black
+        ctx.preview[~ctx.valid] = 0
     clock.lap("render")  # a device image's copy to the host
     depth = through = None
     if settings.depth_map:
@@ -202,6 +204,7 @@ def _render_frame(
         electrons=ctx.electrons,
         raw=ctx.raw,
         preview=ctx.preview,
+        valid=ctx.valid,
         wall_time_s=wall,
         timings_s=timings,
         extra_exr=extra or None,
@@ -290,8 +293,8 @@ def write_outputs(
     (the truth plus ``files``); returns the paths. ``basename`` must be a plain file stem
     (checked again here, so no name can place a file outside ``out_dir``).
 
-    The EXR holds RGB (or Y), Z (the depth map) and the sensor's electrons
-    (:func:`lenssim.base.exr.electrons_channels`), and the
+    The EXR holds RGB (or Y), Z (the depth map), the sensor's electrons
+    (:func:`lenssim.base.exr.electrons_channels`) and ``valid`` (a wide lens's image circle), and the
     camera and truth in its header (:func:`lenssim.base.exr.exr_attributes`); the PNG shows the sensor's preview
     when there is one, else the radiance's.
 
@@ -339,6 +342,8 @@ def _write_frame_files(frame: FrameResult, out_dir: Path, basename: str, setting
             channels["Z"] = frame.depth
         if frame.electrons is not None:
             channels.update(electrons_channels(frame.electrons))
+        if frame.valid is not None:
+            channels["valid"] = frame.valid.astype(np.float32)
         write_exr(exr_path, channels, exr_attributes(frame.truth), codec, zip_level=zip_level)
         written.append(exr_path)
     if png_bytes is not None:

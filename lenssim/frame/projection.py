@@ -10,7 +10,7 @@ from numpy.typing import ArrayLike
 
 from lenssim.camera.model import Camera, camera_from_truth
 from lenssim.lens.config import lens_from_truth
-from lenssim.lens.warp import project_points
+from lenssim.lens.warp import project_points, unproject_pixels
 from lenssim.lenssystem.image_points import CHANNELS, image_points
 from lenssim.lenssystem.truth import setup_from_truth
 
@@ -205,6 +205,35 @@ def project_instant(
         index = _channel_index(channel)
         return project_points(camera.to_camera(points_world), camera.K, (camera.width, camera.height), lens, index)
     return camera.project(points_world)
+
+
+def unproject_truth(
+    pixels: ArrayLike, truth: dict[str, Any] | Camera, channel: int | str | None = None, frame: str = "world"
+) -> np.ndarray:
+    """Unit ray directions (N, 3) of pixel positions (N, 2) (OpenCV convention): the inverse of
+    :func:`project_instant` through the camera and the lens model its truth records (that
+    channel's lateral CA; G when None), in the world frame (``frame="world"``: from the camera
+    centre, d_world = Rᵀ·d_camera) or the camera frame (``"camera"``: x right, y down, z forward).
+    A pixel outside a wide-angle lens's image circle (or its field) has no ray: a NaN row.
+    Perspective cameras only (an affine camera's rays are parallel; a lens system's truth is
+    projected by :func:`project_instant`, not inverted here)."""
+    if frame not in ("world", "camera"):
+        raise ValueError(f"frame must be 'world' or 'camera' (got {frame!r})")
+    if _lens_system(truth)[0] is not None:
+        raise ValueError("unproject: a lens system's pixels are not inverted here (use lenssim.project)")
+    camera = truth if isinstance(truth, Camera) else camera_from_truth(truth)
+    if camera.is_affine:
+        raise ValueError(f"unproject needs a perspective camera (model is {camera.model!r})")
+    uv = np.asarray(pixels, np.float64).reshape(-1, 2)
+    lens_truth = truth.get("lens") if isinstance(truth, dict) else None
+    size = (camera.width, camera.height)
+    if lens_truth:
+        rays = unproject_pixels(uv, camera.K, size, lens_from_truth(lens_truth), _channel_index(channel))
+    else:
+        homogeneous = np.concatenate([uv, np.ones((len(uv), 1))], axis=1)
+        rays = homogeneous @ np.linalg.inv(np.asarray(camera.K, np.float64)).T
+        rays /= np.linalg.norm(rays, axis=1, keepdims=True)
+    return rays if frame == "camera" else rays @ np.asarray(camera.rotation, np.float64)
 
 
 def _lens_system(truth: dict[str, Any] | Camera) -> tuple[Any, Camera] | tuple[None, None]:

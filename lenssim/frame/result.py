@@ -30,6 +30,9 @@ class FrameResult:
                 quantisation is off (not written); None without a [sensor].
     preview:    (H, W, 3) uint8 sRGB from the sensor (the PNG then shows it instead of the
                 radiance preview); None without one.
+    valid:      (H, W) bool, True where the pixel has a ray: a wide-angle lens's image circle
+                (the EXR's ``valid`` plane, 1/0; outside it the PNG is black and the depth NaN);
+                None when every pixel has one.
     wall_time_s: seconds the frame took (render and stages); the truth holds it too, except in
                 a batch, whose manifest keeps it.
     extra_exr:  EXR files a stage asks to write next to the frame: suffix → (channels {name: (h, w)
@@ -47,6 +50,7 @@ class FrameResult:
     electrons: np.ndarray | None = None
     raw: np.ndarray | None = None
     preview: np.ndarray | None = None
+    valid: np.ndarray | None = None
     wall_time_s: float = 0.0
     timings_s: dict | None = None
     extra_exr: dict | None = None

@@ -7,10 +7,14 @@
     supersample = 2               # warp: ideal image resolution factor (1..4)
 
     [lens.distortion]
-    model = "opencv"              # "none" | "opencv" | "fisheye" | "poly3" | "ptlens"
+    model = "opencv"              # "none" | "opencv" | "fisheye" | "poly3" | "ptlens", or a wide
+                                  # model: double_sphere, eucm, ucm, omni, fov, equidistant, equisolid,
+                                  # stereographic, orthographic_fisheye (lenssim.lens.wide)
     k1 = -0.2                     # opencv: k1..k6, p1, p2, s1..s4 (missing = 0)
                                   # fisheye: k1..k4, field_deg (full field to check, default 180)
                                   # poly3: k1;  ptlens: a, b, c
+                                  # double_sphere: xi, alpha; eucm: alpha, beta; ucm: xi;
+                                  # omni: xi, k1, k2, p1, p2; fov: w (rad); field_deg (the lens's field)
 
     [lens.chromatic]
     model = "tca_poly3"           # Lensfun TCA: vr, cr, br (red), vb, cb, bb (blue); green = reference
@@ -38,10 +42,13 @@ import numpy as np
 from lenssim.base.errors import ConfigError
 from lenssim.base.schema import REQUIRED, Field, Variants, check_table, check_value
 from lenssim.lens.chromatic import CHANNELS, DEFAULT_WAVELENGTHS, TCA, tca_radius_derivative
-from lenssim.lens.distortion import MODELS, Distortion, check_monotonic, lensfun_radius_px
+from lenssim.lens.distortion import MODELS, Distortion, check_monotonic, lensfun_radius_px, rays_from_pixels
 from lenssim.lens.vignetting import pa_factor
+from lenssim.lens.wide import WIDE_MODELS
 
 MODES = ("warp", "rays")
+#: warp mode resamples a pinhole image: exact for a wide model only while the frame spans at most this field
+WARP_MAX_FIELD_DEG = 150.0
 F = Field
 
 #: The coefficients of each distortion model (lenssim.lens.distortion.MODELS), dimensionless.
@@ -63,18 +70,46 @@ _COEFF_DOCS = {
     "fisheye": {"k1": "θ³", "k2": "θ⁵", "k3": "θ⁷", "k4": "θ⁹"},
     "poly3": {"k1": "Lensfun poly3: r_d = r·(1 − k1 + k1·r²)"},
     "ptlens": {"a": "Lensfun ptlens r⁴", "b": "Lensfun ptlens r³", "c": "Lensfun ptlens r²"},
+    "double_sphere": {"xi": "ξ, the spheres' offset, in [−1, 1]", "alpha": "α, in [0, 1]"},
+    "eucm": {"alpha": "α, in [0, 1]", "beta": "β, > 0 (1: the unified model)"},
+    "ucm": {"xi": "ξ, the sphere's offset, ≥ 0 (0: the pinhole)"},
+    "omni": {
+        "xi": "ξ, ≥ 0 (Mei: cv2.omnidir)",
+        "k1": "radtan r²",
+        "k2": "radtan r⁴",
+        "p1": "tangential",
+        "p2": "tangential",
+    },
+    "fov": {"w": "ω, the field-of-view parameter (rad), in (0, π)"},
 }
-DISTORTION_FIELDS = {model: {k: F("float", 0.0, _COEFF_DOCS[model][k]) for k in keys} for model, keys in MODELS.items()}
+#: Defaults of coefficients that are not 0 when missing (REQUIRED: no value is a lens).
+_COEFF_DEFAULTS = {("eucm", "beta"): 1.0, ("fov", "w"): REQUIRED}
+DISTORTION_FIELDS = {
+    model: {k: F("float", _COEFF_DEFAULTS.get((model, k), 0.0), _COEFF_DOCS[model][k]) for k in keys}
+    for model, keys in MODELS.items()
+}
 DISTORTION_FIELDS["fisheye"]["field_deg"] = F(
     "float", 180.0, "full field of view the fold check covers", "deg", min=0.0, min_exclusive=True, max=360.0
 )
+for _model in WIDE_MODELS:
+    DISTORTION_FIELDS[_model]["field_deg"] = F(
+        "float",
+        None,
+        "full field the lens sees (default: the model's own limit); rays outside it have no pixel",
+        "deg",
+        min=0.0,
+        min_exclusive=True,
+        max=360.0,
+    )
 #: ``[lens.distortion]``: the model, then its coefficients (missing = 0). An empty or missing
 #: table is no distortion; a table without ``model`` is OpenCV's.
 DISTORTION = Variants(
     "model",
     DISTORTION_FIELDS,
     default="opencv",
-    doc="none | opencv (cv2.projectPoints) | fisheye (cv2.fisheye) | poly3 | ptlens (Lensfun)",
+    doc="none | opencv (cv2.projectPoints) | fisheye (cv2.fisheye) | poly3 | ptlens (Lensfun) | "
+    "double_sphere | eucm | ucm | omni (cv2.omnidir) | fov | equidistant | equisolid | stereographic | "
+    "orthographic_fisheye",
 )
 
 TCA_FIELDS = {
@@ -124,8 +159,9 @@ VIGNETTING_FIELDS = {
 LENS_FIELDS = {
     "mode": F(
         "str",
-        "warp",
-        "warp: render an overscanned ideal image, then resample once; rays: distort the sensor's rays",
+        None,
+        "warp: render an overscanned ideal image, then resample once; rays: distort the sensor's rays "
+        "(default: rays for the wide-angle models, warp for the others)",
         choices=MODES,
     ),
     "supersample": F("int", 2, "warp mode: ideal pixels per output pixel, per axis", min=1, max=4, strict=True),
@@ -148,6 +184,20 @@ AXIAL_KEYS = tuple(AXIAL_FIELDS)
 VIGNETTING_KEYS = tuple(VIGNETTING_FIELDS)
 OPTICAL_KEYS = tuple(OPTICAL_FIELDS)
 MECHANICAL_KEYS = tuple(MECHANICAL_FIELDS)
+
+
+#: The truth's ``lens.distortion.normalisation``: what the coefficients act on.
+_NORMALISATION = {
+    "opencv": "x = X/Z, y = Y/Z; u = fx*x'' + s*y'' + cx (cv2.projectPoints; equal for s = 0)",
+    "none": "pinhole",
+    "fisheye": "cv2.fisheye: theta = atan2(sqrt(X^2+Y^2), Z), alpha = s/fx",
+    "poly3": "Lensfun; r = 1 at half the shorter image side, centred on (cx, cy)",
+    "ptlens": "Lensfun; r = 1 at half the shorter image side, centred on (cx, cy)",
+    **{
+        name: f"{m.citation}: the ray (X, Y, Z) -> (mx, my); u = fx*mx + s*my + cx, v = fy*my + cy"
+        for name, m in WIDE_MODELS.items()
+    },
+}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -175,7 +225,6 @@ class LensConfig:
     mode: str = "warp"
     supersample: int = 2
     distortion: Distortion = Distortion()
-    field_deg: float | None = None  # fisheye: full field the fold check covers
     tca: TCA | None = None
     axial: Axial | None = None
     natural: bool = False
@@ -195,22 +244,57 @@ class LensConfig:
         )
 
     @property
+    def field_deg(self) -> float | None:
+        """The distortion's field (degrees): the fold check's for "fisheye", the lens's for a wide model."""
+        return self.distortion.field_deg
+
+    @property
     def is_geometric_identity(self) -> bool:
         return self.distortion.is_identity and (self.tca is None or self.tca.is_identity)
 
     @property
     def dist_coeffs(self) -> list:
         """OpenCV-order coefficients [k1,k2,p1,p2,k3,k4,k5,k6,s1,s2,s3,s4] ("opencv"/"none"),
-        the 4 fisheye D coefficients for "fisheye", or [] for Lensfun models."""
+        the 4 fisheye D coefficients for "fisheye", a wide model's in its own order, or [] for
+        Lensfun models."""
         if self.distortion.model == "none":
             return [0.0] * 12
-        if self.distortion.model in ("opencv", "fisheye"):
+        if self.distortion.model in ("opencv", "fisheye") or self.distortion.is_wide:
             return list(self.distortion.coeffs)
         return []
 
+    def frame_field_deg(self, K, size) -> float:
+        """The field a wide model's lens spans across the frame (twice the largest angle off the
+        axis of a border pixel's ray, degrees; 360 when a border pixel is outside its image)."""
+        W, H = size
+        us, vs = np.linspace(-0.5, W - 0.5, 257), np.linspace(-0.5, H - 0.5, 257)
+        border = np.concatenate(
+            [
+                np.stack([us, np.full_like(us, -0.5)], -1),
+                np.stack([us, np.full_like(us, H - 0.5)], -1),
+                np.stack([np.full_like(vs, -0.5), vs], -1),
+                np.stack([np.full_like(vs, W - 0.5), vs], -1),
+            ]
+        )
+        rays = rays_from_pixels(border, K, size, self.distortion)
+        if not np.isfinite(rays).all():
+            return 360.0
+        return 2.0 * math.degrees(float(np.arccos(np.clip(rays[:, 2], -1.0, 1.0)).max()))
+
     def validate_for_camera(self, K, size, source=None):
-        """Checks that need the camera: no fold inside the image (every channel), raising
-        ConfigError naming the key. K: (3, 3) px; size: (W, H)."""
+        """Checks that need the camera: no fold inside the image (every channel), and warp mode
+        with a wide model only while the frame spans at most :data:`WARP_MAX_FIELD_DEG`,
+        raising ConfigError naming the key. K: (3, 3) px; size: (W, H)."""
+        if self.distortion.is_wide and self.mode == "warp":
+            field = self.frame_field_deg(K, size)
+            if field > WARP_MAX_FIELD_DEG:
+                raise ConfigError(
+                    source,
+                    "lens.mode",
+                    f"warp resamples a pinhole image, exact up to a {WARP_MAX_FIELD_DEG:g}° field; this "
+                    f"{self.distortion.model} lens spans {field:.1f}° across the frame "
+                    '(mode = "rays", the default for wide-angle models, renders any field)',
+                )
         check_monotonic(
             self.distortion,
             K,
@@ -247,13 +331,7 @@ class LensConfig:
                 "coefficients": dict(zip(MODELS[d.model], d.coeffs, strict=True)),
                 "dist_coeffs": self.dist_coeffs,
                 "dist_coeffs_order": list(MODELS["opencv"] if d.model in ("opencv", "none") else MODELS[d.model]),
-                "normalisation": {
-                    "opencv": "x = X/Z, y = Y/Z; u = fx*x'' + s*y'' + cx (cv2.projectPoints; equal for s = 0)",
-                    "none": "pinhole",
-                    "fisheye": "cv2.fisheye: theta = atan2(sqrt(X^2+Y^2), Z), alpha = s/fx",
-                    "poly3": "Lensfun; r = 1 at half the shorter image side, centred on (cx, cy)",
-                    "ptlens": "Lensfun; r = 1 at half the shorter image side, centred on (cx, cy)",
-                }[d.model],
+                "normalisation": _NORMALISATION[d.model],
             },
             "chromatic": None,
             "vignetting": {
@@ -271,6 +349,9 @@ class LensConfig:
         }
         if d.model == "fisheye":
             out["distortion"]["field_deg"] = self.field_deg
+        if d.is_wide:
+            out["distortion"]["field_deg"] = d.model_field_deg() if d.field_deg is None else d.field_deg
+            out["distortion"]["model_field_deg"] = d.model_field_deg()
         if self.tca is not None:
             t = self.tca
             out["chromatic"] = {
@@ -313,6 +394,21 @@ def _whole_list(source, key, value, field: Field):
         raise err.relocated(source, key, f"item {err.key[len(key) :]} {err.message}") from None
 
 
+def _check_wide(source, model: str, coeffs: tuple, field: float | None) -> None:
+    """A wide model's parameters inside its domain and its field inside the model's own limit."""
+    wide = WIDE_MODELS[model]
+    for param, allowed in wide.domain_problems(coeffs):
+        value = coeffs[wide.params.index(param)]
+        raise ConfigError(source, f"lens.distortion.{param}", f"{allowed} (got {value:g})")
+    limit = wide.max_field_deg(coeffs)
+    if field is not None and field > limit * (1 + 1e-12):
+        raise ConfigError(
+            source,
+            "lens.distortion.field_deg",
+            f"{model} with these parameters sees at most a {limit:.6g}° field (got {field:g})",
+        )
+
+
 def lens_from_dict(table: dict | None, source: str | None = None) -> LensConfig:
     """Validate the scene file's ``[lens]`` table (a dict, as tomllib gives it) into a LensConfig,
     each key against its Field (:data:`LENS_FIELDS`).
@@ -333,8 +429,10 @@ def lens_from_dict(table: dict | None, source: str | None = None) -> LensConfig:
     )
     d = _section(source, "lens.distortion", dt, LENS_FIELDS["distortion"], DISTORTION.fields_for(model))
     coeffs = tuple(d[k] for k in MODELS[model])
-    field = d["field_deg"] if model == "fisheye" else None
-    distortion = Distortion(model, coeffs)
+    field = d["field_deg"] if model == "fisheye" or model in WIDE_MODELS else None
+    if model in WIDE_MODELS:
+        _check_wide(source, model, coeffs, field)
+    distortion = Distortion(model, coeffs, field)
 
     # chromatic
     ct = {} if t["chromatic"] is None else t["chromatic"]
@@ -373,10 +471,9 @@ def lens_from_dict(table: dict | None, source: str | None = None) -> LensConfig:
         mechanical = Mechanical(m["stop_diameter_mm"] * 1e-3, m["stop_distance_mm"] * 1e-3)
 
     return LensConfig(
-        mode=t["mode"],
+        mode=t["mode"] if t["mode"] is not None else ("rays" if distortion.is_wide else "warp"),
         supersample=t["supersample"],
         distortion=distortion,
-        field_deg=field,
         tca=tca,
         axial=axial,
         natural=v["natural"],
@@ -415,8 +512,7 @@ def lens_from_truth(truth: dict | None) -> LensConfig:
     return LensConfig(
         mode=truth.get("mode", "warp"),
         supersample=int(truth.get("supersample", 2)),
-        distortion=Distortion(model, coeffs),
-        field_deg=d.get("field_deg"),
+        distortion=Distortion(model, coeffs, d.get("field_deg")),
         tca=tca,
         axial=axial,
         natural=bool(v.get("natural", False)),

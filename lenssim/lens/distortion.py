@@ -42,6 +42,7 @@ import math
 import numpy as np
 
 from lenssim.base.errors import ConfigError
+from lenssim.lens.wide import WIDE_MODELS
 from lenssim.lens.xp import NP
 
 __all__ = [
@@ -67,6 +68,10 @@ __all__ = [
     "distorted_normalized_from_normalized",
     "normalized_from_distorted_normalized",
     "rays_from_distorted_normalized",
+    "distorted_from_rays",
+    "project_wide",
+    "unproject_wide",
+    "RAY_MODELS",
     "lensfun_radius_px",
     "check_monotonic",
     "check_finite",
@@ -79,7 +84,11 @@ MODELS = {
     "fisheye": ("k1", "k2", "k3", "k4"),
     "poly3": ("k1",),
     "ptlens": ("a", "b", "c"),
+    # the wide-angle and omnidirectional models (lenssim.lens.wide): double_sphere, eucm, ucm, omni, fov, ...
+    **{name: model.params for name, model in WIDE_MODELS.items()},
 }
+#: Models that map camera rays in any direction (past 90° off axis), not ideal normalized points.
+RAY_MODELS = ("fisheye", *WIDE_MODELS)
 N_COEFFS = {m: len(c) for m, c in MODELS.items()}
 
 
@@ -92,10 +101,15 @@ class Distortion:
     """A distortion model and its coefficients (typed, already validated).
 
     model:  one of :data:`MODELS`; coeffs: floats in the order of ``MODELS[model]``.
+    field_deg: the full field (degrees) the lens sees. For the wide-angle models
+    (:data:`lenssim.lens.wide.WIDE_MODELS`) a ray outside it, or outside the model's own
+    domain, has no pixel and a pixel outside its image circle no ray (None: the model's own
+    limit). For "fisheye" it is the field the fold check covers (no ray is cut off).
     """
 
     model: str = "none"
     coeffs: tuple = ()
+    field_deg: float | None = None
 
     def __post_init__(self):
         if self.model not in MODELS:
@@ -106,12 +120,36 @@ class Distortion:
 
     @property
     def is_identity(self) -> bool:
-        return self.model == "none" or all(c == 0.0 for c in self.coeffs)
+        """The pinhole: no model, or a pinhole-type model with zero coefficients (a ray model with
+        zero coefficients, e.g. the equidistant fisheye, is not)."""
+        return self.model == "none" or (not self.is_ray_model and all(c == 0.0 for c in self.coeffs))
 
     @property
     def is_radial_pixel(self) -> bool:
         """Lensfun models: radial in (ideal) pixel offsets normalised by half the shorter side."""
         return self.model in ("poly3", "ptlens")
+
+    @property
+    def is_ray_model(self) -> bool:
+        """The model maps rays of any direction (fisheye and the wide-angle models)."""
+        return self.model in RAY_MODELS
+
+    @property
+    def is_wide(self) -> bool:
+        """A wide-angle model of :mod:`lenssim.lens.wide`: it has a valid cone and an image circle."""
+        return self.model in WIDE_MODELS
+
+    def model_field_deg(self) -> float:
+        """The full field the model itself can project (degrees): 360 for "fisheye"."""
+        if self.is_wide:
+            return float(WIDE_MODELS[self.model].max_field_deg(self.coeffs))
+        return 360.0 if self.model == "fisheye" else 180.0
+
+    def cone_half_angle(self) -> float | None:
+        """Half the field a wide model sees (radians), when ``field_deg`` narrows its own limit; None otherwise."""
+        if not self.is_wide or self.field_deg is None or self.field_deg >= self.model_field_deg():
+            return None
+        return math.radians(self.field_deg) / 2.0
 
 
 # ----------------------------------------------------------------------------- generic kernels
@@ -373,6 +411,39 @@ def lensfun_radius_px(size):
     return 0.5 * (min(size) - 1)
 
 
+# ----------------------------------------------------------------------------- wide-angle models
+def project_wide(x, y, z, dist: Distortion, xp):
+    """A wide model's projection of camera rays (x, y, z) (any length and direction; numpy or
+    Dr.Jit arrays): its normalized point (mx, my) before K and whether the ray has one (the
+    model's domain, narrowed to ``dist.field_deg``)."""
+    mx, my, valid = WIDE_MODELS[dist.model].project(x, y, z, dist.coeffs, xp)
+    half = dist.cone_half_angle()
+    if half is not None:
+        valid = valid & (xp.atan2(xp.sqrt(x * x + y * y), z) <= half)
+    return mx, my, valid
+
+
+def unproject_wide(mx, my, dist: Distortion, xp):
+    """Inverse of :func:`project_wide`: the unit ray (x, y, z) of a normalized point and whether
+    the point is inside the model's image (and the ray inside ``dist.field_deg``)."""
+    x, y, z, valid = WIDE_MODELS[dist.model].unproject(mx, my, dist.coeffs, xp)
+    half = dist.cone_half_angle()
+    if half is not None:
+        valid = valid & (z >= math.cos(half))
+    return x, y, z, valid
+
+
+def distorted_from_rays(x, y, z, dist: Distortion, K, size, xp=NP):
+    """Generic kernel, every model: camera rays (x, y, z) -> distorted normalized (x'', y'') (before
+    K). Pinhole-type models take the ray's ideal point (x/z, y/z); no validity is checked."""
+    if dist.model == "fisheye":
+        return fisheye_project(x, y, z, dist.coeffs, xp)
+    if dist.is_wide:
+        mx, my, _ = project_wide(x, y, z, dist, xp)
+        return mx, my
+    return distorted_normalized_from_normalized(x / z, y / z, dist, K, size, xp)
+
+
 def _K(K):
     K = np.asarray(K, dtype=np.float64)
     return float(K[0, 0]), float(K[0, 1]), float(K[0, 2]), float(K[1, 1]), float(K[1, 2])
@@ -424,12 +495,16 @@ def rays_from_distorted_normalized(xd, yd, dist, K, size, xp=NP, n_newton=5, n_f
     """Generic kernel (fixed iteration counts, numpy or Dr.Jit): distorted normalized (x'', y'')
     -> the camera ray (x, y, z) it came from, for every model.
 
-    Pinhole-type models give (x, y, 1.0) with (x, y) ideal normalized; the fisheye a unit ray
+    Pinhole-type models give (x, y, 1.0) with (x, y) ideal normalized; the fisheye and the wide
+    models a unit ray (a wide model's point outside its image: see :func:`unproject_wide`); the fisheye
     (Newton on θd = θ(1 + k1θ² + …), ``n_newton`` + 2 steps from θ = θd). "opencv": ``n_fixed``
     fixed-point steps then ``n_newton`` Newton steps; ``init`` = an (x, y) starting point (e.g.
     another channel's solution) replaces the fixed-point steps. Lensfun models: ``n_newton`` + 2
     radial Newton steps. The float64 API (:func:`rays_from_pixels`) adds convergence checks.
     """
+    if dist.is_wide:
+        x, y, z, _ = unproject_wide(xd, yd, dist, xp)
+        return x, y, z
     if dist.model == "fisheye":
         td = xp.sqrt(xd * xd + yd * yd)
         k = dist.coeffs
@@ -450,12 +525,16 @@ def pixels_from_rays(rays_camera, K, size, dist: Distortion):
     rays_camera: (N, 3) (or points, any length, z > 0 for pinhole-type models; NaN where z <= 0).
     K: (3, 3); size: (W, H) px (used by the Lensfun normalisation). Returns pixels (N, 2).
     For "opencv" with K[0,1] = 0 this equals ``cv2.projectPoints``; for "fisheye",
-    ``cv2.fisheye.projectPoints`` (alpha = K[0,1]/K[0,0]).
+    ``cv2.fisheye.projectPoints`` (alpha = K[0,1]/K[0,0]). A wide model gives NaN for a ray it
+    does not see (outside its domain or ``dist.field_deg``).
     """
     P = np.asarray(rays_camera, dtype=np.float64)
     fx, s, cx, fy, cy = _K(K)
     with np.errstate(all="ignore"):
-        if dist.model == "fisheye":
+        if dist.is_wide:
+            xd, yd, valid = project_wide(P[..., 0], P[..., 1], P[..., 2], dist, NP)
+            xd, yd = np.where(valid, xd, np.nan), np.where(valid, yd, np.nan)
+        elif dist.model == "fisheye":
             xd, yd = fisheye_project(P[..., 0], P[..., 1], P[..., 2], dist.coeffs, NP)
         else:
             z = np.where(P[..., 2] > 0, P[..., 2], np.nan)
@@ -471,11 +550,16 @@ def pixels_from_normalized(points_normalized, K, size, dist: Distortion):
 
 def rays_from_pixels(pixels, K, size, dist: Distortion):
     """Inverse of :func:`pixels_from_rays`: pixels (..., 2) -> unit rays_camera (..., 3), float64,
-    converged to ~1e-12 px with a residual check (:class:`LensConvergenceError` otherwise)."""
+    converged to ~1e-12 px with a residual check (:class:`LensConvergenceError` otherwise). A wide
+    model's closed-form inverse gives NaN for a pixel outside its image circle."""
     px = np.asarray(pixels, dtype=np.float64)
     fx, s, cx, fy, cy = _K(K)
     yd = (px[..., 1] - cy) / fy
     xd = (px[..., 0] - cx - s * yd) / fx
+    if dist.is_wide:
+        with np.errstate(all="ignore"):
+            x, y, z, valid = unproject_wide(xd, yd, dist, NP)
+        return np.where(valid[..., None], np.stack([x, y, z], -1), np.nan)
     if dist.model == "fisheye":
         return unproject_points_fisheye(np.stack([xd, yd], -1), dist.coeffs)
     if dist.model == "opencv" and not dist.is_identity:
@@ -533,7 +617,7 @@ def check_monotonic(
     K: (3, 3), size: (W, H) px. The test is in the ideal (undistorted) domain on a grid of
     ``n_azimuth`` × ``n_radius`` samples of the field angle θ in [0, θ_max].
     """
-    if dist.is_identity:
+    if dist.is_identity or dist.is_wide:  # the wide models are monotonic by construction in their domain
         return
     fx, s, cx, fy, cy = _K(K)
     W, H = size

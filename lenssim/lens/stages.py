@@ -28,6 +28,8 @@ from lenssim.base.errors import ConfigError
 from lenssim.base.stage import Stage
 from lenssim.lens import warp
 from lenssim.lens.chromatic import axial_channels
+from lenssim.lens.distortion import project_wide
+from lenssim.lens.xp import NP
 
 #: The depth map's chief rays through the lens: the green channel's, through the distortion.
 THROUGH_LENS = "through the lens distortion, green"
@@ -113,9 +115,44 @@ class LensRays(Stage):
         request.lens_rays = self.lens
         if self.lens.tca is not None and not self.lens.tca.is_identity:
             request.split_channels(3)  # each channel along its own inverse model
+        if self.lens.distortion.is_wide:  # the pixels inside the image circle (green's rays)
+            camera = ctx.camera
+            rays = chief_rays_through(camera, self.lens)
+            ctx.valid = np.isfinite(rays).all(axis=1).reshape(camera.height, camera.width)
 
     def chief_rays(self, ctx):
         return chief_rays_through(ctx.camera, self.lens), THROUGH_LENS
+
+    def truth(self, ctx):
+        if ctx.valid is None:
+            return {}
+        camera = ctx.camera
+        return {
+            "lens": {
+                "image_circle": image_circle(camera.K, self.lens.distortion),
+                "valid_pixels": int(ctx.valid.sum()),
+                "valid_plane": "EXR channel 'valid': 1 where the pixel centre has a ray (green), else 0",
+            }
+        }
+
+
+def image_circle(K, dist) -> dict | None:
+    """The image circle of a rotationally symmetric wide model: the principal point and the
+    radius (px, along x and y: fx·r and fy·r) of the rim, the projection of the widest ray it
+    sees (half its field); None for a model that is not rotationally symmetric (omni with
+    tangential terms)."""
+    if dist.model == "omni" and any(dist.coeffs[3:5]):
+        return None
+    half = math.radians(dist.field_deg if dist.field_deg is not None else dist.model_field_deg()) / 2.0
+    theta = np.array([half * (1.0 - 1e-9)])
+    mx, _, _ = project_wide(np.sin(theta), 0.0 * theta, np.cos(theta), dist, NP)
+    r = float(abs(mx[0]))
+    K = np.asarray(K, np.float64)
+    return {
+        "centre_px": [float(K[0, 2]), float(K[1, 2])],
+        "radius_px": [float(K[0, 0]) * r, float(K[1, 1]) * r],
+        "field_deg": math.degrees(2.0 * half),
+    }
 
 
 _OVERSCAN_CACHE: dict = {}

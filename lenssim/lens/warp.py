@@ -175,7 +175,8 @@ def source_rays_dr(u, v, K, size, lens: LensConfig, channel: int, xp, n_newton=5
     """The inverse model on Dr.Jit (or numpy, with ``xp=distortion.NP``) arrays.
 
     u, v: output pixel coordinates (OpenCV convention). Returns (x, y, z): for pinhole-type
-    models the ideal ray (x, y, 1) with (x, y) normalized; for the fisheye a unit ray. This is
+    models the ideal ray (x, y, 1) with (x, y) normalized; for the fisheye and the wide models a
+    unit ray (:func:`source_rays_valid_dr` also says which pixels have one). This is
     what a ray-space sensor needs (trace the ray camera_from_pixel), and what the warp samples.
     ``init``: an (x, y) starting point for the OpenCV model's Newton iterations (e.g. another
     channel's solution), which then need only ``n_newton`` = 2 steps and no fixed-point ones.
@@ -188,6 +189,19 @@ def source_rays_dr(u, v, K, size, lens: LensConfig, channel: int, xp, n_newton=5
     return _d.rays_from_distorted_normalized(
         xd, yd, lens.distortion, K, size, xp, n_newton=n_newton, n_fixed=n_fixed, init=init
     )
+
+
+def source_rays_valid_dr(u, v, K, size, lens: LensConfig, channel: int, xp):
+    """:func:`source_rays_dr` with the validity of each ray: for a wide model the pixels outside
+    its image circle (or field) have none (False), for every other model all are valid (True)."""
+    if not lens.distortion.is_wide:
+        return (*source_rays_dr(u, v, K, size, lens, channel, xp), True)
+    K = np.asarray(K, dtype=np.float64)
+    fx, s, cx, fy, cy = float(K[0, 0]), float(K[0, 1]), float(K[0, 2]), float(K[1, 1]), float(K[1, 2])
+    u, v = _ca.green_pixels_from_channel(u, v, K, size, lens.tca, channel, xp, 4)
+    yd = (v - cy) * (1.0 / fy)
+    xd = (u - cx - s * yd) * (1.0 / fx)
+    return _d.unproject_wide(xd, yd, lens.distortion, xp)
 
 
 def _sample_box_bilinear(flat, Hi, Wi, C, ch, qx, qy, ss, xp):
@@ -316,7 +330,7 @@ def _source_maps(K, Ki, size, lens, C, xp, aperture_radius, object_distance):
             continue
         else:
             x, y, z = xg, yg, zg
-        xn, yn = (x / z, y / z) if lens.distortion.model == "fisheye" else (x, y)
+        xn, yn = (x / z, y / z) if lens.distortion.is_ray_model else (x, y)
         qx = mod.Float(fxi * xn + si * yn + cxi)
         qy = mod.Float(fyi * yn + cyi)
         vig = vignetting_factor(x, y, z, u, v, K, size, lens, xp, aperture_radius, object_distance)

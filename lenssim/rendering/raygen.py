@@ -40,7 +40,7 @@ import mitsuba as mi
 import numpy as np
 
 from lenssim.lens import warp
-from lenssim.lens.distortion import distorted_normalized_from_normalized, fisheye_project
+from lenssim.lens.distortion import distorted_from_rays
 from lenssim.lens.vignetting import vignetting_factor
 from lenssim.lens.xp import dr_math
 from lenssim.lenssystem.kernel import KernelLens, kernel_mode
@@ -202,10 +202,8 @@ class _LenssimSensorMethods:
         x = (u - self.cx - self.skew * y) * self.inv_fx
         if ro["dist"] is None:  # the output camera has no distortion: the ideal pixel is its own
             xd, yd = x, y
-        elif ro["dist"].model == "fisheye":  # the ideal ray (x, y, 1) through cv2.fisheye's model
-            xd, yd = fisheye_project(x, y, 1.0 + 0.0 * x, [float(c) for c in ro["dist"].coeffs], xp)
-        else:
-            xd, yd = distorted_normalized_from_normalized(x, y, ro["dist"], ro["K"], ro["size"], xp)
+        else:  # the ideal ray (x, y, 1) through the output camera's model
+            xd, yd = distorted_from_rays(x, y, 1.0 + 0.0 * x, ro["dist"], ro["K"], ro["size"], xp)
         K = [[float(v) for v in row] for row in ro["K"]]  # Python floats: numpy scalars would take over
         v_out = K[1][1] * yd + K[1][2]
         u_out = K[0][0] * xd + K[0][1] * yd + K[0][2]
@@ -363,10 +361,13 @@ class _LenssimSensorMethods:
         weight = 1.0
         if self.lens_rays is not None and self.model_code != 2:
             lr = self.lens_rays
-            x, y, z = warp.source_rays_dr(u, v, lr["K"], lr["size"], lr["lens"], lr["channel"], lr["xp"])
+            x, y, z, valid = warp.source_rays_valid_dr(u, v, lr["K"], lr["size"], lr["lens"], lr["channel"], lr["xp"])
             weight = vignetting_factor(
                 x, y, z, u, v, lr["K"], lr["size"], lr["lens"], lr["xp"], lr["aperture_radius"], lr["object_distance"]
             )
+            if valid is not True:  # a pixel outside a wide model's image circle has no ray: black
+                weight = dr.select(valid, weight, 0.0)
+                x, y, z = dr.select(valid, x, 0.0), dr.select(valid, y, 0.0), dr.select(valid, z, 1.0)
             if isinstance(z, float):
                 z = mi.Float(z)
             if self.model_code == 0:  # a pinhole takes the ray as it is (fisheye: up to 180° and beyond)

@@ -64,6 +64,7 @@ CONTEXT = {
         "camera.shutter.exposure_ms": 10.0,
     },
     ("camera.shutter.type", "global"): {"camera.shutter.exposure_ms": 1.0},
+    ("lens.distortion.model", "fov"): {"lens.distortion.w": 0.9},
     ("camera.shutter.type", "rolling"): ROLLING,
     ("camera.shutter.direction", None): ROLLING,
     ("objects.type", "mesh"): {"objects.file": str(REPO / "scenes/meshes/icosphere.obj")},
