@@ -10,9 +10,6 @@ from pathlib import Path
 from lenssim.base.errors import UserError
 from lenssim.commands import flags
 
-# lenssim's modules are imported inside the command functions: `lenssim --help` imports every
-# command module (0.12 s so; 0.6 s with each command's imports at the top), a command what it runs.
-
 STANDARD_F_NUMBERS = "1.4,2,2.8,4,5.6,8,11,16"
 DEFAULT_TABLE_FOCUS = "1,2,3,5,10"
 
@@ -67,15 +64,7 @@ def add_parser(sub) -> None:
         metavar="KEY=v1,v2,..",
         help="sweep any scene key (dotted, as --set), e.g. camera.aperture_blades=0,5,7 (repeatable)",
     )
-    p.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="fixed override for every frame (repeatable)",
-    )
-    p.add_argument("--spp", type=int, help="samples per pixel (render.spp)")
+    flags.add_frame_overrides(p)
     p.add_argument("--seed", type=int, help="sampler seed (render.seed)")
     p.add_argument(
         "--coc-mm", type=float, help="acceptable circle of confusion in mm (default: sensor diagonal / 1500)"

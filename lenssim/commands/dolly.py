@@ -8,9 +8,6 @@ from pathlib import Path
 from lenssim.base.errors import UserError
 from lenssim.commands import flags
 
-# lenssim's modules are imported inside the command functions: `lenssim --help` imports every
-# command module (0.12 s so; 0.6 s with each command's imports at the top), a command what it runs.
-
 MAX_FRAMES = 10000
 
 
@@ -47,15 +44,7 @@ def add_parser(sub) -> None:
     )
     p.add_argument("--subject", default="subject", metavar="PREFIX", help="name prefix of the subject markers")
     p.add_argument("--background", default="background", metavar="PREFIX", help="name prefix of the background markers")
-    p.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="fixed override for every frame (repeatable)",
-    )
-    p.add_argument("--spp", type=int, help="samples per pixel (render.spp)")
+    flags.add_frame_overrides(p)
     p.add_argument("--workers", type=int, default=1, metavar="N", help="batch worker processes")
     flags.add_progress(p)
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")

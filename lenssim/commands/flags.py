@@ -11,9 +11,6 @@ from pathlib import Path
 from lenssim.base.checks import positive  # noqa: F401 (the commands' flags.positive)
 from lenssim.base.errors import UserError
 
-# lenssim's modules are imported inside the command functions: `lenssim --help` imports every
-# command module (0.12 s so; 0.6 s with each command's imports at the top), a command what it runs.
-
 #: Most worker processes a command starts: each holds a loaded Mitsuba scene (~0.2-1 GB).
 MAX_WORKERS = 256
 MAX_SPP = 1 << 20  # render.spp
@@ -66,6 +63,20 @@ def add_progress(parser: argparse.ArgumentParser) -> None:
         choices=PROGRESS_MODES,
         help="batch progress: auto (a live bar on a terminal, plain lines otherwise), bar, plain, none",
     )
+
+
+def add_frame_overrides(parser: argparse.ArgumentParser) -> None:
+    """``--set KEY=VALUE`` (repeatable) and ``--spp``: the fixed overrides of every frame of a
+    study or sequence."""
+    parser.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="fixed override for every frame (repeatable)",
+    )
+    parser.add_argument("--spp", type=int, help="samples per pixel (render.spp)")
 
 
 def scene_file(path: str) -> str:

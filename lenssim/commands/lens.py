@@ -14,9 +14,6 @@ from pathlib import Path
 from lenssim.base.errors import ConfigError, UserError
 from lenssim.commands import flags
 
-# lenssim's modules are imported inside the command functions: `lenssim --help` imports every
-# command module (0.12 s so; 0.6 s with each command's imports at the top), a command what it runs.
-
 #: The flags that stand for the scene keys a lens set-up may refuse.
 _FLAG_OF_KEY = {"camera.f_number": "--f-number", "camera.focus_distance_m": "--focus-m", "camera.lens_file": None}
 

@@ -8,9 +8,6 @@ from pathlib import Path
 from lenssim.base.errors import UserError
 from lenssim.commands import flags
 
-# lenssim's modules are imported inside the command functions: `lenssim --help` imports every
-# command module (0.12 s so; 0.6 s with each command's imports at the top), a command what it runs.
-
 
 def add_parser(sub) -> None:
     p = sub.add_parser(

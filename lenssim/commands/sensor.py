@@ -23,9 +23,6 @@ from lenssim.base import inputfile
 from lenssim.base.errors import UserError
 from lenssim.commands import flags
 
-# lenssim's modules are imported inside the command functions: `lenssim --help` imports every
-# command module (0.12 s so; 0.6 s with each command's imports at the top), a command what it runs.
-
 MAX_FRAME_PX = 65536  # frame width/height (as lenssim.sensor.config's PTC size)
 MAX_SEED = 2**63 - 1  # numpy's seeds are non-negative
 MAX_RADIANCE = 1e12  # W m^-2 sr^-1: the Sun's disk is ~2e7

@@ -9,9 +9,6 @@ from pathlib import Path
 
 from lenssim.commands import flags
 
-# lenssim's modules are imported inside the command functions: `lenssim --help` imports every
-# command module (0.12 s so; 0.6 s with each command's imports at the top), a command what it runs.
-
 
 def add_parser(sub) -> None:
     p = sub.add_parser(
@@ -53,15 +50,7 @@ def add_parser(sub) -> None:
         type=flags.output_path,
         help="output folder (default: renders/<scene name>_seq)",
     )
-    p.add_argument("--spp", type=int, help="samples per pixel (render.spp)")
-    p.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="fixed override for every frame (repeatable)",
-    )
+    flags.add_frame_overrides(p)
     p.add_argument(
         "--format",
         default="mp4",
