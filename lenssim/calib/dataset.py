@@ -46,6 +46,11 @@ v = proj(X, pose(t(v)))), ``image_points_instant`` the instant projection at ``R
 ``time`` its shutter times and Kalibr timestamp; ``kalibr/`` holds the Kalibr-like export
 (:mod:`lenssim.formats.kalibr`: images by timestamp, the IMU, camchain, target). Without the
 table a dataset is what it was.
+
+Exports (:func:`write_exports`, after dataset.json): ``dataset.yml`` (OpenCV FileStorage),
+``colmap/`` (COLMAP text model), ``kalibr/camchain.yaml`` (every dataset), ``basalt/calibration.json``
+and ``README.txt``, which says for each what it holds or, in one line, why a camera model kept it
+from being written (dataset.json's ``exports`` block says the same).
 """
 
 from __future__ import annotations
@@ -71,7 +76,7 @@ from lenssim.calib import poses as poses_mod
 from lenssim.calib.targets import target_from_dict
 from lenssim.camera import camera_from_truth
 from lenssim.camera.frames import euler_xyz_deg
-from lenssim.formats import colmap, kalibr, opencv_yaml
+from lenssim.formats import basalt, colmap, kalibr, opencv_yaml
 from lenssim.formats.kalibr import timestamp_ns
 from lenssim.frame.projection import project_instant, project_truth
 from lenssim.lens.stages import LensWarp
@@ -108,7 +113,8 @@ def _refuse_linked_folders(out_dir: Path, n_cameras: int) -> None:
     """A dataset folder's sub-folders (images/, images/camN/, target/, colmap/) that are already
     there as symbolic links would have the dataset written wherever they point: refused, naming
     the link (UserError, exit 2)."""
-    subs = ["images", "target", "colmap", "kalibr", "kalibr/cam0"] + [f"images/cam{j}" for j in range(n_cameras)]
+    subs = ["images", "target", "colmap", "kalibr", "kalibr/cam0", "basalt"]
+    subs += [f"images/cam{j}" for j in range(n_cameras)]
     for sub in subs:
         if (out_dir / sub).is_symlink():
             raise UserError(
@@ -546,18 +552,131 @@ def build(
     data["camera"] = {k: c0[k] for k in ("K", "image_size", "distortion", "camera", "lens", "sensor")}
     data["views"] = c0["views"]
     data["coverage"] = c0["coverage"]
-    colmap_skipped = colmap.colmap_unsupported(data)
-    data["exports"] = {
-        "dataset_yml": "dataset.yml",
-        "colmap": "colmap/" if colmap_skipped is None else f"not written: {colmap_skipped}",
-    }
+    data["exports"] = export_status(data)
     if handheld is not None:
         _handheld_truth_and_export(data, out_dir, handheld, base_scene.camera, trajectory_path)
     jsonfile.write_json(out_dir / "dataset.json", data)
-    opencv_yaml.write_yml(out_dir / "dataset.yml", data)
-    if colmap_skipped is None:
-        colmap.write_colmap(out_dir / "colmap", data)
+    write_exports(out_dir, data)
     return data
+
+
+# -- exports ------------------------------------------------------------------------------------
+def export_status(data: dict) -> dict:
+    """dataset.json's ``exports`` block: each export's folder or file, or ``"not written: why"``
+    (one line). A hand-held dataset's ``kalibr`` entry is replaced by its folder's
+    (:func:`_handheld_truth_and_export`)."""
+    skipped = {
+        "colmap": colmap.colmap_unsupported(data),
+        "kalibr": kalibr.kalibr_unsupported(data),
+        "basalt": basalt.basalt_unsupported(data),
+    }
+    return {
+        "dataset_yml": "dataset.yml",
+        "colmap": "colmap/" if skipped["colmap"] is None else f"not written: {skipped['colmap']}",
+        "kalibr": {
+            "folder": "kalibr/" if skipped["kalibr"] is None else None,
+            "files": {"camchain.yaml": "written" if skipped["kalibr"] is None else f"not written: {skipped['kalibr']}"},
+        },
+        "basalt": "basalt/" if skipped["basalt"] is None else f"not written: {skipped['basalt']}",
+        "readme": "README.txt",
+    }
+
+
+def write_exports(out_dir, data: dict) -> None:
+    """Every export ``data["exports"]`` (:func:`export_status`) says is written, and README.txt:
+    dataset.yml, colmap/, kalibr/camchain.yaml (a hand-held dataset's kalibr/ is written with its
+    motion truth), basalt/calibration.json."""
+    out_dir = Path(out_dir)
+    exports = data["exports"]
+    opencv_yaml.write_yml(out_dir / "dataset.yml", data)
+    if exports["colmap"] == "colmap/":
+        colmap.write_colmap(out_dir / "colmap", data)
+    if data.get("motion") is None and exports["kalibr"]["files"]["camchain.yaml"] == "written":
+        kalibr.write_camchain(out_dir / "kalibr" / "camchain.yaml", data)
+    if exports["basalt"] == "basalt/":
+        basalt.write_basalt(out_dir / "basalt", data)
+    write_text(out_dir / "README.txt", readme_text(data))
+
+
+def _export_models(data: dict, describe) -> str:
+    """``cam0: X, cam1: Y`` with describe(camera) per camera."""
+    return ", ".join(f"cam{c['index']}: {describe(c)}" for c in data["cameras"])
+
+
+def _opencv_description(cam: dict) -> str:
+    kind, _, _ = opencv_yaml.opencv_distortion(cam)
+    model = (cam.get("distortion") or {}).get("model", "none")
+    return {
+        "pinhole": "cv2.projectPoints (camera_matrix, distortion_coefficients)",
+        "fisheye": "cv2.fisheye (camera_matrix, distortion_coefficients = D k1..k4)",
+        "omnidir": "cv2.omnidir (camera_matrix, distortion_coefficients = D k1, k2, p1, p2, xi)",
+    }.get(kind, f"no OpenCV model for {model}: distortion_coefficients are lenssim's")
+
+
+def _export_line(name: str, state: str, what: str, describe, data: dict) -> str:
+    """One README line: ``name  written: what; cam0: ..., cam1: ...`` or ``name  not written: why``."""
+    text = state if state.startswith("not written") else f"written: {what}; " + _export_models(data, describe)
+    return f"  {name:26s}{text}"
+
+
+def readme_text(data: dict) -> str:
+    """The dataset folder's README.txt: what each export holds, or in one line why it is not written."""
+    cams = data["cameras"]
+    ex = data["exports"]
+    views = len(cams[0].get("views", []))
+    target = (data.get("target") or {}).get("type", "target")
+    lines = [
+        "lenssim calib make: a calibration dataset and its exports",
+        "=========================================================",
+        "",
+        f"{len(cams)} camera(s) x {views} views of a {target}; everything is exact truth, without noise.",
+        "",
+        "Exports (written, or why not)",
+        "  dataset.json              the truth: per camera K, image_size, distortion (model, dist_coeffs in",
+        "                            the model's order), rig R_from_cam0, T_from_cam0; per view R, t, image_points",
+        _export_line("dataset.yml", ex["dataset_yml"], "OpenCV FileStorage", _opencv_description, data),
+        _export_line("colmap/", ex["colmap"], "COLMAP text model", lambda c: colmap.colmap_camera(c)[0], data),
+        _export_line(
+            "kalibr/camchain.yaml",
+            ex["kalibr"]["files"].get("camchain.yaml", "not written"),
+            "Kalibr camchain",
+            kalibr.kalibr_model_name,
+            data,
+        ),
+        _export_line(
+            "basalt/calibration.json",
+            ex["basalt"],
+            "Basalt calibration",
+            lambda c: basalt.basalt_camera(c)["camera_type"],
+            data,
+        ),
+        "",
+        "Conventions",
+        "  Pixels: the top-left pixel's centre at (0, 0) (OpenCV, Kalibr, Basalt); COLMAP's at (0.5, 0.5),",
+        "    so colmap/ holds cx, cy and the 2D points +0.5 px.",
+        "  Rig: dataset.json's X_j = R_from_cam0 X_0 + T_from_cam0; Kalibr's T_cn_cnm1 takes camera n-1's",
+        "    coordinates to camera n's (X_n = T_cn_cnm1 X_n-1); Basalt's T_imu_cam is camera j's pose in",
+        "    the IMU frame (X_imu = T_imu_cam X_cam).",
+    ]
+    if data.get("motion") is None:
+        lines += [
+            "  IMU: none. Basalt's T_imu_cam takes camera 0's frame as the IMU's (identity for camera 0),",
+            "    its IMU noise figures are Basalt's defaults; camchain.yaml has no T_cam_imu.",
+        ]
+    else:
+        lines += [
+            "  IMU: kalibr/imu0.csv, at camera 0's centre with its axes (T_cam_imu = T_imu_cam = identity);",
+            "    calibration.json's noise figures are kalibr/imu.yaml's nominal ones. Basalt's cameras are",
+            "    global-shutter: a rolling shutter's line delay is in kalibr/camchain.yaml only.",
+        ]
+    lines += [
+        "  Models written as another tool's model are exact reparametrisations: ucm as Basalt's ucm",
+        "    (alpha = xi/(1+xi), focal f/(1+xi)) and COLMAP's EUCM (beta = 1); stereographic as the unified",
+        "    model with xi = 1 at focal 2f; orthographic_fisheye as EUCM alpha = beta = 1; equisolid as",
+        "    double sphere xi = alpha = 1 at focal 2f.",
+        "",
+    ]
+    return "\n".join(lines)
 
 
 # -- hand-held views ([calib.motion]) ---------------------------------------------------------------
@@ -676,7 +795,7 @@ def _handheld_truth_and_export(data: dict, out_dir: Path, handheld, camera, traj
     imu = hh.imu_samples(trajectory, duration, handheld.imu_rate_hz, handheld.gravity_m_s2)
     data["motion"]["imu"]["samples"] = len(imu["times_s"])
     written = kalibr.write_kalibr(out_dir / "kalibr", data, imu, out_dir)
-    data["exports"]["kalibr"] = {"folder": "kalibr/", "files": written}
+    data["exports"]["kalibr"] = {"folder": "kalibr/", "files": written}  # replaces export_status's entry
 
 
 def _sensor_truth(path):

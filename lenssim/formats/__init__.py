@@ -1,13 +1,13 @@
-"""Output formats, one module per kind of file: every file lenssim writes goes through here.
+"""Other tools' files: a calibration dataset in each toolbox's own format and camera model.
 
-- :mod:`~lenssim.base.atomic`   temporary names, renamed when complete; frame sets; stale temporaries
-- :mod:`~lenssim.base.exr`      OpenEXR float channels and camera header attributes
-- :mod:`~lenssim.base.png`      the PNG encoder (8/16-bit grey or RGB)
-- :mod:`~lenssim.base.srgb`     sRGB encoding of linear images (8-bit previews)
-- :mod:`~lenssim.base.jsonfile` the JSON truth and indexes; the TOML writer
-- :mod:`~lenssim.base.raw`      raw DN frames as PNG / TIFF
-- :mod:`~lenssim.sensor.dng`      DNG 1.4 raw frames
-- :mod:`~lenssim.formats.opencv_yaml` calibration datasets as OpenCV FileStorage YAML
-- :mod:`~lenssim.formats.colmap`   calibration datasets as COLMAP text models
-- :mod:`~lenssim.formats.kalibr`   hand-held calibration datasets as a Kalibr-like folder (images, IMU CSV, YAML)
+- :mod:`~lenssim.formats.opencv_yaml` ``dataset.yml``, OpenCV FileStorage YAML (``cv2.fisheye``,
+  ``cv2.omnidir`` and the pinhole models' K, D, xi)
+- :mod:`~lenssim.formats.colmap`      ``colmap/``, COLMAP text models (OPENCV, FULL_OPENCV,
+  OPENCV_FISHEYE, (SIMPLE_)RADIAL_FISHEYE, (SIMPLE_)FISHEYE, FOV, EUCM)
+- :mod:`~lenssim.formats.kalibr`      ``kalibr/camchain.yaml`` for every dataset (pinhole, omni, ds,
+  eucm with radtan, equidistant, fov or none; rigs' T_cn_cnm1), and the hand-held Kalibr folder
+- :mod:`~lenssim.formats.basalt`      ``basalt/calibration.json`` (ds, eucm, ucm, kb4, fov, pinhole)
+
+A model a tool cannot express is not written for it: the dataset's README.txt says why. The
+frame's own files (EXR, PNG, JSON, raw) are written by :mod:`lenssim.base`.
 """

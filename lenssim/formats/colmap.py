@@ -1,8 +1,9 @@
-"""COLMAP's text model of a calibration dataset: ``cameras.txt`` (OPENCV, FULL_OPENCV or
-OPENCV_FISHEYE, see :func:`colmap_camera`; not written for Lensfun models, thin-prism s1..s4 or skew,
-which COLMAP cannot hold), ``images.txt`` (world = target frame; quaternion of R target → camera
-and t) and ``points3D.txt`` (the target points with their tracks). COLMAP puts the centre of the
-top-left pixel at (0.5, 0.5): cx, cy and the 2D points are shifted by +0.5 px from OpenCV's."""
+"""COLMAP's text model of a calibration dataset: ``cameras.txt`` (OPENCV, FULL_OPENCV, the
+fisheye models, FOV or EUCM, see :func:`colmap_camera`; not written for double-sphere, equisolid,
+Mei with distortion, Lensfun models, thin-prism s1..s4 or skew, which COLMAP cannot hold),
+``images.txt`` (world = target frame; quaternion of R target → camera and t) and ``points3D.txt``
+(the target points with their tracks). COLMAP puts the centre of the top-left pixel at
+(0.5, 0.5): cx, cy and the 2D points are shifted by +0.5 px from OpenCV's."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from lenssim.base.atomic import write_text
+from lenssim.formats.kalibr import COEFFICIENTS, KalibrUnsupported, camera_coefficients
 
 
 def quaternion_from_matrix(R) -> np.ndarray:
@@ -32,35 +34,71 @@ class ColmapUnsupported(ValueError):
 
 
 def colmap_camera(cam: dict) -> tuple[str, list[float]]:
-    """COLMAP model name and PARAMS of a dataset camera (``dataset.json``'s ``cameras[j]``).
-
-    COLMAP's models (colmap/src/colmap/sensor/models.h) and lenssim's distortion models:
+    """COLMAP model name and PARAMS of a dataset camera (``dataset.json``'s ``cameras[j]``), each
+    exact (COLMAP's models: colmap/src/colmap/sensor/models.h; those of pycolmap 4.2.1 here):
 
     - ``opencv``/``none``: ``OPENCV`` (fx, fy, cx, cy, k1, k2, p1, p2), or ``FULL_OPENCV``
       (… k3, k4, k5, k6) when any of k3..k6 is non-zero; OpenCV's thin-prism s1..s4 have no
       COLMAP counterpart (its THIN_PRISM_FISHEYE is a fisheye model);
-    - ``fisheye`` (cv2.fisheye): ``OPENCV_FISHEYE`` (fx, fy, cx, cy, k1, k2, k3, k4);
-    - Lensfun models and a non-zero skew: no COLMAP model (:class:`ColmapUnsupported`).
+    - ``fisheye`` (cv2.fisheye): ``SIMPLE_RADIAL_FISHEYE`` (f, cx, cy, k) when fx = fy and
+      k2 = k3 = k4 = 0, ``RADIAL_FISHEYE`` (f, cx, cy, k1, k2) when fx = fy and k3 = k4 = 0,
+      else ``OPENCV_FISHEYE`` (fx, fy, cx, cy, k1, k2, k3, k4);
+    - ``equidistant``: ``SIMPLE_FISHEYE`` (f, cx, cy) when fx = fy, else ``FISHEYE`` (fx, fy, cx, cy);
+    - ``fov``: ``FOV`` (fx, fy, cx, cy, omega = w);
+    - ``eucm``: ``EUCM`` (fx, fy, cx, cy, alpha, beta); the unified models are EUCM with β = 1:
+      ``ucm`` (and ``omni`` without distortion) with α = ξ/(1 + ξ) and focal f/(1 + ξ)
+      (x/(z + ξd) = (x/(1 + ξ))/(αd + (1 − α)z)), ``stereographic`` (ξ = 1 at focal 2f: α = 1/2,
+      focal f), ``orthographic_fisheye`` (α = 1: x/d = sin θ along the azimuth);
+    - no COLMAP model (:class:`ColmapUnsupported`): double_sphere, equisolid, omni with
+      distortion, Lensfun models, a non-zero skew.
 
+    COLMAP's fisheye and EUCM models project points in front of the camera only (z > 0).
     cx, cy move by +0.5 px: COLMAP puts the centre of the top-left pixel at (0.5, 0.5).
     """
     K = np.asarray(cam["K"], np.float64)
     if abs(K[0, 1]) > 0:
         raise ColmapUnsupported(f"skew K[0,1] = {K[0, 1]:g} px (COLMAP's camera models have no skew)")
-    dist = cam.get("distortion") or {}
-    model = dist.get("model", "none")
-    coeffs = [float(c) for c in (dist.get("dist_coeffs") or [])]
-    head = [K[0, 0], K[1, 1], K[0, 2] + 0.5, K[1, 2] + 0.5]
-    if model == "fisheye":
-        return "OPENCV_FISHEYE", head + (coeffs + [0.0] * 4)[:4]
-    if model not in ("opencv", "none"):
+    model = str((cam.get("distortion") or {}).get("model", "none"))
+    if model not in COEFFICIENTS:
         raise ColmapUnsupported(f"distortion model {model!r} (COLMAP has no Lensfun model)")
-    c = (coeffs + [0.0] * 12)[:12]
-    if any(c[8:12]):
+    try:
+        model, c = camera_coefficients(cam)
+    except KalibrUnsupported as why:
+        raise ColmapUnsupported(str(why)) from None
+    fx, fy, cx, cy = (float(v) for v in (K[0, 0], K[1, 1], K[0, 2] + 0.5, K[1, 2] + 0.5))
+    head = [fx, fy, cx, cy]
+    if model == "fisheye":
+        k = [c[n] for n in ("k1", "k2", "k3", "k4")]
+        if fx == fy and not any(k[1:]):
+            return "SIMPLE_RADIAL_FISHEYE", [fx, cx, cy, k[0]]
+        if fx == fy and not any(k[2:]):
+            return "RADIAL_FISHEYE", [fx, cx, cy, k[0], k[1]]
+        return "OPENCV_FISHEYE", head + k
+    if model == "equidistant":
+        return ("SIMPLE_FISHEYE", [fx, cx, cy]) if fx == fy else ("FISHEYE", head)
+    if model == "fov":
+        return "FOV", head + [c["w"]]
+    if model == "eucm":
+        return "EUCM", head + [c["alpha"], c["beta"]]
+    if model == "stereographic":
+        return "EUCM", head + [0.5, 1.0]
+    if model == "orthographic_fisheye":
+        return "EUCM", head + [1.0, 1.0]
+    if model == "ucm" or (model == "omni" and not any(c[n] for n in ("k1", "k2", "p1", "p2"))):
+        xi = c["xi"]
+        if xi <= -1.0:
+            raise ColmapUnsupported(f"{model} xi = {xi:g} (as COLMAP's EUCM it needs xi > -1)")
+        return "EUCM", [fx / (1.0 + xi), fy / (1.0 + xi), cx, cy, xi / (1.0 + xi), 1.0]
+    if model == "omni":
+        raise ColmapUnsupported("omni with k1, k2, p1, p2 (COLMAP has no Mei model with distortion)")
+    if model in ("double_sphere", "equisolid"):
+        raise ColmapUnsupported(f"distortion model {model!r} (COLMAP has no double-sphere model)")
+    c12 = [c.get(n, 0.0) for n in COEFFICIENTS["opencv"]]
+    if any(c12[8:12]):
         raise ColmapUnsupported("thin-prism coefficients s1..s4 (COLMAP has no OpenCV thin-prism model)")
-    if any(c[4:8]):
-        return "FULL_OPENCV", head + c[:8]
-    return "OPENCV", head + c[:4]
+    if any(c12[4:8]):
+        return "FULL_OPENCV", head + c12[:8]
+    return "OPENCV", head + c12[:4]
 
 
 def colmap_unsupported(data: dict) -> str | None:

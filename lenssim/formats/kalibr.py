@@ -1,10 +1,19 @@
-"""A hand-held calibration dataset as a Kalibr-like folder (``kalibr/`` of ``lenssim calib make``
-with ``[calib.motion] handheld = true``), laid out as ``kalibr_bagcreater --folder`` reads it:
+"""Kalibr's camera chain for every calibration dataset, and the Kalibr-like folder of a hand-held one.
+
+Every dataset (:func:`write_camchain`): ``kalibr/camchain.yaml``, one ``camN`` per rig camera
+(:func:`kalibr_camera`: camera_model, intrinsics, distortion_model, distortion_coeffs;
+resolution, rostopic ``/camN/image_raw``, cam_overlaps, and for N > 0 ``T_cn_cnm1``, the 4 × 4
+rigid transform taking camera N−1's coordinates to camera N's: X_N = T_cn_cnm1 · X_{N−1}, as
+Kalibr's wiki (yaml-formats) and its ConfigReader define it). Not written, and the dataset's
+README says why, when a camera has no exact Kalibr description (:class:`KalibrUnsupported`).
+
+A hand-held dataset (``[calib.motion] handheld = true``, :func:`write_kalibr`) gets the folder
+``kalibr_bagcreater --folder`` reads:
 
 - ``cam0/<timestamp_ns>.png``  each view's PNG (a copy of ``images/NNNN.png``);
 - ``imu0.csv``                 ``timestamp [ns], omega_x..z [rad/s], alpha_x..z [m/s^2]``;
-- ``camchain.yaml``            cam0: pinhole intrinsics, radtan / equidistant distortion, resolution,
-                               T_cam_imu (identity), timeshift_cam_imu (0), line_delay (s);
+- ``camchain.yaml``            cam0 as above, plus T_cam_imu (identity), timeshift_cam_imu (0),
+                               line_delay (s) and lenssim's shutter fields;
 - ``imu.yaml``                 Kalibr's IMU description (rostopic, update_rate, nominal noise);
 - ``target.yaml``              Kalibr's checkerboard / circlegrid description;
 - ``views.csv``                view index, dataset image, Kalibr image, timestamp and times;
@@ -104,40 +113,210 @@ def _yaml_block(entries: dict, indent: str = "") -> list[str]:
     return lines
 
 
-def kalibr_distortion(cam: dict) -> tuple[str, list[float]]:
-    """(Kalibr distortion_model, distortion_coeffs) of a dataset camera (``dataset.json``'s
-    ``cameras[j]``): OpenCV's k1, k2, p1, p2 → ``radtan`` (no lens: zeros), cv2.fisheye's
-    k1..k4 → ``equidistant`` (the same Kannala–Brandt polynomial). Raises
-    :class:`KalibrUnsupported` for what neither holds (k3..k6, thin prism, Lensfun models, skew)."""
+#: Coefficient names of lenssim's distortion models, in ``dataset.json``'s ``dist_coeffs`` order.
+COEFFICIENTS = {
+    "none": (),
+    "opencv": ("k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6", "s1", "s2", "s3", "s4"),
+    "fisheye": ("k1", "k2", "k3", "k4"),
+    "double_sphere": ("xi", "alpha"),
+    "eucm": ("alpha", "beta"),
+    "ucm": ("xi",),
+    "omni": ("xi", "k1", "k2", "p1", "p2"),
+    "fov": ("w",),
+    "equidistant": (),
+    "equisolid": (),
+    "stereographic": (),
+    "orthographic_fisheye": (),
+}
+KALIBR_MODELS = "pinhole-radtan, pinhole-equidistant, pinhole-fov, omni-none, omni-radtan, ds-none, eucm-none"
+
+
+def camera_coefficients(cam: dict) -> tuple[str, dict[str, float]]:
+    """(model, {name: value}) of a dataset camera's distortion (missing coefficients are 0).
+    Raises :class:`KalibrUnsupported` for a model without named coefficients here (Lensfun's)
+    or extra non-zero values."""
+    dist = cam.get("distortion") or {}
+    model = str(dist.get("model", "none"))
+    if model not in COEFFICIENTS:
+        raise KalibrUnsupported(f"distortion model {model!r} (Kalibr: {KALIBR_MODELS})")
+    names = COEFFICIENTS[model]
+    values = [float(c) for c in (dist.get("dist_coeffs") or [])]
+    if any(values[len(names) :]):
+        raise KalibrUnsupported(f"{len(values)} coefficients for distortion model {model!r} ({len(names)} expected)")
+    values += [0.0] * (len(names) - len(values))
+    return model, dict(zip(names, values, strict=False))
+
+
+def kalibr_camera(cam: dict) -> dict:
+    """camera_model, intrinsics, distortion_model, distortion_coeffs of a dataset camera
+    (``dataset.json``'s ``cameras[j]``), each exact:
+
+    ============================  =======================================  ====================
+    lenssim                       camera_model: intrinsics                 distortion_model
+    ============================  =======================================  ====================
+    opencv (k1, k2, p1, p2), none pinhole: [fu, fv, pu, pv]                radtan [k1 k2 p1 p2]
+    fisheye (cv2.fisheye)         pinhole                                  equidistant [k1..k4]
+    equidistant                   pinhole                                  equidistant [0 0 0 0]
+    fov                           pinhole                                  fov [w]
+    ucm                           omni: [xi, fu, fv, pu, pv]               none
+    stereographic                 omni: [1, 2fu, 2fv, pu, pv]              none
+    omni (Mei)                    omni: [xi, fu, fv, pu, pv]               radtan [k1 k2 p1 p2]
+    double_sphere                 ds: [xi, alpha, fu, fv, pu, pv]          none
+    eucm                          eucm: [alpha, beta, fu, fv, pu, pv]      none
+    ============================  =======================================  ====================
+
+    stereographic (r = 2f·tan(θ/2)) is the unified model with ξ = 1 and focal 2f: x/(z + |p|)
+    = tan(θ/2) along the azimuth. Raises :class:`KalibrUnsupported` for the rest: skew,
+    k3..k6 and s1..s4, Lensfun models, equisolid and orthographic_fisheye (exactly ds with
+    ξ = α = 1, f' = 2f, and eucm with α = β = 1, but Kalibr's reader takes 0 ≤ α < 1 only),
+    and parameters outside what Kalibr's ConfigReader accepts (ξ_omni ≥ 0, 0 ≤ α < 1, β ≥ 0,
+    pu, pv ≥ 0)."""
     K = np.asarray(cam["K"], np.float64)
     if abs(K[0, 1]) > 0:
-        raise KalibrUnsupported(f"skew K[0,1] = {K[0, 1]:g} px (Kalibr's pinhole has none)")
-    dist = cam.get("distortion") or {}
-    model = dist.get("model", "none")
-    coeffs = [float(c) for c in (dist.get("dist_coeffs") or [])]
-    if model == "fisheye":
-        return "equidistant", (coeffs + [0.0] * 4)[:4]
-    if model not in ("opencv", "none"):
-        raise KalibrUnsupported(f"distortion model {model!r} (Kalibr: radtan, equidistant, fov, none)")
-    c = (coeffs + [0.0] * 12)[:12]
-    if any(c[4:]):
+        raise KalibrUnsupported(f"skew K[0,1] = {K[0, 1]:g} px (Kalibr's projections have none)")
+    model, c = camera_coefficients(cam)
+    fu, fv, pu, pv = (float(v) for v in (K[0, 0], K[1, 1], K[0, 2], K[1, 2]))
+    pinhole = [fu, fv, pu, pv]
+    if model in ("opencv", "none"):
+        if any(c.get(k, 0.0) for k in COEFFICIENTS["opencv"][4:]):
+            raise KalibrUnsupported(
+                "distortion coefficients beyond k1, k2, p1, p2 (k3..k6, s1..s4: Kalibr's radtan has four)"
+            )
+        out = ("pinhole", pinhole, "radtan", [c.get(k, 0.0) for k in ("k1", "k2", "p1", "p2")])
+    elif model == "fisheye":
+        out = ("pinhole", pinhole, "equidistant", [c[k] for k in ("k1", "k2", "k3", "k4")])
+    elif model == "equidistant":
+        out = ("pinhole", pinhole, "equidistant", [0.0] * 4)
+    elif model == "fov":
+        out = ("pinhole", pinhole, "fov", [c["w"]])
+    elif model == "ucm":
+        out = ("omni", [c["xi"], *pinhole], "none", [])
+    elif model == "stereographic":
+        out = ("omni", [1.0, 2.0 * fu, 2.0 * fv, pu, pv], "none", [])
+    elif model == "omni":
+        out = ("omni", [c["xi"], *pinhole], "radtan", [c[k] for k in ("k1", "k2", "p1", "p2")])
+    elif model == "double_sphere":
+        out = ("ds", [c["xi"], c["alpha"], *pinhole], "none", [])
+    elif model == "eucm":
+        out = ("eucm", [c["alpha"], c["beta"], *pinhole], "none", [])
+    elif model == "equisolid":
         raise KalibrUnsupported(
-            "distortion coefficients beyond k1, k2, p1, p2 (k3..k6, s1..s4: Kalibr's radtan has four)"
+            "distortion model 'equisolid' (exactly ds with xi = alpha = 1, but Kalibr's reader takes 0 <= alpha < 1)"
         )
-    return "radtan", c[:4]
+    else:  # orthographic_fisheye
+        raise KalibrUnsupported(
+            f"distortion model {model!r} (exactly eucm with alpha = beta = 1, but Kalibr's reader takes 0 <= alpha < 1)"
+        )
+    camera_model, intrinsics, distortion_model, coeffs = out
+    _check_ranges(model, camera_model, intrinsics)
+    return {
+        "camera_model": camera_model,
+        "intrinsics": intrinsics,
+        "distortion_model": distortion_model,
+        "distortion_coeffs": coeffs,
+    }
+
+
+def _check_ranges(model: str, camera_model: str, intrinsics: list[float]) -> None:
+    """The parameter ranges Kalibr's ConfigReader.checkIntrinsics enforces."""
+    if camera_model == "omni" and intrinsics[0] < 0:
+        raise KalibrUnsupported(f"{model} xi = {intrinsics[0]:g} (Kalibr's omni takes xi >= 0)")
+    alpha = {"ds": intrinsics[1], "eucm": intrinsics[0]}.get(camera_model, 0.0)
+    if not 0.0 <= alpha < 1.0:
+        raise KalibrUnsupported(f"{model} alpha = {alpha:g} (Kalibr's {camera_model} takes 0 <= alpha < 1)")
+    if camera_model == "eucm" and intrinsics[1] < 0:
+        raise KalibrUnsupported(f"eucm beta = {intrinsics[1]:g} (Kalibr's eucm takes beta >= 0)")
+    if min(intrinsics[-2:]) < 0:
+        raise KalibrUnsupported("a negative principal point (Kalibr's reader takes pu, pv >= 0)")
+
+
+def kalibr_model_name(cam: dict) -> str:
+    """``camera_model-distortion_model`` (Kalibr's --models spelling, equidistant as equi)."""
+    k = kalibr_camera(cam)
+    return f"{k['camera_model']}-{k['distortion_model']}".replace("equidistant", "equi")
+
+
+def kalibr_unsupported(data: dict) -> str | None:
+    """Why the dataset's cameras have no camchain.yaml, or None when they have one."""
+    for cam in data["cameras"]:
+        try:
+            kalibr_camera(cam)
+        except KalibrUnsupported as why:
+            return f"camera {cam['index']}: {why}"
+    return None
+
+
+def rig_transform(cam: dict) -> np.ndarray:
+    """4 × 4 [R | T] taking camera 0's coordinates to this camera's (``R_from_cam0``,
+    ``T_from_cam0``; identity without them)."""
+    T = np.eye(4)
+    if cam.get("R_from_cam0") is not None:
+        T[:3, :3] = np.asarray(cam["R_from_cam0"], np.float64)
+        T[:3, 3] = np.asarray(cam["T_from_cam0"], np.float64)
+    return T
+
+
+def rigid_inverse(T) -> np.ndarray:
+    """The inverse of a 4 × 4 rigid transform, [Rᵀ | −Rᵀt]."""
+    T = np.asarray(T, np.float64)
+    out = np.eye(4)
+    out[:3, :3] = T[:3, :3].T
+    out[:3, 3] = -T[:3, :3].T @ T[:3, 3]
+    return out
+
+
+def cam_overlaps(cameras: list[dict]) -> list[list[int]]:
+    """Per camera, the other cameras that see a target point in the same view as it does."""
+    seen = [
+        {(v.get("index", i), k) for i, v in enumerate(c.get("views", [])) for k, ok in enumerate(v["visible"]) if ok}
+        for c in cameras
+    ]
+    return [[m for m in range(len(cameras)) if m != n and seen[n] & seen[m]] for n in range(len(cameras))]
+
+
+def camchain_cameras(data: dict) -> dict:
+    """camchain.yaml's ``camN`` entries of every dataset camera (:func:`kalibr_camera`,
+    resolution, rostopic, cam_overlaps, T_cn_cnm1 for N > 0)."""
+    cams = data["cameras"]
+    overlaps = cam_overlaps(cams)
+    chain = {}
+    previous = None
+    for n, cam in enumerate(cams):
+        W, H = cam["image_size"]
+        entry: dict = kalibr_camera(cam)
+        T = rig_transform(cam)
+        if previous is not None:
+            entry["T_cn_cnm1"] = (T @ rigid_inverse(previous)).tolist()
+        previous = T
+        entry.update(resolution=[int(W), int(H)], rostopic=f"/cam{n}/image_raw", cam_overlaps=overlaps[n])
+        chain[f"cam{n}"] = entry
+    return chain
+
+
+def camchain_text(chain: dict, comment: str) -> str:
+    return "".join(f"# {line}\n" for line in comment.splitlines()) + "\n".join(_yaml_block(chain)) + "\n"
+
+
+def write_camchain(path, data: dict) -> None:
+    """``camchain.yaml`` of a dataset (:func:`camchain_cameras`); raises :class:`KalibrUnsupported`
+    when a camera has no Kalibr description (check :func:`kalibr_unsupported`)."""
+    write_text(
+        path,
+        camchain_text(
+            camchain_cameras(data),
+            "lenssim truth: the dataset's cameras as Kalibr's camchain (no IMU: no T_cam_imu); "
+            "pixel (0, 0) at the top-left pixel's centre;\nT_cn_cnm1 takes camera n-1's coordinates "
+            "to camera n's (X_n = T_cn_cnm1 X_n-1)",
+        ),
+    )
 
 
 def camchain(cam: dict, shutter: dict) -> dict:
-    """camchain.yaml's ``cam0`` entry of a dataset camera and its shutter truth
+    """camchain.yaml's ``cam0`` entry of a hand-held dataset's camera and its shutter truth
     (:meth:`lenssim.motion.shutter.Shutter.truth`)."""
-    K = np.asarray(cam["K"], np.float64)
-    model, coeffs = kalibr_distortion(cam)
     W, H = cam["image_size"]
     return {
-        "camera_model": "pinhole",
-        "intrinsics": [K[0, 0], K[1, 1], K[0, 2], K[1, 2]],
-        "distortion_model": model,
-        "distortion_coeffs": coeffs,
+        **kalibr_camera(cam),
         "resolution": [int(W), int(H)],
         "rostopic": "/cam0/image_raw",
         "cam_overlaps": [],
@@ -242,6 +421,12 @@ def readme_text(data: dict, imu: dict, written: dict) -> str:
     g = motion["gravity_m_s2"]
     status = "\n".join(f"  {name:15s}{state}" for name, state in written.items())
     delay = f", line delay {shutter['line_delay_s'] * 1e6:g} us" if shutter["type"] == "rolling" else ""
+    try:
+        model = kalibr_model_name(data["cameras"][0])
+    except KalibrUnsupported:
+        model = "pinhole-radtan"  # camchain.yaml is not written (Files above says why): Kalibr's default
+    # kalibr_calibrate_rs_cameras has pinhole-radtan-rs, pinhole-equi-rs and omni-radtan-rs only
+    rs_model = f"{model}-rs" if model in ("pinhole-radtan", "pinhole-equi", "omni-radtan") else "pinhole-radtan-rs"
     return f"""lenssim calib make: a hand-held calibration dataset in a Kalibr-like layout
 =============================================================================
 
@@ -266,9 +451,10 @@ imu0.csv  one header line, then timestamp [ns], omega_x, omega_y, omega_z [rad/s
     The IMU sits at the camera centre with the camera's axes (OpenCV: x right, y down, z forward):
     T_cam_imu = identity, no time shift. Samples at i / rate from the trajectory's exact spline
     derivatives (../trajectory.csv read as camera.motion.file with interpolation = "cubic").
-camchain.yaml  cam0: camera_model pinhole, intrinsics [fu, fv, pu, pv] (OpenCV pixel convention:
-    the top-left pixel's centre at (0, 0)), distortion_model radtan [k1, k2, r1, r2] (= OpenCV k1,
-    k2, p1, p2) or equidistant [k1..k4] (= cv2.fisheye), resolution, rostopic, T_cam_imu, timeshift_cam_imu;
+camchain.yaml  cam0: camera_model, intrinsics (OpenCV pixel convention: the top-left pixel's centre
+    at (0, 0)), distortion_model, distortion_coeffs (here {model}: pinhole-radtan [k1, k2, r1, r2] =
+    OpenCV k1, k2, p1, p2; pinhole-equi [k1..k4] = cv2.fisheye; pinhole-fov [w]; omni [xi, fu, fv, pu,
+    pv]; ds [xi, alpha, ...]; eucm [alpha, beta, ...]), resolution, rostopic, T_cam_imu, timeshift_cam_imu;
     plus line_delay (s; what kalibr_calibrate_rs_cameras estimates), shutter, readout_direction and
     exposure_s, which Kalibr's readers ignore. Input to kalibr_calibrate_imu_camera --cams, and the
     truth its camchain-imucam result should match (T_cam_imu, timeshift_cam_imu).
@@ -287,8 +473,8 @@ lenssim.project), image_points_instant (the instant projection at the reference 
 
 With Kalibr (ROS):
   kalibr_bagcreater --folder kalibr/ --output-bag calib.bag      (topics /cam0/image_raw, /imu0)
-  kalibr_calibrate_cameras --bag calib.bag --topics /cam0/image_raw --models pinhole-radtan --target kalibr/target.yaml
-  kalibr_calibrate_rs_cameras --bag calib.bag --topic /cam0/image_raw --model pinhole-radtan-rs \\
+  kalibr_calibrate_cameras --bag calib.bag --topics /cam0/image_raw --models {model} --target kalibr/target.yaml
+  kalibr_calibrate_rs_cameras --bag calib.bag --topic /cam0/image_raw --model {rs_model} \\
       --target kalibr/target.yaml --frame-rate {max(1, round(motion["fps"]))} --inverse-feature-variance 1
   kalibr_calibrate_imu_camera --bag calib.bag --cams kalibr/camchain.yaml --imu kalibr/imu.yaml \\
       --target kalibr/target.yaml

@@ -99,6 +99,9 @@ def test_colmap_reads_the_export_and_reprojects_the_truth(tmp_path, colmap_model
         (dict(K=[[520.0, 0.8, 318.3], [0, 515.5, 241.7], [0, 0, 1]]), "skew"),
         (dict(coeffs=[-0.2, 0, 0, 0, 0, 0, 0, 0, 0.001, 0, 0, 0]), "s1..s4"),
         (dict(model="poly3", coeffs=[]), "Lensfun"),
+        (dict(model="double_sphere", coeffs=[0.1, 0.6]), "double-sphere"),
+        (dict(model="equisolid", coeffs=[]), "double-sphere"),
+        (dict(model="omni", coeffs=[0.8, 0.1, 0.0, 0.0, 0.0]), "Mei"),
     ],
 )
 def test_cameras_colmap_cannot_hold_are_refused_by_name(tmp_path, change, reason):

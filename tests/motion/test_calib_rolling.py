@@ -305,7 +305,8 @@ def test_without_the_hand_held_motion_a_dataset_is_unchanged(tmp_path):
     )
     for name in ("0000.png", "0001.png", "0002.png"):
         assert (tmp_path / "a" / "images" / name).read_bytes() == (tmp_path / "b" / "images" / name).read_bytes()
-    assert not (tmp_path / "b" / "kalibr").exists() and not (tmp_path / "b" / "trajectory.csv").exists()
+    # no hand-held files (every dataset has a kalibr/camchain.yaml, but no IMU or trajectory)
+    assert not (tmp_path / "b" / "trajectory.csv").exists() and not (tmp_path / "b" / "kalibr" / "imu0.csv").exists()
     for d in (plain, off):
         d.pop("timing")
         d["source"].pop("calib_file")
@@ -314,7 +315,11 @@ def test_without_the_hand_held_motion_a_dataset_is_unchanged(tmp_path):
                 v.pop("render_time_s", None)
                 v.pop("timings_s", None)
     assert json.dumps(plain, sort_keys=True) == json.dumps(off, sort_keys=True)
-    assert "motion" not in off and set(off["exports"]) == {"dataset_yml", "colmap"} and "time" not in off["views"][0]
+    assert (
+        "motion" not in off
+        and set(off["exports"]) == {"dataset_yml", "colmap", "kalibr", "basalt", "readme"}
+        and "time" not in off["views"][0]
+    )
 
 
 @pytest.mark.parametrize(
