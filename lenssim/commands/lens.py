@@ -67,6 +67,14 @@ def add_parser(sub) -> None:
     )
     _common(i, "the Seidel sums' field angle")
     i.add_argument("--json", action="store_true", help="print the truth's lens.system entry as JSON")
+    i.add_argument(
+        "--fit",
+        metavar="MODELS",
+        help="fit camera models to the lens's chief rays over the field on --sensor: a comma list of "
+        "ds, eucm, ucm, omni, fov, kb, opencv (RMS and worst residual in px)",
+    )
+    i.add_argument("--sensor", metavar="WxH", help="--fit's sensor in pixels (e.g. 1920x1080)")
+    i.add_argument("--pixel-um", type=float, metavar="P", help="--fit's square pixel pitch in µm")
     i.set_defaults(func=run_info)
     pl = lens_sub.add_parser(
         "plot",
@@ -182,11 +190,45 @@ def run_info(args: argparse.Namespace) -> int:
         report = info.lens_info(prescription, **settings)
     except ConfigError as err:
         raise _relocated(err) from None
+    if args.fit:
+        report["fits"] = _fits(args, prescription, settings)
     if args.json:
         sys.stdout.write(dumps(report) + "\n")
     else:
         print(info.format_info(report))
+        if args.fit:
+            from lenssim.lenssystem.wide_fit import format_fits
+
+            print("\n" + format_fits(report["fits"]))
     return 0
+
+
+def _fits(args, prescription, settings) -> dict:
+    """``--fit``: the models' fits on ``--sensor`` with ``--pixel-um`` pixels."""
+    from lenssim.lenssystem import analysis
+    from lenssim.lenssystem.wide_fit import FITS, lens_fits
+
+    names = [n.strip() for n in args.fit.split(",") if n.strip()]
+    allowed = (*FITS, "opencv")
+    for name in names:
+        if name not in allowed:
+            raise UserError(f"--fit: unknown model {name!r} (choose from {', '.join(allowed)})")
+    if not args.sensor or args.pixel_um is None:
+        raise UserError("--fit needs the sensor: --sensor WxH and --pixel-um P")
+    try:
+        w, h = (int(v) for v in args.sensor.lower().split("x"))
+    except ValueError:
+        raise UserError(f"--sensor: expected WxH in pixels, e.g. 1920x1080 (got {args.sensor!r})") from None
+    if not (0 < w <= 20000 and 0 < h <= 20000) or not 0 < args.pixel_um <= 1000:
+        raise UserError("--sensor: 1..20000 px a side, --pixel-um: (0, 1000] µm")
+    traced = settings["wavelengths_nm"]
+    lens = analysis.setup(
+        prescription,
+        f_number=settings["f_number"],
+        focus_m=settings["focus_m"],
+        wavelengths_nm=traced if len(traced) == 3 else traced * 3,
+    )
+    return lens_fits(lens, names, (w, h), args.pixel_um * 1e-6)
 
 
 # ----------------------------------------------------------------------------- plot
