@@ -28,7 +28,7 @@ from lenssim.base.errors import ConfigError
 from lenssim.base.stage import Stage
 from lenssim.lens import warp
 from lenssim.lens.chromatic import axial_channels
-from lenssim.lens.distortion import project_wide
+from lenssim.lens.distortion import project_wide, unproject_wide
 from lenssim.lens.xp import NP
 
 #: The depth map's chief rays through the lens: the green channel's, through the distortion.
@@ -49,7 +49,7 @@ def _geometric_lens(scene, mode):
     if lens.is_identity or lens.mode != mode:
         return None
     camera = scene.camera
-    if camera.is_affine:
+    if not camera.is_perspective:
         raise ConfigError(scene.source, "lens", f"lens effects need a perspective camera (model is {camera.model!r})")
     return lens
 
@@ -117,8 +117,7 @@ class LensRays(Stage):
             request.split_channels(3)  # each channel along its own inverse model
         if self.lens.distortion.is_wide:  # the pixels inside the image circle (green's rays)
             camera = ctx.camera
-            rays = chief_rays_through(camera, self.lens)
-            ctx.valid = np.isfinite(rays).all(axis=1).reshape(camera.height, camera.width)
+            ctx.valid = valid_pixels(camera.K, (camera.width, camera.height), self.lens.distortion).copy()
 
     def chief_rays(self, ctx):
         return chief_rays_through(ctx.camera, self.lens), THROUGH_LENS
@@ -134,6 +133,29 @@ class LensRays(Stage):
                 "valid_plane": "EXR channel 'valid': 1 where the pixel centre has a ray (green), else 0",
             }
         }
+
+
+_VALID_CACHE: dict = {}
+
+
+def valid_pixels(K, size, dist):
+    """(H, W) bool: the pixel centres that have a ray through the wide model ``dist`` (its
+    closed-form unprojection's validity; the green channel, the TCA's reference), once per
+    (K, size, dist)."""
+    key = (np.asarray(K, np.float64).tobytes(), tuple(size), dist)
+    hit = _VALID_CACHE.get(key)
+    if hit is None:
+        W, H = size
+        K = np.asarray(K, np.float64)
+        v, u = np.mgrid[0:H, 0:W].astype(np.float64)
+        my = (v - K[1, 2]) / K[1, 1]
+        mx = (u - K[0, 2] - K[0, 1] * my) / K[0, 0]
+        with np.errstate(all="ignore"):
+            hit = np.asarray(unproject_wide(mx, my, dist, NP)[3], bool)
+        if len(_VALID_CACHE) > 16:
+            _VALID_CACHE.clear()
+        _VALID_CACHE[key] = hit
+    return hit
 
 
 def image_circle(K, dist) -> dict | None:
