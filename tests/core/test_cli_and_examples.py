@@ -5,6 +5,7 @@ import sys
 
 import numpy as np
 import pytest
+from scene_toml import CONSTANT, pinhole, scene_toml
 from shipped_scenes import POINT_SCENES, SCENES, small_overrides
 
 import lenssim
@@ -48,19 +49,7 @@ def test_example_scene_renders(path, tmp_path):
 def test_render_command_writes_into_renders_name_by_default(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     scene = tmp_path / "tiny.toml"
-    scene.write_text("""
-[render]
-spp = 1
-[camera]
-resolution = [8, 8]
-fx_px = 10.0
-position = [0, 0, -3]
-look_at = [0, 0, 0]
-[[objects]]
-type = "sphere"
-[[lights]]
-type = "constant"
-""")
+    scene.write_text(scene_toml({"spp": 1}, pinhole([8, 8], [0, 0, -3], fx_px=10.0), [{"type": "sphere"}], [CONSTANT]))
     assert main(["render", str(scene), "--quiet"]) == 0
     assert sorted(p.name for p in (tmp_path / "renders" / "tiny").iterdir()) == ["tiny.exr", "tiny.json", "tiny.png"]
     assert not list((tmp_path / "renders" / "tiny").glob(".lenssim-tmp-*"))

@@ -5,10 +5,13 @@ import json
 import numpy as np
 import pytest
 from markers import make_scene
+from scene_toml import CONSTANT, pinhole, scene_toml
 
 import lenssim
 from lenssim.base import exr
 from lenssim.cli import main
+
+SPHERE = {"type": "sphere"}
 
 CAM = {
     "model": "pinhole",
@@ -51,20 +54,9 @@ def test_scene_file_paths_resolve_relative_to_scene(tmp_path):
     sub.mkdir()
     trimesh.creation.icosphere(subdivisions=2).export(sub / "ball.ply")
     scene_file = tmp_path / "s.toml"
-    scene_file.write_text("""
-[render]
-spp = 1
-[camera]
-resolution = [16, 16]
-fx_px = 20.0
-position = [0, 0, -3]
-look_at = [0, 0, 0]
-[[objects]]
-type = "mesh"
-file = "assets/ball.ply"
-[[lights]]
-type = "constant"
-""")
+    camera = pinhole([16, 16], [0, 0, -3], fx_px=20.0)
+    mesh = {"type": "mesh", "file": "assets/ball.ply"}
+    scene_file.write_text(scene_toml({"spp": 1}, camera, [mesh], [CONSTANT]))
     scene = lenssim.load(scene_file)
     assert scene.objects[0]["file"] == str(sub / "ball.ply")
 
@@ -292,25 +284,10 @@ def test_depth_map_is_z_along_optical_axis():
 
 def test_outputs_and_exr_header(tmp_path):
     scene_file = tmp_path / "o.toml"
-    scene_file.write_text("""
-name = "outname"
-[render]
-spp = 1
-depth_map = true
-[camera]
-model = "thinlens"
-resolution = [20, 10]
-focal_length_mm = 50
-pixel_pitch_um = 10
-f_number = 4
-focus_distance_m = 3
-position = [0, 0, -3]
-look_at = [0, 0, 0]
-[[objects]]
-type = "sphere"
-[[lights]]
-type = "constant"
-""")
+    lens = {"focal_length_mm": 50, "pixel_pitch_um": 10, "f_number": 4, "focus_distance_m": 3}
+    camera = pinhole([20, 10], [0, 0, -3], model="thinlens", **lens)
+    text = scene_toml({"spp": 1, "depth_map": True}, camera, [SPHERE], [CONSTANT])
+    scene_file.write_text('name = "outname"\n' + text)
     assert main(["render", str(scene_file), "-o", str(tmp_path / "o"), "--quiet"]) == 0
     files = sorted(p.name for p in (tmp_path / "o").iterdir())
     assert files == ["outname.exr", "outname.json", "outname.png"]
@@ -347,17 +324,7 @@ def test_python_api_moved_camera_reuses_kernels():
 
 def test_set_override_typed_by_schema(tmp_path):
     scene_file = tmp_path / "s.toml"
-    scene_file.write_text("""
-[camera]
-resolution = [16, 16]
-fx_px = 20.0
-position = [0, 0, -3]
-look_at = [0, 0, 0]
-[[objects]]
-type = "sphere"
-[[lights]]
-type = "constant"
-""")
+    scene_file.write_text(scene_toml({}, pinhole([16, 16], [0, 0, -3], fx_px=20.0), [SPHERE], [CONSTANT]))
     scene = lenssim.load(
         scene_file,
         overrides=[
@@ -377,20 +344,9 @@ type = "constant"
     assert scene.objects[0]["material"]["reflectance"] == [0.1, 0.2, 0.3]
 
 
-OUTPUTS_SCENE = """
-name = "sel"
-[render]
-spp = 1
-[camera]
-resolution = [24, 16]
-fx_px = 20.0
-position = [0, 0, -3]
-look_at = [0, 0, 0]
-[[objects]]
-type = "sphere"
-[[lights]]
-type = "constant"
-"""
+OUTPUTS_SCENE = 'name = "sel"\n' + scene_toml(
+    {"spp": 1}, pinhole([24, 16], [0, 0, -3], fx_px=20.0), [SPHERE], [CONSTANT]
+)
 
 
 @pytest.mark.parametrize(

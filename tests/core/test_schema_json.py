@@ -11,6 +11,7 @@ from pathlib import Path
 
 import jsonschema
 import pytest
+from test_config_errors import GOOD
 
 from lenssim import scene as scene_mod
 from lenssim.base.errors import ConfigError
@@ -25,17 +26,7 @@ SWEEPS = sorted((REPO / "sweeps").glob("*.toml"))
 BASE = {
     "name": "s",
     "render": {"spp": 1, "outputs": ["exr"], "exr_compression": "zip"},
-    "camera": {
-        "model": "thinlens",
-        "resolution": [32, 24],
-        "focal_length_mm": 35.0,
-        "sensor_width_mm": 36.0,
-        "f_number": 4.0,
-        "focus_distance_m": 2.0,
-        "aperture_blades": 6,
-        "position": [0.0, 0.5, -3.0],
-        "look_at": [0.0, 0.0, 0.0],
-    },
+    "camera": {**GOOD["camera"], "aperture_blades": 6, "position": [0.0, 0.5, -3.0]},  # test_config_errors' lens
     "objects": [
         {
             "type": "sphere",
@@ -112,7 +103,14 @@ def test_keys_carry_type_range_unit_default_and_doc(schemas):
         "maximum": 1e6,
         "description": "lens focal length f; unit: mm",
     }
-    assert cam["model"]["enum"] == ["pinhole", "thinlens", "orthographic", "weak_perspective", "lens"]
+    assert cam["model"]["enum"] == [
+        "pinhole",
+        "thinlens",
+        "orthographic",
+        "weak_perspective",
+        "lens",
+        "equirectangular",
+    ]
     assert cam["model"]["default"] == "pinhole"
     spp = schemas["scene"]["properties"]["render"]["properties"]["spp"]
     assert spp == {

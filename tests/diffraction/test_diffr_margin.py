@@ -9,6 +9,7 @@ import types
 
 import numpy as np
 import pytest
+from test_diffr_airy import scene_dict
 
 from lenssim.base.stage import RenderRequest
 from lenssim.diffraction import margin as M
@@ -22,21 +23,11 @@ LAM = 550e-9
 
 
 def airy_scene(W, H, f_number, pitch_um, **diffraction):
-    return {
-        "render": {"spp": 1, "seed": 1},
-        "camera": {
-            "model": "thinlens",
-            "resolution": [W, H],
-            "focal_length_mm": 50.0,
-            "pixel_pitch_um": pitch_um,
-            "f_number": f_number,
-            "focus_distance_m": 1e6,
-            "position": [0.0, 0.0, 0.0],
-            "look_at": [0.0, 0.0, 1.0],
-        },
-        "lights": [{"type": "constant", "radiance": 1.0}],
-        "lens": {"diffraction": {"model": "airy", "wavelengths_nm": [550.0, 550.0, 550.0], **diffraction}},
-    }
+    """test_diffr_airy's thin lens at infinity focus, at 550 nm in every channel, with only the
+    uniform sky in view."""
+    raw = scene_dict((W, H), f_number, pitch_um, wavelengths_nm=[550.0, 550.0, 550.0], **diffraction)
+    del raw["objects"]
+    return raw
 
 
 def planned(raw):

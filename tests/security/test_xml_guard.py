@@ -6,6 +6,7 @@ import time
 from pathlib import Path
 
 import pytest
+from scene_toml import pinhole, scene_toml
 from sec_helpers import build_marker_library, run_lenssim
 
 from lenssim.base import mitsuba_plugins
@@ -15,17 +16,10 @@ from lenssim.scene import xml_guard
 
 ROOT = Path(__file__).resolve().parents[2]
 
-SCENE = textwrap.dedent("""
-    base = "base.xml"
-    [render]
-    spp = 1
-    [camera]
-    resolution = [8, 6]
-    focal_length_mm = 35.0
-    sensor_width_mm = 36.0
-    position = [0, 1, -3]
-    look_at = [0, 1, 0]
-""")
+#: a scene of the XML base alone (its camera replaced by this one)
+SCENE = 'base = "base.xml"\n' + scene_toml(
+    {"spp": 1}, pinhole([8, 6], [0, 1, -3], [0, 1, 0], focal_length_mm=35.0, sensor_width_mm=36.0)
+)
 
 
 def xml(body: str) -> str:
