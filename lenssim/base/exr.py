@@ -163,19 +163,21 @@ def exr_attributes(truth: dict) -> dict:
     ``K`` (m33f), ``R`` (m33f), ``t`` (v3f) in the OpenCV frame (X_cam = R·X_world + t);
     ``worldToCamera`` (m44f), OpenEXR's standard attribute as OpenEXR defines it (y up,
     Imath's row-vector layout: :func:`openexr_world_to_camera`);
-    ``P`` and ``lenssim_truth`` as JSON strings. Wall times and stage timings are left out so the same seed
-    gives byte-identical files.
+    ``P`` and ``lenssim_truth`` as JSON strings; a camera without K (equirectangular: the
+    truth's ``K`` and ``P`` are null) has no ``K`` and no ``P`` attribute. Wall times and stage
+    timings are left out so the same seed gives byte-identical files.
     """
     cam = truth["camera"]
     stable = dict(truth)  # shallow: only the render entry changes (a deep copy of a rolling
     if isinstance(stable.get("render"), dict):  # shutter's per-line poses costs more than the write)
         stable["render"] = {k: v for k, v in stable["render"].items() if k not in ("wall_time_s", "timings_s")}
+    has_k = cam.get("K") is not None  # a camera without K (equirectangular): no K and no P attribute
     return {
-        "K": np.asarray(cam["K"]),
+        **({"K": np.asarray(cam["K"])} if has_k else {}),
         "R": np.asarray(cam["R"]),
         "t": np.asarray(cam["t"]),
         "worldToCamera": openexr_world_to_camera(cam["R"], cam["t"]),
-        "P": json.dumps(cam["P"]),
+        **({"P": json.dumps(cam["P"])} if has_k else {}),
         "lenssim_camera_model": cam["model"],
         "lenssim_truth": json.dumps(jsonable(stable), sort_keys=True),
     }

@@ -350,6 +350,13 @@ def build(
             check_rig_overrides(source, j - 1, ov, cam_raw, base_dir)
         one = scene_mod.apply_values(copy.deepcopy(cam_raw), ov)
         cam_scenes.append(scene_mod.from_dict(one, source=source, base_dir=base_dir))
+        if cam_scenes[-1].camera.is_equirectangular:  # every export and check of a dataset is written on K
+            raise ConfigError(
+                source,
+                "camera.model",
+                "a calibration dataset needs a camera with K (pinhole, thinlens, lens, orthographic or "
+                "weak_perspective): the equirectangular camera has none",
+            )
     cameras = [(sc.camera, R, T) for sc, (_, R, T) in zip(cam_scenes, rig, strict=True)]
     lenses = [sc.lens for sc in cam_scenes]
     try:

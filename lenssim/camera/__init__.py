@@ -1,4 +1,4 @@
-"""Camera models (pinhole, thin lens, orthographic, weak perspective) in OpenCV conventions."""
+"""Camera models (pinhole, thin lens, orthographic, weak perspective, equirectangular) in OpenCV conventions."""
 
 from __future__ import annotations
 

@@ -9,6 +9,9 @@ Models (Hartley & Zisserman, *Multiple View Geometry*, 2nd ed., ch. 6):
                       mx, my in px/m (magnification / pixel pitch).
 ``weak_perspective``  scaled orthographic: mx = fx / Z0, my = fy / Z0 for a reference
                       depth Z0 (magnification f/Z0; Hartley & Zisserman §6.3.1).
+``equirectangular``   the sphere of directions (or a longitude/latitude window of it) mapped
+                      linearly onto the image (:mod:`lenssim.camera.equirectangular`); no K,
+                      no P (its K here is all NaN; the truth's K and P are null).
 
 For the affine models P is the affine 3×4 [[mx, s/Z0, 0, cx'], [0, my, 0, cy'], [0, 0, 0, 1]]·
 [[R, t], [0, 1]] (third row (0, 0, 0, 1)).
@@ -21,10 +24,16 @@ import math
 
 import numpy as np
 
-from lenssim.camera import frames
+from lenssim.camera import equirectangular, frames
 
-MODELS = ("pinhole", "thinlens", "orthographic", "weak_perspective", "lens")
+MODELS = ("pinhole", "thinlens", "orthographic", "weak_perspective", "lens", "equirectangular")
 PERSPECTIVE_MODELS = ("pinhole", "thinlens", "lens")
+AFFINE_MODELS = ("orthographic", "weak_perspective")
+
+
+def no_intrinsics() -> np.ndarray:
+    """The K of a camera that has none (equirectangular): 3×3 NaN, so that nothing computes with it."""
+    return np.full((3, 3), np.nan)
 
 
 @dataclasses.dataclass
@@ -36,6 +45,7 @@ class Camera:
         width, height: image size in pixels (> 0).
         K: 3×3 intrinsics (pixels). For affine models fx, fy are the perspective focal
             lengths if known (weak perspective) and the projection uses :attr:`affine_scale`.
+            The equirectangular camera has none (:func:`no_intrinsics`, all NaN).
         rotation, translation: world → camera (OpenCV), X_cam = R·X + t.
         focal_length_m: lens focal length f (None when only K was given for a pinhole).
         pixel_pitch_m: (pitch_x, pitch_y) in metres, or None.
@@ -57,6 +67,9 @@ class Camera:
         shutter: when the pixels collect light (:class:`lenssim.motion.shutter.Shutter`), or None
             (an instant). motion: the trajectory (:mod:`lenssim.motion.trajectory`), or None
             (the pose R, t at every time); R, t are the pose at t = 0.
+        longitude_range_rad, latitude_range_rad: ``equirectangular`` only: the window of the
+            sphere the image spans, (lo, hi) in radians, −π ≤ lo < hi ≤ π (longitude) and
+            −π/2 ≤ lo < hi ≤ π/2 (latitude); None for the other models.
     """
 
     model: str
@@ -79,11 +92,38 @@ class Camera:
     shutter: object | None = None
     motion: object | None = None
     pinhole_diameter_m: float = 0.0
+    longitude_range_rad: tuple[float, float] | None = None
+    latitude_range_rad: tuple[float, float] | None = None
 
     # -- derived -------------------------------------------------------------------------
     @property
     def is_affine(self) -> bool:
-        return self.model not in PERSPECTIVE_MODELS
+        """Orthographic or weak perspective: parallel rays, the affine P."""
+        return self.model in AFFINE_MODELS
+
+    @property
+    def is_perspective(self) -> bool:
+        """Pinhole, thin lens or lens system: rays through a centre, P = K·[R | t]."""
+        return self.model in PERSPECTIVE_MODELS
+
+    @property
+    def is_equirectangular(self) -> bool:
+        return self.model == "equirectangular"
+
+    @property
+    def depth_along_ray(self) -> bool:
+        """Whether the depth map holds the distance along the chief ray (equirectangular: camera
+        z means nothing over a sphere) rather than camera-space z."""
+        return self.is_equirectangular
+
+    @property
+    def sphere_window(self) -> tuple[tuple[float, float], tuple[float, float]]:
+        """(longitude range, latitude range), radians, of an equirectangular camera (the full
+        sphere when unset)."""
+        return (
+            self.longitude_range_rad or equirectangular.FULL_LONGITUDE,
+            self.latitude_range_rad or equirectangular.FULL_LATITUDE,
+        )
 
     @property
     def fx(self) -> float:
@@ -133,7 +173,10 @@ class Camera:
 
     @property
     def P(self) -> np.ndarray:
-        """3×4 projection matrix: K·[R | t], or the affine 3×4 for affine models."""
+        """3×4 projection matrix: K·[R | t], or the affine 3×4 for affine models; the
+        equirectangular camera has none (ValueError)."""
+        if self.is_equirectangular:
+            raise ValueError("the equirectangular camera has no projection matrix P (its map is not linear)")
         rt = self.camera_from_world
         if self.is_affine:
             return self.affine_matrix @ rt
@@ -141,7 +184,11 @@ class Camera:
 
     @property
     def fov_rad(self) -> tuple[float, float]:
-        """Full horizontal and vertical field of view (radians), perspective models only."""
+        """Full horizontal and vertical field of view (radians), perspective models; the
+        equirectangular camera's longitude and latitude spans."""
+        if self.is_equirectangular:
+            (lon_lo, lon_hi), (lat_lo, lat_hi) = self.sphere_window
+            return (lon_hi - lon_lo, lat_hi - lat_lo)
         return (2.0 * math.atan(self.width / (2.0 * self.fx)), 2.0 * math.atan(self.height / (2.0 * self.fy)))
 
     # -- geometry ------------------------------------------------------------------------
@@ -151,8 +198,14 @@ class Camera:
         return pts @ self.rotation.T + self.translation
 
     def project(self, points_world) -> np.ndarray:
-        """Ideal (distortion-free) pixel positions (N, 2) of world points, OpenCV pixels."""
+        """Ideal (distortion-free) pixel positions (N, 2) of world points, OpenCV pixels
+        (equirectangular: NaN rows for points outside its window, and for the camera centre)."""
         pc = self.to_camera(points_world)
+        if self.is_equirectangular:
+            lon, lat = self.sphere_window
+            uv = equirectangular.pixels_from_rays(pc, (self.width, self.height), lon, lat)
+            uv[~(np.abs(pc) > 0).any(axis=1)] = np.nan  # the centre itself has no direction
+            return uv
         if self.is_affine:
             hom = np.concatenate([pc, np.ones((len(pc), 1))], axis=1)
             return (hom @ self.affine_matrix.T)[:, :2]
@@ -179,19 +232,30 @@ class Camera:
             "reference_depth_m": self.reference_depth_m,
             "affine_scale_px_per_m": list(self.affine_scale) if self.affine_scale else None,
         }
+        sphere = self.is_equirectangular
         out = {
             "model": self.model,
             "image_size": [self.width, self.height],
-            "K": self.K.tolist(),
+            "K": None if sphere else self.K.tolist(),
             "R": self.rotation.tolist(),
             "t": self.translation.tolist(),
-            "P": self.P.tolist(),
+            "P": None if sphere else self.P.tolist(),
             "camera_centre_world": self.centre.tolist(),
             "physical": phys,
         }
         if not self.is_affine:
             fov = self.fov_rad
             out["fov_deg"] = [math.degrees(fov[0]), math.degrees(fov[1])]
+        if sphere:
+            lon, lat = self.sphere_window
+            out["equirectangular"] = {
+                "convention": equirectangular.CONVENTION,
+                "longitude_range_rad": list(lon),
+                "latitude_range_rad": list(lat),
+                # as the scene file gives them (the radians' round trip, rounded to 1e-9°)
+                "longitude_range_deg": [round(math.degrees(a), 9) for a in lon],
+                "latitude_range_deg": [round(math.degrees(a), 9) for a in lat],
+            }
         return out
 
     def with_pose(self, rotation, translation) -> Camera:
@@ -211,11 +275,13 @@ def camera_from_truth(truth: dict) -> Camera:
     phys = cam.get("physical", {})
     pitch = phys.get("pixel_pitch_m")
     scale = phys.get("affine_scale_px_per_m")
+    sphere = cam.get("equirectangular") or {}
+    lon, lat = sphere.get("longitude_range_rad"), sphere.get("latitude_range_rad")
     return Camera(
         model=cam["model"],
         width=int(cam["image_size"][0]),
         height=int(cam["image_size"][1]),
-        K=np.asarray(cam["K"], np.float64),
+        K=no_intrinsics() if cam.get("K") is None else np.asarray(cam["K"], np.float64),
         rotation=np.asarray(cam["R"], np.float64),
         translation=np.asarray(cam["t"], np.float64),
         focal_length_m=phys.get("focal_length_m"),
@@ -229,4 +295,6 @@ def camera_from_truth(truth: dict) -> Camera:
         reference_depth_m=phys.get("reference_depth_m"),
         affine_scale=tuple(scale) if scale else None,
         pinhole_diameter_m=float(phys.get("pinhole_diameter_m") or 0.0),
+        longitude_range_rad=(float(lon[0]), float(lon[1])) if lon else None,
+        latitude_range_rad=(float(lat[0]), float(lat[1])) if lat else None,
     )

@@ -17,11 +17,18 @@ Geometry*, 2nd ed., §8.6 (vanishing points, result 8.20 and vanishing lines, re
 
 Affine cameras (orthographic, weak perspective) keep parallel lines parallel: every vanishing
 point and the horizon are at infinity (homogeneous third coordinate 0; the line ``(0, 0, 1)``).
+
+The equirectangular camera (:mod:`lenssim.camera.equirectangular`) sees every direction: the
+lines parallel to ``d`` meet at two antipodal points, the pixels of ``R·d`` and ``−R·d``
+(:func:`sphere_truth_block`), and a plane's vanishing line is its great circle of directions,
+the pixels whose ray ``r`` (camera frame) has ``(R·n)·r = 0``: a sinusoid in latitude, not a line.
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from lenssim.camera import equirectangular
 
 #: |w| below this fraction of |v| counts as 0: the vanishing point is at infinity
 AT_INFINITY_REL = 1e-12
@@ -82,5 +89,49 @@ def truth_block(P, is_affine: bool, directions=(), ground_normal=(0.0, 1.0, 0.0)
         "line": line.tolist(),
         "definition": "l = (K·R)^-T·n, scaled so l0² + l1² = 1: l·(u, v, 1) = 0 on the line, "
         "else the signed distance in px; (0, 0, 1): at infinity",
+    }
+    return {"vanishing_points": points, "horizon": horizon}
+
+
+def sphere_truth_block(rotation, size, lon_range, lat_range, directions=(), ground_normal=(0.0, 1.0, 0.0)) -> dict:
+    """:func:`truth_block` for the equirectangular camera (no K, no P): per direction its pixel
+    (the image of ``R·d``) and its antipode's (``−R·d``), [u, v] or None outside the window; the
+    horizon as the great circle of the plane's directions.
+
+    ``rotation``: R, world → camera (3×3); ``size``: (W, H) px; ``lon_range``, ``lat_range``: the
+    window (radians); ``directions``, ``ground_normal``: world frame, any length, not zero.
+    """
+    R = np.asarray(rotation, np.float64)
+    named = [(axis, d) for axis, d in WORLD_AXES.items()]
+    named += [(f"directions[{i}]", d) for i, d in enumerate(directions)]
+
+    def pixel(ray) -> list | None:
+        uv = equirectangular.pixels_from_rays(ray, size, lon_range, lat_range)[0]
+        return None if not np.isfinite(uv).all() else uv.tolist()
+
+    points = []
+    for name, d in named:
+        ray = R @ np.asarray(d, np.float64)
+        ray = ray / np.linalg.norm(ray)
+        points.append(
+            {
+                "name": name,
+                "direction": [float(x) for x in d],
+                "homogeneous": None,
+                "camera_direction": ray.tolist(),
+                "pixel": pixel(ray),
+                "antipode_pixel": pixel(-ray),
+            }
+        )
+    normal_camera = R @ np.asarray(ground_normal, np.float64)
+    normal_camera = normal_camera / np.linalg.norm(normal_camera)
+    horizon = {
+        "normal": [float(x) for x in ground_normal],
+        "line": None,
+        "normal_camera": normal_camera.tolist(),
+        "definition": "equirectangular: no line; the horizon is the great circle of directions r "
+        "(camera frame) with normal_camera·r = 0, i.e. the pixels at longitude lon and latitude "
+        "lat = atan((n_x·sin lon + n_z·cos lon)/n_y) (n = normal_camera; a vertical plane, n_y = 0: "
+        "the two longitudes with n_x·sin lon + n_z·cos lon = 0, every latitude)",
     }
     return {"vanishing_points": points, "horizon": horizon}

@@ -70,7 +70,7 @@ def aperture_of(scene) -> ApertureGeometry:
     """The camera's diffracting aperture (module docstring); ConfigError naming the key otherwise."""
     camera, source = scene.camera, scene.source
     model = camera.model
-    if camera.is_affine:
+    if not camera.is_perspective:
         raise ConfigError(source, KEY, f"needs a perspective camera: pinhole, thinlens or lens (model is {model!r})")
     z = camera.sensor_distance_m
     if not z or not math.isfinite(z):

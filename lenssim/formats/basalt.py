@@ -63,6 +63,10 @@ class BasaltUnsupported(ValueError):
 
 def basalt_camera(cam: dict) -> dict:
     """``{"camera_type", "intrinsics": {...}}`` of a dataset camera (see the module docstring)."""
+    if cam.get("K") is None:
+        raise BasaltUnsupported(
+            "no K (an equirectangular camera has no intrinsics; Basalt's camera models all have one)"
+        )
     K = np.asarray(cam["K"], np.float64)
     if abs(K[0, 1]) > 0:
         raise BasaltUnsupported(f"skew K[0,1] = {K[0, 1]:g} px (Basalt's camera models have none)")

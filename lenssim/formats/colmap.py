@@ -55,6 +55,10 @@ def colmap_camera(cam: dict) -> tuple[str, list[float]]:
     COLMAP's fisheye and EUCM models project points in front of the camera only (z > 0).
     cx, cy move by +0.5 px: COLMAP puts the centre of the top-left pixel at (0.5, 0.5).
     """
+    if cam.get("K") is None:
+        raise ColmapUnsupported(
+            "no K (an equirectangular camera has no intrinsics; COLMAP's camera models all have one)"
+        )
     K = np.asarray(cam["K"], np.float64)
     if abs(K[0, 1]) > 0:
         raise ColmapUnsupported(f"skew K[0,1] = {K[0, 1]:g} px (COLMAP's camera models have no skew)")

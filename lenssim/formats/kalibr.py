@@ -171,6 +171,10 @@ def kalibr_camera(cam: dict) -> dict:
     ξ = α = 1, f' = 2f, and eucm with α = β = 1, but Kalibr's reader takes 0 ≤ α < 1 only),
     and parameters outside what Kalibr's ConfigReader accepts (ξ_omni ≥ 0, 0 ≤ α < 1, β ≥ 0,
     pu, pv ≥ 0)."""
+    if cam.get("K") is None:
+        raise KalibrUnsupported(
+            "no K (an equirectangular camera has no intrinsics; Kalibr's camera models all have one)"
+        )
     K = np.asarray(cam["K"], np.float64)
     if abs(K[0, 1]) > 0:
         raise KalibrUnsupported(f"skew K[0,1] = {K[0, 1]:g} px (Kalibr's projections have none)")

@@ -60,6 +60,8 @@ def opencv_distortion(cam: dict) -> tuple[str, list[float], float | None]:
 
 
 def _camera_keys(cam: dict, target: dict, suffix: str) -> list[str]:
+    if cam.get("K") is None:
+        raise ValueError("no K (an equirectangular camera has no intrinsics): no OpenCV camera_matrix")
     W, H = cam["image_size"]
     kind, coeffs, xi = opencv_distortion(cam)
     out = [

@@ -191,7 +191,7 @@ def _render_frame(
         scene,
         camera,
         run,
-        depth=depth_entry(through) if depth is not None else None,
+        depth=depth_entry(through, along_ray=camera.depth_along_ray) if depth is not None else None,
         lens=scene.lens if lens_ran else None,
         parts=[stage.truth(ctx) for stage in stages],
         batch=batch,

@@ -8,6 +8,7 @@ from typing import Any, Literal, overload
 import numpy as np
 from numpy.typing import ArrayLike
 
+from lenssim.camera.equirectangular import rays_from_pixels
 from lenssim.camera.model import Camera, camera_from_truth
 from lenssim.lens.config import lens_from_truth
 from lenssim.lens.warp import project_points, unproject_pixels
@@ -175,6 +176,11 @@ def project_instant(
     focused sensor (:mod:`lenssim.lenssystem.image_points`); NaN rows for points behind or
     inside the lens or whose chief ray is blocked.
 
+    The equirectangular camera (no K: ``camera.equirectangular`` in the truth) maps each point's
+    direction from the camera centre to its longitude and latitude
+    (:func:`lenssim.camera.equirectangular.pixels_from_rays`); NaN rows for points outside its
+    window.
+
     ``detail=True`` returns per channel both image points: ``{"R" | "G" | "B": {"wavelength_nm",
     "chief_px": (N, 2), "centroid_px": (N, 2)}}``, the centroid being that of the point's spot
     (the rays from it that pass the lens, flux-weighted). The other models have no spot: their
@@ -215,13 +221,18 @@ def unproject_truth(
     channel's lateral CA; G when None), in the world frame (``frame="world"``: from the camera
     centre, d_world = Rᵀ·d_camera) or the camera frame (``"camera"``: x right, y down, z forward).
     A pixel outside a wide-angle lens's image circle (or its field) has no ray: a NaN row.
-    Perspective cameras only (an affine camera's rays are parallel; a lens system's truth is
-    projected by :func:`project_instant`, not inverted here)."""
+    Perspective and equirectangular cameras only (an affine camera's rays are parallel; a lens
+    system's truth is projected by :func:`project_instant`, not inverted here). Equirectangular:
+    :func:`lenssim.camera.equirectangular.rays_from_pixels`, NaN rows for pixels outside the image
+    ([−½, W − ½] × [−½, H − ½])."""
     if frame not in ("world", "camera"):
         raise ValueError(f"frame must be 'world' or 'camera' (got {frame!r})")
     if _lens_system(truth)[0] is not None:
         raise ValueError("unproject: a lens system's pixels are not inverted here (use lenssim.project)")
     camera = truth if isinstance(truth, Camera) else camera_from_truth(truth)
+    if camera.is_equirectangular:
+        rays = rays_from_pixels(pixels, (camera.width, camera.height), *camera.sphere_window)
+        return rays if frame == "camera" else rays @ np.asarray(camera.rotation, np.float64)
     if camera.is_affine:
         raise ValueError(f"unproject needs a perspective camera (model is {camera.model!r})")
     uv = np.asarray(pixels, np.float64).reshape(-1, 2)

@@ -34,7 +34,8 @@ from lenssim.scene.keys import INTEGRATORS
 CONVENTIONS = (
     "OpenCV: X_cam = R·X_world + t; camera x right, y down, z forward; "
     "pixel (0,0) centre at (0,0); metres, radians, pixels; P = K[R|t] "
-    "(affine models: 3×4 with last row 0 0 0 1)"
+    "(affine models: 3×4 with last row 0 0 0 1; equirectangular: no K or P, camera.equirectangular "
+    "gives its map)"
 )
 RADIANCE_UNIT = "W·m⁻²·sr⁻¹ (per channel band)"
 CHANNEL_NAMES = {3: ["R", "G", "B"], 1: ["Y"]}
@@ -45,16 +46,37 @@ def channel_names(n: int) -> list[str]:
     return list(CHANNEL_NAMES.get(n, [f"C{i}" for i in range(n)]))
 
 
-def depth_entry(through: str | None = None) -> dict:
+def depth_entry(through: str | None = None, along_ray: bool = False) -> dict:
     """The ``depth`` entry; ``through``: what the chief rays pass on their way (e.g. "through the
-    lens distortion, green"), None for the ideal camera's rays K⁻¹·(u, v, 1)."""
+    lens distortion, green"), None for the ideal camera's rays K⁻¹·(u, v, 1); ``along_ray``: the
+    map holds the distance along the ray, not camera-space z (the equirectangular camera,
+    :attr:`lenssim.camera.Camera.depth_along_ray`)."""
     along = f" ({through})" if through else ""
+    if along_ray:
+        return {
+            "channel": "Z",
+            "unit": "m",
+            "definition": "distance along the chief ray of the pixel centre (its direction: lenssim.unproject) "
+            "from the camera centre to the surface it hits, not camera-space z (which means nothing over "
+            f"the sphere){along}; inf: no surface",
+        }
     return {
         "channel": "Z",
         "unit": "m",
         "definition": "camera-space z of the surface hit by the chief ray "
         f"through the pixel centre{along}; inf: no surface",
     }
+
+
+def _vanishing(camera, truth_settings) -> dict:
+    """The truth's ``vanishing_points`` and ``horizon`` (:mod:`lenssim.camera.vanishing`)."""
+    directions, normal = truth_settings.directions, truth_settings.ground_normal
+    if camera.is_equirectangular:
+        lon, lat = camera.sphere_window
+        return vanishing.sphere_truth_block(
+            camera.rotation, (camera.width, camera.height), lon, lat, directions, normal
+        )
+    return vanishing.truth_block(camera.P, camera.is_affine, directions, normal)
 
 
 def lens_entry(lens, config_table) -> dict:
@@ -123,7 +145,7 @@ def build_truth(
         "render": render,
         "channels": channel_names(run.n_channels),
         "radiance_unit": RADIANCE_UNIT,
-        **vanishing.truth_block(camera.P, camera.is_affine, scene.truth.directions, scene.truth.ground_normal),
+        **_vanishing(camera, scene.truth),
     }
     if depth is not None:
         truth["depth"] = copy.deepcopy(depth)

@@ -1,4 +1,4 @@
-"""The Mitsuba sensor that generates lenssim's camera rays (all four models).
+"""The Mitsuba sensor that generates lenssim's camera rays (every camera model).
 
 Mitsuba's own ``perspective`` cannot do fx ≠ fy or skew and its ``thinlens`` has no
 principal-point offset, so lenssim's sensor is written in Python (``mi.Sensor``
@@ -22,6 +22,10 @@ Rays are built in OpenCV's camera frame and moved to the world by ``world_from_c
   point converges on the focus plane, which is the thin-lens law with K built from z'.
 - orthographic / weak perspective: origin (X, Y, 0) with (u, v) = A·(X, Y) + (cx, cy),
   direction +z.
+- equirectangular: origin 0; the film sample (x, y) ∈ [0, 1)² is a longitude
+  lon = lon_lo + x·(lon_hi − lon_lo) and a latitude lat = lat_hi − y·(lat_hi − lat_lo), the
+  direction (cos lat·sin lon, −sin lat, cos lat·cos lon) (:mod:`lenssim.camera.equirectangular`,
+  the same map in float64); the window is a kernel input.
 
 The sample weight is 1: the film records scene radiance (W·m⁻²·sr⁻¹); the camera
 equation (irradiance, exposure) is the sensor model's job, vignetting the lens passes'.
@@ -48,7 +52,7 @@ from lenssim.motion.trajectory import ConstantVelocity, pose_table
 
 PLUGIN_NAME = "lenssim_camera"
 
-_MODEL_CODES = {"pinhole": 0, "thinlens": 1, "orthographic": 2, "weak_perspective": 2, "lens": 3}
+_MODEL_CODES = {"pinhole": 0, "thinlens": 1, "orthographic": 2, "weak_perspective": 2, "lens": 3, "equirectangular": 4}
 
 
 def _opaque_float(value: float):
@@ -85,6 +89,7 @@ class _LenssimSensorMethods:
         self.blades = 0
         self.set_intrinsics(np.array([[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1]]))
         self.set_pose(np.eye(3), np.zeros(3))
+        self.set_sphere_window((-math.pi, math.pi), (-0.5 * math.pi, 0.5 * math.pi))
         self.lens_radius = _opaque_float(0.0)
         self.focus_distance = _opaque_float(1.0)
         self.pinhole = None  # a finite pinhole: (radius m, 1/z' per m), kernel inputs; None: ideal
@@ -113,6 +118,14 @@ class _LenssimSensorMethods:
         self.skew = _opaque_float(skew)
         self.cx = _opaque_float(cx)
         self.cy = _opaque_float(cy)
+
+    def set_sphere_window(self, lon_range, lat_range) -> None:
+        """The equirectangular camera's window, (lo, hi) radians each: kept as lon_lo, the
+        longitude span, lat_hi and the latitude span (kernel inputs)."""
+        self.lon_lo = _opaque_float(lon_range[0])
+        self.lon_span = _opaque_float(lon_range[1] - lon_range[0])
+        self.lat_hi = _opaque_float(lat_range[1])
+        self.lat_span = _opaque_float(lat_range[1] - lat_range[0])
 
     def set_pose(self, rotation, translation) -> None:
         """Pose as OpenCV world → camera (R, t); stored as camera → world for ray generation."""
@@ -307,7 +320,10 @@ class _LenssimSensorMethods:
         if (camera.width, camera.height) != (self.width, self.height):
             raise ValueError("camera resolution differs from the film's")
         self.model_code = _MODEL_CODES[camera.model]
-        self.set_intrinsics(camera.K, camera.affine_scale if camera.is_affine else None)
+        if camera.is_equirectangular:  # no K: its window instead
+            self.set_sphere_window(*camera.sphere_window)
+        else:
+            self.set_intrinsics(camera.K, camera.affine_scale if camera.is_affine else None)
         self.set_pose(camera.rotation, camera.translation)
         self.blades = int(camera.aperture_blades or 0) if camera.model == "thinlens" else 0
         self.lens_radius = _opaque_float(camera.lens_radius_m)
@@ -356,6 +372,12 @@ class _LenssimSensorMethods:
 
     def _camera_ray(self, position_sample, aperture_sample):
         """(origin, direction, weight) in the OpenCV camera frame for one film sample."""
+        if self.model_code == 4:  # equirectangular: the sample's longitude and latitude
+            lon = self.lon_lo + position_sample.x * self.lon_span
+            lat = self.lat_hi - position_sample.y * self.lat_span
+            sin_lon, cos_lon = dr.sincos(lon)
+            sin_lat, cos_lat = dr.sincos(lat)
+            return mi.Point3f(0.0, 0.0, 0.0), mi.Vector3f(cos_lat * sin_lon, -sin_lat, cos_lat * cos_lon), 1.0
         u = position_sample.x * self.width - 0.5
         v = position_sample.y * self.height - 0.5
         weight = 1.0
@@ -454,6 +476,9 @@ class _LenssimSensorMethods:
         ray = mi.Ray3f(mi.Point3f(origin), direction, time, wavelengths)
         if not isinstance(slice_factor, float):  # a ray outside its line's window ends at its origin
             ray.maxt = dr.select(slice_factor > 0.0, ray.maxt, 0.0)
+        if self.lens_rays is not None and self.lens_rays["lens"].distortion.is_wide:
+            # a pixel outside the image circle (weight 0) traces nothing
+            ray.maxt = dr.select(factor > 0.0, ray.maxt, 0.0)
         return ray, weight
 
     def sample_ray_differential(self, time, wavelength_sample, position_sample, aperture_sample, active=True):

@@ -21,6 +21,7 @@ import numpy as np
 
 from lenssim.base.errors import ConfigError
 from lenssim.base.memory import check_fits
+from lenssim.camera.equirectangular import rays_from_pixels
 from lenssim.rendering import engine, scene_values
 from lenssim.rendering.run_info import RunInfo
 from lenssim.rendering.samplers import resolve as resolve_sampler
@@ -300,7 +301,9 @@ class Renderer:
         return host
 
     def depth_map(self, camera, rays_camera=None) -> np.ndarray:
-        """Camera-space z (metres) of the first surface along each pixel centre's chief ray.
+        """Camera-space z (metres) of the first surface along each pixel centre's chief ray; for
+        the equirectangular camera (``camera.depth_along_ray``) the distance along the ray instead
+        (z means nothing over a sphere: it is negative behind the camera and 0 at its sides).
 
         ``rays_camera`` (H·W, 3): the chief-ray directions in the camera frame (e.g. through a
         lens distortion); default: the ideal ones, K⁻¹·(u, v, 1). Computed in blocks of
@@ -325,7 +328,10 @@ class Renderer:
         idx = np.arange(start, stop)
         v, u = (idx // w).astype(np.float64), (idx % w).astype(np.float64)
         K = camera.K
-        if rays_camera is not None:
+        if camera.is_equirectangular:
+            d_cam = rays_from_pixels(np.stack([u, v], -1), (w, camera.height), *camera.sphere_window)
+            o_cam = np.zeros_like(d_cam)
+        elif rays_camera is not None:
             d_cam = np.asarray(rays_camera, np.float64).reshape(-1, 3)
             d_cam = d_cam / np.linalg.norm(d_cam, axis=1, keepdims=True)
             o_cam = np.zeros_like(d_cam)
@@ -350,6 +356,8 @@ class Renderer:
         )
         si = self.mi_scene.ray_intersect(ray)
         t = np.array(dr.select(si.is_valid(), si.t, dr.inf), dtype=np.float64)
+        if camera.depth_along_ray:
+            return t.astype(np.float32)
         z = t * d_cam[:, 2]
         return z.astype(np.float32)
 

@@ -14,13 +14,14 @@ from lenssim.base.errors import ConfigError
 from lenssim.base.inputfile import resolve_file
 from lenssim.camera import frames, thinlens
 from lenssim.camera.intrinsics import centred_principal_point, intrinsics_matrix
-from lenssim.camera.model import Camera
+from lenssim.camera.model import Camera, no_intrinsics
 from lenssim.lenssystem.camera import scene_camera
 from lenssim.lenssystem.readers import READERS, load_lens
 from lenssim.motion.config import check_window, motion_from_dict, shutter_from_dict
-from lenssim.scene.keys import (
-    FOCAL_PX,
-)
+from lenssim.scene.keys import CAMERA_FIELDS, EQUIRECTANGULAR_KEYS, FOCAL_PX
+
+#: The equirectangular camera's window keys (degrees in the file).
+WINDOW_KEYS = ("longitude_range_deg", "latitude_range_deg")
 
 
 # -- camera: the unit boundary ----------------------------------------------------------------
@@ -75,6 +76,13 @@ def build_camera(source: str, c: dict, base_dir: Path = Path(".")) -> Camera:
     """Turn a validated ``[camera]`` table into a :class:`Camera` (SI units); ``base_dir``: the
     scene file's folder (a lens file is relative to it)."""
     model = c["model"]
+    if model == "equirectangular":
+        return _equirectangular_camera(source, c)
+    for key in WINDOW_KEYS:
+        if c[key] != CAMERA_FIELDS[key].default:
+            raise ConfigError(
+                source, f"camera.{key}", f"only applies to the equirectangular model (model is {model!r})"
+            )
     width, height = c["resolution"]
     pitch = _pitch(source, c, width, height)
     f = c["focal_length_mm"] * 1e-3 if c["focal_length_mm"] is not None else None
@@ -219,6 +227,39 @@ def build_camera(source: str, c: dict, base_dir: Path = Path(".")) -> Camera:
         reference_depth_m=reference_depth,
         affine_scale=affine_scale,
         pinhole_diameter_m=pinhole,
+    )
+
+
+def _equirectangular_camera(source, c) -> Camera:
+    """model = "equirectangular": the pose and the window (degrees → radians); no K. A key of the
+    other models (K, focal length, sensor size, aperture, lens file …) given a value is refused:
+    a sphere of directions has none of them."""
+    for key, field in CAMERA_FIELDS.items():
+        if key not in EQUIRECTANGULAR_KEYS and c[key] != field.default:
+            raise ConfigError(
+                source,
+                f"camera.{key}",
+                "does not apply to the equirectangular model (it has no K, focal length, sensor size or "
+                "aperture; its keys: longitude_range_deg, latitude_range_deg and the pose): remove it",
+            )
+    window = []
+    for key in WINDOW_KEYS:  # each bound inside ±180° / ±90°: the Field's range
+        lo, hi = (float(a) for a in c[key])
+        if not lo < hi:
+            raise ConfigError(source, f"camera.{key}", f"must be [lo, hi] with lo < hi (got [{lo:g}, {hi:g}])")
+        window.append((math.radians(lo), math.radians(hi)))
+    lon, lat = window
+    width, height = c["resolution"]
+    rotation, translation = _pose(source, c)
+    return Camera(
+        "equirectangular",
+        width,
+        height,
+        no_intrinsics(),
+        rotation,
+        translation,
+        longitude_range_rad=lon,
+        latitude_range_rad=lat,
     )
 
 

@@ -90,7 +90,11 @@ RENDER_FIELDS = {
         "truth records the samples taken)",
         choices=("auto", "stratified", "independent", "multijitter", "orthogonal", "ldsampler"),
     ),
-    "depth_map": F("bool", False, "also write a depth channel (metres along +z)"),
+    "depth_map": F(
+        "bool",
+        False,
+        "also write a depth channel (metres along +z; the equirectangular camera: metres along the ray)",
+    ),
     "spectral": F("bool", False, "use a spectral variant"),
     "outputs": F(
         "str_list",
@@ -171,7 +175,41 @@ CAMERA_FIELDS = {
     ),
     "magnification": F("float", None, "orthographic image size / object size", **POS, max=1e6),
     "view_width_m": F("float", None, "orthographic: world width seen across the image", "m", **SIZE),
+    "longitude_range_deg": F(
+        "vec2",
+        [-180.0, 180.0],
+        'model "equirectangular": [lo, hi] of the longitude atan2(x, z) across the image, left to right '
+        "(lo < hi; default the full circle)",
+        "deg",
+        min=-180.0,
+        max=180.0,
+    ),
+    "latitude_range_deg": F(
+        "vec2",
+        [-90.0, 90.0],
+        'model "equirectangular": [lo, hi] of the latitude atan2(-y, √(x² + z²)) across the image, '
+        "bottom to top (lo < hi; default pole to pole)",
+        "deg",
+        min=-90.0,
+        max=90.0,
+    ),
 }
+
+#: The ``[camera]`` keys the equirectangular model reads (its window and the pose, shutter and
+#: motion of every camera); any other key given a value other than its default is refused.
+EQUIRECTANGULAR_KEYS = (
+    "model",
+    "resolution",
+    "position",
+    "look_at",
+    "up",
+    "rotation",
+    "translation",
+    "motion",
+    "shutter",
+    "longitude_range_deg",
+    "latitude_range_deg",
+)
 
 SHAPE_TYPES = ("sphere", "cube", "rectangle", "disk", "cylinder", "mesh")
 OBJECT_FIELDS = {

@@ -100,6 +100,8 @@ def from_dict(
         check_xml(base, source, "base")  # plugin types, includes, files: before Mitsuba reads it
     if not objects and not lights and base is None:
         raise ConfigError(source, "objects", "the scene is empty: add [[objects]], [[lights]] or a base XML")
+    if camera.is_equirectangular:
+        _refuse_for_the_sphere(source, top)
     lens = sensor = diffraction = None
     # [lens.diffraction] is no lens effect (scene.diffraction, lenssim.diffraction.config); the
     # other [lens] keys are (scene.lens), and a lens system has those from its prescription
@@ -148,6 +150,26 @@ def from_dict(
         raw=copy.deepcopy(raw),
         diffraction=diffraction,
     )
+
+
+def _refuse_for_the_sphere(source: str, top: dict) -> None:
+    """The equirectangular camera takes no [lens] (its distortion, vignetting and diffraction are
+    a lens's, written on K) and no [sensor] (the camera equation needs an f-number it has none of)."""
+    if top["lens"]:
+        section = next(iter(top["lens"])) if isinstance(top["lens"], dict) else ""
+        raise ConfigError(
+            source,
+            f"lens.{section}".rstrip("."),
+            "does not apply to the equirectangular camera (lens effects are a lens's, on its K; "
+            "the sphere has none): remove the [lens] table",
+        )
+    if top["sensor"]:
+        raise ConfigError(
+            source,
+            "sensor",
+            "does not apply to the equirectangular camera (the sensor's camera equation needs an "
+            "f-number; the sphere has no aperture): remove the [sensor] table",
+        )
 
 
 def scene_name(source: str, given: str | None) -> str:

@@ -55,6 +55,7 @@ CONTEXT = {
     ("camera.model", "lens"): LENS_SYSTEM,
     ("camera.model", "orthographic"): {"camera.fx_px": None, "camera.fy_px": None, "camera.view_width_m": 2.0},
     ("camera.model", "weak_perspective"): {"camera.reference_depth_m": 3.0},
+    ("camera.model", "equirectangular"): {"camera.fx_px": None, "camera.fy_px": None},
     ("camera.motion.interpolation", None): {
         "camera.motion.keyframes": [
             {"time_s": 0.0, "position": [0.0, 0.0, -3.0], "look_at": [0.0, 0.0, 0.0]},

@@ -135,6 +135,13 @@ CAMERAS = {
         "look_at": [0.0, 0.0, 0.0],
     },
     "weak_perspective": dict(_BASE["camera"], model="weak_perspective", reference_depth_m=3.0),
+    "equirectangular": {
+        "model": "equirectangular",
+        "resolution": [32, 16],
+        "longitude_range_deg": [-120.0, 120.0],
+        "position": [0.0, 0.5, -3.0],
+        "look_at": [0.0, 0.0, 0.0],
+    },
 }
 DISTORTIONS = {
     "opencv": {"model": "opencv", "k1": -0.05, "p1": 0.001, "k3": 0.0, "s1": 0.0},
@@ -157,14 +164,15 @@ CHROMATICS = {
 def base_scene(camera: str = "pinhole", lens: bool = True, sensor: bool = True, envmap: bool = False) -> dict:
     """A deep copy of the valid base scene, with the camera of model ``camera``; ``lens`` /
     ``sensor`` False drop those sections (lens effects need a perspective camera; the orthographic
-    camera has no f-number for the sensor); ``envmap`` puts :data:`ENVMAP` in lights[0]."""
+    and equirectangular cameras have no f-number for the sensor); ``envmap`` puts :data:`ENVMAP`
+    in lights[0]."""
     doc = copy.deepcopy(_BASE)
     doc["camera"] = copy.deepcopy(CAMERAS[camera])
     if envmap:
         doc["lights"][0] = copy.deepcopy(ENVMAP)
-    if not lens or camera in ("orthographic", "weak_perspective"):
+    if not lens or camera in ("orthographic", "weak_perspective", "equirectangular"):
         doc.pop("lens")
-    if not sensor or camera == "orthographic":
+    if not sensor or camera in ("orthographic", "equirectangular"):
         doc.pop("sensor")
     return doc
 

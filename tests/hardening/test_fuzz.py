@@ -280,9 +280,17 @@ def numbers_in(node):
 def check_accepted(scene):
     """An accepted scene makes sense: finite camera matrices, a rotation, positive image size."""
     cam = scene.camera
-    for name in ("K", "rotation", "translation", "P", "centre"):
+    matrices = (
+        ("rotation", "translation", "centre")
+        if cam.is_equirectangular
+        else ("K", "rotation", "translation", "P", "centre")
+    )
+    for name in matrices:  # the equirectangular camera has no K and no P: its window instead
         value = np.asarray(getattr(cam, name), dtype=np.float64)
         assert np.all(np.isfinite(value)), f"camera.{name} is not finite: {value}"
+    if cam.is_equirectangular:
+        for lo, hi in cam.sphere_window:
+            assert math.isfinite(lo) and math.isfinite(hi) and lo < hi, cam.sphere_window
     for name in (
         "focal_length_m",
         "f_number",
