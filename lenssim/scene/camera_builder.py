@@ -95,13 +95,7 @@ def build_camera(source: str, c: dict, base_dir: Path = Path(".")) -> Camera:
     direct_k = c["fx_px"] is not None or c["fy_px"] is not None
     if c["fy_px"] is not None and c["fx_px"] is None:
         raise ConfigError(source, "camera.fy_px", "needs fx_px too")
-    if c["principal_point_px"] is not None and (c["cx_px"] is not None or c["cy_px"] is not None):
-        raise ConfigError(source, "camera.cx_px", "give principal_point_px or cx_px/cy_px, not both")
-    cx, cy = centred_principal_point(width, height)
-    if c["principal_point_px"] is not None:
-        cx, cy = c["principal_point_px"]
-    cx = c["cx_px"] if c["cx_px"] is not None else cx
-    cy = c["cy_px"] if c["cy_px"] is not None else cy
+    cx, cy = _principal_point(source, c, width, height)
     if direct_k and pitch is not None:
         raise ConfigError(
             source,
@@ -109,12 +103,78 @@ def build_camera(source: str, c: dict, base_dir: Path = Path(".")) -> Camera:
             "K given directly: leave out pixel_pitch_um / sensor_width_mm "
             "(the pitch follows from the focal length and fx)",
         )
+    optics = _aperture(source, c, model, f, pinhole)
+    f, c = optics["focal_length_m"], optics["table"]
+    if model == "orthographic":
+        affine_scale = _orthographic_scale(source, c, width, pitch)
+        K = intrinsics_matrix(affine_scale[0], affine_scale[1], cx, cy, c["skew_px"])
+        return Camera(
+            model,
+            width,
+            height,
+            K,
+            rotation,
+            translation,
+            focal_length_m=f,
+            pixel_pitch_m=pitch,
+            f_number=optics["f_number"],
+            aperture_diameter_m=optics["aperture"],
+            affine_scale=affine_scale,
+        )
 
-    def need(key, why):
-        if c[key] is None:
-            raise ConfigError(source, f"camera.{key}", f"is required {why}")
-        return c[key]
+    # perspective-like K (pinhole, thin lens, weak perspective)
+    fx, fy, pitch = _focal_px(source, c, f, pitch, optics["sensor_distance"], direct_k)
+    K = intrinsics_matrix(fx, fy, cx, cy, c["skew_px"])
+    weak_scale: tuple[float, float] | None = None
+    reference_depth = None
+    if model == "weak_perspective":
+        reference_depth = c["reference_depth_m"]
+        if reference_depth is None:
+            raise ConfigError(
+                source, "camera.reference_depth_m", "is required for weak perspective (Z0, the reference depth)"
+            )
+        weak_scale = (fx / reference_depth, fy / reference_depth)
+    elif c["reference_depth_m"] is not None:
+        raise ConfigError(source, "camera.reference_depth_m", f"only applies to weak_perspective (model is {model!r})")
+    return Camera(
+        model,
+        width,
+        height,
+        K,
+        rotation,
+        translation,
+        focal_length_m=f,
+        pixel_pitch_m=pitch,
+        f_number=optics["f_number"],
+        aperture_diameter_m=optics["aperture"],
+        focus_distance_m=optics["focus"] if model == "thinlens" else None,
+        sensor_distance_m=optics["sensor_distance"],
+        aperture_blades=c["aperture_blades"],
+        aperture_rotation_rad=math.radians(c["aperture_rotation_deg"]),
+        reference_depth_m=reference_depth,
+        affine_scale=weak_scale,
+        pinhole_diameter_m=pinhole,
+    )
 
+
+def _principal_point(source, c, width, height) -> tuple[float, float]:
+    """(cx, cy) px: ``principal_point_px`` or ``cx_px``/``cy_px`` (not both), else the image centre."""
+    if c["principal_point_px"] is not None and (c["cx_px"] is not None or c["cy_px"] is not None):
+        raise ConfigError(source, "camera.cx_px", "give principal_point_px or cx_px/cy_px, not both")
+    cx, cy = centred_principal_point(width, height)
+    if c["principal_point_px"] is not None:
+        cx, cy = c["principal_point_px"]
+    cx = c["cx_px"] if c["cx_px"] is not None else cx
+    cy = c["cy_px"] if c["cy_px"] is not None else cy
+    return cx, cy
+
+
+def _aperture(source, c, model, f, pinhole) -> dict:
+    """The aperture and focus of ``[camera]`` (SI): {"focal_length_m", "f_number", "aperture",
+    "focus", "sensor_distance", "table"}. The thin lens needs its focal length, focus distance and
+    f-number (or aperture); the other models ignore the lens aperture's keys (so
+    ``--set camera.model=pinhole`` works on a thin-lens scene: ``table`` has them reset) but keep
+    the f-number, the pinhole's aperture ratio (radiometry)."""
     f_number = c["f_number"]
     aperture = c["aperture_diameter_mm"] * 1e-3 if c["aperture_diameter_mm"] is not None else None
     if f_number is not None and aperture is not None:
@@ -125,8 +185,10 @@ def build_camera(source: str, c: dict, base_dir: Path = Path(".")) -> Camera:
         assert f is not None  # _pinhole_diameter refuses an opening without focal_length_mm
         f_number = f / pinhole  # the opening is the aperture (radiometry): N = z'/d
     if model == "thinlens":
-        f = need("focal_length_mm", "for the thin lens") * 1e-3
-        focus = need("focus_distance_m", "for the thin lens")
+        for key in ("focal_length_mm", "focus_distance_m"):
+            if c[key] is None:
+                raise ConfigError(source, f"camera.{key}", "is required for the thin lens")
+        f, focus = c["focal_length_mm"] * 1e-3, c["focus_distance_m"]
         if focus <= f:
             raise ConfigError(
                 source,
@@ -144,90 +206,57 @@ def build_camera(source: str, c: dict, base_dir: Path = Path(".")) -> Camera:
         if blades in (1, 2):
             raise ConfigError(source, "camera.aperture_blades", f"must be 0 (circular) or >= 3 (got {blades:d})")
     else:
-        # focus_distance_m, aperture_blades and aperture_rotation_deg describe a lens aperture
-        # and are ignored by the other models (so `--set camera.model=pinhole` works on a
-        # thin-lens scene); f_number stays: it is the pinhole's aperture ratio (radiometry).
         if aperture is not None and f is not None:
             f_number = f / aperture
         c = dict(c, aperture_blades=0, aperture_rotation_deg=0.0)
+    return {
+        "focal_length_m": f,
+        "f_number": f_number,
+        "aperture": aperture,
+        "focus": focus,
+        "sensor_distance": sensor_distance,
+        "table": c,
+    }
 
-    affine_scale = None
-    reference_depth = None
-    if model == "orthographic":
-        if c["magnification"] is not None and c["view_width_m"] is not None:
-            raise ConfigError(source, "camera.view_width_m", "give magnification or view_width_m, not both")
-        if c["view_width_m"] is not None:
-            mx = width / c["view_width_m"]
-            ratio = pitch[0] / pitch[1] if pitch else 1.0
-            affine_scale = (mx, mx * ratio)
-        elif c["magnification"] is not None:
-            if pitch is None:
-                raise ConfigError(source, "camera.magnification", "needs pixel_pitch_um or sensor_width_mm")
-            affine_scale = (c["magnification"] / pitch[0], c["magnification"] / pitch[1])
-        else:
-            raise ConfigError(
-                source, "camera.view_width_m", "is required for the orthographic model (or magnification)"
-            )
-        K = intrinsics_matrix(affine_scale[0], affine_scale[1], cx, cy, c["skew_px"])
-        return Camera(
-            model,
-            width,
-            height,
-            K,
-            rotation,
-            translation,
-            focal_length_m=f,
-            pixel_pitch_m=pitch,
-            f_number=f_number,
-            aperture_diameter_m=aperture,
-            affine_scale=affine_scale,
-        )
 
-    # perspective-like K (pinhole, thin lens, weak perspective)
+def _orthographic_scale(source, c, width, pitch) -> tuple[float, float]:
+    """(mx, my) px/m of the orthographic model: from ``view_width_m`` or ``magnification``."""
+    if c["magnification"] is not None and c["view_width_m"] is not None:
+        raise ConfigError(source, "camera.view_width_m", "give magnification or view_width_m, not both")
+    if c["view_width_m"] is not None:
+        mx = width / c["view_width_m"]
+        ratio = pitch[0] / pitch[1] if pitch else 1.0
+        return (mx, mx * ratio)
+    if c["magnification"] is not None:
+        if pitch is None:
+            raise ConfigError(source, "camera.magnification", "needs pixel_pitch_um or sensor_width_mm")
+        return (c["magnification"] / pitch[0], c["magnification"] / pitch[1])
+    raise ConfigError(source, "camera.view_width_m", "is required for the orthographic model (or magnification)")
+
+
+def _focal_px(source, c, f, pitch, sensor_distance, direct_k):
+    """(fx, fy, pitch) of a perspective-like K: given directly (then the pitch follows from the
+    sensor distance), or the sensor distance over the pixel pitch, inside FOCAL_PX's range."""
     if direct_k:
         fx = c["fx_px"]
         fy = c["fy_px"] if c["fy_px"] is not None else fx
         if sensor_distance is not None:
             pitch = (sensor_distance / fx, sensor_distance / fy)
-    else:
-        if f is None:
-            raise ConfigError(source, "camera.focal_length_mm", "is required (or give K by fx_px, fy_px)")
-        if pitch is None:
-            raise ConfigError(source, "camera.sensor_width_mm", "is required with focal_length_mm (or pixel_pitch_um)")
-        assert sensor_distance is not None  # f, or the thin lens's z'
-        fx, fy = sensor_distance / pitch[0], sensor_distance / pitch[1]
-        lo, hi = FOCAL_PX["min"], FOCAL_PX["max"]
-        if not (lo <= fx <= hi and lo <= fy <= hi):
-            raise ConfigError(
-                source,
-                "camera.focal_length_mm",
-                f"over the pixel pitch gives fx = {fx:g} px, fy = {fy:g} px; allowed: {lo:g} .. {hi:g} px",
-            )
-    K = intrinsics_matrix(fx, fy, cx, cy, c["skew_px"])
-    if model == "weak_perspective":
-        reference_depth = need("reference_depth_m", "for weak perspective (Z0, the reference depth)")
-        affine_scale = (fx / reference_depth, fy / reference_depth)
-    elif c["reference_depth_m"] is not None:
-        raise ConfigError(source, "camera.reference_depth_m", f"only applies to weak_perspective (model is {model!r})")
-    return Camera(
-        model,
-        width,
-        height,
-        K,
-        rotation,
-        translation,
-        focal_length_m=f,
-        pixel_pitch_m=pitch,
-        f_number=f_number,
-        aperture_diameter_m=aperture if model == "thinlens" or aperture else aperture,
-        focus_distance_m=focus if model == "thinlens" else None,
-        sensor_distance_m=sensor_distance,
-        aperture_blades=c["aperture_blades"],
-        aperture_rotation_rad=math.radians(c["aperture_rotation_deg"]),
-        reference_depth_m=reference_depth,
-        affine_scale=affine_scale,
-        pinhole_diameter_m=pinhole,
-    )
+        return fx, fy, pitch
+    if f is None:
+        raise ConfigError(source, "camera.focal_length_mm", "is required (or give K by fx_px, fy_px)")
+    if pitch is None:
+        raise ConfigError(source, "camera.sensor_width_mm", "is required with focal_length_mm (or pixel_pitch_um)")
+    assert sensor_distance is not None  # f, or the thin lens's z'
+    fx, fy = sensor_distance / pitch[0], sensor_distance / pitch[1]
+    lo, hi = FOCAL_PX["min"], FOCAL_PX["max"]
+    if not (lo <= fx <= hi and lo <= fy <= hi):
+        raise ConfigError(
+            source,
+            "camera.focal_length_mm",
+            f"over the pixel pitch gives fx = {fx:g} px, fy = {fy:g} px; allowed: {lo:g} .. {hi:g} px",
+        )
+    return fx, fy, pitch
 
 
 def _equirectangular_camera(source, c) -> Camera:
