@@ -11,6 +11,12 @@ is pulled towards the image centre step by step, so boards aimed at a corner end
 A chosen ``partial_fraction`` of views instead aims past the image border and keeps views in
 which 30–90 % of the points are visible.
 
+Wide-angle lenses (a projection that sees rays past 90° off the axis, or has a cone outside which
+rays have no pixel: the fisheye and the models of :mod:`lenssim.lens.wide`; :func:`lens_field`
+tells them from the others by probing ``project``) are sampled over the lens's field instead of the
+pinhole frame (:func:`sample_poses` says how); every other lens keeps the sampling above, draw for
+draw.
+
 Poses are target → camera (OpenCV): X_cam = R·X_target + t. The camera moves; the target stays
 at the world origin (target frame = world frame).
 """
@@ -65,16 +71,18 @@ def default_distances(target, K, width) -> tuple[float, float]:
     return fx * w / (0.8 * width), fx * w / (0.35 * width)
 
 
-def visible(uv, pts_cam, normals_cam, width, height, margin=0.0) -> np.ndarray:
+def visible(uv, pts_cam, normals_cam, width, height, margin=0.0, behind=False) -> np.ndarray:
     """Per point: in front of the camera, facing it, and inside the image with ``margin``
-    (pixel centres, OpenCV: the image spans [-0.5, W-0.5] × [-0.5, H-0.5])."""
+    (pixel centres, OpenCV: the image spans [-0.5, W-0.5] × [-0.5, H-0.5]). ``behind``: a
+    wide-angle lens's points past 90° off the axis count too (its projection is NaN for a point it
+    does not see), so "in front" is only "not at the camera centre"."""
     inside = (
         (uv[:, 0] >= margin - 0.5)
         & (uv[:, 0] <= width - 0.5 - margin)
         & (uv[:, 1] >= margin - 0.5)
         & (uv[:, 1] <= height - 0.5 - margin)
     )
-    front = pts_cam[:, 2] > 1e-6
+    front = np.linalg.norm(pts_cam, axis=1) > 1e-6 if behind else pts_cam[:, 2] > 1e-6
     facing = np.einsum("ij,ij->i", normals_cam, -pts_cam) > 0
     return inside & front & facing & np.isfinite(uv).all(axis=1)
 
@@ -86,7 +94,13 @@ def sample_poses(target, cameras, project, opts: PoseOptions) -> list[dict]:
         0 (X_j = R_rel·X_0 + T_rel); a single camera is [(camera, I, 0)].
     project: project(camera_index, points_cam (N, 3)) -> (N, 2) pixels through the lens.
     Returns [{"R", "t", "partial", "aim_px", "distance_m", "tilt_deg", "tries"}].
+
+    A wide-angle lens (:func:`lens_field` of camera 0 is not None) is sampled by
+    :func:`sample_wide_poses` instead.
     """
+    field = lens_field(cameras[0][0], lambda pc: project(0, pc))
+    if field is not None:
+        return sample_wide_poses(target, cameras, project, opts, field)
     rng = np.random.default_rng(opts.seed)
     cam0 = cameras[0][0]
     W, H = cam0.width, cam0.height
@@ -199,6 +213,294 @@ def sample_poses(target, cameras, project, opts: PoseOptions) -> list[dict]:
                 "t": t,
                 "partial": bool(partial_flags[v]),
                 "aim_px": aim.tolist(),
+                "distance_m": float(np.linalg.norm(R @ centre + t)),
+                "tilt_deg": [math.degrees(tilt_x[v]), math.degrees(tilt_y[v])],
+                "roll_deg": math.degrees(roll),
+                "tries": tries,
+            }
+        )
+    return out
+
+
+# -- wide-angle lenses ----------------------------------------------------------------------------------
+#: The probe's ray angles off the axis (degrees) and azimuths (:func:`lens_field`).
+PROBE_THETA_DEG = np.linspace(0.25, 179.75, 719)
+PROBE_AZIMUTHS = 180
+
+
+@dataclasses.dataclass(frozen=True)
+class LensField:
+    """Where a wide-angle lens sees, through the frame: per ray azimuth φ (``phis``, radians, from +x
+    towards +y) the largest angle off the axis ``theta_edge`` whose ray lands inside the image (inside
+    the lens's image circle and the frame, the image radius still growing), and ``radius`` (the
+    pixel distance from the principal point of the probe rays at ``thetas``, NaN where they land
+    outside). ``r_edge``: the image radius at the edge, per azimuth; ``pp``: the principal point."""
+
+    phis: np.ndarray
+    thetas: np.ndarray
+    radius: np.ndarray
+    theta_edge: np.ndarray
+    r_edge: np.ndarray
+    pp: np.ndarray
+
+    def _index(self, phi):
+        return np.rint(np.mod(phi, 2 * math.pi) / (2 * math.pi) * len(self.phis)).astype(int) % len(self.phis)
+
+    def edge_deg(self, phi) -> float:
+        """The field's edge at ray azimuth ``phi``: degrees off the axis."""
+        return math.degrees(float(self.theta_edge[self._index(phi)]))
+
+    def direction(self, rho: float, phi: float) -> np.ndarray:
+        """The unit ray that lands at the fraction ``rho`` of the image radius from the principal point
+        to the field's edge along azimuth ``phi`` (rho <= 1: interpolated in the probe's radii, so that
+        aims spread evenly over the image); beyond the edge (rho > 1), ``rho`` times the edge's angle."""
+        k = int(self._index(phi))
+        edge = float(self.theta_edge[k])
+        if rho <= 1.0:
+            n = int(np.searchsorted(self.thetas, edge, side="right"))
+            r = np.concatenate([[0.0], self.radius[k, :n]])
+            th = np.concatenate([[0.0], self.thetas[:n]])
+            theta = float(np.interp(rho * float(self.r_edge[k]), r, th))
+        else:
+            theta = min(rho * edge, math.radians(179.0))
+        return np.array([math.sin(theta) * math.cos(phi), math.sin(theta) * math.sin(phi), math.cos(theta)])
+
+    def image_radius(self, uv) -> np.ndarray:
+        """Per pixel (N, 2): its distance from the principal point as a fraction of the field's edge
+        radius along its own azimuth (1: at the edge of the image circle, or of the frame where the
+        frame cuts the circle)."""
+        d = np.asarray(uv, np.float64) - self.pp
+        k = self._index(np.arctan2(d[:, 1], d[:, 0]))
+        return np.hypot(d[:, 0], d[:, 1]) / self.r_edge[k]
+
+
+def _probe_rays(thetas, phis) -> np.ndarray:
+    t, p = np.meshgrid(thetas, phis)
+    return np.stack([np.sin(t) * np.cos(p), np.sin(t) * np.sin(p), np.cos(t)], -1).reshape(-1, 3)
+
+
+def is_wide_projection(cam, project) -> bool:
+    """Whether ``project`` (camera-frame points (N, 3) -> pixels (N, 2)) is a wide-angle lens's: it
+    images a ray past 90° off the axis on its own side of the principal point, or gives a ray no
+    pixel whose pinhole image is inside the frame (a cone-limited wide model). A lens system and the
+    pinhole-type models (OpenCV, Lensfun: NaN behind the lens plane, a pinhole's mirror image there)
+    are not."""
+    if getattr(cam, "lens_system", None) is not None:
+        return False
+    th = np.radians(np.arange(2.0, 179.0, 2.0))
+    ph = np.radians(np.arange(0.0, 360.0, 45.0))
+    rays = _probe_rays(th, ph)
+    with np.errstate(all="ignore"):
+        uv = np.asarray(project(rays), np.float64)
+        pin = rays @ np.asarray(cam.K, np.float64).T
+        pin = pin[:, :2] / pin[:, 2:3]
+    pp = np.asarray(cam.K, np.float64)[:2, 2]
+    finite = np.isfinite(uv).all(axis=1)
+    with np.errstate(all="ignore"):
+        own_side = np.einsum("ij,ij->i", uv - pp, rays[:, :2]) > 0
+    behind = rays[:, 2] < -1e-9
+    if np.any(behind & finite & own_side):
+        return True
+    W, H = cam.width, cam.height
+    pin_inside = (
+        (rays[:, 2] > 1e-9)
+        & (pin[:, 0] >= -0.5)
+        & (pin[:, 0] <= W - 0.5)
+        & (pin[:, 1] >= -0.5)
+        & (pin[:, 1] <= H - 0.5)
+    )
+    return bool(np.any(pin_inside & ~finite))
+
+
+def lens_field(cam, project) -> LensField | None:
+    """The field of a wide-angle lens through ``cam``'s frame (:class:`LensField`), from
+    ``project`` (camera-frame points -> pixels, through the full lens model); None when the lens is
+    not a wide-angle one (:func:`is_wide_projection`)."""
+    if not is_wide_projection(cam, project):
+        return None
+    thetas = np.radians(PROBE_THETA_DEG)
+    phis = np.arange(PROBE_AZIMUTHS) * (2 * math.pi / PROBE_AZIMUTHS)
+    with np.errstate(all="ignore"):
+        uv = np.asarray(project(_probe_rays(thetas, phis)), np.float64).reshape(len(phis), len(thetas), 2)
+    pp = np.asarray(cam.K, np.float64)[:2, 2].copy()
+    W, H = cam.width, cam.height
+    inside = (
+        np.isfinite(uv).all(axis=2)
+        & (uv[..., 0] >= -0.5)
+        & (uv[..., 0] <= W - 0.5)
+        & (uv[..., 1] >= -0.5)
+        & (uv[..., 1] <= H - 0.5)
+    )
+    r = np.hypot(uv[..., 0] - pp[0], uv[..., 1] - pp[1])
+    with np.errstate(invalid="ignore"):
+        growing = np.concatenate([np.ones((len(phis), 1), bool), np.diff(r, axis=1) > 0], axis=1)
+    ok = inside & growing
+    first_bad = np.where(ok.all(axis=1), len(thetas), np.argmin(ok, axis=1))
+    last = np.maximum(first_bad - 1, 0)
+    radius = np.where(np.arange(len(thetas))[None, :] <= last[:, None], r, np.nan)
+    theta_edge = thetas[last]
+    r_edge = r[np.arange(len(phis)), last]
+    if not np.all(np.isfinite(r_edge) & (r_edge > 0)):
+        return None
+    return LensField(phis, thetas, radius, theta_edge, r_edge, pp)
+
+
+def wide_default_distances(target, field: LensField) -> tuple[float, float]:
+    """(near, far) for a wide-angle lens: the sheet's width spans, in angle, 80 % of the lens's field
+    across the image width, at most 100°, at the nearest distance and 40 % of that at the farthest
+    (the pinhole ranges' 80 % .. 35 % of the width, in angle): a board that fills much of a fisheye's
+    view, where the distortion is told apart from the focal length."""
+    x0, _, x1, _ = target.extent()
+    half = 0.5 * (x1 - x0)
+    across = math.radians(field.edge_deg(0.0) + field.edge_deg(math.pi))
+    a_near = min(0.8 * across, math.radians(100.0))
+    a_far = 0.4 * a_near
+    return half / math.tan(0.5 * a_near), half / math.tan(0.5 * a_far)
+
+
+def _disk(a: float, b: float) -> tuple[float, float]:
+    """Shirley–Chiu's concentric map of the square [-1, 1]² onto the unit disk: (radius, angle)."""
+    if a == 0 and b == 0:
+        return 0.0, 0.0
+    if abs(a) > abs(b):
+        r, phi = a, 0.25 * math.pi * b / a
+    else:
+        r, phi = b, 0.5 * math.pi - 0.25 * math.pi * a / b
+    return abs(r), math.atan2(r * math.sin(phi), r * math.cos(phi))
+
+
+def _toward(d) -> np.ndarray:
+    """The smallest rotation taking +z to the unit vector d (the board's normal along the line of sight)."""
+    z = np.array([0.0, 0.0, 1.0])
+    axis = np.cross(z, d)
+    s, c = float(np.linalg.norm(axis)), float(d[2])
+    if s < 1e-12:
+        return np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])
+    return Rotation.from_rotvec(axis / s * math.atan2(s, c)).as_matrix()
+
+
+#: Per step of a wide view's pull-in: the aim moves this fraction of its radius towards the axis and the
+#: board this fraction of its distance away (smaller boards reach the image circle's edge).
+WIDE_PULL = 0.04
+WIDE_PUSH = 0.02
+
+
+def sample_wide_poses(target, cameras, project, opts: PoseOptions, field: LensField) -> list[dict]:
+    """:func:`sample_poses` for a wide-angle lens: each view aims the board's centre along a ray of the
+    lens's field — a shuffled, jittered grid of aims over the image circle (the square grid mapped
+    onto the disk, the aim's radius a fraction of the field's edge radius along its azimuth, as
+    :meth:`LensField.direction` turns it into a ray), stretched 1.3× past the edge (partial views: at
+    0.9..1.4 of the edge radius, whatever their cell's radius) — at a distance drawn from a range
+    (default :func:`wide_default_distances`), facing the camera along that ray, tilted about its own
+    x and y axes (stratified, as for a pinhole) and rolled. A view is accepted when every point is
+    inside the frame with ``margin_px`` to spare and seen by the lens (its projection through the
+    full lens model, the rays past 90° off the axis included) and the whole sheet with
+    ``margin_px / 4``; otherwise the aim is pulled towards the axis (:data:`WIDE_PULL`) and the board
+    pushed away (:data:`WIDE_PUSH`) step by step, so that boards aimed past the edge end up touching
+    the image circle. Partial views keep 30–90 % of the points, as for a pinhole."""
+    rng = np.random.default_rng(opts.seed)
+    cam0 = cameras[0][0]
+    K = cam0.K
+    obj = target.object_points()
+    flat = target.flat_points()
+    normals = target.surface_normal(flat[:, 0], flat[:, 1])
+    outline = target.outline_points()
+    centre = np.array([0.5 * (flat[:, 0].min() + flat[:, 0].max()), 0.5 * (flat[:, 1].min() + flat[:, 1].max()), 0.0])
+    near, far = opts.distance_m or wide_default_distances(target, field)
+    x0, _, x1, _ = target.extent()
+    board_px = float(K[0, 0]) * (x1 - x0) / near
+    if not board_px >= MIN_BOARD_PX:
+        raise ConfigError(
+            None,
+            "--distance-m",
+            f"at the nearest distance, {near:g} m, the board is {board_px:.3g} px "
+            f"wide: at least {MIN_BOARD_PX} px are needed to see its pattern "
+            "(bring the distance range closer)",
+        )
+    n = opts.views
+    n_partial = int(round(opts.partial_fraction * n))
+    partial_flags = np.zeros(n, bool)
+    partial_flags[rng.permutation(n)[:n_partial]] = True
+    g = max(1, int(math.ceil(math.sqrt(n))))
+    cells = [(i, j) for j in range(g) for i in range(g)]
+    order = rng.permutation(len(cells))
+    tmax = math.radians(opts.max_tilt_deg)
+    tilt_x = -tmax + 2 * tmax * (rng.permutation(n) + rng.random(n)) / n
+    tilt_y = -tmax + 2 * tmax * (rng.permutation(n) + rng.random(n)) / n
+    dists = near + (far - near) * (rng.permutation(n) + rng.random(n)) / n
+    out = []
+    for v in range(n):
+        ci, cj = cells[order[v % len(cells)]]
+        tries = 0
+        accepted = None
+        rho = psi = 0.0
+        roll = 0.0
+        for attempt in range(100):
+            if attempt % 20 == 0 and attempt:
+                tilt_x[v] = rng.uniform(-tmax, tmax) * 0.8 ** (attempt // 20)
+                tilt_y[v] = rng.uniform(-tmax, tmax) * 0.8 ** (attempt // 20)
+                dists[v] = rng.uniform(near, far) * (1 + 0.1 * (attempt // 20))
+            if attempt % 20 == 0:
+                rho, psi = _disk(-1 + 2 * (ci + rng.random()) / g, -1 + 2 * (cj + rng.random()) / g)
+                # partial views: across the edge whatever the cell's radius (its azimuth kept)
+                rho = 0.9 + 0.5 * rng.random() if partial_flags[v] else 1.3 * rho
+                roll = math.radians(rng.uniform(-opts.max_roll_deg, opts.max_roll_deg))
+            step = 0 if partial_flags[v] else attempt % 20
+            d = field.direction(rho * (1 - WIDE_PULL * step), psi)
+            R = _toward(d) @ Rotation.from_euler("xyz", [tilt_x[v], tilt_y[v], roll]).as_matrix()
+            t = dists[v] * (1 + WIDE_PUSH * step) * d - R @ centre
+            tries += 1
+            fractions = []
+            ok = True
+            for j, (cam, R_rel, T_rel) in enumerate(cameras):
+                Rj, tj = R_rel @ R, R_rel @ t + T_rel
+                pc = obj @ Rj.T + tj
+                if np.any(np.linalg.norm(pc, axis=1) <= 0.05 * near):
+                    ok = False
+                    break
+                with np.errstate(all="ignore"):
+                    uv = project(j, pc)
+                margin = 0.0 if partial_flags[v] else opts.margin_px
+                vis = visible(uv, pc, normals @ Rj.T, cam.width, cam.height, margin=margin, behind=True)
+                if not partial_flags[v]:  # the whole sheet (white border included) inside and seen
+                    with np.errstate(all="ignore"):
+                        uvo = project(j, outline @ Rj.T + tj)
+                    m = opts.margin_px * 0.25
+                    if not np.all(
+                        (uvo[:, 0] >= m - 0.5)
+                        & (uvo[:, 0] <= cam.width - 0.5 - m)
+                        & (uvo[:, 1] >= m - 0.5)
+                        & (uvo[:, 1] <= cam.height - 0.5 - m)
+                    ):
+                        vis = vis & False
+                fractions.append(vis.mean())
+            if not ok:
+                continue
+            if partial_flags[v]:
+                ok = all(0.3 <= f <= 0.9 for f in fractions)
+            else:
+                ok = all(f == 1.0 for f in fractions)
+            if ok:
+                with np.errstate(all="ignore"):
+                    aim = np.asarray(project(0, d[None, :]), np.float64)[0]
+                accepted = (R, t, aim, roll, d)
+                break
+        if accepted is None:
+            raise ConfigError(
+                None,
+                "--distance-m",
+                f"view {v}: found no pose with the whole target inside the image "
+                f"after {tries} tries; widen the distance range or lower "
+                "--max-tilt-deg",
+            )
+        R, t, aim, roll, d = accepted
+        out.append(
+            {
+                "R": R,
+                "t": t,
+                "partial": bool(partial_flags[v]),
+                "aim_px": aim.tolist(),
+                "aim_deg": [math.degrees(math.acos(max(-1.0, min(1.0, float(d[2]))))), math.degrees(psi)],
                 "distance_m": float(np.linalg.norm(R @ centre + t)),
                 "tilt_deg": [math.degrees(tilt_x[v]), math.degrees(tilt_y[v])],
                 "roll_deg": math.degrees(roll),

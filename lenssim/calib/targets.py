@@ -322,6 +322,31 @@ def target_from_dict(d: dict) -> Target:
     return Target(**kw)
 
 
+def target_from_truth(d: dict) -> Target:
+    """The Target of a dataset.json ``target`` block (:meth:`Target.to_truth`; metres): its
+    geometry (kind, grid, square, border, radius, bend, wave) and reflectances."""
+    grid = d.get("grid") or {}
+    cols, rows = grid.get("cols"), grid.get("rows")
+    if cols is None or rows is None:
+        size = d["pattern_size"]
+        cols, rows = (size[0] + 1, size[1] + 1) if d["type"] == "charuco" else (size[0], size[1])
+    refl = d.get("reflectance") or {}
+    return Target(
+        kind=d["type"],
+        cols=int(cols),
+        rows=int(rows),
+        square_m=float(d["square_size_m"]),
+        border=int(d.get("border_squares", 1)),
+        dictionary=str(d.get("aruco_dictionary", "DICT_4X4_50")),
+        radius_m=d.get("circle_radius_m"),
+        black=float(refl.get("black", 0.04)),
+        white=float(refl.get("white", 0.85)),
+        bend_m=float(d.get("bend_m", 0.0)),
+        wave_m=float(d.get("wave_m", 0.0)),
+        wave_period_m=float(d.get("wave_period_m", 0.1)),
+    )
+
+
 def write_board_obj(path: Path, target: Target) -> None:
     """The printed sheet as an OBJ with UVs: u = 0 at x0 .. 1 at x1; v = 0 at y0 .. 1 at y1.
 

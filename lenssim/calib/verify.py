@@ -22,10 +22,23 @@ field, K fixed). For it verify also calibrates with each OpenCV model — 5 coef
 p1, p2, k3), 8 (``CALIB_RATIONAL_MODEL``) and 14 (``| CALIB_THIN_PRISM_MODEL |
 CALIB_TILTED_MODEL``) — and reports, per model, the calibration's RMS and K error next to the
 truth fit's RMS and maximum residual: how well each model can follow that lens (``lens_system_models``).
+
+A wide-angle dataset (the truth's model one of :data:`lenssim.calib.wide_calibrate.MODELS`, or
+``dist_model`` naming one) is fitted in its own model family (:func:`verify_wide_camera`):
+``fisheye`` (Kannala–Brandt) with ``cv2.fisheye.calibrate``, ``omni`` and ``ucm`` with
+``cv2.omnidir.calibrate`` (the ucm with k1, k2, p1, p2 fixed at 0), and every family, those three
+included, with lenssim's own least squares (:mod:`lenssim.calib.wide_calibrate`): truth vs
+estimate per parameter and the RMS reprojection error of each fit. Its points (``points``):
+"auto" (the default for wide datasets) takes the detections and, in a view where the detector
+finds no target (a strongly distorted board), the truth's visible image points, and says so per
+view; "detected" only the detections (the pinhole default, as before); "truth" only the truth's.
+Its visibility counts the points past 90° off the axis that a wide lens sees
+(:func:`lenssim.calib.poses.visible` with ``behind``). A rig of wide cameras gets no stereo check.
 """
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -35,9 +48,10 @@ from lenssim.base.errors import ConfigError, UserError
 from lenssim.base.exr import read_exr
 from lenssim.base.imagefile import read_with_opencv
 from lenssim.base.srgb import srgb_decode
-from lenssim.calib import dlt
+from lenssim.calib import dlt, poses
+from lenssim.calib import wide_calibrate as wc
 from lenssim.calib.saddle import refine_saddles
-from lenssim.calib.targets import target_from_dict
+from lenssim.calib.targets import target_from_dict, target_from_truth
 
 
 def _cv2():
@@ -196,22 +210,57 @@ def calib_flags(dist_true, dist_model="auto"):
     return flags, names, dist_model
 
 
+#: Where a fit's points come from (``points``): see the module docstring.
+POINT_SOURCES = ("auto", "detected", "truth")
+
+
+def wide_family(cam: dict, dist_model="auto") -> str | None:
+    """The wide-angle model a camera is fitted with: ``dist_model`` when it names one of
+    :data:`lenssim.calib.wide_calibrate.MODELS`, else (``"auto"``) the truth's model when it is one;
+    None: the pinhole + OpenCV distortion path."""
+    if dist_model in wc.MODELS:
+        return str(dist_model)
+    model = (cam.get("distortion") or {}).get("model")
+    return model if dist_model == "auto" and model in wc.MODELS else None
+
+
 def verify_camera(
-    folder: Path, data: dict, cam: dict, dist_model="auto", max_views=None, detect_on="png", refine="saddle"
+    folder: Path,
+    data: dict,
+    cam: dict,
+    dist_model="auto",
+    max_views=None,
+    detect_on="png",
+    refine="saddle",
+    points=None,
 ) -> dict:
+    family = wide_family(cam, dist_model)
+    if family is not None:
+        return verify_wide_camera(folder, data, cam, family, max_views, detect_on, refine, points or "auto")
     cv2 = _cv2()
     target = data["target"]
     refine = refine if target["type"] == "checkerboard" else "none"  # X-junction saddles: checkerboards only
     obj = np.asarray(target["object_points"], np.float64)
     errs, objp, imgp, used, view_stats = [], [], [], [], []
     W, H = cam["image_size"]
+    points = points or "detected"
+    n_truth = 0
     for v in cam["views"][:max_views]:
-        gray, linear = view_images(folder, v, detect_on, linear=refine == "saddle")
-        pts, ids = detect(gray, target, linear)
         truth = np.asarray(v["image_points"], np.float64)
         vis = np.asarray(v["visible"], bool)
+        pts, ids = None, None
+        if points != "truth":
+            gray, linear = view_images(folder, v, detect_on, linear=refine == "saddle")
+            pts, ids = detect(gray, target, linear)
         if pts is None:
-            view_stats.append({"index": v["index"], "detected": 0})
+            if points == "detected" or vis.sum() < 6:
+                view_stats.append({"index": v["index"], "detected": 0})
+                continue
+            n_truth += 1
+            objp.append(obj[vis].astype(np.float32))
+            imgp.append(truth[vis].astype(np.float32))
+            used.append(v["index"])
+            view_stats.append({"index": v["index"], "detected": 0, "points": "truth", "used": int(vis.sum())})
             continue
         idx = match(pts, ids, truth, vis)
         e = np.linalg.norm(pts - truth[idx], axis=1)
@@ -222,9 +271,9 @@ def verify_camera(
         view_stats.append(
             {"index": v["index"], "detected": int(len(pts)), "mean_px": float(e.mean()), "max_px": float(e.max())}
         )
-    if not errs:
+    if not objp:
         raise UserError(f"{folder}: the target was detected in no image")
-    all_e = np.concatenate(errs)
+    all_e = np.concatenate(errs) if errs else np.zeros(0)
     K_true = np.asarray(cam["K"], np.float64)
     dist_true = list(cam["distortion"]["dist_coeffs"] or [])
     flags, names, model = calib_flags(dist_true, dist_model)
@@ -268,11 +317,13 @@ def verify_camera(
         )
     out = {
         "camera": cam["index"],
-        "views_detected": len(used),
+        "views_detected": len(used) - n_truth,
         "views": len(cam["views"][:max_views]),
-        "points": int(len(all_e)),
-        "detection_mean_px": float(all_e.mean()),
-        "detection_max_px": float(all_e.max()),
+        "points": int(sum(len(p) for p in imgp)),
+        "points_source": points,
+        "views_truth_points": n_truth,
+        "detection_mean_px": float(all_e.mean()) if len(all_e) else None,
+        "detection_max_px": float(all_e.max()) if len(all_e) else None,
         "rms_px": float(rms),
         "dist_model": model,
         "detected_on": detect_on,
@@ -289,6 +340,327 @@ def verify_camera(
     if fit is not None:
         out["lens_system_models"] = lens_system_models(objp, imgp, (int(W), int(H)), K_true, fit, K0, crit)
     return out
+
+
+# -- wide-angle families --------------------------------------------------------------------------------
+#: Per wide family, the OpenCV calibration run before lenssim's own least squares (none: lenssim's only).
+OPENCV_WIDE = {"fisheye": "cv2.fisheye.calibrate", "omni": "cv2.omnidir.calibrate", "ucm": "cv2.omnidir.calibrate"}
+LENSSIM_FIT = "lenssim least squares"
+
+
+def wide_visible(view: dict, obj, normals, width, height) -> np.ndarray:
+    """A view's visible points for a wide-angle lens: its truth's image points inside the frame,
+    facing the camera, those past 90° off the axis included (:func:`lenssim.calib.poses.visible`
+    with ``behind``; dataset.json's ``visible`` counts only the points in front of the lens plane)."""
+    uv = np.asarray(view["image_points"], np.float64)
+    R, t = np.asarray(view["R"], np.float64), np.asarray(view["t"], np.float64)
+    return poses.visible(uv, obj @ R.T + t, normals @ R.T, width, height, behind=True)
+
+
+def _board_normals(target: dict, n: int) -> np.ndarray:
+    """The printed surface's normals (target frame) at the board's n points, from the dataset's target
+    block (:func:`lenssim.calib.targets.target_from_truth`); a flat board's −z where the block does not
+    describe the board (a hand-written dataset)."""
+    try:
+        board = target_from_truth(target)
+        flat = board.flat_points()
+        normals = board.surface_normal(flat[:, 0], flat[:, 1])
+    except (KeyError, TypeError, ValueError, ConfigError):
+        normals = None
+    if normals is None or len(normals) != n:
+        normals = np.tile([0.0, 0.0, -1.0], (n, 1))
+    return normals
+
+
+def _param_rows(names, truth, estimate, std=None) -> list[dict]:
+    rows = []
+    for i, name in enumerate(names):
+        true = None if truth is None or i >= len(truth) else float(truth[i])
+        est = float(estimate[i])
+        row = {
+            "param": name,
+            "truth": true,
+            "estimate": est,
+            "error": None if true is None else est - true,
+            "relative": (est - true) / true if true is not None and abs(true) >= NUMERICALLY_ZERO else None,
+        }
+        if std is not None:
+            row["std"] = float(std[i])
+        rows.append(row)
+    return rows
+
+
+def _fit_record(method, family, K_true, truth_coeffs, intrinsics, coeffs, rms, views_used, std=None, **extra) -> dict:
+    """One fit's report: truth vs estimate for fx, fy, cx, cy and the model's coefficients (with
+    lenssim's fit, each one's standard error ``std``)."""
+    names = list(INTRINSICS_NAMES) + list(wc.model(family).params)
+    truth = [K_true[0, 0], K_true[1, 1], K_true[0, 2], K_true[1, 2]]
+    truth_all = None if truth_coeffs is None else truth + list(truth_coeffs)
+    rows = _param_rows(names, truth_all if truth_all is not None else truth, list(intrinsics) + list(coeffs), std)
+    fx, fy, cx, cy = intrinsics
+    return {
+        "method": method,
+        "model": family,
+        "rms_px": float(rms),
+        "views_used": views_used,
+        "table": rows,
+        "K": [[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]],
+        "dist": [float(c) for c in coeffs],
+        **extra,
+    }
+
+
+INTRINSICS_NAMES = wc.INTRINSICS
+
+
+def _rms(family, intrinsics, coeffs, objs, imgs, rvecs, tvecs) -> float:
+    """√(mean squared pixel distance) of the points reprojected with lenssim's projection of ``family``."""
+    cv2 = _cv2()
+    d2 = []
+    for obj, img, r, t in zip(objs, imgs, rvecs, tvecs, strict=True):
+        R = cv2.Rodrigues(np.asarray(r, np.float64).reshape(3))[0]
+        uv = wc.pixels(
+            family, np.asarray(obj, np.float64) @ R.T + np.asarray(t, np.float64).reshape(3), intrinsics, coeffs
+        )
+        d2.append(((uv - img) ** 2).sum(axis=1))
+    return float(np.sqrt(np.mean(np.concatenate(d2))))
+
+
+def _cv2_fisheye(objs, imgs, size, guess=None):
+    """cv2.fisheye.calibrate (skew fixed at 0, extrinsics recomputed): OpenCV's own start, or
+    ``guess`` = (intrinsics, coeffs) with CALIB_USE_INTRINSIC_GUESS."""
+    cv2 = _cv2()
+    flags = cv2.fisheye.CALIB_RECOMPUTE_EXTRINSIC | cv2.fisheye.CALIB_FIX_SKEW
+    K0, D0 = np.zeros((3, 3)), np.zeros((4, 1))
+    if guess is not None:
+        (fx, fy, cx, cy), c = guess
+        K0 = np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
+        D0 = np.asarray(c, np.float64).reshape(4, 1)
+        flags |= cv2.fisheye.CALIB_USE_INTRINSIC_GUESS
+    crit = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 200, 1e-12)
+    rms, K, D, rvecs, tvecs = cv2.fisheye.calibrate(
+        [o.reshape(-1, 1, 3) for o in objs], [i.reshape(-1, 1, 2) for i in imgs], size, K0, D0, flags=flags,
+        criteria=crit,
+    )  # fmt: skip
+    intr = (float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2]))
+    return intr, tuple(float(v) for v in D.ravel()), list(rvecs), list(tvecs), list(range(len(objs))), float(rms)
+
+
+def _cv2_omnidir(objs, imgs, size, ucm: bool, guess=None):
+    """cv2.omnidir.calibrate (skew fixed at 0; the ucm: k1, k2, p1, p2 fixed at 0): OpenCV's own
+    start, or ``guess`` = (intrinsics, (xi, k1, k2, p1, p2)) with CALIB_USE_GUESS. Returns the views
+    it used (its idx) too."""
+    cv2 = _cv2()
+    om = cv2.omnidir
+    flags = om.CALIB_FIX_SKEW
+    if ucm:
+        flags |= om.CALIB_FIX_K1 | om.CALIB_FIX_K2 | om.CALIB_FIX_P1 | om.CALIB_FIX_P2
+    K0, xi0, D0 = np.zeros((3, 3)), np.zeros((1, 1)), np.zeros((1, 4))
+    if guess is not None:
+        (fx, fy, cx, cy), c = guess
+        K0 = np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
+        xi0 = np.array([[float(c[0])]])
+        D0 = np.asarray((list(c[1:]) + [0.0] * 4)[:4], np.float64).reshape(1, 4)
+        flags |= om.CALIB_USE_GUESS
+    crit = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 300, 1e-12)
+    rms, K, xi, D, rvecs, tvecs, idx = om.calibrate(
+        [o.reshape(1, -1, 3) for o in objs], [i.reshape(1, -1, 2) for i in imgs], size, K0, xi0, D0, flags, crit
+    )
+    used = [int(i) for i in np.asarray(idx).ravel()] if idx is not None else list(range(len(objs)))
+    intr = (float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2]))
+    xi_v = float(np.asarray(xi).ravel()[0])
+    coeffs = (xi_v,) if ucm else (xi_v, *[float(v) for v in np.asarray(D).ravel()[:4]])
+    return intr, coeffs, list(rvecs), list(tvecs), used, float(rms)
+
+
+#: cv2.fisheye.calibrate starts every view from a homography of its points undistorted onto the
+#: pinhole plane, which fails on points near and past 90°: from lenssim's start it gets only the points
+#: within this angle off the axis by lenssim's fit (by the start itself, 80° was up to 115°: it failed).
+FISHEYE_CONE_DEG = 80.0
+
+
+def _within_cone(family, objs, imgs, intrinsics, coeffs, max_deg, min_points=10):
+    """The views' points whose rays (unprojected with ``intrinsics``, ``coeffs``) are within
+    ``max_deg`` of the axis; views left with fewer than ``min_points`` are dropped. Returns
+    (objs, imgs, kept view indices, points left out)."""
+    o, i, kept, left = [], [], [], 0
+    for k, (ob, im) in enumerate(zip(objs, imgs, strict=True)):
+        rays = wc.unproject(family, im, intrinsics, coeffs)
+        with np.errstate(invalid="ignore"):
+            inside = np.degrees(np.arccos(np.clip(rays[:, 2], -1.0, 1.0))) < max_deg
+        if inside.sum() >= min_points:
+            o.append(ob[inside])
+            i.append(im[inside])
+            kept.append(k)
+            left += int((~inside).sum())
+        else:
+            left += len(ob)
+    return o, i, kept, left
+
+
+def _opencv_wide_fit(family, objs, imgs, size, K_true, truth_coeffs, lenssim_fit):
+    """The family's OpenCV calibration (:data:`OPENCV_WIDE`), tried in turn until one ends within
+    twice lenssim's RMS (+0.01 px): OpenCV's own start on every point; lenssim's starting point (its
+    :func:`lenssim.calib.wide_calibrate.initial_guess`, no truth) with CALIB_USE_INTRINSIC_GUESS /
+    CALIB_USE_GUESS — for cv2.fisheye on the points within :data:`FISHEYE_CONE_DEG` of the axis by
+    lenssim's fit (its per-view homography start fails on points near and past 90°). Else the lowest
+    RMS of them is kept. The RMS is lenssim's projection of the OpenCV estimate on the points it used."""
+    cv2 = _cv2()
+    method = OPENCV_WIDE[family]
+    tries: list[tuple] = []
+    plans: list[tuple] = [("OpenCV's", None, None)]
+    if lenssim_fit is not None:
+        start = lenssim_fit.initial
+        intr0, c0 = tuple(start["intrinsics"]), tuple(start["coeffs"])
+        guess = (intr0, (c0[0], 0.0, 0.0, 0.0, 0.0) if family == "ucm" else c0)
+        cone = (lenssim_fit.intrinsics, lenssim_fit.coeffs) if family == "fisheye" else None
+        plans.append(("lenssim's (no truth)", guess, cone))
+    notes = []
+    for label, guess, cone in plans:
+        if tries and tries[-1][0] <= _good_enough(lenssim_fit):
+            break
+        o, i, kept, left = objs, imgs, list(range(len(objs))), 0
+        if cone is not None:
+            o, i, kept, left = _within_cone(family, objs, imgs, *cone, FISHEYE_CONE_DEG)
+            if len(o) < 3:
+                notes.append(f"{label} start: fewer than 3 views within {FISHEYE_CONE_DEG:g}° of the axis")
+                continue
+        try:
+            if family == "fisheye":
+                intr, coeffs, rvecs, tvecs, used, tool_rms = _cv2_fisheye(o, i, size, guess)
+            else:
+                intr, coeffs, rvecs, tvecs, used, tool_rms = _cv2_omnidir(o, i, size, family == "ucm", guess)
+        except cv2.error as exc:
+            notes.append(f"{label} start: {str(exc).strip().splitlines()[-1].strip('> ')[:200]}")
+            continue
+        if not used:
+            notes.append(f"{label} start: no view passed its initialisation")
+            continue
+        rms = _rms(family, intr, coeffs, [o[k] for k in used], [i[k] for k in used], rvecs, tvecs)
+        if not np.isfinite(rms):
+            notes.append(f"{label} start: non-finite reprojection")
+            continue
+        points = int(sum(len(i[k]) for k in used))
+        extra = {"points_used": points, "points_left_out": int(sum(len(p) for p in imgs)) - points}
+        # (left out of those given: lenssim's outlier rejection comes before, in points_rejected of its fit)
+        if cone is not None:
+            extra["cone_deg"] = FISHEYE_CONE_DEG
+        tries.append((rms, label, intr, coeffs, len(used), tool_rms, extra))
+    if not tries:
+        return {"method": method, "model": family, "error": "; ".join(notes) or "failed"}
+    good = [t for t in tries if t[0] <= _good_enough(lenssim_fit)]
+    rms, label, intr, coeffs, n_used, tool_rms, extra = good[0] if good else min(tries, key=lambda x: x[0])
+    return _fit_record(
+        method, family, K_true, truth_coeffs, intr, coeffs, rms, n_used, start=label, tool_rms_px=tool_rms,
+        notes=notes, **extra,
+    )  # fmt: skip
+
+
+def _good_enough(lenssim_fit) -> float:
+    return math.inf if lenssim_fit is None else 2.0 * lenssim_fit.rms_px + 0.01
+
+
+def verify_wide_camera(
+    folder: Path, data: dict, cam: dict, family: str, max_views=None, detect_on="png", refine="saddle", points="auto"
+) -> dict:
+    """:func:`verify_camera` for a wide-angle model family (the module docstring): detections (or the
+    truth's points, ``points``), then the family's fits (:data:`OPENCV_WIDE`, lenssim's own)."""
+    if points not in POINT_SOURCES:
+        raise UserError(f"points: must be one of {', '.join(POINT_SOURCES)} (got {points!r})")
+    target = data["target"]
+    refine = refine if target["type"] == "checkerboard" else "none"
+    obj = np.asarray(target["object_points"], np.float64)
+    normals = _board_normals(target, len(obj))
+    W, H = (int(v) for v in cam["image_size"])
+    errs, objp, imgp, used, view_stats = [], [], [], [], []
+    n_truth = 0
+    for v in cam["views"][:max_views]:
+        truth = np.asarray(v["image_points"], np.float64)
+        vis = wide_visible(v, obj, normals, W, H)
+        pts, ids = None, None
+        if points != "truth":
+            gray, linear = view_images(folder, v, detect_on, linear=refine == "saddle")
+            pts, ids = detect(gray, target, linear)
+        if pts is not None:
+            idx = match(pts, ids, truth, vis)
+            e = np.linalg.norm(pts - truth[idx], axis=1)
+            errs.append(e)
+            objp.append(obj[idx])
+            imgp.append(pts)
+            stat = {
+                "points": "detected",
+                "detected": int(len(pts)),
+                "mean_px": float(e.mean()),
+                "max_px": float(e.max()),
+            }
+        elif points == "detected" or vis.sum() < 6:
+            view_stats.append({"index": v["index"], "detected": 0, "points": None})
+            continue
+        else:
+            n_truth += 1
+            objp.append(obj[vis])
+            imgp.append(truth[vis])
+            stat = {"points": "truth", "detected": 0, "used": int(vis.sum())}
+        used.append(v["index"])
+        view_stats.append({"index": v["index"], **stat})
+    if not objp:
+        raise UserError(
+            f"{folder}: the target was detected in no image"
+            + ("" if points == "auto" else " (--points auto uses the truth's points where detection fails)")
+        )
+    all_e = np.concatenate(errs) if errs else np.zeros(0)
+    K_true = np.asarray(cam["K"], np.float64)
+    truth_model = (cam.get("distortion") or {}).get("model")
+    truth_coeffs = list(cam["distortion"].get("dist_coeffs") or []) if truth_model == family else None
+    size = (W, H)
+    fits = []
+    lenssim_fit = None
+    lenssim_record: dict
+    objp_in, imgp_in = objp, imgp
+    try:
+        lenssim_fit = wc.calibrate(family, objp, imgp, size)
+        objp_in = [o[k] for o, k in zip(objp, lenssim_fit.inliers, strict=True)]
+        imgp_in = [i[k] for i, k in zip(imgp, lenssim_fit.inliers, strict=True)]
+        lenssim_record = _fit_record(
+            LENSSIM_FIT, family, K_true, truth_coeffs, lenssim_fit.intrinsics, lenssim_fit.coeffs,
+            lenssim_fit.rms_px, len(objp), std=lenssim_fit.std, start=lenssim_fit.initial,
+            evaluations=lenssim_fit.nfev, converged=lenssim_fit.success, message=lenssim_fit.message,
+            points_used=int(sum(len(i) for i in imgp_in)), points_rejected=lenssim_fit.rejected,
+        )  # fmt: skip
+    except (ValueError, np.linalg.LinAlgError) as exc:
+        lenssim_record = {"method": LENSSIM_FIT, "model": family, "error": str(exc)}
+    if family in OPENCV_WIDE:  # on the points lenssim's fit kept (its outlier rejection)
+        fits.append(_opencv_wide_fit(family, objp_in, imgp_in, size, K_true, truth_coeffs, lenssim_fit))
+    fits.append(lenssim_record)
+    ok = [f for f in fits if "error" not in f]
+    if not ok:
+        raise UserError(f"{folder}: camera {cam['index']}: every {family} calibration failed: " + "; ".join(
+            f"{f['method']}: {f['error']}" for f in fits))  # fmt: skip
+    primary = ok[0]
+    return {
+        "camera": cam["index"],
+        "views_detected": len(used) - n_truth,
+        "views": len(cam["views"][:max_views]),
+        "views_truth_points": n_truth,
+        "points": int(sum(len(p) for p in imgp)),
+        "points_source": points,
+        "detection_mean_px": float(all_e.mean()) if len(all_e) else None,
+        "detection_max_px": float(all_e.max()) if len(all_e) else None,
+        "rms_px": primary["rms_px"],
+        "dist_model": family,
+        "family": family,
+        "method": primary["method"],
+        "detected_on": detect_on,
+        "refined": refine,
+        "table": primary["table"],
+        "K": primary["K"],
+        "dist": primary["dist"],
+        "fits": fits,
+        "per_view": view_stats,
+        "_obj": objp,
+        "_img": imgp,
+        "_used": used,
+    }
 
 
 #: OpenCV's models for a lens system: coefficient count → calibrateCamera flags (by name).
@@ -463,16 +835,26 @@ def read_dataset(path) -> dict:
     return data
 
 
-def verify(folder, dist_model="auto", max_views=None, dlt_view=0, detect_on="png", refine="saddle") -> dict:
+def verify(
+    folder, dist_model="auto", max_views=None, dlt_view=0, detect_on="png", refine="saddle", points=None
+) -> dict:
+    """Check a dataset folder (the module docstring). points: where the fits' points come from,
+    one of :data:`POINT_SOURCES`; None: "detected" for a pinhole-type camera, "auto" for a wide one."""
+    if points is not None and points not in POINT_SOURCES:
+        raise UserError(f"--points: must be one of {', '.join(POINT_SOURCES)} (got {points!r})")
     folder = Path(folder)
     if not folder.is_dir():
         raise UserError(f"{folder}: no such folder (give a dataset folder written by lenssim calib make)")
     if not (folder / "dataset.json").is_file():
         raise UserError(f"{folder}: no dataset.json (not a lenssim calib dataset)")
     data = read_dataset(folder / "dataset.json")
-    results = [verify_camera(folder, data, cam, dist_model, max_views, detect_on, refine) for cam in data["cameras"]]
+    results = [
+        verify_camera(folder, data, cam, dist_model, max_views, detect_on, refine, points) for cam in data["cameras"]
+    ]
     out: dict[str, object] = {"cameras": results, "stereo": []}
-    if len(results) > 1:
+    if len(results) > 1 and any("fits" in r for r in results):
+        out["stereo_note"] = "no stereo check for wide-angle cameras (cv2.stereoCalibrate is the pinhole model's)"
+    elif len(results) > 1:
         out["stereo"] = [stereo_check(data, results[0], r) for r in results[1:]]
     out["dlt"] = dlt_check(data, data["cameras"][0], dlt_view)
     for r in results:
@@ -537,9 +919,13 @@ def dlt_check(data, cam, view_index=0) -> dict:
     """The DLT (Hartley & Zisserman §7.1) on one view's true 3D–2D pairs (the 2D truth *undistorted* to the ideal
     pinhole, since P = K[R|t] has no distortion). Non-coplanar points (a bent or wavy target)
     give the 11-parameter P; a flat target is degenerate for it and gives the 8-parameter
-    homography, compared with K[r1 r2 t]."""
+    homography, compared with K[r1 r2 t]. A view with fewer than 6 points in front of the lens plane
+    (dataset.json's ``visible``) gives way to the first view with more."""
 
-    v = cam["views"][view_index]
+    views = cam["views"]
+    if sum(views[view_index]["visible"]) < 6:  # (a wide lens's view can lie past 90° off the axis)
+        view_index = next((k for k, w in enumerate(views) if sum(w["visible"]) >= 6), view_index)
+    v = views[view_index]
     obj = np.asarray(data["target"]["object_points"], np.float64)
     vis = np.asarray(v["visible"], bool)
     K = np.asarray(cam["K"])
@@ -573,22 +959,63 @@ def dlt_check(data, cam, view_index=0) -> dict:
     }
 
 
+def _table_lines(rows) -> list[str]:
+    std = any("std" in row for row in rows)
+    lines = [
+        f"  {'param':<6} {'truth':>14} {'estimate':>14} {'error':>12} {'relative':>10}"
+        + (f" {'±1σ':>12}" if std else "")
+    ]
+    for row in rows:
+        rel = f"{100 * row['relative']:+.4f}%" if row["relative"] is not None else "—"
+        true = "—" if row["truth"] is None else f"{row['truth']:.6f}"
+        err = "—" if row["error"] is None else f"{row['error']:+.6f}"
+        sd = f" {row['std']:>12.6f}" if std and "std" in row else ""
+        lines.append(f"  {row['param']:<6} {true:>14} {row['estimate']:>14.6f} {err:>12} {rel:>10}{sd}")
+    return lines
+
+
+def _camera_headline(r: dict) -> str:
+    detected = (
+        f"detected vs. true: mean {r['detection_mean_px']:.4f} px, max {r['detection_max_px']:.4f} px"
+        if r.get("detection_mean_px") is not None
+        else "no detections used"
+    )
+    truth = r.get("views_truth_points") or 0
+    source = (
+        f" + the truth's points in {truth} view{'s' if truth != 1 else ''} (detection failed there)"
+        if truth and r.get("points_source") != "truth"
+        else (" (the truth's points, --points truth)" if r.get("points_source") == "truth" else "")
+    )
+    return (
+        f"camera {r['camera']}: target detected in {r['views_detected']}/{r['views']} views{source}, "
+        f"{r['points']} points{'' if r.get('refined', 'none') == 'none' else ' (saddle-refined)'}; {detected}"
+    )
+
+
 def format_report(rep: dict) -> str:
     lines = []
     for r in rep["cameras"]:
-        lines.append(
-            f"camera {r['camera']}: target detected in {r['views_detected']}/{r['views']} views, "
-            f"{r['points']} points{'' if r.get('refined', 'none') == 'none' else ' (saddle-refined)'}; "
-            f"detected vs. true: mean {r['detection_mean_px']:.4f} px, "
-            f"max {r['detection_max_px']:.4f} px"
-        )
+        lines.append(_camera_headline(r))
+        if "fits" in r:
+            for f in r["fits"]:
+                if "error" in f:
+                    lines.append(f"  {f['method']} ({f['model']}): failed: {f['error']}")
+                    continue
+                start = f.get("start")
+                how = f"start: {start}" if isinstance(start, str) else "start: no truth, field search"
+                out = []
+                if f.get("points_rejected"):
+                    out.append(f"{f['points_rejected']} outlier points left out")
+                if f.get("points_left_out"):
+                    out.append(f"{f['points_left_out']} points past {f.get('cone_deg', 0):g}° left out")
+                lines.append(
+                    f"  {f['method']} ({f['model']}, {f['views_used']} views, {how}"
+                    f"{''.join('; ' + o for o in out)}): RMS reprojection {f['rms_px']:.4f} px"
+                )
+                lines += _table_lines(f["table"])
+            continue
         lines.append(f"  cv2.calibrateCamera ({r['dist_model']}): RMS reprojection {r['rms_px']:.4f} px")
-        lines.append(f"  {'param':<6} {'truth':>14} {'estimate':>14} {'error':>12} {'relative':>10}")
-        for row in r["table"]:
-            rel = f"{100 * row['relative']:+.4f}%" if row["relative"] is not None else "—"
-            lines.append(
-                f"  {row['param']:<6} {row['truth']:>14.6f} {row['estimate']:>14.6f} {row['error']:>+12.6f} {rel:>10}"
-            )
+        lines += _table_lines(r["table"])
         if r.get("lens_system_models"):
             lines.append(
                 "  lens system: how well each OpenCV model fits (truth fit: K fixed, G chief rays over the "
@@ -605,6 +1032,8 @@ def format_report(rep: dict) -> str:
                     f"  {m['model']:<9} {fit_rms:>11} {fit_max:>11} {m['rms_px']:>13.5f} "
                     f"{m['fx_error']:>+10.4f} {m['cx_error']:>+10.4f}"
                 )
+    if rep.get("stereo_note"):
+        lines.append(f"stereo: {rep['stereo_note']}")
     for s in rep["stereo"]:
         lines.append(
             f"stereo cam0–cam{s['pair'][1]} (cv2.stereoCalibrate, {s['views']} views): "

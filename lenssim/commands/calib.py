@@ -1,7 +1,8 @@
 """``lenssim calib``: calibration datasets.
 
 lenssim calib make FILE.toml [-o DIR] ...   render a dataset (images, dataset.json/.yml, colmap/)
-lenssim calib verify DIR [--json]           detect, calibrate with OpenCV and compare with the truth
+lenssim calib verify DIR [--json]           detect, calibrate (OpenCV; a wide-angle lens in its own model
+                                            family, with OpenCV and lenssim's least squares) vs the truth
 """
 
 from __future__ import annotations
@@ -23,6 +24,22 @@ def _floats(text, n, flag):
     if len(vals) != n:
         raise UserError(f"{flag}: expected {n} comma-separated numbers, got {text!r}")
     return vals
+
+
+#: lenssim.calib.wide_calibrate.MODELS' names, written out: the parser is built without importing the
+#: calibration (commands/__init__.py); tests/calib/test_wide_calibration.py checks they agree.
+WIDE_FIT_MODELS = (
+    "double_sphere",
+    "eucm",
+    "ucm",
+    "omni",
+    "fov",
+    "fisheye",
+    "equidistant",
+    "equisolid",
+    "stereographic",
+    "orthographic_fisheye",
+)
 
 
 def add_parser(sub) -> None:
@@ -83,14 +100,25 @@ def add_parser(sub) -> None:
         help="check a dataset with OpenCV: detections, calibrateCamera vs the truth",
         description="Detect the target in every image of DIR, compare the detections with dataset.json, run "
         "cv2.calibrateCamera (and stereoCalibrate for a rig) and print truth vs estimate "
-        "(needs opencv-python-headless).",
+        "(needs opencv-python-headless). A wide-angle lens is fitted in its own model family: fisheye "
+        "with cv2.fisheye.calibrate, omni and ucm with cv2.omnidir.calibrate, and every wide model "
+        "(double_sphere, eucm, ucm, omni, fov, fisheye, equidistant, ...) with lenssim's own least "
+        "squares; each fit's truth vs estimate per parameter and RMS reprojection error.",
     )
     v.add_argument("dir", metavar="DIR", help="the dataset folder (written by lenssim calib make)")
     v.add_argument(
         "--dist-model",
         default="auto",
-        choices=("auto", "k1k2", "k3", "rational"),
-        help="distortion model fitted by calibrateCamera (default auto: the truth's)",
+        choices=("auto", "k1k2", "k3", "rational", *WIDE_FIT_MODELS),
+        help="distortion model fitted: k1k2, k3, rational (cv2.calibrateCamera) or a wide-angle model "
+        "(default auto: the truth's family)",
+    )
+    v.add_argument(
+        "--points",
+        choices=("auto", "detected", "truth"),
+        help="the points the fits use: detected (the detector's only), truth (dataset.json's image_points), "
+        "auto (detected, and the truth's in a view where detection fails); default: detected for a "
+        "pinhole-type lens, auto for a wide-angle one",
     )
     v.add_argument(
         "--detect-on",
@@ -113,7 +141,9 @@ def add_parser(sub) -> None:
 def run_verify(args: argparse.Namespace) -> int:
     from lenssim.calib import verify
 
-    rep = verify.verify(args.dir, dist_model=args.dist_model, detect_on=args.detect_on, refine=args.refine)
+    rep = verify.verify(
+        args.dir, dist_model=args.dist_model, detect_on=args.detect_on, refine=args.refine, points=args.points
+    )
     print(json.dumps(rep, indent=1) if args.json else verify.format_report(rep))
     return 0
 
