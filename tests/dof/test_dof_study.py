@@ -16,27 +16,14 @@ from lenssim.dof.study import read_csv
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENE = str(ROOT / "scenes" / "dof_targets.toml")
+#: the study both tests run: two f-numbers, two focus distances, 100 spp
+STUDY_ARGS = ["dof", SCENE, "--f-number", "2,5.6", "--focus-m", "1.0,1.4", "--spp", "100"]
 
 
 @pytest.fixture(scope="module")
 def study(tmp_path_factory):
     out = tmp_path_factory.mktemp("dof")
-    rc = main(
-        [
-            "dof",
-            SCENE,
-            "--f-number",
-            "2,5.6",
-            "--focus-m",
-            "1.0,1.4",
-            "--spp",
-            "100",
-            "-o",
-            str(out),
-            "--progress",
-            "none",
-        ]
-    )
+    rc = main([*STUDY_ARGS, "-o", str(out), "--progress", "none"])
     assert rc == 0
     return out
 
@@ -78,26 +65,7 @@ def test_measured_blur_matches_thin_lens_within_one_percent(study):
 
 def test_rerun_resumes_without_rendering(study, capsys):
     before = (study / "manifest.jsonl").read_text()
-    assert (
-        main(
-            [
-                "dof",
-                SCENE,
-                "--f-number",
-                "2,5.6",
-                "--focus-m",
-                "1.0,1.4",
-                "--spp",
-                "100",
-                "-o",
-                str(study),
-                "--progress",
-                "none",
-                "--no-plot",
-            ]
-        )
-        == 0
-    )
+    assert main([*STUDY_ARGS, "-o", str(study), "--progress", "none", "--no-plot"]) == 0
     assert (study / "manifest.jsonl").read_text() == before
     # a different sweep in the same folder is refused
     assert main(["dof", SCENE, "--f-number", "4", "-o", str(study), "--progress", "none"]) == 2
