@@ -448,7 +448,9 @@ def build(
             else:
                 uv = project_view(obj, vt, cam_scenes[j].lens, channel="G")
             W, H = vt["camera"]["image_size"]
-            vis = poses_mod.visible(uv, pc, normals @ R.T, W, H)
+            lens_j = cam_scenes[j].lens
+            wide = lens_j is not None and lens_j.distortion.is_ray_model  # it sees past 90° off the axis
+            vis = poses_mod.visible(uv, pc, normals @ R.T, W, H, behind=wide)
             view = {
                 "index": v,
                 "image": str((img_dir / f"{v:04d}.png").relative_to(out_dir)),

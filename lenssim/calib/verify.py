@@ -351,7 +351,7 @@ LENSSIM_FIT = "lenssim least squares"
 def wide_visible(view: dict, obj, normals, width, height) -> np.ndarray:
     """A view's visible points for a wide-angle lens: its truth's image points inside the frame,
     facing the camera, those past 90° off the axis included (:func:`lenssim.calib.poses.visible`
-    with ``behind``; dataset.json's ``visible`` counts only the points in front of the lens plane)."""
+    with ``behind``, as dataset.json's ``visible`` counts them)."""
     uv = np.asarray(view["image_points"], np.float64)
     R, t = np.asarray(view["R"], np.float64), np.asarray(view["t"], np.float64)
     return poses.visible(uv, obj @ R.T + t, normals @ R.T, width, height, behind=True)
