@@ -143,7 +143,7 @@ CASES = [
     Case("calib-output-is-file", ["calib", "make", "{P}/calib.toml", "-o", "{P}/scene.toml"], "{P}/scene.toml"),
     Case("calib-verify-with-output", ["calib", "verify", "{P}", "-o", "{O}"], "-o"),
     Case("calib-verify-file", ["calib", "verify", "{P}/scene.toml"], "{P}/scene.toml"),
-    Case("calib-verify-dist-model", ["calib", "verify", "{P}", "--dist-model", "fisheye"], "--dist-model"),
+    Case("calib-verify-dist-model", ["calib", "verify", "{P}", "--dist-model", "kb8"], "--dist-model"),
     # -- dof -----------------------------------------------------------------------------------------
     Case("dof-no-scene", ["dof", "--f-number", "2.8"], "dof"),
     Case("dof-scene-long-name", ["dof", "{P}/" + LONG + ".toml", "--f-number", "2.8"], ".toml"),
