@@ -71,17 +71,31 @@ def default_distances(target, K, width) -> tuple[float, float]:
     return fx * w / (0.8 * width), fx * w / (0.35 * width)
 
 
-def visible(uv, pts_cam, normals_cam, width, height, margin=0.0, behind=False) -> np.ndarray:
-    """Per point: in front of the camera, facing it, and inside the image with ``margin``
-    (pixel centres, OpenCV: the image spans [-0.5, W-0.5] × [-0.5, H-0.5]). ``behind``: a
-    wide-angle lens's points past 90° off the axis count too (its projection is NaN for a point it
-    does not see), so "in front" is only "not at the camera centre"."""
-    inside = (
+def inside_frame(uv, width, height, margin=0.0) -> np.ndarray:
+    """Per pixel position (N, 2): inside the image with ``margin`` px (pixel centres, OpenCV: the
+    image spans [-0.5, W-0.5] × [-0.5, H-0.5]); False for NaN."""
+    return (
         (uv[:, 0] >= margin - 0.5)
         & (uv[:, 0] <= width - 0.5 - margin)
         & (uv[:, 1] >= margin - 0.5)
         & (uv[:, 1] <= height - 0.5 - margin)
     )
+
+
+def view_accepted(fractions, partial: bool) -> bool:
+    """A sampled view is kept when every rig camera sees the whole target (``fractions``: the
+    visible share per camera), or, for a partial view, between 30 % and 90 % of it."""
+    if partial:
+        return all(0.3 <= f <= 0.9 for f in fractions)
+    return all(f == 1.0 for f in fractions)
+
+
+def visible(uv, pts_cam, normals_cam, width, height, margin=0.0, behind=False) -> np.ndarray:
+    """Per point: in front of the camera, facing it, and inside the image with ``margin``
+    (pixel centres, OpenCV: the image spans [-0.5, W-0.5] × [-0.5, H-0.5]). ``behind``: a
+    wide-angle lens's points past 90° off the axis count too (its projection is NaN for a point it
+    does not see), so "in front" is only "not at the camera centre"."""
+    inside = inside_frame(uv, width, height, margin)
     front = np.linalg.norm(pts_cam, axis=1) > 1e-6 if behind else pts_cam[:, 2] > 1e-6
     facing = np.einsum("ij,ij->i", normals_cam, -pts_cam) > 0
     return inside & front & facing & np.isfinite(uv).all(axis=1)
@@ -181,20 +195,12 @@ def sample_poses(target, cameras, project, opts: PoseOptions) -> list[dict]:
                         break
                     uvo = project(j, po)
                     m = opts.margin_px * 0.25
-                    if not np.all(
-                        (uvo[:, 0] >= m - 0.5)
-                        & (uvo[:, 0] <= cam.width - 0.5 - m)
-                        & (uvo[:, 1] >= m - 0.5)
-                        & (uvo[:, 1] <= cam.height - 0.5 - m)
-                    ):
+                    if not np.all(inside_frame(uvo, cam.width, cam.height, m)):
                         vis = vis & False
                 fractions.append(vis.mean())
             if not ok:
                 continue
-            if partial_flags[v]:
-                ok = all(0.3 <= f <= 0.9 for f in fractions)
-            else:
-                ok = all(f == 1.0 for f in fractions)
+            ok = view_accepted(fractions, partial_flags[v])
             if ok:
                 accepted = (R, t, aim, roll)
                 break
@@ -466,20 +472,12 @@ def sample_wide_poses(target, cameras, project, opts: PoseOptions, field: LensFi
                     with np.errstate(all="ignore"):
                         uvo = project(j, outline @ Rj.T + tj)
                     m = opts.margin_px * 0.25
-                    if not np.all(
-                        (uvo[:, 0] >= m - 0.5)
-                        & (uvo[:, 0] <= cam.width - 0.5 - m)
-                        & (uvo[:, 1] >= m - 0.5)
-                        & (uvo[:, 1] <= cam.height - 0.5 - m)
-                    ):
+                    if not np.all(inside_frame(uvo, cam.width, cam.height, m)):
                         vis = vis & False
                 fractions.append(vis.mean())
             if not ok:
                 continue
-            if partial_flags[v]:
-                ok = all(0.3 <= f <= 0.9 for f in fractions)
-            else:
-                ok = all(f == 1.0 for f in fractions)
+            ok = view_accepted(fractions, partial_flags[v])
             if ok:
                 with np.errstate(all="ignore"):
                     aim = np.asarray(project(0, d[None, :]), np.float64)[0]
