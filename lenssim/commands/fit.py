@@ -1,5 +1,5 @@
-"""``lenssim fit SCENE --target IMAGE.exr --params KEYS``: fit the camera's intrinsics and OpenCV
-distortion to a target image (:func:`lenssim.frame.fit.fit`).
+"""``lenssim fit SCENE --target IMAGE.exr --params KEYS``: fit the camera's intrinsics, OpenCV
+distortion and vignetting to a target image (:func:`lenssim.frame.fit.fit`).
 
 Writes into DIR (default ``renders/<scene name>_fit``): ``fitted.toml`` (a sweep file of one
 frame: the scene, relative to DIR, with the start's overrides and the fitted values under
@@ -21,9 +21,10 @@ from lenssim.commands import flags
 def add_parser(sub) -> None:
     p = sub.add_parser(
         "fit",
-        help="fit the camera's intrinsics and OpenCV distortion to a target image",
+        help="fit the camera's intrinsics, distortion and vignetting to a target image",
         description="Fit --params of SCENE (the intrinsics camera.fx_px, camera.fy_px, "
-        "camera.principal_point_px and the OpenCV coefficients lens.distortion.k1 ...) so that its frame "
+        "camera.principal_point_px, the OpenCV or fisheye coefficients lens.distortion.k1 ... and the "
+        "Lensfun pa vignetting lens.vignetting.optical.k1 ... k3) so that its frame "
         "(the lens stage's radiance) matches the linear EXR --target: Levenberg-Marquardt on the image "
         "residual, the scene's ideal render held, coarse to fine. Writes fitted.toml (a one-frame sweep "
         "file of the fitted scene), fit.json, convergence.csv and before/after/residual previews into DIR.",

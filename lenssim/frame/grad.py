@@ -1,18 +1,21 @@
 """``lenssim.grad``: the loss of a frame against a target image and its gradient with respect to the
-camera's intrinsics and its OpenCV distortion coefficients (issue 27, its first part).
+camera's intrinsics, its OpenCV (or fisheye) distortion coefficients and its Lensfun pa vignetting
+(issue 27, its first parts).
 
 The frame is the lens stage's image (radiance, before any sensor) of a pinhole-type scene in the
 warp mode: the scene's own ideal render (the :class:`lenssim.lens.stages.LensWarp` stage's
 overscanned camera, spp and seed; a scene without distortion gets the warp of a zero OpenCV
-model, which is the identity), then :func:`lenssim.lens.warp_ad.warp_ad`, the warp on Dr.Jit's
-AD arrays with the parameters as variables; ``drjit.backward`` gives the gradient. The ideal render
+model, which is the identity), then :func:`lenssim.lens.warp_ad.warp_ad`, the warp and the
+vignetting (natural cos⁴ where the scene has it, optical pa) on Dr.Jit's AD arrays with the
+parameters as variables; ``drjit.backward`` gives the gradient. The ideal render
 is held fixed: the parameters move where the output pixels look in it. So the forward image is
 the frame ``lenssim.render(scene, stages=["lens_warp"])`` makes, bit for bit, and the gradient
 is that of the piecewise-bilinear resampling (checked against central finite differences,
 ``tests/core/test_grad.py``).
 
 Not here yet (issue 27): gradients through the render itself (the pose, focus, f-number,
-Mitsuba's projective integrators), vignetting, lateral colour, the diffraction and the sensor.
+Mitsuba's projective integrators), mechanical vignetting, lateral colour, the diffraction and the
+sensor.
 :mod:`lenssim.frame.fit` fits the parameters to an image.
 """
 
@@ -79,15 +82,13 @@ def _warp_stage(scene) -> LensWarp:
         lens.mode != "warp"
         or lens.distortion.model not in ("opencv", "fisheye", "none")
         or not (lens.tca is None or lens.tca.is_identity)
-        or lens.natural
-        or lens.optical is not None
         or lens.mechanical is not None
         or lens.axial is not None
         or scene.diffraction is not None
     ):
         raise UserError(
-            f"{scene.source}: grad differentiates the OpenCV or OpenCV-fisheye warp alone (lens.mode = 'warp', "
-            "no chromatic aberration, vignetting or diffraction yet)"
+            f"{scene.source}: grad differentiates the OpenCV or OpenCV-fisheye warp and natural or optical "
+            "vignetting (lens.mode = 'warp'; no chromatic aberration, mechanical vignetting or diffraction yet)"
         )
     stage = LensWarp.from_scene(scene)
     if stage is not None:
@@ -111,6 +112,8 @@ def _values(scene, stage: LensWarp) -> dict[str, float]:
     model = "fisheye" if dist.model == "fisheye" else "opencv"
     coeffs = dist.coeffs if dist.model == model else (0.0,) * len(MODELS[model])
     out.update({f"lens.distortion.{n}": float(c) for n, c in zip(MODELS[model], coeffs, strict=True)})
+    optical = stage.lens.optical or (0.0, 0.0, 0.0)
+    out.update({name: float(c) for name, c in zip(warp_ad.VIGNETTING, optical, strict=True)})
     return out
 
 
@@ -125,6 +128,11 @@ class Prepared:
     xp: Any
     size: tuple[int, int]
     model: str = "opencv"
+
+    @property
+    def natural(self) -> bool:
+        """The scene's lens has natural (cos⁴) vignetting."""
+        return bool(self.stage.lens.natural)
 
 
 def prepare(scene, renderer: Renderer | None = None) -> Prepared:
@@ -183,8 +191,10 @@ def variables_of(prepared: Prepared, values: dict[str, float], names: Sequence[s
 
 
 def warped(prepared: Prepared, variables: dict[str, Any]) -> list:
-    """The frame's AD channels (W·H each) at ``variables``: the held ideal render through the warp."""
+    """The frame's AD channels (W·H each) at ``variables``: the held ideal render through the warp
+    and the vignetting (Lensfun pa where the scene has it or its coefficients are variables)."""
     stage = prepared.stage
+    optical = stage.lens.optical is not None or any(not isinstance(variables[n], float) for n in warp_ad.VIGNETTING)
     return warp_ad.warp_ad(
         prepared.ideal,
         stage.K_ideal,
@@ -193,6 +203,8 @@ def warped(prepared: Prepared, variables: dict[str, Any]) -> list:
         prepared.xp,
         stage.lens.supersample,
         model=prepared.model,
+        natural=prepared.natural,
+        optical=optical,
     )
 
 
@@ -241,7 +253,8 @@ def grad(
 ) -> GradResult:
     """The loss of ``scene``'s frame against ``target`` ((H, W, C) float, the frame's size) and its
     gradient with respect to ``params`` (scene keys: ``camera.fx_px``, ``camera.fy_px``,
-    ``camera.principal_point_px`` (or ``.0`` / ``.1``), ``lens.distortion.k1`` … ``s4``).
+    ``camera.principal_point_px`` (or ``.0`` / ``.1``), ``lens.distortion.k1`` … ``s4`` (the
+    fisheye's ``k1`` … ``k4``), ``lens.vignetting.optical.k1`` … ``k3``).
 
     ``loss``: "l2" (mean squared difference over pixels and channels), "l1" (mean absolute), or a
     callable (image channels, target channels: lists of Dr.Jit AD arrays of W·H) → a Dr.Jit scalar."""

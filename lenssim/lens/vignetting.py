@@ -68,8 +68,14 @@ def optical_factor(u, v, K, size, coeffs):
     """Lensfun pa at output pixels (u, v) (arrays, numpy or Dr.Jit): r from the principal point
     (K[0, 2], K[1, 2]) in units of :func:`pa_radius_px`; coeffs = (k1, k2, k3)."""
     K = np.asarray(K, dtype=np.float64)
+    return optical_factor_at(u, v, float(K[0, 2]), float(K[1, 2]), size, coeffs)
+
+
+def optical_factor_at(u, v, cx, cy, size, coeffs):
+    """:func:`optical_factor` about the principal point (cx, cy) px: floats or arrays (Dr.Jit AD
+    variables included, :mod:`lenssim.lens.warp_ad`), as the coefficients may be."""
     inv_r = 1.0 / pa_radius_px(size)
-    du, dv = (u - float(K[0, 2])) * inv_r, (v - float(K[1, 2])) * inv_r
+    du, dv = (u - cx) * inv_r, (v - cy) * inv_r
     return pa_factor_r2(du * du + dv * dv, *coeffs)
 
 

@@ -1,5 +1,5 @@
-"""The warp as a differentiable function of the camera's intrinsics and its OpenCV (or OpenCV
-fisheye) distortion.
+"""The warp as a differentiable function of the camera's intrinsics, its OpenCV (or OpenCV
+fisheye) distortion and its vignetting (natural cos⁴, Lensfun pa).
 
 :func:`warp_ad` evaluates the same mapping as :func:`lenssim.lens.warp.apply_lens` at one sample per
 output pixel and its ss×ss footprint (its source position in the ideal image through the inverse lens model,
@@ -11,8 +11,13 @@ scene's radiance on the overscanned ideal camera, which the output camera's para
 change; their effect is where the output pixels look in it. The gradient is exact for that
 piecewise-bilinear image (it jumps where a source position crosses an ideal pixel's centre line).
 
-Units: pixels (K), the OpenCV model's own (coefficients). No vignetting or lateral colour (what
-:func:`lenssim.frame.grad.grad` refuses).
+The vignetting is the lens stage's factor (:func:`lenssim.lens.vignetting.vignetting_factor`'s
+natural and optical terms, the same functions) on each output pixel's chief ray: cos⁴ of the ray
+the intrinsics and coefficients give, and Lensfun's pa polynomial about the principal point
+(cx, cy), its coefficients k1, k2, k3 variables too.
+
+Units: pixels (K), the OpenCV model's own (coefficients), Lensfun's (pa, r = 1 at the image
+corner). No lateral colour or mechanical vignetting (what :func:`lenssim.frame.grad.grad` refuses).
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ import types
 import numpy as np
 
 from lenssim.lens.distortion import MODELS, rays_from_distorted_normalized
+from lenssim.lens.vignetting import cos4_from_ray, optical_factor_at
 from lenssim.lens.warp import _sample_footprint
 from lenssim.lens.xp import dr_math
 
@@ -37,12 +43,14 @@ MODEL_COEFFICIENTS = {
     model: tuple(f"lens.distortion.{name}" for name in MODELS[model]) for model in ("opencv", "fisheye")
 }
 COEFFICIENTS = MODEL_COEFFICIENTS["opencv"]
-PARAMETERS = INTRINSICS + COEFFICIENTS
+#: Lensfun pa's coefficients (``[lens.vignetting] optical``), by their scene keys.
+VIGNETTING = tuple(f"lens.vignetting.optical.{name}" for name in ("k1", "k2", "k3"))
+PARAMETERS = INTRINSICS + COEFFICIENTS + VIGNETTING
 
 
 def parameters(model: str) -> tuple[str, ...]:
     """The differentiable parameters of a camera with distortion ``model`` ("opencv", "fisheye")."""
-    return INTRINSICS + MODEL_COEFFICIENTS[model]
+    return INTRINSICS + MODEL_COEFFICIENTS[model] + VIGNETTING
 
 
 def ad_math(backend: str = "llvm"):
@@ -63,6 +71,8 @@ def warp_ad(
     supersample: int = 1,
     double: bool = False,
     model: str = "opencv",
+    natural: bool = False,
+    optical: bool = False,
 ) -> list:
     """The warped image's channels (C arrays of W·H, row-major, AD Float) of ``ideal`` (H_i, W_i, C)
     float32 on the ideal camera ``K_ideal``, for an output camera of ``size`` (W, H) whose
@@ -71,7 +81,8 @@ def warp_ad(
     fisheye's equidistant θ polynomial); ``supersample``: the warp's ss×ss footprint
     (:func:`lenssim.lens.warp._sample_footprint`, as the lens stage samples); ``double``: positions
     and taps in float64 instead of the frame's float32 (for difference quotients with small steps:
-    float32 rounds a source position by ~1e-5 px)."""
+    float32 rounds a source position by ~1e-5 px); ``natural``: multiply by cos⁴ of the chief ray;
+    ``optical``: by Lensfun pa with the coefficients :data:`VIGNETTING` of ``values``."""
     dr, mod = xp.dr, xp.mod
     if double:  # the same kernels, their float arrays in float64
         xp = types.SimpleNamespace(
@@ -91,9 +102,17 @@ def warp_ad(
     u, v = mod.Float64(idx % W), mod.Float64(idx // W)
     xd, yd = (u - cx) / fx, (v - cy) / fy
     x, y, z = rays_from_distorted_normalized(xd, yd, dist, None, size, xp)
-    if ray_model:  # a unit ray: its ideal image point (the warp's own step)
-        x, y = x / z, y / z
+    xn, yn = (x / z, y / z) if ray_model else (x, y)  # a unit ray: its ideal image point
     Ki = np.asarray(K_ideal, np.float64)
-    qx = mod.Float(float(Ki[0, 0]) * x + float(Ki[0, 1]) * y + float(Ki[0, 2]))
-    qy = mod.Float(float(Ki[1, 1]) * y + float(Ki[1, 2]))
-    return _sample_footprint(flat, Hi, Wi, C, W, H, qx, qy, int(supersample), xp, per_pixel=True)
+    qx = mod.Float(float(Ki[0, 0]) * xn + float(Ki[0, 1]) * yn + float(Ki[0, 2]))
+    qy = mod.Float(float(Ki[1, 1]) * yn + float(Ki[1, 2]))
+    channels = _sample_footprint(flat, Hi, Wi, C, W, H, qx, qy, int(supersample), xp, per_pixel=True)
+    if not (natural or optical):
+        return channels
+    factor = 1.0  # the lens stage's product, in its order (vignetting_factor)
+    if natural:
+        factor = factor * cos4_from_ray(x, y, z)
+    if optical:
+        factor = factor * optical_factor_at(u, v, cx, cy, size, tuple(values[name] for name in VIGNETTING))
+    factor = mod.Float(factor)
+    return [value * factor for value in channels]

@@ -80,3 +80,59 @@ def test_fit_recovers_a_camera_from_opencvs_own_distortion():
         and abs(got["camera.principal_point_px.1"] - 118.4) <= 0.05
     )
     assert got["lens.distortion.k1"] == pytest.approx(0.08, rel=0.02)
+
+
+PA = (-0.31, 0.08, -0.02)
+
+
+def _lensfun_flat_field(size, pa):
+    """A flat field of ones vignetted by Lensfun itself (``apply_color_modification`` with
+    ``reverse``: × (1 + k1 r² + k2 r⁴ + k3 r⁶)), for a sensor matching the calibration (its
+    aspect ratio, crop factor 1: Lensfun's unit radius is half the corner pixels' diagonal)."""
+    lensfunpy = pytest.importorskip("lensfunpy")
+    W, H = size
+    xml = f"""<lensdatabase version="1">
+<mount><name>M</name></mount>
+<camera><maker>Flat</maker><model>Camera</model><mount>M</mount><cropfactor>1</cropfactor></camera>
+<lens><maker>Flat</maker><model>Lens</model><mount>M</mount><cropfactor>1</cropfactor>
+<aspect-ratio>{(W - 1) / (H - 1)!r}</aspect-ratio>
+<calibration><vignetting model="pa" focal="50" aperture="4" distance="10" k1="{pa[0]}" k2="{pa[1]}" k3="{pa[2]}"/>
+</calibration></lens></lensdatabase>"""
+    db = lensfunpy.Database(xml=xml, load_common=False, load_bundled=False)
+    lens = db.find_lenses(db.find_cameras("Flat", "Camera")[0])[0]
+    m = lensfunpy.Modifier(lens, 1.0, W, H)
+    m.initialize(
+        50.0, 4.0, 10.0, scale=1.0, pixel_format=np.float64, flags=lensfunpy.ModifyFlags.VIGNETTING, reverse=True
+    )
+    image = np.ones((H, W, 3), np.float64)
+    m.apply_color_modification(image)
+    return image
+
+
+def test_fit_recovers_vignetting_from_a_lensfun_vignetted_flat_field():
+    """The issue's flat field: a uniform white view (a constant light, nothing else) through a lens
+    with natural vignetting, against Lensfun's own pa vignetting of a flat field times the analytic
+    cos⁴θ (cos θ = 1/√(1 + x² + y²), x, y the pixel's normalised coordinates); from no optical
+    vignetting, k1..k3 come back within 1e-3 (measured ≤ 5.8e-6: the frame is linear in them, and
+    lenssim's pa is Lensfun's to 1.8e-6, tests/lens/test_lens_lensfun.py)."""
+    from markers import make_scene
+
+    W, H = 160, 120
+    camera = {
+        "model": "pinhole",
+        "resolution": [W, H],
+        "fx_px": 150.0,
+        "principal_point_px": [(W - 1) / 2, (H - 1) / 2],
+        "position": [0.0, 0.0, 0.0],
+        "look_at": [0.0, 0.0, 1.0],
+    }
+    extra = {"lights": [{"type": "constant", "radiance": 1.0}], "lens": {"vignetting": {"natural": True}}}
+    flat = make_scene(camera, [], spp=4, extra=extra)
+    v, u = np.mgrid[0:H, 0:W]
+    x, y = (u - (W - 1) / 2) / 150.0, (v - (H - 1) / 2) / 150.0
+    target = _lensfun_flat_field((W, H), PA) * (1.0 / (1.0 + x * x + y * y) ** 2)[..., None]
+    params = [f"lens.vignetting.optical.k{i}" for i in (1, 2, 3)]
+    result = lenssim.fit(flat, target, params)
+    for name, truth in zip(params, PA, strict=True):
+        assert abs(result.values[name] - truth) <= 1e-3, (name, result.values[name], truth)
+    assert result.rms < 1e-4

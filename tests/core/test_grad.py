@@ -96,6 +96,9 @@ def _moved(s, name: str, delta: float):
         raw["camera"]["principal_point_px"][int(name[-1])] += delta
     elif name.startswith("camera."):
         raw["camera"][name.split(".")[1]] += delta
+    elif name.startswith("lens.vignetting.optical."):
+        optical = raw["lens"].setdefault("vignetting", {}).setdefault("optical", {})
+        optical[name[-2:]] = optical.get(name[-2:], 0.0) + delta
     else:
         raw["lens"]["distortion"][name.split(".")[-1]] = raw["lens"]["distortion"].get(name.split(".")[-1], 0.0) + delta
     return lenssim.scene.from_dict(raw, source="<moved>")
@@ -142,7 +145,10 @@ def _loss_with(held, s, moves: dict, target, double=True) -> float:
         values[name] += delta
     xp = warp_ad.ad_math()
     model = grad_mod.model_of(s)
-    out = warp_ad.warp_ad(ideal, stage.K_ideal, (80, 60), values, xp, stage.lens.supersample, double, model)
+    vignetting = {"natural": stage.lens.natural, "optical": any(n.startswith("lens.vignetting") for n in values)}
+    out = warp_ad.warp_ad(
+        ideal, stage.K_ideal, (80, 60), values, xp, stage.lens.supersample, double, model, **vignetting
+    )
     image = np.stack([np.asarray(c, np.float64) for c in out], -1).reshape(60, 80, 3)
     return float(np.mean((image - target) ** 2))
 
@@ -195,9 +201,42 @@ def test_bad_requests_say_what_is_allowed(board, params, target_shape, words):
         lenssim.grad(scene(board), params, np.zeros(target_shape))
 
 
+VIGNETTED = {**LENS, "vignetting": {"natural": True, "optical": {"k1": -0.3, "k2": 0.05, "k3": -0.01}}}
+VIGNETTING = [f"lens.vignetting.optical.k{i}" for i in (1, 2, 3)]
+
+
+@pytest.mark.parametrize(
+    "lens", [VIGNETTED, {**FISHEYE, "vignetting": VIGNETTED["vignetting"]}], ids=["opencv", "fisheye"]
+)
+def test_vignetting_is_in_the_frame_and_its_gradient(board, lens):
+    """Natural (cos⁴ of the chief ray the intrinsics and coefficients give) and Lensfun pa vignetting
+    (about (cx, cy), its k1..k3 variables): the frame is the lens stage's, bit for bit, and every
+    gradient the float64 central difference's, fx and c through both factors too."""
+    s = scene(board, lens=lens)
+    moved = _moved(_moved(s, "lens.vignetting.optical.k1", 0.1), "camera.fx_px", 1.0)
+    moved = _moved(moved, "camera.principal_point_px.1", 0.5)  # every gradient well away from 0
+    target = lenssim.grad(moved, ["camera.fx_px"], np.zeros((60, 80, 3))).image
+    params = ["camera.fx_px", "camera.principal_point_px", "lens.distortion.k1", *VIGNETTING]
+    result = lenssim.grad(s, params, target)
+    assert np.array_equal(result.image, lenssim.render(s, stages=["lens_warp"]).image)
+    held = _held_ideal(s)
+    for name, value in result.gradient.items():
+        h = STEP[name.split(".")[0]]
+        fd = (_loss_with(held, s, {name: h}, target) - _loss_with(held, s, {name: -h}, target)) / (2 * h)
+        assert value == pytest.approx(fd, rel=1e-3), (name, value, fd)
+
+
+def test_pa_coefficients_are_variables_on_a_lens_without_vignetting(board):
+    """A scene without optical vignetting starts its pa at 0 (a factor of 1: the frame unchanged)."""
+    s = scene(board)
+    result = lenssim.grad(s, VIGNETTING, np.zeros((60, 80, 3)))
+    assert np.array_equal(result.image, lenssim.render(s, stages=["lens_warp"]).image)
+    assert all(g > 0 for g in result.gradient.values())  # darkening the corners lowers a loss against black
+
+
 def test_effects_it_does_not_differentiate_are_refused(board):
-    s = scene(board).with_overrides(["lens.vignetting.natural=true"])
-    with pytest.raises(UserError, match="OpenCV-fisheye warp alone"):
+    s = scene(board).with_overrides(['lens.chromatic.model="tca_poly3"', "lens.chromatic.vr=1.001"])
+    with pytest.raises(UserError, match="no chromatic aberration"):
         lenssim.grad(s, ["camera.fx_px"], np.zeros((60, 80, 3)))
 
 
