@@ -10,7 +10,8 @@ frame of each kind first (kernels compiled).
 Two figures, both in one run:
 
 - **flow share**: the flow's own work timed alone in each round (the chief-ray pass for its
-  surface points, ``Renderer.chief_ray_planes(("ray_point",))``, both reprojections with the
+  surface points, ``lenssim.frame.flow.device_points`` for an ideal camera on a JIT variant, else
+  ``Renderer.chief_ray_planes(("ray_point",))``, both reprojections with the
   rolling shutter's fixed point and both occlusion traces, ``lenssim.frame.flow.frame_flow``, and
   writing its six EXR channels, measured as the difference of the EXR write with and without
   them) over the frame without flow. This is the figure the issue's "≤ 5 %" asks about.
@@ -51,6 +52,8 @@ def main() -> int:
     ap.add_argument("--set", action="append", default=[], help="extra scene overrides")
     args = ap.parse_args()
 
+    import drjit as dr
+
     import lenssim
     from lenssim.frame import aovs as aov_planes
     from lenssim.frame import flow
@@ -76,12 +79,15 @@ def main() -> int:
     rows = []
     for i, folder, t_plain, t_rich, frame in frame_pairs.interleaved(renderer, plain, rich, args.repeat):
         t0 = time.perf_counter()
-        made = renderer.chief_ray_planes(
-            flow.chief_camera(cam), None, ("ray_point",), None, flow.chief_pixel_poses(cam)
-        )
+        if flow.on_device(renderer, cam, None, None):  # as the pipeline makes them
+            surface = flow.device_points(renderer, cam)
+            dr.sync_thread()  # Dr.Jit's kernels run asynchronously: the pass's own time
+        else:
+            chief, poses = flow.chief_camera(cam), flow.chief_pixel_poses(cam)
+            surface = renderer.chief_ray_planes(chief, None, ("ray_point",), None, poses)["ray_point"]
         t_pass = time.perf_counter() - t0
         t0 = time.perf_counter()
-        flow.frame_flow(rich, renderer, cam, frame.truth, made["ray_point"])
+        flow.frame_flow(rich, renderer, cam, frame.truth, surface)
         t_flow = time.perf_counter() - t0
         layers = aov_planes.exr_channels({k: frame.aovs[k] for k in aov_planes.FLOW_PLANES})
         t_layers = frame_pairs.layers_seconds(folder, frame.image, layers)

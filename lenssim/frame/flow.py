@@ -27,10 +27,21 @@ pose between two lines' times interpolated, as ``lenssim.project`` does). It is 
 fixed-point iteration from the projection at the neighbour's reference pose; each step shrinks
 the error by the image's speed across the lines times the line delay (lines moved per line read),
 so it converges when that is below 1, which any motion slower than the readout sweep satisfies;
-it stops when a step moves no point by :data:`ROLLING_TOLERANCE_PX` or more (at most
-:data:`ROLLING_ITERATIONS` steps; an ideal camera's steps are one Dr.Jit float64 kernel each,
-a lens model's numpy steps only the points still moving). The steps taken and the last step's
-largest move are in the truth (``aovs.flow_forward.rolling``).
+each point steps until a step moves it by less than :data:`ROLLING_TOLERANCE_PX` (or its
+projection is NaN), at most :data:`ROLLING_ITERATIONS` steps. The steps taken (the most any point
+took) and the last step's largest move (among the points that took that many) are in the truth
+(``aovs.flow_forward.rolling``).
+
+Where it runs. An ideal camera (perspective, its own chief rays, no lens model in the truth) on a
+JIT variant (llvm, cuda) keeps everything on Dr.Jit, in float64 as the numpy path: the chief rays'
+points (:meth:`lenssim.rendering.renderer.Renderer.chief_ray_points`), both reprojections, the
+rolling fixed point (one kernel, a loop per point) and the occlusion rays (traced in float32, as
+every chief ray); only the float32 flow and the uint32 codes come back, and poses, times and K are
+opaque kernel inputs, so the next frame compiles no kernel. A lens model's projection, and a
+scalar variant, run in numpy (each iteration steps the points still moving), the same
+arithmetic: on the 1080p rolling and global-shutter pans of ``benchmarks/bench_flow.py`` the two
+give the same float32 flow bit for bit and the same codes (the float64 points differ by ≤ 1e-14 m:
+fused multiply-adds).
 
 Occlusion codes (uint32, ``occlusion_forward.code`` / ``occlusion_backward.code``): 0 visible in
 the neighbour; 1 hidden there: a ray from the neighbour's camera centre (at p''s time) towards
@@ -56,8 +67,8 @@ from lenssim.motion import objects as moving_objects
 #: The occlusion ray's relative margin: a surface counts as hiding P' when it is closer than
 #: (1 − ε)·|P' − C'| (float32 positions and intersections are good to ~1e-7 relative).
 OCCLUSION_REL_EPS = 1e-4
-#: The rolling shutter's fixed point: at most this many steps, until no pixel moves by more than
-#: :data:`ROLLING_TOLERANCE_PX`.
+#: The rolling shutter's fixed point: each point takes at most this many steps, until a step moves
+#: it by less than :data:`ROLLING_TOLERANCE_PX`.
 ROLLING_ITERATIONS = 20
 ROLLING_TOLERANCE_PX = 1e-6
 
@@ -238,13 +249,12 @@ def _to_camera(x, R, C):
     return np.einsum("nj,ij->ni", x - C, R)
 
 
-def reproject(points, velocities, t_points, other, project, backend=None) -> tuple[np.ndarray, np.ndarray, dict]:
+def reproject(points, velocities, t_points, other, project) -> tuple[np.ndarray, np.ndarray, dict]:
     """(p' (N, 2) px, C' (N, 3) m: the other camera's centre at p''s time, info) of world points
     (N, 3) seen at times ``t_points`` (N,) moving at ``velocities`` (N, 3) m/s or None, in the frame
     of ``other`` (a Camera); ``project``: :func:`projector` of the frame's truth. ``info``: the
-    rolling shutter's steps and last largest move (px). ``backend`` ("llvm", "cuda"; None: numpy):
-    an ideal camera's rolling fixed point runs as one Dr.Jit float64 kernel per step (the same
-    arithmetic as the numpy steps, ~20× faster at 1080p on 2 cores); with a lens model, numpy."""
+    rolling shutter's steps and last largest move (px). numpy float64, every lens model
+    (:func:`reproject_device`: an ideal camera's on Dr.Jit)."""
     t_ref, R0, C0 = reference_pose(other)
     n = len(points)
     x = points if velocities is None else points + velocities * (t_ref - t_points)[:, None]
@@ -254,14 +264,9 @@ def reproject(points, velocities, t_points, other, project, backend=None) -> tup
         raise ValueError("flow: moving objects under a rolling shutter")
     times, R, C = line_table(other)
     lines = len(times)
-    # per line [R's columns | t], t = −R·C: a point's camera coordinates at line l are R_l·X + t_l,
-    # lerped between the two lines around its continuous line (as lenssim.project's poses; the
-    # matrix lerp's error is ~(ω·line delay)²/8, ~1e-10 rad)
-    table = np.concatenate([R[:, :, 0], R[:, :, 1], R[:, :, 2], -np.einsum("lij,lj->li", R, C)], axis=1)
+    table = _line_rows(R, C)
     direction, W, H = other.shutter.direction, other.width, other.height
     uv = project(_to_camera(points, R0, C0))
-    if getattr(project, "K", None) is not None and backend is not None:  # an ideal camera: one kernel per step
-        return _rolling_kernel(points, table, C, project.K, (direction, W, H), uv, backend)
     line = np.full(n, 0.5 * (lines - 1))
     active = np.arange(n)  # the points still moving by ≥ the tolerance: only they take the next step
     step, steps = math.inf, 0
@@ -287,52 +292,11 @@ def reproject(points, velocities, t_points, other, project, backend=None) -> tup
     return uv, centres, {"steps": steps, "last_step_px": step}
 
 
-def _rolling_kernel(points, table, centres, K, readout, uv, backend):
-    """The rolling fixed point of :func:`reproject` for an ideal camera (``K`` = fx, s, cx, fy, cy)
-    in Dr.Jit float64, every point stepping until the largest move is below the tolerance."""
-    import drjit as dr
-
-    mod = dr.cuda if backend == "cuda" else dr.llvm
-    F, U = mod.Float64, mod.UInt32
-    fx, s, cx, fy, cy = K
-    direction, W, H = readout
-    lines = len(table)
-    X = [F(np.ascontiguousarray(points[:, k])) for k in range(3)]
-    cols = [F(np.ascontiguousarray(table[:, k])) for k in range(12)]
-    u, v = F(np.ascontiguousarray(uv[:, 0])), F(np.ascontiguousarray(uv[:, 1]))
-    line = F(0.0)
-    step, steps = math.inf, 0
-    while steps < ROLLING_ITERATIONS:
-        line = {"top_to_bottom": v, "bottom_to_top": (H - 1) - v, "left_to_right": u, "right_to_left": (W - 1) - u}[
-            direction
-        ]
-        line = dr.clip(dr.select(dr.isfinite(line), line, 0.5 * (lines - 1)), 0.0, lines - 1.0)
-        i = U(dr.minimum(dr.floor(line), max(lines - 2, 0)))
-        j = dr.minimum(i + 1, lines - 1)
-        a = line - F(i)
-        M = []
-        for col in cols:
-            lo = dr.gather(F, col, i)
-            M.append(lo + a * (dr.gather(F, col, j) - lo))
-        x = M[0] * X[0] + M[3] * X[1] + M[6] * X[2] + M[9]
-        y = M[1] * X[0] + M[4] * X[1] + M[7] * X[2] + M[10]
-        z = M[2] * X[0] + M[5] * X[1] + M[8] * X[2] + M[11]
-        z = dr.select(z > 0, z, dr.nan)
-        nu, nv = fx * (x / z) + s * (y / z) + cx, fy * (y / z) + cy
-        moved = dr.maximum(dr.abs(nu - u), dr.abs(nv - v))
-        moved = dr.select(dr.isfinite(moved), moved, 0.0)
-        u, v = nu, nv
-        largest = dr.max(moved)
-        dr.eval(u, v, line, largest)  # one kernel per step
-        step = float(np.asarray(largest).ravel()[0])
-        steps += 1
-        if step < ROLLING_TOLERANCE_PX:
-            break
-    line_h = np.array(line, np.float64)
-    i = np.minimum(line_h.astype(np.int64), max(lines - 2, 0))
-    a = (line_h - i)[:, None]
-    at = centres[i] + a * (centres[np.minimum(i + 1, lines - 1)] - centres[i])
-    return np.stack([np.array(u, np.float64), np.array(v, np.float64)], -1), at, {"steps": steps, "last_step_px": step}
+def _line_rows(R, C) -> np.ndarray:
+    """(L, 12) per readout line: [R's columns | t], t = −R·C, so that a point's camera coordinates
+    at line l are R_l·X + t_l, lerped between the two lines around its continuous line (as
+    lenssim.project's poses; the matrix lerp's error is ~(ω·line delay)²/8, ~1e-10 rad)."""
+    return np.concatenate([R[:, :, 0], R[:, :, 1], R[:, :, 2], -np.einsum("lij,lj->li", R, C)], axis=1)
 
 
 def still_truth(truth: dict) -> dict:
@@ -346,59 +310,38 @@ def still_truth(truth: dict) -> dict:
 def frame_flow(scene, renderer, camera, truth, position, velocities=None) -> tuple[dict, dict]:
     """The frame's flow planes and their truth entries.
 
-    ``position`` (H, W, 3): the chief rays' surface points (NaN: none); ``velocities`` (H, W, 3)
-    m/s of moving objects' points (None: nothing else moves); ``renderer``: the loaded scene the
+    ``position``: the chief rays' surface points, the ``ray_point`` plane (H, W, 3) float64 (NaN:
+    none; the flow in numpy) or :class:`DevicePoints` (an ideal camera's, the flow on Dr.Jit;
+    brought to the host where the truth's lens model projects); ``velocities`` (H, W, 3) m/s of
+    moving objects' points (None: nothing else moves); ``renderer``: the loaded scene the
     occlusion rays are traced in (for moving objects loaded at each neighbour's reference time).
     Returns ({"flow_forward": (H, W, 2) float32, "flow_backward", "occlusion_forward": (H, W)
     uint32, "occlusion_backward"}, {plane: its truth entry's additions})."""
-    H, W = position.shape[:2]
-    v, u = np.mgrid[0:H, 0:W].astype(np.float64)
-    u, v = u.ravel(), v.ravel()
-    points = position.reshape(-1, 3).astype(np.float64)
-    surface = np.isfinite(points).all(axis=1)
-    vel = None if velocities is None else velocities.reshape(-1, 3).astype(np.float64)[surface]
-    every = bool(surface.all())  # no copies where every pixel has a surface
-    pts = points if every else points[surface]
-    centre_px = np.stack([u, v], -1) if every else np.stack([u[surface], v[surface]], -1)
-    t_here = pixel_times(camera, u, v) if every else pixel_times(camera, u[surface], v[surface])
     project = projector(truth)
+    K = getattr(project, "K", None)
+    if isinstance(position, DevicePoints) and K is None:  # a lens model projects: on the host
+        position = position.host()
+    flows: _DeviceFlows | _HostFlows
+    if isinstance(position, DevicePoints):
+        H, W = position.shape
+        flows = _DeviceFlows(scene, renderer, camera, position, velocities, K)
+    else:
+        H, W = position.shape[:2]
+        flows = _HostFlows(scene, renderer, camera, position, velocities, project)
     planes: dict[str, np.ndarray] = {}
     entries: dict[str, dict] = {}
     for name, step in (("forward", 1), ("backward", -1)):
-        flow = np.full((H * W, 2), np.nan, np.float32)
-        code = np.full(H * W, NO_SURFACE, np.uint32)
         other = neighbour(scene, camera, step)
         entry: dict[str, Any] = {"to_frame": "next" if step > 0 else "previous"}
         if other is None:
-            code[surface] = NO_FRAME
+            flow = np.full((H, W, 2), np.nan, np.float32)
+            code = np.where(flows.surface(), NO_FRAME, NO_SURFACE).astype(np.uint32).reshape(H, W)
             entry["other_frame"] = None
         else:
-            uv, centres, info = reproject(pts, vel, t_here, other, project, _backend(renderer))
-            t_ref = reference_pose(other)[0]
-            flow[surface] = uv - centre_px
-            inside = (  # NaN compares False: no image is outside
-                (uv[:, 0] >= -0.5) & (uv[:, 0] <= W - 0.5) & (uv[:, 1] >= -0.5) & (uv[:, 1] <= H - 0.5)
-            )
-            targets = pts if vel is None else pts + vel * (t_ref - t_here)[:, None]
-            hidden = np.zeros(len(targets), bool)
-            if inside.any():
-                with objects_at(renderer, scene, t_ref if vel is not None else None):
-                    origins = centres[0] if centres.strides[0] == 0 else centres[inside]  # one centre: global
-                    hidden[inside] = renderer.occluded(origins, targets[inside], OCCLUSION_REL_EPS)
-            code[surface] = np.where(~inside, LEAVES, np.where(hidden, OCCLUDED, VISIBLE)).astype(np.uint32)
-            entry["other_frame"] = {
-                "open_s": other.shutter.open_s,
-                "reference_time_s": t_ref,
-                "window_s": list(other.shutter.window_s(W, H)),
-            }
-            if info:
-                entry["rolling"] = {
-                    "steps": info["steps"],
-                    "last_step_px": info["last_step_px"],
-                    "tolerance_px": ROLLING_TOLERANCE_PX,
-                }
-        planes[f"flow_{name}"] = flow.reshape(H, W, 2)
-        planes[f"occlusion_{name}"] = code.reshape(H, W)
+            flow, code, info = flows.towards(other)
+            entry.update(_other_frame_entry(other, info, W, H))
+        planes[f"flow_{name}"] = flow
+        planes[f"occlusion_{name}"] = code
         entries[f"flow_{name}"] = dict(entry, interval_s=interval_s(scene))
         entries[f"occlusion_{name}"] = {
             "to_frame": entry["to_frame"],
@@ -406,6 +349,281 @@ def frame_flow(scene, renderer, camera, truth, position, velocities=None) -> tup
             "occlusion_rel_eps": OCCLUSION_REL_EPS,
         }
     return planes, entries
+
+
+def _other_frame_entry(other, info: dict, W: int, H: int) -> dict:
+    """The flow entry's ``other_frame`` (its opening, reference time, window) and ``rolling`` (the
+    fixed point's steps, last largest move and tolerance; only under a rolling shutter)."""
+    entry: dict[str, Any] = {
+        "other_frame": {
+            "open_s": other.shutter.open_s,
+            "reference_time_s": reference_pose(other)[0],
+            "window_s": list(other.shutter.window_s(W, H)),
+        }
+    }
+    if info:
+        entry["rolling"] = {
+            "steps": info["steps"],
+            "last_step_px": info["last_step_px"],
+            "tolerance_px": ROLLING_TOLERANCE_PX,
+        }
+    return entry
+
+
+def _codes(inside, hidden):
+    """The occlusion codes of surface points: LEAVES outside, else OCCLUDED where hidden, else VISIBLE."""
+    return np.where(~inside, LEAVES, np.where(hidden, OCCLUDED, VISIBLE)).astype(np.uint32)
+
+
+class _HostFlows:
+    """The flow towards each neighbour in numpy float64 (:func:`reproject`): any lens model."""
+
+    def __init__(self, scene, renderer, camera, position, velocities, project):
+        H, W = position.shape[:2]
+        v, u = np.mgrid[0:H, 0:W].astype(np.float64)
+        u, v = u.ravel(), v.ravel()
+        points = position.reshape(-1, 3).astype(np.float64)
+        self.mask = np.isfinite(points).all(axis=1)
+        every = bool(self.mask.all())  # no copies where every pixel has a surface
+        self.vel = None if velocities is None else velocities.reshape(-1, 3).astype(np.float64)[self.mask]
+        self.pts = points if every else points[self.mask]
+        self.centre_px = np.stack([u, v], -1) if every else np.stack([u[self.mask], v[self.mask]], -1)
+        self.t_here = pixel_times(camera, u, v) if every else pixel_times(camera, u[self.mask], v[self.mask])
+        self.scene, self.renderer, self.project, self.shape = scene, renderer, project, (H, W)
+
+    def surface(self) -> np.ndarray:
+        """(H·W,) bool: the pixels whose chief ray meets a surface."""
+        return self.mask
+
+    def towards(self, other) -> tuple[np.ndarray, np.ndarray, dict]:
+        """(flow (H, W, 2) float32, codes (H, W) uint32, the rolling info) towards ``other``."""
+        H, W = self.shape
+        pts, vel, t_here = self.pts, self.vel, self.t_here
+        uv, centres, info = reproject(pts, vel, t_here, other, self.project)
+        t_ref = reference_pose(other)[0]
+        flow = np.full((H * W, 2), np.nan, np.float32)
+        code = np.full(H * W, NO_SURFACE, np.uint32)
+        flow[self.mask] = uv - self.centre_px
+        inside = (  # NaN compares False: no image is outside
+            (uv[:, 0] >= -0.5) & (uv[:, 0] <= W - 0.5) & (uv[:, 1] >= -0.5) & (uv[:, 1] <= H - 0.5)
+        )
+        targets = pts if vel is None else pts + vel * (t_ref - t_here)[:, None]
+        hidden = np.zeros(len(targets), bool)
+        if inside.any():
+            with objects_at(self.renderer, self.scene, t_ref if vel is not None else None):
+                origins = centres[0] if centres.strides[0] == 0 else centres[inside]  # one centre: global
+                hidden[inside] = self.renderer.occluded(origins, targets[inside], OCCLUSION_REL_EPS)
+        code[self.mask] = _codes(inside, hidden)
+        return flow.reshape(H, W, 2), code.reshape(H, W), info
+
+
+# -- an ideal camera's flow on Dr.Jit ---------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class DevicePoints:
+    """The chief rays' surface points kept on the device (:func:`device_points`): ``points`` a
+    float64 ``mi.Point3d`` (world, m) per pixel, row-major, NaN where ``hit`` (``mi.Bool``) is
+    False; ``shape`` (H, W)."""
+
+    points: Any
+    hit: Any
+    shape: tuple[int, int]
+
+    def host(self) -> np.ndarray:
+        """(H, W, 3) float64: the ``ray_point`` plane."""
+        return np.array(self.points, np.float64).T.reshape(*self.shape, 3)
+
+
+def on_device(renderer, camera, rays, origins) -> bool:
+    """Whether the frame's chief-ray points and flow stay on Dr.Jit: a JIT variant and an ideal
+    camera's chief rays (perspective, K⁻¹·(u, v, 1) from its centre; ``rays`` and ``origins``, a
+    lens's own chief rays, None)."""
+    return (
+        _backend(renderer) is not None
+        and rays is None
+        and origins is None
+        and camera.is_perspective
+        and camera.lens_system is None
+    )
+
+
+def device_points(renderer, camera) -> DevicePoints:
+    """The chief rays' surface points of ``camera``'s frame on the device (:func:`on_device`
+    holds): each ray from the pose of its pixel's time (:func:`chief_camera`,
+    :func:`chief_line_poses`), as the ``ray_point`` plane has them."""
+    points, hit = renderer.chief_ray_points(chief_camera(camera), chief_line_poses(camera))
+    return DevicePoints(points, hit, (camera.height, camera.width))
+
+
+def chief_line_poses(camera):
+    """:func:`chief_pixel_poses` for :meth:`lenssim.rendering.renderer.Renderer.chief_ray_points`:
+    None unless ``camera`` moves under a rolling shutter; then (``line_of(u, v)``: each pixel's
+    readout line from Dr.Jit pixel coordinates, R world → camera (L, 3, 3), centres (L, 3) m)."""
+    if not (_moves(camera) and _rolling(camera)):
+        return None
+    import drjit as dr
+
+    _, R, C = line_table(camera)
+    direction, W, H = camera.shutter.direction, camera.width, camera.height
+    return (lambda u, v: dr.round(_lines(u, v, direction, W, H))), R, C
+
+
+class _DeviceFlows:
+    """The flow towards each neighbour on Dr.Jit (float64; the occlusion rays in float32) for an
+    ideal camera (``K``: fx, s, cx, fy, cy): only the float32 flow and uint32 codes come back.
+    Poses, times and K enter the kernels as opaque values: a new frame compiles nothing."""
+
+    def __init__(self, scene, renderer, camera, surface: DevicePoints, velocities, K):
+        import drjit as dr
+        import mitsuba as mi
+
+        self.vel: Any = None  # mi.Vector3d m/s per pixel
+        if velocities is not None:
+            self.vel = mi.Vector3d(*(mi.Float64(np.ascontiguousarray(velocities[..., k].ravel())) for k in range(3)))
+        self.t_here = reference_pose(camera)[0]  # moving objects: a global shutter's reference time
+        self.K = tuple(dr.opaque(mi.Float64, float(k)) for k in K)
+        self.scene, self.renderer, self.points = scene, renderer, surface
+
+    def surface(self) -> np.ndarray:
+        """(H·W,) bool: the pixels whose chief ray meets a surface."""
+        return np.array(self.points.hit, bool)
+
+    def towards(self, other) -> tuple[np.ndarray, np.ndarray, dict]:
+        """(flow (H, W, 2) float32, codes (H, W) uint32, the rolling info) towards ``other``."""
+        import drjit as dr
+        import mitsuba as mi
+
+        H, W = self.points.shape
+        if self.vel is not None and _rolling(other):  # check_flow refuses it, as reproject does
+            raise ValueError("flow: moving objects under a rolling shutter")
+        t_ref = reference_pose(other)[0]
+        targets = self.points.points
+        if self.vel is not None:
+            targets = targets + self.vel * dr.opaque(mi.Float64, t_ref - self.t_here)
+        u, v, centres, info = reproject_device(targets, other, self.K)
+        inside = (u >= -0.5) & (u <= W - 0.5) & (v >= -0.5) & (v <= H - 0.5)  # NaN compares False
+        hit = self.points.hit
+        with objects_at(self.renderer, self.scene, t_ref if self.vel is not None else None):
+            hidden = self.renderer.occluded_points(centres, targets, hit & inside, OCCLUSION_REL_EPS)
+        flow, code = _planes_to_host(hit, inside, hidden, u, v, (H, W))
+        return flow, code, info
+
+
+def _planes_to_host(hit, inside, hidden, u, v, shape) -> tuple[np.ndarray, np.ndarray]:
+    """(flow (H, W, 2) float32, codes (H, W) uint32) from the device's p' = (u, v) and masks (one
+    kernel, then the only copies to the host): NaN flow and NO_SURFACE off the surfaces."""
+    import drjit as dr
+    import mitsuba as mi
+
+    H, W = shape
+    code = dr.select(inside, dr.select(hidden, mi.UInt32(OCCLUDED), mi.UInt32(VISIBLE)), mi.UInt32(LEAVES))
+    code = dr.select(hit, code, mi.UInt32(NO_SURFACE))
+    pixel_u, pixel_v = _pixel_centres(mi, W, H)
+    flow_u = mi.Float(dr.select(hit, u - pixel_u, dr.nan))
+    flow_v = mi.Float(dr.select(hit, v - pixel_v, dr.nan))
+    dr.eval(flow_u, flow_v, code)
+    flow = np.stack([np.asarray(flow_u), np.asarray(flow_v)], -1).reshape(H, W, 2)
+    return flow, np.array(code, np.uint32).reshape(H, W)
+
+
+def _pixel_centres(mi, W: int, H: int):
+    """(u, v) float64 of every pixel, row-major (OpenCV: pixel (0, 0)'s centre at (0, 0))."""
+    import drjit as dr
+
+    index = dr.arange(mi.UInt32, W * H)
+    row = index // W
+    return mi.Float64(index - row * W), mi.Float64(row)
+
+
+def _pinhole_device(K, x):
+    """(u, v) of camera-frame points ``x`` (``mi.Vector3d``) through K (fx, s, cx, fy, cy); NaN
+    behind the camera (the arithmetic of :func:`projector`'s pinhole)."""
+    import drjit as dr
+
+    fx, s, cx, fy, cy = K
+    z = dr.select(x.z > 0, x.z, dr.nan)
+    a, b = x.x / z, x.y / z
+    return fx * a + s * b + cx, fy * b + cy
+
+
+def reproject_device(points, other, K) -> tuple[Any, Any, Any, dict]:
+    """:func:`reproject` of an ideal camera (``K``: opaque fx, s, cx, fy, cy) on Dr.Jit, float64:
+    (u, v px, C' ``mi.Point3d``, info) of world points ``points`` (``mi.Point3d``, already moved
+    to ``other``'s reference time) in the frame of ``other``: a global shutter's lazy (evaluated
+    in the caller's kernel), a rolling one's from its fixed point (:func:`_rolling_fixed_point`,
+    one kernel of its own)."""
+    import drjit as dr
+    import mitsuba as mi
+
+    _, R0, C0 = reference_pose(other)
+    centre = dr.opaque(mi.Point3d, C0.tolist())
+    camera_from_world = dr.opaque(mi.Matrix3f64, R0.tolist())
+    u, v = _pinhole_device(K, mi.Vector3d(camera_from_world @ (points - centre)))
+    if not (_moves(other) and _rolling(other)):
+        return u, v, centre, {}
+    _, R, C = line_table(other)
+    u, v, line, info = _rolling_fixed_point(mi, points, u, v, _line_rows(R, C), other, K)
+    C_lines = [mi.Float64(np.ascontiguousarray(C[:, k])) for k in range(3)]
+    return u, v, mi.Point3d(*_lerp_lines(mi, C_lines, line)), info
+
+
+def _rolling_fixed_point(mi, points, u, v, rows, other, K) -> tuple[Any, Any, Any, dict]:
+    """The rolling fixed point of :func:`reproject` from p' = (u, v) at the reference pose, each
+    point stepping in a loop of its own (one kernel for all) until its step moves it by less than
+    :data:`ROLLING_TOLERANCE_PX` or is NaN, at most :data:`ROLLING_ITERATIONS` steps: the points
+    and steps of the numpy loop over the points still moving. ``rows``: :func:`_line_rows`.
+    Returns (u, v, the line of the last step's pose, info), info's steps and move evaluated."""
+    import drjit as dr
+
+    lines = len(rows)
+    table = [mi.Float64(np.ascontiguousarray(column)) for column in rows.T]
+    direction, W, H = other.shutter.direction, other.width, other.height
+
+    def moving(u, v, line, steps, last, going):
+        return going
+
+    def step(u, v, line, steps, last, going):
+        line = _lines(u, v, direction, W, H)
+        line = dr.clip(dr.select(dr.isfinite(line), line, 0.5 * (lines - 1)), 0.0, lines - 1.0)
+        nu, nv = _pinhole_device(K, _camera_at_line(mi, table, line, points))
+        moved = dr.maximum(dr.abs(nu - u), dr.abs(nv - v))
+        finite = dr.isfinite(moved)
+        steps = steps + 1
+        going = finite & (moved >= ROLLING_TOLERANCE_PX) & (steps < ROLLING_ITERATIONS)
+        return nu, nv, line, steps, dr.select(finite, moved, 0.0), going
+
+    start = (u, v, mi.Float64(0.5 * (lines - 1)), mi.UInt32(0), mi.Float64(0.0), mi.Bool(True))
+    u, v, line, steps, last, _ = dr.while_loop(start, moving, step, label="rolling_fixed_point")
+    dr.eval(u, v, line, steps, last)
+    most = int(dr.max(steps)[0])
+    # the largest move of the last iteration: among the points that took as many steps as any
+    largest = float(dr.max(dr.select(steps == most, last, 0.0))[0])
+    return u, v, line, {"steps": most, "last_step_px": largest}
+
+
+def _lerp_lines(mi, columns, line) -> list:
+    """Each per-line column (``mi.Float64`` (L,)) lerped at the continuous ``line`` of each lane."""
+    import drjit as dr
+
+    lines = dr.width(columns[0])
+    i = mi.UInt32(dr.minimum(dr.floor(line), max(lines - 2, 0)))
+    j = dr.minimum(i + 1, lines - 1)
+    a = line - mi.Float64(i)
+    out = []
+    for column in columns:
+        lo = dr.gather(mi.Float64, column, i)
+        out.append(lo + a * (dr.gather(mi.Float64, column, j) - lo))
+    return out
+
+
+def _camera_at_line(mi, table, line, X):
+    """Camera-frame coordinates R_l·X + t_l of world points ``X`` at their continuous readout
+    ``line``, the pose [R's columns | t] (:func:`_line_rows`, as Dr.Jit columns) lerped there."""
+    M = _lerp_lines(mi, table, line)
+    return mi.Vector3d(
+        M[0] * X.x + M[3] * X.y + M[6] * X.z + M[9],
+        M[1] * X.x + M[4] * X.y + M[7] * X.z + M[10],
+        M[2] * X.x + M[5] * X.y + M[8] * X.z + M[11],
+    )
 
 
 def _backend(renderer) -> str | None:

@@ -200,14 +200,19 @@ def _render_frame(
             instances = _instances(scene, renderer)
             shape_ids = {inst.shape_key: (inst.id, inst.class_id) for inst in instances}
         wanted = aov_planes.renderer_planes(planes)
-        if wants_flow:  # the surface points (and which object moves them) the flow follows
-            wanted += tuple(p for p in ("ray_point", *(("instance",) if movers else ())) if p not in wanted)
+        # the surface points (and which object moves them) the flow follows: an ideal camera's
+        # stay on the device (flow_planes.device_points), others are the ray_point plane
+        flow_on_device = wants_flow and flow_planes.on_device(renderer, camera, rays, origins)
+        if wants_flow:
+            flow_needs = (*(() if flow_on_device else ("ray_point",)), *(("instance",) if movers else ()))
+            wanted += tuple(p for p in flow_needs if p not in wanted)
         # a moving camera's rays leave it where it was at each pixel's time; moving objects stand
         # where they are at the frame's reference time
         poses = flow_planes.chief_pixel_poses(camera)
         with flow_planes.objects_at(renderer, scene, flow_planes.reference_pose(camera)[0] if movers else None):
             chief = flow_planes.chief_camera(camera)
             made = renderer.chief_ray_planes(chief, rays, wanted, shape_ids, poses, origins) if wanted else {}
+            surface = flow_planes.device_points(renderer, camera) if flow_on_device else made.get("ray_point")
         depth = made.get("depth")
         if settings.aovs and set(planes) != {"depth"}:  # depth alone is the depth map as it always was
             aovs = aov_planes.frame_aovs(made, planes, ctx.valid, (camera.height, camera.width))
@@ -247,7 +252,7 @@ def _render_frame(
     if aovs is not None and "flow" in planes:  # after the truth: it projects through the truth's lens
         t_flow = time.perf_counter()
         velocities = flow_planes.object_velocities(scene, instances or (), made.get("instance"))
-        flows, entries = flow_planes.frame_flow(scene, renderer, camera, truth, made["ray_point"], velocities)
+        flows, entries = flow_planes.frame_flow(scene, renderer, camera, truth, surface, velocities)
         aovs.update(flows)
         for key, more in entries.items():
             truth["aovs"][key].update(more)

@@ -57,6 +57,22 @@ DEPTH_BLOCK_RAYS = 1 << 20
 RELEASE_CACHE_BYTES = 64 * 2**20
 
 
+#: K's entries fx, s, cx, fy, cy as (row, column).
+_K_ENTRIES = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2))
+
+
+def _line_pose(mi, line, R_lines, C_lines) -> tuple[Any, Any]:
+    """(camera → world rotation ``mi.Matrix3f64``, centre ``mi.Point3d``) of each lane's readout
+    ``line`` (``mi.UInt32``), gathered from the per-line R world → camera (L, 3, 3) and centres (L, 3)."""
+    import drjit as dr
+
+    R = np.asarray(R_lines, np.float64)
+    C = np.asarray(C_lines, np.float64)
+    rows = [[dr.gather(mi.Float64, mi.Float64(R[:, j, i]), line) for j in range(3)] for i in range(3)]
+    centre = mi.Point3d(*(dr.gather(mi.Float64, mi.Float64(C[:, k]), line) for k in range(3)))
+    return mi.Matrix3f64(rows), centre
+
+
 def release_device_memory(image_bytes: int) -> None:
     """Return Dr.Jit's cache of freed device buffers (the render's film and kernel temporaries)
     to the system after a large frame (``image_bytes`` ≥ :data:`RELEASE_CACHE_BYTES`).
@@ -395,6 +411,59 @@ class Renderer:
                 out[name][start:stop] = values
         return {name: values.reshape(h, w, *values.shape[1:]) for name, values in out.items()}
 
+    def chief_ray_points(self, camera, line_poses=None) -> tuple[Any, Any]:
+        """The ``ray_point`` plane of :meth:`chief_ray_planes` for an ideal camera (perspective, its
+        chief rays K⁻¹·(u, v, 1) from its centre), kept on the device: (points, hit), ``points`` a
+        float64 ``mi.Point3d`` (world, m) per pixel, row-major, NaN where ``hit`` (``mi.Bool``) is
+        False. The same arithmetic as the plane: the ray in float64, traced in float32, the hit
+        origin + t·direction in float64; one ``ray_intersect`` for the whole frame, evaluated.
+
+        ``line_poses`` (a rolling shutter's moving camera): (``line_of(u, v)`` → each pixel's
+        readout line (Dr.Jit float64 pixel coordinates in, an integer-valued line out), R world →
+        camera (L, 3, 3), centre (L, 3) m of each line); None: ``camera``'s pose for every ray.
+        Every pose and intrinsic is an opaque kernel input: a new frame compiles nothing."""
+        import drjit as dr
+
+        mi = self._mi
+        w, n = camera.width, camera.width * camera.height
+        index = dr.arange(mi.UInt32, n)
+        v = mi.Float64(index // w)
+        u = mi.Float64(index - (index // w) * w)
+        fx, s, cx, fy, cy = (dr.opaque(mi.Float64, float(camera.K[i, j])) for i, j in _K_ENTRIES)
+        y = (v - cy) / fy
+        d_cam = mi.Vector3d((u - cx - s * y) / fx, y, 1.0)
+        d_cam = d_cam / dr.norm(d_cam)  # as the plane's numpy d / |d| (dr.normalize multiplies by rsqrt)
+        if line_poses is None:
+            world_from_camera = dr.opaque(mi.Matrix3f64, np.asarray(camera.rotation, np.float64).T.tolist())
+            origin = dr.opaque(mi.Point3d, np.asarray(camera.centre, np.float64).tolist())
+        else:
+            line_of, R_lines, C_lines = line_poses
+            world_from_camera, origin = _line_pose(mi, mi.UInt32(line_of(u, v)), R_lines, C_lines)
+        d_w = world_from_camera @ d_cam
+        ray = mi.Ray3f(mi.Point3f(origin), mi.Vector3f(d_w))
+        si = self.mi_scene.ray_intersect(ray)
+        hit = si.is_valid()
+        points = dr.select(hit, origin + mi.Float64(si.t) * d_w, dr.nan)
+        dr.eval(points, hit)
+        return points, hit
+
+    def occluded_points(self, origins, targets, active, rel_eps: float) -> Any:
+        """:meth:`occluded` on the device: ``mi.Bool``, a surface of the loaded scene lies between
+        each origin (``mi.Point3d``, one for all or one per target, world, m) and its target
+        (``mi.Point3d``) closer than (1 − ``rel_eps``)·distance; False where ``active`` is False or
+        the segment is NaN or empty. One ``ray_test`` for all, evaluated."""
+        import drjit as dr
+
+        mi = self._mi
+        d = targets - origins
+        dist = dr.norm(d)
+        ok = active & dr.isfinite(dist) & (dist > 0)
+        ray = mi.Ray3f(mi.Point3f(origins), mi.Vector3f(d / dist))
+        ray.maxt = mi.Float(dr.select(ok, dist * (1.0 - rel_eps), 0.0))
+        blocked = self.mi_scene.ray_test(ray, ok) & ok
+        dr.eval(blocked)
+        return blocked
+
     def _id_scene(self, shape_ids: dict):
         """The Mitsuba scene to trace for the instance and class planes: the loaded one when it has a
         shape of its own for every key of ``shape_ids``; else the same scene loaded once more without
@@ -556,7 +625,10 @@ class Renderer:
             ok = np.isfinite(dist) & (dist > 0)
             with np.errstate(all="ignore"):
                 d /= dist[:, None]
-            origin = [mi.Float(float(c)) for c in o] if o.ndim == 1 else [mi.Float(c.astype(np.float32)) for c in o.T]
+            if o.ndim == 1:  # one centre for all: opaque, so that the next frame's compiles no kernel
+                origin = [dr.opaque(mi.Float, float(c)) for c in o]
+            else:
+                origin = [mi.Float(c.astype(np.float32)) for c in o.T]
             ray = mi.Ray3f(mi.Point3f(*origin), mi.Vector3f(*[mi.Float(c.astype(np.float32)) for c in d.T]))
             ray.maxt = mi.Float(np.where(ok, dist * (1.0 - rel_eps), 0.0).astype(np.float32))
             blocked = self.mi_scene.ray_test(ray, mi.Bool(ok))

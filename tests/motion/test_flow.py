@@ -413,3 +413,101 @@ def test_flow_on_a_still_frame_is_one_line_naming_the_key(tmp_path, capsys):
     assert main(["render", str(path), "-o", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "render.flow_interval_ms" in err[0]
+
+
+# -- the device path (an ideal camera on a JIT variant) against the numpy float64 path ---------
+def host_flow(scene, frame, velocities=None):
+    """The frame's flow through the numpy path: the renderer's float64 ``ray_point`` plane (moving
+    objects at the frame's reference time) and :func:`lenssim.frame.flow.frame_flow` on it."""
+    from lenssim.frame import flow
+    from lenssim.rendering.renderer import Renderer
+
+    renderer = Renderer(scene)
+    cam = scene.camera
+    with flow.objects_at(renderer, scene, flow.reference_pose(cam)[0] if velocities is not None else None):
+        chief, poses = flow.chief_camera(cam), flow.chief_pixel_poses(cam)
+        points = renderer.chief_ray_planes(chief, None, ("ray_point",), None, poses)["ray_point"]
+    return flow.frame_flow(scene, renderer, cam, frame.truth, points, velocities)
+
+
+SHUTTERS = {
+    "rolling": {"type": "rolling", "exposure_ms": 1.0, "line_delay_us": 500.0},
+    "global": {"type": "global", "exposure_ms": EXPOSURE_MS},
+}
+
+
+@pytest.mark.parametrize("kind", sorted(SHUTTERS))
+def test_the_device_flow_is_the_numpy_float64_flow(kind):
+    """An ideal camera on llvm keeps its flow on Dr.Jit (lenssim.frame.flow.on_device): tilting,
+    panning and dollying over the plane behind the square, its flow is the numpy float64 path's
+    within 1e-6 px (measured 0: the same float32 values), its codes (visible, hidden, leaving) are
+    the same pixel for pixel, and so are the rolling fixed point's steps."""
+    from lenssim.frame import flow
+
+    scene = scene_of(camera(shutter=SHUTTERS[kind]), [plane(), occluder()])
+    frame = lenssim.render(scene)
+    assert flow.on_device(frame_renderer(scene), scene.camera, None, None)
+    planes, entries = host_flow(scene, frame)
+    seen: set[int] = set()
+    for name in ("forward", "backward"):
+        got, expected = frame.aovs[f"flow_{name}"], planes[f"flow_{name}"]
+        assert np.array_equal(np.isnan(got), np.isnan(expected))
+        assert np.nanmax(np.abs(got.astype(np.float64) - expected)) <= 1e-6
+        codes = frame.aovs[f"occlusion_{name}"]
+        assert np.array_equal(codes, planes[f"occlusion_{name}"])
+        seen |= {int(c) for c in np.unique(codes)}
+        rolling = frame.truth["aovs"][f"flow_{name}"].get("rolling")
+        assert (rolling is None) == (kind == "global")
+        if rolling is not None:
+            assert rolling["steps"] == entries[f"flow_{name}"]["rolling"]["steps"] >= 2
+    assert {0, 1, 2} <= seen
+
+
+def test_the_device_flow_of_a_moving_object_is_the_numpy_flow():
+    """The moving square of the test above it, on the device and through the numpy path (its
+    velocities from the instance plane): the same flow within 1e-6 px (measured 1.4e-14 px, on the
+    still plane's flow of ~0) and the same codes."""
+    square = dict(occluder(), position=[0.0, 0.0, 1.2], velocity_m_s=[1.0, 0.0, 0.0])
+    scene = scene_of(camera(motion=False), [plane(), square], aovs=("flow", "instance"))
+    frame = lenssim.render(scene)
+    velocities = np.where((frame.aovs["instance"] == 2)[..., None], [1.0, 0.0, 0.0], 0.0)
+    planes, _ = host_flow(scene, frame, velocities)
+    for name in ("forward", "backward"):
+        got = frame.aovs[f"flow_{name}"].astype(np.float64)
+        assert np.nanmax(np.abs(got - planes[f"flow_{name}"])) <= 1e-6
+        assert np.array_equal(frame.aovs[f"occlusion_{name}"], planes[f"occlusion_{name}"])
+    assert (frame.aovs["occlusion_forward"] == 1).sum() > 5
+
+
+def frame_renderer(scene):
+    from lenssim.rendering.renderer import Renderer
+
+    return Renderer(scene)
+
+
+@pytest.mark.parametrize("kind", sorted(SHUTTERS))
+def test_the_next_frame_compiles_no_flow_kernel(kind):
+    """Times, poses and K enter the flow's kernels as opaque values: the chief-ray points and both
+    neighbours' flow of a frame 7 ms later launch the very kernels (Dr.Jit's hashes of their code)
+    of the frame before (with them as literals, dr.opaque patched away, they differ: checked)."""
+    import drjit as dr
+
+    from lenssim.frame import flow
+
+    still = scene_of(camera(shutter=SHUTTERS[kind], omega=np.array([40.0, 60.0, 0.0])), [plane(), occluder()])
+    still = still.with_overrides(["render.aovs=[]"])
+    renderer = frame_renderer(still)
+
+    def kernels(open_ms):
+        frame = lenssim.render(still.with_overrides([f"camera.shutter.open_ms={open_ms}"]), renderer=renderer)
+        scene = still.with_overrides([f"camera.shutter.open_ms={open_ms}", 'render.aovs=["flow"]'])
+        dr.kernel_history()  # cleared
+        dr.set_flag(dr.JitFlag.KernelHistory, True)
+        try:
+            flow.frame_flow(scene, renderer, scene.camera, frame.truth, flow.device_points(renderer, scene.camera))
+            return [k["hash"] for k in dr.kernel_history() if k["type"] == dr.KernelType.JIT]
+        finally:
+            dr.set_flag(dr.JitFlag.KernelHistory, False)
+
+    first = kernels(0.0)
+    assert len(first) >= 3 and kernels(7.0) == first
