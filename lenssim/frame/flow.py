@@ -14,19 +14,43 @@ its window lies outside a trajectory's keyframes or file (without ``camera.motio
 Each pixel. The surface point P is where the pixel centre's chief ray (through the lens model,
 the same rays as every AOV: :mod:`lenssim.frame.aovs`) first meets the scene, taken in float64
 as origin + t·direction of that ray (the renderer's ``ray_point`` plane, so P lies on the ray
-exactly and projects back to the pixel centre to ~1e-12 px); a moving camera
-casts each pixel's ray from its pose at the pixel's time (global shutter: the frame's reference
-time; rolling: the pixel's readout line's mid-exposure), a moving object's point moves on with
+exactly and projects back to the pixel centre to ~1e-12 px). Everything is where it is at the
+pixel's time t (:func:`pixel_times`; global shutter: the frame's reference time; rolling: the
+pixel's readout line's mid-exposure): a moving camera casts each pixel's ray from its pose then,
+and the ray meets the moving objects where they are then. A moving object's point moves on with
 its velocity, P' = P + v·(t' − t). P' is projected with the neighbour's camera through the full
 lens model (``lenssim.project``'s mapping, green channel): p'. The flow is p' − p, p the pixel
 centre (OpenCV pixels: x right, y down), in output pixels.
 
-Rolling shutter. The neighbour's pose depends on the row p' lands on, whose time depends on p':
-p' = proj(P'(t(p')), pose(t(p'))), with t(line) the line's mid-exposure, lines continuous (the
-pose between two lines' times interpolated, as ``lenssim.project`` does). It is solved by
-fixed-point iteration from the projection at the neighbour's reference pose; each step shrinks
-the error by the image's speed across the lines times the line delay (lines moved per line read),
-so it converges when that is below 1, which any motion slower than the readout sweep satisfies;
+Moving objects at each ray's time. Under a global shutter every pixel's time is the reference
+time: the renderer's scene is loaded with the objects there (:class:`objects_at`). Under a
+rolling shutter each row has its own time and Mitsuba has no moving shapes, but the moving
+objects only translate (``velocity_m_s``): a ray at time t meets an object of velocity v, placed
+at X + v·(t − t_ref) then, where the ray shifted by −v·(t − t_ref) meets it placed at t_ref, at
+the same distance along the ray. The renderer keeps the scene in parts
+(:meth:`lenssim.rendering.renderer.Renderer.moving_parts`): the still shapes, and per distinct
+velocity a Mitsuba scene of the objects moving so, placed at the frame's reference time t_ref;
+each chief ray is traced in every part (a moving part's with its origin shifted by
+−v·(t − t_ref), float64 then float32) and the nearest hit is kept, so P = origin + t·direction of
+the unshifted ray, exactly on it, and its instance and velocity are the part's it hit (on the
+device the velocity comes from that very trace; in numpy from the instance plane of the same
+trace). Every chief-ray plane of such a frame comes from that trace (``position``: the hit where
+the object is at the pixel's time), so the planes agree with the flow, and with the colour image
+as far as its sub-frames do (each line sees the objects at the sub-frames in its own window:
+:mod:`lenssim.motion.objects`). One trace per part, exact at any speed, where reloading the scene
+at each row's time would cost a load and a trace per row.
+
+Rolling shutter. The neighbour's pose, and where a moving object's point is, depend on the row p'
+lands on, whose time depends on p': p' = proj(P + v·(t(p') − t), pose(t(p'))), with t(line) the
+line's mid-exposure, lines continuous (the pose between two lines' times interpolated, as
+``lenssim.project`` does; lines past the first and last clipped to them, for the pose and the
+point's time alike). It is solved by fixed-point iteration from the projection of P moved to the
+neighbour's reference time at its reference pose (a still camera with moving objects too); each
+step moves the point to its line's time and the pose to its line and shrinks the error by the
+image's speed across the lines (the camera's and the object's motion together) times the line
+delay (lines moved per line read): a square moving across the lines at a px/s under a line delay
+δ lands Δy = a·Δ/(1 − a·δ) away, the limit of the steps. It converges when a·δ is below 1, which
+any motion slower than the readout sweep satisfies;
 each point steps until a step moves it by less than :data:`ROLLING_TOLERANCE_PX` (or its
 projection is NaN), at most :data:`ROLLING_ITERATIONS` steps. The steps taken (the most any point
 took) and the last step's largest move (among the points that took that many) are in the truth
@@ -34,7 +58,8 @@ took) and the last step's largest move (among the points that took that many) ar
 
 Where it runs. An ideal camera (perspective, its own chief rays, no lens model in the truth) on a
 JIT variant (llvm, cuda) keeps everything on Dr.Jit, in float64 as the numpy path: the chief rays'
-points (:meth:`lenssim.rendering.renderer.Renderer.chief_ray_points`), both reprojections, the
+points (:meth:`lenssim.rendering.renderer.Renderer.chief_ray_points`, ``chief_ray_points_moving``
+with moving objects under a rolling shutter), both reprojections, the
 rolling fixed point (one kernel, a loop per point) and the occlusion rays (traced in float32, as
 every chief ray); only the float32 flow and the uint32 codes come back, and poses, times and K are
 opaque kernel inputs, so the next frame compiles no kernel. A lens model's projection, and a
@@ -45,11 +70,16 @@ fused multiply-adds).
 
 Occlusion codes (uint32, ``occlusion_forward.code`` / ``occlusion_backward.code``): 0 visible in
 the neighbour; 1 hidden there: a ray from the neighbour's camera centre (at p''s time) towards
-P' meets a surface closer than (1 − :data:`OCCLUSION_REL_EPS`)·|P' − C'| (the scene at the
-neighbour's reference time); 2 leaves the frame: p' outside [−½, W − ½] × [−½, H − ½] (the outer
-edges of the edge pixels), or P' has no image there (behind the camera, outside the lens's field);
-3 no neighbour frame; 4 no surface (the chief ray hits nothing, or the pixel has no ray). The flow
-is NaN for codes 3 and 4 and where P' has no image; it is given for codes 1 and 2 otherwise.
+P' meets a surface closer than (1 − :data:`OCCLUSION_REL_EPS`)·|P' − C'|, with every object
+where it is at p''s time t' (a global shutter's: the scene at the neighbour's reference time; a
+rolling shutter's with moving objects: the still part as it is and each moving part with the
+segment shifted by −v·(t' − t_ref), per pixel:
+:meth:`~lenssim.rendering.renderer.Renderer.occluded_moving`, so an occluder hides P' exactly
+when it is in the way as p''s row is read); 2 leaves the frame: p' outside [−½, W − ½] ×
+[−½, H − ½] (the outer edges of the edge pixels), or P' has no image there (behind the camera,
+outside the lens's field); 3 no neighbour frame; 4 no surface (the chief ray hits nothing, or the
+pixel has no ray). The flow is NaN for codes 3 and 4 and where P' has no image; it is given for
+codes 1 and 2 otherwise.
 """
 
 from __future__ import annotations
@@ -88,8 +118,9 @@ def wanted(scene) -> bool:
 
 def check_flow(source: str, scene) -> None:
     """Refuse (one line, exit 2, naming ``render.aovs``) flow on a frame that has no motion and no
-    sequence (nothing can move), without a shutter (no time), or with moving objects under a
-    rolling shutter (their rows see different scenes: not made)."""
+    sequence (nothing can move), or without a shutter (no time). Moving objects under a rolling
+    shutter are followed exactly: each row sees them where they are at its own time
+    (:func:`moving_parts`)."""
     if not wanted(scene):
         return
     cam = scene.camera
@@ -104,12 +135,6 @@ def check_flow(source: str, scene) -> None:
         )
     if cam.shutter is None:
         raise ConfigError(source, "render.aovs", "'flow' needs [camera.shutter] (when the frames are exposed)")
-    if objects_move and cam.shutter.kind == "rolling":
-        raise ConfigError(
-            source,
-            "render.aovs",
-            "'flow' with moving objects under a rolling shutter is not supported (a global shutter is)",
-        )
 
 
 def interval_s(scene) -> float:
@@ -204,6 +229,45 @@ def chief_pixel_poses(camera):
     return rolling
 
 
+def moving_parts(renderer, scene, camera):
+    """The renderer's :meth:`~lenssim.rendering.renderer.Renderer.moving_parts` of ``scene`` at
+    the frame's reference time when objects move under a rolling shutter (each row sees them at its
+    own time: its chief rays meet them there, :meth:`chief_motion`); None otherwise (a global
+    shutter's frame sees them at its reference time: :class:`objects_at`)."""
+    if not (_rolling(camera) and moving_objects.moving(scene)):
+        return None
+    return renderer.moving_parts(scene, reference_pose(camera)[0])
+
+
+def chief_motion(parts, camera):
+    """``motion`` for :meth:`lenssim.rendering.renderer.Renderer.chief_ray_planes`: (``parts``,
+    :func:`pixel_times` of ``camera``), or None without ``parts``."""
+    if parts is None:
+        return None
+    return parts, lambda u, v: pixel_times(camera, u, v)
+
+
+def device_pixel_times(camera):
+    """:func:`pixel_times` on Dr.Jit: ``times(u, v)`` (float64 pixel coordinates) → each pixel's
+    line's mid-exposure, the arithmetic of ``Shutter.line_mid_s`` (open + line·delay, + ½
+    exposure) with the shutter's values opaque."""
+
+    shutter, W, H = camera.shutter, camera.width, camera.height
+    line_time = _device_line_time(shutter)
+    return lambda u, v: line_time(_lines(u, v, shutter.direction, W, H))
+
+
+def _device_line_time(shutter):
+    """``Shutter.line_mid_s`` of a rolling shutter on Dr.Jit (continuous lines; values opaque)."""
+    import drjit as dr
+    import mitsuba as mi
+
+    open_s = dr.opaque(mi.Float64, float(shutter.open_s))
+    delay = dr.opaque(mi.Float64, float(shutter.line_delay_s))
+    half = dr.opaque(mi.Float64, 0.5 * float(shutter.exposure_s))
+    return lambda line: open_s + line * delay + half
+
+
 def pixel_times(camera, u, v) -> np.ndarray:
     """Each pixel's time (s): its line's mid-exposure (rolling), else the reference time."""
     if _rolling(camera):
@@ -254,19 +318,32 @@ def reproject(points, velocities, t_points, other, project) -> tuple[np.ndarray,
     (N, 3) seen at times ``t_points`` (N,) moving at ``velocities`` (N, 3) m/s or None, in the frame
     of ``other`` (a Camera); ``project``: :func:`projector` of the frame's truth. ``info``: the
     rolling shutter's steps and last largest move (px). numpy float64, every lens model
-    (:func:`reproject_device`: an ideal camera's on Dr.Jit)."""
+    (:func:`reproject_device`: an ideal camera's on Dr.Jit). :func:`reproject_at` also gives the
+    time of p''s row."""
+    uv, centres, _, info = reproject_at(points, velocities, t_points, other, project)
+    return uv, centres, info
+
+
+def reproject_at(points, velocities, t_points, other, project) -> tuple[np.ndarray, np.ndarray, Any, dict]:
+    """:func:`reproject` and the time (N,) s of each p': its row's mid-exposure, where the point
+    P + v·(t' − t) is taken (None where that is the other frame's reference time: a global shutter,
+    or nothing moving but the camera). Under a rolling shutter the point moves on with its velocity
+    as the line time changes, and the pose follows a moving camera: the fixed point of the module
+    docstring, one step re-projecting both the point and the pose at the line of the last p'."""
     t_ref, R0, C0 = reference_pose(other)
     n = len(points)
     x = points if velocities is None else points + velocities * (t_ref - t_points)[:, None]
-    if not (_moves(other) and _rolling(other)):
-        return project(_to_camera(x, R0, C0)), np.broadcast_to(C0, (n, 3)), {}
-    if velocities is not None:  # check_flow refuses it: each row would see the objects elsewhere
-        raise ValueError("flow: moving objects under a rolling shutter")
-    times, R, C = line_table(other)
-    lines = len(times)
-    table = _line_rows(R, C)
-    direction, W, H = other.shutter.direction, other.width, other.height
-    uv = project(_to_camera(points, R0, C0))
+    moves = _moves(other)
+    objects = velocities is not None and _rolling(other)
+    if not (_rolling(other) and (moves or objects)):
+        return project(_to_camera(x, R0, C0)), np.broadcast_to(C0, (n, 3)), None, {}
+    shutter = other.shutter
+    direction, W, H = shutter.direction, other.width, other.height
+    lines = shutter.lines(W, H)
+    if moves:
+        _, R, C = line_table(other)
+        table = _line_rows(R, C)
+    uv = project(_to_camera(x, R0, C0))
     line = np.full(n, 0.5 * (lines - 1))
     active = np.arange(n)  # the points still moving by ≥ the tolerance: only they take the next step
     step, steps = math.inf, 0
@@ -274,11 +351,16 @@ def reproject(points, velocities, t_points, other, project) -> tuple[np.ndarray,
         at = _lines(uv[active, 0], uv[active, 1], direction, W, H)
         at = np.clip(np.where(np.isfinite(at), at, 0.5 * (lines - 1)), 0.0, lines - 1.0)
         line[active] = at
-        i = np.minimum(at.astype(np.int64), max(lines - 2, 0))
-        Mi = table[i]
-        M = Mi + (at - i)[:, None] * (table[np.minimum(i + 1, lines - 1)] - Mi)
         X = points[active]
-        cam = M[:, 0:3] * X[:, 0:1] + M[:, 3:6] * X[:, 1:2] + M[:, 6:9] * X[:, 2:3] + M[:, 9:12]
+        if objects:  # where the point is when that line is read
+            X = X + velocities[active] * (shutter.line_mid_s(at) - t_points[active])[:, None]
+        if moves:
+            i = np.minimum(at.astype(np.int64), max(lines - 2, 0))
+            Mi = table[i]
+            M = Mi + (at - i)[:, None] * (table[np.minimum(i + 1, lines - 1)] - Mi)
+            cam = M[:, 0:3] * X[:, 0:1] + M[:, 3:6] * X[:, 1:2] + M[:, 6:9] * X[:, 2:3] + M[:, 9:12]
+        else:
+            cam = _to_camera(X, R0, C0)
         new = project(cam)
         moved = np.abs(new - uv[active]).max(axis=1)
         finite = np.isfinite(moved)
@@ -286,10 +368,14 @@ def reproject(points, velocities, t_points, other, project) -> tuple[np.ndarray,
         uv[active] = new
         steps += 1
         active = active[finite & (moved >= ROLLING_TOLERANCE_PX)]
-    i = np.minimum(line.astype(np.int64), max(lines - 2, 0))
-    a = (line - i)[:, None]
-    centres = C[i] + a * (C[np.minimum(i + 1, lines - 1)] - C[i])
-    return uv, centres, {"steps": steps, "last_step_px": step}
+    if moves:
+        i = np.minimum(line.astype(np.int64), max(lines - 2, 0))
+        a = (line - i)[:, None]
+        centres = C[i] + a * (C[np.minimum(i + 1, lines - 1)] - C[i])
+    else:
+        centres = np.broadcast_to(C0, (n, 3))
+    times = shutter.line_mid_s(line) if objects else None
+    return uv, centres, times, {"steps": steps, "last_step_px": step}
 
 
 def _line_rows(R, C) -> np.ndarray:
@@ -307,27 +393,37 @@ def still_truth(truth: dict) -> dict:
 
 
 # -- the frame's flow -------------------------------------------------------------------------
-def frame_flow(scene, renderer, camera, truth, position, velocities=None) -> tuple[dict, dict]:
+def frame_flow(scene, renderer, camera, truth, position, velocities=None, parts=None) -> tuple[dict, dict]:
     """The frame's flow planes and their truth entries.
 
     ``position``: the chief rays' surface points, the ``ray_point`` plane (H, W, 3) float64 (NaN:
     none; the flow in numpy) or :class:`DevicePoints` (an ideal camera's, the flow on Dr.Jit;
     brought to the host where the truth's lens model projects); ``velocities`` (H, W, 3) m/s of
-    moving objects' points (None: nothing else moves); ``renderer``: the loaded scene the
-    occlusion rays are traced in (for moving objects loaded at each neighbour's reference time).
-    Returns ({"flow_forward": (H, W, 2) float32, "flow_backward", "occlusion_forward": (H, W)
-    uint32, "occlusion_backward"}, {plane: its truth entry's additions})."""
+    moving objects' points (None: nothing else moves; a :class:`DevicePoints` with its own
+    velocities uses those); ``renderer``: the loaded scene the occlusion rays are traced in (a
+    global shutter's moving objects loaded at each neighbour's reference time). Under a rolling
+    shutter with moving objects the points are each pixel's at its own time (traced in ``parts``,
+    :func:`moving_parts`, made here when not given) and the occlusion rays are traced in
+    ``parts`` with the objects at each ray's time. Returns ({"flow_forward": (H, W, 2) float32,
+    "flow_backward", "occlusion_forward": (H, W) uint32, "occlusion_backward"}, {plane: its truth
+    entry's additions})."""
     project = projector(truth)
     K = getattr(project, "K", None)
-    if isinstance(position, DevicePoints) and K is None:  # a lens model projects: on the host
-        position = position.host()
+    if isinstance(position, DevicePoints):
+        parts = position.parts if position.parts is not None else parts
+        if K is None:  # a lens model projects: on the host
+            if velocities is None and position.velocity is not None:
+                velocities = np.array(position.velocity, np.float64).T.reshape(*position.shape, 3)
+            position = position.host()
+    if parts is None and velocities is not None:
+        parts = moving_parts(renderer, scene, camera)
     flows: _DeviceFlows | _HostFlows
     if isinstance(position, DevicePoints):
         H, W = position.shape
-        flows = _DeviceFlows(scene, renderer, camera, position, velocities, K)
+        flows = _DeviceFlows(scene, renderer, camera, position, velocities, K, parts)
     else:
         H, W = position.shape[:2]
-        flows = _HostFlows(scene, renderer, camera, position, velocities, project)
+        flows = _HostFlows(scene, renderer, camera, position, velocities, project, parts)
     planes: dict[str, np.ndarray] = {}
     entries: dict[str, dict] = {}
     for name, step in (("forward", 1), ("backward", -1)):
@@ -378,7 +474,7 @@ def _codes(inside, hidden):
 class _HostFlows:
     """The flow towards each neighbour in numpy float64 (:func:`reproject`): any lens model."""
 
-    def __init__(self, scene, renderer, camera, position, velocities, project):
+    def __init__(self, scene, renderer, camera, position, velocities, project, parts=None):
         H, W = position.shape[:2]
         v, u = np.mgrid[0:H, 0:W].astype(np.float64)
         u, v = u.ravel(), v.ravel()
@@ -390,6 +486,7 @@ class _HostFlows:
         self.centre_px = np.stack([u, v], -1) if every else np.stack([u[self.mask], v[self.mask]], -1)
         self.t_here = pixel_times(camera, u, v) if every else pixel_times(camera, u[self.mask], v[self.mask])
         self.scene, self.renderer, self.project, self.shape = scene, renderer, project, (H, W)
+        self.parts = parts  # a rolling shutter's moving objects (moving_parts), else None
 
     def surface(self) -> np.ndarray:
         """(H·W,) bool: the pixels whose chief ray meets a surface."""
@@ -399,7 +496,7 @@ class _HostFlows:
         """(flow (H, W, 2) float32, codes (H, W) uint32, the rolling info) towards ``other``."""
         H, W = self.shape
         pts, vel, t_here = self.pts, self.vel, self.t_here
-        uv, centres, info = reproject(pts, vel, t_here, other, self.project)
+        uv, centres, t_other, info = reproject_at(pts, vel, t_here, other, self.project)
         t_ref = reference_pose(other)[0]
         flow = np.full((H * W, 2), np.nan, np.float32)
         code = np.full(H * W, NO_SURFACE, np.uint32)
@@ -407,12 +504,21 @@ class _HostFlows:
         inside = (  # NaN compares False: no image is outside
             (uv[:, 0] >= -0.5) & (uv[:, 0] <= W - 0.5) & (uv[:, 1] >= -0.5) & (uv[:, 1] <= H - 0.5)
         )
-        targets = pts if vel is None else pts + vel * (t_ref - t_here)[:, None]
+        if t_other is not None:  # moving objects under a rolling shutter: each point at its row's time
+            targets = pts + vel * (t_other - t_here)[:, None]
+        else:
+            targets = pts if vel is None else pts + vel * (t_ref - t_here)[:, None]
         hidden = np.zeros(len(targets), bool)
         if inside.any():
-            with objects_at(self.renderer, self.scene, t_ref if vel is not None else None):
-                origins = centres[0] if centres.strides[0] == 0 else centres[inside]  # one centre: global
-                hidden[inside] = self.renderer.occluded(origins, targets[inside], OCCLUSION_REL_EPS)
+            origins = centres[0] if centres.strides[0] == 0 else centres[inside]  # one centre: a still one
+            if t_other is not None:  # the occluders where they are when p''s row is read
+                parts = self.parts
+                hidden[inside] = self.renderer.occluded_moving(
+                    origins, targets[inside], parts, t_other[inside], OCCLUSION_REL_EPS
+                )
+            else:
+                with objects_at(self.renderer, self.scene, t_ref if vel is not None else None):
+                    hidden[inside] = self.renderer.occluded(origins, targets[inside], OCCLUSION_REL_EPS)
         code[self.mask] = _codes(inside, hidden)
         return flow.reshape(H, W, 2), code.reshape(H, W), info
 
@@ -422,11 +528,15 @@ class _HostFlows:
 class DevicePoints:
     """The chief rays' surface points kept on the device (:func:`device_points`): ``points`` a
     float64 ``mi.Point3d`` (world, m) per pixel, row-major, NaN where ``hit`` (``mi.Bool``) is
-    False; ``shape`` (H, W)."""
+    False; ``shape`` (H, W); ``velocity``: a rolling shutter's moving objects: the float64
+    ``mi.Vector3d`` (m/s) of the object each ray met, from the same trace (0 for a still surface),
+    and ``parts`` they were traced in (:func:`moving_parts`); None otherwise."""
 
     points: Any
     hit: Any
     shape: tuple[int, int]
+    velocity: Any = None
+    parts: Any = None
 
     def host(self) -> np.ndarray:
         """(H, W, 3) float64: the ``ray_point`` plane."""
@@ -446,12 +556,20 @@ def on_device(renderer, camera, rays, origins) -> bool:
     )
 
 
-def device_points(renderer, camera) -> DevicePoints:
+def device_points(renderer, camera, parts=None) -> DevicePoints:
     """The chief rays' surface points of ``camera``'s frame on the device (:func:`on_device`
     holds): each ray from the pose of its pixel's time (:func:`chief_camera`,
-    :func:`chief_line_poses`), as the ``ray_point`` plane has them."""
-    points, hit = renderer.chief_ray_points(chief_camera(camera), chief_line_poses(camera))
-    return DevicePoints(points, hit, (camera.height, camera.width))
+    :func:`chief_line_poses`), as the ``ray_point`` plane has them; with ``parts``
+    (:func:`moving_parts`: objects moving under a rolling shutter) meeting the moving objects
+    where they are at its pixel's time, and the velocity of the object it meets kept."""
+    shape = (camera.height, camera.width)
+    if parts is None:
+        points, hit = renderer.chief_ray_points(chief_camera(camera), chief_line_poses(camera))
+        return DevicePoints(points, hit, shape)
+    points, hit, velocity = renderer.chief_ray_points_moving(
+        chief_camera(camera), chief_line_poses(camera), parts, device_pixel_times(camera)
+    )
+    return DevicePoints(points, hit, shape, velocity, parts)
 
 
 def chief_line_poses(camera):
@@ -472,14 +590,20 @@ class _DeviceFlows:
     ideal camera (``K``: fx, s, cx, fy, cy): only the float32 flow and uint32 codes come back.
     Poses, times and K enter the kernels as opaque values: a new frame compiles nothing."""
 
-    def __init__(self, scene, renderer, camera, surface: DevicePoints, velocities, K):
+    def __init__(self, scene, renderer, camera, surface: DevicePoints, velocities, K, parts=None):
         import drjit as dr
         import mitsuba as mi
 
         self.vel: Any = None  # mi.Vector3d m/s per pixel
-        if velocities is not None:
+        self.t_here: Any = reference_pose(camera)[0]  # moving objects: a global shutter's reference time
+        if surface.velocity is not None:  # a rolling shutter's: from the very trace of the points
+            self.vel = surface.velocity
+        elif velocities is not None:
             self.vel = mi.Vector3d(*(mi.Float64(np.ascontiguousarray(velocities[..., k].ravel())) for k in range(3)))
-        self.t_here = reference_pose(camera)[0]  # moving objects: a global shutter's reference time
+        self.parts = parts if self.vel is not None and _rolling(camera) else None
+        if self.parts is not None:  # each pixel seen at its own line's time
+            u, v = _pixel_centres(mi, camera.width, camera.height)
+            self.t_here = device_pixel_times(camera)(u, v)
         self.K = tuple(dr.opaque(mi.Float64, float(k)) for k in K)
         self.scene, self.renderer, self.points = scene, renderer, surface
 
@@ -493,15 +617,25 @@ class _DeviceFlows:
         import mitsuba as mi
 
         H, W = self.points.shape
-        if self.vel is not None and _rolling(other):  # check_flow refuses it, as reproject does
-            raise ValueError("flow: moving objects under a rolling shutter")
+        hit = self.points.hit
+        if self.parts is not None and _rolling(other):  # moving objects, each row at its own time
+            u, v, centres, t_other, info = reproject_device_moving(
+                self.points.points, self.vel, self.t_here, other, self.K
+            )
+            targets = self.points.points + self.vel * (t_other - self.t_here)
+            inside = (u >= -0.5) & (u <= W - 0.5) & (v >= -0.5) & (v <= H - 0.5)  # NaN compares False
+            dt = t_other - dr.opaque(mi.Float64, float(self.parts.time_s))
+            hidden = self.renderer.occluded_points_moving(
+                centres, targets, hit & inside, self.parts, dt, OCCLUSION_REL_EPS
+            )
+            flow, code = _planes_to_host(hit, inside, hidden, u, v, (H, W))
+            return flow, code, info
         t_ref = reference_pose(other)[0]
         targets = self.points.points
         if self.vel is not None:
             targets = targets + self.vel * dr.opaque(mi.Float64, t_ref - self.t_here)
         u, v, centres, info = reproject_device(targets, other, self.K)
         inside = (u >= -0.5) & (u <= W - 0.5) & (v >= -0.5) & (v <= H - 0.5)  # NaN compares False
-        hit = self.points.hit
         with objects_at(self.renderer, self.scene, t_ref if self.vel is not None else None):
             hidden = self.renderer.occluded_points(centres, targets, hit & inside, OCCLUSION_REL_EPS)
         flow, code = _planes_to_host(hit, inside, hidden, u, v, (H, W))
@@ -566,25 +700,65 @@ def reproject_device(points, other, K) -> tuple[Any, Any, Any, dict]:
     return u, v, mi.Point3d(*_lerp_lines(mi, C_lines, line)), info
 
 
-def _rolling_fixed_point(mi, points, u, v, rows, other, K) -> tuple[Any, Any, Any, dict]:
+def reproject_device_moving(points, velocity, t_points, other, K) -> tuple[Any, Any, Any, Any, dict]:
+    """:func:`reproject_at` of an ideal camera on Dr.Jit under a rolling shutter with moving
+    objects: (u, v px, C' ``mi.Point3d``, t' ``mi.Float64`` s: the time of p''s row, info) of the
+    points ``points`` (``mi.Point3d``, world) seen at ``t_points`` (``mi.Float64`` s) moving at
+    ``velocity`` (``mi.Vector3d`` m/s): the fixed point (:func:`_rolling_fixed_point`) moves each
+    point to its line's time, and a moving camera's pose to its line, at every step."""
+    import drjit as dr
+    import mitsuba as mi
+
+    t_ref, R0, C0 = reference_pose(other)
+    centre = dr.opaque(mi.Point3d, C0.tolist())
+    camera_from_world = dr.opaque(mi.Matrix3f64, R0.tolist())
+    moved = points + velocity * (dr.opaque(mi.Float64, float(t_ref)) - t_points)
+    u, v = _pinhole_device(K, mi.Vector3d(camera_from_world @ (moved - centre)))
+    line_time = _device_line_time(other.shutter)
+    rows, C = None, None
+    if _moves(other):
+        _, R, C = line_table(other)
+        rows = _line_rows(R, C)
+    lines = other.shutter.lines(other.width, other.height)
+    motion = (velocity, t_points, line_time, camera_from_world, centre)
+    u, v, line, info = _rolling_fixed_point(mi, points, u, v, rows, other, K, motion, lines)
+    if C is not None:
+        centre = mi.Point3d(*_lerp_lines(mi, [mi.Float64(np.ascontiguousarray(C[:, k])) for k in range(3)], line))
+    return u, v, centre, line_time(line), info
+
+
+def _rolling_fixed_point(mi, points, u, v, rows, other, K, motion=None, lines=None) -> tuple[Any, Any, Any, dict]:
     """The rolling fixed point of :func:`reproject` from p' = (u, v) at the reference pose, each
     point stepping in a loop of its own (one kernel for all) until its step moves it by less than
     :data:`ROLLING_TOLERANCE_PX` or is NaN, at most :data:`ROLLING_ITERATIONS` steps: the points
-    and steps of the numpy loop over the points still moving. ``rows``: :func:`_line_rows`.
+    and steps of the numpy loop over the points still moving. ``rows``: :func:`_line_rows` (None:
+    a still camera, at ``motion``'s pose). ``motion`` (moving objects): (velocity, the points'
+    times, line → time, R world → camera, centre): each step takes the point where it is at its
+    line's time; ``lines``: the readout's lines (default: the rows of ``rows``).
     Returns (u, v, the line of the last step's pose, info), info's steps and move evaluated."""
     import drjit as dr
 
-    lines = len(rows)
-    table = [mi.Float64(np.ascontiguousarray(column)) for column in rows.T]
+    lines = len(rows) if lines is None else lines
+    table = None if rows is None else [mi.Float64(np.ascontiguousarray(column)) for column in rows.T]
     direction, W, H = other.shutter.direction, other.width, other.height
 
     def moving(u, v, line, steps, last, going):
         return going
 
+    def at_line(line):
+        """Camera-frame coordinates of the points at ``line``."""
+        if motion is None:
+            return _camera_at_line(mi, table, line, points)
+        velocity, t_points, line_time, camera_from_world, centre = motion
+        X = points + velocity * (line_time(line) - t_points)
+        if table is None:
+            return mi.Vector3d(camera_from_world @ (X - centre))
+        return _camera_at_line(mi, table, line, X)
+
     def step(u, v, line, steps, last, going):
         line = _lines(u, v, direction, W, H)
         line = dr.clip(dr.select(dr.isfinite(line), line, 0.5 * (lines - 1)), 0.0, lines - 1.0)
-        nu, nv = _pinhole_device(K, _camera_at_line(mi, table, line, points))
+        nu, nv = _pinhole_device(K, at_line(line))
         moved = dr.maximum(dr.abs(nu - u), dr.abs(nv - v))
         finite = dr.isfinite(moved)
         steps = steps + 1

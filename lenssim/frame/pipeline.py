@@ -182,7 +182,7 @@ def _render_frame(
     if ctx.valid is not None and ctx.preview is not None:  # outside a wide lens's image circle: black
         ctx.preview[~ctx.valid] = 0
     clock.lap("render")  # a device image's copy to the host
-    depth = through = aovs = instances = None
+    depth = through = aovs = instances = object_parts = None
     planes = settings.planes  # render.aovs, and depth with depth_map = true
     if planes:
         rays = origins = None
@@ -207,12 +207,22 @@ def _render_frame(
             flow_needs = (*(() if flow_on_device else ("ray_point",)), *(("instance",) if movers else ()))
             wanted += tuple(p for p in flow_needs if p not in wanted)
         # a moving camera's rays leave it where it was at each pixel's time; moving objects stand
-        # where they are at the frame's reference time
+        # where they are at the frame's reference time under a global shutter, and at each pixel's
+        # own time under a rolling one (each traced with its rays shifted: flow_planes.moving_parts)
         poses = flow_planes.chief_pixel_poses(camera)
-        with flow_planes.objects_at(renderer, scene, flow_planes.reference_pose(camera)[0] if movers else None):
+        object_parts = flow_planes.moving_parts(renderer, scene, camera) if movers else None
+        motion = flow_planes.chief_motion(object_parts, camera)
+        at_reference = flow_planes.reference_pose(camera)[0] if movers and object_parts is None else None
+        with flow_planes.objects_at(renderer, scene, at_reference):
             chief = flow_planes.chief_camera(camera)
-            made = renderer.chief_ray_planes(chief, rays, wanted, shape_ids, poses, origins) if wanted else {}
-            surface = flow_planes.device_points(renderer, camera) if flow_on_device else made.get("ray_point")
+            made = (
+                renderer.chief_ray_planes(chief, rays, wanted, shape_ids, poses, origins, motion=motion)
+                if wanted
+                else {}
+            )
+            surface = (
+                flow_planes.device_points(renderer, camera, object_parts) if flow_on_device else made.get("ray_point")
+            )
         depth = made.get("depth")
         if settings.aovs and set(planes) != {"depth"}:  # depth alone is the depth map as it always was
             aovs = aov_planes.frame_aovs(made, planes, ctx.valid, (camera.height, camera.width))
@@ -252,7 +262,7 @@ def _render_frame(
     if aovs is not None and "flow" in planes:  # after the truth: it projects through the truth's lens
         t_flow = time.perf_counter()
         velocities = flow_planes.object_velocities(scene, instances or (), made.get("instance"))
-        flows, entries = flow_planes.frame_flow(scene, renderer, camera, truth, surface, velocities)
+        flows, entries = flow_planes.frame_flow(scene, renderer, camera, truth, surface, velocities, object_parts)
         aovs.update(flows)
         for key, more in entries.items():
             truth["aovs"][key].update(more)

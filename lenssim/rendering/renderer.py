@@ -15,6 +15,7 @@ into seeded passes (pass i uses seed ``seed + i·2³⁰ mod 2³¹``) and average
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from typing import Any
 
@@ -23,6 +24,7 @@ import numpy as np
 from lenssim.base.errors import ConfigError
 from lenssim.base.memory import check_fits
 from lenssim.camera.equirectangular import rays_from_pixels
+from lenssim.motion import objects as moving_objects
 from lenssim.rendering import engine, scene_values
 from lenssim.rendering.run_info import RunInfo
 from lenssim.rendering.samplers import resolve as resolve_sampler
@@ -71,6 +73,27 @@ def _line_pose(mi, line, R_lines, C_lines) -> tuple[Any, Any]:
     rows = [[dr.gather(mi.Float64, mi.Float64(R[:, j, i]), line) for j in range(3)] for i in range(3)]
     centre = mi.Point3d(*(dr.gather(mi.Float64, mi.Float64(C[:, k]), line) for k in range(3)))
     return mi.Matrix3f64(rows), centre
+
+
+@dataclasses.dataclass(frozen=True)
+class MovingParts:
+    """A scene split for tracing rays at their own times (:meth:`Renderer.moving_parts`): the
+    moving objects translate (``velocity_m_s``), so a ray at time t meets an object of velocity v
+    where the ray shifted by −v·(t − ``time_s``) meets it placed at ``time_s``, at the same
+    distance along the ray (a translation keeps directions and lengths).
+
+    ``static``: a Mitsuba scene of every shape but the moving objects' (the base XML's included),
+    one shape per object (``optimize=False``: the ids survive); ``movers``: ((velocity (3,)
+    float64 m/s, a Mitsuba scene of the objects moving with it, placed where they are at
+    ``time_s``), …), one per distinct velocity; ``time_s``: s, on the scene's time axis."""
+
+    time_s: float
+    static: Any
+    movers: tuple
+
+    def scenes(self) -> list:
+        """The static part's Mitsuba scene, then each moving group's."""
+        return [self.static, *(scene for _, scene in self.movers)]
 
 
 def release_device_memory(image_bytes: int) -> None:
@@ -186,6 +209,7 @@ class Renderer:
         self._geometry_key = self.geometry_key(scene)
         self._shown = scene  # the scene whose object and light values mi_scene holds now
         self._unmerged: tuple | None = None  # (scene, its Mitsuba scene without merged meshes): _id_scene
+        self._static_part: tuple | None = None  # (what it depends on, its Mitsuba scene): moving_parts
         self._sensors: dict = {}
         self.frames_rendered = 0
         self.loads = 1  # scene loads: 1, plus one per update that could not be made in place
@@ -351,7 +375,14 @@ class Renderer:
         return self.chief_ray_planes(camera, rays_camera, ("depth",))["depth"]
 
     def chief_ray_planes(
-        self, camera, rays_camera=None, planes=("depth",), shape_ids=None, pixel_poses=None, origins_camera=None
+        self,
+        camera,
+        rays_camera=None,
+        planes=("depth",),
+        shape_ids=None,
+        pixel_poses=None,
+        origins_camera=None,
+        motion=None,
     ) -> dict[str, np.ndarray]:
         """Per-pixel planes of the surface each pixel centre's chief ray hits first: one
         ``ray_intersect`` per block of :data:`DEPTH_BLOCK_RAYS` rays gives every plane asked
@@ -383,14 +414,23 @@ class Renderer:
         readout line (n,) int, R world → camera (L, 3, 3) and centre (L, 3) m of each line), so
         that each chief ray leaves the camera where it was when its line was exposed; None:
         ``camera``'s pose for every ray (a global shutter passes the camera at its reference time).
+
+        ``motion`` (a rolling shutter's moving objects): (``parts``, ``times(u, v)`` → each pixel's
+        time (n,) s), ``parts`` a :class:`MovingParts` of the scene: each ray meets the moving
+        objects where they are at its pixel's time (:meth:`_intersect_moving`), in place of the
+        loaded scene; ``position`` is then the hit where the object is at that time. None: the
+        loaded scene as it stands.
         """
         w, h = camera.width, camera.height
         n = w * h
         rays = None if rays_camera is None else np.asarray(rays_camera).reshape(-1, 3)
         traced, lut = self.mi_scene, None
         if {"instance", "class"} & set(planes):
-            traced = self._id_scene(shape_ids or {})
-            lut = self._shape_lut(shape_ids or {}, traced)
+            if motion is None:
+                traced = self._id_scene(shape_ids or {})
+                lut = self._shape_lut(shape_ids or {}, traced)
+            else:
+                lut = self._parts_lut(shape_ids or {}, motion[0])
         out: dict[str, np.ndarray] = {}
         for start in range(0, n, DEPTH_BLOCK_RAYS):
             stop = min(n, start + DEPTH_BLOCK_RAYS)
@@ -404,6 +444,7 @@ class Renderer:
                 pixel_poses,
                 traced,
                 None if origins_camera is None else np.asarray(origins_camera).reshape(-1, 3)[start:stop],
+                motion,
             )
             for name, values in block.items():
                 if name not in out:
@@ -425,6 +466,50 @@ class Renderer:
         import drjit as dr
 
         mi = self._mi
+        origin, d_w = self._device_chief_rays(camera, line_poses)[2:]
+        ray = mi.Ray3f(mi.Point3f(origin), mi.Vector3f(d_w))
+        si = self.mi_scene.ray_intersect(ray)
+        hit = si.is_valid()
+        points = dr.select(hit, origin + mi.Float64(si.t) * d_w, dr.nan)
+        dr.eval(points, hit)
+        return points, hit
+
+    def chief_ray_points_moving(self, camera, line_poses, parts: MovingParts, times) -> tuple[Any, Any, Any]:
+        """:meth:`chief_ray_points` with each ray meeting the moving objects where they are at its
+        pixel's time: (points, hit, velocity), ``velocity`` a float64 ``mi.Vector3d`` (m/s) of the
+        object each ray hits (0 for a still surface or none). ``parts``: :meth:`moving_parts`;
+        ``times(u, v)``: each pixel's time (s, ``mi.Float64``) from Dr.Jit float64 pixel
+        coordinates. The static part and each moving group are traced (one ``ray_intersect``
+        each, the group's rays shifted by −v·(t − ``parts.time_s``): the arithmetic of
+        :meth:`_intersect_moving`) and the nearest hit kept; velocities and ``parts.time_s`` are
+        opaque kernel inputs."""
+        import drjit as dr
+
+        mi = self._mi
+        u, v, origin, d_w = self._device_chief_rays(camera, line_poses)
+        dt = times(u, v) - dr.opaque(mi.Float64, float(parts.time_s))
+        direction = mi.Vector3f(d_w)
+        si = parts.static.ray_intersect(mi.Ray3f(mi.Point3f(origin), direction))
+        t, hit = si.t, si.is_valid()
+        velocity = mi.Vector3d(0.0)
+        for moving_v, mover in parts.movers:
+            vel = dr.opaque(mi.Vector3d, np.asarray(moving_v, np.float64).tolist())
+            hit_j = mover.ray_intersect(mi.Ray3f(mi.Point3f(origin - dt * vel), direction))
+            nearer = hit_j.is_valid() & (hit_j.t < t)
+            t = dr.select(nearer, hit_j.t, t)
+            hit = hit | nearer
+            velocity = dr.select(nearer, vel, velocity)
+        points = dr.select(hit, origin + mi.Float64(t) * d_w, dr.nan)
+        velocity = dr.select(hit, velocity, 0.0)
+        dr.eval(points, hit, velocity)
+        return points, hit, velocity
+
+    def _device_chief_rays(self, camera, line_poses) -> tuple[Any, Any, Any, Any]:
+        """(u, v ``mi.Float64`` pixel coordinates, origins ``mi.Point3d``, unit directions
+        ``mi.Vector3d`` world) of an ideal camera's chief rays on the device (:meth:`chief_ray_points`)."""
+        import drjit as dr
+
+        mi = self._mi
         w, n = camera.width, camera.width * camera.height
         index = dr.arange(mi.UInt32, n)
         v = mi.Float64(index // w)
@@ -440,12 +525,7 @@ class Renderer:
             line_of, R_lines, C_lines = line_poses
             world_from_camera, origin = _line_pose(mi, mi.UInt32(line_of(u, v)), R_lines, C_lines)
         d_w = world_from_camera @ d_cam
-        ray = mi.Ray3f(mi.Point3f(origin), mi.Vector3f(d_w))
-        si = self.mi_scene.ray_intersect(ray)
-        hit = si.is_valid()
-        points = dr.select(hit, origin + mi.Float64(si.t) * d_w, dr.nan)
-        dr.eval(points, hit)
-        return points, hit
+        return u, v, origin, d_w
 
     def occluded_points(self, origins, targets, active, rel_eps: float) -> Any:
         """:meth:`occluded` on the device: ``mi.Bool``, a surface of the loaded scene lies between
@@ -454,15 +534,80 @@ class Renderer:
         the segment is NaN or empty. One ``ray_test`` for all, evaluated."""
         import drjit as dr
 
+        blocked = self._segments_blocked(self.mi_scene, origins, targets, active, rel_eps)
+        dr.eval(blocked)
+        return blocked
+
+    def occluded_points_moving(self, origins, targets, active, parts: MovingParts, dt, rel_eps: float) -> Any:
+        """:meth:`occluded_points` against the moving objects where they are at each segment's
+        time: the static part of ``parts`` (:meth:`moving_parts`) as it is, each moving group's
+        with the segment shifted by −v·``dt`` (``dt``: ``mi.Float64`` s per segment, its time
+        minus ``parts.time_s``; velocities opaque). One ``ray_test`` per part, evaluated."""
+        import drjit as dr
+
+        mi = self._mi
+        blocked = self._segments_blocked(parts.static, origins, targets, active, rel_eps)
+        for moving_v, mover in parts.movers:
+            by = dt * dr.opaque(mi.Vector3d, np.asarray(moving_v, np.float64).tolist())
+            blocked = blocked | self._segments_blocked(mover, origins - by, targets - by, active, rel_eps)
+        dr.eval(blocked)
+        return blocked
+
+    def _segments_blocked(self, traced, origins, targets, active, rel_eps: float) -> Any:
+        """:meth:`occluded_points` in the Mitsuba scene ``traced``, not evaluated."""
+        import drjit as dr
+
         mi = self._mi
         d = targets - origins
         dist = dr.norm(d)
         ok = active & dr.isfinite(dist) & (dist > 0)
         ray = mi.Ray3f(mi.Point3f(origins), mi.Vector3f(d / dist))
         ray.maxt = mi.Float(dr.select(ok, dist * (1.0 - rel_eps), 0.0))
-        blocked = self.mi_scene.ray_test(ray, ok) & ok
-        dr.eval(blocked)
-        return blocked
+        return traced.ray_test(ray, ok) & ok
+
+    def moving_parts(self, scene, time_s: float) -> MovingParts:
+        """``scene`` (one this Renderer :meth:`accepts`) split into its still shapes and its moving
+        objects (:func:`lenssim.motion.objects.moving`) placed where they are at ``time_s`` (s),
+        grouped by velocity: :class:`MovingParts`, to trace rays at their own times. The still
+        part is kept while the still objects and the base stay the same; the moving groups are
+        loaded for each call (a few shapes)."""
+        mi = self._mi
+        from lenssim.rendering import mitsuba_scene  # not at the top: it imports mitsuba
+
+        movers = moving_objects.moving(scene)
+        still = [obj for i, obj in enumerate(scene.objects) if i not in movers]
+        key = (str(scene.base), still, tuple(movers))
+        cached = self._static_part
+        if cached is not None and cached[0] == key:
+            static = cached[1]
+        else:
+            entries: dict = {"type": "scene"}
+            if scene.base is not None:
+                base = mitsuba_scene.base_entries(scene.base, scene.source)
+                entries.update({k: shape for k, shape in base.items() if k.startswith("base_shape_")})
+            for i, obj in enumerate(scene.objects):
+                if i not in movers:
+                    entries[f"object_{i}"] = mitsuba_scene.shape_entry(obj, scene.source, i)
+            static = mi.load_dict(entries, optimize=False)
+            self._static_part = (key, static)
+        placed = moving_objects.scene_at(scene, time_s)
+        groups: dict[tuple, dict] = {}
+        for i in movers:
+            velocity = tuple(float(c) for c in placed.objects[i]["velocity_m_s"])
+            entry = mitsuba_scene.shape_entry(placed.objects[i], scene.source, i)
+            groups.setdefault(velocity, {"type": "scene"})[f"object_{i}"] = entry
+        loaded = tuple((np.array(v, np.float64), mi.load_dict(d, optimize=False)) for v, d in groups.items())
+        return MovingParts(float(time_s), static, loaded)
+
+    def _parts_lut(self, shape_ids: dict, parts: MovingParts) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`_shape_lut` over every Mitsuba scene of ``parts`` (registry ids are global)."""
+        tables = [self._shape_lut(shape_ids, traced) for traced in parts.scenes()]
+        size = max(len(table[0]) for table in tables)
+        instance, klass = np.zeros(size, np.uint32), np.zeros(size, np.uint32)
+        for ids, classes in tables:
+            instance[: len(ids)] = np.maximum(instance[: len(ids)], ids)
+            klass[: len(classes)] = np.maximum(klass[: len(classes)], classes)
+        return instance, klass
 
     def _id_scene(self, shape_ids: dict):
         """The Mitsuba scene to trace for the instance and class planes: the loaded one when it has a
@@ -512,9 +657,10 @@ class Renderer:
         pixel_poses=None,
         traced=None,
         origins_camera=None,
+        motion=None,
     ) -> dict[str, np.ndarray]:
         """:meth:`chief_ray_planes` for the pixels start … stop − 1 (row-major), traced in ``traced``
-        (default: the loaded scene)."""
+        (default: the loaded scene), or with ``motion`` in its parts at each pixel's time."""
         import drjit as dr
 
         mi = self._mi
@@ -564,7 +710,10 @@ class Renderer:
             mi.Point3f(*[mi.Float(c.astype(np.float32)) for c in o_w.T]),
             mi.Vector3f(*[mi.Float(c.astype(np.float32)) for c in d_w.T]),
         )
-        si = (self.mi_scene if traced is None else traced).ray_intersect(ray)
+        if motion is None:
+            si = (self.mi_scene if traced is None else traced).ray_intersect(ray)
+        else:
+            si = self._intersect_moving(motion, ray, o_w, u, v)
         hit = si.is_valid()
         kernel: dict = {"t": dr.select(hit, si.t, dr.inf)}
         # every other plane is finished in the same kernel: NaN off the surfaces, the normal's
@@ -606,11 +755,55 @@ class Renderer:
             out["normal_camera"] = n_c.astype(np.float32)
         return out
 
+    def _intersect_moving(self, motion, ray, o_w, u, v):
+        """The nearest hit of ``ray`` (``mi.Ray3f``, its float64 origins ``o_w`` (n, 3)) among the
+        parts of ``motion`` = (:class:`MovingParts`, ``times(u, v)`` s): the static part traced as
+        it is; each moving group with the ray's origin shifted by −v·(t − ``time_s``) (float64,
+        then float32), so it meets the group where it is at the ray's time t, at the same distance
+        along the ray. The interaction's ``p`` is moved back by v·(t − ``time_s``)."""
+        import drjit as dr
+
+        mi = self._mi
+        parts, times = motion
+        dt = np.asarray(times(u, v), np.float64) - parts.time_s
+        si = parts.static.ray_intersect(ray)
+        shift = mi.Vector3f(0.0)
+        for moving_v, mover in parts.movers:
+            by = dt[:, None] * np.asarray(moving_v, np.float64)  # (n, 3) m: its move since time_s
+            origin = o_w - by
+            shifted = mi.Ray3f(mi.Point3f(*[mi.Float(c.astype(np.float32)) for c in origin.T]), ray.d)
+            hit_j = mover.ray_intersect(shifted)
+            nearer = hit_j.is_valid() & (hit_j.t < si.t)
+            si = dr.select(nearer, hit_j, si)
+            shift = dr.select(nearer, mi.Vector3f(*[mi.Float(c.astype(np.float32)) for c in by.T]), shift)
+        si.p = si.p + shift
+        return si
+
+    def occluded_moving(self, origins, targets, parts: MovingParts, times_s, rel_eps: float) -> np.ndarray:
+        """:meth:`occluded` against the moving objects where they are at each segment's time
+        ``times_s`` (n,) s: the static part of ``parts`` (:meth:`moving_parts`) as it is, each
+        moving group's with the segment (origin and target) shifted by −v·(t − ``parts.time_s``)."""
+        o = np.asarray(origins, np.float64)
+        p = np.asarray(targets, np.float64).reshape(-1, 3)
+        blocked = self._occluded_in(parts.static, o, p, rel_eps)
+        if not parts.movers:
+            return blocked
+        o = np.broadcast_to(o, p.shape)
+        dt = np.asarray(times_s, np.float64) - parts.time_s
+        for moving_v, mover in parts.movers:
+            by = dt[:, None] * np.asarray(moving_v, np.float64)
+            blocked |= self._occluded_in(mover, o - by, p - by, rel_eps)
+        return blocked
+
     def occluded(self, origins, targets, rel_eps: float) -> np.ndarray:
         """(n,) bool: a surface of the loaded scene lies on the segment from each origin (n, 3), or
         one origin (3,) for all, to its target (n, 3) (world, m) closer than (1 − ``rel_eps``)·distance
         to the origin (one ``ray_test`` per block of :data:`DEPTH_BLOCK_RAYS`); False for rows with
         a NaN."""
+        return self._occluded_in(self.mi_scene, origins, targets, rel_eps)
+
+    def _occluded_in(self, traced, origins, targets, rel_eps: float) -> np.ndarray:
+        """:meth:`occluded` in the Mitsuba scene ``traced``."""
         import drjit as dr
 
         mi = self._mi
@@ -631,7 +824,7 @@ class Renderer:
                 origin = [mi.Float(c.astype(np.float32)) for c in o.T]
             ray = mi.Ray3f(mi.Point3f(*origin), mi.Vector3f(*[mi.Float(c.astype(np.float32)) for c in d.T]))
             ray.maxt = mi.Float(np.where(ok, dist * (1.0 - rel_eps), 0.0).astype(np.float32))
-            blocked = self.mi_scene.ray_test(ray, mi.Bool(ok))
+            blocked = traced.ray_test(ray, mi.Bool(ok))
             dr.eval(blocked)
             out[start:stop] = np.array(blocked, dtype=bool) & ok
         return out

@@ -400,14 +400,15 @@ def test_flow_on_a_still_frame_is_one_line_naming_the_key(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "render.aovs" in err[0] and "flow" in err[0]
     assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())
-    # moving objects under a rolling shutter: refused
+    # moving objects under a rolling shutter: no longer refused (each row sees them at its time)
     rolling = still.replace('type = "global"', 'type = "rolling"\nline_delay_us = 10.0').replace(
         'type = "rectangle"', 'type = "rectangle"\nvelocity_m_s = [0.1, 0.0, 0.0]'
     )
     path.write_text(rolling)
-    assert main(["render", str(path), "-o", str(tmp_path / "o")]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "render.aovs" in err[0] and "rolling" in err[0]
+    assert main(["render", str(path), "-o", str(tmp_path / "r"), "--quiet"]) == 0
+    truth = json.loads(next((tmp_path / "r").glob("*.json")).read_text())
+    assert truth["aovs"]["flow_forward"]["rolling"]["last_step_px"] < 1e-6
+    capsys.readouterr()
     # a bad interval
     path.write_text(SEQUENCE.replace("[render]\n", "[render]\nflow_interval_ms = -1.0\n"))
     assert main(["render", str(path), "-o", str(tmp_path / "o")]) == 2
@@ -511,3 +512,247 @@ def test_the_next_frame_compiles_no_flow_kernel(kind):
 
     first = kernels(0.0)
     assert len(first) >= 3 and kernels(7.0) == first
+
+
+# -- moving objects under a rolling shutter (each row sees them at its own time) ---------------
+ROLL_DELAY = 1000e-6  # s per line: 47 ms readout, top to bottom
+ROLL_SHUTTER = {"type": "rolling", "exposure_ms": 1.0, "line_delay_us": ROLL_DELAY * 1e6}
+RECT_Z, RECT_HALF = 1.2, 0.3
+
+
+def row_time(v, open_ms=0.0):
+    """Shutter.line_mid_s of row v (top to bottom): open + v·delay + exposure/2."""
+    return open_ms * 1e-3 + np.asarray(v, np.float64) * ROLL_DELAY + 0.5e-3
+
+
+def moving_rectangle_frame(velocity, aovs=("flow", "instance", "position")):
+    """A still camera, a rolling shutter, the plane at Z_PLANE and a fronto-parallel square of
+    half-size RECT_HALF at z = RECT_Z moving at ``velocity`` (position at t = 0: the axis)."""
+    square = dict(occluder(), position=[0.0, 0.0, RECT_Z], scale=RECT_HALF, velocity_m_s=list(velocity))
+    return lenssim.render(scene_of(camera(shutter=ROLL_SHUTTER, motion=False), [plane(), square], aovs=aovs))
+
+
+def test_a_horizontally_moving_rectangle_under_a_rolling_shutter_flows_by_fx_v_dt_over_z():
+    """A square at z = 1.2 m moving sideways at 1 m/s, a still camera, a top-to-bottom rolling
+    shutter (1 ms per line): its points stay on their row, so each neighbour's row is read Δ later
+    (earlier) and the flow is exactly ∓fx·v·Δ/z (2 px; measured 3.6e-7 px off: the float32 hit's
+    depth along the ray, 1.4e-7 relative, and the float32 flow), 0 vertically (measured 4e-15 px);
+    the still plane's flow is 0 (1.4e-14 px)."""
+    frame = moving_rectangle_frame([1.0, 0.0, 0.0])
+    inst = frame.aovs["instance"]
+    on_square = inst == 2
+    assert on_square.sum() > 300
+    expected = R0_WC[0, 0] * K[0, 0] * 1.0 * INTERVAL_MS * 1e-3 / RECT_Z  # world +x is image −x
+    for name, sign in (("forward", 1.0), ("backward", -1.0)):
+        flow = frame.aovs[f"flow_{name}"].astype(np.float64)
+        assert np.abs(flow[on_square][:, 0] - sign * expected).max() <= 1e-6
+        assert np.abs(flow[on_square][:, 1]).max() <= 1e-6
+        assert np.abs(flow[inst == 1]).max() <= 1e-6
+        rolling = frame.truth["aovs"][f"flow_{name}"]["rolling"]
+        assert rolling["steps"] <= 3 and rolling["last_step_px"] < 1e-6
+    # the square's points lie on it (z = 1.2) and the plane's on the plane
+    position = frame.aovs["position"].astype(np.float64)
+    assert np.abs(position[on_square][:, 2] - RECT_Z).max() <= 1e-5
+    assert np.abs(position[inst == 1][:, 2] - Z_PLANE).max() <= 1e-5
+
+
+def test_a_vertically_moving_rectangle_takes_the_rolling_fixed_point():
+    """The square moving up at 3 m/s: its image moves at a = −fy·v_y/z = −150 px/s (world y up is
+    image −y), and the row p' lands on is read (Δy)·delay later than the pixel's own row + Δ, so
+    Δy = a·(Δ + Δy·delay): Δy = a·Δ/(1 − a·delay) = −5.2174 px forward (against −6 px if the row
+    time were ignored) and +5.2174 px backward (Δy = a·(−Δ + Δy·delay)); measured 7.7e-7 px off
+    (the float32 hit's depth, 1.4e-7 relative of 5.2 px, and the fixed point's last step below
+    1e-6 px times its contraction a·delay = 0.15); 9 steps."""
+    frame = moving_rectangle_frame([0.0, 3.0, 0.0])
+    on_square = frame.aovs["instance"] == 2
+    a = R0_WC[1, 1] * K[1, 1] * 3.0 / RECT_Z  # px/s
+    dt = INTERVAL_MS * 1e-3
+    for name, sign in (("forward", 1.0), ("backward", -1.0)):
+        expected = sign * a * dt / (1.0 - a * ROLL_DELAY)
+        flow = frame.aovs[f"flow_{name}"].astype(np.float64)
+        assert np.abs(flow[on_square][:, 1] - expected).max() <= 3e-6, name
+        assert np.abs(flow[on_square][:, 0]).max() <= 1e-6
+        assert abs(expected - sign * a * dt) > 0.7  # the row time matters
+        rolling = frame.truth["aovs"][f"flow_{name}"]["rolling"]
+        assert 3 <= rolling["steps"] <= 12 and rolling["last_step_px"] < 1e-6
+
+
+def test_a_rows_pixels_see_the_moving_rectangle_where_it_is_at_that_rows_time():
+    """The rolling-shutter skew: the square moving sideways at 1 m/s covers, in row v, the pixels
+    whose rays meet it where it is at the row's time (its edges at x = ±0.3 m + v·t(v): 2.35 px of
+    slant from the top row to the bottom), so the instance plane is the analytic one pixel for
+    pixel (the nearest pixel centre is 0.025 px from an edge) and differs from a reading at the
+    frame's reference time in 20 pixels; the positions are where each ray meets the square or the
+    plane within 1e-5 m (measured 1.7e-7 m on the square, 4.8e-6 m on the 40 m plane: float32)."""
+    speed = 1.0
+    frame = moving_rectangle_frame([speed, 0.0, 0.0])
+    uv = pixels()
+    t = row_time(uv[:, 1])
+    # the ray of pixel (u, v) from the still camera (world x = −camera x, y = −camera y)
+    x_at = lambda z: -(uv[:, 0] - K[0, 2]) / K[0, 0] * z  # noqa: E731
+    y_at = lambda z: -(uv[:, 1] - K[1, 2]) / K[1, 1] * z  # noqa: E731
+    off_x = np.abs(x_at(RECT_Z) - speed * t) - RECT_HALF
+    off_y = np.abs(y_at(RECT_Z)) - RECT_HALF
+    on_square = (off_x < 0) & (off_y < 0)
+    margin = np.minimum(np.abs(off_x), np.abs(off_y)) * K[0, 0] / RECT_Z  # px to the nearest edge
+    near_edge = margin < 1e-6
+    got = frame.aovs["instance"].reshape(-1)
+    assert not near_edge.any()
+    assert np.array_equal(got, np.where(on_square, 2, 1))
+    t_ref = row_time(0.5 * (H - 1))
+    at_reference = (np.abs(x_at(RECT_Z) - speed * t_ref) < RECT_HALF) & (off_y < 0)
+    assert (at_reference != on_square).sum() >= 20  # the slant: rows away from the middle differ
+    z = np.where(on_square, RECT_Z, Z_PLANE)
+    expected = np.stack([x_at(z), y_at(z), z], -1)
+    position = frame.aovs["position"].reshape(-1, 3).astype(np.float64)
+    assert np.abs(position - expected).max() <= 1e-5
+    # the flow follows the surface it hit: the square's pixels move, the plane's do not
+    flow = frame.aovs["flow_forward"].reshape(-1, 2).astype(np.float64)
+    assert np.abs(flow[on_square, 0] + K[0, 0] * speed * INTERVAL_MS * 1e-3 / RECT_Z).max() <= 1e-6
+    assert np.abs(flow[~on_square]).max() <= 1e-6
+
+
+OCC_Z, OCC_HALF, OCC_X0, OCC_SPEED = 1.5, (0.35, 0.5), -0.1, 4.0
+
+
+@pytest.mark.parametrize("device", [True, False], ids=["device", "numpy"])
+def test_a_moving_occluder_hides_the_plane_where_it_is_when_that_row_is_read(device):
+    """A still camera under the rolling shutter, the still plane behind a 0.7 × 1 m rectangle at
+    z = 1.5 m moving sideways at 4 m/s (its image: 160 px/s, so 3.8 px between the top row's time
+    and the frame's reference time): a plane pixel is hidden in the other frame (code 1) exactly
+    when the segment from the camera to its point crosses the rectangle where it is at the time
+    of the row p' lands on (the pixel's own row: nothing else moves), t ± Δ; pixels the rectangle
+    covers only at that row time are code 1, and those it covers only at the other frame's
+    reference time are code 0 (27–36 pixels of each kind). Pixel for pixel, on the device and
+    through the numpy path (a disagreement allowed only within 1e-6 m of an edge: the nearest
+    segment passes 5e-4 m from one)."""
+    from lenssim.frame import flow as flow_module
+
+    box = dict(
+        occluder(),
+        position=[OCC_X0, 0.0, OCC_Z],
+        scale=[OCC_HALF[0], OCC_HALF[1], 1.0],
+        velocity_m_s=[OCC_SPEED, 0.0, 0.0],
+    )
+    scene = scene_of(camera(shutter=ROLL_SHUTTER, motion=False), [plane(), box], aovs=("flow", "instance"))
+    frame = lenssim.render(scene)
+    if device:
+        assert flow_module.on_device(frame_renderer(scene), scene.camera, None, None)
+        codes_of = {name: frame.aovs[f"occlusion_{name}"] for name in ("forward", "backward")}
+    else:  # the numpy path on the same scene: points traced at each pixel's time
+        from lenssim.rendering.renderer import Renderer
+
+        renderer = Renderer(scene)
+        parts = flow_module.moving_parts(renderer, scene, scene.camera)
+        motion = flow_module.chief_motion(parts, scene.camera)
+        points = renderer.chief_ray_planes(scene.camera, None, ("ray_point",), motion=motion)["ray_point"]
+        velocities = np.where((frame.aovs["instance"] == 2)[..., None], [OCC_SPEED, 0.0, 0.0], 0.0)
+        planes, _ = flow_module.frame_flow(scene, renderer, scene.camera, frame.truth, points, velocities, parts)
+        codes_of = {name: planes[f"occlusion_{name}"] for name in ("forward", "backward")}
+        for name in ("forward", "backward"):
+            got = frame.aovs[f"flow_{name}"].astype(np.float64)
+            assert np.nanmax(np.abs(got - planes[f"flow_{name}"])) <= 1e-6
+    uv = pixels()
+    on_plane = frame.aovs["instance"].reshape(-1) == 1
+    X = np.stack(
+        [
+            -(uv[:, 0] - K[0, 2]) / K[0, 0] * Z_PLANE,
+            -(uv[:, 1] - K[1, 2]) / K[1, 1] * Z_PLANE,
+            np.full(len(uv), Z_PLANE),
+        ],
+        -1,
+    )
+    Y = X * (OCC_Z / Z_PLANE)  # where the segment from the camera centre (the origin) crosses z = OCC_Z
+
+    def covered(t):
+        off = np.maximum(np.abs(Y[:, 0] - (OCC_X0 + OCC_SPEED * t)) - OCC_HALF[0], np.abs(Y[:, 1]) - OCC_HALF[1])
+        return off < 0, np.abs(off)
+
+    t_row = row_time(uv[:, 1])
+    t_ref = row_time(0.5 * (H - 1))
+    for name, step in (("forward", 1), ("backward", -1)):
+        dt = step * INTERVAL_MS * 1e-3
+        hidden, margin = covered(t_row + dt)
+        hidden_at_reference, _ = covered(np.full(len(uv), t_ref + dt))
+        codes = codes_of[name].reshape(-1)
+        ok = on_plane & (margin >= 1e-6)
+        assert np.array_equal(codes[ok], np.where(hidden[ok], 1, 0)), name
+        only_row = ok & hidden & ~hidden_at_reference
+        only_reference = ok & ~hidden & hidden_at_reference
+        assert only_row.sum() >= 10 and (codes[only_row] == 1).all()
+        assert only_reference.sum() >= 10 and (codes[only_reference] == 0).all()
+
+
+def test_a_moving_camera_and_a_moving_plane_under_a_rolling_shutter_solve_one_fixed_point():
+    """The camera tilts and pans (40°, 60°/s) and dollies under the rolling shutter (500 µs per
+    line) while the textured plane slides in its own plane at (0.8, −0.5, 0) m/s: a plane sliding
+    in itself keeps its place, so each pixel's point is where its ray at its row's time meets
+    z = Z_PLANE, and it moves on to P + v·(t' − t). The forward and backward flow equal the
+    analytic fixed point (the row y whose pose and time give y back: bisection with exact poses)
+    within 2e-5 px (measured 3.8e-6 px: the poses lerped between lines), and the numpy path (the
+    float64 ray_point plane traced at each pixel's time) gives the device's flow within 1e-6 px and
+    its steps."""
+    global OMEGA_DEG
+    saved = OMEGA_DEG
+    OMEGA_DEG = np.array([40.0, 60.0, 0.0])
+    try:
+        from lenssim.frame import flow as flow_module
+        from lenssim.rendering.renderer import Renderer
+
+        delay = 500e-6
+        shutter = {"type": "rolling", "exposure_ms": 1.0, "line_delay_us": delay * 1e6}
+        slide = np.array([0.8, -0.5, 0.0])
+        scene = scene_of(camera(shutter=shutter, omega=OMEGA_DEG), [plane(velocity_m_s=slide.tolist())])
+        frame = lenssim.render(scene)
+        uv = pixels()
+        t_row = uv[:, 1] * delay + 0.5e-3
+        X = plane_points(uv, t_row)
+        renderer = Renderer(scene)
+        cam = scene.camera
+        parts = flow_module.moving_parts(renderer, scene, cam)
+        made = renderer.chief_ray_planes(
+            cam,
+            None,
+            ("ray_point",),
+            None,
+            flow_module.chief_pixel_poses(cam),
+            motion=flow_module.chief_motion(parts, cam),
+        )
+        points = made["ray_point"]
+        assert np.abs(points.reshape(-1, 3) - X).max() <= 1e-5
+        velocities = np.broadcast_to(slide, points.shape).copy()
+        planes, entries = flow_module.frame_flow(scene, renderer, cam, frame.truth, points, velocities, parts)
+        for name, step in (("forward", 1), ("backward", -1)):
+            t0 = step * INTERVAL_MS * 1e-3
+
+            def row_time(y, t0=t0):  # rows past the first and last are read with them
+                return t0 + np.clip(y, 0.0, H - 1.0) * delay + 0.5e-3
+
+            def g(y, row_time=row_time):
+                t = row_time(y)
+                return project(X + slide * (t - t_row)[:, None], t)[:, 1] - y
+
+            lo, hi = np.full(len(uv), -40.0), np.full(len(uv), H + 40.0)
+            for _ in range(60):
+                mid = 0.5 * (lo + hi)
+                up = g(mid) > 0
+                lo, hi = np.where(up, mid, lo), np.where(up, hi, mid)
+            y = 0.5 * (lo + hi)
+            t = row_time(y)
+            expected = project(X + slide * (t - t_row)[:, None], t) - uv
+            got = frame.aovs[f"flow_{name}"].reshape(-1, 2).astype(np.float64)
+            keep = inside(expected + uv)
+            assert keep.mean() > 0.5
+            assert np.abs(got[keep] - expected[keep]).max() <= 2e-5, name
+            # the camera alone (the plane held still) would be pixels off
+            still = project(X, t) - uv
+            assert np.abs(still - expected)[keep].max() > 0.5
+            host = planes[f"flow_{name}"]
+            assert np.array_equal(np.isnan(host), np.isnan(frame.aovs[f"flow_{name}"]))
+            assert np.nanmax(np.abs(host - frame.aovs[f"flow_{name}"])) <= 1e-6
+            assert np.array_equal(planes[f"occlusion_{name}"], frame.aovs[f"occlusion_{name}"])
+            rolling = frame.truth["aovs"][f"flow_{name}"]["rolling"]
+            assert rolling["steps"] == entries[f"flow_{name}"]["rolling"]["steps"]
+            assert rolling["steps"] <= 10 and rolling["last_step_px"] < 1e-6
+    finally:
+        OMEGA_DEG = saved
