@@ -3,9 +3,11 @@ distortion and vignetting to a target image (:func:`lenssim.frame.fit.fit`).
 
 Writes into DIR (default ``renders/<scene name>_fit``): ``fitted.toml`` (a sweep file of one
 frame: the scene, relative to DIR, with the start's overrides and the fitted values under
-``[set]``; ``lenssim batch DIR/fitted.toml`` renders it), ``fit.json`` (start, fitted, the RMS
+``[set]``, a fitted pose as the scene's own kind of pose; ``lenssim batch DIR/fitted.toml``
+renders it), ``fit.json`` (start, fitted, the RMS
 residual, the steps), ``convergence.csv`` (per step: the level's block size, the loss per value,
-λ), and ``before.png``, ``after.png``, ``residual.png`` (|after − target|, ×4) previews.
+λ) and its plot ``convergence.png`` (not with ``--no-plot``), and ``before.png``, ``after.png``,
+``residual.png`` (|after − target|, ×4) previews.
 """
 
 from __future__ import annotations
@@ -24,10 +26,10 @@ def add_parser(sub) -> None:
         help="fit the camera's intrinsics, distortion and vignetting to a target image",
         description="Fit --params of SCENE (the intrinsics camera.fx_px, camera.fy_px, "
         "camera.principal_point_px, the OpenCV or fisheye coefficients lens.distortion.k1 ... and the "
-        "Lensfun pa vignetting lens.vignetting.optical.k1 ... k3) so that its frame "
+        "Lensfun pa vignetting lens.vignetting.optical.k1 ... k3, the pose camera.pose) so that its frame "
         "(the lens stage's radiance) matches the linear EXR --target: Levenberg-Marquardt on the image "
         "residual, the scene's ideal render held, coarse to fine. Writes fitted.toml (a one-frame sweep "
-        "file of the fitted scene), fit.json, convergence.csv and before/after/residual previews into DIR.",
+        "file of the fitted scene), fit.json, convergence.csv and .png and before/after/residual previews into DIR.",
         epilog="example:\n  lenssim fit scenes/checkerboard.toml --target photo.exr "
         "--params camera.fx_px,lens.distortion.k1 --init lens.distortion.model=opencv",
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -44,6 +46,7 @@ def add_parser(sub) -> None:
     p.add_argument(
         "-o", "--output", metavar="DIR", type=flags.output_path, help="output folder (default renders/<scene name>_fit)"
     )
+    p.add_argument("--no-plot", action="store_true", help="do not write convergence.png (no matplotlib needed)")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     p.set_defaults(func=run)
 
@@ -79,9 +82,12 @@ def run(args: argparse.Namespace) -> int:
     from lenssim.base.schema import parse_set_items
     from lenssim.base.srgb import preview_8bit
     from lenssim.frame.fit import fit
-    from lenssim.frame.grad import model_of, parameter_names
+    from lenssim.frame.fit_plot import check_plot_available, plot_convergence
+    from lenssim.frame.grad import model_of, parameter_names, scene_keys
 
     flags.scene_file(args.scene)
+    if not args.no_plot:
+        check_plot_available()
     names = [n.strip() for n in args.params.split(",") if n.strip()]
     target = _target(args.target)
     overrides = [*args.overrides, *args.init]
@@ -97,7 +103,7 @@ def run(args: argparse.Namespace) -> int:
         except ValueError as exc:
             raise UserError(f"--target: {str(exc).removeprefix('grad: ')}") from None
         fixed = parse_set_items(overrides)
-        fixed.update(_fitted_keys(result.values, scene.camera.K))
+        fixed.update(scene_keys(scene, result.values))
         lines = [
             "# lenssim fit: the scene with the fitted values (lenssim batch fitted.toml renders it)",
             f'scene = "{Path(os.path.relpath(Path(args.scene).resolve(), out.resolve())).as_posix()}"',
@@ -111,6 +117,8 @@ def run(args: argparse.Namespace) -> int:
         with file_set():
             write_text(out / "fitted.toml", "\n".join(lines) + "\n")
             write_text(out / "convergence.csv", "\n".join(rows) + "\n")
+            if not args.no_plot:
+                plot_convergence(result.history, out / "convergence.png")
             write_png(out / "before.png", preview_8bit(result.before))
             write_png(out / "after.png", preview_8bit(result.after))
             write_png(out / "residual.png", preview_8bit(4.0 * np.abs(result.after - target)))
@@ -123,19 +131,6 @@ def run(args: argparse.Namespace) -> int:
             print(f"fit: {name} {result.start[name]:.6g} -> {result.values[name]:.6g}")
         print(f"fit: RMS residual {result.rms:.4g}; files in {out}")
     return 0
-
-
-def _fitted_keys(values: dict[str, float], K) -> dict:
-    """The fitted values by scene key (the principal point's two components as one [cx, cy], the
-    one not fitted from the start's K)."""
-    out: dict = {}
-    for name, value in values.items():
-        if name.startswith("camera.principal_point_px."):
-            pair = out.setdefault("camera.principal_point_px", [float(K[0, 2]), float(K[1, 2])])
-            pair[int(name[-1])] = value
-        else:
-            out[name] = value
-    return out
 
 
 def _toml(value) -> str:

@@ -4,36 +4,53 @@ Levenberg–Marquardt on the image residual (frame − target, every pixel and c
 ideal render held (rendered once, :func:`lenssim.frame.grad.prepare`): each step takes the
 frame's Jacobian with respect to the parameters by forward-mode AD through the warp (one pass per
 parameter, :func:`lenssim.lens.warp_ad.warp_ad`), solves (JᵀJ + λ·diag JᵀJ)·δ = −Jᵀr, and keeps
-δ when the loss falls (λ shrinks) or retries with a larger λ. Coarse to fine: frame and target
+δ when the loss falls (λ shrinks) or retries with a larger λ (also when δ leaves the scene
+schema's bounds or gives a lens that folds the image: each trial is loaded as a scene). Coarse to fine: frame and target
 averaged over 8 × 8, 4 × 4, 2 × 2 and 1 × 1 pixel blocks in turn (:data:`LEVELS`), so that a start
 several pixels off finds the basin that a checkerboard's edges give only within about a pixel at
 full resolution.
 
-The parameters are those :mod:`lenssim.frame.grad` differentiates: the intrinsics and the OpenCV
-or OpenCV-fisheye coefficients (not the pose, the focus or the sensor yet).
+The parameters are those :mod:`lenssim.frame.grad` differentiates: the intrinsics, the OpenCV
+or OpenCV-fisheye coefficients, the Lensfun pa vignetting and the pose (not the focus or the
+sensor yet). With the pose, an accepted step is followed by a new render at the values so far
+(the scene moved there, :func:`lenssim.frame.grad.scene_at`, its pose's move set back to 0) once
+the camera has moved by :data:`REFRESH_PX` from the held render's pose: the held render's view
+from a moved camera holds for moves of a few pixels (:mod:`lenssim.lens.warp_ad`). The
+fitted pose is the move from the scene's own.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Sequence
 
 import numpy as np
 
+from lenssim.base.errors import ConfigError
+from lenssim.camera.pose_delta import move_between
 from lenssim.frame.grad import (
     Prepared,
     check_target,
     image_of,
     model_of,
+    moves_pose,
     parameter_names,
     prepare,
+    scene_at,
     variables_of,
     warped,
 )
+from lenssim.lens.warp_ad import POSE
 
 #: The coarse-to-fine block sizes, and the most steps at each.
 LEVELS = (8, 4, 2, 1)
 STEPS_PER_LEVEL = 12
+#: λ at each level's start (Marquardt's scaling: λ·diag JᵀJ).
+START_DAMPING = 1e-3
+#: A pose fit renders again once the camera has moved this far (px, :func:`_moved_px`) from the
+#: held render's pose.
+REFRESH_PX = 1.0
 
 
 @dataclasses.dataclass
@@ -79,20 +96,44 @@ def frame_and_jacobian(prepared: Prepared, values: dict[str, float], names: Sequ
     return frame, columns
 
 
+def _moved_px(prepared: Prepared, values: dict[str, float]) -> float:
+    """How far (px) the pose's move in ``values`` shifts the image at most, to first order:
+    fx·(|ω| + |v|/z), z the nearest surface's depth in the held render (ω and v: the move's
+    rotation, rad, and translation, m)."""
+    omega = math.sqrt(sum(values[name] ** 2 for name in POSE[:3]))
+    shift = math.sqrt(sum(values[name] ** 2 for name in POSE[3:]))
+    points = prepared.held_surface[0] if prepared.held_surface is not None else np.zeros((0, 3))
+    depths = points[:, 2][np.isfinite(points[:, 2]) & (points[:, 2] > 0)]
+    near = float(depths.min()) if len(depths) else math.inf
+    return float(values["camera.fx_px"]) * (omega + shift / near)
+
+
+def _allowed(scene, values: dict[str, float]) -> bool:
+    """Whether ``scene`` with ``values`` is a valid scene: its keys within the schema's bounds, its
+    lens one that does not fold the image (:func:`lenssim.frame.grad.scene_at` loads it)."""
+    try:
+        scene_at(scene, values)
+    except ConfigError:
+        return False
+    return True
+
+
 def fit(scene, target, params: Sequence[str], steps_per_level: int = STEPS_PER_LEVEL) -> FitResult:
     """Fit ``params`` (scene keys, :func:`lenssim.frame.grad.parameter_names`) of ``scene`` so that its
     frame matches ``target`` ((H, W, C), the frame's size)."""
     names = parameter_names(params, model_of(scene))
     target = check_target(target, (scene.camera.width, scene.camera.height))  # before the render
-    prepared = prepare(scene)
+    pose = moves_pose(names)
+    prepared = prepare(scene, pose=pose)
     target = check_target(target, prepared.size, prepared.ideal.shape[2])
     values = dict(prepared.values)
     start = {name: values[name] for name in names}
     history: list[tuple[int, float, float]] = []
     before, _ = frame_and_jacobian(prepared, values, names[:1])
+    held = scene
     for block in LEVELS:
         goal = _pool(target, block).ravel()
-        lam = 1e-3
+        lam = START_DAMPING
         frame, columns = frame_and_jacobian(prepared, values, names)
         residual = _pool(frame, block).ravel() - goal
         loss = float(residual @ residual)
@@ -102,9 +143,12 @@ def fit(scene, target, params: Sequence[str], steps_per_level: int = STEPS_PER_L
             while True:
                 delta = np.linalg.solve(JtJ + lam * np.diag(np.diag(JtJ) + 1e-30), -Jtr)
                 trial = dict(values, **{n: values[n] + float(d) for n, d in zip(names, delta, strict=True)})
-                t_frame, t_columns = frame_and_jacobian(prepared, trial, names)
-                t_residual = _pool(t_frame, block).ravel() - goal
-                t_loss = float(t_residual @ t_residual)
+                if _allowed(held, {name: trial[name] for name in names}):
+                    t_frame, t_columns = frame_and_jacobian(prepared, trial, names)
+                    t_residual = _pool(t_frame, block).ravel() - goal
+                    t_loss = float(t_residual @ t_residual)
+                else:  # outside the schema's bounds, or a lens that folds the image: a step refused
+                    t_loss = math.inf
                 history.append((block, t_loss / len(goal), lam))
                 if t_loss < loss or lam > 1e8:
                     break
@@ -112,12 +156,23 @@ def fit(scene, target, params: Sequence[str], steps_per_level: int = STEPS_PER_L
             if t_loss >= loss:
                 break  # no step lowers the loss at this level
             values, columns, residual = trial, t_columns, t_residual
+            if pose and _moved_px(prepared, values) > REFRESH_PX:  # render again where the camera is now
+                held = scene_at(held, {name: values[name] for name in names})
+                prepared = prepare(held, pose=True)
+                values = dict(prepared.values)
+                t_frame, columns = frame_and_jacobian(prepared, values, names)
+                residual = _pool(t_frame, block).ravel() - goal
+                t_loss = float(residual @ residual)
             improvement, loss = loss - t_loss, t_loss
             lam = max(lam / 10.0, 1e-9)
-            if improvement <= 1e-12 * max(loss, 1e-30):
+            # (a new render's loss may be above the held one's prediction: its samples are others)
+            if 0.0 <= improvement <= 1e-12 * max(abs(loss), 1e-30):
                 break
     after, _ = frame_and_jacobian(prepared, values, names[:1])
     rms = float(np.sqrt(np.mean((after - target) ** 2)))
-    return FitResult(
-        {name: values[name] for name in names}, start, history, before.astype(np.float32), after.astype(np.float32), rms
-    )
+    fitted = {name: values[name] for name in names}
+    if pose:  # the move from the scene's own pose to the last held render's, then its own move
+        last = scene_at(held, fitted).camera
+        total = move_between(scene.camera.rotation, scene.camera.translation, last.rotation, last.translation)
+        fitted.update({name: float(d) for name, d in zip(POSE, total, strict=True) if name in fitted})
+    return FitResult(fitted, start, history, before.astype(np.float32), after.astype(np.float32), rms)

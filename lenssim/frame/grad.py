@@ -55,13 +55,20 @@ def parameter_names(params: Sequence[str], model: str = "opencv") -> list[str]:
     allowed = warp_ad.parameters(model)
     out: list[str] = []
     for name in params:
-        names = [f"{name}.0", f"{name}.1"] if name == "camera.principal_point_px" else [name]
+        names = {"camera.principal_point_px": [f"{name}.0", f"{name}.1"], "camera.pose": list(warp_ad.POSE)}.get(
+            name, [name]
+        )
         for n in names:
             if n not in allowed:
                 raise ValueError(f"grad: {name!r} is not differentiable here (yet); allowed: {', '.join(allowed)}")
             if n not in out:
                 out.append(n)
     return out
+
+
+def moves_pose(names: Sequence[str]) -> bool:
+    """Whether the parameters ``names`` include the pose's move."""
+    return any(name in warp_ad.POSE for name in names)
 
 
 def model_of(scene) -> str:
@@ -114,6 +121,7 @@ def _values(scene, stage: LensWarp) -> dict[str, float]:
     out.update({f"lens.distortion.{n}": float(c) for n, c in zip(MODELS[model], coeffs, strict=True)})
     optical = stage.lens.optical or (0.0, 0.0, 0.0)
     out.update({name: float(c) for name, c in zip(warp_ad.VIGNETTING, optical, strict=True)})
+    out.update(dict.fromkeys(warp_ad.POSE, 0.0))  # a move away from the scene's pose
     return out
 
 
@@ -128,6 +136,7 @@ class Prepared:
     xp: Any
     size: tuple[int, int]
     model: str = "opencv"
+    held_surface: tuple[np.ndarray, np.ndarray] | None = None
 
     @property
     def natural(self) -> bool:
@@ -135,9 +144,10 @@ class Prepared:
         return bool(self.stage.lens.natural)
 
 
-def prepare(scene, renderer: Renderer | None = None) -> Prepared:
+def prepare(scene, renderer: Renderer | None = None, pose: bool = False) -> Prepared:
     """Render ``scene``'s ideal image once (:func:`_warp_stage`'s overscanned camera, the scene's spp
-    and seed) for :func:`loss_and_gradient`."""
+    and seed) for :func:`loss_and_gradient`; with ``pose``, also the surface each output pixel's
+    chief ray meets (:func:`held_surface`), for ``camera.pose``."""
     from lenssim.frame.pipeline import render_request
     from lenssim.lens.warp import _pick_backend
 
@@ -156,7 +166,41 @@ def prepare(scene, renderer: Renderer | None = None) -> Prepared:
         warp_ad.ad_math(_pick_backend(None, None)),
         (camera.width, camera.height),
         model_of(scene),
+        held_surface(scene, stage, renderer) if pose else None,
     )
+
+
+def held_surface(scene, stage: LensWarp, renderer: Renderer) -> tuple[np.ndarray, np.ndarray]:
+    """(points, normals), (W·H, 3) float64 each in the camera's frame (m; unit): the surface whose
+    tangent plane each output pixel follows when the pose moves, NaN rows for none (a background
+    at infinity).
+
+    That is the nearest of the surfaces that the chief rays (through the stage's lens, green) of
+    the pixel and its 8 neighbours first meet (:meth:`Renderer.chief_ray_planes`): an edge where
+    a nearer surface hides a farther one (or the background) moves with the nearer one, and
+    a pixel beside such an edge, whose footprint in the held render straddles it, moves with it
+    too. Elsewhere the 3 × 3 pixels meet one surface, the pixel's own."""
+    from lenssim.lens.stages import chief_rays_through
+
+    camera = scene.camera
+    W, H = camera.width, camera.height
+    rays = chief_rays_through(camera, stage.lens)
+    planes = renderer.chief_ray_planes(camera, rays, ("ray_point", "normal"))
+    R, t = np.asarray(camera.rotation, np.float64), np.asarray(camera.translation, np.float64)
+    points = (planes["ray_point"].reshape(-1, 3).astype(np.float64) @ R.T + t).reshape(H, W, 3)
+    normals = (planes["normal"].reshape(-1, 3).astype(np.float64) @ R.T).reshape(H, W, 3)
+    distance = np.sqrt(np.einsum("hwi,hwi->hw", points, points))
+    distance = np.pad(np.where(np.isfinite(distance), distance, np.inf), 1, constant_values=np.inf)
+    rows, cols = np.mgrid[0:H, 0:W]
+    best = np.full((H, W), np.inf)
+    at_r, at_c = rows.copy(), cols.copy()
+    for dr_ in (-1, 0, 1):
+        for dc in (-1, 0, 1):
+            d = distance[1 + dr_ : 1 + dr_ + H, 1 + dc : 1 + dc + W]
+            nearer = d < best
+            best = np.where(nearer, d, best)
+            at_r, at_c = np.where(nearer, rows + dr_, at_r), np.where(nearer, cols + dc, at_c)
+    return points[at_r, at_c].reshape(-1, 3), normals[at_r, at_c].reshape(-1, 3)
 
 
 def check_target(target, size: tuple[int, int], channels: int | None = None) -> np.ndarray:
@@ -205,6 +249,7 @@ def warped(prepared: Prepared, variables: dict[str, Any]) -> list:
         model=prepared.model,
         natural=prepared.natural,
         optical=optical,
+        held_surface=prepared.held_surface,
     )
 
 
@@ -254,14 +299,56 @@ def grad(
     """The loss of ``scene``'s frame against ``target`` ((H, W, C) float, the frame's size) and its
     gradient with respect to ``params`` (scene keys: ``camera.fx_px``, ``camera.fy_px``,
     ``camera.principal_point_px`` (or ``.0`` / ``.1``), ``lens.distortion.k1`` … ``s4`` (the
-    fisheye's ``k1`` … ``k4``), ``lens.vignetting.optical.k1`` … ``k3``).
+    fisheye's ``k1`` … ``k4``), ``lens.vignetting.optical.k1`` … ``k3``, ``camera.pose`` (or
+    ``.0`` … ``.5``: a move δ = (ω rad, v m) in the camera frame away from the scene's pose,
+    :mod:`lenssim.camera.pose_delta`)).
 
     ``loss``: "l2" (mean squared difference over pixels and channels), "l1" (mean absolute), or a
     callable (image channels, target channels: lists of Dr.Jit AD arrays of W·H) → a Dr.Jit scalar."""
     names = parameter_names(params, model_of(scene))
     check_loss(loss)
     target = check_target(target, (scene.camera.width, scene.camera.height))  # before the render
-    prepared = prepare(scene, renderer)
+    prepared = prepare(scene, renderer, pose=moves_pose(names))
     target = check_target(target, prepared.size, prepared.ideal.shape[2])
     value, gradient, channels = loss_and_gradient(prepared, prepared.values, names, target, loss)
     return GradResult(value, gradient, image_of(prepared, channels))
+
+
+def scene_keys(scene, values: dict[str, float]) -> dict:
+    """The scene keys (``--set``'s dotted names) and values that give ``scene`` the parameters
+    ``values`` (names of :func:`parameter_names`): the principal point as one [cx, cy] (its other
+    component the scene's), and a pose move as the scene's own kind of pose, ``camera.position``,
+    ``look_at`` and ``up`` (the moved camera's centre, a point on its axis 1 m ahead, its −y axis)
+    or ``camera.rotation`` and ``translation``."""
+    from lenssim.camera.pose_delta import moved_pose
+
+    camera = scene.camera
+    out: dict = {}
+    for name, value in values.items():
+        if name.startswith("camera.principal_point_px."):
+            pair = out.setdefault("camera.principal_point_px", [float(camera.K[0, 2]), float(camera.K[1, 2])])
+            pair[int(name[-1])] = float(value)
+        elif name not in warp_ad.POSE:
+            out[name] = float(value)
+    delta = [float(values.get(name, 0.0)) for name in warp_ad.POSE]
+    if any(name in values for name in warp_ad.POSE):
+        R, t = moved_pose(camera.rotation, camera.translation, delta)
+        if scene.raw.get("camera", {}).get("rotation") is not None:
+            out.update({"camera.rotation": R.tolist(), "camera.translation": t.tolist()})
+        else:
+            centre = -R.T @ t
+            out.update(
+                {
+                    "camera.position": centre.tolist(),
+                    "camera.look_at": (centre + R[2]).tolist(),
+                    "camera.up": (-R[1]).tolist(),
+                }
+            )
+    return out
+
+
+def scene_at(scene, values: dict[str, float]):
+    """``scene`` with the parameters ``values`` (:func:`scene_keys`)."""
+    import json
+
+    return scene.with_overrides([f"{key}={json.dumps(value)}" for key, value in scene_keys(scene, values).items()])

@@ -483,8 +483,10 @@ class _LenssimSensorMethods:
             ray.maxt = dr.select(factor > 0.0, ray.maxt, 0.0)
         return ray, weight
 
-    def sample_ray_differential(self, time, wavelength_sample, position_sample, aperture_sample, active=True):
-        ray, weight = self.sample_ray(time, wavelength_sample, position_sample, aperture_sample, active)
+    def sample_ray_differential(self, time, sample1, sample2, sample3, active=True):
+        """:meth:`sample_ray` as a differential ray (Mitsuba's argument names: its AD integrators pass
+        them by keyword; sample1 the wavelength's, sample2 the film position's, sample3 the aperture's)."""
+        ray, weight = self.sample_ray(time, sample1, sample2, sample3, active)
         return mi.RayDifferential3f(ray), weight
 
     def bbox(self):

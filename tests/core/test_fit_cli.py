@@ -7,11 +7,13 @@ import json
 import tomllib
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import lenssim
 from lenssim.base.exr import write_exr
 from lenssim.cli import main
+from lenssim.frame.grad import scene_at
 
 BOARD = Path(__file__).resolve().parents[2] / "scenes" / "checkerboard.toml"
 SMALL = ["camera.resolution=[160, 120]", "camera.fx_px=205", "camera.fy_px=203", "render.spp=16"]
@@ -61,6 +63,7 @@ def test_fit_writes_a_sweep_file_of_the_fitted_scene(tmp_path, target):
         "fitted.toml",
         "fit.json",
         "convergence.csv",
+        "convergence.png",
         "before.png",
         "after.png",
         "residual.png",
@@ -97,3 +100,43 @@ def test_bad_fits_are_one_line_and_write_nothing(tmp_path, target, capsys, chang
     err = capsys.readouterr().err.strip()
     assert words in err and len(err.splitlines()) == 1
     assert not out.exists()
+
+
+def test_a_fitted_pose_is_written_as_the_scenes_own_kind_of_pose(tmp_path):
+    """``--params camera.pose`` from a start 5 mm off: fitted.toml gives the camera's position,
+    look_at and up (the scene's kind of pose), the camera of fit.json's move from the start, and
+    nearer the truth than the start (measured 1.4 mm at this small, noisy 160×120 × 16 spp frame,
+    where a sideways move and a turn look alike; tests/core/test_fit.py has the recovery)."""
+    small = [*SMALL, "camera.principal_point_px=[80.6, 59.2]"]
+    truth = lenssim.load(BOARD, small)
+    image = lenssim.render(truth.with_overrides(["render.seed=9"]), stages=["lens_warp"]).image
+    path = tmp_path / "target.exr"
+    write_exr(path, {"RGB": image})
+    out = tmp_path / "out"
+    sets = [a for key in small for a in ("--set", key)]
+    start = ["--init", "camera.position=[0.055, 0.12, -0.75]"]
+    assert (
+        main(
+            [
+                "fit",
+                str(BOARD),
+                "--target",
+                str(path),
+                "--params",
+                "camera.pose",
+                *sets,
+                *start,
+                "-o",
+                str(out),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
+    sweep = tomllib.loads((out / "fitted.toml").read_text())
+    assert {"camera.position", "camera.look_at", "camera.up"} <= set(sweep["set"])
+    fitted = lenssim.load(BOARD, [f"{k}={json.dumps(v)}" for k, v in sweep["set"].items()])
+    moved = scene_at(lenssim.load(BOARD, [*small, start[1]]), json.loads((out / "fit.json").read_text())["fitted"])
+    assert np.allclose(fitted.camera.rotation, moved.camera.rotation, atol=1e-12)
+    assert np.allclose(fitted.camera.centre, moved.camera.centre, atol=1e-12)
+    assert np.linalg.norm(fitted.camera.centre - truth.camera.centre) <= 2.5e-3

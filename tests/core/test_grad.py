@@ -252,3 +252,117 @@ def test_a_held_render_serves_many_evaluations(board):
     moved = dict(prepared.values, **{"camera.fx_px": prepared.values["camera.fx_px"] + 0.5})
     _, _, channels = grad_mod.loss_and_gradient(prepared, moved, ["camera.fx_px"], target)
     assert not np.array_equal(grad_mod.image_of(prepared, channels), direct.image)
+
+
+#: A move of the camera in all six directions (rad, m): every component of the gradient well away from 0.
+POSE_MOVE = dict(zip(grad_mod.warp_ad.POSE, (0.01, 0.02, 0.03, 0.01, -0.01, 0.03), strict=True))
+
+
+def _prepared_loss(prepared, s, moves: dict, target) -> float:
+    """The loss of the frame of ``prepared`` (its held render and surface) with ``moves`` added to
+    its values, in float64."""
+    from lenssim.lens import warp_ad
+
+    values = dict(prepared.values)
+    for name, delta in moves.items():
+        values[name] += delta
+    stage = prepared.stage
+    out = warp_ad.warp_ad(
+        prepared.ideal,
+        stage.K_ideal,
+        prepared.size,
+        values,
+        warp_ad.ad_math(),
+        stage.lens.supersample,
+        True,
+        prepared.model,
+        held_surface=prepared.held_surface,
+    )
+    W, H = prepared.size
+    image = np.stack([np.asarray(c, np.float64) for c in out], -1).reshape(H, W, -1)
+    return float(np.mean((image - target) ** 2))
+
+
+def test_pose_gradients_equal_central_differences_of_the_held_frame(board):
+    """The pose's move δ = (ω, v) with K and k1: the frame at δ = 0 is the lens stage's bit for bit,
+    and each gradient the float64 central difference of the same frame (held render and surface) at
+    ±1e-8 (measured ≤ 6.7e-6 relative; at 1e-7 the steps cross the resampling's kinks, 1.3e-3)."""
+    s = scene(board)
+    target = lenssim.grad(grad_mod.scene_at(s, POSE_MOVE), ["camera.fx_px"], np.zeros((60, 80, 3))).image
+    result = lenssim.grad(s, ["camera.pose", "camera.fx_px", "lens.distortion.k1"], target)
+    assert np.array_equal(result.image, lenssim.render(s, stages=["lens_warp"]).image)
+    assert set(result.gradient) == {*grad_mod.warp_ad.POSE, "camera.fx_px", "lens.distortion.k1"}
+    prepared = grad_mod.prepare(s, pose=True)
+    for name, value in result.gradient.items():
+        h = 1e-8
+        fd = (_prepared_loss(prepared, s, {name: h}, target) - _prepared_loss(prepared, s, {name: -h}, target)) / (
+            2 * h
+        )
+        assert value == pytest.approx(fd, rel=1e-4), (name, value, fd)
+
+
+def _rendered_loss(s, moves: dict, loss) -> float:
+    return loss(lenssim.render(grad_mod.scene_at(s, moves), stages=["lens_warp"]).image.astype(np.float64))
+
+
+def test_pose_gradient_is_the_derivative_of_the_rendered_frame_on_a_smooth_scene(board):
+    """Against the scene rendered again at δ = ±h (h = 1e-3 rad / m, a 0.07 px move; the same seed,
+    256 spp): the held render's view from the moved camera has the rendered frame's derivative,
+    each component within 2 % (measured ≤ 0.60 %; 2.7 % at 64 spp, 0.44 % at 1024: the held
+    render's noise)."""
+    s = scene(board).with_overrides(["render.spp=256"])
+    moved = grad_mod.scene_at(s, POSE_MOVE).with_overrides(["render.seed=11"])
+    target = lenssim.render(moved, stages=["lens_warp"]).image.astype(np.float64)
+    result = lenssim.grad(s, ["camera.pose"], target)
+    h = 1e-3
+
+    def l2(image):
+        return float(np.mean((image - target) ** 2))
+
+    for name in grad_mod.warp_ad.POSE:
+        fd = (_rendered_loss(s, {name: h}, l2) - _rendered_loss(s, {name: -h}, l2)) / (2 * h)
+        assert result.gradient[name] == pytest.approx(fd, rel=0.02), (name, result.gradient[name], fd)
+
+
+def test_pose_gradient_follows_the_edges_on_a_checkerboard():
+    """The edge scene: the checkerboard on its border, the background around it (160×120, 1024 spp),
+    a linear loss (a smooth weight image): the gradient against the scene rendered again at ±1e-3
+    is within 2 % of the differences' norm (measured 0.56 %). Each pixel follows the nearest
+    surface among its 3 × 3 neighbours' (:func:`lenssim.frame.grad.held_surface`), so the board's
+    outline moves with the board: following each pixel's own surface instead left the background
+    pixels beside it still under a translation, and the error was 4.7 % (20 % in x and z)."""
+    from pathlib import Path
+
+    board_file = Path(__file__).resolve().parents[2] / "scenes" / "checkerboard.toml"
+    small = [
+        "camera.resolution=[160,120]",
+        "camera.fx_px=205",
+        "camera.fy_px=203",
+        "camera.principal_point_px=[80.6,59.2]",
+    ]
+    s = lenssim.load(board_file, [*small, "render.spp=1024"])
+    v, u = np.mgrid[0:120, 0:160] / np.array([120.0, 160.0])[:, None, None]
+    weight = np.stack(
+        [np.sin(2 * np.pi * (u + 0.3 * v)) + 0.2, np.cos(2 * np.pi * (0.7 * u - v)), np.sin(2 * np.pi * 1.3 * v)], -1
+    )
+
+    def linear(channels, goal):
+        return sum(dr.mean(c * g) for c, g in zip(channels, goal, strict=True)) / 3
+
+    import drjit as dr
+
+    result = lenssim.grad(s, ["camera.pose"], weight, loss=linear)
+    h = 1e-3
+    names = grad_mod.warp_ad.POSE
+    g = np.array([result.gradient[n] for n in names])
+    fd = np.array(
+        [
+            (
+                _rendered_loss(s, {n: h}, lambda im: float(np.mean(im * weight)))
+                - _rendered_loss(s, {n: -h}, lambda im: float(np.mean(im * weight)))
+            )
+            / (2 * h)
+            for n in names
+        ]
+    )
+    assert np.linalg.norm(g - fd) <= 0.02 * np.linalg.norm(fd), (g, fd)
