@@ -19,8 +19,14 @@ def sensor_distance(focal_length_m, focus_distance_m):
     f = np.asarray(focal_length_m, dtype=np.float64)
     z = np.asarray(focus_distance_m, dtype=np.float64)
     with np.errstate(divide="ignore", invalid="ignore"):
-        out = np.where(np.isinf(z), f, f * z / (z - f))
+        out = np.where(np.isinf(z), f, sensor_distance_of(f, z))
     return out if out.shape else float(out)
+
+
+def sensor_distance_of(focal_length_m, focus_distance_m):
+    """:func:`sensor_distance` for a finite focus distance, arithmetic only: floats or arrays of
+    numpy or Dr.Jit (AD arrays included)."""
+    return focal_length_m * focus_distance_m / (focus_distance_m - focal_length_m)
 
 
 def aperture_diameter(focal_length_m, f_number):
@@ -40,6 +46,19 @@ def circle_of_confusion(depth_m, focal_length_m, f_number, focus_distance_m):
     zf = float(focus_distance_m)
     out = a * f * np.abs(z - zf) / (z * (zf - f))
     return out if out.shape else float(out)
+
+
+def blur_radius_px(depth_m, aperture_radius_m, focus_distance_m, fx_px):
+    """Signed radius (px) of the disk over which lenssim's thin lens spreads a point at depth z:
+    r = a·fx·(1/z − 1/z_f), a the aperture radius (m), z_f the focus distance (m), fx (px).
+
+    The camera's rays through a pixel at normalised (x, y) meet at the focus point (x·z_f, y·z_f,
+    z_f) from every point s of the aperture disk (:mod:`lenssim.rendering.raygen`); the point P at
+    depth z is then seen at P/z − s·(1/z − 1/z_f), a disk of radius a·|1/z − 1/z_f| in normalised
+    units about its pinhole image. Its diameter 2|r| is :func:`circle_of_confusion` over the
+    pixel pitch when fx = z'/pitch. The sign says which way round: > 0 behind the focus plane.
+    Floats or arrays (numpy, Dr.Jit AD arrays: only arithmetic)."""
+    return aperture_radius_m * fx_px * (1.0 / depth_m - 1.0 / focus_distance_m)
 
 
 def magnification(focal_length_m, focus_distance_m):

@@ -23,10 +23,11 @@ from lenssim.commands import flags
 def add_parser(sub) -> None:
     p = sub.add_parser(
         "fit",
-        help="fit the camera's intrinsics, distortion and vignetting to a target image",
+        help="fit the camera's intrinsics, distortion, vignetting, pose and focus to a target image",
         description="Fit --params of SCENE (the intrinsics camera.fx_px, camera.fy_px, "
-        "camera.principal_point_px, the OpenCV or fisheye coefficients lens.distortion.k1 ... and the "
-        "Lensfun pa vignetting lens.vignetting.optical.k1 ... k3, the pose camera.pose) so that its frame "
+        "camera.principal_point_px, the OpenCV or fisheye coefficients lens.distortion.k1 ..., the "
+        "Lensfun pa vignetting lens.vignetting.optical.k1 ... k3, the pose camera.pose, a thin lens's "
+        "camera.focus_distance_m and camera.f_number) so that its frame "
         "(the lens stage's radiance) matches the linear EXR --target: Levenberg-Marquardt on the image "
         "residual, the scene's ideal render held, coarse to fine. Writes fitted.toml (a one-frame sweep "
         "file of the fitted scene), fit.json, convergence.csv and .png and before/after/residual previews into DIR.",

@@ -11,12 +11,12 @@ several pixels off finds the basin that a checkerboard's edges give only within 
 full resolution.
 
 The parameters are those :mod:`lenssim.frame.grad` differentiates: the intrinsics, the OpenCV
-or OpenCV-fisheye coefficients, the Lensfun pa vignetting and the pose (not the focus or the
-sensor yet). With the pose, an accepted step is followed by a new render at the values so far
-(the scene moved there, :func:`lenssim.frame.grad.scene_at`, its pose's move set back to 0) once
-the camera has moved by :data:`REFRESH_PX` from the held render's pose: the held render's view
-from a moved camera holds for moves of a few pixels (:mod:`lenssim.lens.warp_ad`). The
-fitted pose is the move from the scene's own.
+or OpenCV-fisheye coefficients, the Lensfun pa vignetting, the pose and the thin lens's focus
+distance and f-number (not the sensor yet). With the pose, an accepted step is followed by a
+new render at the values so far (the scene moved there, :func:`lenssim.frame.grad.scene_at`, its
+pose's move set back to 0) once the camera has moved by :data:`REFRESH_PX` from the held render's
+pose: the held render's view from a moved camera holds for moves of a few pixels
+(:mod:`lenssim.lens.warp_ad`). The fitted pose is the move from the scene's own.
 """
 
 from __future__ import annotations
@@ -34,6 +34,7 @@ from lenssim.frame.grad import (
     check_target,
     image_of,
     model_of,
+    moves_focus,
     moves_pose,
     parameter_names,
     prepare,
@@ -123,8 +124,8 @@ def fit(scene, target, params: Sequence[str], steps_per_level: int = STEPS_PER_L
     frame matches ``target`` ((H, W, C), the frame's size)."""
     names = parameter_names(params, model_of(scene))
     target = check_target(target, (scene.camera.width, scene.camera.height))  # before the render
-    pose = moves_pose(names)
-    prepared = prepare(scene, pose=pose)
+    pose, focus = moves_pose(names), moves_focus(names)
+    prepared = prepare(scene, pose=pose, focus=focus)
     target = check_target(target, prepared.size, prepared.ideal.shape[2])
     values = dict(prepared.values)
     start = {name: values[name] for name in names}
@@ -158,7 +159,7 @@ def fit(scene, target, params: Sequence[str], steps_per_level: int = STEPS_PER_L
             values, columns, residual = trial, t_columns, t_residual
             if pose and _moved_px(prepared, values) > REFRESH_PX:  # render again where the camera is now
                 held = scene_at(held, {name: values[name] for name in names})
-                prepared = prepare(held, pose=True)
+                prepared = prepare(held, pose=True, focus=focus)
                 values = dict(prepared.values)
                 t_frame, columns = frame_and_jacobian(prepared, values, names)
                 residual = _pool(t_frame, block).ravel() - goal

@@ -13,9 +13,12 @@ the frame ``lenssim.render(scene, stages=["lens_warp"])`` makes, bit for bit, an
 is that of the piecewise-bilinear resampling (checked against central finite differences,
 ``tests/core/test_grad.py``).
 
-Not here yet (issue 27): gradients through the render itself (the pose, focus, f-number,
-Mitsuba's projective integrators), mechanical vignetting, lateral colour, the diffraction and the
-sensor.
+The pose (:data:`lenssim.lens.warp_ad.POSE`) moves the camera away from the held render's
+(the held render seen from the moved camera, :func:`held_surface`); the thin lens's focus
+distance and f-number (:data:`FOCUS`) blur a held pinhole render over the aperture
+(:mod:`lenssim.lens.defocus_ad`). Not here yet (issue 27): gradients through Mitsuba's render
+itself (its projective integrators), mechanical vignetting, lateral colour, the diffraction and
+the sensor.
 :mod:`lenssim.frame.fit` fits the parameters to an image.
 """
 
@@ -29,11 +32,13 @@ import numpy as np
 
 from lenssim.base.errors import UserError
 from lenssim.base.stage import FrameContext, RenderRequest
-from lenssim.lens import warp_ad
+from lenssim.lens import defocus_ad, warp_ad
 from lenssim.lens.distortion import MODELS, Distortion
 from lenssim.lens.stages import LensWarp, overscan_cached
 from lenssim.rendering.renderer import Renderer
 
+#: The thin lens's parameters its defocus is differentiated in (:mod:`lenssim.lens.defocus_ad`).
+FOCUS = ("camera.focus_distance_m", "camera.f_number")
 #: The losses by name: (image channels, target channels) → AD scalar, the mean over pixels and channels.
 LOSSES = ("l2", "l1")
 
@@ -52,7 +57,7 @@ def parameter_names(params: Sequence[str], model: str = "opencv") -> list[str]:
     """The scalar parameters ``params`` names (``camera.principal_point_px`` is its two components),
     each one of :func:`lenssim.lens.warp_ad.parameters` of the distortion ``model``; a ValueError
     names any other."""
-    allowed = warp_ad.parameters(model)
+    allowed = warp_ad.parameters(model) + FOCUS
     out: list[str] = []
     for name in params:
         names = {"camera.principal_point_px": [f"{name}.0", f"{name}.1"], "camera.pose": list(warp_ad.POSE)}.get(
@@ -69,6 +74,11 @@ def parameter_names(params: Sequence[str], model: str = "opencv") -> list[str]:
 def moves_pose(names: Sequence[str]) -> bool:
     """Whether the parameters ``names`` include the pose's move."""
     return any(name in warp_ad.POSE for name in names)
+
+
+def moves_focus(names: Sequence[str]) -> bool:
+    """Whether the parameters ``names`` include the thin lens's focus distance or f-number."""
+    return any(name in FOCUS for name in names)
 
 
 def model_of(scene) -> str:
@@ -122,6 +132,11 @@ def _values(scene, stage: LensWarp) -> dict[str, float]:
     optical = stage.lens.optical or (0.0, 0.0, 0.0)
     out.update({name: float(c) for name, c in zip(warp_ad.VIGNETTING, optical, strict=True)})
     out.update(dict.fromkeys(warp_ad.POSE, 0.0))  # a move away from the scene's pose
+    camera = scene.camera
+    if camera.model == "thinlens":
+        out.update(
+            {"camera.focus_distance_m": float(camera.focus_distance_m), "camera.f_number": float(camera.f_number)}
+        )
     return out
 
 
@@ -137,6 +152,14 @@ class Prepared:
     size: tuple[int, int]
     model: str = "opencv"
     held_surface: tuple[np.ndarray, np.ndarray] | None = None
+    #: with the defocus differentiated: the ideal camera's depth (W_i·H_i, m; NaN: nothing) and
+    #: its fx (px), the ideal render then a pinhole's (the aperture closed)
+    held_depth: np.ndarray | None = None
+    fx_ideal: float = 0.0
+    focal_length_m: float = 0.0
+    #: a thin lens whose K follows from its focal length and pixel pitch: (pitch x, pitch y) m, so
+    #: that fx, fy = z'/pitch follow the focus distance (z' = f·z_f/(z_f − f): focus breathing)
+    breathing_pitch: tuple[float, float] | None = None
 
     @property
     def natural(self) -> bool:
@@ -144,10 +167,11 @@ class Prepared:
         return bool(self.stage.lens.natural)
 
 
-def prepare(scene, renderer: Renderer | None = None, pose: bool = False) -> Prepared:
+def prepare(scene, renderer: Renderer | None = None, pose: bool = False, focus: bool = False) -> Prepared:
     """Render ``scene``'s ideal image once (:func:`_warp_stage`'s overscanned camera, the scene's spp
     and seed) for :func:`loss_and_gradient`; with ``pose``, also the surface each output pixel's
-    chief ray meets (:func:`held_surface`), for ``camera.pose``."""
+    chief ray meets (:func:`held_surface`), for ``camera.pose``; with ``focus``, the ideal render
+    with the thin lens's aperture closed and its depth (:data:`FOCUS`)."""
     from lenssim.frame.pipeline import render_request
     from lenssim.lens.warp import _pick_backend
 
@@ -158,6 +182,11 @@ def prepare(scene, renderer: Renderer | None = None, pose: bool = False) -> Prep
     request = RenderRequest(camera=camera, spp=scene.render.spp, seed=scene.render.seed)
     ctx = FrameContext(scene=scene, renderer=renderer, camera=camera, request=request, seed=scene.render.seed)
     stage.plan(request, ctx)
+    depth = None
+    if focus:
+        check_defocus(scene)
+        request.set_frame(dataclasses.replace(request.frame, aperture_diameter_m=0.0))  # a pinhole
+        depth = _ideal_depth(renderer, request.camera)
     ideal, _ = render_request(renderer, scene, request)
     return Prepared(
         stage,
@@ -167,7 +196,38 @@ def prepare(scene, renderer: Renderer | None = None, pose: bool = False) -> Prep
         (camera.width, camera.height),
         model_of(scene),
         held_surface(scene, stage, renderer) if pose else None,
+        depth,
+        float(request.camera.K[0, 0]),
+        float(camera.focal_length_m or 0.0),
+        _breathing_pitch(scene) if focus else None,
     )
+
+
+def _breathing_pitch(scene) -> tuple[float, float] | None:
+    """(pitch x, pitch y) m of a thin lens whose fx, fy are z'/pitch (K not given directly: it
+    breathes with the focus distance), else None."""
+    camera = scene.camera
+    if scene.raw.get("camera", {}).get("fx_px") is not None or camera.pixel_pitch_m is None:
+        return None
+    return float(camera.pixel_pitch_m[0]), float(camera.pixel_pitch_m[1])
+
+
+def check_defocus(scene) -> None:
+    """A ValueError unless ``scene``'s camera is a thin lens with a round aperture."""
+    camera = scene.camera
+    if camera.model != "thinlens":
+        raise ValueError(f"grad: {', '.join(FOCUS)} need a thin lens (the camera model is {camera.model!r})")
+    if camera.aperture_blades:
+        raise ValueError("grad: the defocus is differentiated for a round aperture (aperture_blades = 0) only")
+
+
+def _ideal_depth(renderer: Renderer, camera) -> np.ndarray:
+    """(W·H,) float64: the depth (m, along the optical axis) each pixel centre of ``camera`` sees,
+    NaN for nothing."""
+    planes = renderer.chief_ray_planes(camera, None, ("ray_point",))
+    points = planes["ray_point"].reshape(-1, 3).astype(np.float64)
+    R, t = np.asarray(camera.rotation, np.float64), np.asarray(camera.translation, np.float64)
+    return points @ R[2] + t[2]
 
 
 def held_surface(scene, stage: LensWarp, renderer: Renderer) -> tuple[np.ndarray, np.ndarray]:
@@ -239,6 +299,32 @@ def warped(prepared: Prepared, variables: dict[str, Any]) -> list:
     and the vignetting (Lensfun pa where the scene has it or its coefficients are variables)."""
     stage = prepared.stage
     optical = stage.lens.optical is not None or any(not isinstance(variables[n], float) for n in warp_ad.VIGNETTING)
+    flat = None
+    if prepared.breathing_pitch is not None:  # fx, fy = z'/pitch follow the focus distance
+        from lenssim.camera.thinlens import sensor_distance_of
+
+        image_distance = sensor_distance_of(prepared.focal_length_m, variables["camera.focus_distance_m"])
+        variables = dict(
+            variables,
+            **{
+                "camera.fx_px": image_distance / prepared.breathing_pitch[0],
+                "camera.fy_px": image_distance / prepared.breathing_pitch[1],
+            },
+        )
+    if prepared.held_depth is not None:  # the thin lens's defocus of the held pinhole render
+        Hi, Wi, C = prepared.ideal.shape
+        ideal = prepared.xp.mod.Float(np.ascontiguousarray(prepared.ideal, np.float32).ravel())
+        radius = prepared.focal_length_m / (2.0 * variables["camera.f_number"])
+        flat = defocus_ad.defocus_ad(
+            ideal,
+            (Wi, Hi),
+            C,
+            prepared.held_depth,
+            radius,
+            variables["camera.focus_distance_m"],
+            prepared.fx_ideal,
+            prepared.xp,
+        )
     return warp_ad.warp_ad(
         prepared.ideal,
         stage.K_ideal,
@@ -250,6 +336,7 @@ def warped(prepared: Prepared, variables: dict[str, Any]) -> list:
         natural=prepared.natural,
         optical=optical,
         held_surface=prepared.held_surface,
+        flat=flat,
     )
 
 
@@ -308,7 +395,7 @@ def grad(
     names = parameter_names(params, model_of(scene))
     check_loss(loss)
     target = check_target(target, (scene.camera.width, scene.camera.height))  # before the render
-    prepared = prepare(scene, renderer, pose=moves_pose(names))
+    prepared = prepare(scene, renderer, pose=moves_pose(names), focus=moves_focus(names))
     target = check_target(target, prepared.size, prepared.ideal.shape[2])
     value, gradient, channels = loss_and_gradient(prepared, prepared.values, names, target, loss)
     return GradResult(value, gradient, image_of(prepared, channels))

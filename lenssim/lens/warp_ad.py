@@ -76,6 +76,14 @@ def ad_math(backend: str = "llvm"):
     return xp
 
 
+def double_math(xp):
+    """``xp`` (:func:`ad_math`) with its ``Float`` the float64 array: the same kernels in float64."""
+    mod = xp.mod
+    return types.SimpleNamespace(
+        **{**vars(xp), "mod": types.SimpleNamespace(**{**_module_names(mod), "Float": mod.Float64})}
+    )
+
+
 def warp_ad(
     ideal: np.ndarray,
     K_ideal,
@@ -88,6 +96,7 @@ def warp_ad(
     natural: bool = False,
     optical: bool = False,
     held_surface=None,
+    flat=None,
 ) -> list:
     """The warped image's channels (C arrays of W·H, row-major, AD Float) of ``ideal`` (H_i, W_i, C)
     float32 on the ideal camera ``K_ideal``, for an output camera of ``size`` (W, H) whose
@@ -100,16 +109,17 @@ def warp_ad(
     ``optical``: by Lensfun pa with the coefficients :data:`VIGNETTING` of ``values``;
     ``held_surface``: (points, normals), each (W·H, 3) float64 in the held render's camera frame
     (NaN rows: no surface), the surface each output pixel's ray meets at δ = 0; with it, the
-    pose's move :data:`POSE` of ``values`` is applied (see the module's text)."""
+    pose's move :data:`POSE` of ``values`` is applied (see the module's text); ``flat``: the ideal
+    image as an AD Float already (H_i·W_i·C values, row major, channel minor; e.g. the thin lens's
+    defocus of it, :mod:`lenssim.lens.defocus_ad`), instead of ``ideal``'s values."""
     dr, mod = xp.dr, xp.mod
     if double:  # the same kernels, their float arrays in float64
-        xp = types.SimpleNamespace(
-            **{**vars(xp), "mod": types.SimpleNamespace(**{**_module_names(mod), "Float": mod.Float64})}
-        )
+        xp = double_math(xp)
         mod = xp.mod
     W, H = size
     Hi, Wi, C = ideal.shape
-    flat = mod.Float(np.ascontiguousarray(ideal, np.float32).ravel())
+    if flat is None:
+        flat = mod.Float(np.ascontiguousarray(ideal, np.float32).ravel())
     fx, fy, cx, cy = (values[name] for name in INTRINSICS)
     coeffs = tuple(values[name] for name in MODEL_COEFFICIENTS[model])
     ray_model = model == "fisheye"

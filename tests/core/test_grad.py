@@ -366,3 +366,97 @@ def test_pose_gradient_follows_the_edges_on_a_checkerboard():
         ]
     )
     assert np.linalg.norm(g - fd) <= 0.02 * np.linalg.norm(fd), (g, fd)
+
+
+def defocused_board(spp: int = 64, **camera):
+    """A checkerboard plane 1.5 m ahead of a 50 mm f/1.4 thin lens focused at 0.8 m (a blur disk
+    of 7.4 px at 160×120), its K from the focal length and the pitch: fx = z'/pitch breathes."""
+    checker = {"type": "checkerboard", "color0": 0.05, "color1": 0.9, "scale": [4.0, 3.0]}
+    plane = {
+        "type": "rectangle",
+        "position": [0.0, 0.0, 1.5],
+        "scale": [0.9, 0.7, 1.0],
+        "rotation_deg": [0.0, 180.0, 0.0],
+        "material": {"type": "diffuse", "reflectance": checker},
+    }
+    thin = {
+        "model": "thinlens",
+        "resolution": [160, 120],
+        "focal_length_mm": 50.0,
+        "sensor_width_mm": 24.0,
+        "f_number": 1.4,
+        "focus_distance_m": 0.8,
+        "position": [0.0, 0.0, 0.0],
+        "look_at": [0.0, 0.0, 1.0],
+        **camera,
+    }
+    return make_scene(thin, [plane], spp=spp, seed=1, extra={"lights": [{"type": "constant"}]})
+
+
+FOCUS = ["camera.focus_distance_m", "camera.f_number"]
+
+
+def test_the_defocus_model_is_the_thin_lens_render_and_its_gradient_its_own():
+    """The held pinhole render averaged over 128 aperture points (:mod:`lenssim.lens.defocus_ad`) is
+    the thin lens's own render to its noise (RMS 0.007 at 256 spp on a 0..0.9 board), and its
+    gradient the central difference of the same model at ±1e-3 (float32: measured ≤ 0.15 %)."""
+    s = defocused_board(256)
+    target = lenssim.render(
+        grad_mod.scene_at(s, {"camera.focus_distance_m": 0.84}).with_overrides(["render.seed=7"]), stages=["lens_warp"]
+    ).image
+    result = lenssim.grad(s, FOCUS, target)
+    real = lenssim.render(s, stages=["lens_warp"]).image
+    assert float(np.sqrt(np.mean((result.image - real) ** 2))) < 0.012
+    prepared = grad_mod.prepare(s, focus=True)
+
+    def model_loss(name, delta):
+        values = dict(prepared.values, **{name: prepared.values[name] + delta})
+        image = grad_mod.image_of(
+            prepared, grad_mod.warped(prepared, grad_mod.variables_of(prepared, values, [])), np.float64
+        )
+        return float(np.mean((image - target) ** 2))
+
+    for name in FOCUS:
+        fd = (model_loss(name, 1e-3) - model_loss(name, -1e-3)) / 2e-3
+        assert result.gradient[name] == pytest.approx(fd, rel=5e-3), (name, result.gradient[name], fd)
+
+
+def test_focus_and_f_number_gradients_are_the_rendered_thin_lens_frames_derivative():
+    """Against the thin lens rendered again at ±1e-2 (m, f-number; the same seed, 1024 spp): within
+    2 % (measured 0.70 % for the focus, whose gradient includes the breathing fx = z'/pitch, and
+    0.43 % for N; steps of 1e-3 measure the sample crossings' noise, 1.6 % and 4 %)."""
+    s = defocused_board(1024)
+    target = lenssim.render(
+        grad_mod.scene_at(s, {"camera.focus_distance_m": 0.84, "camera.f_number": 1.5}).with_overrides(
+            ["render.seed=7"]
+        ),
+        stages=["lens_warp"],
+    ).image.astype(np.float64)
+    result = lenssim.grad(s, FOCUS, target)
+
+    def l2(image):
+        return float(np.mean((image - target) ** 2))
+
+    for name, value in (("camera.focus_distance_m", 0.8), ("camera.f_number", 1.4)):
+        h = 1e-2
+        fd = (_rendered_loss(s, {name: value + h}, l2) - _rendered_loss(s, {name: value - h}, l2)) / (2 * h)
+        assert result.gradient[name] == pytest.approx(fd, rel=0.02), (name, result.gradient[name], fd)
+
+
+@pytest.mark.parametrize(
+    "camera, words",
+    [
+        ({"model": "pinhole", "focus_distance_m": None, "f_number": None}, "need a thin lens"),
+        ({"aperture_blades": 6}, "round aperture"),
+    ],
+    ids=["pinhole", "blades"],
+)
+def test_focus_gradients_need_a_thin_lens_with_a_round_aperture(camera, words):
+    s = defocused_board(4, **{k: v for k, v in camera.items() if v is not None})
+    if camera.get("model") == "pinhole":
+        raw = json.loads(json.dumps(s.raw))
+        for key in ("focus_distance_m", "f_number"):
+            raw["camera"].pop(key, None)
+        s = lenssim.scene.from_dict(raw, source="<pinhole>")
+    with pytest.raises(ValueError, match=words):
+        lenssim.grad(s, ["camera.focus_distance_m"], np.zeros((120, 160, 3)))
