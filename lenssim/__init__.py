@@ -79,12 +79,16 @@ def grad(scene: Scene, params: Sequence[str], target: np.ndarray, loss: Any = "l
     return _grad(scene, params, target, loss)
 
 
-def fit(scene: Scene, target: np.ndarray, params: Sequence[str]) -> FitResult:
+def fit(
+    scene: Scene, target: np.ndarray, params: Sequence[str], loss: str = "l2", iters: int | None = None
+) -> FitResult:
     """The values of ``params`` (as :func:`grad` takes them) that make ``scene``'s frame match
-    ``target``: Levenberg–Marquardt, coarse to fine; see :func:`lenssim.frame.fit.fit`."""
+    ``target``: Levenberg–Marquardt, coarse to fine, on the ``loss`` ("l2" or "l1"), at most
+    ``iters`` accepted steps per level; see :func:`lenssim.frame.fit.fit`."""
+    from lenssim.frame.fit import STEPS_PER_LEVEL
     from lenssim.frame.fit import fit as _fit
 
-    return _fit(scene, target, params)
+    return _fit(scene, target, params, STEPS_PER_LEVEL if iters is None else iters, loss)
 
 
 @overload

@@ -47,6 +47,13 @@ def add_parser(sub) -> None:
     p.add_argument(
         "-o", "--output", metavar="DIR", type=flags.output_path, help="output folder (default renders/<scene name>_fit)"
     )
+    p.add_argument(
+        "--loss",
+        choices=("l2", "l1"),
+        default="l2",
+        help="the image loss: l2 (squared differences) or l1 (absolute: robust to what the scene lacks)",
+    )
+    p.add_argument("--iters", type=int, default=None, metavar="N", help="at most N steps per coarse-to-fine level")
     p.add_argument("--no-plot", action="store_true", help="do not write convergence.png (no matplotlib needed)")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     p.set_defaults(func=run)
@@ -82,11 +89,12 @@ def run(args: argparse.Namespace) -> int:
     from lenssim.base.png import write_png
     from lenssim.base.schema import parse_set_items
     from lenssim.base.srgb import preview_8bit
-    from lenssim.frame.fit import fit
+    from lenssim.frame.fit import STEPS_PER_LEVEL, fit
     from lenssim.frame.fit_plot import check_plot_available, plot_convergence
     from lenssim.frame.grad import model_of, parameter_names, scene_keys
 
     flags.scene_file(args.scene)
+    flags.iterations(args.iters)
     if not args.no_plot:
         check_plot_available()
     names = [n.strip() for n in args.params.split(",") if n.strip()]
@@ -100,7 +108,7 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.output) if args.output else Path("renders") / f"{scene.name}_fit"
     with prepared(out):
         try:
-            result = fit(scene, target, names)
+            result = fit(scene, target, names, args.iters or STEPS_PER_LEVEL, args.loss)
         except ValueError as exc:
             raise UserError(f"--target: {str(exc).removeprefix('grad: ')}") from None
         fixed = parse_set_items(overrides)

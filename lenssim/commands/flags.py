@@ -15,6 +15,7 @@ from lenssim.base.errors import UserError
 MAX_WORKERS = 256
 MAX_SPP = 1 << 20  # render.spp
 MAX_SEED = 2**31 - 1  # render.seed
+MAX_ITERS = 1000  # lenssim fit --iters: steps per level
 
 
 def _in_range(value, lo, hi, flag: str, what: str = "") -> None:
@@ -34,6 +35,11 @@ def spp(value: int | None, flag: str = "--spp") -> int | None:
 
 def seed(value: int | None, flag: str = "--seed") -> int | None:
     _in_range(value, 0, MAX_SEED, f"{flag} (render.seed)")
+    return value
+
+
+def iterations(value: int | None, flag: str = "--iters") -> int | None:
+    _in_range(value, 1, MAX_ITERS, flag)
     return value
 
 

@@ -5,8 +5,10 @@ ideal render held (rendered once, :func:`lenssim.frame.grad.prepare`): each step
 frame's Jacobian with respect to the parameters by forward-mode AD through the warp (one pass per
 parameter, :func:`lenssim.lens.warp_ad.warp_ad`), solves (JᵀJ + λ·diag JᵀJ)·δ = −Jᵀr, and keeps
 δ when the loss falls (λ shrinks) or retries with a larger λ (also when δ leaves the scene
-schema's bounds or gives a lens that folds the image: each trial is loaded as a scene). Coarse to fine: frame and target
-averaged over 8 × 8, 4 × 4, 2 × 2 and 1 × 1 pixel blocks in turn (:data:`LEVELS`), so that a start
+schema's bounds or gives a lens that folds the image: each trial is loaded as a scene). The l1
+loss takes the same steps on the residual weighted by 1/|r| (iteratively reweighted least
+squares: the weighted sum of squares is Σ |r| where the step starts). Coarse to fine: frame and
+target averaged over 8 × 8, 4 × 4, 2 × 2 and 1 × 1 pixel blocks in turn (:data:`LEVELS`), so that a start
 several pixels off finds the basin that a checkerboard's edges give only within about a pixel at
 full resolution.
 
@@ -47,6 +49,8 @@ from lenssim.lens.warp_ad import POSE
 #: The coarse-to-fine block sizes, and the most steps at each.
 LEVELS = (8, 4, 2, 1)
 STEPS_PER_LEVEL = 12
+#: The losses :func:`fit` minimises.
+FIT_LOSSES = ("l2", "l1")
 #: λ at each level's start (Marquardt's scaling: λ·diag JᵀJ).
 START_DAMPING = 1e-3
 #: A pose fit renders again once the camera has moved this far (px, :func:`_moved_px`) from the
@@ -119,9 +123,29 @@ def _allowed(scene, values: dict[str, float]) -> bool:
     return True
 
 
-def fit(scene, target, params: Sequence[str], steps_per_level: int = STEPS_PER_LEVEL) -> FitResult:
+def _objective(residual: np.ndarray, loss: str) -> float:
+    """Σ r² (``"l2"``) or Σ |r| (``"l1"``) of a residual."""
+    return float(residual @ residual) if loss == "l2" else float(np.abs(residual).sum())
+
+
+def _root_weights(residual: np.ndarray, loss: str) -> np.ndarray | None:
+    """√w of the weighted least squares whose step is the objective's (iteratively reweighted: for
+    l1, w = 1/max(|r|, ε), so Σ w·r² = Σ |r| at r; ε = 1e-6 of the largest |r|); None for l2."""
+    if loss == "l2":
+        return None
+    a = np.abs(residual)
+    return 1.0 / np.sqrt(np.maximum(a, 1e-6 * max(float(a.max()), 1e-30)))
+
+
+def fit(scene, target, params: Sequence[str], steps_per_level: int = STEPS_PER_LEVEL, loss: str = "l2") -> FitResult:
     """Fit ``params`` (scene keys, :func:`lenssim.frame.grad.parameter_names`) of ``scene`` so that its
-    frame matches ``target`` ((H, W, C), the frame's size)."""
+    frame matches ``target`` ((H, W, C), the frame's size), minimising the ``loss`` ("l2": the sum of
+    squared differences; "l1": of absolute differences, robust to pixels the scene does not explain)
+    in at most ``steps_per_level`` accepted steps per level."""
+    if loss not in FIT_LOSSES:
+        raise ValueError(f"fit: loss must be one of {', '.join(FIT_LOSSES)} (got {loss!r})")
+    if steps_per_level < 1:
+        raise ValueError(f"fit: the steps per level must be at least 1 (got {steps_per_level})")
     names = parameter_names(params, model_of(scene))
     target = check_target(target, (scene.camera.width, scene.camera.height))  # before the render
     pose, focus = moves_pose(names), moves_focus(names)
@@ -137,24 +161,26 @@ def fit(scene, target, params: Sequence[str], steps_per_level: int = STEPS_PER_L
         lam = START_DAMPING
         frame, columns = frame_and_jacobian(prepared, values, names)
         residual = _pool(frame, block).ravel() - goal
-        loss = float(residual @ residual)
+        objective = _objective(residual, loss)
         for _ in range(steps_per_level):
             J = np.stack([_pool(c, block).ravel() for c in columns], -1)
-            JtJ, Jtr = J.T @ J, J.T @ residual
+            w = _root_weights(residual, loss)
+            Jw, rw = (J, residual) if w is None else (J * w[:, None], residual * w)
+            JtJ, Jtr = Jw.T @ Jw, Jw.T @ rw
             while True:
                 delta = np.linalg.solve(JtJ + lam * np.diag(np.diag(JtJ) + 1e-30), -Jtr)
                 trial = dict(values, **{n: values[n] + float(d) for n, d in zip(names, delta, strict=True)})
                 if _allowed(held, {name: trial[name] for name in names}):
                     t_frame, t_columns = frame_and_jacobian(prepared, trial, names)
                     t_residual = _pool(t_frame, block).ravel() - goal
-                    t_loss = float(t_residual @ t_residual)
+                    t_loss = _objective(t_residual, loss)
                 else:  # outside the schema's bounds, or a lens that folds the image: a step refused
                     t_loss = math.inf
                 history.append((block, t_loss / len(goal), lam))
-                if t_loss < loss or lam > 1e8:
+                if t_loss < objective or lam > 1e8:
                     break
                 lam *= 10.0
-            if t_loss >= loss:
+            if t_loss >= objective:
                 break  # no step lowers the loss at this level
             values, columns, residual = trial, t_columns, t_residual
             if pose and _moved_px(prepared, values) > REFRESH_PX:  # render again where the camera is now
@@ -163,11 +189,11 @@ def fit(scene, target, params: Sequence[str], steps_per_level: int = STEPS_PER_L
                 values = dict(prepared.values)
                 t_frame, columns = frame_and_jacobian(prepared, values, names)
                 residual = _pool(t_frame, block).ravel() - goal
-                t_loss = float(residual @ residual)
-            improvement, loss = loss - t_loss, t_loss
+                t_loss = _objective(residual, loss)
+            improvement, objective = objective - t_loss, t_loss
             lam = max(lam / 10.0, 1e-9)
             # (a new render's loss may be above the held one's prediction: its samples are others)
-            if 0.0 <= improvement <= 1e-12 * max(abs(loss), 1e-30):
+            if 0.0 <= improvement <= 1e-12 * max(abs(objective), 1e-30):
                 break
     after, _ = frame_and_jacobian(prepared, values, names[:1])
     rms = float(np.sqrt(np.mean((after - target) ** 2)))

@@ -47,19 +47,21 @@ def defocus_ad(
     dr, mod = xp.dr, xp.mod
     W, H = size
     C = channels
-    lane = dr.arange(mod.UInt32, W * H * C)
-    pixel = lane // C
-    ch = lane % C
+    pixel = dr.arange(mod.UInt32, W * H)  # one lane per pixel: its shifts computed once for all C channels
     u, v = mod.Float(pixel % W), mod.Float(pixel // W)
-    z = dr.gather(mod.Float64, mod.Float64(np.ascontiguousarray(depth, np.float64)), pixel)
+    z = mod.Float64(np.ascontiguousarray(depth, np.float64))
     seen = dr.isfinite(z) & (z > 0)
     r = dr.select(seen, blur_radius_px(dr.select(seen, z, 1.0), aperture_radius, focus_distance, fx_px), 0.0)
     r = mod.Float(r)
-    acc = mod.Float(0.0)
+    accs = [mod.Float(0.0) for _ in range(C)]
     points = aperture_points(n)
     for start in range(0, n, CHUNK):  # one kernel per chunk, the same kernel each time: offsets are opaque
         for ox, oy in points[start : start + CHUNK]:
             dx, dy = dr.opaque(mod.Float, float(ox)), dr.opaque(mod.Float, float(oy))
-            acc += _sample_box_bilinear(flat, H, W, C, ch, u + dx * r, v + dy * r, 1, xp)
-        dr.eval(acc)
-    return acc * (1.0 / n)
+            taps = _sample_box_bilinear(flat, H, W, C, list(range(C)), u + dx * r, v + dy * r, 1, xp)
+            accs = [acc + tap for acc, tap in zip(accs, taps, strict=True)]
+        dr.eval(*accs)
+    out = dr.zeros(mod.Float, W * H * C)
+    for c, acc in enumerate(accs):  # interleaved again (row major, channel minor)
+        dr.scatter(out, acc * (1.0 / n), pixel * C + c)
+    return out

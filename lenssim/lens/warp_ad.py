@@ -152,10 +152,14 @@ def _moved_view(xn, yn, ray, values, held_surface, mod):
     """The ideal image point (x/z, y/z of the held render's camera) that each output pixel sees
     after the pose's move: ``(xn, yn)`` (the warp's own, at δ = 0) plus the change the move makes
     in :func:`lenssim.camera.pose_delta.reference_point`'s projection, that change minus its value
-    at δ = 0 (the same kernel with δ held at 0), so that δ = 0 gives (xn, yn) bit for bit. Both
-    terms follow the intrinsics and the distortion through the ray: their derivatives cancel at
-    δ = 0, where the projection of the ray's own point is (xn, yn), and at any δ the sum is the
-    reprojection (its value at δ = 0 is (xn, yn) but for rounding)."""
+    at δ = 0 (the same kernel with δ held at 0), so that δ = 0 gives (xn, yn) bit for bit; at any
+    δ the sum is the reprojection (its value at δ = 0 is (xn, yn) but for rounding). The change is
+    taken along the ray with its derivatives with respect to the intrinsics and the distortion
+    held (detached): it is 0 at δ = 0 for every ray, so they are exact there (where
+    :func:`lenssim.frame.grad.grad` evaluates), and a fit's Jacobian within its moves of a pixel
+    or so leaves out only their cross terms with δ (its values stay exact). That keeps the
+    backward pass off the lens inverse a second time (4× its cost at 1280×960 with 8
+    coefficients)."""
     import drjit as dr
 
     points, normals = held_surface
@@ -167,9 +171,10 @@ def _moved_view(xn, yn, ray, values, held_surface, mod):
     N = [dr.select(has, n, 0.0) for n in N]
     delta = [values[name] for name in POSE]
     still = [dr.opaque(F, 0.0) for _ in POSE]  # the same arithmetic at δ = 0 (opaque: not folded)
+    held_ray = [c if isinstance(c, float) else dr.detach(c) for c in ray]
 
     def projected(d):
-        X = reference_point(ray, P, N, d, has)
+        X = reference_point(held_ray, P, N, d, has)
         return X[0] / X[2], X[1] / X[2]
 
     mx, my = projected(delta)

@@ -251,3 +251,30 @@ def test_fit_recovers_the_focus_distance_from_a_defocused_board(start):
     target = lenssim.render(truth.with_overrides(["render.seed=7"]), stages=["lens_warp"]).image
     result = lenssim.fit(scene_at(truth, {"camera.focus_distance_m": start}), target, ["camera.focus_distance_m"])
     assert result.values["camera.focus_distance_m"] == pytest.approx(0.8, rel=5e-3)
+
+
+def test_an_l1_fit_ignores_what_the_scene_does_not_show():
+    """A target with what the scene has not: a white 80×60 px sticker over the board's corner. The
+    l1 fit (iteratively reweighted) gives the camera back within the issue's bounds (measured fx
+    −0.008 %, c −0.005 / +0.002 px, k1 −0.15 %); the l2 fit is pulled off by the sticker (k1
+    +9.3 %, fx +0.023 %, cy +0.009 px)."""
+    truth = [*PINHOLE, 'lens.distortion.model="opencv"', "lens.distortion.k1=-0.12"]
+    target = lenssim.render(_load([*truth, "render.seed=7"]), stages=["lens_warp"]).image.copy()
+    target[30:90, 40:120] = 1.0
+    start = _load(
+        [*truth, "camera.fx_px=430.5", "lens.distortion.k1=-0.07", "camera.principal_point_px=[171.15, 118.4]"]
+    )
+    params = ["camera.fx_px", "camera.principal_point_px", "lens.distortion.k1"]
+    v = lenssim.fit(start, target, params, loss="l1").values
+    assert v["camera.fx_px"] == pytest.approx(410.0, rel=1e-3)
+    assert (
+        abs(v["camera.principal_point_px.0"] - 161.15) <= 0.05 and abs(v["camera.principal_point_px.1"] - 118.4) <= 0.05
+    )
+    assert v["lens.distortion.k1"] == pytest.approx(-0.12, rel=0.01)
+    pulled = lenssim.fit(start, target, params, loss="l2").values
+    assert abs(pulled["lens.distortion.k1"] / -0.12 - 1.0) > 0.03
+
+
+def test_fit_refuses_a_loss_it_has_not():
+    with pytest.raises(ValueError, match="l2, l1"):
+        lenssim.fit(_load(PINHOLE), np.zeros((240, 320, 3)), ["camera.fx_px"], loss="ssim")

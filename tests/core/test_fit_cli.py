@@ -83,7 +83,7 @@ def test_fit_writes_a_sweep_file_of_the_fitted_scene(tmp_path, target):
 @pytest.mark.parametrize(
     "change, words",
     [
-        ({"params": "camera.f_number"}, "--params"),
+        ({"params": "camera.focal_length_mm"}, "--params"),
         ({"target": "target.png"}, "must be a linear EXR"),
         ({"target": "missing.exr"}, "file not found"),
     ],
@@ -140,3 +140,12 @@ def test_a_fitted_pose_is_written_as_the_scenes_own_kind_of_pose(tmp_path):
     assert np.allclose(fitted.camera.rotation, moved.camera.rotation, atol=1e-12)
     assert np.allclose(fitted.camera.centre, moved.camera.centre, atol=1e-12)
     assert np.linalg.norm(fitted.camera.centre - truth.camera.centre) <= 2.5e-3
+
+
+def test_loss_iters_and_no_plot_flags(tmp_path, target, capsys):
+    out = tmp_path / "out"
+    assert main([*_args(target, out), "--loss", "l1", "--iters", "3", "--no-plot"]) == 0
+    assert (out / "fitted.toml").is_file() and not (out / "convergence.png").exists()
+    assert main([*_args(target, tmp_path / "bad"), "--iters", "0"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "--iters" in err and len(err.splitlines()) == 1 and not (tmp_path / "bad").exists()

@@ -191,7 +191,7 @@ def test_a_scene_without_distortion_is_differentiated_as_a_zero_opencv_model(boa
 @pytest.mark.parametrize(
     "params, target_shape, words",
     [
-        (["camera.f_number"], (60, 80, 3), "not differentiable here"),
+        (["camera.focal_length_mm"], (60, 80, 3), "not differentiable here"),
         (["camera.fx_px"], (30, 80, 3), "the target is 80x30"),
         (["camera.fx_px"], (60, 80, 2), "channel"),
     ],
