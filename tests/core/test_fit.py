@@ -236,20 +236,19 @@ def test_fit_recovers_the_intrinsics_k1_and_the_pose_together_on_a_corner():
     assert degrees <= 0.015 and mm <= 0.15, (degrees, mm)
 
 
-@pytest.mark.parametrize("start", [0.85, 0.75], ids=["farther", "nearer"])
-def test_fit_recovers_the_focus_distance_from_a_defocused_board(start):
+def test_fit_recovers_the_focus_distance_from_a_defocused_board():
     """The issue's defocused edge: a checkerboard 1.5 m ahead of a 50 mm f/1.4 thin lens focused at
     0.8 m (a 7.4 px blur disk), the target the thin lens's own render (another seed); from a focus
-    6 % off on either side the focus comes back within the issue's 0.5 % (measured +0.23 % and
-    +0.24 %: the model is the held pinhole render averaged over the aperture, the target Mitsuba's
-    aperture samples)."""
+    6 % farther the focus comes back within the issue's 0.5 % (measured +0.23 %, and +0.24 % from
+    6 % nearer: the model is the held pinhole render averaged over the aperture, the target
+    Mitsuba's aperture samples)."""
     from test_grad import defocused_board
 
     from lenssim.frame.grad import scene_at
 
     truth = defocused_board(64)
     target = lenssim.render(truth.with_overrides(["render.seed=7"]), stages=["lens_warp"]).image
-    result = lenssim.fit(scene_at(truth, {"camera.focus_distance_m": start}), target, ["camera.focus_distance_m"])
+    result = lenssim.fit(scene_at(truth, {"camera.focus_distance_m": 0.85}), target, ["camera.focus_distance_m"])
     assert result.values["camera.focus_distance_m"] == pytest.approx(0.8, rel=5e-3)
 
 

@@ -14,6 +14,7 @@ measured are given per test.
 from __future__ import annotations
 
 import json
+import sys
 
 import numpy as np
 import pytest
@@ -52,6 +53,13 @@ def occluder():
         "rotation_deg": [0.0, 180.0, 0.0],
         "material": {"type": "diffuse", "reflectance": 0.9},
     }
+
+
+@pytest.fixture
+def slow_turn(monkeypatch):
+    """A slower turn for the rolling-shutter tests (tilt 40°/s, pan 60°/s): the module's
+    OMEGA_DEG, which the exact poses read, for the one test."""
+    monkeypatch.setattr(sys.modules[__name__], "OMEGA_DEG", np.array([40.0, 60.0, 0.0]))
 
 
 def camera(shutter=None, motion=True, omega=OMEGA_DEG, velocity=VELOCITY):
@@ -229,62 +237,56 @@ def test_occlusion_mask_is_exactly_the_hidden_and_leaving_pixels():
     assert hidden_total > 5  # the square hides some of the plane
 
 
-def test_rolling_shutter_uses_the_time_of_the_row_the_point_lands_on():
+def test_rolling_shutter_uses_the_time_of_the_row_the_point_lands_on(slow_turn):
     """A rolling shutter (500 µs per line, 23.5 ms readout) while the camera tilts and pans: each
     pixel's point comes from its own row's time (its position projects back to the pixel centre
     through the frame's rolling truth, measured 1e-5 px), and its forward flow lands on the row whose time
     gives that very projection: within 0.01 px of the fixed point solved by bisection with exact
     poses (measured 3.2e-6 px); the truth records the fixed point's steps (≤ 8, measured 6) and last move."""
-    global OMEGA_DEG
-    saved = OMEGA_DEG
-    OMEGA_DEG = np.array([40.0, 60.0, 0.0])
-    try:
-        delay = 500e-6
-        shutter = {"type": "rolling", "exposure_ms": 1.0, "line_delay_us": delay * 1e6}
-        frame = lenssim.render(scene_of(camera(shutter=shutter, omega=OMEGA_DEG), [plane()], aovs=("flow", "position")))
-        uv = pixels()
-        t_row = uv[:, 1] * delay + 0.5e-3
-        # each pixel's chief ray left the camera at its row's time: its point projects back to the
-        # pixel centre through the frame's own (rolling) truth, and lies where the analytic ray meets the plane
-        position = frame.aovs["position"].reshape(-1, 3).astype(np.float64)
-        assert np.abs(lenssim.project(position, frame.truth) - uv).max() <= 1e-3
-        assert np.abs(position - plane_points(uv, t_row)).max() <= 1e-5
-        X = plane_points(uv, t_row)
-        lo, hi = np.full(len(uv), -40.0), np.full(len(uv), H + 40.0)
+    delay = 500e-6
+    shutter = {"type": "rolling", "exposure_ms": 1.0, "line_delay_us": delay * 1e6}
+    frame = lenssim.render(scene_of(camera(shutter=shutter, omega=OMEGA_DEG), [plane()], aovs=("flow", "position")))
+    uv = pixels()
+    t_row = uv[:, 1] * delay + 0.5e-3
+    # each pixel's chief ray left the camera at its row's time: its point projects back to the
+    # pixel centre through the frame's own (rolling) truth, and lies where the analytic ray meets the plane
+    position = frame.aovs["position"].reshape(-1, 3).astype(np.float64)
+    assert np.abs(lenssim.project(position, frame.truth) - uv).max() <= 1e-3
+    assert np.abs(position - plane_points(uv, t_row)).max() <= 1e-5
+    X = plane_points(uv, t_row)
+    lo, hi = np.full(len(uv), -40.0), np.full(len(uv), H + 40.0)
 
-        def row_time(y):  # rows past the first and last are read with them (lenssim.project's clip)
-            return INTERVAL_MS * 1e-3 + np.clip(y, 0.0, H - 1.0) * delay + 0.5e-3
+    def row_time(y):  # rows past the first and last are read with them (lenssim.project's clip)
+        return INTERVAL_MS * 1e-3 + np.clip(y, 0.0, H - 1.0) * delay + 0.5e-3
 
-        def g(y):
-            return project(X, row_time(y))[:, 1] - y
+    def g(y):
+        return project(X, row_time(y))[:, 1] - y
 
-        for _ in range(60):  # bisection on the continuous row (g decreases: the image moves < 1 line per line)
-            mid = 0.5 * (lo + hi)
-            up = g(mid) > 0
-            lo, hi = np.where(up, mid, lo), np.where(up, hi, mid)
-        y = 0.5 * (lo + hi)
-        expected = project(X, row_time(y)) - uv
-        got = frame.aovs["flow_forward"].reshape(-1, 2).astype(np.float64)
-        keep = inside(expected + uv)
-        assert keep.mean() > 0.5
-        assert np.abs(got[keep] - expected[keep]).max() <= 0.01
-        # a global-shutter reading (every row at the reference time) would be pixels off
-        t_global = np.full(len(uv), INTERVAL_MS * 1e-3 + 0.5 * (H - 1) * delay + 0.5e-3)
-        assert np.abs(project(X, t_global) - uv - expected)[keep].max() > 0.5
-        rolling = frame.truth["aovs"]["flow_forward"]["rolling"]
-        assert rolling["steps"] <= 8 and rolling["last_step_px"] < 1e-6
-        # lenssim.project through the next frame's own truth gives the same pixels
-        nxt = lenssim.render(
-            scene_of(camera(shutter=shutter, omega=OMEGA_DEG), [plane()], aovs=("position",)).with_overrides(
-                [f"camera.shutter.open_ms={INTERVAL_MS}"]
-            )
+    for _ in range(60):  # bisection on the continuous row (g decreases: the image moves < 1 line per line)
+        mid = 0.5 * (lo + hi)
+        up = g(mid) > 0
+        lo, hi = np.where(up, mid, lo), np.where(up, hi, mid)
+    y = 0.5 * (lo + hi)
+    expected = project(X, row_time(y)) - uv
+    got = frame.aovs["flow_forward"].reshape(-1, 2).astype(np.float64)
+    keep = inside(expected + uv)
+    assert keep.mean() > 0.5
+    assert np.abs(got[keep] - expected[keep]).max() <= 0.01
+    # a global-shutter reading (every row at the reference time) would be pixels off
+    t_global = np.full(len(uv), INTERVAL_MS * 1e-3 + 0.5 * (H - 1) * delay + 0.5e-3)
+    assert np.abs(project(X, t_global) - uv - expected)[keep].max() > 0.5
+    rolling = frame.truth["aovs"]["flow_forward"]["rolling"]
+    assert rolling["steps"] <= 8 and rolling["last_step_px"] < 1e-6
+    # lenssim.project through the next frame's own truth gives the same pixels
+    nxt = lenssim.render(
+        scene_of(camera(shutter=shutter, omega=OMEGA_DEG), [plane()], aovs=("position",)).with_overrides(
+            [f"camera.shutter.open_ms={INTERVAL_MS}"]
         )
-        P = frame.aovs["flow_forward"]  # noqa: F841
-        pos = plane_points(uv, t_row)
-        again = lenssim.project(pos, nxt.truth) - uv
-        assert np.abs(again[keep] - got[keep]).max() <= 1e-3
-    finally:
-        OMEGA_DEG = saved
+    )
+    P = frame.aovs["flow_forward"]  # noqa: F841
+    pos = plane_points(uv, t_row)
+    again = lenssim.project(pos, nxt.truth) - uv
+    assert np.abs(again[keep] - got[keep]).max() <= 1e-3
 
 
 def test_flow_through_a_distorting_lens_matches_lenssim_project():
@@ -683,7 +685,7 @@ def test_a_moving_occluder_hides_the_plane_where_it_is_when_that_row_is_read(dev
         assert only_reference.sum() >= 10 and (codes[only_reference] == 0).all()
 
 
-def test_a_moving_camera_and_a_moving_plane_under_a_rolling_shutter_solve_one_fixed_point():
+def test_a_moving_camera_and_a_moving_plane_under_a_rolling_shutter_solve_one_fixed_point(slow_turn):
     """The camera tilts and pans (40°, 60°/s) and dollies under the rolling shutter (500 µs per
     line) while the textured plane slides in its own plane at (0.8, −0.5, 0) m/s: a plane sliding
     in itself keeps its place, so each pixel's point is where its ray at its row's time meets
@@ -692,67 +694,61 @@ def test_a_moving_camera_and_a_moving_plane_under_a_rolling_shutter_solve_one_fi
     within 2e-5 px (measured 3.8e-6 px: the poses lerped between lines), and the numpy path (the
     float64 ray_point plane traced at each pixel's time) gives the device's flow within 1e-6 px and
     its steps."""
-    global OMEGA_DEG
-    saved = OMEGA_DEG
-    OMEGA_DEG = np.array([40.0, 60.0, 0.0])
-    try:
-        from lenssim.frame import flow as flow_module
-        from lenssim.rendering.renderer import Renderer
+    from lenssim.frame import flow as flow_module
+    from lenssim.rendering.renderer import Renderer
 
-        delay = 500e-6
-        shutter = {"type": "rolling", "exposure_ms": 1.0, "line_delay_us": delay * 1e6}
-        slide = np.array([0.8, -0.5, 0.0])
-        scene = scene_of(camera(shutter=shutter, omega=OMEGA_DEG), [plane(velocity_m_s=slide.tolist())])
-        frame = lenssim.render(scene)
-        uv = pixels()
-        t_row = uv[:, 1] * delay + 0.5e-3
-        X = plane_points(uv, t_row)
-        renderer = Renderer(scene)
-        cam = scene.camera
-        parts = flow_module.moving_parts(renderer, scene, cam)
-        made = renderer.chief_ray_planes(
-            cam,
-            None,
-            ("ray_point",),
-            None,
-            flow_module.chief_pixel_poses(cam),
-            motion=flow_module.chief_motion(parts, cam),
-        )
-        points = made["ray_point"]
-        assert np.abs(points.reshape(-1, 3) - X).max() <= 1e-5
-        velocities = np.broadcast_to(slide, points.shape).copy()
-        planes, entries = flow_module.frame_flow(scene, renderer, cam, frame.truth, points, velocities, parts)
-        for name, step in (("forward", 1), ("backward", -1)):
-            t0 = step * INTERVAL_MS * 1e-3
+    delay = 500e-6
+    shutter = {"type": "rolling", "exposure_ms": 1.0, "line_delay_us": delay * 1e6}
+    slide = np.array([0.8, -0.5, 0.0])
+    scene = scene_of(camera(shutter=shutter, omega=OMEGA_DEG), [plane(velocity_m_s=slide.tolist())])
+    frame = lenssim.render(scene)
+    uv = pixels()
+    t_row = uv[:, 1] * delay + 0.5e-3
+    X = plane_points(uv, t_row)
+    renderer = Renderer(scene)
+    cam = scene.camera
+    parts = flow_module.moving_parts(renderer, scene, cam)
+    made = renderer.chief_ray_planes(
+        cam,
+        None,
+        ("ray_point",),
+        None,
+        flow_module.chief_pixel_poses(cam),
+        motion=flow_module.chief_motion(parts, cam),
+    )
+    points = made["ray_point"]
+    assert np.abs(points.reshape(-1, 3) - X).max() <= 1e-5
+    velocities = np.broadcast_to(slide, points.shape).copy()
+    planes, entries = flow_module.frame_flow(scene, renderer, cam, frame.truth, points, velocities, parts)
+    for name, step in (("forward", 1), ("backward", -1)):
+        t0 = step * INTERVAL_MS * 1e-3
 
-            def row_time(y, t0=t0):  # rows past the first and last are read with them
-                return t0 + np.clip(y, 0.0, H - 1.0) * delay + 0.5e-3
+        def row_time(y, t0=t0):  # rows past the first and last are read with them
+            return t0 + np.clip(y, 0.0, H - 1.0) * delay + 0.5e-3
 
-            def g(y, row_time=row_time):
-                t = row_time(y)
-                return project(X + slide * (t - t_row)[:, None], t)[:, 1] - y
-
-            lo, hi = np.full(len(uv), -40.0), np.full(len(uv), H + 40.0)
-            for _ in range(60):
-                mid = 0.5 * (lo + hi)
-                up = g(mid) > 0
-                lo, hi = np.where(up, mid, lo), np.where(up, hi, mid)
-            y = 0.5 * (lo + hi)
+        def g(y, row_time=row_time):
             t = row_time(y)
-            expected = project(X + slide * (t - t_row)[:, None], t) - uv
-            got = frame.aovs[f"flow_{name}"].reshape(-1, 2).astype(np.float64)
-            keep = inside(expected + uv)
-            assert keep.mean() > 0.5
-            assert np.abs(got[keep] - expected[keep]).max() <= 2e-5, name
-            # the camera alone (the plane held still) would be pixels off
-            still = project(X, t) - uv
-            assert np.abs(still - expected)[keep].max() > 0.5
-            host = planes[f"flow_{name}"]
-            assert np.array_equal(np.isnan(host), np.isnan(frame.aovs[f"flow_{name}"]))
-            assert np.nanmax(np.abs(host - frame.aovs[f"flow_{name}"])) <= 1e-6
-            assert np.array_equal(planes[f"occlusion_{name}"], frame.aovs[f"occlusion_{name}"])
-            rolling = frame.truth["aovs"][f"flow_{name}"]["rolling"]
-            assert rolling["steps"] == entries[f"flow_{name}"]["rolling"]["steps"]
-            assert rolling["steps"] <= 10 and rolling["last_step_px"] < 1e-6
-    finally:
-        OMEGA_DEG = saved
+            return project(X + slide * (t - t_row)[:, None], t)[:, 1] - y
+
+        lo, hi = np.full(len(uv), -40.0), np.full(len(uv), H + 40.0)
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            up = g(mid) > 0
+            lo, hi = np.where(up, mid, lo), np.where(up, hi, mid)
+        y = 0.5 * (lo + hi)
+        t = row_time(y)
+        expected = project(X + slide * (t - t_row)[:, None], t) - uv
+        got = frame.aovs[f"flow_{name}"].reshape(-1, 2).astype(np.float64)
+        keep = inside(expected + uv)
+        assert keep.mean() > 0.5
+        assert np.abs(got[keep] - expected[keep]).max() <= 2e-5, name
+        # the camera alone (the plane held still) would be pixels off
+        still = project(X, t) - uv
+        assert np.abs(still - expected)[keep].max() > 0.5
+        host = planes[f"flow_{name}"]
+        assert np.array_equal(np.isnan(host), np.isnan(frame.aovs[f"flow_{name}"]))
+        assert np.nanmax(np.abs(host - frame.aovs[f"flow_{name}"])) <= 1e-6
+        assert np.array_equal(planes[f"occlusion_{name}"], frame.aovs[f"occlusion_{name}"])
+        rolling = frame.truth["aovs"][f"flow_{name}"]["rolling"]
+        assert rolling["steps"] == entries[f"flow_{name}"]["rolling"]["steps"]
+        assert rolling["steps"] <= 10 and rolling["last_step_px"] < 1e-6
