@@ -107,10 +107,7 @@ def _moved_px(prepared: Prepared, values: dict[str, float]) -> float:
     rotation, rad, and translation, m)."""
     omega = math.sqrt(sum(values[name] ** 2 for name in POSE[:3]))
     shift = math.sqrt(sum(values[name] ** 2 for name in POSE[3:]))
-    points = prepared.held_surface[0] if prepared.held_surface is not None else np.zeros((0, 3))
-    depths = points[:, 2][np.isfinite(points[:, 2]) & (points[:, 2] > 0)]
-    near = float(depths.min()) if len(depths) else math.inf
-    return float(values["camera.fx_px"]) * (omega + shift / near)
+    return float(values["camera.fx_px"]) * (omega + shift / prepared.nearest_depth_m)
 
 
 def _allowed(scene, values: dict[str, float]) -> bool:

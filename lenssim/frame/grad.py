@@ -25,6 +25,7 @@ the sensor.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -166,6 +167,21 @@ class Prepared:
         """The scene's lens has natural (cos⁴) vignetting."""
         return bool(self.stage.lens.natural)
 
+    @functools.cached_property
+    def ideal_flat(self) -> Any:
+        """The held render on the device (H_i·W_i·C floats, row major, channel minor), copied there
+        once for every evaluation of a fit."""
+        return self.xp.mod.Float(np.ascontiguousarray(self.ideal, np.float32).ravel())
+
+    @functools.cached_property
+    def nearest_depth_m(self) -> float:
+        """The depth (m) of the nearest surface the held surface has (inf: none, or no surface held)."""
+        if self.held_surface is None:
+            return float("inf")
+        z = self.held_surface[0][:, 2]
+        z = z[np.isfinite(z) & (z > 0)]
+        return float(z.min()) if len(z) else float("inf")
+
 
 def prepare(scene, renderer: Renderer | None = None, pose: bool = False, focus: bool = False) -> Prepared:
     """Render ``scene``'s ideal image once (:func:`_warp_stage`'s overscanned camera, the scene's spp
@@ -299,7 +315,7 @@ def warped(prepared: Prepared, variables: dict[str, Any]) -> list:
     and the vignetting (Lensfun pa where the scene has it or its coefficients are variables)."""
     stage = prepared.stage
     optical = stage.lens.optical is not None or any(not isinstance(variables[n], float) for n in warp_ad.VIGNETTING)
-    flat = None
+    flat = prepared.ideal_flat
     if prepared.breathing_pitch is not None:  # fx, fy = z'/pitch follow the focus distance
         from lenssim.camera.thinlens import sensor_distance_of
 
@@ -313,10 +329,9 @@ def warped(prepared: Prepared, variables: dict[str, Any]) -> list:
         )
     if prepared.held_depth is not None:  # the thin lens's defocus of the held pinhole render
         Hi, Wi, C = prepared.ideal.shape
-        ideal = prepared.xp.mod.Float(np.ascontiguousarray(prepared.ideal, np.float32).ravel())
         radius = prepared.focal_length_m / (2.0 * variables["camera.f_number"])
         flat = defocus_ad.defocus_ad(
-            ideal,
+            flat,
             (Wi, Hi),
             C,
             prepared.held_depth,
