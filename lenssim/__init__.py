@@ -71,9 +71,10 @@ def render(
 
 
 def grad(scene: Scene, params: Sequence[str], target: np.ndarray, loss: Any = "l2") -> GradResult:
-    """The loss of ``scene``'s frame (the lens stage's radiance) against ``target`` and its gradient
-    with respect to ``params``: the intrinsics and the OpenCV distortion coefficients, by their scene
-    keys (``camera.fx_px``, ``lens.distortion.k1``, …); see :func:`lenssim.frame.grad.grad`."""
+    """The loss of ``scene``'s frame (the lens stage's radiance; with a [sensor] its expected raw DN)
+    against ``target`` and its gradient with respect to ``params``: the intrinsics, distortion,
+    vignetting, pose, focus and sensor, by their scene keys (``camera.fx_px``,
+    ``lens.distortion.k1``, ``sensor.gain_dn_per_e``, …); see :func:`lenssim.frame.grad.grad`."""
     from lenssim.frame.grad import grad as _grad
 
     return _grad(scene, params, target, loss)

@@ -1,5 +1,7 @@
 """``lenssim fit SCENE --target IMAGE.exr --params KEYS``: fit the camera's intrinsics, OpenCV
-distortion and vignetting to a target image (:func:`lenssim.frame.fit.fit`).
+distortion, vignetting, pose, focus and sensor to a target image (:func:`lenssim.frame.fit.fit`).
+The target is a linear EXR, or for a scene with a [sensor] its raw DN (the ``_raw.png`` or
+``_raw.tiff`` that ``lenssim render`` writes: value = DN).
 
 Writes into DIR (default ``renders/<scene name>_fit``): ``fitted.toml`` (a sweep file of one
 frame: the scene, relative to DIR, with the start's overrides and the fitted values under
@@ -27,8 +29,10 @@ def add_parser(sub) -> None:
         description="Fit --params of SCENE (the intrinsics camera.fx_px, camera.fy_px, "
         "camera.principal_point_px, the OpenCV or fisheye coefficients lens.distortion.k1 ..., the "
         "Lensfun pa vignetting lens.vignetting.optical.k1 ... k3, the pose camera.pose, a thin lens's "
-        "camera.focus_distance_m and camera.f_number) so that its frame "
-        "(the lens stage's radiance) matches the linear EXR --target: Levenberg-Marquardt on the image "
+        "camera.focus_distance_m and camera.f_number, with a [sensor] sensor.gain_dn_per_e, "
+        "sensor.black_level_dn and sensor.exposure_ms) so that its frame "
+        "(the lens stage's radiance; with a [sensor] its expected raw DN) matches --target: a linear EXR, "
+        "or the raw PNG/TIFF of a sensor's frame. Levenberg-Marquardt on the image "
         "residual, the scene's ideal render held, coarse to fine. Writes fitted.toml (a one-frame sweep "
         "file of the fitted scene), fit.json, convergence.csv and .png and before/after/residual previews into DIR.",
         epilog="example:\n  lenssim fit scenes/checkerboard.toml --target photo.exr "
@@ -36,7 +40,12 @@ def add_parser(sub) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("scene", help="the scene file (its camera and lens are the start)")
-    p.add_argument("--target", required=True, metavar="IMAGE.exr", help="the image to match: a linear EXR (RGB or Y)")
+    p.add_argument(
+        "--target",
+        required=True,
+        metavar="IMAGE",
+        help="the image to match: a linear EXR (RGB or Y); with a [sensor], a raw PNG/TIFF (value = DN)",
+    )
     p.add_argument(
         "--params", required=True, metavar="KEYS", help="comma-separated scene keys to fit (lenssim.frame.grad)"
     )
@@ -59,15 +68,23 @@ def add_parser(sub) -> None:
     p.set_defaults(func=run)
 
 
-def _target(path: str):
-    """The target's (H, W, C) float32 planes: an EXR's RGB, or its Y."""
+def _target(path: str, raw: bool = False):
+    """The target's (H, W, C) float32 planes: an EXR's RGB, or its Y; with ``raw`` (a scene with a
+    [sensor]) also a raw PNG or TIFF's DN."""
     import numpy as np
 
     from lenssim.base.exr import read_exr
 
     flags.scene_file(path)
-    if Path(path).suffix.lower() != ".exr":
-        raise UserError(f"--target: {path}: must be a linear EXR (a PNG or JPEG is gamma-encoded)")
+    suffix = Path(path).suffix.lower()
+    if raw and suffix in (".png", ".tif", ".tiff"):
+        from lenssim.base.raw import read_raw
+
+        dn = np.asarray(read_raw(path), np.float32)
+        return dn if dn.ndim == 3 else dn[..., None]
+    if suffix != ".exr":
+        also = " or, with a [sensor], a raw PNG/TIFF" if not raw else " or a raw PNG/TIFF"
+        raise UserError(f"--target: {path}: must be a linear EXR{also} (a JPEG is gamma-encoded)")
     try:
         channels, _ = read_exr(path)
     except Exception as exc:  # OpenEXR's own message says what is wrong with the file
@@ -91,18 +108,18 @@ def run(args: argparse.Namespace) -> int:
     from lenssim.base.srgb import preview_8bit
     from lenssim.frame.fit import STEPS_PER_LEVEL, fit
     from lenssim.frame.fit_plot import check_plot_available, plot_convergence
-    from lenssim.frame.grad import model_of, parameter_names, scene_keys
+    from lenssim.frame.grad import names_for, scene_keys
 
     flags.scene_file(args.scene)
     flags.iterations(args.iters)
     if not args.no_plot:
         check_plot_available()
     names = [n.strip() for n in args.params.split(",") if n.strip()]
-    target = _target(args.target)
     overrides = [*args.overrides, *args.init]
     scene = lenssim.load(args.scene, overrides)
+    target = _target(args.target, raw=scene.sensor is not None)
     try:
-        parameter_names(names, model_of(scene))
+        names_for(scene, names)
     except ValueError as exc:
         raise UserError(f"--params: {str(exc).removeprefix('grad: ')}") from None
     out = Path(args.output) if args.output else Path("renders") / f"{scene.name}_fit"
@@ -128,9 +145,10 @@ def run(args: argparse.Namespace) -> int:
             write_text(out / "convergence.csv", "\n".join(rows) + "\n")
             if not args.no_plot:
                 plot_convergence(result.history, out / "convergence.png")
-            write_png(out / "before.png", preview_8bit(result.before))
-            write_png(out / "after.png", preview_8bit(result.after))
-            write_png(out / "residual.png", preview_8bit(4.0 * np.abs(result.after - target)))
+            scale = 1.0 if scene.sensor is None else 1.0 / scene.sensor.dn_max  # DN shown as a fraction of the top code
+            write_png(out / "before.png", preview_8bit(scale * result.before))
+            write_png(out / "after.png", preview_8bit(scale * result.after))
+            write_png(out / "residual.png", preview_8bit(4.0 * scale * np.abs(result.after - target)))
             write_json(
                 out / "fit.json",
                 {"start": result.start, "fitted": result.values, "rms": result.rms, "steps": len(result.history)},

@@ -14,7 +14,8 @@ full resolution.
 
 The parameters are those :mod:`lenssim.frame.grad` differentiates: the intrinsics, the OpenCV
 or OpenCV-fisheye coefficients, the Lensfun pa vignetting, the pose and the thin lens's focus
-distance and f-number (not the sensor yet). With the pose, an accepted step is followed by a
+distance and f-number, and a [sensor]'s gain, black level and exposure (the frame then the
+sensor's expected raw DN, :mod:`lenssim.sensor.expectation`). With the pose, an accepted step is followed by a
 new render at the values so far (the scene moved there, :func:`lenssim.frame.grad.scene_at`, its
 pose's move set back to 0) once the camera has moved by :data:`REFRESH_PX` from the held render's
 pose: the held render's view from a moved camera holds for moves of a few pixels
@@ -35,10 +36,9 @@ from lenssim.frame.grad import (
     Prepared,
     check_target,
     image_of,
-    model_of,
     moves_focus,
     moves_pose,
-    parameter_names,
+    names_for,
     prepare,
     scene_at,
     variables_of,
@@ -143,11 +143,11 @@ def fit(scene, target, params: Sequence[str], steps_per_level: int = STEPS_PER_L
         raise ValueError(f"fit: loss must be one of {', '.join(FIT_LOSSES)} (got {loss!r})")
     if steps_per_level < 1:
         raise ValueError(f"fit: the steps per level must be at least 1 (got {steps_per_level})")
-    names = parameter_names(params, model_of(scene))
+    names = names_for(scene, params)
     target = check_target(target, (scene.camera.width, scene.camera.height))  # before the render
     pose, focus = moves_pose(names), moves_focus(names)
     prepared = prepare(scene, pose=pose, focus=focus)
-    target = check_target(target, prepared.size, prepared.ideal.shape[2])
+    target = check_target(target, prepared.size, prepared.channels)
     values = dict(prepared.values)
     start = {name: values[name] for name in names}
     history: list[tuple[int, float, float]] = []

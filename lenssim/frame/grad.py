@@ -2,7 +2,7 @@
 camera's intrinsics, its OpenCV (or fisheye) distortion coefficients and its Lensfun pa vignetting
 (issue 27, its first parts).
 
-The frame is the lens stage's image (radiance, before any sensor) of a pinhole-type scene in the
+The frame is the lens stage's image (radiance; with a [sensor] see below) of a pinhole-type scene in the
 warp mode: the scene's own ideal render (the :class:`lenssim.lens.stages.LensWarp` stage's
 overscanned camera, spp and seed; a scene without distortion gets the warp of a zero OpenCV
 model, which is the identity), then :func:`lenssim.lens.warp_ad.warp_ad`, the warp and the
@@ -16,9 +16,11 @@ is that of the piecewise-bilinear resampling (checked against central finite dif
 The pose (:data:`lenssim.lens.warp_ad.POSE`) moves the camera away from the held render's
 (the held render seen from the moved camera, :func:`held_surface`); the thin lens's focus
 distance and f-number (:data:`FOCUS`) blur a held pinhole render over the aperture
-(:mod:`lenssim.lens.defocus_ad`). Not here yet (issue 27): gradients through Mitsuba's render
-itself (its projective integrators), mechanical vignetting, lateral colour, the diffraction and
-the sensor.
+(:mod:`lenssim.lens.defocus_ad`). A scene with a [sensor] has the sensor's expected raw DN as
+its frame (:mod:`lenssim.sensor.expectation`: the noise averaged, the fixed patterns held), and
+its gain, black level and exposure (:data:`lenssim.sensor.expectation.PARAMETERS`) are
+parameters too. Not here yet (issue 27): gradients through Mitsuba's render itself (its
+projective integrators), mechanical vignetting, lateral colour and the diffraction.
 :mod:`lenssim.frame.fit` fits the parameters to an image.
 """
 
@@ -37,6 +39,7 @@ from lenssim.lens import defocus_ad, warp_ad
 from lenssim.lens.distortion import MODELS, Distortion
 from lenssim.lens.stages import LensWarp, overscan_cached
 from lenssim.rendering.renderer import Renderer
+from lenssim.sensor import expectation
 
 #: The thin lens's parameters its defocus is differentiated in (:mod:`lenssim.lens.defocus_ad`).
 FOCUS = ("camera.focus_distance_m", "camera.f_number")
@@ -54,17 +57,19 @@ class GradResult:
     image: np.ndarray
 
 
-def parameter_names(params: Sequence[str], model: str = "opencv") -> list[str]:
+def parameter_names(params: Sequence[str], model: str = "opencv", sensor: bool = False) -> list[str]:
     """The scalar parameters ``params`` names (``camera.principal_point_px`` is its two components),
-    each one of :func:`lenssim.lens.warp_ad.parameters` of the distortion ``model``; a ValueError
-    names any other."""
-    allowed = warp_ad.parameters(model) + FOCUS
+    each one of :func:`lenssim.lens.warp_ad.parameters` of the distortion ``model``, :data:`FOCUS`,
+    or with a ``sensor`` :data:`lenssim.sensor.expectation.PARAMETERS`; a ValueError names any other."""
+    allowed = warp_ad.parameters(model) + FOCUS + (expectation.PARAMETERS if sensor else ())
     out: list[str] = []
     for name in params:
         names = {"camera.principal_point_px": [f"{name}.0", f"{name}.1"], "camera.pose": list(warp_ad.POSE)}.get(
             name, [name]
         )
         for n in names:
+            if n in expectation.PARAMETERS and not sensor:
+                raise ValueError(f"grad: {n!r} needs a [sensor] in the scene (the frame is then its raw DN)")
             if n not in allowed:
                 raise ValueError(f"grad: {name!r} is not differentiable here (yet); allowed: {', '.join(allowed)}")
             if n not in out:
@@ -138,7 +143,31 @@ def _values(scene, stage: LensWarp) -> dict[str, float]:
         out.update(
             {"camera.focus_distance_m": float(camera.focus_distance_m), "camera.f_number": float(camera.f_number)}
         )
+    cfg = scene.sensor
+    if cfg is not None:
+        out.update(
+            {
+                "sensor.gain_dn_per_e": float(cfg.gain_dn_per_e),
+                "sensor.black_level_dn": float(cfg.black_level_dn),
+                "sensor.exposure_ms": float(cfg.exposure_s) * 1e3,
+            }
+        )
     return out
+
+
+def names_for(scene, params: Sequence[str]) -> list[str]:
+    """:func:`parameter_names` of ``params`` for ``scene`` (its distortion model, its sensor); a
+    ValueError for what the scene's frame does not differentiate: the focus with a [sensor] (the
+    camera equation's N²(1 + m)² is held at the scene's), the sensor's exposure where the frame's
+    is the shutter's."""
+    names = parameter_names(params, model_of(scene), scene.sensor is not None)
+    if scene.sensor is not None and moves_focus(names):
+        raise ValueError(
+            f"grad: {', '.join(FOCUS)} with a [sensor] are not differentiable yet (its irradiance is held)"
+        )
+    if "sensor.exposure_ms" in names and scene.camera.shutter is not None:
+        raise ValueError("grad: the exposure of a frame with a [camera.shutter] is camera.shutter.exposure_ms, held")
+    return names
 
 
 @dataclasses.dataclass
@@ -161,6 +190,14 @@ class Prepared:
     #: a thin lens whose K follows from its focal length and pixel pitch: (pitch x, pitch y) m, so
     #: that fx, fy = z'/pitch follow the focus distance (z' = f·z_f/(z_f − f): focus breathing)
     breathing_pitch: tuple[float, float] | None = None
+    #: a scene with a [sensor]: what of its frame the parameters do not move (the frame is then
+    #: the sensor's expected raw DN, :mod:`lenssim.sensor.expectation`)
+    sensor: expectation.HeldSensor | None = None
+
+    @property
+    def channels(self) -> int:
+        """The frame's channels: the held render's, or the sensor's output colours."""
+        return self.ideal.shape[2] if self.sensor is None else self.sensor.colours
 
     @property
     def natural(self) -> bool:
@@ -216,7 +253,21 @@ def prepare(scene, renderer: Renderer | None = None, pose: bool = False, focus: 
         float(request.camera.K[0, 0]),
         float(camera.focal_length_m or 0.0),
         _breathing_pitch(scene) if focus else None,
+        _held_sensor(scene, ideal.shape[2]),
     )
+
+
+def _held_sensor(scene, n_channels: int) -> expectation.HeldSensor | None:
+    """The scene's sensor held for its frame (:func:`lenssim.sensor.expectation.held_sensor`), the
+    optics the sensor stage gives it; None without a [sensor]."""
+    if scene.sensor is None:
+        return None
+    from lenssim.sensor.frame_stage import SensorStage
+
+    camera = scene.camera
+    SensorStage.from_scene(scene)  # the frame's own checks (an f-number)
+    optics = SensorStage.optics(camera, scene)
+    return expectation.held_sensor(scene.sensor, optics, (camera.height, camera.width), n_channels)
 
 
 def _breathing_pitch(scene) -> tuple[float, float] | None:
@@ -340,7 +391,7 @@ def warped(prepared: Prepared, variables: dict[str, Any]) -> list:
             prepared.fx_ideal,
             prepared.xp,
         )
-    return warp_ad.warp_ad(
+    channels = warp_ad.warp_ad(
         prepared.ideal,
         stage.K_ideal,
         prepared.size,
@@ -352,6 +403,15 @@ def warped(prepared: Prepared, variables: dict[str, Any]) -> list:
         optical=optical,
         held_surface=prepared.held_surface,
         flat=flat,
+    )
+    if prepared.sensor is None:
+        return channels
+    return expectation.expected_dn(  # the sensor's expected raw DN
+        prepared.sensor,
+        channels,
+        variables["sensor.gain_dn_per_e"],
+        variables["sensor.black_level_dn"],
+        variables["sensor.exposure_ms"] * 1e-3,
     )
 
 
@@ -403,15 +463,18 @@ def grad(
     ``camera.principal_point_px`` (or ``.0`` / ``.1``), ``lens.distortion.k1`` … ``s4`` (the
     fisheye's ``k1`` … ``k4``), ``lens.vignetting.optical.k1`` … ``k3``, ``camera.pose`` (or
     ``.0`` … ``.5``: a move δ = (ω rad, v m) in the camera frame away from the scene's pose,
-    :mod:`lenssim.camera.pose_delta`)).
+    :mod:`lenssim.camera.pose_delta`), a thin lens's ``camera.focus_distance_m`` and
+    ``camera.f_number``, and with a [sensor] ``sensor.gain_dn_per_e``, ``sensor.black_level_dn``
+    and ``sensor.exposure_ms``: the frame is then the sensor's expected raw DN, and ``target`` a
+    raw frame (H, W, 1) for a Bayer or monochrome sensor).
 
     ``loss``: "l2" (mean squared difference over pixels and channels), "l1" (mean absolute), or a
     callable (image channels, target channels: lists of Dr.Jit AD arrays of W·H) → a Dr.Jit scalar."""
-    names = parameter_names(params, model_of(scene))
+    names = names_for(scene, params)
     check_loss(loss)
     target = check_target(target, (scene.camera.width, scene.camera.height))  # before the render
     prepared = prepare(scene, renderer, pose=moves_pose(names), focus=moves_focus(names))
-    target = check_target(target, prepared.size, prepared.ideal.shape[2])
+    target = check_target(target, prepared.size, prepared.channels)
     value, gradient, channels = loss_and_gradient(prepared, prepared.values, names, target, loss)
     return GradResult(value, gradient, image_of(prepared, channels))
 

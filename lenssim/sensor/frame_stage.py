@@ -45,21 +45,27 @@ class SensorStage(Stage):
             )
         return cls(scene.sensor)
 
-    def apply(self, image, ctx):
-
-        camera, scene = ctx.camera, ctx.scene
+    @staticmethod
+    def optics(camera, scene) -> Optics:
+        """What the sensor of ``scene`` behind ``camera`` is told of the optics: the f-number and a
+        thin lens's magnification (a lens system's working f-number: its film holds radiance ×
+        relative illumination)."""
         m = (
             thinlens.magnification(camera.focal_length_m, camera.focus_distance_m)
             if camera.model == "thinlens"
             else 0.0
         )
         f_number = camera.f_number
-        if camera.lens_system is not None:  # its film holds radiance × relative illumination
+        if camera.lens_system is not None:
             f_number, m = camera.lens_system.working_f_number, 0.0
+        return Optics(f_number=f_number, magnification=m, spectral=scene.render.spectral)
+
+    def apply(self, image, ctx):
+
         frame = simulate(
             image,
             self.cfg,
-            Optics(f_number=f_number, magnification=m, spectral=scene.render.spectral),
+            self.optics(ctx.camera, ctx.scene),
             seed=ctx.seed,
             frame_index=ctx.frame_index,
         )
