@@ -58,9 +58,10 @@ def add_parser(sub) -> None:
     )
     p.add_argument(
         "--loss",
-        choices=("l2", "l1"),
+        choices=("l2", "l1", "ssim"),
         default="l2",
-        help="the image loss: l2 (squared differences) or l1 (absolute: robust to what the scene lacks)",
+        help="the image loss: l2 (squared differences), l1 (absolute: robust to what the scene lacks) or "
+        "ssim (1 - the mean SSIM: robust to the target's brightness and contrast)",
     )
     p.add_argument("--iters", type=int, default=None, metavar="N", help="at most N steps per coarse-to-fine level")
     p.add_argument("--no-plot", action="store_true", help="do not write convergence.png (no matplotlib needed)")

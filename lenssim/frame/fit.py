@@ -32,6 +32,7 @@ import numpy as np
 
 from lenssim.base.errors import ConfigError
 from lenssim.camera.pose_delta import move_between
+from lenssim.frame import ssim
 from lenssim.frame.grad import (
     Prepared,
     check_target,
@@ -50,7 +51,7 @@ from lenssim.lens.warp_ad import POSE
 LEVELS = (8, 4, 2, 1)
 STEPS_PER_LEVEL = 12
 #: The losses :func:`fit` minimises.
-FIT_LOSSES = ("l2", "l1")
+FIT_LOSSES = ("l2", "l1", "ssim")
 #: λ at each level's start (Marquardt's scaling: λ·diag JᵀJ).
 START_DAMPING = 1e-3
 #: A pose fit renders again once the camera has moved this far (px, :func:`_moved_px`) from the
@@ -121,13 +122,53 @@ def _allowed(scene, values: dict[str, float]) -> bool:
 
 
 def _objective(residual: np.ndarray, loss: str) -> float:
-    """Σ r² (``"l2"``) or Σ |r| (``"l1"``) of a residual."""
+    """Σ r² (``"l2"``) or Σ |r| (``"l1"``; ``"ssim"``: r = 1 − S, so Σ (1 − S)) of a residual."""
     return float(residual @ residual) if loss == "l2" else float(np.abs(residual).sum())
+
+
+@dataclasses.dataclass
+class _Level:
+    """One coarse-to-fine level: its block size, the target averaged over its blocks, the loss and,
+    for ``"ssim"``, the target's data range (of the full-resolution target, at every level)."""
+
+    block: int
+    goal: np.ndarray
+    loss: str
+    data_range: float
+
+    def residual(self, frame: np.ndarray) -> tuple[np.ndarray, object]:
+        """(r, the SSIM map or None) of ``frame`` at this level: the pooled difference, or 1 − S."""
+        pooled = _pool(frame, self.block)
+        if self.loss != "ssim":
+            return (pooled - self.goal).ravel(), None
+        m = ssim.ssim_map(pooled, self.goal, self.data_range)
+        return (1.0 - m.value).ravel(), m
+
+    def jacobian(self, frame: np.ndarray, columns: list, m) -> np.ndarray:
+        """∂r/∂parameter (one column per ∂frame/∂parameter of ``columns``) at ``frame``."""
+        pooled = [_pool(c, self.block) for c in columns]
+        if self.loss != "ssim":
+            return np.stack([c.ravel() for c in pooled], -1)
+        frame_pooled = _pool(frame, self.block)
+        return np.stack([-ssim.ssim_change(m, frame_pooled, c).ravel() for c in pooled], -1)
+
+
+def _levels(target: np.ndarray, loss: str) -> list[_Level]:
+    """:data:`LEVELS` for ``target``; for ``"ssim"`` only those whose pooled image holds the SSIM's
+    window with room to spare (a border of :data:`lenssim.frame.ssim.RADIUS_PX` each side)."""
+    data_range = float(target.max() - target.min()) or 1.0
+    out = []
+    for block in LEVELS:
+        goal = _pool(target, block)
+        if loss == "ssim" and min(goal.shape[:2]) <= 4 * ssim.RADIUS_PX and block > 1:
+            continue
+        out.append(_Level(block, goal, loss, data_range))
+    return out
 
 
 def _root_weights(residual: np.ndarray, loss: str) -> np.ndarray | None:
     """√w of the weighted least squares whose step is the objective's (iteratively reweighted: for
-    l1, w = 1/max(|r|, ε), so Σ w·r² = Σ |r| at r; ε = 1e-6 of the largest |r|); None for l2."""
+    l1 and ssim, w = 1/max(|r|, ε), so Σ w·r² = Σ |r| at r; ε = 1e-6 of the largest |r|); None for l2."""
     if loss == "l2":
         return None
     a = np.abs(residual)
@@ -138,7 +179,8 @@ def fit(scene, target, params: Sequence[str], steps_per_level: int = STEPS_PER_L
     """Fit ``params`` (scene keys, :func:`lenssim.frame.grad.parameter_names`) of ``scene`` so that its
     frame matches ``target`` ((H, W, C), the frame's size), minimising the ``loss`` ("l2": the sum of
     squared differences; "l1": of absolute differences, robust to pixels the scene does not explain)
-    in at most ``steps_per_level`` accepted steps per level."""
+    in at most ``steps_per_level`` accepted steps per level; "ssim": 1 − the mean SSIM,
+    :mod:`lenssim.frame.ssim`, robust to the target's brightness and contrast)."""
     if loss not in FIT_LOSSES:
         raise ValueError(f"fit: loss must be one of {', '.join(FIT_LOSSES)} (got {loss!r})")
     if steps_per_level < 1:
@@ -153,14 +195,14 @@ def fit(scene, target, params: Sequence[str], steps_per_level: int = STEPS_PER_L
     history: list[tuple[int, float, float]] = []
     before, _ = frame_and_jacobian(prepared, values, names[:1])
     held = scene
-    for block in LEVELS:
-        goal = _pool(target, block).ravel()
+    for level in _levels(target, loss):
+        block = level.block
         lam = START_DAMPING
         frame, columns = frame_and_jacobian(prepared, values, names)
-        residual = _pool(frame, block).ravel() - goal
+        residual, m = level.residual(frame)
         objective = _objective(residual, loss)
         for _ in range(steps_per_level):
-            J = np.stack([_pool(c, block).ravel() for c in columns], -1)
+            J = level.jacobian(frame, columns, m)
             w = _root_weights(residual, loss)
             Jw, rw = (J, residual) if w is None else (J * w[:, None], residual * w)
             JtJ, Jtr = Jw.T @ Jw, Jw.T @ rw
@@ -169,23 +211,23 @@ def fit(scene, target, params: Sequence[str], steps_per_level: int = STEPS_PER_L
                 trial = dict(values, **{n: values[n] + float(d) for n, d in zip(names, delta, strict=True)})
                 if _allowed(held, {name: trial[name] for name in names}):
                     t_frame, t_columns = frame_and_jacobian(prepared, trial, names)
-                    t_residual = _pool(t_frame, block).ravel() - goal
+                    t_residual, t_m = level.residual(t_frame)
                     t_loss = _objective(t_residual, loss)
                 else:  # outside the schema's bounds, or a lens that folds the image: a step refused
                     t_loss = math.inf
-                history.append((block, t_loss / len(goal), lam))
+                history.append((block, t_loss / len(residual), lam))
                 if t_loss < objective or lam > 1e8:
                     break
                 lam *= 10.0
             if t_loss >= objective:
                 break  # no step lowers the loss at this level
-            values, columns, residual = trial, t_columns, t_residual
+            values, columns, residual, frame, m = trial, t_columns, t_residual, t_frame, t_m
             if pose and _moved_px(prepared, values) > REFRESH_PX:  # render again where the camera is now
                 held = scene_at(held, {name: values[name] for name in names})
                 prepared = prepare(held, pose=True, focus=focus)
                 values = dict(prepared.values)
-                t_frame, columns = frame_and_jacobian(prepared, values, names)
-                residual = _pool(t_frame, block).ravel() - goal
+                frame, columns = frame_and_jacobian(prepared, values, names)
+                residual, m = level.residual(frame)
                 t_loss = _objective(residual, loss)
             improvement, objective = objective - t_loss, t_loss
             lam = max(lam / 10.0, 1e-9)

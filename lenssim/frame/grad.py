@@ -43,8 +43,9 @@ from lenssim.sensor import expectation
 
 #: The thin lens's parameters its defocus is differentiated in (:mod:`lenssim.lens.defocus_ad`).
 FOCUS = ("camera.focus_distance_m", "camera.f_number")
-#: The losses by name: (image channels, target channels) → AD scalar, the mean over pixels and channels.
-LOSSES = ("l2", "l1")
+#: The losses by name: the mean over pixels and channels of the squared ("l2") or absolute ("l1")
+#: difference, or 1 − the mean SSIM ("ssim", :mod:`lenssim.frame.ssim`).
+LOSSES = ("l2", "l1", "ssim")
 
 
 @dataclasses.dataclass
@@ -433,14 +434,31 @@ def loss_and_gradient(
         dr.enable_grad(variables[name])
     channels = warped(prepared, variables)
     goal = [xp.mod.Float(np.ascontiguousarray(target[..., c], np.float32).ravel()) for c in range(target.shape[2])]
-    if callable(loss):
-        value = loss(channels, goal)
+    if loss == "ssim":  # 1 − mean SSIM: its gradient with respect to the frame in numpy, taken back
+        from lenssim.frame import ssim
+
+        frame = image_of(prepared, channels, np.float64)
+        m = ssim.ssim_map(frame, target)
+        towards = -ssim.ssim_gradient(m, frame)  # ∂(1 − S̄)/∂frame
+        terms = [
+            dr.sum(c * xp.mod.Float(np.ascontiguousarray(towards[..., k], np.float32).ravel()))
+            for k, c in enumerate(channels)
+        ]
+        value = terms[0]
+        for term in terms[1:]:
+            value = value + term
+        dr.backward(value)  # Σ ∂(1 − S̄)/∂frame · ∂frame/∂parameter
+        reported = 1.0 - m.mean
     else:
-        error = dr.square if loss == "l2" else dr.abs
-        value = sum(dr.mean(error(c - g)) for c, g in zip(channels, goal, strict=True)) / len(goal)
-    dr.backward(value)
+        if callable(loss):
+            value = loss(channels, goal)
+        else:
+            error = dr.square if loss == "l2" else dr.abs
+            value = sum(dr.mean(error(c - g)) for c, g in zip(channels, goal, strict=True)) / len(goal)
+        dr.backward(value)
+        reported = float(np.asarray(dr.detach(value)).ravel()[0])
     gradient = {name: float(np.asarray(dr.grad(variables[name])).ravel()[0]) for name in names}
-    return float(np.asarray(dr.detach(value)).ravel()[0]), gradient, channels
+    return reported, gradient, channels
 
 
 def image_of(prepared: Prepared, channels: list, dtype=np.float32) -> np.ndarray:
@@ -468,8 +486,9 @@ def grad(
     and ``sensor.exposure_ms``: the frame is then the sensor's expected raw DN, and ``target`` a
     raw frame (H, W, 1) for a Bayer or monochrome sensor).
 
-    ``loss``: "l2" (mean squared difference over pixels and channels), "l1" (mean absolute), or a
-    callable (image channels, target channels: lists of Dr.Jit AD arrays of W·H) → a Dr.Jit scalar."""
+    ``loss``: "l2" (mean squared difference over pixels and channels), "l1" (mean absolute), "ssim"
+    (1 − the mean SSIM of Wang et al. 2004: :mod:`lenssim.frame.ssim`), or a callable (image
+    channels, target channels: lists of Dr.Jit AD arrays of W·H) → a Dr.Jit scalar."""
     names = names_for(scene, params)
     check_loss(loss)
     target = check_target(target, (scene.camera.width, scene.camera.height))  # before the render

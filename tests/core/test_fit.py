@@ -275,5 +275,5 @@ def test_an_l1_fit_ignores_what_the_scene_does_not_show():
 
 
 def test_fit_refuses_a_loss_it_has_not():
-    with pytest.raises(ValueError, match="l2, l1"):
-        lenssim.fit(_load(PINHOLE), np.zeros((240, 320, 3)), ["camera.fx_px"], loss="ssim")
+    with pytest.raises(ValueError, match="l2, l1, ssim"):
+        lenssim.fit(_load(PINHOLE), np.zeros((240, 320, 3)), ["camera.fx_px"], loss="psnr")

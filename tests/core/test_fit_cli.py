@@ -142,10 +142,13 @@ def test_a_fitted_pose_is_written_as_the_scenes_own_kind_of_pose(tmp_path):
     assert np.linalg.norm(fitted.camera.centre - truth.camera.centre) <= 2.5e-3
 
 
-def test_loss_iters_and_no_plot_flags(tmp_path, target, capsys):
+@pytest.mark.parametrize("loss", ["l1", "ssim"])
+def test_loss_iters_and_no_plot_flags(tmp_path, target, capsys, loss):
     out = tmp_path / "out"
-    assert main([*_args(target, out), "--loss", "l1", "--iters", "3", "--no-plot"]) == 0
+    assert main([*_args(target, out), "--loss", loss, "--iters", "3", "--no-plot"]) == 0
     assert (out / "fitted.toml").is_file() and not (out / "convergence.png").exists()
+    fitted = json.loads((out / "fit.json").read_text())["fitted"]
+    assert abs(fitted["camera.fx_px"] - 205.0) < abs(214.0 - 205.0)  # three steps per level: towards the truth
     assert main([*_args(target, tmp_path / "bad"), "--iters", "0"]) == 2
     err = capsys.readouterr().err.strip()
     assert "--iters" in err and len(err.splitlines()) == 1 and not (tmp_path / "bad").exists()

@@ -137,6 +137,11 @@ def _held_ideal(s):
 
 
 def _loss_with(held, s, moves: dict, target, double=True) -> float:
+    return float(np.mean((_image_with(held, s, moves, double) - target) ** 2))
+
+
+def _image_with(held, s, moves: dict, double=True) -> np.ndarray:
+    """The frame (60, 80, 3) float64 of the held ideal render with the parameters ``moves`` moved."""
     from lenssim.lens import warp_ad
 
     ideal, stage = held
@@ -149,8 +154,7 @@ def _loss_with(held, s, moves: dict, target, double=True) -> float:
     out = warp_ad.warp_ad(
         ideal, stage.K_ideal, (80, 60), values, xp, stage.lens.supersample, double, model, **vignetting
     )
-    image = np.stack([np.asarray(c, np.float64) for c in out], -1).reshape(60, 80, 3)
-    return float(np.mean((image - target) ** 2))
+    return np.stack([np.asarray(c, np.float64) for c in out], -1).reshape(60, 80, 3)
 
 
 def test_fisheye_gradients_equal_central_differences(board):
