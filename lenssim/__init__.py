@@ -22,6 +22,7 @@ if TYPE_CHECKING:
     from numpy.typing import ArrayLike
 
     from lenssim.camera.model import Camera
+    from lenssim.frame.corners import Corners
     from lenssim.frame.fit import FitResult
     from lenssim.frame.grad import GradResult
     from lenssim.frame.projection import ChannelPoints
@@ -81,15 +82,21 @@ def grad(scene: Scene, params: Sequence[str], target: np.ndarray, loss: Any = "l
 
 
 def fit(
-    scene: Scene, target: np.ndarray, params: Sequence[str], loss: str = "l2", iters: int | None = None
+    scene: Scene,
+    target: np.ndarray,
+    params: Sequence[str],
+    loss: str = "l2",
+    iters: int | None = None,
+    corners: Corners | None = None,
 ) -> FitResult:
     """The values of ``params`` (as :func:`grad` takes them) that make ``scene``'s frame match
-    ``target``: Levenberg–Marquardt, coarse to fine, on the ``loss`` ("l2" or "l1"), at most
-    ``iters`` accepted steps per level; see :func:`lenssim.frame.fit.fit`."""
+    ``target``: Levenberg–Marquardt, coarse to fine, on the ``loss`` ("l2", "l1" or "ssim"), at most
+    ``iters`` accepted steps per level, with the reprojection error of detected ``corners``
+    (:class:`lenssim.frame.corners.Corners`) added; see :func:`lenssim.frame.fit.fit`."""
     from lenssim.frame.fit import STEPS_PER_LEVEL
     from lenssim.frame.fit import fit as _fit
 
-    return _fit(scene, target, params, STEPS_PER_LEVEL if iters is None else iters, loss)
+    return _fit(scene, target, params, STEPS_PER_LEVEL if iters is None else iters, loss, corners)
 
 
 @overload

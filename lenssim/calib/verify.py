@@ -844,10 +844,19 @@ def read_dataset(path) -> dict:
 
 
 def verify(
-    folder, dist_model="auto", max_views=None, dlt_view=0, detect_on="png", refine="saddle", points=None
+    folder,
+    dist_model="auto",
+    max_views=None,
+    dlt_view=0,
+    detect_on="png",
+    refine="saddle",
+    points=None,
+    detections=False,
 ) -> dict:
     """Check a dataset folder (the module docstring). points: where the fits' points come from,
-    one of :data:`POINT_SOURCES`; None: "detected" for a pinhole-type camera, "auto" for a wide one."""
+    one of :data:`POINT_SOURCES`; None: "detected" for a pinhole-type camera, "auto" for a wide one.
+    ``detections``: also the points each view's fits used, under ``detections``
+    (:func:`detections_of`)."""
     if points is not None and points not in POINT_SOURCES:
         raise UserError(f"--points: must be one of {', '.join(POINT_SOURCES)} (got {points!r})")
     folder = Path(folder)
@@ -865,10 +874,35 @@ def verify(
     elif len(results) > 1:
         out["stereo"] = [stereo_check(data, results[0], r) for r in results[1:]]
     out["dlt"] = dlt_check(data, data["cameras"][0], dlt_view)
+    if detections:
+        out["detections"] = detections_of(data, results)
     for r in results:
         for k in ("_obj", "_img", "_used"):
             r.pop(k)
     return out
+
+
+def detections_of(data: dict, results: list[dict]) -> dict:
+    """The points each camera's fits used, per view, as ``lenssim fit --corners`` reads them
+    (:mod:`lenssim.frame.corners`): ``{"views": [{"camera", "index", "image", "points":
+    "detected" | "truth", "points_world_m", "pixels"}]}`` (the target's frame is the world frame:
+    the dataset's object points are world points)."""
+    views = []
+    for j, (cam, r) in enumerate(zip(data["cameras"], results, strict=True)):
+        by_index = {v["index"]: v for v in cam["views"]}
+        truth_views = {s["index"] for s in r.get("per_view", ()) if s.get("points") == "truth"}
+        for index, obj, img in zip(r["_used"], r["_obj"], r["_img"], strict=True):
+            views.append(
+                {
+                    "camera": j,
+                    "index": int(index),
+                    "image": by_index[index].get("image"),
+                    "points": "truth" if index in truth_views else "detected",
+                    "points_world_m": np.asarray(obj, np.float64).tolist(),
+                    "pixels": np.asarray(img, np.float64).tolist(),
+                }
+            )
+    return {"views": views}
 
 
 def stereo_check(data, r0, rj) -> dict:

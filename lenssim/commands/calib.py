@@ -136,6 +136,13 @@ def add_parser(sub) -> None:
         "smoothed linear image (default; the PNG decoded from sRGB, or the EXR), or none",
     )
     v.add_argument("--json", action="store_true", help="print the report as machine-readable JSON on stdout")
+    v.add_argument(
+        "--detections",
+        metavar="FILE.json",
+        type=flags.output_path,
+        help="also write the points each view's fits used (world points and detected pixels), "
+        "the corners lenssim fit --corners takes",
+    )
     v.set_defaults(func=run_verify)
 
 
@@ -143,8 +150,20 @@ def run_verify(args: argparse.Namespace) -> int:
     from lenssim.calib import verify
 
     rep = verify.verify(
-        args.dir, dist_model=args.dist_model, detect_on=args.detect_on, refine=args.refine, points=args.points
+        args.dir,
+        dist_model=args.dist_model,
+        detect_on=args.detect_on,
+        refine=args.refine,
+        points=args.points,
+        detections=args.detections is not None,
     )
+    if args.detections is not None:
+        from lenssim.base.jsonfile import write_json
+
+        path = Path(args.detections)
+        if not path.parent.is_dir():
+            raise UserError(f"--detections: {path.parent}: no such folder")
+        write_json(path, rep.pop("detections"))
     print(json.dumps(rep, indent=1) if args.json else verify.format_report(rep))
     return 0
 

@@ -64,6 +64,18 @@ def add_parser(sub) -> None:
         "ssim (1 - the mean SSIM: robust to the target's brightness and contrast)",
     )
     p.add_argument("--iters", type=int, default=None, metavar="N", help="at most N steps per coarse-to-fine level")
+    p.add_argument(
+        "--corners",
+        metavar="FILE.json",
+        help="add the reprojection error of detected corners: a file with points_world_m and pixels, or "
+        "the --detections file of lenssim calib verify (with --corners-view)",
+    )
+    p.add_argument(
+        "--corners-view",
+        type=int,
+        metavar="N",
+        help="the view (its index) of a --detections file whose corners to use",
+    )
     p.add_argument("--no-plot", action="store_true", help="do not write convergence.png (no matplotlib needed)")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     p.set_defaults(func=run)
@@ -107,6 +119,7 @@ def run(args: argparse.Namespace) -> int:
     from lenssim.base.png import write_png
     from lenssim.base.schema import parse_set_items
     from lenssim.base.srgb import preview_8bit
+    from lenssim.frame.corners import read_corners
     from lenssim.frame.fit import STEPS_PER_LEVEL, fit
     from lenssim.frame.fit_plot import check_plot_available, plot_convergence
     from lenssim.frame.grad import names_for, scene_keys
@@ -123,12 +136,16 @@ def run(args: argparse.Namespace) -> int:
         names_for(scene, names)
     except ValueError as exc:
         raise UserError(f"--params: {str(exc).removeprefix('grad: ')}") from None
+    corners = read_corners(args.corners, args.corners_view) if args.corners else None
+    if corners is None and args.corners_view is not None:
+        raise UserError("--corners-view: needs --corners")
     out = Path(args.output) if args.output else Path("renders") / f"{scene.name}_fit"
     with prepared(out):
         try:
-            result = fit(scene, target, names, args.iters or STEPS_PER_LEVEL, args.loss)
+            result = fit(scene, target, names, args.iters or STEPS_PER_LEVEL, args.loss, corners)
         except ValueError as exc:
-            raise UserError(f"--target: {str(exc).removeprefix('grad: ')}") from None
+            where = "--corners" if str(exc).startswith("corners") else "--target"
+            raise UserError(f"{where}: {str(exc).removeprefix('grad: ')}") from None
         fixed = parse_set_items(overrides)
         fixed.update(scene_keys(scene, result.values))
         lines = [

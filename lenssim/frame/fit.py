@@ -5,9 +5,12 @@ ideal render held (rendered once, :func:`lenssim.frame.grad.prepare`): each step
 frame's Jacobian with respect to the parameters by forward-mode AD through the warp (one pass per
 parameter, :func:`lenssim.lens.warp_ad.warp_ad`), solves (JᵀJ + λ·diag JᵀJ)·δ = −Jᵀr, and keeps
 δ when the loss falls (λ shrinks) or retries with a larger λ (also when δ leaves the scene
-schema's bounds or gives a lens that folds the image: each trial is loaded as a scene). The l1
-loss takes the same steps on the residual weighted by 1/|r| (iteratively reweighted least
-squares: the weighted sum of squares is Σ |r| where the step starts). Coarse to fine: frame and
+schema's bounds, each trial loaded as a scene, or gives a warp the lens stage cannot make: a
+lens that folds the image, checked for a step about to be taken). The l1 and ssim losses take
+the same steps on the residual weighted by 1/|r| (iteratively reweighted least squares: the
+weighted sum of squares is Σ |r| where the step starts; ssim's r = 1 − S, :mod:`lenssim.frame.ssim`).
+Detected corners (:mod:`lenssim.frame.corners`) add their reprojection residuals over σ, the
+photometric residual then taken in units of its RMS at each level's start. Coarse to fine: frame and
 target averaged over 8 × 8, 4 × 4, 2 × 2 and 1 × 1 pixel blocks in turn (:data:`LEVELS`), so that a start
 several pixels off finds the basin that a checkerboard's edges give only within about a pixel at
 full resolution.
@@ -19,7 +22,9 @@ sensor's expected raw DN, :mod:`lenssim.sensor.expectation`). With the pose, an 
 new render at the values so far (the scene moved there, :func:`lenssim.frame.grad.scene_at`, its
 pose's move set back to 0) once the camera has moved by :data:`REFRESH_PX` from the held render's
 pose: the held render's view from a moved camera holds for moves of a few pixels
-(:mod:`lenssim.lens.warp_ad`). The fitted pose is the move from the scene's own.
+(:mod:`lenssim.lens.warp_ad`); and once the finest level ends more than :data:`POLISH_PX` from
+the held render's pose, it renders there and runs the finest level once more. The fitted pose is
+the move from the scene's own.
 """
 
 from __future__ import annotations
@@ -33,6 +38,7 @@ import numpy as np
 from lenssim.base.errors import ConfigError
 from lenssim.camera.pose_delta import move_between
 from lenssim.frame import ssim
+from lenssim.frame.corners import Corners, reprojection
 from lenssim.frame.grad import (
     Prepared,
     check_target,
@@ -43,6 +49,7 @@ from lenssim.frame.grad import (
     prepare,
     scene_at,
     variables_of,
+    warp_stage,
     warped,
 )
 from lenssim.lens.warp_ad import POSE
@@ -57,6 +64,9 @@ START_DAMPING = 1e-3
 #: A pose fit renders again once the camera has moved this far (px, :func:`_moved_px`) from the
 #: held render's pose.
 REFRESH_PX = 1.0
+#: ... and once more at the finest level when, at its end, the camera has moved by more than this
+#: (px) from the held render's pose (the held render's view is first-order in the move).
+POLISH_PX = 0.02
 
 
 @dataclasses.dataclass
@@ -111,11 +121,15 @@ def _moved_px(prepared: Prepared, values: dict[str, float]) -> float:
     return float(values["camera.fx_px"]) * (omega + shift / prepared.nearest_depth_m)
 
 
-def _allowed(scene, values: dict[str, float]) -> bool:
-    """Whether ``scene`` with ``values`` is a valid scene: its keys within the schema's bounds, its
-    lens one that does not fold the image (:func:`lenssim.frame.grad.scene_at` loads it)."""
+def _allowed(scene, values: dict[str, float], warp: bool = False) -> bool:
+    """Whether ``scene`` with ``values`` is a valid scene: its keys within the schema's bounds
+    (:func:`lenssim.frame.grad.scene_at` loads it); with ``warp`` also one whose warp the lens stage
+    can make (its lens does not fold the image, its overscanned ideal render within bounds: the
+    stage's own checks, 0.1–0.2 s, so made only for a step about to be taken)."""
     try:
-        scene_at(scene, values)
+        moved = scene_at(scene, values)
+        if warp:
+            warp_stage(moved)
     except ConfigError:
         return False
     return True
@@ -175,12 +189,34 @@ def _root_weights(residual: np.ndarray, loss: str) -> np.ndarray | None:
     return 1.0 / np.sqrt(np.maximum(a, 1e-6 * max(float(a.max()), 1e-30)))
 
 
-def fit(scene, target, params: Sequence[str], steps_per_level: int = STEPS_PER_LEVEL, loss: str = "l2") -> FitResult:
+def _corner_terms(corners: Corners | None, scene, model: str, values, names, refuse: bool = False):
+    """The corners' (residual (2N,), Jacobian (2N, P)) at ``values`` (:func:`lenssim.frame.corners.reprojection`;
+    empty without corners); with ``refuse``, None where a corner has no image (a step refused)."""
+    if corners is None:
+        return np.zeros(0), np.zeros((0, len(names)))
+    try:
+        return reprojection(corners, scene, model, values, names)
+    except ValueError:
+        if refuse:
+            return None
+        raise
+
+
+def fit(
+    scene,
+    target,
+    params: Sequence[str],
+    steps_per_level: int = STEPS_PER_LEVEL,
+    loss: str = "l2",
+    corners: Corners | None = None,
+) -> FitResult:
     """Fit ``params`` (scene keys, :func:`lenssim.frame.grad.parameter_names`) of ``scene`` so that its
     frame matches ``target`` ((H, W, C), the frame's size), minimising the ``loss`` ("l2": the sum of
     squared differences; "l1": of absolute differences, robust to pixels the scene does not explain)
     in at most ``steps_per_level`` accepted steps per level; "ssim": 1 − the mean SSIM,
-    :mod:`lenssim.frame.ssim`, robust to the target's brightness and contrast)."""
+    :mod:`lenssim.frame.ssim`, robust to the target's brightness and contrast). ``corners``
+    (:class:`lenssim.frame.corners.Corners`) adds their reprojection error over σ, squared, to
+    the photometric term taken in units of its mean at each level's start."""
     if loss not in FIT_LOSSES:
         raise ValueError(f"fit: loss must be one of {', '.join(FIT_LOSSES)} (got {loss!r})")
     if steps_per_level < 1:
@@ -190,30 +226,48 @@ def fit(scene, target, params: Sequence[str], steps_per_level: int = STEPS_PER_L
     pose, focus = moves_pose(names), moves_focus(names)
     prepared = prepare(scene, pose=pose, focus=focus)
     target = check_target(target, prepared.size, prepared.channels)
+    if corners is not None and focus:
+        raise ValueError("corners: their projection does not follow the focus (fit the focus without corners)")
     values = dict(prepared.values)
     start = {name: values[name] for name in names}
     history: list[tuple[int, float, float]] = []
     before, _ = frame_and_jacobian(prepared, values, names[:1])
     held = scene
-    for level in _levels(target, loss):
+    corner_r, corner_J = _corner_terms(corners, held, prepared.model, values, names)
+    levels = _levels(target, loss)
+    polish = len(levels)  # the index of the finest level once more, when it is appended
+    for index, level in enumerate(levels):
+        if index == polish:  # the polish: render where the camera is now
+            held = scene_at(held, {name: values[name] for name in names})
+            prepared = prepare(held, pose=True, focus=focus)
+            values = dict(prepared.values)
+            corner_r, corner_J = _corner_terms(corners, held, prepared.model, values, names)
         block = level.block
         lam = START_DAMPING
         frame, columns = frame_and_jacobian(prepared, values, names)
         residual, m = level.residual(frame)
-        objective = _objective(residual, loss)
+        # with corners, the photometric term in units of its own mean at the level's start (each
+        # pixel then counts as one residual of unit variance, as each corner over its σ)
+        scale = max(_objective(residual, loss) / len(residual), 1e-30) if corners is not None else 1.0
+        objective = _objective(residual, loss) / scale + float(corner_r @ corner_r)
         for _ in range(steps_per_level):
             J = level.jacobian(frame, columns, m)
             w = _root_weights(residual, loss)
             Jw, rw = (J, residual) if w is None else (J * w[:, None], residual * w)
+            Jw, rw = np.vstack([Jw / math.sqrt(scale), corner_J]), np.concatenate([rw / math.sqrt(scale), corner_r])
             JtJ, Jtr = Jw.T @ Jw, Jw.T @ rw
             while True:
                 delta = np.linalg.solve(JtJ + lam * np.diag(np.diag(JtJ) + 1e-30), -Jtr)
                 trial = dict(values, **{n: values[n] + float(d) for n, d in zip(names, delta, strict=True)})
-                if _allowed(held, {name: trial[name] for name in names}):
+                t_corners = _corner_terms(corners, held, prepared.model, trial, names, refuse=True)
+                trial_values = {name: trial[name] for name in names}
+                if t_corners is not None and _allowed(held, trial_values):
                     t_frame, t_columns = frame_and_jacobian(prepared, trial, names)
                     t_residual, t_m = level.residual(t_frame)
-                    t_loss = _objective(t_residual, loss)
-                else:  # outside the schema's bounds, or a lens that folds the image: a step refused
+                    t_loss = _objective(t_residual, loss) / scale + float(t_corners[0] @ t_corners[0])
+                    if t_loss < objective and not _allowed(held, trial_values, warp=True):
+                        t_loss = math.inf  # a lens that folds the image, or an overscan past its bound
+                else:  # outside the schema's bounds, a lens that folds the image, a corner lost: refused
                     t_loss = math.inf
                 history.append((block, t_loss / len(residual), lam))
                 if t_loss < objective or lam > 1e8:
@@ -222,18 +276,23 @@ def fit(scene, target, params: Sequence[str], steps_per_level: int = STEPS_PER_L
             if t_loss >= objective:
                 break  # no step lowers the loss at this level
             values, columns, residual, frame, m = trial, t_columns, t_residual, t_frame, t_m
+            assert t_corners is not None  # the step was taken
+            corner_r, corner_J = t_corners
             if pose and _moved_px(prepared, values) > REFRESH_PX:  # render again where the camera is now
                 held = scene_at(held, {name: values[name] for name in names})
                 prepared = prepare(held, pose=True, focus=focus)
                 values = dict(prepared.values)
                 frame, columns = frame_and_jacobian(prepared, values, names)
                 residual, m = level.residual(frame)
-                t_loss = _objective(residual, loss)
+                corner_r, corner_J = _corner_terms(corners, held, prepared.model, values, names)
+                t_loss = _objective(residual, loss) / scale + float(corner_r @ corner_r)
             improvement, objective = objective - t_loss, t_loss
             lam = max(lam / 10.0, 1e-9)
             # (a new render's loss may be above the held one's prediction: its samples are others)
             if 0.0 <= improvement <= 1e-12 * max(abs(objective), 1e-30):
                 break
+        if index == polish - 1 == len(levels) - 1 and pose and _moved_px(prepared, values) > POLISH_PX:
+            levels.append(level)  # the held render's pose is up to REFRESH_PX away: the finest level again
     after, _ = frame_and_jacobian(prepared, values, names[:1])
     rms = float(np.sqrt(np.mean((after - target) ** 2)))
     fitted = {name: values[name] for name in names}

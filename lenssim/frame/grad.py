@@ -95,7 +95,7 @@ def model_of(scene) -> str:
     return "fisheye" if lens is not None and lens.distortion.model == "fisheye" else "opencv"
 
 
-def _warp_stage(scene) -> LensWarp:
+def warp_stage(scene) -> LensWarp:
     """The scene's warp stage, or for a scene without distortion the warp of a zero OpenCV model."""
     camera, lens = scene.camera, scene.lens
     if not camera.is_perspective or camera.model not in ("pinhole", "thinlens") or camera.lens_system is not None:
@@ -222,7 +222,7 @@ class Prepared:
 
 
 def prepare(scene, renderer: Renderer | None = None, pose: bool = False, focus: bool = False) -> Prepared:
-    """Render ``scene``'s ideal image once (:func:`_warp_stage`'s overscanned camera, the scene's spp
+    """Render ``scene``'s ideal image once (:func:`warp_stage`'s overscanned camera, the scene's spp
     and seed) for :func:`loss_and_gradient`; with ``pose``, also the surface each output pixel's
     chief ray meets (:func:`held_surface`), for ``camera.pose``; with ``focus``, the ideal render
     with the thin lens's aperture closed and its depth (:data:`FOCUS`)."""
@@ -230,7 +230,7 @@ def prepare(scene, renderer: Renderer | None = None, pose: bool = False, focus: 
     from lenssim.lens.warp import _pick_backend
 
     camera = scene.camera
-    stage = _warp_stage(scene)
+    stage = warp_stage(scene)
     if renderer is None:
         renderer = Renderer(scene)
     request = RenderRequest(camera=camera, spp=scene.render.spp, seed=scene.render.seed)

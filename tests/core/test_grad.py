@@ -128,7 +128,7 @@ def _held_ideal(s):
     from lenssim.frame.pipeline import render_request
     from lenssim.rendering.renderer import Renderer
 
-    stage = grad_mod._warp_stage(s)
+    stage = grad_mod.warp_stage(s)
     renderer = Renderer(s)
     request = RenderRequest(camera=s.camera, spp=s.render.spp, seed=s.render.seed)
     stage.plan(request, FrameContext(scene=s, renderer=renderer, camera=s.camera, request=request, seed=s.render.seed))
