@@ -153,7 +153,7 @@ def _pose_error(fitted_camera, true_camera) -> tuple[float, float]:
 def test_fit_recovers_the_pose_from_a_start_2_degrees_and_2_cm_off():
     """The camera's pose alone (K and k1 known) from the checkerboard rendered at the true pose
     (another seed), the start turned by 2° and moved by 2.7 cm: within the issue's 0.05° and
-    0.5 mm (measured 0.0041°, 0.054 mm). It renders again where the camera is once it has moved
+    0.5 mm (measured 0.0063°, 0.084 mm). It renders again where the camera is once it has moved
     by a pixel."""
     import math
 
@@ -207,12 +207,12 @@ def _corner(size=(320, 240)):
 def test_fit_recovers_the_intrinsics_k1_and_the_pose_together_on_a_corner():
     """fx, c, k1 and the pose at once, from a start 0.5° and 7 mm off, fx +1 %, cx +2 px, k1 +0.01
     (the corner target, 320×240, 64 spp, the target rendered with another seed). Measured: fx
-    +0.001 %, c −0.002 / +0.050 px, k1 0.50 %, 0.0067°, 0.066 mm (asked fx 0.1 %, c 0.05 px, k1
-    1 %, 0.05°, 0.5 mm): c is at the issue's bound, set by the two renders' noise (started at the
-    true values against that target it goes to cy +0.037 px; against its own render it stays at
-    0 exactly). Bounds here twice the measured errors. From the issue's full start (fx 5 %, cx
-    10 px, 2°, 2 cm) it does not converge: a checkerboard square is a few of those pixels, and
-    the coarse levels find another alignment."""
+    +0.0009 %, c +0.019 / +0.033 px, k1 0.42 %, 0.0055°, 0.046 mm (asked fx 0.1 %, c 0.05 px, k1
+    1 %, 0.05°, 0.5 mm): c set by the two renders' noise (started at the true values against
+    that target cy goes to +0.037 px; against its own render it stays at 0 exactly). Bounds here
+    about twice the measured errors. From the issue's full start (fx 5 %, cx 10 px, 2°, 2 cm) the
+    image alone does not converge (a checkerboard square is a few of those pixels, and the coarse
+    levels find another alignment); with corners it does (``test_fit_corners.py``)."""
     import math
 
     from lenssim.frame.grad import scene_at
