@@ -227,13 +227,17 @@ def test_fit_recovers_the_intrinsics_k1_and_the_pose_together_on_a_corner():
     )
     params = ["camera.fx_px", "camera.principal_point_px", "lens.distortion.k1", "camera.pose"]
     result = lenssim.fit(start, target, params)
-    fitted = scene_at(start, result.values)
+    check_corner_fit(scene_at(start, result.values), truth, fx_rel=2e-4, c_px=0.1, degrees=0.015, mm=0.15)
+
+
+def check_corner_fit(fitted, truth, fx_rel: float, c_px: float, degrees: float, mm: float) -> None:
+    """The corner target's fitted camera against the truth: fx, c, k1 (1 %) and the pose within bounds."""
     K = fitted.camera.K
-    assert K[0, 0] == pytest.approx(410.0, rel=2e-4)
-    assert abs(K[0, 2] - 161.15) <= 0.1 and abs(K[1, 2] - 118.4) <= 0.1, K
+    assert K[0, 0] == pytest.approx(410.0, rel=fx_rel)
+    assert abs(K[0, 2] - 161.15) <= c_px and abs(K[1, 2] - 118.4) <= c_px, K
     assert fitted.lens.distortion.coeffs[0] == pytest.approx(-0.12, rel=0.01)
-    degrees, mm = _pose_error(fitted.camera, truth.camera)
-    assert degrees <= 0.015 and mm <= 0.15, (degrees, mm)
+    got_degrees, got_mm = _pose_error(fitted.camera, truth.camera)
+    assert got_degrees <= degrees and got_mm <= mm, (got_degrees, got_mm)
 
 
 def test_fit_recovers_the_focus_distance_from_a_defocused_board():

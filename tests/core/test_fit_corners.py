@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 import pytest
-from test_fit import _corner, _pose_error
+from test_fit import _corner, check_corner_fit
 
 import lenssim
 from lenssim.cli import main
@@ -69,13 +69,7 @@ def test_corners_bring_the_issues_full_start_into_the_basin():
         {**move, "camera.fx_px": 410.0 * 1.05, "camera.principal_point_px.0": 171.15, "lens.distortion.k1": -0.07},
     )
     result = lenssim.fit(start, target, PARAMS, corners=_surface_corners(truth))
-    fitted = scene_at(start, result.values)
-    K = fitted.camera.K
-    assert K[0, 0] == pytest.approx(410.0, rel=1e-4)
-    assert abs(K[0, 2] - 161.15) <= 0.05 and abs(K[1, 2] - 118.4) <= 0.05, K
-    assert fitted.lens.distortion.coeffs[0] == pytest.approx(-0.12, rel=0.01)
-    degrees, mm = _pose_error(fitted.camera, truth.camera)
-    assert degrees <= 0.01 and mm <= 0.2, (degrees, mm)
+    check_corner_fit(scene_at(start, result.values), truth, fx_rel=1e-4, c_px=0.05, degrees=0.01, mm=0.2)
 
 
 def test_the_projection_is_lenssims_ground_truth():

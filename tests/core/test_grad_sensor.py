@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from markers import make_scene
+from test_fit import PINHOLE as CAMERA_320
 from test_grad import CAMERA, LENS, smooth_board
 
 import lenssim
@@ -38,10 +39,7 @@ NOISE_FREE = {
 SENSOR_PARAMS = ["sensor.gain_dn_per_e", "sensor.black_level_dn", "sensor.exposure_ms"]
 BOARD = Path(__file__).resolve().parents[2] / "scenes" / "checkerboard.toml"
 PINHOLE = [
-    "camera.resolution=[320, 240]",
-    "camera.fx_px=410",
-    "camera.fy_px=406.25",
-    "camera.principal_point_px=[161.15, 118.4]",
+    *(key for key in CAMERA_320 if not key.startswith("render.")),
     'lens.distortion.model="opencv"',
     "lens.distortion.k1=-0.12",
     'sensor.preset="nikon_d5100_cmos"',
