@@ -121,15 +121,24 @@ def _moved_px(prepared: Prepared, values: dict[str, float]) -> float:
     return float(values["camera.fx_px"]) * (omega + shift / prepared.nearest_depth_m)
 
 
-def _allowed(scene, values: dict[str, float], warp: bool = False) -> bool:
+def _allowed(scene, values: dict[str, float], warps: dict | None = None) -> bool:
     """Whether ``scene`` with ``values`` is a valid scene: its keys within the schema's bounds
-    (:func:`lenssim.frame.grad.scene_at` loads it); with ``warp`` also one whose warp the lens stage
-    can make (its lens does not fold the image, its overscanned ideal render within bounds: the
-    stage's own checks, 0.1–0.2 s, so made only for a step about to be taken)."""
+    (:func:`lenssim.frame.grad.scene_at` loads it); with ``warps`` (a dict the fit keeps: the lens
+    and K already checked → the answer) also one whose warp the lens stage can make (its lens does
+    not fold the image, its overscanned ideal render within bounds: the stage's own checks,
+    0.1–0.2 s, so made only for a step about to be taken, and once for each lens and K)."""
     try:
         moved = scene_at(scene, values)
-        if warp:
-            warp_stage(moved)
+        if warps is not None:
+            camera, lens = moved.camera, moved.lens
+            key = (tuple(camera.K.ravel()), None if lens is None else (lens.distortion.model, lens.distortion.coeffs))
+            if key not in warps:
+                try:
+                    warp_stage(moved)
+                    warps[key] = True
+                except ConfigError:
+                    warps[key] = False
+            return warps[key]
     except ConfigError:
         return False
     return True
@@ -233,6 +242,7 @@ def fit(
     history: list[tuple[int, float, float]] = []
     before, _ = frame_and_jacobian(prepared, values, names[:1])
     held = scene
+    warps: dict = {}  # (K, lens) → whether the lens stage can warp it (_allowed)
     corner_r, corner_J = _corner_terms(corners, held, prepared.model, values, names)
     levels = _levels(target, loss)
     polish = len(levels)  # the index of the finest level once more, when it is appended
@@ -265,7 +275,7 @@ def fit(
                     t_frame, t_columns = frame_and_jacobian(prepared, trial, names)
                     t_residual, t_m = level.residual(t_frame)
                     t_loss = _objective(t_residual, loss) / scale + float(t_corners[0] @ t_corners[0])
-                    if t_loss < objective and not _allowed(held, trial_values, warp=True):
+                    if t_loss < objective and not _allowed(held, trial_values, warps):
                         t_loss = math.inf  # a lens that folds the image, or an overscan past its bound
                 else:  # outside the schema's bounds, a lens that folds the image, a corner lost: refused
                     t_loss = math.inf
