@@ -10,7 +10,8 @@ lens that folds the image, checked for a step about to be taken). The l1 and ssi
 the same steps on the residual weighted by 1/|r| (iteratively reweighted least squares: the
 weighted sum of squares is Σ |r| where the step starts; ssim's r = 1 − S, :mod:`lenssim.frame.ssim`).
 Detected corners (:mod:`lenssim.frame.corners`) add their reprojection residuals over σ, the
-photometric residual then taken in units of its RMS at each level's start. Coarse to fine: frame and
+photometric objective then taken in units of its mean per value at each level's start (for l2:
+each residual over its RMS). Coarse to fine: frame and
 target averaged over 8 × 8, 4 × 4, 2 × 2 and 1 × 1 pixel blocks in turn (:data:`LEVELS`), so that a start
 several pixels off finds the basin that a checkerboard's edges give only within about a pixel at
 full resolution.
@@ -225,7 +226,8 @@ def fit(
     in at most ``steps_per_level`` accepted steps per level; "ssim": 1 − the mean SSIM,
     :mod:`lenssim.frame.ssim`, robust to the target's brightness and contrast). ``corners``
     (:class:`lenssim.frame.corners.Corners`) adds their reprojection error over σ, squared, to
-    the photometric term taken in units of its mean at each level's start."""
+    the photometric objective taken in units of its mean per value at each level's start (the mean
+    square for l2, the mean |r| for l1 and ssim)."""
     if loss not in FIT_LOSSES:
         raise ValueError(f"fit: loss must be one of {', '.join(FIT_LOSSES)} (got {loss!r})")
     if steps_per_level < 1:
