@@ -47,26 +47,44 @@ PARAMETERS = ("sensor.gain_dn_per_e", "sensor.black_level_dn", "sensor.exposure_
 class HeldSensor:
     """What of a sensor's frame does not move with the parameters, per pixel (row major, W·H):
 
-    weights      (K, C, W·H) float32: e⁻ per unit radiance of channel c at output colour k, per
-                 second of exposure (``scales_with_exposure``) or per frame (radiometry off), the
-                 PRNU folded in
-    dark_e_per_s I_dark at the sensor's temperature (0 with the stage off)
+    weights      float32 e⁻ per unit radiance of channel c at output colour k, per second of
+                 exposure (``scales_with_exposure``) or per frame (radiometry off): (1, C, W·H),
+                 each pixel its CFA colour's, for a Bayer sensor; (K, C, 1), one for all pixels,
+                 otherwise
+    prnu_gain    (W·H,) float32, 1 + p, or None; dark_e_per_s: I_dark at the sensor's
+                 temperature (0 with the stage off)
     dsnu_e       (W·H,) float32 or None; row_col_dn (W·H,) float32 or None
     full_well_e  the clip of the collected charge (None: the stage off); top_dn: the ADC's top code
     """
 
     weights: np.ndarray
     scales_with_exposure: bool
+    prnu_gain: np.ndarray | None
     dark_e_per_s: float
     dsnu_e: np.ndarray | None
     row_col_dn: np.ndarray | None
     full_well_e: float | None
     top_dn: float
+    #: the arrays on the device, by array type: copied once for every evaluation of a fit
+    _device: dict = dataclasses.field(default_factory=dict, compare=False, repr=False)
 
     @property
     def colours(self) -> int:
         """The output channels: 1 for a Bayer or monochrome sensor, 3 for a three-colour one."""
         return int(self.weights.shape[0])
+
+    def on_device(self, Float) -> dict:
+        """The held arrays as ``Float`` arrays (``weights`` as a (K, C) nested list; None stays None)."""
+        if Float not in self._device:
+            w = self.weights
+            self._device[Float] = {
+                "weights": [[Float(w[k, c]) for c in range(w.shape[1])] for k in range(w.shape[0])],
+                **{
+                    name: None if getattr(self, name) is None else Float(getattr(self, name))
+                    for name in ("prnu_gain", "dsnu_e", "row_col_dn")
+                },
+            }
+        return self._device[Float]
 
 
 def held_sensor(cfg, optics, shape: tuple[int, int], n_channels: int) -> HeldSensor:
@@ -88,15 +106,15 @@ def held_sensor(cfg, optics, shape: tuple[int, int], n_channels: int) -> HeldSen
         site = cfa_mod.colour_index(cfg.cfa, (H, W)).ravel()
         weights = m[site].T[None]  # (1, C, W·H): each pixel its CFA colour's row
     else:
-        weights = np.repeat(m[:, :, None], H * W, axis=2)  # (K, C, W·H)
+        weights = m[:, :, None]  # (K, C, 1): every pixel alike
     rng = FrameRandom(0, 0, cfg.seed)  # the fixed patterns depend on the sensor's seed alone
-    if cfg.stage("prnu") and cfg.prnu > 0:
-        weights = weights * np.asarray(rng.pattern("prnu", (H, W), cfg.prnu), np.float64).ravel()
+    prnu = rng.pattern("prnu", (H, W), cfg.prnu) if cfg.stage("prnu") and cfg.prnu > 0 else None
     dsnu = rng.pattern("dsnu", (H, W), cfg.dsnu_e) if cfg.stage("dsnu") and cfg.dsnu_e > 0 else None
     row_col = rng.pattern("rowcol", (H, W), cfg.row_noise_dn, cfg.col_noise_dn) if cfg.stage("row_col_noise") else None
     return HeldSensor(
         np.ascontiguousarray(weights, np.float32),
         scales,
+        None if prnu is None else np.asarray(prnu, np.float32).ravel(),
         float(cfg.dark_current_at_temp()) if cfg.stage("dark_current") else 0.0,
         None if dsnu is None else np.asarray(dsnu, np.float32).ravel(),
         None if row_col is None else np.asarray(row_col, np.float32).ravel(),
@@ -112,21 +130,23 @@ def expected_dn(held: HeldSensor, channels: list, gain_dn_per_e: Any, black_leve
     scalars (AD variables). Differentiable in all of them, the clips' kinks apart."""
     import drjit as dr
 
-    Float = type(channels[0])
+    device = held.on_device(type(channels[0]))
     out = []
-    for k in range(held.colours):
-        photo = channels[0] * Float(held.weights[k, 0])
+    for weights in device["weights"]:
+        photo = channels[0] * weights[0]
         for c in range(1, len(channels)):
-            photo = dr.fma(channels[c], Float(held.weights[k, c]), photo)
+            photo = dr.fma(channels[c], weights[c], photo)
+        if device["prnu_gain"] is not None:  # after the photo-electrons, as the pipeline's stage
+            photo = photo * device["prnu_gain"]
         e = photo * exposure_s if held.scales_with_exposure else photo
         if held.dark_e_per_s:
             e = e + held.dark_e_per_s * exposure_s
         if held.full_well_e is not None:  # the full well clips the collected charge
             e = dr.minimum(e, held.full_well_e)
-        if held.dsnu_e is not None:
-            e = e + Float(held.dsnu_e)
+        if device["dsnu_e"] is not None:
+            e = e + device["dsnu_e"]
         y = e * gain_dn_per_e + black_level_dn
-        if held.row_col_dn is not None:
-            y = y + Float(held.row_col_dn)
+        if device["row_col_dn"] is not None:
+            y = y + device["row_col_dn"]
         out.append(dr.clip(y, 0.0, held.top_dn))
     return out
